@@ -1,0 +1,86 @@
+"""The formula compiler: `.mx` text -> numba reward module, one pass per module:
+
+    parse -> resolve -> normalise -> quantitative (Q) -> scaling -> rewards -> emit
+
+`compile_text` runs the passes up to a `Compiled` result; `emit.module_source` and
+`signtest.test_source` turn that into Python source. Every pass takes and returns immutable trees.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+from . import ast
+from .normalise import normalise
+from .parse import parse
+from .quantitative import robustness
+from .resolve import Model, Monitor, resolve
+from .rewards import RewardFunction, SafetyReward, build_rewards
+
+COMPILER_VERSION = "0.1.0"
+
+
+@dataclass(frozen=True)
+class CompiledMonitor:
+    monitor: Monitor
+    normal: ast.Formula  # after `normalise`
+    robustness: ast.Robustness  # Q(normal), Def. 2
+
+
+@dataclass(frozen=True)
+class Compiled:
+    """Every stage of one `.mx` file, ready to print or emit."""
+
+    model: Model
+    source_name: str  # the file name written into the generated header
+    source_sha256: str
+    monitors: dict  # name -> CompiledMonitor
+    safeties: dict  # name -> SafetyReward
+    rewards: dict  # name -> RewardFunction
+    obligations: dict  # scaling name -> obligations.Obligation
+
+
+def compile_text(source: str, filename: str = "<string>",
+                 parameters: Optional[dict] = None) -> Compiled:
+    """Run every pass but emit on `.mx` text; raises `MxError` on any user error."""
+    from .obligations import discharge  # sympy is imported only when compiling
+
+    model = resolve(parse(source, filename), parameters)
+    monitors = {}
+    for name, monitor in model.monitors.items():
+        normal = normalise(monitor.formula, monitor.atoms)
+        monitors[name] = CompiledMonitor(monitor, normal, robustness(normal, model.tolerance))
+    safeties, rewards = build_rewards(model, lambda name: monitors[name].robustness)
+    obligations = {name: discharge(function, model.parameters, source_for(model, function))
+                   for name, function in model.scalings.items()}
+    digest = hashlib.sha256(source.encode("utf-8")).hexdigest()
+    return Compiled(model, Path(filename).name, digest, monitors, safeties, rewards,
+                    obligations)
+
+
+def compile_file(path, parameters: Optional[dict] = None) -> Compiled:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        from .errors import MxError
+        raise MxError(f"cannot read {path}: {exc.strerror}") from None
+    return compile_text(text, str(path), parameters)
+
+
+def source_for(model: Model, function: ast.ScalingFunction) -> str:
+    """The text a declaration was written in (it may come from an imported file)."""
+    span = function.span
+    if span is None or span.file == model.file:
+        return model.source
+    try:
+        return Path(span.file).read_text(encoding="utf-8")
+    except OSError:
+        return ""
+
+
+__all__ = ["COMPILER_VERSION", "Compiled", "CompiledMonitor", "SafetyReward",
+           "RewardFunction", "compile_text", "compile_file"]

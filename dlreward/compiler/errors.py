@@ -1,0 +1,38 @@
+"""User errors with positions: every message names file, line and column and shows a caret."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+from .ast import Span
+
+
+class MxError(Exception):
+    """An error in an `.mx` source (syntax, names, arity, proof obligations).
+
+    The CLI prints `str(error)` and exits 1; no Python traceback reaches the user.
+    """
+
+    def __init__(self, message: str, span: Optional[Span] = None, source: str = "",
+                 length: int = 1):
+        self.message = message
+        self.span = span
+        self.source = source
+        self.length = max(1, length)
+        super().__init__(self.render())
+
+    def render(self) -> str:
+        if self.span is None:
+            return f"error: {self.message}"
+        where = f"{self.span.file}:{self.span.line}:{self.span.column}"
+        lines = self.source.splitlines() or [""]
+        text = lines[self.span.line - 1] if 0 < self.span.line <= len(lines) else ""
+        width = min(self.length, max(1, len(text) - self.span.column + 1))
+        caret = " " * (self.span.column - 1) + "^" * width
+        return f"{where}: error: {self.message}\n    {text}\n    {caret}"
+
+
+def error_at(message: str, span: Optional[Span], source: str) -> MxError:
+    """An error underlining the whole node at `span` (up to the end of its first line)."""
+    length = (span.end - span.start) if span is not None else 1
+    return MxError(message, span, source, length)

@@ -1,0 +1,1 @@
+"""Scaling functions shipped with dlreward (`import "scalings.mx";`)."""

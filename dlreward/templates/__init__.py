@@ -1,0 +1,1 @@
+"""jinja2 templates of the generated reward and sign-test modules."""

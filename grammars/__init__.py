@@ -1,0 +1,1 @@
+"""The .mx grammar, shipped as package data."""
