@@ -349,11 +349,13 @@ def _reward_functions(name, reward, compiled, scaling_parameters) -> list:
         return _prelude(tree, cm, model, scaling_parameters, name)
 
     if reward.kind == "logical_constraint":
-        p1, p2 = prelude(), prelude()
+        p0, p1, p2 = prelude(), prelude(), prelude()
         penalty1, penalty2 = _penalty(p1, tree, reward), _penalty(p2, tree, reward)
         holds1 = verdict_expression(cm.normal, p1)
         holds2 = verdict_expression(cm.normal, p2)
         return [
+            _function(f"{name}_robustness", name, f"R_S = {show(tree)}", cm, tree, model,
+                      scaling_parameters, p0, "float64", [], p0.value(tree)),
             _function(f"{name}_safety_reward", name,
                       f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
                       f"{_penalty_text(reward)} with R_S = {show(tree)}.", cm, tree, model,
@@ -420,7 +422,7 @@ def module_source(compiled: Compiled) -> str:
         version=COMPILER_VERSION, source_name=compiled.source_name,
         sha256=compiled.source_sha256, parameters=model.parameters,
         tolerance=model.tolerance, scalings=scalings, monitors=monitors, rewards=rewards,
-        safeties=list(compiled.safeties), functions=_functions(compiled, scaling_parameters))
+        safeties={n: s.monitor for n, s in compiled.safeties.items()}, functions=_functions(compiled, scaling_parameters))
 
 
 def _scaling_text(function: ast.ScalingFunction) -> str:

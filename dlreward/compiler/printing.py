@@ -164,6 +164,25 @@ def _float_text(value: float) -> str:
     return text
 
 
+def show_wrapped(node, width: int = 90, indent: str = "") -> str:
+    """Like `show`, but breaks long min/max/guard nodes over indented lines."""
+    text = show(node)
+    if len(indent) + len(text) <= width:
+        return indent + text
+    inner = indent + "    "
+    if isinstance(node, (ast.Min, ast.Max)):
+        name = "min" if isinstance(node, ast.Min) else "max"
+        args = ",\n".join(show_wrapped(a, width, inner) for a in node.args)
+        return f"{indent}{name}(\n{args}\n{indent})"
+    if isinstance(node, ast.Guard):
+        return (f"{indent}if {show(node.theta)} = 0:\n{show_wrapped(node.holds, width, inner)}"
+                f"\n{indent}else:\n{show_wrapped(node.violated, width, inner)}")
+    if isinstance(node, ast.Or):
+        return f"\n{indent}| ".join(show_wrapped(p, width, "").lstrip() for p in node.parts) \
+            if False else indent + f"\n{indent}| ".join(show(p) for p in node.parts)
+    return indent + text
+
+
 def show(node) -> str:
     """Readable math of any AST node."""
     return MathPrinter().doprint(node)
