@@ -53,7 +53,7 @@ class Obligation:
 
     scaling: str
     status: str  # "proved" | "tested"
-    detail: str  # how, e.g. "sympy: C(0)=0; r*C(r)>0 on (0, oo), (-oo, 0]"
+    detail: str  # how, e.g. "sympy: C(0)=0; r*C(r)>0 on (0, oo), (-oo, 0)"
 
 
 def discharge(function: ast.ScalingFunction, parameters: dict, source: str = "") -> Obligation:
@@ -367,8 +367,12 @@ def _witnesses(region) -> list:
     if not isinstance(region, sympy.Interval):
         return []
     start, end = region.start, region.end
-    candidates = [sympy.floor(end), sympy.ceiling(end) - 1] if end <= 0 else \
-        [sympy.ceiling(start), sympy.floor(start) + 1] if start >= 0 else [S.Zero]
+    if end <= 0:  # the integers nearest to 0 first
+        candidates = [sympy.floor(end), sympy.ceiling(end) - 1]
+    elif start >= 0:
+        candidates = [sympy.ceiling(start), sympy.floor(start) + 1]
+    else:
+        candidates = [S.Zero]
     if start.is_finite and end.is_finite:
         candidates.append((start + end) / 2)
     else:
@@ -550,7 +554,7 @@ def _(formula: ast.Iff, context):
 
 
 def _sample_points(function: ast.ScalingFunction, parameters: dict) -> list:
-    """About 20000 points: a dense grid, case boundaries +- offsets, large and tiny magnitudes.
+    """About 28000 points: a dense grid, case boundaries +- offsets, large and tiny magnitudes.
 
     Magnitudes stay above 1e-30, so that r^3 does not underflow. Integers come first, then
     the rest by magnitude, so that the counterexample reported is a simple one.
@@ -638,13 +642,17 @@ def _time_limit(seconds: float):
         yield
         return
 
+    armed = [True]
+
     def on_alarm(signum, frame):
-        raise _OutOfTime()
+        if armed[0]:  # an alarm that arrives while we clean up is ignored
+            raise _OutOfTime()
 
     previous = signal.signal(signal.SIGALRM, on_alarm)
     try:  # the timer starts inside `try`, so that an early alarm still restores the handler
         signal.setitimer(signal.ITIMER_REAL, seconds)
         yield
     finally:
+        armed[0] = False
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
