@@ -62,7 +62,9 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
 def import_path(path: Path, name: Optional[str] = None) -> ModuleType:
     """Import a generated module from its file."""
     path = Path(path).resolve()
-    name = name or f"dlreward_generated_{path.stem}"
+    # The file name, as `import <stem>` would use: numba's on-disk cache records the module
+    # name, so every importer of one file must use the same one.
+    name = name or path.stem
     if name in sys.modules and getattr(sys.modules[name], "__file__", None) == str(path):
         return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, path)
@@ -119,7 +121,7 @@ def compile_source(text: str, filename: str = "<string>",
     path = cache_directory() / f"{stem}_{key}.py"
     if not path.is_file():
         write_atomically(path, module_source(compile_text(text, filename, parameters)))
-    return import_path(path, f"dlreward_generated_{stem}_{key}")
+    return import_path(path)
 
 
 def load(path, parameters: Optional[dict] = None) -> ModuleType:

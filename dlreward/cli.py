@@ -203,11 +203,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_experiment_commands(commands) -> None:
-    import importlib.util
-
-    if importlib.util.find_spec("dlreward.experiments.commands") is None:
-        return  # compiler-only checkout
-    from .experiments.commands import add_parsers
+    try:
+        from .experiments.commands import add_parsers
+    except ModuleNotFoundError as missing:
+        inside_harness = (missing.name or "").startswith("dlreward.") and missing.name not in (
+            "dlreward.experiments", "dlreward.experiments.commands")
+        if inside_harness:
+            raise
+        return  # a compiler-only checkout, or the `train` extra is not installed
 
     add_parsers(commands)
 
