@@ -80,8 +80,8 @@ def cmd_show(args) -> int:
     if stage == "reward":
         for name, reward in compiled.rewards.items():
             print(f"reward {name} ({reward.kind}): {reward.formula}")
-            print(show_wrapped(reward.safety, indent="    R_S = ").replace(
-                "    R_S =     ", "    R_S = "))
+            print("    R_S =")
+            print(show_wrapped(reward.safety, indent="        "))
     return 0
 
 

@@ -178,8 +178,7 @@ def show_wrapped(node, width: int = 90, indent: str = "") -> str:
         return (f"{indent}if {show(node.theta)} = 0:\n{show_wrapped(node.holds, width, inner)}"
                 f"\n{indent}else:\n{show_wrapped(node.violated, width, inner)}")
     if isinstance(node, ast.Or):
-        return f"\n{indent}| ".join(show_wrapped(p, width, "").lstrip() for p in node.parts) \
-            if False else indent + f"\n{indent}| ".join(show(p) for p in node.parts)
+        return f"{indent}  " + f"\n{indent}| ".join(show(p) for p in node.parts)
     return indent + text
 
 
