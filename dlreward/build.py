@@ -18,7 +18,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Optional
 
-from .compiler import COMPILER_VERSION, compile_file, compile_text
+from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source
 from .compiler.emit import module_source
 
 
@@ -129,10 +129,4 @@ def load(path, parameters: Optional[dict] = None) -> ModuleType:
 
     `parameters` overrides the declared parameter defaults, e.g. `load("slc.mx", {"A": 2})`.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        from .compiler.errors import MxError
-        raise MxError(f"cannot read {path}: {exc.strerror}") from None
-    return compile_source(text, str(path), parameters)
+    return compile_source(read_source(path), str(path), parameters)

@@ -61,14 +61,17 @@ def compile_text(source: str, filename: str = "<string>",
                     obligations)
 
 
-def compile_file(path, parameters: Optional[dict] = None) -> Compiled:
-    path = Path(path)
+def read_source(path) -> str:
+    """The text of an `.mx` file; an unreadable file is a user error, not a traceback."""
     try:
-        text = path.read_text(encoding="utf-8")
+        return Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         from .errors import MxError
         raise MxError(f"cannot read {path}: {exc.strerror}") from None
-    return compile_text(text, str(path), parameters)
+
+
+def compile_file(path, parameters: Optional[dict] = None) -> Compiled:
+    return compile_text(read_source(path), str(path), parameters)
 
 
 def source_for(model: Model, function: ast.ScalingFunction) -> str:
