@@ -1,0 +1,353 @@
+"""Speed of the generated reward code for `models/slc.mx` against other ways to compute Q(slc).
+
+Run as `python benchmarks/bench_compiler.py` from the repository root (well under 2 minutes).
+Everything runs on one core (NUMBA_NUM_THREADS=1) and in one run, so the ratios compare figures
+measured side by side on the same machine:
+
+  (a) the generated scalar `slc_robustness`, called from Python;
+  (b) the generated `slc_robustness_batch` over 10^6 states (ns per state);
+  (c) a plain-Python Q(slc) written by hand: scalar calls, and over the 10^6 states by a Python
+      loop over a subsample (extrapolated) -- the baseline of the ratios;
+  (d) sympy `lambdify` of Q(slc) (Min/Max, Piecewise for the equality guard) on numpy arrays;
+  (e) rtamt's discrete-time online monitor, if `import rtamt` works (standard STL robustness,
+      where `=` is -|θ| inside a min rather than Def. 2's guard: comparable cost, not values);
+  (f) compile time without JIT (`compile_text` + `module_source`), in a fresh process;
+  (g) import time of the already-cached generated module in a fresh process (numba imported
+      before the clock starts, best of 3), and `dlreward.load` of it likewise;
+  plus a reference: a hand-written numba loop over nested binary min/max (what the issue's
+  3 ns target was set against).
+
+The table is printed and written to `benchmarks/results_compiler.md`.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported anywhere
+
+import json  # noqa: E402
+import pathlib  # noqa: E402
+import platform  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import timeit  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # run from a checkout without installing
+
+import numba  # noqa: E402
+
+import dlreward  # noqa: E402
+
+SLC = ROOT / "models" / "slc.mx"
+RESULTS = ROOT / "benchmarks" / "results_compiler.md"
+N = 1_000_000
+PYTHON_SUBSAMPLE = 100_000
+RTAMT_SAMPLES = 3_000
+A, B, EPS = 3.0, 3.0, 0.1
+ROW = (0.0, 10.0, 13.89, 22.22, 250.0, 1.0)  # the issue's first acceptance state
+
+TARGETS = {
+    "batch_ns": 3.0,  # generated batch, ns per state, one core
+    "scalar_ns": 200.0,  # generated scalar from Python
+    "scalar_speedup": 3.0,  # scalar vs plain Python
+    "compile_s": 1.0,  # compile without JIT
+    "import_s": 0.3,  # import of the cached module
+}
+
+
+# ----------------------------------------------------------------- states
+
+
+def states(n: int, seed: int = 0) -> list:
+    """n states of LongiControl's range; some with a+ = -B exactly and some with v = vdes."""
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(0.0, 1000.0, n)
+    v = rng.uniform(0.0, 30.0, n)
+    vdes = rng.uniform(5.0, 30.0, n)
+    d = rng.uniform(5.0, 30.0, n)
+    e = p + rng.uniform(0.0, 300.0, n)
+    apost = rng.uniform(-3.5, 3.5, n)
+    apost[rng.random(n) < 0.05] = -B  # the equality rule's branch
+    tie = rng.random(n) < 0.02
+    vdes[tie] = v[tie]
+    return [np.ascontiguousarray(c) for c in (p, v, vdes, d, e, apost)]
+
+
+# -------------------------------------------------- (c) plain Python, by hand
+
+
+def q_slc_python(p, v, vdes, d, e, apost, A=A, B=B, eps=EPS):
+    """Q(slc) of Def. 2, written by hand (equalities first: the guard on a+ = -B)."""
+    s = (v ** 2 - d ** 2) / (2 * B) + (A / B + 1) * (A / 2 * eps ** 2 + v * eps)
+    margin = e - p - s
+    brake = apost + B
+    first = min(v, vdes - v, brake, A - apost, margin)
+    second = min(vdes, v - vdes, brake, -apost, margin)
+    third = min(v, -margin) if brake == 0.0 else min(brake, -brake)
+    return max(first, second, third)
+
+
+# -------------------------------------------------------------- (d) sympy
+
+
+def lambdified():
+    import sympy
+
+    p, v, vdes, d, e, apost = sympy.symbols("p v vdes d e apost", real=True)
+    s = (v ** 2 - d ** 2) / (2 * B) + (sympy.Rational(1) * A / B + 1) * (
+        sympy.Float(A) / 2 * sympy.Float(EPS) ** 2 + v * sympy.Float(EPS))
+    margin = e - p - s
+    brake = apost + B
+    q = sympy.Max(
+        sympy.Min(v, vdes - v, brake, A - apost, margin),
+        sympy.Min(vdes, v - vdes, brake, -apost, margin),
+        sympy.Piecewise((sympy.Min(v, -margin), sympy.Eq(brake, 0)),
+                        (sympy.Min(brake, -brake), True)),
+    )
+    return sympy.lambdify((p, v, vdes, d, e, apost), q, modules="numpy")
+
+
+# ------------------------------------------------------- reference numba loop
+
+
+@numba.njit("void(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], "
+            "float64[::1], float64[::1])", cache=False, error_model="numpy")
+def _reference_kernel(p, v, vdes, d, e, apost, out):
+    for i in range(out.shape[0]):
+        vi = v[i]
+        s = (vi * vi - d[i] * d[i]) / (2 * B) + (A / B + 1) * (A / 2 * EPS * EPS + vi * EPS)
+        margin = e[i] - p[i] - s
+        brake = apost[i] + B
+        first = min(min(min(vi, vdes[i] - vi), min(brake, A - apost[i])), margin)
+        second = min(min(min(vdes[i], vi - vdes[i]), min(brake, -apost[i])), margin)
+        third = min(vi, -margin) if brake == 0.0 else min(brake, -brake)
+        out[i] = max(max(first, second), third)
+
+
+# ---------------------------------------------------------------- timing
+
+
+def best(function, repeat: int = 5) -> float:
+    """Best wall time of `function()` over `repeat` runs, in seconds."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def per_call_ns(statement: str, namespace: dict, number: int, repeat: int = 5) -> float:
+    return min(timeit.repeat(statement, globals=namespace, number=number, repeat=repeat)) \
+        / number * 1e9
+
+
+def fresh_process(script: str) -> dict:
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT))
+    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
+                            capture_output=True, text=True, timeout=120)
+    if result.returncode != 0:
+        raise RuntimeError(result.stderr)
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+COMPILE_SCRIPT = """
+import json, time
+from dlreward.compiler import compile_text
+from dlreward.compiler.emit import module_source
+text = open({path!r}, encoding="utf-8").read()
+start = time.perf_counter()
+source = module_source(compile_text(text, {path!r}))
+first = time.perf_counter() - start
+warm = []
+for _ in range(5):
+    start = time.perf_counter()
+    module_source(compile_text(text, {path!r}))
+    warm.append(time.perf_counter() - start)
+print(json.dumps({{"first": first, "warm": min(warm)}}))
+"""
+
+IMPORT_SCRIPT = """
+import json, time, importlib.util, sys
+import numpy, numba   # imported before the clock starts
+path = {path!r}
+name = {name!r}
+start = time.perf_counter()
+spec = importlib.util.spec_from_file_location(name, path)
+module = importlib.util.module_from_spec(spec)
+sys.modules[name] = module
+spec.loader.exec_module(module)
+module.slc_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0)
+imported = time.perf_counter() - start
+print(json.dumps({{"import": imported}}))
+"""
+
+LOAD_SCRIPT = """
+import json, time
+import numpy, numba, dlreward   # imported before the clock starts
+start = time.perf_counter()
+loaded = dlreward.load({slc!r})
+assert loaded.slc_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0) == 2.0
+print(json.dumps({{"load": time.perf_counter() - start}}))
+"""
+
+
+# ------------------------------------------------------------------- rtamt
+
+
+def rtamt_ns_per_state(columns) -> float | None:
+    try:
+        import rtamt
+    except ImportError:
+        return None
+    names = ("p", "v", "vdes", "d", "e", "apost")
+    spec = rtamt.StlDiscreteTimeSpecification()
+    for name in names:
+        spec.declare_var(name, "float")
+    spec.declare_var("out", "float")
+    s = f"((v*v - d*d)/{2 * B} + {A / B + 1}*({A / 2 * EPS ** 2} + v*{EPS}))"
+    spec.spec = (
+        f"out = ((v >= 0) and (v <= vdes) and (apost >= -{B}) and (apost <= {A}) and (e - p > {s}))"
+        f" or ((vdes >= 0) and (vdes <= v) and (apost >= -{B}) and (apost <= 0.0)"
+        f" and (e - p > {s}))"
+        f" or ((v >= 0) and (apost == -{B}) and (e - p <= {s}))")
+    spec.parse()
+    rows = [tuple(float(c[i]) for c in columns) for i in range(RTAMT_SAMPLES)]
+    start = time.perf_counter()
+    for t, row in enumerate(rows):
+        spec.update(t, list(zip(names, row)))
+    return (time.perf_counter() - start) / RTAMT_SAMPLES * 1e9
+
+
+# -------------------------------------------------------------------- main
+
+
+def main() -> int:
+    started = time.perf_counter()
+    module = dlreward.load(SLC)  # compiles and JITs on first use, then cached
+    robustness, batch = module.slc_robustness, module.slc_robustness_batch
+    columns = states(N)
+
+    # correctness first: every implementation computes the same Q (on a subsample)
+    generated = batch(*columns)
+    sub = [c[:PYTHON_SUBSAMPLE] for c in columns]
+    python_values = np.array([q_slc_python(*row) for row in zip(*(c.tolist() for c in sub))])
+    assert np.allclose(python_values, generated[:PYTHON_SUBSAMPLE], rtol=1e-12, atol=1e-12)
+    assert robustness(*ROW) == q_slc_python(*ROW) == 2.0
+    lambdify_q = lambdified()
+    lambdify_values = lambdify_q(*columns)
+    assert np.allclose(lambdify_values, generated, rtol=1e-12, atol=1e-12)
+    reference = np.empty(N)
+    _reference_kernel(*columns, reference)
+    assert np.allclose(reference, generated, rtol=1e-12, atol=1e-12)
+
+    namespace = {"f": robustness, "g": q_slc_python, "row": ROW,
+                 "p": ROW[0], "v": ROW[1], "vdes": ROW[2], "d": ROW[3], "e": ROW[4],
+                 "apost": ROW[5]}
+    figures = {}
+    figures["scalar_ns"] = per_call_ns("f(p, v, vdes, d, e, apost)", namespace, 200_000)
+    figures["python_scalar_ns"] = per_call_ns("g(p, v, vdes, d, e, apost)", namespace, 100_000)
+    figures["batch_ns"] = best(lambda: batch(*columns)) / N * 1e9
+    python_rows = list(zip(*(c.tolist() for c in sub)))
+    figures["python_batch_ns"] = best(
+        lambda: [q_slc_python(*row) for row in python_rows], repeat=3) / PYTHON_SUBSAMPLE * 1e9
+    figures["lambdify_ns"] = best(lambda: lambdify_q(*columns)) / N * 1e9
+    figures["reference_ns"] = best(lambda: _reference_kernel(*columns, reference)) / N * 1e9
+    figures["rtamt_ns"] = rtamt_ns_per_state(columns)
+    compile_times = fresh_process(COMPILE_SCRIPT.format(path=str(SLC)))
+    figures["compile_first_s"], figures["compile_warm_s"] = (compile_times["first"],
+                                                             compile_times["warm"])
+    cached = pathlib.Path(module.__file__)
+    figures["import_s"] = min(
+        fresh_process(IMPORT_SCRIPT.format(path=str(cached), name=cached.stem))["import"]
+        for _ in range(3))
+    figures["load_s"] = min(fresh_process(LOAD_SCRIPT.format(slc=str(SLC)))["load"]
+                            for _ in range(3))
+
+    table = render(figures)
+    print(table)
+    header = (f"# Compiler benchmark (`python benchmarks/bench_compiler.py`)\n\n"
+              f"{platform.processor() or platform.machine()}, {cpu_name()}; Python "
+              f"{platform.python_version()}, numba {numba.__version__}, numpy "
+              f"{np.__version__}, {rtamt_version()}; NUMBA_NUM_THREADS=1; {N:,} states.\n\n")
+    RESULTS.write_text(header + table + "\n", encoding="utf-8")
+    print(f"\nwritten to {RESULTS.relative_to(ROOT)} ({time.perf_counter() - started:.0f} s)")
+    return 0
+
+
+def rtamt_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return f"rtamt {version('rtamt')}"
+    except Exception:  # noqa: BLE001 - not installed, or installed without metadata
+        return "rtamt not installed"
+
+
+def cpu_name() -> str:
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown CPU"
+
+
+def render(f: dict) -> str:
+    def status(ok: bool) -> str:
+        return "PASS" if ok else "MISS"
+
+    python_scalar, python_batch = f["python_scalar_ns"], f["python_batch_ns"]
+    rows = [
+        ("(a) generated scalar `slc_robustness` from Python", f"{f['scalar_ns']:.0f} ns/call",
+         f"{python_scalar / f['scalar_ns']:.1f}x",
+         f"<= {TARGETS['scalar_ns']:.0f} ns and >= {TARGETS['scalar_speedup']:.0f}x: "
+         + status(f["scalar_ns"] <= TARGETS["scalar_ns"]
+                  and python_scalar / f["scalar_ns"] >= TARGETS["scalar_speedup"])),
+        ("(c) plain Python, scalar call", f"{python_scalar:.0f} ns/call", "1.0x (baseline)", ""),
+        ("(b) generated `slc_robustness_batch`, 10^6 states", f"{f['batch_ns']:.2f} ns/state",
+         f"{python_batch / f['batch_ns']:.0f}x",
+         f"<= {TARGETS['batch_ns']:.0f} ns/state: " + status(f["batch_ns"] <= TARGETS["batch_ns"])),
+        ("(c) plain Python loop (10^5 subsample, extrapolated)",
+         f"{python_batch:.0f} ns/state ({python_batch * N / 1e9:.2f} s per 10^6)",
+         "1.0x (baseline)", ""),
+        ("(d) sympy lambdify on numpy arrays", f"{f['lambdify_ns']:.2f} ns/state",
+         f"{python_batch / f['lambdify_ns']:.0f}x",
+         f"generated is {f['lambdify_ns'] / f['batch_ns']:.1f}x faster"),
+    ]
+    if f["rtamt_ns"] is None:
+        rows.append(("(e) rtamt online monitor", "rtamt not installed", "", ""))
+    else:
+        rows.append(("(e) rtamt online monitor (STL robustness)",
+                     f"{f['rtamt_ns']:.0f} ns/state", f"{python_batch / f['rtamt_ns']:.2f}x",
+                     f"generated is {f['rtamt_ns'] / f['batch_ns']:.0f}x faster"))
+    rows += [
+        ("reference: hand-written numba loop, nested binary min/max",
+         f"{f['reference_ns']:.2f} ns/state", f"{python_batch / f['reference_ns']:.0f}x",
+         f"generated / reference = {f['batch_ns'] / f['reference_ns']:.2f}"),
+        ("(f) compile without JIT, fresh process (warm: best of 5)",
+         f"{f['compile_first_s']:.3f} s (warm {f['compile_warm_s']:.3f} s)", "",
+         f"< {TARGETS['compile_s']:.0f} s: " + status(f["compile_first_s"] < TARGETS["compile_s"])),
+        ("(g) import of the cached module, fresh process, numba imported",
+         f"{f['import_s']:.3f} s", "",
+         f"< {TARGETS['import_s']} s: " + status(f["import_s"] < TARGETS["import_s"])),
+        ("(g) `dlreward.load` of the cached module, fresh process, dlreward imported",
+         f"{f['load_s']:.3f} s", "", ""),
+    ]
+    widths = [max(len(r[i]) for r in rows + [HEADINGS]) for i in range(4)]
+    lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(HEADINGS, widths)) + " |",
+             "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+    lines += ["| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+HEADINGS = ("what (models/slc.mx, Q)", "time", "vs plain Python", "target")
+
+if __name__ == "__main__":
+    sys.exit(main())
