@@ -248,7 +248,7 @@ def _slc_verdict_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """The monitor slc holds on (s0, s1). Over arrays of N states; returns an array of N."""
-    columns = _columns("slc_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("slc_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.bool_)
     parameters = (float(A), float(B), float(eps), )
     row = _slc_verdict_kernel(*columns, *parameters, out)
@@ -362,7 +362,7 @@ def _slc_robustness_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
-    columns = _columns("slc_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("slc_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _slc_robustness_kernel(*columns, *parameters, out)
@@ -541,7 +541,7 @@ def _slc_deciding_atom_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
-    columns = _columns("slc_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("slc_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.int64)
     parameters = (float(A), float(B), float(eps), )
     row = _slc_deciding_atom_kernel(*columns, *parameters, out)
@@ -665,7 +665,7 @@ def _speed_emphasis_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
-    columns = _columns("speed_emphasis_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("speed_emphasis_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _speed_emphasis_kernel(*columns, *parameters, out)
@@ -779,7 +779,7 @@ def _LCR_robustness_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
-    columns = _columns("LCR_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("LCR_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _LCR_robustness_kernel(*columns, *parameters, out)
@@ -893,7 +893,7 @@ def _LCR_safety_reward_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N."""
-    columns = _columns("LCR_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("LCR_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _LCR_safety_reward_kernel(*columns, *parameters, out)
@@ -965,7 +965,7 @@ def _LCR_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
     t6 = t0 - t5
     t8 = -apost
     t12 = (t0 ** 2 - d ** 2) / (2.0 * B) + (A / B + 1.0) * (A / 2.0 * eps ** 2 + t0 * eps) - (e - p)
-    _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12)
+    _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (goal_reward - goal_reward)
     if _checksum != _checksum:
         _check_LCR(p, v, vdes, d, e, apost, goal_reward, A, B, eps)
     return (goal_reward if ((t0 >= 0.0 and t1 >= 0.0 and t2 >= 0.0 and t3 >= 0.0 and t4 > 0.0) or (t5 >= 0.0 and t6 >= 0.0 and t2 >= 0.0 and t8 >= 0.0 and t4 > 0.0) or (t2 == 0.0 and t0 >= 0.0 and t12 >= 0.0)) else goal_reward + (min(max(min(t0, t1, t2, t3, t4), min(t5, t6, t2, t8, t4), (min(t0, t12) if t2 == 0.0 else min(t2, -(t2)))), 0.0) - 1.0))
@@ -1000,7 +1000,7 @@ def _LCR_kernel(_p, _v, _vdes, _d, _e, _apost, _goal_reward, A, B, eps, _out):
         t6 = t0 - t5
         t8 = -apost
         t12 = (t0 ** 2 - d ** 2) / (2.0 * B) + (A / B + 1.0) * (A / 2.0 * eps ** 2 + t0 * eps) - (e - p)
-        _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12)
+        _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (goal_reward - goal_reward)
         _out[_i] = (goal_reward if ((t0 >= 0.0 and t1 >= 0.0 and t2 >= 0.0 and t3 >= 0.0 and t4 > 0.0) or (t5 >= 0.0 and t6 >= 0.0 and t2 >= 0.0 and t8 >= 0.0 and t4 > 0.0) or (t2 == 0.0 and t0 >= 0.0 and t12 >= 0.0)) else goal_reward + (min(max(min(t0, t1, t2, t3, t4), min(t5, t6, t2, t8, t4), (min(t0, t12) if t2 == 0.0 else min(t2, -(t2)))), 0.0) - 1.0)) + _checksum
     for _i in range(_out.shape[0]):
         if _out[_i] != _out[_i]:
@@ -1010,7 +1010,7 @@ def _LCR_kernel(_p, _v, _vdes, _d, _e, _apost, _goal_reward, A, B, eps, _out):
 
 def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
-    columns = _columns("LCR_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward,))
+    columns = _columns("LCR_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _LCR_kernel(*columns, *parameters, out)
@@ -1134,7 +1134,7 @@ def _LCRS_robustness_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
-    columns = _columns("LCRS_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("LCRS_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _LCRS_robustness_kernel(*columns, *parameters, out)
@@ -1258,7 +1258,7 @@ def _LCRS_safety_reward_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N."""
-    columns = _columns("LCRS_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("LCRS_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _LCRS_safety_reward_kernel(*columns, *parameters, out)
@@ -1338,7 +1338,7 @@ def _LCRS_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
     t12 = (t0 ** 2 - d ** 2) / (2.0 * B) + (A / B + 1.0) * (A / 2.0 * eps ** 2 + t0 * eps) - (e - p)
     s0 = _scaling_C1(t1)
     s1 = _scaling_C2(t6)
-    _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (s0 - s0) + (s1 - s1)
+    _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (s0 - s0) + (s1 - s1) + (goal_reward - goal_reward)
     if _checksum != _checksum:
         _check_LCRS(p, v, vdes, d, e, apost, goal_reward, A, B, eps)
     return (goal_reward if ((t0 >= 0.0 and t1 >= 0.0 and t2 >= 0.0 and t3 >= 0.0 and t4 > 0.0) or (t5 >= 0.0 and t6 >= 0.0 and t2 >= 0.0 and t8 >= 0.0 and t4 > 0.0) or (t2 == 0.0 and t0 >= 0.0 and t12 >= 0.0)) else goal_reward + (min(max(min(t0, s0, t2, t3, t4), min(t5, s1, t2, t8, t4), (min(t0, t12) if t2 == 0.0 else min(t2, -(t2)))), 0.0) - 1.0))
@@ -1375,7 +1375,7 @@ def _LCRS_kernel(_p, _v, _vdes, _d, _e, _apost, _goal_reward, A, B, eps, _out):
         t12 = (t0 ** 2 - d ** 2) / (2.0 * B) + (A / B + 1.0) * (A / 2.0 * eps ** 2 + t0 * eps) - (e - p)
         s0 = _scaling_C1(t1)
         s1 = _scaling_C2(t6)
-        _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (s0 - s0) + (s1 - s1)
+        _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (s0 - s0) + (s1 - s1) + (goal_reward - goal_reward)
         _out[_i] = (goal_reward if ((t0 >= 0.0 and t1 >= 0.0 and t2 >= 0.0 and t3 >= 0.0 and t4 > 0.0) or (t5 >= 0.0 and t6 >= 0.0 and t2 >= 0.0 and t8 >= 0.0 and t4 > 0.0) or (t2 == 0.0 and t0 >= 0.0 and t12 >= 0.0)) else goal_reward + (min(max(min(t0, s0, t2, t3, t4), min(t5, s1, t2, t8, t4), (min(t0, t12) if t2 == 0.0 else min(t2, -(t2)))), 0.0) - 1.0)) + _checksum
     for _i in range(_out.shape[0]):
         if _out[_i] != _out[_i]:
@@ -1385,7 +1385,7 @@ def _LCRS_kernel(_p, _v, _vdes, _d, _e, _apost, _goal_reward, A, B, eps, _out):
 
 def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
-    columns = _columns("LCRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward,))
+    columns = _columns("LCRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _LCRS_kernel(*columns, *parameters, out)
@@ -1499,7 +1499,7 @@ def _PBRS_potential_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
 
 def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5). Over arrays of N states; returns an array of N."""
-    columns = _columns("PBRS_potential_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost,))
+    columns = _columns("PBRS_potential_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _PBRS_potential_kernel(*columns, *parameters, out)
@@ -1573,7 +1573,7 @@ def _PBRS_core(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps):
     t6 = t0 - t5
     t8 = -apost
     t12 = (t0 ** 2 - d ** 2) / (2.0 * B) + (A / B + 1.0) * (A / 2.0 * eps ** 2 + t0 * eps) - (e - p)
-    _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12)
+    _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (reward - reward) + (previous_potential - previous_potential)
     if _checksum != _checksum:
         _check_PBRS(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps)
     return reward + 1.0 * max(min(t0, t1, t2, t3, t4), min(t5, t6, t2, t8, t4), (min(t0, t12) if t2 == 0.0 else min(t2, -(t2)))) - previous_potential
@@ -1609,7 +1609,7 @@ def _PBRS_kernel(_p, _v, _vdes, _d, _e, _apost, _reward, _previous_potential, A,
         t6 = t0 - t5
         t8 = -apost
         t12 = (t0 ** 2 - d ** 2) / (2.0 * B) + (A / B + 1.0) * (A / 2.0 * eps ** 2 + t0 * eps) - (e - p)
-        _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12)
+        _checksum = (t0 - t0) + (t1 - t1) + (t2 - t2) + (t3 - t3) + (t4 - t4) + (t5 - t5) + (t6 - t6) + (t8 - t8) + (t12 - t12) + (reward - reward) + (previous_potential - previous_potential)
         _out[_i] = reward + 1.0 * max(min(t0, t1, t2, t3, t4), min(t5, t6, t2, t8, t4), (min(t0, t12) if t2 == 0.0 else min(t2, -(t2)))) - previous_potential + _checksum
     for _i in range(_out.shape[0]):
         if _out[_i] != _out[_i]:
@@ -1619,7 +1619,7 @@ def _PBRS_kernel(_p, _v, _vdes, _d, _e, _apost, _reward, _previous_potential, A,
 
 def PBRS_batch(p, v, vdes, d, e, apost, reward, previous_potential, *, A=3.0, B=3.0, eps=0.1):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N."""
-    columns = _columns("PBRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'reward', 'previous_potential'), (p, v, vdes, d, e, apost, reward, previous_potential,))
+    columns = _columns("PBRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'reward', 'previous_potential'), (p, v, vdes, d, e, apost, reward, previous_potential, ))
     out = np.empty(columns[0].shape[0], dtype=np.float64)
     parameters = (float(A), float(B), float(eps), )
     row = _PBRS_kernel(*columns, *parameters, out)

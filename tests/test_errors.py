@@ -76,9 +76,6 @@ def test_unexpected_character_is_located():
     assert_points_at(error_of(source), source, 2, 15, "$", "unexpected character '$'")
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "compiler bug: for an unexpected character (lark UnexpectedCharacters) the message says "
-    "only \"unexpected character '$'\" and not what was expected (exc.allowed is ignored)"))
 def test_unexpected_character_says_what_was_expected():
     assert "; expected" in str(error_of("state x;\nmonitor m = x $ 0;")).split("\n")[0]
 
@@ -170,10 +167,6 @@ def test_arity_message(source, line, column, text, message):
     assert_points_at(unwrap(caught.value), source, line, column, text, message)
 
 
-@pytest.mark.xfail(strict=True, raises=VisitError, reason=(
-    "compiler bug: MxErrors raised inside the lark Transformer (parse._Builder: arity, unknown "
-    "function, term/formula checks) reach the caller wrapped in lark.exceptions.VisitError, "
-    "which the CLI does not catch (traceback instead of exit 1)"))
 @pytest.mark.parametrize("source, line, column, text, message", ARITY)
 def test_arity_error_is_an_mx_error(source, line, column, text, message):
     assert_points_at(error_of(source), source, line, column, text, message)
@@ -191,14 +184,14 @@ TERM_FORMULA = [
     ("state x;\nmonitor m = x + 1;", 2, 13, "x + 1",
      "a monitor must be a formula, but this is a term"),
     ("state x, y;\nmonitor m = x > 0 & y;", 2, 21, "y",
-     "the right operand of '&' must be a formula, but this is a term"),
-    ("state x;\nmonitor m = !(x);", 2, 15, "x", "the operand of '!' must be a formula"),
+     "a formula is needed here, but this is a term"),  # a bare name: resolve decides
+    ("state x;\nmonitor m = !(x);", 2, 15, "x", "a formula is needed here, but this is a term"),
     ("state x, y;\nmonitor m = x + (y > 0) > 0;", 2, 18, "y > 0",
      "the right operand of '+' must be a term, but this is a formula"),
     ("state x;\nmonitor m = (x > 0) > 1;", 2, 14, "x > 0",
      "the left side of '>' must be a term, but this is a formula"),
     ("state x;\nmonitor m = x > 0;\nscaling c(r) = r if r, r^3 otherwise;", 3, 21, "r",
-     "a case condition must be a formula, but this is a term"),
+     "a formula is needed here, but this is a term"),
     ("state x;\nmonitor m = x > 0;\nscaling c(r) = (r > 0) otherwise;", 3, 17, "r > 0",
      "a case value must be a term, but this is a formula"),
 ]
@@ -211,8 +204,6 @@ def test_term_formula_message(source, line, column, text, message):
     assert_points_at(unwrap(caught.value), source, line, column, text, message)
 
 
-@pytest.mark.xfail(strict=True, raises=VisitError,
-                   reason="compiler bug: see test_arity_error_is_an_mx_error (VisitError)")
 @pytest.mark.parametrize("source, line, column, text, message", TERM_FORMULA)
 def test_term_formula_error_is_an_mx_error(source, line, column, text, message):
     assert_points_at(error_of(source), source, line, column, text, message)
@@ -236,10 +227,6 @@ def test_parameter_division_by_zero():
     assert_points_at(error_of(source), source, 1, 11, "1/0", "parameter p evaluates to inf")
 
 
-@pytest.mark.xfail(strict=True, raises=VisitError, reason=(
-    "compiler bug: a definition naming a formula (`def ok = v > 0;`) cannot be used where a "
-    "formula is needed: parse._Builder._formula treats every unresolved Ref as a term, "
-    "although resolve would expand it to a formula"))
 def test_formula_definition_used_as_formula():
     compiled = compile_text("state v;\ndef ok = v > 0;\nmonitor m = ok & v < 1;", "f.mx")
     assert set(compiled.monitors) == {"m"}
@@ -410,8 +397,6 @@ def test_cli_unknown_parameter_exits_1(capsys):
     assert "unknown parameter(s) C" in capsys.readouterr().err
 
 
-@pytest.mark.xfail(strict=True, raises=VisitError,
-                   reason="compiler bug: see test_arity_error_is_an_mx_error (VisitError)")
 def test_cli_arity_error_exits_1(tmp_path, capsys):
     source = tmp_path / "arity.mx"
     source.write_text("state x, y;\nmonitor m = min(x) > 0;\n", encoding="utf-8")

@@ -145,9 +145,6 @@ def test_unicode_reverse_implication():
     assert sexp(formula("x>0 ← y>0")) == "(-> (> y 0.0) (> x 0.0))"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "compiler bug: ASCII `<-` is never lexed as REVIMPLIES; the contextual lexer always picks "
-    "COMPARE `<` followed by MINUS, so `x>0 <- y>0` is a syntax error (only `←` works)"))
 def test_ascii_reverse_implication():
     assert sexp(formula("x>0 <- y>0")) == "(-> (> y 0.0) (> x 0.0))"
 
@@ -207,10 +204,6 @@ def test_post_state_plus_versus_sum(text, expected):
     assert sexp(formula(text)) == expected
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "compiler bug: `x+ - y` parses as `x + (-y)` (the POSTNAME lookahead rejects `+` followed "
-    "by whitespace and '-'), although `x+ + y` and `x+ * y` are post-state terms; "
-    "`printing.show` prints `xpost - y` as `x+ - y`, which therefore reads back differently"))
 def test_post_state_minus():
     assert sexp(formula("x+ - y > 0")) == "(> (- x+ y) 0.0)"
 

@@ -258,12 +258,6 @@ def test_adaptive_cruise_nan_names_argument(acc):
         acc.margin(*arguments(acc, "acc", state))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "compiler/library bug: distance_preference(r) = exp(-(r - 1.5)^2) underflows to 0.0 for "
-    "r > ~28.8, so Def. 4 (C(r)*r > 0) fails in float64 although the obligation reports "
-    "'proved' (sympy, over the reals); the generated sign tests of every model importing "
-    "scalings.mx fail (test_def4_distance_preference), and here the scaled margin is 0.0 "
-    "where Q = 1 > 0, breaking sign preservation (Def. 5)"))
 def test_distance_preference_keeps_the_sign_far_from_the_boundary(acc):
     assert acc.distance_preference(100.0) * 100.0 > 0.0
     cruising = arguments(acc, "acc", ACC[0][0])     # gap - bd = 42.125

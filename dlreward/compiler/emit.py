@@ -318,6 +318,8 @@ def _function(name, owner, doc, cm, tree, model, scaling_parameters, prelude, re
     for scaling in scalings_used(tree):
         used |= set(scaling_parameters[scaling])
     parameters = tuple(p for p in model.parameters if p in used)
+    for argument in extra:  # goal_reward etc. enter the result, so the checksum too
+        prelude.checks.append((argument, f"{owner}: argument {argument} is NaN or infinite"))
     return Function(name, owner, doc, cm.monitor.arguments, tuple(extra), parameters, result,
                     prelude, body, value)
 

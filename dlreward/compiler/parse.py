@@ -52,7 +52,12 @@ def parse(source: str, filename: str = "<string>") -> ast.Program:
     except lark.exceptions.UnexpectedInput as exc:
         raise _syntax_error(exc, source, filename) from None
     builder = _Builder(filename, source)
-    declarations = builder.transform(tree).children
+    try:
+        declarations = builder.transform(tree).children
+    except lark.exceptions.VisitError as exc:  # lark wraps what the transformer raises
+        if isinstance(exc.orig_exc, MxError):
+            raise exc.orig_exc from None
+        raise
     return ast.Program(filename, source, tuple(declarations))
 
 
@@ -66,7 +71,11 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: s
         what = f"unexpected {found}; expected " + ", ".join(expected[:8])
         length = max(1, len(str(exc.token)))
     elif isinstance(exc, lark.exceptions.UnexpectedCharacters):
+        expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.allowed or ()
+                           if not t.startswith("__")})
         what = f"unexpected character {source[exc.pos_in_stream]!r}"
+        if expected:
+            what += "; expected " + ", ".join(expected[:8])
         length = 1
     else:  # UnexpectedEOF
         what = "unexpected end of file"
@@ -98,7 +107,8 @@ class _Builder(Transformer):
         return node
 
     def _formula(self, node, role: str):
-        if isinstance(node, ast.TERM_TYPES):
+        # a bare name may be a formula definition: `resolve` decides
+        if isinstance(node, ast.TERM_TYPES) and not isinstance(node, ast.Ref):
             raise error_at(f"{role} must be a formula, but this is a term", node.span,
                            self.source)
         return node
