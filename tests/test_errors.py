@@ -5,12 +5,13 @@ traceback, usage errors exit 2, and a failed compile leaves an existing output f
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
 import pytest
-from lark.exceptions import VisitError
 
+import dlreward
 from dlreward.cli import main
 from dlreward.compiler import compile_text
 from dlreward.compiler.errors import MxError
@@ -18,6 +19,30 @@ from dlreward.compiler.errors import MxError
 ROOT = Path(__file__).resolve().parents[1]
 SLC = ROOT / "models" / "slc.mx"
 BASE = "param A = 1;\nstate v, d;\nmonitor m = v >= 0 & d > v;\n"
+
+
+def _compiler_digest() -> str:
+    """sha256 of everything that shapes a generated module: the compiler, its grammar,
+    templates and library, and build.py. The load() cache is keyed by COMPILER_VERSION only,
+    so without this a changed compiler would be tested through stale cached modules."""
+    from dlreward.compiler.parse import grammar_text
+
+    package = Path(dlreward.__file__).resolve().parent
+    digest = hashlib.sha256(grammar_text().encode("utf-8"))
+    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
+                        *package.glob("library/*.mx"), package / "build.py"]):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiler_cache():
+    """Cache generated modules per state of the compiler (reused while it is unchanged)."""
+    from dlreward.build import cache_directory
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("DLREWARD_CACHE", str(cache_directory() / f"tests-{_compiler_digest()}"))
+        yield
 
 
 def error_of(source: str, filename: str = "f.mx") -> MxError:
@@ -38,11 +63,6 @@ def assert_points_at(error, source: str, line: int, column: int, text: str,
     assert caret == "    " + " " * (column - 1) + "^" * len(text), rendered
     for fragment in fragments:
         assert fragment in head, rendered
-
-
-def unwrap(exc):
-    """The user error itself, also where the parser still wraps it in lark's VisitError."""
-    return getattr(exc, "orig_exc", exc)
 
 
 # ------------------------------------------------------------- syntax errors
@@ -160,14 +180,6 @@ ARITY = [
 
 
 @pytest.mark.parametrize("source, line, column, text, message", ARITY)
-def test_arity_message(source, line, column, text, message):
-    # the message itself is right; see the xfail below for how it is raised
-    with pytest.raises(Exception) as caught:
-        compile_text(source, "f.mx")
-    assert_points_at(unwrap(caught.value), source, line, column, text, message)
-
-
-@pytest.mark.parametrize("source, line, column, text, message", ARITY)
 def test_arity_error_is_an_mx_error(source, line, column, text, message):
     assert_points_at(error_of(source), source, line, column, text, message)
 
@@ -195,13 +207,6 @@ TERM_FORMULA = [
     ("state x;\nmonitor m = x > 0;\nscaling c(r) = (r > 0) otherwise;", 3, 17, "r > 0",
      "a case value must be a term, but this is a formula"),
 ]
-
-
-@pytest.mark.parametrize("source, line, column, text, message", TERM_FORMULA)
-def test_term_formula_message(source, line, column, text, message):
-    with pytest.raises(Exception) as caught:
-        compile_text(source, "f.mx")
-    assert_points_at(unwrap(caught.value), source, line, column, text, message)
 
 
 @pytest.mark.parametrize("source, line, column, text, message", TERM_FORMULA)

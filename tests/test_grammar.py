@@ -7,7 +7,9 @@ on `printing.show`, and meaning on one compiled module evaluated at hand-checked
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import pytest
 
@@ -19,6 +21,30 @@ from dlreward.compiler.printing import show
 from dlreward.compiler.resolve import resolve
 
 HEADER = "param A = 2;\nstate x, y, z;\n"
+
+
+def _compiler_digest() -> str:
+    """sha256 of everything that shapes a generated module: the compiler, its grammar,
+    templates and library, and build.py. The load() cache is keyed by COMPILER_VERSION only,
+    so without this a changed compiler would be tested through stale cached modules."""
+    from dlreward.compiler.parse import grammar_text
+
+    package = Path(dlreward.__file__).resolve().parent
+    digest = hashlib.sha256(grammar_text().encode("utf-8"))
+    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
+                        *package.glob("library/*.mx"), package / "build.py"]):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiler_cache():
+    """Cache generated modules per state of the compiler (reused while it is unchanged)."""
+    from dlreward.build import cache_directory
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("DLREWARD_CACHE", str(cache_directory() / f"tests-{_compiler_digest()}"))
+        yield
 
 
 # ------------------------------------------------------------------ helpers
@@ -353,9 +379,6 @@ def test_meaning_of_post_state(grammar_module):
     assert not m.post_verdict(1.0, 2.0, 2.5, 3.0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "compiler bug: a monitor without arguments (`monitor t = true;`) emits `_columns(..., (), "
-    "(,))` in its batch wrapper, a SyntaxError when the generated module is imported"))
 def test_monitor_without_arguments():
     m = dlreward.compile_source("monitor always = true;\nmonitor never = !true;\n",
                                 "no_arguments.mx")

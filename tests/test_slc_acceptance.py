@@ -39,6 +39,30 @@ ROWS = [
 R_G = -0.2
 
 
+def _compiler_digest() -> str:
+    """sha256 of everything that shapes a generated module: the compiler, its grammar,
+    templates and library, and build.py. The load() cache is keyed by COMPILER_VERSION only,
+    so without this a changed compiler would be tested through stale cached modules."""
+    from dlreward.compiler.parse import grammar_text
+
+    package = Path(dlreward.__file__).resolve().parent
+    digest = hashlib.sha256(grammar_text().encode("utf-8"))
+    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
+                        *package.glob("library/*.mx"), package / "build.py"]):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compiler_cache():
+    """Cache generated modules per state of the compiler (reused while it is unchanged)."""
+    from dlreward.build import cache_directory
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("DLREWARD_CACHE", str(cache_directory() / f"tests-{_compiler_digest()}"))
+        yield
+
+
 def close(value, expected):
     """Equal to the issue's figure to 6 significant digits (or 1e-9 absolutely at 0)."""
     return value == pytest.approx(expected, rel=1e-6, abs=1e-9)
@@ -174,11 +198,6 @@ def test_nan_reward_argument_raises_in_batch(slc, columns):
         slc.PBRS_batch(*columns, 0.0, previous)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "compiler bug: the extra float arguments of reward functions (goal_reward; reward, "
-    "previous_potential) are not part of the finiteness checksum, so the scalar LCR/PBRS "
-    "return NaN or ±inf silently (e.g. LCR(..., nan) -> nan, PBRS(..., 0, inf) -> -inf), "
-    "and the batch forms return ±inf silently for an infinite one"))
 @pytest.mark.parametrize("call", [
     lambda m, cols: m.LCR(*GOOD, math.nan),
     lambda m, cols: m.LCR(*GOOD, math.inf),
