@@ -26,7 +26,6 @@ import os
 
 os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported anywhere
 
-import hashlib  # noqa: E402
 import json  # noqa: E402
 import pathlib  # noqa: E402
 import platform  # noqa: E402
@@ -43,10 +42,8 @@ sys.path.insert(0, str(ROOT))  # run from a checkout without installing
 import numba  # noqa: E402
 
 import dlreward  # noqa: E402
-from dlreward.build import cache_directory  # noqa: E402
 from dlreward.compiler import compile_file  # noqa: E402
 from dlreward.compiler.emit import module_source  # noqa: E402
-from dlreward.compiler.parse import grammar_text  # noqa: E402
 
 SLC = ROOT / "models" / "slc.mx"
 RESULTS = ROOT / "benchmarks" / "results_compiler.md"
@@ -63,23 +60,6 @@ TARGETS = {
     "compile_s": 1.0,  # compile without JIT
     "import_s": 0.3,  # import of the cached module
 }
-
-
-# ------------------------------------------------------------------ cache
-
-
-def use_current_compiler_cache() -> None:
-    """Point DLREWARD_CACHE at a directory keyed by the compiler's own code.
-
-    `load()` keys its cache by COMPILER_VERSION, not by the compiler's code, so after a
-    compiler change it would hand back (and this benchmark would time) a stale module.
-    """
-    package = pathlib.Path(dlreward.__file__).resolve().parent
-    digest = hashlib.sha256(grammar_text().encode("utf-8"))
-    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
-                        *package.glob("library/*.mx"), package / "build.py"]):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    os.environ["DLREWARD_CACHE"] = str(cache_directory() / f"bench-{digest.hexdigest()[:16]}")
 
 
 # ----------------------------------------------------------------- states
@@ -251,7 +231,6 @@ def rtamt_ns_per_state(columns) -> float | None:
 
 def main() -> int:
     started = time.perf_counter()
-    use_current_compiler_cache()
     module = dlreward.load(SLC)  # compiles and JITs on first use, then cached
     assert pathlib.Path(module.__file__).read_text(encoding="utf-8") == \
         module_source(compile_file(SLC)), "the cached module is not today's compiler output"

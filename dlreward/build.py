@@ -8,6 +8,7 @@ import the cached file (numba's own cache makes that fast too).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import json
@@ -78,9 +79,25 @@ def import_path(path: Path, name: Optional[str] = None) -> ModuleType:
     return module
 
 
+@functools.lru_cache(maxsize=1)
+def compiler_fingerprint() -> str:
+    """sha256 of everything that shapes a generated module: the compiler passes, the grammar,
+    the templates, the scaling library and this file. Part of the cache key, so that a changed
+    compiler never hands out modules an older one generated (the version alone would)."""
+    from .compiler.parse import grammar_text
+
+    package = Path(__file__).resolve().parent
+    digest = hashlib.sha256(COMPILER_VERSION.encode())
+    digest.update(grammar_text().encode("utf-8"))
+    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
+                        *package.glob("library/*.mx"), package / "build.py"]):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
 def _cache_key(text: str, filename: str, parameters: Optional[dict]) -> str:
     digest = hashlib.sha256()
-    digest.update(COMPILER_VERSION.encode())
+    digest.update(compiler_fingerprint().encode())
     digest.update(json.dumps(sorted((parameters or {}).items())).encode())
     digest.update(text.encode("utf-8"))
     for imported in _imported_texts(text, filename):
@@ -119,9 +136,21 @@ def compile_source(text: str, filename: str = "<string>",
     stem = Path(filename).stem if filename != "<string>" else "source"
     stem = "".join(c if c.isalnum() else "_" for c in stem)
     path = cache_directory() / f"{stem}_{key}.py"
-    if not path.is_file():
-        write_atomically(path, module_source(compile_text(text, filename, parameters)))
+    if path.is_file():
+        try:
+            return import_path(path)
+        except Exception:  # a damaged cache entry (or numba cache): rebuild it once
+            _discard(path)
+    write_atomically(path, module_source(compile_text(text, filename, parameters)))
     return import_path(path)
+
+
+def _discard(path: Path) -> None:
+    """Remove a cached module, numba's cache files for it and its failed import."""
+    sys.modules.pop(path.stem, None)
+    path.unlink(missing_ok=True)
+    for stale in (path.parent / "__pycache__").glob(f"{path.stem}.*"):
+        stale.unlink(missing_ok=True)
 
 
 def load(path, parameters: Optional[dict] = None) -> ModuleType:

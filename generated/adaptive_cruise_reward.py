@@ -72,6 +72,9 @@ REWARDS = {
 SAFETY_REWARDS = {'margin': 'acc'}  # named safety reward -> its monitor
 acc_ATOMS = ('tpost = 0', 'xfpost = xf', 'xlpost = xl', 'gap > 0', '0 <= vf', '0 <= vl', 'apost = -B()', 'vf = 0', 'apost = 0', '-B() <= apost', 'apost <= A()', 'gap > braking_distance', 'vf + apost*ep() <= vmax()', 'abs(vf - vl) > dv()', 'apost != 0')
 
+# Only the public scalar functions are typed eagerly (their entry points must exist at import);
+# helpers, checks and batch kernels compile, or load from numba's cache, on first use, which
+# keeps the import of a cached module short.
 _OPTIONS = dict(cache=True, error_model="numpy")
 
 
@@ -84,7 +87,7 @@ def _fast(dispatcher):
         return dispatcher
 
 
-@njit("float64(float64, int64, int64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _real_root(x, p, q):
     """x^(p/q) over the reals for odd q (the real cube root for p/q = 1/3)."""
     magnitude = abs(x) ** (p / q)
@@ -114,7 +117,7 @@ def _raise_for_row(function, check, columns, parameters, row):
     raise ValueError(f"{function}: row {row}: result is NaN")  # pragma: no cover
 
 
-@njit("float64(float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_strong_penalty(r):
     """strong_penalty(r) = r if r > 0, r^3 otherwise"""
     if r > 0.0:
@@ -131,7 +134,7 @@ def strong_penalty_jit(r):
 strong_penalty = _fast(strong_penalty_jit)
 
 
-@njit("float64(float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_boundary_preference(r):
     """boundary_preference(r) = 1 / r if r > 0, r otherwise"""
     if r > 0.0:
@@ -148,7 +151,7 @@ def boundary_preference_jit(r):
 boundary_preference = _fast(boundary_preference_jit)
 
 
-@njit("float64(float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_distance_preference(r, preferred_distance):
     """distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r > 0, r otherwise"""
     if r > 0.0:
@@ -165,7 +168,7 @@ def distance_preference_jit(r):
 distance_preference = _fast(distance_preference_jit)
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_acc_verdict(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -232,7 +235,7 @@ def _check_acc_verdict(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, v
         raise ValueError('acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
 
 
-@njit("boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _acc_verdict_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -261,7 +264,7 @@ def acc_verdict_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 acc_verdict = _fast(acc_verdict_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, boolean[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _acc_verdict_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -303,7 +306,7 @@ def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_acc_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -370,7 +373,7 @@ def _check_acc_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep
         raise ValueError('acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _acc_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -399,7 +402,7 @@ def acc_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 acc_robustness = _fast(acc_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _acc_robustness_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -442,7 +445,7 @@ def acc_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0,
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_acc_deciding_atom(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -509,7 +512,7 @@ def _check_acc_deciding_atom(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B,
         raise ValueError('acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
 
 
-@njit("int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _acc_deciding_atom_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -598,7 +601,7 @@ def acc_deciding_atom_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 acc_deciding_atom = _fast(acc_deciding_atom_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, int64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _acc_deciding_atom_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -700,7 +703,7 @@ def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -772,7 +775,7 @@ def _check_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distan
         raise ValueError('margin: scaling function distance_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -802,7 +805,7 @@ def margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 margin = _fast(margin_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _margin_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -846,7 +849,7 @@ def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_dist
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -913,7 +916,7 @@ def _check_LCR_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep
         raise ValueError('LCR: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -942,7 +945,7 @@ def LCR_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 LCR_robustness = _fast(LCR_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_robustness_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -985,7 +988,7 @@ def LCR_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0,
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -1052,7 +1055,7 @@ def _check_LCR_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B,
         raise ValueError('LCR: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -1081,7 +1084,7 @@ def LCR_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 LCR_safety_reward = _fast(LCR_safety_reward_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1124,7 +1127,7 @@ def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -1193,7 +1196,7 @@ def _check_LCR(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, A, B, 
         raise ValueError('LCR: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -1222,7 +1225,7 @@ def LCR_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
 LCR = _fast(LCR_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, _goal_reward, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1266,7 +1269,7 @@ def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_margin_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -1338,7 +1341,7 @@ def _check_LCR_margin_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, p
         raise ValueError('LCR_margin: scaling function distance_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_margin_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -1368,7 +1371,7 @@ def LCR_margin_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 LCR_margin_robustness = _fast(LCR_margin_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_margin_robustness_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1412,7 +1415,7 @@ def LCR_margin_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *,
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_margin_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -1484,7 +1487,7 @@ def _check_LCR_margin_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost
         raise ValueError('LCR_margin: scaling function distance_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_margin_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -1514,7 +1517,7 @@ def LCR_margin_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 LCR_margin_safety_reward = _fast(LCR_margin_safety_reward_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_margin_safety_reward_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1558,7 +1561,7 @@ def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost,
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -1632,7 +1635,7 @@ def _check_LCR_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward,
         raise ValueError('LCR_margin: scaling function distance_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, preferred_distance, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -1662,7 +1665,7 @@ def LCR_margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
 LCR_margin = _fast(LCR_margin_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_margin_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, _goal_reward, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1707,7 +1710,7 @@ def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, 
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_PBRS_potential(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -1779,7 +1782,7 @@ def _check_PBRS_potential(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferre
         raise ValueError('PBRS: scaling function distance_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_potential_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -1809,7 +1812,7 @@ def PBRS_potential_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 PBRS_potential = _fast(PBRS_potential_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_potential_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1853,7 +1856,7 @@ def PBRS_potential_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, prefer
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_PBRS(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(xf):
@@ -1929,7 +1932,7 @@ def _check_PBRS(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_p
         raise ValueError('PBRS: scaling function distance_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, preferred_distance, A, B, ep, vmax, dv):
     t0 = tpost
     t1 = xfpost - xf
@@ -1959,7 +1962,7 @@ def PBRS_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_pote
 PBRS = _fast(PBRS_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_kernel(_xf, _vf, _xl, _vl, _xfpost, _xlpost, _apost, _tpost, _reward, _previous_potential, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):

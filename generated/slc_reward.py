@@ -64,6 +64,9 @@ REWARDS = {
 SAFETY_REWARDS = {'speed_emphasis': 'slc'}  # named safety reward -> its monitor
 slc_ATOMS = ('0 <= v', 'v <= vdes', '-B <= a+', 'a+ <= A', 'e - p > S', '0 <= vdes', 'vdes <= v', '-B <= a+', 'a+ <= 0', 'e - p > S', '0 <= v', 'a+ = -B', 'e - p <= S')
 
+# Only the public scalar functions are typed eagerly (their entry points must exist at import);
+# helpers, checks and batch kernels compile, or load from numba's cache, on first use, which
+# keeps the import of a cached module short.
 _OPTIONS = dict(cache=True, error_model="numpy")
 
 
@@ -76,7 +79,7 @@ def _fast(dispatcher):
         return dispatcher
 
 
-@njit("float64(float64, int64, int64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _real_root(x, p, q):
     """x^(p/q) over the reals for odd q (the real cube root for p/q = 1/3)."""
     magnitude = abs(x) ** (p / q)
@@ -106,7 +109,7 @@ def _raise_for_row(function, check, columns, parameters, row):
     raise ValueError(f"{function}: row {row}: result is NaN")  # pragma: no cover
 
 
-@njit("float64(float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_C1(r):
     """C1(r) = r if r > 0, r^(1 / 3) if 0 >= r & r > -1, r^3 otherwise"""
     if r > 0.0:
@@ -125,7 +128,7 @@ def C1_jit(r):
 C1 = _fast(C1_jit)
 
 
-@njit("float64(float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_C2(r):
     """C2(r) = r if r > 0, r^3 if 0 >= r & r > -1, r^(1 / 3) otherwise"""
     if r > 0.0:
@@ -144,7 +147,7 @@ def C2_jit(r):
 C2 = _fast(C2_jit)
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_slc_verdict(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -194,7 +197,7 @@ def _check_slc_verdict(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('slc: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _slc_verdict_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -220,7 +223,7 @@ def slc_verdict_jit(p, v, vdes, d, e, apost):
 slc_verdict = _fast(slc_verdict_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, boolean[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _slc_verdict_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -257,7 +260,7 @@ def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_slc_robustness(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -307,7 +310,7 @@ def _check_slc_robustness(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('slc: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _slc_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -333,7 +336,7 @@ def slc_robustness_jit(p, v, vdes, d, e, apost):
 slc_robustness = _fast(slc_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _slc_robustness_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -371,7 +374,7 @@ def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_slc_deciding_atom(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -421,7 +424,7 @@ def _check_slc_deciding_atom(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('slc: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("int64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _slc_deciding_atom_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -480,7 +483,7 @@ def slc_deciding_atom_jit(p, v, vdes, d, e, apost):
 slc_deciding_atom = _fast(slc_deciding_atom_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, int64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _slc_deciding_atom_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -550,7 +553,7 @@ def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_speed_emphasis(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -606,7 +609,7 @@ def _check_speed_emphasis(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('speed_emphasis: scaling function C2 gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _speed_emphasis_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -634,7 +637,7 @@ def speed_emphasis_jit(p, v, vdes, d, e, apost):
 speed_emphasis = _fast(speed_emphasis_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _speed_emphasis_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -674,7 +677,7 @@ def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_robustness(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -724,7 +727,7 @@ def _check_LCR_robustness(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('LCR: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -750,7 +753,7 @@ def LCR_robustness_jit(p, v, vdes, d, e, apost):
 LCR_robustness = _fast(LCR_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_robustness_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -788,7 +791,7 @@ def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_safety_reward(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -838,7 +841,7 @@ def _check_LCR_safety_reward(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('LCR: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -864,7 +867,7 @@ def LCR_safety_reward_jit(p, v, vdes, d, e, apost):
 LCR_safety_reward = _fast(LCR_safety_reward_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -902,7 +905,7 @@ def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -954,7 +957,7 @@ def _check_LCR(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
         raise ValueError('LCR: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -980,7 +983,7 @@ def LCR_jit(p, v, vdes, d, e, apost, goal_reward):
 LCR = _fast(LCR_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_kernel(_p, _v, _vdes, _d, _e, _apost, _goal_reward, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1019,7 +1022,7 @@ def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCRS_robustness(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -1075,7 +1078,7 @@ def _check_LCRS_robustness(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('LCRS: scaling function C2 gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCRS_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -1103,7 +1106,7 @@ def LCRS_robustness_jit(p, v, vdes, d, e, apost):
 LCRS_robustness = _fast(LCRS_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCRS_robustness_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1143,7 +1146,7 @@ def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCRS_safety_reward(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -1199,7 +1202,7 @@ def _check_LCRS_safety_reward(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('LCRS: scaling function C2 gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCRS_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -1227,7 +1230,7 @@ def LCRS_safety_reward_jit(p, v, vdes, d, e, apost):
 LCRS_safety_reward = _fast(LCRS_safety_reward_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCRS_safety_reward_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1267,7 +1270,7 @@ def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCRS(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -1325,7 +1328,7 @@ def _check_LCRS(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
         raise ValueError('LCRS: scaling function C2 gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCRS_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -1353,7 +1356,7 @@ def LCRS_jit(p, v, vdes, d, e, apost, goal_reward):
 LCRS = _fast(LCRS_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCRS_kernel(_p, _v, _vdes, _d, _e, _apost, _goal_reward, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1394,7 +1397,7 @@ def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_PBRS_potential(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -1444,7 +1447,7 @@ def _check_PBRS_potential(p, v, vdes, d, e, apost, A, B, eps):
         raise ValueError('PBRS: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_potential_core(p, v, vdes, d, e, apost, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -1470,7 +1473,7 @@ def PBRS_potential_jit(p, v, vdes, d, e, apost):
 PBRS_potential = _fast(PBRS_potential_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_potential_kernel(_p, _v, _vdes, _d, _e, _apost, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1508,7 +1511,7 @@ def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_PBRS(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(p):
@@ -1562,7 +1565,7 @@ def _check_PBRS(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps):
         raise ValueError('PBRS: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_core(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps):
     t0 = v
     t1 = vdes - t0
@@ -1588,7 +1591,7 @@ def PBRS_jit(p, v, vdes, d, e, apost, reward, previous_potential):
 PBRS = _fast(PBRS_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_kernel(_p, _v, _vdes, _d, _e, _apost, _reward, _previous_potential, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):

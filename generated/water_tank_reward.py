@@ -70,6 +70,9 @@ REWARDS = {
 SAFETY_REWARDS = {'cubed': 'ctrl', 'level': 'ctrl'}  # named safety reward -> its monitor
 ctrl_ATOMS = ('xpost = x', 'tpost = 0', '0 <= x', 'x <= m()', 'abs(fpost) <= fmax()', 'fpost = 0', '-x/ep() <= fpost', 'fpost <= (m() - x)/ep()', 'fpost != f', 't >= dwell()')
 
+# Only the public scalar functions are typed eagerly (their entry points must exist at import);
+# helpers, checks and batch kernels compile, or load from numba's cache, on first use, which
+# keeps the import of a cached module short.
 _OPTIONS = dict(cache=True, error_model="numpy")
 
 
@@ -82,7 +85,7 @@ def _fast(dispatcher):
         return dispatcher
 
 
-@njit("float64(float64, int64, int64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _real_root(x, p, q):
     """x^(p/q) over the reals for odd q (the real cube root for p/q = 1/3)."""
     magnitude = abs(x) ** (p / q)
@@ -112,7 +115,7 @@ def _raise_for_row(function, check, columns, parameters, row):
     raise ValueError(f"{function}: row {row}: result is NaN")  # pragma: no cover
 
 
-@njit("float64(float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_strong_penalty(r):
     """strong_penalty(r) = r if r > 0, r^3 otherwise"""
     if r > 0.0:
@@ -129,7 +132,7 @@ def strong_penalty_jit(r):
 strong_penalty = _fast(strong_penalty_jit)
 
 
-@njit("float64(float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_boundary_preference(r):
     """boundary_preference(r) = 1 / r if r > 0, r otherwise"""
     if r > 0.0:
@@ -146,7 +149,7 @@ def boundary_preference_jit(r):
 boundary_preference = _fast(boundary_preference_jit)
 
 
-@njit("float64(float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _scaling_distance_preference(r, preferred_distance):
     """distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r > 0, r otherwise"""
     if r > 0.0:
@@ -163,7 +166,7 @@ def distance_preference_jit(r):
 distance_preference = _fast(distance_preference_jit)
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_ctrl_verdict(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -218,7 +221,7 @@ def _check_ctrl_verdict(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('ctrl: atom 9 (t >= dwell()) is NaN or infinite')
 
 
-@njit("boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _ctrl_verdict_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -245,7 +248,7 @@ def ctrl_verdict_jit(x, f, t, xpost, fpost, tpost):
 ctrl_verdict = _fast(ctrl_verdict_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, boolean[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _ctrl_verdict_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -283,7 +286,7 @@ def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_ctrl_robustness(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -338,7 +341,7 @@ def _check_ctrl_robustness(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('ctrl: atom 9 (t >= dwell()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _ctrl_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -365,7 +368,7 @@ def ctrl_robustness_jit(x, f, t, xpost, fpost, tpost):
 ctrl_robustness = _fast(ctrl_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _ctrl_robustness_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -404,7 +407,7 @@ def ctrl_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_ctrl_deciding_atom(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -459,7 +462,7 @@ def _check_ctrl_deciding_atom(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('ctrl: atom 9 (t >= dwell()) is NaN or infinite')
 
 
-@njit("int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _ctrl_deciding_atom_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -524,7 +527,7 @@ def ctrl_deciding_atom_jit(x, f, t, xpost, fpost, tpost):
 ctrl_deciding_atom = _fast(ctrl_deciding_atom_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, int64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _ctrl_deciding_atom_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -600,7 +603,7 @@ def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fm
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_cubed(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -658,7 +661,7 @@ def _check_cubed(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('cubed: scaling function strong_penalty gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _cubed_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -686,7 +689,7 @@ def cubed_jit(x, f, t, xpost, fpost, tpost):
 cubed = _fast(cubed_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _cubed_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -726,7 +729,7 @@ def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_level(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -793,7 +796,7 @@ def _check_level(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('level: scaling function boundary_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _level_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -824,7 +827,7 @@ def level_jit(x, f, t, xpost, fpost, tpost):
 level = _fast(level_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _level_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -867,7 +870,7 @@ def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_robustness(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -922,7 +925,7 @@ def _check_LCR_robustness(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('LCR: atom 9 (t >= dwell()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -949,7 +952,7 @@ def LCR_robustness_jit(x, f, t, xpost, fpost, tpost):
 LCR_robustness = _fast(LCR_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_robustness_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -988,7 +991,7 @@ def LCR_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_safety_reward(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -1043,7 +1046,7 @@ def _check_LCR_safety_reward(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('LCR: atom 9 (t >= dwell()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -1070,7 +1073,7 @@ def LCR_safety_reward_jit(x, f, t, xpost, fpost, tpost):
 LCR_safety_reward = _fast(LCR_safety_reward_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1109,7 +1112,7 @@ def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fma
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -1166,7 +1169,7 @@ def _check_LCR(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
         raise ValueError('LCR: atom 9 (t >= dwell()) is NaN or infinite')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -1193,7 +1196,7 @@ def LCR_jit(x, f, t, xpost, fpost, tpost, goal_reward):
 LCR = _fast(LCR_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_kernel(_x, _f, _t, _xpost, _fpost, _tpost, _goal_reward, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1233,7 +1236,7 @@ def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_strong_robustness(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -1291,7 +1294,7 @@ def _check_LCR_strong_robustness(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwel
         raise ValueError('LCR_strong: scaling function strong_penalty gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_strong_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -1319,7 +1322,7 @@ def LCR_strong_robustness_jit(x, f, t, xpost, fpost, tpost):
 LCR_strong_robustness = _fast(LCR_strong_robustness_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_strong_robustness_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1359,7 +1362,7 @@ def LCR_strong_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0,
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_strong_safety_reward(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -1417,7 +1420,7 @@ def _check_LCR_strong_safety_reward(x, f, t, xpost, fpost, tpost, m, ep, fmax, d
         raise ValueError('LCR_strong: scaling function strong_penalty gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_strong_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -1445,7 +1448,7 @@ def LCR_strong_safety_reward_jit(x, f, t, xpost, fpost, tpost):
 LCR_strong_safety_reward = _fast(LCR_strong_safety_reward_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_strong_safety_reward_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1485,7 +1488,7 @@ def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_LCR_strong(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -1545,7 +1548,7 @@ def _check_LCR_strong(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dw
         raise ValueError('LCR_strong: scaling function strong_penalty gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_strong_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -1573,7 +1576,7 @@ def LCR_strong_jit(x, f, t, xpost, fpost, tpost, goal_reward):
 LCR_strong = _fast(LCR_strong_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _LCR_strong_kernel(_x, _f, _t, _xpost, _fpost, _tpost, _goal_reward, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1614,7 +1617,7 @@ def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_PBRS_potential(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -1681,7 +1684,7 @@ def _check_PBRS_potential(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         raise ValueError('PBRS: scaling function boundary_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_potential_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -1712,7 +1715,7 @@ def PBRS_potential_jit(x, f, t, xpost, fpost, tpost):
 PBRS_potential = _fast(PBRS_potential_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_potential_kernel(_x, _f, _t, _xpost, _fpost, _tpost, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):
@@ -1755,7 +1758,7 @@ def PBRS_potential_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2
     return out
 
 
-@njit("void(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _check_PBRS(x, f, t, xpost, fpost, tpost, reward, previous_potential, m, ep, fmax, dwell):
     """Raise ValueError naming the first non-finite argument, parameter, atom or scaling."""
     if not np.isfinite(x):
@@ -1826,7 +1829,7 @@ def _check_PBRS(x, f, t, xpost, fpost, tpost, reward, previous_potential, m, ep,
         raise ValueError('PBRS: scaling function boundary_preference gave NaN or infinity')
 
 
-@njit("float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_core(x, f, t, xpost, fpost, tpost, reward, previous_potential, m, ep, fmax, dwell):
     t0 = xpost - x
     t1 = tpost
@@ -1857,7 +1860,7 @@ def PBRS_jit(x, f, t, xpost, fpost, tpost, reward, previous_potential):
 PBRS = _fast(PBRS_jit)
 
 
-@njit("int64(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])", **_OPTIONS)
+@njit(**_OPTIONS)
 def _PBRS_kernel(_x, _f, _t, _xpost, _fpost, _tpost, _reward, _previous_potential, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in range(_out.shape[0]):

@@ -7,9 +7,7 @@ on `printing.show`, and meaning on one compiled module evaluated at hand-checked
 
 from __future__ import annotations
 
-import hashlib
 import math
-from pathlib import Path
 
 import pytest
 
@@ -21,30 +19,6 @@ from dlreward.compiler.printing import show
 from dlreward.compiler.resolve import resolve
 
 HEADER = "param A = 2;\nstate x, y, z;\n"
-
-
-def _compiler_digest() -> str:
-    """sha256 of everything that shapes a generated module: the compiler, its grammar,
-    templates and library, and build.py. The load() cache is keyed by COMPILER_VERSION only,
-    so without this a changed compiler would be tested through stale cached modules."""
-    from dlreward.compiler.parse import grammar_text
-
-    package = Path(dlreward.__file__).resolve().parent
-    digest = hashlib.sha256(grammar_text().encode("utf-8"))
-    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
-                        *package.glob("library/*.mx"), package / "build.py"]):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:16]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def compiler_cache():
-    """Cache generated modules per state of the compiler (reused while it is unchanged)."""
-    from dlreward.build import cache_directory
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("DLREWARD_CACHE", str(cache_directory() / f"tests-{_compiler_digest()}"))
-        yield
 
 
 # ------------------------------------------------------------------ helpers
@@ -386,15 +360,27 @@ def test_monitor_without_arguments():
     assert not m.never_verdict() and m.never_robustness() == -math.inf
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "compiler bug (grammar, LALR shift/reduce): a component-wise safety written inline in a "
-    "reward with options, `potential_shaping(Q(m) with C on {x}, gamma = 1)`, is a syntax "
-    "error (`expected 'on'` at `=`); only a named `safety` or parentheses work"))
 def test_componentwise_inline_in_reward_with_options():
     source = (HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
               "monitor m = x > 0;\n"
-              "reward R = potential_shaping(Q(m) with C on {x}, gamma = 1);\n")
-    parse(source, "inline.mx")
+              "reward R = potential_shaping(Q(m) with C on {x}, gamma = 0.5);\n")
+    reward = resolve(parse(source, "inline.mx")).rewards["R"]
+    assert reward.options["gamma"] == 0.5
+    assert [rule.scaling for rule in reward.safety.rules] == ["C"]
+    assert reward.safety.rules[0].variables == frozenset({"x"})
+
+
+@pytest.mark.parametrize("call, message", [
+    ("potential_shaping(Q(m), C on {x})", "'C on ...' needs 'with'"),
+    ("potential_shaping(Q(m) with C on {x}, gamma = 1, C on {x})",
+     "scale rules must come before the options"),
+])
+def test_scale_rules_in_a_reward_call_are_checked(call, message):
+    source = (HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
+              "monitor m = x > 0;\n"
+              f"reward R = {call};\n")
+    with pytest.raises(MxError, match=message):
+        parse(source, "rules.mx")
 
 
 def test_componentwise_in_parentheses_inside_reward():

@@ -7,7 +7,6 @@ the comments.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from pathlib import Path
 
@@ -22,30 +21,6 @@ ROOT = Path(__file__).resolve().parents[1]
 WATER_TANK = ROOT / "models" / "water_tank.mx"
 ADAPTIVE_CRUISE = ROOT / "models" / "adaptive_cruise.mx"
 R_G = -0.2
-
-
-def _compiler_digest() -> str:
-    """sha256 of everything that shapes a generated module: the compiler, its grammar,
-    templates and library, and build.py. The load() cache is keyed by COMPILER_VERSION only,
-    so without this a changed compiler would be tested through stale cached modules."""
-    from dlreward.compiler.parse import grammar_text
-
-    package = Path(dlreward.__file__).resolve().parent
-    digest = hashlib.sha256(grammar_text().encode("utf-8"))
-    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
-                        *package.glob("library/*.mx"), package / "build.py"]):
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:16]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def compiler_cache():
-    """Cache generated modules per state of the compiler (reused while it is unchanged)."""
-    from dlreward.build import cache_directory
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("DLREWARD_CACHE", str(cache_directory() / f"tests-{_compiler_digest()}"))
-        yield
 
 
 @pytest.fixture(scope="module")

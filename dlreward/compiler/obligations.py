@@ -41,7 +41,7 @@ import sympy
 from sympy import S
 
 from . import ast
-from .errors import MxError, error_at
+from .errors import error_at
 from .terms import evaluate, rational_exponent
 
 PROOF_SECONDS = 2.0  # the time sympy gets per scaling function before we fall back to sampling

@@ -26,6 +26,7 @@ _TERMINAL_NAMES = {
     "DIVIDE": "'/'", "POWER": "'^'", "AND": "'&'", "OR": "'|'", "NOT": "'!'",
     "IMPLIES": "'->'", "REVIMPLIES": "'<-'", "IFF": "'<->'", "TRUE": "'true'",
     "FALSE": "'false'", "REWARD_KIND": "logical_constraint or potential_shaping",
+    "$END": "end of file",
 }
 
 _FUNCTIONS = {"min": (2, None), "max": (2, None), "abs": (1, 1), "exp": (1, 1)}
@@ -68,14 +69,14 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: s
         found = "end of file" if exc.token.type == "$END" else repr(str(exc.token))
         expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.accepts
                            if not t.startswith("__")})
-        what = f"unexpected {found}; expected " + ", ".join(expected[:8])
+        what = f"unexpected {found}; expected " + ", ".join(expected)
         length = max(1, len(str(exc.token)))
     elif isinstance(exc, lark.exceptions.UnexpectedCharacters):
         expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.allowed or ()
                            if not t.startswith("__")})
         what = f"unexpected character {source[exc.pos_in_stream]!r}"
         if expected:
-            what += "; expected " + ", ".join(expected[:8])
+            what += "; expected " + ", ".join(expected)
         length = 1
     else:  # UnexpectedEOF
         what = "unexpected end of file"
@@ -255,8 +256,26 @@ class _Builder(Transformer):
         return (str(tok), self._term(value, f"option {tok}"), self._span(tok))
 
     def reward_call(self, meta, children):
-        kind, safety, *options = children
-        return (str(kind), safety, tuple(options), self._span(kind))
+        kind, safety, *items = children
+        stray = [i for i in items if isinstance(i, ast.ScaleRule)]
+        if stray:
+            raise error_at(f"'{stray[0].scaling} on ...' needs 'with' after the safety reward",
+                           stray[0].span, self.source)
+        return (str(kind), safety, tuple(items), self._span(kind))
+
+    def reward_call_with(self, meta, children):
+        """`kind(R_S with C1 on ..., C2 on ..., option = value, ...)`: rules, then options."""
+        kind, safety, *items = children
+        options = [i for i in items if not isinstance(i, ast.ScaleRule)]
+        count = next((n for n, i in enumerate(items) if not isinstance(i, ast.ScaleRule)),
+                     len(items))
+        late = [i for i in items[count:] if isinstance(i, ast.ScaleRule)]
+        if late:
+            raise error_at("scale rules must come before the options", late[0].span,
+                           self.source)
+        rules = tuple(items[:count])
+        return (str(kind), ast.Componentwise(safety, rules, self._span(meta)), tuple(options),
+                self._span(kind))
 
     def name_list(self, meta, children):
         return tuple(children)

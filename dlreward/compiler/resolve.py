@@ -255,17 +255,23 @@ class _Resolver:
             raise self._error(f"{role} evaluates to {value}", term.span)
         return value
 
+    # The errors point at the text as written here: for a definition, its use, not its body.
     def term(self, node):
-        node = self._bind(node)
-        if isinstance(node, ast.FORMULA_TYPES):
-            raise self._error("a term is needed here, but this is a formula", node.span)
-        return node
+        bound = self._bind(node)
+        if isinstance(bound, ast.FORMULA_TYPES):
+            raise self._error(f"a term is needed here, but {self._what(node)} is a formula",
+                              node.span)
+        return bound
 
     def formula(self, node):
-        node = self._bind(node)
-        if isinstance(node, ast.TERM_TYPES):
-            raise self._error("a formula is needed here, but this is a term", node.span)
-        return node
+        bound = self._bind(node)
+        if isinstance(bound, ast.TERM_TYPES):
+            raise self._error(f"a formula is needed here, but {self._what(node)} is a term",
+                              node.span)
+        return bound
+
+    def _what(self, node) -> str:
+        return f"'{node.name}'" if isinstance(node, ast.Ref) else "this"
 
     @singledispatchmethod
     def _bind(self, node):
