@@ -48,8 +48,10 @@ def write_atomically(path: Path, text: str) -> None:
 
 
 def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
-                     parameters: Optional[dict] = None) -> None:
-    """`dlreward compile`: both texts are generated before either file is written."""
+                     parameters: Optional[dict] = None):
+    """`dlreward compile`: both texts are generated before either file is written.
+
+    Returns the `Compiled` model (for its proof obligations)."""
     from .compiler.signtest import test_source
 
     compiled = compile_file(source, parameters)
@@ -58,6 +60,7 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
     write_atomically(output, module_text)
     if test is not None:
         write_atomically(test, test_text)
+    return compiled
 
 
 def import_path(path: Path, name: Optional[str] = None) -> ModuleType:

@@ -39,9 +39,11 @@ def _assignments(pairs, option: str) -> dict:
 def cmd_compile(args) -> int:
     from .build import compile_to_files
 
-    compile_to_files(Path(args.file), Path(args.output),
-                     Path(args.test) if args.test else None,
-                     _assignments(args.param, "--param"))
+    compiled = compile_to_files(Path(args.file), Path(args.output),
+                                Path(args.test) if args.test else None,
+                                _assignments(args.param, "--param"))
+    for obligation in compiled.obligations.values():
+        print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
     print(f"wrote {args.output}" + (f" and {args.test}" if args.test else ""))
     return 0
 
