@@ -20,6 +20,7 @@ import jinja2
 
 from . import COMPILER_VERSION, Compiled, ast
 from .printing import PythonPrinter, show
+from .resolve import free_symbols
 from .rewards import scalings_used
 
 
@@ -105,21 +106,21 @@ class Prelude:
 def prelude_for(tree, normal, atoms: tuple, tolerance, scaling_parameters, owner) -> Prelude:
     """Temporaries for every atom of `normal` (and θ of guards) and every scaled node."""
     prelude = Prelude(tolerance, scaling_parameters)
-    for atom in _atoms(normal):
+    for atom in atoms_of(normal):
         prelude.atom(atom.theta, atom.atom_id, atoms[atom.atom_id], owner)
     for node in _scaled_nodes(tree):  # inner first, so operands have their temporaries
         prelude.scale(node, owner)
     return prelude
 
 
-def _atoms(formula):
+def atoms_of(formula):
     if isinstance(formula, ast.Atom):
         yield formula
     elif isinstance(formula, (ast.And, ast.Or)):
         for part in formula.parts:
-            yield from _atoms(part)
+            yield from atoms_of(part)
     elif isinstance(formula, ast.Not):
-        yield from _atoms(formula.operand)
+        yield from atoms_of(formula.operand)
 
 
 def _scaled_nodes(tree):
@@ -276,19 +277,7 @@ def _scaling_parameters(function: ast.ScalingFunction, model) -> tuple:
 
 
 def _parameters_in(node) -> set:
-    found = set()
-
-    def walk(n):
-        if isinstance(n, ast.Param):
-            found.add(n.name)
-        elif hasattr(n, "__dataclass_fields__"):
-            for name in n.__dataclass_fields__:
-                value = getattr(n, name)
-                for child in value if isinstance(value, tuple) else (value,):
-                    walk(child)
-
-    walk(node)
-    return found
+    return {name for name, post in free_symbols(node) if post is None}
 
 
 def _functions(compiled: Compiled, scaling_parameters: dict) -> list:
@@ -395,7 +384,7 @@ def _penalty_text(reward) -> str:
 # ---------------------------------------------------------------- module
 
 
-def _environment() -> jinja2.Environment:
+def template_environment() -> jinja2.Environment:
     environment = jinja2.Environment(
         loader=jinja2.PackageLoader("dlreward", "templates"), undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
@@ -420,7 +409,7 @@ def module_source(compiled: Compiled) -> str:
     rewards = [dict(name=name, kind=r.kind, monitor=r.monitor, formula=r.formula,
                     delta=r.delta, gamma=r.gamma, safety=show(r.safety))
                for name, r in compiled.rewards.items()]
-    return _environment().get_template("module.py.j2").render(
+    return template_environment().get_template("module.py.j2").render(
         version=COMPILER_VERSION, source_name=compiled.source_name,
         sha256=compiled.source_sha256, parameters=model.parameters,
         tolerance=model.tolerance, scalings=scalings, monitors=monitors, rewards=rewards,

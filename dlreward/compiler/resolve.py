@@ -164,7 +164,7 @@ class _Resolver:
         self._declare(decl.name, "monitor", decl.span)
         formula = self.formula(decl.value)
         formula, atoms = _number_atoms(formula, self.sources)
-        used = _free_symbols(formula)
+        used = free_symbols(formula)
         pre = tuple(n for n in self.state if (n, False) in used)
         post = tuple(n for n in self.state if (n, True) in used)
         params = tuple(n for n in self.parameters if (n, None) in used)
@@ -391,7 +391,7 @@ def _number_atoms(formula, sources: dict):
     return walk(formula), tuple(atoms)
 
 
-def _free_symbols(node) -> set:
+def free_symbols(node) -> set:
     """{(var, post)} for state variables and {(param, None)} for parameters under `node`."""
     found = set()
 
@@ -413,7 +413,7 @@ def _free_symbols(node) -> set:
 
 def free_variables(term) -> frozenset:
     """FV(f) of Def. 5: the state variables (pre and post) of a term, by name."""
-    return frozenset(name for name, post in _free_symbols(term) if post is not None)
+    return frozenset(name for name, post in free_symbols(term) if post is not None)
 
 
 def _evaluate(term, parameters: dict) -> Optional[float]:

@@ -20,7 +20,7 @@ from pathlib import Path
 import sympy
 
 from . import COMPILER_VERSION, Compiled, ast
-from .emit import _atoms, _environment
+from .emit import atoms_of, template_environment
 from .terms import rational_exponent, variables
 
 _MAX_TIGHT = 60  # tight-state generators per monitor, to keep the test quick
@@ -68,7 +68,7 @@ def _solutions(theta, argument: str, parameters: dict) -> list:
 
 def _tight_generators(cm, parameters: dict) -> list:
     """(description, [(argument, expression), ...]) rows to overwrite for boundary states."""
-    atoms = {a.atom_id: a for a in _atoms(cm.normal)}
+    atoms = {a.atom_id: a for a in atoms_of(cm.normal)}
     singles = []
     for atom in atoms.values():
         for argument in dict.fromkeys(v.argument for v in variables(atom.theta)):
@@ -144,7 +144,7 @@ def test_source(compiled: Compiled, module_path, test_path) -> str:
                       function=r["name"] + ("_robustness" if r["kind"] == "logical_constraint"
                                             else "_potential"))
                  for r in rewards]
-    return _environment().get_template("signtest.py.j2").render(
+    return template_environment().get_template("signtest.py.j2").render(
         version=COMPILER_VERSION, source_name=compiled.source_name,
         sha256=compiled.source_sha256, module_path=Path(relative).as_posix(),
         monitors=monitors, scalings=scalings, safeties=safeties, rewards=rewards)
