@@ -1,0 +1,18 @@
+"""The paper's experiment (Sect. 5), end to end: reward wrappers, training, evaluation, figures.
+
+Reading order:
+
+1. `mapping.py`: variable mappings, environment states s0/s1 -> monitor arguments, as data
+   (`dlreward/mappings/configuration1.json`, `configuration2.json`).
+2. `wrappers.py`: Gymnasium wrappers that record the monitor (verdict, Q, deciding atom) and apply
+   the logical constraint reward (Def. 3) or potential-based shaping (Example 5); vector versions
+   on the generated `*_batch` functions.
+3. `agents.py`: the five agents (baseline, LCR(1), LCR(2), LCRS(2), PBRS(2)) and their
+   environments.
+4. `config.py`: every hyperparameter in one dataclass, `TrainConfig`.
+5. `train.py`: SAC training with periodic evaluation and resumable checkpoints.
+6. `evaluate.py`: the metrics of Sect. 5; `report.py`: Fig. 4, 5a, 5b and the table;
+   `sweep.py`: agents x seeds in parallel; `commands.py`: the command line.
+
+See docs/experiments.md.
+"""

@@ -1,0 +1,106 @@
+"""The five agents of the paper's evaluation (Sect. 5) and the environments they train on.
+
+| agent | reward trained on | mapping | learning rate |
+|---|---|---|---|
+| baseline | reward (2) of LongiControl | (configuration1, recorded only) | 1e-4 |
+| lcr1 | LCR: (2) with r_safe replaced by Def. 3, R_S = min(0, Q(slc)) - 1 | configuration1 | 1e-5 |
+| lcr2 | LCR | configuration2 | 1e-5 |
+| lcrs2 | LCRS: LCR with the component-wise scaling of Example 4 | configuration2 | 1e-5 |
+| pbrs2 | PBRS: (2) + γΦ(s') - Φ(s), Φ = Q(slc) (Example 5) | configuration2 | 1e-5 |
+
+`reward` names a reward of the compiled model (`models/slc.mx`: LCR, LCRS, PBRS); the wrapper
+that applies it is chosen by the reward's kind (`REWARDS[reward]["kind"]`), so a model with other
+rewards needs no code here, only a row in `AGENTS`. Every environment also records the monitor's
+verdict, Q and deciding atom (`RecordMonitor`), the baseline agent's included, so that all agents
+are scored alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Optional
+
+import gymnasium as gym
+from gymnasium.vector import SyncVectorEnv
+
+from dlreward.experiments.mapping import load_mapping
+from dlreward.experiments.wrappers import (
+    LogicalConstraintReward,
+    PotentialShaping,
+    RecordMonitor,
+    VectorLogicalConstraintReward,
+    VectorPotentialShaping,
+    VectorRecordMonitor,
+    load_reward_module,
+)
+
+if TYPE_CHECKING:
+    from dlreward.experiments.config import TrainConfig
+
+
+@dataclass(frozen=True)
+class Agent:
+    name: str                 # command-line name
+    label: str                # as in the paper's figures
+    reward: Optional[str]     # reward of the compiled model; None: the baseline reward (2)
+    mapping: str              # named variable mapping (dlreward/mappings/)
+    learning_rate: float
+
+
+AGENTS = {
+    agent.name: agent
+    for agent in (
+        Agent("baseline", "Baseline", None, "configuration1", 1e-4),
+        Agent("lcr1", "LCR(1)", "LCR", "configuration1", 1e-5),
+        Agent("lcr2", "LCR(2)", "LCR", "configuration2", 1e-5),
+        Agent("lcrs2", "LCRS(2)", "LCRS", "configuration2", 1e-5),
+        Agent("pbrs2", "PBRS(2)", "PBRS", "configuration2", 1e-5),
+    )
+}
+
+REWARD_WRAPPERS = {
+    "logical_constraint": LogicalConstraintReward,
+    "potential_shaping": PotentialShaping,
+}
+VECTOR_REWARD_WRAPPERS = {
+    "logical_constraint": VectorLogicalConstraintReward,
+    "potential_shaping": VectorPotentialShaping,
+}
+
+
+def _reward_options(kind: str, config: "TrainConfig") -> dict:
+    return {"gamma": config.pbrs_gamma} if kind == "potential_shaping" else {}
+
+
+def _make_base_env(config: "TrainConfig") -> gym.Env:
+    options = {} if config.max_episode_steps is None else {
+        "max_episode_steps": config.max_episode_steps}
+    return gym.make(config.env_id, **options)
+
+
+def make_env(config: "TrainConfig") -> gym.Env:
+    """The agent's training environment: LongiControl, the monitor record, the agent's reward."""
+    agent = AGENTS[config.agent]
+    module = load_reward_module(config.model)
+    mapping = load_mapping(config.mapping)
+    env = RecordMonitor(_make_base_env(config), module, mapping)
+    if agent.reward is not None:
+        kind = module.REWARDS[agent.reward]["kind"]
+        env = REWARD_WRAPPERS[kind](env, module, agent.reward, mapping,
+                                    **_reward_options(kind, config))
+    return env
+
+
+def make_vector_env(config: "TrainConfig", num_envs: int):
+    """`num_envs` copies of the training environment as one `gymnasium.vector` environment,
+    wrapped by the vector wrappers (the generated `*_batch` functions)."""
+    agent = AGENTS[config.agent]
+    module = load_reward_module(config.model)
+    mapping = load_mapping(config.mapping)
+    envs = VectorRecordMonitor(SyncVectorEnv([lambda: _make_base_env(config)] * num_envs),
+                               module, mapping)
+    if agent.reward is not None:
+        kind = module.REWARDS[agent.reward]["kind"]
+        envs = VECTOR_REWARD_WRAPPERS[kind](envs, module, agent.reward, mapping,
+                                            **_reward_options(kind, config))
+    return envs

@@ -1,0 +1,169 @@
+"""The experiment subcommands of the `dlreward` command line: train, evaluate, report, sweep.
+
+`dlreward/cli.py` calls `add_parsers(subparsers)` and then `args.handler(args)`, which returns the
+exit code (0 on success, 1 for a user error, reported as one line on stderr, as in
+`dlreward/cli.py`). The training code
+(torch, stable-baselines3, matplotlib) is imported only when a command runs, so `dlreward --help`
+stays fast.
+
+    dlreward train --agent lcr1 --seed 0 --steps 3000000 --out runs/lcr1-seed0 [--resume]
+    dlreward sweep --agents baseline lcr1 --seeds 0 1 --steps 3000000 --out runs --workers 2
+    dlreward evaluate runs [--episodes 5]
+    dlreward report runs [--out runs/report]
+
+Every `TrainConfig` field is an option of `train` and `sweep` (`--learning-rate`, `--batch-size`,
+`--learning-starts`, `--epoch-steps`, ...); see `dlreward train --help`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import sys
+from pathlib import Path
+
+from dlreward.experiments.agents import AGENTS
+from dlreward.experiments.config import (
+    ExperimentError,
+    TrainConfig,
+    add_config_arguments,
+    config_overrides,
+    load_config,
+)
+from dlreward.experiments.evaluate import DEFAULT_CONVERGENCE_BAND, DEFAULT_SMOOTHING
+from dlreward.experiments.mapping import MappingError
+
+
+def _reports_user_errors(command: str):
+    """Turn the errors a user can cause into one message on stderr and exit code 1."""
+    def decorate(handler):
+        @functools.wraps(handler)
+        def run(args) -> int:
+            from dlreward.compiler.errors import MxError
+
+            try:
+                return handler(args)
+            except (ExperimentError, MappingError, MxError) as error:
+                print(f"dlreward {command}: error: {error}", file=sys.stderr)
+                return 1
+        return run
+    return decorate
+
+
+@_reports_user_errors("train")
+def train_command(args) -> int:
+    from dlreward.experiments.train import train
+
+    overrides = config_overrides(args)
+    saved = Path(args.out) / "config.json"
+    base = load_config(saved) if args.resume and saved.is_file() else TrainConfig()
+    train(dataclasses.replace(base, **overrides), args.out, resume=args.resume)
+    return 0
+
+
+@_reports_user_errors("sweep")
+def sweep_command(args) -> int:
+    from dlreward.experiments.sweep import sweep
+
+    base = TrainConfig(**config_overrides(args))
+    results = sweep(base, args.agents, args.seeds, args.out, workers=args.workers,
+                    backend=args.backend, ray_address=args.ray_address)
+    failed = [r["run"] for r in results if not r["ok"]]
+    if failed:
+        print(f"dlreward sweep: {len(failed)} of {len(results)} runs failed: {', '.join(failed)}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+@_reports_user_errors("evaluate")
+def evaluate_command(args) -> int:
+    from dlreward.experiments.evaluate import evaluate_runs
+
+    evaluate_runs(args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
+                  smoothing=args.smoothing, band=args.convergence_band)
+    return 0
+
+
+@_reports_user_errors("report")
+def report_command(args) -> int:
+    from dlreward.experiments.report import write_report
+
+    path = write_report(args.runs, out=args.out, smoothing=args.smoothing,
+                        band=args.convergence_band)
+    print(f"wrote {path} and its figures")
+    return 0
+
+
+def _add_curve_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--smoothing", type=float, default=DEFAULT_SMOOTHING,
+                        help="weight w of the exponential moving average of Fig. 4 "
+                             f"(default {DEFAULT_SMOOTHING})")
+    parser.add_argument("--convergence-band", type=float, default=DEFAULT_CONVERGENCE_BAND,
+                        help="converged once the smoothed return stays within this fraction of "
+                             "its range around the final value "
+                             f"(default {DEFAULT_CONVERGENCE_BAND})")
+
+
+def add_parsers(subparsers) -> None:
+    """Add `train`, `evaluate`, `report` and `sweep` to an argparse subparsers object."""
+    train = subparsers.add_parser(
+        "train", help="train one agent with SAC (Sect. 5)",
+        description="Train one agent of the paper with SAC into a run folder.")
+    train.add_argument("--out", required=True, help="run folder, e.g. runs/lcr1-seed0")
+    train.add_argument("--resume", action="store_true",
+                       help="continue the run in --out from its last checkpoint")
+    add_config_arguments(train)
+    train.set_defaults(handler=train_command)
+
+    evaluate = subparsers.add_parser(
+        "evaluate", help="score trained agents (baseline reward, violations, convergence)",
+        description="Evaluate the final policy of each run folder and tabulate the metrics.")
+    evaluate.add_argument("runs", nargs="+", help="run folders or folders of runs")
+    evaluate.add_argument("--episodes", type=int, default=5,
+                          help="evaluation episodes per run (default 5, as Fig. 5)")
+    evaluate.add_argument("--seed", type=int, default=None,
+                          help="seed of the evaluation episodes (default: each run's seed)")
+    evaluate.add_argument("--out", default=None,
+                          help="folder for evaluation.csv and evaluation_summary.* "
+                               "(default: the first path)")
+    _add_curve_options(evaluate)
+    evaluate.set_defaults(handler=evaluate_command)
+
+    report = subparsers.add_parser(
+        "report", help="draw Fig. 4, 5a, 5b and the metrics table",
+        description="Draw the paper's figures and a Markdown table from run folders.")
+    report.add_argument("runs", nargs="+", help="run folders or folders of runs")
+    report.add_argument("--out", default=None, help="output folder (default: <first path>/report)")
+    _add_curve_options(report)
+    report.set_defaults(handler=report_command)
+
+    sweep = subparsers.add_parser(
+        "sweep", help="train agents x seeds in parallel (local processes or Ray)",
+        description="Train every agent for every seed into <out>/<agent>-seed<seed>, resuming "
+                    "unfinished runs.")
+    sweep.add_argument("--agents", nargs="+", choices=list(AGENTS), default=list(AGENTS),
+                       help="agents to train (default: all five)")
+    sweep.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (default: 0)")
+    sweep.add_argument("--out", required=True, help="folder of the run folders")
+    sweep.add_argument("--workers", type=int, default=2,
+                       help="parallel runs with the local backend (default 2)")
+    sweep.add_argument("--backend", choices=("local", "ray"), default="local",
+                       help="local processes (default) or Ray (optional extra)")
+    sweep.add_argument("--ray-address", default=None,
+                       help="Ray cluster address (default: start or join a local Ray)")
+    add_config_arguments(sweep, exclude=("agent", "seed", "progress_bar"))
+    sweep.set_defaults(handler=sweep_command)
+
+
+def main(argv=None) -> int:
+    """Run the experiment subcommands on their own (`python -m dlreward.experiments.commands`)."""
+    parser = argparse.ArgumentParser(prog="dlreward")
+    add_parsers(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return args.handler(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,313 @@
+"""Scoring trained agents as the paper's Sect. 5 ("Evaluation metrics") does.
+
+For every run folder: run the deterministic policy for several evaluation episodes and measure
+
+- the accumulated baseline reward (2), whatever reward the agent trained on;
+- speed-limit violations: steps with v > v_lim (as r_safe counts them), events (maximal runs of
+  such steps) and the largest excess in km/h;
+- monitor violations: steps whose transition (s0, s1) violates the agent's monitor under its own
+  mapping (the baseline agent: Configuration 1);
+- the mean of v_des - v over the episode's steps, in km/h (positive: slower than the limit);
+- epochs until convergence, from the training curve in `metrics.csv`: the first evaluation epoch
+  from which the smoothed evaluation return stays within a band of its final value. Smoothing is
+  the exponential moving average of Fig. 4 (s_0 = x_0, s_k = w s_(k-1) + (1 - w) x_k, w = 0.9);
+  the band is ±5 % of the range (max - min) of the smoothed curve. A range-relative band does not
+  depend on the reward's scale or sign, which differ between agents.
+
+Episodes are run on a `gymnasium.vector` environment, one sub-environment per episode, with the
+vector wrappers: one batched policy call per time step for all episodes.
+
+Files: `<run>/evaluation.json` (per-episode and mean metrics), `<run>/evaluation_trajectory.csv`
+(the first episode step by step, for Fig. 5), and in the output folder `evaluation.csv` (one row
+per run) and `evaluation_summary.csv` / `.json` (one row per agent, over its runs).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from dlreward.experiments.agents import AGENTS, make_vector_env
+from dlreward.experiments.config import ExperimentError, load_config
+
+KMH_PER_MS = 3.6
+EVALUATION_SEED_OFFSET = 1_000_000  # evaluation episodes never reuse a training seed
+DEFAULT_SMOOTHING = 0.9
+DEFAULT_CONVERGENCE_BAND = 0.05
+STEP_KEYS = ("position", "speed", "speed_limit", "baseline_reward", "monitor_verdict",
+             "monitor_robustness", "monitor_atom_text")
+# metrics whose aggregate over episodes or runs is the maximum, not the mean
+MAXIMUM_METRICS = ("max_kmh_over",)
+
+
+# --- running episodes ---------------------------------------------------------------------------
+@dataclass
+class Episode:
+    """One evaluation episode, step by step (arrays of equal length)."""
+
+    training_return: float  # return under the reward the agent trained on
+    terminated: bool        # reached the end of the track (not cut by the time limit)
+    steps: dict             # STEP_KEYS + "reward" -> array over the episode's steps
+
+    @property
+    def length(self) -> int:
+        return len(self.steps["reward"])
+
+
+def run_episodes(policy: Callable, envs, seed: int) -> list:
+    """Run the first episode of every sub-environment of `envs` with `policy(observations)`."""
+    count = envs.num_envs
+    observations, _ = envs.reset(seed=[seed + i for i in range(count)])
+    finished = np.zeros(count, dtype=bool)
+    terminated_at_end = np.zeros(count, dtype=bool)
+    records = [{key: [] for key in STEP_KEYS + ("reward",)} for _ in range(count)]
+    while not finished.all():
+        observations, rewards, terminations, truncations, infos = envs.step(policy(observations))
+        for row in np.flatnonzero(~finished):
+            for key in STEP_KEYS:
+                records[row][key].append(infos[key][row])
+            records[row]["reward"].append(rewards[row])
+        terminated_at_end |= terminations & ~finished
+        finished |= terminations | truncations
+    episodes = []
+    for row in range(count):
+        steps = {key: np.asarray(values) for key, values in records[row].items()}
+        episodes.append(Episode(float(steps["reward"].sum()), bool(terminated_at_end[row]), steps))
+    return episodes
+
+
+def deterministic_policy(model) -> Callable:
+    """The SAC actor's mean action (what the paper evaluates)."""
+    return lambda observations: model.predict(observations, deterministic=True)[0]
+
+
+# --- metrics ------------------------------------------------------------------------------------
+def episode_metrics(episode: Episode) -> dict:
+    steps = episode.steps
+    excess_kmh = (steps["speed"] - steps["speed_limit"]) * KMH_PER_MS
+    speeding = steps["speed"] > steps["speed_limit"]
+    violated = ~steps["monitor_verdict"].astype(bool)
+    speeding_starts = speeding & ~np.concatenate(([False], speeding[:-1]))
+    return {
+        "training_return": episode.training_return,
+        "baseline_return": float(steps["baseline_reward"].sum()),
+        "episode_steps": episode.length,
+        "reached_end": float(episode.terminated),
+        "speeding_steps": int(speeding.sum()),
+        "speeding_events": int(speeding_starts.sum()),
+        "max_kmh_over": float(max(0.0, excess_kmh.max())),
+        "monitor_violations": int(violated.sum()),
+        "mean_kmh_below_limit": float(-excess_kmh.mean()),
+    }
+
+
+def aggregate(rows: list) -> dict:
+    """Mean of every metric over `rows` (the maximum for `MAXIMUM_METRICS`), plus the standard
+    deviation of the returns."""
+    result = {}
+    for key in rows[0]:
+        values = [row[key] for row in rows if row[key] is not None]
+        if not values:
+            result[key] = None
+        elif key in MAXIMUM_METRICS:
+            result[key] = float(max(values))
+        else:
+            result[key] = float(np.mean(values))
+    for key in ("training_return", "baseline_return"):
+        if key in rows[0]:
+            result[f"{key}_std"] = float(np.std([row[key] for row in rows]))
+    return result
+
+
+def violation_atoms(episodes: list) -> dict:
+    """How often each atom decided a violated monitor (the atom to blame), over all episodes."""
+    counts = Counter()
+    for episode in episodes:
+        violated = ~episode.steps["monitor_verdict"].astype(bool)
+        counts.update(episode.steps["monitor_atom_text"][violated].tolist())
+    return dict(counts.most_common())
+
+
+def exponential_moving_average(values, smoothing: float = DEFAULT_SMOOTHING) -> np.ndarray:
+    """s_0 = x_0, s_k = w s_(k-1) + (1 - w) x_k (Fig. 4's smoothing)."""
+    smoothed = np.empty(len(values))
+    for k, value in enumerate(values):
+        smoothed[k] = value if k == 0 else smoothing * smoothed[k - 1] + (1 - smoothing) * value
+    return smoothed
+
+
+def epochs_until_convergence(epochs, returns, smoothing: float = DEFAULT_SMOOTHING,
+                             band: float = DEFAULT_CONVERGENCE_BAND) -> Optional[int]:
+    """The first evaluation epoch from which the smoothed return stays within ±band*(range of the
+    smoothed curve) of its final value; None without evaluations."""
+    if len(returns) == 0:
+        return None
+    smoothed = exponential_moving_average(returns, smoothing)
+    width = band * (smoothed.max() - smoothed.min())
+    outside = np.flatnonzero(np.abs(smoothed - smoothed[-1]) > width)
+    first_inside = 0 if len(outside) == 0 else outside[-1] + 1
+    return int(epochs[first_inside])
+
+
+def read_metrics(run: Path) -> dict:
+    """`metrics.csv` of a run as columns of floats (empty lists if there is none yet)."""
+    path = Path(run) / "metrics.csv"
+    if not path.is_file():
+        return {}
+    with path.open(newline="", encoding="utf-8") as file:
+        rows = list(csv.DictReader(file))
+    if not rows:
+        return {}
+    return {key: [float(row[key]) for row in rows] for key in rows[0]}
+
+
+# --- run folders --------------------------------------------------------------------------------
+def find_runs(paths) -> list:
+    """Run folders (those with a `config.json`) among `paths` and their direct subfolders."""
+    runs = []
+    for path in map(Path, paths):
+        if (path / "config.json").is_file():
+            runs.append(path)
+        elif path.is_dir():
+            runs.extend(sorted(p for p in path.iterdir() if (p / "config.json").is_file()))
+        else:
+            raise ExperimentError(f"{path} is neither a run folder nor a folder of runs")
+    if not runs:
+        raise ExperimentError(f"no run folders (with config.json) in {', '.join(map(str, paths))}")
+    return runs
+
+
+def trained_model_path(run: Path) -> Path:
+    for candidate in (run / "model.zip", run / "checkpoint" / "model.zip"):
+        if candidate.is_file():
+            return candidate
+    raise ExperimentError(f"{run} has no trained model (model.zip or checkpoint/model.zip): "
+                          f"train it first")
+
+
+def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
+                 smoothing: float = DEFAULT_SMOOTHING,
+                 band: float = DEFAULT_CONVERGENCE_BAND) -> dict:
+    """Evaluate one run's trained policy on `episodes` episodes; write its evaluation files."""
+    from stable_baselines3 import SAC
+
+    run = Path(run)
+    config = load_config(run / "config.json")
+    model_path = trained_model_path(run)
+    model = SAC.load(model_path, device="cpu")
+    envs = make_vector_env(config, episodes)
+    try:
+        played = run_episodes(deterministic_policy(model), envs,
+                              (config.seed if seed is None else seed) + EVALUATION_SEED_OFFSET)
+    finally:
+        envs.close()
+    per_episode = [episode_metrics(episode) for episode in played]
+    metrics = read_metrics(run)
+    result = {
+        "run": str(run),
+        "agent": config.agent,
+        "label": AGENTS[config.agent].label,
+        "seed": config.seed,
+        "model": str(model_path),
+        "trained_steps": int(model.num_timesteps),
+        "episodes": episodes,
+        "mean": aggregate(per_episode),
+        "per_episode": per_episode,
+        "violation_atoms": violation_atoms(played),
+        "epochs_until_convergence": epochs_until_convergence(
+            metrics.get("epoch", []), metrics.get("eval_return", []), smoothing, band),
+        "convergence": {"smoothing": smoothing, "band": band},
+    }
+    (run / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    write_trajectory(played[0], run / "evaluation_trajectory.csv")
+    return result
+
+
+def write_trajectory(episode: Episode, path: Path) -> None:
+    steps = episode.steps
+    with path.open("w", newline="", encoding="utf-8") as file:
+        writer = csv.writer(file)
+        writer.writerow(["step", "position", "speed_kmh", "speed_limit_kmh",
+                         "vdes_minus_v_kmh", "baseline_reward", "reward", "monitor_verdict",
+                         "monitor_robustness", "monitor_atom_text"])
+        for k in range(episode.length):
+            writer.writerow([
+                k + 1, f"{steps['position'][k]:.4f}", f"{steps['speed'][k] * KMH_PER_MS:.4f}",
+                f"{steps['speed_limit'][k] * KMH_PER_MS:.4f}",
+                f"{(steps['speed_limit'][k] - steps['speed'][k]) * KMH_PER_MS:.4f}",
+                f"{steps['baseline_reward'][k]:.6f}", f"{steps['reward'][k]:.6f}",
+                int(bool(steps["monitor_verdict"][k])), f"{steps['monitor_robustness'][k]:.6f}",
+                steps["monitor_atom_text"][k]])
+
+
+def read_trajectory(run: Path) -> dict:
+    """`evaluation_trajectory.csv` as numeric columns (atom texts left out)."""
+    with (Path(run) / "evaluation_trajectory.csv").open(newline="", encoding="utf-8") as file:
+        rows = list(csv.DictReader(file))
+    return {key: np.array([float(row[key]) for row in rows])
+            for key in rows[0] if key != "monitor_atom_text"} if rows else {}
+
+
+def summarize_runs(results: list) -> list:
+    """One row per agent, in the order of `AGENTS`: the runs' means aggregated over runs."""
+    rows = []
+    for agent in AGENTS.values():
+        mine = [r for r in results if r["agent"] == agent.name]
+        if not mine:
+            continue
+        means = aggregate([r["mean"] for r in mine])
+        convergence = [r["epochs_until_convergence"] for r in mine
+                       if r["epochs_until_convergence"] is not None]
+        rows.append({
+            "agent": agent.name, "label": agent.label, "runs": len(mine),
+            "seeds": " ".join(str(r["seed"]) for r in mine),
+            **means,
+            "epochs_until_convergence": float(np.mean(convergence)) if convergence else None,
+        })
+    return rows
+
+
+def write_rows(rows: list, path: Path) -> None:
+    keys = list(dict.fromkeys(key for row in rows for key in row))
+    with path.open("w", newline="", encoding="utf-8") as file:
+        writer = csv.DictWriter(file, fieldnames=keys)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({key: "" if row.get(key) is None else row.get(key) for key in keys})
+
+
+def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
+                  seed: Optional[int] = None, smoothing: float = DEFAULT_SMOOTHING,
+                  band: float = DEFAULT_CONVERGENCE_BAND, log=print) -> list:
+    """`dlreward evaluate`: every run under `paths`, then the per-run and per-agent tables."""
+    if episodes < 1:
+        raise ExperimentError(f"episodes must be at least 1, got {episodes}")
+    runs = find_runs(paths)
+    out = Path(out if out is not None else paths[0])
+    out.mkdir(parents=True, exist_ok=True)
+    results = []
+    for run in runs:
+        result = evaluate_run(run, episodes, seed, smoothing, band)
+        mean = result["mean"]
+        log(f"{run}: baseline return {mean['baseline_return']:.1f}, speeding steps "
+            f"{mean['speeding_steps']:.1f} (max {mean['max_kmh_over']:.1f} km/h over), monitor "
+            f"violations {mean['monitor_violations']:.1f}, v_des - v "
+            f"{mean['mean_kmh_below_limit']:.1f} km/h, converged at epoch "
+            f"{result['epochs_until_convergence']}")
+        results.append(result)
+    per_run = [{"run": r["run"], "agent": r["agent"], "label": r["label"], "seed": r["seed"],
+                "trained_steps": r["trained_steps"], **r["mean"],
+                "epochs_until_convergence": r["epochs_until_convergence"]} for r in results]
+    write_rows(per_run, out / "evaluation.csv")
+    summary = summarize_runs(results)
+    write_rows(summary, out / "evaluation_summary.csv")
+    (out / "evaluation_summary.json").write_text(json.dumps(summary, indent=2) + "\n",
+                                                  encoding="utf-8")
+    return results
+

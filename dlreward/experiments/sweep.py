@@ -1,0 +1,104 @@
+"""Agents x seeds, trained in parallel: on the local cores, or on a Ray cluster.
+
+    dlreward sweep --agents baseline lcr1 lcr2 lcrs2 pbrs2 --seeds 0 1 2 --out runs/ --workers 2
+
+Each job is one `train` call into `<out>/<agent>-seed<seed>`, always with resume: a sweep that
+is started again continues unfinished runs from their checkpoints and skips finished ones.
+
+- `--backend local` (default): a `concurrent.futures.ProcessPoolExecutor` with `--workers`
+  processes (spawned, one torch thread each); a job that fails is reported and the others go on.
+- `--backend ray`: one Ray task per job (`num_cpus=1`), on the cluster at `--ray-address` or a
+  local Ray instance. Ray is an optional extra (`pip install 'dlreward[ray]'`); the run folders
+  must be on storage that every Ray node can reach.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Optional
+
+from dlreward.experiments.config import ExperimentError, TrainConfig
+
+
+def run_folder(out: Path, agent: str, seed: int) -> Path:
+    return Path(out) / f"{agent}-seed{seed}"
+
+
+def sweep_jobs(base: TrainConfig, agents, seeds, out: Path) -> list:
+    """(config, run folder) for every agent and seed; the base config's other fields are shared."""
+    jobs = []
+    for agent in agents:
+        for seed in seeds:
+            config = dataclasses.replace(base, agent=agent, seed=seed, progress_bar=False)
+            config.resolved()  # report bad agents or values before anything starts
+            jobs.append((config, run_folder(out, agent, seed)))
+    return jobs
+
+
+def run_job(config: TrainConfig, run: Path) -> dict:
+    """One sweep job (in a worker process or Ray task): train, resuming if the run exists."""
+    from dlreward.experiments.train import train
+
+    return train(config, run, resume=True, log=lambda message: None)
+
+
+def sweep(base: TrainConfig, agents, seeds, out, workers: int = 2, backend: str = "local",
+          ray_address: Optional[str] = None, log=print) -> list:
+    """Train every (agent, seed); returns one `{"run", "ok", "summary" | "error"}` per job."""
+    if workers < 1:
+        raise ExperimentError(f"workers must be at least 1, got {workers}")
+    jobs = sweep_jobs(base, agents, seeds, Path(out))
+    Path(out).mkdir(parents=True, exist_ok=True)
+    log(f"sweep: {len(jobs)} runs ({', '.join(agents)} x seeds {', '.join(map(str, seeds))}) "
+        f"into {out}, backend {backend}")
+    if backend == "local":
+        return _sweep_local(jobs, workers, log)
+    if backend == "ray":
+        return _sweep_ray(jobs, ray_address, log)
+    raise ExperimentError(f"unknown backend {backend!r}: local or ray")
+
+
+def _sweep_local(jobs: list, workers: int, log) -> list:
+    results = []
+    context = multiprocessing.get_context("spawn")  # no forked torch/numba state in workers
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        futures = {pool.submit(run_job, config, run): run for config, run in jobs}
+        for future in as_completed(futures):
+            try:
+                results.append(_finished(futures[future], future.result(), log))
+            except Exception as error:  # noqa: BLE001 - one failed run must not stop the sweep
+                results.append(_failed(futures[future], error, log))
+    return results
+
+
+def _sweep_ray(jobs: list, ray_address: Optional[str], log) -> list:
+    try:
+        import ray
+    except ImportError:
+        raise ExperimentError("--backend ray needs Ray, which is not installed: "
+                              "pip install 'dlreward[ray]' (or use --backend local)") from None
+    ray.init(address=ray_address, ignore_reinit_error=True)
+    remote_job = ray.remote(num_cpus=1)(run_job)
+    pending = {remote_job.remote(config, run): run for config, run in jobs}
+    results = []
+    while pending:
+        (reference,), _ = ray.wait(list(pending), num_returns=1)
+        run = pending.pop(reference)
+        try:
+            results.append(_finished(run, ray.get(reference), log))
+        except Exception as error:  # noqa: BLE001 - Ray re-raises the job's exception
+            results.append(_failed(run, error, log))
+    return results
+
+
+def _finished(run: Path, summary: dict, log) -> dict:
+    log(f"{run}: {summary['steps']} steps, {summary['steps_per_second']} steps/s")
+    return {"run": str(run), "ok": True, "summary": summary}
+
+
+def _failed(run: Path, error: Exception, log) -> dict:
+    log(f"{run}: FAILED: {type(error).__name__}: {error}")
+    return {"run": str(run), "ok": False, "error": f"{type(error).__name__}: {error}"}

@@ -1,0 +1,302 @@
+"""Training one agent with SAC, as the paper's Sect. 5 ("Model training") describes.
+
+    dlreward train --agent lcr1 --seed 0 --steps 3000000 --out runs/lcr1-seed0
+
+Method (defaults in `config.py`): the agent's environment (`agents.make_env`: LongiControl, the
+monitor record, the agent's reward) is learned by Soft Actor-Critic (stable-baselines3, CPU) with
+the hyperparameters of the original LongiControl work: 64x64 ReLU actor and critics, batch 256,
+replay buffer 1e6, γ 0.99, τ 0.01, automatic entropy tuning with target entropy -1, one gradient
+step per environment step after 100,000 warm-up steps with uniformly random actions, learning rate
+1e-4 (baseline) or 1e-5 (monitor rewards). Training is counted in epochs of 1000 environment
+steps; every 10 epochs the deterministic policy (the actor's mean) is evaluated on 10 episodes.
+
+The run folder holds
+
+| file | contents |
+|---|---|
+| `config.json` | the full, resolved `TrainConfig` |
+| `metrics.csv` | one row per evaluation: epoch, step, returns, violations, wall time |
+| `tensorboard/` | SB3's training scalars and the evaluation scalars (`eval/...`) |
+| `checkpoint/` | `model.zip`, `replay_buffer.pkl`, `state.json`: what `--resume` continues from |
+| `model.zip` | the final policy, written when the run reaches `steps` |
+| `training.json` | steps, wall time and steps/s of the last session, model hash, versions |
+
+`--resume` continues from `checkpoint/`: the networks, optimisers, replay buffer and step count
+are restored; the environment starts a new episode (its state is not saved), and evaluation rows
+written after the checkpoint are dropped from `metrics.csv` so that they are not counted twice.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Optional
+
+import stable_baselines3
+import torch
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+
+import dlreward
+from dlreward.experiments.agents import make_env, make_vector_env
+from dlreward.experiments.config import (
+    RUNTIME_FIELDS,
+    ExperimentError,
+    TrainConfig,
+    load_config,
+    save_config,
+)
+from dlreward.experiments.evaluate import (
+    EVALUATION_SEED_OFFSET,
+    aggregate,
+    deterministic_policy,
+    episode_metrics,
+    run_episodes,
+)
+from dlreward.experiments.wrappers import load_reward_module
+
+METRIC_COLUMNS = ("epoch", "step", "eval_return", "eval_return_std", "eval_baseline_return",
+                  "eval_speeding_steps", "eval_max_kmh_over", "eval_monitor_violations",
+                  "eval_mean_kmh_below_limit", "eval_episode_steps", "wall_seconds")
+CHECKPOINT = "checkpoint"
+
+
+# --- SAC ----------------------------------------------------------------------------------------
+def build_sac(config: TrainConfig, env):
+    """SAC with the paper's hyperparameters (every one of them from `config`)."""
+    activation = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[config.activation]
+    return SAC(
+        "MlpPolicy",
+        env,
+        learning_rate=config.learning_rate,
+        buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts,
+        batch_size=config.batch_size,
+        tau=config.tau,
+        gamma=config.gamma,
+        train_freq=config.train_freq,
+        gradient_steps=config.gradient_steps,
+        ent_coef="auto",
+        target_entropy=config.target_entropy,
+        policy_kwargs={"net_arch": list(config.hidden_layers), "activation_fn": activation},
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
+
+
+class PeriodicEvaluation(BaseCallback):
+    """Every `config.eval_every_steps` steps: run the deterministic policy on
+    `config.eval_episodes` episodes and append one row to `metrics.csv` (and TensorBoard)."""
+
+    def __init__(self, config: TrainConfig, run: Path, clock: "RunClock"):
+        super().__init__()
+        self.config = config
+        self.metrics_path = run / "metrics.csv"
+        self.clock = clock
+        self.envs = make_vector_env(config, config.eval_episodes)
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.config.eval_every_steps == 0:
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> dict:
+        # the same episodes (tracks, for the stochastic id) at every evaluation
+        episodes = run_episodes(deterministic_policy(self.model), self.envs,
+                                seed=self.config.seed + EVALUATION_SEED_OFFSET)
+        mean = aggregate([episode_metrics(episode) for episode in episodes])
+        row = {
+            "epoch": self.num_timesteps // self.config.epoch_steps,
+            "step": self.num_timesteps,
+            "eval_return": mean["training_return"],
+            "eval_return_std": mean["training_return_std"],
+            "eval_baseline_return": mean["baseline_return"],
+            "eval_speeding_steps": mean["speeding_steps"],
+            "eval_max_kmh_over": mean["max_kmh_over"],
+            "eval_monitor_violations": mean["monitor_violations"],
+            "eval_mean_kmh_below_limit": mean["mean_kmh_below_limit"],
+            "eval_episode_steps": mean["episode_steps"],
+            "wall_seconds": round(self.clock.elapsed(), 3),
+        }
+        append_metrics_row(self.metrics_path, row)
+        for key in METRIC_COLUMNS[2:-1]:
+            self.logger.record(f"eval/{key[len('eval_'):]}", row[key])
+        self.logger.dump(self.num_timesteps)
+        return row
+
+    def _on_training_end(self) -> None:
+        self.envs.close()
+
+
+class PeriodicCheckpoint(BaseCallback):
+    """Every `config.checkpoint_every_steps` steps: save model, replay buffer and step count."""
+
+    def __init__(self, config: TrainConfig, run: Path, clock: "RunClock"):
+        super().__init__()
+        self.config = config
+        self.run = run
+        self.clock = clock
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.config.checkpoint_every_steps == 0:
+            save_checkpoint(self.model, self.run, self.clock)
+        return True
+
+
+class RunClock:
+    """Wall time of a run, summed over its sessions (resumes)."""
+
+    def __init__(self, earlier_seconds: float = 0.0):
+        self.earlier = earlier_seconds
+        self.started = time.perf_counter()
+
+    def session(self) -> float:
+        return time.perf_counter() - self.started
+
+    def elapsed(self) -> float:
+        return self.earlier + self.session()
+
+
+# --- run folder: metrics, checkpoints -----------------------------------------------------------
+def append_metrics_row(path: Path, row: dict) -> None:
+    new = not path.is_file()
+    with path.open("a", newline="", encoding="utf-8") as file:
+        writer = csv.DictWriter(file, fieldnames=METRIC_COLUMNS)
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
+
+
+def drop_metrics_after(path: Path, step: int) -> None:
+    """Keep only the evaluation rows up to `step` (the checkpoint a resumed run continues from)."""
+    if not path.is_file():
+        return
+    with path.open(newline="", encoding="utf-8") as file:
+        rows = [row for row in csv.DictReader(file) if int(float(row["step"])) <= step]
+    path.unlink()
+    for row in rows:
+        append_metrics_row(path, row)
+
+
+def save_checkpoint(model, run: Path, clock: RunClock) -> None:
+    """Write `checkpoint/` as a whole: into a temporary folder first, then swap folders, so a
+    crash leaves the previous checkpoint (or `checkpoint.old`) intact."""
+    folder, temporary, old = run / CHECKPOINT, run / f"{CHECKPOINT}.tmp", run / f"{CHECKPOINT}.old"
+    shutil.rmtree(temporary, ignore_errors=True)
+    temporary.mkdir()
+    model.save(temporary / "model.zip")
+    model.save_replay_buffer(temporary / "replay_buffer.pkl")
+    state = {"step": int(model.num_timesteps), "wall_seconds": round(clock.elapsed(), 3)}
+    (temporary / "state.json").write_text(json.dumps(state) + "\n", encoding="utf-8")
+    shutil.rmtree(old, ignore_errors=True)
+    if folder.exists():
+        folder.rename(old)
+    temporary.rename(folder)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def checkpoint_folder(run: Path) -> Optional[Path]:
+    """The complete checkpoint of a run, if any (`checkpoint.old` after an interrupted swap)."""
+    for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
+        if (run / name / "state.json").is_file():
+            return run / name
+    return None
+
+
+def checkpoint_step(run: Path) -> Optional[int]:
+    folder = checkpoint_folder(run)
+    return json.loads((folder / "state.json").read_text())["step"] if folder else None
+
+
+def _run_config(config: TrainConfig, run: Path, resume: bool) -> TrainConfig:
+    """The run's configuration: the given one for a new run, the saved one for a resumed run
+    (where only `RUNTIME_FIELDS` may differ)."""
+    saved_path = run / "config.json"
+    if not saved_path.is_file():
+        return config.resolved()
+    if not resume:
+        raise ExperimentError(f"{run} already holds a run; pass --resume to continue it, or "
+                              f"choose another --out")
+    saved = load_config(saved_path)
+    given = config.resolved()
+    changed = [f.name for f in dataclasses.fields(TrainConfig)
+               if f.name not in RUNTIME_FIELDS and getattr(given, f.name) != getattr(saved, f.name)]
+    if changed:
+        raise ExperimentError(
+            f"cannot resume {run} with a different {', '.join(changed)} (saved: "
+            f"{', '.join(f'{n}={getattr(saved, n)!r}' for n in changed)}); only "
+            f"{', '.join(RUNTIME_FIELDS)} may change")
+    return dataclasses.replace(saved, **{n: getattr(given, n) for n in RUNTIME_FIELDS})
+
+
+# --- training -----------------------------------------------------------------------------------
+def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
+    """Train `config.agent` into the run folder `out`; returns the contents of `training.json`.
+
+    With `resume`, an existing run continues from its last checkpoint (a folder without one
+    starts from scratch); the configuration must match the saved one except `RUNTIME_FIELDS`.
+    """
+    run = Path(out)
+    run.mkdir(parents=True, exist_ok=True)
+    config = _run_config(config, run, resume)
+    torch.set_num_threads(config.torch_threads)
+
+    checkpoint = checkpoint_folder(run) if resume else None
+    state = json.loads((checkpoint / "state.json").read_text()) if checkpoint else {"step": 0}
+    if state["step"] >= config.steps and (run / "model.zip").is_file():
+        log(f"{run}: already trained for {state['step']} steps")
+        return json.loads((run / "training.json").read_text())
+
+    save_config(config, run / "config.json")
+    drop_metrics_after(run / "metrics.csv", state["step"])
+    clock = RunClock(state.get("wall_seconds", 0.0))
+
+    env = make_env(config)
+    if checkpoint:
+        model = SAC.load(checkpoint / "model.zip", env=env, device="cpu")
+        model.load_replay_buffer(checkpoint / "replay_buffer.pkl")
+        model.set_random_seed(config.seed + model.num_timesteps)
+        log(f"{run}: resuming {config.agent} at step {model.num_timesteps} of {config.steps}")
+    else:
+        model = build_sac(config, env)
+        log(f"{run}: training {config.agent} (seed {config.seed}) for {config.steps} steps")
+    model.set_logger(configure(str(run / "tensorboard"), ["tensorboard"]))
+
+    remaining = config.steps - model.num_timesteps
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=[PeriodicEvaluation(config, run, clock),
+                      PeriodicCheckpoint(config, run, clock)],
+            reset_num_timesteps=checkpoint is None,
+            progress_bar=config.progress_bar,
+        )
+    if checkpoint_step(run) != model.num_timesteps:
+        save_checkpoint(model, run, clock)
+    model.save(run / "model.zip")
+    env.close()
+
+    session_steps = config.steps - state["step"]
+    summary = {
+        "agent": config.agent,
+        "seed": config.seed,
+        "steps": int(model.num_timesteps),
+        "session_steps": int(session_steps),
+        "session_wall_seconds": round(clock.session(), 3),
+        "steps_per_second": round(session_steps / max(clock.session(), 1e-9), 2),
+        "total_wall_seconds": round(clock.elapsed(), 3),
+        "model_sha256": load_reward_module(config.model).SOURCE_SHA256,
+        "versions": {"dlreward": dlreward.__version__,
+                     "stable_baselines3": stable_baselines3.__version__,
+                     "torch": torch.__version__},
+    }
+    (run / "training.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    log(f"{run}: done, {summary['steps']} steps, {summary['steps_per_second']} steps/s")
+    return summary
+

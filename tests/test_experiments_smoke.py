@@ -1,0 +1,115 @@
+"""Smoke test of the experiment harness (CI): all five agents trained for a few hundred steps by
+`sweep` on two worker processes, one run resumed, then `evaluate` and `report`; asserts the run
+folders, metrics, evaluation files, figures and table. Tiny sizes throughout: 300 steps,
+100 warm-up steps, epochs of 50 steps, evaluation of 2 episodes of at most 300 steps."""
+
+import csv
+import importlib.util
+import json
+
+import pytest
+
+from dlreward.experiments.agents import AGENTS
+from dlreward.experiments.commands import main
+
+TINY = ["--steps", "300", "--learning-starts", "100", "--epoch-steps", "50",
+        "--eval-every-epochs", "2", "--eval-episodes", "2", "--checkpoint-every-epochs", "4",
+        "--buffer-size", "1000", "--batch-size", "32", "--max-episode-steps", "300"]
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def read_csv(path):
+    with open(path, newline="") as file:
+        return list(csv.DictReader(file))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("runs")
+    assert main(["sweep", "--agents", *AGENTS, "--seeds", "0", "--out", str(folder),
+                 "--workers", "2", *TINY]) == 0
+    return folder
+
+
+def test_sweep_trains_every_agent(runs):
+    for name, agent in AGENTS.items():
+        run = runs / f"{name}-seed0"
+        config = json.loads((run / "config.json").read_text())
+        assert config["agent"] == name and config["seed"] == 0 and config["steps"] == 300
+        assert config["learning_rate"] == agent.learning_rate  # 1e-4 baseline, 1e-5 the others
+        assert config["mapping"] == agent.mapping
+        assert config["hidden_layers"] == [64, 64] and config["gamma"] == 0.99
+        assert config["tau"] == 0.01 and config["target_entropy"] == -1.0
+        training = json.loads((run / "training.json").read_text())
+        assert training["steps"] == 300 and training["steps_per_second"] > 0
+        assert (run / "model.zip").stat().st_size > 10_000
+        assert json.loads((run / "checkpoint" / "state.json").read_text())["step"] == 300
+        assert (run / "checkpoint" / "replay_buffer.pkl").is_file()
+        events = [p.name for p in (run / "tensorboard").iterdir()]
+        assert any(name.startswith("events.out.tfevents") for name in events)
+
+        rows = read_csv(run / "metrics.csv")
+        assert [int(r["epoch"]) for r in rows] == [2, 4, 6]
+        assert [int(r["step"]) for r in rows] == [100, 200, 300]
+        for row in rows:
+            assert -300 * 5 < float(row["eval_baseline_return"]) < 0  # (2) is never positive
+            assert 0 < float(row["eval_episode_steps"]) <= 300
+            assert float(row["eval_monitor_violations"]) >= 0
+            if name == "baseline":  # trained on (2): its training return is the baseline return
+                assert float(row["eval_return"]) == pytest.approx(
+                    float(row["eval_baseline_return"]))
+
+
+def test_resume_continues_from_the_checkpoint(runs, capsys):
+    run = runs / "lcr1-seed0"
+    assert main(["train", "--out", str(run), "--agent", "lcr1"]) == 1
+    assert "pass --resume" in capsys.readouterr().err
+    assert main(["train", "--out", str(run), "--resume", "--batch-size", "64"]) == 1
+    assert "cannot resume" in capsys.readouterr().err
+    assert main(["train", "--out", str(run), "--resume", "--steps", "400",
+                 "--no-progress-bar"]) == 0
+    rows = read_csv(run / "metrics.csv")
+    assert [int(r["step"]) for r in rows] == [100, 200, 300, 400]
+    assert json.loads((run / "checkpoint" / "state.json").read_text())["step"] == 400
+    assert json.loads((run / "training.json").read_text())["session_steps"] == 100
+
+
+def test_evaluate_and_report(runs):
+    assert main(["evaluate", str(runs), "--episodes", "2"]) == 0
+    for name in AGENTS:
+        run = runs / f"{name}-seed0"
+        evaluation = json.loads((run / "evaluation.json").read_text())
+        mean = evaluation["mean"]
+        assert evaluation["agent"] == name and len(evaluation["per_episode"]) == 2
+        assert mean["baseline_return"] < 0 and 0 < mean["episode_steps"] <= 300
+        assert mean["speeding_steps"] >= mean["speeding_events"] >= 0
+        assert mean["max_kmh_over"] >= 0 and mean["monitor_violations"] >= 0
+        assert evaluation["epochs_until_convergence"] in (2, 4, 6, 8)
+        trajectory = read_csv(run / "evaluation_trajectory.csv")
+        assert len(trajectory) == mean["episode_steps"]
+        for row in trajectory[:5]:
+            assert float(row["vdes_minus_v_kmh"]) == pytest.approx(
+                float(row["speed_limit_kmh"]) - float(row["speed_kmh"]), abs=1e-3)
+    per_run = read_csv(runs / "evaluation.csv")
+    assert sorted(r["agent"] for r in per_run) == sorted(AGENTS)
+    summary = json.loads((runs / "evaluation_summary.json").read_text())
+    assert [row["label"] for row in summary] == [a.label for a in AGENTS.values()]
+
+    assert main(["report", str(runs)]) == 0
+    report = runs / "report"
+    for figure in ("fig4_training_return.png", "fig5a_baseline_reward.png",
+                   "fig5b_speed_gap.png"):
+        data = (report / figure).read_bytes()
+        assert data.startswith(PNG_SIGNATURE) and len(data) > 10_000
+    table = (report / "report.md").read_text()
+    for agent in AGENTS.values():
+        assert f"| {agent.label} | 1 |" in table
+    assert "n/a" not in table and "![fig4_training_return.png]" in table
+
+
+def test_ray_backend_without_ray(runs, capsys):
+    if importlib.util.find_spec("ray") is not None:
+        pytest.skip("Ray is installed")
+    assert main(["sweep", "--agents", "baseline", "--out", str(runs), "--backend", "ray",
+                 *TINY]) == 1
+    assert "pip install 'dlreward[ray]'" in capsys.readouterr().err
