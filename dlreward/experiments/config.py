@@ -21,6 +21,7 @@ import dataclasses
 import json
 import typing
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Optional
 
@@ -122,14 +123,21 @@ RUNTIME_FIELDS = ("steps", "torch_threads", "progress_bar")
 
 
 def resolve_model_path(model: str) -> Path:
-    """The model path as given if it exists, else relative to the repository root (so that the
-    default `models/slc.mx` works from any directory of a source checkout)."""
+    """The model path as given if it exists, else relative to the repository root, else a
+    shipped model of that name (so that the default `models/slc.mx` works from any directory,
+    in a source checkout and in an installed package alike)."""
     path = Path(model)
     if path.is_file():
         return path.resolve()
     repository_root = Path(__file__).resolve().parents[2]
     if not path.is_absolute() and (repository_root / path).is_file():
         return repository_root / path
+    try:
+        shipped = Path(str(resources.files("dlreward.models").joinpath(path.name)))
+    except ModuleNotFoundError:  # a checkout used without installing
+        shipped = None
+    if shipped is not None and path.parent in (Path("models"), Path(".")) and shipped.is_file():
+        return shipped
     raise ExperimentError(f"model file {model} not found")
 
 
