@@ -113,3 +113,13 @@ def test_ray_backend_without_ray(runs, capsys):
     assert main(["sweep", "--agents", "baseline", "--out", str(runs), "--backend", "ray",
                  *TINY]) == 1
     assert "pip install 'dlreward[ray]'" in capsys.readouterr().err
+
+
+def test_ray_backend_runs_the_same_jobs(tmp_path):
+    """With the `ray` extra installed, a sweep runs its jobs as Ray tasks on a local cluster."""
+    pytest.importorskip("ray")
+    out = tmp_path / "ray-runs"
+    assert main(["sweep", "--agents", "baseline", "--seeds", "0", "--out", str(out),
+                 "--workers", "1", "--backend", "ray", *TINY]) == 0
+    metrics = read_csv(out / "baseline-seed0" / "metrics.csv")
+    assert metrics and float(metrics[-1]["step"]) == 300
