@@ -97,11 +97,6 @@ class Prelude:
             return "math.inf" if tree.positive else "-math.inf"
         return self.scaled[tree]
 
-    def checksum(self) -> str:
-        if not self.checks:
-            return "0.0"
-        return " + ".join(f"({name} - {name})" for name, _ in self.checks)
-
 
 def prelude_for(tree, normal, atoms: tuple, tolerance, scaling_parameters, owner) -> Prelude:
     """Temporaries for every atom of `normal` (and θ of guards) and every scaled node."""
@@ -231,8 +226,15 @@ class Function:
         return self.arguments + self.extra
 
     @property
-    def checks(self):
-        return self.prelude.checks
+    def checks(self) -> list:
+        """The prelude's temporaries, then the extra arguments (they enter the result too)."""
+        return self.prelude.checks + [
+            (argument, f"{self.owner}: argument {argument} is NaN or infinite")
+            for argument in self.extra]
+
+    def checksum(self) -> str:
+        """`Σ (t − t)` over `checks`: 0.0 when all are finite, NaN otherwise."""
+        return " + ".join(f"({name} - {name})" for name, _ in self.checks) or "0.0"
 
 
 def _scaling_source(function: ast.ScalingFunction, parameters: tuple) -> list:
@@ -281,97 +283,93 @@ def _parameters_in(node) -> set:
 
 
 def _functions(compiled: Compiled, scaling_parameters: dict) -> list:
-    model = compiled.model
+    builder = _FunctionBuilder(compiled, scaling_parameters)
     functions = []
     for name, cm in compiled.monitors.items():
-        functions += _monitor_functions(name, cm, model, scaling_parameters)
+        functions += builder.monitor_functions(name, cm)
     for name, safety in compiled.safeties.items():
-        cm = compiled.monitors[safety.monitor]
-        prelude = _prelude(safety.tree, cm, model, scaling_parameters, name)
-        functions.append(_function(
-            name, name, f"The safety reward {name} = {show(safety.tree)}", cm, safety.tree,
-            model, scaling_parameters, prelude, "float64", [], prelude.value(safety.tree)))
+        functions += builder.safety_functions(name, safety)
     for name, reward in compiled.rewards.items():
-        functions += _reward_functions(name, reward, compiled, scaling_parameters)
+        functions += builder.reward_functions(name, reward)
     return functions
 
 
-def _prelude(tree, cm, model, scaling_parameters, owner) -> Prelude:
-    return prelude_for(tree, cm.normal, cm.monitor.atoms, model.tolerance, scaling_parameters,
-                       owner)
+class _FunctionBuilder:
+    """The function families of one model; every family of a tree shares one prelude."""
 
+    def __init__(self, compiled: Compiled, scaling_parameters: dict):
+        self.compiled = compiled
+        self.model = compiled.model
+        self.scaling_parameters = scaling_parameters
 
-def _function(name, owner, doc, cm, tree, model, scaling_parameters, prelude, result, body,
-              value, extra=()) -> Function:
-    used = set(cm.monitor.parameters)
-    for scaling in scalings_used(tree):
-        used |= set(scaling_parameters[scaling])
-    parameters = tuple(p for p in model.parameters if p in used)
-    for argument in extra:  # goal_reward etc. enter the result, so the checksum too
-        prelude.checks.append((argument, f"{owner}: argument {argument} is NaN or infinite"))
-    return Function(name, owner, doc, cm.monitor.arguments, tuple(extra), parameters, result,
-                    prelude, body, value)
+    def prelude(self, tree, cm, owner) -> Prelude:
+        return prelude_for(tree, cm.normal, cm.monitor.atoms, self.model.tolerance,
+                           self.scaling_parameters, owner)
 
+    def function(self, name, owner, doc, cm, tree, prelude, result, value, body=(),
+                 extra=()) -> Function:
+        used = set(cm.monitor.parameters)
+        for scaling in scalings_used(tree):
+            used |= set(self.scaling_parameters[scaling])
+        parameters = tuple(p for p in self.model.parameters if p in used)
+        return Function(name, owner, doc, cm.monitor.arguments, tuple(extra), parameters,
+                        result, prelude, list(body), value)
 
-def _monitor_functions(name, cm, model, scaling_parameters) -> list:
-    tree = cm.robustness
-    make = lambda: _prelude(tree, cm, model, scaling_parameters, name)  # noqa: E731
-    verdict_prelude, q_prelude, atom_prelude = make(), make(), make()
-    atom_lines, atom_value = deciding_atom_lines(tree, atom_prelude)
-    return [
-        _function(f"{name}_verdict", name, f"The monitor {name} holds on (s0, s1).", cm, tree,
-                  model, scaling_parameters, verdict_prelude, "boolean", [],
-                  verdict_expression(cm.normal, verdict_prelude)),
-        _function(f"{name}_robustness", name, f"Q({name}) (Def. 2) = {show(tree)}", cm, tree,
-                  model, scaling_parameters, q_prelude, "float64", [], q_prelude.value(tree)),
-        _function(f"{name}_deciding_atom", name,
-                  f"Id of the atom that decides Q({name}); its text is {name}_ATOMS[id] "
-                  "(-1: true/false).", cm, tree, model, scaling_parameters, atom_prelude,
-                  "int64", atom_lines, atom_value),
-    ]
-
-
-def _reward_functions(name, reward, compiled, scaling_parameters) -> list:
-    model = compiled.model
-    cm = compiled.monitors[reward.monitor]
-    tree = reward.safety
-
-    def prelude():
-        return _prelude(tree, cm, model, scaling_parameters, name)
-
-    if reward.kind == "logical_constraint":
-        p0, p1, p2 = prelude(), prelude(), prelude()
-        penalty1, penalty2 = _penalty(p1, tree, reward), _penalty(p2, tree, reward)
-        holds1 = verdict_expression(cm.normal, p1)
-        holds2 = verdict_expression(cm.normal, p2)
+    def monitor_functions(self, name, cm) -> list:
+        tree = cm.robustness
+        prelude = self.prelude(tree, cm, name)
+        atom_lines, atom_value = deciding_atom_lines(tree, prelude)
         return [
-            _function(f"{name}_robustness", name, f"R_S = {show(tree)}", cm, tree, model,
-                      scaling_parameters, p0, "float64", [], p0.value(tree)),
-            _function(f"{name}_safety_reward", name,
-                      f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
-                      f"{_penalty_text(reward)} with R_S = {show(tree)}.", cm, tree, model,
-                      scaling_parameters, p1, "float64", [],
-                      f"(0.0 if {holds1} else {penalty1})"),
-            _function(name, name, f"Logical constraint reward (Def. 3): {reward.formula}.",
-                      cm, tree, model, scaling_parameters, p2, "float64", [],
-                      f"(goal_reward if {holds2} else goal_reward + {penalty2})",
-                      extra=("goal_reward",)),
+            self.function(f"{name}_verdict", name, f"The monitor {name} holds on (s0, s1).",
+                          cm, tree, prelude, "boolean", verdict_expression(cm.normal, prelude)),
+            self.function(f"{name}_robustness", name, f"Q({name}) (Def. 2) = {show(tree)}",
+                          cm, tree, prelude, "float64", prelude.value(tree)),
+            self.function(f"{name}_deciding_atom", name,
+                          f"Id of the atom that decides Q({name}); its text is "
+                          f"{name}_ATOMS[id] (-1: true/false).", cm, tree, prelude, "int64",
+                          atom_value, body=atom_lines),
         ]
-    p1, p2 = prelude(), prelude()
-    return [
-        _function(f"{name}_potential", name,
-                  f"The potential Φ = R_S(s0, s1) = {show(tree)} (Example 5).", cm, tree, model,
-                  scaling_parameters, p1, "float64", [], p1.value(tree)),
-        _function(name, name, f"Potential-based shaping (Example 5): {reward.formula}; pass "
-                              "Φ of the previous transition as previous_potential.",
-                  cm, tree, model, scaling_parameters, p2, "float64", [],
-                  f"reward + {reward.gamma!r} * {p2.value(tree)} - previous_potential",
-                  extra=("reward", "previous_potential")),
-    ]
+
+    def safety_functions(self, name, safety) -> list:
+        cm = self.compiled.monitors[safety.monitor]
+        prelude = self.prelude(safety.tree, cm, name)
+        return [self.function(name, name, f"The safety reward {name} = {show(safety.tree)}",
+                              cm, safety.tree, prelude, "float64", prelude.value(safety.tree))]
+
+    def reward_functions(self, name, reward) -> list:
+        cm = self.compiled.monitors[reward.monitor]
+        tree = reward.safety
+        prelude = self.prelude(tree, cm, name)
+        safety = prelude.value(tree)
+        if reward.kind == "logical_constraint":
+            penalty = _penalty(safety, reward)
+            holds = verdict_expression(cm.normal, prelude)
+            return [
+                self.function(f"{name}_robustness", name, f"R_S = {show(tree)}", cm, tree,
+                              prelude, "float64", safety),
+                self.function(f"{name}_safety_reward", name,
+                              f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
+                              f"{_penalty_text(reward)} with R_S = {show(tree)}.", cm, tree,
+                              prelude, "float64", f"(0.0 if {holds} else {penalty})"),
+                self.function(name, name, f"Logical constraint reward (Def. 3): "
+                                          f"{reward.formula}.", cm, tree, prelude, "float64",
+                              f"(goal_reward if {holds} else goal_reward + {penalty})",
+                              extra=("goal_reward",)),
+            ]
+        return [
+            self.function(f"{name}_potential", name,
+                          f"The potential Φ = R_S(s0, s1) = {show(tree)} (Example 5).", cm,
+                          tree, prelude, "float64", safety),
+            self.function(name, name, f"Potential-based shaping (Example 5): {reward.formula}; "
+                                      "pass Φ of the previous transition as previous_potential.",
+                          cm, tree, prelude, "float64",
+                          f"reward + {reward.gamma!r} * {safety} - previous_potential",
+                          extra=("reward", "previous_potential")),
+        ]
 
 
-def _penalty(prelude: Prelude, tree, reward) -> str:
-    value = prelude.value(tree)
+def _penalty(value: str, reward) -> str:
+    """The R_S term of Def. 3: R_S itself, or the offset form min(R_S, 0) − |δ|."""
     if reward.delta is None:
         return value
     return f"(min({value}, 0.0) - {abs(reward.delta)!r})"
@@ -413,7 +411,8 @@ def module_source(compiled: Compiled) -> str:
         version=COMPILER_VERSION, source_name=compiled.source_name,
         sha256=compiled.source_sha256, parameters=model.parameters,
         tolerance=model.tolerance, scalings=scalings, monitors=monitors, rewards=rewards,
-        safeties={n: s.monitor for n, s in compiled.safeties.items()}, functions=_functions(compiled, scaling_parameters))
+        safeties={n: s.monitor for n, s in compiled.safeties.items()},
+        functions=_functions(compiled, scaling_parameters))
 
 
 def _scaling_text(function: ast.ScalingFunction) -> str:
