@@ -127,13 +127,7 @@ def draw_training_return(by_agent: dict, path: Path, smoothing: float) -> bool:
     axes.set_xlabel("epoch" + (f" ({epoch_sizes.pop()} steps)" if len(epoch_sizes) == 1 else ""))
     axes.set_ylabel("evaluation return (training reward)")
     axes.set_title(f"Fig. 4: accumulated reward across evaluations (EMA, w = {smoothing})")
-    axes.grid(alpha=0.3)
-    if drawn:
-        axes.legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return drawn
+    return _save(plt, figure, axes, path, drawn)
 
 
 def draw_over_position(by_agent: dict, path: Path, column: str, cumulative: bool,
@@ -153,6 +147,11 @@ def draw_over_position(by_agent: dict, path: Path, column: str, cumulative: bool
     axes.set_xlabel("position (m)")
     axes.set_ylabel(ylabel)
     axes.set_title(title)
+    return _save(plt, figure, axes, path, drawn)
+
+
+def _save(plt, figure, axes, path: Path, drawn: bool) -> bool:
+    """Grid, a legend if any line was drawn, then write the PNG and free the figure."""
     axes.grid(alpha=0.3)
     if drawn:
         axes.legend()
