@@ -111,7 +111,7 @@ def _cache_key(text: str, filename: str, parameters: Optional[dict]) -> str:
 def _imported_texts(text: str, filename: str) -> list:
     """Texts of the files an `.mx` source imports, so that editing them invalidates the cache."""
     from .compiler.parse import parse
-    from .compiler.resolve import LIBRARY
+    from .compiler.resolve import find_import
 
     texts = []
     seen = set()
@@ -121,14 +121,12 @@ def _imported_texts(text: str, filename: str) -> list:
         for decl in parse(current, name).declarations:
             if decl.kind != "import":
                 continue
-            for folder in (Path(name).parent, LIBRARY):
-                candidate = folder / decl.name
-                if candidate.is_file() and str(candidate.resolve()) not in seen:
-                    seen.add(str(candidate.resolve()))
-                    imported = candidate.read_text(encoding="utf-8")
-                    texts.append(imported)
-                    pending.append((imported, str(candidate)))
-                    break
+            found = find_import(decl.name, name)
+            if found is not None and str(found.resolve()) not in seen:
+                seen.add(str(found.resolve()))
+                imported = found.read_text(encoding="utf-8")
+                texts.append(imported)
+                pending.append((imported, str(found)))
     return texts
 
 

@@ -123,12 +123,11 @@ class _Resolver:
 
     # ------------------------------------------------------------ declarations
     def _decl_import(self, decl, program, importing):
-        here = Path(program.file).parent
-        candidates = [here / decl.name, LIBRARY / decl.name]
-        path = next((c for c in candidates if c.is_file()), None)
+        path = find_import(decl.name, program.file)
         if path is None:
-            raise self._error(f"cannot find '{decl.name}' (looked in {here} and the "
-                              "dlreward library)", decl.span)
+            raise self._error(f"cannot find '{decl.name}' (looked in "
+                              f"{Path(program.file).parent} and the dlreward library)",
+                              decl.span)
         key = str(path.resolve())
         if key in importing:
             raise self._error(f"circular import of '{decl.name}'", decl.span)
@@ -362,6 +361,14 @@ class _Resolver:
 
 
 # ------------------------------------------------------------------- helpers
+
+
+def find_import(name: str, importing_file: str) -> Optional[Path]:
+    """`import "name";` reads the file beside the importing one, else the shipped library's."""
+    for folder in (Path(importing_file).parent, LIBRARY):
+        if (folder / name).is_file():
+            return folder / name
+    return None
 
 
 def _monitor_of(safety: ast.SafetyExpr) -> str:

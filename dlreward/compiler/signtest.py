@@ -56,8 +56,8 @@ def _solutions(theta, argument: str, parameters: dict) -> list:
     expression = to_sympy(theta, parameters)
     if expression.has(sympy.Min, sympy.Max, sympy.Abs, sympy.exp):
         return []
-    if sympy.degree(expression, symbol) > 2 if expression.is_polynomial(symbol) else True:
-        return []
+    if not expression.is_polynomial(symbol) or sympy.degree(expression, symbol) > 2:
+        return []  # solve quadratics at most: quick, and real roots in closed form
     try:
         roots = sympy.solve(sympy.Eq(expression, 0), symbol)
     except (NotImplementedError, ValueError, TypeError):
