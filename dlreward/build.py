@@ -1,9 +1,13 @@
 """From `.mx` files to Python modules on disk: compile, write atomically, load with a cache.
 
 `load("slc.mx")` is what a training script calls: it compiles on first use into a cache
-directory keyed by the source text (and every imported file), the compiler version and any
+directory keyed by the source text (and every imported file), the compiler's own code and any
 parameter overrides, then imports the generated module. Later calls, and later processes,
 import the cached file (numba's own cache makes that fast too).
+
+A cache entry is trusted only after its bytes match the sha256 recorded beside it when it was
+written, so a truncated, emptied or edited entry is compiled anew; an unwritable cache
+directory falls back to a private temporary one, with a warning.
 """
 
 from __future__ import annotations
@@ -15,12 +19,17 @@ import json
 import os
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 from types import ModuleType
 from typing import Optional
 
 from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source
 from .compiler.emit import module_source
+from .compiler.errors import MxError
+
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
 def cache_directory() -> Path:
@@ -32,35 +41,74 @@ def cache_directory() -> Path:
     return Path(base) / "dlreward"
 
 
+# ------------------------------------------------------------------ writing
+
+
 def write_atomically(path: Path, text: str) -> None:
     """Write `text` to `path` so that a reader sees the old file or the new one, never half."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                         suffix=".tmp")
+    write_all({Path(path): text})
+
+
+def write_all(outputs: dict) -> None:
+    """Write every `path: text` or none: all texts go to temporary files beside their targets
+    first, then each is renamed into place. Files get the usual mode (0644 under umask 022)."""
+    staged = []
     try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as file:
-            file.write(text)
-        os.replace(temporary, path)
+        for path, text in outputs.items():
+            path = Path(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                                                 suffix=".tmp")
+            staged.append((temporary, path))
+            with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as file:
+                file.write(text)
+            os.chmod(temporary, 0o666 & ~_UMASK)
+        for temporary, path in staged:
+            os.replace(temporary, path)
     except BaseException:
-        os.unlink(temporary)
+        for temporary, _ in staged:
+            if os.path.exists(temporary):
+                os.unlink(temporary)
         raise
+
+
+def check_output_path(path: Path, role: str) -> None:
+    """A user error, before anything is written, for a path that cannot take a file."""
+    path = Path(path)
+    if path.is_dir():
+        raise MxError(f"{role} {path} is a directory; give a file name")
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if parent.exists() and not parent.is_dir():
+        raise MxError(f"{role} {path}: {parent} is a file, not a directory")
+    if parent.exists() and not os.access(parent, os.W_OK | os.X_OK):
+        raise MxError(f"{role} {path}: cannot write in {parent} (permission denied)")
 
 
 def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
                      parameters: Optional[dict] = None):
-    """`dlreward compile`: both texts are generated before either file is written.
-
-    Returns the `Compiled` model (for its proof obligations)."""
+    """`dlreward compile`: every text is generated, and every path checked, before any file is
+    written; then all are written or none. Returns the `Compiled` model."""
     from .compiler.signtest import test_source
 
-    compiled = compile_file(source, parameters)
-    module_text = module_source(compiled)
-    test_text = test_source(compiled, output, test) if test is not None else None
-    write_atomically(output, module_text)
+    check_output_path(output, "output")
     if test is not None:
-        write_atomically(test, test_text)
+        check_output_path(test, "--test")
+        if Path(test).resolve() == Path(output).resolve():
+            raise MxError(f"--test {test} is the output file itself")
+    compiled = compile_file(source, parameters)
+    outputs = {Path(output): module_source(compiled)}
+    if test is not None:
+        outputs[Path(test)] = test_source(compiled, output, test)
+    try:
+        write_all(outputs)
+    except OSError as error:
+        raise MxError(f"cannot write {error.filename or output}: {error.strerror}") from None
     return compiled
+
+
+# ------------------------------------------------------------------ loading
 
 
 def import_path(path: Path, name: Optional[str] = None) -> ModuleType:
@@ -98,33 +146,44 @@ def compiler_fingerprint() -> str:
     return digest.hexdigest()
 
 
+def _encoded(text: str) -> bytes:
+    return text.encode("utf-8", "surrogatepass")
+
+
 def _cache_key(text: str, filename: str, parameters: Optional[dict]) -> str:
     digest = hashlib.sha256()
     digest.update(compiler_fingerprint().encode())
     digest.update(json.dumps(sorted((parameters or {}).items())).encode())
-    digest.update(text.encode("utf-8"))
+    digest.update(_encoded(filename))
+    digest.update(_encoded(text))
     for imported in _imported_texts(text, filename):
-        digest.update(imported.encode("utf-8"))
+        digest.update(_encoded(imported))
     return digest.hexdigest()[:20]
 
 
 def _imported_texts(text: str, filename: str) -> list:
-    """Texts of the files an `.mx` source imports, so that editing them invalidates the cache."""
+    """Texts of the files an `.mx` source imports, so that editing them invalidates the cache
+    (errors are left to the compiler, which reports them with positions)."""
     from .compiler.parse import parse
-    from .compiler.resolve import find_import
+    from .compiler.resolve import ImportRefused, find_import
 
-    texts = []
-    seen = set()
-    pending = [(text, filename)]
+    texts, seen, pending = [], set(), [(text, filename)]
     while pending:
         current, name = pending.pop()
-        for decl in parse(current, name).declarations:
+        try:
+            declarations = parse(current, name).declarations
+        except MxError:
+            continue
+        for decl in declarations:
             if decl.kind != "import":
                 continue
-            found = find_import(decl.name, name)
-            if found is not None and str(found.resolve()) not in seen:
-                seen.add(str(found.resolve()))
-                imported = found.read_text(encoding="utf-8")
+            try:
+                found = find_import(decl.name, name)
+                imported = found.read_bytes().decode("utf-8")
+            except (ImportRefused, OSError, UnicodeDecodeError):
+                continue
+            if str(found) not in seen:
+                seen.add(str(found))
                 texts.append(imported)
                 pending.append((imported, str(found)))
     return texts
@@ -134,24 +193,76 @@ def compile_source(text: str, filename: str = "<string>",
                    parameters: Optional[dict] = None) -> ModuleType:
     """Compile `.mx` text (cached) and return the generated module."""
     key = _cache_key(text, filename, parameters)
-    stem = Path(filename).stem if filename != "<string>" else "source"
-    stem = "".join(c if c.isalnum() else "_" for c in stem)
-    path = cache_directory() / f"{stem}_{key}.py"
-    if path.is_file():
+    stem = Path(filename).stem if not filename.startswith("<") else "source"
+    stem = "".join(c if c.isascii() and c.isalnum() else "_" for c in stem)[:40] or "source"
+    name = f"{stem}_{key}"
+    for directory in _cache_directories():
+        path = directory / f"{name}.py"
+        module = _cached(path)
+        if module is not None:
+            return module
+        compiled = compile_text(text, filename, parameters)
+        source = module_source(compiled)
         try:
-            return import_path(path)
-        except Exception:  # a damaged cache entry (or numba cache): rebuild it once
-            _discard(path)
-    write_atomically(path, module_source(compile_text(text, filename, parameters)))
-    return import_path(path)
+            write_all({path: source, _manifest(path): _digest(source)})
+        except OSError as error:
+            _warn_unwritable(directory, error)
+            continue
+        return import_path(path)
+    raise AssertionError("unreachable: the private cache is always writable")  # pragma: no cover
+
+
+def _cache_directories():
+    """The configured cache directory, then a private temporary one."""
+    yield cache_directory()
+    yield _private_cache()
+
+
+@functools.lru_cache(maxsize=1)
+def _private_cache() -> Path:
+    return Path(tempfile.mkdtemp(prefix="dlreward-cache-"))
+
+
+def _warn_unwritable(directory: Path, error: OSError) -> None:
+    warnings.warn(f"dlreward: cannot write the cache directory {directory} "
+                  f"({error.strerror}); compiling into {_private_cache()} for this process "
+                  "(set DLREWARD_CACHE to a writable directory)", RuntimeWarning, stacklevel=3)
+
+
+def _manifest(path: Path) -> Path:
+    return path.with_suffix(".sha256")
+
+
+def _digest(text: str) -> str:
+    return hashlib.sha256(_encoded(text)).hexdigest() + "\n"
+
+
+def _cached(path: Path) -> Optional[ModuleType]:
+    """The cached module at `path` if its bytes match their recorded sha256, else None (and a
+    damaged entry is removed, so that it is compiled anew)."""
+    try:
+        recorded = _manifest(path).read_text(encoding="ascii").strip()
+        actual = hashlib.sha256(path.read_bytes()).hexdigest()
+    except (OSError, UnicodeDecodeError):
+        return None
+    if recorded != actual:
+        _discard(path)
+        return None
+    try:
+        return import_path(path)
+    except Exception:  # numba's cache of it may be damaged: compile anew
+        _discard(path)
+        return None
 
 
 def _discard(path: Path) -> None:
-    """Remove a cached module, numba's cache files for it and its failed import."""
+    """Remove a cached module, its manifest, numba's cache files for it and its import."""
     sys.modules.pop(path.stem, None)
-    path.unlink(missing_ok=True)
-    for stale in (path.parent / "__pycache__").glob(f"{path.stem}.*"):
-        stale.unlink(missing_ok=True)
+    for stale in (path, _manifest(path), *(path.parent / "__pycache__").glob(f"{path.stem}.*")):
+        try:
+            stale.unlink()
+        except OSError:
+            pass
 
 
 def load(path, parameters: Optional[dict] = None) -> ModuleType:

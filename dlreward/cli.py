@@ -6,7 +6,8 @@
     dlreward check [--models models] [--generated generated] [--update]
     dlreward train | evaluate | report | sweep ...   (the experiment harness)
 
-Exit status: 0 on success, 1 on a user error (its message on stderr), 2 on a usage error.
+Exit status: 0 on success, 1 on a user error (its message on stderr), 2 on a usage error, 3 on
+an internal error of the compiler (a bug in dlreward: the generated module failed its own check).
 """
 
 from __future__ import annotations
@@ -16,21 +17,26 @@ import sys
 from pathlib import Path
 
 from .compiler.errors import MxError
+from .compiler.verify import CompilerBug
 
 STAGES = ("parsed", "normalised", "q", "scaled", "reward")
 
 
-def _assignments(pairs, option: str) -> dict:
-    values = {}
-    for pair in pairs or ():
-        name, sep, text = pair.partition("=")
-        try:
-            if not sep:
-                raise ValueError
-            values[name.strip()] = float(text)
-        except ValueError:
-            raise MxError(f"{option}: expected NAME=NUMBER, got {pair!r}") from None
-    return values
+def assignment(text: str) -> tuple:
+    """`NAME=NUMBER` for --at and --param (argparse reports anything else as a usage error)."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r} (the .mx file "
+                                         "comes before the options)")
+    try:
+        return name, float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: {value!r} is not a number") from None
+
+
+def _assignments(pairs) -> dict:
+    return dict(pairs or ())
 
 
 # ---------------------------------------------------------------- compile
@@ -41,11 +47,29 @@ def cmd_compile(args) -> int:
 
     compiled = compile_to_files(Path(args.file), Path(args.output),
                                 Path(args.test) if args.test else None,
-                                _assignments(args.param, "--param"))
+                                _assignments(args.param))
+    _warn_about(compiled, args.file)
     for obligation in compiled.obligations.values():
         print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
     print(f"wrote {args.output}" + (f" and {args.test}" if args.test else ""))
     return 0
+
+
+def _warn_about(compiled, filename) -> None:
+    """Things that compile but that a user most likely did not mean."""
+    if not compiled.monitors:
+        print(f"warning: {filename} declares no monitor: the module has no monitor or reward "
+              "functions", file=sys.stderr)
+    constants = sorted({c for cm in compiled.monitors.values() for c in cm.monitor.constants})
+    if constants:
+        import difflib
+
+        hints = [f"did you mean {close[0]}()?" for c in constants
+                 for close in [difflib.get_close_matches(c, compiled.model.parameters, n=1)]
+                 if close]
+        print(f"note: {', '.join(c + '()' for c in constants)} have no 'param' declaration: "
+              "they are arguments of the generated functions"
+              + (" (" + "; ".join(hints) + ")" if hints else ""), file=sys.stderr)
 
 
 # ------------------------------------------------------------------- show
@@ -55,7 +79,7 @@ def cmd_show(args) -> int:
     from .compiler import compile_file
     from .compiler.printing import show, show_wrapped
 
-    compiled = compile_file(args.file, _assignments(args.param, "--param"))
+    compiled = compile_file(args.file, _assignments(args.param))
     stage = args.stage
     for name, cm in compiled.monitors.items():
         if stage == "parsed":
@@ -99,30 +123,40 @@ def _disjuncts(formula):
 def cmd_eval(args) -> int:
     from .build import load
 
-    module = load(args.file, _assignments(args.param, "--param"))
-    state = _assignments(args.at, "--at")
+    module = load(args.file, _assignments(args.param))
+    state = _assignments(args.at)
+    known = {a for info in module.MONITORS.values() for a in info["arguments"]}
+    unknown = sorted(set(state) - known)
+    if unknown:
+        raise MxError(f"--at names no argument of the monitors: {', '.join(unknown)} "
+                      f"(arguments: {', '.join(sorted(known)) or 'none'})")
+    if not module.MONITORS:
+        print(f"{args.file} declares no monitor")
     for name, info in module.MONITORS.items():
         missing = [a for a in info["arguments"] if a not in state]
         if missing:
             raise MxError(f"--at is missing {', '.join(missing)} for monitor {name} "
                           f"(arguments: {', '.join(info['arguments'])})")
         values = [state[a] for a in info["arguments"]]
-        atom = getattr(module, f"{name}_deciding_atom")(*values)
-        print(f"{name}: verdict {getattr(module, f'{name}_verdict')(*values)}, "
-              f"Q = {getattr(module, f'{name}_robustness')(*values):.6g}, deciding atom "
+        functions = {role: getattr(module, f) for role, f in info["functions"].items()}
+        atom = functions["deciding_atom"](*values)
+        print(f"{name}: verdict {functions['verdict'](*values)}, "
+              f"Q = {functions['robustness'](*values):.6g}, deciding atom "
               f"{atom}: {info['atoms'][atom] if atom >= 0 else 'true/false'}")
-    for name in module.SAFETY_REWARDS:
-        monitor = module.MONITORS[module.SAFETY_REWARDS[name]]
+    for name, monitor_name in module.SAFETY_REWARDS.items():
+        monitor = module.MONITORS[monitor_name]
         values = [state[a] for a in monitor["arguments"]]
-        print(f"safety {name} = {getattr(module, name)(*values):.6g}")
+        function = getattr(module, module.PYTHON_NAMES[name])
+        print(f"safety {name} = {function(*values):.6g}")
     for name, info in module.REWARDS.items():
         values = [state[a] for a in module.MONITORS[info["monitor"]]["arguments"]]
+        functions = {role: getattr(module, f) for role, f in info["functions"].items()}
         if info["kind"] == "logical_constraint":
-            value = getattr(module, name)(*values, args.goal_reward)
+            value = functions["reward"](*values, args.goal_reward)
             print(f"reward {name} (R_G = {args.goal_reward:g}) = {value:.6g}")
         else:
-            potential = getattr(module, f"{name}_potential")(*values)
-            value = getattr(module, name)(*values, args.goal_reward, args.previous_potential)
+            potential = functions["potential"](*values)
+            value = functions["reward"](*values, args.goal_reward, args.previous_potential)
             print(f"reward {name} (R = {args.goal_reward:g}, previous Φ = "
                   f"{args.previous_potential:g}): Φ = {potential:.6g}, R' = {value:.6g}")
     return 0
@@ -169,36 +203,56 @@ def cmd_check(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dlreward", description=__doc__.split("\n")[0])
-    commands = parser.add_subparsers(dest="command", required=True)
+    from . import __version__
 
-    p = commands.add_parser("compile", help="compile an .mx file to a reward module")
-    p.add_argument("file")
+    parser = argparse.ArgumentParser(
+        prog="dlreward", description="Reward code for reinforcement learning from verified "
+        "ModelPlex monitors (KeYmaera X): compile .mx monitors to numba reward modules, and "
+        "run the paper's LongiControl experiment.")
+    parser.add_argument("--version", action="version", version=f"dlreward {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name, summary, handler, description=""):
+        sub = commands.add_parser(name, help=summary, description=description or summary)
+        sub.set_defaults(handler=handler)
+        return sub
+
+    p = command("compile", "compile an .mx file to a reward module", cmd_compile,
+                "Compile FILE.mx into a standalone numba module (and, with --test, its "
+                "generated sign test). Nothing is written unless everything compiled.")
+    p.add_argument("file", help="the .mx source")
     p.add_argument("-o", "--output", required=True, help="the generated module (.py)")
-    p.add_argument("--test", help="also write the generated sign test (.py)")
-    p.add_argument("--param", nargs="*", metavar="NAME=VALUE", help="override parameters")
-    p.set_defaults(handler=cmd_compile)
+    p.add_argument("--test", help="also write the generated sign test (.py) here")
+    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
+                   help="override a parameter's declared value (repeatable)")
 
-    p = commands.add_parser("show", help="print a compiler stage as readable math")
-    p.add_argument("file")
-    p.add_argument("--stage", choices=STAGES, default="q")
-    p.add_argument("--param", nargs="*", metavar="NAME=VALUE")
-    p.set_defaults(handler=cmd_show)
+    p = command("show", "print a compiler stage as readable math", cmd_show,
+                "Print one stage of the compiler: the parsed monitor with its atoms, the "
+                "normal form, Q (Def. 2), the scaled safety rewards, or the rewards.")
+    p.add_argument("file", help="the .mx source")
+    p.add_argument("--stage", choices=STAGES, default="q", help="which stage (default: q)")
+    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
+                   help="override a parameter (repeatable)")
 
-    p = commands.add_parser("eval", help="evaluate monitors and rewards at one state")
-    p.add_argument("file")
-    p.add_argument("--at", nargs="+", required=True, metavar="NAME=VALUE")
+    p = command("eval", "evaluate monitors and rewards at one state", cmd_eval,
+                "Compile (cached) and evaluate every monitor, safety reward and reward of "
+                "FILE.mx at the state given by --at, one NAME=VALUE per argument.")
+    p.add_argument("file", help="the .mx source")
+    p.add_argument("--at", nargs="+", required=True, type=assignment, metavar="NAME=VALUE",
+                   help="the monitor arguments, by their .mx names (apost for a+)")
     p.add_argument("--goal-reward", type=float, default=0.0,
                    help="R_G for logical constraint rewards, R for potential shaping")
-    p.add_argument("--previous-potential", type=float, default=0.0)
-    p.add_argument("--param", nargs="*", metavar="NAME=VALUE")
-    p.set_defaults(handler=cmd_eval)
+    p.add_argument("--previous-potential", type=float, default=0.0,
+                   help="Φ of the previous transition, for potential shaping")
+    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
+                   help="override a parameter (repeatable)")
 
-    p = commands.add_parser("check", help="fail if generated/ differs from a recompile")
-    p.add_argument("--models", default="models")
-    p.add_argument("--generated", default="generated")
+    p = command("check", "fail if generated/ differs from a recompile", cmd_check,
+                "Recompile every models/*.mx and compare with the committed modules and sign "
+                "tests in generated/ byte for byte.")
+    p.add_argument("--models", default="models", help="folder of .mx sources")
+    p.add_argument("--generated", default="generated", help="folder of generated files")
     p.add_argument("--update", action="store_true", help="rewrite the stale files")
-    p.set_defaults(handler=cmd_check)
 
     _add_experiment_commands(commands)
     return parser
@@ -224,6 +278,9 @@ def main(argv=None) -> int:
     except MxError as error:
         print(error, file=sys.stderr)
         return 1
+    except CompilerBug as bug:
+        print(f"internal error (a bug in dlreward, please report it): {bug}", file=sys.stderr)
+        return 3
     except ValueError as error:  # raised by generated code for NaN/infinite inputs
         print(f"error: {error}", file=sys.stderr)
         return 1

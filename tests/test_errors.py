@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+import dlreward.build
 from dlreward.cli import main
 from dlreward.compiler import compile_text
 from dlreward.compiler.errors import MxError
@@ -80,8 +81,6 @@ def test_unexpected_character_says_what_was_expected():
 @pytest.mark.parametrize("source, line, column, text, fragments", [
     ("state velocity;\nmonitor m = velocty > 0;", 2, 13, "velocty",
      ("undefined symbol 'velocty'", "did you mean 'velocity'?")),
-    ("param Amax = 1;\nstate v;\nmonitor m = v < Amx();", 3, 17, "Amx()",
-     ("undefined parameter 'Amx'", "did you mean 'Amax'?")),
     (BASE + "reward R = logical_constraint(Q(mm), delta = 1);", 4, 33, "mm",
      ("undefined monitor 'mm'", "did you mean 'm'?")),
     ('import "scalings.mx";\n' + BASE + "safety s = strong_penalti(Q(m));", 5, 12,
@@ -116,9 +115,18 @@ def test_name_declared_twice(source, line, column, text, first):
     assert_points_at(error, source, line, column, text, f"'{text}' is declared twice", first)
 
 
-def test_python_keyword_as_name():
-    source = "state lambda;"
-    assert_points_at(error_of(source), source, 1, 7, "lambda", "cannot be used as a name")
+def test_undeclared_constant_is_a_free_constant_and_the_cli_says_so(tmp_path, capsys):
+    """KeYmaera X writes constants as `A()`: one without `param` is an argument (as in KeYmaera
+    X's generated monitors), and `compile` says so, with the declared name it resembles."""
+    source = tmp_path / "typo.mx"
+    source.write_text("param Amax = 1;\nstate v;\nmonitor m = v < Amx();\n", encoding="utf-8")
+    output = tmp_path / "typo_reward.py"
+    assert main(["compile", str(source), "-o", str(output)]) == 0
+    err = capsys.readouterr().err
+    assert "Amx() have no 'param' declaration" in err and "did you mean Amax()" in err
+    module = dlreward.build.import_path(output)
+    assert module.MONITORS["m"]["arguments"] == ("v", "Amx")
+    assert module.m_verdict(1.0, 2.0) and not module.m_verdict(3.0, 2.0)
 
 
 def test_definition_cycle():
@@ -158,9 +166,9 @@ def test_arity_error_is_an_mx_error(source, line, column, text, message):
     assert_points_at(error_of(source), source, line, column, text, message)
 
 
-def test_nullary_call_of_a_function_name_is_an_undefined_parameter():
+def test_nullary_call_of_a_builtin_function_is_an_arity_error():
     source = "state x;\nmonitor m = exp() > 0;"
-    assert_points_at(error_of(source), source, 2, 13, "exp()", "undefined parameter 'exp'")
+    assert_points_at(error_of(source), source, 2, 13, "exp()", "exp takes 1 argument(s), got 0")
 
 
 # --------------------------------------------------------- term vs formula
@@ -249,10 +257,10 @@ def test_otherwise_not_last():
 
 def test_tolerance_errors():
     source = "tolerance 1e-6;\ntolerance 1e-6;"
-    assert_points_at(error_of(source), source, 2, 1, "tolerance 1e-6;",
+    assert_points_at(error_of(source), source, 2, 1, "tolerance 1e-6",
                      "the equality tolerance is declared twice")
     source = "tolerance -1;"
-    assert_points_at(error_of(source), source, 1, 1, "tolerance -1;",
+    assert_points_at(error_of(source), source, 1, 1, "tolerance -1",
                      "the tolerance must be >= 0")
 
 
@@ -352,9 +360,9 @@ def test_cli_missing_file_exits_1(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("at, message", [
-    (["p=zero"], "--at: expected NAME=NUMBER, got 'p=zero'"),
-    (["p"], "--at: expected NAME=NUMBER, got 'p'"),
     (["p=0", "v=10"], "--at is missing vdes, d, e, apost for monitor slc"),
+    (["p=0", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1", "speed=3"],
+     "--at names no argument of the monitors: speed"),
     (["p=nan", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1"],
      "slc: argument p is NaN or infinite"),
 ])
@@ -363,6 +371,13 @@ def test_cli_eval_bad_state_exits_1(at, message, capsys):
     captured = capsys.readouterr()
     assert message in captured.err
     assert "Traceback" not in captured.err
+
+
+def test_cli_param_before_the_file_keeps_the_file(capsys):
+    """`--param` takes one NAME=VALUE, so the file after it stays the file."""
+    at = ["p=0", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1"]
+    assert main(["eval", "--param", "A=2", str(SLC), "--at", *at]) == 0
+    assert "slc: verdict True" in capsys.readouterr().out
 
 
 def test_cli_unknown_parameter_exits_1(capsys):
@@ -385,6 +400,9 @@ def test_cli_arity_error_exits_1(tmp_path, capsys):
     ["show", "models/slc.mx", "--stage", "bogus"],
     ["eval", "models/slc.mx"],                            # --at is required
     ["eval", "models/slc.mx", "--at", "p=0", "--goal-reward", "much"],
+    ["eval", "models/slc.mx", "--at", "p=zero"],          # not a number
+    ["eval", "models/slc.mx", "--at", "p"],               # not NAME=VALUE
+    ["eval", "--at", "p=0", "models/slc.mx"],             # the file swallowed by --at
     ["check", "--no-such-option"],
 ])
 def test_cli_usage_error_exits_2(argv, capsys):

@@ -96,27 +96,28 @@ def test_transcendental_inequality_falls_back_to_sampling():
     obligation = check("smooth")
     assert obligation.status == "tested"
     assert obligation.detail.startswith("sampled ")
-    assert "incl. case boundaries; sympy could not decide: " in obligation.detail
+    assert "incl. case boundaries; not proved: sympy could not solve " in obligation.detail
+    assert "ConditionSet" not in obligation.detail  # said in words, not as a sympy object
 
 
-def test_timeout_falls_back_to_sampling_and_restores_the_alarm(monkeypatch):
+def test_beyond_the_work_bounds_is_sampling_and_restores_the_alarm(monkeypatch):
     handler = signal.getsignal(signal.SIGALRM)
-    monkeypatch.setattr(obligations, "PROOF_SECONDS", 1e-6)
+    monkeypatch.setitem(obligations.WORK_BOUNDS, "nodes", 1)
     obligation = check("C1")
     assert obligation.status == "tested"
-    assert "timed out" in obligation.detail
+    assert "beyond the proof's work bounds" in obligation.detail
     assert signal.getsignal(signal.SIGALRM) is handler
     assert signal.getitimer(signal.ITIMER_REAL)[0] == 0
 
 
 def test_sampling_does_not_mistake_float_underflow_for_a_counterexample(monkeypatch):
     # exp(-(r - 1.5)^2) is 0.0 in floats for r > ~29, but positive over the reals
-    monkeypatch.setattr(obligations, "PROOF_SECONDS", 1e-6)
+    monkeypatch.setitem(obligations.WORK_BOUNDS, "nodes", 1)
     assert check("distance").status == "tested"
 
 
 def test_sampling_refutes_too(monkeypatch):
-    monkeypatch.setattr(obligations, "PROOF_SECONDS", 1e-6)
+    monkeypatch.setitem(obligations.WORK_BOUNDS, "nodes", 1)
     assert "flip(6) = -6" in refutation("flip")
 
 

@@ -20,7 +20,7 @@ from .quantitative import robustness
 from .resolve import Model, Monitor, resolve
 from .rewards import RewardFunction, SafetyReward, build_rewards
 
-COMPILER_VERSION = "0.1.0"
+COMPILER_VERSION = "0.2.0"
 
 
 @dataclass(frozen=True)
@@ -56,18 +56,22 @@ def compile_text(source: str, filename: str = "<string>",
     safeties, rewards = build_rewards(model, lambda name: monitors[name].robustness)
     obligations = {name: discharge(function, model.parameters, source_for(model, function))
                    for name, function in model.scalings.items()}
-    digest = hashlib.sha256(source.encode("utf-8")).hexdigest()
+    digest = hashlib.sha256(source.encode("utf-8", "surrogatepass")).hexdigest()
     return Compiled(model, Path(filename).name, digest, monitors, safeties, rewards,
                     obligations)
 
 
 def read_source(path) -> str:
     """The text of an `.mx` file; an unreadable file is a user error, not a traceback."""
+    from .errors import MxError
+
     try:
-        return Path(path).read_text(encoding="utf-8")
+        return Path(path).read_bytes().decode("utf-8")
     except OSError as exc:
-        from .errors import MxError
         raise MxError(f"cannot read {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise MxError(f"{path} is not UTF-8 text (byte {exc.start}: "
+                      f"{exc.object[exc.start:exc.start + 1]!r})") from None
 
 
 def compile_file(path, parameters: Optional[dict] = None) -> Compiled:
@@ -79,10 +83,7 @@ def source_for(model: Model, function: ast.ScalingFunction) -> str:
     span = function.span
     if span is None or span.file == model.file:
         return model.source
-    try:
-        return Path(span.file).read_text(encoding="utf-8")
-    except OSError:
-        return ""
+    return model.sources.get(span.file, "")
 
 
 __all__ = ["COMPILER_VERSION", "Compiled", "CompiledMonitor", "SafetyReward",

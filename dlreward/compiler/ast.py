@@ -12,12 +12,21 @@ Three layers, in pipeline order:
 Nodes are frozen dataclasses: a pass builds new nodes instead of mutating old ones. Source
 positions (`Span`) are carried for error messages and atom texts but never take part in equality,
 so two structurally equal terms compare equal wherever they were written.
+
+Real monitors are large (10^4 atoms) and terms can be deep (a sum of 10^3 terms parses as a
+left-leaning chain), so nothing here recurses: every node caches its hash, computed from its
+children's cached hashes when it is built, and equality walks both trees with an explicit
+stack. Passes traverse with `traversal.fold`, which is iterative for the same reason.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Optional, Union
+
+# frozen, structural equality of our own (iterative), a shallow repr (a deep one would recurse)
+node = dataclass(frozen=True, eq=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -31,46 +40,135 @@ class Span:
     end: int
 
 
-def _span() -> Optional[Span]:
-    return field(default=None, compare=False, repr=False)
+def _span():
+    return field(default=None, compare=False)
+
+
+_COMPARED: dict = {}  # node class -> names of the fields that take part in equality
+
+
+def compared_fields(cls) -> tuple:
+    names = _COMPARED.get(cls)
+    if names is None:
+        names = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
+        _COMPARED[cls] = names
+    return names
+
+
+class Node:
+    """Base of every tree node: cached structural hash, iterative structural equality.
+
+    `CHILDREN` names the fields that hold sub-nodes (a field may hold a tuple of them), in
+    evaluation order; `traversal` reads it to walk any tree without per-type code.
+    """
+
+    CHILDREN: tuple = ()
+
+    def __post_init__(self):
+        key = (type(self).__name__,) + tuple(getattr(self, n) for n in compared_fields(type(self)))
+        object.__setattr__(self, "_hash", hash(key))  # children's hashes are already cached
+
+    def __hash__(self):
+        return self._hash
+
+    def __eq__(self, other):
+        if self is other:
+            return True
+        if type(other) is not type(self):
+            return NotImplemented
+        return _structurally_equal(self, other)
+
+    def __ne__(self, other):
+        result = self.__eq__(other)
+        return result if result is NotImplemented else not result
+
+    def __repr__(self):
+        return _shallow_repr(self, 3)
+
+
+def _structurally_equal(first, second) -> bool:
+    stack = [(first, second)]
+    while stack:
+        a, b = stack.pop()
+        if a is b:
+            continue
+        if isinstance(a, Node):
+            if type(a) is not type(b) or a._hash != b._hash:
+                return False
+            stack.extend((getattr(a, n), getattr(b, n)) for n in compared_fields(type(a)))
+        elif isinstance(a, tuple):
+            if not isinstance(b, tuple) or len(a) != len(b):
+                return False
+            stack.extend(zip(a, b))
+        elif isinstance(b, (Node, tuple)) or a != b:
+            return False
+    return True
+
+
+def _shallow_repr(value, depth: int) -> str:
+    if isinstance(value, Node):
+        if depth == 0:
+            return f"{type(value).__name__}(...)"
+        inner = ", ".join(_shallow_repr(getattr(value, n), depth - 1)
+                          for n in compared_fields(type(value)))
+        return f"{type(value).__name__}({inner})"
+    if isinstance(value, tuple):
+        if depth == 0:
+            return "(...)"
+        return "(" + ", ".join(_shallow_repr(v, depth - 1) for v in value) + ",)"
+    return repr(value)
 
 
 # --------------------------------------------------------------------------- terms
 
 
-@dataclass(frozen=True)
-class Num:
-    """A numeric literal; `text` keeps the spelling for printing (e.g. `0.1`, `1e-3`)."""
+@node
+class Num(Node):
+    """A numeric literal; `text` keeps the spelling for printing and for its exact value
+    (`0.1` is the rational 1/10 in the exact reference, the nearest double in generated code)."""
 
     value: float
-    text: str = ""
+    text: str = field(default="", compare=False)
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Var:
-    """A state variable; `post` marks its value after the control choice (KeYmaera X `xpost`)."""
+@node
+class Var(Node):
+    """A state variable; `post` marks its value after the control choice (KeYmaera X `xpost`).
+
+    `witness` numbers an existential witness of the post-state (KeYmaera X prints `xpost_0`):
+    an extra argument, the value the controller's nondeterministic choice took.
+    """
 
     name: str
     post: bool = False
+    witness: Optional[int] = None
     span: Optional[Span] = _span()
 
     @property
     def argument(self) -> str:
-        """The Python argument name in generated code (`apost` for the post-state of `a`)."""
+        """The monitor argument this variable is, in KeYmaera X spelling (`apost`, `fpost_0`)."""
+        if self.witness is not None:
+            return f"{self.name}post_{self.witness}"
         return self.name + "post" if self.post else self.name
 
 
-@dataclass(frozen=True)
-class Param:
-    """A named constant of the model (KeYmaera X `A()`), bound to a value at load time."""
+@node
+class Param(Node):
+    """A named constant of the model (KeYmaera X `A()`).
+
+    Declared with `param A = 3;` it is bound to a value at compile or load time; undeclared
+    (`free`), it is an argument of the generated functions, as in KeYmaera X's own generated
+    monitors, which take the constants as a parameter record.
+    """
 
     name: str
+    free: bool = False
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Ref:
+@node
+class Ref(Node):
     """An unresolved name as parsed: a variable, a parameter or a definition."""
 
     name: str
@@ -78,26 +176,29 @@ class Ref:
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Neg:
+@node
+class Neg(Node):
+    CHILDREN = ("operand",)
     operand: "Term"
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class BinOp:
+@node
+class BinOp(Node):
     """`op` is one of `+ - * / ^`."""
 
+    CHILDREN = ("left", "right")
     op: str
     left: "Term"
     right: "Term"
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Call:
+@node
+class Call(Node):
     """A built-in function: `min`, `max` (n-ary), `abs`, `exp` (unary)."""
 
+    CHILDREN = ("args",)
     function: str
     args: tuple
     span: Optional[Span] = _span()
@@ -108,10 +209,11 @@ Term = Union[Num, Var, Param, Ref, Neg, BinOp, Call]
 # ------------------------------------------------------------------------ formulas
 
 
-@dataclass(frozen=True)
-class Compare:
+@node
+class Compare(Node):
     """`left op right` as written, `op` one of `= != < <= > >=`."""
 
+    CHILDREN = ("left", "right")
     op: str
     left: Term
     right: Term
@@ -119,51 +221,57 @@ class Compare:
     atom_id: int = -1  # numbered by `resolve`, kept by every later pass
 
 
-@dataclass(frozen=True)
-class Atom:
+@node
+class Atom(Node):
     """A normalised atomic proposition `theta op 0`, `op` one of `= != >= >` (Def. 2)."""
 
+    CHILDREN = ("theta",)
     op: str
     theta: Term
     atom_id: int
     source: str = field(default="", compare=False)
 
 
-@dataclass(frozen=True)
-class Truth:
+@node
+class Truth(Node):
     value: bool
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Not:
+@node
+class Not(Node):
+    CHILDREN = ("operand",)
     operand: "Formula"
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class And:
+@node
+class And(Node):
     """Conjunction; binary as parsed, n-ary (flattened) after normalisation."""
 
+    CHILDREN = ("parts",)
     parts: tuple
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Or:
+@node
+class Or(Node):
+    CHILDREN = ("parts",)
     parts: tuple
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Implies:
+@node
+class Implies(Node):
+    CHILDREN = ("left", "right")
     left: "Formula"
     right: "Formula"
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Iff:
+@node
+class Iff(Node):
+    CHILDREN = ("left", "right")
     left: "Formula"
     right: "Formula"
     span: Optional[Span] = _span()
@@ -177,63 +285,69 @@ TERM_TYPES = (Num, Var, Param, Ref, Neg, BinOp, Call)
 # ------------------------------------------------------------- robustness trees
 
 
-@dataclass(frozen=True)
-class Leaf:
+@node
+class Leaf(Node):
     """An arithmetic leaf f of a robustness term, from atom `atom_id` (Def. 5's leaves)."""
 
+    CHILDREN = ("term",)
     term: Term
     atom_id: int
 
 
-@dataclass(frozen=True)
-class Min:
+@node
+class Min(Node):
     """The ⊓ of Def. 2 (n-ary)."""
 
+    CHILDREN = ("args",)
     args: tuple
 
 
-@dataclass(frozen=True)
-class Max:
+@node
+class Max(Node):
     """The ⊔ of Def. 2 (n-ary)."""
 
+    CHILDREN = ("args",)
     args: tuple
 
 
-@dataclass(frozen=True)
-class Guard:
+@node
+class Guard(Node):
     """The equality rule of Def. 2: `holds` if `theta = 0` holds, `violated` otherwise.
 
-    The condition is always decided on the unscaled `theta` (paper-notes item 7).
+    The condition is always decided on the unscaled `theta` (docs/semantics.md, scaling).
     """
 
+    CHILDREN = ("theta", "holds", "violated")
     theta: Term
     atom_id: int
     holds: "Robustness"
     violated: "Robustness"
 
 
-@dataclass(frozen=True)
-class Infinity:
-    """Q(true) = +∞, Q(false) = −∞ (paper-notes item 4)."""
+@node
+class Infinity(Node):
+    """Q(true) = +∞, Q(false) = −∞ (docs/semantics.md, implication and constants)."""
 
     positive: bool
 
 
-@dataclass(frozen=True)
-class Scaled:
+@node
+class Scaled(Node):
     """A scaling function applied to a robustness subterm (Def. 4 uniformly, Def. 5 at a leaf)."""
 
+    CHILDREN = ("operand",)
     scaling: str
     operand: "Robustness"
 
 
 Robustness = Union[Leaf, Min, Max, Guard, Infinity, Scaled]
+ROBUSTNESS_TYPES = (Leaf, Min, Max, Guard, Infinity, Scaled)
 
 # ---------------------------------------------------------------- declarations
 
 
-@dataclass(frozen=True)
-class Piece:
+@node
+class Piece(Node):
     """One case of a piecewise scaling function; `condition` None means `otherwise`."""
 
     value: Term
@@ -241,8 +355,8 @@ class Piece:
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class ScalingFunction:
+@node
+class ScalingFunction(Node):
     """A user-written C : R -> R (Def. 4), cases tried in order, the first that holds wins."""
 
     name: str
@@ -251,16 +365,16 @@ class ScalingFunction:
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class QOf:
+@node
+class QOf(Node):
     """`Q(monitor)`: the robustness of a monitor (Def. 2)."""
 
     monitor: str
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Uniform:
+@node
+class Uniform(Node):
     """`C(R_S)`: uniform scaling of a whole safety reward (Def. 4)."""
 
     scaling: str
@@ -268,8 +382,8 @@ class Uniform:
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class ScaleRule:
+@node
+class ScaleRule(Node):
     """`C on {x, y}` (leaves with FV ⊆ V, Def. 5) or `C on (term)` (that leaf term)."""
 
     scaling: str
@@ -278,8 +392,8 @@ class ScaleRule:
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Componentwise:
+@node
+class Componentwise(Node):
     """`R_S with C1 on ..., C2 on ...`: component-wise scaling (Def. 5), first rule wins."""
 
     operand: "SafetyExpr"
@@ -287,8 +401,8 @@ class Componentwise:
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class SafetyRef:
+@node
+class SafetyRef(Node):
     """A named `safety` declaration used inside another safety expression or a reward."""
 
     name: str
@@ -298,8 +412,8 @@ class SafetyRef:
 SafetyExpr = Union[QOf, Uniform, Componentwise, SafetyRef]
 
 
-@dataclass(frozen=True)
-class RewardDecl:
+@node
+class RewardDecl(Node):
     """`reward NAME = logical_constraint(...)` (Def. 3) or `potential_shaping(...)` (Ex. 5)."""
 
     name: str
@@ -309,8 +423,8 @@ class RewardDecl:
     span: Optional[Span] = _span()
 
 
-@dataclass(frozen=True)
-class Declaration:
+@node
+class Declaration(Node):
     """One top-level statement of an `.mx` file, as parsed.
 
     `kind` is one of param, state, def, monitor, scaling, safety, reward, tolerance, import;

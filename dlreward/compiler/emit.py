@@ -1,244 +1,431 @@
 """Pass 7, emit: a `Compiled` model -> the source of a standalone numba reward module.
 
-Entry point: `module_source(compiled)`. The module layout lives in the jinja2 template
-`dlreward/templates/module.py.j2`; this file writes the function bodies it fills in.
+Entry point: `module_source(compiled)`. The module's layout lives in the jinja2 template
+`dlreward/templates/module.py.j2`; this file turns trees into straight-line code for it.
 
-Every generated function evaluates the same straight-line *prelude*: one temporary per atom θ
-(shared by verdict, Q and the deciding atom, so Lemma 1 holds in floating point: both read the
-same θ values) and one per scaled leaf. A finiteness checksum `Σ (t − t)` over those temporaries
-is 0.0 exactly when all are finite and NaN otherwise; a NaN checksum sends the call to a cold
-`_check_*` function that names the offending argument, atom or scaling function. The hot path
-thus pays one comparison for "no silent NaN" and stays branch-free for vectorisation.
+**Families.** Every distinct robustness tree of the model (Q of a monitor, each scaled safety
+reward) is one *family*: one inlined numba function computing, from the arguments, the monitor
+verdict, the tree's value, the deciding atom and a finiteness checksum, plus one cold `check`
+function that names the first NaN or infinite argument or subterm. Each public function
+(`m_verdict`, `LCR`, ...) unpacks what it needs from its family; numba inlines the family and
+LLVM drops what is unused, so the source holds each tree once and every function of it reads the
+same θ values (Lemma 1 holds in floating point: verdict and Q compare the same numbers).
+
+**Linearizer.** Trees become statements through one bottom-up walk (`Linearizer.value`): a node
+gets a temporary when it is an atom's θ, a scaled value or an operand that could swallow a NaN
+or infinity (a denominator, a power's base or exponent, an argument of exp, min or max), when
+it occurs more than once (common subterms are computed once), or when its expression would
+nest too deeply for Python's parser. The checksum `Σ (t − t)` over the arguments and those
+temporaries is 0.0 exactly when all are finite and NaN otherwise, so the hot path pays one
+comparison for "no silent NaN" and stays branch-free for vectorisation.
+
+**Names.** Arguments and parameters are printed under their Python names (`names.python_name`);
+everything the emitter invents starts with `_`, so no `.mx` name can collide with it. Public
+names are checked for collisions by `names.public_names` before anything is emitted.
+
+The output is checked before it is returned (`verify.check_module`): it parses, every identifier
+in it is one the emitter allocated, user text occurs only inside string literals, and it imports
+and runs with numba replaced by plain Python.
 """
 
 from __future__ import annotations
 
+import itertools
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Optional
 
 import jinja2
 
 from . import COMPILER_VERSION, Compiled, ast
-from .printing import PythonPrinter, show
+from .names import fresh, monitor_functions, public_names, python_name, reward_functions
+from .printing import ATOM, Printed, PythonPrinter, show
 from .resolve import free_symbols
 from .rewards import scalings_used
+from .traversal import children, fold, walk
+
+MAX_DEPTH = 20  # nesting of one printed expression before a temporary is taken
+MAX_LENGTH = 240  # characters of one printed expression before a temporary is taken
+CHECKSUM_CHUNK = 16  # terms per checksum statement (a sum of 10^4 terms is no expression)
+DOC_LIMIT = 1500  # characters of a formula quoted in a docstring
+
+# Operands whose non-finite value the parent can absorb (1/inf = 0, min(inf, 1) = 1,
+# nan^0 = 1, exp(-inf) = 0): they are checked themselves.
+_ABSORBING = {ast.Call: None, ast.BinOp: ("/", "^")}
 
 
-class _SubstitutingPrinter(PythonPrinter):
-    """Prints terms, replacing whole subterms that already have a temporary by its name."""
-
-    def __init__(self, names: dict):
-        self.names = names
-
-    def doprint(self, node) -> str:
-        name = self.names.get(node) if isinstance(node, ast.TERM_TYPES) else None
-        return name if name is not None else super().doprint(node)
+# ----------------------------------------------------------------- linearizer
 
 
 @dataclass
-class Prelude:
-    """The straight-line temporaries every function of one tree computes first."""
+class Statement:
+    target: str
+    expression: str
+    check: Optional[str] = None  # the ValueError message when the target is not finite
 
-    tolerance: Optional[float]
-    parameters: dict  # scaling name -> tuple of the parameters it takes
-    lines: list = field(default_factory=list)
-    checks: list = field(default_factory=list)  # (temporary, message) in evaluation order
-    names: dict = field(default_factory=dict)  # term -> temporary
-    scaled: dict = field(default_factory=dict)  # Scaled node -> temporary
+
+class Linearizer:
+    """Straight-line statements for the trees of one family (see the module docstring)."""
+
+    def __init__(self, printer: PythonPrinter, owner: str, atoms: tuple):
+        self.printer = printer
+        self.owner = owner
+        self.atoms = atoms
+        self.statements: list = []
+        self.bound: dict = {}  # node (structural) -> Printed name
+        self.depth: dict = {}  # id(node) -> nesting depth of its printed text
+        self.memo: dict = {}  # id(node) -> Printed, shared by every walk of this family
+        self.uses: Counter = Counter()
+        self.checked: dict = {}  # node (structural) -> message
+        self.counter = itertools.count()
+        self.scaled_count = itertools.count()
+        self.theta_names: dict = {}  # θ (structural) -> `_t<atom id>`
+
+    # -- planning: what gets a temporary
+    def plan(self, atoms, trees) -> None:
+        """Count uses of every subterm over all trees and mark the checked nodes."""
+        roots = [a.theta for a in atoms] + list(trees)
+        seen = set()
+        stack = list(roots)
+        for root in roots:
+            self.uses[root] += 1
+        while stack:
+            node = stack.pop()
+            if node in seen:
+                continue
+            seen.add(node)
+            kids = children(node)
+            absorbing = isinstance(node, ast.Call) or (
+                isinstance(node, ast.BinOp) and node.op in ("/", "^"))
+            for index, kid in enumerate(kids):
+                self.uses[kid] += 1
+                stack.append(kid)
+                operand_of_absorber = absorbing and not (
+                    isinstance(node, ast.BinOp) and node.op == "/" and index == 0)
+                if operand_of_absorber and _compound(kid) and kid not in self.checked:
+                    self.checked[kid] = (f"{self.owner}: {_quote(show(kid))} is NaN or "
+                                         "infinite")
+        named = set()
+        for atom in atoms:  # an atom's message is the more useful one; its first atom's
+            if atom.theta in named:
+                continue
+            named.add(atom.theta)
+            text = self.atoms[atom.atom_id] if 0 <= atom.atom_id < len(self.atoms) else ""
+            self.checked[atom.theta] = (f"{self.owner}: atom {atom.atom_id} ({_quote(text)}) "
+                                        "is NaN or infinite")
+
+    # -- printing
+    def value(self, node) -> Printed:
+        """The printed value of `node`: a temporary's name or an inline expression."""
+        return fold(node, self._visit, memo=self.memo)
+
+    def _visit(self, node, kids) -> Printed:
+        if node in self.bound:
+            return self.bound[node]
+        printed = self.printer.visit(node, kids)
+        depth = 1 + max((self.depth.get(id(k), 0) for k in children(node)), default=0)
+        self.depth[id(node)] = depth
+        if self._needs_temporary(node, printed, depth):
+            return self.bind(node, printed)
+        return printed
+
+    def _needs_temporary(self, node, printed: Printed, depth: int) -> bool:
+        if isinstance(node, ast.Scaled) or node in self.checked:
+            return True
+        if not _compound(node):
+            return False
+        return self.uses[node] > 1 or depth > MAX_DEPTH or len(printed.text) > MAX_LENGTH
+
+    def bind(self, node, printed: Printed, name: Optional[str] = None) -> Printed:
+        if name is None:
+            name = self._name_for(node)
+        self.statements.append(Statement(name, printed.text, self._check_for(node)))
+        self.bound[node] = Printed(name, ATOM)
+        self.depth[id(node)] = 0
+        return self.bound[node]
+
+    def _name_for(self, node) -> str:
+        if node in self.theta_names:
+            return self.theta_names[node]
+        if isinstance(node, ast.Scaled):
+            return f"_s{next(self.scaled_count)}"
+        prefix = "_r" if isinstance(node, ast.ROBUSTNESS_TYPES) else (
+            "_b" if isinstance(node, ast.FORMULA_TYPES) else "_u")
+        return f"{prefix}{next(self.counter)}"
+
+    def _check_for(self, node) -> Optional[str]:
+        if isinstance(node, ast.Scaled):
+            return f"{self.owner}: scaling function {node.scaling} gave NaN or infinity"
+        return self.checked.get(node)
+
+    def atom_temporaries(self, atoms) -> None:
+        """Every distinct θ first, named after its first atom (`_t4` is atom 4's θ)."""
+        for atom in atoms:
+            self.theta_names.setdefault(atom.theta, f"_t{atom.atom_id}")
+        for atom in atoms:
+            self.value(atom.theta)
+
+    def checked_names(self) -> list:
+        return [s.target for s in self.statements if s.check is not None]
+
+
+def _compound(node) -> bool:
+    return isinstance(node, ast.Node) and not isinstance(node, (ast.Num, ast.Var, ast.Param,
+                                                                ast.Truth, ast.Infinity))
+
+
+def _quote(text: str, limit: int = 120) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+# ------------------------------------------------------------------- families
+
+
+@dataclass
+class Family:
+    """One robustness tree: its inlined evaluation and its cold check (see module docstring)."""
+
+    name: str  # private prefix: `_<name>_family`, `_<name>_check`
+    owner: str  # the .mx declaration, for messages
+    monitor: str
+    arguments: tuple  # Python names of the state arguments
+    source_arguments: tuple  # the same in .mx spelling (messages, tables)
+    parameters: tuple  # Python names of the parameters the tree reads
+    defaults: tuple  # their values, as Python literals (compiled into scalar functions)
+    statements: list
+    verdict: str
+    value: str
+    atom_lines: list
+    atom: str
+    checksum_lines: list = field(default_factory=list)
 
     @property
-    def printer(self) -> _SubstitutingPrinter:
-        return _SubstitutingPrinter(self.names)
-
-    def atom(self, theta: ast.Term, atom_id: int, text: str, owner: str) -> str:
-        if theta in self.names:
-            return self.names[theta]
-        code = self.printer.doprint(theta)
-        name = f"t{atom_id}"
-        while name in self.names.values():
-            name += "_"
-        self.lines.append(f"{name} = {code}")
-        self.names[theta] = name
-        self.checks.append((name, f"{owner}: atom {atom_id} ({text}) is NaN or infinite"))
-        return name
-
-    def scale(self, node: ast.Scaled, owner: str) -> str:
-        if node not in self.scaled:
-            name = f"s{len(self.scaled)}"
-            self.lines.append(f"{name} = {self.call(node.scaling, self.value(node.operand))}")
-            self.scaled[node] = name
-            self.checks.append((name, f"{owner}: scaling function {node.scaling} gave NaN "
-                                      "or infinity"))
-        return self.scaled[node]
-
-    def call(self, scaling: str, argument: str) -> str:
-        extra = "".join(", " + p for p in self.parameters[scaling])
-        return f"_scaling_{scaling}({argument}{extra})"
-
-    # -- expressions over the temporaries
-    def holds(self, theta: ast.Term) -> str:
-        """`θ = 0` holds: exact equality, or |θ| ≤ τ with a declared tolerance."""
-        name = self.printer.doprint(theta)
-        if self.tolerance:
-            return f"abs({name}) <= {self.tolerance!r}"
-        return f"{name} == 0.0"
-
-    def value(self, tree) -> str:
-        """Q as one expression (Def. 2), scaled leaves read from their temporaries."""
-        if isinstance(tree, ast.Leaf):
-            return self.printer.doprint(tree.term)
-        if isinstance(tree, (ast.Min, ast.Max)):
-            function = "min" if isinstance(tree, ast.Min) else "max"
-            return f"{function}({', '.join(self.value(a) for a in tree.args)})"
-        if isinstance(tree, ast.Guard):
-            return (f"({self.value(tree.holds)} if {self.holds(tree.theta)} "
-                    f"else {self.value(tree.violated)})")
-        if isinstance(tree, ast.Infinity):
-            return "math.inf" if tree.positive else "-math.inf"
-        return self.scaled[tree]
+    def signature(self) -> str:
+        return ", ".join(self.arguments + self.parameters)
 
 
-def prelude_for(tree, normal, atoms: tuple, tolerance, scaling_parameters, owner) -> Prelude:
-    """Temporaries for every atom of `normal` (and θ of guards) and every scaled node."""
-    prelude = Prelude(tolerance, scaling_parameters)
-    for atom in atoms_of(normal):
-        prelude.atom(atom.theta, atom.atom_id, atoms[atom.atom_id], owner)
-    for node in _scaled_nodes(tree):  # inner first, so operands have their temporaries
-        prelude.scale(node, owner)
-    return prelude
+def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters) -> Family:
+    monitor = cm.monitor
+    arguments = tuple(namespace[a] for a in monitor.arguments)
+    used = set(monitor.parameters)
+    for scaling in scalings_used(tree):
+        used |= set(scaling_parameters[scaling])
+    declared = tuple(p for p in model.parameters if p in used)
+    parameters = tuple(namespace[p] for p in declared)
+    defaults = tuple(repr(model.parameters[p]) for p in declared)
+    printer = PythonPrinter(namespace, model.tolerance, scaling_parameters)
+    linear = Linearizer(printer, owner, monitor.atoms)
+    atoms = _distinct_atoms(cm.normal)
+    linear.plan(atoms, [cm.normal, tree])
+    linear.atom_temporaries(atoms)
+    verdict = linear.value(cm.normal).text
+    value = linear.value(tree).text
+    atom_lines, atom = _deciding_atom(tree, linear)
+    family = Family(name, owner, monitor.name, arguments, monitor.arguments, parameters,
+                    defaults, linear.statements, verdict, value, atom_lines, atom)
+    family.checksum_lines = _checksum(list(arguments) + linear.checked_names())
+    return family
 
 
-def atoms_of(formula):
-    if isinstance(formula, ast.Atom):
-        yield formula
-    elif isinstance(formula, (ast.And, ast.Or)):
-        for part in formula.parts:
-            yield from atoms_of(part)
-    elif isinstance(formula, ast.Not):
-        yield from atoms_of(formula.operand)
+def _distinct_atoms(formula) -> list:
+    atoms, seen = [], set()
+    for node in walk(formula, leaves=ast.TERM_TYPES):
+        if isinstance(node, ast.Atom) and node.atom_id not in seen:
+            seen.add(node.atom_id)
+            atoms.append(node)
+    return sorted(atoms, key=lambda a: a.atom_id)
 
 
-def _scaled_nodes(tree):
-    if isinstance(tree, ast.Scaled):
-        yield from _scaled_nodes(tree.operand)
-        yield tree
-    elif isinstance(tree, (ast.Min, ast.Max)):
-        for arg in tree.args:
-            yield from _scaled_nodes(arg)
-    elif isinstance(tree, ast.Guard):
-        yield from _scaled_nodes(tree.holds)
-        yield from _scaled_nodes(tree.violated)
+def _checksum(names: list) -> list:
+    """`_c = (a - a) + ...` in chunks; 0.0 when every name is finite, NaN otherwise."""
+    lines = []
+    for start in range(0, len(names), CHECKSUM_CHUNK):
+        terms = " + ".join(f"({n} - {n})" for n in names[start:start + CHECKSUM_CHUNK])
+        lines.append(f"_c = {terms}" if start == 0 else f"_c = _c + {terms}")
+    return lines or ["_c = 0.0"]
 
 
-# ------------------------------------------------------------------ verdict
-
-
-def verdict_expression(formula, prelude: Prelude) -> str:
-    """The Boolean monitor over the atom temporaries."""
-    if isinstance(formula, ast.Atom):
-        name = prelude.names[formula.theta]
-        if formula.op == ">=":
-            return f"{name} >= 0.0"
-        if formula.op == ">":
-            return f"{name} > 0.0"
-        holds = prelude.holds(formula.theta)
-        return holds if formula.op == "=" else f"not ({holds})"
-    if isinstance(formula, ast.Truth):
-        return "True" if formula.value else "False"
-    if isinstance(formula, ast.Not):
-        return f"not ({verdict_expression(formula.operand, prelude)})"
-    joiner = " and " if isinstance(formula, ast.And) else " or "
-    return "(" + joiner.join(verdict_expression(p, prelude) for p in formula.parts) + ")"
-
-
-# ---------------------------------------------------------- deciding atom
-
-
-class _DecidingAtom:
+def _deciding_atom(tree, linear: Linearizer) -> tuple:
     """Statements that follow Q's choices and leave the deciding atom id in a variable.
 
-    min and max keep the first of equal arguments; ±∞ (true/false) has id −1.
+    min and max keep the first of equal arguments; ±∞ (true/false) has id −1. Flat code (one
+    indentation level at most), so that any depth of tree is valid Python.
     """
+    lines = []
+    counter = itertools.count()
 
-    def __init__(self, prelude: Prelude):
-        self.prelude = prelude
-        self.lines: list = []
-        self.count = 0
-
-    def fresh(self) -> tuple:
-        self.count += 1
-        return f"_v{self.count}", f"_a{self.count}"
-
-    def emit(self, tree, indent: str = "") -> tuple:
-        if isinstance(tree, ast.Leaf):
-            return self.prelude.printer.doprint(tree.term), str(tree.atom_id)
-        if isinstance(tree, ast.Infinity):
-            return ("math.inf" if tree.positive else "-math.inf"), "-1"
-        if isinstance(tree, ast.Scaled):
-            value, atom = self.emit(tree.operand, indent)
-            return self.prelude.call(tree.scaling, value), atom
-        v, a = self.fresh()
-        if isinstance(tree, ast.Guard):
-            self.lines.append(f"{indent}if {self.prelude.holds(tree.theta)}:")
-            hv, ha = self.emit(tree.holds, indent + "    ")
-            self.lines.append(f"{indent}    {v}, {a} = {hv}, {ha}")
-            self.lines.append(f"{indent}else:")
-            vv, va = self.emit(tree.violated, indent + "    ")
-            self.lines.append(f"{indent}    {v}, {a} = {vv}, {va}")
+    def visit(node, kids):
+        kind = type(node)
+        if kind is ast.Leaf:
+            return linear.memo[id(node)].text, str(node.atom_id)
+        if kind is ast.Infinity:
+            return ("_math.inf" if node.positive else "-_math.inf"), "-1"
+        if kind is ast.Scaled:
+            return linear.memo[id(node)].text, kids[0][1]
+        if kind in ast.TERM_TYPES:
+            return None
+        n = next(counter)
+        v, a = f"_v{n}", f"_a{n}"
+        if kind is ast.Guard:
+            (hv, ha), (vv, va) = kids[1], kids[2]
+            condition = linear.printer.holds(linear.memo[id(node.theta)])
+            lines.append(f"{v}, {a} = ({hv}, {ha}) if {condition} else ({vv}, {va})")
             return v, a
-        better = "<" if isinstance(tree, ast.Min) else ">"
-        first, *rest = tree.args
-        fv, fa = self.emit(first, indent)
-        self.lines.append(f"{indent}{v}, {a} = {fv}, {fa}")
-        for arg in rest:
-            av, aa = self.emit(arg, indent)
-            self.lines.append(f"{indent}if {av} {better} {v}:")
-            self.lines.append(f"{indent}    {v}, {a} = {av}, {aa}")
+        better = "<" if kind is ast.Min else ">"
+        (fv, fa), *rest = kids
+        lines.append(f"{v}, {a} = {fv}, {fa}")
+        for av, aa in rest:
+            lines.append(f"if {av} {better} {v}:")
+            lines.append(f"    {v}, {a} = {av}, {aa}")
         return v, a
 
-
-def deciding_atom_lines(tree, prelude: Prelude) -> tuple:
-    builder = _DecidingAtom(prelude)
-    _, atom = builder.emit(tree)
-    return builder.lines, atom
+    _, atom = fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)
+    return lines, atom
 
 
-# ------------------------------------------------------------- functions
+# ------------------------------------------------------------------ functions
 
 
 @dataclass
 class Function:
-    """One generated function family: scalar, batch kernel, batch wrapper, check."""
+    """One public function: scalar wrapper, `_row` and `_batch` forms, and their kernels."""
 
-    name: str  # public name, e.g. slc_robustness
-    owner: str  # the monitor, safety or reward it belongs to (for messages)
+    name: str  # Python public name
+    family: Family
     doc: str
-    arguments: tuple  # state arguments (pre, post)
-    extra: tuple  # further float arguments (goal_reward, ...)
-    parameters: tuple  # model parameters used
     result: str  # "float64" | "boolean" | "int64"
-    prelude: Prelude
-    body: list  # statements after the prelude
-    value: str  # the returned expression
+    value: str  # the result, over the family's outputs and the extra arguments
+    extra: tuple = ()  # Python names of further float arguments (goal_reward, ...)
+    finite: bool = False  # the result itself must be finite (a reward)
+    raises: bool = True  # False for `m_defined`, a predicate that never raises
+    infinite_message: str = ""
 
     @property
-    def all_arguments(self) -> tuple:
-        return self.arguments + self.extra
+    def arguments(self) -> tuple:
+        return self.family.arguments + self.extra
 
     @property
-    def checks(self) -> list:
-        """The prelude's temporaries, then the extra arguments (they enter the result too)."""
-        return self.prelude.checks + [
-            (argument, f"{self.owner}: argument {argument} is NaN or infinite")
-            for argument in self.extra]
-
-    def checksum(self) -> str:
-        """`Σ (t − t)` over `checks`: 0.0 when all are finite, NaN otherwise."""
-        return " + ".join(f"({name} - {name})" for name, _ in self.checks) or "0.0"
+    def size_argument(self) -> Optional[str]:
+        """The batch form's row count argument when no argument is an array."""
+        if self.arguments:
+            return None
+        return fresh("size", self.family.parameters)
 
 
-def _scaling_source(function: ast.ScalingFunction, parameters: tuple) -> list:
-    printer = PythonPrinter()
+class _Builder:
+    """The families and functions of one model."""
+
+    def __init__(self, compiled: Compiled, namespace: dict, scaling_parameters: dict):
+        self.compiled = compiled
+        self.model = compiled.model
+        self.namespace = namespace
+        self.scaling_parameters = scaling_parameters
+        self.families: dict = {}  # (monitor, tree) -> Family
+        self.functions: list = []
+
+    def family(self, owner: str, monitor: str, tree) -> Family:
+        key = (monitor, tree)
+        if key not in self.families:
+            cm = self.compiled.monitors[monitor]
+            name = f"_{python_name(owner)}"
+            self.families[key] = build_family(name, owner, cm, tree, self.model,
+                                              self.namespace, self.scaling_parameters)
+        return self.families[key]
+
+    def extras(self, family: Family, wanted: tuple) -> tuple:
+        taken = set(family.arguments) | set(family.parameters)
+        chosen = []
+        for name in wanted:
+            chosen.append(fresh(name, taken | set(chosen)))
+        return tuple(chosen)
+
+    def monitor(self, name: str, cm) -> None:
+        tree = cm.robustness
+        family = self.family(name, name, tree)
+        public = monitor_functions(name)
+        shown = _doc_formula(show(tree))
+        self.functions += [
+            Function(python_name(public["verdict"]), family,
+                     f"The monitor {name} holds on (s0, s1).", "boolean", "_verdict"),
+            Function(python_name(public["robustness"]), family,
+                     f"Q({name}) (Def. 2) = {shown}", "float64", "_q"),
+            Function(python_name(public["deciding_atom"]), family,
+                     f"Id of the atom that decides Q({name}); its text is "
+                     f"{python_name(name + '_ATOMS')}[id] (-1: true/false).", "int64", "_atom"),
+            Function(python_name(public["defined"]), family,
+                     f"Whether every atom of {name} (and every subterm that could hide one) "
+                     "has a finite value: False outside the monitor's domain (a zero "
+                     "denominator, an undefined root) and where float64 overflows.",
+                     "boolean", "_c == 0.0", raises=False),
+        ]
+
+    def safety(self, name: str, safety) -> None:
+        family = self.family(name, safety.monitor, safety.tree)
+        self.functions.append(Function(
+            python_name(name), family, f"The safety reward {name} = "
+            f"{_doc_formula(show(safety.tree))}", "float64", "_q", finite=True,
+            infinite_message=f"{name}: the safety reward is infinite (true or false decides "
+                             "Q there)"))
+
+    def reward(self, name: str, reward) -> None:
+        family = self.family(name, reward.monitor, reward.safety)
+        public = reward_functions(name, reward.kind)
+        shown = _doc_formula(show(reward.safety))
+        infinite = (f"{name}: the reward is infinite (R_S is ±inf where true or false "
+                    "decides Q)")
+        if reward.kind == "logical_constraint":
+            (goal,) = self.extras(family, ("goal_reward",))
+            penalty = ("_q" if reward.delta is None
+                       else f"(_min(_q, 0.0) - {abs(reward.delta)!r})")
+            penalty_text = ("R_S" if reward.delta is None
+                            else f"min(R_S, 0) - {abs(reward.delta):g}")
+            self.functions += [
+                Function(python_name(public["robustness"]), family, f"R_S = {shown}",
+                         "float64", "_q", finite=True, infinite_message=infinite),
+                Function(python_name(public["safety_reward"]), family,
+                         f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
+                         f"{penalty_text} with R_S = {shown}.", "float64",
+                         f"0.0 if _verdict else {penalty}", finite=True,
+                         infinite_message=infinite),
+                Function(python_name(public["reward"]), family,
+                         f"Logical constraint reward (Def. 3): {reward.formula}.", "float64",
+                         f"{goal} if _verdict else {goal} + {penalty}", (goal,), finite=True,
+                         infinite_message=infinite),
+            ]
+            return
+        base, previous = self.extras(family, ("reward", "previous_potential"))
+        self.functions += [
+            Function(python_name(public["potential"]), family,
+                     f"The potential Φ = R_S(s0, s1) = {shown} (Example 5).", "float64", "_q",
+                     finite=True, infinite_message=f"{name}: the potential is infinite "
+                                                   "(true or false decides Q there)"),
+            Function(python_name(public["reward"]), family,
+                     f"Potential-based shaping (Example 5): {reward.formula}; pass Φ of the "
+                     "previous transition as previous_potential.", "float64",
+                     f"{base} + {reward.gamma!r} * _q - {previous}", (base, previous),
+                     finite=True, infinite_message=infinite),
+        ]
+
+
+def _doc_formula(text: str) -> str:
+    return text if len(text) <= DOC_LIMIT else text[:DOC_LIMIT] + " ... (shortened)"
+
+
+# ---------------------------------------------------------------- scalings
+
+
+def _scaling_parameters(function: ast.ScalingFunction, model) -> tuple:
+    used = set()
+    for piece in function.pieces:
+        for part in (piece.value, piece.condition):
+            if part is not None:
+                used |= {name for name, kind in free_symbols(part) if kind is None}
+    return tuple(p for p in model.parameters if p in used)
+
+
+def _scaling_lines(function: ast.ScalingFunction, printer: PythonPrinter) -> list:
+    """The body of a piecewise scaling function: the first case whose condition holds."""
     lines = []
     for piece in function.pieces:
         value = printer.doprint(piece.value)
@@ -250,169 +437,28 @@ def _scaling_source(function: ast.ScalingFunction, parameters: tuple) -> list:
     return lines
 
 
-def _condition(formula, printer) -> str:
-    """A scaling function's case condition (unnormalised) as a Python Boolean."""
-    if isinstance(formula, ast.Compare):
-        op = {"=": "=="}.get(formula.op, formula.op)
-        return f"{printer.doprint(formula.left)} {op} {printer.doprint(formula.right)}"
-    if isinstance(formula, ast.Truth):
-        return "True" if formula.value else "False"
-    if isinstance(formula, ast.Not):
-        return f"not ({_condition(formula.operand, printer)})"
-    if isinstance(formula, ast.Implies):
-        return (f"(not ({_condition(formula.left, printer)}) or "
-                f"({_condition(formula.right, printer)}))")
-    if isinstance(formula, ast.Iff):
-        return (f"(({_condition(formula.left, printer)}) == "
-                f"({_condition(formula.right, printer)}))")
-    joiner = " and " if isinstance(formula, ast.And) else " or "
-    return "(" + joiner.join(_condition(p, printer) for p in formula.parts) + ")"
+def _condition(formula, printer: PythonPrinter) -> str:
+    """A scaling function's case condition (as written, unnormalised) as a Python Boolean."""
 
+    def visit(node, parts):
+        kind = type(node)
+        if kind in ast.TERM_TYPES:
+            return None
+        if kind is ast.Compare:
+            op = {"=": "=="}.get(node.op, node.op)
+            return f"{printer.doprint(node.left)} {op} {printer.doprint(node.right)}"
+        if kind is ast.Truth:
+            return "True" if node.value else "False"
+        if kind is ast.Not:
+            return f"not ({parts[0]})"
+        if kind is ast.Implies:
+            return f"(not ({parts[0]}) or ({parts[1]}))"
+        if kind is ast.Iff:
+            return f"(({parts[0]}) == ({parts[1]}))"
+        joiner = " and " if kind is ast.And else " or "
+        return "(" + joiner.join(f"({p})" for p in parts) + ")"
 
-def _scaling_parameters(function: ast.ScalingFunction, model) -> tuple:
-    used = set()
-    for piece in function.pieces:
-        used |= _parameters_in(piece.value)
-        if piece.condition is not None:
-            used |= _parameters_in(piece.condition)
-    return tuple(p for p in model.parameters if p in used)
-
-
-def _parameters_in(node) -> set:
-    return {name for name, post in free_symbols(node) if post is None}
-
-
-def _functions(compiled: Compiled, scaling_parameters: dict) -> list:
-    builder = _FunctionBuilder(compiled, scaling_parameters)
-    functions = []
-    for name, cm in compiled.monitors.items():
-        functions += builder.monitor_functions(name, cm)
-    for name, safety in compiled.safeties.items():
-        functions += builder.safety_functions(name, safety)
-    for name, reward in compiled.rewards.items():
-        functions += builder.reward_functions(name, reward)
-    return functions
-
-
-class _FunctionBuilder:
-    """The function families of one model; every family of a tree shares one prelude."""
-
-    def __init__(self, compiled: Compiled, scaling_parameters: dict):
-        self.compiled = compiled
-        self.model = compiled.model
-        self.scaling_parameters = scaling_parameters
-
-    def prelude(self, tree, cm, owner) -> Prelude:
-        return prelude_for(tree, cm.normal, cm.monitor.atoms, self.model.tolerance,
-                           self.scaling_parameters, owner)
-
-    def function(self, name, owner, doc, cm, tree, prelude, result, value, body=(),
-                 extra=()) -> Function:
-        used = set(cm.monitor.parameters)
-        for scaling in scalings_used(tree):
-            used |= set(self.scaling_parameters[scaling])
-        parameters = tuple(p for p in self.model.parameters if p in used)
-        return Function(name, owner, doc, cm.monitor.arguments, tuple(extra), parameters,
-                        result, prelude, list(body), value)
-
-    def monitor_functions(self, name, cm) -> list:
-        tree = cm.robustness
-        prelude = self.prelude(tree, cm, name)
-        atom_lines, atom_value = deciding_atom_lines(tree, prelude)
-        return [
-            self.function(f"{name}_verdict", name, f"The monitor {name} holds on (s0, s1).",
-                          cm, tree, prelude, "boolean", verdict_expression(cm.normal, prelude)),
-            self.function(f"{name}_robustness", name, f"Q({name}) (Def. 2) = {show(tree)}",
-                          cm, tree, prelude, "float64", prelude.value(tree)),
-            self.function(f"{name}_deciding_atom", name,
-                          f"Id of the atom that decides Q({name}); its text is "
-                          f"{name}_ATOMS[id] (-1: true/false).", cm, tree, prelude, "int64",
-                          atom_value, body=atom_lines),
-        ]
-
-    def safety_functions(self, name, safety) -> list:
-        cm = self.compiled.monitors[safety.monitor]
-        prelude = self.prelude(safety.tree, cm, name)
-        return [self.function(name, name, f"The safety reward {name} = {show(safety.tree)}",
-                              cm, safety.tree, prelude, "float64", prelude.value(safety.tree))]
-
-    def reward_functions(self, name, reward) -> list:
-        cm = self.compiled.monitors[reward.monitor]
-        tree = reward.safety
-        prelude = self.prelude(tree, cm, name)
-        safety = prelude.value(tree)
-        if reward.kind == "logical_constraint":
-            penalty = _penalty(safety, reward)
-            holds = verdict_expression(cm.normal, prelude)
-            return [
-                self.function(f"{name}_robustness", name, f"R_S = {show(tree)}", cm, tree,
-                              prelude, "float64", safety),
-                self.function(f"{name}_safety_reward", name,
-                              f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
-                              f"{_penalty_text(reward)} with R_S = {show(tree)}.", cm, tree,
-                              prelude, "float64", f"(0.0 if {holds} else {penalty})"),
-                self.function(name, name, f"Logical constraint reward (Def. 3): "
-                                          f"{reward.formula}.", cm, tree, prelude, "float64",
-                              f"(goal_reward if {holds} else goal_reward + {penalty})",
-                              extra=("goal_reward",)),
-            ]
-        return [
-            self.function(f"{name}_potential", name,
-                          f"The potential Φ = R_S(s0, s1) = {show(tree)} (Example 5).", cm,
-                          tree, prelude, "float64", safety),
-            self.function(name, name, f"Potential-based shaping (Example 5): {reward.formula}; "
-                                      "pass Φ of the previous transition as previous_potential.",
-                          cm, tree, prelude, "float64",
-                          f"reward + {reward.gamma!r} * {safety} - previous_potential",
-                          extra=("reward", "previous_potential")),
-        ]
-
-
-def _penalty(value: str, reward) -> str:
-    """The R_S term of Def. 3: R_S itself, or the offset form min(R_S, 0) − |δ|."""
-    if reward.delta is None:
-        return value
-    return f"(min({value}, 0.0) - {abs(reward.delta)!r})"
-
-
-def _penalty_text(reward) -> str:
-    return "R_S" if reward.delta is None else f"min(R_S, 0) - {abs(reward.delta):g}"
-
-
-# ---------------------------------------------------------------- module
-
-
-def template_environment() -> jinja2.Environment:
-    environment = jinja2.Environment(
-        loader=jinja2.PackageLoader("dlreward", "templates"), undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
-    environment.filters["repr"] = repr
-    return environment
-
-
-def module_source(compiled: Compiled) -> str:
-    """The generated module's source text (deterministic: same input, same bytes)."""
-    model = compiled.model
-    scaling_parameters = {name: _scaling_parameters(f, model)
-                          for name, f in model.scalings.items()}
-    scalings = [dict(name=name, parameters=scaling_parameters[name],
-                     lines=_scaling_source(f, scaling_parameters[name]),
-                     text=_scaling_text(f), obligation=compiled.obligations.get(name))
-                for name, f in model.scalings.items()]
-    monitors = [dict(name=name, arguments=cm.monitor.arguments, pre=cm.monitor.pre,
-                     post=tuple(v + "post" for v in cm.monitor.post),
-                     parameters=cm.monitor.parameters, atoms=cm.monitor.atoms,
-                     formula=show(cm.normal), robustness=show(cm.robustness))
-                for name, cm in compiled.monitors.items()]
-    rewards = [dict(name=name, kind=r.kind, monitor=r.monitor, formula=r.formula,
-                    delta=r.delta, gamma=r.gamma, safety=show(r.safety))
-               for name, r in compiled.rewards.items()]
-    return template_environment().get_template("module.py.j2").render(
-        version=COMPILER_VERSION, source_name=compiled.source_name,
-        sha256=compiled.source_sha256, parameters=model.parameters,
-        tolerance=model.tolerance, scalings=scalings, monitors=monitors, rewards=rewards,
-        safeties={n: s.monitor for n, s in compiled.safeties.items()},
-        functions=_functions(compiled, scaling_parameters))
+    return fold(formula, visit, leaves=ast.TERM_TYPES)
 
 
 def _scaling_text(function: ast.ScalingFunction) -> str:
@@ -420,3 +466,194 @@ def _scaling_text(function: ast.ScalingFunction) -> str:
              else f"{show(p.value)} otherwise" for p in function.pieces]
     return f"{function.name}({function.variable}) = " + ", ".join(cases)
 
+
+# ------------------------------------------------------------------- module
+
+
+def namespace_of(model) -> dict:
+    """.mx name -> Python name for every argument and parameter of the model."""
+    namespace = {}
+    for monitor in model.monitors.values():
+        for argument in monitor.arguments:
+            namespace[argument] = python_name(argument)
+    for name in model.parameters:
+        namespace[name] = python_name(name)
+    for function in model.scalings.values():
+        namespace[function.variable] = python_name(function.variable)
+    return namespace
+
+
+def template_environment() -> jinja2.Environment:
+    environment = jinja2.Environment(
+        loader=jinja2.PackageLoader("dlreward", "templates"), undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
+    environment.filters["repr"] = repr
+    environment.filters["docstring"] = docstring
+    environment.filters["comment"] = comment
+    environment.filters["zip"] = lambda first, second: list(zip(first, second))
+    environment.filters["floats"] = float_literal
+    return environment
+
+
+def module_source(compiled: Compiled) -> str:
+    """The generated module's source text (deterministic: same input, same bytes), checked
+    by `verify.check_module` before it is returned."""
+    from .verify import check_module
+
+    context = module_context(compiled)
+    source = template_environment().get_template("module.py.j2").render(**context)
+    check_module(source, context, compiled)
+    return source
+
+
+def module_context(compiled: Compiled) -> dict:
+    """Everything the module template needs."""
+    model = compiled.model
+    public_names(model)  # refuse colliding declarations before anything is written
+    namespace = namespace_of(model)
+    scaling_parameters = {name: _scaling_parameters(f, model)
+                          for name, f in model.scalings.items()}
+    builder = _Builder(compiled, namespace, scaling_parameters)
+    for name, cm in compiled.monitors.items():
+        builder.monitor(name, cm)
+    for name, safety in compiled.safeties.items():
+        builder.safety(name, safety)
+    for name, reward in compiled.rewards.items():
+        builder.reward(name, reward)
+    scalings = []
+    for name, function in model.scalings.items():
+        names = dict(namespace)
+        names[function.variable] = "_r"
+        printer = PythonPrinter(names, model.tolerance, scaling_parameters)
+        obligation = compiled.obligations.get(name)
+        scalings.append(dict(
+            name=name, public=python_name(name),
+            parameters=tuple(namespace[p] for p in scaling_parameters[name]),
+            defaults=tuple(model.parameters[p] for p in scaling_parameters[name]),
+            lines=_scaling_lines(function, printer), text=_scaling_text(function),
+            status=obligation.status if obligation else "not checked"))
+    parameters = {namespace[name]: value for name, value in model.parameters.items()}
+    return dict(
+        version=COMPILER_VERSION, source_name=compiled.source_name,
+        sha256=compiled.source_sha256, doc=_module_doc(compiled, builder, scalings),
+        tables=_tables(compiled, builder, namespace, scalings),
+        parameters=parameters, scalings=scalings,
+        families=list(builder.families.values()), functions=builder.functions)
+
+
+def _tables(compiled: Compiled, builder: _Builder, namespace: dict, scalings) -> list:
+    """(name, Python literal) of the module's descriptive tables, in order."""
+    model = compiled.model
+    monitors = {}
+    for name, cm in compiled.monitors.items():
+        m = cm.monitor
+        monitors[name] = {
+            "arguments": m.arguments,
+            "python_arguments": tuple(namespace[a] for a in m.arguments),
+            "pre_state": m.pre, "post_state": tuple(v + "post" for v in m.post),
+            "witnesses": tuple(f"{v}post_{i}" for v, i in m.witnesses),
+            "constants": m.constants, "parameters": m.parameters, "atoms": m.atoms,
+            "formula": show(cm.normal),
+            "functions": {role: python_name(f) for role, f in monitor_functions(name).items()},
+        }
+    rewards = {}
+    by_name = {f.name: f for f in builder.functions}
+    for name, reward in compiled.rewards.items():
+        functions = {role: python_name(f) for role, f in
+                     reward_functions(name, reward.kind).items()}
+        rewards[name] = {"kind": reward.kind, "monitor": reward.monitor,
+                         "delta": reward.delta, "gamma": reward.gamma,
+                         "arguments": by_name[functions["reward"]].arguments,
+                         "functions": functions}
+    safeties = {name: s.monitor for name, s in compiled.safeties.items()}
+    python_names = {name: python_name(name) for name in
+                    list(namespace) + list(model.monitors) + list(model.safeties)
+                    + list(model.rewards) + list(model.scalings)}
+    tables = [("COMPILER_VERSION", COMPILER_VERSION), ("SOURCE", compiled.source_name),
+              ("SOURCE_SHA256", compiled.source_sha256),
+              ("PARAMETERS", dict(model.parameters)), ("TOLERANCE", model.tolerance),
+              ("MONITORS", monitors), ("SAFETY_REWARDS", safeties), ("REWARDS", rewards),
+              ("SCALINGS", {s["name"]: {"definition": s["text"], "def4": s["status"]}
+                            for s in scalings}),
+              ("PYTHON_NAMES", python_names)]
+    tables += [(python_name(f"{name}_ATOMS"), cm.monitor.atoms)
+               for name, cm in compiled.monitors.items()]
+    return [(name, _literal(value)) for name, value in tables]
+
+
+def _literal(value) -> str:
+    """A Python literal for tables: dicts one entry per line, everything else `repr`."""
+    if isinstance(value, dict) and value and any(isinstance(v, dict) for v in value.values()):
+        inner = ",\n".join(f"    {k!r}: {_literal(v)}" for k, v in value.items())
+        return "{\n" + inner + ",\n}"
+    return repr(value)
+
+
+def _module_doc(compiled: Compiled, builder: _Builder, scalings) -> str:
+    model = compiled.model
+    lines = [f"Reward functions compiled from {compiled.source_name}.", "",
+             "Needs only numpy and numba. Every function takes the monitor's arguments in this "
+             "order: pre-state variables (s0), post-state variables (s1, `xpost`), witnesses "
+             "(`xpost_0`), free constants (`A()` without `param`), then the extra arguments a "
+             "reward names. Scalar functions take floats and use the parameter values below; "
+             "`*_row` functions take one float64 array of those values; `*_batch` functions "
+             "take 1-D arrays of N states (scalars broadcast) and accept the parameters as "
+             "keywords.", ""]
+    if model.parameters:
+        lines.append("Parameters (defaults):")
+        lines += [f"    {name} = {value!r}" for name, value in model.parameters.items()]
+        lines.append("")
+    if model.tolerance:
+        lines += [f"Equality tolerance: {model.tolerance!r} (θ = 0 holds when |θ| <= "
+                  "tolerance; verdict and Q agree).", ""]
+    for name, cm in compiled.monitors.items():
+        lines += [f"Monitor {name}({', '.join(cm.monitor.arguments)}):",
+                  f"    {_doc_formula(show(cm.normal))}",
+                  f"  Q({name}) = {_doc_formula(show(cm.robustness))}", ""]
+    for name, reward in compiled.rewards.items():
+        lines += [f"Reward {name} ({reward.kind}, monitor {reward.monitor}): {reward.formula}",
+                  f"  R_S = {_doc_formula(show(reward.safety))}", ""]
+    for s in scalings:
+        lines += [f"Scaling {s['text']}", f"  Def. 4: {s['status']}", ""]
+    lines += ["A NaN or infinite argument, or an atom, subterm or scaling function that evaluates "
+              "to NaN or infinity, raises ValueError naming the function and the culprit (and "
+              "the row, for batch functions); so does a reward that would be infinite."]
+    return "\n".join(lines)
+
+
+def docstring(text: str) -> str:
+    """A triple-quoted literal whose value is `text`; nothing in `text` can end it.
+
+    Backslashes and double quotes are escaped, line feeds kept, every other character that is
+    not printable (control characters, line separators, lone surrogates) written as an escape.
+    """
+    out = []
+    for char in text:
+        if char == "\\":
+            out.append("\\\\")
+        elif char == '"':
+            out.append('\\"')
+        elif char == "\n" or char.isprintable():
+            out.append(char)
+        else:
+            out.append(char.encode("unicode_escape", "backslashreplace").decode("ascii"))
+    return '"""' + "".join(out) + '"""'
+
+
+def float_literal(value) -> str:
+    """A (nested) list of floats as a Python literal, with `math.inf` for infinities."""
+    if isinstance(value, (list, tuple)):
+        inner = ", ".join(float_literal(v) for v in value)
+        return f"({inner},)" if isinstance(value, tuple) and len(value) == 1 else (
+            f"({inner})" if isinstance(value, tuple) else f"[{inner}]")
+    value = float(value)
+    if value != value:
+        return "math.nan"
+    if value in (float("inf"), float("-inf")):
+        return "math.inf" if value > 0 else "-math.inf"
+    return repr(value)
+
+
+def comment(text: str) -> str:
+    """Text for a `#` comment: `repr`-quoted, so that no line break can end the comment."""
+    return ascii(text)

@@ -25,14 +25,22 @@ class MxError(Exception):
         if self.span is None:
             return f"error: {self.message}"
         where = f"{self.span.file}:{self.span.line}:{self.span.column}"
-        lines = self.source.splitlines() or [""]
+        lines = self.source.split("\n")  # as the parser counts lines: '\f' is no line break
         text = lines[self.span.line - 1] if 0 < self.span.line <= len(lines) else ""
         width = min(self.length, max(1, len(text) - self.span.column + 1))
         caret = " " * (self.span.column - 1) + "^" * width
-        return f"{where}: error: {self.message}\n    {text}\n    {caret}"
+        text = text.rstrip("\r")
+        return f"{where}: error: {self.message}\n    {_printable(text)}\n    {caret}"
 
 
 def error_at(message: str, span: Optional[Span], source: str) -> MxError:
     """An error underlining the whole node at `span` (up to the end of its first line)."""
     length = (span.end - span.start) if span is not None else 1
     return MxError(message, span, source, length)
+
+
+def _printable(text: str) -> str:
+    """The source line with control characters shown as spaces, so the caret stays aligned
+    and nothing in the line can move the terminal's cursor; unencodable characters escaped."""
+    shown = "".join(" " if (ord(c) < 32 or 0x7f <= ord(c) < 0xa0) else c for c in text)
+    return shown.encode("utf-8", "backslashreplace").decode("utf-8")

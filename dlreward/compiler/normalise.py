@@ -2,20 +2,21 @@
 
 Entry point: `normalise(formula, atom_texts)`.
 
-* atoms become `θ ~ 0` with ~ in {=, ≠, ≥, >} (paper-notes item 2): `θ ≥ η` is `θ−η ≥ 0`,
-  `θ ≤ η` is `η−θ ≥ 0`, likewise for > and <, `θ = η` is `θ−η = 0`, `θ ≠ η` is `θ−η ≠ 0`;
-* `φ → ψ` becomes `¬φ ∨ ψ` and `φ ↔ ψ` becomes `(φ ∧ ψ) ∨ (¬φ ∧ ¬ψ)` (item 4);
-* nested `∧` / `∨` are flattened to n-ary nodes;
-* every conjunction lists its equalities first, in their original order (item 3).
+* atoms become `θ ~ 0` with ~ in {=, ≠, ≥, >} (docs/semantics.md, "Atoms"): `θ ≥ η` is
+  `θ−η ≥ 0`, `θ ≤ η` is `η−θ ≥ 0`, likewise for > and <, `θ = η` is `θ−η = 0`, `θ ≠ η` is
+  `θ−η ≠ 0`;
+* `φ → ψ` becomes `¬φ ∨ ψ` and `φ ↔ ψ` becomes `(φ ∧ ψ) ∨ (¬φ ∧ ¬ψ)`;
+* nested `∧` / `∨` are flattened to n-ary nodes (a chain of 10^4 binary conjunctions is read as
+  one conjunction in a single linear walk);
+* every conjunction lists its equalities first, in their original order ("Equalities first").
 
-Negations stay where they are written (item 1): Q negates the whole subformula.
+Negations stay where they are written: Q negates the whole subformula.
 """
 
 from __future__ import annotations
 
-from functools import singledispatch
-
 from . import ast
+from .traversal import children, fold
 
 # `θ op η` -> (normal operator, whether the difference is η − θ instead of θ − η)
 _ATOM_FORMS = {">=": (">=", False), "<=": (">=", True), ">": (">", False),
@@ -24,7 +25,33 @@ _ATOM_FORMS = {">=": (">=", False), "<=": (">=", True), ">": (">", False),
 
 def normalise(formula: ast.Formula, atom_texts: tuple = ()) -> ast.Formula:
     """The normal form of `formula`; `atom_texts[i]` becomes the source text of atom i."""
-    return _normal(formula, atom_texts)
+
+    def visit(node, parts):
+        kind = type(node)
+        if kind is ast.Compare:
+            op, swapped = _ATOM_FORMS[node.op]
+            theta = (difference(node.right, node.left) if swapped
+                     else difference(node.left, node.right))
+            source = atom_texts[node.atom_id] if 0 <= node.atom_id < len(atom_texts) else ""
+            return ast.Atom(op, theta, node.atom_id, source)
+        if kind in (ast.Atom, ast.Truth) or kind in ast.TERM_TYPES:
+            return node
+        if kind is ast.Not:
+            return ast.Not(parts[0])
+        if kind is ast.Or:
+            return disjunction(parts)
+        if kind is ast.And:
+            return conjunction(parts)
+        if kind is ast.Implies:
+            left, right = parts
+            return disjunction((ast.Not(left), right))
+        if kind is ast.Iff:
+            left, right = parts
+            return disjunction((conjunction((left, right)),
+                                conjunction((ast.Not(left), ast.Not(right)))))
+        raise TypeError(f"not a formula: {kind.__name__}")
+
+    return fold(formula, visit, leaves=ast.TERM_TYPES, expand=_chain_parts)
 
 
 def difference(left: ast.Term, right: ast.Term) -> ast.Term:
@@ -36,57 +63,15 @@ def difference(left: ast.Term, right: ast.Term) -> ast.Term:
     return ast.BinOp("-", left, right)
 
 
-@singledispatch
-def _normal(node, texts):
-    raise TypeError(f"not a formula: {node!r}")
+def conjunction(parts) -> ast.And:
+    """n-ary ∧ of normalised parts, flattened one level, equalities first."""
+    flat = _flatten(ast.And, parts)
+    equalities = tuple(p for p in flat if is_equality(p))
+    return ast.And(equalities + tuple(p for p in flat if not is_equality(p)))
 
 
-@_normal.register
-def _(node: ast.Compare, texts):
-    op, swapped = _ATOM_FORMS[node.op]
-    theta = difference(node.right, node.left) if swapped else difference(node.left, node.right)
-    source = texts[node.atom_id] if 0 <= node.atom_id < len(texts) else ""
-    return ast.Atom(op, theta, node.atom_id, source)
-
-
-@_normal.register
-def _(node: ast.Atom, texts):
-    return node
-
-
-@_normal.register
-def _(node: ast.Truth, texts):
-    return node
-
-
-@_normal.register
-def _(node: ast.Not, texts):
-    return ast.Not(_normal(node.operand, texts))
-
-
-@_normal.register
-def _(node: ast.Implies, texts):
-    return _normal(ast.Or((ast.Not(node.left), node.right)), texts)
-
-
-@_normal.register
-def _(node: ast.Iff, texts):
-    both = ast.And((node.left, node.right))
-    neither = ast.And((ast.Not(node.left), ast.Not(node.right)))
-    return _normal(ast.Or((both, neither)), texts)
-
-
-@_normal.register
-def _(node: ast.Or, texts):
-    return ast.Or(_flatten(ast.Or, (_normal(p, texts) for p in node.parts)))
-
-
-@_normal.register
-def _(node: ast.And, texts):
-    parts = _flatten(ast.And, (_normal(p, texts) for p in node.parts))
-    equalities = tuple(p for p in parts if is_equality(p))
-    others = tuple(p for p in parts if not is_equality(p))
-    return ast.And(equalities + others)
+def disjunction(parts) -> ast.Or:
+    return ast.Or(_flatten(ast.Or, parts))
 
 
 def is_equality(node) -> bool:
@@ -98,3 +83,17 @@ def _flatten(kind, parts) -> tuple:
     for part in parts:
         flat.extend(part.parts if isinstance(part, kind) else (part,))
     return tuple(flat)
+
+
+def _chain_parts(node) -> tuple:
+    """The operands of a maximal chain of one connective (`a & (b & c)`: a, b, c)."""
+    if not isinstance(node, (ast.And, ast.Or)):
+        return children(node)
+    kind, found, stack = type(node), [], [node]
+    while stack:
+        current = stack.pop()
+        if type(current) is kind:
+            stack.extend(reversed(current.parts))
+        else:
+            found.append(current)
+    return tuple(found)

@@ -1,18 +1,25 @@
 """Pass 1, parse: `.mx` text -> `Program` (the grammar is `grammars/mx.lark`).
 
-Entry point: `parse(source, filename)`. The transformer below only builds AST nodes and checks
-that each operand is a term or a formula where the grammar's shared expression rule cannot tell;
-names are resolved by the next pass (`resolve`).
+Entry point: `parse(source, filename)`. As in Lark's `calc.py` example, the transformer runs
+inside the LALR parser: every rule alias is bound to one small method that builds an AST node
+from its children, so no parse tree is built and no recursion depends on how deeply the input
+nests. Spans come from the children (tokens carry positions, nodes their spans). The methods
+only build nodes and check that each operand is a term or a formula where the grammar's shared
+expression rule cannot tell; names are resolved by the next pass (`resolve`).
 """
 
 from __future__ import annotations
 
 import functools
+import math
+import re
+import threading
+from fractions import Fraction
 from importlib import resources
 from pathlib import Path
 
 import lark
-from lark import Lark, Token, Transformer, v_args
+from lark import Lark, Token, Transformer
 
 from . import ast
 from .errors import MxError, error_at
@@ -31,6 +38,9 @@ _TERMINAL_NAMES = {
 
 _FUNCTIONS = {"min": (2, None), "max": (2, None), "abs": (1, 1), "exp": (1, 1)}
 
+# A literal's decimal exponent beyond this cannot be a finite, nonzero double.
+_EXPONENT_DIGITS = 5
+
 
 def grammar_text() -> str:
     """The grammar shipped as package data (`dlreward.grammars`), or the checkout's copy."""
@@ -42,29 +52,32 @@ def grammar_text() -> str:
 
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark(grammar_text(), parser="lalr", propagate_positions=True,
-                maybe_placeholders=False)
+    return Lark(grammar_text(), parser="lalr", lexer="contextual", maybe_placeholders=False,
+                transformer=_Builder())
+
+
+_PARSING = threading.Lock()  # the inline transformer holds the file being parsed
 
 
 def parse(source: str, filename: str = "<string>") -> ast.Program:
     """Parse `.mx` text into a `Program`; raises `MxError` with position and caret."""
-    try:
-        tree = _parser().parse(source)
-    except lark.exceptions.UnexpectedInput as exc:
-        raise _syntax_error(exc, source, filename) from None
-    builder = _Builder(filename, source)
-    try:
-        declarations = builder.transform(tree).children
-    except lark.exceptions.VisitError as exc:  # lark wraps what the transformer raises
-        if isinstance(exc.orig_exc, MxError):
-            raise exc.orig_exc from None
-        raise
-    return ast.Program(filename, source, tuple(declarations))
+    parser = _parser()
+    builder = parser.options.transformer
+    with _PARSING:
+        builder.filename, builder.source, builder.extents = filename, source, {}
+        try:
+            tree = parser.parse(source)
+        except lark.exceptions.UnexpectedInput as exc:
+            raise _syntax_error(exc, source, filename) from None
+        finally:
+            builder.source, builder.extents = "", {}
+    return ast.Program(filename, source, tuple(tree.children))
 
 
 def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: str) -> MxError:
-    span = ast.Span(filename, exc.line, exc.column, exc.pos_in_stream or 0,
-                    (exc.pos_in_stream or 0) + 1)
+    position = exc.pos_in_stream or 0  # at the end of the file: its last token
+    line, column = line_and_column(source, position)
+    span = ast.Span(filename, line, column, position, position + 1)
     if isinstance(exc, lark.exceptions.UnexpectedToken):
         found = "end of file" if exc.token.type == "$END" else repr(str(exc.token))
         expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.accepts
@@ -74,7 +87,7 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: s
     elif isinstance(exc, lark.exceptions.UnexpectedCharacters):
         expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.allowed or ()
                            if not t.startswith("__")})
-        what = f"unexpected character {source[exc.pos_in_stream]!r}"
+        what = f"unexpected character {source[position]!r}"
         if expected:
             what += "; expected " + ", ".join(expected)
         length = 1
@@ -84,186 +97,239 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: s
     return MxError(f"syntax error: {what}", span, source, length)
 
 
-@v_args(meta=True)
-class _Builder(Transformer):
-    """Lark tree -> AST; one method per grammar rule alias."""
+def line_and_column(source: str, position: int) -> tuple:
+    """1-based line and column of a character offset; lines end at '\\n' only, as for Lark."""
+    line = source.count("\n", 0, position) + 1
+    return line, position - (source.rfind("\n", 0, position) + 1) + 1
 
-    def __init__(self, filename: str, source: str):
+
+def _position(item, extents: dict):
+    """(start, end, line, column) of a token or a node, a node with its parentheses."""
+    if isinstance(item, Token):
+        return item.start_pos, item.end_pos, item.line, item.column
+    if id(item) in extents:
+        return extents[id(item)]
+    span = item.span
+    return span.start, span.end, span.line, span.column
+
+
+class _Builder(Transformer):
+    """Children -> AST node; one method per grammar rule alias, called by the parser."""
+
+    def __init__(self):
         super().__init__()
-        self.filename = filename
-        self.source = source
+        self.filename = "<string>"
+        self.source = ""
+        # id(node) -> its extent with the parentheses written around it: a node keeps its own
+        # span (errors about it point inside the parentheses), its parent covers them, so
+        # that an atom's text `(a + b) > 0` is balanced
+        self.extents: dict = {}
 
     # -- helpers
-    def _span(self, meta_or_token) -> ast.Span:
-        if isinstance(meta_or_token, Token):
-            t = meta_or_token
-            return ast.Span(self.filename, t.line, t.column, t.start_pos, t.end_pos)
-        m = meta_or_token
-        return ast.Span(self.filename, m.line, m.column, m.start_pos, m.end_pos)
+    def _span(self, first, last=None) -> ast.Span:
+        start, end, line, column = _position(first, self.extents)
+        if last is not None:
+            end = _position(last, self.extents)[1]
+        return ast.Span(self.filename, line, column, start, end)
+
+    def _error(self, message, span) -> MxError:
+        return error_at(message, span, self.source)
 
     def _term(self, node, role: str):
         if isinstance(node, ast.FORMULA_TYPES):
-            raise error_at(f"{role} must be a term, but this is a formula", node.span,
-                           self.source)
+            raise self._error(f"{role} must be a term, but this is a formula", node.span)
         return node
 
     def _formula(self, node, role: str):
         # a bare name may be a formula definition: `resolve` decides
         if isinstance(node, ast.TERM_TYPES) and not isinstance(node, ast.Ref):
-            raise error_at(f"{role} must be a formula, but this is a term", node.span,
-                           self.source)
+            raise self._error(f"{role} must be a formula, but this is a term", node.span)
         return node
 
     # -- terms
-    def number(self, meta, children):
+    def number(self, children):
         (tok,) = children
-        return ast.Num(float(tok), str(tok), self._span(tok))
+        return ast.Num(self._literal(tok), str(tok), self._span(tok))
 
-    def name(self, meta, children):
+    def _literal(self, tok: Token) -> float:
+        """The double nearest to the literal; out-of-range literals are user errors."""
+        text = str(tok)
+        mantissa, _, exponent = text.lower().partition("e")
+        zero = not re.search("[1-9]", mantissa)
+        digits = exponent.lstrip("+-").lstrip("0")
+        if not zero and len(digits) > _EXPONENT_DIGITS:
+            value = math.inf if not exponent.startswith("-") else 0.0
+        else:
+            value = float(text)
+        if math.isinf(value):
+            raise self._error(f"the number {_abbreviate(text)} is too large for a 64-bit float",
+                              self._span(tok))
+        if value == 0.0 and not zero:
+            raise self._error(f"the number {_abbreviate(text)} is too small for a 64-bit float "
+                              "(it would be 0)", self._span(tok))
+        return value
+
+    def name(self, children):
         (tok,) = children
         return ast.Ref(str(tok), False, self._span(tok))
 
-    def postname(self, meta, children):
+    def postname(self, children):
         (tok,) = children
-        return ast.Var(str(tok)[:-1], True, self._span(tok))
+        return ast.Var(str(tok)[:-1], True, None, self._span(tok))
 
-    def nullary(self, meta, children):
-        (tok,) = children
-        return ast.Ref(str(tok), True, self._span(meta))
+    def nullary(self, children):
+        tok, close = children
+        if str(tok) in _FUNCTIONS:
+            low = _FUNCTIONS[str(tok)][0]
+            raise self._error(f"{tok} takes {'at least ' if low > 1 else ''}{low} "
+                              "argument(s), got 0", self._span(tok, close))
+        return ast.Ref(str(tok), True, self._span(tok, close))
 
-    def call(self, meta, children):
-        tok, *args = children
+    def paren(self, children):
+        left, inner, right = children
+        self.extents[id(inner)] = (left.start_pos, right.end_pos, left.line, left.column)
+        return inner
+
+    def call(self, children):
+        tok, *args, close = children
         fname = str(tok)
+        span = self._span(tok, close)
         if fname not in _FUNCTIONS:
-            raise error_at(f"unknown function '{fname}'; known: " + ", ".join(_FUNCTIONS),
-                           self._span(tok), self.source)
+            raise self._error(f"unknown function '{fname}'; known: " + ", ".join(_FUNCTIONS),
+                              self._span(tok))
         low, high = _FUNCTIONS[fname]
         if len(args) < low or (high is not None and len(args) > high):
             want = f"{low}" if low == high else f"at least {low}"
-            raise error_at(f"{fname} takes {want} argument(s), got {len(args)}",
-                           self._span(meta), self.source)
+            raise self._error(f"{fname} takes {want} argument(s), got {len(args)}", span)
         args = tuple(self._term(a, f"an argument of {fname}") for a in args)
-        return ast.Call(fname, args, self._span(meta))
+        return ast.Call(fname, args, span)
 
-    def _binary(self, meta, children, op):
+    def _binary(self, children, op):
         left, _, right = children
         return ast.BinOp(op, self._term(left, f"the left operand of '{op}'"),
-                         self._term(right, f"the right operand of '{op}'"), self._span(meta))
+                         self._term(right, f"the right operand of '{op}'"),
+                         self._span(left, right))
 
-    def add(self, meta, children):
-        return self._binary(meta, children, "+")
+    def add(self, children):
+        return self._binary(children, "+")
 
-    def sub(self, meta, children):
-        return self._binary(meta, children, "-")
+    def sub(self, children):
+        return self._binary(children, "-")
 
-    def mul(self, meta, children):
-        return self._binary(meta, children, "*")
+    def mul(self, children):
+        return self._binary(children, "*")
 
-    def div(self, meta, children):
-        return self._binary(meta, children, "/")
+    def div(self, children):
+        return self._binary(children, "/")
 
-    def pow(self, meta, children):
-        return self._binary(meta, children, "^")
+    def pow(self, children):
+        return self._binary(children, "^")
 
-    def neg(self, meta, children):
-        _, operand = children
-        return ast.Neg(self._term(operand, "the operand of unary '-'"), self._span(meta))
+    def neg(self, children):
+        sign, operand = children
+        return ast.Neg(self._term(operand, "the operand of unary '-'"),
+                       self._span(sign, operand))
 
     # -- formulas
-    def true(self, meta, children):
-        return ast.Truth(True, self._span(meta))
+    def true(self, children):
+        return ast.Truth(True, self._span(children[0]))
 
-    def false(self, meta, children):
-        return ast.Truth(False, self._span(meta))
+    def false(self, children):
+        return ast.Truth(False, self._span(children[0]))
 
-    def compare(self, meta, children):
+    def compare(self, children):
         left, op, right = children
         op = {"≤": "<=", "≥": ">=", "≠": "!="}.get(str(op), str(op))
         return ast.Compare(op, self._term(left, f"the left side of '{op}'"),
-                           self._term(right, f"the right side of '{op}'"), self._span(meta))
+                           self._term(right, f"the right side of '{op}'"),
+                           self._span(left, right))
 
-    def not_(self, meta, children):
-        _, operand = children
-        return ast.Not(self._formula(operand, "the operand of '!'"), self._span(meta))
+    def not_(self, children):
+        sign, operand = children
+        return ast.Not(self._formula(operand, "the operand of '!'"), self._span(sign, operand))
 
-    def _connective(self, meta, children, symbol):
+    def _connective(self, children, symbol):
         left, _, right = children
         return (self._formula(left, f"the left operand of '{symbol}'"),
-                self._formula(right, f"the right operand of '{symbol}'"), self._span(meta))
+                self._formula(right, f"the right operand of '{symbol}'"),
+                self._span(left, right))
 
-    def and_(self, meta, children):
-        left, right, span = self._connective(meta, children, "&")
+    def and_(self, children):
+        left, right, span = self._connective(children, "&")
         return ast.And((left, right), span)
 
-    def or_(self, meta, children):
-        left, right, span = self._connective(meta, children, "|")
+    def or_(self, children):
+        left, right, span = self._connective(children, "|")
         return ast.Or((left, right), span)
 
-    def implies(self, meta, children):
-        return ast.Implies(*self._connective(meta, children, "->"))
+    def implies(self, children):
+        return ast.Implies(*self._connective(children, "->"))
 
-    def reverse_implies(self, meta, children):
-        left, right, span = self._connective(meta, children, "<-")
+    def reverse_implies(self, children):
+        left, right, span = self._connective(children, "<-")
         return ast.Implies(right, left, span)
 
-    def iff(self, meta, children):
-        return ast.Iff(*self._connective(meta, children, "<->"))
+    def iff(self, children):
+        return ast.Iff(*self._connective(children, "<->"))
 
     # -- scaling functions
-    def case(self, meta, children):
+    def case(self, children):
         value, condition = children
         return ast.Piece(self._term(value, "a case value"),
-                         self._formula(condition, "a case condition"), self._span(meta))
+                         self._formula(condition, "a case condition"),
+                         self._span(value, condition))
 
-    def otherwise(self, meta, children):
+    def otherwise(self, children):
+        value, keyword = children
+        return ast.Piece(self._term(value, "a case value"), None, self._span(value, keyword))
+
+    def always(self, children):
         (value,) = children
-        return ast.Piece(self._term(value, "a case value"), None, self._span(meta))
+        return ast.Piece(self._term(value, "a case value"), None, value.span)
 
-    always = otherwise
-
-    def pieces(self, meta, children):
+    def pieces(self, children):
         return tuple(children)
 
     # -- safety expressions and rewards
-    def q_of(self, meta, children):
+    def q_of(self, children):
         (tok,) = children
         return ast.QOf(str(tok), self._span(tok))
 
-    def uniform(self, meta, children):
+    def uniform(self, children):
         tok, operand = children
         return ast.Uniform(str(tok), operand, self._span(tok))
 
-    def safety_ref(self, meta, children):
+    def safety_ref(self, children):
         (tok,) = children
         return ast.SafetyRef(str(tok), self._span(tok))
 
-    def rule_variables(self, meta, children):
+    def rule_variables(self, children):
         tok, names = children
         return ast.ScaleRule(str(tok), variables=frozenset(str(n) for n in names),
                              span=self._span(tok))
 
-    def rule_term(self, meta, children):
+    def rule_term(self, children):
         tok, target = children
         return ast.ScaleRule(str(tok), target=self._term(target, "a scaling target"),
                              span=self._span(tok))
 
-    def componentwise(self, meta, children):
+    def componentwise(self, children):
         operand, *rules = children
-        return ast.Componentwise(operand, tuple(rules), self._span(meta))
+        return ast.Componentwise(operand, tuple(rules), operand.span)
 
-    def option(self, meta, children):
+    def option(self, children):
         tok, value = children
         return (str(tok), self._term(value, f"option {tok}"), self._span(tok))
 
-    def reward_call(self, meta, children):
+    def reward_call(self, children):
         kind, safety, *items = children
         stray = [i for i in items if isinstance(i, ast.ScaleRule)]
         if stray:
-            raise error_at(f"'{stray[0].scaling} on ...' needs 'with' after the safety reward",
-                           stray[0].span, self.source)
+            raise self._error(f"'{stray[0].scaling} on ...' needs 'with' after the safety "
+                              "reward", stray[0].span)
         return (str(kind), safety, tuple(items), self._span(kind))
 
-    def reward_call_with(self, meta, children):
+    def reward_call_with(self, children):
         """`kind(R_S with C1 on ..., C2 on ..., option = value, ...)`: rules, then options."""
         kind, safety, *items = children
         options = [i for i in items if not isinstance(i, ast.ScaleRule)]
@@ -271,57 +337,65 @@ class _Builder(Transformer):
                      len(items))
         late = [i for i in items[count:] if isinstance(i, ast.ScaleRule)]
         if late:
-            raise error_at("scale rules must come before the options", late[0].span,
-                           self.source)
+            raise self._error("scale rules must come before the options", late[0].span)
         rules = tuple(items[:count])
-        return (str(kind), ast.Componentwise(safety, rules, self._span(meta)), tuple(options),
+        return (str(kind), ast.Componentwise(safety, rules, safety.span), tuple(options),
                 self._span(kind))
 
-    def name_list(self, meta, children):
+    def name_list(self, children):
         return tuple(children)
 
     # -- declarations
-    def _decl(self, meta, kind, name, value):
-        return ast.Declaration(kind, str(name), value, self._span(name) if name else
-                               self._span(meta))
+    def _decl(self, kind, name: Token, value):
+        return ast.Declaration(kind, str(name), value, self._span(name))
 
-    def param(self, meta, children):
+    def param(self, children):
         tok, value = children
-        return self._decl(meta, "param", tok, self._term(value, "a parameter value"))
+        return self._decl("param", tok, self._term(value, "a parameter value"))
 
-    def state(self, meta, children):
+    def state(self, children):
         (names,) = children
         return ast.Declaration("state", "", tuple((str(n), self._span(n)) for n in names),
-                               self._span(meta))
+                               self._span(names[0], names[-1]))
 
-    def definition(self, meta, children):
+    def definition(self, children):
         tok, value = children
-        return self._decl(meta, "def", tok, value)
+        return self._decl("def", tok, value)
 
-    def monitor(self, meta, children):
+    def monitor(self, children):
         tok, value = children
-        return self._decl(meta, "monitor", tok, self._formula(value, "a monitor"))
+        return self._decl("monitor", tok, self._formula(value, "a monitor"))
 
-    def scaling(self, meta, children):
+    def scaling(self, children):
         tok, variable, pieces = children
         function = ast.ScalingFunction(str(tok), str(variable), pieces, self._span(tok))
-        return self._decl(meta, "scaling", tok, function)
+        return self._decl("scaling", tok, function)
 
-    def safety(self, meta, children):
+    def safety(self, children):
         tok, value = children
-        return self._decl(meta, "safety", tok, value)
+        return self._decl("safety", tok, value)
 
-    def reward(self, meta, children):
+    def reward(self, children):
         tok, (kind, safety, options, span) = children
-        return self._decl(meta, "reward", tok,
-                          ast.RewardDecl(str(tok), kind, safety, options, span))
+        return self._decl("reward", tok, ast.RewardDecl(str(tok), kind, safety, options, span))
 
-    def tolerance(self, meta, children):
-        (value,) = children
-        return ast.Declaration("tolerance", "tolerance",
-                               self._term(value, "the tolerance"), self._span(meta))
+    def tolerance(self, children):
+        keyword, value = children
+        return ast.Declaration("tolerance", "tolerance", self._term(value, "the tolerance"),
+                               self._span(keyword, value))
 
-    def import_file(self, meta, children):
+    def import_file(self, children):
         (tok,) = children
         return ast.Declaration("import", str(tok)[1:-1], None, self._span(tok))
 
+
+def _abbreviate(text: str, limit: int = 40) -> str:
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def literal_fraction(text: str):
+    """The exact rational a number literal denotes (`0.1` is 1/10); None for huge exponents."""
+    mantissa, _, exponent = text.lower().partition("e")
+    if len(exponent.lstrip("+-").lstrip("0")) > _EXPONENT_DIGITS:
+        return None
+    return Fraction(mantissa) * Fraction(10) ** int(exponent or "0")

@@ -1,24 +1,57 @@
-"""Printers for every stage: readable math (`dlreward show`) and Python source (emit).
+"""Printers: the one place where trees become text.
 
-Modelled on sympy's printers: one `_print_<Node>` method per node type, dispatched by type name,
-with subclasses overriding what differs. `MathPrinter` writes KeYmaera X syntax with the paper's
-`x+` for post-state variables; `PythonPrinter` writes numba-compatible expressions.
+Modelled on sympy's printers: one `_print_<Node>` method per node type, dispatched by type
+name, subclasses overriding what differs. Unlike sympy's they do not recurse: `doprint` is one
+`traversal.fold`, and each method receives its children already printed (pySMT's walkers), as
+`Printed` pairs of text and binding strength, so that a method parenthesises an operand only
+where the target's precedence needs it.
+
+* `MathPrinter` writes readable math in KeYmaera X syntax with the paper's `x+` for post-state
+  variables (`dlreward show`, docstrings);
+* `KeYmaeraXPrinter` writes what KeYmaera X itself reads back (`xpost`, `A()`);
+* `PythonPrinter` writes numba-compatible Python; names come from a map the emitter gives it
+  (docs/semantics.md "Names"), and everything it calls is a `_`-prefixed module global.
+
+Code printers are used through `emit.Linearizer`, which decides which subexpressions become
+temporaries; a printer only knows how one node looks given its operands.
 """
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple, Optional
+
 from . import ast
 from .terms import rational_exponent
+from .traversal import fold
+
+ATOM = 100  # binding strength of names, literals and calls: never parenthesised
+
+
+class Printed(NamedTuple):
+    text: str
+    strength: int  # larger binds tighter
 
 
 class Printer:
-    """Dispatch `doprint(node)` to `_print_<TypeName>`."""
+    """Dispatch every node of a tree to `_print_<TypeName>(node, *children)`, bottom-up."""
 
     def doprint(self, node) -> str:
+        return self.fold(node).text
+
+    def fold(self, node) -> Printed:
+        return fold(node, self.visit)
+
+    def visit(self, node, children) -> Printed:
         method = getattr(self, "_print_" + type(node).__name__, None)
         if method is None:
             raise TypeError(f"{type(self).__name__} cannot print {type(node).__name__}")
-        return method(node)
+        return method(node, *children) if type(node).CHILDREN != ("args",) and type(
+            node).CHILDREN != ("parts",) else method(node, children)
+
+    @staticmethod
+    def wrap(operand: Printed, strength: int) -> str:
+        return f"({operand.text})" if operand.strength < strength else operand.text
 
 
 class MathPrinter(Printer):
@@ -26,160 +59,262 @@ class MathPrinter(Printer):
 
     # binding strength: larger binds tighter
     PRECEDENCE = {"+": 10, "-": 10, "neg": 15, "*": 20, "/": 20, "^": 30}
-    ATOM = 100
+    FORMULA = {"<->": 1, "->": 2, "|": 3, "&": 4, "!": 5, "compare": 6}
 
     # ---------------------------------------------------------------- terms
-    def precedence(self, term) -> int:
-        if isinstance(term, ast.BinOp):
-            return self.PRECEDENCE[term.op]
-        if isinstance(term, ast.Neg):
-            return self.PRECEDENCE["neg"]
-        if isinstance(term, ast.Num) and term.value < 0:
-            return self.PRECEDENCE["neg"]
-        return self.ATOM
-
-    def wrap(self, term, strength: int) -> str:
-        text = self.doprint(term)
-        return f"({text})" if self.precedence(term) < strength else text
-
     def _print_Num(self, node):
-        return node.text or _float_text(node.value)
+        return Printed(node.text or _float_text(node.value), ATOM)
 
     def _print_Var(self, node):
-        return node.name + "+" if node.post else node.name
+        if node.witness is not None:
+            return Printed(node.argument, ATOM)
+        return Printed(node.name + "+" if node.post else node.name, ATOM)
 
     def _print_Param(self, node):
-        return node.name
+        return Printed(node.name + "()" if node.free else node.name, ATOM)
 
-    def _print_Neg(self, node):
-        return "-" + self.wrap(node.operand, self.PRECEDENCE["neg"] + 1)
+    def _print_Ref(self, node):
+        return Printed(node.name + "()" if node.nullary_call else node.name, ATOM)
 
-    def _print_BinOp(self, node):
+    def _print_Neg(self, node, operand):
+        strength = self.PRECEDENCE["neg"]
+        return Printed("-" + self.wrap(operand, strength + 1), strength)
+
+    def _print_BinOp(self, node, left, right):
         strength = self.PRECEDENCE[node.op]
         if node.op == "^":  # right-associative
-            return f"{self.wrap(node.left, strength + 1)}^{self.wrap(node.right, strength)}"
+            return Printed(f"{self.wrap(left, strength + 1)}^{self.wrap(right, strength)}",
+                           strength)
         right_strength = strength + 1 if node.op in "-/" else strength
         if node.op in "+-" and isinstance(node.right, ast.Neg):
-            right_strength = self.ATOM  # `x - (-y)`, not `x - -y`
-        return (f"{self.wrap(node.left, strength)} {node.op} "
-                f"{self.wrap(node.right, right_strength)}")
+            right_strength = ATOM  # `x - (-y)`, not `x - -y`
+        return Printed(f"{self.wrap(left, strength)} {node.op} "
+                       f"{self.wrap(right, right_strength)}", strength)
 
-    def _print_Call(self, node):
-        return f"{node.function}({', '.join(self.doprint(a) for a in node.args)})"
+    def _print_Call(self, node, args):
+        return Printed(f"{node.function}({', '.join(a.text for a in args)})", ATOM)
 
     # ------------------------------------------------------------- formulas
-    def _print_Compare(self, node):
-        return f"{self.doprint(node.left)} {node.op} {self.doprint(node.right)}"
+    def _print_Compare(self, node, left, right):
+        return Printed(f"{left.text} {node.op} {right.text}", self.FORMULA["compare"])
 
-    def _print_Atom(self, node):
-        return f"{self.doprint(node.theta)} {node.op} 0"
+    def _print_Atom(self, node, theta):
+        return Printed(f"{theta.text} {node.op} 0", self.FORMULA["compare"])
 
     def _print_Truth(self, node):
-        return "true" if node.value else "false"
+        return Printed("true" if node.value else "false", ATOM)
 
-    def _print_Not(self, node):
-        return "!" + self._formula_operand(node.operand, ast.Not)
+    def _print_Not(self, node, operand):
+        strength = self.FORMULA["!"]
+        # `!(x > 0)`: KeYmaera X's `!` binds tighter than comparisons
+        return Printed("!" + self.wrap(operand, ATOM), strength)
 
-    def _print_And(self, node):
-        return " & ".join(self._formula_operand(p, ast.And) for p in node.parts)
+    def _print_And(self, node, parts):
+        strength = self.FORMULA["&"]  # associative: a nested `&` needs no parentheses
+        return Printed(" & ".join(self.wrap(p, strength) for p in parts), strength)
 
-    def _print_Or(self, node):
-        return " | ".join(self._formula_operand(p, ast.Or) for p in node.parts)
+    def _print_Or(self, node, parts):
+        strength = self.FORMULA["|"]
+        return Printed(" | ".join(self.wrap(p, strength) for p in parts), strength)
 
-    def _print_Implies(self, node):
-        return f"({self.doprint(node.left)}) -> ({self.doprint(node.right)})"
+    def _print_Implies(self, node, left, right):
+        strength = self.FORMULA["->"]
+        return Printed(f"{self.wrap(left, strength + 1)} -> {self.wrap(right, strength)}",
+                       strength)
 
-    def _print_Iff(self, node):
-        return f"({self.doprint(node.left)}) <-> ({self.doprint(node.right)})"
-
-    def _formula_operand(self, node, parent) -> str:
-        """Parenthesise a looser operand (| under &, & or | under !); & and | associate."""
-        looseness = {ast.Iff: 0, ast.Implies: 0, ast.Or: 1, ast.And: 2}
-        text = self.doprint(node)
-        bound = {ast.Or: 1, ast.And: 2, ast.Not: 3}[parent]
-        if type(node) in looseness and looseness[type(node)] < bound:
-            return f"({text})"
-        if isinstance(node, (ast.Compare, ast.Atom)) and parent is ast.Not:
-            return f"({text})"
-        return text
+    def _print_Iff(self, node, left, right):
+        strength = self.FORMULA["<->"]
+        return Printed(f"{self.wrap(left, strength + 1)} <-> {self.wrap(right, strength + 1)}",
+                       strength)
 
     # ------------------------------------------------------ robustness trees
-    def _print_Leaf(self, node):
-        return self.doprint(node.term)
+    def _print_Leaf(self, node, term):
+        return term
 
-    def _print_Min(self, node):
-        return "min(" + ", ".join(self.doprint(a) for a in node.args) + ")"
+    def _print_Min(self, node, args):
+        return Printed("min(" + ", ".join(a.text for a in args) + ")", ATOM)
 
-    def _print_Max(self, node):
-        return "max(" + ", ".join(self.doprint(a) for a in node.args) + ")"
+    def _print_Max(self, node, args):
+        return Printed("max(" + ", ".join(a.text for a in args) + ")", ATOM)
 
-    def _print_Guard(self, node):
-        return (f"({self.doprint(node.holds)} if {self.doprint(node.theta)} = 0 "
-                f"else {self.doprint(node.violated)})")
+    def _print_Guard(self, node, theta, holds, violated):
+        return Printed(f"({holds.text} if {theta.text} = 0 else {violated.text})", ATOM)
 
     def _print_Infinity(self, node):
-        return "∞" if node.positive else "-∞"
+        return Printed("∞" if node.positive else "-∞", ATOM)
 
-    def _print_Scaled(self, node):
-        return f"{node.scaling}({self.doprint(node.operand)})"
+    def _print_Scaled(self, node, operand):
+        return Printed(f"{node.scaling}({operand.text})", ATOM)
 
 
-class PythonPrinter(MathPrinter):
-    """Terms as numba-compatible Python; variables by argument name (`apost` for a+)."""
-
-    PRECEDENCE = {"+": 10, "-": 10, "*": 20, "/": 20, "neg": 30, "^": 40}
-
-    def _print_Num(self, node):
-        return _float_text(node.value)
+class KeYmaeraXPrinter(MathPrinter):
+    """Formulas as KeYmaera X reads them: post-state `xpost`, constants `A()`."""
 
     def _print_Var(self, node):
-        return node.argument
+        return Printed(node.argument, ATOM)
 
-    def _print_BinOp(self, node):
-        if node.op != "^":
-            return super()._print_BinOp(node)
-        base = self.wrap(node.left, self.ATOM)
-        exponent = rational_exponent(node.right)
-        if exponent is not None and exponent.denominator == 1:
-            return f"{base} ** {int(exponent)}"  # integer power: exact for negative bases
-        if exponent is not None and exponent == 1 / 3:
-            return f"np.cbrt({self.doprint(node.left)})"
-        if exponent is not None and exponent.denominator % 2 == 1:
-            return (f"_real_root({self.doprint(node.left)}, {exponent.numerator}, "
-                    f"{exponent.denominator})")
-        return f"{base} ** {self.wrap(node.right, self.ATOM)}"
+    def _print_Param(self, node):
+        return Printed(node.name + "()", ATOM)
 
-    def _print_Call(self, node):
-        function = {"exp": "math.exp"}.get(node.function, node.function)
-        return f"{function}({', '.join(self.doprint(a) for a in node.args)})"
+
+class PythonPrinter(Printer):
+    """Terms, verdicts and robustness trees as numba-compatible Python expressions.
+
+    `names` maps `.mx` argument and parameter names (`apost`, `A`) to Python identifiers;
+    everything the printed code calls is a `_`-prefixed global of the generated module (`_min`,
+    `_np`, `_real_root`, `_scaling_C`), so no user name can shadow it.
+    """
+
+    # Python's binding strengths
+    CONDITIONAL, OR, AND, NOT, COMPARE = 1, 2, 3, 4, 5
+    SUM, PRODUCT, UNARY, POWER = 10, 20, 30, 40
+
+    def __init__(self, names: dict, tolerance: Optional[float] = None,
+                 scaling_parameters: Optional[dict] = None):
+        self.names = names
+        self.tolerance = tolerance
+        self.scaling_parameters = scaling_parameters or {}
+
+    # ---------------------------------------------------------------- terms
+    def _print_Num(self, node):
+        return Printed(_float_text(node.value), ATOM)
+
+    def _print_Var(self, node):
+        return Printed(self.names[node.argument], ATOM)
+
+    def _print_Param(self, node):
+        return Printed(self.names[node.name], ATOM)
+
+    def _print_Neg(self, node, operand):
+        return Printed("-" + self.wrap(operand, self.UNARY), self.UNARY)
+
+    def _print_BinOp(self, node, left, right):
+        if node.op == "^":
+            return self.power(node, left, right)
+        strength = self.SUM if node.op in "+-" else self.PRODUCT
+        right_strength = ATOM if isinstance(node.right, ast.Neg) else strength + 1
+        return Printed(f"{self.wrap(left, strength)} {node.op} "
+                       f"{self.wrap(right, right_strength)}", strength)
+
+    def power(self, node, base: Printed, exponent: Printed) -> Printed:
+        """`x^e` over the reals: integer powers exact, odd roots real (docs/semantics.md)."""
+        rational = rational_exponent(node.right)
+        if rational is not None and rational.denominator == 1:
+            n = int(rational)
+            if 0 <= n < 2**31:
+                return Printed(f"{self.wrap(base, ATOM)} ** {n}", self.POWER)
+            if -2**31 < n < 0:  # numba raises for 0 ** -n; 1.0 / 0.0 is inf, which we report
+                return Printed(f"1.0 / {self.wrap(base, ATOM)} ** {-n}", self.PRODUCT)
+            return Printed(f"{self.wrap(base, ATOM)} ** {_float_text(float(n))}", self.POWER)
+        if rational is not None and rational == 1 / 3:
+            return Printed(f"_np.cbrt({base.text})", ATOM)
+        if rational is not None and rational.denominator % 2 == 1:
+            odd = rational.numerator % 2 == 1
+            return Printed(f"_real_root({base.text}, {_float_text(float(rational))}, {odd})",
+                           ATOM)
+        # math.pow: NaN for a negative base in numba, a ValueError (not a complex number) in
+        # plain Python, where the compiler's self-check runs the module
+        return Printed(f"_math.pow({base.text}, {exponent.text})", ATOM)
+
+    def _print_Call(self, node, args):
+        function = {"exp": "_math.exp", "min": "_min", "max": "_max", "abs": "_abs"}
+        return Printed(f"{function[node.function]}({', '.join(a.text for a in args)})", ATOM)
+
+    # ------------------------------------------------------------- verdicts
+    def holds(self, theta: Printed) -> str:
+        """`θ = 0` holds: exact equality, or |θ| ≤ τ with a declared tolerance."""
+        if self.tolerance:
+            return f"_abs({theta.text}) <= {_float_text(self.tolerance)}"
+        return f"{self.wrap(theta, self.COMPARE + 1)} == 0.0"
+
+    def _print_Atom(self, node, theta):
+        if node.op == "=":
+            return Printed(self.holds(theta), self.COMPARE)
+        if node.op == "!=":
+            if self.tolerance:
+                return Printed(f"_abs({theta.text}) > {_float_text(self.tolerance)}",
+                               self.COMPARE)
+            return Printed(f"{self.wrap(theta, self.COMPARE + 1)} != 0.0", self.COMPARE)
+        return Printed(f"{self.wrap(theta, self.COMPARE + 1)} {node.op} 0.0", self.COMPARE)
+
+    def _print_Truth(self, node):
+        return Printed("True" if node.value else "False", ATOM)
+
+    def _print_Not(self, node, operand):
+        return Printed(f"not {self.wrap(operand, self.NOT)}", self.NOT)
+
+    def _print_And(self, node, parts):
+        return Printed(" and ".join(self.wrap(p, self.AND + 1) for p in parts), self.AND)
+
+    def _print_Or(self, node, parts):
+        # `(a and b) or c`: the parentheses are for the reader
+        return Printed(" or ".join(self.wrap(p, self.AND + 1) for p in parts), self.OR)
+
+    # ------------------------------------------------------ robustness trees
+    def _print_Leaf(self, node, term):
+        return term
+
+    def _print_Min(self, node, args):
+        return Printed(f"_min({', '.join(a.text for a in args)})", ATOM)
+
+    def _print_Max(self, node, args):
+        return Printed(f"_max({', '.join(a.text for a in args)})", ATOM)
+
+    def _print_Guard(self, node, theta, holds, violated):
+        return Printed(f"{self.wrap(holds, self.OR)} if {self.holds(theta)} else "
+                       f"{self.wrap(violated, self.CONDITIONAL)}", self.CONDITIONAL)
+
+    def _print_Infinity(self, node):
+        return Printed("_math.inf" if node.positive else "-_math.inf",
+                       ATOM if node.positive else self.UNARY)
+
+    def _print_Scaled(self, node, operand):
+        extra = "".join(", " + self.names[p] for p in self.scaling_parameters[node.scaling])
+        return Printed(f"_scaling_{node.scaling}({operand.text}{extra})", ATOM)
 
 
 def _float_text(value: float) -> str:
-    """Shortest text that reads back as the same float (repr), with `inf` spelled for numba."""
+    """Shortest text that reads back as the same float (repr), `inf` spelled for Python."""
     if value != value:
-        return "math.nan"
-    if value in (float("inf"), float("-inf")):
-        return "math.inf" if value > 0 else "-math.inf"
-    text = repr(float(value))
-    return text
+        return "_math.nan"
+    if math.isinf(value):
+        return "_math.inf" if value > 0 else "-_math.inf"
+    return repr(float(value))
 
 
 def show_wrapped(node, width: int = 90, indent: str = "") -> str:
-    """Like `show`, but breaks long min/max/guard nodes over indented lines."""
-    text = show(node)
-    if len(indent) + len(text) <= width:
-        return indent + text
-    inner = indent + "    "
-    if isinstance(node, (ast.Min, ast.Max)):
-        name = "min" if isinstance(node, ast.Min) else "max"
-        args = ",\n".join(show_wrapped(a, width, inner) for a in node.args)
-        return f"{indent}{name}(\n{args}\n{indent})"
-    if isinstance(node, ast.Guard):
-        return (f"{indent}if {show(node.theta)} = 0:\n{show_wrapped(node.holds, width, inner)}"
-                f"\n{indent}else:\n{show_wrapped(node.violated, width, inner)}")
-    if isinstance(node, ast.Or):
-        return f"{indent}  " + f"\n{indent}| ".join(show(p) for p in node.parts)
-    return indent + text
+    """Like `show`, but breaks long min/max/guard nodes and disjunctions over indented lines
+    (with an explicit stack: a tree of any depth)."""
+    lines = []
+    stack = [("node", node, indent, "")]
+    while stack:
+        item = stack.pop()
+        if item[0] == "line":
+            lines.append(item[1])
+            continue
+        _, current, prefix, suffix = item
+        text = show(current)
+        breakable = isinstance(current, (ast.Min, ast.Max, ast.Guard, ast.Or))
+        if len(prefix) + len(text) + len(suffix) <= width or not breakable:
+            lines.append(prefix + text + suffix)
+            continue
+        inner = prefix + "    "
+        if isinstance(current, (ast.Min, ast.Max)):
+            name = "min" if isinstance(current, ast.Min) else "max"
+            last = len(current.args) - 1
+            todo = [("line", prefix + name + "(")]
+            todo += [("node", arg, inner, "," if i < last else "")
+                     for i, arg in enumerate(current.args)]
+            todo.append(("line", prefix + ")" + suffix))
+        elif isinstance(current, ast.Guard):
+            todo = [("line", prefix + f"if {show(current.theta)} = 0:"),
+                    ("node", current.holds, inner, ""), ("line", prefix + "else:"),
+                    ("node", current.violated, inner, suffix)]
+        else:
+            todo = [("node", part, prefix + ("  " if i == 0 else "| "), "")
+                    for i, part in enumerate(current.parts)]
+        stack.extend(reversed(todo))
+    return "\n".join(lines)
 
 
 def show(node) -> str:

@@ -5,13 +5,14 @@ Entry point: `robustness(formula, tolerance=None)`.
     Q(θ ≥ 0) = θ            Q(θ > 0) = θ
     Q(θ = 0) = Q(θ ≥ 0 ∧ −θ ≥ 0) = min(θ, −θ)
     Q(θ ≠ 0) = Q(θ > 0 ∨ −θ > 0) = max(θ, −θ)
-    Q(θ = 0 ∧ ψ) = Q(ψ) if θ = 0 holds, else −|θ|      (equalities come first, item 3)
-    Q(φ ∧ ψ) = min(Q(φ), Q(ψ))    Q(φ ∨ ψ) = max(Q(φ), Q(ψ))    Q(¬φ) = −Q(φ) (item 1)
-    Q(true) = +∞, Q(false) = −∞                         (item 4)
+    Q(θ = 0 ∧ ψ) = Q(ψ) if θ = 0 holds, else −|θ|      (equalities come first)
+    Q(φ ∧ ψ) = min(Q(φ), Q(ψ))    Q(φ ∨ ψ) = max(Q(φ), Q(ψ))    Q(¬φ) = −Q(φ)
+    Q(true) = +∞, Q(false) = −∞
 
 The result is a tree of `Min`/`Max`/`Guard` over arithmetic `Leaf`s. Negation is pushed down to
 the leaves (−min(f, g) = max(−f, −g), −(if c then f else g) = if c then −f else −g), which keeps
-the value and puts the tree in the shape Def. 5 recurses over.
+the value and puts the tree in the shape Def. 5 recurses over. One bottom-up walk computes, for
+every subformula φ, both Q(φ) and −Q(φ), so that `¬` costs nothing however deeply it nests.
 
 With a declared equality tolerance τ, `θ = 0` holds when |θ| ≤ τ, i.e. it is read as
 `θ + τ ≥ 0 ∧ τ − θ ≥ 0`, and `θ ≠ 0` as `θ − τ > 0 ∨ −θ − τ > 0`; for τ = 0 this is exactly
@@ -20,35 +21,38 @@ Def. 2 and Lemma 1 keeps holding for any τ, since verdict and Q read equality t
 
 from __future__ import annotations
 
-from functools import singledispatch
 from typing import Optional
 
 from . import ast
 from .normalise import is_equality
+from .traversal import fold
 
 
 def robustness(formula: ast.Formula, tolerance: Optional[float] = None) -> ast.Robustness:
     """Q(formula) as a robustness tree (Def. 2)."""
-    return _q(formula, tolerance)
+
+    def visit(node, pairs):
+        kind = type(node)
+        if kind is ast.Atom:
+            return _atom(node, tolerance)
+        if kind is ast.Truth:
+            return ast.Infinity(node.value), ast.Infinity(not node.value)
+        if kind is ast.Not:
+            positive, negative = pairs[0]
+            return negative, positive
+        if kind is ast.Or:
+            return (maximum(p for p, _ in pairs), minimum(n for _, n in pairs))
+        if kind is ast.And:
+            return _conjunction(node.parts, pairs, tolerance)
+        if kind in ast.TERM_TYPES:
+            return None  # the θ of an atom: read from the atom itself
+        raise TypeError(f"not a normalised formula: {kind.__name__}")
+
+    return fold(formula, visit, leaves=ast.TERM_TYPES)[0]
 
 
 def negate_term(term: ast.Term) -> ast.Term:
     return term.operand if isinstance(term, ast.Neg) else ast.Neg(term)
-
-
-def negate(tree: ast.Robustness) -> ast.Robustness:
-    """−tree, with the negation pushed to the leaves."""
-    if isinstance(tree, ast.Leaf):
-        return ast.Leaf(negate_term(tree.term), tree.atom_id)
-    if isinstance(tree, ast.Min):
-        return ast.Max(tuple(negate(a) for a in tree.args))
-    if isinstance(tree, ast.Max):
-        return ast.Min(tuple(negate(a) for a in tree.args))
-    if isinstance(tree, ast.Guard):
-        return ast.Guard(tree.theta, tree.atom_id, negate(tree.holds), negate(tree.violated))
-    if isinstance(tree, ast.Infinity):
-        return ast.Infinity(not tree.positive)
-    raise TypeError(f"cannot negate {tree!r}")
 
 
 def minimum(args) -> ast.Robustness:
@@ -73,57 +77,49 @@ def _shifted(theta: ast.Term, shift: Optional[float]) -> ast.Term:
     return ast.BinOp("+", theta, ast.Num(shift, repr(shift)))
 
 
+def _atom(atom: ast.Atom, tolerance) -> tuple:
+    """(Q(atom), −Q(atom))."""
+    theta, minus = atom.theta, negate_term(atom.theta)
+    if atom.op in (">=", ">"):
+        return ast.Leaf(theta, atom.atom_id), ast.Leaf(minus, atom.atom_id)
+    equality = _equality(atom, tolerance)
+    if atom.op == "=":
+        return equality, _negated_equality(atom, tolerance)
+    # Q(θ ≠ 0) = max(θ − τ, −θ − τ) = −Q(θ = 0) with the sides in the other order
+    return _negated_equality(atom, tolerance), equality
+
+
 def _equality(atom: ast.Atom, tolerance) -> ast.Robustness:
     """Q(θ = 0) = min(θ, −θ) = −|θ| (with τ: min(θ + τ, −θ + τ) = τ − |θ|)."""
-    theta = atom.theta
-    return minimum((ast.Leaf(_shifted(theta, tolerance), atom.atom_id),
-                    ast.Leaf(_shifted(negate_term(theta), tolerance), atom.atom_id)))
+    return minimum((ast.Leaf(_shifted(atom.theta, tolerance), atom.atom_id),
+                    ast.Leaf(_shifted(negate_term(atom.theta), tolerance), atom.atom_id)))
 
 
-def _disequality(atom: ast.Atom, tolerance) -> ast.Robustness:
-    """Q(θ ≠ 0) = max(θ, −θ) = |θ| (with τ: max(θ − τ, −θ − τ) = |θ| − τ)."""
-    theta, shift = atom.theta, (-tolerance if tolerance else None)
-    return maximum((ast.Leaf(_shifted(theta, shift), atom.atom_id),
-                    ast.Leaf(_shifted(negate_term(theta), shift), atom.atom_id)))
+def _negated_equality(atom: ast.Atom, tolerance) -> ast.Robustness:
+    """−Q(θ = 0) = Q(θ ≠ 0) = max(θ, −θ) = |θ| (with τ: max(θ − τ, −θ − τ) = |θ| − τ)."""
+    shift = -tolerance if tolerance else None
+    return maximum((ast.Leaf(_shifted(atom.theta, shift), atom.atom_id),
+                    ast.Leaf(_shifted(negate_term(atom.theta), shift), atom.atom_id)))
 
 
-@singledispatch
-def _q(node, tolerance):
-    raise TypeError(f"not a normalised formula: {node!r}")
+def _conjunction(parts: tuple, pairs: tuple, tolerance) -> tuple:
+    """(Q, −Q) of a conjunction whose equalities come first.
 
-
-@_q.register
-def _(node: ast.Atom, tolerance):
-    if node.op in (">=", ">"):
-        return ast.Leaf(node.theta, node.atom_id)
-    if node.op == "=":
-        return _equality(node, tolerance)
-    return _disequality(node, tolerance)
-
-
-@_q.register
-def _(node: ast.Truth, tolerance):
-    return ast.Infinity(node.value)
-
-
-@_q.register
-def _(node: ast.Not, tolerance):
-    return negate(_q(node.operand, tolerance))
-
-
-@_q.register
-def _(node: ast.Or, tolerance):
-    return maximum(_q(p, tolerance) for p in node.parts)
-
-
-@_q.register
-def _(node: ast.And, tolerance):
-    return _conjunction(node.parts, tolerance)
-
-
-def _conjunction(parts: tuple, tolerance) -> ast.Robustness:
-    first, rest = parts[0], parts[1:]
-    if is_equality(first) and rest:
-        return ast.Guard(first.theta, first.atom_id, _conjunction(rest, tolerance),
-                         _equality(first, tolerance))
-    return minimum(_q(p, tolerance) for p in parts)
+    Q(e1 ∧ ... ∧ ek ∧ ψ) = Q(e2 ∧ ... ∧ ψ) if e1 holds, else Q(e1), and so on; the last
+    equality of a conjunction of equalities alone is its own Q (so all satisfied gives 0).
+    """
+    count = 0
+    while count < len(parts) and is_equality(parts[count]):
+        count += 1
+    rest = pairs[count:]
+    if rest:
+        positive, negative = minimum(p for p, _ in rest), maximum(n for _, n in rest)
+        guards = parts[:count]
+    else:
+        positive, negative = pairs[count - 1]
+        guards = parts[:count - 1]
+    for equality, (eq_positive, eq_negative) in zip(reversed(guards),
+                                                    reversed(pairs[:len(guards)])):
+        positive = ast.Guard(equality.theta, equality.atom_id, positive, eq_positive)
+        negative = ast.Guard(equality.theta, equality.atom_id, negative, eq_negative)
+    return positive, negative

@@ -5,25 +5,33 @@ variable, parameter, definition, monitor, scaling function, safety reward), expa
 (like `S` in formula (1)), numbers the atoms of every monitor, evaluates parameter values and
 reward options, and reports every user error with its position: undefined or twice-declared
 names, a term where a formula belongs, post-state variables without a pre-state counterpart.
+
+Names are read as KeYmaera X prints them (docs/semantics.md, "Names"): `x` is a state variable
+(declared with `state`), `xpost`, `xpost()` and `x+` its post-state, `xpost_0` an existential
+witness of it, `A()` a constant: a declared `param`, or else a free constant that becomes an
+argument of the generated functions. Any identifier is accepted as written: Python's reserved
+words are the printer's business, not the language's.
 """
 
 from __future__ import annotations
 
 import difflib
-import keyword
 import math
+import re
 from dataclasses import dataclass, field, replace
-from functools import singledispatchmethod
 from pathlib import Path
 from typing import Optional
 
 from . import ast
 from .errors import MxError, error_at
 from .parse import parse
+from .traversal import children, transform, walk
 
 LIBRARY = Path(__file__).resolve().parent.parent / "library"
 
 _REWARD_OPTIONS = {"logical_constraint": {"delta": None}, "potential_shaping": {"gamma": 1.0}}
+
+_WITNESS = re.compile(r"^(?P<base>[A-Za-z][A-Za-z0-9_]*?)post_(?P<index>0|[1-9][0-9]*)$")
 
 
 @dataclass(frozen=True)
@@ -35,13 +43,18 @@ class Monitor:
     atoms: tuple  # atom_id -> source text
     pre: tuple  # pre-state variables (s0) used, in `state` order
     post: tuple  # post-state variables (s1) used, in `state` order
-    parameters: tuple  # parameters used, in declaration order
+    parameters: tuple  # declared parameters used, in declaration order
+    witnesses: tuple = ()  # (variable, index) of the witnesses `xpost_i` used, sorted
+    constants: tuple = ()  # free constants `A()` used (no `param`), in order of first use
     span: Optional[ast.Span] = field(default=None, compare=False)
 
     @property
     def arguments(self) -> tuple:
-        """Argument names of the generated functions: pre-state, then post-state (`xpost`)."""
-        return self.pre + tuple(name + "post" for name in self.post)
+        """Arguments of the generated functions, KeYmaera X spelling: pre-state, post-state
+        (`xpost`), witnesses (`xpost_0`), free constants (`A`)."""
+        return (self.pre + tuple(name + "post" for name in self.post)
+                + tuple(f"{name}post_{index}" for name, index in self.witnesses)
+                + self.constants)
 
 
 @dataclass(frozen=True)
@@ -67,6 +80,8 @@ class Model:
     safeties: dict  # name -> resolved SafetyExpr
     rewards: dict  # name -> Reward
     tolerance: Optional[float]
+    declarations: dict = field(default_factory=dict, compare=False)  # name -> (kind, span)
+    sources: dict = field(default_factory=dict, compare=False)  # file -> text
 
 
 def resolve(program: ast.Program, parameters: Optional[dict] = None) -> Model:
@@ -82,17 +97,22 @@ class _Resolver:
         self.declared: dict = {}  # name -> (kind, span)
         self.parameters: dict = {}
         self.state: list = []
-        self.definitions: dict = {}
+        self.definitions: dict = {}  # name -> body as parsed
+        self.bound: dict = {}  # (definition, bound variable) -> bound body, shared by its uses
         self.monitors: dict = {}
         self.scalings: dict = {}
         self.safeties: dict = {}
         self.rewards: dict = {}
         self.tolerance: Optional[float] = None
         self.bound_variable: Optional[str] = None  # inside a scaling function
-        self.expanding: list = []  # definitions being expanded, for cycle errors
+        self.free_constants: list = []  # undeclared `A()`, in order of first use
 
     # ------------------------------------------------------------------ driver
     def model(self) -> Model:
+        for name, value in self.overrides.items():
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise MxError(f"{self.program.file}: parameter {name} = {value!r} is not a "
+                              "finite number")
         self._declarations(self.program, ())
         unknown = sorted(set(self.overrides) - set(self.parameters))
         if unknown:
@@ -100,7 +120,7 @@ class _Resolver:
                           f"declared: {', '.join(self.parameters) or 'none'}")
         return Model(self.program.file, self.program.source, dict(self.parameters),
                      tuple(self.state), self.monitors, self.scalings, self.safeties,
-                     self.rewards, self.tolerance)
+                     self.rewards, self.tolerance, dict(self.declared), dict(self.sources))
 
     def _declarations(self, program: ast.Program, importing: tuple):
         for decl in program.declarations:
@@ -111,9 +131,9 @@ class _Resolver:
         return error_at(message, span, source)
 
     def _declare(self, name: str, kind: str, span: ast.Span):
-        if keyword.iskeyword(name) or name.startswith("_"):
-            raise self._error(f"'{name}' cannot be used as a name (Python keyword or "
-                              "leading underscore)", span)
+        if name in self.free_constants and kind != "parameter":
+            raise self._error(f"'{name}' is declared after '{name}()' was used as a free "
+                              "constant", span)
         if name in self.declared:
             first_kind, first = self.declared[name]
             where = f"{first.file}:{first.line}:{first.column}" if first else "elsewhere"
@@ -123,21 +143,32 @@ class _Resolver:
 
     # ------------------------------------------------------------ declarations
     def _decl_import(self, decl, program, importing):
-        path = find_import(decl.name, program.file)
-        if path is None:
-            raise self._error(f"cannot find '{decl.name}' (looked in "
-                              f"{Path(program.file).parent} and the dlreward library)",
-                              decl.span)
-        key = str(path.resolve())
-        if key in importing:
+        path = self._import_path(decl, program.file)
+        key = str(path)
+        if key in importing or key == str(_resolved(program.file)):
             raise self._error(f"circular import of '{decl.name}'", decl.span)
         if key in self.sources:
             return  # imported before: its names are already declared
-        text = path.read_text(encoding="utf-8")
+        try:
+            text = path.read_bytes().decode("utf-8")
+        except OSError as exc:
+            raise self._error(f"cannot read '{decl.name}': {exc.strerror}", decl.span) from None
+        except UnicodeDecodeError as exc:
+            raise self._error(f"'{decl.name}' is not UTF-8 text (byte {exc.start})",
+                              decl.span) from None
         self.sources[key] = text
         self._declarations(parse(text, key), importing + (key,))
 
+    def _import_path(self, decl, importing_file: str) -> Path:
+        try:
+            return find_import(decl.name, importing_file)
+        except ImportRefused as refused:
+            raise self._error(str(refused), decl.span) from None
+
     def _decl_param(self, decl, program, importing):
+        if decl.name in self.free_constants:
+            raise self._error(f"parameter '{decl.name}' is declared after '{decl.name}()' was "
+                              "used as a free constant: declare it first", decl.span)
         self._declare(decl.name, "parameter", decl.span)
         value = self.constant(decl.value, f"parameter {decl.name}")
         self.parameters[decl.name] = float(self.overrides.get(decl.name, value))
@@ -146,6 +177,13 @@ class _Resolver:
         for name, span in decl.value:
             self._declare(name, "state variable", span)
             self.state.append(name)
+        states = set(self.state)
+        for name, span in decl.value:
+            clash = _post_base(name, states)
+            if clash is not None:
+                raise self._error(f"state variable '{name}' is also how KeYmaera X writes the "
+                                  f"post-state of '{clash}' ({clash}+): rename one of them",
+                                  span)
 
     def _decl_def(self, decl, program, importing):
         self._declare(decl.name, "definition", decl.span)
@@ -166,9 +204,29 @@ class _Resolver:
         used = free_symbols(formula)
         pre = tuple(n for n in self.state if (n, False) in used)
         post = tuple(n for n in self.state if (n, True) in used)
+        witnesses = tuple(sorted(key for key in used if isinstance(key[1], int)
+                                 and not isinstance(key[1], bool)))
         params = tuple(n for n in self.parameters if (n, None) in used)
-        self.monitors[decl.name] = Monitor(decl.name, formula, atoms, pre, post, params,
-                                           decl.span)
+        constants = tuple(n for n in self.free_constants if (n, "free") in used)
+        monitor = Monitor(decl.name, formula, atoms, pre, post, params, witnesses, constants,
+                          decl.span)
+        self._check_arguments(monitor, formula)
+        self.monitors[decl.name] = monitor
+
+    def _check_arguments(self, monitor: Monitor, formula):
+        """Two different symbols may not end up as one argument name (`v+` beside a
+        state variable `vpost` is refused at its declaration; this is the last guard)."""
+        seen = {}
+        for node in walk(formula):
+            if isinstance(node, ast.Var):
+                key, name = (node.name, node.post, node.witness), node.argument
+            elif isinstance(node, ast.Param) and node.free:
+                key, name = ("constant", node.name), node.name
+            else:
+                continue
+            if seen.setdefault(name, key) != key:
+                raise self._error(f"two symbols of monitor {monitor.name} are both written "
+                                  f"'{name}'", node.span)
 
     def _decl_scaling(self, decl, program, importing):
         self._declare(decl.name, "scaling function", decl.span)
@@ -186,7 +244,25 @@ class _Resolver:
         if pieces[-1].condition is not None:
             raise self._error(f"scaling function {decl.name} needs a last case 'otherwise' "
                               "so that it is defined for every r", pieces[-1].span)
+        for piece in pieces:
+            for part in (piece.value, piece.condition):
+                self._only_the_argument(decl.name, function.variable, part)
         self.scalings[decl.name] = replace(function, pieces=tuple(pieces))
+
+    def _only_the_argument(self, scaling: str, variable: str, node) -> None:
+        """A scaling function C : R -> R reads its argument and declared parameters only."""
+        if node is None:
+            return
+        for sub in walk(node):
+            stray = (isinstance(sub, ast.Var) and (sub.name != variable or sub.post
+                                                   or sub.witness is not None)
+                     or isinstance(sub, ast.Param) and sub.free)
+            if stray:
+                what = "a free constant" if isinstance(sub, ast.Param) else "a state variable"
+                shown = sub.name if isinstance(sub, ast.Param) else sub.argument
+                raise self._error(f"scaling function {scaling} may use only its argument "
+                                  f"'{variable}' and declared parameters, but '{shown}' is "
+                                  f"{what}", sub.span)
 
     def _decl_safety(self, decl, program, importing):
         self._declare(decl.name, "safety reward", decl.span)
@@ -202,6 +278,9 @@ class _Resolver:
                 raise self._error(f"{reward.kind} has no option '{name}'; options: "
                                   + ", ".join(allowed), span)
             options[name] = self.constant(value, f"option {name}")
+            if name == "gamma" and not 0.0 <= options[name] <= 1.0:
+                raise self._error(f"gamma is a discount factor in [0, 1], got "
+                                  f"{options[name]:g}", value.span)
         safety = self.safety(reward.safety)
         self.rewards[decl.name] = Reward(reward.kind, decl.name, safety,
                                          _monitor_of(safety), options, decl.span)
@@ -221,14 +300,16 @@ class _Resolver:
         if isinstance(expr, ast.Uniform):
             self._scaling_name(expr.scaling, expr.span)
             return replace(expr, operand=self.safety(expr.operand))
-        rules = tuple(self._rule(rule) for rule in expr.rules)
-        return replace(expr, operand=self.safety(expr.operand), rules=rules)
+        operand = self.safety(expr.operand)
+        rules = tuple(self._rule(rule, _monitor_of(operand)) for rule in expr.rules)
+        return replace(expr, operand=operand, rules=rules)
 
-    def _rule(self, rule: ast.ScaleRule) -> ast.ScaleRule:
+    def _rule(self, rule: ast.ScaleRule, monitor: str) -> ast.ScaleRule:
         self._scaling_name(rule.scaling, rule.span)
         if rule.target is not None:
             return replace(rule, target=self.term(rule.target))
-        arguments = set(self.state) | {name + "post" for name in self.state}
+        arguments = set(self.monitors[monitor].arguments) | set(self.state) | {
+            name + "post" for name in self.state}
         for name in sorted(rule.variables):
             if name not in arguments:
                 raise self._undefined(name, rule.span, self.state, "state variable")
@@ -246,10 +327,16 @@ class _Resolver:
 
     def constant(self, term: ast.Term, role: str) -> float:
         """Evaluate a constant expression of numbers and parameters."""
-        value = _evaluate(self.term(term), self.parameters)
-        if value is None:
+        known_constants = len(self.free_constants)
+        bound = self.term(term)
+        del self.free_constants[known_constants:]  # `A()` here is no monitor argument
+        if any(isinstance(n, (ast.Var,)) or isinstance(n, ast.Param) and n.free
+               for n in walk(bound)):
             raise self._error(f"{role} must be a constant (numbers and parameters only)",
                               term.span)
+        from .terms import evaluate  # the numeric semantics of terms lives in one place
+
+        value = evaluate(bound, self.parameters, {})
         if not math.isfinite(value):
             raise self._error(f"{role} evaluates to {value}", term.span)
         return value
@@ -272,103 +359,186 @@ class _Resolver:
     def _what(self, node) -> str:
         return f"'{node.name}'" if isinstance(node, ast.Ref) else "this"
 
-    @singledispatchmethod
     def _bind(self, node):
-        raise TypeError(f"cannot resolve {type(node).__name__}")
+        """`node` with every name bound: one post-order walk over the parsed tree."""
+        self._bind_definitions_used_by(node)
+        self._check_sorts(node)
+        return transform(node, self._bind_node)
 
-    @_bind.register
-    def _(self, node: ast.Num):
-        return node
+    def _bind_node(self, node, children):
+        if isinstance(node, ast.Ref):
+            return self._reference(node)
+        if isinstance(node, ast.Var):  # written `x+`
+            if node.name not in self.state:
+                raise self._error(f"post-state variable '{node.name}+' has no pre-state "
+                                  f"counterpart: declare 'state {node.name};'", node.span)
+        return None
 
-    @_bind.register
-    def _(self, node: ast.Truth):
-        return node
+    def _check_sorts(self, node):
+        """Operands of arithmetic are terms, operands of connectives formulas. The parser
+        checked what it could see; a name bound to a definition of the other kind is caught
+        here, at its use (the body is fine where it was written)."""
+        for sub in walk(node):
+            if isinstance(sub, (ast.Neg, ast.BinOp, ast.Call, ast.Compare)):
+                wanted = "term"
+            elif isinstance(sub, (ast.Not, ast.And, ast.Or, ast.Implies, ast.Iff)):
+                wanted = "formula"
+            else:
+                continue
+            for child in children(sub):
+                kind = self._kind(child) if isinstance(child, ast.Ref) else None
+                if kind is not None and kind != wanted:
+                    raise self._error(f"a {wanted} is needed here, but '{child.name}' is a "
+                                      f"{kind}", child.span)
 
-    @_bind.register
-    def _(self, node: ast.Var):  # written `x+`
-        if node.name not in self.state:
-            raise self._error(f"post-state variable '{node.name}+' has no pre-state "
-                              f"counterpart: declare 'state {node.name};'", node.span)
-        return node
+    def _kind(self, ref: ast.Ref) -> Optional[str]:
+        """"term" or "formula" for what a name stands for; None if it is undefined."""
+        seen = set()
+        while ref.name in self.definitions and ref.name != self.bound_variable \
+                and ref.name not in self.parameters and ref.name not in seen:
+            seen.add(ref.name)
+            body = self.definitions[ref.name]
+            if not isinstance(body, ast.Ref):
+                return "formula" if isinstance(body, ast.FORMULA_TYPES) else "term"
+            ref = body
+        if ref.name in seen:
+            return None  # a cycle: reported when the definitions are bound
+        known = (ref.name == self.bound_variable or ref.name in self.parameters
+                 or ref.name in self.state or ref.nullary_call
+                 or _post_base(ref.name, set(self.state)) is not None)
+        return "term" if known else None
 
-    @_bind.register
-    def _(self, node: ast.Ref):
+    def _reference(self, node: ast.Ref):
         name = node.name
-        if name == self.bound_variable:
-            return ast.Var(name, False, node.span)
+        if name == self.bound_variable and not node.nullary_call:
+            return ast.Var(name, False, None, node.span)
         if name in self.parameters:
-            return ast.Param(name, node.span)
-        if node.nullary_call:
-            raise self._undefined(name, node.span, self.parameters, "parameter")
-        if name in self.state:
-            return ast.Var(name, False, node.span)
+            return ast.Param(name, False, node.span)
         if name in self.definitions:
-            return self._expand(name, node.span)
+            return self._definition(name, node)
+        state = set(self.state)
+        if not node.nullary_call and name in state:
+            return ast.Var(name, False, None, node.span)
+        base = _post_base(name, state)
+        if base is not None:
+            return ast.Var(base, True, None, node.span)
+        witness = _WITNESS.match(name)
+        if witness and witness["base"] in state:
+            return ast.Var(witness["base"], False, int(witness["index"]), node.span)
+        if node.nullary_call:
+            return self._free_constant(node)
         if name.endswith("post") and len(name) > 4:
-            base = name[:-4]
-            if base in self.state:
-                return ast.Var(base, True, node.span)
             raise self._error(f"post-state variable '{name}' has no pre-state counterpart "
-                              f"'{base}': declare 'state {base};'", node.span)
+                              f"'{name[:-4]}': declare 'state {name[:-4]};'", node.span)
         known = list(self.parameters) + self.state + list(self.definitions)
         raise self._undefined(name, node.span, known, "symbol")
 
-    def _expand(self, name: str, span):
-        if name in self.expanding:
-            cycle = " -> ".join(self.expanding + [name])
-            raise self._error(f"definition cycle: {cycle}", span)
-        self.expanding.append(name)
-        try:
-            return self._bind(self.definitions[name])
-        finally:
-            self.expanding.pop()
+    def _free_constant(self, node: ast.Ref):
+        """`A()` with no `param A`: a constant whose value is an argument (KeYmaera X's own
+        generated monitors take the constants as a parameter record)."""
+        name = node.name
+        if self.bound_variable is not None:
+            raise self._error(f"undefined parameter '{name}': a scaling function may use "
+                              f"declared parameters only (declare 'param {name} = ...;')",
+                              node.span)
+        if name in self.declared:
+            kind, _ = self.declared[name]
+            raise self._error(f"'{name}()' is a constant in KeYmaera X syntax, but '{name}' is "
+                              f"declared as a {kind}", node.span)
+        if name not in self.free_constants:
+            self.free_constants.append(name)
+        return ast.Param(name, True, node.span)
 
-    @_bind.register
-    def _(self, node: ast.Neg):
-        return replace(node, operand=self.term(node.operand))
+    def _definition(self, name: str, use: ast.Ref):
+        key = (name, self.bound_variable)
+        body = self.bound.get(key)
+        if body is None:  # bound by `_bind_definitions_used_by` before any use
+            raise AssertionError(f"definition {name} used before it was bound")
+        return body
 
-    @_bind.register
-    def _(self, node: ast.BinOp):
-        return replace(node, left=self.term(node.left), right=self.term(node.right))
+    def _bind_definitions_used_by(self, node) -> None:
+        """Bind, bottom-up, every definition `node` reaches, so that each use is a lookup.
 
-    @_bind.register
-    def _(self, node: ast.Call):
-        return replace(node, args=tuple(self.term(a) for a in node.args))
-
-    @_bind.register
-    def _(self, node: ast.Compare):
-        return replace(node, left=self.term(node.left), right=self.term(node.right))
-
-    @_bind.register
-    def _(self, node: ast.Not):
-        return replace(node, operand=self.formula(node.operand))
-
-    @_bind.register
-    def _(self, node: ast.And):
-        return replace(node, parts=tuple(self.formula(p) for p in node.parts))
-
-    @_bind.register
-    def _(self, node: ast.Or):
-        return replace(node, parts=tuple(self.formula(p) for p in node.parts))
-
-    @_bind.register
-    def _(self, node: ast.Implies):
-        return replace(node, left=self.formula(node.left), right=self.formula(node.right))
-
-    @_bind.register
-    def _(self, node: ast.Iff):
-        return replace(node, left=self.formula(node.left), right=self.formula(node.right))
+        Iterative depth-first search over the definitions' bodies: definition chains of any
+        length need no recursion, and a cycle is reported with its path.
+        """
+        order, state, path = [], {}, []
+        stack = [(None, _definitions_in(node, self.definitions), 0)]
+        while stack:
+            name, uses, index = stack.pop()
+            if index < len(uses):
+                stack.append((name, uses, index + 1))
+                used, span = uses[index]
+                if (used, self.bound_variable) in self.bound or state.get(used) == "done":
+                    continue
+                if state.get(used) == "open":
+                    cycle = " -> ".join(path[path.index(used):] + [used])
+                    raise self._error(f"definition cycle: {cycle}", span)
+                state[used] = "open"
+                path.append(used)
+                stack.append((used, _definitions_in(self.definitions[used], self.definitions),
+                              0))
+            elif name is not None:
+                state[name] = "done"
+                path.pop()
+                order.append(name)
+        for name in order:
+            self.bound[(name, self.bound_variable)] = transform(self.definitions[name],
+                                                                self._bind_node)
 
 
 # ------------------------------------------------------------------- helpers
 
 
-def find_import(name: str, importing_file: str) -> Optional[Path]:
-    """`import "name";` reads the file beside the importing one, else the shipped library's."""
-    for folder in (Path(importing_file).parent, LIBRARY):
-        if (folder / name).is_file():
-            return folder / name
+class ImportRefused(Exception):
+    """An `import` that names no `.mx` file inside the importing file's folder or the library."""
+
+
+def find_import(name: str, importing_file: str) -> Path:
+    """`import "name";` reads `name` beside the importing file (or below it), else the shipped
+    library's file of that name. Only `.mx` files, only relative paths that stay inside the
+    importing file's folder, also after following symbolic links."""
+    relative = Path(name)
+    if relative.suffix != ".mx":
+        raise ImportRefused(f"cannot import '{name}': only .mx files can be imported")
+    if relative.is_absolute() or ".." in relative.parts or not relative.parts:
+        raise ImportRefused(f"cannot import '{name}': an import is a path relative to the "
+                            "importing file, inside its folder")
+    folders = [LIBRARY]
+    if not importing_file.startswith("<"):
+        folders.insert(0, _resolved(importing_file).parent)
+    for folder in folders:
+        candidate = (folder / relative).resolve()
+        if not candidate.is_relative_to(folder.resolve()):
+            raise ImportRefused(f"cannot import '{name}': it leads outside {folder} "
+                                "(a symbolic link)")
+        if candidate.is_file():
+            return candidate
+    looked = " and ".join(str(f) for f in folders[:-1]) or "nowhere else"
+    raise ImportRefused(f"cannot find '{name}' (looked in {looked} and the dlreward library)")
+
+
+def _resolved(path: str) -> Path:
+    try:
+        return Path(path).resolve()
+    except (OSError, RuntimeError):
+        return Path(path).absolute()
+
+
+def _post_base(name: str, states: set) -> Optional[str]:
+    """The state variable x when `name` is KeYmaera X's `xpost`, else None."""
+    if name.endswith("post") and name[:-4] in states:
+        return name[:-4]
     return None
+
+
+def _definitions_in(node, definitions: dict) -> list:
+    """(name, span) of the definitions referenced in `node`, in order of first use."""
+    found = {}
+    for sub in walk(node):
+        if isinstance(sub, ast.Ref) and sub.name in definitions and sub.name not in found:
+            found[sub.name] = sub.span
+    return list(found.items())
 
 
 def _monitor_of(safety: ast.SafetyExpr) -> str:
@@ -378,56 +548,34 @@ def _monitor_of(safety: ast.SafetyExpr) -> str:
 
 
 def _number_atoms(formula, sources: dict):
-    """Give every comparison an id in source order; return the formula and the atom texts."""
+    """Give every comparison occurrence an id in source order; return the formula and the
+    atom texts. Each occurrence of a shared formula definition is an atom of its own."""
     atoms = []
 
-    def walk(node):
+    def number(node, children):
         if isinstance(node, ast.Compare):
             span = node.span
             text = sources.get(span.file, "")[span.start:span.end] if span else ""
             atoms.append(" ".join(text.split()))
             return replace(node, atom_id=len(atoms) - 1)
-        if isinstance(node, (ast.And, ast.Or)):
-            return replace(node, parts=tuple(walk(p) for p in node.parts))
-        if isinstance(node, ast.Not):
-            return replace(node, operand=walk(node.operand))
-        if isinstance(node, (ast.Implies, ast.Iff)):
-            return replace(node, left=walk(node.left), right=walk(node.right))
-        return node
+        return None
 
-    return walk(formula), tuple(atoms)
+    numbered = transform(formula, number, leaves=ast.TERM_TYPES, shared=False)
+    return numbered, tuple(atoms)
 
 
 def free_symbols(node) -> set:
-    """{(var, post)} for state variables and {(param, None)} for parameters under `node`."""
+    """{(var, post)} for state variables, {(var, index)} for witnesses, {(param, None)} for
+    parameters and {(constant, "free")} for free constants under `node`."""
     found = set()
-
-    def walk(n):
-        if isinstance(n, ast.Var):
-            found.add((n.name, n.post))
-        elif isinstance(n, ast.Param):
-            found.add((n.name, None))
-        elif hasattr(n, "__dataclass_fields__"):
-            for name in n.__dataclass_fields__:
-                value = getattr(n, name)
-                for child in value if isinstance(value, tuple) else (value,):
-                    if hasattr(child, "__dataclass_fields__"):
-                        walk(child)
-
-    walk(node)
+    for sub in walk(node):
+        if isinstance(sub, ast.Var):
+            found.add((sub.name, sub.witness if sub.witness is not None else sub.post))
+        elif isinstance(sub, ast.Param):
+            found.add((sub.name, "free" if sub.free else None))
     return found
 
 
 def free_variables(term) -> frozenset:
-    """FV(f) of Def. 5: the state variables (pre and post) of a term, by name."""
-    return frozenset(name for name, post in free_symbols(term) if post is not None)
-
-
-def _evaluate(term, parameters: dict) -> Optional[float]:
-    """Value of a constant term, or None if it mentions a variable."""
-    from .terms import evaluate  # the numeric semantics of terms lives in one place
-
-    try:
-        return evaluate(term, parameters, {})
-    except KeyError:
-        return None
+    """FV(f) of Def. 5: the state variables (pre, post and witnesses) of a term, by name."""
+    return frozenset(name for name, kind in free_symbols(term) if kind not in (None, "free"))

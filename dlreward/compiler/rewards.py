@@ -18,6 +18,7 @@ from typing import Callable, Optional
 
 from . import ast
 from .scaling import scale
+from .traversal import walk
 
 
 @dataclass(frozen=True)
@@ -74,18 +75,7 @@ def _monitor(expr) -> str:
 def scalings_used(tree) -> list:
     """Names of the scaling functions in a tree, in first-use order."""
     found = []
-
-    def walk(node):
-        if isinstance(node, ast.Scaled):
-            if node.scaling not in found:
-                found.append(node.scaling)
-            walk(node.operand)
-        elif isinstance(node, (ast.Min, ast.Max)):
-            for arg in node.args:
-                walk(arg)
-        elif isinstance(node, ast.Guard):
-            walk(node.holds)
-            walk(node.violated)
-
-    walk(tree)
+    for node in walk(tree, leaves=ast.TERM_TYPES):
+        if isinstance(node, ast.Scaled) and node.scaling not in found:
+            found.append(node.scaling)
     return found

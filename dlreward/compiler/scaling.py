@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import Callable
 
 from . import ast
-from .terms import variables
+from .traversal import fold, walk
 
 
 def scale(expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness]):
@@ -34,18 +34,22 @@ def scale(expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness]):
 
 
 def componentwise(tree: ast.Robustness, rules: tuple) -> ast.Robustness:
-    """C↓V of Def. 5, for an ordered list of rules."""
-    if isinstance(tree, (ast.Min, ast.Max)):
-        return type(tree)(tuple(componentwise(a, rules) for a in tree.args))
-    if isinstance(tree, ast.Guard):
-        return ast.Guard(tree.theta, tree.atom_id, componentwise(tree.holds, rules),
-                         componentwise(tree.violated, rules))
-    if isinstance(tree, ast.Infinity):
-        return tree  # ±∞ from true/false is no component of any variable set
-    for rule in rules:
-        if _matches(rule, tree):
-            return ast.Scaled(rule.scaling, tree)
-    return tree
+    """C↓V of Def. 5, for an ordered list of rules: one bottom-up walk over min, max and
+    guards; leaves (and subtrees already scaled uniformly) are matched against the rules."""
+
+    def visit(node, results):
+        kind = type(node)
+        if kind in (ast.Min, ast.Max):
+            return kind(results)
+        if kind is ast.Guard:
+            return ast.Guard(node.theta, node.atom_id, results[1], results[2])
+        if kind in (ast.Leaf, ast.Scaled):
+            for rule in rules:
+                if _matches(rule, node):
+                    return ast.Scaled(rule.scaling, node)
+        return node  # ±∞ from true/false is no component of any variable set; terms stay
+
+    return fold(tree, visit, leaves=(ast.Leaf, ast.Scaled) + ast.TERM_TYPES)
 
 
 def _matches(rule: ast.ScaleRule, leaf) -> bool:
@@ -56,17 +60,4 @@ def _matches(rule: ast.ScaleRule, leaf) -> bool:
 
 def leaf_variables(tree) -> frozenset:
     """FV of a leaf (or of an already scaled subtree), by argument name (`apost` for a+)."""
-    if isinstance(tree, ast.Leaf):
-        return frozenset(_argument_names(tree.term))
-    if isinstance(tree, ast.Scaled):
-        return leaf_variables(tree.operand)
-    if isinstance(tree, (ast.Min, ast.Max)):
-        return frozenset().union(*(leaf_variables(a) for a in tree.args))
-    if isinstance(tree, ast.Guard):
-        return (frozenset(_argument_names(tree.theta)) | leaf_variables(tree.holds)
-                | leaf_variables(tree.violated))
-    return frozenset()
-
-
-def _argument_names(term) -> set:
-    return {var.argument for var in variables(term)}
+    return frozenset(node.argument for node in walk(tree) if isinstance(node, ast.Var))

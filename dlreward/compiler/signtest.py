@@ -1,15 +1,21 @@
 """The generated sign test: a pytest module checking the proof obligations on the compiled code.
 
-Entry point: `test_source(compiled, module_path, test_path)`. It checks, against the generated
-module, Lemma 1 (Q > 0 ⇒ φ, Q < 0 ⇒ ¬φ), Corollary 1 where the monitor has only weak or only
+Entry point: `test_source(compiled, module_path, test_path)`. Against the generated module it
+checks Lemma 1 (Q > 0 ⇒ φ, Q < 0 ⇒ ¬φ), Corollary 1 where the monitor has only weak or only
 strict comparisons and no negation, each scaling function's Def. 4 obligation, sign
-preservation of every scaled safety reward against the unscaled Q (after Def. 5), and the reward
-identities of Def. 3 and Example 5.
+preservation of every scaled safety reward against the unscaled Q (after Def. 5), the reward
+identities of Def. 3 and Example 5, and that the module raises its ValueError outside the
+monitor's domain.
 
-Sampling must hit boundaries, so besides random states it builds *tight* states: for every
-atom θ ~ 0 and every variable x that sympy can solve θ = 0 for, rows where x is set to the
-solution (the atom is exactly at its boundary, equalities hold), and for every equality, rows
-where it holds while a second atom is tight as well.
+States: random ones (filtered to the domain with `m_defined_batch`), and states found by z3
+(`solver.py`) where the monitor holds, each disjunct holds, each atom is tight or just violated,
+and where a denominator is 0. The solver's states are baked into the test as data together with
+what the exact reference (`exact.py`) says of them at their float values: the verdict where it
+is decided, and the interval Q must lie in. So the test needs numpy and pytest only, and a
+module that computes anything else than the monitor fails it.
+
+Every name in the test comes from data (the monitors are a parameter of each test), so no name
+of the model reaches the test's code.
 """
 
 from __future__ import annotations
@@ -17,134 +23,93 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import sympy
-
 from . import COMPILER_VERSION, Compiled, ast
-from .emit import atoms_of, template_environment
-from .terms import rational_exponent, variables
-
-_MAX_TIGHT = 60  # tight-state generators per monitor, to keep the test quick
-
-
-def to_sympy(term, parameters: dict):
-    """A term as a sympy expression; parameters are substituted by their values."""
-    if isinstance(term, ast.Num):
-        return sympy.nsimplify(term.text) if term.text else sympy.Float(term.value)
-    if isinstance(term, ast.Var):
-        return sympy.Symbol(term.argument, real=True)
-    if isinstance(term, ast.Param):
-        return sympy.nsimplify(parameters[term.name])
-    if isinstance(term, ast.Neg):
-        return -to_sympy(term.operand, parameters)
-    if isinstance(term, ast.Call):
-        args = [to_sympy(a, parameters) for a in term.args]
-        function = {"min": sympy.Min, "max": sympy.Max, "abs": sympy.Abs,
-                    "exp": sympy.exp}[term.function]
-        return function(*args)
-    left, right = to_sympy(term.left, parameters), to_sympy(term.right, parameters)
-    if term.op == "^":
-        exponent = rational_exponent(term.right)
-        if exponent is not None and exponent.denominator % 2 == 1 and exponent.denominator > 1:
-            return sympy.real_root(left ** exponent.numerator, exponent.denominator)
-        return left ** right
-    return {"+": left + right, "-": left - right, "*": left * right, "/": left / right}[term.op]
-
-
-def _solutions(theta, argument: str, parameters: dict) -> list:
-    """Python (numpy) expressions for `argument` that make θ = 0, if sympy finds any quickly."""
-    symbol = sympy.Symbol(argument, real=True)
-    expression = to_sympy(theta, parameters)
-    if expression.has(sympy.Min, sympy.Max, sympy.Abs, sympy.exp):
-        return []
-    if not expression.is_polynomial(symbol) or sympy.degree(expression, symbol) > 2:
-        return []  # solve quadratics at most: quick, and real roots in closed form
-    try:
-        roots = sympy.solve(sympy.Eq(expression, 0), symbol)
-    except (NotImplementedError, ValueError, TypeError):
-        return []
-    printer = sympy.printing.numpy.NumPyPrinter({"fully_qualified_modules": True})
-    return [printer.doprint(root) for root in roots if root.is_real is not False][:2]
-
-
-def _tight_generators(cm, parameters: dict) -> list:
-    """(description, [(argument, expression), ...]) rows to overwrite for boundary states."""
-    atoms = {a.atom_id: a for a in atoms_of(cm.normal)}
-    singles = []
-    for atom in atoms.values():
-        for argument in dict.fromkeys(v.argument for v in variables(atom.theta)):
-            for solution in _solutions(atom.theta, argument, parameters):
-                singles.append((atom, argument, solution))
-    generators = [(f"atom {a.atom_id} tight in {x}", [(x, s)]) for a, x, s in singles]
-    for equality, x, sx in singles:
-        if equality.op != "=":
-            continue
-        for other, y, sy in singles:
-            if other.atom_id != equality.atom_id and y != x:
-                generators.append((f"atom {equality.atom_id} holds, atom {other.atom_id} "
-                                   f"tight in {y}", [(x, sx), (y, sy)]))
-    return generators[:_MAX_TIGHT]
+from .emit import docstring, template_environment
+from .names import monitor_functions, python_name, reward_functions
+from .solver import classify, solver_states
+from .traversal import walk
 
 
 def _corollary(normal) -> str:
     """"weak", "strict" or "" (Corollary 1 needs ∧/∨ only and one kind of comparison)."""
-    kinds = set()
-
-    def walk(node):
+    kinds, plain = set(), True
+    for node in walk(normal, leaves=ast.TERM_TYPES):
         if isinstance(node, ast.Atom):
             kinds.add("weak" if node.op in (">=", "=") else "strict")
-            return True
-        if isinstance(node, (ast.And, ast.Or)):
-            return all([walk(p) for p in node.parts])
-        return isinstance(node, ast.Truth)
-
-    return kinds.pop() if walk(normal) and len(kinds) == 1 else ""
+        elif isinstance(node, (ast.Not,)):
+            plain = False
+    return kinds.pop() if plain and len(kinds) == 1 else ""
 
 
 def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
     """Constants the case conditions compare r against (where the cases switch)."""
+    from .terms import evaluate
+
     found = set()
-
-    def walk(node):
-        if isinstance(node, ast.Compare):
-            for side in (node.left, node.right):
-                if not any(True for _ in variables(side)):
-                    try:
-                        found.add(float(to_sympy(side, parameters)))
-                    except (TypeError, ValueError):
-                        pass
-        elif isinstance(node, (ast.And, ast.Or)):
-            for part in node.parts:
-                walk(part)
-        elif isinstance(node, ast.Not):
-            walk(node.operand)
-        elif isinstance(node, (ast.Implies, ast.Iff)):
-            walk(node.left)
-            walk(node.right)
-
     for piece in function.pieces:
-        if piece.condition is not None:
-            walk(piece.condition)
-    return sorted(found)
+        if piece.condition is None:
+            continue
+        for node in walk(piece.condition, leaves=ast.TERM_TYPES):
+            if isinstance(node, ast.Compare):
+                for side in (node.left, node.right):
+                    if not any(isinstance(n, ast.Var) for n in walk(side)):
+                        try:
+                            found.add(float(evaluate(side, parameters, {})))
+                        except (KeyError, OverflowError, ValueError, ZeroDivisionError):
+                            pass
+    return sorted(b for b in found if b == b and abs(b) < 1e300)
+
+
+def monitor_data(name: str, cm, model) -> dict:
+    """What the sign test knows of one monitor: functions, solver states, exact verdicts."""
+    report = solver_states(cm, model.parameters, model.tolerance)
+    judged = classify(report, cm, model.parameters, model.tolerance)
+    states = judged["kept"] + judged["boundary"]
+    expected = [(-1 if s["verdict"] is None else int(s["verdict"])) if s in judged["kept"]
+                else -1 for s in states]
+    functions = {role: python_name(f) for role, f in monitor_functions(name).items()}
+    notes = list(report.unknown)
+    if report.unsupported:
+        notes.insert(0, f"z3 cannot encode this monitor ({report.unsupported})")
+    return dict(
+        name=name, functions=functions, arguments=len(cm.monitor.arguments),
+        argument_names=cm.monitor.arguments, corollary=_corollary(cm.normal),
+        states=[s["values"] for s in states], expected=expected,
+        claims=[int(s["claim"]) for s in states],
+        low=[s["low"] for s in states], high=[s["high"] for s in states],
+        may_fail=[bool(s["may_fail"]) for s in states],
+        purposes=[s["purpose"] for s in states], boundary=len(judged["boundary"]),
+        outside=[s["values"] for s in judged["outside"]],
+        satisfiable=report.satisfiable, valid=report.valid, notes=notes)
 
 
 def test_source(compiled: Compiled, module_path, test_path) -> str:
     """The sign test's source; it imports the module at `module_path` relative to itself."""
     model = compiled.model
     relative = os.path.relpath(Path(module_path).resolve(), Path(test_path).resolve().parent)
-    monitors = [dict(name=name, arguments=cm.monitor.arguments, corollary=_corollary(cm.normal),
-                     tight=_tight_generators(cm, model.parameters))
-                for name, cm in compiled.monitors.items()]
-    scalings = [dict(name=name, boundaries=_boundaries(f, model.parameters))
+    monitors = [monitor_data(name, cm, model) for name, cm in compiled.monitors.items()]
+    scalings = [dict(name=name, function=python_name(name),
+                     boundaries=_boundaries(f, model.parameters))
                 for name, f in model.scalings.items()]
-    safeties = [dict(name=name, monitor=s.monitor, function=name)
+    safeties = [dict(name=name, monitor=s.monitor, function=python_name(name))
                 for name, s in compiled.safeties.items()]
-    rewards = [dict(name=name, kind=r.kind, monitor=r.monitor, delta=r.delta, gamma=r.gamma)
-               for name, r in compiled.rewards.items()]
-    safeties += [dict(name=f"R_S of {r['name']}", monitor=r["monitor"],
-                      function=r["name"] + ("_robustness" if r["kind"] == "logical_constraint"
-                                            else "_potential"))
-                 for r in rewards]
+    rewards = []
+    for name, r in compiled.rewards.items():
+        functions = {role: python_name(f) for role, f in reward_functions(name, r.kind).items()}
+        rewards.append(dict(name=name, kind=r.kind, monitor=r.monitor, delta=r.delta,
+                            gamma=r.gamma, functions=functions))
+        safeties.append(dict(name=f"R_S of {name}", monitor=r.monitor,
+                             function=functions["robustness" if r.kind == "logical_constraint"
+                                                else "potential"]))
+    doc = (f"Sign test of {compiled.source_name}: the paper's proof obligations, checked on the "
+           "generated code.\n\nLemma 1 (Q > 0 => monitor holds, Q < 0 => it does not), "
+           "Corollary 1 where the comparisons allow it, Def. 4 for every scaling function, sign "
+           "preservation of every scaled safety reward (Def. 5), the reward identities of "
+           "Def. 3 and Example 5, and the ValueError outside the monitor's domain; on random "
+           "states and on states z3 found, judged by dlreward's exact reference. Needs numpy "
+           "and pytest only.")
     return template_environment().get_template("signtest.py.j2").render(
-        version=COMPILER_VERSION, source_name=compiled.source_name,
+        version=COMPILER_VERSION, source_name=compiled.source_name, doc=doc,
         sha256=compiled.source_sha256, module_path=Path(relative).as_posix(),
-        monitors=monitors, scalings=scalings, safeties=safeties, rewards=rewards)
+        monitors=monitors, scalings=scalings, safeties=safeties, rewards=rewards,
+        docstring=docstring)

@@ -1,39 +1,55 @@
-"""The numeric meaning of terms, shared by constant folding, `dlreward eval` and the printers.
+"""The numeric meaning of terms in float64, shared by constant folding, `dlreward eval` and the
+proof obligations' numeric checks.
 
 Powers follow the reals, not Python: `x^(1/3)` is the real cube root (negative for negative x,
-paper-notes item 8), `x^(p/q)` with odd q is the real root, integer powers are exact. Any other
-power of a negative base has no real value and yields NaN, which the generated code reports.
+docs/semantics.md "Powers"), `x^(p/q)` with odd q is the real root, integer powers are exact
+where float64 allows. Any other power of a negative base has no real value and yields NaN,
+which the generated code reports.
 """
 
 from __future__ import annotations
 
 import math
 from fractions import Fraction
-from functools import singledispatch
 from typing import Optional
 
 from . import ast
+from .traversal import fold, walk
+
+# Exponents written as fractions p/q with q below this are read as rationals (real roots).
+MAX_DENOMINATOR = 10**6
 
 
 def rational_exponent(term) -> Optional[Fraction]:
     """The exponent as a fraction when it is written as a literal `k`, `-k` or `p/q`."""
-    if isinstance(term, ast.Num):
-        fraction = Fraction(term.text or repr(term.value)) if term.value == term.value else None
-        return fraction if fraction is not None and fraction.denominator < 10**6 else None
-    if isinstance(term, ast.Neg):
-        inner = rational_exponent(term.operand)
-        return -inner if inner is not None else None
-    if isinstance(term, ast.BinOp) and term.op == "/":
-        p, q = rational_exponent(term.left), rational_exponent(term.right)
-        if p is not None and q is not None and q != 0:
-            return p / q
-    return None
+
+    def visit(node, results):
+        if isinstance(node, ast.Num):
+            from .parse import literal_fraction
+
+            value = literal_fraction(node.text) if node.text else Fraction(node.value)
+            return value if value is not None and value.denominator < MAX_DENOMINATOR else None
+        if isinstance(node, ast.Neg):
+            return -results[0] if results[0] is not None else None
+        if isinstance(node, ast.BinOp) and node.op == "/":
+            p, q = results
+            if p is not None and q is not None and q != 0:
+                value = p / q
+                return value if value.denominator < MAX_DENOMINATOR else None
+        return None
+
+    if not isinstance(term, (ast.Num, ast.Neg, ast.BinOp)):
+        return None
+    return fold(term, visit)
 
 
 def real_power(base: float, exponent: float, rational: Optional[Fraction] = None) -> float:
     """`base ^ exponent` over the reals (see the module docstring)."""
     if rational is not None and rational.denominator % 2 == 1 and base < 0:
-        magnitude = abs(base) ** float(rational)
+        try:
+            magnitude = abs(base) ** float(rational)
+        except (OverflowError, ZeroDivisionError):
+            magnitude = math.inf
         return -magnitude if rational.numerator % 2 else magnitude
     try:
         result = base ** exponent
@@ -45,73 +61,59 @@ def real_power(base: float, exponent: float, rational: Optional[Fraction] = None
 
 
 def variables(term):
-    """The `Var` nodes of a term, in order, with repetitions."""
-    if isinstance(term, ast.Var):
-        yield term
-    elif isinstance(term, ast.Neg):
-        yield from variables(term.operand)
-    elif isinstance(term, ast.BinOp):
-        yield from variables(term.left)
-        yield from variables(term.right)
-    elif isinstance(term, ast.Call):
-        for arg in term.args:
-            yield from variables(arg)
+    """The `Var` nodes of a term (each distinct node once, in order)."""
+    return [node for node in walk(term) if isinstance(node, ast.Var)]
 
 
-@singledispatch
 def evaluate(term, parameters: dict, state: dict) -> float:
-    """Value of `term`; state variables are looked up by argument name (`apost` for a+).
+    """Value of `term` in float64; state variables by argument name (`apost` for a+), free
+    constants by name in `state` as well.
 
-    Raises KeyError for a variable missing from `state`.
+    Raises KeyError for a variable or free constant missing from `state`.
     """
-    raise TypeError(f"not a term: {term!r}")
+
+    def visit(node, values):
+        kind = type(node)
+        if kind is ast.Num:
+            return node.value
+        if kind is ast.Param:
+            return state[node.name] if node.free else parameters[node.name]
+        if kind is ast.Var:
+            return state[node.argument]
+        if kind is ast.Neg:
+            return -values[0]
+        if kind is ast.BinOp:
+            return _binary(node, *values)
+        if kind is ast.Call:
+            return _call(node.function, values)
+        raise TypeError(f"not a term: {type(node).__name__}")
+
+    return fold(term, visit)
 
 
-@evaluate.register
-def _(term: ast.Num, parameters, state):
-    return term.value
-
-
-@evaluate.register
-def _(term: ast.Param, parameters, state):
-    return parameters[term.name]
-
-
-@evaluate.register
-def _(term: ast.Var, parameters, state):
-    return state[term.argument]
-
-
-@evaluate.register
-def _(term: ast.Neg, parameters, state):
-    return -evaluate(term.operand, parameters, state)
-
-
-@evaluate.register
-def _(term: ast.BinOp, parameters, state):
-    left = evaluate(term.left, parameters, state)
-    right = evaluate(term.right, parameters, state)
-    if term.op == "+":
-        return left + right
-    if term.op == "-":
-        return left - right
-    if term.op == "*":
-        return left * right
-    if term.op == "/":
+def _binary(node: ast.BinOp, left: float, right: float) -> float:
+    try:
+        if node.op == "+":
+            return left + right
+        if node.op == "-":
+            return left - right
+        if node.op == "*":
+            return left * right
+    except OverflowError:  # pragma: no cover - float arithmetic gives inf, not errors
+        return math.inf
+    if node.op == "/":
         if right == 0:
             return math.copysign(math.inf, left) if left != 0 else math.nan
         return left / right
-    return real_power(left, right, rational_exponent(term.right))
+    return real_power(left, right, rational_exponent(node.right))
 
 
-@evaluate.register
-def _(term: ast.Call, parameters, state):
-    values = [evaluate(a, parameters, state) for a in term.args]
-    if term.function == "min":
+def _call(function: str, values) -> float:
+    if function == "min":
         return min(values)
-    if term.function == "max":
+    if function == "max":
         return max(values)
-    if term.function == "abs":
+    if function == "abs":
         return abs(values[0])
     try:
         return math.exp(values[0])

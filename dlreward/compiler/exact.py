@@ -1,0 +1,374 @@
+"""The exact reference: verdict and Q straight from the AST, in exact arithmetic.
+
+Entry points: `evaluate(term, state)`, `verdict(formula, state)`, `robustness(tree, state)`.
+Tests and the generated sign tests use it as the oracle for the generated float code, so it
+shares nothing with the code generator but the AST.
+
+Values are exact: `Fraction`s for the rational operations (a state's floats are rationals,
+literals are read as written, `0.1` is 1/10), sympy numbers for real roots, `exp` and other
+irrational powers. Every value comes with a rigorous bound on how far the generated float64
+code can be from it *at the same float state*, derived from the term: a running error analysis
+(Higham, "Accuracy and Stability of Numerical Algorithms", ch. 3) with unit roundoff u = 2^-53
+per operation, 2u for the library functions (pow, cbrt, exp), and the propagation of operand
+errors through each operation. So `|code(t) - exact(t)| <= bound(t)` is a theorem about the
+float code, not a tolerance someone guessed, and a test that compares against it fails only
+when the code computes something else.
+
+Decisions follow from the bounds: an atom is *decided* when its exact θ is farther from 0 than
+its bound (or its bound is 0); the verdict is three-valued (None where an undecided atom
+matters); Q is an interval that the code's value must lie in. `Undefined` is raised where the
+exact value does not exist (a zero denominator, an even root of a negative number); a value whose
+float computation may overflow or hit a zero denominator marks the result `may_fail`: there the
+module may raise its ValueError.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Optional
+
+from . import ast
+from .terms import rational_exponent
+from .traversal import fold
+
+U = 2.0 ** -53  # unit roundoff of float64
+LIBRARY = 2 * U  # pow, cbrt, exp: faithfully rounded (within one ulp)
+FLOAT_MAX = Fraction(1.7976931348623157e308)
+_SLACK = 1.0 + 2.0 ** -40  # rounds every bound computed in float64 upwards
+_MAX_BITS = 1 << 16  # larger exact intermediates are beyond float64 anyway
+
+
+class Undefined(ArithmeticError):
+    """The exact value does not exist: the state is outside the term's domain."""
+
+
+@dataclass(frozen=True)
+class Value:
+    """An exact value, a bound on the float code's distance from it, and whether the float
+    code may fail (overflow, a zero denominator after rounding) on the way."""
+
+    exact: object  # Fraction, a sympy number, or ±math.inf (Q of true/false)
+    bound: float
+    may_fail: bool = False
+
+    def to_float(self) -> float:
+        return to_float(self.exact)
+
+
+def to_float(value) -> float:
+    if isinstance(value, (Fraction, int, float)):
+        return float(value)
+    return float(value.evalf(30))
+
+
+def sign(value) -> Optional[int]:
+    """-1, 0 or 1; None when a sympy number is too close to 0 to tell and not provably 0."""
+    if isinstance(value, (Fraction, int, float)):
+        return (value > 0) - (value < 0)
+    approximation = value.evalf(60)
+    if abs(approximation) > 1e-45:
+        return 1 if approximation > 0 else -1
+    zero = value.equals(0)
+    return 0 if zero else None
+
+
+def magnitude(value) -> float:
+    """|value| rounded up to a float (inf beyond float range)."""
+    if isinstance(value, Fraction):
+        if value.numerator.bit_length() - value.denominator.bit_length() > 1030:
+            return math.inf
+        return abs(float(value)) * _SLACK
+    if isinstance(value, float):
+        return abs(value)
+    return abs(to_float(value)) * _SLACK
+
+
+# ---------------------------------------------------------------------- terms
+
+
+def evaluate(term, state: dict, parameters: Optional[dict] = None) -> Value:
+    """Exact value and float error bound of `term`; variables by argument name, parameters and
+    free constants by name (in `parameters`, else in `state`)."""
+    parameters = parameters or {}
+
+    def visit(node, values):
+        kind = type(node)
+        if kind is ast.Num:
+            return _literal(node)
+        if kind is ast.Var:
+            return Value(Fraction(state[node.argument]), 0.0)
+        if kind is ast.Param:
+            value = parameters[node.name] if node.name in parameters else state[node.name]
+            return Value(Fraction(value), 0.0)
+        if kind is ast.Neg:
+            (a,) = values
+            return Value(-a.exact, a.bound, a.may_fail)
+        if kind is ast.BinOp:
+            return _binary(node, *values)
+        if kind is ast.Call:
+            return _call(node.function, values)
+        raise TypeError(f"the exact reference cannot evaluate {kind.__name__}")
+
+    return fold(term, visit)
+
+
+def _literal(node: ast.Num) -> Value:
+    from .parse import literal_fraction
+
+    exact = literal_fraction(node.text) if node.text else None
+    if exact is None:
+        exact = Fraction(node.value)
+    return Value(exact, magnitude(Fraction(node.value) - exact))
+
+
+def _checked(exact, bound: float, may_fail: bool) -> Value:
+    """A result, flagged `may_fail` when its float computation may leave float64's range."""
+    size = magnitude(exact)
+    may_fail = may_fail or not math.isfinite(bound) or size + bound > float(FLOAT_MAX)
+    return Value(exact, bound * _SLACK, may_fail)
+
+
+def _binary(node: ast.BinOp, a: Value, b: Value) -> Value:
+    fail = a.may_fail or b.may_fail
+    if node.op in "+-":
+        exact = a.exact + b.exact if node.op == "+" else a.exact - b.exact
+        spread = a.bound + b.bound
+        return _checked(exact, spread + U * (magnitude(exact) + spread), fail)
+    if node.op == "*":
+        exact = a.exact * b.exact
+        spread = magnitude(a.exact) * b.bound + magnitude(b.exact) * a.bound + a.bound * b.bound
+        return _checked(exact, spread + U * (magnitude(exact) + spread), fail)
+    if node.op == "/":
+        return _divide(a, b, fail)
+    return _power(node, a, b, fail)
+
+
+def _divide(a: Value, b: Value, fail: bool) -> Value:
+    if sign(b.exact) == 0:
+        raise Undefined("a denominator is 0")
+    size_b = magnitude(b.exact) / _SLACK / _SLACK  # a lower bound on |b|
+    if b.bound >= size_b:  # the float denominator may be 0: no finite bound
+        return Value(a.exact / b.exact, math.inf, True)
+    exact = a.exact / b.exact
+    spread = (size_b * a.bound + magnitude(a.exact) * b.bound) / (size_b * (size_b - b.bound))
+    return _checked(exact, spread + U * (magnitude(exact) + spread), fail)
+
+
+def _power(node: ast.BinOp, a: Value, b: Value, fail: bool) -> Value:
+    rational = rational_exponent(node.right)
+    if rational is not None and rational.denominator == 1:
+        n = int(rational)
+        if 0 <= n < 2**31:
+            return _integer_power(a, n, fail)
+        if -2**31 < n < 0:  # printed as 1.0 / x ** k
+            return _divide(Value(Fraction(1), 0.0), _integer_power(a, -n, fail), fail)
+    return _real_power(a, b, rational, fail)
+
+
+def _integer_power(a: Value, n: int, fail: bool) -> Value:
+    """x ** n by repeated squaring: at most 2 log2(n) + 1 multiplications."""
+    if n == 0:
+        return Value(Fraction(1), 0.0, fail)
+    size = magnitude(a.exact)
+    top = size + a.bound
+    if top > 1 and n * math.log2(top) > 1030:
+        return Value(_capped_power(a.exact, n), math.inf, True)
+    steps = 2 * n.bit_length()
+    exact = a.exact ** n if _small_power(a.exact, n) else _capped_power(a.exact, n)
+    bound = n * top ** (n - 1) * a.bound + (steps + 1) * U * top ** n
+    return _checked(exact, bound, fail)
+
+
+def _small_power(value, n: int) -> bool:
+    if not isinstance(value, Fraction):
+        return n <= 64
+    bits = max(value.numerator.bit_length(), value.denominator.bit_length())
+    return bits * n <= _MAX_BITS
+
+
+def _capped_power(value, n: int):
+    """A stand-in for a power too large to compute exactly: its float approximation (only
+    used where the bound is already infinite or the value underflows)."""
+    try:
+        return Fraction(to_float(value) ** n)
+    except OverflowError:
+        return Fraction(FLOAT_MAX) * 2
+
+
+def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) -> Value:
+    import sympy
+
+    base_sign = sign(a.exact)
+    odd_root = rational is not None and rational.denominator % 2 == 1
+    exponent = rational if rational is not None else b.exact
+    if not isinstance(exponent, Fraction):
+        raise TypeError("an irrational exponent")  # not produced by any printer
+    if base_sign is None:
+        raise Undefined("the sign of a power's base cannot be decided")
+    if base_sign < 0 and not odd_root:
+        raise Undefined("a power of a negative number with a non-integer exponent")
+    if base_sign == 0 and exponent < 0:
+        raise Undefined("0 to a negative power")
+    if magnitude(a.exact) > 1e300 or abs(exponent) > 1e6:
+        return Value(Fraction(0), math.inf, True)
+    base = sympy.Rational(a.exact.numerator, a.exact.denominator) if isinstance(
+        a.exact, Fraction) else a.exact
+    root = sympy.Abs(base) ** sympy.Rational(exponent.numerator, exponent.denominator)
+    exact = -root if (base_sign < 0 and odd_root and exponent.numerator % 2) else root
+    size_a, value = magnitude(a.exact), magnitude(exact)
+    e = float(exponent)
+    lowest = size_a - a.bound
+    if lowest <= 0:  # the rounded base may be 0 or change sign: a coarse bound
+        bound = 2 * (size_a + a.bound) ** e if e > 0 else math.inf
+    else:
+        slope = abs(e) * max(lowest ** (e - 1), (size_a + a.bound) ** (e - 1))
+        bound = slope * a.bound
+    # the exponent is rounded to a float (1/3 is not a double), and b.bound for a computed one
+    exponent_error = abs(Fraction(e) - exponent) + Fraction(b.bound)
+    if size_a > 0:
+        bound += value * abs(math.log(size_a)) * float(exponent_error) * 2
+    bound += LIBRARY * value * 2
+    if rational is not None and rational == Fraction(1, 3):
+        bound = bound  # np.cbrt: same library bound, no exponent rounding needed
+    return _checked(exact, bound, fail)
+
+
+def _call(function: str, values) -> Value:
+    fail = any(v.may_fail for v in values)
+    if function in ("min", "max"):
+        pick = min if function == "min" else max
+        exact = pick((v.exact for v in values), key=_order_key)
+        return Value(exact, max(v.bound for v in values) * _SLACK, fail)
+    (a,) = values
+    if function == "abs":
+        return Value(abs(a.exact) if isinstance(a.exact, Fraction) else _sympy_abs(a.exact),
+                     a.bound, fail)
+    import sympy
+
+    argument = float(a.exact) if isinstance(a.exact, Fraction) else to_float(a.exact)
+    if argument + a.bound > 709.0:
+        return Value(Fraction(0), math.inf, True)
+    exact = sympy.exp(sympy.Rational(a.exact.numerator, a.exact.denominator)
+                      if isinstance(a.exact, Fraction) else a.exact)
+    value = magnitude(exact)
+    bound = value * math.expm1(a.bound) * 2 + LIBRARY * value * 2
+    return _checked(exact, bound, fail)
+
+
+def _sympy_abs(value):
+    import sympy
+
+    return sympy.Abs(value)
+
+
+def _order_key(value):
+    return value if isinstance(value, Fraction) else Fraction(to_float(value))
+
+
+# ------------------------------------------------------------------- formulas
+
+
+def verdict(formula, state: dict, parameters: Optional[dict] = None,
+            tolerance: Optional[float] = None) -> Optional[bool]:
+    """The monitor's truth value at the float state; None where the float code may decide an
+    atom either way (its exact θ lies within its error bound of the boundary)."""
+
+    def visit(node, parts):
+        kind = type(node)
+        if kind in ast.TERM_TYPES:
+            return None
+        if kind is ast.Atom:
+            return atom_holds(node, evaluate(node.theta, state, parameters), tolerance)
+        if kind is ast.Truth:
+            return node.value
+        if kind is ast.Not:
+            return None if parts[0] is None else not parts[0]
+        if kind is ast.And:
+            if any(p is False for p in parts):
+                return False
+            return True if all(p is True for p in parts) else None
+        if kind is ast.Or:
+            if any(p is True for p in parts):
+                return True
+            return False if all(p is False for p in parts) else None
+        raise TypeError(f"not a normalised formula: {kind.__name__}")
+
+    return fold(formula, visit, leaves=ast.TERM_TYPES)
+
+
+def atom_holds(atom: ast.Atom, theta: Value, tolerance: Optional[float] = None):
+    """`θ op 0` at the state: True, False, or None when the float code may go either way."""
+    if theta.may_fail and not math.isfinite(theta.bound):
+        return None
+    if atom.op in ("=", "!=") and tolerance:
+        distance = abs(theta.exact) - Fraction(tolerance)
+        margin = sign(distance)
+        decided = theta.bound == 0 or (margin is not None and magnitude(distance) > theta.bound)
+        if not decided or margin is None:
+            return None
+        holds = margin <= 0
+        return holds if atom.op == "=" else not holds
+    s = sign(theta.exact)
+    if s is None:
+        return None
+    if theta.bound > 0 and (s == 0 or magnitude(theta.exact) <= theta.bound):
+        return None
+    return {">=": s >= 0, ">": s > 0, "=": s == 0, "!=": s != 0}[atom.op]
+
+
+@dataclass(frozen=True)
+class Interval:
+    """Where the float code's Q must lie: [low, high], floats rounded outwards."""
+
+    low: float
+    high: float
+    may_fail: bool = False
+
+    def contains(self, value: float) -> bool:
+        return self.low <= value <= self.high
+
+
+def robustness(tree, state: dict, parameters: Optional[dict] = None,
+               tolerance: Optional[float] = None) -> Interval:
+    """Q (Def. 2) at the state, as the interval the float code's result must lie in."""
+
+    def visit(node, results):
+        kind = type(node)
+        if kind in ast.TERM_TYPES:
+            return None
+        if kind is ast.Leaf:
+            value = evaluate(node.term, state, parameters)
+            return _interval(value)
+        if kind is ast.Infinity:
+            return Interval(math.inf, math.inf) if node.positive else Interval(-math.inf,
+                                                                              -math.inf)
+        if kind is ast.Min:
+            return Interval(min(r.low for r in results), min(r.high for r in results),
+                            any(r.may_fail for r in results))
+        if kind is ast.Max:
+            return Interval(max(r.low for r in results), max(r.high for r in results),
+                            any(r.may_fail for r in results))
+        if kind is ast.Guard:
+            _, holds, violated = results
+            theta = evaluate(node.theta, state, parameters)
+            decision = atom_holds(ast.Atom("=", node.theta, node.atom_id), theta, tolerance)
+            if decision is True:
+                return holds
+            if decision is False:
+                return violated
+            return Interval(min(holds.low, violated.low), max(holds.high, violated.high),
+                            holds.may_fail or violated.may_fail or theta.may_fail)
+        raise TypeError(f"the exact reference does not scale: {kind.__name__}")
+
+    return fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)
+
+
+def _interval(value: Value) -> Interval:
+    centre = value.to_float()
+    if not math.isfinite(value.bound):
+        return Interval(-math.inf, math.inf, True)
+    spread = value.bound + abs(centre) * U * 2  # converting the exact value to a float
+    return Interval(math.nextafter(centre - spread, -math.inf),
+                    math.nextafter(centre + spread, math.inf), value.may_fail)

@@ -1,0 +1,349 @@
+"""States for the sign test from a solver: where the monitor holds, where each atom is tight.
+
+Entry point: `solver_states(compiled_monitor, parameters, tolerance)`. Random states rarely
+satisfy a real monitor (23 variables, a dozen equalities), so Lemma 1 would only ever be
+checked where the monitor is false. z3 (nonlinear real arithmetic) finds states
+
+* where the monitor holds, and where it does not;
+* where each top-level disjunct holds;
+* where each atom is tight (θ = 0) while the rest of its conjunction holds, and, next to each,
+  where the atom is just violated (-1/1000 < θ < 0, or 0 < |θ| < 1/1000 for an equality);
+* outside the monitor's domain: a denominator 0, where the module must raise its ValueError.
+
+Every query runs under a z3 *work* limit (`rlimit`), never a wall-clock limit, so that the
+states, and the generated test that holds them, are the same bytes on a busy machine. A query
+that ends in `unknown` is reported; a monitor that cannot be encoded (`exp`, a power with a
+variable or large exponent) gets no solver states, and the sign test says it was tested on
+random states only.
+
+The solver's models are exact (rational or algebraic); the test needs floats. `classify` rounds
+them and asks the exact reference (`exact.py`) what the float state's verdict and Q are: states
+whose verdict is decided and equal to the solver's claim are *kept*; those that rounding flipped
+or left undecided are *boundary* states, on which only Lemma 1 is checked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Optional
+
+from . import ast
+from .parse import literal_fraction
+from .terms import rational_exponent
+from .traversal import children, fold, walk
+
+RLIMIT = 4_000_000  # z3 resource units per query (deterministic, about 0.1-1 s of work)
+MAX_QUERIES = 160  # per monitor, so that compile time stays bounded on wide monitors
+BOUND = 10_000  # |x| <= BOUND for every variable: readable states, smaller models
+NEAR = Fraction(1, 1000)  # "next to" a tight atom
+MAX_DEGREE = 16  # integer powers up to this degree are encoded as they are
+
+
+class Unsupported(Exception):
+    """A construct z3's nonlinear real arithmetic does not cover."""
+
+
+@dataclass
+class SolverState:
+    values: tuple  # floats, in the monitor's argument order
+    claim: bool  # the verdict z3 claims (on its exact model)
+    purpose: str
+
+
+@dataclass
+class SolverReport:
+    states: list = field(default_factory=list)
+    outside: list = field(default_factory=list)  # (values, purpose): the module must raise
+    unknown: list = field(default_factory=list)  # purposes of queries z3 left open
+    unsupported: Optional[str] = None
+    satisfiable: Optional[bool] = None  # whether the monitor can hold at all (None: unknown)
+    valid: Optional[bool] = None  # whether it always holds (within the domain)
+
+
+class _Encoder:
+    """Terms and normalised formulas as z3 expressions (one fold per tree)."""
+
+    def __init__(self, z3, parameters: dict, tolerance: Optional[float]):
+        self.z3 = z3
+        self.parameters = parameters
+        self.tolerance = tolerance
+        self.variables: dict = {}  # argument -> z3 Real
+        self.domain: list = []  # z3 conditions under which every term has a value
+        self.denominators: list = []  # (z3 expression, shown) of every denominator
+        self.auxiliary = 0
+        self.memo: dict = {}
+
+    def variable(self, name: str):
+        if name not in self.variables:
+            self.variables[name] = self.z3.Real(name)
+        return self.variables[name]
+
+    def term(self, node):
+        return fold(node, self._visit, memo=self.memo)
+
+    def _visit(self, node, values):
+        z3 = self.z3
+        kind = type(node)
+        if kind is ast.Num:
+            exact = literal_fraction(node.text) if node.text else Fraction(node.value)
+            return _real(z3, exact if exact is not None else Fraction(node.value))
+        if kind is ast.Var:
+            return self.variable(node.argument)
+        if kind is ast.Param:
+            if node.free:
+                return self.variable(node.name)
+            return _real(z3, Fraction(self.parameters[node.name]))
+        if kind is ast.Neg:
+            return -values[0]
+        if kind is ast.BinOp:
+            return self._binary(node, *values)
+        if kind is ast.Call:
+            return self._call(node.function, values)
+        if kind is ast.Atom:
+            return self._atom(node, values[0])
+        if kind is ast.Truth:
+            return z3.BoolVal(node.value)
+        if kind is ast.Not:
+            return z3.Not(values[0])
+        if kind is ast.And:
+            return z3.And(*values)
+        if kind is ast.Or:
+            return z3.Or(*values)
+        raise Unsupported(kind.__name__)
+
+    def _binary(self, node, left, right):
+        if node.op == "+":
+            return left + right
+        if node.op == "-":
+            return left - right
+        if node.op == "*":
+            return left * right
+        if node.op == "/":
+            self.domain.append(right != 0)
+            self.denominators.append((right, node.right))
+            return left / right
+        return self._power(node, left)
+
+    def _power(self, node, base):
+        z3 = self.z3
+        rational = rational_exponent(node.right)
+        if rational is None:
+            raise Unsupported("a power whose exponent is not a number")
+        p, q = rational.numerator, rational.denominator
+        if abs(p) > MAX_DEGREE or q > MAX_DEGREE:
+            raise Unsupported(f"the power ^{rational} (degree above {MAX_DEGREE})")
+        if q == 1:
+            if p >= 0:
+                return base ** p if p > 1 else (base if p == 1 else _real(z3, Fraction(1)))
+            self.domain.append(base != 0)
+            self.denominators.append((base, node.left))
+            return 1 / base ** (-p) if p < -1 else 1 / base
+        # y = x^(p/q): the real root, y^q = x^p (odd q), or y >= 0, x >= 0 (even q)
+        self.auxiliary += 1
+        root = z3.Real(f"_root{self.auxiliary}")
+        powered = base ** abs(p) if abs(p) > 1 else base
+        if q % 2 == 0:
+            self.domain += [base >= 0, root >= 0]
+        if p > 0:
+            self.domain.append(root ** q == powered)
+        else:
+            self.domain += [base != 0, root ** q * powered == 1]
+        return root
+
+    def _call(self, function, values):
+        z3 = self.z3
+        if function == "abs":
+            (x,) = values
+            return z3.If(x >= 0, x, -x)
+        if function in ("min", "max"):
+            result = values[0]
+            for value in values[1:]:
+                better = value < result if function == "min" else value > result
+                result = z3.If(better, value, result)
+            return result
+        raise Unsupported(f"{function} (transcendental)")
+
+    def _atom(self, atom, theta):
+        z3 = self.z3
+        if atom.op in ("=", "!=") and self.tolerance:
+            tau = _real(z3, Fraction(self.tolerance))
+            holds = z3.And(theta <= tau, -theta <= tau)
+            return holds if atom.op == "=" else z3.Not(holds)
+        return {">=": theta >= 0, ">": theta > 0, "=": theta == 0, "!=": theta != 0}[atom.op]
+
+
+def _real(z3, value: Fraction):
+    return z3.RealVal(f"{value.numerator}/{value.denominator}")
+
+
+def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> SolverReport:
+    """Solver-found states for one compiled monitor (see the module docstring)."""
+    import z3
+
+    report = SolverReport()
+    encoder = _Encoder(z3, parameters, tolerance)
+    arguments = cm.monitor.arguments
+    try:
+        formula = encoder.term(cm.normal)
+        for argument in arguments:
+            encoder.variable(argument)
+        queries = _queries(cm.normal, encoder, z3)
+    except Unsupported as reason:
+        report.unsupported = str(reason)
+        return report
+    domain = z3.And(*encoder.domain) if encoder.domain else z3.BoolVal(True)
+    box = z3.And(*[z3.And(v >= -BOUND, v <= BOUND) for v in encoder.variables.values()])
+    budget = MAX_QUERIES
+    for purpose, condition in [("the monitor holds", formula),
+                               ("the monitor does not hold", z3.Not(formula))] + queries:
+        if budget == 0:
+            report.unknown.append(f"{purpose} (query budget of {MAX_QUERIES} spent)")
+            continue
+        budget -= 1
+        outcome, model = _solve(z3, [condition, domain, box])
+        if purpose == "the monitor holds":
+            report.satisfiable = {"sat": True, "unsat": False}.get(outcome)
+        if purpose == "the monitor does not hold":
+            report.valid = {"sat": False, "unsat": True}.get(outcome)
+        if outcome == "unknown":
+            report.unknown.append(purpose)
+        if model is None:
+            continue
+        claim = z3.is_true(model.eval(formula, model_completion=True))
+        report.states.append(SolverState(_values(z3, model, encoder, arguments), claim,
+                                         purpose))
+    for expression, shown in encoder.denominators:
+        if budget == 0:
+            break
+        budget -= 1
+        others = [d for d in encoder.domain if not d.eq(expression != 0)]
+        outcome, model = _solve(z3, [expression == 0, box] + others)
+        if model is not None:
+            report.outside.append((_values(z3, model, encoder, arguments),
+                                   f"the denominator {_show(shown)} is 0"))
+    return report
+
+
+def _queries(normal, encoder: _Encoder, z3) -> list:
+    """(purpose, z3 condition): each disjunct, each atom tight and just violated."""
+    queries = []
+    if isinstance(normal, ast.Or):
+        for index, part in enumerate(normal.parts):
+            queries.append((f"disjunct {index} holds", encoder.term(part)))
+    seen = set()
+    for atom, siblings in _atoms_in_context(normal):
+        if atom.theta in seen:
+            continue
+        seen.add(atom.theta)
+        theta = encoder.term(atom.theta)
+        rest = [encoder.term(s) for s in siblings]
+        near = _real(z3, NEAR)
+        if atom.op in ("=", "!="):
+            violated = z3.And(theta != 0, theta < near, theta > -near)
+        else:
+            violated = z3.And(theta < 0, theta > -near)
+        queries.append((f"atom {atom.atom_id} tight", z3.And(theta == 0, *rest)))
+        queries.append((f"atom {atom.atom_id} just violated", z3.And(violated, *rest)))
+    return queries
+
+
+def _atoms_in_context(formula) -> list:
+    """(atom, the other parts of its innermost conjunction) for every atom, first occurrence."""
+    found, seen = [], set()
+    for node in walk(formula, leaves=ast.TERM_TYPES):
+        if isinstance(node, ast.And):
+            for part in node.parts:
+                if isinstance(part, ast.Atom) and part.atom_id not in seen:
+                    seen.add(part.atom_id)
+                    found.append((part, tuple(p for p in node.parts if p is not part)))
+    for node in walk(formula, leaves=ast.TERM_TYPES):
+        if isinstance(node, ast.Atom) and node.atom_id not in seen:
+            seen.add(node.atom_id)
+            found.append((node, ()))
+    return sorted(found, key=lambda pair: pair[0].atom_id)
+
+
+def _solve(z3, conditions: list):
+    solver = z3.Solver()
+    solver.set("rlimit", RLIMIT)
+    solver.add(*conditions)
+    outcome = solver.check()
+    if outcome == z3.sat:
+        return "sat", solver.model()
+    return ("unsat" if outcome == z3.unsat else "unknown"), None
+
+
+def _values(z3, model, encoder: _Encoder, arguments) -> tuple:
+    values = []
+    for argument in arguments:
+        value = model.eval(encoder.variables[argument], model_completion=True)
+        values.append(_to_float(z3, value))
+    return tuple(values)
+
+
+def _to_float(z3, value) -> float:
+    if z3.is_rational_value(value):
+        return float(value.as_fraction())
+    if z3.is_algebraic_value(value):
+        return float(value.approx(30).as_fraction())
+    return float(Fraction(str(value)))  # pragma: no cover - z3 returns one of the above
+
+
+def _show(term) -> str:
+    from .printing import show
+
+    text = show(term)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def classify(report: SolverReport, cm, parameters: dict, tolerance) -> dict:
+    """The solver's states at their float values, judged by the exact reference:
+    kept (decided, verdict as claimed), boundary (rounding flipped or left it open), and the
+    outside-domain states where the module must raise."""
+    from . import exact
+
+    arguments = cm.monitor.arguments
+    kept, boundary, outside, seen = [], [], [], set()
+    for state in report.states:
+        if state.values in seen:
+            continue
+        seen.add(state.values)
+        values = dict(zip(arguments, state.values))
+        try:
+            verdict = exact.verdict(cm.normal, values, parameters, tolerance)
+            interval = exact.robustness(cm.robustness, values, parameters, tolerance)
+        except exact.Undefined:
+            continue  # rounding moved the state outside the domain
+        entry = dict(values=state.values, purpose=state.purpose, claim=state.claim,
+                     verdict=verdict, low=interval.low, high=interval.high,
+                     may_fail=interval.may_fail)
+        (kept if verdict is not None and verdict == state.claim else boundary).append(entry)
+    for values, purpose in report.outside:
+        if values in seen:
+            continue
+        seen.add(values)
+        if _certainly_undefined(cm, dict(zip(arguments, values)), parameters):
+            outside.append(dict(values=values, purpose=purpose))
+    return dict(kept=kept, boundary=boundary, outside=outside)
+
+
+def _certainly_undefined(cm, values: dict, parameters: dict) -> bool:
+    """A denominator is exactly 0 at the float state and computed without rounding, so the
+    float code divides by exactly 0 too."""
+    from . import exact
+
+    for node in walk(cm.normal, leaves=()):
+        if isinstance(node, ast.BinOp) and node.op in ("/", "^"):
+            operand = node.right if node.op == "/" else node.left
+            try:
+                value = exact.evaluate(operand, values, parameters)
+            except exact.Undefined:
+                continue
+            if value.exact == 0 and value.bound == 0:
+                if node.op == "/" or (rational_exponent(node.right) or 0) < 0:
+                    return True
+    return False
+
+
+__all__ = ["solver_states", "classify", "SolverReport", "SolverState", "children"]

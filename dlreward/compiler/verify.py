@@ -1,0 +1,200 @@
+"""The compiler checks its own output before anyone imports it.
+
+Entry point: `check_module(source, context, compiled)`, called by `emit.module_source`. A reward
+module is trusted blindly by whoever trains with it, so three things must hold for every input
+the compiler accepts, and are checked rather than assumed:
+
+1. **It is Python.** `ast.parse` succeeds.
+2. **User text is data, never code.** Every identifier in the module is one the emitter
+   allocated (the template's own vocabulary, the temporaries it numbers, the public and private
+   names of this model, the Python names of its arguments and parameters); the module docstring
+   reads back as exactly the text the emitter meant; every table is a literal. A file name or an
+   atom text that broke out of its string would introduce identifiers outside that set.
+3. **It imports and runs.** The module is executed with numba replaced by plain Python and
+   every public function is called once; only the errors that bad arithmetic raises in plain
+   Python (a zero division, an overflow, a domain error) or the module's own ValueError may
+   come out.
+
+A failure is a bug in dlreward (`CompilerBug`), reported instead of writing a broken module.
+"""
+
+from __future__ import annotations
+
+import ast as pyast
+import re
+import sys
+import types
+
+# Names the template itself uses (locals of its helpers, aliases of builtins, modules).
+TEMPLATE_NAMES = frozenset("""
+_math _np _njit _min _max _abs _float _range _len _zip _tuple _int _ValueError _TypeError
+_globals _OPTIONS _INLINE _lazy _real_root _columns _parameters _raise_for_row
+math numpy numba njit min max abs float range len zip tuple int ValueError TypeError globals
+dict name dispatcher signature first_call arguments entry x exponent odd magnitude function
+names values v arrays a n shapes error floats value core columns parameters row c
+_c _i _q _verdict _atom _result _out _cols _params _row _values _r cache error_model inline
+isfinite cbrt exp inf nan pow broadcast_arrays asarray float64 ascontiguousarray shape ndim
+empty bool_ int64 compile r dtype join
+""".split())
+
+_NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
+
+
+class CompilerBug(Exception):
+    """The generated module failed the compiler's own check: a bug in dlreward."""
+
+
+def check_module(source: str, context: dict, compiled) -> None:
+    tree = _parse(source)
+    allowed = TEMPLATE_NAMES | _allocated_names(context)
+    _check_identifiers(tree, allowed)
+    _check_header(tree, context)
+    _run_without_numba(source, context, compiled)
+
+
+def _parse(source: str):
+    try:
+        return pyast.parse(source)
+    except SyntaxError as error:
+        raise CompilerBug(f"the generated module is not valid Python: {error}") from None
+
+
+def _allocated_names(context: dict) -> frozenset:
+    names = set()
+    for name, _ in context["tables"]:
+        names.add(name)
+    names |= set(context["parameters"])
+    for s in context["scalings"]:
+        names |= {s["public"], f"_{s['public']}_jit", f"_{s['public']}_entry",
+                  f"_scaling_{s['name']}"}
+        names |= set(s["parameters"])
+    for family in context["families"]:
+        names |= {f"{family.name}_family", f"{family.name}_check"}
+        names |= set(family.arguments) | set(family.parameters)
+        names |= {s.target for s in family.statements}
+    for function in context["functions"]:
+        base = function.name
+        names |= {base, f"{base}_row", f"{base}_batch"}
+        names |= {f"_{base}_{suffix}" for suffix in ("core", "jit", "entry", "row_jit",
+                                                     "row_entry", "kernel")}
+        names |= set(function.extra)
+        if function.size_argument:
+            names.add(function.size_argument)
+    return frozenset(names)
+
+
+def _check_identifiers(tree, allowed: frozenset) -> None:
+    for node in pyast.walk(tree):
+        found = []
+        if isinstance(node, pyast.Name):
+            found.append(node.id)
+        elif isinstance(node, pyast.arg):
+            found.append(node.arg)
+        elif isinstance(node, (pyast.FunctionDef, pyast.ClassDef)):
+            found.append(node.name)
+        elif isinstance(node, pyast.Attribute):
+            found.append(node.attr)
+        elif isinstance(node, pyast.keyword) and node.arg is not None:
+            found.append(node.arg)
+        elif isinstance(node, pyast.alias):
+            found += [node.name, node.asname or node.name]
+        elif isinstance(node, (pyast.Lambda, pyast.ClassDef, pyast.Global, pyast.Nonlocal,
+                               pyast.Import)) and not _is_our_import(node):
+            raise CompilerBug(f"unexpected {type(node).__name__} in the generated module")
+        for name in found:
+            if name not in allowed and not _NUMBERED.match(name):
+                raise CompilerBug(f"the generated module uses an identifier the compiler did "
+                                  f"not allocate: {name!r} (line {getattr(node, 'lineno', '?')})")
+
+
+def _is_our_import(node) -> bool:
+    return isinstance(node, pyast.Import) and [a.name for a in node.names] in (
+        ["math"], ["numpy"])
+
+
+def _check_header(tree, context: dict) -> None:
+    body = tree.body
+    if not body or pyast.get_docstring(tree, clean=False) != context["doc"]:
+        raise CompilerBug("the generated module's docstring does not read back as written")
+    for statement in body:
+        if isinstance(statement, pyast.Assign) and len(statement.targets) == 1 and isinstance(
+                statement.targets[0], pyast.Name) and statement.targets[0].id in dict(
+                context["tables"]):
+            try:
+                pyast.literal_eval(statement.value)
+            except ValueError:
+                raise CompilerBug(f"table {statement.targets[0].id} is not a literal") from None
+
+
+class _PlainDispatcher:
+    """What `numba.njit` returns in the self-check: the Python function, callable as is."""
+
+    def __init__(self, function):
+        self.function = function
+
+    def __call__(self, *arguments):
+        return self.function(*arguments)
+
+    def compile(self, signature):
+        return self.function
+
+
+def _plain_njit(*args, **options):
+    if args and callable(args[0]):
+        return _PlainDispatcher(args[0])
+    return _PlainDispatcher
+
+
+_EXPECTED = (ValueError, ArithmeticError)  # the module's errors; plain-Python float errors
+
+
+def _run_without_numba(source: str, context: dict, compiled) -> None:
+    fake_numba = types.ModuleType("numba")
+    fake_numba.njit = _plain_njit
+
+    def importer(name, *args, **kwargs):
+        if name == "numba":
+            return fake_numba
+        return __import__(name, *args, **kwargs)
+
+    builtins = dict(vars(__builtins__) if isinstance(__builtins__, types.ModuleType)
+                    else __builtins__)
+    builtins["__import__"] = importer
+    namespace = {"__name__": "_dlreward_selfcheck", "__builtins__": builtins}
+    try:
+        code = compile(source, f"<generated from {context['source_name']!r}>", "exec")
+        exec(code, namespace)  # noqa: S102 - our own output, identifiers checked above
+    except Exception as error:
+        raise CompilerBug(f"the generated module does not import: "
+                          f"{type(error).__name__}: {error}") from None
+    for function in context["functions"]:
+        _call_each_form(namespace, function)
+    for scaling in context["scalings"]:
+        _call(namespace[scaling["public"]], (1.0,), scaling["public"])
+
+
+def _call_each_form(namespace: dict, function) -> None:
+    import numpy
+
+    values = [1.0] * len(function.arguments)
+    _call(namespace[function.name], values, function.name)
+    _call(namespace[f"{function.name}_row"], (numpy.array(values, dtype=numpy.float64),),
+          function.name + "_row")
+    if function.size_argument:
+        _call(namespace[f"{function.name}_batch"], (), function.name + "_batch",
+              {function.size_argument: 2})
+    else:
+        _call(namespace[f"{function.name}_batch"], [numpy.ones(2)] * len(values),
+              function.name + "_batch")
+
+
+def _call(function, arguments, name: str, keywords=None) -> None:
+    try:
+        function(*arguments, **(keywords or {}))
+    except _EXPECTED:
+        pass
+    except Exception as error:
+        raise CompilerBug(f"{name} fails when called: {type(error).__name__}: {error}") \
+            from None
+    finally:
+        sys.modules.pop("_dlreward_selfcheck", None)
