@@ -48,6 +48,7 @@ MAX_DEPTH = 20  # nesting of one printed expression before a temporary is taken
 MAX_LENGTH = 240  # characters of one printed expression before a temporary is taken
 CHECKSUM_CHUNK = 16  # terms per checksum statement (a sum of 10^4 terms is no expression)
 DOC_LIMIT = 1500  # characters of a formula quoted in a docstring
+INLINE_ARGUMENTS = 30  # CPython's STACK_USE_GUIDELINE: more arguments go through a tuple
 
 # Operands whose non-finite value the parent can absorb (1/inf = 0, min(inf, 1) = 1,
 # nan^0 = 1, exp(-inf) = 0): they are checked themselves.
@@ -203,6 +204,13 @@ class Family:
     @property
     def signature(self) -> str:
         return ", ".join(self.arguments + self.parameters)
+
+    @property
+    def inline(self) -> bool:
+        """Inlined into every function of the family, so that LLVM drops what one function
+        does not use. Python compiles a call with more than 30 arguments through a tuple
+        (`CALL_FUNCTION_EX`), which numba's inliner does not take: such a family is called."""
+        return len(self.arguments) + len(self.parameters) <= INLINE_ARGUMENTS
 
 
 def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters) -> Family:

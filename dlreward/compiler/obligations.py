@@ -227,6 +227,9 @@ class _Judge:
 
     def _precise(self, piece: ast.Piece):
         if id(piece) not in self.precise:
+            if beyond_work_bounds(self.function, self.parameters) is not None:
+                self.precise[id(piece)] = None  # sympy is not given it: float semantics rule
+                return None
             try:
                 context = SympyPrinter(self.function.variable, self.parameters)
                 expression, _ = context.term(piece.value)
