@@ -18,19 +18,26 @@ import numpy as np
 from dlreward.compiler import exact
 
 
+_REFERENCES: dict = {}
+
+
 def reference_at(compiled, monitor: str, values: dict):
     """(verdict or None, Interval) or "undefined"."""
-    cm = compiled.monitors[monitor]
-    model = compiled.model
+    key = (id(compiled), monitor)
+    if key not in _REFERENCES:
+        cm, model = compiled.monitors[monitor], compiled.model
+        _REFERENCES[key] = (compiled, exact.MonitorReference(
+            cm.normal, cm.robustness, model.parameters, model.tolerance))
     try:
-        verdict = exact.verdict(cm.normal, values, model.parameters, model.tolerance)
-        interval = exact.robustness(cm.robustness, values, model.parameters, model.tolerance)
+        return _REFERENCES[key][1].evaluate(values)
     except exact.Undefined:
         return "undefined"
-    return verdict, interval
 
 
-def disagreements(module, compiled, monitor: str, columns, limit: int = 10) -> list:
+def disagreements(module, compiled, monitor: str, columns, limit: int = 10,
+                  counts: dict = None) -> list:
+    """The rows where module and reference disagree; `counts` (if given) receives how often
+    the reference's verdict was True, False, None (undecided) or the state undefined."""
     cm = compiled.monitors[monitor]
     functions = {role: getattr(module, name) for role, name in
                  module.MONITORS[monitor]["functions"].items()}
@@ -47,6 +54,9 @@ def disagreements(module, compiled, monitor: str, columns, limit: int = 10) -> l
     for row in range(len(columns[0]) if columns else 0):
         values = {name: float(c[row]) for name, c in zip(arguments, columns)}
         reference = reference_at(compiled, monitor, values)
+        if counts is not None:
+            key = reference if reference == "undefined" else reference[0]
+            counts[key] = counts.get(key, 0) + 1
         if not defined[row]:
             if reference != "undefined" and not reference[1].may_fail:
                 problems.append((values, "module says undefined, the exact value exists"))

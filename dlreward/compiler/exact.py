@@ -31,7 +31,7 @@ from typing import Optional
 
 from . import ast
 from .terms import rational_exponent
-from .traversal import fold
+from .traversal import children, fold
 
 U = 2.0 ** -53  # unit roundoff of float64
 LIBRARY = 2 * U  # pow, cbrt, exp: faithfully rounded (within one ulp)
@@ -130,16 +130,37 @@ def _checked(exact, bound: float, may_fail: bool) -> Value:
     return Value(exact, bound * _SLACK, may_fail)
 
 
+def _representable(value) -> bool:
+    """Whether a rational is a finite float64 exactly."""
+    if not isinstance(value, Fraction):
+        return False
+    try:
+        as_float = float(value)
+    except OverflowError:
+        return False
+    return math.isfinite(as_float) and Fraction(as_float) == value
+
+
+def _correctly_rounded(exact, a: Value, b: Value, fail: bool) -> Optional[Value]:
+    """IEEE 754 rounds + - * / correctly: from exact operands, a representable result is
+    computed exactly (bound 0), which decides `x*x - y = 0` at x = 3, y = 9."""
+    if a.bound == 0 and b.bound == 0 and _representable(exact):
+        return Value(exact, 0.0, fail)
+    return None
+
+
 def _binary(node: ast.BinOp, a: Value, b: Value) -> Value:
     fail = a.may_fail or b.may_fail
     if node.op in "+-":
         exact = a.exact + b.exact if node.op == "+" else a.exact - b.exact
         spread = a.bound + b.bound
-        return _checked(exact, spread + U * (magnitude(exact) + spread), fail)
+        return _correctly_rounded(exact, a, b, fail) or _checked(
+            exact, spread + U * (magnitude(exact) + spread), fail)
     if node.op == "*":
         exact = a.exact * b.exact
         spread = magnitude(a.exact) * b.bound + magnitude(b.exact) * a.bound + a.bound * b.bound
-        return _checked(exact, spread + U * (magnitude(exact) + spread), fail)
+        return _correctly_rounded(exact, a, b, fail) or _checked(
+            exact, spread + U * (magnitude(exact) + spread), fail)
     if node.op == "/":
         return _divide(a, b, fail)
     return _power(node, a, b, fail)
@@ -152,6 +173,9 @@ def _divide(a: Value, b: Value, fail: bool) -> Value:
     if b.bound >= size_b:  # the float denominator may be 0: no finite bound
         return Value(a.exact / b.exact, math.inf, True)
     exact = a.exact / b.exact
+    exactly = _correctly_rounded(exact, a, b, fail)
+    if exactly is not None:
+        return exactly
     spread = (size_b * a.bound + magnitude(a.exact) * b.bound) / (size_b * (size_b - b.bound))
     return _checked(exact, spread + U * (magnitude(exact) + spread), fail)
 
@@ -177,6 +201,10 @@ def _integer_power(a: Value, n: int, fail: bool) -> Value:
         return Value(_capped_power(a.exact, n), math.inf, True)
     steps = 2 * n.bit_length()
     exact = a.exact ** n if _small_power(a.exact, n) else _capped_power(a.exact, n)
+    if a.bound == 0 and n <= 64 and _representable(exact):
+        # every partial product of the repeated squaring has a shorter significand and lies
+        # between 1 and |x^n| (or |x^n| and 1): representable too, so computed exactly
+        return Value(exact, 0.0, fail)
     bound = n * top ** (n - 1) * a.bound + (steps + 1) * U * top ** n
     return _checked(exact, bound, fail)
 
@@ -274,28 +302,8 @@ def verdict(formula, state: dict, parameters: Optional[dict] = None,
             tolerance: Optional[float] = None) -> Optional[bool]:
     """The monitor's truth value at the float state; None where the float code may decide an
     atom either way (its exact θ lies within its error bound of the boundary)."""
-
-    def visit(node, parts):
-        kind = type(node)
-        if kind in ast.TERM_TYPES:
-            return None
-        if kind is ast.Atom:
-            return atom_holds(node, evaluate(node.theta, state, parameters), tolerance)
-        if kind is ast.Truth:
-            return node.value
-        if kind is ast.Not:
-            return None if parts[0] is None else not parts[0]
-        if kind is ast.And:
-            if any(p is False for p in parts):
-                return False
-            return True if all(p is True for p in parts) else None
-        if kind is ast.Or:
-            if any(p is True for p in parts):
-                return True
-            return False if all(p is False for p in parts) else None
-        raise TypeError(f"not a normalised formula: {kind.__name__}")
-
-    return fold(formula, visit, leaves=ast.TERM_TYPES)
+    reference = MonitorReference(formula, ast.Infinity(True), parameters, tolerance)
+    return reference.evaluate(state)[0]
 
 
 def atom_holds(atom: ast.Atom, theta: Value, tolerance: Optional[float] = None):
@@ -333,36 +341,8 @@ class Interval:
 def robustness(tree, state: dict, parameters: Optional[dict] = None,
                tolerance: Optional[float] = None) -> Interval:
     """Q (Def. 2) at the state, as the interval the float code's result must lie in."""
-
-    def visit(node, results):
-        kind = type(node)
-        if kind in ast.TERM_TYPES:
-            return None
-        if kind is ast.Leaf:
-            value = evaluate(node.term, state, parameters)
-            return _interval(value)
-        if kind is ast.Infinity:
-            return Interval(math.inf, math.inf) if node.positive else Interval(-math.inf,
-                                                                              -math.inf)
-        if kind is ast.Min:
-            return Interval(min(r.low for r in results), min(r.high for r in results),
-                            any(r.may_fail for r in results))
-        if kind is ast.Max:
-            return Interval(max(r.low for r in results), max(r.high for r in results),
-                            any(r.may_fail for r in results))
-        if kind is ast.Guard:
-            _, holds, violated = results
-            theta = evaluate(node.theta, state, parameters)
-            decision = atom_holds(ast.Atom("=", node.theta, node.atom_id), theta, tolerance)
-            if decision is True:
-                return holds
-            if decision is False:
-                return violated
-            return Interval(min(holds.low, violated.low), max(holds.high, violated.high),
-                            holds.may_fail or violated.may_fail or theta.may_fail)
-        raise TypeError(f"the exact reference does not scale: {kind.__name__}")
-
-    return fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)
+    reference = MonitorReference(ast.Truth(True), tree, parameters, tolerance)
+    return reference.evaluate(state)[1]
 
 
 def _interval(value: Value) -> Interval:
@@ -372,3 +352,126 @@ def _interval(value: Value) -> Interval:
     spread = value.bound + abs(centre) * U * 2  # converting the exact value to a float
     return Interval(math.nextafter(centre - spread, -math.inf),
                     math.nextafter(centre + spread, math.inf), value.may_fail)
+
+
+# --------------------------------------------------------------- a monitor, fast
+
+
+class MonitorReference:
+    """Verdict and Q of one monitor at many states: the distinct terms of its atoms and leaves
+    are put in evaluation order once, so that each state costs one pass over them (and θ is
+    evaluated once for the verdict and for Q)."""
+
+    def __init__(self, normal, tree, parameters: Optional[dict] = None,
+                 tolerance: Optional[float] = None):
+        self.normal, self.tree = normal, tree
+        self.parameters = parameters or {}
+        self.tolerance = tolerance
+        self.index: dict = {}  # term (structural) -> position in `self.steps`
+        self.steps: list = []  # (node, positions of its children)
+        for node in _terms_of(normal, tree):
+            self._plan(node)
+        self.formula_order = _post_order(normal, ast.TERM_TYPES)
+        self.tree_order = _post_order(tree, (ast.Leaf,) + ast.TERM_TYPES)
+
+    def _plan(self, root) -> None:
+        stack = [(root, False)]
+        while stack:
+            node, expanded = stack.pop()
+            if node in self.index:
+                continue
+            kids = children(node)
+            if expanded or not kids:
+                self.index[node] = len(self.steps)
+                self.steps.append((node, tuple(self.index[k] for k in kids)))
+                continue
+            stack.append((node, True))
+            stack.extend((k, False) for k in reversed(kids) if k not in self.index)
+
+    def values(self, state: dict) -> list:
+        values = []
+        parameters = self.parameters
+        for node, kids in self.steps:
+            kind = type(node)
+            if kind is ast.Num:
+                value = _literal(node)
+            elif kind is ast.Var:
+                value = Value(Fraction(state[node.argument]), 0.0)
+            elif kind is ast.Param:
+                raw = parameters[node.name] if node.name in parameters else state[node.name]
+                value = Value(Fraction(raw), 0.0)
+            elif kind is ast.Neg:
+                a = values[kids[0]]
+                value = Value(-a.exact, a.bound, a.may_fail)
+            elif kind is ast.BinOp:
+                value = _binary(node, values[kids[0]], values[kids[1]])
+            else:
+                value = _call(node.function, [values[k] for k in kids])
+            values.append(value)
+        return values
+
+    def evaluate(self, state: dict):
+        """(verdict or None, Interval) at the state; raises `Undefined` outside the domain."""
+        values = self.values(state)
+        value_of = {node: values[i] for node, i in self.index.items()}
+        truth: dict = {}
+        for node in self.formula_order:
+            kind = type(node)
+            if kind is ast.Atom:
+                truth[id(node)] = atom_holds(node, value_of[node.theta], self.tolerance)
+            elif kind is ast.Truth:
+                truth[id(node)] = node.value
+            elif kind is ast.Not:
+                inner = truth[id(node.operand)]
+                truth[id(node)] = None if inner is None else not inner
+            elif kind in (ast.And, ast.Or):
+                parts = [truth[id(p)] for p in node.parts]
+                decisive, other = (False, True) if kind is ast.And else (True, False)
+                truth[id(node)] = decisive if any(p is decisive for p in parts) else (
+                    other if all(p is other for p in parts) else None)
+        intervals: dict = {}
+        for node in self.tree_order:
+            kind = type(node)
+            if kind is ast.Leaf:
+                intervals[id(node)] = _interval(value_of[node.term])
+            elif kind is ast.Infinity:
+                edge = math.inf if node.positive else -math.inf
+                intervals[id(node)] = Interval(edge, edge)
+            elif kind in (ast.Min, ast.Max):
+                parts = [intervals[id(a)] for a in node.args]
+                pick = min if kind is ast.Min else max
+                intervals[id(node)] = Interval(pick(r.low for r in parts),
+                                               pick(r.high for r in parts),
+                                               any(r.may_fail for r in parts))
+            elif kind is ast.Guard:
+                holds, violated = intervals[id(node.holds)], intervals[id(node.violated)]
+                theta = value_of[node.theta]
+                decision = atom_holds(ast.Atom("=", node.theta, node.atom_id), theta,
+                                      self.tolerance)
+                intervals[id(node)] = holds if decision is True else violated if (
+                    decision is False) else Interval(
+                    min(holds.low, violated.low), max(holds.high, violated.high),
+                    holds.may_fail or violated.may_fail or theta.may_fail)
+            elif kind is ast.Scaled:
+                raise TypeError("the exact reference does not scale")
+        return truth[id(self.normal)], intervals[id(self.tree)]
+
+
+def _terms_of(normal, tree) -> list:
+    found = []
+    for node in _post_order(normal, ast.TERM_TYPES):
+        if isinstance(node, ast.Atom):
+            found.append(node.theta)
+    for node in _post_order(tree, (ast.Leaf,) + ast.TERM_TYPES):
+        if isinstance(node, ast.Leaf):
+            found.append(node.term)
+        elif isinstance(node, ast.Guard):
+            found.append(node.theta)
+    return found
+
+
+def _post_order(root, leaves: tuple) -> list:
+    """Distinct nodes (by identity) of a tree, children first; nodes of `leaves` not entered."""
+    order = []
+    fold(root, lambda node, kids: order.append(node), leaves=leaves)
+    return order

@@ -204,8 +204,8 @@ class _Resolver:
         used = free_symbols(formula)
         pre = tuple(n for n in self.state if (n, False) in used)
         post = tuple(n for n in self.state if (n, True) in used)
-        witnesses = tuple(sorted(key for key in used if isinstance(key[1], int)
-                                 and not isinstance(key[1], bool)))
+        witnesses = tuple(sorted((name, kind[1]) for name, kind in used
+                                 if isinstance(kind, tuple)))
         params = tuple(n for n in self.parameters if (n, None) in used)
         constants = tuple(n for n in self.free_constants if (n, "free") in used)
         monitor = Monitor(decl.name, formula, atoms, pre, post, params, witnesses, constants,
@@ -565,12 +565,13 @@ def _number_atoms(formula, sources: dict):
 
 
 def free_symbols(node) -> set:
-    """{(var, post)} for state variables, {(var, index)} for witnesses, {(param, None)} for
-    parameters and {(constant, "free")} for free constants under `node`."""
+    """{(var, post)} for state variables, {(var, ("witness", index))} for witnesses,
+    {(param, None)} for parameters and {(constant, "free")} for free constants under `node`."""
     found = set()
     for sub in walk(node):
         if isinstance(sub, ast.Var):
-            found.add((sub.name, sub.witness if sub.witness is not None else sub.post))
+            kind = ("witness", sub.witness) if sub.witness is not None else sub.post
+            found.add((sub.name, kind))
         elif isinstance(sub, ast.Param):
             found.add((sub.name, "free" if sub.free else None))
     return found
