@@ -81,11 +81,16 @@ class Linearizer:
         self.counter = itertools.count()
         self.scaled_count = itertools.count()
         self.theta_names: dict = {}  # θ (structural) -> `_t<atom id>`
+        self.size_memo: dict = {}
 
     # -- planning: what gets a temporary
     def plan(self, atoms, trees) -> None:
         """Count uses of every subterm over all trees and mark the checked nodes."""
         roots = [a.theta for a in atoms] + list(trees)
+        sizes: dict = {}
+        for root in roots:  # subtree sizes, bottom-up once: messages quote small subterms only
+            fold(root, lambda node, kids: sizes.setdefault(id(node), 1 + sum(kids)),
+                 memo=self.size_memo)
         seen = set()
         stack = list(roots)
         for root in roots:
@@ -104,8 +109,9 @@ class Linearizer:
                 operand_of_absorber = absorbing and not (
                     isinstance(node, ast.BinOp) and node.op == "/" and index == 0)
                 if operand_of_absorber and _compound(kid) and kid not in self.checked:
-                    self.checked[kid] = (f"{self.owner}: {_quote(show(kid))} is NaN or "
-                                         "infinite")
+                    shown = _quote(show(kid)) if sizes.get(id(kid), 0) <= 40 else (
+                        "a subterm")
+                    self.checked[kid] = f"{self.owner}: {shown} is NaN or infinite"
         named = set()
         for atom in atoms:  # an atom's message is the more useful one; its first atom's
             if atom.theta in named:

@@ -69,12 +69,23 @@ def reward_functions(reward: str, kind: str) -> dict:
 def public_names(model) -> dict:
     """Every module-level name a compiled model defines -> the declaration it comes from.
 
-    Raises `MxError` at the later of two declarations whose generated names collide, or at a
-    declaration whose name would replace a generated table.
+    Raises `MxError` at the later (in source order) of two declarations whose generated names
+    collide, or at a declaration whose name would replace a generated table.
     """
+    claims = []  # (declared, generated name, variants)
+    for name in model.scalings:
+        claims.append((name, name, ("",)))
+    for name in model.monitors:
+        claims += [(name, public, VARIANTS) for public in monitor_functions(name).values()]
+        claims.append((name, f"{name}_ATOMS", ("",)))
+    for name in model.safeties:
+        claims.append((name, name, VARIANTS))
+    for name, reward in model.rewards.items():
+        claims += [(name, public, VARIANTS)
+                   for public in reward_functions(name, reward.kind).values()]
+    claims.sort(key=lambda claim: _source_order(model, claim[0]))
     owners: dict = {}
-
-    def claim(name: str, declared: str, variants=VARIANTS):
+    for declared, name, variants in claims:
         kind, span = model.declarations.get(declared, ("declaration", None))
         for variant in variants:
             full = python_name(name + variant)
@@ -88,19 +99,15 @@ def public_names(model) -> dict:
                                               f"which {other_kind} '{other}' generates too: "
                                               "rename one of them")
             owners[full] = declared
-
-    for name in model.scalings:
-        claim(name, name)
-    for name in model.monitors:
-        for public in monitor_functions(name).values():
-            claim(public, name)
-        claim(f"{name}_ATOMS", name, ("",))
-    for name in model.safeties:
-        claim(name, name)
-    for name, reward in model.rewards.items():
-        for public in reward_functions(name, reward.kind).values():
-            claim(public, name)
     return owners
+
+
+def _source_order(model, declared: str) -> tuple:
+    """Declarations of imported files first (they are read first), then by position."""
+    _, span = model.declarations.get(declared, ("", None))
+    if span is None:
+        return (0, "", 0)
+    return (0 if span.file != model.file else 1, span.file, span.start)
 
 
 def _collision(model, span: Optional[object], message: str) -> MxError:

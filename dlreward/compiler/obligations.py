@@ -122,6 +122,17 @@ def beyond_work_bounds(function: ast.ScalingFunction, parameters: dict) -> Optio
     return None
 
 
+def _has_huge_power(term) -> bool:
+    """A power whose exponent is not a small literal: what sympy could not evaluate at all."""
+    for node in walk(term):
+        if isinstance(node, ast.BinOp) and node.op == "^":
+            rational = rational_exponent(node.right)
+            if rational is None or abs(rational.numerator) > 10**4 or \
+                    rational.denominator > 10**4:
+                return True
+    return False
+
+
 def _degree(term) -> float:
     """An upper bound on the polynomial degree in r of a term (a product multiplies...)."""
 
@@ -227,8 +238,8 @@ class _Judge:
 
     def _precise(self, piece: ast.Piece):
         if id(piece) not in self.precise:
-            if beyond_work_bounds(self.function, self.parameters) is not None:
-                self.precise[id(piece)] = None  # sympy is not given it: float semantics rule
+            if _has_huge_power(piece.value):
+                self.precise[id(piece)] = None  # sympy would expand 2^(10^20): floats rule
                 return None
             try:
                 context = SympyPrinter(self.function.variable, self.parameters)

@@ -21,26 +21,32 @@ MAX_DENOMINATOR = 10**6
 
 
 def rational_exponent(term) -> Optional[Fraction]:
-    """The exponent as a fraction when it is written as a literal `k`, `-k` or `p/q`."""
+    """The exponent as a fraction when it is written as a literal `k`, `-k`, `p/q` or `-(p/q)`.
 
-    def visit(node, results):
-        if isinstance(node, ast.Num):
-            from .parse import literal_fraction
-
-            value = literal_fraction(node.text) if node.text else Fraction(node.value)
-            return value if value is not None and value.denominator < MAX_DENOMINATOR else None
-        if isinstance(node, ast.Neg):
-            return -results[0] if results[0] is not None else None
-        if isinstance(node, ast.BinOp) and node.op == "/":
-            p, q = results
-            if p is not None and q is not None and q != 0:
-                value = p / q
-                return value if value.denominator < MAX_DENOMINATOR else None
+    Only those shapes (constant work: a tower `x^x^...^x` is not folded at every level)."""
+    sign = 1
+    if isinstance(term, ast.Neg):
+        sign, term = -1, term.operand
+    if isinstance(term, ast.BinOp) and term.op == "/":
+        p, q = _signed_literal(term.left), _signed_literal(term.right)
+        value = p / q if p is not None and q is not None and q != 0 else None
+    else:
+        value = _signed_literal(term)
+    if value is None or value.denominator >= MAX_DENOMINATOR:
         return None
+    return sign * value
 
-    if not isinstance(term, (ast.Num, ast.Neg, ast.BinOp)):
+
+def _signed_literal(term) -> Optional[Fraction]:
+    sign = 1
+    if isinstance(term, ast.Neg):
+        sign, term = -1, term.operand
+    if not isinstance(term, ast.Num):
         return None
-    return fold(term, visit)
+    from .parse import literal_fraction
+
+    value = literal_fraction(term.text) if term.text else Fraction(term.value)
+    return None if value is None else sign * value
 
 
 def real_power(base: float, exponent: float, rational: Optional[Fraction] = None) -> float:

@@ -45,11 +45,16 @@ class CompilerBug(Exception):
 
 
 def check_module(source: str, context: dict, compiled) -> None:
+    import numpy
+    import warnings
+
     tree = _parse(source)
     allowed = TEMPLATE_NAMES | _allocated_names(context)
     _check_identifiers(tree, allowed)
     _check_header(tree, context)
-    _run_without_numba(source, context, compiled)
+    with warnings.catch_warnings(), numpy.errstate(all="ignore"):
+        warnings.simplefilter("ignore")  # plain-Python float warnings of the trial calls
+        _run_without_numba(source, context, compiled)
 
 
 def _parse(source: str):
