@@ -58,9 +58,13 @@ class Value:
 
 
 def to_float(value) -> float:
-    if isinstance(value, (Fraction, int, float)):
-        return float(value)
-    return float(value.evalf(30))
+    """The nearest float (±inf beyond float64's range)."""
+    try:
+        if isinstance(value, (Fraction, int, float)):
+            return float(value)
+        return float(value.evalf(30))
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
 
 
 def sign(value) -> Optional[int]:
@@ -79,7 +83,10 @@ def magnitude(value) -> float:
     if isinstance(value, Fraction):
         if value.numerator.bit_length() - value.denominator.bit_length() > 1030:
             return math.inf
-        return abs(float(value)) * _SLACK
+        try:
+            return abs(float(value)) * _SLACK
+        except OverflowError:
+            return math.inf
     if isinstance(value, float):
         return abs(value)
     return abs(to_float(value)) * _SLACK
@@ -176,7 +183,12 @@ def _divide(a: Value, b: Value, fail: bool) -> Value:
     exactly = _correctly_rounded(exact, a, b, fail)
     if exactly is not None:
         return exactly
-    spread = (size_b * a.bound + magnitude(a.exact) * b.bound) / (size_b * (size_b - b.bound))
+    # |a/b - â/b̂| <= (|b| ea + |a| eb) / (|b| (|b| - eb)), written without the product of
+    # two small numbers (1/1e-300 would underflow it to 0)
+    try:
+        spread = (a.bound + magnitude(a.exact) * (b.bound / size_b)) / (size_b - b.bound)
+    except (ZeroDivisionError, OverflowError):
+        spread = math.inf
     return _checked(exact, spread + U * (magnitude(exact) + spread), fail)
 
 
@@ -200,12 +212,17 @@ def _integer_power(a: Value, n: int, fail: bool) -> Value:
     if top > 1 and n * math.log2(top) > 1030:
         return Value(_capped_power(a.exact, n), math.inf, True)
     steps = 2 * n.bit_length()
-    exact = a.exact ** n if _small_power(a.exact, n) else _capped_power(a.exact, n)
+    if not _small_power(a.exact, n):
+        return Value(_capped_power(a.exact, n), math.inf, True)
+    exact = a.exact ** n
     if a.bound == 0 and n <= 64 and _representable(exact):
         # every partial product of the repeated squaring has a shorter significand and lies
         # between 1 and |x^n| (or |x^n| and 1): representable too, so computed exactly
         return Value(exact, 0.0, fail)
-    bound = n * top ** (n - 1) * a.bound + (steps + 1) * U * top ** n
+    try:
+        bound = n * top ** (n - 1) * a.bound + (steps + 1) * U * top ** n
+    except OverflowError:
+        bound = math.inf
     return _checked(exact, bound, fail)
 
 
@@ -226,41 +243,64 @@ def _capped_power(value, n: int):
 
 
 def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) -> Value:
+    """x^e for a literal rational e (the real root for an odd denominator, `_real_root`) or a
+    computed e (`math.pow`: real for a negative base only at an integer exponent)."""
     import sympy
 
     base_sign = sign(a.exact)
-    odd_root = rational is not None and rational.denominator % 2 == 1
-    exponent = rational if rational is not None else b.exact
-    if not isinstance(exponent, Fraction):
-        raise TypeError("an irrational exponent")  # not produced by any printer
     if base_sign is None:
         raise Undefined("the sign of a power's base cannot be decided")
-    if base_sign < 0 and not odd_root:
-        raise Undefined("a power of a negative number with a non-integer exponent")
-    if base_sign == 0 and exponent < 0:
-        raise Undefined("0 to a negative power")
-    if magnitude(a.exact) > 1e300 or abs(exponent) > 1e6:
-        return Value(Fraction(0), math.inf, True)
-    base = sympy.Rational(a.exact.numerator, a.exact.denominator) if isinstance(
-        a.exact, Fraction) else a.exact
-    root = sympy.Abs(base) ** sympy.Rational(exponent.numerator, exponent.denominator)
-    exact = -root if (base_sign < 0 and odd_root and exponent.numerator % 2) else root
-    size_a, value = magnitude(a.exact), magnitude(exact)
-    e = float(exponent)
-    lowest = size_a - a.bound
-    if lowest <= 0:  # the rounded base may be 0 or change sign: a coarse bound
-        bound = 2 * (size_a + a.bound) ** e if e > 0 else math.inf
+    exponent = rational if rational is not None else b.exact
+    integral = isinstance(exponent, Fraction) and exponent.denominator == 1
+    if rational is not None:
+        real = rational.denominator % 2 == 1
     else:
-        slope = abs(e) * max(lowest ** (e - 1), (size_a + a.bound) ** (e - 1))
-        bound = slope * a.bound
-    # the exponent is rounded to a float (1/3 is not a double), and b.bound for a computed one
-    exponent_error = abs(Fraction(e) - exponent) + Fraction(b.bound)
-    if size_a > 0:
-        bound += value * abs(math.log(size_a)) * float(exponent_error) * 2
-    bound += LIBRARY * value * 2
-    if rational is not None and rational == Fraction(1, 3):
-        bound = bound  # np.cbrt: same library bound, no exponent rounding needed
+        real = integral
+        if base_sign < 0 and integral and b.bound > 0:
+            # the float exponent may miss the integer: NaN in the code
+            return Value(_approximate_power(a.exact, exponent), math.inf, True)
+    if base_sign < 0 and not real:
+        raise Undefined("a power of a negative number with a non-integer exponent")
+    exponent_sign = sign(exponent)
+    if base_sign == 0 and (exponent_sign is None or exponent_sign < 0):
+        raise Undefined("0 to a negative power")
+    e = to_float(exponent)
+    if magnitude(a.exact) > 1e300 or abs(e) > 1e6:
+        return Value(_approximate_power(a.exact, exponent), math.inf, True)
+    if integral and _small_power(a.exact, abs(int(exponent))):
+        exact = a.exact ** int(exponent) if base_sign != 0 or exponent > 0 else Fraction(1)
+    else:
+        base = sympy.Rational(a.exact.numerator, a.exact.denominator) if isinstance(
+            a.exact, Fraction) else a.exact
+        power = exponent if not isinstance(exponent, Fraction) else sympy.Rational(
+            exponent.numerator, exponent.denominator)
+        root = sympy.Abs(base) ** power
+        odd_numerator = isinstance(exponent, Fraction) and exponent.numerator % 2 == 1
+        exact = -root if (base_sign < 0 and odd_numerator) else root
+    size_a, value = magnitude(a.exact), magnitude(exact)
+    lowest = size_a - a.bound
+    try:
+        if lowest <= 0:  # the rounded base may be 0 or change sign: a coarse bound
+            bound = 2 * (size_a + a.bound) ** e if e > 0 else math.inf
+        else:
+            slope = abs(e) * max(lowest ** (e - 1), (size_a + a.bound) ** (e - 1))
+            bound = slope * a.bound
+        # the exponent is rounded to a float (1/3 is not a double), and b.bound for a computed
+        exponent_error = abs(Fraction(e) - _order_key(exponent)) + Fraction(b.bound)
+        if size_a > 0:
+            bound += value * abs(math.log(size_a)) * float(exponent_error) * 2
+        bound += LIBRARY * value * 2
+    except (OverflowError, ZeroDivisionError):
+        bound = math.inf
     return _checked(exact, bound, fail)
+
+
+def _approximate_power(value, exponent):
+    """A float stand-in for a power whose bound is infinite anyway."""
+    try:
+        return Fraction(abs(to_float(value)) ** to_float(exponent))
+    except (OverflowError, ZeroDivisionError, ValueError):
+        return Fraction(0)
 
 
 def _call(function: str, values) -> Value:

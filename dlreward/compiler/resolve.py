@@ -508,11 +508,16 @@ def find_import(name: str, importing_file: str) -> Path:
     if not importing_file.startswith("<"):
         folders.insert(0, _resolved(importing_file).parent)
     for folder in folders:
-        candidate = (folder / relative).resolve()
-        if not candidate.is_relative_to(folder.resolve()):
+        try:
+            candidate = (folder / relative).resolve()
+            inside = candidate.is_relative_to(folder.resolve())
+            found = candidate.is_file()
+        except (OSError, ValueError) as error:  # a NUL byte, a path too long, a loop
+            raise ImportRefused(f"cannot import '{name}': {error}") from None
+        if not inside:
             raise ImportRefused(f"cannot import '{name}': it leads outside {folder} "
                                 "(a symbolic link)")
-        if candidate.is_file():
+        if found:
             return candidate
     looked = " and ".join(str(f) for f in folders[:-1]) or "nowhere else"
     raise ImportRefused(f"cannot find '{name}' (looked in {looked} and the dlreward library)")
@@ -521,7 +526,7 @@ def find_import(name: str, importing_file: str) -> Path:
 def _resolved(path: str) -> Path:
     try:
         return Path(path).resolve()
-    except (OSError, RuntimeError):
+    except (OSError, RuntimeError, ValueError):
         return Path(path).absolute()
 
 

@@ -153,22 +153,28 @@ def _plain_njit(*args, **options):
 _EXPECTED = (ValueError, ArithmeticError)  # the module's errors; plain-Python float errors
 
 
-def _run_without_numba(source: str, context: dict, compiled) -> None:
+def plain_module(source: str, name: str = "<generated>") -> dict:
+    """The namespace of a generated module executed with numba replaced by plain Python."""
     fake_numba = types.ModuleType("numba")
     fake_numba.njit = _plain_njit
 
-    def importer(name, *args, **kwargs):
-        if name == "numba":
+    def importer(module, *args, **kwargs):
+        if module == "numba":
             return fake_numba
-        return __import__(name, *args, **kwargs)
+        return __import__(module, *args, **kwargs)
 
     builtins = dict(vars(__builtins__) if isinstance(__builtins__, types.ModuleType)
                     else __builtins__)
     builtins["__import__"] = importer
     namespace = {"__name__": "_dlreward_selfcheck", "__builtins__": builtins}
+    code = compile(source, f"<generated from {name!r}>", "exec")
+    exec(code, namespace)  # noqa: S102 - our own output, identifiers checked first
+    return namespace
+
+
+def _run_without_numba(source: str, context: dict, compiled) -> None:
     try:
-        code = compile(source, f"<generated from {context['source_name']!r}>", "exec")
-        exec(code, namespace)  # noqa: S102 - our own output, identifiers checked above
+        namespace = plain_module(source, context["source_name"])
     except Exception as error:
         raise CompilerBug(f"the generated module does not import: "
                           f"{type(error).__name__}: {error}") from None

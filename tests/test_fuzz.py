@@ -1,0 +1,118 @@
+"""A grammar-aware fuzz of the whole compiler (issue 11, "Keep it fixed").
+
+For every input drawn by `mx_strategies` (from the grammar, then mutated):
+
+* it compiles, or raises `MxError` (the project's user error), and nothing else;
+* the compiled module's source is valid Python whose header is two comments and a docstring,
+  with the file name only as data;
+* the module imports and runs (numba replaced by plain Python, as in the compiler's own check,
+  so that thousands of inputs fit in a minute), and at sampled states its verdict and Q lie
+  where the exact reference says; every 25th input is also imported with numba for real.
+
+Budget: `DLREWARD_FUZZ_EXAMPLES` examples (default 150, about a minute here); the long run is
+`scripts/fuzz.sh MINUTES`.
+"""
+
+from __future__ import annotations
+
+import ast as pyast
+import io
+import math
+import os
+import tokenize
+from pathlib import Path
+
+import numpy as np
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+import dlreward
+from dlreward.compiler import compile_text
+from dlreward.compiler.emit import module_source
+from dlreward.compiler.errors import MxError
+from dlreward.compiler.verify import plain_module
+from differential import reference_at
+from mx_strategies import FILE_NAMES, mutated, sources
+
+EXAMPLES = int(os.environ.get("DLREWARD_FUZZ_EXAMPLES", "150"))
+NUMBA_EVERY = int(os.environ.get("DLREWARD_FUZZ_NUMBA_EVERY", "25"))
+STATES = 8
+COUNTER = {"inputs": 0}
+
+
+def _header_is_data(text: str, filename: str) -> None:
+    tokens = list(tokenize.generate_tokens(io.StringIO(text).readline))
+    assert tokens[0].type == tokenize.COMMENT and tokens[0].start[0] == 1
+    assert tokens[2].type == tokenize.COMMENT and tokens[2].start[0] == 2
+    tree = pyast.parse(text)
+    first = tree.body[0]
+    assert isinstance(first, pyast.Expr) and isinstance(first.value, pyast.Constant)
+    assert ascii(Path(filename).name) in tokens[0].string
+    # nothing but imports follow the docstring before the tables
+    assert isinstance(tree.body[1], pyast.Import) and isinstance(tree.body[2], pyast.Import)
+
+
+def _check_values(namespace: dict, compiled, rng) -> None:
+    for monitor, info in namespace["MONITORS"].items():
+        functions = {role: namespace[name] for role, name in info["functions"].items()}
+        arguments = info["arguments"]
+        for _ in range(STATES):
+            values = [float(rng.choice([rng.uniform(-5, 5), rng.integers(-3, 4), 0.5]))
+                      for _ in arguments]
+            reference = reference_at(compiled, monitor, dict(zip(arguments, values)))
+            try:
+                verdict = functions["verdict"](*values)
+                q = functions["robustness"](*values)
+            except (ValueError, ArithmeticError):
+                # the module raised: there is no exact value, or float64 may fail there
+                assert reference == "undefined" or reference[1].may_fail or not all(
+                    math.isfinite(v) for v in values), (monitor, values)
+                continue
+            assert reference != "undefined", (monitor, values, "computed an undefined value")
+            expected, interval = reference
+            assert expected is None or bool(verdict) == expected, (monitor, values)
+            assert interval.contains(float(q)), (monitor, values, q, interval)
+
+
+def check_one(text: str, filename: str, seed: int) -> None:
+    COUNTER["inputs"] += 1
+    try:
+        compiled = compile_text(text, filename)
+        source = module_source(compiled)
+    except MxError:
+        return  # a user error, with its position: what bad input must give
+    _header_is_data(source, filename)
+    namespace = plain_module(source, filename)
+    rng = np.random.default_rng(seed)
+    _check_values(namespace, compiled, rng)
+    COUNTER["compiled"] = COUNTER.get("compiled", 0) + 1
+    if seed % NUMBA_EVERY == 0 and compiled.monitors:  # the real thing, now and then
+        module = dlreward.compile_source(text, "fuzz_numba.mx")
+        for monitor, info in module.MONITORS.items():
+            values = [0.5] * len(info["arguments"])
+            try:
+                getattr(module, info["functions"]["robustness"])(*values)
+            except ValueError:
+                pass
+
+
+# No shrinking: a failure is reported as drawn (shrinking compiles the input again thousands
+# of times, minutes that CI does not have).
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
+                phases=[Phase.explicit, Phase.reuse, Phase.generate],
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.filter_too_much], database=None)
+
+
+@FUZZ
+@given(text=st.one_of(sources(), mutated()), filename=FILE_NAMES,
+       seed=st.integers(0, 2**31 - 1))
+def test_every_input_compiles_or_is_a_user_error(text, filename, seed):
+    check_one(text, filename, seed)
+
+
+def teardown_module(module):
+    report = os.environ.get("DLREWARD_FUZZ_REPORT")
+    if report:  # scripts/fuzz.sh adds the counts of its runs up
+        with open(report, "a", encoding="utf-8") as file:
+            file.write(f"{COUNTER['inputs']} {COUNTER.get('compiled', 0)}\n")
