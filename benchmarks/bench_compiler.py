@@ -15,7 +15,13 @@ measured side by side on the same machine:
   (g) import time of the already-cached generated module in a fresh process (numba imported
       before the clock starts, best of 3), and `dlreward.load` of it likewise;
   plus a reference: a hand-written numba loop over nested binary min/max (what the issue's
-  3 ns target was set against).
+  3 ns target was set against);
+  (h) the widest model (`models/robot_obstacle.mx`, 18 arguments): the scalar call, the
+      `_row` call (one float64 array) and the batch cost per atom per state, against slc's;
+  (i) compile time without JIT for synthetic monitors of 1,000 to 10,000 distinct atoms
+      (per atom: linear means constant);
+  (j) the first call of one function of a model never compiled before (empty dlreward and
+      numba caches, fresh process), and of a second function of the same tree.
 
 The table is printed and written to `benchmarks/results_compiler.md`.
 """
@@ -31,6 +37,7 @@ import pathlib  # noqa: E402
 import platform  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 import timeit  # noqa: E402
 
@@ -46,6 +53,7 @@ from dlreward.compiler import compile_file  # noqa: E402
 from dlreward.compiler.emit import module_source  # noqa: E402
 
 SLC = ROOT / "models" / "slc.mx"
+WIDE = ROOT / "models" / "robot_obstacle.mx"
 RESULTS = ROOT / "benchmarks" / "results_compiler.md"
 N = 1_000_000
 PYTHON_SUBSAMPLE = 100_000
@@ -59,7 +67,11 @@ TARGETS = {
     "scalar_speedup": 3.0,  # scalar vs plain Python
     "compile_s": 1.0,  # compile without JIT
     "import_s": 0.3,  # import of the cached module
+    "wide_ratio": 1.5,  # widest model's scalar (or _row) call / slc's scalar call
+    "atoms_10k_s": 10.0,  # a 10^4-atom monitor, compile without JIT
+    "first_call_s": 3.0,  # first call of one function of a new model
 }
+ATOM_COUNTS = (1_000, 2_000, 5_000, 10_000)
 
 
 # ----------------------------------------------------------------- states
@@ -149,8 +161,8 @@ def per_call_ns(statement: str, namespace: dict, number: int, repeat: int = 5) -
         / number * 1e9
 
 
-def fresh_process(script: str) -> dict:
-    env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT))
+def fresh_process(script: str, extra_env: dict = None) -> dict:
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT), **(extra_env or {}))
     result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
                             capture_output=True, text=True, timeout=120)
     if result.returncode != 0:
@@ -187,6 +199,32 @@ spec.loader.exec_module(module)
 module.slc_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0)
 imported = time.perf_counter() - start
 print(json.dumps({{"import": imported}}))
+"""
+
+FIRST_CALL_SCRIPT = """
+import json, os, tempfile, time
+import numpy, numba, dlreward   # imported before the clock starts
+start = time.perf_counter()
+module = dlreward.load({path!r})
+loaded = time.perf_counter()
+module.robot_robustness(*[1.0] * 18)
+first = time.perf_counter()
+module.robot_verdict(*[1.0] * 18)
+second = time.perf_counter()
+print(json.dumps({{"load": loaded - start, "first": first - loaded, "second": second - first}}))
+"""
+
+SYNTHETIC_SCRIPT = """
+import json, time
+from dlreward.compiler import compile_text
+from dlreward.compiler.emit import module_source
+atoms = [f"x{{i % 20}} - {{i + 1}}*x{{(7 * i + 3) % 20}} >= {{i % 11}}" for i in range({n})]
+groups = [" & ".join(atoms[k:k + 10]) for k in range(0, len(atoms), 10)]
+text = ("state " + ", ".join(f"x{{i}}" for i in range(20)) + ";\nmonitor m = "
+        + " | ".join(groups) + ";\n")
+start = time.perf_counter()
+module_source(compile_text(text, "synthetic.mx"))
+print(json.dumps({{"seconds": time.perf_counter() - start}}))
 """
 
 LOAD_SCRIPT = """
@@ -273,7 +311,16 @@ def main() -> int:
     figures["load_s"] = min(fresh_process(LOAD_SCRIPT.format(slc=str(SLC)))["load"]
                             for _ in range(3))
 
-    table = render(figures)
+    figures.update(wide_figures(module))
+    figures["synthetic"] = {n: fresh_process(SYNTHETIC_SCRIPT.format(n=n))["seconds"]
+                            for n in ATOM_COUNTS}
+    with tempfile.TemporaryDirectory() as empty:
+        runs = [fresh_process(FIRST_CALL_SCRIPT.format(path=str(WIDE)),
+                              {"DLREWARD_CACHE": f"{empty}/{k}", "NUMBA_CACHE_DIR":
+                               f"{empty}/numba{k}"}) for k in range(2)]
+    figures["first_call"] = min(runs, key=lambda r: r["first"])
+
+    table = render(figures) + "\n\n" + render_wide(figures)
     print(table)
     header = (f"# Compiler benchmark (`python benchmarks/bench_compiler.py`)\n\n"
               f"{platform.processor() or platform.machine()}, {cpu_name()}; Python "
@@ -352,6 +399,71 @@ def render(f: dict) -> str:
 
 
 HEADINGS = ("what (models/slc.mx, Q)", "time", "vs plain Python", "target")
+
+
+def wide_figures(slc_module) -> dict:
+    """(h): the widest shipped model beside slc, measured in the same run."""
+    wide = dlreward.load(WIDE)
+    compiled = {name: compile_file(path) for name, path in (("slc", SLC), ("wide", WIDE))}
+    atoms = {name: len(c.monitors[next(iter(c.monitors))].monitor.atoms)
+             for name, c in compiled.items()}
+    rng = np.random.default_rng(1)
+    count = len(wide.MONITORS["robot"]["arguments"])
+    wide_columns = [np.ascontiguousarray(rng.uniform(-10, 10, N)) for _ in range(count)]
+    row = [1.0] * count
+    namespace = {"f": wide.robot_robustness, "r": wide.robot_robustness_row,
+                 "row": np.array(row), "args": row}
+    wide.robot_robustness(*row)
+    wide.robot_robustness_row(np.array(row))
+    figures = {
+        "wide_arguments": count, "atoms": atoms,
+        "wide_scalar_ns": per_call_ns("f(*args)", namespace, 200_000),
+        "wide_row_ns": per_call_ns("r(row)", namespace, 200_000),
+    }
+    wide.robot_robustness_batch(*wide_columns)
+    figures["wide_batch_ns"] = best(lambda: wide.robot_robustness_batch(*wide_columns)) / N * 1e9
+    return figures
+
+
+def render_wide(f: dict) -> str:
+    def status(ok: bool) -> str:
+        return "PASS" if ok else "MISS"
+
+    slc_atoms, wide_atoms = f["atoms"]["slc"], f["atoms"]["wide"]
+    per_atom_slc = f["batch_ns"] / slc_atoms
+    per_atom_wide = f["wide_batch_ns"] / wide_atoms
+    best_wide = min(f["wide_scalar_ns"], f["wide_row_ns"])
+    rows = [
+        (f"(h) widest model `robot_robustness` scalar ({f['wide_arguments']} arguments)",
+         f"{f['wide_scalar_ns']:.0f} ns/call", f"{f['wide_scalar_ns'] / f['scalar_ns']:.2f}x",
+         ""),
+        ("(h) widest model `robot_robustness_row` (one float64 array)",
+         f"{f['wide_row_ns']:.0f} ns/call", f"{f['wide_row_ns'] / f['scalar_ns']:.2f}x",
+         f"best of the two <= {TARGETS['wide_ratio']}x slc scalar: "
+         + status(best_wide <= TARGETS["wide_ratio"] * f["scalar_ns"])),
+        ("(h) batch per atom per state: slc / widest",
+         f"{per_atom_slc:.3f} / {per_atom_wide:.3f} ns", f"{per_atom_wide / per_atom_slc:.2f}x",
+         "must not grow with size: " + status(per_atom_wide <= 1.2 * per_atom_slc)),
+    ]
+    for n, seconds in f["synthetic"].items():
+        rows.append((f"(i) compile without JIT, {n:,} atoms", f"{seconds:.2f} s",
+                     f"{seconds / n * 1e6:.0f} µs/atom",
+                     (f"< {TARGETS['atoms_10k_s']:.0f} s: "
+                      + status(seconds < TARGETS["atoms_10k_s"])) if n == 10_000 else ""))
+    first = f["first_call"]
+    rows += [
+        ("(j) new model: `dlreward.load` (compile, no JIT)", f"{first['load']:.2f} s", "", ""),
+        ("(j) new model: first call of `robot_robustness` (JIT)", f"{first['first']:.2f} s",
+         "", f"< {TARGETS['first_call_s']:.0f} s: "
+             + status(first["first"] < TARGETS["first_call_s"])),
+        ("(j) then `robot_verdict` (same tree)", f"{first['second']:.2f} s", "", ""),
+    ]
+    headings = ("what (wide and large monitors)", "time", "vs slc / per atom", "target")
+    widths = [max(len(r[i]) for r in rows + [headings]) for i in range(4)]
+    lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |",
+             "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+    lines += ["| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |" for r in rows]
+    return "\n".join(lines)
 
 if __name__ == "__main__":
     sys.exit(main())

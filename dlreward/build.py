@@ -87,9 +87,10 @@ def check_output_path(path: Path, role: str) -> None:
 
 
 def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
-                     parameters: Optional[dict] = None):
+                     parameters: Optional[dict] = None, summary: Optional[list] = None):
     """`dlreward compile`: every text is generated, and every path checked, before any file is
-    written; then all are written or none. Returns the `Compiled` model."""
+    written; then all are written or none. Returns the `Compiled` model; `summary` receives
+    the sign test's account of its solver states."""
     from .compiler.signtest import test_source
 
     check_output_path(output, "output")
@@ -100,7 +101,7 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
     compiled = compile_file(source, parameters)
     outputs = {Path(output): module_source(compiled)}
     if test is not None:
-        outputs[Path(test)] = test_source(compiled, output, test)
+        outputs[Path(test)] = test_source(compiled, output, test, summary)
     try:
         write_all(outputs)
     except OSError as error:

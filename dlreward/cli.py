@@ -45,10 +45,13 @@ def _assignments(pairs) -> dict:
 def cmd_compile(args) -> int:
     from .build import compile_to_files
 
+    summary: list = []
     compiled = compile_to_files(Path(args.file), Path(args.output),
                                 Path(args.test) if args.test else None,
-                                _assignments(args.param))
+                                _assignments(args.param), summary)
     _warn_about(compiled, args.file)
+    for line in summary:
+        print(line)
     for obligation in compiled.obligations.values():
         print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
     print(f"wrote {args.output}" + (f" and {args.test}" if args.test else ""))

@@ -224,7 +224,7 @@ _distance_preference_entry = _lazy("_distance_preference_entry", _distance_prefe
 
 @_njit(**_INLINE)
 def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    """Verdict, value, deciding atom and finiteness checksum of acc."""
+    """Verdict, value and finiteness checksum of acc."""
     _t0 = tpost
     _t1 = xfpost - xf
     _t2 = xlpost - xl
@@ -245,6 +245,30 @@ def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv
     _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 > 0.0 and _t4 >= 0.0 and _t5 >= 0.0 and (_t6 == 0.0 or (_t4 == 0.0 and _t8 == 0.0) or (_t6 >= 0.0 and _t10 >= 0.0 and _t11 > 0.0 and _t12 >= 0.0)) and (not _t13 > 0.0 or _t8 != 0.0)
     _q = _r3
+    return _verdict, _q, _c
+
+
+@_njit(**_INLINE)
+def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
+    """The atom that decides Q of acc, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    _t0 = tpost
+    _t1 = xfpost - xf
+    _t2 = xlpost - xl
+    _t3 = xl - xf
+    _t4 = vf
+    _t5 = vl
+    _t8 = apost
+    _t6 = _t8 - (-B)
+    _t10 = A - _t8
+    _u0 = 2.0 * B
+    _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
+    _t12 = vmax - (_t4 + _t8 * ep)
+    _u1 = _t4 - _t5
+    _t13 = _abs(_u1) - dv
+    _u2 = -_t8
+    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
+    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13)
     _v0, _a0 = _t6, 6
     if -_t6 < _v0:
         _v0, _a0 = -_t6, 6
@@ -293,7 +317,7 @@ def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv
     if -_t0 < _v12:
         _v12, _a12 = -_t0, 0
     _v13, _a13 = (_v11, _a11) if _t0 == 0.0 else (_v12, _a12)
-    return _verdict, _q, _a13, _c
+    return _a13, _c
 
 
 @_njit(**_OPTIONS)
@@ -363,7 +387,7 @@ def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
 
 @_njit(**_INLINE)
 def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    """Verdict, value, deciding atom and finiteness checksum of margin."""
+    """Verdict, value and finiteness checksum of margin."""
     _t0 = tpost
     _t1 = xfpost - xf
     _t2 = xlpost - xl
@@ -385,55 +409,7 @@ def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_dista
     _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13) + (_s0 - _s0)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 > 0.0 and _t4 >= 0.0 and _t5 >= 0.0 and (_t6 == 0.0 or (_t4 == 0.0 and _t8 == 0.0) or (_t6 >= 0.0 and _t10 >= 0.0 and _t11 > 0.0 and _t12 >= 0.0)) and (not _t13 > 0.0 or _t8 != 0.0)
     _q = _r3
-    _v0, _a0 = _t6, 6
-    if -_t6 < _v0:
-        _v0, _a0 = -_t6, 6
-    _v1, _a1 = _t8, 8
-    if _u2 < _v1:
-        _v1, _a1 = _u2, 8
-    _v2, _a2 = _t4, 7
-    if -_t4 < _v2:
-        _v2, _a2 = -_t4, 7
-    _v3, _a3 = (_v1, _a1) if _t4 == 0.0 else (_v2, _a2)
-    _v4, _a4 = _t6, 9
-    if _t10 < _v4:
-        _v4, _a4 = _t10, 10
-    if _s0 < _v4:
-        _v4, _a4 = _s0, 11
-    if _t12 < _v4:
-        _v4, _a4 = _t12, 12
-    _v5, _a5 = _v0, _a0
-    if _v3 > _v5:
-        _v5, _a5 = _v3, _a3
-    if _v4 > _v5:
-        _v5, _a5 = _v4, _a4
-    _v6, _a6 = -_t13, 13
-    if _t8 > _v6:
-        _v6, _a6 = _t8, 14
-    if _u2 > _v6:
-        _v6, _a6 = _u2, 14
-    _v7, _a7 = _t3, 3
-    if _t4 < _v7:
-        _v7, _a7 = _t4, 4
-    if _t5 < _v7:
-        _v7, _a7 = _t5, 5
-    if _v5 < _v7:
-        _v7, _a7 = _v5, _a5
-    if _v6 < _v7:
-        _v7, _a7 = _v6, _a6
-    _v8, _a8 = _t2, 2
-    if -_t2 < _v8:
-        _v8, _a8 = -_t2, 2
-    _v9, _a9 = (_v7, _a7) if _t2 == 0.0 else (_v8, _a8)
-    _v10, _a10 = _t1, 1
-    if -_t1 < _v10:
-        _v10, _a10 = -_t1, 1
-    _v11, _a11 = (_v9, _a9) if _t1 == 0.0 else (_v10, _a10)
-    _v12, _a12 = _t0, 0
-    if -_t0 < _v12:
-        _v12, _a12 = -_t0, 0
-    _v13, _a13 = (_v11, _a11) if _t0 == 0.0 else (_v12, _a12)
-    return _verdict, _q, _a13, _c
+    return _verdict, _q, _c
 
 
 @_njit(**_OPTIONS)
@@ -506,7 +482,7 @@ def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distan
 
 @_njit(**_OPTIONS)
 def _acc_verdict_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _verdict
     if _c != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -554,7 +530,7 @@ def _acc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, 
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -575,7 +551,7 @@ def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=
 
 @_njit(**_OPTIONS)
 def _acc_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _q
     if _c != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -623,7 +599,7 @@ def _acc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vma
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -645,7 +621,7 @@ def acc_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0,
 
 @_njit(**_OPTIONS)
 def _acc_deciding_atom_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _atom, _c = _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _atom
     if _c != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -693,7 +669,7 @@ def _acc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, 
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _atom, _c = _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -714,7 +690,7 @@ def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2
 
 @_njit(**_OPTIONS)
 def _acc_defined_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _c == 0.0
     return _result
 
@@ -759,7 +735,7 @@ def _acc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, 
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
@@ -778,7 +754,7 @@ def acc_defined_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=
 
 @_njit(**_OPTIONS)
 def _margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -826,7 +802,7 @@ def _margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -848,7 +824,7 @@ def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_dist
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -896,7 +872,7 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vma
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -918,7 +894,7 @@ def LCR_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0,
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -966,7 +942,7 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, 
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -988,7 +964,7 @@ def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2
 
 @_njit(**_OPTIONS)
 def _LCR_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -1039,7 +1015,7 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, ep, vmax, dv,
         apost = _x6[_i]
         tpost = _x7[_i]
         goal_reward = _x8[_i]
-        _verdict, _q, _atom, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1061,7 +1037,7 @@ def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.
 
 @_njit(**_OPTIONS)
 def _LCR_margin_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1109,7 +1085,7 @@ def _LCR_margin_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, prefer
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1131,7 +1107,7 @@ def LCR_margin_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *,
 
 @_njit(**_OPTIONS)
 def _LCR_margin_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1179,7 +1155,7 @@ def _LCR_margin_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, pre
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1201,7 +1177,7 @@ def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost,
 
 @_njit(**_OPTIONS)
 def _LCR_margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1252,7 +1228,7 @@ def _LCR_margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, preferred_di
         apost = _x6[_i]
         tpost = _x7[_i]
         goal_reward = _x8[_i]
-        _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1274,7 +1250,7 @@ def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, 
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1322,7 +1298,7 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_dis
         xlpost = _x5[_i]
         apost = _x6[_i]
         tpost = _x7[_i]
-        _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1344,7 +1320,7 @@ def PBRS_potential_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, prefer
 
 @_njit(**_OPTIONS)
 def _PBRS_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1398,7 +1374,7 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, preferred_dis
         tpost = _x7[_i]
         reward = _x8[_i]
         previous_potential = _x9[_i]
-        _verdict, _q, _atom, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = reward + 1.0 * _q - previous_potential
         _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
     for _i in _range(_out.shape[0]):

@@ -135,7 +135,7 @@ def _raise_for_row(function, core, columns, parameters, row):
 
 @_njit(**_INLINE)
 def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    """Verdict, value, deciding atom and finiteness checksum of etcs."""
+    """Verdict, value and finiteness checksum of etcs."""
     _t0 = zpost - z
     _t1 = vpost - v
     _t2 = tpost
@@ -178,6 +178,52 @@ def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     _c = _c + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15) + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _b4 and ((_t25 == 0.0 and (_t23 >= 0.0 or _t17 == 0.0)) or (_t27 == 0.0 and _t26 > 0.0 and _t25 >= 0.0 and _t29 >= 0.0 and (_t30 >= 0.0 or _t31 >= 0.0)))
     _q = _r13
+    return _verdict, _q, _c
+
+
+@_njit(**_INLINE)
+def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
+    """The atom that decides Q of etcs, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    _t0 = zpost - z
+    _t1 = vpost - v
+    _t2 = tpost
+    _t3 = mpost - m
+    _t12 = dpost
+    _t4 = _t12 - d
+    _t5 = vdespost - vdes
+    _t27 = empost
+    _t6 = _t27 - em
+    _t7 = mopost - mo
+    _t8 = dopost - do
+    _t10 = mopost - m
+    _t11 = dopost - d
+    _u0 = 2.0 * b
+    _u1 = _t12 ** 2
+    _t13 = _u0 * _t3 - (d ** 2 - _u1)
+    _t15 = vdespost_0
+    _t16 = vdespost - _min(_t15, vmax)
+    _t17 = _t27 - 1.0
+    _u2 = (v ** 2 - _u1) / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * v)
+    _u3 = mpost - z
+    _t23 = _u2 - _u3
+    _t25 = apost - (-b)
+    _t26 = _u3 - _u2
+    _t29 = A - apost
+    _t30 = vdespost - v
+    _t31 = -apost
+    _b4 = (_t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0) or (_t6 == 0.0 and _t10 == 0.0 and _t11 == 0.0 and _t16 == 0.0 and _t12 >= 0.0 and _t13 >= 0.0 and _t3 >= 0.0 and _t15 >= 0.0) or (_t17 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t7 == 0.0 and _t8 == 0.0)
+    _u5 = -_t8
+    _u6 = -_t7
+    _u7 = -_t6
+    _u8 = -_t5
+    _u9 = -_t4
+    _u10 = -_t3
+    _u11 = -_t17
+    _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
+    _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _c = (z - z) + (v - v) + (m - m) + (d - d) + (vdes - vdes) + (em - em) + (mo - mo) + (do - do) + (zpost - zpost) + (vpost - vpost) + (mpost - mpost) + (dpost - dpost) + (vdespost - vdespost) + (empost - empost) + (mopost - mopost) + (dopost - dopost)
+    _c = _c + (apost - apost) + (tpost - tpost) + (vdespost_0 - vdespost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11)
+    _c = _c + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15) + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _v0, _a0 = _t8, 8
     if _u5 < _v0:
         _v0, _a0 = _u5, 8
@@ -294,7 +340,7 @@ def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     if -_t0 < _v46:
         _v46, _a46 = -_t0, 0
     _v47, _a47 = (_v45, _a45) if _t0 == 0.0 else (_v46, _a46)
-    return _verdict, _q, _a47, _c
+    return _a47, _c
 
 
 @_njit(**_OPTIONS)
@@ -427,7 +473,7 @@ def _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespo
 
 @_njit(**_OPTIONS)
 def _etcs_verdict_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _verdict
     if _c != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -486,7 +532,7 @@ def _etcs_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
         apost = _x16[_i]
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -507,7 +553,7 @@ def etcs_verdict_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost,
 
 @_njit(**_OPTIONS)
 def _etcs_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _q
     if _c != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -566,7 +612,7 @@ def _etcs_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x
         apost = _x16[_i]
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -588,7 +634,7 @@ def etcs_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpo
 
 @_njit(**_OPTIONS)
 def _etcs_deciding_atom_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _atom, _c = _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _atom
     if _c != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -647,7 +693,7 @@ def _etcs_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9,
         apost = _x16[_i]
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _atom, _c = _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -668,7 +714,7 @@ def etcs_deciding_atom_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, 
 
 @_njit(**_OPTIONS)
 def _etcs_defined_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _c == 0.0
     return _result
 
@@ -724,7 +770,7 @@ def _etcs_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
         apost = _x16[_i]
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
@@ -743,7 +789,7 @@ def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost,
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -802,7 +848,7 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         apost = _x16[_i]
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -824,7 +870,7 @@ def LCR_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpos
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -883,7 +929,7 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
         apost = _x16[_i]
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -905,7 +951,7 @@ def LCR_safety_reward_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, d
 
 @_njit(**_OPTIONS)
 def _LCR_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -967,7 +1013,7 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
         goal_reward = _x19[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -989,7 +1035,7 @@ def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -1048,7 +1094,7 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         apost = _x16[_i]
         tpost = _x17[_i]
         vdespost_0 = _x18[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1070,7 +1116,7 @@ def PBRS_potential_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpos
 
 @_njit(**_OPTIONS)
 def _PBRS_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, A, b, ep, vmax):
-    _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -1135,7 +1181,7 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
         vdespost_0 = _x18[_i]
         reward = _x19[_i]
         previous_potential = _x20[_i]
-        _verdict, _q, _atom, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
         _result = reward + 1.0 * _q - previous_potential
         _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
     for _i in _range(_out.shape[0]):

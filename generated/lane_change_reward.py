@@ -134,7 +134,7 @@ def _raise_for_row(function, core, columns, parameters, row):
 
 @_njit(**_INLINE)
 def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    """Verdict, value, deciding atom and finiteness checksum of change."""
+    """Verdict, value and finiteness checksum of change."""
     _t0 = xfpost - xf
     _t7 = vf
     _t1 = vfpost - _t7
@@ -170,6 +170,45 @@ def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
     _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _verdict = _b8
     _q = _r12 if _t0 == 0.0 else _min(_t0, -_t0)
+    return _verdict, _q, _c
+
+
+@_njit(**_INLINE)
+def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
+    """The atom that decides Q of change, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    _t0 = xfpost - xf
+    _t7 = vf
+    _t1 = vfpost - _t7
+    _t2 = xlpost - xl
+    _t8 = vl
+    _t3 = vlpost - _t8
+    _t4 = xtpost - xt
+    _t9 = vt
+    _t5 = vtpost - _t9
+    _t6 = tpost
+    _t10 = lanepost - lane
+    _u0 = -B
+    _t11 = afpost - _u0
+    _u1 = _min(adpost_0, A)
+    _t13 = afpost - _max(_u0, _u1)
+    _u2 = 2.0 * B
+    _u3 = _t7 ** 2 / _u2
+    _u4 = A / B + 1.0
+    _u5 = A / 2.0 * ep ** 2
+    _u6 = _u4 * (_u5 + ep * _t7)
+    _t14 = xl - xf - (_u3 - _t8 ** 2 / _u2 + _u6)
+    _t15 = lanepost - (1.0 - lane)
+    _u7 = _t9 ** 2 / _u2
+    _t17 = xt - xf - (_u3 - _u7 + _u6)
+    _t18 = xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9))
+    _b8 = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 >= 0.0 and _t8 >= 0.0 and _t9 >= 0.0 and ((_t10 == 0.0 and _t11 == 0.0) or (_t10 == 0.0 and _t13 == 0.0 and _t14 > 0.0) or (_t15 == 0.0 and _t13 == 0.0 and (_t17 > 0.0 or _t18 > 0.0) and _t14 > 0.0))
+    _u9 = -_t10
+    _u10 = -_t13
+    _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
+    _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
+    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xt - xt) + (vt - vt) + (lane - lane) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (vlpost - vlpost) + (xtpost - xtpost) + (vtpost - vtpost) + (lanepost - lanepost) + (afpost - afpost) + (tpost - tpost)
+    _c = _c + (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
+    _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _v0, _a0 = _t11, 11
     if -_t11 < _v0:
         _v0, _a0 = -_t11, 11
@@ -239,7 +278,7 @@ def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
     if -_t0 < _v27:
         _v27, _a27 = -_t0, 0
     _v28, _a28 = (_v26, _a26) if _t0 == 0.0 else (_v27, _a27)
-    return _verdict, _q, _a28, _c
+    return _a28, _c
 
 
 @_njit(**_OPTIONS)
@@ -353,7 +392,7 @@ def _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, 
 
 @_njit(**_OPTIONS)
 def _change_verdict_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _verdict
     if _c != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -410,7 +449,7 @@ def _change_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         afpost = _x14[_i]
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -431,7 +470,7 @@ def change_verdict_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _change_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _q
     if _c != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -488,7 +527,7 @@ def _change_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
         afpost = _x14[_i]
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -510,7 +549,7 @@ def change_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost
 
 @_njit(**_OPTIONS)
 def _change_deciding_atom_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _atom, _c = _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _atom
     if _c != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -567,7 +606,7 @@ def _change_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x
         afpost = _x14[_i]
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _atom, _c = _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -588,7 +627,7 @@ def change_deciding_atom_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlp
 
 @_njit(**_OPTIONS)
 def _change_defined_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _c == 0.0
     return _result
 
@@ -642,7 +681,7 @@ def _change_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         afpost = _x14[_i]
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
@@ -661,7 +700,7 @@ def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -718,7 +757,7 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         afpost = _x14[_i]
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -740,7 +779,7 @@ def LCR_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -797,7 +836,7 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
         afpost = _x14[_i]
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -819,7 +858,7 @@ def LCR_safety_reward_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost
 
 @_njit(**_OPTIONS)
 def _LCR_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -879,7 +918,7 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
         goal_reward = _x17[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -901,7 +940,7 @@ def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpo
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -958,7 +997,7 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         afpost = _x14[_i]
         tpost = _x15[_i]
         adpost_0 = _x16[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -980,7 +1019,7 @@ def PBRS_potential_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _PBRS_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, A, B, ep):
-    _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -1043,7 +1082,7 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
         adpost_0 = _x16[_i]
         reward = _x17[_i]
         previous_potential = _x18[_i]
-        _verdict, _q, _atom, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = reward + 1.0 * _q - previous_potential
         _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
     for _i in _range(_out.shape[0]):

@@ -135,7 +135,7 @@ def _raise_for_row(function, core, columns, parameters, row):
 
 @_njit(**_INLINE)
 def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    """Verdict, value, deciding atom and finiteness checksum of robot."""
+    """Verdict, value and finiteness checksum of robot."""
     _t0 = xpost - x
     _t1 = ypost - y
     _t2 = dxpost - dx
@@ -177,6 +177,51 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_u1 - _u1) + (_t34 - _t34) + (_u3 - _u3) + (_t35 - _t35)
     _verdict = _b4
     _q = _r17
+    return _verdict, _q, _c
+
+
+@_njit(**_INLINE)
+def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
+    """The atom that decides Q of robot, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    _t0 = xpost - x
+    _t1 = ypost - y
+    _t2 = dxpost - dx
+    _t3 = dypost - dy
+    _t18 = v
+    _t4 = vpost - _t18
+    _t5 = xopost - xo
+    _t6 = yopost - yo
+    _t7 = tpost
+    _t19 = apost
+    _t8 = _t19 - (-b)
+    _t9 = wpost
+    _t30 = A - _t19
+    _t31 = kpost_0 - (-kmax)
+    _t32 = kmax - kpost_0
+    _t33 = _t9 - kpost_0 * _t18
+    _u0 = x - xo
+    _u1 = 2.0 * b
+    _u2 = _t18 ** 2 / _u1 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
+    _t34 = _abs(_u0) - _u2
+    _u3 = y - yo
+    _t35 = _abs(_u3) - _u2
+    _b4 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
+    _u5 = -_t9
+    _u6 = -_t7
+    _u7 = -_t6
+    _u8 = -_t5
+    _u9 = -_t4
+    _u10 = -_t3
+    _u11 = -_t2
+    _r12 = ((((((_min(_t9, _u5) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t2 == 0.0 else _min(_t2, _u11)
+    _u13 = -_t1
+    _u14 = -_t0
+    _r15 = ((((((_min(_t9, _u5) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
+    _r16 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
+    _r17 = _max((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14))
+    _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
+    _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
+    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_u1 - _u1) + (_t34 - _t34) + (_u3 - _u3) + (_t35 - _t35)
     _v0, _a0 = _t9, 9
     if _u5 < _v0:
         _v0, _a0 = _u5, 9
@@ -312,7 +357,7 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
         _v60, _a60 = _v39, _a39
     if _v59 > _v60:
         _v60, _a60 = _v59, _a59
-    return _verdict, _q, _a60, _c
+    return _a60, _c
 
 
 @_njit(**_OPTIONS)
@@ -436,7 +481,7 @@ def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
 
 @_njit(**_OPTIONS)
 def _robot_verdict_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _verdict
     if _c != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -494,7 +539,7 @@ def _robot_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10
         apost = _x15[_i]
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -515,7 +560,7 @@ def robot_verdict_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, v
 
 @_njit(**_OPTIONS)
 def _robot_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _q
     if _c != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -573,7 +618,7 @@ def _robot_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _
         apost = _x15[_i]
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -595,7 +640,7 @@ def robot_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost
 
 @_njit(**_OPTIONS)
 def _robot_deciding_atom_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _atom, _c = _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _atom
     if _c != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -653,7 +698,7 @@ def _robot_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9
         apost = _x15[_i]
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _atom, _c = _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -674,7 +719,7 @@ def robot_deciding_atom_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dyp
 
 @_njit(**_OPTIONS)
 def _robot_defined_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _c == 0.0
     return _result
 
@@ -729,7 +774,7 @@ def _robot_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10
         apost = _x15[_i]
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
@@ -748,7 +793,7 @@ def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, v
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -806,7 +851,7 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         apost = _x15[_i]
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -828,7 +873,7 @@ def LCR_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, 
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -886,7 +931,7 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
         apost = _x15[_i]
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -908,7 +953,7 @@ def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypos
 
 @_njit(**_OPTIONS)
 def _LCR_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -969,7 +1014,7 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
         goal_reward = _x18[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -991,7 +1036,7 @@ def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpos
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -1049,7 +1094,7 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         apost = _x15[_i]
         tpost = _x16[_i]
         kpost_0 = _x17[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1071,7 +1116,7 @@ def PBRS_potential_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, 
 
 @_njit(**_OPTIONS)
 def _PBRS_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, A, b, ep, kmax):
-    _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -1135,7 +1180,7 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
         kpost_0 = _x17[_i]
         reward = _x18[_i]
         previous_potential = _x19[_i]
-        _verdict, _q, _atom, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = reward + 1.0 * _q - previous_potential
         _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
     for _i in _range(_out.shape[0]):

@@ -200,7 +200,7 @@ _C2_entry = _lazy("_C2_entry", _C2_jit, "float64(float64)")
 
 @_njit(**_INLINE)
 def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
-    """Verdict, value, deciding atom and finiteness checksum of slc."""
+    """Verdict, value and finiteness checksum of slc."""
     _t0 = v
     _t5 = vdes
     _t1 = _t5 - _t0
@@ -216,6 +216,25 @@ def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
     _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     _verdict = (_t0 >= 0.0 and _t1 >= 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 > 0.0) or (_t5 >= 0.0 and _t6 >= 0.0 and _t2 >= 0.0 and _t8 >= 0.0 and _t4 > 0.0) or (_t2 == 0.0 and _t0 >= 0.0 and _t12 >= 0.0)
     _q = _max(_min(_t0, _t1, _t2, _t3, _t4), _min(_t5, _t6, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
+    return _verdict, _q, _c
+
+
+@_njit(**_INLINE)
+def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
+    """The atom that decides Q of slc, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    _t0 = v
+    _t5 = vdes
+    _t1 = _t5 - _t0
+    _t2 = apost - (-B)
+    _t3 = A - apost
+    _u0 = e - p
+    _u1 = 2.0 * B
+    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
+    _t4 = _u0 - _u2
+    _t6 = _t0 - _t5
+    _t8 = -apost
+    _t12 = _u2 - _u0
+    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     _v0, _a0 = _t0, 0
     if _t1 < _v0:
         _v0, _a0 = _t1, 1
@@ -246,7 +265,7 @@ def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
         _v5, _a5 = _v1, _a1
     if _v4 > _v5:
         _v5, _a5 = _v4, _a4
-    return _verdict, _q, _a5, _c
+    return _a5, _c
 
 
 @_njit(**_OPTIONS)
@@ -300,7 +319,7 @@ def _slc_check(p, v, vdes, d, e, apost, A, B, eps):
 
 @_njit(**_INLINE)
 def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
-    """Verdict, value, deciding atom and finiteness checksum of speed_emphasis."""
+    """Verdict, value and finiteness checksum of speed_emphasis."""
     _t0 = v
     _t5 = vdes
     _t1 = _t5 - _t0
@@ -319,37 +338,7 @@ def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
     _c = _c + (_s0 - _s0) + (_s1 - _s1)
     _verdict = (_t0 >= 0.0 and _t1 >= 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 > 0.0) or (_t5 >= 0.0 and _t6 >= 0.0 and _t2 >= 0.0 and _t8 >= 0.0 and _t4 > 0.0) or (_t2 == 0.0 and _t0 >= 0.0 and _t12 >= 0.0)
     _q = _max(_min(_t0, _s0, _t2, _t3, _t4), _min(_t5, _s1, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
-    _v0, _a0 = _t0, 0
-    if _s0 < _v0:
-        _v0, _a0 = _s0, 1
-    if _t2 < _v0:
-        _v0, _a0 = _t2, 2
-    if _t3 < _v0:
-        _v0, _a0 = _t3, 3
-    if _t4 < _v0:
-        _v0, _a0 = _t4, 4
-    _v1, _a1 = _t5, 5
-    if _s1 < _v1:
-        _v1, _a1 = _s1, 6
-    if _t2 < _v1:
-        _v1, _a1 = _t2, 7
-    if _t8 < _v1:
-        _v1, _a1 = _t8, 8
-    if _t4 < _v1:
-        _v1, _a1 = _t4, 9
-    _v2, _a2 = _t0, 10
-    if _t12 < _v2:
-        _v2, _a2 = _t12, 12
-    _v3, _a3 = _t2, 11
-    if -_t2 < _v3:
-        _v3, _a3 = -_t2, 11
-    _v4, _a4 = (_v2, _a2) if _t2 == 0.0 else (_v3, _a3)
-    _v5, _a5 = _v0, _a0
-    if _v1 > _v5:
-        _v5, _a5 = _v1, _a1
-    if _v4 > _v5:
-        _v5, _a5 = _v4, _a4
-    return _verdict, _q, _a5, _c
+    return _verdict, _q, _c
 
 
 @_njit(**_OPTIONS)
@@ -409,7 +398,7 @@ def _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps):
 
 @_njit(**_OPTIONS)
 def _slc_verdict_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = _verdict
     if _c != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -455,7 +444,7 @@ def _slc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -476,7 +465,7 @@ def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _slc_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -522,7 +511,7 @@ def _slc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -544,7 +533,7 @@ def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _slc_deciding_atom_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _atom, _c = _slc_deciding(p, v, vdes, d, e, apost, A, B, eps)
     _result = _atom
     if _c != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -590,7 +579,7 @@ def _slc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _atom, _c = _slc_deciding(p, v, vdes, d, e, apost, A, B, eps)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -611,7 +600,7 @@ def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _slc_defined_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = _c == 0.0
     return _result
 
@@ -654,7 +643,7 @@ def _slc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
@@ -673,7 +662,7 @@ def slc_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _speed_emphasis_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -719,7 +708,7 @@ def _speed_emphasis_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -741,7 +730,7 @@ def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -787,7 +776,7 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -809,7 +798,7 @@ def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -855,7 +844,7 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -877,7 +866,7 @@ def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _LCR_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -926,7 +915,7 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
         e = _x4[_i]
         apost = _x5[_i]
         goal_reward = _x6[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -948,7 +937,7 @@ def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _LCRS_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -994,7 +983,7 @@ def _LCRS_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1016,7 +1005,7 @@ def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _LCRS_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1062,7 +1051,7 @@ def _LCRS_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1084,7 +1073,7 @@ def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _LCRS_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
-    _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1133,7 +1122,7 @@ def _LCRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
         e = _x4[_i]
         apost = _x5[_i]
         goal_reward = _x6[_i]
-        _verdict, _q, _atom, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1155,7 +1144,7 @@ def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1201,7 +1190,7 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         d = _x3[_i]
         e = _x4[_i]
         apost = _x5[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1223,7 +1212,7 @@ def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 @_njit(**_OPTIONS)
 def _PBRS_core(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps):
-    _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1275,7 +1264,7 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, eps, _out):
         apost = _x5[_i]
         reward = _x6[_i]
         previous_potential = _x7[_i]
-        _verdict, _q, _atom, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = reward + 1.0 * _q - previous_potential
         _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
     for _i in _range(_out.shape[0]):

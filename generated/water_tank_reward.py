@@ -223,7 +223,7 @@ _distance_preference_entry = _lazy("_distance_preference_entry", _distance_prefe
 
 @_njit(**_INLINE)
 def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    """Verdict, value, deciding atom and finiteness checksum of ctrl."""
+    """Verdict, value and finiteness checksum of ctrl."""
     _t2 = x
     _t0 = xpost - _t2
     _t1 = tpost
@@ -237,6 +237,23 @@ def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0 and (_t5 == 0.0 or (_t6 >= 0.0 and _t7 >= 0.0)) and (not _t8 != 0.0 or _t9 >= 0.0)
     _q = (_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    return _verdict, _q, _c
+
+
+@_njit(**_INLINE)
+def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
+    """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    _t2 = x
+    _t0 = xpost - _t2
+    _t1 = tpost
+    _t3 = m - _t2
+    _t5 = fpost
+    _t4 = fmax - _abs(_t5)
+    _t6 = _t5 - (-(_t2 / ep))
+    _t7 = _t3 / ep - _t5
+    _t8 = _t5 - f
+    _t9 = t - dwell
+    _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _v0, _a0 = _t5, 5
     if -_t5 < _v0:
         _v0, _a0 = -_t5, 5
@@ -269,7 +286,7 @@ def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     if -_t0 < _v8:
         _v8, _a8 = -_t0, 0
     _v9, _a9 = (_v7, _a7) if _t0 == 0.0 else (_v8, _a8)
-    return _verdict, _q, _a9, _c
+    return _a9, _c
 
 
 @_njit(**_OPTIONS)
@@ -321,7 +338,7 @@ def _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 
 @_njit(**_INLINE)
 def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    """Verdict, value, deciding atom and finiteness checksum of cubed."""
+    """Verdict, value and finiteness checksum of cubed."""
     _t2 = x
     _t0 = xpost - _t2
     _t1 = tpost
@@ -337,39 +354,7 @@ def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _c = _c + (_s0 - _s0)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0 and (_t5 == 0.0 or (_t6 >= 0.0 and _t7 >= 0.0)) and (not _t8 != 0.0 or _t9 >= 0.0)
     _q = _s0
-    _v0, _a0 = _t5, 5
-    if -_t5 < _v0:
-        _v0, _a0 = -_t5, 5
-    _v1, _a1 = _t6, 6
-    if _t7 < _v1:
-        _v1, _a1 = _t7, 7
-    _v2, _a2 = _v0, _a0
-    if _v1 > _v2:
-        _v2, _a2 = _v1, _a1
-    _v3, _a3 = _t8, 8
-    if -_t8 < _v3:
-        _v3, _a3 = -_t8, 8
-    _v4, _a4 = _v3, _a3
-    if _t9 > _v4:
-        _v4, _a4 = _t9, 9
-    _v5, _a5 = _t2, 2
-    if _t3 < _v5:
-        _v5, _a5 = _t3, 3
-    if _t4 < _v5:
-        _v5, _a5 = _t4, 4
-    if _v2 < _v5:
-        _v5, _a5 = _v2, _a2
-    if _v4 < _v5:
-        _v5, _a5 = _v4, _a4
-    _v6, _a6 = _t1, 1
-    if -_t1 < _v6:
-        _v6, _a6 = -_t1, 1
-    _v7, _a7 = (_v5, _a5) if _t1 == 0.0 else (_v6, _a6)
-    _v8, _a8 = _t0, 0
-    if -_t0 < _v8:
-        _v8, _a8 = -_t0, 0
-    _v9, _a9 = (_v7, _a7) if _t0 == 0.0 else (_v8, _a8)
-    return _verdict, _q, _a9, _c
+    return _verdict, _q, _c
 
 
 @_njit(**_OPTIONS)
@@ -424,7 +409,7 @@ def _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 
 @_njit(**_INLINE)
 def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    """Verdict, value, deciding atom and finiteness checksum of level."""
+    """Verdict, value and finiteness checksum of level."""
     _t2 = x
     _t0 = xpost - _t2
     _t1 = tpost
@@ -443,39 +428,7 @@ def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _c = _c + (_s0 - _s0) + (_s1 - _s1) + (_s2 - _s2) + (_s3 - _s3)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0 and (_t5 == 0.0 or (_t6 >= 0.0 and _t7 >= 0.0)) and (not _t8 != 0.0 or _t9 >= 0.0)
     _q = (_min(_s0, _s1, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_s2, _s3)
-    _v0, _a0 = _t5, 5
-    if -_t5 < _v0:
-        _v0, _a0 = -_t5, 5
-    _v1, _a1 = _t6, 6
-    if _t7 < _v1:
-        _v1, _a1 = _t7, 7
-    _v2, _a2 = _v0, _a0
-    if _v1 > _v2:
-        _v2, _a2 = _v1, _a1
-    _v3, _a3 = _t8, 8
-    if -_t8 < _v3:
-        _v3, _a3 = -_t8, 8
-    _v4, _a4 = _v3, _a3
-    if _t9 > _v4:
-        _v4, _a4 = _t9, 9
-    _v5, _a5 = _s0, 2
-    if _s1 < _v5:
-        _v5, _a5 = _s1, 3
-    if _t4 < _v5:
-        _v5, _a5 = _t4, 4
-    if _v2 < _v5:
-        _v5, _a5 = _v2, _a2
-    if _v4 < _v5:
-        _v5, _a5 = _v4, _a4
-    _v6, _a6 = _t1, 1
-    if -_t1 < _v6:
-        _v6, _a6 = -_t1, 1
-    _v7, _a7 = (_v5, _a5) if _t1 == 0.0 else (_v6, _a6)
-    _v8, _a8 = _s2, 0
-    if _s3 < _v8:
-        _v8, _a8 = _s3, 0
-    _v9, _a9 = (_v7, _a7) if _t0 == 0.0 else (_v8, _a8)
-    return _verdict, _q, _a9, _c
+    return _verdict, _q, _c
 
 
 @_njit(**_OPTIONS)
@@ -539,7 +492,7 @@ def _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _verdict
     if _c != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -585,7 +538,7 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out)
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -606,7 +559,7 @@ def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -652,7 +605,7 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _o
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -674,7 +627,7 @@ def ctrl_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _atom, _c = _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _atom
     if _c != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -720,7 +673,7 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell,
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _atom, _c = _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -741,7 +694,7 @@ def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fm
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _c == 0.0
     return _result
 
@@ -784,7 +737,7 @@ def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out)
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
@@ -803,7 +756,7 @@ def ctrl_defined_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0
 
 @_njit(**_OPTIONS)
 def _cubed_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -849,7 +802,7 @@ def _cubed_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -871,7 +824,7 @@ def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
 
 @_njit(**_OPTIONS)
 def _level_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -917,7 +870,7 @@ def _level_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -939,7 +892,7 @@ def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -985,7 +938,7 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _ou
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1007,7 +960,7 @@ def LCR_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1053,7 +1006,7 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, 
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1075,7 +1028,7 @@ def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fma
 
 @_njit(**_OPTIONS)
 def _LCR_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1124,7 +1077,7 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
         fpost = _x4[_i]
         tpost = _x5[_i]
         goal_reward = _x6[_i]
-        _verdict, _q, _atom, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1146,7 +1099,7 @@ def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax
 
 @_njit(**_OPTIONS)
 def _LCR_strong_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1192,7 +1145,7 @@ def _LCR_strong_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwe
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1214,7 +1167,7 @@ def LCR_strong_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0,
 
 @_njit(**_OPTIONS)
 def _LCR_strong_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1260,7 +1213,7 @@ def _LCR_strong_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, 
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1282,7 +1235,7 @@ def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1
 
 @_njit(**_OPTIONS)
 def _LCR_strong_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1331,7 +1284,7 @@ def _LCR_strong_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _o
         fpost = _x4[_i]
         tpost = _x5[_i]
         goal_reward = _x6[_i]
-        _verdict, _q, _atom, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
         _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1353,7 +1306,7 @@ def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1399,7 +1352,7 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _ou
         xpost = _x3[_i]
         fpost = _x4[_i]
         tpost = _x5[_i]
-        _verdict, _q, _atom, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
         _out[_i] = _result + _c + (_result - _result)
     for _i in _range(_out.shape[0]):
@@ -1421,7 +1374,7 @@ def PBRS_potential_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2
 
 @_njit(**_OPTIONS)
 def _PBRS_core(x, f, t, xpost, fpost, tpost, reward, previous_potential, m, ep, fmax, dwell):
-    _verdict, _q, _atom, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = reward + 0.99 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1473,7 +1426,7 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, m, ep, fmax, dwell, _ou
         tpost = _x5[_i]
         reward = _x6[_i]
         previous_potential = _x7[_i]
-        _verdict, _q, _atom, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = reward + 0.99 * _q - previous_potential
         _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
     for _i in _range(_out.shape[0]):

@@ -206,6 +206,7 @@ class Family:
     atom_lines: list
     atom: str
     checksum_lines: list = field(default_factory=list)
+    deciding: bool = False  # some function needs the deciding atom
 
     @property
     def signature(self) -> str:
@@ -316,6 +317,11 @@ class Function:
     infinite_message: str = ""
 
     @property
+    def deciding(self) -> bool:
+        """Reads the deciding atom (from the family's second function)."""
+        return self.value == "_atom"
+
+    @property
     def arguments(self) -> tuple:
         return self.family.arguments + self.extra
 
@@ -357,6 +363,7 @@ class _Builder:
     def monitor(self, name: str, cm) -> None:
         tree = cm.robustness
         family = self.family(name, name, tree)
+        family.deciding = True
         public = monitor_functions(name)
         shown = _doc_formula(show(tree))
         self.functions += [

@@ -1,4 +1,5 @@
-"""The proof obligation of every scaling function: Def. 4 of the paper (paper-notes item 6).
+"""The proof obligation of every scaling function: Def. 4 of the paper
+(docs/semantics.md, "Scaling").
 
 A scaling function C : R -> R must keep the sign of the verdict it scales:
 

@@ -5,10 +5,10 @@ Entry point: `build_rewards(model, robustness_of)`.
 * `logical_constraint` (Def. 3): `R = R_G` when the monitor holds on (s0, s1) and
   `R = R_G + R_S` otherwise. With `delta`, R_S is the offset form `min(R_S, 0) − |δ|` of
   Sect. 4.3 (the evaluation uses δ = 1). The branch is decided by the Boolean monitor, not by
-  the sign of Q, because Q = 0 is inconclusive (paper-notes item 9).
+  the sign of Q, because Q = 0 is inconclusive (docs/semantics.md, "Logical constraint reward").
 * `potential_shaping` (Example 5): the potential of a learning state is the safety reward of
   the transition that led into it, Φ(s) = R_S(s0, s1) of the previous step and Φ(s') = R_S(s0', s1')
-  of the current one, and `R' = R + γΦ(s') − Φ(s)` (item 10).
+  of the current one, and `R' = R + γΦ(s') − Φ(s)` (docs/semantics.md, "Potential-based shaping").
 """
 
 from __future__ import annotations

@@ -83,11 +83,23 @@ def monitor_data(name: str, cm, model) -> dict:
         satisfiable=report.satisfiable, valid=report.valid, notes=notes)
 
 
-def test_source(compiled: Compiled, module_path, test_path) -> str:
-    """The sign test's source; it imports the module at `module_path` relative to itself."""
+def _summary(data: dict) -> str:
+    kept = len(data["states"]) - data["boundary"]
+    text = (f"sign test of {data['name']}: {kept} solver states kept, {data['boundary']} "
+            "boundary (rounding flips or leaves open the solver's verdict), "
+            f"{len(data['outside'])} outside the domain")
+    return text + ("; " + "; ".join(data["notes"]) if data["notes"] else "")
+
+
+def test_source(compiled: Compiled, module_path, test_path, summary: list = None) -> str:
+    """The sign test's source; it imports the module at `module_path` relative to itself.
+
+    `summary`, if given, receives one line per monitor on the solver's states."""
     model = compiled.model
     relative = os.path.relpath(Path(module_path).resolve(), Path(test_path).resolve().parent)
     monitors = [monitor_data(name, cm, model) for name, cm in compiled.monitors.items()]
+    if summary is not None:
+        summary += [_summary(m) for m in monitors]
     scalings = [dict(name=name, function=python_name(name),
                      boundaries=_boundaries(f, model.parameters))
                 for name, f in model.scalings.items()]

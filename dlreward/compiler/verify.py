@@ -74,7 +74,7 @@ def _allocated_names(context: dict) -> frozenset:
                   f"_scaling_{s['name']}"}
         names |= set(s["parameters"])
     for family in context["families"]:
-        names |= {f"{family.name}_family", f"{family.name}_check"}
+        names |= {f"{family.name}_family", f"{family.name}_check", f"{family.name}_deciding"}
         names |= set(family.arguments) | set(family.parameters)
         names |= {s.target for s in family.statements}
     for function in context["functions"]:

@@ -4,7 +4,7 @@ A monitor is evaluated over two states (Def. 1, Fig. 1): s0, the state before th
 s1, s0 with the agent's control choice. The environment reports both in `info["s0"]` and
 `info["s1"]`; a *variable mapping* says, for every argument of a compiled monitor, which
 expression over those two states gives its value. Pre-state arguments (p, v, ...) may read only
-s0, post-state arguments (apost) only s1 (`paper-notes.md` item 11).
+s0, post-state arguments (apost) only s1 (docs/semantics.md, "States").
 
 A mapping is data, a JSON file (`dlreward/mappings/configuration1.json` is Configuration 1):
 

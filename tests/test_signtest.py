@@ -1,0 +1,46 @@
+"""The generated sign test can fail (issue 7): a module with one comparison flipped, or one
+conjunct dropped, fails it, while the module the compiler wrote passes (generated/)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from dlreward.compiler import compile_file
+from dlreward.compiler.emit import module_source
+from dlreward.compiler.signtest import test_source as sign_test_source
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# In the verdict of formula (1): the first disjunct's `v <= vdes` flipped, and its `a+ <= A`
+# dropped. Neither changes Q, so only the check of the verdict against Q and against the exact
+# reference can notice.
+MUTATIONS = {
+    "flipped": ("(_t0 >= 0.0 and _t1 >= 0.0 and", "(_t0 >= 0.0 and _t1 <= 0.0 and"),
+    "dropped": ("_t2 >= 0.0 and _t3 >= 0.0 and _t4 > 0.0) or", "_t2 >= 0.0 and _t4 > 0.0) or"),
+}
+
+
+def test_a_mutated_module_fails_its_sign_test(tmp_path):
+    compiled = compile_file(ROOT / "models" / "slc.mx")
+    source = module_source(compiled)
+    for name, (old, new) in MUTATIONS.items():
+        family = source.index("def _slc_family(")
+        assert source.index(old) > family, name  # the first one is the monitor's own family
+        module = tmp_path / f"slc_{name}.py"
+        module.write_text(source.replace(old, new, 1), encoding="utf-8")
+        test = tmp_path / f"test_slc_{name}.py"
+        test.write_text(sign_test_source(compiled, module, test), encoding="utf-8")
+    result = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", str(tmp_path)],
+        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+        env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    assert result.returncode == 1, result.stdout + result.stderr
+    failed = [line for line in result.stdout.splitlines() if line.startswith("FAILED")]
+    for name in MUTATIONS:
+        caught = [line for line in failed if f"test_slc_{name}.py" in line]
+        assert any("test_lemma1" in line for line in caught), (name, failed)
+        assert any("test_solver_states_match_the_exact_reference" in line for line in caught), (
+            name, failed)
