@@ -34,7 +34,7 @@ def run_episode(env, policy, seed=0):
             return total, steps, info
 
 
-# --- reference returns (facts file, "Baseline reward") --------------------------------------------
+# --- reference returns (docs/longicontrol.md, "Published figures / Baseline reward") -------------
 COMFORT_DECELERATION = 0.3  # m/s^2, the braking curve the controller plans with
 PROPORTIONAL_GAIN = 0.5  # action per m/s of speed error
 
@@ -47,7 +47,8 @@ def proportional_controller_with_preview(info):
     `sqrt(v_sign^2 + 2 * 0.3 * d)`. A sign farther than 150 m reports the current limit, so it
     never lowers the target. Action = 0.5 * (target - v), clipped to [-1, 1] by the environment.
     Gain and deceleration were tuned (gain 0.3..0.6, deceleration 0.3..0.5 all land within 7 %)
-    to -128.3 over 774 steps against the facts file's "about -128 over 778 steps".
+    to -128.3 over 774 steps against the published "about -128 over 778 steps"
+    (docs/longicontrol.md, "Published figures / Baseline reward").
     """
     target = min(
         info["speed_limit"],

@@ -1,4 +1,4 @@
-"""Tracks and the speed-limit preview against `/work/shared/longicontrol-facts.md` ("Track")."""
+"""Tracks and the speed-limit preview against docs/longicontrol.md, "Published figures / Track"."""
 
 import numpy as np
 import pytest

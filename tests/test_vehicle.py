@@ -1,5 +1,5 @@
-"""Vehicle physics against `/work/shared/longicontrol-facts.md` ("Vehicle", "Action and dynamics",
-"Energy")."""
+"""Vehicle physics against docs/longicontrol.md, "Published figures" ("Vehicle", "Action and
+dynamics", "Energy")."""
 
 import numpy as np
 import pytest
@@ -15,7 +15,7 @@ from dlreward.envs.vehicle import (
     vehicle_step,
 )
 
-# facts file: (v, a_max, a_min, a_0), given to three decimals
+# docs/longicontrol.md, "Published figures / Vehicle": (v, a_max, a_min, a_0), to three decimals
 REFERENCE_BOUNDS = [
     (1.0, 3.0, -3.0, -0.147),
     (20.0, 2.337, -1.994, -0.262),
@@ -48,8 +48,11 @@ def test_bounds_are_interpolated_linearly_between_table_points():
     assert a_0 == pytest.approx((0.0 + road_load_acceleration(1.0, 0.0)) / 2)
 
 
-def test_limits_leave_the_clip_where_the_facts_say():
-    """a_max falls below 3 from about 17 m/s, a_min rises above -3 from about 13 m/s."""
+def test_limits_leave_the_clip_where_the_published_tables_say():
+    """a_max falls below 3 from about 17 m/s, a_min rises above -3 from about 13 m/s.
+
+    Source: docs/longicontrol.md, "Published figures / Vehicle".
+    """
     assert acceleration_bounds(16.0)[0] == 3.0 and acceleration_bounds(17.0)[0] < 3.0
     assert acceleration_bounds(12.0)[1] == -3.0 and acceleration_bounds(13.0)[1] > -3.0
 
@@ -100,7 +103,8 @@ def test_full_braking_never_reverses_and_full_power_stays_capped():
     assert 36.9 < speed <= 37.0 + 3.0 * TIME_STEP_S
 
 
-# facts file: battery power (kW) of the original learned model, {(v m/s, a m/s^2): P kW}
+# docs/longicontrol.md, "Published figures / Energy": battery power (kW) of the original learned
+# model, {(v m/s, a m/s^2): P kW}
 ORIGINAL_POWER_TABLE = {
     (0, -3): -0.65, (0, 0): 0.81, (0, 1): 3.46, (0, 3): 9.64,
     (10, -3): -18.8, (10, 0): 4.76, (10, 1): 19.95, (10, 3): 55.1,

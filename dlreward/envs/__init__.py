@@ -1,4 +1,4 @@
-"""Gymnasium environments of dlreward: LongiControl rebuilt from the published facts (issue 3).
+"""Gymnasium environments of dlreward: LongiControl rebuilt from its published figures (issue 3).
 
 `register_envs()` registers
 
@@ -8,7 +8,7 @@
 
 both truncated after 1800 steps (180 s) by gymnasium's `TimeLimit`. `dlreward/__init__.py` calls it
 on import, so `gymnasium.make("dlreward/LongiControl-v0")` works after `import dlreward`.
-See `docs/longicontrol.md`.
+See `docs/longicontrol.md`; its section "Published figures" holds the published numbers.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import gymnasium
 
 LONGICONTROL_ID = "dlreward/LongiControl-v0"
 LONGICONTROL_STOCHASTIC_ID = "dlreward/LongiControlStochastic-v0"
-MAX_EPISODE_STEPS = 1800  # facts file, "Track": 180 s at 0.1 s per step
+# docs/longicontrol.md, "Published figures / Track": 180 s at 0.1 s per step
+MAX_EPISODE_STEPS = 1800
 _ENTRY_POINT = "dlreward.envs.longicontrol:LongiControlEnv"
 _TRACK_OF_ID = {LONGICONTROL_ID: "deterministic", LONGICONTROL_STOCHASTIC_ID: "stochastic"}
 

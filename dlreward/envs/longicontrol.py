@@ -2,9 +2,9 @@
 
 A car drives a 1000 m track with posted speed limits; the agent chooses one action in [-1, 1] per
 0.1 s step and is rewarded by the baseline reward (2) of the paper for driving close to, but not
-above, the limit while saving energy and avoiding jerk. Numbers come from
-`/work/shared/longicontrol-facts.md`; vehicle physics live in `vehicle.py`, tracks and the preview
-of upcoming signs in `track.py`, pictures in `render.py`.
+above, the limit while saving energy and avoiding jerk. Numbers come from docs/longicontrol.md,
+"Published figures"; vehicle physics live in `vehicle.py`, tracks and the preview of upcoming
+signs in `track.py`, pictures in `render.py`.
 
 Reading order:
 
@@ -13,7 +13,7 @@ Reading order:
 2. `scale_observation`: the 8 min-max scaled observation values.
 3. `LongiControlEnv`: the `gymnasium.Env` around the kernel, including the `info` dictionary that
    reward wrappers read (the post-step state, plus the pre-step state `s0` and the control choice
-   `s1` of Fig. 1 of the paper, see `paper-notes.md` item 11).
+   `s1` of Fig. 1 of the paper, see docs/semantics.md, "States").
 
 Episodes terminate at the end of the track; the 1800-step time limit is added by gymnasium's
 `TimeLimit` at registration (`dlreward.envs.register_envs`), not by this class.
@@ -46,7 +46,7 @@ from dlreward.envs.vehicle import (
     vehicle_step,
 )
 
-# --- Baseline reward (2) (facts file, "Baseline reward") -----------------------------------------
+# --- Baseline reward (2) (docs/longicontrol.md, "Published figures / Baseline reward") -----------
 DEFAULT_WEIGHT_FORWARD = 1.0
 DEFAULT_WEIGHT_ENERGY = 0.5
 DEFAULT_WEIGHT_JERK = 1.0
@@ -123,7 +123,7 @@ def transition(
     )
 
 
-# --- Observation (facts file, "Observation") -----------------------------------------------------
+# --- Observation (docs/longicontrol.md, "Published figures / Observation and reset") -------------
 # velocity, previous acceleration, current limit, next limit, second limit, next distance, second
 # distance, energy factor; each min-max scaled with these bounds.
 OBSERVATION_MIN = np.array([0.0, -3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
@@ -237,7 +237,10 @@ class LongiControlEnv(gym.Env):
 
     # --- Gymnasium API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Put the car at 0 m, standing, on a new track if stochastic (facts file, "Reset")."""
+        """Put the car at 0 m, standing, on a new track if stochastic.
+
+        Source: docs/longicontrol.md, "Published figures / Observation and reset".
+        """
         super().reset(seed=seed)
         if self._stochastic:
             self.track = sample_stochastic_track(self.np_random)
@@ -401,7 +404,8 @@ def validated_action(action) -> float:
     """The single action value as a float; ValueError for NaN, inf or anything but one number.
 
     Accepted: a number or an array-like of shape (1,) (the action space's shape). Values outside
-    [-1, 1] are not an error; the kernel clips them (facts file, "Action and dynamics").
+    [-1, 1] are not an error; the kernel clips them (docs/longicontrol.md, "Published figures /
+    Action and dynamics").
     """
     if isinstance(action, Real) and not isinstance(action, bool):
         value = float(action)

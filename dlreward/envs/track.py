@@ -1,6 +1,6 @@
 """LongiControl tracks: where the speed-limit signs stand and what they say.
 
-Follows `/work/shared/longicontrol-facts.md`, section "Track". A track is 1000 m long; each sign
+Follows docs/longicontrol.md, "Published figures / Track". A track is 1000 m long; each sign
 sets the speed limit from its position onward. Internally limits are m/s and positions m.
 
 Reading order:
@@ -23,13 +23,14 @@ TRACK_LENGTH_M = 1000.0
 PREVIEW_DISTANCE_M = 150.0
 KMH_PER_MS = 3.6
 
-# Deterministic track (facts file): 50 km/h from 0 m, 80 from 250 m, 40 from 500 m, 50 from 750 m.
+# Deterministic track (docs/longicontrol.md, "Published figures / Track"): 50 km/h from 0 m,
+# 80 from 250 m, 40 from 500 m, 50 from 750 m.
 DETERMINISTIC_SIGN_POSITIONS_M = (0.0, 250.0, 500.0, 750.0)
 DETERMINISTIC_LIMITS_KMH = (50.0, 80.0, 40.0, 50.0)
 
-# Stochastic track (facts file): 1 to 9 extra signs on distinct positions of a 100 m grid, limits
-# are multiples of 10 km/h in [20, 100], at most 40 km/h away from the previous limit and never
-# equal to it.
+# Stochastic track (docs/longicontrol.md, "Published figures / Track"): 1 to 9 extra signs on
+# distinct positions of a 100 m grid, limits are multiples of 10 km/h in [20, 100], at most
+# 40 km/h away from the previous limit and never equal to it.
 STOCHASTIC_SIGN_GRID_M = np.arange(100.0, 1000.0, 100.0)
 STOCHASTIC_MIN_EXTRA_SIGNS = 1
 STOCHASTIC_MAX_EXTRA_SIGNS = 9
@@ -90,7 +91,10 @@ def _check_track(positions: np.ndarray, limits: np.ndarray, length: float) -> No
 
 
 def deterministic_track() -> Track:
-    """The fixed LongiControl track: 50, 80, 40, 50 km/h from 0, 250, 500, 750 m (facts file)."""
+    """The fixed LongiControl track: 50, 80, 40, 50 km/h from 0, 250, 500, 750 m.
+
+    Source: docs/longicontrol.md, "Published figures / Track".
+    """
     return Track(
         sign_positions=np.array(DETERMINISTIC_SIGN_POSITIONS_M),
         speed_limits=np.array(DETERMINISTIC_LIMITS_KMH) / KMH_PER_MS,
@@ -98,12 +102,12 @@ def deterministic_track() -> Track:
 
 
 def sample_stochastic_track(rng: np.random.Generator) -> Track:
-    """Draw a random track from `rng` (facts file, "Track").
+    """Draw a random track from `rng` (docs/longicontrol.md, "Published figures / Track").
 
     A sign at 0 m plus 1 to 9 more (count uniform) at distinct positions drawn from
     {100, 200, ..., 900} m. Each limit is a multiple of 10 km/h in [max(20, prev-40),
-    min(100, prev+40)] that differs from the previous one, drawn uniformly. The facts file gives no
-    rule for the first sign's limit; it is drawn uniformly from {20, 30, ..., 100} km/h.
+    min(100, prev+40)] that differs from the previous one, drawn uniformly. No rule is published
+    for the first sign's limit; it is drawn uniformly from {20, 30, ..., 100} km/h.
     """
     extra_signs = int(rng.integers(STOCHASTIC_MIN_EXTRA_SIGNS, STOCHASTIC_MAX_EXTRA_SIGNS + 1))
     extra_positions = np.sort(rng.choice(STOCHASTIC_SIGN_GRID_M, size=extra_signs, replace=False))
@@ -130,7 +134,9 @@ def _draw_limit_kmh(rng: np.random.Generator, lowest: int, highest: int, exclude
 
 @njit
 def speed_limit_preview(sign_positions, speed_limits, position):
-    """Current limit and the preview of the next two signs at `position` (facts file, "Track").
+    """Current limit and the preview of the next two signs at `position`.
+
+    Source: docs/longicontrol.md, "Published figures / Track".
 
     Returns (current_limit, next_limit, next_distance, second_limit, second_distance) in m/s and
     m. Only signs at most 150 m ahead are seen. A sign farther away (or no sign at all) is

@@ -1,6 +1,7 @@
 """Vehicle physics of LongiControl: a BMW i3 (2014) driving along a straight road.
 
-Everything here follows `/work/shared/longicontrol-facts.md`, sections "Vehicle", "Action and
+Everything here follows the published LongiControl figures (Dohmen et al., ICAART 2021) as
+restated in docs/longicontrol.md, "Published figures", sub-sections "Vehicle", "Action and
 dynamics" and "Energy". Speeds are m/s, accelerations m/s^2, powers kW, times s.
 
 Reading order:
@@ -26,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-# --- Vehicle constants (facts file, table "Vehicle (BMW i3 2014)") -------------------------------
+# --- Vehicle constants (docs/longicontrol.md, "Published figures / Vehicle") ---------------------
 MASS_KG = 1443.0
 FRONTAL_AREA_M2 = 2.38
 DRAG_COEFFICIENT = 0.29
@@ -40,20 +41,23 @@ MAX_ACCELERATION = 3.0
 MIN_ACCELERATION = -3.0
 MAX_TABULATED_SPEED = 37.0
 
-# --- Dynamics constants (facts file, "Action and dynamics") --------------------------------------
+# --- Dynamics constants (docs/longicontrol.md, "Published figures / Action and dynamics") ---------
 TIME_STEP_S = 0.1
 
-# The tables get an extra point at v = 0 (facts file): there the car can at most pull away at
-# 1 m/s^2 and can neither brake nor roll backwards, so a_min = a_0 = 0 and a standing car stays put.
+# The tables get an extra point at v = 0 (docs/longicontrol.md, "Published figures / Vehicle"):
+# there the car can at most pull away at 1 m/s^2 and can neither brake nor roll backwards, so
+# a_min = a_0 = 0 and a standing car stays put.
 STANDSTILL_MAX_ACCELERATION = 1.0
 STANDSTILL_MIN_ACCELERATION = 0.0
 STANDSTILL_COASTING_ACCELERATION = 0.0
 
-# Above 37 m/s all three bounds are about -1e-6 (facts file): whatever the action, the car slowly
-# loses speed again, which caps the speed just above 37 m/s.
+# Above 37 m/s all three bounds are about -1e-6 (docs/longicontrol.md, "Published figures /
+# Vehicle"): whatever the action, the car slowly loses speed again, which caps the speed just
+# above 37 m/s.
 SPEED_CAP_ACCELERATION = -1e-6
 
-# --- Energy model constants (facts file, "Energy"; fitted, see `battery_power`) ------------------
+# --- Energy model constants (fitted, see `battery_power`) ----------------------------------------
+# The published energy figures: docs/longicontrol.md, "Published figures / Energy".
 AUXILIARY_POWER_KW = 0.8
 ROLLING_DRIVETRAIN_LOSS_KW = 1.0
 COPPER_LOSS_KW_PER_KN2 = 0.11
@@ -83,7 +87,9 @@ class AccelerationTables(NamedTuple):
 
 
 def build_acceleration_tables() -> AccelerationTables:
-    """Tabulate the acceleration bounds at v = 0, 1, ..., 37 m/s (facts file, "Vehicle").
+    """Tabulate the acceleration bounds at v = 0, 1, ..., 37 m/s.
+
+    Source: docs/longicontrol.md, "Published figures / Vehicle".
 
     For v >= 1: `a_max = min(a(v, +75 kW), +3)`, `a_min = max(a(v, -50 kW), -3)`, `a_0 = a(v, 0)`.
     The point v = 0 is added by hand (a_max 1, a_min 0, a_0 0) as the original does.
@@ -120,7 +126,9 @@ _TABLE_COASTING = ACCELERATION_TABLES.coasting_acceleration
 
 @njit
 def acceleration_bounds(speed):
-    """(a_max, a_min, a_0) at `speed`, linearly interpolated in the tables (facts file, "Vehicle").
+    """(a_max, a_min, a_0) at `speed`, linearly interpolated in the tables.
+
+    Source: docs/longicontrol.md, "Published figures / Vehicle".
 
     Above 37 m/s all three are -1e-6 (the speed cap). The speed never becomes negative (a_min
     and a_0 vanish at v = 0), so no branch below v = 0 is needed; np.interp would hold the v = 0
@@ -137,7 +145,9 @@ def acceleration_bounds(speed):
 
 @njit
 def action_to_acceleration(action, speed):
-    """Acceleration (m/s^2) that `action` selects at `speed` (facts file, "Action and dynamics").
+    """Acceleration (m/s^2) that `action` selects at `speed`.
+
+    Source: docs/longicontrol.md, "Published figures / Action and dynamics".
 
     The action is clipped to [-1, 1]. `acc = a_0 + |action| * (a_lim - a_0)` with a_lim = a_max for
     a positive action and a_min otherwise: action 0 means coasting (not a = 0), +1 full power,
@@ -160,7 +170,10 @@ def tractive_force_n(speed, acceleration):
 
 @njit
 def wheel_power_kw(speed, acceleration):
-    """Mechanical power at the wheels (kW), `P_w = F * v / 1000` (facts file, "Energy")."""
+    """Mechanical power at the wheels (kW), `P_w = F * v / 1000`.
+
+    Source: docs/longicontrol.md, "Published figures / Energy".
+    """
     return tractive_force_n(speed, acceleration) * speed / 1000.0
 
 
@@ -168,16 +181,17 @@ def wheel_power_kw(speed, acceleration):
 def battery_power(speed, acceleration):
     """Electric battery power (kW) while driving at `speed` with `acceleration`; < 0 recuperates.
 
-    The facts file suggests `P_w/0.9 + 0.8` (driving) and `0.5*P_w + 0.8` (regenerating) as "about"
-    right. Against the facts file's table of the original learned model that misses several
-    reachable points by more than 10 % (v=10, a=0: -24 %; v=30, a=0: +15 %; v=30, a=1: +10.5 %).
+    The published approximation (docs/longicontrol.md, "Published figures / Energy") is roughly
+    `P_w/0.9 + 0.8` (driving) and `0.5*P_w + 0.8` (regenerating). Against the published table of
+    the original learned model that misses several reachable points by more than 10 % (v=10,
+    a=0: -24 %; v=30, a=0: +15 %; v=30, a=1: +10.5 %).
     A standard powertrain loss model fits the whole reachable table within 10 % instead:
 
     - standstill (v = 0): the wheels do no work, only the auxiliaries draw 0.8 kW;
     - rolling: auxiliaries 0.8 kW plus a constant drivetrain loss of 1.0 kW (inverter, gearbox),
       plus, when driving (P_w >= 0), the wheel power and the motor's copper (I^2 R) loss, which
       grows with the square of the tractive force: 0.11 kW per kN^2;
-    - regenerating (P_w < 0): half of the wheel power comes back, as in the facts file.
+    - regenerating (P_w < 0): half of the wheel power comes back, as published.
 
     The two branches meet at P_w = 0 (there the tractive force is 0), so the power is continuous
     in the acceleration while rolling. Deviations from the table: see `tests/test_vehicle.py` and
@@ -196,7 +210,9 @@ def battery_power(speed, acceleration):
 
 @njit
 def vehicle_step(position, speed, previous_acceleration, action):
-    """Advance the car by one time step of 0.1 s under `action` (facts file, "Action and dynamics").
+    """Advance the car by one time step of 0.1 s under `action`.
+
+    Source: docs/longicontrol.md, "Published figures / Action and dynamics".
 
     Constant acceleration within the step: `p += v*dt + a*dt^2/2`, then `v += a*dt`. The battery
     power is evaluated at the speed at the start of the step and the applied acceleration, i.e.
@@ -214,5 +230,8 @@ def vehicle_step(position, speed, previous_acceleration, action):
 
 @njit
 def energy_kwh(power_kw):
-    """Energy (kWh) of one step at constant `power_kw`: `P*dt/3600` (facts file, "Energy")."""
+    """Energy (kWh) of one step at constant `power_kw`: `P*dt/3600`.
+
+    Source: docs/longicontrol.md, "Published figures / Energy".
+    """
     return power_kw * TIME_STEP_S / 3600.0

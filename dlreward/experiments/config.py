@@ -1,12 +1,12 @@
 """Every hyperparameter of a training run, in one dataclass (CleanRL style).
 
 The defaults reproduce the paper's setup (Sect. 5, "Model training") with the hyperparameters of
-the original LongiControl work (`longicontrol-facts.md`, "Training setup"): SAC with two hidden
-layers of 64 ReLU units, batch 256, replay buffer 1e6, γ 0.99, τ 0.01, automatic entropy tuning
-with target entropy -1, one gradient step per environment step, 100,000 warm-up steps with random
-actions; epochs of 1000 steps, the deterministic policy evaluated every 10 epochs on 10 episodes;
-3000 epochs. The learning rate is the agent's (1e-4 for the baseline, 1e-5 for the monitor
-rewards, `agents.py`) unless set.
+the original LongiControl work (docs/longicontrol.md, "Published figures / Training setup"): SAC
+with two hidden layers of 64 ReLU units, batch 256, replay buffer 1e6, γ 0.99, τ 0.01, automatic
+entropy tuning with target entropy -1, one gradient step per environment step, 100,000 warm-up
+steps with random actions; epochs of 1000 steps, the deterministic policy evaluated every 10
+epochs on 10 episodes; 3000 epochs. The learning rate is the agent's (1e-4 for the baseline,
+1e-5 for the monitor rewards, `agents.py`) unless set.
 
 Every field is a command-line option of `dlreward train` and `dlreward sweep`: `--batch-size 64`,
 `--hidden-layers 256,256`, `--no-progress-bar`. A run folder's `config.json` holds the resolved
