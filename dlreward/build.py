@@ -87,19 +87,23 @@ def check_output_path(path: Path, role: str) -> None:
 
 
 def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
-                     parameters: Optional[dict] = None, summary: Optional[list] = None):
+                     parameters: Optional[dict] = None, summary: Optional[list] = None,
+                     target: str = "numba"):
     """`dlreward compile`: every text is generated, and every path checked, before any file is
     written; then all are written or none. Returns the `Compiled` model; `summary` receives
     the sign test's account of its solver states."""
     from .compiler.signtest import test_source
 
     check_output_path(output, "output")
+    if test is not None and target != "numba":
+        raise MxError(f"--test writes the sign test of the numba module; compile with "
+                      f"--target numba for it (this is --target {target})")
     if test is not None:
         check_output_path(test, "--test")
         if Path(test).resolve() == Path(output).resolve():
             raise MxError(f"--test {test} is the output file itself")
     compiled = compile_file(source, parameters)
-    outputs = {Path(output): module_source(compiled)}
+    outputs = {Path(output): module_source(compiled, target)}
     if test is not None:
         outputs[Path(test)] = test_source(compiled, output, test, summary)
     try:
@@ -151,9 +155,11 @@ def _encoded(text: str) -> bytes:
     return text.encode("utf-8", "surrogatepass")
 
 
-def _cache_key(text: str, filename: str, parameters: Optional[dict]) -> str:
+def _cache_key(text: str, filename: str, parameters: Optional[dict],
+               target: str = "numba") -> str:
     digest = hashlib.sha256()
     digest.update(compiler_fingerprint().encode())
+    digest.update(target.encode())
     digest.update(json.dumps(sorted((parameters or {}).items())).encode())
     digest.update(_encoded(filename))
     digest.update(_encoded(text))
@@ -191,19 +197,24 @@ def _imported_texts(text: str, filename: str) -> list:
 
 
 def compile_source(text: str, filename: str = "<string>",
-                   parameters: Optional[dict] = None) -> ModuleType:
-    """Compile `.mx` text (cached) and return the generated module."""
-    key = _cache_key(text, filename, parameters)
+                   parameters: Optional[dict] = None, target: str = "numba") -> ModuleType:
+    """Compile `.mx` text (cached) and return the generated module for `target` (numba, jax
+    or torch)."""
+    from .compiler.emit import TARGETS
+
+    if target not in TARGETS:
+        raise ValueError(f"unknown target {target!r}; targets: {', '.join(TARGETS)}")
+    key = _cache_key(text, filename, parameters, target)
     stem = Path(filename).stem if not filename.startswith("<") else "source"
     stem = "".join(c if c.isascii() and c.isalnum() else "_" for c in stem)[:40] or "source"
-    name = f"{stem}_{key}"
+    name = f"{stem}_{key}" if target == "numba" else f"{stem}_{target}_{key}"
     for directory in _cache_directories():
         path = directory / f"{name}.py"
         module = _cached(path)
         if module is not None:
             return module
         compiled = compile_text(text, filename, parameters)
-        source = module_source(compiled)
+        source = module_source(compiled, target)
         try:
             write_all({path: source, _manifest(path): _digest(source)})
         except OSError as error:
@@ -266,9 +277,10 @@ def _discard(path: Path) -> None:
             pass
 
 
-def load(path, parameters: Optional[dict] = None) -> ModuleType:
+def load(path, parameters: Optional[dict] = None, target: str = "numba") -> ModuleType:
     """Compile an `.mx` file on the fly (cached) and return the generated reward module.
 
-    `parameters` overrides the declared parameter defaults, e.g. `load("slc.mx", {"A": 2})`.
+    `parameters` overrides the declared parameter defaults, e.g. `load("slc.mx", {"A": 2})`;
+    `target` "jax" or "torch" gives the array module for that library instead of numba's.
     """
-    return compile_source(read_source(path), str(path), parameters)
+    return compile_source(read_source(path), str(path), parameters, target)

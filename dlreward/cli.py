@@ -48,7 +48,7 @@ def cmd_compile(args) -> int:
     summary: list = []
     compiled = compile_to_files(Path(args.file), Path(args.output),
                                 Path(args.test) if args.test else None,
-                                _assignments(args.param), summary)
+                                _assignments(args.param), summary, args.target)
     _warn_about(compiled, args.file)
     for line in summary:
         print(line)
@@ -226,6 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", help="the .mx source")
     p.add_argument("-o", "--output", required=True, help="the generated module (.py)")
     p.add_argument("--test", help="also write the generated sign test (.py) here")
+    p.add_argument("--target", choices=("numba", "jax", "torch"), default="numba",
+                   help="numba (default): scalar and batch functions; jax: pure jax.numpy "
+                        "functions (jit, vmap, grad); torch: functions of tensors")
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter's declared value (repeatable)")
 

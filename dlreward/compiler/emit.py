@@ -63,6 +63,7 @@ class Statement:
     target: str
     expression: str
     check: Optional[str] = None  # the ValueError message when the target is not finite
+    node: object = field(default=None, repr=False, compare=False)  # what it computes
 
 
 class Linearizer:
@@ -146,7 +147,7 @@ class Linearizer:
     def bind(self, node, printed: Printed, name: Optional[str] = None) -> Printed:
         if name is None:
             name = self._name_for(node)
-        self.statements.append(Statement(name, printed.text, self._check_for(node)))
+        self.statements.append(Statement(name, printed.text, self._check_for(node), node))
         self.bound[node] = Printed(name, ATOM)
         self.depth[id(node)] = 0
         return self.bound[node]
@@ -220,7 +221,8 @@ class Family:
         return len(self.arguments) + len(self.parameters) <= INLINE_ARGUMENTS
 
 
-def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters) -> Family:
+def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters,
+                 dialect=None) -> Family:
     monitor = cm.monitor
     arguments = tuple(namespace[a] for a in monitor.arguments)
     used = set(monitor.parameters)
@@ -229,14 +231,15 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     declared = tuple(p for p in model.parameters if p in used)
     parameters = tuple(namespace[p] for p in declared)
     defaults = tuple(repr(model.parameters[p]) for p in declared)
-    printer = PythonPrinter(namespace, model.tolerance, scaling_parameters)
+    printer = (dialect.printer if dialect else PythonPrinter)(namespace, model.tolerance,
+                                                              scaling_parameters)
     linear = Linearizer(printer, owner, monitor.atoms)
     atoms = _distinct_atoms(cm.normal)
     linear.plan(atoms, [cm.normal, tree])
     linear.atom_temporaries(atoms)
     verdict = linear.value(cm.normal).text
     value = linear.value(tree).text
-    atom_lines, atom = _deciding_atom(tree, linear)
+    atom_lines, atom = _deciding_atom(tree, linear, vectorized=printer.LIB != "")
     family = Family(name, owner, monitor.name, arguments, monitor.arguments, parameters,
                     defaults, linear.statements, verdict, value, atom_lines, atom)
     family.checksum_lines = _checksum(list(arguments) + linear.checked_names())
@@ -261,12 +264,15 @@ def _checksum(names: list) -> list:
     return lines or ["_c = 0.0"]
 
 
-def _deciding_atom(tree, linear: Linearizer) -> tuple:
+def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
     """Statements that follow Q's choices and leave the deciding atom id in a variable.
 
     min and max keep the first of equal arguments; ±∞ (true/false) has id −1. Flat code (one
-    indentation level at most), so that any depth of tree is valid Python.
+    indentation level at most), so that any depth of tree is valid Python. `vectorized`: the
+    same choices made elementwise with `where`, for the array targets.
     """
+    if vectorized:
+        return _deciding_atom_arrays(tree, linear)
     lines = []
     counter = itertools.count()
 
@@ -293,6 +299,42 @@ def _deciding_atom(tree, linear: Linearizer) -> tuple:
         for av, aa in rest:
             lines.append(f"if {av} {better} {v}:")
             lines.append(f"    {v}, {a} = {av}, {aa}")
+        return v, a
+
+    _, atom = fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)
+    return lines, atom
+
+
+def _deciding_atom_arrays(tree, linear: Linearizer) -> tuple:
+    lines = []
+    counter = itertools.count()
+    where = f"{linear.printer.LIB}.where"
+
+    def visit(node, kids):
+        kind = type(node)
+        if kind is ast.Leaf:
+            return linear.printer.array(linear.memo[id(node)], node), str(node.atom_id)
+        if kind is ast.Infinity:
+            return ("(_zero + _inf)" if node.positive else "(_zero - _inf)"), "-1"
+        if kind is ast.Scaled:
+            return linear.memo[id(node)].text, kids[0][1]
+        if kind in ast.TERM_TYPES:
+            return None
+        n = next(counter)
+        v, a = f"_v{n}", f"_a{n}"
+        if kind is ast.Guard:
+            (hv, ha), (vv, va) = kids[1], kids[2]
+            condition = linear.printer.holds_node(linear.memo[id(node.theta)], node.theta)
+            lines.append(f"{v} = {where}({condition}, {hv}, {vv})")
+            lines.append(f"{a} = {where}({condition}, {ha}, {va})")
+            return v, a
+        better = "<" if kind is ast.Min else ">"
+        (fv, fa), *rest = kids
+        lines.append(f"{v} = {fv}")
+        lines.append(f"{a} = _izero + {fa}")
+        for av, aa in rest:
+            lines.append(f"{a} = {where}({av} {better} {v}, {aa}, {a})")
+            lines.append(f"{v} = {where}({av} {better} {v}, {av}, {v})")
         return v, a
 
     _, atom = fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)
@@ -333,14 +375,31 @@ class Function:
         return fresh("size", self.family.parameters)
 
 
+class Dialect:
+    """How a function's result is written over its family's outputs: scalars for numba."""
+
+    printer = PythonPrinter
+    valid = "_c == 0.0"
+
+    @staticmethod
+    def select(condition: str, then: str, otherwise: str) -> str:
+        return f"{then} if {condition} else {otherwise}"
+
+    @staticmethod
+    def negative_part(value: str) -> str:
+        return f"_min({value}, 0.0)"
+
+
 class _Builder:
     """The families and functions of one model."""
 
-    def __init__(self, compiled: Compiled, namespace: dict, scaling_parameters: dict):
+    def __init__(self, compiled: Compiled, namespace: dict, scaling_parameters: dict,
+                 dialect=Dialect):
         self.compiled = compiled
         self.model = compiled.model
         self.namespace = namespace
         self.scaling_parameters = scaling_parameters
+        self.dialect = dialect
         self.families: dict = {}  # (monitor, tree) -> Family
         self.functions: list = []
 
@@ -350,7 +409,8 @@ class _Builder:
             cm = self.compiled.monitors[monitor]
             name = f"_{python_name(owner)}"
             self.families[key] = build_family(name, owner, cm, tree, self.model,
-                                              self.namespace, self.scaling_parameters)
+                                              self.namespace, self.scaling_parameters,
+                                              self.dialect)
         return self.families[key]
 
     def extras(self, family: Family, wanted: tuple) -> tuple:
@@ -378,7 +438,7 @@ class _Builder:
                      f"Whether every atom of {name} (and every subterm that could hide one) "
                      "has a finite value: False outside the monitor's domain (a zero "
                      "denominator, an undefined root) and where float64 overflows.",
-                     "boolean", "_c == 0.0", raises=False),
+                     "boolean", self.dialect.valid, raises=False),
         ]
 
     def safety(self, name: str, safety) -> None:
@@ -398,7 +458,7 @@ class _Builder:
         if reward.kind == "logical_constraint":
             (goal,) = self.extras(family, ("goal_reward",))
             penalty = ("_q" if reward.delta is None
-                       else f"(_min(_q, 0.0) - {abs(reward.delta)!r})")
+                       else f"({self.dialect.negative_part('_q')} - {abs(reward.delta)!r})")
             penalty_text = ("R_S" if reward.delta is None
                             else f"min(R_S, 0) - {abs(reward.delta):g}")
             self.functions += [
@@ -407,12 +467,12 @@ class _Builder:
                 Function(python_name(public["safety_reward"]), family,
                          f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
                          f"{penalty_text} with R_S = {shown}.", "float64",
-                         f"0.0 if _verdict else {penalty}", finite=True,
+                         self.dialect.select("_verdict", "0.0", penalty), finite=True,
                          infinite_message=infinite),
                 Function(python_name(public["reward"]), family,
                          f"Logical constraint reward (Def. 3): {reward.formula}.", "float64",
-                         f"{goal} if _verdict else {goal} + {penalty}", (goal,), finite=True,
-                         infinite_message=infinite),
+                         self.dialect.select("_verdict", goal, f"{goal} + {penalty}"), (goal,),
+                         finite=True, infinite_message=infinite),
             ]
             return
         base, previous = self.extras(family, ("reward", "previous_potential"))
@@ -516,11 +576,19 @@ def template_environment() -> jinja2.Environment:
     return environment
 
 
-def module_source(compiled: Compiled) -> str:
+TARGETS = ("numba", "jax", "torch")
+
+
+def module_source(compiled: Compiled, target: str = "numba") -> str:
     """The generated module's source text (deterministic: same input, same bytes), checked
-    by `verify.check_module` before it is returned."""
+    by `verify.check_module` before it is returned. `target` "jax" or "torch" writes the
+    array module of `emit_arrays` instead."""
     from .verify import check_module
 
+    if target != "numba":
+        from .emit_arrays import array_module_source
+
+        return array_module_source(compiled, target)
     context = module_context(compiled)
     source = template_environment().get_template("module.py.j2").render(**context)
     check_module(source, context, compiled)

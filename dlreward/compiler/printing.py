@@ -165,6 +165,8 @@ class PythonPrinter(Printer):
     `_np`, `_real_root`, `_scaling_C`), so no user name can shadow it.
     """
 
+    LIB = ""  # scalar code: no array library
+
     # Python's binding strengths
     CONDITIONAL, OR, AND, NOT, COMPARE = 1, 2, 3, 4, 5
     SUM, PRODUCT, UNARY, POWER = 10, 20, 30, 40
@@ -217,8 +219,10 @@ class PythonPrinter(Printer):
         return Printed(f"_math.pow({base.text}, {exponent.text})", ATOM)
 
     def _print_Call(self, node, args):
-        function = {"exp": "_math.exp", "min": "_min", "max": "_max", "abs": "_abs"}
-        return Printed(f"{function[node.function]}({', '.join(a.text for a in args)})", ATOM)
+        if node.function in ("min", "max"):
+            return Printed(_grouped(f"_{node.function}", [a.text for a in args]), ATOM)
+        function = {"exp": "_math.exp", "abs": "_abs"}
+        return Printed(f"{function[node.function]}({args[0].text})", ATOM)
 
     # ------------------------------------------------------------- verdicts
     def holds(self, theta: Printed) -> str:
@@ -255,10 +259,10 @@ class PythonPrinter(Printer):
         return term
 
     def _print_Min(self, node, args):
-        return Printed(f"_min({', '.join(a.text for a in args)})", ATOM)
+        return Printed(_grouped("_min", [a.text for a in args]), ATOM)
 
     def _print_Max(self, node, args):
-        return Printed(f"_max({', '.join(a.text for a in args)})", ATOM)
+        return Printed(_grouped("_max", [a.text for a in args]), ATOM)
 
     def _print_Guard(self, node, theta, holds, violated):
         return Printed(f"{self.wrap(holds, self.OR)} if {self.holds(theta)} else "
@@ -271,6 +275,135 @@ class PythonPrinter(Printer):
     def _print_Scaled(self, node, operand):
         extra = "".join(", " + self.names[p] for p in self.scaling_parameters[node.scaling])
         return Printed(f"_scaling_{node.scaling}({operand.text}{extra})", ATOM)
+
+
+class ArrayPrinter(PythonPrinter):
+    """Terms, verdicts and robustness trees over arrays (the JAX and PyTorch targets).
+
+    Elementwise throughout: `where` for the equality guard, binary `minimum`/`maximum` in a
+    balanced tree, `&`, `|`, `~` for the connectives. `LIB` is the module alias the template
+    imports (`_jnp`, `_torch`). An operand that mentions no argument is a Python float (or
+    bool) at run time, which `~`, `minimum` and `where` do not take: it is lifted to an array by
+    adding `_zero`, the zeros of the batch's shape, dtype and device.
+    """
+
+    LIB = "_xp"
+
+    def __init__(self, names: dict, tolerance: Optional[float] = None,
+                 scaling_parameters: Optional[dict] = None):
+        super().__init__(names, tolerance, scaling_parameters)
+        self.constants: dict = {}  # id(node) -> mentions no argument
+
+    def constant(self, node) -> bool:
+        key = id(node)
+        if key not in self.constants:
+            self.constants[key] = not any(
+                isinstance(n, ast.Var) or isinstance(n, ast.Param) and n.free
+                for n in _walk(node))
+        return self.constants[key]
+
+    def array(self, printed: Printed, node) -> str:
+        return f"(_zero + {printed.text})" if self.constant(node) else printed.text
+
+    def pairwise(self, function: str, args, nodes) -> str:
+        """`minimum(minimum(a, b), minimum(c, d))`: nesting grows with log n, not n."""
+        texts = [self.array(a, n) for a, n in zip(args, nodes)]
+        while len(texts) > 1:
+            texts = [f"{function}({texts[i]}, {texts[i + 1]})" if i + 1 < len(texts)
+                     else texts[i] for i in range(0, len(texts), 2)]
+        return texts[0]
+
+    def _print_Call(self, node, args):
+        if node.function in ("min", "max"):
+            return Printed(self.pairwise(f"{self.LIB}.{node.function}imum", args, node.args),
+                           ATOM)
+        return Printed(f"{self.LIB}.{node.function}({self.array(args[0], node.args[0])})",
+                       ATOM)
+
+    def power(self, node, base: Printed, exponent: Printed) -> Printed:
+        rational = rational_exponent(node.right)
+        if rational is not None and rational.denominator == 1 and abs(int(rational)) < 2**31:
+            n = int(rational)
+            if n >= 0:
+                return Printed(f"{self.wrap(base, ATOM)} ** {n}", self.POWER)
+            return Printed(f"1.0 / {self.wrap(base, ATOM)} ** {-n}", self.PRODUCT)
+        if rational is not None and rational.denominator % 2 == 1:
+            odd = rational.numerator % 2 == 1
+            return Printed(f"_real_root({self.array(base, node.left)}, "
+                           f"{_float_text(float(rational))}, {odd})", ATOM)
+        return Printed(f"{self.wrap(base, ATOM)} ** {self.wrap(exponent, self.POWER + 1)}",
+                       self.POWER)
+
+    def holds_node(self, theta: Printed, node) -> str:
+        """`θ = 0` holds, elementwise."""
+        text = self.array(theta, node)
+        if self.tolerance:
+            return f"({self.LIB}.abs({text}) <= {_float_text(self.tolerance)})"
+        return f"({text} == 0.0)"
+
+    def _print_Atom(self, node, theta):
+        text = self.array(theta, node.theta)
+        if node.op == "=":
+            return Printed(self.holds_node(theta, node.theta), ATOM)
+        if node.op == "!=" and self.tolerance:
+            return Printed(f"({self.LIB}.abs({text}) > {_float_text(self.tolerance)})", ATOM)
+        return Printed(f"({text} {node.op} 0.0)", ATOM)
+
+    def _print_Truth(self, node):
+        return Printed("_true" if node.value else "_false", ATOM)
+
+    def _print_Not(self, node, operand):
+        return Printed(f"~{self.wrap(operand, ATOM)}", ATOM)
+
+    def _print_And(self, node, parts):
+        return Printed("(" + " & ".join(p.text for p in parts) + ")", ATOM)
+
+    def _print_Or(self, node, parts):
+        return Printed("(" + " | ".join(p.text for p in parts) + ")", ATOM)
+
+    def _print_Leaf(self, node, term):
+        return Printed(self.array(term, node.term), ATOM) if self.constant(node.term) else term
+
+    def _print_Min(self, node, args):
+        return Printed(self.pairwise(f"{self.LIB}.minimum", args, node.args), ATOM)
+
+    def _print_Max(self, node, args):
+        return Printed(self.pairwise(f"{self.LIB}.maximum", args, node.args), ATOM)
+
+    def _print_Guard(self, node, theta, holds, violated):
+        return Printed(f"{self.LIB}.where({self.holds_node(theta, node.theta)}, "
+                       f"{self.array(holds, node.holds)}, "
+                       f"{self.array(violated, node.violated)})", ATOM)
+
+    def _print_Infinity(self, node):
+        return Printed("(_zero + _inf)" if node.positive else "(_zero - _inf)", ATOM)
+
+
+class JaxPrinter(ArrayPrinter):
+    """jax.numpy, pure functions: safe under `jit`, `vmap` and `grad`."""
+
+    LIB = "_jnp"
+
+
+class TorchPrinter(ArrayPrinter):
+    """PyTorch tensors of any device and dtype, broadcast over the batch."""
+
+    LIB = "_torch"
+
+
+def _walk(node):
+    from .traversal import walk
+
+    return walk(node)
+
+
+def _grouped(function: str, texts: list, width: int = 8) -> str:
+    """`_min(a, ..., h)` for at most `width` operands, nested groups beyond (numba types a
+    call of 10^3 arguments slowly)."""
+    while len(texts) > width:
+        texts = [f"{function}({', '.join(texts[i:i + width])})" if len(texts[i:i + width]) > 1
+                 else texts[i] for i in range(0, len(texts), width)]
+    return f"{function}({', '.join(texts)})" if len(texts) > 1 else texts[0]
 
 
 def _float_text(value: float) -> str:

@@ -209,3 +209,61 @@ def _call(function, arguments, name: str, keywords=None) -> None:
             from None
     finally:
         sys.modules.pop("_dlreward_selfcheck", None)
+
+
+# ------------------------------------------------------------------ array targets
+
+ARRAY_TEMPLATE_NAMES = frozenset("""
+_math _jnp _torch jax numpy torch math _ValueError _float _int _len _range _bool _inf _finite
+_arrays _real_root _first_bad _raise_at ValueError float int len range bool isfinite
+values v arrays dtype zero tensors device x exponent odd safe magnitude value mask bad
+function check arguments parameters message valid error result_type zeros asarray
+broadcast_arrays astype shape is_floating_point float64 int64 as_tensor broadcast_tensors
+where abs ones_like zeros_like full_like nonzero reshape all minimum maximum clamp exp max
+cbrt _r _zero _true _false _zero_bool _izero _verdict _q _valid _atom _result r inf Tensor
+a _isinstance _list isinstance list promote_types tensor
+""".split())
+_ARRAY_NUMBERED = re.compile(r"^_[tusrbvacp]\d+$")
+
+
+def check_array_module(source: str, context: dict) -> None:
+    """The checks of `check_module` for a JAX or PyTorch module; it is run only where the
+    target library is installed (compiling for it does not need it)."""
+    import importlib.util
+
+    tree = _parse(source)
+    allowed = ARRAY_TEMPLATE_NAMES | _allocated_names(context) | {
+        f.check_argument for f in context["functions"]} | {
+        f"{f.name}_checked" for f in context["functions"]}
+    for node in pyast.walk(tree):
+        names = []
+        if isinstance(node, pyast.Name):
+            names.append(node.id)
+        elif isinstance(node, pyast.arg):
+            names.append(node.arg)
+        elif isinstance(node, pyast.FunctionDef):
+            names.append(node.name)
+        elif isinstance(node, pyast.Attribute):
+            names.append(node.attr)
+        elif isinstance(node, pyast.keyword) and node.arg is not None:
+            names.append(node.arg)
+        for name in names:
+            if name not in allowed and not _ARRAY_NUMBERED.match(name):
+                raise CompilerBug(f"the generated {context['target']} module uses an "
+                                  f"identifier the compiler did not allocate: {name!r}")
+    _check_header(tree, context)
+    library = "jax" if context["target"] == "jax" else "torch"
+    if importlib.util.find_spec(library) is None:
+        return
+    namespace = {"__name__": "_dlreward_selfcheck"}
+    try:
+        exec(compile(source, f"<generated from {context['source_name']!r}>", "exec"),
+             namespace)  # noqa: S102 - our own output, identifiers checked above
+    except Exception as error:
+        raise CompilerBug(f"the generated {library} module does not import: "
+                          f"{type(error).__name__}: {error}") from None
+    for function in context["functions"]:
+        arguments = [1.0] * len(function.arguments)
+        _call(namespace[function.name], arguments, function.name)
+    for scaling in context["scalings"]:
+        _call(namespace[scaling["public"]], (1.0,), scaling["public"])

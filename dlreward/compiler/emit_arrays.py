@@ -1,0 +1,228 @@
+"""Pass 7, emit, for the array targets: a `Compiled` model -> a JAX or a PyTorch module.
+
+Entry point: `array_module_source(compiled, target)` with target "jax" or "torch". The same
+families, functions and names as the numba module (`emit.py`), written by an `ArrayPrinter`
+instead of the scalar one, into `templates/module_array.py.j2`:
+
+* **JAX**: pure `jax.numpy` functions, safe under `jit`, `vmap` and `grad`; parameters are
+  keyword arguments, so they can be traced. JAX cannot raise inside `jit`, so nothing raises:
+  every function has a `_checked` twin returning `(value, valid)`, where `valid` says that the
+  arguments and every checked subterm were finite (what makes the numba module raise).
+* **PyTorch**: functions of tensors of any device and dtype (float32 or float64), broadcast over
+  a batch dimension. They raise ValueError like the numba module (naming the first bad row and
+  the culprit) unless called with `check=False`, which saves the device synchronisation.
+
+Scaling functions are piecewise: each case is evaluated on an input moved to a point of its own
+region where it is not selected, so that no unselected case can put a NaN into a gradient
+(`jnp.where`'s well-known trap: `1/r` at r = 0 behind `r > 0`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from . import COMPILER_VERSION, Compiled, ast
+from .emit import (_Builder, _module_doc, _scaling_parameters, _scaling_text, _tables,
+                   namespace_of, template_environment)
+from .names import fresh, public_names, python_name
+from .obligations import apply_scaling
+from .printing import JaxPrinter, TorchPrinter
+from .terms import evaluate
+from .traversal import fold
+
+TARGETS = ("jax", "torch")
+VALIDITY_CHUNK = 16
+SAFE_CANDIDATES = (1.0, -1.0, 0.5, -0.5, 2.0, -2.0, 10.0, -10.0, 0.1, -0.1, 100.0, -100.0,
+                   1e-3, -1e-3)
+
+
+class _ArrayDialect:
+    printer = None
+    valid = "_valid"
+    lib = ""
+
+    @classmethod
+    def select(cls, condition: str, then: str, otherwise: str) -> str:
+        return f"{cls.lib}.where({condition}, {then}, {otherwise})"
+
+
+class JaxDialect(_ArrayDialect):
+    printer = JaxPrinter
+    lib = "_jnp"
+
+    @staticmethod
+    def negative_part(value: str) -> str:
+        return f"_jnp.minimum({value}, 0.0)"
+
+
+class TorchDialect(_ArrayDialect):
+    printer = TorchPrinter
+    lib = "_torch"
+
+    @staticmethod
+    def negative_part(value: str) -> str:
+        return f"_torch.clamp({value}, max=0.0)"
+
+
+DIALECTS = {"jax": JaxDialect, "torch": TorchDialect}
+
+
+def array_module_source(compiled: Compiled, target: str) -> str:
+    """The generated JAX or PyTorch module, checked by `verify.check_array_module`."""
+    from .verify import check_array_module
+
+    if target not in DIALECTS:
+        raise ValueError(f"unknown target {target!r}; targets: numba, {', '.join(TARGETS)}")
+    context = array_module_context(compiled, target)
+    source = template_environment().get_template("module_array.py.j2").render(**context)
+    check_array_module(source, context)
+    return source
+
+
+def array_module_context(compiled: Compiled, target: str) -> dict:
+    model = compiled.model
+    public_names(model)
+    namespace = namespace_of(model)
+    dialect = DIALECTS[target]
+    scaling_parameters = {name: _scaling_parameters(f, model)
+                          for name, f in model.scalings.items()}
+    builder = _Builder(compiled, namespace, scaling_parameters, dialect)
+    for name, cm in compiled.monitors.items():
+        builder.monitor(name, cm)
+    for name, safety in compiled.safeties.items():
+        builder.safety(name, safety)
+    for name, reward in compiled.rewards.items():
+        builder.reward(name, reward)
+    constant = dialect.printer(namespace).constant
+    for family in builder.families.values():
+        checked = [f"(_zero + {s.target})" if constant(s.node) else s.target
+                   for s in family.statements if s.check is not None]
+        family.validity_lines = _validity(list(family.arguments) + checked)
+    scalings = [_scaling(name, function, model, namespace, scaling_parameters, dialect)
+                for name, function in model.scalings.items()]
+    for scaling in scalings:
+        obligation = compiled.obligations.get(scaling["name"])
+        scaling["status"] = obligation.status if obligation else "not checked"
+    parameters = {namespace[name]: value for name, value in model.parameters.items()}
+    for function in builder.functions:
+        taken = set(function.arguments) | set(function.family.parameters)
+        function.check_argument = fresh("check", taken)
+    return dict(
+        target=target, lib=dialect.lib, version=COMPILER_VERSION,
+        source_name=compiled.source_name, sha256=compiled.source_sha256,
+        doc=_module_doc(compiled, builder, scalings).replace(
+            "Needs only numpy and numba.", f"Needs only numpy and {target}.")
+        + _TARGET_NOTES[target],
+        tables=_tables(compiled, builder, namespace, scalings), parameters=parameters,
+        scalings=scalings, families=list(builder.families.values()),
+        functions=builder.functions)
+
+
+_TARGET_NOTES = {
+    "jax": ("\n\nJAX target: pure jax.numpy functions, safe under jit, vmap and grad; "
+            "parameters are keyword arguments (traceable). Nothing raises inside jit: each "
+            "function NAME has a NAME_checked twin returning (value, valid), valid being False "
+            "where the numba module would raise. Enable jax_enable_x64 for float64."),
+    "torch": ("\n\nPyTorch target: functions of tensors of any device and dtype, broadcast "
+              "over the batch. They raise ValueError where the numba module would, unless "
+              "called with check=False (which avoids the device synchronisation); "
+              "m_defined gives the mask of valid rows."),
+}
+
+
+def _validity(names: list) -> list:
+    """`_valid = _finite(a) & ...` in chunks: every argument and checked subterm finite."""
+    lines = []
+    for start in range(0, len(names), VALIDITY_CHUNK):
+        terms = " & ".join(f"_finite({n})" for n in names[start:start + VALIDITY_CHUNK])
+        lines.append(f"_valid = {terms}" if start == 0 else f"_valid = _valid & {terms}")
+    return lines or ["_valid = _true"]
+
+
+# ----------------------------------------------------------------- scaling functions
+
+
+def _scaling(name, function, model, namespace, scaling_parameters, dialect) -> dict:
+    """A piecewise scaling function, elementwise, each case on a safe input."""
+    parameters = scaling_parameters[name]
+    lines = []
+    selected_before = None
+    results = []
+    for index, piece in enumerate(function.pieces):
+        names = dict(namespace)
+        names[function.variable] = "_r"
+        printer = dialect.printer(names, model.tolerance, scaling_parameters)
+        if piece.condition is None:
+            condition = "_true" if selected_before is None else f"~{selected_before}"
+        else:
+            own = _condition(piece.condition, printer)
+            condition = own if selected_before is None else f"(~{selected_before} & {own})"
+        lines.append(f"_c{index} = _zero_bool | {condition}")
+        selected_before = (f"_c{index}" if selected_before is None
+                           else f"({selected_before} | _c{index})")
+        safe = _safe_point(function, index, model.parameters)
+        lines.append(f"_r{index} = {dialect.lib}.where(_c{index}, _r, {safe!r})")
+        names[function.variable] = f"_r{index}"
+        value_printer = dialect.printer(names, model.tolerance, scaling_parameters)
+        lines.append(f"_p{index} = _zero + {value_printer.doprint(piece.value)}")
+        results.append(index)
+    expression = f"_p{results[-1]}"
+    for index in reversed(results[:-1]):
+        expression = f"{dialect.lib}.where(_c{index}, _p{index}, {expression})"
+    lines.append(f"return {expression}")
+    return dict(name=name, public=python_name(name),
+                parameters=tuple(namespace[p] for p in parameters),
+                defaults=tuple(model.parameters[p] for p in parameters), lines=lines,
+                text=_scaling_text(function), status="")
+
+
+def _condition(formula, printer) -> str:
+    """A case condition (as written) elementwise: comparisons of arrays, `&`, `|`, `~`."""
+
+    def visit(node, parts):
+        kind = type(node)
+        if kind in ast.TERM_TYPES:
+            return None
+        if kind is ast.Compare:
+            op = {"=": "=="}.get(node.op, node.op)
+            left = printer.array(printer.fold(node.left), node.left)
+            return f"({left} {op} {printer.doprint(node.right)})"
+        if kind is ast.Truth:
+            return "_true" if node.value else "_false"
+        if kind is ast.Not:
+            return f"~{parts[0]}"
+        if kind is ast.Implies:
+            return f"(~{parts[0]} | {parts[1]})"
+        if kind is ast.Iff:
+            return f"({parts[0]} == {parts[1]})"
+        joiner = " & " if kind is ast.And else " | "
+        return "(" + joiner.join(parts) + ")"
+
+    return fold(formula, visit, leaves=ast.TERM_TYPES)
+
+
+def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> float:
+    """A point where case `index` applies and its value is finite nearby: what the case is
+    evaluated at where it is not selected."""
+    piece = function.pieces[index]
+
+    def finite_around(r: float) -> bool:
+        try:
+            values = [evaluate(piece.value, parameters, {function.variable: x})
+                      for x in (r, r * (1 + 1e-6), r * (1 - 1e-6))]
+        except (KeyError, ArithmeticError, ValueError):
+            return False
+        return all(math.isfinite(v) for v in values)
+
+    from .obligations import _case_at
+
+    for r in SAFE_CANDIDATES:
+        if _case_at(function, r, parameters) is piece and finite_around(r):
+            return r
+    for r in SAFE_CANDIDATES:
+        if finite_around(r):
+            return r
+    return 1.0
+
+
+__all__ = ["array_module_source", "TARGETS", "apply_scaling"]
