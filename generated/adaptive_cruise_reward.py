@@ -57,7 +57,8 @@ MONITORS = {
     'parameters': ('A', 'B', 'ep', 'vmax', 'dv'),
     'atoms': ('tpost = 0', 'xfpost = xf', 'xlpost = xl', 'gap > 0', '0 <= vf', '0 <= vl', 'apost = -B()', 'vf = 0', 'apost = 0', '-B() <= apost', 'apost <= A()', 'gap > braking_distance', 'vf + apost*ep() <= vmax()', 'abs(vf - vl) > dv()', 'apost != 0'),
     'formula': 't+ = 0 & xf+ - xf = 0 & xl+ - xl = 0 & xl - xf > 0 & vf >= 0 & vl >= 0 & (a+ - (-B) = 0 | vf = 0 & a+ = 0 | a+ - (-B) >= 0 & A - a+ >= 0 & xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & vmax - (vf + a+ * ep) >= 0) & (!(abs(vf - vl) - dv > 0) | a+ != 0)',
-    'functions': {'verdict': 'acc_verdict', 'robustness': 'acc_robustness', 'deciding_atom': 'acc_deciding_atom', 'defined': 'acc_defined'},
+    'functions': {'verdict': 'acc_verdict', 'robustness': 'acc_robustness', 'deciding_atom': 'acc_deciding_atom', 'defined': 'acc_defined', 'components': 'acc_components'},
+    'components': ((0, -1, 't+ = 0 & xf+ - xf = 0 & xl+ - xl = 0 & xl - xf > 0 & vf >= 0 & vl >= 0 & (a+ - (-B) = 0 | vf = 0 & a+ = 0 | a+ - (-B) >= 0 & A - a+ >= 0 & xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) *...'), (0, 0, 't+ = 0'), (0, 1, 'xf+ - xf = 0'), (0, 2, 'xl+ - xl = 0'), (0, 3, 'xl - xf > 0'), (0, 4, 'vf >= 0'), (0, 5, 'vl >= 0'), (0, 6, 'a+ - (-B) = 0 | vf = 0 & a+ = 0 | a+ - (-B) >= 0 & A - a+ >= 0 & xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & vmax - (vf + a+ * ep) >= 0'), (0, 7, '!(abs(vf - vl) - dv > 0) | a+ != 0')),
 },
 }
 SAFETY_REWARDS = {'margin': 'acc'}
@@ -321,6 +322,38 @@ def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, 
 
 
 @_njit(**_OPTIONS)
+def _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
+    """Q of each top-level disjunct and of each of its top-level conjuncts of acc, and the finiteness checksum."""
+    _t0 = tpost
+    _t1 = xfpost - xf
+    _t2 = xlpost - xl
+    _t3 = xl - xf
+    _t4 = vf
+    _t5 = vl
+    _t8 = apost
+    _t6 = _t8 - (-B)
+    _t10 = A - _t8
+    _u0 = 2.0 * B
+    _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
+    _t12 = vmax - (_t4 + _t8 * ep)
+    _u1 = _t4 - _t5
+    _t13 = _abs(_u1) - dv
+    _u2 = -_t8
+    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
+    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13)
+    return (_r3, _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2), ), _c
+
+
+def acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
+    """Q of each top-level disjunct of acc and of each of its top-level conjuncts, as an array in the order of MONITORS['acc']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
+    _values, _c = _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    if _c != 0.0:
+        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    return _np.array(_values, dtype=_np.float64)
+
+
+@_njit(**_OPTIONS)
 def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(xf):
@@ -405,6 +438,7 @@ def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_dista
     _u2 = -_t8
     _s0 = _scaling_distance_preference(_t11, preferred_distance)
     _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r4 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
     _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13) + (_s0 - _s0)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 > 0.0 and _t4 >= 0.0 and _t5 >= 0.0 and (_t6 == 0.0 or (_t4 == 0.0 and _t8 == 0.0) or (_t6 >= 0.0 and _t10 >= 0.0 and _t11 > 0.0 and _t12 >= 0.0)) and (not _t13 > 0.0 or _t8 != 0.0)
@@ -478,6 +512,7 @@ def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distan
     if not _np.isfinite(_s0):
         raise _ValueError('margin: scaling function distance_preference gave NaN or infinity')
     _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r4 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
 
 @_njit(**_OPTIONS)

@@ -43,7 +43,8 @@ MONITORS = {
     'parameters': ('A', 'b', 'ep', 'vmax'),
     'atoms': ('zpost=z', 'vpost=v', 'tpost=0', 'mpost=m', 'dpost=d', 'vdespost=vdes', 'empost=em', 'mopost=mo', 'dopost=do', 'empost=em', 'mopost=m', 'dopost=d', 'dpost>=0', 'd^2-dpost^2<=2*b()*(mpost-m)', 'mpost>=m', 'vdespost_0>=0', 'vdespost=min(vdespost_0,vmax())', 'empost=1', 'mpost=m', 'dpost=d', 'vdespost=vdes', 'mopost=mo', 'dopost=do', 'mpost-z<=(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)', 'empost=1', 'apost=-b()', 'mpost-z>(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)', 'empost=0', '-b()<=apost', 'apost<=A()', 'v<=vdespost', 'apost<=0'),
     'formula': 'z+ - z = 0 & v+ - v = 0 & t+ = 0 & (m+ - m = 0 & d+ - d = 0 & vdes+ - vdes = 0 & em+ - em = 0 & mo+ - mo = 0 & do+ - do = 0 | em+ - em = 0 & mo+ - m = 0 & do+ - d = 0 & vdes+ - min(vdespost_0, vmax) = 0 & d+ >= 0 & 2 * b * (m+ - m) - (d^2 - d+^2) >= 0 & m+ - m >= 0 & vdespost_0 >= 0 | em+ - 1 = 0 & m+ - m = 0 & d+ - d = 0 & vdes+ - vdes = 0 & mo+ - mo = 0 & do+ - do = 0) & (a+ - (-b) = 0 & ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z) >= 0 | em+ - 1 = 0) | em+ = 0 & m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) > 0 & a+ - (-b) >= 0 & A - a+ >= 0 & (vdes+ - v >= 0 | -a+ >= 0))',
-    'functions': {'verdict': 'etcs_verdict', 'robustness': 'etcs_robustness', 'deciding_atom': 'etcs_deciding_atom', 'defined': 'etcs_defined'},
+    'functions': {'verdict': 'etcs_verdict', 'robustness': 'etcs_robustness', 'deciding_atom': 'etcs_deciding_atom', 'defined': 'etcs_defined', 'components': 'etcs_components'},
+    'components': ((0, -1, 'z+ - z = 0 & v+ - v = 0 & t+ = 0 & (m+ - m = 0 & d+ - d = 0 & vdes+ - vdes = 0 & em+ - em = 0 & mo+ - mo = 0 & do+ - do = 0 | em+ - em = 0 & mo+ - m = 0 & do+ - d = 0 & vdes+ - min(vdespost_0, vmax...'), (0, 0, 'z+ - z = 0'), (0, 1, 'v+ - v = 0'), (0, 2, 't+ = 0'), (0, 3, 'm+ - m = 0 & d+ - d = 0 & vdes+ - vdes = 0 & em+ - em = 0 & mo+ - mo = 0 & do+ - do = 0 | em+ - em = 0 & mo+ - m = 0 & do+ - d = 0 & vdes+ - min(vdespost_0, vmax) = 0 & d+ >= 0 & 2 * b * (m+ - m) -...'), (0, 4, 'a+ - (-b) = 0 & ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z) >= 0 | em+ - 1 = 0) | em+ = 0 & m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) ...')),
 },
 }
 SAFETY_REWARDS = {}
@@ -341,6 +342,60 @@ def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vde
         _v46, _a46 = -_t0, 0
     _v47, _a47 = (_v45, _a45) if _t0 == 0.0 else (_v46, _a46)
     return _a47, _c
+
+
+@_njit(**_OPTIONS)
+def _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
+    """Q of each top-level disjunct and of each of its top-level conjuncts of etcs, and the finiteness checksum."""
+    _t0 = zpost - z
+    _t1 = vpost - v
+    _t2 = tpost
+    _t3 = mpost - m
+    _t12 = dpost
+    _t4 = _t12 - d
+    _t5 = vdespost - vdes
+    _t27 = empost
+    _t6 = _t27 - em
+    _t7 = mopost - mo
+    _t8 = dopost - do
+    _t10 = mopost - m
+    _t11 = dopost - d
+    _u0 = 2.0 * b
+    _u1 = _t12 ** 2
+    _t13 = _u0 * _t3 - (d ** 2 - _u1)
+    _t15 = vdespost_0
+    _t16 = vdespost - _min(_t15, vmax)
+    _t17 = _t27 - 1.0
+    _u2 = (v ** 2 - _u1) / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * v)
+    _u3 = mpost - z
+    _t23 = _u2 - _u3
+    _t25 = apost - (-b)
+    _t26 = _u3 - _u2
+    _t29 = A - apost
+    _t30 = vdespost - v
+    _t31 = -apost
+    _b4 = (_t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0) or (_t6 == 0.0 and _t10 == 0.0 and _t11 == 0.0 and _t16 == 0.0 and _t12 >= 0.0 and _t13 >= 0.0 and _t3 >= 0.0 and _t15 >= 0.0) or (_t17 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t7 == 0.0 and _t8 == 0.0)
+    _u5 = -_t8
+    _u6 = -_t7
+    _u7 = -_t6
+    _u8 = -_t5
+    _u9 = -_t4
+    _u10 = -_t3
+    _u11 = -_t17
+    _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
+    _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _c = (z - z) + (v - v) + (m - m) + (d - d) + (vdes - vdes) + (em - em) + (mo - mo) + (do - do) + (zpost - zpost) + (vpost - vpost) + (mpost - mpost) + (dpost - dpost) + (vdespost - vdespost) + (empost - empost) + (mopost - mopost) + (dopost - dopost)
+    _c = _c + (apost - apost) + (tpost - tpost) + (vdespost_0 - vdespost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11)
+    _c = _c + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15) + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
+    return (_r13, _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27)), ), _c
+
+
+def etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
+    """Q of each top-level disjunct of etcs and of each of its top-level conjuncts, as an array in the order of MONITORS['etcs']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
+    _values, _c = _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    if _c != 0.0:
+        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)

@@ -42,7 +42,8 @@ MONITORS = {
     'parameters': ('A', 'B', 'ep'),
     'atoms': ('xfpost=xf', 'vfpost=vf', 'xlpost=xl', 'vlpost=vl', 'xtpost=xt', 'vtpost=vt', 'tpost=0', '0<=vf', '0<=vl', '0<=vt', 'lanepost=lane', 'afpost=-B()', 'lanepost=lane', 'afpost=max(-B(),min(adpost_0,A()))', 'xl-xf>vf^2/(2*B())-vl^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)', 'lanepost=1-lane', 'afpost=max(-B(),min(adpost_0,A()))', 'xt-xf>vf^2/(2*B())-vt^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)', 'xf-xt>vt^2/(2*B())-vf^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vt)', 'xl-xf>vf^2/(2*B())-vl^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)'),
     'formula': 'xf+ - xf = 0 & vf+ - vf = 0 & xl+ - xl = 0 & vl+ - vl = 0 & xt+ - xt = 0 & vt+ - vt = 0 & t+ = 0 & vf >= 0 & vl >= 0 & vt >= 0 & (lane+ - lane = 0 & af+ - (-B) = 0 | lane+ - lane = 0 & af+ - max(-B, min(adpost_0, A)) = 0 & xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 | lane+ - (1 - lane) = 0 & af+ - max(-B, min(adpost_0, A)) = 0 & (xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 | xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt)) > 0) & xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0)',
-    'functions': {'verdict': 'change_verdict', 'robustness': 'change_robustness', 'deciding_atom': 'change_deciding_atom', 'defined': 'change_defined'},
+    'functions': {'verdict': 'change_verdict', 'robustness': 'change_robustness', 'deciding_atom': 'change_deciding_atom', 'defined': 'change_defined', 'components': 'change_components'},
+    'components': ((0, -1, 'xf+ - xf = 0 & vf+ - vf = 0 & xl+ - xl = 0 & vl+ - vl = 0 & xt+ - xt = 0 & vt+ - vt = 0 & t+ = 0 & vf >= 0 & vl >= 0 & vt >= 0 & (lane+ - lane = 0 & af+ - (-B) = 0 | lane+ - lane = 0 & af+ - max(-B...'), (0, 0, 'xf+ - xf = 0'), (0, 1, 'vf+ - vf = 0'), (0, 2, 'xl+ - xl = 0'), (0, 3, 'vl+ - vl = 0'), (0, 4, 'xt+ - xt = 0'), (0, 5, 'vt+ - vt = 0'), (0, 6, 't+ = 0'), (0, 7, 'vf >= 0'), (0, 8, 'vl >= 0'), (0, 9, 'vt >= 0'), (0, 10, 'lane+ - lane = 0 & af+ - (-B) = 0 | lane+ - lane = 0 & af+ - max(-B, min(adpost_0, A)) = 0 & xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 | lane+ - (1 - ...')),
 },
 }
 SAFETY_REWARDS = {}
@@ -279,6 +280,53 @@ def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpos
         _v27, _a27 = -_t0, 0
     _v28, _a28 = (_v26, _a26) if _t0 == 0.0 else (_v27, _a27)
     return _a28, _c
+
+
+@_njit(**_OPTIONS)
+def _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
+    """Q of each top-level disjunct and of each of its top-level conjuncts of change, and the finiteness checksum."""
+    _t0 = xfpost - xf
+    _t7 = vf
+    _t1 = vfpost - _t7
+    _t2 = xlpost - xl
+    _t8 = vl
+    _t3 = vlpost - _t8
+    _t4 = xtpost - xt
+    _t9 = vt
+    _t5 = vtpost - _t9
+    _t6 = tpost
+    _t10 = lanepost - lane
+    _u0 = -B
+    _t11 = afpost - _u0
+    _u1 = _min(adpost_0, A)
+    _t13 = afpost - _max(_u0, _u1)
+    _u2 = 2.0 * B
+    _u3 = _t7 ** 2 / _u2
+    _u4 = A / B + 1.0
+    _u5 = A / 2.0 * ep ** 2
+    _u6 = _u4 * (_u5 + ep * _t7)
+    _t14 = xl - xf - (_u3 - _t8 ** 2 / _u2 + _u6)
+    _t15 = lanepost - (1.0 - lane)
+    _u7 = _t9 ** 2 / _u2
+    _t17 = xt - xf - (_u3 - _u7 + _u6)
+    _t18 = xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9))
+    _b8 = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 >= 0.0 and _t8 >= 0.0 and _t9 >= 0.0 and ((_t10 == 0.0 and _t11 == 0.0) or (_t10 == 0.0 and _t13 == 0.0 and _t14 > 0.0) or (_t15 == 0.0 and _t13 == 0.0 and (_t17 > 0.0 or _t18 > 0.0) and _t14 > 0.0))
+    _u9 = -_t10
+    _u10 = -_t13
+    _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
+    _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
+    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xt - xt) + (vt - vt) + (lane - lane) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (vlpost - vlpost) + (xtpost - xtpost) + (vtpost - vtpost) + (lanepost - lanepost) + (afpost - afpost) + (tpost - tpost)
+    _c = _c + (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
+    _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
+    return (_r12 if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _t7, _t8, _t9, _r11, ), _c
+
+
+def change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
+    """Q of each top-level disjunct of change and of each of its top-level conjuncts, as an array in the order of MONITORS['change']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
+    _values, _c = _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    if _c != 0.0:
+        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)

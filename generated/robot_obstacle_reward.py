@@ -43,7 +43,8 @@ MONITORS = {
     'parameters': ('A', 'b', 'ep', 'kmax'),
     'atoms': ('xpost=x', 'ypost=y', 'dxpost=dx', 'dypost=dy', 'vpost=v', 'xopost=xo', 'yopost=yo', 'tpost=0', 'apost=-b()', 'wpost=0', 'xpost=x', 'ypost=y', 'dxpost=dx', 'dypost=dy', 'vpost=v', 'xopost=xo', 'yopost=yo', 'tpost=0', 'v=0', 'apost=0', 'wpost=0', 'xpost=x', 'ypost=y', 'dxpost=dx', 'dypost=dy', 'vpost=v', 'xopost=xo', 'yopost=yo', 'tpost=0', '-b()<=apost', 'apost<=A()', '-kmax()<=kpost_0', 'kpost_0<=kmax()', 'wpost=kpost_0*v', 'abs(x-xo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)', 'abs(y-yo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)'),
     'formula': 'x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & a+ - (-b) = 0 & w+ = 0 | x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & v = 0 & a+ = 0 & w+ = 0 | x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & w+ - kpost_0 * v = 0 & a+ - (-b) >= 0 & A - a+ >= 0 & kpost_0 - (-kmax) >= 0 & kmax - kpost_0 >= 0 & (abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) > 0 | abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) > 0)',
-    'functions': {'verdict': 'robot_verdict', 'robustness': 'robot_robustness', 'deciding_atom': 'robot_deciding_atom', 'defined': 'robot_defined'},
+    'functions': {'verdict': 'robot_verdict', 'robustness': 'robot_robustness', 'deciding_atom': 'robot_deciding_atom', 'defined': 'robot_defined', 'components': 'robot_components'},
+    'components': ((0, -1, 'x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & a+ - (-b) = 0 & w+ = 0'), (0, 0, 'x+ - x = 0'), (0, 1, 'y+ - y = 0'), (0, 2, 'dx+ - dx = 0'), (0, 3, 'dy+ - dy = 0'), (0, 4, 'v+ - v = 0'), (0, 5, 'xo+ - xo = 0'), (0, 6, 'yo+ - yo = 0'), (0, 7, 't+ = 0'), (0, 8, 'a+ - (-b) = 0'), (0, 9, 'w+ = 0'), (1, -1, 'x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & v = 0 & a+ = 0 & w+ = 0'), (1, 0, 'x+ - x = 0'), (1, 1, 'y+ - y = 0'), (1, 2, 'dx+ - dx = 0'), (1, 3, 'dy+ - dy = 0'), (1, 4, 'v+ - v = 0'), (1, 5, 'xo+ - xo = 0'), (1, 6, 'yo+ - yo = 0'), (1, 7, 't+ = 0'), (1, 8, 'v = 0'), (1, 9, 'a+ = 0'), (1, 10, 'w+ = 0'), (2, -1, 'x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & w+ - kpost_0 * v = 0 & a+ - (-b) >= 0 & A - a+ >= 0 & kpost_0 - (-kmax) >= 0 & kmax - kpo...'), (2, 0, 'x+ - x = 0'), (2, 1, 'y+ - y = 0'), (2, 2, 'dx+ - dx = 0'), (2, 3, 'dy+ - dy = 0'), (2, 4, 'v+ - v = 0'), (2, 5, 'xo+ - xo = 0'), (2, 6, 'yo+ - yo = 0'), (2, 7, 't+ = 0'), (2, 8, 'w+ - kpost_0 * v = 0'), (2, 9, 'a+ - (-b) >= 0'), (2, 10, 'A - a+ >= 0'), (2, 11, 'kpost_0 - (-kmax) >= 0'), (2, 12, 'kmax - kpost_0 >= 0'), (2, 13, 'abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) > 0 | abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) > 0')),
 },
 }
 SAFETY_REWARDS = {}
@@ -358,6 +359,59 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
     if _v59 > _v60:
         _v60, _a60 = _v59, _a59
     return _a60, _c
+
+
+@_njit(**_OPTIONS)
+def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
+    """Q of each top-level disjunct and of each of its top-level conjuncts of robot, and the finiteness checksum."""
+    _t0 = xpost - x
+    _t1 = ypost - y
+    _t2 = dxpost - dx
+    _t3 = dypost - dy
+    _t18 = v
+    _t4 = vpost - _t18
+    _t5 = xopost - xo
+    _t6 = yopost - yo
+    _t7 = tpost
+    _t19 = apost
+    _t8 = _t19 - (-b)
+    _t9 = wpost
+    _t30 = A - _t19
+    _t31 = kpost_0 - (-kmax)
+    _t32 = kmax - kpost_0
+    _t33 = _t9 - kpost_0 * _t18
+    _u0 = x - xo
+    _u1 = 2.0 * b
+    _u2 = _t18 ** 2 / _u1 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
+    _t34 = _abs(_u0) - _u2
+    _u3 = y - yo
+    _t35 = _abs(_u3) - _u2
+    _b4 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
+    _u5 = -_t9
+    _u6 = -_t7
+    _u7 = -_t6
+    _u8 = -_t5
+    _u9 = -_t4
+    _u10 = -_t3
+    _u11 = -_t2
+    _r12 = ((((((_min(_t9, _u5) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t2 == 0.0 else _min(_t2, _u11)
+    _u13 = -_t1
+    _u14 = -_t0
+    _r15 = ((((((_min(_t9, _u5) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
+    _r16 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
+    _r17 = _max((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14))
+    _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
+    _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
+    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_u1 - _u1) + (_t34 - _t34) + (_u3 - _u3) + (_t35 - _t35)
+    return ((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), _min(_t0, _u14), _min(_t1, _u13), _min(_t2, _u11), _min(_t3, _u10), _min(_t4, _u9), _min(_t5, _u8), _min(_t6, _u7), _min(_t7, _u6), _min(_t8, -_t8), _min(_t9, _u5), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), _min(_t0, _u14), _min(_t1, _u13), _min(_t2, _u11), _min(_t3, _u10), _min(_t4, _u9), _min(_t5, _u8), _min(_t6, _u7), _min(_t7, _u6), _min(_t18, -_t18), _min(_t19, -_t19), _min(_t9, _u5), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), _min(_t0, _u14), _min(_t1, _u13), _min(_t2, _u11), _min(_t3, _u10), _min(_t4, _u9), _min(_t5, _u8), _min(_t6, _u7), _min(_t7, _u6), _min(_t33, -_t33), _t8, _t30, _t31, _t32, _max(_t34, _t35), ), _c
+
+
+def robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
+    """Q of each top-level disjunct of robot and of each of its top-level conjuncts, as an array in the order of MONITORS['robot']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
+    _values, _c = _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    if _c != 0.0:
+        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)

@@ -51,7 +51,8 @@ MONITORS = {
     'parameters': ('A', 'B', 'eps'),
     'atoms': ('0 <= v', 'v <= vdes', '-B <= a+', 'a+ <= A', 'e - p > S', '0 <= vdes', 'vdes <= v', '-B <= a+', 'a+ <= 0', 'e - p > S', '0 <= v', 'a+ = -B', 'e - p <= S'),
     'formula': 'v >= 0 & vdes - v >= 0 & a+ - (-B) >= 0 & A - a+ >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 | vdes >= 0 & v - vdes >= 0 & a+ - (-B) >= 0 & -a+ >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 | a+ - (-B) = 0 & v >= 0 & (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0',
-    'functions': {'verdict': 'slc_verdict', 'robustness': 'slc_robustness', 'deciding_atom': 'slc_deciding_atom', 'defined': 'slc_defined'},
+    'functions': {'verdict': 'slc_verdict', 'robustness': 'slc_robustness', 'deciding_atom': 'slc_deciding_atom', 'defined': 'slc_defined', 'components': 'slc_components'},
+    'components': ((0, -1, 'v >= 0 & vdes - v >= 0 & a+ - (-B) >= 0 & A - a+ >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0'), (0, 0, 'v >= 0'), (0, 1, 'vdes - v >= 0'), (0, 2, 'a+ - (-B) >= 0'), (0, 3, 'A - a+ >= 0'), (0, 4, 'e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0'), (1, -1, 'vdes >= 0 & v - vdes >= 0 & a+ - (-B) >= 0 & -a+ >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0'), (1, 0, 'vdes >= 0'), (1, 1, 'v - vdes >= 0'), (1, 2, 'a+ - (-B) >= 0'), (1, 3, '-a+ >= 0'), (1, 4, 'e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0'), (2, -1, 'a+ - (-B) = 0 & v >= 0 & (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0'), (2, 0, 'a+ - (-B) = 0'), (2, 1, 'v >= 0'), (2, 2, '(v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0')),
 },
 }
 SAFETY_REWARDS = {'speed_emphasis': 'slc'}
@@ -266,6 +267,33 @@ def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
     if _v4 > _v5:
         _v5, _a5 = _v4, _a4
     return _a5, _c
+
+
+@_njit(**_OPTIONS)
+def _slc_components(p, v, vdes, d, e, apost, A, B, eps):
+    """Q of each top-level disjunct and of each of its top-level conjuncts of slc, and the finiteness checksum."""
+    _t0 = v
+    _t5 = vdes
+    _t1 = _t5 - _t0
+    _t2 = apost - (-B)
+    _t3 = A - apost
+    _u0 = e - p
+    _u1 = 2.0 * B
+    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
+    _t4 = _u0 - _u2
+    _t6 = _t0 - _t5
+    _t8 = -apost
+    _t12 = _u2 - _u0
+    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
+    return (_min(_t0, _t1, _t2, _t3, _t4), _t0, _t1, _t2, _t3, _t4, _min(_t5, _t6, _t2, _t8, _t4), _t5, _t6, _t2, _t8, _t4, _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2), _min(_t2, -_t2), _t0, _t12, ), _c
+
+
+def slc_components(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
+    """Q of each top-level disjunct of slc and of each of its top-level conjuncts, as an array in the order of MONITORS['slc']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
+    _values, _c = _slc_components(p, v, vdes, d, e, apost, A, B, eps)
+    if _c != 0.0:
+        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
+    return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)

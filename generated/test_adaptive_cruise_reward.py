@@ -34,7 +34,7 @@ ROWS = 4000  # random rows per sample; the solver's states come on top
 # decided: rounding may flip it) and the interval [low, high] the module's Q must lie in.
 MONITORS = {
     'acc': {
-        "functions": {'verdict': 'acc_verdict', 'robustness': 'acc_robustness', 'deciding_atom': 'acc_deciding_atom', 'defined': 'acc_defined'},
+        "functions": {'verdict': 'acc_verdict', 'robustness': 'acc_robustness', 'deciding_atom': 'acc_deciding_atom', 'defined': 'acc_defined', 'components': 'acc_components'},
         "arguments": 8,
         "argument_names": ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'),
         "corollary": '',

@@ -34,7 +34,7 @@ ROWS = 4000  # random rows per sample; the solver's states come on top
 # decided: rounding may flip it) and the interval [low, high] the module's Q must lie in.
 MONITORS = {
     'etcs': {
-        "functions": {'verdict': 'etcs_verdict', 'robustness': 'etcs_robustness', 'deciding_atom': 'etcs_deciding_atom', 'defined': 'etcs_defined'},
+        "functions": {'verdict': 'etcs_verdict', 'robustness': 'etcs_robustness', 'deciding_atom': 'etcs_deciding_atom', 'defined': 'etcs_defined', 'components': 'etcs_components'},
         "arguments": 19,
         "argument_names": ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'),
         "corollary": '',

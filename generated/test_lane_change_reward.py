@@ -34,7 +34,7 @@ ROWS = 4000  # random rows per sample; the solver's states come on top
 # decided: rounding may flip it) and the interval [low, high] the module's Q must lie in.
 MONITORS = {
     'change': {
-        "functions": {'verdict': 'change_verdict', 'robustness': 'change_robustness', 'deciding_atom': 'change_deciding_atom', 'defined': 'change_defined'},
+        "functions": {'verdict': 'change_verdict', 'robustness': 'change_robustness', 'deciding_atom': 'change_deciding_atom', 'defined': 'change_defined', 'components': 'change_components'},
         "arguments": 17,
         "argument_names": ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'),
         "corollary": '',

@@ -34,7 +34,7 @@ ROWS = 4000  # random rows per sample; the solver's states come on top
 # decided: rounding may flip it) and the interval [low, high] the module's Q must lie in.
 MONITORS = {
     'robot': {
-        "functions": {'verdict': 'robot_verdict', 'robustness': 'robot_robustness', 'deciding_atom': 'robot_deciding_atom', 'defined': 'robot_defined'},
+        "functions": {'verdict': 'robot_verdict', 'robustness': 'robot_robustness', 'deciding_atom': 'robot_deciding_atom', 'defined': 'robot_defined', 'components': 'robot_components'},
         "arguments": 18,
         "argument_names": ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'),
         "corollary": '',

@@ -34,7 +34,7 @@ ROWS = 4000  # random rows per sample; the solver's states come on top
 # decided: rounding may flip it) and the interval [low, high] the module's Q must lie in.
 MONITORS = {
     'slc': {
-        "functions": {'verdict': 'slc_verdict', 'robustness': 'slc_robustness', 'deciding_atom': 'slc_deciding_atom', 'defined': 'slc_defined'},
+        "functions": {'verdict': 'slc_verdict', 'robustness': 'slc_robustness', 'deciding_atom': 'slc_deciding_atom', 'defined': 'slc_defined', 'components': 'slc_components'},
         "arguments": 6,
         "argument_names": ('p', 'v', 'vdes', 'd', 'e', 'apost'),
         "corollary": '',

@@ -34,7 +34,7 @@ ROWS = 4000  # random rows per sample; the solver's states come on top
 # decided: rounding may flip it) and the interval [low, high] the module's Q must lie in.
 MONITORS = {
     'ctrl': {
-        "functions": {'verdict': 'ctrl_verdict', 'robustness': 'ctrl_robustness', 'deciding_atom': 'ctrl_deciding_atom', 'defined': 'ctrl_defined'},
+        "functions": {'verdict': 'ctrl_verdict', 'robustness': 'ctrl_robustness', 'deciding_atom': 'ctrl_deciding_atom', 'defined': 'ctrl_defined', 'components': 'ctrl_components'},
         "arguments": 6,
         "argument_names": ('x', 'f', 't', 'xpost', 'fpost', 'tpost'),
         "corollary": '',

@@ -56,7 +56,8 @@ MONITORS = {
     'parameters': ('m', 'ep', 'fmax', 'dwell'),
     'atoms': ('xpost = x', 'tpost = 0', '0 <= x', 'x <= m()', 'abs(fpost) <= fmax()', 'fpost = 0', '-x/ep() <= fpost', 'fpost <= (m() - x)/ep()', 'fpost != f', 't >= dwell()'),
     'formula': 'x+ - x = 0 & t+ = 0 & x >= 0 & m - x >= 0 & fmax - abs(f+) >= 0 & (f+ = 0 | f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0) & (!(f+ - f != 0) | t - dwell >= 0)',
-    'functions': {'verdict': 'ctrl_verdict', 'robustness': 'ctrl_robustness', 'deciding_atom': 'ctrl_deciding_atom', 'defined': 'ctrl_defined'},
+    'functions': {'verdict': 'ctrl_verdict', 'robustness': 'ctrl_robustness', 'deciding_atom': 'ctrl_deciding_atom', 'defined': 'ctrl_defined', 'components': 'ctrl_components'},
+    'components': ((0, -1, 'x+ - x = 0 & t+ = 0 & x >= 0 & m - x >= 0 & fmax - abs(f+) >= 0 & (f+ = 0 | f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0) & (!(f+ - f != 0) | t - dwell >= 0)'), (0, 0, 'x+ - x = 0'), (0, 1, 't+ = 0'), (0, 2, 'x >= 0'), (0, 3, 'm - x >= 0'), (0, 4, 'fmax - abs(f+) >= 0'), (0, 5, 'f+ = 0 | f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0'), (0, 6, '!(f+ - f != 0) | t - dwell >= 0')),
 },
 }
 SAFETY_REWARDS = {'cubed': 'ctrl', 'level': 'ctrl'}
@@ -287,6 +288,31 @@ def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
         _v8, _a8 = -_t0, 0
     _v9, _a9 = (_v7, _a7) if _t0 == 0.0 else (_v8, _a8)
     return _a9, _c
+
+
+@_njit(**_OPTIONS)
+def _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
+    """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
+    _t2 = x
+    _t0 = xpost - _t2
+    _t1 = tpost
+    _t3 = m - _t2
+    _t5 = fpost
+    _t4 = fmax - _abs(_t5)
+    _t6 = _t5 - (-(_t2 / ep))
+    _t7 = _t3 / ep - _t5
+    _t8 = _t5 - f
+    _t9 = t - dwell
+    _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
+    return ((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9), ), _c
+
+
+def ctrl_components(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
+    """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
+    _values, _c = _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    if _c != 0.0:
+        _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)

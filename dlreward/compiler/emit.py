@@ -208,6 +208,9 @@ class Family:
     atom: str
     checksum_lines: list = field(default_factory=list)
     deciding: bool = False  # some function needs the deciding atom
+    components: list = field(default_factory=list)  # Q of top-level disjuncts and conjuncts
+    components_name: str = ""
+    component_texts: list = field(default_factory=list)  # (disjunct, conjunct or -1, text)
 
     @property
     def signature(self) -> str:
@@ -240,10 +243,30 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     verdict = linear.value(cm.normal).text
     value = linear.value(tree).text
     atom_lines, atom = _deciding_atom(tree, linear, vectorized=printer.LIB != "")
+    parts = _components(cm.normal, model.tolerance)
+    components = [linear.value(q).text for _, _, _, q in parts]
     family = Family(name, owner, monitor.name, arguments, monitor.arguments, parameters,
                     defaults, linear.statements, verdict, value, atom_lines, atom)
+    family.components = components
+    family.component_texts = [(d, c, text) for d, c, text, _ in parts]
     family.checksum_lines = _checksum(list(arguments) + linear.checked_names())
     return family
+
+
+def _components(normal, tolerance) -> list:
+    """(disjunct, conjunct, text, Q tree) for every top-level disjunct (conjunct -1) and every
+    top-level conjunct of each: the margins a constrained-RL cost reports (one per constraint of
+    the disjunct that decides Q)."""
+    from .quantitative import robustness
+
+    disjuncts = normal.parts if isinstance(normal, ast.Or) else (normal,)
+    found = []
+    for d, disjunct in enumerate(disjuncts):
+        found.append((d, -1, _quote(show(disjunct), 200), robustness(disjunct, tolerance)))
+        conjuncts = disjunct.parts if isinstance(disjunct, ast.And) else (disjunct,)
+        for c, conjunct in enumerate(conjuncts):
+            found.append((d, c, _quote(show(conjunct), 200), robustness(conjunct, tolerance)))
+    return found
 
 
 def _distinct_atoms(formula) -> list:
@@ -424,6 +447,7 @@ class _Builder:
         tree = cm.robustness
         family = self.family(name, name, tree)
         family.deciding = True
+        family.components_name = python_name(f"{name}_components")
         public = monitor_functions(name)
         shown = _doc_formula(show(tree))
         self.functions += [
@@ -630,7 +654,8 @@ def module_context(compiled: Compiled) -> dict:
         families=list(builder.families.values()), functions=builder.functions)
 
 
-def _tables(compiled: Compiled, builder: _Builder, namespace: dict, scalings) -> list:
+def _tables(compiled: Compiled, builder: _Builder, namespace: dict, scalings,
+            numba: bool = True) -> list:
     """(name, Python literal) of the module's descriptive tables, in order."""
     model = compiled.model
     monitors = {}
@@ -643,8 +668,12 @@ def _tables(compiled: Compiled, builder: _Builder, namespace: dict, scalings) ->
             "witnesses": tuple(f"{v}post_{i}" for v, i in m.witnesses),
             "constants": m.constants, "parameters": m.parameters, "atoms": m.atoms,
             "formula": show(cm.normal),
-            "functions": {role: python_name(f) for role, f in monitor_functions(name).items()},
+            "functions": {role: python_name(f) for role, f in monitor_functions(name).items()
+                          if role != "components" or numba},
         }
+        family = builder.families[(name, cm.robustness)]
+        if numba:
+            monitors[name]["components"] = tuple(family.component_texts)
     rewards = {}
     by_name = {f.name: f for f in builder.functions}
     for name, reward in compiled.rewards.items():

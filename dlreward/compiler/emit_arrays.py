@@ -113,7 +113,8 @@ def array_module_context(compiled: Compiled, target: str) -> dict:
         doc=_module_doc(compiled, builder, scalings).replace(
             "Needs only numpy and numba.", f"Needs only numpy and {target}.")
         + _TARGET_NOTES[target],
-        tables=_tables(compiled, builder, namespace, scalings), parameters=parameters,
+        tables=_tables(compiled, builder, namespace, scalings, numba=False),
+        parameters=parameters,
         scalings=scalings, families=list(builder.families.values()),
         functions=builder.functions)
 

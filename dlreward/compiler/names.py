@@ -55,7 +55,8 @@ def fresh(wanted: str, taken: Iterable[str]) -> str:
 def monitor_functions(monitor: str) -> dict:
     """Role -> public name of the functions generated for one monitor."""
     return {"verdict": f"{monitor}_verdict", "robustness": f"{monitor}_robustness",
-            "deciding_atom": f"{monitor}_deciding_atom", "defined": f"{monitor}_defined"}
+            "deciding_atom": f"{monitor}_deciding_atom", "defined": f"{monitor}_defined",
+            "components": f"{monitor}_components"}
 
 
 def reward_functions(reward: str, kind: str) -> dict:

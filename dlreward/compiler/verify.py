@@ -34,7 +34,7 @@ dict name dispatcher signature first_call arguments entry x exponent odd magnitu
 names values v arrays a n shapes error floats value core columns parameters row c
 _c _i _q _verdict _atom _result _out _cols _params _row _values _r cache error_model inline
 isfinite cbrt exp inf nan pow broadcast_arrays asarray float64 ascontiguousarray shape ndim
-empty bool_ int64 compile r dtype join
+empty bool_ int64 compile r dtype join array
 """.split())
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
@@ -74,7 +74,10 @@ def _allocated_names(context: dict) -> frozenset:
                   f"_scaling_{s['name']}"}
         names |= set(s["parameters"])
     for family in context["families"]:
-        names |= {f"{family.name}_family", f"{family.name}_check", f"{family.name}_deciding"}
+        names |= {f"{family.name}_family", f"{family.name}_check", f"{family.name}_deciding",
+                  f"{family.name}_components"}
+        if family.components_name:
+            names.add(family.components_name)
         names |= set(family.arguments) | set(family.parameters)
         names |= {s.target for s in family.statements}
     for function in context["functions"]:

@@ -42,6 +42,7 @@ from dlreward.envs.vehicle import (
     MAX_TABULATED_SPEED,
     MIN_ACCELERATION,
     TIME_STEP_S,
+    action_to_acceleration,
     energy_kwh,
     vehicle_step,
 )
@@ -318,6 +319,22 @@ class LongiControlEnv(gym.Env):
 
         terminated = position >= self.track.length
         return _observation_from_state(after), reward, terminated, False, info
+
+    def control_choice(self, action):
+        """(s0, s1) of the transition `action` would start, without taking it (Fig. 1): s0 is
+        the current state, s1 is s0 with the acceleration the action would produce. `action`
+        may be an array of candidate actions: s1's acceleration is then an array. A shield
+        (`dlreward.safety.Shield`) asks this before it lets an action through."""
+        if self._state is None:
+            raise RuntimeError("LongiControlEnv.control_choice() called before reset()")
+        actions = np.asarray(action, dtype=np.float64).reshape(-1)
+        if not np.all(np.isfinite(actions)):
+            raise ValueError(f"actions must be finite, got {action!r}")
+        speed = self._state["speed"]
+        accelerations = np.array([action_to_acceleration(a, speed) for a in actions])
+        acceleration = accelerations if np.ndim(action) > 1 or len(actions) > 1 else float(
+            accelerations[0])
+        return dict(self._state), dict(self._state, acceleration=acceleration)
 
     def render(self):
         """Return an (H, W, 3) uint8 picture in "rgb_array" mode, None without a render mode."""

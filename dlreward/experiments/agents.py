@@ -72,10 +72,16 @@ def _reward_options(kind: str, config: "TrainConfig") -> dict:
     return {"gamma": config.pbrs_gamma} if kind == "potential_shaping" else {}
 
 
-def _make_base_env(config: "TrainConfig") -> gym.Env:
+def _make_base_env(config: "TrainConfig", module=None, mapping=None) -> gym.Env:
+    """LongiControl (the config's id), behind the monitor's shield if `config.shield`."""
     options = {} if config.max_episode_steps is None else {
         "max_episode_steps": config.max_episode_steps}
-    return gym.make(config.env_id, **options)
+    env = gym.make(config.env_id, **options)
+    if getattr(config, "shield", False):
+        from dlreward.safety import Shield
+
+        env = Shield(env, module, mapping)
+    return env
 
 
 def make_env(config: "TrainConfig") -> gym.Env:
@@ -83,7 +89,7 @@ def make_env(config: "TrainConfig") -> gym.Env:
     agent = AGENTS[config.agent]
     module = load_reward_module(config.model)
     mapping = load_mapping(config.mapping)
-    env = RecordMonitor(_make_base_env(config), module, mapping)
+    env = RecordMonitor(_make_base_env(config, module, mapping), module, mapping)
     if agent.reward is not None:
         kind = module.REWARDS[agent.reward]["kind"]
         env = REWARD_WRAPPERS[kind](env, module, agent.reward, mapping,
@@ -97,8 +103,8 @@ def make_vector_env(config: "TrainConfig", num_envs: int):
     agent = AGENTS[config.agent]
     module = load_reward_module(config.model)
     mapping = load_mapping(config.mapping)
-    envs = VectorRecordMonitor(SyncVectorEnv([lambda: _make_base_env(config)] * num_envs),
-                               module, mapping)
+    envs = VectorRecordMonitor(SyncVectorEnv([lambda: _make_base_env(config, module, mapping)]
+                                             * num_envs), module, mapping)
     if agent.reward is not None:
         kind = module.REWARDS[agent.reward]["kind"]
         envs = VECTOR_REWARD_WRAPPERS[kind](envs, module, agent.reward, mapping,

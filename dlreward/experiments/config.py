@@ -47,6 +47,9 @@ class TrainConfig:
     model: str = option("models/slc.mx", "the .mx model whose rewards the agents use")
     mapping: Optional[str] = option(None, "variable mapping, name or JSON path (None: the agent's)")
     pbrs_gamma: Optional[float] = option(None, "γ of the potential shaping (None: compiled, 1)")
+    shield: bool = option(False, "run every action through the monitor's shield "
+                                 "(dlreward.safety.Shield: rejected actions become the most "
+                                 "robust accepted one)")
     # --- SAC (LongiControl, Table 4) -------------------------------------------------------------
     learning_rate: Optional[float] = option(None, "Adam learning rate (None: the agent's)")
     hidden_layers: tuple = option((64, 64), "hidden layer sizes of actor and critics")

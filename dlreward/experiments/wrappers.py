@@ -91,7 +91,7 @@ class BoundMonitor:
         self.mapping = mapping
         self.name = monitor
         self.arguments = tuple(description["arguments"])
-        self.atoms = tuple(getattr(module, f"{monitor}_ATOMS"))
+        self.atoms = tuple(description["atoms"])
         # index -1 (a constant decided) picks the last entry, CONSTANT_ATOM_TEXT
         self._atom_texts = np.array(self.atoms + (CONSTANT_ATOM_TEXT,), dtype=object)
         self._keys_checked = False
@@ -110,13 +110,17 @@ class BoundMonitor:
             self._keys_checked = True
         return self.mapping.values(self.arguments, info["s0"], info["s1"])
 
+    def role(self, role: str, form: str = ""):
+        """The module's function for `role` ("verdict", "robustness", ...) of this monitor."""
+        return getattr(self.module, self.module.MONITORS[self.name]["functions"][role] + form)
+
     def reading(self, info) -> dict:
         """Verdict, Q and deciding atom of one transition, as plain Python values."""
         values = self.argument_values(info)
-        atom = int(self.function(f"{self.name}_deciding_atom")(*values))
+        atom = int(self.role("deciding_atom")(*values))
         return {
-            "monitor_verdict": bool(self.function(f"{self.name}_verdict")(*values)),
-            "monitor_robustness": float(self.function(f"{self.name}_robustness")(*values)),
+            "monitor_verdict": bool(self.role("verdict")(*values)),
+            "monitor_robustness": float(self.role("robustness")(*values)),
             "monitor_atom": atom,
             "monitor_atom_text": str(self._atom_texts[atom]),
         }
@@ -124,10 +128,10 @@ class BoundMonitor:
     def reading_batch(self, infos) -> dict:
         """Verdicts, Q values and deciding atoms of N transitions, as arrays."""
         values = self.argument_values(infos)
-        atoms = self.function(f"{self.name}_deciding_atom_batch")(*values).astype(np.int64)
+        atoms = self.role("deciding_atom", "_batch")(*values).astype(np.int64)
         return {
-            "monitor_verdict": self.function(f"{self.name}_verdict_batch")(*values).astype(bool),
-            "monitor_robustness": self.function(f"{self.name}_robustness_batch")(*values),
+            "monitor_verdict": self.role("verdict", "_batch")(*values).astype(bool),
+            "monitor_robustness": self.role("robustness", "_batch")(*values),
             "monitor_atom": atoms,
             "monitor_atom_text": self._atom_texts[atoms],
         }
@@ -201,8 +205,9 @@ class LogicalConstraintReward(gym.Wrapper):
         self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.goal_reward = goal_reward or longicontrol_goal_reward(env)
-        self._reward = getattr(module, reward)
-        self._safety_reward = getattr(module, f"{reward}_safety_reward")
+        functions = description["functions"]
+        self._reward = getattr(module, functions["reward"])
+        self._safety_reward = getattr(module, functions["safety_reward"])
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
@@ -231,7 +236,7 @@ class PotentialShaping(gym.Wrapper):
         self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.gamma = float(description["gamma"] if gamma is None else gamma)
-        self._potential = getattr(module, f"{reward}_potential")
+        self._potential = getattr(module, description["functions"]["potential"])
         self.previous_potential: Optional[float] = None
 
     def reset(self, *, seed=None, options=None):
@@ -314,8 +319,9 @@ class VectorLogicalConstraintReward(_NextStepAutoreset):
         self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.goal_reward = goal_reward or longicontrol_goal_reward(env)
-        self._reward = getattr(module, f"{reward}_batch")
-        self._safety_reward = getattr(module, f"{reward}_safety_reward_batch")
+        functions = description["functions"]
+        self._reward = getattr(module, functions["reward"] + "_batch")
+        self._safety_reward = getattr(module, functions["safety_reward"] + "_batch")
 
     def step(self, actions):
         (observations, rewards, terminations, truncations, infos), transitions = \
@@ -339,7 +345,7 @@ class VectorPotentialShaping(_NextStepAutoreset):
         self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.gamma = float(description["gamma"] if gamma is None else gamma)
-        self._potential = getattr(module, f"{reward}_potential_batch")
+        self._potential = getattr(module, description["functions"]["potential"] + "_batch")
         self.previous_potential: Optional[np.ndarray] = None
 
     def reset(self, *, seed=None, options=None):
