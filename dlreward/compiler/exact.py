@@ -494,7 +494,11 @@ class MonitorReference:
                     holds.may_fail or violated.may_fail or theta.may_fail)
             elif kind is ast.Scaled:
                 raise TypeError("the exact reference does not scale")
-        return truth[id(self.normal)], intervals[id(self.tree)]
+        # the generated code computes every atom, chosen by Q or not: if any may fail, it may
+        result = intervals[id(self.tree)]
+        if not result.may_fail and any(v.may_fail for v in values):
+            result = Interval(result.low, result.high, True)
+        return truth[id(self.normal)], result
 
 
 def _terms_of(normal, tree) -> list:
