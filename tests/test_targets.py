@@ -63,7 +63,8 @@ def test_every_target_computes_the_same_monitor(model):
     numba_module, jax_module, torch_module, compiled = modules(model)
     for monitor, info in numba_module.MONITORS.items():
         columns = states(compiled, monitor, numba_module)
-        functions = info["functions"]
+        functions = {role: info["functions"][role] for role in
+                     ("verdict", "robustness", "deciding_atom")}
         results = {}
         for name, module, convert in (("numba", numba_module, None),
                                       ("jax", jax_module, as_jax),

@@ -224,7 +224,7 @@ function check arguments parameters message valid error result_type zeros asarra
 broadcast_arrays astype shape is_floating_point float64 int64 as_tensor broadcast_tensors
 where abs ones_like zeros_like full_like nonzero reshape all minimum maximum clamp exp max
 cbrt _r _zero _true _false _zero_bool _izero _verdict _q _valid _atom _result r inf Tensor
-a _isinstance _list isinstance list promote_types tensor
+a _isinstance _list isinstance list promote_types tensor _want_valid
 """.split())
 _ARRAY_NUMBERED = re.compile(r"^_[tusrbvacp]\d+$")
 
