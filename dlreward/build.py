@@ -88,7 +88,7 @@ def check_output_path(path: Path, role: str) -> None:
 
 def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
                      parameters: Optional[dict] = None, summary: Optional[list] = None,
-                     target: str = "numba"):
+                     target: str = "numba", kyx: Optional[dict] = None):
     """`dlreward compile`: every text is generated, and every path checked, before any file is
     written; then all are written or none. Returns the `Compiled` model; `summary` receives
     the sign test's account of its solver states."""
@@ -102,7 +102,7 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
         check_output_path(test, "--test")
         if Path(test).resolve() == Path(output).resolve():
             raise MxError(f"--test {test} is the output file itself")
-    compiled = compile_file(source, parameters)
+    compiled = compile_file(source, parameters, **(kyx or {}))
     outputs = {Path(output): module_source(compiled, target)}
     if test is not None:
         outputs[Path(test)] = test_source(compiled, output, test, summary)

@@ -48,7 +48,8 @@ def cmd_compile(args) -> int:
     summary: list = []
     compiled = compile_to_files(Path(args.file), Path(args.output),
                                 Path(args.test) if args.test else None,
-                                _assignments(args.param), summary, args.target)
+                                _assignments(args.param), summary, args.target,
+                                _kyx_options(args))
     _warn_about(compiled, args.file)
     for line in summary:
         print(line)
@@ -165,6 +166,35 @@ def cmd_eval(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- monitor
+
+
+def _kyx_options(args) -> dict:
+    return {key: getattr(args, key, None) for key in ("entry", "controller", "monitor")
+            if getattr(args, key, None) is not None}
+
+
+def cmd_monitor(args) -> int:
+    """Synthesise the controller monitor of a KeYmaera X model and print or write it as .mx."""
+    from .build import check_output_path, write_atomically
+    from .compiler import read_source
+    from .kyx import monitor_of
+
+    text, synthesis = monitor_of(read_source(args.file), args.file, args.entry,
+                                 args.controller, args.monitor)
+    if args.output is None:
+        print(text, end="")
+        return 0
+    check_output_path(Path(args.output), "output")
+    try:
+        write_atomically(Path(args.output), text)
+    except OSError as error:
+        raise MxError(f"cannot write {args.output}: {error.strerror}") from None
+    print(f"wrote {args.output}: the controller monitor of {synthesis.origin}, "
+          f"BV(ctrl) = {{{', '.join(synthesis.bound)}}}")
+    return 0
+
+
 # ------------------------------------------------------------------ check
 
 
@@ -174,15 +204,16 @@ def cmd_check(args) -> int:
     from .compiler.emit import module_source
     from .compiler.signtest import test_source
 
-    models = sorted(Path(args.models).glob("*.mx"))
+    models = sorted([*Path(args.models).glob("*.mx"), *Path(args.models).glob("*.kyx")])
     if not models:
-        raise MxError(f"no .mx files in {args.models}")
+        raise MxError(f"no .mx or .kyx files in {args.models}")
     generated = Path(args.generated)
     stale = []
     for model in models:
         compiled = compile_file(model)
-        module_path = generated / f"{model.stem}_reward.py"
-        test_path = generated / f"test_{model.stem}_reward.py"
+        stem = model.stem if model.suffix == ".mx" else f"{model.stem}_{model.suffix[1:]}"
+        module_path = generated / f"{stem}_reward.py"
+        test_path = generated / f"test_{stem}_reward.py"
         expected = {module_path: module_source(compiled),
                     test_path: test_source(compiled, module_path, test_path)}
         for path, text in expected.items():
@@ -220,10 +251,12 @@ def build_parser() -> argparse.ArgumentParser:
         sub.set_defaults(handler=handler)
         return sub
 
-    p = command("compile", "compile an .mx file to a reward module", cmd_compile,
-                "Compile FILE.mx into a standalone numba module (and, with --test, its "
+    p = command("compile", "compile an .mx file or a KeYmaera X model to a reward module",
+                cmd_compile,
+                "Compile FILE.mx (or a KeYmaera X model FILE.kyx/.key, through its synthesised "
+                "controller monitor) into a standalone reward module (and, with --test, its "
                 "generated sign test). Nothing is written unless everything compiled.")
-    p.add_argument("file", help="the .mx source")
+    p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("-o", "--output", required=True, help="the generated module (.py)")
     p.add_argument("--test", help="also write the generated sign test (.py) here")
     p.add_argument("--target", choices=("numba", "jax", "torch"), default="numba",
@@ -232,18 +265,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter's declared value (repeatable)")
 
+    _add_kyx_options(p)
+
+    p = command("monitor", "synthesise a KeYmaera X model's controller monitor as .mx",
+                cmd_monitor,
+                "Read a KeYmaera X archive (.kyx) or problem file (.key), find the controller "
+                "of its problem A -> [{ctrl; plant}*]S (or take a problem <ctrl>(xpost = x & "
+                "...) as it is), synthesise the ModelPlex controller monitor <ctrl> /\\ x = "
+                "xpost by the dL axioms and print it as an .mx file in KeYmaera X syntax.")
+    p.add_argument("file", help="the KeYmaera X model (.kyx, .key)")
+    p.add_argument("-o", "--output", help="write the .mx file here (default: print it)")
+    _add_kyx_options(p)
+
     p = command("show", "print a compiler stage as readable math", cmd_show,
                 "Print one stage of the compiler: the parsed monitor with its atoms, the "
                 "normal form, Q (Def. 2), the scaled safety rewards, or the rewards.")
-    p.add_argument("file", help="the .mx source")
+    p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("--stage", choices=STAGES, default="q", help="which stage (default: q)")
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter (repeatable)")
 
     p = command("eval", "evaluate monitors and rewards at one state", cmd_eval,
                 "Compile (cached) and evaluate every monitor, safety reward and reward of "
-                "FILE.mx at the state given by --at, one NAME=VALUE per argument.")
-    p.add_argument("file", help="the .mx source")
+                "FILE.mx (or .kyx/.key) at the state given by --at, one NAME=VALUE per "
+                "argument.")
+    p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("--at", nargs="+", required=True, type=assignment, metavar="NAME=VALUE",
                    help="the monitor arguments, by their .mx names (apost for a+)")
     p.add_argument("--goal-reward", type=float, default=0.0,
@@ -254,14 +300,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a parameter (repeatable)")
 
     p = command("check", "fail if generated/ differs from a recompile", cmd_check,
-                "Recompile every models/*.mx and compare with the committed modules and sign "
-                "tests in generated/ byte for byte.")
-    p.add_argument("--models", default="models", help="folder of .mx sources")
+                "Recompile every models/*.mx and models/*.kyx and compare with the committed "
+                "modules and sign tests in generated/ byte for byte.")
+    p.add_argument("--models", default="models", help="folder of .mx and .kyx sources")
     p.add_argument("--generated", default="generated", help="folder of generated files")
     p.add_argument("--update", action="store_true", help="rewrite the stale files")
 
     _add_experiment_commands(commands)
     return parser
+
+
+def _add_kyx_options(p) -> None:
+    p.add_argument("--entry", help="the archive entry (KeYmaera X models; default: the first)")
+    p.add_argument("--controller", help="the HP definition to monitor (default: the problem's "
+                                         "loop body before the plant)")
+    p.add_argument("--monitor", help="the monitor's name (default: the controller's, or ctrl)")
 
 
 def _add_experiment_commands(commands) -> None:

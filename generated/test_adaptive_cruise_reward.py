@@ -38,18 +38,20 @@ MONITORS = {
         "arguments": 8,
         "argument_names": ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'),
         "corollary": '',
-        "states": [(-9999.0, 0.0, 0.0, 0.0, -9999.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0009765625), (0.0, 0.0, 1.0, 0.0, 0.0009765625, 1.0, 0.0, 0.0), (-9999.0, 0.0, 0.0, 0.0, -9999.0, 0.0009765625, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -4.0, 0.0), (0.0009765625, 0.0, 0.0, 0.0, 0.0009765625, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, -0.0009765625, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, -0.0009765625, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -4.0005, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.0005, 0.0), (-9999.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 2.0009765625, 0.0), (0.0, 0.0, 0.375, 0.0, 0.0, 0.0, 0.0, 0.0), (-0.3740234375, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 30.0, 136.0, 0.0, 0.0, 0.0, 0.0, 0.0), (-9999.0, 30.0, 0.0, 0.0, 0.0, 0.0, 0.001953125, 0.0), (0.0, 0.0, 0.0, -5.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, -4.9995, 0.0, 0.0, 0.0, 0.0)],
-        "expected": [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
-        "claims": [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
-        "low": [-5e-324, -1.0000000000000004, -0.0009765625000000004, -0.0009765625000000004, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -0.0009765625000000004, -0.0004999999999997231, -5e-324, -0.0005000000000000002, -9999.000000000004, -1.0000000000000004, -0.37500000000000017, -0.3740234375000001, -136.00000000000006, -9999.000000000004, -5.000000000000002, -4.999500000000002],
-        "high": [5e-324, -0.9999999999999997, -0.0009765624999999997, -0.0009765624999999997, -0.0009765624999999997, 5e-324, -0.0009765624999999997, 5e-324, -0.0009765624999999997, -0.0009765624999999997, -0.0004999999999997227, 5e-324, -0.0004999999999999998, -9998.999999999996, -0.9999999999999997, -0.37499999999999983, -0.3740234374999999, -135.99999999999994, -9998.999999999996, -4.999999999999998, -4.9994999999999985],
-        "may_fail": [False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False],
-        "purposes": ['the monitor holds', 'the monitor does not hold', 'atom 0 just violated', 'atom 1 just violated', 'atom 2 just violated', 'atom 3 tight', 'atom 3 just violated', 'atom 4 tight', 'atom 4 just violated', 'atom 5 just violated', 'atom 6 just violated', 'atom 8 tight', 'atom 8 just violated', 'atom 10 tight', 'atom 10 just violated', 'atom 11 tight', 'atom 11 just violated', 'atom 12 tight', 'atom 12 just violated', 'atom 13 tight', 'atom 13 just violated'],
+        "states": [(-9999.0, 0.0, 0.0, 0.0, -9999.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0009765625), (0.0, 0.0, 1.0, 0.0, 0.0009765625, 1.0, 0.0, 0.0), (-9999.0, 0.0, 0.0, 0.0, -9999.0, 0.0009765625, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -4.0, 0.0), (0.0009765625, 0.0, 0.0, 0.0, 0.0009765625, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 6.0, 0.0, 1.0, 1.0, 0.0), (0.0, -0.0009765625, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, -0.0009765625, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -4.0005, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.0005, 0.0), (-9999.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0), (0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 2.0009765625, 0.0), (0.0, 0.0, 0.375, 0.0, 0.0, 0.0, 0.0, 0.0), (-0.3740234375, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 30.0, 136.0, 0.0, 0.0, 0.0, 0.0, 0.0), (-9999.0, 30.0, 0.0, 0.0, 0.0, 0.0, 0.001953125, 0.0), (0.0, 0.0, 0.0, -5.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, -4.9995, 0.0, 0.0, 0.0, 0.0)],
+        "expected": [1, 0, 0, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+        "claims": [1, 0, 0, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+        "low": [-5e-324, -1.0000000000000004, -0.0009765625000000004, -0.0009765625000000004, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -0.0004999999999997231, -5e-324, -0.0005000000000000002, -9999.000000000004, -1.0000000000000004, -0.37500000000000017, -0.3740234375000001, -136.00000000000006, -9999.000000000004, -5.000000000000002, -4.999500000000002],
+        "high": [5e-324, -0.9999999999999997, -0.0009765624999999997, -0.0009765624999999997, -0.0009765624999999997, 5e-324, -0.0009765624999999997, 5e-324, -0.0009765624999999997, 5e-324, -0.0009765624999999997, -0.0004999999999997227, 5e-324, -0.0004999999999999998, -9998.999999999996, -0.9999999999999997, -0.37499999999999983, -0.3740234374999999, -135.99999999999994, -9998.999999999996, -4.999999999999998, -4.9994999999999985],
+        "may_fail": [False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False],
+        "purposes": ['the monitor holds', 'the monitor does not hold', 'atom 0 just violated', 'atom 1 just violated', 'atom 2 just violated', 'atom 3 tight', 'atom 3 just violated', 'atom 4 tight', 'atom 4 just violated', 'atom 5 tight', 'atom 5 just violated', 'atom 6 just violated', 'atom 8 tight', 'atom 8 just violated', 'atom 10 tight', 'atom 10 just violated', 'atom 11 tight', 'atom 11 just violated', 'atom 12 tight', 'atom 12 just violated', 'atom 13 tight', 'atom 13 just violated'],
         "boundary": 0,
         "outside": [],
         "satisfiable": True,
         "valid": False,
         "notes": [],
+        "oracle_states": [],
+        "oracle": [],
     },
 }
 SCALINGS = [{'name': 'strong_penalty', 'function': 'strong_penalty', 'boundaries': [0.0]}, {'name': 'boundary_preference', 'function': 'boundary_preference', 'boundaries': [0.0]}, {'name': 'distance_preference', 'function': 'distance_preference', 'boundaries': [0.0]}]
@@ -171,6 +173,25 @@ def test_boundaries_are_sampled(monitor):
     assert np.any(expected == 1), f"{monitor}: no solver state holds"
     if data["valid"] is False:
         assert np.any(expected == 0), f"{monitor}: no solver state violates the monitor"
+
+
+@pytest.mark.parametrize("monitor", list(MONITORS))
+def test_monitor_is_the_controller(monitor):
+    """For a monitor synthesised from a hybrid systems model: its verdict is what an
+    executable semantics of the controller says, (s0, s1) a transition of ctrl or not, on the
+    solver's states and random ones, true and false ones (where both are decided)."""
+    data = MONITORS[monitor]
+    if not data["oracle_states"]:
+        pytest.skip(f"{monitor} was not synthesised from a hybrid systems model")
+    states = np.array(data["oracle_states"], dtype=np.float64).reshape(-1, data["arguments"])
+    oracle = np.array(data["oracle"])
+    decided = oracle >= 0
+    verdict = _function(monitor, "verdict_batch")(*[states[:, k].copy()
+                                                    for k in range(data["arguments"])])
+    assert np.array_equal(verdict[decided], oracle[decided] == 1), (
+        f"{monitor}: the monitor and its controller disagree at "
+        f"{states[decided][verdict[decided] != (oracle[decided] == 1)][:3].tolist()}")
+    assert np.any(oracle == 1) and np.any(oracle == 0)
 
 
 @pytest.mark.parametrize("monitor", list(MONITORS))

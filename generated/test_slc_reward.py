@@ -38,18 +38,20 @@ MONITORS = {
         "arguments": 6,
         "argument_names": ('p', 'v', 'vdes', 'd', 'e', 'apost'),
         "corollary": '',
-        "states": [(-9999.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, -3.0), (0.0, -0.0009765625, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, -0.0009765625, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, -3.0), (0.0, 0.0, 0.0, 0.0, 1.0, -3.0009765625), (0.0, 0.0, 0.0, 0.0, 1.0, 3.0), (0.0, 0.0, 0.0, 0.0, 1.0, 3.0009765625), (-0.029296875, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0009765625, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0009765625), (0.0, 0.0, 0.0, 0.0, 0.0302734375, -3.0), (0.0, 0.0, 0.0, 0.0, 0.030000000000000002, 0.0), (0.0, 0.0, 0.0, 0.0, 0.030000000000000002, -3.0)],
-        "expected": [1, 0, 1, 1, 0, 0, 1, 0, 1, 0, 0, 1, 1, 1, -1, -1],
-        "claims": [1, 0, 1, 1, 0, 0, 1, 0, 1, 0, 0, 1, 1, 1, 0, 1],
-        "low": [-5e-324, -0.030000000000000047, -5e-324, -5e-324, -0.0009765625000000004, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -0.0007031250000000337, -5e-324, -5e-324, -5e-324, -3.094746681163831e-17, -2.900457651854429e-17],
-        "high": [5e-324, -0.029999999999999957, 5e-324, 5e-324, -0.0009765624999999997, -0.0009765624999999997, 5e-324, -0.0009765624999999997, 5e-324, -0.0009765624999999997, -0.000703124999999973, 5e-324, 5e-324, 5e-324, 5e-324, 5e-324],
-        "may_fail": [False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False],
-        "purposes": ['the monitor holds', 'the monitor does not hold', 'disjunct 0 holds', 'disjunct 2 holds', 'atom 0 just violated', 'atom 1 just violated', 'atom 2 tight', 'atom 2 just violated', 'atom 3 tight', 'atom 3 just violated', 'atom 4 just violated', 'atom 6 just violated', 'atom 8 just violated', 'atom 12 just violated', 'atom 4 tight', 'atom 12 tight'],
+        "states": [(0.0, 0.0, 0.0, 0.0, 0.0, -3.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, -0.0009765625, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, -0.0009765625, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, -3.0), (0.0, 0.0, 0.0, 0.0, 1.0, -3.0009765625), (0.0, 0.0, 0.0, 0.0, 1.0, 3.0), (0.0, 0.0, 0.0, 0.0, 1.0, 3.0009765625), (-0.029296875, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0009765625, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0009765625), (0.0, 0.0, 0.0, 0.0, 0.0302734375, -3.0), (0.0, 0.0, 0.0, 0.0, 0.030000000000000002, 0.0), (0.0, 0.0, 0.0, 0.0, 0.030000000000000002, -3.0)],
+        "expected": [1, 0, 1, 0, 0, 1, 0, 1, 0, 0, 1, 1, 1, -1, -1],
+        "claims": [1, 0, 1, 0, 0, 1, 0, 1, 0, 0, 1, 1, 1, 0, 1],
+        "low": [-5e-324, -0.030000000000000047, -5e-324, -0.0009765625000000004, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -5e-324, -0.0009765625000000004, -0.0007031250000000337, -5e-324, -5e-324, -5e-324, -3.094746681163831e-17, -2.900457651854429e-17],
+        "high": [5e-324, -0.029999999999999957, 5e-324, -0.0009765624999999997, -0.0009765624999999997, 5e-324, -0.0009765624999999997, 5e-324, -0.0009765624999999997, -0.000703124999999973, 5e-324, 5e-324, 5e-324, 5e-324, 5e-324],
+        "may_fail": [False, False, False, False, False, False, False, False, False, False, False, False, False, False, False],
+        "purposes": ['the monitor holds', 'the monitor does not hold', 'disjunct 0 holds', 'atom 0 just violated', 'atom 1 just violated', 'atom 2 tight', 'atom 2 just violated', 'atom 3 tight', 'atom 3 just violated', 'atom 4 just violated', 'atom 6 just violated', 'atom 8 just violated', 'atom 12 just violated', 'atom 4 tight', 'atom 12 tight'],
         "boundary": 2,
         "outside": [],
         "satisfiable": True,
         "valid": False,
         "notes": [],
+        "oracle_states": [],
+        "oracle": [],
     },
 }
 SCALINGS = [{'name': 'C1', 'function': 'C1', 'boundaries': [-1.0, 0.0]}, {'name': 'C2', 'function': 'C2', 'boundaries': [-1.0, 0.0]}]
@@ -171,6 +173,25 @@ def test_boundaries_are_sampled(monitor):
     assert np.any(expected == 1), f"{monitor}: no solver state holds"
     if data["valid"] is False:
         assert np.any(expected == 0), f"{monitor}: no solver state violates the monitor"
+
+
+@pytest.mark.parametrize("monitor", list(MONITORS))
+def test_monitor_is_the_controller(monitor):
+    """For a monitor synthesised from a hybrid systems model: its verdict is what an
+    executable semantics of the controller says, (s0, s1) a transition of ctrl or not, on the
+    solver's states and random ones, true and false ones (where both are decided)."""
+    data = MONITORS[monitor]
+    if not data["oracle_states"]:
+        pytest.skip(f"{monitor} was not synthesised from a hybrid systems model")
+    states = np.array(data["oracle_states"], dtype=np.float64).reshape(-1, data["arguments"])
+    oracle = np.array(data["oracle"])
+    decided = oracle >= 0
+    verdict = _function(monitor, "verdict_batch")(*[states[:, k].copy()
+                                                    for k in range(data["arguments"])])
+    assert np.array_equal(verdict[decided], oracle[decided] == 1), (
+        f"{monitor}: the monitor and its controller disagree at "
+        f"{states[decided][verdict[decided] != (oracle[decided] == 1)][:3].tolist()}")
+    assert np.any(oracle == 1) and np.any(oracle == 0)
 
 
 @pytest.mark.parametrize("monitor", list(MONITORS))

@@ -38,18 +38,20 @@ MONITORS = {
         "arguments": 6,
         "argument_names": ('x', 'f', 't', 'xpost', 'fpost', 'tpost'),
         "corollary": '',
-        "states": [(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 0.5), (0.0, 0.0, 0.0, -0.0005, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, -0.0005), (-0.0005, 0.0, 0.0, -0.0005, 0.0, 0.0), (10.0, 0.0, 0.0, 10.0, 0.0, 0.0), (10.0005, 0.0, 0.0, 10.0005, 0.0, 0.0), (2.0, 0.0, 0.5, 2.0, -2.0, 0.0), (2.0005, 0.0, 0.5, 2.0005, -2.0005, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0005, 0.0), (-0.0005, 0.0, 0.0, 0.0, 0.0, 0.0), (10.0, 0.0, 0.0, 0.0, 0.0, 0.0), (10.0005, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, -0.0005, 0.0), (0.0, 0.0, 0.5, 0.0, 0.0, 0.0), (0.0, 0.0, 0.4995, 0.0, 0.0, 0.0)],
-        "expected": [1, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 1, 1],
-        "claims": [1, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 1, 1],
-        "low": [-5e-324, -0.5000000000000002, -0.0005000000000000002, -0.0005000000000000002, -0.0005000000000000002, -5e-324, -0.0005000000000006113, -5e-324, -0.0005000000000001672, -0.0005000000000000002, -0.0005000000000000002, -10.000000000000004, -10.000500000000004, -0.0005000000000000002, -5e-324, -5e-324],
-        "high": [5e-324, -0.49999999999999983, -0.0004999999999999998, -0.0004999999999999998, -0.0004999999999999998, 5e-324, -0.0005000000000006108, 5e-324, -0.0005000000000001668, -0.0004999999999999998, -0.0004999999999999998, -9.999999999999996, -10.000499999999997, -0.0004999999999999998, 5e-324, 5e-324],
-        "may_fail": [False, False, False, False, False, False, False, False, False, False, False, False, False, False, False, False],
-        "purposes": ['the monitor holds', 'the monitor does not hold', 'atom 0 just violated', 'atom 1 just violated', 'atom 2 just violated', 'atom 3 tight', 'atom 3 just violated', 'atom 4 tight', 'atom 4 just violated', 'atom 5 just violated', 'atom 6 just violated', 'atom 7 tight', 'atom 7 just violated', 'atom 8 just violated', 'atom 9 tight', 'atom 9 just violated'],
+        "states": [(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (-0.5, -0.5, 0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, -0.0005, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, -0.0005), (-0.0005, 0.0, 0.0, -0.0005, 0.0, 0.0), (10.0, 0.0, 0.0, 10.0, 0.0, 0.0), (10.0005, 0.0, 0.0, 10.0005, 0.0, 0.0), (2.0, 0.0, 0.5, 2.0, -2.0, 0.0), (2.0005, 0.0, 0.5, 2.0005, -2.0005, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0005, 0.0), (0.0, 0.0, 0.0, 0.0, -0.0005, 0.0), (0.0, 0.0, 0.0, 0.0, 10.0, 0.0), (0.0, 0.0, 0.0, 0.0, 10.0005, 0.0), (0.0, 0.0, 0.5, 0.0, 0.0, 0.0), (0.0, 0.0, 0.4995, 0.0, 0.0, 0.0)],
+        "expected": [1, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 1, 1],
+        "claims": [1, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 1, 1],
+        "low": [-5e-324, -0.5000000000000002, -0.0005000000000000002, -0.0005000000000000002, -0.0005000000000000002, -5e-324, -0.0005000000000006113, -5e-324, -0.0005000000000001672, -0.0005000000000000002, -0.0005000000000000002, -8.000000000000004, -8.000500000000004, -5e-324, -5e-324],
+        "high": [5e-324, -0.49999999999999983, -0.0004999999999999998, -0.0004999999999999998, -0.0004999999999999998, 5e-324, -0.0005000000000006108, 5e-324, -0.0005000000000001668, -0.0004999999999999998, -0.0004999999999999998, -7.999999999999997, -8.000499999999997, 5e-324, 5e-324],
+        "may_fail": [False, False, False, False, False, False, False, False, False, False, False, False, False, False, False],
+        "purposes": ['the monitor holds', 'the monitor does not hold', 'atom 0 just violated', 'atom 1 just violated', 'atom 2 just violated', 'atom 3 tight', 'atom 3 just violated', 'atom 4 tight', 'atom 4 just violated', 'atom 5 just violated', 'atom 6 just violated', 'atom 7 tight', 'atom 7 just violated', 'atom 9 tight', 'atom 9 just violated'],
         "boundary": 0,
         "outside": [],
         "satisfiable": True,
         "valid": False,
         "notes": [],
+        "oracle_states": [],
+        "oracle": [],
     },
 }
 SCALINGS = [{'name': 'strong_penalty', 'function': 'strong_penalty', 'boundaries': [0.0]}, {'name': 'boundary_preference', 'function': 'boundary_preference', 'boundaries': [0.0]}, {'name': 'distance_preference', 'function': 'distance_preference', 'boundaries': [0.0]}]
@@ -171,6 +173,25 @@ def test_boundaries_are_sampled(monitor):
     assert np.any(expected == 1), f"{monitor}: no solver state holds"
     if data["valid"] is False:
         assert np.any(expected == 0), f"{monitor}: no solver state violates the monitor"
+
+
+@pytest.mark.parametrize("monitor", list(MONITORS))
+def test_monitor_is_the_controller(monitor):
+    """For a monitor synthesised from a hybrid systems model: its verdict is what an
+    executable semantics of the controller says, (s0, s1) a transition of ctrl or not, on the
+    solver's states and random ones, true and false ones (where both are decided)."""
+    data = MONITORS[monitor]
+    if not data["oracle_states"]:
+        pytest.skip(f"{monitor} was not synthesised from a hybrid systems model")
+    states = np.array(data["oracle_states"], dtype=np.float64).reshape(-1, data["arguments"])
+    oracle = np.array(data["oracle"])
+    decided = oracle >= 0
+    verdict = _function(monitor, "verdict_batch")(*[states[:, k].copy()
+                                                    for k in range(data["arguments"])])
+    assert np.array_equal(verdict[decided], oracle[decided] == 1), (
+        f"{monitor}: the monitor and its controller disagree at "
+        f"{states[decided][verdict[decided] != (oracle[decided] == 1)][:3].tolist()}")
+    assert np.any(oracle == 1) and np.any(oracle == 0)
 
 
 @pytest.mark.parametrize("monitor", list(MONITORS))

@@ -389,3 +389,24 @@ def test_componentwise_in_parentheses_inside_reward():
               "reward R = potential_shaping((Q(m) with C on {x}), gamma = 0.5);\n")
     model = resolve(parse(source, "paren.mx"))
     assert model.rewards["R"].options["gamma"] == 0.5
+
+
+@pytest.mark.parametrize("grammar", ["mx.lark", "kyx.lark"])
+def test_the_grammars_have_no_lalr_conflicts(grammar, caplog):
+    """Lark settles a shift/reduce conflict silently (by shifting): such a conflict once read
+    the `&` of an ODE's evolution domain into the last rate. Every conflict is a defect."""
+    import logging
+
+    from lark import Lark, logger
+
+    from dlreward.compiler.parse import grammar_text
+
+    level = logger.level
+    logger.setLevel(logging.DEBUG)
+    try:
+        with caplog.at_level(logging.DEBUG, logger="lark"):
+            Lark(grammar_text(grammar), parser="lalr", lexer="contextual", debug=True)
+    finally:
+        logger.setLevel(level)
+    conflicts = [r.getMessage() for r in caplog.records if "conflict" in r.getMessage()]
+    assert conflicts == []

@@ -89,6 +89,8 @@ def test_the_most_robust_action_maximises_q_among_accepted_ones():
         assert base.judge(np.asarray(action).reshape(1, 1))[0][0]
 
 
+# The wrapped environment is the one under test; check_env's advice to check the raw one is moot.
+@pytest.mark.filterwarnings("ignore:.*is different from the unwrapped version")
 def test_the_shielded_environment_is_a_gymnasium_environment():
     env = Shield(gym.make("dlreward/LongiControl-v0").unwrapped, SLC, "configuration1")
     check_env(env, skip_render_check=True)

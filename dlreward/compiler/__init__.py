@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
@@ -41,14 +41,30 @@ class Compiled:
     safeties: dict  # name -> SafetyReward
     rewards: dict  # name -> RewardFunction
     obligations: dict  # scaling name -> obligations.Obligation
+    controllers: dict = field(default_factory=dict)  # monitor -> kyx Synthesis it came from
+
+
+KYX_SUFFIXES = (".kyx", ".key")
 
 
 def compile_text(source: str, filename: str = "<string>",
-                 parameters: Optional[dict] = None) -> Compiled:
-    """Run every pass but emit on `.mx` text; raises `MxError` on any user error."""
+                 parameters: Optional[dict] = None, entry: Optional[str] = None,
+                 controller: Optional[str] = None, monitor: Optional[str] = None) -> Compiled:
+    """Run every pass but emit on `.mx` text; raises `MxError` on any user error.
+
+    A KeYmaera X file (`.kyx`, `.key`) is first turned into the `.mx` text of its controller
+    monitor (`dlreward.kyx`): `entry`, `controller` and `monitor` choose the archive entry, the
+    HP definition to monitor and the monitor's name."""
     from .obligations import discharge  # sympy is imported only when compiling
 
-    model = resolve(parse(source, filename), parameters)
+    controllers = {}
+    text = source
+    if Path(filename).suffix in KYX_SUFFIXES:
+        from ..kyx import monitor_of
+
+        text, synthesis = monitor_of(source, filename, entry, controller, monitor)
+        controllers[monitor or controller or "ctrl"] = synthesis
+    model = resolve(parse(text, filename), parameters)
     monitors = {}
     for name, monitor in model.monitors.items():
         normal = normalise(monitor.formula, monitor.atoms)
@@ -58,7 +74,7 @@ def compile_text(source: str, filename: str = "<string>",
                    for name, function in model.scalings.items()}
     digest = hashlib.sha256(source.encode("utf-8", "surrogatepass")).hexdigest()
     return Compiled(model, Path(filename).name, digest, monitors, safeties, rewards,
-                    obligations)
+                    obligations, controllers)
 
 
 def read_source(path) -> str:
@@ -74,8 +90,8 @@ def read_source(path) -> str:
                       f"{exc.object[exc.start:exc.start + 1]!r})") from None
 
 
-def compile_file(path, parameters: Optional[dict] = None) -> Compiled:
-    return compile_text(read_source(path), str(path), parameters)
+def compile_file(path, parameters: Optional[dict] = None, **kyx) -> Compiled:
+    return compile_text(read_source(path), str(path), parameters, **kyx)
 
 
 def source_for(model: Model, function: ast.ScalingFunction) -> str:

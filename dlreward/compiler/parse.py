@@ -33,6 +33,10 @@ _TERMINAL_NAMES = {
     "DIVIDE": "'/'", "POWER": "'^'", "AND": "'&'", "OR": "'|'", "NOT": "'!'",
     "IMPLIES": "'->'", "REVIMPLIES": "'<-'", "IFF": "'<->'", "TRUE": "'true'",
     "FALSE": "'false'", "REWARD_KIND": "logical_constraint or potential_shaping",
+    # terminals of the KeYmaera X archive grammar (kyx.lark) that share this reporter
+    "LBRACKET": "'['", "RBRACKET": "']'", "LANGLE": "'<'", "RANGLE": "'>'",
+    "QUANTIFIER": "'\\forall' or '\\exists'", "PRIMED": "a primed variable x'",
+    "CHOICE": "'++'", "QMARK": "'?'", "ANNOTATION": "'@invariant'", "STAR": "'*'",
     "$END": "end of file",
 }
 
@@ -40,14 +44,15 @@ _FUNCTIONS = {"min": (2, None), "max": (2, None), "abs": (1, 1), "exp": (1, 1)}
 
 # A literal's decimal exponent beyond this cannot be a finite, nonzero double.
 _EXPONENT_DIGITS = 5
+_LITERAL_LENGTH = 10_000  # characters of one number literal
 
 
-def grammar_text() -> str:
-    """The grammar shipped as package data (`dlreward.grammars`), or the checkout's copy."""
+def grammar_text(name: str = "mx.lark") -> str:
+    """A grammar shipped as package data (`dlreward.grammars`), or the checkout's copy."""
     try:
-        return resources.files("dlreward.grammars").joinpath("mx.lark").read_text("utf-8")
+        return resources.files("dlreward.grammars").joinpath(name).read_text("utf-8")
     except (ModuleNotFoundError, FileNotFoundError):
-        return (Path(__file__).parents[2] / "grammars" / "mx.lark").read_text("utf-8")
+        return (Path(__file__).parents[2] / "grammars" / name).read_text("utf-8")
 
 
 @functools.lru_cache(maxsize=1)
@@ -56,22 +61,28 @@ def _parser() -> Lark:
                 transformer=_Builder())
 
 
-_PARSING = threading.Lock()  # the inline transformer holds the file being parsed
+_PARSING = threading.Lock()  # an inline transformer holds the file being parsed
 
 
 def parse(source: str, filename: str = "<string>") -> ast.Program:
     """Parse `.mx` text into a `Program`; raises `MxError` with position and caret."""
-    parser = _parser()
+    tree = run_parser(_parser(), source, filename)
+    return ast.Program(filename, source, tuple(tree.children))
+
+
+def run_parser(parser: Lark, source: str, filename: str):
+    """What `parser` (LALR, with a `FormulaBuilder` inline) makes of `source`; a syntax
+    error becomes an `MxError` naming file, line and column. One parse at a time: the builder
+    holds the file name and source for the spans and errors of its nodes."""
     builder = parser.options.transformer
     with _PARSING:
         builder.filename, builder.source, builder.extents = filename, source, {}
         try:
-            tree = parser.parse(source)
+            return parser.parse(source)
         except lark.exceptions.UnexpectedInput as exc:
             raise _syntax_error(exc, source, filename) from None
         finally:
             builder.source, builder.extents = "", {}
-    return ast.Program(filename, source, tuple(tree.children))
 
 
 def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: str) -> MxError:
@@ -113,8 +124,9 @@ def _position(item, extents: dict):
     return span.start, span.end, span.line, span.column
 
 
-class _Builder(Transformer):
-    """Children -> AST node; one method per grammar rule alias, called by the parser."""
+class FormulaBuilder(Transformer):
+    """Children -> AST node for the terms and formulas that `.mx` files and KeYmaera X
+    archives share; one method per grammar rule alias, called by the parser."""
 
     def __init__(self):
         super().__init__()
@@ -152,22 +164,7 @@ class _Builder(Transformer):
         return ast.Num(self._literal(tok), str(tok), self._span(tok))
 
     def _literal(self, tok: Token) -> float:
-        """The double nearest to the literal; out-of-range literals are user errors."""
-        text = str(tok)
-        mantissa, _, exponent = text.lower().partition("e")
-        zero = not re.search("[1-9]", mantissa)
-        digits = exponent.lstrip("+-").lstrip("0")
-        if not zero and len(digits) > _EXPONENT_DIGITS:
-            value = math.inf if not exponent.startswith("-") else 0.0
-        else:
-            value = float(text)
-        if math.isinf(value):
-            raise self._error(f"the number {_abbreviate(text)} is too large for a 64-bit float",
-                              self._span(tok))
-        if value == 0.0 and not zero:
-            raise self._error(f"the number {_abbreviate(text)} is too small for a 64-bit float "
-                              "(it would be 0)", self._span(tok))
-        return value
+        return _literal_value(str(tok), lambda message: self._error(message, self._span(tok)))
 
     def name(self, children):
         (tok,) = children
@@ -195,14 +192,17 @@ class _Builder(Transformer):
         fname = str(tok)
         span = self._span(tok, close)
         if fname not in _FUNCTIONS:
-            raise self._error(f"unknown function '{fname}'; known: " + ", ".join(_FUNCTIONS),
-                              self._span(tok))
+            return self._user_function(tok, tuple(args), span)
         low, high = _FUNCTIONS[fname]
         if len(args) < low or (high is not None and len(args) > high):
             want = f"{low}" if low == high else f"at least {low}"
             raise self._error(f"{fname} takes {want} argument(s), got {len(args)}", span)
         args = tuple(self._term(a, f"an argument of {fname}") for a in args)
         return ast.Call(fname, args, span)
+
+    def _user_function(self, tok: Token, args: tuple, span: ast.Span):
+        raise self._error(f"unknown function '{tok}'; known: " + ", ".join(_FUNCTIONS),
+                          self._span(tok))
 
     def _binary(self, children, op):
         left, _, right = children
@@ -271,6 +271,11 @@ class _Builder(Transformer):
 
     def iff(self, children):
         return ast.Iff(*self._connective(children, "<->"))
+
+
+
+class _Builder(FormulaBuilder):
+    """The `.mx` declarations, scaling functions and rewards on top of the formulas."""
 
     # -- scaling functions
     def case(self, children):
@@ -387,6 +392,27 @@ class _Builder(Transformer):
     def import_file(self, children):
         (tok,) = children
         return ast.Declaration("import", str(tok)[1:-1], None, self._span(tok))
+
+
+def _literal_value(text: str, error) -> float:
+    """The double nearest to a number literal; `error(message)` for one out of range (too
+    large, too small to be anything but 0, or absurdly long)."""
+    if len(text) > _LITERAL_LENGTH:
+        raise error(f"the number {_abbreviate(text)} has more than {_LITERAL_LENGTH} "
+                    "characters")
+    mantissa, _, exponent = text.lower().partition("e")
+    zero = not re.search("[1-9]", mantissa)
+    digits = exponent.lstrip("+-").lstrip("0")
+    if not zero and len(digits) > _EXPONENT_DIGITS:
+        value = math.inf if not exponent.startswith("-") else 0.0
+    else:
+        value = float(text)
+    if math.isinf(value):
+        raise error(f"the number {_abbreviate(text)} is too large for a 64-bit float")
+    if value == 0.0 and not zero:
+        raise error(f"the number {_abbreviate(text)} is too small for a 64-bit float "
+                    "(it would be 0)")
+    return value
 
 
 def _abbreviate(text: str, limit: int = 40) -> str:

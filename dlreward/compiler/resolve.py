@@ -156,6 +156,10 @@ class _Resolver:
         except UnicodeDecodeError as exc:
             raise self._error(f"'{decl.name}' is not UTF-8 text (byte {exc.start})",
                               decl.span) from None
+        if path.suffix in (".kyx", ".key"):  # a hybrid systems model: its controller monitor
+            from ..kyx import monitor_of
+
+            text, _ = monitor_of(text, key)
         self.sources[key] = text
         self._declarations(parse(text, key), importing + (key,))
 
@@ -499,8 +503,9 @@ def find_import(name: str, importing_file: str) -> Path:
     library's file of that name. Only `.mx` files, only relative paths that stay inside the
     importing file's folder, also after following symbolic links."""
     relative = Path(name)
-    if relative.suffix != ".mx":
-        raise ImportRefused(f"cannot import '{name}': only .mx files can be imported")
+    if relative.suffix not in (".mx", ".kyx", ".key"):
+        raise ImportRefused(f"cannot import '{name}': only .mx files (and KeYmaera X models, "
+                            ".kyx) can be imported")
     if relative.is_absolute() or ".." in relative.parts or not relative.parts:
         raise ImportRefused(f"cannot import '{name}': an import is a path relative to the "
                             "importing file, inside its folder")

@@ -5,13 +5,15 @@ Entry point: `scale(expr, robustness_of)`, where `robustness_of(monitor)` gives 
 * uniform scaling `C(R_S)` wraps the whole tree: C(R_S) (Def. 4);
 * component-wise scaling `R_S with C on {x, y}` applies C to every leaf f with FV(f) ⊆ V and
   recurses through min and max (Def. 5); `C on (term)` applies C to the leaves equal to that
-  term, which is how Example 4 puts C1 on `vdes − v` and C2 on `v − vdes` (docs/semantics.md, "Example 4").
+  term, which is how Example 4 puts C1 on `vdes − v` and C2 on `v − vdes` (docs/semantics.md,
+  "Example 4").
   The rules are tried in order; the first that matches a leaf scales it.
 
 A `Guard` (the equality rule) keeps its condition on the unscaled θ and scales both branches
-(docs/semantics.md, "Equalities first"). Since every scaling function satisfies Def. 4 (checked by `obligations`), each leaf
-keeps its sign, min and max keep the sign of their arguments, and so the scaled tree has the
-sign of the unscaled one: the sign-preservation statement after Def. 5.
+(docs/semantics.md, "Equalities first"). Since every scaling function satisfies Def. 4
+(checked by `obligations`), each leaf keeps its sign, min and max keep the sign of their
+arguments, and so the scaled tree has the sign of the unscaled one: the sign-preservation
+statement after Def. 5.
 """
 
 from __future__ import annotations

@@ -60,7 +60,7 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
     return sorted(b for b in found if b == b and abs(b) < 1e300)
 
 
-def monitor_data(name: str, cm, model) -> dict:
+def monitor_data(name: str, cm, model, compiled_controllers: dict = None) -> dict:
     """What the sign test knows of one monitor: functions, solver states, exact verdicts."""
     report = solver_states(cm, model.parameters, model.tolerance)
     judged = classify(report, cm, model.parameters, model.tolerance)
@@ -68,6 +68,8 @@ def monitor_data(name: str, cm, model) -> dict:
     expected = [(-1 if s["verdict"] is None else int(s["verdict"])) if s in judged["kept"]
                 else -1 for s in states]
     functions = {role: python_name(f) for role, f in monitor_functions(name).items()}
+    oracle_states, oracle = _controller_oracle(name, cm, model, states,
+                                               compiled_controllers or {})
     notes = list(report.unknown)
     if report.unsupported:
         notes.insert(0, f"z3 cannot encode this monitor ({report.unsupported})")
@@ -80,7 +82,48 @@ def monitor_data(name: str, cm, model) -> dict:
         may_fail=[bool(s["may_fail"]) for s in states],
         purposes=[s["purpose"] for s in states], boundary=len(judged["boundary"]),
         outside=[s["values"] for s in judged["outside"]],
-        satisfiable=report.satisfiable, valid=report.valid, notes=notes)
+        satisfiable=report.satisfiable, valid=report.valid, notes=notes,
+        oracle_states=oracle_states, oracle=oracle)
+
+
+def _controller_oracle(name, cm, model, states, controllers) -> tuple:
+    """For a monitor synthesised from a KeYmaera X model: states (the solver's and random
+    ones) with what the executable semantics of its controller says, 1 (a transition of ctrl),
+    0 (none) or -1 (undecided), where the exact reference decides the monitor's verdict."""
+    synthesis = controllers.get(name)
+    if synthesis is None:
+        return [], []
+    import random
+
+    from .. import kyx  # noqa: F401 - the package of the semantics
+    from ..kyx.semantics import accepts
+    from . import exact
+
+    arguments = cm.monitor.arguments
+    rng = random.Random(0)
+    candidates = [s["values"] for s in states]
+    for _ in range(200):
+        candidates.append(tuple(float(rng.choice([rng.randint(-3, 3), round(
+            rng.uniform(-20, 20), 1)])) for _ in arguments))
+    reference = exact.MonitorReference(cm.normal, cm.robustness, model.parameters,
+                                       model.tolerance)
+    chosen, verdicts = [], []
+    for values in candidates:
+        state = dict(zip(arguments, values))
+        try:
+            verdict = reference.evaluate(state)[0]
+        except exact.Undefined:
+            continue
+        if verdict is None:
+            continue
+        pre = {x: state[x] for x in cm.monitor.pre}
+        post = {x: state[x + "post"] for x in cm.monitor.post}
+        parameters = dict(model.parameters)
+        parameters.update({c: state[c] for c in cm.monitor.constants})
+        outcome = accepts(synthesis.controller, pre, post, synthesis.bound, parameters)
+        chosen.append(values)
+        verdicts.append(-1 if outcome is None else int(outcome))
+    return chosen, verdicts
 
 
 def _summary(data: dict) -> str:
@@ -97,7 +140,8 @@ def test_source(compiled: Compiled, module_path, test_path, summary: list = None
     `summary`, if given, receives one line per monitor on the solver's states."""
     model = compiled.model
     relative = os.path.relpath(Path(module_path).resolve(), Path(test_path).resolve().parent)
-    monitors = [monitor_data(name, cm, model) for name, cm in compiled.monitors.items()]
+    monitors = [monitor_data(name, cm, model, compiled.controllers)
+                for name, cm in compiled.monitors.items()]
     if summary is not None:
         summary += [_summary(m) for m in monitors]
     scalings = [dict(name=name, function=python_name(name),

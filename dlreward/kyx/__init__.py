@@ -1,0 +1,47 @@
+"""From hybrid systems models to reward: KeYmaera X archives to ModelPlex controller monitors.
+
+    parse.parse_archive   .kyx/.key text -> entries (definitions, program variables, problem)
+    resolve.resolve_entry names bound, definitions expanded
+    synthesis.synthesise  <ctrl> ⋀ x = xpost by the dL axioms -> a quantifier-free monitor
+    emit.mx_source        that monitor as `.mx` text, printed in KeYmaera X syntax
+    semantics.accepts     an independent executable semantics of ctrl, for the sign test
+
+`monitor_of(text, filename)` runs them all; `dlreward monitor model.kyx -o model.mx` and
+`dlreward compile model.kyx -o reward.py` are the command lines, and an `.mx` file may
+`import "model.kyx";` to add rewards to the synthesised monitor.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+from .emit import mx_source
+from .parse import parse_archive
+from .resolve import resolve_entry
+from .synthesis import Synthesis, synthesise
+
+KYX_SUFFIXES = (".kyx", ".key")
+
+
+def select_entry(entries: list, name: Optional[str], filename: str):
+    from ..compiler.errors import MxError
+
+    if name is None:
+        return entries[0]
+    for entry in entries:
+        if entry.name == name:
+            return entry
+    raise MxError(f"{filename}: no entry named {name!r} (entries: "
+                  + ", ".join(repr(e.name) for e in entries) + ")")
+
+
+def monitor_of(text: str, filename: str = "<string>", entry: Optional[str] = None,
+               controller: Optional[str] = None, monitor: Optional[str] = None) -> tuple:
+    """(`.mx` text, Synthesis) of one entry of a KeYmaera X file."""
+    chosen = select_entry(parse_archive(text, filename), entry, filename)
+    synthesis = synthesise(resolve_entry(chosen), controller)
+    return mx_source(synthesis, monitor or controller or "ctrl"), synthesis
+
+
+__all__ = ["monitor_of", "parse_archive", "resolve_entry", "synthesise", "mx_source",
+           "Synthesis", "KYX_SUFFIXES"]

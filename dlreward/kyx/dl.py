@@ -1,0 +1,181 @@
+"""The parts of differential dynamic logic (dL) that `.mx` does not have: hybrid programs,
+modalities, quantifiers and applications of defined functions.
+
+Terms and first-order formulas are the compiler's own nodes (`dlreward.compiler.ast`), so a
+synthesised monitor is an ordinary `.mx` formula; the nodes here exist only between parsing a
+KeYmaera X archive and synthesising its controller monitor (`synthesis.py`). Like every node
+they are frozen, hash-consed and walked by `traversal.fold`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+from ..compiler.ast import Node, Span, node
+
+
+def _span():
+    return field(default=None, compare=False)
+
+
+@node
+class Apply(Node):
+    """`f(θ1, ..., θn)`: a function or predicate of the Definitions, expanded away."""
+
+    CHILDREN = ("args",)
+    name: str
+    args: tuple
+    span: Optional[Span] = _span()
+
+
+@node
+class Quantifier(Node):
+    """`\\forall x P` or `\\exists x P`."""
+
+    CHILDREN = ("body",)
+    kind: str  # "forall" | "exists"
+    variable: str
+    body: object
+    span: Optional[Span] = _span()
+
+
+@node
+class Modality(Node):
+    """`[α]P` (box) or `<α>P` (diamond)."""
+
+    CHILDREN = ("program", "post")
+    kind: str  # "box" | "diamond"
+    program: object
+    post: object
+    span: Optional[Span] = _span()
+
+
+# -------------------------------------------------------------------- hybrid programs
+
+
+@node
+class Assign(Node):
+    """`x := θ;`"""
+
+    CHILDREN = ("value",)
+    variable: str
+    value: object
+    span: Optional[Span] = _span()
+
+
+@node
+class AssignAny(Node):
+    """`x := *;` (nondeterministic assignment)."""
+
+    variable: str
+    span: Optional[Span] = _span()
+
+
+@node
+class Test(Node):
+    """`?Q;`"""
+
+    CHILDREN = ("condition",)
+    condition: object
+    span: Optional[Span] = _span()
+
+
+@node
+class Choice(Node):
+    """`α ++ β`"""
+
+    CHILDREN = ("left", "right")
+    left: object
+    right: object
+    span: Optional[Span] = _span()
+
+
+@node
+class Compose(Node):
+    """`α β` (sequential composition: `α; β` in the paper's notation)."""
+
+    CHILDREN = ("first", "second")
+    first: object
+    second: object
+    span: Optional[Span] = _span()
+
+
+@node
+class Loop(Node):
+    """`{α}*`"""
+
+    CHILDREN = ("body",)
+    body: object
+    span: Optional[Span] = _span()
+
+
+@node
+class ODE(Node):
+    """`{x' = θ, ..., y' = η & Q}`: `variables` and `rates` in order, `domain` (or true)."""
+
+    CHILDREN = ("rates", "domain")
+    variables: tuple
+    rates: tuple
+    domain: object
+    span: Optional[Span] = _span()
+
+
+@node
+class ProgramConst(Node):
+    """`ctrl;`: a program of the Definitions (`HP ctrl ::= {...};`), expanded away."""
+
+    name: str
+    span: Optional[Span] = _span()
+
+
+PROGRAM_TYPES = (Assign, AssignAny, Test, Choice, Compose, Loop, ODE, ProgramConst)
+
+
+@dataclass(frozen=True)
+class Definition:
+    """One entry of `Definitions` (or `Functions`): a constant, a function, a predicate or a
+    program, with its parameter names (functions and predicates) and body (if defined)."""
+
+    kind: str  # "constant" | "function" | "predicate" | "program"
+    name: str
+    parameters: tuple
+    body: object  # None for a declared-only constant or function
+    span: Optional[Span] = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One archive entry: its name, definitions, program variables and problem."""
+
+    name: str
+    kind: str
+    definitions: dict  # name -> Definition, in declaration order
+    variables: tuple  # program variables, in declaration order
+    problem: object
+    span: Optional[Span] = field(default=None, compare=False)
+    file: str = ""
+    source: str = field(default="", compare=False)
+
+
+def statements(program) -> list:
+    """The statements of a sequential composition α; β; ..., in order (iteratively: a long
+    sequence is not a deep recursion)."""
+    return _flatten(program, Compose, "first", "second")
+
+
+def alternatives(program) -> list:
+    """The programs of a choice α ∪ β ∪ ..., in order (iteratively)."""
+    return _flatten(program, Choice, "left", "right")
+
+
+def _flatten(program, kind, first: str, second: str) -> list:
+    found, stack = [], [program]
+    while stack:
+        current = stack.pop()
+        if isinstance(current, kind):
+            stack += [getattr(current, second), getattr(current, first)]
+        else:
+            found.append(current)
+    return found
+

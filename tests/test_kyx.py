@@ -1,0 +1,239 @@
+"""From hybrid systems models to monitors (issue 8): KeYmaera X archives, controller-monitor
+synthesis by the dL axioms, z3's quantifier elimination, and the shipped models."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import dlreward
+from dlreward.build import import_path
+from dlreward.cli import main
+from dlreward.compiler import ast, compile_file, compile_text
+from dlreward.compiler.errors import MxError
+from dlreward.compiler.printing import KeYmaeraXPrinter, show
+from dlreward.compiler.traversal import transform
+from dlreward.kyx import monitor_of, parse_archive, resolve_entry, synthesise
+from dlreward.kyx.semantics import accepts
+from dlreward.kyx.z3_terms import equivalent
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def synthesised(problem: str, definitions: str = "", variables: str = "x, y, a, c, t") -> str:
+    text = (f'ArchiveEntry "t"\n Definitions {definitions} End.\n'
+            f" ProgramVariables Real {variables}; End.\n Problem {problem} End.\nEnd.\n")
+    return show(synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor)
+
+
+PLANT = "t := 0; {x' = y, t' = 1 & t <= 1}"
+
+
+# -------------------------------------------------------------------------- parsing
+
+
+def test_both_syntaxes_give_the_same_entry():
+    new = ('ArchiveEntry "tank"\n Definitions Real m; Real ep; End.\n'
+           " ProgramVariables Real f, x, t; End.\n"
+           " Problem x >= 0 -> [{f := *; ?-1 <= f & f <= (m-x)/ep; t := 0; "
+           "{x' = f, t' = 1 & t <= ep}}*] x >= 0 End.\n Tactic \"t\" master End.\nEnd.\n")
+    old = ("Functions.\n  R m().\n  R ep.\nEnd.\n\nProgramVariables.\n  R f.\n  R x.\n  R t.\n"
+           "End.\n\nProblem.\n x >= 0 -> [{f := *; ?-1 <= f & f <= (m()-x)/ep(); t := 0; "
+           "{x' = f, t' = 1 & t <= ep()}}*] x >= 0\nEnd.\n")
+    first, second = (synthesise(resolve_entry(parse_archive(t, "w.kyx")[0])).monitor
+                     for t in (new, old))
+    assert first == second
+    assert show(first) == "-1 <= f+ & f+ <= (m() - x) / ep()"
+
+
+def test_syntax_errors_have_positions():
+    with pytest.raises(MxError,
+                       match=r"bad.kyx:3:26: error: syntax error: unexpected ';'; expected .*'\['"):
+        parse_archive('ArchiveEntry "e"\n ProgramVariables Real x; End.\n Problem x >= 0 -> '
+                      '[x := ;]x > 0 End.\nEnd.\n', "bad.kyx")
+
+
+def test_an_ode_keeps_its_rates_and_its_evolution_domain():
+    """`{x' = y, t' = 1 & t <= 1}`: the rate of t is the term 1 and the domain t <= 1 (the
+    `&` must not be read into the last rate)."""
+    from dlreward.kyx import dl
+
+    entry = parse_archive('ArchiveEntry "o"\n ProgramVariables Real x, y, t; End.\n Problem '
+                          f"x > 0 -> [{{y := 1; {PLANT}}}*] x > 0 End.\nEnd.\n", "o.kyx")[0]
+    ode = dl.statements(entry.problem.right.program.body)[-1]
+    assert isinstance(ode, dl.ODE) and ode.variables == ("x", "t")
+    assert [show(rate) for rate in ode.rates] == ["y", "1"]
+    assert show(ode.domain) == "t <= 1"
+
+
+def test_definitions_are_expanded_and_undefined_names_reported():
+    definitions = ("Real k = 2; Real f(Real u) = (u*k); Bool big(Real u) <-> u > f(3); "
+                   "HP ctrl ::= { ?big(x); a := f(x); ++ a := 0; };")
+    assert synthesised(f"x > 0 -> [{{ctrl; {PLANT}}}*] x > 0", definitions) == \
+        "x > 3 * k & a+ = x * k | a+ = 0"
+    with pytest.raises(MxError, match="undefined symbol 'z'"):
+        synthesised(f"x > 0 -> [{{a := z; {PLANT}}}*] x > 0")
+    with pytest.raises(MxError, match=r"t.kyx:4:26: error: undefined function 'g'"):
+        synthesised(f"x > 0 -> [{{a := g(x); {PLANT}}}*] x > 0", "Real g(Real u);")
+
+
+# ------------------------------------------------------------------- the dL axioms
+
+
+@pytest.mark.parametrize("ctrl, monitor", [
+    ("a := x + 1;", "a+ = x + 1"),                                   # <x := θ>P ≡ P[θ/x]
+    ("?x > 0; a := 1;", "x > 0 & a+ = 1"),                           # <?Q>P ≡ Q ∧ P
+    ("{a := 1; ++ a := 2;}", "a+ = 1 | a+ = 2"),                     # <α ∪ β>P
+    ("a := x; a := a * 2;", "a+ = x * 2"),                           # <α; β>P ≡ <α><β>P
+    ("a := *; ?a >= y;", "a+ >= y"),                                 # ∃a pinned by a = a+
+    ("c := *; ?0 <= c & c <= 1; a := 2 * c; c := 0;",                # ∃c not pinned: z3's QE
+     "c+ = 0 & a+ >= 0 & a+ <= 2"),
+    ("a := y; y := y;", "a+ = y & y+ = y"),                          # y is bound: y+ = y
+    ("?x > 1 + 2; ?x > 3; a := 0;", "x > 3 & a+ = 0"),               # folded, no duplicates
+])
+def test_the_axioms_by_hand(ctrl, monitor):
+    assert synthesised(f"x > 0 -> [{{{ctrl} {PLANT}}}*] x > 0") == monitor
+
+
+def test_a_problem_that_already_is_a_monitor_specification():
+    """KeYmaera X's ModelPlex case studies write <ctrl>(xpost = x & ...) with xpost declared."""
+    text = ("Functions.\n R m.\n R ep.\nEnd.\nProgramVariables.\n R f.\n R x.\n R t.\n R fpost.\n"
+            " R xpost.\n R tpost.\nEnd.\nProblem.\n < f :=*; ?-1 <= f & f <= (m-x)/ep; t := 0; >"
+            "(fpost = f & xpost = x & tpost = t)\nEnd.\n")
+    monitor = synthesise(resolve_entry(parse_archive(text, "watertank-ctrl.key")[0])).monitor
+    assert show(monitor) == "x+ = x & t+ = 0 & -1 <= f+ & f+ <= (m() - x) / ep()"
+
+
+def test_loops_and_odes_inside_the_controller_are_errors_with_positions():
+    with pytest.raises(MxError, match=r"t.kyx:4:30: error: a controller cannot contain an ODE"):
+        synthesised("x > 0 -> [{a := 1; {x' = 1}; {x' = 2}}*] x > 0", variables="x, a")
+    with pytest.raises(MxError, match="cannot contain a loop"):
+        synthesised(f"x > 0 -> [{{{{a := 1;}}* {PLANT}}}*] x > 0")
+    with pytest.raises(MxError, match="neither A -> \\[\\{ctrl; plant\\}\\*\\]S"):
+        synthesised("x > 0 -> x >= 0")
+
+
+def test_the_controller_can_be_named(tmp_path):
+    text = ('ArchiveEntry "e"\n Definitions HP ctrl ::= { a := 1; }; HP other ::= '
+            '{ a := 2; }; End.\n ProgramVariables Real x, a; End.\n Problem x > 0 End.\nEnd.\n')
+    mx, synthesis = monitor_of(text, "e.kyx", controller="other")
+    assert show(synthesis.monitor) == "a+ = 2" and "monitor other =" in mx
+    with pytest.raises(MxError, match="defines no program 'nope'"):
+        monitor_of(text, "e.kyx", controller="nope")
+
+
+def test_the_printed_monitor_reads_back_in_keymaera_x():
+    """The `.mx` monitor is KeYmaera X syntax: parsed back as a Problem (post variables declared
+    as program variables, as ModelPlex writes them), it is the same formula."""
+    mx, synthesis = monitor_of((ROOT / "models" / "acc.kyx").read_text(), "acc.kyx")
+    printed = KeYmaeraXPrinter().doprint(synthesis.monitor)
+    variables = ", ".join(f"{v}, {v}post" for v in synthesis.resolved.variables)
+    definitions = " ".join(f"Real {p};" for p in synthesis.resolved.parameters)
+    text = (f'ArchiveEntry "back"\n Definitions {definitions} End.\n ProgramVariables Real '
+            f"{variables}; End.\n Problem {printed} End.\nEnd.\n")
+    back = resolve_entry(parse_archive(text, "back.kyx")[0]).problem
+
+    def post_of(node, children):
+        if isinstance(node, ast.Var) and node.name.endswith("post"):
+            return ast.Var(node.name[:-4], True)
+        if isinstance(node, ast.Param):
+            return ast.Param(node.name, False)
+        if isinstance(node, (ast.And, ast.Or)):  # the parser reads `A | B | C` as binary
+            return type(node)(tuple(p for part in node.parts for p in
+                                    (part.parts if type(part) is type(node) else (part,))))
+        return None
+
+    assert transform(back, post_of) == transform(synthesis.monitor, post_of)
+
+
+# ------------------------------------------------------------------- shipped models
+
+
+def test_slc_kyx_synthesises_formula_1():
+    """The paper's model in normal form gives formula (1): equivalent for z3 as quantifier-free
+    formulas over the reals (not only on samples)."""
+    synthesis = monitor_of((ROOT / "models" / "slc.kyx").read_text(), "slc.kyx")[1]
+    formula_1 = compile_file(ROOT / "models" / "slc.mx").monitors["slc"].monitor.formula
+    assert equivalent(synthesis.monitor, formula_1, {"A": 3.0, "B": 3.0, "eps": 0.1}) is True
+    # and the check can fail: a slightly different monitor is not equivalent
+    altered = ast.And((synthesis.monitor, ast.Compare("<", ast.Var("v"), ast.Num(100.0, "100"))))
+    assert equivalent(altered, formula_1, {"A": 3.0, "B": 3.0, "eps": 0.1}) is False
+
+
+@pytest.mark.parametrize("model", ["slc", "water_tank", "acc"])
+def test_shipped_models_compile_and_their_monitor_is_the_controller(model):
+    path = ROOT / "models" / f"{model}.kyx"
+    compiled = compile_file(path)
+    synthesis = compiled.controllers["ctrl"]
+    module = dlreward.load(path)
+    arguments = module.MONITORS["ctrl"]["arguments"]
+    # the solver's states, judged by the executable semantics and by the module
+    from dlreward.compiler.solver import solver_states
+
+    cm = compiled.monitors["ctrl"]
+    checked = 0
+    for state in solver_states(cm, compiled.model.parameters).states:
+        values = dict(zip(arguments, state.values))
+        pre = {x: v for x, v in values.items() if not x.endswith("post")}
+        post = {x[:-4]: v for x, v in values.items() if x.endswith("post")}
+        oracle = accepts(synthesis.controller, pre, post, synthesis.bound,
+                         compiled.model.parameters)
+        if oracle is not None:
+            assert module.ctrl_verdict(*state.values) == oracle, (model, values)
+            checked += 1
+    assert checked >= 5
+
+
+def test_the_command_line_from_model_to_monitor_and_reward(tmp_path, capsys):
+    model = ROOT / "models" / "slc.kyx"
+    assert main(["monitor", str(model), "-o", str(tmp_path / "slc_monitor.mx")]) == 0
+    written = (tmp_path / "slc_monitor.mx").read_text()
+    assert written.startswith("// Controller monitor synthesised by dlreward")
+    assert "state p, v, vdes, d, e, a;" in written and "apost = -B()" in written
+    assert main(["compile", str(model), "-o", str(tmp_path / "slc_kyx.py")]) == 0
+    module = import_path(tmp_path / "slc_kyx.py")
+    assert module.ctrl_verdict(0.0, 10.0, 13.89, 22.22, 250.0, 1.0) is True
+    assert module.ctrl_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0) == 2.0  # as formula (1)
+
+
+def test_an_mx_file_adds_rewards_to_a_synthesised_monitor(tmp_path):
+    (tmp_path / "slc.kyx").write_text((ROOT / "models" / "slc.kyx").read_text())
+    (tmp_path / "rewards.mx").write_text('import "slc.kyx";\n'
+                                         "reward LCR = logical_constraint(Q(ctrl), delta = 1);\n")
+    module = dlreward.load(tmp_path / "rewards.mx")
+    assert module.LCR(100.0, 15.0, 13.89, 22.22, 250.0, 0.5, -0.2) == -0.2 - 0.5 - 1.0
+
+
+def test_long_choices_are_flat_and_deep_nesting_is_refused():
+    """A choice of 2,000 branches is walked flat (no recursion per branch); 3,000 nested blocks
+    (alternating choice and sequence) get a clear error instead of a RecursionError."""
+    branches = " ++ ".join(f"a := {k};" for k in range(2000))
+    monitor = synthesise(resolve_entry(parse_archive(
+        f'ArchiveEntry "w"\n ProgramVariables Real x, a, t; End.\n Problem x > 0 -> '
+        f"[{{{{ {branches} }} {PLANT}}}*] x > 0 End.\nEnd.\n".replace("x' = y", "x' = a"),
+        "w.kyx")[0])).monitor
+    assert isinstance(monitor, ast.Or) and len(monitor.parts) == 2000
+    assert show(monitor.parts[1999]) == "a+ = 1999"
+    nested = "a := 0;"
+    for k in range(3000):  # choices inside sequences inside choices ...: 6,000 levels deep
+        nested = f"{{?x > {k}; {{a := {k}; ++ {nested}}}}}"
+    with pytest.raises(MxError, match="nests its programs too deeply"):
+        synthesised(f"x > 0 -> [{{{nested} {PLANT}}}*] x > 0")
+
+
+def test_the_semantics_walks_long_choices_and_refuses_too_many_paths():
+    """2,000 alternatives are 2,000 paths (no recursion per branch); a product of choices with
+    more paths than the semantics enumerates is undecided (None), never a silent False."""
+    long_choice = resolve_entry(parse_archive(
+        'ArchiveEntry "w"\n ProgramVariables Real x, a; End.\n Problem <'
+        + " ++ ".join(f"a := {k};" for k in range(2000)) + "> apost = a End.\nEnd.\n"
+        .replace("apost", "a"), "w.kyx")[0])
+    program = long_choice.problem.program
+    assert accepts(program, {"x": 0, "a": 5}, {"a": 1999}, ("a",), {}) is True
+    assert accepts(program, {"x": 0, "a": 5}, {"a": 2000}, ("a",), {}) is False
+    wide = " ".join("{a := a + 1; ++ a := a + 2;}" for _ in range(13))  # 2^13 paths
+    product = resolve_entry(parse_archive(
+        f'ArchiveEntry "p"\n ProgramVariables Real x, a; End.\n Problem <{wide}> a = a '
+        "End.\nEnd.\n", "p.kyx")[0]).problem.program
+    assert accepts(product, {"x": 0, "a": 0}, {"a": 13}, ("a",), {}) is None
