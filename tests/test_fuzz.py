@@ -23,7 +23,7 @@ import tokenize
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
 import dlreward
@@ -107,6 +107,9 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
 @FUZZ
 @given(text=st.one_of(sources(), mutated()), filename=FILE_NAMES,
        seed=st.integers(0, 2**31 - 1))
+# inputs the long run found, replayed first every time (Phase.explicit)
+@example(text="state s0; monitor MONITORS = !((-s0) = exp(-123456789012345678901234567890));\n",
+         filename="fuzz.mx", seed=5)  # the exact bound of exp overflowed (math.expm1)
 def test_every_input_compiles_or_is_a_user_error(text, filename, seed):
     check_one(text, filename, seed)
 

@@ -315,13 +315,18 @@ def _call(function: str, values) -> Value:
                      a.bound, fail)
     import sympy
 
-    argument = float(a.exact) if isinstance(a.exact, Fraction) else to_float(a.exact)
+    argument = to_float(a.exact)
     if argument + a.bound > 709.0:
         return Value(Fraction(0), math.inf, True)
     exact = sympy.exp(sympy.Rational(a.exact.numerator, a.exact.denominator)
                       if isinstance(a.exact, Fraction) else a.exact)
     value = magnitude(exact)
-    bound = value * math.expm1(a.bound) * 2 + LIBRARY * value * 2
+    if a.bound < 700.0:
+        # the float argument is within a.bound of the exact one: |e^(x+d) - e^x| <= e^x (e^|d| - 1)
+        bound = value * math.expm1(a.bound) * 2 + LIBRARY * value * 2
+    else:
+        # so far off that only the range helps: the float result lies in [0, e^(x + bound)]
+        bound = (math.exp(argument + a.bound) * (1 + LIBRARY) + value) * 2
     return _checked(exact, bound, fail)
 
 
