@@ -110,6 +110,8 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
 # inputs the long run found, replayed first every time (Phase.explicit)
 @example(text="state s0; monitor MONITORS = !((-s0) = exp(-123456789012345678901234567890));\n",
          filename="fuzz.mx", seed=5)  # the exact bound of exp overflowed (math.expm1)
+@example(text="param A = 5e-324;\nstate def;\nmonitor m = !(!(-(defpost_0) < (A) / -def));\n",
+         filename="fuzz.mx", seed=965)  # 5e-324 / 2.56 underflows to 0: the bound had no TINY
 def test_every_input_compiles_or_is_a_user_error(text, filename, seed):
     check_one(text, filename, seed)
 

@@ -34,6 +34,9 @@ from .terms import rational_exponent
 from .traversal import children, fold
 
 U = 2.0 ** -53  # unit roundoff of float64
+# U bounds the relative error of a rounding only above the subnormal range; below it the error
+# is absolute, up to half the subnormal spacing: every rounded result adds TINY (the spacing)
+TINY = math.ulp(0.0)
 LIBRARY = 2 * U  # pow, cbrt, exp: faithfully rounded (within one ulp)
 FLOAT_MAX = Fraction(1.7976931348623157e308)
 _SLACK = 1.0 + 2.0 ** -40  # rounds every bound computed in float64 upwards
@@ -134,7 +137,7 @@ def _checked(exact, bound: float, may_fail: bool) -> Value:
     """A result, flagged `may_fail` when its float computation may leave float64's range."""
     size = magnitude(exact)
     may_fail = may_fail or not math.isfinite(bound) or size + bound > float(FLOAT_MAX)
-    return Value(exact, bound * _SLACK, may_fail)
+    return Value(exact, (bound + TINY) * _SLACK, may_fail)
 
 
 def _representable(value) -> bool:
@@ -220,7 +223,7 @@ def _integer_power(a: Value, n: int, fail: bool) -> Value:
         # between 1 and |x^n| (or |x^n| and 1): representable too, so computed exactly
         return Value(exact, 0.0, fail)
     try:
-        bound = n * top ** (n - 1) * a.bound + (steps + 1) * U * top ** n
+        bound = n * top ** (n - 1) * a.bound + (steps + 1) * (U * top ** n + TINY)
     except OverflowError:
         bound = math.inf
     return _checked(exact, bound, fail)
