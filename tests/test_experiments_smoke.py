@@ -84,7 +84,10 @@ def test_evaluate_and_report(runs):
         assert mean["baseline_return"] < 0 and 0 < mean["episode_steps"] <= 300
         assert mean["speeding_steps"] >= mean["speeding_events"] >= 0
         assert mean["max_kmh_over"] >= 0 and mean["monitor_violations"] >= 0
-        assert evaluation["epochs_until_convergence"] in (2, 4, 6, 8)
+        # 3 evaluations (4 for the resumed lcr1): converged only if at least 3 lie in the
+        # band at the end
+        assert evaluation["evaluations"] == (4 if name == "lcr1" else 3)
+        assert evaluation["epochs_until_convergence"] in (None, 2, 4)
         trajectory = read_csv(run / "evaluation_trajectory.csv")
         assert len(trajectory) == mean["episode_steps"]
         for row in trajectory[:5]:
@@ -93,7 +96,9 @@ def test_evaluate_and_report(runs):
     per_run = read_csv(runs / "evaluation.csv")
     assert sorted(r["agent"] for r in per_run) == sorted(AGENTS)
     summary = json.loads((runs / "evaluation_summary.json").read_text())
-    assert [row["label"] for row in summary] == [a.label for a in AGENTS.values()]
+    # lcr1 was resumed to 400 steps: the runs differ in `steps`, and every label says so
+    labels = [f"{a.label} [steps={400 if a.name == 'lcr1' else 300}]" for a in AGENTS.values()]
+    assert [row["label"] for row in summary] == labels
 
     assert main(["report", str(runs)]) == 0
     report = runs / "report"
@@ -102,9 +107,10 @@ def test_evaluate_and_report(runs):
         data = (report / figure).read_bytes()
         assert data.startswith(PNG_SIGNATURE) and len(data) > 10_000
     table = (report / "report.md").read_text()
-    for agent in AGENTS.values():
-        assert f"| {agent.label} | 1 |" in table
+    for label in labels:
+        assert f"| {label} | 1 |" in table and f"- {label}: 1 run (seeds 0)" in table
     assert "n/a" not in table and "![fig4_training_return.png]" in table
+    assert "**Mixed settings**: the groups were trained with different steps" in table
 
 
 def test_ray_backend_without_ray(runs, capsys):
@@ -123,3 +129,31 @@ def test_ray_backend_runs_the_same_jobs(tmp_path):
                  "--workers", "1", "--backend", "ray", *TINY]) == 0
     metrics = read_csv(out / "baseline-seed0" / "metrics.csv")
     assert metrics and float(metrics[-1]["step"]) == 300
+
+
+def test_a_run_that_cannot_learn_says_so(tmp_path, capsys):
+    assert main(["train", "--out", str(tmp_path / "short"), "--agent", "baseline", *TINY[2:],
+                 "--steps", "60", "--no-progress-bar"]) == 0
+    out = capsys.readouterr().out
+    assert "warning: --steps 60 <= --learning-starts 100" in out and "never learns" in out
+    assert "never evaluated" in out  # 60 < one evaluation interval of 100 steps
+    assert "learning begins" not in out
+
+
+def test_sbx_trains_resumes_and_evaluates_like_sb3(tmp_path, capsys):
+    """`--library sbx`: the same harness (checkpoints, resume, evaluation) on SBX's SAC."""
+    pytest.importorskip("sbx")
+    run = tmp_path / "sbx"
+    assert main(["train", "--out", str(run), "--agent", "lcr1", "--library", "sbx", *TINY,
+                 "--no-progress-bar"]) == 0
+    assert "step 101: 100 warm-up steps of random actions done, learning begins" in \
+        capsys.readouterr().out
+    training = json.loads((run / "training.json").read_text())
+    assert training["library"] == "sbx" and "sbx" in training["versions"]
+    assert [int(r["step"]) for r in read_csv(run / "metrics.csv")] == [100, 200, 300]
+    assert main(["train", "--out", str(run), "--resume", "--steps", "400",
+                 "--no-progress-bar"]) == 0
+    assert [int(r["step"]) for r in read_csv(run / "metrics.csv")] == [100, 200, 300, 400]
+    assert main(["evaluate", str(run), "--episodes", "2"]) == 0
+    evaluation = json.loads((run / "evaluation.json").read_text())
+    assert evaluation["trained_steps"] == 400 and len(evaluation["per_episode"]) == 2

@@ -12,7 +12,9 @@ For every run folder: run the deterministic policy for several evaluation episod
   from which the smoothed evaluation return stays within a band of its final value. Smoothing is
   the exponential moving average of Fig. 4 (s_0 = x_0, s_k = w s_(k-1) + (1 - w) x_k, w = 0.9);
   the band is ±5 % of the range (max - min) of the smoothed curve. A range-relative band does not
-  depend on the reward's scale or sign, which differ between agents.
+  depend on the reward's scale or sign, which differ between agents. A curve has converged only
+  if it then stays in the band for at least 3 evaluations and a tenth of the curve; one that is
+  still rising or falling at its end has "not converged" (None), whatever its last epoch.
 
 Episodes are run on a `gymnasium.vector` environment, one sub-environment per episode, with the
 vector wrappers: one batched policy call per time step for all episodes.
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +43,8 @@ KMH_PER_MS = 3.6
 EVALUATION_SEED_OFFSET = 1_000_000  # evaluation episodes never reuse a training seed
 DEFAULT_SMOOTHING = 0.9
 DEFAULT_CONVERGENCE_BAND = 0.05
+MIN_SETTLED_EVALUATIONS = 3  # a converged curve stays in its band this long at least ...
+MIN_SETTLED_FRACTION = 0.1   # ... and for this fraction of its evaluations
 STEP_KEYS = ("position", "speed", "speed_limit", "baseline_reward", "monitor_verdict",
              "monitor_robustness", "monitor_atom_text")
 # metrics whose aggregate over episodes or runs is the maximum, not the mean
@@ -145,14 +150,27 @@ def exponential_moving_average(values, smoothing: float = DEFAULT_SMOOTHING) -> 
 def epochs_until_convergence(epochs, returns, smoothing: float = DEFAULT_SMOOTHING,
                              band: float = DEFAULT_CONVERGENCE_BAND) -> Optional[int]:
     """The first evaluation epoch from which the smoothed return stays within ±band*(range of the
-    smoothed curve) of its final value; None without evaluations."""
-    if len(returns) == 0:
+    smoothed curve) of its final value, if it stays there for at least `MIN_SETTLED_EVALUATIONS`
+    evaluations and `MIN_SETTLED_FRACTION` of the curve; None when it has not converged (also
+    for no evaluations: `read_metrics` tells those apart)."""
+    count = len(returns)
+    if count == 0:
         return None
     smoothed = exponential_moving_average(returns, smoothing)
     width = band * (smoothed.max() - smoothed.min())
     outside = np.flatnonzero(np.abs(smoothed - smoothed[-1]) > width)
-    first_inside = 0 if len(outside) == 0 else outside[-1] + 1
+    first_inside = 0 if len(outside) == 0 else int(outside[-1]) + 1
+    settled = count - first_inside
+    if settled < max(MIN_SETTLED_EVALUATIONS, math.ceil(MIN_SETTLED_FRACTION * count)):
+        return None
     return int(epochs[first_inside])
+
+
+def convergence_text(result: dict) -> str:
+    if not result.get("evaluations"):
+        return "no training evaluations (convergence n/a)"
+    epoch = result["epochs_until_convergence"]
+    return "not converged" if epoch is None else f"converged at epoch {epoch}"
 
 
 def read_metrics(run: Path) -> dict:
@@ -195,12 +213,12 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
                  smoothing: float = DEFAULT_SMOOTHING,
                  band: float = DEFAULT_CONVERGENCE_BAND) -> dict:
     """Evaluate one run's trained policy on `episodes` episodes; write its evaluation files."""
-    from stable_baselines3 import SAC
+    from dlreward.experiments.sac import load_sac
 
     run = Path(run)
     config = load_config(run / "config.json")
     model_path = trained_model_path(run)
-    model = SAC.load(model_path, device="cpu")
+    model = load_sac(config.library, model_path)
     envs = make_vector_env(config, episodes)
     try:
         played = run_episodes(deterministic_policy(model), envs,
@@ -222,6 +240,7 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
         "violation_atoms": violation_atoms(played),
         "epochs_until_convergence": epochs_until_convergence(
             metrics.get("epoch", []), metrics.get("eval_return", []), smoothing, band),
+        "evaluations": len(metrics.get("epoch", [])),  # 0: convergence cannot be judged
         "convergence": {"smoothing": smoothing, "band": band},
     }
     (run / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
@@ -255,21 +274,33 @@ def read_trajectory(run: Path) -> dict:
 
 
 def summarize_runs(results: list) -> list:
-    """One row per agent, in the order of `AGENTS`: the runs' means aggregated over runs."""
+    """One row per group of seeds (`groups.group_runs`: one agent, one training configuration),
+    in the order of `AGENTS`: each metric's mean over the runs, with its 95% bootstrap interval
+    over seeds as `<metric>_low` / `<metric>_high` (`intervals.py`; the maximum for
+    `MAXIMUM_METRICS`), and how many runs converged."""
+    from dlreward.experiments.groups import group_runs
+    from dlreward.experiments.intervals import bootstrap_mean
+
+    by_run = {str(Path(r["run"])): r for r in results}
     rows = []
-    for agent in AGENTS.values():
-        mine = [r for r in results if r["agent"] == agent.name]
-        if not mine:
-            continue
-        means = aggregate([r["mean"] for r in mine])
-        convergence = [r["epochs_until_convergence"] for r in mine
-                       if r["epochs_until_convergence"] is not None]
-        rows.append({
-            "agent": agent.name, "label": agent.label, "runs": len(mine),
-            "seeds": " ".join(str(r["seed"]) for r in mine),
-            **means,
-            "epochs_until_convergence": float(np.mean(convergence)) if convergence else None,
-        })
+    for group in group_runs([Path(r["run"]) for r in results]):
+        mine = [by_run[str(run)] for run in group.runs]
+        row = {"agent": group.agent, "label": group.label, "runs": len(mine),
+               "seeds": " ".join(str(r["seed"]) for r in mine)}
+        for key in mine[0]["mean"]:
+            values = [r["mean"][key] for r in mine if r["mean"][key] is not None]
+            if key in MAXIMUM_METRICS:
+                row[key] = float(max(values)) if values else None
+                continue
+            estimate = bootstrap_mean(values)
+            row[key] = None if estimate is None else estimate.mean
+            row[f"{key}_low"] = None if estimate is None else estimate.low
+            row[f"{key}_high"] = None if estimate is None else estimate.high
+        converged = [r["epochs_until_convergence"] for r in mine
+                     if r["epochs_until_convergence"] is not None]
+        row["converged_runs"] = len(converged)
+        row["epochs_until_convergence"] = float(np.mean(converged)) if converged else None
+        rows.append(row)
     return rows
 
 
@@ -298,8 +329,7 @@ def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
         log(f"{run}: baseline return {mean['baseline_return']:.1f}, speeding steps "
             f"{mean['speeding_steps']:.1f} (max {mean['max_kmh_over']:.1f} km/h over), monitor "
             f"violations {mean['monitor_violations']:.1f}, v_des - v "
-            f"{mean['mean_kmh_below_limit']:.1f} km/h, converged at epoch "
-            f"{result['epochs_until_convergence']}")
+            f"{mean['mean_kmh_below_limit']:.1f} km/h, {convergence_text(result)}")
         results.append(result)
     per_run = [{"run": r["run"], "agent": r["agent"], "label": r["label"], "seed": r["seed"],
                 "trained_steps": r["trained_steps"], **r["mean"],

@@ -3,11 +3,12 @@
     dlreward train --agent lcr1 --seed 0 --steps 3000000 --out runs/lcr1-seed0
 
 Method (defaults in `config.py`): the agent's environment (`agents.make_env`: LongiControl, the
-monitor record, the agent's reward) is learned by Soft Actor-Critic (stable-baselines3, CPU) with
-the hyperparameters of the original LongiControl work: 64x64 ReLU actor and critics, batch 256,
-replay buffer 1e6, γ 0.99, τ 0.01, automatic entropy tuning with target entropy -1, one gradient
-step per environment step after 100,000 warm-up steps with uniformly random actions, learning rate
-1e-4 (baseline) or 1e-5 (monitor rewards). Training is counted in epochs of 1000 environment
+monitor record, the agent's reward) is learned by Soft Actor-Critic (stable-baselines3 on CPU
+torch, or SBX in JAX with `--library sbx`: `sac.py`) with the hyperparameters of the original
+LongiControl work: 64x64 ReLU actor and critics, batch 256, replay buffer 1e6, γ 0.99, τ 0.01,
+automatic entropy tuning with target entropy -1, one gradient step per environment step after
+100,000 warm-up steps with uniformly random actions, learning rate 1e-4 (baseline) or 1e-5
+(monitor rewards). Training is counted in epochs of 1000 environment
 steps; every 10 epochs the deterministic policy (the actor's mean) is evaluated on 10 episodes.
 
 The run folder holds
@@ -36,9 +37,6 @@ import time
 from pathlib import Path
 from typing import Optional
 
-import stable_baselines3
-import torch
-from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 
@@ -58,36 +56,13 @@ from dlreward.experiments.evaluate import (
     episode_metrics,
     run_episodes,
 )
+from dlreward.experiments.sac import build_sac, library_versions, limit_threads, load_sac
 from dlreward.experiments.wrappers import load_reward_module
 
 METRIC_COLUMNS = ("epoch", "step", "eval_return", "eval_return_std", "eval_baseline_return",
                   "eval_speeding_steps", "eval_max_kmh_over", "eval_monitor_violations",
                   "eval_mean_kmh_below_limit", "eval_episode_steps", "wall_seconds")
 CHECKPOINT = "checkpoint"
-
-
-# --- SAC ----------------------------------------------------------------------------------------
-def build_sac(config: TrainConfig, env):
-    """SAC with the paper's hyperparameters (every one of them from `config`)."""
-    activation = {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[config.activation]
-    return SAC(
-        "MlpPolicy",
-        env,
-        learning_rate=config.learning_rate,
-        buffer_size=config.buffer_size,
-        learning_starts=config.learning_starts,
-        batch_size=config.batch_size,
-        tau=config.tau,
-        gamma=config.gamma,
-        train_freq=config.train_freq,
-        gradient_steps=config.gradient_steps,
-        ent_coef="auto",
-        target_entropy=config.target_entropy,
-        policy_kwargs={"net_arch": list(config.hidden_layers), "activation_fn": activation},
-        seed=config.seed,
-        device="cpu",
-        verbose=0,
-    )
 
 
 class PeriodicEvaluation(BaseCallback):
@@ -132,6 +107,41 @@ class PeriodicEvaluation(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.envs.close()
+
+
+class AnnounceLearning(BaseCallback):
+    """Say once when the warm-up of random actions ends and SAC's gradient steps begin (SAC
+    learns from step `learning_starts + 1` on): a short run that never gets there is no
+    mystery."""
+
+    def __init__(self, learning_starts: int, log):
+        super().__init__()
+        self.learning_starts = learning_starts
+        self.log = log
+        self.announced = False
+
+    def _on_training_start(self) -> None:
+        self.announced = self.num_timesteps > self.learning_starts  # a resumed, learning run
+
+    def _on_step(self) -> bool:
+        if not self.announced and self.num_timesteps > self.learning_starts:
+            self.log(f"step {self.num_timesteps}: {self.learning_starts} warm-up steps of random "
+                     "actions done, learning begins")
+            self.announced = True
+        return True
+
+
+def warnings_for(config: TrainConfig) -> list:
+    """What a run of `config` will not do that its user may expect it to."""
+    found = []
+    if config.steps <= config.learning_starts:
+        found.append(f"--steps {config.steps} <= --learning-starts {config.learning_starts}: "
+                     "the run only takes random warm-up actions and never learns")
+    if config.steps < config.eval_every_steps:
+        found.append(f"--steps {config.steps} < one evaluation interval ({config.eval_every_steps}"
+                     f" steps = {config.eval_every_epochs} epochs of {config.epoch_steps}): the "
+                     "policy is never evaluated and metrics.csv stays empty")
+    return found
 
 
 class PeriodicCheckpoint(BaseCallback):
@@ -245,7 +255,7 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
     run = Path(out)
     run.mkdir(parents=True, exist_ok=True)
     config = _run_config(config, run, resume)
-    torch.set_num_threads(config.torch_threads)
+    limit_threads(config.library, config.torch_threads)
 
     checkpoint = checkpoint_folder(run) if resume else None
     state = json.loads((checkpoint / "state.json").read_text()) if checkpoint else {"step": 0}
@@ -253,13 +263,15 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
         log(f"{run}: already trained for {state['step']} steps")
         return json.loads((run / "training.json").read_text())
 
+    for warning in warnings_for(config):
+        log(f"{run}: warning: {warning}")
     save_config(config, run / "config.json")
     drop_metrics_after(run / "metrics.csv", state["step"])
     clock = RunClock(state.get("wall_seconds", 0.0))
 
     env = make_env(config)
     if checkpoint:
-        model = SAC.load(checkpoint / "model.zip", env=env, device="cpu")
+        model = load_sac(config.library, checkpoint / "model.zip", env)
         model.load_replay_buffer(checkpoint / "replay_buffer.pkl")
         model.set_random_seed(config.seed + model.num_timesteps)
         log(f"{run}: resuming {config.agent} at step {model.num_timesteps} of {config.steps}")
@@ -272,7 +284,8 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
-            callback=[PeriodicEvaluation(config, run, clock),
+            callback=[AnnounceLearning(config.learning_starts, log),
+                      PeriodicEvaluation(config, run, clock),
                       PeriodicCheckpoint(config, run, clock)],
             reset_num_timesteps=checkpoint is None,
             progress_bar=config.progress_bar,
@@ -292,9 +305,8 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
         "steps_per_second": round(session_steps / max(clock.session(), 1e-9), 2),
         "total_wall_seconds": round(clock.elapsed(), 3),
         "model_sha256": load_reward_module(config.model).SOURCE_SHA256,
-        "versions": {"dlreward": dlreward.__version__,
-                     "stable_baselines3": stable_baselines3.__version__,
-                     "torch": torch.__version__},
+        "library": config.library,
+        "versions": {"dlreward": dlreward.__version__, **library_versions(config.library)},
     }
     (run / "training.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     log(f"{run}: done, {summary['steps']} steps, {summary['steps_per_second']} steps/s")

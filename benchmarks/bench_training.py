@@ -1,0 +1,103 @@
+"""Steps per second of the paper's SAC setup: stable-baselines3 (CPU torch) against SBX (JAX).
+
+Run as `python benchmarks/bench_training.py [STEPS]` from the repository root (a few minutes).
+Both train the LCR(1) agent (LongiControl, the monitor record, the compiled LCR reward of
+`models/slc.mx`) with the hyperparameters of `TrainConfig`: 64x64 ReLU actor and critics, batch
+256, one gradient step per environment step, γ 0.99, τ 0.01, target entropy -1. Each library
+first fills `WARM_UP` random steps and runs a short learning phase (SBX compiles its update
+there), then the timed phase trains STEPS (default 5,000) more steps: the steady state of a
+training run after its 100,000 warm-up steps. One core each (torch threads 1, XLA single
+threaded). The environment alone (random actions, same wrappers) is the floor.
+
+The table is printed and written to `benchmarks/results_training.md`; the ratio column is against
+stable-baselines3 measured in the same run.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
+                                   "intra_op_parallelism_threads=1")
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import dataclasses  # noqa: E402
+import pathlib  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import torch  # noqa: E402
+
+from dlreward.experiments.agents import make_env  # noqa: E402
+from dlreward.experiments.config import TrainConfig  # noqa: E402
+from dlreward.experiments.train import build_sac  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results_training.md"
+WARM_UP = 1_000
+COMPILE_STEPS = 500
+
+
+def environment_alone(config: TrainConfig, steps: int) -> float:
+    env = make_env(config)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+
+    def run(count: int) -> None:
+        for _ in range(count):
+            action = rng.uniform(-1, 1, size=(1,)).astype(np.float32)
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+
+    run(WARM_UP)  # the reward module's functions are compiled on their first call
+    started = time.perf_counter()
+    run(steps)
+    return steps / (time.perf_counter() - started)
+
+
+def training(config: TrainConfig, steps: int) -> float:
+    """Steps/s of the timed learning phase (after warm-up and the first updates)."""
+    env = make_env(config)
+    model = build_sac(config, env)
+    model.learn(total_timesteps=WARM_UP + COMPILE_STEPS)
+    started = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - started)
+
+
+def main() -> None:
+    steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5_000
+    torch.set_num_threads(1)
+    base = dataclasses.replace(TrainConfig(agent="lcr1", learning_starts=WARM_UP,
+                                           buffer_size=100_000, progress_bar=False)).resolved()
+    rows = [("environment alone (random actions)", environment_alone(base, steps))]
+    sb3 = training(dataclasses.replace(base, library="sb3"), steps)
+    sbx = training(dataclasses.replace(base, library="sbx"), steps)
+    rows += [("stable-baselines3 SAC, CPU torch", sb3), ("SBX SAC, JAX", sbx)]
+    import jax
+    import sbx
+    import stable_baselines3
+
+    lines = ["# Training benchmark (`python benchmarks/bench_training.py`)", "",
+             f"{platform.machine()}; Python {platform.python_version()}, stable-baselines3 "
+             f"{stable_baselines3.__version__}, torch {torch.__version__}, sbx "
+             f"{sbx.__version__}, jax {jax.__version__}; one core; {steps} timed steps after "
+             f"{WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps; agent LCR(1).", "",
+             "| what | steps/s | 1,000 steps | 3M-step run | vs stable-baselines3 |",
+             "|---|---|---|---|---|"]
+    for name, rate in rows:
+        lines.append(f"| {name} | {rate:,.0f} | {1000 / rate:.2f} s | "
+                     f"{3e6 / rate / 3600:.1f} h | {rate / sb3:.2f}x |")
+    table = "\n".join(lines) + "\n"
+    print(table)
+    RESULTS.write_text(table, "utf-8")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""Soft Actor-Critic with the paper's hyperparameters, from either of two libraries.
+
+`library = "sb3"` is stable-baselines3 on CPU torch, as in the original LongiControl work;
+`library = "sbx"` is SBX, the same algorithm from the same project family written in JAX (its
+update is one jitted function, several times faster on a CPU core: `benchmarks/
+bench_training.py`). Both take every hyperparameter from the `TrainConfig`; both save, load and
+resume through stable-baselines3's `BaseAlgorithm` interface, so the rest of the harness does not
+know which one trained a run.
+"""
+
+from __future__ import annotations
+
+from dlreward.experiments.config import ExperimentError, TrainConfig
+
+LIBRARIES = ("sb3", "sbx")
+
+
+def sac_class(library: str):
+    """The SAC class of `library` (imported on demand: SBX needs the `jax` extra)."""
+    if library == "sb3":
+        from stable_baselines3 import SAC
+
+        return SAC
+    if library == "sbx":
+        try:
+            from sbx import SAC
+        except ImportError:
+            raise ExperimentError("library sbx needs the sbx-rl package: "
+                                  "pip install -e '.[train,jax]'") from None
+        return SAC
+    raise ExperimentError(f"unknown library {library!r}; choose one of {', '.join(LIBRARIES)}")
+
+
+def _activation(library: str, name: str):
+    if library == "sb3":
+        import torch
+
+        return {"relu": torch.nn.ReLU, "tanh": torch.nn.Tanh}[name]
+    import flax.linen
+
+    return {"relu": flax.linen.relu, "tanh": flax.linen.tanh}[name]
+
+
+def build_sac(config: TrainConfig, env):
+    """SAC with the paper's hyperparameters (every one of them from `config`)."""
+    return sac_class(config.library)(
+        "MlpPolicy",
+        env,
+        learning_rate=config.learning_rate,
+        buffer_size=config.buffer_size,
+        learning_starts=config.learning_starts,
+        batch_size=config.batch_size,
+        tau=config.tau,
+        gamma=config.gamma,
+        train_freq=config.train_freq,
+        gradient_steps=config.gradient_steps,
+        ent_coef="auto",
+        target_entropy=config.target_entropy,
+        policy_kwargs={"net_arch": list(config.hidden_layers),
+                       "activation_fn": _activation(config.library, config.activation)},
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+    )
+
+
+def load_sac(library: str, path, env=None):
+    """A saved model of `library` (for evaluation without `env`, for resuming with it)."""
+    return sac_class(library).load(path, env=env, device="cpu")
+
+
+def limit_threads(library: str, threads: int) -> None:
+    """Run the library's numerics on `threads` CPU threads (`TrainConfig.torch_threads`). XLA
+    reads its thread count once, when jax is first imported: set before that, or not at all."""
+    import sys
+
+    import torch
+
+    torch.set_num_threads(threads)
+    if library == "sbx" and "jax" not in sys.modules:
+        import os
+
+        os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
+                              f"intra_op_parallelism_threads={threads}")
+
+
+def library_versions(library: str) -> dict:
+    import stable_baselines3
+
+    versions = {"stable_baselines3": stable_baselines3.__version__}
+    if library == "sb3":
+        import torch
+
+        versions["torch"] = torch.__version__
+    else:
+        import jax
+        import sbx
+
+        versions.update(sbx=sbx.__version__, jax=jax.__version__)
+    return versions
