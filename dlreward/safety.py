@@ -176,7 +176,8 @@ class MonitorCost(gym.Wrapper, gym.utils.RecordConstructorArgs):
         values = [float(v) for v in self.monitor.argument_values(info)]
         components = self._components(*values)
         deciding = int(np.argmax(components[self._disjuncts]))
-        margins = np.maximum(0.0, -components[self._conjuncts[deciding]])
+        # + 0.0: a satisfied-with-equality conjunct's margin is 0, not -0
+        margins = np.maximum(0.0, -components[self._conjuncts[deciding]]) + 0.0
         cost = 0.0 if self._verdict(*values) else 1.0
         return cost, margins, deciding
 

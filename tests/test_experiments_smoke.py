@@ -140,9 +140,15 @@ def test_a_run_that_cannot_learn_says_so(tmp_path, capsys):
     assert "learning begins" not in out
 
 
-def test_sbx_trains_resumes_and_evaluates_like_sb3(tmp_path, capsys):
-    """`--library sbx`: the same harness (checkpoints, resume, evaluation) on SBX's SAC."""
+def test_sbx_trains_resumes_and_evaluates_like_sb3(tmp_path, capsys, request):
+    """`--library sbx`: the same harness (checkpoints, resume, evaluation) on SBX's SAC, also in
+    a process that has turned JAX's 64-bit mode on (as dlreward's JAX target asks users to)."""
     pytest.importorskip("sbx")
+    import jax
+
+    previous = jax.config.jax_enable_x64
+    jax.config.update("jax_enable_x64", True)
+    request.addfinalizer(lambda: jax.config.update("jax_enable_x64", previous))
     run = tmp_path / "sbx"
     assert main(["train", "--out", str(run), "--agent", "lcr1", "--library", "sbx", *TINY,
                  "--no-progress-bar"]) == 0

@@ -213,16 +213,17 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
                  smoothing: float = DEFAULT_SMOOTHING,
                  band: float = DEFAULT_CONVERGENCE_BAND) -> dict:
     """Evaluate one run's trained policy on `episodes` episodes; write its evaluation files."""
-    from dlreward.experiments.sac import load_sac
+    from dlreward.experiments.sac import load_sac, numerics
 
     run = Path(run)
     config = load_config(run / "config.json")
     model_path = trained_model_path(run)
-    model = load_sac(config.library, model_path)
     envs = make_vector_env(config, episodes)
     try:
-        played = run_episodes(deterministic_policy(model), envs,
-                              (config.seed if seed is None else seed) + EVALUATION_SEED_OFFSET)
+        with numerics(config.library):
+            model = load_sac(config.library, model_path)
+            played = run_episodes(deterministic_policy(model), envs,
+                                  (config.seed if seed is None else seed) + EVALUATION_SEED_OFFSET)
     finally:
         envs.close()
     per_episode = [episode_metrics(episode) for episode in played]

@@ -10,6 +10,8 @@ know which one trained a run.
 
 from __future__ import annotations
 
+import contextlib
+
 from dlreward.experiments.config import ExperimentError, TrainConfig
 
 LIBRARIES = ("sb3", "sbx")
@@ -67,6 +69,17 @@ def build_sac(config: TrainConfig, env):
 def load_sac(library: str, path, env=None):
     """A saved model of `library` (for evaluation without `env`, for resuming with it)."""
     return sac_class(library).load(path, env=env, device="cpu")
+
+
+def numerics(library: str):
+    """The context a model of `library` must be built, trained and run in. SBX's networks are
+    float32 and its update breaks when JAX's 64-bit mode is on (which dlreward's own JAX target
+    recommends): inside, it is off, whatever the process set elsewhere."""
+    if library != "sbx":
+        return contextlib.nullcontext()
+    import jax
+
+    return jax.enable_x64(False)
 
 
 def limit_threads(library: str, threads: int) -> None:

@@ -56,7 +56,13 @@ from dlreward.experiments.evaluate import (
     episode_metrics,
     run_episodes,
 )
-from dlreward.experiments.sac import build_sac, library_versions, limit_threads, load_sac
+from dlreward.experiments.sac import (
+    build_sac,
+    library_versions,
+    limit_threads,
+    load_sac,
+    numerics,
+)
 from dlreward.experiments.wrappers import load_reward_module
 
 METRIC_COLUMNS = ("epoch", "step", "eval_return", "eval_return_std", "eval_baseline_return",
@@ -246,29 +252,10 @@ def _run_config(config: TrainConfig, run: Path, resume: bool) -> TrainConfig:
 
 
 # --- training -----------------------------------------------------------------------------------
-def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
-    """Train `config.agent` into the run folder `out`; returns the contents of `training.json`.
-
-    With `resume`, an existing run continues from its last checkpoint (a folder without one
-    starts from scratch); the configuration must match the saved one except `RUNTIME_FIELDS`.
-    """
-    run = Path(out)
-    run.mkdir(parents=True, exist_ok=True)
-    config = _run_config(config, run, resume)
-    limit_threads(config.library, config.torch_threads)
-
-    checkpoint = checkpoint_folder(run) if resume else None
-    state = json.loads((checkpoint / "state.json").read_text()) if checkpoint else {"step": 0}
-    if state["step"] >= config.steps and (run / "model.zip").is_file():
-        log(f"{run}: already trained for {state['step']} steps")
-        return json.loads((run / "training.json").read_text())
-
-    for warning in warnings_for(config):
-        log(f"{run}: warning: {warning}")
-    save_config(config, run / "config.json")
-    drop_metrics_after(run / "metrics.csv", state["step"])
-    clock = RunClock(state.get("wall_seconds", 0.0))
-
+def _train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], clock: RunClock,
+                   log):
+    """Build the model (or restore it from `checkpoint`), learn up to `config.steps`, write the
+    checkpoint and the final model; returns the model."""
     env = make_env(config)
     if checkpoint:
         model = load_sac(config.library, checkpoint / "model.zip", env)
@@ -294,6 +281,34 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
         save_checkpoint(model, run, clock)
     model.save(run / "model.zip")
     env.close()
+    return model
+
+
+def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
+    """Train `config.agent` into the run folder `out`; returns the contents of `training.json`.
+
+    With `resume`, an existing run continues from its last checkpoint (a folder without one
+    starts from scratch); the configuration must match the saved one except `RUNTIME_FIELDS`.
+    """
+    run = Path(out)
+    run.mkdir(parents=True, exist_ok=True)
+    config = _run_config(config, run, resume)
+    limit_threads(config.library, config.torch_threads)
+
+    checkpoint = checkpoint_folder(run) if resume else None
+    state = json.loads((checkpoint / "state.json").read_text()) if checkpoint else {"step": 0}
+    if state["step"] >= config.steps and (run / "model.zip").is_file():
+        log(f"{run}: already trained for {state['step']} steps")
+        return json.loads((run / "training.json").read_text())
+
+    for warning in warnings_for(config):
+        log(f"{run}: warning: {warning}")
+    save_config(config, run / "config.json")
+    drop_metrics_after(run / "metrics.csv", state["step"])
+    clock = RunClock(state.get("wall_seconds", 0.0))
+
+    with numerics(config.library):
+        model = _train_session(config, run, checkpoint, clock, log)
 
     session_steps = config.steps - state["step"]
     summary = {
