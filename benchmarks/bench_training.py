@@ -1,12 +1,13 @@
-"""Steps per second of the paper's SAC setup: stable-baselines3 (CPU torch) against SBX (JAX).
+"""Steps per second of the paper's SAC setup: stable-baselines3 (CPU torch), SBX (JAX) and the
+jitted loop of `--library jax` (environment, reward and SAC in one `jax.lax.scan`).
 
 Run as `python benchmarks/bench_training.py [STEPS]` from the repository root (a few minutes).
-Both train the LCR(1) agent (LongiControl, the monitor record, the compiled LCR reward of
+All train the LCR(1) agent (LongiControl, the monitor record, the compiled LCR reward of
 `models/slc.mx`) with the hyperparameters of `TrainConfig`: 64x64 ReLU actor and critics, batch
 256, one gradient step per environment step, γ 0.99, τ 0.01, target entropy -1. Each library
-first fills `WARM_UP` random steps and runs a short learning phase (SBX compiles its update
-there), then the timed phase trains STEPS (default 5,000) more steps: the steady state of a
-training run after its 100,000 warm-up steps. One core each (torch threads 1, XLA single
+first fills `WARM_UP` random steps and runs a short learning phase (SBX and the jitted loop
+compile there), then the timed phase trains STEPS (default 5,000) more steps: the steady state
+of a training run after its 100,000 warm-up steps. One core each (torch threads 1, XLA single
 threaded). The environment alone (random actions, same wrappers) is the floor.
 
 The table is printed and written to `benchmarks/results_training.md`; the ratio column is against
@@ -71,6 +72,27 @@ def training(config: TrainConfig, steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
+def jitted_loop(config: TrainConfig, steps: int) -> float:
+    """Steps/s of `--library jax`: environment, reward and update in one `lax.scan`."""
+    import jax
+
+    from dlreward.envs.jax_longicontrol import LongiControlJax
+    from dlreward.experiments.jax_sac import compile_loop, init_carry
+    from dlreward.experiments.jax_train import agent_reward, hyper_of
+    from dlreward.experiments.sac import numerics
+
+    with numerics("jax"):
+        env = LongiControlJax.make()
+        agent, hyper = agent_reward(config), hyper_of(config)
+        loop = compile_loop(env, agent, hyper)
+        carry = init_carry(config.seed, hyper, tuple(config.hidden_layers), env, agent)
+        carry = loop.learn(loop.warm_up(carry, WARM_UP), COMPILE_STEPS)
+        jax.block_until_ready(carry)
+        started = time.perf_counter()
+        carry = jax.block_until_ready(loop.learn(carry, steps))
+        return steps / (time.perf_counter() - started)
+
+
 def main() -> None:
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5_000
     torch.set_num_threads(1)
@@ -79,7 +101,9 @@ def main() -> None:
     rows = [("environment alone (random actions)", environment_alone(base, steps))]
     sb3 = training(dataclasses.replace(base, library="sb3"), steps)
     sbx = training(dataclasses.replace(base, library="sbx"), steps)
-    rows += [("stable-baselines3 SAC, CPU torch", sb3), ("SBX SAC, JAX", sbx)]
+    jitted = jitted_loop(dataclasses.replace(base, library="jax"), steps)
+    rows += [("stable-baselines3 SAC, CPU torch", sb3), ("SBX SAC, JAX", sbx),
+             ("one jitted loop (`--library jax`): env, reward, SAC", jitted)]
     import jax
     import sbx
     import stable_baselines3

@@ -52,7 +52,8 @@ class TrainConfig:
                                  "robust accepted one)")
     # --- SAC (LongiControl, Table 4) -------------------------------------------------------------
     library: str = option("sb3", "SAC implementation: sb3 (stable-baselines3, CPU torch, as the "
-                                 "paper) or sbx (SBX, JAX; the same hyperparameters, faster)")
+                                 "paper), sbx (SBX, JAX) or jax (environment, reward and SAC in "
+                                 "one jitted loop); the same hyperparameters for all")
     learning_rate: Optional[float] = option(None, "Adam learning rate (None: the agent's)")
     hidden_layers: tuple = option((64, 64), "hidden layer sizes of actor and critics")
     activation: str = option("relu", "activation of the hidden layers: relu or tanh")
@@ -93,8 +94,8 @@ class TrainConfig:
                 raise ExperimentError(f"{name} must be at least 1, got {getattr(resolved, name)}")
         if resolved.learning_starts < 0:
             raise ExperimentError(f"learning_starts must be >= 0, got {resolved.learning_starts}")
-        if resolved.library not in ("sb3", "sbx"):
-            raise ExperimentError(f"library must be sb3 or sbx, got {resolved.library!r}")
+        if resolved.library not in ("sb3", "sbx", "jax"):
+            raise ExperimentError(f"library must be sb3, sbx or jax, got {resolved.library!r}")
         if resolved.activation not in ACTIVATIONS:
             raise ExperimentError(f"activation must be one of {', '.join(ACTIVATIONS)}")
         return resolved

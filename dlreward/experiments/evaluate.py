@@ -202,11 +202,11 @@ def find_runs(paths) -> list:
 
 
 def trained_model_path(run: Path) -> Path:
-    for candidate in (run / "model.zip", run / "checkpoint" / "model.zip"):
+    for candidate in (run / "model.zip", run / "checkpoint" / "model.zip", run / "model.npz"):
         if candidate.is_file():
             return candidate
-    raise ExperimentError(f"{run} has no trained model (model.zip or checkpoint/model.zip): "
-                          f"train it first")
+    raise ExperimentError(f"{run} has no trained model (model.zip, checkpoint/model.zip or "
+                          "model.npz): train it first")
 
 
 def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,

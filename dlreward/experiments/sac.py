@@ -14,11 +14,12 @@ import contextlib
 
 from dlreward.experiments.config import ExperimentError, TrainConfig
 
-LIBRARIES = ("sb3", "sbx")
+LIBRARIES = ("sb3", "sbx", "jax")
 
 
 def sac_class(library: str):
-    """The SAC class of `library` (imported on demand: SBX needs the `jax` extra)."""
+    """The SAC class of `library` (imported on demand: SBX needs the `jax` extra). The `jax`
+    library has no class: its loop is `jax_sac`, its saved policy `jax_train.JaxPolicy`."""
     if library == "sb3":
         from stable_baselines3 import SAC
 
@@ -68,18 +69,24 @@ def build_sac(config: TrainConfig, env):
 
 def load_sac(library: str, path, env=None):
     """A saved model of `library` (for evaluation without `env`, for resuming with it)."""
+    if library == "jax":
+        from dlreward.experiments.jax_train import JaxPolicy
+
+        return JaxPolicy(path)
     return sac_class(library).load(path, env=env, device="cpu")
 
 
 def numerics(library: str):
     """The context a model of `library` must be built, trained and run in. SBX's networks are
     float32 and its update breaks when JAX's 64-bit mode is on (which dlreward's own JAX target
-    recommends): inside, it is off, whatever the process set elsewhere."""
-    if library != "sbx":
+    recommends): inside, it is off, whatever the process set elsewhere; the `jax` loop needs it
+    on."""
+    if library == "sb3":
         return contextlib.nullcontext()
     import jax
 
-    return jax.enable_x64(False)
+    # the jax loop runs the environment and the reward in float64 (its networks stay float32)
+    return jax.enable_x64(library == "jax")
 
 
 def limit_threads(library: str, threads: int) -> None:
@@ -90,7 +97,7 @@ def limit_threads(library: str, threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
-    if library == "sbx" and "jax" not in sys.modules:
+    if library in ("sbx", "jax") and "jax" not in sys.modules:
         import os
 
         os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
@@ -98,6 +105,11 @@ def limit_threads(library: str, threads: int) -> None:
 
 
 def library_versions(library: str) -> dict:
+    if library == "jax":
+        import jax
+        import optax
+
+        return {"jax": jax.__version__, "optax": optax.__version__}
     import stable_baselines3
 
     versions = {"stable_baselines3": stable_baselines3.__version__}

@@ -201,14 +201,23 @@ def drop_metrics_after(path: Path, step: int) -> None:
 
 
 def save_checkpoint(model, run: Path, clock: RunClock) -> None:
-    """Write `checkpoint/` as a whole: into a temporary folder first, then swap folders, so a
-    crash leaves the previous checkpoint (or `checkpoint.old`) intact."""
+    """The SB3/SBX checkpoint: the model (networks, optimisers, step) and the replay buffer."""
+    def write(folder: Path) -> None:
+        model.save(folder / "model.zip")
+        model.save_replay_buffer(folder / "replay_buffer.pkl")
+
+    write_checkpoint(run, write, int(model.num_timesteps), clock)
+
+
+def write_checkpoint(run: Path, write, step: int, clock: RunClock) -> None:
+    """Write `checkpoint/` as a whole: `write(folder)` fills a temporary folder, `state.json`
+    records the step and wall time, then the folders are swapped, so a crash leaves the
+    previous checkpoint (or `checkpoint.old`) intact."""
     folder, temporary, old = run / CHECKPOINT, run / f"{CHECKPOINT}.tmp", run / f"{CHECKPOINT}.old"
     shutil.rmtree(temporary, ignore_errors=True)
     temporary.mkdir()
-    model.save(temporary / "model.zip")
-    model.save_replay_buffer(temporary / "replay_buffer.pkl")
-    state = {"step": int(model.num_timesteps), "wall_seconds": round(clock.elapsed(), 3)}
+    write(temporary)
+    state = {"step": step, "wall_seconds": round(clock.elapsed(), 3)}
     (temporary / "state.json").write_text(json.dumps(state) + "\n", encoding="utf-8")
     shutil.rmtree(old, ignore_errors=True)
     if folder.exists():
@@ -255,7 +264,14 @@ def _run_config(config: TrainConfig, run: Path, resume: bool) -> TrainConfig:
 def _train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], clock: RunClock,
                    log):
     """Build the model (or restore it from `checkpoint`), learn up to `config.steps`, write the
-    checkpoint and the final model; returns the model."""
+    checkpoint and the final model; returns the model (anything with `num_timesteps`)."""
+    if config.library == "jax":
+        from dlreward.experiments import jax_train
+
+        return jax_train.train_session(
+            config, run, checkpoint, clock, log,
+            append_row=lambda row: append_metrics_row(run / "metrics.csv", row),
+            write_checkpoint=lambda write, step: write_checkpoint(run, write, step, clock))
     env = make_env(config)
     if checkpoint:
         model = load_sac(config.library, checkpoint / "model.zip", env)

@@ -30,8 +30,9 @@ termination"):
 - Termination: Φ(s') = 0 at a terminal state, for every γ. The shaped return then telescopes to
   the unshaped return minus Φ(s_start), a constant of the start state, so the optimal policy is
   unchanged (docs/semantics.md, "Potential-based shaping", names the condition for γ < 1;
-  with γ = 1 the same telescoping argument needs it too). Truncation by the time limit is not termination: there Φ(s') is the real
-  potential, because the state is not terminal and SAC bootstraps from it.
+  with γ = 1 the same telescoping argument needs it too). Truncation by the time limit is not
+  termination: there Φ(s') is the real potential, because the state is not terminal and SAC
+  bootstraps from it.
 
 Every wrapper works for any compiled monitor and reward: the argument names, the monitor of a
 reward and its kind come from the generated module's `MONITORS` and `REWARDS`.

@@ -1,0 +1,365 @@
+"""SAC, LongiControl and the compiled reward in one jitted loop (`dlreward train --library jax`).
+
+stable-baselines3 spends most of a training step in Python: the environment call, the replay
+buffer, the policy call and the update call each cross the interpreter. Here the whole step runs
+inside one `jax.lax.scan`: the environment (`dlreward.envs.jax_longicontrol`), the agent's reward
+from the monitor compiled for JAX (`dlreward.load(model, target="jax")`, the same Def. 3 and
+Example 5 as the Gymnasium wrappers), the replay buffer as arrays in the loop's carry, and the SAC
+update. Python only runs between evaluations: `train_interval` runs `eval_every_steps` steps at
+a time, `evaluate` plays the deterministic policy.
+
+The algorithm is stable-baselines3's SAC, step for step, with its defaults where the paper names
+none: a tanh-squashed Gaussian actor whose log std is a linear head clamped to [-20, 2], two
+critics with target copies updated by Polyak averaging every step, the entropy coefficient
+learned in log space from 1 towards the target entropy, PyTorch's default initialisation
+(uniform in ±1/sqrt(fan in)) and Adam; per step: the entropy coefficient (with the actor's
+current sample), then the critics (targets r + γ(1 - terminated)(min Q' - α log π)), then the
+actor (against the updated critics), then the targets. The first `learning_starts` steps take
+uniformly random actions; updates begin after step `learning_starts + 1`'s transition is stored;
+time-limit truncation is not termination (the critics bootstrap there), as SB3's buffer does.
+Networks are float32; the environment and the reward are float64, as in the numba harness.
+
+One difference from SB3's callbacks: an evaluation at step k sees the policy after step k's
+update (SB3's sees it just before), a shift of one gradient step in 10,000.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from dlreward.envs.jax_longicontrol import KMH_PER_MS, CarState, LongiControlJax
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's clamp of the actor's log std
+TANH_EPSILON = 1e-6  # SB3's guard in the tanh correction of log π
+F32 = jnp.float32
+
+
+# --- networks -------------------------------------------------------------------------------------
+def dense(key, fan_in: int, fan_out: int) -> dict:
+    """PyTorch's default `nn.Linear` initialisation: W and b uniform in ±1/sqrt(fan_in)."""
+    bound = 1.0 / math.sqrt(fan_in)
+    w_key, b_key = jax.random.split(key)
+    return {"w": jax.random.uniform(w_key, (fan_in, fan_out), F32, -bound, bound),
+            "b": jax.random.uniform(b_key, (fan_out,), F32, -bound, bound)}
+
+
+def mlp_init(key, sizes) -> list:
+    keys = jax.random.split(key, len(sizes) - 1)
+    return [dense(k, a, b) for k, a, b in zip(keys, sizes[:-1], sizes[1:])]
+
+
+def mlp(layers: list, x, activation: Callable, last_activation: bool):
+    for index, layer in enumerate(layers):
+        x = x @ layer["w"] + layer["b"]
+        if last_activation or index < len(layers) - 1:
+            x = activation(x)
+    return x
+
+
+ACTIVATIONS = {"relu": jax.nn.relu, "tanh": jnp.tanh}
+
+
+class Networks(NamedTuple):
+    actor: dict    # {"trunk": layers, "mean": layer, "log_std": layer}
+    critics: list  # two critics, each a list of layers
+    targets: list  # their Polyak-averaged copies
+    log_alpha: jnp.ndarray
+
+
+def init_networks(key, observation_size: int, action_size: int, hidden: tuple) -> Networks:
+    trunk_key, mean_key, std_key, critic_key = jax.random.split(key, 4)
+    actor = {"trunk": mlp_init(trunk_key, (observation_size, *hidden)),
+             "mean": dense(mean_key, hidden[-1], action_size),
+             "log_std": dense(std_key, hidden[-1], action_size)}
+    critics = [mlp_init(k, (observation_size + action_size, *hidden, 1))
+               for k in jax.random.split(critic_key, 2)]
+    return Networks(actor, critics, jax.tree_util.tree_map(jnp.copy, critics),
+                    jnp.zeros((), F32))
+
+
+def gaussian_head(actor: dict, observations, activation):
+    latent = mlp(actor["trunk"], observations, activation, last_activation=True)
+    mean = latent @ actor["mean"]["w"] + actor["mean"]["b"]
+    log_std = latent @ actor["log_std"]["w"] + actor["log_std"]["b"]
+    return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+
+
+def sample_action(actor: dict, observations, key, activation) -> tuple:
+    """(action in (-1, 1), log π(action)) of the squashed Gaussian, one row per observation."""
+    noise = jax.random.normal(key, (observations.shape[0], actor["mean"]["b"].shape[0]), F32)
+    return squashed_action(actor, observations, noise, activation)
+
+
+def squashed_action(actor: dict, observations, noise, activation) -> tuple:
+    """`sample_action` with its standard normal `noise` given: tanh(μ + σ·noise) and its log π
+    with SB3's tanh correction."""
+    mean, log_std = gaussian_head(actor, observations, activation)
+    pre_tanh = mean + jnp.exp(log_std) * noise
+    action = jnp.tanh(pre_tanh)
+    log_prob = jnp.sum(-0.5 * noise ** 2 - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
+    log_prob -= jnp.sum(jnp.log(1.0 - action ** 2 + TANH_EPSILON), axis=-1)
+    return action, log_prob
+
+
+def deterministic_action(actor: dict, observations, activation):
+    """The actor's mean through the tanh: what SB3's `predict(deterministic=True)` plays."""
+    return jnp.tanh(gaussian_head(actor, observations, activation)[0])
+
+
+def q_values(critics: list, observations, actions, activation) -> jnp.ndarray:
+    inputs = jnp.concatenate([observations, actions], axis=-1)
+    return jnp.stack([mlp(c, inputs, activation, last_activation=False)[..., 0]
+                      for c in critics])
+
+
+# --- the SAC update -------------------------------------------------------------------------------
+class Hyper(NamedTuple):
+    """The hyperparameters the update needs (from `TrainConfig`), static inside `jit`."""
+
+    learning_rate: float
+    gamma: float
+    tau: float
+    target_entropy: float
+    batch_size: int
+    activation: str
+    buffer_size: int
+    learning_starts: int
+    eval_episodes: int
+
+
+class Learner(NamedTuple):
+    networks: Networks
+    actor_opt: tuple
+    critic_opt: tuple
+    alpha_opt: tuple
+
+
+def init_learner(key, hyper: Hyper, hidden: tuple) -> Learner:
+    networks = init_networks(key, 8, 1, hidden)
+    adam = optax.adam(hyper.learning_rate)
+    return Learner(networks, adam.init(networks.actor), adam.init(networks.critics),
+                   adam.init(networks.log_alpha))
+
+
+def sac_update(learner: Learner, batch: dict, key, hyper: Hyper) -> Learner:
+    """One gradient step of every part, in SB3's order (module docstring)."""
+    shape = (hyper.batch_size, learner.networks.actor["mean"]["b"].shape[0])
+    pi_key, next_key = jax.random.split(key)
+    return sac_update_with_noise(learner, batch, jax.random.normal(pi_key, shape, F32),
+                                 jax.random.normal(next_key, shape, F32), hyper)
+
+
+def sac_update_with_noise(learner: Learner, batch: dict, noise, next_noise,
+                          hyper: Hyper) -> Learner:
+    """`sac_update` with the actor's noise on the batch and on its next observations given."""
+    activation = ACTIVATIONS[hyper.activation]
+    adam = optax.adam(hyper.learning_rate)
+    nets = learner.networks
+    obs, actions, next_obs = batch["obs"], batch["action"], batch["next_obs"]
+
+    # entropy coefficient, with the actor's current sample; α of this step is the one before
+    _, log_pi = squashed_action(nets.actor, obs, noise, activation)
+    alpha = jnp.exp(nets.log_alpha)
+    alpha_grad = jax.grad(lambda log_alpha: -jnp.mean(
+        log_alpha * jax.lax.stop_gradient(log_pi + hyper.target_entropy)))(nets.log_alpha)
+    alpha_step, alpha_opt = adam.update(alpha_grad, learner.alpha_opt)
+    log_alpha = optax.apply_updates(nets.log_alpha, alpha_step)
+
+    # critics
+    next_actions, next_log_pi = squashed_action(nets.actor, next_obs, next_noise, activation)
+    next_q = jnp.min(q_values(nets.targets, next_obs, next_actions, activation), axis=0)
+    target = batch["reward"] + (1.0 - batch["terminated"]) * hyper.gamma * (
+        next_q - alpha * next_log_pi)
+    target = jax.lax.stop_gradient(target)
+
+    def critic_loss(critics):
+        q = q_values(critics, obs, actions, activation)
+        return 0.5 * jnp.sum(jnp.mean((q - target) ** 2, axis=1))
+
+    critic_step, critic_opt = adam.update(jax.grad(critic_loss)(nets.critics), learner.critic_opt)
+    critics = optax.apply_updates(nets.critics, critic_step)
+
+    # actor, against the updated critics, with the same noise as above
+    def actor_loss(actor):
+        actions_pi, log_prob = squashed_action(actor, obs, noise, activation)
+        q_pi = jnp.min(q_values(critics, obs, actions_pi, activation), axis=0)
+        return jnp.mean(alpha * log_prob - q_pi)
+
+    actor_step, actor_opt = adam.update(jax.grad(actor_loss)(nets.actor), learner.actor_opt)
+    actor = optax.apply_updates(nets.actor, actor_step)
+    targets = optax.incremental_update(critics, nets.targets, hyper.tau)
+    return Learner(Networks(actor, critics, targets, log_alpha), actor_opt, critic_opt, alpha_opt)
+
+
+# --- the agent's environment: LongiControl, the monitor record, the agent's reward ----------------
+class AgentReward(NamedTuple):
+    """The agent's reward in jnp, from the JAX module of the model (what `agents.make_env`'s
+    wrappers compute with the numba module): `kind` None (the baseline reward (2)),
+    "logical_constraint" (Def. 3) or "potential_shaping" (Example 5)."""
+
+    kind: object
+    reward: Callable       # LCR_checked / PBRS_potential_checked of the module
+    verdict: Callable      # the recorded monitor's verdict_checked
+    arguments: tuple       # the reward monitor's arguments
+    record_arguments: tuple
+    mapping: object        # the agent's VariableMapping
+    gamma: float
+    weight_safe: float
+
+    def start_potential(self, env: LongiControlJax, car: CarState):
+        """Φ of the reset state's (s0, s1 = s0) (the Gymnasium wrapper's convention)."""
+        if self.kind != "potential_shaping":
+            return jnp.zeros(())
+        keys = env.state_keys(car)
+        return self.reward(*self.mapping.values(self.arguments, keys, keys))[0]
+
+    def __call__(self, step, previous_potential) -> tuple:
+        """(reward, Φ(s') for the next step, verdict, valid) of one transition."""
+        verdict, verdict_valid = self.verdict(*self.mapping.values(self.record_arguments,
+                                                                   step.s0, step.s1))
+        if self.kind is None:
+            return step.baseline_reward, previous_potential, verdict, verdict_valid
+        values = self.mapping.values(self.arguments, step.s0, step.s1)
+        if self.kind == "logical_constraint":
+            goal = step.baseline_reward + self.weight_safe * step.reward_safe
+            reward, valid = self.reward(*values, goal)
+            return reward, previous_potential, verdict, valid & verdict_valid
+        potential, valid = self.reward(*values)
+        potential = jnp.where(step.terminated, 0.0, potential)
+        reward = step.baseline_reward + self.gamma * potential - previous_potential
+        return reward, potential, verdict, valid & verdict_valid
+
+
+# --- the loop -------------------------------------------------------------------------------------
+class Carry(NamedTuple):
+    learner: Learner
+    buffer: dict        # obs, action, reward, next_obs, terminated: arrays of buffer_size rows
+    stored: jnp.ndarray  # transitions stored so far (the buffer holds min(stored, size))
+    car: CarState
+    observation: jnp.ndarray
+    potential: jnp.ndarray
+    key: jnp.ndarray
+    invalid: jnp.ndarray  # transitions whose reward was NaN or infinite (must stay 0)
+
+
+def init_carry(seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax,
+               agent: AgentReward) -> Carry:
+    key, net_key = jax.random.split(jax.random.PRNGKey(seed))
+    size = hyper.buffer_size
+    buffer = {"obs": jnp.zeros((size, 8), F32), "action": jnp.zeros((size, 1), F32),
+              "reward": jnp.zeros((size,), F32), "next_obs": jnp.zeros((size, 8), F32),
+              "terminated": jnp.zeros((size,), F32)}
+    car, observation = env.reset()
+    carry = Carry(init_learner(net_key, hyper, hidden), buffer, jnp.zeros((), jnp.int64), car,
+                  observation, agent.start_potential(env, car), key, jnp.zeros((), jnp.int64))
+    # every leaf its own buffer: the loop donates the carry, and one array must not be two leaves
+    return jax.tree_util.tree_map(lambda leaf: jnp.array(leaf, copy=True), carry)
+
+
+def _one_step(carry: Carry, _, env: LongiControlJax, agent: AgentReward, hyper: Hyper,
+              learning: bool):
+    activation = ACTIVATIONS[hyper.activation]
+    key, action_key, batch_key, update_key = jax.random.split(carry.key, 4)
+    if learning:
+        action = sample_action(carry.learner.networks.actor, carry.observation[None],
+                               action_key, activation)[0][0]
+    else:
+        action = jax.random.uniform(action_key, (1,), F32, -1.0, 1.0)
+    car, observation, step = env.step(carry.car, action[0].astype(jnp.float64))
+    reward, potential, _, valid = agent(step, carry.potential)
+    row = carry.stored % hyper.buffer_size
+    buffer = {"obs": carry.buffer["obs"].at[row].set(carry.observation),
+              "action": carry.buffer["action"].at[row].set(action),
+              "reward": carry.buffer["reward"].at[row].set(reward.astype(F32)),
+              "next_obs": carry.buffer["next_obs"].at[row].set(observation),
+              "terminated": carry.buffer["terminated"].at[row].set(step.terminated.astype(F32))}
+    stored = carry.stored + 1
+    done = step.terminated | step.truncated
+    start_car, start_observation = env.reset()
+    car = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), start_car, car)
+    observation = jnp.where(done, start_observation, observation)
+    potential = jnp.where(done, agent.start_potential(env, start_car), potential)
+    learner = carry.learner
+    if learning:
+        rows = jax.random.randint(batch_key, (hyper.batch_size,), 0,
+                                  jnp.minimum(stored, hyper.buffer_size))
+        batch = {name: array[rows] for name, array in buffer.items()}
+        learner = sac_update(learner, batch, update_key, hyper)
+    invalid = carry.invalid + (~valid).astype(jnp.int64)
+    return Carry(learner, buffer, stored, car, observation, potential, key, invalid), None
+
+
+class Loop(NamedTuple):
+    """The jitted pieces of one run: `warm_up(carry, n)` (random actions), `learn(carry, n)`
+    (the policy's actions, an update after each) and `evaluate(actor)`."""
+
+    warm_up: Callable
+    learn: Callable
+    evaluate: Callable
+
+
+def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper) -> Loop:
+    def steps(learning: bool):
+        body = functools.partial(_one_step, env=env, agent=agent, hyper=hyper,
+                                 learning=learning)
+        return jax.jit(lambda carry, count: jax.lax.scan(body, carry, None, length=count)[0],
+                       static_argnums=1, donate_argnums=0)
+
+    return Loop(steps(False), steps(True),
+                jax.jit(functools.partial(_evaluate, env=env, agent=agent, hyper=hyper)))
+
+
+def _evaluate(actor: dict, env: LongiControlJax, agent: AgentReward, hyper: Hyper) -> dict:
+    """The deterministic policy on `eval_episodes` episodes (identical on the deterministic
+    track, as in the Gymnasium harness): per episode the metrics of `evaluate.episode_metrics`."""
+    activation = ACTIVATIONS[hyper.activation]
+    names = ("training_return", "baseline_return", "episode_steps", "reached_end",
+             "speeding_steps", "monitor_violations", "kmh_below_limit_sum")
+
+    def body(state, _):
+        car, observation, potential, finished, sums = state
+        action = deterministic_action(actor, observation[None], activation)[0]
+        car, observation, step = env.step(car, action[0].astype(jnp.float64))
+        reward, potential, verdict, _ = agent(step, potential)
+        live = ~finished
+        excess_kmh = (step.speed - step.speed_limit) * KMH_PER_MS
+        add = {"training_return": reward, "baseline_return": step.baseline_reward,
+               "episode_steps": 1.0, "reached_end": step.terminated.astype(jnp.float64),
+               "speeding_steps": (step.speed > step.speed_limit).astype(jnp.float64),
+               "monitor_violations": (~verdict).astype(jnp.float64),
+               "kmh_below_limit_sum": -excess_kmh}
+        sums = {name: sums[name] + jnp.where(live, add[name], 0.0) for name in names} | {
+            "max_kmh_over": jnp.where(live, jnp.maximum(sums["max_kmh_over"], excess_kmh),
+                                      sums["max_kmh_over"])}
+        return (car, observation, potential, finished | step.terminated | step.truncated,
+                sums), None
+
+    def episode(_):
+        car, observation = env.reset()
+        zeros = {name: jnp.zeros(()) for name in names + ("max_kmh_over",)}
+        init = (car, observation, agent.start_potential(env, car), jnp.bool_(False), zeros)
+        sums = jax.lax.scan(body, init, None, length=env.max_episode_steps)[0][-1]
+        sums["mean_kmh_below_limit"] = sums.pop("kmh_below_limit_sum") / sums["episode_steps"]
+        return sums
+
+    return jax.vmap(episode)(jnp.arange(hyper.eval_episodes))
+
+
+def metrics_of(per_episode: dict) -> dict:
+    """The Gymnasium harness's evaluation row from per-episode arrays (`evaluate.aggregate`)."""
+    values = {name: np.asarray(array, dtype=np.float64) for name, array in per_episode.items()}
+    return {"eval_return": float(values["training_return"].mean()),
+            "eval_return_std": float(values["training_return"].std()),
+            "eval_baseline_return": float(values["baseline_return"].mean()),
+            "eval_speeding_steps": float(values["speeding_steps"].mean()),
+            "eval_max_kmh_over": float(values["max_kmh_over"].max()),
+            "eval_monitor_violations": float(values["monitor_violations"].mean()),
+            "eval_mean_kmh_below_limit": float(values["mean_kmh_below_limit"].mean()),
+            "eval_episode_steps": float(values["episode_steps"].mean())}

@@ -1,0 +1,192 @@
+"""The run folder of a `--library jax` run: the jitted loop of `jax_sac` behind the harness.
+
+`train_session` is `train._train_session` for this library: the same `metrics.csv` rows at the
+same steps, a resumable `checkpoint/` (the networks, optimiser states, replay buffer, car and
+random key in `state.npz`, beside `state.json`), and the final policy as `model.npz`, which
+`JaxPolicy` loads for `dlreward evaluate`. Evaluation there runs the Gymnasium environment and
+the numba reward, not this loop's jnp ones: every evaluated run also checks that the two
+environments agree.
+
+Only the deterministic-track id (`dlreward/LongiControl-v0`) and the shield off are supported:
+a stochastic track would need its sampler in jnp, and the shield is a Gymnasium wrapper.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from dlreward.envs import LONGICONTROL_ID, MAX_EPISODE_STEPS
+from dlreward.envs.jax_longicontrol import LongiControlJax
+from dlreward.envs.longicontrol import DEFAULT_WEIGHT_SAFE
+from dlreward.experiments.agents import AGENTS
+from dlreward.experiments.config import ExperimentError, TrainConfig
+from dlreward.experiments.jax_sac import (
+    ACTIVATIONS,
+    AgentReward,
+    Carry,
+    Hyper,
+    compile_loop,
+    deterministic_action,
+    init_carry,
+    metrics_of,
+)
+from dlreward.experiments.mapping import load_mapping
+
+STATE_FILE = "state.npz"
+MODEL_FILE = "model.npz"
+
+
+def check_supported(config: TrainConfig) -> None:
+    if config.env_id != LONGICONTROL_ID:
+        raise ExperimentError(f"--library jax trains on {LONGICONTROL_ID} only (its track is "
+                              f"fixed in the jitted loop), not {config.env_id}")
+    if config.shield:
+        raise ExperimentError("--library jax has no shield (a Gymnasium wrapper): use sb3 or sbx")
+    if config.train_freq != 1 or config.gradient_steps != 1:
+        raise ExperimentError("--library jax does one gradient step per environment step "
+                              "(--train-freq 1 --gradient-steps 1)")
+
+
+def agent_reward(config: TrainConfig) -> AgentReward:
+    """The agent's reward and recorded monitor from the model compiled for JAX."""
+    import dlreward
+
+    module = dlreward.load(config.model, target="jax")
+    agent = AGENTS[config.agent]
+    mapping = load_mapping(config.mapping)
+    if agent.reward is None:
+        monitor = next(iter(module.MONITORS))
+        kind, reward, arguments, gamma = None, None, (), 1.0
+    else:
+        description = module.REWARDS[agent.reward]
+        monitor, kind = description["monitor"], description["kind"]
+        arguments = tuple(module.MONITORS[monitor]["arguments"])
+        role = "reward" if kind == "logical_constraint" else "potential"
+        reward = getattr(module, description["functions"][role] + "_checked")
+        gamma = float(description["gamma"] if config.pbrs_gamma is None else config.pbrs_gamma)
+    monitors = module.MONITORS[monitor]
+    mapping.check(monitor, monitors["arguments"], monitors["pre_state"], monitors["post_state"])
+    verdict = getattr(module, monitors["functions"]["verdict"] + "_checked")
+    return AgentReward(kind, reward, verdict, arguments, tuple(monitors["arguments"]), mapping,
+                       gamma, DEFAULT_WEIGHT_SAFE)
+
+
+def hyper_of(config: TrainConfig) -> Hyper:
+    return Hyper(float(config.learning_rate), float(config.gamma), float(config.tau),
+                 float(config.target_entropy), int(config.batch_size), config.activation,
+                 int(config.buffer_size), int(config.learning_starts), int(config.eval_episodes))
+
+
+class JaxRun:
+    """What `train._train_session` returns: the steps taken (`num_timesteps`)."""
+
+    def __init__(self, num_timesteps: int):
+        self.num_timesteps = num_timesteps
+
+
+def train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], clock, log,
+                  append_row, write_checkpoint) -> JaxRun:
+    """Train (or resume) up to `config.steps` in chunks that end at evaluations and
+    checkpoints; `append_row(row)` and `write_checkpoint(write, step)` are the harness's
+    (`train.append_metrics_row`, `train.write_checkpoint`)."""
+    check_supported(config)
+    env = LongiControlJax.make(max_episode_steps=config.max_episode_steps or MAX_EPISODE_STEPS)
+    agent, hyper = agent_reward(config), hyper_of(config)
+    loop = compile_loop(env, agent, hyper)
+    carry = init_carry(config.seed, hyper, tuple(config.hidden_layers), env, agent)
+    if checkpoint is not None:
+        carry = load_state(carry, checkpoint / STATE_FILE)
+        log(f"{run}: resuming {config.agent} at step {int(carry.stored)} of {config.steps}")
+    else:
+        log(f"{run}: training {config.agent} (seed {config.seed}) for {config.steps} steps "
+            "in one jitted loop (library jax)")
+    step = int(carry.stored)
+    while step < config.steps:
+        target = min(_next_boundary(step, config), config.steps)
+        warm = max(0, min(target, config.learning_starts) - step)
+        if warm:
+            carry = loop.warm_up(carry, warm)
+        if target - step - warm:
+            if step + warm == config.learning_starts:
+                log(f"step {config.learning_starts + 1}: {config.learning_starts} warm-up steps "
+                    "of random actions done, learning begins")
+            carry = loop.learn(carry, target - step - warm)
+        step = target
+        if int(carry.invalid):
+            raise ExperimentError(f"{run}: {int(carry.invalid)} transitions up to step {step} "
+                                  "had a NaN or infinite reward (the numba reward would raise)")
+        if step % config.eval_every_steps == 0:
+            per_episode = loop.evaluate(carry.learner.networks.actor)
+            append_row({"epoch": step // config.epoch_steps, "step": step,
+                        **metrics_of(per_episode), "wall_seconds": round(clock.elapsed(), 3)})
+        if step % config.checkpoint_every_steps == 0 or step == config.steps:
+            write_checkpoint(lambda folder: np.savez(folder / STATE_FILE, **_flat(carry)),
+                             int(carry.stored))
+    save_policy(carry, run / MODEL_FILE, config)
+    return JaxRun(step)
+
+
+def _next_boundary(step: int, config: TrainConfig) -> int:
+    """The next step at which the loop must stop: an evaluation, a checkpoint, the end of the
+    warm-up (the two phases are two compiled loops)."""
+    candidates = [config.eval_every_steps, config.checkpoint_every_steps]
+    boundary = min((step // every + 1) * every for every in candidates)
+    if step < config.learning_starts:
+        boundary = min(boundary, config.learning_starts)
+    return boundary
+
+
+# --- files ----------------------------------------------------------------------------------------
+def _flat(carry: Carry) -> dict:
+    leaves, _ = jax.tree_util.tree_flatten(carry)
+    return {f"leaf{i:04d}": np.asarray(leaf) for i, leaf in enumerate(leaves)}
+
+
+def load_state(template: Carry, path: Path) -> Carry:
+    """A saved carry, in the structure of `template` (the same config builds the same one)."""
+    with np.load(path) as saved:
+        leaves = [saved[f"leaf{i:04d}"] for i in range(len(saved.files))]
+    structure = jax.tree_util.tree_structure(template)
+    if structure.num_leaves != len(leaves):
+        raise ExperimentError(f"{path} does not match this run's configuration")
+    return jax.tree_util.tree_unflatten(structure, [jnp.asarray(leaf) for leaf in leaves])
+
+
+def save_policy(carry: Carry, path: Path, config: TrainConfig) -> None:
+    actor = jax.tree_util.tree_map(np.asarray, carry.learner.networks.actor)
+    leaves, _ = jax.tree_util.tree_flatten(actor)
+    np.savez(path, num_timesteps=np.int64(carry.stored), activation=config.activation,
+             hidden=np.array(config.hidden_layers), **{f"leaf{i:04d}": leaf
+                                                       for i, leaf in enumerate(leaves)})
+
+
+class JaxPolicy:
+    """A `model.npz` as `dlreward evaluate` uses a model: `predict(observations,
+    deterministic=True)` and `num_timesteps`."""
+
+    def __init__(self, path: Path):
+        from dlreward.experiments.jax_sac import init_networks
+
+        with np.load(path) as saved:
+            self.num_timesteps = int(saved["num_timesteps"])
+            activation = str(saved["activation"])
+            hidden = tuple(int(n) for n in saved["hidden"])
+            leaves = [saved[f"leaf{i:04d}"] for i in range(len(saved.files) - 3)]
+        template = init_networks(jax.random.PRNGKey(0), 8, 1, hidden).actor
+        structure = jax.tree_util.tree_structure(template)
+        self.actor = jax.tree_util.tree_unflatten(structure, [jnp.asarray(x) for x in leaves])
+        self._act = jax.jit(lambda actor, obs: deterministic_action(actor, obs,
+                                                                    ACTIVATIONS[activation]))
+
+    def predict(self, observations, deterministic: bool = True):
+        if not deterministic:
+            raise ValueError("a saved jax policy plays its deterministic action only")
+        observations = np.asarray(observations, dtype=np.float32)
+        single = observations.ndim == 1
+        actions = np.asarray(self._act(self.actor, observations.reshape(-1, 8)))
+        return (actions[0] if single else actions), None
