@@ -200,7 +200,8 @@ def add_config_arguments(parser: argparse.ArgumentParser, exclude=()) -> None:
             convert = base[0]
             if type(None) in typing.get_args(hint):
                 convert = _optional(convert)
-        choices = list(AGENTS) if config_field.name == "agent" else None
+        choices = {"agent": list(AGENTS), "library": ["sb3", "sbx", "jax"],
+                   "activation": list(ACTIVATIONS)}.get(config_field.name)
         group.add_argument(flag, type=convert, default=argparse.SUPPRESS, choices=choices,
                            help=text)
 

@@ -275,23 +275,24 @@ def _one_step(carry: Carry, _, env: LongiControlJax, agent: AgentReward, hyper: 
     car, observation, step = env.step(carry.car, action[0].astype(jnp.float64))
     reward, potential, _, valid = agent(step, carry.potential)
     row = carry.stored % hyper.buffer_size
-    buffer = {"obs": carry.buffer["obs"].at[row].set(carry.observation),
-              "action": carry.buffer["action"].at[row].set(action),
-              "reward": carry.buffer["reward"].at[row].set(reward.astype(F32)),
-              "next_obs": carry.buffer["next_obs"].at[row].set(observation),
-              "terminated": carry.buffer["terminated"].at[row].set(step.terminated.astype(F32))}
+    new = {"obs": carry.observation, "action": action, "reward": reward.astype(F32),
+           "next_obs": observation, "terminated": step.terminated.astype(F32)}
     stored = carry.stored + 1
+    buffer = {name: jax.lax.dynamic_update_index_in_dim(array, new[name], row, 0)
+              for name, array in carry.buffer.items()}
+    learner = carry.learner
+    if learning:
+        rows = jax.random.randint(batch_key, (hyper.batch_size,), 0,
+                                  jnp.minimum(stored, hyper.buffer_size))
+        written = jax.lax.optimization_barrier(buffer)
+        learner = sac_update(learner, {name: array[rows] for name, array in written.items()},
+                             update_key, hyper)
+        buffer = written
     done = step.terminated | step.truncated
     start_car, start_observation = env.reset()
     car = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), start_car, car)
     observation = jnp.where(done, start_observation, observation)
     potential = jnp.where(done, agent.start_potential(env, start_car), potential)
-    learner = carry.learner
-    if learning:
-        rows = jax.random.randint(batch_key, (hyper.batch_size,), 0,
-                                  jnp.minimum(stored, hyper.buffer_size))
-        batch = {name: array[rows] for name, array in buffer.items()}
-        learner = sac_update(learner, batch, update_key, hyper)
     invalid = carry.invalid + (~valid).astype(jnp.int64)
     return Carry(learner, buffer, stored, car, observation, potential, key, invalid), None
 

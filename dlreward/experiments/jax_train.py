@@ -77,9 +77,13 @@ def agent_reward(config: TrainConfig) -> AgentReward:
 
 
 def hyper_of(config: TrainConfig) -> Hyper:
+    """The loop's hyperparameters. A run of N steps never stores more than N transitions, so its
+    buffer gets min(buffer_size, N) rows: the same samples as a buffer of buffer_size (nothing is
+    overwritten either way), and XLA's per-step buffer update costs in proportion to the rows."""
+    rows = min(int(config.buffer_size), int(config.steps))
     return Hyper(float(config.learning_rate), float(config.gamma), float(config.tau),
                  float(config.target_entropy), int(config.batch_size), config.activation,
-                 int(config.buffer_size), int(config.learning_starts), int(config.eval_episodes))
+                 rows, int(config.learning_starts), int(config.eval_episodes))
 
 
 class JaxRun:
@@ -151,10 +155,21 @@ def load_state(template: Carry, path: Path) -> Carry:
     """A saved carry, in the structure of `template` (the same config builds the same one)."""
     with np.load(path) as saved:
         leaves = [saved[f"leaf{i:04d}"] for i in range(len(saved.files))]
-    structure = jax.tree_util.tree_structure(template)
+    templates, structure = jax.tree_util.tree_flatten(template)
     if structure.num_leaves != len(leaves):
         raise ExperimentError(f"{path} does not match this run's configuration")
-    return jax.tree_util.tree_unflatten(structure, [jnp.asarray(leaf) for leaf in leaves])
+    return jax.tree_util.tree_unflatten(
+        structure, [jnp.asarray(_grown(leaf, like)) for leaf, like in zip(leaves, templates)])
+
+
+def _grown(saved: np.ndarray, like) -> np.ndarray:
+    """A replay-buffer field saved by a shorter session, padded to this session's rows (see
+    `hyper_of`): the shorter run stored at most its own step count, so nothing had wrapped round
+    and the padded buffer samples exactly as one of full size would have."""
+    if saved.ndim and saved.shape[1:] == like.shape[1:] and saved.shape[0] < like.shape[0]:
+        return np.concatenate([saved, np.zeros((like.shape[0] - saved.shape[0],)
+                                               + saved.shape[1:], saved.dtype)])
+    return saved
 
 
 def save_policy(carry: Carry, path: Path, config: TrainConfig) -> None:
