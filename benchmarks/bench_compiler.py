@@ -220,8 +220,8 @@ from dlreward.compiler import compile_text
 from dlreward.compiler.emit import module_source
 atoms = [f"x{{i % 20}} - {{i + 1}}*x{{(7 * i + 3) % 20}} >= {{i % 11}}" for i in range({n})]
 groups = [" & ".join(atoms[k:k + 10]) for k in range(0, len(atoms), 10)]
-text = ("state " + ", ".join(f"x{{i}}" for i in range(20)) + ";\nmonitor m = "
-        + " | ".join(groups) + ";\n")
+text = ("state " + ", ".join(f"x{{i}}" for i in range(20)) + ";\\nmonitor m = "
+        + " | ".join(groups) + ";\\n")
 start = time.perf_counter()
 module_source(compile_text(text, "synthetic.mx"))
 print(json.dumps({{"seconds": time.perf_counter() - start}}))

@@ -3,7 +3,7 @@ jitted loop of `--library jax` (environment, reward and SAC in one `jax.lax.scan
 
 Run as `python benchmarks/bench_training.py [STEPS]` from the repository root (a few minutes).
 All train the LCR(1) agent (LongiControl, the monitor record, the compiled LCR reward of
-`models/slc.mx`) with the hyperparameters of `TrainConfig`: 64x64 ReLU actor and critics, batch
+`models/slc.mx`) with the hyperparameters of `TrainConfig` (the paper's): 64x64 ReLU actor and critics, batch
 256, one gradient step per environment step, γ 0.99, τ 0.01, target entropy -1. Each library
 first fills `WARM_UP` random steps and runs a short learning phase (SBX and the jitted loop
 compile there), then the timed phase trains STEPS (default 5,000) more steps: the steady state
@@ -96,14 +96,17 @@ def jitted_loop(config: TrainConfig, steps: int) -> float:
 def main() -> None:
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5_000
     torch.set_num_threads(1)
-    base = dataclasses.replace(TrainConfig(agent="lcr1", learning_starts=WARM_UP,
-                                           buffer_size=100_000, progress_bar=False)).resolved()
+    base = TrainConfig(agent="lcr1", learning_starts=WARM_UP, progress_bar=False).resolved()
     rows = [("environment alone (random actions)", environment_alone(base, steps))]
     sb3 = training(dataclasses.replace(base, library="sb3"), steps)
     sbx = training(dataclasses.replace(base, library="sbx"), steps)
-    jitted = jitted_loop(dataclasses.replace(base, library="jax"), steps)
+    # the jitted loop's buffer has min(buffer_size, steps) rows and its cost grows with them:
+    # the paper's 10^6 rows (any run of 10^6 steps or more) and a 300,000-step run's
+    full = jitted_loop(dataclasses.replace(base, library="jax"), steps)
+    short = jitted_loop(dataclasses.replace(base, library="jax", steps=300_000), steps)
     rows += [("stable-baselines3 SAC, CPU torch", sb3), ("SBX SAC, JAX", sbx),
-             ("one jitted loop (`--library jax`): env, reward, SAC", jitted)]
+             ("one jitted loop (`--library jax`), 10^6-row buffer (runs >= 10^6 steps)", full),
+             ("one jitted loop, 300,000-row buffer (a 300,000-step run)", short)]
     import jax
     import sbx
     import stable_baselines3
@@ -112,7 +115,9 @@ def main() -> None:
              f"{platform.machine()}; Python {platform.python_version()}, stable-baselines3 "
              f"{stable_baselines3.__version__}, torch {torch.__version__}, sbx "
              f"{sbx.__version__}, jax {jax.__version__}; one core; {steps} timed steps after "
-             f"{WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps; agent LCR(1).", "",
+             f"{WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps; agent LCR(1); "
+             "replay buffer 10^6 (the paper's) unless the row says otherwise. The 3M-step "
+             "column extrapolates each row's rate.", "",
              "| what | steps/s | 1,000 steps | 3M-step run | vs stable-baselines3 |",
              "|---|---|---|---|---|"]
     for name, rate in rows:

@@ -4,12 +4,16 @@ Entry point: `check_module(source, context, compiled)`, called by `emit.module_s
 module is trusted blindly by whoever trains with it, so three things must hold for every input
 the compiler accepts, and are checked rather than assumed:
 
-1. **It is Python.** `ast.parse` succeeds.
+1. **It is Python.** It compiles.
 2. **User text is data, never code.** Every identifier in the module is one the emitter
    allocated (the template's own vocabulary, the temporaries it numbers, the public and private
    names of this model, the Python names of its arguments and parameters); the module docstring
    reads back as exactly the text the emitter meant; every table is a literal. A file name or an
-   atom text that broke out of its string would introduce identifiers outside that set.
+   atom text that broke out of its string would introduce identifiers outside that set. The
+   header (docstring, imports, tables) is checked on its syntax tree; the functions below it,
+   which are most of a large module, on the names their compiled code objects record
+   (`co_names`, `co_varnames`, ...: every identifier the code can reach is one of them), which
+   is several times cheaper than building Python's syntax tree of 10^5 lines.
 3. **It imports and runs.** The module is executed with numba replaced by plain Python and
    every public function is called once; only the errors that bad arithmetic raises in plain
    Python (a zero division, an overflow, a domain error) or the module's own ValueError may
@@ -48,13 +52,59 @@ def check_module(source: str, context: dict, compiled) -> None:
     import numpy
     import warnings
 
-    tree = _parse(source)
+    header = _parse(_header_text(source))
+    code = _compile(source, context["source_name"])
     allowed = TEMPLATE_NAMES | _allocated_names(context)
-    _check_identifiers(tree, allowed)
-    _check_header(tree, context)
+    _check_identifiers(header, allowed)
+    _check_code_names(code, allowed)
+    _check_header(header, context)
     with warnings.catch_warnings(), numpy.errstate(all="ignore"):
         warnings.simplefilter("ignore")  # plain-Python float warnings of the trial calls
-        _run_without_numba(source, context, compiled)
+        _run_without_numba(code, context, compiled)
+
+
+# The template's first statement after its tables: the header is everything before it.
+_HEADER_END = "\n_min, _max, _abs, "
+
+
+def _header_text(source: str) -> str:
+    end = source.find(_HEADER_END)
+    if end < 0:
+        raise CompilerBug("the generated module lacks the template's header")
+    return source[:end + 1]
+
+
+def _compile(source: str, name: str):
+    try:
+        return compile(source, f"<generated from {name!r}>", "exec")
+    except SyntaxError as error:
+        raise CompilerBug(f"the generated module is not valid Python: {error}") from None
+
+
+# Code objects the template's comprehensions make; a lambda or a class would be a user's.
+_ANONYMOUS = frozenset({"<module>", "<genexpr>", "<listcomp>", "<dictcomp>", "<setcomp>"})
+
+
+def _check_code_names(code, allowed: frozenset) -> None:
+    """Every identifier of every code object in `code` (module, functions, comprehensions)."""
+    pending = [code]
+    while pending:
+        current = pending.pop()
+        if current.co_name not in _ANONYMOUS and current.co_name not in allowed:
+            raise CompilerBug(f"the generated module defines {current.co_name!r} "
+                              f"(line {current.co_firstlineno}), which the compiler did not "
+                              "allocate")
+        for name in (current.co_names + current.co_varnames + current.co_cellvars
+                     + current.co_freevars):
+            if name not in allowed and name not in _CODE_NAMES and not _NUMBERED.match(name):
+                raise CompilerBug(f"the generated module uses an identifier the compiler did "
+                                  f"not allocate: {name!r} (in {current.co_name}, from line "
+                                  f"{current.co_firstlineno})")
+        pending += [c for c in current.co_consts if isinstance(c, types.CodeType)]
+
+
+# Names Python's compiler itself records: the docstring's, a comprehension's iterator.
+_CODE_NAMES = frozenset({"__doc__", ".0"})
 
 
 def _parse(source: str):
@@ -124,6 +174,10 @@ def _check_header(tree, context: dict) -> None:
     body = tree.body
     if not body or pyast.get_docstring(tree, clean=False) != context["doc"]:
         raise CompilerBug("the generated module's docstring does not read back as written")
+    assigned = [s.targets[0].id for s in body if isinstance(s, pyast.Assign)
+                and len(s.targets) == 1 and isinstance(s.targets[0], pyast.Name)]
+    if assigned != [name for name, _ in context["tables"]]:
+        raise CompilerBug("the generated module's header does not hold exactly its tables")
     for statement in body:
         if isinstance(statement, pyast.Assign) and len(statement.targets) == 1 and isinstance(
                 statement.targets[0], pyast.Name) and statement.targets[0].id in dict(
@@ -156,8 +210,9 @@ def _plain_njit(*args, **options):
 _EXPECTED = (ValueError, ArithmeticError)  # the module's errors; plain-Python float errors
 
 
-def plain_module(source: str, name: str = "<generated>") -> dict:
-    """The namespace of a generated module executed with numba replaced by plain Python."""
+def plain_module(source, name: str = "<generated>") -> dict:
+    """The namespace of a generated module (its source or its code object) executed with numba
+    replaced by plain Python."""
     fake_numba = types.ModuleType("numba")
     fake_numba.njit = _plain_njit
 
@@ -170,14 +225,14 @@ def plain_module(source: str, name: str = "<generated>") -> dict:
                     else __builtins__)
     builtins["__import__"] = importer
     namespace = {"__name__": "_dlreward_selfcheck", "__builtins__": builtins}
-    code = compile(source, f"<generated from {name!r}>", "exec")
+    code = source if isinstance(source, types.CodeType) else _compile(source, name)
     exec(code, namespace)  # noqa: S102 - our own output, identifiers checked first
     return namespace
 
 
-def _run_without_numba(source: str, context: dict, compiled) -> None:
+def _run_without_numba(code, context: dict, compiled) -> None:
     try:
-        namespace = plain_module(source, context["source_name"])
+        namespace = plain_module(code, context["source_name"])
     except Exception as error:
         raise CompilerBug(f"the generated module does not import: "
                           f"{type(error).__name__}: {error}") from None

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The paper's experiment at a reduced budget: `bash scripts/reproduce.sh [STEPS] [SEEDS...]`.
+# Trains all five agents (baseline, LCR(1), LCR(2), LCRS(2), PBRS(2)) for STEPS environment steps
+# each (default 300,000; the paper trains 3,000,000) with every other hyperparameter of the paper
+# (TrainConfig's defaults), on the seeds given (default 0 1), with the jitted trainer, two runs at
+# a time. Then evaluates each final policy (5 episodes, as Fig. 5), draws the figures and the
+# table, and copies what is small enough to commit (per-epoch metrics, configs, evaluations,
+# the final policies; not the checkpoints) to docs/results/. Resumes unfinished runs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+steps=${1:-300000}
+shift || true
+seeds=("${@:-0 1}")
+[ -x .venv/bin/dlreward ] || bash scripts/install.sh
+runs=runs/reduced-$steps
+results=docs/results
+started=$(date +%s)
+# shellcheck disable=SC2068
+.venv/bin/dlreward sweep --library jax --steps "$steps" --seeds ${seeds[@]} --out "$runs" \
+    --workers 2
+echo "training: $(( $(date +%s) - started )) s"
+.venv/bin/dlreward evaluate "$runs" --episodes 5
+mkdir -p "$results/runs"
+for run in "$runs"/*-seed*; do
+    mkdir -p "$results/runs/$(basename "$run")"
+    cp "$run"/{config.json,training.json,metrics.csv,evaluation.json,evaluation_trajectory.csv,model.npz} \
+        "$results/runs/$(basename "$run")/"
+done
+cp "$runs"/evaluation.csv "$runs"/evaluation_summary.csv "$results/"
+.venv/bin/dlreward report "$results/runs" --out "$results"
+echo "done in $(( $(date +%s) - started )) s: $results"
