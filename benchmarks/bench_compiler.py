@@ -72,6 +72,9 @@ TARGETS = {
     "first_call_s": 3.0,  # first call of one function of a new model
 }
 ATOM_COUNTS = (1_000, 2_000, 5_000, 10_000)
+# (h) batch cost per atom as the monitor grows, its 20 arguments fixed (the JIT of a batch kernel
+# takes about a second per 100 atoms, so the largest is kept moderate)
+BATCH_ATOM_COUNTS = (20, 80, 320)
 
 
 # ----------------------------------------------------------------- states
@@ -214,14 +217,30 @@ second = time.perf_counter()
 print(json.dumps({{"load": loaded - start, "first": first - loaded, "second": second - first}}))
 """
 
+def synthetic_text(n: int) -> str:
+    """A monitor of n linear atoms over 20 state variables, disjunctions of 10-atom conjunctions."""
+    atoms = [f"x{i % 20} - {i + 1}*x{(7 * i + 3) % 20} >= {i % 11}" for i in range(n)]
+    groups = [" & ".join(atoms[k:k + 10]) for k in range(0, len(atoms), 10)]
+    return ("state " + ", ".join(f"x{i}" for i in range(20)) + ";\nmonitor m = "
+            + " | ".join(groups) + ";\n")
+
+
+def synthetic_batch_ns(n: int) -> float:
+    """ns per state of the batch robustness of `synthetic_text(n)` on 10^6 random states."""
+    module = dlreward.compile_source(synthetic_text(n), f"synthetic{n}.mx")
+    rng = np.random.default_rng(2)
+    columns = [np.ascontiguousarray(rng.uniform(-10, 10, N)) for _ in range(20)]
+    module.m_robustness_batch(*columns)  # JIT
+    return best(lambda: module.m_robustness_batch(*columns)) / N * 1e9
+
+
 SYNTHETIC_SCRIPT = """
-import json, time
+import json, sys, time
+sys.path.insert(0, {benchmarks!r})
+from bench_compiler import synthetic_text
 from dlreward.compiler import compile_text
 from dlreward.compiler.emit import module_source
-atoms = [f"x{{i % 20}} - {{i + 1}}*x{{(7 * i + 3) % 20}} >= {{i % 11}}" for i in range({n})]
-groups = [" & ".join(atoms[k:k + 10]) for k in range(0, len(atoms), 10)]
-text = ("state " + ", ".join(f"x{{i}}" for i in range(20)) + ";\\nmonitor m = "
-        + " | ".join(groups) + ";\\n")
+text = synthetic_text({n})
 start = time.perf_counter()
 module_source(compile_text(text, "synthetic.mx"))
 print(json.dumps({{"seconds": time.perf_counter() - start}}))
@@ -312,8 +331,9 @@ def main() -> int:
                             for _ in range(3))
 
     figures.update(wide_figures(module))
-    figures["synthetic"] = {n: fresh_process(SYNTHETIC_SCRIPT.format(n=n))["seconds"]
-                            for n in ATOM_COUNTS}
+    figures["synthetic_batch_ns"] = {n: synthetic_batch_ns(n) for n in BATCH_ATOM_COUNTS}
+    figures["synthetic"] = {n: fresh_process(SYNTHETIC_SCRIPT.format(
+        n=n, benchmarks=str(ROOT / "benchmarks")))["seconds"] for n in ATOM_COUNTS}
     with tempfile.TemporaryDirectory() as empty:
         runs = [fresh_process(FIRST_CALL_SCRIPT.format(path=str(WIDE)),
                               {"DLREWARD_CACHE": f"{empty}/{k}", "NUMBA_CACHE_DIR":
@@ -441,10 +461,19 @@ def render_wide(f: dict) -> str:
          f"{f['wide_row_ns']:.0f} ns/call", f"{f['wide_row_ns'] / f['scalar_ns']:.2f}x",
          f"best of the two <= {TARGETS['wide_ratio']}x slc scalar: "
          + status(best_wide <= TARGETS["wide_ratio"] * f["scalar_ns"])),
-        ("(h) batch per atom per state: slc / widest",
+        ("(h) batch per atom per state: slc / widest (arguments read: 6 / "
+         f"{f['wide_arguments']})",
          f"{per_atom_slc:.3f} / {per_atom_wide:.3f} ns", f"{per_atom_wide / per_atom_slc:.2f}x",
-         "must not grow with size: " + status(per_atom_wide <= 1.2 * per_atom_slc)),
+         ""),
     ]
+    batch = f["synthetic_batch_ns"]
+    smallest = min(batch)
+    for n, ns in batch.items():
+        grows = ns / n / (batch[smallest] / smallest)
+        rows.append((f"(h) batch, {n} atoms over 20 arguments, per atom per state",
+                     f"{ns / n:.3f} ns ({ns:.1f} ns/state)", f"{grows:.2f}x of {smallest} atoms",
+                     ("must not grow with size (<= 1.2x): " + status(grows <= 1.2))
+                     if n == max(batch) else ""))
     for n, seconds in f["synthetic"].items():
         rows.append((f"(i) compile without JIT, {n:,} atoms", f"{seconds:.2f} s",
                      f"{seconds / n * 1e6:.0f} µs/atom",

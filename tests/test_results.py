@@ -6,6 +6,7 @@ run folders are written by hand."""
 from __future__ import annotations
 
 import csv
+import math
 import dataclasses
 
 import numpy as np
@@ -147,3 +148,19 @@ def test_runs_that_cannot_learn_or_be_evaluated_are_warned_about():
     tiny = dataclasses.replace(paper, steps=5_000, learning_starts=1_000)
     (warning,) = warnings_for(tiny)
     assert "never evaluated" in warning and "10000 steps" in warning
+
+
+def test_paper_findings_read_the_zones_of_the_track():
+    """Positions and speeds made up by hand: the zone metrics of `findings` on them."""
+    from dlreward.experiments.findings import first_position_reaching, most_over_in
+
+    # 50 zone to 250 m, 80 zone to 500 m, 40 zone to 750 m (the deterministic track)
+    position = np.array([100.0, 260.0, 300.0, 350.0, 490.0, 510.0, 600.0, 760.0])
+    speed = np.array([55.0, 60.0, 75.0, 77.0, 80.0, 49.0, 41.0, 90.0])
+    limit = np.array([50.0, 80.0, 80.0, 80.0, 80.0, 40.0, 40.0, 50.0])
+    trajectory = {"position": position, "speed_kmh": speed, "speed_limit_kmh": limit}
+    assert first_position_reaching(trajectory, 80.0) == 350.0  # 77 >= 0.95 * 80 = 76
+    assert most_over_in(trajectory, 40.0) == 9.0               # 49 at 510 m; 90 at 760 m is later
+    slow = {**trajectory, "speed_kmh": np.full(8, 30.0)}
+    assert math.isnan(first_position_reaching(slow, 80.0))
+    assert most_over_in(slow, 40.0) == 0.0
