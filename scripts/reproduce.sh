@@ -25,6 +25,8 @@ for run in "$runs"/*-seed*; do
     mkdir -p "$results/runs/$(basename "$run")"
     cp "$run"/{config.json,training.json,metrics.csv,evaluation.json,evaluation_trajectory.csv,model.npz} \
         "$results/runs/$(basename "$run")/"
+    # the model's path relative to the repository, not this machine's
+    sed -i "s|\"$(pwd)/|\"|" "$results/runs/$(basename "$run")/config.json"
 done
 cp "$runs"/evaluation.csv "$runs"/evaluation_summary.csv "$results/"
 .venv/bin/dlreward report "$results/runs" --out "$results"

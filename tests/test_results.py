@@ -152,7 +152,7 @@ def test_runs_that_cannot_learn_or_be_evaluated_are_warned_about():
 
 def test_paper_findings_read_the_zones_of_the_track():
     """Positions and speeds made up by hand: the zone metrics of `findings` on them."""
-    from dlreward.experiments.findings import first_position_reaching, most_over_in
+    from dlreward.experiments.findings import first_position_reaching, most_over_in, top_speed_in
 
     # 50 zone to 250 m, 80 zone to 500 m, 40 zone to 750 m (the deterministic track)
     position = np.array([100.0, 260.0, 300.0, 350.0, 490.0, 510.0, 600.0, 760.0])
@@ -164,3 +164,4 @@ def test_paper_findings_read_the_zones_of_the_track():
     slow = {**trajectory, "speed_kmh": np.full(8, 30.0)}
     assert math.isnan(first_position_reaching(slow, 80.0))
     assert most_over_in(slow, 40.0) == 0.0
+    assert top_speed_in(trajectory, 80.0) == 80.0 and top_speed_in(slow, 40.0) == 30.0

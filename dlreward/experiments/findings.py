@@ -10,8 +10,8 @@ the per-run values in brackets:
 - accumulated baseline reward (2) of the final policy (the paper: the baseline earns the most);
 - monitor violations (the paper: none for LCR(2) and PBRS(2));
 - epochs until convergence of the evaluation return (the paper: LCR(1) converges first);
-- for the deterministic track's 80 km/h zone (250-500 m), the position at which the car first
-  drives at least 95% of 80 km/h, and in the 40 km/h zone that follows (500-750 m), the most km/h
+- for the deterministic track's 80 km/h zone (250-500 m), the top speed there and the position at
+  which the car first drives at least 95% of 80 km/h, and in the 40 km/h zone that follows (500-750 m), the most km/h
   over its limit (the paper: LCRS(2) reaches 80 km/h late and overshoots into the 40 km/h zone).
 
 The zones are read from the track definition (`dlreward.envs.track`), not restated here.
@@ -50,6 +50,14 @@ def first_position_reaching(trajectory: dict, limit_kmh: float) -> float:
     return float(position[inside][0]) if inside.any() else math.nan
 
 
+def top_speed_in(trajectory: dict, limit_kmh: float) -> float:
+    """The highest speed in km/h inside the zone of `limit_kmh` (nan: never there)."""
+    start, end = zone(limit_kmh)
+    position = trajectory["position"]
+    inside = (position >= start) & (position < end)
+    return float(trajectory["speed_kmh"][inside].max()) if inside.any() else math.nan
+
+
 def most_over_in(trajectory: dict, limit_kmh: float) -> float:
     """The most km/h over the limit inside the zone of `limit_kmh` (0 if never over)."""
     start, end = zone(limit_kmh)
@@ -67,6 +75,7 @@ def run_findings(run: Path) -> dict:
     return {"baseline reward (2)": evaluation["baseline_return"],
             "monitor violations": evaluation["monitor_violations"],
             "epochs until convergence": math.nan if converged is None else float(converged),
+            "top km/h in the 80 km/h zone": top_speed_in(trajectory, 80.0),
             "first at 95% of 80 km/h (m)": first_position_reaching(trajectory, 80.0),
             "most km/h over in the 40 km/h zone": most_over_in(trajectory, 40.0)}
 

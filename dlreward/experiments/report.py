@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -107,7 +108,8 @@ def over_position(runs: list, column: str, cumulative: bool = False) -> Optional
                                left=np.nan, right=np.nan))
     if not lines:
         return None
-    with np.errstate(invalid="ignore"):
+    with warnings.catch_warnings():  # positions no run reached: NaN, drawn as a gap
+        warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(np.array(lines), axis=0) if len(lines) > 1 else lines[0]
     return mean, len(lines)
 
