@@ -94,3 +94,48 @@ def test_two_updates_equal_stable_baselines3_s(monkeypatch):
                     assert_same(linear, layer)
         assert float(nets.log_alpha) == pytest.approx(model.log_ent_coef.item(), abs=1e-7)
     assert not queue  # both used exactly the noise they were given
+
+
+def test_rows_sampled_during_a_chunk_are_those_a_write_per_step_leaves():
+    """`stored_rows` against a circular buffer written one row at a time in numpy, across a
+    wrap-round of the buffer."""
+    from dlreward.experiments.jax_sac import stored_rows
+
+    size, before, count = 10, 17, 8  # 17 stored before the chunk: the buffer has wrapped once
+    rng = np.random.default_rng(0)
+    values = rng.normal(size=(before + count, 3)).astype(np.float32)
+    reference = np.zeros((size, 3), np.float32)
+    for k in range(before):
+        reference[k % size] = values[k]
+    buffer = {"obs": jnp.asarray(reference.copy())}
+    chunk = {"obs": jnp.zeros((count, 3), jnp.float32)}
+    for written in range(count):  # the chunk's step `written`: its row `written` just stored
+        chunk["obs"] = chunk["obs"].at[written].set(values[before + written])
+        reference[(before + written) % size] = values[before + written]
+        rows = jnp.arange(size)
+        got = stored_rows(buffer, chunk, before, written, rows)["obs"]
+        np.testing.assert_array_equal(np.asarray(got), reference)
+
+
+def test_a_run_does_not_depend_on_the_steps_per_scan():
+    """The same seed, 300 steps (100 of them warm-up) into a 64-row buffer that wraps: scans
+    of 1 step (every transition written at once) and of 37 end in the same weights and buffer."""
+    from dlreward.envs.jax_longicontrol import LongiControlJax
+    from dlreward.experiments.config import TrainConfig
+    from dlreward.experiments.jax_sac import compile_loop, init_carry
+    from dlreward.experiments.jax_train import agent_reward, hyper_of
+    from dlreward.experiments.sac import numerics
+
+    config = TrainConfig(agent="lcr1", steps=300, learning_starts=100, buffer_size=64,
+                         batch_size=16, library="jax").resolved()
+    with numerics("jax"):
+        env, agent, hyper = LongiControlJax.make(), agent_reward(config), hyper_of(config)
+        ends = []
+        for chunk in (1, 37):
+            loop = compile_loop(env, agent, hyper, chunk=chunk)
+            carry = init_carry(0, hyper, (8, 8), env, agent)
+            carry = loop.learn(loop.warm_up(carry, 100), 200)
+            ends.append(jax.tree_util.tree_leaves(jax.device_get(carry)))
+    assert len(ends[0]) == len(ends[1])
+    for one, other in zip(*ends):
+        np.testing.assert_array_equal(one, other)

@@ -57,7 +57,7 @@ def check_module(source: str, context: dict, compiled) -> None:
     allowed = TEMPLATE_NAMES | _allocated_names(context)
     _check_identifiers(header, allowed)
     _check_code_names(code, allowed)
-    _check_header(header, context)
+    _check_header(header, context, only_tables=True)
     with warnings.catch_warnings(), numpy.errstate(all="ignore"):
         warnings.simplefilter("ignore")  # plain-Python float warnings of the trial calls
         _run_without_numba(code, context, compiled)
@@ -170,13 +170,15 @@ def _is_our_import(node) -> bool:
         ["math"], ["numpy"])
 
 
-def _check_header(tree, context: dict) -> None:
+def _check_header(tree, context: dict, only_tables: bool = False) -> None:
+    """The docstring reads back as written and every table is a literal; `only_tables`: `tree`
+    is the numba module's header, whose assignments must be exactly the tables, in order."""
     body = tree.body
     if not body or pyast.get_docstring(tree, clean=False) != context["doc"]:
         raise CompilerBug("the generated module's docstring does not read back as written")
-    assigned = [s.targets[0].id for s in body if isinstance(s, pyast.Assign)
-                and len(s.targets) == 1 and isinstance(s.targets[0], pyast.Name)]
-    if assigned != [name for name, _ in context["tables"]]:
+    assigned = [s.targets[0].id if len(s.targets) == 1 and isinstance(s.targets[0], pyast.Name)
+                else None for s in body if isinstance(s, pyast.Assign)]
+    if only_tables and assigned != [name for name, _ in context["tables"]]:
         raise CompilerBug("the generated module's header does not hold exactly its tables")
     for statement in body:
         if isinstance(statement, pyast.Assign) and len(statement.targets) == 1 and isinstance(

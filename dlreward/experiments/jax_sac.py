@@ -4,9 +4,10 @@ stable-baselines3 spends most of a training step in Python: the environment call
 buffer, the policy call and the update call each cross the interpreter. Here the whole step runs
 inside one `jax.lax.scan`: the environment (`dlreward.envs.jax_longicontrol`), the agent's reward
 from the monitor compiled for JAX (`dlreward.load(model, target="jax")`, the same Def. 3 and
-Example 5 as the Gymnasium wrappers), the replay buffer as arrays in the loop's carry, and the SAC
-update. Python only runs between evaluations: `train_interval` runs `eval_every_steps` steps at
-a time, `evaluate` plays the deterministic policy.
+Example 5 as the Gymnasium wrappers), the replay buffer as arrays, and the SAC update. Python
+only runs between scans of `CHUNK` steps, whose transitions are written into the buffer after
+each scan (`_one_step` says why and why that changes nothing); `evaluate` plays the
+deterministic policy.
 
 The algorithm is stable-baselines3's SAC, step for step, with its defaults where the paper names
 none: a tanh-squashed Gaussian actor whose log std is a linear head clamped to [-20, 2], two
@@ -263,8 +264,22 @@ def init_carry(seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax,
     return jax.tree_util.tree_map(lambda leaf: jnp.array(leaf, copy=True), carry)
 
 
-def _one_step(carry: Carry, _, env: LongiControlJax, agent: AgentReward, hyper: Hyper,
-              learning: bool):
+# Transitions a scan collects before they are written into the replay buffer (see `_one_step`).
+CHUNK = 1000
+
+
+def _one_step(state: tuple, _, buffer: dict, start, env: LongiControlJax, agent: AgentReward,
+              hyper: Hyper, learning: bool):
+    """One environment step, its transition stored, one SAC update on a batch sampled from
+    everything stored so far (the new transition included, as in SB3).
+
+    The replay buffer is read-only here: this chunk's transitions go to `chunk`, row j for the
+    j-th step since `start` (the count stored before the chunk), and `_write_chunk` puts them
+    into the buffer after the scan. A write into a buffer of 10^6 rows inside the scan makes XLA
+    copy it every step; reading it does not. A sampled row i of the buffer is this chunk's row
+    (i - start) mod size where that one is already written, else the buffer's: exactly the
+    buffer a write per step would hold."""
+    carry, chunk = state
     activation = ACTIVATIONS[hyper.activation]
     key, action_key, batch_key, update_key = jax.random.split(carry.key, 4)
     if learning:
@@ -274,27 +289,58 @@ def _one_step(carry: Carry, _, env: LongiControlJax, agent: AgentReward, hyper: 
         action = jax.random.uniform(action_key, (1,), F32, -1.0, 1.0)
     car, observation, step = env.step(carry.car, action[0].astype(jnp.float64))
     reward, potential, _, valid = agent(step, carry.potential)
-    row = carry.stored % hyper.buffer_size
     new = {"obs": carry.observation, "action": action, "reward": reward.astype(F32),
            "next_obs": observation, "terminated": step.terminated.astype(F32)}
+    written = carry.stored - start  # this chunk's rows written before this step
+    chunk = {name: jax.lax.dynamic_update_index_in_dim(array, new[name], written, 0)
+             for name, array in chunk.items()}
     stored = carry.stored + 1
-    buffer = {name: jax.lax.dynamic_update_index_in_dim(array, new[name], row, 0)
-              for name, array in carry.buffer.items()}
     learner = carry.learner
     if learning:
         rows = jax.random.randint(batch_key, (hyper.batch_size,), 0,
                                   jnp.minimum(stored, hyper.buffer_size))
-        written = jax.lax.optimization_barrier(buffer)
-        learner = sac_update(learner, {name: array[rows] for name, array in written.items()},
+        learner = sac_update(learner, stored_rows(buffer, chunk, start, written, rows),
                              update_key, hyper)
-        buffer = written
     done = step.terminated | step.truncated
     start_car, start_observation = env.reset()
     car = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), start_car, car)
     observation = jnp.where(done, start_observation, observation)
     potential = jnp.where(done, agent.start_potential(env, start_car), potential)
     invalid = carry.invalid + (~valid).astype(jnp.int64)
-    return Carry(learner, buffer, stored, car, observation, potential, key, invalid), None
+    return (Carry(learner, carry.buffer, stored, car, observation, potential, key, invalid),
+            chunk), None
+
+
+def stored_rows(buffer: dict, chunk: dict, start, written, rows) -> dict:
+    """Rows `rows` of the buffer as a write per step would have left it: the buffer after
+    `start` transitions, plus this chunk's rows 0..`written` at buffer rows start, start+1, ...
+    (modulo its size)."""
+    size = next(iter(buffer.values())).shape[0]
+    offset = (rows - start) % size
+    recent = offset <= written
+    local = jnp.where(recent, offset, 0)
+    return {name: jnp.where(_column(recent, chunk[name]), chunk[name][local], buffer[name][rows])
+            for name in buffer}
+
+
+def _column(mask, like):
+    """`mask` shaped to select whole rows of `like`."""
+    return mask.reshape(mask.shape + (1,) * (like.ndim - 1))
+
+
+def _steps(carry: Carry, count: int, env, agent, hyper, learning: bool) -> Carry:
+    """`count` (<= the buffer's rows) steps in one scan, then their transitions written."""
+    start = carry.stored
+    buffer = carry.buffer
+    chunk = {name: jnp.zeros((count,) + array.shape[1:], array.dtype)
+             for name, array in buffer.items()}
+    body = functools.partial(_one_step, buffer=buffer, start=start, env=env, agent=agent,
+                             hyper=hyper, learning=learning)
+    carry, chunk = jax.lax.scan(body, (carry, chunk), None, length=count)[0]
+    positions = (start + jnp.arange(count)) % hyper.buffer_size
+    buffer = {name: array.at[positions].set(chunk[name], unique_indices=True)
+              for name, array in buffer.items()}
+    return carry._replace(buffer=buffer)
 
 
 class Loop(NamedTuple):
@@ -306,12 +352,22 @@ class Loop(NamedTuple):
     evaluate: Callable
 
 
-def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper) -> Loop:
+def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper,
+                 chunk: int = CHUNK) -> Loop:
+    """`chunk`: steps per scan (at most the buffer's rows); any value gives the same run."""
+    chunk = max(1, min(chunk, hyper.buffer_size))
+
     def steps(learning: bool):
-        body = functools.partial(_one_step, env=env, agent=agent, hyper=hyper,
-                                 learning=learning)
-        return jax.jit(lambda carry, count: jax.lax.scan(body, carry, None, length=count)[0],
-                       static_argnums=1, donate_argnums=0)
+        one_scan = jax.jit(functools.partial(_steps, env=env, agent=agent, hyper=hyper,
+                                             learning=learning),
+                           static_argnums=1, donate_argnums=0)
+
+        def run(carry: Carry, count: int) -> Carry:
+            for done in range(0, count, chunk):
+                carry = one_scan(carry, min(chunk, count - done))
+            return carry
+
+        return run
 
     return Loop(steps(False), steps(True),
                 jax.jit(functools.partial(_evaluate, env=env, agent=agent, hyper=hyper)))

@@ -79,7 +79,7 @@ def agent_reward(config: TrainConfig) -> AgentReward:
 def hyper_of(config: TrainConfig) -> Hyper:
     """The loop's hyperparameters. A run of N steps never stores more than N transitions, so its
     buffer gets min(buffer_size, N) rows: the same samples as a buffer of buffer_size (nothing is
-    overwritten either way), and XLA's per-step buffer update costs in proportion to the rows."""
+    overwritten either way) in less memory (10^6 rows are 76 MB, in the checkpoint too)."""
     rows = min(int(config.buffer_size), int(config.steps))
     return Hyper(float(config.learning_rate), float(config.gamma), float(config.tau),
                  float(config.target_entropy), int(config.batch_size), config.activation,
