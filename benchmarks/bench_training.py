@@ -72,25 +72,30 @@ def training(config: TrainConfig, steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
-def jitted_loop(config: TrainConfig, steps: int) -> float:
-    """Steps/s of `--library jax`: environment, reward and update in one `lax.scan`."""
+def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0) -> float:
+    """Steps/s of `--library jax`: environment, reward and update in one `lax.scan`; with
+    `seeds`, that many runs stepped together by `jax.vmap` (`--seeds-together`), counted as
+    environment steps of all of them per second."""
     import jax
 
     from dlreward.envs.jax_longicontrol import LongiControlJax
-    from dlreward.experiments.jax_sac import compile_loop, init_carry
+    from dlreward.experiments.jax_sac import compile_loop, init_carry, stack_carries
     from dlreward.experiments.jax_train import agent_reward, hyper_of
     from dlreward.experiments.sac import numerics
 
     with numerics("jax"):
         env = LongiControlJax.make()
         agent, hyper = agent_reward(config), hyper_of(config)
-        loop = compile_loop(env, agent, hyper)
-        carry = init_carry(config.seed, hyper, tuple(config.hidden_layers), env, agent)
+        loop = compile_loop(env, agent, hyper, seeds=seeds)
+        carries = [init_carry(config.seed + k, hyper, tuple(config.hidden_layers), env, agent)
+                   for k in range(max(seeds, 1))]
+        carry = stack_carries(carries) if seeds else carries[0]
+        del carries
         carry = loop.learn(loop.warm_up(carry, WARM_UP), COMPILE_STEPS)
         jax.block_until_ready(carry)
         started = time.perf_counter()
         carry = jax.block_until_ready(loop.learn(carry, steps))
-        return steps / (time.perf_counter() - started)
+        return max(seeds, 1) * steps / (time.perf_counter() - started)
 
 
 def main() -> None:
@@ -100,13 +105,12 @@ def main() -> None:
     rows = [("environment alone (random actions)", environment_alone(base, steps))]
     sb3 = training(dataclasses.replace(base, library="sb3"), steps)
     sbx = training(dataclasses.replace(base, library="sbx"), steps)
-    # the jitted loop's buffer has min(buffer_size, steps) rows and its cost grows with them:
-    # the paper's 10^6 rows (any run of 10^6 steps or more) and a 300,000-step run's
-    full = jitted_loop(dataclasses.replace(base, library="jax"), steps)
-    short = jitted_loop(dataclasses.replace(base, library="jax", steps=300_000), steps)
+    jax_config = dataclasses.replace(base, library="jax")
     rows += [("stable-baselines3 SAC, CPU torch", sb3), ("SBX SAC, JAX", sbx),
-             ("one jitted loop (`--library jax`), 10^6-row buffer (runs >= 10^6 steps)", full),
-             ("one jitted loop, 300,000-row buffer (a 300,000-step run)", short)]
+             ("one jitted loop (`--library jax`): env, reward, SAC", jitted_loop(jax_config,
+                                                                               steps))]
+    rows += [(f"jitted loop, {k} seeds together (`--seeds-together {k}`), all seeds' steps",
+              jitted_loop(jax_config, steps, seeds=k)) for k in (2, 4)]
     import jax
     import sbx
     import stable_baselines3
@@ -116,8 +120,8 @@ def main() -> None:
              f"{stable_baselines3.__version__}, torch {torch.__version__}, sbx "
              f"{sbx.__version__}, jax {jax.__version__}; one core; {steps} timed steps after "
              f"{WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps; agent LCR(1); "
-             "replay buffer 10^6 (the paper's) unless the row says otherwise. The 3M-step "
-             "column extrapolates each row's rate.", "",
+             "replay buffer 10^6 (the paper's). The 3M-step column extrapolates each row's "
+             "rate (for several seeds together: the time per run's 3M steps).", "",
              "| what | steps/s | 1,000 steps | 3M-step run | vs stable-baselines3 |",
              "|---|---|---|---|---|"]
     for name, rate in rows:

@@ -123,3 +123,31 @@ def test_unsupported_settings_are_refused(tmp_path, capsys):
                  "dlreward/LongiControlStochastic-v0"]) == 1
     assert "trains on dlreward/LongiControl-v0 only" in capsys.readouterr().err
     assert dataclasses.replace(TrainConfig(), library="jax").resolved().library == "jax"
+
+
+def test_seeds_trained_together_match_each_trained_alone(tmp_path):
+    """`sweep --seeds-together 2`: seeds 0 and 1 of PBRS(2) in one vmapped loop end with the
+    metrics that each run alone has (vmap batches the same float operations; allow float32
+    rounding of reordered sums), and each run folder is complete."""
+    settings = TINY[:-3]  # no --no-progress-bar (a sweep has none), no --library
+    assert main(["sweep", "--agents", "pbrs2", "--seeds", "0", "1", "--seeds-together", "2",
+                 "--workers", "1", "--library", "jax", "--out", str(tmp_path / "together"),
+                 *settings]) == 0
+    for seed in (0, 1):
+        alone = tmp_path / f"alone{seed}"
+        assert main(["train", "--agent", "pbrs2", "--seed", str(seed), "--out", str(alone),
+                     *TINY]) == 0
+        together = tmp_path / "together" / f"pbrs2-seed{seed}"
+        assert (together / "model.npz").is_file() and (together / "training.json").is_file()
+        got, want = rows(together), rows(alone)
+        assert [r["step"] for r in got] == [r["step"] for r in want] == ["100", "200", "300"]
+        for a, b in zip(got, want):
+            assert float(a["eval_return"]) == pytest.approx(float(b["eval_return"]), rel=1e-4)
+    # the two seeds are two runs, not one run twice
+    assert rows(tmp_path / "together" / "pbrs2-seed0") != rows(tmp_path / "together" / "pbrs2-seed1")
+
+
+def test_seeds_together_needs_the_jax_library(tmp_path, capsys):
+    assert main(["sweep", "--agents", "lcr1", "--seeds", "0", "1", "--seeds-together", "2",
+                 "--out", str(tmp_path), "--steps", "10"]) != 0
+    assert "--seeds-together needs --library jax" in capsys.readouterr().err

@@ -68,7 +68,8 @@ def sweep_command(args) -> int:
 
     base = TrainConfig(**config_overrides(args))
     results = sweep(base, args.agents, args.seeds, args.out, workers=args.workers,
-                    backend=args.backend, ray_address=args.ray_address)
+                    backend=args.backend, ray_address=args.ray_address,
+                    seeds_together=args.seeds_together)
     failed = [r["run"] for r in results if not r["ok"]]
     if failed:
         print(f"dlreward sweep: {len(failed)} of {len(results)} runs failed: {', '.join(failed)}",
@@ -149,6 +150,9 @@ def add_parsers(subparsers) -> None:
     sweep.add_argument("--out", required=True, help="folder of the run folders")
     sweep.add_argument("--workers", type=int, default=2,
                        help="parallel runs with the local backend (default 2)")
+    sweep.add_argument("--seeds-together", type=int, default=1, metavar="K",
+                       help="--library jax: train up to K seeds of an agent in one process, "
+                            "stepped together by jax.vmap (default 1)")
     sweep.add_argument("--backend", choices=("local", "ray"), default="local",
                        help="local processes (default) or Ray (optional extra)")
     sweep.add_argument("--ray-address", default=None,

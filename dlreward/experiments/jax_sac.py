@@ -353,13 +353,17 @@ class Loop(NamedTuple):
 
 
 def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper,
-                 chunk: int = CHUNK) -> Loop:
-    """`chunk`: steps per scan (at most the buffer's rows); any value gives the same run."""
+                 chunk: int = CHUNK, seeds: int = 0) -> Loop:
+    """`chunk`: steps per scan (at most the buffer's rows); any value gives the same run.
+    `seeds` > 0: the carry holds that many runs stacked on a leading axis (`stack_carries`),
+    stepped together by `jax.vmap` (one core does several seeds' small matrix products at
+    once), and `evaluate` takes their stacked actors."""
     chunk = max(1, min(chunk, hyper.buffer_size))
+    batched = jax.vmap if seeds else (lambda function, **_: function)
 
     def steps(learning: bool):
-        one_scan = jax.jit(functools.partial(_steps, env=env, agent=agent, hyper=hyper,
-                                             learning=learning),
+        one_scan = jax.jit(batched(functools.partial(_steps, env=env, agent=agent, hyper=hyper,
+                                                     learning=learning), in_axes=(0, None)),
                            static_argnums=1, donate_argnums=0)
 
         def run(carry: Carry, count: int) -> Carry:
@@ -370,7 +374,17 @@ def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper,
         return run
 
     return Loop(steps(False), steps(True),
-                jax.jit(functools.partial(_evaluate, env=env, agent=agent, hyper=hyper)))
+                jax.jit(batched(functools.partial(_evaluate, env=env, agent=agent, hyper=hyper))))
+
+
+def stack_carries(carries: list) -> Carry:
+    """Runs' carries on a new leading axis, for a loop compiled with `seeds`."""
+    return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *carries)
+
+
+def carry_of(stacked: Carry, index: int) -> Carry:
+    """Run `index`'s carry out of stacked ones."""
+    return jax.tree_util.tree_map(lambda leaf: leaf[index], stacked)
 
 
 def _evaluate(actor: dict, env: LongiControlJax, agent: AgentReward, hyper: Hyper) -> dict:

@@ -14,7 +14,7 @@ a stochastic track would need its sampler in jnp, and the shield is a Gymnasium 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Callable, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -30,10 +30,12 @@ from dlreward.experiments.jax_sac import (
     AgentReward,
     Carry,
     Hyper,
+    carry_of,
     compile_loop,
     deterministic_action,
     init_carry,
     metrics_of,
+    stack_carries,
 )
 from dlreward.experiments.mapping import load_mapping
 
@@ -93,23 +95,58 @@ class JaxRun:
         self.num_timesteps = num_timesteps
 
 
+class Session(NamedTuple):
+    """One run of a training session: its folder and configuration, the checkpoint to resume
+    from (None: a new run), its `train.RunClock`, and the harness's `append_row(row)` and
+    `write_checkpoint(write, step)` for it (`train.append_metrics_row`,
+    `train.write_checkpoint`)."""
+
+    config: TrainConfig
+    run: Path
+    checkpoint: Optional[Path]
+    clock: object
+    append_row: Callable
+    write_checkpoint: Callable
+
+
 def train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], clock, log,
                   append_row, write_checkpoint) -> JaxRun:
-    """Train (or resume) up to `config.steps` in chunks that end at evaluations and
-    checkpoints; `append_row(row)` and `write_checkpoint(write, step)` are the harness's
-    (`train.append_metrics_row`, `train.write_checkpoint`)."""
+    """Train (or resume) one run up to `config.steps`, in chunks that end at evaluations and
+    checkpoints."""
+    return train_sessions([Session(config, run, checkpoint, clock, append_row,
+                                   write_checkpoint)], log)[0]
+
+
+def train_sessions(sessions: list, log) -> list:
+    """Train several runs that differ in their seed only, stepped together: one run is the
+    plain loop, several are one loop `jax.vmap`ped over their stacked carries (every run's
+    rows, checkpoints and policy still go to its own folder). Returns one `JaxRun` each."""
+    config = sessions[0].config
     check_supported(config)
+    _check_together(sessions)
     env = LongiControlJax.make(max_episode_steps=config.max_episode_steps or MAX_EPISODE_STEPS)
     agent, hyper = agent_reward(config), hyper_of(config)
-    loop = compile_loop(env, agent, hyper)
-    carry = init_carry(config.seed, hyper, tuple(config.hidden_layers), env, agent)
-    if checkpoint is not None:
-        carry = load_state(carry, checkpoint / STATE_FILE)
-        log(f"{run}: resuming {config.agent} at step {int(carry.stored)} of {config.steps}")
-    else:
-        log(f"{run}: training {config.agent} (seed {config.seed}) for {config.steps} steps "
-            "in one jitted loop (library jax)")
-    step = int(carry.stored)
+    together = len(sessions) > 1
+    loop = compile_loop(env, agent, hyper, seeds=len(sessions) if together else 0)
+    carries = []
+    for session in sessions:
+        carry = init_carry(session.config.seed, hyper, tuple(config.hidden_layers), env, agent)
+        if session.checkpoint is not None:
+            carry = load_state(carry, session.checkpoint / STATE_FILE)
+            log(f"{session.run}: resuming {config.agent} at step {int(carry.stored)} of "
+                f"{config.steps}")
+        else:
+            log(f"{session.run}: training {config.agent} (seed {session.config.seed}) for "
+                f"{config.steps} steps in one jitted loop (library jax"
+                + (f", {len(sessions)} seeds together)" if together else ")"))
+        carries.append(carry)
+    if len({int(c.stored) for c in carries}) > 1:
+        raise ExperimentError("runs trained together must resume from the same step: "
+                              + ", ".join(f"{s.run} at {int(c.stored)}"
+                                          for s, c in zip(sessions, carries)))
+    carry = stack_carries(carries) if together else carries[0]
+    step = int(carries[0].stored)
+    del carries  # the stacked copy is the one trained
     while step < config.steps:
         target = min(_next_boundary(step, config), config.steps)
         warm = max(0, min(target, config.learning_starts) - step)
@@ -121,18 +158,38 @@ def train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], cl
                     "of random actions done, learning begins")
             carry = loop.learn(carry, target - step - warm)
         step = target
-        if int(carry.invalid):
-            raise ExperimentError(f"{run}: {int(carry.invalid)} transitions up to step {step} "
-                                  "had a NaN or infinite reward (the numba reward would raise)")
+        invalid = np.atleast_1d(np.asarray(carry.invalid))
+        for session, count in zip(sessions, invalid):
+            if count:
+                raise ExperimentError(f"{session.run}: {int(count)} transitions up to step "
+                                      f"{step} had a NaN or infinite reward (the numba reward "
+                                      "would raise)")
         if step % config.eval_every_steps == 0:
             per_episode = loop.evaluate(carry.learner.networks.actor)
-            append_row({"epoch": step // config.epoch_steps, "step": step,
-                        **metrics_of(per_episode), "wall_seconds": round(clock.elapsed(), 3)})
+            for i, session in enumerate(sessions):
+                mine = jax.tree_util.tree_map(lambda a: a[i], per_episode) if together \
+                    else per_episode
+                session.append_row({"epoch": step // config.epoch_steps, "step": step,
+                                    **metrics_of(mine),
+                                    "wall_seconds": round(session.clock.elapsed(), 3)})
         if step % config.checkpoint_every_steps == 0 or step == config.steps:
-            write_checkpoint(lambda folder: np.savez(folder / STATE_FILE, **_flat(carry)),
-                             int(carry.stored))
-    save_policy(carry, run / MODEL_FILE, config)
-    return JaxRun(step)
+            for i, session in enumerate(sessions):
+                mine = carry_of(carry, i) if together else carry
+                session.write_checkpoint(
+                    lambda folder, mine=mine: np.savez(folder / STATE_FILE, **_flat(mine)), step)
+    for i, session in enumerate(sessions):
+        save_policy(carry_of(carry, i) if together else carry, session.run / MODEL_FILE, config)
+    return [JaxRun(step) for _ in sessions]
+
+
+def _check_together(sessions: list) -> None:
+    from dlreward.experiments.groups import settings_of
+
+    first = settings_of(sessions[0].config)
+    for session in sessions[1:]:
+        if settings_of(session.config) != first:
+            raise ExperimentError(f"runs trained together must differ in their seed only: "
+                                  f"{session.run} differs from {sessions[0].run}")
 
 
 def _next_boundary(step: int, config: TrainConfig) -> int:

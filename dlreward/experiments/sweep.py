@@ -38,22 +38,45 @@ def sweep_jobs(base: TrainConfig, agents, seeds, out: Path) -> list:
     return jobs
 
 
-def run_job(config: TrainConfig, run: Path) -> dict:
-    """One sweep job (in a worker process or Ray task): train, resuming if the run exists."""
-    from dlreward.experiments.train import train
+def together(jobs: list, seeds_together: int) -> list:
+    """The jobs as lists of up to `seeds_together` runs of one agent each (one process each)."""
+    grouped = []
+    for config, run in jobs:
+        last = grouped[-1] if grouped else None
+        if last and len(last) < seeds_together and last[0][0].agent == config.agent:
+            last.append((config, run))
+        else:
+            grouped.append([(config, run)])
+    return grouped
 
-    return train(config, run, resume=True, log=lambda message: None)
+
+def run_job(job: list) -> list:
+    """One sweep job (in a worker process or Ray task): its runs trained, resuming those that
+    exist; several runs of a job are stepped together (`train.train_together`)."""
+    from dlreward.experiments.train import train, train_together
+
+    if len(job) == 1:
+        return [train(job[0][0], job[0][1], resume=True, log=lambda message: None)]
+    return train_together([config for config, _ in job], [run for _, run in job], resume=True,
+                          log=lambda message: None)
 
 
 def sweep(base: TrainConfig, agents, seeds, out, workers: int = 2, backend: str = "local",
-          ray_address: Optional[str] = None, log=print) -> list:
-    """Train every (agent, seed); returns one `{"run", "ok", "summary" | "error"}` per job."""
+          ray_address: Optional[str] = None, log=print, seeds_together: int = 1) -> list:
+    """Train every (agent, seed); returns one `{"run", "ok", "summary" | "error"}` per run.
+    `seeds_together` > 1 (`--library jax` only): up to that many seeds of an agent per job."""
     if workers < 1:
         raise ExperimentError(f"workers must be at least 1, got {workers}")
-    jobs = sweep_jobs(base, agents, seeds, Path(out))
+    if seeds_together < 1:
+        raise ExperimentError(f"seeds together must be at least 1, got {seeds_together}")
+    if seeds_together > 1 and base.library != "jax":
+        raise ExperimentError("--seeds-together needs --library jax (one jitted loop for "
+                              f"several seeds), not {base.library}")
+    jobs = together(sweep_jobs(base, agents, seeds, Path(out)), seeds_together)
     Path(out).mkdir(parents=True, exist_ok=True)
-    log(f"sweep: {len(jobs)} runs ({', '.join(agents)} x seeds {', '.join(map(str, seeds))}) "
-        f"into {out}, backend {backend}")
+    log(f"sweep: {sum(map(len, jobs))} runs ({', '.join(agents)} x seeds "
+        f"{', '.join(map(str, seeds))}) into {out}, backend {backend}"
+        + (f", up to {seeds_together} seeds per process" if seeds_together > 1 else ""))
     if backend == "local":
         return _sweep_local(jobs, workers, log)
     if backend == "ray":
@@ -65,12 +88,12 @@ def _sweep_local(jobs: list, workers: int, log) -> list:
     results = []
     context = multiprocessing.get_context("spawn")  # no forked torch/numba state in workers
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-        futures = {pool.submit(run_job, config, run): run for config, run in jobs}
+        futures = {pool.submit(run_job, job): job for job in jobs}
         for future in as_completed(futures):
             try:
-                results.append(_finished(futures[future], future.result(), log))
-            except Exception as error:  # noqa: BLE001 - one failed run must not stop the sweep
-                results.append(_failed(futures[future], error, log))
+                results += _finished(futures[future], future.result(), log)
+            except Exception as error:  # noqa: BLE001 - one failed job must not stop the sweep
+                results += _failed(futures[future], error, log)
     return results
 
 
@@ -82,23 +105,28 @@ def _sweep_ray(jobs: list, ray_address: Optional[str], log) -> list:
                               "pip install 'dlreward[ray]' (or use --backend local)") from None
     ray.init(address=ray_address, ignore_reinit_error=True)
     remote_job = ray.remote(num_cpus=1)(run_job)
-    pending = {remote_job.remote(config, run): run for config, run in jobs}
+    pending = {remote_job.remote(job): job for job in jobs}
     results = []
     while pending:
         (reference,), _ = ray.wait(list(pending), num_returns=1)
-        run = pending.pop(reference)
+        job = pending.pop(reference)
         try:
-            results.append(_finished(run, ray.get(reference), log))
+            results += _finished(job, ray.get(reference), log)
         except Exception as error:  # noqa: BLE001 - Ray re-raises the job's exception
-            results.append(_failed(run, error, log))
+            results += _failed(job, error, log)
     return results
 
 
-def _finished(run: Path, summary: dict, log) -> dict:
-    log(f"{run}: {summary['steps']} steps, {summary['steps_per_second']} steps/s")
-    return {"run": str(run), "ok": True, "summary": summary}
+def _finished(job: list, summaries: list, log) -> list:
+    results = []
+    for (_, run), summary in zip(job, summaries):
+        log(f"{run}: {summary['steps']} steps, {summary['steps_per_second']} steps/s")
+        results.append({"run": str(run), "ok": True, "summary": summary})
+    return results
 
 
-def _failed(run: Path, error: Exception, log) -> dict:
-    log(f"{run}: FAILED: {type(error).__name__}: {error}")
-    return {"run": str(run), "ok": False, "error": f"{type(error).__name__}: {error}"}
+def _failed(job: list, error: Exception, log) -> list:
+    for _, run in job:
+        log(f"{run}: FAILED: {type(error).__name__}: {error}")
+    return [{"run": str(run), "ok": False, "error": f"{type(error).__name__}: {error}"}
+            for _, run in job]

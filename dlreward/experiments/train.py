@@ -306,14 +306,54 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
     With `resume`, an existing run continues from its last checkpoint (a folder without one
     starts from scratch); the configuration must match the saved one except `RUNTIME_FIELDS`.
     """
-    run = Path(out)
+    prepared = _prepare(config, Path(out), resume, log)
+    if isinstance(prepared, dict):
+        return prepared  # already trained
+    config, run, checkpoint, state, clock = prepared
+    with numerics(config.library):
+        model = _train_session(config, run, checkpoint, clock, log)
+    return _finish(config, run, state, clock, model, log)
+
+
+def train_together(configs: list, outs: list, resume: bool = False, log=print) -> list:
+    """`train` for runs that differ in their seed only, stepped together in one jitted loop
+    (`--library jax`, `jax_train.train_sessions`): one core trains several seeds at once.
+    Runs already trained are skipped; the others must be at the same step."""
+    from dlreward.experiments import jax_train
+
+    summaries, pending = {}, []
+    for index, (config, out) in enumerate(zip(configs, outs)):
+        if config.library != "jax":
+            raise ExperimentError("only --library jax trains several seeds together")
+        prepared = _prepare(config, Path(out), resume, log)
+        if isinstance(prepared, dict):
+            summaries[index] = prepared
+        else:
+            pending.append((index, prepared))
+    if pending:
+        sessions = [jax_train.Session(
+            config, run, checkpoint, clock,
+            append_row=lambda row, run=run: append_metrics_row(run / "metrics.csv", row),
+            write_checkpoint=lambda write, step, run=run, clock=clock: write_checkpoint(
+                run, write, step, clock))
+            for _, (config, run, checkpoint, _state, clock) in pending]
+        with numerics("jax"):
+            models = jax_train.train_sessions(sessions, log)
+        for (index, (config, run, _, state, clock)), model in zip(pending, models):
+            summaries[index] = _finish(config, run, state, clock, model, log)
+    return [summaries[index] for index in range(len(configs))]
+
+
+def _prepare(config: TrainConfig, run: Path, resume: bool, log):
+    """The run folder made ready: (config, run, checkpoint, state, clock), or the run's
+    `training.json` contents if it is already trained."""
     run.mkdir(parents=True, exist_ok=True)
     config = _run_config(config, run, resume)
     limit_threads(config.library, config.torch_threads)
 
     checkpoint = checkpoint_folder(run) if resume else None
     state = json.loads((checkpoint / "state.json").read_text()) if checkpoint else {"step": 0}
-    if state["step"] >= config.steps and (run / "model.zip").is_file():
+    if state["step"] >= config.steps and _has_final_model(run, config):
         log(f"{run}: already trained for {state['step']} steps")
         return json.loads((run / "training.json").read_text())
 
@@ -321,11 +361,16 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
         log(f"{run}: warning: {warning}")
     save_config(config, run / "config.json")
     drop_metrics_after(run / "metrics.csv", state["step"])
-    clock = RunClock(state.get("wall_seconds", 0.0))
+    return config, run, checkpoint, state, RunClock(state.get("wall_seconds", 0.0))
 
-    with numerics(config.library):
-        model = _train_session(config, run, checkpoint, clock, log)
 
+def _has_final_model(run: Path, config: TrainConfig) -> bool:
+    return (run / ("model.npz" if config.library == "jax" else "model.zip")).is_file() and \
+        (run / "training.json").is_file()
+
+
+def _finish(config: TrainConfig, run: Path, state: dict, clock: RunClock, model, log) -> dict:
+    """Write and return the run's `training.json`."""
     session_steps = config.steps - state["step"]
     summary = {
         "agent": config.agent,
@@ -342,4 +387,3 @@ def train(config: TrainConfig, out, resume: bool = False, log=print) -> dict:
     (run / "training.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     log(f"{run}: done, {summary['steps']} steps, {summary['steps_per_second']} steps/s")
     return summary
-
