@@ -104,6 +104,17 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
                                        HealthCheck.filter_too_much], database=None)
 
 
+# An input the long fuzz found (min/max ordered a sympy power beyond 1e308 by its float).
+FOUND_11411 = ('param A = 5e-324;\x0cparam e1 = 2.5e2;\x0cparam nan = A;\x0cstate def;\x0ctoleranc'
+               'e 0.5;\x0cdef S = abs(abs(defpost_0));\x0cmonitor slc = ((((def)) ≠ (-nan)) → (tru'
+               'e)) -> (min(A ^ def, max(zz(), A, 1e308, defpost()), (def), defpost_0) <= ((def)) '
+               '| max((3), (def), (defpost)^(1/3)) != (zz()) | ((defpost)^1e20) = ((def)) | -def ≤'
+               ' (max(zz(), A, 1e308, defpost())) | true | -def ≤ (max(zz(), A, 1e308, defpost()))'
+               ') | false;\x0cmonitor lambda = !(!((((((((((((((((((((((((((((((((((((((true))))))'
+               ')))))))))))))))))))))))))))))))));\n')
+EVIL_NAME = 'evil\nopen("PWNED", "w")\n#.mx'
+
+
 @FUZZ
 @given(text=st.one_of(sources(), mutated()), filename=FILE_NAMES,
        seed=st.integers(0, 2**31 - 1))
@@ -112,6 +123,7 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
          filename="fuzz.mx", seed=5)  # the exact bound of exp overflowed (math.expm1)
 @example(text="param A = 5e-324;\nstate def;\nmonitor m = !(!(-(defpost_0) < (A) / -def));\n",
          filename="fuzz.mx", seed=965)  # 5e-324 / 2.56 underflows to 0: the bound had no TINY
+@example(text=FOUND_11411, filename=EVIL_NAME, seed=11411)
 def test_every_input_compiles_or_is_a_user_error(text, filename, seed):
     check_one(text, filename, seed)
 

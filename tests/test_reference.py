@@ -10,6 +10,7 @@ caught.
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 from pathlib import Path
 
@@ -46,6 +47,17 @@ def test_literals_are_exact_rationals_and_states_are_doubles():
     assert abs(Fraction((0.1 + 0.2) - 0.3) - value.exact) <= Fraction(value.bound)
     # so the equality may go either way in floats: undecided
     assert exact.verdict(cm.normal, {"x": 0.1}) is None
+
+
+def test_min_and_max_order_powers_beyond_the_float_range():
+    """(5e-324)^(-300.5) is about 10^97000, an exact sympy power whose float is inf: min must
+    still order it exactly against 1 (found by the fuzz)."""
+    compiled = compile_text("param A = 5e-324;\nstate x;\nmonitor m = min(A ^ x, 1) <= 2;\n")
+    theta = compiled.monitors["m"].normal.theta  # 2 - min(A^x, 1)
+    value = exact.evaluate(theta, {"x": -300.5}, compiled.model.parameters)
+    assert value.exact == 1
+    # the float power overflows, so its bound (and min's) is infinite: honestly undecided
+    assert value.bound == math.inf
 
 
 def test_exactly_representable_results_have_no_error():

@@ -340,7 +340,11 @@ def _sympy_abs(value):
 
 
 def _order_key(value):
-    return value if isinstance(value, Fraction) else Fraction(to_float(value))
+    """A Fraction that orders as `value` does: itself, or a 60-digit approximation of a sympy
+    number (a float would be ±inf beyond 1.8e308, where exact powers easily go)."""
+    if isinstance(value, Fraction):
+        return value
+    return Fraction(str(value.evalf(60)))
 
 
 # ------------------------------------------------------------------- formulas
