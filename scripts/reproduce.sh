@@ -6,6 +6,9 @@
 # a time. Then evaluates each final policy (5 episodes, as Fig. 5), draws the figures and the
 # table, and copies what is small enough to commit (per-epoch metrics, configs, evaluations,
 # the final policies; not the checkpoints) to docs/results/. Resumes unfinished runs.
+# SEEDS_TOGETHER=K in the environment trains K seeds of an agent per process (jax.vmap; about
+# 1.7x the throughput at K = 2; equal to training alone up to float32 rounding). The results in
+# docs/results were trained with K = 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-300000}
@@ -17,7 +20,7 @@ results=docs/results
 started=$(date +%s)
 # shellcheck disable=SC2068
 .venv/bin/dlreward sweep --library jax --steps "$steps" --seeds ${seeds[@]} --out "$runs" \
-    --workers 2
+    --workers 2 --seeds-together "${SEEDS_TOGETHER:-1}"
 echo "training: $(( $(date +%s) - started )) s"
 .venv/bin/dlreward evaluate "$runs" --episodes 5
 mkdir -p "$results/runs"

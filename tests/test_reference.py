@@ -60,6 +60,22 @@ def test_min_and_max_order_powers_beyond_the_float_range():
     assert value.bound == math.inf
 
 
+def test_a_power_with_a_computed_exponent_is_evaluated_numerically_and_exactly_enough():
+    """x^y at x = y = 0.6226566278042798 (found by the fuzz): sympy's exact power of two
+    53-bit fractions ran for minutes. The reference's 320-bit value against decimal's own
+    60-digit power, an independent implementation."""
+    import decimal
+
+    x = 0.6226566278042798
+    compiled = compile_text("state x, y;\nmonitor m = x ^ y > 1;\n")
+    value = exact.evaluate(compiled.monitors["m"].normal.theta, {"x": x, "y": x})
+    with decimal.localcontext() as context:
+        context.prec = 60
+        expected = decimal.Decimal(x) ** decimal.Decimal(x) - 1
+    assert abs(value.exact - Fraction(expected)) < Fraction(1, 10**55)
+    assert abs(Fraction(x ** x - 1) - value.exact) <= Fraction(value.bound)
+
+
 def test_exactly_representable_results_have_no_error():
     cm = atom_of("x * x - y = 0")
     value = exact.evaluate(cm.normal.theta, {"x": 3.0, "y": 9.0})

@@ -270,8 +270,15 @@ def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) ->
     e = to_float(exponent)
     if magnitude(a.exact) > 1e300 or abs(e) > 1e6:
         return Value(_approximate_power(a.exact, exponent), math.inf, True)
+    numeric = not integral and isinstance(exponent, Fraction) and base_sign != 0 and max(
+        exponent.numerator.bit_length(), exponent.denominator.bit_length()) > 32
     if integral and _small_power(a.exact, abs(int(exponent))):
         exact = a.exact ** int(exponent) if base_sign != 0 or exponent > 0 else Fraction(1)
+    elif numeric:
+        # a computed exponent (a double, p / 2^k with p ~ 2^52): sympy would try to simplify
+        # the exact power for minutes; 320 bits of it are exact enough, and their error is added
+        exact = _numeric_power(a.exact, exponent)
+        exact = -exact if (base_sign < 0 and exponent.numerator % 2 == 1) else exact
     else:
         base = sympy.Rational(a.exact.numerator, a.exact.denominator) if isinstance(
             a.exact, Fraction) else a.exact
@@ -293,9 +300,28 @@ def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) ->
         if size_a > 0:
             bound += value * abs(math.log(size_a)) * float(exponent_error) * 2
         bound += LIBRARY * value * 2
+        if numeric:
+            bound += value * NUMERIC_POWER_ERROR
     except (OverflowError, ZeroDivisionError):
         bound = math.inf
     return _checked(exact, bound, fail)
+
+
+NUMERIC_POWER_ERROR = 2.0 ** -300  # relative error of `_numeric_power` (320 working bits)
+
+
+def _numeric_power(base, exponent: Fraction) -> Fraction:
+    """|base|^exponent to 320 bits, as a Fraction."""
+    import mpmath
+
+    with mpmath.workprec(320):
+        if isinstance(base, Fraction):
+            magnitude_ = mpmath.mpf(abs(base.numerator)) / base.denominator
+        else:
+            magnitude_ = abs(mpmath.mpf(str(base.evalf(110))))
+        result = mpmath.power(magnitude_, mpmath.mpf(exponent.numerator) / exponent.denominator)
+        mantissa, exponent2 = result.man_exp
+    return Fraction(int(mantissa)) * Fraction(2) ** int(exponent2)
 
 
 def _approximate_power(value, exponent):
