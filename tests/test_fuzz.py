@@ -124,6 +124,8 @@ EVIL_NAME = 'evil\nopen("PWNED", "w")\n#.mx'
 @example(text="param A = 5e-324;\nstate def;\nmonitor m = !(!(-(defpost_0) < (A) / -def));\n",
          filename="fuzz.mx", seed=965)  # 5e-324 / 2.56 underflows to 0: the bound had no TINY
 @example(text=FOUND_11411, filename=EVIL_NAME, seed=11411)
+@example(text="param class = 1e308;\nstate a;\nmonitor m = !(!(5e-324 < -5e-324 * class()));\n",
+         filename="fuzz.mx", seed=0)  # the literal 5e-324 is 4.94e-324: its bound underflowed
 def test_every_input_compiles_or_is_a_user_error(text, filename, seed):
     check_one(text, filename, seed)
 

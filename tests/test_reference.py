@@ -76,6 +76,18 @@ def test_a_power_with_a_computed_exponent_is_evaluated_numerically_and_exactly_e
     assert abs(Fraction(x ** x - 1) - value.exact) <= Fraction(value.bound)
 
 
+def test_the_rounding_of_a_subnormal_literal_is_in_the_bound():
+    """5e-324 is the double 4.94e-324, 1.2% off: scaled by 1e308 the difference (6e-17) must
+    lie within the bound, although as a float it underflows to 0 (found by the fuzz)."""
+    compiled = compile_text("param c = 1e308;\nstate x;\nmonitor m = x - 5e-324 * c >= 0;\n")
+    theta = compiled.monitors["m"].normal.theta
+    value = exact.evaluate(theta, {"x": 0.0}, compiled.model.parameters)
+    assert value.exact == -Fraction(5, 10**324) * Fraction(1e308)
+    computed = 0.0 - 5e-324 * 1e308
+    assert Fraction(computed) != value.exact
+    assert abs(Fraction(computed) - value.exact) <= Fraction(value.bound)
+
+
 def test_exactly_representable_results_have_no_error():
     cm = atom_of("x * x - y = 0")
     value = exact.evaluate(cm.normal.theta, {"x": 3.0, "y": 9.0})

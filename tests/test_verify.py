@@ -29,7 +29,7 @@ def _first_function_body(source: str) -> int:
 
 
 @pytest.mark.parametrize("payload, where", [
-    ("    open('PWNED', 'w')\n", "body"),                 # a call of a builtin not allocated
+    ("    print('smuggled')\n", "body"),  # a builtin not allocated (harmless if it ran)
     ("    import os\n", "body"),                          # an import in a function
     ("    _math.__class__\n", "body"),                    # an attribute outside the vocabulary
     ("    (lambda: 0)()\n", "body"),                      # a lambda

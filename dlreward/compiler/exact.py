@@ -82,12 +82,13 @@ def sign(value) -> Optional[int]:
 
 
 def magnitude(value) -> float:
-    """|value| rounded up to a float (inf beyond float range)."""
+    """|value| rounded up to a float (inf beyond float range; at least one subnormal spacing
+    for a nonzero value: float() of 6e-326 is 0, and of a subnormal off by up to half a TINY)."""
     if isinstance(value, Fraction):
         if value.numerator.bit_length() - value.denominator.bit_length() > 1030:
             return math.inf
         try:
-            return abs(float(value)) * _SLACK
+            return abs(float(value)) * _SLACK + (TINY if value else 0.0)
         except OverflowError:
             return math.inf
     if isinstance(value, float):
