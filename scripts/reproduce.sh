@@ -7,7 +7,7 @@
 # table, and copies what is small enough to commit (per-epoch metrics, configs, evaluations,
 # the final policies; not the checkpoints) to docs/results/. Resumes unfinished runs.
 # SEEDS_TOGETHER=K in the environment trains K seeds of an agent per process (jax.vmap; about
-# 1.7x the throughput at K = 2; equal to training alone up to float32 rounding). The results in
+# 1.1x the throughput at K = 2, 1.4x at 4; equal to training alone up to float32 rounding). The results in
 # docs/results were trained with K = 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
