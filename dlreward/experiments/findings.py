@@ -34,35 +34,30 @@ from dlreward.experiments.groups import group_runs
 REACHED = 0.95  # "reaches the limit": drives at least this fraction of it
 
 
-def zone(limit_kmh: float) -> tuple:
-    """(start, end) in metres of the deterministic track's first zone with this limit."""
+def in_zone(trajectory: dict, limit_kmh: float) -> np.ndarray:
+    """The steps of `trajectory` inside the deterministic track's first zone with this limit."""
     k = DETERMINISTIC_LIMITS_KMH.index(limit_kmh)
     end = (DETERMINISTIC_SIGN_POSITIONS_M[k + 1] if k + 1 < len(DETERMINISTIC_SIGN_POSITIONS_M)
            else math.inf)
-    return DETERMINISTIC_SIGN_POSITIONS_M[k], end
+    position = trajectory["position"]
+    return (position >= DETERMINISTIC_SIGN_POSITIONS_M[k]) & (position < end)
 
 
 def first_position_reaching(trajectory: dict, limit_kmh: float) -> float:
     """Where in the zone of `limit_kmh` the car first drives >= REACHED of it (nan: never)."""
-    start, end = zone(limit_kmh)
-    position, speed = trajectory["position"], trajectory["speed_kmh"]
-    inside = (position >= start) & (position < end) & (speed >= REACHED * limit_kmh)
-    return float(position[inside][0]) if inside.any() else math.nan
+    reached = in_zone(trajectory, limit_kmh) & (trajectory["speed_kmh"] >= REACHED * limit_kmh)
+    return float(trajectory["position"][reached][0]) if reached.any() else math.nan
 
 
 def top_speed_in(trajectory: dict, limit_kmh: float) -> float:
     """The highest speed in km/h inside the zone of `limit_kmh` (nan: never there)."""
-    start, end = zone(limit_kmh)
-    position = trajectory["position"]
-    inside = (position >= start) & (position < end)
+    inside = in_zone(trajectory, limit_kmh)
     return float(trajectory["speed_kmh"][inside].max()) if inside.any() else math.nan
 
 
 def most_over_in(trajectory: dict, limit_kmh: float) -> float:
     """The most km/h over the limit inside the zone of `limit_kmh` (0 if never over)."""
-    start, end = zone(limit_kmh)
-    position = trajectory["position"]
-    inside = (position >= start) & (position < end)
+    inside = in_zone(trajectory, limit_kmh)
     over = trajectory["speed_kmh"][inside] - trajectory["speed_limit_kmh"][inside]
     return float(max(0.0, over.max())) if over.size else math.nan
 

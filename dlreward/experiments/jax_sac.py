@@ -382,8 +382,8 @@ def stack_carries(carries: list) -> Carry:
     return jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *carries)
 
 
-def carry_of(stacked: Carry, index: int) -> Carry:
-    """Run `index`'s carry out of stacked ones."""
+def carry_of(stacked, index: int):
+    """Run `index`'s part of stacked pytrees: its carry, or its evaluation's metrics."""
     return jax.tree_util.tree_map(lambda leaf: leaf[index], stacked)
 
 

@@ -145,6 +145,11 @@ def train_sessions(sessions: list, log) -> list:
                               + ", ".join(f"{s.run} at {int(c.stored)}"
                                           for s, c in zip(sessions, carries)))
     carry = stack_carries(carries) if together else carries[0]
+
+    def own(stacked, index: int):
+        """Run `index`'s part of a result (carry, evaluation) of the possibly stacked loop."""
+        return carry_of(stacked, index) if together else stacked
+
     step = int(carries[0].stored)
     del carries  # the stacked copy is the one trained
     while step < config.steps:
@@ -167,18 +172,17 @@ def train_sessions(sessions: list, log) -> list:
         if step % config.eval_every_steps == 0:
             per_episode = loop.evaluate(carry.learner.networks.actor)
             for i, session in enumerate(sessions):
-                mine = jax.tree_util.tree_map(lambda a: a[i], per_episode) if together \
-                    else per_episode
+                mine = own(per_episode, i)
                 session.append_row({"epoch": step // config.epoch_steps, "step": step,
                                     **metrics_of(mine),
                                     "wall_seconds": round(session.clock.elapsed(), 3)})
         if step % config.checkpoint_every_steps == 0 or step == config.steps:
             for i, session in enumerate(sessions):
-                mine = carry_of(carry, i) if together else carry
+                mine = own(carry, i)
                 session.write_checkpoint(
                     lambda folder, mine=mine: np.savez(folder / STATE_FILE, **_flat(mine)), step)
     for i, session in enumerate(sessions):
-        save_policy(carry_of(carry, i) if together else carry, session.run / MODEL_FILE, config)
+        save_policy(own(carry, i), session.run / MODEL_FILE, config)
     return [JaxRun(step) for _ in sessions]
 
 
