@@ -44,3 +44,21 @@ def test_a_mutated_module_fails_its_sign_test(tmp_path):
         assert any("test_lemma1" in line for line in caught), (name, failed)
         assert any("test_solver_states_match_the_exact_reference" in line for line in caught), (
             name, failed)
+
+
+def test_solver_states_do_not_depend_on_what_the_process_solved_before():
+    # The committed sign tests are compared byte for byte with what `dlreward check` writes,
+    # which compiles every model in one process, and a user compiles one model alone. Before
+    # each query got its own z3 context, z3's global context carried the terms of earlier
+    # queries and water_tank's states changed once etcs_rbc had been solved first.
+    from dlreward.compiler.solver import solver_states
+
+    def states(name):
+        compiled = compile_file(ROOT / "models" / f"{name}.mx")
+        cm = next(iter(compiled.monitors.values()))
+        report = solver_states(cm, compiled.model.parameters, compiled.model.tolerance)
+        return [(s.values, s.claim, s.purpose) for s in report.states]
+
+    first = states("water_tank")
+    states("etcs_rbc")
+    assert states("water_tank") == first

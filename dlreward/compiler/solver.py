@@ -29,9 +29,9 @@ from fractions import Fraction
 from typing import Optional
 
 from . import ast
-from .parse import literal_fraction
 from .terms import rational_exponent
-from .traversal import children, fold, walk
+from .traversal import walk
+from .z3_printer import Z3Printer
 
 RLIMIT = 4_000_000  # z3 resource units per query (deterministic, about 0.1-1 s of work)
 MAX_QUERIES = 160  # per monitor, so that compile time stays bounded on wide monitors
@@ -61,69 +61,39 @@ class SolverReport:
     valid: Optional[bool] = None  # whether it always holds (within the domain)
 
 
-class _Encoder:
-    """Terms and normalised formulas as z3 expressions (one fold per tree)."""
+class _Encoder(Z3Printer):
+    """A normalised monitor's terms and atoms as z3 expressions, with the conditions under
+    which every term has a value (`domain`)."""
 
-    def __init__(self, z3, parameters: dict, tolerance: Optional[float]):
-        self.z3 = z3
+    def __init__(self, parameters: dict, tolerance: Optional[float]):
+        super().__init__()
         self.parameters = parameters
         self.tolerance = tolerance
         self.variables: dict = {}  # argument -> z3 Real
         self.domain: list = []  # z3 conditions under which every term has a value
         self.denominators: list = []  # (z3 expression, shown) of every denominator
         self.auxiliary = 0
-        self.memo: dict = {}
+
+    def unsupported(self, what: str, node) -> Exception:
+        return Unsupported(what)
 
     def variable(self, name: str):
         if name not in self.variables:
-            self.variables[name] = self.z3.Real(name)
+            self.variables[name] = self.real_variable(name)
         return self.variables[name]
 
-    def term(self, node):
-        return fold(node, self._visit, memo=self.memo)
+    def _print_Var(self, node, values):
+        return self.variable(node.argument)
 
-    def _visit(self, node, values):
-        z3 = self.z3
-        kind = type(node)
-        if kind is ast.Num:
-            exact = literal_fraction(node.text) if node.text else Fraction(node.value)
-            return _real(z3, exact if exact is not None else Fraction(node.value))
-        if kind is ast.Var:
-            return self.variable(node.argument)
-        if kind is ast.Param:
-            if node.free:
-                return self.variable(node.name)
-            return _real(z3, Fraction(self.parameters[node.name]))
-        if kind is ast.Neg:
-            return -values[0]
-        if kind is ast.BinOp:
-            return self._binary(node, *values)
-        if kind is ast.Call:
-            return self._call(node.function, values)
-        if kind is ast.Atom:
-            return self._atom(node, values[0])
-        if kind is ast.Truth:
-            return z3.BoolVal(node.value)
-        if kind is ast.Not:
-            return z3.Not(values[0])
-        if kind is ast.And:
-            return z3.And(*values)
-        if kind is ast.Or:
-            return z3.Or(*values)
-        raise Unsupported(kind.__name__)
+    def _print_Param(self, node, values):
+        if node.free:
+            return self.variable(node.name)
+        return self.real(Fraction(self.parameters[node.name]))
 
-    def _binary(self, node, left, right):
-        if node.op == "+":
-            return left + right
-        if node.op == "-":
-            return left - right
-        if node.op == "*":
-            return left * right
-        if node.op == "/":
-            self.domain.append(right != 0)
-            self.denominators.append((right, node.right))
-            return left / right
-        return self._power(node, left)
+    def _divide(self, node, left, right):
+        self.domain.append(right != 0)
+        self.denominators.append((right, node.right))
+        return left / right
 
     def _power(self, node, base):
         z3 = self.z3
@@ -135,13 +105,13 @@ class _Encoder:
             raise Unsupported(f"the power ^{rational} (degree above {MAX_DEGREE})")
         if q == 1:
             if p >= 0:
-                return base ** p if p > 1 else (base if p == 1 else _real(z3, Fraction(1)))
+                return base ** p if p > 1 else (base if p == 1 else self.real(Fraction(1)))
             self.domain.append(base != 0)
             self.denominators.append((base, node.left))
             return 1 / base ** (-p) if p < -1 else 1 / base
         # y = x^(p/q): the real root, y^q = x^p (odd q), or y >= 0, x >= 0 (even q)
         self.auxiliary += 1
-        root = z3.Real(f"_root{self.auxiliary}")
+        root = self.real_variable(f"_root{self.auxiliary}")
         powered = base ** abs(p) if abs(p) > 1 else base
         if q % 2 == 0:
             self.domain += [base >= 0, root >= 0]
@@ -151,30 +121,14 @@ class _Encoder:
             self.domain += [base != 0, root ** q * powered == 1]
         return root
 
-    def _call(self, function, values):
-        z3 = self.z3
-        if function == "abs":
-            (x,) = values
-            return z3.If(x >= 0, x, -x)
-        if function in ("min", "max"):
-            result = values[0]
-            for value in values[1:]:
-                better = value < result if function == "min" else value > result
-                result = z3.If(better, value, result)
-            return result
-        raise Unsupported(f"{function} (transcendental)")
-
-    def _atom(self, atom, theta):
+    def _print_Atom(self, atom, values):
+        (theta,) = values
         z3 = self.z3
         if atom.op in ("=", "!=") and self.tolerance:
-            tau = _real(z3, Fraction(self.tolerance))
+            tau = self.real(Fraction(self.tolerance))
             holds = z3.And(theta <= tau, -theta <= tau)
-            return holds if atom.op == "=" else z3.Not(holds)
+            return holds if atom.op == "=" else z3.Not(holds, self.ctx)
         return {">=": theta >= 0, ">": theta > 0, "=": theta == 0, "!=": theta != 0}[atom.op]
-
-
-def _real(z3, value: Fraction):
-    return z3.RealVal(f"{value.numerator}/{value.denominator}")
 
 
 def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> SolverReport:
@@ -182,26 +136,27 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
     import z3
 
     report = SolverReport()
-    encoder = _Encoder(z3, parameters, tolerance)
+    encoder = _Encoder(parameters, tolerance)
     arguments = cm.monitor.arguments
     try:
-        formula = encoder.term(cm.normal)
+        formula = encoder.print(cm.normal)
         for argument in arguments:
             encoder.variable(argument)
         queries = _queries(cm.normal, encoder, z3)
     except Unsupported as reason:
         report.unsupported = str(reason)
         return report
-    domain = z3.And(*encoder.domain) if encoder.domain else z3.BoolVal(True)
-    box = z3.And(*[z3.And(v >= -BOUND, v <= BOUND) for v in encoder.variables.values()])
+    ctx = encoder.ctx
+    domain = z3.And(*encoder.domain, ctx)
+    box = z3.And(*[z3.And(v >= -BOUND, v <= BOUND) for v in encoder.variables.values()], ctx)
     budget = MAX_QUERIES
     for purpose, condition in [("the monitor holds", formula),
-                               ("the monitor does not hold", z3.Not(formula))] + queries:
+                               ("the monitor does not hold", z3.Not(formula, ctx))] + queries:
         if budget == 0:
             report.unknown.append(f"{purpose} (query budget of {MAX_QUERIES} spent)")
             continue
         budget -= 1
-        outcome, model = _solve(z3, [condition, domain, box])
+        outcome, model = _solve(z3, ctx, [condition, domain, box])
         if purpose == "the monitor holds":
             report.satisfiable = {"sat": True, "unsat": False}.get(outcome)
         if purpose == "the monitor does not hold":
@@ -218,7 +173,7 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
             break
         budget -= 1
         others = [d for d in encoder.domain if not d.eq(expression != 0)]
-        outcome, model = _solve(z3, [expression == 0, box] + others)
+        outcome, model = _solve(z3, ctx, [expression == 0, box] + others)
         if model is not None:
             report.outside.append((_values(z3, model, encoder, arguments),
                                    f"the denominator {_show(shown)} is 0"))
@@ -230,15 +185,15 @@ def _queries(normal, encoder: _Encoder, z3) -> list:
     queries = []
     if isinstance(normal, ast.Or):
         for index, part in enumerate(normal.parts):
-            queries.append((f"disjunct {index} holds", encoder.term(part)))
+            queries.append((f"disjunct {index} holds", encoder.print(part)))
     seen = set()
     for atom, siblings in _atoms_in_context(normal):
         if atom.theta in seen:
             continue
         seen.add(atom.theta)
-        theta = encoder.term(atom.theta)
-        rest = [encoder.term(s) for s in siblings]
-        near = _real(z3, NEAR)
+        theta = encoder.print(atom.theta)
+        rest = [encoder.print(s) for s in siblings]
+        near = encoder.real(NEAR)
         if atom.op in ("=", "!="):
             violated = z3.And(theta != 0, theta < near, theta > -near)
         else:
@@ -264,8 +219,8 @@ def _atoms_in_context(formula) -> list:
     return sorted(found, key=lambda pair: pair[0].atom_id)
 
 
-def _solve(z3, conditions: list):
-    solver = z3.Solver()
+def _solve(z3, ctx, conditions: list):
+    solver = z3.Solver(ctx=ctx)
     solver.set("rlimit", RLIMIT)
     solver.add(*conditions)
     outcome = solver.check()
@@ -346,4 +301,4 @@ def _certainly_undefined(cm, values: dict, parameters: dict) -> bool:
     return False
 
 
-__all__ = ["solver_states", "classify", "SolverReport", "SolverState", "children"]
+__all__ = ["solver_states", "classify", "SolverReport", "SolverState"]

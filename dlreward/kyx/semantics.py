@@ -145,14 +145,15 @@ def _run_symbolic(path: list, pre: dict, post: dict, bound: tuple,
 
     from .z3_terms import to_z3
 
-    state = {name: z3.RealVal(_text(Fraction(value))) for name, value in pre.items()}
+    ctx = z3.Context()
+    state = {name: z3.RealVal(_text(Fraction(value)), ctx) for name, value in pre.items()}
     constraints = []
     unknowns = 0
 
     def encode(term):
         names: dict = {}
-        expression = to_z3(term, parameters, names)
-        substitutions = [(z3.Real(key), state[node.name]) for key, node in names.items()
+        expression = to_z3(term, parameters, names, ctx=ctx)
+        substitutions = [(z3.Real(key, ctx), state[node.name]) for key, node in names.items()
                          if isinstance(node, ast.Var) and not node.post and node.name in state]
         return z3.substitute(expression, *substitutions) if substitutions else expression
 
@@ -160,7 +161,7 @@ def _run_symbolic(path: list, pre: dict, post: dict, bound: tuple,
         for statement in path:
             if isinstance(statement, dl.AssignAny):
                 unknowns += 1
-                state[statement.variable] = z3.Real(f"_choice{unknowns}")
+                state[statement.variable] = z3.Real(f"_choice{unknowns}", ctx)
             elif isinstance(statement, dl.Assign):
                 state[statement.variable] = encode(statement.value)
             else:
@@ -170,8 +171,8 @@ def _run_symbolic(path: list, pre: dict, post: dict, bound: tuple,
     for variable in bound:
         if variable not in post or variable not in state:
             return None
-        constraints.append(state[variable] == z3.RealVal(_text(Fraction(post[variable]))))
-    solver = z3.Solver()
+        constraints.append(state[variable] == z3.RealVal(_text(Fraction(post[variable])), ctx))
+    solver = z3.Solver(ctx=ctx)
     solver.set("rlimit", 2_000_000)
     solver.add(*constraints)
     outcome = solver.check()

@@ -324,10 +324,11 @@ def _qe(quantified, resolved: Resolved, error):
     from .z3_terms import from_z3, to_z3
 
     names: dict = {}
-    goal = z3.Goal()
-    goal.add(to_z3(quantified, resolved.parameters, names, error))
-    result = z3.Then(z3.Tactic("qe"), z3.Tactic("simplify"), z3.Tactic("propagate-values"))(
-        goal)
+    ctx = z3.Context()  # its own, so that the result does not depend on earlier queries
+    goal = z3.Goal(ctx=ctx)
+    goal.add(to_z3(quantified, resolved.parameters, names, error, ctx))
+    result = z3.Then(*(z3.Tactic(name, ctx) for name in ("qe", "simplify", "propagate-values")),
+                     ctx=ctx)(goal)
     disjuncts = []
     for subgoal in result:
         conjuncts = list(subgoal)

@@ -12,87 +12,66 @@ from __future__ import annotations
 from fractions import Fraction
 
 from ..compiler import ast
-from ..compiler.parse import literal_fraction
 from ..compiler.terms import rational_exponent
-from ..compiler.traversal import fold
-from . import dl
+from ..compiler.z3_printer import Z3Printer
 
 
-def _real(z3, value: Fraction):
-    return z3.RealVal(f"{value.numerator}/{value.denominator}")
+class _DLPrinter(Z3Printer):
+    """A dL formula (comparisons, connectives, quantifiers) over pre- and post-state
+    variables as a z3 formula; `names` collects z3 name -> AST node for `from_z3`."""
+
+    def __init__(self, parameters: dict, names: dict, error=None, ctx=None):
+        super().__init__(ctx)
+        self.parameters = parameters
+        self.names = names
+        self.error = error
+
+    def unsupported(self, what: str, node) -> Exception:
+        message = f"z3 cannot take {what} here"
+        if self.error is not None:
+            return self.error(message, getattr(node, "span", None))
+        return ValueError(message)
+
+    def variable(self, key: str, node):
+        self.names.setdefault(key, node)
+        return self.real_variable(key)
+
+    def _print_Var(self, node, values):
+        return self.variable(node.name + ("+" if node.post else ""),
+                             ast.Var(node.name, node.post))
+
+    def _print_Param(self, node, values):
+        if node.free or node.name not in self.parameters:
+            return self.variable(node.name + "()", ast.Param(node.name, True))
+        return self.real(Fraction(self.parameters[node.name]))
+
+    def _power(self, node, base):
+        rational = rational_exponent(node.right)
+        if rational is None or rational.denominator != 1 or rational < 0:
+            raise self.unsupported("a power that is not a natural number", node)
+        return base ** int(rational) if int(rational) != 1 else base
+
+    def _print_Compare(self, node, values):
+        left, right = values
+        return {"=": left == right, "!=": left != right, "<": left < right,
+                "<=": left <= right, ">": left > right, ">=": left >= right}[node.op]
+
+    def _print_Implies(self, node, values):
+        return self.z3.Implies(*values, self.ctx)
+
+    def _print_Iff(self, node, values):
+        return values[0] == values[1]
+
+    def _print_Quantifier(self, node, values):
+        bound = self.real_variable(node.variable)
+        make = self.z3.Exists if node.kind == "exists" else self.z3.ForAll
+        return make([bound], values[0])
 
 
-def to_z3(formula, parameters: dict, names: dict, error=None):
-    import z3
-
-    def variable(key: str, node):
-        names.setdefault(key, node)
-        return z3.Real(key)
-
-    def visit(node, values):
-        kind = type(node)
-        if kind is ast.Num:
-            value = literal_fraction(node.text) if node.text else Fraction(node.value)
-            return _real(z3, value)
-        if kind is ast.Var:
-            key = node.name + ("+" if node.post else "")
-            return variable(key, ast.Var(node.name, node.post))
-        if kind is ast.Param:
-            if node.free or node.name not in parameters:
-                return variable(node.name + "()", ast.Param(node.name, True))
-            return _real(z3, Fraction(parameters[node.name]))
-        if kind is ast.Neg:
-            return -values[0]
-        if kind is ast.BinOp:
-            left, right = values
-            if node.op == "^":
-                rational = rational_exponent(node.right)
-                if rational is None or rational.denominator != 1 or rational < 0:
-                    raise _unsupported(error, "a power that is not a natural number", node)
-                return left ** int(rational) if int(rational) != 1 else left
-            return {"+": left + right, "-": left - right, "*": left * right,
-                    "/": left / right}[node.op]
-        if kind is ast.Call:
-            if node.function == "abs":
-                return z3.If(values[0] >= 0, values[0], -values[0])
-            if node.function in ("min", "max"):
-                result = values[0]
-                for value in values[1:]:
-                    better = value < result if node.function == "min" else value > result
-                    result = z3.If(better, value, result)
-                return result
-            raise _unsupported(error, "exp", node)
-        if kind is ast.Compare:
-            left, right = values
-            return {"=": left == right, "!=": left != right, "<": left < right,
-                    "<=": left <= right, ">": left > right, ">=": left >= right}[node.op]
-        if kind is ast.Truth:
-            return z3.BoolVal(node.value)
-        if kind is ast.Not:
-            return z3.Not(values[0])
-        if kind is ast.And:
-            return z3.And(*values)
-        if kind is ast.Or:
-            return z3.Or(*values)
-        if kind is ast.Implies:
-            return z3.Implies(*values)
-        if kind is ast.Iff:
-            return values[0] == values[1]
-        if kind is dl.Quantifier:
-            bound = z3.Real(node.variable)
-            body = values[0]
-            return z3.Exists([bound], body) if node.kind == "exists" else z3.ForAll([bound],
-                                                                                  body)
-        raise _unsupported(error, kind.__name__, node)
-
-    return fold(formula, visit)
-
-
-def _unsupported(error, what: str, node):
-    message = f"z3 cannot take {what} here"
-    if error is not None:
-        return error(message, getattr(node, "span", None))
-    return ValueError(message)
+def to_z3(formula, parameters: dict, names: dict, error=None, ctx=None):
+    """`formula` as z3, in the z3 context `ctx` (a fresh one if None: see `z3_printer`);
+    `error(message, span)` makes the exception for what z3 cannot take."""
+    return _DLPrinter(parameters, names, error, ctx).print(formula)
 
 
 def from_z3(expression, names: dict):
@@ -171,8 +150,10 @@ def equivalent(first, second, parameters: dict, rlimit: int = 20_000_000):
     import z3
 
     names: dict = {}
-    solver = z3.Solver()
+    ctx = z3.Context()
+    solver = z3.Solver(ctx=ctx)
     solver.set("rlimit", rlimit)
-    solver.add(z3.Not(to_z3(first, parameters, names) == to_z3(second, parameters, names)))
+    solver.add(z3.Not(to_z3(first, parameters, names, ctx=ctx)
+                      == to_z3(second, parameters, names, ctx=ctx), ctx))
     outcome = solver.check()
     return True if outcome == z3.unsat else False if outcome == z3.sat else None

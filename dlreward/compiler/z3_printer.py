@@ -1,0 +1,109 @@
+"""Trees as z3 expressions: the one translation behind the sign test's solver states
+(`solver.py`) and the synthesis of monitors from models (`kyx/z3_terms.py`).
+
+`Z3Printer.print(tree)` folds the tree once, post-order (shared subtrees once), and hands each
+node with its children's z3 expressions to the method for its type, `_print_<Type>`, as sympy's
+printers do. The arithmetic and the connectives are the same for both users; a subclass says
+what differs: how a variable and a constant become z3 names or values (`_print_Var`,
+`_print_Param`), what a division or a power admits (`_divide`, `_power`), and the node types
+only it has (a normalised monitor's atoms; a dL formula's comparisons and quantifiers). Numbers
+are exact rationals: `0.1` is 1/10, never the nearest double.
+
+Each printer builds its expressions in its own z3 context (`ctx`), never z3's global one: z3's
+answers depend on every term its context has seen, so in a shared context the states found for
+one monitor would depend on what else the process solved before (compiling one model alone and
+compiling all of `models/` gave different sign tests). Everything that meets these expressions
+(a solver, a goal, a constant) must be made in `printer.ctx`.
+"""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+from .parse import literal_fraction
+from .traversal import fold
+
+
+class Z3Printer:
+    """Term and connective methods shared by every tree; see the module docstring."""
+
+    def __init__(self, ctx=None):
+        import z3
+
+        self.z3 = z3
+        self.ctx = ctx if ctx is not None else z3.Context()
+        self.memo: dict = {}  # node id -> z3 expression, across the trees printed
+
+    def real(self, value: Fraction):
+        """The z3 rational `value`, exactly."""
+        return self.z3.RealVal(f"{value.numerator}/{value.denominator}", self.ctx)
+
+    def real_variable(self, name: str):
+        return self.z3.Real(name, self.ctx)
+
+    def print(self, node):
+        return fold(node, self._visit, memo=self.memo)
+
+    def _visit(self, node, values):
+        method = getattr(self, f"_print_{type(node).__name__}", None)
+        if method is None:
+            raise self.unsupported(type(node).__name__, node)
+        return method(node, values)
+
+    def unsupported(self, what: str, node) -> Exception:
+        """The exception for a construct z3's real arithmetic does not cover (to raise)."""
+        return ValueError(f"z3 cannot take {what} here")
+
+    # terms
+
+    def _print_Num(self, node, values):
+        exact = literal_fraction(node.text) if node.text else None
+        return self.real(exact if exact is not None else Fraction(node.value))
+
+    def _print_Neg(self, node, values):
+        return -values[0]
+
+    def _print_BinOp(self, node, values):
+        left, right = values
+        if node.op == "+":
+            return left + right
+        if node.op == "-":
+            return left - right
+        if node.op == "*":
+            return left * right
+        if node.op == "/":
+            return self._divide(node, left, right)
+        return self._power(node, left)
+
+    def _divide(self, node, left, right):
+        return left / right
+
+    def _power(self, node, base):
+        raise NotImplementedError
+
+    def _print_Call(self, node, values):
+        If = self.z3.If
+        if node.function == "abs":
+            (x,) = values
+            return If(x >= 0, x, -x)
+        if node.function in ("min", "max"):
+            result = values[0]
+            for value in values[1:]:
+                better = value < result if node.function == "min" else value > result
+                result = If(better, value, result)
+            return result
+        raise self.unsupported(f"{node.function} (transcendental)", node)
+
+    # connectives
+
+    def _print_Truth(self, node, values):
+        return self.z3.BoolVal(node.value, self.ctx)
+
+    def _print_Not(self, node, values):
+        return self.z3.Not(values[0], self.ctx)
+
+    def _print_And(self, node, values):
+        return self.z3.And(*values, self.ctx)
+
+    def _print_Or(self, node, values):
+        return self.z3.Or(*values, self.ctx)
