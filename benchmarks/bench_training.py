@@ -6,9 +6,13 @@ All train the LCR(1) agent (LongiControl, the monitor record, the compiled LCR r
 `models/slc.mx`) with the hyperparameters of `TrainConfig` (the paper's): 64x64 ReLU actor and critics, batch
 256, one gradient step per environment step, γ 0.99, τ 0.01, target entropy -1. Each library
 first fills `WARM_UP` random steps and runs a short learning phase (SBX and the jitted loop
-compile there), then the timed phase trains STEPS (default 5,000) more steps: the steady state
-of a training run after its 100,000 warm-up steps. One core each (torch threads 1, XLA single
-threaded). The environment alone (random actions, same wrappers) is the floor.
+compile there; the jitted loop's is one scan of `jax_sac.CHUNK` steps, the length it is timed
+in), then the timed phase trains STEPS (default 5,000) more steps: the steady state of a
+training run after its 100,000 warm-up steps. It leaves out what a run adds, the evaluation
+of 10 episodes every 10,000 steps. One core each (torch threads 1, XLA single
+threaded), and the process pinned to one CPU: unpinned, the jitted loop's process moved
+between this machine's two cores and ran at about 1,000 steps/s against 1,600-1,700 pinned.
+The environment alone (random actions, same wrappers) is the floor.
 
 The table is printed and written to `benchmarks/results_training.md`; the ratio column is against
 stable-baselines3 measured in the same run.
@@ -79,7 +83,7 @@ def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0) -> float:
     import jax
 
     from dlreward.envs.jax_longicontrol import LongiControlJax
-    from dlreward.experiments.jax_sac import compile_loop, init_carry, stack_carries
+    from dlreward.experiments.jax_sac import CHUNK, compile_loop, init_carry, stack_carries
     from dlreward.experiments.jax_train import agent_reward, hyper_of
     from dlreward.experiments.sac import numerics
 
@@ -91,8 +95,11 @@ def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0) -> float:
                    for k in range(max(seeds, 1))]
         carry = stack_carries(carries) if seeds else carries[0]
         del carries
-        carry = loop.learn(loop.warm_up(carry, WARM_UP), COMPILE_STEPS)
+        # the scan's length is static: compile the one of CHUNK steps here, and time whole
+        # chunks only (an untimed scan of another length left the compile in the timed phase)
+        carry = loop.learn(loop.warm_up(carry, WARM_UP), CHUNK)
         jax.block_until_ready(carry)
+        steps = -(-steps // CHUNK) * CHUNK
         started = time.perf_counter()
         carry = jax.block_until_ready(loop.learn(carry, steps))
         return max(seeds, 1) * steps / (time.perf_counter() - started)
@@ -100,6 +107,8 @@ def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0) -> float:
 
 def main() -> None:
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5_000
+    if hasattr(os, "sched_setaffinity"):  # Linux: "one core" is one core, not any free one
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     torch.set_num_threads(1)
     base = TrainConfig(agent="lcr1", learning_starts=WARM_UP, progress_bar=False).resolved()
     rows = [("environment alone (random actions)", environment_alone(base, steps))]
@@ -115,11 +124,14 @@ def main() -> None:
     import sbx
     import stable_baselines3
 
+    from dlreward.experiments.jax_sac import CHUNK
+
     lines = ["# Training benchmark (`python benchmarks/bench_training.py`)", "",
              f"{platform.machine()}; Python {platform.python_version()}, stable-baselines3 "
              f"{stable_baselines3.__version__}, torch {torch.__version__}, sbx "
-             f"{sbx.__version__}, jax {jax.__version__}; one core; {steps} timed steps after "
-             f"{WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps; agent LCR(1); "
+             f"{sbx.__version__}, jax {jax.__version__}; one core (pinned); {steps} timed "
+             f"steps after {WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps (the jitted loop: one "
+             f"untimed scan of {CHUNK}); agent LCR(1); "
              "replay buffer 10^6 (the paper's). The 3M-step column extrapolates each row's "
              "rate (for several seeds together: the time per run's 3M steps).", "",
              "| what | steps/s | 1,000 steps | 3M-step run | vs stable-baselines3 |",
