@@ -1,19 +1,20 @@
 #!/usr/bin/env bash
 # The paper's experiment at a reduced budget: `bash scripts/reproduce.sh [STEPS] [SEEDS...]`.
 # Trains all five agents (baseline, LCR(1), LCR(2), LCRS(2), PBRS(2)) for STEPS environment steps
-# each (default 300,000; the paper trains 3,000,000) with every other hyperparameter of the paper
-# (TrainConfig's defaults), on the seeds given (default 0 1), with the jitted trainer, two runs at
-# a time. Then evaluates each final policy (5 episodes, as Fig. 5), draws the figures and the
-# table, and copies what is small enough to commit (per-epoch metrics, configs, evaluations,
-# the final policies; not the checkpoints) to docs/results/. Resumes unfinished runs.
-# SEEDS_TOGETHER=K in the environment trains K seeds of an agent per process (jax.vmap; about
-# 1.1x the throughput at K = 2, 1.4x at 4; equal to training alone up to float32 rounding). The results in
-# docs/results were trained with K = 1.
+# each (default 1,000,000; the paper trains 3,000,000) with every other hyperparameter of the
+# paper (TrainConfig's defaults), on the seeds given (default 0 1 2: docs/results, about two
+# hours on 2 cores), with the jitted trainer, two runs at a time. Then evaluates each final
+# policy (5 episodes, as Fig. 5), draws the figures and the table, and copies what is small
+# enough to commit (per-epoch metrics, configs, evaluations, the final policies; not the
+# checkpoints) to docs/results/. Resumes unfinished runs and skips finished ones, so more seeds
+# can be added later. SEEDS_TOGETHER=K in the environment trains K seeds of an agent per process
+# (jax.vmap; equal to training alone up to float32 rounding; on one core about 1.07x the steps/s
+# of one run, benchmarks/results_training.md). The results in docs/results were trained with K = 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-steps=${1:-300000}
+steps=${1:-1000000}
 shift || true
-seeds=("${@:-0 1}")
+seeds=("${@:-0 1 2}")
 [ -x .venv/bin/dlreward ] || bash scripts/install.sh
 runs=runs/reduced-$steps
 results=docs/results
