@@ -68,7 +68,10 @@ def test_each_run_is_whole_and_its_summary_matches_its_trajectory(run):
                for s in steps) == mean["speeding_steps"]
 
 
-def test_the_committed_tables_are_what_the_run_folders_give(tmp_path):
+def test_the_committed_tables_are_what_the_run_folders_give(tmp_path, monkeypatch):
+    # elsewhere than the repository root: the folders' own files, not the paths recorded in
+    # them (evaluation.json names where the run was trained, runs/..., absent from a clone)
+    monkeypatch.chdir(tmp_path)
     write_report([RESULTS / "runs"], out=tmp_path)
     assert _table_rows((tmp_path / "report.md").read_text()) == _table_rows(
         (RESULTS / "report.md").read_text())

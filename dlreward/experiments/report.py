@@ -236,8 +236,10 @@ def metrics_table(groups: list, smoothing: float, band: float) -> list:
     training curve's convergence and final smoothed return."""
     rows = []
     for group in groups:
-        evaluations = [json.loads((run / "evaluation.json").read_text()) for run in group.runs
-                       if (run / "evaluation.json").is_file()]
+        # each evaluation belongs to the folder it is read from: `run` inside it names where
+        # the run was when evaluated, which a copied folder (docs/results) no longer is
+        evaluations = [json.loads((run / "evaluation.json").read_text()) | {"run": str(run)}
+                       for run in group.runs if (run / "evaluation.json").is_file()]
         row = summarize_runs(evaluations)[0] if evaluations else {}
         row.update(label=group.label, runs=len(group.runs), evaluated_runs=len(evaluations))
         # the evaluation's intervals are over the evaluated runs: say so where that is fewer
