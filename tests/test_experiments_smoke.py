@@ -6,6 +6,7 @@ folders, metrics, evaluation files, figures and table. Tiny sizes throughout: 30
 import csv
 import importlib.util
 import json
+import os
 
 import pytest
 
@@ -42,6 +43,8 @@ def test_sweep_trains_every_agent(runs):
         assert config["tau"] == 0.01 and config["target_entropy"] == -1.0
         training = json.loads((run / "training.json").read_text())
         assert training["steps"] == 300 and training["steps_per_second"] > 0
+        if len(getattr(os, "sched_getaffinity", lambda _: ())(0)) >= 2:  # pinned: one CPU each
+            assert len(training["cpus"]) == 1, training["cpus"]
         assert (run / "model.zip").stat().st_size > 10_000
         assert json.loads((run / "checkpoint" / "state.json").read_text())["step"] == 300
         assert (run / "checkpoint" / "replay_buffer.pkl").is_file()

@@ -7,6 +7,9 @@ is started again continues unfinished runs from their checkpoints and skips fini
 
 - `--backend local` (default): a `concurrent.futures.ProcessPoolExecutor` with `--workers`
   processes (spawned, one torch thread each); a job that fails is reported and the others go on.
+  Where the OS allows it (Linux) and there are at least as many CPUs as workers, each worker is
+  pinned to a CPU of its own: two jitted-loop runs side by side on a 2-core machine ran at
+  920 steps/s each unpinned and 1,120 pinned (`docs/experiments.md`).
 - `--backend ray`: one Ray task per job (`num_cpus=1`), on the cluster at `--ray-address` or a
   local Ray instance. Ray is an optional extra (`pip install 'dlreward[ray]'`); the run folders
   must be on storage that every Ray node can reach.
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing
+import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Optional
@@ -87,7 +91,13 @@ def sweep(base: TrainConfig, agents, seeds, out, workers: int = 2, backend: str 
 def _sweep_local(jobs: list, workers: int, log) -> list:
     results = []
     context = multiprocessing.get_context("spawn")  # no forked torch/numba state in workers
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+    workers = min(workers, len(jobs))
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_setaffinity") else []
+    free_cpus = context.Queue()  # one item per worker: its CPU, or None (not pinned)
+    for k in range(workers):
+        free_cpus.put(cpus[k] if len(cpus) >= workers else None)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=_pin_to_a_free_cpu, initargs=(free_cpus,)) as pool:
         futures = {pool.submit(run_job, job): job for job in jobs}
         for future in as_completed(futures):
             try:
@@ -95,6 +105,15 @@ def _sweep_local(jobs: list, workers: int, log) -> list:
             except Exception as error:  # noqa: BLE001 - one failed job must not stop the sweep
                 results += _failed(futures[future], error, log)
     return results
+
+
+def _pin_to_a_free_cpu(free_cpus) -> None:
+    """Worker initializer: take the next item of `free_cpus` and, if it is a CPU, run on it
+    alone. A process that the scheduler moves between cores loses its caches; the jitted loop
+    runs much slower so, and two workers on two cores were moved about."""
+    cpu = free_cpus.get(timeout=60)
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
 
 
 def _sweep_ray(jobs: list, ray_address: Optional[str], log) -> list:

@@ -32,6 +32,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -382,6 +383,8 @@ def _finish(config: TrainConfig, run: Path, state: dict, clock: RunClock, model,
         "total_wall_seconds": round(clock.elapsed(), 3),
         "model_sha256": load_reward_module(config.model).SOURCE_SHA256,
         "library": config.library,
+        # the CPUs this process could run on (a sweep pins each worker to one: sweep.py)
+        "cpus": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "versions": {"dlreward": dlreward.__version__, **library_versions(config.library)},
     }
     (run / "training.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
