@@ -22,6 +22,7 @@ stack. Passes traverse with `traversal.fold`, which is iterative for the same re
 from __future__ import annotations
 
 import dataclasses
+import operator
 from dataclasses import dataclass, field
 from typing import Optional, Union
 
@@ -281,6 +282,14 @@ Formula = Union[Compare, Atom, Truth, Not, And, Or, Implies, Iff]
 
 FORMULA_TYPES = (Compare, Atom, Truth, Not, And, Or, Implies, Iff)
 TERM_TYPES = (Num, Var, Param, Ref, Neg, BinOp, Call)
+
+# a Compare's or an Atom's `op` as the function that decides it: `COMPARE[op](left, right)`, an
+# atom `COMPARE[op](theta, 0)`; on floats, Fractions, sympy or z3 values alike, and only the one
+# comparison asked for is built (a z3 context keeps every term made in it)
+COMPARE = {"=": operator.eq, "!=": operator.ne, "<": operator.lt, "<=": operator.le,
+           ">": operator.gt, ">=": operator.ge}
+# the BinOp operators every domain takes as they are (`/` and `^` need each pass's own care)
+RING = {"+": operator.add, "-": operator.sub, "*": operator.mul}
 
 # ------------------------------------------------------------- robustness trees
 

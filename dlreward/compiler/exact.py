@@ -402,7 +402,7 @@ def atom_holds(atom: ast.Atom, theta: Value, tolerance: Optional[float] = None):
         return None
     if theta.bound > 0 and (s == 0 or magnitude(theta.exact) <= theta.bound):
         return None
-    return {">=": s >= 0, ">": s > 0, "=": s == 0, "!=": s != 0}[atom.op]
+    return ast.COMPARE[atom.op](s, 0)
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,6 @@ Parameters are replaced by their given values: the obligation is checked for tho
 from __future__ import annotations
 
 import math
-import operator
 import signal
 import threading
 from contextlib import contextmanager
@@ -172,10 +171,6 @@ def _case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> Optio
     return None
 
 
-_COMPARISONS = {"=": operator.eq, "!=": operator.ne, "<": operator.lt, "<=": operator.le,
-                ">": operator.gt, ">=": operator.ge}
-
-
 def _holds(formula, parameters: dict, state: dict) -> bool:
     """Whether a case condition holds, in the float semantics of the generated code."""
 
@@ -185,9 +180,9 @@ def _holds(formula, parameters: dict, state: dict) -> bool:
             return None
         if kind is ast.Compare:
             left = evaluate(node.left, parameters, state)
-            return _COMPARISONS[node.op](left, evaluate(node.right, parameters, state))
+            return ast.COMPARE[node.op](left, evaluate(node.right, parameters, state))
         if kind is ast.Atom:
-            return _COMPARISONS[node.op](evaluate(node.theta, parameters, state), 0.0)
+            return ast.COMPARE[node.op](evaluate(node.theta, parameters, state), 0.0)
         if kind is ast.Truth:
             return node.value
         if kind is ast.Not:
@@ -505,7 +500,7 @@ class SympyPrinter(Printer):
         if node.op == "/":
             self.hazards.append(sympy.Eq(right, 0))
             return left / right
-        return {"+": operator.add, "-": operator.sub, "*": operator.mul}[node.op](left, right)
+        return ast.RING[node.op](left, right)
 
     def _power(self, node, base, exponent):
         """`base ^ exponent` with the real roots of `terms.real_power` (docs/semantics.md)."""

@@ -128,7 +128,7 @@ class _Encoder(Z3Printer):
             tau = self.real(Fraction(self.tolerance))
             holds = z3.And(theta <= tau, -theta <= tau)
             return holds if atom.op == "=" else z3.Not(holds, self.ctx)
-        return {">=": theta >= 0, ">": theta > 0, "=": theta == 0, "!=": theta != 0}[atom.op]
+        return ast.COMPARE[atom.op](theta, 0)
 
 
 def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> SolverReport:

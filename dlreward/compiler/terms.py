@@ -99,12 +99,8 @@ def evaluate(term, parameters: dict, state: dict) -> float:
 
 def _binary(node: ast.BinOp, left: float, right: float) -> float:
     try:
-        if node.op == "+":
-            return left + right
-        if node.op == "-":
-            return left - right
-        if node.op == "*":
-            return left * right
+        if node.op in ast.RING:
+            return ast.RING[node.op](left, right)
     except OverflowError:  # pragma: no cover - float arithmetic gives inf, not errors
         return math.inf
     if node.op == "/":

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+from . import ast
 from .parse import literal_fraction
 from .traversal import fold
 
@@ -65,12 +66,8 @@ class Z3Printer:
 
     def _print_BinOp(self, node, values):
         left, right = values
-        if node.op == "+":
-            return left + right
-        if node.op == "-":
-            return left - right
-        if node.op == "*":
-            return left * right
+        if node.op in ast.RING:
+            return ast.RING[node.op](left, right)
         if node.op == "/":
             return self._divide(node, left, right)
         return self._power(node, left)

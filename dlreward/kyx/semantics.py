@@ -122,7 +122,7 @@ def _holds(condition, state: dict, parameters: dict) -> Optional[bool]:
                 return "undefined"
             if sign is None:
                 return "undefined"
-            return {">=": sign >= 0, ">": sign > 0, "=": sign == 0, "!=": sign != 0}[node.op]
+            return ast.COMPARE[node.op](sign, 0)
         if kind is ast.Truth:
             return node.value
         if "undefined" in parts:

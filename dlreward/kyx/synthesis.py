@@ -443,9 +443,7 @@ def _fold_compare(node: ast.Compare):
         return ast.Truth(node.op in ("=", "<=", ">="))
     left, right = _value(node.left), _value(node.right)
     if left is not None and right is not None:
-        return ast.Truth({"=": left == right, "!=": left != right, "<": left < right,
-                          "<=": left <= right, ">": left > right,
-                          ">=": left >= right}[node.op])
+        return ast.Truth(ast.COMPARE[node.op](left, right))
     return node
 
 

@@ -52,9 +52,7 @@ class _DLPrinter(Z3Printer):
         return base ** int(rational) if int(rational) != 1 else base
 
     def _print_Compare(self, node, values):
-        left, right = values
-        return {"=": left == right, "!=": left != right, "<": left < right,
-                "<=": left <= right, ">": left > right, ">=": left >= right}[node.op]
+        return ast.COMPARE[node.op](*values)
 
     def _print_Implies(self, node, values):
         return self.z3.Implies(*values, self.ctx)
