@@ -199,38 +199,9 @@ def cmd_monitor(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .build import write_atomically
-    from .compiler import compile_file
-    from .compiler.emit import module_source
-    from .compiler.signtest import test_source
+    from .golden import check
 
-    models = sorted([*Path(args.models).glob("*.mx"), *Path(args.models).glob("*.kyx")])
-    if not models:
-        raise MxError(f"no .mx or .kyx files in {args.models}")
-    generated = Path(args.generated)
-    stale = []
-    for model in models:
-        compiled = compile_file(model)
-        stem = model.stem if model.suffix == ".mx" else f"{model.stem}_{model.suffix[1:]}"
-        module_path = generated / f"{stem}_reward.py"
-        test_path = generated / f"test_{stem}_reward.py"
-        expected = {module_path: module_source(compiled),
-                    test_path: test_source(compiled, module_path, test_path)}
-        for path, text in expected.items():
-            current = path.read_text(encoding="utf-8") if path.is_file() else None
-            if current != text:
-                stale.append(path)
-                if args.update:
-                    write_atomically(path, text)
-    if stale and not args.update:
-        for path in stale:
-            print(f"out of date: {path}", file=sys.stderr)
-        print("run `dlreward check --update` and commit generated/", file=sys.stderr)
-        return 1
-    verb = "updated" if stale else "up to date"
-    print(f"{len(models)} model(s), generated/ {verb}"
-          + (": " + ", ".join(str(p) for p in stale) if stale else ""))
-    return 0
+    return check(Path(args.models), Path(args.generated), args.update)
 
 
 # ----------------------------------------------------------------- parser
@@ -301,7 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("check", "fail if generated/ differs from a recompile", cmd_check,
                 "Recompile every models/*.mx and models/*.kyx and compare with the committed "
-                "modules and sign tests in generated/ byte for byte.")
+                "modules and sign tests in generated/ byte for byte. Files made with another "
+                "toolchain (z3, sympy, mpmath: their headers say which) may differ where those "
+                "versions explain it; then both sign tests must pass.")
     p.add_argument("--models", default="models", help="folder of .mx and .kyx sources")
     p.add_argument("--generated", default="generated", help="folder of generated files")
     p.add_argument("--update", action="store_true", help="rewrite the stale files")

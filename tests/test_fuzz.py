@@ -90,10 +90,14 @@ def check_one(text: str, filename: str, seed: int) -> None:
         module = dlreward.compile_source(text, "fuzz_numba.mx")
         for monitor, info in module.MONITORS.items():
             values = [0.5] * len(info["arguments"])
+            reference = reference_at(compiled, monitor, dict(zip(info["arguments"], values)))
             try:
-                getattr(module, info["functions"]["robustness"])(*values)
-            except ValueError:
-                pass
+                q = getattr(module, info["functions"]["robustness"])(*values)
+            except ValueError:  # the numba module raised: no exact value, or floats may fail
+                assert reference == "undefined" or reference[1].may_fail, (monitor, values)
+                continue
+            assert reference != "undefined" and reference[1].contains(float(q)), (
+                monitor, values, q, reference)
 
 
 # No shrinking: a failure is reported as drawn (shrinking compiles the input again thousands

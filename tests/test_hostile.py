@@ -52,7 +52,8 @@ def test_a_file_name_is_data_in_the_module_and_the_sign_test(name, tmp_path, mon
     test_text = sign_test_source(compiled, tmp_path / "m_reward.py", tmp_path / "test_m.py")
     for text in (module_text, test_text):
         compile(text, "generated", "exec")  # valid Python
-        assert text.splitlines()[1].startswith("# Do not edit")  # the header is two comments
+        header = text.splitlines()[:3]  # the header is three comments, the name inside the first
+        assert header[1].startswith("# Toolchain: ") and header[2].startswith("# Do not edit")
     module = dlreward.compile_source(SIMPLE, name)
     assert module.SOURCE == Path(name).name
     assert module.m_verdict(1.0) is True

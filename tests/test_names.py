@@ -59,10 +59,22 @@ def _chunks() -> list:
     return [NAMES[i:i + CHUNK] for i in range(0, len(NAMES), CHUNK)]
 
 
-def test_the_list_covers_what_the_issue_names():
-    for name in ("lambda", "def", "class", "import", "in", "if", "with", "None", "True", "np",
-                 "min", "max", "out", "range", "columns", "float", "t0", "s0", "s1"):
-        assert name in NAMES
+ISSUE_NAMES = ("lambda", "def", "class", "import", "in", "if", "with", "None", "True", "np",
+               "min", "max", "out", "range", "columns", "float", "t0", "s0", "s1")
+
+
+def test_the_names_the_issue_names_compute_what_a_hand_computation_gives():
+    """Each of the issue's names as a state variable of `m = x_0 >= 0 & x_1 >= 1 & ...`, whose
+    Q (Def. 2) is min_k (x_k - k) by hand."""
+    atoms = " & ".join(f"{name} >= {k}" for k, name in enumerate(ISSUE_NAMES))
+    module = dlreward.compile_source(f"state {', '.join(ISSUE_NAMES)};\nmonitor m = {atoms};\n",
+                                     "issue_names.mx")
+    values = [k + (k % 5) + 0.25 for k in range(len(ISSUE_NAMES))]  # x_k - k >= 0.25
+    assert module.m_robustness(*values) == 0.25 and module.m_verdict(*values)
+    values[7] = 7 - 2.0  # `None` two below its bound
+    by_name = {python_name(n): v for n, v in zip(ISSUE_NAMES, values)}
+    assert module.m_robustness(**by_name) == -2.0 and not module.m_verdict(**by_name)
+    assert module.m_ATOMS[module.m_deciding_atom(*values)] == "None >= 7"
 
 
 def test_python_name_is_injective_and_never_reserved():

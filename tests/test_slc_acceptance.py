@@ -118,16 +118,20 @@ def test_acceptance_batch_agrees_with_scalar(slc, columns):
 
 
 def test_reward_functions(slc, columns):
-    for state, verdict, q, q_ex4, _, _ in ROWS:
-        assert slc.LCR_robustness(*state) == slc.slc_robustness(*state)
-        assert slc.LCRS_robustness(*state) == slc.speed_emphasis(*state)
-        penalty = 0.0 if verdict else min(slc.slc_robustness(*state), 0.0) - 1.0
-        assert slc.LCR_safety_reward(*state) == penalty
-        assert slc.LCR(*state, R_G) == R_G + penalty
+    """Each reward against the issue's hand-computed Q and Q with Example 4 (ROWS)."""
+    for state, verdict, q, q_ex4, lcr, _ in ROWS:
+        assert close(slc.LCR_robustness(*state), q)
+        assert close(slc.LCRS_robustness(*state), q_ex4)
+        penalty = 0.0 if verdict else min(q, 0.0) - 1.0  # Def. 3 with δ = 1
+        assert close(slc.LCR_safety_reward(*state), penalty)
+        assert close(slc.LCR(*state, R_G), R_G + penalty)
+        if lcr is not None:
+            assert close(slc.LCR(*state, R_G), lcr)
+        penalty_ex4 = 0.0 if verdict else min(q_ex4, 0.0) - 1.0
+        assert close(slc.LCRS(*state, R_G), R_G + penalty_ex4)
         # PBRS (Example 5, γ = 1): R' = R + Φ(s') - Φ(s), Φ = Q of the transition
-        potential = slc.PBRS_potential(*state)
-        assert potential == slc.slc_robustness(*state)
-        assert slc.PBRS(*state, 1.0, 0.25) == pytest.approx(1.0 + potential - 0.25, abs=1e-12)
+        assert close(slc.PBRS_potential(*state), q)
+        assert close(slc.PBRS(*state, 1.0, 0.25), 1.0 + q - 0.25)
     assert slc.PBRS_batch(*columns, 1.0, 0.25).tolist() == \
         [slc.PBRS(*r[0], 1.0, 0.25) for r in ROWS]
     assert slc.LCR_safety_reward_batch(*columns).tolist() == \

@@ -37,7 +37,7 @@ from typing import Optional
 
 import jinja2
 
-from . import COMPILER_VERSION, Compiled, ast
+from . import COMPILER_VERSION, Compiled, ast, toolchain
 from .names import fresh, monitor_functions, public_names, python_name, reward_functions
 from .printing import ATOM, Printed, PythonPrinter, show
 from .resolve import free_symbols
@@ -597,6 +597,7 @@ def template_environment() -> jinja2.Environment:
     environment.filters["comment"] = comment
     environment.filters["zip"] = lambda first, second: list(zip(first, second))
     environment.filters["floats"] = float_literal
+    environment.globals["toolchain"] = toolchain.header_line()
     return environment
 
 

@@ -30,6 +30,12 @@ from .solver import classify, solver_states
 from .traversal import walk
 
 
+# The fields of a sign test's data that z3's states (and the exact reference judging them)
+# decide: another z3 may find other states, all of them as good (`dlreward.golden`).
+SOLVER_FIELDS = ("states", "expected", "claims", "low", "high", "may_fail", "purposes",
+                 "boundary", "outside", "notes", "oracle_states", "oracle")
+
+
 def _corollary(normal) -> str:
     """"weak", "strict" or "" (Corollary 1 needs ∧/∨ only and one kind of comparison)."""
     kinds, plain = set(), True
