@@ -1,4 +1,4 @@
-"""The jitted loop's SAC update is stable-baselines3's (issue 10, `--library jax`).
+"""The jitted loop's `--algorithm sac` update is stable-baselines3's (issue 10, `--library jax`).
 
 Both start from the same weights; both get the same replay batch and the same Gaussian noise
 (SB3's `Normal.rsample` is patched to use it); after each of two gradient steps every weight of
@@ -119,7 +119,9 @@ def test_rows_sampled_during_a_chunk_are_those_a_write_per_step_leaves():
 
 def test_a_run_does_not_depend_on_the_steps_per_scan():
     """The same seed, 300 steps (100 of them warm-up) into a 64-row buffer that wraps: scans
-    of 1 step (every transition written at once) and of 37 end in the same weights and buffer."""
+    of 1 step (every transition written at once) and of 37 end in the same weights and buffer.
+    This algorithm's with its protocol (`--algorithm sac`); the paper's SAC with epoch resets:
+    `tests/test_jax_sac_v1.py`."""
     from dlreward.envs.jax_longicontrol import LongiControlJax
     from dlreward.experiments.config import TrainConfig
     from dlreward.experiments.jax_sac import compile_loop, init_carry
@@ -127,7 +129,9 @@ def test_a_run_does_not_depend_on_the_steps_per_scan():
     from dlreward.experiments.sac import numerics
 
     config = TrainConfig(agent="lcr1", steps=300, learning_starts=100, buffer_size=64,
-                         batch_size=16, library="jax").resolved()
+                         batch_size=16, library="jax", algorithm="sac",
+                         warmup_actions="symmetric", epoch_reset=False,
+                         epochs_after_warmup=False).resolved()
     with numerics("jax"):
         env, agent, hyper = LongiControlJax.make(), agent_reward(config), hyper_of(config)
         ends = []

@@ -8,6 +8,15 @@ steps with random actions; epochs of 1000 steps, the deterministic policy evalua
 epochs on 10 episodes; 3000 epochs. The learning rate is the agent's (1e-4 for the baseline,
 1e-5 for the monitor rewards, `agents.py`) unless set.
 
+The algorithm and the training protocol (`algorithm`, `warmup_actions`, `epoch_reset`,
+`epochs_after_warmup`) default to the library's: with `--library jax` the paper's (its public
+training code: SAC with a state-value network, "sac-v1"; a warm-up of Uniform(0, 1) actions; an
+environment reset at the start of every epoch; epochs counted from the end of the warm-up, so
+100,000 + 3,000,000 steps are 3,000 learning epochs), with sb3 and sbx the only one they have
+(stable-baselines3's SAC, Uniform(-1, 1) warm-up, episodes across epochs, epochs counted from
+step 0). A `config.json` written before these fields existed is read as what it was trained
+with: the latter (`LEGACY_PROTOCOL`).
+
 Every field is a command-line option of `dlreward train` and `dlreward sweep`: `--batch-size 64`,
 `--hidden-layers 256,256`, `--no-progress-bar`. A run folder's `config.json` holds the resolved
 configuration (the agent's mapping and learning rate filled in, the model path made absolute), so
@@ -41,7 +50,8 @@ class TrainConfig:
     # --- what is trained -------------------------------------------------------------------------
     agent: str = option("baseline", f"agent of the paper: {', '.join(AGENTS)}")
     seed: int = option(0, "seed of SAC, the replay sampling and the environments")
-    steps: int = option(3_000_000, "environment steps to train for (paper: 3000 epochs)")
+    steps: int = option(3_100_000, "environment steps to train for (the paper's: 100,000 warm-up "
+                                   "steps, then 3000 learning epochs of 1000)")
     env_id: str = option("dlreward/LongiControl-v0", "Gymnasium id of the training environment")
     max_episode_steps: Optional[int] = option(None, "time limit per episode (None: the id's, 1800)")
     model: str = option("models/slc.mx", "the .mx model whose rewards the agents use")
@@ -51,9 +61,10 @@ class TrainConfig:
                                  "(dlreward.safety.Shield: rejected actions become the most "
                                  "robust accepted one)")
     # --- SAC (LongiControl, Table 4) -------------------------------------------------------------
-    library: str = option("sb3", "SAC implementation: sb3 (stable-baselines3, CPU torch, as the "
-                                 "paper), sbx (SBX, JAX) or jax (environment, reward and SAC in "
-                                 "one jitted loop); the same hyperparameters for all")
+    library: str = option("sb3", "SAC implementation: sb3 (stable-baselines3, CPU torch), sbx "
+                                 "(SBX, JAX) or jax (environment, reward and SAC in one jitted "
+                                 "loop; the paper's SAC and protocol by default); the same "
+                                 "hyperparameters for all")
     learning_rate: Optional[float] = option(None, "Adam learning rate (None: the agent's)")
     hidden_layers: tuple = option((64, 64), "hidden layer sizes of actor and critics")
     activation: str = option("relu", "activation of the hidden layers: relu or tanh")
@@ -65,8 +76,23 @@ class TrainConfig:
     train_freq: int = option(1, "environment steps between gradient phases")
     gradient_steps: int = option(1, "gradient steps per gradient phase")
     learning_starts: int = option(100_000, "warm-up steps with uniformly random actions")
+    algorithm: Optional[str] = option(None, "SAC variant: sac-v1 (the paper's: a state-value "
+                                            "network, --library jax only) or sac (stable-"
+                                            "baselines3's: twin Q with target Q); None: the "
+                                            "library's (jax: sac-v1, sb3/sbx: sac)")
+    warmup_actions: Optional[str] = option(None, "warm-up actions: forward = Uniform(0, 1) (the "
+                                                 "paper's), symmetric = Uniform(-1, 1); None: "
+                                                 "the library's (jax: forward, sb3/sbx: "
+                                                 "symmetric)")
     # --- schedule --------------------------------------------------------------------------------
     epoch_steps: int = option(1000, "environment steps per epoch")
+    epoch_reset: Optional[bool] = option(None, "reset the environment at the start of every "
+                                               "learning epoch (the paper's); None: the "
+                                               "library's (jax: yes, sb3/sbx: no)")
+    epochs_after_warmup: Optional[bool] = option(None, "count epochs (metrics.csv, evaluations, "
+                                                       "checkpoints) from the end of the warm-up, "
+                                                       "as the paper; else from step 0; None: "
+                                                       "the library's (jax: yes, sb3/sbx: no)")
     eval_every_epochs: int = option(10, "epochs between evaluations of the deterministic policy")
     eval_episodes: int = option(10, "episodes per evaluation")
     checkpoint_every_epochs: int = option(100, "epochs between resumable checkpoints")
@@ -98,7 +124,7 @@ class TrainConfig:
             raise ExperimentError(f"library must be sb3, sbx or jax, got {resolved.library!r}")
         if resolved.activation not in ACTIVATIONS:
             raise ExperimentError(f"activation must be one of {', '.join(ACTIVATIONS)}")
-        return resolved
+        return _resolved_protocol(resolved)
 
     @property
     def eval_every_steps(self) -> int:
@@ -107,6 +133,30 @@ class TrainConfig:
     @property
     def checkpoint_every_steps(self) -> int:
         return self.epoch_steps * self.checkpoint_every_epochs
+
+    @property
+    def epoch_origin(self) -> int:
+        """The step at which epoch 0 ends and epoch 1 begins counting: the end of the warm-up
+        where epochs are counted after it (the paper's), else step 0."""
+        return self.learning_starts if self.epochs_after_warmup else 0
+
+    def epoch_of(self, step: int) -> int:
+        """The epoch that ends at `step` (metrics.csv's `epoch` column)."""
+        return (step - self.epoch_origin) // self.epoch_steps
+
+    def evaluates_at(self, step: int) -> bool:
+        """Whether the deterministic policy is evaluated after `step`: every
+        `eval_every_epochs` epochs, counted from `epoch_origin`."""
+        since = step - self.epoch_origin
+        return since > 0 and since % self.eval_every_steps == 0
+
+    def checkpoints_at(self, step: int) -> bool:
+        since = step - self.epoch_origin
+        return since > 0 and since % self.checkpoint_every_steps == 0
+
+    def protocol(self) -> dict:
+        """The algorithm and training protocol of a resolved config (`training.json`)."""
+        return {name: getattr(self, name) for name in PROTOCOL_FIELDS}
 
     def to_json(self) -> dict:
         data = dataclasses.asdict(self)
@@ -119,15 +169,59 @@ class TrainConfig:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ExperimentError(f"config has unknown field(s) {', '.join(unknown)}")
-        data = dict(data)
+        data = LEGACY_PROTOCOL | dict(data)
         if "hidden_layers" in data:
             data["hidden_layers"] = tuple(data["hidden_layers"])
         return cls(**data)
 
 
 ACTIVATIONS = ("relu", "tanh")
+ALGORITHMS = ("sac-v1", "sac")
+WARMUP_ACTIONS = ("forward", "symmetric")
+PROTOCOL_FIELDS = ("algorithm", "warmup_actions", "epoch_reset", "epochs_after_warmup")
+# The paper's algorithm and protocol (its public training code), the default of `--library jax`
+PAPER_PROTOCOL = {"algorithm": "sac-v1", "warmup_actions": "forward", "epoch_reset": True,
+                  "epochs_after_warmup": True}
+# What sb3 and sbx do, and what every run folder written before these fields were trained with
+LEGACY_PROTOCOL = {"algorithm": "sac", "warmup_actions": "symmetric", "epoch_reset": False,
+                   "epochs_after_warmup": False}
 # Fields that a resumed run may change; everything else must match the saved config.
 RUNTIME_FIELDS = ("steps", "torch_threads", "progress_bar")
+
+
+def _resolved_protocol(config: TrainConfig) -> TrainConfig:
+    """`config` with the library's algorithm and protocol where it leaves them None, checked:
+    sb3 and sbx have only the legacy ones."""
+    defaults = PAPER_PROTOCOL if config.library == "jax" else LEGACY_PROTOCOL
+    resolved = dataclasses.replace(config, **{name: defaults[name] for name in PROTOCOL_FIELDS
+                                              if getattr(config, name) is None})
+    if resolved.algorithm not in ALGORITHMS:
+        raise ExperimentError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got "
+                              f"{resolved.algorithm!r}")
+    if resolved.warmup_actions not in WARMUP_ACTIONS:
+        raise ExperimentError(f"warmup_actions must be one of {', '.join(WARMUP_ACTIONS)}, got "
+                              f"{resolved.warmup_actions!r}")
+    if resolved.library != "jax":
+        unsupported = [f"--{name.replace('_', '-')} {getattr(resolved, name)}"
+                       for name in PROTOCOL_FIELDS if getattr(resolved, name) != defaults[name]]
+        if unsupported:
+            raise ExperimentError(f"--library {resolved.library} trains stable-baselines3's SAC "
+                                  f"with its own protocol only: {', '.join(unsupported)} needs "
+                                  "--library jax")
+    return resolved
+
+
+def protocol_text(config: TrainConfig) -> str:
+    """The algorithm and protocol of a resolved config in words (report captions)."""
+    algorithm = {"sac-v1": "sac-v1 (the paper's SAC: state-value network and target V)",
+                 "sac": "sac (stable-baselines3's SAC: twin Q with target Q)"}[config.algorithm]
+    low = "0" if config.warmup_actions == "forward" else "-1"
+    return (f"{config.library} library, {algorithm}; warm-up {config.learning_starts:,} steps of "
+            f"Uniform({low}, 1) actions; "
+            + ("a reset at every epoch start" if config.epoch_reset else
+               "episodes run across epochs") + "; epochs of "
+            f"{config.epoch_steps:,} steps counted "
+            + ("after the warm-up" if config.epochs_after_warmup else "from step 0"))
 
 
 def resolve_model_path(model: str) -> Path:
@@ -189,7 +283,7 @@ def add_config_arguments(parser: argparse.ArgumentParser, exclude=()) -> None:
         flag = "--" + config_field.name.replace("_", "-")
         hint = hints[config_field.name]
         text = f"{config_field.metadata['help']} (default: {config_field.default})"
-        if hint is bool:
+        if hint is bool or hint == Optional[bool]:
             group.add_argument(flag, action=argparse.BooleanOptionalAction,
                                default=argparse.SUPPRESS, help=text)
             continue
@@ -201,7 +295,8 @@ def add_config_arguments(parser: argparse.ArgumentParser, exclude=()) -> None:
             if type(None) in typing.get_args(hint):
                 convert = _optional(convert)
         choices = {"agent": list(AGENTS), "library": ["sb3", "sbx", "jax"],
-                   "activation": list(ACTIVATIONS)}.get(config_field.name)
+                   "activation": list(ACTIVATIONS), "algorithm": list(ALGORITHMS),
+                   "warmup_actions": list(WARMUP_ACTIONS)}.get(config_field.name)
         group.add_argument(flag, type=convert, default=argparse.SUPPRESS, choices=choices,
                            help=text)
 

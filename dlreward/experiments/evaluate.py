@@ -21,7 +21,12 @@ vector wrappers: one batched policy call per time step for all episodes.
 
 Files: `<run>/evaluation.json` (per-episode and mean metrics), `<run>/evaluation_trajectory.csv`
 (the first episode step by step, for Fig. 5), and in the output folder `evaluation.csv` (one row
-per run) and `evaluation_summary.csv` / `.json` (one row per agent, over its runs).
+per run) and `evaluation_summary.csv` / `.json` (one row per agent, over its runs), all of the
+final policy. A run that also kept the policy of its best training evaluation (`best_model.npz`,
+`--library jax`, as the paper's training code keeps its best model) has it evaluated the same
+way into `<run>/evaluation_best.json` and `evaluation_best_trajectory.csv`, its metrics in
+`best_*` columns of `evaluation.csv` and its summary in `evaluation_best_summary.csv` / `.json`;
+runs without one have none of these.
 """
 
 from __future__ import annotations
@@ -209,15 +214,13 @@ def trained_model_path(run: Path) -> Path:
                           "model.npz): train it first")
 
 
-def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
-                 smoothing: float = DEFAULT_SMOOTHING,
-                 band: float = DEFAULT_CONVERGENCE_BAND) -> dict:
-    """Evaluate one run's trained policy on `episodes` episodes; write its evaluation files."""
+BEST_MODEL_FILE = "best_model.npz"  # jax_train.BEST_MODEL_FILE
+
+
+def play(config, model_path: Path, episodes: int, seed: Optional[int]) -> tuple:
+    """(the model, its `episodes` deterministic evaluation episodes)."""
     from dlreward.experiments.sac import load_sac, numerics
 
-    run = Path(run)
-    config = load_config(run / "config.json")
-    model_path = trained_model_path(run)
     envs = make_vector_env(config, episodes)
     try:
         with numerics(config.library):
@@ -226,6 +229,19 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
                                   (config.seed if seed is None else seed) + EVALUATION_SEED_OFFSET)
     finally:
         envs.close()
+    return model, played
+
+
+def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
+                 smoothing: float = DEFAULT_SMOOTHING,
+                 band: float = DEFAULT_CONVERGENCE_BAND) -> dict:
+    """Evaluate one run's trained policy on `episodes` episodes; write its evaluation files.
+    Where the run kept a best model, that is evaluated too (`result["best"]`, the contents of
+    `evaluation_best.json`)."""
+    run = Path(run)
+    config = load_config(run / "config.json")
+    model_path = trained_model_path(run)
+    model, played = play(config, model_path, episodes, seed)
     per_episode = [episode_metrics(episode) for episode in played]
     metrics = read_metrics(run)
     result = {
@@ -246,6 +262,29 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
     }
     (run / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     write_trajectory(played[0], run / "evaluation_trajectory.csv")
+    if (run / BEST_MODEL_FILE).is_file():
+        result = result | {"best": _evaluate_best(run, config, result, episodes, seed)}
+    return result
+
+
+def _evaluate_best(run: Path, config, final: dict, episodes: int, seed: Optional[int]) -> dict:
+    """The final result's fields for the run's best model: `evaluation_best.json` and
+    `evaluation_best_trajectory.csv`."""
+    model, played = play(config, run / BEST_MODEL_FILE, episodes, seed)
+    per_episode = [episode_metrics(episode) for episode in played]
+    best = model.best or {}
+    result = final | {
+        "model": str(run / BEST_MODEL_FILE),
+        "trained_steps": int(model.num_timesteps),
+        "best_epoch": best.get("epoch"),
+        "best_training_eval_return": best.get("eval_return"),
+        "mean": aggregate(per_episode),
+        "per_episode": per_episode,
+        "violation_atoms": violation_atoms(played),
+    }
+    (run / "evaluation_best.json").write_text(json.dumps(result, indent=2) + "\n",
+                                              encoding="utf-8")
+    write_trajectory(played[0], run / "evaluation_best_trajectory.csv")
     return result
 
 
@@ -326,19 +365,40 @@ def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
     results = []
     for run in runs:
         result = evaluate_run(run, episodes, seed, smoothing, band)
-        mean = result["mean"]
-        log(f"{run}: baseline return {mean['baseline_return']:.1f}, speeding steps "
-            f"{mean['speeding_steps']:.1f} (max {mean['max_kmh_over']:.1f} km/h over), monitor "
-            f"violations {mean['monitor_violations']:.1f}, v_des - v "
-            f"{mean['mean_kmh_below_limit']:.1f} km/h, {convergence_text(result)}")
+        log(f"{run}: {_summary_text(result['mean'])}, {convergence_text(result)}")
+        if "best" in result:
+            log(f"{run}: best model (epoch {result['best']['best_epoch']}): "
+                f"{_summary_text(result['best']['mean'])}")
         results.append(result)
     per_run = [{"run": r["run"], "agent": r["agent"], "label": r["label"], "seed": r["seed"],
                 "trained_steps": r["trained_steps"], **r["mean"],
-                "epochs_until_convergence": r["epochs_until_convergence"]} for r in results]
+                "epochs_until_convergence": r["epochs_until_convergence"], **_best_columns(r)}
+               for r in results]
     write_rows(per_run, out / "evaluation.csv")
-    summary = summarize_runs(results)
-    write_rows(summary, out / "evaluation_summary.csv")
-    (out / "evaluation_summary.json").write_text(json.dumps(summary, indent=2) + "\n",
-                                                  encoding="utf-8")
+    _write_summary(summarize_runs(results), out, "evaluation_summary")
+    best = [r["best"] for r in results if "best" in r]
+    if best:
+        _write_summary(summarize_runs(best), out, "evaluation_best_summary")
     return results
+
+
+def _summary_text(mean: dict) -> str:
+    return (f"baseline return {mean['baseline_return']:.1f}, speeding steps "
+            f"{mean['speeding_steps']:.1f} (max {mean['max_kmh_over']:.1f} km/h over), monitor "
+            f"violations {mean['monitor_violations']:.1f}, v_des - v "
+            f"{mean['mean_kmh_below_limit']:.1f} km/h")
+
+
+def _best_columns(result: dict) -> dict:
+    """The best model's columns of `evaluation.csv` (none for a run without one)."""
+    if "best" not in result:
+        return {}
+    best = result["best"]
+    return {"best_epoch": best["best_epoch"], "best_trained_steps": best["trained_steps"],
+            **{f"best_{key}": value for key, value in best["mean"].items()}}
+
+
+def _write_summary(summary: list, out: Path, name: str) -> None:
+    write_rows(summary, out / f"{name}.csv")
+    (out / f"{name}.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
 

@@ -9,15 +9,27 @@ only runs between scans of `CHUNK` steps, whose transitions are written into the
 each scan (`_one_step` says why and why that changes nothing); `evaluate` plays the
 deterministic policy.
 
-The algorithm is stable-baselines3's SAC, step for step, with its defaults where the paper names
-none: a tanh-squashed Gaussian actor whose log std is a linear head clamped to [-20, 2], two
-critics with target copies updated by Polyak averaging every step, the entropy coefficient
-learned in log space from 1 towards the target entropy, PyTorch's default initialisation
-(uniform in ±1/sqrt(fan in)) and Adam; per step: the entropy coefficient (with the actor's
-current sample), then the critics (targets r + γ(1 - terminated)(min Q' - α log π)), then the
-actor (against the updated critics), then the targets. The first `learning_starts` steps take
-uniformly random actions; updates begin after step `learning_starts + 1`'s transition is stored;
-time-limit truncation is not termination (the critics bootstrap there), as SB3's buffer does.
+Two algorithms (`Hyper.algorithm`, `--algorithm`):
+
+- "sac-v1", `--library jax`'s default: the paper's SAC, the original algorithm with a
+  state-value network, as its public training code trains it (`jax_sac_v1`).
+- "sac": stable-baselines3's SAC, step for step, with its defaults where the paper names none
+  (this module): a tanh-squashed Gaussian actor whose log std is a linear head clamped to
+  [-20, 2], two critics with target copies updated by Polyak averaging every step, the entropy
+  coefficient learned in log space from 1 towards the target entropy, PyTorch's default
+  initialisation (uniform in ±1/sqrt(fan in)) and Adam; per step: the entropy coefficient (with
+  the actor's current sample), then the critics (targets r + γ(1 - terminated)(min Q' - α log
+  π)), then the actor (against the updated critics), then the targets.
+
+Both share the actor (`squashed_action`, `deterministic_action`) and the loop. The first
+`learning_starts` steps take uniformly random actions, Uniform(0, 1) ("forward", the paper's:
+the car drives the whole track) or Uniform(-1, 1) ("symmetric", SB3's), and no updates;
+updates begin after step `learning_starts + 1`'s transition is stored, one per step, on a batch
+sampled uniformly with replacement from everything stored. With `epoch_reset` (the paper's) the
+environment is also reset at the start of every epoch of the learning phase, inside the step
+(`_one_step`), so that any scan length gives the same run; episodes always reset at their end.
+Time-limit truncation is not termination (the critics bootstrap there), as SB3's buffer does;
+in a run with epoch resets an episode never reaches the 1800-step limit anyway.
 Networks are float32; the environment and the reward are float64, as in the numba harness.
 
 One difference from SB3's callbacks: an evaluation at step k sees the policy after step k's
@@ -51,9 +63,10 @@ def dense(key, fan_in: int, fan_out: int) -> dict:
             "b": jax.random.uniform(b_key, (fan_out,), F32, -bound, bound)}
 
 
-def mlp_init(key, sizes) -> list:
+def mlp_init(key, sizes, layer: Callable = dense) -> list:
+    """Layers of the sizes given, each initialised by `layer(key, fan_in, fan_out)`."""
     keys = jax.random.split(key, len(sizes) - 1)
-    return [dense(k, a, b) for k, a, b in zip(keys, sizes[:-1], sizes[1:])]
+    return [layer(k, a, b) for k, a, b in zip(keys, sizes[:-1], sizes[1:])]
 
 
 def mlp(layers: list, x, activation: Callable, last_activation: bool):
@@ -133,6 +146,14 @@ class Hyper(NamedTuple):
     buffer_size: int
     learning_starts: int
     eval_episodes: int
+    algorithm: str = "sac"             # "sac" (this module's update) or "sac-v1" (`jax_sac_v1`)
+    warmup_actions: str = "symmetric"  # "symmetric": Uniform(-1, 1), "forward": Uniform(0, 1)
+    epoch_steps: int = 1000
+    epoch_origin: int = 0              # the step where epoch 1 starts (`TrainConfig.epoch_origin`)
+    epoch_reset: bool = False          # reset the environment at each learning epoch's start
+
+
+WARMUP_LOW = {"symmetric": -1.0, "forward": 0.0}  # the lower end of the warm-up's Uniform(·, 1)
 
 
 class Learner(NamedTuple):
@@ -147,6 +168,16 @@ def init_learner(key, hyper: Hyper, hidden: tuple) -> Learner:
     adam = optax.adam(hyper.learning_rate)
     return Learner(networks, adam.init(networks.actor), adam.init(networks.critics),
                    adam.init(networks.log_alpha))
+
+
+def algorithm_of(hyper: Hyper) -> tuple:
+    """(init_learner, update) of `hyper.algorithm`: `update(learner, batch, key, hyper)` is one
+    gradient step of every network on a replay batch."""
+    if hyper.algorithm == "sac-v1":
+        from dlreward.experiments import jax_sac_v1
+
+        return jax_sac_v1.init_learner, jax_sac_v1.update
+    return init_learner, sac_update
 
 
 def sac_update(learner: Learner, batch: dict, key, hyper: Hyper) -> Learner:
@@ -258,8 +289,9 @@ def init_carry(seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax,
               "reward": jnp.zeros((size,), F32), "next_obs": jnp.zeros((size, 8), F32),
               "terminated": jnp.zeros((size,), F32)}
     car, observation = env.reset()
-    carry = Carry(init_learner(net_key, hyper, hidden), buffer, jnp.zeros((), jnp.int64), car,
-                  observation, agent.start_potential(env, car), key, jnp.zeros((), jnp.int64))
+    learner = algorithm_of(hyper)[0](net_key, hyper, hidden)
+    carry = Carry(learner, buffer, jnp.zeros((), jnp.int64), car, observation,
+                  agent.start_potential(env, car), key, jnp.zeros((), jnp.int64))
     # every leaf its own buffer: the loop donates the carry, and one array must not be two leaves
     return jax.tree_util.tree_map(lambda leaf: jnp.array(leaf, copy=True), carry)
 
@@ -271,7 +303,10 @@ CHUNK = 1000
 def _one_step(state: tuple, _, buffer: dict, start, env: LongiControlJax, agent: AgentReward,
               hyper: Hyper, learning: bool):
     """One environment step, its transition stored, one SAC update on a batch sampled from
-    everything stored so far (the new transition included, as in SB3).
+    everything stored so far (the new transition included, as in SB3 and the paper's code).
+    With `hyper.epoch_reset`, a learning step at the start of an epoch (`stored - epoch_origin`
+    a multiple of `epoch_steps`) first resets the environment: decided by the step count in the
+    carry, not by where a scan starts, so any chunk size gives the same run.
 
     The replay buffer is read-only here: this chunk's transitions go to `chunk`, row j for the
     j-th step since `start` (the count stored before the chunk), and `_write_chunk` puts them
@@ -280,13 +315,16 @@ def _one_step(state: tuple, _, buffer: dict, start, env: LongiControlJax, agent:
     (i - start) mod size where that one is already written, else the buffer's: exactly the
     buffer a write per step would hold."""
     carry, chunk = state
+    if learning and hyper.epoch_reset:
+        epoch_start = (carry.stored - hyper.epoch_origin) % hyper.epoch_steps == 0
+        carry = carry._replace(**_reset_where(epoch_start, carry, env, agent))
     activation = ACTIVATIONS[hyper.activation]
     key, action_key, batch_key, update_key = jax.random.split(carry.key, 4)
     if learning:
         action = sample_action(carry.learner.networks.actor, carry.observation[None],
                                action_key, activation)[0][0]
     else:
-        action = jax.random.uniform(action_key, (1,), F32, -1.0, 1.0)
+        action = jax.random.uniform(action_key, (1,), F32, WARMUP_LOW[hyper.warmup_actions], 1.0)
     car, observation, step = env.step(carry.car, action[0].astype(jnp.float64))
     reward, potential, _, valid = agent(step, carry.potential)
     new = {"obs": carry.observation, "action": action, "reward": reward.astype(F32),
@@ -299,16 +337,23 @@ def _one_step(state: tuple, _, buffer: dict, start, env: LongiControlJax, agent:
     if learning:
         rows = jax.random.randint(batch_key, (hyper.batch_size,), 0,
                                   jnp.minimum(stored, hyper.buffer_size))
-        learner = sac_update(learner, stored_rows(buffer, chunk, start, written, rows),
-                             update_key, hyper)
-    done = step.terminated | step.truncated
-    start_car, start_observation = env.reset()
-    car = jax.tree_util.tree_map(lambda a, b: jnp.where(done, a, b), start_car, car)
-    observation = jnp.where(done, start_observation, observation)
-    potential = jnp.where(done, agent.start_potential(env, start_car), potential)
+        update = algorithm_of(hyper)[1]
+        learner = update(learner, stored_rows(buffer, chunk, start, written, rows), update_key,
+                         hyper)
     invalid = carry.invalid + (~valid).astype(jnp.int64)
-    return (Carry(learner, carry.buffer, stored, car, observation, potential, key, invalid),
-            chunk), None
+    carry = Carry(learner, carry.buffer, stored, car, observation, potential, key, invalid)
+    carry = carry._replace(**_reset_where(step.terminated | step.truncated, carry, env, agent))
+    return (carry, chunk), None
+
+
+def _reset_where(reset, carry: Carry, env: LongiControlJax, agent: AgentReward) -> dict:
+    """The carry's car, observation and potential, those of a fresh episode where `reset`."""
+    start_car, start_observation = env.reset()
+    return {"car": jax.tree_util.tree_map(lambda a, b: jnp.where(reset, a, b), start_car,
+                                          carry.car),
+            "observation": jnp.where(reset, start_observation, carry.observation),
+            "potential": jnp.where(reset, agent.start_potential(env, start_car),
+                                   carry.potential)}
 
 
 def stored_rows(buffer: dict, chunk: dict, start, written, rows) -> dict:

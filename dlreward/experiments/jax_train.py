@@ -7,12 +7,20 @@ random key in `state.npz`, beside `state.json`), and the final policy as `model.
 the numba reward, not this loop's jnp ones: every evaluated run also checks that the two
 environments agree.
 
+As the paper's public training code keeps the model of its best evaluation beside the last
+one, every evaluation whose mean return beats all earlier ones of the run writes its actor to
+`best_model.npz` (with its epoch, step and return); the checkpoint keeps a copy, so a resumed
+run goes on from the best of the evaluations before its checkpoint. `model.npz` is always the
+final policy.
+
 Only the deterministic-track id (`dlreward/LongiControl-v0`) and the shield off are supported:
 a stochastic track would need its sampler in jnp, and the shield is a Gymnasium wrapper.
 """
 
 from __future__ import annotations
 
+import functools
+import shutil
 from pathlib import Path
 from typing import Callable, NamedTuple, Optional
 
@@ -41,6 +49,7 @@ from dlreward.experiments.mapping import load_mapping
 
 STATE_FILE = "state.npz"
 MODEL_FILE = "model.npz"
+BEST_MODEL_FILE = "best_model.npz"
 
 
 def check_supported(config: TrainConfig) -> None:
@@ -85,14 +94,19 @@ def hyper_of(config: TrainConfig) -> Hyper:
     rows = min(int(config.buffer_size), int(config.steps))
     return Hyper(float(config.learning_rate), float(config.gamma), float(config.tau),
                  float(config.target_entropy), int(config.batch_size), config.activation,
-                 rows, int(config.learning_starts), int(config.eval_episodes))
+                 rows, int(config.learning_starts), int(config.eval_episodes),
+                 algorithm=config.algorithm, warmup_actions=config.warmup_actions,
+                 epoch_steps=int(config.epoch_steps), epoch_origin=int(config.epoch_origin),
+                 epoch_reset=bool(config.epoch_reset))
 
 
 class JaxRun:
-    """What `train._train_session` returns: the steps taken (`num_timesteps`)."""
+    """What `train._train_session` returns: the steps taken (`num_timesteps`) and the best
+    evaluation (`best`: its epoch, step and eval_return; None before any)."""
 
-    def __init__(self, num_timesteps: int):
+    def __init__(self, num_timesteps: int, best: Optional[dict] = None):
         self.num_timesteps = num_timesteps
+        self.best = best
 
 
 class Session(NamedTuple):
@@ -137,9 +151,10 @@ def train_sessions(sessions: list, log) -> list:
                 f"{config.steps}")
         else:
             log(f"{session.run}: training {config.agent} (seed {session.config.seed}) for "
-                f"{config.steps} steps in one jitted loop (library jax"
+                f"{config.steps} steps in one jitted loop (library jax, {config.algorithm}"
                 + (f", {len(sessions)} seeds together)" if together else ")"))
         carries.append(carry)
+    bests = [_restore_best(session) for session in sessions]
     if len({int(c.stored) for c in carries}) > 1:
         raise ExperimentError("runs trained together must resume from the same step: "
                               + ", ".join(f"{s.run} at {int(c.stored)}"
@@ -169,21 +184,43 @@ def train_sessions(sessions: list, log) -> list:
                 raise ExperimentError(f"{session.run}: {int(count)} transitions up to step "
                                       f"{step} had a NaN or infinite reward (the numba reward "
                                       "would raise)")
-        if step % config.eval_every_steps == 0:
+        if config.evaluates_at(step):
             per_episode = loop.evaluate(carry.learner.networks.actor)
             for i, session in enumerate(sessions):
-                mine = own(per_episode, i)
-                session.append_row({"epoch": step // config.epoch_steps, "step": step,
-                                    **metrics_of(mine),
-                                    "wall_seconds": round(session.clock.elapsed(), 3)})
-        if step % config.checkpoint_every_steps == 0 or step == config.steps:
+                row = {"epoch": config.epoch_of(step), "step": step,
+                       **metrics_of(own(per_episode, i)),
+                       "wall_seconds": round(session.clock.elapsed(), 3)}
+                session.append_row(row)
+                if bests[i] is None or row["eval_return"] > bests[i]["eval_return"]:
+                    bests[i] = {name: row[name] for name in ("epoch", "step", "eval_return")}
+                    save_actor(own(carry, i).learner.networks.actor,
+                               session.run / BEST_MODEL_FILE, config, step, **bests[i])
+        if config.checkpoints_at(step) or step == config.steps:
             for i, session in enumerate(sessions):
-                mine = own(carry, i)
-                session.write_checkpoint(
-                    lambda folder, mine=mine: np.savez(folder / STATE_FILE, **_flat(mine)), step)
+                session.write_checkpoint(functools.partial(_write_state, own(carry, i),
+                                                           session.run), step)
     for i, session in enumerate(sessions):
-        save_policy(own(carry, i), session.run / MODEL_FILE, config)
-    return [JaxRun(step) for _ in sessions]
+        save_actor(own(carry, i).learner.networks.actor, session.run / MODEL_FILE, config, step)
+    return [JaxRun(step, best) for best in bests]
+
+
+def _write_state(carry: Carry, run: Path, folder: Path) -> None:
+    """A checkpoint's files: the whole carry, and a copy of the run's best model so far."""
+    np.savez(folder / STATE_FILE, **_flat(carry))
+    if (run / BEST_MODEL_FILE).is_file():
+        shutil.copy2(run / BEST_MODEL_FILE, folder / BEST_MODEL_FILE)
+
+
+def _restore_best(session: Session) -> Optional[dict]:
+    """The best evaluation before the session's checkpoint (None for a new run), its model put
+    back as the run's `best_model.npz`: one written after the checkpoint belongs to steps that
+    this session takes again."""
+    kept = session.checkpoint / BEST_MODEL_FILE if session.checkpoint is not None else None
+    if kept is None or not kept.is_file():
+        (session.run / BEST_MODEL_FILE).unlink(missing_ok=True)
+        return None
+    shutil.copy2(kept, session.run / BEST_MODEL_FILE)
+    return read_best(kept)
 
 
 def _check_together(sessions: list) -> None:
@@ -197,10 +234,14 @@ def _check_together(sessions: list) -> None:
 
 
 def _next_boundary(step: int, config: TrainConfig) -> int:
-    """The next step at which the loop must stop: an evaluation, a checkpoint, the end of the
-    warm-up (the two phases are two compiled loops)."""
+    """The next step at which the loop must stop: an evaluation, a checkpoint (both counted in
+    epochs from `config.epoch_origin`), the end of the warm-up (the two phases are two compiled
+    loops)."""
+    origin = config.epoch_origin
+    if step < origin:
+        return origin  # no evaluation or checkpoint before epoch 1 (origin <= learning_starts)
     candidates = [config.eval_every_steps, config.checkpoint_every_steps]
-    boundary = min((step // every + 1) * every for every in candidates)
+    boundary = min(origin + ((step - origin) // every + 1) * every for every in candidates)
     if step < config.learning_starts:
         boundary = min(boundary, config.learning_starts)
     return boundary
@@ -233,17 +274,28 @@ def _grown(saved: np.ndarray, like) -> np.ndarray:
     return saved
 
 
-def save_policy(carry: Carry, path: Path, config: TrainConfig) -> None:
-    actor = jax.tree_util.tree_map(np.asarray, carry.learner.networks.actor)
-    leaves, _ = jax.tree_util.tree_flatten(actor)
-    np.savez(path, num_timesteps=np.int64(carry.stored), activation=config.activation,
-             hidden=np.array(config.hidden_layers), **{f"leaf{i:04d}": leaf
-                                                       for i, leaf in enumerate(leaves)})
+def save_actor(actor: dict, path: Path, config: TrainConfig, steps: int, **best) -> None:
+    """The actor after `steps` steps as a policy file; `best`: the epoch, step and eval_return
+    of the evaluation that made it the best model."""
+    leaves, _ = jax.tree_util.tree_flatten(jax.tree_util.tree_map(np.asarray, actor))
+    np.savez(path, num_timesteps=np.int64(steps), activation=config.activation,
+             hidden=np.array(config.hidden_layers),
+             **{f"best_{name}": np.asarray(value) for name, value in best.items()},
+             **{f"leaf{i:04d}": leaf for i, leaf in enumerate(leaves)})
+
+
+def read_best(path: Path) -> Optional[dict]:
+    """The epoch, step and eval_return that a policy file was saved as the best model with."""
+    with np.load(path) as saved:
+        best = {name[len("best_"):]: saved[name].item() for name in saved.files
+                if name.startswith("best_")}
+    return best or None
 
 
 class JaxPolicy:
-    """A `model.npz` as `dlreward evaluate` uses a model: `predict(observations,
-    deterministic=True)` and `num_timesteps`."""
+    """A `model.npz` (or `best_model.npz`) as `dlreward evaluate` uses a model:
+    `predict(observations, deterministic=True)`, `num_timesteps`, and `best` (the epoch, step
+    and eval_return of a best model, else None). The actor is the same for both algorithms."""
 
     def __init__(self, path: Path):
         from dlreward.experiments.jax_sac import init_networks
@@ -252,7 +304,8 @@ class JaxPolicy:
             self.num_timesteps = int(saved["num_timesteps"])
             activation = str(saved["activation"])
             hidden = tuple(int(n) for n in saved["hidden"])
-            leaves = [saved[f"leaf{i:04d}"] for i in range(len(saved.files) - 3)]
+            leaves = [saved[name] for name in sorted(saved.files) if name.startswith("leaf")]
+        self.best = read_best(path)
         template = init_networks(jax.random.PRNGKey(0), 8, 1, hidden).actor
         structure = jax.tree_util.tree_structure(template)
         self.actor = jax.tree_util.tree_unflatten(structure, [jnp.asarray(x) for x in leaves])

@@ -32,7 +32,7 @@ from typing import Optional
 
 import numpy as np
 
-from dlreward.experiments.config import load_config
+from dlreward.experiments.config import load_config, protocol_text
 from dlreward.experiments.evaluate import (
     DEFAULT_CONVERGENCE_BAND,
     DEFAULT_SMOOTHING,
@@ -123,8 +123,9 @@ def _legend_label(group, used: int) -> str:
 
 def draw_training_return(groups: list, path: Path, smoothing: float) -> bool:
     plt = _pyplot()
-    epoch_sizes = {load_config(run / "config.json").epoch_steps
-                   for group in groups for run in group.runs}
+    configs = [load_config(run / "config.json") for group in groups for run in group.runs]
+    epoch_sizes = {config.epoch_steps for config in configs}
+    origins = {config.epoch_origin for config in configs}
     figure, axes = plt.subplots(figsize=(7, 4.2))
     drawn = False
     for group in groups:
@@ -136,7 +137,12 @@ def draw_training_return(groups: list, path: Path, smoothing: float) -> bool:
         if used > 1:
             axes.fill_between(epochs, low, high, color=line.get_color(), alpha=0.2)
         drawn = True
-    axes.set_xlabel("epoch" + (f" ({epoch_sizes.pop()} steps)" if len(epoch_sizes) == 1 else ""))
+    notes = [f"{epoch_sizes.pop()} steps"] if len(epoch_sizes) == 1 else []
+    learning = len(origins) == 1 and origins != {0}  # epochs counted after the warm-up
+    if learning:
+        notes.append(f"after {origins.pop():,} warm-up steps")
+    axes.set_xlabel(("learning epoch" if learning else "epoch")
+                    + (f" ({'; '.join(notes)})" if notes else ""))
     axes.set_ylabel("evaluation return (training reward)")
     axes.set_title(f"Fig. 4: accumulated reward across evaluations (EMA, w = {smoothing})")
     return _save(plt, figure, axes, path, drawn,
@@ -250,6 +256,16 @@ def metrics_table(groups: list, smoothing: float, band: float) -> list:
     return rows
 
 
+def training_caption(groups: list) -> str:
+    """The algorithm and training protocol of the groups, in one line (`config.protocol_text`):
+    one text for all, or one per group where they differ."""
+    texts = {group.label: protocol_text(load_config(group.runs[0] / "config.json"))
+             for group in groups}
+    if len(set(texts.values())) == 1:
+        return f"Training: {next(iter(texts.values()))}."
+    return "Training: " + "; ".join(f"{label}: {text}" for label, text in texts.items()) + "."
+
+
 def write_report(paths, out: Optional[Path] = None, smoothing: float = DEFAULT_SMOOTHING,
                  band: float = DEFAULT_CONVERGENCE_BAND) -> Path:
     """`dlreward report`: the figures and `report.md` into `out` (default `<first path>/report`)."""
@@ -278,6 +294,7 @@ def write_report(paths, out: Optional[Path] = None, smoothing: float = DEFAULT_S
     if varying:
         lines += ["", f"**Mixed settings**: the groups were trained with different "
                       f"{', '.join(varying)} (in the labels); compare them with care."]
+    lines += ["", training_caption(groups)]
     lines += ["", "Metrics of the final policy per `dlreward evaluate` (mean per episode, then "
               "the mean over runs with its 95% percentile-bootstrap interval over seeds in "
               "brackets; with 2 seeds the interval is their range). Convergence: first "

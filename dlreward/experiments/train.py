@@ -3,13 +3,17 @@
     dlreward train --agent lcr1 --seed 0 --steps 3000000 --out runs/lcr1-seed0
 
 Method (defaults in `config.py`): the agent's environment (`agents.make_env`: LongiControl, the
-monitor record, the agent's reward) is learned by Soft Actor-Critic (stable-baselines3 on CPU
-torch, or SBX in JAX with `--library sbx`: `sac.py`) with the hyperparameters of the original
-LongiControl work: 64x64 ReLU actor and critics, batch 256, replay buffer 1e6, γ 0.99, τ 0.01,
-automatic entropy tuning with target entropy -1, one gradient step per environment step after
-100,000 warm-up steps with uniformly random actions, learning rate 1e-4 (baseline) or 1e-5
-(monitor rewards). Training is counted in epochs of 1000 environment
-steps; every 10 epochs the deterministic policy (the actor's mean) is evaluated on 10 episodes.
+monitor record, the agent's reward) is learned by Soft Actor-Critic with the hyperparameters of
+the original LongiControl work: 64x64 ReLU networks, batch 256, replay buffer 1e6, γ 0.99,
+τ 0.01, automatic entropy tuning with target entropy -1, one gradient step per environment step
+after 100,000 warm-up steps with uniformly random actions, learning rate 1e-4 (baseline) or 1e-5
+(monitor rewards). Training is counted in epochs of 1000 environment steps; every 10 epochs the
+deterministic policy (the actor's mean) is evaluated on 10 episodes. Three implementations:
+`--library jax` (`jax_train.py`: environment, reward and SAC in one jitted loop; by default the
+paper's SAC with a state-value network and the paper's protocol: forward-only warm-up, a reset
+at every epoch, epochs counted after the warm-up, the best evaluation's model kept), and
+stable-baselines3 on CPU torch or SBX in JAX (`--library sb3`/`sbx`, `sac.py`: SB3's SAC and
+protocol).
 
 The run folder holds
 
@@ -19,8 +23,9 @@ The run folder holds
 | `metrics.csv` | one row per evaluation: epoch, step, returns, violations, wall time |
 | `tensorboard/` | SB3's training scalars and the evaluation scalars (`eval/...`) |
 | `checkpoint/` | `model.zip`, `replay_buffer.pkl`, `state.json`: what `--resume` continues from |
-| `model.zip` | the final policy, written when the run reaches `steps` |
-| `training.json` | steps, wall time and steps/s of the last session, model hash, versions |
+| `model.zip` | the final policy, written when the run reaches `steps` (jax: `model.npz`) |
+| `best_model.npz` | jax: the policy of the best evaluation so far (its epoch and return inside) |
+| `training.json` | steps, wall time, steps/s, algorithm and protocol, versions, best evaluation |
 
 `--resume` continues from `checkpoint/`: the networks, optimisers, replay buffer and step count
 are restored; the environment starts a new episode (its state is not saved), and evaluation rows
@@ -38,11 +43,8 @@ import time
 from pathlib import Path
 from typing import Optional
 
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.logger import configure
-
 import dlreward
-from dlreward.experiments.agents import make_env, make_vector_env
+from dlreward.experiments.agents import make_env
 from dlreward.experiments.config import (
     RUNTIME_FIELDS,
     ExperimentError,
@@ -50,14 +52,7 @@ from dlreward.experiments.config import (
     load_config,
     save_config,
 )
-from dlreward.experiments.evaluate import (
-    EVALUATION_SEED_OFFSET,
-    aggregate,
-    deterministic_policy,
-    episode_metrics,
-    run_episodes,
-)
-from dlreward.experiments.sac import (
+from dlreward.experiments.sac import (  # noqa: F401  (build_sac: benchmarks import it here)
     build_sac,
     library_versions,
     limit_threads,
@@ -72,98 +67,19 @@ METRIC_COLUMNS = ("epoch", "step", "eval_return", "eval_return_std", "eval_basel
 CHECKPOINT = "checkpoint"
 
 
-class PeriodicEvaluation(BaseCallback):
-    """Every `config.eval_every_steps` steps: run the deterministic policy on
-    `config.eval_episodes` episodes and append one row to `metrics.csv` (and TensorBoard)."""
-
-    def __init__(self, config: TrainConfig, run: Path, clock: "RunClock"):
-        super().__init__()
-        self.config = config
-        self.metrics_path = run / "metrics.csv"
-        self.clock = clock
-        self.envs = make_vector_env(config, config.eval_episodes)
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.config.eval_every_steps == 0:
-            self.evaluate()
-        return True
-
-    def evaluate(self) -> dict:
-        # the same episodes (tracks, for the stochastic id) at every evaluation
-        episodes = run_episodes(deterministic_policy(self.model), self.envs,
-                                seed=self.config.seed + EVALUATION_SEED_OFFSET)
-        mean = aggregate([episode_metrics(episode) for episode in episodes])
-        row = {
-            "epoch": self.num_timesteps // self.config.epoch_steps,
-            "step": self.num_timesteps,
-            "eval_return": mean["training_return"],
-            "eval_return_std": mean["training_return_std"],
-            "eval_baseline_return": mean["baseline_return"],
-            "eval_speeding_steps": mean["speeding_steps"],
-            "eval_max_kmh_over": mean["max_kmh_over"],
-            "eval_monitor_violations": mean["monitor_violations"],
-            "eval_mean_kmh_below_limit": mean["mean_kmh_below_limit"],
-            "eval_episode_steps": mean["episode_steps"],
-            "wall_seconds": round(self.clock.elapsed(), 3),
-        }
-        append_metrics_row(self.metrics_path, row)
-        for key in METRIC_COLUMNS[2:-1]:
-            self.logger.record(f"eval/{key[len('eval_'):]}", row[key])
-        self.logger.dump(self.num_timesteps)
-        return row
-
-    def _on_training_end(self) -> None:
-        self.envs.close()
-
-
-class AnnounceLearning(BaseCallback):
-    """Say once when the warm-up of random actions ends and SAC's gradient steps begin (SAC
-    learns from step `learning_starts + 1` on): a short run that never gets there is no
-    mystery."""
-
-    def __init__(self, learning_starts: int, log):
-        super().__init__()
-        self.learning_starts = learning_starts
-        self.log = log
-        self.announced = False
-
-    def _on_training_start(self) -> None:
-        self.announced = self.num_timesteps > self.learning_starts  # a resumed, learning run
-
-    def _on_step(self) -> bool:
-        if not self.announced and self.num_timesteps > self.learning_starts:
-            self.log(f"step {self.num_timesteps}: {self.learning_starts} warm-up steps of random "
-                     "actions done, learning begins")
-            self.announced = True
-        return True
-
-
 def warnings_for(config: TrainConfig) -> list:
     """What a run of `config` will not do that its user may expect it to."""
     found = []
     if config.steps <= config.learning_starts:
         found.append(f"--steps {config.steps} <= --learning-starts {config.learning_starts}: "
                      "the run only takes random warm-up actions and never learns")
-    if config.steps < config.eval_every_steps:
+    first_evaluation = config.epoch_origin + config.eval_every_steps
+    if config.steps < first_evaluation:
+        after = (f" after the {config.epoch_origin}-step warm-up" if config.epoch_origin else "")
         found.append(f"--steps {config.steps} < one evaluation interval ({config.eval_every_steps}"
-                     f" steps = {config.eval_every_epochs} epochs of {config.epoch_steps}): the "
-                     "policy is never evaluated and metrics.csv stays empty")
+                     f" steps = {config.eval_every_epochs} epochs of {config.epoch_steps}"
+                     f"{after}): the policy is never evaluated and metrics.csv stays empty")
     return found
-
-
-class PeriodicCheckpoint(BaseCallback):
-    """Every `config.checkpoint_every_steps` steps: save model, replay buffer and step count."""
-
-    def __init__(self, config: TrainConfig, run: Path, clock: "RunClock"):
-        super().__init__()
-        self.config = config
-        self.run = run
-        self.clock = clock
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps % self.config.checkpoint_every_steps == 0:
-            save_checkpoint(self.model, self.run, self.clock)
-        return True
 
 
 class RunClock:
@@ -273,6 +189,15 @@ def _train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], c
             config, run, checkpoint, clock, log,
             append_row=lambda row: append_metrics_row(run / "metrics.csv", row),
             write_checkpoint=lambda write, step: write_checkpoint(run, write, step, clock))
+    # stable-baselines3 (the train extra) only here: the jax library's runs do without it
+    from stable_baselines3.common.logger import configure
+
+    from dlreward.experiments.sb3_callbacks import (
+        AnnounceLearning,
+        PeriodicCheckpoint,
+        PeriodicEvaluation,
+    )
+
     env = make_env(config)
     if checkpoint:
         model = load_sac(config.library, checkpoint / "model.zip", env)
@@ -383,10 +308,14 @@ def _finish(config: TrainConfig, run: Path, state: dict, clock: RunClock, model,
         "total_wall_seconds": round(clock.elapsed(), 3),
         "model_sha256": load_reward_module(config.model).SOURCE_SHA256,
         "library": config.library,
+        # the algorithm and training protocol (config.json has them too)
+        **config.protocol(),
         # the CPUs this process could run on (a sweep pins each worker to one: sweep.py)
         "cpus": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "versions": {"dlreward": dlreward.__version__, **library_versions(config.library)},
     }
+    if getattr(model, "best", None) is not None:  # --library jax: its best evaluation's model
+        summary["best_model"] = {"file": "best_model.npz", **model.best}
     (run / "training.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     log(f"{run}: done, {summary['steps']} steps, {summary['steps_per_second']} steps/s")
     return summary

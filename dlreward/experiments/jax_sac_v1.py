@@ -1,0 +1,161 @@
+"""The paper's SAC (`--algorithm sac-v1`): the original algorithm with a state-value network.
+
+What the paper's public training code (its fork of LongiControl, `rl/pytorch/sac.py`) trains,
+written here from its equations for the jitted loop of `jax_sac`:
+
+- networks, all float32 with the hidden layers of `TrainConfig` (64x64 ReLU), output linear:
+  the actor of `jax_sac` (a trunk, a mean head and a log-std head clamped to [-20, 2]; a
+  tanh-squashed Gaussian whose log π is the Normal log-density of the pre-tanh sample minus
+  Σ log(1 - tanh(u)² + 1e-6); deterministic action tanh(mean)), two critics Q1(s, a), Q2(s, a)
+  on the concatenation (s, a), a state value V(s), and a target V that starts as an exact copy
+  of V. Every linear layer, the log-std head included, is initialised Xavier-uniform (W in
+  ±sqrt(6 / (fan_in + fan_out))) with every bias 0.1 (`xavier_dense`); log α starts at 0.
+- one Adam per network (actor, Q1, Q2, V, α: PyTorch's defaults β = (0.9, 0.999), ε = 1e-8),
+  all with the one learning rate.
+
+One update on a replay batch (s, a, r, s', done), with one standard normal noise ε for the
+reparameterised sample ã = tanh(μ(s) + σ(s)·ε) (`update_with_noise`):
+
+1. α first: the loss -mean(log α · stopgrad(log π(ã|s) + target entropy)); its Adam steps now,
+   and α = exp(updated log α) is what the rest of the update uses.
+2. Q targets y = r + (1 - done)·γ·V_target(s'), no gradient; Q losses mean((Qi(s, a) - y)²).
+3. V's target stopgrad(min(Q1, Q2)(s, ã) - α·log π); V loss mean((V(s) - target)²).
+4. Policy loss mean(α·log π - min(Q1, Q2)(s, ã)), *not* detached from the critics: its
+   gradient reaches Q1 and Q2 too (through the min), added to that of their own losses.
+5. All four losses are differentiated at the parameters before the update, then the actor,
+   Q1, Q2 and V take their Adam steps together; then target V ← (1 - τ)·target V + τ·V.
+
+The paper's code back-propagates the four losses one after another into the same gradient
+buffers before any optimiser steps; a parameter's gradient is then the sum of every loss's
+gradient with respect to it. That is the gradient of the sum of the four losses (`_losses`):
+Q's losses reach only their Q (the batch's actions and the targets are constants), V's loss only
+V, and the policy loss the actor, Q1 and Q2. `tests/test_jax_sac_v1.py` checks two updates
+weight for weight against an independent torch implementation that follows the paper's
+structure literally (separate losses, a backward pass each, simultaneous steps).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from dlreward.experiments.jax_sac import (
+    ACTIVATIONS,
+    F32,
+    Hyper,
+    mlp,
+    mlp_init,
+    q_values,
+    squashed_action,
+)
+
+BIAS = 0.1  # the paper's constant bias initialisation
+
+
+def xavier_dense(key, fan_in: int, fan_out: int) -> dict:
+    """The paper's initialisation of a linear layer: W Xavier-uniform in
+    ±sqrt(6 / (fan_in + fan_out)), b = 0.1."""
+    bound = math.sqrt(6.0 / (fan_in + fan_out))
+    return {"w": jax.random.uniform(key, (fan_in, fan_out), F32, -bound, bound),
+            "b": jnp.full((fan_out,), BIAS, F32)}
+
+
+class Networks(NamedTuple):
+    actor: dict         # as `jax_sac.Networks.actor`: {"trunk", "mean", "log_std"}
+    critics: list       # Q1, Q2: each a list of layers on (s, a)
+    value: list         # V: layers on s
+    target_value: list  # its Polyak-averaged copy
+    log_alpha: jnp.ndarray
+
+
+class Learner(NamedTuple):
+    networks: Networks
+    actor_opt: tuple
+    critic_opts: list  # one Adam state per critic
+    value_opt: tuple
+    alpha_opt: tuple
+
+
+def init_networks(key, observation_size: int, action_size: int, hidden: tuple) -> Networks:
+    trunk_key, mean_key, std_key, q1_key, q2_key, value_key = jax.random.split(key, 6)
+    actor = {"trunk": mlp_init(trunk_key, (observation_size, *hidden), xavier_dense),
+             "mean": xavier_dense(mean_key, hidden[-1], action_size),
+             "log_std": xavier_dense(std_key, hidden[-1], action_size)}
+    critics = [mlp_init(k, (observation_size + action_size, *hidden, 1), xavier_dense)
+               for k in (q1_key, q2_key)]
+    value = mlp_init(value_key, (observation_size, *hidden, 1), xavier_dense)
+    return Networks(actor, critics, value, jax.tree_util.tree_map(jnp.copy, value),
+                    jnp.zeros((), F32))
+
+
+def init_learner(key, hyper: Hyper, hidden: tuple) -> Learner:
+    networks = init_networks(key, 8, 1, hidden)
+    adam = optax.adam(hyper.learning_rate)
+    return Learner(networks, adam.init(networks.actor), [adam.init(c) for c in networks.critics],
+                   adam.init(networks.value), adam.init(networks.log_alpha))
+
+
+def state_value(value: list, observations, activation) -> jnp.ndarray:
+    return mlp(value, observations, activation, last_activation=False)[..., 0]
+
+
+def update(learner: Learner, batch: dict, key, hyper: Hyper) -> Learner:
+    """One update of every network (module docstring), its sample's noise drawn from `key`."""
+    shape = (hyper.batch_size, learner.networks.actor["mean"]["b"].shape[0])
+    return update_with_noise(learner, batch, jax.random.normal(key, shape, F32), hyper)
+
+
+def update_with_noise(learner: Learner, batch: dict, noise, hyper: Hyper) -> Learner:
+    """`update` with the standard normal noise of the reparameterised sample ã given."""
+    activation = ACTIVATIONS[hyper.activation]
+    adam = optax.adam(hyper.learning_rate)
+    nets = learner.networks
+
+    log_alpha, alpha_opt = _alpha_step(nets, learner.alpha_opt, batch["obs"], noise, hyper,
+                                       adam)
+    alpha = jnp.exp(log_alpha)
+    q_target = jax.lax.stop_gradient(
+        batch["reward"] + (1.0 - batch["terminated"]) * hyper.gamma
+        * state_value(nets.target_value, batch["next_obs"], activation))
+    actor_grad, critic_grads, value_grad = jax.grad(_losses, argnums=(0, 1, 2))(
+        nets.actor, nets.critics, nets.value, batch, noise, alpha, q_target, activation)
+
+    actor_step, actor_opt = adam.update(actor_grad, learner.actor_opt)
+    steps_opts = [adam.update(g, state) for g, state in zip(critic_grads, learner.critic_opts)]
+    value_step, value_opt = adam.update(value_grad, learner.value_opt)
+    value = optax.apply_updates(nets.value, value_step)
+    networks = Networks(
+        actor=optax.apply_updates(nets.actor, actor_step),
+        critics=[optax.apply_updates(c, step) for c, (step, _) in zip(nets.critics, steps_opts)],
+        value=value,
+        target_value=optax.incremental_update(value, nets.target_value, hyper.tau),
+        log_alpha=log_alpha)
+    return Learner(networks, actor_opt, [state for _, state in steps_opts], value_opt, alpha_opt)
+
+
+def _alpha_step(nets: Networks, alpha_opt, observations, noise, hyper: Hyper, adam) -> tuple:
+    """Step 1: (updated log α, its Adam state), from log π of the current actor's sample."""
+    _, log_pi = squashed_action(nets.actor, observations, noise, ACTIVATIONS[hyper.activation])
+    target = jax.lax.stop_gradient(log_pi + hyper.target_entropy)
+    gradient = jax.grad(lambda log_alpha: -jnp.mean(log_alpha * target))(nets.log_alpha)
+    step, alpha_opt = adam.update(gradient, alpha_opt)
+    return optax.apply_updates(nets.log_alpha, step), alpha_opt
+
+
+def _losses(actor: dict, critics: list, value: list, batch: dict, noise, alpha, q_target,
+            activation):
+    """Steps 2-4: the Q, V and policy losses, summed (the module docstring says why the sum's
+    gradient is the paper's)."""
+    q = q_values(critics, batch["obs"], batch["action"], activation)
+    q_losses = jnp.sum(jnp.mean((q - q_target) ** 2, axis=1))
+    new_actions, log_pi = squashed_action(actor, batch["obs"], noise, activation)
+    q1_new, q2_new = q_values(critics, batch["obs"], new_actions, activation)
+    q_new = jnp.minimum(q1_new, q2_new)
+    value_target = jax.lax.stop_gradient(q_new - alpha * log_pi)
+    value_loss = jnp.mean((state_value(value, batch["obs"], activation) - value_target) ** 2)
+    policy_loss = jnp.mean(alpha * log_pi - q_new)  # reaches the critics: not detached
+    return q_losses + value_loss + policy_loss
