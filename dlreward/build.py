@@ -86,6 +86,23 @@ def check_output_path(path: Path, role: str) -> None:
         raise MxError(f"{role} {path}: cannot write in {parent} (permission denied)")
 
 
+def refuse_overwriting_inputs(outputs: dict, inputs) -> None:
+    """A user error, before anything is written, where an output (`{role: path}`) is one of the
+    command's input files by any spelling of its path (`./`, `..`, a symbolic link)."""
+    for role, output in outputs.items():
+        for source in inputs:
+            if _same_file(Path(output), Path(source)):
+                raise MxError(f"{role} {output} is the input file {source}: refusing to "
+                              "overwrite it; give another output path")
+
+
+def _same_file(output: Path, source: Path) -> bool:
+    try:
+        return os.path.samefile(output, source)
+    except OSError:  # one of them does not exist (yet)
+        return output.resolve() == source.resolve()
+
+
 def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
                      parameters: Optional[dict] = None, summary: Optional[list] = None,
                      target: str = "numba", kyx: Optional[dict] = None):
@@ -102,7 +119,10 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
         check_output_path(test, "--test")
         if Path(test).resolve() == Path(output).resolve():
             raise MxError(f"--test {test} is the output file itself")
+    roles = {"output": output, **({"--test": test} if test is not None else {})}
+    refuse_overwriting_inputs(roles, [source])
     compiled = compile_file(source, parameters, **(kyx or {}))
+    refuse_overwriting_inputs(roles, [f for f in compiled.model.sources if Path(f).is_file()])
     outputs = {Path(output): module_source(compiled, target)}
     if test is not None:
         outputs[Path(test)] = test_source(compiled, output, test, summary)

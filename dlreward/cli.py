@@ -13,6 +13,7 @@ an internal error of the compiler (a bug in dlreward: the generated module faile
 from __future__ import annotations
 
 import argparse
+import difflib
 import sys
 from pathlib import Path
 
@@ -35,8 +36,20 @@ def assignment(text: str) -> tuple:
         raise argparse.ArgumentTypeError(f"{name}: {value!r} is not a number") from None
 
 
-def _assignments(pairs) -> dict:
-    return dict(pairs or ())
+def _assignments(pairs, option: str = "--param") -> dict:
+    """NAME=VALUE pairs as a dict; a name given twice is an error, not the last one winning."""
+    values = {}
+    for name, value in pairs or ():
+        if name in values and values[name] != value:
+            raise MxError(f"{option} gives {name} twice ({values[name]:g} and {value:g}); "
+                          "give each name once")
+        values[name] = value
+    return values
+
+
+def _did_you_mean(name: str, known) -> str:
+    close = difflib.get_close_matches(name, sorted(known), n=1)
+    return f" (did you mean {close[0]}?)" if close else ""
 
 
 # ---------------------------------------------------------------- compile
@@ -98,6 +111,15 @@ def cmd_show(args) -> int:
         elif stage == "q":
             print(f"Q({name}) =")
             print(show_wrapped(cm.robustness, indent="    "))
+    empty = {"parsed": not compiled.monitors, "normalised": not compiled.monitors,
+             "q": not compiled.monitors,
+             "scaled": not (compiled.safeties or compiled.rewards or compiled.obligations),
+             "reward": not compiled.rewards}[stage]
+    if empty:
+        what = {"scaled": "no safety reward, reward or scaling", "reward": "no reward"}.get(
+            stage, "no monitor")
+        print(f"{args.file} declares {what}: stage {stage} has nothing to show")
+        return 0
     if stage == "scaled":
         for name, safety in compiled.safeties.items():
             print(f"safety {name} =")
@@ -128,11 +150,12 @@ def cmd_eval(args) -> int:
     from .build import load
 
     module = load(args.file, _assignments(args.param))
-    state = _assignments(args.at)
+    state = _assignments(args.at, "--at")
     known = {a for info in module.MONITORS.values() for a in info["arguments"]}
     unknown = sorted(set(state) - known)
     if unknown:
-        raise MxError(f"--at names no argument of the monitors: {', '.join(unknown)} "
+        raise MxError(f"--at names no argument of the monitors: "
+                      f"{', '.join(n + _did_you_mean(n, known) for n in unknown)} "
                       f"(arguments: {', '.join(sorted(known)) or 'none'})")
     if not module.MONITORS:
         print(f"{args.file} declares no monitor")
@@ -176,10 +199,12 @@ def _kyx_options(args) -> dict:
 
 def cmd_monitor(args) -> int:
     """Synthesise the controller monitor of a KeYmaera X model and print or write it as .mx."""
-    from .build import check_output_path, write_atomically
+    from .build import check_output_path, refuse_overwriting_inputs, write_atomically
     from .compiler import read_source
     from .kyx import monitor_of
 
+    if args.output is not None:
+        refuse_overwriting_inputs({"output": args.output}, [args.file])
     text, synthesis = monitor_of(read_source(args.file), args.file, args.entry,
                                  args.controller, args.monitor)
     if args.output is None:

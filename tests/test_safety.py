@@ -157,17 +157,45 @@ def test_cost_is_one_where_the_monitor_rejects_and_margins_per_conjunct():
     assert info["cost"] == 0.0 and not np.any(info["costs"])
 
 
-@pytest.mark.parametrize("agent", ["lcr1"])
-def test_train_under_the_shield(agent, tmp_path):
-    """`dlreward train --shield` trains an agent whose every action went through the shield."""
+def test_the_training_environment_of_train_shield_is_shielded():
+    """`train --shield` trains on `agents.make_env(config)`: behind the shield, a policy that
+    would violate the monitor (full throttle) is replaced wherever an accepted action exists;
+    without it, the same policy violates the monitor on hundreds of steps."""
+    from dlreward.experiments.agents import make_env
+    from dlreward.experiments.config import TrainConfig
+
+    def drive(shield: bool) -> dict:
+        env = make_env(TrainConfig(agent="lcr2", shield=shield).resolved())
+        env.reset(seed=0)
+        counts = dict(violations=0, interventions=0, unexplained=0)
+        for _ in range(600):
+            _, _, terminated, truncated, info = env.step(np.ones(1, dtype=np.float32))
+            violated = not info["monitor_verdict"]
+            counts["violations"] += violated
+            counts["interventions"] += bool(info.get("shield_intervened", False))
+            counts["unexplained"] += violated and not info.get("shield_no_accepted_action", False)
+            if terminated or truncated:
+                break
+        return counts
+
+    unshielded, shielded_run = drive(False), drive(True)
+    assert unshielded["violations"] > 100 and unshielded["interventions"] == 0
+    assert shielded_run["interventions"] > 100 and shielded_run["unexplained"] == 0
+    assert shielded_run["violations"] < unshielded["violations"] / 5
+
+
+def test_train_under_the_shield_records_its_interventions(tmp_path):
+    """`dlreward train --shield` trains behind the shield and says how often it intervened."""
+    import json
+
     from dlreward.cli import main
 
     out = tmp_path / "run"
-    status = main(["train", "--agent", agent, "--seed", "0", "--steps", "300", "--out", str(out),
-                   "--learning-starts", "100", "--epoch-steps", "100", "--eval-every-epochs",
-                   "3", "--eval-episodes", "1", "--max-episode-steps", "100",
-                   "--no-progress-bar", "--shield"])
+    status = main(["train", "--agent", "lcr1", "--seed", "0", "--steps", "300", "--out",
+                   str(out), "--learning-starts", "100", "--epoch-steps", "100",
+                   "--eval-every-epochs", "3", "--eval-episodes", "1", "--max-episode-steps",
+                   "100", "--no-progress-bar", "--shield"])
     assert status == 0
-    import json
-
-    assert json.loads((out / "config.json").read_text())["shield"] is True
+    training = json.loads((out / "training.json").read_text())
+    assert isinstance(training["session_shield_interventions"], int)
+    assert 0 <= training["session_shield_interventions"] <= 300

@@ -435,7 +435,14 @@ class _Resolver:
             raise self._error(f"post-state variable '{name}' has no pre-state counterpart "
                               f"'{name[:-4]}': declare 'state {name[:-4]};'", node.span)
         known = list(self.parameters) + self.state + list(self.definitions)
-        raise self._undefined(name, node.span, known, "symbol")
+        error = self._undefined(name, node.span, known, "symbol")
+        if difflib.get_close_matches(name, known, n=1):
+            raise error
+        # a monitor pasted from KeYmaera X writes its constants `S()`; bare, they need a home
+        raise self._error(f"undefined symbol '{name}': declare it (`state {name};` for a "
+                          f"variable, `param {name} = VALUE;` for a constant) or write it "
+                          f"`{name}()`, a free constant that becomes an argument as in "
+                          "KeYmaera X's monitors", node.span)
 
     def _free_constant(self, node: ast.Ref):
         """`A()` with no `param A`: a constant whose value is an argument (KeYmaera X's own

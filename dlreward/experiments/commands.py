@@ -57,7 +57,11 @@ def train_command(args) -> int:
 
     overrides = config_overrides(args)
     saved = Path(args.out) / "config.json"
-    base = load_config(saved) if args.resume and saved.is_file() else TrainConfig()
+    if args.resume and not saved.is_file():
+        # a typo in --out must not start hours of training under a name the user trusts
+        raise ExperimentError(f"--resume: {args.out} holds no run to resume (no config.json); "
+                              "leave out --resume to start a new run there")
+    base = load_config(saved) if args.resume else TrainConfig()
     train(dataclasses.replace(base, **overrides), args.out, resume=args.resume)
     return 0
 

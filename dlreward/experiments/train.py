@@ -222,6 +222,8 @@ def _train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], c
     if checkpoint_step(run) != model.num_timesteps:
         save_checkpoint(model, run, clock)
     model.save(run / "model.zip")
+    if config.shield:  # how often the shield replaced the policy's action in this session
+        model.shield_interventions = int(env.get_wrapper_attr("interventions"))
     env.close()
     return model
 
@@ -314,6 +316,8 @@ def _finish(config: TrainConfig, run: Path, state: dict, clock: RunClock, model,
         "cpus": sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "versions": {"dlreward": dlreward.__version__, **library_versions(config.library)},
     }
+    if config.shield:
+        summary["session_shield_interventions"] = model.shield_interventions
     if getattr(model, "best", None) is not None:  # --library jax: its best evaluation's model
         summary["best_model"] = {"file": "best_model.npz", **model.best}
     (run / "training.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
