@@ -32,10 +32,12 @@ def run_folder(out: Path, agent: str, seed: int) -> Path:
 
 
 def sweep_jobs(base: TrainConfig, agents, seeds, out: Path) -> list:
-    """(config, run folder) for every agent and seed; the base config's other fields are shared."""
+    """(config, run folder) for every agent and seed, seed by seed: every agent's first seed
+    before any agent's second, so that a study stopped part way has all agents on the seeds it
+    has. The base config's other fields are shared."""
     jobs = []
-    for agent in agents:
-        for seed in seeds:
+    for seed in seeds:
+        for agent in agents:
             config = dataclasses.replace(base, agent=agent, seed=seed, progress_bar=False)
             config.resolved()  # report bad agents or values before anything starts
             jobs.append((config, run_folder(out, agent, seed)))
@@ -43,14 +45,15 @@ def sweep_jobs(base: TrainConfig, agents, seeds, out: Path) -> list:
 
 
 def together(jobs: list, seeds_together: int) -> list:
-    """The jobs as lists of up to `seeds_together` runs of one agent each (one process each)."""
-    grouped = []
+    """The jobs as lists of up to `seeds_together` runs of one agent each (one process each),
+    in the order of each list's first run."""
+    grouped, open_group = [], {}
     for config, run in jobs:
-        last = grouped[-1] if grouped else None
-        if last and len(last) < seeds_together and last[0][0].agent == config.agent:
-            last.append((config, run))
-        else:
-            grouped.append([(config, run)])
+        group = open_group.get(config.agent)
+        if group is None or len(group) == seeds_together:
+            group = open_group[config.agent] = []
+            grouped.append(group)
+        group.append((config, run))
     return grouped
 
 
