@@ -3,7 +3,8 @@
 `dlreward.load` caches generated modules in `$DLREWARD_CACHE` (default `~/.cache/dlreward`).
 The suite points it at a temporary folder made for this run (shared by the xdist workers, which
 inherit the environment of the process that starts them) and removes it at the end, so a test
-run leaves nothing in the user's cache. A `DLREWARD_CACHE` set by the caller is kept."""
+run leaves nothing in the user's cache. A `DLREWARD_CACHE` set by the caller is kept. JAX's
+persistent compilation cache goes into the same folder."""
 
 from __future__ import annotations
 
@@ -17,7 +18,11 @@ _MADE = "DLREWARD_TEST_CACHE_MADE"
 def pytest_configure(config):
     if hasattr(config, "workerinput") or os.environ.get("DLREWARD_CACHE"):
         return  # an xdist worker inherits the folder; a caller's own choice stands
-    os.environ["DLREWARD_CACHE"] = os.environ[_MADE] = tempfile.mkdtemp(prefix="dlreward-tests-")
+    made = os.environ["DLREWARD_CACHE"] = os.environ[_MADE] = tempfile.mkdtemp(
+        prefix="dlreward-tests-")
+    # the jitted trainer's tests compile the same programs again and again (tiny runs of the
+    # same settings): JAX's persistent cache compiles each once per test run
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(made, "jax"))
 
 
 def pytest_unconfigure(config):

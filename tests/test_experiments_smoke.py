@@ -10,8 +10,11 @@ import os
 
 import pytest
 
-from dlreward.experiments.agents import AGENTS
-from dlreward.experiments.commands import main
+# the harness trains stable-baselines3's SAC by default: the `train` extra
+pytest.importorskip("stable_baselines3", reason="needs the train extra (stable-baselines3)")
+
+from dlreward.experiments.agents import AGENTS  # noqa: E402
+from dlreward.experiments.commands import main  # noqa: E402
 
 TINY = ["--steps", "300", "--learning-starts", "100", "--epoch-steps", "50",
         "--eval-every-epochs", "2", "--eval-episodes", "2", "--checkpoint-every-epochs", "4",

@@ -103,8 +103,10 @@ def test_a_jax_run_resumes_exactly_and_evaluates_in_the_gymnasium_environment(tm
     assert main(["train", "--out", str(split), "--agent", "pbrs2", *TINY[:-3], "--steps", "200",
                  "--no-progress-bar", "--library", "jax"]) == 0
     assert main(["train", "--out", str(split), "--resume", "--steps", "300"]) == 0
-    # the checkpoint holds the whole loop (buffer, optimisers, random key): the same numbers
-    assert rows(split) == rows(whole) and len(rows(whole)) == 3
+    # the checkpoint holds the whole loop (buffer, optimisers, random key): the same numbers;
+    # epochs count after the 100 warm-up steps (the paper's protocol): evaluations at 200, 300
+    assert rows(split) == rows(whole)
+    assert [r["step"] for r in rows(whole)] == ["200", "300"]
     assert json.loads((whole / "training.json").read_text())["library"] == "jax"
     assert main(["evaluate", str(whole), "--episodes", "1"]) == 0
     evaluation = json.loads((whole / "evaluation.json").read_text())
@@ -140,7 +142,7 @@ def test_seeds_trained_together_match_each_trained_alone(tmp_path):
         together = tmp_path / "together" / f"pbrs2-seed{seed}"
         assert (together / "model.npz").is_file() and (together / "training.json").is_file()
         got, want = rows(together), rows(alone)
-        assert [r["step"] for r in got] == [r["step"] for r in want] == ["100", "200", "300"]
+        assert [r["step"] for r in got] == [r["step"] for r in want] == ["200", "300"]
         for a, b in zip(got, want):
             assert float(a["eval_return"]) == pytest.approx(float(b["eval_return"]), rel=1e-4)
     # the two seeds are two runs, not one run twice

@@ -16,6 +16,7 @@ import pytest
 import dlreward
 from dlreward.cli import main
 from dlreward.compiler import ast, compile_file
+from shipped import shipped_module
 
 ROOT = Path(__file__).resolve().parents[1]
 WATER_TANK = ROOT / "models" / "water_tank.mx"
@@ -25,12 +26,12 @@ R_G = -0.2
 
 @pytest.fixture(scope="module")
 def tank():
-    return dlreward.load(WATER_TANK)
+    return shipped_module("water_tank")
 
 
 @pytest.fixture(scope="module")
 def acc():
-    return dlreward.load(ADAPTIVE_CRUISE)
+    return shipped_module("adaptive_cruise")
 
 
 def arguments(module, monitor, state: dict) -> list:

@@ -25,6 +25,7 @@ from dlreward.compiler import ast, compile_file, compile_text, exact
 from dlreward.compiler.emit import module_source
 from dlreward.compiler.solver import solver_states
 from differential import disagreements, random_columns
+from shipped import shipped_module
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = sorted(p.stem for p in (ROOT / "models").glob("*.mx"))
@@ -164,7 +165,7 @@ def test_module_agrees_with_the_exact_reference(model):
     compiled = compile_file(ROOT / "models" / f"{model}.mx")
     # the committed module (`dlreward check` holds it to a fresh compile): numba compiles its
     # functions once for this test and its sign test in generated/
-    module = import_path(ROOT / "generated" / f"{model}_reward.py")
+    module = shipped_module(model)
     rng = np.random.default_rng(sum(map(ord, model)))
     for monitor in compiled.monitors:
         columns = _columns_for(compiled, monitor, rng)

@@ -188,6 +188,8 @@ def test_train_under_the_shield_records_its_interventions(tmp_path):
     """`dlreward train --shield` trains behind the shield and says how often it intervened."""
     import json
 
+    pytest.importorskip("stable_baselines3", reason="needs the train extra (stable-baselines3)")
+
     from dlreward.cli import main
 
     out = tmp_path / "run"

@@ -20,6 +20,7 @@ import dlreward
 from dlreward.compiler import compile_file
 from dlreward.compiler.solver import solver_states
 from differential import random_columns, reference_at
+from shipped import shipped_module
 
 jax = pytest.importorskip("jax")
 torch = pytest.importorskip("torch")
@@ -33,7 +34,7 @@ ROWS = 2000
 
 def modules(model: str):
     path = ROOT / "models" / f"{model}.mx"
-    return (dlreward.load(path), dlreward.load(path, target="jax"),
+    return (shipped_module(model), dlreward.load(path, target="jax"),
             dlreward.load(path, target="torch"), compile_file(path))
 
 

@@ -90,14 +90,32 @@ def numerics(library: str):
     return jax.enable_x64(library == "jax")
 
 
+# What each library needs beyond the core package, and the extra that installs it
+NEEDS = {"sb3": (("stable_baselines3", "train"), ("torch", "train")),
+         "sbx": (("stable_baselines3", "train"), ("sbx", "train"), ("jax", "jax")),
+         "jax": (("jax", "jax"), ("optax", "jax"))}
+
+
+def require(library: str) -> None:
+    """A user error naming the extra to install where `library` cannot be imported."""
+    import importlib.util
+
+    for module, extra in NEEDS.get(library, ()):
+        if importlib.util.find_spec(module) is None:
+            raise ExperimentError(f"--library {library} needs {module}, which is not installed: "
+                                  f"pip install 'dlreward[{extra}]'")
+
+
 def limit_threads(library: str, threads: int) -> None:
     """Run the library's numerics on `threads` CPU threads (`TrainConfig.torch_threads`). XLA
     reads its thread count once, when jax is first imported: set before that, or not at all."""
     import sys
 
-    import torch
+    require(library)
+    if library == "sb3":
+        import torch
 
-    torch.set_num_threads(threads)
+        torch.set_num_threads(threads)
     if library in ("sbx", "jax") and "jax" not in sys.modules:
         import os
 
