@@ -9,7 +9,7 @@ one process on one core. Three figures are printed:
 - gymnasium.make: the registered `dlreward/LongiControl-v0` with gymnasium's default wrappers
   (TimeLimit, OrderEnforcing, PassiveEnvChecker);
 
-and the ratio raw kernel / gymnasium.make. Target of issue 3: at least 100,000 raw steps/s.
+and the ratio raw kernel / gymnasium.make. Target: at least 100,000 raw steps/s.
 """
 
 from __future__ import annotations

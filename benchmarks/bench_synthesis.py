@@ -1,4 +1,4 @@
-"""Time of controller-monitor synthesis from KeYmaera X models (issue 8's benchmark).
+"""Time of controller-monitor synthesis from KeYmaera X models (the benchmark of `dlreward monitor`).
 
 Run as `python benchmarks/bench_synthesis.py` from the repository root (under a minute). For
 each shipped `models/*.kyx` and for synthetic controllers of growing size it measures, best of

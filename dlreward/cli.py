@@ -72,8 +72,28 @@ def cmd_compile(args) -> int:
     return 0
 
 
+def _constant_atoms(compiled) -> list:
+    """(monitor, atom text) of every atom that reads no state variable (`0 <= ep`): its truth
+    is the same in every state, and where it holds its margin caps Q (Def. 2) of every state."""
+    from .compiler import ast
+    from .compiler.traversal import walk
+
+    found = []
+    for name, cm in compiled.monitors.items():
+        for node in walk(cm.normal, leaves=ast.TERM_TYPES):
+            if isinstance(node, ast.Atom) and not any(
+                    isinstance(n, ast.Var) for n in walk(node.theta)):
+                found.append((name, cm.monitor.atoms[node.atom_id]))
+    return sorted(set(found))
+
+
 def _warn_about(compiled, filename) -> None:
     """Things that compile but that a user most likely did not mean."""
+    for monitor, atom in _constant_atoms(compiled):
+        print(f"warning: {filename}: atom '{atom}' of monitor {monitor} reads no state "
+              "variable: it holds in every state or in none, and where it holds its margin "
+              "caps Q of every state (an assumption on constants belongs to the model, not "
+              "the monitor)", file=sys.stderr)
     if not compiled.monitors:
         print(f"warning: {filename} declares no monitor: the module has no monitor or reward "
               "functions", file=sys.stderr)
@@ -206,7 +226,7 @@ def cmd_monitor(args) -> int:
     if args.output is not None:
         refuse_overwriting_inputs({"output": args.output}, [args.file])
     text, synthesis = monitor_of(read_source(args.file), args.file, args.entry,
-                                 args.controller, args.monitor)
+                                 args.controller, args.monitor, args.reduced)
     if args.output is None:
         print(text, end="")
         return 0
@@ -216,7 +236,7 @@ def cmd_monitor(args) -> int:
     except OSError as error:
         raise MxError(f"cannot write {args.output}: {error.strerror}") from None
     print(f"wrote {args.output}: the controller monitor of {synthesis.origin}, "
-          f"BV(ctrl) = {{{', '.join(synthesis.bound)}}}")
+          f"frame {{{', '.join(synthesis.bound)}}}")
     return 0
 
 
@@ -265,13 +285,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("monitor", "synthesise a KeYmaera X model's controller monitor as .mx",
                 cmd_monitor,
-                "Read a KeYmaera X archive (.kyx) or problem file (.key), find the controller "
-                "of its problem A -> [{ctrl; plant}*]S (or take a problem <ctrl>(xpost = x & "
-                "...) as it is), synthesise the ModelPlex controller monitor <ctrl> /\\ x = "
-                "xpost by the dL axioms and print it as an .mx file in KeYmaera X syntax.")
+                "Read a KeYmaera X archive (.kyx) or problem file (.key), take the loop body of "
+                "its problem A -> [{ctrl; plant}*]S (or a problem <ctrl>(xpost = x & ...) as "
+                "it is), synthesise ModelPlex's controller monitor <ctrl; plant for duration "
+                "0> /\\ x = xpost over every variable the body binds by the dL axioms and "
+                "print it as an .mx file in KeYmaera X syntax.")
     p.add_argument("file", help="the KeYmaera X model (.kyx, .key)")
     p.add_argument("-o", "--output", help="write the .mx file here (default: print it)")
     _add_kyx_options(p)
+    p.add_argument("--reduced", action="store_true",
+                   help="the weaker monitor <ctrl> /\\ x = xpost over BV(ctrl) only: no frame "
+                        "for the plant's variables, no evolution domain (it accepts transitions "
+                        "the model does not allow)")
 
     p = command("show", "print a compiler stage as readable math", cmd_show,
                 "Print one stage of the compiler: the parsed monitor with its atoms, the "

@@ -1,7 +1,7 @@
 """Train two agents of the paper side by side, evaluate them and write a report, in minutes.
 
-    PYTHONPATH=. .venv/bin/python examples/compare_two_agents.py        # baseline vs LCR(1)
-    PYTHONPATH=. .venv/bin/python examples/compare_two_agents.py --agents lcr2 pbrs2 --steps 40000
+    .venv/bin/python examples/compare_two_agents.py        # baseline vs LCR(1)
+    .venv/bin/python examples/compare_two_agents.py --agents lcr2 pbrs2 --steps 40000
 
 A short version of the paper's experiment (Sect. 5) with the same code path as the full one
 (`dlreward sweep`, `dlreward evaluate`, `dlreward report`, docs/experiments.md): 20,000 steps per

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The long fuzz run of the compiler (issue 11): `bash scripts/fuzz.sh MINUTES [JOBS]`.
+# The long fuzz run of the compiler: `bash scripts/fuzz.sh MINUTES [JOBS]`.
 # Runs tests/test_fuzz.py again and again with fresh random seeds, JOBS at a time (default 1),
 # until MINUTES have passed, then prints how many inputs were tried and how many compiled.
 # Any failure stops the run and is printed with the input that caused it.

@@ -34,8 +34,9 @@ from dlreward.compiler.verify import plain_module
 from differential import reference_at
 from mx_strategies import FILE_NAMES, mutated, sources
 
-EXAMPLES = int(os.environ.get("DLREWARD_FUZZ_EXAMPLES", "150"))
-NUMBA_EVERY = int(os.environ.get("DLREWARD_FUZZ_NUMBA_EVERY", "25"))
+# the suite's share; `bash scripts/fuzz.sh MINUTES` is the long run (2,000 per round there)
+EXAMPLES = int(os.environ.get("DLREWARD_FUZZ_EXAMPLES", "100"))
+NUMBA_EVERY = int(os.environ.get("DLREWARD_FUZZ_NUMBA_EVERY", "40"))
 STATES = 8
 COUNTER = {"inputs": 0}
 

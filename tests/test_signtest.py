@@ -34,7 +34,9 @@ def test_a_mutated_module_fails_its_sign_test(tmp_path):
         test = tmp_path / f"test_slc_{name}.py"
         test.write_text(sign_test_source(compiled, module, test), encoding="utf-8")
     result = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", str(tmp_path)],
+        # the two checks the mutations must fail, not the whole test (each compiles its own)
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", "-k",
+         "test_lemma1 or test_solver_states_match_the_exact_reference", str(tmp_path)],
         cwd=tmp_path, capture_output=True, text=True, timeout=600,
         env=dict(os.environ, NUMBA_NUM_THREADS="1"))
     assert result.returncode == 1, result.stdout + result.stderr

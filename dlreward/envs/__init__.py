@@ -1,4 +1,4 @@
-"""Gymnasium environments of dlreward: LongiControl rebuilt from its published figures (issue 3).
+"""Gymnasium environments of dlreward: LongiControl rebuilt from its published figures.
 
 `register_envs()` registers
 

@@ -1,4 +1,4 @@
-"""LongiControl as a Gymnasium environment (issue 3).
+"""LongiControl as a Gymnasium environment, from its published figures (docs/longicontrol.md).
 
 A car drives a 1000 m track with posted speed limits; the agent chooses one action in [-1, 1] per
 0.1 s step and is rewarded by the baseline reward (2) of the paper for driving close to, but not

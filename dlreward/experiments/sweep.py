@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Optional
 
 from dlreward.experiments.config import ExperimentError, TrainConfig
+from dlreward.experiments.train import warnings_for
 
 
 def run_folder(out: Path, agent: str, seed: int) -> Path:
@@ -84,6 +85,8 @@ def sweep(base: TrainConfig, agents, seeds, out, workers: int = 2, backend: str 
     log(f"sweep: {sum(map(len, jobs))} runs ({', '.join(agents)} x seeds "
         f"{', '.join(map(str, seeds))}) into {out}, backend {backend}"
         + (f", up to {seeds_together} seeds per process" if seeds_together > 1 else ""))
+    for warning in warnings_for(jobs[0][0][0].resolved()):  # the workers' logs are silent
+        log(f"sweep: warning: {warning}")
     if backend == "local":
         return _sweep_local(jobs, workers, log)
     if backend == "ray":
