@@ -4,19 +4,27 @@
     reward = dlreward.load("models/slc.mx")          # compiled on the fly, cached
     reward.slc_robustness(p, v, vdes, d, e, apost)   # Q(slc), Def. 2
 
-Importing the package also registers the LongiControl environments with Gymnasium
-(`gymnasium.make("dlreward/LongiControl-v0")`).
+The LongiControl environments are registered with Gymnasium by `import dlreward.envs` (or
+`gymnasium.make("dlreward.envs:dlreward/LongiControl-v0")`, Gymnasium's "module:id" form), not
+by `import dlreward`: the compiler alone does not load Gymnasium.
 """
 
-from .build import compile_source, load
-from .compiler import COMPILER_VERSION
-from .compiler.errors import MxError
+import importlib
 
-__version__ = COMPILER_VERSION
+# name -> the module that defines it: imported on first use (PEP 562), so that importing a
+# subpackage (`dlreward.compiler`, `dlreward.envs`) does not load the others
+_LAZY = {"load": "dlreward.build", "compile_source": "dlreward.build",
+         "MxError": "dlreward.compiler.errors", "COMPILER_VERSION": "dlreward.compiler",
+         "__version__": "dlreward.compiler"}
 
 
-from .envs import register_envs  # noqa: E402  (registration only: no physics is compiled)
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'dlreward' has no attribute {name!r}")
+    module = importlib.import_module(_LAZY[name])
+    value = getattr(module, "COMPILER_VERSION" if name == "__version__" else name)
+    globals()[name] = value
+    return value
 
-register_envs()
 
 __all__ = ["load", "compile_source", "MxError", "COMPILER_VERSION"]

@@ -17,7 +17,7 @@ import pytest
 jax = pytest.importorskip("jax")
 import jax.numpy as jnp  # noqa: E402
 
-import dlreward  # noqa: E402
+import dlreward.envs  # noqa: E402, F401  (registers the LongiControl ids)
 from dlreward.envs.jax_longicontrol import LongiControlJax  # noqa: E402
 from dlreward.experiments.agents import AGENTS, make_env  # noqa: E402
 from dlreward.experiments.commands import main  # noqa: E402

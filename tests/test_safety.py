@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import dlreward
+import dlreward.envs  # noqa: F401  (registers the LongiControl ids)
 from dlreward.safety import Shield, MonitorCost
 
 ROOT = Path(__file__).resolve().parents[1]

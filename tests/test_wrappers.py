@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import SyncVectorEnv
 
-import dlreward
+import dlreward.envs  # noqa: F401  (registers the LongiControl ids)
 from dlreward.experiments.mapping import MappingError, load_mapping, mapping_from_dict
 from dlreward.experiments.wrappers import (
     LogicalConstraintReward,

@@ -6,8 +6,9 @@
 - `dlreward/LongiControlStochastic-v0`: a new random track at every reset, drawn from the
   environment's seeded `np_random`,
 
-both truncated after 1800 steps (180 s) by gymnasium's `TimeLimit`. `dlreward/__init__.py` calls it
-on import, so `gymnasium.make("dlreward/LongiControl-v0")` works after `import dlreward`.
+both truncated after 1800 steps (180 s) by gymnasium's `TimeLimit`. Importing this package calls
+it, so `gymnasium.make("dlreward/LongiControl-v0")` works after `import dlreward.envs`, and
+`gymnasium.make("dlreward.envs:dlreward/LongiControl-v0")` works with no import at all.
 See `docs/longicontrol.md`; its section "Published figures" holds the published numbers.
 """
 
@@ -35,6 +36,8 @@ def register_envs() -> None:
             max_episode_steps=MAX_EPISODE_STEPS,
         )
 
+
+register_envs()
 
 __all__ = [
     "LONGICONTROL_ID",
