@@ -9,6 +9,7 @@ import csv
 import math
 import dataclasses
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -121,7 +122,8 @@ def test_the_report_counts_runs_and_says_what_has_not_converged(tmp_path):
     assert "n/a (no evaluations)" in rows["PBRS(2)"]
     # both LCR(1) runs converge at epoch 10 * 11 ... after smoothing: whatever the epoch, both
     # seeds agree, so the interval is that epoch exactly
-    converged = rows["LCR(1)"].split(" | ")[9]
+    titles = next(line for line in text.splitlines() if line.startswith("| agent")).split(" | ")
+    converged = rows["LCR(1)"].split(" | ")[titles.index("epochs until convergence")]
     value, interval = converged.split(" [")
     assert interval == f"{value}, {value}]"
     assert "Mixed settings" not in text
@@ -165,3 +167,171 @@ def test_paper_findings_read_the_zones_of_the_track():
     assert math.isnan(first_position_reaching(slow, 80.0))
     assert most_over_in(slow, 40.0) == 0.0
     assert top_speed_in(trajectory, 80.0) == 80.0 and top_speed_in(slow, 40.0) == 30.0
+
+
+# ------------------------------------------------------------- tests over seeds (verdicts)
+
+
+def test_the_permutation_p_value_counts_the_splits_by_hand():
+    from fractions import Fraction
+
+    from dlreward.experiments.significance import permutation_p_value, smallest_p_value
+
+    # pooled {0, ..., 5}, 3 against 3: C(6, 3) = 20 splits, and the difference of means is
+    # (2S - 15)/3 for the first group's sum S. Observed S = 1 + 4 + 5 = 10; the splits with
+    # S >= 10 are {5,4,3}, {5,4,2}, {5,4,1}, {5,3,2}: p = 4/20. With S <= 10: all but the two
+    # of S >= 11 ({5,4,3}, {5,4,2}): 18/20.
+    assert permutation_p_value([1, 4, 5], [0, 2, 3]) == Fraction(4, 20)
+    assert permutation_p_value([1, 4, 5], [0, 2, 3], "less") == Fraction(18, 20)
+    # every seed above every other: the one split of S = 12, the smallest p 3 seeds allow
+    assert permutation_p_value([3, 4, 5], [0, 1, 2]) == Fraction(1, 20) == smallest_p_value(3, 3)
+    assert smallest_p_value(5, 5) == Fraction(1, 252)
+    # 2 against 3 from {0, ..., 4}: 10 splits, difference (5S - 20)/6 for the pair's sum S;
+    # observed S = 5: the pairs with S >= 5 are (1,4), (2,3), (2,4), (3,4)
+    assert permutation_p_value([2, 3], [0, 1, 4]) == Fraction(4, 10)
+    # ties (the same value everywhere): every split is as extreme, p = 1 both ways
+    assert permutation_p_value([0, 0, 0], [0, 0, 0]) == 1
+    assert permutation_p_value([0, 0, 0], [0, 0, 0], "less") == 1
+    with pytest.raises(ValueError):
+        permutation_p_value([1.0, float("nan")], [0.0])
+
+
+def test_the_bootstrap_of_a_difference_resamples_within_each_agent():
+    from dlreward.experiments.significance import bootstrap_difference
+
+    # the second agent's seeds all 0: the difference is the first agent's resampled mean, whose
+    # extremes 1 and 6 (all three draws the same seed) each come with probability 1/27 = 3.7%
+    # > 2.5%: the 95% interval is exactly [1, 6], the mean difference 3
+    assert bootstrap_difference([1.0, 2.0, 6.0], [0.0, 0.0, 0.0]) == (3.0, 1.0, 6.0)
+    # and one agent's 95% interval over 3 seeds is its lowest and highest seed
+    estimate = bootstrap_mean([-178.1, -262.7, -194.2])
+    assert (estimate.low, estimate.high) == (-262.7, -178.1)
+
+
+def test_the_verdict_rule_cannot_reproduce_with_three_seeds_and_can_with_five():
+    from dlreward.experiments.significance import (CONSISTENT, CONTRADICTED, NOT_SEEN,
+                                                   REPRODUCED, compare, comparison_verdict,
+                                                   zero_verdict)
+
+    three = compare("a", [3, 4, 5], "b", [0, 1, 2], "greater")
+    assert comparison_verdict([three]) == CONSISTENT  # p = 1/20 is not < 0.05
+    five = compare("a", [5, 6, 7, 8, 9], "b", [0, 1, 2, 3, 4], "greater")
+    assert five.p_paper == five.smallest_p and comparison_verdict([five]) == REPRODUCED
+    # an intersection: one comparison short of the threshold keeps the finding unestablished
+    assert comparison_verdict([five, three]) == CONSISTENT
+    backwards = compare("a", [0, 1, 2, 3, 4], "b", [5, 6, 7, 8, 9], "greater")
+    assert comparison_verdict([backwards]) == CONTRADICTED
+    assert comparison_verdict([five, backwards]) == CONTRADICTED
+    # "less" is the paper's direction for "converges first"
+    first = compare("a", [10, 20, 30, 40, 50], "b", [60, 70, 80, 90, 100], "less")
+    assert comparison_verdict([first]) == REPRODUCED
+    tied = compare("a", [1, 2, 3], "b", [1, 2, 3], "greater")
+    assert comparison_verdict([tied]) == NOT_SEEN
+    assert zero_verdict({"x": [0, 0], "y": [0.0]}) == REPRODUCED
+    assert zero_verdict({"x": [0, 0], "y": [1.0]}) == CONTRADICTED
+
+
+# ------------------------------------------------------------------- figures to trust
+
+
+def test_bands_warmups_and_the_papers_epochs_are_named_for_what_they_are():
+    from dlreward.experiments.report import _band_name, _learning_epoch_offset, _warmup_epochs
+
+    assert "lowest to the highest seed" in _band_name(3)
+    assert "lowest to the highest seed" not in _band_name(5)  # 5 seeds: a narrower interval
+    from_zero = TrainConfig(library="jax", algorithm="sac", warmup_actions="symmetric",
+                            epoch_reset=False, epochs_after_warmup=False).resolved()
+    paper = TrainConfig(library="jax").resolved()  # the paper's protocol: epochs after warm-up
+    # epochs counted from step 0: the warm-up is epochs 0-100, and learning epoch 1,250 is
+    # epoch 1,350 on the axis
+    assert _warmup_epochs([from_zero]) == 100 and _learning_epoch_offset([from_zero]) == 100
+    assert _warmup_epochs([paper]) is None and _learning_epoch_offset([paper]) == 0
+    assert _learning_epoch_offset([paper, from_zero]) is None
+
+
+def _trajectory(run, positions):
+    """An evaluation_trajectory.csv with the given positions (the rest made up)."""
+    with (run / "evaluation_trajectory.csv").open("w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(["step", "position", "speed_kmh", "speed_limit_kmh", "vdes_minus_v_kmh",
+                         "baseline_reward", "reward", "monitor_verdict", "monitor_robustness",
+                         "monitor_atom_text"])
+        for k, position in enumerate(positions):
+            writer.writerow([k + 1, position, 30.0, 50.0, 20.0, -1.0, -1.0, 1, 0.5, "x"])
+
+
+def test_a_car_that_never_moves_says_so_in_the_legend(tmp_path, monkeypatch):
+    from dlreward.experiments import report
+
+    moving = make_run(tmp_path / "runs" / "lcr1-0", agent="lcr1", seed=0)
+    still = make_run(tmp_path / "runs" / "lcr1-1", agent="lcr1", seed=1)
+    _trajectory(moving, [1.0 * k for k in range(1, 1001)])
+    _trajectory(still, [0.0] * 1800)
+    lines, used, stopped = report.position_lines([moving, still], "speed_kmh")
+    assert (len(lines), used, stopped) == (1, 2, 1)
+    shown = []
+    monkeypatch.setattr(report, "_save", lambda plt, figure, axes, *rest, **kw: shown.extend(
+        axes.get_legend_handles_labels()[1]) or plt.close(figure) or True)
+    (group,) = group_runs([moving, still])
+    report.draw_over_position([group], tmp_path / "a.png", "speed_kmh", False, "y", "t")
+    assert shown == ["LCR(1) (2 runs; 1 never moves: no line)"]
+    shown.clear()
+    (alone,) = group_runs([still])
+    report.draw_over_position([alone], tmp_path / "b.png", "speed_kmh", False, "y", "t")
+    assert shown == ["LCR(1) (1 run; 1 never moves: no line)"]
+
+
+# ----------------------------------------------------------- the reference monitor's wrapper
+
+
+class _Transitions(gym.Env):
+    """A made-up environment that reports fixed (s0, s1) states: no dynamics, no numba."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (1,))
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,))
+
+    def __init__(self, s0, s1, length=3):
+        self.s0, self.s1, self.length, self.k = s0, s1, length, 0
+
+    def reset(self, *, seed=None, options=None):
+        self.k = 0
+        return np.zeros(1, np.float32), {"s0": dict(self.s0), "s1": dict(self.s0)}
+
+    def step(self, action):
+        self.k += 1
+        return (np.zeros(1, np.float32), -1.0, self.k >= self.length, False,
+                {"s0": dict(self.s0), "s1": dict(self.s1)})
+
+
+def test_the_reference_wrapper_records_one_verdict_under_the_mapping_it_is_given():
+    import dlreward
+    from gymnasium.vector import SyncVectorEnv
+
+    from dlreward.experiments.wrappers import RecordVerdict, VectorRecordVerdict
+
+    slc = dlreward.load("models/slc.mx")
+    # 10 m before a 40 km/h sign at 46.8 km/h in a 50 km/h zone, accelerating (a+ = 2): with
+    # Configuration 1 (d = the next limit, 40 km/h) S = (13^2 - 11.11^2)/6 + 2(0.015 + 1.3) =
+    # 10.2 >= e - p = 10, so only the braking branch (a+ = -B) could hold: violated. With
+    # Configuration 2 (d = the current limit, 50 km/h) S = -1.35 < 10 and v <= vdes: holds.
+    s0 = {"position": 240.0, "speed": 13.0, "acceleration": 0.0, "speed_limit": 50 / 3.6,
+          "next_limit": 40 / 3.6, "next_limit_distance": 10.0, "second_limit": 40 / 3.6,
+          "second_limit_distance": 150.0}
+    s1 = s0 | {"acceleration": 2.0}
+    assert not slc.slc_verdict(240.0, 13.0, 50 / 3.6, 40 / 3.6, 250.0, 2.0)
+    assert slc.slc_verdict(240.0, 13.0, 50 / 3.6, 50 / 3.6, 250.0, 2.0)
+    for mapping, expected in (("configuration1", False), ("configuration2", True)):
+        env = RecordVerdict(_Transitions(s0, s1), slc, mapping, key="judged")
+        env.reset()
+        _, reward, _, _, info = env.step(np.zeros(1))
+        assert info["judged"] is expected and reward == -1.0 and "monitor_verdict" not in info
+        envs = VectorRecordVerdict(SyncVectorEnv([lambda: _Transitions(s0, s1)] * 2), slc,
+                                   mapping, key="judged")
+        envs.reset(seed=0)
+        for step in range(4):  # the episode ends at step 3; step 4 is the autoreset row
+            _, rewards, _, _, infos = envs.step(np.zeros((2, 1)))
+            reset_row = step == 3
+            assert infos["_judged"].tolist() == [not reset_row] * 2
+            if not reset_row:
+                assert infos["judged"].tolist() == [expected] * 2
+                assert rewards.tolist() == [-1.0, -1.0]

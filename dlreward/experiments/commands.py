@@ -1,4 +1,5 @@
-"""The experiment subcommands of the `dlreward` command line: train, evaluate, report, sweep.
+"""The experiment subcommands of the `dlreward` command line: train, evaluate, report,
+findings, publish, sweep.
 
 `dlreward/cli.py` calls `add_parsers(subparsers)` and then `args.handler(args)`, which returns the
 exit code (0 on success, 1 for a user error, reported as one line on stderr, as in
@@ -10,6 +11,8 @@ stays fast.
     dlreward sweep --agents baseline lcr1 --seeds 0 1 --steps 3000000 --out runs --workers 2
     dlreward evaluate runs [--episodes 5]
     dlreward report runs [--out runs/report]
+    dlreward findings runs [--out runs/report/findings.md]
+    dlreward publish runs/paper-3100000 --into docs/results/paper-3100000 [--allow-incomplete]
 
 Every `TrainConfig` field is an option of `train` and `sweep` (`--learning-rate`, `--batch-size`,
 `--learning-starts`, `--epoch-steps`, ...); see `dlreward train --help`.
@@ -31,7 +34,12 @@ from dlreward.experiments.config import (
     config_overrides,
     load_config,
 )
-from dlreward.experiments.evaluate import DEFAULT_CONVERGENCE_BAND, DEFAULT_SMOOTHING
+from dlreward.experiments.evaluate import (
+    DEFAULT_CONVERGENCE_BAND,
+    DEFAULT_SMOOTHING,
+    REFERENCE_MAPPING,
+    REFERENCE_MODEL,
+)
 from dlreward.experiments.mapping import MappingError
 
 
@@ -84,10 +92,11 @@ def sweep_command(args) -> int:
 
 @_reports_user_errors("evaluate")
 def evaluate_command(args) -> int:
-    from dlreward.experiments.evaluate import evaluate_runs
+    from dlreward.experiments.evaluate import Reference, evaluate_runs
 
     evaluate_runs(args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
-                  smoothing=args.smoothing, band=args.convergence_band)
+                  smoothing=args.smoothing, band=args.convergence_band,
+                  reference=Reference(args.reference_model, args.reference_mapping))
     return 0
 
 
@@ -98,6 +107,30 @@ def report_command(args) -> int:
     path = write_report(args.runs, out=args.out, smoothing=args.smoothing,
                         band=args.convergence_band)
     print(f"wrote {path} and its figures")
+    return 0
+
+
+@_reports_user_errors("findings")
+def findings_command(args) -> int:
+    from dlreward.experiments.findings import document
+
+    text = document(args.runs)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text, "utf-8")
+        print(f"wrote {args.out}")
+    else:
+        print(text)
+    return 0
+
+
+@_reports_user_errors("publish")
+def publish_command(args) -> int:
+    from dlreward.experiments.publish import publish
+
+    publish(args.runs, args.into, seeds=args.seeds, agents=args.agents,
+            allow_incomplete=args.allow_incomplete, allow_mixed=args.allow_mixed,
+            episodes=args.episodes, readme=args.readme)
     return 0
 
 
@@ -112,7 +145,8 @@ def _add_curve_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_parsers(subparsers) -> None:
-    """Add `train`, `evaluate`, `report` and `sweep` to an argparse subparsers object."""
+    """Add `train`, `evaluate`, `report`, `findings`, `publish` and `sweep` to an argparse
+    subparsers object."""
     train = subparsers.add_parser(
         "train", help="train one agent with SAC (Sect. 5)",
         description="Train one agent of the paper with SAC into a run folder.")
@@ -133,6 +167,13 @@ def add_parsers(subparsers) -> None:
     evaluate.add_argument("--out", default=None,
                           help="folder for evaluation.csv and evaluation_summary.* "
                                "(default: the first path)")
+    evaluate.add_argument("--reference-model", default=REFERENCE_MODEL,
+                          help="model of the reference monitor that judges every agent alike "
+                               f"(default {REFERENCE_MODEL})")
+    evaluate.add_argument("--reference-mapping", default=REFERENCE_MAPPING,
+                          help="its mapping, the same for every agent (default "
+                               f"{REFERENCE_MAPPING}: the monitor of the paper's finding "
+                               "'LCR(2) and PBRS(2) do not violate the monitor')")
     _add_curve_options(evaluate)
     evaluate.set_defaults(handler=evaluate_command)
 
@@ -143,6 +184,40 @@ def add_parsers(subparsers) -> None:
     report.add_argument("--out", default=None, help="output folder (default: <first path>/report)")
     _add_curve_options(report)
     report.set_defaults(handler=report_command)
+
+    findings = subparsers.add_parser(
+        "findings", help="the paper's findings, each with its test and verdict",
+        description="Judge the paper's Sect. 5 findings on evaluated run folders by the rule "
+                    "fixed in dlreward/experiments/findings.py (exact permutation tests over "
+                    "seeds at p < 0.05, bootstrap intervals).")
+    findings.add_argument("runs", nargs="+", help="evaluated run folders or folders of runs")
+    findings.add_argument("--out", default=None, help="write the Markdown here (default: print)")
+    findings.set_defaults(handler=findings_command)
+
+    publish = subparsers.add_parser(
+        "publish", help="copy a finished study into a result folder, whole or not at all",
+        description="Publish the finished runs of a reproduction (runs/...) into a result "
+                    "folder to commit (e.g. docs/results/NAME): copied, evaluated, reported "
+                    "and written beside the target, then swapped in whole. Refuses a target "
+                    "it did not make, an incomplete or mixed study unless asked.")
+    publish.add_argument("runs", nargs="+", help="run folders or folders of runs (read only)")
+    publish.add_argument("--into", required=True,
+                         help="the study folder to create or replace, e.g. "
+                              "docs/results/paper-3100000")
+    publish.add_argument("--seeds", nargs="+", type=int, default=None,
+                         help="the study's seeds (default: every seed among the runs); a "
+                              "missing one makes the study incomplete")
+    publish.add_argument("--agents", nargs="+", choices=list(AGENTS), default=None,
+                         help="the study's agents (default: all five)")
+    publish.add_argument("--allow-incomplete", action="store_true",
+                         help="publish the finished runs of an unfinished study, listing the rest")
+    publish.add_argument("--allow-mixed", action="store_true",
+                         help="publish runs whose settings differ (not seeds of one experiment)")
+    publish.add_argument("--episodes", type=int, default=5,
+                         help="evaluation episodes per run (default 5)")
+    publish.add_argument("--readme", type=Path, default=None,
+                         help="also fill this README's placeholder block for the study")
+    publish.set_defaults(handler=publish_command)
 
     sweep = subparsers.add_parser(
         "sweep", help="train agents x seeds in parallel (local processes or Ray)",

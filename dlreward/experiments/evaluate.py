@@ -5,8 +5,13 @@ For every run folder: run the deterministic policy for several evaluation episod
 - the accumulated baseline reward (2), whatever reward the agent trained on;
 - speed-limit violations: steps with v > v_lim (as r_safe counts them), events (maximal runs of
   such steps) and the largest excess in km/h;
-- monitor violations: steps whose transition (s0, s1) violates the agent's monitor under its own
-  mapping (the baseline agent: Configuration 1);
+- monitor violations under one reference monitor for every agent (`reference_monitor_violations`:
+  steps whose transition (s0, s1) violates Configuration 2's slc, the monitor of the paper's
+  finding "LCR(2) and PBRS(2) do not violate the monitor"), recorded by `VectorRecordVerdict`
+  under that mapping whatever mapping the agent trained with; and, as a second column, under the
+  agent's own training monitor (`monitor_violations`: its own mapping, the baseline agent's
+  Configuration 1, on which it did not train). Counts under different monitors are not
+  comparable across agents; the reference column is;
 - the mean of v_des - v over the episode's steps, in km/h (positive: slower than the limit);
 - epochs until convergence, from the training curve in `metrics.csv`: the first evaluation epoch
   from which the smoothed evaluation return stays within a band of its final value. Smoothing is
@@ -19,8 +24,10 @@ For every run folder: run the deterministic policy for several evaluation episod
 Episodes are run on a `gymnasium.vector` environment, one sub-environment per episode, with the
 vector wrappers: one batched policy call per time step for all episodes.
 
-Files: `<run>/evaluation.json` (per-episode and mean metrics), `<run>/evaluation_trajectory.csv`
-(the first episode step by step, for Fig. 5), and in the output folder `evaluation.csv` (one row
+Files: `<run>/evaluation.json` (per-episode and mean metrics, and `reference_monitor`: the model,
+mapping, monitor and source hash of the reference monitor), `<run>/evaluation_trajectory.csv`
+(the first episode step by step, for Fig. 5; its last column `reference_monitor_verdict` is the
+reference monitor's verdict), and in the output folder `evaluation.csv` (one row
 per run) and `evaluation_summary.csv` / `.json` (one row per agent, over its runs), all of the
 final policy. A run that also kept the policy of its best training evaluation (`best_model.npz`,
 `--library jax`, as the paper's training code keeps its best model) has it evaluated the same
@@ -52,6 +59,11 @@ MIN_SETTLED_EVALUATIONS = 3  # a converged curve stays in its band this long at 
 MIN_SETTLED_FRACTION = 0.1   # ... and for this fraction of its evaluations
 STEP_KEYS = ("position", "speed", "speed_limit", "baseline_reward", "monitor_verdict",
              "monitor_robustness", "monitor_atom_text")
+# The reference monitor: one monitor under one mapping for every agent (`VectorRecordVerdict`)
+REFERENCE_MODEL = "models/slc.mx"
+REFERENCE_MAPPING = "configuration2"
+REFERENCE_KEY = "reference_monitor_verdict"
+OPTIONAL_STEP_KEYS = (REFERENCE_KEY,)  # recorded where the environment reports them
 # metrics whose aggregate over episodes or runs is the maximum, not the mean
 MAXIMUM_METRICS = ("max_kmh_over",)
 
@@ -79,9 +91,10 @@ def run_episodes(policy: Callable, envs, seed: int) -> list:
     records = [{key: [] for key in STEP_KEYS + ("reward",)} for _ in range(count)]
     while not finished.all():
         observations, rewards, terminations, truncations, infos = envs.step(policy(observations))
+        keys = STEP_KEYS + tuple(key for key in OPTIONAL_STEP_KEYS if key in infos)
         for row in np.flatnonzero(~finished):
-            for key in STEP_KEYS:
-                records[row][key].append(infos[key][row])
+            for key in keys:
+                records[row].setdefault(key, []).append(infos[key][row])
             records[row]["reward"].append(rewards[row])
         terminated_at_end |= terminations & ~finished
         finished |= terminations | truncations
@@ -104,7 +117,7 @@ def episode_metrics(episode: Episode) -> dict:
     speeding = steps["speed"] > steps["speed_limit"]
     violated = ~steps["monitor_verdict"].astype(bool)
     speeding_starts = speeding & ~np.concatenate(([False], speeding[:-1]))
-    return {
+    metrics = {
         "training_return": episode.training_return,
         "baseline_return": float(steps["baseline_reward"].sum()),
         "episode_steps": episode.length,
@@ -115,6 +128,9 @@ def episode_metrics(episode: Episode) -> dict:
         "monitor_violations": int(violated.sum()),
         "mean_kmh_below_limit": float(-excess_kmh.mean()),
     }
+    if REFERENCE_KEY in steps:  # the reference monitor, where `play` recorded it
+        metrics["reference_monitor_violations"] = int((~steps[REFERENCE_KEY].astype(bool)).sum())
+    return metrics
 
 
 def aggregate(rows: list) -> dict:
@@ -217,11 +233,37 @@ def trained_model_path(run: Path) -> Path:
 BEST_MODEL_FILE = "best_model.npz"  # jax_train.BEST_MODEL_FILE
 
 
-def play(config, model_path: Path, episodes: int, seed: Optional[int]) -> tuple:
-    """(the model, its `episodes` deterministic evaluation episodes)."""
+@dataclass(frozen=True)
+class Reference:
+    """The monitor every agent is judged by, under one mapping (default: Configuration 2's slc)."""
+
+    model: str = REFERENCE_MODEL
+    mapping: str = REFERENCE_MAPPING
+
+    def describe(self) -> dict:
+        """What `evaluation.json` records of it (the model's source hash names the monitor)."""
+        from dlreward.experiments.wrappers import BoundMonitor, load_reward_module
+        from dlreward.experiments.config import resolve_model_path
+        from dlreward.experiments.mapping import load_mapping
+
+        module = load_reward_module(resolve_model_path(self.model))
+        monitor = BoundMonitor(module, load_mapping(self.mapping))
+        return {"model": self.model, "mapping": self.mapping, "monitor": monitor.name,
+                "model_sha256": module.SOURCE_SHA256}
+
+
+def play(config, model_path: Path, episodes: int, seed: Optional[int],
+         reference: Optional[Reference] = Reference()) -> tuple:
+    """(the model, its `episodes` deterministic evaluation episodes), each step also judged by
+    the `reference` monitor (`REFERENCE_KEY`; None: not judged)."""
+    from dlreward.experiments.config import resolve_model_path
     from dlreward.experiments.sac import load_sac, numerics
+    from dlreward.experiments.wrappers import VectorRecordVerdict
 
     envs = make_vector_env(config, episodes)
+    if reference is not None:
+        envs = VectorRecordVerdict(envs, resolve_model_path(reference.model), reference.mapping,
+                                   REFERENCE_KEY)
     try:
         with numerics(config.library):
             model = load_sac(config.library, model_path)
@@ -234,22 +276,26 @@ def play(config, model_path: Path, episodes: int, seed: Optional[int]) -> tuple:
 
 def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
                  smoothing: float = DEFAULT_SMOOTHING,
-                 band: float = DEFAULT_CONVERGENCE_BAND) -> dict:
+                 band: float = DEFAULT_CONVERGENCE_BAND,
+                 reference: Optional[Reference] = Reference(),
+                 recorded_as: Optional[str] = None) -> dict:
     """Evaluate one run's trained policy on `episodes` episodes; write its evaluation files.
     Where the run kept a best model, that is evaluated too (`result["best"]`, the contents of
-    `evaluation_best.json`)."""
+    `evaluation_best.json`). `recorded_as`: the run folder's name in the files (default its path;
+    `publish` evaluates a copy under the name it is published as)."""
     run = Path(run)
+    name = Path(recorded_as) if recorded_as is not None else run
     config = load_config(run / "config.json")
     model_path = trained_model_path(run)
-    model, played = play(config, model_path, episodes, seed)
+    model, played = play(config, model_path, episodes, seed, reference)
     per_episode = [episode_metrics(episode) for episode in played]
     metrics = read_metrics(run)
     result = {
-        "run": str(run),
+        "run": str(name),
         "agent": config.agent,
         "label": AGENTS[config.agent].label,
         "seed": config.seed,
-        "model": str(model_path),
+        "model": str(name / model_path.relative_to(run)),
         "trained_steps": int(model.num_timesteps),
         "episodes": episodes,
         "mean": aggregate(per_episode),
@@ -259,22 +305,25 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
             metrics.get("epoch", []), metrics.get("eval_return", []), smoothing, band),
         "evaluations": len(metrics.get("epoch", [])),  # 0: convergence cannot be judged
         "convergence": {"smoothing": smoothing, "band": band},
+        "reference_monitor": None if reference is None else reference.describe(),
     }
     (run / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     write_trajectory(played[0], run / "evaluation_trajectory.csv")
     if (run / BEST_MODEL_FILE).is_file():
-        result = result | {"best": _evaluate_best(run, config, result, episodes, seed)}
+        result = result | {"best": _evaluate_best(run, config, result, episodes, seed, reference,
+                                                  name)}
     return result
 
 
-def _evaluate_best(run: Path, config, final: dict, episodes: int, seed: Optional[int]) -> dict:
+def _evaluate_best(run: Path, config, final: dict, episodes: int, seed: Optional[int],
+                   reference: Optional[Reference], name: Path) -> dict:
     """The final result's fields for the run's best model: `evaluation_best.json` and
     `evaluation_best_trajectory.csv`."""
-    model, played = play(config, run / BEST_MODEL_FILE, episodes, seed)
+    model, played = play(config, run / BEST_MODEL_FILE, episodes, seed, reference)
     per_episode = [episode_metrics(episode) for episode in played]
     best = model.best or {}
     result = final | {
-        "model": str(run / BEST_MODEL_FILE),
+        "model": str(name / BEST_MODEL_FILE),
         "trained_steps": int(model.num_timesteps),
         "best_epoch": best.get("epoch"),
         "best_training_eval_return": best.get("eval_return"),
@@ -289,12 +338,16 @@ def _evaluate_best(run: Path, config, final: dict, episodes: int, seed: Optional
 
 
 def write_trajectory(episode: Episode, path: Path) -> None:
+    """The episode step by step; `monitor_verdict` is the agent's own monitor, the last column
+    (where recorded) the reference monitor's verdict."""
     steps = episode.steps
+    reference = REFERENCE_KEY in steps
     with path.open("w", newline="", encoding="utf-8") as file:
         writer = csv.writer(file)
         writer.writerow(["step", "position", "speed_kmh", "speed_limit_kmh",
                          "vdes_minus_v_kmh", "baseline_reward", "reward", "monitor_verdict",
-                         "monitor_robustness", "monitor_atom_text"])
+                         "monitor_robustness", "monitor_atom_text"]
+                        + ([REFERENCE_KEY] if reference else []))
         for k in range(episode.length):
             writer.writerow([
                 k + 1, f"{steps['position'][k]:.4f}", f"{steps['speed'][k] * KMH_PER_MS:.4f}",
@@ -302,7 +355,8 @@ def write_trajectory(episode: Episode, path: Path) -> None:
                 f"{(steps['speed_limit'][k] - steps['speed'][k]) * KMH_PER_MS:.4f}",
                 f"{steps['baseline_reward'][k]:.6f}", f"{steps['reward'][k]:.6f}",
                 int(bool(steps["monitor_verdict"][k])), f"{steps['monitor_robustness'][k]:.6f}",
-                steps["monitor_atom_text"][k]])
+                steps["monitor_atom_text"][k]]
+                + ([int(bool(steps[REFERENCE_KEY][k]))] if reference else []))
 
 
 def read_trajectory(run: Path) -> dict:
@@ -327,8 +381,10 @@ def summarize_runs(results: list) -> list:
         mine = [by_run[str(run)] for run in group.runs]
         row = {"agent": group.agent, "label": group.label, "runs": len(mine),
                "seeds": " ".join(str(r["seed"]) for r in mine)}
-        for key in mine[0]["mean"]:
-            values = [r["mean"][key] for r in mine if r["mean"][key] is not None]
+        for key in dict.fromkeys(key for r in mine for key in r["mean"]):
+            # a key some runs lack (an evaluation older than the reference monitor): over those
+            # that have it
+            values = [r["mean"][key] for r in mine if r["mean"].get(key) is not None]
             if key in MAXIMUM_METRICS:
                 row[key] = float(max(values)) if values else None
                 continue
@@ -355,8 +411,11 @@ def write_rows(rows: list, path: Path) -> None:
 
 def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
                   seed: Optional[int] = None, smoothing: float = DEFAULT_SMOOTHING,
-                  band: float = DEFAULT_CONVERGENCE_BAND, log=print) -> list:
-    """`dlreward evaluate`: every run under `paths`, then the per-run and per-agent tables."""
+                  band: float = DEFAULT_CONVERGENCE_BAND, log=print,
+                  reference: Reference = Reference(), recorded_as: Optional[Callable] = None
+                  ) -> list:
+    """`dlreward evaluate`: every run under `paths`, then the per-run and per-agent tables.
+    `recorded_as(run)`: the name a run folder has in the files (default its path)."""
     if episodes < 1:
         raise ExperimentError(f"episodes must be at least 1, got {episodes}")
     runs = find_runs(paths)
@@ -364,7 +423,8 @@ def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for run in runs:
-        result = evaluate_run(run, episodes, seed, smoothing, band)
+        result = evaluate_run(run, episodes, seed, smoothing, band, reference,
+                              None if recorded_as is None else recorded_as(run))
         log(f"{run}: {_summary_text(result['mean'])}, {convergence_text(result)}")
         if "best" in result:
             log(f"{run}: best model (epoch {result['best']['best_epoch']}): "
@@ -375,18 +435,22 @@ def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
                 "epochs_until_convergence": r["epochs_until_convergence"], **_best_columns(r)}
                for r in results]
     write_rows(per_run, out / "evaluation.csv")
-    _write_summary(summarize_runs(results), out, "evaluation_summary")
-    best = [r["best"] for r in results if "best" in r]
+    # grouped by the folders as they are now (a recorded name may not exist yet: publish)
+    here = [result | {"run": str(run)} for run, result in zip(runs, results)]
+    _write_summary(summarize_runs(here), out, "evaluation_summary")
+    best = [r["best"] | {"run": r["run"]} for r in here if "best" in r]
     if best:
         _write_summary(summarize_runs(best), out, "evaluation_best_summary")
     return results
 
 
 def _summary_text(mean: dict) -> str:
+    reference = mean.get("reference_monitor_violations")
     return (f"baseline return {mean['baseline_return']:.1f}, speeding steps "
             f"{mean['speeding_steps']:.1f} (max {mean['max_kmh_over']:.1f} km/h over), monitor "
-            f"violations {mean['monitor_violations']:.1f}, v_des - v "
-            f"{mean['mean_kmh_below_limit']:.1f} km/h")
+            f"violations {mean['monitor_violations']:.1f} (own mapping)"
+            + ("" if reference is None else f", {reference:.1f} (reference monitor)")
+            + f", v_des - v {mean['mean_kmh_below_limit']:.1f} km/h")
 
 
 def _best_columns(result: dict) -> dict:

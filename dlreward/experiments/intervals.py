@@ -8,8 +8,11 @@ with replacement `RESAMPLES` times and the interval spans the 2.5th to 97.5th pe
 resampled means. For a single task rliable's stratified bootstrap is this one, so a few lines of
 numpy do it; the generator is seeded, so a report is the same bytes every time.
 
-With n seeds the bootstrap can only produce means of n values, so for n = 2 the interval is the
-two runs' range: a reader should read it as "two seeds", which the report states beside it.
+With n seeds the bootstrap can only produce means of n values, and the lowest of them (every
+draw the lowest seed) comes with probability 1/n^n: above the 2.5% tail for n = 2 (1/4) and
+n = 3 (1/27), so for 2 or 3 seeds the "95% interval" is exactly the lowest to the highest seed,
+a description of the seeds and not a 95% statement; the report says so beside it. Deciding
+whether one agent beats another is `significance.py`'s (exact permutation tests over seeds).
 """
 
 from __future__ import annotations

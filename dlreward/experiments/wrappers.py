@@ -10,13 +10,17 @@ Each wrapper does one thing:
   r_safe (Sect. 5, "LCR", "LCRS").
 - `PotentialShaping` adds γΦ(s') - Φ(s) to the environment's reward (Example 5, "PBRS"), with
   Φ(s') the potential of the current transition and Φ(s) that of the previous one.
+- `RecordVerdict` records one monitor's verdict under a mapping of its own choosing in an `info`
+  key of its own choosing (the evaluation's reference monitor: every agent's transitions judged
+  by Configuration 2's slc, whatever mapping the agent trained with); nothing else.
 
 The reward wrappers record the goal reward (LCR only), the safety reward (the part of the returned
 reward that comes from the monitor) and, for PBRS, the potential; the environment itself already
 records the baseline reward (2) in `info["baseline_reward"]`, so every agent can be scored by (2)
 whatever it trained on.
 
-`VectorRecordMonitor`, `VectorLogicalConstraintReward` and `VectorPotentialShaping` do the same for
+`VectorRecordMonitor`, `VectorLogicalConstraintReward`, `VectorPotentialShaping` and
+`VectorRecordVerdict` do the same for
 a `gymnasium.vector` environment: they read the stacked `infos["s0"]` / `infos["s1"]` arrays and
 call the generated `*_batch` functions once per step for all sub-environments.
 
@@ -189,6 +193,27 @@ class RecordMonitor(gym.Wrapper):
         return observation, reward, terminated, truncated, info
 
 
+class RecordVerdict(gym.Wrapper):
+    """Record the verdict of one monitor under one mapping in `info[key]` (a bool); nothing else.
+
+    Unlike `RecordMonitor`, whose mapping is the agent's, the mapping here is the caller's: the
+    same monitor under the same mapping can judge agents that trained under different ones.
+    """
+
+    def __init__(self, env: gym.Env, reward_module, mapping, key: str,
+                 monitor: Optional[str] = None):
+        super().__init__(env)
+        self.monitor = BoundMonitor(load_reward_module(reward_module), _as_mapping(mapping),
+                                    monitor)
+        self.key = key
+        self._verdict = self.monitor.role("verdict")
+
+    def step(self, action):
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        info[self.key] = bool(self._verdict(*self.monitor.argument_values(info)))
+        return observation, reward, terminated, truncated, info
+
+
 class LogicalConstraintReward(gym.Wrapper):
     """Def. 3: R = R_G(s0, s2) if (s0, s1) ⊨ P, else R_G(s0, s2) + min(R_S(s0, s1), 0) - |δ|.
 
@@ -306,6 +331,25 @@ class VectorRecordMonitor(_NextStepAutoreset):
         (observations, rewards, terminations, truncations, infos), transitions = \
             self._step_rows(actions)
         self._record(infos, self.monitor.reading_batch(infos), transitions)
+        return observations, rewards, terminations, truncations, infos
+
+
+class VectorRecordVerdict(_NextStepAutoreset):
+    """`RecordVerdict` for a vector environment: `infos[key]` (bools, one `*_batch` call per
+    step), masked like every other entry on rows that a step has just reset."""
+
+    def __init__(self, env, reward_module, mapping, key: str, monitor: Optional[str] = None):
+        super().__init__(env)
+        self.monitor = BoundMonitor(load_reward_module(reward_module), _as_mapping(mapping),
+                                    monitor)
+        self.key = key
+        self._verdict = self.monitor.role("verdict", "_batch")
+
+    def step(self, actions):
+        (observations, rewards, terminations, truncations, infos), transitions = \
+            self._step_rows(actions)
+        verdicts = self._verdict(*self.monitor.argument_values(infos)).astype(bool)
+        self._record(infos, {self.key: verdicts}, transitions)
         return observations, rewards, terminations, truncations, infos
 
 
