@@ -31,7 +31,7 @@ from typing import Optional
 
 from . import ast
 from .terms import rational_exponent
-from .traversal import children, fold
+from .traversal import Plan, Walker, fold
 
 U = 2.0 ** -53  # unit roundoff of float64
 # U bounds the relative error of a rounding only above the subnormal range; below it the error
@@ -102,27 +102,35 @@ def magnitude(value) -> float:
 def evaluate(term, state: dict, parameters: Optional[dict] = None) -> Value:
     """Exact value and float error bound of `term`; variables by argument name, parameters and
     free constants by name (in `parameters`, else in `state`)."""
-    parameters = parameters or {}
+    return TermValue(state, parameters).walk(term)
 
-    def visit(node, values):
-        kind = type(node)
-        if kind is ast.Num:
-            return _literal(node)
-        if kind is ast.Var:
-            return Value(Fraction(state[node.argument]), 0.0)
-        if kind is ast.Param:
-            value = parameters[node.name] if node.name in parameters else state[node.name]
-            return Value(Fraction(value), 0.0)
-        if kind is ast.Neg:
-            (a,) = values
-            return Value(-a.exact, a.bound, a.may_fail)
-        if kind is ast.BinOp:
-            return _binary(node, *values)
-        if kind is ast.Call:
-            return _call(node.function, values)
-        raise TypeError(f"the exact reference cannot evaluate {kind.__name__}")
 
-    return fold(term, visit)
+class TermValue(Walker):
+    """The exact value and float error bound of every term node at one state."""
+
+    def __init__(self, state: dict, parameters: Optional[dict] = None):
+        self.state, self.parameters = state, parameters or {}
+
+    def walk_Num(self, node, values):
+        return _literal(node)
+
+    def walk_Var(self, node, values):
+        return Value(Fraction(self.state[node.argument]), 0.0)
+
+    def walk_Param(self, node, values):
+        name = node.name
+        return Value(Fraction(self.parameters[name] if name in self.parameters
+                              else self.state[name]), 0.0)
+
+    def walk_Neg(self, node, values):
+        (a,) = values
+        return Value(-a.exact, a.bound, a.may_fail)
+
+    def walk_BinOp(self, node, values):
+        return _binary(node, *values)
+
+    def walk_Call(self, node, values):
+        return _call(node.function, values)
 
 
 def _literal(node: ast.Num) -> Value:
@@ -437,107 +445,103 @@ def _interval(value: Value) -> Interval:
 
 
 class MonitorReference:
-    """Verdict and Q of one monitor at many states: the distinct terms of its atoms and leaves
-    are put in evaluation order once, so that each state costs one pass over them (and θ is
-    evaluated once for the verdict and for Q)."""
+    """Verdict and Q of one monitor at many states: the distinct nodes of its terms, formula and
+    robustness tree are put in post-order once (`Plan`), so that each state costs one pass of
+    rules over them (and θ is evaluated once for the verdict and for Q)."""
 
     def __init__(self, normal, tree, parameters: Optional[dict] = None,
                  tolerance: Optional[float] = None):
         self.normal, self.tree = normal, tree
         self.parameters = parameters or {}
         self.tolerance = tolerance
-        self.index: dict = {}  # term (structural) -> position in `self.steps`
-        self.steps: list = []  # (node, positions of its children)
-        for node in _terms_of(normal, tree):
-            self._plan(node)
-        self.formula_order = _post_order(normal, ast.TERM_TYPES)
-        self.tree_order = _post_order(tree, (ast.Leaf,) + ast.TERM_TYPES)
-
-    def _plan(self, root) -> None:
-        stack = [(root, False)]
-        while stack:
-            node, expanded = stack.pop()
-            if node in self.index:
-                continue
-            kids = children(node)
-            if expanded or not kids:
-                self.index[node] = len(self.steps)
-                self.steps.append((node, tuple(self.index[k] for k in kids)))
-                continue
-            stack.append((node, True))
-            stack.extend((k, False) for k in reversed(kids) if k not in self.index)
+        self.terms = Plan(_terms_of(normal, tree))
+        self.formula = Plan([normal], leaves=ast.TERM_TYPES)
+        self.robustness = Plan([tree], leaves=(ast.Leaf,) + ast.TERM_TYPES)
 
     def values(self, state: dict) -> list:
-        values = []
-        parameters = self.parameters
-        for node, kids in self.steps:
-            kind = type(node)
-            if kind is ast.Num:
-                value = _literal(node)
-            elif kind is ast.Var:
-                value = Value(Fraction(state[node.argument]), 0.0)
-            elif kind is ast.Param:
-                raw = parameters[node.name] if node.name in parameters else state[node.name]
-                value = Value(Fraction(raw), 0.0)
-            elif kind is ast.Neg:
-                a = values[kids[0]]
-                value = Value(-a.exact, a.bound, a.may_fail)
-            elif kind is ast.BinOp:
-                value = _binary(node, values[kids[0]], values[kids[1]])
-            else:
-                value = _call(node.function, [values[k] for k in kids])
-            values.append(value)
-        return values
+        return self.terms.run(TermValue(state, self.parameters))
 
     def evaluate(self, state: dict):
         """(verdict or None, Interval) at the state; raises `Undefined` outside the domain."""
         values = self.values(state)
-        value_of = {node: values[i] for node, i in self.index.items()}
-        truth: dict = {}
-        for node in self.formula_order:
-            kind = type(node)
-            if kind is ast.Atom:
-                truth[id(node)] = atom_holds(node, value_of[node.theta], self.tolerance)
-            elif kind is ast.Truth:
-                truth[id(node)] = node.value
-            elif kind is ast.Not:
-                inner = truth[id(node.operand)]
-                truth[id(node)] = None if inner is None else not inner
-            elif kind in (ast.And, ast.Or):
-                parts = [truth[id(p)] for p in node.parts]
-                decisive, other = (False, True) if kind is ast.And else (True, False)
-                truth[id(node)] = decisive if any(p is decisive for p in parts) else (
-                    other if all(p is other for p in parts) else None)
-        intervals: dict = {}
-        for node in self.tree_order:
-            kind = type(node)
-            if kind is ast.Leaf:
-                intervals[id(node)] = _interval(value_of[node.term])
-            elif kind is ast.Infinity:
-                edge = math.inf if node.positive else -math.inf
-                intervals[id(node)] = Interval(edge, edge)
-            elif kind in (ast.Min, ast.Max):
-                parts = [intervals[id(a)] for a in node.args]
-                pick = min if kind is ast.Min else max
-                intervals[id(node)] = Interval(pick(r.low for r in parts),
-                                               pick(r.high for r in parts),
-                                               any(r.may_fail for r in parts))
-            elif kind is ast.Guard:
-                holds, violated = intervals[id(node.holds)], intervals[id(node.violated)]
-                theta = value_of[node.theta]
-                decision = atom_holds(ast.Atom("=", node.theta, node.atom_id), theta,
-                                      self.tolerance)
-                intervals[id(node)] = holds if decision is True else violated if (
-                    decision is False) else Interval(
-                    min(holds.low, violated.low), max(holds.high, violated.high),
-                    holds.may_fail or violated.may_fail or theta.may_fail)
-            elif kind is ast.Scaled:
-                raise TypeError("the exact reference does not scale")
+        value_of = {node: values[i] for node, i in self.terms.position.items()}
+        truth = self.formula.run(_Truth(value_of, self.tolerance))
+        intervals = self.robustness.run(_Intervals(value_of, self.tolerance))
+        result = intervals[self.robustness.position[self.tree]]
         # the generated code computes every atom, chosen by Q or not: if any may fail, it may
-        result = intervals[id(self.tree)]
         if not result.may_fail and any(v.may_fail for v in values):
             result = Interval(result.low, result.high, True)
-        return truth[id(self.normal)], result
+        return truth[self.formula.position[self.normal]], result
+
+
+class _Truth(Walker):
+    """The three-valued truth of a normalised formula, from its atoms' θ values."""
+
+    LEAVES = ast.TERM_TYPES
+
+    def __init__(self, value_of: dict, tolerance):
+        self.value_of, self.tolerance = value_of, tolerance
+
+    def walk_Atom(self, node, results):
+        return atom_holds(node, self.value_of[node.theta], self.tolerance)
+
+    def walk_Truth(self, node, results):
+        return node.value
+
+    def walk_Not(self, node, results):
+        (inner,) = results
+        return None if inner is None else not inner
+
+    def walk_And(self, node, results):
+        return _three_valued(results, decisive=False)
+
+    def walk_Or(self, node, results):
+        return _three_valued(results, decisive=True)
+
+
+def _three_valued(parts, decisive: bool):
+    """∧ (decisive False) or ∨ (decisive True) of True, False and None (undecided)."""
+    if any(p is decisive for p in parts):
+        return decisive
+    return (not decisive) if all(p is (not decisive) for p in parts) else None
+
+
+class _Intervals(Walker):
+    """The interval of every robustness node (Def. 2) from the θ values of its leaves."""
+
+    LEAVES = (ast.Leaf,) + ast.TERM_TYPES
+
+    def __init__(self, value_of: dict, tolerance):
+        self.value_of, self.tolerance = value_of, tolerance
+
+    def walk_Leaf(self, node, results):
+        return _interval(self.value_of[node.term])
+
+    def walk_Infinity(self, node, results):
+        edge = math.inf if node.positive else -math.inf
+        return Interval(edge, edge)
+
+    def walk_Min(self, node, results):
+        return Interval(min(r.low for r in results), min(r.high for r in results),
+                        any(r.may_fail for r in results))
+
+    def walk_Max(self, node, results):
+        return Interval(max(r.low for r in results), max(r.high for r in results),
+                        any(r.may_fail for r in results))
+
+    def walk_Guard(self, node, results):
+        _, holds, violated = results  # the children: θ (a term, not evaluated here), then both
+        theta = self.value_of[node.theta]
+        decision = atom_holds(ast.Atom("=", node.theta, node.atom_id), theta, self.tolerance)
+        if decision is True:
+            return holds
+        if decision is False:
+            return violated
+        return Interval(min(holds.low, violated.low), max(holds.high, violated.high),
+                        holds.may_fail or violated.may_fail or theta.may_fail)
+
+    def walk_Scaled(self, node, results):
+        raise TypeError("the exact reference does not scale")
 
 
 def _terms_of(normal, tree) -> list:

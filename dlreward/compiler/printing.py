@@ -23,7 +23,7 @@ from typing import NamedTuple, Optional
 
 from . import ast
 from .terms import rational_exponent
-from .traversal import fold
+from .traversal import Walker, fold
 
 ATOM = 100  # binding strength of names, literals and calls: never parenthesised
 
@@ -33,21 +33,28 @@ class Printed(NamedTuple):
     strength: int  # larger binds tighter
 
 
-class Printer:
-    """Dispatch every node of a tree to `_print_<TypeName>(node, *children)`, bottom-up."""
+class Printer(Walker):
+    """Every node of a tree to `_print_<TypeName>(node, *children)`, bottom-up, as sympy's
+    printers do (a node with a tuple of children, `args` or `parts`, gets them as one list)."""
+
+    PREFIX = "_print_"
 
     def doprint(self, node) -> str:
         return self.fold(node).text
 
     def fold(self, node) -> Printed:
-        return fold(node, self.visit)
+        return self.walk(node)
 
     def visit(self, node, children) -> Printed:
-        method = getattr(self, "_print_" + type(node).__name__, None)
-        if method is None:
-            raise TypeError(f"{type(self).__name__} cannot print {type(node).__name__}")
-        return method(node, *children) if type(node).CHILDREN != ("args",) and type(
-            node).CHILDREN != ("parts",) else method(node, children)
+        return self.dispatch(node, children)
+
+    def dispatch(self, node, children) -> Printed:
+        rule = self.rule(node)
+        if rule is None:
+            return self.leaf(node)
+        if type(node).CHILDREN in (("args",), ("parts",)):
+            return rule(self, node, children)
+        return rule(self, node, *children)
 
     @staticmethod
     def wrap(operand: Printed, strength: int) -> str:

@@ -7,7 +7,11 @@ stack instead of recursion, so a sum of 10^4 terms or a chain of 10^4 conjunctio
 exhaust Python's recursion limit, and a memo by identity, so a subtree shared by several parents
 (an expanded definition) is visited once.
 
-Every pass and every printer is a `fold` with one small function per node type.
+`Walker` is the one base of every fold that dispatches on the node's type, as pySMT's walkers
+and sympy's printers do: one method per node type, found in a table built once per class, and
+a node type without a method is refused (`UnknownNode`), never treated as some other type.
+`Plan` puts a tree's distinct nodes in post-order once, for walkers that run over the same tree
+at many states (the exact reference).
 """
 
 from __future__ import annotations
@@ -15,6 +19,11 @@ from __future__ import annotations
 from typing import Callable, Iterator
 
 from .ast import Node
+
+
+class UnknownNode(TypeError):
+    """A walker met a node type it has no rule for (a compiler bug: every pass must say what
+    each node means to it)."""
 
 
 def children(node) -> tuple:
@@ -127,3 +136,84 @@ def walk(root, leaves: tuple = ()) -> Iterator:
 def size(root) -> int:
     """The number of distinct nodes (a bound on the work a pass does on the tree)."""
     return sum(1 for _ in walk(root))
+
+
+class Walker:
+    """A post-order fold with one method per node type (pySMT's `DagWalker` in small).
+
+    A subclass defines `<PREFIX><Type>(self, node, results)` for the node types it knows, e.g.
+    `walk_BinOp(self, node, results)` where `results` are its children's values in order; its
+    dispatch table is built once, when the class is created, from its methods and its bases'.
+    `walk(root)` folds the tree (`fold`: iterative, each shared subtree once; pass `memo` to
+    share results between calls); `dispatch(node, results)` applies one rule (to run a
+    `Plan`). A node of a type without a rule raises `UnknownNode`. Nodes of `LEAVES` types are
+    not descended into; they go to their own rule if there is one, else to `leaf` (None).
+    """
+
+    PREFIX = "walk_"
+    LEAVES: tuple = ()
+    SHARED = True
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._rules = {}
+        for klass in reversed(cls.__mro__):
+            for name, method in vars(klass).items():
+                if name.startswith(cls.PREFIX) and callable(method):
+                    cls._rules[name[len(cls.PREFIX):]] = method
+
+    def walk(self, root, memo: dict = None):
+        return fold(root, self.dispatch, memo=memo, leaves=self.LEAVES, shared=self.SHARED,
+                    expand=self.expand)
+
+    def expand(self, node) -> tuple:
+        """The children this walker descends into (`children`, unless a walker sees the tree
+        differently)."""
+        return children(node)
+
+    def rule(self, node):
+        """The method for `node`'s type; `UnknownNode` if there is none."""
+        rule = self._rules.get(type(node).__name__)
+        if rule is None and not isinstance(node, self.LEAVES):
+            raise UnknownNode(f"{type(self).__name__} has no rule for a "
+                              f"{type(node).__name__} node")
+        return rule
+
+    def dispatch(self, node, results):
+        rule = self.rule(node)
+        return self.leaf(node) if rule is None else rule(self, node, results)
+
+    def leaf(self, node):
+        """The value of a node of a `LEAVES` type without a rule of its own."""
+        return None
+
+
+class Plan:
+    """The distinct nodes of some trees in post-order, each with the positions of its
+    children: `run(walker)` applies the walker's rules in that order and returns every node's
+    value (a list in plan order; `position[node]` finds one). Building it walks the trees once,
+    so that a walker that evaluates them at 10^4 states pays only for the rules."""
+
+    def __init__(self, roots, leaves: tuple = ()):
+        self.position: dict = {}  # node (structural) -> index into `steps`
+        self.steps: list = []  # (node, positions of its children)
+        for root in roots:
+            stack = [(root, False)]
+            while stack:
+                node, expanded = stack.pop()
+                if node in self.position:
+                    continue
+                kids = children(node) if not isinstance(node, leaves) else ()
+                if expanded or not kids:
+                    self.position[node] = len(self.steps)
+                    self.steps.append((node, tuple(self.position[k] for k in kids)))
+                    continue
+                stack.append((node, True))
+                stack.extend((k, False) for k in reversed(kids) if k not in self.position)
+
+    def run(self, walker: Walker) -> list:
+        values = []
+        dispatch = walker.dispatch
+        for node, kids in self.steps:
+            values.append(dispatch(node, [values[k] for k in kids]))
+        return values
