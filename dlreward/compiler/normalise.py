@@ -16,7 +16,7 @@ Negations stay where they are written: Q negates the whole subformula.
 from __future__ import annotations
 
 from . import ast
-from .traversal import children, fold
+from .traversal import Walker, children
 
 # `θ op η` -> (normal operator, whether the difference is η − θ instead of θ − η)
 _ATOM_FORMS = {">=": (">=", False), "<=": (">=", True), ">": (">", False),
@@ -25,33 +25,52 @@ _ATOM_FORMS = {">=": (">=", False), "<=": (">=", True), ">": (">", False),
 
 def normalise(formula: ast.Formula, atom_texts: tuple = ()) -> ast.Formula:
     """The normal form of `formula`; `atom_texts[i]` becomes the source text of atom i."""
+    return _Normaliser(atom_texts).walk(formula)
 
-    def visit(node, parts):
-        kind = type(node)
-        if kind is ast.Compare:
-            op, swapped = _ATOM_FORMS[node.op]
-            theta = (difference(node.right, node.left) if swapped
-                     else difference(node.left, node.right))
-            source = atom_texts[node.atom_id] if 0 <= node.atom_id < len(atom_texts) else ""
-            return ast.Atom(op, theta, node.atom_id, source)
-        if kind in (ast.Atom, ast.Truth) or kind in ast.TERM_TYPES:
-            return node
-        if kind is ast.Not:
-            return ast.Not(parts[0])
-        if kind is ast.Or:
-            return disjunction(parts)
-        if kind is ast.And:
-            return conjunction(parts)
-        if kind is ast.Implies:
-            left, right = parts
-            return disjunction((ast.Not(left), right))
-        if kind is ast.Iff:
-            left, right = parts
-            return disjunction((conjunction((left, right)),
-                                conjunction((ast.Not(left), ast.Not(right)))))
-        raise TypeError(f"not a formula: {kind.__name__}")
 
-    return fold(formula, visit, leaves=ast.TERM_TYPES, expand=_chain_parts)
+class _Normaliser(Walker):
+    LEAVES = ast.TERM_TYPES  # terms pass through as they are
+
+    def __init__(self, atom_texts: tuple):
+        self.atom_texts = atom_texts
+
+    def expand(self, node) -> tuple:
+        return _chain_parts(node)
+
+    def leaf(self, node):
+        return node
+
+    def walk_Compare(self, node, parts):
+        op, swapped = _ATOM_FORMS[node.op]
+        theta = (difference(node.right, node.left) if swapped
+                 else difference(node.left, node.right))
+        texts = self.atom_texts
+        source = texts[node.atom_id] if 0 <= node.atom_id < len(texts) else ""
+        return ast.Atom(op, theta, node.atom_id, source)
+
+    def walk_Atom(self, node, parts):
+        return node
+
+    def walk_Truth(self, node, parts):
+        return node
+
+    def walk_Not(self, node, parts):
+        return ast.Not(parts[0])
+
+    def walk_Or(self, node, parts):
+        return disjunction(parts)
+
+    def walk_And(self, node, parts):
+        return conjunction(parts)
+
+    def walk_Implies(self, node, parts):
+        left, right = parts
+        return disjunction((ast.Not(left), right))
+
+    def walk_Iff(self, node, parts):
+        left, right = parts
+        return disjunction((conjunction((left, right)),
+                            conjunction((ast.Not(left), ast.Not(right)))))
 
 
 def difference(left: ast.Term, right: ast.Term) -> ast.Term:

@@ -50,7 +50,7 @@ from . import ast
 from .errors import error_at
 from .printing import Printer
 from .terms import evaluate, rational_exponent
-from .traversal import children, fold, size, walk
+from .traversal import Walker, children, size, walk
 
 # What sympy is given at all; beyond these the property is tested by sampling.
 WORK_BOUNDS = {"nodes": 200, "degree": 12, "exponent": 64, "denominator": 12,
@@ -135,21 +135,36 @@ def _has_huge_power(term) -> bool:
 
 def _degree(term) -> float:
     """An upper bound on the polynomial degree in r of a term (a product multiplies...)."""
+    return _Degree().walk(term)
 
-    def visit(node, degrees):
-        if isinstance(node, ast.Var):
-            return 1
-        if isinstance(node, ast.BinOp):
-            left, right = degrees
-            if node.op in "+-":
-                return max(left, right)
-            if node.op in "*/":
-                return left + right
-            rational = rational_exponent(node.right)
-            return left * abs(float(rational)) if rational is not None else math.inf
+
+class _Degree(Walker):
+    def walk_Num(self, node, degrees):
+        return 0
+
+    walk_Param = walk_Num
+
+    def walk_Var(self, node, degrees):
+        return 1
+
+    def walk_Neg(self, node, degrees):
+        return degrees[0]
+
+    def walk_Call(self, node, degrees):  # the largest of its arguments' (a bound for min, max, abs)
         return max(degrees, default=0)
 
-    return fold(term, visit)
+    # a case condition: the largest degree of its comparisons' sides
+    walk_Compare = walk_Atom = walk_Truth = walk_Not = walk_And = walk_Or = walk_Call
+    walk_Implies = walk_Iff = walk_Call
+
+    def walk_BinOp(self, node, degrees):
+        left, right = degrees
+        if node.op in "+-":
+            return max(left, right)
+        if node.op in "*/":
+            return left + right
+        rational = rational_exponent(node.right)
+        return left * abs(float(rational)) if rational is not None else math.inf
 
 
 def apply_scaling(function: ast.ScalingFunction, r: float, parameters: dict) -> float:
@@ -173,29 +188,41 @@ def _case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> Optio
 
 def _holds(formula, parameters: dict, state: dict) -> bool:
     """Whether a case condition holds, in the float semantics of the generated code."""
+    return _Holds(parameters, state).walk(formula)
 
-    def visit(node, parts):
-        kind = type(node)
-        if kind in ast.TERM_TYPES:
-            return None
-        if kind is ast.Compare:
-            left = evaluate(node.left, parameters, state)
-            return ast.COMPARE[node.op](left, evaluate(node.right, parameters, state))
-        if kind is ast.Atom:
-            return ast.COMPARE[node.op](evaluate(node.theta, parameters, state), 0.0)
-        if kind is ast.Truth:
-            return node.value
-        if kind is ast.Not:
-            return not parts[0]
-        if kind is ast.And:
-            return all(parts)
-        if kind is ast.Or:
-            return any(parts)
-        if kind is ast.Implies:
-            return not parts[0] or parts[1]
-        return parts[0] == parts[1]  # Iff
 
-    return fold(formula, visit, leaves=ast.TERM_TYPES)
+class _Holds(Walker):
+    LEAVES = ast.TERM_TYPES  # a comparison evaluates its own sides
+
+    def __init__(self, parameters: dict, state: dict):
+        self.parameters, self.state = parameters, state
+
+    def value(self, term) -> float:
+        return evaluate(term, self.parameters, self.state)
+
+    def walk_Compare(self, node, parts):
+        return ast.COMPARE[node.op](self.value(node.left), self.value(node.right))
+
+    def walk_Atom(self, node, parts):
+        return ast.COMPARE[node.op](self.value(node.theta), 0.0)
+
+    def walk_Truth(self, node, parts):
+        return node.value
+
+    def walk_Not(self, node, parts):
+        return not parts[0]
+
+    def walk_And(self, node, parts):
+        return all(parts)
+
+    def walk_Or(self, node, parts):
+        return any(parts)
+
+    def walk_Implies(self, node, parts):
+        return not parts[0] or parts[1]
+
+    def walk_Iff(self, node, parts):
+        return parts[0] == parts[1]
 
 
 def _keeps_sign(r, value) -> bool:
@@ -464,12 +491,12 @@ class SympyPrinter(Printer):
 
     def term(self, term: ast.Term):
         self.hazards = []
-        return fold(term, self.visit), self.hazards
+        return self.walk(term), self.hazards
 
     def region(self, formula: ast.Formula):
         """The set of reals where `formula` holds, and its hazards."""
         self.hazards = []
-        return fold(formula, self.visit), self.hazards
+        return self.walk(formula), self.hazards
 
     # -- terms
     def _print_Num(self, node):

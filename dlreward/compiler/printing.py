@@ -23,7 +23,7 @@ from typing import NamedTuple, Optional
 
 from . import ast
 from .terms import rational_exponent
-from .traversal import Walker, fold
+from .traversal import Walker
 
 ATOM = 100  # binding strength of names, literals and calls: never parenthesised
 

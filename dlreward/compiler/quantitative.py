@@ -25,30 +25,37 @@ from typing import Optional
 
 from . import ast
 from .normalise import is_equality
-from .traversal import fold
+from .traversal import Walker
 
 
 def robustness(formula: ast.Formula, tolerance: Optional[float] = None) -> ast.Robustness:
     """Q(formula) as a robustness tree (Def. 2)."""
+    return _Robustness(tolerance).walk(formula)[0]
 
-    def visit(node, pairs):
-        kind = type(node)
-        if kind is ast.Atom:
-            return _atom(node, tolerance)
-        if kind is ast.Truth:
-            return ast.Infinity(node.value), ast.Infinity(not node.value)
-        if kind is ast.Not:
-            positive, negative = pairs[0]
-            return negative, positive
-        if kind is ast.Or:
-            return (maximum(p for p, _ in pairs), minimum(n for _, n in pairs))
-        if kind is ast.And:
-            return _conjunction(node.parts, pairs, tolerance)
-        if kind in ast.TERM_TYPES:
-            return None  # the θ of an atom: read from the atom itself
-        raise TypeError(f"not a normalised formula: {kind.__name__}")
 
-    return fold(formula, visit, leaves=ast.TERM_TYPES)[0]
+class _Robustness(Walker):
+    """(Q(φ), −Q(φ)) of every subformula φ; the θ of an atom is read from the atom itself."""
+
+    LEAVES = ast.TERM_TYPES
+
+    def __init__(self, tolerance: Optional[float]):
+        self.tolerance = tolerance
+
+    def walk_Atom(self, node, pairs):
+        return _atom(node, self.tolerance)
+
+    def walk_Truth(self, node, pairs):
+        return ast.Infinity(node.value), ast.Infinity(not node.value)
+
+    def walk_Not(self, node, pairs):
+        positive, negative = pairs[0]
+        return negative, positive
+
+    def walk_Or(self, node, pairs):
+        return maximum(p for p, _ in pairs), minimum(n for _, n in pairs)
+
+    def walk_And(self, node, pairs):
+        return _conjunction(node.parts, pairs, self.tolerance)
 
 
 def negate_term(term: ast.Term) -> ast.Term:

@@ -14,7 +14,7 @@ from fractions import Fraction
 from typing import Optional
 
 from . import ast
-from .traversal import fold, walk
+from .traversal import Walker, walk
 
 # Exponents written as fractions p/q with q below this are read as rationals (real roots).
 MAX_DENOMINATOR = 10**6
@@ -78,23 +78,32 @@ def evaluate(term, parameters: dict, state: dict) -> float:
     Raises KeyError for a variable or free constant missing from `state`.
     """
 
-    def visit(node, values):
-        kind = type(node)
-        if kind is ast.Num:
-            return node.value
-        if kind is ast.Param:
-            return state[node.name] if node.free else parameters[node.name]
-        if kind is ast.Var:
-            return state[node.argument]
-        if kind is ast.Neg:
-            return -values[0]
-        if kind is ast.BinOp:
-            return _binary(node, *values)
-        if kind is ast.Call:
-            return _call(node.function, values)
-        raise TypeError(f"not a term: {type(node).__name__}")
+    return FloatValue(parameters, state).walk(term)
 
-    return fold(term, visit)
+
+class FloatValue(Walker):
+    """The float64 value of every term node (the module docstring's semantics)."""
+
+    def __init__(self, parameters: dict, state: dict):
+        self.parameters, self.state = parameters, state
+
+    def walk_Num(self, node, values):
+        return node.value
+
+    def walk_Param(self, node, values):
+        return self.state[node.name] if node.free else self.parameters[node.name]
+
+    def walk_Var(self, node, values):
+        return self.state[node.argument]
+
+    def walk_Neg(self, node, values):
+        return -values[0]
+
+    def walk_BinOp(self, node, values):
+        return _binary(node, *values)
+
+    def walk_Call(self, node, values):
+        return _call(node.function, values)
 
 
 def _binary(node: ast.BinOp, left: float, right: float) -> float:
