@@ -22,11 +22,15 @@ from fractions import Fraction
 
 from . import ast
 from .parse import literal_fraction
-from .traversal import fold
+from .traversal import Walker
 
 
-class Z3Printer:
-    """Term and connective methods shared by every tree; see the module docstring."""
+class Z3Printer(Walker):
+    """Term and connective methods shared by every tree; see the module docstring. A node type
+    without a `_print_<Type>` method is a construct z3 is not given: `unsupported` says so (the
+    sign test then samples, the synthesis refuses), as a rule that raises would."""
+
+    PREFIX = "_print_"
 
     def __init__(self, ctx=None):
         import z3
@@ -43,13 +47,13 @@ class Z3Printer:
         return self.z3.Real(name, self.ctx)
 
     def print(self, node):
-        return fold(node, self._visit, memo=self.memo)
+        return self.walk(node, memo=self.memo)
 
-    def _visit(self, node, values):
-        method = getattr(self, f"_print_{type(node).__name__}", None)
-        if method is None:
+    def rule(self, node):
+        rule = self._rules.get(type(node).__name__)
+        if rule is None:
             raise self.unsupported(type(node).__name__, node)
-        return method(node, values)
+        return rule
 
     def unsupported(self, what: str, node) -> Exception:
         """The exception for a construct z3's real arithmetic does not cover (to raise)."""
