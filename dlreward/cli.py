@@ -76,13 +76,12 @@ def _constant_atoms(compiled) -> list:
     """(monitor, atom text) of every atom that reads no state variable (`0 <= ep`): its truth
     is the same in every state, and where it holds its margin caps Q (Def. 2) of every state."""
     from .compiler import ast
-    from .compiler.traversal import walk
+    from .compiler.traversal import state_arguments, walk
 
     found = []
     for name, cm in compiled.monitors.items():
         for node in walk(cm.normal, leaves=ast.TERM_TYPES):
-            if isinstance(node, ast.Atom) and not any(
-                    isinstance(n, ast.Var) for n in walk(node.theta)):
+            if isinstance(node, ast.Atom) and not state_arguments(node.theta):
                 found.append((name, cm.monitor.atoms[node.atom_id]))
     return sorted(set(found))
 

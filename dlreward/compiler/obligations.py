@@ -50,7 +50,7 @@ from . import ast
 from .errors import error_at
 from .printing import Printer
 from .terms import evaluate, rational_exponent
-from .traversal import Walker, children, size, walk
+from .traversal import Walker, children, size, state_arguments, walk
 
 # What sympy is given at all; beyond these the property is tested by sampling.
 WORK_BOUNDS = {"nodes": 200, "degree": 12, "exponent": 64, "denominator": 12,
@@ -640,7 +640,7 @@ def _constants(term, parameters: dict) -> list:
     values, stack = [], [term]
     while stack:
         current = stack.pop()
-        if not any(isinstance(n, ast.Var) for n in walk(current)):
+        if not state_arguments(current):
             try:
                 values.append(float(evaluate(current, parameters, {})))
             except (OverflowError, ValueError):

@@ -25,7 +25,7 @@ from typing import Optional
 from . import ast
 from .errors import MxError, error_at
 from .parse import parse
-from .traversal import children, transform, walk
+from .traversal import children, free_symbols, transform, walk
 
 LIBRARY = Path(__file__).resolve().parent.parent / "library"
 
@@ -580,20 +580,3 @@ def _number_atoms(formula, sources: dict):
     numbered = transform(formula, number, leaves=ast.TERM_TYPES, shared=False)
     return numbered, tuple(atoms)
 
-
-def free_symbols(node) -> set:
-    """{(var, post)} for state variables, {(var, ("witness", index))} for witnesses,
-    {(param, None)} for parameters and {(constant, "free")} for free constants under `node`."""
-    found = set()
-    for sub in walk(node):
-        if isinstance(sub, ast.Var):
-            kind = ("witness", sub.witness) if sub.witness is not None else sub.post
-            found.add((sub.name, kind))
-        elif isinstance(sub, ast.Param):
-            found.add((sub.name, "free" if sub.free else None))
-    return found
-
-
-def free_variables(term) -> frozenset:
-    """FV(f) of Def. 5: the state variables (pre, post and witnesses) of a term, by name."""
-    return frozenset(name for name, kind in free_symbols(term) if kind not in (None, "free"))

@@ -21,7 +21,7 @@ from __future__ import annotations
 from typing import Callable
 
 from . import ast
-from .traversal import fold, walk
+from .traversal import Walker, state_arguments
 
 
 def scale(expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness]):
@@ -39,27 +39,40 @@ def componentwise(tree: ast.Robustness, rules: tuple) -> ast.Robustness:
     """C↓V of Def. 5, for an ordered list of rules: one bottom-up walk over min, max and
     guards; leaves (and subtrees already scaled uniformly) are matched against the rules."""
 
-    def visit(node, results):
-        kind = type(node)
-        if kind in (ast.Min, ast.Max):
-            return kind(results)
-        if kind is ast.Guard:
-            return ast.Guard(node.theta, node.atom_id, results[1], results[2])
-        if kind in (ast.Leaf, ast.Scaled):
-            for rule in rules:
-                if _matches(rule, node):
-                    return ast.Scaled(rule.scaling, node)
-        return node  # ±∞ from true/false is no component of any variable set; terms stay
+    return _Componentwise(rules).walk(tree)
 
-    return fold(tree, visit, leaves=(ast.Leaf, ast.Scaled) + ast.TERM_TYPES)
+
+class _Componentwise(Walker):
+    LEAVES = (ast.Leaf, ast.Scaled) + ast.TERM_TYPES  # a guard's θ is a term: kept as it is
+
+    def __init__(self, rules: tuple):
+        self.rules = rules
+
+    def leaf(self, node):
+        return node
+
+    def walk_Min(self, node, results):
+        return ast.Min(tuple(results))
+
+    def walk_Max(self, node, results):
+        return ast.Max(tuple(results))
+
+    def walk_Guard(self, node, results):
+        return ast.Guard(node.theta, node.atom_id, results[1], results[2])
+
+    def walk_Infinity(self, node, results):
+        return node  # ±∞ from true/false is no component of any variable set
+
+    def walk_Leaf(self, node, results):
+        for rule in self.rules:
+            if _matches(rule, node):
+                return ast.Scaled(rule.scaling, node)
+        return node
+
+    walk_Scaled = walk_Leaf
 
 
 def _matches(rule: ast.ScaleRule, leaf) -> bool:
     if rule.target is not None:
         return isinstance(leaf, ast.Leaf) and leaf.term == rule.target
-    return leaf_variables(leaf) <= rule.variables
-
-
-def leaf_variables(tree) -> frozenset:
-    """FV of a leaf (or of an already scaled subtree), by argument name (`apost` for a+)."""
-    return frozenset(node.argument for node in walk(tree) if isinstance(node, ast.Var))
+    return state_arguments(leaf) <= rule.variables

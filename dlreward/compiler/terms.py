@@ -14,7 +14,7 @@ from fractions import Fraction
 from typing import Optional
 
 from . import ast
-from .traversal import Walker, walk
+from .traversal import Walker
 
 # Exponents written as fractions p/q with q below this are read as rationals (real roots).
 MAX_DENOMINATOR = 10**6
@@ -64,11 +64,6 @@ def real_power(base: float, exponent: float, rational: Optional[Fraction] = None
     except OverflowError:
         return math.inf
     return result if isinstance(result, float) else math.nan
-
-
-def variables(term):
-    """The `Var` nodes of a term (each distinct node once, in order)."""
-    return [node for node in walk(term) if isinstance(node, ast.Var)]
 
 
 def evaluate(term, parameters: dict, state: dict) -> float:

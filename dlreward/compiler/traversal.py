@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from typing import Callable, Iterator
 
-from .ast import Node
+from .ast import Node, Param, Var
 
 
 class UnknownNode(TypeError):
@@ -131,6 +131,26 @@ def walk(root, leaves: tuple = ()) -> Iterator:
         yield current
         if isinstance(current, Node) and not isinstance(current, leaves):
             stack.extend(reversed(children(current)))
+
+
+def free_symbols(node) -> set:
+    """{(var, post)} for state variables, {(var, ("witness", index))} for witnesses,
+    {(param, None)} for parameters and {(constant, "free")} for free constants under `node`:
+    the one query of which names a tree reads."""
+    found = set()
+    for sub in walk(node):
+        if isinstance(sub, Var):
+            kind = ("witness", sub.witness) if sub.witness is not None else sub.post
+            found.add((sub.name, kind))
+        elif isinstance(sub, Param):
+            found.add((sub.name, "free" if sub.free else None))
+    return found
+
+
+def state_arguments(node) -> frozenset:
+    """FV of Def. 5: the state variables a tree reads (pre, post, witnesses), by argument name
+    (`apost` for a+); empty for a tree over constants only."""
+    return frozenset(sub.argument for sub in walk(node) if isinstance(sub, Var))
 
 
 def size(root) -> int:
