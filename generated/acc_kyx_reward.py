@@ -10,9 +10,9 @@ Parameters (defaults):
     B = 4.0
     ep = 0.5
 
-Monitor ctrl(xf, vf, xl, vl, c, apost, cpost):
-    xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & (c+ = 0 & a+ >= 0 & 2 - a+ >= 0 | c+ - c = 0 & a+ = 0) | vf = 0 & c+ - c = 0 & a+ = 0 | c+ - c = 0 & a+ - (-B) = 0
-  Q(ctrl) = max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(a+, 2 - a+) if c+ = 0 else min(c+, -c+)), (min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))))), ((min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))) if vf = 0 else min(vf, -vf)), (min(a+ - (-B), -(a+ - (-B))) if c+ - c = 0 else min(c+ - c, -(c+ - c))))
+Monitor ctrl(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    xf+ - xf = 0 & vf+ - vf = 0 & xl+ - xl = 0 & t+ = 0 & vf >= 0 & (xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & (c+ = 0 & A * a+ >= 0 & A^2 - A * a+ >= 0 | a+ = 0 & c+ - c = 0) | vf = 0 & a+ = 0 & c+ - c = 0 | a+ - (-B) = 0 & c+ - c = 0)
+  Q(ctrl) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
@@ -28,24 +28,24 @@ PARAMETERS = {'A': 2.0, 'B': 4.0, 'ep': 0.5}
 TOLERANCE = None
 MONITORS = {
     'ctrl': {
-    'arguments': ('xf', 'vf', 'xl', 'vl', 'c', 'apost', 'cpost'),
-    'python_arguments': ('xf', 'vf', 'xl', 'vl', 'c', 'apost', 'cpost'),
+    'arguments': ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'),
+    'python_arguments': ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'),
     'pre_state': ('xf', 'vf', 'xl', 'vl', 'c'),
-    'post_state': ('apost', 'cpost'),
+    'post_state': ('xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'),
     'witnesses': (),
     'constants': (),
     'parameters': ('A', 'B', 'ep'),
-    'atoms': ('xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)', 'cpost = 0', 'apost >= 0', 'apost <= 2', 'cpost = c', 'apost = 0', 'vf = 0', 'cpost = c', 'apost = 0', 'cpost = c', 'apost = -B()'),
-    'formula': 'xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & (c+ = 0 & a+ >= 0 & 2 - a+ >= 0 | c+ - c = 0 & a+ = 0) | vf = 0 & c+ - c = 0 & a+ = 0 | c+ - c = 0 & a+ - (-B) = 0',
+    'atoms': ('vf >= 0', 'xfpost = xf', 'vfpost = vf', 'xlpost = xl', 'tpost = 0', 'xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)', 'cpost = 0', 'A() * apost >= 0', 'A() * apost <= A()^2', 'apost = 0', 'cpost = c', 'vf = 0', 'apost = 0', 'cpost = c', 'apost = -B()', 'cpost = c'),
+    'formula': 'xf+ - xf = 0 & vf+ - vf = 0 & xl+ - xl = 0 & t+ = 0 & vf >= 0 & (xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & (c+ = 0 & A * a+ >= 0 & A^2 - A * a+ >= 0 | a+ = 0 & c+ - c = 0) | vf = 0 & a+ = 0 & c+ - c = 0 | a+ - (-B) = 0 & c+ - c = 0)',
     'functions': {'verdict': 'ctrl_verdict', 'robustness': 'ctrl_robustness', 'deciding_atom': 'ctrl_deciding_atom', 'defined': 'ctrl_defined', 'components': 'ctrl_components'},
-    'components': ((0, -1, 'xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & (c+ = 0 & a+ >= 0 & 2 - a+ >= 0 | c+ - c = 0 & a+ = 0)'), (0, 0, 'xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0'), (0, 1, 'c+ = 0 & a+ >= 0 & 2 - a+ >= 0 | c+ - c = 0 & a+ = 0'), (1, -1, 'vf = 0 & c+ - c = 0 & a+ = 0'), (1, 0, 'vf = 0'), (1, 1, 'c+ - c = 0'), (1, 2, 'a+ = 0'), (2, -1, 'c+ - c = 0 & a+ - (-B) = 0'), (2, 0, 'c+ - c = 0'), (2, 1, 'a+ - (-B) = 0')),
+    'components': ((0, -1, 'xf+ - xf = 0 & vf+ - vf = 0 & xl+ - xl = 0 & t+ = 0 & vf >= 0 & (xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & (c+ = 0 & A * a+ >= 0 & A^2 - A * a+ >= 0...'), (0, 0, 'xf+ - xf = 0'), (0, 1, 'vf+ - vf = 0'), (0, 2, 'xl+ - xl = 0'), (0, 3, 't+ = 0'), (0, 4, 'vf >= 0'), (0, 5, 'xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) > 0 & (c+ = 0 & A * a+ >= 0 & A^2 - A * a+ >= 0 | a+ = 0 & c+ - c = 0) | vf = 0 & a+ = 0 & c+ - c = 0 | a+ - (-B...')),
 },
 }
 SAFETY_REWARDS = {}
 REWARDS = {}
 SCALINGS = {}
-PYTHON_NAMES = {'xf': 'xf', 'vf': 'vf', 'xl': 'xl', 'vl': 'vl', 'c': 'c', 'apost': 'apost', 'cpost': 'cpost', 'A': 'A', 'B': 'B', 'ep': 'ep', 'ctrl': 'ctrl'}
-ctrl_ATOMS = ('xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)', 'cpost = 0', 'apost >= 0', 'apost <= 2', 'cpost = c', 'apost = 0', 'vf = 0', 'cpost = c', 'apost = 0', 'cpost = c', 'apost = -B()')
+PYTHON_NAMES = {'xf': 'xf', 'vf': 'vf', 'xl': 'xl', 'vl': 'vl', 'c': 'c', 'xfpost': 'xfpost', 'vfpost': 'vfpost', 'xlpost': 'xlpost', 'apost': 'apost', 'cpost': 'cpost', 'tpost': 'tpost', 'A': 'A', 'B': 'B', 'ep': 'ep', 'ctrl': 'ctrl'}
+ctrl_ATOMS = ('vf >= 0', 'xfpost = xf', 'vfpost = vf', 'xlpost = xl', 'tpost = 0', 'xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)', 'cpost = 0', 'A() * apost >= 0', 'A() * apost <= A()^2', 'apost = 0', 'cpost = c', 'vf = 0', 'apost = 0', 'cpost = c', 'apost = -B()', 'cpost = c')
 
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
@@ -112,114 +112,154 @@ def _raise_for_row(function, core, columns, parameters, row):
 
 
 @_njit(**_INLINE)
-def _ctrl_family(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
+def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Verdict, value and finiteness checksum of ctrl."""
-    _t6 = vf
+    _t0 = vf
+    _t1 = xfpost - xf
+    _t2 = vfpost - _t0
+    _t3 = xlpost - xl
+    _t4 = tpost
     _u0 = 2.0 * B
-    _t0 = xl - xf - (_t6 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t6))
-    _t1 = cpost
-    _t2 = apost
-    _t3 = 2.0 - _t2
-    _t4 = _t1 - c
-    _t10 = _t2 - (-B)
-    _u1 = -_t2
-    _u2 = -_t4
-    _r3 = _max(_min(_t0, _max(_min(_t2, _t3) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2))), (_min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2)) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, -_t10) if _t4 == 0.0 else _min(_t4, _u2))
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (apost - apost) + (cpost - cpost) + (_t6 - _t6) + (_u0 - _u0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t10 - _t10)
-    _verdict = (_t0 > 0.0 and ((_t1 == 0.0 and _t2 >= 0.0 and _t3 >= 0.0) or (_t4 == 0.0 and _t2 == 0.0))) or (_t6 == 0.0 and _t4 == 0.0 and _t2 == 0.0) or (_t4 == 0.0 and _t10 == 0.0)
-    _q = _r3
+    _t5 = xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0))
+    _t6 = cpost
+    _t9 = apost
+    _t7 = A * _t9
+    _t8 = A ** 2 - _t7
+    _t10 = _t6 - c
+    _t14 = _t9 - (-B)
+    _b1 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t0 >= 0.0 and ((_t5 > 0.0 and ((_t6 == 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 == 0.0 and _t10 == 0.0))) or (_t0 == 0.0 and _t9 == 0.0 and _t10 == 0.0) or (_t14 == 0.0 and _t10 == 0.0))
+    _u2 = -_t10
+    _u3 = -_t9
+    _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
+    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (apost - apost) + (cpost - cpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4)
+    _c = _c + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
+    _verdict = _b1
+    _q = (((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     return _verdict, _q, _c
 
 
 @_njit(**_INLINE)
-def _ctrl_deciding(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
+def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
-    _t6 = vf
+    _t0 = vf
+    _t1 = xfpost - xf
+    _t2 = vfpost - _t0
+    _t3 = xlpost - xl
+    _t4 = tpost
     _u0 = 2.0 * B
-    _t0 = xl - xf - (_t6 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t6))
-    _t1 = cpost
-    _t2 = apost
-    _t3 = 2.0 - _t2
-    _t4 = _t1 - c
-    _t10 = _t2 - (-B)
-    _u1 = -_t2
-    _u2 = -_t4
-    _r3 = _max(_min(_t0, _max(_min(_t2, _t3) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2))), (_min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2)) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, -_t10) if _t4 == 0.0 else _min(_t4, _u2))
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (apost - apost) + (cpost - cpost) + (_t6 - _t6) + (_u0 - _u0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t10 - _t10)
-    _v0, _a0 = _t2, 2
-    if _t3 < _v0:
-        _v0, _a0 = _t3, 3
-    _v1, _a1 = _t1, 1
-    if -_t1 < _v1:
-        _v1, _a1 = -_t1, 1
-    _v2, _a2 = (_v0, _a0) if _t1 == 0.0 else (_v1, _a1)
-    _v3, _a3 = _t2, 5
-    if _u1 < _v3:
-        _v3, _a3 = _u1, 5
-    _v4, _a4 = _t4, 4
-    if _u2 < _v4:
-        _v4, _a4 = _u2, 4
-    _v5, _a5 = (_v3, _a3) if _t4 == 0.0 else (_v4, _a4)
+    _t5 = xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0))
+    _t6 = cpost
+    _t9 = apost
+    _t7 = A * _t9
+    _t8 = A ** 2 - _t7
+    _t10 = _t6 - c
+    _t14 = _t9 - (-B)
+    _b1 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t0 >= 0.0 and ((_t5 > 0.0 and ((_t6 == 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 == 0.0 and _t10 == 0.0))) or (_t0 == 0.0 and _t9 == 0.0 and _t10 == 0.0) or (_t14 == 0.0 and _t10 == 0.0))
+    _u2 = -_t10
+    _u3 = -_t9
+    _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
+    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (apost - apost) + (cpost - cpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4)
+    _c = _c + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
+    _v0, _a0 = _t7, 7
+    if _t8 < _v0:
+        _v0, _a0 = _t8, 8
+    _v1, _a1 = _t6, 6
+    if -_t6 < _v1:
+        _v1, _a1 = -_t6, 6
+    _v2, _a2 = (_v0, _a0) if _t6 == 0.0 else (_v1, _a1)
+    _v3, _a3 = _t10, 10
+    if _u2 < _v3:
+        _v3, _a3 = _u2, 10
+    _v4, _a4 = _t9, 9
+    if _u3 < _v4:
+        _v4, _a4 = _u3, 9
+    _v5, _a5 = (_v3, _a3) if _t9 == 0.0 else (_v4, _a4)
     _v6, _a6 = _v2, _a2
     if _v5 > _v6:
         _v6, _a6 = _v5, _a5
-    _v7, _a7 = _t0, 0
+    _v7, _a7 = _t5, 5
     if _v6 < _v7:
         _v7, _a7 = _v6, _a6
-    _v8, _a8 = _t2, 8
-    if _u1 < _v8:
-        _v8, _a8 = _u1, 8
-    _v9, _a9 = _t4, 7
-    if _u2 < _v9:
-        _v9, _a9 = _u2, 7
-    _v10, _a10 = (_v8, _a8) if _t4 == 0.0 else (_v9, _a9)
-    _v11, _a11 = _t6, 6
-    if -_t6 < _v11:
-        _v11, _a11 = -_t6, 6
-    _v12, _a12 = (_v10, _a10) if _t6 == 0.0 else (_v11, _a11)
-    _v13, _a13 = _t10, 10
-    if -_t10 < _v13:
-        _v13, _a13 = -_t10, 10
-    _v14, _a14 = _t4, 9
-    if _u2 < _v14:
-        _v14, _a14 = _u2, 9
-    _v15, _a15 = (_v13, _a13) if _t4 == 0.0 else (_v14, _a14)
+    _v8, _a8 = _t10, 13
+    if _u2 < _v8:
+        _v8, _a8 = _u2, 13
+    _v9, _a9 = _t9, 12
+    if _u3 < _v9:
+        _v9, _a9 = _u3, 12
+    _v10, _a10 = (_v8, _a8) if _t9 == 0.0 else (_v9, _a9)
+    _v11, _a11 = _t0, 11
+    if -_t0 < _v11:
+        _v11, _a11 = -_t0, 11
+    _v12, _a12 = (_v10, _a10) if _t0 == 0.0 else (_v11, _a11)
+    _v13, _a13 = _t10, 15
+    if _u2 < _v13:
+        _v13, _a13 = _u2, 15
+    _v14, _a14 = _t14, 14
+    if -_t14 < _v14:
+        _v14, _a14 = -_t14, 14
+    _v15, _a15 = (_v13, _a13) if _t14 == 0.0 else (_v14, _a14)
     _v16, _a16 = _v7, _a7
     if _v12 > _v16:
         _v16, _a16 = _v12, _a12
     if _v15 > _v16:
         _v16, _a16 = _v15, _a15
-    return _a16, _c
+    _v17, _a17 = _t0, 0
+    if _v16 < _v17:
+        _v17, _a17 = _v16, _a16
+    _v18, _a18 = _t4, 4
+    if -_t4 < _v18:
+        _v18, _a18 = -_t4, 4
+    _v19, _a19 = (_v17, _a17) if _t4 == 0.0 else (_v18, _a18)
+    _v20, _a20 = _t3, 3
+    if -_t3 < _v20:
+        _v20, _a20 = -_t3, 3
+    _v21, _a21 = (_v19, _a19) if _t3 == 0.0 else (_v20, _a20)
+    _v22, _a22 = _t2, 2
+    if -_t2 < _v22:
+        _v22, _a22 = -_t2, 2
+    _v23, _a23 = (_v21, _a21) if _t2 == 0.0 else (_v22, _a22)
+    _v24, _a24 = _t1, 1
+    if -_t1 < _v24:
+        _v24, _a24 = -_t1, 1
+    _v25, _a25 = (_v23, _a23) if _t1 == 0.0 else (_v24, _a24)
+    return _a25, _c
 
 
 @_njit(**_OPTIONS)
-def _ctrl_components(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
+def _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
-    _t6 = vf
+    _t0 = vf
+    _t1 = xfpost - xf
+    _t2 = vfpost - _t0
+    _t3 = xlpost - xl
+    _t4 = tpost
     _u0 = 2.0 * B
-    _t0 = xl - xf - (_t6 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t6))
-    _t1 = cpost
-    _t2 = apost
-    _t3 = 2.0 - _t2
-    _t4 = _t1 - c
-    _t10 = _t2 - (-B)
-    _u1 = -_t2
-    _u2 = -_t4
-    _r3 = _max(_min(_t0, _max(_min(_t2, _t3) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2))), (_min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2)) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, -_t10) if _t4 == 0.0 else _min(_t4, _u2))
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (apost - apost) + (cpost - cpost) + (_t6 - _t6) + (_u0 - _u0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t10 - _t10)
-    return (_min(_t0, _max(_min(_t2, _t3) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2))), _t0, _max(_min(_t2, _t3) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2)), (_min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2)) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t6, -_t6), _min(_t4, _u2), _min(_t2, _u1), _min(_t10, -_t10) if _t4 == 0.0 else _min(_t4, _u2), _min(_t4, _u2), _min(_t10, -_t10), ), _c
+    _t5 = xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0))
+    _t6 = cpost
+    _t9 = apost
+    _t7 = A * _t9
+    _t8 = A ** 2 - _t7
+    _t10 = _t6 - c
+    _t14 = _t9 - (-B)
+    _b1 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t0 >= 0.0 and ((_t5 > 0.0 and ((_t6 == 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 == 0.0 and _t10 == 0.0))) or (_t0 == 0.0 and _t9 == 0.0 and _t10 == 0.0) or (_t14 == 0.0 and _t10 == 0.0))
+    _u2 = -_t10
+    _u3 = -_t9
+    _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
+    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (apost - apost) + (cpost - cpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4)
+    _c = _c + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
+    return ((((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _t0, _r4, ), _c
 
 
-def ctrl_components(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, ep=0.5):
+def ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
     """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
-    _values, _c = _ctrl_components(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+    _values, _c = _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     if _c != 0.0:
-        _ctrl_check(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)
-def _ctrl_check(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
+def _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(xf):
         raise _ValueError('ctrl: argument xf is NaN or infinite')
@@ -231,71 +271,95 @@ def _ctrl_check(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
         raise _ValueError('ctrl: argument vl is NaN or infinite')
     if not _np.isfinite(c):
         raise _ValueError('ctrl: argument c is NaN or infinite')
+    if not _np.isfinite(xfpost):
+        raise _ValueError('ctrl: argument xfpost is NaN or infinite')
+    if not _np.isfinite(vfpost):
+        raise _ValueError('ctrl: argument vfpost is NaN or infinite')
+    if not _np.isfinite(xlpost):
+        raise _ValueError('ctrl: argument xlpost is NaN or infinite')
     if not _np.isfinite(apost):
         raise _ValueError('ctrl: argument apost is NaN or infinite')
     if not _np.isfinite(cpost):
         raise _ValueError('ctrl: argument cpost is NaN or infinite')
-    _t6 = vf
-    if not _np.isfinite(_t6):
-        raise _ValueError('ctrl: atom 6 (vf = 0) is NaN or infinite')
+    if not _np.isfinite(tpost):
+        raise _ValueError('ctrl: argument tpost is NaN or infinite')
+    _t0 = vf
+    if not _np.isfinite(_t0):
+        raise _ValueError('ctrl: atom 0 (vf >= 0) is NaN or infinite')
+    _t1 = xfpost - xf
+    if not _np.isfinite(_t1):
+        raise _ValueError('ctrl: atom 1 (xfpost = xf) is NaN or infinite')
+    _t2 = vfpost - _t0
+    if not _np.isfinite(_t2):
+        raise _ValueError('ctrl: atom 2 (vfpost = vf) is NaN or infinite')
+    _t3 = xlpost - xl
+    if not _np.isfinite(_t3):
+        raise _ValueError('ctrl: atom 3 (xlpost = xl) is NaN or infinite')
+    _t4 = tpost
+    if not _np.isfinite(_t4):
+        raise _ValueError('ctrl: atom 4 (tpost = 0) is NaN or infinite')
     _u0 = 2.0 * B
     if not _np.isfinite(_u0):
         raise _ValueError('ctrl: 2 * B is NaN or infinite')
-    _t0 = xl - xf - (_t6 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t6))
-    if not _np.isfinite(_t0):
-        raise _ValueError('ctrl: atom 0 (xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)) is NaN or infinite')
-    _t1 = cpost
-    if not _np.isfinite(_t1):
-        raise _ValueError('ctrl: atom 1 (cpost = 0) is NaN or infinite')
-    _t2 = apost
-    if not _np.isfinite(_t2):
-        raise _ValueError('ctrl: atom 2 (apost >= 0) is NaN or infinite')
-    _t3 = 2.0 - _t2
-    if not _np.isfinite(_t3):
-        raise _ValueError('ctrl: atom 3 (apost <= 2) is NaN or infinite')
-    _t4 = _t1 - c
-    if not _np.isfinite(_t4):
-        raise _ValueError('ctrl: atom 4 (cpost = c) is NaN or infinite')
-    _t10 = _t2 - (-B)
+    _t5 = xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0))
+    if not _np.isfinite(_t5):
+        raise _ValueError('ctrl: atom 5 (xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)) is NaN or infinite')
+    _t6 = cpost
+    if not _np.isfinite(_t6):
+        raise _ValueError('ctrl: atom 6 (cpost = 0) is NaN or infinite')
+    _t9 = apost
+    if not _np.isfinite(_t9):
+        raise _ValueError('ctrl: atom 9 (apost = 0) is NaN or infinite')
+    _t7 = A * _t9
+    if not _np.isfinite(_t7):
+        raise _ValueError('ctrl: atom 7 (A() * apost >= 0) is NaN or infinite')
+    _t8 = A ** 2 - _t7
+    if not _np.isfinite(_t8):
+        raise _ValueError('ctrl: atom 8 (A() * apost <= A()^2) is NaN or infinite')
+    _t10 = _t6 - c
     if not _np.isfinite(_t10):
-        raise _ValueError('ctrl: atom 10 (apost = -B()) is NaN or infinite')
-    _u1 = -_t2
-    _u2 = -_t4
-    _r3 = _max(_min(_t0, _max(_min(_t2, _t3) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2))), (_min(_t2, _u1) if _t4 == 0.0 else _min(_t4, _u2)) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, -_t10) if _t4 == 0.0 else _min(_t4, _u2))
+        raise _ValueError('ctrl: atom 10 (cpost = c) is NaN or infinite')
+    _t14 = _t9 - (-B)
+    if not _np.isfinite(_t14):
+        raise _ValueError('ctrl: atom 14 (apost = -B()) is NaN or infinite')
+    _b1 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t0 >= 0.0 and ((_t5 > 0.0 and ((_t6 == 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 == 0.0 and _t10 == 0.0))) or (_t0 == 0.0 and _t9 == 0.0 and _t10 == 0.0) or (_t14 == 0.0 and _t10 == 0.0))
+    _u2 = -_t10
+    _u3 = -_t9
+    _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_core(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+def _ctrl_verdict_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
+    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _result = _verdict
     if _c != 0.0:
-        _ctrl_check(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_jit(xf, vf, xl, vl, c, apost, cpost):
-    return _ctrl_verdict_core(xf, vf, xl, vl, c, apost, cpost, 2.0, 4.0, 0.5)
+def _ctrl_verdict_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    return _ctrl_verdict_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
 
 
-def ctrl_verdict(xf, vf, xl, vl, c, apost, cpost):
+def ctrl_verdict(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
     """The monitor ctrl holds on (s0, s1)."""
-    return _ctrl_verdict_entry(+xf, +vf, +xl, +vl, +c, +apost, +cpost)
+    return _ctrl_verdict_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('ctrl_verdict_row: expected 7 values (xf, vf, xl, vl, c, apost, cpost)')
-    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 2.0, 4.0, 0.5)
+    if _values.shape[0] != 11:
+        raise _ValueError('ctrl_verdict_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
+    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
 
 
 def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, apost, cpost), which saves the per-argument conversion of the scalar call."""
+    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
@@ -303,7 +367,7 @@ _ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
+def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
@@ -311,9 +375,13 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
         xl = _x2[_i]
         vl = _x3[_i]
         c = _x4[_i]
-        apost = _x5[_i]
-        cpost = _x6[_i]
-        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        xfpost = _x5[_i]
+        vfpost = _x6[_i]
+        xlpost = _x7[_i]
+        apost = _x8[_i]
+        cpost = _x9[_i]
+        tpost = _x10[_i]
+        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -321,9 +389,9 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
     return -1
 
 
-def ctrl_verdict_batch(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, ep=0.5):
+def ctrl_verdict_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
     """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'apost', 'cpost'), (xf, vf, xl, vl, c, apost, cpost, ))
+    _cols = _columns("ctrl_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
     _params = _parameters("ctrl_verdict_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
@@ -333,37 +401,37 @@ def ctrl_verdict_batch(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, ep=0.5)
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_core(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+def _ctrl_robustness_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
+    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _result = _q
     if _c != 0.0:
-        _ctrl_check(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_jit(xf, vf, xl, vl, c, apost, cpost):
-    return _ctrl_robustness_core(xf, vf, xl, vl, c, apost, cpost, 2.0, 4.0, 0.5)
+def _ctrl_robustness_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    return _ctrl_robustness_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
 
 
-def ctrl_robustness(xf, vf, xl, vl, c, apost, cpost):
-    """Q(ctrl) (Def. 2) = max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(a+, 2 - a+) if c+ = 0 else min(c+, -c+)), (min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))))), ((min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))) if vf = 0 else min(vf, -vf)), (min(a+ - (-B), -(a+ - (-B))) if c+ - c = 0 else min(c+ - c, -(c+ - c))))"""
-    return _ctrl_robustness_entry(+xf, +vf, +xl, +vl, +c, +apost, +cpost)
+def ctrl_robustness(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))"""
+    return _ctrl_robustness_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('ctrl_robustness_row: expected 7 values (xf, vf, xl, vl, c, apost, cpost)')
-    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 2.0, 4.0, 0.5)
+    if _values.shape[0] != 11:
+        raise _ValueError('ctrl_robustness_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
+    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
 
 
 def ctrl_robustness_row(values):
-    """Q(ctrl) (Def. 2) = max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(a+, 2 - a+) if c+ = 0 else min(c+, -c+)), (min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))))), ((min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))) if vf = 0 else min(vf, -vf)), (min(a+ - (-B), -(a+ - (-B))) if c+ - c = 0 else min(c+ - c, -(c+ - c)))) From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, apost, cpost), which saves the per-argument conversion of the scalar call."""
+    """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
@@ -371,7 +439,7 @@ _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustnes
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
+def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
@@ -379,9 +447,13 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
         xl = _x2[_i]
         vl = _x3[_i]
         c = _x4[_i]
-        apost = _x5[_i]
-        cpost = _x6[_i]
-        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        xfpost = _x5[_i]
+        vfpost = _x6[_i]
+        xlpost = _x7[_i]
+        apost = _x8[_i]
+        cpost = _x9[_i]
+        tpost = _x10[_i]
+        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -390,9 +462,9 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
     return -1
 
 
-def ctrl_robustness_batch(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, ep=0.5):
-    """Q(ctrl) (Def. 2) = max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(a+, 2 - a+) if c+ = 0 else min(c+, -c+)), (min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))))), ((min(a+, -a+) if c+ - c = 0 else min(c+ - c, -(c+ - c))) if vf = 0 else min(vf, -vf)), (min(a+ - (-B), -(a+ - (-B))) if c+ - c = 0 else min(c+ - c, -(c+ - c)))) Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'apost', 'cpost'), (xf, vf, xl, vl, c, apost, cpost, ))
+def ctrl_robustness_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
+    """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N."""
+    _cols = _columns("ctrl_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
     _params = _parameters("ctrl_robustness_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
@@ -402,37 +474,37 @@ def ctrl_robustness_batch(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, ep=0
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_core(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
-    _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+def _ctrl_deciding_atom_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
+    _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _result = _atom
     if _c != 0.0:
-        _ctrl_check(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_jit(xf, vf, xl, vl, c, apost, cpost):
-    return _ctrl_deciding_atom_core(xf, vf, xl, vl, c, apost, cpost, 2.0, 4.0, 0.5)
+def _ctrl_deciding_atom_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    return _ctrl_deciding_atom_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
 
 
-def ctrl_deciding_atom(xf, vf, xl, vl, c, apost, cpost):
+def ctrl_deciding_atom(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
-    return _ctrl_deciding_atom_entry(+xf, +vf, +xl, +vl, +c, +apost, +cpost)
+    return _ctrl_deciding_atom_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('ctrl_deciding_atom_row: expected 7 values (xf, vf, xl, vl, c, apost, cpost)')
-    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 2.0, 4.0, 0.5)
+    if _values.shape[0] != 11:
+        raise _ValueError('ctrl_deciding_atom_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
+    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
 
 
 def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, apost, cpost), which saves the per-argument conversion of the scalar call."""
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
@@ -440,7 +512,7 @@ _ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_dec
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
+def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
@@ -448,9 +520,13 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out
         xl = _x2[_i]
         vl = _x3[_i]
         c = _x4[_i]
-        apost = _x5[_i]
-        cpost = _x6[_i]
-        _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        xfpost = _x5[_i]
+        vfpost = _x6[_i]
+        xlpost = _x7[_i]
+        apost = _x8[_i]
+        cpost = _x9[_i]
+        tpost = _x10[_i]
+        _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -458,9 +534,9 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out
     return -1
 
 
-def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, ep=0.5):
+def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'apost', 'cpost'), (xf, vf, xl, vl, c, apost, cpost, ))
+    _cols = _columns("ctrl_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
     _params = _parameters("ctrl_deciding_atom_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
@@ -470,34 +546,34 @@ def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, e
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_core(xf, vf, xl, vl, c, apost, cpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+def _ctrl_defined_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
+    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_jit(xf, vf, xl, vl, c, apost, cpost):
-    return _ctrl_defined_core(xf, vf, xl, vl, c, apost, cpost, 2.0, 4.0, 0.5)
+def _ctrl_defined_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    return _ctrl_defined_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
 
 
-def ctrl_defined(xf, vf, xl, vl, c, apost, cpost):
+def ctrl_defined(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
-    return _ctrl_defined_entry(+xf, +vf, +xl, +vl, +c, +apost, +cpost)
+    return _ctrl_defined_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('ctrl_defined_row: expected 7 values (xf, vf, xl, vl, c, apost, cpost)')
-    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 2.0, 4.0, 0.5)
+    if _values.shape[0] != 11:
+        raise _ValueError('ctrl_defined_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
+    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
 
 
 def ctrl_defined_row(values):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, apost, cpost), which saves the per-argument conversion of the scalar call."""
+    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
@@ -505,7 +581,7 @@ _ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
+def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
@@ -513,17 +589,21 @@ def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, ep, _out):
         xl = _x2[_i]
         vl = _x3[_i]
         c = _x4[_i]
-        apost = _x5[_i]
-        cpost = _x6[_i]
-        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, apost, cpost, A, B, ep)
+        xfpost = _x5[_i]
+        vfpost = _x6[_i]
+        xlpost = _x7[_i]
+        apost = _x8[_i]
+        cpost = _x9[_i]
+        tpost = _x10[_i]
+        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
 
 
-def ctrl_defined_batch(xf, vf, xl, vl, c, apost, cpost, *, A=2.0, B=4.0, ep=0.5):
+def ctrl_defined_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_defined_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'apost', 'cpost'), (xf, vf, xl, vl, c, apost, cpost, ))
+    _cols = _columns("ctrl_defined_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
     _params = _parameters("ctrl_defined_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_defined_kernel(*_cols, *_params, _out)

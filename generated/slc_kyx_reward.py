@@ -10,9 +10,9 @@ Parameters (defaults):
     B = 3.0
     eps = 0.1
 
-Monitor ctrl(p, v, vdes, d, e, apost):
-    v >= 0 & vdes - v >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & A - a+ >= 0 | vdes >= 0 & v - vdes >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & -a+ >= 0 | a+ - (-B) = 0 & v >= 0 & (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0
-  Q(ctrl) = max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))
+Monitor ctrl(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    p+ - p = 0 & v+ - v = 0 & t+ = 0 & v >= 0 & (v >= 0 & vdes - v >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & A - a+ >= 0 | vdes >= 0 & v - vdes >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & -a+ >= 0 | a+ - (-B) = 0 & v >= 0 & (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0)
+  Q(ctrl) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p)))
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
@@ -28,24 +28,24 @@ PARAMETERS = {'A': 3.0, 'B': 3.0, 'eps': 0.1}
 TOLERANCE = None
 MONITORS = {
     'ctrl': {
-    'arguments': ('p', 'v', 'vdes', 'd', 'e', 'apost'),
-    'python_arguments': ('p', 'v', 'vdes', 'd', 'e', 'apost'),
+    'arguments': ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'),
+    'python_arguments': ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'),
     'pre_state': ('p', 'v', 'vdes', 'd', 'e'),
-    'post_state': ('apost',),
+    'post_state': ('ppost', 'vpost', 'apost', 'tpost'),
     'witnesses': (),
     'constants': (),
     'parameters': ('A', 'B', 'eps'),
-    'atoms': ('0 <= v', 'v <= vdes', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= A()', '0 <= vdes', 'vdes <= v', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= 0', '0 <= v', 'e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', 'apost = -B()'),
-    'formula': 'v >= 0 & vdes - v >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & A - a+ >= 0 | vdes >= 0 & v - vdes >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & -a+ >= 0 | a+ - (-B) = 0 & v >= 0 & (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0',
+    'atoms': ('v >= 0', 'ppost = p', 'vpost = v', 'tpost = 0', '0 <= v', 'v <= vdes', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= A()', '0 <= vdes', 'vdes <= v', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= 0', '0 <= v', 'e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', 'apost = -B()'),
+    'formula': 'p+ - p = 0 & v+ - v = 0 & t+ = 0 & v >= 0 & (v >= 0 & vdes - v >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & A - a+ >= 0 | vdes >= 0 & v - vdes >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & -a+ >= 0 | a+ - (-B) = 0 & v >= 0 & (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0)',
     'functions': {'verdict': 'ctrl_verdict', 'robustness': 'ctrl_robustness', 'deciding_atom': 'ctrl_deciding_atom', 'defined': 'ctrl_defined', 'components': 'ctrl_components'},
-    'components': ((0, -1, 'v >= 0 & vdes - v >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & A - a+ >= 0'), (0, 0, 'v >= 0'), (0, 1, 'vdes - v >= 0'), (0, 2, 'e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0'), (0, 3, 'a+ - (-B) >= 0'), (0, 4, 'A - a+ >= 0'), (1, -1, 'vdes >= 0 & v - vdes >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & -a+ >= 0'), (1, 0, 'vdes >= 0'), (1, 1, 'v - vdes >= 0'), (1, 2, 'e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0'), (1, 3, 'a+ - (-B) >= 0'), (1, 4, '-a+ >= 0'), (2, -1, 'a+ - (-B) = 0 & v >= 0 & (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0'), (2, 0, 'a+ - (-B) = 0'), (2, 1, 'v >= 0'), (2, 2, '(v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p) >= 0')),
+    'components': ((0, -1, 'p+ - p = 0 & v+ - v = 0 & t+ = 0 & v >= 0 & (v >= 0 & vdes - v >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & A - a+ >= 0 | vdes >= 0 & v - ...'), (0, 0, 'p+ - p = 0'), (0, 1, 'v+ - v = 0'), (0, 2, 't+ = 0'), (0, 3, 'v >= 0'), (0, 4, 'v >= 0 & vdes - v >= 0 & e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)) > 0 & a+ - (-B) >= 0 & A - a+ >= 0 | vdes >= 0 & v - vdes >= 0 & e - p - ((v^2 - d^2) / (2 * B) + ...')),
 },
 }
 SAFETY_REWARDS = {}
 REWARDS = {}
 SCALINGS = {}
-PYTHON_NAMES = {'p': 'p', 'v': 'v', 'vdes': 'vdes', 'd': 'd', 'e': 'e', 'apost': 'apost', 'A': 'A', 'B': 'B', 'eps': 'eps', 'ctrl': 'ctrl'}
-ctrl_ATOMS = ('0 <= v', 'v <= vdes', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= A()', '0 <= vdes', 'vdes <= v', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= 0', '0 <= v', 'e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', 'apost = -B()')
+PYTHON_NAMES = {'p': 'p', 'v': 'v', 'vdes': 'vdes', 'd': 'd', 'e': 'e', 'ppost': 'ppost', 'vpost': 'vpost', 'apost': 'apost', 'tpost': 'tpost', 'A': 'A', 'B': 'B', 'eps': 'eps', 'ctrl': 'ctrl'}
+ctrl_ATOMS = ('v >= 0', 'ppost = p', 'vpost = v', 'tpost = 0', '0 <= v', 'v <= vdes', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= A()', '0 <= vdes', 'vdes <= v', 'e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', '-B() <= apost', 'apost <= 0', '0 <= v', 'e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())', 'apost = -B()')
 
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
@@ -112,104 +112,134 @@ def _raise_for_row(function, core, columns, parameters, row):
 
 
 @_njit(**_INLINE)
-def _ctrl_family(p, v, vdes, d, e, apost, A, B, eps):
+def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Verdict, value and finiteness checksum of ctrl."""
     _t0 = v
-    _t5 = vdes
-    _t1 = _t5 - _t0
+    _t1 = ppost - p
+    _t2 = vpost - _t0
+    _t3 = tpost
+    _t9 = vdes
+    _t5 = _t9 - _t0
     _u0 = e - p
     _u1 = 2.0 * B
     _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t2 = _u0 - _u2
-    _t3 = apost - (-B)
-    _t4 = A - apost
-    _t6 = _t0 - _t5
-    _t9 = -apost
-    _t11 = _u2 - _u0
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_u1 - _u1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t6 - _t6) + (_t9 - _t9) + (_t11 - _t11)
-    _verdict = (_t0 >= 0.0 and _t1 >= 0.0 and _t2 > 0.0 and _t3 >= 0.0 and _t4 >= 0.0) or (_t5 >= 0.0 and _t6 >= 0.0 and _t2 > 0.0 and _t3 >= 0.0 and _t9 >= 0.0) or (_t3 == 0.0 and _t0 >= 0.0 and _t11 >= 0.0)
-    _q = _max(_min(_t0, _t1, _t2, _t3, _t4), _min(_t5, _t6, _t2, _t3, _t9), _min(_t0, _t11) if _t3 == 0.0 else _min(_t3, -_t3))
+    _t6 = _u0 - _u2
+    _t7 = apost - (-B)
+    _t8 = A - apost
+    _t10 = _t0 - _t9
+    _t13 = -apost
+    _t15 = _u2 - _u0
+    _b3 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t0 >= 0.0 and ((_t0 >= 0.0 and _t5 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 >= 0.0 and _t10 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t13 >= 0.0) or (_t7 == 0.0 and _t0 >= 0.0 and _t15 >= 0.0))
+    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (ppost - ppost) + (vpost - vpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1)
+    _c = _c + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
+    _verdict = _b3
+    _q = ((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     return _verdict, _q, _c
 
 
 @_njit(**_INLINE)
-def _ctrl_deciding(p, v, vdes, d, e, apost, A, B, eps):
+def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
     _t0 = v
-    _t5 = vdes
-    _t1 = _t5 - _t0
+    _t1 = ppost - p
+    _t2 = vpost - _t0
+    _t3 = tpost
+    _t9 = vdes
+    _t5 = _t9 - _t0
     _u0 = e - p
     _u1 = 2.0 * B
     _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t2 = _u0 - _u2
-    _t3 = apost - (-B)
-    _t4 = A - apost
-    _t6 = _t0 - _t5
-    _t9 = -apost
-    _t11 = _u2 - _u0
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_u1 - _u1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t6 - _t6) + (_t9 - _t9) + (_t11 - _t11)
-    _v0, _a0 = _t0, 0
-    if _t1 < _v0:
-        _v0, _a0 = _t1, 1
-    if _t2 < _v0:
-        _v0, _a0 = _t2, 2
-    if _t3 < _v0:
-        _v0, _a0 = _t3, 3
-    if _t4 < _v0:
-        _v0, _a0 = _t4, 4
-    _v1, _a1 = _t5, 5
+    _t6 = _u0 - _u2
+    _t7 = apost - (-B)
+    _t8 = A - apost
+    _t10 = _t0 - _t9
+    _t13 = -apost
+    _t15 = _u2 - _u0
+    _b3 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t0 >= 0.0 and ((_t0 >= 0.0 and _t5 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 >= 0.0 and _t10 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t13 >= 0.0) or (_t7 == 0.0 and _t0 >= 0.0 and _t15 >= 0.0))
+    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (ppost - ppost) + (vpost - vpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1)
+    _c = _c + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
+    _v0, _a0 = _t0, 4
+    if _t5 < _v0:
+        _v0, _a0 = _t5, 5
+    if _t6 < _v0:
+        _v0, _a0 = _t6, 6
+    if _t7 < _v0:
+        _v0, _a0 = _t7, 7
+    if _t8 < _v0:
+        _v0, _a0 = _t8, 8
+    _v1, _a1 = _t9, 9
+    if _t10 < _v1:
+        _v1, _a1 = _t10, 10
     if _t6 < _v1:
-        _v1, _a1 = _t6, 6
-    if _t2 < _v1:
-        _v1, _a1 = _t2, 7
-    if _t3 < _v1:
-        _v1, _a1 = _t3, 8
-    if _t9 < _v1:
-        _v1, _a1 = _t9, 9
-    _v2, _a2 = _t0, 10
-    if _t11 < _v2:
-        _v2, _a2 = _t11, 11
-    _v3, _a3 = _t3, 12
-    if -_t3 < _v3:
-        _v3, _a3 = -_t3, 12
-    _v4, _a4 = (_v2, _a2) if _t3 == 0.0 else (_v3, _a3)
+        _v1, _a1 = _t6, 11
+    if _t7 < _v1:
+        _v1, _a1 = _t7, 12
+    if _t13 < _v1:
+        _v1, _a1 = _t13, 13
+    _v2, _a2 = _t0, 14
+    if _t15 < _v2:
+        _v2, _a2 = _t15, 15
+    _v3, _a3 = _t7, 16
+    if -_t7 < _v3:
+        _v3, _a3 = -_t7, 16
+    _v4, _a4 = (_v2, _a2) if _t7 == 0.0 else (_v3, _a3)
     _v5, _a5 = _v0, _a0
     if _v1 > _v5:
         _v5, _a5 = _v1, _a1
     if _v4 > _v5:
         _v5, _a5 = _v4, _a4
-    return _a5, _c
+    _v6, _a6 = _t0, 0
+    if _v5 < _v6:
+        _v6, _a6 = _v5, _a5
+    _v7, _a7 = _t3, 3
+    if -_t3 < _v7:
+        _v7, _a7 = -_t3, 3
+    _v8, _a8 = (_v6, _a6) if _t3 == 0.0 else (_v7, _a7)
+    _v9, _a9 = _t2, 2
+    if -_t2 < _v9:
+        _v9, _a9 = -_t2, 2
+    _v10, _a10 = (_v8, _a8) if _t2 == 0.0 else (_v9, _a9)
+    _v11, _a11 = _t1, 1
+    if -_t1 < _v11:
+        _v11, _a11 = -_t1, 1
+    _v12, _a12 = (_v10, _a10) if _t1 == 0.0 else (_v11, _a11)
+    return _a12, _c
 
 
 @_njit(**_OPTIONS)
-def _ctrl_components(p, v, vdes, d, e, apost, A, B, eps):
+def _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
     _t0 = v
-    _t5 = vdes
-    _t1 = _t5 - _t0
+    _t1 = ppost - p
+    _t2 = vpost - _t0
+    _t3 = tpost
+    _t9 = vdes
+    _t5 = _t9 - _t0
     _u0 = e - p
     _u1 = 2.0 * B
     _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t2 = _u0 - _u2
-    _t3 = apost - (-B)
-    _t4 = A - apost
-    _t6 = _t0 - _t5
-    _t9 = -apost
-    _t11 = _u2 - _u0
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_u1 - _u1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t6 - _t6) + (_t9 - _t9) + (_t11 - _t11)
-    return (_min(_t0, _t1, _t2, _t3, _t4), _t0, _t1, _t2, _t3, _t4, _min(_t5, _t6, _t2, _t3, _t9), _t5, _t6, _t2, _t3, _t9, _min(_t0, _t11) if _t3 == 0.0 else _min(_t3, -_t3), _min(_t3, -_t3), _t0, _t11, ), _c
+    _t6 = _u0 - _u2
+    _t7 = apost - (-B)
+    _t8 = A - apost
+    _t10 = _t0 - _t9
+    _t13 = -apost
+    _t15 = _u2 - _u0
+    _b3 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t0 >= 0.0 and ((_t0 >= 0.0 and _t5 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 >= 0.0 and _t10 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t13 >= 0.0) or (_t7 == 0.0 and _t0 >= 0.0 and _t15 >= 0.0))
+    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (ppost - ppost) + (vpost - vpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1)
+    _c = _c + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
+    return (((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7)), ), _c
 
 
-def ctrl_components(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
+def ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
     """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
-    _values, _c = _ctrl_components(p, v, vdes, d, e, apost, A, B, eps)
+    _values, _c = _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     if _c != 0.0:
-        _ctrl_check(p, v, vdes, d, e, apost, A, B, eps)
+        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)
-def _ctrl_check(p, v, vdes, d, e, apost, A, B, eps):
+def _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(p):
         raise _ValueError('ctrl: argument p is NaN or infinite')
@@ -221,74 +251,90 @@ def _ctrl_check(p, v, vdes, d, e, apost, A, B, eps):
         raise _ValueError('ctrl: argument d is NaN or infinite')
     if not _np.isfinite(e):
         raise _ValueError('ctrl: argument e is NaN or infinite')
+    if not _np.isfinite(ppost):
+        raise _ValueError('ctrl: argument ppost is NaN or infinite')
+    if not _np.isfinite(vpost):
+        raise _ValueError('ctrl: argument vpost is NaN or infinite')
     if not _np.isfinite(apost):
         raise _ValueError('ctrl: argument apost is NaN or infinite')
+    if not _np.isfinite(tpost):
+        raise _ValueError('ctrl: argument tpost is NaN or infinite')
     _t0 = v
     if not _np.isfinite(_t0):
-        raise _ValueError('ctrl: atom 0 (0 <= v) is NaN or infinite')
-    _t5 = vdes
-    if not _np.isfinite(_t5):
-        raise _ValueError('ctrl: atom 5 (0 <= vdes) is NaN or infinite')
-    _t1 = _t5 - _t0
+        raise _ValueError('ctrl: atom 0 (v >= 0) is NaN or infinite')
+    _t1 = ppost - p
     if not _np.isfinite(_t1):
-        raise _ValueError('ctrl: atom 1 (v <= vdes) is NaN or infinite')
+        raise _ValueError('ctrl: atom 1 (ppost = p) is NaN or infinite')
+    _t2 = vpost - _t0
+    if not _np.isfinite(_t2):
+        raise _ValueError('ctrl: atom 2 (vpost = v) is NaN or infinite')
+    _t3 = tpost
+    if not _np.isfinite(_t3):
+        raise _ValueError('ctrl: atom 3 (tpost = 0) is NaN or infinite')
+    _t9 = vdes
+    if not _np.isfinite(_t9):
+        raise _ValueError('ctrl: atom 9 (0 <= vdes) is NaN or infinite')
+    _t5 = _t9 - _t0
+    if not _np.isfinite(_t5):
+        raise _ValueError('ctrl: atom 5 (v <= vdes) is NaN or infinite')
     _u0 = e - p
     _u1 = 2.0 * B
     if not _np.isfinite(_u1):
         raise _ValueError('ctrl: 2 * B is NaN or infinite')
     _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t2 = _u0 - _u2
-    if not _np.isfinite(_t2):
-        raise _ValueError('ctrl: atom 2 (e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
-    _t3 = apost - (-B)
-    if not _np.isfinite(_t3):
-        raise _ValueError('ctrl: atom 3 (-B() <= apost) is NaN or infinite')
-    _t4 = A - apost
-    if not _np.isfinite(_t4):
-        raise _ValueError('ctrl: atom 4 (apost <= A()) is NaN or infinite')
-    _t6 = _t0 - _t5
+    _t6 = _u0 - _u2
     if not _np.isfinite(_t6):
-        raise _ValueError('ctrl: atom 6 (vdes <= v) is NaN or infinite')
-    _t9 = -apost
-    if not _np.isfinite(_t9):
-        raise _ValueError('ctrl: atom 9 (apost <= 0) is NaN or infinite')
-    _t11 = _u2 - _u0
-    if not _np.isfinite(_t11):
-        raise _ValueError('ctrl: atom 11 (e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
+        raise _ValueError('ctrl: atom 6 (e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
+    _t7 = apost - (-B)
+    if not _np.isfinite(_t7):
+        raise _ValueError('ctrl: atom 7 (-B() <= apost) is NaN or infinite')
+    _t8 = A - apost
+    if not _np.isfinite(_t8):
+        raise _ValueError('ctrl: atom 8 (apost <= A()) is NaN or infinite')
+    _t10 = _t0 - _t9
+    if not _np.isfinite(_t10):
+        raise _ValueError('ctrl: atom 10 (vdes <= v) is NaN or infinite')
+    _t13 = -apost
+    if not _np.isfinite(_t13):
+        raise _ValueError('ctrl: atom 13 (apost <= 0) is NaN or infinite')
+    _t15 = _u2 - _u0
+    if not _np.isfinite(_t15):
+        raise _ValueError('ctrl: atom 15 (e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
+    _b3 = _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t0 >= 0.0 and ((_t0 >= 0.0 and _t5 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t8 >= 0.0) or (_t9 >= 0.0 and _t10 >= 0.0 and _t6 > 0.0 and _t7 >= 0.0 and _t13 >= 0.0) or (_t7 == 0.0 and _t0 >= 0.0 and _t15 >= 0.0))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, apost, A, B, eps)
+def _ctrl_verdict_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
+    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _result = _verdict
     if _c != 0.0:
-        _ctrl_check(p, v, vdes, d, e, apost, A, B, eps)
+        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_jit(p, v, vdes, d, e, apost):
-    return _ctrl_verdict_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _ctrl_verdict_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    return _ctrl_verdict_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
 
 
-def ctrl_verdict(p, v, vdes, d, e, apost):
+def ctrl_verdict(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     """The monitor ctrl holds on (s0, s1)."""
-    return _ctrl_verdict_entry(+p, +v, +vdes, +d, +e, +apost)
+    return _ctrl_verdict_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('ctrl_verdict_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
+    if _values.shape[0] != 9:
+        raise _ValueError('ctrl_verdict_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
+    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
 
 
 def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
@@ -296,7 +342,7 @@ _ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
@@ -304,8 +350,11 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         vdes = _x2[_i]
         d = _x3[_i]
         e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, apost, A, B, eps)
+        ppost = _x5[_i]
+        vpost = _x6[_i]
+        apost = _x7[_i]
+        tpost = _x8[_i]
+        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -313,9 +362,9 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def ctrl_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
+def ctrl_verdict_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
     """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
+    _cols = _columns("ctrl_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
     _params = _parameters("ctrl_verdict_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
@@ -325,37 +374,37 @@ def ctrl_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, apost, A, B, eps)
+def _ctrl_robustness_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
+    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _result = _q
     if _c != 0.0:
-        _ctrl_check(p, v, vdes, d, e, apost, A, B, eps)
+        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_jit(p, v, vdes, d, e, apost):
-    return _ctrl_robustness_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _ctrl_robustness_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    return _ctrl_robustness_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
 
 
-def ctrl_robustness(p, v, vdes, d, e, apost):
-    """Q(ctrl) (Def. 2) = max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))"""
-    return _ctrl_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
+def ctrl_robustness(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p)))"""
+    return _ctrl_robustness_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('ctrl_robustness_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
+    if _values.shape[0] != 9:
+        raise _ValueError('ctrl_robustness_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
+    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
 
 
 def ctrl_robustness_row(values):
-    """Q(ctrl) (Def. 2) = max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
@@ -363,7 +412,7 @@ _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustnes
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
@@ -371,8 +420,11 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         vdes = _x2[_i]
         d = _x3[_i]
         e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, apost, A, B, eps)
+        ppost = _x5[_i]
+        vpost = _x6[_i]
+        apost = _x7[_i]
+        tpost = _x8[_i]
+        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -381,9 +433,9 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def ctrl_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """Q(ctrl) (Def. 2) = max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
+def ctrl_robustness_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
+    """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) Over arrays of N states; returns an array of N."""
+    _cols = _columns("ctrl_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
     _params = _parameters("ctrl_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
@@ -393,37 +445,37 @@ def ctrl_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_core(p, v, vdes, d, e, apost, A, B, eps):
-    _atom, _c = _ctrl_deciding(p, v, vdes, d, e, apost, A, B, eps)
+def _ctrl_deciding_atom_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
+    _atom, _c = _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _result = _atom
     if _c != 0.0:
-        _ctrl_check(p, v, vdes, d, e, apost, A, B, eps)
+        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_jit(p, v, vdes, d, e, apost):
-    return _ctrl_deciding_atom_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _ctrl_deciding_atom_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    return _ctrl_deciding_atom_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
 
 
-def ctrl_deciding_atom(p, v, vdes, d, e, apost):
+def ctrl_deciding_atom(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
-    return _ctrl_deciding_atom_entry(+p, +v, +vdes, +d, +e, +apost)
+    return _ctrl_deciding_atom_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64)")
+_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('ctrl_deciding_atom_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
+    if _values.shape[0] != 9:
+        raise _ValueError('ctrl_deciding_atom_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
+    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
 
 
 def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
@@ -431,7 +483,7 @@ _ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_dec
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
@@ -439,8 +491,11 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         vdes = _x2[_i]
         d = _x3[_i]
         e = _x4[_i]
-        apost = _x5[_i]
-        _atom, _c = _ctrl_deciding(p, v, vdes, d, e, apost, A, B, eps)
+        ppost = _x5[_i]
+        vpost = _x6[_i]
+        apost = _x7[_i]
+        tpost = _x8[_i]
+        _atom, _c = _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -448,9 +503,9 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def ctrl_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
+def ctrl_deciding_atom_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
+    _cols = _columns("ctrl_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
     _params = _parameters("ctrl_deciding_atom_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
@@ -460,34 +515,34 @@ def ctrl_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, apost, A, B, eps)
+def _ctrl_defined_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
+    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_jit(p, v, vdes, d, e, apost):
-    return _ctrl_defined_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _ctrl_defined_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    return _ctrl_defined_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
 
 
-def ctrl_defined(p, v, vdes, d, e, apost):
+def ctrl_defined(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
-    return _ctrl_defined_entry(+p, +v, +vdes, +d, +e, +apost)
+    return _ctrl_defined_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('ctrl_defined_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
+    if _values.shape[0] != 9:
+        raise _ValueError('ctrl_defined_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
+    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
 
 
 def ctrl_defined_row(values):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
@@ -495,7 +550,7 @@ _ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
@@ -503,16 +558,19 @@ def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         vdes = _x2[_i]
         d = _x3[_i]
         e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, apost, A, B, eps)
+        ppost = _x5[_i]
+        vpost = _x6[_i]
+        apost = _x7[_i]
+        tpost = _x8[_i]
+        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
 
 
-def ctrl_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
+def ctrl_defined_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_defined_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
+    _cols = _columns("ctrl_defined_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
     _params = _parameters("ctrl_defined_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_defined_kernel(*_cols, *_params, _out)

@@ -10,9 +10,9 @@ Parameters (defaults):
     ep = 1.0
     fmax = 2.0
 
-Monitor ctrl(x, fpost):
-    f+ - (-fmax) >= 0 & fmax - f+ >= 0 & f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0
-  Q(ctrl) = min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+)
+Monitor ctrl(x, xpost, fpost, tpost):
+    x+ - x = 0 & t+ = 0 & f+ - (-fmax) >= 0 & fmax - f+ >= 0 & f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0 & x >= 0
+  Q(ctrl) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
@@ -28,24 +28,24 @@ PARAMETERS = {'m': 10.0, 'ep': 1.0, 'fmax': 2.0}
 TOLERANCE = None
 MONITORS = {
     'ctrl': {
-    'arguments': ('x', 'fpost'),
-    'python_arguments': ('x', 'fpost'),
+    'arguments': ('x', 'xpost', 'fpost', 'tpost'),
+    'python_arguments': ('x', 'xpost', 'fpost', 'tpost'),
     'pre_state': ('x',),
-    'post_state': ('fpost',),
+    'post_state': ('xpost', 'fpost', 'tpost'),
     'witnesses': (),
     'constants': (),
     'parameters': ('m', 'ep', 'fmax'),
-    'atoms': ('-fmax() <= fpost', 'fpost <= fmax()', '-x / ep() <= fpost', 'fpost <= (m() - x) / ep()'),
-    'formula': 'f+ - (-fmax) >= 0 & fmax - f+ >= 0 & f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0',
+    'atoms': ('-fmax() <= fpost', 'fpost <= fmax()', '-x / ep() <= fpost', 'fpost <= (m() - x) / ep()', '0 <= x', 'xpost = x', 'tpost = 0'),
+    'formula': 'x+ - x = 0 & t+ = 0 & f+ - (-fmax) >= 0 & fmax - f+ >= 0 & f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0 & x >= 0',
     'functions': {'verdict': 'ctrl_verdict', 'robustness': 'ctrl_robustness', 'deciding_atom': 'ctrl_deciding_atom', 'defined': 'ctrl_defined', 'components': 'ctrl_components'},
-    'components': ((0, -1, 'f+ - (-fmax) >= 0 & fmax - f+ >= 0 & f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0'), (0, 0, 'f+ - (-fmax) >= 0'), (0, 1, 'fmax - f+ >= 0'), (0, 2, 'f+ - (-x / ep) >= 0'), (0, 3, '(m - x) / ep - f+ >= 0')),
+    'components': ((0, -1, 'x+ - x = 0 & t+ = 0 & f+ - (-fmax) >= 0 & fmax - f+ >= 0 & f+ - (-x / ep) >= 0 & (m - x) / ep - f+ >= 0 & x >= 0'), (0, 0, 'x+ - x = 0'), (0, 1, 't+ = 0'), (0, 2, 'f+ - (-fmax) >= 0'), (0, 3, 'fmax - f+ >= 0'), (0, 4, 'f+ - (-x / ep) >= 0'), (0, 5, '(m - x) / ep - f+ >= 0'), (0, 6, 'x >= 0')),
 },
 }
 SAFETY_REWARDS = {}
 REWARDS = {}
 SCALINGS = {}
-PYTHON_NAMES = {'x': 'x', 'fpost': 'fpost', 'm': 'm', 'ep': 'ep', 'fmax': 'fmax', 'ctrl': 'ctrl'}
-ctrl_ATOMS = ('-fmax() <= fpost', 'fpost <= fmax()', '-x / ep() <= fpost', 'fpost <= (m() - x) / ep()')
+PYTHON_NAMES = {'x': 'x', 'xpost': 'xpost', 'fpost': 'fpost', 'tpost': 'tpost', 'm': 'm', 'ep': 'ep', 'fmax': 'fmax', 'ctrl': 'ctrl'}
+ctrl_ATOMS = ('-fmax() <= fpost', 'fpost <= fmax()', '-x / ep() <= fpost', 'fpost <= (m() - x) / ep()', '0 <= x', 'xpost = x', 'tpost = 0')
 
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
@@ -112,26 +112,32 @@ def _raise_for_row(function, core, columns, parameters, row):
 
 
 @_njit(**_INLINE)
-def _ctrl_family(x, fpost, m, ep, fmax):
+def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
     """Verdict, value and finiteness checksum of ctrl."""
     _t0 = fpost - (-fmax)
     _t1 = fmax - fpost
-    _t2 = fpost - (-(x / ep))
-    _t3 = (m - x) / ep - fpost
-    _c = (x - x) + (fpost - fpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3)
-    _verdict = _t0 >= 0.0 and _t1 >= 0.0 and _t2 >= 0.0 and _t3 >= 0.0
-    _q = _min(_t0, _t1, _t2, _t3)
+    _t4 = x
+    _t2 = fpost - (-(_t4 / ep))
+    _t3 = (m - _t4) / ep - fpost
+    _t5 = xpost - _t4
+    _t6 = tpost
+    _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    _verdict = _t5 == 0.0 and _t6 == 0.0 and _t0 >= 0.0 and _t1 >= 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0
+    _q = (_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)
     return _verdict, _q, _c
 
 
 @_njit(**_INLINE)
-def _ctrl_deciding(x, fpost, m, ep, fmax):
+def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
     """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
     _t0 = fpost - (-fmax)
     _t1 = fmax - fpost
-    _t2 = fpost - (-(x / ep))
-    _t3 = (m - x) / ep - fpost
-    _c = (x - x) + (fpost - fpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3)
+    _t4 = x
+    _t2 = fpost - (-(_t4 / ep))
+    _t3 = (m - _t4) / ep - fpost
+    _t5 = xpost - _t4
+    _t6 = tpost
+    _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
     _v0, _a0 = _t0, 0
     if _t1 < _v0:
         _v0, _a0 = _t1, 1
@@ -139,81 +145,107 @@ def _ctrl_deciding(x, fpost, m, ep, fmax):
         _v0, _a0 = _t2, 2
     if _t3 < _v0:
         _v0, _a0 = _t3, 3
-    return _a0, _c
+    if _t4 < _v0:
+        _v0, _a0 = _t4, 4
+    _v1, _a1 = _t6, 6
+    if -_t6 < _v1:
+        _v1, _a1 = -_t6, 6
+    _v2, _a2 = (_v0, _a0) if _t6 == 0.0 else (_v1, _a1)
+    _v3, _a3 = _t5, 5
+    if -_t5 < _v3:
+        _v3, _a3 = -_t5, 5
+    _v4, _a4 = (_v2, _a2) if _t5 == 0.0 else (_v3, _a3)
+    return _a4, _c
 
 
 @_njit(**_OPTIONS)
-def _ctrl_components(x, fpost, m, ep, fmax):
+def _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
     _t0 = fpost - (-fmax)
     _t1 = fmax - fpost
-    _t2 = fpost - (-(x / ep))
-    _t3 = (m - x) / ep - fpost
-    _c = (x - x) + (fpost - fpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3)
-    return (_min(_t0, _t1, _t2, _t3), _t0, _t1, _t2, _t3, ), _c
+    _t4 = x
+    _t2 = fpost - (-(_t4 / ep))
+    _t3 = (m - _t4) / ep - fpost
+    _t5 = xpost - _t4
+    _t6 = tpost
+    _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    return ((_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5), _min(_t5, -_t5), _min(_t6, -_t6), _t0, _t1, _t2, _t3, _t4, ), _c
 
 
-def ctrl_components(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
+def ctrl_components(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
     """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
-    _values, _c = _ctrl_components(x, fpost, m, ep, fmax)
+    _values, _c = _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax)
     if _c != 0.0:
-        _ctrl_check(x, fpost, m, ep, fmax)
+        _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
     return _np.array(_values, dtype=_np.float64)
 
 
 @_njit(**_OPTIONS)
-def _ctrl_check(x, fpost, m, ep, fmax):
+def _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(x):
         raise _ValueError('ctrl: argument x is NaN or infinite')
+    if not _np.isfinite(xpost):
+        raise _ValueError('ctrl: argument xpost is NaN or infinite')
     if not _np.isfinite(fpost):
         raise _ValueError('ctrl: argument fpost is NaN or infinite')
+    if not _np.isfinite(tpost):
+        raise _ValueError('ctrl: argument tpost is NaN or infinite')
     _t0 = fpost - (-fmax)
     if not _np.isfinite(_t0):
         raise _ValueError('ctrl: atom 0 (-fmax() <= fpost) is NaN or infinite')
     _t1 = fmax - fpost
     if not _np.isfinite(_t1):
         raise _ValueError('ctrl: atom 1 (fpost <= fmax()) is NaN or infinite')
-    _t2 = fpost - (-(x / ep))
+    _t4 = x
+    if not _np.isfinite(_t4):
+        raise _ValueError('ctrl: atom 4 (0 <= x) is NaN or infinite')
+    _t2 = fpost - (-(_t4 / ep))
     if not _np.isfinite(_t2):
         raise _ValueError('ctrl: atom 2 (-x / ep() <= fpost) is NaN or infinite')
-    _t3 = (m - x) / ep - fpost
+    _t3 = (m - _t4) / ep - fpost
     if not _np.isfinite(_t3):
         raise _ValueError('ctrl: atom 3 (fpost <= (m() - x) / ep()) is NaN or infinite')
+    _t5 = xpost - _t4
+    if not _np.isfinite(_t5):
+        raise _ValueError('ctrl: atom 5 (xpost = x) is NaN or infinite')
+    _t6 = tpost
+    if not _np.isfinite(_t6):
+        raise _ValueError('ctrl: atom 6 (tpost = 0) is NaN or infinite')
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_core(x, fpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family(x, fpost, m, ep, fmax)
+def _ctrl_verdict_core(x, xpost, fpost, tpost, m, ep, fmax):
+    _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
     _result = _verdict
     if _c != 0.0:
-        _ctrl_check(x, fpost, m, ep, fmax)
+        _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_jit(x, fpost):
-    return _ctrl_verdict_core(x, fpost, 10.0, 1.0, 2.0)
+def _ctrl_verdict_jit(x, xpost, fpost, tpost):
+    return _ctrl_verdict_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
 
 
-def ctrl_verdict(x, fpost):
+def ctrl_verdict(x, xpost, fpost, tpost):
     """The monitor ctrl holds on (s0, s1)."""
-    return _ctrl_verdict_entry(+x, +fpost)
+    return _ctrl_verdict_entry(+x, +xpost, +fpost, +tpost)
 
 
-_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64)")
+_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_row_jit(_values):
-    if _values.shape[0] != 2:
-        raise _ValueError('ctrl_verdict_row: expected 2 values (x, fpost)')
-    return _ctrl_verdict_core(_values[0], _values[1], 10.0, 1.0, 2.0)
+    if _values.shape[0] != 4:
+        raise _ValueError('ctrl_verdict_row: expected 4 values (x, xpost, fpost, tpost)')
+    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
 
 
 def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, fpost), which saves the per-argument conversion of the scalar call."""
+    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
@@ -221,12 +253,14 @@ _ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_kernel(_x0, _x1, m, ep, fmax, _out):
+def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
-        fpost = _x1[_i]
-        _verdict, _q, _c = _ctrl_family(x, fpost, m, ep, fmax)
+        xpost = _x1[_i]
+        fpost = _x2[_i]
+        tpost = _x3[_i]
+        _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -234,9 +268,9 @@ def _ctrl_verdict_kernel(_x0, _x1, m, ep, fmax, _out):
     return -1
 
 
-def ctrl_verdict_batch(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
+def ctrl_verdict_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
     """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_verdict_batch", ('x', 'fpost'), (x, fpost, ))
+    _cols = _columns("ctrl_verdict_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
     _params = _parameters("ctrl_verdict_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
     _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
@@ -246,37 +280,37 @@ def ctrl_verdict_batch(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_core(x, fpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family(x, fpost, m, ep, fmax)
+def _ctrl_robustness_core(x, xpost, fpost, tpost, m, ep, fmax):
+    _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
     _result = _q
     if _c != 0.0:
-        _ctrl_check(x, fpost, m, ep, fmax)
+        _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_jit(x, fpost):
-    return _ctrl_robustness_core(x, fpost, 10.0, 1.0, 2.0)
+def _ctrl_robustness_jit(x, xpost, fpost, tpost):
+    return _ctrl_robustness_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
 
 
-def ctrl_robustness(x, fpost):
-    """Q(ctrl) (Def. 2) = min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+)"""
-    return _ctrl_robustness_entry(+x, +fpost)
+def ctrl_robustness(x, xpost, fpost, tpost):
+    """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
+    return _ctrl_robustness_entry(+x, +xpost, +fpost, +tpost)
 
 
-_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64)")
+_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_row_jit(_values):
-    if _values.shape[0] != 2:
-        raise _ValueError('ctrl_robustness_row: expected 2 values (x, fpost)')
-    return _ctrl_robustness_core(_values[0], _values[1], 10.0, 1.0, 2.0)
+    if _values.shape[0] != 4:
+        raise _ValueError('ctrl_robustness_row: expected 4 values (x, xpost, fpost, tpost)')
+    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
 
 
 def ctrl_robustness_row(values):
-    """Q(ctrl) (Def. 2) = min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+) From one contiguous float64 array of the arguments (x, fpost), which saves the per-argument conversion of the scalar call."""
+    """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
@@ -284,12 +318,14 @@ _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustnes
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_kernel(_x0, _x1, m, ep, fmax, _out):
+def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
-        fpost = _x1[_i]
-        _verdict, _q, _c = _ctrl_family(x, fpost, m, ep, fmax)
+        xpost = _x1[_i]
+        fpost = _x2[_i]
+        tpost = _x3[_i]
+        _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
         _result = _q
         _out[_i] = _result + _c
     for _i in _range(_out.shape[0]):
@@ -298,9 +334,9 @@ def _ctrl_robustness_kernel(_x0, _x1, m, ep, fmax, _out):
     return -1
 
 
-def ctrl_robustness_batch(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
-    """Q(ctrl) (Def. 2) = min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+) Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_robustness_batch", ('x', 'fpost'), (x, fpost, ))
+def ctrl_robustness_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
+    """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N."""
+    _cols = _columns("ctrl_robustness_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
     _params = _parameters("ctrl_robustness_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
     _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
@@ -310,37 +346,37 @@ def ctrl_robustness_batch(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_core(x, fpost, m, ep, fmax):
-    _atom, _c = _ctrl_deciding(x, fpost, m, ep, fmax)
+def _ctrl_deciding_atom_core(x, xpost, fpost, tpost, m, ep, fmax):
+    _atom, _c = _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax)
     _result = _atom
     if _c != 0.0:
-        _ctrl_check(x, fpost, m, ep, fmax)
+        _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_jit(x, fpost):
-    return _ctrl_deciding_atom_core(x, fpost, 10.0, 1.0, 2.0)
+def _ctrl_deciding_atom_jit(x, xpost, fpost, tpost):
+    return _ctrl_deciding_atom_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
 
 
-def ctrl_deciding_atom(x, fpost):
+def ctrl_deciding_atom(x, xpost, fpost, tpost):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
-    return _ctrl_deciding_atom_entry(+x, +fpost)
+    return _ctrl_deciding_atom_entry(+x, +xpost, +fpost, +tpost)
 
 
-_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64)")
+_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_row_jit(_values):
-    if _values.shape[0] != 2:
-        raise _ValueError('ctrl_deciding_atom_row: expected 2 values (x, fpost)')
-    return _ctrl_deciding_atom_core(_values[0], _values[1], 10.0, 1.0, 2.0)
+    if _values.shape[0] != 4:
+        raise _ValueError('ctrl_deciding_atom_row: expected 4 values (x, xpost, fpost, tpost)')
+    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
 
 
 def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, fpost), which saves the per-argument conversion of the scalar call."""
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
@@ -348,12 +384,14 @@ _ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_dec
 
 
 @_njit(**_OPTIONS)
-def _ctrl_deciding_atom_kernel(_x0, _x1, m, ep, fmax, _out):
+def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
-        fpost = _x1[_i]
-        _atom, _c = _ctrl_deciding(x, fpost, m, ep, fmax)
+        xpost = _x1[_i]
+        fpost = _x2[_i]
+        tpost = _x3[_i]
+        _atom, _c = _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -361,9 +399,9 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, m, ep, fmax, _out):
     return -1
 
 
-def ctrl_deciding_atom_batch(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
+def ctrl_deciding_atom_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_deciding_atom_batch", ('x', 'fpost'), (x, fpost, ))
+    _cols = _columns("ctrl_deciding_atom_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
     _params = _parameters("ctrl_deciding_atom_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
     _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
@@ -373,34 +411,34 @@ def ctrl_deciding_atom_batch(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_core(x, fpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family(x, fpost, m, ep, fmax)
+def _ctrl_defined_core(x, xpost, fpost, tpost, m, ep, fmax):
+    _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_jit(x, fpost):
-    return _ctrl_defined_core(x, fpost, 10.0, 1.0, 2.0)
+def _ctrl_defined_jit(x, xpost, fpost, tpost):
+    return _ctrl_defined_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
 
 
-def ctrl_defined(x, fpost):
+def ctrl_defined(x, xpost, fpost, tpost):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
-    return _ctrl_defined_entry(+x, +fpost)
+    return _ctrl_defined_entry(+x, +xpost, +fpost, +tpost)
 
 
-_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64)")
+_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_row_jit(_values):
-    if _values.shape[0] != 2:
-        raise _ValueError('ctrl_defined_row: expected 2 values (x, fpost)')
-    return _ctrl_defined_core(_values[0], _values[1], 10.0, 1.0, 2.0)
+    if _values.shape[0] != 4:
+        raise _ValueError('ctrl_defined_row: expected 4 values (x, xpost, fpost, tpost)')
+    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
 
 
 def ctrl_defined_row(values):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, fpost), which saves the per-argument conversion of the scalar call."""
+    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
@@ -408,20 +446,22 @@ _ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_kernel(_x0, _x1, m, ep, fmax, _out):
+def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
-        fpost = _x1[_i]
-        _verdict, _q, _c = _ctrl_family(x, fpost, m, ep, fmax)
+        xpost = _x1[_i]
+        fpost = _x2[_i]
+        tpost = _x3[_i]
+        _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
         _result = _c == 0.0
         _out[_i] = _result
     return -1
 
 
-def ctrl_defined_batch(x, fpost, *, m=10.0, ep=1.0, fmax=2.0):
+def ctrl_defined_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
-    _cols = _columns("ctrl_defined_batch", ('x', 'fpost'), (x, fpost, ))
+    _cols = _columns("ctrl_defined_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
     _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
     _params = _parameters("ctrl_defined_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
     _row = _ctrl_defined_kernel(*_cols, *_params, _out)

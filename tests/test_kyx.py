@@ -1,5 +1,7 @@
-"""From hybrid systems models to monitors (issue 8): KeYmaera X archives, controller-monitor
-synthesis by the dL axioms, z3's quantifier elimination, and the shipped models."""
+"""From hybrid systems models to monitors (issues 8, 20): KeYmaera X archives, controller-monitor
+synthesis by the dL axioms, z3's quantifier elimination, and the shipped models. The ModelPlex
+monitor itself (frame over the loop body, plant for duration 0) is tested in
+test_kyx_monitor.py, the archive syntax in test_kyx_parse.py."""
 
 from __future__ import annotations
 
@@ -28,6 +30,9 @@ def synthesised(problem: str, definitions: str = "", variables: str = "x, y, a, 
 
 
 PLANT = "t := 0; {x' = y, t' = 1 & t <= 1}"
+# What PLANT adds to a monitor over the variables x, y, a, c, t: the frame of the variables it
+# binds (x, t; t reset to 0) and its domain at duration 0 (`0 <= 1`, true). Derived by hand.
+FRAME = "x+ = x & t+ = 0"
 
 
 # -------------------------------------------------------------------------- parsing
@@ -44,7 +49,8 @@ def test_both_syntaxes_give_the_same_entry():
     first, second = (synthesise(resolve_entry(parse_archive(t, "w.kyx")[0])).monitor
                      for t in (new, old))
     assert first == second
-    assert show(first) == "-1 <= f+ & f+ <= (m() - x) / ep()"
+    # ModelPlex's monitor: f pinned to f+, the domain t <= ep at t = 0, x unchanged, t reset
+    assert show(first) == "-1 <= f+ & f+ <= (m() - x) / ep() & 0 <= ep() & x+ = x & t+ = 0"
 
 
 def test_syntax_errors_have_positions():
@@ -71,10 +77,10 @@ def test_definitions_are_expanded_and_undefined_names_reported():
     definitions = ("Real k = 2; Real f(Real u) = (u*k); Bool big(Real u) <-> u > f(3); "
                    "HP ctrl ::= { ?big(x); a := f(x); ++ a := 0; };")
     assert synthesised(f"x > 0 -> [{{ctrl; {PLANT}}}*] x > 0", definitions) == \
-        "x > 3 * k & a+ = x * k | a+ = 0"
+        "x+ = x & t+ = 0 & (x > 3 * k & a+ = x * k | a+ = 0)"  # the shared frame factored out
     with pytest.raises(MxError, match="undefined symbol 'z'"):
         synthesised(f"x > 0 -> [{{a := z; {PLANT}}}*] x > 0")
-    with pytest.raises(MxError, match=r"t.kyx:4:26: error: undefined function 'g'"):
+    with pytest.raises(MxError, match=r"t.kyx:4:26: error: function g has no definition"):
         synthesised(f"x > 0 -> [{{a := g(x); {PLANT}}}*] x > 0", "Real g(Real u);")
 
 
@@ -89,11 +95,12 @@ def test_definitions_are_expanded_and_undefined_names_reported():
     ("a := *; ?a >= y;", "a+ >= y"),                                 # ∃a pinned by a = a+
     ("c := *; ?0 <= c & c <= 1; a := 2 * c; c := 0;",                # ∃c not pinned: z3's QE
      "c+ = 0 & a+ >= 0 & a+ <= 2"),
-    ("a := y; y := y;", "a+ = y & y+ = y"),                          # y is bound: y+ = y
+    ("a := y; y := y;", "y+ = y & a+ = y"),                          # y is bound: y+ = y
     ("?x > 1 + 2; ?x > 3; a := 0;", "x > 3 & a+ = 0"),               # folded, no duplicates
 ])
 def test_the_axioms_by_hand(ctrl, monitor):
-    assert synthesised(f"x > 0 -> [{{{ctrl} {PLANT}}}*] x > 0") == monitor
+    """A loop without a plant: the monitor is <ctrl> with the frame over what ctrl binds."""
+    assert synthesised(f"x > 0 -> [{{{ctrl}}}*] x > 0") == monitor
 
 
 def test_a_problem_that_already_is_a_monitor_specification():
@@ -102,13 +109,16 @@ def test_a_problem_that_already_is_a_monitor_specification():
             " R xpost.\n R tpost.\nEnd.\nProblem.\n < f :=*; ?-1 <= f & f <= (m-x)/ep; t := 0; >"
             "(fpost = f & xpost = x & tpost = t)\nEnd.\n")
     monitor = synthesise(resolve_entry(parse_archive(text, "watertank-ctrl.key")[0])).monitor
-    assert show(monitor) == "x+ = x & t+ = 0 & -1 <= f+ & f+ <= (m() - x) / ep()"
+    # as KeYmaera X prints it: (-1<=fpost&fpost<=(m()-x)/ep())&xpost=x&tpost=0
+    assert show(monitor) == "-1 <= f+ & f+ <= (m() - x) / ep() & x+ = x & t+ = 0"
 
 
-def test_loops_and_odes_inside_the_controller_are_errors_with_positions():
-    with pytest.raises(MxError, match=r"t.kyx:4:30: error: a controller cannot contain an ODE"):
-        synthesised("x > 0 -> [{a := 1; {x' = 1}; {x' = 2}}*] x > 0", variables="x, a")
-    with pytest.raises(MxError, match="cannot contain a loop"):
+def test_loops_inside_the_loop_body_are_errors_with_positions_and_odes_take_no_time():
+    # two ODEs in one body: each runs for duration 0 (its domain, true here, holds now)
+    assert synthesised("x > 0 -> [{a := 1; {x' = 1}; {x' = 2}}*] x > 0", variables="x, a") == \
+        "x+ = x & a+ = 1"
+    with pytest.raises(MxError, match=r"t.kyx:4:22: error: a loop \{...\}\* inside the "
+                                      r"monitored loop body"):
         synthesised(f"x > 0 -> [{{{{a := 1;}}* {PLANT}}}*] x > 0")
     with pytest.raises(MxError, match="neither A -> \\[\\{ctrl; plant\\}\\*\\]S"):
         synthesised("x > 0 -> x >= 0")
@@ -150,15 +160,26 @@ def test_the_printed_monitor_reads_back_in_keymaera_x():
 # ------------------------------------------------------------------- shipped models
 
 
-def test_slc_kyx_synthesises_formula_1():
-    """The paper's model in normal form gives formula (1): equivalent for z3 as quantifier-free
-    formulas over the reals (not only on samples)."""
-    synthesis = monitor_of((ROOT / "models" / "slc.kyx").read_text(), "slc.kyx")[1]
+def test_slc_kyx_synthesises_formula_1_with_the_frame():
+    """The paper's model in normal form gives formula (1) and ModelPlex's frame: the monitor is
+    equivalent (for z3, as quantifier-free formulas over the reals) to formula (1) ∧ p+ = p ∧
+    v+ = v ∧ t+ = 0. By hand: the loop body binds p, v, a, t; the plant's domain at duration
+    0 is v >= 0 & 0 <= eps, which every branch of formula (1) already implies (0 <= v, or
+    0 <= vdes <= v; eps = 0.1); a is pinned by a+ (formula (1)'s own atoms), p and v stay, t is
+    reset. The reduced monitor (--reduced) is formula (1) itself."""
+    text = (ROOT / "models" / "slc.kyx").read_text()
+    parameters = {"A": 3.0, "B": 3.0, "eps": 0.1}
+    synthesis = monitor_of(text, "slc.kyx")[1]
     formula_1 = compile_file(ROOT / "models" / "slc.mx").monitors["slc"].monitor.formula
-    assert equivalent(synthesis.monitor, formula_1, {"A": 3.0, "B": 3.0, "eps": 0.1}) is True
-    # and the check can fail: a slightly different monitor is not equivalent
+    frame = ast.And(tuple(ast.Compare("=", ast.Var(x, True), value) for x, value in (
+        ("p", ast.Var("p")), ("v", ast.Var("v")), ("t", ast.Num(0.0, "0")))))
+    assert equivalent(synthesis.monitor, ast.And((formula_1, frame)), parameters) is True
+    assert equivalent(monitor_of(text, "slc.kyx", reduced=True)[1].monitor, formula_1,
+                      parameters) is True
+    # and the check can fail: without the frame, or slightly changed, it is not equivalent
+    assert equivalent(synthesis.monitor, formula_1, parameters) is False
     altered = ast.And((synthesis.monitor, ast.Compare("<", ast.Var("v"), ast.Num(100.0, "100"))))
-    assert equivalent(altered, formula_1, {"A": 3.0, "B": 3.0, "eps": 0.1}) is False
+    assert equivalent(altered, ast.And((formula_1, frame)), parameters) is False
 
 
 @pytest.mark.parametrize("model", ["slc", "water_tank", "acc"])
@@ -190,11 +211,17 @@ def test_the_command_line_from_model_to_monitor_and_reward(tmp_path, capsys):
     assert main(["monitor", str(model), "-o", str(tmp_path / "slc_monitor.mx")]) == 0
     written = (tmp_path / "slc_monitor.mx").read_text()
     assert written.startswith("// Controller monitor synthesised by dlreward")
-    assert "state p, v, vdes, d, e, a;" in written and "apost = -B()" in written
+    assert "state p, v, vdes, d, e, a, t;" in written and "apost = -B()" in written
     assert main(["compile", str(model), "-o", str(tmp_path / "slc_kyx.py")]) == 0
     module = import_path(tmp_path / "slc_kyx.py")
-    assert module.ctrl_verdict(0.0, 10.0, 13.89, 22.22, 250.0, 1.0) is True
-    assert module.ctrl_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0) == 2.0  # as formula (1)
+    # (p, v, vdes, d, e, ppost, vpost, apost, tpost): the frame holds, so Q is formula (1)'s
+    state = (0.0, 10.0, 13.89, 22.22, 250.0, 0.0, 10.0, 1.0, 0.0)
+    assert tuple(module.MONITORS["ctrl"]["arguments"]) == (
+        "p", "v", "vdes", "d", "e", "ppost", "vpost", "apost", "tpost")
+    assert module.ctrl_verdict(*state) is True
+    assert module.ctrl_robustness(*state) == 2.0  # as formula (1)
+    moved = state[:5] + (1.0,) + state[6:]  # the car jumped: p+ != p
+    assert module.ctrl_verdict(*moved) is False
 
 
 def test_an_mx_file_adds_rewards_to_a_synthesised_monitor(tmp_path):
@@ -202,7 +229,9 @@ def test_an_mx_file_adds_rewards_to_a_synthesised_monitor(tmp_path):
     (tmp_path / "rewards.mx").write_text('import "slc.kyx";\n'
                                          "reward LCR = logical_constraint(Q(ctrl), delta = 1);\n")
     module = dlreward.load(tmp_path / "rewards.mx")
-    assert module.LCR(100.0, 15.0, 13.89, 22.22, 250.0, 0.5, -0.2) == -0.2 - 0.5 - 1.0
+    # frame satisfied (p+ = p, v+ = v, t+ = 0): Q is formula (1)'s, -0.5 from a+ <= 0
+    assert module.LCR(100.0, 15.0, 13.89, 22.22, 250.0, 100.0, 15.0, 0.5, 0.0, -0.2) == \
+        -0.2 - 0.5 - 1.0
 
 
 def test_long_choices_are_flat_and_deep_nesting_is_refused():
@@ -213,8 +242,10 @@ def test_long_choices_are_flat_and_deep_nesting_is_refused():
         f'ArchiveEntry "w"\n ProgramVariables Real x, a, t; End.\n Problem x > 0 -> '
         f"[{{{{ {branches} }} {PLANT}}}*] x > 0 End.\nEnd.\n".replace("x' = y", "x' = a"),
         "w.kyx")[0])).monitor
-    assert isinstance(monitor, ast.Or) and len(monitor.parts) == 2000
-    assert show(monitor.parts[1999]) == "a+ = 1999"
+    frame_x, frame_t, choice = monitor.parts  # the frame all branches share, factored out
+    assert show(ast.And((frame_x, frame_t))) == "x+ = x & t+ = 0"
+    assert isinstance(choice, ast.Or) and len(choice.parts) == 2000
+    assert show(choice.parts[1999]) == "a+ = 1999"
     nested = "a := 0;"
     for k in range(3000):  # choices inside sequences inside choices ...: 6,000 levels deep
         nested = f"{{?x > {k}; {{a := {k}; ++ {nested}}}}}"

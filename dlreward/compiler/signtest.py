@@ -27,13 +27,13 @@ from . import COMPILER_VERSION, Compiled, ast
 from .emit import docstring, template_environment
 from .names import monitor_functions, python_name, reward_functions
 from .solver import classify, solver_states
-from .traversal import walk
+from .traversal import state_arguments, walk
 
 
 # The fields of a sign test's data that z3's states (and the exact reference judging them)
 # decide: another z3 may find other states, all of them as good (`dlreward.golden`).
 SOLVER_FIELDS = ("states", "expected", "claims", "low", "high", "may_fail", "purposes",
-                 "boundary", "outside", "notes", "oracle_states", "oracle")
+                 "boundary", "outside", "notes", "oracle_states", "oracle", "oracle_notes")
 
 
 def _corollary(normal) -> str:
@@ -58,7 +58,7 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
         for node in walk(piece.condition, leaves=ast.TERM_TYPES):
             if isinstance(node, ast.Compare):
                 for side in (node.left, node.right):
-                    if not any(isinstance(n, ast.Var) for n in walk(side)):
+                    if not state_arguments(side):
                         try:
                             found.add(float(evaluate(side, parameters, {})))
                         except (KeyError, OverflowError, ValueError, ZeroDivisionError):
@@ -74,8 +74,8 @@ def monitor_data(name: str, cm, model, compiled_controllers: dict = None) -> dic
     expected = [(-1 if s["verdict"] is None else int(s["verdict"])) if s in judged["kept"]
                 else -1 for s in states]
     functions = {role: python_name(f) for role, f in monitor_functions(name).items()}
-    oracle_states, oracle = _controller_oracle(name, cm, model, states,
-                                               compiled_controllers or {})
+    oracle_states, oracle, oracle_notes = _controller_oracle(name, cm, model, states,
+                                                             compiled_controllers or {})
     notes = list(report.unknown)
     if report.unsupported:
         notes.insert(0, f"z3 cannot encode this monitor ({report.unsupported})")
@@ -89,47 +89,19 @@ def monitor_data(name: str, cm, model, compiled_controllers: dict = None) -> dic
         purposes=[s["purpose"] for s in states], boundary=len(judged["boundary"]),
         outside=[s["values"] for s in judged["outside"]],
         satisfiable=report.satisfiable, valid=report.valid, notes=notes,
-        oracle_states=oracle_states, oracle=oracle)
+        oracle_states=oracle_states, oracle=oracle, oracle_notes=oracle_notes)
 
 
 def _controller_oracle(name, cm, model, states, controllers) -> tuple:
-    """For a monitor synthesised from a KeYmaera X model: states (the solver's and random
-    ones) with what the executable semantics of its controller says, 1 (a transition of ctrl),
-    0 (none) or -1 (undecided), where the exact reference decides the monitor's verdict."""
+    """For a monitor synthesised from a KeYmaera X model: states (the solver's, transitions of
+    the model and random ones) with what the executable semantics of the model says, 1 (a
+    transition), 0 (none) or -1 (undecided), and a note on each (`kyx/oracle.py`)."""
     synthesis = controllers.get(name)
     if synthesis is None:
-        return [], []
-    import random
+        return [], [], []
+    from ..kyx.oracle import oracle_states
 
-    from .. import kyx  # noqa: F401 - the package of the semantics
-    from ..kyx.semantics import accepts
-    from . import exact
-
-    arguments = cm.monitor.arguments
-    rng = random.Random(0)
-    candidates = [s["values"] for s in states]
-    for _ in range(200):
-        candidates.append(tuple(float(rng.choice([rng.randint(-3, 3), round(
-            rng.uniform(-20, 20), 1)])) for _ in arguments))
-    reference = exact.MonitorReference(cm.normal, cm.robustness, model.parameters,
-                                       model.tolerance)
-    chosen, verdicts = [], []
-    for values in candidates:
-        state = dict(zip(arguments, values))
-        try:
-            verdict = reference.evaluate(state)[0]
-        except exact.Undefined:
-            continue
-        if verdict is None:
-            continue
-        pre = {x: state[x] for x in cm.monitor.pre}
-        post = {x: state[x + "post"] for x in cm.monitor.post}
-        parameters = dict(model.parameters)
-        parameters.update({c: state[c] for c in cm.monitor.constants})
-        outcome = accepts(synthesis.controller, pre, post, synthesis.bound, parameters)
-        chosen.append(values)
-        verdicts.append(-1 if outcome is None else int(outcome))
-    return chosen, verdicts
+    return oracle_states(synthesis, cm, model, [s["values"] for s in states])
 
 
 def _summary(data: dict) -> str:

@@ -2,7 +2,8 @@
 
     parse.parse_archive   .kyx/.key text -> entries (definitions, program variables, problem)
     resolve.resolve_entry names bound, definitions expanded
-    synthesis.synthesise  <ctrl> ⋀ x = xpost by the dL axioms -> a quantifier-free monitor
+    synthesis.synthesise  ModelPlex's <body, plant for duration 0> ⋀ x = xpost over BV(body)
+                          by the dL axioms -> a quantifier-free monitor
     emit.mx_source        that monitor as `.mx` text, printed in KeYmaera X syntax
     semantics.accepts     an independent executable semantics of ctrl, for the sign test
 
@@ -36,10 +37,12 @@ def select_entry(entries: list, name: Optional[str], filename: str):
 
 
 def monitor_of(text: str, filename: str = "<string>", entry: Optional[str] = None,
-               controller: Optional[str] = None, monitor: Optional[str] = None) -> tuple:
-    """(`.mx` text, Synthesis) of one entry of a KeYmaera X file."""
+               controller: Optional[str] = None, monitor: Optional[str] = None,
+               reduced: bool = False) -> tuple:
+    """(`.mx` text, Synthesis) of one entry of a KeYmaera X file. `reduced` gives the weaker
+    monitor over the controller alone (docs/semantics.md)."""
     chosen = select_entry(parse_archive(text, filename), entry, filename)
-    synthesis = synthesise(resolve_entry(chosen), controller)
+    synthesis = synthesise(resolve_entry(chosen), controller, reduced)
     return mx_source(synthesis, monitor or controller or "ctrl"), synthesis
 
 

@@ -129,7 +129,18 @@ class ProgramConst(Node):
     span: Optional[Span] = _span()
 
 
-PROGRAM_TYPES = (Assign, AssignAny, Test, Choice, Compose, Loop, ODE, ProgramConst)
+@node
+class Game(Node):
+    """A hybrid game's construct (`α^@`, `α -- β`, `{α}×`) or an exercise's blank
+    `__________`: parsed so that the archive reads, refused where a monitor would need it."""
+
+    CHILDREN = ("parts",)
+    what: str
+    parts: tuple
+    span: Optional[Span] = _span()
+
+
+PROGRAM_TYPES = (Assign, AssignAny, Test, Choice, Compose, Loop, ODE, ProgramConst, Game)
 
 
 @dataclass(frozen=True)
@@ -137,7 +148,10 @@ class Definition:
     """One entry of `Definitions` (or `Functions`): a constant, a function, a predicate or a
     program, with its parameter names (functions and predicates) and body (if defined)."""
 
-    kind: str  # "constant" | "function" | "predicate" | "program"
+    # "constant" | "function" | "predicate" | "program"; "implicit" (a function defined by an
+    # ODE), "interpreted" (a library function `f<<...>>`), "import" (`import kyx.math.f;`,
+    # parameters = (library,))
+    kind: str
     name: str
     parameters: tuple
     body: object  # None for a declared-only constant or function
@@ -156,6 +170,7 @@ class Entry:
     span: Optional[Span] = field(default=None, compare=False)
     file: str = ""
     source: str = field(default="", compare=False)
+    constants: tuple = ()  # constants declared among the program variables (`R kd().`)
 
 
 def statements(program) -> list:

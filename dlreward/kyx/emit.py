@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import re
 
-from ..compiler import COMPILER_VERSION, ast
+from ..compiler import COMPILER_VERSION, ast, toolchain
 from ..compiler.printing import KeYmaeraXPrinter
 from ..compiler.traversal import walk
-from .synthesis import Synthesis
+from .synthesis import REDUCED, SPECIFICATION, Synthesis
 
 WIDTH = 96
 
@@ -25,14 +25,18 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
     entry = resolved.entry
     monitor = synthesis.monitor
     used_variables = {n.name for n in walk(monitor) if isinstance(n, ast.Var)}
+    monitor, renamed = _distinct_constants(monitor, used_variables, resolved)
     used_parameters = {n.name for n in walk(monitor) if isinstance(n, ast.Param)}
     name = monitor_name if re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", monitor_name) else "ctrl"
     lines = [f"// Controller monitor synthesised by dlreward {COMPILER_VERSION} from "
              f"{ascii(entry.file.rsplit('/', 1)[-1])}, entry {ascii(entry.name)}:",
-             f"// <ctrl> /\\ x = xpost over BV(ctrl) = {{{', '.join(synthesis.bound)}}}; "
-             f"ctrl is {synthesis.origin}"
+             "//" + toolchain.header_line()[1:],
+             f"// {_definition(synthesis)}; from {synthesis.origin}"
              + (f"; {synthesis.eliminated_by_z3} quantifier(s) eliminated by z3"
-                if synthesis.eliminated_by_z3 else "") + ".", ""]
+                if synthesis.eliminated_by_z3 else "") + "."]
+    lines += [f"// the constant {old}() is {new}() here: {old} is also a variable"
+              for old, new in renamed.items()]
+    lines.append("")
     printer = KeYmaeraXPrinter()
     for constant, definition in resolved.definitions.items():
         if constant in resolved.parameters and _needed(constant, used_parameters, resolved):
@@ -44,6 +48,39 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
     lines.append(f"monitor {name} =")
     lines.append(_wrapped(printer, monitor) + ";")
     return "\n".join(lines) + "\n"
+
+
+def _distinct_constants(monitor, variables: set, resolved) -> tuple:
+    """In a KeYmaera 3 file `a` (a variable) and `a()` (a constant) are different symbols;
+    `.mx` has one namespace, so such a constant gets a fresh name (`a_c`)."""
+    from ..compiler.traversal import transform
+
+    taken = variables | set(resolved.definitions) | set(resolved.variables)
+    renamed = {}
+    for node in walk(monitor):
+        if isinstance(node, ast.Param) and node.name in variables and node.name not in renamed:
+            fresh, k = f"{node.name}_c", 2
+            while fresh in taken:
+                fresh, k = f"{node.name}_c{k}", k + 1
+            taken.add(fresh)
+            renamed[node.name] = fresh
+    if not renamed:
+        return monitor, renamed
+    return transform(monitor, lambda node, children: ast.Param(
+        renamed[node.name], node.free, node.span) if isinstance(node, ast.Param) and
+        node.name in renamed else None), renamed
+
+
+def _definition(synthesis: Synthesis) -> str:
+    """The monitor's definition, in one comment line (docs/semantics.md)."""
+    frame = "{" + ", ".join(synthesis.bound) + "}"
+    if synthesis.kind == SPECIFICATION:
+        return "the specification <ctrl>P as written"
+    if synthesis.kind == REDUCED:
+        return (f"REDUCED monitor (weaker than ModelPlex's): <ctrl> /\\ x = xpost over "
+                f"BV(ctrl) = {frame}, no plant")
+    return (f"ModelPlex controller monitor <body, plant for duration 0> /\\ x = xpost over "
+            f"BV(body) = {frame}")
 
 
 def _bound(definition, resolved):
@@ -65,9 +102,22 @@ def _needed(constant: str, used: set, resolved) -> bool:
 
 
 def _wrapped(printer, monitor) -> str:
-    """One disjunct per line for a disjunction, as KeYmaera X users read ModelPlex output."""
+    """One disjunct per line for a disjunction, as KeYmaera X users read ModelPlex output;
+    `C & (A | B)` (the conjuncts every branch shares, then the branches) as C, then one branch
+    per line."""
     if isinstance(monitor, ast.Or):
-        parts = [printer.doprint(p) for p in monitor.parts]
-        return "     " + "\n   | ".join(f"({p})" if isinstance(q, (ast.Implies, ast.Iff)) else p
-                                        for p, q in zip(parts, monitor.parts))
+        return "     " + _disjuncts(printer, monitor, "\n   | ")
+    if isinstance(monitor, ast.And) and isinstance(monitor.parts[-1], ast.Or):
+        common = " & ".join(_operand(printer, p) for p in monitor.parts[:-1])
+        return (f"    {common}\n  & (  " + _disjuncts(printer, monitor.parts[-1], "\n     | ")
+                + ")")
     return "    " + printer.doprint(monitor)
+
+
+def _disjuncts(printer, disjunction, separator: str) -> str:
+    return separator.join(_operand(printer, p) for p in disjunction.parts)
+
+
+def _operand(printer, part) -> str:
+    text = printer.doprint(part)
+    return f"({text})" if isinstance(part, (ast.Implies, ast.Iff, ast.Or)) else text

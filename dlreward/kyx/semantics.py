@@ -1,17 +1,21 @@
-"""An executable semantics of discrete hybrid programs, independent of the synthesis.
+"""An executable semantics of the monitored program, independent of the synthesis.
 
-Entry point: `accepts(program, pre, post, bound, parameters)`: whether the pair of states
-(pre, post) is a transition of the controller `program`. Every nondeterministic branch is run
-on `pre` in exact arithmetic (rationals; `exact.py`'s values): assignments update the state,
-tests must hold, and `x := *` takes the value the post-state has for x. The pair is a
-transition if some branch ends in a state that agrees with `post` on the bound variables.
+Entry point: `accepts(program, pre, post, frame, parameters)`: whether the pair of states
+(pre, post) is a transition of `program` run once with its plant for duration 0, as
+docs/semantics.md defines the controller monitor. Every nondeterministic branch is run on
+`pre` in exact arithmetic (rationals; `exact.py`'s values): assignments update the state, tests
+must hold, an ODE `{x' = θ & Q}` lets no time pass (its domain Q must hold in the current state,
+nothing changes), and `x := *` takes the value the post-state has for x. The pair is a
+transition if some branch ends in a state that agrees with `post` on every frame variable.
 
 It shares nothing with `synthesis.py` but the AST: no axioms, no substitution, no quantifier
 elimination, so the sign test of a model compiled from `.kyx` can compare the synthesised
 monitor's verdict with it. A branch that assigns `x := *` and overwrites x later cannot take the
 value from the post-state: that branch is run symbolically, the value a z3 real, and z3
 decides whether some value makes the branch end in the post-state (a satisfiability question
-about one concrete pair of states, not the synthesis's quantifier elimination).
+about one concrete pair of states, not the synthesis's quantifier elimination). A modality
+inside a test, `?[a := A;]a >= 0`, is decided by running its program's branches from the
+current state.
 """
 
 from __future__ import annotations
@@ -20,19 +24,21 @@ from fractions import Fraction
 from typing import Optional
 
 from ..compiler import ast, exact
-from ..compiler.normalise import normalise
-from ..compiler.traversal import fold
 from . import dl
 
 MAX_BRANCHES = 4096
 
 
 class TooManyBranches(Exception):
-    """The controller has more than MAX_BRANCHES paths: the semantics does not decide."""
+    """The program has more than MAX_BRANCHES paths: the semantics does not decide."""
+
+
+class _Undecided(Exception):
+    """A test exact arithmetic cannot decide."""
 
 
 def branches(program) -> list:
-    """Every path through the choices: lists of assignments and tests, in order. Raises
+    """Every path through the choices: lists of assignments, tests and ODEs, in order. Raises
     TooManyBranches beyond MAX_BRANCHES paths rather than dropping any."""
     kind = type(program)
     if kind is dl.Compose:
@@ -47,9 +53,9 @@ def branches(program) -> list:
             paths += branches(alternative)
             _within_limit(paths)
         return paths
-    if kind in (dl.Assign, dl.AssignAny, dl.Test):
+    if kind in (dl.Assign, dl.AssignAny, dl.Test, dl.ODE):
         return [[program]]
-    raise ValueError(f"not a discrete program: {kind.__name__}")
+    raise ValueError(f"not a program the semantics runs: {kind.__name__}")
 
 
 def _within_limit(paths: list) -> None:
@@ -57,90 +63,202 @@ def _within_limit(paths: list) -> None:
         raise TooManyBranches
 
 
-def accepts(program, pre: dict, post: dict, bound: tuple, parameters: dict) -> Optional[bool]:
+def accepts(program, pre: dict, post: dict, frame: tuple, parameters: dict,
+            paths: Optional[list] = None) -> Optional[bool]:
     """True if (pre, post) is a transition of `program`, False if not, None where this cannot
-    be decided (more than MAX_BRANCHES paths, a test exact arithmetic leaves open, z3 unsure)."""
-    try:
-        paths = branches(program)
-    except TooManyBranches:
-        return None
+    be decided (more than MAX_BRANCHES paths, a test exact arithmetic leaves open, z3 unsure).
+    `paths` may pass `branches(program)` computed once for many pairs of states."""
+    if paths is None:
+        try:
+            paths = branches(program)
+        except TooManyBranches:
+            return None
     undecided = False
+    target = {x: Fraction(post[x]) for x in frame if x in post}
     for path in paths:
-        outcome = _run(path, pre, post, parameters)
+        try:
+            outcome = _run(path, pre, post, parameters, target)
+        except _Undecided:
+            undecided = True
+            continue
         if outcome is None:
-            symbolic = _run_symbolic(path, pre, post, bound, parameters)
+            symbolic = _run_symbolic(path, pre, post, frame, parameters)
             if symbolic is True:
                 return True
             undecided = undecided or symbolic is None
             continue
         if outcome is False:
             continue
-        # a bound variable the monitor does not mention may take any post-state value
-        if all(outcome.get(x) == Fraction(post[x]) for x in bound if x in post):
+        # a frame variable the monitor does not mention may take any post-state value
+        if all(outcome.get(x) == value for x, value in target.items()):
             return True
     return None if undecided else False
 
 
-def _run(path: list, pre: dict, post: dict, parameters: dict):
-    """The final state of one branch, False if a test fails, None if it cannot be decided."""
+def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
+            paths: Optional[list] = None, limit: int = 3) -> str:
+    """Why (pre, post) is a transition or not, in a line for a failure message: the branch
+    that reaches it, or for the first branches the test that fails or the frame variable
+    that ends elsewhere."""
+    from ..compiler.printing import show
+
+    if paths is None:
+        try:
+            paths = branches(program)
+        except TooManyBranches:
+            return f"more than {MAX_BRANCHES} branches"
+    target = {x: Fraction(post[x]) for x in frame if x in post}
+    reasons = []
+    for number, path in enumerate(paths, 1):
+        reason = None
+        if _needs_symbolic(path, post):
+            symbolic = _run_symbolic(path, pre, post, frame, parameters)
+            if symbolic is True:
+                return (f"branch {number} of {len(paths)} reaches it (z3 found the values of "
+                        "its x := *)")
+            reason = "no values of its x := * reach it" if symbolic is False else "undecided"
+        else:
+            state = {name: Fraction(value) for name, value in pre.items()}
+            try:
+                for statement in path:
+                    kind = type(statement)
+                    if kind is dl.AssignAny:
+                        state[statement.variable] = Fraction(post[statement.variable])
+                    elif kind is dl.Assign:
+                        state[statement.variable] = _value(statement.value, state, parameters)
+                    else:
+                        condition = statement.condition if kind is dl.Test else \
+                            statement.domain
+                        if not holds(condition, state, parameters):
+                            what = "test" if kind is dl.Test else "evolution domain"
+                            reason = f"its {what} {_short(show(condition))} fails"
+                            break
+            except _Undecided:
+                reason = "undecided"
+            if reason is None:
+                wrong = [x for x, value in target.items() if state.get(x) != value]
+                if not wrong:
+                    return f"branch {number} of {len(paths)} reaches it"
+                x = wrong[0]
+                reason = f"it ends with {x} = {_number(state.get(x))}, not {_number(target[x])}"
+        if len(reasons) < limit:
+            reasons.append(f"branch {number}: {reason}")
+    more = f"; {len(paths) - limit} more" if len(paths) > limit else ""
+    return "no branch reaches it (" + "; ".join(reasons) + more + ")"
+
+
+def _needs_symbolic(path: list, post: dict) -> bool:
+    """A branch whose `x := *` cannot take its value from the post-state (x changes later,
+    or the monitor does not mention x)."""
+    for index, statement in enumerate(path):
+        if isinstance(statement, dl.AssignAny) and (statement.variable not in post or any(
+                isinstance(s, (dl.Assign, dl.AssignAny)) and s.variable == statement.variable
+                for s in path[index + 1:])):
+            return True
+    return False
+
+
+def _short(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _number(value) -> str:
+    if isinstance(value, Fraction) and value.denominator != 1:
+        return f"{float(value):g}"
+    return str(value)
+
+
+def _run(path: list, pre: dict, post: dict, parameters: dict, target: dict):
+    """The final state of one branch, False if a test fails (or the branch cannot reach the
+    target), None if it needs the symbolic run. Raises _Undecided."""
     state = {name: Fraction(value) for name, value in pre.items()}
     for index, statement in enumerate(path):
-        if isinstance(statement, dl.AssignAny):
+        kind = type(statement)
+        if kind is dl.AssignAny:
             later = any(isinstance(s, (dl.Assign, dl.AssignAny)) and s.variable ==
                         statement.variable for s in path[index + 1:])
             if later or statement.variable not in post:
                 return None
             state[statement.variable] = Fraction(post[statement.variable])
-        elif isinstance(statement, dl.Assign):
-            try:
-                value = exact.evaluate(statement.value, state, parameters).exact
-            except (exact.Undefined, KeyError):
-                return None
+        elif kind is dl.Assign:
+            value = _value(statement.value, state, parameters)
             if not isinstance(value, Fraction):
                 return None  # an irrational value: outside what a float state can match
             state[statement.variable] = value
-        else:
-            holds = _holds(statement.condition, state, parameters)
-            if holds is None:
-                return None
-            if not holds:
+        elif kind is dl.Test:
+            if not holds(statement.condition, state, parameters):
+                return False
+        elif kind is dl.ODE:  # duration 0: the domain holds now, nothing changes
+            if not holds(statement.domain, state, parameters):
                 return False
     return state
 
 
-def _holds(condition, state: dict, parameters: dict) -> Optional[bool]:
-    """The exact truth of a test at a state (no float error bounds: exact values only)."""
-
-    def visit(node, parts):
-        kind = type(node)
-        if kind in ast.TERM_TYPES:
-            return None
-        if kind is ast.Atom:
-            try:
-                sign = exact.sign(exact.evaluate(node.theta, state, parameters).exact)
-            except (exact.Undefined, KeyError):
-                return "undefined"
-            if sign is None:
-                return "undefined"
-            return ast.COMPARE[node.op](sign, 0)
-        if kind is ast.Truth:
-            return node.value
-        if "undefined" in parts:
-            return "undefined"
-        if kind is ast.Not:
-            return not parts[0]
-        if kind is ast.And:
-            return all(parts)
-        return any(parts)
-
-    result = fold(normalise(condition), visit, leaves=ast.TERM_TYPES)
-    return None if result == "undefined" else result
+def _value(term, state: dict, parameters: dict):
+    try:
+        return exact.evaluate(term, state, parameters).exact
+    except (exact.Undefined, KeyError):
+        raise _Undecided from None
 
 
-def _run_symbolic(path: list, pre: dict, post: dict, bound: tuple,
+def holds(condition, state: dict, parameters: dict) -> bool:
+    """The exact truth of a formula at a state; raises _Undecided where exact arithmetic
+    cannot tell (an undefined term, a sign too close to 0, a quantifier)."""
+    kind = type(condition)
+    if kind is ast.Truth:
+        return condition.value
+    if kind is ast.Compare:
+        difference = _value(ast.BinOp("-", condition.left, condition.right), state, parameters)
+        sign = exact.sign(difference)
+        if sign is None:
+            raise _Undecided
+        return ast.COMPARE[condition.op](sign, 0)
+    if kind is ast.Not:
+        return not holds(condition.operand, state, parameters)
+    if kind is ast.And:
+        return all(holds(p, state, parameters) for p in condition.parts)
+    if kind is ast.Or:
+        return any(holds(p, state, parameters) for p in condition.parts)
+    if kind is ast.Implies:
+        return not holds(condition.left, state, parameters) or holds(condition.right, state,
+                                                                     parameters)
+    if kind is ast.Iff:
+        return holds(condition.left, state, parameters) == holds(condition.right, state,
+                                                                 parameters)
+    if kind is dl.Modality:
+        return _modality(condition, state, parameters)
+    raise _Undecided
+
+
+def _modality(modality, state: dict, parameters: dict) -> bool:
+    """[α]P: P after every run of α from `state`; <α>P: after some run."""
+    try:
+        paths = branches(modality.program)
+    except (TooManyBranches, ValueError):
+        raise _Undecided from None
+    outcomes = []
+    for path in paths:
+        current = dict(state)
+        passed = True
+        for statement in path:
+            kind = type(statement)
+            if kind is dl.Assign:
+                current[statement.variable] = _value(statement.value, current, parameters)
+            elif kind is dl.Test:
+                if not holds(statement.condition, current, parameters):
+                    passed = False
+                    break
+            else:  # x := * or an ODE: infinitely many runs
+                raise _Undecided
+        if passed:
+            outcomes.append(holds(modality.post, current, parameters))
+    return all(outcomes) if modality.kind == "box" else any(outcomes)
+
+
+def _run_symbolic(path: list, pre: dict, post: dict, frame: tuple,
                   parameters: dict) -> Optional[bool]:
     """The branch with its nondeterministic values as z3 unknowns: is there a choice that
-    passes every test and ends in `post` on the bound variables?"""
+    passes every test and ends in `post` on the frame variables?"""
     import z3
 
     from .z3_terms import to_z3
@@ -155,6 +273,11 @@ def _run_symbolic(path: list, pre: dict, post: dict, bound: tuple,
         expression = to_z3(term, parameters, names, ctx=ctx)
         substitutions = [(z3.Real(key, ctx), state[node.name]) for key, node in names.items()
                          if isinstance(node, ast.Var) and not node.post and node.name in state]
+        # a free constant has its value in `parameters` (the pair of states gives it)
+        substitutions += [(z3.Real(key, ctx), z3.RealVal(_text(Fraction(parameters[node.name])),
+                                                         ctx))
+                          for key, node in names.items()
+                          if isinstance(node, ast.Param) and node.name in parameters]
         return z3.substitute(expression, *substitutions) if substitutions else expression
 
     try:
@@ -164,12 +287,16 @@ def _run_symbolic(path: list, pre: dict, post: dict, bound: tuple,
                 state[statement.variable] = z3.Real(f"_choice{unknowns}", ctx)
             elif isinstance(statement, dl.Assign):
                 state[statement.variable] = encode(statement.value)
-            else:
+            elif isinstance(statement, dl.Test):
                 constraints.append(encode(statement.condition))
+            else:
+                constraints.append(encode(statement.domain))
     except (ValueError, KeyError):
         return None
-    for variable in bound:
-        if variable not in post or variable not in state:
+    for variable in frame:
+        if variable not in post:
+            continue
+        if variable not in state:
             return None
         constraints.append(state[variable] == z3.RealVal(_text(Fraction(post[variable])), ctx))
     solver = z3.Solver(ctx=ctx)

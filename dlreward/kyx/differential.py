@@ -1,0 +1,588 @@
+"""Differential check of dlreward's controller monitors against the ones KeYmaera X prints.
+
+`python -m dlreward.kyx.differential CHECKOUT [--projects PROJECTS]` (what
+`scripts/keymaerax-monitors.sh` runs): for each model whose controller monitor KeYmaera X's own
+test suite prints (`ModelplexTacticTests.scala`), read that monitor out of the checkout at run
+time (the test's name locates it; nothing of KeYmaera X is stored here), synthesise ours from
+the same model, and compare the two verdicts on at least `--states` states per model:
+
+* transitions of the model's loop body (a random branch, random choices for `x := *`, the
+  plant for duration 0), and each of them with one post-state value changed;
+* random pre- and post-states over a grid of small values (0, ±1, ±2, halves...), where atoms
+  are often tight;
+* states z3 finds where each disjunct of either monitor holds and where each of its atoms is
+  tight (θ = 0): the boundary states.
+
+Both verdicts are exact (rational arithmetic, `semantics.holds`); a state where a term of
+either formula has no value (a zero denominator) is counted apart. States that violate the
+model's assumptions on its constants (`A >= 0 & ep > 0`, which KeYmaera X's Opt. 1 may assume)
+are counted apart as well. KeYmaera X's witnesses `xpost_0` (its ignored tests print some) are
+read as `xpost` when every disjunct that mentions one pins it (`xpost = xpost_0`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import re
+import sys
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Optional
+
+from ..compiler import ast
+from ..compiler.errors import MxError
+from ..compiler.traversal import transform, walk
+from . import dl
+from .parse import parse_file
+from .resolve import resolve_entry
+from .semantics import _Undecided, branches, holds
+from .synthesis import (_flat, constant_assumptions, post_state_name, simplify,
+                        synthesise)
+from .z3_terms import equivalent
+
+TESTS = "keymaerax-webui/src/test/scala/org/keymaerax/btactics/ModelplexTacticTests.scala"
+RESOURCES = "keymaerax-webui/src/test/resources"
+MAIN_RESOURCES = "keymaerax-webui/src/main/resources"
+
+
+@dataclass(frozen=True)
+class Case:
+    """A model and where its expected controller monitor is printed: the test's subject
+    (`"X" should ...`), the test's name, and the code right before the formula's literal."""
+
+    label: str
+    model: str  # path in the checkout, or `projects:` + path in the KeYmaeraX-projects one
+    subject: str
+    test: str
+    anchor: str
+    entry: Optional[str] = None
+
+
+_MP = f"{RESOURCES}/examples/casestudies/modelplex"
+_OPT1 = r"opt1Result\.subgoals\.loneElement shouldBe"
+_EXPECTED = r"val expected ="
+_RESULT = r"result\.subgoals\.loneElement shouldBe"
+
+CASES = [
+    Case("simple (x := 1; {x' = 2})", f"{_MP}/simple.key", "Simple modelplex",
+         "chase: find correct controller monitor by updateCalculus implicationally", _RESULT),
+    Case("water tank", f"{_MP}/watertank/watertank.key", "Simple modelplex",
+         "find correct controller monitor by updateCalculus implicationally", _OPT1),
+    Case("water tank (command line)", f"{_MP}/watertank/watertank.key",
+         "Watertank modelplex in place", "work using the command line interface",
+         r"val expectedFileContent ="),
+    Case("water tank <ctrl> specification", f"{_MP}/watertank/watertank-ctrl.key",
+         "Watertank modelplex in place",
+         "find correct controller monitor condition with Optimization 1", _EXPECTED),
+    Case("local lane control", f"{_MP}/fm11/llc.key", "Local lane control modelplex in place",
+         "find correct controller monitor by updateCalculus implicationally", _OPT1),
+    Case("local lane control <ctrl> specification", f"{_MP}/fm11/llc-ctrl.key",
+         "Local lane control modelplex in place", "find correct controller monitor condition",
+         _EXPECTED),
+    Case("fixed-wing aircraft", f"{_MP}/fixedwing_simple_nobound.key", "Fixedwing",
+         "find correct controller monitor", _OPT1),
+    Case("ETCS safety lemma", f"{_MP}/icfem08/safetylemma.key",
+         "ETCS safety lemma modelplex in place",
+         "find correct controller monitor by updateCalculus implicationally", _OPT1),
+    Case("hybrid quadcopter", f"{RESOURCES}/examples/casestudies/quadcopter/hybridquadrotor.key",
+         "Hybrid quadcopter",
+         "extract the correct controller monitor by updateCalculus implicationally", _OPT1),
+    Case("VSL", f"{_MP}/iccps12/vsl.key", "VSL modelplex in place",
+         "find correct controller monitor by updateCalculus implicationally", _EXPECTED),
+    Case("VSL <ctrl> specification", f"{_MP}/iccps12/vsl-ctrl.key", "VSL modelplex in place",
+         "find correct controller monitor condition", _EXPECTED),
+    Case("stop sign", f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsign.kyx",
+         "PLDI", "find correct controller monitor for stopsign", _RESULT),
+    Case("stop sign, direct v control",
+         f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsignv.kyx", "PLDI",
+         "find correct controller monitor for stopsign with direct v control", _RESULT),
+    Case("stop sign, v change and disturbance",
+         f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsignvdistchange.kyx",
+         "PLDI",
+         "find correct controller monitor for stopsign with direct v change and disturbance",
+         _RESULT),
+    Case("robix passive safety (IJRR17 Thm. 2)", "projects:ijrr/robix.kyx",
+         "RSS passive safety modelplex in place",
+         "find the correct controller monitor condition from the input model", _EXPECTED,
+         "IJRR17/Theorem 2: Passive safety"),
+    Case("robix passive orientation safety (IJRR17 Thm. 4)", "projects:ijrr/robix.kyx",
+         "RSS passive orientation safety modelplex in place",
+         "extract the correct controller monitor by updateCalculus implicationally", _OPT1,
+         "IJRR17/Theorem 4: Passive orientation safety"),
+    Case("waypoint navigation (RAL19)", "projects:ral/relative-full.kyx", "Waypoint navigation",
+         "generate a controller monitor", r"ctrlMonitorFml shouldBe",
+         "RAL19/Robot preserves loop invariant"),
+]
+
+
+# ------------------------------------------------------------ KeYmaera X's printed monitor
+
+
+_TEST_START = re.compile(r'^\s*(?:"((?:[^"\\]|\\.)*)"\s+should|it\s+should)\s+'
+                         r'"((?:[^"\\]|\\.)*)"', re.M)
+
+
+def expected_text(tests: str, case: Case) -> str:
+    """The formula the test `case` locates, as KeYmaera X prints it (`==> ` dropped)."""
+    starts = list(_TEST_START.finditer(tests))
+    subject = None
+    for k, start in enumerate(starts):
+        if start.group(1) is not None:
+            subject = start.group(1)
+        if subject == case.subject and start.group(2) == case.test:
+            end = starts[k + 1].start() if k + 1 < len(starts) else len(tests)
+            block = tests[start.end():end]
+            found = re.search(case.anchor + r'\s*((?:"(?:[^"\\]|\\.)*"\s*)+)', block)
+            if found is None:
+                raise LookupError(f"no formula after /{case.anchor}/ in the test "
+                                  f"{case.subject!r} / {case.test!r}")
+            pieces = re.findall(r'"((?:[^"\\]|\\.)*)"', found.group(1))
+            text = "".join(pieces).encode().decode("unicode_escape")
+            return text[3:].strip() if text.startswith("==>") else text.strip()
+    raise LookupError(f"no test {case.subject!r} should {case.test!r} in {TESTS}")
+
+
+def reference_formula(text: str, resolved, filename: str = "<expected>"):
+    """KeYmaera X's printed monitor over the model's names: `x` a variable, `xpost`,
+    `xpost()` its post-state, `A`, `A()` a constant, `xpost_0` a witness (read as xpost where
+    it is pinned)."""
+    variables = list(resolved.variables)
+    constants = [n for n, d in resolved.definitions.items()
+                 if d.kind in ("constant", "function") and not d.parameters]
+    lines = ["Functions."] + [f"  R {c}()." for c in constants] + ["End.", "",
+                                                                   "ProgramVariables."]
+    names = set(re.findall(r"[A-Za-z][A-Za-z0-9_]*", text))
+    declared = set(variables) | set(constants)
+    keywords = {"true", "false", "abs", "min", "max", "exp"}
+    extra = sorted(n for n in names - declared - keywords if not n[0].isdigit())
+    lines += [f"  R {v}." for v in variables + extra] + ["End.", "", "Problem.", text, "End."]
+    archive = parse_file("\n".join(lines) + "\n", filename)
+    entry = archive.entries[0]
+    entry = dl.Entry(entry.name, entry.kind, entry.definitions, entry.variables,
+                     entry.problem, entry.span, filename, entry.source, entry.constants)
+    formula = resolve_entry(entry).problem
+    model_variables = set(variables)
+
+    def rewrite(node, children):
+        if isinstance(node, (ast.Var, ast.Param)) and not getattr(node, "post", False):
+            witness = re.fullmatch(r"(.*)post_(\d+)", node.name)
+            if witness and witness.group(1) in model_variables:
+                return ast.Var(witness.group(1), True, int(witness.group(2)), node.span)
+            stem = post_state_name(node.name, model_variables)
+            if stem is not None:
+                return ast.Var(stem, True, None, node.span)
+            if isinstance(node, ast.Var) and node.name in constants:
+                return ast.Param(node.name, node.name not in resolved.parameters, node.span)
+        if isinstance(node, ast.Param) and node.name in resolved.parameters:
+            return ast.Param(node.name, False, node.span)
+        return None
+
+    formula = transform(formula, rewrite)
+    return _without_witnesses(formula)
+
+
+def _without_witnesses(formula):
+    """`xpost_0` read as `xpost`, where every disjunct that mentions it also says
+    `xpost = xpost_0` (then ∃xpost_0 is the substitution); LookupError otherwise."""
+    witnesses = {(n.name, n.witness) for n in walk(formula)
+                 if isinstance(n, ast.Var) and n.witness is not None}
+    if not witnesses:
+        return formula
+    for disjunct in _disjuncts(formula):
+        mentioned = {(n.name, n.witness) for n in walk(disjunct)
+                     if isinstance(n, ast.Var) and n.witness is not None}
+        conjuncts = set(_flat(ast.And, disjunct))
+        for name, index in mentioned:
+            pin = ast.Compare("=", ast.Var(name, True), ast.Var(name, True, index))
+            pin_mirrored = ast.Compare("=", ast.Var(name, True, index), ast.Var(name, True))
+            if pin not in conjuncts and pin_mirrored not in conjuncts:
+                raise LookupError(f"the witness {name}post_{index} is not pinned")
+    return simplify(transform(formula, lambda node, children: ast.Var(node.name, True)
+                              if isinstance(node, ast.Var) and node.witness is not None
+                              else None))
+
+
+def _disjuncts(formula) -> list:
+    """The disjuncts of the formula's disjunctive normal form over ∧/∨ (as far as ∨ goes)."""
+    if isinstance(formula, ast.Or):
+        return [d for p in formula.parts for d in _disjuncts(p)]
+    if isinstance(formula, ast.And):
+        result = [[]]
+        for part in formula.parts:
+            result = [r + [d] for r in result for d in _disjuncts(part)]
+            if len(result) > 4096:
+                return [formula]
+        return [ast.And(tuple(r)) if len(r) > 1 else r[0] for r in result]
+    return [formula]
+
+
+# ------------------------------------------------------------------------------- states
+
+GRID = [Fraction(v) for v in (0, 0, 1, -1, 2, -2, 3, 5, 10)] + [Fraction(1, 2), Fraction(-1, 2),
+                                                                Fraction(3, 2)]
+# for the constants: also the legs of the rational points (3/5, 4/5), (5/13, 12/13) of the unit
+# circle, which an assumption like dZ^2 + dXY^2 = 1 needs
+CONSTANT_GRID = GRID + [Fraction(3, 5), Fraction(4, 5), Fraction(5, 13), Fraction(12, 13)]
+
+
+@dataclass
+class Outcome:
+    label: str
+    states: int = 0  # decided by both, inside the constant assumptions
+    boundary: int = 0  # of those, with some atom exactly tight
+    mismatches: int = 0
+    outside: int = 0  # violating the constant assumptions (compared, reported apart)
+    outside_mismatches: int = 0
+    undefined: int = 0  # a term of either formula has no value
+    accepted: int = 0  # of the compared states, how many both monitors accept
+    examples: list = None
+    solver_states: int = 0  # states z3 found (each with 20 neighbours)
+    equivalent: str = ""  # what z3 says of `ours <-> expected` over the reals
+    seconds: float = 0.0
+    error: str = ""
+
+
+def _names(formulas) -> tuple:
+    pre, post, constants = [], [], []
+    for formula in formulas:
+        for node in walk(formula):
+            if isinstance(node, ast.Var):
+                target = post if node.post else pre
+                if node.name not in target:
+                    target.append(node.name)
+            elif isinstance(node, ast.Param) and node.free and node.name not in constants:
+                constants.append(node.name)
+    return pre, post, constants
+
+
+def _atoms(formula) -> list:
+    return [n for n in walk(formula) if isinstance(n, ast.Compare)]
+
+
+def _tight(atoms, state, parameters) -> bool:
+    from ..compiler import exact
+
+    for atom in atoms:
+        try:
+            value = exact.evaluate(ast.BinOp("-", atom.left, atom.right), state,
+                                   parameters).exact
+        except (exact.Undefined, KeyError):
+            continue
+        if value == 0:
+            return True
+    return False
+
+
+def _run_branch(program_paths, pre: dict, parameters: dict, rng,
+                tests: bool = True) -> Optional[dict]:
+    """A random transition: one branch, random grid values for `x := *`; None if a test
+    fails (without `tests`: the assignments only, so the frame holds and the tests decide)."""
+    from ..compiler import exact
+
+    path = rng.choice(program_paths)
+    state = dict(pre)
+    for statement in path:
+        if isinstance(statement, dl.AssignAny):
+            state[statement.variable] = rng.choice(GRID)
+        elif isinstance(statement, dl.Assign):
+            try:
+                value = exact.evaluate(statement.value, state, parameters).exact
+            except (exact.Undefined, KeyError):
+                return None
+            if not isinstance(value, Fraction):
+                return None
+            state[statement.variable] = value
+        elif tests:
+            condition = statement.condition if isinstance(statement, dl.Test) else \
+                statement.domain
+            try:
+                if not holds(condition, state, parameters):
+                    return None
+            except _Undecided:
+                return None
+    return state
+
+
+def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
+               queries_left: int = 600) -> list:
+    """Rational states where each disjunct (of the disjunctive normal form, as far as it
+    stays small) of each formula holds, and where each of its atoms is tight with the rest of
+    its disjunct holding."""
+    import z3
+
+    from .z3_terms import to_z3
+
+    found = []
+    for formula in formulas:  # first up to ten distinct states where the formula holds
+        names: dict = {}
+        ctx = z3.Context()
+        try:
+            solver = z3.SolverFor("QF_NRA", ctx=ctx)  # nlsat: complete for polynomials
+            solver.set("rlimit", 10_000_000)
+            solver.add(*[to_z3(c, parameters, names, ctx=ctx) for c in [formula] + assumptions])
+        except ValueError:
+            continue
+        for _ in range(10):
+            if solver.check() != z3.sat:
+                break
+            model = solver.model()
+            state, block = {}, []
+            for key, node in names.items():
+                value = model.eval(z3.Real(key, ctx), model_completion=True)
+                block.append(z3.Real(key, ctx) != value)
+                if z3.is_rational_value(value):
+                    argument = node.argument if isinstance(node, ast.Var) else node.name
+                    state[argument] = Fraction(value.as_fraction())
+            if len(state) == len(names):
+                found.append(state)
+            solver.add(z3.Or(*block, ctx) if block else z3.BoolVal(False, ctx))
+    for formula in formulas:
+        disjuncts = _disjuncts(formula)[:64]
+        for disjunct in disjuncts:
+            conjuncts = _flat(ast.And, disjunct)
+            queries = [conjuncts]
+            for k, atom in enumerate(conjuncts):
+                if isinstance(atom, ast.Compare) and atom.op != "=":
+                    tight = ast.Compare("=", atom.left, atom.right)
+                    queries.append(conjuncts[:k] + [tight] + conjuncts[k + 1:])
+            for query in queries[:8]:
+                if len(found) >= limit or queries_left <= 0:
+                    return found
+                queries_left -= 1
+                names: dict = {}
+                ctx = z3.Context()
+                try:
+                    solver = z3.Solver(ctx=ctx)
+                    solver.set("rlimit", 1_000_000)
+                    solver.add(*[to_z3(c, parameters, names, ctx=ctx)
+                                 for c in query + assumptions])
+                except ValueError:
+                    continue
+                if solver.check() != z3.sat:
+                    continue
+                model = solver.model()
+                state = {}
+                for key, node in names.items():
+                    value = model.eval(z3.Real(key, ctx), model_completion=True)
+                    if not z3.is_rational_value(value):
+                        break
+                    argument = node.argument if isinstance(node, ast.Var) else node.name
+                    state[argument] = Fraction(value.as_fraction())
+                else:
+                    found.append(state)
+    return found
+
+
+def _constant_pool(constants: list, assumptions: list, parameters: dict, rng,
+                   size: int = 200) -> list:
+    """Values of the free constants, drawn from the grid, most of them inside the constant
+    assumptions (where KeYmaera X's Opt. 1 may have simplified), a tenth anywhere."""
+    from ..compiler import exact
+
+    inside, outside = [], []
+    derived = []  # (constant, term): an assumption `c = θ`, θ over the other constants
+    for assumption in assumptions:
+        if isinstance(assumption, ast.Compare) and assumption.op == "=":
+            for side, other in ((assumption.left, assumption.right),
+                                (assumption.right, assumption.left)):
+                if isinstance(side, ast.Param) and side.free and not any(
+                        isinstance(n, ast.Param) and n.name == side.name for n in walk(other)):
+                    derived.append((side.name, other))
+                    break
+    for _ in range(100 * size):
+        values = {c: rng.choice(CONSTANT_GRID) for c in constants}
+        for name, term in derived:
+            try:
+                value = exact.evaluate(term, values, {**parameters, **values}).exact
+            except (exact.Undefined, KeyError):
+                continue
+            if isinstance(value, Fraction):
+                values[name] = value
+        try:
+            ok = all(holds(a, values, {**parameters, **values}) for a in assumptions)
+        except (_Undecided, KeyError):
+            ok = False
+        (inside if ok else outside).append(values)
+        if len(inside) >= size and len(outside) >= size // 10:
+            break
+    inside, outside = inside[:size], outside[:max(1, size // 10)]
+    # nine in ten states inside the constant assumptions, where there are such values
+    return inside * max(1, 9 * len(outside) // max(1, len(inside))) + outside \
+        if inside else (outside or [{}])
+
+
+def _equivalence(ours, expected, parameters: dict, assumptions: list) -> str:
+    """What z3 says of ours <-> expected: over all reals, else where the constant assumptions
+    hold (KeYmaera X's Opt. 1 and dlreward's pruning of QE results may use them)."""
+    import z3
+
+    from .z3_terms import to_z3
+
+    try:
+        verdict = equivalent(ours, expected, parameters, rlimit=50_000_000)
+    except ValueError:
+        return "not encodable"
+    if verdict:
+        return "equivalent"
+    if not assumptions:
+        return "NOT equivalent" if verdict is False else "unknown"
+    names: dict = {}
+    ctx = z3.Context()
+    solver = z3.Solver(ctx=ctx)
+    solver.set("rlimit", 50_000_000)
+    solver.add(*[to_z3(a, parameters, names, ctx=ctx) for a in assumptions])
+    solver.add(z3.Not(to_z3(ours, parameters, names, ctx=ctx)
+                      == to_z3(expected, parameters, names, ctx=ctx), ctx))
+    outcome = solver.check()
+    if outcome == z3.unsat:
+        return "equivalent under the constant assumptions"
+    return "NOT equivalent" if outcome == z3.sat else "unknown"
+
+
+def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
+            count: int = 10_000, seed: int = 0) -> Outcome:
+    started = time.perf_counter()
+    outcome = Outcome(case.label, examples=[])
+    if case.model.startswith("projects:"):
+        if projects is None:
+            outcome.error = "needs the KeYmaeraX-projects checkout (--projects)"
+            return outcome
+        path = projects / case.model[len("projects:"):]
+    else:
+        path = checkout / case.model
+    try:
+        text = expected_text(tests, case)
+        archive = parse_file(path.read_text(encoding="utf-8"), str(path))
+        entries = [e for e in archive.entries if case.entry is None or e.name == case.entry]
+        if not entries:
+            raise LookupError(f"no entry {case.entry!r} in {path}")
+        resolved = resolve_entry(entries[0])
+        synthesis = synthesise(resolved)
+        expected = reference_formula(text, resolved)
+    except (MxError, LookupError, OSError) as reason:
+        outcome.error = str(reason).split("\n")[0]
+        return outcome
+    ours = synthesis.monitor
+    parameters = dict(resolved.parameters)
+    outcome.equivalent = _equivalence(ours, expected, parameters,
+                                      constant_assumptions(synthesis.assumptions))
+    assumptions = constant_assumptions(synthesis.assumptions)
+    pre, post, constants = _names([ours, expected] + assumptions)
+    pre += [v for v in resolved.variables if v not in pre]
+    pool = _constant_pool(constants, assumptions, parameters, random.Random(seed + 1))
+    atoms = _atoms(ours) + _atoms(expected)
+    rng = random.Random(seed)
+    try:
+        paths = branches(synthesis.controller)
+    except Exception:  # too many paths, or a program the runner does not take
+        paths = []
+    found = _z3_states([expected, ours], parameters, assumptions)
+    outcome.solver_states = len(found)
+    candidates = []
+    for state in found:  # each, and neighbours of it with one value moved
+        candidates.append(dict(state))
+        for _ in range(20):
+            neighbour = dict(state)
+            key = rng.choice(sorted(neighbour))
+            neighbour[key] = rng.choice([neighbour[key] + Fraction(1, 2),
+                                         neighbour[key] - Fraction(1, 2), rng.choice(GRID)])
+            candidates.append(neighbour)
+    rng.shuffle(candidates)
+    attempts = 0
+    while outcome.states < count and attempts < 40 * count:
+        attempts += 1
+        if candidates:
+            state = candidates.pop()
+            for name, value in rng.choice(pool).items():
+                state.setdefault(name, value)
+            for name in pre:
+                state.setdefault(name, rng.choice(GRID))
+            for name in post:
+                state.setdefault(name + "post", state.get(name, rng.choice(GRID)))
+        else:
+            state = {name: rng.choice(GRID) for name in pre}
+            state.update(rng.choice(pool))
+            mode = rng.random()
+            ran = _run_branch(paths, {**state}, {**parameters, **{c: state[c]
+                                                               for c in constants}},
+                              rng, tests=mode < 0.45) if paths and mode < 0.75 else None
+            for name in post:
+                if ran is not None and name in ran:
+                    state[name + "post"] = ran[name]
+                elif rng.random() < 0.6 and name in state:
+                    state[name + "post"] = state[name]
+                else:
+                    state[name + "post"] = rng.choice(GRID)
+            if ran is not None and mode < 0.3 and post:  # perturb one post-state value
+                name = rng.choice(post)
+                state[name + "post"] = rng.choice(GRID)
+        values = {**parameters, **{c: state[c] for c in constants if c in state}}
+        try:
+            inside = all(holds(a, state, values) for a in assumptions)
+            verdict_ours = holds(ours, state, values)
+            verdict_expected = holds(expected, state, values)
+        except (_Undecided, KeyError):
+            outcome.undefined += 1
+            continue
+        if not inside:
+            outcome.outside += 1
+            outcome.outside_mismatches += verdict_ours != verdict_expected
+            continue
+        outcome.states += 1
+        outcome.accepted += verdict_ours and verdict_expected
+        outcome.boundary += _tight(atoms, state, values)
+        if verdict_ours != verdict_expected:
+            outcome.mismatches += 1
+            if len(outcome.examples) < 3:
+                outcome.examples.append({k: str(v) for k, v in sorted(state.items())})
+    outcome.seconds = time.perf_counter() - started
+    return outcome
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="keymaerax-monitors", description=__doc__.split(
+        "\n\n")[0])
+    parser.add_argument("checkout", type=Path, help="a checkout of LS-Lab/KeYmaeraX-release")
+    parser.add_argument("--projects", type=Path, help="a checkout of LS-Lab/KeYmaeraX-projects")
+    parser.add_argument("--states", type=int, default=10_000, help="states per model")
+    parser.add_argument("--only", help="models whose label contains this text")
+    args = parser.parse_args(argv)
+    tests_path = args.checkout / TESTS
+    try:
+        tests = tests_path.read_text(encoding="utf-8")
+    except OSError as reason:
+        print(f"error: cannot read {tests_path}: {reason.strerror}", file=sys.stderr)
+        return 2
+    rows, failed = [], False
+    print("| model | states compared | with a tight atom | both accept | z3 states | mismatches "
+          "| outside the constant assumptions (mismatches) | undefined | z3 on ours <-> "
+          "KeYmaera X's | seconds |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for case in CASES:
+        if args.only and args.only not in case.label:
+            continue
+        outcome = compare(case, args.checkout, args.projects, tests, args.states)
+        rows.append(outcome)
+        if outcome.error:
+            print(f"| {outcome.label} | not compared: {outcome.error} | | | | | | | | |")
+            continue
+        failed = failed or outcome.mismatches > 0 or outcome.equivalent.startswith("NOT")
+        print(f"| {outcome.label} | {outcome.states} | {outcome.boundary} | {outcome.accepted} | "
+              f"{outcome.solver_states} | {outcome.mismatches} | {outcome.outside} ({outcome.outside_mismatches}) | "
+              f"{outcome.undefined} | {outcome.equivalent} | {outcome.seconds:.1f} |", flush=True)
+    for outcome in rows:
+        for example in outcome.examples or []:
+            print(f"mismatch in {outcome.label}: {example}")
+    compared = [o for o in rows if not o.error]
+    print(f"\n{len(compared)} of {len(rows)} models compared, "
+          f"{sum(o.states for o in compared)} states, "
+          f"{sum(o.mismatches for o in compared)} mismatches inside the constant assumptions, "
+          f"{sum(o.outside_mismatches for o in compared)} outside")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
