@@ -27,8 +27,9 @@ from .traversal import Walker
 
 class Z3Printer(Walker):
     """Term and connective methods shared by every tree; see the module docstring. A node type
-    without a `_print_<Type>` method is a construct z3 is not given: `unsupported` says so (the
-    sign test then samples, the synthesis refuses), as a rule that raises would."""
+    without a `_print_<Type>` method is a compiler bug (`UnknownNode`, as in every walker); a
+    construct the printer knows but z3's real arithmetic does not cover (a transcendental
+    function) is `unsupported` (the sign test then samples, the synthesis refuses)."""
 
     PREFIX = "_print_"
 
@@ -48,12 +49,6 @@ class Z3Printer(Walker):
 
     def print(self, node):
         return self.walk(node, memo=self.memo)
-
-    def rule(self, node):
-        rule = self._rules.get(type(node).__name__)
-        if rule is None:
-            raise self.unsupported(type(node).__name__, node)
-        return rule
 
     def unsupported(self, what: str, node) -> Exception:
         """The exception for a construct z3's real arithmetic does not cover (to raise)."""

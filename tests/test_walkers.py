@@ -1,0 +1,80 @@
+"""Every fold of the compiler refuses a node type it has no rule for (`traversal.Walker`).
+
+A pass that met an unfamiliar node and treated it as some other type (an unknown connective
+read as `<->` or as `|`) would compute a wrong verdict without a word. The test defines a node
+type no pass knows, puts it into a formula, and asks every walker of the package to fold it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+import pytest
+
+import dlreward
+from dlreward.compiler import ast
+from dlreward.compiler.traversal import UnknownNode, Walker
+
+
+@ast.node
+class Mystery(ast.Node):
+    """A node type that no pass of the compiler has a rule for."""
+
+
+def _all_walkers() -> list:
+    # Importing every module of the package registers every Walker subclass; modules that need
+    # an optional extra (jax, torch, the train extra) are skipped when it is missing.
+    for info in pkgutil.walk_packages(dlreward.__path__, "dlreward."):
+        try:
+            importlib.import_module(info.name)
+        except ImportError:
+            continue
+    found, stack = [], list(Walker.__subclasses__())
+    while stack:
+        cls = stack.pop()
+        found.append(cls)
+        stack.extend(cls.__subclasses__())
+    return sorted(set(found), key=lambda c: (c.__module__, c.__qualname__))
+
+
+WALKERS = _all_walkers()
+
+
+def test_the_walkers_of_every_pass_are_found():
+    # A floor, not the list itself: the walkers that exist today must still be walkers (a pass
+    # moved back to a hand-written dispatch would fall out of the test below silently).
+    names = {f"{c.__module__}.{c.__qualname__}" for c in WALKERS}
+    for expected in ("dlreward.compiler.normalise._Normaliser",
+                     "dlreward.compiler.quantitative._Robustness",
+                     "dlreward.compiler.terms.FloatValue",
+                     "dlreward.compiler.exact.TermValue",
+                     "dlreward.compiler.obligations._Holds",
+                     "dlreward.compiler.z3_printer.Z3Printer",
+                     "dlreward.compiler.printing.Printer"):
+        assert expected in names
+
+
+@pytest.mark.parametrize("walker", WALKERS, ids=lambda c: f"{c.__module__}.{c.__qualname__}")
+def test_every_walker_refuses_a_node_it_does_not_know(walker):
+    instance = object.__new__(walker)  # the rule table is the class's; no state is needed
+    with pytest.raises(UnknownNode, match="Mystery"):
+        instance.rule(Mystery())
+
+
+@pytest.mark.parametrize("position", ["term", "formula"])
+def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
+    from dlreward.compiler.terms import FloatValue
+
+    x = ast.Var("x")
+    if position == "term":
+        tree = ast.BinOp("+", x, Mystery())
+        walker = FloatValue({}, {"x": 1.0})
+    else:
+        from dlreward.compiler.obligations import _Holds
+
+        tree = ast.Or((ast.Compare(">=", x, ast.Num(0.0)), Mystery()))
+        walker = _Holds({}, {"x": 1.0})
+    with pytest.raises(UnknownNode):
+        walker.walk(tree)
+
