@@ -46,6 +46,10 @@ from .z3_terms import equivalent
 TESTS = "keymaerax-webui/src/test/scala/org/keymaerax/btactics/ModelplexTacticTests.scala"
 RESOURCES = "keymaerax-webui/src/test/resources"
 MAIN_RESOURCES = "keymaerax-webui/src/main/resources"
+# z3's nlsat does not always stop at its rlimit (the waypoint monitor's abs and degree-4 terms
+# kept one query running for over 10 minutes): a wall-clock bound as well. The states z3 finds
+# are extra to the sampled ones, so a query that times out only leaves its states out.
+SOLVER_MILLISECONDS = 20_000
 
 
 @dataclass(frozen=True)
@@ -322,6 +326,7 @@ def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
         try:
             solver = z3.SolverFor("QF_NRA", ctx=ctx)  # nlsat: complete for polynomials
             solver.set("rlimit", 10_000_000)
+            solver.set("timeout", SOLVER_MILLISECONDS)
             solver.add(*[to_z3(c, parameters, names, ctx=ctx) for c in [formula] + assumptions])
         except ValueError:
             continue
@@ -357,6 +362,7 @@ def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
                 try:
                     solver = z3.Solver(ctx=ctx)
                     solver.set("rlimit", 1_000_000)
+                    solver.set("timeout", SOLVER_MILLISECONDS)
                     solver.add(*[to_z3(c, parameters, names, ctx=ctx)
                                  for c in query + assumptions])
                 except ValueError:
@@ -433,6 +439,7 @@ def _equivalence(ours, expected, parameters: dict, assumptions: list) -> str:
     ctx = z3.Context()
     solver = z3.Solver(ctx=ctx)
     solver.set("rlimit", 50_000_000)
+    solver.set("timeout", SOLVER_MILLISECONDS)
     solver.add(*[to_z3(a, parameters, names, ctx=ctx) for a in assumptions])
     solver.add(z3.Not(to_z3(ours, parameters, names, ctx=ctx)
                       == to_z3(expected, parameters, names, ctx=ctx), ctx))
