@@ -16,6 +16,7 @@ import functools
 import hashlib
 import importlib.util
 import json
+import logging
 import os
 import sys
 import tempfile
@@ -27,6 +28,9 @@ from typing import Optional
 from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source
 from .compiler.emit import module_source
 from .compiler.errors import MxError
+
+# The stages of a compile (INFO), for a front end that shows them (`dlreward compile`).
+progress = logging.getLogger(__name__)
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -121,10 +125,13 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
             raise MxError(f"--test {test} is the output file itself")
     roles = {"output": output, **({"--test": test} if test is not None else {})}
     refuse_overwriting_inputs(roles, [source])
+    progress.info("compiling %s", source)
     compiled = compile_file(source, parameters, **(kyx or {}))
     refuse_overwriting_inputs(roles, [f for f in compiled.model.sources if Path(f).is_file()])
+    progress.info("emitting and checking the %s module", target)
     outputs = {Path(output): module_source(compiled, target)}
     if test is not None:
+        progress.info("solving for the sign test's states")
         outputs[Path(test)] = test_source(compiled, output, test, summary)
     try:
         write_all(outputs)

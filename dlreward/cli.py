@@ -14,7 +14,10 @@ from __future__ import annotations
 
 import argparse
 import difflib
+import logging
 import sys
+import threading
+import time
 from pathlib import Path
 
 from .compiler.errors import MxError
@@ -59,10 +62,11 @@ def cmd_compile(args) -> int:
     from .build import compile_to_files
 
     summary: list = []
-    compiled = compile_to_files(Path(args.file), Path(args.output),
-                                Path(args.test) if args.test else None,
-                                _assignments(args.param), summary, args.target,
-                                _kyx_options(args))
+    with _ProgressOnStderr("dlreward"):
+        compiled = compile_to_files(Path(args.file), Path(args.output),
+                                    Path(args.test) if args.test else None,
+                                    _assignments(args.param), summary, args.target,
+                                    _kyx_options(args))
     _warn_about(compiled, args.file)
     for line in summary:
         print(line)
@@ -70,6 +74,56 @@ def cmd_compile(args) -> int:
         print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
     print(f"wrote {args.output}" + (f" and {args.test}" if args.test else ""))
     return 0
+
+
+class _ProgressOnStderr(logging.Handler):
+    """Shows what a long compile is doing: the latest INFO message under `logger`, on
+    stderr, once the command has run `after` seconds, then at most every `every` seconds
+    (rewritten in place on a terminal). A quick compile prints nothing; a slow one is never
+    silent for minutes. A watcher thread prints, so a stage that takes long without a new
+    message still shows (with the seconds so far)."""
+
+    def __init__(self, logger: str, after: float = 2.0, every: float = 5.0):
+        super().__init__(logging.INFO)
+        self.logger = logging.getLogger(logger)  # its children's records propagate to it
+        self.after, self.every = after, every
+        self.terminal = sys.stderr.isatty()
+        self.latest, self.shown, self.last = None, False, 0.0
+        self.done = threading.Event()
+
+    def __enter__(self):
+        self.start = time.monotonic()
+        self.level_before = self.logger.level
+        self.logger.addHandler(self)
+        self.logger.setLevel(logging.INFO)
+        self.watcher = threading.Thread(target=self._watch, daemon=True)
+        self.watcher.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.done.set()
+        self.watcher.join()
+        self.logger.removeHandler(self)
+        self.logger.setLevel(self.level_before)
+        if self.shown and self.terminal:
+            print(file=sys.stderr)
+
+    def emit(self, record):
+        self.latest = record.getMessage()
+
+    def _watch(self):
+        while not self.done.wait(0.5):
+            now = time.monotonic()
+            if self.latest is None or now - self.start < self.after:
+                continue
+            if self.shown and now - self.last < (1.0 if self.terminal else self.every):
+                continue
+            self.last, self.shown = now, True
+            line = f"{self.latest} ({now - self.start:.0f} s)"
+            if self.terminal:
+                print("\r" + line + "\033[K", end="", file=sys.stderr, flush=True)
+            else:
+                print(line, file=sys.stderr, flush=True)
 
 
 def _constant_atoms(compiled) -> list:

@@ -20,6 +20,7 @@ of the model reaches the test's code.
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -28,6 +29,8 @@ from .emit import docstring, template_environment
 from .names import monitor_functions, python_name, reward_functions
 from .solver import classify, solver_states
 from .traversal import state_arguments, walk
+
+progress = logging.getLogger(__name__)  # INFO: what the sign test's data are waiting for
 
 
 # The fields of a sign test's data that z3's states (and the exact reference judging them)
@@ -69,11 +72,14 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
 def monitor_data(name: str, cm, model, compiled_controllers: dict = None) -> dict:
     """What the sign test knows of one monitor: functions, solver states, exact verdicts."""
     report = solver_states(cm, model.parameters, model.tolerance)
+    progress.info("sign test of %s: judging %d solver states exactly", name, len(report.states))
     judged = classify(report, cm, model.parameters, model.tolerance)
     states = judged["kept"] + judged["boundary"]
     expected = [(-1 if s["verdict"] is None else int(s["verdict"])) if s in judged["kept"]
                 else -1 for s in states]
     functions = {role: python_name(f) for role, f in monitor_functions(name).items()}
+    if compiled_controllers and name in compiled_controllers:
+        progress.info("sign test of %s: running the model's semantics", name)
     oracle_states, oracle, oracle_notes = _controller_oracle(name, cm, model, states,
                                                              compiled_controllers or {})
     notes = list(report.unknown)

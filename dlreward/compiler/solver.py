@@ -24,6 +24,7 @@ or left undecided are *boundary* states, on which only Lemma 1 is checked.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Optional
@@ -34,6 +35,8 @@ from .traversal import walk
 from .z3_printer import Z3Printer
 
 RLIMIT = 4_000_000  # z3 resource units per query (deterministic, about 0.1-1 s of work)
+# Progress of the queries (INFO), for a front end that shows it (`dlreward compile --test`).
+progress = logging.getLogger(__name__)
 MAX_QUERIES = 160  # per monitor, so that compile time stays bounded on wide monitors
 BOUND = 10_000  # |x| <= BOUND for every variable: readable states, smaller models
 NEAR = Fraction(1, 1000)  # "next to" a tight atom
@@ -150,11 +153,19 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
     domain = z3.And(*encoder.domain, ctx)
     box = z3.And(*[z3.And(v >= -BOUND, v <= BOUND) for v in encoder.variables.values()], ctx)
     budget = MAX_QUERIES
-    for purpose, condition in [("the monitor holds", formula),
-                               ("the monitor does not hold", z3.Not(formula, ctx))] + queries:
-        if budget == 0:
-            report.unknown.append(f"{purpose} (query budget of {MAX_QUERIES} spent)")
-            continue
+    planned = [("the monitor holds", formula),
+               ("the monitor does not hold", z3.Not(formula, ctx))] + queries
+    if len(planned) > budget:
+        # One note for all of them: on a monitor of 10^3 atoms one per query made a note of
+        # thousands of clauses that no one reads.
+        report.unknown.append(
+            f"{len(planned) - budget:,} of {len(planned):,} solver queries not asked (budget "
+            f"of {MAX_QUERIES} per monitor spent; the first skipped: {planned[budget][0]}): "
+            "the sign test covers those atoms' boundaries with random states only")
+    asked = planned[:budget]
+    for number, (purpose, condition) in enumerate(asked, 1):
+        progress.info("sign test of %s: z3 query %d of %d (%s)", cm.monitor.name, number,
+                      len(asked), purpose)
         budget -= 1
         outcome, model = _solve(z3, ctx, [condition, domain, box])
         if purpose == "the monitor holds":
