@@ -125,3 +125,31 @@ def _call(function: str, values) -> float:
         return math.exp(values[0])
     except OverflowError:
         return math.inf
+
+
+def number(value: Fraction):
+    """A literal for an exact rational: `3`, `0.25`, or `1/3` (KeYmaera X has no `e`)."""
+    if value < 0:
+        return ast.Neg(number(-value))
+    if value.denominator == 1:
+        return ast.Num(float(value), str(value.numerator))
+    decimal = _decimal_text(value)
+    if decimal is not None:
+        return ast.Num(float(value), decimal)
+    return ast.BinOp("/", number(Fraction(value.numerator)), number(Fraction(value.denominator)))
+
+
+def _decimal_text(value: Fraction) -> Optional[str]:
+    denominator, twos, fives = value.denominator, 0, 0
+    while denominator % 2 == 0:
+        denominator //= 2
+        twos += 1
+    while denominator % 5 == 0:
+        denominator //= 5
+        fives += 1
+    if denominator != 1:
+        return None
+    digits = max(twos, fives)
+    scaled = value.numerator * 10 ** digits // value.denominator
+    text = str(scaled).rjust(digits + 1, "0")
+    return f"{text[:-digits]}.{text[-digits:]}".rstrip("0").rstrip(".") if digits else text

@@ -15,6 +15,7 @@ from typing import Optional
 from ..compiler import ast
 from ..compiler.parse import literal_fraction
 from ..compiler.printing import show
+from ..compiler.terms import number
 
 MAX_DEGREE = 8  # x^n is expanded up to this n; beyond, the power is an opaque factor
 MAX_MONOMIALS = 200
@@ -106,8 +107,6 @@ def _degree(monomial: tuple) -> int:
 
 def term_of(poly: dict):
     """The sum of the monomials, highest degree first, then by their factors' names."""
-    from .synthesis import number
-
     if not poly:
         return number(Fraction(0))
     ordered = sorted(poly.items(), key=lambda item: (-_degree(item[0]),

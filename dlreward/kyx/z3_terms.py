@@ -12,7 +12,7 @@ from __future__ import annotations
 from fractions import Fraction
 
 from ..compiler import ast
-from ..compiler.terms import rational_exponent
+from ..compiler.terms import number, rational_exponent
 from ..compiler.z3_printer import Z3Printer
 
 
@@ -76,7 +76,6 @@ def from_z3(expression, names: dict):
     """An `.mx` formula or term for a quantifier-free z3 expression."""
     import z3
 
-    from .synthesis import number
 
     def convert(e):
         if z3.is_true(e):
