@@ -243,3 +243,26 @@ def test_a_monitor_without_arguments_gets_a_sign_test_that_passes(tmp_path):
                            "no:cacheprovider", str(test)], cwd=tmp_path, capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 0, done.stdout[-2000:]
+
+
+def test_a_constant_named_like_a_variable_is_read_by_its_own_name_in_the_semantics():
+    # KeYmaera 3 keeps `a` (a variable) and `a()` (a constant) apart; the .mx monitor calls the
+    # constant `a_c()`. The model's program must still read it as `a()`: a transition exists
+    # exactly when apost is V or -V, equals the constant, and x stays (the frame).
+    from dlreward.kyx.oracle import oracle_states
+
+    text = ("Functions.\n  R V.\n  R a().\nEnd.\n\nProgramVariables.\n  R x.\n  R a.\nEnd.\n\n"
+            "Problem.\n  V > 0 -> [{ {a := V; ++ a := -V;}; ?a() = a; {x' = a} }*] x = x\n"
+            "End.\n")
+    compiled = compile_text(text, "car.key")
+    cm = compiled.monitors["ctrl"]
+    assert "a_c" in cm.monitor.constants
+    states, verdicts, _ = oracle_states(compiled.controllers["ctrl"], cm, compiled.model, [])
+    by_hand = []
+    for values in states:
+        s = dict(zip(cm.monitor.arguments, values))
+        by_hand.append(int(s["apost"] in (s["V"], -s["V"]) and s["apost"] == s["a_c"]
+                           and s["xpost"] == s["x"]))
+    decided = [(v, h) for v, h in zip(verdicts, by_hand) if v >= 0]
+    assert len(decided) > 20 and {h for _, h in decided} == {0, 1}
+    assert [v for v, _ in decided] == [h for _, h in decided]

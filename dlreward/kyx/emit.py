@@ -15,7 +15,7 @@ import re
 from ..compiler import COMPILER_VERSION, ast, toolchain
 from ..compiler.printing import KeYmaeraXPrinter
 from ..compiler.traversal import walk
-from .synthesis import REDUCED, SPECIFICATION, Synthesis
+from .synthesis import REDUCED, SPECIFICATION, Synthesis, constant_renames
 
 WIDTH = 96
 
@@ -25,7 +25,7 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
     entry = resolved.entry
     monitor = synthesis.monitor
     used_variables = {n.name for n in walk(monitor) if isinstance(n, ast.Var)}
-    monitor, renamed = _distinct_constants(monitor, used_variables, resolved)
+    monitor, renamed = _distinct_constants(monitor, resolved)
     used_parameters = {n.name for n in walk(monitor) if isinstance(n, ast.Param)}
     name = monitor_name if re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", monitor_name) else "ctrl"
     lines = [f"// Controller monitor synthesised by dlreward {COMPILER_VERSION} from "
@@ -50,20 +50,12 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
     return "\n".join(lines) + "\n"
 
 
-def _distinct_constants(monitor, variables: set, resolved) -> tuple:
-    """In a KeYmaera 3 file `a` (a variable) and `a()` (a constant) are different symbols;
-    `.mx` has one namespace, so such a constant gets a fresh name (`a_c`)."""
+def _distinct_constants(monitor, resolved) -> tuple:
+    """The monitor with each constant that shares a variable's name renamed
+    (`constant_renames`), and the renaming."""
     from ..compiler.traversal import transform
 
-    taken = variables | set(resolved.definitions) | set(resolved.variables)
-    renamed = {}
-    for node in walk(monitor):
-        if isinstance(node, ast.Param) and node.name in variables and node.name not in renamed:
-            fresh, k = f"{node.name}_c", 2
-            while fresh in taken:
-                fresh, k = f"{node.name}_c{k}", k + 1
-            taken.add(fresh)
-            renamed[node.name] = fresh
+    renamed = constant_renames(monitor, resolved)
     if not renamed:
         return monitor, renamed
     return transform(monitor, lambda node, children: ast.Param(

@@ -28,7 +28,7 @@ from ..compiler.errors import MxError
 from . import dl
 from .semantics import MAX_BRANCHES, TooManyBranches, _Undecided, accepts, branches, explain, \
     holds
-from .synthesis import SPECIFICATION, constant_assumptions
+from .synthesis import SPECIFICATION, constant_assumptions, constant_renames
 
 MAX_CANDIDATES = 400
 GRID = [Fraction(v) for v in (0, 0, 1, -1, 2, -2, 3, 5, 10)] + [Fraction(1, 2),
@@ -48,12 +48,16 @@ def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
     except (TooManyBranches, ValueError):
         paths = None
     parameters = dict(model.parameters)
+    # the program reads a renamed constant (`a()`, printed `a_c()` beside a variable a) by
+    # its own name
+    original = {new: old for old, new in
+                constant_renames(synthesis.monitor, synthesis.resolved).items()}
     assumptions = constant_assumptions(synthesis.assumptions)
     reference = exact.MonitorReference(cm.normal, cm.robustness, model.parameters,
                                        model.tolerance)
     rng = random.Random(0)
     candidates = [tuple(v) for v in solver_values]
-    candidates += _transitions(synthesis, monitor, paths, parameters, rng)
+    candidates += _transitions(monitor, paths, parameters, original, rng)
     while len(candidates) < MAX_CANDIDATES:
         candidates.append(tuple(float(rng.choice(GRID)) if rng.random() < 0.7 else
                                 round(rng.uniform(-20, 20), 1) for _ in arguments))
@@ -63,7 +67,7 @@ def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
             continue
         seen.add(values)
         state = dict(zip(arguments, values))
-        constants = {c: state[c] for c in monitor.constants}
+        constants = {original.get(c, c): state[c] for c in monitor.constants}
         if not _inside(assumptions, {**parameters, **constants}):
             continue
         try:
@@ -110,9 +114,10 @@ def _inside(assumptions: list, values: dict) -> bool:
     return True
 
 
-def _transitions(synthesis, monitor, paths, parameters: dict, rng) -> list:
+def _transitions(monitor, paths, parameters: dict, original: dict, rng) -> list:
     """Transitions of the program from random pre-states, and each with one post-state value
-    moved (most of those are no transition)."""
+    moved (most of those are no transition). `original` maps a renamed constant of the
+    monitor to the program's name of it."""
     if not paths:
         return []
     found = []
@@ -122,7 +127,8 @@ def _transitions(synthesis, monitor, paths, parameters: dict, rng) -> list:
         pre = {x: rng.choice(GRID) for x in monitor.pre}
         constants = {c: rng.choice(GRID) for c in monitor.constants}
         # every other run ignores the tests: the frame holds, the tests decide
-        state = _run(rng.choice(paths), {**pre}, {**parameters, **constants}, rng,
+        program_constants = {original.get(c, c): v for c, v in constants.items()}
+        state = _run(rng.choice(paths), {**pre}, {**parameters, **program_constants}, rng,
                      tests=attempt % 2 == 0)
         if state is None:
             continue

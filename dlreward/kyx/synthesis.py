@@ -945,3 +945,22 @@ def _fold_connective(node):
     if not parts:
         return ast.Truth(unit)
     return parts[0] if len(parts) == 1 else kind(tuple(parts))
+
+
+def constant_renames(monitor, resolved) -> dict:
+    """{constant: its name in the .mx monitor} for each constant that shares its name with a
+    variable of the monitor. In a KeYmaera 3 file `a` (a variable) and `a()` (a constant) are
+    different symbols; `.mx` has one namespace, so such a constant gets a fresh name (`a_c`).
+    The emitter prints the monitor with these names; the sign test's oracle maps them back
+    before it runs the model's program, which reads the constant by its own name."""
+    variables = {n.name for n in walk(monitor) if isinstance(n, ast.Var)}
+    taken = variables | set(resolved.definitions) | set(resolved.variables)
+    renamed = {}
+    for node in walk(monitor):
+        if isinstance(node, ast.Param) and node.name in variables and node.name not in renamed:
+            fresh, k = f"{node.name}_c", 2
+            while fresh in taken:
+                fresh, k = f"{node.name}_c{k}", k + 1
+            taken.add(fresh)
+            renamed[node.name] = fresh
+    return renamed
