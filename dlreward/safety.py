@@ -26,8 +26,8 @@ from typing import Callable, Optional, Union
 import gymnasium as gym
 import numpy as np
 
-from dlreward.experiments.mapping import VariableMapping
-from dlreward.experiments.wrappers import BoundMonitor, _as_mapping, load_reward_module
+from dlreward.binding import BoundMonitor, as_mapping, load_reward_module
+from dlreward.mapping import VariableMapping
 
 SHIELD_INFO_KEYS = ("shield_intervened", "shield_proposed_action", "shield_action",
                     "shield_no_accepted_action", "shield_robustness")
@@ -54,7 +54,7 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self, _disable_deepcopy=True, module=module, mapping=mapping, monitor=monitor,
             fallback=fallback, control_choice=control_choice, seed=seed)
         gym.Wrapper.__init__(self, env)
-        self.monitor = BoundMonitor(load_reward_module(module), _as_mapping(mapping), monitor)
+        self.monitor = BoundMonitor(load_reward_module(module), as_mapping(mapping), monitor)
         functions = self.monitor.module.MONITORS[self.monitor.name]["functions"]
         self._verdict = getattr(self.monitor.module, functions["verdict"] + "_batch")
         self._robustness = getattr(self.monitor.module, functions["robustness"] + "_batch")
@@ -163,7 +163,7 @@ class MonitorCost(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.utils.RecordConstructorArgs.__init__(self, _disable_deepcopy=True, module=module,
                                                  mapping=mapping, monitor=monitor)
         gym.Wrapper.__init__(self, env)
-        self.monitor = BoundMonitor(load_reward_module(module), _as_mapping(mapping), monitor)
+        self.monitor = BoundMonitor(load_reward_module(module), as_mapping(mapping), monitor)
         description = self.monitor.module.MONITORS[self.monitor.name]
         self._components = getattr(self.monitor.module, description["functions"]["components"])
         self._verdict = getattr(self.monitor.module, description["functions"]["verdict"])

@@ -12,7 +12,7 @@ import pytest
 import dlreward
 from dlreward.build import import_path
 from dlreward.cli import main
-from dlreward.compiler import ast, compile_file, compile_text
+from dlreward.compiler import ast, compile_file
 from dlreward.compiler.errors import MxError
 from dlreward.compiler.printing import KeYmaeraXPrinter, show
 from dlreward.compiler.traversal import transform

@@ -38,3 +38,35 @@ def test_the_environments_register_on_their_own_import():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "dlreward/LongiControl-v0"
+
+
+def test_the_shield_and_the_cost_need_no_experiment_harness():
+    # Shield and MonitorCost bind a monitor to a user's environment: the library's bindings
+    # (dlreward.binding, dlreward.mapping), not the harness of the paper's experiment.
+    loaded = loaded_after("import dlreward.safety")
+    assert not [m for m in loaded if m.startswith("dlreward.experiments")], loaded
+    assert not [m for m in loaded if m.split(".")[0] in ("stable_baselines3", "torch", "jax")]
+
+
+def private_imports() -> list:
+    """(module, line, name) for every `from <dlreward module> import _name` in the package: a
+    private name used across modules is an interface nobody declared."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "dlreward"
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            ours = node.level > 0 or (node.module or "").split(".")[0] == "dlreward"
+            for alias in node.names if ours else ():
+                if alias.name.startswith("_") and not alias.name.startswith("__"):
+                    found.append((str(path.relative_to(root.parent)), node.lineno, alias.name))
+    return found
+
+
+def test_no_module_imports_a_private_name_of_another():
+    assert private_imports() == []

@@ -1,4 +1,4 @@
-"""Variable mappings (dlreward.experiments.mapping): the expression language, the shipped
+"""Variable mappings (dlreward.mapping): the expression language, the shipped
 Configurations 1 and 2 of Sect. 5, and error messages that name the file and the culprit."""
 
 import json
@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from dlreward.experiments.mapping import (
+from dlreward.mapping import (
     MappingError,
     load_mapping,
     mapping_from_dict,

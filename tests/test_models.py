@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import dlreward
 from dlreward.cli import main
 from dlreward.compiler import ast, compile_file
 from shipped import shipped_module

@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import dlreward
 from dlreward.build import import_path
 from dlreward.compiler import ast, compile_file, compile_text, exact
 from dlreward.compiler.emit import module_source

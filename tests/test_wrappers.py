@@ -10,7 +10,7 @@ import pytest
 from gymnasium.vector import SyncVectorEnv
 
 import dlreward.envs  # noqa: F401  (registers the LongiControl ids)
-from dlreward.experiments.mapping import MappingError, load_mapping, mapping_from_dict
+from dlreward.mapping import MappingError, load_mapping, mapping_from_dict
 from dlreward.experiments.wrappers import (
     LogicalConstraintReward,
     PotentialShaping,

@@ -413,7 +413,7 @@ class Dialect:
         return f"_min({value}, 0.0)"
 
 
-class _Builder:
+class ModuleBuilder:
     """The families and functions of one model."""
 
     def __init__(self, compiled: Compiled, namespace: dict, scaling_parameters: dict,
@@ -520,7 +520,7 @@ def _doc_formula(text: str) -> str:
 # ---------------------------------------------------------------- scalings
 
 
-def _scaling_parameters(function: ast.ScalingFunction, model) -> tuple:
+def parameters_of_scaling(function: ast.ScalingFunction, model) -> tuple:
     used = set()
     for piece in function.pieces:
         for part in (piece.value, piece.condition):
@@ -566,7 +566,7 @@ def _condition(formula, printer: PythonPrinter) -> str:
     return fold(formula, visit, leaves=ast.TERM_TYPES)
 
 
-def _scaling_text(function: ast.ScalingFunction) -> str:
+def scaling_text(function: ast.ScalingFunction) -> str:
     cases = [f"{show(p.value)} if {show(p.condition)}" if p.condition is not None
              else f"{show(p.value)} otherwise" for p in function.pieces]
     return f"{function.name}({function.variable}) = " + ", ".join(cases)
@@ -625,9 +625,9 @@ def module_context(compiled: Compiled) -> dict:
     model = compiled.model
     public_names(model)  # refuse colliding declarations before anything is written
     namespace = namespace_of(model)
-    scaling_parameters = {name: _scaling_parameters(f, model)
+    scaling_parameters = {name: parameters_of_scaling(f, model)
                           for name, f in model.scalings.items()}
-    builder = _Builder(compiled, namespace, scaling_parameters)
+    builder = ModuleBuilder(compiled, namespace, scaling_parameters)
     for name, cm in compiled.monitors.items():
         builder.monitor(name, cm)
     for name, safety in compiled.safeties.items():
@@ -644,18 +644,18 @@ def module_context(compiled: Compiled) -> dict:
             name=name, public=python_name(name),
             parameters=tuple(namespace[p] for p in scaling_parameters[name]),
             defaults=tuple(model.parameters[p] for p in scaling_parameters[name]),
-            lines=_scaling_lines(function, printer), text=_scaling_text(function),
+            lines=_scaling_lines(function, printer), text=scaling_text(function),
             status=obligation.status if obligation else "not checked"))
     parameters = {namespace[name]: value for name, value in model.parameters.items()}
     return dict(
         version=COMPILER_VERSION, source_name=compiled.source_name,
-        sha256=compiled.source_sha256, doc=_module_doc(compiled, builder, scalings),
-        tables=_tables(compiled, builder, namespace, scalings),
+        sha256=compiled.source_sha256, doc=module_doc(compiled, builder, scalings),
+        tables=module_tables(compiled, builder, namespace, scalings),
         parameters=parameters, scalings=scalings,
         families=list(builder.families.values()), functions=builder.functions)
 
 
-def _tables(compiled: Compiled, builder: _Builder, namespace: dict, scalings,
+def module_tables(compiled: Compiled, builder: ModuleBuilder, namespace: dict, scalings,
             numba: bool = True) -> list:
     """(name, Python literal) of the module's descriptive tables, in order."""
     model = compiled.model
@@ -708,7 +708,7 @@ def _literal(value) -> str:
     return repr(value)
 
 
-def _module_doc(compiled: Compiled, builder: _Builder, scalings) -> str:
+def module_doc(compiled: Compiled, builder: ModuleBuilder, scalings) -> str:
     model = compiled.model
     lines = [f"Reward functions compiled from {compiled.source_name}.", "",
              "Needs only numpy and numba. Every function takes the monitor's arguments in this "

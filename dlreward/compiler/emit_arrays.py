@@ -22,10 +22,10 @@ from __future__ import annotations
 import math
 
 from . import COMPILER_VERSION, Compiled, ast
-from .emit import (_Builder, _module_doc, _scaling_parameters, _scaling_text, _tables,
-                   namespace_of, template_environment)
+from .emit import (ModuleBuilder, module_doc, module_tables, namespace_of,
+                   parameters_of_scaling, scaling_text, template_environment)
 from .names import fresh, public_names, python_name
-from .obligations import apply_scaling
+from .obligations import apply_scaling, case_at
 from .printing import JaxPrinter, TorchPrinter
 from .terms import evaluate
 from .traversal import fold
@@ -84,9 +84,9 @@ def array_module_context(compiled: Compiled, target: str) -> dict:
     public_names(model)
     namespace = namespace_of(model)
     dialect = DIALECTS[target]
-    scaling_parameters = {name: _scaling_parameters(f, model)
+    scaling_parameters = {name: parameters_of_scaling(f, model)
                           for name, f in model.scalings.items()}
-    builder = _Builder(compiled, namespace, scaling_parameters, dialect)
+    builder = ModuleBuilder(compiled, namespace, scaling_parameters, dialect)
     for name, cm in compiled.monitors.items():
         builder.monitor(name, cm)
     for name, safety in compiled.safeties.items():
@@ -110,10 +110,10 @@ def array_module_context(compiled: Compiled, target: str) -> dict:
     return dict(
         target=target, lib=dialect.lib, version=COMPILER_VERSION,
         source_name=compiled.source_name, sha256=compiled.source_sha256,
-        doc=_module_doc(compiled, builder, scalings).replace(
+        doc=module_doc(compiled, builder, scalings).replace(
             "Needs only numpy and numba.", f"Needs only numpy and {target}.")
         + _TARGET_NOTES[target],
-        tables=_tables(compiled, builder, namespace, scalings, numba=False),
+        tables=module_tables(compiled, builder, namespace, scalings, numba=False),
         parameters=parameters,
         scalings=scalings, families=list(builder.families.values()),
         functions=builder.functions)
@@ -174,7 +174,7 @@ def _scaling(name, function, model, namespace, scaling_parameters, dialect) -> d
     return dict(name=name, public=python_name(name),
                 parameters=tuple(namespace[p] for p in parameters),
                 defaults=tuple(model.parameters[p] for p in parameters), lines=lines,
-                text=_scaling_text(function), status="")
+                text=scaling_text(function), status="")
 
 
 def _condition(formula, printer) -> str:
@@ -215,10 +215,8 @@ def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> 
             return False
         return all(math.isfinite(v) for v in values)
 
-    from .obligations import _case_at
-
     for r in SAFE_CANDIDATES:
-        if _case_at(function, r, parameters) is piece and finite_around(r):
+        if case_at(function, r, parameters) is piece and finite_around(r):
             return r
     for r in SAFE_CANDIDATES:
         if finite_around(r):

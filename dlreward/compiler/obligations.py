@@ -169,7 +169,7 @@ class _Degree(Walker):
 
 def apply_scaling(function: ast.ScalingFunction, r: float, parameters: dict) -> float:
     """C(r): the value of the first case whose condition holds (NaN if none does)."""
-    piece = _case_at(function, r, parameters)
+    piece = case_at(function, r, parameters)
     if piece is None:
         return math.nan
     return evaluate(piece.value, parameters, {function.variable: r})
@@ -178,7 +178,7 @@ def apply_scaling(function: ast.ScalingFunction, r: float, parameters: dict) -> 
 # ------------------------------------------------------------ numeric semantics
 
 
-def _case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> Optional[ast.Piece]:
+def case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> Optional[ast.Piece]:
     state = {function.variable: r}
     for piece in function.pieces:
         if piece.condition is None or _holds(piece.condition, parameters, state):
@@ -248,7 +248,7 @@ class _Judge:
 
     def _float_artefact(self, r: float) -> bool:
         """Whether the exact value at `r` keeps the sign that the float value lost."""
-        piece = _case_at(self.function, r, self.parameters)
+        piece = case_at(self.function, r, self.parameters)
         evaluator = self._precise(piece) if piece is not None else None
         if evaluator is None:
             return False

@@ -24,7 +24,7 @@ import gymnasium as gym
 from gymnasium.vector import SyncVectorEnv
 
 import dlreward.envs  # noqa: F401  (registers the LongiControl ids that configs name)
-from dlreward.experiments.mapping import load_mapping
+from dlreward.mapping import load_mapping
 from dlreward.experiments.wrappers import (
     LogicalConstraintReward,
     PotentialShaping,

@@ -40,7 +40,7 @@ from dlreward.experiments.evaluate import (
     REFERENCE_MAPPING,
     REFERENCE_MODEL,
 )
-from dlreward.experiments.mapping import MappingError
+from dlreward.mapping import MappingError
 
 
 def _reports_user_errors(command: str):

@@ -242,9 +242,9 @@ class Reference:
 
     def describe(self) -> dict:
         """What `evaluation.json` records of it (the model's source hash names the monitor)."""
-        from dlreward.experiments.wrappers import BoundMonitor, load_reward_module
+        from dlreward.binding import BoundMonitor, load_reward_module
         from dlreward.experiments.config import resolve_model_path
-        from dlreward.experiments.mapping import load_mapping
+        from dlreward.mapping import load_mapping
 
         module = load_reward_module(resolve_model_path(self.model))
         monitor = BoundMonitor(module, load_mapping(self.mapping))

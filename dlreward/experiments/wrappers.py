@@ -44,102 +44,14 @@ reward and its kind come from the generated module's `MONITORS` and `REWARDS`.
 
 from __future__ import annotations
 
-from pathlib import Path
 from types import ModuleType
-from typing import Callable, Optional, Union
+from typing import Callable, Optional
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorWrapper
 
-from dlreward.experiments.mapping import VariableMapping, load_mapping
-
-MONITOR_INFO_KEYS = ("monitor_verdict", "monitor_robustness", "monitor_atom", "monitor_atom_text")
-CONSTANT_ATOM_TEXT = "(constant true/false)"  # text for atom id -1
-
-
-# --- the compiled reward module and the mapping, bound together ----------------------------------
-def load_reward_module(module_or_path: Union[ModuleType, str, Path]) -> ModuleType:
-    """A generated module as is, or a `.mx` path compiled on the fly (cached by `dlreward.load`)."""
-    if isinstance(module_or_path, ModuleType):
-        return module_or_path
-    import dlreward
-
-    return dlreward.load(module_or_path)
-
-
-def _as_mapping(mapping: Union[VariableMapping, str, Path]) -> VariableMapping:
-    return mapping if isinstance(mapping, VariableMapping) else load_mapping(mapping)
-
-
-class BoundMonitor:
-    """One monitor of a generated module together with the mapping that feeds its arguments.
-
-    `reading(info)` evaluates the monitor on the transition (info["s0"], info["s1"]) of one
-    environment, `reading_batch(infos)` on the stacked infos of a vector environment.
-    """
-
-    def __init__(self, module: ModuleType, mapping: VariableMapping, monitor: Optional[str] = None):
-        monitors = module.MONITORS
-        if monitor is None:
-            if len(monitors) != 1:
-                raise ValueError(f"{module.SOURCE} has monitors {', '.join(monitors)}: "
-                                 f"name the one to use")
-            monitor = next(iter(monitors))
-        if monitor not in monitors:
-            raise ValueError(f"{module.SOURCE} has no monitor {monitor!r} "
-                             f"(it has {', '.join(monitors)})")
-        description = monitors[monitor]
-        mapping.check(monitor, description["arguments"], description["pre_state"],
-                      description["post_state"])
-        self.module = module
-        self.mapping = mapping
-        self.name = monitor
-        self.arguments = tuple(description["arguments"])
-        self.atoms = tuple(description["atoms"])
-        # index -1 (a constant decided) picks the last entry, CONSTANT_ATOM_TEXT
-        self._atom_texts = np.array(self.atoms + (CONSTANT_ATOM_TEXT,), dtype=object)
-        self._keys_checked = False
-
-    def function(self, name: str):
-        """A function of the generated module, e.g. `function("slc_verdict")`."""
-        return getattr(self.module, name)
-
-    def argument_values(self, info) -> tuple:
-        """The monitor's arguments for the transition recorded in `info` (floats or arrays)."""
-        if "s0" not in info or "s1" not in info:
-            raise KeyError("the environment's info has no 's0'/'s1' states (Fig. 1 of the paper); "
-                           "monitor wrappers need both")
-        if not self._keys_checked:
-            self.mapping.check_state_keys(info["s0"], info["s1"])
-            self._keys_checked = True
-        return self.mapping.values(self.arguments, info["s0"], info["s1"])
-
-    def role(self, role: str, form: str = ""):
-        """The module's function for `role` ("verdict", "robustness", ...) of this monitor."""
-        return getattr(self.module, self.module.MONITORS[self.name]["functions"][role] + form)
-
-    def reading(self, info) -> dict:
-        """Verdict, Q and deciding atom of one transition, as plain Python values."""
-        values = self.argument_values(info)
-        atom = int(self.role("deciding_atom")(*values))
-        return {
-            "monitor_verdict": bool(self.role("verdict")(*values)),
-            "monitor_robustness": float(self.role("robustness")(*values)),
-            "monitor_atom": atom,
-            "monitor_atom_text": str(self._atom_texts[atom]),
-        }
-
-    def reading_batch(self, infos) -> dict:
-        """Verdicts, Q values and deciding atoms of N transitions, as arrays."""
-        values = self.argument_values(infos)
-        atoms = self.role("deciding_atom", "_batch")(*values).astype(np.int64)
-        return {
-            "monitor_verdict": self.role("verdict", "_batch")(*values).astype(bool),
-            "monitor_robustness": self.role("robustness", "_batch")(*values),
-            "monitor_atom": atoms,
-            "monitor_atom_text": self._atom_texts[atoms],
-        }
+from dlreward.binding import BoundMonitor, as_mapping, load_reward_module
 
 
 def reward_description(module: ModuleType, reward: str, kind: str) -> dict:
@@ -183,7 +95,7 @@ class RecordMonitor(gym.Wrapper):
 
     def __init__(self, env: gym.Env, reward_module, mapping, monitor: Optional[str] = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), _as_mapping(mapping),
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
                                     monitor)
 
     def step(self, action):
@@ -203,7 +115,7 @@ class RecordVerdict(gym.Wrapper):
     def __init__(self, env: gym.Env, reward_module, mapping, key: str,
                  monitor: Optional[str] = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), _as_mapping(mapping),
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
                                     monitor)
         self.key = key
         self._verdict = self.monitor.role("verdict")
@@ -228,7 +140,7 @@ class LogicalConstraintReward(gym.Wrapper):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "logical_constraint")
-        self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
+        self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.goal_reward = goal_reward or longicontrol_goal_reward(env)
         functions = description["functions"]
@@ -259,7 +171,7 @@ class PotentialShaping(gym.Wrapper):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "potential_shaping")
-        self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
+        self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.gamma = float(description["gamma"] if gamma is None else gamma)
         self._potential = getattr(module, description["functions"]["potential"])
@@ -324,7 +236,7 @@ class VectorRecordMonitor(_NextStepAutoreset):
 
     def __init__(self, env, reward_module, mapping, monitor: Optional[str] = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), _as_mapping(mapping),
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
                                     monitor)
 
     def step(self, actions):
@@ -340,7 +252,7 @@ class VectorRecordVerdict(_NextStepAutoreset):
 
     def __init__(self, env, reward_module, mapping, key: str, monitor: Optional[str] = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), _as_mapping(mapping),
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
                                     monitor)
         self.key = key
         self._verdict = self.monitor.role("verdict", "_batch")
@@ -361,7 +273,7 @@ class VectorLogicalConstraintReward(_NextStepAutoreset):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "logical_constraint")
-        self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
+        self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.goal_reward = goal_reward or longicontrol_goal_reward(env)
         functions = description["functions"]
@@ -387,7 +299,7 @@ class VectorPotentialShaping(_NextStepAutoreset):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "potential_shaping")
-        self.monitor = BoundMonitor(module, _as_mapping(mapping), description["monitor"])
+        self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.gamma = float(description["gamma"] if gamma is None else gamma)
         self._potential = getattr(module, description["functions"]["potential"] + "_batch")

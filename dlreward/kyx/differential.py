@@ -38,8 +38,8 @@ from ..compiler.traversal import transform, walk
 from . import dl
 from .parse import parse_file
 from .resolve import resolve_entry
-from .semantics import _Undecided, branches, holds
-from .synthesis import (_flat, constant_assumptions, post_state_name, simplify,
+from .semantics import Undecided, branches, holds
+from .synthesis import (flat_parts, constant_assumptions, post_state_name, simplify,
                         synthesise)
 from .z3_terms import equivalent
 
@@ -198,7 +198,7 @@ def _without_witnesses(formula):
     for disjunct in _disjuncts(formula):
         mentioned = {(n.name, n.witness) for n in walk(disjunct)
                      if isinstance(n, ast.Var) and n.witness is not None}
-        conjuncts = set(_flat(ast.And, disjunct))
+        conjuncts = set(flat_parts(ast.And, disjunct))
         for name, index in mentioned:
             pin = ast.Compare("=", ast.Var(name, True), ast.Var(name, True, index))
             pin_mirrored = ast.Compare("=", ast.Var(name, True, index), ast.Var(name, True))
@@ -305,7 +305,7 @@ def _run_branch(program_paths, pre: dict, parameters: dict, rng,
             try:
                 if not holds(condition, state, parameters):
                     return None
-            except _Undecided:
+            except Undecided:
                 return None
     return state
 
@@ -347,7 +347,7 @@ def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
     for formula in formulas:
         disjuncts = _disjuncts(formula)[:64]
         for disjunct in disjuncts:
-            conjuncts = _flat(ast.And, disjunct)
+            conjuncts = flat_parts(ast.And, disjunct)
             queries = [conjuncts]
             for k, atom in enumerate(conjuncts):
                 if isinstance(atom, ast.Compare) and atom.op != "=":
@@ -409,7 +409,7 @@ def _constant_pool(constants: list, assumptions: list, parameters: dict, rng,
                 values[name] = value
         try:
             ok = all(holds(a, values, {**parameters, **values}) for a in assumptions)
-        except (_Undecided, KeyError):
+        except (Undecided, KeyError):
             ok = False
         (inside if ok else outside).append(values)
         if len(inside) >= size and len(outside) >= size // 10:
@@ -531,7 +531,7 @@ def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
             inside = all(holds(a, state, values) for a in assumptions)
             verdict_ours = holds(ours, state, values)
             verdict_expected = holds(expected, state, values)
-        except (_Undecided, KeyError):
+        except (Undecided, KeyError):
             outcome.undefined += 1
             continue
         if not inside:

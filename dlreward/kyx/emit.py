@@ -15,6 +15,7 @@ import re
 from ..compiler import COMPILER_VERSION, ast, toolchain
 from ..compiler.printing import KeYmaeraXPrinter
 from ..compiler.traversal import walk
+from .resolve import bind_in
 from .synthesis import REDUCED, SPECIFICATION, Synthesis, constant_renames
 
 WIDTH = 96
@@ -76,9 +77,7 @@ def _definition(synthesis: Synthesis) -> str:
 
 
 def _bound(definition, resolved):
-    from .resolve import _Resolver
-
-    return _Resolver(resolved.entry).bind(definition.body, {})
+    return bind_in(resolved.entry, definition.body)
 
 
 def _needed(constant: str, used: set, resolved) -> bool:

@@ -26,7 +26,7 @@ from fractions import Fraction
 from ..compiler import ast, exact
 from ..compiler.errors import MxError
 from . import dl
-from .semantics import MAX_BRANCHES, TooManyBranches, _Undecided, accepts, branches, explain, \
+from .semantics import MAX_BRANCHES, TooManyBranches, Undecided, accepts, branches, explain, \
     holds
 from .synthesis import SPECIFICATION, constant_assumptions, constant_renames
 
@@ -109,7 +109,7 @@ def _inside(assumptions: list, values: dict) -> bool:
                 return False
         except KeyError:
             continue
-        except _Undecided:
+        except Undecided:
             return False
     return True
 
@@ -160,6 +160,6 @@ def _run(path: list, state: dict, parameters: dict, rng, tests: bool = True):
             try:
                 if not holds(condition, state, parameters):
                     return None
-            except _Undecided:
+            except Undecided:
                 return None
     return state

@@ -55,6 +55,12 @@ def resolve_entry(entry: dl.Entry) -> Resolved:
     return _Resolver(entry).resolved()
 
 
+def bind_in(entry: dl.Entry, node):
+    """`node`, a term or formula of `entry` (a definition's body), with its names bound as
+    `resolve_entry` binds them."""
+    return _Resolver(entry).bind(node, {})
+
+
 class _Resolver:
     def __init__(self, entry: dl.Entry):
         self.entry = entry

@@ -33,7 +33,7 @@ class TooManyBranches(Exception):
     """The program has more than MAX_BRANCHES paths: the semantics does not decide."""
 
 
-class _Undecided(Exception):
+class Undecided(Exception):
     """A test exact arithmetic cannot decide."""
 
 
@@ -78,7 +78,7 @@ def accepts(program, pre: dict, post: dict, frame: tuple, parameters: dict,
     for path in paths:
         try:
             outcome = _run(path, pre, post, parameters, target)
-        except _Undecided:
+        except Undecided:
             undecided = True
             continue
         if outcome is None:
@@ -133,7 +133,7 @@ def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
                             what = "test" if kind is dl.Test else "evolution domain"
                             reason = f"its {what} {_short(show(condition))} fails"
                             break
-            except _Undecided:
+            except Undecided:
                 reason = "undecided"
             if reason is None:
                 wrong = [x for x, value in target.items() if state.get(x) != value]
@@ -170,7 +170,7 @@ def _number(value) -> str:
 
 def _run(path: list, pre: dict, post: dict, parameters: dict, target: dict):
     """The final state of one branch, False if a test fails (or the branch cannot reach the
-    target), None if it needs the symbolic run. Raises _Undecided."""
+    target), None if it needs the symbolic run. Raises Undecided."""
     state = {name: Fraction(value) for name, value in pre.items()}
     for index, statement in enumerate(path):
         kind = type(statement)
@@ -198,11 +198,11 @@ def _value(term, state: dict, parameters: dict):
     try:
         return exact.evaluate(term, state, parameters).exact
     except (exact.Undefined, KeyError):
-        raise _Undecided from None
+        raise Undecided from None
 
 
 def holds(condition, state: dict, parameters: dict) -> bool:
-    """The exact truth of a formula at a state; raises _Undecided where exact arithmetic
+    """The exact truth of a formula at a state; raises Undecided where exact arithmetic
     cannot tell (an undefined term, a sign too close to 0, a quantifier)."""
     kind = type(condition)
     if kind is ast.Truth:
@@ -211,7 +211,7 @@ def holds(condition, state: dict, parameters: dict) -> bool:
         difference = _value(ast.BinOp("-", condition.left, condition.right), state, parameters)
         sign = exact.sign(difference)
         if sign is None:
-            raise _Undecided
+            raise Undecided
         return ast.COMPARE[condition.op](sign, 0)
     if kind is ast.Not:
         return not holds(condition.operand, state, parameters)
@@ -227,7 +227,7 @@ def holds(condition, state: dict, parameters: dict) -> bool:
                                                                  parameters)
     if kind is dl.Modality:
         return _modality(condition, state, parameters)
-    raise _Undecided
+    raise Undecided
 
 
 def _modality(modality, state: dict, parameters: dict) -> bool:
@@ -235,7 +235,7 @@ def _modality(modality, state: dict, parameters: dict) -> bool:
     try:
         paths = branches(modality.program)
     except (TooManyBranches, ValueError):
-        raise _Undecided from None
+        raise Undecided from None
     outcomes = []
     for path in paths:
         current = dict(state)
@@ -249,7 +249,7 @@ def _modality(modality, state: dict, parameters: dict) -> bool:
                     passed = False
                     break
             else:  # x := * or an ODE: infinitely many runs
-                raise _Undecided
+                raise Undecided
         if passed:
             outcomes.append(holds(modality.post, current, parameters))
     return all(outcomes) if modality.kind == "box" else any(outcomes)

@@ -274,7 +274,7 @@ def _frame_of(post) -> tuple:
     """The variables x of a postcondition that is a conjunction of `xpost = x` (any order,
     either side), or () if it is anything else (then no executable semantics judges it)."""
     frame = []
-    for part in _flat(ast.And, post):
+    for part in flat_parts(ast.And, post):
         if not isinstance(part, ast.Compare) or part.op != "=":
             return ()
         sides = (part.left, part.right)
@@ -318,7 +318,7 @@ def constant_assumptions(assumptions) -> list:
     if assumptions is None:
         return []
     found = []
-    for part in _flat(ast.And, assumptions):
+    for part in flat_parts(ast.And, assumptions):
         nodes = list(walk(part))
         if any(isinstance(n, (ast.Var, dl.Modality, dl.Quantifier)) for n in nodes):
             continue
@@ -515,7 +515,7 @@ def _exists(variable: str, body, span=None) -> tuple:
     if isinstance(body, ast.Or):
         results = [_exists(variable, p, span) for p in body.parts]
         return ast.Or(tuple(r[0] for r in results)), any(r[1] for r in results)
-    parts = _flat(ast.And, body)
+    parts = flat_parts(ast.And, body)
     outside = [p for p in parts if (variable, False) not in free(p)]
     inside = [p for p in parts if (variable, False) in free(p)]
     choices = [p for p in inside if isinstance(p, ast.Or)]
@@ -636,14 +636,14 @@ def _pinned(formula, variable: str):
     return None
 
 
-def _flat(kind, formula) -> list:
+def flat_parts(kind, formula) -> list:
     if isinstance(formula, kind):
-        return [q for p in formula.parts for q in _flat(kind, p)]
+        return [q for p in formula.parts for q in flat_parts(kind, p)]
     return [formula]
 
 
 def _conjunction(parts: list):
-    parts = [q for p in parts for q in _flat(ast.And, p)]
+    parts = [q for p in parts for q in flat_parts(ast.And, p)]
     if not parts:
         return ast.Truth(True)
     return parts[0] if len(parts) == 1 else ast.And(tuple(parts))
@@ -730,7 +730,7 @@ def _prune(formula, parameters: dict, assumptions: list):
 
     from .z3_terms import to_z3
 
-    disjuncts = _flat(ast.Or, formula)
+    disjuncts = flat_parts(ast.Or, formula)
     if len(disjuncts) > PRUNE_LIMIT:
         return formula
     names: dict = {}
@@ -746,7 +746,7 @@ def _prune(formula, parameters: dict, assumptions: list):
 
         kept = []
         for disjunct in disjuncts:
-            conjuncts = _flat(ast.And, disjunct)
+            conjuncts = flat_parts(ast.And, disjunct)
             encoded = [to_z3(c, parameters, names, ctx=ctx) for c in conjuncts]
             if unsat(encoded):
                 continue
@@ -820,7 +820,7 @@ def factor_common(formula):
         rebuilt = _rebuild(node, children)
         if not isinstance(rebuilt, ast.Or):
             return rebuilt
-        parts = [_flat(ast.And, p) for p in _flat(ast.Or, rebuilt)]
+        parts = [flat_parts(ast.And, p) for p in flat_parts(ast.Or, rebuilt)]
         common = [c for c in parts[0] if all(c in p for p in parts[1:])]
         if not common:
             return rebuilt
@@ -930,7 +930,7 @@ def _fold_connective(node):
     kind = type(node)
     unit, zero = (True, False) if kind is ast.And else (False, True)
     parts, seen = [], set()
-    for part in _flat(kind, node):
+    for part in flat_parts(kind, node):
         if isinstance(part, ast.Truth):
             if part.value is zero:
                 return ast.Truth(zero)
@@ -941,7 +941,7 @@ def _fold_connective(node):
     # absorption: P & (P | Q) is P, P | (P & Q) is P
     dual = ast.Or if kind is ast.And else ast.And
     parts = [p for p in parts if not (isinstance(p, dual) and any(
-        q in seen for q in _flat(dual, p)))]
+        q in seen for q in flat_parts(dual, p)))]
     if not parts:
         return ast.Truth(unit)
     return parts[0] if len(parts) == 1 else kind(tuple(parts))
