@@ -50,10 +50,6 @@ CHECKSUM_CHUNK = 16  # terms per checksum statement (a sum of 10^4 terms is no e
 DOC_LIMIT = 1500  # characters of a formula quoted in a docstring
 INLINE_ARGUMENTS = 30  # CPython's STACK_USE_GUIDELINE: more arguments go through a tuple
 
-# Operands whose non-finite value the parent can absorb (1/inf = 0, min(inf, 1) = 1,
-# nan^0 = 1, exp(-inf) = 0): they are checked themselves.
-_ABSORBING = {ast.Call: None, ast.BinOp: ("/", "^")}
-
 
 # ----------------------------------------------------------------- linearizer
 
