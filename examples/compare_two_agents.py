@@ -6,7 +6,8 @@
 A short version of the paper's experiment (Sect. 5) with the same code path as the full one
 (`dlreward sweep`, `dlreward evaluate`, `dlreward report`, docs/experiments.md): 20,000 steps per
 agent instead of 3,000,000, 2,000 warm-up steps instead of 100,000, an evaluation every 2 epochs
-on 3 episodes. Both agents train at once, one per CPU core (about 3 minutes on 2 cores).
+on 3 episodes. Both agents train at once, one per CPU core: 7 min on a 2-core AMD EPYC
+virtual machine, under 3 min on a faster 2-core Xeon.
 
 Both agents use the learning rate 1e-4 here: the paper's 1e-5 for the monitor rewards is meant for
 its 3,000 epochs, and at 20 epochs an LCR(1) agent with it has not yet learned to leave the start
