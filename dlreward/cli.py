@@ -78,8 +78,8 @@ def cmd_compile(args) -> int:
 
 class _ProgressOnStderr(logging.Handler):
     """Shows what a long compile is doing: the latest INFO message under `logger`, on
-    stderr, once the command has run `after` seconds, then at most every `every` seconds
-    (rewritten in place on a terminal). A quick compile prints nothing; a slow one is never
+    stderr, once the command has run `after` seconds, then a line at most every `every`
+    seconds (on a terminal, one line rewritten in place at most every second). A quick compile prints nothing; a slow one is never
     silent for minutes. A watcher thread prints, so a stage that takes long without a new
     message still shows (with the seconds so far)."""
 

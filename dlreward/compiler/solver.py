@@ -152,21 +152,20 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
     ctx = encoder.ctx
     domain = z3.And(*encoder.domain, ctx)
     box = z3.And(*[z3.And(v >= -BOUND, v <= BOUND) for v in encoder.variables.values()], ctx)
-    budget = MAX_QUERIES
     planned = [("the monitor holds", formula),
                ("the monitor does not hold", z3.Not(formula, ctx))] + queries
-    if len(planned) > budget:
+    if len(planned) > MAX_QUERIES:
         # One note for all of them: on a monitor of 10^3 atoms one per query made a note of
         # thousands of clauses that no one reads.
         report.unknown.append(
-            f"{len(planned) - budget:,} of {len(planned):,} solver queries not asked (budget "
-            f"of {MAX_QUERIES} per monitor spent; the first skipped: {planned[budget][0]}): "
-            "the sign test covers those atoms' boundaries with random states only")
-    asked = planned[:budget]
+            f"{len(planned) - MAX_QUERIES:,} of {len(planned):,} solver queries not asked "
+            f"(budget of {MAX_QUERIES} per monitor spent; the first skipped: "
+            f"{planned[MAX_QUERIES][0]}): the sign test covers those atoms' boundaries with "
+            "random states only")
+    asked = planned[:MAX_QUERIES]
     for number, (purpose, condition) in enumerate(asked, 1):
         progress.info("sign test of %s: z3 query %d of %d (%s)", cm.monitor.name, number,
                       len(asked), purpose)
-        budget -= 1
         outcome, model = _solve(z3, ctx, [condition, domain, box])
         if purpose == "the monitor holds":
             report.satisfiable = {"sat": True, "unsat": False}.get(outcome)
@@ -179,10 +178,7 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
         claim = z3.is_true(model.eval(formula, model_completion=True))
         report.states.append(SolverState(_values(z3, model, encoder, arguments), claim,
                                          purpose))
-    for expression, shown in encoder.denominators:
-        if budget == 0:
-            break
-        budget -= 1
+    for expression, shown in encoder.denominators[:MAX_QUERIES - len(asked)]:
         others = [d for d in encoder.domain if not d.eq(expression != 0)]
         outcome, model = _solve(z3, ctx, [expression == 0, box] + others)
         if model is not None:

@@ -52,6 +52,13 @@ MAIN_RESOURCES = "keymaerax-webui/src/main/resources"
 SOLVER_MILLISECONDS = 20_000
 
 
+def _bounded(solver, rlimit: int):
+    """`solver` with z3's work limit `rlimit` and the wall-clock bound above."""
+    solver.set("rlimit", rlimit)
+    solver.set("timeout", SOLVER_MILLISECONDS)
+    return solver
+
+
 @dataclass(frozen=True)
 class Case:
     """A model and where its expected controller monitor is printed: the test's subject
@@ -324,9 +331,7 @@ def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
         names: dict = {}
         ctx = z3.Context()
         try:
-            solver = z3.SolverFor("QF_NRA", ctx=ctx)  # nlsat: complete for polynomials
-            solver.set("rlimit", 10_000_000)
-            solver.set("timeout", SOLVER_MILLISECONDS)
+            solver = _bounded(z3.SolverFor("QF_NRA", ctx=ctx), 10_000_000)  # nlsat: complete
             solver.add(*[to_z3(c, parameters, names, ctx=ctx) for c in [formula] + assumptions])
         except ValueError:
             continue
@@ -360,9 +365,7 @@ def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
                 names: dict = {}
                 ctx = z3.Context()
                 try:
-                    solver = z3.Solver(ctx=ctx)
-                    solver.set("rlimit", 1_000_000)
-                    solver.set("timeout", SOLVER_MILLISECONDS)
+                    solver = _bounded(z3.Solver(ctx=ctx), 1_000_000)
                     solver.add(*[to_z3(c, parameters, names, ctx=ctx)
                                  for c in query + assumptions])
                 except ValueError:
@@ -437,9 +440,7 @@ def _equivalence(ours, expected, parameters: dict, assumptions: list) -> str:
         return "NOT equivalent" if verdict is False else "unknown"
     names: dict = {}
     ctx = z3.Context()
-    solver = z3.Solver(ctx=ctx)
-    solver.set("rlimit", 50_000_000)
-    solver.set("timeout", SOLVER_MILLISECONDS)
+    solver = _bounded(z3.Solver(ctx=ctx), 50_000_000)
     solver.add(*[to_z3(a, parameters, names, ctx=ctx) for a in assumptions])
     solver.add(z3.Not(to_z3(ours, parameters, names, ctx=ctx)
                       == to_z3(expected, parameters, names, ctx=ctx), ctx))

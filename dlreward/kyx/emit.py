@@ -14,7 +14,7 @@ import re
 
 from ..compiler import COMPILER_VERSION, ast, toolchain
 from ..compiler.printing import KeYmaeraXPrinter
-from ..compiler.traversal import walk
+from ..compiler.traversal import transform, walk
 from .resolve import bind_in
 from .synthesis import REDUCED, SPECIFICATION, Synthesis, constant_renames
 
@@ -54,8 +54,6 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
 def _distinct_constants(monitor, resolved) -> tuple:
     """The monitor with each constant that shares a variable's name renamed
     (`constant_renames`), and the renaming."""
-    from ..compiler.traversal import transform
-
     renamed = constant_renames(monitor, resolved)
     if not renamed:
         return monitor, renamed
