@@ -239,14 +239,13 @@ def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv
     _u0 = 2.0 * B
     _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
     _t12 = vmax - (_t4 + _t8 * ep)
-    _u1 = _t4 - _t5
-    _t13 = _abs(_u1) - dv
-    _u2 = -_t8
-    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _t13 = _abs(_t4 - _t5) - dv
+    _u1 = -_t8
+    _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
-    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13)
+    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 > 0.0 and _t4 >= 0.0 and _t5 >= 0.0 and (_t6 == 0.0 or (_t4 == 0.0 and _t8 == 0.0) or (_t6 >= 0.0 and _t10 >= 0.0 and _t11 > 0.0 and _t12 >= 0.0)) and (not _t13 > 0.0 or _t8 != 0.0)
-    _q = _r3
+    _q = _r2
     return _verdict, _q, _c
 
 
@@ -265,18 +264,17 @@ def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, 
     _u0 = 2.0 * B
     _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
     _t12 = vmax - (_t4 + _t8 * ep)
-    _u1 = _t4 - _t5
-    _t13 = _abs(_u1) - dv
-    _u2 = -_t8
-    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _t13 = _abs(_t4 - _t5) - dv
+    _u1 = -_t8
+    _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
-    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13)
+    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
     _v0, _a0 = _t6, 6
     if -_t6 < _v0:
         _v0, _a0 = -_t6, 6
     _v1, _a1 = _t8, 8
-    if _u2 < _v1:
-        _v1, _a1 = _u2, 8
+    if _u1 < _v1:
+        _v1, _a1 = _u1, 8
     _v2, _a2 = _t4, 7
     if -_t4 < _v2:
         _v2, _a2 = -_t4, 7
@@ -296,8 +294,8 @@ def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, 
     _v6, _a6 = -_t13, 13
     if _t8 > _v6:
         _v6, _a6 = _t8, 14
-    if _u2 > _v6:
-        _v6, _a6 = _u2, 14
+    if _u1 > _v6:
+        _v6, _a6 = _u1, 14
     _v7, _a7 = _t3, 3
     if _t4 < _v7:
         _v7, _a7 = _t4, 4
@@ -337,13 +335,12 @@ def _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax
     _u0 = 2.0 * B
     _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
     _t12 = vmax - (_t4 + _t8 * ep)
-    _u1 = _t4 - _t5
-    _t13 = _abs(_u1) - dv
-    _u2 = -_t8
-    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _t13 = _abs(_t4 - _t5) - dv
+    _u1 = -_t8
+    _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
-    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13)
-    return (_r3, _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2), ), _c
+    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
+    return (_r2, _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1), ), _c
 
 
 def acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
@@ -409,14 +406,11 @@ def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _t12 = vmax - (_t4 + _t8 * ep)
     if not _np.isfinite(_t12):
         raise _ValueError('acc: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
-    _u1 = _t4 - _t5
-    if not _np.isfinite(_u1):
-        raise _ValueError('acc: vf - vl is NaN or infinite')
-    _t13 = _abs(_u1) - dv
+    _t13 = _abs(_t4 - _t5) - dv
     if not _np.isfinite(_t13):
         raise _ValueError('acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
-    _u2 = -_t8
-    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _u1 = -_t8
+    _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
 
 @_njit(**_INLINE)
@@ -434,16 +428,15 @@ def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_dista
     _u0 = 2.0 * B
     _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
     _t12 = vmax - (_t4 + _t8 * ep)
-    _u1 = _t4 - _t5
-    _t13 = _abs(_u1) - dv
-    _u2 = -_t8
+    _t13 = _abs(_t4 - _t5) - dv
+    _u1 = -_t8
     _s0 = _scaling_distance_preference(_t11, preferred_distance)
-    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _r4 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
-    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_u1 - _u1) + (_t13 - _t13) + (_s0 - _s0)
+    _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13) + (_s0 - _s0)
     _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 > 0.0 and _t4 >= 0.0 and _t5 >= 0.0 and (_t6 == 0.0 or (_t4 == 0.0 and _t8 == 0.0) or (_t6 >= 0.0 and _t10 >= 0.0 and _t11 > 0.0 and _t12 >= 0.0)) and (not _t13 > 0.0 or _t8 != 0.0)
-    _q = _r3
+    _q = _r2
     return _verdict, _q, _c
 
 
@@ -502,18 +495,15 @@ def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distan
     _t12 = vmax - (_t4 + _t8 * ep)
     if not _np.isfinite(_t12):
         raise _ValueError('margin: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
-    _u1 = _t4 - _t5
-    if not _np.isfinite(_u1):
-        raise _ValueError('margin: vf - vl is NaN or infinite')
-    _t13 = _abs(_u1) - dv
+    _t13 = _abs(_t4 - _t5) - dv
     if not _np.isfinite(_t13):
         raise _ValueError('margin: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
-    _u2 = -_t8
+    _u1 = -_t8
     _s0 = _scaling_distance_preference(_t11, preferred_distance)
     if not _np.isfinite(_s0):
         raise _ValueError('margin: scaling function distance_preference gave NaN or infinity')
-    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _r4 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u2) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u2)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
 
 @_njit(**_OPTIONS)

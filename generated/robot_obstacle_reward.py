@@ -154,31 +154,29 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     _t31 = kpost_0 - (-kmax)
     _t32 = kmax - kpost_0
     _t33 = _t9 - kpost_0 * _t18
-    _u0 = x - xo
-    _u1 = 2.0 * b
-    _u2 = _t18 ** 2 / _u1 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _abs(_u0) - _u2
-    _u3 = y - yo
-    _t35 = _abs(_u3) - _u2
-    _b4 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
-    _u5 = -_t9
-    _u6 = -_t7
-    _u7 = -_t6
-    _u8 = -_t5
-    _u9 = -_t4
-    _u10 = -_t3
-    _u11 = -_t2
-    _r12 = ((((((_min(_t9, _u5) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t2 == 0.0 else _min(_t2, _u11)
-    _u13 = -_t1
-    _u14 = -_t0
-    _r15 = ((((((_min(_t9, _u5) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r16 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r17 = _max((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14))
+    _u0 = 2.0 * b
+    _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
+    _t34 = _abs(x - xo) - _u1
+    _t35 = _abs(y - yo) - _u1
+    _b2 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
+    _u3 = -_t9
+    _u4 = -_t7
+    _u5 = -_t6
+    _u6 = -_t5
+    _u7 = -_t4
+    _u8 = -_t3
+    _u9 = -_t2
+    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
+    _u11 = -_t1
+    _u12 = -_t0
+    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
     _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
     _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
-    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_u1 - _u1) + (_t34 - _t34) + (_u3 - _u3) + (_t35 - _t35)
-    _verdict = _b4
-    _q = _r17
+    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
+    _verdict = _b2
+    _q = _r15
     return _verdict, _q, _c
 
 
@@ -201,71 +199,69 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
     _t31 = kpost_0 - (-kmax)
     _t32 = kmax - kpost_0
     _t33 = _t9 - kpost_0 * _t18
-    _u0 = x - xo
-    _u1 = 2.0 * b
-    _u2 = _t18 ** 2 / _u1 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _abs(_u0) - _u2
-    _u3 = y - yo
-    _t35 = _abs(_u3) - _u2
-    _b4 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
-    _u5 = -_t9
-    _u6 = -_t7
-    _u7 = -_t6
-    _u8 = -_t5
-    _u9 = -_t4
-    _u10 = -_t3
-    _u11 = -_t2
-    _r12 = ((((((_min(_t9, _u5) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t2 == 0.0 else _min(_t2, _u11)
-    _u13 = -_t1
-    _u14 = -_t0
-    _r15 = ((((((_min(_t9, _u5) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r16 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r17 = _max((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14))
+    _u0 = 2.0 * b
+    _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
+    _t34 = _abs(x - xo) - _u1
+    _t35 = _abs(y - yo) - _u1
+    _b2 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
+    _u3 = -_t9
+    _u4 = -_t7
+    _u5 = -_t6
+    _u6 = -_t5
+    _u7 = -_t4
+    _u8 = -_t3
+    _u9 = -_t2
+    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
+    _u11 = -_t1
+    _u12 = -_t0
+    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
     _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
     _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
-    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_u1 - _u1) + (_t34 - _t34) + (_u3 - _u3) + (_t35 - _t35)
+    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
     _v0, _a0 = _t9, 9
-    if _u5 < _v0:
-        _v0, _a0 = _u5, 9
+    if _u3 < _v0:
+        _v0, _a0 = _u3, 9
     _v1, _a1 = _t8, 8
     if -_t8 < _v1:
         _v1, _a1 = -_t8, 8
     _v2, _a2 = (_v0, _a0) if _t8 == 0.0 else (_v1, _a1)
     _v3, _a3 = _t7, 7
-    if _u6 < _v3:
-        _v3, _a3 = _u6, 7
+    if _u4 < _v3:
+        _v3, _a3 = _u4, 7
     _v4, _a4 = (_v2, _a2) if _t7 == 0.0 else (_v3, _a3)
     _v5, _a5 = _t6, 6
-    if _u7 < _v5:
-        _v5, _a5 = _u7, 6
+    if _u5 < _v5:
+        _v5, _a5 = _u5, 6
     _v6, _a6 = (_v4, _a4) if _t6 == 0.0 else (_v5, _a5)
     _v7, _a7 = _t5, 5
-    if _u8 < _v7:
-        _v7, _a7 = _u8, 5
+    if _u6 < _v7:
+        _v7, _a7 = _u6, 5
     _v8, _a8 = (_v6, _a6) if _t5 == 0.0 else (_v7, _a7)
     _v9, _a9 = _t4, 4
-    if _u9 < _v9:
-        _v9, _a9 = _u9, 4
+    if _u7 < _v9:
+        _v9, _a9 = _u7, 4
     _v10, _a10 = (_v8, _a8) if _t4 == 0.0 else (_v9, _a9)
     _v11, _a11 = _t3, 3
-    if _u10 < _v11:
-        _v11, _a11 = _u10, 3
+    if _u8 < _v11:
+        _v11, _a11 = _u8, 3
     _v12, _a12 = (_v10, _a10) if _t3 == 0.0 else (_v11, _a11)
     _v13, _a13 = _t2, 2
-    if _u11 < _v13:
-        _v13, _a13 = _u11, 2
+    if _u9 < _v13:
+        _v13, _a13 = _u9, 2
     _v14, _a14 = (_v12, _a12) if _t2 == 0.0 else (_v13, _a13)
     _v15, _a15 = _t1, 1
-    if _u13 < _v15:
-        _v15, _a15 = _u13, 1
+    if _u11 < _v15:
+        _v15, _a15 = _u11, 1
     _v16, _a16 = (_v14, _a14) if _t1 == 0.0 else (_v15, _a15)
     _v17, _a17 = _t0, 0
-    if _u14 < _v17:
-        _v17, _a17 = _u14, 0
+    if _u12 < _v17:
+        _v17, _a17 = _u12, 0
     _v18, _a18 = (_v16, _a16) if _t0 == 0.0 else (_v17, _a17)
     _v19, _a19 = _t9, 20
-    if _u5 < _v19:
-        _v19, _a19 = _u5, 20
+    if _u3 < _v19:
+        _v19, _a19 = _u3, 20
     _v20, _a20 = _t19, 19
     if -_t19 < _v20:
         _v20, _a20 = -_t19, 19
@@ -275,36 +271,36 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
         _v22, _a22 = -_t18, 18
     _v23, _a23 = (_v21, _a21) if _t18 == 0.0 else (_v22, _a22)
     _v24, _a24 = _t7, 17
-    if _u6 < _v24:
-        _v24, _a24 = _u6, 17
+    if _u4 < _v24:
+        _v24, _a24 = _u4, 17
     _v25, _a25 = (_v23, _a23) if _t7 == 0.0 else (_v24, _a24)
     _v26, _a26 = _t6, 16
-    if _u7 < _v26:
-        _v26, _a26 = _u7, 16
+    if _u5 < _v26:
+        _v26, _a26 = _u5, 16
     _v27, _a27 = (_v25, _a25) if _t6 == 0.0 else (_v26, _a26)
     _v28, _a28 = _t5, 15
-    if _u8 < _v28:
-        _v28, _a28 = _u8, 15
+    if _u6 < _v28:
+        _v28, _a28 = _u6, 15
     _v29, _a29 = (_v27, _a27) if _t5 == 0.0 else (_v28, _a28)
     _v30, _a30 = _t4, 14
-    if _u9 < _v30:
-        _v30, _a30 = _u9, 14
+    if _u7 < _v30:
+        _v30, _a30 = _u7, 14
     _v31, _a31 = (_v29, _a29) if _t4 == 0.0 else (_v30, _a30)
     _v32, _a32 = _t3, 13
-    if _u10 < _v32:
-        _v32, _a32 = _u10, 13
+    if _u8 < _v32:
+        _v32, _a32 = _u8, 13
     _v33, _a33 = (_v31, _a31) if _t3 == 0.0 else (_v32, _a32)
     _v34, _a34 = _t2, 12
-    if _u11 < _v34:
-        _v34, _a34 = _u11, 12
+    if _u9 < _v34:
+        _v34, _a34 = _u9, 12
     _v35, _a35 = (_v33, _a33) if _t2 == 0.0 else (_v34, _a34)
     _v36, _a36 = _t1, 11
-    if _u13 < _v36:
-        _v36, _a36 = _u13, 11
+    if _u11 < _v36:
+        _v36, _a36 = _u11, 11
     _v37, _a37 = (_v35, _a35) if _t1 == 0.0 else (_v36, _a36)
     _v38, _a38 = _t0, 10
-    if _u14 < _v38:
-        _v38, _a38 = _u14, 10
+    if _u12 < _v38:
+        _v38, _a38 = _u12, 10
     _v39, _a39 = (_v37, _a37) if _t0 == 0.0 else (_v38, _a38)
     _v40, _a40 = _t34, 34
     if _t35 > _v40:
@@ -323,36 +319,36 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
         _v42, _a42 = -_t33, 33
     _v43, _a43 = (_v41, _a41) if _t33 == 0.0 else (_v42, _a42)
     _v44, _a44 = _t7, 28
-    if _u6 < _v44:
-        _v44, _a44 = _u6, 28
+    if _u4 < _v44:
+        _v44, _a44 = _u4, 28
     _v45, _a45 = (_v43, _a43) if _t7 == 0.0 else (_v44, _a44)
     _v46, _a46 = _t6, 27
-    if _u7 < _v46:
-        _v46, _a46 = _u7, 27
+    if _u5 < _v46:
+        _v46, _a46 = _u5, 27
     _v47, _a47 = (_v45, _a45) if _t6 == 0.0 else (_v46, _a46)
     _v48, _a48 = _t5, 26
-    if _u8 < _v48:
-        _v48, _a48 = _u8, 26
+    if _u6 < _v48:
+        _v48, _a48 = _u6, 26
     _v49, _a49 = (_v47, _a47) if _t5 == 0.0 else (_v48, _a48)
     _v50, _a50 = _t4, 25
-    if _u9 < _v50:
-        _v50, _a50 = _u9, 25
+    if _u7 < _v50:
+        _v50, _a50 = _u7, 25
     _v51, _a51 = (_v49, _a49) if _t4 == 0.0 else (_v50, _a50)
     _v52, _a52 = _t3, 24
-    if _u10 < _v52:
-        _v52, _a52 = _u10, 24
+    if _u8 < _v52:
+        _v52, _a52 = _u8, 24
     _v53, _a53 = (_v51, _a51) if _t3 == 0.0 else (_v52, _a52)
     _v54, _a54 = _t2, 23
-    if _u11 < _v54:
-        _v54, _a54 = _u11, 23
+    if _u9 < _v54:
+        _v54, _a54 = _u9, 23
     _v55, _a55 = (_v53, _a53) if _t2 == 0.0 else (_v54, _a54)
     _v56, _a56 = _t1, 22
-    if _u13 < _v56:
-        _v56, _a56 = _u13, 22
+    if _u11 < _v56:
+        _v56, _a56 = _u11, 22
     _v57, _a57 = (_v55, _a55) if _t1 == 0.0 else (_v56, _a56)
     _v58, _a58 = _t0, 21
-    if _u14 < _v58:
-        _v58, _a58 = _u14, 21
+    if _u12 < _v58:
+        _v58, _a58 = _u12, 21
     _v59, _a59 = (_v57, _a57) if _t0 == 0.0 else (_v58, _a58)
     _v60, _a60 = _v18, _a18
     if _v39 > _v60:
@@ -381,30 +377,28 @@ def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpo
     _t31 = kpost_0 - (-kmax)
     _t32 = kmax - kpost_0
     _t33 = _t9 - kpost_0 * _t18
-    _u0 = x - xo
-    _u1 = 2.0 * b
-    _u2 = _t18 ** 2 / _u1 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _abs(_u0) - _u2
-    _u3 = y - yo
-    _t35 = _abs(_u3) - _u2
-    _b4 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
-    _u5 = -_t9
-    _u6 = -_t7
-    _u7 = -_t6
-    _u8 = -_t5
-    _u9 = -_t4
-    _u10 = -_t3
-    _u11 = -_t2
-    _r12 = ((((((_min(_t9, _u5) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t2 == 0.0 else _min(_t2, _u11)
-    _u13 = -_t1
-    _u14 = -_t0
-    _r15 = ((((((_min(_t9, _u5) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r16 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r17 = _max((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14))
+    _u0 = 2.0 * b
+    _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
+    _t34 = _abs(x - xo) - _u1
+    _t35 = _abs(y - yo) - _u1
+    _b2 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
+    _u3 = -_t9
+    _u4 = -_t7
+    _u5 = -_t6
+    _u6 = -_t5
+    _u7 = -_t4
+    _u8 = -_t3
+    _u9 = -_t2
+    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
+    _u11 = -_t1
+    _u12 = -_t0
+    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
     _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
     _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
-    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_u1 - _u1) + (_t34 - _t34) + (_u3 - _u3) + (_t35 - _t35)
-    return ((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), _min(_t0, _u14), _min(_t1, _u13), _min(_t2, _u11), _min(_t3, _u10), _min(_t4, _u9), _min(_t5, _u8), _min(_t6, _u7), _min(_t7, _u6), _min(_t8, -_t8), _min(_t9, _u5), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), _min(_t0, _u14), _min(_t1, _u13), _min(_t2, _u11), _min(_t3, _u10), _min(_t4, _u9), _min(_t5, _u8), _min(_t6, _u7), _min(_t7, _u6), _min(_t18, -_t18), _min(_t19, -_t19), _min(_t9, _u5), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), _min(_t0, _u14), _min(_t1, _u13), _min(_t2, _u11), _min(_t3, _u10), _min(_t4, _u9), _min(_t5, _u8), _min(_t6, _u7), _min(_t7, _u6), _min(_t33, -_t33), _t8, _t30, _t31, _t32, _max(_t34, _t35), ), _c
+    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
+    return ((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), _min(_t0, _u12), _min(_t1, _u11), _min(_t2, _u9), _min(_t3, _u8), _min(_t4, _u7), _min(_t5, _u6), _min(_t6, _u5), _min(_t7, _u4), _min(_t8, -_t8), _min(_t9, _u3), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), _min(_t0, _u12), _min(_t1, _u11), _min(_t2, _u9), _min(_t3, _u8), _min(_t4, _u7), _min(_t5, _u6), _min(_t6, _u5), _min(_t7, _u4), _min(_t18, -_t18), _min(_t19, -_t19), _min(_t9, _u3), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), _min(_t0, _u12), _min(_t1, _u11), _min(_t2, _u9), _min(_t3, _u8), _min(_t4, _u7), _min(_t5, _u6), _min(_t6, _u5), _min(_t7, _u4), _min(_t33, -_t33), _t8, _t30, _t31, _t32, _max(_t34, _t35), ), _c
 
 
 def robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
@@ -502,36 +496,30 @@ def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
     _t33 = _t9 - kpost_0 * _t18
     if not _np.isfinite(_t33):
         raise _ValueError('robot: atom 33 (wpost=kpost_0*v) is NaN or infinite')
-    _u0 = x - xo
+    _u0 = 2.0 * b
     if not _np.isfinite(_u0):
-        raise _ValueError('robot: x - xo is NaN or infinite')
-    _u1 = 2.0 * b
-    if not _np.isfinite(_u1):
         raise _ValueError('robot: 2 * b is NaN or infinite')
-    _u2 = _t18 ** 2 / _u1 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _abs(_u0) - _u2
+    _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
+    _t34 = _abs(x - xo) - _u1
     if not _np.isfinite(_t34):
         raise _ValueError('robot: atom 34 (abs(x-xo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _u3 = y - yo
-    if not _np.isfinite(_u3):
-        raise _ValueError('robot: y - yo is NaN or infinite')
-    _t35 = _abs(_u3) - _u2
+    _t35 = _abs(y - yo) - _u1
     if not _np.isfinite(_t35):
         raise _ValueError('robot: atom 35 (abs(y-yo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _b4 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
-    _u5 = -_t9
-    _u6 = -_t7
-    _u7 = -_t6
-    _u8 = -_t5
-    _u9 = -_t4
-    _u10 = -_t3
-    _u11 = -_t2
-    _r12 = ((((((_min(_t9, _u5) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t2 == 0.0 else _min(_t2, _u11)
-    _u13 = -_t1
-    _u14 = -_t0
-    _r15 = ((((((_min(_t9, _u5) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r16 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)
-    _r17 = _max((_r12 if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r15 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14), ((_r16 if _t2 == 0.0 else _min(_t2, _u11)) if _t1 == 0.0 else _min(_t1, _u13)) if _t0 == 0.0 else _min(_t0, _u14))
+    _b2 = (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t8 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t18 == 0.0 and _t19 == 0.0 and _t9 == 0.0) or (_t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 == 0.0 and _t4 == 0.0 and _t5 == 0.0 and _t6 == 0.0 and _t7 == 0.0 and _t33 == 0.0 and _t8 >= 0.0 and _t30 >= 0.0 and _t31 >= 0.0 and _t32 >= 0.0 and (_t34 > 0.0 or _t35 > 0.0))
+    _u3 = -_t9
+    _u4 = -_t7
+    _u5 = -_t6
+    _u6 = -_t5
+    _u7 = -_t4
+    _u8 = -_t3
+    _u9 = -_t2
+    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
+    _u11 = -_t1
+    _u12 = -_t0
+    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
+    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
 
 
 @_njit(**_OPTIONS)

@@ -157,7 +157,9 @@ ARITY = [
      "min takes at least 2 argument(s), got 1"),
     ("state x, y;\nmonitor m = abs(x, y) > 0;", 2, 13, "abs(x, y)",
      "abs takes 1 argument(s), got 2"),
-    ("state x, y;\nmonitor m = sqrt(x) > 0;", 2, 13, "sqrt", "unknown function 'sqrt'"),
+    ("state x, y;\nmonitor m = sqrt(x, y) > 0;", 2, 13, "sqrt(x, y)",
+     "sqrt takes 1 argument(s), got 2"),
+    ("state x, y;\nmonitor m = cbrt(x) > 0;", 2, 13, "cbrt", "unknown function 'cbrt'"),
 ]
 
 

@@ -64,8 +64,8 @@ def test_a_definitions_package_parses_without_a_problem():
 def test_kyx_math_imports_closed_forms_and_refuses_the_others_where_used():
     text = archive("x >= 0 -> [{a := sqrt(x) + abs(x) + max(x, 1); t := 0; "
                    "{x' = a, t' = 1}}*] x >= 0", "import kyx.math.{sqrt, abs, max};")
-    # sqrt is the real root x^(1/2) of .mx (1/2 folded to 0.5), abs and max the built-ins
-    assert monitor(text) == "x+ = x & a+ = x^0.5 + abs(x) + max(x, 1) & t+ = 0"
+    # KeYmaera X's sqrt, abs and max are the built-ins of the same names
+    assert monitor(text) == "x+ = x & a+ = sqrt(x) + abs(x) + max(x, 1) & t+ = 0"
     with pytest.raises(MxError, match=r"m.kyx:4:36: error: 'sin' of kyx.math has no closed form"):
         monitor(archive("x >= 0 -> [{a := x; {a := sin(x);} t := 0; {x' = a, t' = 1}}*] x >= 0",
                         "import kyx.math.sin;"))

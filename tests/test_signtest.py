@@ -67,8 +67,9 @@ def test_solver_states_do_not_depend_on_what_the_process_solved_before():
 
 
 def test_a_wide_monitor_gets_one_note_for_the_queries_beyond_the_budget():
-    # 100 atoms: the monitor holds, it does not, and each atom tight and just violated make
-    # 2 + 2 * 100 = 202 queries, 160 of them asked. One note says so, not one per query.
+    # 100 atoms: the monitor holds, it does not, both with a margin, and each atom tight and
+    # just violated make 4 + 2 * 100 = 204 queries, 160 of them asked. One note says so, not
+    # one per query.
     from dlreward.compiler import compile_text
     from dlreward.compiler.solver import MAX_QUERIES, solver_states
 
@@ -79,5 +80,5 @@ def test_a_wide_monitor_gets_one_note_for_the_queries_beyond_the_budget():
     report = solver_states(compiled.monitors["wide"], {}, None)
     assert MAX_QUERIES == 160
     assert len(report.unknown) == 1
-    assert report.unknown[0].startswith("42 of 202 solver queries not asked")
+    assert report.unknown[0].startswith("44 of 204 solver queries not asked")
     assert len(report.states) <= MAX_QUERIES

@@ -3,7 +3,8 @@
 Three layers, in pipeline order:
 
 * **terms** (`Num`, `Var`, `Param`, `Neg`, `BinOp`, `Call`): the arithmetic of ModelPlex
-  monitors, the set T of the paper (Sect. 2.2), plus `min`, `max`, `abs`, `exp`;
+  monitors, the set T of the paper (Sect. 2.2), plus the built-in functions of
+  `functions.py` (`min`, `max`, `abs`, `exp`, `sqrt`);
 * **formulas** (`Compare`, `Not`, `And`, `Or`, `Implies`, `Iff`, `Truth`) as parsed, and the
   normalised `Atom` (θ ~ 0 with ~ in {=, ≠, ≥, >}) that `normalise` produces;
 * **robustness trees** (`Leaf`, `Min`, `Max`, `Guard`, `Infinity`, `Scaled`): the arithmetic
@@ -197,7 +198,8 @@ class BinOp(Node):
 
 @node
 class Call(Node):
-    """A built-in function: `min`, `max` (n-ary), `abs`, `exp` (unary)."""
+    """A built-in function, by its name in `functions.FUNCTIONS` (`min`, `max` n-ary, the
+    others unary)."""
 
     CHILDREN = ("args",)
     function: str

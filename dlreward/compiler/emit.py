@@ -38,6 +38,7 @@ from typing import Optional
 import jinja2
 
 from . import COMPILER_VERSION, Compiled, ast, toolchain
+from .functions import FUNCTIONS
 from .names import fresh, monitor_functions, public_names, python_name, reward_functions
 from .printing import ATOM, Printed, PythonPrinter, show
 from .resolve import free_symbols
@@ -98,8 +99,7 @@ class Linearizer:
                 continue
             seen.add(node)
             kids = children(node)
-            absorbing = isinstance(node, ast.Call) or (
-                isinstance(node, ast.BinOp) and node.op in ("/", "^"))
+            absorbing = _may_hide_nonfinite(node)
             for index, kid in enumerate(kids):
                 self.uses[kid] += 1
                 stack.append(kid)
@@ -171,6 +171,15 @@ class Linearizer:
 
     def checked_names(self) -> list:
         return [s.target for s in self.statements if s.check is not None]
+
+
+def _may_hide_nonfinite(node) -> bool:
+    """Whether `node` can turn a NaN or infinite operand into a finite value, so that the
+    operand is checked itself (docs/semantics.md "No silent NaN"): `1 / inf` is 0, `x ^ 0` is
+    1, and a function whose row says so (`min`, `max`, `exp`)."""
+    if isinstance(node, ast.Call):
+        return FUNCTIONS[node.function].hides_nonfinite
+    return isinstance(node, ast.BinOp) and node.op in ("/", "^")
 
 
 def _compound(node) -> bool:

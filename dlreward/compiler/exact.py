@@ -30,6 +30,7 @@ from fractions import Fraction
 from typing import Optional
 
 from . import ast
+from .functions import spells_every_function
 from .terms import rational_exponent
 from .traversal import Plan, Walker, fold
 
@@ -105,6 +106,7 @@ def evaluate(term, state: dict, parameters: Optional[dict] = None) -> Value:
     return TermValue(state, parameters).walk(term)
 
 
+@spells_every_function("_exact_")
 class TermValue(Walker):
     """The exact value and float error bound of every term node at one state."""
 
@@ -130,7 +132,55 @@ class TermValue(Walker):
         return _binary(node, *values)
 
     def walk_Call(self, node, values):
-        return _call(node.function, values)
+        fail = any(v.may_fail for v in values)
+        return getattr(self, "_exact_" + node.function)(values, fail)
+
+    # one method per built-in function (functions.py), each with its float error bound
+    @staticmethod
+    def _exact_min(values, fail: bool) -> Value:
+        exact = min((v.exact for v in values), key=_order_key)
+        return Value(exact, max(v.bound for v in values) * _SLACK, fail)
+
+    @staticmethod
+    def _exact_max(values, fail: bool) -> Value:
+        exact = max((v.exact for v in values), key=_order_key)
+        return Value(exact, max(v.bound for v in values) * _SLACK, fail)
+
+    @staticmethod
+    def _exact_abs(values, fail: bool) -> Value:
+        (a,) = values
+        return Value(abs(a.exact) if isinstance(a.exact, Fraction) else _sympy_abs(a.exact),
+                     a.bound, fail)
+
+    @staticmethod
+    def _exact_exp(values, fail: bool) -> Value:
+        import sympy
+
+        (a,) = values
+        argument = to_float(a.exact)
+        if argument + a.bound > 709.0:
+            return Value(Fraction(0), math.inf, True)
+        exact = sympy.exp(sympy.Rational(a.exact.numerator, a.exact.denominator)
+                          if isinstance(a.exact, Fraction) else a.exact)
+        value = magnitude(exact)
+        if a.bound < 700.0:
+            # the float argument is within a.bound of the exact one: |e^(x+d) - e^x| <=
+            # e^x (e^|d| - 1)
+            bound = value * math.expm1(a.bound) * 2 + LIBRARY * value * 2
+        else:
+            # so far off that only the range helps: the float result lies in [0, e^(x + bound)]
+            bound = (math.exp(argument + a.bound) * (1 + LIBRARY) + value) * 2
+        return _checked(exact, bound, fail)
+
+    @staticmethod
+    def _exact_sqrt(values, fail: bool) -> Value:
+        # x^(1/2) (the same value, no real one below 0): math.sqrt is correctly rounded, within
+        # the bound the power's library call is allowed
+        (a,) = values
+        if sign(a.exact) == -1:
+            raise Undefined("sqrt of a negative number")
+        half = Fraction(1, 2)
+        return _real_power(a, Value(half, 0.0), half, fail)
 
 
 def _literal(node: ast.Num) -> Value:
@@ -339,33 +389,6 @@ def _approximate_power(value, exponent):
         return Fraction(abs(to_float(value)) ** to_float(exponent))
     except (OverflowError, ZeroDivisionError, ValueError):
         return Fraction(0)
-
-
-def _call(function: str, values) -> Value:
-    fail = any(v.may_fail for v in values)
-    if function in ("min", "max"):
-        pick = min if function == "min" else max
-        exact = pick((v.exact for v in values), key=_order_key)
-        return Value(exact, max(v.bound for v in values) * _SLACK, fail)
-    (a,) = values
-    if function == "abs":
-        return Value(abs(a.exact) if isinstance(a.exact, Fraction) else _sympy_abs(a.exact),
-                     a.bound, fail)
-    import sympy
-
-    argument = to_float(a.exact)
-    if argument + a.bound > 709.0:
-        return Value(Fraction(0), math.inf, True)
-    exact = sympy.exp(sympy.Rational(a.exact.numerator, a.exact.denominator)
-                      if isinstance(a.exact, Fraction) else a.exact)
-    value = magnitude(exact)
-    if a.bound < 700.0:
-        # the float argument is within a.bound of the exact one: |e^(x+d) - e^x| <= e^x (e^|d| - 1)
-        bound = value * math.expm1(a.bound) * 2 + LIBRARY * value * 2
-    else:
-        # so far off that only the range helps: the float result lies in [0, e^(x + bound)]
-        bound = (math.exp(argument + a.bound) * (1 + LIBRARY) + value) * 2
-    return _checked(exact, bound, fail)
 
 
 def _sympy_abs(value):

@@ -48,6 +48,7 @@ from sympy import S
 
 from . import ast
 from .errors import error_at
+from .functions import FUNCTIONS
 from .printing import Printer
 from .terms import evaluate, rational_exponent
 from .traversal import Walker, children, size, state_arguments, walk
@@ -150,7 +151,9 @@ class _Degree(Walker):
     def walk_Neg(self, node, degrees):
         return degrees[0]
 
-    def walk_Call(self, node, degrees):  # the largest of its arguments' (a bound for min, max, abs)
+    def walk_Call(self, node, degrees):
+        # the largest of its arguments': a bound for every built-in (min, max and abs keep a
+        # degree, sqrt halves it, exp has none but is bounded elsewhere)
         return max(degrees, default=0)
 
     # a case condition: the largest degree of its comparisons' sides
@@ -518,8 +521,10 @@ class SympyPrinter(Printer):
         return -operand
 
     def _print_Call(self, node, args):
-        functions = {"min": sympy.Min, "max": sympy.Max, "abs": sympy.Abs, "exp": sympy.exp}
-        return functions[node.function](*args)
+        function = FUNCTIONS[node.function]
+        if function.defined is not None:  # no real value outside: NaN in the float semantics
+            self.hazards.append(sympy.Not(function.defined(*args)))
+        return getattr(sympy, function.sympy)(*args)
 
     def _print_BinOp(self, node, left, right):
         if node.op == "^":

@@ -23,6 +23,7 @@ from lark import Lark, Token, Transformer
 
 from . import ast
 from .errors import MxError, error_at
+from .functions import FUNCTIONS
 
 # Friendly names for the grammar's terminals in "expected ..." messages.
 _TERMINAL_NAMES = {
@@ -39,8 +40,6 @@ _TERMINAL_NAMES = {
     "CHOICE": "'++'", "QMARK": "'?'", "ANNOTATION": "'@invariant'", "STAR": "'*'",
     "$END": "end of file",
 }
-
-_FUNCTIONS = {"min": (2, None), "max": (2, None), "abs": (1, 1), "exp": (1, 1)}
 
 # A literal's decimal exponent beyond this cannot be a finite, nonzero double.
 _EXPONENT_DIGITS = 5
@@ -176,10 +175,9 @@ class FormulaBuilder(Transformer):
 
     def nullary(self, children):
         tok, close = children
-        if str(tok) in _FUNCTIONS:
-            low = _FUNCTIONS[str(tok)][0]
-            raise self._error(f"{tok} takes {'at least ' if low > 1 else ''}{low} "
-                              "argument(s), got 0", self._span(tok, close))
+        if str(tok) in FUNCTIONS:
+            raise self._error(f"{tok} takes {FUNCTIONS[str(tok)].arity_text()} argument(s), "
+                              "got 0", self._span(tok, close))
         return ast.Ref(str(tok), True, self._span(tok, close))
 
     def paren(self, children):
@@ -191,17 +189,16 @@ class FormulaBuilder(Transformer):
         tok, *args, close = children
         fname = str(tok)
         span = self._span(tok, close)
-        if fname not in _FUNCTIONS:
+        if fname not in FUNCTIONS:
             return self._user_function(tok, tuple(args), span)
-        low, high = _FUNCTIONS[fname]
-        if len(args) < low or (high is not None and len(args) > high):
-            want = f"{low}" if low == high else f"at least {low}"
-            raise self._error(f"{fname} takes {want} argument(s), got {len(args)}", span)
+        if not FUNCTIONS[fname].takes(len(args)):
+            raise self._error(f"{fname} takes {FUNCTIONS[fname].arity_text()} argument(s), "
+                              f"got {len(args)}", span)
         args = tuple(self._term(a, f"an argument of {fname}") for a in args)
         return ast.Call(fname, args, span)
 
     def _user_function(self, tok: Token, args: tuple, span: ast.Span):
-        raise self._error(f"unknown function '{tok}'; known: " + ", ".join(_FUNCTIONS),
+        raise self._error(f"unknown function '{tok}'; known: " + ", ".join(FUNCTIONS),
                           self._span(tok))
 
     def _binary(self, children, op):

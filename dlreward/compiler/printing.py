@@ -22,6 +22,7 @@ import math
 from typing import NamedTuple, Optional
 
 from . import ast
+from .functions import FUNCTIONS
 from .terms import rational_exponent
 from .traversal import Walker
 
@@ -155,7 +156,17 @@ class MathPrinter(Printer):
 
 
 class KeYmaeraXPrinter(MathPrinter):
-    """Formulas as KeYmaera X reads them: post-state `xpost`, constants `A()`."""
+    """Formulas as KeYmaera X reads them: post-state `xpost`, constants `A()`, and calls as
+    its library `kyx.math` has them (`min(a, b, c)` as `min(a, min(b, c))`: binary there)."""
+
+    def _print_Call(self, node, args):
+        arity = FUNCTIONS[node.function].keymaerax
+        texts = [a.text for a in args]
+        if arity is None:
+            raise TypeError(f"KeYmaera X has no function {node.function}")
+        while len(texts) > arity:  # right-nested, as `min(a, min(b, c))`
+            texts[-2:] = [f"{node.function}({texts[-2]}, {texts[-1]})"]
+        return Printed(f"{node.function}({', '.join(texts)})", ATOM)
 
     def _print_Var(self, node):
         return Printed(node.argument, ATOM)
@@ -226,10 +237,11 @@ class PythonPrinter(Printer):
         return Printed(f"_math.pow({base.text}, {exponent.text})", ATOM)
 
     def _print_Call(self, node, args):
-        if node.function in ("min", "max"):
-            return Printed(_grouped(f"_{node.function}", [a.text for a in args]), ATOM)
-        function = {"exp": "_math.exp", "abs": "_abs"}
-        return Printed(f"{function[node.function]}({args[0].text})", ATOM)
+        function = FUNCTIONS[node.function]
+        texts = [a.text for a in args]
+        if function.most is None:
+            return Printed(_grouped(function.python, texts), ATOM)
+        return Printed(f"{function.python}({', '.join(texts)})", ATOM)
 
     # ------------------------------------------------------------- verdicts
     def holds(self, theta: Printed) -> str:
@@ -321,11 +333,11 @@ class ArrayPrinter(PythonPrinter):
         return texts[0]
 
     def _print_Call(self, node, args):
-        if node.function in ("min", "max"):
-            return Printed(self.pairwise(f"{self.LIB}.{node.function}imum", args, node.args),
-                           ATOM)
-        return Printed(f"{self.LIB}.{node.function}({self.array(args[0], node.args[0])})",
-                       ATOM)
+        function = f"{self.LIB}.{FUNCTIONS[node.function].array}"
+        if FUNCTIONS[node.function].most is None:
+            return Printed(self.pairwise(function, args, node.args), ATOM)
+        texts = [self.array(a, n) for a, n in zip(args, node.args)]
+        return Printed(f"{function}({', '.join(texts)})", ATOM)
 
     def power(self, node, base: Printed, exponent: Printed) -> Printed:
         rational = rational_exponent(node.right)

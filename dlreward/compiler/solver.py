@@ -4,7 +4,8 @@ Entry point: `solver_states(compiled_monitor, parameters, tolerance)`. Random st
 satisfy a real monitor (23 variables, a dozen equalities), so Lemma 1 would only ever be
 checked where the monitor is false. z3 (nonlinear real arithmetic) finds states
 
-* where the monitor holds, and where it does not;
+* where the monitor holds, and where it does not, once anywhere and once with every atom at
+  least 1/1000 from its boundary (a first model tends to lie on one, where rounding decides);
 * where each top-level disjunct holds;
 * where each atom is tight (θ = 0) while the rest of its conjunction holds, and, next to each,
   where the atom is just violated (-1/1000 < θ < 0, or 0 < |θ| < 1/1000 for an equality);
@@ -27,11 +28,11 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Optional
+from typing import NamedTuple, Optional
 
 from . import ast
 from .terms import rational_exponent
-from .traversal import walk
+from .traversal import Walker, walk
 from .z3_printer import Z3Printer
 
 RLIMIT = 4_000_000  # z3 resource units per query (deterministic, about 0.1-1 s of work)
@@ -99,7 +100,6 @@ class _Encoder(Z3Printer):
         return left / right
 
     def _power(self, node, base):
-        z3 = self.z3
         rational = rational_exponent(node.right)
         if rational is None:
             raise Unsupported("a power whose exponent is not a number")
@@ -112,7 +112,11 @@ class _Encoder(Z3Printer):
             self.domain.append(base != 0)
             self.denominators.append((base, node.left))
             return 1 / base ** (-p) if p < -1 else 1 / base
-        # y = x^(p/q): the real root, y^q = x^p (odd q), or y >= 0, x >= 0 (even q)
+        return self.root(node, base, p, q)
+
+    def root(self, node, base, p: int, q: int):
+        """y = x^(p/q) as a new variable: the real root, y^q = x^p (odd q), or y >= 0, x >= 0
+        (even q); `sqrt(x)` is x^(1/2)."""
         self.auxiliary += 1
         root = self.real_variable(f"_root{self.auxiliary}")
         powered = base ** abs(p) if abs(p) > 1 else base
@@ -152,8 +156,11 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
     ctx = encoder.ctx
     domain = z3.And(*encoder.domain, ctx)
     box = z3.And(*[z3.And(v >= -BOUND, v <= BOUND) for v in encoder.variables.values()], ctx)
+    inside = _Margin(encoder, NEAR).walk(cm.normal)
     planned = [("the monitor holds", formula),
-               ("the monitor does not hold", z3.Not(formula, ctx))] + queries
+               ("the monitor does not hold", z3.Not(formula, ctx)),
+               ("the monitor holds with a margin", inside.holds),
+               ("the monitor fails with a margin", inside.fails)] + queries
     if len(planned) > MAX_QUERIES:
         # One note for all of them: on a monitor of 10^3 atoms one per query made a note of
         # thousands of clauses that no one reads.
@@ -185,6 +192,51 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
             report.outside.append((_values(z3, model, encoder, arguments),
                                    f"the denominator {_show(shown)} is 0"))
     return report
+
+
+class Robust(NamedTuple):
+    holds: object  # z3 condition: the formula holds, and would with every θ moved by < margin
+    fails: object  # ... it fails, likewise
+
+
+class _Margin(Walker):
+    """A normalised monitor held, or failed, with every atom at least `margin` from its
+    boundary: z3's first model of "the monitor holds" tends to lie on a boundary (x = S,
+    v+ = 0), where float rounding leaves the verdict open, so that a sign test would have no
+    state on which the monitor is decided to hold. Equalities hold exactly (θ = 0)."""
+
+    LEAVES = ast.TERM_TYPES
+
+    def __init__(self, encoder: _Encoder, margin: Fraction):
+        self.encoder, self.z3 = encoder, encoder.z3
+        self.margin = encoder.real(margin)
+
+    def walk_Atom(self, node, results):
+        theta, m, z3 = self.encoder.print(node.theta), self.margin, self.z3
+        tau = self.encoder.real(Fraction(self.encoder.tolerance or 0))
+        if node.op in (">=", ">"):
+            return Robust(theta >= m, theta <= -m)
+        equal = z3.And(theta <= tau, -theta <= tau) if self.encoder.tolerance else theta == 0
+        apart = z3.Or(theta >= tau + m, theta <= -tau - m)
+        return Robust(equal, apart) if node.op == "=" else Robust(apart, equal)
+
+    def walk_Truth(self, node, results):
+        value = self.z3.BoolVal(node.value, self.encoder.ctx)
+        return Robust(value, self.z3.Not(value))
+
+    def walk_Not(self, node, results):
+        (inner,) = results
+        return Robust(inner.fails, inner.holds)
+
+    def walk_And(self, node, results):
+        z3, ctx = self.z3, self.encoder.ctx
+        return Robust(z3.And(*[r.holds for r in results], ctx),
+                      z3.Or(*[r.fails for r in results], ctx))
+
+    def walk_Or(self, node, results):
+        z3, ctx = self.z3, self.encoder.ctx
+        return Robust(z3.Or(*[r.holds for r in results], ctx),
+                      z3.And(*[r.fails for r in results], ctx))
 
 
 def _queries(normal, encoder: _Encoder, z3) -> list:

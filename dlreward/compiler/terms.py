@@ -14,6 +14,7 @@ from fractions import Fraction
 from typing import Optional
 
 from . import ast
+from .functions import FUNCTIONS
 from .traversal import Walker
 
 # Exponents written as fractions p/q with q below this are read as rationals (real roots).
@@ -98,7 +99,7 @@ class FloatValue(Walker):
         return _binary(node, *values)
 
     def walk_Call(self, node, values):
-        return _call(node.function, values)
+        return FUNCTIONS[node.function].value(*values)
 
 
 def _binary(node: ast.BinOp, left: float, right: float) -> float:
@@ -112,19 +113,6 @@ def _binary(node: ast.BinOp, left: float, right: float) -> float:
             return math.copysign(math.inf, left) if left != 0 else math.nan
         return left / right
     return real_power(left, right, rational_exponent(node.right))
-
-
-def _call(function: str, values) -> float:
-    if function == "min":
-        return min(values)
-    if function == "max":
-        return max(values)
-    if function == "abs":
-        return abs(values[0])
-    try:
-        return math.exp(values[0])
-    except OverflowError:
-        return math.inf
 
 
 def number(value: Fraction):

@@ -29,6 +29,8 @@ import re
 import sys
 import types
 
+from .functions import FUNCTIONS
+
 # Names the template itself uses (locals of its helpers, aliases of builtins, modules).
 TEMPLATE_NAMES = frozenset("""
 _math _np _njit _min _max _abs _float _range _len _zip _tuple _int _ValueError _TypeError
@@ -39,7 +41,7 @@ names values v arrays a n shapes error floats value core columns parameters row 
 _c _i _q _verdict _atom _result _out _cols _params _row _values _r cache error_model inline
 isfinite cbrt exp inf nan pow broadcast_arrays asarray float64 ascontiguousarray shape ndim
 empty bool_ int64 compile r dtype join array
-""".split())
+""".split()) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
 
@@ -282,7 +284,7 @@ broadcast_arrays astype shape is_floating_point float64 int64 as_tensor broadcas
 where abs ones_like zeros_like full_like nonzero reshape all minimum maximum clamp exp max
 cbrt _r _zero _true _false _zero_bool _izero _verdict _q _valid _atom _result r inf Tensor
 a _isinstance _list isinstance list promote_types tensor _want_valid
-""".split())
+""".split()) | {f.array for f in FUNCTIONS.values()}
 _ARRAY_NUMBERED = re.compile(r"^_[tusrbvacp]\d+$")
 
 

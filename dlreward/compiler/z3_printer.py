@@ -21,10 +21,12 @@ from __future__ import annotations
 from fractions import Fraction
 
 from . import ast
+from .functions import spells_every_function
 from .parse import literal_fraction
 from .traversal import Walker
 
 
+@spells_every_function("_call_")
 class Z3Printer(Walker):
     """Term and connective methods shared by every tree; see the module docstring. A node type
     without a `_print_<Type>` method is a compiler bug (`UnknownNode`, as in every walker); a
@@ -78,17 +80,35 @@ class Z3Printer(Walker):
         raise NotImplementedError
 
     def _print_Call(self, node, values):
-        If = self.z3.If
-        if node.function == "abs":
-            (x,) = values
-            return If(x >= 0, x, -x)
-        if node.function in ("min", "max"):
-            result = values[0]
-            for value in values[1:]:
-                better = value < result if node.function == "min" else value > result
-                result = If(better, value, result)
-            return result
-        raise self.unsupported(f"{node.function} (transcendental)", node)
+        return getattr(self, "_call_" + node.function)(node, values)
+
+    # one method per built-in function (functions.py)
+    def _call_min(self, node, values):
+        return self._pick(values, lambda value, best: value < best)
+
+    def _call_max(self, node, values):
+        return self._pick(values, lambda value, best: value > best)
+
+    def _pick(self, values, better):
+        result = values[0]
+        for value in values[1:]:
+            result = self.z3.If(better(value, result), value, result)
+        return result
+
+    def _call_abs(self, node, values):
+        (x,) = values
+        return self.z3.If(x >= 0, x, -x)
+
+    def _call_exp(self, node, values):
+        raise self.unsupported("exp (transcendental)", node)
+
+    def _call_sqrt(self, node, values):
+        return self.root(node, values[0], 1, 2)
+
+    def root(self, node, base, p: int, q: int):
+        """base^(p/q) for q > 1 (a real root): only where the subclass can say when it has a
+        value (a new variable and its defining equations, `solver._Encoder`)."""
+        raise self.unsupported(f"a root (the power ^({p}/{q}))", node)
 
     # connectives
 

@@ -34,6 +34,7 @@ from typing import Optional
 
 from ..compiler import ast
 from ..compiler.errors import MxError
+from ..compiler.functions import FUNCTIONS
 from ..compiler.traversal import transform, walk
 from . import dl
 from .parse import parse_file
@@ -167,7 +168,7 @@ def reference_formula(text: str, resolved, filename: str = "<expected>"):
                                                                    "ProgramVariables."]
     names = set(re.findall(r"[A-Za-z][A-Za-z0-9_]*", text))
     declared = set(variables) | set(constants)
-    keywords = {"true", "false", "abs", "min", "max", "exp"}
+    keywords = {"true", "false", *FUNCTIONS}
     extra = sorted(n for n in names - declared - keywords if not n[0].isdigit())
     lines += [f"  R {v}." for v in variables + extra] + ["End.", "", "Problem.", text, "End."]
     archive = parse_file("\n".join(lines) + "\n", filename)

@@ -5,7 +5,7 @@ become `Param`s (with a value where the definition gives a closed one: `Real b =
 otherwise); applications of defined functions and predicates, nullary definitions over other
 constants or variables (`Real Fr() = ms*cr;`), and program constants (`ctrl;`), are replaced by
 their bodies with the parameters substituted. `import kyx.math.{abs, sqrt};` brings KeYmaera X's
-library functions: those with a closed form in `.mx` (abs, min, max, exp, sqrt as `^(1/2)`, div
+library functions: those with a closed form in `.mx` (abs, min, max, exp, sqrt; div
 as `/`, e as exp(1)) become it, the others (sin, cos, pi, ...) are refused where they are used.
 What KeYmaera X leaves uninterpreted (a function with arguments but no body) has no meaning for
 a monitor and is an error, as is an unknown name, and so is an assignment to a constant (as in
@@ -19,22 +19,18 @@ from dataclasses import dataclass, field
 
 from ..compiler import ast
 from ..compiler.errors import MxError, error_at
+from ..compiler.functions import FUNCTIONS
 from ..compiler.terms import evaluate
 from ..compiler.traversal import children, transform, walk, with_children
 from . import dl
 
-# KeYmaera X's library kyx.math: what each function is in `.mx` terms (None: no closed form)
-_HALF = ast.BinOp("/", ast.Num(1.0, "1"), ast.Num(2.0, "2"))
-MATH = {
-    "abs": lambda args, span: ast.Call("abs", args, span),
-    "min": lambda args, span: ast.Call("min", args, span),
-    "max": lambda args, span: ast.Call("max", args, span),
-    "exp": lambda args, span: ast.Call("exp", args, span),
-    "sqrt": lambda args, span: ast.BinOp("^", args[0], _HALF, span),
-    "div": lambda args, span: ast.BinOp("/", args[0], args[1], span),
-    "e": lambda args, span: ast.Call("exp", (ast.Num(1.0, "1"),), span),
-}
-MATH_ARITY = {"abs": 1, "min": 2, "max": 2, "exp": 1, "sqrt": 1, "div": 2, "e": 0}
+# KeYmaera X's library kyx.math: its arity and what each function is in `.mx` terms. The
+# built-ins KeYmaera X has (functions.py) are themselves; div and e are spelled otherwise.
+MATH = {name: (function.keymaerax,
+               lambda args, span, name=name: ast.Call(name, args, span))
+        for name, function in FUNCTIONS.items() if function.keymaerax is not None}
+MATH["div"] = (2, lambda args, span: ast.BinOp("/", args[0], args[1], span))
+MATH["e"] = (0, lambda args, span: ast.Call("exp", (ast.Num(1.0, "1"),), span))
 
 
 @dataclass(frozen=True)
@@ -243,10 +239,11 @@ class _Resolver:
     def library(self, definition: dl.Definition, arguments: tuple, span):
         name = definition.name
         if definition.kind == "import" and name in MATH:
-            if MATH_ARITY[name] != len(arguments):
-                raise self.error(f"{name} takes {MATH_ARITY[name]} argument(s), got "
-                                 f"{len(arguments)}", span)
-            return MATH[name](tuple(arguments), span)
+            arity, meaning = MATH[name]
+            if arity != len(arguments):
+                raise self.error(f"{name} takes {arity} argument(s), got {len(arguments)}",
+                                 span)
+            return meaning(tuple(arguments), span)
         if definition.kind == "implicit":
             raise self.error(f"'{name}' is defined implicitly, as the solution of an ODE: a "
                              "monitor needs a closed form (refuse it or replace it by a "

@@ -1,0 +1,93 @@
+"""The built-in functions of the formula language: one row each, read by every pass.
+
+As sympy's printers read `known_functions`, the parser (names and arities), the float and
+exact evaluators, the printers (generated Python, numpy/JAX/torch, KeYmaera X, sympy) and z3
+all take a function's meaning from its row here. A target whose spelling needs more than a
+name (the exact reference's error bound, z3's encoding) has one method per function, named
+after the row (`_exact_sqrt`, `_call_sqrt`), and `spells_every_function` refuses, when the
+class is defined, a target that lacks one: adding a function cannot be forgotten somewhere.
+
+Adding a function: one `Function` row below, then the methods `spells_every_function` asks
+for when the package is imported (a test imports every target), and a line in
+docs/semantics.md ("Functions").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+
+@dataclass(frozen=True)
+class Function:
+    """One built-in function.
+
+    `fewest`/`most`: how many arguments it takes (`most` None: any number from `fewest` on,
+    as `min(a, b, c)`). `value`: its float64 value, the reference the generated code is held
+    to (never raises: NaN where the function has no real value, ±inf on overflow). `python`:
+    its spelling in a generated scalar module (a `_`-prefixed global there, see
+    `printing.PythonPrinter`); `array`: the attribute of numpy, jax.numpy and torch, which
+    spell these alike; `sympy`: the sympy function (the proof obligations and exact values).
+    `keymaerax`: its arity in KeYmaera X's library `kyx.math`, where `min` and `max` are
+    binary, so longer calls are printed nested (None: KeYmaera X has no such function).
+    `hides_nonfinite`: the function can turn a NaN or an infinite argument into a finite
+    value (`min(NaN, 1)` is 1 or NaN by argument order, `exp(-inf)` is 0), so the generated
+    code checks its arguments itself (docs/semantics.md "No silent NaN"); `abs` and `sqrt`
+    pass NaN and infinity on to their parent, which is checked. `defined`: where it has a
+    real value, as a condition on its arguments that works on floats, sympy and z3 terms
+    alike (None: everywhere).
+    """
+
+    name: str
+    fewest: int
+    most: Optional[int]
+    value: Callable[..., float]
+    python: str
+    array: str
+    sympy: str
+    keymaerax: Optional[int]
+    hides_nonfinite: bool
+    defined: Optional[Callable] = None
+
+    def takes(self, count: int) -> bool:
+        return count >= self.fewest and (self.most is None or count <= self.most)
+
+    def arity_text(self) -> str:
+        """`1`, `at least 2`: for "takes ... argument(s)" messages."""
+        return str(self.fewest) if self.fewest == self.most else f"at least {self.fewest}"
+
+
+def _exp(x: float) -> float:
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
+
+
+def _sqrt(x: float) -> float:
+    return math.sqrt(x) if x >= 0 else math.nan  # NaN stays NaN: `NaN >= 0` is false
+
+
+FUNCTIONS = {f.name: f for f in (
+    Function("min", 2, None, min, "_min", "minimum", "Min", 2, True),
+    Function("max", 2, None, max, "_max", "maximum", "Max", 2, True),
+    Function("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False),
+    Function("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True),
+    Function("sqrt", 1, 1, _sqrt, "_math.sqrt", "sqrt", "sqrt", 1, False,
+             defined=lambda x: x >= 0),
+)}
+
+
+def spells_every_function(prefix: str) -> Callable[[type], type]:
+    """A class decorator for a target that spells functions as methods: refuses the class, as
+    it is defined, unless it has a method `prefix + name` for every function."""
+
+    def checked(target: type) -> type:
+        missing = [name for name in FUNCTIONS if not hasattr(target, prefix + name)]
+        if missing:
+            raise TypeError(f"{target.__name__} has no method {prefix}<name> for the built-in "
+                            f"function(s) {', '.join(missing)} (dlreward/compiler/functions.py)")
+        return target
+
+    return checked
