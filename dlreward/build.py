@@ -164,18 +164,18 @@ def import_path(path: Path, name: Optional[str] = None) -> ModuleType:
 
 @functools.lru_cache(maxsize=1)
 def compiler_fingerprint() -> str:
-    """sha256 of everything that shapes a generated module: the compiler passes, the grammar,
+    """sha256 of everything that shapes a generated module: the compiler passes, the grammars,
     the templates, the scaling library, this file and the toolchain's versions. Part of the cache key, so that a changed
     compiler never hands out modules an older one generated (the version alone would)."""
     from .compiler import toolchain
-    from .compiler.parse import grammar_text
+    from .compiler.parse import grammar_folder
 
     package = Path(__file__).resolve().parent
     digest = hashlib.sha256(COMPILER_VERSION.encode())
     digest.update(toolchain.header_line().encode())  # z3, sympy, mpmath shape the bytes too
-    digest.update(grammar_text().encode("utf-8"))
-    for path in sorted([*package.glob("compiler/*.py"), *package.glob("templates/*.j2"),
-                        *package.glob("library/*.mx"), package / "build.py"]):
+    for path in sorted([*grammar_folder().glob("*.lark"), *package.glob("compiler/*.py"),
+                        *package.glob("templates/*.j2"), *package.glob("library/*.mx"),
+                        package / "build.py"]):
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
 

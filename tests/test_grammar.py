@@ -397,15 +397,15 @@ def test_the_grammars_have_no_lalr_conflicts(grammar, caplog):
     the `&` of an ODE's evolution domain into the last rate. Every conflict is a defect."""
     import logging
 
-    from lark import Lark, logger
+    from lark import logger
 
-    from dlreward.compiler.parse import grammar_text
+    from dlreward.compiler.parse import lalr_parser
 
     level = logger.level
     logger.setLevel(logging.DEBUG)
     try:
         with caplog.at_level(logging.DEBUG, logger="lark"):
-            Lark(grammar_text(grammar), parser="lalr", lexer="contextual", debug=True)
+            lalr_parser(grammar, debug=True)
     finally:
         logger.setLevel(level)
     conflicts = [r.getMessage() for r in caplog.records if "conflict" in r.getMessage()]

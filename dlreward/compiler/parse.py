@@ -15,7 +15,6 @@ import math
 import re
 import threading
 from fractions import Fraction
-from importlib import resources
 from pathlib import Path
 
 import lark
@@ -47,18 +46,26 @@ _EXPONENT_DIGITS = 5
 _LITERAL_LENGTH = 10_000  # characters of one number literal
 
 
-def grammar_text(name: str = "mx.lark") -> str:
-    """A grammar shipped as package data (`dlreward.grammars`), or the checkout's copy."""
-    try:
-        return resources.files("dlreward.grammars").joinpath(name).read_text("utf-8")
-    except (ModuleNotFoundError, FileNotFoundError):
-        return (Path(__file__).parents[2] / "grammars" / name).read_text("utf-8")
+def grammar_folder() -> Path:
+    """The grammars of this dlreward: `dlreward/grammars` in an installed wheel (package data),
+    the checkout's `grammars/` beside `dlreward/` otherwise. Found from this file rather than by
+    importing `dlreward.grammars`, which an editable install maps to its own checkout: a second
+    checkout (a git worktree) reads its own grammars."""
+    package = Path(__file__).resolve().parents[1]
+    installed = package / "grammars"
+    return installed if installed.is_dir() else package.parent / "grammars"
+
+
+def lalr_parser(name: str, **options) -> Lark:
+    """The LALR parser of `grammars/<name>`, opened as a file so that a relative `%import`
+    in it (`%import .formula (...)`) is read from the same folder."""
+    return Lark.open(str(grammar_folder() / name), parser="lalr", lexer="contextual",
+                     maybe_placeholders=False, **options)
 
 
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark(grammar_text(), parser="lalr", lexer="contextual", maybe_placeholders=False,
-                transformer=_Builder())
+    return lalr_parser("mx.lark", transformer=_Builder())
 
 
 _PARSING = threading.Lock()  # an inline transformer holds the file being parsed

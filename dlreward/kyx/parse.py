@@ -22,14 +22,13 @@ from lark import Lark, Token
 
 from ..compiler import ast
 from ..compiler.errors import MxError
-from ..compiler.parse import FormulaBuilder, grammar_text, run_parser
+from ..compiler.parse import FormulaBuilder, lalr_parser, run_parser
 from . import dl
 
 
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark(grammar_text("kyx.lark"), parser="lalr", lexer="contextual",
-                maybe_placeholders=False, transformer=_Builder())
+    return lalr_parser("kyx.lark", transformer=_Builder())
 
 
 @dataclass(frozen=True)
