@@ -1,4 +1,5 @@
-"""Pass 1, parse: `.mx` text -> `Program` (the grammar is `grammars/mx.lark`).
+"""Pass 1, parse: `.mx` text -> `Program` (the grammar is `grammars/mx.lark`, its formulas
+and terms `grammars/formula.lark`, which the KeYmaera X front end imports too).
 
 Entry point: `parse(source, filename)`. As in Lark's `calc.py` example, the transformer runs
 inside the LALR parser: every rule alias is bound to one small method that builds an AST node
@@ -133,7 +134,8 @@ def _position(item, extents: dict):
 
 class FormulaBuilder(Transformer):
     """Children -> AST node for the terms and formulas that `.mx` files and KeYmaera X
-    archives share; one method per grammar rule alias, called by the parser."""
+    archives share (`grammars/formula.lark`); one method per grammar rule alias, called by the
+    parser."""
 
     def __init__(self):
         super().__init__()

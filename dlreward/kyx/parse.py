@@ -5,7 +5,8 @@ Entry points: `parse_archive(text, filename) -> list[Entry]` and `parse_file(tex
 -> Archive` (which also admits a file without a problem, a definitions package). The grammar
 is `grammars/kyx.lark`, written after KeYmaera X's own parser (optional `;` after every program
 in a sequence, `import kyx.math...`, `@invariant` annotations parsed and dropped, both archive
-generations, the plain KeYmaera 3 forms). As in the `.mx` front end, the transformer runs
+generations, the plain KeYmaera 3 forms); its formulas and terms are `grammars/formula.lark`'s,
+which the `.mx` grammar imports too. As in the `.mx` front end, the transformer runs
 inside the LALR parser and errors carry file, line, column and a caret. Names are left
 unresolved (`Ref`): whether `x` is a program variable, a constant or a definition is decided by
 `resolve_entry`.
