@@ -24,13 +24,19 @@ class MxError(Exception):
     def render(self) -> str:
         if self.span is None:
             return f"error: {self.message}"
-        where = f"{self.span.file}:{self.span.line}:{self.span.column}"
-        lines = self.source.split("\n")  # as the parser counts lines: '\f' is no line break
-        text = lines[self.span.line - 1] if 0 < self.span.line <= len(lines) else ""
-        width = min(self.length, max(1, len(text) - self.span.column + 1))
-        caret = " " * (self.span.column - 1) + "^" * width
-        text = text.rstrip("\r")
-        return f"{where}: error: {self.message}\n    {_printable(text)}\n    {caret}"
+        return positioned_message(self.message, self.span, self.source, self.length)
+
+
+def positioned_message(message: str, span: Span, source: str, length: int = 1) -> str:
+    """`file:line:column: error: message`, then the source line with a caret under `length`
+    characters from the column: how every positioned error of the package reads."""
+    where = f"{span.file}:{span.line}:{span.column}"
+    lines = source.split("\n")  # as the parser counts lines: '\f' is no line break
+    text = lines[span.line - 1] if 0 < span.line <= len(lines) else ""
+    width = min(max(1, length), max(1, len(text) - span.column + 1))
+    caret = " " * (span.column - 1) + "^" * width
+    text = text.rstrip("\r")
+    return f"{where}: error: {message}\n    {_printable(text)}\n    {caret}"
 
 
 def error_at(message: str, span: Optional[Span], source: str) -> MxError:
