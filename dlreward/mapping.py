@@ -18,22 +18,33 @@ A mapping is data, a JSON file (`dlreward/mappings/configuration1.json` is Confi
       }
     }
 
-Expressions are tiny: numbers, `s0.key` / `s1.key`, `+ - * /`, unary minus and parentheses. They
-are parsed by the recursive-descent parser below, never by `eval`, and evaluate on plain floats
-(one environment) and on numpy arrays (a vector environment) alike.
+Expressions are tiny: numbers, `s0.key` / `s1.key`, `+ - * /`, unary minus and parentheses. Lark
+parses them by the grammar `grammars/mapping.lark`, never `eval`; they evaluate on plain floats
+(one environment) and on numpy arrays (a vector environment) alike, and `str()` writes them back
+as text that parses to the same tree (fully parenthesised), as a run's config records them. A
+bad expression's error names the file, line and column and shows the line with a caret.
 
 Reading order: `load_mapping` / `mapping_from_dict` -> `VariableMapping` (`check`, `values`) ->
-the expression parser (`parse_expression`) and its three node types.
+the three node types of an expression -> `parse_expression` and the grammar's node builder ->
+how an error finds its place in the mapping file.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Mapping, Union
+from typing import Mapping, Optional, Union
+
+import lark
+from lark import Lark, Transformer, v_args
+
+from dlreward.compiler.ast import Span
+from dlreward.compiler.errors import positioned_message
+from dlreward.compiler.parse import grammar_text, line_and_column
 
 STATE_NAMES = ("s0", "s1")
 MAPPING_FILE_KEYS = ("name", "description", "arguments")
@@ -73,12 +84,14 @@ def load_mapping(name_or_path: Union[str, Path]) -> "VariableMapping":
         data = json.loads(text)
     except json.JSONDecodeError as error:
         raise MappingError(f"{source}: not valid JSON: {error}") from None
-    return mapping_from_dict(data, source, default_name=path.stem)
+    return mapping_from_dict(data, source, default_name=path.stem, file_text=text)
 
 
-def mapping_from_dict(data: Mapping, source: str = "<dict>",
-                      default_name: str = "mapping") -> "VariableMapping":
-    """Build a mapping from the parsed JSON object (or a dict written in Python)."""
+def mapping_from_dict(data: Mapping, source: str = "<dict>", default_name: str = "mapping",
+                      file_text: Optional[str] = None) -> "VariableMapping":
+    """Build a mapping from the parsed JSON object (or a dict written in Python). `file_text`,
+    the JSON that `data` was read from, lets an expression's error point into the file; without
+    it the error points into the expression."""
     if not isinstance(data, Mapping):
         raise MappingError(f"{source}: a mapping must be a JSON object, got {type(data).__name__}")
     unknown = sorted(set(data) - set(MAPPING_FILE_KEYS))
@@ -96,8 +109,8 @@ def mapping_from_dict(data: Mapping, source: str = "<dict>",
                                f"string or a number, got {text!r}")
         try:
             expressions[str(argument)] = parse_expression(str(text))
-        except MappingError as error:
-            raise MappingError(f"{source}: argument {argument!r}: {error}") from None
+        except ExpressionError as error:
+            raise MappingError(_argument_error(error, str(argument), source, file_text)) from None
     return VariableMapping(
         name=str(data.get("name", default_name)),
         description=str(data.get("description", "")),
@@ -218,86 +231,148 @@ class Arithmetic:
         return f"({self.left} {self.operator} {self.right})"
 
 
-_TOKEN = re.compile(r"""
-    \s*(?:
-      (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
-    | (?P<state>[A-Za-z_]\w*)\.(?P<key>[A-Za-z_]\w*)
-    | (?P<operator>[-+*/()])
-    | (?P<bad>\S)
-    )""", re.VERBOSE)
-
-
-def _tokens(text: str) -> list:
-    tokens = []
-    position = 0
-    text = text.rstrip()
-    while position < len(text):
-        match = _TOKEN.match(text, position)
-        if match.group("bad") is not None:
-            raise MappingError(f"unexpected {match.group('bad')!r} at column "
-                               f"{match.start('bad') + 1} in {text!r} "
-                               f"(allowed: numbers, s0.key, s1.key, + - * / ( ))")
-        if match.group("number") is not None:
-            tokens.append(("number", float(match.group("number"))))
-        elif match.group("state") is not None:
-            state = match.group("state")
-            if state not in STATE_NAMES:
-                raise MappingError(f"unknown state {state!r} in {text!r}: "
-                                   f"use s0 (before the step) or s1 (with the control choice)")
-            tokens.append(("state", (state, match.group("key"))))
-        else:
-            tokens.append(("operator", match.group("operator")))
-        position = match.end()
-    return tokens
-
-
+# --- parsing (grammars/mapping.lark) ------------------------------------------------------------
 def parse_expression(text: str):
-    """Parse `text` (grammar: sum := product (('+'|'-') product)*; product := unary
-    (('*'|'/') unary)*; unary := '-' unary | number | s0.key | s1.key | '(' sum ')')."""
-    tokens = _tokens(text)
-    if not tokens:
-        raise MappingError("empty expression")
-    position = 0
+    """The expression tree of `text`, by the grammar `grammars/mapping.lark`; raises
+    `ExpressionError`, which says what is wrong and where in `text`."""
+    if not text.strip():
+        raise ExpressionError("empty expression", text, 0, len(text))
+    try:
+        return _parser().parse(text)
+    except lark.exceptions.UnexpectedInput as error:
+        reason, start, end = _syntax_problem(error, text)
+    except _BadToken as error:
+        reason, start, end = error.args
+    raise ExpressionError(reason, text, start, end)
 
-    def peek():
-        return tokens[position] if position < len(tokens) else ("end", None)
 
-    def take():
-        nonlocal position
-        token = peek()
-        position += 1
-        return token
+class ExpressionError(MappingError):
+    """A malformed expression: `reason`, found at characters `start`..`end` of `text`. The
+    message points there; `mapping_from_dict` points into the mapping file instead."""
 
-    def expect_operand():
-        kind, value = take()
-        if kind == "number":
-            return Number(value)
-        if kind == "state":
-            return StateValue(*value)
-        if (kind, value) == ("operator", "-"):
-            return Arithmetic("-", Number(0.0), expect_operand())
-        if (kind, value) == ("operator", "("):
-            inner = parse_sum()
-            if take() != ("operator", ")"):
-                raise MappingError(f"missing ')' in {text!r}")
-            return inner
-        found = "the end" if kind == "end" else repr(value)
-        raise MappingError(f"expected a number, s0.key, s1.key or '(' but found {found} "
-                           f"in {text!r}")
+    def __init__(self, reason: str, text: str, start: int, end: int):
+        self.reason, self.text, self.start, self.end = reason, text, start, end
+        super().__init__(_positioned(reason, "<expression>", text, start, end))
 
-    def parse_product():
-        node = expect_operand()
-        while peek() in (("operator", "*"), ("operator", "/")):
-            node = Arithmetic(take()[1], node, expect_operand())
-        return node
 
-    def parse_sum():
-        node = parse_product()
-        while peek() in (("operator", "+"), ("operator", "-")):
-            node = Arithmetic(take()[1], node, parse_product())
-        return node
+@functools.lru_cache(maxsize=1)
+def _parser() -> Lark:
+    # LALR with the builder inline, as in Lark's calc.py example: no parse tree is built
+    return Lark(grammar_text("mapping.lark"), parser="lalr", transformer=_ExpressionBuilder())
 
-    expression = parse_sum()
-    if position != len(tokens):
-        raise MappingError(f"unexpected {tokens[position][1]!r} in {text!r}")
-    return expression
+
+def _operation(operator: str):
+    """The node constructor the grammar's alias for `left operator right` calls."""
+    return staticmethod(functools.partial(Arithmetic, operator))
+
+
+class _BadToken(Exception):
+    """(reason, start, end): a token that lexes but means nothing, raised by the builder."""
+
+
+@v_args(inline=True)
+class _ExpressionBuilder(Transformer):
+    """One node constructor per alias of grammars/mapping.lark, called by the parser."""
+
+    add = _operation("+")
+    subtract = _operation("-")
+    multiply = _operation("*")
+    divide = _operation("/")
+    # unary minus is `0 - operand`: the tree has no negation node, and str() writes it so
+    negate = staticmethod(functools.partial(Arithmetic, "-", Number(0.0)))
+
+    def number(self, token):
+        return Number(float(token))
+
+    def state_value(self, token):
+        state, key = token.split(".")
+        if state not in STATE_NAMES:
+            raise _BadToken(f"unknown state {state!r}: use s0 (before the step) or s1 (with the "
+                            f"control choice)", token.start_pos, token.start_pos + len(state))
+        return StateValue(state, key)
+
+
+_OPERAND = "a number, s0.key, s1.key, '-' or '('"
+_BARE_NAME = re.compile(r"[A-Za-z_]\w*")
+
+
+def _syntax_problem(error: lark.exceptions.UnexpectedInput, text: str) -> tuple:
+    """(reason, start, end) of a Lark syntax error in `text`."""
+    if isinstance(error, lark.exceptions.UnexpectedCharacters):
+        start = error.pos_in_stream
+        name = _BARE_NAME.match(text, start)
+        if name:  # `position` for `s0.position`, or `__import__`
+            return (f"unexpected {name.group()!r} (a state value is s0.key or s1.key)", start,
+                    name.end())
+        return (f"unexpected {text[start]!r} (allowed: numbers, s0.key, s1.key, + - * / ( ))",
+                start, start + 1)
+    token = error.token  # UnexpectedToken: LALR raises no UnexpectedEOF
+    accepted = error.accepts or error.expected
+    if "NUMBER" in accepted:
+        expected = _OPERAND
+    else:  # after an operand, which ')' or the end may follow, as the parentheses stand
+        expected = "an operator + - * / or " + ("')'" if "RPAR" in accepted else "the end")
+    if token.type != "$END":
+        return f"unexpected {str(token)!r}: expected {expected}", token.start_pos, token.end_pos
+    missing = "missing ')': " if "RPAR" in accepted else ""
+    # Lark places the end at the last token; the caret goes just after it
+    return f"{missing}expected {expected} but found the end", token.end_pos, token.end_pos
+
+
+def _positioned(reason: str, file: str, source: str, start: int, end: int) -> str:
+    """The error message for `reason` at characters `start`..`end` of `source` (named `file`),
+    as every positioned error reads (`dlreward.compiler.errors`)."""
+    line, column = line_and_column(source, start)
+    return positioned_message(reason, Span(file, line, column, start, end), source, end - start)
+
+
+# --- positions in a mapping file ----------------------------------------------------------------
+def _argument_error(error: ExpressionError, argument: str, source: str,
+                    file_text: Optional[str]) -> str:
+    """The message for `error` in the expression of `argument` of mapping `source`: placed in
+    the mapping file where its text is known, else in the expression."""
+    reason = f"argument {argument!r}: {error.reason}"
+    offsets = file_text and _expression_offsets(file_text, argument, error.text)
+    if offsets:
+        return _positioned(reason, source, file_text, offsets[error.start], offsets[error.end])
+    return _positioned(reason, source, error.text, error.start, error.end)
+
+
+_JSON = json.JSONDecoder()
+_JSON_SPACE = re.compile(r"[ \t\n\r]*")
+# one character of a JSON string as written: an escape (a surrogate pair is one character, as
+# json decodes it) or the character itself
+_JSON_CHARACTER = re.compile(
+    r"\\u[dD][89abAB][0-9a-fA-F]{2}\\u[dD][c-fC-F][0-9a-fA-F]{2}|\\u[0-9a-fA-F]{4}|\\.|.",
+    re.DOTALL)
+
+
+def _expression_offsets(file_text: str, argument: str, expression: str):
+    """Where each character of `argument`'s `expression`, and its end, is written in the
+    mapping file `file_text` (valid JSON: json.loads read it); None if that cannot be told."""
+    members = {key: start for key, start, _ in _json_members(file_text, 0)}
+    arguments = {key: (start, end) for key, start, end in
+                 _json_members(file_text, members["arguments"])}  # the last of a key, as json's
+    start, end = arguments[argument]
+    if file_text[start] != '"':  # a number, whose expression is its str() (1e400: `inf`)
+        return [start] * (len(expression) + 1)
+    offsets = [m.start() for m in _JSON_CHARACTER.finditer(file_text, start + 1, end - 1)]
+    return offsets + [end - 1] if len(offsets) == len(expression) else None
+
+
+def _json_members(text: str, position: int):
+    """(key, start, end) for each member of the JSON object at or after `position` of valid
+    JSON `text`, its value being written at start..end."""
+    position = _after_space(text, _after_space(text, position) + 1)  # past the '{'
+    while text[position] != "}":
+        key, position = _JSON.raw_decode(text, position)
+        start = _after_space(text, _after_space(text, position) + 1)  # past the ':'
+        _, end = _JSON.raw_decode(text, start)
+        yield key, start, end
+        position = _after_space(text, end)
+        if text[position] == ",":
+            position = _after_space(text, position + 1)
+
+
+def _after_space(text: str, position: int) -> int:
+    return _JSON_SPACE.match(text, position).end()
