@@ -391,7 +391,7 @@ def test_componentwise_in_parentheses_inside_reward():
     assert model.rewards["R"].options["gamma"] == 0.5
 
 
-@pytest.mark.parametrize("grammar", ["mx.lark", "kyx.lark"])
+@pytest.mark.parametrize("grammar", ["mx.lark", "kyx.lark", "mapping.lark"])
 def test_the_grammars_have_no_lalr_conflicts(grammar, caplog):
     """Lark settles a shift/reduce conflict silently (by shifting): such a conflict once read
     the `&` of an ODE's evolution domain into the last rate. Every conflict is a defect."""

@@ -1,13 +1,19 @@
 """Variable mappings (dlreward.mapping): the expression language, the shipped
 Configurations 1 and 2 of Sect. 5, and error messages that name the file and the culprit."""
 
+import dataclasses
 import json
 
+import hypothesis.strategies as st
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from dlreward.mapping import (
+    Arithmetic,
     MappingError,
+    Number,
+    StateValue,
     load_mapping,
     mapping_from_dict,
     parse_expression,
@@ -148,3 +154,157 @@ def test_division_by_zero_is_a_mapping_error():
     mapping = mapping_from_dict({"arguments": {"v": "s0.speed / (s0.position - 240)"}}, "d.json")
     with pytest.raises(MappingError, match="d.json: an expression divides by zero"):
         mapping.values(("v",), S0, S1)
+
+
+# --- the grammar (grammars/mapping.lark): each operator, precedence, associativity ------------
+A0 = {"speed": np.array([12.0, 6.0])}
+A1 = {"acceleration": np.array([-1.25, 0.5])}
+
+
+@pytest.mark.parametrize("text, on_floats, on_arrays", [
+    # s0.speed = 12 (arrays: 12, 6), s1.acceleration = -1.25 (arrays: -1.25, 0.5)
+    ("s0.speed + s1.acceleration", 10.75, [10.75, 6.5]),
+    ("s0.speed - s1.acceleration", 13.25, [13.25, 5.5]),
+    ("s0.speed * s1.acceleration", -15.0, [-15.0, 3.0]),
+    ("s0.speed / s1.acceleration", -9.6, [-9.6, 12.0]),
+    ("-s0.speed", -12.0, [-12.0, -6.0]),
+    ("(s0.speed)", 12.0, [12.0, 6.0]),
+    ("0.5", 0.5, 0.5),
+])
+def test_each_operator_on_floats_and_arrays(text, on_floats, on_arrays):
+    expression = parse_expression(text)
+    assert expression.evaluate(S0, S1) == pytest.approx(on_floats)
+    np.testing.assert_allclose(expression.evaluate(A0, A1), on_arrays)
+
+
+@pytest.mark.parametrize("text, tree", [
+    ("s0.a - s0.b - s0.c", "((s0.a - s0.b) - s0.c)"),       # one level: to the left
+    ("s0.a / s0.b / s0.c", "((s0.a / s0.b) / s0.c)"),
+    ("s0.a - s0.b + s0.c", "((s0.a - s0.b) + s0.c)"),
+    ("s0.a / s0.b * s0.c", "((s0.a / s0.b) * s0.c)"),
+    ("s0.a - (s0.b - s0.c)", "(s0.a - (s0.b - s0.c))"),
+    ("s0.a + s0.b * s0.c", "(s0.a + (s0.b * s0.c))"),       # * / above + -
+    ("s0.a * s0.b - s0.c / s0.d", "((s0.a * s0.b) - (s0.c / s0.d))"),
+    ("-s0.a * s0.b", "((0.0 - s0.a) * s0.b)"),               # unary minus above * /
+    ("s0.a * -s0.b", "(s0.a * (0.0 - s0.b))"),
+    ("s0.a - -s0.b", "(s0.a - (0.0 - s0.b))"),
+    ("--s0.a", "(0.0 - (0.0 - s0.a))"),
+    ("-(s0.a + s0.b)", "(0.0 - (s0.a + s0.b))"),
+    ("((s1.a))", "s1.a"),
+    ("2", "2.0"), ("1e3", "1000.0"), (".5", "0.5"), ("7.", "7.0"), ("2E-2", "0.02"),
+])
+def test_precedence_and_associativity(text, tree):
+    assert str(parse_expression(text)) == tree
+
+
+def test_the_tree_is_made_of_frozen_nodes():
+    tree = parse_expression("s0.a - s0.b - 2")
+    assert tree == Arithmetic("-", Arithmetic("-", StateValue("s0", "a"), StateValue("s0", "b")),
+                              Number(2.0))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tree.operator = "+"
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("1 - 2 * 3 / 4 + 5", 4.5),     # 1 - 1.5 + 5
+    ("2 / 4 / 8", 0.0625),          # (2 / 4) / 8, not 2 / (4 / 8) = 4
+    ("-2 * -3 - -1", 7.0),
+    ("-(1 - 4) * 2", 6.0),
+])
+def test_evaluation_follows_precedence(text, expected):
+    assert parse_expression(text).evaluate({}, {}) == expected
+
+
+def _trees():
+    leaves = st.one_of(
+        st.floats(min_value=0, allow_infinity=False, allow_nan=False).map(Number),
+        st.builds(StateValue, st.sampled_from(["s0", "s1"]),
+                  st.from_regex(r"[A-Za-z_][A-Za-z0-9_]{0,6}", fullmatch=True)))
+    return st.recursive(leaves, lambda inner: st.builds(
+        Arithmetic, st.sampled_from("+-*/"), inner, inner), max_leaves=12)
+
+
+@given(_trees())
+@settings(max_examples=200, deadline=None)
+def test_str_parses_back_to_the_same_tree(tree):
+    """What a run's config records (`texts()`) reads back as the mapping it ran with."""
+    assert parse_expression(str(tree)) == tree
+
+
+def test_texts_are_the_fully_parenthesised_expressions():
+    assert load_mapping("configuration1").texts() == {
+        "p": "s0.position", "v": "s0.speed", "vdes": "s0.speed_limit", "d": "s0.next_limit",
+        "e": "(s0.position + s0.next_limit_distance)", "apost": "s1.acceleration"}
+
+
+# --- positioned errors ---------------------------------------------------------------------------
+@pytest.mark.parametrize("text, message", [
+    ("s0.speed ** 2",
+     "<expression>:1:11: error: unexpected '*': expected a number, s0.key, s1.key, '-' or '('\n"
+     "    s0.speed ** 2\n"
+     "              ^"),
+    ("(s0.speed + 1",
+     "<expression>:1:14: error: missing ')': expected an operator + - * / or ')' but found the "
+     "end\n"
+     "    (s0.speed + 1\n"
+     "                 ^"),
+    ("s0.speed s1.x",
+     "<expression>:1:10: error: unexpected 's1.x': expected an operator + - * / or the end\n"
+     "    s0.speed s1.x\n"
+     "             ^^^^"),
+    ("2 * speed",
+     "<expression>:1:5: error: unexpected 'speed' (a state value is s0.key or s1.key)\n"
+     "    2 * speed\n"
+     "        ^^^^^"),
+    ("1 + s0.v % 2",
+     "<expression>:1:10: error: unexpected '%' (allowed: numbers, s0.key, s1.key, + - * / ( ))\n"
+     "    1 + s0.v % 2\n"
+     "             ^"),
+    ("1 + st.v",
+     "<expression>:1:5: error: unknown state 'st': use s0 (before the step) or s1 (with the "
+     "control choice)\n"
+     "    1 + st.v\n"
+     "        ^^"),
+])
+def test_an_expression_error_shows_line_column_and_the_offending_text(text, message):
+    with pytest.raises(MappingError) as raised:
+        parse_expression(text)
+    assert str(raised.value) == message
+
+
+MAPPING_FILE = """{
+  "name": "mine",
+  "arguments": {
+    "p": "s0.position",
+    "v": %s
+  }
+}
+"""
+
+
+@pytest.mark.parametrize("written, column, caret", [
+    ('"s0.speed +"', 21, "^"),                # the end: the closing quote
+    ('"s0.\\u0073peed $"', 25, "^"),          # an escape is six characters in the file
+    ('"s0.x\\ud835\\udc65 $"', 28, "^"),      # a surrogate pair, twelve for one character
+    ('"s0.speed * (s9.x)"', 23, "^^"),
+    ("1e400", 10, "^"),                        # a number read as inf
+])
+def test_an_error_in_a_mapping_file_points_into_the_file(tmp_path, written, column, caret):
+    path = tmp_path / "mine.json"
+    path.write_text(MAPPING_FILE % written)
+    with pytest.raises(MappingError) as raised:
+        load_mapping(path)
+    where, shown, underline = str(raised.value).split("\n")
+    assert where.startswith(f"{path}:5:{column}: error: argument 'v': ")
+    assert shown == f'        "v": {written}'
+    assert underline == " " * (4 + column - 1) + caret
+
+
+def test_an_error_in_a_dict_points_into_the_expression():
+    with pytest.raises(MappingError) as raised:
+        mapping_from_dict({"arguments": {"v": "s0.speed +"}}, source="x.json")
+    assert str(raised.value) == (
+        "x.json:1:11: error: argument 'v': expected a number, s0.key, s1.key, '-' or '(' but "
+        "found the end\n"
+        "    s0.speed +\n"
+        "              ^")
