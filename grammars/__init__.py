@@ -1,1 +1,1 @@
-"""The .mx grammar, shipped as package data."""
+"""The grammars (.mx, KeYmaera X archives, mapping expressions), shipped as package data."""
