@@ -21,8 +21,9 @@ A mapping is data, a JSON file (`dlreward/mappings/configuration1.json` is Confi
 Expressions are tiny: numbers, `s0.key` / `s1.key`, `+ - * /`, unary minus and parentheses. Lark
 parses them by the grammar `grammars/mapping.lark`, never `eval`; they evaluate on plain floats
 (one environment) and on numpy arrays (a vector environment) alike, and `str()` writes them back
-as text that parses to the same tree (fully parenthesised), as a run's config records them. A
-bad expression's error names the file, line and column and shows the line with a caret.
+as text that parses to the same tree (fully parenthesised; not a literal beyond the floats, read
+as inf), as a run's config records them. A bad expression's error names the file, line and
+column and shows the line with a caret.
 
 Reading order: `load_mapping` / `mapping_from_dict` -> `VariableMapping` (`check`, `values`) ->
 the three node types of an expression -> `parse_expression` and the grammar's node builder ->
