@@ -45,7 +45,7 @@ from lark import Lark, Transformer, v_args
 
 from dlreward.compiler.ast import Span
 from dlreward.compiler.errors import positioned_message
-from dlreward.compiler.parse import grammar_text, line_and_column
+from dlreward.compiler.parse import lalr_parser, line_and_column
 
 STATE_NAMES = ("s0", "s1")
 MAPPING_FILE_KEYS = ("name", "description", "arguments")
@@ -259,7 +259,7 @@ class ExpressionError(MappingError):
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
     # LALR with the builder inline, as in Lark's calc.py example: no parse tree is built
-    return Lark(grammar_text("mapping.lark"), parser="lalr", transformer=_ExpressionBuilder())
+    return lalr_parser("mapping.lark", transformer=_ExpressionBuilder())
 
 
 def _operation(operator: str):
