@@ -112,18 +112,26 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
                      target: str = "numba", kyx: Optional[dict] = None):
     """`dlreward compile`: every text is generated, and every path checked, before any file is
     written; then all are written or none. Returns the `Compiled` model; `summary` receives
-    the sign test's account of its solver states."""
-    from .compiler.signtest import test_source
+    the sign test's account of its solver states, and what became of the support file beside
+    it (`_support_file`)."""
+    from .compiler.signtest import SUPPORT_NAME, test_source
 
     check_output_path(output, "output")
     if test is not None and target != "numba":
         raise MxError(f"--test writes the sign test of the numba module; compile with "
                       f"--target numba for it (this is --target {target})")
+    roles = {"output": output}
     if test is not None:
         check_output_path(test, "--test")
         if Path(test).resolve() == Path(output).resolve():
             raise MxError(f"--test {test} is the output file itself")
-    roles = {"output": output, **({"--test": test} if test is not None else {})}
+        for role, path in (("output", output), ("--test", test)):
+            if Path(path).name == SUPPORT_NAME:
+                raise MxError(f"{role} {path}: {SUPPORT_NAME} is the name of the checks every "
+                              "sign test imports from beside itself; give another file name")
+        support, note = _support_file(Path(test))  # before compiling: a refusal costs nothing
+        roles.update({"--test": test, "the sign tests' support file": Path(test).parent
+                      / SUPPORT_NAME})
     refuse_overwriting_inputs(roles, [source])
     progress.info("compiling %s", source)
     compiled = compile_file(source, parameters, **(kyx or {}))
@@ -133,11 +141,51 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
     if test is not None:
         progress.info("solving for the sign test's states")
         outputs[Path(test)] = test_source(compiled, output, test, summary)
+        outputs.update(support)
+        if note and summary is not None:
+            summary.append(note)
+        elif note:
+            warnings.warn(f"dlreward: {note}", stacklevel=2)
     try:
         write_all(outputs)
     except OSError as error:
         raise MxError(f"cannot write {error.filename or output}: {error.strerror}") from None
     return compiled
+
+
+def _support_file(test: Path) -> tuple:
+    """({path: text} of the support file the sign test `test` needs beside it, or {} where it is
+    there already; a note where it replaces one, else ""). A support file of another revision
+    is replaced: the sign tests beside it written for that one then refuse to run, and the note
+    names them. A file of that name that dlreward did not write is refused, never overwritten."""
+    from .compiler.signtest import SUPPORT_NAME, recorded_revision, support_source
+
+    support, text = test.parent / SUPPORT_NAME, support_source()
+    check_output_path(support, "the sign tests' support file")
+    if not support.exists():
+        return {support: text}, ""
+    old, new = _revision_of(support), recorded_revision(text)
+    if old is None:
+        raise MxError(f"{support} is not a sign test support file that dlreward wrote (or "
+                      "cannot be read); move it away, or write the sign test into another "
+                      "folder")
+    if support.read_bytes() == text.encode("utf-8"):
+        return {}, ""
+    stale = sorted(other.name for other in support.parent.glob("test_*.py")
+                   if other.resolve() != test.resolve() and _revision_of(other) == old != new)
+    return {support: text}, (
+        f"replaced {support}, revision {old}, with revision {new}"
+        + (f"; {', '.join(stale)} beside it, written for revision {old}, refuse to run until "
+           "compiled again" if stale else ""))
+
+
+def _revision_of(path: Path) -> Optional[str]:
+    from .compiler.signtest import recorded_revision
+
+    try:
+        return recorded_revision(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError):
+        return None
 
 
 # ------------------------------------------------------------------ loading

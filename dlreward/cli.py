@@ -60,6 +60,7 @@ def _did_you_mean(name: str, known) -> str:
 
 def cmd_compile(args) -> int:
     from .build import compile_to_files
+    from .compiler.signtest import SUPPORT_NAME
 
     summary: list = []
     with _ProgressOnStderr("dlreward"):
@@ -72,7 +73,8 @@ def cmd_compile(args) -> int:
         print(line)
     for obligation in compiled.obligations.values():
         print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
-    print(f"wrote {args.output}" + (f" and {args.test}" if args.test else ""))
+    print(f"wrote {args.output}" + (f" and {args.test}, which imports its checks from "
+                                    f"{Path(args.test).parent / SUPPORT_NAME}" if args.test else ""))
     return 0
 
 

@@ -15,6 +15,9 @@ of calling the file stale:
 A difference the versions explain is then put to the proof: the committed sign test runs against
 the committed module, and the regenerated sign test against the regenerated module, in a scratch
 folder. Both must pass ("its checks pass with either"); anything else fails the check.
+
+The sign tests' support file (`_signtest_support.py`, the checks they all import) is the same
+for every model and depends on no package of the toolchain: any difference in it is stale.
 """
 
 from __future__ import annotations
@@ -30,17 +33,17 @@ from typing import Optional
 from .compiler import KYX_SUFFIXES, compile_file, toolchain
 from .compiler.emit import module_source
 from .compiler.errors import MxError
-from .compiler.signtest import SOLVER_FIELDS, test_source
+from .compiler.signtest import SOLVER_FIELDS, SUPPORT_NAME, support_source, test_source
 
 
 @dataclass(frozen=True)
 class Output:
     """One file `generated/` must hold: what this compiler and toolchain make of `model`."""
 
-    model: Path
+    model: Optional[Path]  # None for the support file, which every model's sign test shares
     path: Path
     text: str
-    role: str  # "module" or "sign test"
+    role: str  # "module", "sign test" or "support"
 
     @property
     def committed(self) -> Optional[str]:
@@ -53,7 +56,8 @@ def generated_stem(model: Path) -> str:
 
 
 def expected_outputs(models: Path, generated: Path) -> list:
-    """Every module and sign test that `generated/` must hold, compiled now."""
+    """Every module and sign test that `generated/` must hold, compiled now, and the sign
+    tests' support file."""
     sources = sorted([*models.glob("*.mx"), *(p for s in KYX_SUFFIXES for p in models.glob(f"*{s}"))])
     if not sources:
         raise MxError(f"no .mx or .kyx files in {models}")
@@ -66,6 +70,7 @@ def expected_outputs(models: Path, generated: Path) -> list:
         outputs.append(Output(model, module_path, module_source(compiled), "module"))
         outputs.append(Output(model, test_path, test_source(compiled, module_path, test_path),
                               "sign test"))
+    outputs.append(Output(None, generated / SUPPORT_NAME, support_source(), "support"))
     return outputs
 
 
@@ -85,6 +90,8 @@ def _is_solver_line(line: str) -> bool:
 
 def kind_of_difference(output: Output, committed: str) -> str:
     """"header", "solver states", "proof status", "synthesised monitor" or "other"."""
+    if output.role == "support":
+        return "other"
     fresh = toolchain.without_header_line(output.text)
     old = toolchain.without_header_line(committed)
     if fresh == old:
@@ -129,7 +136,8 @@ def differences(outputs: list) -> list:
         if committed is None:
             found.append(Difference(output, "missing", {}))
             continue
-        versions = toolchain.differences(toolchain.recorded(committed))
+        versions = ({} if output.role == "support"  # made by no package of the toolchain
+                    else toolchain.differences(toolchain.recorded(committed)))
         found.append(Difference(output, kind_of_difference(output, committed), versions))
     return found
 
@@ -150,20 +158,24 @@ def _pytest(folder: Path, tests: list) -> dict:
 
 def sign_tests_pass(committed: tuple, regenerated: tuple) -> tuple:
     """(committed failure, regenerated failure), "" where the sign test passed: each pair
-    (test name, module name, module text, test text) run with pytest in a scratch folder. One
-    module that both share is written once, so numba compiles it once."""
+    (test name, module name, module text, test text, support text) run with pytest in a
+    scratch folder, the support text as the support file beside the test (None: no support
+    file). One module and support file that both share are written once, so numba compiles the
+    module once."""
     test_name, module_name = committed[:2]
     with tempfile.TemporaryDirectory(prefix="dlreward-check-") as scratch:
         folders = [Path(scratch) / "committed", Path(scratch) / "regenerated"]
-        shared = committed[2] == regenerated[2]
+        shared = committed[2] == regenerated[2] and committed[4] == regenerated[4]
         if shared:
             folders[1] = folders[0]
         names = [test_name, test_name if not shared else f"regenerated_{test_name}"]
-        for folder, name, (_, _, module_text, test_text) in zip(folders, names,
-                                                                 (committed, regenerated)):
+        for folder, name, (_, _, module_text, test_text, support_text) in zip(
+                folders, names, (committed, regenerated)):
             folder.mkdir(exist_ok=True)
             (folder / module_name).write_text(module_text, encoding="utf-8")
             (folder / name).write_text(test_text, encoding="utf-8")
+            if support_text is not None:
+                (folder / SUPPORT_NAME).write_text(support_text, encoding="utf-8")
         if shared:
             results = _pytest(folders[0], names)
             return results[names[0]], results[names[1]]
@@ -173,14 +185,16 @@ def sign_tests_pass(committed: tuple, regenerated: tuple) -> tuple:
 
 def _pairs_to_run(found: list, outputs: list) -> list:
     """(model, committed pair, regenerated pair) of (test name, module name, module text,
-    test text) for every model with a difference beyond the header line."""
+    test text, support text) for every model with a difference beyond the header line."""
+    support = next(o for o in outputs if o.role == "support")
     runs = []
-    for model in dict.fromkeys(d.output.model for d in found if d.kind != "header"):
+    for model in dict.fromkeys(d.output.model for d in found
+                               if d.kind != "header" and d.output.model is not None):
         module, test = (next(o for o in outputs if o.model == model and o.role == role)
                         for role in ("module", "sign test"))
         names = (test.path.name, module.path.name)
-        runs.append((model, (*names, module.committed, test.committed),
-                     (*names, module.text, test.text)))
+        runs.append((model, (*names, module.committed, test.committed, support.committed),
+                     (*names, module.text, test.text, support.text)))
     return runs
 
 
@@ -196,11 +210,11 @@ def check(models: Path, generated: Path, update: bool = False, out=print, err=No
     if update:
         if found:
             write_all({d.output.path: d.output.text for d in found})
-        count = len({o.model for o in outputs})
+        count = len({o.model for o in outputs if o.model is not None})
         out(f"{count} model(s), generated/ " + ("updated: " + ", ".join(
             str(d.output.path) for d in found) if found else "up to date"))
         return 0
-    models_count = len({o.model for o in outputs})
+    models_count = len({o.model for o in outputs if o.model is not None})
     if not found:
         out(f"{models_count} model(s), generated/ up to date")
         return 0

@@ -3,32 +3,50 @@
 # Do not edit: change the .mx source and run `dlreward compile --test`.
 """Sign test of adaptive_cruise.mx: the paper's proof obligations, checked on the generated code.
 
-Lemma 1 (Q > 0 => monitor holds, Q < 0 => it does not), Corollary 1 where the comparisons allow it, Def. 4 for every scaling function, sign preservation of every scaled safety reward (Def. 5), the reward identities of Def. 3 and Example 5, and the ValueError outside the monitor's domain; on random states and on states z3 found, judged by dlreward's exact reference. Needs numpy and pytest only."""
+Lemma 1 (Q > 0 => monitor holds, Q < 0 => it does not), Corollary 1 where the comparisons allow it, Def. 4 for every scaling function, sign preservation of every scaled safety reward (Def. 5), the reward identities of Def. 3 and Example 5, and the ValueError outside the monitor's domain; on random states and on states z3 found, judged by dlreward's exact reference. The checks are in _signtest_support.py beside this file; this file holds the model's data. Needs numpy and pytest only."""
 
-import importlib.util
-import math
+import importlib
+import math  # noqa: F401 (the data below writes infinities and NaN as math.inf, math.nan)
 import sys
-import warnings
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-_MODULE_PATH = Path(__file__).parent / 'adaptive_cruise_reward.py'
+_HERE = Path(__file__).parent
+_MODULE_PATH = _HERE / 'adaptive_cruise_reward.py'
+_SUPPORT = '_signtest_support'  # the checks every sign test shares, beside this file
+_SUPPORT_REVISION = '925b494f6e591ef6'  # the one this file was written with
 
 
-def _load():
-    # Imported under its file name, as `import <stem>` would: numba's on-disk cache records
-    # the module name, so every importer of one file must use the same one.
-    spec = importlib.util.spec_from_file_location(_MODULE_PATH.stem, _MODULE_PATH)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # numba's cache looks the module up by name
-    spec.loader.exec_module(module)
-    return module
+def _import_support():
+    """The module of `_SUPPORT` beside this file, imported by its name, so that pytest rewrites
+    its asserts as it does this file's; refused unless it is `_SUPPORT_REVISION`."""
+    path = _HERE / f"{_SUPPORT}.py"
+    if not path.is_file():
+        raise ImportError(f"{path} is missing: it holds the checks of {Path(__file__).name}; "
+                          "`dlreward compile --test` writes it beside every sign test")
+    pytest.register_assert_rewrite(_SUPPORT)
+    sys.modules.pop(_SUPPORT, None)  # another folder's, or an earlier import of this one
+    sys.path.insert(0, str(_HERE))
+    try:
+        support = importlib.import_module(_SUPPORT)
+    finally:
+        sys.path.remove(str(_HERE))
+    revision = getattr(support, "REVISION", None)
+    if revision != _SUPPORT_REVISION:
+        raise ImportError(f"{path} is revision {revision} of the sign tests' checks, and "
+                          f"{Path(__file__).name} was written for revision "
+                          f"{_SUPPORT_REVISION}: compile its model again with `dlreward "
+                          "compile --test`, which writes both")
+    return support
 
 
-reward = _load()
-ROWS = 4000  # random rows per sample; the solver's states come on top
+_support = _import_support()
+# The fixtures, the parametrization and the checks (the support module's `__all__`): pytest
+# collects them here, and they read this module's data below.
+from _signtest_support import *  # noqa: E402, F401, F403
+
+reward = _support.load_module(_MODULE_PATH)
 
 # Per monitor: its functions, and the states z3 found (exact models rounded to float64) with
 # what the exact reference says of them at those floats: the verdict (1 true, 0 false, -1 not
@@ -60,256 +78,3 @@ SCALINGS = [{'name': 'strong_penalty', 'function': 'strong_penalty', 'boundaries
 SAFETIES = [{'name': 'margin', 'monitor': 'acc', 'function': 'margin'}, {'name': 'R_S of LCR', 'monitor': 'acc', 'function': 'LCR_robustness'}, {'name': 'R_S of LCR_margin', 'monitor': 'acc', 'function': 'LCR_margin_robustness'}, {'name': 'R_S of PBRS', 'monitor': 'acc', 'function': 'PBRS_potential'}]
 REWARDS = [{'name': 'LCR', 'kind': 'logical_constraint', 'monitor': 'acc', 'delta': 1.0, 'gamma': 1.0, 'functions': {'reward': 'LCR', 'robustness': 'LCR_robustness', 'safety_reward': 'LCR_safety_reward'}}, {'name': 'LCR_margin', 'kind': 'logical_constraint', 'monitor': 'acc', 'delta': 0.5, 'gamma': 1.0, 'functions': {'reward': 'LCR_margin', 'robustness': 'LCR_margin_robustness', 'safety_reward': 'LCR_margin_safety_reward'}}, {'name': 'PBRS', 'kind': 'potential_shaping', 'monitor': 'acc', 'delta': None, 'gamma': 1.0, 'functions': {'reward': 'PBRS', 'potential': 'PBRS_potential'}}]
 
-
-def _function(monitor, role):
-    """`_function("m", "verdict_batch")` is the module's `m_verdict_batch`."""
-    for form in ("_batch", "_row", ""):
-        if role.endswith(form) and role[:len(role) - len(form)] in MONITORS[monitor]["functions"]:
-            base = MONITORS[monitor]["functions"][role[:len(role) - len(form)]]
-            return getattr(reward, base + form)
-    raise KeyError(role)
-
-
-def _random_columns(rng, count, rows):
-    """A mix of wide floats, small integers (ties, exact zeros) and tenths."""
-    columns = []
-    for _ in range(count):
-        wide = rng.uniform(-50.0, 50.0, rows)
-        small = rng.integers(-3, 4, rows).astype(np.float64)
-        pick = rng.integers(0, 3, rows)
-        columns.append(np.where(pick == 0, wide, np.where(pick == 1, small, wide / 10.0)))
-    return columns
-
-
-def _rows(values, count):
-    """States as an array of shape (len(values), count), also for a monitor of no arguments."""
-    return np.array(values, dtype=np.float64).reshape(len(values), count)
-
-
-def _solver_columns(monitor):
-    data = MONITORS[monitor]
-    states = _rows(data["states"], data["arguments"])
-    return [states[:, k].copy() for k in range(data["arguments"])]
-
-
-def _sample(monitor, seed=0):
-    """Random states inside the monitor's domain, then the solver's states."""
-    data = MONITORS[monitor]
-    count = data["arguments"]
-    if count == 0:
-        return [], 1
-    columns = _random_columns(np.random.default_rng(seed), count, ROWS)
-    inside = _function(monitor, "defined_batch")(*columns)
-    columns = [np.concatenate([c[inside], s]) for c, s in zip(columns, _solver_columns(monitor))]
-    return columns, len(columns[0])
-
-
-@pytest.fixture(scope="module", params=list(MONITORS))
-def sample(request):
-    monitor = request.param
-    data = MONITORS[monitor]
-    columns, rows = _sample(monitor)
-    if data["notes"] or not data["states"]:
-        warnings.warn(f"{monitor}: tested on {rows - len(data['states'])} random states only"
-                      + (f" besides {len(data['states'])} solver states" if data["states"]
-                         else "") + "; " + "; ".join(data["notes"] or ["z3 found no state"]))
-    if data["arguments"] == 0:
-        q = np.array([_function(monitor, "robustness")()])
-        verdict = np.array([_function(monitor, "verdict")()])
-    else:
-        q = _function(monitor, "robustness_batch")(*columns)
-        verdict = _function(monitor, "verdict_batch")(*columns)
-    return monitor, columns, q, verdict
-
-
-def test_lemma1(sample):
-    """Lemma 1: Q > 0 implies the monitor, Q < 0 implies its negation."""
-    monitor, columns, q, verdict = sample
-    assert np.all(verdict[q > 0]), f"{monitor}: Q > 0 but the monitor is false"
-    assert not np.any(verdict[q < 0]), f"{monitor}: Q < 0 but the monitor is true"
-
-
-def test_corollary1(sample):
-    """Corollary 1: with only weak comparisons Q >= 0 iff the monitor holds; with only strict
-    ones Q > 0 iff it holds."""
-    monitor, columns, q, verdict = sample
-    kind = MONITORS[monitor]["corollary"]
-    if not kind:
-        pytest.skip(f"{monitor} mixes weak and strict comparisons or negates")
-    np.testing.assert_array_equal((q >= 0) if kind == "weak" else (q > 0), verdict)
-
-
-@pytest.mark.parametrize("monitor", list(MONITORS))
-def test_solver_states_match_the_exact_reference(monitor):
-    """At each solver state the verdict is the exact reference's (where rounding cannot flip
-    it) and Q lies in the interval the reference derived from the term's error bound."""
-    data = MONITORS[monitor]
-    if not data["states"]:
-        pytest.skip(f"{monitor}: no solver states ({'; '.join(data['notes'])})")
-    verdict, robustness = _function(monitor, "verdict"), _function(monitor, "robustness")
-    for k, values in enumerate(_rows(data["states"], data["arguments"])):
-        values = [float(x) for x in values]
-        try:
-            v, q = verdict(*values), robustness(*values)
-        except ValueError:
-            assert data["may_fail"][k], f"{monitor}: raised at {values} ({data['purposes'][k]})"
-            continue
-        if data["expected"][k] >= 0:
-            assert v == bool(data["expected"][k]), (
-                f"{monitor}: verdict {v} at {values} ({data['purposes'][k]}), exactly "
-                f"{bool(data['expected'][k])}")
-        assert data["low"][k] <= q <= data["high"][k], (
-            f"{monitor}: Q = {q!r} at {values} ({data['purposes'][k]}), exactly in "
-            f"[{data['low'][k]!r}, {data['high'][k]!r}]")
-
-
-@pytest.mark.parametrize("monitor", list(MONITORS))
-def test_boundaries_are_sampled(monitor):
-    """The solver found states on both sides of the verdict, as far as the monitor has them."""
-    data = MONITORS[monitor]
-    expected = np.array(data["expected"], dtype=np.int64)
-    if data["satisfiable"] is False:
-        assert not np.any(expected == 1), f"{monitor}: unsatisfiable, yet a state holds"
-        pytest.skip(f"{monitor} cannot hold (z3: unsatisfiable)")
-    if data["satisfiable"] is None or data["valid"] is None:
-        columns, _ = _sample(monitor)
-        verdict = _function(monitor, "verdict_batch")(*columns) if columns else []
-        warnings.warn(f"{monitor}: no solver answer on both sides; random states hold "
-                      f"{int(np.sum(verdict))} of {len(verdict)} times")
-        return
-    assert np.any(expected == 1), f"{monitor}: no solver state holds"
-    if data["valid"] is False:
-        assert np.any(expected == 0), f"{monitor}: no solver state violates the monitor"
-
-
-@pytest.mark.parametrize("monitor", list(MONITORS))
-def test_monitor_is_the_controller(monitor):
-    """For a monitor synthesised from a hybrid systems model: its verdict is what an
-    executable semantics of the model says, (s0, s1) a transition or not, on the solver's
-    states, transitions of the model and random states inside the model's assumptions on its
-    constants (where both are decided)."""
-    data = MONITORS[monitor]
-    if not data["oracle_states"]:
-        pytest.skip(f"{monitor} was not synthesised from a hybrid systems model")
-    states = _rows(data["oracle_states"], data["arguments"])
-    oracle = np.array(data["oracle"])
-    decided = oracle >= 0
-    verdict = np.array([bool(_function(monitor, "verdict")(*[float(x) for x in row]))
-                        for row in states], dtype=bool)
-    wrong = np.flatnonzero(decided & (verdict != (oracle == 1)))
-    if len(wrong):
-        k = int(wrong[0])
-        values = [float(x) for x in states[k]]
-        atom = _function(monitor, "deciding_atom")(*values)
-        atoms = reward.MONITORS[monitor]["atoms"]
-        pytest.fail(
-            f"{monitor}: at {dict(zip(data['argument_names'], values))} the monitor says "
-            f"{bool(verdict[k])}, but the model has "
-            f"{'such a' if oracle[k] == 1 else 'no such'} transition: "
-            f"{data['oracle_notes'][k]}; the monitor's deciding atom: "
-            f"{atoms[atom] if 0 <= atom < len(atoms) else 'none (true/false)'} "
-            f"({len(wrong)} of {int(decided.sum())} decided states disagree)")
-    one_sided = data["satisfiable"] is False or data["valid"] is True
-    if not (np.any(oracle == 1) and np.any(oracle == 0)) and not one_sided:
-        warnings.warn(f"{monitor}: the semantics decided {int(np.sum(oracle == 1))} "
-                      f"transitions and {int(np.sum(oracle == 0))} non-transitions only")
-
-
-@pytest.mark.parametrize("monitor", list(MONITORS))
-def test_outside_the_domain_raises(monitor):
-    """Where a denominator is 0 the monitor has no value: the module raises its ValueError and
-    `_defined` says False."""
-    data = MONITORS[monitor]
-    outside = _rows(data["outside"], data["arguments"])
-    if not len(outside):
-        pytest.skip(f"{monitor}: no state outside the domain (no denominator can be 0)")
-    for values in outside:
-        values = [float(x) for x in values]
-        assert not _function(monitor, "defined")(*values)
-        with pytest.raises(ValueError):
-            _function(monitor, "robustness")(*values)
-        with pytest.raises(ValueError):
-            _function(monitor, "verdict")(*values)
-
-
-def test_scalar_row_and_batch_agree(sample):
-    monitor, columns, q, verdict = sample
-    if not columns:
-        pytest.skip(f"{monitor} has no arguments")
-    atoms = _function(monitor, "deciding_atom_batch")(*columns)
-    for row in range(0, len(q), max(1, len(q) // 300)):
-        values = [float(c[row]) for c in columns]
-        assert _function(monitor, "robustness")(*values) == q[row]
-        assert _function(monitor, "robustness_row")(np.array(values)) == q[row]
-        assert _function(monitor, "verdict")(*values) == verdict[row]
-        assert _function(monitor, "deciding_atom")(*values) == atoms[row]
-    assert np.all((atoms >= -1) & (atoms < len(reward.MONITORS[monitor]["atoms"])))
-
-
-@pytest.mark.parametrize("monitor", list(MONITORS))
-def test_nan_is_an_error(monitor):
-    data = MONITORS[monitor]
-    if not data["arguments"]:
-        pytest.skip(f"{monitor} has no arguments")
-    values = [1.0] * data["arguments"]
-    values[0] = math.nan
-    with pytest.raises(ValueError, match="argument"):
-        _function(monitor, "robustness")(*values)
-
-
-@pytest.mark.parametrize("scaling", SCALINGS, ids=[s["name"] for s in SCALINGS])
-def test_def4(scaling):
-    """Def. 4: C(0) = 0 and C(r) * r > 0 for r != 0."""
-    C = getattr(reward, scaling["function"])
-    assert C(0.0) == 0.0
-    grid = [float(r) for r in np.linspace(-20.0, 20.0, 4001) if r != 0.0]
-    grid += [sign * 10.0 ** k for k in range(-9, 4) for sign in (1.0, -1.0)]
-    for b in scaling["boundaries"]:
-        grid += [b + d for d in (-1e-9, 0.0, 1e-9) if b + d != 0.0]
-    bad = [r for r in grid if not C(r) * r > 0.0]
-    assert not bad, f"{scaling['name']}(r) * r <= 0 at r = {bad[:5]}"
-
-
-@pytest.mark.parametrize("safety", SAFETIES, ids=[s["name"] for s in SAFETIES])
-def test_sign_preserved(safety):
-    """A scaled safety reward has the sign of the unscaled Q everywhere (after Def. 5)."""
-    monitor = safety["monitor"]
-    columns, _ = _sample(monitor)
-    if not columns:
-        pytest.skip(f"{monitor} has no arguments")
-    q = _function(monitor, "robustness_batch")(*columns)
-    finite = np.isfinite(q)
-    scaled = getattr(reward, safety["function"] + "_batch")(*[c[finite] for c in columns])
-    np.testing.assert_array_equal(np.sign(scaled), np.sign(q[finite]))
-
-
-@pytest.mark.parametrize("spec", REWARDS, ids=[r["name"] for r in REWARDS])
-def test_reward_identity(spec):
-    """Def. 3: R = R_G if the monitor holds, else R_G + R_S (offset form: min(R_S, 0) - |δ|);
-    Example 5: R' = R + γ Φ(s') - Φ(s)."""
-    monitor = spec["monitor"]
-    columns, rows = _sample(monitor)
-    if not columns:
-        pytest.skip(f"{monitor} has no arguments")
-    finite = np.isfinite(_function(monitor, "robustness_batch")(*columns))
-    columns = [c[finite] for c in columns]
-    rows = len(columns[0])
-    verdict = _function(monitor, "verdict_batch")(*columns)
-    functions = {role: getattr(reward, name + "_batch") for role, name in spec["functions"].items()}
-    rng = np.random.default_rng(1)
-    if spec["kind"] == "logical_constraint":
-        goal = rng.uniform(-3.0, 0.0, rows)
-        total = functions["reward"](*columns, goal)
-        safety = functions["robustness"](*columns)
-        penalty = safety if spec["delta"] is None else np.minimum(safety, 0.0) - abs(spec["delta"])
-        np.testing.assert_array_equal(total[verdict], goal[verdict])
-        np.testing.assert_allclose(total[~verdict], goal[~verdict] + penalty[~verdict],
-                                   rtol=0, atol=1e-12)
-        np.testing.assert_allclose(functions["safety_reward"](*columns), total - goal, rtol=0,
-                                   atol=1e-12)
-    else:
-        base, previous = rng.uniform(-3.0, 0.0, rows), rng.uniform(-5.0, 5.0, rows)
-        potential = functions["potential"](*columns)
-        shaped = functions["reward"](*columns, base, previous)
-        np.testing.assert_allclose(shaped, base + spec["gamma"] * potential - previous,
-                                   rtol=1e-12, atol=1e-12)

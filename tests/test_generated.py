@@ -18,3 +18,4 @@ def test_every_model_has_module_and_sign_test():
     for model in sorted((ROOT / "models").glob("*.mx")):
         assert (ROOT / "generated" / f"{model.stem}_reward.py").is_file()
         assert (ROOT / "generated" / f"test_{model.stem}_reward.py").is_file()
+    assert (ROOT / "generated" / "_signtest_support.py").is_file()  # the checks they import

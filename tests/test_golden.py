@@ -12,6 +12,7 @@ import pytest
 
 from dlreward import golden
 from dlreward.compiler import toolchain
+from dlreward.compiler.signtest import SUPPORT_NAME
 
 TINY = "state x, u;\nmonitor m = x >= 0 & u+ <= 1 | u+ = 0;\n"
 
@@ -103,9 +104,9 @@ def test_a_failing_sign_test_fails_an_explained_difference(tree, monkeypatch):
 
 
 def test_sign_tests_pass_reports_a_failing_test(tmp_path):
-    passing = ("test_t.py", "mod.py", "VALUE = 1\n", "def test_ok():\n    assert True\n")
+    passing = ("test_t.py", "mod.py", "VALUE = 1\n", "def test_ok():\n    assert True\n", None)
     failing = ("test_t.py", "mod.py", "VALUE = 2\n",
-               "def test_bad():\n    assert 1 + 1 == 3, 'arithmetic'\n")
+               "def test_bad():\n    assert 1 + 1 == 3, 'arithmetic'\n", None)
     committed, regenerated = golden.sign_tests_pass(passing, failing)
     assert committed == ""
     assert "1 failed" in regenerated and "arithmetic" in regenerated
@@ -151,8 +152,11 @@ def test_which_packages_explain_which_difference():
 def test_every_committed_file_records_its_toolchain():
     root = Path(__file__).resolve().parents[1] / "generated"
     files = sorted(root.glob("*.py"))
-    assert files
+    assert len(files) > 1
     for path in files:
         recorded = toolchain.recorded(path.read_text(encoding="utf-8"))
+        if path.name == SUPPORT_NAME:  # the same text under any toolchain: it records none
+            assert recorded is None, path
+            continue
         assert recorded is not None, path
         assert list(recorded) == list(toolchain.PACKAGES), path

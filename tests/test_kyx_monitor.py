@@ -229,16 +229,15 @@ def test_a_sign_test_that_decides_no_state_is_a_compile_time_error(monkeypatch):
 
 def test_a_monitor_without_arguments_gets_a_sign_test_that_passes(tmp_path):
     """`<x := 1;> 1 = 1` (KeYmaera X's dia.key shape) is the monitor `true`."""
-    from dlreward.build import write_atomically
+    from dlreward.build import write_all
     from dlreward.compiler.emit import module_source
-    from dlreward.compiler.signtest import test_source
+    from dlreward.compiler.signtest import sign_test_files
 
     text = 'ArchiveEntry "dia"\n ProgramVariables Real x; End.\n Problem <x := 1;> 1 = 1 End.\nEnd.\n'
     compiled = compile_text(text, "dia.kyx")
     assert compiled.monitors["ctrl"].monitor.arguments == ()
     module, test = tmp_path / "dia_reward.py", tmp_path / "test_dia_reward.py"
-    write_atomically(module, module_source(compiled))
-    write_atomically(test, test_source(compiled, module, test))
+    write_all({module: module_source(compiled), **sign_test_files(compiled, module, test)})
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n0", "-p",
                            "no:cacheprovider", str(test)], cwd=tmp_path, capture_output=True,
                           text=True, timeout=300)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from dlreward.compiler import compile_file
 from dlreward.compiler.emit import module_source
-from dlreward.compiler.signtest import test_source as sign_test_source
+from dlreward.compiler.signtest import sign_test_files
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,7 +32,8 @@ def test_a_mutated_module_fails_its_sign_test(tmp_path):
         module = tmp_path / f"slc_{name}.py"
         module.write_text(source.replace(old, new, 1), encoding="utf-8")
         test = tmp_path / f"test_slc_{name}.py"
-        test.write_text(sign_test_source(compiled, module, test), encoding="utf-8")
+        for path, text in sign_test_files(compiled, module, test).items():
+            path.write_text(text, encoding="utf-8")  # both tests share the support file
     result = subprocess.run(
         # the two checks the mutations must fail, not the whole test (each compiles its own)
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", "-k",

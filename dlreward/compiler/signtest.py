@@ -16,12 +16,21 @@ module that computes anything else than the monitor fails it.
 
 Every name in the test comes from data (the monitors are a parameter of each test), so no name
 of the model reaches the test's code.
+
+The checks themselves are the same for every model, so they are written once per folder, in
+`_signtest_support.py` beside the sign tests (`support_source`), and each sign test holds only
+its model's data and imports them. `sign_test_files` gives both files; the support file's
+`REVISION` (a digest of its text) is recorded in every sign test written with it, and a sign
+test refuses to run beside another revision, saying so.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import logging
 import os
+import re
 from pathlib import Path
 
 from . import COMPILER_VERSION, Compiled, ast
@@ -37,6 +46,40 @@ progress = logging.getLogger(__name__)  # INFO: what the sign test's data are wa
 # decide: another z3 may find other states, all of them as good (`dlreward.golden`).
 SOLVER_FIELDS = ("states", "expected", "claims", "low", "high", "may_fail", "purposes",
                  "boundary", "outside", "notes", "oracle_states", "oracle", "oracle_notes")
+
+
+# The file of the checks every sign test in a folder shares, beside them: a name pytest does not
+# collect (not `test_*.py`); `compile` refuses a module or sign test of this name.
+SUPPORT_NAME = "_signtest_support.py"
+
+
+@functools.lru_cache(maxsize=1)
+def support_source() -> str:
+    """The text of `SUPPORT_NAME`: the same for every model, so one file serves a folder. Its
+    `REVISION` is the sha256 of the text rendered with an empty one, so that any change of the
+    checks (or of the compiler version in its header) is a new revision."""
+    template = template_environment().get_template("signtest_support.py.j2")
+    unnamed = template.render(version=COMPILER_VERSION, revision="")
+    revision = hashlib.sha256(unnamed.encode("utf-8")).hexdigest()[:16]
+    return template.render(version=COMPILER_VERSION, revision=revision)
+
+
+# A support file's `REVISION = '...'`, a sign test's `_SUPPORT_REVISION = '...'  # ...`.
+_REVISION_LINE = re.compile(r"^(?:_SUPPORT_)?REVISION = '(?P<revision>[0-9a-f]*)'", re.M)
+
+
+def recorded_revision(text: str):
+    """The revision a support file is, or a sign test was written for; None in any other
+    text (a file dlreward did not write, or a sign test from before the support file)."""
+    match = _REVISION_LINE.search(text)
+    return match["revision"] if match else None
+
+
+def sign_test_files(compiled: Compiled, module_path, test_path, summary: list = None) -> dict:
+    """{path: text} of a sign test: the test itself and, beside it, the support file it
+    imports (`SUPPORT_NAME`)."""
+    return {Path(test_path): test_source(compiled, module_path, test_path, summary),
+            Path(test_path).parent / SUPPORT_NAME: support_source()}
 
 
 def _corollary(normal) -> str:
@@ -119,7 +162,8 @@ def _summary(data: dict) -> str:
 
 
 def test_source(compiled: Compiled, module_path, test_path, summary: list = None) -> str:
-    """The sign test's source; it imports the module at `module_path` relative to itself.
+    """The sign test's source; it imports the module at `module_path` relative to itself, and
+    the checks from `SUPPORT_NAME` beside itself (`sign_test_files` gives both).
 
     `summary`, if given, receives one line per monitor on the solver's states."""
     model = compiled.model
@@ -146,10 +190,12 @@ def test_source(compiled: Compiled, module_path, test_path, summary: list = None
            "Corollary 1 where the comparisons allow it, Def. 4 for every scaling function, sign "
            "preservation of every scaled safety reward (Def. 5), the reward identities of "
            "Def. 3 and Example 5, and the ValueError outside the monitor's domain; on random "
-           "states and on states z3 found, judged by dlreward's exact reference. Needs numpy "
+           "states and on states z3 found, judged by dlreward's exact reference. The checks are "
+           f"in {SUPPORT_NAME} beside this file; this file holds the model's data. Needs numpy "
            "and pytest only.")
     return template_environment().get_template("signtest.py.j2").render(
         version=COMPILER_VERSION, source_name=compiled.source_name, doc=doc,
         sha256=compiled.source_sha256, module_path=Path(relative).as_posix(),
         monitors=monitors, scalings=scalings, safeties=safeties, rewards=rewards,
-        docstring=docstring)
+        docstring=docstring, support_module=Path(SUPPORT_NAME).stem,
+        support_revision=recorded_revision(support_source()))

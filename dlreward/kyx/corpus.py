@@ -133,15 +133,15 @@ def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path)
 
 
 def _sign_test(compiled, work: Path, timeout: int, index: int) -> tuple:
-    from ..build import write_atomically
+    from ..build import write_all
     from ..compiler.emit import module_source
-    from ..compiler.signtest import test_source
+    from ..compiler.signtest import sign_test_files
 
     stem = f"m{abs(hash((compiled.source_name, index))) % 10**8}"
     module_path = work / f"{stem}_reward.py"
     test_path = work / f"test_{stem}_reward.py"
-    write_atomically(module_path, module_source(compiled))
-    write_atomically(test_path, test_source(compiled, module_path, test_path))
+    write_all({module_path: module_source(compiled),
+               **sign_test_files(compiled, module_path, test_path)})
     started = time.perf_counter()
     environment = dict(os.environ, NUMBA_NUM_THREADS="1", NUMBA_CACHE_DIR=str(work / "cache"))
     try:
