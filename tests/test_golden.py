@@ -80,6 +80,7 @@ def test_another_z3_explains_other_solver_states_and_both_sign_tests_pass(tree):
     this = toolchain.current()["z3-solver"]
     assert f"generated/ was made with z3-solver 4.8.17; this is z3-solver {this}:" in said
     assert f"{test}: other solver states; its checks pass with either" in said
+    assert SUPPORT_NAME not in said + errors  # the same under any toolchain
 
 
 def test_another_z3_does_not_explain_changed_code(tree):
@@ -127,6 +128,21 @@ def test_a_missing_file_fails(tree):
     (generated / "test_tiny_reward.py").unlink()
     status, _, errors = run_check(models, generated)
     assert status == 1 and "missing: " in errors
+
+
+def test_the_support_file_is_checked_and_no_toolchain_explains_a_difference_in_it(tree):
+    models, generated = tree
+    support = generated / SUPPORT_NAME
+    text = support.read_text()
+    assert "ROWS = 4000" in text
+    support.write_text(text.replace("ROWS = 4000", "ROWS = 40"))
+    status, _, errors = run_check(models, generated)
+    assert (status, errors.splitlines()[0]) == (1, f"out of date: {support}")
+    support.unlink()
+    status, _, errors = run_check(models, generated)
+    assert (status, errors.splitlines()[0]) == (1, f"missing: {support}")
+    assert golden.check(models, generated, update=True, out=lambda _: None) == 0
+    assert support.read_text() == text
 
 
 def test_kinds_of_difference(tmp_path):

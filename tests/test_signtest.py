@@ -1,5 +1,8 @@
 """The generated sign test can fail (issue 7): a module with one comparison flipped, or one
-conjunct dropped, fails it, while the module the compiler wrote passes (generated/)."""
+conjunct dropped, fails it, while the module the compiler wrote passes (generated/). And the
+support file its checks live in: written beside every sign test, one per folder, replaced
+(saying what that strands) where it is another revision, never over a file dlreward did not
+write; a sign test beside a missing or other support file says so instead of running."""
 
 from __future__ import annotations
 
@@ -8,9 +11,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dlreward.compiler import compile_file
+import pytest
+
+from dlreward.cli import main
+from dlreward.compiler import compile_file, compile_text
 from dlreward.compiler.emit import module_source
-from dlreward.compiler.signtest import sign_test_files
+from dlreward.compiler.signtest import (SUPPORT_NAME, recorded_revision, sign_test_files,
+                                        support_source)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -82,3 +89,129 @@ def test_a_wide_monitor_gets_one_note_for_the_queries_beyond_the_budget():
     assert len(report.unknown) == 1
     assert report.unknown[0].startswith("42 of 202 solver queries not asked")
     assert len(report.states) <= MAX_QUERIES
+
+
+# ------------------------------------------------------------- the support file
+
+TINY = "state x, u;\nmonitor m = x >= 0 & u+ <= 1 | u+ = 0;\n"
+OTHER = "0" * 16  # a revision no compiler writes (the revision is 16 digits of a sha256)
+
+
+def run_sign_tests(folder: Path) -> subprocess.CompletedProcess:
+    """pytest over `folder` in a process that cannot import dlreward: a sign test needs numpy
+    and pytest (and numba, for the module) only."""
+    script = ("import sys; sys.modules['dlreward'] = None; import pytest; "
+              "sys.exit(pytest.main(['-q', '-p', 'no:cacheprovider', '.']))")
+    return subprocess.run([sys.executable, "-c", script], cwd=folder, capture_output=True,
+                          text=True, timeout=600, env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+
+
+def tiny(tmp_path) -> Path:
+    source = tmp_path / "tiny.mx"
+    source.write_text(TINY, encoding="utf-8")
+    return source
+
+
+def test_compile_writes_a_sign_test_that_runs_in_any_folder(tmp_path, monkeypatch, capsys):
+    # module and sign test in folders of their own, neither of them the working directory
+    source = tiny(tmp_path)
+    module, test = tmp_path / "modules" / "tiny_reward.py", tmp_path / "tests" / "test_tiny.py"
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert main(["compile", str(source), "-o", str(module), "--test", str(test)]) == 0
+    support = test.parent / SUPPORT_NAME
+    assert (f"wrote {module} and {test}, which imports its checks from {support}"
+            in capsys.readouterr().out)
+    assert support.read_text(encoding="utf-8") == support_source()
+    result = run_sign_tests(test.parent)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert "passed" in result.stdout
+
+
+def test_a_sign_test_says_what_is_wrong_with_its_support_file(tmp_path):
+    compiled = compile_text(TINY, "tiny.mx")
+    module, test = tmp_path / "tiny_reward.py", tmp_path / "test_tiny.py"
+    files = {module: module_source(compiled), **sign_test_files(compiled, module, test)}
+    for path, text in files.items():
+        path.write_text(text, encoding="utf-8")
+    support = tmp_path / SUPPORT_NAME
+    revision = recorded_revision(files[support])
+    assert recorded_revision(files[test]) == revision and len(revision) == 16
+    support.unlink()
+    result = run_sign_tests(tmp_path)
+    assert result.returncode != 0
+    assert f"{support} is missing: it holds the checks of test_tiny.py" in result.stdout
+    support.write_text(files[support].replace(revision, OTHER), encoding="utf-8")
+    result = run_sign_tests(tmp_path)
+    assert result.returncode != 0
+    assert (f"{support} is revision {OTHER} of the sign tests' checks, and test_tiny.py was "
+            f"written for revision {revision}: compile its model again" in result.stdout)
+
+
+def test_compile_replaces_another_revision_and_names_the_sign_tests_that_need_it(tmp_path,
+                                                                                 capsys):
+    source = tiny(tmp_path)
+    support = tmp_path / SUPPORT_NAME
+    new = recorded_revision(support_source())
+    support.write_text(support_source().replace(new, OTHER), encoding="utf-8")
+    (tmp_path / "test_old.py").write_text(f"_SUPPORT_REVISION = '{OTHER}'\n", encoding="utf-8")
+    (tmp_path / "test_alone.py").write_text("# a sign test from before the support file\n")
+    argv = ["compile", str(source), "-o", str(tmp_path / "tiny_reward.py"), "--test",
+            str(tmp_path / "test_tiny.py")]
+    assert main(argv) == 0
+    assert (f"replaced {support}, revision {OTHER}, with revision {new}; test_old.py beside it, "
+            f"written for revision {OTHER}, refuse to run until compiled again"
+            in capsys.readouterr().out)
+    assert support.read_text(encoding="utf-8") == support_source()
+    before = support.stat()
+    assert main(argv) == 0  # the current support file is left as it is
+    assert "replaced" not in capsys.readouterr().out
+    after = support.stat()
+    assert (after.st_ino, after.st_mtime_ns) == (before.st_ino, before.st_mtime_ns)
+
+
+def test_compile_never_overwrites_a_file_of_that_name_that_it_did_not_write(tmp_path, capsys):
+    source = tiny(tmp_path)
+    support = tmp_path / SUPPORT_NAME
+    support.write_text("print('my own helper')\n", encoding="utf-8")
+    assert main(["compile", str(source), "-o", str(tmp_path / "tiny_reward.py"), "--test",
+                 str(tmp_path / "test_tiny.py")]) == 1
+    assert (f"{support} is not a sign test support file that dlreward wrote"
+            in capsys.readouterr().err)
+    assert support.read_text(encoding="utf-8") == "print('my own helper')\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [SUPPORT_NAME, "tiny.mx"]
+
+
+@pytest.mark.parametrize("output, test, role", [
+    (SUPPORT_NAME, "test_tiny.py", "output"),
+    (f"elsewhere/{SUPPORT_NAME}", "test_tiny.py", "output"),  # its import name would clash
+    ("tiny_reward.py", SUPPORT_NAME, "--test"),
+])
+def test_compile_refuses_the_support_file_s_name_for_its_outputs(output, test, role, tmp_path,
+                                                                 monkeypatch, capsys):
+    tiny(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["compile", "tiny.mx", "-o", output, "--test", test]) == 1
+    given = output if role == "output" else test
+    assert (f"{role} {given}: {SUPPORT_NAME} is the name of the checks every sign test imports"
+            in capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.mx"]
+
+
+def test_a_failing_check_reads_as_pytest_writes_it(tmp_path):
+    # The checks live in the support file, yet pytest rewrites their asserts as it does the
+    # sign test's: a failure shows the values, not a bare AssertionError.
+    compiled = compile_text(TINY + "scaling C(r) = r;\n", "tiny.mx")
+    module, test = tmp_path / "tiny_reward.py", tmp_path / "test_tiny.py"
+    files = {module: module_source(compiled), **sign_test_files(compiled, module, test)}
+    correct = "    return _C_entry(+r)\n"
+    assert files[module].count(correct) == 1
+    files[module] = files[module].replace(correct, "    return _C_entry(+r) + 1.0\n")  # C(0) = 1
+    for path, text in files.items():
+        path.write_text(text, encoding="utf-8")
+    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                             "-k", "test_def4", str(test)], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=600, env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    assert result.returncode == 1, result.stdout[-3000:]
+    assert "E       assert 1.0 == 0.0" in result.stdout
+    assert "FAILED test_tiny.py::test_def4[C] - assert 1.0 == 0.0" in result.stdout
