@@ -48,6 +48,14 @@ def test_compile_refuses_a_sign_test_over_its_source(folder, capsys):
     assert not (folder / "out.py").exists()  # nothing written, not even the module
 
 
+def test_compile_refuses_a_support_file_over_its_source(folder, capsys):
+    # the sign test's support file goes beside it, here a link to the source
+    os.symlink("v.mx", folder / "_signtest_support.py")
+    err = refused(["compile", "v.mx", "-o", "out.py", "--test", "test_v.py"], capsys, "v.mx")
+    assert "_signtest_support.py is not a sign test support file that dlreward wrote" in err
+    assert not (folder / "out.py").exists() and not (folder / "test_v.py").exists()
+
+
 def test_compile_refuses_an_output_over_an_imported_file(folder, capsys):
     (folder / "rules.mx").write_text(MONITOR)
     (folder / "main.mx").write_text('import "rules.mx";\n')
