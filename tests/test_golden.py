@@ -12,6 +12,7 @@ import pytest
 
 from dlreward import golden
 from dlreward.compiler import toolchain
+from dlreward.compiler.signtest import SUPPORT_NAME
 
 TINY = "state x, u;\nmonitor m = x >= 0 & u+ <= 1 | u+ = 0;\n"
 
@@ -79,6 +80,7 @@ def test_another_z3_explains_other_solver_states_and_both_sign_tests_pass(tree):
     this = toolchain.current()["z3-solver"]
     assert f"generated/ was made with z3-solver 4.8.17; this is z3-solver {this}:" in said
     assert f"{test}: other solver states; its checks pass with either" in said
+    assert SUPPORT_NAME not in said + errors  # the same under any toolchain
 
 
 def test_another_z3_does_not_explain_changed_code(tree):
@@ -103,9 +105,9 @@ def test_a_failing_sign_test_fails_an_explained_difference(tree, monkeypatch):
 
 
 def test_sign_tests_pass_reports_a_failing_test(tmp_path):
-    passing = ("test_t.py", "mod.py", "VALUE = 1\n", "def test_ok():\n    assert True\n")
+    passing = ("test_t.py", "mod.py", "VALUE = 1\n", "def test_ok():\n    assert True\n", None)
     failing = ("test_t.py", "mod.py", "VALUE = 2\n",
-               "def test_bad():\n    assert 1 + 1 == 3, 'arithmetic'\n")
+               "def test_bad():\n    assert 1 + 1 == 3, 'arithmetic'\n", None)
     committed, regenerated = golden.sign_tests_pass(passing, failing)
     assert committed == ""
     assert "1 failed" in regenerated and "arithmetic" in regenerated
@@ -126,6 +128,21 @@ def test_a_missing_file_fails(tree):
     (generated / "test_tiny_reward.py").unlink()
     status, _, errors = run_check(models, generated)
     assert status == 1 and "missing: " in errors
+
+
+def test_the_support_file_is_checked_and_no_toolchain_explains_a_difference_in_it(tree):
+    models, generated = tree
+    support = generated / SUPPORT_NAME
+    text = support.read_text()
+    assert "ROWS = 4000" in text
+    support.write_text(text.replace("ROWS = 4000", "ROWS = 40"))
+    status, _, errors = run_check(models, generated)
+    assert (status, errors.splitlines()[0]) == (1, f"out of date: {support}")
+    support.unlink()
+    status, _, errors = run_check(models, generated)
+    assert (status, errors.splitlines()[0]) == (1, f"missing: {support}")
+    assert golden.check(models, generated, update=True, out=lambda _: None) == 0
+    assert support.read_text() == text
 
 
 def test_kinds_of_difference(tmp_path):
@@ -151,8 +168,11 @@ def test_which_packages_explain_which_difference():
 def test_every_committed_file_records_its_toolchain():
     root = Path(__file__).resolve().parents[1] / "generated"
     files = sorted(root.glob("*.py"))
-    assert files
+    assert len(files) > 1
     for path in files:
         recorded = toolchain.recorded(path.read_text(encoding="utf-8"))
+        if path.name == SUPPORT_NAME:  # the same text under any toolchain: it records none
+            assert recorded is None, path
+            continue
         assert recorded is not None, path
         assert list(recorded) == list(toolchain.PACKAGES), path
