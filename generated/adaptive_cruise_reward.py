@@ -244,7 +244,7 @@ def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
     _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
-    _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 > 0.0 and _t4 >= 0.0 and _t5 >= 0.0 and (_t6 == 0.0 or (_t4 == 0.0 and _t8 == 0.0) or (_t6 >= 0.0 and _t10 >= 0.0 and _t11 > 0.0 and _t12 >= 0.0)) and (not _t13 > 0.0 or _t8 != 0.0)
+    _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 > 0.0) & (_t4 >= 0.0) & (_t5 >= 0.0) & ((_t6 == 0.0) | ((_t4 == 0.0) & (_t8 == 0.0)) | ((_t6 >= 0.0) & (_t10 >= 0.0) & (_t11 > 0.0) & (_t12 >= 0.0))) & ((not _t13 > 0.0) | (_t8 != 0.0))
     _q = _r2
     return _verdict, _q, _c
 
@@ -270,52 +270,52 @@ def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, 
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
     _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
     _v0, _a0 = _t6, 6
-    if -_t6 < _v0:
-        _v0, _a0 = -_t6, 6
+    _a0 += (6 - _a0) * (-_t6 < _v0)
+    _v0 = _min(_v0, -_t6)
     _v1, _a1 = _t8, 8
-    if _u1 < _v1:
-        _v1, _a1 = _u1, 8
+    _a1 += (8 - _a1) * (_u1 < _v1)
+    _v1 = _min(_v1, _u1)
     _v2, _a2 = _t4, 7
-    if -_t4 < _v2:
-        _v2, _a2 = -_t4, 7
+    _a2 += (7 - _a2) * (-_t4 < _v2)
+    _v2 = _min(_v2, -_t4)
     _v3, _a3 = (_v1, _a1) if _t4 == 0.0 else (_v2, _a2)
     _v4, _a4 = _t6, 9
-    if _t10 < _v4:
-        _v4, _a4 = _t10, 10
-    if _t11 < _v4:
-        _v4, _a4 = _t11, 11
-    if _t12 < _v4:
-        _v4, _a4 = _t12, 12
+    _a4 += (10 - _a4) * (_t10 < _v4)
+    _v4 = _min(_v4, _t10)
+    _a4 += (11 - _a4) * (_t11 < _v4)
+    _v4 = _min(_v4, _t11)
+    _a4 += (12 - _a4) * (_t12 < _v4)
+    _v4 = _min(_v4, _t12)
     _v5, _a5 = _v0, _a0
-    if _v3 > _v5:
-        _v5, _a5 = _v3, _a3
-    if _v4 > _v5:
-        _v5, _a5 = _v4, _a4
+    _a5 += (_a3 - _a5) * (_v3 > _v5)
+    _v5 = _max(_v5, _v3)
+    _a5 += (_a4 - _a5) * (_v4 > _v5)
+    _v5 = _max(_v5, _v4)
     _v6, _a6 = -_t13, 13
-    if _t8 > _v6:
-        _v6, _a6 = _t8, 14
-    if _u1 > _v6:
-        _v6, _a6 = _u1, 14
+    _a6 += (14 - _a6) * (_t8 > _v6)
+    _v6 = _max(_v6, _t8)
+    _a6 += (14 - _a6) * (_u1 > _v6)
+    _v6 = _max(_v6, _u1)
     _v7, _a7 = _t3, 3
-    if _t4 < _v7:
-        _v7, _a7 = _t4, 4
-    if _t5 < _v7:
-        _v7, _a7 = _t5, 5
-    if _v5 < _v7:
-        _v7, _a7 = _v5, _a5
-    if _v6 < _v7:
-        _v7, _a7 = _v6, _a6
+    _a7 += (4 - _a7) * (_t4 < _v7)
+    _v7 = _min(_v7, _t4)
+    _a7 += (5 - _a7) * (_t5 < _v7)
+    _v7 = _min(_v7, _t5)
+    _a7 += (_a5 - _a7) * (_v5 < _v7)
+    _v7 = _min(_v7, _v5)
+    _a7 += (_a6 - _a7) * (_v6 < _v7)
+    _v7 = _min(_v7, _v6)
     _v8, _a8 = _t2, 2
-    if -_t2 < _v8:
-        _v8, _a8 = -_t2, 2
+    _a8 += (2 - _a8) * (-_t2 < _v8)
+    _v8 = _min(_v8, -_t2)
     _v9, _a9 = (_v7, _a7) if _t2 == 0.0 else (_v8, _a8)
     _v10, _a10 = _t1, 1
-    if -_t1 < _v10:
-        _v10, _a10 = -_t1, 1
+    _a10 += (1 - _a10) * (-_t1 < _v10)
+    _v10 = _min(_v10, -_t1)
     _v11, _a11 = (_v9, _a9) if _t1 == 0.0 else (_v10, _a10)
     _v12, _a12 = _t0, 0
-    if -_t0 < _v12:
-        _v12, _a12 = -_t0, 0
+    _a12 += (0 - _a12) * (-_t0 < _v12)
+    _v12 = _min(_v12, -_t0)
     _v13, _a13 = (_v11, _a11) if _t0 == 0.0 else (_v12, _a12)
     return _a13, _c
 
@@ -435,7 +435,7 @@ def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_dista
     _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
     _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13) + (_s0 - _s0)
-    _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 == 0.0 and _t3 > 0.0 and _t4 >= 0.0 and _t5 >= 0.0 and (_t6 == 0.0 or (_t4 == 0.0 and _t8 == 0.0) or (_t6 >= 0.0 and _t10 >= 0.0 and _t11 > 0.0 and _t12 >= 0.0)) and (not _t13 > 0.0 or _t8 != 0.0)
+    _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 > 0.0) & (_t4 >= 0.0) & (_t5 >= 0.0) & ((_t6 == 0.0) | ((_t4 == 0.0) & (_t8 == 0.0)) | ((_t6 >= 0.0) & (_t10 >= 0.0) & (_t11 > 0.0) & (_t12 >= 0.0))) & ((not _t13 > 0.0) | (_t8 != 0.0))
     _q = _r2
     return _verdict, _q, _c
 

@@ -216,7 +216,7 @@ def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
     _t8 = -apost
     _t12 = _u2 - _u0
     _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
-    _verdict = (_t0 >= 0.0 and _t1 >= 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 > 0.0) or (_t5 >= 0.0 and _t6 >= 0.0 and _t2 >= 0.0 and _t8 >= 0.0 and _t4 > 0.0) or (_t2 == 0.0 and _t0 >= 0.0 and _t12 >= 0.0)
+    _verdict = ((_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 > 0.0)) | ((_t5 >= 0.0) & (_t6 >= 0.0) & (_t2 >= 0.0) & (_t8 >= 0.0) & (_t4 > 0.0)) | ((_t2 == 0.0) & (_t0 >= 0.0) & (_t12 >= 0.0))
     _q = _max(_min(_t0, _t1, _t2, _t3, _t4), _min(_t5, _t6, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
     return _verdict, _q, _c
 
@@ -238,35 +238,35 @@ def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
     _t12 = _u2 - _u0
     _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     _v0, _a0 = _t0, 0
-    if _t1 < _v0:
-        _v0, _a0 = _t1, 1
-    if _t2 < _v0:
-        _v0, _a0 = _t2, 2
-    if _t3 < _v0:
-        _v0, _a0 = _t3, 3
-    if _t4 < _v0:
-        _v0, _a0 = _t4, 4
+    _a0 += (1 - _a0) * (_t1 < _v0)
+    _v0 = _min(_v0, _t1)
+    _a0 += (2 - _a0) * (_t2 < _v0)
+    _v0 = _min(_v0, _t2)
+    _a0 += (3 - _a0) * (_t3 < _v0)
+    _v0 = _min(_v0, _t3)
+    _a0 += (4 - _a0) * (_t4 < _v0)
+    _v0 = _min(_v0, _t4)
     _v1, _a1 = _t5, 5
-    if _t6 < _v1:
-        _v1, _a1 = _t6, 6
-    if _t2 < _v1:
-        _v1, _a1 = _t2, 7
-    if _t8 < _v1:
-        _v1, _a1 = _t8, 8
-    if _t4 < _v1:
-        _v1, _a1 = _t4, 9
+    _a1 += (6 - _a1) * (_t6 < _v1)
+    _v1 = _min(_v1, _t6)
+    _a1 += (7 - _a1) * (_t2 < _v1)
+    _v1 = _min(_v1, _t2)
+    _a1 += (8 - _a1) * (_t8 < _v1)
+    _v1 = _min(_v1, _t8)
+    _a1 += (9 - _a1) * (_t4 < _v1)
+    _v1 = _min(_v1, _t4)
     _v2, _a2 = _t0, 10
-    if _t12 < _v2:
-        _v2, _a2 = _t12, 12
+    _a2 += (12 - _a2) * (_t12 < _v2)
+    _v2 = _min(_v2, _t12)
     _v3, _a3 = _t2, 11
-    if -_t2 < _v3:
-        _v3, _a3 = -_t2, 11
+    _a3 += (11 - _a3) * (-_t2 < _v3)
+    _v3 = _min(_v3, -_t2)
     _v4, _a4 = (_v2, _a2) if _t2 == 0.0 else (_v3, _a3)
     _v5, _a5 = _v0, _a0
-    if _v1 > _v5:
-        _v5, _a5 = _v1, _a1
-    if _v4 > _v5:
-        _v5, _a5 = _v4, _a4
+    _a5 += (_a1 - _a5) * (_v1 > _v5)
+    _v5 = _max(_v5, _v1)
+    _a5 += (_a4 - _a5) * (_v4 > _v5)
+    _v5 = _max(_v5, _v4)
     return _a5, _c
 
 
@@ -365,7 +365,7 @@ def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
     _s1 = _scaling_C2(_t6)
     _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     _c = _c + (_s0 - _s0) + (_s1 - _s1)
-    _verdict = (_t0 >= 0.0 and _t1 >= 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 > 0.0) or (_t5 >= 0.0 and _t6 >= 0.0 and _t2 >= 0.0 and _t8 >= 0.0 and _t4 > 0.0) or (_t2 == 0.0 and _t0 >= 0.0 and _t12 >= 0.0)
+    _verdict = ((_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 > 0.0)) | ((_t5 >= 0.0) & (_t6 >= 0.0) & (_t2 >= 0.0) & (_t8 >= 0.0) & (_t4 > 0.0)) | ((_t2 == 0.0) & (_t0 >= 0.0) & (_t12 >= 0.0))
     _q = _max(_min(_t0, _s0, _t2, _t3, _t4), _min(_t5, _s1, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
     return _verdict, _q, _c
 

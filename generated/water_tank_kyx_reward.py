@@ -122,7 +122,7 @@ def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
     _t5 = xpost - _t4
     _t6 = tpost
     _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
-    _verdict = _t5 == 0.0 and _t6 == 0.0 and _t0 >= 0.0 and _t1 >= 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0
+    _verdict = (_t5 == 0.0) & (_t6 == 0.0) & (_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0)
     _q = (_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)
     return _verdict, _q, _c
 
@@ -139,21 +139,21 @@ def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
     _t6 = tpost
     _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
     _v0, _a0 = _t0, 0
-    if _t1 < _v0:
-        _v0, _a0 = _t1, 1
-    if _t2 < _v0:
-        _v0, _a0 = _t2, 2
-    if _t3 < _v0:
-        _v0, _a0 = _t3, 3
-    if _t4 < _v0:
-        _v0, _a0 = _t4, 4
+    _a0 += (1 - _a0) * (_t1 < _v0)
+    _v0 = _min(_v0, _t1)
+    _a0 += (2 - _a0) * (_t2 < _v0)
+    _v0 = _min(_v0, _t2)
+    _a0 += (3 - _a0) * (_t3 < _v0)
+    _v0 = _min(_v0, _t3)
+    _a0 += (4 - _a0) * (_t4 < _v0)
+    _v0 = _min(_v0, _t4)
     _v1, _a1 = _t6, 6
-    if -_t6 < _v1:
-        _v1, _a1 = -_t6, 6
+    _a1 += (6 - _a1) * (-_t6 < _v1)
+    _v1 = _min(_v1, -_t6)
     _v2, _a2 = (_v0, _a0) if _t6 == 0.0 else (_v1, _a1)
     _v3, _a3 = _t5, 5
-    if -_t5 < _v3:
-        _v3, _a3 = -_t5, 5
+    _a3 += (5 - _a3) * (-_t5 < _v3)
+    _v3 = _min(_v3, -_t5)
     _v4, _a4 = (_v2, _a2) if _t5 == 0.0 else (_v3, _a3)
     return _a4, _c
 

@@ -237,7 +237,7 @@ def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t8 = _t5 - f
     _t9 = t - dwell
     _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
-    _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0 and (_t5 == 0.0 or (_t6 >= 0.0 and _t7 >= 0.0)) and (not _t8 != 0.0 or _t9 >= 0.0)
+    _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = (_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     return _verdict, _q, _c
 
@@ -257,36 +257,36 @@ def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t9 = t - dwell
     _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _v0, _a0 = _t5, 5
-    if -_t5 < _v0:
-        _v0, _a0 = -_t5, 5
+    _a0 += (5 - _a0) * (-_t5 < _v0)
+    _v0 = _min(_v0, -_t5)
     _v1, _a1 = _t6, 6
-    if _t7 < _v1:
-        _v1, _a1 = _t7, 7
+    _a1 += (7 - _a1) * (_t7 < _v1)
+    _v1 = _min(_v1, _t7)
     _v2, _a2 = _v0, _a0
-    if _v1 > _v2:
-        _v2, _a2 = _v1, _a1
+    _a2 += (_a1 - _a2) * (_v1 > _v2)
+    _v2 = _max(_v2, _v1)
     _v3, _a3 = _t8, 8
-    if -_t8 < _v3:
-        _v3, _a3 = -_t8, 8
+    _a3 += (8 - _a3) * (-_t8 < _v3)
+    _v3 = _min(_v3, -_t8)
     _v4, _a4 = _v3, _a3
-    if _t9 > _v4:
-        _v4, _a4 = _t9, 9
+    _a4 += (9 - _a4) * (_t9 > _v4)
+    _v4 = _max(_v4, _t9)
     _v5, _a5 = _t2, 2
-    if _t3 < _v5:
-        _v5, _a5 = _t3, 3
-    if _t4 < _v5:
-        _v5, _a5 = _t4, 4
-    if _v2 < _v5:
-        _v5, _a5 = _v2, _a2
-    if _v4 < _v5:
-        _v5, _a5 = _v4, _a4
+    _a5 += (3 - _a5) * (_t3 < _v5)
+    _v5 = _min(_v5, _t3)
+    _a5 += (4 - _a5) * (_t4 < _v5)
+    _v5 = _min(_v5, _t4)
+    _a5 += (_a2 - _a5) * (_v2 < _v5)
+    _v5 = _min(_v5, _v2)
+    _a5 += (_a4 - _a5) * (_v4 < _v5)
+    _v5 = _min(_v5, _v4)
     _v6, _a6 = _t1, 1
-    if -_t1 < _v6:
-        _v6, _a6 = -_t1, 1
+    _a6 += (1 - _a6) * (-_t1 < _v6)
+    _v6 = _min(_v6, -_t1)
     _v7, _a7 = (_v5, _a5) if _t1 == 0.0 else (_v6, _a6)
     _v8, _a8 = _t0, 0
-    if -_t0 < _v8:
-        _v8, _a8 = -_t0, 0
+    _a8 += (0 - _a8) * (-_t0 < _v8)
+    _v8 = _min(_v8, -_t0)
     _v9, _a9 = (_v7, _a7) if _t0 == 0.0 else (_v8, _a8)
     return _a9, _c
 
@@ -379,7 +379,7 @@ def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _s0 = _scaling_strong_penalty((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0))
     _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _c = _c + (_s0 - _s0)
-    _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0 and (_t5 == 0.0 or (_t6 >= 0.0 and _t7 >= 0.0)) and (not _t8 != 0.0 or _t9 >= 0.0)
+    _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = _s0
     return _verdict, _q, _c
 
@@ -453,7 +453,7 @@ def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _s3 = _scaling_boundary_preference(-_t0)
     _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _c = _c + (_s0 - _s0) + (_s1 - _s1) + (_s2 - _s2) + (_s3 - _s3)
-    _verdict = _t0 == 0.0 and _t1 == 0.0 and _t2 >= 0.0 and _t3 >= 0.0 and _t4 >= 0.0 and (_t5 == 0.0 or (_t6 >= 0.0 and _t7 >= 0.0)) and (not _t8 != 0.0 or _t9 >= 0.0)
+    _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = (_min(_s0, _s1, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_s2, _s3)
     return _verdict, _q, _c
 

@@ -185,7 +185,7 @@ def test_a_module_that_computes_something_else_is_caught(tmp_path):
     columns = _columns_for(compiled, "slc", rng)
     mutations = {
         "scaled": ("_t3 = A - apost\n", "_t3 = (A - apost) * (1.0 + 1e-9)\n"),
-        "flipped": ("_t1 >= 0.0 and _t2 >= 0.0", "_t1 <= 0.0 and _t2 >= 0.0"),
+        "flipped": ("(_t1 >= 0.0) & (_t2 >= 0.0)", "(_t1 <= 0.0) & (_t2 >= 0.0)"),
     }
     for name, (old, new) in mutations.items():
         assert old in source

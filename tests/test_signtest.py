@@ -25,8 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # dropped. Neither changes Q, so only the check of the verdict against Q and against the exact
 # reference can notice.
 MUTATIONS = {
-    "flipped": ("(_t0 >= 0.0 and _t1 >= 0.0 and", "(_t0 >= 0.0 and _t1 <= 0.0 and"),
-    "dropped": ("_t2 >= 0.0 and _t3 >= 0.0 and _t4 > 0.0) or", "_t2 >= 0.0 and _t4 > 0.0) or"),
+    "flipped": ("((_t0 >= 0.0) & (_t1 >= 0.0) &", "((_t0 >= 0.0) & (_t1 <= 0.0) &"),
+    "dropped": ("(_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 > 0.0)) |", "(_t2 >= 0.0) & (_t4 > 0.0)) |"),
 }
 
 

@@ -295,8 +295,8 @@ def _checksum(names: list) -> list:
 def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
     """Statements that follow Q's choices and leave the deciding atom id in a variable.
 
-    min and max keep the first of equal arguments; ±∞ (true/false) has id −1. Flat code (one
-    indentation level at most), so that any depth of tree is valid Python. `vectorized`: the
+    min and max keep the first of equal arguments; ±∞ (true/false) has id −1. Flat code
+    without branches but at equality guards, so that any depth of tree is valid Python. `vectorized`: the
     same choices made elementwise with `where`, for the array targets.
     """
     if vectorized:
@@ -321,12 +321,14 @@ def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
             condition = linear.printer.holds(linear.memo[id(node.theta)])
             lines.append(f"{v}, {a} = ({hv}, {ha}) if {condition} else ({vv}, {va})")
             return v, a
-        better = "<" if kind is ast.Min else ">"
+        better, pick = ("<", "_min") if kind is ast.Min else (">", "_max")
         (fv, fa), *rest = kids
         lines.append(f"{v}, {a} = {fv}, {fa}")
         for av, aa in rest:
-            lines.append(f"if {av} {better} {v}:")
-            lines.append(f"    {v}, {a} = {av}, {aa}")
+            # without a jump per argument (see `PythonPrinter._print_And`): the id moves only
+            # to a strictly better argument, so the first of equal ones keeps it
+            lines.append(f"{a} += ({aa} - {a}) * ({av} {better} {v})")
+            lines.append(f"{v} = {pick}({v}, {av})")
         return v, a
 
     _, atom = fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)

@@ -186,7 +186,7 @@ class PythonPrinter(Printer):
     LIB = ""  # scalar code: no array library
 
     # Python's binding strengths
-    CONDITIONAL, OR, AND, NOT, COMPARE = 1, 2, 3, 4, 5
+    CONDITIONAL, OR, AND, NOT, COMPARE, BITOR, BITAND = 1, 2, 3, 4, 5, 6, 7
     SUM, PRODUCT, UNARY, POWER = 10, 20, 30, 40
 
     def __init__(self, names: dict, tolerance: Optional[float] = None,
@@ -266,12 +266,15 @@ class PythonPrinter(Printer):
     def _print_Not(self, node, operand):
         return Printed(f"not {self.wrap(operand, self.NOT)}", self.NOT)
 
+    # `&` and `|` on bools, not `and`/`or`: every θ is computed before the verdict anyway, and
+    # without short-circuit jumps the verdict is one basic block, which numba types and
+    # lowers in a fraction of the time and LLVM can vectorise in a batch loop
     def _print_And(self, node, parts):
-        return Printed(" and ".join(self.wrap(p, self.AND + 1) for p in parts), self.AND)
+        return Printed(" & ".join(self.wrap(p, self.BITAND + 1) for p in parts), self.BITAND)
 
     def _print_Or(self, node, parts):
-        # `(a and b) or c`: the parentheses are for the reader
-        return Printed(" or ".join(self.wrap(p, self.AND + 1) for p in parts), self.OR)
+        # `(a & b) | c`: the parentheses are for the reader
+        return Printed(" | ".join(self.wrap(p, self.BITAND + 1) for p in parts), self.BITOR)
 
     # ------------------------------------------------------ robustness trees
     def _print_Leaf(self, node, term):
