@@ -1,6 +1,7 @@
 """Speed of the generated reward code for `models/slc.mx` against other ways to compute Q(slc).
 
-Run as `python benchmarks/bench_compiler.py` from the repository root (well under 2 minutes).
+Run as `python benchmarks/bench_compiler.py` from the repository root (a few minutes; (k) stops
+each monitor size at its time limit, so at most about 15).
 Everything runs on one core (NUMBA_NUM_THREADS=1) and in one run, so the ratios compare figures
 measured side by side on the same machine:
 
@@ -21,7 +22,10 @@ measured side by side on the same machine:
   (i) compile time without JIT for synthetic monitors of 1,000 to 10,000 distinct atoms
       (per atom: linear means constant);
   (j) the first call of one function of a model never compiled before (empty dlreward and
-      numba caches, fresh process), and of a second function of the same tree.
+      numba caches, fresh process), and of a second function of the same tree;
+  (k) ready to call: compile plus the first scalar and batch call of every function of a
+      synthetic monitor of 10^2, 10^3 and 10^4 atoms (fresh process, empty caches), each size
+      stopped at a time limit and the next not tried once one is stopped.
 
 The table is printed and written to `benchmarks/results_compiler.md`.
 """
@@ -71,6 +75,8 @@ TARGETS = {
     "atoms_10k_s": 10.0,  # a 10^4-atom monitor, compile without JIT
     "first_call_s": 3.0,  # first call of one function of a new model
 }
+# (k) ready to call (compile + first call of each function) by atom count: target, time limit
+READY = {100: (None, 180), 1_000: (10.0, 300), 10_000: (60.0, 300)}
 ATOM_COUNTS = (1_000, 2_000, 5_000, 10_000)
 # (h) batch cost per atom as the monitor grows, its 20 arguments fixed (the JIT of a batch kernel
 # takes about a second per 100 atoms, so the largest is kept moderate)
@@ -164,10 +170,10 @@ def per_call_ns(statement: str, namespace: dict, number: int, repeat: int = 5) -
         / number * 1e9
 
 
-def fresh_process(script: str, extra_env: dict = None) -> dict:
+def fresh_process(script: str, extra_env: dict = None, timeout: float = 120) -> dict:
     env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT), **(extra_env or {}))
     result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=timeout)
     if result.returncode != 0:
         raise RuntimeError(result.stderr)
     return json.loads(result.stdout.strip().splitlines()[-1])
@@ -245,6 +251,41 @@ start = time.perf_counter()
 module_source(compile_text(text, "synthetic.mx"))
 print(json.dumps({{"seconds": time.perf_counter() - start}}))
 """
+
+READY_SCRIPT = """
+import json, sys, time
+import numpy as np
+import numba, dlreward   # imported before the clock starts
+sys.path.insert(0, {benchmarks!r})
+from bench_compiler import synthetic_text
+start = time.perf_counter()
+module = dlreward.compile_source(synthetic_text({n}), "ready{n}.mx")
+functions = module.MONITORS["m"]["functions"].values()
+count = len(module.MONITORS["m"]["arguments"])
+for name in functions:
+    getattr(module, name)(*[1.0] * count)
+    if hasattr(module, name + "_batch"):  # components has a scalar form only
+        getattr(module, name + "_batch")(*[np.ones(4)] * count)
+print(json.dumps({{"seconds": time.perf_counter() - start, "functions": len(functions)}}))
+"""
+
+
+def ready_to_call() -> dict:
+    """(k): atom count -> seconds, or None where the time limit stopped it."""
+    found = {}
+    for n, (_, limit) in READY.items():
+        if found and None in found.values():
+            break  # a smaller monitor did not make it: a larger one will not either
+        with tempfile.TemporaryDirectory() as empty:
+            try:
+                found[n] = fresh_process(
+                    READY_SCRIPT.format(n=n, benchmarks=str(ROOT / "benchmarks")),
+                    {"DLREWARD_CACHE": f"{empty}/dlreward", "NUMBA_CACHE_DIR": f"{empty}/numba"},
+                    timeout=limit)["seconds"]
+            except subprocess.TimeoutExpired:
+                found[n] = None
+    return found
+
 
 LOAD_SCRIPT = """
 import json, time
@@ -339,6 +380,7 @@ def main() -> int:
                               {"DLREWARD_CACHE": f"{empty}/{k}", "NUMBA_CACHE_DIR":
                                f"{empty}/numba{k}"}) for k in range(2)]
     figures["first_call"] = min(runs, key=lambda r: r["first"])
+    figures["ready"] = ready_to_call()
 
     table = render(figures) + "\n\n" + render_wide(figures)
     print(table)
@@ -487,6 +529,14 @@ def render_wide(f: dict) -> str:
              + status(first["first"] < TARGETS["first_call_s"])),
         ("(j) then `robot_verdict` (same tree)", f"{first['second']:.2f} s", "", ""),
     ]
+    for n, (target, limit) in READY.items():
+        seconds = f["ready"].get(n)
+        shown = ("not tried" if n not in f["ready"] else
+                 f"over {limit} s (stopped)" if seconds is None else f"{seconds:.1f} s")
+        goal = "" if target is None else f"< {target:.0f} s: " + status(
+            seconds is not None and seconds < target)
+        rows.append((f"(k) ready to call, {n:,} atoms (compile + first call of each "
+                     "function, scalar and batch)", shown, "", goal))
     headings = ("what (wide and large monitors)", "time", "vs slc / per atom", "target")
     widths = [max(len(r[i]) for r in rows + [headings]) for i in range(4)]
     lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |",
