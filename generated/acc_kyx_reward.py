@@ -50,7 +50,7 @@ ctrl_ATOMS = ('vf >= 0', 'xfpost = xf', 'vfpost = vf', 'xlpost = xl', 'tpost = 0
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -90,6 +90,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -389,10 +409,10 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
     return -1
 
 
-def ctrl_verdict_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
-    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def ctrl_verdict_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("ctrl_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("ctrl_verdict_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -462,10 +482,10 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x
     return -1
 
 
-def ctrl_robustness_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
-    """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N."""
+def ctrl_robustness_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+    """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("ctrl_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("ctrl_robustness_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -534,10 +554,10 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9,
     return -1
 
 
-def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("ctrl_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("ctrl_deciding_atom_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -601,10 +621,10 @@ def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
     return -1
 
 
-def ctrl_defined_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def ctrl_defined_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_defined_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("ctrl_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("ctrl_defined_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _ctrl_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:

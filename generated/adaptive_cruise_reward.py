@@ -100,7 +100,7 @@ acc_ATOMS = ('tpost = 0', 'xfpost = xf', 'xlpost = xl', 'gap > 0', '0 <= vf', '0
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -140,6 +140,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -564,10 +584,10 @@ def _acc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, 
     return -1
 
 
-def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """The monitor acc holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """The monitor acc holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("acc_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("acc_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("acc_verdict_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
     _row = _acc_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -634,10 +654,10 @@ def _acc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vma
     return -1
 
 
-def acc_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """Q(acc) (Def. 2) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N."""
+def acc_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """Q(acc) (Def. 2) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("acc_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("acc_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("acc_robustness_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
     _row = _acc_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -703,10 +723,10 @@ def _acc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, 
     return -1
 
 
-def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("acc_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("acc_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("acc_deciding_atom_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
     _row = _acc_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -767,10 +787,10 @@ def _acc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, 
     return -1
 
 
-def acc_defined_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """Whether every atom of acc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def acc_defined_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """Whether every atom of acc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("acc_defined_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("acc_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("acc_defined_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
     _row = _acc_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -837,10 +857,10 @@ def _margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A
     return -1
 
 
-def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """The safety reward margin = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N."""
+def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """The safety reward margin = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("margin_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("margin_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("margin_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
     _row = _margin_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -907,10 +927,10 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vma
     return -1
 
 
-def LCR_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N."""
+def LCR_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_robustness_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
     _row = _LCR_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -977,10 +997,10 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, 
     return -1
 
 
-def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 1 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N."""
+def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 1 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_safety_reward_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_safety_reward_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
     _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1050,10 +1070,10 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, ep, vmax, dv,
     return -1
 
 
-def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
     _row = _LCR_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1120,10 +1140,10 @@ def _LCR_margin_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, prefer
     return -1
 
 
-def LCR_margin_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N."""
+def LCR_margin_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_margin_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_margin_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_margin_robustness_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
     _row = _LCR_margin_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1190,10 +1210,10 @@ def _LCR_margin_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, pre
     return -1
 
 
-def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 0.5 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N."""
+def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 0.5 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_margin_safety_reward_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_margin_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_margin_safety_reward_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
     _row = _LCR_margin_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1263,10 +1283,10 @@ def _LCR_margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, preferred_di
     return -1
 
 
-def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5. Over arrays of N states; returns an array of N."""
+def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_margin_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_margin_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_margin_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
     _row = _LCR_margin_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1333,10 +1353,10 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_dis
     return -1
 
 
-def PBRS_potential_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5). Over arrays of N states; returns an array of N."""
+def PBRS_potential_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_potential_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_potential_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
     _row = _PBRS_potential_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1409,10 +1429,10 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, preferred_dis
     return -1
 
 
-def PBRS_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N."""
+def PBRS_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'reward', 'previous_potential'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
     _row = _PBRS_kernel(*_cols, *_params, _out)
     if _row >= 0:

@@ -74,7 +74,7 @@ etcs_ATOMS = ('zpost=z', 'vpost=v', 'tpost=0', 'mpost=m', 'dpost=d', 'vdespost=v
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -114,6 +114,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -596,10 +616,10 @@ def _etcs_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
     return -1
 
 
-def etcs_verdict_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """The monitor etcs holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def etcs_verdict_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """The monitor etcs holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("etcs_verdict_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("etcs_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("etcs_verdict_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _etcs_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -677,10 +697,10 @@ def _etcs_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x
     return -1
 
 
-def etcs_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """Q(etcs) (Def. 2) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) Over arrays of N states; returns an array of N."""
+def etcs_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """Q(etcs) (Def. 2) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("etcs_robustness_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("etcs_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("etcs_robustness_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _etcs_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -757,10 +777,10 @@ def _etcs_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9,
     return -1
 
 
-def etcs_deciding_atom_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def etcs_deciding_atom_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("etcs_deciding_atom_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("etcs_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("etcs_deciding_atom_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _etcs_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -832,10 +852,10 @@ def _etcs_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
     return -1
 
 
-def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """Whether every atom of etcs (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """Whether every atom of etcs (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("etcs_defined_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("etcs_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("etcs_defined_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _etcs_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -913,10 +933,10 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def LCR_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) Over arrays of N states; returns an array of N."""
+def LCR_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_robustness_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_robustness_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _LCR_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -994,10 +1014,10 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
     return -1
 
 
-def LCR_safety_reward_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """What Def. 3 adds to R_G: 0 if etcs holds, else min(R_S, 0) - 1 with R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))). Over arrays of N states; returns an array of N."""
+def LCR_safety_reward_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """What Def. 3 adds to R_G: 0 if etcs holds, else min(R_S, 0) - 1 with R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_safety_reward_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_safety_reward_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1078,10 +1098,10 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
     return -1
 
 
-def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """Logical constraint reward (Def. 3): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """Logical constraint reward (Def. 3): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'goal_reward'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _LCR_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1159,10 +1179,10 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def PBRS_potential_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """The potential Φ = R_S(s0, s1) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) (Example 5). Over arrays of N states; returns an array of N."""
+def PBRS_potential_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """The potential Φ = R_S(s0, s1) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_potential_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_potential_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _PBRS_potential_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1246,10 +1266,10 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
     return -1
 
 
-def PBRS_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N."""
+def PBRS_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'reward', 'previous_potential'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
     _row = _PBRS_kernel(*_cols, *_params, _out)
     if _row >= 0:

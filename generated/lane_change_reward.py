@@ -73,7 +73,7 @@ change_ATOMS = ('xfpost=xf', 'vfpost=vf', 'xlpost=xl', 'vlpost=vl', 'xtpost=xt',
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -113,6 +113,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -506,10 +526,10 @@ def _change_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def change_verdict_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
-    """The monitor change holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def change_verdict_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """The monitor change holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("change_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("change_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("change_verdict_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _change_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -585,10 +605,10 @@ def _change_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
     return -1
 
 
-def change_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
-    """Q(change) (Def. 2) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N."""
+def change_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """Q(change) (Def. 2) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("change_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("change_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("change_robustness_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _change_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -663,10 +683,10 @@ def _change_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x
     return -1
 
 
-def change_deciding_atom_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
-    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def change_deciding_atom_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("change_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("change_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("change_deciding_atom_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _change_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -736,10 +756,10 @@ def _change_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
-    """Whether every atom of change (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """Whether every atom of change (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("change_defined_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("change_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("change_defined_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _change_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -815,10 +835,10 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def LCR_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
-    """R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N."""
+def LCR_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_robustness_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _LCR_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -894,10 +914,10 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
     return -1
 
 
-def LCR_safety_reward_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
-    """What Def. 3 adds to R_G: 0 if change holds, else min(R_S, 0) - 1 with R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))). Over arrays of N states; returns an array of N."""
+def LCR_safety_reward_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """What Def. 3 adds to R_G: 0 if change holds, else min(R_S, 0) - 1 with R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_safety_reward_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_safety_reward_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -976,10 +996,10 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
     return -1
 
 
-def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, *, A=2.0, B=6.0, ep=0.1):
-    """Logical constraint reward (Def. 3): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """Logical constraint reward (Def. 3): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'goal_reward'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _LCR_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1055,10 +1075,10 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def PBRS_potential_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
-    """The potential Φ = R_S(s0, s1) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) (Example 5). Over arrays of N states; returns an array of N."""
+def PBRS_potential_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """The potential Φ = R_S(s0, s1) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_potential_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_potential_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _PBRS_potential_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1140,10 +1160,10 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
     return -1
 
 
-def PBRS_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, *, A=2.0, B=6.0, ep=0.1):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N."""
+def PBRS_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, *, A=2.0, B=6.0, ep=0.1, out=None):
+    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'reward', 'previous_potential'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_batch", ('A', 'B', 'ep'), (A, B, ep, ))
     _row = _PBRS_kernel(*_cols, *_params, _out)
     if _row >= 0:

@@ -74,7 +74,7 @@ robot_ATOMS = ('xpost=x', 'ypost=y', 'dxpost=dx', 'dypost=dy', 'vpost=v', 'xopos
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -114,6 +114,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -590,10 +610,10 @@ def _robot_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10
     return -1
 
 
-def robot_verdict_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """The monitor robot holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def robot_verdict_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """The monitor robot holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("robot_verdict_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("robot_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("robot_verdict_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _robot_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -670,10 +690,10 @@ def _robot_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _
     return -1
 
 
-def robot_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """Q(robot) (Def. 2) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N."""
+def robot_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """Q(robot) (Def. 2) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("robot_robustness_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("robot_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("robot_robustness_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _robot_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -749,10 +769,10 @@ def _robot_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9
     return -1
 
 
-def robot_deciding_atom_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def robot_deciding_atom_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("robot_deciding_atom_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("robot_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("robot_deciding_atom_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _robot_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -823,10 +843,10 @@ def _robot_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10
     return -1
 
 
-def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """Whether every atom of robot (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """Whether every atom of robot (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("robot_defined_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("robot_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("robot_defined_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _robot_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -903,10 +923,10 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def LCR_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N."""
+def LCR_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_robustness_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_robustness_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _LCR_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -983,10 +1003,10 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
     return -1
 
 
-def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened). Over arrays of N states; returns an array of N."""
+def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_safety_reward_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_safety_reward_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1066,10 +1086,10 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
     return -1
 
 
-def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """Logical constraint reward (Def. 3): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """Logical constraint reward (Def. 3): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'goal_reward'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _LCR_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1146,10 +1166,10 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
-def PBRS_potential_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5). Over arrays of N states; returns an array of N."""
+def PBRS_potential_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_potential_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_potential_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _PBRS_potential_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1232,10 +1252,10 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
     return -1
 
 
-def PBRS_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N."""
+def PBRS_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'reward', 'previous_potential'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
     _row = _PBRS_kernel(*_cols, *_params, _out)
     if _row >= 0:

@@ -50,7 +50,7 @@ ctrl_ATOMS = ('v >= 0', 'ppost = p', 'vpost = v', 'tpost = 0', '0 <= v', 'v <= v
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -90,6 +90,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -362,10 +382,10 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps,
     return -1
 
 
-def ctrl_verdict_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
-    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def ctrl_verdict_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("ctrl_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("ctrl_verdict_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -433,10 +453,10 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, e
     return -1
 
 
-def ctrl_robustness_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
-    """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) Over arrays of N states; returns an array of N."""
+def ctrl_robustness_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("ctrl_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("ctrl_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -503,10 +523,10 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B
     return -1
 
 
-def ctrl_deciding_atom_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def ctrl_deciding_atom_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("ctrl_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("ctrl_deciding_atom_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -568,10 +588,10 @@ def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps,
     return -1
 
 
-def ctrl_defined_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def ctrl_defined_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_defined_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("ctrl_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("ctrl_defined_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _ctrl_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:

@@ -93,7 +93,7 @@ slc_ATOMS = ('0 <= v', 'v <= vdes', '-B <= a+', 'a+ <= A', 'e - p > S', '0 <= vd
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -133,6 +133,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -481,10 +501,10 @@ def _slc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """The monitor slc holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """The monitor slc holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("slc_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("slc_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("slc_verdict_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _slc_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -549,10 +569,10 @@ def _slc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
+def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("slc_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("slc_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("slc_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _slc_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -616,10 +636,10 @@ def _slc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("slc_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("slc_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("slc_deciding_atom_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _slc_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -678,10 +698,10 @@ def _slc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def slc_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """Whether every atom of slc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def slc_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Whether every atom of slc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("slc_defined_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("slc_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("slc_defined_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _slc_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -746,10 +766,10 @@ def _speed_emphasis_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
+def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("speed_emphasis_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("speed_emphasis_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("speed_emphasis_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _speed_emphasis_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -814,10 +834,10 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
+def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _LCR_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -882,10 +902,10 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N."""
+def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_safety_reward_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -953,10 +973,10 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
     return -1
 
 
-def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
-    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _LCR_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1021,10 +1041,10 @@ def _LCRS_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N."""
+def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCRS_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCRS_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCRS_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _LCRS_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1089,10 +1109,10 @@ def _LCRS_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N."""
+def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCRS_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCRS_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCRS_safety_reward_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _LCRS_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1160,10 +1180,10 @@ def _LCRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
     return -1
 
 
-def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1):
-    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCRS_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _LCRS_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1228,10 +1248,10 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
-def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
-    """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5). Over arrays of N states; returns an array of N."""
+def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_potential_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_potential_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _PBRS_potential_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1302,10 +1322,10 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, eps, _out):
     return -1
 
 
-def PBRS_batch(p, v, vdes, d, e, apost, reward, previous_potential, *, A=3.0, B=3.0, eps=0.1):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N."""
+def PBRS_batch(p, v, vdes, d, e, apost, reward, previous_potential, *, A=3.0, B=3.0, eps=0.1, out=None):
+    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'reward', 'previous_potential'), (p, v, vdes, d, e, apost, reward, previous_potential, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_batch", ('A', 'B', 'eps'), (A, B, eps, ))
     _row = _PBRS_kernel(*_cols, *_params, _out)
     if _row >= 0:

@@ -99,7 +99,7 @@ ctrl_ATOMS = ('xpost = x', 'tpost = 0', '0 <= x', 'x <= m()', 'abs(fpost) <= fma
 # Everything the generated code refers to is a `_`-prefixed global: no name of the model
 # (an argument called `min`, `np` or `range`, a reward called `float`) can shadow it.
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
-_zip, _tuple = zip, tuple
+_zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
@@ -139,6 +139,26 @@ def _columns(function, names, values):
         raise _ValueError(f"{function}: batch arguments must be 1-D arrays, got shape "
                           f"{arrays[0].shape}")
     return [_np.ascontiguousarray(a) for a in arrays]
+
+
+def _output(function, out, rows, dtype, columns):
+    """The array a batch function fills: a new one, or `out` once it is certain to take the
+    result whole (a writeable C-contiguous 1-D array of the result's dtype and N rows that
+    shares no memory with an argument, which the error path reads again)."""
+    if out is None:
+        return _np.empty(rows, dtype=dtype)
+    if not (_isinstance(out, _np.ndarray) and out.dtype == dtype and out.shape == (rows,)
+            and out.flags.c_contiguous and out.flags.writeable):
+        shown = _type(out).__name__
+        if _isinstance(out, _np.ndarray):
+            shown = (f"a {'' if out.flags.writeable else 'read-only '}"
+                     f"{'' if out.flags.c_contiguous else 'non-contiguous '}"
+                     f"{out.dtype} array of shape {out.shape}")
+        raise _ValueError(f"{function}: out must be a writeable C-contiguous {_np.dtype(dtype)} "
+                          f"array of shape ({rows},), got {shown}")
+    if _any(_np.may_share_memory(out, c) for c in columns):
+        raise _ValueError(f"{function}: out shares memory with an argument")
+    return out
 
 
 def _parameters(function, names, values):
@@ -573,10 +593,10 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out)
     return -1
 
 
-def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N."""
+def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_verdict_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("ctrl_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("ctrl_verdict_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -641,10 +661,10 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _o
     return -1
 
 
-def ctrl_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """Q(ctrl) (Def. 2) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N."""
+def ctrl_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """Q(ctrl) (Def. 2) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_robustness_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("ctrl_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("ctrl_robustness_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -708,10 +728,10 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell,
     return -1
 
 
-def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N."""
+def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_deciding_atom_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.int64)
+    _out = _output("ctrl_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
     _params = _parameters("ctrl_deciding_atom_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -770,10 +790,10 @@ def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out)
     return -1
 
 
-def ctrl_defined_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N."""
+def ctrl_defined_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("ctrl_defined_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.bool_)
+    _out = _output("ctrl_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
     _params = _parameters("ctrl_defined_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _ctrl_defined_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -838,10 +858,10 @@ def _cubed_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     return -1
 
 
-def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """The safety reward cubed = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N."""
+def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """The safety reward cubed = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("cubed_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("cubed_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("cubed_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _cubed_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -906,10 +926,10 @@ def _level_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     return -1
 
 
-def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """The safety reward level = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) Over arrays of N states; returns an array of N."""
+def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """The safety reward level = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("level_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("level_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("level_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _level_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -974,10 +994,10 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _ou
     return -1
 
 
-def LCR_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N."""
+def LCR_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_robustness_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_robustness_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _LCR_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1042,10 +1062,10 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, 
     return -1
 
 
-def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))). Over arrays of N states; returns an array of N."""
+def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_safety_reward_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_safety_reward_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1113,10 +1133,10 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
     return -1
 
 
-def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _LCR_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1181,10 +1201,10 @@ def _LCR_strong_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwe
     return -1
 
 
-def LCR_strong_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N."""
+def LCR_strong_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_strong_robustness_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_strong_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_strong_robustness_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _LCR_strong_robustness_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1249,10 +1269,10 @@ def _LCR_strong_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, 
     return -1
 
 
-def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))). Over arrays of N states; returns an array of N."""
+def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_strong_safety_reward_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_strong_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_strong_safety_reward_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _LCR_strong_safety_reward_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1320,10 +1340,10 @@ def _LCR_strong_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _o
     return -1
 
 
-def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N."""
+def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("LCR_strong_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("LCR_strong_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("LCR_strong_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _LCR_strong_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1388,10 +1408,10 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _ou
     return -1
 
 
-def PBRS_potential_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5). Over arrays of N states; returns an array of N."""
+def PBRS_potential_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_potential_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_potential_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _PBRS_potential_kernel(*_cols, *_params, _out)
     if _row >= 0:
@@ -1462,10 +1482,10 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, m, ep, fmax, dwell, _ou
     return -1
 
 
-def PBRS_batch(x, f, t, xpost, fpost, tpost, reward, previous_potential, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
-    """Potential-based shaping (Example 5): R + 0.99*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N."""
+def PBRS_batch(x, f, t, xpost, fpost, tpost, reward, previous_potential, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+    """Potential-based shaping (Example 5): R + 0.99*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     _cols = _columns("PBRS_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'reward', 'previous_potential'), (x, f, t, xpost, fpost, tpost, reward, previous_potential, ))
-    _out = _np.empty(_cols[0].shape[0], dtype=_np.float64)
+    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
     _params = _parameters("PBRS_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
     _row = _PBRS_kernel(*_cols, *_params, _out)
     if _row >= 0:

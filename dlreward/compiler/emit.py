@@ -404,6 +404,12 @@ class Function:
             return None
         return fresh("size", self.family.parameters)
 
+    @property
+    def out_argument(self) -> str:
+        """The batch form's keyword for an array to write into (`out=`, as numpy's)."""
+        return fresh("out", self.arguments + self.family.parameters
+                     + ((self.size_argument,) if self.size_argument else ()))
+
 
 class Dialect:
     """How a function's result is written over its family's outputs: scalars for numba."""

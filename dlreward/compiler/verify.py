@@ -41,6 +41,8 @@ names values v arrays a n shapes error floats value core columns parameters row 
 _c _i _q _verdict _atom _result _out _cols _params _row _values _r cache error_model inline
 isfinite cbrt exp inf nan pow broadcast_arrays asarray float64 ascontiguousarray shape ndim
 empty bool_ int64 compile r dtype join array
+_output _isinstance _type _any isinstance type any out rows columns shown ndarray flags
+c_contiguous writeable may_share_memory __name__
 """.split()) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
@@ -140,6 +142,7 @@ def _allocated_names(context: dict) -> frozenset:
         names |= set(function.extra)
         if function.size_argument:
             names.add(function.size_argument)
+        names.add(function.out_argument)
     return frozenset(names)
 
 
