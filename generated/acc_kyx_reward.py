@@ -461,6 +461,7 @@ _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustnes
 @_njit(**_OPTIONS)
 def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -475,7 +476,11 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x
         tpost = _x10[_i]
         _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
         _result = _q
-        _out[_i] = _result + _c
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i

@@ -636,6 +636,7 @@ _acc_robustness_row_entry = _lazy("_acc_robustness_row_entry", _acc_robustness_r
 @_njit(**_OPTIONS)
 def _acc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -647,7 +648,11 @@ def _acc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vma
         tpost = _x7[_i]
         _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = _q
-        _out[_i] = _result + _c
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -839,6 +844,7 @@ _margin_row_entry = _lazy("_margin_row_entry", _margin_row_jit, "float64(float64
 @_njit(**_OPTIONS)
 def _margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -850,7 +856,11 @@ def _margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A
         tpost = _x7[_i]
         _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -909,6 +919,7 @@ _LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_r
 @_njit(**_OPTIONS)
 def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -920,7 +931,11 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vma
         tpost = _x7[_i]
         _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -979,6 +994,7 @@ _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -990,7 +1006,11 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, 
         tpost = _x7[_i]
         _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1051,6 +1071,7 @@ _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 @_njit(**_OPTIONS)
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1063,7 +1084,11 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, ep, vmax, dv,
         goal_reward = _x8[_i]
         _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1122,6 +1147,7 @@ _LCR_margin_robustness_row_entry = _lazy("_LCR_margin_robustness_row_entry", _LC
 @_njit(**_OPTIONS)
 def _LCR_margin_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1133,7 +1159,11 @@ def _LCR_margin_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, prefer
         tpost = _x7[_i]
         _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1192,6 +1222,7 @@ _LCR_margin_safety_reward_row_entry = _lazy("_LCR_margin_safety_reward_row_entry
 @_njit(**_OPTIONS)
 def _LCR_margin_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1203,7 +1234,11 @@ def _LCR_margin_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, pre
         tpost = _x7[_i]
         _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1264,6 +1299,7 @@ _LCR_margin_row_entry = _lazy("_LCR_margin_row_entry", _LCR_margin_row_jit, "flo
 @_njit(**_OPTIONS)
 def _LCR_margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1276,7 +1312,11 @@ def _LCR_margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, preferred_di
         goal_reward = _x8[_i]
         _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1335,6 +1375,7 @@ _PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_r
 @_njit(**_OPTIONS)
 def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1346,7 +1387,11 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_dis
         tpost = _x7[_i]
         _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1409,6 +1454,7 @@ _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])
 @_njit(**_OPTIONS)
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1422,7 +1468,11 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, preferred_dis
         previous_potential = _x9[_i]
         _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
         _result = reward + 1.0 * _q - previous_potential
-        _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i

@@ -578,6 +578,7 @@ _change_robustness_row_entry = _lazy("_change_robustness_row_entry", _change_rob
 @_njit(**_OPTIONS)
 def _change_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -598,7 +599,11 @@ def _change_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
         adpost_0 = _x16[_i]
         _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _q
-        _out[_i] = _result + _c
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -808,6 +813,7 @@ _LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_r
 @_njit(**_OPTIONS)
 def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -828,7 +834,11 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         adpost_0 = _x16[_i]
         _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -887,6 +897,7 @@ _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -907,7 +918,11 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
         adpost_0 = _x16[_i]
         _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -968,6 +983,7 @@ _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 @_njit(**_OPTIONS)
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -989,7 +1005,11 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
         goal_reward = _x17[_i]
         _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1048,6 +1068,7 @@ _PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_r
 @_njit(**_OPTIONS)
 def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1068,7 +1089,11 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         adpost_0 = _x16[_i]
         _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1131,6 +1156,7 @@ _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])
 @_njit(**_OPTIONS)
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         xf = _x0[_i]
         vf = _x1[_i]
@@ -1153,7 +1179,11 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
         previous_potential = _x18[_i]
         _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
         _result = reward + 1.0 * _q - previous_potential
-        _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i

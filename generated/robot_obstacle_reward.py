@@ -662,6 +662,7 @@ _robot_robustness_row_entry = _lazy("_robot_robustness_row_entry", _robot_robust
 @_njit(**_OPTIONS)
 def _robot_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         y = _x1[_i]
@@ -683,7 +684,11 @@ def _robot_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _
         kpost_0 = _x17[_i]
         _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _q
-        _out[_i] = _result + _c
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -895,6 +900,7 @@ _LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_r
 @_njit(**_OPTIONS)
 def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         y = _x1[_i]
@@ -916,7 +922,11 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         kpost_0 = _x17[_i]
         _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -975,6 +985,7 @@ _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         y = _x1[_i]
@@ -996,7 +1007,11 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, 
         kpost_0 = _x17[_i]
         _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1057,6 +1072,7 @@ _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 @_njit(**_OPTIONS)
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         y = _x1[_i]
@@ -1079,7 +1095,11 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x
         goal_reward = _x18[_i]
         _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1138,6 +1158,7 @@ _PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_r
 @_njit(**_OPTIONS)
 def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         y = _x1[_i]
@@ -1159,7 +1180,11 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
         kpost_0 = _x17[_i]
         _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1222,6 +1247,7 @@ _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])
 @_njit(**_OPTIONS)
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         y = _x1[_i]
@@ -1245,7 +1271,11 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _
         previous_potential = _x19[_i]
         _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
         _result = reward + 1.0 * _q - previous_potential
-        _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i

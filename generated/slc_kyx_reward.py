@@ -434,6 +434,7 @@ _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustnes
 @_njit(**_OPTIONS)
 def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -446,7 +447,11 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, e
         tpost = _x8[_i]
         _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
         _result = _q
-        _out[_i] = _result + _c
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i

@@ -553,6 +553,7 @@ _slc_robustness_row_entry = _lazy("_slc_robustness_row_entry", _slc_robustness_r
 @_njit(**_OPTIONS)
 def _slc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -562,7 +563,11 @@ def _slc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         apost = _x5[_i]
         _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
-        _out[_i] = _result + _c
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -750,6 +755,7 @@ _speed_emphasis_row_entry = _lazy("_speed_emphasis_row_entry", _speed_emphasis_r
 @_njit(**_OPTIONS)
 def _speed_emphasis_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -759,7 +765,11 @@ def _speed_emphasis_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         apost = _x5[_i]
         _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -818,6 +828,7 @@ _LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_r
 @_njit(**_OPTIONS)
 def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -827,7 +838,11 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         apost = _x5[_i]
         _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -886,6 +901,7 @@ _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -895,7 +911,11 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         apost = _x5[_i]
         _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -956,6 +976,7 @@ _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 @_njit(**_OPTIONS)
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -966,7 +987,11 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
         goal_reward = _x6[_i]
         _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1025,6 +1050,7 @@ _LCRS_robustness_row_entry = _lazy("_LCRS_robustness_row_entry", _LCRS_robustnes
 @_njit(**_OPTIONS)
 def _LCRS_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -1034,7 +1060,11 @@ def _LCRS_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         apost = _x5[_i]
         _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1093,6 +1123,7 @@ _LCRS_safety_reward_row_entry = _lazy("_LCRS_safety_reward_row_entry", _LCRS_saf
 @_njit(**_OPTIONS)
 def _LCRS_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -1102,7 +1133,11 @@ def _LCRS_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         apost = _x5[_i]
         _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1163,6 +1198,7 @@ _LCRS_row_entry = _lazy("_LCRS_row_entry", _LCRS_row_jit, "float64(float64[::1])
 @_njit(**_OPTIONS)
 def _LCRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -1173,7 +1209,11 @@ def _LCRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
         goal_reward = _x6[_i]
         _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1232,6 +1272,7 @@ _PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_r
 @_njit(**_OPTIONS)
 def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -1241,7 +1282,11 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
         apost = _x5[_i]
         _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1304,6 +1349,7 @@ _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])
 @_njit(**_OPTIONS)
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         p = _x0[_i]
         v = _x1[_i]
@@ -1315,7 +1361,11 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, eps, _out):
         previous_potential = _x7[_i]
         _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
         _result = reward + 1.0 * _q - previous_potential
-        _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i

@@ -645,6 +645,7 @@ _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustnes
 @_njit(**_OPTIONS)
 def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -654,7 +655,11 @@ def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _o
         tpost = _x5[_i]
         _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
-        _out[_i] = _result + _c
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -842,6 +847,7 @@ _cubed_row_entry = _lazy("_cubed_row_entry", _cubed_row_jit, "float64(float64[::
 @_njit(**_OPTIONS)
 def _cubed_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -851,7 +857,11 @@ def _cubed_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
         tpost = _x5[_i]
         _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -910,6 +920,7 @@ _level_row_entry = _lazy("_level_row_entry", _level_row_jit, "float64(float64[::
 @_njit(**_OPTIONS)
 def _level_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -919,7 +930,11 @@ def _level_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
         tpost = _x5[_i]
         _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -978,6 +993,7 @@ _LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_r
 @_njit(**_OPTIONS)
 def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -987,7 +1003,11 @@ def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _ou
         tpost = _x5[_i]
         _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1046,6 +1066,7 @@ _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -1055,7 +1076,11 @@ def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, 
         tpost = _x5[_i]
         _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1116,6 +1141,7 @@ _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 @_njit(**_OPTIONS)
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -1126,7 +1152,11 @@ def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
         goal_reward = _x6[_i]
         _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1185,6 +1215,7 @@ _LCR_strong_robustness_row_entry = _lazy("_LCR_strong_robustness_row_entry", _LC
 @_njit(**_OPTIONS)
 def _LCR_strong_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -1194,7 +1225,11 @@ def _LCR_strong_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwe
         tpost = _x5[_i]
         _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1253,6 +1288,7 @@ _LCR_strong_safety_reward_row_entry = _lazy("_LCR_strong_safety_reward_row_entry
 @_njit(**_OPTIONS)
 def _LCR_strong_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -1262,7 +1298,11 @@ def _LCR_strong_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, 
         tpost = _x5[_i]
         _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1323,6 +1363,7 @@ _LCR_strong_row_entry = _lazy("_LCR_strong_row_entry", _LCR_strong_row_jit, "flo
 @_njit(**_OPTIONS)
 def _LCR_strong_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -1333,7 +1374,11 @@ def _LCR_strong_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _o
         goal_reward = _x6[_i]
         _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _out[_i] = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1392,6 +1437,7 @@ _PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_r
 @_njit(**_OPTIONS)
 def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -1401,7 +1447,11 @@ def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _ou
         tpost = _x5[_i]
         _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = _q
-        _out[_i] = _result + _c + (_result - _result)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i
@@ -1464,6 +1514,7 @@ _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])
 @_njit(**_OPTIONS)
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    _bad = 0
     for _i in _range(_out.shape[0]):
         x = _x0[_i]
         f = _x1[_i]
@@ -1475,7 +1526,11 @@ def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, m, ep, fmax, dwell, _ou
         previous_potential = _x7[_i]
         _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
         _result = reward + 0.99 * _q - previous_potential
-        _out[_i] = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    if _bad == 0:
+        return -1
     for _i in _range(_out.shape[0]):
         if _out[_i] != _out[_i]:
             return _i

@@ -38,7 +38,7 @@ _globals _OPTIONS _INLINE _lazy _real_root _columns _parameters _raise_for_row
 math numpy numba njit min max abs float range len zip tuple int ValueError TypeError globals
 dict name dispatcher signature first_call arguments entry x exponent odd magnitude function
 names values v arrays a n shapes error floats value core columns parameters row c
-_c _i _q _verdict _atom _result _out _cols _params _row _values _r cache error_model inline
+_c _i _q _verdict _atom _result _out _cols _params _row _values _r _bad cache error_model inline
 isfinite cbrt exp inf nan pow broadcast_arrays asarray float64 ascontiguousarray shape ndim
 empty bool_ int64 compile r dtype join array
 _output _isinstance _type _any isinstance type any out rows columns shown ndarray flags
