@@ -30,10 +30,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from .compiler import KYX_SUFFIXES, compile_file, toolchain
+from .compiler import compile_file, toolchain
 from .compiler.emit import module_source
 from .compiler.errors import MxError
 from .compiler.signtest import SOLVER_FIELDS, SUPPORT_NAME, support_source, test_source
+from .kyx import KYX_SUFFIXES
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import math
 
-from . import COMPILER_VERSION, Compiled, ast
+from . import ast
+from .driver import Compiled
 from .emit import (ModuleBuilder, module_doc, module_tables, namespace_of,
                    parameters_of_scaling, scaling_text, template_environment)
 from .names import fresh, public_names, python_name
@@ -29,6 +30,7 @@ from .obligations import apply_scaling, case_at
 from .printing import JaxPrinter, TorchPrinter
 from .terms import evaluate
 from .traversal import fold
+from .version import COMPILER_VERSION
 
 TARGETS = ("jax", "torch")
 VALIDITY_CHUNK = 16

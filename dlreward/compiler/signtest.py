@@ -33,11 +33,13 @@ import os
 import re
 from pathlib import Path
 
-from . import COMPILER_VERSION, Compiled, ast
+from . import ast
+from .driver import Compiled
 from .emit import docstring, template_environment
 from .names import monitor_functions, python_name, reward_functions
 from .solver import classify, solver_states
 from .traversal import state_arguments, walk
+from .version import COMPILER_VERSION
 
 progress = logging.getLogger(__name__)  # INFO: what the sign test's data are waiting for
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import re
 
-from ..compiler import COMPILER_VERSION, ast, toolchain
+from ..compiler import ast, toolchain
 from ..compiler.printing import KeYmaeraXPrinter
 from ..compiler.traversal import transform, walk
+from ..compiler.version import COMPILER_VERSION
 from .resolve import bind_in
 from .synthesis import REDUCED, SPECIFICATION, Synthesis, constant_renames
 

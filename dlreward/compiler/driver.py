@@ -1,0 +1,99 @@
+"""The driver: a file's text through every pass but emit, to a `Compiled` result.
+
+Entry points: `compile_text(source, filename, parameters)` and `compile_file(path, parameters)`.
+The passes run in pipeline order, parse -> resolve -> normalise -> quantitative (Q) ->
+scaling -> rewards, and every scaling function's Def. 4 obligation is discharged; `emit` and
+`signtest` turn the result into Python source.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+from . import ast
+from .errors import MxError
+from .normalise import normalise
+from .parse import parse
+from .quantitative import robustness
+from .resolve import Model, Monitor, resolve
+from .rewards import build_rewards
+
+
+@dataclass(frozen=True)
+class CompiledMonitor:
+    monitor: Monitor
+    normal: ast.Formula  # after `normalise`
+    robustness: ast.Robustness  # Q(normal), Def. 2
+
+
+@dataclass(frozen=True)
+class Compiled:
+    """Every stage of one `.mx` file, ready to print or emit."""
+
+    model: Model
+    source_name: str  # the file name written into the generated header
+    source_sha256: str
+    monitors: dict  # name -> CompiledMonitor
+    safeties: dict  # name -> SafetyReward
+    rewards: dict  # name -> RewardFunction
+    obligations: dict  # scaling name -> obligations.Obligation
+    controllers: dict = field(default_factory=dict)  # monitor -> kyx Synthesis it came from
+
+
+KYX_SUFFIXES = (".kyx", ".key")
+
+
+def compile_text(source: str, filename: str = "<string>",
+                 parameters: Optional[dict] = None, entry: Optional[str] = None,
+                 controller: Optional[str] = None, monitor: Optional[str] = None) -> Compiled:
+    """Run every pass but emit on `.mx` text; raises `MxError` on any user error.
+
+    A KeYmaera X file (`.kyx`, `.key`) is first turned into the `.mx` text of its controller
+    monitor (`dlreward.kyx`): `entry`, `controller` and `monitor` choose the archive entry, the
+    HP definition to monitor and the monitor's name."""
+    from .obligations import discharge  # sympy is imported only when compiling
+
+    controllers = {}
+    text = source
+    if Path(filename).suffix in KYX_SUFFIXES:
+        from ..kyx import monitor_of
+
+        text, synthesis = monitor_of(source, filename, entry, controller, monitor)
+        controllers[monitor or controller or "ctrl"] = synthesis
+    model = resolve(parse(text, filename), parameters)
+    monitors = {}
+    for name, monitor in model.monitors.items():
+        normal = normalise(monitor.formula, monitor.atoms)
+        monitors[name] = CompiledMonitor(monitor, normal, robustness(normal, model.tolerance))
+    safeties, rewards = build_rewards(model, lambda name: monitors[name].robustness)
+    obligations = {name: discharge(function, model.parameters, source_for(model, function))
+                   for name, function in model.scalings.items()}
+    digest = hashlib.sha256(source.encode("utf-8", "surrogatepass")).hexdigest()
+    return Compiled(model, Path(filename).name, digest, monitors, safeties, rewards,
+                    obligations, controllers)
+
+
+def read_source(path) -> str:
+    """The text of an `.mx` file; an unreadable file is a user error, not a traceback."""
+    try:
+        return Path(path).read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise MxError(f"cannot read {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise MxError(f"{path} is not UTF-8 text (byte {exc.start}: "
+                      f"{exc.object[exc.start:exc.start + 1]!r})") from None
+
+
+def compile_file(path, parameters: Optional[dict] = None, **kyx) -> Compiled:
+    return compile_text(read_source(path), str(path), parameters, **kyx)
+
+
+def source_for(model: Model, function: ast.ScalingFunction) -> str:
+    """The text a declaration was written in (it may come from an imported file)."""
+    span = function.span
+    if span is None or span.file == model.file:
+        return model.source
+    return model.sources.get(span.file, "")
