@@ -28,6 +28,7 @@ from typing import Optional
 from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source
 from .compiler.emit import module_source
 from .compiler.errors import MxError
+from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files: load them too)
 
 # The stages of a compile (INFO), for a front end that shows them (`dlreward compile`).
 progress = logging.getLogger(__name__)
@@ -109,11 +110,12 @@ def _same_file(output: Path, source: Path) -> bool:
 
 def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
                      parameters: Optional[dict] = None, summary: Optional[list] = None,
-                     target: str = "numba", kyx: Optional[dict] = None):
+                     target: str = "numba", options: Optional[dict] = None):
     """`dlreward compile`: every text is generated, and every path checked, before any file is
     written; then all are written or none. Returns the `Compiled` model; `summary` receives
     the sign test's account of its solver states, and what became of the support file beside
-    it (`_support_file`)."""
+    it (`_support_file`). `options` are the front end's (KeYmaera X's `entry`, `controller`,
+    `monitor`)."""
     from .compiler.signtest import SUPPORT_NAME, test_source
 
     check_output_path(output, "output")
@@ -134,7 +136,7 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
                       / SUPPORT_NAME})
     refuse_overwriting_inputs(roles, [source])
     progress.info("compiling %s", source)
-    compiled = compile_file(source, parameters, **(kyx or {}))
+    compiled = compile_file(source, parameters, **(options or {}))
     refuse_overwriting_inputs(roles, [f for f in compiled.model.sources if Path(f).is_file()])
     progress.info("emitting and checking the %s module", target)
     outputs = {Path(output): module_source(compiled, target)}

@@ -168,6 +168,7 @@ def _warn_about(compiled, filename) -> None:
 
 
 def cmd_show(args) -> int:
+    from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files)
     from .compiler import compile_file
     from .compiler.printing import show, show_wrapped
 

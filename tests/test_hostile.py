@@ -84,7 +84,7 @@ def test_declared_names_cannot_replace_generated_ones(declaration, fragment):
 
 
 @pytest.mark.parametrize("target, fragment", [
-    ("/etc/hostname", "only .mx files (and KeYmaera X models, .kyx) can be imported"),
+    ("/etc/hostname", "only .mx files (and KeYmaera X models: .kyx, .key) can be imported"),
     ("/etc/passwd.mx", "relative to the importing file"),
     ("../outside.mx", "relative to the importing file"),
     ("sub/../../outside.mx", "relative to the importing file"),

@@ -3,7 +3,8 @@
 Entry points: `compile_text(source, filename, parameters)` and `compile_file(path, parameters)`.
 The passes run in pipeline order, parse -> resolve -> normalise -> quantitative (Q) ->
 scaling -> rewards, and every scaling function's Def. 4 obligation is discharged; `emit` and
-`signtest` turn the result into Python source.
+`signtest` turn the result into Python source. A file that is not `.mx` is read through the
+front end registered for its suffix (`frontends`), which the driver is handed, never imports.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Optional
 
 from . import ast
 from .errors import MxError
+from .frontends import front_end_for
 from .normalise import normalise
 from .parse import parse
 from .quantitative import robustness
@@ -40,30 +42,35 @@ class Compiled:
     safeties: dict  # name -> SafetyReward
     rewards: dict  # name -> RewardFunction
     obligations: dict  # scaling name -> obligations.Obligation
-    controllers: dict = field(default_factory=dict)  # monitor -> kyx Synthesis it came from
-
-
-KYX_SUFFIXES = (".kyx", ".key")
+    # monitor -> the controller a front end synthesised it from (a kyx Synthesis)
+    controllers: dict = field(default_factory=dict)
 
 
 def compile_text(source: str, filename: str = "<string>",
-                 parameters: Optional[dict] = None, entry: Optional[str] = None,
-                 controller: Optional[str] = None, monitor: Optional[str] = None) -> Compiled:
+                 parameters: Optional[dict] = None, **options) -> Compiled:
     """Run every pass but emit on `.mx` text; raises `MxError` on any user error.
 
-    A KeYmaera X file (`.kyx`, `.key`) is first turned into the `.mx` text of its controller
-    monitor (`dlreward.kyx`): `entry`, `controller` and `monitor` choose the archive entry, the
-    HP definition to monitor and the monitor's name."""
+    A file of a registered front end (`frontends`: `.kyx` and `.key` once `dlreward.kyx` is
+    imported) is first turned into `.mx` text by it, and `options` are its own (KeYmaera X's
+    choose the archive entry, the HP definition to monitor and the monitor's name)."""
     from .obligations import discharge  # sympy is imported only when compiling
 
-    controllers = {}
-    text = source
-    if Path(filename).suffix in KYX_SUFFIXES:
-        from ..kyx import monitor_of
-
-        text, synthesis = monitor_of(source, filename, entry, controller, monitor)
-        controllers[monitor or controller or "ctrl"] = synthesis
-    model = resolve(parse(text, filename), parameters)
+    front_end = front_end_for(filename)
+    text, controllers = source, {}
+    if front_end is not None:
+        text, controllers = front_end.translate(source, filename, **options)
+    elif any(value is not None for value in options.values()):
+        raise MxError(f"{filename}: an .mx file takes no option "
+                      + ", ".join(name for name, value in options.items() if value is not None))
+    try:
+        program = parse(text, filename)
+    except MxError as error:
+        suffix = Path(filename).suffix
+        if front_end is None and suffix not in ("", ".mx"):  # say why it was read as .mx
+            error.add_note(f"{filename} was read as .mx: no front end for {suffix} files is "
+                           "registered (dlreward.compiler.frontends)")
+        raise
+    model = resolve(program, parameters)
     monitors = {}
     for name, monitor in model.monitors.items():
         normal = normalise(monitor.formula, monitor.atoms)
@@ -87,8 +94,8 @@ def read_source(path) -> str:
                       f"{exc.object[exc.start:exc.start + 1]!r})") from None
 
 
-def compile_file(path, parameters: Optional[dict] = None, **kyx) -> Compiled:
-    return compile_text(read_source(path), str(path), parameters, **kyx)
+def compile_file(path, parameters: Optional[dict] = None, **options) -> Compiled:
+    return compile_text(read_source(path), str(path), parameters, **options)
 
 
 def source_for(model: Model, function: ast.ScalingFunction) -> str:

@@ -24,6 +24,7 @@ from typing import Optional
 
 from . import ast
 from .errors import MxError, error_at
+from .frontends import front_end_for, readable
 from .parse import parse
 from .traversal import children, free_symbols, transform, walk
 
@@ -156,10 +157,9 @@ class _Resolver:
         except UnicodeDecodeError as exc:
             raise self._error(f"'{decl.name}' is not UTF-8 text (byte {exc.start})",
                               decl.span) from None
-        if path.suffix in (".kyx", ".key"):  # a hybrid systems model: its controller monitor
-            from ..kyx import monitor_of
-
-            text, _ = monitor_of(text, key)
+        front_end = front_end_for(path)
+        if front_end is not None:  # e.g. a hybrid systems model: its controller monitor
+            text, _ = front_end.translate(text, key)
         self.sources[key] = text
         self._declarations(parse(text, key), importing + (key,))
 
@@ -507,12 +507,12 @@ class ImportRefused(Exception):
 
 def find_import(name: str, importing_file: str) -> Path:
     """`import "name";` reads `name` beside the importing file (or below it), else the shipped
-    library's file of that name. Only `.mx` files, only relative paths that stay inside the
-    importing file's folder, also after following symbolic links."""
+    library's file of that name. Only `.mx` files (and those of a registered front end), only
+    relative paths that stay inside the importing file's folder, also after following symbolic
+    links."""
     relative = Path(name)
-    if relative.suffix not in (".mx", ".kyx", ".key"):
-        raise ImportRefused(f"cannot import '{name}': only .mx files (and KeYmaera X models, "
-                            ".kyx) can be imported")
+    if relative.suffix != ".mx" and front_end_for(relative) is None:
+        raise ImportRefused(f"cannot import '{name}': only {readable()} can be imported")
     if relative.is_absolute() or ".." in relative.parts or not relative.parts:
         raise ImportRefused(f"cannot import '{name}': an import is a path relative to the "
                             "importing file, inside its folder")

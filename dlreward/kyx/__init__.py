@@ -10,12 +10,17 @@
 `monitor_of(text, filename)` runs them all; `dlreward monitor model.kyx -o model.mx` and
 `dlreward compile model.kyx -o reward.py` are the command lines, and an `.mx` file may
 `import "model.kyx";` to add rewards to the synthesised monitor.
+
+Importing this package registers it with the compiler as the front end of `.kyx` and `.key`
+files (`FRONT_END`, `dlreward.compiler.frontends`): the compiler itself never imports it.
 """
 
 from __future__ import annotations
 
 from typing import Optional
 
+from ..compiler.errors import MxError
+from ..compiler.frontends import FrontEnd, register
 from .emit import mx_source
 from .parse import parse_archive
 from .resolve import resolve_entry
@@ -25,8 +30,6 @@ KYX_SUFFIXES = (".kyx", ".key")
 
 
 def select_entry(entries: list, name: Optional[str], filename: str):
-    from ..compiler.errors import MxError
-
     if name is None:
         return entries[0]
     for entry in entries:
@@ -46,5 +49,15 @@ def monitor_of(text: str, filename: str = "<string>", entry: Optional[str] = Non
     return mx_source(synthesis, monitor or controller or "ctrl"), synthesis
 
 
+def translate(text: str, filename: str, entry: Optional[str] = None,
+              controller: Optional[str] = None, monitor: Optional[str] = None) -> tuple:
+    """The front end's part of a compile: (`.mx` text, {monitor name: its Synthesis})."""
+    mx, synthesis = monitor_of(text, filename, entry, controller, monitor)
+    return mx, {monitor or controller or "ctrl": synthesis}
+
+
+FRONT_END = FrontEnd("KeYmaera X models", KYX_SUFFIXES, translate)
+register(FRONT_END)
+
 __all__ = ["monitor_of", "parse_archive", "resolve_entry", "synthesise", "mx_source",
-           "Synthesis", "KYX_SUFFIXES"]
+           "Synthesis", "KYX_SUFFIXES", "FRONT_END"]
