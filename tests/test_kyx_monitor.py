@@ -224,7 +224,7 @@ def test_a_sign_test_that_decides_no_state_is_a_compile_time_error(monkeypatch):
         from dlreward.compiler.signtest import monitor_data
 
         compiled = compile_text(CART.replace("Real A;", "Real A = 1;"), "cart.kyx")
-        monitor_data("ctrl", compiled.monitors["ctrl"], compiled.model, compiled.controllers)
+        monitor_data(compiled, "ctrl")
 
 
 def test_a_monitor_without_arguments_gets_a_sign_test_that_passes(tmp_path):

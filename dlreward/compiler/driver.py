@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 from . import ast
 from .errors import MxError
@@ -44,6 +44,9 @@ class Compiled:
     obligations: dict  # scaling name -> obligations.Obligation
     # monitor -> the controller a front end synthesised it from (a kyx Synthesis)
     controllers: dict = field(default_factory=dict)
+    # that front end's executable semantics of its controllers, for the sign test
+    # (`FrontEnd.oracle`); None for an .mx file
+    oracle: Optional[Callable[..., tuple]] = None
 
 
 def compile_text(source: str, filename: str = "<string>",
@@ -56,9 +59,10 @@ def compile_text(source: str, filename: str = "<string>",
     from .obligations import discharge  # sympy is imported only when compiling
 
     front_end = front_end_for(filename)
-    text, controllers = source, {}
+    text, controllers, oracle = source, {}, None
     if front_end is not None:
         text, controllers = front_end.translate(source, filename, **options)
+        oracle = front_end.oracle
     elif any(value is not None for value in options.values()):
         raise MxError(f"{filename}: an .mx file takes no option "
                       + ", ".join(name for name, value in options.items() if value is not None))
@@ -80,7 +84,7 @@ def compile_text(source: str, filename: str = "<string>",
                    for name, function in model.scalings.items()}
     digest = hashlib.sha256(source.encode("utf-8", "surrogatepass")).hexdigest()
     return Compiled(model, Path(filename).name, digest, monitors, safeties, rewards,
-                    obligations, controllers)
+                    obligations, controllers, oracle)
 
 
 def read_source(path) -> str:

@@ -114,8 +114,10 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
     return sorted(b for b in found if b == b and abs(b) < 1e300)
 
 
-def monitor_data(name: str, cm, model, compiled_controllers: dict = None) -> dict:
-    """What the sign test knows of one monitor: functions, solver states, exact verdicts."""
+def monitor_data(compiled: Compiled, name: str) -> dict:
+    """What the sign test knows of one monitor: functions, solver states, exact verdicts, and
+    for a monitor synthesised from a model, what the model's semantics says of them."""
+    cm, model = compiled.monitors[name], compiled.model
     report = solver_states(cm, model.parameters, model.tolerance)
     progress.info("sign test of %s: judging %d solver states exactly", name, len(report.states))
     judged = classify(report, cm, model.parameters, model.tolerance)
@@ -123,10 +125,7 @@ def monitor_data(name: str, cm, model, compiled_controllers: dict = None) -> dic
     expected = [(-1 if s["verdict"] is None else int(s["verdict"])) if s in judged["kept"]
                 else -1 for s in states]
     functions = {role: python_name(f) for role, f in monitor_functions(name).items()}
-    if compiled_controllers and name in compiled_controllers:
-        progress.info("sign test of %s: running the model's semantics", name)
-    oracle_states, oracle, oracle_notes = _controller_oracle(name, cm, model, states,
-                                                             compiled_controllers or {})
+    oracle_states, oracle, oracle_notes = controller_oracle(compiled, name, states)
     notes = list(report.unknown)
     if report.unsupported:
         notes.insert(0, f"z3 cannot encode this monitor ({report.unsupported})")
@@ -143,16 +142,17 @@ def monitor_data(name: str, cm, model, compiled_controllers: dict = None) -> dic
         oracle_states=oracle_states, oracle=oracle, oracle_notes=oracle_notes)
 
 
-def _controller_oracle(name, cm, model, states, controllers) -> tuple:
-    """For a monitor synthesised from a KeYmaera X model: states (the solver's, transitions of
-    the model and random ones) with what the executable semantics of the model says, 1 (a
-    transition), 0 (none) or -1 (undecided), and a note on each (`kyx/oracle.py`)."""
-    synthesis = controllers.get(name)
-    if synthesis is None:
+def controller_oracle(compiled: Compiled, name: str, states: list) -> tuple:
+    """For a monitor a front end synthesised from a model: states (the solver's, transitions
+    of the model and random ones) with what the executable semantics of the model says, 1 (a
+    transition), 0 (none) or -1 (undecided), and a note on each (the front end's oracle, which
+    the compiled result carries: for KeYmaera X, `kyx/oracle.py`)."""
+    controller = compiled.controllers.get(name)
+    if controller is None or compiled.oracle is None:
         return [], [], []
-    from ..kyx.oracle import oracle_states
-
-    return oracle_states(synthesis, cm, model, [s["values"] for s in states])
+    progress.info("sign test of %s: running the model's semantics", name)
+    return compiled.oracle(controller, compiled.monitors[name], compiled.model,
+                           [s["values"] for s in states])
 
 
 def _summary(data: dict) -> str:
@@ -170,8 +170,7 @@ def test_source(compiled: Compiled, module_path, test_path, summary: list = None
     `summary`, if given, receives one line per monitor on the solver's states."""
     model = compiled.model
     relative = os.path.relpath(Path(module_path).resolve(), Path(test_path).resolve().parent)
-    monitors = [monitor_data(name, cm, model, compiled.controllers)
-                for name, cm in compiled.monitors.items()]
+    monitors = [monitor_data(compiled, name) for name in compiled.monitors]
     if summary is not None:
         summary += [_summary(m) for m in monitors]
     scalings = [dict(name=name, function=python_name(name),

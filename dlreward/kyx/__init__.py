@@ -6,6 +6,7 @@
                           by the dL axioms -> a quantifier-free monitor
     emit.mx_source        that monitor as `.mx` text, printed in KeYmaera X syntax
     semantics.accepts     an independent executable semantics of ctrl, for the sign test
+    oracle.oracle_states  the states the sign test compares the monitor and ctrl on
 
 `monitor_of(text, filename)` runs them all; `dlreward monitor model.kyx -o model.mx` and
 `dlreward compile model.kyx -o reward.py` are the command lines, and an `.mx` file may
@@ -22,6 +23,7 @@ from typing import Optional
 from ..compiler.errors import MxError
 from ..compiler.frontends import FrontEnd, register
 from .emit import mx_source
+from .oracle import oracle_states
 from .parse import parse_archive
 from .resolve import resolve_entry
 from .synthesis import Synthesis, synthesise
@@ -56,7 +58,7 @@ def translate(text: str, filename: str, entry: Optional[str] = None,
     return mx, {monitor or controller or "ctrl": synthesis}
 
 
-FRONT_END = FrontEnd("KeYmaera X models", KYX_SUFFIXES, translate)
+FRONT_END = FrontEnd("KeYmaera X models", KYX_SUFFIXES, translate, oracle_states)
 register(FRONT_END)
 
 __all__ = ["monitor_of", "parse_archive", "resolve_entry", "synthesise", "mx_source",

@@ -1,11 +1,12 @@
 """The states on which a generated sign test compares a synthesised monitor with the
 executable semantics of its model (`semantics.accepts`).
 
-Entry point: `oracle_states(synthesis, compiled_monitor, model, solver_values)`, called by
-`compiler/signtest.py` at compile time. The candidates are the solver's states, transitions of
-the monitored program (a random branch run from a random pre-state, random choices for
-`x := *`), each such transition with one post-state value moved, and random states. A state is
-kept only where
+Entry point: `oracle_states(synthesis, compiled_monitor, model, solver_values)`, the KeYmaera
+X front end's oracle (`dlreward.kyx.FRONT_END`): a compiled model carries it, and the sign test
+(`compiler/signtest.py`) calls it at compile time. The candidates are the solver's states,
+transitions of the monitored program (a random branch run from a random pre-state, random
+choices for `x := *`), each such transition with one post-state value moved, and random
+states. A state is kept only where
 
 * the model's assumptions on its constants hold (they hold in every state of a run; the
   monitor is not asked to agree with the model where the model itself does not apply),
