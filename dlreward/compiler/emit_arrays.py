@@ -29,6 +29,7 @@ from .names import fresh, public_names, python_name
 from .obligations import apply_scaling, case_at
 from .printing import JaxPrinter, TorchPrinter
 from .terms import evaluate
+from .verify import check_array_module
 from .traversal import fold
 from .version import COMPILER_VERSION
 
@@ -71,8 +72,6 @@ DIALECTS = {"jax": JaxDialect, "torch": TorchDialect}
 
 def array_module_source(compiled: Compiled, target: str) -> str:
     """The generated JAX or PyTorch module, checked by `verify.check_array_module`."""
-    from .verify import check_array_module
-
     if target not in DIALECTS:
         raise ValueError(f"unknown target {target!r}; targets: numba, {', '.join(TARGETS)}")
     context = array_module_context(compiled, target)

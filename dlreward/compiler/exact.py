@@ -31,6 +31,7 @@ from typing import Optional
 
 from . import ast
 from .functions import spells_every_function
+from .parse import literal_fraction
 from .terms import rational_exponent
 from .traversal import Plan, Walker, fold
 
@@ -154,7 +155,7 @@ class TermValue(Walker):
 
     @staticmethod
     def _exact_exp(values, fail: bool) -> Value:
-        import sympy
+        import sympy  # heavy (a quarter second): loaded only for exp and powers
 
         (a,) = values
         argument = to_float(a.exact)
@@ -184,8 +185,6 @@ class TermValue(Walker):
 
 
 def _literal(node: ast.Num) -> Value:
-    from .parse import literal_fraction
-
     exact = literal_fraction(node.text) if node.text else None
     if exact is None:
         exact = Fraction(node.value)
@@ -307,7 +306,7 @@ def _capped_power(value, n: int):
 def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) -> Value:
     """x^e for a literal rational e (the real root for an odd denominator, `_real_root`) or a
     computed e (`math.pow`: real for a negative base only at an integer exponent)."""
-    import sympy
+    import sympy  # heavy (a quarter second): loaded only for exp and powers
 
     base_sign = sign(a.exact)
     if base_sign is None:
@@ -371,7 +370,7 @@ NUMERIC_POWER_ERROR = 2.0 ** -300  # relative error of `_numeric_power` (320 wor
 
 def _numeric_power(base, exponent: Fraction) -> Fraction:
     """|base|^exponent to 320 bits, as a Fraction."""
-    import mpmath
+    import mpmath  # loaded only for a power with a computed exponent
 
     with mpmath.workprec(320):
         if isinstance(base, Fraction):
@@ -392,7 +391,7 @@ def _approximate_power(value, exponent):
 
 
 def _sympy_abs(value):
-    import sympy
+    import sympy  # heavy: deferred like the others (a sympy value has loaded it already)
 
     return sympy.Abs(value)
 

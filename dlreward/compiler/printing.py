@@ -24,7 +24,7 @@ from typing import NamedTuple, Optional
 from . import ast
 from .functions import FUNCTIONS
 from .terms import rational_exponent
-from .traversal import Walker
+from .traversal import Walker, walk
 
 ATOM = 100  # binding strength of names, literals and calls: never parenthesised
 
@@ -321,7 +321,7 @@ class ArrayPrinter(PythonPrinter):
         if key not in self.constants:
             self.constants[key] = not any(
                 isinstance(n, ast.Var) or isinstance(n, ast.Param) and n.free
-                for n in _walk(node))
+                for n in walk(node))
         return self.constants[key]
 
     def array(self, printed: Printed, node) -> str:
@@ -411,12 +411,6 @@ class TorchPrinter(ArrayPrinter):
     """PyTorch tensors of any device and dtype, broadcast over the batch."""
 
     LIB = "_torch"
-
-
-def _walk(node):
-    from .traversal import walk
-
-    return walk(node)
 
 
 def _grouped(function: str, texts: list, width: int = 8) -> str:

@@ -26,6 +26,7 @@ from . import ast
 from .errors import MxError, error_at
 from .frontends import front_end_for, readable
 from .parse import parse
+from .terms import evaluate
 from .traversal import children, free_symbols, transform, walk
 
 LIBRARY = Path(__file__).resolve().parent.parent / "library"
@@ -338,7 +339,6 @@ class _Resolver:
                for n in walk(bound)):
             raise self._error(f"{role} must be a constant (numbers and parameters only)",
                               term.span)
-        from .terms import evaluate  # the numeric semantics of terms lives in one place
 
         value = evaluate(bound, self.parameters, {})
         if not math.isfinite(value):

@@ -38,6 +38,7 @@ from .driver import Compiled
 from .emit import docstring, template_environment
 from .names import monitor_functions, python_name, reward_functions
 from .solver import classify, solver_states
+from .terms import evaluate
 from .traversal import state_arguments, walk
 from .version import COMPILER_VERSION
 
@@ -97,8 +98,6 @@ def _corollary(normal) -> str:
 
 def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
     """Constants the case conditions compare r against (where the cases switch)."""
-    from .terms import evaluate
-
     found = set()
     for piece in function.pieces:
         if piece.condition is None:

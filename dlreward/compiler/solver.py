@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import NamedTuple, Optional
 
-from . import ast
+from . import ast, exact
+from .printing import show
 from .terms import rational_exponent
 from .traversal import Walker, walk
 from .z3_printer import Z3Printer
@@ -140,7 +141,7 @@ class _Encoder(Z3Printer):
 
 def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> SolverReport:
     """Solver-found states for one compiled monitor (see the module docstring)."""
-    import z3
+    import z3  # a native library: loaded only where a query is made
 
     report = SolverReport()
     encoder = _Encoder(parameters, tolerance)
@@ -305,8 +306,6 @@ def _to_float(z3, value) -> float:
 
 
 def _show(term) -> str:
-    from .printing import show
-
     text = show(term)
     return text if len(text) <= 80 else text[:77] + "..."
 
@@ -315,8 +314,6 @@ def classify(report: SolverReport, cm, parameters: dict, tolerance) -> dict:
     """The solver's states at their float values, judged by the exact reference:
     kept (decided, verdict as claimed), boundary (rounding flipped or left it open), and the
     outside-domain states where the module must raise."""
-    from . import exact
-
     arguments = cm.monitor.arguments
     kept, boundary, outside, seen = [], [], [], set()
     for state in report.states:
@@ -345,8 +342,6 @@ def classify(report: SolverReport, cm, parameters: dict, tolerance) -> dict:
 def _certainly_undefined(cm, values: dict, parameters: dict) -> bool:
     """A denominator is exactly 0 at the float state and computed without rounding, so the
     float code divides by exactly 0 too."""
-    from . import exact
-
     for node in walk(cm.normal, leaves=()):
         if isinstance(node, ast.BinOp) and node.op in ("/", "^"):
             operand = node.right if node.op == "/" else node.left

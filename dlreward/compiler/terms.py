@@ -15,6 +15,7 @@ from typing import Optional
 
 from . import ast
 from .functions import FUNCTIONS
+from .parse import literal_fraction
 from .traversal import Walker
 
 # Exponents written as fractions p/q with q below this are read as rationals (real roots).
@@ -44,7 +45,6 @@ def _signed_literal(term) -> Optional[Fraction]:
         sign, term = -1, term.operand
     if not isinstance(term, ast.Num):
         return None
-    from .parse import literal_fraction
 
     value = literal_fraction(term.text) if term.text else Fraction(term.value)
     return None if value is None else sign * value

@@ -25,9 +25,11 @@ A failure is a bug in dlreward (`CompilerBug`), reported instead of writing a br
 from __future__ import annotations
 
 import ast as pyast
+import importlib.util
 import re
 import sys
 import types
+import warnings
 
 from .functions import FUNCTIONS
 
@@ -51,8 +53,7 @@ class CompilerBug(Exception):
 
 
 def check_module(source: str, context: dict, compiled) -> None:
-    import numpy
-    import warnings
+    import numpy  # loaded only to run a module's check: compiling alone does not need it
 
     header = _parse(_header_text(source))
     code = _compile(source, context["source_name"])
@@ -247,7 +248,7 @@ def _run_without_numba(code, context: dict, compiled) -> None:
 
 
 def _call_each_form(namespace: dict, function) -> None:
-    import numpy
+    import numpy  # loaded only to run a module's check: compiling alone does not need it
 
     values = [1.0] * len(function.arguments)
     _call(namespace[function.name], values, function.name)
@@ -291,8 +292,6 @@ _ARRAY_NUMBERED = re.compile(r"^_[tusrbvacp]\d+$")
 def check_array_module(source: str, context: dict) -> None:
     """The checks of `check_module` for a JAX or PyTorch module; it is run only where the
     target library is installed (compiling for it does not need it)."""
-    import importlib.util
-
     tree = _parse(source)
     allowed = ARRAY_TEMPLATE_NAMES | _allocated_names(context) | {
         f.check_argument for f in context["functions"]} | {

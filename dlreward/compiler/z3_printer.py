@@ -36,7 +36,7 @@ class Z3Printer(Walker):
     PREFIX = "_print_"
 
     def __init__(self, ctx=None):
-        import z3
+        import z3  # a native library: loaded only where a query is made
 
         self.z3 = z3
         self.ctx = ctx if ctx is not None else z3.Context()
