@@ -14,6 +14,7 @@ fresh `pytest` process (timeout `--timeout` seconds).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import subprocess
 import sys
@@ -23,8 +24,16 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..build import write_all
+from ..compiler import ast, compile_text
+from ..compiler.emit import module_source
 from ..compiler.errors import MxError
+from ..compiler.signtest import sign_test_files
+from ..compiler.traversal import walk
 from . import dl
+from .parse import parse_file
+from .resolve import resolve_entry
+from .synthesis import synthesise
 
 # KeYmaera X's own negative parser tests (examples/dev/t/parsing/negative): KeYmaera X rejects
 # them, except UndeclaredVariables.key, which its test suite notes it does not catch yet.
@@ -49,9 +58,6 @@ class Row:
 
 
 def shape_of(problem) -> str:
-    from ..compiler import ast
-    from ..compiler.traversal import walk
-
     goal = problem
     while isinstance(goal, ast.Implies):
         goal = goal.right
@@ -77,11 +83,6 @@ _SEEN: dict = {}  # sha256 of (file text, entry) -> the row that ran its sign te
 
 
 def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path) -> list:
-    from ..compiler import compile_text
-    from .parse import parse_file
-    from .resolve import resolve_entry
-    from .synthesis import synthesise
-
     relative = str(path.relative_to(root))
     started = time.perf_counter()
     try:
@@ -109,8 +110,6 @@ def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path)
             compiled = compile_text(text, str(path), entry=entry_name)
             row.compiled = True
             if sign_tests:
-                import hashlib
-
                 key = hashlib.sha256((text + "\0" + entry.name).encode()).hexdigest()
                 if key in _SEEN:  # the same model in another folder (main and test resources)
                     first = _SEEN[key]
@@ -133,10 +132,6 @@ def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path)
 
 
 def _sign_test(compiled, work: Path, timeout: int, index: int) -> tuple:
-    from ..build import write_all
-    from ..compiler.emit import module_source
-    from ..compiler.signtest import sign_test_files
-
     stem = f"m{abs(hash((compiled.source_name, index))) % 10**8}"
     module_path = work / f"{stem}_reward.py"
     test_path = work / f"test_{stem}_reward.py"

@@ -32,7 +32,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Optional
 
-from ..compiler import ast
+from ..compiler import ast, exact
 from ..compiler.errors import MxError
 from ..compiler.functions import FUNCTIONS
 from ..compiler.traversal import transform, walk
@@ -42,7 +42,7 @@ from .resolve import resolve_entry
 from .semantics import Undecided, branches, holds
 from .synthesis import (flat_parts, constant_assumptions, post_state_name, simplify,
                         synthesise)
-from .z3_terms import equivalent
+from .z3_terms import equivalent, to_z3
 
 TESTS = "keymaerax-webui/src/test/scala/org/keymaerax/btactics/ModelplexTacticTests.scala"
 RESOURCES = "keymaerax-webui/src/test/resources"
@@ -275,8 +275,6 @@ def _atoms(formula) -> list:
 
 
 def _tight(atoms, state, parameters) -> bool:
-    from ..compiler import exact
-
     for atom in atoms:
         try:
             value = exact.evaluate(ast.BinOp("-", atom.left, atom.right), state,
@@ -292,8 +290,6 @@ def _run_branch(program_paths, pre: dict, parameters: dict, rng,
                 tests: bool = True) -> Optional[dict]:
     """A random transition: one branch, random grid values for `x := *`; None if a test
     fails (without `tests`: the assignments only, so the frame holds and the tests decide)."""
-    from ..compiler import exact
-
     path = rng.choice(program_paths)
     state = dict(pre)
     for statement in path:
@@ -323,9 +319,7 @@ def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
     """Rational states where each disjunct (of the disjunctive normal form, as far as it
     stays small) of each formula holds, and where each of its atoms is tight with the rest of
     its disjunct holding."""
-    import z3
-
-    from .z3_terms import to_z3
+    import z3  # a native library: loaded only where a query is made
 
     found = []
     for formula in formulas:  # first up to ten distinct states where the formula holds
@@ -390,8 +384,6 @@ def _constant_pool(constants: list, assumptions: list, parameters: dict, rng,
                    size: int = 200) -> list:
     """Values of the free constants, drawn from the grid, most of them inside the constant
     assumptions (where KeYmaera X's Opt. 1 may have simplified), a tenth anywhere."""
-    from ..compiler import exact
-
     inside, outside = [], []
     derived = []  # (constant, term): an assumption `c = θ`, θ over the other constants
     for assumption in assumptions:
@@ -427,9 +419,7 @@ def _constant_pool(constants: list, assumptions: list, parameters: dict, rng,
 def _equivalence(ours, expected, parameters: dict, assumptions: list) -> str:
     """What z3 says of ours <-> expected: over all reals, else where the constant assumptions
     hold (KeYmaera X's Opt. 1 and dlreward's pruning of QE results may use them)."""
-    import z3
-
-    from .z3_terms import to_z3
+    import z3  # a native library: loaded only where a query is made
 
     try:
         verdict = equivalent(ours, expected, parameters, rlimit=50_000_000)

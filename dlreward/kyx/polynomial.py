@@ -10,6 +10,7 @@ one (negated) to the right, and a side that holds only a number goes to the righ
 from __future__ import annotations
 
 from fractions import Fraction
+from math import gcd
 from typing import Optional
 
 from ..compiler import ast
@@ -86,8 +87,6 @@ def _multiply(first: tuple, second: tuple) -> tuple:
 def _primitive(poly: dict) -> dict:
     """The polynomial times the positive rational that makes its coefficients coprime
     integers (`0.5*a+ - 1` is `a+ - 2`): a comparison with 0 keeps its truth."""
-    from math import gcd
-
     if not poly:
         return poly
     denominators = 1

@@ -24,7 +24,9 @@ from fractions import Fraction
 from typing import Optional
 
 from ..compiler import ast, exact
+from ..compiler.printing import show
 from . import dl
+from .z3_terms import to_z3
 
 MAX_BRANCHES = 4096
 
@@ -100,8 +102,6 @@ def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
     """Why (pre, post) is a transition or not, in a line for a failure message: the branch
     that reaches it, or for the first branches the test that fails or the frame variable
     that ends elsewhere."""
-    from ..compiler.printing import show
-
     if paths is None:
         try:
             paths = branches(program)
@@ -259,9 +259,7 @@ def _run_symbolic(path: list, pre: dict, post: dict, frame: tuple,
                   parameters: dict) -> Optional[bool]:
     """The branch with its nondeterministic values as z3 unknowns: is there a choice that
     passes every test and ends in `post` on the frame variables?"""
-    import z3
-
-    from .z3_terms import to_z3
+    import z3  # a native library: loaded only where a query is made
 
     ctx = z3.Context()
     state = {name: z3.RealVal(_text(Fraction(value)), ctx) for name, value in pre.items()}

@@ -40,10 +40,12 @@ from typing import Optional
 from ..compiler import ast
 from ..compiler.errors import MxError, error_at
 from ..compiler.parse import literal_fraction
-from ..compiler.terms import number
-from ..compiler.traversal import fold, transform, walk
+from ..compiler.terms import evaluate, number
+from ..compiler.traversal import fold, transform, walk, with_children
 from . import dl
+from .polynomial import affine, normal_compare
 from .resolve import Resolved
+from .z3_terms import from_z3, to_z3
 
 MODELPLEX = "modelplex"  # the loop body, plant at duration 0, frame over BV(body)
 REDUCED = "reduced"  # the controller before the plant, frame over BV(ctrl) (weaker)
@@ -543,8 +545,6 @@ def _gauss(inside: list, variable: str, span):
     of x: x = -d/c where c != 0, without dividing: each a_i·x + e_i ~ 0 times c² > 0 is
     -a_i·d·c + e_i·c² ~ 0; where c = 0, d = 0 and x stays free (virtual substitution for an
     equation, division-free). None if `inside` is not of that form."""
-    from .polynomial import affine, normal_compare
-
     forms = []
     for part in inside:
         if not isinstance(part, ast.Compare):
@@ -588,8 +588,6 @@ def _solvable(formula, variable: str):
     """∃x (c·x + d ~ 0) for c, d free of x, x in no other conjunct: `c != 0 | d ~ 0` (an
     affine function of x takes every value unless it is constant). None if `formula` is no
     such comparison."""
-    from .polynomial import affine, normal_compare
-
     if not isinstance(formula, ast.Compare):
         return None
     parts = affine(ast.BinOp("-", formula.left, formula.right), ast.Var(variable))
@@ -673,9 +671,7 @@ def z3_eliminate(formula, resolved: Resolved, error, assumptions: list = ()) -> 
 
 
 def _qe(quantified, resolved: Resolved, error, assumptions: list):
-    import z3
-
-    from .z3_terms import from_z3, to_z3
+    import z3  # a native library: loaded only where a query is made
 
     names: dict = {}
     ctx = z3.Context()  # its own, so that the result does not depend on earlier queries
@@ -712,8 +708,6 @@ def readable(formula, parameters: dict, assumptions: list = ()):
     A() <= 0`), negated comparisons flipped, and, in disjunctive normal form, no disjunct that
     is unsatisfiable under the constant assumptions, no conjunct that the others imply, no
     duplicate."""
-    from .polynomial import normal_compare
-
     formula = nnf(formula)
     formula = transform(formula, lambda node, children: normal_compare(node)
                         if isinstance(node, ast.Compare) else None)
@@ -726,9 +720,7 @@ PRUNE_RLIMIT = 2_000_000
 
 
 def _prune(formula, parameters: dict, assumptions: list):
-    import z3
-
-    from .z3_terms import to_z3
+    import z3  # a native library: loaded only where a query is made
 
     disjuncts = flat_parts(ast.Or, formula)
     if len(disjuncts) > PRUNE_LIMIT:
@@ -769,9 +761,7 @@ def prune_unsatisfiable(formula, parameters: dict, assumptions: list,
     """`formula` without the disjuncts (at any depth) that cannot hold together with the
     conjuncts around them and the constant assumptions (z3 says unsat, within a deterministic
     work limit; at most `limit` questions, then the rest is kept as it is)."""
-    import z3
-
-    from .z3_terms import to_z3
+    import z3  # a native library: loaded only where a query is made
 
     if not any(isinstance(n, ast.Or) for n in walk(formula)):
         return formula
@@ -862,8 +852,6 @@ def simplify(formula, parameters: Optional[dict] = None):
 
 
 def _rebuild(node, children):
-    from ..compiler.traversal import with_children
-
     return with_children(node, children) if children else node
 
 
@@ -906,8 +894,6 @@ def _fold_compare(node: ast.Compare):
 def _decide_constant(node: ast.Compare, parameters: dict):
     """A comparison over numbers and constants with values, decided if its sides differ by
     more than rounding could explain (else left as written)."""
-    from ..compiler.terms import evaluate
-
     for side in (node.left, node.right):
         for sub in walk(side):
             if isinstance(sub, (ast.Var, ast.Ref)) or isinstance(sub, ast.Param) and (

@@ -74,7 +74,7 @@ def to_z3(formula, parameters: dict, names: dict, error=None, ctx=None):
 
 def from_z3(expression, names: dict):
     """An `.mx` formula or term for a quantifier-free z3 expression."""
-    import z3
+    import z3  # a native library: loaded only where a query is made
 
 
     def convert(e):
@@ -144,7 +144,7 @@ def _chain(op: str, kids: list):
 def equivalent(first, second, parameters: dict, rlimit: int = 20_000_000):
     """Whether two quantifier-free formulas are equivalent over the reals (z3: the negation
     of `first <-> second` is unsatisfiable); None if z3 gives up within its work limit."""
-    import z3
+    import z3  # a native library: loaded only where a query is made
 
     names: dict = {}
     ctx = z3.Context()
