@@ -14,6 +14,7 @@ from typing import Optional, Union
 
 import numpy as np
 
+import dlreward
 from dlreward.mapping import VariableMapping, load_mapping
 
 MONITOR_INFO_KEYS = ("monitor_verdict", "monitor_robustness", "monitor_atom", "monitor_atom_text")
@@ -24,8 +25,6 @@ def load_reward_module(module_or_path: Union[ModuleType, str, Path]) -> ModuleTy
     """A generated module as is, or a `.mx` path compiled on the fly (cached by `dlreward.load`)."""
     if isinstance(module_or_path, ModuleType):
         return module_or_path
-    import dlreward
-
     return dlreward.load(module_or_path)
 
 

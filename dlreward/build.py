@@ -25,10 +25,13 @@ from pathlib import Path
 from types import ModuleType
 from typing import Optional
 
-from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source
-from .compiler.emit import module_source
-from .compiler.errors import MxError
 from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files: load them too)
+from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source, toolchain
+from .compiler.emit import TARGETS, module_source
+from .compiler.errors import MxError
+from .compiler.parse import grammar_folder, parse
+from .compiler.resolve import ImportRefused, find_import
+from .compiler.signtest import SUPPORT_NAME, recorded_revision, support_source, test_source
 
 # The stages of a compile (INFO), for a front end that shows them (`dlreward compile`).
 progress = logging.getLogger(__name__)
@@ -116,8 +119,6 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
     the sign test's account of its solver states, and what became of the support file beside
     it (`_support_file`). `options` are the front end's (KeYmaera X's `entry`, `controller`,
     `monitor`)."""
-    from .compiler.signtest import SUPPORT_NAME, test_source
-
     check_output_path(output, "output")
     if test is not None and target != "numba":
         raise MxError(f"--test writes the sign test of the numba module; compile with "
@@ -160,8 +161,6 @@ def _support_file(test: Path) -> tuple:
     there already; a note where it replaces one, else ""). A support file of another revision
     is replaced: the sign tests beside it written for that one then refuse to run, and the note
     names them. A file of that name that dlreward did not write is refused, never overwritten."""
-    from .compiler.signtest import SUPPORT_NAME, recorded_revision, support_source
-
     support, text = test.parent / SUPPORT_NAME, support_source()
     check_output_path(support, "the sign tests' support file")
     if not support.exists():
@@ -182,8 +181,6 @@ def _support_file(test: Path) -> tuple:
 
 
 def _revision_of(path: Path) -> Optional[str]:
-    from .compiler.signtest import recorded_revision
-
     try:
         return recorded_revision(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError):
@@ -217,9 +214,6 @@ def compiler_fingerprint() -> str:
     """sha256 of everything that shapes a generated module: the compiler passes, the grammars,
     the templates, the scaling library, this file and the toolchain's versions. Part of the cache key, so that a changed
     compiler never hands out modules an older one generated (the version alone would)."""
-    from .compiler import toolchain
-    from .compiler.parse import grammar_folder
-
     package = Path(__file__).resolve().parent
     digest = hashlib.sha256(COMPILER_VERSION.encode())
     digest.update(toolchain.header_line().encode())  # z3, sympy, mpmath shape the bytes too
@@ -250,9 +244,6 @@ def _cache_key(text: str, filename: str, parameters: Optional[dict],
 def _imported_texts(text: str, filename: str) -> list:
     """Texts of the files an `.mx` source imports, so that editing them invalidates the cache
     (errors are left to the compiler, which reports them with positions)."""
-    from .compiler.parse import parse
-    from .compiler.resolve import ImportRefused, find_import
-
     texts, seen, pending = [], set(), [(text, filename)]
     while pending:
         current, name = pending.pop()
@@ -279,8 +270,6 @@ def compile_source(text: str, filename: str = "<string>",
                    parameters: Optional[dict] = None, target: str = "numba") -> ModuleType:
     """Compile `.mx` text (cached) and return the generated module for `target` (numba, jax
     or torch)."""
-    from .compiler.emit import TARGETS
-
     if target not in TARGETS:
         raise ValueError(f"unknown target {target!r}; targets: {', '.join(TARGETS)}")
     key = _cache_key(text, filename, parameters, target)

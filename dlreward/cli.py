@@ -20,8 +20,16 @@ import threading
 import time
 from pathlib import Path
 
+from . import __version__
+from .compiler import ast, compile_file, read_source
 from .compiler.errors import MxError
+from .compiler.printing import show, show_wrapped
+from .compiler.traversal import state_arguments, walk
 from .compiler.verify import CompilerBug
+
+# A command imports what it needs beyond the compiler's passes when it runs: the emitters
+# (jinja2), the build, the KeYmaera X front end, the experiment harness (torch or jax), so that
+# `dlreward --help` or a usage error loads none of them.
 
 STAGES = ("parsed", "normalised", "q", "scaled", "reward")
 
@@ -131,9 +139,6 @@ class _ProgressOnStderr(logging.Handler):
 def _constant_atoms(compiled) -> list:
     """(monitor, atom text) of every atom that reads no state variable (`0 <= ep`): its truth
     is the same in every state, and where it holds its margin caps Q (Def. 2) of every state."""
-    from .compiler import ast
-    from .compiler.traversal import state_arguments, walk
-
     found = []
     for name, cm in compiled.monitors.items():
         for node in walk(cm.normal, leaves=ast.TERM_TYPES):
@@ -154,8 +159,6 @@ def _warn_about(compiled, filename) -> None:
               "functions", file=sys.stderr)
     constants = sorted({c for cm in compiled.monitors.values() for c in cm.monitor.constants})
     if constants:
-        import difflib
-
         hints = [f"did you mean {close[0]}()?" for c in constants
                  for close in [difflib.get_close_matches(c, compiled.model.parameters, n=1)]
                  if close]
@@ -169,8 +172,6 @@ def _warn_about(compiled, filename) -> None:
 
 def cmd_show(args) -> int:
     from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files)
-    from .compiler import compile_file
-    from .compiler.printing import show, show_wrapped
 
     compiled = compile_file(args.file, _assignments(args.param))
     stage = args.stage
@@ -214,8 +215,6 @@ def cmd_show(args) -> int:
 
 
 def _disjuncts(formula):
-    from .compiler import ast
-
     return formula.parts if isinstance(formula, ast.Or) else (formula,)
 
 
@@ -276,7 +275,6 @@ def _kyx_options(args) -> dict:
 def cmd_monitor(args) -> int:
     """Synthesise the controller monitor of a KeYmaera X model and print or write it as .mx."""
     from .build import check_output_path, refuse_overwriting_inputs, write_atomically
-    from .compiler import read_source
     from .kyx import monitor_of
 
     if args.output is not None:
@@ -309,8 +307,6 @@ def cmd_check(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-
     parser = argparse.ArgumentParser(
         prog="dlreward", description="Reward code for reinforcement learning from verified "
         "ModelPlex monitors (KeYmaera X): compile .mx monitors to numba reward modules, and "

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
+from .build import write_all
 from .compiler import compile_file, toolchain
 from .compiler.emit import module_source
 from .compiler.errors import MxError
@@ -203,8 +204,6 @@ def _pairs_to_run(found: list, outputs: list) -> list:
 def check(models: Path, generated: Path, update: bool = False, out=print, err=None) -> int:
     """0 if `generated/` is what this compiler makes of `models/` (or differs only where another
     toolchain explains it and both sign tests pass), else 1. `update` rewrites what differs."""
-    from .build import write_all
-
     err = err or (lambda text: print(text, file=sys.stderr))
     outputs = expected_outputs(Path(models), Path(generated))
     found = differences(outputs)
