@@ -149,6 +149,14 @@ def test_unknown_parameter_override():
         compile_text(BASE, "f.mx", {"C": 2.0})
 
 
+def test_a_front_end_option_for_an_mx_file():
+    # `dlreward compile f.mx --entry E`: the option belongs to another kind of file, and is
+    # refused rather than ignored; an option left at None is none
+    with pytest.raises(MxError, match=r"f.mx: an .mx file takes no option entry"):
+        compile_text(BASE, "f.mx", entry="E", monitor=None)
+    assert compile_text(BASE, "f.mx", entry=None).monitors
+
+
 # --------------------------------------------------------------- arity
 
 

@@ -49,8 +49,9 @@ def test_the_shield_and_the_cost_need_no_experiment_harness():
 
 
 def private_imports() -> list:
-    """(module, line, name) for every `from <dlreward module> import _name` in the package: a
-    private name used across modules is an interface nobody declared."""
+    """(module, line, name) for every `from <dlreward module> import _name` in the package, and
+    every `name._private` where `name` is something imported from the package (a module, a
+    class): a private name used across modules is an interface nobody declared."""
     import ast
     from pathlib import Path
 
@@ -58,15 +59,147 @@ def private_imports() -> list:
     found = []
     for path in sorted(root.rglob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"))
+        where = str(path.relative_to(root.parent))
+        imported = set()  # the names bound to something of the package
         for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                imported |= {(a.asname or a.name).split(".")[0] for a in node.names
+                             if a.name.split(".")[0] == "dlreward"}
             if not isinstance(node, ast.ImportFrom):
                 continue
             ours = node.level > 0 or (node.module or "").split(".")[0] == "dlreward"
             for alias in node.names if ours else ():
-                if alias.name.startswith("_") and not alias.name.startswith("__"):
-                    found.append((str(path.relative_to(root.parent)), node.lineno, alias.name))
+                imported.add(alias.asname or alias.name)
+                if private(alias.name):
+                    found.append((where, node.lineno, alias.name))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and private(node.attr):
+                owner = node.value  # `kyx.oracle._run`: the name the chain starts from
+                while isinstance(owner, ast.Attribute):
+                    owner = owner.value
+                if isinstance(owner, ast.Name) and owner.id in imported:
+                    found.append((where, node.lineno, ast.unparse(node)))
     return found
+
+
+def private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
 
 
 def test_no_module_imports_a_private_name_of_another():
     assert private_imports() == []
+
+
+def sources() -> list:
+    """(path relative to the repository, syntax tree) of every module of the package."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    return [(path.relative_to(root).as_posix(), ast.parse(path.read_text(encoding="utf-8")))
+            for path in sorted((root / "dlreward").rglob("*.py"))]
+
+
+def imported_modules(path: str, node) -> list:
+    """The absolute names of the modules an import statement in the file `path` names (for
+    `from m import a`, `m` and `m.a`: `a` may be a submodule)."""
+    import ast
+
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names]
+    package = path[:-3].replace("/", ".")
+    package = package.rsplit(".", 1)[0] if not package.endswith("__init__") else package[:-9]
+    base = node.module or ""
+    if node.level:
+        anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+        base = ".".join(anchor + ([node.module] if node.module else []))
+    return [base] + [f"{base}.{alias.name}" for alias in node.names]
+
+
+def test_the_compiler_imports_nothing_of_the_package_outside_itself():
+    # what a fresh interpreter loads (above) misses an import inside a function, which runs
+    # later: the driver's and the resolver's of dlreward.kyx, the sign test's of kyx.oracle
+    import ast
+
+    found = []
+    for path, tree in sources():
+        if not path.startswith("dlreward/compiler/"):
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                outside = [m for m in imported_modules(path, node)
+                           if m.split(".")[0] == "dlreward" and m != "dlreward"
+                           and not m.startswith("dlreward.compiler")]
+                found += [(path, node.lineno, m) for m in outside[:1]]
+    assert found == []
+
+
+def test_compiling_an_mx_file_and_its_sign_test_loads_no_front_end_or_harness():
+    code = ("from dlreward.compiler import compile_text\n"
+            "from dlreward.compiler.emit import module_source\n"
+            "from dlreward.compiler.signtest import test_source\n"
+            "compiled = compile_text('state x;\\nmonitor m = x > 0;\\n', 'm.mx')\n"
+            "module_source(compiled)\n"
+            "test_source(compiled, 'm_reward.py', 'test_m_reward.py')\n"
+            "import sys\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'gymnasium'\n"
+            "             or m.startswith(('dlreward.kyx', 'dlreward.experiments'))))\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True)
+    assert result.stdout.strip() == "[]"
+
+
+def test_a_front_end_is_registered_by_importing_it_not_by_the_compiler():
+    code = ("from dlreward.compiler import compile_text, frontends\n"
+            "from dlreward.compiler.errors import MxError\n"
+            "text = open('models/acc.kyx').read()\n"
+            "try:\n"
+            "    compile_text(text, 'acc.kyx')\n"
+            "except MxError as error:\n"
+            "    print(error.__notes__)\n"
+            "import dlreward.kyx\n"
+            "print(sorted(frontends.REGISTERED), list(compile_text(text, 'acc.kyx').controllers))\n")
+    from pathlib import Path
+
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True, cwd=Path(__file__).resolve().parents[1])
+    alone, registered = result.stdout.splitlines()
+    assert "acc.kyx was read as .mx: no front end for .kyx files is registered" in alone
+    assert registered == "['.key', '.kyx'] ['ctrl']"
+
+
+# What a function may import when it runs rather than at the top of its module: a heavy
+# library (and obligations, which imports sympy), a command of the command line (so that
+# `dlreward --help` stays fast) and the experiment harness's torch, jax and plots. Any other
+# import inside a function hides a cycle between modules, or nothing.
+DEFERRED = ("z3", "sympy", "mpmath", "numpy", "dlreward.compiler.obligations")
+DEFERRING_FILES = ("dlreward/cli.py", "dlreward/experiments/")
+# emit.py is being reworked elsewhere: its three wait for that (emit_arrays imports emit, a
+# cycle module_source still closes inside itself)
+PENDING = {("dlreward/compiler/emit.py", "dlreward.compiler.quantitative"),
+           ("dlreward/compiler/emit.py", "dlreward.compiler.verify"),
+           ("dlreward/compiler/emit.py", "dlreward.compiler.emit_arrays")}
+
+
+def function_local_imports() -> list:
+    """(file, line, module) of every import inside a function that is not a deferral above."""
+    import ast
+
+    found = []
+    for path, tree in sources():
+        if path.startswith(DEFERRING_FILES):
+            continue
+        for function in ast.walk(tree):
+            if not isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(function):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    module = imported_modules(path, node)[0]
+                    if module.split(".")[0] not in DEFERRED and module not in DEFERRED \
+                            and (path, module) not in PENDING:
+                        found.append((path, node.lineno, module))
+    return found
+
+
+def test_no_import_inside_a_function_but_to_defer_a_heavy_library():
+    assert function_local_imports() == []
