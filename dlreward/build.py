@@ -209,17 +209,24 @@ def import_path(path: Path, name: Optional[str] = None) -> ModuleType:
     return module
 
 
+def fingerprinted_files() -> list:
+    """Every file that shapes a generated module: the compiler passes, the front end that
+    synthesises a `.kyx` file's monitor, the grammars, the templates, the scaling library and
+    this file."""
+    package = Path(__file__).resolve().parent
+    return sorted([*grammar_folder().glob("*.lark"), *package.glob("compiler/*.py"),
+                   *package.glob("kyx/*.py"), *package.glob("templates/*.j2"),
+                   *package.glob("library/*.mx"), package / "build.py"])
+
+
 @functools.lru_cache(maxsize=1)
 def compiler_fingerprint() -> str:
-    """sha256 of everything that shapes a generated module: the compiler passes, the grammars,
-    the templates, the scaling library, this file and the toolchain's versions. Part of the cache key, so that a changed
-    compiler never hands out modules an older one generated (the version alone would)."""
-    package = Path(__file__).resolve().parent
+    """sha256 of the `fingerprinted_files` and the toolchain's versions. Part of the cache key,
+    so that a changed compiler never hands out modules an older one generated (the version
+    alone would)."""
     digest = hashlib.sha256(COMPILER_VERSION.encode())
     digest.update(toolchain.header_line().encode())  # z3, sympy, mpmath shape the bytes too
-    for path in sorted([*grammar_folder().glob("*.lark"), *package.glob("compiler/*.py"),
-                        *package.glob("templates/*.j2"), *package.glob("library/*.mx"),
-                        package / "build.py"]):
+    for path in fingerprinted_files():
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
 

@@ -268,3 +268,18 @@ def test_the_semantics_walks_long_choices_and_refuses_too_many_paths():
         f'ArchiveEntry "p"\n ProgramVariables Real x, a; End.\n Problem <{wide}> a = a '
         "End.\nEnd.\n", "p.kyx")[0]).problem.program
     assert accepts(product, {"x": 0, "a": 0}, {"a": 13}, ("a",), {}) is None
+
+
+def test_the_cache_key_covers_the_front_end_of_every_registered_kind():
+    # dlreward.load(model.kyx) caches the module it compiled: a changed synthesis (or oracle,
+    # which shapes the sign test) must not hand out the module the old one made
+    import sys
+
+    from dlreward.build import fingerprinted_files
+    from dlreward.compiler import frontends
+
+    files = fingerprinted_files()
+    for front_end in frontends.REGISTERED.values():
+        for function in (front_end.translate, front_end.oracle):
+            package = Path(sys.modules[function.__module__].__file__).resolve().parent
+            assert sorted(package.glob("*.py")) == [f for f in files if f.parent == package]
