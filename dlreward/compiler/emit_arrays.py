@@ -21,14 +21,17 @@ from __future__ import annotations
 
 import math
 
-from . import COMPILER_VERSION, Compiled, ast
+from . import ast
+from .driver import Compiled
 from .emit import (ModuleBuilder, module_doc, module_tables, namespace_of,
                    parameters_of_scaling, scaling_text, template_environment)
 from .names import fresh, public_names, python_name
 from .obligations import apply_scaling, case_at
 from .printing import JaxPrinter, TorchPrinter
 from .terms import evaluate
+from .verify import check_array_module
 from .traversal import fold
+from .version import COMPILER_VERSION
 
 TARGETS = ("jax", "torch")
 VALIDITY_CHUNK = 16
@@ -69,8 +72,6 @@ DIALECTS = {"jax": JaxDialect, "torch": TorchDialect}
 
 def array_module_source(compiled: Compiled, target: str) -> str:
     """The generated JAX or PyTorch module, checked by `verify.check_array_module`."""
-    from .verify import check_array_module
-
     if target not in DIALECTS:
         raise ValueError(f"unknown target {target!r}; targets: numba, {', '.join(TARGETS)}")
     context = array_module_context(compiled, target)
