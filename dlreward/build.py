@@ -26,8 +26,8 @@ from types import ModuleType
 from typing import Optional
 
 from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files: load them too)
-from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source, toolchain
-from .compiler.emit import TARGETS, module_source
+from .compiler import (COMPILER_VERSION, compile_file, compile_text, emit, emit_arrays,
+                       read_source, toolchain)
 from .compiler.errors import MxError
 from .compiler.parse import grammar_folder, parse
 from .compiler.resolve import ImportRefused, find_import
@@ -38,6 +38,17 @@ progress = logging.getLogger(__name__)
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+
+
+TARGETS = ("numba",) + emit_arrays.TARGETS
+
+
+def module_source(compiled, target: str = "numba") -> str:
+    """The generated module for `target`: numba's (`emit`), or JAX's or PyTorch's
+    (`emit_arrays`)."""
+    if target == "numba":
+        return emit.module_source(compiled)
+    return emit_arrays.array_module_source(compiled, target)
 
 
 def cache_directory() -> Path:

@@ -174,13 +174,6 @@ def test_a_front_end_is_registered_by_importing_it_not_by_the_compiler():
 # import inside a function hides a cycle between modules, or nothing.
 DEFERRED = ("z3", "sympy", "mpmath", "numpy", "dlreward.compiler.obligations")
 DEFERRING_FILES = ("dlreward/cli.py", "dlreward/experiments/")
-# emit.py is being reworked elsewhere: its three wait for that (emit_arrays imports emit, a
-# cycle module_source still closes inside itself)
-PENDING = {("dlreward/compiler/emit.py", "dlreward.compiler.quantitative"),
-           ("dlreward/compiler/emit.py", "dlreward.compiler.verify"),
-           ("dlreward/compiler/emit.py", "dlreward.compiler.emit_arrays")}
-
-
 def function_local_imports() -> list:
     """(file, line, module) of every import inside a function that is not a deferral above."""
     import ast
@@ -195,8 +188,7 @@ def function_local_imports() -> list:
             for node in ast.walk(function):
                 if isinstance(node, (ast.Import, ast.ImportFrom)):
                     module = imported_modules(path, node)[0]
-                    if module.split(".")[0] not in DEFERRED and module not in DEFERRED \
-                            and (path, module) not in PENDING:
+                    if module.split(".")[0] not in DEFERRED and module not in DEFERRED:
                         found.append((path, node.lineno, module))
     return found
 

@@ -37,13 +37,17 @@ from typing import Optional
 
 import jinja2
 
-from . import COMPILER_VERSION, Compiled, ast, toolchain
+from . import ast, toolchain
+from .driver import Compiled
 from .functions import FUNCTIONS
 from .names import fresh, monitor_functions, public_names, python_name, reward_functions
 from .printing import ATOM, Printed, PythonPrinter, show
+from .quantitative import robustness
 from .resolve import free_symbols
 from .rewards import scalings_used
 from .traversal import children, fold, walk
+from .verify import check_module
+from .version import COMPILER_VERSION
 
 MAX_DEPTH = 20  # nesting of one printed expression before a temporary is taken
 MAX_LENGTH = 240  # characters of one printed expression before a temporary is taken
@@ -262,8 +266,6 @@ def _components(normal, tolerance) -> list:
     """(disjunct, conjunct, text, Q tree) for every top-level disjunct (conjunct -1) and every
     top-level conjunct of each: the margins a constrained-RL cost reports (one per constraint of
     the disjunct that decides Q)."""
-    from .quantitative import robustness
-
     disjuncts = normal.parts if isinstance(normal, ast.Or) else (normal,)
     found = []
     for d, disjunct in enumerate(disjuncts):
@@ -614,19 +616,10 @@ def template_environment() -> jinja2.Environment:
     return environment
 
 
-TARGETS = ("numba", "jax", "torch")
-
-
-def module_source(compiled: Compiled, target: str = "numba") -> str:
-    """The generated module's source text (deterministic: same input, same bytes), checked
-    by `verify.check_module` before it is returned. `target` "jax" or "torch" writes the
-    array module of `emit_arrays` instead."""
-    from .verify import check_module
-
-    if target != "numba":
-        from .emit_arrays import array_module_source
-
-        return array_module_source(compiled, target)
+def module_source(compiled: Compiled) -> str:
+    """The generated numba module's source text (deterministic: same input, same bytes),
+    checked by `verify.check_module` before it is returned (`emit_arrays` writes the JAX and
+    PyTorch ones)."""
     context = module_context(compiled)
     source = template_environment().get_template("module.py.j2").render(**context)
     check_module(source, context, compiled)

@@ -26,11 +26,10 @@ from .driver import Compiled
 from .emit import (ModuleBuilder, module_doc, module_tables, namespace_of,
                    parameters_of_scaling, scaling_text, template_environment)
 from .names import fresh, public_names, python_name
-from .obligations import apply_scaling, case_at
 from .printing import JaxPrinter, TorchPrinter
 from .terms import evaluate
-from .verify import check_array_module
 from .traversal import fold
+from .verify import check_array_module
 from .version import COMPILER_VERSION
 
 TARGETS = ("jax", "torch")
@@ -216,6 +215,8 @@ def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> 
             return False
         return all(math.isfinite(v) for v in values)
 
+    from .obligations import case_at  # imports sympy: only once a module is emitted
+
     for r in SAFE_CANDIDATES:
         if case_at(function, r, parameters) is piece and finite_around(r):
             return r
@@ -225,4 +226,4 @@ def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> 
     return 1.0
 
 
-__all__ = ["array_module_source", "TARGETS", "apply_scaling"]
+__all__ = ["array_module_source", "TARGETS"]
