@@ -74,6 +74,8 @@ TARGETS = {
     "wide_ratio": 1.5,  # widest model's scalar (or _row) call / slc's scalar call
     "atoms_10k_s": 10.0,  # a 10^4-atom monitor, compile without JIT
     "first_call_s": 3.0,  # first call of one function of a new model
+    "batch_vs_hand": 1.15,  # generated batch / the hand-written numba loop, same run
+    "compiler_import_s": 0.3,  # `import dlreward.compiler` in a fresh process
 }
 # (k) ready to call (compile + first call of each function) by atom count: target, time limit
 READY = {100: (None, 180), 1_000: (10.0, 300), 10_000: (60.0, 300)}
@@ -287,6 +289,13 @@ def ready_to_call() -> dict:
     return found
 
 
+COMPILER_IMPORT_SCRIPT = """
+import json, time
+start = time.perf_counter()
+import dlreward.compiler
+print(json.dumps({"import": time.perf_counter() - start}))
+"""
+
 LOAD_SCRIPT = """
 import json, time
 import numpy, numba, dlreward   # imported before the clock starts
@@ -370,6 +379,8 @@ def main() -> int:
         for _ in range(3))
     figures["load_s"] = min(fresh_process(LOAD_SCRIPT.format(slc=str(SLC)))["load"]
                             for _ in range(3))
+    figures["compiler_import_s"] = min(fresh_process(COMPILER_IMPORT_SCRIPT)["import"]
+                                       for _ in range(3))
 
     figures.update(wide_figures(module))
     figures["synthetic_batch_ns"] = {n: synthetic_batch_ns(n) for n in BATCH_ATOM_COUNTS}
@@ -443,7 +454,9 @@ def render(f: dict) -> str:
     rows += [
         ("reference: hand-written numba loop, nested binary min/max",
          f"{f['reference_ns']:.2f} ns/state", f"{python_batch / f['reference_ns']:.0f}x",
-         f"generated / reference = {f['batch_ns'] / f['reference_ns']:.2f}"),
+         f"generated / reference = {f['batch_ns'] / f['reference_ns']:.2f} (<= "
+         f"{TARGETS['batch_vs_hand']}: "
+         + status(f["batch_ns"] / f["reference_ns"] <= TARGETS["batch_vs_hand"]) + ")"),
         ("(f) compile without JIT, fresh process (warm: best of 5)",
          f"{f['compile_first_s']:.3f} s (warm {f['compile_warm_s']:.3f} s)", "",
          f"< {TARGETS['compile_s']:.0f} s: " + status(f["compile_first_s"] < TARGETS["compile_s"])),
@@ -452,6 +465,10 @@ def render(f: dict) -> str:
          f"< {TARGETS['import_s']} s: " + status(f["import_s"] < TARGETS["import_s"])),
         ("(g) `dlreward.load` of the cached module, fresh process, dlreward imported",
          f"{f['load_s']:.3f} s", "", ""),
+        ("(g) `import dlreward.compiler`, fresh process (best of 3)",
+         f"{f['compiler_import_s']:.3f} s", "",
+         f"< {TARGETS['compiler_import_s']} s: "
+         + status(f["compiler_import_s"] < TARGETS["compiler_import_s"])),
     ]
     widths = [max(len(r[i]) for r in rows + [HEADINGS]) for i in range(4)]
     lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(HEADINGS, widths)) + " |",
