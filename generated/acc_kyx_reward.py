@@ -158,9 +158,15 @@ def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost,
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
+    """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+
+
+@_njit(**_OPTIONS)
 def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = vf
     _t1 = xfpost - xf
     _t2 = vfpost - _t0
@@ -350,7 +356,7 @@ def _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _result = _verdict
     if _c != 0.0:
         _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
@@ -422,7 +428,7 @@ def ctrl_verdict_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, 
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _result = _q
     if _c != 0.0:
         _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
@@ -572,7 +578,7 @@ def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, c
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _result = _c == 0.0
     return _result
 

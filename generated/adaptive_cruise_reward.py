@@ -269,9 +269,15 @@ def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
+    """The family of acc, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+
+
+@_njit(**_OPTIONS)
 def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    """The atom that decides Q of acc, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of acc, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = tpost
     _t1 = xfpost - xf
     _t2 = xlpost - xl
@@ -461,6 +467,12 @@ def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_dista
 
 
 @_njit(**_OPTIONS)
+def _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
+    """The family of margin, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+
+
+@_njit(**_OPTIONS)
 def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(xf):
@@ -528,7 +540,7 @@ def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distan
 
 @_njit(**_OPTIONS)
 def _acc_verdict_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _verdict
     if _c != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -597,7 +609,7 @@ def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=
 
 @_njit(**_OPTIONS)
 def _acc_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _q
     if _c != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -741,7 +753,7 @@ def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2
 
 @_njit(**_OPTIONS)
 def _acc_defined_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _c == 0.0
     return _result
 
@@ -805,7 +817,7 @@ def acc_defined_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=
 
 @_njit(**_OPTIONS)
 def _margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -880,7 +892,7 @@ def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_dist
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -955,7 +967,7 @@ def LCR_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0,
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -1030,7 +1042,7 @@ def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2
 
 @_njit(**_OPTIONS)
 def _LCR_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -1108,7 +1120,7 @@ def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.
 
 @_njit(**_OPTIONS)
 def _LCR_margin_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1183,7 +1195,7 @@ def LCR_margin_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *,
 
 @_njit(**_OPTIONS)
 def _LCR_margin_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1258,7 +1270,7 @@ def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost,
 
 @_njit(**_OPTIONS)
 def _LCR_margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1336,7 +1348,7 @@ def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, 
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
@@ -1411,7 +1423,7 @@ def PBRS_potential_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, prefer
 
 @_njit(**_OPTIONS)
 def _PBRS_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)

@@ -203,9 +203,15 @@ def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
+    """The family of etcs, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+
+
+@_njit(**_OPTIONS)
 def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    """The atom that decides Q of etcs, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of etcs, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = zpost - z
     _t1 = vpost - v
     _t2 = tpost
@@ -549,7 +555,7 @@ def _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespo
 
 @_njit(**_OPTIONS)
 def _etcs_verdict_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _verdict
     if _c != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -629,7 +635,7 @@ def etcs_verdict_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost,
 
 @_njit(**_OPTIONS)
 def _etcs_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _q
     if _c != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -795,7 +801,7 @@ def etcs_deciding_atom_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, 
 
 @_njit(**_OPTIONS)
 def _etcs_defined_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _c == 0.0
     return _result
 
@@ -870,7 +876,7 @@ def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost,
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -956,7 +962,7 @@ def LCR_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpos
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -1042,7 +1048,7 @@ def LCR_safety_reward_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, d
 
 @_njit(**_OPTIONS)
 def _LCR_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -1131,7 +1137,7 @@ def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -1217,7 +1223,7 @@ def PBRS_potential_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpos
 
 @_njit(**_OPTIONS)
 def _PBRS_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)

@@ -195,9 +195,15 @@ def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
+    """The family of change, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+
+
+@_njit(**_OPTIONS)
 def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    """The atom that decides Q of change, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of change, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = xfpost - xf
     _t7 = vf
     _t1 = vfpost - _t7
@@ -461,7 +467,7 @@ def _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, 
 
 @_njit(**_OPTIONS)
 def _change_verdict_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _verdict
     if _c != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -539,7 +545,7 @@ def change_verdict_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _change_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _q
     if _c != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -701,7 +707,7 @@ def change_deciding_atom_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlp
 
 @_njit(**_OPTIONS)
 def _change_defined_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _c == 0.0
     return _result
 
@@ -774,7 +780,7 @@ def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -858,7 +864,7 @@ def LCR_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -942,7 +948,7 @@ def LCR_safety_reward_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost
 
 @_njit(**_OPTIONS)
 def _LCR_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -1029,7 +1035,7 @@ def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpo
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -1113,7 +1119,7 @@ def PBRS_potential_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 @_njit(**_OPTIONS)
 def _PBRS_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, A, B, ep):
-    _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)

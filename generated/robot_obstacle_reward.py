@@ -200,9 +200,15 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
+    """The family of robot, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+
+
+@_njit(**_OPTIONS)
 def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    """The atom that decides Q of robot, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of robot, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = xpost - x
     _t1 = ypost - y
     _t2 = dxpost - dx
@@ -544,7 +550,7 @@ def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
 
 @_njit(**_OPTIONS)
 def _robot_verdict_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _verdict
     if _c != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -623,7 +629,7 @@ def robot_verdict_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, v
 
 @_njit(**_OPTIONS)
 def _robot_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _q
     if _c != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -787,7 +793,7 @@ def robot_deciding_atom_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dyp
 
 @_njit(**_OPTIONS)
 def _robot_defined_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _c == 0.0
     return _result
 
@@ -861,7 +867,7 @@ def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, v
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -946,7 +952,7 @@ def LCR_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, 
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -1031,7 +1037,7 @@ def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypos
 
 @_njit(**_OPTIONS)
 def _LCR_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -1119,7 +1125,7 @@ def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpos
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -1204,7 +1210,7 @@ def PBRS_potential_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, 
 
 @_njit(**_OPTIONS)
 def _PBRS_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)

@@ -157,9 +157,15 @@ def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
+    """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+
+
+@_njit(**_OPTIONS)
 def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = v
     _t1 = ppost - p
     _t2 = vpost - _t0
@@ -325,7 +331,7 @@ def _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _result = _verdict
     if _c != 0.0:
         _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
@@ -395,7 +401,7 @@ def ctrl_verdict_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _result = _q
     if _c != 0.0:
         _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
@@ -541,7 +547,7 @@ def ctrl_deciding_atom_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _result = _c == 0.0
     return _result
 

@@ -241,9 +241,15 @@ def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps):
+    """The family of slc, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+
+
+@_njit(**_OPTIONS)
 def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
-    """The atom that decides Q of slc, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of slc, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = v
     _t5 = vdes
     _t1 = _t5 - _t0
@@ -391,6 +397,12 @@ def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
 
 
 @_njit(**_OPTIONS)
+def _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps):
+    """The family of speed_emphasis, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+
+
+@_njit(**_OPTIONS)
 def _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(p):
@@ -447,7 +459,7 @@ def _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps):
 
 @_njit(**_OPTIONS)
 def _slc_verdict_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = _verdict
     if _c != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -514,7 +526,7 @@ def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=Non
 
 @_njit(**_OPTIONS)
 def _slc_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -654,7 +666,7 @@ def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, o
 
 @_njit(**_OPTIONS)
 def _slc_defined_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = _c == 0.0
     return _result
 
@@ -716,7 +728,7 @@ def slc_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=Non
 
 @_njit(**_OPTIONS)
 def _speed_emphasis_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -789,7 +801,7 @@ def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -862,7 +874,7 @@ def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -935,7 +947,7 @@ def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, o
 
 @_njit(**_OPTIONS)
 def _LCR_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1011,7 +1023,7 @@ def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, ou
 
 @_njit(**_OPTIONS)
 def _LCRS_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1084,7 +1096,7 @@ def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out
 
 @_njit(**_OPTIONS)
 def _LCRS_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1157,7 +1169,7 @@ def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, 
 
 @_njit(**_OPTIONS)
 def _LCRS_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1233,7 +1245,7 @@ def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, o
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)
@@ -1306,7 +1318,7 @@ def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=
 
 @_njit(**_OPTIONS)
 def _PBRS_core(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps):
-    _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _slc_check(p, v, vdes, d, e, apost, A, B, eps)

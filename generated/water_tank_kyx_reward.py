@@ -147,9 +147,15 @@ def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax):
+    """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
+
+
+@_njit(**_OPTIONS)
 def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
-    """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t0 = fpost - (-fmax)
     _t1 = fmax - fpost
     _t4 = x
@@ -236,7 +242,7 @@ def _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax):
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_core(x, xpost, fpost, tpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
+    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax)
     _result = _verdict
     if _c != 0.0:
         _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
@@ -301,7 +307,7 @@ def ctrl_verdict_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_core(x, xpost, fpost, tpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
+    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax)
     _result = _q
     if _c != 0.0:
         _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
@@ -437,7 +443,7 @@ def ctrl_deciding_atom_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_core(x, xpost, fpost, tpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
+    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax)
     _result = _c == 0.0
     return _result
 

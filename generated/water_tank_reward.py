@@ -262,9 +262,15 @@ def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     return _verdict, _q, _c
 
 
-@_njit(**_INLINE)
+@_njit(**_OPTIONS)
+def _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
+    """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+
+
+@_njit(**_OPTIONS)
 def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    """The atom that decides Q of ctrl, and the finiteness checksum (a function of its own: its branches cost compile time that Q and the verdict need not pay)."""
+    """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     _t2 = x
     _t0 = xpost - _t2
     _t1 = tpost
@@ -405,6 +411,12 @@ def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 
 
 @_njit(**_OPTIONS)
+def _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
+    """The family of cubed, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+
+
+@_njit(**_OPTIONS)
 def _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(x):
@@ -479,6 +491,12 @@ def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 
 
 @_njit(**_OPTIONS)
+def _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
+    """The family of level, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
+    return _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+
+
+@_njit(**_OPTIONS)
 def _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     if not _np.isfinite(x):
@@ -539,7 +557,7 @@ def _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _verdict
     if _c != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -606,7 +624,7 @@ def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0
 
 @_njit(**_OPTIONS)
 def _ctrl_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -746,7 +764,7 @@ def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fm
 
 @_njit(**_OPTIONS)
 def _ctrl_defined_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _c == 0.0
     return _result
 
@@ -808,7 +826,7 @@ def ctrl_defined_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0
 
 @_njit(**_OPTIONS)
 def _cubed_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -881,7 +899,7 @@ def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
 
 @_njit(**_OPTIONS)
 def _level_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -954,7 +972,7 @@ def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
 
 @_njit(**_OPTIONS)
 def _LCR_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1027,7 +1045,7 @@ def LCR_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2
 
 @_njit(**_OPTIONS)
 def _LCR_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1100,7 +1118,7 @@ def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fma
 
 @_njit(**_OPTIONS)
 def _LCR_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1176,7 +1194,7 @@ def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax
 
 @_njit(**_OPTIONS)
 def _LCR_strong_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1249,7 +1267,7 @@ def LCR_strong_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0,
 
 @_njit(**_OPTIONS)
 def _LCR_strong_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1322,7 +1340,7 @@ def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1
 
 @_njit(**_OPTIONS)
 def _LCR_strong_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
         _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1398,7 +1416,7 @@ def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.
 
 @_njit(**_OPTIONS)
 def _PBRS_potential_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = _q
     if _c + (_result - _result) != 0.0:
         _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -1471,7 +1489,7 @@ def PBRS_potential_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2
 
 @_njit(**_OPTIONS)
 def _PBRS_core(x, f, t, xpost, fpost, tpost, reward, previous_potential, m, ep, fmax, dwell):
-    _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _result = reward + 0.99 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
         _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)

@@ -129,8 +129,8 @@ def _allocated_names(context: dict) -> frozenset:
                   f"_scaling_{s['name']}"}
         names |= set(s["parameters"])
     for family in context["families"]:
-        names |= {f"{family.name}_family", f"{family.name}_check", f"{family.name}_deciding",
-                  f"{family.name}_components"}
+        names |= {f"{family.name}_{suffix}" for suffix in (
+            "family", "family_scalar", "check", "deciding", "components")}
         if family.components_name:
             names.add(family.components_name)
         names |= set(family.arguments) | set(family.parameters)
