@@ -4,12 +4,14 @@ Entry point: `module_source(compiled)`. The module's layout lives in the jinja2 
 `dlreward/templates/module.py.j2`; this file turns trees into straight-line code for it.
 
 **Families.** Every distinct robustness tree of the model (Q of a monitor, each scaled safety
-reward) is one *family*: one inlined numba function computing, from the arguments, the monitor
-verdict, the tree's value, the deciding atom and a finiteness checksum, plus one cold `check`
-function that names the first NaN or infinite argument or subterm. Each public function
-(`m_verdict`, `LCR`, ...) unpacks what it needs from its family; numba inlines the family and
-LLVM drops what is unused, so the source holds each tree once and every function of it reads the
-same θ values (Lemma 1 holds in floating point: verdict and Q compare the same numbers).
+reward) is one *family*: one numba function computing, from the arguments, the monitor verdict,
+the tree's value and a finiteness checksum, a second one for a monitor's deciding atom, and one
+cold `check` function that names the first NaN or infinite argument or subterm. Each public
+function (`m_verdict`, `LCR`, ...) unpacks what it needs from its family. A batch kernel inlines
+the family into its loop, where LLVM drops what is unused; the scalar and row forms call one
+compiled copy of it (`_scalar`), since numba's compile time, not the call, is what grows with a
+monitor. So the source holds each tree once and every function of it reads the same θ values
+(Lemma 1 holds in floating point: verdict and Q compare the same numbers).
 
 **Linearizer.** Trees become statements through one bottom-up walk (`Linearizer.value`): a node
 gets a temporary when it is an atom's θ, a scaled value or an operand that could swallow a NaN
