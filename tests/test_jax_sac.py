@@ -77,12 +77,13 @@ def test_two_updates_equal_stable_baselines3_s(monkeypatch):
         return self.loc + self.scale * queue.pop(0)
 
     monkeypatch.setattr(torch.distributions.Normal, "rsample", rsample)
+    update = jax.jit(sac_update_with_noise, static_argnums=4)  # as the loop runs it
     for _ in range(2):
         noise, next_noise = (rng.normal(0, 1, (BATCH, 1)).astype(np.float32) for _ in range(2))
         queue += [torch.tensor(noise), torch.tensor(next_noise)]
         model.train(gradient_steps=1, batch_size=BATCH)
-        learner = sac_update_with_noise(learner, {k: jnp.asarray(v) for k, v in batch.items()},
-                                        jnp.asarray(noise), jnp.asarray(next_noise), hyper)
+        learner = update(learner, {k: jnp.asarray(v) for k, v in batch.items()},
+                         jnp.asarray(noise), jnp.asarray(next_noise), hyper)
         nets = learner.networks
         assert_same(model.actor.latent_pi[0], nets.actor["trunk"][0])
         assert_same(model.actor.latent_pi[2], nets.actor["trunk"][1])
