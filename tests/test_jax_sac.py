@@ -119,8 +119,10 @@ def test_rows_sampled_during_a_chunk_are_those_a_write_per_step_leaves():
 
 
 def test_a_run_does_not_depend_on_the_steps_per_scan():
-    """The same seed, 300 steps (100 of them warm-up) into a 64-row buffer that wraps: scans
-    of 1 step (every transition written at once) and of 37 end in the same weights and buffer.
+    """The same seed, 296 steps (74 of them warm-up) into a 64-row buffer that wraps, also
+    inside a scan: scans of 1 step (every transition written at once) and of 37 end in the same
+    weights and buffer. Both phases are whole multiples of 37 steps, so each run compiles one
+    warm-up scan and one learning scan (a scan's length is part of its compiled program).
     This algorithm's with its protocol (`--algorithm sac`); the paper's SAC with epoch resets:
     `tests/test_jax_sac_v1.py`."""
     from dlreward.envs.jax_longicontrol import LongiControlJax
@@ -129,17 +131,18 @@ def test_a_run_does_not_depend_on_the_steps_per_scan():
     from dlreward.experiments.jax_train import agent_reward, hyper_of
     from dlreward.experiments.sac import numerics
 
-    config = TrainConfig(agent="lcr1", steps=300, learning_starts=100, buffer_size=64,
-                         batch_size=16, library="jax", algorithm="sac",
+    scan, warm_up, learn = 37, 2 * 37, 6 * 37
+    config = TrainConfig(agent="lcr1", steps=warm_up + learn, learning_starts=warm_up,
+                         buffer_size=64, batch_size=16, library="jax", algorithm="sac",
                          warmup_actions="symmetric", epoch_reset=False,
                          epochs_after_warmup=False).resolved()
     with numerics("jax"):
         env, agent, hyper = LongiControlJax.make(), agent_reward(config), hyper_of(config)
         ends = []
-        for chunk in (1, 37):
+        for chunk in (1, scan):
             loop = compile_loop(env, agent, hyper, chunk=chunk)
             carry = init_carry(0, hyper, (8, 8), env, agent)
-            carry = loop.learn(loop.warm_up(carry, 100), 200)
+            carry = loop.learn(loop.warm_up(carry, warm_up), learn)
             ends.append(jax.tree_util.tree_leaves(jax.device_get(carry)))
     assert len(ends[0]) == len(ends[1])
     for one, other in zip(*ends):
