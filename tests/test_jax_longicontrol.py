@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import shutil
 
 import gymnasium as gym
 import numpy as np
@@ -83,9 +84,14 @@ def test_the_loop_s_reward_is_the_wrappers_reward(agent):
                 break
 
 
+# A run of 300 steps: 100 warm-up steps, then evaluations (and checkpoints) after 100 and 200
+# learning steps. The replay buffer holds 200 transitions, as many as the 200-step first session
+# of the resume test below has rows: both sessions of that run, and every other run here, are the
+# same compiled programs (a buffer's rows are part of them), so they are compiled once per test
+# run (JAX's persistent cache, `conftest.py`). The buffer wraps after step 200.
 TINY = ["--steps", "300", "--learning-starts", "100", "--epoch-steps", "50",
         "--eval-every-epochs", "2", "--eval-episodes", "2", "--checkpoint-every-epochs", "2",
-        "--buffer-size", "1000", "--batch-size", "32", "--max-episode-steps", "300",
+        "--buffer-size", "200", "--batch-size", "32", "--max-episode-steps", "300",
         "--no-progress-bar", "--library", "jax"]
 
 
@@ -95,13 +101,23 @@ def rows(run) -> list:
                 for row in csv.DictReader(file)]
 
 
-def test_a_jax_run_resumes_exactly_and_evaluates_in_the_gymnasium_environment(tmp_path, capsys):
+@pytest.fixture(scope="module")
+def pbrs2_seed0(tmp_path_factory):
+    """PBRS(2), seed 0, trained by `dlreward train` with the `TINY` settings in one session:
+    the run that the resume test and the seeds-together test compare with (read only)."""
+    run = tmp_path_factory.mktemp("alone") / "pbrs2-seed0"
+    assert main(["train", "--out", str(run), "--agent", "pbrs2", *TINY]) == 0
+    return run
+
+
+def test_a_jax_run_resumes_exactly_and_evaluates_in_the_gymnasium_environment(
+        pbrs2_seed0, tmp_path, capsys):
     whole, split = tmp_path / "whole", tmp_path / "split"
-    assert main(["train", "--out", str(whole), "--agent", "pbrs2", *TINY]) == 0
-    assert "step 101: 100 warm-up steps of random actions done, learning begins" in \
-        capsys.readouterr().out
+    shutil.copytree(pbrs2_seed0, whole)  # `evaluate` below writes into the run folder
     assert main(["train", "--out", str(split), "--agent", "pbrs2", *TINY[:-3], "--steps", "200",
                  "--no-progress-bar", "--library", "jax"]) == 0
+    assert "step 101: 100 warm-up steps of random actions done, learning begins" in \
+        capsys.readouterr().out
     assert main(["train", "--out", str(split), "--resume", "--steps", "300"]) == 0
     # the checkpoint holds the whole loop (buffer, optimisers, random key): the same numbers;
     # epochs count after the 100 warm-up steps (the paper's protocol): evaluations at 200, 300
@@ -127,7 +143,7 @@ def test_unsupported_settings_are_refused(tmp_path, capsys):
     assert dataclasses.replace(TrainConfig(), library="jax").resolved().library == "jax"
 
 
-def test_seeds_trained_together_match_each_trained_alone(tmp_path):
+def test_seeds_trained_together_match_each_trained_alone(pbrs2_seed0, tmp_path):
     """`sweep --seeds-together 2`: seeds 0 and 1 of PBRS(2) in one vmapped loop end with the
     metrics that each run alone has (vmap batches the same float operations; allow float32
     rounding of reordered sums), and each run folder is complete."""
@@ -135,13 +151,12 @@ def test_seeds_trained_together_match_each_trained_alone(tmp_path):
     assert main(["sweep", "--agents", "pbrs2", "--seeds", "0", "1", "--seeds-together", "2",
                  "--workers", "1", "--library", "jax", "--out", str(tmp_path / "together"),
                  *settings]) == 0
+    alone = {0: pbrs2_seed0, 1: tmp_path / "alone1"}
+    assert main(["train", "--agent", "pbrs2", "--seed", "1", "--out", str(alone[1]), *TINY]) == 0
     for seed in (0, 1):
-        alone = tmp_path / f"alone{seed}"
-        assert main(["train", "--agent", "pbrs2", "--seed", str(seed), "--out", str(alone),
-                     *TINY]) == 0
         together = tmp_path / "together" / f"pbrs2-seed{seed}"
         assert (together / "model.npz").is_file() and (together / "training.json").is_file()
-        got, want = rows(together), rows(alone)
+        got, want = rows(together), rows(alone[seed])
         assert [r["step"] for r in got] == [r["step"] for r in want] == ["200", "300"]
         for a, b in zip(got, want):
             assert float(a["eval_return"]) == pytest.approx(float(b["eval_return"]), rel=1e-4)
