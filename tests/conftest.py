@@ -23,6 +23,11 @@ def pytest_configure(config):
     # the jitted trainer's tests compile the same programs again and again (tiny runs of the
     # same settings): JAX's persistent cache compiles each once per test run
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(made, "jax"))
+    # ... every program, not only those over JAX's default of 1 s: a run's evaluation and
+    # warm-up scans (about 1 s each, compiled anew by every training session) and the eager
+    # operations that initialise its networks (0.1 to 0.6 s each, compiled anew by every
+    # process: xdist workers, sweep workers) add up to seconds per test
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 
 def pytest_unconfigure(config):
