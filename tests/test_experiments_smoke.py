@@ -1,7 +1,8 @@
 """Smoke test of the experiment harness (CI): all five agents trained for a few hundred steps by
 `sweep` on two worker processes, one run resumed, then `evaluate` and `report`; asserts the run
 folders, metrics, evaluation files, figures and table. Tiny sizes throughout: 300 steps,
-100 warm-up steps, epochs of 50 steps, evaluation of 2 episodes of at most 300 steps."""
+100 warm-up steps, epochs of 50 steps, evaluation of 2 episodes of at most 100 steps (episodes
+in training end there too: nothing here needs longer ones, and every evaluation plays them)."""
 
 import csv
 import importlib.util
@@ -16,9 +17,10 @@ pytest.importorskip("stable_baselines3", reason="needs the train extra (stable-b
 from dlreward.experiments.agents import AGENTS  # noqa: E402
 from dlreward.experiments.commands import main  # noqa: E402
 
+EPISODE_STEPS = 100  # the time limit of an episode
 TINY = ["--steps", "300", "--learning-starts", "100", "--epoch-steps", "50",
         "--eval-every-epochs", "2", "--eval-episodes", "2", "--checkpoint-every-epochs", "4",
-        "--buffer-size", "1000", "--batch-size", "32", "--max-episode-steps", "300"]
+        "--buffer-size", "1000", "--batch-size", "32", "--max-episode-steps", str(EPISODE_STEPS)]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -58,8 +60,9 @@ def test_sweep_trains_every_agent(runs):
         assert [int(r["epoch"]) for r in rows] == [2, 4, 6]
         assert [int(r["step"]) for r in rows] == [100, 200, 300]
         for row in rows:
-            assert -300 * 5 < float(row["eval_baseline_return"]) < 0  # (2) is never positive
-            assert 0 < float(row["eval_episode_steps"]) <= 300
+            # (2) is never positive
+            assert -EPISODE_STEPS * 5 < float(row["eval_baseline_return"]) < 0
+            assert 0 < float(row["eval_episode_steps"]) <= EPISODE_STEPS
             assert float(row["eval_monitor_violations"]) >= 0
             if name == "baseline":  # trained on (2): its training return is the baseline return
                 assert float(row["eval_return"]) == pytest.approx(
@@ -87,7 +90,7 @@ def test_evaluate_and_report(runs):
         evaluation = json.loads((run / "evaluation.json").read_text())
         mean = evaluation["mean"]
         assert evaluation["agent"] == name and len(evaluation["per_episode"]) == 2
-        assert mean["baseline_return"] < 0 and 0 < mean["episode_steps"] <= 300
+        assert mean["baseline_return"] < 0 and 0 < mean["episode_steps"] <= EPISODE_STEPS
         assert mean["speeding_steps"] >= mean["speeding_events"] >= 0
         assert mean["max_kmh_over"] >= 0 and mean["monitor_violations"] >= 0
         # 3 evaluations (4 for the resumed lcr1): converged only if at least 3 lie in the
