@@ -85,10 +85,11 @@ def test_the_loop_s_reward_is_the_wrappers_reward(agent):
 
 
 # A run of 300 steps: 100 warm-up steps, then evaluations (and checkpoints) after 100 and 200
-# learning steps. The replay buffer holds 200 transitions, as many as the 200-step first session
-# of the resume test below has rows: both sessions of that run, and every other run here, are the
-# same compiled programs (a buffer's rows are part of them), so they are compiled once per test
-# run (JAX's persistent cache, `conftest.py`). The buffer wraps after step 200.
+# learning steps. The replay buffer holds 200 transitions, as many rows as the 200-step first
+# session of the resume test below gets (`jax_train.hyper_of`), and a buffer's rows are part of
+# the compiled scans: so both sessions of that run and every single-seed run here are the same
+# programs, compiled once per test run (JAX's persistent cache, `conftest.py`). The buffer
+# wraps after step 200.
 TINY = ["--steps", "300", "--learning-starts", "100", "--epoch-steps", "50",
         "--eval-every-epochs", "2", "--eval-episodes", "2", "--checkpoint-every-epochs", "2",
         "--buffer-size", "200", "--batch-size", "32", "--max-episode-steps", "300",
