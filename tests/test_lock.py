@@ -71,3 +71,20 @@ def test_the_lock_satisfies_every_range_of_pyproject():
         version = Version(locked[name])
         assert requirement.specifier.contains(version, prereleases=True), (
             f"requirements.lock pins {name}=={version}, outside pyproject's {requirement}")
+
+
+def test_the_version_is_a_literal_setuptools_reads_without_importing():
+    """pyproject's `version = {attr = ...}` must name a module-level string literal: setuptools
+    reads it from the file's syntax before anything is installed, and falls back to importing
+    the package, which a fresh clone cannot (a re-exported name broke `pip install -e .`)."""
+    import ast
+
+    attr = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))[
+        "tool"]["setuptools"]["dynamic"]["version"]["attr"]
+    module, _, name = attr.rpartition(".")
+    path = ROOT.joinpath(*module.split("."))
+    path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
+    literals = [node.value.value for node in ast.parse(path.read_text(encoding="utf-8")).body
+                if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant)
+                and any(isinstance(t, ast.Name) and t.id == name for t in node.targets)]
+    assert literals and Version(literals[0]), f"{attr}: no literal assignment in {path}"
