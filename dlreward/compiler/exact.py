@@ -139,13 +139,11 @@ class TermValue(Walker):
     # one method per built-in function (functions.py), each with its float error bound
     @staticmethod
     def _exact_min(values, fail: bool) -> Value:
-        exact = min((v.exact for v in values), key=_order_key)
-        return Value(exact, max(v.bound for v in values) * _SLACK, fail)
+        return _pick(min, values, fail)
 
     @staticmethod
     def _exact_max(values, fail: bool) -> Value:
-        exact = max((v.exact for v in values), key=_order_key)
-        return Value(exact, max(v.bound for v in values) * _SLACK, fail)
+        return _pick(max, values, fail)
 
     @staticmethod
     def _exact_abs(values, fail: bool) -> Value:
@@ -388,6 +386,12 @@ def _approximate_power(value, exponent):
         return Fraction(abs(to_float(value)) ** to_float(exponent))
     except (OverflowError, ZeroDivisionError, ValueError):
         return Fraction(0)
+
+
+def _pick(choose, values, fail: bool) -> Value:
+    """min or max of exact values: one of the arguments, off by at most the largest bound."""
+    exact = choose((v.exact for v in values), key=_order_key)
+    return Value(exact, max(v.bound for v in values) * _SLACK, fail)
 
 
 def _sympy_abs(value):
