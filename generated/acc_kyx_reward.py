@@ -121,14 +121,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_INLINE)
@@ -187,66 +231,48 @@ def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpos
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (apost - apost) + (cpost - cpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4)
     _c = _c + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
     _v0, _a0 = _t7, 7
-    _a0 += (8 - _a0) * (_t8 < _v0)
-    _v0 = _min(_v0, _t8)
+    _v0, _a0 = _least(_v0, _a0, _t8, 8)
     _v1, _a1 = _t6, 6
-    _a1 += (6 - _a1) * (-_t6 < _v1)
-    _v1 = _min(_v1, -_t6)
+    _v1, _a1 = _least(_v1, _a1, -_t6, 6)
     _v2, _a2 = (_v0, _a0) if _t6 == 0.0 else (_v1, _a1)
     _v3, _a3 = _t10, 10
-    _a3 += (10 - _a3) * (_u2 < _v3)
-    _v3 = _min(_v3, _u2)
+    _v3, _a3 = _least(_v3, _a3, _u2, 10)
     _v4, _a4 = _t9, 9
-    _a4 += (9 - _a4) * (_u3 < _v4)
-    _v4 = _min(_v4, _u3)
+    _v4, _a4 = _least(_v4, _a4, _u3, 9)
     _v5, _a5 = (_v3, _a3) if _t9 == 0.0 else (_v4, _a4)
     _v6, _a6 = _v2, _a2
-    _a6 += (_a5 - _a6) * (_v5 > _v6)
-    _v6 = _max(_v6, _v5)
+    _v6, _a6 = _greatest(_v6, _a6, _v5, _a5)
     _v7, _a7 = _t5, 5
-    _a7 += (_a6 - _a7) * (_v6 < _v7)
-    _v7 = _min(_v7, _v6)
+    _v7, _a7 = _least(_v7, _a7, _v6, _a6)
     _v8, _a8 = _t10, 13
-    _a8 += (13 - _a8) * (_u2 < _v8)
-    _v8 = _min(_v8, _u2)
+    _v8, _a8 = _least(_v8, _a8, _u2, 13)
     _v9, _a9 = _t9, 12
-    _a9 += (12 - _a9) * (_u3 < _v9)
-    _v9 = _min(_v9, _u3)
+    _v9, _a9 = _least(_v9, _a9, _u3, 12)
     _v10, _a10 = (_v8, _a8) if _t9 == 0.0 else (_v9, _a9)
     _v11, _a11 = _t0, 11
-    _a11 += (11 - _a11) * (-_t0 < _v11)
-    _v11 = _min(_v11, -_t0)
+    _v11, _a11 = _least(_v11, _a11, -_t0, 11)
     _v12, _a12 = (_v10, _a10) if _t0 == 0.0 else (_v11, _a11)
     _v13, _a13 = _t10, 15
-    _a13 += (15 - _a13) * (_u2 < _v13)
-    _v13 = _min(_v13, _u2)
+    _v13, _a13 = _least(_v13, _a13, _u2, 15)
     _v14, _a14 = _t14, 14
-    _a14 += (14 - _a14) * (-_t14 < _v14)
-    _v14 = _min(_v14, -_t14)
+    _v14, _a14 = _least(_v14, _a14, -_t14, 14)
     _v15, _a15 = (_v13, _a13) if _t14 == 0.0 else (_v14, _a14)
     _v16, _a16 = _v7, _a7
-    _a16 += (_a12 - _a16) * (_v12 > _v16)
-    _v16 = _max(_v16, _v12)
-    _a16 += (_a15 - _a16) * (_v15 > _v16)
-    _v16 = _max(_v16, _v15)
+    _v16, _a16 = _greatest(_v16, _a16, _v12, _a12)
+    _v16, _a16 = _greatest(_v16, _a16, _v15, _a15)
     _v17, _a17 = _t0, 0
-    _a17 += (_a16 - _a17) * (_v16 < _v17)
-    _v17 = _min(_v17, _v16)
+    _v17, _a17 = _least(_v17, _a17, _v16, _a16)
     _v18, _a18 = _t4, 4
-    _a18 += (4 - _a18) * (-_t4 < _v18)
-    _v18 = _min(_v18, -_t4)
+    _v18, _a18 = _least(_v18, _a18, -_t4, 4)
     _v19, _a19 = (_v17, _a17) if _t4 == 0.0 else (_v18, _a18)
     _v20, _a20 = _t3, 3
-    _a20 += (3 - _a20) * (-_t3 < _v20)
-    _v20 = _min(_v20, -_t3)
+    _v20, _a20 = _least(_v20, _a20, -_t3, 3)
     _v21, _a21 = (_v19, _a19) if _t3 == 0.0 else (_v20, _a20)
     _v22, _a22 = _t2, 2
-    _a22 += (2 - _a22) * (-_t2 < _v22)
-    _v22 = _min(_v22, -_t2)
+    _v22, _a22 = _least(_v22, _a22, -_t2, 2)
     _v23, _a23 = (_v21, _a21) if _t2 == 0.0 else (_v22, _a22)
     _v24, _a24 = _t1, 1
-    _a24 += (1 - _a24) * (-_t1 < _v24)
-    _v24 = _min(_v24, -_t1)
+    _v24, _a24 = _least(_v24, _a24, -_t1, 1)
     _v25, _a25 = (_v23, _a23) if _t1 == 0.0 else (_v24, _a24)
     return _a25, _c
 
@@ -287,67 +313,30 @@ def ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpo
 @_njit(**_OPTIONS)
 def _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(xf):
-        raise _ValueError('ctrl: argument xf is NaN or infinite')
-    if not _np.isfinite(vf):
-        raise _ValueError('ctrl: argument vf is NaN or infinite')
-    if not _np.isfinite(xl):
-        raise _ValueError('ctrl: argument xl is NaN or infinite')
-    if not _np.isfinite(vl):
-        raise _ValueError('ctrl: argument vl is NaN or infinite')
-    if not _np.isfinite(c):
-        raise _ValueError('ctrl: argument c is NaN or infinite')
-    if not _np.isfinite(xfpost):
-        raise _ValueError('ctrl: argument xfpost is NaN or infinite')
-    if not _np.isfinite(vfpost):
-        raise _ValueError('ctrl: argument vfpost is NaN or infinite')
-    if not _np.isfinite(xlpost):
-        raise _ValueError('ctrl: argument xlpost is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('ctrl: argument apost is NaN or infinite')
-    if not _np.isfinite(cpost):
-        raise _ValueError('ctrl: argument cpost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('ctrl: argument tpost is NaN or infinite')
-    _t0 = vf
-    if not _np.isfinite(_t0):
-        raise _ValueError('ctrl: atom 0 (vf >= 0) is NaN or infinite')
-    _t1 = xfpost - xf
-    if not _np.isfinite(_t1):
-        raise _ValueError('ctrl: atom 1 (xfpost = xf) is NaN or infinite')
-    _t2 = vfpost - _t0
-    if not _np.isfinite(_t2):
-        raise _ValueError('ctrl: atom 2 (vfpost = vf) is NaN or infinite')
-    _t3 = xlpost - xl
-    if not _np.isfinite(_t3):
-        raise _ValueError('ctrl: atom 3 (xlpost = xl) is NaN or infinite')
-    _t4 = tpost
-    if not _np.isfinite(_t4):
-        raise _ValueError('ctrl: atom 4 (tpost = 0) is NaN or infinite')
-    _u0 = 2.0 * B
-    if not _np.isfinite(_u0):
-        raise _ValueError('ctrl: 2 * B is NaN or infinite')
-    _t5 = xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0))
-    if not _np.isfinite(_t5):
-        raise _ValueError('ctrl: atom 5 (xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)) is NaN or infinite')
-    _t6 = cpost
-    if not _np.isfinite(_t6):
-        raise _ValueError('ctrl: atom 6 (cpost = 0) is NaN or infinite')
-    _t9 = apost
-    if not _np.isfinite(_t9):
-        raise _ValueError('ctrl: atom 9 (apost = 0) is NaN or infinite')
-    _t7 = A * _t9
-    if not _np.isfinite(_t7):
-        raise _ValueError('ctrl: atom 7 (A() * apost >= 0) is NaN or infinite')
-    _t8 = A ** 2 - _t7
-    if not _np.isfinite(_t8):
-        raise _ValueError('ctrl: atom 8 (A() * apost <= A()^2) is NaN or infinite')
-    _t10 = _t6 - c
-    if not _np.isfinite(_t10):
-        raise _ValueError('ctrl: atom 10 (cpost = c) is NaN or infinite')
-    _t14 = _t9 - (-B)
-    if not _np.isfinite(_t14):
-        raise _ValueError('ctrl: atom 14 (apost = -B()) is NaN or infinite')
+    _finite(xf, 'ctrl: argument xf is NaN or infinite')
+    _finite(vf, 'ctrl: argument vf is NaN or infinite')
+    _finite(xl, 'ctrl: argument xl is NaN or infinite')
+    _finite(vl, 'ctrl: argument vl is NaN or infinite')
+    _finite(c, 'ctrl: argument c is NaN or infinite')
+    _finite(xfpost, 'ctrl: argument xfpost is NaN or infinite')
+    _finite(vfpost, 'ctrl: argument vfpost is NaN or infinite')
+    _finite(xlpost, 'ctrl: argument xlpost is NaN or infinite')
+    _finite(apost, 'ctrl: argument apost is NaN or infinite')
+    _finite(cpost, 'ctrl: argument cpost is NaN or infinite')
+    _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
+    _t0 = _finite(vf, 'ctrl: atom 0 (vf >= 0) is NaN or infinite')
+    _t1 = _finite(xfpost - xf, 'ctrl: atom 1 (xfpost = xf) is NaN or infinite')
+    _t2 = _finite(vfpost - _t0, 'ctrl: atom 2 (vfpost = vf) is NaN or infinite')
+    _t3 = _finite(xlpost - xl, 'ctrl: atom 3 (xlpost = xl) is NaN or infinite')
+    _t4 = _finite(tpost, 'ctrl: atom 4 (tpost = 0) is NaN or infinite')
+    _u0 = _finite(2.0 * B, 'ctrl: 2 * B is NaN or infinite')
+    _t5 = _finite(xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0)), 'ctrl: atom 5 (xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)) is NaN or infinite')
+    _t6 = _finite(cpost, 'ctrl: atom 6 (cpost = 0) is NaN or infinite')
+    _t9 = _finite(apost, 'ctrl: atom 9 (apost = 0) is NaN or infinite')
+    _t7 = _finite(A * _t9, 'ctrl: atom 7 (A() * apost >= 0) is NaN or infinite')
+    _t8 = _finite(A ** 2 - _t7, 'ctrl: atom 8 (A() * apost <= A()^2) is NaN or infinite')
+    _t10 = _finite(_t6 - c, 'ctrl: atom 10 (cpost = c) is NaN or infinite')
+    _t14 = _finite(_t9 - (-B), 'ctrl: atom 14 (apost = -B()) is NaN or infinite')
     _b1 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t0 >= 0.0) & (((_t5 > 0.0) & (((_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 == 0.0) & (_t10 == 0.0)))) | ((_t0 == 0.0) & (_t9 == 0.0) & (_t10 == 0.0)) | ((_t14 == 0.0) & (_t10 == 0.0)))
     _u2 = -_t10
     _u3 = -_t9
@@ -355,59 +344,27 @@ def _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+def _ctrl_verdict_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
     _result = _verdict
     if _c != 0.0:
-        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
         raise _ValueError('ctrl: the result is NaN')
     return _result
-
-
-@_njit(**_OPTIONS)
-def _ctrl_verdict_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
-    return _ctrl_verdict_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
-
-
-def ctrl_verdict(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
-    """The monitor ctrl holds on (s0, s1)."""
-    return _ctrl_verdict_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
-
-
-_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 11:
         raise _ValueError('ctrl_verdict_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
-    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
-
-
-def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_verdict_row_entry(values)
-
-
-_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+    return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        c = _x4[_i]
-        xfpost = _x5[_i]
-        vfpost = _x6[_i]
-        xlpost = _x7[_i]
-        apost = _x8[_i]
-        cpost = _x9[_i]
-        tpost = _x10[_i]
-        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], A, B, ep)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -415,30 +372,57 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
     return -1
 
 
+_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+
+
+def ctrl_verdict(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    """The monitor ctrl holds on (s0, s1)."""
+    return _ctrl_verdict_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
+
+
+def ctrl_verdict_row(values):
+    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_verdict_row_entry(values)
+
+
 def ctrl_verdict_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
     """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _output("ctrl_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_verdict_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_verdict_batch", _ctrl_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+def _ctrl_robustness_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
     _result = _q
     if _c != 0.0:
-        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
-    return _ctrl_robustness_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
+def _ctrl_robustness_row_jit(_values):
+    if _values.shape[0] != 11:
+        raise _ValueError('ctrl_robustness_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
+    return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], A, B, ep)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
 def ctrl_robustness(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
@@ -446,118 +430,38 @@ def ctrl_robustness(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpo
     return _ctrl_robustness_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_row_jit(_values):
-    if _values.shape[0] != 11:
-        raise _ValueError('ctrl_robustness_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
-    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
-
-
 def ctrl_robustness_row(values):
     """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        c = _x4[_i]
-        xfpost = _x5[_i]
-        vfpost = _x6[_i]
-        xlpost = _x7[_i]
-        apost = _x8[_i]
-        cpost = _x9[_i]
-        tpost = _x10[_i]
-        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def ctrl_robustness_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
     """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _output("ctrl_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("ctrl_robustness_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_robustness_batch", _ctrl_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _ctrl_deciding_atom_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
-    _result = _atom
-    if _c != 0.0:
-        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
-        raise _ValueError('ctrl: the result is NaN')
-    return _result
+    return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
-    return _ctrl_deciding_atom_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
-
-
-def ctrl_deciding_atom(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
-    return _ctrl_deciding_atom_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
-
-
-_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
+    _result = _atom
+    if _c != 0.0:
+        _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
+        raise _ValueError('ctrl: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 11:
         raise _ValueError('ctrl_deciding_atom_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
-    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
-
-
-def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_deciding_atom_row_entry(values)
-
-
-_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+    return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        c = _x4[_i]
-        xfpost = _x5[_i]
-        vfpost = _x6[_i]
-        xlpost = _x7[_i]
-        apost = _x8[_i]
-        cpost = _x9[_i]
-        tpost = _x10[_i]
-        _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+        _atom, _c = _ctrl_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], A, B, ep)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -565,27 +469,51 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9,
     return -1
 
 
+_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def ctrl_deciding_atom(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
+    return _ctrl_deciding_atom_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
+
+
+def ctrl_deciding_atom_row(values):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_deciding_atom_row_entry(values)
+
+
 def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _output("ctrl_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("ctrl_deciding_atom_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_deciding_atom_batch", _ctrl_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+def _ctrl_defined_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
-    return _ctrl_defined_core(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
+def _ctrl_defined_row_jit(_values):
+    if _values.shape[0] != 11:
+        raise _ValueError('ctrl_defined_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
+    return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], A, B, ep)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
 def ctrl_defined(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
@@ -593,51 +521,11 @@ def ctrl_defined(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)
     return _ctrl_defined_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_row_jit(_values):
-    if _values.shape[0] != 11:
-        raise _ValueError('ctrl_defined_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
-    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], 2.0, 4.0, 0.5)
-
-
 def ctrl_defined_row(values):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        c = _x4[_i]
-        xfpost = _x5[_i]
-        vfpost = _x6[_i]
-        xlpost = _x7[_i]
-        apost = _x8[_i]
-        cpost = _x9[_i]
-        tpost = _x10[_i]
-        _verdict, _q, _c = _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def ctrl_defined_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_defined_batch", ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ))
-    _out = _output("ctrl_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_defined_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _ctrl_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_defined_batch", _ctrl_defined_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_defined', 'ctrl: the result is NaN'))

@@ -171,14 +171,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_OPTIONS)
@@ -296,52 +340,35 @@ def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, 
     _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xfpost - xfpost) + (xlpost - xlpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6)
     _c = _c + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
     _v0, _a0 = _t6, 6
-    _a0 += (6 - _a0) * (-_t6 < _v0)
-    _v0 = _min(_v0, -_t6)
+    _v0, _a0 = _least(_v0, _a0, -_t6, 6)
     _v1, _a1 = _t8, 8
-    _a1 += (8 - _a1) * (_u1 < _v1)
-    _v1 = _min(_v1, _u1)
+    _v1, _a1 = _least(_v1, _a1, _u1, 8)
     _v2, _a2 = _t4, 7
-    _a2 += (7 - _a2) * (-_t4 < _v2)
-    _v2 = _min(_v2, -_t4)
+    _v2, _a2 = _least(_v2, _a2, -_t4, 7)
     _v3, _a3 = (_v1, _a1) if _t4 == 0.0 else (_v2, _a2)
     _v4, _a4 = _t6, 9
-    _a4 += (10 - _a4) * (_t10 < _v4)
-    _v4 = _min(_v4, _t10)
-    _a4 += (11 - _a4) * (_t11 < _v4)
-    _v4 = _min(_v4, _t11)
-    _a4 += (12 - _a4) * (_t12 < _v4)
-    _v4 = _min(_v4, _t12)
+    _v4, _a4 = _least(_v4, _a4, _t10, 10)
+    _v4, _a4 = _least(_v4, _a4, _t11, 11)
+    _v4, _a4 = _least(_v4, _a4, _t12, 12)
     _v5, _a5 = _v0, _a0
-    _a5 += (_a3 - _a5) * (_v3 > _v5)
-    _v5 = _max(_v5, _v3)
-    _a5 += (_a4 - _a5) * (_v4 > _v5)
-    _v5 = _max(_v5, _v4)
+    _v5, _a5 = _greatest(_v5, _a5, _v3, _a3)
+    _v5, _a5 = _greatest(_v5, _a5, _v4, _a4)
     _v6, _a6 = -_t13, 13
-    _a6 += (14 - _a6) * (_t8 > _v6)
-    _v6 = _max(_v6, _t8)
-    _a6 += (14 - _a6) * (_u1 > _v6)
-    _v6 = _max(_v6, _u1)
+    _v6, _a6 = _greatest(_v6, _a6, _t8, 14)
+    _v6, _a6 = _greatest(_v6, _a6, _u1, 14)
     _v7, _a7 = _t3, 3
-    _a7 += (4 - _a7) * (_t4 < _v7)
-    _v7 = _min(_v7, _t4)
-    _a7 += (5 - _a7) * (_t5 < _v7)
-    _v7 = _min(_v7, _t5)
-    _a7 += (_a5 - _a7) * (_v5 < _v7)
-    _v7 = _min(_v7, _v5)
-    _a7 += (_a6 - _a7) * (_v6 < _v7)
-    _v7 = _min(_v7, _v6)
+    _v7, _a7 = _least(_v7, _a7, _t4, 4)
+    _v7, _a7 = _least(_v7, _a7, _t5, 5)
+    _v7, _a7 = _least(_v7, _a7, _v5, _a5)
+    _v7, _a7 = _least(_v7, _a7, _v6, _a6)
     _v8, _a8 = _t2, 2
-    _a8 += (2 - _a8) * (-_t2 < _v8)
-    _v8 = _min(_v8, -_t2)
+    _v8, _a8 = _least(_v8, _a8, -_t2, 2)
     _v9, _a9 = (_v7, _a7) if _t2 == 0.0 else (_v8, _a8)
     _v10, _a10 = _t1, 1
-    _a10 += (1 - _a10) * (-_t1 < _v10)
-    _v10 = _min(_v10, -_t1)
+    _v10, _a10 = _least(_v10, _a10, -_t1, 1)
     _v11, _a11 = (_v9, _a9) if _t1 == 0.0 else (_v10, _a10)
     _v12, _a12 = _t0, 0
-    _a12 += (0 - _a12) * (-_t0 < _v12)
-    _v12 = _min(_v12, -_t0)
+    _v12, _a12 = _least(_v12, _a12, -_t0, 0)
     _v13, _a13 = (_v11, _a11) if _t0 == 0.0 else (_v12, _a12)
     return _a13, _c
 
@@ -380,61 +407,27 @@ def acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0
 @_njit(**_OPTIONS)
 def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(xf):
-        raise _ValueError('acc: argument xf is NaN or infinite')
-    if not _np.isfinite(vf):
-        raise _ValueError('acc: argument vf is NaN or infinite')
-    if not _np.isfinite(xl):
-        raise _ValueError('acc: argument xl is NaN or infinite')
-    if not _np.isfinite(vl):
-        raise _ValueError('acc: argument vl is NaN or infinite')
-    if not _np.isfinite(xfpost):
-        raise _ValueError('acc: argument xfpost is NaN or infinite')
-    if not _np.isfinite(xlpost):
-        raise _ValueError('acc: argument xlpost is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('acc: argument apost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('acc: argument tpost is NaN or infinite')
-    _t0 = tpost
-    if not _np.isfinite(_t0):
-        raise _ValueError('acc: atom 0 (tpost = 0) is NaN or infinite')
-    _t1 = xfpost - xf
-    if not _np.isfinite(_t1):
-        raise _ValueError('acc: atom 1 (xfpost = xf) is NaN or infinite')
-    _t2 = xlpost - xl
-    if not _np.isfinite(_t2):
-        raise _ValueError('acc: atom 2 (xlpost = xl) is NaN or infinite')
-    _t3 = xl - xf
-    if not _np.isfinite(_t3):
-        raise _ValueError('acc: atom 3 (gap > 0) is NaN or infinite')
-    _t4 = vf
-    if not _np.isfinite(_t4):
-        raise _ValueError('acc: atom 4 (0 <= vf) is NaN or infinite')
-    _t5 = vl
-    if not _np.isfinite(_t5):
-        raise _ValueError('acc: atom 5 (0 <= vl) is NaN or infinite')
-    _t8 = apost
-    if not _np.isfinite(_t8):
-        raise _ValueError('acc: atom 8 (apost = 0) is NaN or infinite')
-    _t6 = _t8 - (-B)
-    if not _np.isfinite(_t6):
-        raise _ValueError('acc: atom 6 (apost = -B()) is NaN or infinite')
-    _t10 = A - _t8
-    if not _np.isfinite(_t10):
-        raise _ValueError('acc: atom 10 (apost <= A()) is NaN or infinite')
-    _u0 = 2.0 * B
-    if not _np.isfinite(_u0):
-        raise _ValueError('acc: 2 * B is NaN or infinite')
-    _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
-    if not _np.isfinite(_t11):
-        raise _ValueError('acc: atom 11 (gap > braking_distance) is NaN or infinite')
-    _t12 = vmax - (_t4 + _t8 * ep)
-    if not _np.isfinite(_t12):
-        raise _ValueError('acc: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
-    _t13 = _abs(_t4 - _t5) - dv
-    if not _np.isfinite(_t13):
-        raise _ValueError('acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
+    _finite(xf, 'acc: argument xf is NaN or infinite')
+    _finite(vf, 'acc: argument vf is NaN or infinite')
+    _finite(xl, 'acc: argument xl is NaN or infinite')
+    _finite(vl, 'acc: argument vl is NaN or infinite')
+    _finite(xfpost, 'acc: argument xfpost is NaN or infinite')
+    _finite(xlpost, 'acc: argument xlpost is NaN or infinite')
+    _finite(apost, 'acc: argument apost is NaN or infinite')
+    _finite(tpost, 'acc: argument tpost is NaN or infinite')
+    _t0 = _finite(tpost, 'acc: atom 0 (tpost = 0) is NaN or infinite')
+    _t1 = _finite(xfpost - xf, 'acc: atom 1 (xfpost = xf) is NaN or infinite')
+    _t2 = _finite(xlpost - xl, 'acc: atom 2 (xlpost = xl) is NaN or infinite')
+    _t3 = _finite(xl - xf, 'acc: atom 3 (gap > 0) is NaN or infinite')
+    _t4 = _finite(vf, 'acc: atom 4 (0 <= vf) is NaN or infinite')
+    _t5 = _finite(vl, 'acc: atom 5 (0 <= vl) is NaN or infinite')
+    _t8 = _finite(apost, 'acc: atom 8 (apost = 0) is NaN or infinite')
+    _t6 = _finite(_t8 - (-B), 'acc: atom 6 (apost = -B()) is NaN or infinite')
+    _t10 = _finite(A - _t8, 'acc: atom 10 (apost <= A()) is NaN or infinite')
+    _u0 = _finite(2.0 * B, 'acc: 2 * B is NaN or infinite')
+    _t11 = _finite(_t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4)), 'acc: atom 11 (gap > braking_distance) is NaN or infinite')
+    _t12 = _finite(vmax - (_t4 + _t8 * ep), 'acc: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
+    _t13 = _finite(_abs(_t4 - _t5) - dv, 'acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
     _u1 = -_t8
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
@@ -475,120 +468,55 @@ def _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferre
 @_njit(**_OPTIONS)
 def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(xf):
-        raise _ValueError('margin: argument xf is NaN or infinite')
-    if not _np.isfinite(vf):
-        raise _ValueError('margin: argument vf is NaN or infinite')
-    if not _np.isfinite(xl):
-        raise _ValueError('margin: argument xl is NaN or infinite')
-    if not _np.isfinite(vl):
-        raise _ValueError('margin: argument vl is NaN or infinite')
-    if not _np.isfinite(xfpost):
-        raise _ValueError('margin: argument xfpost is NaN or infinite')
-    if not _np.isfinite(xlpost):
-        raise _ValueError('margin: argument xlpost is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('margin: argument apost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('margin: argument tpost is NaN or infinite')
-    _t0 = tpost
-    if not _np.isfinite(_t0):
-        raise _ValueError('margin: atom 0 (tpost = 0) is NaN or infinite')
-    _t1 = xfpost - xf
-    if not _np.isfinite(_t1):
-        raise _ValueError('margin: atom 1 (xfpost = xf) is NaN or infinite')
-    _t2 = xlpost - xl
-    if not _np.isfinite(_t2):
-        raise _ValueError('margin: atom 2 (xlpost = xl) is NaN or infinite')
-    _t3 = xl - xf
-    if not _np.isfinite(_t3):
-        raise _ValueError('margin: atom 3 (gap > 0) is NaN or infinite')
-    _t4 = vf
-    if not _np.isfinite(_t4):
-        raise _ValueError('margin: atom 4 (0 <= vf) is NaN or infinite')
-    _t5 = vl
-    if not _np.isfinite(_t5):
-        raise _ValueError('margin: atom 5 (0 <= vl) is NaN or infinite')
-    _t8 = apost
-    if not _np.isfinite(_t8):
-        raise _ValueError('margin: atom 8 (apost = 0) is NaN or infinite')
-    _t6 = _t8 - (-B)
-    if not _np.isfinite(_t6):
-        raise _ValueError('margin: atom 6 (apost = -B()) is NaN or infinite')
-    _t10 = A - _t8
-    if not _np.isfinite(_t10):
-        raise _ValueError('margin: atom 10 (apost <= A()) is NaN or infinite')
-    _u0 = 2.0 * B
-    if not _np.isfinite(_u0):
-        raise _ValueError('margin: 2 * B is NaN or infinite')
-    _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
-    if not _np.isfinite(_t11):
-        raise _ValueError('margin: atom 11 (gap > braking_distance) is NaN or infinite')
-    _t12 = vmax - (_t4 + _t8 * ep)
-    if not _np.isfinite(_t12):
-        raise _ValueError('margin: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
-    _t13 = _abs(_t4 - _t5) - dv
-    if not _np.isfinite(_t13):
-        raise _ValueError('margin: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
+    _finite(xf, 'margin: argument xf is NaN or infinite')
+    _finite(vf, 'margin: argument vf is NaN or infinite')
+    _finite(xl, 'margin: argument xl is NaN or infinite')
+    _finite(vl, 'margin: argument vl is NaN or infinite')
+    _finite(xfpost, 'margin: argument xfpost is NaN or infinite')
+    _finite(xlpost, 'margin: argument xlpost is NaN or infinite')
+    _finite(apost, 'margin: argument apost is NaN or infinite')
+    _finite(tpost, 'margin: argument tpost is NaN or infinite')
+    _t0 = _finite(tpost, 'margin: atom 0 (tpost = 0) is NaN or infinite')
+    _t1 = _finite(xfpost - xf, 'margin: atom 1 (xfpost = xf) is NaN or infinite')
+    _t2 = _finite(xlpost - xl, 'margin: atom 2 (xlpost = xl) is NaN or infinite')
+    _t3 = _finite(xl - xf, 'margin: atom 3 (gap > 0) is NaN or infinite')
+    _t4 = _finite(vf, 'margin: atom 4 (0 <= vf) is NaN or infinite')
+    _t5 = _finite(vl, 'margin: atom 5 (0 <= vl) is NaN or infinite')
+    _t8 = _finite(apost, 'margin: atom 8 (apost = 0) is NaN or infinite')
+    _t6 = _finite(_t8 - (-B), 'margin: atom 6 (apost = -B()) is NaN or infinite')
+    _t10 = _finite(A - _t8, 'margin: atom 10 (apost <= A()) is NaN or infinite')
+    _u0 = _finite(2.0 * B, 'margin: 2 * B is NaN or infinite')
+    _t11 = _finite(_t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4)), 'margin: atom 11 (gap > braking_distance) is NaN or infinite')
+    _t12 = _finite(vmax - (_t4 + _t8 * ep), 'margin: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
+    _t13 = _finite(_abs(_t4 - _t5) - dv, 'margin: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
     _u1 = -_t8
-    _s0 = _scaling_distance_preference(_t11, preferred_distance)
-    if not _np.isfinite(_s0):
-        raise _ValueError('margin: scaling function distance_preference gave NaN or infinity')
+    _s0 = _finite(_scaling_distance_preference(_t11, preferred_distance), 'margin: scaling function distance_preference gave NaN or infinity')
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
 
 @_njit(**_OPTIONS)
-def _acc_verdict_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+def _acc_verdict_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _verdict
     if _c != 0.0:
-        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
         raise _ValueError('acc: the result is NaN')
     return _result
-
-
-@_njit(**_OPTIONS)
-def _acc_verdict_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _acc_verdict_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
-def acc_verdict(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    """The monitor acc holds on (s0, s1)."""
-    return _acc_verdict_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-_acc_verdict_entry = _lazy("_acc_verdict_entry", _acc_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _acc_verdict_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('acc_verdict_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _acc_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
-def acc_verdict_row(values):
-    """The monitor acc holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _acc_verdict_row_entry(values)
-
-
-_acc_verdict_row_entry = _lazy("_acc_verdict_row_entry", _acc_verdict_row_jit, "boolean(float64[::1])")
+    return _acc_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
 @_njit(**_OPTIONS)
 def _acc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _verdict, _q, _c = _acc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], A, B, ep, vmax, dv)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -596,30 +524,57 @@ def _acc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, 
     return -1
 
 
+_acc_verdict_entry = _lazy("_acc_verdict_entry", _acc_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64)")
+_acc_verdict_row_entry = _lazy("_acc_verdict_row_entry", _acc_verdict_row_jit, "boolean(float64[::1])")
+
+
+def acc_verdict(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+    """The monitor acc holds on (s0, s1)."""
+    return _acc_verdict_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
+
+
+def acc_verdict_row(values):
+    """The monitor acc holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _acc_verdict_row_entry(values)
+
+
 def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """The monitor acc holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("acc_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("acc_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("acc_verdict_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
-    _row = _acc_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("acc_verdict_batch", _acc_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('acc_verdict_batch', _acc_verdict_kernel, _acc_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_verdict', 'acc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _acc_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+def _acc_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _q
     if _c != 0.0:
-        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
         raise _ValueError('acc: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _acc_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _acc_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
+def _acc_robustness_row_jit(_values):
+    if _values.shape[0] != 8:
+        raise _ValueError('acc_robustness_row / LCR_robustness_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
+    return _acc_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
+
+
+@_njit(**_OPTIONS)
+def _acc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _acc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], A, B, ep, vmax, dv)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_acc_robustness_entry = _lazy("_acc_robustness_entry", _acc_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
+_acc_robustness_row_entry = _lazy("_acc_robustness_row_entry", _acc_robustness_row_jit, "float64(float64[::1])")
 
 
 def acc_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
@@ -627,112 +582,38 @@ def acc_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _acc_robustness_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-_acc_robustness_entry = _lazy("_acc_robustness_entry", _acc_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _acc_robustness_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('acc_robustness_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _acc_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def acc_robustness_row(values):
     """Q(acc) (Def. 2) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_robustness_row_entry(values)
 
 
-_acc_robustness_row_entry = _lazy("_acc_robustness_row_entry", _acc_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _acc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def acc_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """Q(acc) (Def. 2) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("acc_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("acc_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("acc_robustness_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
-    _row = _acc_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("acc_robustness_batch", _acc_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _acc_deciding_atom_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _atom, _c = _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-    _result = _atom
-    if _c != 0.0:
-        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        raise _ValueError('acc: the result is NaN')
-    return _result
+    return _batch('acc_robustness_batch', _acc_robustness_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_robustness', 'acc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _acc_deciding_atom_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _acc_deciding_atom_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
-def acc_deciding_atom(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false)."""
-    return _acc_deciding_atom_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-_acc_deciding_atom_entry = _lazy("_acc_deciding_atom_entry", _acc_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
+    _result = _atom
+    if _c != 0.0:
+        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
+        raise _ValueError('acc: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _acc_deciding_atom_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('acc_deciding_atom_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _acc_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
-def acc_deciding_atom_row(values):
-    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _acc_deciding_atom_row_entry(values)
-
-
-_acc_deciding_atom_row_entry = _lazy("_acc_deciding_atom_row_entry", _acc_deciding_atom_row_jit, "int64(float64[::1])")
+    return _acc_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
 @_njit(**_OPTIONS)
 def _acc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _atom, _c = _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _atom, _c = _acc_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], A, B, ep, vmax, dv)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -740,27 +621,51 @@ def _acc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, 
     return -1
 
 
+_acc_deciding_atom_entry = _lazy("_acc_deciding_atom_entry", _acc_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64)")
+_acc_deciding_atom_row_entry = _lazy("_acc_deciding_atom_row_entry", _acc_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def acc_deciding_atom(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false)."""
+    return _acc_deciding_atom_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
+
+
+def acc_deciding_atom_row(values):
+    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _acc_deciding_atom_row_entry(values)
+
+
 def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("acc_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("acc_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("acc_deciding_atom_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
-    _row = _acc_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("acc_deciding_atom_batch", _acc_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('acc_deciding_atom_batch', _acc_deciding_atom_kernel, _acc_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_deciding_atom', 'acc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _acc_defined_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+def _acc_defined_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _acc_defined_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _acc_defined_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
+def _acc_defined_row_jit(_values):
+    if _values.shape[0] != 8:
+        raise _ValueError('acc_defined_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
+    return _acc_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
+
+
+@_njit(**_OPTIONS)
+def _acc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _acc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], A, B, ep, vmax, dv)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_acc_defined_entry = _lazy("_acc_defined_entry", _acc_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64)")
+_acc_defined_row_entry = _lazy("_acc_defined_row_entry", _acc_defined_row_jit, "boolean(float64[::1])")
 
 
 def acc_defined(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
@@ -768,66 +673,48 @@ def acc_defined(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _acc_defined_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-_acc_defined_entry = _lazy("_acc_defined_entry", _acc_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _acc_defined_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('acc_defined_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _acc_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def acc_defined_row(values):
     """Whether every atom of acc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_defined_row_entry(values)
 
 
-_acc_defined_row_entry = _lazy("_acc_defined_row_entry", _acc_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _acc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def acc_defined_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """Whether every atom of acc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("acc_defined_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("acc_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("acc_defined_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
-    _row = _acc_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("acc_defined_batch", _acc_defined_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        raise _ValueError('margin: the safety reward is infinite (true or false decides Q there)')
-    return _result
+    return _batch('acc_defined_batch', _acc_defined_kernel, _acc_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_defined', 'acc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+    _result = _q
+    if _c != 0.0:
+        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+        raise _ValueError('margin: the result is NaN')
+    return _result
+
+
+@_njit(**_OPTIONS)
+def _margin_row_jit(_values):
+    if _values.shape[0] != 8:
+        raise _ValueError('margin_row / LCR_margin_robustness_row / PBRS_potential_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
+    return _margin_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
+
+
+@_njit(**_OPTIONS)
+def _margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _margin_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], preferred_distance, A, B, ep, vmax, dv)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_margin_entry = _lazy("_margin_entry", _margin_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
+_margin_row_entry = _lazy("_margin_row_entry", _margin_row_jit, "float64(float64[::1])")
 
 
 def margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
@@ -835,149 +722,63 @@ def margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-_margin_entry = _lazy("_margin_entry", _margin_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _margin_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('margin_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _margin_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def margin_row(values):
     """The safety reward margin = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _margin_row_entry(values)
 
 
-_margin_row_entry = _lazy("_margin_row_entry", _margin_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """The safety reward margin = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("margin_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("margin_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("margin_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
-    _row = _margin_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("margin_batch", _margin_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _LCR_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
+    return _batch('margin_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
 
 
 def LCR_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))"""
-    return _LCR_robustness_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-_LCR_robustness_entry = _lazy("_LCR_robustness_entry", _LCR_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('LCR_robustness_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _LCR_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 2.0, 4.0, 0.5, 30.0, 5.0)
+    return _acc_robustness_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
 def LCR_robustness_row(values):
     """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _LCR_robustness_row_entry(values)
-
-
-_LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _acc_robustness_row_entry(values)
 
 
 def LCR_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_robustness_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
-    _row = _LCR_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_robustness_batch", _LCR_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_robustness_batch', _acc_robustness_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_robustness', 'acc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+def _LCR_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _LCR_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
+def _LCR_safety_reward_row_jit(_values):
+    if _values.shape[0] != 8:
+        raise _ValueError('LCR_safety_reward_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
+    return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
+
+
+@_njit(**_OPTIONS)
+def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _acc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], A, B, ep, vmax, dv)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
@@ -985,76 +786,50 @@ def LCR_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _LCR_safety_reward_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('LCR_safety_reward_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _LCR_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def LCR_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 1 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 1 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_safety_reward_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_safety_reward_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
-    _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_safety_reward_batch", _LCR_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+def _LCR_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
+    _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR: argument goal_reward is NaN or infinite')
+        _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
+        _finite(goal_reward, 'LCR: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
-    return _LCR_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, 2.0, 4.0, 0.5, 30.0, 5.0)
+def _LCR_row_jit(_values):
+    if _values.shape[0] != 9:
+        raise _ValueError('LCR_row: expected 9 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward)')
+    return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
+
+
+@_njit(**_OPTIONS)
+def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x8[_i]
+        _verdict, _q, _c = _acc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], A, B, ep, vmax, dv)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
 def LCR(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
@@ -1062,150 +837,63 @@ def LCR(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
     return _LCR_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost, +goal_reward)
 
 
-_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_row_jit(_values):
-    if _values.shape[0] != 9:
-        raise _ValueError('LCR_row: expected 9 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward)')
-    return _LCR_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def LCR_row(values):
     """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        goal_reward = _x8[_i]
-        _verdict, _q, _c = _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ))
-    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_batch", ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ))
-    _row = _LCR_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_batch", _LCR_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        raise _ValueError('LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _LCR_margin_robustness_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+    return _batch('LCR_batch', _LCR_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def LCR_margin_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))"""
-    return _LCR_margin_robustness_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-_LCR_margin_robustness_entry = _lazy("_LCR_margin_robustness_entry", _LCR_margin_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_robustness_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('LCR_margin_robustness_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _LCR_margin_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+    return _margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
 def LCR_margin_robustness_row(values):
     """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _LCR_margin_robustness_row_entry(values)
-
-
-_LCR_margin_robustness_row_entry = _lazy("_LCR_margin_robustness_row_entry", _LCR_margin_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _margin_row_entry(values)
 
 
 def LCR_margin_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_margin_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("LCR_margin_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_margin_robustness_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
-    _row = _LCR_margin_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_margin_robustness_batch", _LCR_margin_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_margin_robustness_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_margin_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+def _LCR_margin_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
     if _c + (_result - _result) != 0.0:
-        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
         raise _ValueError('LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_margin_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _LCR_margin_safety_reward_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+def _LCR_margin_safety_reward_row_jit(_values):
+    if _values.shape[0] != 8:
+        raise _ValueError('LCR_margin_safety_reward_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
+    return _LCR_margin_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
+
+
+@_njit(**_OPTIONS)
+def _LCR_margin_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _margin_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], preferred_distance, A, B, ep, vmax, dv)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_margin_safety_reward_entry = _lazy("_LCR_margin_safety_reward_entry", _LCR_margin_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_margin_safety_reward_row_entry = _lazy("_LCR_margin_safety_reward_row_entry", _LCR_margin_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_margin_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
@@ -1213,76 +901,50 @@ def LCR_margin_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _LCR_margin_safety_reward_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-_LCR_margin_safety_reward_entry = _lazy("_LCR_margin_safety_reward_entry", _LCR_margin_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_safety_reward_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('LCR_margin_safety_reward_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _LCR_margin_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def LCR_margin_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 0.5 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_margin_safety_reward_row_entry(values)
 
 
-_LCR_margin_safety_reward_row_entry = _lazy("_LCR_margin_safety_reward_row_entry", _LCR_margin_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 0.5 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_margin_safety_reward_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("LCR_margin_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_margin_safety_reward_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
-    _row = _LCR_margin_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_margin_safety_reward_batch", _LCR_margin_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_margin_safety_reward_batch', _LCR_margin_safety_reward_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'LCR_margin_safety_reward', 'LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+def _LCR_margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR_margin: argument goal_reward is NaN or infinite')
+        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+        _finite(goal_reward, 'LCR_margin: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
-    return _LCR_margin_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+def _LCR_margin_row_jit(_values):
+    if _values.shape[0] != 9:
+        raise _ValueError('LCR_margin_row: expected 9 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward)')
+    return _LCR_margin_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
+
+
+@_njit(**_OPTIONS)
+def _LCR_margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, preferred_distance, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x8[_i]
+        _verdict, _q, _c = _margin_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], preferred_distance, A, B, ep, vmax, dv)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_margin_entry = _lazy("_LCR_margin_entry", _LCR_margin_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_margin_row_entry = _lazy("_LCR_margin_row_entry", _LCR_margin_row_jit, "float64(float64[::1])")
 
 
 def LCR_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
@@ -1290,154 +952,67 @@ def LCR_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
     return _LCR_margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost, +goal_reward)
 
 
-_LCR_margin_entry = _lazy("_LCR_margin_entry", _LCR_margin_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_row_jit(_values):
-    if _values.shape[0] != 9:
-        raise _ValueError('LCR_margin_row: expected 9 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward)')
-    return _LCR_margin_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def LCR_margin_row(values):
     """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_margin_row_entry(values)
 
 
-_LCR_margin_row_entry = _lazy("_LCR_margin_row_entry", _LCR_margin_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, preferred_distance, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        goal_reward = _x8[_i]
-        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_margin_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ))
-    _out = _output("LCR_margin_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_margin_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
-    _row = _LCR_margin_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_margin_batch", _LCR_margin_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        raise _ValueError('PBRS: the potential is infinite (true or false decides Q there)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    return _PBRS_potential_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+    return _batch('LCR_margin_batch', _LCR_margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'LCR_margin', 'LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def PBRS_potential(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5)."""
-    return _PBRS_potential_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-_PBRS_potential_entry = _lazy("_PBRS_potential_entry", _PBRS_potential_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('PBRS_potential_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
-    return _PBRS_potential_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+    return _margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
 def PBRS_potential_row(values):
     """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _PBRS_potential_row_entry(values)
-
-
-_PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _margin_row_entry(values)
 
 
 def PBRS_potential_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_potential_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ))
-    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_potential_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
-    _row = _PBRS_potential_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_potential_batch", _PBRS_potential_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_potential_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _PBRS_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, preferred_distance, A, B, ep, vmax, dv):
-    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
+def _PBRS_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential):
+    _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
-        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        if not _np.isfinite(reward):
-            raise _ValueError('PBRS: argument reward is NaN or infinite')
-        if not _np.isfinite(previous_potential):
-            raise _ValueError('PBRS: argument previous_potential is NaN or infinite')
+        _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+        _finite(reward, 'PBRS: argument reward is NaN or infinite')
+        _finite(previous_potential, 'PBRS: argument previous_potential is NaN or infinite')
         raise _ValueError('PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _PBRS_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential):
-    return _PBRS_core(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
+def _PBRS_row_jit(_values):
+    if _values.shape[0] != 10:
+        raise _ValueError('PBRS_row: expected 10 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential)')
+    return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9])
+
+
+@_njit(**_OPTIONS)
+def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, preferred_distance, A, B, ep, vmax, dv, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        reward = _x8[_i]
+        previous_potential = _x9[_i]
+        _verdict, _q, _c = _margin_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], preferred_distance, A, B, ep, vmax, dv)
+        _result = reward + 1.0 * _q - previous_potential
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
 def PBRS(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential):
@@ -1445,58 +1020,11 @@ def PBRS(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potentia
     return _PBRS_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost, +reward, +previous_potential)
 
 
-_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_row_jit(_values):
-    if _values.shape[0] != 10:
-        raise _ValueError('PBRS_row: expected 10 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential)')
-    return _PBRS_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
-
-
 def PBRS_row(values):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, preferred_distance, A, B, ep, vmax, dv, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xfpost = _x4[_i]
-        xlpost = _x5[_i]
-        apost = _x6[_i]
-        tpost = _x7[_i]
-        reward = _x8[_i]
-        previous_potential = _x9[_i]
-        _verdict, _q, _c = _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
-        _result = reward + 1.0 * _q - previous_potential
-        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def PBRS_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_batch", ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'reward', 'previous_potential'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, ))
-    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_batch", ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ))
-    _row = _PBRS_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_batch", _PBRS_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_batch', _PBRS_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'reward', 'previous_potential'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

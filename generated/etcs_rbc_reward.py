@@ -145,14 +145,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_INLINE)
@@ -253,120 +297,86 @@ def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vde
     _c = _c + (apost - apost) + (tpost - tpost) + (vdespost_0 - vdespost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11)
     _c = _c + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15) + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _v0, _a0 = _t8, 8
-    _a0 += (8 - _a0) * (_u5 < _v0)
-    _v0 = _min(_v0, _u5)
+    _v0, _a0 = _least(_v0, _a0, _u5, 8)
     _v1, _a1 = _t7, 7
-    _a1 += (7 - _a1) * (_u6 < _v1)
-    _v1 = _min(_v1, _u6)
+    _v1, _a1 = _least(_v1, _a1, _u6, 7)
     _v2, _a2 = (_v0, _a0) if _t7 == 0.0 else (_v1, _a1)
     _v3, _a3 = _t6, 6
-    _a3 += (6 - _a3) * (_u7 < _v3)
-    _v3 = _min(_v3, _u7)
+    _v3, _a3 = _least(_v3, _a3, _u7, 6)
     _v4, _a4 = (_v2, _a2) if _t6 == 0.0 else (_v3, _a3)
     _v5, _a5 = _t5, 5
-    _a5 += (5 - _a5) * (_u8 < _v5)
-    _v5 = _min(_v5, _u8)
+    _v5, _a5 = _least(_v5, _a5, _u8, 5)
     _v6, _a6 = (_v4, _a4) if _t5 == 0.0 else (_v5, _a5)
     _v7, _a7 = _t4, 4
-    _a7 += (4 - _a7) * (_u9 < _v7)
-    _v7 = _min(_v7, _u9)
+    _v7, _a7 = _least(_v7, _a7, _u9, 4)
     _v8, _a8 = (_v6, _a6) if _t4 == 0.0 else (_v7, _a7)
     _v9, _a9 = _t3, 3
-    _a9 += (3 - _a9) * (_u10 < _v9)
-    _v9 = _min(_v9, _u10)
+    _v9, _a9 = _least(_v9, _a9, _u10, 3)
     _v10, _a10 = (_v8, _a8) if _t3 == 0.0 else (_v9, _a9)
     _v11, _a11 = _t12, 12
-    _a11 += (13 - _a11) * (_t13 < _v11)
-    _v11 = _min(_v11, _t13)
-    _a11 += (14 - _a11) * (_t3 < _v11)
-    _v11 = _min(_v11, _t3)
-    _a11 += (15 - _a11) * (_t15 < _v11)
-    _v11 = _min(_v11, _t15)
+    _v11, _a11 = _least(_v11, _a11, _t13, 13)
+    _v11, _a11 = _least(_v11, _a11, _t3, 14)
+    _v11, _a11 = _least(_v11, _a11, _t15, 15)
     _v12, _a12 = _t16, 16
-    _a12 += (16 - _a12) * (-_t16 < _v12)
-    _v12 = _min(_v12, -_t16)
+    _v12, _a12 = _least(_v12, _a12, -_t16, 16)
     _v13, _a13 = (_v11, _a11) if _t16 == 0.0 else (_v12, _a12)
     _v14, _a14 = _t11, 11
-    _a14 += (11 - _a14) * (-_t11 < _v14)
-    _v14 = _min(_v14, -_t11)
+    _v14, _a14 = _least(_v14, _a14, -_t11, 11)
     _v15, _a15 = (_v13, _a13) if _t11 == 0.0 else (_v14, _a14)
     _v16, _a16 = _t10, 10
-    _a16 += (10 - _a16) * (-_t10 < _v16)
-    _v16 = _min(_v16, -_t10)
+    _v16, _a16 = _least(_v16, _a16, -_t10, 10)
     _v17, _a17 = (_v15, _a15) if _t10 == 0.0 else (_v16, _a16)
     _v18, _a18 = _t6, 9
-    _a18 += (9 - _a18) * (_u7 < _v18)
-    _v18 = _min(_v18, _u7)
+    _v18, _a18 = _least(_v18, _a18, _u7, 9)
     _v19, _a19 = (_v17, _a17) if _t6 == 0.0 else (_v18, _a18)
     _v20, _a20 = _t8, 22
-    _a20 += (22 - _a20) * (_u5 < _v20)
-    _v20 = _min(_v20, _u5)
+    _v20, _a20 = _least(_v20, _a20, _u5, 22)
     _v21, _a21 = _t7, 21
-    _a21 += (21 - _a21) * (_u6 < _v21)
-    _v21 = _min(_v21, _u6)
+    _v21, _a21 = _least(_v21, _a21, _u6, 21)
     _v22, _a22 = (_v20, _a20) if _t7 == 0.0 else (_v21, _a21)
     _v23, _a23 = _t5, 20
-    _a23 += (20 - _a23) * (_u8 < _v23)
-    _v23 = _min(_v23, _u8)
+    _v23, _a23 = _least(_v23, _a23, _u8, 20)
     _v24, _a24 = (_v22, _a22) if _t5 == 0.0 else (_v23, _a23)
     _v25, _a25 = _t4, 19
-    _a25 += (19 - _a25) * (_u9 < _v25)
-    _v25 = _min(_v25, _u9)
+    _v25, _a25 = _least(_v25, _a25, _u9, 19)
     _v26, _a26 = (_v24, _a24) if _t4 == 0.0 else (_v25, _a25)
     _v27, _a27 = _t3, 18
-    _a27 += (18 - _a27) * (_u10 < _v27)
-    _v27 = _min(_v27, _u10)
+    _v27, _a27 = _least(_v27, _a27, _u10, 18)
     _v28, _a28 = (_v26, _a26) if _t3 == 0.0 else (_v27, _a27)
     _v29, _a29 = _t17, 17
-    _a29 += (17 - _a29) * (_u11 < _v29)
-    _v29 = _min(_v29, _u11)
+    _v29, _a29 = _least(_v29, _a29, _u11, 17)
     _v30, _a30 = (_v28, _a28) if _t17 == 0.0 else (_v29, _a29)
     _v31, _a31 = _v10, _a10
-    _a31 += (_a19 - _a31) * (_v19 > _v31)
-    _v31 = _max(_v31, _v19)
-    _a31 += (_a30 - _a31) * (_v30 > _v31)
-    _v31 = _max(_v31, _v30)
+    _v31, _a31 = _greatest(_v31, _a31, _v19, _a19)
+    _v31, _a31 = _greatest(_v31, _a31, _v30, _a30)
     _v32, _a32 = _t17, 24
-    _a32 += (24 - _a32) * (_u11 < _v32)
-    _v32 = _min(_v32, _u11)
+    _v32, _a32 = _least(_v32, _a32, _u11, 24)
     _v33, _a33 = _t23, 23
-    _a33 += (_a32 - _a33) * (_v32 > _v33)
-    _v33 = _max(_v33, _v32)
+    _v33, _a33 = _greatest(_v33, _a33, _v32, _a32)
     _v34, _a34 = _t25, 25
-    _a34 += (25 - _a34) * (-_t25 < _v34)
-    _v34 = _min(_v34, -_t25)
+    _v34, _a34 = _least(_v34, _a34, -_t25, 25)
     _v35, _a35 = (_v33, _a33) if _t25 == 0.0 else (_v34, _a34)
     _v36, _a36 = _t30, 30
-    _a36 += (31 - _a36) * (_t31 > _v36)
-    _v36 = _max(_v36, _t31)
+    _v36, _a36 = _greatest(_v36, _a36, _t31, 31)
     _v37, _a37 = _t26, 26
-    _a37 += (28 - _a37) * (_t25 < _v37)
-    _v37 = _min(_v37, _t25)
-    _a37 += (29 - _a37) * (_t29 < _v37)
-    _v37 = _min(_v37, _t29)
-    _a37 += (_a36 - _a37) * (_v36 < _v37)
-    _v37 = _min(_v37, _v36)
+    _v37, _a37 = _least(_v37, _a37, _t25, 28)
+    _v37, _a37 = _least(_v37, _a37, _t29, 29)
+    _v37, _a37 = _least(_v37, _a37, _v36, _a36)
     _v38, _a38 = _t27, 27
-    _a38 += (27 - _a38) * (-_t27 < _v38)
-    _v38 = _min(_v38, -_t27)
+    _v38, _a38 = _least(_v38, _a38, -_t27, 27)
     _v39, _a39 = (_v37, _a37) if _t27 == 0.0 else (_v38, _a38)
     _v40, _a40 = _v35, _a35
-    _a40 += (_a39 - _a40) * (_v39 > _v40)
-    _v40 = _max(_v40, _v39)
+    _v40, _a40 = _greatest(_v40, _a40, _v39, _a39)
     _v41, _a41 = _v31, _a31
-    _a41 += (_a40 - _a41) * (_v40 < _v41)
-    _v41 = _min(_v41, _v40)
+    _v41, _a41 = _least(_v41, _a41, _v40, _a40)
     _v42, _a42 = _t2, 2
-    _a42 += (2 - _a42) * (-_t2 < _v42)
-    _v42 = _min(_v42, -_t2)
+    _v42, _a42 = _least(_v42, _a42, -_t2, 2)
     _v43, _a43 = (_v41, _a41) if _t2 == 0.0 else (_v42, _a42)
     _v44, _a44 = _t1, 1
-    _a44 += (1 - _a44) * (-_t1 < _v44)
-    _v44 = _min(_v44, -_t1)
+    _v44, _a44 = _least(_v44, _a44, -_t1, 1)
     _v45, _a45 = (_v43, _a43) if _t1 == 0.0 else (_v44, _a44)
     _v46, _a46 = _t0, 0
-    _a46 += (0 - _a46) * (-_t0 < _v46)
-    _v46 = _min(_v46, -_t0)
+    _v46, _a46 = _least(_v46, _a46, -_t0, 0)
     _v47, _a47 = (_v45, _a45) if _t0 == 0.0 else (_v46, _a46)
     return _a47, _c
 
@@ -428,119 +438,52 @@ def etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vd
 @_njit(**_OPTIONS)
 def _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(z):
-        raise _ValueError('etcs: argument z is NaN or infinite')
-    if not _np.isfinite(v):
-        raise _ValueError('etcs: argument v is NaN or infinite')
-    if not _np.isfinite(m):
-        raise _ValueError('etcs: argument m is NaN or infinite')
-    if not _np.isfinite(d):
-        raise _ValueError('etcs: argument d is NaN or infinite')
-    if not _np.isfinite(vdes):
-        raise _ValueError('etcs: argument vdes is NaN or infinite')
-    if not _np.isfinite(em):
-        raise _ValueError('etcs: argument em is NaN or infinite')
-    if not _np.isfinite(mo):
-        raise _ValueError('etcs: argument mo is NaN or infinite')
-    if not _np.isfinite(do):
-        raise _ValueError('etcs: argument do is NaN or infinite')
-    if not _np.isfinite(zpost):
-        raise _ValueError('etcs: argument zpost is NaN or infinite')
-    if not _np.isfinite(vpost):
-        raise _ValueError('etcs: argument vpost is NaN or infinite')
-    if not _np.isfinite(mpost):
-        raise _ValueError('etcs: argument mpost is NaN or infinite')
-    if not _np.isfinite(dpost):
-        raise _ValueError('etcs: argument dpost is NaN or infinite')
-    if not _np.isfinite(vdespost):
-        raise _ValueError('etcs: argument vdespost is NaN or infinite')
-    if not _np.isfinite(empost):
-        raise _ValueError('etcs: argument empost is NaN or infinite')
-    if not _np.isfinite(mopost):
-        raise _ValueError('etcs: argument mopost is NaN or infinite')
-    if not _np.isfinite(dopost):
-        raise _ValueError('etcs: argument dopost is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('etcs: argument apost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('etcs: argument tpost is NaN or infinite')
-    if not _np.isfinite(vdespost_0):
-        raise _ValueError('etcs: argument vdespost_0 is NaN or infinite')
-    _t0 = zpost - z
-    if not _np.isfinite(_t0):
-        raise _ValueError('etcs: atom 0 (zpost=z) is NaN or infinite')
-    _t1 = vpost - v
-    if not _np.isfinite(_t1):
-        raise _ValueError('etcs: atom 1 (vpost=v) is NaN or infinite')
-    _t2 = tpost
-    if not _np.isfinite(_t2):
-        raise _ValueError('etcs: atom 2 (tpost=0) is NaN or infinite')
-    _t3 = mpost - m
-    if not _np.isfinite(_t3):
-        raise _ValueError('etcs: atom 3 (mpost=m) is NaN or infinite')
-    _t12 = dpost
-    if not _np.isfinite(_t12):
-        raise _ValueError('etcs: atom 12 (dpost>=0) is NaN or infinite')
-    _t4 = _t12 - d
-    if not _np.isfinite(_t4):
-        raise _ValueError('etcs: atom 4 (dpost=d) is NaN or infinite')
-    _t5 = vdespost - vdes
-    if not _np.isfinite(_t5):
-        raise _ValueError('etcs: atom 5 (vdespost=vdes) is NaN or infinite')
-    _t27 = empost
-    if not _np.isfinite(_t27):
-        raise _ValueError('etcs: atom 27 (empost=0) is NaN or infinite')
-    _t6 = _t27 - em
-    if not _np.isfinite(_t6):
-        raise _ValueError('etcs: atom 6 (empost=em) is NaN or infinite')
-    _t7 = mopost - mo
-    if not _np.isfinite(_t7):
-        raise _ValueError('etcs: atom 7 (mopost=mo) is NaN or infinite')
-    _t8 = dopost - do
-    if not _np.isfinite(_t8):
-        raise _ValueError('etcs: atom 8 (dopost=do) is NaN or infinite')
-    _t10 = mopost - m
-    if not _np.isfinite(_t10):
-        raise _ValueError('etcs: atom 10 (mopost=m) is NaN or infinite')
-    _t11 = dopost - d
-    if not _np.isfinite(_t11):
-        raise _ValueError('etcs: atom 11 (dopost=d) is NaN or infinite')
-    _u0 = 2.0 * b
-    if not _np.isfinite(_u0):
-        raise _ValueError('etcs: 2 * b is NaN or infinite')
+    _finite(z, 'etcs: argument z is NaN or infinite')
+    _finite(v, 'etcs: argument v is NaN or infinite')
+    _finite(m, 'etcs: argument m is NaN or infinite')
+    _finite(d, 'etcs: argument d is NaN or infinite')
+    _finite(vdes, 'etcs: argument vdes is NaN or infinite')
+    _finite(em, 'etcs: argument em is NaN or infinite')
+    _finite(mo, 'etcs: argument mo is NaN or infinite')
+    _finite(do, 'etcs: argument do is NaN or infinite')
+    _finite(zpost, 'etcs: argument zpost is NaN or infinite')
+    _finite(vpost, 'etcs: argument vpost is NaN or infinite')
+    _finite(mpost, 'etcs: argument mpost is NaN or infinite')
+    _finite(dpost, 'etcs: argument dpost is NaN or infinite')
+    _finite(vdespost, 'etcs: argument vdespost is NaN or infinite')
+    _finite(empost, 'etcs: argument empost is NaN or infinite')
+    _finite(mopost, 'etcs: argument mopost is NaN or infinite')
+    _finite(dopost, 'etcs: argument dopost is NaN or infinite')
+    _finite(apost, 'etcs: argument apost is NaN or infinite')
+    _finite(tpost, 'etcs: argument tpost is NaN or infinite')
+    _finite(vdespost_0, 'etcs: argument vdespost_0 is NaN or infinite')
+    _t0 = _finite(zpost - z, 'etcs: atom 0 (zpost=z) is NaN or infinite')
+    _t1 = _finite(vpost - v, 'etcs: atom 1 (vpost=v) is NaN or infinite')
+    _t2 = _finite(tpost, 'etcs: atom 2 (tpost=0) is NaN or infinite')
+    _t3 = _finite(mpost - m, 'etcs: atom 3 (mpost=m) is NaN or infinite')
+    _t12 = _finite(dpost, 'etcs: atom 12 (dpost>=0) is NaN or infinite')
+    _t4 = _finite(_t12 - d, 'etcs: atom 4 (dpost=d) is NaN or infinite')
+    _t5 = _finite(vdespost - vdes, 'etcs: atom 5 (vdespost=vdes) is NaN or infinite')
+    _t27 = _finite(empost, 'etcs: atom 27 (empost=0) is NaN or infinite')
+    _t6 = _finite(_t27 - em, 'etcs: atom 6 (empost=em) is NaN or infinite')
+    _t7 = _finite(mopost - mo, 'etcs: atom 7 (mopost=mo) is NaN or infinite')
+    _t8 = _finite(dopost - do, 'etcs: atom 8 (dopost=do) is NaN or infinite')
+    _t10 = _finite(mopost - m, 'etcs: atom 10 (mopost=m) is NaN or infinite')
+    _t11 = _finite(dopost - d, 'etcs: atom 11 (dopost=d) is NaN or infinite')
+    _u0 = _finite(2.0 * b, 'etcs: 2 * b is NaN or infinite')
     _u1 = _t12 ** 2
-    _t13 = _u0 * _t3 - (d ** 2 - _u1)
-    if not _np.isfinite(_t13):
-        raise _ValueError('etcs: atom 13 (d^2-dpost^2<=2*b()*(mpost-m)) is NaN or infinite')
-    _t15 = vdespost_0
-    if not _np.isfinite(_t15):
-        raise _ValueError('etcs: atom 15 (vdespost_0>=0) is NaN or infinite')
-    _t16 = vdespost - _min(_t15, vmax)
-    if not _np.isfinite(_t16):
-        raise _ValueError('etcs: atom 16 (vdespost=min(vdespost_0,vmax())) is NaN or infinite')
-    _t17 = _t27 - 1.0
-    if not _np.isfinite(_t17):
-        raise _ValueError('etcs: atom 17 (empost=1) is NaN or infinite')
+    _t13 = _finite(_u0 * _t3 - (d ** 2 - _u1), 'etcs: atom 13 (d^2-dpost^2<=2*b()*(mpost-m)) is NaN or infinite')
+    _t15 = _finite(vdespost_0, 'etcs: atom 15 (vdespost_0>=0) is NaN or infinite')
+    _t16 = _finite(vdespost - _min(_t15, vmax), 'etcs: atom 16 (vdespost=min(vdespost_0,vmax())) is NaN or infinite')
+    _t17 = _finite(_t27 - 1.0, 'etcs: atom 17 (empost=1) is NaN or infinite')
     _u2 = (v ** 2 - _u1) / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * v)
     _u3 = mpost - z
-    _t23 = _u2 - _u3
-    if not _np.isfinite(_t23):
-        raise _ValueError('etcs: atom 23 (mpost-z<=(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _t25 = apost - (-b)
-    if not _np.isfinite(_t25):
-        raise _ValueError('etcs: atom 25 (apost=-b()) is NaN or infinite')
-    _t26 = _u3 - _u2
-    if not _np.isfinite(_t26):
-        raise _ValueError('etcs: atom 26 (mpost-z>(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _t29 = A - apost
-    if not _np.isfinite(_t29):
-        raise _ValueError('etcs: atom 29 (apost<=A()) is NaN or infinite')
-    _t30 = vdespost - v
-    if not _np.isfinite(_t30):
-        raise _ValueError('etcs: atom 30 (v<=vdespost) is NaN or infinite')
-    _t31 = -apost
-    if not _np.isfinite(_t31):
-        raise _ValueError('etcs: atom 31 (apost<=0) is NaN or infinite')
+    _t23 = _finite(_u2 - _u3, 'etcs: atom 23 (mpost-z<=(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    _t25 = _finite(apost - (-b), 'etcs: atom 25 (apost=-b()) is NaN or infinite')
+    _t26 = _finite(_u3 - _u2, 'etcs: atom 26 (mpost-z>(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    _t29 = _finite(A - apost, 'etcs: atom 29 (apost<=A()) is NaN or infinite')
+    _t30 = _finite(vdespost - v, 'etcs: atom 30 (v<=vdespost) is NaN or infinite')
+    _t31 = _finite(-apost, 'etcs: atom 31 (apost<=0) is NaN or infinite')
     _b4 = ((_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0)) | ((_t6 == 0.0) & (_t10 == 0.0) & (_t11 == 0.0) & (_t16 == 0.0) & (_t12 >= 0.0) & (_t13 >= 0.0) & (_t3 >= 0.0) & (_t15 >= 0.0)) | ((_t17 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0))
     _u5 = -_t8
     _u6 = -_t7
@@ -554,67 +497,27 @@ def _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespo
 
 
 @_njit(**_OPTIONS)
-def _etcs_verdict_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+def _etcs_verdict_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = _verdict
     if _c != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
         raise _ValueError('etcs: the result is NaN')
     return _result
-
-
-@_njit(**_OPTIONS)
-def _etcs_verdict_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    return _etcs_verdict_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
-
-
-def etcs_verdict(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    """The monitor etcs holds on (s0, s1)."""
-    return _etcs_verdict_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
-
-
-_etcs_verdict_entry = _lazy("_etcs_verdict_entry", _etcs_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _etcs_verdict_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('etcs_verdict_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
-    return _etcs_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 1.0, 0.25, 40.0)
-
-
-def etcs_verdict_row(values):
-    """The monitor etcs holds on (s0, s1). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
-    return _etcs_verdict_row_entry(values)
-
-
-_etcs_verdict_row_entry = _lazy("_etcs_verdict_row_entry", _etcs_verdict_row_jit, "boolean(float64[::1])")
+    return _etcs_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
 @_njit(**_OPTIONS)
 def _etcs_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _verdict, _q, _c = _etcs_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], _x18[_i], A, b, ep, vmax)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -622,30 +525,57 @@ def _etcs_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10,
     return -1
 
 
+_etcs_verdict_entry = _lazy("_etcs_verdict_entry", _etcs_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_etcs_verdict_row_entry = _lazy("_etcs_verdict_row_entry", _etcs_verdict_row_jit, "boolean(float64[::1])")
+
+
+def etcs_verdict(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+    """The monitor etcs holds on (s0, s1)."""
+    return _etcs_verdict_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
+
+
+def etcs_verdict_row(values):
+    """The monitor etcs holds on (s0, s1). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
+    return _etcs_verdict_row_entry(values)
+
+
 def etcs_verdict_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """The monitor etcs holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("etcs_verdict_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _output("etcs_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("etcs_verdict_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _etcs_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("etcs_verdict_batch", _etcs_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('etcs_verdict_batch', _etcs_verdict_kernel, _etcs_check, _np.bool_, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_verdict', 'etcs: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _etcs_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+def _etcs_robustness_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = _q
     if _c != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
         raise _ValueError('etcs: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _etcs_robustness_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    return _etcs_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+def _etcs_robustness_row_jit(_values):
+    if _values.shape[0] != 19:
+        raise _ValueError('etcs_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
+    return _etcs_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
+
+
+@_njit(**_OPTIONS)
+def _etcs_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _etcs_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], _x18[_i], A, b, ep, vmax)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_etcs_robustness_entry = _lazy("_etcs_robustness_entry", _etcs_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_etcs_robustness_row_entry = _lazy("_etcs_robustness_row_entry", _etcs_robustness_row_jit, "float64(float64[::1])")
 
 
 def etcs_robustness(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
@@ -653,134 +583,38 @@ def etcs_robustness(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vd
     return _etcs_robustness_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-_etcs_robustness_entry = _lazy("_etcs_robustness_entry", _etcs_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _etcs_robustness_row_jit(_values):
-    if _values.shape[0] != 19:
-        raise _ValueError('etcs_robustness_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
-    return _etcs_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 1.0, 0.25, 40.0)
-
-
 def etcs_robustness_row(values):
     """Q(etcs) (Def. 2) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_robustness_row_entry(values)
 
 
-_etcs_robustness_row_entry = _lazy("_etcs_robustness_row_entry", _etcs_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _etcs_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def etcs_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """Q(etcs) (Def. 2) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("etcs_robustness_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _output("etcs_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("etcs_robustness_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _etcs_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("etcs_robustness_batch", _etcs_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _etcs_deciding_atom_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _atom, _c = _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-    _result = _atom
-    if _c != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        raise _ValueError('etcs: the result is NaN')
-    return _result
+    return _batch('etcs_robustness_batch', _etcs_robustness_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_robustness', 'etcs: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _etcs_deciding_atom_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    return _etcs_deciding_atom_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
-
-
-def etcs_deciding_atom(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false)."""
-    return _etcs_deciding_atom_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
-
-
-_etcs_deciding_atom_entry = _lazy("_etcs_deciding_atom_entry", _etcs_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+    _result = _atom
+    if _c != 0.0:
+        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+        raise _ValueError('etcs: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _etcs_deciding_atom_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('etcs_deciding_atom_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
-    return _etcs_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 1.0, 0.25, 40.0)
-
-
-def etcs_deciding_atom_row(values):
-    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
-    return _etcs_deciding_atom_row_entry(values)
-
-
-_etcs_deciding_atom_row_entry = _lazy("_etcs_deciding_atom_row_entry", _etcs_deciding_atom_row_jit, "int64(float64[::1])")
+    return _etcs_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
 @_njit(**_OPTIONS)
 def _etcs_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        _atom, _c = _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _atom, _c = _etcs_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], _x18[_i], A, b, ep, vmax)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -788,27 +622,51 @@ def _etcs_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9,
     return -1
 
 
+_etcs_deciding_atom_entry = _lazy("_etcs_deciding_atom_entry", _etcs_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_etcs_deciding_atom_row_entry = _lazy("_etcs_deciding_atom_row_entry", _etcs_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def etcs_deciding_atom(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false)."""
+    return _etcs_deciding_atom_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
+
+
+def etcs_deciding_atom_row(values):
+    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
+    return _etcs_deciding_atom_row_entry(values)
+
+
 def etcs_deciding_atom_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("etcs_deciding_atom_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _output("etcs_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("etcs_deciding_atom_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _etcs_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("etcs_deciding_atom_batch", _etcs_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('etcs_deciding_atom_batch', _etcs_deciding_atom_kernel, _etcs_check, _np.int64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_deciding_atom', 'etcs: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _etcs_defined_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+def _etcs_defined_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _etcs_defined_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    return _etcs_defined_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+def _etcs_defined_row_jit(_values):
+    if _values.shape[0] != 19:
+        raise _ValueError('etcs_defined_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
+    return _etcs_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
+
+
+@_njit(**_OPTIONS)
+def _etcs_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _etcs_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], _x18[_i], A, b, ep, vmax)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_etcs_defined_entry = _lazy("_etcs_defined_entry", _etcs_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_etcs_defined_row_entry = _lazy("_etcs_defined_row_entry", _etcs_defined_row_jit, "boolean(float64[::1])")
 
 
 def etcs_defined(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
@@ -816,163 +674,63 @@ def etcs_defined(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     return _etcs_defined_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-_etcs_defined_entry = _lazy("_etcs_defined_entry", _etcs_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _etcs_defined_row_jit(_values):
-    if _values.shape[0] != 19:
-        raise _ValueError('etcs_defined_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
-    return _etcs_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 1.0, 0.25, 40.0)
-
-
 def etcs_defined_row(values):
     """Whether every atom of etcs (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_defined_row_entry(values)
 
 
-_etcs_defined_row_entry = _lazy("_etcs_defined_row_entry", _etcs_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _etcs_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """Whether every atom of etcs (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("etcs_defined_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _output("etcs_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("etcs_defined_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _etcs_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("etcs_defined_batch", _etcs_defined_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    return _LCR_robustness_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+    return _batch('etcs_defined_batch', _etcs_defined_kernel, _etcs_check, _np.bool_, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_defined', 'etcs: the result is NaN'))
 
 
 def LCR_robustness(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
     """R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z)))"""
-    return _LCR_robustness_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
-
-
-_LCR_robustness_entry = _lazy("_LCR_robustness_entry", _LCR_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_row_jit(_values):
-    if _values.shape[0] != 19:
-        raise _ValueError('LCR_robustness_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
-    return _LCR_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 1.0, 0.25, 40.0)
+    return _etcs_robustness_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
 def LCR_robustness_row(values):
     """R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
-    return _LCR_robustness_row_entry(values)
-
-
-_LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _etcs_robustness_row_entry(values)
 
 
 def LCR_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_robustness_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_robustness_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _LCR_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_robustness_batch", _LCR_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_robustness_batch', _etcs_robustness_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_robustness', 'etcs: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+def _LCR_safety_reward_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    return _LCR_safety_reward_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+def _LCR_safety_reward_row_jit(_values):
+    if _values.shape[0] != 19:
+        raise _ValueError('LCR_safety_reward_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
+    return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
+
+
+@_njit(**_OPTIONS)
+def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _etcs_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], _x18[_i], A, b, ep, vmax)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_safety_reward(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
@@ -980,87 +738,50 @@ def LCR_safety_reward(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, 
     return _LCR_safety_reward_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_row_jit(_values):
-    if _values.shape[0] != 19:
-        raise _ValueError('LCR_safety_reward_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
-    return _LCR_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 1.0, 0.25, 40.0)
-
-
 def LCR_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if etcs holds, else min(R_S, 0) - 1 with R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_safety_reward_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """What Def. 3 adds to R_G: 0 if etcs holds, else min(R_S, 0) - 1 with R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_safety_reward_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_safety_reward_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_safety_reward_batch", _LCR_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+def _LCR_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward):
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR: argument goal_reward is NaN or infinite')
+        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+        _finite(goal_reward, 'LCR: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward):
-    return _LCR_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, 1.0, 1.0, 0.25, 40.0)
+def _LCR_row_jit(_values):
+    if _values.shape[0] != 20:
+        raise _ValueError('LCR_row: expected 20 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward)')
+    return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19])
+
+
+@_njit(**_OPTIONS)
+def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, A, b, ep, vmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x19[_i]
+        _verdict, _q, _c = _etcs_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], _x18[_i], A, b, ep, vmax)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
 def LCR(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward):
@@ -1068,176 +789,67 @@ def LCR(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empo
     return _LCR_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0, +goal_reward)
 
 
-_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_row_jit(_values):
-    if _values.shape[0] != 20:
-        raise _ValueError('LCR_row: expected 20 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward)')
-    return _LCR_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19], 1.0, 1.0, 0.25, 40.0)
-
-
 def LCR_row(values):
     """Logical constraint reward (Def. 3): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, A, b, ep, vmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        goal_reward = _x19[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """Logical constraint reward (Def. 3): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'goal_reward'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, ))
-    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _LCR_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_batch", _LCR_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        raise _ValueError('PBRS: the potential is infinite (true or false decides Q there)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
-    return _PBRS_potential_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+    return _batch('LCR_batch', _LCR_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'goal_reward'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def PBRS_potential(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
     """The potential Φ = R_S(s0, s1) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) (Example 5)."""
-    return _PBRS_potential_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
-
-
-_PBRS_potential_entry = _lazy("_PBRS_potential_entry", _PBRS_potential_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_row_jit(_values):
-    if _values.shape[0] != 19:
-        raise _ValueError('PBRS_potential_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
-    return _PBRS_potential_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 1.0, 0.25, 40.0)
+    return _etcs_robustness_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
 def PBRS_potential_row(values):
     """The potential Φ = R_S(s0, s1) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) (Example 5). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
-    return _PBRS_potential_row_entry(values)
-
-
-_PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _etcs_robustness_row_entry(values)
 
 
 def PBRS_potential_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """The potential Φ = R_S(s0, s1) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_potential_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ))
-    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_potential_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _PBRS_potential_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_potential_batch", _PBRS_potential_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_potential_batch', _etcs_robustness_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_robustness', 'etcs: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _PBRS_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, A, b, ep, vmax):
-    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+def _PBRS_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential):
+    _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
-        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        if not _np.isfinite(reward):
-            raise _ValueError('PBRS: argument reward is NaN or infinite')
-        if not _np.isfinite(previous_potential):
-            raise _ValueError('PBRS: argument previous_potential is NaN or infinite')
+        _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
+        _finite(reward, 'PBRS: argument reward is NaN or infinite')
+        _finite(previous_potential, 'PBRS: argument previous_potential is NaN or infinite')
         raise _ValueError('PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _PBRS_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential):
-    return _PBRS_core(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, 1.0, 1.0, 0.25, 40.0)
+def _PBRS_row_jit(_values):
+    if _values.shape[0] != 21:
+        raise _ValueError('PBRS_row: expected 21 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential)')
+    return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19], _values[20])
+
+
+@_njit(**_OPTIONS)
+def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, _x20, A, b, ep, vmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        reward = _x19[_i]
+        previous_potential = _x20[_i]
+        _verdict, _q, _c = _etcs_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], _x18[_i], A, b, ep, vmax)
+        _result = reward + 1.0 * _q - previous_potential
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
 def PBRS(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential):
@@ -1245,69 +857,11 @@ def PBRS(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, emp
     return _PBRS_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0, +reward, +previous_potential)
 
 
-_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_row_jit(_values):
-    if _values.shape[0] != 21:
-        raise _ValueError('PBRS_row: expected 21 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential)')
-    return _PBRS_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19], _values[20], 1.0, 1.0, 0.25, 40.0)
-
-
 def PBRS_row(values):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, _x20, A, b, ep, vmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        z = _x0[_i]
-        v = _x1[_i]
-        m = _x2[_i]
-        d = _x3[_i]
-        vdes = _x4[_i]
-        em = _x5[_i]
-        mo = _x6[_i]
-        do = _x7[_i]
-        zpost = _x8[_i]
-        vpost = _x9[_i]
-        mpost = _x10[_i]
-        dpost = _x11[_i]
-        vdespost = _x12[_i]
-        empost = _x13[_i]
-        mopost = _x14[_i]
-        dopost = _x15[_i]
-        apost = _x16[_i]
-        tpost = _x17[_i]
-        vdespost_0 = _x18[_i]
-        reward = _x19[_i]
-        previous_potential = _x20[_i]
-        _verdict, _q, _c = _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
-        _result = reward + 1.0 * _q - previous_potential
-        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def PBRS_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_batch", ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'reward', 'previous_potential'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, ))
-    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_batch", ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ))
-    _row = _PBRS_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_batch", _PBRS_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_batch', _PBRS_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'reward', 'previous_potential'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

@@ -144,14 +144,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_INLINE)
@@ -238,73 +282,53 @@ def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpos
     _c = _c + (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
     _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _v0, _a0 = _t11, 11
-    _a0 += (11 - _a0) * (-_t11 < _v0)
-    _v0 = _min(_v0, -_t11)
+    _v0, _a0 = _least(_v0, _a0, -_t11, 11)
     _v1, _a1 = _t10, 10
-    _a1 += (10 - _a1) * (_u9 < _v1)
-    _v1 = _min(_v1, _u9)
+    _v1, _a1 = _least(_v1, _a1, _u9, 10)
     _v2, _a2 = (_v0, _a0) if _t10 == 0.0 else (_v1, _a1)
     _v3, _a3 = _t13, 13
-    _a3 += (13 - _a3) * (_u10 < _v3)
-    _v3 = _min(_v3, _u10)
+    _v3, _a3 = _least(_v3, _a3, _u10, 13)
     _v4, _a4 = (_t14, 14) if _t13 == 0.0 else (_v3, _a3)
     _v5, _a5 = _t10, 12
-    _a5 += (12 - _a5) * (_u9 < _v5)
-    _v5 = _min(_v5, _u9)
+    _v5, _a5 = _least(_v5, _a5, _u9, 12)
     _v6, _a6 = (_v4, _a4) if _t10 == 0.0 else (_v5, _a5)
     _v7, _a7 = _t17, 17
-    _a7 += (18 - _a7) * (_t18 > _v7)
-    _v7 = _max(_v7, _t18)
+    _v7, _a7 = _greatest(_v7, _a7, _t18, 18)
     _v8, _a8 = _v7, _a7
-    _a8 += (19 - _a8) * (_t14 < _v8)
-    _v8 = _min(_v8, _t14)
+    _v8, _a8 = _least(_v8, _a8, _t14, 19)
     _v9, _a9 = _t13, 16
-    _a9 += (16 - _a9) * (_u10 < _v9)
-    _v9 = _min(_v9, _u10)
+    _v9, _a9 = _least(_v9, _a9, _u10, 16)
     _v10, _a10 = (_v8, _a8) if _t13 == 0.0 else (_v9, _a9)
     _v11, _a11 = _t15, 15
-    _a11 += (15 - _a11) * (-_t15 < _v11)
-    _v11 = _min(_v11, -_t15)
+    _v11, _a11 = _least(_v11, _a11, -_t15, 15)
     _v12, _a12 = (_v10, _a10) if _t15 == 0.0 else (_v11, _a11)
     _v13, _a13 = _v2, _a2
-    _a13 += (_a6 - _a13) * (_v6 > _v13)
-    _v13 = _max(_v13, _v6)
-    _a13 += (_a12 - _a13) * (_v12 > _v13)
-    _v13 = _max(_v13, _v12)
+    _v13, _a13 = _greatest(_v13, _a13, _v6, _a6)
+    _v13, _a13 = _greatest(_v13, _a13, _v12, _a12)
     _v14, _a14 = _t7, 7
-    _a14 += (8 - _a14) * (_t8 < _v14)
-    _v14 = _min(_v14, _t8)
-    _a14 += (9 - _a14) * (_t9 < _v14)
-    _v14 = _min(_v14, _t9)
-    _a14 += (_a13 - _a14) * (_v13 < _v14)
-    _v14 = _min(_v14, _v13)
+    _v14, _a14 = _least(_v14, _a14, _t8, 8)
+    _v14, _a14 = _least(_v14, _a14, _t9, 9)
+    _v14, _a14 = _least(_v14, _a14, _v13, _a13)
     _v15, _a15 = _t6, 6
-    _a15 += (6 - _a15) * (-_t6 < _v15)
-    _v15 = _min(_v15, -_t6)
+    _v15, _a15 = _least(_v15, _a15, -_t6, 6)
     _v16, _a16 = (_v14, _a14) if _t6 == 0.0 else (_v15, _a15)
     _v17, _a17 = _t5, 5
-    _a17 += (5 - _a17) * (-_t5 < _v17)
-    _v17 = _min(_v17, -_t5)
+    _v17, _a17 = _least(_v17, _a17, -_t5, 5)
     _v18, _a18 = (_v16, _a16) if _t5 == 0.0 else (_v17, _a17)
     _v19, _a19 = _t4, 4
-    _a19 += (4 - _a19) * (-_t4 < _v19)
-    _v19 = _min(_v19, -_t4)
+    _v19, _a19 = _least(_v19, _a19, -_t4, 4)
     _v20, _a20 = (_v18, _a18) if _t4 == 0.0 else (_v19, _a19)
     _v21, _a21 = _t3, 3
-    _a21 += (3 - _a21) * (-_t3 < _v21)
-    _v21 = _min(_v21, -_t3)
+    _v21, _a21 = _least(_v21, _a21, -_t3, 3)
     _v22, _a22 = (_v20, _a20) if _t3 == 0.0 else (_v21, _a21)
     _v23, _a23 = _t2, 2
-    _a23 += (2 - _a23) * (-_t2 < _v23)
-    _v23 = _min(_v23, -_t2)
+    _v23, _a23 = _least(_v23, _a23, -_t2, 2)
     _v24, _a24 = (_v22, _a22) if _t2 == 0.0 else (_v23, _a23)
     _v25, _a25 = _t1, 1
-    _a25 += (1 - _a25) * (-_t1 < _v25)
-    _v25 = _min(_v25, -_t1)
+    _v25, _a25 = _least(_v25, _a25, -_t1, 1)
     _v26, _a26 = (_v24, _a24) if _t1 == 0.0 else (_v25, _a25)
     _v27, _a27 = _t0, 0
-    _a27 += (0 - _a27) * (-_t0 < _v27)
-    _v27 = _min(_v27, -_t0)
+    _v27, _a27 = _least(_v27, _a27, -_t0, 0)
     _v28, _a28 = (_v26, _a26) if _t0 == 0.0 else (_v27, _a27)
     return _a28, _c
 
@@ -359,105 +383,48 @@ def change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpo
 @_njit(**_OPTIONS)
 def _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(xf):
-        raise _ValueError('change: argument xf is NaN or infinite')
-    if not _np.isfinite(vf):
-        raise _ValueError('change: argument vf is NaN or infinite')
-    if not _np.isfinite(xl):
-        raise _ValueError('change: argument xl is NaN or infinite')
-    if not _np.isfinite(vl):
-        raise _ValueError('change: argument vl is NaN or infinite')
-    if not _np.isfinite(xt):
-        raise _ValueError('change: argument xt is NaN or infinite')
-    if not _np.isfinite(vt):
-        raise _ValueError('change: argument vt is NaN or infinite')
-    if not _np.isfinite(lane):
-        raise _ValueError('change: argument lane is NaN or infinite')
-    if not _np.isfinite(xfpost):
-        raise _ValueError('change: argument xfpost is NaN or infinite')
-    if not _np.isfinite(vfpost):
-        raise _ValueError('change: argument vfpost is NaN or infinite')
-    if not _np.isfinite(xlpost):
-        raise _ValueError('change: argument xlpost is NaN or infinite')
-    if not _np.isfinite(vlpost):
-        raise _ValueError('change: argument vlpost is NaN or infinite')
-    if not _np.isfinite(xtpost):
-        raise _ValueError('change: argument xtpost is NaN or infinite')
-    if not _np.isfinite(vtpost):
-        raise _ValueError('change: argument vtpost is NaN or infinite')
-    if not _np.isfinite(lanepost):
-        raise _ValueError('change: argument lanepost is NaN or infinite')
-    if not _np.isfinite(afpost):
-        raise _ValueError('change: argument afpost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('change: argument tpost is NaN or infinite')
-    if not _np.isfinite(adpost_0):
-        raise _ValueError('change: argument adpost_0 is NaN or infinite')
-    _t0 = xfpost - xf
-    if not _np.isfinite(_t0):
-        raise _ValueError('change: atom 0 (xfpost=xf) is NaN or infinite')
-    _t7 = vf
-    if not _np.isfinite(_t7):
-        raise _ValueError('change: atom 7 (0<=vf) is NaN or infinite')
-    _t1 = vfpost - _t7
-    if not _np.isfinite(_t1):
-        raise _ValueError('change: atom 1 (vfpost=vf) is NaN or infinite')
-    _t2 = xlpost - xl
-    if not _np.isfinite(_t2):
-        raise _ValueError('change: atom 2 (xlpost=xl) is NaN or infinite')
-    _t8 = vl
-    if not _np.isfinite(_t8):
-        raise _ValueError('change: atom 8 (0<=vl) is NaN or infinite')
-    _t3 = vlpost - _t8
-    if not _np.isfinite(_t3):
-        raise _ValueError('change: atom 3 (vlpost=vl) is NaN or infinite')
-    _t4 = xtpost - xt
-    if not _np.isfinite(_t4):
-        raise _ValueError('change: atom 4 (xtpost=xt) is NaN or infinite')
-    _t9 = vt
-    if not _np.isfinite(_t9):
-        raise _ValueError('change: atom 9 (0<=vt) is NaN or infinite')
-    _t5 = vtpost - _t9
-    if not _np.isfinite(_t5):
-        raise _ValueError('change: atom 5 (vtpost=vt) is NaN or infinite')
-    _t6 = tpost
-    if not _np.isfinite(_t6):
-        raise _ValueError('change: atom 6 (tpost=0) is NaN or infinite')
-    _t10 = lanepost - lane
-    if not _np.isfinite(_t10):
-        raise _ValueError('change: atom 10 (lanepost=lane) is NaN or infinite')
-    _u0 = -B
-    if not _np.isfinite(_u0):
-        raise _ValueError('change: -B is NaN or infinite')
-    _t11 = afpost - _u0
-    if not _np.isfinite(_t11):
-        raise _ValueError('change: atom 11 (afpost=-B()) is NaN or infinite')
-    _u1 = _min(adpost_0, A)
-    if not _np.isfinite(_u1):
-        raise _ValueError('change: min(adpost_0, A) is NaN or infinite')
-    _t13 = afpost - _max(_u0, _u1)
-    if not _np.isfinite(_t13):
-        raise _ValueError('change: atom 13 (afpost=max(-B(),min(adpost_0,A()))) is NaN or infinite')
-    _u2 = 2.0 * B
-    if not _np.isfinite(_u2):
-        raise _ValueError('change: 2 * B is NaN or infinite')
+    _finite(xf, 'change: argument xf is NaN or infinite')
+    _finite(vf, 'change: argument vf is NaN or infinite')
+    _finite(xl, 'change: argument xl is NaN or infinite')
+    _finite(vl, 'change: argument vl is NaN or infinite')
+    _finite(xt, 'change: argument xt is NaN or infinite')
+    _finite(vt, 'change: argument vt is NaN or infinite')
+    _finite(lane, 'change: argument lane is NaN or infinite')
+    _finite(xfpost, 'change: argument xfpost is NaN or infinite')
+    _finite(vfpost, 'change: argument vfpost is NaN or infinite')
+    _finite(xlpost, 'change: argument xlpost is NaN or infinite')
+    _finite(vlpost, 'change: argument vlpost is NaN or infinite')
+    _finite(xtpost, 'change: argument xtpost is NaN or infinite')
+    _finite(vtpost, 'change: argument vtpost is NaN or infinite')
+    _finite(lanepost, 'change: argument lanepost is NaN or infinite')
+    _finite(afpost, 'change: argument afpost is NaN or infinite')
+    _finite(tpost, 'change: argument tpost is NaN or infinite')
+    _finite(adpost_0, 'change: argument adpost_0 is NaN or infinite')
+    _t0 = _finite(xfpost - xf, 'change: atom 0 (xfpost=xf) is NaN or infinite')
+    _t7 = _finite(vf, 'change: atom 7 (0<=vf) is NaN or infinite')
+    _t1 = _finite(vfpost - _t7, 'change: atom 1 (vfpost=vf) is NaN or infinite')
+    _t2 = _finite(xlpost - xl, 'change: atom 2 (xlpost=xl) is NaN or infinite')
+    _t8 = _finite(vl, 'change: atom 8 (0<=vl) is NaN or infinite')
+    _t3 = _finite(vlpost - _t8, 'change: atom 3 (vlpost=vl) is NaN or infinite')
+    _t4 = _finite(xtpost - xt, 'change: atom 4 (xtpost=xt) is NaN or infinite')
+    _t9 = _finite(vt, 'change: atom 9 (0<=vt) is NaN or infinite')
+    _t5 = _finite(vtpost - _t9, 'change: atom 5 (vtpost=vt) is NaN or infinite')
+    _t6 = _finite(tpost, 'change: atom 6 (tpost=0) is NaN or infinite')
+    _t10 = _finite(lanepost - lane, 'change: atom 10 (lanepost=lane) is NaN or infinite')
+    _u0 = _finite(-B, 'change: -B is NaN or infinite')
+    _t11 = _finite(afpost - _u0, 'change: atom 11 (afpost=-B()) is NaN or infinite')
+    _u1 = _finite(_min(adpost_0, A), 'change: min(adpost_0, A) is NaN or infinite')
+    _t13 = _finite(afpost - _max(_u0, _u1), 'change: atom 13 (afpost=max(-B(),min(adpost_0,A()))) is NaN or infinite')
+    _u2 = _finite(2.0 * B, 'change: 2 * B is NaN or infinite')
     _u3 = _t7 ** 2 / _u2
     _u4 = A / B + 1.0
     _u5 = A / 2.0 * ep ** 2
     _u6 = _u4 * (_u5 + ep * _t7)
-    _t14 = xl - xf - (_u3 - _t8 ** 2 / _u2 + _u6)
-    if not _np.isfinite(_t14):
-        raise _ValueError('change: atom 14 (xl-xf>vf^2/(2*B())-vl^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
-    _t15 = lanepost - (1.0 - lane)
-    if not _np.isfinite(_t15):
-        raise _ValueError('change: atom 15 (lanepost=1-lane) is NaN or infinite')
+    _t14 = _finite(xl - xf - (_u3 - _t8 ** 2 / _u2 + _u6), 'change: atom 14 (xl-xf>vf^2/(2*B())-vl^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
+    _t15 = _finite(lanepost - (1.0 - lane), 'change: atom 15 (lanepost=1-lane) is NaN or infinite')
     _u7 = _t9 ** 2 / _u2
-    _t17 = xt - xf - (_u3 - _u7 + _u6)
-    if not _np.isfinite(_t17):
-        raise _ValueError('change: atom 17 (xt-xf>vf^2/(2*B())-vt^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
-    _t18 = xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9))
-    if not _np.isfinite(_t18):
-        raise _ValueError('change: atom 18 (xf-xt>vt^2/(2*B())-vf^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vt)) is NaN or infinite')
+    _t17 = _finite(xt - xf - (_u3 - _u7 + _u6), 'change: atom 17 (xt-xf>vf^2/(2*B())-vt^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
+    _t18 = _finite(xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9)), 'change: atom 18 (xf-xt>vt^2/(2*B())-vf^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vt)) is NaN or infinite')
     _b8 = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0) & (_t9 >= 0.0) & (((_t10 == 0.0) & (_t11 == 0.0)) | ((_t10 == 0.0) & (_t13 == 0.0) & (_t14 > 0.0)) | ((_t15 == 0.0) & (_t13 == 0.0) & ((_t17 > 0.0) | (_t18 > 0.0)) & (_t14 > 0.0)))
     _u9 = -_t10
     _u10 = -_t13
@@ -466,65 +433,27 @@ def _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, 
 
 
 @_njit(**_OPTIONS)
-def _change_verdict_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+def _change_verdict_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = _verdict
     if _c != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
         raise _ValueError('change: the result is NaN')
     return _result
-
-
-@_njit(**_OPTIONS)
-def _change_verdict_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    return _change_verdict_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
-
-
-def change_verdict(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    """The monitor change holds on (s0, s1)."""
-    return _change_verdict_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
-
-
-_change_verdict_entry = _lazy("_change_verdict_entry", _change_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _change_verdict_row_jit(_values):
     if _values.shape[0] != 17:
         raise _ValueError('change_verdict_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
-    return _change_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], 2.0, 6.0, 0.1)
-
-
-def change_verdict_row(values):
-    """The monitor change holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
-    return _change_verdict_row_entry(values)
-
-
-_change_verdict_row_entry = _lazy("_change_verdict_row_entry", _change_verdict_row_jit, "boolean(float64[::1])")
+    return _change_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
 
 
 @_njit(**_OPTIONS)
 def _change_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _verdict, _q, _c = _change_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], A, B, ep)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -532,30 +461,57 @@ def _change_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x1
     return -1
 
 
+_change_verdict_entry = _lazy("_change_verdict_entry", _change_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_change_verdict_row_entry = _lazy("_change_verdict_row_entry", _change_verdict_row_jit, "boolean(float64[::1])")
+
+
+def change_verdict(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+    """The monitor change holds on (s0, s1)."""
+    return _change_verdict_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
+
+
+def change_verdict_row(values):
+    """The monitor change holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
+    return _change_verdict_row_entry(values)
+
+
 def change_verdict_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
     """The monitor change holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("change_verdict_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _output("change_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("change_verdict_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _change_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("change_verdict_batch", _change_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('change_verdict_batch', _change_verdict_kernel, _change_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_verdict', 'change: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _change_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+def _change_robustness_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = _q
     if _c != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
         raise _ValueError('change: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _change_robustness_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    return _change_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+def _change_robustness_row_jit(_values):
+    if _values.shape[0] != 17:
+        raise _ValueError('change_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
+    return _change_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
+
+
+@_njit(**_OPTIONS)
+def _change_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _change_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], A, B, ep)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_change_robustness_entry = _lazy("_change_robustness_entry", _change_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_change_robustness_row_entry = _lazy("_change_robustness_row_entry", _change_robustness_row_jit, "float64(float64[::1])")
 
 
 def change_robustness(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
@@ -563,130 +519,38 @@ def change_robustness(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpo
     return _change_robustness_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-_change_robustness_entry = _lazy("_change_robustness_entry", _change_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _change_robustness_row_jit(_values):
-    if _values.shape[0] != 17:
-        raise _ValueError('change_robustness_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
-    return _change_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], 2.0, 6.0, 0.1)
-
-
 def change_robustness_row(values):
     """Q(change) (Def. 2) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_robustness_row_entry(values)
 
 
-_change_robustness_row_entry = _lazy("_change_robustness_row_entry", _change_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _change_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def change_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
     """Q(change) (Def. 2) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("change_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _output("change_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("change_robustness_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _change_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("change_robustness_batch", _change_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _change_deciding_atom_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _atom, _c = _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-    _result = _atom
-    if _c != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        raise _ValueError('change: the result is NaN')
-    return _result
+    return _batch('change_robustness_batch', _change_robustness_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_robustness', 'change: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _change_deciding_atom_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    return _change_deciding_atom_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
-
-
-def change_deciding_atom(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false)."""
-    return _change_deciding_atom_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
-
-
-_change_deciding_atom_entry = _lazy("_change_deciding_atom_entry", _change_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+    _result = _atom
+    if _c != 0.0:
+        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+        raise _ValueError('change: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _change_deciding_atom_row_jit(_values):
     if _values.shape[0] != 17:
         raise _ValueError('change_deciding_atom_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
-    return _change_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], 2.0, 6.0, 0.1)
-
-
-def change_deciding_atom_row(values):
-    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
-    return _change_deciding_atom_row_entry(values)
-
-
-_change_deciding_atom_row_entry = _lazy("_change_deciding_atom_row_entry", _change_deciding_atom_row_jit, "int64(float64[::1])")
+    return _change_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
 
 
 @_njit(**_OPTIONS)
 def _change_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        _atom, _c = _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _atom, _c = _change_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], A, B, ep)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -694,27 +558,51 @@ def _change_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x
     return -1
 
 
+_change_deciding_atom_entry = _lazy("_change_deciding_atom_entry", _change_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_change_deciding_atom_row_entry = _lazy("_change_deciding_atom_row_entry", _change_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def change_deciding_atom(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false)."""
+    return _change_deciding_atom_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
+
+
+def change_deciding_atom_row(values):
+    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
+    return _change_deciding_atom_row_entry(values)
+
+
 def change_deciding_atom_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
     """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("change_deciding_atom_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _output("change_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("change_deciding_atom_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _change_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("change_deciding_atom_batch", _change_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('change_deciding_atom_batch', _change_deciding_atom_kernel, _change_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_deciding_atom', 'change: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _change_defined_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+def _change_defined_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _change_defined_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    return _change_defined_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+def _change_defined_row_jit(_values):
+    if _values.shape[0] != 17:
+        raise _ValueError('change_defined_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
+    return _change_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
+
+
+@_njit(**_OPTIONS)
+def _change_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _change_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], A, B, ep)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_change_defined_entry = _lazy("_change_defined_entry", _change_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_change_defined_row_entry = _lazy("_change_defined_row_entry", _change_defined_row_jit, "boolean(float64[::1])")
 
 
 def change_defined(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
@@ -722,159 +610,63 @@ def change_defined(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
     return _change_defined_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-_change_defined_entry = _lazy("_change_defined_entry", _change_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _change_defined_row_jit(_values):
-    if _values.shape[0] != 17:
-        raise _ValueError('change_defined_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
-    return _change_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], 2.0, 6.0, 0.1)
-
-
 def change_defined_row(values):
     """Whether every atom of change (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_defined_row_entry(values)
 
 
-_change_defined_row_entry = _lazy("_change_defined_row_entry", _change_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _change_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
     """Whether every atom of change (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("change_defined_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _output("change_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("change_defined_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _change_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("change_defined_batch", _change_defined_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    return _LCR_robustness_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+    return _batch('change_defined_batch', _change_defined_kernel, _change_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_defined', 'change: the result is NaN'))
 
 
 def LCR_robustness(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
     """R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))"""
-    return _LCR_robustness_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
-
-
-_LCR_robustness_entry = _lazy("_LCR_robustness_entry", _LCR_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_row_jit(_values):
-    if _values.shape[0] != 17:
-        raise _ValueError('LCR_robustness_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
-    return _LCR_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], 2.0, 6.0, 0.1)
+    return _change_robustness_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
 def LCR_robustness_row(values):
     """R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
-    return _LCR_robustness_row_entry(values)
-
-
-_LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _change_robustness_row_entry(values)
 
 
 def LCR_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
     """R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_robustness_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_robustness_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _LCR_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_robustness_batch", _LCR_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_robustness_batch', _change_robustness_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_robustness', 'change: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+def _LCR_safety_reward_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    return _LCR_safety_reward_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+def _LCR_safety_reward_row_jit(_values):
+    if _values.shape[0] != 17:
+        raise _ValueError('LCR_safety_reward_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
+    return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
+
+
+@_njit(**_OPTIONS)
+def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _change_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], A, B, ep)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_safety_reward(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
@@ -882,85 +674,50 @@ def LCR_safety_reward(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpo
     return _LCR_safety_reward_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_row_jit(_values):
-    if _values.shape[0] != 17:
-        raise _ValueError('LCR_safety_reward_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
-    return _LCR_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], 2.0, 6.0, 0.1)
-
-
 def LCR_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if change holds, else min(R_S, 0) - 1 with R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_safety_reward_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
     """What Def. 3 adds to R_G: 0 if change holds, else min(R_S, 0) - 1 with R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_safety_reward_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_safety_reward_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_safety_reward_batch", _LCR_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+def _LCR_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward):
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR: argument goal_reward is NaN or infinite')
+        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+        _finite(goal_reward, 'LCR: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward):
-    return _LCR_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, 2.0, 6.0, 0.1)
+def _LCR_row_jit(_values):
+    if _values.shape[0] != 18:
+        raise _ValueError('LCR_row: expected 18 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward)')
+    return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
+
+
+@_njit(**_OPTIONS)
+def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, B, ep, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x17[_i]
+        _verdict, _q, _c = _change_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], A, B, ep)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
 def LCR(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward):
@@ -968,172 +725,67 @@ def LCR(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vt
     return _LCR_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0, +goal_reward)
 
 
-_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_row_jit(_values):
-    if _values.shape[0] != 18:
-        raise _ValueError('LCR_row: expected 18 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward)')
-    return _LCR_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 2.0, 6.0, 0.1)
-
-
 def LCR_row(values):
     """Logical constraint reward (Def. 3): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        goal_reward = _x17[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, *, A=2.0, B=6.0, ep=0.1, out=None):
     """Logical constraint reward (Def. 3): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'goal_reward'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, ))
-    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _LCR_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_batch", _LCR_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        raise _ValueError('PBRS: the potential is infinite (true or false decides Q there)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
-    return _PBRS_potential_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+    return _batch('LCR_batch', _LCR_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'goal_reward'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def PBRS_potential(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
     """The potential Φ = R_S(s0, s1) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) (Example 5)."""
-    return _PBRS_potential_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
-
-
-_PBRS_potential_entry = _lazy("_PBRS_potential_entry", _PBRS_potential_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_row_jit(_values):
-    if _values.shape[0] != 17:
-        raise _ValueError('PBRS_potential_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
-    return _PBRS_potential_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], 2.0, 6.0, 0.1)
+    return _change_robustness_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
 def PBRS_potential_row(values):
     """The potential Φ = R_S(s0, s1) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) (Example 5). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
-    return _PBRS_potential_row_entry(values)
-
-
-_PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _change_robustness_row_entry(values)
 
 
 def PBRS_potential_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
     """The potential Φ = R_S(s0, s1) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_potential_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ))
-    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_potential_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _PBRS_potential_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_potential_batch", _PBRS_potential_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_potential_batch', _change_robustness_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_robustness', 'change: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _PBRS_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, A, B, ep):
-    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+def _PBRS_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential):
+    _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
-        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        if not _np.isfinite(reward):
-            raise _ValueError('PBRS: argument reward is NaN or infinite')
-        if not _np.isfinite(previous_potential):
-            raise _ValueError('PBRS: argument previous_potential is NaN or infinite')
+        _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
+        _finite(reward, 'PBRS: argument reward is NaN or infinite')
+        _finite(previous_potential, 'PBRS: argument previous_potential is NaN or infinite')
         raise _ValueError('PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _PBRS_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential):
-    return _PBRS_core(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, 2.0, 6.0, 0.1)
+def _PBRS_row_jit(_values):
+    if _values.shape[0] != 19:
+        raise _ValueError('PBRS_row: expected 19 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential)')
+    return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
+
+
+@_njit(**_OPTIONS)
+def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, B, ep, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        reward = _x17[_i]
+        previous_potential = _x18[_i]
+        _verdict, _q, _c = _change_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], A, B, ep)
+        _result = reward + 1.0 * _q - previous_potential
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
 def PBRS(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential):
@@ -1141,67 +793,11 @@ def PBRS(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, v
     return _PBRS_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0, +reward, +previous_potential)
 
 
-_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_row_jit(_values):
-    if _values.shape[0] != 19:
-        raise _ValueError('PBRS_row: expected 19 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential)')
-    return _PBRS_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 2.0, 6.0, 0.1)
-
-
 def PBRS_row(values):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, B, ep, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        xf = _x0[_i]
-        vf = _x1[_i]
-        xl = _x2[_i]
-        vl = _x3[_i]
-        xt = _x4[_i]
-        vt = _x5[_i]
-        lane = _x6[_i]
-        xfpost = _x7[_i]
-        vfpost = _x8[_i]
-        xlpost = _x9[_i]
-        vlpost = _x10[_i]
-        xtpost = _x11[_i]
-        vtpost = _x12[_i]
-        lanepost = _x13[_i]
-        afpost = _x14[_i]
-        tpost = _x15[_i]
-        adpost_0 = _x16[_i]
-        reward = _x17[_i]
-        previous_potential = _x18[_i]
-        _verdict, _q, _c = _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
-        _result = reward + 1.0 * _q - previous_potential
-        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def PBRS_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, *, A=2.0, B=6.0, ep=0.1, out=None):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_batch", ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'reward', 'previous_potential'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, ))
-    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_batch", ('A', 'B', 'ep'), (A, B, ep, ))
-    _row = _PBRS_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_batch", _PBRS_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_batch', _PBRS_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'reward', 'previous_potential'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

@@ -145,14 +145,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_INLINE)
@@ -247,140 +291,103 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
     _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
     _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
     _v0, _a0 = _t9, 9
-    _a0 += (9 - _a0) * (_u3 < _v0)
-    _v0 = _min(_v0, _u3)
+    _v0, _a0 = _least(_v0, _a0, _u3, 9)
     _v1, _a1 = _t8, 8
-    _a1 += (8 - _a1) * (-_t8 < _v1)
-    _v1 = _min(_v1, -_t8)
+    _v1, _a1 = _least(_v1, _a1, -_t8, 8)
     _v2, _a2 = (_v0, _a0) if _t8 == 0.0 else (_v1, _a1)
     _v3, _a3 = _t7, 7
-    _a3 += (7 - _a3) * (_u4 < _v3)
-    _v3 = _min(_v3, _u4)
+    _v3, _a3 = _least(_v3, _a3, _u4, 7)
     _v4, _a4 = (_v2, _a2) if _t7 == 0.0 else (_v3, _a3)
     _v5, _a5 = _t6, 6
-    _a5 += (6 - _a5) * (_u5 < _v5)
-    _v5 = _min(_v5, _u5)
+    _v5, _a5 = _least(_v5, _a5, _u5, 6)
     _v6, _a6 = (_v4, _a4) if _t6 == 0.0 else (_v5, _a5)
     _v7, _a7 = _t5, 5
-    _a7 += (5 - _a7) * (_u6 < _v7)
-    _v7 = _min(_v7, _u6)
+    _v7, _a7 = _least(_v7, _a7, _u6, 5)
     _v8, _a8 = (_v6, _a6) if _t5 == 0.0 else (_v7, _a7)
     _v9, _a9 = _t4, 4
-    _a9 += (4 - _a9) * (_u7 < _v9)
-    _v9 = _min(_v9, _u7)
+    _v9, _a9 = _least(_v9, _a9, _u7, 4)
     _v10, _a10 = (_v8, _a8) if _t4 == 0.0 else (_v9, _a9)
     _v11, _a11 = _t3, 3
-    _a11 += (3 - _a11) * (_u8 < _v11)
-    _v11 = _min(_v11, _u8)
+    _v11, _a11 = _least(_v11, _a11, _u8, 3)
     _v12, _a12 = (_v10, _a10) if _t3 == 0.0 else (_v11, _a11)
     _v13, _a13 = _t2, 2
-    _a13 += (2 - _a13) * (_u9 < _v13)
-    _v13 = _min(_v13, _u9)
+    _v13, _a13 = _least(_v13, _a13, _u9, 2)
     _v14, _a14 = (_v12, _a12) if _t2 == 0.0 else (_v13, _a13)
     _v15, _a15 = _t1, 1
-    _a15 += (1 - _a15) * (_u11 < _v15)
-    _v15 = _min(_v15, _u11)
+    _v15, _a15 = _least(_v15, _a15, _u11, 1)
     _v16, _a16 = (_v14, _a14) if _t1 == 0.0 else (_v15, _a15)
     _v17, _a17 = _t0, 0
-    _a17 += (0 - _a17) * (_u12 < _v17)
-    _v17 = _min(_v17, _u12)
+    _v17, _a17 = _least(_v17, _a17, _u12, 0)
     _v18, _a18 = (_v16, _a16) if _t0 == 0.0 else (_v17, _a17)
     _v19, _a19 = _t9, 20
-    _a19 += (20 - _a19) * (_u3 < _v19)
-    _v19 = _min(_v19, _u3)
+    _v19, _a19 = _least(_v19, _a19, _u3, 20)
     _v20, _a20 = _t19, 19
-    _a20 += (19 - _a20) * (-_t19 < _v20)
-    _v20 = _min(_v20, -_t19)
+    _v20, _a20 = _least(_v20, _a20, -_t19, 19)
     _v21, _a21 = (_v19, _a19) if _t19 == 0.0 else (_v20, _a20)
     _v22, _a22 = _t18, 18
-    _a22 += (18 - _a22) * (-_t18 < _v22)
-    _v22 = _min(_v22, -_t18)
+    _v22, _a22 = _least(_v22, _a22, -_t18, 18)
     _v23, _a23 = (_v21, _a21) if _t18 == 0.0 else (_v22, _a22)
     _v24, _a24 = _t7, 17
-    _a24 += (17 - _a24) * (_u4 < _v24)
-    _v24 = _min(_v24, _u4)
+    _v24, _a24 = _least(_v24, _a24, _u4, 17)
     _v25, _a25 = (_v23, _a23) if _t7 == 0.0 else (_v24, _a24)
     _v26, _a26 = _t6, 16
-    _a26 += (16 - _a26) * (_u5 < _v26)
-    _v26 = _min(_v26, _u5)
+    _v26, _a26 = _least(_v26, _a26, _u5, 16)
     _v27, _a27 = (_v25, _a25) if _t6 == 0.0 else (_v26, _a26)
     _v28, _a28 = _t5, 15
-    _a28 += (15 - _a28) * (_u6 < _v28)
-    _v28 = _min(_v28, _u6)
+    _v28, _a28 = _least(_v28, _a28, _u6, 15)
     _v29, _a29 = (_v27, _a27) if _t5 == 0.0 else (_v28, _a28)
     _v30, _a30 = _t4, 14
-    _a30 += (14 - _a30) * (_u7 < _v30)
-    _v30 = _min(_v30, _u7)
+    _v30, _a30 = _least(_v30, _a30, _u7, 14)
     _v31, _a31 = (_v29, _a29) if _t4 == 0.0 else (_v30, _a30)
     _v32, _a32 = _t3, 13
-    _a32 += (13 - _a32) * (_u8 < _v32)
-    _v32 = _min(_v32, _u8)
+    _v32, _a32 = _least(_v32, _a32, _u8, 13)
     _v33, _a33 = (_v31, _a31) if _t3 == 0.0 else (_v32, _a32)
     _v34, _a34 = _t2, 12
-    _a34 += (12 - _a34) * (_u9 < _v34)
-    _v34 = _min(_v34, _u9)
+    _v34, _a34 = _least(_v34, _a34, _u9, 12)
     _v35, _a35 = (_v33, _a33) if _t2 == 0.0 else (_v34, _a34)
     _v36, _a36 = _t1, 11
-    _a36 += (11 - _a36) * (_u11 < _v36)
-    _v36 = _min(_v36, _u11)
+    _v36, _a36 = _least(_v36, _a36, _u11, 11)
     _v37, _a37 = (_v35, _a35) if _t1 == 0.0 else (_v36, _a36)
     _v38, _a38 = _t0, 10
-    _a38 += (10 - _a38) * (_u12 < _v38)
-    _v38 = _min(_v38, _u12)
+    _v38, _a38 = _least(_v38, _a38, _u12, 10)
     _v39, _a39 = (_v37, _a37) if _t0 == 0.0 else (_v38, _a38)
     _v40, _a40 = _t34, 34
-    _a40 += (35 - _a40) * (_t35 > _v40)
-    _v40 = _max(_v40, _t35)
+    _v40, _a40 = _greatest(_v40, _a40, _t35, 35)
     _v41, _a41 = _t8, 29
-    _a41 += (30 - _a41) * (_t30 < _v41)
-    _v41 = _min(_v41, _t30)
-    _a41 += (31 - _a41) * (_t31 < _v41)
-    _v41 = _min(_v41, _t31)
-    _a41 += (32 - _a41) * (_t32 < _v41)
-    _v41 = _min(_v41, _t32)
-    _a41 += (_a40 - _a41) * (_v40 < _v41)
-    _v41 = _min(_v41, _v40)
+    _v41, _a41 = _least(_v41, _a41, _t30, 30)
+    _v41, _a41 = _least(_v41, _a41, _t31, 31)
+    _v41, _a41 = _least(_v41, _a41, _t32, 32)
+    _v41, _a41 = _least(_v41, _a41, _v40, _a40)
     _v42, _a42 = _t33, 33
-    _a42 += (33 - _a42) * (-_t33 < _v42)
-    _v42 = _min(_v42, -_t33)
+    _v42, _a42 = _least(_v42, _a42, -_t33, 33)
     _v43, _a43 = (_v41, _a41) if _t33 == 0.0 else (_v42, _a42)
     _v44, _a44 = _t7, 28
-    _a44 += (28 - _a44) * (_u4 < _v44)
-    _v44 = _min(_v44, _u4)
+    _v44, _a44 = _least(_v44, _a44, _u4, 28)
     _v45, _a45 = (_v43, _a43) if _t7 == 0.0 else (_v44, _a44)
     _v46, _a46 = _t6, 27
-    _a46 += (27 - _a46) * (_u5 < _v46)
-    _v46 = _min(_v46, _u5)
+    _v46, _a46 = _least(_v46, _a46, _u5, 27)
     _v47, _a47 = (_v45, _a45) if _t6 == 0.0 else (_v46, _a46)
     _v48, _a48 = _t5, 26
-    _a48 += (26 - _a48) * (_u6 < _v48)
-    _v48 = _min(_v48, _u6)
+    _v48, _a48 = _least(_v48, _a48, _u6, 26)
     _v49, _a49 = (_v47, _a47) if _t5 == 0.0 else (_v48, _a48)
     _v50, _a50 = _t4, 25
-    _a50 += (25 - _a50) * (_u7 < _v50)
-    _v50 = _min(_v50, _u7)
+    _v50, _a50 = _least(_v50, _a50, _u7, 25)
     _v51, _a51 = (_v49, _a49) if _t4 == 0.0 else (_v50, _a50)
     _v52, _a52 = _t3, 24
-    _a52 += (24 - _a52) * (_u8 < _v52)
-    _v52 = _min(_v52, _u8)
+    _v52, _a52 = _least(_v52, _a52, _u8, 24)
     _v53, _a53 = (_v51, _a51) if _t3 == 0.0 else (_v52, _a52)
     _v54, _a54 = _t2, 23
-    _a54 += (23 - _a54) * (_u9 < _v54)
-    _v54 = _min(_v54, _u9)
+    _v54, _a54 = _least(_v54, _a54, _u9, 23)
     _v55, _a55 = (_v53, _a53) if _t2 == 0.0 else (_v54, _a54)
     _v56, _a56 = _t1, 22
-    _a56 += (22 - _a56) * (_u11 < _v56)
-    _v56 = _min(_v56, _u11)
+    _v56, _a56 = _least(_v56, _a56, _u11, 22)
     _v57, _a57 = (_v55, _a55) if _t1 == 0.0 else (_v56, _a56)
     _v58, _a58 = _t0, 21
-    _a58 += (21 - _a58) * (_u12 < _v58)
-    _v58 = _min(_v58, _u12)
+    _v58, _a58 = _least(_v58, _a58, _u12, 21)
     _v59, _a59 = (_v57, _a57) if _t0 == 0.0 else (_v58, _a58)
     _v60, _a60 = _v18, _a18
-    _a60 += (_a39 - _a60) * (_v39 > _v60)
-    _v60 = _max(_v60, _v39)
-    _a60 += (_a59 - _a60) * (_v59 > _v60)
-    _v60 = _max(_v60, _v59)
+    _v60, _a60 = _greatest(_v60, _a60, _v39, _a39)
+    _v60, _a60 = _greatest(_v60, _a60, _v59, _a59)
     return _a60, _c
 
 
@@ -438,100 +445,44 @@ def robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpos
 @_njit(**_OPTIONS)
 def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(x):
-        raise _ValueError('robot: argument x is NaN or infinite')
-    if not _np.isfinite(y):
-        raise _ValueError('robot: argument y is NaN or infinite')
-    if not _np.isfinite(dx):
-        raise _ValueError('robot: argument dx is NaN or infinite')
-    if not _np.isfinite(dy):
-        raise _ValueError('robot: argument dy is NaN or infinite')
-    if not _np.isfinite(v):
-        raise _ValueError('robot: argument v is NaN or infinite')
-    if not _np.isfinite(xo):
-        raise _ValueError('robot: argument xo is NaN or infinite')
-    if not _np.isfinite(yo):
-        raise _ValueError('robot: argument yo is NaN or infinite')
-    if not _np.isfinite(xpost):
-        raise _ValueError('robot: argument xpost is NaN or infinite')
-    if not _np.isfinite(ypost):
-        raise _ValueError('robot: argument ypost is NaN or infinite')
-    if not _np.isfinite(dxpost):
-        raise _ValueError('robot: argument dxpost is NaN or infinite')
-    if not _np.isfinite(dypost):
-        raise _ValueError('robot: argument dypost is NaN or infinite')
-    if not _np.isfinite(vpost):
-        raise _ValueError('robot: argument vpost is NaN or infinite')
-    if not _np.isfinite(wpost):
-        raise _ValueError('robot: argument wpost is NaN or infinite')
-    if not _np.isfinite(xopost):
-        raise _ValueError('robot: argument xopost is NaN or infinite')
-    if not _np.isfinite(yopost):
-        raise _ValueError('robot: argument yopost is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('robot: argument apost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('robot: argument tpost is NaN or infinite')
-    if not _np.isfinite(kpost_0):
-        raise _ValueError('robot: argument kpost_0 is NaN or infinite')
-    _t0 = xpost - x
-    if not _np.isfinite(_t0):
-        raise _ValueError('robot: atom 0 (xpost=x) is NaN or infinite')
-    _t1 = ypost - y
-    if not _np.isfinite(_t1):
-        raise _ValueError('robot: atom 1 (ypost=y) is NaN or infinite')
-    _t2 = dxpost - dx
-    if not _np.isfinite(_t2):
-        raise _ValueError('robot: atom 2 (dxpost=dx) is NaN or infinite')
-    _t3 = dypost - dy
-    if not _np.isfinite(_t3):
-        raise _ValueError('robot: atom 3 (dypost=dy) is NaN or infinite')
-    _t18 = v
-    if not _np.isfinite(_t18):
-        raise _ValueError('robot: atom 18 (v=0) is NaN or infinite')
-    _t4 = vpost - _t18
-    if not _np.isfinite(_t4):
-        raise _ValueError('robot: atom 4 (vpost=v) is NaN or infinite')
-    _t5 = xopost - xo
-    if not _np.isfinite(_t5):
-        raise _ValueError('robot: atom 5 (xopost=xo) is NaN or infinite')
-    _t6 = yopost - yo
-    if not _np.isfinite(_t6):
-        raise _ValueError('robot: atom 6 (yopost=yo) is NaN or infinite')
-    _t7 = tpost
-    if not _np.isfinite(_t7):
-        raise _ValueError('robot: atom 7 (tpost=0) is NaN or infinite')
-    _t19 = apost
-    if not _np.isfinite(_t19):
-        raise _ValueError('robot: atom 19 (apost=0) is NaN or infinite')
-    _t8 = _t19 - (-b)
-    if not _np.isfinite(_t8):
-        raise _ValueError('robot: atom 8 (apost=-b()) is NaN or infinite')
-    _t9 = wpost
-    if not _np.isfinite(_t9):
-        raise _ValueError('robot: atom 9 (wpost=0) is NaN or infinite')
-    _t30 = A - _t19
-    if not _np.isfinite(_t30):
-        raise _ValueError('robot: atom 30 (apost<=A()) is NaN or infinite')
-    _t31 = kpost_0 - (-kmax)
-    if not _np.isfinite(_t31):
-        raise _ValueError('robot: atom 31 (-kmax()<=kpost_0) is NaN or infinite')
-    _t32 = kmax - kpost_0
-    if not _np.isfinite(_t32):
-        raise _ValueError('robot: atom 32 (kpost_0<=kmax()) is NaN or infinite')
-    _t33 = _t9 - kpost_0 * _t18
-    if not _np.isfinite(_t33):
-        raise _ValueError('robot: atom 33 (wpost=kpost_0*v) is NaN or infinite')
-    _u0 = 2.0 * b
-    if not _np.isfinite(_u0):
-        raise _ValueError('robot: 2 * b is NaN or infinite')
+    _finite(x, 'robot: argument x is NaN or infinite')
+    _finite(y, 'robot: argument y is NaN or infinite')
+    _finite(dx, 'robot: argument dx is NaN or infinite')
+    _finite(dy, 'robot: argument dy is NaN or infinite')
+    _finite(v, 'robot: argument v is NaN or infinite')
+    _finite(xo, 'robot: argument xo is NaN or infinite')
+    _finite(yo, 'robot: argument yo is NaN or infinite')
+    _finite(xpost, 'robot: argument xpost is NaN or infinite')
+    _finite(ypost, 'robot: argument ypost is NaN or infinite')
+    _finite(dxpost, 'robot: argument dxpost is NaN or infinite')
+    _finite(dypost, 'robot: argument dypost is NaN or infinite')
+    _finite(vpost, 'robot: argument vpost is NaN or infinite')
+    _finite(wpost, 'robot: argument wpost is NaN or infinite')
+    _finite(xopost, 'robot: argument xopost is NaN or infinite')
+    _finite(yopost, 'robot: argument yopost is NaN or infinite')
+    _finite(apost, 'robot: argument apost is NaN or infinite')
+    _finite(tpost, 'robot: argument tpost is NaN or infinite')
+    _finite(kpost_0, 'robot: argument kpost_0 is NaN or infinite')
+    _t0 = _finite(xpost - x, 'robot: atom 0 (xpost=x) is NaN or infinite')
+    _t1 = _finite(ypost - y, 'robot: atom 1 (ypost=y) is NaN or infinite')
+    _t2 = _finite(dxpost - dx, 'robot: atom 2 (dxpost=dx) is NaN or infinite')
+    _t3 = _finite(dypost - dy, 'robot: atom 3 (dypost=dy) is NaN or infinite')
+    _t18 = _finite(v, 'robot: atom 18 (v=0) is NaN or infinite')
+    _t4 = _finite(vpost - _t18, 'robot: atom 4 (vpost=v) is NaN or infinite')
+    _t5 = _finite(xopost - xo, 'robot: atom 5 (xopost=xo) is NaN or infinite')
+    _t6 = _finite(yopost - yo, 'robot: atom 6 (yopost=yo) is NaN or infinite')
+    _t7 = _finite(tpost, 'robot: atom 7 (tpost=0) is NaN or infinite')
+    _t19 = _finite(apost, 'robot: atom 19 (apost=0) is NaN or infinite')
+    _t8 = _finite(_t19 - (-b), 'robot: atom 8 (apost=-b()) is NaN or infinite')
+    _t9 = _finite(wpost, 'robot: atom 9 (wpost=0) is NaN or infinite')
+    _t30 = _finite(A - _t19, 'robot: atom 30 (apost<=A()) is NaN or infinite')
+    _t31 = _finite(kpost_0 - (-kmax), 'robot: atom 31 (-kmax()<=kpost_0) is NaN or infinite')
+    _t32 = _finite(kmax - kpost_0, 'robot: atom 32 (kpost_0<=kmax()) is NaN or infinite')
+    _t33 = _finite(_t9 - kpost_0 * _t18, 'robot: atom 33 (wpost=kpost_0*v) is NaN or infinite')
+    _u0 = _finite(2.0 * b, 'robot: 2 * b is NaN or infinite')
     _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _abs(x - xo) - _u1
-    if not _np.isfinite(_t34):
-        raise _ValueError('robot: atom 34 (abs(x-xo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _t35 = _abs(y - yo) - _u1
-    if not _np.isfinite(_t35):
-        raise _ValueError('robot: atom 35 (abs(y-yo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    _t34 = _finite(_abs(x - xo) - _u1, 'robot: atom 34 (abs(x-xo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    _t35 = _finite(_abs(y - yo) - _u1, 'robot: atom 35 (abs(y-yo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
     _u4 = -_t7
@@ -549,66 +500,27 @@ def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
 
 
 @_njit(**_OPTIONS)
-def _robot_verdict_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+def _robot_verdict_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = _verdict
     if _c != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
         raise _ValueError('robot: the result is NaN')
     return _result
-
-
-@_njit(**_OPTIONS)
-def _robot_verdict_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    return _robot_verdict_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
-
-
-def robot_verdict(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    """The monitor robot holds on (s0, s1)."""
-    return _robot_verdict_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
-
-
-_robot_verdict_entry = _lazy("_robot_verdict_entry", _robot_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _robot_verdict_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('robot_verdict_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
-    return _robot_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 1.0, 2.0, 0.05, 2.0)
-
-
-def robot_verdict_row(values):
-    """The monitor robot holds on (s0, s1). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
-    return _robot_verdict_row_entry(values)
-
-
-_robot_verdict_row_entry = _lazy("_robot_verdict_row_entry", _robot_verdict_row_jit, "boolean(float64[::1])")
+    return _robot_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
 @_njit(**_OPTIONS)
 def _robot_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _verdict, _q, _c = _robot_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], A, b, ep, kmax)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -616,30 +528,57 @@ def _robot_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10
     return -1
 
 
+_robot_verdict_entry = _lazy("_robot_verdict_entry", _robot_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_robot_verdict_row_entry = _lazy("_robot_verdict_row_entry", _robot_verdict_row_jit, "boolean(float64[::1])")
+
+
+def robot_verdict(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+    """The monitor robot holds on (s0, s1)."""
+    return _robot_verdict_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
+
+
+def robot_verdict_row(values):
+    """The monitor robot holds on (s0, s1). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    return _robot_verdict_row_entry(values)
+
+
 def robot_verdict_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """The monitor robot holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("robot_verdict_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _output("robot_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("robot_verdict_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _robot_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("robot_verdict_batch", _robot_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('robot_verdict_batch', _robot_verdict_kernel, _robot_check, _np.bool_, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_verdict', 'robot: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _robot_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+def _robot_robustness_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = _q
     if _c != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
         raise _ValueError('robot: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _robot_robustness_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    return _robot_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+def _robot_robustness_row_jit(_values):
+    if _values.shape[0] != 18:
+        raise _ValueError('robot_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
+    return _robot_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
+
+
+@_njit(**_OPTIONS)
+def _robot_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _robot_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], A, b, ep, kmax)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_robot_robustness_entry = _lazy("_robot_robustness_entry", _robot_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_robot_robustness_row_entry = _lazy("_robot_robustness_row_entry", _robot_robustness_row_jit, "float64(float64[::1])")
 
 
 def robot_robustness(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
@@ -647,132 +586,38 @@ def robot_robustness(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpos
     return _robot_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-_robot_robustness_entry = _lazy("_robot_robustness_entry", _robot_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _robot_robustness_row_jit(_values):
-    if _values.shape[0] != 18:
-        raise _ValueError('robot_robustness_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
-    return _robot_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 1.0, 2.0, 0.05, 2.0)
-
-
 def robot_robustness_row(values):
     """Q(robot) (Def. 2) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_robustness_row_entry(values)
 
 
-_robot_robustness_row_entry = _lazy("_robot_robustness_row_entry", _robot_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _robot_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def robot_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """Q(robot) (Def. 2) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("robot_robustness_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _output("robot_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("robot_robustness_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _robot_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("robot_robustness_batch", _robot_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _robot_deciding_atom_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _atom, _c = _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-    _result = _atom
-    if _c != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        raise _ValueError('robot: the result is NaN')
-    return _result
+    return _batch('robot_robustness_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _robot_deciding_atom_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    return _robot_deciding_atom_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
-
-
-def robot_deciding_atom(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false)."""
-    return _robot_deciding_atom_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
-
-
-_robot_deciding_atom_entry = _lazy("_robot_deciding_atom_entry", _robot_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+    _result = _atom
+    if _c != 0.0:
+        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+        raise _ValueError('robot: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _robot_deciding_atom_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('robot_deciding_atom_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
-    return _robot_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 1.0, 2.0, 0.05, 2.0)
-
-
-def robot_deciding_atom_row(values):
-    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
-    return _robot_deciding_atom_row_entry(values)
-
-
-_robot_deciding_atom_row_entry = _lazy("_robot_deciding_atom_row_entry", _robot_deciding_atom_row_jit, "int64(float64[::1])")
+    return _robot_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
 @_njit(**_OPTIONS)
 def _robot_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        _atom, _c = _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _atom, _c = _robot_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], A, b, ep, kmax)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -780,27 +625,51 @@ def _robot_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9
     return -1
 
 
+_robot_deciding_atom_entry = _lazy("_robot_deciding_atom_entry", _robot_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_robot_deciding_atom_row_entry = _lazy("_robot_deciding_atom_row_entry", _robot_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def robot_deciding_atom(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false)."""
+    return _robot_deciding_atom_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
+
+
+def robot_deciding_atom_row(values):
+    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    return _robot_deciding_atom_row_entry(values)
+
+
 def robot_deciding_atom_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("robot_deciding_atom_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _output("robot_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("robot_deciding_atom_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _robot_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("robot_deciding_atom_batch", _robot_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('robot_deciding_atom_batch', _robot_deciding_atom_kernel, _robot_check, _np.int64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_deciding_atom', 'robot: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _robot_defined_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+def _robot_defined_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _robot_defined_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    return _robot_defined_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+def _robot_defined_row_jit(_values):
+    if _values.shape[0] != 18:
+        raise _ValueError('robot_defined_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
+    return _robot_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
+
+
+@_njit(**_OPTIONS)
+def _robot_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _robot_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], A, b, ep, kmax)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_robot_defined_entry = _lazy("_robot_defined_entry", _robot_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_robot_defined_row_entry = _lazy("_robot_defined_row_entry", _robot_defined_row_jit, "boolean(float64[::1])")
 
 
 def robot_defined(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
@@ -808,161 +677,63 @@ def robot_defined(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     return _robot_defined_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-_robot_defined_entry = _lazy("_robot_defined_entry", _robot_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _robot_defined_row_jit(_values):
-    if _values.shape[0] != 18:
-        raise _ValueError('robot_defined_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
-    return _robot_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 1.0, 2.0, 0.05, 2.0)
-
-
 def robot_defined_row(values):
     """Whether every atom of robot (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_defined_row_entry(values)
 
 
-_robot_defined_row_entry = _lazy("_robot_defined_row_entry", _robot_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _robot_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """Whether every atom of robot (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("robot_defined_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _output("robot_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("robot_defined_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _robot_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("robot_defined_batch", _robot_defined_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    return _LCR_robustness_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+    return _batch('robot_defined_batch', _robot_defined_kernel, _robot_check, _np.bool_, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_defined', 'robot: the result is NaN'))
 
 
 def LCR_robustness(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened)"""
-    return _LCR_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
-
-
-_LCR_robustness_entry = _lazy("_LCR_robustness_entry", _LCR_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_row_jit(_values):
-    if _values.shape[0] != 18:
-        raise _ValueError('LCR_robustness_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
-    return _LCR_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 1.0, 2.0, 0.05, 2.0)
+    return _robot_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
 def LCR_robustness_row(values):
     """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
-    return _LCR_robustness_row_entry(values)
-
-
-_LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _robot_robustness_row_entry(values)
 
 
 def LCR_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_robustness_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_robustness_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _LCR_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_robustness_batch", _LCR_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_robustness_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+def _LCR_safety_reward_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    return _LCR_safety_reward_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+def _LCR_safety_reward_row_jit(_values):
+    if _values.shape[0] != 18:
+        raise _ValueError('LCR_safety_reward_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
+    return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
+
+
+@_njit(**_OPTIONS)
+def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _robot_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], A, b, ep, kmax)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_safety_reward(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
@@ -970,86 +741,50 @@ def LCR_safety_reward(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpo
     return _LCR_safety_reward_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_row_jit(_values):
-    if _values.shape[0] != 18:
-        raise _ValueError('LCR_safety_reward_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
-    return _LCR_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 1.0, 2.0, 0.05, 2.0)
-
-
 def LCR_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_safety_reward_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_safety_reward_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_safety_reward_batch", _LCR_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+def _LCR_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward):
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR: argument goal_reward is NaN or infinite')
+        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+        _finite(goal_reward, 'LCR: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward):
-    return _LCR_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, 1.0, 2.0, 0.05, 2.0)
+def _LCR_row_jit(_values):
+    if _values.shape[0] != 19:
+        raise _ValueError('LCR_row: expected 19 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward)')
+    return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
+
+
+@_njit(**_OPTIONS)
+def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, kmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x18[_i]
+        _verdict, _q, _c = _robot_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], A, b, ep, kmax)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
 def LCR(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward):
@@ -1057,174 +792,67 @@ def LCR(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xop
     return _LCR_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0, +goal_reward)
 
 
-_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_row_jit(_values):
-    if _values.shape[0] != 19:
-        raise _ValueError('LCR_row: expected 19 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward)')
-    return _LCR_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], 1.0, 2.0, 0.05, 2.0)
-
-
 def LCR_row(values):
     """Logical constraint reward (Def. 3): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, kmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        goal_reward = _x18[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """Logical constraint reward (Def. 3): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'goal_reward'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, ))
-    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _LCR_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_batch", _LCR_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        raise _ValueError('PBRS: the potential is infinite (true or false decides Q there)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    return _PBRS_potential_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+    return _batch('LCR_batch', _LCR_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'goal_reward'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def PBRS_potential(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5)."""
-    return _PBRS_potential_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
-
-
-_PBRS_potential_entry = _lazy("_PBRS_potential_entry", _PBRS_potential_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_row_jit(_values):
-    if _values.shape[0] != 18:
-        raise _ValueError('PBRS_potential_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
-    return _PBRS_potential_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], 1.0, 2.0, 0.05, 2.0)
+    return _robot_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
 def PBRS_potential_row(values):
     """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
-    return _PBRS_potential_row_entry(values)
-
-
-_PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _robot_robustness_row_entry(values)
 
 
 def PBRS_potential_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_potential_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ))
-    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_potential_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _PBRS_potential_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_potential_batch", _PBRS_potential_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_potential_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _PBRS_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, A, b, ep, kmax):
-    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+def _PBRS_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential):
+    _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
-        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        if not _np.isfinite(reward):
-            raise _ValueError('PBRS: argument reward is NaN or infinite')
-        if not _np.isfinite(previous_potential):
-            raise _ValueError('PBRS: argument previous_potential is NaN or infinite')
+        _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
+        _finite(reward, 'PBRS: argument reward is NaN or infinite')
+        _finite(previous_potential, 'PBRS: argument previous_potential is NaN or infinite')
         raise _ValueError('PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _PBRS_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential):
-    return _PBRS_core(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, 1.0, 2.0, 0.05, 2.0)
+def _PBRS_row_jit(_values):
+    if _values.shape[0] != 20:
+        raise _ValueError('PBRS_row: expected 20 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential)')
+    return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19])
+
+
+@_njit(**_OPTIONS)
+def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, A, b, ep, kmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        reward = _x18[_i]
+        previous_potential = _x19[_i]
+        _verdict, _q, _c = _robot_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], _x9[_i], _x10[_i], _x11[_i], _x12[_i], _x13[_i], _x14[_i], _x15[_i], _x16[_i], _x17[_i], A, b, ep, kmax)
+        _result = reward + 1.0 * _q - previous_potential
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
 def PBRS(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential):
@@ -1232,68 +860,11 @@ def PBRS(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xo
     return _PBRS_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0, +reward, +previous_potential)
 
 
-_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_row_jit(_values):
-    if _values.shape[0] != 20:
-        raise _ValueError('PBRS_row: expected 20 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential)')
-    return _PBRS_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19], 1.0, 2.0, 0.05, 2.0)
-
-
 def PBRS_row(values):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, A, b, ep, kmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        y = _x1[_i]
-        dx = _x2[_i]
-        dy = _x3[_i]
-        v = _x4[_i]
-        xo = _x5[_i]
-        yo = _x6[_i]
-        xpost = _x7[_i]
-        ypost = _x8[_i]
-        dxpost = _x9[_i]
-        dypost = _x10[_i]
-        vpost = _x11[_i]
-        wpost = _x12[_i]
-        xopost = _x13[_i]
-        yopost = _x14[_i]
-        apost = _x15[_i]
-        tpost = _x16[_i]
-        kpost_0 = _x17[_i]
-        reward = _x18[_i]
-        previous_potential = _x19[_i]
-        _verdict, _q, _c = _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
-        _result = reward + 1.0 * _q - previous_potential
-        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def PBRS_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_batch", ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'reward', 'previous_potential'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, ))
-    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_batch", ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ))
-    _row = _PBRS_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_batch", _PBRS_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_batch', _PBRS_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'reward', 'previous_potential'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

@@ -121,14 +121,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_INLINE)
@@ -185,49 +229,33 @@ def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (ppost - ppost) + (vpost - vpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1)
     _c = _c + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
     _v0, _a0 = _t0, 4
-    _a0 += (5 - _a0) * (_t5 < _v0)
-    _v0 = _min(_v0, _t5)
-    _a0 += (6 - _a0) * (_t6 < _v0)
-    _v0 = _min(_v0, _t6)
-    _a0 += (7 - _a0) * (_t7 < _v0)
-    _v0 = _min(_v0, _t7)
-    _a0 += (8 - _a0) * (_t8 < _v0)
-    _v0 = _min(_v0, _t8)
+    _v0, _a0 = _least(_v0, _a0, _t5, 5)
+    _v0, _a0 = _least(_v0, _a0, _t6, 6)
+    _v0, _a0 = _least(_v0, _a0, _t7, 7)
+    _v0, _a0 = _least(_v0, _a0, _t8, 8)
     _v1, _a1 = _t9, 9
-    _a1 += (10 - _a1) * (_t10 < _v1)
-    _v1 = _min(_v1, _t10)
-    _a1 += (11 - _a1) * (_t6 < _v1)
-    _v1 = _min(_v1, _t6)
-    _a1 += (12 - _a1) * (_t7 < _v1)
-    _v1 = _min(_v1, _t7)
-    _a1 += (13 - _a1) * (_t13 < _v1)
-    _v1 = _min(_v1, _t13)
+    _v1, _a1 = _least(_v1, _a1, _t10, 10)
+    _v1, _a1 = _least(_v1, _a1, _t6, 11)
+    _v1, _a1 = _least(_v1, _a1, _t7, 12)
+    _v1, _a1 = _least(_v1, _a1, _t13, 13)
     _v2, _a2 = _t0, 14
-    _a2 += (15 - _a2) * (_t15 < _v2)
-    _v2 = _min(_v2, _t15)
+    _v2, _a2 = _least(_v2, _a2, _t15, 15)
     _v3, _a3 = _t7, 16
-    _a3 += (16 - _a3) * (-_t7 < _v3)
-    _v3 = _min(_v3, -_t7)
+    _v3, _a3 = _least(_v3, _a3, -_t7, 16)
     _v4, _a4 = (_v2, _a2) if _t7 == 0.0 else (_v3, _a3)
     _v5, _a5 = _v0, _a0
-    _a5 += (_a1 - _a5) * (_v1 > _v5)
-    _v5 = _max(_v5, _v1)
-    _a5 += (_a4 - _a5) * (_v4 > _v5)
-    _v5 = _max(_v5, _v4)
+    _v5, _a5 = _greatest(_v5, _a5, _v1, _a1)
+    _v5, _a5 = _greatest(_v5, _a5, _v4, _a4)
     _v6, _a6 = _t0, 0
-    _a6 += (_a5 - _a6) * (_v5 < _v6)
-    _v6 = _min(_v6, _v5)
+    _v6, _a6 = _least(_v6, _a6, _v5, _a5)
     _v7, _a7 = _t3, 3
-    _a7 += (3 - _a7) * (-_t3 < _v7)
-    _v7 = _min(_v7, -_t3)
+    _v7, _a7 = _least(_v7, _a7, -_t3, 3)
     _v8, _a8 = (_v6, _a6) if _t3 == 0.0 else (_v7, _a7)
     _v9, _a9 = _t2, 2
-    _a9 += (2 - _a9) * (-_t2 < _v9)
-    _v9 = _min(_v9, -_t2)
+    _v9, _a9 = _least(_v9, _a9, -_t2, 2)
     _v10, _a10 = (_v8, _a8) if _t2 == 0.0 else (_v9, _a9)
     _v11, _a11 = _t1, 1
-    _a11 += (1 - _a11) * (-_t1 < _v11)
-    _v11 = _min(_v11, -_t1)
+    _v11, _a11 = _least(_v11, _a11, -_t1, 1)
     _v12, _a12 = (_v10, _a10) if _t1 == 0.0 else (_v11, _a11)
     return _a12, _c
 
@@ -267,120 +295,55 @@ def ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.
 @_njit(**_OPTIONS)
 def _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(p):
-        raise _ValueError('ctrl: argument p is NaN or infinite')
-    if not _np.isfinite(v):
-        raise _ValueError('ctrl: argument v is NaN or infinite')
-    if not _np.isfinite(vdes):
-        raise _ValueError('ctrl: argument vdes is NaN or infinite')
-    if not _np.isfinite(d):
-        raise _ValueError('ctrl: argument d is NaN or infinite')
-    if not _np.isfinite(e):
-        raise _ValueError('ctrl: argument e is NaN or infinite')
-    if not _np.isfinite(ppost):
-        raise _ValueError('ctrl: argument ppost is NaN or infinite')
-    if not _np.isfinite(vpost):
-        raise _ValueError('ctrl: argument vpost is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('ctrl: argument apost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('ctrl: argument tpost is NaN or infinite')
-    _t0 = v
-    if not _np.isfinite(_t0):
-        raise _ValueError('ctrl: atom 0 (v >= 0) is NaN or infinite')
-    _t1 = ppost - p
-    if not _np.isfinite(_t1):
-        raise _ValueError('ctrl: atom 1 (ppost = p) is NaN or infinite')
-    _t2 = vpost - _t0
-    if not _np.isfinite(_t2):
-        raise _ValueError('ctrl: atom 2 (vpost = v) is NaN or infinite')
-    _t3 = tpost
-    if not _np.isfinite(_t3):
-        raise _ValueError('ctrl: atom 3 (tpost = 0) is NaN or infinite')
-    _t9 = vdes
-    if not _np.isfinite(_t9):
-        raise _ValueError('ctrl: atom 9 (0 <= vdes) is NaN or infinite')
-    _t5 = _t9 - _t0
-    if not _np.isfinite(_t5):
-        raise _ValueError('ctrl: atom 5 (v <= vdes) is NaN or infinite')
+    _finite(p, 'ctrl: argument p is NaN or infinite')
+    _finite(v, 'ctrl: argument v is NaN or infinite')
+    _finite(vdes, 'ctrl: argument vdes is NaN or infinite')
+    _finite(d, 'ctrl: argument d is NaN or infinite')
+    _finite(e, 'ctrl: argument e is NaN or infinite')
+    _finite(ppost, 'ctrl: argument ppost is NaN or infinite')
+    _finite(vpost, 'ctrl: argument vpost is NaN or infinite')
+    _finite(apost, 'ctrl: argument apost is NaN or infinite')
+    _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
+    _t0 = _finite(v, 'ctrl: atom 0 (v >= 0) is NaN or infinite')
+    _t1 = _finite(ppost - p, 'ctrl: atom 1 (ppost = p) is NaN or infinite')
+    _t2 = _finite(vpost - _t0, 'ctrl: atom 2 (vpost = v) is NaN or infinite')
+    _t3 = _finite(tpost, 'ctrl: atom 3 (tpost = 0) is NaN or infinite')
+    _t9 = _finite(vdes, 'ctrl: atom 9 (0 <= vdes) is NaN or infinite')
+    _t5 = _finite(_t9 - _t0, 'ctrl: atom 5 (v <= vdes) is NaN or infinite')
     _u0 = e - p
-    _u1 = 2.0 * B
-    if not _np.isfinite(_u1):
-        raise _ValueError('ctrl: 2 * B is NaN or infinite')
+    _u1 = _finite(2.0 * B, 'ctrl: 2 * B is NaN or infinite')
     _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t6 = _u0 - _u2
-    if not _np.isfinite(_t6):
-        raise _ValueError('ctrl: atom 6 (e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
-    _t7 = apost - (-B)
-    if not _np.isfinite(_t7):
-        raise _ValueError('ctrl: atom 7 (-B() <= apost) is NaN or infinite')
-    _t8 = A - apost
-    if not _np.isfinite(_t8):
-        raise _ValueError('ctrl: atom 8 (apost <= A()) is NaN or infinite')
-    _t10 = _t0 - _t9
-    if not _np.isfinite(_t10):
-        raise _ValueError('ctrl: atom 10 (vdes <= v) is NaN or infinite')
-    _t13 = -apost
-    if not _np.isfinite(_t13):
-        raise _ValueError('ctrl: atom 13 (apost <= 0) is NaN or infinite')
-    _t15 = _u2 - _u0
-    if not _np.isfinite(_t15):
-        raise _ValueError('ctrl: atom 15 (e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
+    _t6 = _finite(_u0 - _u2, 'ctrl: atom 6 (e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
+    _t7 = _finite(apost - (-B), 'ctrl: atom 7 (-B() <= apost) is NaN or infinite')
+    _t8 = _finite(A - apost, 'ctrl: atom 8 (apost <= A()) is NaN or infinite')
+    _t10 = _finite(_t0 - _t9, 'ctrl: atom 10 (vdes <= v) is NaN or infinite')
+    _t13 = _finite(-apost, 'ctrl: atom 13 (apost <= 0) is NaN or infinite')
+    _t15 = _finite(_u2 - _u0, 'ctrl: atom 15 (e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_verdict_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+def _ctrl_verdict_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
     _result = _verdict
     if _c != 0.0:
-        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
         raise _ValueError('ctrl: the result is NaN')
     return _result
-
-
-@_njit(**_OPTIONS)
-def _ctrl_verdict_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
-    return _ctrl_verdict_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
-
-
-def ctrl_verdict(p, v, vdes, d, e, ppost, vpost, apost, tpost):
-    """The monitor ctrl holds on (s0, s1)."""
-    return _ctrl_verdict_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
-
-
-_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('ctrl_verdict_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
-    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
-
-
-def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_verdict_row_entry(values)
-
-
-_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+    return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        ppost = _x5[_i]
-        vpost = _x6[_i]
-        apost = _x7[_i]
-        tpost = _x8[_i]
-        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], A, B, eps)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -388,30 +351,57 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps,
     return -1
 
 
+_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+
+
+def ctrl_verdict(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    """The monitor ctrl holds on (s0, s1)."""
+    return _ctrl_verdict_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
+
+
+def ctrl_verdict_row(values):
+    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_verdict_row_entry(values)
+
+
 def ctrl_verdict_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _output("ctrl_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_verdict_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_verdict_batch", _ctrl_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+def _ctrl_robustness_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
     _result = _q
     if _c != 0.0:
-        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
-    return _ctrl_robustness_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
+def _ctrl_robustness_row_jit(_values):
+    if _values.shape[0] != 9:
+        raise _ValueError('ctrl_robustness_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
+    return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], A, B, eps)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
 def ctrl_robustness(p, v, vdes, d, e, ppost, vpost, apost, tpost):
@@ -419,114 +409,38 @@ def ctrl_robustness(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     return _ctrl_robustness_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_row_jit(_values):
-    if _values.shape[0] != 9:
-        raise _ValueError('ctrl_robustness_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
-    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
-
-
 def ctrl_robustness_row(values):
     """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        ppost = _x5[_i]
-        vpost = _x6[_i]
-        apost = _x7[_i]
-        tpost = _x8[_i]
-        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def ctrl_robustness_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _output("ctrl_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("ctrl_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_robustness_batch", _ctrl_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _ctrl_deciding_atom_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    _atom, _c = _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
-    _result = _atom
-    if _c != 0.0:
-        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
-        raise _ValueError('ctrl: the result is NaN')
-    return _result
+    return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
-    return _ctrl_deciding_atom_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
-
-
-def ctrl_deciding_atom(p, v, vdes, d, e, ppost, vpost, apost, tpost):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
-    return _ctrl_deciding_atom_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
-
-
-_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
+    _result = _atom
+    if _c != 0.0:
+        _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
+        raise _ValueError('ctrl: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('ctrl_deciding_atom_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
-    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
-
-
-def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_deciding_atom_row_entry(values)
-
-
-_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+    return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        ppost = _x5[_i]
-        vpost = _x6[_i]
-        apost = _x7[_i]
-        tpost = _x8[_i]
-        _atom, _c = _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+        _atom, _c = _ctrl_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], A, B, eps)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -534,27 +448,51 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B
     return -1
 
 
+_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def ctrl_deciding_atom(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
+    return _ctrl_deciding_atom_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
+
+
+def ctrl_deciding_atom_row(values):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_deciding_atom_row_entry(values)
+
+
 def ctrl_deciding_atom_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _output("ctrl_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("ctrl_deciding_atom_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_deciding_atom_batch", _ctrl_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+def _ctrl_defined_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
-    return _ctrl_defined_core(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
+def _ctrl_defined_row_jit(_values):
+    if _values.shape[0] != 9:
+        raise _ValueError('ctrl_defined_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
+    return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], _x6[_i], _x7[_i], _x8[_i], A, B, eps)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
+_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
 def ctrl_defined(p, v, vdes, d, e, ppost, vpost, apost, tpost):
@@ -562,49 +500,11 @@ def ctrl_defined(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     return _ctrl_defined_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_row_jit(_values):
-    if _values.shape[0] != 9:
-        raise _ValueError('ctrl_defined_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
-    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], 3.0, 3.0, 0.1)
-
-
 def ctrl_defined_row(values):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        ppost = _x5[_i]
-        vpost = _x6[_i]
-        apost = _x7[_i]
-        tpost = _x8[_i]
-        _verdict, _q, _c = _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def ctrl_defined_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_defined_batch", ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ))
-    _out = _output("ctrl_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_defined_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _ctrl_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_defined_batch", _ctrl_defined_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_defined', 'ctrl: the result is NaN'))

@@ -164,14 +164,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_OPTIONS)
@@ -264,35 +308,23 @@ def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
     _t12 = _u2 - _u0
     _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     _v0, _a0 = _t0, 0
-    _a0 += (1 - _a0) * (_t1 < _v0)
-    _v0 = _min(_v0, _t1)
-    _a0 += (2 - _a0) * (_t2 < _v0)
-    _v0 = _min(_v0, _t2)
-    _a0 += (3 - _a0) * (_t3 < _v0)
-    _v0 = _min(_v0, _t3)
-    _a0 += (4 - _a0) * (_t4 < _v0)
-    _v0 = _min(_v0, _t4)
+    _v0, _a0 = _least(_v0, _a0, _t1, 1)
+    _v0, _a0 = _least(_v0, _a0, _t2, 2)
+    _v0, _a0 = _least(_v0, _a0, _t3, 3)
+    _v0, _a0 = _least(_v0, _a0, _t4, 4)
     _v1, _a1 = _t5, 5
-    _a1 += (6 - _a1) * (_t6 < _v1)
-    _v1 = _min(_v1, _t6)
-    _a1 += (7 - _a1) * (_t2 < _v1)
-    _v1 = _min(_v1, _t2)
-    _a1 += (8 - _a1) * (_t8 < _v1)
-    _v1 = _min(_v1, _t8)
-    _a1 += (9 - _a1) * (_t4 < _v1)
-    _v1 = _min(_v1, _t4)
+    _v1, _a1 = _least(_v1, _a1, _t6, 6)
+    _v1, _a1 = _least(_v1, _a1, _t2, 7)
+    _v1, _a1 = _least(_v1, _a1, _t8, 8)
+    _v1, _a1 = _least(_v1, _a1, _t4, 9)
     _v2, _a2 = _t0, 10
-    _a2 += (12 - _a2) * (_t12 < _v2)
-    _v2 = _min(_v2, _t12)
+    _v2, _a2 = _least(_v2, _a2, _t12, 12)
     _v3, _a3 = _t2, 11
-    _a3 += (11 - _a3) * (-_t2 < _v3)
-    _v3 = _min(_v3, -_t2)
+    _v3, _a3 = _least(_v3, _a3, -_t2, 11)
     _v4, _a4 = (_v2, _a2) if _t2 == 0.0 else (_v3, _a3)
     _v5, _a5 = _v0, _a0
-    _a5 += (_a1 - _a5) * (_v1 > _v5)
-    _v5 = _max(_v5, _v1)
-    _a5 += (_a4 - _a5) * (_v4 > _v5)
-    _v5 = _max(_v5, _v4)
+    _v5, _a5 = _greatest(_v5, _a5, _v1, _a1)
+    _v5, _a5 = _greatest(_v5, _a5, _v4, _a4)
     return _a5, _c
 
 
@@ -326,50 +358,24 @@ def slc_components(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
 @_njit(**_OPTIONS)
 def _slc_check(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(p):
-        raise _ValueError('slc: argument p is NaN or infinite')
-    if not _np.isfinite(v):
-        raise _ValueError('slc: argument v is NaN or infinite')
-    if not _np.isfinite(vdes):
-        raise _ValueError('slc: argument vdes is NaN or infinite')
-    if not _np.isfinite(d):
-        raise _ValueError('slc: argument d is NaN or infinite')
-    if not _np.isfinite(e):
-        raise _ValueError('slc: argument e is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('slc: argument apost is NaN or infinite')
-    _t0 = v
-    if not _np.isfinite(_t0):
-        raise _ValueError('slc: atom 0 (0 <= v) is NaN or infinite')
-    _t5 = vdes
-    if not _np.isfinite(_t5):
-        raise _ValueError('slc: atom 5 (0 <= vdes) is NaN or infinite')
-    _t1 = _t5 - _t0
-    if not _np.isfinite(_t1):
-        raise _ValueError('slc: atom 1 (v <= vdes) is NaN or infinite')
-    _t2 = apost - (-B)
-    if not _np.isfinite(_t2):
-        raise _ValueError('slc: atom 2 (-B <= a+) is NaN or infinite')
-    _t3 = A - apost
-    if not _np.isfinite(_t3):
-        raise _ValueError('slc: atom 3 (a+ <= A) is NaN or infinite')
+    _finite(p, 'slc: argument p is NaN or infinite')
+    _finite(v, 'slc: argument v is NaN or infinite')
+    _finite(vdes, 'slc: argument vdes is NaN or infinite')
+    _finite(d, 'slc: argument d is NaN or infinite')
+    _finite(e, 'slc: argument e is NaN or infinite')
+    _finite(apost, 'slc: argument apost is NaN or infinite')
+    _t0 = _finite(v, 'slc: atom 0 (0 <= v) is NaN or infinite')
+    _t5 = _finite(vdes, 'slc: atom 5 (0 <= vdes) is NaN or infinite')
+    _t1 = _finite(_t5 - _t0, 'slc: atom 1 (v <= vdes) is NaN or infinite')
+    _t2 = _finite(apost - (-B), 'slc: atom 2 (-B <= a+) is NaN or infinite')
+    _t3 = _finite(A - apost, 'slc: atom 3 (a+ <= A) is NaN or infinite')
     _u0 = e - p
-    _u1 = 2.0 * B
-    if not _np.isfinite(_u1):
-        raise _ValueError('slc: 2 * B is NaN or infinite')
+    _u1 = _finite(2.0 * B, 'slc: 2 * B is NaN or infinite')
     _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t4 = _u0 - _u2
-    if not _np.isfinite(_t4):
-        raise _ValueError('slc: atom 4 (e - p > S) is NaN or infinite')
-    _t6 = _t0 - _t5
-    if not _np.isfinite(_t6):
-        raise _ValueError('slc: atom 6 (vdes <= v) is NaN or infinite')
-    _t8 = -apost
-    if not _np.isfinite(_t8):
-        raise _ValueError('slc: atom 8 (a+ <= 0) is NaN or infinite')
-    _t12 = _u2 - _u0
-    if not _np.isfinite(_t12):
-        raise _ValueError('slc: atom 12 (e - p <= S) is NaN or infinite')
+    _t4 = _finite(_u0 - _u2, 'slc: atom 4 (e - p > S) is NaN or infinite')
+    _t6 = _finite(_t0 - _t5, 'slc: atom 6 (vdes <= v) is NaN or infinite')
+    _t8 = _finite(-apost, 'slc: atom 8 (a+ <= 0) is NaN or infinite')
+    _t12 = _finite(_u2 - _u0, 'slc: atom 12 (e - p <= S) is NaN or infinite')
 
 
 @_njit(**_INLINE)
@@ -405,107 +411,50 @@ def _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps):
 @_njit(**_OPTIONS)
 def _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(p):
-        raise _ValueError('speed_emphasis: argument p is NaN or infinite')
-    if not _np.isfinite(v):
-        raise _ValueError('speed_emphasis: argument v is NaN or infinite')
-    if not _np.isfinite(vdes):
-        raise _ValueError('speed_emphasis: argument vdes is NaN or infinite')
-    if not _np.isfinite(d):
-        raise _ValueError('speed_emphasis: argument d is NaN or infinite')
-    if not _np.isfinite(e):
-        raise _ValueError('speed_emphasis: argument e is NaN or infinite')
-    if not _np.isfinite(apost):
-        raise _ValueError('speed_emphasis: argument apost is NaN or infinite')
-    _t0 = v
-    if not _np.isfinite(_t0):
-        raise _ValueError('speed_emphasis: atom 0 (0 <= v) is NaN or infinite')
-    _t5 = vdes
-    if not _np.isfinite(_t5):
-        raise _ValueError('speed_emphasis: atom 5 (0 <= vdes) is NaN or infinite')
-    _t1 = _t5 - _t0
-    if not _np.isfinite(_t1):
-        raise _ValueError('speed_emphasis: atom 1 (v <= vdes) is NaN or infinite')
-    _t2 = apost - (-B)
-    if not _np.isfinite(_t2):
-        raise _ValueError('speed_emphasis: atom 2 (-B <= a+) is NaN or infinite')
-    _t3 = A - apost
-    if not _np.isfinite(_t3):
-        raise _ValueError('speed_emphasis: atom 3 (a+ <= A) is NaN or infinite')
+    _finite(p, 'speed_emphasis: argument p is NaN or infinite')
+    _finite(v, 'speed_emphasis: argument v is NaN or infinite')
+    _finite(vdes, 'speed_emphasis: argument vdes is NaN or infinite')
+    _finite(d, 'speed_emphasis: argument d is NaN or infinite')
+    _finite(e, 'speed_emphasis: argument e is NaN or infinite')
+    _finite(apost, 'speed_emphasis: argument apost is NaN or infinite')
+    _t0 = _finite(v, 'speed_emphasis: atom 0 (0 <= v) is NaN or infinite')
+    _t5 = _finite(vdes, 'speed_emphasis: atom 5 (0 <= vdes) is NaN or infinite')
+    _t1 = _finite(_t5 - _t0, 'speed_emphasis: atom 1 (v <= vdes) is NaN or infinite')
+    _t2 = _finite(apost - (-B), 'speed_emphasis: atom 2 (-B <= a+) is NaN or infinite')
+    _t3 = _finite(A - apost, 'speed_emphasis: atom 3 (a+ <= A) is NaN or infinite')
     _u0 = e - p
-    _u1 = 2.0 * B
-    if not _np.isfinite(_u1):
-        raise _ValueError('speed_emphasis: 2 * B is NaN or infinite')
+    _u1 = _finite(2.0 * B, 'speed_emphasis: 2 * B is NaN or infinite')
     _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t4 = _u0 - _u2
-    if not _np.isfinite(_t4):
-        raise _ValueError('speed_emphasis: atom 4 (e - p > S) is NaN or infinite')
-    _t6 = _t0 - _t5
-    if not _np.isfinite(_t6):
-        raise _ValueError('speed_emphasis: atom 6 (vdes <= v) is NaN or infinite')
-    _t8 = -apost
-    if not _np.isfinite(_t8):
-        raise _ValueError('speed_emphasis: atom 8 (a+ <= 0) is NaN or infinite')
-    _t12 = _u2 - _u0
-    if not _np.isfinite(_t12):
-        raise _ValueError('speed_emphasis: atom 12 (e - p <= S) is NaN or infinite')
-    _s0 = _scaling_C1(_t1)
-    if not _np.isfinite(_s0):
-        raise _ValueError('speed_emphasis: scaling function C1 gave NaN or infinity')
-    _s1 = _scaling_C2(_t6)
-    if not _np.isfinite(_s1):
-        raise _ValueError('speed_emphasis: scaling function C2 gave NaN or infinity')
-
-
-@_njit(**_OPTIONS)
-def _slc_verdict_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
-    _result = _verdict
-    if _c != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
-        raise _ValueError('slc: the result is NaN')
-    return _result
+    _t4 = _finite(_u0 - _u2, 'speed_emphasis: atom 4 (e - p > S) is NaN or infinite')
+    _t6 = _finite(_t0 - _t5, 'speed_emphasis: atom 6 (vdes <= v) is NaN or infinite')
+    _t8 = _finite(-apost, 'speed_emphasis: atom 8 (a+ <= 0) is NaN or infinite')
+    _t12 = _finite(_u2 - _u0, 'speed_emphasis: atom 12 (e - p <= S) is NaN or infinite')
+    _s0 = _finite(_scaling_C1(_t1), 'speed_emphasis: scaling function C1 gave NaN or infinity')
+    _s1 = _finite(_scaling_C2(_t6), 'speed_emphasis: scaling function C2 gave NaN or infinity')
 
 
 @_njit(**_OPTIONS)
 def _slc_verdict_jit(p, v, vdes, d, e, apost):
-    return _slc_verdict_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
-
-
-def slc_verdict(p, v, vdes, d, e, apost):
-    """The monitor slc holds on (s0, s1)."""
-    return _slc_verdict_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-_slc_verdict_entry = _lazy("_slc_verdict_entry", _slc_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+    _result = _verdict
+    if _c != 0.0:
+        _slc_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+        raise _ValueError('slc: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _slc_verdict_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('slc_verdict_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _slc_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
-
-
-def slc_verdict_row(values):
-    """The monitor slc holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _slc_verdict_row_entry(values)
-
-
-_slc_verdict_row_entry = _lazy("_slc_verdict_row_entry", _slc_verdict_row_jit, "boolean(float64[::1])")
+    return _slc_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
 @_njit(**_OPTIONS)
 def _slc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
+        _verdict, _q, _c = _slc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -513,30 +462,57 @@ def _slc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
+_slc_verdict_entry = _lazy("_slc_verdict_entry", _slc_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+_slc_verdict_row_entry = _lazy("_slc_verdict_row_entry", _slc_verdict_row_jit, "boolean(float64[::1])")
+
+
+def slc_verdict(p, v, vdes, d, e, apost):
+    """The monitor slc holds on (s0, s1)."""
+    return _slc_verdict_entry(+p, +v, +vdes, +d, +e, +apost)
+
+
+def slc_verdict_row(values):
+    """The monitor slc holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    return _slc_verdict_row_entry(values)
+
+
 def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """The monitor slc holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("slc_verdict_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("slc_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("slc_verdict_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _slc_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("slc_verdict_batch", _slc_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('slc_verdict_batch', _slc_verdict_kernel, _slc_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_verdict', 'slc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _slc_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
+def _slc_robustness_jit(p, v, vdes, d, e, apost):
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = _q
     if _c != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
+        _slc_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
         raise _ValueError('slc: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _slc_robustness_jit(p, v, vdes, d, e, apost):
-    return _slc_robustness_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _slc_robustness_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('slc_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 6 values (p, v, vdes, d, e, apost)')
+    return _slc_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _slc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _slc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_slc_robustness_entry = _lazy("_slc_robustness_entry", _slc_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_slc_robustness_row_entry = _lazy("_slc_robustness_row_entry", _slc_robustness_row_jit, "float64(float64[::1])")
 
 
 def slc_robustness(p, v, vdes, d, e, apost):
@@ -544,108 +520,38 @@ def slc_robustness(p, v, vdes, d, e, apost):
     return _slc_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-_slc_robustness_entry = _lazy("_slc_robustness_entry", _slc_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _slc_robustness_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('slc_robustness_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _slc_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
-
-
 def slc_robustness_row(values):
     """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_robustness_row_entry(values)
 
 
-_slc_robustness_row_entry = _lazy("_slc_robustness_row_entry", _slc_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _slc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("slc_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("slc_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("slc_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _slc_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("slc_robustness_batch", _slc_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _slc_deciding_atom_core(p, v, vdes, d, e, apost, A, B, eps):
-    _atom, _c = _slc_deciding(p, v, vdes, d, e, apost, A, B, eps)
-    _result = _atom
-    if _c != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
-        raise _ValueError('slc: the result is NaN')
-    return _result
+    return _batch('slc_robustness_batch', _slc_robustness_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_robustness', 'slc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _slc_deciding_atom_jit(p, v, vdes, d, e, apost):
-    return _slc_deciding_atom_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
-
-
-def slc_deciding_atom(p, v, vdes, d, e, apost):
-    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false)."""
-    return _slc_deciding_atom_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-_slc_deciding_atom_entry = _lazy("_slc_deciding_atom_entry", _slc_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _slc_deciding(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+    _result = _atom
+    if _c != 0.0:
+        _slc_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+        raise _ValueError('slc: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _slc_deciding_atom_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('slc_deciding_atom_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _slc_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
-
-
-def slc_deciding_atom_row(values):
-    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _slc_deciding_atom_row_entry(values)
-
-
-_slc_deciding_atom_row_entry = _lazy("_slc_deciding_atom_row_entry", _slc_deciding_atom_row_jit, "int64(float64[::1])")
+    return _slc_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
 @_njit(**_OPTIONS)
 def _slc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _atom, _c = _slc_deciding(p, v, vdes, d, e, apost, A, B, eps)
+        _atom, _c = _slc_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -653,27 +559,51 @@ def _slc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     return -1
 
 
+_slc_deciding_atom_entry = _lazy("_slc_deciding_atom_entry", _slc_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64)")
+_slc_deciding_atom_row_entry = _lazy("_slc_deciding_atom_row_entry", _slc_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def slc_deciding_atom(p, v, vdes, d, e, apost):
+    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false)."""
+    return _slc_deciding_atom_entry(+p, +v, +vdes, +d, +e, +apost)
+
+
+def slc_deciding_atom_row(values):
+    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    return _slc_deciding_atom_row_entry(values)
+
+
 def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("slc_deciding_atom_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("slc_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("slc_deciding_atom_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _slc_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("slc_deciding_atom_batch", _slc_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('slc_deciding_atom_batch', _slc_deciding_atom_kernel, _slc_check, _np.int64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_deciding_atom', 'slc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _slc_defined_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
+def _slc_defined_jit(p, v, vdes, d, e, apost):
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _slc_defined_jit(p, v, vdes, d, e, apost):
-    return _slc_defined_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _slc_defined_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('slc_defined_row: expected 6 values (p, v, vdes, d, e, apost)')
+    return _slc_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _slc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _slc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_slc_defined_entry = _lazy("_slc_defined_entry", _slc_defined_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+_slc_defined_row_entry = _lazy("_slc_defined_row_entry", _slc_defined_row_jit, "boolean(float64[::1])")
 
 
 def slc_defined(p, v, vdes, d, e, apost):
@@ -681,64 +611,48 @@ def slc_defined(p, v, vdes, d, e, apost):
     return _slc_defined_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-_slc_defined_entry = _lazy("_slc_defined_entry", _slc_defined_jit, "boolean(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _slc_defined_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('slc_defined_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _slc_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
-
-
 def slc_defined_row(values):
     """Whether every atom of slc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_defined_row_entry(values)
 
 
-_slc_defined_row_entry = _lazy("_slc_defined_row_entry", _slc_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _slc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def slc_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Whether every atom of slc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("slc_defined_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("slc_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("slc_defined_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _slc_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("slc_defined_batch", _slc_defined_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _speed_emphasis_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
-        raise _ValueError('speed_emphasis: the safety reward is infinite (true or false decides Q there)')
-    return _result
+    return _batch('slc_defined_batch', _slc_defined_kernel, _slc_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_defined', 'slc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _speed_emphasis_jit(p, v, vdes, d, e, apost):
-    return _speed_emphasis_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+    _result = _q
+    if _c != 0.0:
+        _speed_emphasis_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+        raise _ValueError('speed_emphasis: the result is NaN')
+    return _result
+
+
+@_njit(**_OPTIONS)
+def _speed_emphasis_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('speed_emphasis_row / LCRS_robustness_row: expected 6 values (p, v, vdes, d, e, apost)')
+    return _speed_emphasis_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _speed_emphasis_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _speed_emphasis_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_speed_emphasis_entry = _lazy("_speed_emphasis_entry", _speed_emphasis_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_speed_emphasis_row_entry = _lazy("_speed_emphasis_row_entry", _speed_emphasis_row_jit, "float64(float64[::1])")
 
 
 def speed_emphasis(p, v, vdes, d, e, apost):
@@ -746,145 +660,63 @@ def speed_emphasis(p, v, vdes, d, e, apost):
     return _speed_emphasis_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-_speed_emphasis_entry = _lazy("_speed_emphasis_entry", _speed_emphasis_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _speed_emphasis_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('speed_emphasis_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _speed_emphasis_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
-
-
 def speed_emphasis_row(values):
     """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _speed_emphasis_row_entry(values)
 
 
-_speed_emphasis_row_entry = _lazy("_speed_emphasis_row_entry", _speed_emphasis_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _speed_emphasis_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("speed_emphasis_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("speed_emphasis_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("speed_emphasis_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _speed_emphasis_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("speed_emphasis_batch", _speed_emphasis_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
-        raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_jit(p, v, vdes, d, e, apost):
-    return _LCR_robustness_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+    return _batch('speed_emphasis_batch', _speed_emphasis_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'speed_emphasis', 'speed_emphasis: the result is NaN'))
 
 
 def LCR_robustness(p, v, vdes, d, e, apost):
     """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))"""
-    return _LCR_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-_LCR_robustness_entry = _lazy("_LCR_robustness_entry", _LCR_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCR_robustness_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _LCR_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
+    return _slc_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
 def LCR_robustness_row(values):
     """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _LCR_robustness_row_entry(values)
-
-
-_LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _slc_robustness_row_entry(values)
 
 
 def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _LCR_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_robustness_batch", _LCR_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_robustness_batch', _slc_robustness_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_robustness', 'slc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
+def _LCR_safety_reward_jit(p, v, vdes, d, e, apost):
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
+        _slc_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_jit(p, v, vdes, d, e, apost):
-    return _LCR_safety_reward_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _LCR_safety_reward_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('LCR_safety_reward_row: expected 6 values (p, v, vdes, d, e, apost)')
+    return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _slc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_safety_reward(p, v, vdes, d, e, apost):
@@ -892,74 +724,50 @@ def LCR_safety_reward(p, v, vdes, d, e, apost):
     return _LCR_safety_reward_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCR_safety_reward_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _LCR_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
-
-
 def LCR_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_safety_reward_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_safety_reward_batch", _LCR_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
+def _LCR_jit(p, v, vdes, d, e, apost, goal_reward):
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR: argument goal_reward is NaN or infinite')
+        _slc_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+        _finite(goal_reward, 'LCR: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_jit(p, v, vdes, d, e, apost, goal_reward):
-    return _LCR_core(p, v, vdes, d, e, apost, goal_reward, 3.0, 3.0, 0.1)
+def _LCR_row_jit(_values):
+    if _values.shape[0] != 7:
+        raise _ValueError('LCR_row: expected 7 values (p, v, vdes, d, e, apost, goal_reward)')
+    return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
+
+
+@_njit(**_OPTIONS)
+def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x6[_i]
+        _verdict, _q, _c = _slc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
+_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
 def LCR(p, v, vdes, d, e, apost, goal_reward):
@@ -967,146 +775,63 @@ def LCR(p, v, vdes, d, e, apost, goal_reward):
     return _LCR_entry(+p, +v, +vdes, +d, +e, +apost, +goal_reward)
 
 
-_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('LCR_row: expected 7 values (p, v, vdes, d, e, apost, goal_reward)')
-    return _LCR_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 3.0, 3.0, 0.1)
-
-
 def LCR_row(values):
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        goal_reward = _x6[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ))
-    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _LCR_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_batch", _LCR_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCRS_robustness_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
-        raise _ValueError('LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCRS_robustness_jit(p, v, vdes, d, e, apost):
-    return _LCRS_robustness_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+    return _batch('LCR_batch', _LCR_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def LCRS_robustness(p, v, vdes, d, e, apost):
     """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))"""
-    return _LCRS_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-_LCRS_robustness_entry = _lazy("_LCRS_robustness_entry", _LCRS_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCRS_robustness_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCRS_robustness_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _LCRS_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
+    return _speed_emphasis_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
 def LCRS_robustness_row(values):
     """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _LCRS_robustness_row_entry(values)
-
-
-_LCRS_robustness_row_entry = _lazy("_LCRS_robustness_row_entry", _LCRS_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCRS_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _speed_emphasis_row_entry(values)
 
 
 def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCRS_robustness_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("LCRS_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCRS_robustness_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _LCRS_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCRS_robustness_batch", _LCRS_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCRS_robustness_batch', _speed_emphasis_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'speed_emphasis', 'speed_emphasis: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCRS_safety_reward_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
+def _LCRS_safety_reward_jit(p, v, vdes, d, e, apost):
+    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
+        _speed_emphasis_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
         raise _ValueError('LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCRS_safety_reward_jit(p, v, vdes, d, e, apost):
-    return _LCRS_safety_reward_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+def _LCRS_safety_reward_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('LCRS_safety_reward_row: expected 6 values (p, v, vdes, d, e, apost)')
+    return _LCRS_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _LCRS_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _speed_emphasis_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCRS_safety_reward_entry = _lazy("_LCRS_safety_reward_entry", _LCRS_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_LCRS_safety_reward_row_entry = _lazy("_LCRS_safety_reward_row_entry", _LCRS_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCRS_safety_reward(p, v, vdes, d, e, apost):
@@ -1114,74 +839,50 @@ def LCRS_safety_reward(p, v, vdes, d, e, apost):
     return _LCRS_safety_reward_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-_LCRS_safety_reward_entry = _lazy("_LCRS_safety_reward_entry", _LCRS_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCRS_safety_reward_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCRS_safety_reward_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _LCRS_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
-
-
 def LCRS_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _LCRS_safety_reward_row_entry(values)
 
 
-_LCRS_safety_reward_row_entry = _lazy("_LCRS_safety_reward_row_entry", _LCRS_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCRS_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCRS_safety_reward_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("LCRS_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCRS_safety_reward_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _LCRS_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCRS_safety_reward_batch", _LCRS_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCRS_safety_reward_batch', _LCRS_safety_reward_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCRS_safety_reward', 'LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCRS_core(p, v, vdes, d, e, apost, goal_reward, A, B, eps):
-    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
+def _LCRS_jit(p, v, vdes, d, e, apost, goal_reward):
+    _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCRS: argument goal_reward is NaN or infinite')
+        _speed_emphasis_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+        _finite(goal_reward, 'LCRS: argument goal_reward is NaN or infinite')
         raise _ValueError('LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCRS_jit(p, v, vdes, d, e, apost, goal_reward):
-    return _LCRS_core(p, v, vdes, d, e, apost, goal_reward, 3.0, 3.0, 0.1)
+def _LCRS_row_jit(_values):
+    if _values.shape[0] != 7:
+        raise _ValueError('LCRS_row: expected 7 values (p, v, vdes, d, e, apost, goal_reward)')
+    return _LCRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
+
+
+@_njit(**_OPTIONS)
+def _LCRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x6[_i]
+        _verdict, _q, _c = _speed_emphasis_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCRS_entry = _lazy("_LCRS_entry", _LCRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
+_LCRS_row_entry = _lazy("_LCRS_row_entry", _LCRS_row_jit, "float64(float64[::1])")
 
 
 def LCRS(p, v, vdes, d, e, apost, goal_reward):
@@ -1189,150 +890,67 @@ def LCRS(p, v, vdes, d, e, apost, goal_reward):
     return _LCRS_entry(+p, +v, +vdes, +d, +e, +apost, +goal_reward)
 
 
-_LCRS_entry = _lazy("_LCRS_entry", _LCRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCRS_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('LCRS_row: expected 7 values (p, v, vdes, d, e, apost, goal_reward)')
-    return _LCRS_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 3.0, 3.0, 0.1)
-
-
 def LCRS_row(values):
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCRS_row_entry(values)
 
 
-_LCRS_row_entry = _lazy("_LCRS_row_entry", _LCRS_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        goal_reward = _x6[_i]
-        _verdict, _q, _c = _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ))
-    _out = _output("LCRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCRS_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _LCRS_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCRS_batch", _LCRS_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_core(p, v, vdes, d, e, apost, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
-        raise _ValueError('PBRS: the potential is infinite (true or false decides Q there)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_jit(p, v, vdes, d, e, apost):
-    return _PBRS_potential_core(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+    return _batch('LCRS_batch', _LCRS_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCRS', 'LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def PBRS_potential(p, v, vdes, d, e, apost):
     """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5)."""
-    return _PBRS_potential_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-_PBRS_potential_entry = _lazy("_PBRS_potential_entry", _PBRS_potential_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('PBRS_potential_row: expected 6 values (p, v, vdes, d, e, apost)')
-    return _PBRS_potential_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 3.0, 3.0, 0.1)
+    return _slc_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
 def PBRS_potential_row(values):
     """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _PBRS_potential_row_entry(values)
-
-
-_PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _slc_robustness_row_entry(values)
 
 
 def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
     """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_potential_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ))
-    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_potential_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _PBRS_potential_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_potential_batch", _PBRS_potential_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_potential_batch', _slc_robustness_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_robustness', 'slc: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _PBRS_core(p, v, vdes, d, e, apost, reward, previous_potential, A, B, eps):
-    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps)
+def _PBRS_jit(p, v, vdes, d, e, apost, reward, previous_potential):
+    _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = reward + 1.0 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
-        _slc_check(p, v, vdes, d, e, apost, A, B, eps)
-        if not _np.isfinite(reward):
-            raise _ValueError('PBRS: argument reward is NaN or infinite')
-        if not _np.isfinite(previous_potential):
-            raise _ValueError('PBRS: argument previous_potential is NaN or infinite')
+        _slc_check(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
+        _finite(reward, 'PBRS: argument reward is NaN or infinite')
+        _finite(previous_potential, 'PBRS: argument previous_potential is NaN or infinite')
         raise _ValueError('PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _PBRS_jit(p, v, vdes, d, e, apost, reward, previous_potential):
-    return _PBRS_core(p, v, vdes, d, e, apost, reward, previous_potential, 3.0, 3.0, 0.1)
+def _PBRS_row_jit(_values):
+    if _values.shape[0] != 8:
+        raise _ValueError('PBRS_row: expected 8 values (p, v, vdes, d, e, apost, reward, previous_potential)')
+    return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
+
+
+@_njit(**_OPTIONS)
+def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, eps, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        reward = _x6[_i]
+        previous_potential = _x7[_i]
+        _verdict, _q, _c = _slc_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], A, B, eps)
+        _result = reward + 1.0 * _q - previous_potential
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
+_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
 def PBRS(p, v, vdes, d, e, apost, reward, previous_potential):
@@ -1340,56 +958,11 @@ def PBRS(p, v, vdes, d, e, apost, reward, previous_potential):
     return _PBRS_entry(+p, +v, +vdes, +d, +e, +apost, +reward, +previous_potential)
 
 
-_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('PBRS_row: expected 8 values (p, v, vdes, d, e, apost, reward, previous_potential)')
-    return _PBRS_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 3.0, 3.0, 0.1)
-
-
 def PBRS_row(values):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, eps, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        p = _x0[_i]
-        v = _x1[_i]
-        vdes = _x2[_i]
-        d = _x3[_i]
-        e = _x4[_i]
-        apost = _x5[_i]
-        reward = _x6[_i]
-        previous_potential = _x7[_i]
-        _verdict, _q, _c = _slc_family(p, v, vdes, d, e, apost, A, B, eps)
-        _result = reward + 1.0 * _q - previous_potential
-        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def PBRS_batch(p, v, vdes, d, e, apost, reward, previous_potential, *, A=3.0, B=3.0, eps=0.1, out=None):
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_batch", ('p', 'v', 'vdes', 'd', 'e', 'apost', 'reward', 'previous_potential'), (p, v, vdes, d, e, apost, reward, previous_potential, ))
-    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_batch", ('A', 'B', 'eps'), (A, B, eps, ))
-    _row = _PBRS_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_batch", _PBRS_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_batch', _PBRS_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'reward', 'previous_potential'), (p, v, vdes, d, e, apost, reward, previous_potential, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

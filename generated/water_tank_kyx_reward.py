@@ -121,14 +121,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_INLINE)
@@ -165,21 +209,15 @@ def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
     _t6 = tpost
     _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
     _v0, _a0 = _t0, 0
-    _a0 += (1 - _a0) * (_t1 < _v0)
-    _v0 = _min(_v0, _t1)
-    _a0 += (2 - _a0) * (_t2 < _v0)
-    _v0 = _min(_v0, _t2)
-    _a0 += (3 - _a0) * (_t3 < _v0)
-    _v0 = _min(_v0, _t3)
-    _a0 += (4 - _a0) * (_t4 < _v0)
-    _v0 = _min(_v0, _t4)
+    _v0, _a0 = _least(_v0, _a0, _t1, 1)
+    _v0, _a0 = _least(_v0, _a0, _t2, 2)
+    _v0, _a0 = _least(_v0, _a0, _t3, 3)
+    _v0, _a0 = _least(_v0, _a0, _t4, 4)
     _v1, _a1 = _t6, 6
-    _a1 += (6 - _a1) * (-_t6 < _v1)
-    _v1 = _min(_v1, -_t6)
+    _v1, _a1 = _least(_v1, _a1, -_t6, 6)
     _v2, _a2 = (_v0, _a0) if _t6 == 0.0 else (_v1, _a1)
     _v3, _a3 = _t5, 5
-    _a3 += (5 - _a3) * (-_t5 < _v3)
-    _v3 = _min(_v3, -_t5)
+    _v3, _a3 = _least(_v3, _a3, -_t5, 5)
     _v4, _a4 = (_v2, _a2) if _t5 == 0.0 else (_v3, _a3)
     return _a4, _c
 
@@ -209,84 +247,41 @@ def ctrl_components(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
 @_njit(**_OPTIONS)
 def _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(x):
-        raise _ValueError('ctrl: argument x is NaN or infinite')
-    if not _np.isfinite(xpost):
-        raise _ValueError('ctrl: argument xpost is NaN or infinite')
-    if not _np.isfinite(fpost):
-        raise _ValueError('ctrl: argument fpost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('ctrl: argument tpost is NaN or infinite')
-    _t0 = fpost - (-fmax)
-    if not _np.isfinite(_t0):
-        raise _ValueError('ctrl: atom 0 (-fmax() <= fpost) is NaN or infinite')
-    _t1 = fmax - fpost
-    if not _np.isfinite(_t1):
-        raise _ValueError('ctrl: atom 1 (fpost <= fmax()) is NaN or infinite')
-    _t4 = x
-    if not _np.isfinite(_t4):
-        raise _ValueError('ctrl: atom 4 (0 <= x) is NaN or infinite')
-    _t2 = fpost - (-(_t4 / ep))
-    if not _np.isfinite(_t2):
-        raise _ValueError('ctrl: atom 2 (-x / ep() <= fpost) is NaN or infinite')
-    _t3 = (m - _t4) / ep - fpost
-    if not _np.isfinite(_t3):
-        raise _ValueError('ctrl: atom 3 (fpost <= (m() - x) / ep()) is NaN or infinite')
-    _t5 = xpost - _t4
-    if not _np.isfinite(_t5):
-        raise _ValueError('ctrl: atom 5 (xpost = x) is NaN or infinite')
-    _t6 = tpost
-    if not _np.isfinite(_t6):
-        raise _ValueError('ctrl: atom 6 (tpost = 0) is NaN or infinite')
-
-
-@_njit(**_OPTIONS)
-def _ctrl_verdict_core(x, xpost, fpost, tpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax)
-    _result = _verdict
-    if _c != 0.0:
-        _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
-        raise _ValueError('ctrl: the result is NaN')
-    return _result
+    _finite(x, 'ctrl: argument x is NaN or infinite')
+    _finite(xpost, 'ctrl: argument xpost is NaN or infinite')
+    _finite(fpost, 'ctrl: argument fpost is NaN or infinite')
+    _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
+    _t0 = _finite(fpost - (-fmax), 'ctrl: atom 0 (-fmax() <= fpost) is NaN or infinite')
+    _t1 = _finite(fmax - fpost, 'ctrl: atom 1 (fpost <= fmax()) is NaN or infinite')
+    _t4 = _finite(x, 'ctrl: atom 4 (0 <= x) is NaN or infinite')
+    _t2 = _finite(fpost - (-(_t4 / ep)), 'ctrl: atom 2 (-x / ep() <= fpost) is NaN or infinite')
+    _t3 = _finite((m - _t4) / ep - fpost, 'ctrl: atom 3 (fpost <= (m() - x) / ep()) is NaN or infinite')
+    _t5 = _finite(xpost - _t4, 'ctrl: atom 5 (xpost = x) is NaN or infinite')
+    _t6 = _finite(tpost, 'ctrl: atom 6 (tpost = 0) is NaN or infinite')
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_jit(x, xpost, fpost, tpost):
-    return _ctrl_verdict_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
-
-
-def ctrl_verdict(x, xpost, fpost, tpost):
-    """The monitor ctrl holds on (s0, s1)."""
-    return _ctrl_verdict_entry(+x, +xpost, +fpost, +tpost)
-
-
-_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64)")
+    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
+    _result = _verdict
+    if _c != 0.0:
+        _ctrl_check(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
+        raise _ValueError('ctrl: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 4:
         raise _ValueError('ctrl_verdict_row: expected 4 values (x, xpost, fpost, tpost)')
-    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
-
-
-def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_verdict_row_entry(values)
-
-
-_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+    return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        xpost = _x1[_i]
-        fpost = _x2[_i]
-        tpost = _x3[_i]
-        _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], m, ep, fmax)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -294,30 +289,57 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     return -1
 
 
+_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64)")
+_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+
+
+def ctrl_verdict(x, xpost, fpost, tpost):
+    """The monitor ctrl holds on (s0, s1)."""
+    return _ctrl_verdict_entry(+x, +xpost, +fpost, +tpost)
+
+
+def ctrl_verdict_row(values):
+    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_verdict_row_entry(values)
+
+
 def ctrl_verdict_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
     """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_verdict_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
-    _out = _output("ctrl_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_verdict_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
-    _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_verdict_batch", _ctrl_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_core(x, xpost, fpost, tpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax)
+def _ctrl_robustness_jit(x, xpost, fpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
     _result = _q
     if _c != 0.0:
-        _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
+        _ctrl_check(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_jit(x, xpost, fpost, tpost):
-    return _ctrl_robustness_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
+def _ctrl_robustness_row_jit(_values):
+    if _values.shape[0] != 4:
+        raise _ValueError('ctrl_robustness_row: expected 4 values (x, xpost, fpost, tpost)')
+    return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], m, ep, fmax)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64)")
+_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
 def ctrl_robustness(x, xpost, fpost, tpost):
@@ -325,104 +347,38 @@ def ctrl_robustness(x, xpost, fpost, tpost):
     return _ctrl_robustness_entry(+x, +xpost, +fpost, +tpost)
 
 
-_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_row_jit(_values):
-    if _values.shape[0] != 4:
-        raise _ValueError('ctrl_robustness_row: expected 4 values (x, xpost, fpost, tpost)')
-    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
-
-
 def ctrl_robustness_row(values):
     """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        xpost = _x1[_i]
-        fpost = _x2[_i]
-        tpost = _x3[_i]
-        _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def ctrl_robustness_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
     """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_robustness_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
-    _out = _output("ctrl_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("ctrl_robustness_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
-    _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_robustness_batch", _ctrl_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _ctrl_deciding_atom_core(x, xpost, fpost, tpost, m, ep, fmax):
-    _atom, _c = _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax)
-    _result = _atom
-    if _c != 0.0:
-        _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax)
-        raise _ValueError('ctrl: the result is NaN')
-    return _result
+    return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_jit(x, xpost, fpost, tpost):
-    return _ctrl_deciding_atom_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
-
-
-def ctrl_deciding_atom(x, xpost, fpost, tpost):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
-    return _ctrl_deciding_atom_entry(+x, +xpost, +fpost, +tpost)
-
-
-_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64)")
+    _atom, _c = _ctrl_deciding(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
+    _result = _atom
+    if _c != 0.0:
+        _ctrl_check(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
+        raise _ValueError('ctrl: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 4:
         raise _ValueError('ctrl_deciding_atom_row: expected 4 values (x, xpost, fpost, tpost)')
-    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
-
-
-def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_deciding_atom_row_entry(values)
-
-
-_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+    return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        xpost = _x1[_i]
-        fpost = _x2[_i]
-        tpost = _x3[_i]
-        _atom, _c = _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax)
+        _atom, _c = _ctrl_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], m, ep, fmax)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -430,27 +386,51 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     return -1
 
 
+_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64)")
+_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def ctrl_deciding_atom(x, xpost, fpost, tpost):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
+    return _ctrl_deciding_atom_entry(+x, +xpost, +fpost, +tpost)
+
+
+def ctrl_deciding_atom_row(values):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_deciding_atom_row_entry(values)
+
+
 def ctrl_deciding_atom_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_deciding_atom_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
-    _out = _output("ctrl_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("ctrl_deciding_atom_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
-    _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_deciding_atom_batch", _ctrl_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_core(x, xpost, fpost, tpost, m, ep, fmax):
-    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax)
+def _ctrl_defined_jit(x, xpost, fpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_jit(x, xpost, fpost, tpost):
-    return _ctrl_defined_core(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
+def _ctrl_defined_row_jit(_values):
+    if _values.shape[0] != 4:
+        raise _ValueError('ctrl_defined_row: expected 4 values (x, xpost, fpost, tpost)')
+    return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], m, ep, fmax)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64)")
+_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
 def ctrl_defined(x, xpost, fpost, tpost):
@@ -458,44 +438,11 @@ def ctrl_defined(x, xpost, fpost, tpost):
     return _ctrl_defined_entry(+x, +xpost, +fpost, +tpost)
 
 
-_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_row_jit(_values):
-    if _values.shape[0] != 4:
-        raise _ValueError('ctrl_defined_row: expected 4 values (x, xpost, fpost, tpost)')
-    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], 10.0, 1.0, 2.0)
-
-
 def ctrl_defined_row(values):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        xpost = _x1[_i]
-        fpost = _x2[_i]
-        tpost = _x3[_i]
-        _verdict, _q, _c = _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def ctrl_defined_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_defined_batch", ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ))
-    _out = _output("ctrl_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_defined_batch", ('m', 'ep', 'fmax'), (m, ep, fmax, ))
-    _row = _ctrl_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_defined_batch", _ctrl_defined_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_defined', 'ctrl: the result is NaN'))

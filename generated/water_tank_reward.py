@@ -170,14 +170,58 @@ def _parameters(function, names, values):
     return floats
 
 
-def _raise_for_row(function, core, columns, parameters, row):
-    """Re-run one bad row through the raising core to name the culprit, with the row."""
+def _batch(function, kernel, check, dtype, names, values, parameter_names, parameter_values,
+           out, culprit, size=None):
+    """A batch function's body: columns and parameters checked, `kernel` run over them, and a
+    bad row named. A float kernel returns how many rows came out NaN (counted, not branched
+    on, so that its loop vectorises), any other kernel the first bad row or -1.
+    `culprit` = (how many columns the family reads, the extra arguments' message prefix, the
+    message for a non-finite result); `size`, the row count where no argument gives it."""
+    columns = _columns(function, names, values)
+    rows = columns[0].shape[0] if size is None else _int(size)
+    result = _output(function, out, rows, dtype, columns)
+    parameters = _parameters(function, parameter_names, parameter_values)
+    found = kernel(*columns, *parameters, result)
+    if dtype is _np.float64:
+        found = _int(_np.flatnonzero(result != result)[0]) if found else -1
+    if found >= 0:
+        _raise_for_row(function, check, columns, parameters, found, names, culprit)
+    return result
+
+
+def _raise_for_row(function, check, columns, parameters, row, names, culprit):
+    """Name the culprit of one bad row, with the row: the family's check names an argument,
+    atom or subterm; else an extra argument (a goal reward) is not finite; else the result."""
+    read, owner, message = culprit
     values = [_float(c[row]) for c in columns]
     try:
-        core(*values, *parameters)
+        check(*values[:read], *parameters)
+        for name, value in _zip(names[read:], values[read:]):
+            if value != value or value in (_math.inf, -_math.inf):
+                raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
+        raise _ValueError(message)
     except _ValueError as error:
         raise _ValueError(f"{function}: row {row}: {error}") from None
-    raise _ValueError(f"{function}: row {row}: the result is NaN")  # pragma: no cover
+
+
+@_njit(**_INLINE)
+def _finite(x, message):
+    """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
+    if not _np.isfinite(x):
+        raise _ValueError(message)
+    return x
+
+
+@_njit(**_INLINE)
+def _least(value, atom, candidate, candidate_atom):
+    """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
+
+
+@_njit(**_INLINE)
+def _greatest(value, atom, candidate, candidate_atom):
+    """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
+    return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
 @_njit(**_OPTIONS)
@@ -283,36 +327,25 @@ def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t9 = t - dwell
     _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _v0, _a0 = _t5, 5
-    _a0 += (5 - _a0) * (-_t5 < _v0)
-    _v0 = _min(_v0, -_t5)
+    _v0, _a0 = _least(_v0, _a0, -_t5, 5)
     _v1, _a1 = _t6, 6
-    _a1 += (7 - _a1) * (_t7 < _v1)
-    _v1 = _min(_v1, _t7)
+    _v1, _a1 = _least(_v1, _a1, _t7, 7)
     _v2, _a2 = _v0, _a0
-    _a2 += (_a1 - _a2) * (_v1 > _v2)
-    _v2 = _max(_v2, _v1)
+    _v2, _a2 = _greatest(_v2, _a2, _v1, _a1)
     _v3, _a3 = _t8, 8
-    _a3 += (8 - _a3) * (-_t8 < _v3)
-    _v3 = _min(_v3, -_t8)
+    _v3, _a3 = _least(_v3, _a3, -_t8, 8)
     _v4, _a4 = _v3, _a3
-    _a4 += (9 - _a4) * (_t9 > _v4)
-    _v4 = _max(_v4, _t9)
+    _v4, _a4 = _greatest(_v4, _a4, _t9, 9)
     _v5, _a5 = _t2, 2
-    _a5 += (3 - _a5) * (_t3 < _v5)
-    _v5 = _min(_v5, _t3)
-    _a5 += (4 - _a5) * (_t4 < _v5)
-    _v5 = _min(_v5, _t4)
-    _a5 += (_a2 - _a5) * (_v2 < _v5)
-    _v5 = _min(_v5, _v2)
-    _a5 += (_a4 - _a5) * (_v4 < _v5)
-    _v5 = _min(_v5, _v4)
+    _v5, _a5 = _least(_v5, _a5, _t3, 3)
+    _v5, _a5 = _least(_v5, _a5, _t4, 4)
+    _v5, _a5 = _least(_v5, _a5, _v2, _a2)
+    _v5, _a5 = _least(_v5, _a5, _v4, _a4)
     _v6, _a6 = _t1, 1
-    _a6 += (1 - _a6) * (-_t1 < _v6)
-    _v6 = _min(_v6, -_t1)
+    _v6, _a6 = _least(_v6, _a6, -_t1, 1)
     _v7, _a7 = (_v5, _a5) if _t1 == 0.0 else (_v6, _a6)
     _v8, _a8 = _t0, 0
-    _a8 += (0 - _a8) * (-_t0 < _v8)
-    _v8 = _min(_v8, -_t0)
+    _v8, _a8 = _least(_v8, _a8, -_t0, 0)
     _v9, _a9 = (_v7, _a7) if _t0 == 0.0 else (_v8, _a8)
     return _a9, _c
 
@@ -345,48 +378,22 @@ def ctrl_components(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, d
 @_njit(**_OPTIONS)
 def _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(x):
-        raise _ValueError('ctrl: argument x is NaN or infinite')
-    if not _np.isfinite(f):
-        raise _ValueError('ctrl: argument f is NaN or infinite')
-    if not _np.isfinite(t):
-        raise _ValueError('ctrl: argument t is NaN or infinite')
-    if not _np.isfinite(xpost):
-        raise _ValueError('ctrl: argument xpost is NaN or infinite')
-    if not _np.isfinite(fpost):
-        raise _ValueError('ctrl: argument fpost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('ctrl: argument tpost is NaN or infinite')
-    _t2 = x
-    if not _np.isfinite(_t2):
-        raise _ValueError('ctrl: atom 2 (0 <= x) is NaN or infinite')
-    _t0 = xpost - _t2
-    if not _np.isfinite(_t0):
-        raise _ValueError('ctrl: atom 0 (xpost = x) is NaN or infinite')
-    _t1 = tpost
-    if not _np.isfinite(_t1):
-        raise _ValueError('ctrl: atom 1 (tpost = 0) is NaN or infinite')
-    _t3 = m - _t2
-    if not _np.isfinite(_t3):
-        raise _ValueError('ctrl: atom 3 (x <= m()) is NaN or infinite')
-    _t5 = fpost
-    if not _np.isfinite(_t5):
-        raise _ValueError('ctrl: atom 5 (fpost = 0) is NaN or infinite')
-    _t4 = fmax - _abs(_t5)
-    if not _np.isfinite(_t4):
-        raise _ValueError('ctrl: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
-    _t6 = _t5 - (-(_t2 / ep))
-    if not _np.isfinite(_t6):
-        raise _ValueError('ctrl: atom 6 (-x/ep() <= fpost) is NaN or infinite')
-    _t7 = _t3 / ep - _t5
-    if not _np.isfinite(_t7):
-        raise _ValueError('ctrl: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
-    _t8 = _t5 - f
-    if not _np.isfinite(_t8):
-        raise _ValueError('ctrl: atom 8 (fpost != f) is NaN or infinite')
-    _t9 = t - dwell
-    if not _np.isfinite(_t9):
-        raise _ValueError('ctrl: atom 9 (t >= dwell()) is NaN or infinite')
+    _finite(x, 'ctrl: argument x is NaN or infinite')
+    _finite(f, 'ctrl: argument f is NaN or infinite')
+    _finite(t, 'ctrl: argument t is NaN or infinite')
+    _finite(xpost, 'ctrl: argument xpost is NaN or infinite')
+    _finite(fpost, 'ctrl: argument fpost is NaN or infinite')
+    _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
+    _t2 = _finite(x, 'ctrl: atom 2 (0 <= x) is NaN or infinite')
+    _t0 = _finite(xpost - _t2, 'ctrl: atom 0 (xpost = x) is NaN or infinite')
+    _t1 = _finite(tpost, 'ctrl: atom 1 (tpost = 0) is NaN or infinite')
+    _t3 = _finite(m - _t2, 'ctrl: atom 3 (x <= m()) is NaN or infinite')
+    _t5 = _finite(fpost, 'ctrl: atom 5 (fpost = 0) is NaN or infinite')
+    _t4 = _finite(fmax - _abs(_t5), 'ctrl: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
+    _t6 = _finite(_t5 - (-(_t2 / ep)), 'ctrl: atom 6 (-x/ep() <= fpost) is NaN or infinite')
+    _t7 = _finite(_t3 / ep - _t5, 'ctrl: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
+    _t8 = _finite(_t5 - f, 'ctrl: atom 8 (fpost != f) is NaN or infinite')
+    _t9 = _finite(t - dwell, 'ctrl: atom 9 (t >= dwell()) is NaN or infinite')
 
 
 @_njit(**_INLINE)
@@ -419,51 +426,23 @@ def _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 @_njit(**_OPTIONS)
 def _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(x):
-        raise _ValueError('cubed: argument x is NaN or infinite')
-    if not _np.isfinite(f):
-        raise _ValueError('cubed: argument f is NaN or infinite')
-    if not _np.isfinite(t):
-        raise _ValueError('cubed: argument t is NaN or infinite')
-    if not _np.isfinite(xpost):
-        raise _ValueError('cubed: argument xpost is NaN or infinite')
-    if not _np.isfinite(fpost):
-        raise _ValueError('cubed: argument fpost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('cubed: argument tpost is NaN or infinite')
-    _t2 = x
-    if not _np.isfinite(_t2):
-        raise _ValueError('cubed: atom 2 (0 <= x) is NaN or infinite')
-    _t0 = xpost - _t2
-    if not _np.isfinite(_t0):
-        raise _ValueError('cubed: atom 0 (xpost = x) is NaN or infinite')
-    _t1 = tpost
-    if not _np.isfinite(_t1):
-        raise _ValueError('cubed: atom 1 (tpost = 0) is NaN or infinite')
-    _t3 = m - _t2
-    if not _np.isfinite(_t3):
-        raise _ValueError('cubed: atom 3 (x <= m()) is NaN or infinite')
-    _t5 = fpost
-    if not _np.isfinite(_t5):
-        raise _ValueError('cubed: atom 5 (fpost = 0) is NaN or infinite')
-    _t4 = fmax - _abs(_t5)
-    if not _np.isfinite(_t4):
-        raise _ValueError('cubed: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
-    _t6 = _t5 - (-(_t2 / ep))
-    if not _np.isfinite(_t6):
-        raise _ValueError('cubed: atom 6 (-x/ep() <= fpost) is NaN or infinite')
-    _t7 = _t3 / ep - _t5
-    if not _np.isfinite(_t7):
-        raise _ValueError('cubed: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
-    _t8 = _t5 - f
-    if not _np.isfinite(_t8):
-        raise _ValueError('cubed: atom 8 (fpost != f) is NaN or infinite')
-    _t9 = t - dwell
-    if not _np.isfinite(_t9):
-        raise _ValueError('cubed: atom 9 (t >= dwell()) is NaN or infinite')
-    _s0 = _scaling_strong_penalty((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0))
-    if not _np.isfinite(_s0):
-        raise _ValueError('cubed: scaling function strong_penalty gave NaN or infinity')
+    _finite(x, 'cubed: argument x is NaN or infinite')
+    _finite(f, 'cubed: argument f is NaN or infinite')
+    _finite(t, 'cubed: argument t is NaN or infinite')
+    _finite(xpost, 'cubed: argument xpost is NaN or infinite')
+    _finite(fpost, 'cubed: argument fpost is NaN or infinite')
+    _finite(tpost, 'cubed: argument tpost is NaN or infinite')
+    _t2 = _finite(x, 'cubed: atom 2 (0 <= x) is NaN or infinite')
+    _t0 = _finite(xpost - _t2, 'cubed: atom 0 (xpost = x) is NaN or infinite')
+    _t1 = _finite(tpost, 'cubed: atom 1 (tpost = 0) is NaN or infinite')
+    _t3 = _finite(m - _t2, 'cubed: atom 3 (x <= m()) is NaN or infinite')
+    _t5 = _finite(fpost, 'cubed: atom 5 (fpost = 0) is NaN or infinite')
+    _t4 = _finite(fmax - _abs(_t5), 'cubed: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
+    _t6 = _finite(_t5 - (-(_t2 / ep)), 'cubed: atom 6 (-x/ep() <= fpost) is NaN or infinite')
+    _t7 = _finite(_t3 / ep - _t5, 'cubed: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
+    _t8 = _finite(_t5 - f, 'cubed: atom 8 (fpost != f) is NaN or infinite')
+    _t9 = _finite(t - dwell, 'cubed: atom 9 (t >= dwell()) is NaN or infinite')
+    _s0 = _finite(_scaling_strong_penalty((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)), 'cubed: scaling function strong_penalty gave NaN or infinity')
 
 
 @_njit(**_INLINE)
@@ -499,111 +478,50 @@ def _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 @_njit(**_OPTIONS)
 def _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
-    if not _np.isfinite(x):
-        raise _ValueError('level: argument x is NaN or infinite')
-    if not _np.isfinite(f):
-        raise _ValueError('level: argument f is NaN or infinite')
-    if not _np.isfinite(t):
-        raise _ValueError('level: argument t is NaN or infinite')
-    if not _np.isfinite(xpost):
-        raise _ValueError('level: argument xpost is NaN or infinite')
-    if not _np.isfinite(fpost):
-        raise _ValueError('level: argument fpost is NaN or infinite')
-    if not _np.isfinite(tpost):
-        raise _ValueError('level: argument tpost is NaN or infinite')
-    _t2 = x
-    if not _np.isfinite(_t2):
-        raise _ValueError('level: atom 2 (0 <= x) is NaN or infinite')
-    _t0 = xpost - _t2
-    if not _np.isfinite(_t0):
-        raise _ValueError('level: atom 0 (xpost = x) is NaN or infinite')
-    _t1 = tpost
-    if not _np.isfinite(_t1):
-        raise _ValueError('level: atom 1 (tpost = 0) is NaN or infinite')
-    _t3 = m - _t2
-    if not _np.isfinite(_t3):
-        raise _ValueError('level: atom 3 (x <= m()) is NaN or infinite')
-    _t5 = fpost
-    if not _np.isfinite(_t5):
-        raise _ValueError('level: atom 5 (fpost = 0) is NaN or infinite')
-    _t4 = fmax - _abs(_t5)
-    if not _np.isfinite(_t4):
-        raise _ValueError('level: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
-    _t6 = _t5 - (-(_t2 / ep))
-    if not _np.isfinite(_t6):
-        raise _ValueError('level: atom 6 (-x/ep() <= fpost) is NaN or infinite')
-    _t7 = _t3 / ep - _t5
-    if not _np.isfinite(_t7):
-        raise _ValueError('level: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
-    _t8 = _t5 - f
-    if not _np.isfinite(_t8):
-        raise _ValueError('level: atom 8 (fpost != f) is NaN or infinite')
-    _t9 = t - dwell
-    if not _np.isfinite(_t9):
-        raise _ValueError('level: atom 9 (t >= dwell()) is NaN or infinite')
-    _s0 = _scaling_boundary_preference(_t2)
-    if not _np.isfinite(_s0):
-        raise _ValueError('level: scaling function boundary_preference gave NaN or infinity')
-    _s1 = _scaling_boundary_preference(_t3)
-    if not _np.isfinite(_s1):
-        raise _ValueError('level: scaling function boundary_preference gave NaN or infinity')
-    _s2 = _scaling_boundary_preference(_t0)
-    if not _np.isfinite(_s2):
-        raise _ValueError('level: scaling function boundary_preference gave NaN or infinity')
-    _s3 = _scaling_boundary_preference(-_t0)
-    if not _np.isfinite(_s3):
-        raise _ValueError('level: scaling function boundary_preference gave NaN or infinity')
-
-
-@_njit(**_OPTIONS)
-def _ctrl_verdict_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-    _result = _verdict
-    if _c != 0.0:
-        _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        raise _ValueError('ctrl: the result is NaN')
-    return _result
+    _finite(x, 'level: argument x is NaN or infinite')
+    _finite(f, 'level: argument f is NaN or infinite')
+    _finite(t, 'level: argument t is NaN or infinite')
+    _finite(xpost, 'level: argument xpost is NaN or infinite')
+    _finite(fpost, 'level: argument fpost is NaN or infinite')
+    _finite(tpost, 'level: argument tpost is NaN or infinite')
+    _t2 = _finite(x, 'level: atom 2 (0 <= x) is NaN or infinite')
+    _t0 = _finite(xpost - _t2, 'level: atom 0 (xpost = x) is NaN or infinite')
+    _t1 = _finite(tpost, 'level: atom 1 (tpost = 0) is NaN or infinite')
+    _t3 = _finite(m - _t2, 'level: atom 3 (x <= m()) is NaN or infinite')
+    _t5 = _finite(fpost, 'level: atom 5 (fpost = 0) is NaN or infinite')
+    _t4 = _finite(fmax - _abs(_t5), 'level: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
+    _t6 = _finite(_t5 - (-(_t2 / ep)), 'level: atom 6 (-x/ep() <= fpost) is NaN or infinite')
+    _t7 = _finite(_t3 / ep - _t5, 'level: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
+    _t8 = _finite(_t5 - f, 'level: atom 8 (fpost != f) is NaN or infinite')
+    _t9 = _finite(t - dwell, 'level: atom 9 (t >= dwell()) is NaN or infinite')
+    _s0 = _finite(_scaling_boundary_preference(_t2), 'level: scaling function boundary_preference gave NaN or infinity')
+    _s1 = _finite(_scaling_boundary_preference(_t3), 'level: scaling function boundary_preference gave NaN or infinity')
+    _s2 = _finite(_scaling_boundary_preference(_t0), 'level: scaling function boundary_preference gave NaN or infinity')
+    _s3 = _finite(_scaling_boundary_preference(-_t0), 'level: scaling function boundary_preference gave NaN or infinity')
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_jit(x, f, t, xpost, fpost, tpost):
-    return _ctrl_verdict_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
-
-
-def ctrl_verdict(x, f, t, xpost, fpost, tpost):
-    """The monitor ctrl holds on (s0, s1)."""
-    return _ctrl_verdict_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    _result = _verdict
+    if _c != 0.0:
+        _ctrl_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+        raise _ValueError('ctrl: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('ctrl_verdict_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _ctrl_verdict_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
-def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_verdict_row_entry(values)
-
-
-_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+    return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
         _result = _verdict
         if _c != 0.0:
             return _i
@@ -611,30 +529,57 @@ def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out)
     return -1
 
 
+_ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+_ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
+
+
+def ctrl_verdict(x, f, t, xpost, fpost, tpost):
+    """The monitor ctrl holds on (s0, s1)."""
+    return _ctrl_verdict_entry(+x, +f, +t, +xpost, +fpost, +tpost)
+
+
+def ctrl_verdict_row(values):
+    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_verdict_row_entry(values)
+
+
 def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_verdict_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("ctrl_verdict_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_verdict_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _ctrl_verdict_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_verdict_batch", _ctrl_verdict_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+def _ctrl_robustness_jit(x, f, t, xpost, fpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _q
     if _c != 0.0:
-        _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _ctrl_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
         raise _ValueError('ctrl: the result is NaN')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_robustness_jit(x, f, t, xpost, fpost, tpost):
-    return _ctrl_robustness_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+def _ctrl_robustness_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('ctrl_robustness_row / LCR_robustness_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
+    return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
 def ctrl_robustness(x, f, t, xpost, fpost, tpost):
@@ -642,108 +587,38 @@ def ctrl_robustness(x, f, t, xpost, fpost, tpost):
     return _ctrl_robustness_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-_ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('ctrl_robustness_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _ctrl_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
 def ctrl_robustness_row(values):
     """Q(ctrl) (Def. 2) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-_ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = _q
-        _r = _result + _c
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def ctrl_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """Q(ctrl) (Def. 2) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_robustness_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("ctrl_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("ctrl_robustness_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _ctrl_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_robustness_batch", _ctrl_robustness_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _ctrl_deciding_atom_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _atom, _c = _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-    _result = _atom
-    if _c != 0.0:
-        _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        raise _ValueError('ctrl: the result is NaN')
-    return _result
+    return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_jit(x, f, t, xpost, fpost, tpost):
-    return _ctrl_deciding_atom_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
-
-
-def ctrl_deciding_atom(x, f, t, xpost, fpost, tpost):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
-    return _ctrl_deciding_atom_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64)")
+    _atom, _c = _ctrl_deciding(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    _result = _atom
+    if _c != 0.0:
+        _ctrl_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+        raise _ValueError('ctrl: the result is NaN')
+    return _result
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('ctrl_deciding_atom_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _ctrl_deciding_atom_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
-def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_deciding_atom_row_entry(values)
-
-
-_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+    return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
 @_njit(**_OPTIONS)
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _atom, _c = _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _atom, _c = _ctrl_deciding(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
         _result = _atom
         if _c != 0.0:
             return _i
@@ -751,27 +626,51 @@ def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell,
     return -1
 
 
+_ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_atom_jit, "int64(float64, float64, float64, float64, float64, float64)")
+_ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
+
+
+def ctrl_deciding_atom(x, f, t, xpost, fpost, tpost):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
+    return _ctrl_deciding_atom_entry(+x, +f, +t, +xpost, +fpost, +tpost)
+
+
+def ctrl_deciding_atom_row(values):
+    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    return _ctrl_deciding_atom_row_entry(values)
+
+
 def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_deciding_atom_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("ctrl_deciding_atom_batch", out, _cols[0].shape[0], _np.int64, _cols)
-    _params = _parameters("ctrl_deciding_atom_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _ctrl_deciding_atom_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_deciding_atom_batch", _ctrl_deciding_atom_core, _cols, _params, _row)
-    return _out
+    return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+def _ctrl_defined_jit(x, f, t, xpost, fpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _c == 0.0
     return _result
 
 
 @_njit(**_OPTIONS)
-def _ctrl_defined_jit(x, f, t, xpost, fpost, tpost):
-    return _ctrl_defined_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+def _ctrl_defined_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('ctrl_defined_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
+    return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = _c == 0.0
+        _out[_i] = _result
+    return -1
+
+
+_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64)")
+_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
 def ctrl_defined(x, f, t, xpost, fpost, tpost):
@@ -779,64 +678,48 @@ def ctrl_defined(x, f, t, xpost, fpost, tpost):
     return _ctrl_defined_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-_ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('ctrl_defined_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _ctrl_defined_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
 def ctrl_defined_row(values):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-_ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = _c == 0.0
-        _out[_i] = _result
-    return -1
-
-
 def ctrl_defined_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("ctrl_defined_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("ctrl_defined_batch", out, _cols[0].shape[0], _np.bool_, _cols)
-    _params = _parameters("ctrl_defined_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _ctrl_defined_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("ctrl_defined_batch", _ctrl_defined_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _cubed_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        raise _ValueError('cubed: the safety reward is infinite (true or false decides Q there)')
-    return _result
+    return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_defined', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _cubed_jit(x, f, t, xpost, fpost, tpost):
-    return _cubed_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    _result = _q
+    if _c != 0.0:
+        _cubed_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+        raise _ValueError('cubed: the result is NaN')
+    return _result
+
+
+@_njit(**_OPTIONS)
+def _cubed_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('cubed_row / LCR_strong_robustness_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
+    return _cubed_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _cubed_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _cubed_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_cubed_entry = _lazy("_cubed_entry", _cubed_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_cubed_row_entry = _lazy("_cubed_row_entry", _cubed_row_jit, "float64(float64[::1])")
 
 
 def cubed(x, f, t, xpost, fpost, tpost):
@@ -844,72 +727,48 @@ def cubed(x, f, t, xpost, fpost, tpost):
     return _cubed_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-_cubed_entry = _lazy("_cubed_entry", _cubed_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _cubed_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('cubed_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _cubed_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
 def cubed_row(values):
     """The safety reward cubed = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _cubed_row_entry(values)
 
 
-_cubed_row_entry = _lazy("_cubed_row_entry", _cubed_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _cubed_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """The safety reward cubed = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("cubed_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("cubed_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("cubed_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _cubed_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("cubed_batch", _cubed_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _level_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        raise _ValueError('level: the safety reward is infinite (true or false decides Q there)')
-    return _result
+    return _batch('cubed_batch', _cubed_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'cubed', 'cubed: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
 def _level_jit(x, f, t, xpost, fpost, tpost):
-    return _level_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    _result = _q
+    if _c != 0.0:
+        _level_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+        raise _ValueError('level: the result is NaN')
+    return _result
+
+
+@_njit(**_OPTIONS)
+def _level_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('level_row / PBRS_potential_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
+    return _level_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _level_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _level_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = _q
+        _r = _result + _c
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_level_entry = _lazy("_level_entry", _level_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_level_row_entry = _lazy("_level_row_entry", _level_row_jit, "float64(float64[::1])")
 
 
 def level(x, f, t, xpost, fpost, tpost):
@@ -917,145 +776,63 @@ def level(x, f, t, xpost, fpost, tpost):
     return _level_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-_level_entry = _lazy("_level_entry", _level_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _level_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('level_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _level_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
 def level_row(values):
     """The safety reward level = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _level_row_entry(values)
 
 
-_level_row_entry = _lazy("_level_row_entry", _level_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _level_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """The safety reward level = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("level_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("level_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("level_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _level_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("level_batch", _level_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_jit(x, f, t, xpost, fpost, tpost):
-    return _LCR_robustness_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    return _batch('level_batch', _level_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'level', 'level: the result is NaN'))
 
 
 def LCR_robustness(x, f, t, xpost, fpost, tpost):
     """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
-    return _LCR_robustness_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-_LCR_robustness_entry = _lazy("_LCR_robustness_entry", _LCR_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCR_robustness_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _LCR_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
+    return _ctrl_robustness_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
 def LCR_robustness_row(values):
     """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _LCR_robustness_row_entry(values)
-
-
-_LCR_robustness_row_entry = _lazy("_LCR_robustness_row_entry", _LCR_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _ctrl_robustness_row_entry(values)
 
 
 def LCR_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_robustness_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("LCR_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_robustness_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _LCR_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_robustness_batch", _LCR_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+def _LCR_safety_reward_jit(x, f, t, xpost, fpost, tpost):
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _ctrl_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_safety_reward_jit(x, f, t, xpost, fpost, tpost):
-    return _LCR_safety_reward_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+def _LCR_safety_reward_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('LCR_safety_reward_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
+    return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_safety_reward(x, f, t, xpost, fpost, tpost):
@@ -1063,74 +840,50 @@ def LCR_safety_reward(x, f, t, xpost, fpost, tpost):
     return _LCR_safety_reward_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-_LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCR_safety_reward_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _LCR_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
 def LCR_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-_LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_safety_reward_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("LCR_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_safety_reward_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _LCR_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_safety_reward_batch", _LCR_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
-    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+def _LCR_jit(x, f, t, xpost, fpost, tpost, goal_reward):
+    _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR: argument goal_reward is NaN or infinite')
+        _ctrl_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+        _finite(goal_reward, 'LCR: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_jit(x, f, t, xpost, fpost, tpost, goal_reward):
-    return _LCR_core(x, f, t, xpost, fpost, tpost, goal_reward, 10.0, 1.0, 2.0, 0.5)
+def _LCR_row_jit(_values):
+    if _values.shape[0] != 7:
+        raise _ValueError('LCR_row: expected 7 values (x, f, t, xpost, fpost, tpost, goal_reward)')
+    return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
+
+
+@_njit(**_OPTIONS)
+def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x6[_i]
+        _verdict, _q, _c = _ctrl_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
+_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
 def LCR(x, f, t, xpost, fpost, tpost, goal_reward):
@@ -1138,146 +891,63 @@ def LCR(x, f, t, xpost, fpost, tpost, goal_reward):
     return _LCR_entry(+x, +f, +t, +xpost, +fpost, +tpost, +goal_reward)
 
 
-_LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('LCR_row: expected 7 values (x, f, t, xpost, fpost, tpost, goal_reward)')
-    return _LCR_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 10.0, 1.0, 2.0, 0.5)
-
-
 def LCR_row(values):
     """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-_LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        goal_reward = _x6[_i]
-        _verdict, _q, _c = _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ))
-    _out = _output("LCR_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _LCR_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_batch", _LCR_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_robustness_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        raise _ValueError('LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_robustness_jit(x, f, t, xpost, fpost, tpost):
-    return _LCR_strong_robustness_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    return _batch('LCR_batch', _LCR_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def LCR_strong_robustness(x, f, t, xpost, fpost, tpost):
     """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))))"""
-    return _LCR_strong_robustness_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-_LCR_strong_robustness_entry = _lazy("_LCR_strong_robustness_entry", _LCR_strong_robustness_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_robustness_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCR_strong_robustness_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _LCR_strong_robustness_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
+    return _cubed_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
 def LCR_strong_robustness_row(values):
     """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _LCR_strong_robustness_row_entry(values)
-
-
-_LCR_strong_robustness_row_entry = _lazy("_LCR_strong_robustness_row_entry", _LCR_strong_robustness_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _cubed_row_entry(values)
 
 
 def LCR_strong_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_strong_robustness_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("LCR_strong_robustness_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_strong_robustness_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _LCR_strong_robustness_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_strong_robustness_batch", _LCR_strong_robustness_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_strong_robustness_batch', _cubed_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'cubed', 'cubed: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_strong_safety_reward_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+def _LCR_strong_safety_reward_jit(x, f, t, xpost, fpost, tpost):
+    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
     if _c + (_result - _result) != 0.0:
-        _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+        _cubed_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
         raise _ValueError('LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_strong_safety_reward_jit(x, f, t, xpost, fpost, tpost):
-    return _LCR_strong_safety_reward_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+def _LCR_strong_safety_reward_row_jit(_values):
+    if _values.shape[0] != 6:
+        raise _ValueError('LCR_strong_safety_reward_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
+    return _LCR_strong_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
+
+
+@_njit(**_OPTIONS)
+def _LCR_strong_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        _verdict, _q, _c = _cubed_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_strong_safety_reward_entry = _lazy("_LCR_strong_safety_reward_entry", _LCR_strong_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
+_LCR_strong_safety_reward_row_entry = _lazy("_LCR_strong_safety_reward_row_entry", _LCR_strong_safety_reward_row_jit, "float64(float64[::1])")
 
 
 def LCR_strong_safety_reward(x, f, t, xpost, fpost, tpost):
@@ -1285,74 +955,50 @@ def LCR_strong_safety_reward(x, f, t, xpost, fpost, tpost):
     return _LCR_strong_safety_reward_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-_LCR_strong_safety_reward_entry = _lazy("_LCR_strong_safety_reward_entry", _LCR_strong_safety_reward_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_safety_reward_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('LCR_strong_safety_reward_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _LCR_strong_safety_reward_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
-
-
 def LCR_strong_safety_reward_row(values):
     """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_strong_safety_reward_row_entry(values)
 
 
-_LCR_strong_safety_reward_row_entry = _lazy("_LCR_strong_safety_reward_row_entry", _LCR_strong_safety_reward_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_strong_safety_reward_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("LCR_strong_safety_reward_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_strong_safety_reward_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _LCR_strong_safety_reward_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_strong_safety_reward_batch", _LCR_strong_safety_reward_core, _cols, _params, _row)
-    return _out
+    return _batch('LCR_strong_safety_reward_batch', _LCR_strong_safety_reward_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_strong_safety_reward', 'LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 @_njit(**_OPTIONS)
-def _LCR_strong_core(x, f, t, xpost, fpost, tpost, goal_reward, m, ep, fmax, dwell):
-    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+def _LCR_strong_jit(x, f, t, xpost, fpost, tpost, goal_reward):
+    _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
     if _c + (goal_reward - goal_reward) + (_result - _result) != 0.0:
-        _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        if not _np.isfinite(goal_reward):
-            raise _ValueError('LCR_strong: argument goal_reward is NaN or infinite')
+        _cubed_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+        _finite(goal_reward, 'LCR_strong: argument goal_reward is NaN or infinite')
         raise _ValueError('LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _LCR_strong_jit(x, f, t, xpost, fpost, tpost, goal_reward):
-    return _LCR_strong_core(x, f, t, xpost, fpost, tpost, goal_reward, 10.0, 1.0, 2.0, 0.5)
+def _LCR_strong_row_jit(_values):
+    if _values.shape[0] != 7:
+        raise _ValueError('LCR_strong_row: expected 7 values (x, f, t, xpost, fpost, tpost, goal_reward)')
+    return _LCR_strong_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
+
+
+@_njit(**_OPTIONS)
+def _LCR_strong_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        goal_reward = _x6[_i]
+        _verdict, _q, _c = _cubed_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
+        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_LCR_strong_entry = _lazy("_LCR_strong_entry", _LCR_strong_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
+_LCR_strong_row_entry = _lazy("_LCR_strong_row_entry", _LCR_strong_row_jit, "float64(float64[::1])")
 
 
 def LCR_strong(x, f, t, xpost, fpost, tpost, goal_reward):
@@ -1360,150 +1006,67 @@ def LCR_strong(x, f, t, xpost, fpost, tpost, goal_reward):
     return _LCR_strong_entry(+x, +f, +t, +xpost, +fpost, +tpost, +goal_reward)
 
 
-_LCR_strong_entry = _lazy("_LCR_strong_entry", _LCR_strong_jit, "float64(float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_row_jit(_values):
-    if _values.shape[0] != 7:
-        raise _ValueError('LCR_strong_row: expected 7 values (x, f, t, xpost, fpost, tpost, goal_reward)')
-    return _LCR_strong_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], 10.0, 1.0, 2.0, 0.5)
-
-
 def LCR_strong_row(values):
     """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_strong_row_entry(values)
 
 
-_LCR_strong_row_entry = _lazy("_LCR_strong_row_entry", _LCR_strong_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _LCR_strong_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        goal_reward = _x6[_i]
-        _verdict, _q, _c = _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
-        _r = _result + _c + (goal_reward - goal_reward) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("LCR_strong_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ))
-    _out = _output("LCR_strong_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("LCR_strong_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _LCR_strong_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("LCR_strong_batch", _LCR_strong_core, _cols, _params, _row)
-    return _out
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_core(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-    _result = _q
-    if _c + (_result - _result) != 0.0:
-        _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        raise _ValueError('PBRS: the potential is infinite (true or false decides Q there)')
-    return _result
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_jit(x, f, t, xpost, fpost, tpost):
-    return _PBRS_potential_core(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+    return _batch('LCR_strong_batch', _LCR_strong_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_strong', 'LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
 def PBRS_potential(x, f, t, xpost, fpost, tpost):
     """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5)."""
-    return _PBRS_potential_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-_PBRS_potential_entry = _lazy("_PBRS_potential_entry", _PBRS_potential_jit, "float64(float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_row_jit(_values):
-    if _values.shape[0] != 6:
-        raise _ValueError('PBRS_potential_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
-    return _PBRS_potential_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], 10.0, 1.0, 2.0, 0.5)
+    return _level_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
 def PBRS_potential_row(values):
     """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _PBRS_potential_row_entry(values)
-
-
-_PBRS_potential_row_entry = _lazy("_PBRS_potential_row_entry", _PBRS_potential_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_potential_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = _q
-        _r = _result + _c + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
+    return _level_row_entry(values)
 
 
 def PBRS_potential_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_potential_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ))
-    _out = _output("PBRS_potential_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_potential_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _PBRS_potential_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_potential_batch", _PBRS_potential_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_potential_batch', _level_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'level', 'level: the result is NaN'))
 
 
 @_njit(**_OPTIONS)
-def _PBRS_core(x, f, t, xpost, fpost, tpost, reward, previous_potential, m, ep, fmax, dwell):
-    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+def _PBRS_jit(x, f, t, xpost, fpost, tpost, reward, previous_potential):
+    _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = reward + 0.99 * _q - previous_potential
     if _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result) != 0.0:
-        _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        if not _np.isfinite(reward):
-            raise _ValueError('PBRS: argument reward is NaN or infinite')
-        if not _np.isfinite(previous_potential):
-            raise _ValueError('PBRS: argument previous_potential is NaN or infinite')
+        _level_check(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
+        _finite(reward, 'PBRS: argument reward is NaN or infinite')
+        _finite(previous_potential, 'PBRS: argument previous_potential is NaN or infinite')
         raise _ValueError('PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)')
     return _result
 
 
 @_njit(**_OPTIONS)
-def _PBRS_jit(x, f, t, xpost, fpost, tpost, reward, previous_potential):
-    return _PBRS_core(x, f, t, xpost, fpost, tpost, reward, previous_potential, 10.0, 1.0, 2.0, 0.5)
+def _PBRS_row_jit(_values):
+    if _values.shape[0] != 8:
+        raise _ValueError('PBRS_row: expected 8 values (x, f, t, xpost, fpost, tpost, reward, previous_potential)')
+    return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
+
+
+@_njit(**_OPTIONS)
+def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, m, ep, fmax, dwell, _out):
+    """Fill _out row by row; return how many rows came out NaN."""
+    _bad = 0
+    for _i in _range(_out.shape[0]):
+        reward = _x6[_i]
+        previous_potential = _x7[_i]
+        _verdict, _q, _c = _level_family(_x0[_i], _x1[_i], _x2[_i], _x3[_i], _x4[_i], _x5[_i], m, ep, fmax, dwell)
+        _result = reward + 0.99 * _q - previous_potential
+        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
+        _out[_i] = _r
+        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
+    return _bad
+
+
+_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
+_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
 def PBRS(x, f, t, xpost, fpost, tpost, reward, previous_potential):
@@ -1511,56 +1074,11 @@ def PBRS(x, f, t, xpost, fpost, tpost, reward, previous_potential):
     return _PBRS_entry(+x, +f, +t, +xpost, +fpost, +tpost, +reward, +previous_potential)
 
 
-_PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64, float64, float64, float64, float64, float64)")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_row_jit(_values):
-    if _values.shape[0] != 8:
-        raise _ValueError('PBRS_row: expected 8 values (x, f, t, xpost, fpost, tpost, reward, previous_potential)')
-    return _PBRS_core(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], 10.0, 1.0, 2.0, 0.5)
-
-
 def PBRS_row(values):
     """Potential-based shaping (Example 5): R + 0.99*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-_PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
-
-
-@_njit(**_OPTIONS)
-def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, m, ep, fmax, dwell, _out):
-    """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
-    _bad = 0
-    for _i in _range(_out.shape[0]):
-        x = _x0[_i]
-        f = _x1[_i]
-        t = _x2[_i]
-        xpost = _x3[_i]
-        fpost = _x4[_i]
-        tpost = _x5[_i]
-        reward = _x6[_i]
-        previous_potential = _x7[_i]
-        _verdict, _q, _c = _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
-        _result = reward + 0.99 * _q - previous_potential
-        _r = _result + _c + (reward - reward) + (previous_potential - previous_potential) + (_result - _result)
-        _out[_i] = _r
-        _bad += _r != _r  # counted, not branched on: the loop stays vectorisable
-    if _bad == 0:
-        return -1
-    for _i in _range(_out.shape[0]):
-        if _out[_i] != _out[_i]:
-            return _i
-    return -1
-
-
 def PBRS_batch(x, f, t, xpost, fpost, tpost, reward, previous_potential, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
     """Potential-based shaping (Example 5): R + 0.99*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    _cols = _columns("PBRS_batch", ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'reward', 'previous_potential'), (x, f, t, xpost, fpost, tpost, reward, previous_potential, ))
-    _out = _output("PBRS_batch", out, _cols[0].shape[0], _np.float64, _cols)
-    _params = _parameters("PBRS_batch", ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ))
-    _row = _PBRS_kernel(*_cols, *_params, _out)
-    if _row >= 0:
-        _raise_for_row("PBRS_batch", _PBRS_core, _cols, _params, _row)
-    return _out
+    return _batch('PBRS_batch', _PBRS_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'reward', 'previous_potential'), (x, f, t, xpost, fpost, tpost, reward, previous_potential, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

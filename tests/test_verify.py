@@ -23,8 +23,8 @@ def test_the_untouched_module_passes(generated):
 
 
 def _first_function_body(source: str) -> int:
-    """The offset just after the first line of the first `_core` function's body."""
-    start = source.index("def _m_verdict_core(")
+    """The offset just after the first line of the first `_jit` function's body."""
+    start = source.index("def _m_verdict_jit(")
     return source.index("\n", start) + 1
 
 

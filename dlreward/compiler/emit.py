@@ -7,7 +7,9 @@ Entry point: `module_source(compiled)`. The module's layout lives in the jinja2 
 reward) is one *family*: one numba function computing, from the arguments, the monitor verdict,
 the tree's value and a finiteness checksum, a second one for a monitor's deciding atom, and one
 cold `check` function that names the first NaN or infinite argument or subterm. Each public
-function (`m_verdict`, `LCR`, ...) unpacks what it needs from its family. A batch kernel inlines
+function (`m_verdict`, `LCR`, ...) unpacks what it needs from its family; public functions that
+compute the same thing (R_S of an unscaled reward is Q of its monitor) are one compiled copy
+under several names and docstrings (`share_identical`). A batch kernel inlines
 the family into its loop, where LLVM drops what is unused; the scalar and row forms call one
 compiled copy of it (`_scalar`), since numba's compile time, not the call, is what grows with a
 monitor. So the source holds each tree once and every function of it reads the same θ values
@@ -47,7 +49,7 @@ from .printing import ATOM, Printed, PythonPrinter, show
 from .quantitative import robustness
 from .resolve import free_symbols
 from .rewards import scalings_used
-from .traversal import children, fold, walk
+from .traversal import Walker, children, fold, walk
 from .verify import check_module
 from .version import COMPILER_VERSION
 
@@ -219,6 +221,7 @@ class Family:
     atom: str
     checksum_lines: list = field(default_factory=list)
     deciding: bool = False  # some function needs the deciding atom
+    unbounded: bool = False  # Q can be ±inf (true/false decide it): a reward checks it is not
     components: list = field(default_factory=list)  # Q of top-level disjuncts and conjuncts
     components_name: str = ""
     component_texts: list = field(default_factory=list)  # (disjunct, conjunct or -1, text)
@@ -261,6 +264,8 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     family.components = components
     family.component_texts = [(d, c, text) for d, c, text, _ in parts]
     family.checksum_lines = _checksum(list(arguments) + linear.checked_names())
+    # otherwise Q is a min/max of checked finite values, finite wherever the checksum is 0
+    family.unbounded = any(isinstance(node, ast.Infinity) for node in walk(tree))
     return family
 
 
@@ -297,82 +302,98 @@ def _checksum(names: list) -> list:
 
 
 def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
-    """Statements that follow Q's choices and leave the deciding atom id in a variable.
+    """Statements that follow Q's choices and leave the deciding atom id in a variable:
+    (lines, the variable). min and max keep the first of equal arguments; ±∞ (true/false) has
+    id −1. `vectorized`: the same choices made elementwise with `where`, for the array
+    targets."""
+    walker = (DecidingAtomArrays if vectorized else DecidingAtom)(linear)
+    _, atom = walker.walk(tree)
+    return walker.lines, atom
 
-    min and max keep the first of equal arguments; ±∞ (true/false) has id −1. Flat code
-    without branches but at equality guards, so that any depth of tree is valid Python. `vectorized`: the
-    same choices made elementwise with `where`, for the array targets.
-    """
-    if vectorized:
-        return _deciding_atom_arrays(tree, linear)
-    lines = []
-    counter = itertools.count()
 
-    def visit(node, kids):
-        kind = type(node)
-        if kind is ast.Leaf:
-            return linear.memo[id(node)].text, str(node.atom_id)
-        if kind is ast.Infinity:
-            return ("_math.inf" if node.positive else "-_math.inf"), "-1"
-        if kind is ast.Scaled:
-            return linear.memo[id(node)].text, kids[0][1]
-        if kind in ast.TERM_TYPES:
-            return None
-        n = next(counter)
-        v, a = f"_v{n}", f"_a{n}"
-        if kind is ast.Guard:
-            (hv, ha), (vv, va) = kids[1], kids[2]
-            condition = linear.printer.holds(linear.memo[id(node.theta)])
-            lines.append(f"{v}, {a} = ({hv}, {ha}) if {condition} else ({vv}, {va})")
-            return v, a
-        better, pick = ("<", "_min") if kind is ast.Min else (">", "_max")
-        (fv, fa), *rest = kids
-        lines.append(f"{v}, {a} = {fv}, {fa}")
-        for av, aa in rest:
-            # without a jump per argument (see `PythonPrinter._print_And`): the id moves only
-            # to a strictly better argument, so the first of equal ones keeps it
-            lines.append(f"{a} += ({aa} - {a}) * ({av} {better} {v})")
-            lines.append(f"{v} = {pick}({v}, {av})")
+class DecidingAtom(Walker):
+    """Q's tree -> (value, atom id) of each node, writing the statements that choose them.
+
+    Flat code without branches but at equality guards, so that any depth of tree is valid
+    Python and the scalar code stays one basic block; `_least`/`_greatest` (the template's)
+    move the id only to a strictly better argument, so the first of equal ones keeps it."""
+
+    LEAVES = (ast.Leaf,) + ast.TERM_TYPES  # a Leaf's term is the linearizer's
+
+    def __init__(self, linear: Linearizer):
+        self.linear = linear
+        self.lines: list = []
+        self.count = itertools.count()
+
+    def fresh(self) -> tuple:
+        n = next(self.count)
+        return f"_v{n}", f"_a{n}"
+
+    def walk_Leaf(self, node, results):
+        return self.linear.memo[id(node)].text, str(node.atom_id)
+
+    def walk_Infinity(self, node, results):
+        return ("_math.inf" if node.positive else "-_math.inf"), "-1"
+
+    def walk_Scaled(self, node, results):
+        return self.linear.memo[id(node)].text, results[0][1]
+
+    def walk_Guard(self, node, results):
+        (hv, ha), (vv, va) = results[1], results[2]
+        v, a = self.fresh()
+        condition = self.linear.printer.holds(self.linear.memo[id(node.theta)])
+        self.lines.append(f"{v}, {a} = ({hv}, {ha}) if {condition} else ({vv}, {va})")
         return v, a
 
-    _, atom = fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)
-    return lines, atom
+    def walk_Min(self, node, results):
+        return self.choose("_least", results)
 
+    def walk_Max(self, node, results):
+        return self.choose("_greatest", results)
 
-def _deciding_atom_arrays(tree, linear: Linearizer) -> tuple:
-    lines = []
-    counter = itertools.count()
-    where = f"{linear.printer.LIB}.where"
-
-    def visit(node, kids):
-        kind = type(node)
-        if kind is ast.Leaf:
-            return linear.printer.array(linear.memo[id(node)], node), str(node.atom_id)
-        if kind is ast.Infinity:
-            return ("(_zero + _inf)" if node.positive else "(_zero - _inf)"), "-1"
-        if kind is ast.Scaled:
-            return linear.memo[id(node)].text, kids[0][1]
-        if kind in ast.TERM_TYPES:
-            return None
-        n = next(counter)
-        v, a = f"_v{n}", f"_a{n}"
-        if kind is ast.Guard:
-            (hv, ha), (vv, va) = kids[1], kids[2]
-            condition = linear.printer.holds_node(linear.memo[id(node.theta)], node.theta)
-            lines.append(f"{v} = {where}({condition}, {hv}, {vv})")
-            lines.append(f"{a} = {where}({condition}, {ha}, {va})")
-            return v, a
-        better = "<" if kind is ast.Min else ">"
-        (fv, fa), *rest = kids
-        lines.append(f"{v} = {fv}")
-        lines.append(f"{a} = _izero + {fa}")
+    def choose(self, pick: str, results) -> tuple:
+        v, a = self.fresh()
+        (fv, fa), *rest = results
+        self.lines.append(f"{v}, {a} = {fv}, {fa}")
         for av, aa in rest:
-            lines.append(f"{a} = {where}({av} {better} {v}, {aa}, {a})")
-            lines.append(f"{v} = {where}({av} {better} {v}, {av}, {v})")
+            self.lines.append(f"{v}, {a} = {pick}({v}, {a}, {av}, {aa})")
         return v, a
 
-    _, atom = fold(tree, visit, leaves=(ast.Leaf,) + ast.TERM_TYPES)
-    return lines, atom
+
+class DecidingAtomArrays(DecidingAtom):
+    """The same choices elementwise, with the array library's `where` (JAX, PyTorch)."""
+
+    def walk_Leaf(self, node, results):
+        return self.linear.printer.array(self.linear.memo[id(node)], node), str(node.atom_id)
+
+    def walk_Infinity(self, node, results):
+        return ("(_zero + _inf)" if node.positive else "(_zero - _inf)"), "-1"
+
+    def walk_Guard(self, node, results):
+        (hv, ha), (vv, va) = results[1], results[2]
+        v, a = self.fresh()
+        where = f"{self.linear.printer.LIB}.where"
+        condition = self.linear.printer.holds_node(self.linear.memo[id(node.theta)], node.theta)
+        self.lines.append(f"{v} = {where}({condition}, {hv}, {vv})")
+        self.lines.append(f"{a} = {where}({condition}, {ha}, {va})")
+        return v, a
+
+    def walk_Min(self, node, results):
+        return self.choose("<", results)
+
+    def walk_Max(self, node, results):
+        return self.choose(">", results)
+
+    def choose(self, better: str, results) -> tuple:
+        v, a = self.fresh()
+        where = f"{self.linear.printer.LIB}.where"
+        (fv, fa), *rest = results
+        self.lines.append(f"{v} = {fv}")
+        self.lines.append(f"{a} = _izero + {fa}")
+        for av, aa in rest:
+            self.lines.append(f"{a} = {where}({av} {better} {v}, {aa}, {a})")
+            self.lines.append(f"{v} = {where}({av} {better} {v}, {av}, {v})")
+        return v, a
 
 
 # ------------------------------------------------------------------ functions
@@ -392,6 +413,9 @@ class Function:
     raises: bool = True  # False for `m_defined`, a predicate that never raises
     infinite_message: str = ""
 
+    shared: Optional["Function"] = None  # an earlier function computing the same: its code
+    sharers: list = field(default_factory=list)  # the later functions that use this one's code
+
     @property
     def deciding(self) -> bool:
         """Reads the deciding atom (from the family's second function)."""
@@ -400,6 +424,30 @@ class Function:
     @property
     def arguments(self) -> tuple:
         return self.family.arguments + self.extra
+
+    @property
+    def message(self) -> str:
+        """The ValueError of a result that is NaN or infinite with finite arguments and atoms."""
+        if self.finite and self.infinite_message:
+            return self.infinite_message
+        return f"{self.family.owner}: the result is NaN"
+
+    @property
+    def computation(self) -> tuple:
+        """What decides the generated code: functions equal in it share one compiled copy
+        (R_S of an unscaled LCR is Q of its monitor), and differ only in name and docstring."""
+        return (self.family.name, self.result, self.value, self.extra, self.finite,
+                self.raises, self.message)
+
+    @property
+    def column_reads(self) -> tuple:
+        """A batch kernel's family arguments: row `_i` of each column."""
+        return tuple(f"_x{i}[_i]" for i in range(len(self.family.arguments)))
+
+    @property
+    def row_names(self) -> str:
+        """The `_row` functions that share this code, for its length error."""
+        return " / ".join(f"{f.name}_row" for f in [self] + self.sharers)
 
     @property
     def size_argument(self) -> Optional[str]:
@@ -413,6 +461,16 @@ class Function:
         """The batch form's keyword for an array to write into (`out=`, as numpy's)."""
         return fresh("out", self.arguments + self.family.parameters
                      + ((self.size_argument,) if self.size_argument else ()))
+
+
+def share_identical(functions: list) -> None:
+    """Point each function at the first earlier one with the same computation (`shared`)."""
+    first: dict = {}
+    for function in functions:
+        owner = first.setdefault(function.computation, function)
+        if owner is not function:
+            function.shared = owner
+            owner.sharers.append(function)
 
 
 class Dialect:
@@ -486,7 +544,7 @@ class ModuleBuilder:
         family = self.family(name, safety.monitor, safety.tree)
         self.functions.append(Function(
             python_name(name), family, f"The safety reward {name} = "
-            f"{_doc_formula(show(safety.tree))}", "float64", "_q", finite=True,
+            f"{_doc_formula(show(safety.tree))}", "float64", "_q", finite=family.unbounded,
             infinite_message=f"{name}: the safety reward is infinite (true or false decides "
                              "Q there)"))
 
@@ -504,7 +562,7 @@ class ModuleBuilder:
                             else f"min(R_S, 0) - {abs(reward.delta):g}")
             self.functions += [
                 Function(python_name(public["robustness"]), family, f"R_S = {shown}",
-                         "float64", "_q", finite=True, infinite_message=infinite),
+                         "float64", "_q", finite=family.unbounded, infinite_message=infinite),
                 Function(python_name(public["safety_reward"]), family,
                          f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
                          f"{penalty_text} with R_S = {shown}.", "float64",
@@ -520,7 +578,8 @@ class ModuleBuilder:
         self.functions += [
             Function(python_name(public["potential"]), family,
                      f"The potential Φ = R_S(s0, s1) = {shown} (Example 5).", "float64", "_q",
-                     finite=True, infinite_message=f"{name}: the potential is infinite "
+                     finite=family.unbounded,
+                     infinite_message=f"{name}: the potential is infinite "
                                                    "(true or false decides Q there)"),
             Function(python_name(public["reward"]), family,
                      f"Potential-based shaping (Example 5): {reward.formula}; pass Φ of the "
@@ -561,26 +620,39 @@ def _scaling_lines(function: ast.ScalingFunction, printer: PythonPrinter) -> lis
 
 def _condition(formula, printer: PythonPrinter) -> str:
     """A scaling function's case condition (as written, unnormalised) as a Python Boolean."""
+    return Condition(printer).walk(formula)
 
-    def visit(node, parts):
-        kind = type(node)
-        if kind in ast.TERM_TYPES:
-            return None
-        if kind is ast.Compare:
-            op = {"=": "=="}.get(node.op, node.op)
-            return f"{printer.doprint(node.left)} {op} {printer.doprint(node.right)}"
-        if kind is ast.Truth:
-            return "True" if node.value else "False"
-        if kind is ast.Not:
-            return f"not ({parts[0]})"
-        if kind is ast.Implies:
-            return f"(not ({parts[0]}) or ({parts[1]}))"
-        if kind is ast.Iff:
-            return f"(({parts[0]}) == ({parts[1]}))"
-        joiner = " and " if kind is ast.And else " or "
-        return "(" + joiner.join(f"({p})" for p in parts) + ")"
 
-    return fold(formula, visit, leaves=ast.TERM_TYPES)
+class Condition(Walker):
+    """A case condition of a scaling function, printed as a Boolean of the target: Python's
+    here, elementwise arrays in `emit_arrays.ArrayCondition`, which overrides the spellings."""
+
+    LEAVES = ast.TERM_TYPES  # a comparison prints its own terms
+
+    def __init__(self, printer):
+        self.printer = printer
+
+    def walk_Compare(self, node, results):
+        op = {"=": "=="}.get(node.op, node.op)
+        return f"{self.printer.doprint(node.left)} {op} {self.printer.doprint(node.right)}"
+
+    def walk_Truth(self, node, results):
+        return "True" if node.value else "False"
+
+    def walk_Not(self, node, results):
+        return f"not ({results[0]})"
+
+    def walk_Implies(self, node, results):
+        return f"(not ({results[0]}) or ({results[1]}))"
+
+    def walk_Iff(self, node, results):
+        return f"(({results[0]}) == ({results[1]}))"
+
+    def walk_And(self, node, results):
+        return "(" + " and ".join(f"({p})" for p in results) + ")"
+
+    def walk_Or(self, node, results):
+        return "(" + " or ".join(f"({p})" for p in results) + ")"
 
 
 def scaling_text(function: ast.ScalingFunction) -> str:
@@ -642,6 +714,7 @@ def module_context(compiled: Compiled) -> dict:
         builder.safety(name, safety)
     for name, reward in compiled.rewards.items():
         builder.reward(name, reward)
+    share_identical(builder.functions)
     scalings = []
     for name, function in model.scalings.items():
         names = dict(namespace)

@@ -23,12 +23,11 @@ import math
 
 from . import ast
 from .driver import Compiled
-from .emit import (ModuleBuilder, module_doc, module_tables, namespace_of,
+from .emit import (Condition, ModuleBuilder, module_doc, module_tables, namespace_of,
                    parameters_of_scaling, scaling_text, template_environment)
 from .names import fresh, public_names, python_name
 from .printing import JaxPrinter, TorchPrinter
 from .terms import evaluate
-from .traversal import fold
 from .verify import check_array_module
 from .version import COMPILER_VERSION
 
@@ -179,27 +178,34 @@ def _scaling(name, function, model, namespace, scaling_parameters, dialect) -> d
 
 def _condition(formula, printer) -> str:
     """A case condition (as written) elementwise: comparisons of arrays, `&`, `|`, `~`."""
+    return ArrayCondition(printer).walk(formula)
 
-    def visit(node, parts):
-        kind = type(node)
-        if kind in ast.TERM_TYPES:
-            return None
-        if kind is ast.Compare:
-            op = {"=": "=="}.get(node.op, node.op)
-            left = printer.array(printer.fold(node.left), node.left)
-            return f"({left} {op} {printer.doprint(node.right)})"
-        if kind is ast.Truth:
-            return "_true" if node.value else "_false"
-        if kind is ast.Not:
-            return f"~{parts[0]}"
-        if kind is ast.Implies:
-            return f"(~{parts[0]} | {parts[1]})"
-        if kind is ast.Iff:
-            return f"({parts[0]} == {parts[1]})"
-        joiner = " & " if kind is ast.And else " | "
-        return "(" + joiner.join(parts) + ")"
 
-    return fold(formula, visit, leaves=ast.TERM_TYPES)
+class ArrayCondition(Condition):
+    """`emit.Condition` spelt for arrays: elementwise comparisons and `&`, `|`, `~`."""
+
+    def walk_Compare(self, node, results):
+        op = {"=": "=="}.get(node.op, node.op)
+        left = self.printer.array(self.printer.fold(node.left), node.left)
+        return f"({left} {op} {self.printer.doprint(node.right)})"
+
+    def walk_Truth(self, node, results):
+        return "_true" if node.value else "_false"
+
+    def walk_Not(self, node, results):
+        return f"~{results[0]}"
+
+    def walk_Implies(self, node, results):
+        return f"(~{results[0]} | {results[1]})"
+
+    def walk_Iff(self, node, results):
+        return f"({results[0]} == {results[1]})"
+
+    def walk_And(self, node, results):
+        return "(" + " & ".join(results) + ")"
+
+    def walk_Or(self, node, results):
+        return "(" + " | ".join(results) + ")"
 
 
 def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> float:

@@ -45,6 +45,8 @@ isfinite cbrt exp inf nan pow broadcast_arrays asarray float64 ascontiguousarray
 empty bool_ int64 compile r dtype join array
 _output _isinstance _type _any isinstance type any out rows columns shown ndarray flags
 c_contiguous writeable may_share_memory __name__
+_batch _finite _least _greatest kernel check culprit size result found read owner message
+parameter_names parameter_values flatnonzero candidate candidate_atom atom
 """.split()) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
@@ -138,8 +140,8 @@ def _allocated_names(context: dict) -> frozenset:
     for function in context["functions"]:
         base = function.name
         names |= {base, f"{base}_row", f"{base}_batch"}
-        names |= {f"_{base}_{suffix}" for suffix in ("core", "jit", "entry", "row_jit",
-                                                     "row_entry", "kernel")}
+        names |= {f"_{base}_{suffix}" for suffix in ("jit", "entry", "row_jit", "row_entry",
+                                                     "kernel")}
         names |= set(function.extra)
         if function.size_argument:
             names.add(function.size_argument)
