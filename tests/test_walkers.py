@@ -51,7 +51,11 @@ def test_the_walkers_of_every_pass_are_found():
                      "dlreward.compiler.exact.TermValue",
                      "dlreward.compiler.obligations._Holds",
                      "dlreward.compiler.z3_printer.Z3Printer",
-                     "dlreward.compiler.printing.Printer"):
+                     "dlreward.compiler.printing.Printer",
+                     "dlreward.compiler.emit.DecidingAtom",
+                     "dlreward.compiler.emit.DecidingAtomArrays",
+                     "dlreward.compiler.emit.Condition",
+                     "dlreward.compiler.emit_arrays.ArrayCondition"):
         assert expected in names
 
 
@@ -78,3 +82,12 @@ def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
     with pytest.raises(UnknownNode):
         walker.walk(tree)
 
+
+
+def test_the_deciding_atom_refuses_a_node_of_q_it_does_not_know():
+    # the hand-written dispatch it replaced read any unknown node of Q as a max
+    from dlreward.compiler.emit import DecidingAtom
+
+    leaf = ast.Leaf(ast.Var("x"), 0)
+    with pytest.raises(UnknownNode, match="Mystery"):
+        DecidingAtom(linear=None).walk(ast.Min((Mystery(), leaf)))
