@@ -138,7 +138,8 @@ class _ProgressOnStderr(logging.Handler):
 
 def _constant_atoms(compiled) -> list:
     """(monitor, atom text) of every atom that reads no state variable (`0 <= ep`): its truth
-    is the same in every state, and where it holds its margin caps Q (Def. 2) of every state."""
+    is the same in every state (as a conjunct it is guarded, not a cap on Q: docs/semantics.md,
+    "Conjuncts over constants")."""
     found = []
     for name, cm in compiled.monitors.items():
         for node in walk(cm.normal, leaves=ast.TERM_TYPES):
@@ -151,9 +152,9 @@ def _warn_about(compiled, filename) -> None:
     """Things that compile but that a user most likely did not mean."""
     for monitor, atom in _constant_atoms(compiled):
         print(f"warning: {filename}: atom '{atom}' of monitor {monitor} reads no state "
-              "variable: it holds in every state or in none, and where it holds its margin "
-              "caps Q of every state (an assumption on constants belongs to the model, not "
-              "the monitor)", file=sys.stderr)
+              "variable: it holds in every state or in none (an assumption on constants "
+              "belongs to the model, not the monitor); as a conjunct it guards Q instead of "
+              "capping it (docs/semantics.md, \"Conjuncts over constants\")", file=sys.stderr)
     if not compiled.monitors:
         print(f"warning: {filename} declares no monitor: the module has no monitor or reward "
               "functions", file=sys.stderr)

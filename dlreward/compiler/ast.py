@@ -323,7 +323,9 @@ class Max(Node):
 
 @node
 class Guard(Node):
-    """The equality rule of Def. 2: `holds` if `theta = 0` holds, `violated` otherwise.
+    """`holds` if the atom `theta op 0` holds, `violated` otherwise: the equality rule of
+    Def. 2 (`op` "="), and the same rule for a conjunct that reads no state variable (`op`
+    ">=" or ">"; docs/semantics.md, "Conjuncts over constants").
 
     The condition is always decided on the unscaled `theta` (docs/semantics.md, scaling).
     """
@@ -333,6 +335,7 @@ class Guard(Node):
     atom_id: int
     holds: "Robustness"
     violated: "Robustness"
+    op: str = "="
 
 
 @node

@@ -341,7 +341,7 @@ class DecidingAtom(Walker):
     def walk_Guard(self, node, results):
         (hv, ha), (vv, va) = results[1], results[2]
         v, a = self.fresh()
-        condition = self.linear.printer.holds(self.linear.memo[id(node.theta)])
+        condition = self.linear.printer.holds(self.linear.memo[id(node.theta)], node.op)
         self.lines.append(f"{v}, {a} = ({hv}, {ha}) if {condition} else ({vv}, {va})")
         return v, a
 
@@ -373,7 +373,8 @@ class DecidingAtomArrays(DecidingAtom):
         (hv, ha), (vv, va) = results[1], results[2]
         v, a = self.fresh()
         where = f"{self.linear.printer.LIB}.where"
-        condition = self.linear.printer.holds_node(self.linear.memo[id(node.theta)], node.theta)
+        condition = self.linear.printer.holds_node(self.linear.memo[id(node.theta)], node.theta,
+                                                    node.op)
         self.lines.append(f"{v} = {where}({condition}, {hv}, {vv})")
         self.lines.append(f"{a} = {where}({condition}, {ha}, {va})")
         return v, a

@@ -558,7 +558,7 @@ class _Intervals(Walker):
     def walk_Guard(self, node, results):
         _, holds, violated = results  # the children: θ (a term, not evaluated here), then both
         theta = self.value_of[node.theta]
-        decision = atom_holds(ast.Atom("=", node.theta, node.atom_id), theta, self.tolerance)
+        decision = atom_holds(ast.Atom(node.op, node.theta, node.atom_id), theta, self.tolerance)
         if decision is True:
             return holds
         if decision is False:

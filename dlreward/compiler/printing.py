@@ -146,7 +146,7 @@ class MathPrinter(Printer):
         return Printed("max(" + ", ".join(a.text for a in args) + ")", ATOM)
 
     def _print_Guard(self, node, theta, holds, violated):
-        return Printed(f"({holds.text} if {theta.text} = 0 else {violated.text})", ATOM)
+        return Printed(f"({holds.text} if {theta.text} {node.op} 0 else {violated.text})", ATOM)
 
     def _print_Infinity(self, node):
         return Printed("∞" if node.positive else "-∞", ATOM)
@@ -244,8 +244,10 @@ class PythonPrinter(Printer):
         return Printed(f"{function.python}({', '.join(texts)})", ATOM)
 
     # ------------------------------------------------------------- verdicts
-    def holds(self, theta: Printed) -> str:
-        """`θ = 0` holds: exact equality, or |θ| ≤ τ with a declared tolerance."""
+    def holds(self, theta: Printed, op: str = "=") -> str:
+        """`θ op 0` holds; for `=`: exact equality, or |θ| ≤ τ with a declared tolerance."""
+        if op != "=":
+            return f"{self.wrap(theta, self.COMPARE + 1)} {op} 0.0"
         if self.tolerance:
             return f"_abs({theta.text}) <= {_float_text(self.tolerance)}"
         return f"{self.wrap(theta, self.COMPARE + 1)} == 0.0"
@@ -287,7 +289,7 @@ class PythonPrinter(Printer):
         return Printed(_grouped("_max", [a.text for a in args]), ATOM)
 
     def _print_Guard(self, node, theta, holds, violated):
-        return Printed(f"{self.wrap(holds, self.OR)} if {self.holds(theta)} else "
+        return Printed(f"{self.wrap(holds, self.OR)} if {self.holds(theta, node.op)} else "
                        f"{self.wrap(violated, self.CONDITIONAL)}", self.CONDITIONAL)
 
     def _print_Infinity(self, node):
@@ -356,9 +358,11 @@ class ArrayPrinter(PythonPrinter):
         return Printed(f"{self.wrap(base, ATOM)} ** {self.wrap(exponent, self.POWER + 1)}",
                        self.POWER)
 
-    def holds_node(self, theta: Printed, node) -> str:
-        """`θ = 0` holds, elementwise."""
+    def holds_node(self, theta: Printed, node, op: str = "=") -> str:
+        """`θ op 0` holds, elementwise (a tolerance applies to `=`)."""
         text = self.array(theta, node)
+        if op != "=":
+            return f"({text} {op} 0.0)"
         if self.tolerance:
             return f"({self.LIB}.abs({text}) <= {_float_text(self.tolerance)})"
         return f"({text} == 0.0)"
@@ -393,7 +397,7 @@ class ArrayPrinter(PythonPrinter):
         return Printed(self.pairwise(f"{self.LIB}.maximum", args, node.args), ATOM)
 
     def _print_Guard(self, node, theta, holds, violated):
-        return Printed(f"{self.LIB}.where({self.holds_node(theta, node.theta)}, "
+        return Printed(f"{self.LIB}.where({self.holds_node(theta, node.theta, node.op)}, "
                        f"{self.array(holds, node.holds)}, "
                        f"{self.array(violated, node.violated)})", ATOM)
 
@@ -456,7 +460,7 @@ def show_wrapped(node, width: int = 90, indent: str = "") -> str:
                      for i, arg in enumerate(current.args)]
             todo.append(("line", prefix + ")" + suffix))
         elif isinstance(current, ast.Guard):
-            todo = [("line", prefix + f"if {show(current.theta)} = 0:"),
+            todo = [("line", prefix + f"if {show(current.theta)} {current.op} 0:"),
                     ("node", current.holds, inner, ""), ("line", prefix + "else:"),
                     ("node", current.violated, inner, suffix)]
         else:

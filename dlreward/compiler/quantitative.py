@@ -25,7 +25,7 @@ from typing import Optional
 
 from . import ast
 from .normalise import is_equality
-from .traversal import Walker
+from .traversal import Walker, state_arguments
 
 
 def robustness(formula: ast.Formula, tolerance: Optional[float] = None) -> ast.Robustness:
@@ -56,6 +56,12 @@ class _Robustness(Walker):
 
     def walk_And(self, node, pairs):
         return _conjunction(node.parts, pairs, self.tolerance)
+
+
+def is_constant_conjunct(node) -> bool:
+    """An inequality atom over constants only: the same truth in every state."""
+    return (isinstance(node, ast.Atom) and node.op in (">=", ">")
+            and not state_arguments(node.theta))
 
 
 def negate_term(term: ast.Term) -> ast.Term:
@@ -114,19 +120,21 @@ def _conjunction(parts: tuple, pairs: tuple, tolerance) -> tuple:
 
     Q(e1 ∧ ... ∧ ek ∧ ψ) = Q(e2 ∧ ... ∧ ψ) if e1 holds, else Q(e1), and so on; the last
     equality of a conjunction of equalities alone is its own Q (so all satisfied gives 0).
+    A conjunct c that reads no state variable (`eps >= 0`) is guarded the same way, after the
+    equalities: Q(c ∧ ψ) = Q(ψ) where c holds, Q(c) where it fails, so that a margin the same
+    in every state does not cap Q (docs/semantics.md, "Conjuncts over constants").
     """
-    count = 0
-    while count < len(parts) and is_equality(parts[count]):
-        count += 1
-    rest = pairs[count:]
+    first = [i for i, p in enumerate(parts) if is_equality(p)]
+    first += [i for i, p in enumerate(parts) if is_constant_conjunct(p)]
+    rest = [pairs[i] for i in range(len(parts)) if i not in first]
     if rest:
         positive, negative = minimum(p for p, _ in rest), maximum(n for _, n in rest)
-        guards = parts[:count]
+        guards = first
     else:
-        positive, negative = pairs[count - 1]
-        guards = parts[:count - 1]
-    for equality, (eq_positive, eq_negative) in zip(reversed(guards),
-                                                    reversed(pairs[:len(guards)])):
-        positive = ast.Guard(equality.theta, equality.atom_id, positive, eq_positive)
-        negative = ast.Guard(equality.theta, equality.atom_id, negative, eq_negative)
+        positive, negative = pairs[first[-1]]
+        guards = first[:-1]
+    for index in reversed(guards):
+        atom, (guard_positive, guard_negative) = parts[index], pairs[index]
+        positive = ast.Guard(atom.theta, atom.atom_id, positive, guard_positive, atom.op)
+        negative = ast.Guard(atom.theta, atom.atom_id, negative, guard_negative, atom.op)
     return positive, negative

@@ -58,7 +58,7 @@ class _Componentwise(Walker):
         return ast.Max(tuple(results))
 
     def walk_Guard(self, node, results):
-        return ast.Guard(node.theta, node.atom_id, results[1], results[2])
+        return ast.Guard(node.theta, node.atom_id, results[1], results[2], node.op)
 
     def walk_Infinity(self, node, results):
         return node  # ±∞ from true/false is no component of any variable set
