@@ -1,0 +1,1121 @@
+"""A prototype back end: a compiled monitor -> LLVM IR batch kernels, compiled with llvmlite.
+
+Entry points: `emit_ir(compiled, ...)` (the IR text of one family's kernels) and
+`compile_llvm(compiled, ...)` (an object with `robustness_batch`, `verdict_batch` and
+`deciding_atom_batch`). Why it exists: numba types and lowers the straight-line Python of
+`emit.py` at roughly 10-30 ms per atom, so a monitor of 10^3 atoms takes minutes to become
+callable (issue 19). Here the same arithmetic goes to LLVM directly, as vector IR, with no
+Python typing in between; llvmlite is what numba itself links against, so nothing new is
+installed.
+
+What a kernel computes is what the numba module's batch kernels compute, bit for bit on every
+row the numba module accepts (docs/semantics.md "Q (Def. 2)", "Lemma 1 and Corollary 1",
+"Powers", "Functions", "No silent NaN"):
+
+* the verdict of the normalised formula (atoms `θ ~ 0` with ~ in =, ≠, ≥, >, exact equality or
+  |θ| ≤ τ with a declared tolerance, "Atoms"), with ∧/∨/¬ evaluated without short circuit,
+  as the numba module does (every θ is computed anyway);
+* Q of the family's robustness tree: `min`/`max` as Python's (the first of equal arguments
+  wins: `select(b < a, b, a)`, which numba reproduces), the equality guard as a select on the
+  unscaled θ ("Equalities first"), ±∞ for true/false, scaling functions as the first case whose
+  condition holds ("Scaling");
+* the finiteness checksum Σ (t − t) over the arguments, every atom's θ, every operand that could
+  hide a NaN or infinity from its parent (a denominator, a power's base or exponent, an argument
+  of exp, min or max) and every scaled value: 0.0 exactly when all are finite, NaN otherwise
+  ("No silent NaN"). It is a sum of exact zeros or NaNs, so its order does not matter and it is
+  accumulated in four independent chains instead of numba's one;
+* the deciding atom: Q's choices followed with (value, atom id) pairs, the id moving only to a
+  strictly better argument, −1 for true/false.
+
+Arithmetic is IEEE float64 without fast-math flags (no reassociation, no contraction into fused
+multiply-adds), as numba's `error_model="numpy"` code: `+ − × ÷` and `fneg` are correctly rounded
+and so equal to numba's; integer powers `x^n` are the same chain of multiplications numba's
+`static_power_impl` unrolls (binary exponentiation, `1.0 / x^n` for negative n, `pow` beyond
+2^16); `x^(p/q)` with odd q is `_real_root` (|x|^(p/q) through `llvm.pow`, negated for negative x
+when p is odd); other powers `llvm.pow`; `abs`, `sqrt`, `exp` the LLVM intrinsics numba calls.
+Node types or shapes outside that list are refused with `Unsupported`, never approximated.
+
+**Layout.** A kernel processes `WIDTH` rows at a time on `<WIDTH x double>` vectors, so the
+vectorisation numba gets from LLVM's loop vectoriser is built in rather than hoped for. The rows
+left over (N mod WIDTH) are copied into a padded block (lanes beyond N repeat the last row, so
+they cannot raise a flag of their own) and run through the same code: there is no second,
+scalar copy to compile. The straight-line body is cut into chunk functions of at most
+`chunk_ops` operations (`noinline`), because LLVM's instruction selection and register
+allocation grow faster than linearly in one huge basic block; a value computed in one chunk and
+read in a later one goes through a slot of a scratch buffer on the driver's stack.
+
+**Schedule.** Verdict, Q and deciding atom are evaluated by one walk each that folds an n-ary
+node's operands into an accumulator as they arrive (streaming, not all operands first), and the
+walks advance in step by atom id: the walk whose next leaf has the smallest atom id goes first.
+So an atom's θ is computed once and read by the other walks soon after, few values cross a
+chunk boundary, and the scratch buffer stays small however large the monitor.
+
+**Kernels.** `robustness`: out[i] = Q + checksum for every row (NaN where the row is bad), and
+the first NaN row is returned (-1 if none), as `_<m>_robustness_kernel`. `verdict` (uint8) and
+`deciding` (int64): rows are written up to the first row whose checksum is not 0.0, whose index
+is returned, as `_<m>_verdict_kernel` and `_<m>_deciding_atom_kernel`.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import heapq
+import itertools
+import math
+import struct
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from . import ast
+from .functions import FUNCTIONS
+from .terms import rational_exponent
+from .traversal import children, fold, walk
+
+WIDTH = 4  # rows per vector: <4 x double> (AVX2; an AVX-512 host may take 8, see the bench)
+CHUNK_OPS = 2000  # operations per chunk function (see the bench for the measurement)
+CHECK_CHAINS = 4  # independent accumulators of the checksum
+STATIC_POWER_LIMIT = 0x10000  # numba unrolls x^n up to this |n|, then calls pow
+MODES = ("robustness", "verdict", "deciding")
+
+
+class Unsupported(ValueError):
+    """A node or shape this back end does not implement; the numba module still takes it."""
+
+
+# ------------------------------------------------------------------ operations
+
+
+@dataclass
+class Program:
+    """Straight-line operations on vectors of rows, in SSA form.
+
+    A value is an int id; `types[id]` is "f" (float64), "b" (bool) or "i" (int64). Constants
+    are values without an operation (`constants[id]`). Identical operations on identical
+    operands are one value (common subterms are computed once, however the tree spells them).
+    """
+
+    types: list = field(default_factory=list)
+    constants: dict = field(default_factory=dict)  # id -> python value
+    ops: list = field(default_factory=list)  # (id, code, operands, attribute)
+    cse: dict = field(default_factory=dict)
+
+    def _new(self, kind: str) -> int:
+        self.types.append(kind)
+        return len(self.types) - 1
+
+    def constant(self, kind: str, value) -> int:
+        key = ("const", kind, _constant_key(kind, value))
+        if key not in self.cse:
+            value_id = self._new(kind)
+            self.constants[value_id] = value
+            self.cse[key] = value_id
+        return self.cse[key]
+
+    def op(self, kind: str, code: str, operands: tuple = (), attribute=None) -> int:
+        key = (code, operands, attribute)
+        found = self.cse.get(key)
+        if found is not None:
+            return found
+        value_id = self._new(kind)
+        self.ops.append((value_id, code, operands, attribute))
+        self.cse[key] = value_id
+        return value_id
+
+
+def _constant_key(kind: str, value):
+    if kind == "f":
+        return struct.pack("<d", float(value))  # distinguishes 0.0 from -0.0, NaN payloads
+    return int(value)
+
+
+# operation code -> LLVM instruction template over the vector type; `f` float, `b` bool
+_FLOAT_BINARY = {"+": "fadd", "-": "fsub", "*": "fmul", "/": "fdiv"}
+_COMPARE = {">=": "oge", ">": "ogt", "<=": "ole", "<": "olt", "==": "oeq", "!=": "une"}
+
+
+class Lowering:
+    """Trees of one family -> operations of a `Program` (the semantics listed in the module
+    docstring live here)."""
+
+    def __init__(self, arguments: tuple, parameters: tuple, tolerance, scalings: dict,
+                 checked: set):
+        self.program = Program()
+        self.column = {name: i for i, name in enumerate(arguments)}
+        self.parameter = {name: i for i, name in enumerate(parameters)}
+        self.tolerance = tolerance
+        self.scalings = scalings
+        self.checked = checked  # term and Scaled nodes (structural) that enter the checksum
+        self.term_memo: dict = {}  # id(node) -> value, for `fold`
+        self.summed: set = set()  # values already in the checksum
+        self.chains = [None] * CHECK_CHAINS
+        self.next_chain = itertools.cycle(range(CHECK_CHAINS))
+
+    # -- the checksum
+    def add_to_checksum(self, value: int) -> None:
+        if value in self.summed:
+            return
+        self.summed.add(value)
+        p = self.program
+        zero_or_nan = p.op("f", "-", (value, value))
+        k = next(self.next_chain)
+        self.chains[k] = zero_or_nan if self.chains[k] is None else p.op(
+            "f", "+", (self.chains[k], zero_or_nan))
+
+    def checksum(self) -> int:
+        chains = [c for c in self.chains if c is not None]
+        if not chains:
+            return self.program.constant("f", 0.0)
+        while len(chains) > 1:
+            chains = [self.program.op("f", "+", (chains[i], chains[i + 1]))
+                      if i + 1 < len(chains) else chains[i] for i in range(0, len(chains), 2)]
+        return chains[0]
+
+    # -- terms
+    def term(self, node, environment: Optional[dict] = None) -> int:
+        """The value of a term. `environment`: a scaling function's variable -> value (its
+        terms get a memo of their own, so that its variable is never a state variable)."""
+        memo = self.term_memo if environment is None else {}
+        return fold(node, lambda n, kids: self._term(n, kids, environment), memo=memo)
+
+    def _term(self, node, kids, environment):
+        p = self.program
+        kind = type(node)
+        if kind is ast.Num:
+            value = p.constant("f", node.value)
+        elif kind is ast.Var:
+            if environment is not None and node.argument in environment:
+                value = environment[node.argument]
+            elif node.argument in self.column:
+                value = p.op("f", "arg", (), self.column[node.argument])
+            else:
+                raise Unsupported(f"variable {node.argument} is not an argument of the family")
+        elif kind is ast.Param:
+            if not node.free and node.name in self.parameter:
+                value = p.op("f", "param", (), self.parameter[node.name])
+            elif node.name in self.column:
+                value = p.op("f", "arg", (), self.column[node.name])
+            else:
+                raise Unsupported(f"constant {node.name} is neither a parameter nor an argument")
+        elif kind is ast.Neg:
+            value = p.op("f", "neg", kids)
+        elif kind is ast.BinOp:
+            if node.op == "^":
+                value = self.power(node, *kids)
+            elif node.op in _FLOAT_BINARY:
+                value = p.op("f", node.op, kids)
+            else:
+                raise Unsupported(f"operator {node.op!r}")
+        elif kind is ast.Call:
+            value = self.call(node, kids)
+        else:
+            raise Unsupported(f"the LLVM back end has no rule for a {kind.__name__} term")
+        if environment is None and node in self.checked:
+            self.add_to_checksum(value)
+        return value
+
+    def power(self, node, base: int, exponent: int) -> int:
+        """`x^e` as `printing.PythonPrinter.power` spells it and numba computes it."""
+        p = self.program
+        rational = rational_exponent(node.right)
+        if rational is not None and rational.denominator == 1:
+            n = int(rational)
+            if 0 <= n < 2**31:
+                return self.integer_power(base, n)
+            if -2**31 < n < 0:
+                return p.op("f", "/", (p.constant("f", 1.0), self.integer_power(base, -n)))
+            return p.op("f", "pow", (base, p.constant("f", float(n))))
+        if rational is not None and rational == 1 / 3:  # the printer's `_np.cbrt` case
+            raise Unsupported("x^(1/3) spelt as a float literal (numpy's cbrt)")
+        if rational is not None and rational.denominator % 2 == 1:
+            magnitude = p.op("f", "pow", (p.op("f", "abs", (base,)),
+                                          p.constant("f", float(rational))))
+            if rational.numerator % 2 == 0:
+                return magnitude
+            negative = p.op("b", "fcmp", (base, p.constant("f", 0.0)), "olt")
+            return p.op("f", "select", (negative, p.op("f", "neg", (magnitude,)), magnitude))
+        return p.op("f", "pow", (base, exponent))
+
+    def integer_power(self, base: int, n: int) -> int:
+        """numba's `static_power_impl`: result = 1; while n: if n & 1: result *= x; x *= x.
+        (1.0 * x is x exactly, so the first factor is taken as it is.)"""
+        p = self.program
+        if n > STATIC_POWER_LIMIT:  # numba's int_power falls back to math.pow
+            return p.op("f", "pow", (base, p.constant("f", float(n))))
+        result, square = None, base
+        while n:
+            if n & 1:
+                result = square if result is None else p.op("f", "*", (result, square))
+            n >>= 1
+            if n:
+                square = p.op("f", "*", (square, square))
+        return p.constant("f", 1.0) if result is None else result
+
+    def call(self, node, kids) -> int:
+        p = self.program
+        name = node.function
+        if name not in FUNCTIONS:
+            raise Unsupported(f"function {name}")
+        if name in ("min", "max"):
+            accumulator = kids[0]
+            for value in kids[1:]:
+                accumulator = self.pick(name, accumulator, value)
+            return accumulator
+        if name in ("abs", "sqrt", "exp"):
+            (value,) = kids
+            return p.op("f", name, (value,))
+        raise Unsupported(f"the LLVM back end has no rule for the function {name}")
+
+    def pick(self, name: str, accumulator: int, value: int) -> int:
+        """Python's min/max step (numba's `do_minmax`): `value` replaces the accumulator only
+        when strictly better."""
+        p = self.program
+        better = p.op("b", "fcmp", (value, accumulator), "olt" if name == "min" else "ogt")
+        return p.op("f", "select", (better, value, accumulator))
+
+    # -- atoms and conditions
+    def holds(self, theta: int) -> int:
+        """`θ = 0` holds: exact equality, or |θ| <= τ ("Atoms")."""
+        p = self.program
+        if self.tolerance:
+            return p.op("b", "fcmp", (p.op("f", "abs", (theta,)),
+                                      p.constant("f", self.tolerance)), "ole")
+        return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), "oeq")
+
+    def atom(self, node: ast.Atom) -> int:
+        p = self.program
+        theta = self.term(node.theta)
+        self.add_to_checksum(theta)  # every atom's θ is checked
+        if node.op == "=":
+            return self.holds(theta)
+        if node.op == "!=":
+            if self.tolerance:
+                return p.op("b", "fcmp", (p.op("f", "abs", (theta,)),
+                                          p.constant("f", self.tolerance)), "ogt")
+            return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), "une")
+        if node.op in (">=", ">"):
+            return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), _COMPARE[node.op])
+        raise Unsupported(f"atom operator {node.op!r}")
+
+    def condition(self, formula, environment: dict) -> int:
+        """A scaling function's case condition, as written (unnormalised), as in
+        `emit._condition`: comparisons, ∧, ∨, ¬, →, ↔, true, false."""
+        p = self.program
+
+        def visit(node, parts):
+            kind = type(node)
+            if kind in ast.TERM_TYPES:
+                return None
+            if kind is ast.Compare:
+                left = self.term(node.left, environment)
+                right = self.term(node.right, environment)
+                return p.op("b", "fcmp", (left, right), _COMPARE["==" if node.op == "="
+                                                                 else node.op])
+            if kind is ast.Truth:
+                return p.constant("b", node.value)
+            if kind is ast.Not:
+                return p.op("b", "not", parts)
+            if kind is ast.Implies:
+                return p.op("b", "or", (p.op("b", "not", (parts[0],)), parts[1]))
+            if kind is ast.Iff:
+                return p.op("b", "eq", parts)
+            if kind in (ast.And, ast.Or):
+                code = "and" if kind is ast.And else "or"
+                accumulator = parts[0]
+                for part in parts[1:]:
+                    accumulator = p.op("b", code, (accumulator, part))
+                return accumulator
+            raise Unsupported(f"a {kind.__name__} in a scaling condition")
+
+        return fold(formula, visit, leaves=ast.TERM_TYPES)
+
+    def scale(self, name: str, value: int) -> int:
+        """C(value): every case evaluated, the first whose condition holds selected (a case
+        not selected may be NaN in its lane; the select drops it)."""
+        function = self.scalings[name]
+        environment = {function.variable: value}
+        p = self.program
+        pieces = function.pieces
+        result = self.term(pieces[-1].value, environment)
+        for piece in reversed(pieces[:-1]):
+            holds = self.condition(piece.condition, environment)
+            result = p.op("f", "select", (holds, self.term(piece.value, environment), result))
+        return result
+
+
+# --------------------------------------------------------------------- walks
+
+
+class _Walks:
+    """The streaming walks over the verdict formula, the robustness tree and the deciding
+    pairs, interleaved by atom id (module docstring, "Schedule")."""
+
+    def __init__(self, lowering: Lowering):
+        self.lowering = lowering
+        self.program = lowering.program
+        self.memos = {"verdict": {}, "q": {}, "deciding": {}}
+
+    # what a walk descends into
+    @staticmethod
+    def kids(kind: str, node) -> tuple:
+        if kind == "verdict":
+            if isinstance(node, (ast.And, ast.Or)):
+                return node.parts
+            if isinstance(node, ast.Not):
+                return (node.operand,)
+            return ()
+        if isinstance(node, (ast.Min, ast.Max)):
+            return node.args
+        if isinstance(node, ast.Guard):
+            return (("condition", node), node.holds, node.violated)
+        if isinstance(node, ast.Scaled):
+            return (node.operand,)
+        return ()
+
+    @staticmethod
+    def key(kind: str, node):
+        """The atom id a leaf waits for (None: a constant, no need to wait)."""
+        if isinstance(node, tuple):  # a guard's condition
+            return node[1].atom_id
+        if isinstance(node, (ast.Atom, ast.Leaf)):
+            return node.atom_id
+        return None
+
+    def leaf(self, kind: str, node):
+        p, low = self.program, self.lowering
+        if isinstance(node, tuple):
+            guard = node[1]
+            theta = low.term(guard.theta)
+            return low.holds(theta)
+        if kind == "verdict":
+            if isinstance(node, ast.Atom):
+                return low.atom(node)
+            if isinstance(node, ast.Truth):
+                return p.constant("b", node.value)
+            raise Unsupported(f"a {type(node).__name__} in a normalised formula")
+        if isinstance(node, ast.Leaf):
+            value = low.term(node.term)
+            return value if kind == "q" else (value, p.constant("i", node.atom_id))
+        if isinstance(node, ast.Infinity):
+            value = p.constant("f", math.inf if node.positive else -math.inf)
+            return value if kind == "q" else (value, p.constant("i", -1))
+        raise Unsupported(f"a {type(node).__name__} in a robustness tree")
+
+    def combine(self, kind: str, node, index: int, accumulator, value):
+        p, low = self.program, self.lowering
+        if isinstance(node, ast.Guard):
+            return (accumulator or ()) + (value,)
+        if index == 0:
+            return value
+        if isinstance(node, (ast.And, ast.Or)):
+            return p.op("b", "and" if isinstance(node, ast.And) else "or", (accumulator, value))
+        if isinstance(node, (ast.Min, ast.Max)):
+            name = "min" if isinstance(node, ast.Min) else "max"
+            if kind == "q":
+                return low.pick(name, accumulator, value)
+            (best, atom), (candidate, candidate_atom) = accumulator, value
+            better = p.op("b", "fcmp", (candidate, best), "olt" if name == "min" else "ogt")
+            return (p.op("f", "select", (better, candidate, best)),
+                    p.op("i", "select", (better, candidate_atom, atom)))
+        raise Unsupported(f"a {type(node).__name__} with several operands")
+
+    def finish(self, kind: str, node, accumulator):
+        p, low = self.program, self.lowering
+        if isinstance(node, ast.Not):
+            return p.op("b", "not", (accumulator,))
+        if isinstance(node, ast.Guard):
+            condition, holds, violated = accumulator
+            if kind == "q":
+                return p.op("f", "select", (condition, holds, violated))
+            return (p.op("f", "select", (condition, holds[0], violated[0])),
+                    p.op("i", "select", (condition, holds[1], violated[1])))
+        if isinstance(node, ast.Scaled):
+            operand = accumulator if kind == "q" else accumulator[0]
+            value = low.scale(node.scaling, operand)
+            low.add_to_checksum(value)
+            return value if kind == "q" else (value, accumulator[1])
+        return accumulator
+
+    def stream(self, kind: str, root, results: dict):
+        """A generator: yields the atom id of each leaf before it evaluates it; at the end,
+        `results[kind]` is the root's value."""
+        memo = self.memos[kind]
+        if root in memo:
+            results[kind] = memo[root]
+            return
+        if not self.kids(kind, root):
+            key = self.key(kind, root)
+            if key is not None:
+                yield key
+            results[kind] = memo[root] = self.leaf(kind, root)
+            return
+        stack = [[root, self.kids(kind, root), 0, None]]
+        while stack:
+            frame = stack[-1]
+            node, kids, index, accumulator = frame
+            if index < len(kids):
+                kid = kids[index]
+                if kid in memo:
+                    value = memo[kid]
+                elif isinstance(kid, tuple) or not self.kids(kind, kid):
+                    key = self.key(kind, kid)
+                    if key is not None:
+                        yield key
+                    value = memo[kid] = self.leaf(kind, kid)
+                else:
+                    stack.append([kid, self.kids(kind, kid), 0, None])
+                    continue
+                frame[3] = self.combine(kind, node, index, accumulator, value)
+                frame[2] += 1
+                continue
+            value = memo[node] = self.finish(kind, node, accumulator)
+            stack.pop()
+            if stack:
+                parent = stack[-1]
+                parent[3] = self.combine(kind, parent[0], parent[2], parent[3], value)
+                parent[2] += 1
+            else:
+                results[kind] = value
+
+
+def _checked_nodes(atoms, roots) -> set:
+    """The nodes whose finiteness the numba family's checksum covers (`emit.Linearizer.plan`):
+    every atom's θ, every compound operand of a node that may hide a non-finite operand (all
+    operands but a numerator), and every scaled value."""
+    checked = {atom.theta for atom in atoms}
+    for root in roots:
+        for node in walk(root):
+            if isinstance(node, ast.Scaled):
+                checked.add(node)
+            hides = (isinstance(node, ast.Call) and FUNCTIONS[node.function].hides_nonfinite) or (
+                isinstance(node, ast.BinOp) and node.op in ("/", "^"))
+            if not hides:
+                continue
+            for index, kid in enumerate(children(node)):
+                if isinstance(node, ast.BinOp) and node.op == "/" and index == 0:
+                    continue  # a numerator: 1 / inf hides nothing of it
+                if isinstance(kid, ast.Node) and not isinstance(
+                        kid, (ast.Num, ast.Var, ast.Param, ast.Truth, ast.Infinity)):
+                    checked.add(kid)
+    return checked
+
+
+def _distinct_atoms(formula) -> list:
+    atoms, seen = [], set()
+    for node in walk(formula, leaves=ast.TERM_TYPES):
+        if isinstance(node, ast.Atom) and node.atom_id not in seen:
+            seen.add(node.atom_id)
+            atoms.append(node)
+    return sorted(atoms, key=lambda a: a.atom_id)
+
+
+@dataclass
+class Family:
+    """What one kernel reads and computes: its arguments, parameters and the program."""
+
+    monitor: str
+    arguments: tuple  # .mx argument names, the column order
+    parameters: tuple  # declared parameter names, the order of the parameter array
+    defaults: tuple
+    program: Program
+    outputs: dict  # "verdict" / "q" / "checksum" / "atom" -> value
+
+
+def family_signature(compiled, monitor: Optional[str] = None, tree=None) -> tuple:
+    """(monitor name, CompiledMonitor, tree, scalings used, parameters read): the parameters in
+    declaration order, as the numba family takes them (the monitor's and its scalings')."""
+    model = compiled.model
+    name = monitor or next(iter(compiled.monitors))
+    cm = compiled.monitors[name]
+    tree = cm.robustness if tree is None else tree
+    scalings = {}
+    for node in walk(tree, leaves=ast.TERM_TYPES):
+        if isinstance(node, ast.Scaled):
+            scalings[node.scaling] = model.scalings[node.scaling]
+    used = set(cm.monitor.parameters)
+    for function in scalings.values():
+        for piece in function.pieces:
+            for part in (piece.value, piece.condition):
+                if part is not None:
+                    used |= {n.name for n in walk(part) if isinstance(n, ast.Param)}
+    parameters = tuple(p for p in model.parameters if p in used)
+    return name, cm, tree, scalings, parameters
+
+
+def lower_family(compiled, monitor: Optional[str] = None, tree=None,
+                 mode: str = "robustness") -> Family:
+    """The operations of one kernel of the family (monitor, tree); `tree` defaults to Q of the
+    monitor (a scaled safety reward's tree may be given instead)."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}")
+    model = compiled.model
+    name, cm, tree, scalings, parameters = family_signature(compiled, monitor, tree)
+    atoms = _distinct_atoms(cm.normal)
+    lowering = Lowering(cm.monitor.arguments, parameters, model.tolerance, scalings,
+                        _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree]))
+    p = lowering.program
+    for argument in cm.monitor.arguments:  # every argument is checked, read or not
+        lowering.add_to_checksum(p.op("f", "arg", (), lowering.column[argument]))
+    walks = _Walks(lowering)
+    results: dict = {}
+    wanted = {"robustness": [("q", tree)], "verdict": [("verdict", cm.normal)],
+              "deciding": [("deciding", tree)]}[mode]
+    generators = [walks.stream(kind, root, results) for kind, root in wanted]
+    generators.append(_remaining(lowering, walks, atoms, tree))
+    heap = []
+    for index, generator in enumerate(generators):
+        key = next(generator, None)
+        if key is not None:
+            heapq.heappush(heap, (key, index))
+    while heap:
+        _, index = heapq.heappop(heap)
+        key = next(generators[index], None)
+        if key is not None:
+            heapq.heappush(heap, (key, index))
+    outputs = {"checksum": lowering.checksum()}
+    if mode == "robustness":
+        outputs["q"] = results["q"]
+    elif mode == "verdict":
+        outputs["verdict"] = results["verdict"]
+    else:
+        outputs["atom"] = results["deciding"][1]
+    _eliminate_dead(p, outputs.values())
+    return Family(name, cm.monitor.arguments, parameters,
+                  tuple(float(model.parameters[q]) for q in parameters), p, outputs)
+
+
+def _eliminate_dead(program: Program, roots) -> None:
+    """Drop the operations no output depends on (a verdict kernel walks Q's scaled values for
+    the checksum only; LLVM would drop the rest too, but compiling it first costs time)."""
+    live = set(roots)
+    for value_id, _, operands, _ in reversed(program.ops):
+        if value_id in live:
+            live.update(operands)
+    program.ops = [op for op in program.ops if op[0] in live]
+
+
+def _remaining(lowering: Lowering, walks: _Walks, atoms, tree):
+    """The checked values no walk of this kernel reached (a verdict kernel reads no scaled
+    value, but the family's checksum covers them): each atom's θ in atom order, then the
+    scaled values of the tree, last."""
+    for atom in atoms:
+        yield atom.atom_id
+        lowering.add_to_checksum(lowering.term(atom.theta))
+    yield math.inf
+    if any(isinstance(n, ast.Scaled) for n in walk(tree, leaves=ast.TERM_TYPES)):
+        results: dict = {}
+        for _ in walks.stream("q", tree, results):
+            pass
+
+
+# ------------------------------------------------------------------------ IR
+
+
+def _float_text(value: float) -> str:
+    return "0x%016X" % struct.unpack("<Q", struct.pack("<d", float(value)))[0]
+
+
+class _IR:
+    """LLVM IR text of one family's kernel: chunk functions and the driver."""
+
+    def __init__(self, family: Family, mode: str, width: int, chunk_ops: int, name: str):
+        self.family, self.mode, self.width = family, mode, width
+        self.chunk_ops, self.name = chunk_ops, name
+        self.vf = f"<{width} x double>"
+        self.vb = f"<{width} x i1>"
+        self.vi = f"<{width} x i64>"
+        self.v8 = f"<{width} x i8>"
+        self.declarations: set = set()
+
+    def vtype(self, kind: str) -> str:
+        return {"f": self.vf, "b": self.vb, "i": self.vi}[kind]
+
+    def splat(self, kind: str, value) -> str:
+        if kind == "f":
+            element = f"double {_float_text(value)}"
+        elif kind == "b":
+            element = f"i1 {'true' if value else 'false'}"
+        else:
+            element = f"i64 {int(value)}"
+        return "<" + ", ".join([element] * self.width) + ">"
+
+    def intrinsic(self, name: str, arity: int) -> str:
+        full = f"llvm.{name}.v{self.width}f64"
+        args = ", ".join([self.vf] * arity)
+        self.declarations.add(f"declare {self.vf} @{full}({args})")
+        return full
+
+    # -- chunks
+    def chunks(self) -> tuple:
+        """Split the operations into chunks; assign scratch slots to the values that cross."""
+        program = self.family.program
+        ops = [op for op in program.ops if op[1] not in ("arg", "param")]
+        chunk_of = {}
+        chunks = []
+        for start in range(0, len(ops), self.chunk_ops):
+            piece = ops[start:start + self.chunk_ops]
+            for op in piece:
+                chunk_of[op[0]] = len(chunks)
+            chunks.append(piece)
+        if not chunks:
+            chunks.append([])
+        last_use = {}
+        for index, piece in enumerate(chunks):
+            for _, _, operands, _ in piece:
+                for operand in operands:
+                    last_use[operand] = index
+        final = len(chunks)  # the driver reads the outputs after the last chunk
+        for value in self.family.outputs.values():
+            last_use[value] = final
+        # linear scan: a value defined in chunk c and read in a later one takes a slot that
+        # no value live in chunk c holds
+        slots, free, busy = {}, [], []  # busy: (last chunk, slot)
+        count = 0
+        for index, piece in enumerate(chunks):
+            while busy and busy[0][0] < index:
+                free.append(heapq.heappop(busy)[1])
+            for value_id, _, _, _ in piece:
+                if last_use.get(value_id, -1) > index:
+                    slot = free.pop() if free else count
+                    count = max(count, slot + 1)
+                    slots[value_id] = slot
+                    heapq.heappush(busy, (last_use[value_id], slot))
+        for value in self.family.outputs.values():  # constants or arguments as outputs
+            if value not in slots:
+                slots[value] = count
+                count += 1
+        return chunks, slots, chunk_of, max(count, 1)
+
+    def chunk_function(self, index: int, piece: list, slots: dict, chunk_of: dict) -> str:
+        program = self.family.program
+        types = program.types
+        lines = [f"define internal void @{self.name}.c{index}(ptr noalias %cols, "
+                 f"ptr noalias %params, i64 %row, ptr noalias %s) noinline nounwind {{",
+                 "entry:"]
+        known = set()
+        arg_ops = {op[0]: op for op in program.ops if op[1] in ("arg", "param")}
+
+        def ref(value: int) -> str:
+            if value in program.constants:
+                return self.splat(types[value], program.constants[value])
+            if value in known:
+                return f"%v{value}"
+            known.add(value)
+            if value in arg_ops:
+                _, code, _, attribute = arg_ops[value]
+                if code == "arg":
+                    lines.append(f"  %p{value} = getelementptr ptr, ptr %cols, i64 {attribute}")
+                    lines.append(f"  %c{value} = load ptr, ptr %p{value}, align 8")
+                    lines.append(f"  %a{value} = getelementptr double, ptr %c{value}, i64 %row")
+                    lines.append(f"  %v{value} = load {self.vf}, ptr %a{value}, align 8")
+                else:
+                    lines.append(f"  %p{value} = getelementptr double, ptr %params, "
+                                 f"i64 {attribute}")
+                    lines.append(f"  %e{value} = load double, ptr %p{value}, align 8")
+                    lines.append(f"  %i{value} = insertelement {self.vf} poison, double "
+                                 f"%e{value}, i64 0")
+                    lines.append(f"  %v{value} = shufflevector {self.vf} %i{value}, {self.vf} "
+                                 f"poison, <{self.width} x i32> zeroinitializer")
+                return f"%v{value}"
+            # defined in an earlier chunk: read its slot
+            lines.append(f"  %s{value} = getelementptr {self.vi}, ptr %s, i64 {slots[value]}")
+            kind = types[value]
+            if kind == "b":
+                lines.append(f"  %w{value} = load {self.v8}, ptr %s{value}, align 8")
+                lines.append(f"  %v{value} = trunc {self.v8} %w{value} to {self.vb}")
+            else:
+                lines.append(f"  %v{value} = load {self.vtype(kind)}, ptr %s{value}, align 8")
+            return f"%v{value}"
+
+        for value_id, code, operands, attribute in piece:
+            args = [ref(o) for o in operands]
+            kind = types[value_id]
+            t = self.vtype(kind)
+            target = f"%v{value_id}"
+            if code in _FLOAT_BINARY:
+                lines.append(f"  {target} = {_FLOAT_BINARY[code]} {self.vf} {args[0]}, {args[1]}")
+            elif code == "neg":
+                lines.append(f"  {target} = fneg {self.vf} {args[0]}")
+            elif code in ("abs", "sqrt", "exp"):
+                full = self.intrinsic({"abs": "fabs"}.get(code, code), 1)
+                lines.append(f"  {target} = call {self.vf} @{full}({self.vf} {args[0]})")
+            elif code == "pow":
+                full = self.intrinsic("pow", 2)
+                lines.append(f"  {target} = call {self.vf} @{full}({self.vf} {args[0]}, "
+                             f"{self.vf} {args[1]})")
+            elif code == "fcmp":
+                lines.append(f"  {target} = fcmp {attribute} {self.vf} {args[0]}, {args[1]}")
+            elif code == "select":
+                lines.append(f"  {target} = select {self.vb} {args[0]}, {t} {args[1]}, "
+                             f"{t} {args[2]}")
+            elif code in ("and", "or"):
+                lines.append(f"  {target} = {code} {self.vb} {args[0]}, {args[1]}")
+            elif code == "not":
+                lines.append(f"  {target} = xor {self.vb} {args[0]}, {self.splat('b', True)}")
+            elif code == "eq":
+                lines.append(f"  {target} = icmp eq {self.vb} {args[0]}, {args[1]}")
+            else:  # pragma: no cover - every code above is produced by `Lowering`
+                raise AssertionError(code)
+            known.add(value_id)
+            if value_id in slots:
+                lines.append(f"  %s{value_id} = getelementptr {self.vi}, ptr %s, "
+                             f"i64 {slots[value_id]}")
+                if kind == "b":
+                    lines.append(f"  %w{value_id} = zext {self.vb} {target} to {self.v8}")
+                    lines.append(f"  store {self.v8} %w{value_id}, ptr %s{value_id}, align 8")
+                else:
+                    lines.append(f"  store {t} {target}, ptr %s{value_id}, align 8")
+        # outputs that are constants or arguments: written by the last chunk
+        if index == self.last_chunk:
+            for value in self.family.outputs.values():
+                if value in program.constants or value in arg_ops:
+                    text = ref(value)
+                    kind = types[value]
+                    lines.append(f"  %o{value} = getelementptr {self.vi}, ptr %s, "
+                                 f"i64 {slots[value]}")
+                    if kind == "b":
+                        lines.append(f"  %z{value} = zext {self.vb} {text} to {self.v8}")
+                        lines.append(f"  store {self.v8} %z{value}, ptr %o{value}, align 8")
+                    else:
+                        lines.append(f"  store {self.vtype(kind)} {text}, ptr %o{value}, "
+                                     "align 8")
+        lines += ["  ret void", "}"]
+        return "\n".join(lines)
+
+    # -- driver
+    def module(self) -> tuple:
+        chunks, slots, chunk_of, count = self.chunks()
+        self.last_chunk = len(chunks) - 1
+        bodies = [self.chunk_function(i, piece, slots, chunk_of)
+                  for i, piece in enumerate(chunks)]
+        driver = self.driver(len(chunks), slots, count)
+        text = "\n\n".join(sorted(self.declarations) + bodies + [driver]) + "\n"
+        return text, dict(chunks=len(chunks), slots=count,
+                          operations=len(self.family.program.ops))
+
+    def driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
+        W, vf, vb, vi, v8 = self.width, self.vf, self.vb, self.vi, self.v8
+        columns = len(self.family.arguments)
+        mode, outputs = self.mode, self.family.outputs
+        element = {"robustness": "double", "verdict": "i8", "deciding": "i64"}[mode]
+        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
+                 f"ptr noalias %out) nounwind {{",
+                 "entry:",
+                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
+                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
+                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
+                 "  %islot = alloca i64, align 8",
+                 f"  %badslot = alloca {v8}, align 8",
+                 "  store i64 0, ptr %islot, align 8",
+                 f"  store {v8} zeroinitializer, ptr %badslot, align 8",
+                 f"  %nv = and i64 %n, {-W}",
+                 "  br label %head",
+                 "head:",
+                 "  %i = load i64, ptr %islot, align 8",
+                 "  %more = icmp slt i64 %i, %nv",
+                 "  br i1 %more, label %body, label %tail",
+                 "body:"]
+        calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
+                 for k in range(chunk_count)]
+        lines += calls
+
+        def load_outputs(prefix: str) -> dict:
+            found = {}
+            for role, value in outputs.items():
+                kind = self.family.program.types[value]
+                lines.append(f"  %{prefix}{role}.p = getelementptr {vi}, ptr %s, "
+                             f"i64 {slots[value]}")
+                if kind == "b":
+                    lines.append(f"  %{prefix}{role}.w = load {v8}, ptr %{prefix}{role}.p, "
+                                 "align 8")
+                    found[role] = (f"%{prefix}{role}.w", v8)
+                else:
+                    t = self.vtype(kind)
+                    lines.append(f"  %{prefix}{role} = load {t}, ptr %{prefix}{role}.p, "
+                                 "align 8")
+                    found[role] = (f"%{prefix}{role}", t)
+            return found
+
+        def result(prefix: str, found: dict) -> tuple:
+            """The vector written to `out` and the row's bad lanes."""
+            c = found["checksum"][0]
+            if mode == "robustness":
+                q = found["q"][0]
+                lines.append(f"  %{prefix}r = fadd {vf} {q}, {c}")
+                lines.append(f"  %{prefix}bad = fcmp uno {vf} %{prefix}r, %{prefix}r")
+                return f"%{prefix}r", vf, f"%{prefix}bad"
+            lines.append(f"  %{prefix}bad = fcmp une {vf} {c}, {self.splat('f', 0.0)}")
+            return found["verdict" if mode == "verdict" else "atom"] + (f"%{prefix}bad",)
+
+        def lane_stores(prefix: str, vector: str, vtype: str, base: str, count: str,
+                        after: str):
+            """Store lanes 0 .. count-1 of `vector` at out[base + lane], then go to `after`."""
+            lines.append(f"  br label %{prefix}l0")
+            for lane in range(W):
+                lines.append(f"{prefix}l{lane}:")
+                lines.append(f"  %{prefix}k{lane} = icmp slt i64 {lane}, {count}")
+                nxt = f"{prefix}l{lane + 1}" if lane + 1 < W else after
+                lines.append(f"  br i1 %{prefix}k{lane}, label %{prefix}d{lane}, label %{after}")
+                lines.append(f"{prefix}d{lane}:")
+                lines.append(f"  %{prefix}e{lane} = extractelement {vtype} {vector}, i64 {lane}")
+                lines.append(f"  %{prefix}r{lane} = add i64 {base}, {lane}")
+                lines.append(f"  %{prefix}a{lane} = getelementptr {element}, ptr %out, "
+                             f"i64 %{prefix}r{lane}")
+                lines.append(f"  store {element} %{prefix}e{lane}, ptr %{prefix}a{lane}, "
+                             "align 1")
+                lines.append(f"  br label %{nxt}")
+
+        found = load_outputs("m")
+        vector, vtype, bad = result("m", found)
+        lines.append(f"  %mout = getelementptr {element}, ptr %out, i64 %i")
+        if mode == "robustness":
+            lines.append(f"  store {vf} {vector}, ptr %mout, align 1")
+            lines.append(f"  %mbad8 = zext {vb} {bad} to {v8}")
+            lines.append(f"  %mold = load {v8}, ptr %badslot, align 8")
+            lines.append(f"  %mnew = or {v8} %mold, %mbad8")
+            lines.append(f"  store {v8} %mnew, ptr %badslot, align 8")
+            lines.append("  br label %latch")
+        else:
+            lines.append(f"  %mmask = bitcast {vb} {bad} to i{W}")
+            lines.append(f"  %many = icmp ne i{W} %mmask, 0")
+            lines.append("  br i1 %many, label %mfail, label %mfull")
+            lines.append("mfull:")
+            lines.append(f"  store {vtype} {vector}, ptr %mout, align 1")
+            lines.append("  br label %latch")
+            lines.append("mfail:")
+            lines.append(f"  %mfirst = call i{W} @llvm.cttz.i{W}(i{W} %mmask, i1 true)")
+            lines.append(f"  %mk = zext i{W} %mfirst to i64")
+            lines.append("  %mret = add i64 %i, %mk")
+            lane_stores("mf", vector, vtype, "%i", "%mk", "mdone")
+            lines.append("mdone:")
+            lines.append("  ret i64 %mret")
+            self.declarations.add(f"declare i{W} @llvm.cttz.i{W}(i{W}, i1)")
+        lines += ["latch:", f"  %inext = add i64 %i, {W}",
+                  "  store i64 %inext, ptr %islot, align 8", "  br label %head"]
+        # the rows left over: a padded block through the same chunks
+        lines += ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
+                  "  br i1 %has, label %fill, label %final", "fill:",
+                  "  %lastlane = sub i64 %rem, 1"]
+        for lane in range(W):
+            lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
+            lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
+        self.declarations.add("declare i64 @llvm.umin.i64(i64, i64)")
+        for j in range(columns):
+            lines.append(f"  %cp{j} = getelementptr ptr, ptr %cols, i64 {j}")
+            lines.append(f"  %cc{j} = load ptr, ptr %cp{j}, align 8")
+            lines.append(f"  %pb{j} = getelementptr double, ptr %pad, i64 {j * W}")
+            lines.append(f"  %pp{j} = getelementptr ptr, ptr %padp, i64 {j}")
+            lines.append(f"  store ptr %pb{j}, ptr %pp{j}, align 8")
+            for lane in range(W):
+                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, "
+                             f"i64 %row{lane}")
+                lines.append(f"  %x{j}.{lane} = load double, ptr %x{j}.{lane}a, align 8")
+                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, "
+                             f"i64 {j * W + lane}")
+                lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
+        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
+                  for c in calls]
+        found = load_outputs("t")
+        vector, vtype, bad = result("t", found)
+        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
+        lines.append(f"  %tremi = insertelement {vi} poison, i64 %rem, i64 0")
+        lines.append(f"  %trems = shufflevector {vi} %tremi, {vi} poison, "
+                     f"<{W} x i32> zeroinitializer")
+        lines.append(f"  %tvalid = icmp ult {vi} {lanes}, %trems")
+        lines.append(f"  %tbadv = and {vb} {bad}, %tvalid")
+        if mode == "robustness":
+            lines.append(f"  %tbad8 = zext {vb} %tbadv to {v8}")
+            lines.append(f"  %told = load {v8}, ptr %badslot, align 8")
+            lines.append(f"  %tnew = or {v8} %told, %tbad8")
+            lines.append(f"  store {v8} %tnew, ptr %badslot, align 8")
+            lane_stores("tf", vector, vtype, "%nv", "%rem", "final")
+            # any NaN written: the first one's row
+            lines += ["final:", f"  %fbad = load {v8}, ptr %badslot, align 8",
+                      f"  %fbadb = icmp ne {v8} %fbad, zeroinitializer",
+                      f"  %fmask = bitcast {vb} %fbadb to i{W}",
+                      f"  %fany = icmp ne i{W} %fmask, 0",
+                      "  br i1 %fany, label %scan, label %none",
+                      "none:", "  ret i64 -1",
+                      "scan:", "  store i64 0, ptr %islot, align 8", "  br label %shead",
+                      "shead:", "  %j = load i64, ptr %islot, align 8",
+                      "  %jmore = icmp slt i64 %j, %n",
+                      "  br i1 %jmore, label %sbody, label %none",
+                      "sbody:", "  %ja = getelementptr double, ptr %out, i64 %j",
+                      "  %jv = load double, ptr %ja, align 8",
+                      "  %jn = fcmp uno double %jv, %jv",
+                      "  br i1 %jn, label %sfound, label %snext",
+                      "sfound:", "  ret i64 %j",
+                      "snext:", "  %j1 = add i64 %j, 1", "  store i64 %j1, ptr %islot, align 8",
+                      "  br label %shead"]
+        else:
+            lines.append(f"  %tmask = bitcast {vb} %tbadv to i{W}")
+            lines.append(f"  %tany = icmp ne i{W} %tmask, 0")
+            lines.append(f"  %tfirst = call i{W} @llvm.cttz.i{W}(i{W} %tmask, i1 false)")
+            lines.append(f"  %tk0 = zext i{W} %tfirst to i64")
+            lines.append("  %tk = select i1 %tany, i64 %tk0, i64 %rem")
+            lines.append("  %tbadrow = add i64 %nv, %tk")
+            lines.append("  %tret = select i1 %tany, i64 %tbadrow, i64 -1")
+            lane_stores("tf", vector, vtype, "%nv", "%tk", "tdone")
+            lines += ["tdone:", "  ret i64 %tret", "final:", "  ret i64 -1"]
+        lines.append("}")
+        return "\n".join(lines)
+
+
+def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "robustness",
+            width: int = WIDTH, chunk_ops: int = CHUNK_OPS) -> tuple:
+    """(IR text, Family, statistics) of one kernel; the kernel's symbol is `kernel`."""
+    family = lower_family(compiled, monitor, tree, mode)
+    text, statistics = _IR(family, mode, width, chunk_ops, "kernel").module()
+    return text, family, statistics
+
+
+# ----------------------------------------------------------------- loading
+
+
+_TARGET_MACHINES: dict = {}
+
+
+def _target_machine(codegen_opt: int):
+    import llvmlite.binding as llvm
+
+    if codegen_opt not in _TARGET_MACHINES:
+        llvm.initialize_native_target()
+        llvm.initialize_native_asmprinter()
+        target = llvm.Target.from_default_triple()
+        _TARGET_MACHINES[codegen_opt] = target.create_target_machine(
+            cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
+            opt=codegen_opt, jit=True)
+    return _TARGET_MACHINES[codegen_opt]
+
+
+@dataclass
+class CompiledKernel:
+    """One kernel in memory: its llvmlite engine (kept alive) and a ctypes entry point."""
+
+    engine: object
+    function: object
+    timings: dict
+    statistics: dict
+
+
+def compile_ir(text: str, opt: int = 1, codegen_opt: int = 2) -> CompiledKernel:
+    """Parse, optimise (new pass manager, `opt` = speed level, 0 for none) and JIT-compile
+    the IR; the entry point `kernel` as a ctypes function."""
+    import time
+
+    import llvmlite.binding as llvm
+
+    timings = {}
+    start = time.perf_counter()
+    machine = _target_machine(codegen_opt)
+    module = llvm.parse_assembly(text)
+    module.verify()
+    module.triple = machine.triple
+    module.data_layout = str(machine.target_data)
+    timings["parse"] = time.perf_counter() - start
+    start = time.perf_counter()
+    if opt > 0:
+        options = llvm.create_pipeline_tuning_options(speed_level=opt)
+        options.loop_vectorization = False  # the code is vector code already
+        options.slp_vectorization = False
+        builder = llvm.create_pass_builder(machine, options)
+        builder.getModulePassManager().run(module, builder)
+    timings["optimise"] = time.perf_counter() - start
+    start = time.perf_counter()
+    engine = llvm.create_mcjit_compiler(module, machine)
+    engine.finalize_object()
+    address = engine.get_function_address("kernel")
+    timings["codegen"] = time.perf_counter() - start
+    prototype = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
+                                 ctypes.c_int64, ctypes.c_void_p)
+    return CompiledKernel(engine, prototype(address), timings, {})
+
+
+class LlvmMonitor:
+    """The batch functions of one family, compiled with llvmlite (each kernel on first use,
+    or all at once with `compile_all`). Arguments: one 1-D array per monitor argument (scalars
+    broadcast), parameters as keywords; a bad row raises ValueError naming it, as the numba
+    module's batch functions do."""
+
+    DTYPES = {"robustness": np.float64, "verdict": np.bool_, "deciding": np.int64}
+
+    def __init__(self, compiled, monitor: Optional[str] = None, tree=None,
+                 width: int = WIDTH, chunk_ops: int = CHUNK_OPS, opt: int = 1,
+                 codegen_opt: int = 2):
+        self.compiled, self.monitor_name, self.tree = compiled, monitor, tree
+        self.width, self.chunk_ops, self.opt, self.codegen_opt = width, chunk_ops, opt, codegen_opt
+        self.kernels: dict = {}
+        self.timings: dict = {}
+        name, cm, _, _, parameters = family_signature(compiled, monitor, tree)
+        self.monitor, self.arguments = name, cm.monitor.arguments
+        self.parameters = parameters
+        self.defaults = tuple(float(compiled.model.parameters[p]) for p in parameters)
+
+    def kernel(self, mode: str) -> CompiledKernel:
+        if mode not in self.kernels:
+            import time
+
+            start = time.perf_counter()
+            text, _, statistics = emit_ir(self.compiled, self.monitor_name, self.tree, mode,
+                                          self.width, self.chunk_ops)
+            emitted = time.perf_counter() - start
+            kernel = compile_ir(text, self.opt, self.codegen_opt)
+            kernel.timings["emit"] = emitted
+            kernel.statistics = statistics
+            self.kernels[mode] = kernel
+            self.timings[mode] = kernel.timings
+        return self.kernels[mode]
+
+    def compile_all(self) -> None:
+        for mode in MODES:
+            self.kernel(mode)
+
+    def run(self, mode: str, columns, parameters: dict):
+        """(out, first bad row or -1) without raising."""
+        if len(columns) != len(self.arguments):
+            raise TypeError(f"{self.monitor}: expected {len(self.arguments)} arguments "
+                            f"({', '.join(self.arguments)}), got {len(columns)}")
+        unknown = set(parameters) - set(self.parameters)
+        if unknown:
+            raise TypeError(f"{self.monitor}: unknown parameter(s) {', '.join(sorted(unknown))}")
+        values = [float(parameters.get(name, default))
+                  for name, default in zip(self.parameters, self.defaults)]
+        for name, value in zip(self.parameters, values):
+            if not math.isfinite(value):
+                raise ValueError(f"{self.monitor}: parameter {name} = {value} is not finite")
+        arrays = np.broadcast_arrays(*[np.asarray(c, dtype=np.float64) for c in columns]) \
+            if columns else []
+        arrays = [np.ascontiguousarray(a) for a in arrays]
+        if arrays and arrays[0].ndim != 1:
+            raise ValueError(f"{self.monitor}: batch arguments must be 1-D arrays")
+        rows = arrays[0].shape[0] if arrays else 0
+        out = np.empty(rows, dtype=self.DTYPES[mode])
+        pointers = (ctypes.c_void_p * max(len(arrays), 1))(*[a.ctypes.data for a in arrays])
+        params = (ctypes.c_double * max(len(values), 1))(*values)
+        kernel = self.kernel(mode)
+        bad = kernel.function(ctypes.addressof(pointers), ctypes.addressof(params), rows,
+                              out.ctypes.data)
+        return out, int(bad)
+
+    def _checked(self, mode: str, columns, parameters: dict, function: str):
+        out, bad = self.run(mode, columns, parameters)
+        if bad >= 0:
+            raise ValueError(f"{function}: row {bad}: an argument, atom or checked subterm is "
+                             "NaN or infinite")
+        return out
+
+    def robustness_batch(self, *columns, **parameters):
+        return self._checked("robustness", columns, parameters, f"{self.monitor}_robustness_batch")
+
+    def verdict_batch(self, *columns, **parameters):
+        return self._checked("verdict", columns, parameters, f"{self.monitor}_verdict_batch")
+
+    def deciding_atom_batch(self, *columns, **parameters):
+        return self._checked("deciding", columns, parameters,
+                             f"{self.monitor}_deciding_atom_batch")
+
+
+def compile_llvm(compiled, monitor: Optional[str] = None, tree=None, **options) -> LlvmMonitor:
+    """The llvmlite-compiled batch functions of a monitor's family (see `LlvmMonitor`)."""
+    return LlvmMonitor(compiled, monitor, tree, **options)
