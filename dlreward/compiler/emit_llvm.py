@@ -488,7 +488,8 @@ def _checked_nodes(atoms, roots) -> set:
         for node in walk(root):
             if isinstance(node, ast.Scaled):
                 checked.add(node)
-            hides = (isinstance(node, ast.Call) and FUNCTIONS[node.function].hides_nonfinite) or (
+            hides = (isinstance(node, ast.Call) and node.function in FUNCTIONS
+                     and FUNCTIONS[node.function].hides_nonfinite) or (
                 isinstance(node, ast.BinOp) and node.op in ("/", "^"))
             if not hides:
                 continue
@@ -963,52 +964,63 @@ class _IR:
 
 
 def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "robustness",
-            width: int = WIDTH, chunk_ops: int = CHUNK_OPS) -> tuple:
-    """(IR text, Family, statistics) of one kernel; the kernel's symbol is `kernel`."""
+            width: int = WIDTH, chunk_ops: int = CHUNK_OPS, name: str = "kernel") -> tuple:
+    """(IR text, Family, statistics) of one kernel; the kernel's symbol is `name`."""
     family = lower_family(compiled, monitor, tree, mode)
-    text, statistics = _IR(family, mode, width, chunk_ops, "kernel").module()
+    text, statistics = _IR(family, mode, width, chunk_ops, name).module()
     return text, family, statistics
 
 
 # ----------------------------------------------------------------- loading
 
 
-_TARGET_MACHINES: dict = {}
+_ENGINES: dict = {}  # codegen level -> (target machine for passes, MCJIT engine)
+_NAMES = itertools.count()
 
 
-def _target_machine(codegen_opt: int):
+def _engine(codegen_opt: int) -> tuple:
+    """One MCJIT engine per process and codegen level, to which every kernel's module is
+    added. (An engine owns its target machine and frees it when it is collected, so neither
+    is created per kernel and shared; the code of a collected `LlvmMonitor` stays loaded,
+    which a prototype can afford.)"""
     import llvmlite.binding as llvm
 
-    if codegen_opt not in _TARGET_MACHINES:
+    if codegen_opt not in _ENGINES:
         llvm.initialize_native_target()
         llvm.initialize_native_asmprinter()
         target = llvm.Target.from_default_triple()
-        _TARGET_MACHINES[codegen_opt] = target.create_target_machine(
-            cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
-            opt=codegen_opt, jit=True)
-    return _TARGET_MACHINES[codegen_opt]
+
+        def machine():
+            return target.create_target_machine(
+                cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
+                opt=codegen_opt, jit=True)
+
+        engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), machine())
+        _ENGINES[codegen_opt] = (machine(), engine)
+    return _ENGINES[codegen_opt]
 
 
 @dataclass
 class CompiledKernel:
-    """One kernel in memory: its llvmlite engine (kept alive) and a ctypes entry point."""
+    """One kernel in memory: its symbol in the shared engine and a ctypes entry point."""
 
-    engine: object
+    name: str
     function: object
     timings: dict
     statistics: dict
 
 
-def compile_ir(text: str, opt: int = 1, codegen_opt: int = 2) -> CompiledKernel:
-    """Parse, optimise (new pass manager, `opt` = speed level, 0 for none) and JIT-compile
-    the IR; the entry point `kernel` as a ctypes function."""
+def compile_ir(text: str, opt: int = 1, codegen_opt: int = 2, name: str = "kernel"
+               ) -> CompiledKernel:
+    """Parse, optimise (new pass manager at speed level `opt`, 0 for none) and JIT-compile the
+    IR (`codegen_opt`: the code generator's level); the entry point `name` as ctypes."""
     import time
 
     import llvmlite.binding as llvm
 
     timings = {}
     start = time.perf_counter()
-    machine = _target_machine(codegen_opt)
+    machine, engine = _engine(codegen_opt)
     module = llvm.parse_assembly(text)
     module.verify()
     module.triple = machine.triple
@@ -1023,13 +1035,13 @@ def compile_ir(text: str, opt: int = 1, codegen_opt: int = 2) -> CompiledKernel:
         builder.getModulePassManager().run(module, builder)
     timings["optimise"] = time.perf_counter() - start
     start = time.perf_counter()
-    engine = llvm.create_mcjit_compiler(module, machine)
+    engine.add_module(module)
     engine.finalize_object()
-    address = engine.get_function_address("kernel")
+    address = engine.get_function_address(name)
     timings["codegen"] = time.perf_counter() - start
     prototype = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
                                  ctypes.c_int64, ctypes.c_void_p)
-    return CompiledKernel(engine, prototype(address), timings, {})
+    return CompiledKernel(name, prototype(address), timings, {})
 
 
 class LlvmMonitor:
@@ -1057,10 +1069,11 @@ class LlvmMonitor:
             import time
 
             start = time.perf_counter()
+            name = f"dlreward_{mode}_{next(_NAMES)}"
             text, _, statistics = emit_ir(self.compiled, self.monitor_name, self.tree, mode,
-                                          self.width, self.chunk_ops)
+                                          self.width, self.chunk_ops, name)
             emitted = time.perf_counter() - start
-            kernel = compile_ir(text, self.opt, self.codegen_opt)
+            kernel = compile_ir(text, self.opt, self.codegen_opt, name)
             kernel.timings["emit"] = emitted
             kernel.statistics = statistics
             self.kernels[mode] = kernel
