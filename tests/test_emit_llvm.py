@@ -121,6 +121,27 @@ def test_synthetic_monitor_against_exact_reference():
     assert decided > 100
 
 
+POWERS = """state x, y, z;
+monitor m = x^0.5 >= 1.5 & y^(2/3) - x >= 0.25 | x^(-3) + y^5 > z^1.5
+          | abs(x)^y <= 2 & exp(y) - sqrt(abs(z)) >= 1 | x^2^0.5 >= y & z^(-1/3) <= x
+          | (x / 3)^70000 >= 0 | min(x, y, z) = max(y, z) | x / (y - z) > 1;
+"""
+
+
+@pytest.mark.parametrize("options", [{}, {"opt": 1}, {"width": 8}])
+def test_powers_and_functions_equal_numba(options):
+    """Integer powers (numba's unrolled multiplications, 1/x^n, pow beyond 2^16), real roots
+    of odd denominators, other real powers, exp, sqrt, abs, n-ary min/max, a division; with
+    and without LLVM's IR passes (which rewrite some pow calls)."""
+    compiled = compile_text(POWERS, "powers.mx")
+    module = dlreward.compile_source(POWERS, "powers.mx")
+    rng = np.random.default_rng(1)
+    columns = [np.ascontiguousarray(rng.uniform(0.01, 3, 20_003)) for _ in range(3)]
+    columns[2][10_000::7] *= -1  # negative z: no real z^1.5, the row is bad
+    columns[1][9_990:] = columns[2][9_990:]  # y = z: x / (y - z) is infinite from row 9,990
+    compare_monitor(compiled, module, "m", columns, f"powers {options}", **options)
+
+
 # --------------------------------------------------------------------- models
 
 

@@ -73,7 +73,9 @@ from .functions import FUNCTIONS
 from .terms import rational_exponent
 from .traversal import children, fold, walk
 
-WIDTH = 4  # rows per vector: <4 x double> (AVX2; an AVX-512 host may take 8, see the bench)
+WIDTH = 4  # rows per vector: <4 x double> (AVX2), the default for small monitors
+WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench_llvm.py (b):
+WIDE_ATOMS = 256  # fewer instructions per row, 1.3x to 1.8x faster from 320 atoms on)
 CHUNK_OPS = 2000  # operations per chunk function (see the bench for the measurement)
 CHECK_CHAINS = 4  # independent accumulators of the checksum
 STATIC_POWER_LIMIT = 0x10000  # numba unrolls x^n up to this |n|, then calls pow
@@ -1010,10 +1012,25 @@ class CompiledKernel:
     statistics: dict
 
 
-def compile_ir(text: str, opt: int = 1, codegen_opt: int = 2, name: str = "kernel"
+def default_width(atoms: int) -> int:
+    """Rows per vector: 8 on a host with AVX-512 for a monitor of WIDE_ATOMS atoms or more,
+    else 4 (bench_llvm.py (b))."""
+    import llvmlite.binding as llvm
+
+    if atoms >= WIDE_ATOMS and llvm.get_host_cpu_features().get("avx512f", False):
+        return WIDE
+    return WIDTH
+
+
+def compile_ir(text: str, opt: int = 0, codegen_opt: int = 2, name: str = "kernel"
                ) -> CompiledKernel:
     """Parse, optimise (new pass manager at speed level `opt`, 0 for none) and JIT-compile the
-    IR (`codegen_opt`: the code generator's level); the entry point `name` as ctypes."""
+    IR (`codegen_opt`: the code generator's level); the entry point `name` as ctypes.
+
+    `opt=0` is the default: the IR is already what the passes would make of it (vector code,
+    common subterms shared, nothing dead), the pipeline cost 0.6 s per 10^4-atom kernel and
+    gained nothing measurable in batch speed; the code generator's level 2 matters (level 1
+    was 1.6x slower per row)."""
     import time
 
     import llvmlite.binding as llvm
@@ -1053,9 +1070,12 @@ class LlvmMonitor:
     DTYPES = {"robustness": np.float64, "verdict": np.bool_, "deciding": np.int64}
 
     def __init__(self, compiled, monitor: Optional[str] = None, tree=None,
-                 width: int = WIDTH, chunk_ops: int = CHUNK_OPS, opt: int = 1,
+                 width: Optional[int] = None, chunk_ops: int = CHUNK_OPS, opt: int = 0,
                  codegen_opt: int = 2):
         self.compiled, self.monitor_name, self.tree = compiled, monitor, tree
+        if width is None:
+            width = default_width(len(compiled.monitors[monitor or next(iter(
+                compiled.monitors))].monitor.atoms))
         self.width, self.chunk_ops, self.opt, self.codegen_opt = width, chunk_ops, opt, codegen_opt
         self.kernels: dict = {}
         self.timings: dict = {}
