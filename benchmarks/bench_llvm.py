@@ -183,7 +183,10 @@ def chunk_sizes() -> dict:
 
 def table(header: tuple, rows: list) -> str:
     widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header))]
-    line = lambda r: "| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths)) + " |"  # noqa: E731
+
+    def line(r):
+        return "| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths)) + " |"
+
     return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
                      + [line(r) for r in rows])
 
@@ -191,6 +194,8 @@ def table(header: tuple, rows: list) -> str:
 def main() -> None:
     import llvmlite
     import numba
+
+    from dlreward.compiler.emit_llvm import default_width
 
     ready = ready_to_call()
     os.environ["DLREWARD_CACHE"] = CACHE.name  # numba's modules for (b), removed at exit
@@ -247,7 +252,8 @@ def main() -> None:
         "(fresh process, empty caches).", ready_table,
         "(b) Batch robustness, ns per atom per state (synthetic monitor, 20 columns; llvm and "
         "numba alternated, best of 7).", batch_table,
-        "(c) Chunk size of the robustness kernel.", chunk_table])
+        "(c) Chunk size of the robustness kernel (default rows per vector: "
+        f"{default_width(1_000)} here from 256 atoms on).", chunk_table])
     print(text)
     RESULTS.write_text(text + "\n", encoding="utf-8")
 

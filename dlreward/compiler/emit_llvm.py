@@ -28,15 +28,16 @@ row the numba module accepts (docs/semantics.md "Q (Def. 2)", "Lemma 1 and Corol
   strictly better argument, −1 for true/false.
 
 Arithmetic is IEEE float64 without fast-math flags (no reassociation, no contraction into fused
-multiply-adds), as numba's `error_model="numpy"` code: `+ − × ÷` and `fneg` are correctly rounded
-and so equal to numba's; integer powers `x^n` are the same chain of multiplications numba's
+multiply-adds), as numba's `error_model="numpy"` code: `+ − × ÷` and `fneg` are correctly
+rounded and so equal to numba's; integer powers `x^n` are the same chain of multiplications numba's
 `static_power_impl` unrolls (binary exponentiation, `1.0 / x^n` for negative n, `pow` beyond
 2^16); `x^(p/q)` with odd q is `_real_root` (|x|^(p/q) through `llvm.pow`, negated for negative x
 when p is odd); other powers `llvm.pow`; `abs`, `sqrt`, `exp` the LLVM intrinsics numba calls.
 Node types or shapes outside that list are refused with `Unsupported`, never approximated.
 
-**Layout.** A kernel processes `WIDTH` rows at a time on `<WIDTH x double>` vectors, so the
-vectorisation numba gets from LLVM's loop vectoriser is built in rather than hoped for. The rows
+**Layout.** A kernel processes W rows at a time on `<W x double>` vectors (W = 4, or 8 on an
+AVX-512 host for monitors of 256 atoms or more: `default_width`), so the vectorisation numba
+gets from LLVM's loop vectoriser is built in rather than hoped for. The rows
 left over (N mod WIDTH) are copied into a padded block (lanes beyond N repeat the last row, so
 they cannot raise a flag of their own) and run through the same code: there is no second,
 scalar copy to compile. The straight-line body is cut into chunk functions of at most
