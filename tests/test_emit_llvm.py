@@ -142,6 +142,31 @@ def test_powers_and_functions_equal_numba(options):
     compare_monitor(compiled, module, "m", columns, f"powers {options}", **options)
 
 
+TOLERANT = """tolerance 0.5;
+param A = 2;
+state x, y, z;
+monitor m = xpost = x & ypost != y & z >= A | x = 0 & y = z & z - K() > 0 | !(x > y -> z < y);
+"""
+
+
+def test_tolerance_free_constant_and_negation_equal_numba():
+    """`tolerance τ;` (θ = 0 holds when |θ| <= τ, in verdict and Q), a free constant `K()` (an
+    argument), a parameter given by keyword, ¬ and → in the formula."""
+    compiled = compile_text(TOLERANT, "tolerant.mx")
+    module = dlreward.compile_source(TOLERANT, "tolerant.mx")
+    monitor = compile_llvm(compiled)
+    assert "K" in monitor.arguments and monitor.parameters == ("A",)
+    columns = mixed_states(len(monitor.arguments), 3_001, 4)
+    for column in columns[1:]:  # nearly equal values, within and beyond the tolerance
+        column[::3] = columns[0][::3] + np.round(np.random.default_rng(0).uniform(
+            -1, 1, column[::3].size), 1)
+    functions = module.MONITORS["m"]["functions"]
+    for mode in MODES:
+        ours = monitor.run(mode, columns, {"A": 1.5})
+        theirs = numba_kernel(module, functions[ROLE[mode]], mode, columns, [1.5])
+        assert_same(mode, ours, theirs, "tolerance")
+
+
 # --------------------------------------------------------------------- models
 
 
