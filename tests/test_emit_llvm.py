@@ -1,7 +1,8 @@
 """The llvmlite back end (`dlreward.compiler.emit_llvm`) against two independent computations.
 
 * The numba module of the same source (`dlreward.compile_source`): its batch kernels
-  (`_<fn>_kernel`, which fill an array and return the first bad row) are called with the same
+  (`_<fn>_kernel`, which fill an array and return the first bad row, or for Q how many rows came
+  out NaN) are called with the same
   columns and parameters, and the outputs must be equal **to 0 ulp** (bit patterns, so that a
   -0.0 for 0.0 fails too) on every row the numba kernel writes, and the bad row must be the same
   row. 0 ulp and not a tolerance: both evaluate the same IEEE operations in the same order
@@ -59,8 +60,10 @@ def numba_kernel(module, function: str, mode: str, columns, parameters):
     kernel = getattr(module, f"_{function}_kernel")
     dtype = {"robustness": np.float64, "verdict": np.bool_, "deciding": np.int64}[mode]
     out = np.zeros(columns[0].shape[0], dtype=dtype)
-    bad = kernel(*columns, *parameters, out)
-    return out, int(bad)
+    bad = int(kernel(*columns, *parameters, out))
+    if dtype is np.float64:  # a float kernel counts its NaN rows; the first is the bad one
+        bad = int(np.flatnonzero(np.isnan(out))[0]) if bad else -1
+    return out, bad
 
 
 def assert_same(mode: str, ours, theirs, what: str):
