@@ -11,7 +11,10 @@ exhaust Python's recursion limit, and a memo by identity, so a subtree shared by
 and sympy's printers do: one method per node type, found in a table built once per class, and
 a node type without a method is refused (`UnknownNode`), never treated as some other type.
 `Plan` puts a tree's distinct nodes in post-order once, for walkers that run over the same tree
-at many states (the exact reference).
+at many states (the exact reference). `Descent` is the same dispatch for a walk that carries a
+context down to the children (a binder environment, a polarity) and may go on from a node's
+value with a continuation (`Descend`): top-down passes such as capture-avoiding substitution,
+on an explicit stack too.
 """
 
 from __future__ import annotations
@@ -206,6 +209,54 @@ class Walker:
     def leaf(self, node):
         """The value of a node of a `LEAVES` type without a rule of its own."""
         return None
+
+
+class Descend:
+    """What a `Descent` rule returns to go on below its node: `children`, a list of (child,
+    context) to walk in order, and `combine(values)`, which makes the node's value from the
+    children's values; `combine` may itself return a `Descend` (a continuation: the next step
+    needs the values so far, as a sequence threads each statement's result to the next)."""
+
+    __slots__ = ("children", "combine")
+
+    def __init__(self, children: list, combine: Callable):
+        self.children = children
+        self.combine = combine
+
+
+class Descent(Walker):
+    """A walk that carries a context from a node down to its children (a binder environment,
+    a polarity, the conjuncts around a disjunction) on an explicit stack, with `Walker`'s
+    dispatch table: one method `<PREFIX><Type>(self, node, context)` per node type, a node
+    type without one refused (`UnknownNode`).
+
+    `walk(root, context)` calls the rule of `root`; a rule returns the node's value, or a
+    `Descend` that names the children to walk next, each with its own context, and how their
+    values combine. The children are walked depth-first, left to right, each completely
+    before the next, so that rules with side effects (fresh names, a budget of solver
+    queries) run in the order a recursive function would run them; no Python recursion, so
+    the nesting depth of the tree is not bounded by the interpreter's stack. Nothing is
+    memoised: the same node in two contexts has two values.
+    """
+
+    def walk(self, root, context=None):
+        values = []
+        stack = [(root, context, None)]
+        while stack:
+            node, here, combine = stack.pop()
+            if combine is None:
+                rule = self.rule(node)
+                result = self.leaf(node) if rule is None else rule(self, node, here)
+            else:  # `node` is the number of values the continuation takes
+                start = len(values) - node
+                result = combine(values[start:])
+                del values[start:]
+            if isinstance(result, Descend):
+                stack.append((len(result.children), None, result.combine))
+                stack.extend((child, inner, None) for child, inner in reversed(result.children))
+            else:
+                values.append(result)
+        return values[0]
 
 
 class Plan:
