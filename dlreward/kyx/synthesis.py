@@ -41,7 +41,8 @@ from ..compiler import ast
 from ..compiler.errors import MxError, error_at
 from ..compiler.parse import literal_fraction
 from ..compiler.terms import evaluate, number
-from ..compiler.traversal import fold, transform, walk, with_children
+from ..compiler.traversal import (Descend, Descent, Walker, children, transform, walk,
+                                  with_children)
 from . import dl
 from .polynomial import affine, normal_compare
 from .resolve import Resolved
@@ -331,220 +332,460 @@ def constant_assumptions(assumptions) -> list:
 
 # ------------------------------------------------------------------------- the axioms
 
+# Every walk below is a `traversal.Walker` (bottom-up) or `Descent` (top-down, a context
+# carried down), with a rule for each node type of a resolved dL formula it can meet (terms
+# Num Var Param Neg BinOp Call; formulas Compare Truth Not And Or Implies Iff Quantifier
+# Modality; programs Assign AssignAny Test Choice Compose Loop ODE Game) and `UnknownNode`
+# for any other: no recursion on the nesting of formulas or programs.
+
+
+def _first(values):
+    return values[0]
+
+
+def _sequence(statements: list, post) -> Descend:
+    """<s1; ...; sn>P as <s1>(<s2>(... <sn>P)): the last statement first, each result the
+    postcondition of the statement before it, one continuation per statement (on the
+    walker's stack, not Python's)."""
+
+    def then(k: int):
+        def combine(values):
+            if k < 0:
+                return values[0]
+            return Descend([(statements[k], values[0])], then(k - 1))
+        return combine
+
+    return Descend([(statements[-1], post)], then(len(statements) - 2))
+
+
+class _Axioms(Descent):
+    """The dL axioms over a hybrid program, one rule per program construct; the context of
+    a program is its postcondition. A nested program is a further step on the walker's stack,
+    so `{ { { ... } } }` nested thousands deep is no deeper for Python than one block."""
+
+    def __init__(self, error):
+        self.error = error
+
+
+class _Diamond(_Axioms):
+    """<α>P (module docstring, step 2; an ODE runs for duration 0)."""
+
+    PREFIX = "diamond_"
+
+    def diamond_Compose(self, program, post):
+        return _sequence(dl.statements(program), post)
+
+    def diamond_Assign(self, program, post):
+        return substitute(post, program.variable, program.value)
+
+    def diamond_AssignAny(self, program, post):
+        return dl.Quantifier("exists", program.variable, post, program.span)
+
+    def diamond_Test(self, program, post):
+        return _conjunction([expand_modalities(program.condition, self.error), post])
+
+    def diamond_Choice(self, program, post):
+        # a ++ b ++ c at once: a chain of n choices is one step, not n
+        return Descend([(p, post) for p in dl.alternatives(program)],
+                       lambda values: ast.Or(tuple(values)))
+
+    def diamond_ODE(self, program, post):  # the plant for duration 0: its domain holds now
+        return _conjunction([expand_modalities(program.domain, self.error), post])
+
+    def diamond_Game(self, program, post):
+        raise self.error(f"{program.what} has no controller monitor: dlreward monitors hybrid "
+                         "programs (write the model without it)", program.span)
+
+    def diamond_Loop(self, program, post):
+        raise self.error("a loop {...}* inside the monitored loop body has no controller "
+                         "monitor by the axioms (ModelPlex would unroll it): monitor the inner "
+                         "loop's body with --controller NAME (an HP definition)", program.span)
+
+
+class _Box(_Axioms):
+    """[α]P, for a modality inside a test of the controller."""
+
+    PREFIX = "box_"
+
+    def box_Compose(self, program, post):
+        return _sequence(dl.statements(program), post)
+
+    def box_Assign(self, program, post):
+        return substitute(post, program.variable, program.value)
+
+    def box_AssignAny(self, program, post):
+        return dl.Quantifier("forall", program.variable, post, program.span)
+
+    def box_Test(self, program, post):
+        return ast.Or((nnf(expand_modalities(program.condition, self.error), True), post))
+
+    def box_Choice(self, program, post):
+        return Descend([(p, post) for p in dl.alternatives(program)],
+                       lambda values: ast.And(tuple(values)))
+
+    def box_ODE(self, program, post):
+        raise self.error("a box [x' = ...]P inside the controller needs the ODE's solution: "
+                         "no controller monitor follows from the axioms", program.span)
+
+    def box_Loop(self, program, post):
+        raise self.error("a box [{...}*]P inside the controller needs a loop invariant: no "
+                         "controller monitor follows from the axioms", program.span)
+
+    def box_Game(self, program, post):
+        raise self.error("cannot expand [Game]", program.span)
+
 
 def diamond(program, post, error):
     """<program>post by the dL axioms (module docstring, step 2)."""
-    kind = type(program)
-    if kind is dl.Compose:
-        for statement in reversed(dl.statements(program)):
-            post = diamond(statement, post, error)
-        return post
-    if kind is dl.Assign:
-        return substitute(post, program.variable, program.value)
-    if kind is dl.AssignAny:
-        return dl.Quantifier("exists", program.variable, post, program.span)
-    if kind is dl.Test:
-        return _conjunction([expand_modalities(program.condition, error), post])
-    if kind is dl.Choice:  # a ++ b ++ c at once: a chain of n choices is not n frames deep
-        return ast.Or(tuple(diamond(p, post, error) for p in dl.alternatives(program)))
-    if kind is dl.ODE:  # the plant for duration 0: its evolution domain holds now
-        return _conjunction([expand_modalities(program.domain, error), post])
-    if kind is dl.Game:
-        raise error(f"{program.what} has no controller monitor: dlreward monitors hybrid "
-                    "programs (write the model without it)", program.span)
-    if kind is dl.Loop:
-        raise error("a loop {...}* inside the monitored loop body has no controller monitor "
-                    "by the axioms (ModelPlex would unroll it): monitor the inner loop's body "
-                    "with --controller NAME (an HP definition)", program.span)
-    raise error(f"cannot monitor the program construct {kind.__name__}", program.span)
+    return _Diamond(error).walk(program, post)
 
 
 def box(program, post, error):
     """[program]post by the dL axioms, for a modality inside a test of the controller."""
-    kind = type(program)
-    if kind is dl.Compose:
-        for statement in reversed(dl.statements(program)):
-            post = box(statement, post, error)
-        return post
-    if kind is dl.Assign:
-        return substitute(post, program.variable, program.value)
-    if kind is dl.AssignAny:
-        return dl.Quantifier("forall", program.variable, post, program.span)
-    if kind is dl.Test:
-        return ast.Or((nnf(expand_modalities(program.condition, error), True), post))
-    if kind is dl.Choice:
-        return ast.And(tuple(box(p, post, error) for p in dl.alternatives(program)))
-    if kind is dl.ODE:
-        raise error("a box [x' = ...]P inside the controller needs the ODE's solution: no "
-                    "controller monitor follows from the axioms", program.span)
-    if kind is dl.Loop:
-        raise error("a box [{...}*]P inside the controller needs a loop invariant: no "
-                    "controller monitor follows from the axioms", program.span)
-    raise error(f"cannot expand [{kind.__name__}]", program.span)
+    return _Box(error).walk(program, post)
+
+
+class _Rebuild(Walker):
+    """Each node with its children's values in place, for every node type of a resolved dL
+    formula (terms, formulas, programs): the base of the bottom-up rewrites below, which
+    override the rules of the types they change."""
+
+    def _same(self, node, results):
+        return with_children(node, results) if results else node
+
+    walk_Num = walk_Var = walk_Param = walk_Neg = walk_BinOp = walk_Call = _same
+    walk_Compare = walk_Truth = walk_Not = walk_And = walk_Or = walk_Implies = _same
+    walk_Iff = walk_Quantifier = walk_Modality = _same
+    walk_Assign = walk_AssignAny = walk_Test = walk_Choice = walk_Compose = _same
+    walk_Loop = walk_ODE = walk_Game = _same
+
+
+class _Expand(_Rebuild):
+    """Every modality replaced, innermost first, by what the axioms make of it: by the time
+    a modality's rule runs, the modalities in its postcondition and in its program's tests
+    are expanded already, so the axioms' own calls of `expand_modalities` find none (the
+    Python stack stays two walks deep, however deep the modalities nest)."""
+
+    def __init__(self, error):
+        self.error = error
+
+    def walk_Modality(self, node, results):
+        rebuilt = with_children(node, results)
+        if rebuilt.kind == "diamond":
+            return diamond(rebuilt.program, rebuilt.post, self.error)
+        return box(rebuilt.program, rebuilt.post, self.error)
 
 
 def expand_modalities(formula, error):
     """`formula` with every modality [α]P, <α>P replaced by what the axioms make of it."""
     if not any(isinstance(n, dl.Modality) for n in walk(formula)):
         return formula
-
-    def rewrite(node, children):
-        if isinstance(node, dl.Modality):
-            if node.kind == "diamond":
-                return diamond(node.program, node.post, error)
-            return box(node.program, node.post, error)
-        return None
-
-    return transform(formula, rewrite)
+    return _Expand(error).walk(formula)
 
 
 _fresh_counter = itertools.count()
 
 
+class _Replace(_Rebuild):
+    """term[value/variable] inside an atom (no binders below a comparison): every pre-state,
+    non-witness `variable` replaced by `value`."""
+
+    def __init__(self, variable: str, value):
+        self.variable, self.value = variable, value
+
+    def walk_Var(self, node, results):
+        if node.name == self.variable and not node.post and node.witness is None:
+            return self.value
+        return node
+
+
+class _Substitution(Descent):
+    """formula[θ1/x1]...[θk/xk], capture-avoiding, top-down. The context is the tuple of
+    substitutions (x, θ, the pre-state names of θ) still to apply, in order; a binder edits
+    it for its scope: a quantifier over x drops [θ/x], a quantifier over a name of θ renames
+    its variable to a fresh one (a substitution [fresh/y] put before [θ/x]), a modality whose
+    program binds x or a name of θ is refused (`MxError`). An atom gets the substitutions one
+    after the other (`_Replace`)."""
+
+    def walk_Quantifier(self, node, passes):
+        bound, inner = node.variable, []
+        for variable, value, names in passes:
+            if bound == variable:
+                continue  # bound here: nothing free to replace
+            if bound in names:  # rename the bound variable first
+                fresh = f"{bound}_{next(_fresh_counter)}"
+                inner.append((bound, ast.Var(fresh), frozenset((fresh,))))
+                bound = fresh
+            inner.append((variable, value, names))
+        if not inner:
+            return node
+        return Descend([(node.body, tuple(inner))],
+                       lambda values: dl.Quantifier(node.kind, bound, values[0], node.span))
+
+    def walk_And(self, node, passes):
+        return Descend([(p, passes) for p in node.parts],
+                       lambda values: type(node)(tuple(values)))
+
+    walk_Or = walk_And
+
+    def walk_Not(self, node, passes):
+        return Descend([(node.operand, passes)], lambda values: ast.Not(values[0]))
+
+    def walk_Implies(self, node, passes):
+        return Descend([(node.left, passes), (node.right, passes)],
+                       lambda values: type(node)(values[0], values[1]))
+
+    walk_Iff = walk_Implies
+
+    def _atom(self, node, passes):
+        for variable, value, _ in passes:
+            node = _Replace(variable, value).walk(node)
+        return node
+
+    walk_Compare = walk_Truth = _atom
+    walk_Num = walk_Var = walk_Param = walk_Neg = walk_BinOp = walk_Call = _atom
+
+    def walk_Modality(self, node, passes):
+        bound = set(bound_variables(node.program))
+        read = {n.name for n in walk(node) if isinstance(n, ast.Var) and not n.post}
+        passes = tuple(p for p in passes if p[0] in read or p[0] in bound)
+        for variable, value, names in passes:
+            captured = bound & ({variable} | names)
+            if captured:
+                raise MxError(f"cannot substitute for {variable} in a modality whose program "
+                              f"binds {', '.join(sorted(captured))} (the axioms expand "
+                              "modalities before they substitute)")
+        if not passes:
+            return node
+        return Descend([(node.program, passes), (node.post, passes)],
+                       lambda values: dl.Modality(node.kind, values[0], values[1], node.span))
+
+    def walk_Assign(self, node, passes):
+        return Descend([(node.value, passes)],
+                       lambda values: dl.Assign(node.variable, values[0], node.span))
+
+    def walk_AssignAny(self, node, passes):
+        return node
+
+    def _program(self, node, passes):
+        kids = children(node)
+        return Descend([(k, passes) for k in kids],
+                       lambda values: with_children(node, tuple(values)))
+
+    walk_Test = walk_Choice = walk_Compose = walk_Loop = walk_ODE = walk_Game = _program
+
+
 def substitute(formula, variable: str, value):
-    """formula[value/variable]: every pre-state `variable` replaced, avoiding capture by the
-    quantifiers the axioms introduced."""
-    free_in_value = {n.name for n in walk(value) if isinstance(n, ast.Var) and not n.post}
-    if isinstance(formula, dl.Quantifier):
-        if formula.variable == variable:
-            return formula  # bound here: nothing free to replace
-        body = formula.body
-        bound = formula.variable
-        if bound in free_in_value:  # rename the bound variable first
-            fresh = f"{bound}_{next(_fresh_counter)}"
-            body = substitute(body, bound, ast.Var(fresh))
-            bound = fresh
-        return dl.Quantifier(formula.kind, bound, substitute(body, variable, value),
-                             formula.span)
-    if isinstance(formula, (ast.And, ast.Or)):
-        return type(formula)(tuple(substitute(p, variable, value) for p in formula.parts))
-    if isinstance(formula, ast.Not):
-        return ast.Not(substitute(formula.operand, variable, value))
-    if isinstance(formula, (ast.Implies, ast.Iff)):
-        return type(formula)(substitute(formula.left, variable, value),
-                             substitute(formula.right, variable, value))
-
-    def rewrite(node, children):
-        if isinstance(node, ast.Var) and node.name == variable and not node.post and \
-                node.witness is None:
-            return value
-        return None
-
-    return transform(formula, rewrite)
+    """formula[value/variable]: every free pre-state `variable` replaced, avoiding capture by
+    the quantifiers (the bound variable renamed where `value` reads it) and by the modalities
+    whose programs bind `variable` or a variable of `value` (refused)."""
+    names = frozenset(n.name for n in walk(value) if isinstance(n, ast.Var) and not n.post)
+    return _Substitution().walk(formula, ((variable, value, names),))
 
 
 # ------------------------------------------------------------------------ quantifiers
 
+_NONE = frozenset()
 
-def free(formula) -> set:
+
+class _Free(Walker):
+    """(name, post) of the free variables, bottom-up: a quantifier binds its pre-state name;
+    a modality's program is read as binding nothing (an over-approximation: a variable
+    reported free may be bound, which only keeps a quantifier or a pin that could go)."""
+
+    def _union(self, node, results):
+        if not results:
+            return _NONE
+        return results[0] if len(results) == 1 else _NONE.union(*results)
+
+    walk_Num = walk_Param = walk_Neg = walk_BinOp = walk_Call = _union
+    walk_Compare = walk_Truth = walk_Not = walk_And = walk_Or = walk_Implies = _union
+    walk_Iff = walk_Modality = _union
+    walk_Assign = walk_AssignAny = walk_Test = walk_Choice = walk_Compose = _union
+    walk_Loop = walk_ODE = walk_Game = _union
+
+    def walk_Var(self, node, results):
+        return frozenset(((node.name, node.post),))
+
+    def walk_Quantifier(self, node, results):
+        return results[0] - {(node.variable, False)}
+
+
+def free(formula) -> frozenset:
     """(name, post) of the free variables (quantifiers bind pre-state names)."""
-    if isinstance(formula, dl.Quantifier):
-        return free(formula.body) - {(formula.variable, False)}
-    if isinstance(formula, (ast.And, ast.Or)):
-        return set().union(*(free(p) for p in formula.parts))
-    if isinstance(formula, ast.Not):
-        return free(formula.operand)
-    if isinstance(formula, (ast.Implies, ast.Iff)):
-        return free(formula.left) | free(formula.right)
-    return {(n.name, n.post) for n in walk(formula) if isinstance(n, ast.Var)}
+    return _Free().walk(formula)
 
 
 _NEGATED = {"=": "!=", "!=": "=", "<": ">=", "<=": ">", ">": "<=", ">=": "<"}
 
 
+class _Negation(Descent):
+    """Negation normal form, top-down: the context is whether the node stands under an odd
+    number of negations (its polarity), which the connectives pass on and the atoms apply."""
+
+    def walk_Not(self, node, negated):
+        return Descend([(node.operand, not negated)], _first)
+
+    def walk_And(self, node, negated):
+        kind = type(node)
+        flipped = (ast.Or if kind is ast.And else ast.And) if negated else kind
+        return Descend([(p, negated) for p in node.parts],
+                       lambda values: flipped(tuple(values)))
+
+    walk_Or = walk_And
+
+    def walk_Implies(self, node, negated):
+        if negated:
+            return Descend([(node.left, False), (node.right, True)],
+                           lambda values: ast.And(tuple(values)))
+        return Descend([(node.left, True), (node.right, False)],
+                       lambda values: ast.Or(tuple(values)))
+
+    def walk_Iff(self, node, negated):
+        left, right = node.left, node.right
+        if negated:
+            wanted = [(left, False), (right, True), (left, True), (right, False)]
+        else:
+            wanted = [(left, False), (right, False), (left, True), (right, True)]
+        return Descend(wanted, lambda v: ast.Or((ast.And((v[0], v[1])), ast.And((v[2], v[3])))))
+
+    def walk_Compare(self, node, negated):
+        return ast.Compare(_NEGATED[node.op], node.left, node.right,
+                           node.span) if negated else node
+
+    def walk_Truth(self, node, negated):
+        return ast.Truth(node.value != negated)
+
+    def walk_Quantifier(self, node, negated):
+        other = {"exists": "forall", "forall": "exists"}[node.kind]
+        return Descend([(node.body, negated)], lambda values: dl.Quantifier(
+            other if negated else node.kind, node.variable, values[0], node.span))
+
+    def walk_Modality(self, node, negated):
+        return ast.Not(node) if negated else node
+
+
 def nnf(formula, negated: bool = False):
     """`formula` (or its negation) with negations pushed to the atoms."""
-    kind = type(formula)
-    if kind is ast.Not:
-        return nnf(formula.operand, not negated)
-    if kind in (ast.And, ast.Or):
-        flipped = (ast.Or if kind is ast.And else ast.And) if negated else kind
-        return flipped(tuple(nnf(p, negated) for p in formula.parts))
-    if kind is ast.Implies:
-        if negated:
-            return ast.And((nnf(formula.left), nnf(formula.right, True)))
-        return ast.Or((nnf(formula.left, True), nnf(formula.right)))
-    if kind is ast.Iff:
-        left, right = formula.left, formula.right
-        if negated:
-            return ast.Or((ast.And((nnf(left), nnf(right, True))),
-                           ast.And((nnf(left, True), nnf(right)))))
-        return ast.Or((ast.And((nnf(left), nnf(right))),
-                       ast.And((nnf(left, True), nnf(right, True)))))
-    if kind is ast.Compare:
-        return ast.Compare(_NEGATED[formula.op], formula.left, formula.right,
-                           formula.span) if negated else formula
-    if kind is ast.Truth:
-        return ast.Truth(formula.value != negated)
-    if kind is dl.Quantifier:
-        other = {"exists": "forall", "forall": "exists"}[formula.kind]
-        return dl.Quantifier(other if negated else formula.kind, formula.variable,
-                             nnf(formula.body, negated), formula.span)
-    return ast.Not(formula) if negated else formula
+    return _Negation().walk(formula, negated)
+
+
+class _Exists:
+    """A job for `_Instantiation`: ∃variable body, the body's quantifiers eliminated already
+    (step 3)."""
+
+    __slots__ = ("variable", "body", "span")
+
+    def __init__(self, variable: str, body, span):
+        self.variable, self.body, self.span = variable, body, span
+
+
+def _joined(kind, results: list) -> tuple:
+    return kind(tuple(r[0] for r in results)), any(r[1] for r in results)
+
+
+class _Instantiation(Descent):
+    """ModelPlex's instantiation (step 3) as one walk: a formula's value is (formula,
+    whether quantifiers remain). The rules per node type rebuild the connectives around
+    their parts' values; a quantifier, once its body is done, becomes an `_Exists` job
+    (∀x P as ¬∃x ¬P), whose rule tries the ways out of ∃ in turn: x not free, a pin (then the
+    instance is walked again), distribution over ∨, a solvable comparison, Gauss, else the
+    quantifier stays for z3. The jobs a job makes (one per disjunct, the degenerate case of
+    Gauss) are walked on the same stack."""
+
+    def walk_Quantifier(self, node, context):
+        def then(values):
+            body = values[0][0]
+            if node.kind == "exists":
+                return Descend([(_Exists(node.variable, body, node.span), None)], _first)
+            job = _Exists(node.variable, nnf(body, True), node.span)  # ∀x P ≡ ¬∃x ¬P
+            return Descend([(job, None)], lambda values: (
+                nnf(values[0][0], True) if not values[0][1] else ast.Not(values[0][0]),
+                values[0][1]))
+        return Descend([(node.body, None)], then)
+
+    def walk_And(self, node, context):
+        kind = type(node)
+        return Descend([(p, None) for p in node.parts], lambda values: _joined(kind, values))
+
+    walk_Or = walk_And
+
+    def walk_Not(self, node, context):
+        return Descend([(node.operand, None)],
+                       lambda values: (ast.Not(values[0][0]), values[0][1]))
+
+    def walk_Implies(self, node, context):
+        return Descend([(node.left, None), (node.right, None)], lambda values: (
+            type(node)(values[0][0], values[1][0]), values[0][1] or values[1][1]))
+
+    walk_Iff = walk_Implies
+
+    def _atom(self, node, context):
+        return node, False
+
+    walk_Compare = walk_Truth = walk_Modality = _atom
+
+    def walk__Exists(self, job, context):
+        variable, body, span = job.variable, job.body, job.span
+        if (variable, False) not in free(body):
+            return body, False
+        value = _pin(body, variable)
+        if value is not None:
+            return Descend([(substitute(body, variable, value), None)], _first)
+        if isinstance(body, ast.Or):
+            return Descend([(_Exists(variable, p, span), None) for p in body.parts],
+                           lambda values: _joined(ast.Or, values))
+        parts = flat_parts(ast.And, body)
+        outside = [p for p in parts if (variable, False) not in free(p)]
+        inside = [p for p in parts if (variable, False) in free(p)]
+        choices = [p for p in inside if isinstance(p, ast.Or)]
+        if choices and len(choices[0].parts) <= MAX_DISTRIBUTED:
+            # ∃x (P ∧ (Q ∨ R)) ≡ ∃x (P ∧ Q) ∨ ∃x (P ∧ R): each branch may pin x on its own
+            first = choices[0]
+            rest = [p for p in inside if p is not first]
+            jobs = [(_Exists(variable, _conjunction(rest + [q]), span), None)
+                    for q in first.parts]
+            return Descend(jobs, lambda values: _with_outside(outside, _joined(ast.Or, values)))
+        if len(inside) == 1:
+            solved = _solvable(inside[0], variable)
+            if solved is not None:
+                return _conjunction(outside + [solved]), False
+        solved = _gauss(inside, variable, span)
+        if isinstance(solved, Descend):
+            finish = solved.combine
+            return Descend(solved.children,
+                           lambda values: _with_outside(outside, finish(values)))
+        if solved is not None:
+            return _with_outside(outside, solved)
+        remaining = dl.Quantifier("exists", variable, _conjunction(inside), span)
+        return _conjunction(outside + [remaining]), True
+
+
+def _with_outside(outside: list, result: tuple) -> tuple:
+    formula, remaining = result
+    return _conjunction(outside + [formula]), remaining
 
 
 def eliminate_quantifiers(formula) -> tuple:
     """(formula, whether quantifiers remain) after ModelPlex's instantiation (step 3)."""
-    if isinstance(formula, dl.Quantifier):
-        body = eliminate_quantifiers(formula.body)[0]
-        if formula.kind == "exists":
-            return _exists(formula.variable, body, formula.span)
-        inner, remaining = _exists(formula.variable, nnf(body, True),  # ∀x P ≡ ¬∃x ¬P
-                                   formula.span)
-        return nnf(inner, True) if not remaining else ast.Not(inner), remaining
-    if isinstance(formula, (ast.And, ast.Or)):
-        results = [eliminate_quantifiers(p) for p in formula.parts]
-        return type(formula)(tuple(r[0] for r in results)), any(r[1] for r in results)
-    if isinstance(formula, ast.Not):
-        inner, remaining = eliminate_quantifiers(formula.operand)
-        return ast.Not(inner), remaining
-    if isinstance(formula, (ast.Implies, ast.Iff)):
-        left, l_remaining = eliminate_quantifiers(formula.left)
-        right, r_remaining = eliminate_quantifiers(formula.right)
-        return type(formula)(left, right), l_remaining or r_remaining
-    return formula, False
+    return _Instantiation().walk(formula, None)
 
 
 MAX_DISTRIBUTED = 256  # disjuncts ∃ may be distributed over before z3 takes the rest
 
 
 def _exists(variable: str, body, span=None) -> tuple:
-    if (variable, False) not in free(body):
-        return body, False
-    value = _pin(body, variable)
-    if value is not None:
-        return eliminate_quantifiers(substitute(body, variable, value))
-    if isinstance(body, ast.Or):
-        results = [_exists(variable, p, span) for p in body.parts]
-        return ast.Or(tuple(r[0] for r in results)), any(r[1] for r in results)
-    parts = flat_parts(ast.And, body)
-    outside = [p for p in parts if (variable, False) not in free(p)]
-    inside = [p for p in parts if (variable, False) in free(p)]
-    choices = [p for p in inside if isinstance(p, ast.Or)]
-    if choices and len(choices[0].parts) <= MAX_DISTRIBUTED:
-        # ∃x (P ∧ (Q ∨ R)) ≡ ∃x (P ∧ Q) ∨ ∃x (P ∧ R): each branch may pin x on its own
-        first = choices[0]
-        rest = [p for p in inside if p is not first]
-        results = [_exists(variable, _conjunction(rest + [q]), span) for q in first.parts]
-        return _conjunction(outside + [ast.Or(tuple(r[0] for r in results))]), \
-            any(r[1] for r in results)
-    if len(inside) == 1:
-        solved = _solvable(inside[0], variable)
-        if solved is not None:
-            return _conjunction(outside + [solved]), False
-    solved = _gauss(inside, variable, span)
-    if solved is not None:
-        formula, remaining = solved
-        return _conjunction(outside + [formula]), remaining
-    remaining = dl.Quantifier("exists", variable, _conjunction(inside), span)
-    return _conjunction(outside + [remaining]), True
+    """(∃variable body after ModelPlex's instantiation, whether a quantifier remains)."""
+    return _Instantiation().walk(_Exists(variable, body, span), None)
 
 
 def _gauss(inside: list, variable: str, span):
     """∃x (c·x + d = 0 ∧ ⋀ a_i·x + e_i ~ 0), everything affine in x with c, d, a_i, e_i free
     of x: x = -d/c where c != 0, without dividing: each a_i·x + e_i ~ 0 times c² > 0 is
     -a_i·d·c + e_i·c² ~ 0; where c = 0, d = 0 and x stays free (virtual substitution for an
-    equation, division-free). None if `inside` is not of that form."""
+    equation, division-free). None if `inside` is not of that form; (formula, whether a
+    quantifier remains) if x = -d/c is exact; else a `Descend` whose job is ∃x over the other
+    comparisons where c = 0 (for `_Instantiation`'s stack)."""
     forms = []
     for part in inside:
         if not isinstance(part, ast.Compare):
@@ -577,11 +818,15 @@ def _gauss(inside: list, variable: str, span):
     nonzero = ast.Compare("!=", c, zero)
     solved = _conjunction([normal_compare(nonzero) or nonzero] + substituted)
     rest = [p for k, (p, _) in enumerate(forms) if k != pivot]
-    degenerate, remaining = _exists(variable, _conjunction(rest), span) if rest else (
-        ast.Truth(True), False)
-    flat = [ast.Compare("=", c, zero), ast.Compare("=", d, zero)]
-    flat = [normal_compare(f) or f for f in flat]
-    return simplify(ast.Or((solved, _conjunction(flat + [degenerate])))), remaining
+
+    def degenerate(values):  # c = 0 and d = 0: ∃x over the other comparisons
+        inner, remaining = values[0] if values else (ast.Truth(True), False)
+        flat = [ast.Compare("=", c, zero), ast.Compare("=", d, zero)]
+        flat = [normal_compare(f) or f for f in flat]
+        return simplify(ast.Or((solved, _conjunction(flat + [inner])))), remaining
+
+    jobs = [(_Exists(variable, _conjunction(rest), span), None)] if rest else []
+    return Descend(jobs, degenerate)
 
 
 def _solvable(formula, variable: str):
@@ -602,25 +847,43 @@ def _solvable(formula, variable: str):
 def _pin(formula, variable: str):
     """θ (free of x) such that `formula` implies x = θ in every branch, found syntactically
     (ModelPlex's instantiation), or None."""
-    pins = _pins(formula, variable)
+    pins = _Pins().walk(formula, variable)
     return pins[0] if pins else None
 
 
-def _pins(formula, variable: str) -> list:
-    if isinstance(formula, ast.Compare):
-        value = _pinned(formula, variable)
+class _Pins(Descent):
+    """The values θ that `formula` pins its variable (the context) to, x = θ, in every
+    branch: a conjunction pins what any conjunct pins, a disjunction what every disjunct
+    pins (its disjuncts walked one after the other, stopping at the first that leaves none
+    in common), nothing below a negation, a quantifier or a modality."""
+
+    def walk_Compare(self, node, variable):
+        value = _pinned(node, variable)
         return [] if value is None else [value]
-    if isinstance(formula, ast.And):
-        return [v for p in formula.parts for v in _pins(p, variable)]
-    if isinstance(formula, ast.Or):
-        common = None
-        for part in formula.parts:
-            found = _pins(part, variable)
-            common = found if common is None else [v for v in common if v in found]
-            if not common:
-                return []
-        return common or []
-    return []  # not below a negation or a quantifier
+
+    def walk_And(self, node, variable):
+        return Descend([(p, variable) for p in node.parts],
+                       lambda values: [v for found in values for v in found])
+
+    def walk_Or(self, node, variable):
+        parts = node.parts
+
+        def after(k: int, common):
+            def combine(values):
+                found = values[0]
+                kept = found if common is None else [v for v in common if v in found]
+                if not kept or k + 1 == len(parts):
+                    return kept
+                return Descend([(parts[k + 1], variable)], after(k + 1, kept))
+            return combine
+
+        return Descend([(parts[0], variable)], after(0, None)) if parts else []
+
+    def _nothing(self, node, variable):
+        return []
+
+    walk_Not = walk_Truth = walk_Implies = walk_Iff = walk_Quantifier = _nothing
+    walk_Modality = _nothing
 
 
 def _pinned(formula, variable: str):
@@ -635,9 +898,16 @@ def _pinned(formula, variable: str):
 
 
 def flat_parts(kind, formula) -> list:
-    if isinstance(formula, kind):
-        return [q for p in formula.parts for q in flat_parts(kind, p)]
-    return [formula]
+    """The operands of `formula` as one n-ary `kind` (And or Or), nested ones flattened, in
+    order (an explicit stack: a chain of nested conjunctions is no recursion)."""
+    found, stack = [], [formula]
+    while stack:
+        current = stack.pop()
+        if isinstance(current, kind):
+            stack.extend(reversed(current.parts))
+        else:
+            found.append(current)
+    return found
 
 
 def _conjunction(parts: list):
@@ -647,27 +917,47 @@ def _conjunction(parts: list):
     return parts[0] if len(parts) == 1 else ast.And(tuple(parts))
 
 
+class _Z3Elimination(Walker):
+    """Each quantifier, innermost first, replaced by what `_qe` makes of it; the connectives
+    rebuilt around their parts, the atoms (comparisons, truth values) left as written. Every
+    occurrence counts (a quantifier shared by two branches is eliminated twice)."""
+
+    LEAVES = (ast.Compare, ast.Truth, dl.Modality)
+    SHARED = False
+
+    def __init__(self, resolved: Resolved, error, assumptions: list):
+        self.resolved, self.error, self.assumptions = resolved, error, assumptions
+        self.count = 0
+
+    def leaf(self, node):
+        return node
+
+    def walk_Quantifier(self, node, results):
+        self.count += 1
+        return _qe(dl.Quantifier(node.kind, node.variable, results[0], node.span),
+                   self.resolved, self.error, self.assumptions)
+
+    def walk_And(self, node, results):
+        return type(node)(tuple(results))
+
+    walk_Or = walk_And
+
+    def walk_Not(self, node, results):
+        return ast.Not(results[0])
+
+    def walk_Implies(self, node, results):
+        return type(node)(results[0], results[1])
+
+    walk_Iff = walk_Implies
+
+
 def z3_eliminate(formula, resolved: Resolved, error, assumptions: list = ()) -> tuple:
     """Each remaining quantifier replaced by what z3's quantifier elimination (the `qe`
     tactic, deterministic) makes of it, made readable (`readable`); the rest of the formula
-    is left as written."""
-    count = 0
-
-    def eliminate(node):
-        nonlocal count
-        if isinstance(node, dl.Quantifier):
-            count += 1
-            return _qe(dl.Quantifier(node.kind, node.variable, eliminate(node.body),
-                                     node.span), resolved, error, assumptions)
-        if isinstance(node, (ast.And, ast.Or)):
-            return type(node)(tuple(eliminate(p) for p in node.parts))
-        if isinstance(node, ast.Not):
-            return ast.Not(eliminate(node.operand))
-        if isinstance(node, (ast.Implies, ast.Iff)):
-            return type(node)(eliminate(node.left), eliminate(node.right))
-        return node
-
-    return eliminate(formula), count
+    is left as written. (formula, the number of quantifiers eliminated)."""
+    walker = _Z3Elimination(resolved, error, assumptions)
+    formula = walker.walk(formula)
+    return formula, walker.count
 
 
 def _qe(quantified, resolved: Resolved, error, assumptions: list):
@@ -773,12 +1063,12 @@ def prune_unsatisfiable(formula, parameters: dict, assumptions: list,
     except ValueError:
         return formula
 
-    def unsat(parts) -> bool:
+    def unsat(context: list, part) -> bool:
         if budget[0] <= 0:
             return False
         budget[0] -= 1
         try:
-            encoded = [to_z3(p, parameters, names, ctx=ctx) for p in parts]
+            encoded = [to_z3(p, parameters, names, ctx=ctx) for p in context + [part]]
         except ValueError:
             return False
         solver = z3.Solver(ctx=ctx)
@@ -786,73 +1076,106 @@ def prune_unsatisfiable(formula, parameters: dict, assumptions: list,
         solver.add(*background, *encoded)
         return solver.check() == z3.unsat
 
-    def visit(node, context: list):
-        if isinstance(node, ast.Or):
-            kept = [p for p in node.parts if not unsat(context + [p])]
-            kept = [visit(p, context) for p in kept]
-            return ast.Truth(False) if not kept else kept[0] if len(kept) == 1 else \
-                ast.Or(tuple(kept))
-        if isinstance(node, ast.And):
-            parts = list(node.parts)
-            plain = [p for p in parts if not isinstance(p, ast.Or)]
-            return ast.And(tuple(visit(p, context + plain) if isinstance(p, ast.Or) else p
-                                 for p in parts))
+    return simplify(_Prune(unsat).walk(formula, []), parameters)
+
+
+class _Prune(Descent):
+    """`prune_unsatisfiable`'s walk, top-down: the context is the list of conjuncts around a
+    node (the plain ones of each conjunction above it); a disjunction keeps the disjuncts
+    that `unsat(context, disjunct)` does not refute, all of them asked before any is walked,
+    as the queries' budget is spent in that order. Other formulas are kept as they are."""
+
+    def __init__(self, unsat):
+        self.unsat = unsat
+
+    def walk_Or(self, node, context):
+        kept = [p for p in node.parts if not self.unsat(context, p)]
+        return Descend([(p, context) for p in kept], lambda values: ast.Truth(False) if not
+                       values else values[0] if len(values) == 1 else ast.Or(tuple(values)))
+
+    def walk_And(self, node, context):
+        parts = node.parts
+        inner = context + [p for p in parts if not isinstance(p, ast.Or)]
+        choices = [(p, inner) for p in parts if isinstance(p, ast.Or)]
+
+        def combine(values):
+            walked = iter(values)
+            return ast.And(tuple(next(walked) if isinstance(p, ast.Or) else p for p in parts))
+
+        return Descend(choices, combine)
+
+    def _kept(self, node, context):
         return node
 
-    return simplify(visit(formula, []), parameters)
+    walk_Compare = walk_Truth = walk_Not = walk_Implies = walk_Iff = _kept
+    walk_Quantifier = walk_Modality = _kept
+
+
+class _Factor(_Rebuild):
+    """(C ∧ A) ∨ (C ∧ B) as C ∧ (A ∨ B), bottom-up: at each disjunction, the conjuncts C that
+    every disjunct has move out, and again in what remains, as long as some are common."""
+
+    def walk_Or(self, node, results):
+        rebuilt = with_children(node, results)
+        outer = []  # the conjuncts moved out so far
+        while isinstance(rebuilt, ast.Or):
+            parts = [flat_parts(ast.And, p) for p in flat_parts(ast.Or, rebuilt)]
+            common = [c for c in parts[0] if all(c in p for p in parts[1:])]
+            if not common:
+                break
+            rests = [[c for c in p if c not in common] for p in parts]
+            if any(not rest for rest in rests):  # C ∨ (C ∧ B) is C
+                return _conjunction(outer + common)
+            outer += common
+            rebuilt = ast.Or(tuple(_conjunction(rest) for rest in rests))
+        return _conjunction(outer + [rebuilt]) if outer else rebuilt
 
 
 def factor_common(formula):
     """(C ∧ A) ∨ (C ∧ B) as C ∧ (A ∨ B), for the conjuncts C that every disjunct has (the
     frame equalities the branches share): the same formula, fewer atoms to read and compile."""
-
-    def visit(node, children):
-        rebuilt = _rebuild(node, children)
-        if not isinstance(rebuilt, ast.Or):
-            return rebuilt
-        parts = [flat_parts(ast.And, p) for p in flat_parts(ast.Or, rebuilt)]
-        common = [c for c in parts[0] if all(c in p for p in parts[1:])]
-        if not common:
-            return rebuilt
-        rests = [[c for c in p if c not in common] for p in parts]
-        if any(not rest for rest in rests):  # C ∨ (C ∧ B) is C
-            return _conjunction(common)
-        inner = ast.Or(tuple(_conjunction(rest) for rest in rests))
-        return _conjunction(common + [visit(inner, ())])
-
-    return simplify(fold(formula, visit))
+    return simplify(_Factor().walk(formula))
 
 
 # ------------------------------------------------------------------------ simplify
+
+
+class _Simplify(_Rebuild):
+    """`simplify`'s rules, bottom-up, on each node with its simplified children in place."""
+
+    def __init__(self, parameters: Optional[dict]):
+        self.parameters = parameters
+
+    def walk_BinOp(self, node, results):
+        return _fold_binary(with_children(node, results))
+
+    def walk_Neg(self, node, results):
+        rebuilt = with_children(node, results)
+        return rebuilt.operand.operand if isinstance(rebuilt.operand, ast.Neg) else rebuilt
+
+    def walk_Compare(self, node, results):
+        folded = _fold_compare(with_children(node, results))
+        if self.parameters and isinstance(folded, ast.Compare):
+            return _decide_constant(folded, self.parameters)
+        return folded
+
+    def walk_Not(self, node, results):
+        rebuilt = with_children(node, results)
+        if isinstance(rebuilt.operand, ast.Truth):
+            return ast.Truth(not rebuilt.operand.value)
+        return rebuilt
+
+    def walk_And(self, node, results):
+        return _fold_connective(with_children(node, results) if results else node)
+
+    walk_Or = walk_And
 
 
 def simplify(formula, parameters: Optional[dict] = None):
     """`x = x` dropped, constants folded, true/false absorbed, duplicate conjuncts removed;
     with `parameters`, a comparison of constants with values decided (`0 <= ep()` with
     ep = 0.1) where float arithmetic leaves no doubt."""
-
-    def visit(node, children):
-        rebuilt = _rebuild(node, children)
-        kind = type(rebuilt)
-        if kind is ast.BinOp:
-            return _fold_binary(rebuilt)
-        if kind is ast.Neg and isinstance(rebuilt.operand, ast.Neg):
-            return rebuilt.operand.operand
-        if kind is ast.Compare:
-            folded = _fold_compare(rebuilt)
-            return _decide_constant(folded, parameters) if parameters and isinstance(
-                folded, ast.Compare) else folded
-        if kind is ast.Not and isinstance(rebuilt.operand, ast.Truth):
-            return ast.Truth(not rebuilt.operand.value)
-        if kind in (ast.And, ast.Or):
-            return _fold_connective(rebuilt)
-        return rebuilt
-
-    return fold(formula, visit)
-
-
-def _rebuild(node, children):
-    return with_children(node, children) if children else node
+    return _Simplify(parameters).walk(formula)
 
 
 def _value(term) -> Optional[Fraction]:
