@@ -46,7 +46,7 @@ from ..compiler.traversal import (Descend, Descent, Walker, children, transform,
 from . import dl
 from .polynomial import affine, normal_compare
 from .resolve import Resolved
-from .z3_terms import from_z3, to_z3
+from .z3_terms import encoder, from_z3, to_z3
 
 MODELPLEX = "modelplex"  # the loop body, plant at duration 0, frame over BV(body)
 REDUCED = "reduced"  # the controller before the plant, frame over BV(ctrl) (weaker)
@@ -1063,12 +1063,14 @@ def prune_unsatisfiable(formula, parameters: dict, assumptions: list,
     except ValueError:
         return formula
 
+    encode = encoder(parameters, names, ctx=ctx)  # the queries share the formula's subtrees
+
     def unsat(context: list, part) -> bool:
         if budget[0] <= 0:
             return False
         budget[0] -= 1
         try:
-            encoded = [to_z3(p, parameters, names, ctx=ctx) for p in context + [part]]
+            encoded = [encode(p) for p in context + [part]]
         except ValueError:
             return False
         solver = z3.Solver(ctx=ctx)

@@ -72,6 +72,13 @@ def to_z3(formula, parameters: dict, names: dict, error=None, ctx=None):
     return _DLPrinter(parameters, names, error, ctx).print(formula)
 
 
+def encoder(parameters: dict, names: dict, error=None, ctx=None):
+    """`to_z3` for many formulas in one z3 context, as one printer that keeps each node's
+    encoding (by identity) across them: a subtree that several queries share is encoded once.
+    The formulas must stay alive while the encoder is used (their ids key its memo)."""
+    return _DLPrinter(parameters, names, error, ctx).print
+
+
 def from_z3(expression, names: dict):
     """An `.mx` formula or term for a quantifier-free z3 expression."""
     import z3  # a native library: loaded only where a query is made
