@@ -234,9 +234,8 @@ def test_an_mx_file_adds_rewards_to_a_synthesised_monitor(tmp_path):
         -0.2 - 0.5 - 1.0
 
 
-def test_long_choices_are_flat_and_deep_nesting_is_refused():
-    """A choice of 2,000 branches is walked flat (no recursion per branch); 3,000 nested blocks
-    (alternating choice and sequence) get a clear error instead of a RecursionError."""
+def test_long_choices_are_flat():
+    """A choice of 2,000 branches is walked flat (no recursion per branch)."""
     branches = " ++ ".join(f"a := {k};" for k in range(2000))
     monitor = synthesise(resolve_entry(parse_archive(
         f'ArchiveEntry "w"\n ProgramVariables Real x, a, t; End.\n Problem x > 0 -> '
@@ -246,11 +245,88 @@ def test_long_choices_are_flat_and_deep_nesting_is_refused():
     assert show(ast.And((frame_x, frame_t))) == "x+ = x & t+ = 0"
     assert isinstance(choice, ast.Or) and len(choice.parts) == 2000
     assert show(choice.parts[1999]) == "a+ = 1999"
+
+
+def _nested_blocks(n: int) -> str:
+    """N_0 = `a := 0;`, N_k+1 = `{?x > k; {a := k; ++ N_k}}`: 2n blocks nested."""
     nested = "a := 0;"
-    for k in range(3000):  # choices inside sequences inside choices ...: 6,000 levels deep
+    for k in range(n):
         nested = f"{{?x > {k}; {{a := {k}; ++ {nested}}}}}"
-    with pytest.raises(MxError, match="nests its programs too deeply"):
-        synthesised(f"x > 0 -> [{{{nested} {PLANT}}}*] x > 0")
+    return nested
+
+
+def test_programs_nested_thousands_deep_are_synthesised():
+    """By the axioms, with P the plant's part (x+ = x & a+ = a & t+ = 0, the domain 0 <= 1
+    true): <N_0>P is P[0/a], <N_k+1>P is x > k & (P[k/a] | <N_k>P). The frame x+ = x, t+ = 0
+    that both disjuncts have moves out of each disjunction (<N_1>P: both disjuncts are
+    P[0/a], one is left), so for n >= 2 the monitor is x > n-1 & x+ = x & t+ = 0 & D_n-1
+    with D_0 = `a+ = 0`, D_k = (a+ = k | x > k-1 & D_k-1). Checked as written for n = 1..3
+    and by that induction, level by level, for 3,000 levels (6,000 nested blocks, which the
+    recursive axioms refused)."""
+    problem = "x > 0 -> [{{{} {}}}*] x > 0"
+    assert synthesised(problem.format(_nested_blocks(1), PLANT)) == \
+        "x > 0 & x+ = x & a+ = 0 & t+ = 0"
+    assert synthesised(problem.format(_nested_blocks(2), PLANT)) == \
+        "x > 1 & x+ = x & t+ = 0 & (a+ = 1 | x > 0 & a+ = 0)"
+    assert synthesised(problem.format(_nested_blocks(3), PLANT)) == \
+        "x > 2 & x+ = x & t+ = 0 & (a+ = 2 | x > 1 & (a+ = 1 | x > 0 & a+ = 0))"
+    n = 3000
+    text = (f'ArchiveEntry "t"\n ProgramVariables Real x, y, a, c, t; End.\n Problem '
+            f"{problem.format(_nested_blocks(n), PLANT)} End.\nEnd.\n")
+    monitor = synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor
+    assert isinstance(monitor, ast.And) and len(monitor.parts) == 4
+    assert show(ast.And(monitor.parts[:3])) == f"x > {n - 1} & x+ = x & t+ = 0"
+    d = monitor.parts[3]
+    for k in range(n - 1, 0, -1):  # D_k = (a+ = k | x > k-1 & D_k-1)
+        assert isinstance(d, ast.Or) and len(d.parts) == 2, k
+        assert show(d.parts[0]) == f"a+ = {k}"
+        rest = d.parts[1]
+        assert isinstance(rest, ast.And) and len(rest.parts) == 2, k
+        assert show(rest.parts[0]) == f"x > {k - 1}"
+        d = rest.parts[1]
+    assert show(d) == "a+ = 0"
+
+
+def _nested_formula(n: int) -> str:
+    """H_0 = `c > 0`, H_k = `(c > k | y > k & H_k-1)`: 2n connectives nested."""
+    formula = "c > 0"
+    for k in range(1, n + 1):
+        formula = f"(c > {k} | y > {k} & {formula})"
+    return formula
+
+
+def test_formulas_nested_thousands_deep_are_synthesised():
+    """A test `?[?H_n;]a > 0` after `c := x`: the box axiom makes it !H_n | a > 0, whose
+    negation normal form is N_n | a > 0 with N_0 = `c <= 0`, N_k = c <= k & (y <= k | N_k-1)
+    (De Morgan at each level), and `c := x` puts x for c there and in the frame c+ = c. So the
+    monitor is (N_n[x/c] | a > 0) & x+ = x & c+ = x & t+ = 0: checked as written for n = 0..2
+    and by that induction for a formula 6,000 connectives deep (expansion of the modality,
+    negation normal form, substitution, instantiation, simplification and pruning all walk
+    it)."""
+    problem = "x > 0 -> [{{c := x; ?[?{};]a > 0; {}}}*] x > 0"
+    frame = " & x+ = x & c+ = x & t+ = 0"
+    assert synthesised(problem.format(_nested_formula(0), PLANT)) == "(x <= 0 | a > 0)" + frame
+    assert synthesised(problem.format(_nested_formula(1), PLANT)) == \
+        "(x <= 1 & (y <= 1 | x <= 0) | a > 0)" + frame
+    assert synthesised(problem.format(_nested_formula(2), PLANT)) == \
+        "(x <= 2 & (y <= 2 | x <= 1 & (y <= 1 | x <= 0)) | a > 0)" + frame
+    n = 3000
+    text = (f'ArchiveEntry "t"\n ProgramVariables Real x, y, a, c, t; End.\n Problem '
+            f"{problem.format(_nested_formula(n), PLANT)} End.\nEnd.\n")
+    monitor = synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor
+    assert isinstance(monitor, ast.And) and len(monitor.parts) == 4
+    assert " & " + show(ast.And(monitor.parts[1:])) == frame
+    test = monitor.parts[0]
+    assert isinstance(test, ast.Or) and show(test.parts[1]) == "a > 0"
+    negated = test.parts[0]
+    for k in range(n, 0, -1):  # N_k = x <= k & (y <= k | N_k-1)
+        assert isinstance(negated, ast.And) and len(negated.parts) == 2, k
+        assert show(negated.parts[0]) == f"x <= {k}"
+        choice = negated.parts[1]
+        assert isinstance(choice, ast.Or) and len(choice.parts) == 2, k
+        assert show(choice.parts[0]) == f"y <= {k}"
+        negated = choice.parts[1]
+    assert show(negated) == "x <= 0"
 
 
 def test_the_semantics_walks_long_choices_and_refuses_too_many_paths():

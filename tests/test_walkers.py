@@ -51,7 +51,15 @@ def test_the_walkers_of_every_pass_are_found():
                      "dlreward.compiler.exact.TermValue",
                      "dlreward.compiler.obligations._Holds",
                      "dlreward.compiler.z3_printer.Z3Printer",
-                     "dlreward.compiler.printing.Printer"):
+                     "dlreward.compiler.printing.Printer",
+                     # the controller-monitor synthesis: axioms, substitution, quantifiers
+                     "dlreward.kyx.synthesis._Diamond", "dlreward.kyx.synthesis._Box",
+                     "dlreward.kyx.synthesis._Expand", "dlreward.kyx.synthesis._Substitution",
+                     "dlreward.kyx.synthesis._Replace", "dlreward.kyx.synthesis._Free",
+                     "dlreward.kyx.synthesis._Negation",
+                     "dlreward.kyx.synthesis._Instantiation", "dlreward.kyx.synthesis._Pins",
+                     "dlreward.kyx.synthesis._Z3Elimination", "dlreward.kyx.synthesis._Prune",
+                     "dlreward.kyx.synthesis._Factor", "dlreward.kyx.synthesis._Simplify"):
         assert expected in names
 
 
@@ -78,3 +86,50 @@ def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
     with pytest.raises(UnknownNode):
         walker.walk(tree)
 
+
+
+def _synthesis_cases() -> list:
+    """(name, call) for each walk of the synthesis, on a tree with a `Mystery` where that walk
+    must look: a program position for the axioms, a formula or a term for the others."""
+    from dlreward.compiler.errors import MxError
+    from dlreward.kyx import dl, synthesis
+
+    def error(message, span):
+        return MxError(message)
+
+    x, one = ast.Var("x"), ast.Num(1.0)
+    atom = ast.Compare(">", x, one)
+    post = ast.Compare("=", ast.Var("x", True), x)
+    return [
+        ("diamond", lambda: synthesis.diamond(
+            dl.Compose(dl.Test(atom), dl.Choice(dl.Assign("x", one), Mystery())), post, error)),
+        ("box", lambda: synthesis.box(dl.Compose(dl.Assign("x", one), Mystery()), post, error)),
+        ("expand_modalities", lambda: synthesis.expand_modalities(
+            ast.And((atom, dl.Modality("diamond", dl.Test(Mystery()), post))), error)),
+        ("substitute", lambda: synthesis.substitute(
+            dl.Quantifier("exists", "y", ast.Or((atom, Mystery()))), "x", one)),
+        ("substitute in a term", lambda: synthesis.substitute(
+            ast.Compare(">", ast.BinOp("+", x, Mystery()), one), "x", one)),
+        ("free", lambda: synthesis.free(ast.Implies(atom, ast.Not(Mystery())))),
+        ("nnf", lambda: synthesis.nnf(ast.Not(ast.And((atom, Mystery()))))),
+        ("eliminate_quantifiers", lambda: synthesis.eliminate_quantifiers(
+            dl.Quantifier("exists", "x", ast.And((ast.Compare("=", x, one), Mystery()))))),
+        ("the pins", lambda: synthesis._pin(ast.Or((ast.Compare("=", x, one), Mystery())),
+                                            "x")),
+        ("z3_eliminate", lambda: synthesis.z3_eliminate(ast.Or((atom, Mystery())), None,
+                                                        error)),
+        ("prune_unsatisfiable", lambda: synthesis.prune_unsatisfiable(
+            ast.Or((atom, Mystery())), {}, [], limit=0)),
+        ("factor_common", lambda: synthesis.factor_common(ast.Or((atom, Mystery())))),
+        ("simplify", lambda: synthesis.simplify(ast.And((atom, ast.Neg(Mystery()))))),
+    ]
+
+
+@pytest.mark.parametrize("call", [pytest.param(call, id=name)
+                                  for name, call in _synthesis_cases()])
+def test_every_walk_of_the_synthesis_refuses_a_node_it_does_not_know(call):
+    """The walks that replaced the synthesis's hand-written recursions (`kind is dl.Compose`
+    ...) stop at a node type they have no rule for, wherever it stands, instead of reading it
+    as an atom or a program they know."""
+    with pytest.raises(UnknownNode, match="Mystery"):
+        call()

@@ -69,29 +69,24 @@ class Synthesis:
 
 def synthesise(resolved: Resolved, controller: Optional[str] = None,
                reduced: bool = False) -> Synthesis:
+    """The controller monitor of a resolved entry (module docstring, steps 1 to 4). Every
+    step walks on an explicit stack, so no nesting of programs or formulas is too deep."""
     found = find_controller(resolved, controller, reduced)
     program, frame, post = found.program, found.frame, found.post
     if post is None:
         post = _conjunction([ast.Compare("=", ast.Var(x, True), ast.Var(x)) for x in frame])
     error = _Errors(resolved.entry)
-    try:
-        formula = diamond(program, post, error)
-        formula, remaining = eliminate_quantifiers(formula)
-        eliminated = 0
-        if remaining:
-            formula, eliminated = z3_eliminate(formula, resolved, error,
-                                               constant_assumptions(found.assumptions))
-            formula = eliminate_quantifiers(formula)[0]
-        monitor = simplify(formula, resolved.parameters)
-        monitor = prune_unsatisfiable(monitor, resolved.parameters,
-                                      constant_assumptions(found.assumptions))
-        monitor = factor_common(monitor)
-    except RecursionError:
-        # The axioms recurse on the nesting of the program ({...} in {...}, not the length
-        # of a sequence or a choice, which are walked flat): refuse rather than crash.
-        raise MxError(f"{resolved.entry.file}: the controller of '{resolved.entry.name}' "
-                      "nests its programs too deeply to synthesise a monitor (flatten the "
-                      "nested {...} blocks)") from None
+    formula = diamond(program, post, error)
+    formula, remaining = eliminate_quantifiers(formula)
+    eliminated = 0
+    if remaining:
+        formula, eliminated = z3_eliminate(formula, resolved, error,
+                                           constant_assumptions(found.assumptions))
+        formula = eliminate_quantifiers(formula)[0]
+    monitor = simplify(formula, resolved.parameters)
+    monitor = prune_unsatisfiable(monitor, resolved.parameters,
+                                  constant_assumptions(found.assumptions))
+    monitor = factor_common(monitor)
     return Synthesis(resolved, program, tuple(frame), monitor, found.origin, eliminated,
                      found.kind, found.assumptions, found.post)
 
