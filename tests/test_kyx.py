@@ -247,6 +247,39 @@ def test_long_choices_are_flat():
     assert show(choice.parts[1999]) == "a+ = 1999"
 
 
+def test_substitution_avoids_capture_by_quantifiers_and_modalities():
+    """P[θ/x] replaces the free x only: a quantifier over x keeps its body, a quantifier over
+    a variable of θ is renamed first (a fresh y_N), a modality's program and postcondition
+    get θ when the program binds neither x nor a variable of θ, and otherwise the
+    substitution is refused rather than capturing."""
+    from dlreward.kyx import dl
+    from dlreward.kyx.synthesis import substitute
+
+    x, y, one, two = ast.Var("x"), ast.Var("y"), ast.Num(1.0), ast.Num(2.0)
+    y_plus_1 = ast.BinOp("+", y, one)
+    renamed = substitute(dl.Quantifier("exists", "y", ast.Compare("<", x, y)), "x", y_plus_1)
+    fresh = renamed.variable
+    assert fresh.startswith("y_") and renamed.kind == "exists"
+    assert renamed.body == ast.Compare("<", y_plus_1, ast.Var(fresh))
+    shadowed = dl.Quantifier("forall", "x", ast.Compare("<", x, y))
+    assert substitute(shadowed, "x", two) is shadowed
+    both = substitute(ast.And((ast.Compare(">", x, one), dl.Quantifier(
+        "forall", "y", ast.Compare(">", y, x)))), "x", y)
+    assert both.parts[0] == ast.Compare(">", y, one)
+    inner = both.parts[1]
+    assert inner.variable not in ("x", "y") and inner.body == ast.Compare(
+        ">", ast.Var(inner.variable), y)
+    tested = dl.Modality("diamond", dl.Test(ast.Compare(">", x, one)), ast.Compare("=", x, y))
+    assert substitute(tested, "x", two) == dl.Modality(
+        "diamond", dl.Test(ast.Compare(">", two, one)), ast.Compare("=", two, y))
+    untouched = dl.Modality("box", dl.Assign("y", one), ast.Compare(">", y, one))
+    assert substitute(untouched, "x", two) is untouched
+    with pytest.raises(MxError, match="binds x"):
+        substitute(dl.Modality("box", dl.Assign("x", one), ast.Compare(">", x, one)), "x", two)
+    with pytest.raises(MxError, match="binds y"):
+        substitute(dl.Modality("box", dl.Assign("y", one), ast.Compare(">", x, y)), "x", y)
+
+
 def _nested_blocks(n: int) -> str:
     """N_0 = `a := 0;`, N_k+1 = `{?x > k; {a := k; ++ N_k}}`: 2n blocks nested."""
     nested = "a := 0;"

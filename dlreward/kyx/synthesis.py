@@ -543,7 +543,7 @@ class _Substitution(Descent):
     def walk_Modality(self, node, passes):
         bound = set(bound_variables(node.program))
         read = {n.name for n in walk(node) if isinstance(n, ast.Var) and not n.post}
-        passes = tuple(p for p in passes if p[0] in read or p[0] in bound)
+        passes = tuple(p for p in passes if p[0] in read)  # the others replace nothing
         for variable, value, names in passes:
             captured = bound & ({variable} | names)
             if captured:
