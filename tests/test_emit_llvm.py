@@ -170,6 +170,27 @@ def test_tolerance_free_constant_and_negation_equal_numba():
         assert_same(mode, ours, theirs, "tolerance")
 
 
+CONSTANTS = """state x, y;
+param eps = 0.1;
+monitor m = x >= 0 & eps >= 0 & y - 1 > 0 | x < -1 & eps - 1 > 0;
+"""
+
+
+def test_conjuncts_over_constants_are_guarded_as_numba_guards_them():
+    """`eps >= 0` as a guard on θ >= 0, not an equality (docs/semantics.md, "Conjuncts over
+    constants"), with eps passed so that it holds, is on its boundary and fails."""
+    compiled = compile_text(CONSTANTS, "constants.mx")
+    module = dlreward.compile_source(CONSTANTS, "constants.mx")
+    monitor = compile_llvm(compiled)
+    columns = mixed_states(len(monitor.arguments), 2_001, 5)
+    functions = module.MONITORS["m"]["functions"]
+    for eps in (0.1, 0.0, -0.5, 2.0):
+        for mode in MODES:
+            ours = monitor.run(mode, columns, {"eps": eps})
+            theirs = numba_kernel(module, functions[ROLE[mode]], mode, columns, [eps])
+            assert_same(mode, ours, theirs, f"constants, eps = {eps}")
+
+
 # --------------------------------------------------------------------- models
 
 

@@ -278,9 +278,12 @@ class Lowering:
         return p.op("f", "select", (better, value, accumulator))
 
     # -- atoms and conditions
-    def holds(self, theta: int) -> int:
-        """`θ = 0` holds: exact equality, or |θ| <= τ ("Atoms")."""
+    def holds(self, theta: int, op: str = "=") -> int:
+        """`θ op 0` holds; `=`: exact equality, or |θ| <= τ ("Atoms"). A guard's op is `=` or,
+        for a conjunct over constants, `>=`/`>` ("Conjuncts over constants")."""
         p = self.program
+        if op in (">=", ">"):
+            return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), _COMPARE[op])
         if self.tolerance:
             return p.op("b", "fcmp", (p.op("f", "abs", (theta,)),
                                       p.constant("f", self.tolerance)), "ole")
@@ -390,7 +393,7 @@ class _Walks:
         if isinstance(node, tuple):
             guard = node[1]
             theta = low.term(guard.theta)
-            return low.holds(theta)
+            return low.holds(theta, guard.op)
         if kind == "verdict":
             if isinstance(node, ast.Atom):
                 return low.atom(node)
