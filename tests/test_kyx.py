@@ -362,6 +362,42 @@ def test_formulas_nested_thousands_deep_are_synthesised():
     assert show(negated) == "x <= 0"
 
 
+def _nested_quantified(n: int) -> str:
+    """E_0 = `\\exists z (z = c & z > 0)`, E_k = `(c > k | y > k & E_k-1)`."""
+    formula = "\\exists z (z = c & z > 0)"
+    for k in range(1, n + 1):
+        formula = f"(c > {k} | y > {k} & {formula})"
+    return formula
+
+
+def test_a_quantifier_nested_thousands_deep_is_bound_and_eliminated():
+    """Resolving binds z in the body of its quantifier, wherever it stands: at the bottom of a
+    formula 6,000 connectives deep. z = c pins z, so E_0 is c > 0, and c := x makes the test
+    M_n = x > n | y > n & M_n-1 with M_0 = x > 0 (derived by hand, checked as written for
+    n = 0..2 and by that induction for n = 3,000)."""
+    problem = "x > 0 -> [{{c := x; ?{}; {}}}*] x > 0"
+    frame = " & x+ = x & c+ = x & t+ = 0"
+    assert synthesised(problem.format(_nested_quantified(0), PLANT)) == "x > 0" + frame
+    assert synthesised(problem.format(_nested_quantified(1), PLANT)) == \
+        "(x > 1 | y > 1 & x > 0)" + frame
+    assert synthesised(problem.format(_nested_quantified(2), PLANT)) == \
+        "(x > 2 | y > 2 & (x > 1 | y > 1 & x > 0))" + frame
+    n = 3000
+    text = (f'ArchiveEntry "t"\n ProgramVariables Real x, y, a, c, t; End.\n Problem '
+            f"{problem.format(_nested_quantified(n), PLANT)} End.\nEnd.\n")
+    monitor = synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor
+    assert isinstance(monitor, ast.And) and " & " + show(ast.And(monitor.parts[1:])) == frame
+    test = monitor.parts[0]
+    for k in range(n, 0, -1):  # M_k = x > k | y > k & M_k-1
+        assert isinstance(test, ast.Or) and len(test.parts) == 2, k
+        assert show(test.parts[0]) == f"x > {k}"
+        conjunction = test.parts[1]
+        assert isinstance(conjunction, ast.And) and len(conjunction.parts) == 2, k
+        assert show(conjunction.parts[0]) == f"y > {k}"
+        test = conjunction.parts[1]
+    assert show(test) == "x > 0"
+
+
 def test_the_semantics_walks_long_choices_and_refuses_too_many_paths():
     """2,000 alternatives are 2,000 paths (no recursion per branch); a product of choices with
     more paths than the semantics enumerates is undecided (None), never a silent False."""

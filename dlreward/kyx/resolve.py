@@ -131,17 +131,33 @@ class _Resolver:
         return transform(node, lambda current, children: self._rewrite(current, children,
                                                                        arguments, inline))
 
-    def _bind_scoped(self, node, arguments: dict, inline: bool):
-        """Top-down through the quantifiers, whose variables are bound in their bodies."""
-        if isinstance(node, dl.Quantifier):
-            inner = dict(arguments)
-            inner[node.variable] = ast.Var(node.variable, False, None, node.span)
-            return dl.Quantifier(node.kind, node.variable,
-                                 self.bind(node.body, inner, inline), node.span)
-        kids = children(node)
-        rebuilt = with_children(node, tuple(self.bind(k, arguments, inline) for k in kids))
-        replacement = self._rewrite(rebuilt, kids, arguments, inline)
-        return rebuilt if replacement is None else replacement
+    def _bind_scoped(self, root, arguments: dict, inline: bool):
+        """Top-down through the quantifiers, whose variables are bound in their bodies, then
+        bottom-up as `bind`'s transform: one explicit stack, so that the depth a quantifier
+        stands at is not bounded by Python's recursion limit."""
+        values: list = []
+        stack = [(root, arguments, False)]
+        while stack:
+            node, scope, ready = stack.pop()
+            if isinstance(node, dl.Quantifier):
+                if not ready:
+                    inner = dict(scope)
+                    inner[node.variable] = ast.Var(node.variable, False, None, node.span)
+                    stack += [(node, scope, True), (node.body, inner, False)]
+                    continue
+                values.append(dl.Quantifier(node.kind, node.variable, values.pop(), node.span))
+                continue
+            kids = children(node)
+            if kids and not ready:
+                stack.append((node, scope, True))
+                stack.extend((kid, scope, False) for kid in reversed(kids))
+                continue
+            new = tuple(values[len(values) - len(kids):]) if kids else ()
+            del values[len(values) - len(kids):]
+            rebuilt = with_children(node, new)
+            replacement = self._rewrite(rebuilt, new, scope, inline)
+            values.append(rebuilt if replacement is None else replacement)
+        return values[0]
 
     def _rewrite(self, current, children, arguments: dict, inline: bool):
         if isinstance(current, ast.Ref):
