@@ -116,6 +116,7 @@ def _edge_rows() -> list:
             rows.append(dict(base, **{name: value}))
     rows.append(dict(base, v=1e200, vpost=1e200))  # v^2 overflows: S is infinite
     rows.append(dict(base, x=1.5e308, xpost=1.5e308, xo=-1.5e308, xopost=-1.5e308))  # x - xo
+    rows.append(dict(base, y=1.5e308, ypost=1.5e308, yo=-1.5e308, yopost=-1.5e308))  # y - yo
     rows.append(dict(base, xpost=1.7e308, x=-1.7e308))  # the first frame θ overflows
     rows.append(dict(base, v=1e300, vpost=1e300, wpost=1e300, kpost_0=1.0))
     return rows
