@@ -19,6 +19,9 @@ measured side by side on the same machine:
   3 ns target was set against);
   (h) the widest model (`models/robot_obstacle.mx`, 18 arguments): the scalar call, the
       `_row` call (one float64 array) and the batch cost per atom per state, against slc's;
+      and its batch against a hand-written numba kernel of Q(robot)
+      (`benchmarks/hand_kernels.py`, held to the generated code by
+      tests/test_bench_reference.py), the two alternated in the same process;
   (i) compile time without JIT for synthetic monitors of 1,000 to 10,000 distinct atoms
       (per atom: linear means constant);
   (j) the first call of one function of a model never compiled before (empty dlreward and
@@ -28,6 +31,8 @@ measured side by side on the same machine:
       stopped at a time limit and the next not tried once one is stopped.
 
 The table is printed and written to `benchmarks/results_compiler.md`.
+`python benchmarks/bench_compiler.py --only wide` measures (h) alone (and slc's scalar and batch
+call it is set beside), prints it and writes nothing: some ten seconds.
 """
 
 from __future__ import annotations
@@ -49,12 +54,14 @@ import numpy as np  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout without installing
+sys.path.insert(0, str(ROOT / "benchmarks"))  # hand_kernels, when imported from elsewhere
 
 import numba  # noqa: E402
 
 import dlreward  # noqa: E402
 from dlreward.compiler import compile_file  # noqa: E402
 from dlreward.compiler.emit import module_source  # noqa: E402
+from hand_kernels import ROBOT_ARGUMENTS, robot_reference_kernel  # noqa: E402
 
 SLC = ROOT / "models" / "slc.mx"
 WIDE = ROOT / "models" / "robot_obstacle.mx"
@@ -165,6 +172,16 @@ def best(function, repeat: int = 5) -> float:
         function()
         times.append(time.perf_counter() - start)
     return min(times)
+
+
+def alternated(functions: dict, rounds: int = 7, repeat: int = 3) -> dict:
+    """Best wall time of each function, in seconds: `rounds` rounds, each timing every function
+    `repeat` times in turn, so that a slow spell of a shared machine hits them all alike."""
+    found = {name: [] for name in functions}
+    for _ in range(rounds):
+        for name, function in functions.items():
+            found[name].append(best(function, repeat))
+    return {name: min(times) for name, times in found.items()}
 
 
 def per_call_ns(statement: str, namespace: dict, number: int, repeat: int = 5) -> float:
@@ -336,7 +353,13 @@ def rtamt_ns_per_state(columns) -> float | None:
 # -------------------------------------------------------------------- main
 
 
-def main() -> int:
+def main(argv: list = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv == ["--only", "wide"]:
+        return only_wide()
+    if argv:
+        print("usage: python benchmarks/bench_compiler.py [--only wide]", file=sys.stderr)
+        return 2
     started = time.perf_counter()
     module = dlreward.load(SLC)  # compiles and JITs on first use, then cached
     assert pathlib.Path(module.__file__).read_text(encoding="utf-8") == \
@@ -499,9 +522,29 @@ def wide_figures(slc_module) -> dict:
         "wide_scalar_ns": per_call_ns("f(*args)", namespace, 200_000),
         "wide_row_ns": per_call_ns("r(row)", namespace, 200_000),
     }
-    wide.robot_robustness_batch(*wide_columns)
-    figures["wide_batch_ns"] = best(lambda: wide.robot_robustness_batch(*wide_columns)) / N * 1e9
+    assert wide.MONITORS["robot"]["arguments"] == ROBOT_ARGUMENTS
+    generated = wide.robot_robustness_batch(*wide_columns)
+    hand = np.empty(N)
+    assert robot_reference_kernel(*wide_columns, hand) == 0
+    assert np.allclose(hand, generated, rtol=1e-12, atol=0.0)
+    seconds = alternated({"batch": lambda: wide.robot_robustness_batch(*wide_columns),
+                          "hand": lambda: robot_reference_kernel(*wide_columns, hand)})
+    figures["wide_batch_ns"] = seconds["batch"] / N * 1e9
+    figures["wide_hand_ns"] = seconds["hand"] / N * 1e9
     return figures
+
+
+def only_wide() -> int:
+    """(h) alone, beside slc's scalar and batch call; printed, not written."""
+    module = dlreward.load(SLC)
+    columns = states(N)
+    module.slc_robustness_batch(*columns)
+    namespace = dict(zip(("p", "v", "vdes", "d", "e", "apost"), ROW), f=module.slc_robustness)
+    figures = {"scalar_ns": per_call_ns("f(p, v, vdes, d, e, apost)", namespace, 200_000),
+               "batch_ns": best(lambda: module.slc_robustness_batch(*columns)) / N * 1e9}
+    figures.update(wide_figures(module))
+    print(render_wide(figures))
+    return 0
 
 
 def render_wide(f: dict) -> str:
@@ -524,7 +567,14 @@ def render_wide(f: dict) -> str:
          f"{f['wide_arguments']})",
          f"{per_atom_slc:.3f} / {per_atom_wide:.3f} ns", f"{per_atom_wide / per_atom_slc:.2f}x",
          ""),
+        ("(h) widest model `robot_robustness_batch`, 10^6 states / hand-written numba loop",
+         f"{f['wide_batch_ns']:.2f} / {f['wide_hand_ns']:.2f} ns/state", "",
+         f"generated / hand = {f['wide_batch_ns'] / f['wide_hand_ns']:.2f} (<= "
+         f"{TARGETS['batch_vs_hand']}: "
+         + status(f["wide_batch_ns"] / f["wide_hand_ns"] <= TARGETS["batch_vs_hand"]) + ")"),
     ]
+    if "synthetic_batch_ns" not in f:  # --only wide
+        return _table(("what (widest model)", "time", "vs slc / per atom", "target"), rows)
     batch = f["synthetic_batch_ns"]
     smallest = min(batch)
     for n, ns in batch.items():
@@ -554,7 +604,10 @@ def render_wide(f: dict) -> str:
             seconds is not None and seconds < target)
         rows.append((f"(k) ready to call, {n:,} atoms (compile + first call of each "
                      "function, scalar and batch)", shown, "", goal))
-    headings = ("what (wide and large monitors)", "time", "vs slc / per atom", "target")
+    return _table(("what (wide and large monitors)", "time", "vs slc / per atom", "target"), rows)
+
+
+def _table(headings: tuple, rows: list) -> str:
     widths = [max(len(r[i]) for r in rows + [headings]) for i in range(4)]
     lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |",
              "|" + "|".join("-" * (w + 2) for w in widths) + "|"]

@@ -30,10 +30,10 @@ ROBOT_ARGUMENTS = ("x", "y", "dx", "dy", "v", "xo", "yo", "xpost", "ypost", "dxp
                    "vpost", "wpost", "xopost", "yopost", "apost", "tpost", "kpost_0")
 
 _INF = math.inf
-_COLUMN = "float64[::1]"
 
 
-@numba.njit(f"int64({', '.join([_COLUMN] * 19)})", cache=False, error_model="numpy")
+# compiled on its first call (19 C-contiguous float64 arrays), not when bench_compiler is imported
+@numba.njit(cache=False, error_model="numpy")
 def robot_reference_kernel(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost,
                            xopost, yopost, apost, tpost, kpost_0, out):
     bad = 0
