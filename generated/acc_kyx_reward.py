@@ -195,8 +195,7 @@ def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost,
     _u2 = -_t10
     _u3 = -_t9
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (apost - apost) + (cpost - cpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4)
-    _c = _c + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
+    _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
     _verdict = _b1
     _q = (((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     return _verdict, _q, _c
@@ -228,8 +227,7 @@ def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpos
     _u2 = -_t10
     _u3 = -_t9
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (apost - apost) + (cpost - cpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4)
-    _c = _c + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
+    _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
     _v0, _a0 = _t7, 7
     _v0, _a0 = _least(_v0, _a0, _t8, 8)
     _v1, _a1 = _t6, 6
@@ -297,8 +295,7 @@ def _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tp
     _u2 = -_t10
     _u3 = -_t9
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (c - c) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (apost - apost) + (cpost - cpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4)
-    _c = _c + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
+    _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
     return ((((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _t0, _r4, ), _c
 
 

@@ -239,9 +239,8 @@ def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     _u11 = -_t17
     _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (z - z) + (v - v) + (m - m) + (d - d) + (vdes - vdes) + (em - em) + (mo - mo) + (do - do) + (zpost - zpost) + (vpost - vpost) + (mpost - mpost) + (dpost - dpost) + (vdespost - vdespost) + (empost - empost) + (mopost - mopost) + (dopost - dopost)
-    _c = _c + (apost - apost) + (tpost - tpost) + (vdespost_0 - vdespost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11)
-    _c = _c + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15) + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
+    _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & _b4 & (((_t25 == 0.0) & ((_t23 >= 0.0) | (_t17 == 0.0))) | ((_t27 == 0.0) & (_t26 > 0.0) & (_t25 >= 0.0) & (_t29 >= 0.0) & ((_t30 >= 0.0) | (_t31 >= 0.0))))
     _q = _r13
     return _verdict, _q, _c
@@ -293,9 +292,8 @@ def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vde
     _u11 = -_t17
     _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (z - z) + (v - v) + (m - m) + (d - d) + (vdes - vdes) + (em - em) + (mo - mo) + (do - do) + (zpost - zpost) + (vpost - vpost) + (mpost - mpost) + (dpost - dpost) + (vdespost - vdespost) + (empost - empost) + (mopost - mopost) + (dopost - dopost)
-    _c = _c + (apost - apost) + (tpost - tpost) + (vdespost_0 - vdespost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11)
-    _c = _c + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15) + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
+    _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _v0, _a0 = _t8, 8
     _v0, _a0 = _least(_v0, _a0, _u5, 8)
     _v1, _a1 = _t7, 7
@@ -421,9 +419,8 @@ def _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, v
     _u11 = -_t17
     _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (z - z) + (v - v) + (m - m) + (d - d) + (vdes - vdes) + (em - em) + (mo - mo) + (do - do) + (zpost - zpost) + (vpost - vpost) + (mpost - mpost) + (dpost - dpost) + (vdespost - vdespost) + (empost - empost) + (mopost - mopost) + (dopost - dopost)
-    _c = _c + (apost - apost) + (tpost - tpost) + (vdespost_0 - vdespost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11)
-    _c = _c + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15) + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
+    _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     return (_r13, _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27)), ), _c
 
 

@@ -231,8 +231,7 @@ def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
     _u10 = -_t13
     _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xt - xt) + (vt - vt) + (lane - lane) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (vlpost - vlpost) + (xtpost - xtpost) + (vtpost - vtpost) + (lanepost - lanepost) + (afpost - afpost) + (tpost - tpost)
-    _c = _c + (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
+    _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
     _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _verdict = _b8
     _q = _r12 if _t0 == 0.0 else _min(_t0, -_t0)
@@ -278,8 +277,7 @@ def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpos
     _u10 = -_t13
     _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xt - xt) + (vt - vt) + (lane - lane) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (vlpost - vlpost) + (xtpost - xtpost) + (vtpost - vtpost) + (lanepost - lanepost) + (afpost - afpost) + (tpost - tpost)
-    _c = _c + (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
+    _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
     _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _v0, _a0 = _t11, 11
     _v0, _a0 = _least(_v0, _a0, -_t11, 11)
@@ -366,8 +364,7 @@ def _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlp
     _u10 = -_t13
     _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
-    _c = (xf - xf) + (vf - vf) + (xl - xl) + (vl - vl) + (xt - xt) + (vt - vt) + (lane - lane) + (xfpost - xfpost) + (vfpost - vfpost) + (xlpost - xlpost) + (vlpost - vlpost) + (xtpost - xtpost) + (vtpost - vtpost) + (lanepost - lanepost) + (afpost - afpost) + (tpost - tpost)
-    _c = _c + (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
+    _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
     _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     return (_r12 if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _t7, _t8, _t9, _r11, ), _c
 

@@ -13,13 +13,13 @@ Parameters (defaults):
 
 Monitor robot(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & a+ - (-b) = 0 & w+ = 0 | x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & v = 0 & a+ = 0 & w+ = 0 | x+ - x = 0 & y+ - y = 0 & dx+ - dx = 0 & dy+ - dy = 0 & v+ - v = 0 & xo+ - xo = 0 & yo+ - yo = 0 & t+ = 0 & w+ - kpost_0 * v = 0 & a+ - (-b) >= 0 & A - a+ >= 0 & kpost_0 - (-kmax) >= 0 & kmax - kpost_0 >= 0 & (abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) > 0 | abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)) > 0)
-  Q(robot) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened)
+  Q(robot) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
 
 Reward LCR (logical_constraint, monitor robot): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1
-  R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened)
+  R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
 
 Reward PBRS (potential_shaping, monitor robot): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state
-  R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened)
+  R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
@@ -224,23 +224,15 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     _t35 = _abs(y - yo) - _u1
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
-    _u4 = -_t7
-    _u5 = -_t6
-    _u6 = -_t5
-    _u7 = -_t4
-    _u8 = -_t3
-    _u9 = -_t2
-    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
-    _u11 = -_t1
-    _u12 = -_t0
-    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
-    _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
-    _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
-    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
+    _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)
+    _r5 = ((((((_r4 if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r6 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)
+    _r7 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
+    _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
+    _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
     _verdict = _b2
-    _q = _r15
+    _q = _r5
     return _verdict, _q, _c
 
 
@@ -275,120 +267,64 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
     _t35 = _abs(y - yo) - _u1
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
-    _u4 = -_t7
-    _u5 = -_t6
-    _u6 = -_t5
-    _u7 = -_t4
-    _u8 = -_t3
-    _u9 = -_t2
-    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
-    _u11 = -_t1
-    _u12 = -_t0
-    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
-    _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
-    _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
-    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
+    _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)
+    _r5 = ((((((_r4 if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r6 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)
+    _r7 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
+    _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
+    _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
     _v0, _a0 = _t9, 9
     _v0, _a0 = _least(_v0, _a0, _u3, 9)
     _v1, _a1 = _t8, 8
     _v1, _a1 = _least(_v1, _a1, -_t8, 8)
     _v2, _a2 = (_v0, _a0) if _t8 == 0.0 else (_v1, _a1)
-    _v3, _a3 = _t7, 7
-    _v3, _a3 = _least(_v3, _a3, _u4, 7)
-    _v4, _a4 = (_v2, _a2) if _t7 == 0.0 else (_v3, _a3)
-    _v5, _a5 = _t6, 6
-    _v5, _a5 = _least(_v5, _a5, _u5, 6)
-    _v6, _a6 = (_v4, _a4) if _t6 == 0.0 else (_v5, _a5)
-    _v7, _a7 = _t5, 5
-    _v7, _a7 = _least(_v7, _a7, _u6, 5)
-    _v8, _a8 = (_v6, _a6) if _t5 == 0.0 else (_v7, _a7)
-    _v9, _a9 = _t4, 4
-    _v9, _a9 = _least(_v9, _a9, _u7, 4)
-    _v10, _a10 = (_v8, _a8) if _t4 == 0.0 else (_v9, _a9)
-    _v11, _a11 = _t3, 3
-    _v11, _a11 = _least(_v11, _a11, _u8, 3)
-    _v12, _a12 = (_v10, _a10) if _t3 == 0.0 else (_v11, _a11)
-    _v13, _a13 = _t2, 2
-    _v13, _a13 = _least(_v13, _a13, _u9, 2)
-    _v14, _a14 = (_v12, _a12) if _t2 == 0.0 else (_v13, _a13)
-    _v15, _a15 = _t1, 1
-    _v15, _a15 = _least(_v15, _a15, _u11, 1)
-    _v16, _a16 = (_v14, _a14) if _t1 == 0.0 else (_v15, _a15)
-    _v17, _a17 = _t0, 0
-    _v17, _a17 = _least(_v17, _a17, _u12, 0)
-    _v18, _a18 = (_v16, _a16) if _t0 == 0.0 else (_v17, _a17)
-    _v19, _a19 = _t9, 20
-    _v19, _a19 = _least(_v19, _a19, _u3, 20)
-    _v20, _a20 = _t19, 19
-    _v20, _a20 = _least(_v20, _a20, -_t19, 19)
-    _v21, _a21 = (_v19, _a19) if _t19 == 0.0 else (_v20, _a20)
-    _v22, _a22 = _t18, 18
-    _v22, _a22 = _least(_v22, _a22, -_t18, 18)
-    _v23, _a23 = (_v21, _a21) if _t18 == 0.0 else (_v22, _a22)
-    _v24, _a24 = _t7, 17
-    _v24, _a24 = _least(_v24, _a24, _u4, 17)
-    _v25, _a25 = (_v23, _a23) if _t7 == 0.0 else (_v24, _a24)
-    _v26, _a26 = _t6, 16
-    _v26, _a26 = _least(_v26, _a26, _u5, 16)
-    _v27, _a27 = (_v25, _a25) if _t6 == 0.0 else (_v26, _a26)
-    _v28, _a28 = _t5, 15
-    _v28, _a28 = _least(_v28, _a28, _u6, 15)
-    _v29, _a29 = (_v27, _a27) if _t5 == 0.0 else (_v28, _a28)
-    _v30, _a30 = _t4, 14
-    _v30, _a30 = _least(_v30, _a30, _u7, 14)
-    _v31, _a31 = (_v29, _a29) if _t4 == 0.0 else (_v30, _a30)
-    _v32, _a32 = _t3, 13
-    _v32, _a32 = _least(_v32, _a32, _u8, 13)
-    _v33, _a33 = (_v31, _a31) if _t3 == 0.0 else (_v32, _a32)
-    _v34, _a34 = _t2, 12
-    _v34, _a34 = _least(_v34, _a34, _u9, 12)
-    _v35, _a35 = (_v33, _a33) if _t2 == 0.0 else (_v34, _a34)
-    _v36, _a36 = _t1, 11
-    _v36, _a36 = _least(_v36, _a36, _u11, 11)
-    _v37, _a37 = (_v35, _a35) if _t1 == 0.0 else (_v36, _a36)
-    _v38, _a38 = _t0, 10
-    _v38, _a38 = _least(_v38, _a38, _u12, 10)
-    _v39, _a39 = (_v37, _a37) if _t0 == 0.0 else (_v38, _a38)
-    _v40, _a40 = _t34, 34
-    _v40, _a40 = _greatest(_v40, _a40, _t35, 35)
-    _v41, _a41 = _t8, 29
-    _v41, _a41 = _least(_v41, _a41, _t30, 30)
-    _v41, _a41 = _least(_v41, _a41, _t31, 31)
-    _v41, _a41 = _least(_v41, _a41, _t32, 32)
-    _v41, _a41 = _least(_v41, _a41, _v40, _a40)
-    _v42, _a42 = _t33, 33
-    _v42, _a42 = _least(_v42, _a42, -_t33, 33)
-    _v43, _a43 = (_v41, _a41) if _t33 == 0.0 else (_v42, _a42)
-    _v44, _a44 = _t7, 28
-    _v44, _a44 = _least(_v44, _a44, _u4, 28)
-    _v45, _a45 = (_v43, _a43) if _t7 == 0.0 else (_v44, _a44)
-    _v46, _a46 = _t6, 27
-    _v46, _a46 = _least(_v46, _a46, _u5, 27)
-    _v47, _a47 = (_v45, _a45) if _t6 == 0.0 else (_v46, _a46)
-    _v48, _a48 = _t5, 26
-    _v48, _a48 = _least(_v48, _a48, _u6, 26)
-    _v49, _a49 = (_v47, _a47) if _t5 == 0.0 else (_v48, _a48)
-    _v50, _a50 = _t4, 25
-    _v50, _a50 = _least(_v50, _a50, _u7, 25)
-    _v51, _a51 = (_v49, _a49) if _t4 == 0.0 else (_v50, _a50)
-    _v52, _a52 = _t3, 24
-    _v52, _a52 = _least(_v52, _a52, _u8, 24)
-    _v53, _a53 = (_v51, _a51) if _t3 == 0.0 else (_v52, _a52)
-    _v54, _a54 = _t2, 23
-    _v54, _a54 = _least(_v54, _a54, _u9, 23)
-    _v55, _a55 = (_v53, _a53) if _t2 == 0.0 else (_v54, _a54)
-    _v56, _a56 = _t1, 22
-    _v56, _a56 = _least(_v56, _a56, _u11, 22)
-    _v57, _a57 = (_v55, _a55) if _t1 == 0.0 else (_v56, _a56)
-    _v58, _a58 = _t0, 21
-    _v58, _a58 = _least(_v58, _a58, _u12, 21)
-    _v59, _a59 = (_v57, _a57) if _t0 == 0.0 else (_v58, _a58)
-    _v60, _a60 = _v18, _a18
-    _v60, _a60 = _greatest(_v60, _a60, _v39, _a39)
-    _v60, _a60 = _greatest(_v60, _a60, _v59, _a59)
-    return _a60, _c
+    _v3, _a3 = _t9, 20
+    _v3, _a3 = _least(_v3, _a3, _u3, 20)
+    _v4, _a4 = _t19, 19
+    _v4, _a4 = _least(_v4, _a4, -_t19, 19)
+    _v5, _a5 = (_v3, _a3) if _t19 == 0.0 else (_v4, _a4)
+    _v6, _a6 = _t18, 18
+    _v6, _a6 = _least(_v6, _a6, -_t18, 18)
+    _v7, _a7 = (_v5, _a5) if _t18 == 0.0 else (_v6, _a6)
+    _v8, _a8 = _t34, 34
+    _v8, _a8 = _greatest(_v8, _a8, _t35, 35)
+    _v9, _a9 = _t8, 29
+    _v9, _a9 = _least(_v9, _a9, _t30, 30)
+    _v9, _a9 = _least(_v9, _a9, _t31, 31)
+    _v9, _a9 = _least(_v9, _a9, _t32, 32)
+    _v9, _a9 = _least(_v9, _a9, _v8, _a8)
+    _v10, _a10 = _t33, 33
+    _v10, _a10 = _least(_v10, _a10, -_t33, 33)
+    _v11, _a11 = (_v9, _a9) if _t33 == 0.0 else (_v10, _a10)
+    _v12, _a12 = _v2, _a2
+    _v12, _a12 = _greatest(_v12, _a12, _v7, _a7)
+    _v12, _a12 = _greatest(_v12, _a12, _v11, _a11)
+    _v13, _a13 = _t7, 7
+    _v13, _a13 = _least(_v13, _a13, -_t7, 7)
+    _v14, _a14 = (_v12, _a12) if _t7 == 0.0 else (_v13, _a13)
+    _v15, _a15 = _t6, 6
+    _v15, _a15 = _least(_v15, _a15, -_t6, 6)
+    _v16, _a16 = (_v14, _a14) if _t6 == 0.0 else (_v15, _a15)
+    _v17, _a17 = _t5, 5
+    _v17, _a17 = _least(_v17, _a17, -_t5, 5)
+    _v18, _a18 = (_v16, _a16) if _t5 == 0.0 else (_v17, _a17)
+    _v19, _a19 = _t4, 4
+    _v19, _a19 = _least(_v19, _a19, -_t4, 4)
+    _v20, _a20 = (_v18, _a18) if _t4 == 0.0 else (_v19, _a19)
+    _v21, _a21 = _t3, 3
+    _v21, _a21 = _least(_v21, _a21, -_t3, 3)
+    _v22, _a22 = (_v20, _a20) if _t3 == 0.0 else (_v21, _a21)
+    _v23, _a23 = _t2, 2
+    _v23, _a23 = _least(_v23, _a23, -_t2, 2)
+    _v24, _a24 = (_v22, _a22) if _t2 == 0.0 else (_v23, _a23)
+    _v25, _a25 = _t1, 1
+    _v25, _a25 = _least(_v25, _a25, -_t1, 1)
+    _v26, _a26 = (_v24, _a24) if _t1 == 0.0 else (_v25, _a25)
+    _v27, _a27 = _t0, 0
+    _v27, _a27 = _least(_v27, _a27, -_t0, 0)
+    _v28, _a28 = (_v26, _a26) if _t0 == 0.0 else (_v27, _a27)
+    return _a28, _c
 
 
 @_njit(**_OPTIONS)
@@ -416,22 +352,14 @@ def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpo
     _t35 = _abs(y - yo) - _u1
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
-    _u4 = -_t7
-    _u5 = -_t6
-    _u6 = -_t5
-    _u7 = -_t4
-    _u8 = -_t3
-    _u9 = -_t2
-    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
-    _u11 = -_t1
-    _u12 = -_t0
-    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
-    _c = (x - x) + (y - y) + (dx - dx) + (dy - dy) + (v - v) + (xo - xo) + (yo - yo) + (xpost - xpost) + (ypost - ypost) + (dxpost - dxpost) + (dypost - dypost) + (vpost - vpost) + (wpost - wpost) + (xopost - xopost) + (yopost - yopost) + (apost - apost)
-    _c = _c + (tpost - tpost) + (kpost_0 - kpost_0) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31)
-    _c = _c + (_t32 - _t32) + (_t33 - _t33) + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
-    return ((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), _min(_t0, _u12), _min(_t1, _u11), _min(_t2, _u9), _min(_t3, _u8), _min(_t4, _u7), _min(_t5, _u6), _min(_t6, _u5), _min(_t7, _u4), _min(_t8, -_t8), _min(_t9, _u3), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), _min(_t0, _u12), _min(_t1, _u11), _min(_t2, _u9), _min(_t3, _u8), _min(_t4, _u7), _min(_t5, _u6), _min(_t6, _u5), _min(_t7, _u4), _min(_t18, -_t18), _min(_t19, -_t19), _min(_t9, _u3), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), _min(_t0, _u12), _min(_t1, _u11), _min(_t2, _u9), _min(_t3, _u8), _min(_t4, _u7), _min(_t5, _u6), _min(_t6, _u5), _min(_t7, _u4), _min(_t33, -_t33), _t8, _t30, _t31, _t32, _max(_t34, _t35), ), _c
+    _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)
+    _r5 = ((((((_r4 if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r6 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)
+    _r7 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
+    _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
+    _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
+    return ((_r6 if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _min(_t7, -_t7), _min(_t8, -_t8), _min(_t9, _u3), ((_r7 if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _min(_t7, -_t7), _min(_t18, -_t18), _min(_t19, -_t19), _min(_t9, _u3), ((_r8 if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _min(_t7, -_t7), _min(_t33, -_t33), _t8, _t30, _t31, _t32, _max(_t34, _t35), ), _c
 
 
 def robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
@@ -485,18 +413,11 @@ def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
     _t35 = _finite(_abs(y - yo) - _u1, 'robot: atom 35 (abs(y-yo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
-    _u4 = -_t7
-    _u5 = -_t6
-    _u6 = -_t5
-    _u7 = -_t4
-    _u8 = -_t3
-    _u9 = -_t2
-    _r10 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)) if _t2 == 0.0 else _min(_t2, _u9)
-    _u11 = -_t1
-    _u12 = -_t0
-    _r13 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r14 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, _u4)) if _t6 == 0.0 else _min(_t6, _u5)) if _t5 == 0.0 else _min(_t5, _u6)) if _t4 == 0.0 else _min(_t4, _u7)) if _t3 == 0.0 else _min(_t3, _u8)
-    _r15 = _max((_r10 if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r13 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12), ((_r14 if _t2 == 0.0 else _min(_t2, _u9)) if _t1 == 0.0 else _min(_t1, _u11)) if _t0 == 0.0 else _min(_t0, _u12))
+    _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)
+    _r5 = ((((((_r4 if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _r6 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)
+    _r7 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
+    _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
 
 
 @_njit(**_OPTIONS)
@@ -582,17 +503,17 @@ _robot_robustness_row_entry = _lazy("_robot_robustness_row_entry", _robot_robust
 
 
 def robot_robustness(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    """Q(robot) (Def. 2) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened)"""
+    """Q(robot) (Def. 2) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
     return _robot_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
 def robot_robustness_row(values):
-    """Q(robot) (Def. 2) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """Q(robot) (Def. 2) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_robustness_row_entry(values)
 
 
 def robot_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """Q(robot) (Def. 2) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """Q(robot) (Def. 2) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_robustness_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 
@@ -688,17 +609,17 @@ def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, v
 
 
 def LCR_robustness(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened)"""
+    """R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
     return _robot_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
 def LCR_robustness_row(values):
-    """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_robustness_row_entry(values)
 
 
 def LCR_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_robustness_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 
@@ -737,17 +658,17 @@ _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety
 
 
 def LCR_safety_reward(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened)."""
+    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))."""
     return _LCR_safety_reward_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
 def LCR_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
 def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -803,17 +724,17 @@ def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpos
 
 
 def PBRS_potential(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
-    """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5)."""
+    """The potential Φ = R_S(s0, s1) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) (Example 5)."""
     return _robot_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
 def PBRS_potential_row(values):
-    """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """The potential Φ = R_S(s0, s1) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) (Example 5). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_robustness_row_entry(values)
 
 
 def PBRS_potential_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """The potential Φ = R_S(s0, s1) = max((((((((((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), ((((((((((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))), (((((((((min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+  ... (shortened) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """The potential Φ = R_S(s0, s1) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_potential_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 

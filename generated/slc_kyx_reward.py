@@ -194,8 +194,7 @@ def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _t13 = -apost
     _t15 = _u2 - _u0
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (ppost - ppost) + (vpost - vpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1)
-    _c = _c + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
+    _c = (d - d) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
     _verdict = _b3
     _q = ((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     return _verdict, _q, _c
@@ -226,8 +225,7 @@ def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _t13 = -apost
     _t15 = _u2 - _u0
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (ppost - ppost) + (vpost - vpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1)
-    _c = _c + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
+    _c = (d - d) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
     _v0, _a0 = _t0, 4
     _v0, _a0 = _least(_v0, _a0, _t5, 5)
     _v0, _a0 = _least(_v0, _a0, _t6, 6)
@@ -279,8 +277,7 @@ def _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _t13 = -apost
     _t15 = _u2 - _u0
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (ppost - ppost) + (vpost - vpost) + (apost - apost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1)
-    _c = _c + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
+    _c = (d - d) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
     return (((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7)), ), _c
 
 

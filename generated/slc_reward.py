@@ -279,7 +279,7 @@ def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
     _t6 = _t0 - _t5
     _t8 = -apost
     _t12 = _u2 - _u0
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
+    _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     _verdict = ((_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 > 0.0)) | ((_t5 >= 0.0) & (_t6 >= 0.0) & (_t2 >= 0.0) & (_t8 >= 0.0) & (_t4 > 0.0)) | ((_t2 == 0.0) & (_t0 >= 0.0) & (_t12 >= 0.0))
     _q = _max(_min(_t0, _t1, _t2, _t3, _t4), _min(_t5, _t6, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
     return _verdict, _q, _c
@@ -306,7 +306,7 @@ def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
     _t6 = _t0 - _t5
     _t8 = -apost
     _t12 = _u2 - _u0
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
+    _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     _v0, _a0 = _t0, 0
     _v0, _a0 = _least(_v0, _a0, _t1, 1)
     _v0, _a0 = _least(_v0, _a0, _t2, 2)
@@ -343,7 +343,7 @@ def _slc_components(p, v, vdes, d, e, apost, A, B, eps):
     _t6 = _t0 - _t5
     _t8 = -apost
     _t12 = _u2 - _u0
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
+    _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
     return (_min(_t0, _t1, _t2, _t3, _t4), _t0, _t1, _t2, _t3, _t4, _min(_t5, _t6, _t2, _t8, _t4), _t5, _t6, _t2, _t8, _t4, _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2), _min(_t2, -_t2), _t0, _t12, ), _c
 
 
@@ -395,8 +395,7 @@ def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
     _t12 = _u2 - _u0
     _s0 = _scaling_C1(_t1)
     _s1 = _scaling_C2(_t6)
-    _c = (p - p) + (v - v) + (vdes - vdes) + (d - d) + (e - e) + (apost - apost) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
-    _c = _c + (_s0 - _s0) + (_s1 - _s1)
+    _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12) + (_s0 - _s0) + (_s1 - _s1)
     _verdict = ((_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 > 0.0)) | ((_t5 >= 0.0) & (_t6 >= 0.0) & (_t2 >= 0.0) & (_t8 >= 0.0) & (_t4 > 0.0)) | ((_t2 == 0.0) & (_t0 >= 0.0) & (_t12 >= 0.0))
     _q = _max(_min(_t0, _s0, _t2, _t3, _t4), _min(_t5, _s1, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
     return _verdict, _q, _c

@@ -185,7 +185,7 @@ def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
     _t3 = (m - _t4) / ep - fpost
     _t5 = xpost - _t4
     _t6 = tpost
-    _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
     _verdict = (_t5 == 0.0) & (_t6 == 0.0) & (_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0)
     _q = (_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)
     return _verdict, _q, _c
@@ -207,7 +207,7 @@ def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
     _t3 = (m - _t4) / ep - fpost
     _t5 = xpost - _t4
     _t6 = tpost
-    _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
     _v0, _a0 = _t0, 0
     _v0, _a0 = _least(_v0, _a0, _t1, 1)
     _v0, _a0 = _least(_v0, _a0, _t2, 2)
@@ -232,7 +232,7 @@ def _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax):
     _t3 = (m - _t4) / ep - fpost
     _t5 = xpost - _t4
     _t6 = tpost
-    _c = (x - x) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
     return ((_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5), _min(_t5, -_t5), _min(_t6, -_t6), _t0, _t1, _t2, _t3, _t4, ), _c
 
 

@@ -300,7 +300,7 @@ def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t7 = _t3 / ep - _t5
     _t8 = _t5 - f
     _t9 = t - dwell
-    _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
+    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = (_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     return _verdict, _q, _c
@@ -325,7 +325,7 @@ def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t7 = _t3 / ep - _t5
     _t8 = _t5 - f
     _t9 = t - dwell
-    _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
+    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     _v0, _a0 = _t5, 5
     _v0, _a0 = _least(_v0, _a0, -_t5, 5)
     _v1, _a1 = _t6, 6
@@ -363,7 +363,7 @@ def _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t7 = _t3 / ep - _t5
     _t8 = _t5 - f
     _t9 = t - dwell
-    _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
+    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
     return ((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9), ), _c
 
 
@@ -410,8 +410,7 @@ def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t8 = _t5 - f
     _t9 = t - dwell
     _s0 = _scaling_strong_penalty((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0))
-    _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
-    _c = _c + (_s0 - _s0)
+    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9) + (_s0 - _s0)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = _s0
     return _verdict, _q, _c
@@ -462,8 +461,7 @@ def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _s1 = _scaling_boundary_preference(_t3)
     _s2 = _scaling_boundary_preference(_t0)
     _s3 = _scaling_boundary_preference(-_t0)
-    _c = (x - x) + (f - f) + (t - t) + (xpost - xpost) + (fpost - fpost) + (tpost - tpost) + (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
-    _c = _c + (_s0 - _s0) + (_s1 - _s1) + (_s2 - _s2) + (_s3 - _s3)
+    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9) + (_s0 - _s0) + (_s1 - _s1) + (_s2 - _s2) + (_s3 - _s3)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = (_min(_s0, _s1, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_s2, _s3)
     return _verdict, _q, _c

@@ -19,9 +19,10 @@ monitor. So the source holds each tree once and every function of it reads the s
 gets a temporary when it is an atom's θ, a scaled value or an operand that could swallow a NaN
 or infinity (a denominator, a power's base or exponent, an argument of exp, min or max), when
 it occurs more than once (common subterms are computed once), or when its expression would
-nest too deeply for Python's parser. The checksum `Σ (t − t)` over the arguments and those
-temporaries is 0.0 exactly when all are finite and NaN otherwise, so the hot path pays one
-comparison for "no silent NaN" and stays branch-free for vectorisation.
+nest too deeply for Python's parser. The checksum `Σ (t − t)` over those temporaries and the
+arguments none of them carries (`_carried_into_checks`) is 0.0 exactly when all are finite and
+NaN otherwise, so the hot path pays one comparison for "no silent NaN" and stays branch-free
+for vectorisation.
 
 **Names.** Arguments and parameters are printed under their Python names (`names.python_name`);
 everything the emitter invents starts with `_`, so no `.mx` name can collide with it. Public
@@ -263,7 +264,9 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
                     defaults, linear.statements, verdict, value, atom_lines, atom)
     family.components = components
     family.component_texts = [(d, c, text) for d, c, text, _ in parts]
-    family.checksum_lines = _checksum(list(arguments) + linear.checked_names())
+    covered = _carried_into_checks(linear.statements, namespace)
+    family.checksum_lines = _checksum([a for a in arguments if a not in covered]
+                                      + linear.checked_names())
     # otherwise Q is a min/max of checked finite values, finite wherever the checksum is 0
     family.unbounded = any(isinstance(node, ast.Infinity) for node in walk(tree))
     return family
@@ -290,6 +293,32 @@ def _distinct_atoms(formula) -> list:
             seen.add(node.atom_id)
             atoms.append(node)
     return sorted(atoms, key=lambda a: a.atom_id)
+
+
+def _carried_into_checks(statements, namespace: dict) -> set:
+    """The arguments whose NaN or infinity a checked temporary carries: reached from it
+    through operations that pass a non-finite operand on (+, −, ×, a numerator, abs, ...),
+    never through one that may hide it (a denominator, a power, `min`: `_may_hide_nonfinite`,
+    whose compound operands are checked themselves). Such an argument needs no `(x − x)` of
+    its own in the checksum, whose rows come out bad exactly as before; the fewer terms keep
+    fewer loaded arguments alive in a vectorised loop."""
+    covered = set()
+    stack = [s.node for s in statements if s.check is not None
+             and isinstance(s.node, ast.TERM_TYPES)]
+    seen = set()
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, ast.Var) or (isinstance(node, ast.Param) and node.free):
+            covered.add(namespace[node.argument if isinstance(node, ast.Var) else node.name])
+            continue
+        kids = children(node)
+        if _may_hide_nonfinite(node):  # only a quotient's numerator carries its value on
+            kids = kids[:1] if isinstance(node, ast.BinOp) and node.op == "/" else ()
+        stack.extend(kids)
+    return covered
 
 
 def _checksum(names: list) -> list:

@@ -25,7 +25,7 @@ from typing import Optional
 
 from . import ast
 from .normalise import is_equality
-from .traversal import Walker, state_arguments
+from .traversal import Walker, state_arguments, transform
 
 
 def robustness(formula: ast.Formula, tolerance: Optional[float] = None) -> ast.Robustness:
@@ -80,7 +80,40 @@ def _nary(kind, args) -> ast.Robustness:
     flat = []
     for arg in args:
         flat.extend(arg.args if isinstance(arg, kind) else (arg,))
-    return flat[0] if len(flat) == 1 else kind(tuple(flat))
+    if len(flat) == 1:
+        return flat[0]
+    return _shared_guards_first(kind, tuple(flat))
+
+
+def _shared_guards_first(kind, args: tuple) -> ast.Robustness:
+    """kind(args) with the guards that every argument opens with taken out in front:
+    max(g ? A : V, g ? B : V) = g ? max(A, B) : V, the same value and the same deciding atom
+    (where g fails every argument is V, and min/max keep the first of equal arguments).
+    Disjuncts that repeat one frame (x+ = x & ...) share its guards so; vectorised code, which
+    evaluates both sides of every guard, then evaluates that chain once, not once per
+    disjunct."""
+    first = args[0]
+    if not (isinstance(first, ast.Guard) and all(
+            isinstance(a, ast.Guard) and a.op == first.op and a.theta == first.theta
+            for a in args[1:])):
+        return kind(args)
+    violated = _without_atom_ids(first.violated)
+    if any(_without_atom_ids(a.violated) != violated for a in args[1:]):
+        return kind(args)
+    inner = _nary(kind, tuple(a.holds for a in args))
+    return ast.Guard(first.theta, first.atom_id, inner, first.violated, first.op)
+
+
+def _without_atom_ids(tree) -> ast.Robustness:
+    """`tree` with every atom id -1: the same values, whichever atom they are read from."""
+    def rewrite(node, results):
+        if isinstance(node, ast.Leaf):
+            return ast.Leaf(node.term, -1)
+        if isinstance(node, ast.Guard):
+            return ast.Guard(node.theta, -1, node.holds, node.violated, node.op)
+        return None
+
+    return transform(tree, rewrite, leaves=ast.TERM_TYPES)
 
 
 def _shifted(theta: ast.Term, shift: Optional[float]) -> ast.Term:
