@@ -44,6 +44,7 @@ os.environ["NUMBA_NUM_THREADS"] = "1"  # before numba is imported anywhere
 import json  # noqa: E402
 import pathlib  # noqa: E402
 import platform  # noqa: E402
+import resource  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -86,6 +87,7 @@ TARGETS = {
 }
 # (k) ready to call (compile + first call of each function) by atom count: target, time limit
 READY = {100: (None, 180), 1_000: (10.0, 300), 10_000: (60.0, 300)}
+READY_MEMORY = 8 * 2**30  # address space of one (k) process, bytes
 ATOM_COUNTS = (1_000, 2_000, 5_000, 10_000)
 # (h) batch cost per atom as the monitor grows, its 20 arguments fixed (the JIT of a batch kernel
 # takes about a second per 100 atoms, so the largest is kept moderate)
@@ -189,11 +191,26 @@ def per_call_ns(statement: str, namespace: dict, number: int, repeat: int = 5) -
         / number * 1e9
 
 
-def fresh_process(script: str, extra_env: dict = None, timeout: float = 120) -> dict:
+class OutOfMemory(RuntimeError):
+    """A measured process went over its address-space limit."""
+
+
+def fresh_process(script: str, extra_env: dict = None, timeout: float = 120,
+                  memory: int = None) -> dict:
+    """The last JSON line a fresh Python process prints; `memory`, a cap on its address
+    space in bytes, past which it fails (`OutOfMemory`) instead of taking the machine."""
     env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT), **(extra_env or {}))
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
+
     result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
-                            capture_output=True, text=True, timeout=timeout)
+                            capture_output=True, text=True, timeout=timeout,
+                            preexec_fn=cap if memory else None)
     if result.returncode != 0:
+        if memory and ("MemoryError" in result.stderr or "out of memory" in result.stderr
+                       or result.returncode < 0):
+            raise OutOfMemory(result.stderr[-2000:])
         raise RuntimeError(result.stderr)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
@@ -290,19 +307,22 @@ print(json.dumps({{"seconds": time.perf_counter() - start, "functions": len(func
 
 
 def ready_to_call() -> dict:
-    """(k): atom count -> seconds, or None where the time limit stopped it."""
+    """(k): atom count -> seconds, None where the time limit stopped it, "memory" where the
+    memory limit did (numba took 24 GB for 10^3 atoms once, and the machine with it)."""
     found = {}
     for n, (_, limit) in READY.items():
-        if found and None in found.values():
+        if any(not isinstance(v, float) for v in found.values()):
             break  # a smaller monitor did not make it: a larger one will not either
         with tempfile.TemporaryDirectory() as empty:
             try:
                 found[n] = fresh_process(
                     READY_SCRIPT.format(n=n, benchmarks=str(ROOT / "benchmarks")),
                     {"DLREWARD_CACHE": f"{empty}/dlreward", "NUMBA_CACHE_DIR": f"{empty}/numba"},
-                    timeout=limit)["seconds"]
+                    timeout=limit, memory=READY_MEMORY)["seconds"]
             except subprocess.TimeoutExpired:
                 found[n] = None
+            except OutOfMemory:
+                found[n] = "memory"
     return found
 
 
@@ -599,9 +619,11 @@ def render_wide(f: dict) -> str:
     for n, (target, limit) in READY.items():
         seconds = f["ready"].get(n)
         shown = ("not tried" if n not in f["ready"] else
-                 f"over {limit} s (stopped)" if seconds is None else f"{seconds:.1f} s")
+                 f"over {limit} s (stopped)" if seconds is None else
+                 f"over {READY_MEMORY / 2**30:.0f} GiB of memory (stopped)"
+                 if seconds == "memory" else f"{seconds:.1f} s")
         goal = "" if target is None else f"< {target:.0f} s: " + status(
-            seconds is not None and seconds < target)
+            isinstance(seconds, float) and seconds < target)
         rows.append((f"(k) ready to call, {n:,} atoms (compile + first call of each "
                      "function, scalar and batch)", shown, "", goal))
     return _table(("what (wide and large monitors)", "time", "vs slc / per atom", "target"), rows)
