@@ -64,6 +64,7 @@ import heapq
 import itertools
 import math
 import struct
+import time
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -1035,8 +1036,6 @@ def compile_ir(text: str, opt: int = 0, codegen_opt: int = 2, name: str = "kerne
     common subterms shared, nothing dead), the pipeline cost 0.6 s per 10^4-atom kernel and
     gained nothing measurable in batch speed; the code generator's level 2 matters (level 1
     was 1.6x slower per row)."""
-    import time
-
     import llvmlite.binding as llvm
 
     timings = {}
@@ -1090,8 +1089,6 @@ class LlvmMonitor:
 
     def kernel(self, mode: str) -> CompiledKernel:
         if mode not in self.kernels:
-            import time
-
             start = time.perf_counter()
             name = f"dlreward_{mode}_{next(_NAMES)}"
             text, _, statistics = emit_ir(self.compiled, self.monitor_name, self.tree, mode,
