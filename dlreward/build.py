@@ -43,11 +43,13 @@ os.umask(_UMASK)
 TARGETS = ("numba",) + emit_arrays.TARGETS
 
 
-def module_source(compiled, target: str = "numba") -> str:
-    """The generated module for `target`: numba's (`emit`), or JAX's or PyTorch's
+def module_source(compiled, target: str = "numba", llvm_atoms: Optional[int] = emit.LLVM_ATOMS
+                  ) -> str:
+    """The generated module for `target`: numba's (`emit`; the families of monitors with at
+    least `llvm_atoms` atoms through llvmlite, None for none), or JAX's or PyTorch's
     (`emit_arrays`)."""
     if target == "numba":
-        return emit.module_source(compiled)
+        return emit.module_source(compiled, llvm_atoms)
     return emit_arrays.array_module_source(compiled, target)
 
 
@@ -285,12 +287,16 @@ def _imported_texts(text: str, filename: str) -> list:
 
 
 def compile_source(text: str, filename: str = "<string>",
-                   parameters: Optional[dict] = None, target: str = "numba") -> ModuleType:
+                   parameters: Optional[dict] = None, target: str = "numba",
+                   llvm_atoms: Optional[int] = emit.LLVM_ATOMS) -> ModuleType:
     """Compile `.mx` text (cached) and return the generated module for `target` (numba, jax
-    or torch)."""
+    or torch). `llvm_atoms` (numba target): a monitor of at least this many atoms gets its
+    functions from llvmlite kernels (README, "The generated module"); 0 for every monitor,
+    None for none."""
     if target not in TARGETS:
         raise ValueError(f"unknown target {target!r}; targets: {', '.join(TARGETS)}")
-    key = _cache_key(text, filename, parameters, target)
+    key = _cache_key(text, filename, parameters, target if llvm_atoms == emit.LLVM_ATOMS
+                     or target != "numba" else f"{target}-llvm{llvm_atoms}")
     stem = Path(filename).stem if not filename.startswith("<") else "source"
     stem = "".join(c if c.isascii() and c.isalnum() else "_" for c in stem)[:40] or "source"
     name = f"{stem}_{key}" if target == "numba" else f"{stem}_{target}_{key}"
@@ -300,7 +306,7 @@ def compile_source(text: str, filename: str = "<string>",
         if module is not None:
             return module
         compiled = compile_text(text, filename, parameters)
-        source = module_source(compiled, target)
+        source = module_source(compiled, target, llvm_atoms)
         try:
             write_all({path: source, _manifest(path): _digest(source)})
         except OSError as error:

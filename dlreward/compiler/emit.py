@@ -34,7 +34,9 @@ and runs with numba replaced by plain Python.
 
 from __future__ import annotations
 
+import base64
 import itertools
+import zlib
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Optional
@@ -58,6 +60,8 @@ MAX_LENGTH = 240  # characters of one printed expression before a temporary is t
 CHECKSUM_CHUNK = 16  # terms per checksum statement (a sum of 10^4 terms is no expression)
 DOC_LIMIT = 1500  # characters of a formula quoted in a docstring
 INLINE_ARGUMENTS = 30  # CPython's STACK_USE_GUIDELINE: more arguments go through a tuple
+LLVM_ATOMS = 200  # a monitor of this many atoms or more: its families go through llvmlite
+IR_LINE = 96  # characters per line of a family's embedded (compressed) IR
 
 
 # ----------------------------------------------------------------- linearizer
@@ -225,6 +229,9 @@ class Family:
     components: list = field(default_factory=list)  # Q of top-level disjuncts and conjuncts
     components_name: str = ""
     component_texts: list = field(default_factory=list)  # (disjunct, conjunct or -1, text)
+    tree: object = field(default=None, repr=False, compare=False)  # Q or R_S
+    large: bool = False  # its monitor has LLVM_ATOMS atoms or more: try the llvmlite path
+    llvm: Optional[dict] = None  # the llvmlite path's kernels (`attach_llvm`), else numba
 
     @property
     def signature(self) -> str:
@@ -239,7 +246,7 @@ class Family:
 
 
 def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters,
-                 dialect=None) -> Family:
+                 dialect=None, printer=None) -> Family:
     monitor = cm.monitor
     arguments = tuple(namespace[a] for a in monitor.arguments)
     used = set(monitor.parameters)
@@ -248,8 +255,8 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     declared = tuple(p for p in model.parameters if p in used)
     parameters = tuple(namespace[p] for p in declared)
     defaults = tuple(repr(model.parameters[p]) for p in declared)
-    printer = (dialect.printer if dialect else PythonPrinter)(namespace, model.tolerance,
-                                                              scaling_parameters)
+    printer = (printer or (dialect.printer if dialect else PythonPrinter))(
+        namespace, model.tolerance, scaling_parameters)
     linear = Linearizer(printer, owner, monitor.atoms)
     atoms = _distinct_atoms(cm.normal)
     linear.plan(atoms, [cm.normal, tree])
@@ -264,6 +271,7 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     family.components = components
     family.component_texts = [(d, c, text) for d, c, text, _ in parts]
     family.checksum_lines = _checksum(list(arguments) + linear.checked_names())
+    family.tree = tree
     # otherwise Q is a min/max of checked finite values, finite wherever the checksum is 0
     family.unbounded = any(isinstance(node, ast.Infinity) for node in walk(tree))
     return family
@@ -413,6 +421,7 @@ class Function:
     finite: bool = False  # the result itself must be finite (a reward)
     raises: bool = True  # False for `m_defined`, a predicate that never raises
     infinite_message: str = ""
+    array_value: str = ""  # `value` over arrays of rows (numpy), where it differs (llvmlite path)
 
     shared: Optional["Function"] = None  # an earlier function computing the same: its code
     sharers: list = field(default_factory=list)  # the later functions that use this one's code
@@ -489,16 +498,51 @@ class Dialect:
         return f"_min({value}, 0.0)"
 
 
+class NumpyDialect(Dialect):
+    """A function's result over arrays of rows (the llvmlite path's batch forms): the same
+    choices as the scalar code, `min(q, 0.0)` as Python's (0.0 only where 0.0 < q)."""
+
+    @staticmethod
+    def select(condition: str, then: str, otherwise: str) -> str:
+        return f"_np.where({condition}, {then}, {otherwise})"
+
+    @staticmethod
+    def negative_part(value: str) -> str:
+        return f"_np.where(0.0 < {value}, 0.0, {value})"
+
+
+class CheckPrinter(PythonPrinter):
+    """The cold check of a large family, run as plain Python on numpy float64 scalars under
+    `errstate` (it names the first NaN or infinite value, as numba's `_finite` does): exp,
+    sqrt and pow through numpy, which give NaN or infinity where `math` would raise."""
+
+    NUMPY = {"_math.exp": "_np.exp", "_math.sqrt": "_np.sqrt"}
+
+    def _print_Call(self, node, args):
+        printed = super()._print_Call(node, args)
+        for spelling, numpy in self.NUMPY.items():
+            if printed.text.startswith(spelling + "("):
+                return Printed(numpy + printed.text[len(spelling):], printed.strength)
+        return printed
+
+    def power(self, node, base: Printed, exponent: Printed) -> Printed:
+        printed = super().power(node, base, exponent)
+        if printed.text.startswith("_math.pow("):
+            return Printed("_np.power(" + printed.text[len("_math.pow("):], printed.strength)
+        return printed
+
+
 class ModuleBuilder:
     """The families and functions of one model."""
 
     def __init__(self, compiled: Compiled, namespace: dict, scaling_parameters: dict,
-                 dialect=Dialect):
+                 dialect=Dialect, llvm_atoms: Optional[int] = None):
         self.compiled = compiled
         self.model = compiled.model
         self.namespace = namespace
         self.scaling_parameters = scaling_parameters
         self.dialect = dialect
+        self.llvm_atoms = llvm_atoms  # None: numba for every family
         self.families: dict = {}  # (monitor, tree) -> Family
         self.functions: list = []
 
@@ -507,9 +551,11 @@ class ModuleBuilder:
         if key not in self.families:
             cm = self.compiled.monitors[monitor]
             name = f"_{python_name(owner)}"
+            large = self.llvm_atoms is not None and len(cm.monitor.atoms) >= self.llvm_atoms
             self.families[key] = build_family(name, owner, cm, tree, self.model,
                                               self.namespace, self.scaling_parameters,
-                                              self.dialect)
+                                              self.dialect, CheckPrinter if large else None)
+            self.families[key].large = large
         return self.families[key]
 
     def extras(self, family: Family, wanted: tuple) -> tuple:
@@ -557,8 +603,12 @@ class ModuleBuilder:
                     "decides Q)")
         if reward.kind == "logical_constraint":
             (goal,) = self.extras(family, ("goal_reward",))
-            penalty = ("_q" if reward.delta is None
-                       else f"({self.dialect.negative_part('_q')} - {abs(reward.delta)!r})")
+
+            def penalty_in(dialect) -> str:
+                return ("_q" if reward.delta is None
+                        else f"({dialect.negative_part('_q')} - {abs(reward.delta)!r})")
+
+            penalty, array_penalty = penalty_in(self.dialect), penalty_in(NumpyDialect)
             penalty_text = ("R_S" if reward.delta is None
                             else f"min(R_S, 0) - {abs(reward.delta):g}")
             self.functions += [
@@ -568,11 +618,14 @@ class ModuleBuilder:
                          f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
                          f"{penalty_text} with R_S = {shown}.", "float64",
                          self.dialect.select("_verdict", "0.0", penalty), finite=True,
-                         infinite_message=infinite),
+                         infinite_message=infinite,
+                         array_value=NumpyDialect.select("_verdict", "0.0", array_penalty)),
                 Function(python_name(public["reward"]), family,
                          f"Logical constraint reward (Def. 3): {reward.formula}.", "float64",
                          self.dialect.select("_verdict", goal, f"{goal} + {penalty}"), (goal,),
-                         finite=True, infinite_message=infinite),
+                         finite=True, infinite_message=infinite,
+                         array_value=NumpyDialect.select("_verdict", goal,
+                                                         f"{goal} + {array_penalty}")),
             ]
             return
         base, previous = self.extras(family, ("reward", "previous_potential"))
@@ -691,24 +744,25 @@ def template_environment() -> jinja2.Environment:
     return environment
 
 
-def module_source(compiled: Compiled) -> str:
+def module_source(compiled: Compiled, llvm_atoms: Optional[int] = LLVM_ATOMS) -> str:
     """The generated numba module's source text (deterministic: same input, same bytes),
     checked by `verify.check_module` before it is returned (`emit_arrays` writes the JAX and
-    PyTorch ones)."""
-    context = module_context(compiled)
+    PyTorch ones). `llvm_atoms`: the families of a monitor with at least this many atoms are
+    compiled with llvmlite (`attach_llvm`; 0 for every family, None for none)."""
+    context = module_context(compiled, llvm_atoms)
     source = template_environment().get_template("module.py.j2").render(**context)
     check_module(source, context, compiled)
     return source
 
 
-def module_context(compiled: Compiled) -> dict:
+def module_context(compiled: Compiled, llvm_atoms: Optional[int] = LLVM_ATOMS) -> dict:
     """Everything the module template needs."""
     model = compiled.model
     public_names(model)  # refuse colliding declarations before anything is written
     namespace = namespace_of(model)
     scaling_parameters = {name: parameters_of_scaling(f, model)
                           for name, f in model.scalings.items()}
-    builder = ModuleBuilder(compiled, namespace, scaling_parameters)
+    builder = ModuleBuilder(compiled, namespace, scaling_parameters, llvm_atoms=llvm_atoms)
     for name, cm in compiled.monitors.items():
         builder.monitor(name, cm)
     for name, safety in compiled.safeties.items():
@@ -716,6 +770,9 @@ def module_context(compiled: Compiled) -> dict:
     for name, reward in compiled.rewards.items():
         builder.reward(name, reward)
     share_identical(builder.functions)
+    for index, family in enumerate(builder.families.values()):
+        if family.large:
+            attach_llvm(compiled, family, index, builder)
     scalings = []
     for name, function in model.scalings.items():
         names = dict(namespace)
@@ -734,7 +791,51 @@ def module_context(compiled: Compiled) -> dict:
         sha256=compiled.source_sha256, doc=module_doc(compiled, builder, scalings),
         tables=module_tables(compiled, builder, namespace, scalings),
         parameters=parameters, scalings=scalings,
-        families=list(builder.families.values()), functions=builder.functions)
+        families=list(builder.families.values()), functions=builder.functions,
+        llvm=any(f.llvm for f in builder.families.values()))
+
+
+def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleBuilder) -> None:
+    """Give a large family its llvmlite kernels (`emit_llvm.emit_drivers`), all in one LLVM
+    module whose IR the generated module embeds (zlib-compressed, base64) and compiles on the
+    first call of a function of the family (or reads back from its object cache):
+
+    * `values`: verdict (i8), Q or R_S, checksum, for every row;
+    * for a monitor's own family, `deciding` (atom id, checksum) and `components` (Q of each
+      top-level disjunct and conjunct, then the checksum).
+
+    A family the LLVM back end cannot lower (`Unsupported`) stays numba's: its statements are
+    printed again for numba (the large family's printer spells the cold check for numpy)."""
+    from . import emit_llvm
+
+    cm = compiled.monitors[family.monitor]
+    prefix = f"dlreward_f{index}"
+    drivers = {f"{prefix}_values": [("verdict", "verdict", cm.normal), ("q", "q", family.tree)]}
+    if family.deciding:
+        drivers[f"{prefix}_deciding"] = [("atom", "deciding", family.tree)]
+        drivers[f"{prefix}_components"] = [
+            (f"k{k}", "q", q) for k, (_, _, _, q) in
+            enumerate(_components(cm.normal, compiled.model.tolerance))]
+    width = (emit_llvm.WIDE if len(cm.monitor.atoms) >= emit_llvm.WIDE_ATOMS
+             else emit_llvm.WIDTH)
+    try:
+        text, _ = emit_llvm.emit_drivers(compiled, family.monitor, family.tree, drivers, width)
+    except emit_llvm.Unsupported:
+        numba = build_family(family.name, family.owner, cm, family.tree, compiled.model,
+                             builder.namespace, builder.scaling_parameters, builder.dialect)
+        for name in ("statements", "verdict", "value", "atom_lines", "atom", "components",
+                     "checksum_lines"):
+            setattr(family, name, getattr(numba, name))
+        family.large = False
+        return
+    packed = base64.b64encode(zlib.compress(text.encode("ascii"), 6)).decode("ascii")
+    symbols = list(drivers)
+    family.llvm = dict(
+        variable=f"{family.name}_llvm", symbols=tuple(symbols),
+        lines=[packed[i:i + IR_LINE] for i in range(0, len(packed), IR_LINE)],
+        main=symbols[0], deciding=symbols[1] if family.deciding else "",
+        components=symbols[2] if family.deciding else "",
+        count=len(drivers.get(f"{prefix}_components", ())), width=width)
 
 
 def module_tables(compiled: Compiled, builder: ModuleBuilder, namespace: dict, scalings,
@@ -792,8 +893,13 @@ def _literal(value) -> str:
 
 def module_doc(compiled: Compiled, builder: ModuleBuilder, scalings) -> str:
     model = compiled.model
+    large = [f.monitor for f in builder.families.values() if f.llvm]
+    needs = ("Needs only numpy and numba." if not large else
+             "Needs only numpy, numba and llvmlite (numba's code generator, which compiles the "
+             f"functions of {', '.join(dict.fromkeys(large))} from the LLVM IR embedded below, "
+             "as vector code, on their first call).")
     lines = [f"Reward functions compiled from {compiled.source_name}.", "",
-             "Needs only numpy and numba. Every function takes the monitor's arguments in this "
+             f"{needs} Every function takes the monitor's arguments in this "
              "order: pre-state variables (s0), post-state variables (s1, `xpost`), witnesses "
              "(`xpost_0`), free constants (`A()` without `param`), then the extra arguments a "
              "reward names. Scalar functions take floats and use the parameter values below; "

@@ -443,18 +443,19 @@ class _Walks:
             return value if kind == "q" else (value, accumulator[1])
         return accumulator
 
-    def stream(self, kind: str, root, results: dict):
+    def stream(self, kind: str, root, results: dict, role: Optional[str] = None):
         """A generator: yields the atom id of each leaf before it evaluates it; at the end,
-        `results[kind]` is the root's value."""
+        `results[role]` (`role` defaults to `kind`) is the root's value."""
+        role = kind if role is None else role
         memo = self.memos[kind]
         if root in memo:
-            results[kind] = memo[root]
+            results[role] = memo[root]
             return
         if not self.kids(kind, root):
             key = self.key(kind, root)
             if key is not None:
                 yield key
-            results[kind] = memo[root] = self.leaf(kind, root)
+            results[role] = memo[root] = self.leaf(kind, root)
             return
         stack = [[root, self.kids(kind, root), 0, None]]
         while stack:
@@ -482,7 +483,7 @@ class _Walks:
                 parent[3] = self.combine(kind, parent[0], parent[2], parent[3], value)
                 parent[2] += 1
             else:
-                results[kind] = value
+                results[role] = value
 
 
 def _checked_nodes(atoms, roots) -> set:
@@ -556,19 +557,31 @@ def lower_family(compiled, monitor: Optional[str] = None, tree=None,
     monitor (a scaled safety reward's tree may be given instead)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}")
+    name, cm, tree, _, _ = family_signature(compiled, monitor, tree)
+    wanted = {"robustness": [("q", "q", tree)], "verdict": [("verdict", "verdict", cm.normal)],
+              "deciding": [("atom", "deciding", tree)]}[mode]
+    return lower_outputs(compiled, name, tree, wanted)
+
+
+def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Family:
+    """The operations computing several outputs of the family (monitor, tree) at once:
+    `wanted` = [(role, walk, root)] with walk "verdict" (a normalised formula), "q" (a
+    robustness tree) or "deciding" (a robustness tree; its atom id is the output), each the
+    streaming walk of the module docstring, all interleaved by atom id; the checksum
+    (role "checksum") always comes last. `outputs` keeps `wanted`'s order."""
     model = compiled.model
     name, cm, tree, scalings, parameters = family_signature(compiled, monitor, tree)
     atoms = _distinct_atoms(cm.normal)
+    roots = [root for _, _, root in wanted]
     lowering = Lowering(cm.monitor.arguments, parameters, model.tolerance, scalings,
-                        _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree]))
+                        _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree]
+                                       + roots))
     p = lowering.program
     for argument in cm.monitor.arguments:  # every argument is checked, read or not
         lowering.add_to_checksum(p.op("f", "arg", (), lowering.column[argument]))
     walks = _Walks(lowering)
     results: dict = {}
-    wanted = {"robustness": [("q", tree)], "verdict": [("verdict", cm.normal)],
-              "deciding": [("deciding", tree)]}[mode]
-    generators = [walks.stream(kind, root, results) for kind, root in wanted]
+    generators = [walks.stream(kind, root, results, role) for role, kind, root in wanted]
     generators.append(_remaining(lowering, walks, atoms, tree))
     heap = []
     for index, generator in enumerate(generators):
@@ -580,13 +593,10 @@ def lower_family(compiled, monitor: Optional[str] = None, tree=None,
         key = next(generators[index], None)
         if key is not None:
             heapq.heappush(heap, (key, index))
-    outputs = {"checksum": lowering.checksum()}
-    if mode == "robustness":
-        outputs["q"] = results["q"]
-    elif mode == "verdict":
-        outputs["verdict"] = results["verdict"]
-    else:
-        outputs["atom"] = results["deciding"][1]
+    outputs = {}
+    for role, kind, _ in wanted:
+        outputs[role] = results[role][1] if kind == "deciding" else results[role]
+    outputs["checksum"] = lowering.checksum()
     _eliminate_dead(p, outputs.values())
     return Family(name, cm.monitor.arguments, parameters,
                   tuple(float(model.parameters[q]) for q in parameters), p, outputs)
@@ -775,7 +785,7 @@ class _IR:
                     lines.append(f"  store {t} {target}, ptr %s{value_id}, align 8")
         # outputs that are constants or arguments: written by the last chunk
         if index == self.last_chunk:
-            for value in self.family.outputs.values():
+            for value in dict.fromkeys(self.family.outputs.values()):  # each once
                 if value in program.constants or value in arg_ops:
                     text = ref(value)
                     kind = types[value]
@@ -792,14 +802,109 @@ class _IR:
 
     # -- driver
     def module(self) -> tuple:
+        text, statistics = self.functions()
+        return "\n\n".join(sorted(self.declarations) + [text]) + "\n", statistics
+
+    def functions(self) -> tuple:
+        """(the chunk functions and the driver, without declarations; statistics)."""
         chunks, slots, chunk_of, count = self.chunks()
         self.last_chunk = len(chunks) - 1
         bodies = [self.chunk_function(i, piece, slots, chunk_of)
                   for i, piece in enumerate(chunks)]
-        driver = self.driver(len(chunks), slots, count)
-        text = "\n\n".join(sorted(self.declarations) + bodies + [driver]) + "\n"
-        return text, dict(chunks=len(chunks), slots=count,
-                          operations=len(self.family.program.ops))
+        if self.mode == "outputs":
+            driver = self.outputs_driver(len(chunks), slots, count)
+        else:
+            driver = self.driver(len(chunks), slots, count)
+        return "\n\n".join(bodies + [driver]), dict(
+            chunks=len(chunks), slots=count, operations=len(self.family.program.ops))
+
+    def outputs_driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
+        """`i64 name(cols, params, n, outs)`: every output of the family (`outputs`, in order)
+        for every row, output k into the array `outs[k]` (double, i8 for a Boolean, i64); no
+        row stops it (the caller reads the checksum output to find a bad row). Returns 0."""
+        W, vi = self.width, self.vi
+        columns = len(self.family.arguments)
+        program, outputs = self.family.program, self.family.outputs
+        element = {"f": "double", "b": "i8", "i": "i64"}
+        vector = {"f": self.vf, "b": self.v8, "i": vi}
+        roles = list(outputs)
+        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
+                 f"ptr noalias %outs) nounwind {{",
+                 "entry:",
+                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
+                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
+                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
+                 "  %islot = alloca i64, align 8",
+                 "  %jslot = alloca i64, align 8",
+                 "  store i64 0, ptr %islot, align 8",
+                 f"  %nv = and i64 %n, {-W}"]
+        for k, role in enumerate(roles):
+            kind = program.types[outputs[role]]
+            lines.append(f"  %o{k}p = getelementptr ptr, ptr %outs, i64 {k}")
+            lines.append(f"  %o{k} = load ptr, ptr %o{k}p, align 8")
+            lines.append(f"  %t{k} = alloca {vector[kind]}, align 32")
+        lines += ["  br label %head", "head:",
+                  "  %i = load i64, ptr %islot, align 8",
+                  "  %more = icmp slt i64 %i, %nv",
+                  "  br i1 %more, label %body, label %tail",
+                  "body:"]
+        calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
+                 for k in range(chunk_count)]
+        lines += calls
+
+        def load(prefix: str, k: int, role: str) -> str:
+            kind = program.types[outputs[role]]
+            lines.append(f"  %{prefix}{k}p = getelementptr {vi}, ptr %s, "
+                         f"i64 {slots[outputs[role]]}")
+            lines.append(f"  %{prefix}{k} = load {vector[kind]}, ptr %{prefix}{k}p, align 8")
+            return f"%{prefix}{k}"
+
+        for k, role in enumerate(roles):
+            kind = program.types[outputs[role]]
+            value = load("m", k, role)
+            lines.append(f"  %m{k}a = getelementptr {element[kind]}, ptr %o{k}, i64 %i")
+            lines.append(f"  store {vector[kind]} {value}, ptr %m{k}a, align 1")
+        lines += [f"  %inext = add i64 %i, {W}", "  store i64 %inext, ptr %islot, align 8",
+                  "  br label %head"]
+        # the rows left over: a padded block through the same chunks, then copied row by row
+        lines += ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
+                  "  br i1 %has, label %fill, label %done", "fill:",
+                  "  %lastlane = sub i64 %rem, 1"]
+        for lane in range(W):
+            lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
+            lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
+        self.declarations.add("declare i64 @llvm.umin.i64(i64, i64)")
+        for j in range(columns):
+            lines.append(f"  %cp{j} = getelementptr ptr, ptr %cols, i64 {j}")
+            lines.append(f"  %cc{j} = load ptr, ptr %cp{j}, align 8")
+            lines.append(f"  %pb{j} = getelementptr double, ptr %pad, i64 {j * W}")
+            lines.append(f"  %pp{j} = getelementptr ptr, ptr %padp, i64 {j}")
+            lines.append(f"  store ptr %pb{j}, ptr %pp{j}, align 8")
+            for lane in range(W):
+                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, "
+                             f"i64 %row{lane}")
+                lines.append(f"  %x{j}.{lane} = load double, ptr %x{j}.{lane}a, align 8")
+                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, "
+                             f"i64 {j * W + lane}")
+                lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
+        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
+                  for c in calls]
+        for k, role in enumerate(roles):
+            kind = program.types[outputs[role]]
+            lines.append(f"  store {vector[kind]} {load('f', k, role)}, ptr %t{k}, align 32")
+        lines += ["  store i64 0, ptr %jslot, align 8", "  br label %copy", "copy:",
+                  "  %j = load i64, ptr %jslot, align 8", "  %jmore = icmp slt i64 %j, %rem",
+                  "  br i1 %jmore, label %cbody, label %done", "cbody:",
+                  "  %jrow = add i64 %nv, %j"]
+        for k, role in enumerate(roles):
+            e = element[program.types[outputs[role]]]
+            lines.append(f"  %c{k}a = getelementptr {e}, ptr %t{k}, i64 %j")
+            lines.append(f"  %c{k} = load {e}, ptr %c{k}a, align 1")
+            lines.append(f"  %d{k}a = getelementptr {e}, ptr %o{k}, i64 %jrow")
+            lines.append(f"  store {e} %c{k}, ptr %d{k}a, align 1")
+        lines += ["  %j1 = add i64 %j, 1", "  store i64 %j1, ptr %jslot, align 8",
+                  "  br label %copy", "done:", "  ret i64 0", "}"]
+        return "\n".join(lines)
 
     def driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
         W, vf, vb, vi, v8 = self.width, self.vf, self.vb, self.vi, self.v8
@@ -975,6 +1080,23 @@ def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "rob
     family = lower_family(compiled, monitor, tree, mode)
     text, statistics = _IR(family, mode, width, chunk_ops, name).module()
     return text, family, statistics
+
+
+def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
+                 width: int = WIDTH, chunk_ops: int = CHUNK_OPS) -> tuple:
+    """(IR text of one LLVM module, {symbol: Family}): for each `drivers` entry symbol ->
+    `wanted` (as `lower_outputs` takes it), an outputs driver of that symbol (see
+    `_IR.outputs_driver`) and its chunk functions; intrinsics declared once."""
+    declarations: set = set()
+    texts, families = [], {}
+    for symbol, wanted in drivers.items():
+        family = lower_outputs(compiled, monitor, tree, wanted)
+        writer = _IR(family, "outputs", width, chunk_ops, symbol)
+        text, _ = writer.functions()
+        declarations |= writer.declarations
+        texts.append(text)
+        families[symbol] = family
+    return "\n\n".join(sorted(declarations) + texts) + "\n", families
 
 
 # ----------------------------------------------------------------- loading

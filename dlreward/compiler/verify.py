@@ -49,6 +49,22 @@ _batch _finite _least _greatest kernel check culprit size result found read owne
 parameter_names parameter_values flatnonzero candidate candidate_atom atom
 """.split()) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
+# What the template's llvmlite path adds (`emit.attach_llvm`): allowed only in a module that
+# has a family compiled that way.
+LLVM_TEMPLATE_NAMES = frozenset("""
+_str _repr _open _bool _OSError str repr open bool OSError decode _LLVM_ENGINES _llvm_directory _llvm_load _llvm_run
+_llvm_row _finite_float _x0 _rows base64 ctypes hashlib os zlib llvmlite llvmlite.binding binding llvm
+environ get path join expanduser base decompress b64decode initialize_native_target
+initialize_native_asmprinter get_host_cpu_name get_host_cpu_features flatten Target
+from_default_triple create_target_machine cpu features opt jit machine parse_assembly
+triple data_layout target_data sha256 encode llvm_version_info hexdigest key store stored
+handle buffer makedirs dirname exist_ok partial getpid stream write replace read
+create_mcjit_compiler set_object_cache finalize_object append CFUNCTYPE c_int64 c_void_p
+c_double prototype get_function_address s family symbol dtypes kernels outputs o pointers
+places data address k module text engine errstate all float64_ count_nonzero where power
+sqrt _bad d
+""".split())
+
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
 
 
@@ -61,7 +77,8 @@ def check_module(source: str, context: dict, compiled) -> None:
 
     header = _parse(_header_text(source))
     code = _compile(source, context["source_name"])
-    allowed = TEMPLATE_NAMES | _allocated_names(context)
+    allowed = TEMPLATE_NAMES | _allocated_names(context) | (
+        LLVM_TEMPLATE_NAMES if context.get("llvm") else frozenset())
     _check_identifiers(header, allowed)
     _check_code_names(code, allowed)
     _check_header(header, context, only_tables=True)
@@ -133,6 +150,8 @@ def _allocated_names(context: dict) -> frozenset:
     for family in context["families"]:
         names |= {f"{family.name}_{suffix}" for suffix in (
             "family", "family_scalar", "check", "deciding", "components")}
+        if family.llvm:
+            names |= {family.llvm["variable"], f"{family.name}_deciding_batch"}
         if family.components_name:
             names.add(family.components_name)
         names |= set(family.arguments) | set(family.parameters)

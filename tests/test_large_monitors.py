@@ -1,0 +1,195 @@
+"""The llvmlite path of the generated module (issue 19, `emit.attach_llvm`) against the numba
+path of the same source.
+
+`llvm_atoms=0` forces every family through llvmlite, so the shipped models (small) exercise
+it; the numba module (`llvm_atoms=None`) is the reference. Every public function, in scalar,
+`_row` and `_batch` form, must return the same values **to 0 ulp** (bit patterns: -0.0 and
+0.0 differ) on random states that mix ties, zeros of both signs and copies of other columns,
+and raise the same ValueError (function, row, culprit) on rows with a NaN or an infinity.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import struct
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dlreward
+from dlreward.compiler import emit
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_compiler import synthetic_text  # noqa: E402
+
+ROWS = 67  # not a multiple of the vector width: the padded tail block runs too
+
+
+def sources() -> dict:
+    found = {name: (ROOT / "models" / name).read_text(encoding="utf-8")
+             for name in ("slc.mx", "robot_obstacle.mx", "water_tank.mx")}
+    found["synthetic40.mx"] = synthetic_text(40)
+    return found
+
+
+@pytest.fixture(scope="module", params=sorted(sources()))
+def pair(request):
+    """(numba module, llvm module) of one source."""
+    text = sources()[request.param]
+    numba = dlreward.compile_source(text, request.param, llvm_atoms=None)
+    llvm = dlreward.compile_source(text, request.param, llvm_atoms=0)
+    return numba, llvm
+
+
+def public_functions(module) -> list:
+    """(name, positional argument count, has a batch form) of every public function with
+    scalar, `_row` and `_batch` forms (components, scalar only, has a test of its own)."""
+    names = []
+    for monitor in module.MONITORS.values():
+        names += [f for role, f in monitor["functions"].items() if role != "components"]
+    for reward in module.REWARDS.values():
+        names += list(reward["functions"].values())
+    names += list(module.SAFETY_REWARDS)
+    found = []
+    for name in dict.fromkeys(names):
+        function = getattr(module, name)
+        positional = [p for p in inspect.signature(function).parameters.values()
+                      if p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD]
+        found.append((name, len(positional), hasattr(module, name + "_batch")))
+    return found
+
+
+def states(count: int, rows: int, seed: int) -> list:
+    rng = np.random.default_rng(seed)
+    columns = [rng.uniform(-10.0, 10.0, rows) for _ in range(count)]
+    for j, column in enumerate(columns):
+        small = rng.random(rows) < 0.3
+        column[small] = rng.integers(-3, 4, small.sum())
+        column[rng.random(rows) < 0.05] = -0.0
+        if j:
+            copy = np.nonzero(rng.random(rows) < 0.3)[0]
+            source = rng.integers(0, j, copy.size)
+            column[copy] = [columns[s][i] for s, i in zip(source, copy)]
+    return [np.ascontiguousarray(c) for c in columns]
+
+
+def bits(value):
+    """A value's identity for 0-ulp comparison: type and bit pattern."""
+    if isinstance(value, np.ndarray):
+        return (value.dtype.str, value.view(np.uint8).tobytes())
+    if isinstance(value, float):
+        return ("float", struct.pack("<d", value))
+    return (type(value).__name__, value)
+
+
+def outcome(call):
+    try:
+        return ("value", bits(call()))
+    except ValueError as error:
+        return ("error", str(error))
+
+
+def test_the_llvm_module_takes_the_llvm_path(pair):
+    numba, llvm = pair
+    assert "_LLVM_ENGINES" in vars(llvm) and "_LLVM_ENGINES" not in vars(numba)
+    for name, _, batch in public_functions(llvm):
+        if batch:
+            kernel = getattr(llvm, f"_{name}_kernel", None)
+            if kernel is not None:  # a function sharing another's code has none of its own
+                assert not hasattr(kernel, "py_func"), f"{name}: a numba kernel"
+
+
+def test_every_form_equals_numba_to_0_ulp(pair):
+    numba, llvm = pair
+    functions = public_functions(numba)
+    assert [f[0] for f in functions] == [f[0] for f in public_functions(llvm)]
+    for index, (name, count, batch) in enumerate(functions):
+        columns = states(count, ROWS, seed=index)
+        if count:  # NaN and infinity in a few rows, after some good ones
+            columns[index % count][[40, 50]] = [math.nan, math.inf]
+        for row in range(ROWS):
+            values = [float(c[row]) for c in columns]
+            for suffix, arguments in (("", values),
+                                      ("_row", [np.array(values, dtype=np.float64)])):
+                expected = outcome(lambda: getattr(numba, name + suffix)(*arguments))
+                got = outcome(lambda: getattr(llvm, name + suffix)(*arguments))
+                assert got == expected, f"{name}{suffix} row {row}: {got} != {expected}"
+        if not batch:
+            continue
+        good = [c[:40] for c in columns]
+        for chosen in (good, columns, [c[:3] for c in good], [c[:0] for c in good]):
+            if not count and chosen is not good:
+                continue
+            arguments, keywords = (chosen, {}) if count else ((), {"size": 40})
+            expected = outcome(lambda: getattr(numba, name + "_batch")(*arguments, **keywords))
+            got = outcome(lambda: getattr(llvm, name + "_batch")(*arguments, **keywords))
+            assert got == expected, f"{name}_batch: {got} != {expected}"
+
+
+def test_out_and_parameters(pair):
+    numba, llvm = pair
+    parameters = list(numba.PARAMETERS)
+    for index, (name, count, batch) in enumerate(public_functions(numba)):
+        if not batch or not count:
+            continue
+        columns = states(count, 9, seed=100 + index)
+        expected = getattr(numba, name + "_batch")(*columns)
+        out = np.empty_like(expected)
+        returned = getattr(llvm, name + "_batch")(*columns, out=out)
+        assert returned is out and bits(out) == bits(expected)
+        wrong = np.empty(9, dtype=np.float32)
+        assert outcome(lambda: getattr(llvm, name + "_batch")(*columns, out=wrong)) == \
+            outcome(lambda: getattr(numba, name + "_batch")(*columns, out=wrong))
+        batch_parameters = [p for p in inspect.signature(getattr(numba, name + "_batch"))
+                            .parameters if p in [numba.PYTHON_NAMES.get(q, q)
+                                                 for q in parameters]]
+        for parameter in batch_parameters:
+            for value in (math.nan, 2.5):
+                keywords = {parameter: value}
+                expected = outcome(lambda: getattr(numba, name + "_batch")(*columns, **keywords))
+                got = outcome(lambda: getattr(llvm, name + "_batch")(*columns, **keywords))
+                assert got == expected, f"{name}_batch({parameter}={value}): {got}"
+
+
+def test_components_and_their_parameters(pair):
+    numba, llvm = pair
+    for monitor in numba.MONITORS.values():
+        name = monitor["functions"]["components"]
+        count = len(monitor["arguments"])
+        try:
+            getattr(numba, name)(*[1.0] * count)
+        except ValueError:
+            pass
+        except Exception as error:  # noqa: BLE001 - numba's own limits, not ours
+            pytest.skip(f"the numba module's {name} does not compile: "
+                        f"{type(error).__name__}: {str(error).splitlines()[0]}")
+        columns = states(count, 30, seed=7)
+        if count:
+            columns[0][[5]] = math.nan
+        for row in range(30):
+            values = [float(c[row]) for c in columns]
+            expected = outcome(lambda: getattr(numba, name)(*values))
+            assert outcome(lambda: getattr(llvm, name)(*values)) == expected, (name, row)
+        for parameter in monitor["parameters"]:
+            keywords = {numba.PYTHON_NAMES[parameter]: 0.5}
+            values = [float(c[1]) for c in columns]
+            assert outcome(lambda: getattr(llvm, name)(*values, **keywords)) == \
+                outcome(lambda: getattr(numba, name)(*values, **keywords))
+
+
+def test_a_large_monitor_takes_the_llvm_path_by_default():
+    """Structure, not timing: a monitor of 10^3 atoms compiled with the defaults gets llvmlite
+    kernels (and a small one keeps numba's)."""
+    assert emit.LLVM_ATOMS <= 1000
+    compiled = dlreward.compiler.compile_text(synthetic_text(1000), "big.mx")
+    context = emit.module_context(compiled)
+    assert context["llvm"] and all(f.llvm for f in context["families"])
+    small = emit.module_context(dlreward.compiler.compile_text(synthetic_text(10), "s.mx"))
+    assert not small["llvm"] and not any(f.llvm for f in small["families"])
+    source = emit.template_environment().get_template("module.py.j2").render(**context)
+    assert "@_njit(**_OPTIONS)\ndef _m_robustness_kernel" not in source
+    assert "\ndef _m_robustness_kernel(" in source
