@@ -61,6 +61,8 @@ triple data_layout target_data sha256 encode llvm_version_info hexdigest key sto
 handle buffer makedirs dirname exist_ok partial getpid stream write replace read
 create_mcjit_compiler set_object_cache finalize_object append CFUNCTYPE c_int64 c_void_p
 c_double prototype get_function_address s family symbol dtypes kernels outputs o pointers
+_llvm_buffers kinds pool buffers given found call scratch pop IndexError count
+_IndexError types c_int8 addressof setdefault
 places data address k module text engine errstate all float64_ count_nonzero where power
 sqrt _bad d
 """.split())
