@@ -230,6 +230,7 @@ class Family:
     components_name: str = ""
     component_texts: list = field(default_factory=list)  # (disjunct, conjunct or -1, text)
     tree: object = field(default=None, repr=False, compare=False)  # Q or R_S
+    component_trees: list = field(default_factory=list, repr=False, compare=False)
     large: bool = False  # its monitor has LLVM_ATOMS atoms or more: try the llvmlite path
     llvm: Optional[dict] = None  # the llvmlite path's kernels (`attach_llvm`), else numba
 
@@ -270,6 +271,7 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
                     defaults, linear.statements, verdict, value, atom_lines, atom)
     family.components = components
     family.component_texts = [(d, c, text) for d, c, text, _ in parts]
+    family.component_trees = [q for _, _, _, q in parts]
     family.checksum_lines = _checksum(list(arguments) + linear.checked_names())
     family.tree = tree
     # otherwise Q is a min/max of checked finite values, finite wherever the checksum is 0
@@ -814,12 +816,12 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
     if family.deciding:
         drivers[f"{prefix}_deciding"] = [("atom", "deciding", family.tree)]
         drivers[f"{prefix}_components"] = [
-            (f"k{k}", "q", q) for k, (_, _, _, q) in
-            enumerate(_components(cm.normal, compiled.model.tolerance))]
+            (f"k{k}", "q", q) for k, q in enumerate(family.component_trees)]
     width = (emit_llvm.WIDE if len(cm.monitor.atoms) >= emit_llvm.WIDE_ATOMS
              else emit_llvm.WIDTH)
     try:
-        text, _ = emit_llvm.emit_drivers(compiled, family.monitor, family.tree, drivers, width)
+        text, programs = emit_llvm.emit_drivers(compiled, family.monitor, family.tree,
+                                                drivers, width)
     except emit_llvm.Unsupported:
         numba = build_family(family.name, family.owner, cm, family.tree, compiled.model,
                              builder.namespace, builder.scaling_parameters, builder.dialect)
@@ -828,14 +830,15 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
             setattr(family, name, getattr(numba, name))
         family.large = False
         return
-    packed = base64.b64encode(zlib.compress(text.encode("ascii"), 6)).decode("ascii")
+    packed = base64.b64encode(zlib.compress(text.encode("ascii"), 1)).decode("ascii")
     symbols = list(drivers)
     family.llvm = dict(
         variable=f"{family.name}_llvm", symbols=tuple(symbols),
         lines=[packed[i:i + IR_LINE] for i in range(0, len(packed), IR_LINE)],
         main=symbols[0], deciding=symbols[1] if family.deciding else "",
         components=symbols[2] if family.deciding else "",
-        count=len(drivers.get(f"{prefix}_components", ())), width=width)
+        count=len(drivers.get(f"{prefix}_components", ())), width=width,
+        text=text, programs=programs)  # for the self-check (`verify`), not the template
 
 
 def module_tables(compiled: Compiled, builder: ModuleBuilder, namespace: dict, scalings,

@@ -79,6 +79,9 @@ WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench
 WIDE_ATOMS = 256  # fewer instructions per row, 1.3x to 1.8x faster from 320 atoms on)
 CHUNK_OPS = 2000  # operations per chunk function (see the bench for the measurement)
 CHECK_CHAINS = 4  # independent accumulators of the checksum
+OUTPUT_GROUP = 32  # outputs stored per function by an outputs driver
+MANY_OUTPUTS = 64  # a driver with more outputs (a monitor's components) gets smaller chunks:
+MANY_OUTPUTS_CHUNK_OPS = 250  # every output crosses to the driver (10^4 atoms: 16 s -> 6 s)
 STATIC_POWER_LIMIT = 0x10000  # numba unrolls x^n up to this |n|, then calls pow
 MODES = ("robustness", "verdict", "deciding")
 
@@ -602,6 +605,18 @@ def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Famil
                   tuple(float(model.parameters[q]) for q in parameters), p, outputs)
 
 
+def _subset(family: Family, roles: list) -> Family:
+    """The family computing only the outputs `roles` and its checksum (a copy; operations and
+    constants shared with `family`)."""
+    outputs = {role: family.outputs[role] for role in roles}
+    outputs["checksum"] = family.outputs["checksum"]
+    program = Program(family.program.types, family.program.constants,
+                      list(family.program.ops), family.program.cse)
+    _eliminate_dead(program, outputs.values())
+    return Family(family.monitor, family.arguments, family.parameters, family.defaults,
+                  program, outputs)
+
+
 def _eliminate_dead(program: Program, roots) -> None:
     """Drop the operations no output depends on (a verdict kernel walks Q's scaled values for
     the checksum only; LLVM would drop the rest too, but compiling it first costs time)."""
@@ -818,94 +833,6 @@ class _IR:
         return "\n\n".join(bodies + [driver]), dict(
             chunks=len(chunks), slots=count, operations=len(self.family.program.ops))
 
-    def outputs_driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
-        """`i64 name(cols, params, n, outs)`: every output of the family (`outputs`, in order)
-        for every row, output k into the array `outs[k]` (double, i8 for a Boolean, i64); no
-        row stops it (the caller reads the checksum output to find a bad row). Returns 0."""
-        W, vi = self.width, self.vi
-        columns = len(self.family.arguments)
-        program, outputs = self.family.program, self.family.outputs
-        element = {"f": "double", "b": "i8", "i": "i64"}
-        vector = {"f": self.vf, "b": self.v8, "i": vi}
-        roles = list(outputs)
-        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
-                 f"ptr noalias %outs) nounwind {{",
-                 "entry:",
-                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
-                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
-                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
-                 "  %islot = alloca i64, align 8",
-                 "  %jslot = alloca i64, align 8",
-                 "  store i64 0, ptr %islot, align 8",
-                 f"  %nv = and i64 %n, {-W}"]
-        for k, role in enumerate(roles):
-            kind = program.types[outputs[role]]
-            lines.append(f"  %o{k}p = getelementptr ptr, ptr %outs, i64 {k}")
-            lines.append(f"  %o{k} = load ptr, ptr %o{k}p, align 8")
-            lines.append(f"  %t{k} = alloca {vector[kind]}, align 32")
-        lines += ["  br label %head", "head:",
-                  "  %i = load i64, ptr %islot, align 8",
-                  "  %more = icmp slt i64 %i, %nv",
-                  "  br i1 %more, label %body, label %tail",
-                  "body:"]
-        calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
-                 for k in range(chunk_count)]
-        lines += calls
-
-        def load(prefix: str, k: int, role: str) -> str:
-            kind = program.types[outputs[role]]
-            lines.append(f"  %{prefix}{k}p = getelementptr {vi}, ptr %s, "
-                         f"i64 {slots[outputs[role]]}")
-            lines.append(f"  %{prefix}{k} = load {vector[kind]}, ptr %{prefix}{k}p, align 8")
-            return f"%{prefix}{k}"
-
-        for k, role in enumerate(roles):
-            kind = program.types[outputs[role]]
-            value = load("m", k, role)
-            lines.append(f"  %m{k}a = getelementptr {element[kind]}, ptr %o{k}, i64 %i")
-            lines.append(f"  store {vector[kind]} {value}, ptr %m{k}a, align 1")
-        lines += [f"  %inext = add i64 %i, {W}", "  store i64 %inext, ptr %islot, align 8",
-                  "  br label %head"]
-        # the rows left over: a padded block through the same chunks, then copied row by row
-        lines += ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
-                  "  br i1 %has, label %fill, label %done", "fill:",
-                  "  %lastlane = sub i64 %rem, 1"]
-        for lane in range(W):
-            lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
-            lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
-        self.declarations.add("declare i64 @llvm.umin.i64(i64, i64)")
-        for j in range(columns):
-            lines.append(f"  %cp{j} = getelementptr ptr, ptr %cols, i64 {j}")
-            lines.append(f"  %cc{j} = load ptr, ptr %cp{j}, align 8")
-            lines.append(f"  %pb{j} = getelementptr double, ptr %pad, i64 {j * W}")
-            lines.append(f"  %pp{j} = getelementptr ptr, ptr %padp, i64 {j}")
-            lines.append(f"  store ptr %pb{j}, ptr %pp{j}, align 8")
-            for lane in range(W):
-                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, "
-                             f"i64 %row{lane}")
-                lines.append(f"  %x{j}.{lane} = load double, ptr %x{j}.{lane}a, align 8")
-                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, "
-                             f"i64 {j * W + lane}")
-                lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
-        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
-                  for c in calls]
-        for k, role in enumerate(roles):
-            kind = program.types[outputs[role]]
-            lines.append(f"  store {vector[kind]} {load('f', k, role)}, ptr %t{k}, align 32")
-        lines += ["  store i64 0, ptr %jslot, align 8", "  br label %copy", "copy:",
-                  "  %j = load i64, ptr %jslot, align 8", "  %jmore = icmp slt i64 %j, %rem",
-                  "  br i1 %jmore, label %cbody, label %done", "cbody:",
-                  "  %jrow = add i64 %nv, %j"]
-        for k, role in enumerate(roles):
-            e = element[program.types[outputs[role]]]
-            lines.append(f"  %c{k}a = getelementptr {e}, ptr %t{k}, i64 %j")
-            lines.append(f"  %c{k} = load {e}, ptr %c{k}a, align 1")
-            lines.append(f"  %d{k}a = getelementptr {e}, ptr %o{k}, i64 %jrow")
-            lines.append(f"  store {e} %c{k}, ptr %d{k}a, align 1")
-        lines += ["  %j1 = add i64 %j, 1", "  store i64 %j1, ptr %jslot, align 8",
-                  "  br label %copy", "done:", "  ret i64 0", "}"]
-        return "\n".join(lines)
-
     def driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
         W, vf, vb, vi, v8 = self.width, self.vf, self.vb, self.vi, self.v8
         columns = len(self.family.arguments)
@@ -1073,6 +1000,108 @@ class _IR:
         lines.append("}")
         return "\n".join(lines)
 
+    def outputs_driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
+        """`i64 name(cols, params, n, outs)`: every output of the family (`outputs`, in order)
+        for every row, output k into the array `outs[k]` (double, i8 for a Boolean, i64); no
+        row stops it (the caller reads the checksum output to find a bad row). Returns 0.
+        The outputs are stored by functions of at most OUTPUT_GROUP outputs each (a monitor's
+        components are thousands), the padded tail block's with masked stores."""
+        W, vi = self.width, self.vi
+        columns = len(self.family.arguments)
+        roles = list(self.family.outputs)
+        groups = [roles[k:k + OUTPUT_GROUP] for k in range(0, len(roles), OUTPUT_GROUP)]
+        functions = []
+        for g, group in enumerate(groups):
+            first = g * OUTPUT_GROUP
+            functions.append(self.store_function(f"{self.name}.o{g}", group, first, slots,
+                                                 masked=False))
+            functions.append(self.store_function(f"{self.name}.m{g}", group, first, slots,
+                                                 masked=True))
+        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
+                 f"ptr noalias %outs) nounwind {{",
+                 "entry:",
+                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
+                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
+                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
+                 "  %islot = alloca i64, align 8",
+                 "  store i64 0, ptr %islot, align 8",
+                 f"  %nv = and i64 %n, {-W}",
+                 "  br label %head", "head:",
+                 "  %i = load i64, ptr %islot, align 8",
+                 "  %more = icmp slt i64 %i, %nv",
+                 "  br i1 %more, label %body, label %tail",
+                 "body:"]
+        calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
+                 for k in range(chunk_count)]
+        lines += calls
+        lines += [f"  call void @{self.name}.o{g}(ptr %s, ptr %outs, i64 %i)"
+                  for g in range(len(groups))]
+        lines += [f"  %inext = add i64 %i, {W}", "  store i64 %inext, ptr %islot, align 8",
+                  "  br label %head"]
+        # the rows left over: a padded block through the same chunks, stored under a mask
+        lines += ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
+                  "  br i1 %has, label %fill, label %done", "fill:",
+                  "  %lastlane = sub i64 %rem, 1"]
+        for lane in range(W):
+            lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
+            lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
+        self.declarations.add("declare i64 @llvm.umin.i64(i64, i64)")
+        for j in range(columns):
+            lines.append(f"  %cp{j} = getelementptr ptr, ptr %cols, i64 {j}")
+            lines.append(f"  %cc{j} = load ptr, ptr %cp{j}, align 8")
+            lines.append(f"  %pb{j} = getelementptr double, ptr %pad, i64 {j * W}")
+            lines.append(f"  %pp{j} = getelementptr ptr, ptr %padp, i64 {j}")
+            lines.append(f"  store ptr %pb{j}, ptr %pp{j}, align 8")
+            for lane in range(W):
+                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, "
+                             f"i64 %row{lane}")
+                lines.append(f"  %x{j}.{lane} = load double, ptr %x{j}.{lane}a, align 8")
+                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, "
+                             f"i64 {j * W + lane}")
+                lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
+        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
+                  for c in calls]
+        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
+        lines += [f"  %remi = insertelement {vi} poison, i64 %rem, i64 0",
+                  f"  %rems = shufflevector {vi} %remi, {vi} poison, <{W} x i32> "
+                  "zeroinitializer",
+                  f"  %mask = icmp ult {vi} {lanes}, %rems"]
+        lines += [f"  call void @{self.name}.m{g}(ptr %s, ptr %outs, i64 %nv, "
+                  f"{self.vb} %mask)" for g in range(len(groups))]
+        lines += ["  br label %done", "done:", "  ret i64 0", "}"]
+        return "\n\n".join(functions + ["\n".join(lines)])
+
+    def store_function(self, name: str, roles: list, first: int, slots: dict,
+                       masked: bool) -> str:
+        """Store the vectors of outputs `roles` (outs[first], ...) at row %i: whole, or
+        (`masked`) only the lanes of %mask."""
+        program, outputs = self.family.program, self.family.outputs
+        element = {"f": "double", "b": "i8", "i": "i64"}
+        short = {"f": "f64", "b": "i8", "i": "i64"}
+        vector = {"f": self.vf, "b": self.v8, "i": self.vi}
+        mask = f", {self.vb} %mask" if masked else ""
+        lines = [f"define internal void @{name}(ptr noalias %s, ptr noalias %outs, i64 %i"
+                 f"{mask}) noinline nounwind {{", "entry:"]
+        for offset, role in enumerate(roles):
+            k = first + offset
+            kind = program.types[outputs[role]]
+            t = vector[kind]
+            lines += [f"  %p{k} = getelementptr ptr, ptr %outs, i64 {k}",
+                      f"  %o{k} = load ptr, ptr %p{k}, align 8",
+                      f"  %s{k} = getelementptr {self.vi}, ptr %s, i64 {slots[outputs[role]]}",
+                      f"  %v{k} = load {t}, ptr %s{k}, align 8",
+                      f"  %a{k} = getelementptr {element[kind]}, ptr %o{k}, i64 %i"]
+            if masked:
+                intrinsic = f"llvm.masked.store.v{self.width}{short[kind]}.p0"
+                self.declarations.add(f"declare void @{intrinsic}({t}, ptr, i32 immarg, "
+                                      f"{self.vb})")
+                lines.append(f"  call void @{intrinsic}({t} %v{k}, ptr %a{k}, i32 1, "
+                             f"{self.vb} %mask)")
+            else:
+                lines.append(f"  store {t} %v{k}, ptr %a{k}, align 1")
+        lines += ["  ret void", "}"]
+        return "\n".join(lines)
+
 
 def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "robustness",
             width: int = WIDTH, chunk_ops: int = CHUNK_OPS, name: str = "kernel") -> tuple:
@@ -1086,17 +1115,57 @@ def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
                  width: int = WIDTH, chunk_ops: int = CHUNK_OPS) -> tuple:
     """(IR text of one LLVM module, {symbol: Family}): for each `drivers` entry symbol ->
     `wanted` (as `lower_outputs` takes it), an outputs driver of that symbol (see
-    `_IR.outputs_driver`) and its chunk functions; intrinsics declared once."""
+    `_IR.outputs_driver`) and its chunk functions; intrinsics declared once. The family is
+    lowered once, for every driver's outputs together; each driver keeps the operations its
+    outputs and the (common) checksum depend on, in the interleaved order of that lowering."""
     declarations: set = set()
     texts, families = [], {}
+    whole = lower_outputs(compiled, monitor, tree,
+                          [w for wanted in drivers.values() for w in wanted])
     for symbol, wanted in drivers.items():
-        family = lower_outputs(compiled, monitor, tree, wanted)
-        writer = _IR(family, "outputs", width, chunk_ops, symbol)
+        family = _subset(whole, [role for role, _, _ in wanted])
+        ops = chunk_ops if len(wanted) <= MANY_OUTPUTS else min(chunk_ops,
+                                                                 MANY_OUTPUTS_CHUNK_OPS)
+        writer = _IR(family, "outputs", width, ops, symbol)
         text, _ = writer.functions()
         declarations |= writer.declarations
         texts.append(text)
         families[symbol] = family
     return "\n\n".join(sorted(declarations) + texts) + "\n", families
+
+
+def interpret(family: Family, columns: list, parameters) -> dict:
+    """The outputs of a family's program over numpy arrays (role -> array), operation by
+    operation: what the compiler's self-check runs in place of the compiled kernel
+    (`verify`), as it runs the numba module's code as plain Python. Not bit-exact where LLVM's
+    intrinsics and numpy's functions differ (pow, exp); never a reference for values."""
+    program = family.program
+    rows = columns[0].shape[0] if columns else 1
+    values = dict(program.constants)
+    compare = {"oge": np.greater_equal, "ogt": np.greater, "ole": np.less_equal,
+               "olt": np.less, "oeq": np.equal, "une": np.not_equal}
+    unary = {"neg": np.negative, "abs": np.abs, "sqrt": np.sqrt, "exp": np.exp,
+             "not": np.logical_not}
+    binary = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
+              "pow": np.power, "and": np.logical_and, "or": np.logical_or, "eq": np.equal}
+    with np.errstate(all="ignore"):
+        for value_id, code, operands, attribute in program.ops:
+            args = [values[o] for o in operands]
+            if code == "arg":
+                result = columns[attribute]
+            elif code == "param":
+                result = np.full(rows, parameters[attribute])
+            elif code == "fcmp":
+                result = compare[attribute](*args)
+            elif code == "select":
+                result = np.where(*args)
+            elif code in unary:
+                result = unary[code](*args)
+            else:
+                result = binary[code](*args)
+            values[value_id] = result
+    return {role: np.broadcast_to(values[value], (rows,)) for role, value in
+            family.outputs.items()}
 
 
 # ----------------------------------------------------------------- loading

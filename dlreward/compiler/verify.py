@@ -267,10 +267,81 @@ def _run_without_numba(code, context: dict, compiled) -> None:
     except Exception as error:
         raise CompilerBug(f"the generated module does not import: "
                           f"{type(error).__name__}: {error}") from None
+    if context.get("llvm"):
+        _check_ir(context)
+        namespace["_llvm_load"] = _interpreting_loader(context)
     for function in context["functions"]:
         _call_each_form(namespace, function)
     for scaling in context["scalings"]:
         _call(namespace[scaling["public"]], (1.0,), scaling["public"])
+
+
+def _check_ir(context: dict) -> None:
+    """Every large family's LLVM module parses and passes LLVM's verifier."""
+    import llvmlite.binding as llvm
+
+    for family in context["families"]:
+        if family.llvm:
+            try:
+                llvm.parse_assembly(family.llvm["text"]).verify()
+            except RuntimeError as error:
+                raise CompilerBug(f"the LLVM IR of {family.owner} is not valid: "
+                                  f"{error}") from None
+
+
+def _interpreting_loader(context: dict):
+    """A stand-in for the module's `_llvm_load`: kernels that interpret each driver's program
+    over numpy arrays (`emit_llvm.interpret`) instead of compiling it, as numba's functions
+    run as plain Python here; called with the addresses the module passes to the real ones."""
+    import ctypes
+
+    import numpy
+
+    from .emit_llvm import interpret
+
+    programs = {}
+    for family in context["families"]:
+        if family.llvm:
+            programs.update(family.llvm["programs"])
+    dtypes = {"f": numpy.float64, "b": numpy.int8, "i": numpy.int64}
+    memo: dict = {}
+
+    def address(pointer) -> int:
+        return pointer if isinstance(pointer, int) else ctypes.addressof(pointer)
+
+    def array(at: int, dtype, rows: int):
+        if rows == 0:
+            return numpy.empty(0, dtype=dtype)
+        buffer = (ctypes.c_char * (rows * numpy.dtype(dtype).itemsize)).from_address(at)
+        return numpy.frombuffer(buffer, dtype=dtype)
+
+    def pointer_at(base: int, k: int) -> int:
+        return ctypes.c_void_p.from_address(base + 8 * k).value
+
+    def kernel_of(symbol: str):
+        family = programs[symbol]
+
+        def kernel(columns, parameters, rows, outputs):
+            columns, parameters, outputs = address(columns), address(parameters), \
+                address(outputs)
+            arrays = [array(pointer_at(columns, j), numpy.float64, rows).copy()
+                      for j in range(len(family.arguments))]
+            values = array(parameters, numpy.float64, len(family.parameters)).tolist()
+            key = (symbol, rows, tuple(a.tobytes() for a in arrays), tuple(values))
+            if key not in memo:
+                memo[key] = interpret(family, arrays, values)
+            for k, (role, result) in enumerate(memo[key].items()):
+                kind = family.program.types[family.outputs[role]]
+                array(pointer_at(outputs, k), dtypes[kind], rows)[:] = result
+            return 0
+
+        return kernel
+
+    def load(family: dict) -> dict:
+        family["kernels"] = {symbol: kernel_of(symbol) for symbol in family["symbols"]}
+        return family["kernels"]
+
+    return load
 
 
 def _call_each_form(namespace: dict, function) -> None:
