@@ -61,10 +61,10 @@ triple data_layout target_data sha256 encode llvm_version_info hexdigest key sto
 handle buffer makedirs dirname exist_ok partial getpid stream write replace read
 create_mcjit_compiler set_object_cache finalize_object append CFUNCTYPE c_int64 c_void_p
 c_double prototype get_function_address s family symbol dtypes kernels outputs o pointers
-_llvm_buffers kinds pool buffers given found call scratch pop IndexError count
+_llvm_buffers kinds pool buffers given found call scratch pop IndexError count _v
 _IndexError types c_int8 addressof setdefault
 places data address k module text engine errstate all float64_ count_nonzero where power
-sqrt _bad d
+sqrt _bad d add
 """.split())
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
@@ -153,7 +153,9 @@ def _allocated_names(context: dict) -> frozenset:
         names |= {f"{family.name}_{suffix}" for suffix in (
             "family", "family_scalar", "check", "deciding", "components")}
         if family.llvm:
-            names |= {family.llvm["variable"], f"{family.name}_deciding_batch"}
+            names.add(family.llvm["variable"])
+            names |= {f"{family.name}_{d['name']}_{form}" for d in family.llvm["drivers"]
+                      for form in ("row", "batch")}
         if family.components_name:
             names.add(family.components_name)
         names |= set(family.arguments) | set(family.parameters)
