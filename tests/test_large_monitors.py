@@ -182,14 +182,30 @@ def test_components_and_their_parameters(pair):
 
 
 def test_a_large_monitor_takes_the_llvm_path_by_default():
-    """Structure, not timing: a monitor of 10^3 atoms compiled with the defaults gets llvmlite
-    kernels (and a small one keeps numba's)."""
+    """Structure, not timing: a monitor of 10^3 atoms compiled by the default
+    `dlreward.compile_source` gets llvmlite kernels; a small one keeps numba's code."""
     assert emit.LLVM_ATOMS <= 1000
-    compiled = dlreward.compiler.compile_text(synthetic_text(1000), "big.mx")
-    context = emit.module_context(compiled)
-    assert context["llvm"] and all(f.llvm for f in context["families"])
-    small = emit.module_context(dlreward.compiler.compile_text(synthetic_text(10), "s.mx"))
-    assert not small["llvm"] and not any(f.llvm for f in small["families"])
-    source = emit.template_environment().get_template("module.py.j2").render(**context)
-    assert "@_njit(**_OPTIONS)\ndef _m_robustness_kernel" not in source
-    assert "\ndef _m_robustness_kernel(" in source
+    module = dlreward.compile_source(synthetic_text(1000), "big1000.mx")
+    assert "_LLVM_ENGINES" in vars(module) and "llvmlite" in module.__doc__
+    for name in module.MONITORS["m"]["functions"].values():
+        kernel = getattr(module, f"_{name}_kernel", None)
+        assert kernel is None or not hasattr(kernel, "py_func"), name
+    assert not hasattr(module._m_robustness_jit, "py_func")
+    columns = [np.full(5, 1.0)] * 20
+    assert module.m_robustness_batch(*columns).tolist() == [module.m_robustness(*[1.0] * 20)] * 5
+    small = dlreward.compile_source(synthetic_text(10), "small10.mx")
+    assert "_LLVM_ENGINES" not in vars(small)
+    assert hasattr(small._m_robustness_kernel, "py_func")  # a numba dispatcher
+
+
+def test_a_family_llvm_cannot_lower_stays_numba(monkeypatch):
+    """`Unsupported` from the LLVM back end: that family's code is exactly numba's."""
+    from dlreward.compiler import compile_file, emit_llvm
+
+    def refuse(*arguments, **keywords):
+        raise emit_llvm.Unsupported("refused for the test")
+
+    compiled = compile_file(ROOT / "models" / "slc.mx")
+    numba = emit.module_source(compiled, llvm_atoms=None)
+    monkeypatch.setattr(emit_llvm, "emit_drivers", refuse)
+    assert emit.module_source(compiled, llvm_atoms=0) == numba

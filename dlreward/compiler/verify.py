@@ -52,20 +52,18 @@ parameter_names parameter_values flatnonzero candidate candidate_atom atom
 # What the template's llvmlite path adds (`emit.attach_llvm`): allowed only in a module that
 # has a family compiled that way.
 LLVM_TEMPLATE_NAMES = frozenset("""
-_str _repr _open _bool _OSError str repr open bool OSError decode _LLVM_ENGINES _llvm_directory _llvm_load _llvm_run
-_llvm_row _finite_float _x0 _rows base64 ctypes hashlib os zlib llvmlite llvmlite.binding binding llvm
-environ get path join expanduser base decompress b64decode initialize_native_target
-initialize_native_asmprinter get_host_cpu_name get_host_cpu_features flatten Target
-from_default_triple create_target_machine cpu features opt jit machine parse_assembly
-triple data_layout target_data sha256 encode llvm_version_info hexdigest key store stored
-handle buffer makedirs dirname exist_ok partial getpid stream write replace read
-create_mcjit_compiler set_object_cache finalize_object append CFUNCTYPE c_int64 c_void_p
-c_double prototype get_function_address s family symbol dtypes kernels outputs o pointers
-_llvm_buffers kinds pool buffers given found call scratch pop IndexError count _v
-_IndexError types c_int8 addressof setdefault
-places data address k module text engine errstate all float64_ count_nonzero where power
-sqrt _bad d add
-""".split())
+CFUNCTYPE IndexError OSError Target _IndexError _LLVM_ENGINES _OSError _bool _finite_float
+_llvm_buffers _llvm_directory _llvm_load _llvm_row _llvm_run _open _repr _rows _str _v add
+addressof append b64decode base base64 binding bool buffer buffers c_double c_int64 c_int8
+c_void_p call count count_nonzero cpu create_mcjit_compiler create_target_machine ctypes d data
+data_layout decode decompress dirname dtypes encode engine environ errstate expanduser family
+features finalize_object flatten from_default_triple get get_function_address
+get_host_cpu_features get_host_cpu_name getpid given handle hashlib hexdigest
+initialize_native_asmprinter initialize_native_target k kernels key kinds llvm
+llvm_version_info llvmlite.binding machine makedirs module o open os outputs parse_assembly
+partial path places pointers pool pop prototype replace repr s set_object_cache setdefault
+sha256 store stored str stream symbol target_data text triple types where write zlib power
+""".split())  # `power`: `_np.power` in a check
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
 
