@@ -169,10 +169,10 @@ def test_a_front_end_is_registered_by_importing_it_not_by_the_compiler():
 
 
 # What a function may import when it runs rather than at the top of its module: a heavy
-# library (and obligations, which imports sympy), a command of the command line (so that
-# `dlreward --help` stays fast) and the experiment harness's torch, jax and plots. Any other
-# import inside a function hides a cycle between modules, or nothing.
-DEFERRED = ("z3", "sympy", "mpmath", "numpy", "dlreward.compiler.obligations")
+# library (llvmlite's native one too; and obligations, which imports sympy), a command of the
+# command line (so that `dlreward --help` stays fast) and the experiment harness's torch, jax
+# and plots. Any other import inside a function hides a cycle between modules, or nothing.
+DEFERRED = ("z3", "sympy", "mpmath", "numpy", "llvmlite", "dlreward.compiler.obligations")
 DEFERRING_FILES = ("dlreward/cli.py", "dlreward/experiments/")
 def function_local_imports() -> list:
     """(file, line, module) of every import inside a function that is not a deferral above."""

@@ -43,7 +43,7 @@ from typing import Optional
 
 import jinja2
 
-from . import ast, toolchain
+from . import ast, emit_llvm, toolchain
 from .driver import Compiled
 from .functions import FUNCTIONS
 from .names import fresh, monitor_functions, public_names, python_name, reward_functions
@@ -832,8 +832,6 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
 
     A family the LLVM back end cannot lower (`Unsupported`) stays numba's: its statements are
     printed again for numba (the large family's printer spells the cold check for numpy)."""
-    from . import emit_llvm
-
     cm = compiled.monitors[family.monitor]
     prefix = f"dlreward_f{index}"
     trees = {"normal": cm.normal, "tree": family.tree}

@@ -64,10 +64,9 @@ import heapq
 import itertools
 import math
 import struct
+import time
 from dataclasses import dataclass, field
 from typing import Optional
-
-import numpy as np
 
 from . import ast
 from .functions import FUNCTIONS
@@ -1139,6 +1138,8 @@ def interpret(family: Family, columns: list, parameters) -> dict:
     operation: what the compiler's self-check runs in place of the compiled kernel
     (`verify`), as it runs the numba module's code as plain Python. Not bit-exact where LLVM's
     intrinsics and numpy's functions differ (pow, exp); never a reference for values."""
+    import numpy as np  # the compiler itself runs without numpy
+
     program = family.program
     rows = columns[0].shape[0] if columns else 1
     values = dict(program.constants)
@@ -1226,8 +1227,6 @@ def compile_ir(text: str, opt: int = 0, codegen_opt: int = 2, name: str = "kerne
     common subterms shared, nothing dead), the pipeline cost 0.6 s per 10^4-atom kernel and
     gained nothing measurable in batch speed; the code generator's level 2 matters (level 1
     was 1.6x slower per row)."""
-    import time
-
     import llvmlite.binding as llvm
 
     timings = {}
@@ -1262,7 +1261,7 @@ class LlvmMonitor:
     broadcast), parameters as keywords; a bad row raises ValueError naming it, as the numba
     module's batch functions do."""
 
-    DTYPES = {"robustness": np.float64, "verdict": np.bool_, "deciding": np.int64}
+    DTYPES = {"robustness": "float64", "verdict": "bool", "deciding": "int64"}
 
     def __init__(self, compiled, monitor: Optional[str] = None, tree=None,
                  width: Optional[int] = None, chunk_ops: int = CHUNK_OPS, opt: int = 0,
@@ -1281,8 +1280,6 @@ class LlvmMonitor:
 
     def kernel(self, mode: str) -> CompiledKernel:
         if mode not in self.kernels:
-            import time
-
             start = time.perf_counter()
             name = f"dlreward_{mode}_{next(_NAMES)}"
             text, _, statistics = emit_ir(self.compiled, self.monitor_name, self.tree, mode,
@@ -1301,6 +1298,8 @@ class LlvmMonitor:
 
     def run(self, mode: str, columns, parameters: dict):
         """(out, first bad row or -1) without raising."""
+        import numpy as np  # the compiler itself runs without numpy
+
         if len(columns) != len(self.arguments):
             raise TypeError(f"{self.monitor}: expected {len(self.arguments)} arguments "
                             f"({', '.join(self.arguments)}), got {len(columns)}")

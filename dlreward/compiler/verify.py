@@ -25,12 +25,14 @@ A failure is a bug in dlreward (`CompilerBug`), reported instead of writing a br
 from __future__ import annotations
 
 import ast as pyast
+import ctypes
 import importlib.util
 import re
 import sys
 import types
 import warnings
 
+from .emit_llvm import interpret
 from .functions import FUNCTIONS
 
 # Names the template itself uses (locals of its helpers, aliases of builtins, modules).
@@ -293,11 +295,7 @@ def _interpreting_loader(context: dict):
     """A stand-in for the module's `_llvm_load`: kernels that interpret each driver's program
     over numpy arrays (`emit_llvm.interpret`) instead of compiling it, as numba's functions
     run as plain Python here; called with the addresses the module passes to the real ones."""
-    import ctypes
-
     import numpy
-
-    from .emit_llvm import interpret
 
     programs = {}
     for family in context["families"]:
