@@ -209,3 +209,32 @@ def test_a_family_llvm_cannot_lower_stays_numba(monkeypatch):
     numba = emit.module_source(compiled, llvm_atoms=None)
     monkeypatch.setattr(emit_llvm, "emit_drivers", refuse)
     assert emit.module_source(compiled, llvm_atoms=0) == numba
+
+
+def test_small_chunks_and_output_groups(tmp_path, monkeypatch):
+    """Values crossing chunk functions through the scratch buffer, outputs stored by several
+    functions: forced on a 40-atom monitor by tiny chunks and groups, against numba."""
+    from dlreward.build import import_path
+    from dlreward.compiler import compile_text, emit_llvm
+
+    text = synthetic_text(40)
+    numba = dlreward.compile_source(text, "synthetic40.mx", llvm_atoms=None)
+    monkeypatch.setattr(emit_llvm, "CHUNK_OPS", 37)
+    monkeypatch.setattr(emit_llvm, "MANY_OUTPUTS_CHUNK_OPS", 23)
+    monkeypatch.setattr(emit_llvm, "OUTPUT_GROUP", 3)
+    context = emit.module_context(compile_text(text, "synthetic40.mx"), 0)
+    assert all(len([line for line in f.llvm["text"].splitlines() if ".c" in line
+                    and line.startswith("define")]) > 10 for f in context["families"])
+    path = tmp_path / "chunked40.py"
+    path.write_text(emit.module_source(compile_text(text, "synthetic40.mx"), 0),
+                    encoding="utf-8")
+    llvm = import_path(path)
+    columns = states(20, 83, seed=3)
+    for name in numba.MONITORS["m"]["functions"].values():
+        if name.endswith("components"):
+            for row in range(0, 83, 7):
+                values = [float(c[row]) for c in columns]
+                assert bits(getattr(llvm, name)(*values)) == bits(getattr(numba, name)(*values))
+            continue
+        expected = getattr(numba, name + "_batch")(*columns)
+        assert bits(getattr(llvm, name + "_batch")(*columns)) == bits(expected), name

@@ -1111,7 +1111,7 @@ def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "rob
 
 
 def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
-                 width: int = WIDTH, chunk_ops: int = CHUNK_OPS) -> tuple:
+                 width: int = WIDTH, chunk_ops: Optional[int] = None) -> tuple:
     """(IR text of one LLVM module, {symbol: Family}): for each `drivers` entry symbol ->
     `wanted` (as `lower_outputs` takes it), an outputs driver of that symbol (see
     `_IR.outputs_driver`) and its chunk functions; intrinsics declared once. The family is
@@ -1119,6 +1119,7 @@ def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
     outputs and the (common) checksum depend on, in the interleaved order of that lowering."""
     declarations: set = set()
     texts, families = [], {}
+    chunk_ops = CHUNK_OPS if chunk_ops is None else chunk_ops
     whole = lower_outputs(compiled, monitor, tree,
                           [w for wanted in drivers.values() for w in wanted])
     for symbol, wanted in drivers.items():

@@ -65,6 +65,7 @@ initialize_native_asmprinter initialize_native_target k kernels key kinds llvm
 llvm_version_info llvmlite.binding machine makedirs module o open os outputs parse_assembly
 partial path places pointers pool pop prototype replace repr s set_object_cache setdefault
 sha256 store stored str stream symbol target_data text triple types where write zlib power
+W_OK abspath access configured here
 """.split())  # `power`: `_np.power` in a check
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
