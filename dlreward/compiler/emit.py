@@ -23,6 +23,14 @@ nest too deeply for Python's parser. The checksum `Σ (t − t)` over the argume
 temporaries is 0.0 exactly when all are finite and NaN otherwise, so the hot path pays one
 comparison for "no silent NaN" and stays branch-free for vectorisation.
 
+**Large families.** numba's compile time grows with a family (about 0.1 s per atom), so the
+families of a monitor with at least `LLVM_ATOMS` atoms go through llvmlite instead
+(`attach_llvm`): `emit_llvm.emit_drivers` lowers the family once into vector IR drivers (the
+outputs a function reads, `LLVM_DRIVERS`, and the checksum), the module embeds that IR and
+compiles it on first use; its scalar, row and batch functions keep the numba functions'
+signatures, results and messages (the cold check runs as plain Python on numpy float64, its
+statements printed by `CheckPrinter`). Small families are emitted exactly as before.
+
 **Names.** Arguments and parameters are printed under their Python names (`names.python_name`);
 everything the emitter invents starts with `_`, so no `.mx` name can collide with it. Public
 names are checked for collisions by `names.public_names` before anything is emitted.

@@ -55,6 +55,14 @@ chunk boundary, and the scratch buffer stays small however large the monitor.
 the first NaN row is returned (-1 if none), as `_<m>_robustness_kernel`. `verdict` (uint8) and
 `deciding` (int64): rows are written up to the first row whose checksum is not 0.0, whose index
 is returned, as `_<m>_verdict_kernel` and `_<m>_deciding_atom_kernel`.
+
+**Drivers of a generated module** (`emit_drivers`, used by `emit.attach_llvm`): one LLVM
+module per family holding several "outputs" drivers (`_IR.outputs_driver`), each writing, for
+every row, its outputs (any of verdict, Q, deciding atom, a monitor's components) and the
+checksum into one array each, without stopping at a bad row: the generated module's Python
+finds that row in the checksum. The family is lowered once for all drivers, each keeping the
+operations its outputs need. `interpret` evaluates a driver's program with numpy, for the
+compiler's self-check, which does not generate code.
 """
 
 from __future__ import annotations
