@@ -55,6 +55,14 @@ chunk boundary, and the scratch buffer stays small however large the monitor.
 the first NaN row is returned (-1 if none), as `_<m>_robustness_kernel`. `verdict` (uint8) and
 `deciding` (int64): rows are written up to the first row whose checksum is not 0.0, whose index
 is returned, as `_<m>_verdict_kernel` and `_<m>_deciding_atom_kernel`.
+
+**Drivers of a generated module** (`emit_drivers`, used by `emit.attach_llvm`): one LLVM
+module per family holding several "outputs" drivers (`_IR.outputs_driver`), each writing, for
+every row, its outputs (any of verdict, Q, deciding atom, a monitor's components) and the
+checksum into one array each, without stopping at a bad row: the generated module's Python
+finds that row in the checksum. The family is lowered once for all drivers, each keeping the
+operations its outputs need. `interpret` evaluates a driver's program with numpy, for the
+compiler's self-check, which does not generate code.
 """
 
 from __future__ import annotations
@@ -68,8 +76,6 @@ import time
 from dataclasses import dataclass, field
 from typing import Optional
 
-import numpy as np
-
 from . import ast
 from .functions import FUNCTIONS
 from .terms import rational_exponent
@@ -80,6 +86,9 @@ WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench
 WIDE_ATOMS = 256  # fewer instructions per row, 1.3x to 1.8x faster from 320 atoms on)
 CHUNK_OPS = 2000  # operations per chunk function (see the bench for the measurement)
 CHECK_CHAINS = 4  # independent accumulators of the checksum
+OUTPUT_GROUP = 32  # outputs stored per function by an outputs driver
+MANY_OUTPUTS = 64  # a driver with more outputs (a monitor's components) gets smaller chunks:
+MANY_OUTPUTS_CHUNK_OPS = 250  # every output crosses to the driver (10^4 atoms: 16 s -> 6 s)
 STATIC_POWER_LIMIT = 0x10000  # numba unrolls x^n up to this |n|, then calls pow
 MODES = ("robustness", "verdict", "deciding")
 
@@ -444,18 +453,19 @@ class _Walks:
             return value if kind == "q" else (value, accumulator[1])
         return accumulator
 
-    def stream(self, kind: str, root, results: dict):
+    def stream(self, kind: str, root, results: dict, role: Optional[str] = None):
         """A generator: yields the atom id of each leaf before it evaluates it; at the end,
-        `results[kind]` is the root's value."""
+        `results[role]` (`role` defaults to `kind`) is the root's value."""
+        role = kind if role is None else role
         memo = self.memos[kind]
         if root in memo:
-            results[kind] = memo[root]
+            results[role] = memo[root]
             return
         if not self.kids(kind, root):
             key = self.key(kind, root)
             if key is not None:
                 yield key
-            results[kind] = memo[root] = self.leaf(kind, root)
+            results[role] = memo[root] = self.leaf(kind, root)
             return
         stack = [[root, self.kids(kind, root), 0, None]]
         while stack:
@@ -483,7 +493,7 @@ class _Walks:
                 parent[3] = self.combine(kind, parent[0], parent[2], parent[3], value)
                 parent[2] += 1
             else:
-                results[kind] = value
+                results[role] = value
 
 
 def _checked_nodes(atoms, roots) -> set:
@@ -557,19 +567,31 @@ def lower_family(compiled, monitor: Optional[str] = None, tree=None,
     monitor (a scaled safety reward's tree may be given instead)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}")
+    name, cm, tree, _, _ = family_signature(compiled, monitor, tree)
+    wanted = {"robustness": [("q", "q", tree)], "verdict": [("verdict", "verdict", cm.normal)],
+              "deciding": [("atom", "deciding", tree)]}[mode]
+    return lower_outputs(compiled, name, tree, wanted)
+
+
+def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Family:
+    """The operations computing several outputs of the family (monitor, tree) at once:
+    `wanted` = [(role, walk, root)] with walk "verdict" (a normalised formula), "q" (a
+    robustness tree) or "deciding" (a robustness tree; its atom id is the output), each the
+    streaming walk of the module docstring, all interleaved by atom id; the checksum
+    (role "checksum") always comes last. `outputs` keeps `wanted`'s order."""
     model = compiled.model
     name, cm, tree, scalings, parameters = family_signature(compiled, monitor, tree)
     atoms = _distinct_atoms(cm.normal)
+    roots = [root for _, _, root in wanted]
     lowering = Lowering(cm.monitor.arguments, parameters, model.tolerance, scalings,
-                        _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree]))
+                        _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree]
+                                       + roots))
     p = lowering.program
     for argument in cm.monitor.arguments:  # every argument is checked, read or not
         lowering.add_to_checksum(p.op("f", "arg", (), lowering.column[argument]))
     walks = _Walks(lowering)
     results: dict = {}
-    wanted = {"robustness": [("q", tree)], "verdict": [("verdict", cm.normal)],
-              "deciding": [("deciding", tree)]}[mode]
-    generators = [walks.stream(kind, root, results) for kind, root in wanted]
+    generators = [walks.stream(kind, root, results, role) for role, kind, root in wanted]
     generators.append(_remaining(lowering, walks, atoms, tree))
     heap = []
     for index, generator in enumerate(generators):
@@ -581,16 +603,25 @@ def lower_family(compiled, monitor: Optional[str] = None, tree=None,
         key = next(generators[index], None)
         if key is not None:
             heapq.heappush(heap, (key, index))
-    outputs = {"checksum": lowering.checksum()}
-    if mode == "robustness":
-        outputs["q"] = results["q"]
-    elif mode == "verdict":
-        outputs["verdict"] = results["verdict"]
-    else:
-        outputs["atom"] = results["deciding"][1]
+    outputs = {}
+    for role, kind, _ in wanted:
+        outputs[role] = results[role][1] if kind == "deciding" else results[role]
+    outputs["checksum"] = lowering.checksum()
     _eliminate_dead(p, outputs.values())
     return Family(name, cm.monitor.arguments, parameters,
                   tuple(float(model.parameters[q]) for q in parameters), p, outputs)
+
+
+def _subset(family: Family, roles: list) -> Family:
+    """The family computing only the outputs `roles` and its checksum (a copy; operations and
+    constants shared with `family`)."""
+    outputs = {role: family.outputs[role] for role in roles}
+    outputs["checksum"] = family.outputs["checksum"]
+    program = Program(family.program.types, family.program.constants,
+                      list(family.program.ops), family.program.cse)
+    _eliminate_dead(program, outputs.values())
+    return Family(family.monitor, family.arguments, family.parameters, family.defaults,
+                  program, outputs)
 
 
 def _eliminate_dead(program: Program, roots) -> None:
@@ -776,7 +807,7 @@ class _IR:
                     lines.append(f"  store {t} {target}, ptr %s{value_id}, align 8")
         # outputs that are constants or arguments: written by the last chunk
         if index == self.last_chunk:
-            for value in self.family.outputs.values():
+            for value in dict.fromkeys(self.family.outputs.values()):  # each once
                 if value in program.constants or value in arg_ops:
                     text = ref(value)
                     kind = types[value]
@@ -793,14 +824,21 @@ class _IR:
 
     # -- driver
     def module(self) -> tuple:
+        text, statistics = self.functions()
+        return "\n\n".join(sorted(self.declarations) + [text]) + "\n", statistics
+
+    def functions(self) -> tuple:
+        """(the chunk functions and the driver, without declarations; statistics)."""
         chunks, slots, chunk_of, count = self.chunks()
         self.last_chunk = len(chunks) - 1
         bodies = [self.chunk_function(i, piece, slots, chunk_of)
                   for i, piece in enumerate(chunks)]
-        driver = self.driver(len(chunks), slots, count)
-        text = "\n\n".join(sorted(self.declarations) + bodies + [driver]) + "\n"
-        return text, dict(chunks=len(chunks), slots=count,
-                          operations=len(self.family.program.ops))
+        if self.mode == "outputs":
+            driver = self.outputs_driver(len(chunks), slots, count)
+        else:
+            driver = self.driver(len(chunks), slots, count)
+        return "\n\n".join(bodies + [driver]), dict(
+            chunks=len(chunks), slots=count, operations=len(self.family.program.ops))
 
     def driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
         W, vf, vb, vi, v8 = self.width, self.vf, self.vb, self.vi, self.v8
@@ -969,6 +1007,108 @@ class _IR:
         lines.append("}")
         return "\n".join(lines)
 
+    def outputs_driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
+        """`i64 name(cols, params, n, outs)`: every output of the family (`outputs`, in order)
+        for every row, output k into the array `outs[k]` (double, i8 for a Boolean, i64); no
+        row stops it (the caller reads the checksum output to find a bad row). Returns 0.
+        The outputs are stored by functions of at most OUTPUT_GROUP outputs each (a monitor's
+        components are thousands), the padded tail block's with masked stores."""
+        W, vi = self.width, self.vi
+        columns = len(self.family.arguments)
+        roles = list(self.family.outputs)
+        groups = [roles[k:k + OUTPUT_GROUP] for k in range(0, len(roles), OUTPUT_GROUP)]
+        functions = []
+        for g, group in enumerate(groups):
+            first = g * OUTPUT_GROUP
+            functions.append(self.store_function(f"{self.name}.o{g}", group, first, slots,
+                                                 masked=False))
+            functions.append(self.store_function(f"{self.name}.m{g}", group, first, slots,
+                                                 masked=True))
+        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
+                 f"ptr noalias %outs) nounwind {{",
+                 "entry:",
+                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
+                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
+                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
+                 "  %islot = alloca i64, align 8",
+                 "  store i64 0, ptr %islot, align 8",
+                 f"  %nv = and i64 %n, {-W}",
+                 "  br label %head", "head:",
+                 "  %i = load i64, ptr %islot, align 8",
+                 "  %more = icmp slt i64 %i, %nv",
+                 "  br i1 %more, label %body, label %tail",
+                 "body:"]
+        calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
+                 for k in range(chunk_count)]
+        lines += calls
+        lines += [f"  call void @{self.name}.o{g}(ptr %s, ptr %outs, i64 %i)"
+                  for g in range(len(groups))]
+        lines += [f"  %inext = add i64 %i, {W}", "  store i64 %inext, ptr %islot, align 8",
+                  "  br label %head"]
+        # the rows left over: a padded block through the same chunks, stored under a mask
+        lines += ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
+                  "  br i1 %has, label %fill, label %done", "fill:",
+                  "  %lastlane = sub i64 %rem, 1"]
+        for lane in range(W):
+            lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
+            lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
+        self.declarations.add("declare i64 @llvm.umin.i64(i64, i64)")
+        for j in range(columns):
+            lines.append(f"  %cp{j} = getelementptr ptr, ptr %cols, i64 {j}")
+            lines.append(f"  %cc{j} = load ptr, ptr %cp{j}, align 8")
+            lines.append(f"  %pb{j} = getelementptr double, ptr %pad, i64 {j * W}")
+            lines.append(f"  %pp{j} = getelementptr ptr, ptr %padp, i64 {j}")
+            lines.append(f"  store ptr %pb{j}, ptr %pp{j}, align 8")
+            for lane in range(W):
+                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, "
+                             f"i64 %row{lane}")
+                lines.append(f"  %x{j}.{lane} = load double, ptr %x{j}.{lane}a, align 8")
+                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, "
+                             f"i64 {j * W + lane}")
+                lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
+        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
+                  for c in calls]
+        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
+        lines += [f"  %remi = insertelement {vi} poison, i64 %rem, i64 0",
+                  f"  %rems = shufflevector {vi} %remi, {vi} poison, <{W} x i32> "
+                  "zeroinitializer",
+                  f"  %mask = icmp ult {vi} {lanes}, %rems"]
+        lines += [f"  call void @{self.name}.m{g}(ptr %s, ptr %outs, i64 %nv, "
+                  f"{self.vb} %mask)" for g in range(len(groups))]
+        lines += ["  br label %done", "done:", "  ret i64 0", "}"]
+        return "\n\n".join(functions + ["\n".join(lines)])
+
+    def store_function(self, name: str, roles: list, first: int, slots: dict,
+                       masked: bool) -> str:
+        """Store the vectors of outputs `roles` (outs[first], ...) at row %i: whole, or
+        (`masked`) only the lanes of %mask."""
+        program, outputs = self.family.program, self.family.outputs
+        element = {"f": "double", "b": "i8", "i": "i64"}
+        short = {"f": "f64", "b": "i8", "i": "i64"}
+        vector = {"f": self.vf, "b": self.v8, "i": self.vi}
+        mask = f", {self.vb} %mask" if masked else ""
+        lines = [f"define internal void @{name}(ptr noalias %s, ptr noalias %outs, i64 %i"
+                 f"{mask}) noinline nounwind {{", "entry:"]
+        for offset, role in enumerate(roles):
+            k = first + offset
+            kind = program.types[outputs[role]]
+            t = vector[kind]
+            lines += [f"  %p{k} = getelementptr ptr, ptr %outs, i64 {k}",
+                      f"  %o{k} = load ptr, ptr %p{k}, align 8",
+                      f"  %s{k} = getelementptr {self.vi}, ptr %s, i64 {slots[outputs[role]]}",
+                      f"  %v{k} = load {t}, ptr %s{k}, align 8",
+                      f"  %a{k} = getelementptr {element[kind]}, ptr %o{k}, i64 %i"]
+            if masked:
+                intrinsic = f"llvm.masked.store.v{self.width}{short[kind]}.p0"
+                self.declarations.add(f"declare void @{intrinsic}({t}, ptr, i32 immarg, "
+                                      f"{self.vb})")
+                lines.append(f"  call void @{intrinsic}({t} %v{k}, ptr %a{k}, i32 1, "
+                             f"{self.vb} %mask)")
+            else:
+                lines.append(f"  store {t} %v{k}, ptr %a{k}, align 1")
+        lines += ["  ret void", "}"]
+        return "\n".join(lines)
+
 
 def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "robustness",
             width: int = WIDTH, chunk_ops: int = CHUNK_OPS, name: str = "kernel") -> tuple:
@@ -976,6 +1116,66 @@ def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "rob
     family = lower_family(compiled, monitor, tree, mode)
     text, statistics = _IR(family, mode, width, chunk_ops, name).module()
     return text, family, statistics
+
+
+def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
+                 width: int = WIDTH, chunk_ops: Optional[int] = None) -> tuple:
+    """(IR text of one LLVM module, {symbol: Family}): for each `drivers` entry symbol ->
+    `wanted` (as `lower_outputs` takes it), an outputs driver of that symbol (see
+    `_IR.outputs_driver`) and its chunk functions; intrinsics declared once. The family is
+    lowered once, for every driver's outputs together; each driver keeps the operations its
+    outputs and the (common) checksum depend on, in the interleaved order of that lowering."""
+    declarations: set = set()
+    texts, families = [], {}
+    chunk_ops = CHUNK_OPS if chunk_ops is None else chunk_ops
+    whole = lower_outputs(compiled, monitor, tree,
+                          [w for wanted in drivers.values() for w in wanted])
+    for symbol, wanted in drivers.items():
+        family = _subset(whole, [role for role, _, _ in wanted])
+        ops = chunk_ops if len(wanted) <= MANY_OUTPUTS else min(chunk_ops,
+                                                                 MANY_OUTPUTS_CHUNK_OPS)
+        writer = _IR(family, "outputs", width, ops, symbol)
+        text, _ = writer.functions()
+        declarations |= writer.declarations
+        texts.append(text)
+        families[symbol] = family
+    return "\n\n".join(sorted(declarations) + texts) + "\n", families
+
+
+def interpret(family: Family, columns: list, parameters) -> dict:
+    """The outputs of a family's program over numpy arrays (role -> array), operation by
+    operation: what the compiler's self-check runs in place of the compiled kernel
+    (`verify`), as it runs the numba module's code as plain Python. Not bit-exact where LLVM's
+    intrinsics and numpy's functions differ (pow, exp); never a reference for values."""
+    import numpy as np  # the compiler itself runs without numpy
+
+    program = family.program
+    rows = columns[0].shape[0] if columns else 1
+    values = dict(program.constants)
+    compare = {"oge": np.greater_equal, "ogt": np.greater, "ole": np.less_equal,
+               "olt": np.less, "oeq": np.equal, "une": np.not_equal}
+    unary = {"neg": np.negative, "abs": np.abs, "sqrt": np.sqrt, "exp": np.exp,
+             "not": np.logical_not}
+    binary = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
+              "pow": np.power, "and": np.logical_and, "or": np.logical_or, "eq": np.equal}
+    with np.errstate(all="ignore"):
+        for value_id, code, operands, attribute in program.ops:
+            args = [values[o] for o in operands]
+            if code == "arg":
+                result = columns[attribute]
+            elif code == "param":
+                result = np.full(rows, parameters[attribute])
+            elif code == "fcmp":
+                result = compare[attribute](*args)
+            elif code == "select":
+                result = np.where(*args)
+            elif code in unary:
+                result = unary[code](*args)
+            else:
+                result = binary[code](*args)
+            values[value_id] = result
+    return {role: np.broadcast_to(values[value], (rows,)) for role, value in
+            family.outputs.items()}
 
 
 # ----------------------------------------------------------------- loading
@@ -1070,7 +1270,7 @@ class LlvmMonitor:
     broadcast), parameters as keywords; a bad row raises ValueError naming it, as the numba
     module's batch functions do."""
 
-    DTYPES = {"robustness": np.float64, "verdict": np.bool_, "deciding": np.int64}
+    DTYPES = {"robustness": "float64", "verdict": "bool", "deciding": "int64"}
 
     def __init__(self, compiled, monitor: Optional[str] = None, tree=None,
                  width: Optional[int] = None, chunk_ops: int = CHUNK_OPS, opt: int = 0,
@@ -1107,6 +1307,8 @@ class LlvmMonitor:
 
     def run(self, mode: str, columns, parameters: dict):
         """(out, first bad row or -1) without raising."""
+        import numpy as np  # the compiler itself runs without numpy
+
         if len(columns) != len(self.arguments):
             raise TypeError(f"{self.monitor}: expected {len(self.arguments)} arguments "
                             f"({', '.join(self.arguments)}), got {len(columns)}")
