@@ -296,7 +296,15 @@ def _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tp
     _u3 = -_t9
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
     _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
-    return ((((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _t0, _r4, ), _c
+    _values = _np.empty(7)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = (((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
+    _values[1] = _min(_t1, -_t1)
+    _values[2] = _min(_t2, -_t2)
+    _values[3] = _min(_t3, -_t3)
+    _values[4] = _min(_t4, -_t4)
+    _values[5] = _t0
+    _values[6] = _r4
+    return _values, _c
 
 
 def ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):

@@ -390,7 +390,17 @@ def _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax
     _u1 = -_t8
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
-    return (_r2, _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1), ), _c
+    _values = _np.empty(9)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = _r2
+    _values[1] = _min(_t0, -_t0)
+    _values[2] = _min(_t1, -_t1)
+    _values[3] = _min(_t2, -_t2)
+    _values[4] = _t3
+    _values[5] = _t4
+    _values[6] = _t5
+    _values[7] = _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12))
+    _values[8] = _max(-_t13, _t8, _u1)
+    return _values, _c
 
 
 def acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):

@@ -421,7 +421,14 @@ def _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, v
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
     _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
-    return (_r13, _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27)), ), _c
+    _values = _np.empty(6)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = _r13
+    _values[1] = _min(_t0, -_t0)
+    _values[2] = _min(_t1, -_t1)
+    _values[3] = _min(_t2, -_t2)
+    _values[4] = _r12
+    _values[5] = _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))
+    return _values, _c
 
 
 def etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):

@@ -366,7 +366,20 @@ def _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlp
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
     _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
-    return (_r12 if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _t7, _t8, _t9, _r11, ), _c
+    _values = _np.empty(12)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = _r12 if _t0 == 0.0 else _min(_t0, -_t0)
+    _values[1] = _min(_t0, -_t0)
+    _values[2] = _min(_t1, -_t1)
+    _values[3] = _min(_t2, -_t2)
+    _values[4] = _min(_t3, -_t3)
+    _values[5] = _min(_t4, -_t4)
+    _values[6] = _min(_t5, -_t5)
+    _values[7] = _min(_t6, -_t6)
+    _values[8] = _t7
+    _values[9] = _t8
+    _values[10] = _t9
+    _values[11] = _r11
+    return _values, _c
 
 
 def change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):

@@ -359,7 +359,46 @@ def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpo
     _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
     _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
     _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
-    return ((_r6 if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _min(_t7, -_t7), _min(_t8, -_t8), _min(_t9, _u3), ((_r7 if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _min(_t7, -_t7), _min(_t18, -_t18), _min(_t19, -_t19), _min(_t9, _u3), ((_r8 if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _min(_t4, -_t4), _min(_t5, -_t5), _min(_t6, -_t6), _min(_t7, -_t7), _min(_t33, -_t33), _t8, _t30, _t31, _t32, _max(_t34, _t35), ), _c
+    _values = _np.empty(38)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = (_r6 if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _values[1] = _min(_t0, -_t0)
+    _values[2] = _min(_t1, -_t1)
+    _values[3] = _min(_t2, -_t2)
+    _values[4] = _min(_t3, -_t3)
+    _values[5] = _min(_t4, -_t4)
+    _values[6] = _min(_t5, -_t5)
+    _values[7] = _min(_t6, -_t6)
+    _values[8] = _min(_t7, -_t7)
+    _values[9] = _min(_t8, -_t8)
+    _values[10] = _min(_t9, _u3)
+    _values[11] = ((_r7 if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _values[12] = _min(_t0, -_t0)
+    _values[13] = _min(_t1, -_t1)
+    _values[14] = _min(_t2, -_t2)
+    _values[15] = _min(_t3, -_t3)
+    _values[16] = _min(_t4, -_t4)
+    _values[17] = _min(_t5, -_t5)
+    _values[18] = _min(_t6, -_t6)
+    _values[19] = _min(_t7, -_t7)
+    _values[20] = _min(_t18, -_t18)
+    _values[21] = _min(_t19, -_t19)
+    _values[22] = _min(_t9, _u3)
+    _values[23] = ((_r8 if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _values[24] = _min(_t0, -_t0)
+    _values[25] = _min(_t1, -_t1)
+    _values[26] = _min(_t2, -_t2)
+    _values[27] = _min(_t3, -_t3)
+    _values[28] = _min(_t4, -_t4)
+    _values[29] = _min(_t5, -_t5)
+    _values[30] = _min(_t6, -_t6)
+    _values[31] = _min(_t7, -_t7)
+    _values[32] = _min(_t33, -_t33)
+    _values[33] = _t8
+    _values[34] = _t30
+    _values[35] = _t31
+    _values[36] = _t32
+    _values[37] = _max(_t34, _t35)
+    return _values, _c
 
 
 def robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):

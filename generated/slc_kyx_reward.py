@@ -278,7 +278,14 @@ def _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _t15 = _u2 - _u0
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
     _c = (d - d) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
-    return (((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1), _min(_t1, -_t1), _min(_t2, -_t2), _min(_t3, -_t3), _t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7)), ), _c
+    _values = _np.empty(6)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = ((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
+    _values[1] = _min(_t1, -_t1)
+    _values[2] = _min(_t2, -_t2)
+    _values[3] = _min(_t3, -_t3)
+    _values[4] = _t0
+    _values[5] = _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))
+    return _values, _c
 
 
 def ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):

@@ -344,7 +344,24 @@ def _slc_components(p, v, vdes, d, e, apost, A, B, eps):
     _t8 = -apost
     _t12 = _u2 - _u0
     _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
-    return (_min(_t0, _t1, _t2, _t3, _t4), _t0, _t1, _t2, _t3, _t4, _min(_t5, _t6, _t2, _t8, _t4), _t5, _t6, _t2, _t8, _t4, _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2), _min(_t2, -_t2), _t0, _t12, ), _c
+    _values = _np.empty(16)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = _min(_t0, _t1, _t2, _t3, _t4)
+    _values[1] = _t0
+    _values[2] = _t1
+    _values[3] = _t2
+    _values[4] = _t3
+    _values[5] = _t4
+    _values[6] = _min(_t5, _t6, _t2, _t8, _t4)
+    _values[7] = _t5
+    _values[8] = _t6
+    _values[9] = _t2
+    _values[10] = _t8
+    _values[11] = _t4
+    _values[12] = _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2)
+    _values[13] = _min(_t2, -_t2)
+    _values[14] = _t0
+    _values[15] = _t12
+    return _values, _c
 
 
 def slc_components(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):

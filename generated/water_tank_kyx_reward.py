@@ -233,7 +233,16 @@ def _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax):
     _t5 = xpost - _t4
     _t6 = tpost
     _c = (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
-    return ((_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5), _min(_t5, -_t5), _min(_t6, -_t6), _t0, _t1, _t2, _t3, _t4, ), _c
+    _values = _np.empty(8)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = (_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)
+    _values[1] = _min(_t5, -_t5)
+    _values[2] = _min(_t6, -_t6)
+    _values[3] = _t0
+    _values[4] = _t1
+    _values[5] = _t2
+    _values[6] = _t3
+    _values[7] = _t4
+    return _values, _c
 
 
 def ctrl_components(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):

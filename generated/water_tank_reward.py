@@ -364,7 +364,16 @@ def _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t8 = _t5 - f
     _t9 = t - dwell
     _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
-    return ((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t0, -_t0), _min(_t1, -_t1), _t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9), ), _c
+    _values = _np.empty(8)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
+    _values[0] = (_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
+    _values[1] = _min(_t0, -_t0)
+    _values[2] = _min(_t1, -_t1)
+    _values[3] = _t2
+    _values[4] = _t3
+    _values[5] = _t4
+    _values[6] = _max(_min(_t5, -_t5), _min(_t6, _t7))
+    _values[7] = _max(_min(_t8, -_t8), _t9)
+    return _values, _c
 
 
 def ctrl_components(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):

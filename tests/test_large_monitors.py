@@ -160,13 +160,6 @@ def test_components_and_their_parameters(pair):
     for monitor in numba.MONITORS.values():
         name = monitor["functions"]["components"]
         count = len(monitor["arguments"])
-        try:
-            getattr(numba, name)(*[1.0] * count)
-        except ValueError:
-            pass
-        except Exception as error:  # noqa: BLE001 - numba's own limits, not ours
-            pytest.skip(f"the numba module's {name} does not compile: "
-                        f"{type(error).__name__}: {str(error).splitlines()[0]}")
         columns = states(count, 30, seed=7)
         if count:
             columns[0][[5]] = math.nan

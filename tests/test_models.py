@@ -263,3 +263,31 @@ def test_distance_preference_keeps_the_sign_far_from_the_boundary(acc):
     cruising = arguments(acc, "acc", ACC[0][0])     # gap - bd = 42.125
     assert acc.acc_robustness(*cruising) == 1.0
     assert acc.margin(*cruising) > 0.0
+
+
+SHIPPED = sorted(p.stem for p in (ROOT / "models").glob("*.mx"))
+
+
+@pytest.mark.parametrize("model", SHIPPED)
+def test_components_of_every_shipped_monitor_run_and_q_is_their_disjuncts_max(model):
+    """`<m>_components` (what a constrained-RL cost reads) for every monitor shipped: one
+    value per entry of MONITORS[m]["components"], and Q(d1 | d2 | ...) = max Q(di) (Def. 2),
+    which Q reaches by another code path (robot's has 44 entries, more than a Python tuple
+    display numba can compile)."""
+    module = shipped_module(model)
+    rng = np.random.default_rng(11)
+    for name, monitor in module.MONITORS.items():
+        layout = monitor["components"]
+        functions = monitor["functions"]
+        count = len(monitor["arguments"])
+        disjuncts = [i for i, (_, conjunct, _) in enumerate(layout) if conjunct == -1]
+        for _ in range(20):
+            values = list(rng.choice([-2.0, -1.0, 0.0, 0.5, 1.0, 3.0], count))
+            try:
+                components = getattr(module, functions["components"])(*values)
+            except ValueError:  # outside the domain, as the other functions say too
+                assert not getattr(module, functions["defined"])(*values)
+                continue
+            assert components.shape == (len(layout),)
+            q = getattr(module, functions["robustness"])(*values)
+            assert q == max(components[i] for i in disjuncts), (name, values)
