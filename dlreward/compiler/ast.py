@@ -285,6 +285,11 @@ Formula = Union[Compare, Atom, Truth, Not, And, Or, Implies, Iff]
 FORMULA_TYPES = (Compare, Atom, Truth, Not, And, Or, Implies, Iff)
 TERM_TYPES = (Num, Var, Param, Ref, Neg, BinOp, Call)
 
+def compound(node) -> bool:
+    """A node that computes something: not a number, a name, a truth value or ±∞."""
+    return isinstance(node, Node) and not isinstance(node, (Num, Var, Param, Truth, Infinity))
+
+
 # a Compare's or an Atom's `op` as the function that decides it: `COMPARE[op](left, right)`, an
 # atom `COMPARE[op](theta, 0)`; on floats, Fractions, sympy or z3 values alike, and only the one
 # comparison asked for is built (a z3 context keeps every term made in it)

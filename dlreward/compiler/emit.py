@@ -54,7 +54,7 @@ import jinja2
 
 from . import ast, emit_llvm, toolchain
 from .driver import Compiled
-from .functions import FUNCTIONS
+from .functions import hidden_operands
 from .names import fresh, monitor_functions, public_names, python_name, reward_functions
 from .printing import ATOM, Printed, PythonPrinter, show
 from .quantitative import robustness
@@ -122,13 +122,11 @@ class Linearizer:
                 continue
             seen.add(node)
             kids = children(node)
-            absorbing = _may_hide_nonfinite(node)
+            hidden = hidden_operands(node)
             for index, kid in enumerate(kids):
                 self.uses[kid] += 1
                 stack.append(kid)
-                operand_of_absorber = absorbing and not (
-                    isinstance(node, ast.BinOp) and node.op == "/" and index == 0)
-                if operand_of_absorber and _compound(kid) and kid not in self.checked:
+                if index in hidden and ast.compound(kid) and kid not in self.checked:
                     shown = _quote(show(kid)) if sizes.get(id(kid), 0) <= 40 else (
                         "a subterm")
                     self.checked[kid] = f"{self.owner}: {shown} is NaN or infinite"
@@ -159,7 +157,7 @@ class Linearizer:
     def _needs_temporary(self, node, printed: Printed, depth: int) -> bool:
         if isinstance(node, ast.Scaled) or node in self.checked:
             return True
-        if not _compound(node):
+        if not ast.compound(node):
             return False
         return self.uses[node] > 1 or depth > MAX_DEPTH or len(printed.text) > MAX_LENGTH
 
@@ -194,20 +192,6 @@ class Linearizer:
 
     def checked_names(self) -> list:
         return [s.target for s in self.statements if s.check is not None]
-
-
-def _may_hide_nonfinite(node) -> bool:
-    """Whether `node` can turn a NaN or infinite operand into a finite value, so that the
-    operand is checked itself (docs/semantics.md "No silent NaN"): `1 / inf` is 0, `x ^ 0` is
-    1, and a function whose row says so (`min`, `max`, `exp`)."""
-    if isinstance(node, ast.Call):
-        return FUNCTIONS[node.function].hides_nonfinite
-    return isinstance(node, ast.BinOp) and node.op in ("/", "^")
-
-
-def _compound(node) -> bool:
-    return isinstance(node, ast.Node) and not isinstance(node, (ast.Num, ast.Var, ast.Param,
-                                                                ast.Truth, ast.Infinity))
 
 
 def _quote(text: str, limit: int = 120) -> str:
@@ -318,7 +302,7 @@ def _distinct_atoms(formula) -> list:
 def _carried_into_checks(statements, namespace: dict) -> set:
     """The arguments whose NaN or infinity a checked temporary carries: reached from it
     through operations that pass a non-finite operand on (+, −, ×, a numerator, abs, ...),
-    never through one that may hide it (a denominator, a power, `min`: `_may_hide_nonfinite`,
+    never through one that may hide it (a denominator, a power, `min`: `hidden_operands`,
     whose compound operands are checked themselves). Such an argument needs no `(x − x)` of
     its own in the checksum, whose rows come out bad exactly as before; the fewer terms keep
     fewer loaded arguments alive in a vectorised loop."""
@@ -334,10 +318,8 @@ def _carried_into_checks(statements, namespace: dict) -> set:
         if isinstance(node, ast.Var) or (isinstance(node, ast.Param) and node.free):
             covered.add(namespace[node.argument if isinstance(node, ast.Var) else node.name])
             continue
-        kids = children(node)
-        if _may_hide_nonfinite(node):  # only a quotient's numerator carries its value on
-            kids = kids[:1] if isinstance(node, ast.BinOp) and node.op == "/" else ()
-        stack.extend(kids)
+        hidden = hidden_operands(node)
+        stack.extend(kid for index, kid in enumerate(children(node)) if index not in hidden)
     return covered
 
 

@@ -77,7 +77,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from . import ast
-from .functions import FUNCTIONS
+from .functions import FUNCTIONS, hidden_operands
 from .terms import rational_exponent
 from .traversal import children, fold, walk
 
@@ -505,17 +505,9 @@ def _checked_nodes(atoms, roots) -> set:
         for node in walk(root):
             if isinstance(node, ast.Scaled):
                 checked.add(node)
-            hides = (isinstance(node, ast.Call) and node.function in FUNCTIONS
-                     and FUNCTIONS[node.function].hides_nonfinite) or (
-                isinstance(node, ast.BinOp) and node.op in ("/", "^"))
-            if not hides:
-                continue
-            for index, kid in enumerate(children(node)):
-                if isinstance(node, ast.BinOp) and node.op == "/" and index == 0:
-                    continue  # a numerator: 1 / inf hides nothing of it
-                if isinstance(kid, ast.Node) and not isinstance(
-                        kid, (ast.Num, ast.Var, ast.Param, ast.Truth, ast.Infinity)):
-                    checked.add(kid)
+            hidden = hidden_operands(node)
+            checked.update(kid for index, kid in enumerate(children(node))
+                           if index in hidden and ast.compound(kid))
     return checked
 
 

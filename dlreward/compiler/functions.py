@@ -18,6 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Optional
 
+from . import ast
+
 
 @dataclass(frozen=True)
 class Function:
@@ -77,6 +79,21 @@ FUNCTIONS = {f.name: f for f in (
     Function("sqrt", 1, 1, _sqrt, "_math.sqrt", "sqrt", "sqrt", 1, False,
              defined=lambda x: x >= 0),
 )}
+
+
+def hidden_operands(node) -> tuple:
+    """Positions, among `traversal.children(node)`, of the operands whose NaN or infinity
+    `node` may turn into a finite value (docs/semantics.md "No silent NaN"): `1 / inf` is 0
+    and `x ^ 0` is 1, so a quotient's denominator and both sides of a power, and every
+    argument of a function whose row says so (`min`, `max`, `exp`). The one rule for which
+    operands the generated code checks itself, and through which a non-finite value reaches
+    its parent."""
+    if isinstance(node, ast.Call):
+        row = FUNCTIONS.get(node.function)
+        return tuple(range(len(node.args))) if row is not None and row.hides_nonfinite else ()
+    if isinstance(node, ast.BinOp):
+        return {"/": (1,), "^": (0, 1)}.get(node.op, ())
+    return ()
 
 
 def spells_every_function(prefix: str) -> Callable[[type], type]:
