@@ -60,7 +60,7 @@ from .printing import ATOM, Printed, PythonPrinter, show
 from .quantitative import robustness
 from .resolve import free_symbols
 from .rewards import scalings_used
-from .traversal import Walker, children, fold, walk
+from .traversal import Walker, children, distinct_atoms, fold, walk
 from .verify import check_module
 from .version import COMPILER_VERSION
 
@@ -254,7 +254,7 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     printer = (printer or (dialect.printer if dialect else PythonPrinter))(
         namespace, model.tolerance, scaling_parameters)
     linear = Linearizer(printer, owner, monitor.atoms)
-    atoms = _distinct_atoms(cm.normal)
+    atoms = distinct_atoms(cm.normal)
     linear.plan(atoms, [cm.normal, tree])
     linear.atom_temporaries(atoms)
     verdict = linear.value(cm.normal).text
@@ -288,15 +288,6 @@ def _components(normal, tolerance) -> list:
         for c, conjunct in enumerate(conjuncts):
             found.append((d, c, _quote(show(conjunct), 200), robustness(conjunct, tolerance)))
     return found
-
-
-def _distinct_atoms(formula) -> list:
-    atoms, seen = [], set()
-    for node in walk(formula, leaves=ast.TERM_TYPES):
-        if isinstance(node, ast.Atom) and node.atom_id not in seen:
-            seen.add(node.atom_id)
-            atoms.append(node)
-    return sorted(atoms, key=lambda a: a.atom_id)
 
 
 def _carried_into_checks(statements, namespace: dict) -> set:

@@ -79,7 +79,7 @@ from typing import Optional
 from . import ast
 from .functions import FUNCTIONS, hidden_operands
 from .terms import rational_exponent
-from .traversal import children, fold, walk
+from .traversal import children, distinct_atoms, fold, walk
 
 WIDTH = 4  # rows per vector: <4 x double> (AVX2), the default for small monitors
 WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench_llvm.py (b):
@@ -511,15 +511,6 @@ def _checked_nodes(atoms, roots) -> set:
     return checked
 
 
-def _distinct_atoms(formula) -> list:
-    atoms, seen = [], set()
-    for node in walk(formula, leaves=ast.TERM_TYPES):
-        if isinstance(node, ast.Atom) and node.atom_id not in seen:
-            seen.add(node.atom_id)
-            atoms.append(node)
-    return sorted(atoms, key=lambda a: a.atom_id)
-
-
 @dataclass
 class Family:
     """What one kernel reads and computes: its arguments, parameters and the program."""
@@ -573,7 +564,7 @@ def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Famil
     (role "checksum") always comes last. `outputs` keeps `wanted`'s order."""
     model = compiled.model
     name, cm, tree, scalings, parameters = family_signature(compiled, monitor, tree)
-    atoms = _distinct_atoms(cm.normal)
+    atoms = distinct_atoms(cm.normal)
     roots = [root for _, _, root in wanted]
     lowering = Lowering(cm.monitor.arguments, parameters, model.tolerance, scalings,
                         _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree]

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from typing import Callable, Iterator
 
-from .ast import Node, Param, Var
+from .ast import TERM_TYPES, Atom, Node, Param, Var
 
 
 class UnknownNode(TypeError):
@@ -154,6 +154,16 @@ def state_arguments(node) -> frozenset:
     """FV of Def. 5: the state variables a tree reads (pre, post, witnesses), by argument name
     (`apost` for a+); empty for a tree over constants only."""
     return frozenset(sub.argument for sub in walk(node) if isinstance(sub, Var))
+
+
+def distinct_atoms(formula) -> list:
+    """The atoms of a normalised formula, one per atom id, in id order."""
+    atoms, seen = [], set()
+    for node in walk(formula, leaves=TERM_TYPES):
+        if isinstance(node, Atom) and node.atom_id not in seen:
+            seen.add(node.atom_id)
+            atoms.append(node)
+    return sorted(atoms, key=lambda a: a.atom_id)
 
 
 def size(root) -> int:
