@@ -54,7 +54,7 @@ def test_the_walkers_of_every_pass_are_found():
                      "dlreward.compiler.printing.Printer",
                      "dlreward.compiler.emit.DecidingAtom",
                      "dlreward.compiler.emit.DecidingAtomArrays",
-                     "dlreward.compiler.emit.Condition",
+                     "dlreward.compiler.printing.Condition",
                      "dlreward.compiler.emit_arrays.ArrayCondition",
                      # the controller-monitor synthesis: axioms, substitution, quantifiers
                      "dlreward.kyx.synthesis._Diamond", "dlreward.kyx.synthesis._Box",

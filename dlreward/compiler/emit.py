@@ -56,7 +56,7 @@ from . import ast, emit_llvm, toolchain
 from .driver import Compiled
 from .functions import hidden_operands
 from .names import fresh, monitor_functions, public_names, python_name, reward_functions
-from .printing import ATOM, Printed, PythonPrinter, show
+from .printing import ATOM, Condition, Printed, PythonPrinter, show
 from .quantitative import robustness
 from .resolve import free_symbols
 from .rewards import scalings_used
@@ -690,38 +690,6 @@ def _scaling_lines(function: ast.ScalingFunction, printer: PythonPrinter) -> lis
 def _condition(formula, printer: PythonPrinter) -> str:
     """A scaling function's case condition (as written, unnormalised) as a Python Boolean."""
     return Condition(printer).walk(formula)
-
-
-class Condition(Walker):
-    """A case condition of a scaling function, printed as a Boolean of the target: Python's
-    here, elementwise arrays in `emit_arrays.ArrayCondition`, which overrides the spellings."""
-
-    LEAVES = ast.TERM_TYPES  # a comparison prints its own terms
-
-    def __init__(self, printer):
-        self.printer = printer
-
-    def walk_Compare(self, node, results):
-        op = {"=": "=="}.get(node.op, node.op)
-        return f"{self.printer.doprint(node.left)} {op} {self.printer.doprint(node.right)}"
-
-    def walk_Truth(self, node, results):
-        return "True" if node.value else "False"
-
-    def walk_Not(self, node, results):
-        return f"not ({results[0]})"
-
-    def walk_Implies(self, node, results):
-        return f"(not ({results[0]}) or ({results[1]}))"
-
-    def walk_Iff(self, node, results):
-        return f"(({results[0]}) == ({results[1]}))"
-
-    def walk_And(self, node, results):
-        return "(" + " and ".join(f"({p})" for p in results) + ")"
-
-    def walk_Or(self, node, results):
-        return "(" + " or ".join(f"({p})" for p in results) + ")"
 
 
 def scaling_text(function: ast.ScalingFunction) -> str:

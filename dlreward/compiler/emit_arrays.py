@@ -23,10 +23,10 @@ import math
 
 from . import ast
 from .driver import Compiled
-from .emit import (Condition, ModuleBuilder, module_doc, module_tables, namespace_of,
+from .emit import (ModuleBuilder, module_doc, module_tables, namespace_of,
                    parameters_of_scaling, scaling_text, template_environment)
 from .names import fresh, public_names, python_name
-from .printing import JaxPrinter, TorchPrinter
+from .printing import Condition, JaxPrinter, TorchPrinter
 from .terms import evaluate
 from .verify import check_array_module
 from .version import COMPILER_VERSION

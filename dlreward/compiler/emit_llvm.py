@@ -79,7 +79,8 @@ from typing import Optional
 from . import ast
 from .functions import FUNCTIONS, hidden_operands
 from .terms import rational_exponent
-from .traversal import children, distinct_atoms, fold, walk
+from .printing import Condition
+from .traversal import UnknownNode, children, distinct_atoms, fold, walk
 
 WIDTH = 4  # rows per vector: <4 x double> (AVX2), the default for small monitors
 WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench_llvm.py (b):
@@ -315,36 +316,11 @@ class Lowering:
         raise Unsupported(f"atom operator {node.op!r}")
 
     def condition(self, formula, environment: dict) -> int:
-        """A scaling function's case condition, as written (unnormalised), as in
-        `emit._condition`: comparisons, ∧, ∨, ¬, →, ↔, true, false."""
-        p = self.program
-
-        def visit(node, parts):
-            kind = type(node)
-            if kind in ast.TERM_TYPES:
-                return None
-            if kind is ast.Compare:
-                left = self.term(node.left, environment)
-                right = self.term(node.right, environment)
-                return p.op("b", "fcmp", (left, right), _COMPARE["==" if node.op == "="
-                                                                 else node.op])
-            if kind is ast.Truth:
-                return p.constant("b", node.value)
-            if kind is ast.Not:
-                return p.op("b", "not", parts)
-            if kind is ast.Implies:
-                return p.op("b", "or", (p.op("b", "not", (parts[0],)), parts[1]))
-            if kind is ast.Iff:
-                return p.op("b", "eq", parts)
-            if kind in (ast.And, ast.Or):
-                code = "and" if kind is ast.And else "or"
-                accumulator = parts[0]
-                for part in parts[1:]:
-                    accumulator = p.op("b", code, (accumulator, part))
-                return accumulator
-            raise Unsupported(f"a {kind.__name__} in a scaling condition")
-
-        return fold(formula, visit, leaves=ast.TERM_TYPES)
+        """A scaling function's case condition, as written (unnormalised): `_Condition`."""
+        try:
+            return _Condition(self, environment).walk(formula)
+        except UnknownNode as error:  # refused here, so that numba's code is used instead
+            raise Unsupported(str(error)) from None
 
     def scale(self, name: str, value: int) -> int:
         """C(value): every case evaluated, the first whose condition holds selected (a case
@@ -361,6 +337,46 @@ class Lowering:
 
 
 # --------------------------------------------------------------------- walks
+
+
+class _Condition(Condition):
+    """`printing.Condition`'s walk with each rule an LLVM operation instead of text:
+    comparisons, ∧, ∨, ¬, →, ↔, true, false."""
+
+    def __init__(self, lowering: Lowering, environment: dict):
+        self.lowering, self.environment = lowering, environment
+        self.program = lowering.program
+
+    def walk_Compare(self, node, results):
+        left = self.lowering.term(node.left, self.environment)
+        right = self.lowering.term(node.right, self.environment)
+        return self.program.op("b", "fcmp", (left, right),
+                               _COMPARE["==" if node.op == "=" else node.op])
+
+    def walk_Truth(self, node, results):
+        return self.program.constant("b", node.value)
+
+    def walk_Not(self, node, results):
+        return self.program.op("b", "not", tuple(results))
+
+    def walk_Implies(self, node, results):
+        p = self.program
+        return p.op("b", "or", (p.op("b", "not", (results[0],)), results[1]))
+
+    def walk_Iff(self, node, results):
+        return self.program.op("b", "eq", tuple(results))
+
+    def walk_And(self, node, results):
+        return self.chain("and", results)
+
+    def walk_Or(self, node, results):
+        return self.chain("or", results)
+
+    def chain(self, code: str, results) -> int:
+        accumulator = results[0]
+        for part in results[1:]:
+            accumulator = self.program.op("b", code, (accumulator, part))
+        return accumulator
 
 
 class _Walks:

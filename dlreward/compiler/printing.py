@@ -473,3 +473,36 @@ def show_wrapped(node, width: int = 90, indent: str = "") -> str:
 def show(node) -> str:
     """Readable math of any AST node."""
     return MathPrinter().doprint(node)
+
+
+class Condition(Walker):
+    """A case condition of a scaling function (as written, unnormalised), printed as a Boolean
+    of the target: Python's here; elementwise arrays in `emit_arrays.ArrayCondition` and LLVM
+    operations in `emit_llvm`, which override the rules."""
+
+    LEAVES = ast.TERM_TYPES  # a comparison prints its own terms
+
+    def __init__(self, printer):
+        self.printer = printer
+
+    def walk_Compare(self, node, results):
+        op = {"=": "=="}.get(node.op, node.op)
+        return f"{self.printer.doprint(node.left)} {op} {self.printer.doprint(node.right)}"
+
+    def walk_Truth(self, node, results):
+        return "True" if node.value else "False"
+
+    def walk_Not(self, node, results):
+        return f"not ({results[0]})"
+
+    def walk_Implies(self, node, results):
+        return f"(not ({results[0]}) or ({results[1]}))"
+
+    def walk_Iff(self, node, results):
+        return f"(({results[0]}) == ({results[1]}))"
+
+    def walk_And(self, node, results):
+        return "(" + " and ".join(f"({p})" for p in results) + ")"
+
+    def walk_Or(self, node, results):
+        return "(" + " or ".join(f"({p})" for p in results) + ")"
