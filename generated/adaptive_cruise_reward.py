@@ -166,7 +166,7 @@ def _parameters(function, names, values):
     """Parameter keywords of a batch function as floats; NaN or infinity is an error."""
     floats = _tuple(_float(v) for v in values)
     for name, value in _zip(names, floats):
-        if value != value or value in (_math.inf, -_math.inf):
+        if not _math.isfinite(value):
             raise _ValueError(f"{function}: parameter {name} = {value} is not finite")
     return floats
 
@@ -198,7 +198,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
     try:
         check(*values[:read], *parameters)
         for name, value in _zip(names[read:], values[read:]):
-            if value != value or value in (_math.inf, -_math.inf):
+            if not _math.isfinite(value):
                 raise _ValueError(f"{owner}: argument {name} is NaN or infinite")
         raise _ValueError(message)
     except _ValueError as error:
