@@ -304,15 +304,13 @@ class Lowering:
         p = self.program
         theta = self.term(node.theta)
         self.add_to_checksum(theta)  # every atom's θ is checked
-        if node.op == "=":
-            return self.holds(theta)
+        if node.op in ("=", ">=", ">"):
+            return self.holds(theta, node.op)
         if node.op == "!=":
             if self.tolerance:
                 return p.op("b", "fcmp", (p.op("f", "abs", (theta,)),
                                           p.constant("f", self.tolerance)), "ogt")
             return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), "une")
-        if node.op in (">=", ">"):
-            return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), _COMPARE[node.op])
         raise Unsupported(f"atom operator {node.op!r}")
 
     def condition(self, formula, environment: dict) -> int:

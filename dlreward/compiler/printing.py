@@ -253,14 +253,12 @@ class PythonPrinter(Printer):
         return f"{self.wrap(theta, self.COMPARE + 1)} == 0.0"
 
     def _print_Atom(self, node, theta):
-        if node.op == "=":
-            return Printed(self.holds(theta), self.COMPARE)
         if node.op == "!=":
             if self.tolerance:
                 return Printed(f"_abs({theta.text}) > {_float_text(self.tolerance)}",
                                self.COMPARE)
             return Printed(f"{self.wrap(theta, self.COMPARE + 1)} != 0.0", self.COMPARE)
-        return Printed(f"{self.wrap(theta, self.COMPARE + 1)} {node.op} 0.0", self.COMPARE)
+        return Printed(self.holds(theta, node.op), self.COMPARE)
 
     def _print_Truth(self, node):
         return Printed("True" if node.value else "False", ATOM)
@@ -368,12 +366,13 @@ class ArrayPrinter(PythonPrinter):
         return f"({text} == 0.0)"
 
     def _print_Atom(self, node, theta):
-        text = self.array(theta, node.theta)
-        if node.op == "=":
-            return Printed(self.holds_node(theta, node.theta), ATOM)
-        if node.op == "!=" and self.tolerance:
-            return Printed(f"({self.LIB}.abs({text}) > {_float_text(self.tolerance)})", ATOM)
-        return Printed(f"({text} {node.op} 0.0)", ATOM)
+        if node.op == "!=":
+            text = self.array(theta, node.theta)
+            if self.tolerance:
+                return Printed(f"({self.LIB}.abs({text}) > {_float_text(self.tolerance)})",
+                               ATOM)
+            return Printed(f"({text} != 0.0)", ATOM)
+        return Printed(self.holds_node(theta, node.theta, node.op), ATOM)
 
     def _print_Truth(self, node):
         return Printed("_true" if node.value else "_false", ATOM)
