@@ -233,17 +233,12 @@ def _scaling_strong_penalty(_r):
     return _r ** 3
 
 
-@_njit(**_OPTIONS)
-def _strong_penalty_jit(_r):
-    return _scaling_strong_penalty(_r)
-
-
 def strong_penalty(r):
     """strong_penalty(r) = r if r > 0, r^3 otherwise, with the default parameter values (Def. 4: proved)."""
     return _strong_penalty_entry(+r)
 
 
-_strong_penalty_entry = _lazy("_strong_penalty_entry", _strong_penalty_jit, "float64(float64)")
+_strong_penalty_entry = _lazy("_strong_penalty_entry", _scaling_strong_penalty, "float64(float64)")
 
 
 @_njit(**_OPTIONS)
@@ -254,17 +249,12 @@ def _scaling_boundary_preference(_r):
     return _r
 
 
-@_njit(**_OPTIONS)
-def _boundary_preference_jit(_r):
-    return _scaling_boundary_preference(_r)
-
-
 def boundary_preference(r):
     """boundary_preference(r) = 1 / r if r > 0, r otherwise, with the default parameter values (Def. 4: proved)."""
     return _boundary_preference_entry(+r)
 
 
-_boundary_preference_entry = _lazy("_boundary_preference_entry", _boundary_preference_jit, "float64(float64)")
+_boundary_preference_entry = _lazy("_boundary_preference_entry", _scaling_boundary_preference, "float64(float64)")
 
 
 @_njit(**_OPTIONS)
@@ -738,19 +728,8 @@ def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_dist
     return _batch('margin_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
 
 
-def LCR_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))"""
-    return _acc_robustness_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-def LCR_robustness_row(values):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _acc_robustness_row_entry(values)
-
-
-def LCR_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('LCR_robustness_batch', _acc_robustness_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_robustness', 'acc: the result is NaN'))
+# LCR_robustness computes exactly what acc_robustness does: one function under both names.
+LCR_robustness, LCR_robustness_row, LCR_robustness_batch = acc_robustness, acc_robustness_row, acc_robustness_batch
 
 
 @_njit(**_OPTIONS)
@@ -853,19 +832,8 @@ def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.
     return _batch('LCR_batch', _LCR_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-def LCR_margin_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))"""
-    return _margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-def LCR_margin_robustness_row(values):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _margin_row_entry(values)
-
-
-def LCR_margin_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('LCR_margin_robustness_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
+# LCR_margin_robustness computes exactly what margin does: one function under both names.
+LCR_margin_robustness, LCR_margin_robustness_row, LCR_margin_robustness_batch = margin, margin_row, margin_batch
 
 
 @_njit(**_OPTIONS)
@@ -968,19 +936,8 @@ def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, 
     return _batch('LCR_margin_batch', _LCR_margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'LCR_margin', 'LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-def PBRS_potential(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
-    """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5)."""
-    return _margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
-
-
-def PBRS_potential_row(values):
-    """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _margin_row_entry(values)
-
-
-def PBRS_potential_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """The potential Φ = R_S(s0, s1) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('PBRS_potential_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
+# PBRS_potential computes exactly what margin does: one function under both names.
+PBRS_potential, PBRS_potential_row, PBRS_potential_batch = margin, margin_row, margin_batch
 
 
 @_njit(**_OPTIONS)

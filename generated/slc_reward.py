@@ -228,17 +228,12 @@ def _scaling_C1(_r):
     return _r ** 3
 
 
-@_njit(**_OPTIONS)
-def _C1_jit(_r):
-    return _scaling_C1(_r)
-
-
 def C1(r):
     """C1(r) = r if r > 0, r^(1 / 3) if 0 >= r & r > -1, r^3 otherwise, with the default parameter values (Def. 4: proved)."""
     return _C1_entry(+r)
 
 
-_C1_entry = _lazy("_C1_entry", _C1_jit, "float64(float64)")
+_C1_entry = _lazy("_C1_entry", _scaling_C1, "float64(float64)")
 
 
 @_njit(**_OPTIONS)
@@ -251,17 +246,12 @@ def _scaling_C2(_r):
     return _real_root(_r, 0.3333333333333333, True)
 
 
-@_njit(**_OPTIONS)
-def _C2_jit(_r):
-    return _scaling_C2(_r)
-
-
 def C2(r):
     """C2(r) = r if r > 0, r^3 if 0 >= r & r > -1, r^(1 / 3) otherwise, with the default parameter values (Def. 4: proved)."""
     return _C2_entry(+r)
 
 
-_C2_entry = _lazy("_C2_entry", _C2_jit, "float64(float64)")
+_C2_entry = _lazy("_C2_entry", _scaling_C2, "float64(float64)")
 
 
 @_njit(**_INLINE)
@@ -686,19 +676,8 @@ def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=
     return _batch('speed_emphasis_batch', _speed_emphasis_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'speed_emphasis', 'speed_emphasis: the result is NaN'))
 
 
-def LCR_robustness(p, v, vdes, d, e, apost):
-    """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))"""
-    return _slc_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-def LCR_robustness_row(values):
-    """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _slc_robustness_row_entry(values)
-
-
-def LCR_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('LCR_robustness_batch', _slc_robustness_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_robustness', 'slc: the result is NaN'))
+# LCR_robustness computes exactly what slc_robustness does: one function under both names.
+LCR_robustness, LCR_robustness_row, LCR_robustness_batch = slc_robustness, slc_robustness_row, slc_robustness_batch
 
 
 @_njit(**_OPTIONS)
@@ -801,19 +780,8 @@ def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, ou
     return _batch('LCR_batch', _LCR_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-def LCRS_robustness(p, v, vdes, d, e, apost):
-    """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))"""
-    return _speed_emphasis_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-def LCRS_robustness_row(values):
-    """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _speed_emphasis_row_entry(values)
-
-
-def LCRS_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('LCRS_robustness_batch', _speed_emphasis_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'speed_emphasis', 'speed_emphasis: the result is NaN'))
+# LCRS_robustness computes exactly what speed_emphasis does: one function under both names.
+LCRS_robustness, LCRS_robustness_row, LCRS_robustness_batch = speed_emphasis, speed_emphasis_row, speed_emphasis_batch
 
 
 @_njit(**_OPTIONS)
@@ -916,19 +884,8 @@ def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, o
     return _batch('LCRS_batch', _LCRS_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCRS', 'LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-def PBRS_potential(p, v, vdes, d, e, apost):
-    """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5)."""
-    return _slc_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
-
-
-def PBRS_potential_row(values):
-    """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
-    return _slc_robustness_row_entry(values)
-
-
-def PBRS_potential_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """The potential Φ = R_S(s0, s1) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('PBRS_potential_batch', _slc_robustness_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_robustness', 'slc: the result is NaN'))
+# PBRS_potential computes exactly what slc_robustness does: one function under both names.
+PBRS_potential, PBRS_potential_row, PBRS_potential_batch = slc_robustness, slc_robustness_row, slc_robustness_batch
 
 
 @_njit(**_OPTIONS)

@@ -232,17 +232,12 @@ def _scaling_strong_penalty(_r):
     return _r ** 3
 
 
-@_njit(**_OPTIONS)
-def _strong_penalty_jit(_r):
-    return _scaling_strong_penalty(_r)
-
-
 def strong_penalty(r):
     """strong_penalty(r) = r if r > 0, r^3 otherwise, with the default parameter values (Def. 4: proved)."""
     return _strong_penalty_entry(+r)
 
 
-_strong_penalty_entry = _lazy("_strong_penalty_entry", _strong_penalty_jit, "float64(float64)")
+_strong_penalty_entry = _lazy("_strong_penalty_entry", _scaling_strong_penalty, "float64(float64)")
 
 
 @_njit(**_OPTIONS)
@@ -253,17 +248,12 @@ def _scaling_boundary_preference(_r):
     return _r
 
 
-@_njit(**_OPTIONS)
-def _boundary_preference_jit(_r):
-    return _scaling_boundary_preference(_r)
-
-
 def boundary_preference(r):
     """boundary_preference(r) = 1 / r if r > 0, r otherwise, with the default parameter values (Def. 4: proved)."""
     return _boundary_preference_entry(+r)
 
 
-_boundary_preference_entry = _lazy("_boundary_preference_entry", _boundary_preference_jit, "float64(float64)")
+_boundary_preference_entry = _lazy("_boundary_preference_entry", _scaling_boundary_preference, "float64(float64)")
 
 
 @_njit(**_OPTIONS)
@@ -793,19 +783,8 @@ def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
     return _batch('level_batch', _level_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'level', 'level: the result is NaN'))
 
 
-def LCR_robustness(x, f, t, xpost, fpost, tpost):
-    """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
-    return _ctrl_robustness_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-def LCR_robustness_row(values):
-    """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _ctrl_robustness_row_entry(values)
-
-
-def LCR_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('LCR_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_robustness', 'ctrl: the result is NaN'))
+# LCR_robustness computes exactly what ctrl_robustness does: one function under both names.
+LCR_robustness, LCR_robustness_row, LCR_robustness_batch = ctrl_robustness, ctrl_robustness_row, ctrl_robustness_batch
 
 
 @_njit(**_OPTIONS)
@@ -908,19 +887,8 @@ def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax
     return _batch('LCR_batch', _LCR_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-def LCR_strong_robustness(x, f, t, xpost, fpost, tpost):
-    """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))))"""
-    return _cubed_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-def LCR_strong_robustness_row(values):
-    """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _cubed_row_entry(values)
-
-
-def LCR_strong_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('LCR_strong_robustness_batch', _cubed_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'cubed', 'cubed: the result is NaN'))
+# LCR_strong_robustness computes exactly what cubed does: one function under both names.
+LCR_strong_robustness, LCR_strong_robustness_row, LCR_strong_robustness_batch = cubed, cubed_row, cubed_batch
 
 
 @_njit(**_OPTIONS)
@@ -1023,19 +991,8 @@ def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.
     return _batch('LCR_strong_batch', _LCR_strong_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_strong', 'LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-def PBRS_potential(x, f, t, xpost, fpost, tpost):
-    """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5)."""
-    return _level_entry(+x, +f, +t, +xpost, +fpost, +tpost)
-
-
-def PBRS_potential_row(values):
-    """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
-    return _level_row_entry(values)
-
-
-def PBRS_potential_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """The potential Φ = R_S(s0, s1) = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) (Example 5). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
-    return _batch('PBRS_potential_batch', _level_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'level', 'level: the result is NaN'))
+# PBRS_potential computes exactly what level does: one function under both names.
+PBRS_potential, PBRS_potential_row, PBRS_potential_batch = level, level_row, level_batch
 
 
 @_njit(**_OPTIONS)

@@ -76,13 +76,18 @@ def test_a_non_finite_argument_is_still_an_error_on_its_row(column):
         values[column][3] = 1.0 if column != 1 else 0.0
 
 
-def test_functions_that_compute_the_same_run_one_compiled_copy():
+def test_functions_that_compute_the_same_are_one_function_under_both_names():
     module = dlreward.load("models/slc.mx")
-    # one _jit, _row_jit and kernel, under both names (R_S of LCR is Q of slc: no scaling)
+    # R_S of LCR is Q of slc (no scaling): one function, as numpy's absolute is abs
     assert hasattr(module, "_slc_robustness_jit")
     assert not any(hasattr(module, f"_LCR_robustness_{part}") for part in ("jit", "kernel"))
-    assert module.LCR_robustness.__doc__.startswith("R_S = ")
+    for form in ("", "_row", "_batch"):
+        assert getattr(module, "LCR_robustness" + form) is getattr(module, "slc_robustness" + form)
+        assert getattr(module, "PBRS_potential" + form) is getattr(module, "slc_robustness" + form)
+        assert getattr(module, "LCRS_robustness" + form) is getattr(module, "speed_emphasis" + form)
+    # LCRS scales its R_S (C1, C2), so it is not Q of slc
+    assert module.LCRS_robustness is not module.slc_robustness
     row = (0.0, 10.0, 13.89, 22.22, 250.0, 1.0)
     assert module.LCR_robustness(*row) == module.slc_robustness(*row) == 2.0
-    with pytest.raises(ValueError, match="^LCR_robustness_batch: row 0"):
+    with pytest.raises(ValueError, match="^slc_robustness_batch: row 0"):
         module.LCR_robustness_batch(*[[math.nan]] * 6)

@@ -8,8 +8,8 @@ reward) is one *family*: one numba function computing, from the arguments, the m
 the tree's value and a finiteness checksum, a second one for a monitor's deciding atom, and one
 cold `check` function that names the first NaN or infinite argument or subterm. Each public
 function (`m_verdict`, `LCR`, ...) unpacks what it needs from its family; public functions that
-compute the same thing (R_S of an unscaled reward is Q of its monitor) are one compiled copy
-under several names and docstrings (`share_identical`). A batch kernel inlines
+compute the same thing (R_S of an unscaled reward is Q of its monitor) are one function bound
+to several names (`share_identical`). A batch kernel inlines
 the family into its loop, where LLVM drops what is unused; the scalar and row forms call one
 compiled copy of it (`_scalar`), since numba's compile time, not the call, is what grows with a
 monitor. So the source holds each tree once and every function of it reads the same θ values
@@ -459,8 +459,8 @@ class Function:
 
     @property
     def computation(self) -> tuple:
-        """What decides the generated code: functions equal in it share one compiled copy
-        (R_S of an unscaled LCR is Q of its monitor), and differ only in name and docstring."""
+        """What decides the generated code: functions equal in it are one function under
+        several names (R_S of an unscaled LCR is Q of its monitor)."""
         return (self.family.name, self.result, self.value, self.extra, self.finite,
                 self.raises, self.message)
 
