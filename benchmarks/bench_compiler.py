@@ -13,8 +13,11 @@ measured side by side on the same machine:
   (e) rtamt's discrete-time online monitor, if `import rtamt` works (standard STL robustness,
       where `=` is -|θ| inside a min rather than Def. 2's guard: comparable cost, not values);
   (f) compile time without JIT (`compile_text` + `module_source`), in a fresh process;
-  (g) import time of the already-cached generated module in a fresh process (numba imported
-      before the clock starts, best of 3), and `dlreward.load` of it likewise;
+  (g) import time of the already-cached generated module plus its first call in a fresh
+      process (numba imported before the clock starts, best of 3), set beside numba's own
+      floor measured alternately with it: the first call of a one-line cached njit function
+      in a fresh process (numba loads its registries, and with them scipy where installed,
+      on the first use of any compiled function); and `dlreward.load` of the module;
   plus a reference: a hand-written numba loop over nested binary min/max (what the issue's
   3 ns target was set against);
   (h) the widest model (`models/robot_obstacle.mx`, 18 arguments): the scalar call, the
@@ -78,7 +81,7 @@ TARGETS = {
     "scalar_ns": 200.0,  # generated scalar from Python
     "scalar_speedup": 3.0,  # scalar vs plain Python
     "compile_s": 1.0,  # compile without JIT
-    "import_s": 0.3,  # import of the cached module
+    "import_s": 0.1,  # import + first call of the cached module, less numba's own floor
     "wide_ratio": 1.5,  # widest model's scalar (or _row) call / slc's scalar call
     "atoms_10k_s": 10.0,  # a 10^4-atom monitor, compile without JIT
     "first_call_s": 3.0,  # first call of one function of a new model
@@ -245,6 +248,41 @@ module.slc_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0)
 imported = time.perf_counter() - start
 print(json.dumps({{"import": imported}}))
 """
+
+FLOOR_MODULE = """
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def one(x):
+    return x + 1.0
+"""
+
+FLOOR_SCRIPT = """
+import json, time, sys
+import numpy, numba   # imported before the clock starts
+sys.path.insert(0, {directory!r})
+start = time.perf_counter()
+import floor_module
+floor_module.one(1.0)
+print(json.dumps({{"import": time.perf_counter() - start}}))
+"""
+
+
+def import_against_floor(cached: pathlib.Path, repeat: int = 3) -> tuple:
+    """(g): best-of-`repeat` seconds of the cached module's import and first call, and of
+    numba's floor (a one-line cached function's), measured alternately in fresh processes."""
+    with tempfile.TemporaryDirectory() as directory:
+        (pathlib.Path(directory) / "floor_module.py").write_text(FLOOR_MODULE)
+        floor_script = FLOOR_SCRIPT.format(directory=directory)
+        fresh_process(floor_script)  # fills the floor's cache
+        module_times, floor_times = [], []
+        for _ in range(repeat):
+            module_times.append(fresh_process(
+                IMPORT_SCRIPT.format(path=str(cached), name=cached.stem))["import"])
+            floor_times.append(fresh_process(floor_script)["import"])
+    return min(module_times), min(floor_times)
+
 
 FIRST_CALL_SCRIPT = """
 import json, os, tempfile, time
@@ -417,9 +455,7 @@ def main(argv: list = None) -> int:
     figures["compile_first_s"], figures["compile_warm_s"] = (compile_times["first"],
                                                              compile_times["warm"])
     cached = pathlib.Path(module.__file__)
-    figures["import_s"] = min(
-        fresh_process(IMPORT_SCRIPT.format(path=str(cached), name=cached.stem))["import"]
-        for _ in range(3))
+    figures["import_s"], figures["numba_floor_s"] = import_against_floor(cached)
     figures["load_s"] = min(fresh_process(LOAD_SCRIPT.format(slc=str(SLC)))["load"]
                             for _ in range(3))
     figures["compiler_import_s"] = min(fresh_process(COMPILER_IMPORT_SCRIPT)["import"]
@@ -503,9 +539,13 @@ def render(f: dict) -> str:
         ("(f) compile without JIT, fresh process (warm: best of 5)",
          f"{f['compile_first_s']:.3f} s (warm {f['compile_warm_s']:.3f} s)", "",
          f"< {TARGETS['compile_s']:.0f} s: " + status(f["compile_first_s"] < TARGETS["compile_s"])),
-        ("(g) import of the cached module, fresh process, numba imported",
-         f"{f['import_s']:.3f} s", "",
-         f"< {TARGETS['import_s']} s: " + status(f["import_s"] < TARGETS["import_s"])),
+        ("(g) import of the cached module and its first call, fresh process, numba imported",
+         f"{f['import_s']:.3f} s", f"{f['import_s'] / f['numba_floor_s']:.2f}x of the floor",
+         f"less the floor: {f['import_s'] - f['numba_floor_s']:+.3f} s, < "
+         f"{TARGETS['import_s']} s: "
+         + status(f["import_s"] - f["numba_floor_s"] < TARGETS["import_s"])),
+        ("(g) numba's floor: first call of a one-line cached njit function, fresh process",
+         f"{f['numba_floor_s']:.3f} s", "1.00x", ""),
         ("(g) `dlreward.load` of the cached module, fresh process, dlreward imported",
          f"{f['load_s']:.3f} s", "", ""),
         ("(g) `import dlreward.compiler`, fresh process (best of 3)",
