@@ -1,4 +1,4 @@
-"""The llvmlite path of the generated module (issue 19, `emit.attach_llvm`) against the numba
+"""The llvmlite path of the generated module (issue 19, `large_families.attach_llvm`) against the numba
 path of the same source.
 
 `llvm_atoms=0` forces every family through llvmlite, so the shipped models (small) exercise

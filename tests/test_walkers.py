@@ -52,8 +52,8 @@ def test_the_walkers_of_every_pass_are_found():
                      "dlreward.compiler.obligations._Holds",
                      "dlreward.compiler.z3_printer.Z3Printer",
                      "dlreward.compiler.printing.Printer",
-                     "dlreward.compiler.emit.DecidingAtom",
-                     "dlreward.compiler.emit.DecidingAtomArrays",
+                     "dlreward.compiler.families.DecidingAtom",
+                     "dlreward.compiler.families.DecidingAtomArrays",
                      "dlreward.compiler.printing.Condition",
                      "dlreward.compiler.emit_arrays.ArrayCondition",
                      # the controller-monitor synthesis: axioms, substitution, quantifiers
@@ -94,7 +94,7 @@ def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
 
 def test_the_deciding_atom_refuses_a_node_of_q_it_does_not_know():
     # the hand-written dispatch it replaced read any unknown node of Q as a max
-    from dlreward.compiler.emit import DecidingAtom
+    from dlreward.compiler.families import DecidingAtom
 
     leaf = ast.Leaf(ast.Var("x"), 0)
     with pytest.raises(UnknownNode, match="Mystery"):

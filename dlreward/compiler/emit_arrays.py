@@ -1,7 +1,7 @@
 """Pass 7, emit, for the array targets: a `Compiled` model -> a JAX or a PyTorch module.
 
 Entry point: `array_module_source(compiled, target)` with target "jax" or "torch". The same
-families, functions and names as the numba module (`emit.py`), written by an `ArrayPrinter`
+families, functions and names as the numba module (`families.py`), written by an `ArrayPrinter`
 instead of the scalar one, into `templates/module_array.py.j2`:
 
 * **JAX**: pure `jax.numpy` functions, safe under `jit`, `vmap` and `grad`; parameters are
@@ -23,8 +23,9 @@ import math
 
 from . import ast
 from .driver import Compiled
-from .emit import (ModuleBuilder, module_doc, module_tables, namespace_of,
-                   parameters_of_scaling, scaling_text, template_environment)
+from .emit import (module_doc, module_tables, namespace_of, parameters_of_scaling, scaling_text,
+                   template_environment)
+from .families import ModuleBuilder
 from .names import fresh, public_names, python_name
 from .printing import Condition, JaxPrinter, TorchPrinter
 from .terms import evaluate
@@ -182,7 +183,7 @@ def _condition(formula, printer) -> str:
 
 
 class ArrayCondition(Condition):
-    """`emit.Condition` spelt for arrays: elementwise comparisons and `&`, `|`, `~`."""
+    """`printing.Condition` spelt for arrays: elementwise comparisons and `&`, `|`, `~`."""
 
     def walk_Compare(self, node, results):
         op = {"=": "=="}.get(node.op, node.op)

@@ -12,7 +12,7 @@ where the target's precedence needs it.
 * `PythonPrinter` writes numba-compatible Python; names come from a map the emitter gives it
   (docs/semantics.md "Names"), and everything it calls is a `_`-prefixed module global.
 
-Code printers are used through `emit.Linearizer`, which decides which subexpressions become
+Code printers are used through `families.Linearizer`, which decides which subexpressions become
 temporaries; a printer only knows how one node looks given its operands.
 """
 
@@ -505,3 +505,24 @@ class Condition(Walker):
 
     def walk_Or(self, node, results):
         return "(" + " or ".join(f"({p})" for p in results) + ")"
+
+
+class CheckPrinter(PythonPrinter):
+    """The cold check of a large family, run as plain Python on numpy float64 scalars under
+    `errstate` (it names the first NaN or infinite value, as numba's `_finite` does): exp,
+    sqrt and pow through numpy, which give NaN or infinity where `math` would raise."""
+
+    NUMPY = {"_math.exp": "_np.exp", "_math.sqrt": "_np.sqrt"}
+
+    def _print_Call(self, node, args):
+        printed = super()._print_Call(node, args)
+        for spelling, numpy in self.NUMPY.items():
+            if printed.text.startswith(spelling + "("):
+                return Printed(numpy + printed.text[len(spelling):], printed.strength)
+        return printed
+
+    def power(self, node, base: Printed, exponent: Printed) -> Printed:
+        printed = super().power(node, base, exponent)
+        if printed.text.startswith("_math.pow("):
+            return Printed("_np.power(" + printed.text[len("_math.pow("):], printed.strength)
+        return printed

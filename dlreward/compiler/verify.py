@@ -51,8 +51,8 @@ _batch _finite _least _greatest kernel check culprit size result found read owne
 parameter_names parameter_values flatnonzero candidate candidate_atom atom
 """.split()) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
-# What the template's llvmlite path adds (`emit.attach_llvm`): allowed only in a module that
-# has a family compiled that way.
+# What the template's llvmlite path adds (`large_families.attach_llvm`): allowed only in a module
+# that has a family compiled that way.
 LLVM_TEMPLATE_NAMES = frozenset("""
 CFUNCTYPE IndexError OSError Target _IndexError _LLVM_ENGINES _OSError _bool _finite_float
 _llvm_buffers _llvm_directory _llvm_load _llvm_row _llvm_run _open _repr _rows _str _v add

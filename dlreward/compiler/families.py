@@ -1,0 +1,615 @@
+"""Pass 7's module model: the families and public functions of one generated module, which
+every target prints (numba in `emit`, JAX and PyTorch in `emit_arrays`, llvmlite kernels for
+large monitors in `large_families`).
+
+Entry point: `ModuleBuilder`, filled by `monitor`, `safety` and `reward` for each declaration of
+a compiled model, then `share_identical(builder.functions)`.
+
+**Families.** Every distinct robustness tree of the model (Q of a monitor, each scaled safety
+reward) is one *family*: one numba function computing, from the arguments, the monitor verdict,
+the tree's value and a finiteness checksum, a second one for a monitor's deciding atom, and one
+cold `check` function that names the first NaN or infinite argument or subterm. Each public
+function (`m_verdict`, `LCR`, ...) unpacks what it needs from its family; public functions that
+compute the same thing (R_S of an unscaled reward is Q of its monitor) are one function bound
+to several names (`share_identical`). A batch kernel inlines the family into its loop, where
+LLVM drops what is unused; the scalar and row forms call one compiled copy of it (`_scalar`),
+since numba's compile time, not the call, is what grows with a monitor. So the source holds each tree once and every function of it reads the same θ values
+(Lemma 1 holds in floating point: verdict and Q compare the same numbers).
+
+**Linearizer.** Trees become statements through one bottom-up walk (`Linearizer.value`): a node
+gets a temporary when it is an atom's θ, a scaled value or an operand that could swallow a NaN
+or infinity (a denominator, a power's base or exponent, an argument of exp, min or max), when
+it occurs more than once (common subterms are computed once), or when its expression would
+nest too deeply for Python's parser. The checksum `Σ (t − t)` over those temporaries and the
+arguments none of them carries (`_carried_into_checks`) is 0.0 exactly when all are finite and
+NaN otherwise, so the hot path pays one comparison for "no silent NaN" and stays branch-free
+for vectorisation.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Optional
+
+from . import ast
+from .driver import Compiled
+from .functions import hidden_operands
+from .names import fresh, monitor_functions, python_name, reward_functions
+from .printing import ATOM, CheckPrinter, Printed, PythonPrinter, show
+from .quantitative import robustness
+from .rewards import scalings_used
+from .traversal import Walker, children, distinct_atoms, fold, walk
+
+MAX_DEPTH = 20  # nesting of one printed expression before a temporary is taken
+MAX_LENGTH = 240  # characters of one printed expression before a temporary is taken
+CHECKSUM_CHUNK = 16  # terms per checksum statement (a sum of 10^4 terms is no expression)
+DOC_LIMIT = 1500  # characters of a formula quoted in a docstring
+INLINE_ARGUMENTS = 30  # CPython's STACK_USE_GUIDELINE: more arguments go through a tuple
+
+
+# ----------------------------------------------------------------- linearizer
+
+
+@dataclass
+class Statement:
+    target: str
+    expression: str
+    check: Optional[str] = None  # the ValueError message when the target is not finite
+    node: object = field(default=None, repr=False, compare=False)  # what it computes
+
+
+class Linearizer:
+    """Straight-line statements for the trees of one family (see the module docstring)."""
+
+    def __init__(self, printer: PythonPrinter, owner: str, atoms: tuple):
+        self.printer = printer
+        self.owner = owner
+        self.atoms = atoms
+        self.statements: list = []
+        self.bound: dict = {}  # node (structural) -> Printed name
+        self.depth: dict = {}  # id(node) -> nesting depth of its printed text
+        self.memo: dict = {}  # id(node) -> Printed, shared by every walk of this family
+        self.uses: Counter = Counter()
+        self.checked: dict = {}  # node (structural) -> message
+        self.counter = itertools.count()
+        self.scaled_count = itertools.count()
+        self.theta_names: dict = {}  # θ (structural) -> `_t<atom id>`
+        self.size_memo: dict = {}
+
+    # -- planning: what gets a temporary
+    def plan(self, atoms, trees) -> None:
+        """Count uses of every subterm over all trees and mark the checked nodes."""
+        roots = [a.theta for a in atoms] + list(trees)
+        sizes: dict = {}
+        for root in roots:  # subtree sizes, bottom-up once: messages quote small subterms only
+            fold(root, lambda node, kids: sizes.setdefault(id(node), 1 + sum(kids)),
+                 memo=self.size_memo)
+        seen = set()
+        stack = list(roots)
+        for root in roots:
+            self.uses[root] += 1
+        while stack:
+            node = stack.pop()
+            if node in seen:
+                continue
+            seen.add(node)
+            kids = children(node)
+            hidden = hidden_operands(node)
+            for index, kid in enumerate(kids):
+                self.uses[kid] += 1
+                stack.append(kid)
+                if index in hidden and ast.compound(kid) and kid not in self.checked:
+                    shown = _quote(show(kid)) if sizes.get(id(kid), 0) <= 40 else (
+                        "a subterm")
+                    self.checked[kid] = f"{self.owner}: {shown} is NaN or infinite"
+        named = set()
+        for atom in atoms:  # an atom's message is the more useful one; its first atom's
+            if atom.theta in named:
+                continue
+            named.add(atom.theta)
+            text = self.atoms[atom.atom_id] if 0 <= atom.atom_id < len(self.atoms) else ""
+            self.checked[atom.theta] = (f"{self.owner}: atom {atom.atom_id} ({_quote(text)}) "
+                                        "is NaN or infinite")
+
+    # -- printing
+    def value(self, node) -> Printed:
+        """The printed value of `node`: a temporary's name or an inline expression."""
+        return fold(node, self._visit, memo=self.memo)
+
+    def _visit(self, node, kids) -> Printed:
+        if node in self.bound:
+            return self.bound[node]
+        printed = self.printer.visit(node, kids)
+        depth = 1 + max((self.depth.get(id(k), 0) for k in children(node)), default=0)
+        self.depth[id(node)] = depth
+        if self._needs_temporary(node, printed, depth):
+            return self.bind(node, printed)
+        return printed
+
+    def _needs_temporary(self, node, printed: Printed, depth: int) -> bool:
+        if isinstance(node, ast.Scaled) or node in self.checked:
+            return True
+        if not ast.compound(node):
+            return False
+        return self.uses[node] > 1 or depth > MAX_DEPTH or len(printed.text) > MAX_LENGTH
+
+    def bind(self, node, printed: Printed, name: Optional[str] = None) -> Printed:
+        if name is None:
+            name = self._name_for(node)
+        self.statements.append(Statement(name, printed.text, self._check_for(node), node))
+        self.bound[node] = Printed(name, ATOM)
+        self.depth[id(node)] = 0
+        return self.bound[node]
+
+    def _name_for(self, node) -> str:
+        if node in self.theta_names:
+            return self.theta_names[node]
+        if isinstance(node, ast.Scaled):
+            return f"_s{next(self.scaled_count)}"
+        prefix = "_r" if isinstance(node, ast.ROBUSTNESS_TYPES) else (
+            "_b" if isinstance(node, ast.FORMULA_TYPES) else "_u")
+        return f"{prefix}{next(self.counter)}"
+
+    def _check_for(self, node) -> Optional[str]:
+        if isinstance(node, ast.Scaled):
+            return f"{self.owner}: scaling function {node.scaling} gave NaN or infinity"
+        return self.checked.get(node)
+
+    def atom_temporaries(self, atoms) -> None:
+        """Every distinct θ first, named after its first atom (`_t4` is atom 4's θ)."""
+        for atom in atoms:
+            self.theta_names.setdefault(atom.theta, f"_t{atom.atom_id}")
+        for atom in atoms:
+            self.value(atom.theta)
+
+    def checked_names(self) -> list:
+        return [s.target for s in self.statements if s.check is not None]
+
+
+def _quote(text: str, limit: int = 120) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+# ------------------------------------------------------------------- families
+
+
+@dataclass
+class Family:
+    """One robustness tree: its inlined evaluation and its cold check (see module docstring)."""
+
+    name: str  # private prefix: `_<name>_family`, `_<name>_check`
+    owner: str  # the .mx declaration, for messages
+    monitor: str
+    arguments: tuple  # Python names of the state arguments
+    source_arguments: tuple  # the same in .mx spelling (messages, tables)
+    parameters: tuple  # Python names of the parameters the tree reads
+    defaults: tuple  # their values, as Python literals (compiled into scalar functions)
+    statements: list
+    verdict: str
+    value: str
+    atom_lines: list
+    atom: str
+    checksum_lines: list = field(default_factory=list)
+    deciding: bool = False  # some function needs the deciding atom
+    unbounded: bool = False  # Q can be ±inf (true/false decide it): a reward checks it is not
+    components: list = field(default_factory=list)  # Q of top-level disjuncts and conjuncts
+    components_name: str = ""
+    component_texts: list = field(default_factory=list)  # (disjunct, conjunct or -1, text)
+    tree: object = field(default=None, repr=False, compare=False)  # Q or R_S
+    component_trees: list = field(default_factory=list, repr=False, compare=False)
+    large: bool = False  # its monitor has LLVM_ATOMS atoms or more: try the llvmlite path
+    llvm: Optional[dict] = None  # the llvmlite path's kernels (`attach_llvm`), else numba
+
+    @property
+    def signature(self) -> str:
+        return ", ".join(self.arguments + self.parameters)
+
+    @property
+    def inline(self) -> bool:
+        """Inlined into every function of the family, so that LLVM drops what one function
+        does not use. Python compiles a call with more than 30 arguments through a tuple
+        (`CALL_FUNCTION_EX`), which numba's inliner does not take: such a family is called."""
+        return len(self.arguments) + len(self.parameters) <= INLINE_ARGUMENTS
+
+
+def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters,
+                 dialect=None, printer=None) -> Family:
+    monitor = cm.monitor
+    arguments = tuple(namespace[a] for a in monitor.arguments)
+    used = set(monitor.parameters)
+    for scaling in scalings_used(tree):
+        used |= set(scaling_parameters[scaling])
+    declared = tuple(p for p in model.parameters if p in used)
+    parameters = tuple(namespace[p] for p in declared)
+    defaults = tuple(repr(model.parameters[p]) for p in declared)
+    printer = (printer or (dialect.printer if dialect else PythonPrinter))(
+        namespace, model.tolerance, scaling_parameters)
+    linear = Linearizer(printer, owner, monitor.atoms)
+    atoms = distinct_atoms(cm.normal)
+    linear.plan(atoms, [cm.normal, tree])
+    linear.atom_temporaries(atoms)
+    verdict = linear.value(cm.normal).text
+    value = linear.value(tree).text
+    atom_lines, atom = _deciding_atom(tree, linear, vectorized=printer.LIB != "")
+    parts = _components(cm.normal, model.tolerance)
+    components = [linear.value(q).text for _, _, _, q in parts]
+    family = Family(name, owner, monitor.name, arguments, monitor.arguments, parameters,
+                    defaults, linear.statements, verdict, value, atom_lines, atom)
+    family.components = components
+    family.component_texts = [(d, c, text) for d, c, text, _ in parts]
+    family.component_trees = [q for _, _, _, q in parts]
+    covered = _carried_into_checks(linear.statements, namespace)
+    family.checksum_lines = _checksum([a for a in arguments if a not in covered]
+                                      + linear.checked_names())
+    family.tree = tree
+    # otherwise Q is a min/max of checked finite values, finite wherever the checksum is 0
+    family.unbounded = any(isinstance(node, ast.Infinity) for node in walk(tree))
+    return family
+
+
+def _components(normal, tolerance) -> list:
+    """(disjunct, conjunct, text, Q tree) for every top-level disjunct (conjunct -1) and every
+    top-level conjunct of each: the margins a constrained-RL cost reports (one per constraint of
+    the disjunct that decides Q)."""
+    disjuncts = normal.parts if isinstance(normal, ast.Or) else (normal,)
+    found = []
+    for d, disjunct in enumerate(disjuncts):
+        found.append((d, -1, _quote(show(disjunct), 200), robustness(disjunct, tolerance)))
+        conjuncts = disjunct.parts if isinstance(disjunct, ast.And) else (disjunct,)
+        for c, conjunct in enumerate(conjuncts):
+            found.append((d, c, _quote(show(conjunct), 200), robustness(conjunct, tolerance)))
+    return found
+
+
+def _carried_into_checks(statements, namespace: dict) -> set:
+    """The arguments whose NaN or infinity a checked temporary carries: reached from it
+    through operations that pass a non-finite operand on (+, −, ×, a numerator, abs, ...),
+    never through one that may hide it (a denominator, a power, `min`: `hidden_operands`,
+    whose compound operands are checked themselves). Such an argument needs no `(x − x)` of
+    its own in the checksum, whose rows come out bad exactly as before; the fewer terms keep
+    fewer loaded arguments alive in a vectorised loop."""
+    covered = set()
+    stack = [s.node for s in statements if s.check is not None
+             and isinstance(s.node, ast.TERM_TYPES)]
+    seen = set()
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            continue
+        seen.add(id(node))
+        if isinstance(node, ast.Var) or (isinstance(node, ast.Param) and node.free):
+            covered.add(namespace[node.argument if isinstance(node, ast.Var) else node.name])
+            continue
+        hidden = hidden_operands(node)
+        stack.extend(kid for index, kid in enumerate(children(node)) if index not in hidden)
+    return covered
+
+
+def _checksum(names: list) -> list:
+    """`_c = (a - a) + ...` in chunks; 0.0 when every name is finite, NaN otherwise."""
+    lines = []
+    for start in range(0, len(names), CHECKSUM_CHUNK):
+        terms = " + ".join(f"({n} - {n})" for n in names[start:start + CHECKSUM_CHUNK])
+        lines.append(f"_c = {terms}" if start == 0 else f"_c = _c + {terms}")
+    return lines or ["_c = 0.0"]
+
+
+def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
+    """Statements that follow Q's choices and leave the deciding atom id in a variable:
+    (lines, the variable). min and max keep the first of equal arguments; ±∞ (true/false) has
+    id −1. `vectorized`: the same choices made elementwise with `where`, for the array
+    targets."""
+    walker = (DecidingAtomArrays if vectorized else DecidingAtom)(linear)
+    _, atom = walker.walk(tree)
+    return walker.lines, atom
+
+
+class DecidingAtom(Walker):
+    """Q's tree -> (value, atom id) of each node, writing the statements that choose them.
+
+    Flat code without branches but at equality guards, so that any depth of tree is valid
+    Python and the scalar code stays one basic block; `_least`/`_greatest` (the template's)
+    move the id only to a strictly better argument, so the first of equal ones keeps it."""
+
+    LEAVES = (ast.Leaf,) + ast.TERM_TYPES  # a Leaf's term is the linearizer's
+
+    def __init__(self, linear: Linearizer):
+        self.linear = linear
+        self.lines: list = []
+        self.count = itertools.count()
+
+    def fresh(self) -> tuple:
+        n = next(self.count)
+        return f"_v{n}", f"_a{n}"
+
+    def walk_Leaf(self, node, results):
+        return self.linear.memo[id(node)].text, str(node.atom_id)
+
+    def walk_Infinity(self, node, results):
+        return ("_math.inf" if node.positive else "-_math.inf"), "-1"
+
+    def walk_Scaled(self, node, results):
+        return self.linear.memo[id(node)].text, results[0][1]
+
+    def walk_Guard(self, node, results):
+        (hv, ha), (vv, va) = results[1], results[2]
+        v, a = self.fresh()
+        condition = self.linear.printer.holds(self.linear.memo[id(node.theta)], node.op)
+        self.lines.append(f"{v}, {a} = ({hv}, {ha}) if {condition} else ({vv}, {va})")
+        return v, a
+
+    def walk_Min(self, node, results):
+        return self.choose("_least", results)
+
+    def walk_Max(self, node, results):
+        return self.choose("_greatest", results)
+
+    def choose(self, pick: str, results) -> tuple:
+        v, a = self.fresh()
+        (fv, fa), *rest = results
+        self.lines.append(f"{v}, {a} = {fv}, {fa}")
+        for av, aa in rest:
+            self.lines.append(f"{v}, {a} = {pick}({v}, {a}, {av}, {aa})")
+        return v, a
+
+
+class DecidingAtomArrays(DecidingAtom):
+    """The same choices elementwise, with the array library's `where` (JAX, PyTorch)."""
+
+    def walk_Leaf(self, node, results):
+        return self.linear.printer.array(self.linear.memo[id(node)], node), str(node.atom_id)
+
+    def walk_Infinity(self, node, results):
+        return ("(_zero + _inf)" if node.positive else "(_zero - _inf)"), "-1"
+
+    def walk_Guard(self, node, results):
+        (hv, ha), (vv, va) = results[1], results[2]
+        v, a = self.fresh()
+        where = f"{self.linear.printer.LIB}.where"
+        condition = self.linear.printer.holds_node(self.linear.memo[id(node.theta)], node.theta,
+                                                    node.op)
+        self.lines.append(f"{v} = {where}({condition}, {hv}, {vv})")
+        self.lines.append(f"{a} = {where}({condition}, {ha}, {va})")
+        return v, a
+
+    def walk_Min(self, node, results):
+        return self.choose("<", results)
+
+    def walk_Max(self, node, results):
+        return self.choose(">", results)
+
+    def choose(self, better: str, results) -> tuple:
+        v, a = self.fresh()
+        where = f"{self.linear.printer.LIB}.where"
+        (fv, fa), *rest = results
+        self.lines.append(f"{v} = {fv}")
+        self.lines.append(f"{a} = _izero + {fa}")
+        for av, aa in rest:
+            self.lines.append(f"{a} = {where}({av} {better} {v}, {aa}, {a})")
+            self.lines.append(f"{v} = {where}({av} {better} {v}, {av}, {v})")
+        return v, a
+
+
+# ------------------------------------------------------------------ functions
+
+
+@dataclass
+class Function:
+    """One public function: scalar wrapper, `_row` and `_batch` forms, and their kernels."""
+
+    name: str  # Python public name
+    family: Family
+    doc: str
+    result: str  # "float64" | "boolean" | "int64"
+    value: str  # the result, over the family's outputs and the extra arguments
+    extra: tuple = ()  # Python names of further float arguments (goal_reward, ...)
+    finite: bool = False  # the result itself must be finite (a reward)
+    raises: bool = True  # False for `m_defined`, a predicate that never raises
+    infinite_message: str = ""
+    array_value: str = ""  # `value` over arrays of rows (numpy), where it differs (llvmlite path)
+    driver: str = ""  # the llvmlite driver it reads (`attach_llvm`), in a large family
+
+    shared: Optional["Function"] = None  # an earlier function computing the same: its code
+    sharers: list = field(default_factory=list)  # the later functions that use this one's code
+
+    @property
+    def deciding(self) -> bool:
+        """Reads the deciding atom (from the family's second function)."""
+        return self.value == "_atom"
+
+    @property
+    def arguments(self) -> tuple:
+        return self.family.arguments + self.extra
+
+    @property
+    def message(self) -> str:
+        """The ValueError of a result that is NaN or infinite with finite arguments and atoms."""
+        if self.finite and self.infinite_message:
+            return self.infinite_message
+        return f"{self.family.owner}: the result is NaN"
+
+    @property
+    def computation(self) -> tuple:
+        """What decides the generated code: functions equal in it are one function under
+        several names (R_S of an unscaled LCR is Q of its monitor)."""
+        return (self.family.name, self.result, self.value, self.extra, self.finite,
+                self.raises, self.message)
+
+    @property
+    def column_reads(self) -> tuple:
+        """A batch kernel's family arguments: row `_i` of each column."""
+        return tuple(f"_x{i}[_i]" for i in range(len(self.family.arguments)))
+
+    @property
+    def row_names(self) -> str:
+        """The `_row` functions that share this code, for its length error."""
+        return " / ".join(f"{f.name}_row" for f in [self] + self.sharers)
+
+    @property
+    def size_argument(self) -> Optional[str]:
+        """The batch form's row count argument when no argument is an array."""
+        if self.arguments:
+            return None
+        return fresh("size", self.family.parameters)
+
+    @property
+    def out_argument(self) -> str:
+        """The batch form's keyword for an array to write into (`out=`, as numpy's)."""
+        return fresh("out", self.arguments + self.family.parameters
+                     + ((self.size_argument,) if self.size_argument else ()))
+
+
+def share_identical(functions: list) -> None:
+    """Point each function at the first earlier one with the same computation (`shared`)."""
+    first: dict = {}
+    for function in functions:
+        owner = first.setdefault(function.computation, function)
+        if owner is not function:
+            function.shared = owner
+            owner.sharers.append(function)
+
+
+class Dialect:
+    """How a function's result is written over its family's outputs: scalars for numba."""
+
+    printer = PythonPrinter
+    valid = "_c == 0.0"
+
+    @staticmethod
+    def select(condition: str, then: str, otherwise: str) -> str:
+        return f"{then} if {condition} else {otherwise}"
+
+    @staticmethod
+    def negative_part(value: str) -> str:
+        return f"_min({value}, 0.0)"
+
+
+class NumpyDialect(Dialect):
+    """A function's result over arrays of rows (the llvmlite path's batch forms): the same
+    choices as the scalar code, `min(q, 0.0)` as Python's (0.0 only where 0.0 < q)."""
+
+    @staticmethod
+    def select(condition: str, then: str, otherwise: str) -> str:
+        return f"_np.where({condition}, {then}, {otherwise})"
+
+    @staticmethod
+    def negative_part(value: str) -> str:
+        return f"_np.where(0.0 < {value}, 0.0, {value})"
+
+
+class ModuleBuilder:
+    """The families and functions of one model."""
+
+    def __init__(self, compiled: Compiled, namespace: dict, scaling_parameters: dict,
+                 dialect=Dialect, llvm_atoms: Optional[int] = None):
+        self.compiled = compiled
+        self.model = compiled.model
+        self.namespace = namespace
+        self.scaling_parameters = scaling_parameters
+        self.dialect = dialect
+        self.llvm_atoms = llvm_atoms  # None: numba for every family
+        self.families: dict = {}  # (monitor, tree) -> Family
+        self.functions: list = []
+
+    def family(self, owner: str, monitor: str, tree) -> Family:
+        key = (monitor, tree)
+        if key not in self.families:
+            cm = self.compiled.monitors[monitor]
+            name = f"_{python_name(owner)}"
+            large = self.llvm_atoms is not None and len(cm.monitor.atoms) >= self.llvm_atoms
+            self.families[key] = build_family(name, owner, cm, tree, self.model,
+                                              self.namespace, self.scaling_parameters,
+                                              self.dialect, CheckPrinter if large else None)
+            self.families[key].large = large
+        return self.families[key]
+
+    def extras(self, family: Family, wanted: tuple) -> tuple:
+        taken = set(family.arguments) | set(family.parameters)
+        chosen = []
+        for name in wanted:
+            chosen.append(fresh(name, taken | set(chosen)))
+        return tuple(chosen)
+
+    def monitor(self, name: str, cm) -> None:
+        tree = cm.robustness
+        family = self.family(name, name, tree)
+        family.deciding = True
+        family.components_name = python_name(f"{name}_components")
+        public = monitor_functions(name)
+        shown = doc_formula(show(tree))
+        self.functions += [
+            Function(python_name(public["verdict"]), family,
+                     f"The monitor {name} holds on (s0, s1).", "boolean", "_verdict"),
+            Function(python_name(public["robustness"]), family,
+                     f"Q({name}) (Def. 2) = {shown}", "float64", "_q"),
+            Function(python_name(public["deciding_atom"]), family,
+                     f"Id of the atom that decides Q({name}); its text is "
+                     f"{python_name(name + '_ATOMS')}[id] (-1: true/false).", "int64", "_atom"),
+            Function(python_name(public["defined"]), family,
+                     f"Whether every atom of {name} (and every subterm that could hide one) "
+                     "has a finite value: False outside the monitor's domain (a zero "
+                     "denominator, an undefined root) and where float64 overflows.",
+                     "boolean", self.dialect.valid, raises=False),
+        ]
+
+    def safety(self, name: str, safety) -> None:
+        family = self.family(name, safety.monitor, safety.tree)
+        self.functions.append(Function(
+            python_name(name), family, f"The safety reward {name} = "
+            f"{doc_formula(show(safety.tree))}", "float64", "_q", finite=family.unbounded,
+            infinite_message=f"{name}: the safety reward is infinite (true or false decides "
+                             "Q there)"))
+
+    def reward(self, name: str, reward) -> None:
+        family = self.family(name, reward.monitor, reward.safety)
+        public = reward_functions(name, reward.kind)
+        shown = doc_formula(show(reward.safety))
+        infinite = (f"{name}: the reward is infinite (R_S is ±inf where true or false "
+                    "decides Q)")
+        if reward.kind == "logical_constraint":
+            (goal,) = self.extras(family, ("goal_reward",))
+
+            def penalty_in(dialect) -> str:
+                return ("_q" if reward.delta is None
+                        else f"({dialect.negative_part('_q')} - {abs(reward.delta)!r})")
+
+            penalty, array_penalty = penalty_in(self.dialect), penalty_in(NumpyDialect)
+            penalty_text = ("R_S" if reward.delta is None
+                            else f"min(R_S, 0) - {abs(reward.delta):g}")
+            self.functions += [
+                Function(python_name(public["robustness"]), family, f"R_S = {shown}",
+                         "float64", "_q", finite=family.unbounded, infinite_message=infinite),
+                Function(python_name(public["safety_reward"]), family,
+                         f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
+                         f"{penalty_text} with R_S = {shown}.", "float64",
+                         self.dialect.select("_verdict", "0.0", penalty), finite=True,
+                         infinite_message=infinite,
+                         array_value=NumpyDialect.select("_verdict", "0.0", array_penalty)),
+                Function(python_name(public["reward"]), family,
+                         f"Logical constraint reward (Def. 3): {reward.formula}.", "float64",
+                         self.dialect.select("_verdict", goal, f"{goal} + {penalty}"), (goal,),
+                         finite=True, infinite_message=infinite,
+                         array_value=NumpyDialect.select("_verdict", goal,
+                                                         f"{goal} + {array_penalty}")),
+            ]
+            return
+        base, previous = self.extras(family, ("reward", "previous_potential"))
+        self.functions += [
+            Function(python_name(public["potential"]), family,
+                     f"The potential Φ = R_S(s0, s1) = {shown} (Example 5).", "float64", "_q",
+                     finite=family.unbounded,
+                     infinite_message=f"{name}: the potential is infinite "
+                                                   "(true or false decides Q there)"),
+            Function(python_name(public["reward"]), family,
+                     f"Potential-based shaping (Example 5): {reward.formula}; pass Φ of the "
+                     "previous transition as previous_potential.", "float64",
+                     f"{base} + {reward.gamma!r} * _q - {previous}", (base, previous),
+                     finite=True, infinite_message=infinite),
+        ]
+
+
+def doc_formula(text: str) -> str:
+    return text if len(text) <= DOC_LIMIT else text[:DOC_LIMIT] + " ... (shortened)"
