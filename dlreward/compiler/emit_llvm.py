@@ -377,111 +377,94 @@ class _Condition(Condition):
         return accumulator
 
 
-class _Walks:
-    """The streaming walks over the verdict formula, the robustness tree and the deciding
-    pairs, interleaved by atom id (module docstring, "Schedule")."""
+@dataclass(frozen=True)
+class GuardTest:
+    """A guard's condition, a leaf of its own in the tree walks: it waits for the guard's atom
+    id like any leaf, and is read before either branch. Compared by its guard (structurally),
+    so a walk's memo holds one condition per distinct guard."""
+
+    guard: ast.Guard
+
+
+class _Walk:
+    """One streaming walk (module docstring, "Schedule"), as `traversal.Walker` dispatches:
+    each step (`kids`, `key`, `leaf`, `combine`, `finish`) finds the rule for the node's type
+    in a table built once per class from methods named `<step>_<Type>`, and a type without
+    one is refused (`Unsupported`: the numba module takes the family), never treated as some
+    other type (by the exact type's name, so a subclass of a known type is refused too). A
+    type with a leaf rule and no kids rule is a leaf of the walk."""
+
+    STEPS = ("kids", "key", "leaf", "combine", "finish")
+    WHAT = "a tree"  # what the walk reads, for the refusal
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls._rules = {step: {} for step in cls.STEPS}
+        for klass in reversed(cls.__mro__):
+            for name, method in vars(klass).items():
+                step, _, type_name = name.partition("_")
+                if step in cls._rules and type_name and callable(method):
+                    cls._rules[step][type_name] = method
+        for type_name in cls._rules["leaf"]:  # a leaf rule makes the type a leaf: no kids
+            cls._rules["kids"].setdefault(type_name, _Walk._no_kids)
 
     def __init__(self, lowering: Lowering):
         self.lowering = lowering
         self.program = lowering.program
-        self.memos = {"verdict": {}, "q": {}, "deciding": {}}
+        self.memo: dict = {}  # node (structural) -> value, shared by every stream of the walk
 
-    # what a walk descends into
-    @staticmethod
-    def kids(kind: str, node) -> tuple:
-        if kind == "verdict":
-            if isinstance(node, (ast.And, ast.Or)):
-                return node.parts
-            if isinstance(node, ast.Not):
-                return (node.operand,)
-            return ()
-        if isinstance(node, (ast.Min, ast.Max)):
-            return node.args
-        if isinstance(node, ast.Guard):
-            return (("condition", node), node.holds, node.violated)
-        if isinstance(node, ast.Scaled):
-            return (node.operand,)
+    def _rule(self, step: str, node):
+        rule = self._rules[step].get(type(node).__name__)
+        if rule is None:
+            raise Unsupported(f"a {type(node).__name__} in {self.WHAT} (no {step} rule)")
+        return rule
+
+    def kids(self, node) -> tuple:
+        """What the walk descends into (nothing: `node` is a leaf)."""
+        return self._rule("kids", node)(self, node)
+
+    def key(self, node):
+        """The atom id a leaf waits for (None: a constant, no need to wait)."""
+        return self._rule("key", node)(self, node)
+
+    def leaf(self, node):
+        return self._rule("leaf", node)(self, node)
+
+    def combine(self, node, index: int, accumulator, value):
+        """The accumulator of `node` once its operand `index` (of value `value`) is in."""
+        return self._rule("combine", node)(self, node, index, accumulator, value)
+
+    def finish(self, node, accumulator):
+        """The value of `node` from its accumulator, once every operand is in."""
+        return self._rule("finish", node)(self, node, accumulator)
+
+    # rules several types share
+    def _no_kids(self, node) -> tuple:
         return ()
 
-    @staticmethod
-    def key(kind: str, node):
-        """The atom id a leaf waits for (None: a constant, no need to wait)."""
-        if isinstance(node, tuple):  # a guard's condition
-            return node[1].atom_id
-        if isinstance(node, (ast.Atom, ast.Leaf)):
-            return node.atom_id
+    def _no_wait(self, node):
         return None
 
-    def leaf(self, kind: str, node):
-        p, low = self.program, self.lowering
-        if isinstance(node, tuple):
-            guard = node[1]
-            theta = low.term(guard.theta)
-            return low.holds(theta, guard.op)
-        if kind == "verdict":
-            if isinstance(node, ast.Atom):
-                return low.atom(node)
-            if isinstance(node, ast.Truth):
-                return p.constant("b", node.value)
-            raise Unsupported(f"a {type(node).__name__} in a normalised formula")
-        if isinstance(node, ast.Leaf):
-            value = low.term(node.term)
-            return value if kind == "q" else (value, p.constant("i", node.atom_id))
-        if isinstance(node, ast.Infinity):
-            value = p.constant("f", math.inf if node.positive else -math.inf)
-            return value if kind == "q" else (value, p.constant("i", -1))
-        raise Unsupported(f"a {type(node).__name__} in a robustness tree")
+    def _operand(self, node, index, accumulator, value):  # a node of one operand
+        return value
 
-    def combine(self, kind: str, node, index: int, accumulator, value):
-        p, low = self.program, self.lowering
-        if isinstance(node, ast.Guard):
-            return (accumulator or ()) + (value,)
-        if index == 0:
-            return value
-        if isinstance(node, (ast.And, ast.Or)):
-            return p.op("b", "and" if isinstance(node, ast.And) else "or", (accumulator, value))
-        if isinstance(node, (ast.Min, ast.Max)):
-            name = "min" if isinstance(node, ast.Min) else "max"
-            if kind == "q":
-                return low.pick(name, accumulator, value)
-            (best, atom), (candidate, candidate_atom) = accumulator, value
-            better = p.op("b", "fcmp", (candidate, best), "olt" if name == "min" else "ogt")
-            return (p.op("f", "select", (better, candidate, best)),
-                    p.op("i", "select", (better, candidate_atom, atom)))
-        raise Unsupported(f"a {type(node).__name__} with several operands")
-
-    def finish(self, kind: str, node, accumulator):
-        p, low = self.program, self.lowering
-        if isinstance(node, ast.Not):
-            return p.op("b", "not", (accumulator,))
-        if isinstance(node, ast.Guard):
-            condition, holds, violated = accumulator
-            if kind == "q":
-                return p.op("f", "select", (condition, holds, violated))
-            return (p.op("f", "select", (condition, holds[0], violated[0])),
-                    p.op("i", "select", (condition, holds[1], violated[1])))
-        if isinstance(node, ast.Scaled):
-            operand = accumulator if kind == "q" else accumulator[0]
-            value = low.scale(node.scaling, operand)
-            low.add_to_checksum(value)
-            return value if kind == "q" else (value, accumulator[1])
+    def _accumulated(self, node, accumulator):  # the accumulator is the value
         return accumulator
 
-    def stream(self, kind: str, root, results: dict, role: Optional[str] = None):
+    def stream(self, root, results: dict, role: str):
         """A generator: yields the atom id of each leaf before it evaluates it; at the end,
-        `results[role]` (`role` defaults to `kind`) is the root's value."""
-        role = kind if role is None else role
-        memo = self.memos[kind]
+        `results[role]` is the root's value."""
+        memo = self.memo
         if root in memo:
             results[role] = memo[root]
             return
-        if not self.kids(kind, root):
-            key = self.key(kind, root)
+        if not self.kids(root):
+            key = self.key(root)
             if key is not None:
                 yield key
-            results[role] = memo[root] = self.leaf(kind, root)
+            results[role] = memo[root] = self.leaf(root)
             return
-        stack = [[root, self.kids(kind, root), 0, None]]
+        stack = [[root, self.kids(root), 0, None]]
         while stack:
             frame = stack[-1]
             node, kids, index, accumulator = frame
@@ -489,25 +472,170 @@ class _Walks:
                 kid = kids[index]
                 if kid in memo:
                     value = memo[kid]
-                elif isinstance(kid, tuple) or not self.kids(kind, kid):
-                    key = self.key(kind, kid)
+                elif not self.kids(kid):
+                    key = self.key(kid)
                     if key is not None:
                         yield key
-                    value = memo[kid] = self.leaf(kind, kid)
+                    value = memo[kid] = self.leaf(kid)
                 else:
-                    stack.append([kid, self.kids(kind, kid), 0, None])
+                    stack.append([kid, self.kids(kid), 0, None])
                     continue
-                frame[3] = self.combine(kind, node, index, accumulator, value)
+                frame[3] = self.combine(node, index, accumulator, value)
                 frame[2] += 1
                 continue
-            value = memo[node] = self.finish(kind, node, accumulator)
+            value = memo[node] = self.finish(node, accumulator)
             stack.pop()
             if stack:
                 parent = stack[-1]
-                parent[3] = self.combine(kind, parent[0], parent[2], parent[3], value)
+                parent[3] = self.combine(parent[0], parent[2], parent[3], value)
                 parent[2] += 1
             else:
                 results[role] = value
+
+
+class _Verdict(_Walk):
+    """The verdict of the normalised formula: ∧, ∨, ¬ over atoms and truth values, with no
+    short circuit."""
+
+    WHAT = "a normalised formula"
+
+    def kids_And(self, node):
+        return node.parts
+
+    kids_Or = kids_And
+
+    def kids_Not(self, node):
+        return (node.operand,)
+
+    def key_Atom(self, node):
+        return node.atom_id
+
+    key_Truth = _Walk._no_wait
+
+    def leaf_Atom(self, node):
+        return self.lowering.atom(node)
+
+    def leaf_Truth(self, node):
+        return self.program.constant("b", node.value)
+
+    def combine_And(self, node, index, accumulator, value):
+        return value if index == 0 else self.program.op("b", "and", (accumulator, value))
+
+    def combine_Or(self, node, index, accumulator, value):
+        return value if index == 0 else self.program.op("b", "or", (accumulator, value))
+
+    combine_Not = _Walk._operand
+
+    def finish_Not(self, node, accumulator):
+        return self.program.op("b", "not", (accumulator,))
+
+    finish_And = finish_Or = _Walk._accumulated
+
+
+class _Tree(_Walk):
+    """What Q and the deciding pairs share: the robustness tree's shape, its leaves' atom
+    ids and the guard's condition. Their values are each walk's own: a rule of one never
+    applies to the other's values."""
+
+    WHAT = "a robustness tree"
+
+    def kids_Min(self, node):
+        return node.args
+
+    kids_Max = kids_Min
+
+    def kids_Guard(self, node):
+        return (GuardTest(node), node.holds, node.violated)
+
+    def kids_Scaled(self, node):
+        return (node.operand,)
+
+    def key_Leaf(self, node):
+        return node.atom_id
+
+    def key_GuardTest(self, node):
+        return node.guard.atom_id
+
+    key_Infinity = _Walk._no_wait
+
+    def leaf_GuardTest(self, node):
+        guard = node.guard
+        return self.lowering.holds(self.lowering.term(guard.theta), guard.op)
+
+    def combine_Guard(self, node, index, accumulator, value):  # (condition, holds, violated)
+        return (accumulator or ()) + (value,)
+
+    combine_Scaled = _Walk._operand
+    finish_Min = finish_Max = _Walk._accumulated
+
+    def infinity(self, node) -> int:
+        return self.program.constant("f", math.inf if node.positive else -math.inf)
+
+    def scaled(self, node, operand: int) -> int:
+        """C(operand), a checked value."""
+        value = self.lowering.scale(node.scaling, operand)
+        self.lowering.add_to_checksum(value)
+        return value
+
+
+class _Q(_Tree):
+    """Q of the robustness tree."""
+
+    def leaf_Leaf(self, node):
+        return self.lowering.term(node.term)
+
+    def leaf_Infinity(self, node):
+        return self.infinity(node)
+
+    def combine_Min(self, node, index, accumulator, value):
+        return value if index == 0 else self.lowering.pick("min", accumulator, value)
+
+    def combine_Max(self, node, index, accumulator, value):
+        return value if index == 0 else self.lowering.pick("max", accumulator, value)
+
+    def finish_Guard(self, node, accumulator):
+        condition, holds, violated = accumulator
+        return self.program.op("f", "select", (condition, holds, violated))
+
+    def finish_Scaled(self, node, accumulator):
+        return self.scaled(node, accumulator)
+
+
+class _Deciding(_Tree):
+    """Q's choices on (value, atom id) pairs: the id moves only to a strictly better
+    argument, −1 for ±∞."""
+
+    def leaf_Leaf(self, node):
+        return self.lowering.term(node.term), self.program.constant("i", node.atom_id)
+
+    def leaf_Infinity(self, node):
+        return self.infinity(node), self.program.constant("i", -1)
+
+    def combine_Min(self, node, index, accumulator, value):
+        return value if index == 0 else self.better("olt", accumulator, value)
+
+    def combine_Max(self, node, index, accumulator, value):
+        return value if index == 0 else self.better("ogt", accumulator, value)
+
+    def better(self, order: str, accumulator, value):
+        """`Lowering.pick` on the values, the atom id following the value."""
+        p = self.program
+        (best, atom), (candidate, candidate_atom) = accumulator, value
+        better = p.op("b", "fcmp", (candidate, best), order)
+        return (p.op("f", "select", (better, candidate, best)),
+                p.op("i", "select", (better, candidate_atom, atom)))
+
+    def finish_Guard(self, node, accumulator):
+        p = self.program
+        condition, holds, violated = accumulator
+        return (p.op("f", "select", (condition, holds[0], violated[0])),
+                p.op("i", "select", (condition, holds[1], violated[1])))
+
+    def finish_Scaled(self, node, accumulator):
+        return self.scaled(node, accumulator[0]), accumulator[1]
+
+
+_WALKS = {"verdict": _Verdict, "q": _Q, "deciding": _Deciding}  # `lower_outputs`'s walk names
 
 
 def _checked_nodes(atoms, roots) -> set:
@@ -586,10 +714,10 @@ def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Famil
     p = lowering.program
     for argument in cm.monitor.arguments:  # every argument is checked, read or not
         lowering.add_to_checksum(p.op("f", "arg", (), lowering.column[argument]))
-    walks = _Walks(lowering)
+    walks = {kind: walk(lowering) for kind, walk in _WALKS.items()}
     results: dict = {}
-    generators = [walks.stream(kind, root, results, role) for role, kind, root in wanted]
-    generators.append(_remaining(lowering, walks, atoms, tree))
+    generators = [walks[kind].stream(root, results, role) for role, kind, root in wanted]
+    generators.append(_remaining(lowering, walks["q"], atoms, tree))
     heap = []
     for index, generator in enumerate(generators):
         key = next(generator, None)
@@ -631,7 +759,7 @@ def _eliminate_dead(program: Program, roots) -> None:
     program.ops = [op for op in program.ops if op[0] in live]
 
 
-def _remaining(lowering: Lowering, walks: _Walks, atoms, tree):
+def _remaining(lowering: Lowering, q: _Q, atoms, tree):
     """The checked values no walk of this kernel reached (a verdict kernel reads no scaled
     value, but the family's checksum covers them): each atom's θ in atom order, then the
     scaled values of the tree, last."""
@@ -640,8 +768,7 @@ def _remaining(lowering: Lowering, walks: _Walks, atoms, tree):
         lowering.add_to_checksum(lowering.term(atom.theta))
     yield math.inf
     if any(isinstance(n, ast.Scaled) for n in walk(tree, leaves=ast.TERM_TYPES)):
-        results: dict = {}
-        for _ in walks.stream("q", tree, results):
+        for _ in q.stream(tree, {}, "q"):
             pass
 
 
