@@ -26,8 +26,10 @@ import pytest
 
 import dlreward
 from dlreward.compiler import ast, compile_file, compile_text, exact
-from dlreward.compiler.emit_llvm import MODES, Unsupported, compile_llvm, emit_ir
+from dlreward.compiler.emit_llvm import (MODES, Unsupported, compile_llvm, emit_ir,
+                                         lower_outputs)
 from dlreward.compiler.names import python_name
+from dlreward.compiler.traversal import distinct_atoms, walk
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -314,3 +316,37 @@ def test_unsupported_nodes_are_refused():
     unresolved = ast.Leaf(ast.Ref("v"), 0)
     with pytest.raises(Unsupported, match="Ref"):
         emit_ir(compiled, tree=unresolved)
+
+
+@ast.node
+class Softmin(ast.Min):
+    """Not an AST type: a min of some other meaning, which must not pass for a `Min`."""
+
+
+@ast.node
+class Xor(ast.Or):
+    """Not an AST type either, in a formula."""
+
+
+@ast.node
+class Mystery(ast.Node):
+    """A node type of no tree at all."""
+
+
+def test_walks_refuse_node_types_without_a_rule():
+    """The streaming walks dispatch on the exact type, as `traversal.Walker` does: a node type
+    without a rule (a subclass of a known one included) is refused, so that the family falls
+    back to numba, instead of being lowered as the type it derives from."""
+    compiled = compile_file(ROOT / "models" / "slc.mx")
+    cm = compiled.monitors["slc"]
+    a, b, c = [n for n in walk(cm.robustness, leaves=ast.TERM_TYPES)
+               if isinstance(n, ast.Leaf)][:3]
+    for tree, name in [(ast.Max((a, Softmin((b, c)))), "Softmin"),
+                       (ast.Min((a, ast.Guard(b.term, b.atom_id, c, Mystery()))), "Mystery")]:
+        for mode in ("robustness", "deciding"):
+            with pytest.raises(Unsupported, match=f"a {name} in a robustness tree"):
+                emit_ir(compiled, tree=tree, mode=mode)
+    first, second, third = distinct_atoms(cm.normal)[:3]
+    formula = ast.And((first, Xor((second, third))))
+    with pytest.raises(Unsupported, match="a Xor in a normalised formula"):
+        lower_outputs(compiled, "slc", cm.robustness, [("verdict", "verdict", formula)])
