@@ -56,7 +56,7 @@ the first NaN row is returned (-1 if none), as `_<m>_robustness_kernel`. `verdic
 `deciding` (int64): rows are written up to the first row whose checksum is not 0.0, whose index
 is returned, as `_<m>_verdict_kernel` and `_<m>_deciding_atom_kernel`.
 
-**Drivers of a generated module** (`emit_drivers`, used by `emit.attach_llvm`): one LLVM
+**Drivers of a generated module** (`emit_drivers`, used by `large_families.attach_llvm`): one LLVM
 module per family holding several "outputs" drivers (`_IR.outputs_driver`), each writing, for
 every row, its outputs (any of verdict, Q, deciding atom, a monitor's components) and the
 checksum into one array each, without stopping at a bad row: the generated module's Python
@@ -639,7 +639,7 @@ _WALKS = {"verdict": _Verdict, "q": _Q, "deciding": _Deciding}  # `lower_outputs
 
 
 def _checked_nodes(atoms, roots) -> set:
-    """The nodes whose finiteness the numba family's checksum covers (`emit.Linearizer.plan`):
+    """The nodes whose finiteness the numba family's checksum covers (`families.Linearizer.plan`):
     every atom's θ, every compound operand of a node that may hide a non-finite operand (all
     operands but a numerator), and every scaled value."""
     checked = {atom.theta for atom in atoms}
