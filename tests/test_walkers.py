@@ -146,3 +146,17 @@ def test_every_walk_of_the_synthesis_refuses_a_node_it_does_not_know(call):
     as an atom or a program they know."""
     with pytest.raises(UnknownNode, match="Mystery"):
         call()
+
+
+def test_walk_all_yields_each_node_of_several_trees_once():
+    from dlreward.compiler.traversal import walk, walk_all
+    x, y = ast.Var("x"), ast.Var("y")
+    shared = ast.Atom(">=", ast.BinOp("+", x, y), 0)
+    first = ast.And((shared, ast.Atom(">=", x, 1)))
+    second = ast.Or((ast.Atom(">=", ast.BinOp("-", y, ast.Num(2.0)), 2), shared))
+    found = [id(node) for node in walk_all([first, second])]
+    assert len(found) == len(set(found))  # nothing twice, the shared atom's nodes included
+    separate = {id(node) for root in (first, second) for node in walk(root)}
+    assert set(found) == separate
+    # the first root's pre-order comes first, as walk gives it
+    assert found[:len(list(walk(first)))] == [id(node) for node in walk(first)]

@@ -80,7 +80,7 @@ from . import ast
 from .functions import FUNCTIONS, hidden_operands
 from .terms import rational_exponent
 from .printing import Condition
-from .traversal import UnknownNode, children, distinct_atoms, fold, walk
+from .traversal import UnknownNode, children, distinct_atoms, fold, walk, walk_all
 
 WIDTH = 4  # rows per vector: <4 x double> (AVX2), the default for small monitors
 WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench_llvm.py (b):
@@ -643,13 +643,12 @@ def _checked_nodes(atoms, roots) -> set:
     every atom's θ, every compound operand of a node that may hide a non-finite operand (all
     operands but a numerator), and every scaled value."""
     checked = {atom.theta for atom in atoms}
-    for root in roots:
-        for node in walk(root):
-            if isinstance(node, ast.Scaled):
-                checked.add(node)
-            hidden = hidden_operands(node)
-            checked.update(kid for index, kid in enumerate(children(node))
-                           if index in hidden and ast.compound(kid))
+    for node in walk_all(roots):  # the roots share their atoms' terms: each node once
+        if isinstance(node, ast.Scaled):
+            checked.add(node)
+        hidden = hidden_operands(node)
+        checked.update(kid for index, kid in enumerate(children(node))
+                       if index in hidden and ast.compound(kid))
     return checked
 
 
@@ -790,6 +789,9 @@ class _IR:
         self.vi = f"<{width} x i64>"
         self.v8 = f"<{width} x i8>"
         self.declarations: set = set()
+        # the argument and parameter reads, looked up by every chunk (once per program: a
+        # scan per chunk made the IR of 10^4 atoms quadratic)
+        self.arg_ops = {op[0]: op for op in family.program.ops if op[1] in ("arg", "param")}
 
     def vtype(self, kind: str) -> str:
         return {"f": self.vf, "b": self.vb, "i": self.vi}[kind]
@@ -857,7 +859,7 @@ class _IR:
                  f"ptr noalias %params, i64 %row, ptr noalias %s) noinline nounwind {{",
                  "entry:"]
         known = set()
-        arg_ops = {op[0]: op for op in program.ops if op[1] in ("arg", "param")}
+        arg_ops = self.arg_ops
 
         def ref(value: int) -> str:
             if value in program.constants:

@@ -124,8 +124,14 @@ def transform(root, rewrite: Callable, leaves: tuple = (), shared: bool = True):
 
 def walk(root, leaves: tuple = ()) -> Iterator:
     """Every distinct node of the tree, pre-order (parents before children, left to right)."""
+    return walk_all((root,), leaves)
+
+
+def walk_all(roots, leaves: tuple = ()) -> Iterator:
+    """Every distinct node of several trees, each once (a subtree they share included), in
+    the pre-order of the first root that reaches it."""
     seen = set()
-    stack = [root]
+    stack = list(reversed(roots))
     while stack:
         current = stack.pop()
         if id(current) in seen:
