@@ -176,8 +176,8 @@ def _greatest(value, atom, candidate, candidate_atom):
 
 
 @_njit(**_INLINE)
-def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
-    """Verdict, value and finiteness checksum of ctrl."""
+def _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
+    """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t0 = vf
     _t1 = xfpost - xf
     _t2 = vfpost - _t0
@@ -191,11 +191,18 @@ def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost,
     _t8 = A ** 2 - _t7
     _t10 = _t6 - c
     _t14 = _t9 - (-B)
+    _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
+    return (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c
+
+
+@_njit(**_INLINE)
+def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
+    """Verdict, value and finiteness checksum of ctrl."""
+    (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c = _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _b1 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t0 >= 0.0) & (((_t5 > 0.0) & (((_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 == 0.0) & (_t10 == 0.0)))) | ((_t0 == 0.0) & (_t9 == 0.0) & (_t10 == 0.0)) | ((_t14 == 0.0) & (_t10 == 0.0)))
     _u2 = -_t10
     _u3 = -_t9
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
-    _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
     _verdict = _b1
     _q = (((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     return _verdict, _q, _c
@@ -210,24 +217,11 @@ def _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost,
 @_njit(**_OPTIONS)
 def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = vf
-    _t1 = xfpost - xf
-    _t2 = vfpost - _t0
-    _t3 = xlpost - xl
-    _t4 = tpost
-    _u0 = 2.0 * B
-    _t5 = xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0))
-    _t6 = cpost
-    _t9 = apost
-    _t7 = A * _t9
-    _t8 = A ** 2 - _t7
-    _t10 = _t6 - c
-    _t14 = _t9 - (-B)
+    (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c = _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _b1 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t0 >= 0.0) & (((_t5 > 0.0) & (((_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 == 0.0) & (_t10 == 0.0)))) | ((_t0 == 0.0) & (_t9 == 0.0) & (_t10 == 0.0)) | ((_t14 == 0.0) & (_t10 == 0.0)))
     _u2 = -_t10
     _u3 = -_t9
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
-    _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
     _v0, _a0 = _t7, 7
     _v0, _a0 = _least(_v0, _a0, _t8, 8)
     _v1, _a1 = _t6, 6
@@ -278,24 +272,11 @@ def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpos
 @_njit(**_OPTIONS)
 def _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
-    _t0 = vf
-    _t1 = xfpost - xf
-    _t2 = vfpost - _t0
-    _t3 = xlpost - xl
-    _t4 = tpost
-    _u0 = 2.0 * B
-    _t5 = xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0))
-    _t6 = cpost
-    _t9 = apost
-    _t7 = A * _t9
-    _t8 = A ** 2 - _t7
-    _t10 = _t6 - c
-    _t14 = _t9 - (-B)
+    (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c = _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     _b1 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t0 >= 0.0) & (((_t5 > 0.0) & (((_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 == 0.0) & (_t10 == 0.0)))) | ((_t0 == 0.0) & (_t9 == 0.0) & (_t10 == 0.0)) | ((_t14 == 0.0) & (_t10 == 0.0)))
     _u2 = -_t10
     _u3 = -_t9
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
-    _c = (vl - vl) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_u0 - _u0) + (_t5 - _t5) + (_t6 - _t6) + (_t9 - _t9) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t14 - _t14)
     _values = _np.empty(7)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = (((_min(_t0, _r4) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     _values[1] = _min(_t1, -_t1)
@@ -329,19 +310,20 @@ def _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 
     _finite(apost, 'ctrl: argument apost is NaN or infinite')
     _finite(cpost, 'ctrl: argument cpost is NaN or infinite')
     _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
-    _t0 = _finite(vf, 'ctrl: atom 0 (vf >= 0) is NaN or infinite')
-    _t1 = _finite(xfpost - xf, 'ctrl: atom 1 (xfpost = xf) is NaN or infinite')
-    _t2 = _finite(vfpost - _t0, 'ctrl: atom 2 (vfpost = vf) is NaN or infinite')
-    _t3 = _finite(xlpost - xl, 'ctrl: atom 3 (xlpost = xl) is NaN or infinite')
-    _t4 = _finite(tpost, 'ctrl: atom 4 (tpost = 0) is NaN or infinite')
-    _u0 = _finite(2.0 * B, 'ctrl: 2 * B is NaN or infinite')
-    _t5 = _finite(xl - xf - (_t0 ** 2 / _u0 - vl ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t0)), 'ctrl: atom 5 (xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)) is NaN or infinite')
-    _t6 = _finite(cpost, 'ctrl: atom 6 (cpost = 0) is NaN or infinite')
-    _t9 = _finite(apost, 'ctrl: atom 9 (apost = 0) is NaN or infinite')
-    _t7 = _finite(A * _t9, 'ctrl: atom 7 (A() * apost >= 0) is NaN or infinite')
-    _t8 = _finite(A ** 2 - _t7, 'ctrl: atom 8 (A() * apost <= A()^2) is NaN or infinite')
-    _t10 = _finite(_t6 - c, 'ctrl: atom 10 (cpost = c) is NaN or infinite')
-    _t14 = _finite(_t9 - (-B), 'ctrl: atom 14 (apost = -B()) is NaN or infinite')
+    (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c = _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
+    _finite(_t0, 'ctrl: atom 0 (vf >= 0) is NaN or infinite')
+    _finite(_t1, 'ctrl: atom 1 (xfpost = xf) is NaN or infinite')
+    _finite(_t2, 'ctrl: atom 2 (vfpost = vf) is NaN or infinite')
+    _finite(_t3, 'ctrl: atom 3 (xlpost = xl) is NaN or infinite')
+    _finite(_t4, 'ctrl: atom 4 (tpost = 0) is NaN or infinite')
+    _finite(_u0, 'ctrl: 2 * B is NaN or infinite')
+    _finite(_t5, 'ctrl: atom 5 (xl - xf > vf^2 / (2 * B()) - vl^2 / (2 * B()) + (A() / B() + 1) * (A() / 2 * ep()^2 + ep() * vf)) is NaN or infinite')
+    _finite(_t6, 'ctrl: atom 6 (cpost = 0) is NaN or infinite')
+    _finite(_t9, 'ctrl: atom 9 (apost = 0) is NaN or infinite')
+    _finite(_t7, 'ctrl: atom 7 (A() * apost >= 0) is NaN or infinite')
+    _finite(_t8, 'ctrl: atom 8 (A() * apost <= A()^2) is NaN or infinite')
+    _finite(_t10, 'ctrl: atom 10 (cpost = c) is NaN or infinite')
+    _finite(_t14, 'ctrl: atom 14 (apost = -B()) is NaN or infinite')
     _b1 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t0 >= 0.0) & (((_t5 > 0.0) & (((_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 == 0.0) & (_t10 == 0.0)))) | ((_t0 == 0.0) & (_t9 == 0.0) & (_t10 == 0.0)) | ((_t14 == 0.0) & (_t10 == 0.0)))
     _u2 = -_t10
     _u3 = -_t9

@@ -279,8 +279,8 @@ _distance_preference_entry = _lazy("_distance_preference_entry", _distance_prefe
 
 
 @_njit(**_INLINE)
-def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
-    """Verdict, value and finiteness checksum of acc."""
+def _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
+    """The θ of every atom of acc and the subterms its checks name, and their finiteness checksum: what every family of acc computes first."""
     _t0 = tpost
     _t1 = xfpost - xf
     _t2 = xlpost - xl
@@ -294,9 +294,16 @@ def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv
     _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
     _t12 = vmax - (_t4 + _t8 * ep)
     _t13 = _abs(_t4 - _t5) - dv
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
+    return (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c
+
+
+@_njit(**_INLINE)
+def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
+    """Verdict, value and finiteness checksum of acc."""
+    (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _u1 = -_t8
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 > 0.0) & (_t4 >= 0.0) & (_t5 >= 0.0) & ((_t6 == 0.0) | ((_t4 == 0.0) & (_t8 == 0.0)) | ((_t6 >= 0.0) & (_t10 >= 0.0) & (_t11 > 0.0) & (_t12 >= 0.0))) & ((not _t13 > 0.0) | (_t8 != 0.0))
     _q = _r2
     return _verdict, _q, _c
@@ -311,22 +318,9 @@ def _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, v
 @_njit(**_OPTIONS)
 def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """The atom that decides Q of acc, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = tpost
-    _t1 = xfpost - xf
-    _t2 = xlpost - xl
-    _t3 = xl - xf
-    _t4 = vf
-    _t5 = vl
-    _t8 = apost
-    _t6 = _t8 - (-B)
-    _t10 = A - _t8
-    _u0 = 2.0 * B
-    _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
-    _t12 = vmax - (_t4 + _t8 * ep)
-    _t13 = _abs(_t4 - _t5) - dv
+    (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _u1 = -_t8
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
     _v0, _a0 = _t6, 6
     _v0, _a0 = _least(_v0, _a0, -_t6, 6)
     _v1, _a1 = _t8, 8
@@ -364,22 +358,9 @@ def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, 
 @_njit(**_OPTIONS)
 def _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Q of each top-level disjunct and of each of its top-level conjuncts of acc, and the finiteness checksum."""
-    _t0 = tpost
-    _t1 = xfpost - xf
-    _t2 = xlpost - xl
-    _t3 = xl - xf
-    _t4 = vf
-    _t5 = vl
-    _t8 = apost
-    _t6 = _t8 - (-B)
-    _t10 = A - _t8
-    _u0 = 2.0 * B
-    _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
-    _t12 = vmax - (_t4 + _t8 * ep)
-    _t13 = _abs(_t4 - _t5) - dv
+    (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _u1 = -_t8
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13)
     _values = _np.empty(9)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = _r2
     _values[1] = _min(_t0, -_t0)
@@ -412,19 +393,20 @@ def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _finite(xlpost, 'acc: argument xlpost is NaN or infinite')
     _finite(apost, 'acc: argument apost is NaN or infinite')
     _finite(tpost, 'acc: argument tpost is NaN or infinite')
-    _t0 = _finite(tpost, 'acc: atom 0 (tpost = 0) is NaN or infinite')
-    _t1 = _finite(xfpost - xf, 'acc: atom 1 (xfpost = xf) is NaN or infinite')
-    _t2 = _finite(xlpost - xl, 'acc: atom 2 (xlpost = xl) is NaN or infinite')
-    _t3 = _finite(xl - xf, 'acc: atom 3 (gap > 0) is NaN or infinite')
-    _t4 = _finite(vf, 'acc: atom 4 (0 <= vf) is NaN or infinite')
-    _t5 = _finite(vl, 'acc: atom 5 (0 <= vl) is NaN or infinite')
-    _t8 = _finite(apost, 'acc: atom 8 (apost = 0) is NaN or infinite')
-    _t6 = _finite(_t8 - (-B), 'acc: atom 6 (apost = -B()) is NaN or infinite')
-    _t10 = _finite(A - _t8, 'acc: atom 10 (apost <= A()) is NaN or infinite')
-    _u0 = _finite(2.0 * B, 'acc: 2 * B is NaN or infinite')
-    _t11 = _finite(_t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4)), 'acc: atom 11 (gap > braking_distance) is NaN or infinite')
-    _t12 = _finite(vmax - (_t4 + _t8 * ep), 'acc: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
-    _t13 = _finite(_abs(_t4 - _t5) - dv, 'acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
+    (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _finite(_t0, 'acc: atom 0 (tpost = 0) is NaN or infinite')
+    _finite(_t1, 'acc: atom 1 (xfpost = xf) is NaN or infinite')
+    _finite(_t2, 'acc: atom 2 (xlpost = xl) is NaN or infinite')
+    _finite(_t3, 'acc: atom 3 (gap > 0) is NaN or infinite')
+    _finite(_t4, 'acc: atom 4 (0 <= vf) is NaN or infinite')
+    _finite(_t5, 'acc: atom 5 (0 <= vl) is NaN or infinite')
+    _finite(_t8, 'acc: atom 8 (apost = 0) is NaN or infinite')
+    _finite(_t6, 'acc: atom 6 (apost = -B()) is NaN or infinite')
+    _finite(_t10, 'acc: atom 10 (apost <= A()) is NaN or infinite')
+    _finite(_u0, 'acc: 2 * B is NaN or infinite')
+    _finite(_t11, 'acc: atom 11 (gap > braking_distance) is NaN or infinite')
+    _finite(_t12, 'acc: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
+    _finite(_t13, 'acc: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
     _u1 = -_t8
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
@@ -432,24 +414,12 @@ def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
 @_njit(**_INLINE)
 def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Verdict, value and finiteness checksum of margin."""
-    _t0 = tpost
-    _t1 = xfpost - xf
-    _t2 = xlpost - xl
-    _t3 = xl - xf
-    _t4 = vf
-    _t5 = vl
-    _t8 = apost
-    _t6 = _t8 - (-B)
-    _t10 = A - _t8
-    _u0 = 2.0 * B
-    _t11 = _t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4))
-    _t12 = vmax - (_t4 + _t8 * ep)
-    _t13 = _abs(_t4 - _t5) - dv
+    (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _u1 = -_t8
     _s0 = _scaling_distance_preference(_t11, preferred_distance)
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t4 - _t4) + (_t5 - _t5) + (_t8 - _t8) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_t12 - _t12) + (_t13 - _t13) + (_s0 - _s0)
+    _c = _c + (_s0 - _s0)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 > 0.0) & (_t4 >= 0.0) & (_t5 >= 0.0) & ((_t6 == 0.0) | ((_t4 == 0.0) & (_t8 == 0.0)) | ((_t6 >= 0.0) & (_t10 >= 0.0) & (_t11 > 0.0) & (_t12 >= 0.0))) & ((not _t13 > 0.0) | (_t8 != 0.0))
     _q = _r2
     return _verdict, _q, _c
@@ -472,19 +442,20 @@ def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distan
     _finite(xlpost, 'margin: argument xlpost is NaN or infinite')
     _finite(apost, 'margin: argument apost is NaN or infinite')
     _finite(tpost, 'margin: argument tpost is NaN or infinite')
-    _t0 = _finite(tpost, 'margin: atom 0 (tpost = 0) is NaN or infinite')
-    _t1 = _finite(xfpost - xf, 'margin: atom 1 (xfpost = xf) is NaN or infinite')
-    _t2 = _finite(xlpost - xl, 'margin: atom 2 (xlpost = xl) is NaN or infinite')
-    _t3 = _finite(xl - xf, 'margin: atom 3 (gap > 0) is NaN or infinite')
-    _t4 = _finite(vf, 'margin: atom 4 (0 <= vf) is NaN or infinite')
-    _t5 = _finite(vl, 'margin: atom 5 (0 <= vl) is NaN or infinite')
-    _t8 = _finite(apost, 'margin: atom 8 (apost = 0) is NaN or infinite')
-    _t6 = _finite(_t8 - (-B), 'margin: atom 6 (apost = -B()) is NaN or infinite')
-    _t10 = _finite(A - _t8, 'margin: atom 10 (apost <= A()) is NaN or infinite')
-    _u0 = _finite(2.0 * B, 'margin: 2 * B is NaN or infinite')
-    _t11 = _finite(_t3 - (_t4 ** 2 / _u0 - _t5 ** 2 / _u0 + (A / B + 1.0) * (A / 2.0 * ep ** 2 + ep * _t4)), 'margin: atom 11 (gap > braking_distance) is NaN or infinite')
-    _t12 = _finite(vmax - (_t4 + _t8 * ep), 'margin: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
-    _t13 = _finite(_abs(_t4 - _t5) - dv, 'margin: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
+    (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
+    _finite(_t0, 'margin: atom 0 (tpost = 0) is NaN or infinite')
+    _finite(_t1, 'margin: atom 1 (xfpost = xf) is NaN or infinite')
+    _finite(_t2, 'margin: atom 2 (xlpost = xl) is NaN or infinite')
+    _finite(_t3, 'margin: atom 3 (gap > 0) is NaN or infinite')
+    _finite(_t4, 'margin: atom 4 (0 <= vf) is NaN or infinite')
+    _finite(_t5, 'margin: atom 5 (0 <= vl) is NaN or infinite')
+    _finite(_t8, 'margin: atom 8 (apost = 0) is NaN or infinite')
+    _finite(_t6, 'margin: atom 6 (apost = -B()) is NaN or infinite')
+    _finite(_t10, 'margin: atom 10 (apost <= A()) is NaN or infinite')
+    _finite(_u0, 'margin: 2 * B is NaN or infinite')
+    _finite(_t11, 'margin: atom 11 (gap > braking_distance) is NaN or infinite')
+    _finite(_t12, 'margin: atom 12 (vf + apost*ep() <= vmax()) is NaN or infinite')
+    _finite(_t13, 'margin: atom 13 (abs(vf - vl) > dv()) is NaN or infinite')
     _u1 = -_t8
     _s0 = _finite(_scaling_distance_preference(_t11, preferred_distance), 'margin: scaling function distance_preference gave NaN or infinity')
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _s0, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)

@@ -200,8 +200,8 @@ def _greatest(value, atom, candidate, candidate_atom):
 
 
 @_njit(**_INLINE)
-def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
-    """Verdict, value and finiteness checksum of etcs."""
+def _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
+    """The θ of every atom of etcs and the subterms its checks name, and their finiteness checksum: what every family of etcs computes first."""
     _t0 = zpost - z
     _t1 = vpost - v
     _t2 = tpost
@@ -229,6 +229,15 @@ def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     _t29 = A - apost
     _t30 = vdespost - v
     _t31 = -apost
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
+    _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
+    return (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c
+
+
+@_njit(**_INLINE)
+def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
+    """Verdict, value and finiteness checksum of etcs."""
+    (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c = _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _b4 = ((_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0)) | ((_t6 == 0.0) & (_t10 == 0.0) & (_t11 == 0.0) & (_t16 == 0.0) & (_t12 >= 0.0) & (_t13 >= 0.0) & (_t3 >= 0.0) & (_t15 >= 0.0)) | ((_t17 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0))
     _u5 = -_t8
     _u6 = -_t7
@@ -239,8 +248,6 @@ def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     _u11 = -_t17
     _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
-    _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & _b4 & (((_t25 == 0.0) & ((_t23 >= 0.0) | (_t17 == 0.0))) | ((_t27 == 0.0) & (_t26 > 0.0) & (_t25 >= 0.0) & (_t29 >= 0.0) & ((_t30 >= 0.0) | (_t31 >= 0.0))))
     _q = _r13
     return _verdict, _q, _c
@@ -255,33 +262,7 @@ def _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost
 @_njit(**_OPTIONS)
 def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """The atom that decides Q of etcs, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = zpost - z
-    _t1 = vpost - v
-    _t2 = tpost
-    _t3 = mpost - m
-    _t12 = dpost
-    _t4 = _t12 - d
-    _t5 = vdespost - vdes
-    _t27 = empost
-    _t6 = _t27 - em
-    _t7 = mopost - mo
-    _t8 = dopost - do
-    _t10 = mopost - m
-    _t11 = dopost - d
-    _u0 = 2.0 * b
-    _u1 = _t12 ** 2
-    _t13 = _u0 * _t3 - (d ** 2 - _u1)
-    _t15 = vdespost_0
-    _t16 = vdespost - _min(_t15, vmax)
-    _t17 = _t27 - 1.0
-    _u2 = (v ** 2 - _u1) / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * v)
-    _u3 = mpost - z
-    _t23 = _u2 - _u3
-    _t25 = apost - (-b)
-    _t26 = _u3 - _u2
-    _t29 = A - apost
-    _t30 = vdespost - v
-    _t31 = -apost
+    (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c = _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _b4 = ((_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0)) | ((_t6 == 0.0) & (_t10 == 0.0) & (_t11 == 0.0) & (_t16 == 0.0) & (_t12 >= 0.0) & (_t13 >= 0.0) & (_t3 >= 0.0) & (_t15 >= 0.0)) | ((_t17 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0))
     _u5 = -_t8
     _u6 = -_t7
@@ -292,8 +273,6 @@ def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vde
     _u11 = -_t17
     _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
-    _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _v0, _a0 = _t8, 8
     _v0, _a0 = _least(_v0, _a0, _u5, 8)
     _v1, _a1 = _t7, 7
@@ -382,33 +361,7 @@ def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vde
 @_njit(**_OPTIONS)
 def _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """Q of each top-level disjunct and of each of its top-level conjuncts of etcs, and the finiteness checksum."""
-    _t0 = zpost - z
-    _t1 = vpost - v
-    _t2 = tpost
-    _t3 = mpost - m
-    _t12 = dpost
-    _t4 = _t12 - d
-    _t5 = vdespost - vdes
-    _t27 = empost
-    _t6 = _t27 - em
-    _t7 = mopost - mo
-    _t8 = dopost - do
-    _t10 = mopost - m
-    _t11 = dopost - d
-    _u0 = 2.0 * b
-    _u1 = _t12 ** 2
-    _t13 = _u0 * _t3 - (d ** 2 - _u1)
-    _t15 = vdespost_0
-    _t16 = vdespost - _min(_t15, vmax)
-    _t17 = _t27 - 1.0
-    _u2 = (v ** 2 - _u1) / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * v)
-    _u3 = mpost - z
-    _t23 = _u2 - _u3
-    _t25 = apost - (-b)
-    _t26 = _u3 - _u2
-    _t29 = A - apost
-    _t30 = vdespost - v
-    _t31 = -apost
+    (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c = _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     _b4 = ((_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0)) | ((_t6 == 0.0) & (_t10 == 0.0) & (_t11 == 0.0) & (_t16 == 0.0) & (_t12 >= 0.0) & (_t13 >= 0.0) & (_t3 >= 0.0) & (_t15 >= 0.0)) | ((_t17 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0))
     _u5 = -_t8
     _u6 = -_t7
@@ -419,8 +372,6 @@ def _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, v
     _u11 = -_t17
     _r12 = _max(((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t6 == 0.0 else _min(_t6, _u7)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10), (((_min(_t12, _t13, _t3, _t15) if _t16 == 0.0 else _min(_t16, -_t16)) if _t11 == 0.0 else _min(_t11, -_t11)) if _t10 == 0.0 else _min(_t10, -_t10)) if _t6 == 0.0 else _min(_t6, _u7), ((((_min(_t8, _u5) if _t7 == 0.0 else _min(_t7, _u6)) if _t5 == 0.0 else _min(_t5, _u8)) if _t4 == 0.0 else _min(_t4, _u9)) if _t3 == 0.0 else _min(_t3, _u10)) if _t17 == 0.0 else _min(_t17, _u11))
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t12 - _t12) + (_t4 - _t4) + (_t5 - _t5) + (_t27 - _t27) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t11 - _t11) + (_u0 - _u0) + (_t13 - _t13) + (_t15 - _t15)
-    _c = _c + (_t16 - _t16) + (_t17 - _t17) + (_t23 - _t23) + (_t25 - _t25) + (_t26 - _t26) + (_t29 - _t29) + (_t30 - _t30) + (_t31 - _t31)
     _values = _np.empty(6)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = _r13
     _values[1] = _min(_t0, -_t0)
@@ -461,33 +412,31 @@ def _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespo
     _finite(apost, 'etcs: argument apost is NaN or infinite')
     _finite(tpost, 'etcs: argument tpost is NaN or infinite')
     _finite(vdespost_0, 'etcs: argument vdespost_0 is NaN or infinite')
-    _t0 = _finite(zpost - z, 'etcs: atom 0 (zpost=z) is NaN or infinite')
-    _t1 = _finite(vpost - v, 'etcs: atom 1 (vpost=v) is NaN or infinite')
-    _t2 = _finite(tpost, 'etcs: atom 2 (tpost=0) is NaN or infinite')
-    _t3 = _finite(mpost - m, 'etcs: atom 3 (mpost=m) is NaN or infinite')
-    _t12 = _finite(dpost, 'etcs: atom 12 (dpost>=0) is NaN or infinite')
-    _t4 = _finite(_t12 - d, 'etcs: atom 4 (dpost=d) is NaN or infinite')
-    _t5 = _finite(vdespost - vdes, 'etcs: atom 5 (vdespost=vdes) is NaN or infinite')
-    _t27 = _finite(empost, 'etcs: atom 27 (empost=0) is NaN or infinite')
-    _t6 = _finite(_t27 - em, 'etcs: atom 6 (empost=em) is NaN or infinite')
-    _t7 = _finite(mopost - mo, 'etcs: atom 7 (mopost=mo) is NaN or infinite')
-    _t8 = _finite(dopost - do, 'etcs: atom 8 (dopost=do) is NaN or infinite')
-    _t10 = _finite(mopost - m, 'etcs: atom 10 (mopost=m) is NaN or infinite')
-    _t11 = _finite(dopost - d, 'etcs: atom 11 (dopost=d) is NaN or infinite')
-    _u0 = _finite(2.0 * b, 'etcs: 2 * b is NaN or infinite')
-    _u1 = _t12 ** 2
-    _t13 = _finite(_u0 * _t3 - (d ** 2 - _u1), 'etcs: atom 13 (d^2-dpost^2<=2*b()*(mpost-m)) is NaN or infinite')
-    _t15 = _finite(vdespost_0, 'etcs: atom 15 (vdespost_0>=0) is NaN or infinite')
-    _t16 = _finite(vdespost - _min(_t15, vmax), 'etcs: atom 16 (vdespost=min(vdespost_0,vmax())) is NaN or infinite')
-    _t17 = _finite(_t27 - 1.0, 'etcs: atom 17 (empost=1) is NaN or infinite')
-    _u2 = (v ** 2 - _u1) / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * v)
-    _u3 = mpost - z
-    _t23 = _finite(_u2 - _u3, 'etcs: atom 23 (mpost-z<=(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _t25 = _finite(apost - (-b), 'etcs: atom 25 (apost=-b()) is NaN or infinite')
-    _t26 = _finite(_u3 - _u2, 'etcs: atom 26 (mpost-z>(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _t29 = _finite(A - apost, 'etcs: atom 29 (apost<=A()) is NaN or infinite')
-    _t30 = _finite(vdespost - v, 'etcs: atom 30 (v<=vdespost) is NaN or infinite')
-    _t31 = _finite(-apost, 'etcs: atom 31 (apost<=0) is NaN or infinite')
+    (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c = _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
+    _finite(_t0, 'etcs: atom 0 (zpost=z) is NaN or infinite')
+    _finite(_t1, 'etcs: atom 1 (vpost=v) is NaN or infinite')
+    _finite(_t2, 'etcs: atom 2 (tpost=0) is NaN or infinite')
+    _finite(_t3, 'etcs: atom 3 (mpost=m) is NaN or infinite')
+    _finite(_t12, 'etcs: atom 12 (dpost>=0) is NaN or infinite')
+    _finite(_t4, 'etcs: atom 4 (dpost=d) is NaN or infinite')
+    _finite(_t5, 'etcs: atom 5 (vdespost=vdes) is NaN or infinite')
+    _finite(_t27, 'etcs: atom 27 (empost=0) is NaN or infinite')
+    _finite(_t6, 'etcs: atom 6 (empost=em) is NaN or infinite')
+    _finite(_t7, 'etcs: atom 7 (mopost=mo) is NaN or infinite')
+    _finite(_t8, 'etcs: atom 8 (dopost=do) is NaN or infinite')
+    _finite(_t10, 'etcs: atom 10 (mopost=m) is NaN or infinite')
+    _finite(_t11, 'etcs: atom 11 (dopost=d) is NaN or infinite')
+    _finite(_u0, 'etcs: 2 * b is NaN or infinite')
+    _finite(_t13, 'etcs: atom 13 (d^2-dpost^2<=2*b()*(mpost-m)) is NaN or infinite')
+    _finite(_t15, 'etcs: atom 15 (vdespost_0>=0) is NaN or infinite')
+    _finite(_t16, 'etcs: atom 16 (vdespost=min(vdespost_0,vmax())) is NaN or infinite')
+    _finite(_t17, 'etcs: atom 17 (empost=1) is NaN or infinite')
+    _finite(_t23, 'etcs: atom 23 (mpost-z<=(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    _finite(_t25, 'etcs: atom 25 (apost=-b()) is NaN or infinite')
+    _finite(_t26, 'etcs: atom 26 (mpost-z>(v^2-dpost^2)/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    _finite(_t29, 'etcs: atom 29 (apost<=A()) is NaN or infinite')
+    _finite(_t30, 'etcs: atom 30 (v<=vdespost) is NaN or infinite')
+    _finite(_t31, 'etcs: atom 31 (apost<=0) is NaN or infinite')
     _b4 = ((_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0)) | ((_t6 == 0.0) & (_t10 == 0.0) & (_t11 == 0.0) & (_t16 == 0.0) & (_t12 >= 0.0) & (_t13 >= 0.0) & (_t3 >= 0.0) & (_t15 >= 0.0)) | ((_t17 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0))
     _u5 = -_t8
     _u6 = -_t7

@@ -199,8 +199,8 @@ def _greatest(value, atom, candidate, candidate_atom):
 
 
 @_njit(**_INLINE)
-def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
-    """Verdict, value and finiteness checksum of change."""
+def _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
+    """The θ of every atom of change and the subterms its checks name, and their finiteness checksum: what every family of change computes first."""
     _t0 = xfpost - xf
     _t7 = vf
     _t1 = vfpost - _t7
@@ -226,13 +226,20 @@ def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
     _u7 = _t9 ** 2 / _u2
     _t17 = xt - xf - (_u3 - _u7 + _u6)
     _t18 = xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9))
+    _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
+    _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
+    return (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c
+
+
+@_njit(**_INLINE)
+def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
+    """Verdict, value and finiteness checksum of change."""
+    (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c = _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _b8 = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0) & (_t9 >= 0.0) & (((_t10 == 0.0) & (_t11 == 0.0)) | ((_t10 == 0.0) & (_t13 == 0.0) & (_t14 > 0.0)) | ((_t15 == 0.0) & (_t13 == 0.0) & ((_t17 > 0.0) | (_t18 > 0.0)) & (_t14 > 0.0)))
     _u9 = -_t10
     _u10 = -_t13
     _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
-    _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
-    _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _verdict = _b8
     _q = _r12 if _t0 == 0.0 else _min(_t0, -_t0)
     return _verdict, _q, _c
@@ -247,38 +254,12 @@ def _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, 
 @_njit(**_OPTIONS)
 def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """The atom that decides Q of change, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = xfpost - xf
-    _t7 = vf
-    _t1 = vfpost - _t7
-    _t2 = xlpost - xl
-    _t8 = vl
-    _t3 = vlpost - _t8
-    _t4 = xtpost - xt
-    _t9 = vt
-    _t5 = vtpost - _t9
-    _t6 = tpost
-    _t10 = lanepost - lane
-    _u0 = -B
-    _t11 = afpost - _u0
-    _u1 = _min(adpost_0, A)
-    _t13 = afpost - _max(_u0, _u1)
-    _u2 = 2.0 * B
-    _u3 = _t7 ** 2 / _u2
-    _u4 = A / B + 1.0
-    _u5 = A / 2.0 * ep ** 2
-    _u6 = _u4 * (_u5 + ep * _t7)
-    _t14 = xl - xf - (_u3 - _t8 ** 2 / _u2 + _u6)
-    _t15 = lanepost - (1.0 - lane)
-    _u7 = _t9 ** 2 / _u2
-    _t17 = xt - xf - (_u3 - _u7 + _u6)
-    _t18 = xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9))
+    (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c = _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _b8 = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0) & (_t9 >= 0.0) & (((_t10 == 0.0) & (_t11 == 0.0)) | ((_t10 == 0.0) & (_t13 == 0.0) & (_t14 > 0.0)) | ((_t15 == 0.0) & (_t13 == 0.0) & ((_t17 > 0.0) | (_t18 > 0.0)) & (_t14 > 0.0)))
     _u9 = -_t10
     _u10 = -_t13
     _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
-    _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
-    _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _v0, _a0 = _t11, 11
     _v0, _a0 = _least(_v0, _a0, -_t11, 11)
     _v1, _a1 = _t10, 10
@@ -334,38 +315,12 @@ def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpos
 @_njit(**_OPTIONS)
 def _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """Q of each top-level disjunct and of each of its top-level conjuncts of change, and the finiteness checksum."""
-    _t0 = xfpost - xf
-    _t7 = vf
-    _t1 = vfpost - _t7
-    _t2 = xlpost - xl
-    _t8 = vl
-    _t3 = vlpost - _t8
-    _t4 = xtpost - xt
-    _t9 = vt
-    _t5 = vtpost - _t9
-    _t6 = tpost
-    _t10 = lanepost - lane
-    _u0 = -B
-    _t11 = afpost - _u0
-    _u1 = _min(adpost_0, A)
-    _t13 = afpost - _max(_u0, _u1)
-    _u2 = 2.0 * B
-    _u3 = _t7 ** 2 / _u2
-    _u4 = A / B + 1.0
-    _u5 = A / 2.0 * ep ** 2
-    _u6 = _u4 * (_u5 + ep * _t7)
-    _t14 = xl - xf - (_u3 - _t8 ** 2 / _u2 + _u6)
-    _t15 = lanepost - (1.0 - lane)
-    _u7 = _t9 ** 2 / _u2
-    _t17 = xt - xf - (_u3 - _u7 + _u6)
-    _t18 = xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9))
+    (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c = _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     _b8 = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0) & (_t9 >= 0.0) & (((_t10 == 0.0) & (_t11 == 0.0)) | ((_t10 == 0.0) & (_t13 == 0.0) & (_t14 > 0.0)) | ((_t15 == 0.0) & (_t13 == 0.0) & ((_t17 > 0.0) | (_t18 > 0.0)) & (_t14 > 0.0)))
     _u9 = -_t10
     _u10 = -_t13
     _r11 = _max(_min(_t11, -_t11) if _t10 == 0.0 else _min(_t10, _u9), (_t14 if _t13 == 0.0 else _min(_t13, _u10)) if _t10 == 0.0 else _min(_t10, _u9), (_min(_max(_t17, _t18), _t14) if _t13 == 0.0 else _min(_t13, _u10)) if _t15 == 0.0 else _min(_t15, -_t15))
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
-    _c = (adpost_0 - adpost_0) + (_t0 - _t0) + (_t7 - _t7) + (_t1 - _t1) + (_t2 - _t2) + (_t8 - _t8) + (_t3 - _t3) + (_t4 - _t4) + (_t9 - _t9) + (_t5 - _t5) + (_t6 - _t6) + (_t10 - _t10) + (_u0 - _u0) + (_t11 - _t11) + (_u1 - _u1) + (_t13 - _t13)
-    _c = _c + (_u2 - _u2) + (_t14 - _t14) + (_t15 - _t15) + (_t17 - _t17) + (_t18 - _t18)
     _values = _np.empty(12)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = _r12 if _t0 == 0.0 else _min(_t0, -_t0)
     _values[1] = _min(_t0, -_t0)
@@ -410,31 +365,27 @@ def _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, 
     _finite(afpost, 'change: argument afpost is NaN or infinite')
     _finite(tpost, 'change: argument tpost is NaN or infinite')
     _finite(adpost_0, 'change: argument adpost_0 is NaN or infinite')
-    _t0 = _finite(xfpost - xf, 'change: atom 0 (xfpost=xf) is NaN or infinite')
-    _t7 = _finite(vf, 'change: atom 7 (0<=vf) is NaN or infinite')
-    _t1 = _finite(vfpost - _t7, 'change: atom 1 (vfpost=vf) is NaN or infinite')
-    _t2 = _finite(xlpost - xl, 'change: atom 2 (xlpost=xl) is NaN or infinite')
-    _t8 = _finite(vl, 'change: atom 8 (0<=vl) is NaN or infinite')
-    _t3 = _finite(vlpost - _t8, 'change: atom 3 (vlpost=vl) is NaN or infinite')
-    _t4 = _finite(xtpost - xt, 'change: atom 4 (xtpost=xt) is NaN or infinite')
-    _t9 = _finite(vt, 'change: atom 9 (0<=vt) is NaN or infinite')
-    _t5 = _finite(vtpost - _t9, 'change: atom 5 (vtpost=vt) is NaN or infinite')
-    _t6 = _finite(tpost, 'change: atom 6 (tpost=0) is NaN or infinite')
-    _t10 = _finite(lanepost - lane, 'change: atom 10 (lanepost=lane) is NaN or infinite')
-    _u0 = _finite(-B, 'change: -B is NaN or infinite')
-    _t11 = _finite(afpost - _u0, 'change: atom 11 (afpost=-B()) is NaN or infinite')
-    _u1 = _finite(_min(adpost_0, A), 'change: min(adpost_0, A) is NaN or infinite')
-    _t13 = _finite(afpost - _max(_u0, _u1), 'change: atom 13 (afpost=max(-B(),min(adpost_0,A()))) is NaN or infinite')
-    _u2 = _finite(2.0 * B, 'change: 2 * B is NaN or infinite')
-    _u3 = _t7 ** 2 / _u2
-    _u4 = A / B + 1.0
-    _u5 = A / 2.0 * ep ** 2
-    _u6 = _u4 * (_u5 + ep * _t7)
-    _t14 = _finite(xl - xf - (_u3 - _t8 ** 2 / _u2 + _u6), 'change: atom 14 (xl-xf>vf^2/(2*B())-vl^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
-    _t15 = _finite(lanepost - (1.0 - lane), 'change: atom 15 (lanepost=1-lane) is NaN or infinite')
-    _u7 = _t9 ** 2 / _u2
-    _t17 = _finite(xt - xf - (_u3 - _u7 + _u6), 'change: atom 17 (xt-xf>vf^2/(2*B())-vt^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
-    _t18 = _finite(xf - xt - (_u7 - _u3 + _u4 * (_u5 + ep * _t9)), 'change: atom 18 (xf-xt>vt^2/(2*B())-vf^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vt)) is NaN or infinite')
+    (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c = _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
+    _finite(_t0, 'change: atom 0 (xfpost=xf) is NaN or infinite')
+    _finite(_t7, 'change: atom 7 (0<=vf) is NaN or infinite')
+    _finite(_t1, 'change: atom 1 (vfpost=vf) is NaN or infinite')
+    _finite(_t2, 'change: atom 2 (xlpost=xl) is NaN or infinite')
+    _finite(_t8, 'change: atom 8 (0<=vl) is NaN or infinite')
+    _finite(_t3, 'change: atom 3 (vlpost=vl) is NaN or infinite')
+    _finite(_t4, 'change: atom 4 (xtpost=xt) is NaN or infinite')
+    _finite(_t9, 'change: atom 9 (0<=vt) is NaN or infinite')
+    _finite(_t5, 'change: atom 5 (vtpost=vt) is NaN or infinite')
+    _finite(_t6, 'change: atom 6 (tpost=0) is NaN or infinite')
+    _finite(_t10, 'change: atom 10 (lanepost=lane) is NaN or infinite')
+    _finite(_u0, 'change: -B is NaN or infinite')
+    _finite(_t11, 'change: atom 11 (afpost=-B()) is NaN or infinite')
+    _finite(_u1, 'change: min(adpost_0, A) is NaN or infinite')
+    _finite(_t13, 'change: atom 13 (afpost=max(-B(),min(adpost_0,A()))) is NaN or infinite')
+    _finite(_u2, 'change: 2 * B is NaN or infinite')
+    _finite(_t14, 'change: atom 14 (xl-xf>vf^2/(2*B())-vl^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
+    _finite(_t15, 'change: atom 15 (lanepost=1-lane) is NaN or infinite')
+    _finite(_t17, 'change: atom 17 (xt-xf>vf^2/(2*B())-vt^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vf)) is NaN or infinite')
+    _finite(_t18, 'change: atom 18 (xf-xt>vt^2/(2*B())-vf^2/(2*B())+(A()/B()+1)*(A()/2*ep()^2+ep()*vt)) is NaN or infinite')
     _b8 = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0) & (_t9 >= 0.0) & (((_t10 == 0.0) & (_t11 == 0.0)) | ((_t10 == 0.0) & (_t13 == 0.0) & (_t14 > 0.0)) | ((_t15 == 0.0) & (_t13 == 0.0) & ((_t17 > 0.0) | (_t18 > 0.0)) & (_t14 > 0.0)))
     _u9 = -_t10
     _u10 = -_t13

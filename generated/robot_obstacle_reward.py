@@ -200,8 +200,8 @@ def _greatest(value, atom, candidate, candidate_atom):
 
 
 @_njit(**_INLINE)
-def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
-    """Verdict, value and finiteness checksum of robot."""
+def _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
+    """The θ of every atom of robot and the subterms its checks name, and their finiteness checksum: what every family of robot computes first."""
     _t0 = xpost - x
     _t1 = ypost - y
     _t2 = dxpost - dx
@@ -222,6 +222,15 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
     _t34 = _abs(x - xo) - _u1
     _t35 = _abs(y - yo) - _u1
+    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
+    _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
+    return (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c
+
+
+@_njit(**_INLINE)
+def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
+    """Verdict, value and finiteness checksum of robot."""
+    (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c = _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
     _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)
@@ -229,8 +238,6 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     _r6 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)
     _r7 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
     _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
-    _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
     _verdict = _b2
     _q = _r5
     return _verdict, _q, _c
@@ -245,26 +252,7 @@ def _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, 
 @_njit(**_OPTIONS)
 def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """The atom that decides Q of robot, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = xpost - x
-    _t1 = ypost - y
-    _t2 = dxpost - dx
-    _t3 = dypost - dy
-    _t18 = v
-    _t4 = vpost - _t18
-    _t5 = xopost - xo
-    _t6 = yopost - yo
-    _t7 = tpost
-    _t19 = apost
-    _t8 = _t19 - (-b)
-    _t9 = wpost
-    _t30 = A - _t19
-    _t31 = kpost_0 - (-kmax)
-    _t32 = kmax - kpost_0
-    _t33 = _t9 - kpost_0 * _t18
-    _u0 = 2.0 * b
-    _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _abs(x - xo) - _u1
-    _t35 = _abs(y - yo) - _u1
+    (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c = _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
     _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)
@@ -272,8 +260,6 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
     _r6 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)
     _r7 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
     _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
-    _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
     _v0, _a0 = _t9, 9
     _v0, _a0 = _least(_v0, _a0, _u3, 9)
     _v1, _a1 = _t8, 8
@@ -330,26 +316,7 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
 @_njit(**_OPTIONS)
 def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """Q of each top-level disjunct and of each of its top-level conjuncts of robot, and the finiteness checksum."""
-    _t0 = xpost - x
-    _t1 = ypost - y
-    _t2 = dxpost - dx
-    _t3 = dypost - dy
-    _t18 = v
-    _t4 = vpost - _t18
-    _t5 = xopost - xo
-    _t6 = yopost - yo
-    _t7 = tpost
-    _t19 = apost
-    _t8 = _t19 - (-b)
-    _t9 = wpost
-    _t30 = A - _t19
-    _t31 = kpost_0 - (-kmax)
-    _t32 = kmax - kpost_0
-    _t33 = _t9 - kpost_0 * _t18
-    _u0 = 2.0 * b
-    _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _abs(x - xo) - _u1
-    _t35 = _abs(y - yo) - _u1
+    (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c = _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
     _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)
@@ -357,8 +324,6 @@ def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpo
     _r6 = ((((((_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)
     _r7 = ((((((_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
     _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t18 - _t18) + (_t4 - _t4) + (_t5 - _t5) + (_t6 - _t6) + (_t7 - _t7) + (_t19 - _t19) + (_t8 - _t8) + (_t9 - _t9) + (_t30 - _t30) + (_t31 - _t31) + (_t32 - _t32) + (_t33 - _t33)
-    _c = _c + (_u0 - _u0) + (_t34 - _t34) + (_t35 - _t35)
     _values = _np.empty(38)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = (_r6 if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _values[1] = _min(_t0, -_t0)
@@ -430,26 +395,26 @@ def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
     _finite(apost, 'robot: argument apost is NaN or infinite')
     _finite(tpost, 'robot: argument tpost is NaN or infinite')
     _finite(kpost_0, 'robot: argument kpost_0 is NaN or infinite')
-    _t0 = _finite(xpost - x, 'robot: atom 0 (xpost=x) is NaN or infinite')
-    _t1 = _finite(ypost - y, 'robot: atom 1 (ypost=y) is NaN or infinite')
-    _t2 = _finite(dxpost - dx, 'robot: atom 2 (dxpost=dx) is NaN or infinite')
-    _t3 = _finite(dypost - dy, 'robot: atom 3 (dypost=dy) is NaN or infinite')
-    _t18 = _finite(v, 'robot: atom 18 (v=0) is NaN or infinite')
-    _t4 = _finite(vpost - _t18, 'robot: atom 4 (vpost=v) is NaN or infinite')
-    _t5 = _finite(xopost - xo, 'robot: atom 5 (xopost=xo) is NaN or infinite')
-    _t6 = _finite(yopost - yo, 'robot: atom 6 (yopost=yo) is NaN or infinite')
-    _t7 = _finite(tpost, 'robot: atom 7 (tpost=0) is NaN or infinite')
-    _t19 = _finite(apost, 'robot: atom 19 (apost=0) is NaN or infinite')
-    _t8 = _finite(_t19 - (-b), 'robot: atom 8 (apost=-b()) is NaN or infinite')
-    _t9 = _finite(wpost, 'robot: atom 9 (wpost=0) is NaN or infinite')
-    _t30 = _finite(A - _t19, 'robot: atom 30 (apost<=A()) is NaN or infinite')
-    _t31 = _finite(kpost_0 - (-kmax), 'robot: atom 31 (-kmax()<=kpost_0) is NaN or infinite')
-    _t32 = _finite(kmax - kpost_0, 'robot: atom 32 (kpost_0<=kmax()) is NaN or infinite')
-    _t33 = _finite(_t9 - kpost_0 * _t18, 'robot: atom 33 (wpost=kpost_0*v) is NaN or infinite')
-    _u0 = _finite(2.0 * b, 'robot: 2 * b is NaN or infinite')
-    _u1 = _t18 ** 2 / _u0 + (A / b + 1.0) * (A / 2.0 * ep ** 2 + ep * _t18)
-    _t34 = _finite(_abs(x - xo) - _u1, 'robot: atom 34 (abs(x-xo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
-    _t35 = _finite(_abs(y - yo) - _u1, 'robot: atom 35 (abs(y-yo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c = _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
+    _finite(_t0, 'robot: atom 0 (xpost=x) is NaN or infinite')
+    _finite(_t1, 'robot: atom 1 (ypost=y) is NaN or infinite')
+    _finite(_t2, 'robot: atom 2 (dxpost=dx) is NaN or infinite')
+    _finite(_t3, 'robot: atom 3 (dypost=dy) is NaN or infinite')
+    _finite(_t18, 'robot: atom 18 (v=0) is NaN or infinite')
+    _finite(_t4, 'robot: atom 4 (vpost=v) is NaN or infinite')
+    _finite(_t5, 'robot: atom 5 (xopost=xo) is NaN or infinite')
+    _finite(_t6, 'robot: atom 6 (yopost=yo) is NaN or infinite')
+    _finite(_t7, 'robot: atom 7 (tpost=0) is NaN or infinite')
+    _finite(_t19, 'robot: atom 19 (apost=0) is NaN or infinite')
+    _finite(_t8, 'robot: atom 8 (apost=-b()) is NaN or infinite')
+    _finite(_t9, 'robot: atom 9 (wpost=0) is NaN or infinite')
+    _finite(_t30, 'robot: atom 30 (apost<=A()) is NaN or infinite')
+    _finite(_t31, 'robot: atom 31 (-kmax()<=kpost_0) is NaN or infinite')
+    _finite(_t32, 'robot: atom 32 (kpost_0<=kmax()) is NaN or infinite')
+    _finite(_t33, 'robot: atom 33 (wpost=kpost_0*v) is NaN or infinite')
+    _finite(_u0, 'robot: 2 * b is NaN or infinite')
+    _finite(_t34, 'robot: atom 34 (abs(x-xo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
+    _finite(_t35, 'robot: atom 35 (abs(y-yo)>v^2/(2*b())+(A()/b()+1)*(A()/2*ep()^2+ep()*v)) is NaN or infinite')
     _b2 = ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t8 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t18 == 0.0) & (_t19 == 0.0) & (_t9 == 0.0)) | ((_t0 == 0.0) & (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t4 == 0.0) & (_t5 == 0.0) & (_t6 == 0.0) & (_t7 == 0.0) & (_t33 == 0.0) & (_t8 >= 0.0) & (_t30 >= 0.0) & (_t31 >= 0.0) & (_t32 >= 0.0) & ((_t34 > 0.0) | (_t35 > 0.0)))
     _u3 = -_t9
     _r4 = _max(_min(_t9, _u3) if _t8 == 0.0 else _min(_t8, -_t8), (_min(_t9, _u3) if _t19 == 0.0 else _min(_t19, -_t19)) if _t18 == 0.0 else _min(_t18, -_t18), _min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)

@@ -176,8 +176,8 @@ def _greatest(value, atom, candidate, candidate_atom):
 
 
 @_njit(**_INLINE)
-def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
-    """Verdict, value and finiteness checksum of ctrl."""
+def _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
+    """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t0 = v
     _t1 = ppost - p
     _t2 = vpost - _t0
@@ -193,8 +193,15 @@ def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _t10 = _t0 - _t9
     _t13 = -apost
     _t15 = _u2 - _u0
-    _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
     _c = (d - d) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
+    return (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c
+
+
+@_njit(**_INLINE)
+def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
+    """Verdict, value and finiteness checksum of ctrl."""
+    (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c = _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+    _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
     _verdict = _b3
     _q = ((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     return _verdict, _q, _c
@@ -209,23 +216,8 @@ def _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
 @_njit(**_OPTIONS)
 def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = v
-    _t1 = ppost - p
-    _t2 = vpost - _t0
-    _t3 = tpost
-    _t9 = vdes
-    _t5 = _t9 - _t0
-    _u0 = e - p
-    _u1 = 2.0 * B
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t6 = _u0 - _u2
-    _t7 = apost - (-B)
-    _t8 = A - apost
-    _t10 = _t0 - _t9
-    _t13 = -apost
-    _t15 = _u2 - _u0
+    (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c = _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
-    _c = (d - d) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
     _v0, _a0 = _t0, 4
     _v0, _a0 = _least(_v0, _a0, _t5, 5)
     _v0, _a0 = _least(_v0, _a0, _t6, 6)
@@ -261,23 +253,8 @@ def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
 @_njit(**_OPTIONS)
 def _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
-    _t0 = v
-    _t1 = ppost - p
-    _t2 = vpost - _t0
-    _t3 = tpost
-    _t9 = vdes
-    _t5 = _t9 - _t0
-    _u0 = e - p
-    _u1 = 2.0 * B
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t6 = _u0 - _u2
-    _t7 = apost - (-B)
-    _t8 = A - apost
-    _t10 = _t0 - _t9
-    _t13 = -apost
-    _t15 = _u2 - _u0
+    (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c = _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
-    _c = (d - d) + (_t0 - _t0) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_t9 - _t9) + (_t5 - _t5) + (_u1 - _u1) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t10 - _t10) + (_t13 - _t13) + (_t15 - _t15)
     _values = _np.empty(6)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = ((_min(_t0, _max(_min(_t0, _t5, _t6, _t7, _t8), _min(_t9, _t10, _t6, _t7, _t13), _min(_t0, _t15) if _t7 == 0.0 else _min(_t7, -_t7))) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
     _values[1] = _min(_t1, -_t1)
@@ -308,21 +285,20 @@ def _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _finite(vpost, 'ctrl: argument vpost is NaN or infinite')
     _finite(apost, 'ctrl: argument apost is NaN or infinite')
     _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
-    _t0 = _finite(v, 'ctrl: atom 0 (v >= 0) is NaN or infinite')
-    _t1 = _finite(ppost - p, 'ctrl: atom 1 (ppost = p) is NaN or infinite')
-    _t2 = _finite(vpost - _t0, 'ctrl: atom 2 (vpost = v) is NaN or infinite')
-    _t3 = _finite(tpost, 'ctrl: atom 3 (tpost = 0) is NaN or infinite')
-    _t9 = _finite(vdes, 'ctrl: atom 9 (0 <= vdes) is NaN or infinite')
-    _t5 = _finite(_t9 - _t0, 'ctrl: atom 5 (v <= vdes) is NaN or infinite')
-    _u0 = e - p
-    _u1 = _finite(2.0 * B, 'ctrl: 2 * B is NaN or infinite')
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t6 = _finite(_u0 - _u2, 'ctrl: atom 6 (e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
-    _t7 = _finite(apost - (-B), 'ctrl: atom 7 (-B() <= apost) is NaN or infinite')
-    _t8 = _finite(A - apost, 'ctrl: atom 8 (apost <= A()) is NaN or infinite')
-    _t10 = _finite(_t0 - _t9, 'ctrl: atom 10 (vdes <= v) is NaN or infinite')
-    _t13 = _finite(-apost, 'ctrl: atom 13 (apost <= 0) is NaN or infinite')
-    _t15 = _finite(_u2 - _u0, 'ctrl: atom 15 (e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
+    (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c = _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
+    _finite(_t0, 'ctrl: atom 0 (v >= 0) is NaN or infinite')
+    _finite(_t1, 'ctrl: atom 1 (ppost = p) is NaN or infinite')
+    _finite(_t2, 'ctrl: atom 2 (vpost = v) is NaN or infinite')
+    _finite(_t3, 'ctrl: atom 3 (tpost = 0) is NaN or infinite')
+    _finite(_t9, 'ctrl: atom 9 (0 <= vdes) is NaN or infinite')
+    _finite(_t5, 'ctrl: atom 5 (v <= vdes) is NaN or infinite')
+    _finite(_u1, 'ctrl: 2 * B is NaN or infinite')
+    _finite(_t6, 'ctrl: atom 6 (e - p > (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
+    _finite(_t7, 'ctrl: atom 7 (-B() <= apost) is NaN or infinite')
+    _finite(_t8, 'ctrl: atom 8 (apost <= A()) is NaN or infinite')
+    _finite(_t10, 'ctrl: atom 10 (vdes <= v) is NaN or infinite')
+    _finite(_t13, 'ctrl: atom 13 (apost <= 0) is NaN or infinite')
+    _finite(_t15, 'ctrl: atom 15 (e - p <= (v^2 - d^2) / (2 * B()) + (A() / B() + 1) * (A() / 2 * eps()^2 + v * eps())) is NaN or infinite')
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
 
 

@@ -255,8 +255,8 @@ _C2_entry = _lazy("_C2_entry", _scaling_C2, "float64(float64)")
 
 
 @_njit(**_INLINE)
-def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
-    """Verdict, value and finiteness checksum of slc."""
+def _slc_atoms(p, v, vdes, d, e, apost, A, B, eps):
+    """The θ of every atom of slc and the subterms its checks name, and their finiteness checksum: what every family of slc computes first."""
     _t0 = v
     _t5 = vdes
     _t1 = _t5 - _t0
@@ -270,6 +270,13 @@ def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
     _t8 = -apost
     _t12 = _u2 - _u0
     _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
+    return (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c
+
+
+@_njit(**_INLINE)
+def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
+    """Verdict, value and finiteness checksum of slc."""
+    (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
     _verdict = ((_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 > 0.0)) | ((_t5 >= 0.0) & (_t6 >= 0.0) & (_t2 >= 0.0) & (_t8 >= 0.0) & (_t4 > 0.0)) | ((_t2 == 0.0) & (_t0 >= 0.0) & (_t12 >= 0.0))
     _q = _max(_min(_t0, _t1, _t2, _t3, _t4), _min(_t5, _t6, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
     return _verdict, _q, _c
@@ -284,19 +291,7 @@ def _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps):
 @_njit(**_OPTIONS)
 def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
     """The atom that decides Q of slc, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = v
-    _t5 = vdes
-    _t1 = _t5 - _t0
-    _t2 = apost - (-B)
-    _t3 = A - apost
-    _u0 = e - p
-    _u1 = 2.0 * B
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t4 = _u0 - _u2
-    _t6 = _t0 - _t5
-    _t8 = -apost
-    _t12 = _u2 - _u0
-    _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
+    (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
     _v0, _a0 = _t0, 0
     _v0, _a0 = _least(_v0, _a0, _t1, 1)
     _v0, _a0 = _least(_v0, _a0, _t2, 2)
@@ -321,19 +316,7 @@ def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
 @_njit(**_OPTIONS)
 def _slc_components(p, v, vdes, d, e, apost, A, B, eps):
     """Q of each top-level disjunct and of each of its top-level conjuncts of slc, and the finiteness checksum."""
-    _t0 = v
-    _t5 = vdes
-    _t1 = _t5 - _t0
-    _t2 = apost - (-B)
-    _t3 = A - apost
-    _u0 = e - p
-    _u1 = 2.0 * B
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t4 = _u0 - _u2
-    _t6 = _t0 - _t5
-    _t8 = -apost
-    _t12 = _u2 - _u0
-    _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12)
+    (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
     _values = _np.empty(16)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = _min(_t0, _t1, _t2, _t3, _t4)
     _values[1] = _t0
@@ -371,38 +354,26 @@ def _slc_check(p, v, vdes, d, e, apost, A, B, eps):
     _finite(d, 'slc: argument d is NaN or infinite')
     _finite(e, 'slc: argument e is NaN or infinite')
     _finite(apost, 'slc: argument apost is NaN or infinite')
-    _t0 = _finite(v, 'slc: atom 0 (0 <= v) is NaN or infinite')
-    _t5 = _finite(vdes, 'slc: atom 5 (0 <= vdes) is NaN or infinite')
-    _t1 = _finite(_t5 - _t0, 'slc: atom 1 (v <= vdes) is NaN or infinite')
-    _t2 = _finite(apost - (-B), 'slc: atom 2 (-B <= a+) is NaN or infinite')
-    _t3 = _finite(A - apost, 'slc: atom 3 (a+ <= A) is NaN or infinite')
-    _u0 = e - p
-    _u1 = _finite(2.0 * B, 'slc: 2 * B is NaN or infinite')
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t4 = _finite(_u0 - _u2, 'slc: atom 4 (e - p > S) is NaN or infinite')
-    _t6 = _finite(_t0 - _t5, 'slc: atom 6 (vdes <= v) is NaN or infinite')
-    _t8 = _finite(-apost, 'slc: atom 8 (a+ <= 0) is NaN or infinite')
-    _t12 = _finite(_u2 - _u0, 'slc: atom 12 (e - p <= S) is NaN or infinite')
+    (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
+    _finite(_t0, 'slc: atom 0 (0 <= v) is NaN or infinite')
+    _finite(_t5, 'slc: atom 5 (0 <= vdes) is NaN or infinite')
+    _finite(_t1, 'slc: atom 1 (v <= vdes) is NaN or infinite')
+    _finite(_t2, 'slc: atom 2 (-B <= a+) is NaN or infinite')
+    _finite(_t3, 'slc: atom 3 (a+ <= A) is NaN or infinite')
+    _finite(_u1, 'slc: 2 * B is NaN or infinite')
+    _finite(_t4, 'slc: atom 4 (e - p > S) is NaN or infinite')
+    _finite(_t6, 'slc: atom 6 (vdes <= v) is NaN or infinite')
+    _finite(_t8, 'slc: atom 8 (a+ <= 0) is NaN or infinite')
+    _finite(_t12, 'slc: atom 12 (e - p <= S) is NaN or infinite')
 
 
 @_njit(**_INLINE)
 def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
     """Verdict, value and finiteness checksum of speed_emphasis."""
-    _t0 = v
-    _t5 = vdes
-    _t1 = _t5 - _t0
-    _t2 = apost - (-B)
-    _t3 = A - apost
-    _u0 = e - p
-    _u1 = 2.0 * B
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t4 = _u0 - _u2
-    _t6 = _t0 - _t5
-    _t8 = -apost
-    _t12 = _u2 - _u0
+    (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
     _s0 = _scaling_C1(_t1)
     _s1 = _scaling_C2(_t6)
-    _c = (d - d) + (_t0 - _t0) + (_t5 - _t5) + (_t1 - _t1) + (_t2 - _t2) + (_t3 - _t3) + (_u1 - _u1) + (_t4 - _t4) + (_t6 - _t6) + (_t8 - _t8) + (_t12 - _t12) + (_s0 - _s0) + (_s1 - _s1)
+    _c = _c + (_s0 - _s0) + (_s1 - _s1)
     _verdict = ((_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 > 0.0)) | ((_t5 >= 0.0) & (_t6 >= 0.0) & (_t2 >= 0.0) & (_t8 >= 0.0) & (_t4 > 0.0)) | ((_t2 == 0.0) & (_t0 >= 0.0) & (_t12 >= 0.0))
     _q = _max(_min(_t0, _s0, _t2, _t3, _t4), _min(_t5, _s1, _t2, _t8, _t4), _min(_t0, _t12) if _t2 == 0.0 else _min(_t2, -_t2))
     return _verdict, _q, _c
@@ -423,18 +394,17 @@ def _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps):
     _finite(d, 'speed_emphasis: argument d is NaN or infinite')
     _finite(e, 'speed_emphasis: argument e is NaN or infinite')
     _finite(apost, 'speed_emphasis: argument apost is NaN or infinite')
-    _t0 = _finite(v, 'speed_emphasis: atom 0 (0 <= v) is NaN or infinite')
-    _t5 = _finite(vdes, 'speed_emphasis: atom 5 (0 <= vdes) is NaN or infinite')
-    _t1 = _finite(_t5 - _t0, 'speed_emphasis: atom 1 (v <= vdes) is NaN or infinite')
-    _t2 = _finite(apost - (-B), 'speed_emphasis: atom 2 (-B <= a+) is NaN or infinite')
-    _t3 = _finite(A - apost, 'speed_emphasis: atom 3 (a+ <= A) is NaN or infinite')
-    _u0 = e - p
-    _u1 = _finite(2.0 * B, 'speed_emphasis: 2 * B is NaN or infinite')
-    _u2 = (_t0 ** 2 - d ** 2) / _u1 + (A / B + 1.0) * (A / 2.0 * eps ** 2 + _t0 * eps)
-    _t4 = _finite(_u0 - _u2, 'speed_emphasis: atom 4 (e - p > S) is NaN or infinite')
-    _t6 = _finite(_t0 - _t5, 'speed_emphasis: atom 6 (vdes <= v) is NaN or infinite')
-    _t8 = _finite(-apost, 'speed_emphasis: atom 8 (a+ <= 0) is NaN or infinite')
-    _t12 = _finite(_u2 - _u0, 'speed_emphasis: atom 12 (e - p <= S) is NaN or infinite')
+    (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
+    _finite(_t0, 'speed_emphasis: atom 0 (0 <= v) is NaN or infinite')
+    _finite(_t5, 'speed_emphasis: atom 5 (0 <= vdes) is NaN or infinite')
+    _finite(_t1, 'speed_emphasis: atom 1 (v <= vdes) is NaN or infinite')
+    _finite(_t2, 'speed_emphasis: atom 2 (-B <= a+) is NaN or infinite')
+    _finite(_t3, 'speed_emphasis: atom 3 (a+ <= A) is NaN or infinite')
+    _finite(_u1, 'speed_emphasis: 2 * B is NaN or infinite')
+    _finite(_t4, 'speed_emphasis: atom 4 (e - p > S) is NaN or infinite')
+    _finite(_t6, 'speed_emphasis: atom 6 (vdes <= v) is NaN or infinite')
+    _finite(_t8, 'speed_emphasis: atom 8 (a+ <= 0) is NaN or infinite')
+    _finite(_t12, 'speed_emphasis: atom 12 (e - p <= S) is NaN or infinite')
     _s0 = _finite(_scaling_C1(_t1), 'speed_emphasis: scaling function C1 gave NaN or infinity')
     _s1 = _finite(_scaling_C2(_t6), 'speed_emphasis: scaling function C2 gave NaN or infinity')
 

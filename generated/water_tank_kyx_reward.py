@@ -176,8 +176,8 @@ def _greatest(value, atom, candidate, candidate_atom):
 
 
 @_njit(**_INLINE)
-def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
-    """Verdict, value and finiteness checksum of ctrl."""
+def _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax):
+    """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t0 = fpost - (-fmax)
     _t1 = fmax - fpost
     _t4 = x
@@ -186,6 +186,13 @@ def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
     _t5 = xpost - _t4
     _t6 = tpost
     _c = (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    return (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c
+
+
+@_njit(**_INLINE)
+def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
+    """Verdict, value and finiteness checksum of ctrl."""
+    (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c = _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax)
     _verdict = (_t5 == 0.0) & (_t6 == 0.0) & (_t0 >= 0.0) & (_t1 >= 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0)
     _q = (_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)
     return _verdict, _q, _c
@@ -200,14 +207,7 @@ def _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax):
 @_njit(**_OPTIONS)
 def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t0 = fpost - (-fmax)
-    _t1 = fmax - fpost
-    _t4 = x
-    _t2 = fpost - (-(_t4 / ep))
-    _t3 = (m - _t4) / ep - fpost
-    _t5 = xpost - _t4
-    _t6 = tpost
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c = _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax)
     _v0, _a0 = _t0, 0
     _v0, _a0 = _least(_v0, _a0, _t1, 1)
     _v0, _a0 = _least(_v0, _a0, _t2, 2)
@@ -225,14 +225,7 @@ def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
 @_njit(**_OPTIONS)
 def _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
-    _t0 = fpost - (-fmax)
-    _t1 = fmax - fpost
-    _t4 = x
-    _t2 = fpost - (-(_t4 / ep))
-    _t3 = (m - _t4) / ep - fpost
-    _t5 = xpost - _t4
-    _t6 = tpost
-    _c = (_t0 - _t0) + (_t1 - _t1) + (_t4 - _t4) + (_t2 - _t2) + (_t3 - _t3) + (_t5 - _t5) + (_t6 - _t6)
+    (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c = _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax)
     _values = _np.empty(8)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = (_min(_t0, _t1, _t2, _t3, _t4) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)
     _values[1] = _min(_t5, -_t5)
@@ -260,13 +253,14 @@ def _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax):
     _finite(xpost, 'ctrl: argument xpost is NaN or infinite')
     _finite(fpost, 'ctrl: argument fpost is NaN or infinite')
     _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
-    _t0 = _finite(fpost - (-fmax), 'ctrl: atom 0 (-fmax() <= fpost) is NaN or infinite')
-    _t1 = _finite(fmax - fpost, 'ctrl: atom 1 (fpost <= fmax()) is NaN or infinite')
-    _t4 = _finite(x, 'ctrl: atom 4 (0 <= x) is NaN or infinite')
-    _t2 = _finite(fpost - (-(_t4 / ep)), 'ctrl: atom 2 (-x / ep() <= fpost) is NaN or infinite')
-    _t3 = _finite((m - _t4) / ep - fpost, 'ctrl: atom 3 (fpost <= (m() - x) / ep()) is NaN or infinite')
-    _t5 = _finite(xpost - _t4, 'ctrl: atom 5 (xpost = x) is NaN or infinite')
-    _t6 = _finite(tpost, 'ctrl: atom 6 (tpost = 0) is NaN or infinite')
+    (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c = _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax)
+    _finite(_t0, 'ctrl: atom 0 (-fmax() <= fpost) is NaN or infinite')
+    _finite(_t1, 'ctrl: atom 1 (fpost <= fmax()) is NaN or infinite')
+    _finite(_t4, 'ctrl: atom 4 (0 <= x) is NaN or infinite')
+    _finite(_t2, 'ctrl: atom 2 (-x / ep() <= fpost) is NaN or infinite')
+    _finite(_t3, 'ctrl: atom 3 (fpost <= (m() - x) / ep()) is NaN or infinite')
+    _finite(_t5, 'ctrl: atom 5 (xpost = x) is NaN or infinite')
+    _finite(_t6, 'ctrl: atom 6 (tpost = 0) is NaN or infinite')
 
 
 @_njit(**_OPTIONS)

@@ -278,8 +278,8 @@ _distance_preference_entry = _lazy("_distance_preference_entry", _distance_prefe
 
 
 @_njit(**_INLINE)
-def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
-    """Verdict, value and finiteness checksum of ctrl."""
+def _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
+    """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t2 = x
     _t0 = xpost - _t2
     _t1 = tpost
@@ -291,6 +291,13 @@ def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _t8 = _t5 - f
     _t9 = t - dwell
     _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
+    return (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c
+
+
+@_njit(**_INLINE)
+def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
+    """Verdict, value and finiteness checksum of ctrl."""
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = (_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     return _verdict, _q, _c
@@ -305,17 +312,7 @@ def _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 @_njit(**_OPTIONS)
 def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
-    _t2 = x
-    _t0 = xpost - _t2
-    _t1 = tpost
-    _t3 = m - _t2
-    _t5 = fpost
-    _t4 = fmax - _abs(_t5)
-    _t6 = _t5 - (-(_t2 / ep))
-    _t7 = _t3 / ep - _t5
-    _t8 = _t5 - f
-    _t9 = t - dwell
-    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _v0, _a0 = _t5, 5
     _v0, _a0 = _least(_v0, _a0, -_t5, 5)
     _v1, _a1 = _t6, 6
@@ -343,17 +340,7 @@ def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
 @_njit(**_OPTIONS)
 def _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
-    _t2 = x
-    _t0 = xpost - _t2
-    _t1 = tpost
-    _t3 = m - _t2
-    _t5 = fpost
-    _t4 = fmax - _abs(_t5)
-    _t6 = _t5 - (-(_t2 / ep))
-    _t7 = _t3 / ep - _t5
-    _t8 = _t5 - f
-    _t9 = t - dwell
-    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9)
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _values = _np.empty(8)  # not a tuple: Python builds one of over 30 items as a list, which numba does not take
     _values[0] = (_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
     _values[1] = _min(_t0, -_t0)
@@ -383,33 +370,25 @@ def _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _finite(xpost, 'ctrl: argument xpost is NaN or infinite')
     _finite(fpost, 'ctrl: argument fpost is NaN or infinite')
     _finite(tpost, 'ctrl: argument tpost is NaN or infinite')
-    _t2 = _finite(x, 'ctrl: atom 2 (0 <= x) is NaN or infinite')
-    _t0 = _finite(xpost - _t2, 'ctrl: atom 0 (xpost = x) is NaN or infinite')
-    _t1 = _finite(tpost, 'ctrl: atom 1 (tpost = 0) is NaN or infinite')
-    _t3 = _finite(m - _t2, 'ctrl: atom 3 (x <= m()) is NaN or infinite')
-    _t5 = _finite(fpost, 'ctrl: atom 5 (fpost = 0) is NaN or infinite')
-    _t4 = _finite(fmax - _abs(_t5), 'ctrl: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
-    _t6 = _finite(_t5 - (-(_t2 / ep)), 'ctrl: atom 6 (-x/ep() <= fpost) is NaN or infinite')
-    _t7 = _finite(_t3 / ep - _t5, 'ctrl: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
-    _t8 = _finite(_t5 - f, 'ctrl: atom 8 (fpost != f) is NaN or infinite')
-    _t9 = _finite(t - dwell, 'ctrl: atom 9 (t >= dwell()) is NaN or infinite')
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _finite(_t2, 'ctrl: atom 2 (0 <= x) is NaN or infinite')
+    _finite(_t0, 'ctrl: atom 0 (xpost = x) is NaN or infinite')
+    _finite(_t1, 'ctrl: atom 1 (tpost = 0) is NaN or infinite')
+    _finite(_t3, 'ctrl: atom 3 (x <= m()) is NaN or infinite')
+    _finite(_t5, 'ctrl: atom 5 (fpost = 0) is NaN or infinite')
+    _finite(_t4, 'ctrl: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
+    _finite(_t6, 'ctrl: atom 6 (-x/ep() <= fpost) is NaN or infinite')
+    _finite(_t7, 'ctrl: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
+    _finite(_t8, 'ctrl: atom 8 (fpost != f) is NaN or infinite')
+    _finite(_t9, 'ctrl: atom 9 (t >= dwell()) is NaN or infinite')
 
 
 @_njit(**_INLINE)
 def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Verdict, value and finiteness checksum of cubed."""
-    _t2 = x
-    _t0 = xpost - _t2
-    _t1 = tpost
-    _t3 = m - _t2
-    _t5 = fpost
-    _t4 = fmax - _abs(_t5)
-    _t6 = _t5 - (-(_t2 / ep))
-    _t7 = _t3 / ep - _t5
-    _t8 = _t5 - f
-    _t9 = t - dwell
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _s0 = _scaling_strong_penalty((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0))
-    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9) + (_s0 - _s0)
+    _c = _c + (_s0 - _s0)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = _s0
     return _verdict, _q, _c
@@ -430,37 +409,29 @@ def _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _finite(xpost, 'cubed: argument xpost is NaN or infinite')
     _finite(fpost, 'cubed: argument fpost is NaN or infinite')
     _finite(tpost, 'cubed: argument tpost is NaN or infinite')
-    _t2 = _finite(x, 'cubed: atom 2 (0 <= x) is NaN or infinite')
-    _t0 = _finite(xpost - _t2, 'cubed: atom 0 (xpost = x) is NaN or infinite')
-    _t1 = _finite(tpost, 'cubed: atom 1 (tpost = 0) is NaN or infinite')
-    _t3 = _finite(m - _t2, 'cubed: atom 3 (x <= m()) is NaN or infinite')
-    _t5 = _finite(fpost, 'cubed: atom 5 (fpost = 0) is NaN or infinite')
-    _t4 = _finite(fmax - _abs(_t5), 'cubed: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
-    _t6 = _finite(_t5 - (-(_t2 / ep)), 'cubed: atom 6 (-x/ep() <= fpost) is NaN or infinite')
-    _t7 = _finite(_t3 / ep - _t5, 'cubed: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
-    _t8 = _finite(_t5 - f, 'cubed: atom 8 (fpost != f) is NaN or infinite')
-    _t9 = _finite(t - dwell, 'cubed: atom 9 (t >= dwell()) is NaN or infinite')
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _finite(_t2, 'cubed: atom 2 (0 <= x) is NaN or infinite')
+    _finite(_t0, 'cubed: atom 0 (xpost = x) is NaN or infinite')
+    _finite(_t1, 'cubed: atom 1 (tpost = 0) is NaN or infinite')
+    _finite(_t3, 'cubed: atom 3 (x <= m()) is NaN or infinite')
+    _finite(_t5, 'cubed: atom 5 (fpost = 0) is NaN or infinite')
+    _finite(_t4, 'cubed: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
+    _finite(_t6, 'cubed: atom 6 (-x/ep() <= fpost) is NaN or infinite')
+    _finite(_t7, 'cubed: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
+    _finite(_t8, 'cubed: atom 8 (fpost != f) is NaN or infinite')
+    _finite(_t9, 'cubed: atom 9 (t >= dwell()) is NaN or infinite')
     _s0 = _finite(_scaling_strong_penalty((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)), 'cubed: scaling function strong_penalty gave NaN or infinity')
 
 
 @_njit(**_INLINE)
 def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Verdict, value and finiteness checksum of level."""
-    _t2 = x
-    _t0 = xpost - _t2
-    _t1 = tpost
-    _t3 = m - _t2
-    _t5 = fpost
-    _t4 = fmax - _abs(_t5)
-    _t6 = _t5 - (-(_t2 / ep))
-    _t7 = _t3 / ep - _t5
-    _t8 = _t5 - f
-    _t9 = t - dwell
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     _s0 = _scaling_boundary_preference(_t2)
     _s1 = _scaling_boundary_preference(_t3)
     _s2 = _scaling_boundary_preference(_t0)
     _s3 = _scaling_boundary_preference(-_t0)
-    _c = (_t2 - _t2) + (_t0 - _t0) + (_t1 - _t1) + (_t3 - _t3) + (_t5 - _t5) + (_t4 - _t4) + (_t6 - _t6) + (_t7 - _t7) + (_t8 - _t8) + (_t9 - _t9) + (_s0 - _s0) + (_s1 - _s1) + (_s2 - _s2) + (_s3 - _s3)
+    _c = _c + (_s0 - _s0) + (_s1 - _s1) + (_s2 - _s2) + (_s3 - _s3)
     _verdict = (_t0 == 0.0) & (_t1 == 0.0) & (_t2 >= 0.0) & (_t3 >= 0.0) & (_t4 >= 0.0) & ((_t5 == 0.0) | ((_t6 >= 0.0) & (_t7 >= 0.0))) & ((not _t8 != 0.0) | (_t9 >= 0.0))
     _q = (_min(_s0, _s1, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_s2, _s3)
     return _verdict, _q, _c
@@ -481,16 +452,17 @@ def _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _finite(xpost, 'level: argument xpost is NaN or infinite')
     _finite(fpost, 'level: argument fpost is NaN or infinite')
     _finite(tpost, 'level: argument tpost is NaN or infinite')
-    _t2 = _finite(x, 'level: atom 2 (0 <= x) is NaN or infinite')
-    _t0 = _finite(xpost - _t2, 'level: atom 0 (xpost = x) is NaN or infinite')
-    _t1 = _finite(tpost, 'level: atom 1 (tpost = 0) is NaN or infinite')
-    _t3 = _finite(m - _t2, 'level: atom 3 (x <= m()) is NaN or infinite')
-    _t5 = _finite(fpost, 'level: atom 5 (fpost = 0) is NaN or infinite')
-    _t4 = _finite(fmax - _abs(_t5), 'level: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
-    _t6 = _finite(_t5 - (-(_t2 / ep)), 'level: atom 6 (-x/ep() <= fpost) is NaN or infinite')
-    _t7 = _finite(_t3 / ep - _t5, 'level: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
-    _t8 = _finite(_t5 - f, 'level: atom 8 (fpost != f) is NaN or infinite')
-    _t9 = _finite(t - dwell, 'level: atom 9 (t >= dwell()) is NaN or infinite')
+    (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
+    _finite(_t2, 'level: atom 2 (0 <= x) is NaN or infinite')
+    _finite(_t0, 'level: atom 0 (xpost = x) is NaN or infinite')
+    _finite(_t1, 'level: atom 1 (tpost = 0) is NaN or infinite')
+    _finite(_t3, 'level: atom 3 (x <= m()) is NaN or infinite')
+    _finite(_t5, 'level: atom 5 (fpost = 0) is NaN or infinite')
+    _finite(_t4, 'level: atom 4 (abs(fpost) <= fmax()) is NaN or infinite')
+    _finite(_t6, 'level: atom 6 (-x/ep() <= fpost) is NaN or infinite')
+    _finite(_t7, 'level: atom 7 (fpost <= (m() - x)/ep()) is NaN or infinite')
+    _finite(_t8, 'level: atom 8 (fpost != f) is NaN or infinite')
+    _finite(_t9, 'level: atom 9 (t >= dwell()) is NaN or infinite')
     _s0 = _finite(_scaling_boundary_preference(_t2), 'level: scaling function boundary_preference gave NaN or infinity')
     _s1 = _finite(_scaling_boundary_preference(_t3), 'level: scaling function boundary_preference gave NaN or infinity')
     _s2 = _finite(_scaling_boundary_preference(_t0), 'level: scaling function boundary_preference gave NaN or infinity')

@@ -22,7 +22,7 @@ import jinja2
 
 from . import ast, toolchain
 from .driver import Compiled
-from .families import ModuleBuilder, doc_formula, share_identical
+from .families import ModuleBuilder, doc_formula, share_atom_blocks, share_identical
 from .large_families import LLVM_ATOMS, attach_llvm
 from .names import monitor_functions, public_names, python_name, reward_functions
 from .printing import Condition, PythonPrinter, show
@@ -125,6 +125,7 @@ def module_context(compiled: Compiled, llvm_atoms: Optional[int] = LLVM_ATOMS) -
     for index, family in enumerate(builder.families.values()):
         if family.large:
             attach_llvm(compiled, family, index, builder)
+    share_atom_blocks(builder.families.values())
     scalings = []
     for name, function in model.scalings.items():
         names = dict(namespace)

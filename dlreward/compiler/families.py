@@ -13,8 +13,11 @@ function (`m_verdict`, `LCR`, ...) unpacks what it needs from its family; public
 compute the same thing (R_S of an unscaled reward is Q of its monitor) are one function bound
 to several names (`share_identical`). A batch kernel inlines the family into its loop, where
 LLVM drops what is unused; the scalar and row forms call one compiled copy of it (`_scalar`),
-since numba's compile time, not the call, is what grows with a monitor. So the source holds each tree once and every function of it reads the same θ values
-(Lemma 1 holds in floating point: verdict and Q compare the same numbers).
+since numba's compile time, not the call, is what grows with a monitor. The θ of a monitor's
+atoms are computed by one inlined function, `<monitor>_atoms`, that each of its families (Q and
+every scaled safety reward), their deciding-atom, components and check functions call
+(`share_atom_blocks`). So the source holds each tree once and every function of it reads the
+same θ values (Lemma 1 holds in floating point: verdict and Q compare the same numbers).
 
 **Linearizer.** Trees become statements through one bottom-up walk (`Linearizer.value`): a node
 gets a temporary when it is an atom's θ, a scaled value or an operand that could swallow a NaN
@@ -47,6 +50,7 @@ MAX_LENGTH = 240  # characters of one printed expression before a temporary is t
 CHECKSUM_CHUNK = 16  # terms per checksum statement (a sum of 10^4 terms is no expression)
 DOC_LIMIT = 1500  # characters of a formula quoted in a docstring
 INLINE_ARGUMENTS = 30  # CPython's STACK_USE_GUIDELINE: more arguments go through a tuple
+TUPLE_ITEMS = 30  # and a longer tuple display is built as a list, which numba refuses
 
 
 # ----------------------------------------------------------------- linearizer
@@ -202,6 +206,9 @@ class Family:
     component_trees: list = field(default_factory=list, repr=False, compare=False)
     large: bool = False  # its monitor has LLVM_ATOMS atoms or more: try the llvmlite path
     llvm: Optional[dict] = None  # the llvmlite path's kernels (`attach_llvm`), else numba
+    atom_statements: int = 0  # how many of `statements` compute the atoms' θ (they come first)
+    atom_checksum: list = field(default_factory=list)  # the checksum lines of those alone
+    block: Optional["AtomBlock"] = None  # the monitor's atom block, where this family calls it
 
     @property
     def signature(self) -> str:
@@ -213,6 +220,89 @@ class Family:
         does not use. Python compiles a call with more than 30 arguments through a tuple
         (`CALL_FUNCTION_EX`), which numba's inliner does not take: such a family is called."""
         return len(self.arguments) + len(self.parameters) <= INLINE_ARGUMENTS
+
+    @property
+    def own_statements(self) -> list:
+        """The statements the family computes itself: after its atom block, if it calls one."""
+        return self.statements[self.block.count:] if self.block else self.statements
+
+    @property
+    def prologue(self) -> list:
+        """The lines that open each hot function of the family (family, deciding atom,
+        components): every temporary and the checksum `_c`."""
+        if self.block is None:
+            return ([f"{s.target} = {s.expression}" for s in self.statements]
+                    + self.checksum_lines)
+        own = self.own_statements
+        return ([self.block.call] + [f"{s.target} = {s.expression}" for s in own]
+                + _checksum([s.target for s in own if s.check is not None], start="_c"))
+
+    @property
+    def check_lines(self) -> list:
+        """The cold check's lines after its arguments' checks: the first NaN or infinite
+        temporary in statement order raises, with this family's message."""
+        own = [f"{s.target} = _finite({s.expression}, {s.check!r})" if s.check else
+               f"{s.target} = {s.expression}" for s in self.own_statements]
+        if self.block is None:
+            return own
+        return ([self.block.call] + [f"_finite({s.target}, {s.check!r})"
+                                     for s in self.statements[:self.block.count] if s.check]
+                + own)
+
+
+@dataclass
+class AtomBlock:
+    """The θ of a monitor's atoms, and the subterms its checks name, as one inlined numba
+    function (`<family>_atoms`) that every family of the monitor calls: the statements are
+    written once instead of in each family, deciding-atom, components and check function.
+    It returns every temporary (LLVM drops what a caller does not read) and the checksum of
+    them and of the arguments none of them carries, which a family extends with its own
+    checked temporaries (a scaled value): NaN exactly where the family's own checksum is, as
+    an argument a family's temporary carries makes that temporary non-finite too."""
+
+    name: str
+    signature: str  # its parameters: the monitor family's arguments and parameters
+    statements: list
+    checksum_lines: list
+
+    @property
+    def count(self) -> int:
+        return len(self.statements)
+
+    @property
+    def returned(self) -> str:
+        """The temporaries in chunks of at most 30 (Python builds a longer tuple display as a
+        list, which numba refuses), then `_c`."""
+        chunks = [self.statements[k:k + TUPLE_ITEMS] for k in range(0, self.count, TUPLE_ITEMS)]
+        return ", ".join("(" + ", ".join(s.target for s in chunk) + ",)" for chunk in chunks) \
+            + ", _c"
+
+    @property
+    def call(self) -> str:
+        return f"{self.returned} = {self.name}({self.signature})"
+
+
+def share_atom_blocks(families) -> None:
+    """Give each family the atom block of its monitor (`AtomBlock`) where its first statements
+    are the block's, as the monitor's own family and its scaled safety rewards have. A family
+    keeps its own statements where they differ, on the llvmlite path, and where it is called
+    rather than inlined (more than 30 arguments), and so does one whose atoms need more than
+    30 x 29 temporaries."""
+    blocks: dict = {}
+    for family in families:  # a monitor's own family comes before its scaled ones
+        if family.llvm or not family.inline:
+            continue
+        block = blocks.get(family.monitor)
+        if block is None:
+            statements = family.statements[:family.atom_statements]
+            if not statements or -(-len(statements) // TUPLE_ITEMS) >= TUPLE_ITEMS:
+                continue
+            block = blocks[family.monitor] = AtomBlock(
+                f"{family.name}_atoms", ", ".join(family.arguments + family.parameters),
+                statements, family.atom_checksum)
+        if [(s.target, s.expression) for s in family.statements[:block.count]] == [
+                (s.target, s.expression) for s in block.statements]:
+            family.block = block
 
 
 def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters,
@@ -231,6 +321,7 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     atoms = distinct_atoms(cm.normal)
     linear.plan(atoms, [cm.normal, tree])
     linear.atom_temporaries(atoms)
+    atom_statements = list(linear.statements)
     verdict = linear.value(cm.normal).text
     value = linear.value(tree).text
     atom_lines, atom = _deciding_atom(tree, linear, vectorized=printer.LIB != "")
@@ -244,6 +335,10 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     covered = _carried_into_checks(linear.statements, namespace)
     family.checksum_lines = _checksum([a for a in arguments if a not in covered]
                                       + linear.checked_names())
+    family.atom_statements = len(atom_statements)
+    atom_covered = _carried_into_checks(atom_statements, namespace)
+    family.atom_checksum = _checksum([a for a in arguments if a not in atom_covered]
+                                     + [s.target for s in atom_statements if s.check])
     family.tree = tree
     # otherwise Q is a min/max of checked finite values, finite wherever the checksum is 0
     family.unbounded = any(isinstance(node, ast.Infinity) for node in walk(tree))
@@ -288,13 +383,14 @@ def _carried_into_checks(statements, namespace: dict) -> set:
     return covered
 
 
-def _checksum(names: list) -> list:
-    """`_c = (a - a) + ...` in chunks; 0.0 when every name is finite, NaN otherwise."""
+def _checksum(names: list, start: Optional[str] = None) -> list:
+    """`_c = (a - a) + ...` in chunks; 0.0 when every name is finite, NaN otherwise. With
+    `start` (the checksum so far), the terms are added to it."""
     lines = []
-    for start in range(0, len(names), CHECKSUM_CHUNK):
-        terms = " + ".join(f"({n} - {n})" for n in names[start:start + CHECKSUM_CHUNK])
-        lines.append(f"_c = {terms}" if start == 0 else f"_c = _c + {terms}")
-    return lines or ["_c = 0.0"]
+    for first in range(0, len(names), CHECKSUM_CHUNK):
+        terms = " + ".join(f"({n} - {n})" for n in names[first:first + CHECKSUM_CHUNK])
+        lines.append(f"_c = {terms}" if first == 0 and start is None else f"_c = _c + {terms}")
+    return lines or ([] if start else ["_c = 0.0"])
 
 
 def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:

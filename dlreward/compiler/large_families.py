@@ -82,7 +82,7 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
         numba = build_family(family.name, family.owner, cm, family.tree, compiled.model,
                              builder.namespace, builder.scaling_parameters, builder.dialect)
         for name in ("statements", "verdict", "value", "atom_lines", "atom", "components",
-                     "checksum_lines"):
+                     "checksum_lines", "atom_statements", "atom_checksum"):
             setattr(family, name, getattr(numba, name))
         family.large = False
         return

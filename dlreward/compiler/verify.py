@@ -152,7 +152,7 @@ def _allocated_names(context: dict) -> frozenset:
         names |= set(s["parameters"])
     for family in context["families"]:
         names |= {f"{family.name}_{suffix}" for suffix in (
-            "family", "family_scalar", "check", "deciding", "components")}
+            "family", "family_scalar", "check", "deciding", "components", "atoms")}
         if family.llvm:
             names.add(family.llvm["variable"])
             names |= {f"{family.name}_{d['name']}_{form}" for d in family.llvm["drivers"]
