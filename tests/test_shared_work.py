@@ -1,6 +1,6 @@
 """Work the generated code does once instead of several times, without a change of value:
 guards that every disjunct opens with, arguments whose NaN a checked subterm already carries,
-and public functions that compute the same thing.
+public functions that compute the same thing, and the atoms' θ every family of a monitor reads.
 
 Expected values are worked out by hand (Def. 2 and docs/semantics.md "Equalities first").
 """
@@ -8,14 +8,16 @@ Expected values are worked out by hand (Def. 2 and docs/semantics.md "Equalities
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import dlreward
-from dlreward.compiler import ast, compile_text
-from dlreward.compiler.emit import module_context
+from dlreward.compiler import ast, compile_file, compile_text
+from dlreward.compiler.emit import module_context, module_source
 
+ROOT = Path(__file__).resolve().parents[1]
 FRAME = """state x, y, z;
 monitor m = x = 0 & y >= 1 | x = 0 & z - 2 >= 0 | x = 0 & y = 0 & z >= 5;
 """
@@ -91,3 +93,37 @@ def test_functions_that_compute_the_same_are_one_function_under_both_names():
     assert module.LCR_robustness(*row) == module.slc_robustness(*row) == 2.0
     with pytest.raises(ValueError, match="^slc_robustness_batch: row 0"):
         module.LCR_robustness_batch(*[[math.nan]] * 6)
+
+
+def test_the_atoms_of_a_monitor_are_computed_in_one_place():
+    source = module_source(compile_file(ROOT / "models" / "slc.mx"))
+    # atom 4's θ, e - p - S (the stopping distance S as _u2), is written once, in _slc_atoms
+    assert source.count("_t4 = _u0 - _u2\n") == 1
+    callers = [line.split("(")[0].removeprefix("def ") for line in source.splitlines()
+               if line.startswith("def _")]
+    calling = {name for name in callers
+               if f"= _slc_atoms(" in source.split(f"def {name}(")[1].split("\ndef ")[0]}
+    assert calling == {"_slc_family", "_slc_deciding", "_slc_components", "_slc_check",
+                       "_speed_emphasis_family", "_speed_emphasis_check"}
+
+
+def test_a_scaled_family_names_its_own_culprit_through_the_shared_atoms():
+    module = dlreward.load("models/slc.mx")
+    row = [[0.0], [10.0], [13.89], [22.22], [250.0], [1.0]]
+    # B = 0: 2 * B = 0 is finite, so the first bad value is atom 4's θ (its S divides by 2B)
+    with pytest.raises(ValueError, match=r"^speed_emphasis_batch: row 0: speed_emphasis: atom 4 "
+                                         r"\(e - p > S\) is NaN or infinite$"):
+        module.speed_emphasis_batch(*row, B=0.0)
+    with pytest.raises(ValueError, match=r"^slc_robustness_batch: row 0: slc: atom 4 "):
+        module.slc_robustness_batch(*row, B=0.0)
+
+
+def test_a_family_of_more_than_30_arguments_keeps_its_own_statements():
+    names = [f"x{i}" for i in range(31)]
+    text = (f"state {', '.join(names)};\nmonitor m = " + " & ".join(f"{n} - 1 >= 0" for n in names)
+            + ";\n")
+    context = module_context(compile_text(text, "wide31.mx"))
+    (family,) = context["families"]
+    assert not family.inline and family.block is None
+    module = dlreward.compile_source(text, "wide31.mx")
+    assert module.m_robustness(*[3.0] * 30, 1.5) == 0.5  # min over x - 1
