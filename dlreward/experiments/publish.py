@@ -43,10 +43,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
+from dlreward.experiments import findings
 from dlreward.experiments.agents import AGENTS
 from dlreward.experiments.config import ExperimentError, load_config
-from dlreward.experiments.evaluate import find_runs
+from dlreward.experiments.evaluate import evaluate_runs, find_runs
 from dlreward.experiments.groups import differing_settings, group_runs, plural
+from dlreward.experiments.report import write_report
 
 MARKER = "PUBLISHED.json"
 MADE_BY = "dlreward publish"
@@ -245,8 +247,6 @@ def _replace(built: Path, target: Path) -> None:
 
 def readme_section(study: Path, name: str, readme: Path) -> str:
     """The README's section of a published study: what it holds, its verdicts and levels."""
-    from dlreward.experiments import findings
-
     marker = json.loads((study / MARKER).read_text("utf-8"))
     link = Path(os.path.relpath(study.resolve(), readme.resolve().parent)).as_posix()
     trainings = [json.loads((study / "runs" / run / "training.json").read_text("utf-8"))
@@ -280,11 +280,8 @@ def publish(paths, into, seeds: Optional[list] = None, agents: Optional[list] = 
             readme: Optional[Path] = None, evaluate: Optional[Callable] = None,
             log=print) -> Path:
     """`dlreward publish` (module docstring). Returns the published folder."""
-    from dlreward.experiments import findings
-    from dlreward.experiments.report import write_report
-
     if evaluate is None:
-        from dlreward.experiments.evaluate import evaluate_runs as evaluate
+        evaluate = evaluate_runs
     target = Path(into)
     sources = [Path(path) for path in paths]
     check_target(target, sources)
