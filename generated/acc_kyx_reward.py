@@ -369,12 +369,12 @@ def ctrl_verdict(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)
 
 
 def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_verdict` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
 def ctrl_verdict_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
-    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
@@ -418,12 +418,12 @@ def ctrl_robustness(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpo
 
 
 def ctrl_robustness_row(values):
-    """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_robustness` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
 def ctrl_robustness_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
-    """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
@@ -466,12 +466,12 @@ def ctrl_deciding_atom(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, 
 
 
 def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
 def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
@@ -509,10 +509,10 @@ def ctrl_defined(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)
 
 
 def ctrl_defined_row(values):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_defined` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
 def ctrl_defined_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_defined', 'ctrl: the result is NaN'))

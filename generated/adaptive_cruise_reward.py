@@ -18,7 +18,7 @@ Monitor acc(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
   Q(acc) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))
 
 Reward LCR (logical_constraint, monitor acc): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1
-  R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))
+  R_S = Q(acc)
 
 Reward LCR_margin (logical_constraint, monitor acc): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5
   R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))
@@ -501,12 +501,12 @@ def acc_verdict(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 
 
 def acc_verdict_row(values):
-    """The monitor acc holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`acc_verdict` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_verdict_row_entry(values)
 
 
 def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """The monitor acc holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`acc_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_verdict_batch', _acc_verdict_kernel, _acc_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_verdict', 'acc: the result is NaN'))
 
 
@@ -550,12 +550,12 @@ def acc_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 
 
 def acc_robustness_row(values):
-    """Q(acc) (Def. 2) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`acc_robustness` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_robustness_row_entry(values)
 
 
 def acc_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """Q(acc) (Def. 2) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`acc_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_robustness_batch', _acc_robustness_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_robustness', 'acc: the result is NaN'))
 
 
@@ -598,12 +598,12 @@ def acc_deciding_atom(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 
 
 def acc_deciding_atom_row(values):
-    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`acc_deciding_atom` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_deciding_atom_row_entry(values)
 
 
 def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`acc_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_deciding_atom_batch', _acc_deciding_atom_kernel, _acc_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_deciding_atom', 'acc: the result is NaN'))
 
 
@@ -641,12 +641,12 @@ def acc_defined(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 
 
 def acc_defined_row(values):
-    """Whether every atom of acc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`acc_defined` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_defined_row_entry(values)
 
 
 def acc_defined_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """Whether every atom of acc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`acc_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_defined_batch', _acc_defined_kernel, _acc_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_defined', 'acc: the result is NaN'))
 
 
@@ -690,12 +690,12 @@ def margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 
 
 def margin_row(values):
-    """The safety reward margin = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`margin` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _margin_row_entry(values)
 
 
 def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """The safety reward margin = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`margin` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('margin_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
 
 
@@ -743,12 +743,12 @@ def LCR_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 
 
 def LCR_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 1 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`LCR_safety_reward` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
 def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 1 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -794,12 +794,12 @@ def LCR(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
 
 
 def LCR_row(values):
-    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
 def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -847,12 +847,12 @@ def LCR_margin_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
 
 
 def LCR_margin_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 0.5 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`LCR_margin_safety_reward` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_margin_safety_reward_row_entry(values)
 
 
 def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 0.5 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+)). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_margin_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_margin_safety_reward_batch', _LCR_margin_safety_reward_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'LCR_margin_safety_reward', 'LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -898,12 +898,12 @@ def LCR_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
 
 
 def LCR_margin_row(values):
-    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR_margin` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_margin_row_entry(values)
 
 
 def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_margin` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_margin_batch', _LCR_margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'LCR_margin', 'LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -955,10 +955,10 @@ def PBRS(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potentia
 
 
 def PBRS_row(values):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
+    """`PBRS` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
 def PBRS_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'reward', 'previous_potential'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

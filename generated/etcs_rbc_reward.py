@@ -16,10 +16,10 @@ Monitor etcs(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost,
   Q(etcs) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z)))
 
 Reward LCR (logical_constraint, monitor etcs): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1
-  R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z)))
+  R_S = Q(etcs)
 
 Reward PBRS (potential_shaping, monitor etcs): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state
-  R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z)))
+  R_S = Q(etcs)
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
@@ -488,12 +488,12 @@ def etcs_verdict(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
 
 
 def etcs_verdict_row(values):
-    """The monitor etcs holds on (s0, s1). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
+    """`etcs_verdict` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_verdict_row_entry(values)
 
 
 def etcs_verdict_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
-    """The monitor etcs holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`etcs_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_verdict_batch', _etcs_verdict_kernel, _etcs_check, _np.bool_, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_verdict', 'etcs: the result is NaN'))
 
 
@@ -537,12 +537,12 @@ def etcs_robustness(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vd
 
 
 def etcs_robustness_row(values):
-    """Q(etcs) (Def. 2) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
+    """`etcs_robustness` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_robustness_row_entry(values)
 
 
 def etcs_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
-    """Q(etcs) (Def. 2) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`etcs_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_robustness_batch', _etcs_robustness_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_robustness', 'etcs: the result is NaN'))
 
 
@@ -585,12 +585,12 @@ def etcs_deciding_atom(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost,
 
 
 def etcs_deciding_atom_row(values):
-    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
+    """`etcs_deciding_atom` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_deciding_atom_row_entry(values)
 
 
 def etcs_deciding_atom_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
-    """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`etcs_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_deciding_atom_batch', _etcs_deciding_atom_kernel, _etcs_check, _np.int64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_deciding_atom', 'etcs: the result is NaN'))
 
 
@@ -628,12 +628,12 @@ def etcs_defined(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
 
 
 def etcs_defined_row(values):
-    """Whether every atom of etcs (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
+    """`etcs_defined` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_defined_row_entry(values)
 
 
 def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
-    """Whether every atom of etcs (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`etcs_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_defined_batch', _etcs_defined_kernel, _etcs_check, _np.bool_, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_defined', 'etcs: the result is NaN'))
 
 
@@ -681,12 +681,12 @@ def LCR_safety_reward(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, 
 
 
 def LCR_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if etcs holds, else min(R_S, 0) - 1 with R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))). From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
+    """`LCR_safety_reward` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
 def LCR_safety_reward_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
-    """What Def. 3 adds to R_G: 0 if etcs holds, else min(R_S, 0) - 1 with R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -732,12 +732,12 @@ def LCR(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empo
 
 
 def LCR_row(values):
-    """Logical constraint reward (Def. 3): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
 def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
-    """Logical constraint reward (Def. 3): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'goal_reward'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -789,10 +789,10 @@ def PBRS(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, emp
 
 
 def PBRS_row(values):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
+    """`PBRS` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
 def PBRS_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'reward', 'previous_potential'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

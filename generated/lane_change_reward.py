@@ -15,10 +15,10 @@ Monitor change(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtp
   Q(change) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))
 
 Reward LCR (logical_constraint, monitor change): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1
-  R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))
+  R_S = Q(change)
 
 Reward PBRS (potential_shaping, monitor change): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state
-  R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))
+  R_S = Q(change)
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
@@ -432,12 +432,12 @@ def change_verdict(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
 
 
 def change_verdict_row(values):
-    """The monitor change holds on (s0, s1). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
+    """`change_verdict` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_verdict_row_entry(values)
 
 
 def change_verdict_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
-    """The monitor change holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`change_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_verdict_batch', _change_verdict_kernel, _change_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_verdict', 'change: the result is NaN'))
 
 
@@ -481,12 +481,12 @@ def change_robustness(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpo
 
 
 def change_robustness_row(values):
-    """Q(change) (Def. 2) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
+    """`change_robustness` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_robustness_row_entry(values)
 
 
 def change_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
-    """Q(change) (Def. 2) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`change_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_robustness_batch', _change_robustness_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_robustness', 'change: the result is NaN'))
 
 
@@ -529,12 +529,12 @@ def change_deciding_atom(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 
 
 def change_deciding_atom_row(values):
-    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
+    """`change_deciding_atom` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_deciding_atom_row_entry(values)
 
 
 def change_deciding_atom_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
-    """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`change_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_deciding_atom_batch', _change_deciding_atom_kernel, _change_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_deciding_atom', 'change: the result is NaN'))
 
 
@@ -572,12 +572,12 @@ def change_defined(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
 
 
 def change_defined_row(values):
-    """Whether every atom of change (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
+    """`change_defined` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_defined_row_entry(values)
 
 
 def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
-    """Whether every atom of change (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`change_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_defined_batch', _change_defined_kernel, _change_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_defined', 'change: the result is NaN'))
 
 
@@ -625,12 +625,12 @@ def LCR_safety_reward(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpo
 
 
 def LCR_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if change holds, else min(R_S, 0) - 1 with R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))). From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
+    """`LCR_safety_reward` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
 def LCR_safety_reward_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
-    """What Def. 3 adds to R_G: 0 if change holds, else min(R_S, 0) - 1 with R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -676,12 +676,12 @@ def LCR(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vt
 
 
 def LCR_row(values):
-    """Logical constraint reward (Def. 3): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
 def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, *, A=2.0, B=6.0, ep=0.1, out=None):
-    """Logical constraint reward (Def. 3): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'goal_reward'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -733,10 +733,10 @@ def PBRS(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, v
 
 
 def PBRS_row(values):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
+    """`PBRS` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
 def PBRS_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, *, A=2.0, B=6.0, ep=0.1, out=None):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'reward', 'previous_potential'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

@@ -16,10 +16,10 @@ Monitor robot(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpos
   Q(robot) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
 
 Reward LCR (logical_constraint, monitor robot): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1
-  R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
+  R_S = Q(robot)
 
 Reward PBRS (potential_shaping, monitor robot): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state
-  R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
+  R_S = Q(robot)
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
@@ -463,12 +463,12 @@ def robot_verdict(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
 
 
 def robot_verdict_row(values):
-    """The monitor robot holds on (s0, s1). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """`robot_verdict` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_verdict_row_entry(values)
 
 
 def robot_verdict_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """The monitor robot holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`robot_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_verdict_batch', _robot_verdict_kernel, _robot_check, _np.bool_, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_verdict', 'robot: the result is NaN'))
 
 
@@ -512,12 +512,12 @@ def robot_robustness(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpos
 
 
 def robot_robustness_row(values):
-    """Q(robot) (Def. 2) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """`robot_robustness` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_robustness_row_entry(values)
 
 
 def robot_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """Q(robot) (Def. 2) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`robot_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_robustness_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 
@@ -560,12 +560,12 @@ def robot_deciding_atom(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, v
 
 
 def robot_deciding_atom_row(values):
-    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """`robot_deciding_atom` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_deciding_atom_row_entry(values)
 
 
 def robot_deciding_atom_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`robot_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_deciding_atom_batch', _robot_deciding_atom_kernel, _robot_check, _np.int64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_deciding_atom', 'robot: the result is NaN'))
 
 
@@ -603,12 +603,12 @@ def robot_defined(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
 
 
 def robot_defined_row(values):
-    """Whether every atom of robot (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """`robot_defined` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_defined_row_entry(values)
 
 
 def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """Whether every atom of robot (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`robot_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_defined_batch', _robot_defined_kernel, _robot_check, _np.bool_, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_defined', 'robot: the result is NaN'))
 
 
@@ -656,12 +656,12 @@ def LCR_safety_reward(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpo
 
 
 def LCR_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))). From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
+    """`LCR_safety_reward` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
 def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -707,12 +707,12 @@ def LCR(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xop
 
 
 def LCR_row(values):
-    """Logical constraint reward (Def. 3): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
 def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """Logical constraint reward (Def. 3): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'goal_reward'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -764,10 +764,10 @@ def PBRS(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xo
 
 
 def PBRS_row(values):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
+    """`PBRS` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
 def PBRS_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'reward', 'previous_potential'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

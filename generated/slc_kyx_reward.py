@@ -341,12 +341,12 @@ def ctrl_verdict(p, v, vdes, d, e, ppost, vpost, apost, tpost):
 
 
 def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_verdict` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
 def ctrl_verdict_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
@@ -390,12 +390,12 @@ def ctrl_robustness(p, v, vdes, d, e, ppost, vpost, apost, tpost):
 
 
 def ctrl_robustness_row(values):
-    """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_robustness` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
 def ctrl_robustness_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
@@ -438,12 +438,12 @@ def ctrl_deciding_atom(p, v, vdes, d, e, ppost, vpost, apost, tpost):
 
 
 def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
 def ctrl_deciding_atom_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
@@ -481,10 +481,10 @@ def ctrl_defined(p, v, vdes, d, e, ppost, vpost, apost, tpost):
 
 
 def ctrl_defined_row(values):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_defined` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
 def ctrl_defined_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_defined', 'ctrl: the result is NaN'))

@@ -15,13 +15,13 @@ Monitor slc(p, v, vdes, d, e, apost):
   Q(slc) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))
 
 Reward LCR (logical_constraint, monitor slc): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1
-  R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))
+  R_S = Q(slc)
 
 Reward LCRS (logical_constraint, monitor slc): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1
   R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))
 
 Reward PBRS (potential_shaping, monitor slc): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state
-  R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))
+  R_S = Q(slc)
 
 Scaling C1(r) = r if r > 0, r^(1 / 3) if 0 >= r & r > -1, r^3 otherwise
   Def. 4: proved
@@ -448,12 +448,12 @@ def slc_verdict(p, v, vdes, d, e, apost):
 
 
 def slc_verdict_row(values):
-    """The monitor slc holds on (s0, s1). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """`slc_verdict` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_verdict_row_entry(values)
 
 
 def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """The monitor slc holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`slc_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_verdict_batch', _slc_verdict_kernel, _slc_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_verdict', 'slc: the result is NaN'))
 
 
@@ -497,12 +497,12 @@ def slc_robustness(p, v, vdes, d, e, apost):
 
 
 def slc_robustness_row(values):
-    """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """`slc_robustness` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_robustness_row_entry(values)
 
 
 def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`slc_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_robustness_batch', _slc_robustness_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_robustness', 'slc: the result is NaN'))
 
 
@@ -545,12 +545,12 @@ def slc_deciding_atom(p, v, vdes, d, e, apost):
 
 
 def slc_deciding_atom_row(values):
-    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """`slc_deciding_atom` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_deciding_atom_row_entry(values)
 
 
 def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`slc_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_deciding_atom_batch', _slc_deciding_atom_kernel, _slc_check, _np.int64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_deciding_atom', 'slc: the result is NaN'))
 
 
@@ -588,12 +588,12 @@ def slc_defined(p, v, vdes, d, e, apost):
 
 
 def slc_defined_row(values):
-    """Whether every atom of slc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """`slc_defined` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_defined_row_entry(values)
 
 
 def slc_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Whether every atom of slc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`slc_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_defined_batch', _slc_defined_kernel, _slc_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_defined', 'slc: the result is NaN'))
 
 
@@ -637,12 +637,12 @@ def speed_emphasis(p, v, vdes, d, e, apost):
 
 
 def speed_emphasis_row(values):
-    """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """`speed_emphasis` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _speed_emphasis_row_entry(values)
 
 
 def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`speed_emphasis` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('speed_emphasis_batch', _speed_emphasis_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'speed_emphasis', 'speed_emphasis: the result is NaN'))
 
 
@@ -690,12 +690,12 @@ def LCR_safety_reward(p, v, vdes, d, e, apost):
 
 
 def LCR_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """`LCR_safety_reward` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
 def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -741,12 +741,12 @@ def LCR(p, v, vdes, d, e, apost, goal_reward):
 
 
 def LCR_row(values):
-    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
 def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -794,12 +794,12 @@ def LCRS_safety_reward(p, v, vdes, d, e, apost):
 
 
 def LCRS_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
+    """`LCRS_safety_reward` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _LCRS_safety_reward_row_entry(values)
 
 
 def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B))))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCRS_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCRS_safety_reward_batch', _LCRS_safety_reward_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCRS_safety_reward', 'LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -845,12 +845,12 @@ def LCRS(p, v, vdes, d, e, apost, goal_reward):
 
 
 def LCRS_row(values):
-    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCRS` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCRS_row_entry(values)
 
 
 def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCRS_batch', _LCRS_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCRS', 'LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -902,10 +902,10 @@ def PBRS(p, v, vdes, d, e, apost, reward, previous_potential):
 
 
 def PBRS_row(values):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (p, v, vdes, d, e, apost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
+    """`PBRS` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
 def PBRS_batch(p, v, vdes, d, e, apost, reward, previous_potential, *, A=3.0, B=3.0, eps=0.1, out=None):
-    """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'reward', 'previous_potential'), (p, v, vdes, d, e, apost, reward, previous_potential, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

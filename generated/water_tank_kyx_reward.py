@@ -302,12 +302,12 @@ def ctrl_verdict(x, xpost, fpost, tpost):
 
 
 def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_verdict` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
 def ctrl_verdict_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
-    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
@@ -351,12 +351,12 @@ def ctrl_robustness(x, xpost, fpost, tpost):
 
 
 def ctrl_robustness_row(values):
-    """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_robustness` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
 def ctrl_robustness_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
-    """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
@@ -399,12 +399,12 @@ def ctrl_deciding_atom(x, xpost, fpost, tpost):
 
 
 def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
 def ctrl_deciding_atom_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
@@ -442,10 +442,10 @@ def ctrl_defined(x, xpost, fpost, tpost):
 
 
 def ctrl_defined_row(values):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_defined` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
 def ctrl_defined_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_defined', 'ctrl: the result is NaN'))

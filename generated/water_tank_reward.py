@@ -17,7 +17,7 @@ Monitor ctrl(x, f, t, xpost, fpost, tpost):
   Q(ctrl) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
 
 Reward LCR (logical_constraint, monitor ctrl): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1
-  R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))
+  R_S = Q(ctrl)
 
 Reward LCR_strong (logical_constraint, monitor ctrl): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1
   R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))))
@@ -508,12 +508,12 @@ def ctrl_verdict(x, f, t, xpost, fpost, tpost):
 
 
 def ctrl_verdict_row(values):
-    """The monitor ctrl holds on (s0, s1). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_verdict` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
 def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """The monitor ctrl holds on (s0, s1). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
@@ -557,12 +557,12 @@ def ctrl_robustness(x, f, t, xpost, fpost, tpost):
 
 
 def ctrl_robustness_row(values):
-    """Q(ctrl) (Def. 2) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_robustness` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
 def ctrl_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """Q(ctrl) (Def. 2) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
@@ -605,12 +605,12 @@ def ctrl_deciding_atom(x, f, t, xpost, fpost, tpost):
 
 
 def ctrl_deciding_atom_row(values):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
 def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
@@ -648,12 +648,12 @@ def ctrl_defined(x, f, t, xpost, fpost, tpost):
 
 
 def ctrl_defined_row(values):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`ctrl_defined` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
 def ctrl_defined_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_defined', 'ctrl: the result is NaN'))
 
 
@@ -697,12 +697,12 @@ def cubed(x, f, t, xpost, fpost, tpost):
 
 
 def cubed_row(values):
-    """The safety reward cubed = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`cubed` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _cubed_row_entry(values)
 
 
 def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """The safety reward cubed = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`cubed` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('cubed_batch', _cubed_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'cubed', 'cubed: the result is NaN'))
 
 
@@ -746,12 +746,12 @@ def level(x, f, t, xpost, fpost, tpost):
 
 
 def level_row(values):
-    """The safety reward level = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`level` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _level_row_entry(values)
 
 
 def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """The safety reward level = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x)))) Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`level` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('level_batch', _level_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'level', 'level: the result is NaN'))
 
 
@@ -799,12 +799,12 @@ def LCR_safety_reward(x, f, t, xpost, fpost, tpost):
 
 
 def LCR_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`LCR_safety_reward` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
 def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -850,12 +850,12 @@ def LCR(x, f, t, xpost, fpost, tpost, goal_reward):
 
 
 def LCR_row(values):
-    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
 def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -903,12 +903,12 @@ def LCR_strong_safety_reward(x, f, t, xpost, fpost, tpost):
 
 
 def LCR_strong_safety_reward_row(values):
-    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))). From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
+    """`LCR_strong_safety_reward` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_strong_safety_reward_row_entry(values)
 
 
 def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))). Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_strong_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_strong_safety_reward_batch', _LCR_strong_safety_reward_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_strong_safety_reward', 'LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -954,12 +954,12 @@ def LCR_strong(x, f, t, xpost, fpost, tpost, goal_reward):
 
 
 def LCR_strong_row(values):
-    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
+    """`LCR_strong` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_strong_row_entry(values)
 
 
 def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`LCR_strong` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_strong_batch', _LCR_strong_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_strong', 'LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
@@ -1011,10 +1011,10 @@ def PBRS(x, f, t, xpost, fpost, tpost, reward, previous_potential):
 
 
 def PBRS_row(values):
-    """Potential-based shaping (Example 5): R + 0.99*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. From one contiguous float64 array of the arguments (x, f, t, xpost, fpost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
+    """`PBRS` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
 def PBRS_batch(x, f, t, xpost, fpost, tpost, reward, previous_potential, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
-    """Potential-based shaping (Example 5): R + 0.99*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential. Over arrays of N states; returns an array of N (`out`, if given, that array, filled)."""
+    """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'reward', 'previous_potential'), (x, f, t, xpost, fpost, tpost, reward, previous_potential, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

@@ -228,8 +228,10 @@ def module_doc(compiled: Compiled, builder: ModuleBuilder, scalings) -> str:
                   f"    {doc_formula(show(cm.normal))}",
                   f"  Q({name}) = {doc_formula(show(cm.robustness))}", ""]
     for name, reward in compiled.rewards.items():
+        unscaled = reward.safety == compiled.monitors[reward.monitor].robustness
+        safety = f"Q({reward.monitor})" if unscaled else doc_formula(show(reward.safety))
         lines += [f"Reward {name} ({reward.kind}, monitor {reward.monitor}): {reward.formula}",
-                  f"  R_S = {doc_formula(show(reward.safety))}", ""]
+                  f"  R_S = {safety}", ""]
     for s in scalings:
         lines += [f"Scaling {s['text']}", f"  Def. 4: {s['status']}", ""]
     lines += ["A NaN or infinite argument, or an atom, subterm or scaling function that evaluates "
