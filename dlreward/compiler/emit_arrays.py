@@ -25,15 +25,14 @@ from . import ast
 from .driver import Compiled
 from .emit import (module_doc, module_tables, namespace_of, parameters_of_scaling, scaling_text,
                    template_environment)
-from .families import ModuleBuilder
-from .names import fresh, public_names, python_name
+from .families import ModuleBuilder, chunked
+from .names import public_names, python_name
 from .printing import Condition, JaxPrinter, TorchPrinter
 from .terms import evaluate
 from .verify import check_array_module
 from .version import COMPILER_VERSION
 
 TARGETS = ("jax", "torch")
-VALIDITY_CHUNK = 16
 SAFE_CANDIDATES = (1.0, -1.0, 0.5, -0.5, 2.0, -2.0, 10.0, -10.0, 0.1, -0.1, 100.0, -100.0,
                    1e-3, -1e-3)
 
@@ -94,19 +93,13 @@ def array_module_context(compiled: Compiled, target: str) -> dict:
     for name, reward in compiled.rewards.items():
         builder.reward(name, reward)
     constant = dialect.printer(namespace).constant
-    for family in builder.families.values():
-        checked = [f"(_zero + {s.target})" if constant(s.node) else s.target
-                   for s in family.statements if s.check is not None]
-        family.validity_lines = _validity(list(family.arguments) + checked)
+    validity = {family.name: _validity(family, constant) for family in builder.families.values()}
     scalings = [_scaling(name, function, model, namespace, scaling_parameters, dialect)
                 for name, function in model.scalings.items()]
     for scaling in scalings:
         obligation = compiled.obligations.get(scaling["name"])
         scaling["status"] = obligation.status if obligation else "not checked"
     parameters = {namespace[name]: value for name, value in model.parameters.items()}
-    for function in builder.functions:
-        taken = set(function.arguments) | set(function.family.parameters)
-        function.check_argument = fresh("check", taken)
     return dict(
         target=target, lib=dialect.lib, version=COMPILER_VERSION,
         source_name=compiled.source_name, sha256=compiled.source_sha256,
@@ -115,7 +108,7 @@ def array_module_context(compiled: Compiled, target: str) -> dict:
         + _TARGET_NOTES[target],
         tables=module_tables(compiled, builder, namespace, scalings, numba=False),
         parameters=parameters,
-        scalings=scalings, families=list(builder.families.values()),
+        scalings=scalings, families=list(builder.families.values()), validity=validity,
         functions=builder.functions)
 
 
@@ -131,13 +124,13 @@ _TARGET_NOTES = {
 }
 
 
-def _validity(names: list) -> list:
-    """`_valid = _finite(a) & ...` in chunks: every argument and checked subterm finite."""
-    lines = []
-    for start in range(0, len(names), VALIDITY_CHUNK):
-        terms = " & ".join(f"_finite({n})" for n in names[start:start + VALIDITY_CHUNK])
-        lines.append(f"_valid = {terms}" if start == 0 else f"_valid = _valid & {terms}")
-    return lines or ["_valid = _true"]
+def _validity(family, constant) -> list:
+    """`_valid = _finite(a) & ...`: every argument and checked subterm of `family` finite (a
+    constant subterm broadcast to the batch, `_zero + c`)."""
+    checked = [f"(_zero + {s.target})" if constant(s.node) else s.target
+               for s in family.statements if s.check is not None]
+    return chunked("_valid", [f"_finite({n})" for n in list(family.arguments) + checked], "&",
+                   "_true")
 
 
 # ----------------------------------------------------------------- scaling functions

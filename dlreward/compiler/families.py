@@ -47,7 +47,7 @@ from .traversal import Walker, children, distinct_atoms, fold, walk
 
 MAX_DEPTH = 20  # nesting of one printed expression before a temporary is taken
 MAX_LENGTH = 240  # characters of one printed expression before a temporary is taken
-CHECKSUM_CHUNK = 16  # terms per checksum statement (a sum of 10^4 terms is no expression)
+CHECKSUM_CHUNK = 16  # terms per checksum or validity statement
 DOC_LIMIT = 1500  # characters of a formula quoted in a docstring
 INLINE_ARGUMENTS = 30  # CPython's STACK_USE_GUIDELINE: more arguments go through a tuple
 TUPLE_ITEMS = 30  # and a longer tuple display is built as a list, which numba refuses
@@ -235,7 +235,7 @@ class Family:
                     + self.checksum_lines)
         own = self.own_statements
         return ([self.block.call] + [f"{s.target} = {s.expression}" for s in own]
-                + _checksum([s.target for s in own if s.check is not None], start="_c"))
+                + _checksum([s.target for s in own if s.check is not None], extend=True))
 
     @property
     def check_lines(self) -> list:
@@ -383,14 +383,21 @@ def _carried_into_checks(statements, namespace: dict) -> set:
     return covered
 
 
-def _checksum(names: list, start: Optional[str] = None) -> list:
-    """`_c = (a - a) + ...` in chunks; 0.0 when every name is finite, NaN otherwise. With
-    `start` (the checksum so far), the terms are added to it."""
+def chunked(target: str, terms: list, joiner: str, empty: str, extend: bool = False) -> list:
+    """`target = t0 <joiner> t1 ...` in statements of `CHECKSUM_CHUNK` terms (a sum of 10^4
+    terms is no expression); `empty` where there are none. `extend`: the first statement
+    joins `target`'s value so far, and no terms make no statement."""
     lines = []
-    for first in range(0, len(names), CHECKSUM_CHUNK):
-        terms = " + ".join(f"({n} - {n})" for n in names[first:first + CHECKSUM_CHUNK])
-        lines.append(f"_c = {terms}" if first == 0 and start is None else f"_c = _c + {terms}")
-    return lines or ([] if start else ["_c = 0.0"])
+    for first in range(0, len(terms), CHECKSUM_CHUNK):
+        joined = f" {joiner} ".join(terms[first:first + CHECKSUM_CHUNK])
+        lines.append(f"{target} = {joined}" if first == 0 and not extend
+                     else f"{target} = {target} {joiner} {joined}")
+    return lines or ([] if extend else [f"{target} = {empty}"])
+
+
+def _checksum(names: list, extend: bool = False) -> list:
+    """`_c = (a - a) + ...`: 0.0 when every name is finite, NaN otherwise."""
+    return chunked("_c", [f"({n} - {n})" for n in names], "+", "0.0", extend)
 
 
 def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
@@ -550,6 +557,11 @@ class Function:
         if self.arguments:
             return None
         return fresh("size", self.family.parameters)
+
+    @property
+    def check_argument(self) -> str:
+        """The array targets' keyword that turns the finiteness check off (`check=False`)."""
+        return fresh("check", self.arguments + self.family.parameters)
 
     @property
     def out_argument(self) -> str:
