@@ -161,7 +161,7 @@ def module_tables(compiled: Compiled, builder: ModuleBuilder, namespace: dict, s
             "pre_state": m.pre, "post_state": tuple(v + "post" for v in m.post),
             "witnesses": tuple(f"{v}post_{i}" for v, i in m.witnesses),
             "constants": m.constants, "parameters": m.parameters, "atoms": m.atoms,
-            "formula": show(cm.normal),
+            "formula": builder.show(cm.normal),
             "functions": {role: python_name(f) for role, f in monitor_functions(name).items()
                           if role != "components" or numba},
         }
@@ -225,11 +225,11 @@ def module_doc(compiled: Compiled, builder: ModuleBuilder, scalings) -> str:
                   "tolerance; verdict and Q agree).", ""]
     for name, cm in compiled.monitors.items():
         lines += [f"Monitor {name}({', '.join(cm.monitor.arguments)}):",
-                  f"    {doc_formula(show(cm.normal))}",
-                  f"  Q({name}) = {doc_formula(show(cm.robustness))}", ""]
+                  f"    {doc_formula(builder.show(cm.normal))}",
+                  f"  Q({name}) = {doc_formula(builder.show(cm.robustness))}", ""]
     for name, reward in compiled.rewards.items():
         unscaled = reward.safety == compiled.monitors[reward.monitor].robustness
-        safety = f"Q({reward.monitor})" if unscaled else doc_formula(show(reward.safety))
+        safety = f"Q({reward.monitor})" if unscaled else doc_formula(builder.show(reward.safety))
         lines += [f"Reward {name} ({reward.kind}, monitor {reward.monitor}): {reward.formula}",
                   f"  R_S = {safety}", ""]
     for s in scalings:

@@ -621,6 +621,14 @@ class ModuleBuilder:
         self.llvm_atoms = llvm_atoms  # None: numba for every family
         self.families: dict = {}  # (monitor, tree) -> Family
         self.functions: list = []
+        self._shown: dict = {}  # id(tree) -> (tree, its text): docstrings and tables print
+        # the same large trees several times (0.25 s each at 10^4 atoms)
+
+    def show(self, tree) -> str:
+        """`show(tree)`, printed once per tree of this module."""
+        if id(tree) not in self._shown:
+            self._shown[id(tree)] = (tree, show(tree))  # the tree kept, so its id stays its own
+        return self._shown[id(tree)][1]
 
     def family(self, owner: str, monitor: str, tree) -> Family:
         key = (monitor, tree)
@@ -647,7 +655,7 @@ class ModuleBuilder:
         family.deciding = True
         family.components_name = python_name(f"{name}_components")
         public = monitor_functions(name)
-        shown = doc_formula(show(tree))
+        shown = doc_formula(self.show(tree))
         self.functions += [
             Function(python_name(public["verdict"]), family,
                      f"The monitor {name} holds on (s0, s1).", "boolean", "_verdict"),
@@ -667,14 +675,14 @@ class ModuleBuilder:
         family = self.family(name, safety.monitor, safety.tree)
         self.functions.append(Function(
             python_name(name), family, f"The safety reward {name} = "
-            f"{doc_formula(show(safety.tree))}", "float64", "_q", finite=family.unbounded,
+            f"{doc_formula(self.show(safety.tree))}", "float64", "_q", finite=family.unbounded,
             infinite_message=f"{name}: the safety reward is infinite (true or false decides "
                              "Q there)"))
 
     def reward(self, name: str, reward) -> None:
         family = self.family(name, reward.monitor, reward.safety)
         public = reward_functions(name, reward.kind)
-        shown = doc_formula(show(reward.safety))
+        shown = doc_formula(self.show(reward.safety))
         infinite = (f"{name}: the reward is infinite (R_S is ±inf where true or false "
                     "decides Q)")
         if reward.kind == "logical_constraint":
