@@ -102,7 +102,7 @@ def test_the_atoms_of_a_monitor_are_computed_in_one_place():
     callers = [line.split("(")[0].removeprefix("def ") for line in source.splitlines()
                if line.startswith("def _")]
     calling = {name for name in callers
-               if f"= _slc_atoms(" in source.split(f"def {name}(")[1].split("\ndef ")[0]}
+               if "= _slc_atoms(" in source.split(f"def {name}(")[1].split("\ndef ")[0]}
     assert calling == {"_slc_family", "_slc_deciding", "_slc_components", "_slc_check",
                        "_speed_emphasis_family", "_speed_emphasis_check"}
 

@@ -168,8 +168,6 @@ class Linearizer:
         for atom in atoms:
             self.value(atom.theta)
 
-    def checked_names(self) -> list:
-        return [s.target for s in self.statements if s.check is not None]
 
 
 def _quote(text: str, limit: int = 120) -> str:
@@ -231,21 +229,20 @@ class Family:
         """The lines that open each hot function of the family (family, deciding atom,
         components): every temporary and the checksum `_c`."""
         if self.block is None:
-            return ([f"{s.target} = {s.expression}" for s in self.statements]
-                    + self.checksum_lines)
+            return _assignments(self.statements) + self.checksum_lines
         own = self.own_statements
-        return ([self.block.call] + [f"{s.target} = {s.expression}" for s in own]
-                + _checksum([s.target for s in own if s.check is not None], extend=True))
+        return ([self.block.call] + _assignments(own)
+                + _checksum(_checked_names(own), extend=True))
 
-    @property
-    def check_lines(self) -> list:
+    def check_lines(self, finite: str) -> list:
         """The cold check's lines after its arguments' checks: the first NaN or infinite
-        temporary in statement order raises, with this family's message."""
-        own = [f"{s.target} = _finite({s.expression}, {s.check!r})" if s.check else
+        temporary in statement order raises, with this family's message, through `finite`
+        (`_finite` in numba, `_finite_float` in a large family's plain Python)."""
+        own = [f"{s.target} = {finite}({s.expression}, {s.check!r})" if s.check else
                f"{s.target} = {s.expression}" for s in self.own_statements]
         if self.block is None:
             return own
-        return ([self.block.call] + [f"_finite({s.target}, {s.check!r})"
+        return ([self.block.call] + [f"{finite}({s.target}, {s.check!r})"
                                      for s in self.statements[:self.block.count] if s.check]
                 + own)
 
@@ -268,6 +265,10 @@ class AtomBlock:
     @property
     def count(self) -> int:
         return len(self.statements)
+
+    @property
+    def body(self) -> list:
+        return _assignments(self.statements) + self.checksum_lines
 
     @property
     def returned(self) -> str:
@@ -298,8 +299,7 @@ def share_atom_blocks(families) -> None:
             if not statements or -(-len(statements) // TUPLE_ITEMS) >= TUPLE_ITEMS:
                 continue
             block = blocks[family.monitor] = AtomBlock(
-                f"{family.name}_atoms", ", ".join(family.arguments + family.parameters),
-                statements, family.atom_checksum)
+                f"{family.name}_atoms", family.signature, statements, family.atom_checksum)
         if [(s.target, s.expression) for s in family.statements[:block.count]] == [
                 (s.target, s.expression) for s in block.statements]:
             family.block = block
@@ -332,13 +332,9 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     family.components = components
     family.component_texts = [(d, c, text) for d, c, text, _ in parts]
     family.component_trees = [q for _, _, _, q in parts]
-    covered = _carried_into_checks(linear.statements, namespace)
-    family.checksum_lines = _checksum([a for a in arguments if a not in covered]
-                                      + linear.checked_names())
+    family.checksum_lines = _checksum_of(linear.statements, arguments, namespace)
     family.atom_statements = len(atom_statements)
-    atom_covered = _carried_into_checks(atom_statements, namespace)
-    family.atom_checksum = _checksum([a for a in arguments if a not in atom_covered]
-                                     + [s.target for s in atom_statements if s.check])
+    family.atom_checksum = _checksum_of(atom_statements, arguments, namespace)
     family.tree = tree
     # otherwise Q is a min/max of checked finite values, finite wherever the checksum is 0
     family.unbounded = any(isinstance(node, ast.Infinity) for node in walk(tree))
@@ -398,6 +394,21 @@ def chunked(target: str, terms: list, joiner: str, empty: str, extend: bool = Fa
 def _checksum(names: list, extend: bool = False) -> list:
     """`_c = (a - a) + ...`: 0.0 when every name is finite, NaN otherwise."""
     return chunked("_c", [f"({n} - {n})" for n in names], "+", "0.0", extend)
+
+
+def _checksum_of(statements: list, arguments: tuple, namespace: dict) -> list:
+    """The checksum of `statements`' checked temporaries and of the arguments none of them
+    carries (`_carried_into_checks`)."""
+    covered = _carried_into_checks(statements, namespace)
+    return _checksum([a for a in arguments if a not in covered] + _checked_names(statements))
+
+
+def _checked_names(statements: list) -> list:
+    return [s.target for s in statements if s.check is not None]
+
+
+def _assignments(statements: list) -> list:
+    return [f"{s.target} = {s.expression}" for s in statements]
 
 
 def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
@@ -515,8 +526,8 @@ class Function:
     array_value: str = ""  # `value` over arrays of rows (numpy), where it differs (llvmlite path)
     driver: str = ""  # the llvmlite driver it reads (`attach_llvm`), in a large family
 
-    shared: Optional["Function"] = None  # an earlier function computing the same: its code
-    sharers: list = field(default_factory=list)  # the later functions that use this one's code
+    shared: Optional["Function"] = None  # an earlier function computing the same: this is it
+    sharers: list = field(default_factory=list)  # the later functions that are this one
 
     @property
     def deciding(self) -> bool:
