@@ -159,7 +159,8 @@ def _conjunction(parts: tuple, pairs: tuple, tolerance) -> tuple:
     """
     first = [i for i, p in enumerate(parts) if is_equality(p)]
     first += [i for i, p in enumerate(parts) if is_constant_conjunct(p)]
-    rest = [pairs[i] for i in range(len(parts)) if i not in first]
+    guarded = set(first)
+    rest = [pairs[i] for i in range(len(parts)) if i not in guarded]
     if rest:
         positive, negative = minimum(p for p, _ in rest), maximum(n for _, n in rest)
         guards = first
