@@ -1066,28 +1066,7 @@ class _IR:
         lines += ["latch:", f"  %inext = add i64 %i, {W}",
                   "  store i64 %inext, ptr %islot, align 8", "  br label %head"]
         # the rows left over: a padded block through the same chunks
-        lines += ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
-                  "  br i1 %has, label %fill, label %final", "fill:",
-                  "  %lastlane = sub i64 %rem, 1"]
-        for lane in range(W):
-            lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
-            lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
-        self.declarations.add("declare i64 @llvm.umin.i64(i64, i64)")
-        for j in range(columns):
-            lines.append(f"  %cp{j} = getelementptr ptr, ptr %cols, i64 {j}")
-            lines.append(f"  %cc{j} = load ptr, ptr %cp{j}, align 8")
-            lines.append(f"  %pb{j} = getelementptr double, ptr %pad, i64 {j * W}")
-            lines.append(f"  %pp{j} = getelementptr ptr, ptr %padp, i64 {j}")
-            lines.append(f"  store ptr %pb{j}, ptr %pp{j}, align 8")
-            for lane in range(W):
-                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, "
-                             f"i64 %row{lane}")
-                lines.append(f"  %x{j}.{lane} = load double, ptr %x{j}.{lane}a, align 8")
-                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, "
-                             f"i64 {j * W + lane}")
-                lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
-        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
-                  for c in calls]
+        lines += self.padded_tail(columns, calls, "%final")
         found = load_outputs("t")
         vector, vtype, bad = result("t", found)
         lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
@@ -1172,9 +1151,25 @@ class _IR:
         lines += [f"  %inext = add i64 %i, {W}", "  store i64 %inext, ptr %islot, align 8",
                   "  br label %head"]
         # the rows left over: a padded block through the same chunks, stored under a mask
-        lines += ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
-                  "  br i1 %has, label %fill, label %done", "fill:",
-                  "  %lastlane = sub i64 %rem, 1"]
+        lines += self.padded_tail(columns, calls, "%done")
+        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
+        lines += [f"  %remi = insertelement {vi} poison, i64 %rem, i64 0",
+                  f"  %rems = shufflevector {vi} %remi, {vi} poison, <{W} x i32> "
+                  "zeroinitializer",
+                  f"  %mask = icmp ult {vi} {lanes}, %rems"]
+        lines += [f"  call void @{self.name}.m{g}(ptr %s, ptr %outs, i64 %nv, "
+                  f"{self.vb} %mask)" for g in range(len(groups))]
+        lines += ["  br label %done", "done:", "  ret i64 0", "}"]
+        return "\n\n".join(functions + ["\n".join(lines)])
+
+    def padded_tail(self, columns: int, calls: list, done: str) -> list:
+        """The rows left over after the whole vectors (%rem of them, from row %nv): copied
+        into a padded block, lanes beyond the last row repeating it, and run through the same
+        chunk `calls`; with none left, on to `done`."""
+        W = self.width
+        lines = ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
+                 f"  br i1 %has, label %fill, label {done}", "fill:",
+                 "  %lastlane = sub i64 %rem, 1"]
         for lane in range(W):
             lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
             lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
@@ -1194,15 +1189,7 @@ class _IR:
                 lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
         lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
                   for c in calls]
-        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
-        lines += [f"  %remi = insertelement {vi} poison, i64 %rem, i64 0",
-                  f"  %rems = shufflevector {vi} %remi, {vi} poison, <{W} x i32> "
-                  "zeroinitializer",
-                  f"  %mask = icmp ult {vi} {lanes}, %rems"]
-        lines += [f"  call void @{self.name}.m{g}(ptr %s, ptr %outs, i64 %nv, "
-                  f"{self.vb} %mask)" for g in range(len(groups))]
-        lines += ["  br label %done", "done:", "  ret i64 0", "}"]
-        return "\n\n".join(functions + ["\n".join(lines)])
+        return lines
 
     def store_function(self, name: str, roles: list, first: int, slots: dict,
                        masked: bool) -> str:
