@@ -41,7 +41,7 @@ import torch  # noqa: E402
 
 from dlreward.experiments.agents import make_env  # noqa: E402
 from dlreward.experiments.config import TrainConfig  # noqa: E402
-from dlreward.experiments.train import build_sac  # noqa: E402
+from dlreward.experiments.sac import build_sac  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results_training.md"
 WARM_UP = 1_000

@@ -21,7 +21,7 @@ from dlreward.experiments.evaluate import (
     episode_metrics,
     run_episodes,
 )
-from dlreward.experiments.train import (
+from dlreward.experiments.run_folder import (
     METRIC_COLUMNS,
     RunClock,
     append_metrics_row,

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Optional
 
 from dlreward.experiments.config import ExperimentError, TrainConfig
-from dlreward.experiments.train import warnings_for
+from dlreward.experiments.train import train, train_together, warnings_for
 
 
 def run_folder(out: Path, agent: str, seed: int) -> Path:
@@ -61,8 +61,6 @@ def together(jobs: list, seeds_together: int) -> list:
 def run_job(job: list) -> list:
     """One sweep job (in a worker process or Ray task): its runs trained, resuming those that
     exist; several runs of a job are stepped together (`train.train_together`)."""
-    from dlreward.experiments.train import train, train_together
-
     if len(job) == 1:
         return [train(job[0][0], job[0][1], resume=True, log=lambda message: None)]
     return train_together([config for config, _ in job], [run for _, run in job], resume=True,
