@@ -20,7 +20,8 @@ from stable_baselines3.common.logger import configure  # noqa: E402
 from stable_baselines3.common.type_aliases import ReplayBufferSamples  # noqa: E402
 
 import dlreward.envs  # noqa: E402, F401  (registers the LongiControl ids)
-from dlreward.experiments.jax_sac import Hyper, init_learner, sac_update_with_noise  # noqa: E402
+from dlreward.experiments.jax_networks import Hyper  # noqa: E402
+from dlreward.experiments.jax_sac_sb3 import init_learner, sac_update_with_noise  # noqa: E402
 
 BATCH, RATE = 16, 1e-3
 

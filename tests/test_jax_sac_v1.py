@@ -29,7 +29,7 @@ torch = pytest.importorskip("torch")
 import jax.numpy as jnp  # noqa: E402
 
 from dlreward.experiments.config import TrainConfig  # noqa: E402
-from dlreward.experiments.jax_sac import Hyper  # noqa: E402
+from dlreward.experiments.jax_networks import Hyper  # noqa: E402
 from dlreward.experiments.jax_sac_v1 import init_learner, update_with_noise  # noqa: E402
 
 BATCH, RATE, GAMMA, TAU, TARGET_ENTROPY = 16, 1e-3, 0.99, 0.01, -1.0

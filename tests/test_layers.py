@@ -195,3 +195,62 @@ def function_local_imports() -> list:
 
 def test_no_import_inside_a_function_but_to_defer_a_heavy_library():
     assert function_local_imports() == []
+
+
+def module_name(path: str) -> str:
+    name = path[:-3].replace("/", ".")
+    return name[:-len(".__init__")] if name.endswith(".__init__") else name
+
+
+def import_graph() -> tuple:
+    """The package's imports as two maps, module -> the package modules it imports at its top
+    (when it is imported) and module -> [(line, module)] of those it imports inside a function.
+    An import of a module's own enclosing package is left out: Python has run that package's
+    `__init__` before the module, whatever the module imports."""
+    import ast
+
+    trees = dict(sources())
+    known = {module_name(path) for path in trees}
+    top, inside = {}, {}
+    for path, tree in trees.items():
+        name = module_name(path)
+        ancestors = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)}
+        in_functions = {id(node) for function in ast.walk(tree)
+                        if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef))
+                        for node in ast.walk(function)}
+        top[name], inside[name] = set(), []
+        for node in ast.walk(tree):
+            if not isinstance(node, (ast.Import, ast.ImportFrom)):
+                continue
+            targets = {m for m in imported_modules(path, node) if m in known} - ancestors
+            if id(node) in in_functions:
+                inside[name] += [(node.lineno, m) for m in sorted(targets)]
+            else:
+                top[name] |= targets
+    return top, inside
+
+
+def reached_from(module: str, top: dict) -> set:
+    """Every module that importing `module` imports, through the top-level imports."""
+    seen, stack = set(), [module]
+    while stack:
+        for imported in top.get(stack.pop(), ()):
+            if imported not in seen:
+                seen.add(imported)
+                stack.append(imported)
+    return seen
+
+
+def test_no_import_inside_a_function_stands_in_for_a_cycle():
+    # The files DEFERRING_FILES exempts above may defer their imports (for a fast command line,
+    # for the harness's optional libraries), but not to hide a cycle: a module imported inside a
+    # function must not import, at its top, the module that imports it.
+    top, inside = import_graph()
+    cycles = [(module, line, imported) for module, imports in sorted(inside.items())
+              for line, imported in imports if module in reached_from(imported, top)]
+    assert cycles == []
+
+
+def test_the_cycle_check_sees_a_cycle():
+    top = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}
+    assert "a" in reached_from("b", top) and "d" not in reached_from("a", top)

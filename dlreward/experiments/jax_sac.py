@@ -9,19 +9,14 @@ only runs between scans of `CHUNK` steps, whose transitions are written into the
 each scan (`_one_step` says why and why that changes nothing); `evaluate` plays the
 deterministic policy.
 
-Two algorithms (`Hyper.algorithm`, `--algorithm`):
+Two algorithms (`Hyper.algorithm`, `--algorithm`), each a module of its own update:
 
 - "sac-v1", `--library jax`'s default: the paper's SAC, the original algorithm with a
   state-value network, as its public training code trains it (`jax_sac_v1`).
 - "sac": stable-baselines3's SAC, step for step, with its defaults where the paper names none
-  (this module): a tanh-squashed Gaussian actor whose log std is a linear head clamped to
-  [-20, 2], two critics with target copies updated by Polyak averaging every step, the entropy
-  coefficient learned in log space from 1 towards the target entropy, PyTorch's default
-  initialisation (uniform in ±1/sqrt(fan in)) and Adam; per step: the entropy coefficient (with
-  the actor's current sample), then the critics (targets r + γ(1 - terminated)(min Q' - α log
-  π)), then the actor (against the updated critics), then the targets.
+  (`jax_sac_sb3`).
 
-Both share the actor (`squashed_action`, `deterministic_action`) and the loop. The first
+Both share the actor (`jax_networks`) and this loop. The first
 `learning_starts` steps take uniformly random actions, Uniform(0, 1) ("forward", the paper's:
 the car drives the whole track) or Uniform(-1, 1) ("symmetric", SB3's), and no updates;
 updates begin after step `learning_starts + 1`'s transition is stored, one per step, on a batch
@@ -39,195 +34,31 @@ update (SB3's sees it just before), a shift of one gradient step in 10,000.
 from __future__ import annotations
 
 import functools
-import math
 from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from dlreward.envs.jax_longicontrol import KMH_PER_MS, CarState, LongiControlJax
-
-LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's clamp of the actor's log std
-TANH_EPSILON = 1e-6  # SB3's guard in the tanh correction of log π
-F32 = jnp.float32
-
-
-# --- networks -------------------------------------------------------------------------------------
-def dense(key, fan_in: int, fan_out: int) -> dict:
-    """PyTorch's default `nn.Linear` initialisation: W and b uniform in ±1/sqrt(fan_in)."""
-    bound = 1.0 / math.sqrt(fan_in)
-    w_key, b_key = jax.random.split(key)
-    return {"w": jax.random.uniform(w_key, (fan_in, fan_out), F32, -bound, bound),
-            "b": jax.random.uniform(b_key, (fan_out,), F32, -bound, bound)}
-
-
-def mlp_init(key, sizes, layer: Callable = dense) -> list:
-    """Layers of the sizes given, each initialised by `layer(key, fan_in, fan_out)`."""
-    keys = jax.random.split(key, len(sizes) - 1)
-    return [layer(k, a, b) for k, a, b in zip(keys, sizes[:-1], sizes[1:])]
-
-
-def mlp(layers: list, x, activation: Callable, last_activation: bool):
-    for index, layer in enumerate(layers):
-        x = x @ layer["w"] + layer["b"]
-        if last_activation or index < len(layers) - 1:
-            x = activation(x)
-    return x
-
-
-ACTIVATIONS = {"relu": jax.nn.relu, "tanh": jnp.tanh}
-
-
-class Networks(NamedTuple):
-    actor: dict    # {"trunk": layers, "mean": layer, "log_std": layer}
-    critics: list  # two critics, each a list of layers
-    targets: list  # their Polyak-averaged copies
-    log_alpha: jnp.ndarray
-
-
-def init_networks(key, observation_size: int, action_size: int, hidden: tuple) -> Networks:
-    trunk_key, mean_key, std_key, critic_key = jax.random.split(key, 4)
-    actor = {"trunk": mlp_init(trunk_key, (observation_size, *hidden)),
-             "mean": dense(mean_key, hidden[-1], action_size),
-             "log_std": dense(std_key, hidden[-1], action_size)}
-    critics = [mlp_init(k, (observation_size + action_size, *hidden, 1))
-               for k in jax.random.split(critic_key, 2)]
-    return Networks(actor, critics, jax.tree_util.tree_map(jnp.copy, critics),
-                    jnp.zeros((), F32))
-
-
-def gaussian_head(actor: dict, observations, activation):
-    latent = mlp(actor["trunk"], observations, activation, last_activation=True)
-    mean = latent @ actor["mean"]["w"] + actor["mean"]["b"]
-    log_std = latent @ actor["log_std"]["w"] + actor["log_std"]["b"]
-    return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
-
-
-def sample_action(actor: dict, observations, key, activation) -> tuple:
-    """(action in (-1, 1), log π(action)) of the squashed Gaussian, one row per observation."""
-    noise = jax.random.normal(key, (observations.shape[0], actor["mean"]["b"].shape[0]), F32)
-    return squashed_action(actor, observations, noise, activation)
-
-
-def squashed_action(actor: dict, observations, noise, activation) -> tuple:
-    """`sample_action` with its standard normal `noise` given: tanh(μ + σ·noise) and its log π
-    with SB3's tanh correction."""
-    mean, log_std = gaussian_head(actor, observations, activation)
-    pre_tanh = mean + jnp.exp(log_std) * noise
-    action = jnp.tanh(pre_tanh)
-    log_prob = jnp.sum(-0.5 * noise ** 2 - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
-    log_prob -= jnp.sum(jnp.log(1.0 - action ** 2 + TANH_EPSILON), axis=-1)
-    return action, log_prob
-
-
-def deterministic_action(actor: dict, observations, activation):
-    """The actor's mean through the tanh: what SB3's `predict(deterministic=True)` plays."""
-    return jnp.tanh(gaussian_head(actor, observations, activation)[0])
-
-
-def q_values(critics: list, observations, actions, activation) -> jnp.ndarray:
-    inputs = jnp.concatenate([observations, actions], axis=-1)
-    return jnp.stack([mlp(c, inputs, activation, last_activation=False)[..., 0]
-                      for c in critics])
-
-
-# --- the SAC update -------------------------------------------------------------------------------
-class Hyper(NamedTuple):
-    """The hyperparameters the update needs (from `TrainConfig`), static inside `jit`."""
-
-    learning_rate: float
-    gamma: float
-    tau: float
-    target_entropy: float
-    batch_size: int
-    activation: str
-    buffer_size: int
-    learning_starts: int
-    eval_episodes: int
-    algorithm: str = "sac"             # "sac" (this module's update) or "sac-v1" (`jax_sac_v1`)
-    warmup_actions: str = "symmetric"  # "symmetric": Uniform(-1, 1), "forward": Uniform(0, 1)
-    epoch_steps: int = 1000
-    epoch_origin: int = 0              # the step where epoch 1 starts (`TrainConfig.epoch_origin`)
-    epoch_reset: bool = False          # reset the environment at each learning epoch's start
-
+from dlreward.experiments import jax_sac_sb3, jax_sac_v1
+from dlreward.experiments.jax_networks import (
+    ACTIVATIONS,
+    F32,
+    Hyper,
+    deterministic_action,
+    sample_action,
+)
 
 WARMUP_LOW = {"symmetric": -1.0, "forward": 0.0}  # the lower end of the warm-up's Uniform(·, 1)
-
-
-class Learner(NamedTuple):
-    networks: Networks
-    actor_opt: tuple
-    critic_opt: tuple
-    alpha_opt: tuple
-
-
-def init_learner(key, hyper: Hyper, hidden: tuple) -> Learner:
-    networks = init_networks(key, 8, 1, hidden)
-    adam = optax.adam(hyper.learning_rate)
-    return Learner(networks, adam.init(networks.actor), adam.init(networks.critics),
-                   adam.init(networks.log_alpha))
 
 
 def algorithm_of(hyper: Hyper) -> tuple:
     """(init_learner, update) of `hyper.algorithm`: `update(learner, batch, key, hyper)` is one
     gradient step of every network on a replay batch."""
     if hyper.algorithm == "sac-v1":
-        from dlreward.experiments import jax_sac_v1
-
         return jax_sac_v1.init_learner, jax_sac_v1.update
-    return init_learner, sac_update
-
-
-def sac_update(learner: Learner, batch: dict, key, hyper: Hyper) -> Learner:
-    """One gradient step of every part, in SB3's order (module docstring)."""
-    shape = (hyper.batch_size, learner.networks.actor["mean"]["b"].shape[0])
-    pi_key, next_key = jax.random.split(key)
-    return sac_update_with_noise(learner, batch, jax.random.normal(pi_key, shape, F32),
-                                 jax.random.normal(next_key, shape, F32), hyper)
-
-
-def sac_update_with_noise(learner: Learner, batch: dict, noise, next_noise,
-                          hyper: Hyper) -> Learner:
-    """`sac_update` with the actor's noise on the batch and on its next observations given."""
-    activation = ACTIVATIONS[hyper.activation]
-    adam = optax.adam(hyper.learning_rate)
-    nets = learner.networks
-    obs, actions, next_obs = batch["obs"], batch["action"], batch["next_obs"]
-
-    # entropy coefficient, with the actor's current sample; α of this step is the one before
-    _, log_pi = squashed_action(nets.actor, obs, noise, activation)
-    alpha = jnp.exp(nets.log_alpha)
-    alpha_grad = jax.grad(lambda log_alpha: -jnp.mean(
-        log_alpha * jax.lax.stop_gradient(log_pi + hyper.target_entropy)))(nets.log_alpha)
-    alpha_step, alpha_opt = adam.update(alpha_grad, learner.alpha_opt)
-    log_alpha = optax.apply_updates(nets.log_alpha, alpha_step)
-
-    # critics
-    next_actions, next_log_pi = squashed_action(nets.actor, next_obs, next_noise, activation)
-    next_q = jnp.min(q_values(nets.targets, next_obs, next_actions, activation), axis=0)
-    target = batch["reward"] + (1.0 - batch["terminated"]) * hyper.gamma * (
-        next_q - alpha * next_log_pi)
-    target = jax.lax.stop_gradient(target)
-
-    def critic_loss(critics):
-        q = q_values(critics, obs, actions, activation)
-        return 0.5 * jnp.sum(jnp.mean((q - target) ** 2, axis=1))
-
-    critic_step, critic_opt = adam.update(jax.grad(critic_loss)(nets.critics), learner.critic_opt)
-    critics = optax.apply_updates(nets.critics, critic_step)
-
-    # actor, against the updated critics, with the same noise as above
-    def actor_loss(actor):
-        actions_pi, log_prob = squashed_action(actor, obs, noise, activation)
-        q_pi = jnp.min(q_values(critics, obs, actions_pi, activation), axis=0)
-        return jnp.mean(alpha * log_prob - q_pi)
-
-    actor_step, actor_opt = adam.update(jax.grad(actor_loss)(nets.actor), learner.actor_opt)
-    actor = optax.apply_updates(nets.actor, actor_step)
-    targets = optax.incremental_update(critics, nets.targets, hyper.tau)
-    return Learner(Networks(actor, critics, targets, log_alpha), actor_opt, critic_opt, alpha_opt)
+    return jax_sac_sb3.init_learner, jax_sac_sb3.sac_update
 
 
 # --- the agent's environment: LongiControl, the monitor record, the agent's reward ----------------
@@ -271,7 +102,7 @@ class AgentReward(NamedTuple):
 
 # --- the loop -------------------------------------------------------------------------------------
 class Carry(NamedTuple):
-    learner: Learner
+    learner: tuple      # the algorithm's Learner (`jax_sac_sb3.Learner`, `jax_sac_v1.Learner`)
     buffer: dict        # obs, action, reward, next_obs, terminated: arrays of buffer_size rows
     stored: jnp.ndarray  # transitions stored so far (the buffer holds min(stored, size))
     car: CarState

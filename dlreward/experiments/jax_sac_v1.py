@@ -4,7 +4,7 @@ What the paper's public training code (its fork of LongiControl, `rl/pytorch/sac
 written here from its equations for the jitted loop of `jax_sac`:
 
 - networks, all float32 with the hidden layers of `TrainConfig` (64x64 ReLU), output linear:
-  the actor of `jax_sac` (a trunk, a mean head and a log-std head clamped to [-20, 2]; a
+  the actor of `jax_networks` (a trunk, a mean head and a log-std head clamped to [-20, 2]; a
   tanh-squashed Gaussian whose log π is the Normal log-density of the pre-tanh sample minus
   Σ log(1 - tanh(u)² + 1e-6); deterministic action tanh(mean)), two critics Q1(s, a), Q2(s, a)
   on the concatenation (s, a), a state value V(s), and a target V that starts as an exact copy
@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from dlreward.experiments.jax_sac import (
+from dlreward.experiments.jax_networks import (
     ACTIVATIONS,
     F32,
     Hyper,
@@ -65,7 +65,7 @@ def xavier_dense(key, fan_in: int, fan_out: int) -> dict:
 
 
 class Networks(NamedTuple):
-    actor: dict         # as `jax_sac.Networks.actor`: {"trunk", "mean", "log_std"}
+    actor: dict         # as `jax_networks.Networks.actor`: {"trunk", "mean", "log_std"}
     critics: list       # Q1, Q2: each a list of layers on (s, a)
     value: list         # V: layers on s
     target_value: list  # its Polyak-averaged copy

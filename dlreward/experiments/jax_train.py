@@ -33,14 +33,17 @@ from dlreward.envs.jax_longicontrol import LongiControlJax
 from dlreward.envs.longicontrol import DEFAULT_WEIGHT_SAFE
 from dlreward.experiments.agents import AGENTS
 from dlreward.experiments.config import ExperimentError, TrainConfig
-from dlreward.experiments.jax_sac import (
+from dlreward.experiments.jax_networks import (
     ACTIVATIONS,
+    Hyper,
+    deterministic_action,
+    init_networks,
+)
+from dlreward.experiments.jax_sac import (
     AgentReward,
     Carry,
-    Hyper,
     carry_of,
     compile_loop,
-    deterministic_action,
     init_carry,
     metrics_of,
     stack_carries,
@@ -111,9 +114,9 @@ class JaxRun:
 
 class Session(NamedTuple):
     """One run of a training session: its folder and configuration, the checkpoint to resume
-    from (None: a new run), its `train.RunClock`, and the harness's `append_row(row)` and
-    `write_checkpoint(write, step)` for it (`train.append_metrics_row`,
-    `train.write_checkpoint`)."""
+    from (None: a new run), its `run_folder.RunClock`, and the harness's `append_row(row)` and
+    `write_checkpoint(write, step)` for it (`run_folder.append_metrics_row`,
+    `run_folder.write_checkpoint`)."""
 
     config: TrainConfig
     run: Path
@@ -298,8 +301,6 @@ class JaxPolicy:
     and eval_return of a best model, else None). The actor is the same for both algorithms."""
 
     def __init__(self, path: Path):
-        from dlreward.experiments.jax_sac import init_networks
-
         with np.load(path) as saved:
             self.num_timesteps = int(saved["num_timesteps"])
             activation = str(saved["activation"])
