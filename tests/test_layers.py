@@ -168,66 +168,47 @@ def test_a_front_end_is_registered_by_importing_it_not_by_the_compiler():
     assert registered == "['.key', '.kyx'] ['ctrl']"
 
 
-# What a function may import when it runs rather than at the top of its module: a heavy
-# library (llvmlite's native one too; and obligations, which imports sympy), a command of the
-# command line (so that `dlreward --help` stays fast) and the experiment harness's torch, jax
-# and plots. Any other import inside a function hides a cycle between modules, or nothing.
-DEFERRED = ("z3", "sympy", "mpmath", "numpy", "llvmlite", "dlreward.compiler.obligations")
-DEFERRING_FILES = ("dlreward/cli.py", "dlreward/experiments/")
-def function_local_imports() -> list:
-    """(file, line, module) of every import inside a function that is not a deferral above."""
-    import ast
-
-    found = []
-    for path, tree in sources():
-        if path.startswith(DEFERRING_FILES):
-            continue
-        for function in ast.walk(tree):
-            if not isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                continue
-            for node in ast.walk(function):
-                if isinstance(node, (ast.Import, ast.ImportFrom)):
-                    module = imported_modules(path, node)[0]
-                    if module.split(".")[0] not in DEFERRED and module not in DEFERRED:
-                        found.append((path, node.lineno, module))
-    return found
-
-
-def test_no_import_inside_a_function_but_to_defer_a_heavy_library():
-    assert function_local_imports() == []
-
-
 def module_name(path: str) -> str:
     name = path[:-3].replace("/", ".")
     return name[:-len(".__init__")] if name.endswith(".__init__") else name
 
 
+def third_party(module: str) -> bool:
+    root = module.split(".")[0]
+    return root not in ("dlreward", "__future__") and root not in sys.stdlib_module_names
+
+
 def import_graph() -> tuple:
-    """The package's imports as two maps, module -> the package modules it imports at its top
-    (when it is imported) and module -> [(line, module)] of those it imports inside a function.
-    An import of a module's own enclosing package is left out: Python has run that package's
-    `__init__` before the module, whatever the module imports."""
+    """The package's imports, three maps: module -> the package modules it imports at its top
+    (when it is imported), module -> the third-party libraries it imports there, and module ->
+    [(line, package modules, third-party libraries)] of each import inside a function. A
+    module's own enclosing packages are left out of the first: Python runs their `__init__`
+    before the module, whatever the module imports."""
     import ast
 
     trees = dict(sources())
     known = {module_name(path) for path in trees}
-    top, inside = {}, {}
+    top, libraries, inside = {}, {}, {}
     for path, tree in trees.items():
         name = module_name(path)
         ancestors = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)}
         in_functions = {id(node) for function in ast.walk(tree)
                         if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef))
                         for node in ast.walk(function)}
-        top[name], inside[name] = set(), []
+        top[name], libraries[name], inside[name] = set(), set(), []
         for node in ast.walk(tree):
             if not isinstance(node, (ast.Import, ast.ImportFrom)):
                 continue
-            targets = {m for m in imported_modules(path, node) if m in known} - ancestors
+            named = imported_modules(path, node)
+            ours = {m for m in named if m in known}
+            theirs = {m.split(".")[0] for m in named[:1 if isinstance(node, ast.ImportFrom)
+                                                      else None] if third_party(m)}
             if id(node) in in_functions:
-                inside[name] += [(node.lineno, m) for m in sorted(targets)]
+                inside[name].append((node.lineno, ours, theirs))
             else:
-                top[name] |= targets
-    return top, inside
+                top[name] |= ours - ancestors
+                libraries[name] |= theirs
+    return top, libraries, inside
 
 
 def reached_from(module: str, top: dict) -> set:
@@ -241,16 +222,36 @@ def reached_from(module: str, top: dict) -> set:
     return seen
 
 
+def test_no_import_inside_a_function_but_to_defer_a_library():
+    # An import runs inside a function only to put off loading a third-party library (sympy, z3,
+    # torch, jax, stable-baselines3, numba for `dlreward --help`) until it is needed: one whose
+    # module, through everything it imports at its top, loads none that the importing module
+    # does not load already defers nothing, and would hide a cycle if there were one.
+    top, libraries, inside = import_graph()
+    on_demand = {"dlreward.kyx"}  # a front end registers itself on import: the command line
+    # imports it when a .kyx or .key file is named, as a plugin is loaded
+
+    def loaded(modules: set) -> set:
+        reached = set(modules).union(*(reached_from(m, top) for m in modules))
+        return set().union(*(libraries[m] for m in reached))
+
+    idle = [(module, line) for module, imports in sorted(inside.items())
+            for line, ours, theirs in imports
+            if not (theirs | loaded(ours)) - loaded({module}) and not ours & on_demand]
+    assert idle == []
+
+
 def test_no_import_inside_a_function_stands_in_for_a_cycle():
-    # The files DEFERRING_FILES exempts above may defer their imports (for a fast command line,
-    # for the harness's optional libraries), but not to hide a cycle: a module imported inside a
-    # function must not import, at its top, the module that imports it.
-    top, inside = import_graph()
+    # A module imported inside a function must not import, at its top, the module that imports
+    # it: the deferral above would then also be what keeps the two modules from a cycle.
+    top, _, inside = import_graph()
     cycles = [(module, line, imported) for module, imports in sorted(inside.items())
-              for line, imported in imports if module in reached_from(imported, top)]
+              for line, ours, _ in imports for imported in sorted(ours)
+              if not module.startswith(imported + ".") and module in reached_from(imported, top)]
     assert cycles == []
 
 
-def test_the_cycle_check_sees_a_cycle():
+def test_the_import_graph_sees_a_cycle_and_a_library():
     top = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}
     assert "a" in reached_from("b", top) and "d" not in reached_from("a", top)
+    assert third_party("sympy.core") and not third_party("json") and not third_party("dlreward")

@@ -25,6 +25,7 @@ from gymnasium.vector import SyncVectorEnv
 
 import dlreward.envs  # noqa: F401  (registers the LongiControl ids that configs name)
 from dlreward.mapping import load_mapping
+from dlreward.safety import Shield
 from dlreward.experiments.wrappers import (
     LogicalConstraintReward,
     PotentialShaping,
@@ -79,8 +80,6 @@ def _make_base_env(config: "TrainConfig", module=None, mapping=None) -> gym.Env:
         "max_episode_steps": config.max_episode_steps}
     env = gym.make(config.env_id, **options)
     if getattr(config, "shield", False):
-        from dlreward.safety import Shield
-
         env = Shield(env, module, mapping)
     return env
 

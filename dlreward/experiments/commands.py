@@ -26,6 +26,7 @@ import functools
 import sys
 from pathlib import Path
 
+from dlreward.compiler.errors import MxError
 from dlreward.experiments.agents import AGENTS
 from dlreward.experiments.config import (
     ExperimentError,
@@ -39,7 +40,11 @@ from dlreward.experiments.evaluate import (
     DEFAULT_SMOOTHING,
     REFERENCE_MAPPING,
     REFERENCE_MODEL,
+    Reference,
+    evaluate_runs,
 )
+from dlreward.experiments.sweep import sweep
+from dlreward.experiments.train import train
 from dlreward.mapping import MappingError
 
 
@@ -48,8 +53,6 @@ def _reports_user_errors(command: str):
     def decorate(handler):
         @functools.wraps(handler)
         def run(args) -> int:
-            from dlreward.compiler.errors import MxError
-
             try:
                 return handler(args)
             except (ExperimentError, MappingError, MxError) as error:
@@ -61,8 +64,6 @@ def _reports_user_errors(command: str):
 
 @_reports_user_errors("train")
 def train_command(args) -> int:
-    from dlreward.experiments.train import train
-
     overrides = config_overrides(args)
     saved = Path(args.out) / "config.json"
     if args.resume and not saved.is_file():
@@ -76,8 +77,6 @@ def train_command(args) -> int:
 
 @_reports_user_errors("sweep")
 def sweep_command(args) -> int:
-    from dlreward.experiments.sweep import sweep
-
     base = TrainConfig(**config_overrides(args))
     results = sweep(base, args.agents, args.seeds, args.out, workers=args.workers,
                     backend=args.backend, ray_address=args.ray_address,
@@ -92,8 +91,6 @@ def sweep_command(args) -> int:
 
 @_reports_user_errors("evaluate")
 def evaluate_command(args) -> int:
-    from dlreward.experiments.evaluate import Reference, evaluate_runs
-
     evaluate_runs(args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
                   smoothing=args.smoothing, band=args.convergence_band,
                   reference=Reference(args.reference_model, args.reference_mapping))
@@ -147,14 +144,14 @@ def _add_curve_options(parser: argparse.ArgumentParser) -> None:
 def add_parsers(subparsers) -> None:
     """Add `train`, `evaluate`, `report`, `findings`, `publish` and `sweep` to an argparse
     subparsers object."""
-    train = subparsers.add_parser(
+    train_parser = subparsers.add_parser(
         "train", help="train one agent with SAC (Sect. 5)",
         description="Train one agent of the paper with SAC into a run folder.")
-    train.add_argument("--out", required=True, help="run folder, e.g. runs/lcr1-seed0")
-    train.add_argument("--resume", action="store_true",
+    train_parser.add_argument("--out", required=True, help="run folder, e.g. runs/lcr1-seed0")
+    train_parser.add_argument("--resume", action="store_true",
                        help="continue the run in --out from its last checkpoint")
-    add_config_arguments(train)
-    train.set_defaults(handler=train_command)
+    add_config_arguments(train_parser)
+    train_parser.set_defaults(handler=train_command)
 
     evaluate = subparsers.add_parser(
         "evaluate", help="score trained agents (baseline reward, violations, convergence)",

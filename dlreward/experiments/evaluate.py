@@ -48,8 +48,14 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from dlreward.binding import BoundMonitor, load_reward_module
 from dlreward.experiments.agents import AGENTS, make_vector_env
-from dlreward.experiments.config import ExperimentError, load_config
+from dlreward.experiments.config import ExperimentError, load_config, resolve_model_path
+from dlreward.experiments.groups import group_runs
+from dlreward.experiments.intervals import bootstrap_mean
+from dlreward.experiments.sac import load_sac, numerics
+from dlreward.experiments.wrappers import VectorRecordVerdict
+from dlreward.mapping import load_mapping
 
 KMH_PER_MS = 3.6
 EVALUATION_SEED_OFFSET = 1_000_000  # evaluation episodes never reuse a training seed
@@ -242,10 +248,6 @@ class Reference:
 
     def describe(self) -> dict:
         """What `evaluation.json` records of it (the model's source hash names the monitor)."""
-        from dlreward.binding import BoundMonitor, load_reward_module
-        from dlreward.experiments.config import resolve_model_path
-        from dlreward.mapping import load_mapping
-
         module = load_reward_module(resolve_model_path(self.model))
         monitor = BoundMonitor(module, load_mapping(self.mapping))
         return {"model": self.model, "mapping": self.mapping, "monitor": monitor.name,
@@ -256,10 +258,6 @@ def play(config, model_path: Path, episodes: int, seed: Optional[int],
          reference: Optional[Reference] = Reference()) -> tuple:
     """(the model, its `episodes` deterministic evaluation episodes), each step also judged by
     the `reference` monitor (`REFERENCE_KEY`; None: not judged)."""
-    from dlreward.experiments.config import resolve_model_path
-    from dlreward.experiments.sac import load_sac, numerics
-    from dlreward.experiments.wrappers import VectorRecordVerdict
-
     envs = make_vector_env(config, episodes)
     if reference is not None:
         envs = VectorRecordVerdict(envs, resolve_model_path(reference.model), reference.mapping,
@@ -372,9 +370,6 @@ def summarize_runs(results: list) -> list:
     in the order of `AGENTS`: each metric's mean over the runs, with its 95% bootstrap interval
     over seeds as `<metric>_low` / `<metric>_high` (`intervals.py`; the maximum for
     `MAXIMUM_METRICS`), and how many runs converged."""
-    from dlreward.experiments.groups import group_runs
-    from dlreward.experiments.intervals import bootstrap_mean
-
     by_run = {str(Path(r["run"])): r for r in results}
     rows = []
     for group in group_runs([Path(r["run"]) for r in results]):

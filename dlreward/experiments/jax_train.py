@@ -28,11 +28,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import dlreward
 from dlreward.envs import LONGICONTROL_ID, MAX_EPISODE_STEPS
 from dlreward.envs.jax_longicontrol import LongiControlJax
 from dlreward.envs.longicontrol import DEFAULT_WEIGHT_SAFE
 from dlreward.experiments.agents import AGENTS
 from dlreward.experiments.config import ExperimentError, TrainConfig
+from dlreward.experiments.groups import settings_of
 from dlreward.experiments.jax_networks import (
     ACTIVATIONS,
     Hyper,
@@ -68,8 +70,6 @@ def check_supported(config: TrainConfig) -> None:
 
 def agent_reward(config: TrainConfig) -> AgentReward:
     """The agent's reward and recorded monitor from the model compiled for JAX."""
-    import dlreward
-
     module = dlreward.load(config.model, target="jax")
     agent = AGENTS[config.agent]
     mapping = load_mapping(config.mapping)
@@ -227,8 +227,6 @@ def _restore_best(session: Session) -> Optional[dict]:
 
 
 def _check_together(sessions: list) -> None:
-    from dlreward.experiments.groups import settings_of
-
     first = settings_of(sessions[0].config)
     for session in sessions[1:]:
         if settings_of(session.config) != first:

@@ -12,6 +12,9 @@ which only `--library jax` has (`jax_sac_v1.py`, `--algorithm sac-v1`).
 from __future__ import annotations
 
 import contextlib
+import importlib.util
+import os
+import sys
 
 from dlreward.experiments.config import ExperimentError, TrainConfig
 
@@ -98,8 +101,6 @@ NEEDS = {"sb3": (("stable_baselines3", "train"), ("torch", "train")),
 
 def require(library: str) -> None:
     """A user error naming the extra to install where `library` cannot be imported."""
-    import importlib.util
-
     for module, extra in NEEDS.get(library, ()):
         if importlib.util.find_spec(module) is None:
             raise ExperimentError(f"--library {library} needs {module}, which is not installed: "
@@ -109,16 +110,12 @@ def require(library: str) -> None:
 def limit_threads(library: str, threads: int) -> None:
     """Run the library's numerics on `threads` CPU threads (`TrainConfig.torch_threads`). XLA
     reads its thread count once, when jax is first imported: set before that, or not at all."""
-    import sys
-
     require(library)
     if library == "sb3":
         import torch
 
         torch.set_num_threads(threads)
     if library in ("sbx", "jax") and "jax" not in sys.modules:
-        import os
-
         os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
                               f"intra_op_parallelism_threads={threads}")
 
