@@ -778,6 +778,77 @@ def _float_text(value: float) -> str:
     return "0x%016X" % struct.unpack("<Q", struct.pack("<d", float(value)))[0]
 
 
+def _float_binary(op: str):
+    return lambda ir, args, attribute, kind: f"{op} {ir.vf} {args[0]}, {args[1]}"
+
+
+def _call(name: str, arity: int):
+    return lambda ir, args, attribute, kind: (
+        f"call {ir.vf} @{ir.intrinsic(name, arity)}("
+        + ", ".join(f"{ir.vf} {a}" for a in args) + ")")
+
+
+# One operation of a `Program` as the right-hand side of its LLVM instruction, by operation
+# code: (the IR printer, the operands' texts, the operation's attribute, its kind) -> text.
+_INSTRUCTIONS = {
+    **{code: _float_binary(op) for code, op in _FLOAT_BINARY.items()},
+    "neg": lambda ir, args, attribute, kind: f"fneg {ir.vf} {args[0]}",
+    "abs": _call("fabs", 1), "sqrt": _call("sqrt", 1), "exp": _call("exp", 1),
+    "pow": _call("pow", 2),
+    "fcmp": lambda ir, args, attribute, kind: f"fcmp {attribute} {ir.vf} {args[0]}, {args[1]}",
+    "select": lambda ir, args, attribute, kind: (
+        f"select {ir.vb} {args[0]}, {ir.vtype(kind)} {args[1]}, {ir.vtype(kind)} {args[2]}"),
+    "and": lambda ir, args, attribute, kind: f"and {ir.vb} {args[0]}, {args[1]}",
+    "or": lambda ir, args, attribute, kind: f"or {ir.vb} {args[0]}, {args[1]}",
+    "not": lambda ir, args, attribute, kind: f"xor {ir.vb} {args[0]}, {ir.splat('b', True)}",
+    "eq": lambda ir, args, attribute, kind: f"icmp eq {ir.vb} {args[0]}, {args[1]}",
+}
+
+
+class _ChunkValues:
+    """The operands of one chunk function as it is printed: a constant splatted, a value of
+    this chunk by its name, an argument or parameter loaded at its first use, a value of an
+    earlier chunk read from its slot at its first use."""
+
+    def __init__(self, ir: "_IR", slots: dict, lines: list):
+        self.ir, self.slots, self.lines = ir, slots, lines
+        self.known: set = set()
+
+    def ref(self, value: int) -> str:
+        program = self.ir.family.program
+        if value in program.constants:
+            return self.ir.splat(program.types[value], program.constants[value])
+        if value not in self.known:
+            self.known.add(value)
+            self.lines += (self.load_input(value) if value in self.ir.arg_ops
+                           else self.load_slot(value))
+        return f"%v{value}"
+
+    def load_input(self, value: int) -> list:
+        """An argument's column at %row, or a parameter splatted over the lanes."""
+        ir = self.ir
+        _, code, _, index = ir.arg_ops[value]
+        if code == "arg":
+            return [f"  %p{value} = getelementptr ptr, ptr %cols, i64 {index}",
+                    f"  %c{value} = load ptr, ptr %p{value}, align 8",
+                    f"  %a{value} = getelementptr double, ptr %c{value}, i64 %row",
+                    f"  %v{value} = load {ir.vf}, ptr %a{value}, align 8"]
+        return [f"  %p{value} = getelementptr double, ptr %params, i64 {index}",
+                f"  %e{value} = load double, ptr %p{value}, align 8",
+                f"  %i{value} = insertelement {ir.vf} poison, double %e{value}, i64 0",
+                f"  %v{value} = shufflevector {ir.vf} %i{value}, {ir.vf} poison, "
+                f"<{ir.width} x i32> zeroinitializer"]
+
+    def load_slot(self, value: int) -> list:
+        """A value an earlier chunk stored (a Boolean vector as i8 lanes)."""
+        ir, kind = self.ir, self.ir.family.program.types[value]
+        lines = [f"  %s{value} = getelementptr {ir.vi}, ptr %s, i64 {self.slots[value]}"]
+        if kind == "b":
+            return lines + [f"  %w{value} = load {ir.v8}, ptr %s{value}, align 8",
+                            f"  %v{value} = trunc {ir.v8} %w{value} to {ir.vb}"]
+        return lines + [f"  %v{value} = load {ir.vtype(kind)}, ptr %s{value}, align 8"]
+
+
 class _IR:
     """LLVM IR text of one family's kernel: chunk functions and the driver."""
 
@@ -816,13 +887,9 @@ class _IR:
         """Split the operations into chunks; assign scratch slots to the values that cross."""
         program = self.family.program
         ops = [op for op in program.ops if op[1] not in ("arg", "param")]
-        chunk_of = {}
         chunks = []
         for start in range(0, len(ops), self.chunk_ops):
-            piece = ops[start:start + self.chunk_ops]
-            for op in piece:
-                chunk_of[op[0]] = len(chunks)
-            chunks.append(piece)
+            chunks.append(ops[start:start + self.chunk_ops])
         if not chunks:
             chunks.append([])
         last_use = {}
@@ -850,103 +917,43 @@ class _IR:
             if value not in slots:
                 slots[value] = count
                 count += 1
-        return chunks, slots, chunk_of, max(count, 1)
+        return chunks, slots, max(count, 1)
 
-    def chunk_function(self, index: int, piece: list, slots: dict, chunk_of: dict) -> str:
-        program = self.family.program
-        types = program.types
+    def chunk_function(self, index: int, piece: list, slots: dict) -> str:
+        """`void name.c<index>(cols, params, row, s)`: the operations of `piece` on the rows
+        %row .. %row + width - 1, reading values of earlier chunks from their slots in `s`
+        and storing there those a later chunk or the driver reads (`slots`)."""
         lines = [f"define internal void @{self.name}.c{index}(ptr noalias %cols, "
                  f"ptr noalias %params, i64 %row, ptr noalias %s) noinline nounwind {{",
                  "entry:"]
-        known = set()
-        arg_ops = self.arg_ops
-
-        def ref(value: int) -> str:
-            if value in program.constants:
-                return self.splat(types[value], program.constants[value])
-            if value in known:
-                return f"%v{value}"
-            known.add(value)
-            if value in arg_ops:
-                _, code, _, attribute = arg_ops[value]
-                if code == "arg":
-                    lines.append(f"  %p{value} = getelementptr ptr, ptr %cols, i64 {attribute}")
-                    lines.append(f"  %c{value} = load ptr, ptr %p{value}, align 8")
-                    lines.append(f"  %a{value} = getelementptr double, ptr %c{value}, i64 %row")
-                    lines.append(f"  %v{value} = load {self.vf}, ptr %a{value}, align 8")
-                else:
-                    lines.append(f"  %p{value} = getelementptr double, ptr %params, "
-                                 f"i64 {attribute}")
-                    lines.append(f"  %e{value} = load double, ptr %p{value}, align 8")
-                    lines.append(f"  %i{value} = insertelement {self.vf} poison, double "
-                                 f"%e{value}, i64 0")
-                    lines.append(f"  %v{value} = shufflevector {self.vf} %i{value}, {self.vf} "
-                                 f"poison, <{self.width} x i32> zeroinitializer")
-                return f"%v{value}"
-            # defined in an earlier chunk: read its slot
-            lines.append(f"  %s{value} = getelementptr {self.vi}, ptr %s, i64 {slots[value]}")
-            kind = types[value]
-            if kind == "b":
-                lines.append(f"  %w{value} = load {self.v8}, ptr %s{value}, align 8")
-                lines.append(f"  %v{value} = trunc {self.v8} %w{value} to {self.vb}")
-            else:
-                lines.append(f"  %v{value} = load {self.vtype(kind)}, ptr %s{value}, align 8")
-            return f"%v{value}"
-
+        values = _ChunkValues(self, slots, lines)
         for value_id, code, operands, attribute in piece:
-            args = [ref(o) for o in operands]
-            kind = types[value_id]
-            t = self.vtype(kind)
-            target = f"%v{value_id}"
-            if code in _FLOAT_BINARY:
-                lines.append(f"  {target} = {_FLOAT_BINARY[code]} {self.vf} {args[0]}, {args[1]}")
-            elif code == "neg":
-                lines.append(f"  {target} = fneg {self.vf} {args[0]}")
-            elif code in ("abs", "sqrt", "exp"):
-                full = self.intrinsic({"abs": "fabs"}.get(code, code), 1)
-                lines.append(f"  {target} = call {self.vf} @{full}({self.vf} {args[0]})")
-            elif code == "pow":
-                full = self.intrinsic("pow", 2)
-                lines.append(f"  {target} = call {self.vf} @{full}({self.vf} {args[0]}, "
-                             f"{self.vf} {args[1]})")
-            elif code == "fcmp":
-                lines.append(f"  {target} = fcmp {attribute} {self.vf} {args[0]}, {args[1]}")
-            elif code == "select":
-                lines.append(f"  {target} = select {self.vb} {args[0]}, {t} {args[1]}, "
-                             f"{t} {args[2]}")
-            elif code in ("and", "or"):
-                lines.append(f"  {target} = {code} {self.vb} {args[0]}, {args[1]}")
-            elif code == "not":
-                lines.append(f"  {target} = xor {self.vb} {args[0]}, {self.splat('b', True)}")
-            elif code == "eq":
-                lines.append(f"  {target} = icmp eq {self.vb} {args[0]}, {args[1]}")
-            else:  # pragma: no cover - every code above is produced by `Lowering`
+            kind = self.family.program.types[value_id]
+            arguments = [values.ref(o) for o in operands]
+            instruction = _INSTRUCTIONS.get(code)
+            if instruction is None:  # pragma: no cover - `Lowering` makes no other code
                 raise AssertionError(code)
-            known.add(value_id)
+            lines.append(f"  %v{value_id} = {instruction(self, arguments, attribute, kind)}")
+            values.known.add(value_id)
             if value_id in slots:
-                lines.append(f"  %s{value_id} = getelementptr {self.vi}, ptr %s, "
-                             f"i64 {slots[value_id]}")
-                if kind == "b":
-                    lines.append(f"  %w{value_id} = zext {self.vb} {target} to {self.v8}")
-                    lines.append(f"  store {self.v8} %w{value_id}, ptr %s{value_id}, align 8")
-                else:
-                    lines.append(f"  store {t} {target}, ptr %s{value_id}, align 8")
-        # outputs that are constants or arguments: written by the last chunk
-        if index == self.last_chunk:
+                lines += self.store_slot(f"%s{value_id}", f"%w{value_id}", f"%v{value_id}",
+                                         kind, slots[value_id])
+        if index == self.last_chunk:  # outputs that are constants or arguments: stored here
+            program = self.family.program
             for value in dict.fromkeys(self.family.outputs.values()):  # each once
-                if value in program.constants or value in arg_ops:
-                    text = ref(value)
-                    kind = types[value]
-                    lines.append(f"  %o{value} = getelementptr {self.vi}, ptr %s, "
-                                 f"i64 {slots[value]}")
-                    if kind == "b":
-                        lines.append(f"  %z{value} = zext {self.vb} {text} to {self.v8}")
-                        lines.append(f"  store {self.v8} %z{value}, ptr %o{value}, align 8")
-                    else:
-                        lines.append(f"  store {self.vtype(kind)} {text}, ptr %o{value}, "
-                                     "align 8")
+                if value in program.constants or value in self.arg_ops:
+                    lines += self.store_slot(f"%o{value}", f"%z{value}", values.ref(value),
+                                             program.types[value], slots[value])
         lines += ["  ret void", "}"]
         return "\n".join(lines)
+
+    def store_slot(self, address: str, widened: str, value: str, kind: str, slot: int) -> list:
+        """Store `value` into its slot (a Boolean vector widened to i8 lanes, `widened`)."""
+        lines = [f"  {address} = getelementptr {self.vi}, ptr %s, i64 {slot}"]
+        if kind == "b":
+            return lines + [f"  {widened} = zext {self.vb} {value} to {self.v8}",
+                            f"  store {self.v8} {widened}, ptr {address}, align 8"]
+        return lines + [f"  store {self.vtype(kind)} {value}, ptr {address}, align 8"]
 
     # -- driver
     def module(self) -> tuple:
@@ -955,9 +962,9 @@ class _IR:
 
     def functions(self) -> tuple:
         """(the chunk functions and the driver, without declarations; statistics)."""
-        chunks, slots, chunk_of, count = self.chunks()
+        chunks, slots, count = self.chunks()
         self.last_chunk = len(chunks) - 1
-        bodies = [self.chunk_function(i, piece, slots, chunk_of)
+        bodies = [self.chunk_function(i, piece, slots)
                   for i, piece in enumerate(chunks)]
         if self.mode == "outputs":
             driver = self.outputs_driver(len(chunks), slots, count)
@@ -967,150 +974,171 @@ class _IR:
             chunks=len(chunks), slots=count, operations=len(self.family.program.ops))
 
     def driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
-        W, vf, vb, vi, v8 = self.width, self.vf, self.vb, self.vi, self.v8
+        """`i64 name(cols, params, n, out)`: the family's result (`mode`) for rows 0 .. n-1 into
+        `out`. The whole vectors of `width` rows run through the chunks; a robustness driver
+        writes every one and ORs its NaN lanes into %badslot, the others stop at the first bad
+        vector. The rows left over go through `padded_tail`. Returns the first bad row, or -1."""
         columns = len(self.family.arguments)
-        mode, outputs = self.mode, self.family.outputs
-        element = {"robustness": "double", "verdict": "i8", "deciding": "i64"}[mode]
-        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
-                 f"ptr noalias %out) nounwind {{",
-                 "entry:",
-                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
-                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
-                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
-                 "  %islot = alloca i64, align 8",
-                 f"  %badslot = alloca {v8}, align 8",
-                 "  store i64 0, ptr %islot, align 8",
-                 f"  store {v8} zeroinitializer, ptr %badslot, align 8",
-                 f"  %nv = and i64 %n, {-W}",
-                 "  br label %head",
-                 "head:",
-                 "  %i = load i64, ptr %islot, align 8",
-                 "  %more = icmp slt i64 %i, %nv",
-                 "  br i1 %more, label %body, label %tail",
-                 "body:"]
+        lines = self.driver_entry(slot_count, columns)
         calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
                  for k in range(chunk_count)]
         lines += calls
-
-        def load_outputs(prefix: str) -> dict:
-            found = {}
-            for role, value in outputs.items():
-                kind = self.family.program.types[value]
-                lines.append(f"  %{prefix}{role}.p = getelementptr {vi}, ptr %s, "
-                             f"i64 {slots[value]}")
-                if kind == "b":
-                    lines.append(f"  %{prefix}{role}.w = load {v8}, ptr %{prefix}{role}.p, "
-                                 "align 8")
-                    found[role] = (f"%{prefix}{role}.w", v8)
-                else:
-                    t = self.vtype(kind)
-                    lines.append(f"  %{prefix}{role} = load {t}, ptr %{prefix}{role}.p, "
-                                 "align 8")
-                    found[role] = (f"%{prefix}{role}", t)
-            return found
-
-        def result(prefix: str, found: dict) -> tuple:
-            """The vector written to `out` and the row's bad lanes."""
-            c = found["checksum"][0]
-            if mode == "robustness":
-                q = found["q"][0]
-                lines.append(f"  %{prefix}r = fadd {vf} {q}, {c}")
-                lines.append(f"  %{prefix}bad = fcmp uno {vf} %{prefix}r, %{prefix}r")
-                return f"%{prefix}r", vf, f"%{prefix}bad"
-            lines.append(f"  %{prefix}bad = fcmp une {vf} {c}, {self.splat('f', 0.0)}")
-            return found["verdict" if mode == "verdict" else "atom"] + (f"%{prefix}bad",)
-
-        def lane_stores(prefix: str, vector: str, vtype: str, base: str, count: str,
-                        after: str):
-            """Store lanes 0 .. count-1 of `vector` at out[base + lane], then go to `after`."""
-            lines.append(f"  br label %{prefix}l0")
-            for lane in range(W):
-                lines.append(f"{prefix}l{lane}:")
-                lines.append(f"  %{prefix}k{lane} = icmp slt i64 {lane}, {count}")
-                nxt = f"{prefix}l{lane + 1}" if lane + 1 < W else after
-                lines.append(f"  br i1 %{prefix}k{lane}, label %{prefix}d{lane}, label %{after}")
-                lines.append(f"{prefix}d{lane}:")
-                lines.append(f"  %{prefix}e{lane} = extractelement {vtype} {vector}, i64 {lane}")
-                lines.append(f"  %{prefix}r{lane} = add i64 {base}, {lane}")
-                lines.append(f"  %{prefix}a{lane} = getelementptr {element}, ptr %out, "
-                             f"i64 %{prefix}r{lane}")
-                lines.append(f"  store {element} %{prefix}e{lane}, ptr %{prefix}a{lane}, "
-                             "align 1")
-                lines.append(f"  br label %{nxt}")
-
-        found = load_outputs("m")
-        vector, vtype, bad = result("m", found)
-        lines.append(f"  %mout = getelementptr {element}, ptr %out, i64 %i")
-        if mode == "robustness":
-            lines.append(f"  store {vf} {vector}, ptr %mout, align 1")
-            lines.append(f"  %mbad8 = zext {vb} {bad} to {v8}")
-            lines.append(f"  %mold = load {v8}, ptr %badslot, align 8")
-            lines.append(f"  %mnew = or {v8} %mold, %mbad8")
-            lines.append(f"  store {v8} %mnew, ptr %badslot, align 8")
-            lines.append("  br label %latch")
-        else:
-            lines.append(f"  %mmask = bitcast {vb} {bad} to i{W}")
-            lines.append(f"  %many = icmp ne i{W} %mmask, 0")
-            lines.append("  br i1 %many, label %mfail, label %mfull")
-            lines.append("mfull:")
-            lines.append(f"  store {vtype} {vector}, ptr %mout, align 1")
-            lines.append("  br label %latch")
-            lines.append("mfail:")
-            lines.append(f"  %mfirst = call i{W} @llvm.cttz.i{W}(i{W} %mmask, i1 true)")
-            lines.append(f"  %mk = zext i{W} %mfirst to i64")
-            lines.append("  %mret = add i64 %i, %mk")
-            lane_stores("mf", vector, vtype, "%i", "%mk", "mdone")
-            lines.append("mdone:")
-            lines.append("  ret i64 %mret")
-            self.declarations.add(f"declare i{W} @llvm.cttz.i{W}(i{W}, i1)")
-        lines += ["latch:", f"  %inext = add i64 %i, {W}",
+        lines += self.store_vector(*self.row_result("m", slots, lines))
+        lines += ["latch:", f"  %inext = add i64 %i, {self.width}",
                   "  store i64 %inext, ptr %islot, align 8", "  br label %head"]
-        # the rows left over: a padded block through the same chunks
         lines += self.padded_tail(columns, calls, "%final")
-        found = load_outputs("t")
-        vector, vtype, bad = result("t", found)
-        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
-        lines.append(f"  %tremi = insertelement {vi} poison, i64 %rem, i64 0")
-        lines.append(f"  %trems = shufflevector {vi} %tremi, {vi} poison, "
-                     f"<{W} x i32> zeroinitializer")
-        lines.append(f"  %tvalid = icmp ult {vi} {lanes}, %trems")
-        lines.append(f"  %tbadv = and {vb} {bad}, %tvalid")
-        if mode == "robustness":
-            lines.append(f"  %tbad8 = zext {vb} %tbadv to {v8}")
-            lines.append(f"  %told = load {v8}, ptr %badslot, align 8")
-            lines.append(f"  %tnew = or {v8} %told, %tbad8")
-            lines.append(f"  store {v8} %tnew, ptr %badslot, align 8")
-            lane_stores("tf", vector, vtype, "%nv", "%rem", "final")
-            # any NaN written: the first one's row
-            lines += ["final:", f"  %fbad = load {v8}, ptr %badslot, align 8",
-                      f"  %fbadb = icmp ne {v8} %fbad, zeroinitializer",
-                      f"  %fmask = bitcast {vb} %fbadb to i{W}",
-                      f"  %fany = icmp ne i{W} %fmask, 0",
-                      "  br i1 %fany, label %scan, label %none",
-                      "none:", "  ret i64 -1",
-                      "scan:", "  store i64 0, ptr %islot, align 8", "  br label %shead",
-                      "shead:", "  %j = load i64, ptr %islot, align 8",
-                      "  %jmore = icmp slt i64 %j, %n",
-                      "  br i1 %jmore, label %sbody, label %none",
-                      "sbody:", "  %ja = getelementptr double, ptr %out, i64 %j",
-                      "  %jv = load double, ptr %ja, align 8",
-                      "  %jn = fcmp uno double %jv, %jv",
-                      "  br i1 %jn, label %sfound, label %snext",
-                      "sfound:", "  ret i64 %j",
-                      "snext:", "  %j1 = add i64 %j, 1", "  store i64 %j1, ptr %islot, align 8",
-                      "  br label %shead"]
-        else:
-            lines.append(f"  %tmask = bitcast {vb} %tbadv to i{W}")
-            lines.append(f"  %tany = icmp ne i{W} %tmask, 0")
-            lines.append(f"  %tfirst = call i{W} @llvm.cttz.i{W}(i{W} %tmask, i1 false)")
-            lines.append(f"  %tk0 = zext i{W} %tfirst to i64")
-            lines.append("  %tk = select i1 %tany, i64 %tk0, i64 %rem")
-            lines.append("  %tbadrow = add i64 %nv, %tk")
-            lines.append("  %tret = select i1 %tany, i64 %tbadrow, i64 -1")
-            lane_stores("tf", vector, vtype, "%nv", "%tk", "tdone")
-            lines += ["tdone:", "  ret i64 %tret", "final:", "  ret i64 -1"]
+        lines += self.store_tail(*self.row_result("t", slots, lines))
         lines.append("}")
         return "\n".join(lines)
+
+    @property
+    def element(self) -> str:
+        """The LLVM type of one element of a driver's `out`."""
+        return {"robustness": "double", "verdict": "i8", "deciding": "i64"}[self.mode]
+
+    def driver_entry(self, slot_count: int, columns: int) -> list:
+        """The driver's frame (the slots, the padded block, the row counter, the bad lanes)
+        and the loop head over the whole vectors, rows %i .. %i + width - 1 of %nv."""
+        W, vi, v8 = self.width, self.vi, self.v8
+        return [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
+                f"ptr noalias %out) nounwind {{",
+                "entry:",
+                f"  %s = alloca {vi}, i64 {slot_count}, align 32",
+                f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
+                f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
+                "  %islot = alloca i64, align 8",
+                f"  %badslot = alloca {v8}, align 8",
+                "  store i64 0, ptr %islot, align 8",
+                f"  store {v8} zeroinitializer, ptr %badslot, align 8",
+                f"  %nv = and i64 %n, {-W}",
+                "  br label %head",
+                "head:",
+                "  %i = load i64, ptr %islot, align 8",
+                "  %more = icmp slt i64 %i, %nv",
+                "  br i1 %more, label %body, label %tail",
+                "body:"]
+
+    def row_result(self, prefix: str, slots: dict, lines: list) -> tuple:
+        """Append to `lines` the loads of the family's outputs from their slots and the result
+        of `mode`; returns (the vector written to `out`, its type, the vector's bad lanes)."""
+        vf, v8, vi = self.vf, self.v8, self.vi
+        found = {}
+        for role, value in self.family.outputs.items():
+            kind = self.family.program.types[value]
+            lines.append(f"  %{prefix}{role}.p = getelementptr {vi}, ptr %s, "
+                         f"i64 {slots[value]}")
+            if kind == "b":
+                lines.append(f"  %{prefix}{role}.w = load {v8}, ptr %{prefix}{role}.p, "
+                             "align 8")
+                found[role] = (f"%{prefix}{role}.w", v8)
+            else:
+                t = self.vtype(kind)
+                lines.append(f"  %{prefix}{role} = load {t}, ptr %{prefix}{role}.p, "
+                             "align 8")
+                found[role] = (f"%{prefix}{role}", t)
+        c = found["checksum"][0]
+        if self.mode == "robustness":
+            q = found["q"][0]
+            lines.append(f"  %{prefix}r = fadd {vf} {q}, {c}")
+            lines.append(f"  %{prefix}bad = fcmp uno {vf} %{prefix}r, %{prefix}r")
+            return f"%{prefix}r", vf, f"%{prefix}bad"
+        lines.append(f"  %{prefix}bad = fcmp une {vf} {c}, {self.splat('f', 0.0)}")
+        return found["verdict" if self.mode == "verdict" else "atom"] + (f"%{prefix}bad",)
+
+    def lane_stores(self, prefix: str, vector: str, vtype: str, base: str, count: str,
+                    after: str) -> list:
+        """Store lanes 0 .. count-1 of `vector` at out[base + lane], then go to `after`."""
+        lines = [f"  br label %{prefix}l0"]
+        for lane in range(self.width):
+            nxt = f"{prefix}l{lane + 1}" if lane + 1 < self.width else after
+            lines += [f"{prefix}l{lane}:",
+                      f"  %{prefix}k{lane} = icmp slt i64 {lane}, {count}",
+                      f"  br i1 %{prefix}k{lane}, label %{prefix}d{lane}, label %{after}",
+                      f"{prefix}d{lane}:",
+                      f"  %{prefix}e{lane} = extractelement {vtype} {vector}, i64 {lane}",
+                      f"  %{prefix}r{lane} = add i64 {base}, {lane}",
+                      f"  %{prefix}a{lane} = getelementptr {self.element}, ptr %out, "
+                      f"i64 %{prefix}r{lane}",
+                      f"  store {self.element} %{prefix}e{lane}, ptr %{prefix}a{lane}, align 1",
+                      f"  br label %{nxt}"]
+        return lines
+
+    def store_vector(self, vector: str, vtype: str, bad: str) -> list:
+        """A whole vector's result into out[%i ..]: a robustness driver writes it and keeps its
+        NaN lanes for the end; the others write it only if no lane is bad, else the lanes
+        before the first bad one, and return that row."""
+        W, vf, vb, v8 = self.width, self.vf, self.vb, self.v8
+        lines = [f"  %mout = getelementptr {self.element}, ptr %out, i64 %i"]
+        if self.mode == "robustness":
+            return lines + [f"  store {vf} {vector}, ptr %mout, align 1",
+                            f"  %mbad8 = zext {vb} {bad} to {v8}",
+                            f"  %mold = load {v8}, ptr %badslot, align 8",
+                            f"  %mnew = or {v8} %mold, %mbad8",
+                            f"  store {v8} %mnew, ptr %badslot, align 8",
+                            "  br label %latch"]
+        self.declarations.add(f"declare i{W} @llvm.cttz.i{W}(i{W}, i1)")
+        return lines + [f"  %mmask = bitcast {vb} {bad} to i{W}",
+                        f"  %many = icmp ne i{W} %mmask, 0",
+                        "  br i1 %many, label %mfail, label %mfull",
+                        "mfull:",
+                        f"  store {vtype} {vector}, ptr %mout, align 1",
+                        "  br label %latch",
+                        "mfail:",
+                        f"  %mfirst = call i{W} @llvm.cttz.i{W}(i{W} %mmask, i1 true)",
+                        f"  %mk = zext i{W} %mfirst to i64",
+                        "  %mret = add i64 %i, %mk",
+                        *self.lane_stores("mf", vector, vtype, "%i", "%mk", "mdone"),
+                        "mdone:",
+                        "  ret i64 %mret"]
+
+    def store_tail(self, vector: str, vtype: str, bad: str) -> list:
+        """The padded block's result: its first %rem lanes into out[%nv ..], the lanes past
+        the last row masked out of `bad`; then the driver's return (`final:`)."""
+        W, vb, vi, v8 = self.width, self.vb, self.vi, self.v8
+        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
+        lines = [f"  %tremi = insertelement {vi} poison, i64 %rem, i64 0",
+                 f"  %trems = shufflevector {vi} %tremi, {vi} poison, "
+                 f"<{W} x i32> zeroinitializer",
+                 f"  %tvalid = icmp ult {vi} {lanes}, %trems",
+                 f"  %tbadv = and {vb} {bad}, %tvalid"]
+        if self.mode == "robustness":
+            return lines + [f"  %tbad8 = zext {vb} %tbadv to {v8}",
+                            f"  %told = load {v8}, ptr %badslot, align 8",
+                            f"  %tnew = or {v8} %told, %tbad8",
+                            f"  store {v8} %tnew, ptr %badslot, align 8",
+                            *self.lane_stores("tf", vector, vtype, "%nv", "%rem", "final"),
+                            *self.first_nan_row()]
+        return lines + [f"  %tmask = bitcast {vb} %tbadv to i{W}",
+                        f"  %tany = icmp ne i{W} %tmask, 0",
+                        f"  %tfirst = call i{W} @llvm.cttz.i{W}(i{W} %tmask, i1 false)",
+                        f"  %tk0 = zext i{W} %tfirst to i64",
+                        "  %tk = select i1 %tany, i64 %tk0, i64 %rem",
+                        "  %tbadrow = add i64 %nv, %tk",
+                        "  %tret = select i1 %tany, i64 %tbadrow, i64 -1",
+                        *self.lane_stores("tf", vector, vtype, "%nv", "%tk", "tdone"),
+                        "tdone:", "  ret i64 %tret", "final:", "  ret i64 -1"]
+
+    def first_nan_row(self) -> list:
+        """A robustness driver's end (`final:`): -1 if no lane was ever NaN, else a scan of
+        `out` for the first NaN row (the vectors kept only whether one was)."""
+        W, vb, v8 = self.width, self.vb, self.v8
+        return ["final:", f"  %fbad = load {v8}, ptr %badslot, align 8",
+                f"  %fbadb = icmp ne {v8} %fbad, zeroinitializer",
+                f"  %fmask = bitcast {vb} %fbadb to i{W}",
+                f"  %fany = icmp ne i{W} %fmask, 0",
+                "  br i1 %fany, label %scan, label %none",
+                "none:", "  ret i64 -1",
+                "scan:", "  store i64 0, ptr %islot, align 8", "  br label %shead",
+                "shead:", "  %j = load i64, ptr %islot, align 8",
+                "  %jmore = icmp slt i64 %j, %n",
+                "  br i1 %jmore, label %sbody, label %none",
+                "sbody:", "  %ja = getelementptr double, ptr %out, i64 %j",
+                "  %jv = load double, ptr %ja, align 8",
+                "  %jn = fcmp uno double %jv, %jv",
+                "  br i1 %jn, label %sfound, label %snext",
+                "sfound:", "  ret i64 %j",
+                "snext:", "  %j1 = add i64 %j, 1", "  store i64 %j1, ptr %islot, align 8",
+                "  br label %shead"]
 
     def outputs_driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
         """`i64 name(cols, params, n, outs)`: every output of the family (`outputs`, in order)
