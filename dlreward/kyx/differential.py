@@ -443,36 +443,24 @@ def _equivalence(ours, expected, parameters: dict, assumptions: list) -> str:
 
 def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
             count: int = 10_000, seed: int = 0) -> Outcome:
+    """Our monitor of `case` beside KeYmaera X's: what z3 says of their equivalence, then
+    `count` states inside the constant assumptions judged by both, exactly. The states come
+    first from z3 (states where the two differ or some atom is tight) and their neighbours,
+    then from the controller's branches run on random pre-states, then from the grid."""
     started = time.perf_counter()
     outcome = Outcome(case.label, examples=[])
-    if case.model.startswith("projects:"):
-        if projects is None:
-            outcome.error = "needs the KeYmaeraX-projects checkout (--projects)"
-            return outcome
-        path = projects / case.model[len("projects:"):]
-    else:
-        path = checkout / case.model
     try:
-        text = expected_text(tests, case)
-        archive = parse_file(path.read_text(encoding="utf-8"), str(path))
-        entries = [e for e in archive.entries if case.entry is None or e.name == case.entry]
-        if not entries:
-            raise LookupError(f"no entry {case.entry!r} in {path}")
-        resolved = resolve_entry(entries[0])
-        synthesis = synthesise(resolved)
-        expected = reference_formula(text, resolved)
+        resolved, synthesis, expected = _load(case, checkout, projects, tests)
     except (MxError, LookupError, OSError) as reason:
         outcome.error = str(reason).split("\n")[0]
         return outcome
     ours = synthesis.monitor
     parameters = dict(resolved.parameters)
-    outcome.equivalent = _equivalence(ours, expected, parameters,
-                                      constant_assumptions(synthesis.assumptions))
     assumptions = constant_assumptions(synthesis.assumptions)
+    outcome.equivalent = _equivalence(ours, expected, parameters, assumptions)
     pre, post, constants = _names([ours, expected] + assumptions)
     pre += [v for v in resolved.variables if v not in pre]
     pool = _constant_pool(constants, assumptions, parameters, random.Random(seed + 1))
-    atoms = _atoms(ours) + _atoms(expected)
     rng = random.Random(seed)
     try:
         paths = branches(synthesis.controller)
@@ -480,8 +468,43 @@ def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
         paths = []
     found = _z3_states([expected, ours], parameters, assumptions)
     outcome.solver_states = len(found)
+    candidates = _with_neighbours(found, rng)
+    judge = _Judge(outcome, ours, expected, assumptions, parameters, constants,
+                   _atoms(ours) + _atoms(expected))
+    attempts = 0
+    while outcome.states < count and attempts < 40 * count:
+        attempts += 1
+        if candidates:
+            state = _completed(candidates.pop(), pool, pre, post, rng)
+        else:
+            state = _drawn(pre, post, pool, paths, parameters, constants, rng)
+        judge(state)
+    outcome.seconds = time.perf_counter() - started
+    return outcome
+
+
+def _load(case: Case, checkout: Path, projects: Optional[Path], tests: str) -> tuple:
+    """(the resolved entry, our synthesis of it, KeYmaera X's expected monitor) of `case`."""
+    if case.model.startswith("projects:"):
+        if projects is None:
+            raise LookupError("needs the KeYmaeraX-projects checkout (--projects)")
+        path = projects / case.model[len("projects:"):]
+    else:
+        path = checkout / case.model
+    text = expected_text(tests, case)
+    archive = parse_file(path.read_text(encoding="utf-8"), str(path))
+    entries = [e for e in archive.entries if case.entry is None or e.name == case.entry]
+    if not entries:
+        raise LookupError(f"no entry {case.entry!r} in {path}")
+    resolved = resolve_entry(entries[0])
+    synthesis = synthesise(resolved)
+    return resolved, synthesis, reference_formula(text, resolved)
+
+
+def _with_neighbours(found: list, rng) -> list:
+    """Each of z3's states and 20 neighbours of it with one value moved, shuffled."""
     candidates = []
-    for state in found:  # each, and neighbours of it with one value moved
+    for state in found:
         candidates.append(dict(state))
         for _ in range(20):
             neighbour = dict(state)
@@ -490,55 +513,75 @@ def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
                                          neighbour[key] - Fraction(1, 2), rng.choice(GRID)])
             candidates.append(neighbour)
     rng.shuffle(candidates)
-    attempts = 0
-    while outcome.states < count and attempts < 40 * count:
-        attempts += 1
-        if candidates:
-            state = candidates.pop()
-            for name, value in rng.choice(pool).items():
-                state.setdefault(name, value)
-            for name in pre:
-                state.setdefault(name, rng.choice(GRID))
-            for name in post:
-                state.setdefault(name + "post", state.get(name, rng.choice(GRID)))
+    return candidates
+
+
+def _completed(state: dict, pool: list, pre: list, post: list, rng) -> dict:
+    """A solver state with the values it lacks: constants from the pool, pre-state values from
+    the grid, a post-state value as its pre-state value."""
+    for name, value in rng.choice(pool).items():
+        state.setdefault(name, value)
+    for name in pre:
+        state.setdefault(name, rng.choice(GRID))
+    for name in post:
+        state.setdefault(name + "post", state.get(name, rng.choice(GRID)))
+    return state
+
+
+def _drawn(pre: list, post: list, pool: list, paths: list, parameters: dict, constants: list,
+           rng) -> dict:
+    """A random state: a pre-state from the grid and constants from the pool; its post-state
+    by a branch of the controller (three times in four, with or without its tests), else by
+    "nothing moved" or the grid; one in three runs then has a post-state value moved."""
+    state = {name: rng.choice(GRID) for name in pre}
+    state.update(rng.choice(pool))
+    mode = rng.random()
+    ran = _run_branch(paths, {**state}, {**parameters, **{c: state[c] for c in constants}},
+                      rng, tests=mode < 0.45) if paths and mode < 0.75 else None
+    for name in post:
+        if ran is not None and name in ran:
+            state[name + "post"] = ran[name]
+        elif rng.random() < 0.6 and name in state:
+            state[name + "post"] = state[name]
         else:
-            state = {name: rng.choice(GRID) for name in pre}
-            state.update(rng.choice(pool))
-            mode = rng.random()
-            ran = _run_branch(paths, {**state}, {**parameters, **{c: state[c]
-                                                               for c in constants}},
-                              rng, tests=mode < 0.45) if paths and mode < 0.75 else None
-            for name in post:
-                if ran is not None and name in ran:
-                    state[name + "post"] = ran[name]
-                elif rng.random() < 0.6 and name in state:
-                    state[name + "post"] = state[name]
-                else:
-                    state[name + "post"] = rng.choice(GRID)
-            if ran is not None and mode < 0.3 and post:  # perturb one post-state value
-                name = rng.choice(post)
-                state[name + "post"] = rng.choice(GRID)
-        values = {**parameters, **{c: state[c] for c in constants if c in state}}
+            state[name + "post"] = rng.choice(GRID)
+    if ran is not None and mode < 0.3 and post:  # perturb one post-state value
+        name = rng.choice(post)
+        state[name + "post"] = rng.choice(GRID)
+    return state
+
+
+class _Judge:
+    """Both monitors' verdicts on a state, counted into the `Outcome`: undefined, outside the
+    constant assumptions (compared apart), or compared (with up to 3 mismatches kept)."""
+
+    def __init__(self, outcome: Outcome, ours, expected, assumptions: list, parameters: dict,
+                 constants: list, atoms: list):
+        self.outcome, self.ours, self.expected = outcome, ours, expected
+        self.assumptions, self.parameters = assumptions, parameters
+        self.constants, self.atoms = constants, atoms
+
+    def __call__(self, state: dict) -> None:
+        outcome = self.outcome
+        values = {**self.parameters, **{c: state[c] for c in self.constants if c in state}}
         try:
-            inside = all(holds(a, state, values) for a in assumptions)
-            verdict_ours = holds(ours, state, values)
-            verdict_expected = holds(expected, state, values)
+            inside = all(holds(a, state, values) for a in self.assumptions)
+            verdict_ours = holds(self.ours, state, values)
+            verdict_expected = holds(self.expected, state, values)
         except (Undecided, KeyError):
             outcome.undefined += 1
-            continue
+            return
         if not inside:
             outcome.outside += 1
             outcome.outside_mismatches += verdict_ours != verdict_expected
-            continue
+            return
         outcome.states += 1
         outcome.accepted += verdict_ours and verdict_expected
-        outcome.boundary += _tight(atoms, state, values)
+        outcome.boundary += _tight(self.atoms, state, values)
         if verdict_ours != verdict_expected:
             outcome.mismatches += 1
             if len(outcome.examples) < 3:
                 outcome.examples.append({k: str(v) for k, v in sorted(state.items())})
-    outcome.seconds = time.perf_counter() - started
-    return outcome
 
 
 def main(argv=None) -> int:
@@ -570,7 +613,8 @@ def main(argv=None) -> int:
             continue
         failed = failed or outcome.mismatches > 0 or outcome.equivalent.startswith("NOT")
         print(f"| {outcome.label} | {outcome.states} | {outcome.boundary} | {outcome.accepted} | "
-              f"{outcome.solver_states} | {outcome.mismatches} | {outcome.outside} ({outcome.outside_mismatches}) | "
+              f"{outcome.solver_states} | {outcome.mismatches} | {outcome.outside} "
+              f"({outcome.outside_mismatches}) | "
               f"{outcome.undefined} | {outcome.equivalent} | {outcome.seconds:.1f} |", flush=True)
     for outcome in rows:
         for example in outcome.examples or []:
