@@ -144,97 +144,122 @@ def _add_curve_options(parser: argparse.ArgumentParser) -> None:
 def add_parsers(subparsers) -> None:
     """Add `train`, `evaluate`, `report`, `findings`, `publish` and `sweep` to an argparse
     subparsers object."""
-    train_parser = subparsers.add_parser(
+    _add_train(subparsers)
+    _add_evaluate(subparsers)
+    _add_report(subparsers)
+    _add_findings(subparsers)
+    _add_publish(subparsers)
+    _add_sweep(subparsers)
+
+
+def _add_train(subparsers) -> None:
+    """`dlreward train`: train one agent into a run folder."""
+    parser = subparsers.add_parser(
         "train", help="train one agent with SAC (Sect. 5)",
         description="Train one agent of the paper with SAC into a run folder.")
-    train_parser.add_argument("--out", required=True, help="run folder, e.g. runs/lcr1-seed0")
-    train_parser.add_argument("--resume", action="store_true",
-                       help="continue the run in --out from its last checkpoint")
-    add_config_arguments(train_parser)
-    train_parser.set_defaults(handler=train_command)
+    parser.add_argument("--out", required=True, help="run folder, e.g. runs/lcr1-seed0")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its last checkpoint")
+    add_config_arguments(parser)
+    parser.set_defaults(handler=train_command)
 
-    evaluate = subparsers.add_parser(
+
+def _add_evaluate(subparsers) -> None:
+    """`dlreward evaluate`: score the runs' final policies."""
+    parser = subparsers.add_parser(
         "evaluate", help="score trained agents (baseline reward, violations, convergence)",
         description="Evaluate the final policy of each run folder and tabulate the metrics.")
-    evaluate.add_argument("runs", nargs="+", help="run folders or folders of runs")
-    evaluate.add_argument("--episodes", type=int, default=5,
-                          help="evaluation episodes per run (default 5, as Fig. 5)")
-    evaluate.add_argument("--seed", type=int, default=None,
-                          help="seed of the evaluation episodes (default: each run's seed)")
-    evaluate.add_argument("--out", default=None,
-                          help="folder for evaluation.csv and evaluation_summary.* "
-                               "(default: the first path)")
-    evaluate.add_argument("--reference-model", default=REFERENCE_MODEL,
-                          help="model of the reference monitor that judges every agent alike "
-                               f"(default {REFERENCE_MODEL})")
-    evaluate.add_argument("--reference-mapping", default=REFERENCE_MAPPING,
-                          help="its mapping, the same for every agent (default "
-                               f"{REFERENCE_MAPPING}: the monitor of the paper's finding "
-                               "'LCR(2) and PBRS(2) do not violate the monitor')")
-    _add_curve_options(evaluate)
-    evaluate.set_defaults(handler=evaluate_command)
+    parser.add_argument("runs", nargs="+", help="run folders or folders of runs")
+    parser.add_argument("--episodes", type=int, default=5,
+                        help="evaluation episodes per run (default 5, as Fig. 5)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="seed of the evaluation episodes (default: each run's seed)")
+    parser.add_argument("--out", default=None,
+                        help="folder for evaluation.csv and evaluation_summary.* "
+                             "(default: the first path)")
+    parser.add_argument("--reference-model", default=REFERENCE_MODEL,
+                        help="model of the reference monitor that judges every agent alike "
+                             f"(default {REFERENCE_MODEL})")
+    parser.add_argument("--reference-mapping", default=REFERENCE_MAPPING,
+                        help="its mapping, the same for every agent (default "
+                             f"{REFERENCE_MAPPING}: the monitor of the paper's finding "
+                             "'LCR(2) and PBRS(2) do not violate the monitor')")
+    _add_curve_options(parser)
+    parser.set_defaults(handler=evaluate_command)
 
-    report = subparsers.add_parser(
+
+def _add_report(subparsers) -> None:
+    """`dlreward report`: draw the figures and the table."""
+    parser = subparsers.add_parser(
         "report", help="draw Fig. 4, 5a, 5b and the metrics table",
         description="Draw the paper's figures and a Markdown table from run folders.")
-    report.add_argument("runs", nargs="+", help="run folders or folders of runs")
-    report.add_argument("--out", default=None, help="output folder (default: <first path>/report)")
-    _add_curve_options(report)
-    report.set_defaults(handler=report_command)
+    parser.add_argument("runs", nargs="+", help="run folders or folders of runs")
+    parser.add_argument("--out", default=None, help="output folder (default: <first path>/report)")
+    _add_curve_options(parser)
+    parser.set_defaults(handler=report_command)
 
-    findings = subparsers.add_parser(
+
+def _add_findings(subparsers) -> None:
+    """`dlreward findings`: judge the paper's findings."""
+    parser = subparsers.add_parser(
         "findings", help="the paper's findings, each with its test and verdict",
         description="Judge the paper's Sect. 5 findings on evaluated run folders by the rule "
                     "fixed in dlreward/experiments/findings.py (exact permutation tests over "
                     "seeds at p < 0.05, bootstrap intervals).")
-    findings.add_argument("runs", nargs="+", help="evaluated run folders or folders of runs")
-    findings.add_argument("--out", default=None, help="write the Markdown here (default: print)")
-    findings.set_defaults(handler=findings_command)
+    parser.add_argument("runs", nargs="+", help="evaluated run folders or folders of runs")
+    parser.add_argument("--out", default=None, help="write the Markdown here (default: print)")
+    parser.set_defaults(handler=findings_command)
 
-    publish = subparsers.add_parser(
+
+def _add_publish(subparsers) -> None:
+    """`dlreward publish`: publish a finished study."""
+    parser = subparsers.add_parser(
         "publish", help="copy a finished study into a result folder, whole or not at all",
         description="Publish the finished runs of a reproduction (runs/...) into a result "
                     "folder to commit (e.g. docs/results/NAME): copied, evaluated, reported "
                     "and written beside the target, then swapped in whole. Refuses a target "
                     "it did not make, an incomplete or mixed study unless asked.")
-    publish.add_argument("runs", nargs="+", help="run folders or folders of runs (read only)")
-    publish.add_argument("--into", required=True,
-                         help="the study folder to create or replace, e.g. "
-                              "docs/results/paper-3100000")
-    publish.add_argument("--seeds", nargs="+", type=int, default=None,
-                         help="the study's seeds (default: every seed among the runs); a "
-                              "missing one makes the study incomplete")
-    publish.add_argument("--agents", nargs="+", choices=list(AGENTS), default=None,
-                         help="the study's agents (default: all five)")
-    publish.add_argument("--allow-incomplete", action="store_true",
-                         help="publish the finished runs of an unfinished study, listing the rest")
-    publish.add_argument("--allow-mixed", action="store_true",
-                         help="publish runs whose settings differ (not seeds of one experiment)")
-    publish.add_argument("--episodes", type=int, default=5,
-                         help="evaluation episodes per run (default 5)")
-    publish.add_argument("--readme", type=Path, default=None,
-                         help="also fill this README's placeholder block for the study")
-    publish.set_defaults(handler=publish_command)
+    parser.add_argument("runs", nargs="+", help="run folders or folders of runs (read only)")
+    parser.add_argument("--into", required=True,
+                        help="the study folder to create or replace, e.g. "
+                             "docs/results/paper-3100000")
+    parser.add_argument("--seeds", nargs="+", type=int, default=None,
+                        help="the study's seeds (default: every seed among the runs); a "
+                             "missing one makes the study incomplete")
+    parser.add_argument("--agents", nargs="+", choices=list(AGENTS), default=None,
+                        help="the study's agents (default: all five)")
+    parser.add_argument("--allow-incomplete", action="store_true",
+                        help="publish the finished runs of an unfinished study, listing the rest")
+    parser.add_argument("--allow-mixed", action="store_true",
+                        help="publish runs whose settings differ (not seeds of one experiment)")
+    parser.add_argument("--episodes", type=int, default=5,
+                        help="evaluation episodes per run (default 5)")
+    parser.add_argument("--readme", type=Path, default=None,
+                        help="also fill this README's placeholder block for the study")
+    parser.set_defaults(handler=publish_command)
 
-    sweep = subparsers.add_parser(
+
+def _add_sweep(subparsers) -> None:
+    """`dlreward sweep`: train agents x seeds in parallel."""
+    parser = subparsers.add_parser(
         "sweep", help="train agents x seeds in parallel (local processes or Ray)",
         description="Train every agent for every seed into <out>/<agent>-seed<seed>, resuming "
                     "unfinished runs.")
-    sweep.add_argument("--agents", nargs="+", choices=list(AGENTS), default=list(AGENTS),
-                       help="agents to train (default: all five)")
-    sweep.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (default: 0)")
-    sweep.add_argument("--out", required=True, help="folder of the run folders")
-    sweep.add_argument("--workers", type=int, default=2,
-                       help="parallel runs with the local backend (default 2)")
-    sweep.add_argument("--seeds-together", type=int, default=1, metavar="K",
-                       help="--library jax: train up to K seeds of an agent in one process, "
-                            "stepped together by jax.vmap (default 1)")
-    sweep.add_argument("--backend", choices=("local", "ray"), default="local",
-                       help="local processes (default) or Ray (optional extra)")
-    sweep.add_argument("--ray-address", default=None,
-                       help="Ray cluster address (default: start or join a local Ray)")
-    add_config_arguments(sweep, exclude=("agent", "seed", "progress_bar"))
-    sweep.set_defaults(handler=sweep_command)
+    parser.add_argument("--agents", nargs="+", choices=list(AGENTS), default=list(AGENTS),
+                        help="agents to train (default: all five)")
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (default: 0)")
+    parser.add_argument("--out", required=True, help="folder of the run folders")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="parallel runs with the local backend (default 2)")
+    parser.add_argument("--seeds-together", type=int, default=1, metavar="K",
+                        help="--library jax: train up to K seeds of an agent in one process, "
+                             "stepped together by jax.vmap (default 1)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="local processes (default) or Ray (optional extra)")
+    parser.add_argument("--ray-address", default=None,
+                        help="Ray cluster address (default: start or join a local Ray)")
+    add_config_arguments(parser, exclude=("agent", "seed", "progress_bar"))
+    parser.set_defaults(handler=sweep_command)
 
 
 def main(argv=None) -> int:
