@@ -316,68 +316,89 @@ def _run_branch(program_paths, pre: dict, parameters: dict, rng,
 
 def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
                queries_left: int = 600) -> list:
-    """Rational states where each disjunct (of the disjunctive normal form, as far as it
-    stays small) of each formula holds, and where each of its atoms is tight with the rest of
-    its disjunct holding."""
-    import z3  # a native library: loaded only where a query is made
-
-    found = []
-    for formula in formulas:  # first up to ten distinct states where the formula holds
-        names: dict = {}
-        ctx = z3.Context()
-        try:
-            solver = _bounded(z3.SolverFor("QF_NRA", ctx=ctx), 10_000_000)  # nlsat: complete
-            solver.add(*[to_z3(c, parameters, names, ctx=ctx) for c in [formula] + assumptions])
-        except ValueError:
-            continue
-        for _ in range(10):
-            if solver.check() != z3.sat:
-                break
-            model = solver.model()
-            state, block = {}, []
-            for key, node in names.items():
-                value = model.eval(z3.Real(key, ctx), model_completion=True)
-                block.append(z3.Real(key, ctx) != value)
-                if z3.is_rational_value(value):
-                    argument = node.argument if isinstance(node, ast.Var) else node.name
-                    state[argument] = Fraction(value.as_fraction())
-            if len(state) == len(names):
-                found.append(state)
-            solver.add(z3.Or(*block, ctx) if block else z3.BoolVal(False, ctx))
+    """Rational states where each formula holds (up to ten each), then where each disjunct (of
+    the disjunctive normal form, as far as it stays small) of each formula holds, and where
+    each of its atoms is tight with the rest of its disjunct holding."""
+    found = [state for formula in formulas
+             for state in _satisfying_states(formula, parameters, assumptions)]
     for formula in formulas:
-        disjuncts = _disjuncts(formula)[:64]
-        for disjunct in disjuncts:
-            conjuncts = flat_parts(ast.And, disjunct)
-            queries = [conjuncts]
-            for k, atom in enumerate(conjuncts):
-                if isinstance(atom, ast.Compare) and atom.op != "=":
-                    tight = ast.Compare("=", atom.left, atom.right)
-                    queries.append(conjuncts[:k] + [tight] + conjuncts[k + 1:])
-            for query in queries[:8]:
+        for disjunct in _disjuncts(formula)[:64]:
+            for query in _tight_queries(disjunct)[:8]:
                 if len(found) >= limit or queries_left <= 0:
                     return found
                 queries_left -= 1
-                names: dict = {}
-                ctx = z3.Context()
-                try:
-                    solver = _bounded(z3.Solver(ctx=ctx), 1_000_000)
-                    solver.add(*[to_z3(c, parameters, names, ctx=ctx)
-                                 for c in query + assumptions])
-                except ValueError:
-                    continue
-                if solver.check() != z3.sat:
-                    continue
-                model = solver.model()
-                state = {}
-                for key, node in names.items():
-                    value = model.eval(z3.Real(key, ctx), model_completion=True)
-                    if not z3.is_rational_value(value):
-                        break
-                    argument = node.argument if isinstance(node, ast.Var) else node.name
-                    state[argument] = Fraction(value.as_fraction())
-                else:
+                state = _state_where(query + assumptions, parameters)
+                if state is not None:
                     found.append(state)
     return found
+
+
+def _satisfying_states(formula, parameters: dict, assumptions: list, count: int = 10) -> list:
+    """Up to `count` distinct states where `formula` and the assumptions hold (nlsat, complete
+    over the reals), those with a rational value for every name."""
+    import z3  # a native library: loaded only where a query is made
+
+    names: dict = {}
+    ctx = z3.Context()
+    try:
+        solver = _bounded(z3.SolverFor("QF_NRA", ctx=ctx), 10_000_000)
+        solver.add(*[to_z3(c, parameters, names, ctx=ctx) for c in [formula] + assumptions])
+    except ValueError:
+        return []
+    found = []
+    for _ in range(count):
+        if solver.check() != z3.sat:
+            break
+        model = solver.model()
+        state = _rational_state(model, names, ctx)
+        if state is not None:
+            found.append(state)
+        block = [z3.Real(key, ctx) != model.eval(z3.Real(key, ctx), model_completion=True)
+                 for key in names]  # the next model differs in some name
+        solver.add(z3.Or(*block, ctx) if block else z3.BoolVal(False, ctx))
+    return found
+
+
+def _tight_queries(disjunct) -> list:
+    """The conjuncts of `disjunct`, then the same with each inequality made an equality."""
+    conjuncts = flat_parts(ast.And, disjunct)
+    queries = [conjuncts]
+    for k, atom in enumerate(conjuncts):
+        if isinstance(atom, ast.Compare) and atom.op != "=":
+            tight = ast.Compare("=", atom.left, atom.right)
+            queries.append(conjuncts[:k] + [tight] + conjuncts[k + 1:])
+    return queries
+
+
+def _state_where(conditions: list, parameters: dict):
+    """A rational state where every condition holds, by a bounded z3 query; else None."""
+    import z3
+
+    names: dict = {}
+    ctx = z3.Context()
+    try:
+        solver = _bounded(z3.Solver(ctx=ctx), 1_000_000)
+        solver.add(*[to_z3(c, parameters, names, ctx=ctx) for c in conditions])
+    except ValueError:
+        return None
+    if solver.check() != z3.sat:
+        return None
+    return _rational_state(solver.model(), names, ctx)
+
+
+def _rational_state(model, names: dict, ctx):
+    """The state of a z3 model over `names` (z3 name -> Var or constant node), or None where
+    a value is not rational (an algebraic number)."""
+    import z3
+
+    state = {}
+    for key, node in names.items():
+        value = model.eval(z3.Real(key, ctx), model_completion=True)
+        if not z3.is_rational_value(value):
+            return None
+        state[node.argument if isinstance(node, ast.Var) else node.name] = Fraction(
+            value.as_fraction())
+    return state
 
 
 def _constant_pool(constants: list, assumptions: list, parameters: dict, rng,
