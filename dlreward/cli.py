@@ -81,17 +81,18 @@ def cmd_compile(args) -> int:
         print(line)
     for obligation in compiled.obligations.values():
         print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
-    print(f"wrote {args.output}" + (f" and {args.test}, which imports its checks from "
-                                    f"{Path(args.test).parent / SUPPORT_NAME}" if args.test else ""))
+    support = Path(args.test).parent / SUPPORT_NAME if args.test else None
+    print(f"wrote {args.output}" + (f" and {args.test}, which imports its checks from {support}"
+                                    if args.test else ""))
     return 0
 
 
 class _ProgressOnStderr(logging.Handler):
     """Shows what a long compile is doing: the latest INFO message under `logger`, on
     stderr, once the command has run `after` seconds, then a line at most every `every`
-    seconds (on a terminal, one line rewritten in place at most every second). A quick compile prints nothing; a slow one is never
-    silent for minutes. A watcher thread prints, so a stage that takes long without a new
-    message still shows (with the seconds so far)."""
+    seconds (on a terminal, one line rewritten in place at most every second). A quick
+    compile prints nothing; a slow one is never silent for minutes. A watcher thread prints,
+    so a stage that takes long without a new message still shows (with the seconds so far)."""
 
     def __init__(self, logger: str, after: float = 2.0, every: float = 5.0):
         super().__init__(logging.INFO)
@@ -314,17 +315,29 @@ def build_parser() -> argparse.ArgumentParser:
         "run the paper's LongiControl experiment.")
     parser.add_argument("--version", action="version", version=f"dlreward {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_compile(commands)
+    _add_monitor(commands)
+    _add_show(commands)
+    _add_eval(commands)
+    _add_check(commands)
+    _add_experiment_commands(commands)
+    return parser
 
-    def command(name, summary, handler, description=""):
-        sub = commands.add_parser(name, help=summary, description=description or summary)
-        sub.set_defaults(handler=handler)
-        return sub
 
-    p = command("compile", "compile an .mx file or a KeYmaera X model to a reward module",
-                cmd_compile,
-                "Compile FILE.mx (or a KeYmaera X model FILE.kyx/.key, through its synthesised "
-                "controller monitor) into a standalone reward module (and, with --test, its "
-                "generated sign test). Nothing is written unless everything compiled.")
+def _command(commands, name, summary, handler, description=""):
+    """The subcommand `name` (its one-line `summary` in `dlreward --help`), run by `handler`."""
+    sub = commands.add_parser(name, help=summary, description=description or summary)
+    sub.set_defaults(handler=handler)
+    return sub
+
+
+def _add_compile(commands) -> None:
+    p = _command(
+        commands, "compile", "compile an .mx file or a KeYmaera X model to a reward module",
+        cmd_compile,
+        "Compile FILE.mx (or a KeYmaera X model FILE.kyx/.key, through its synthesised "
+        "controller monitor) into a standalone reward module (and, with --test, its "
+        "generated sign test). Nothing is written unless everything compiled.")
     p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("-o", "--output", required=True, help="the generated module (.py)")
     p.add_argument("--test", help="also write the generated sign test (.py) here")
@@ -333,16 +346,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "functions (jit, vmap, grad); torch: functions of tensors")
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter's declared value (repeatable)")
-
     _add_kyx_options(p)
 
-    p = command("monitor", "synthesise a KeYmaera X model's controller monitor as .mx",
-                cmd_monitor,
-                "Read a KeYmaera X archive (.kyx) or problem file (.key), take the loop body of "
-                "its problem A -> [{ctrl; plant}*]S (or a problem <ctrl>(xpost = x & ...) as "
-                "it is), synthesise ModelPlex's controller monitor <ctrl; plant for duration "
-                "0> /\\ x = xpost over every variable the body binds by the dL axioms and "
-                "print it as an .mx file in KeYmaera X syntax.")
+
+def _add_monitor(commands) -> None:
+    p = _command(
+        commands, "monitor", "synthesise a KeYmaera X model's controller monitor as .mx",
+        cmd_monitor,
+        "Read a KeYmaera X archive (.kyx) or problem file (.key), take the loop body of "
+        "its problem A -> [{ctrl; plant}*]S (or a problem <ctrl>(xpost = x & ...) as "
+        "it is), synthesise ModelPlex's controller monitor <ctrl; plant for duration "
+        "0> /\\ x = xpost over every variable the body binds by the dL axioms and "
+        "print it as an .mx file in KeYmaera X syntax.")
     p.add_argument("file", help="the KeYmaera X model (.kyx, .key)")
     p.add_argument("-o", "--output", help="write the .mx file here (default: print it)")
     _add_kyx_options(p)
@@ -351,18 +366,24 @@ def build_parser() -> argparse.ArgumentParser:
                         "for the plant's variables, no evolution domain (it accepts transitions "
                         "the model does not allow)")
 
-    p = command("show", "print a compiler stage as readable math", cmd_show,
-                "Print one stage of the compiler: the parsed monitor with its atoms, the "
-                "normal form, Q (Def. 2), the scaled safety rewards, or the rewards.")
+
+def _add_show(commands) -> None:
+    p = _command(
+        commands, "show", "print a compiler stage as readable math", cmd_show,
+        "Print one stage of the compiler: the parsed monitor with its atoms, the "
+        "normal form, Q (Def. 2), the scaled safety rewards, or the rewards.")
     p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("--stage", choices=STAGES, default="q", help="which stage (default: q)")
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter (repeatable)")
 
-    p = command("eval", "evaluate monitors and rewards at one state", cmd_eval,
-                "Compile (cached) and evaluate every monitor, safety reward and reward of "
-                "FILE.mx (or .kyx/.key) at the state given by --at, one NAME=VALUE per "
-                "argument.")
+
+def _add_eval(commands) -> None:
+    p = _command(
+        commands, "eval", "evaluate monitors and rewards at one state", cmd_eval,
+        "Compile (cached) and evaluate every monitor, safety reward and reward of "
+        "FILE.mx (or .kyx/.key) at the state given by --at, one NAME=VALUE per "
+        "argument.")
     p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("--at", nargs="+", required=True, type=assignment, metavar="NAME=VALUE",
                    help="the monitor arguments, by their .mx names (apost for a+)")
@@ -373,17 +394,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter (repeatable)")
 
-    p = command("check", "fail if generated/ differs from a recompile", cmd_check,
-                "Recompile every models/*.mx and models/*.kyx and compare with the committed "
-                "modules and sign tests in generated/ byte for byte. Files made with another "
-                "toolchain (z3, sympy, mpmath: their headers say which) may differ where those "
-                "versions explain it; then both sign tests must pass.")
+
+def _add_check(commands) -> None:
+    p = _command(
+        commands, "check", "fail if generated/ differs from a recompile", cmd_check,
+        "Recompile every models/*.mx and models/*.kyx and compare with the committed "
+        "modules and sign tests in generated/ byte for byte. Files made with another "
+        "toolchain (z3, sympy, mpmath: their headers say which) may differ where those "
+        "versions explain it; then both sign tests must pass.")
     p.add_argument("--models", default="models", help="folder of .mx and .kyx sources")
     p.add_argument("--generated", default="generated", help="folder of generated files")
     p.add_argument("--update", action="store_true", help="rewrite the stale files")
-
-    _add_experiment_commands(commands)
-    return parser
 
 
 def _add_kyx_options(p) -> None:
