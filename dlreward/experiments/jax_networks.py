@@ -98,7 +98,8 @@ def q_values(critics: list, observations, actions, activation) -> jnp.ndarray:
 
 
 class Hyper(NamedTuple):
-    """The hyperparameters the update needs (from `TrainConfig`), static inside `jit`."""
+    """The hyperparameters of the loop and of both updates (from `TrainConfig`), static inside
+    `jit`."""
 
     learning_rate: float
     gamma: float

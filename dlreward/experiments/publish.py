@@ -286,44 +286,14 @@ def publish(paths, into, seeds: Optional[list] = None, agents: Optional[list] = 
     sources = [Path(path) for path in paths]
     check_target(target, sources)
     plan = make_plan(sources, seeds, agents)
-    if not plan.runs:
-        raise ExperimentError(f"nothing to publish: no finished run in "
-                              f"{', '.join(map(str, sources))} ({_listed(_problems(plan))})")
-    if not plan.complete and not allow_incomplete:
-        raise ExperimentError(f"the study is incomplete: {_listed(_problems(plan))}. Publish "
-                              "when it is whole, or pass --allow-incomplete to publish the "
-                              f"{plural(len(plan.runs), 'finished run')} and list the rest")
-    if plan.mixed and not allow_mixed:
-        raise ExperimentError(f"a mixed study: the runs differ in {', '.join(plan.mixed)}, so "
-                              "they are not seeds of one experiment; publish them apart, or "
-                              "pass --allow-mixed")
+    _refuse(plan, sources, allow_incomplete, allow_mixed)
     if readme is not None:
         _block(Path(readme).read_text("utf-8"), target.name, Path(readme))
 
     target.parent.mkdir(parents=True, exist_ok=True)
     built = Path(tempfile.mkdtemp(prefix=f".{target.name}.publishing-", dir=target.parent))
     try:
-        for state in plan.runs:
-            copy_run(state.run, built / "runs" / state.run.name)
-        shown = _shown(target)
-        evaluate([built / "runs"], out=built, episodes=episodes, log=log,
-                 recorded_as=lambda run: f"{shown}/runs/{Path(run).name}")
-        write_report([built / "runs"], out=built)
-        (built / "findings.md").write_text(findings.document([built / "runs"]), "utf-8")
-        marker = {
-            "made_by": MADE_BY,
-            "source": [_shown(source) for source in sources],
-            "agents": plan.agents,
-            "seeds": plan.seeds,
-            "grid_runs": len(plan.agents) * len(plan.seeds),
-            "published_runs": len(plan.runs),
-            "complete": plan.complete,
-            "mixed": plan.mixed,
-            "episodes": episodes,
-            "runs": [state.run.name for state in plan.runs],
-            "not_published": _problems(plan),
-        }
-        (built / MARKER).write_text(json.dumps(marker, indent=2) + "\n", "utf-8")
+        _build(built, target, plan, sources, episodes, evaluate, log)
         umask = os.umask(0)  # mkdtemp's folder is private; the published one is not
         os.umask(umask)
         os.chmod(built, 0o777 & ~umask)
@@ -340,3 +310,46 @@ def publish(paths, into, seeds: Optional[list] = None, agents: Optional[list] = 
         fill_readme(Path(readme), target.name, readme_section(target, target.name, Path(readme)))
         log(f"filled its section of {readme}")
     return target
+
+
+def _refuse(plan: Plan, sources: list, allow_incomplete: bool, allow_mixed: bool) -> None:
+    """A user error for a study that must not be published as asked: nothing finished, an
+    unfinished study or a mixed one (unless allowed)."""
+    if not plan.runs:
+        raise ExperimentError(f"nothing to publish: no finished run in "
+                              f"{', '.join(map(str, sources))} ({_listed(_problems(plan))})")
+    if not plan.complete and not allow_incomplete:
+        raise ExperimentError(f"the study is incomplete: {_listed(_problems(plan))}. Publish "
+                              "when it is whole, or pass --allow-incomplete to publish the "
+                              f"{plural(len(plan.runs), 'finished run')} and list the rest")
+    if plan.mixed and not allow_mixed:
+        raise ExperimentError(f"a mixed study: the runs differ in {', '.join(plan.mixed)}, so "
+                              "they are not seeds of one experiment; publish them apart, or "
+                              "pass --allow-mixed")
+
+
+def _build(built: Path, target: Path, plan: Plan, sources: list, episodes: int, evaluate: Callable,
+           log) -> None:
+    """The study's folder, in `built` beside `target`: the runs copied, their evaluation
+    (recorded under the target's name), the report, the findings and the marker."""
+    for state in plan.runs:
+        copy_run(state.run, built / "runs" / state.run.name)
+    shown = _shown(target)
+    evaluate([built / "runs"], out=built, episodes=episodes, log=log,
+             recorded_as=lambda run: f"{shown}/runs/{Path(run).name}")
+    write_report([built / "runs"], out=built)
+    (built / "findings.md").write_text(findings.document([built / "runs"]), "utf-8")
+    marker = {
+        "made_by": MADE_BY,
+        "source": [_shown(source) for source in sources],
+        "agents": plan.agents,
+        "seeds": plan.seeds,
+        "grid_runs": len(plan.agents) * len(plan.seeds),
+        "published_runs": len(plan.runs),
+        "complete": plan.complete,
+        "mixed": plan.mixed,
+        "episodes": episodes,
+        "runs": [state.run.name for state in plan.runs],
+        "not_published": _problems(plan),
+    }
+    (built / MARKER).write_text(json.dumps(marker, indent=2) + "\n", "utf-8")
