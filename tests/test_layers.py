@@ -223,10 +223,10 @@ def reached_from(module: str, top: dict) -> set:
 
 
 def test_no_import_inside_a_function_but_to_defer_a_library():
-    # An import runs inside a function only to put off loading a third-party library (sympy, z3,
-    # torch, jax, stable-baselines3, numba for `dlreward --help`) until it is needed: one whose
-    # module, through everything it imports at its top, loads none that the importing module
-    # does not load already defers nothing, and would hide a cycle if there were one.
+    # An import inside a function is there to put off loading a third-party library (sympy,
+    # z3, torch, jax, stable-baselines3; jinja2 and numba for `dlreward --help`) until a call
+    # needs it. One whose module loads, through its own top-level imports, no library that the
+    # importing module has not loaded already defers nothing: it belongs at the top.
     top, libraries, inside = import_graph()
     on_demand = {"dlreward.kyx"}  # a front end registers itself on import: the command line
     # imports it when a .kyx or .key file is named, as a plugin is loaded
