@@ -60,7 +60,8 @@ def generated_stem(model: Path) -> str:
 def expected_outputs(models: Path, generated: Path) -> list:
     """Every module and sign test that `generated/` must hold, compiled now, and the sign
     tests' support file."""
-    sources = sorted([*models.glob("*.mx"), *(p for s in KYX_SUFFIXES for p in models.glob(f"*{s}"))])
+    sources = sorted([*models.glob("*.mx"),
+                      *(p for s in KYX_SUFFIXES for p in models.glob(f"*{s}"))])
     if not sources:
         raise MxError(f"no .mx or .kyx files in {models}")
     outputs = []
@@ -100,7 +101,8 @@ def kind_of_difference(output: Output, committed: str) -> str:
         return "header"
     if output.model.suffix in KYX_SUFFIXES:
         return "synthesised monitor"
-    if output.role == "sign test" and _blank(fresh, _is_solver_line) == _blank(old, _is_solver_line):
+    if output.role == "sign test" and (_blank(fresh, _is_solver_line)
+                                       == _blank(old, _is_solver_line)):
         return "solver states"
     if _blank(fresh, _DEF4_LINE.fullmatch) == _blank(old, _DEF4_LINE.fullmatch):
         return "proof status"

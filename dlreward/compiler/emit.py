@@ -1,9 +1,9 @@
 """Pass 7, emit: a `Compiled` model -> the source of a standalone numba reward module.
 
 Entry point: `module_source(compiled)`. The module's layout lives in the jinja2 template
-`dlreward/templates/module.py.j2`; this file fills it from the module model (`families`: one family per
-robustness tree, its straight-line statements and public functions), the llvmlite kernels of
-large monitors (`large_families`) and the scaling functions.
+`dlreward/templates/module.py.j2`; this file fills it from the module model (`families`: one
+family per robustness tree, its straight-line statements and public functions), the llvmlite
+kernels of large monitors (`large_families`) and the scaling functions.
 
 **Names.** Arguments and parameters are printed under their Python names (`names.python_name`);
 everything the emitter invents starts with `_`, so no `.mx` name can collide with it. Public

@@ -2,11 +2,12 @@
 
 `library = "sb3"` is stable-baselines3 on CPU torch; `library = "sbx"` is SBX, the same
 algorithm from the same project family written in JAX (its update is one jitted function,
-several times faster on a CPU core: `benchmarks/bench_training.py`). Both take every hyperparameter from the `TrainConfig`; both save, load and
-resume through stable-baselines3's `BaseAlgorithm` interface, so the rest of the harness does not
-know which one trained a run. Both are stable-baselines3's SAC (twin Q with target Q) with its
-protocol; the paper's own training code trains the original SAC with a state-value network,
-which only `--library jax` has (`jax_sac_v1.py`, `--algorithm sac-v1`).
+several times faster on a CPU core: `benchmarks/bench_training.py`). Both take every
+hyperparameter from the `TrainConfig`; both save, load and resume through stable-baselines3's
+`BaseAlgorithm` interface, so the rest of the harness does not know which one trained a run.
+Both are stable-baselines3's SAC (twin Q with target Q) with its protocol; the paper's own
+training code trains the original SAC with a state-value network, which only `--library jax`
+has (`jax_sac_v1.py`, `--algorithm sac-v1`).
 """
 
 from __future__ import annotations
