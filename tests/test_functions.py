@@ -8,6 +8,7 @@ reference, z3's solver states, sympy's proof of Def. 4, KeYmaera X printing and 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -141,3 +142,16 @@ def test_the_solver_finds_a_state_strictly_inside_the_monitor():
     report = solver_states(compiled.monitors["stop"], compiled.model.parameters)
     inside = [s for s in report.states if s.claim and stop_q(*s.values) >= 1e-3]
     assert inside, report.states
+
+
+def test_the_llvm_back_end_spells_a_function_by_its_row(monkeypatch):
+    # The large monitors' back end calls the intrinsic a function's row names, and refuses a
+    # function whose row names none (numba then compiles that family): no list of its own.
+    from dlreward.compiler.emit_llvm import Unsupported, emit_ir
+
+    compiled = compile_text(STOP, "stop.mx")
+    text = emit_ir(compiled, "stop", mode="robustness", width=4)[0]
+    assert "call <4 x double> @llvm.sqrt.v4f64(<4 x double>" in text
+    monkeypatch.setitem(FUNCTIONS, "sqrt", dataclasses.replace(FUNCTIONS["sqrt"], llvm=None))
+    with pytest.raises(Unsupported, match="no rule for the function sqrt"):
+        emit_ir(compiled, "stop", mode="robustness", width=4)

@@ -32,7 +32,8 @@ multiply-adds), as numba's `error_model="numpy"` code: `+ − × ÷` and `fneg` 
 rounded and so equal to numba's; integer powers `x^n` are the same chain of multiplications numba's
 `static_power_impl` unrolls (binary exponentiation, `1.0 / x^n` for negative n, `pow` beyond
 2^16); `x^(p/q)` with odd q is `_real_root` (|x|^(p/q) through `llvm.pow`, negated for negative x
-when p is odd); other powers `llvm.pow`; `abs`, `sqrt`, `exp` the LLVM intrinsics numba calls.
+when p is odd); other powers `llvm.pow`; a function through the intrinsic its row of
+`functions.FUNCTIONS` names (`llvm`: for `abs`, `sqrt` and `exp` the ones numba calls).
 Node types or shapes outside that list are refused with `Unsupported`, never approximated.
 
 **Layout.** A kernel processes W rows at a time on `<W x double>` vectors (W = 4, or 8 on an
@@ -276,9 +277,8 @@ class Lowering:
             for value in kids[1:]:
                 accumulator = self.pick(name, accumulator, value)
             return accumulator
-        if name in ("abs", "sqrt", "exp"):
-            (value,) = kids
-            return p.op("f", name, (value,))
+        if FUNCTIONS[name].llvm is not None:
+            return p.op("f", name, tuple(kids))
         raise Unsupported(f"the LLVM back end has no rule for the function {name}")
 
     def pick(self, name: str, accumulator: int, value: int) -> int:
@@ -793,7 +793,7 @@ def _call(name: str, arity: int):
 _INSTRUCTIONS = {
     **{code: _float_binary(op) for code, op in _FLOAT_BINARY.items()},
     "neg": lambda ir, args, attribute, kind: f"fneg {ir.vf} {args[0]}",
-    "abs": _call("fabs", 1), "sqrt": _call("sqrt", 1), "exp": _call("exp", 1),
+    **{f.name: _call(f.llvm, f.fewest) for f in FUNCTIONS.values() if f.llvm is not None},
     "pow": _call("pow", 2),
     "fcmp": lambda ir, args, attribute, kind: f"fcmp {attribute} {ir.vf} {args[0]}, {args[1]}",
     "select": lambda ir, args, attribute, kind: (
@@ -1295,8 +1295,8 @@ def interpret(family: Family, columns: list, parameters) -> dict:
     values = dict(program.constants)
     compare = {"oge": np.greater_equal, "ogt": np.greater, "ole": np.less_equal,
                "olt": np.less, "oeq": np.equal, "une": np.not_equal}
-    unary = {"neg": np.negative, "abs": np.abs, "sqrt": np.sqrt, "exp": np.exp,
-             "not": np.logical_not}
+    unary = {"neg": np.negative, "not": np.logical_not,
+             **{f.name: getattr(np, f.array) for f in FUNCTIONS.values() if f.llvm is not None}}
     binary = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
               "pow": np.power, "and": np.logical_and, "or": np.logical_or, "eq": np.equal}
     with np.errstate(all="ignore"):

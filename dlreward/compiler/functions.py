@@ -7,9 +7,9 @@ name (the exact reference's error bound, z3's encoding) has one method per funct
 after the row (`_exact_sqrt`, `_call_sqrt`), and `spells_every_function` refuses, when the
 class is defined, a target that lacks one: adding a function cannot be forgotten somewhere.
 
-Adding a function: one `Function` row below, then the methods `spells_every_function` asks
-for when the package is imported (a test imports every target), and a line in
-docs/semantics.md ("Functions").
+Adding a function: one `Function` row below (with its `llvm` intrinsic where LLVM has one),
+then the methods `spells_every_function` asks for when the package is imported (a test imports
+every target), and a line in docs/semantics.md ("Functions").
 """
 
 from __future__ import annotations
@@ -38,7 +38,9 @@ class Function:
     code checks its arguments itself (docs/semantics.md "No silent NaN"); `abs` and `sqrt`
     pass NaN and infinity on to their parent, which is checked. `defined`: where it has a
     real value, as a condition on its arguments that works on floats, sympy and z3 terms
-    alike (None: everywhere).
+    alike (None: everywhere). `llvm`: the LLVM intrinsic of the large monitors' back end
+    (`emit_llvm`), the one numba calls (None: lowered otherwise, as `min` and `max` are, or
+    not at all, and numba takes the family).
     """
 
     name: str
@@ -51,6 +53,7 @@ class Function:
     keymaerax: Optional[int]
     hides_nonfinite: bool
     defined: Optional[Callable] = None
+    llvm: Optional[str] = None
 
     def takes(self, count: int) -> bool:
         return count >= self.fewest and (self.most is None or count <= self.most)
@@ -74,10 +77,10 @@ def _sqrt(x: float) -> float:
 FUNCTIONS = {f.name: f for f in (
     Function("min", 2, None, min, "_min", "minimum", "Min", 2, True),
     Function("max", 2, None, max, "_max", "maximum", "Max", 2, True),
-    Function("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False),
-    Function("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True),
+    Function("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False, llvm="fabs"),
+    Function("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True, llvm="exp"),
     Function("sqrt", 1, 1, _sqrt, "_math.sqrt", "sqrt", "sqrt", 1, False,
-             defined=lambda x: x >= 0),
+             defined=lambda x: x >= 0, llvm="sqrt"),
 )}
 
 
