@@ -171,16 +171,31 @@ def _learning_epoch_offset(configs: list) -> Optional[float]:
 
 
 def draw_training_return(groups: list, path: Path, smoothing: float) -> bool:
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
+    """Fig. 4: each group's EMA-smoothed evaluation return over epochs, mean and seeds, with the
+    warm-up and the paper's convergence marked."""
     plt = _pyplot()
     configs = [load_config(run / "config.json") for group in groups for run in group.runs]
-    epoch_sizes = {config.epoch_steps for config in configs}
-    origins = {config.epoch_origin for config in configs}
     figure, axes = plt.subplots(figsize=FIGURE_SIZE)
-    drawn, most_seeds, last_epoch = False, 0, 0.0
     offset = _learning_epoch_offset(configs)
+    drawn, most_seeds, last_epoch = _draw_return_curves(axes, groups, smoothing, offset)
+    handles = _mark_warmup_and_paper(axes, configs, offset if drawn else None, last_epoch)
+    if drawn:
+        handles += _seed_legend(most_seeds)
+    axes.set_xlabel(_epoch_label(configs))
+    axes.set_ylabel("evaluation return (training reward)")
+    axes.set_title(f"Fig. 4: accumulated reward across evaluations (EMA, w = {smoothing})")
+    caption = ("Thick: the mean over seeds of each agent's EMA-smoothed evaluation return, in its "
+               "own training reward (not comparable across agents); thin: each seed; "
+               + (f"band: {_band_name(most_seeds)}." if most_seeds > 1 else "one seed: no band."))
+    return _save(plt, figure, axes, path, drawn,
+                 "no training evaluations yet (metrics.csv is empty: steps < one evaluation "
+                 "interval?)", handles, caption)
+
+
+def _draw_return_curves(axes, groups: list, smoothing: float, offset) -> tuple:
+    """Each group's mean curve, its seeds' thin curves and band, and its paper level (a star,
+    where the epochs line up with the paper's: `offset`); (any drawn, most seeds, last epoch)."""
+    drawn, most_seeds, last_epoch = False, 0, 0.0
     for group in groups:
         found = training_curves(group.runs, smoothing)
         if found is None:
@@ -199,44 +214,59 @@ def draw_training_return(groups: list, path: Path, smoothing: float) -> bool:
                       markeredgecolor="black", linestyle="none")
         drawn, most_seeds = True, max(most_seeds, len(curves))
         last_epoch = max(last_epoch, float(epochs[-1]))
+    return drawn, most_seeds, last_epoch
+
+
+def _mark_warmup_and_paper(axes, configs: list, offset, last_epoch: float) -> list:
+    """Shade the warm-up and (with an `offset` onto the paper's learning epochs) the paper's
+    convergence span; their legend handles."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     handles = []
     warmup = _warmup_epochs(configs)
     if warmup:
         axes.axvspan(0, warmup, color="0.6", alpha=0.25, linewidth=0)
         handles.append(Patch(color="0.6", alpha=0.25, label=f"warm-up: epochs 0-{warmup:.0f} "
                                                              "(random actions, no learning)"))
-    if drawn and offset is not None:
-        first = min(epoch for _, epoch in PAPER_LEVELS.values())
-        last = max(epoch for _, epoch in PAPER_LEVELS.values())
-        axes.axvspan(first + offset, last + offset, color=PAPER_SPAN_COLOR, alpha=0.35,
-                     linewidth=0)
-        shift = f", here epochs {first + offset:,.0f}-{last + offset:,.0f}" if offset else ""
-        handles.append(Patch(color=PAPER_SPAN_COLOR, alpha=0.35,
-                             label=f"the paper's convergence: learning epochs {first:,}-"
-                                   f"{last:,}{shift}"))
-        handles.append(Line2D([], [], marker="*", markersize=11, color="0.5",
-                              markeredgecolor="black", linestyle="none",
-                              label="the paper's converged level and epoch, per agent"))
-        axes.set_xlim(0, max(last_epoch, last + offset) * 1.02)
-    if drawn:
-        handles.append(Line2D([], [], color="0.3", label="thin: each seed", **SEED_LINE))
-        if most_seeds > 1:
-            handles.append(Patch(color="0.3", alpha=BAND_ALPHA,
-                                 label="band: " + _band_name(most_seeds)))
+    if offset is None:
+        return handles
+    first = min(epoch for _, epoch in PAPER_LEVELS.values())
+    last = max(epoch for _, epoch in PAPER_LEVELS.values())
+    axes.axvspan(first + offset, last + offset, color=PAPER_SPAN_COLOR, alpha=0.35, linewidth=0)
+    shift = f", here epochs {first + offset:,.0f}-{last + offset:,.0f}" if offset else ""
+    handles.append(Patch(color=PAPER_SPAN_COLOR, alpha=0.35,
+                         label=f"the paper's convergence: learning epochs {first:,}-"
+                               f"{last:,}{shift}"))
+    handles.append(Line2D([], [], marker="*", markersize=11, color="0.5",
+                          markeredgecolor="black", linestyle="none",
+                          label="the paper's converged level and epoch, per agent"))
+    axes.set_xlim(0, max(last_epoch, last + offset) * 1.02)
+    return handles
+
+
+def _seed_legend(most_seeds: int) -> list:
+    """Legend handles for the thin seed curves and (with several seeds) the band."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Line2D([], [], color="0.3", label="thin: each seed", **SEED_LINE)]
+    if most_seeds > 1:
+        handles.append(Patch(color="0.3", alpha=BAND_ALPHA,
+                             label="band: " + _band_name(most_seeds)))
+    return handles
+
+
+def _epoch_label(configs: list) -> str:
+    """The x axis: learning epochs where every run counts its epochs after the warm-up, with
+    the epoch size where the runs share one."""
+    epoch_sizes = {config.epoch_steps for config in configs}
+    origins = {config.epoch_origin for config in configs}
     notes = [f"{epoch_sizes.pop()} steps"] if len(epoch_sizes) == 1 else []
     learning = len(origins) == 1 and origins != {0}  # epochs counted after the warm-up
     if learning:
         notes.append(f"after {origins.pop():,} warm-up steps")
-    axes.set_xlabel(("learning epoch" if learning else "epoch")
-                    + (f" ({'; '.join(notes)})" if notes else ""))
-    axes.set_ylabel("evaluation return (training reward)")
-    axes.set_title(f"Fig. 4: accumulated reward across evaluations (EMA, w = {smoothing})")
-    caption = ("Thick: the mean over seeds of each agent's EMA-smoothed evaluation return, in its "
-               "own training reward (not comparable across agents); thin: each seed; "
-               + (f"band: {_band_name(most_seeds)}." if most_seeds > 1 else "one seed: no band."))
-    return _save(plt, figure, axes, path, drawn,
-                 "no training evaluations yet (metrics.csv is empty: steps < one evaluation "
-                 "interval?)", handles, caption)
+    return ("learning epoch" if learning else "epoch") + (f" ({'; '.join(notes)})" if notes else "")
 
 
 def _band_name(seeds: int) -> str:
