@@ -979,9 +979,8 @@ class _IR:
         writes every one and ORs its NaN lanes into %badslot, the others stop at the first bad
         vector. The rows left over go through `padded_tail`. Returns the first bad row, or -1."""
         columns = len(self.family.arguments)
-        lines = self.driver_entry(slot_count, columns)
-        calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
-                 for k in range(chunk_count)]
+        lines = self.driver_entry(slot_count, columns, "%out", bad_lanes=True)
+        calls = self.chunk_calls(chunk_count)
         lines += calls
         lines += self.store_vector(*self.row_result("m", slots, lines))
         lines += ["latch:", f"  %inext = add i64 %i, {self.width}",
@@ -996,27 +995,44 @@ class _IR:
         """The LLVM type of one element of a driver's `out`."""
         return {"robustness": "double", "verdict": "i8", "deciding": "i64"}[self.mode]
 
-    def driver_entry(self, slot_count: int, columns: int) -> list:
-        """The driver's frame (the slots, the padded block, the row counter, the bad lanes)
-        and the loop head over the whole vectors, rows %i .. %i + width - 1 of %nv."""
+    def driver_entry(self, slot_count: int, columns: int, out: str, bad_lanes: bool) -> list:
+        """A driver's frame (the slots, the padded block, the row counter and, with
+        `bad_lanes`, the vector of lanes seen bad) and the loop head over the whole vectors,
+        rows %i .. %i + width - 1 of %nv; `out` names its output parameter."""
         W, vi, v8 = self.width, self.vi, self.v8
-        return [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
-                f"ptr noalias %out) nounwind {{",
-                "entry:",
-                f"  %s = alloca {vi}, i64 {slot_count}, align 32",
-                f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
-                f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
-                "  %islot = alloca i64, align 8",
-                f"  %badslot = alloca {v8}, align 8",
-                "  store i64 0, ptr %islot, align 8",
-                f"  store {v8} zeroinitializer, ptr %badslot, align 8",
-                f"  %nv = and i64 %n, {-W}",
-                "  br label %head",
-                "head:",
-                "  %i = load i64, ptr %islot, align 8",
-                "  %more = icmp slt i64 %i, %nv",
-                "  br i1 %more, label %body, label %tail",
-                "body:"]
+        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
+                 f"ptr noalias {out}) nounwind {{",
+                 "entry:",
+                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
+                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
+                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
+                 "  %islot = alloca i64, align 8"]
+        if bad_lanes:
+            lines.append(f"  %badslot = alloca {v8}, align 8")
+        lines.append("  store i64 0, ptr %islot, align 8")
+        if bad_lanes:
+            lines.append(f"  store {v8} zeroinitializer, ptr %badslot, align 8")
+        return lines + [f"  %nv = and i64 %n, {-W}",
+                        "  br label %head",
+                        "head:",
+                        "  %i = load i64, ptr %islot, align 8",
+                        "  %more = icmp slt i64 %i, %nv",
+                        "  br i1 %more, label %body, label %tail",
+                        "body:"]
+
+    def chunk_calls(self, chunk_count: int) -> list:
+        """The calls of the chunk functions on the vector of rows at %i."""
+        return [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
+                for k in range(chunk_count)]
+
+    def lanes_before_rem(self, prefix: str, name: str) -> list:
+        """`%<name>`: the lanes of the padded block that hold one of the %rem rows left."""
+        W, vi = self.width, self.vi
+        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
+        return [f"  %{prefix}remi = insertelement {vi} poison, i64 %rem, i64 0",
+                f"  %{prefix}rems = shufflevector {vi} %{prefix}remi, {vi} poison, "
+                f"<{W} x i32> zeroinitializer",
+                f"  %{name} = icmp ult {vi} {lanes}, %{prefix}rems"]
 
     def row_result(self, prefix: str, slots: dict, lines: list) -> tuple:
         """Append to `lines` the loads of the family's outputs from their slots and the result
@@ -1094,13 +1110,8 @@ class _IR:
     def store_tail(self, vector: str, vtype: str, bad: str) -> list:
         """The padded block's result: its first %rem lanes into out[%nv ..], the lanes past
         the last row masked out of `bad`; then the driver's return (`final:`)."""
-        W, vb, vi, v8 = self.width, self.vb, self.vi, self.v8
-        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
-        lines = [f"  %tremi = insertelement {vi} poison, i64 %rem, i64 0",
-                 f"  %trems = shufflevector {vi} %tremi, {vi} poison, "
-                 f"<{W} x i32> zeroinitializer",
-                 f"  %tvalid = icmp ult {vi} {lanes}, %trems",
-                 f"  %tbadv = and {vb} {bad}, %tvalid"]
+        W, vb, v8 = self.width, self.vb, self.v8
+        lines = self.lanes_before_rem("t", "tvalid") + [f"  %tbadv = and {vb} {bad}, %tvalid"]
         if self.mode == "robustness":
             return lines + [f"  %tbad8 = zext {vb} %tbadv to {v8}",
                             f"  %told = load {v8}, ptr %badslot, align 8",
@@ -1146,7 +1157,7 @@ class _IR:
         row stops it (the caller reads the checksum output to find a bad row). Returns 0.
         The outputs are stored by functions of at most OUTPUT_GROUP outputs each (a monitor's
         components are thousands), the padded tail block's with masked stores."""
-        W, vi = self.width, self.vi
+        W = self.width
         columns = len(self.family.arguments)
         roles = list(self.family.outputs)
         groups = [roles[k:k + OUTPUT_GROUP] for k in range(0, len(roles), OUTPUT_GROUP)]
@@ -1157,22 +1168,8 @@ class _IR:
                                                  masked=False))
             functions.append(self.store_function(f"{self.name}.m{g}", group, first, slots,
                                                  masked=True))
-        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
-                 f"ptr noalias %outs) nounwind {{",
-                 "entry:",
-                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
-                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
-                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
-                 "  %islot = alloca i64, align 8",
-                 "  store i64 0, ptr %islot, align 8",
-                 f"  %nv = and i64 %n, {-W}",
-                 "  br label %head", "head:",
-                 "  %i = load i64, ptr %islot, align 8",
-                 "  %more = icmp slt i64 %i, %nv",
-                 "  br i1 %more, label %body, label %tail",
-                 "body:"]
-        calls = [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
-                 for k in range(chunk_count)]
+        lines = self.driver_entry(slot_count, columns, "%outs", bad_lanes=False)
+        calls = self.chunk_calls(chunk_count)
         lines += calls
         lines += [f"  call void @{self.name}.o{g}(ptr %s, ptr %outs, i64 %i)"
                   for g in range(len(groups))]
@@ -1180,11 +1177,7 @@ class _IR:
                   "  br label %head"]
         # the rows left over: a padded block through the same chunks, stored under a mask
         lines += self.padded_tail(columns, calls, "%done")
-        lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
-        lines += [f"  %remi = insertelement {vi} poison, i64 %rem, i64 0",
-                  f"  %rems = shufflevector {vi} %remi, {vi} poison, <{W} x i32> "
-                  "zeroinitializer",
-                  f"  %mask = icmp ult {vi} {lanes}, %rems"]
+        lines += self.lanes_before_rem("", "mask")
         lines += [f"  call void @{self.name}.m{g}(ptr %s, ptr %outs, i64 %nv, "
                   f"{self.vb} %mask)" for g in range(len(groups))]
         lines += ["  br label %done", "done:", "  ret i64 0", "}"]
