@@ -23,10 +23,15 @@ from dlreward.kyx.z3_terms import equivalent
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def synthesised(problem: str, definitions: str = "", variables: str = "x, y, a, c, t") -> str:
+def synthesised_monitor(problem: str, definitions: str = "", variables: str = "x, y, a, c, t"):
+    """The monitor synthesised from an archive of one entry with this problem."""
     text = (f'ArchiveEntry "t"\n Definitions {definitions} End.\n'
             f" ProgramVariables Real {variables}; End.\n Problem {problem} End.\nEnd.\n")
-    return show(synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor)
+    return synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor
+
+
+def synthesised(problem: str, definitions: str = "", variables: str = "x, y, a, c, t") -> str:
+    return show(synthesised_monitor(problem, definitions, variables))
 
 
 PLANT = "t := 0; {x' = y, t' = 1 & t <= 1}"
@@ -304,9 +309,7 @@ def test_programs_nested_thousands_deep_are_synthesised():
     assert synthesised(problem.format(_nested_blocks(3), PLANT)) == \
         "x > 2 & x+ = x & t+ = 0 & (a+ = 2 | x > 1 & (a+ = 1 | x > 0 & a+ = 0))"
     n = 3000
-    text = (f'ArchiveEntry "t"\n ProgramVariables Real x, y, a, c, t; End.\n Problem '
-            f"{problem.format(_nested_blocks(n), PLANT)} End.\nEnd.\n")
-    monitor = synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor
+    monitor = synthesised_monitor(problem.format(_nested_blocks(n), PLANT))
     assert isinstance(monitor, ast.And) and len(monitor.parts) == 4
     assert show(ast.And(monitor.parts[:3])) == f"x > {n - 1} & x+ = x & t+ = 0"
     d = monitor.parts[3]
@@ -344,9 +347,7 @@ def test_formulas_nested_thousands_deep_are_synthesised():
     assert synthesised(problem.format(_nested_formula(2), PLANT)) == \
         "(x <= 2 & (y <= 2 | x <= 1 & (y <= 1 | x <= 0)) | a > 0)" + frame
     n = 3000
-    text = (f'ArchiveEntry "t"\n ProgramVariables Real x, y, a, c, t; End.\n Problem '
-            f"{problem.format(_nested_formula(n), PLANT)} End.\nEnd.\n")
-    monitor = synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor
+    monitor = synthesised_monitor(problem.format(_nested_formula(n), PLANT))
     assert isinstance(monitor, ast.And) and len(monitor.parts) == 4
     assert " & " + show(ast.And(monitor.parts[1:])) == frame
     test = monitor.parts[0]
@@ -383,9 +384,7 @@ def test_a_quantifier_nested_thousands_deep_is_bound_and_eliminated():
     assert synthesised(problem.format(_nested_quantified(2), PLANT)) == \
         "(x > 2 | y > 2 & (x > 1 | y > 1 & x > 0))" + frame
     n = 3000
-    text = (f'ArchiveEntry "t"\n ProgramVariables Real x, y, a, c, t; End.\n Problem '
-            f"{problem.format(_nested_quantified(n), PLANT)} End.\nEnd.\n")
-    monitor = synthesise(resolve_entry(parse_archive(text, "t.kyx")[0])).monitor
+    monitor = synthesised_monitor(problem.format(_nested_quantified(n), PLANT))
     assert isinstance(monitor, ast.And) and " & " + show(ast.And(monitor.parts[1:])) == frame
     test = monitor.parts[0]
     for k in range(n, 0, -1):  # M_k = x > k | y > k & M_k-1
