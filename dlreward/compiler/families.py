@@ -169,7 +169,6 @@ class Linearizer:
             self.value(atom.theta)
 
 
-
 def _quote(text: str, limit: int = 120) -> str:
     text = " ".join(text.split())
     return text if len(text) <= limit else text[:limit - 3] + "..."
@@ -729,7 +728,7 @@ class ModuleBuilder:
                      f"The potential Φ = R_S(s0, s1) = {shown} (Example 5).", "float64", "_q",
                      finite=family.unbounded,
                      infinite_message=f"{name}: the potential is infinite "
-                                                   "(true or false decides Q there)"),
+                                      "(true or false decides Q there)"),
             Function(python_name(public["reward"]), family,
                      f"Potential-based shaping (Example 5): {reward.formula}; pass Φ of the "
                      "previous transition as previous_potential.", "float64",
