@@ -5,8 +5,9 @@ Entry point: `synthesise(resolved, controller=None, reduced=False) -> Synthesis`
 1. **What is monitored** (docs/semantics.md, "From a hybrid program to its monitor"): for
    `A -> [{body}*]S` the loop body, run once with its plant for duration 0 (each ODE
    `{x' = θ & Q}` becomes the test `?Q` of its evolution domain, the variables keep their
-   values), with the frame `x = xpost` for every variable the body binds. For `A -> [α]S`
-   without a loop, α itself. A problem `A -> <ctrl>(xpost = x & ...)` already is a monitor
+   values), with the frame `x = xpost` for every variable the body binds; a loop inside an
+   initialisation's postcondition, `[init](A -> [{body}*]S)`, is found there (`_modality_chain`).
+   For `A -> [α]S` without a loop, α itself. A problem `A -> <ctrl>(xpost = x & ...)` already is a monitor
    specification (KeYmaera X's ModelPlex case studies write them so); `controller=NAME` takes
    `HP NAME ::= {...}`. `reduced=True` is the weaker monitor of earlier releases: the
    controller before the plant only, with the frame over BV(ctrl) (it accepts transitions the
@@ -65,6 +66,7 @@ class Synthesis:
     kind: str = MODELPLEX
     assumptions: object = None  # A of A -> ..., or None
     post: object = None  # the postcondition of a specification <ctrl>P
+    notes: tuple = ()  # how the problem was read, where a user should know (`Found.notes`)
 
 
 def synthesise(resolved: Resolved, controller: Optional[str] = None,
@@ -88,7 +90,7 @@ def synthesise(resolved: Resolved, controller: Optional[str] = None,
                                   constant_assumptions(found.assumptions))
     monitor = factor_common(monitor)
     return Synthesis(resolved, program, tuple(frame), monitor, found.origin, eliminated,
-                     found.kind, found.assumptions, found.post)
+                     found.kind, found.assumptions, found.post, found.notes)
 
 
 class _Errors:
@@ -110,12 +112,13 @@ class Found:
     origin: str
     kind: str
     assumptions: object
+    notes: tuple = ()  # what the user should know about how the program was read
 
 
 def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = False) -> Found:
     """What is monitored (see the module docstring, step 1)."""
     entry = resolved.entry
-    goal, assumptions = _conclusion(resolved.problem)
+    goal, assumptions, notes = _conclusion(resolved.problem)
     if name is not None:
         if name not in resolved.programs:
             known = ", ".join(resolved.programs) or "none"
@@ -123,7 +126,7 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
                           f"(programs: {known})")
         program = resolved.programs[name]
         return Found(program, ordered(bound_variables(program), resolved), None,
-                     f"the program {name}", PROGRAM, assumptions)
+                     f"the program {name}", PROGRAM, assumptions, notes)
     if isinstance(goal, dl.Modality) and goal.kind == "diamond":
         program = goal.program
         while isinstance(goal.post, dl.Modality) and goal.post.kind == "diamond":
@@ -133,9 +136,15 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
         post = _post_variables(goal.post, resolved)
         return Found(program, _frame_of(post), post,
                      "the controller monitor specification <ctrl>(xpost = x & ...)",
-                     SPECIFICATION, assumptions)
+                     SPECIFICATION, assumptions, notes)
     if isinstance(goal, dl.Modality) and goal.kind == "box":
+        chain = _modality_chain(goal, entry)
+        goal = chain.last
         loop, before = _the_loop(goal.program, entry)
+        if loop is not None and chain.before:  # an initialisation: its premises are A's
+            before = True
+            assumptions = _conjunction([a for a in (assumptions, *chain.initial)
+                                        if a is not None]) if chain.initial else assumptions
         if reduced:
             if loop is None:
                 raise error_at("--reduced needs the problem A -> [{ctrl; plant}*]S: this "
@@ -143,13 +152,16 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
             ctrl = _reduced_controller(loop, resolved)
             return Found(ctrl, bound_variables(ctrl), None,
                          "the loop {ctrl; plant}*, controller only (--reduced: the frame over "
-                         "BV(ctrl), no plant)", REDUCED, assumptions)
+                         "BV(ctrl), no plant)", REDUCED, assumptions, notes)
         if loop is None:
-            return Found(goal.program, ordered(bound_variables(goal.program), resolved), None,
-                         "the program [α] (no loop)", MODELPLEX, assumptions)
+            program = _compose(chain.before + [goal.program])
+            return Found(program, ordered(bound_variables(program), resolved), None,
+                         "the program [α] (no loop)" if not chain.before else
+                         "the programs of the modalities [α](A -> [β]...) in sequence, "
+                         "[α; ?A; β; ...] (no loop)", MODELPLEX, assumptions, notes)
         origin = "the loop {ctrl; plant}*" + (" after its initialisation" if before else "")
         return Found(loop.body, ordered(bound_variables(loop.body), resolved), None, origin,
-                     MODELPLEX, assumptions)
+                     MODELPLEX, assumptions, notes)
     message = (f"the problem of '{entry.name}' concludes {_shape(goal)}, which is neither "
                "A -> [{ctrl; plant}*]S nor A -> <ctrl>(xpost = x & ...): name the controller "
                "with --controller NAME (an HP definition)")
@@ -157,6 +169,72 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
     if span is None:
         raise MxError(f"{entry.file}: {message}")
     raise error_at(message, span, entry.source)
+
+
+@dataclass(frozen=True)
+class _Chain:
+    """A box whose postcondition holds the next modality, `[α](A -> [β](B -> [γ]S))`, read as
+    dL reads it, `[α; ?A; β; ?B; γ]S`: `last` is the innermost modality, `before` the programs
+    and tests before it, `initial` the implications' premises A, B on the way."""
+
+    last: object
+    before: list
+    initial: list
+
+
+def _modality_chain(goal, entry) -> _Chain:
+    """Older models put the loop inside the postcondition of an initialisation,
+    `[init](A -> [{ctrl; plant}*]S)` or `[init][{ctrl; plant}*]S`: ModelPlex monitors the
+    loop body there too, and `init` and `A` are the initial condition. So a box without a loop
+    is followed into its postcondition while that is a modality, after implications
+    (`[α](A -> P)` is `[α; ?A]P`) and universal quantifiers (`[α]∀x P` is `[α; x := *]P`); a
+    diamond is followed into a modality right after it. Where no loop comes, the programs in
+    sequence are the monitored program. A postcondition that holds a modality in any other
+    place is refused at that modality: monitoring α alone would monitor the wrong program."""
+    before, initial = [], []
+    while _the_loop(goal.program, entry)[0] is None:
+        inner, premises, quantified = goal.post, None, ()
+        if goal.kind == "box":
+            inner, premises, quantified = _premises(goal.post)
+        if not isinstance(inner, dl.Modality):
+            _no_modality_in(goal.post, entry)
+            break
+        before.append(goal.program)
+        before += [dl.AssignAny(name, span) for name, span in quantified]
+        if premises is not None:
+            before.append(dl.Test(premises, premises.span))
+            initial.append(premises)
+        goal = inner
+    return _Chain(goal, before, initial)
+
+
+def _premises(formula) -> tuple:
+    """(conclusion, premises or None, ((x, span) of each ∀x on the way)) of a postcondition
+    `A -> ∀x (B -> C)`."""
+    premises, quantified = [], []
+    while isinstance(formula, ast.Implies) or (isinstance(formula, dl.Quantifier)
+                                               and formula.kind == "forall"):
+        if isinstance(formula, ast.Implies):
+            premises.append(formula.left)
+            formula = formula.right
+        else:
+            quantified.append((formula.variable, formula.span))
+            formula = formula.body
+    return formula, _conjunction(premises) if premises else None, tuple(quantified)
+
+
+def _no_modality_in(post, entry) -> None:
+    """Refuse a postcondition of a program without a loop that holds a modality anywhere but
+    at its conclusion (`[init](A -> [loop]S & B)`, `[init](B | [loop]S)`, `[init]<α>P`)."""
+    for node in walk(post):
+        if isinstance(node, dl.Modality):
+            raise error_at(
+                f"this {node.kind} modality sits in the postcondition of a program without a "
+                "loop, but not as its conclusion: a monitor of the program before it would "
+                "monitor the wrong program (dlreward follows a postcondition [β]P, A -> [β]P "
+                "or \\forall x [β]P into β, as in [init](A -> [{ctrl; plant}*]S)); write the "
+                "problem in that shape, or name the controller with --controller NAME",
+                node.span, entry.source)
 
 
 def _no_plant_in_specification(program, entry) -> None:
@@ -172,12 +250,24 @@ def _no_plant_in_specification(program, entry) -> None:
 
 
 def _conclusion(problem) -> tuple:
-    """(conclusion, assumptions) of `A1 -> A2 -> ... -> C` (None: no assumption)."""
-    goal, assumptions = problem, []
-    while isinstance(goal, ast.Implies):
-        assumptions.append(goal.left)
-        goal = goal.right
-    return goal, _conjunction(assumptions) if assumptions else None
+    """(conclusion, assumptions, notes) of `A1 -> A2 -> ... -> C` (assumptions None: there
+    are none). A universal quantifier at the top, `\\forall x (A -> [α]S)`, is stripped with
+    a note: the formula is valid iff it is with x free, and the monitor of [α] reads x as the
+    state's value either way."""
+    goal, assumptions, stripped = problem, [], []
+    while isinstance(goal, ast.Implies) or (isinstance(goal, dl.Quantifier)
+                                            and goal.kind == "forall"):
+        if isinstance(goal, ast.Implies):
+            assumptions.append(goal.left)
+            goal = goal.right
+        else:
+            stripped.append(goal.variable)
+            goal = goal.body
+    names = ", ".join(stripped)
+    notes = (f"the universal quantifier over {names} before the program is read as {names} "
+             f"free (the formula is valid iff it is valid for every value of {names}; the "
+             "monitor reads the state's value)",) if stripped else ()
+    return goal, _conjunction(assumptions) if assumptions else None, notes
 
 
 def _shape(goal) -> str:
