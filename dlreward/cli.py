@@ -149,8 +149,33 @@ def _constant_atoms(compiled) -> list:
     return sorted(set(found))
 
 
+def _constant_monitor_warning(name: str, formula, filename) -> None:
+    """A monitor that is `true` or `false` decides nothing about a transition: `false` is a
+    model whose controller can never act (its tests contradict each other or the constant
+    assumptions), `true` one that constrains no variable; its sign test tests nothing."""
+    if not isinstance(formula, ast.Truth):
+        return
+    meaning = ("no transition satisfies it: the model's controller can never act (its tests "
+               "contradict each other or the model's assumptions on its constants), and every "
+               "reward built on it is the same penalty in every state") if not formula.value \
+        else ("every transition satisfies it: it constrains nothing, and every reward built "
+              "on it is the same in every state")
+    print(f"warning: {filename}: monitor {name} is {'true' if formula.value else 'false'}: "
+          f"{meaning}; its sign test has nothing to test", file=sys.stderr)
+
+
+def _synthesis_notes(syntheses: dict, filename) -> None:
+    """How a KeYmaera X problem was read, where the user should know (`Synthesis.notes`)."""
+    for synthesis in syntheses.values():
+        for note in getattr(synthesis, "notes", ()):
+            print(f"note: {filename}: {note}", file=sys.stderr)
+
+
 def _warn_about(compiled, filename) -> None:
     """Things that compile but that a user most likely did not mean."""
+    _synthesis_notes(compiled.controllers, filename)
+    for name, cm in compiled.monitors.items():
+        _constant_monitor_warning(name, cm.monitor.formula, filename)
     for monitor, atom in _constant_atoms(compiled):
         print(f"warning: {filename}: atom '{atom}' of monitor {monitor} reads no state "
               "variable: it holds in every state or in none (an assumption on constants "
@@ -283,6 +308,9 @@ def cmd_monitor(args) -> int:
         refuse_overwriting_inputs({"output": args.output}, [args.file])
     text, synthesis = monitor_of(read_source(args.file), args.file, args.entry,
                                  args.controller, args.monitor, args.reduced)
+    _synthesis_notes({None: synthesis}, args.file)
+    _constant_monitor_warning(args.monitor or args.controller or "ctrl", synthesis.monitor,
+                              args.file)
     if args.output is None:
         print(text, end="")
         return 0

@@ -21,7 +21,7 @@ import warnings
 import numpy as np
 import pytest
 
-REVISION = '925b494f6e591ef6'
+REVISION = 'ce471235a1821e53'
 ROWS = 4000  # random rows per sample; the solver's states come on top
 
 __all__ = ["pytest_generate_tests", "sign_test", "sample", "test_lemma1", "test_corollary1",
@@ -69,6 +69,17 @@ def _function(sign_test, monitor, role):
         if role.endswith(form) and role[:len(role) - len(form)] in functions:
             return getattr(sign_test.reward, functions[role[:len(role) - len(form)]] + form)
     raise KeyError(role)
+
+
+def _skip_a_constant(sign_test, monitor):
+    """A monitor without arguments is `true` or `false`: it reads no state, so a check over
+    states has nothing to test. It says so, instead of passing."""
+    if sign_test.MONITORS[monitor]["arguments"]:
+        return
+    value = bool(_function(sign_test, monitor, "verdict")())
+    pytest.skip(f"{monitor} is the constant {str(value).lower()} and reads no state: this "
+                "check has nothing to test" + ("" if value else " (a model whose controller "
+                                                             "can never act)"))
 
 
 def _random_columns(rng, count, rows):
@@ -142,6 +153,7 @@ def test_corollary1(sample, sign_test):
 def test_solver_states_match_the_exact_reference(monitor, sign_test):
     """At each solver state the verdict is the exact reference's (where rounding cannot flip
     it) and Q lies in the interval the reference derived from the term's error bound."""
+    _skip_a_constant(sign_test, monitor)
     data = sign_test.MONITORS[monitor]
     if not data["states"]:
         pytest.skip(f"{monitor}: no solver states ({'; '.join(data['notes'])})")
@@ -165,6 +177,7 @@ def test_solver_states_match_the_exact_reference(monitor, sign_test):
 
 def test_boundaries_are_sampled(monitor, sign_test):
     """The solver found states on both sides of the verdict, as far as the monitor has them."""
+    _skip_a_constant(sign_test, monitor)
     data = sign_test.MONITORS[monitor]
     expected = np.array(data["expected"], dtype=np.int64)
     if data["satisfiable"] is False:
@@ -216,6 +229,7 @@ def test_monitor_is_the_controller(monitor, sign_test):
 def test_outside_the_domain_raises(monitor, sign_test):
     """Where a denominator is 0 the monitor has no value: the module raises its ValueError and
     `_defined` says False."""
+    _skip_a_constant(sign_test, monitor)
     data = sign_test.MONITORS[monitor]
     outside = _rows(data["outside"], data["arguments"])
     if not len(outside):
@@ -231,8 +245,7 @@ def test_outside_the_domain_raises(monitor, sign_test):
 
 def test_scalar_row_and_batch_agree(sample, sign_test):
     monitor, columns, q, verdict = sample
-    if not columns:
-        pytest.skip(f"{monitor} has no arguments")
+    _skip_a_constant(sign_test, monitor)
     atoms = _function(sign_test, monitor, "deciding_atom_batch")(*columns)
     for row in range(0, len(q), max(1, len(q) // 300)):
         values = [float(c[row]) for c in columns]
@@ -244,9 +257,8 @@ def test_scalar_row_and_batch_agree(sample, sign_test):
 
 
 def test_nan_is_an_error(monitor, sign_test):
+    _skip_a_constant(sign_test, monitor)
     data = sign_test.MONITORS[monitor]
-    if not data["arguments"]:
-        pytest.skip(f"{monitor} has no arguments")
     values = [1.0] * data["arguments"]
     values[0] = math.nan
     with pytest.raises(ValueError, match="argument"):
@@ -268,9 +280,8 @@ def test_def4(scaling, sign_test):
 def test_sign_preserved(safety, sign_test):
     """A scaled safety reward has the sign of the unscaled Q everywhere (after Def. 5)."""
     monitor = safety["monitor"]
+    _skip_a_constant(sign_test, monitor)
     columns, _ = _sample(sign_test, monitor)
-    if not columns:
-        pytest.skip(f"{monitor} has no arguments")
     q = _function(sign_test, monitor, "robustness_batch")(*columns)
     finite = np.isfinite(q)
     scaled = getattr(sign_test.reward, safety["function"] + "_batch")(*[c[finite] for c in columns])
@@ -281,9 +292,8 @@ def test_reward_identity(spec, sign_test):
     """Def. 3: R = R_G if the monitor holds, else R_G + R_S (offset form: min(R_S, 0) - |δ|);
     Example 5: R' = R + γ Φ(s') - Φ(s)."""
     monitor = spec["monitor"]
+    _skip_a_constant(sign_test, monitor)
     columns, rows = _sample(sign_test, monitor)
-    if not columns:
-        pytest.skip(f"{monitor} has no arguments")
     finite = np.isfinite(_function(sign_test, monitor, "robustness_batch")(*columns))
     columns = [c[finite] for c in columns]
     rows = len(columns[0])

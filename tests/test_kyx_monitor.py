@@ -239,9 +239,41 @@ def test_a_monitor_without_arguments_gets_a_sign_test_that_passes(tmp_path):
     module, test = tmp_path / "dia_reward.py", tmp_path / "test_dia_reward.py"
     write_all({module: module_source(compiled), **sign_test_files(compiled, module, test)})
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n0", "-p",
-                           "no:cacheprovider", str(test)], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=300)
+                           "no:cacheprovider", "-rs", str(test)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout[-2000:]
+    # it passes, but says that its checks over states had nothing to test
+    assert "ctrl is the constant true and reads no state: this check has nothing to test" \
+        in done.stdout
+    assert "has no arguments" not in done.stdout
+
+
+@pytest.mark.parametrize("problem, value", [("<x := 1;> 1 = 1", "true"),
+                                            ("x >= 0 -> [{?1 > 2; x := x + 1;}*] x >= 0",
+                                             "false")])
+def test_a_true_or_false_monitor_is_a_warning_at_monitor_and_compile(tmp_path, problem, value):
+    """A monitor that is `false` is a model whose controller can never act; `true` constrains
+    nothing. Both commands say so, and the compile summary says the sign test tests nothing."""
+    model = tmp_path / "constant.kyx"
+    model.write_text(f'ArchiveEntry "c"\n ProgramVariables Real x; End.\n Problem {problem}'
+                     ' End.\nEnd.\n', encoding="utf-8")
+    command = [sys.executable, "-m", "dlreward.cli"]
+    done = subprocess.run(command + ["monitor", str(model)], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0 and f"monitor ctrl =\n    {value};" in done.stdout
+    assert f"warning: {model}: monitor ctrl is {value}:" in done.stderr
+    assert ("can never act" in done.stderr) == (value == "false")
+    done = subprocess.run(command + ["compile", str(model), "-o", str(tmp_path / "r.py"),
+                                     "--test", str(tmp_path / "test_r.py")],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"warning: {model}: monitor ctrl is {value}:" in done.stderr
+    assert f"the monitor is the constant {value} and reads no state" in done.stdout
+    # a monitor that reads a state draws no such warning
+    model.write_text(CART, encoding="utf-8")
+    done = subprocess.run(command + ["monitor", str(model)], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0 and "warning" not in done.stderr
 
 
 def test_a_constant_named_like_a_variable_is_read_by_its_own_name_in_the_semantics():

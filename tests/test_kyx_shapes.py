@@ -122,3 +122,14 @@ def test_a_monitor_of_the_initialisation_alone_is_impossible(outer, inner):
         assert "shape.kyx:4:" in str(error) and "modality" in str(error)
         return
     assert show(found.monitor) == TWIN_MONITOR, problem
+
+
+def test_the_command_line_says_how_it_read_the_quantifier(tmp_path, capsys):
+    from dlreward.cli import main
+
+    model = tmp_path / "forall.kyx"
+    model.write_text(archive(f"\\forall s (v >= 0 -> [{BODY}] x <= 10)"), encoding="utf-8")
+    assert main(["monitor", str(model)]) == 0
+    captured = capsys.readouterr()
+    assert f"note: {model}: the universal quantifier over s before the program" in captured.err
+    assert "after its initialisation" not in captured.out

@@ -154,12 +154,19 @@ def controller_oracle(compiled: Compiled, name: str, states: list) -> tuple:
                            [s["values"] for s in states])
 
 
-def _summary(data: dict) -> str:
+def _summary(data: dict, formula) -> str:
+    """What the sign test of one monitor has to go on: its solver states, then each note on a
+    line of its own; a monitor that is `true` or `false` says that it tests nothing."""
+    if isinstance(formula, ast.Truth):
+        return (f"sign test of {data['name']}: the monitor is the constant "
+                f"{str(formula.value).lower()} and reads no state: only Lemma 1 (and "
+                "Corollary 1 where it applies) is checked, at its one value; every check over "
+                "states has nothing to test, and says so when skipped")
     kept = len(data["states"]) - data["boundary"]
     text = (f"sign test of {data['name']}: {kept} solver states kept, {data['boundary']} "
             "boundary (rounding flips or leaves open the solver's verdict), "
             f"{len(data['outside'])} outside the domain")
-    return text + ("; " + "; ".join(data["notes"]) if data["notes"] else "")
+    return "\n".join([text] + [f"  - {note}" for note in data["notes"]])
 
 
 def test_source(compiled: Compiled, module_path, test_path, summary: list = None) -> str:
@@ -171,7 +178,8 @@ def test_source(compiled: Compiled, module_path, test_path, summary: list = None
     relative = os.path.relpath(Path(module_path).resolve(), Path(test_path).resolve().parent)
     monitors = [monitor_data(compiled, name) for name in compiled.monitors]
     if summary is not None:
-        summary += [_summary(m) for m in monitors]
+        summary += [_summary(m, compiled.monitors[m['name']].monitor.formula)
+                    for m in monitors]
     scalings = [dict(name=name, function=python_name(name),
                      boundaries=_boundaries(f, model.parameters))
                 for name, f in model.scalings.items()]

@@ -50,6 +50,7 @@ class Row:
     synthesised: bool = False
     compiled: bool = False
     signtest: str = ""  # "passed", "failed", "timeout", "" (not run)
+    constant: str = ""  # "true" or "false" for a monitor that reads no state (tests nothing)
     refusal: str = ""
     traceback: bool = False
     seconds: float = 0.0
@@ -109,6 +110,10 @@ def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path)
             entry_name = entry.name if len(archive.entries) > 1 else None
             compiled = compile_text(text, str(path), entry=entry_name)
             row.compiled = True
+            formula = next(iter(compiled.monitors.values())).monitor.formula
+            if isinstance(formula, ast.Truth):
+                row.constant = str(formula.value).lower()
+                row.notes.append(f"the monitor is {row.constant}: its sign test tests nothing")
             if sign_tests:
                 key = hashlib.sha256((text + "\0" + entry.name).encode()).hexdigest()
                 if key in _SEEN:  # the same model in another folder (main and test resources)
@@ -171,6 +176,7 @@ def totals(rows: list) -> dict:
             entries=len(chosen), synthesised=sum(r.synthesised for r in chosen),
             compiled=sum(r.compiled for r in chosen),
             passed=sum(r.signtest == "passed" for r in chosen),
+            vacuous=sum(r.signtest == "passed" and bool(r.constant) for r in chosen),
             failed=sum(r.signtest in ("failed", "timeout") for r in chosen))
     return dict(files=len(files), parsed=len(parsed_files), negative=negative,
                 negative_refused=negative_refused,
@@ -204,7 +210,9 @@ def summary_text(summary: dict) -> str:
             share = 100 * counts["synthesised"] / counts["entries"]
             lines.append(f"  {shape:8s} {counts['entries']:4d} entries, {counts['synthesised']:4d} "
                          f"synthesised ({share:.0f}%), {counts['compiled']:4d} compiled, "
-                         f"{counts['passed']:4d} sign tests passed, {counts['failed']:4d} failed")
+                         f"{counts['passed']:4d} sign tests passed"
+                         + (f" ({counts['vacuous']} on a true/false monitor, testing nothing)"
+                            if counts["vacuous"] else "") + f", {counts['failed']:4d} failed")
     if summary["sign_seconds"]:
         lines.append(f"longest sign test: {summary['sign_seconds']:.0f} s")
     return "\n".join(lines)
