@@ -21,7 +21,7 @@ import warnings
 import numpy as np
 import pytest
 
-REVISION = 'ce471235a1821e53'
+REVISION = 'f5aa56ccb396ef5f'
 ROWS = 4000  # random rows per sample; the solver's states come on top
 
 __all__ = ["pytest_generate_tests", "sign_test", "sample", "test_lemma1", "test_corollary1",
@@ -189,9 +189,18 @@ def test_boundaries_are_sampled(monitor, sign_test):
         warnings.warn(f"{monitor}: no solver answer on both sides; random states hold "
                       f"{int(np.sum(verdict))} of {len(verdict)} times")
         return
-    assert np.any(expected == 1), f"{monitor}: no solver state holds"
-    if data["valid"] is False:
-        assert np.any(expected == 0), f"{monitor}: no solver state violates the monitor"
+    # A state the solver found on one side may round, as a float, to where the exact reference
+    # cannot keep it (`x+ = 0.3`: 3/10 is no float): it was found, and rounding lost it.
+    rounded = np.array(data["claims"], dtype=np.int64)[expected < 0]
+    for side, what in ((1, "holds"), (0, "violates the monitor")):
+        if side == 0 and data["valid"] is not False:
+            continue
+        if not np.any(expected == side):
+            assert np.any(rounded == side), f"{monitor}: no solver state {what}"
+            warnings.warn(f"{monitor}: every solver state that {what} rounds to floats "
+                          "where the exact reference cannot keep it (an equality with a "
+                          "number binary cannot hold, as 0.3, or with a rounded root); that "
+                          "side is sampled at the nearest floats only")
 
 
 def test_monitor_is_the_controller(monitor, sign_test):

@@ -15,7 +15,7 @@ import pytest
 _HERE = Path(__file__).parent
 _MODULE_PATH = _HERE / 'lane_change_reward.py'
 _SUPPORT = '_signtest_support'  # the checks every sign test shares, beside this file
-_SUPPORT_REVISION = 'ce471235a1821e53'  # the one this file was written with
+_SUPPORT_REVISION = 'f5aa56ccb396ef5f'  # the one this file was written with
 
 
 def _import_support():

@@ -118,7 +118,7 @@ class TermValue(Walker):
         return _literal(node)
 
     def walk_Var(self, node, values):
-        return Value(Fraction(self.state[node.argument]), 0.0)
+        return Value(_exact_value(self.state[node.argument]), 0.0)
 
     def walk_Param(self, node, values):
         name = node.name
@@ -179,7 +179,34 @@ class TermValue(Walker):
         if sign(a.exact) == -1:
             raise Undefined("sqrt of a negative number")
         half = Fraction(1, 2)
-        return _real_power(a, Value(half, 0.0), half, fail)
+        root = _real_power(a, Value(half, 0.0), half, fail)
+        # IEEE 754 rounds sqrt correctly: from an exact argument, a root that is a float is
+        # computed exactly (bound 0), which decides `x+ = sqrt(y)` at y = 9/4, x+ = 3/2
+        rational = _as_fraction(root.exact)
+        if a.bound == 0 and rational is not None and _representable(rational):
+            return Value(rational, 0.0, fail)
+        return root
+
+
+def _float_exponent_is_exact(exponent, b: Value) -> bool:
+    """Whether the code raises to exactly this exponent: a literal that is a float (1/2, not
+    1/3), or a computed one without rounding error."""
+    return isinstance(exponent, Fraction) and b.bound == 0 and _representable(exponent)
+
+
+def _as_fraction(value) -> Optional[Fraction]:
+    """A rational value as a Fraction (sympy's Rational included); None for an irrational."""
+    if isinstance(value, Fraction):
+        return value
+    if getattr(value, "is_Rational", False):
+        return Fraction(int(value.p), int(value.q))
+    return None
+
+
+def _exact_value(value):
+    """A state's value as an exact number: a float or rational as a Fraction; an exact
+    irrational (sympy's sqrt(2), which a program's run may assign) as it is."""
+    return Fraction(value) if isinstance(value, (int, float, Fraction)) else value
 
 
 def _literal(node: ast.Num) -> Value:
@@ -343,6 +370,12 @@ def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) ->
         root = sympy.Abs(base) ** power
         odd_numerator = isinstance(exponent, Fraction) and exponent.numerator % 2 == 1
         exact = -root if (base_sign < 0 and odd_numerator) else root
+    if a.bound == 0 and not integral and _float_exponent_is_exact(exponent, b):
+        # pow is faithfully rounded (LIBRARY): a result that is a float is returned exactly,
+        # which decides `x+ = y^(1/2)` at y = 4, x+ = 2
+        result = _as_fraction(exact)
+        if result is not None and _representable(result):
+            return Value(result, 0.0, fail)
     size_a, value = magnitude(a.exact), magnitude(exact)
     lowest = size_a - a.bound
     try:

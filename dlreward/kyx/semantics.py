@@ -92,8 +92,11 @@ def accepts(program, pre: dict, post: dict, frame: tuple, parameters: dict,
         if outcome is False:
             continue
         # a frame variable the monitor does not mention may take any post-state value
-        if all(outcome.get(x) == value for x, value in target.items()):
-            return True
+        try:
+            if all(_equal(outcome.get(x), value) for x, value in target.items()):
+                return True
+        except Undecided:
+            undecided = True
     return None if undecided else False
 
 
@@ -136,7 +139,10 @@ def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
             except Undecided:
                 reason = "undecided"
             if reason is None:
-                wrong = [x for x, value in target.items() if state.get(x) != value]
+                try:
+                    wrong = [x for x, value in target.items() if not _equal(state.get(x), value)]
+                except Undecided:
+                    wrong, reason = [], "undecided"
                 if not wrong:
                     return f"branch {number} of {len(paths)} reaches it"
                 x = wrong[0]
@@ -180,11 +186,8 @@ def _run(path: list, pre: dict, post: dict, parameters: dict, target: dict):
             if later or statement.variable not in post:
                 return None
             state[statement.variable] = Fraction(post[statement.variable])
-        elif kind is dl.Assign:
-            value = _value(statement.value, state, parameters)
-            if not isinstance(value, Fraction):
-                return None  # an irrational value: outside what a float state can match
-            state[statement.variable] = value
+        elif kind is dl.Assign:  # an irrational value (sqrt(2)) stays exact, as sympy's
+            state[statement.variable] = _value(statement.value, state, parameters)
         elif kind is dl.Test:
             if not holds(statement.condition, state, parameters):
                 return False
@@ -192,6 +195,18 @@ def _run(path: list, pre: dict, post: dict, parameters: dict, target: dict):
             if not holds(statement.domain, state, parameters):
                 return False
     return state
+
+
+def _equal(value, target: Fraction) -> bool:
+    """Whether a branch's exact value is the post-state's: rationals compare as they are; an
+    irrational value (sympy's, as sqrt(2)) is decided by the sign of the difference, which is
+    never 0 against a rational, and Undecided where it cannot be told."""
+    if value is None or isinstance(value, Fraction):
+        return value == target
+    difference = exact.sign(value - target)
+    if difference is None:
+        raise Undecided
+    return difference == 0
 
 
 def _value(term, state: dict, parameters: dict):
