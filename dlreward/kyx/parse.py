@@ -6,7 +6,8 @@ Entry points: `parse_archive(text, filename) -> list[Entry]` and `parse_file(tex
 is `grammars/kyx.lark`, written after KeYmaera X's own parser (optional `;` after every program
 in a sequence, `import kyx.math...`, `@invariant` annotations parsed and dropped, both archive
 generations, the plain KeYmaera 3 forms); its formulas and terms are `grammars/formula.lark`'s,
-which the `.mx` grammar imports too. As in the `.mx` front end, the transformer runs
+which the `.mx` grammar imports too (a KeYmaera 3 problem file, `\\problem { ... }`, is read
+by `key3.py`). As in the `.mx` front end, the transformer runs
 inside the LALR parser and errors carry file, line, column and a caret. Names are left
 unresolved (`Ref`): whether `x` is a program variable, a constant or a definition is decided by
 `resolve_entry`.
@@ -24,7 +25,7 @@ from lark import Lark, Token
 from ..compiler import ast
 from ..compiler.errors import MxError
 from ..compiler.parse import FormulaBuilder, lalr_parser, run_parser
-from . import dl
+from . import dl, key3
 
 
 @functools.lru_cache(maxsize=1)
@@ -42,13 +43,16 @@ class Archive:
 
 
 def parse_file(text: str, filename: str = "<string>") -> Archive:
-    """The entries of a KeYmaera X file (none for a definitions package). Raises `MxError`
-    with a position on a syntax error."""
+    """The entries of a KeYmaera X file (none for a definitions package), or of a KeYmaera 3
+    problem file (`key3.py`: one that starts with a `\\` keyword, whatever its suffix).
+    Raises `MxError` with a position on a syntax error."""
     text = text[1:] if text.startswith("\ufeff") else text  # a byte order mark, as KeYmaera X
+    if key3.is_keymaera3(text):
+        return Archive(key3.parse_entries(text, filename))
     try:
         tree = run_parser(_parser(), text, filename)
     except MxError as error:
-        raise _friendlier(error) from None
+        raise _friendlier(error, key3.start_of_text(text)) from None
     entries, loose, shared, package = [], [], {}, None
     for item in tree.children:
         if isinstance(item, dl.Entry):
@@ -74,11 +78,22 @@ _NAMES = {"'dot'": "'.'", "'end_dot'": "'End.'", "'dot_term'": "a dot term ._0",
           "'dual_choice'": "'--'", "'dual_loop'": "'×'", "'prime'": "\"'\""}
 
 
-def _friendlier(error: MxError) -> MxError:
+# what a file whose first word neither format starts with is told
+NEITHER = ("this is neither a KeYmaera X archive nor a KeYmaera 3 problem file: dlreward reads "
+           "KeYmaera X archives (ArchiveEntry \"name\" ... End., the older Functions. "
+           "ProgramVariables. Problem. sections, package definitions) and KeYmaera 3 problem "
+           "files (\\functions {...} \\programVariables {...} \\problem {...})")
+
+
+def _friendlier(error: MxError, start: int = -1) -> MxError:
+    """The terminals by their spelling; a syntax error at the first word (`start`) says which
+    formats are read."""
     message = error.message
     if message.startswith("syntax error"):
         for name, friendly in _NAMES.items():
             message = message.replace(name, friendly)
+        if error.span is not None and error.span.start == start:
+            message = f"{message.split(';')[0]}: {NEITHER}"
     return MxError(message, error.span, error.source, error.length)
 
 
