@@ -324,6 +324,29 @@ def cmd_monitor(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------- convert
+
+
+def cmd_convert(args) -> int:
+    """Write a model (a KeYmaera 3 problem file, or any file dlreward reads) as a KeYmaera X
+    archive, checked to read back as the same entries."""
+    from .build import check_output_path, refuse_overwriting_inputs, write_atomically
+    from .kyx import archive, parse_archive
+
+    refuse_overwriting_inputs({"output": args.output}, [args.file])
+    entries = parse_archive(read_source(args.file), args.file)
+    text = archive.archive_text(entries)
+    archive.reads_back(entries, text, lambda again: parse_archive(again, args.file))
+    check_output_path(Path(args.output), "output")
+    try:
+        write_atomically(Path(args.output), text)
+    except OSError as error:
+        raise MxError(f"cannot write {args.output}: {error.strerror}") from None
+    print(f"wrote {args.output}: {len(entries)} KeYmaera X archive entr"
+          f"{'y' if len(entries) == 1 else 'ies'} ({', '.join(e.name for e in entries)})")
+    return 0
+
+
 # ------------------------------------------------------------------ check
 
 
@@ -345,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_compile(commands)
     _add_monitor(commands)
+    _add_convert(commands)
     _add_show(commands)
     _add_eval(commands)
     _add_check(commands)
@@ -393,6 +417,18 @@ def _add_monitor(commands) -> None:
                    help="the weaker monitor <ctrl> /\\ x = xpost over BV(ctrl) only: no frame "
                         "for the plant's variables, no evolution domain (it accepts transitions "
                         "the model does not allow)")
+
+
+def _add_convert(commands) -> None:
+    p = _command(
+        commands, "convert", "write a KeYmaera 3 problem file as a KeYmaera X archive",
+        cmd_convert,
+        "Read a KeYmaera 3 problem file (.key: \\functions, \\programVariables, \\problem; "
+        "or any model dlreward reads) and write it as a KeYmaera X archive (ArchiveEntry ... "
+        "End.) that dlreward and KeYmaera X read: the same definitions, program variables "
+        "and problem, so the same monitor (docs/keymaera3.md).")
+    p.add_argument("file", help="the model (.key, .kyx)")
+    p.add_argument("-o", "--output", required=True, help="the KeYmaera X archive (.kyx)")
 
 
 def _add_show(commands) -> None:

@@ -19,6 +19,8 @@ from ..compiler.errors import MxError
 from ..compiler.printing import ATOM, KeYmaeraXPrinter, Printed
 from . import dl
 
+ENTRY_KINDS = ("ArchiveEntry", "Theorem", "Lemma", "Exercise")  # KeYmaera X's entry keywords
+
 # binding strengths of programs (larger binds tighter): a choice is loosest in KeYmaera X
 CHOICE, SEQUENCE, STATEMENT = 1, 2, 3
 PREFIX = KeYmaeraXPrinter.FORMULA["!"]  # modalities and quantifiers, as `!`
@@ -90,7 +92,8 @@ class ArchivePrinter(KeYmaeraXPrinter):
     def _print_Compose(self, node, first, second):
         """`α β`; KeYmaera X groups `α β γ` as `(α β) γ`, so a sequence on the right keeps its
         braces, and a choice on either side."""
-        return Printed(f"{_braced(first, SEQUENCE)} {_braced(second, STATEMENT)}", SEQUENCE)
+        first, second = _braced(first, SEQUENCE), _braced(second, STATEMENT)
+        return Printed(f"{first} {second}", SEQUENCE)
 
     def _print_Loop(self, node, body):
         return Printed(f"{{{body.text}}}*", STATEMENT)
@@ -128,10 +131,16 @@ def archive_text(entries) -> str:
 
 
 def entry_text(entry: dl.Entry) -> str:
-    """One `ArchiveEntry`: its definitions, program variables and problem."""
+    """One `ArchiveEntry` (or `Theorem`, `Lemma`, `Exercise`, as the entry was read): its
+    definitions, program variables and problem."""
+    if entry.kind not in ENTRY_KINDS:
+        raise MxError(f"{entry.file}: entry '{entry.name}' is an older KeYmaera X problem file "
+                      "(Functions. ProgramVariables. Problem.), whose undeclared names are "
+                      "bound loosely: an archive of it would not mean the same, so it is not "
+                      "converted (dlreward reads it as it is)")
     printer = ArchivePrinter()
     name = entry.name.replace('"', "'")
-    lines = [f'ArchiveEntry "{name}"', "", "Definitions"]
+    lines = [f'{entry.kind} "{name}"', "", "Definitions"]
     lines += [f"  {_definition_text(d, printer)}" for d in entry.definitions.values()
               if d.name not in entry.constants]
     lines += ["End.", "", "ProgramVariables"]
