@@ -52,9 +52,9 @@ def reason(error: MxError) -> str:
     return message[:160]
 
 
-def run_one(path: Path) -> tuple:
-    """(outcome, detail): outcome one of parsed-only, synthesised, refused at parsing,
-    refused at synthesis, not a hybrid model, not KeYmaera 3, timeout, traceback."""
+def run_one(path: Path, stage: list) -> tuple:
+    """(outcome, detail): outcome one of synthesised, refused at parsing, refused at synthesis,
+    not a hybrid model, not a KeYmaera 3 file; `stage` gets "parsed" once the file is read."""
     text = path.read_bytes().decode("utf-8", errors="replace")
     try:
         entry = parse_archive(text, str(path))[0]
@@ -62,6 +62,7 @@ def run_one(path: Path) -> tuple:
         if not is_keymaera3(text.lstrip("\ufeff")):
             return "not a KeYmaera 3 file", reason(error)
         return "refused at parsing", reason(error)
+    stage.append("parsed")
     converted = archive_text([entry])
     reads_back([entry], converted, lambda text: parse_archive(text, str(path)))
     if not any(isinstance(n, dl.Modality) for n in walk(entry.problem)):
@@ -85,11 +86,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     files = sorted(Path(args.folder).rglob("*.key"))
     outcomes, reasons, tracebacks = collections.Counter(), collections.Counter(), []
+    parsed = 0
     signal.signal(signal.SIGALRM, _alarm)
     for path in files:
         signal.alarm(args.timeout)
+        stage: list = []
         try:
-            outcome, detail = run_one(path)
+            outcome, detail = run_one(path, stage)
         except _Timeout:
             outcome, detail = "timeout", f"over {args.timeout} s"
         except Exception:  # the corpus run reports what the tests forbid
@@ -97,14 +100,13 @@ def main(argv=None) -> int:
             tracebacks.append((path, detail))
         finally:
             signal.alarm(0)
+        parsed += bool(stage)
         outcomes[outcome] += 1
         if outcome.startswith("refused") or outcome == "not a KeYmaera 3 file":
             reasons[(outcome, detail)] += 1
         if args.list:
             print(f"{path.relative_to(args.folder)}: {outcome}"
                   + (f": {detail.splitlines()[0]}" if detail else ""), flush=True)
-    parsed = sum(n for o, n in outcomes.items() if o not in (
-        "refused at parsing", "not a KeYmaera 3 file", "traceback", "timeout"))
     print(f"\n{len(files)} files; {len(files) - outcomes['not a KeYmaera 3 file']} KeYmaera 3 "
           f"problem files; {parsed} parsed; {outcomes['synthesised']} synthesised a monitor; "
           f"{outcomes['not a hybrid model']} not hybrid models (no modality); "

@@ -428,3 +428,12 @@ def test_dlreward_compile_takes_a_keymaera_3_file(tmp_path, capsys):
     reward, test = tmp_path / "tank_reward.py", tmp_path / "test_tank_reward.py"
     assert main(["compile", str(old), "-o", str(reward), "--test", str(test)]) == 0
     assert reward.exists() and test.exists()
+
+
+def test_convert_keeps_an_archive_entry_s_kind_and_refuses_an_older_keymaera_x_problem_file():
+    theorem = TANK_KYX.replace('ArchiveEntry "m"', 'Theorem "m"')
+    assert archive_text(parse_archive(theorem, "m.kyx")).startswith('Theorem "m"')
+    older = ("ProgramVariables.\n  R x.\nEnd.\nProblem.\n  x >= 0 -> [{x := x + c();}*] x >= 0\n"
+             "End.\n")
+    with pytest.raises(MxError, match="entry 'm' is an older KeYmaera X problem file"):
+        archive_text(parse_archive(older, "m.key"))
