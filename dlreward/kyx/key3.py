@@ -10,9 +10,10 @@ error names file, line and column with a caret. docs/keymaera3.md has the whole 
 The entry is read as the KeYmaera X `ArchiveEntry` that `dlreward convert` writes for it (named
 after the file, `kind` "ArchiveEntry"), so names are bound as strictly as KeYmaera 3 binds them:
 `\\functions` constants are Definitions constants, written `b` or `b()`; the variables of
-`\\programVariables`, `\\nonRigid R u;` and a modality's declarations `\\[R x; ...\\]` are the
-ProgramVariables, in that order; an external function that `.mx` has (`\\external R Sqrt(R);`)
-is KeYmaera X's `import kyx.math.sqrt;`. KeYmaera 3 constructs without a meaning for a
+`\\programVariables` and `\\nonRigid R u;` (in the order of the file), then those a modality
+declares (`\\[R x; ...\\]`), are the ProgramVariables; an external function that `.mx` has
+(`\\external R Sqrt(R);`, and the built-in Abs, Min, Max) is KeYmaera X's `import kyx.math.sqrt;`
+where it is used. KeYmaera 3 constructs without a meaning for a
 controller monitor (trace modalities, games, parallel composition, sorts other than R,
 differential inequalities and differential-algebraic constraints, external functions `.mx`
 does not have) are refused by name where they are written.
@@ -148,7 +149,8 @@ class External:
 
 def _entry(sections: list, filename: str, text: str) -> dl.Entry:
     """The sections, in any order, as one entry: the definitions, the program variables
-    (`\\programVariables`, then `\\nonRigid` ones, then the modalities' declarations), the
+    (`\\programVariables` and `\\nonRigid` ones in the order of the file, then the modalities'
+    declarations), the
     problem with its external functions in KeYmaera X's terms (and an `import` definition for
     each one it uses)."""
     definitions, variables, problems = {}, [], []
@@ -298,8 +300,8 @@ class _Builder(FormulaBuilder):
         """KeYmaera 3's sort of the reals, R; any other sort is refused."""
         if str(sort) != "R":
             raise self._error(f"the sort {sort}: only the reals R have a meaning for a "
-                              "controller monitor (KeYmaera 3's other sorts, as QdL's "
-                              "object sorts, do not)", self._span(sort))
+                              "controller monitor (KeYmaera 3's other sorts, QdL's object "
+                              "sorts and KeY's Java types, do not)", self._span(sort))
 
     def functions(self, children):
         return ("declarations", [c for c in children[1:] if c is not None])
