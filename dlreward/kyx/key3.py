@@ -13,10 +13,10 @@ after the file, `kind` "ArchiveEntry"), so names are bound as strictly as KeYmae
 `\\programVariables` and `\\nonRigid R u;` (in the order of the file), then those a modality
 declares (`\\[R x; ...\\]`), are the ProgramVariables; an external function that `.mx` has
 (`\\external R Sqrt(R);`, and the built-in Abs, Min, Max) is KeYmaera X's `import kyx.math.sqrt;`
-where it is used. KeYmaera 3 constructs without a meaning for a
-controller monitor (trace modalities, games, parallel composition, sorts other than R,
-differential inequalities and differential-algebraic constraints, external functions `.mx`
-does not have) are refused by name where they are written.
+where it is used. KeYmaera 3 constructs without a meaning for a controller monitor (trace
+modalities, games, parallel composition, sorts other than R, differential inequalities and
+differential-algebraic constraints, external functions `.mx` does not have) are refused by name
+where they are written.
 """
 
 from __future__ import annotations
@@ -150,9 +150,8 @@ class External:
 def _entry(sections: list, filename: str, text: str) -> dl.Entry:
     """The sections, in any order, as one entry: the definitions, the program variables
     (`\\programVariables` and `\\nonRigid` ones in the order of the file, then the modalities'
-    declarations), the
-    problem with its external functions in KeYmaera X's terms (and an `import` definition for
-    each one it uses)."""
+    declarations), the problem with its external functions in KeYmaera X's terms (and an
+    `import` definition for each one it uses)."""
     definitions, variables, problems = {}, [], []
     externals = {name: External(name, EXTERNALS.get(name), arity, None)
                  for name, arity in BUILT_IN.items()}
@@ -179,7 +178,7 @@ def _entry(sections: list, filename: str, text: str) -> dl.Entry:
                         problems[1][2])
     problem, declared, span = problems[0]
     for name, where in declared:
-        if name in definitions or name in externals:
+        if name in seen and name not in variables:  # a constant, a function, an external
             raise _error_in(text, f"'{name}' is declared in \\functions and again as a "
                                   "program variable of a modality, which KeYmaera 3 reads as "
                                   "a new variable hiding the function: rename one of them",
