@@ -1,5 +1,5 @@
 """Entries as a KeYmaera X archive: the text `dlreward convert` writes for a KeYmaera 3 problem
-file (or any model dlreward reads), which dlreward and KeYmaera X read back.
+file (or a KeYmaera X archive, written again), which dlreward and KeYmaera X read back.
 
 Entry point: `archive_text(entries) -> str`, one `ArchiveEntry "name" Definitions ... End.
 ProgramVariables ... End. Problem ... End. End.` per entry. `ArchivePrinter` prints programs,
@@ -175,7 +175,12 @@ def _definition_text(definition: dl.Definition, printer: ArchivePrinter) -> str:
 def reads_back(entries, text: str, read) -> None:
     """`read(text)` (the archive parser) gives entries equal to `entries`: what `convert`
     writes means what it read. An `MxError` names the first entry that differs."""
-    again = read(text)
+    try:
+        again = read(text)
+    except MxError as error:
+        raise MxError("the KeYmaera X archive written for these entries does not read back (a "
+                      "bug in dlreward's archive printer: please report it): "
+                      + error.message) from None
     for before, after in zip(entries, again):
         if dataclasses.replace(before, file="") != dataclasses.replace(after, file=""):
             raise MxError(f"the KeYmaera X archive of entry '{before.name}' does not read back "
