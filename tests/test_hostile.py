@@ -199,6 +199,28 @@ def test_deep_inputs_compile(shape):
     module_source(compile_text(source, "deep.mx"))
 
 
+CHAINS = {  # 10^4 atoms, summands or arguments in a row
+    "and": " & ".join(f"x > {i}" for i in range(10_000)),
+    "or": " | ".join(f"x < {i}" for i in range(10_000)),
+    "plus": "x" + "".join(f" + {i}*y" for i in range(10_000)) + " > 0",
+    "min": "min(" + ", ".join(f"x - {i}" for i in range(10_000)) + ") > y",
+}
+
+
+@pytest.mark.parametrize("shape, target", [(shape, "numba") for shape in CHAINS] +
+                         [("and", "jax"), ("or", "torch")])
+def test_chains_of_ten_thousand_compile_in_every_target(shape, target):
+    """CPython compiles `a & b & ...` as a left-nested tree: 3,000 operands in a row raised
+    RecursionError in the compiler's own check of the module. The generated code groups long
+    `&` and `|` chains (any grouping gives the same bool) and takes a temporary every few
+    levels of a sum, whose order of evaluation it keeps."""
+    from dlreward.build import module_source as target_source
+
+    source = f"state x, y;\nmonitor m = {CHAINS[shape]};\n"
+    text = target_source(compile_text(source, f"{shape}.mx"), target)
+    compile(text, f"{shape}_{target}.py", "exec")
+
+
 def test_ten_thousand_atoms_compile_without_the_jit():
     atoms = [f"x{i % 20} - {i + 1}*x{(7 * i + 3) % 20} >= {i % 11}" for i in range(10_000)]
     groups = [" & ".join(atoms[k:k + 10]) for k in range(0, len(atoms), 10)]

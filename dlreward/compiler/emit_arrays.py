@@ -27,7 +27,7 @@ from .emit import (module_doc, module_tables, namespace_of, parameters_of_scalin
                    template_environment)
 from .families import ModuleBuilder, chunked
 from .names import public_names, python_name
-from .printing import Condition, JaxPrinter, TorchPrinter
+from .printing import Condition, JaxPrinter, TorchPrinter, balanced
 from .terms import evaluate
 from .verify import check_array_module
 from .version import COMPILER_VERSION
@@ -196,10 +196,10 @@ class ArrayCondition(Condition):
         return f"({results[0]} == {results[1]})"
 
     def walk_And(self, node, results):
-        return "(" + " & ".join(results) + ")"
+        return "(" + balanced("&", list(results)) + ")"
 
     def walk_Or(self, node, results):
-        return "(" + " | ".join(results) + ")"
+        return "(" + balanced("|", list(results)) + ")"
 
 
 def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> float:

@@ -270,11 +270,13 @@ class PythonPrinter(Printer):
     # without short-circuit jumps the verdict is one basic block, which numba types and
     # lowers in a fraction of the time and LLVM can vectorise in a batch loop
     def _print_And(self, node, parts):
-        return Printed(" & ".join(self.wrap(p, self.BITAND + 1) for p in parts), self.BITAND)
+        return Printed(balanced("&", [self.wrap(p, self.BITAND + 1) for p in parts]),
+                       self.BITAND)
 
     def _print_Or(self, node, parts):
         # `(a & b) | c`: the parentheses are for the reader
-        return Printed(" | ".join(self.wrap(p, self.BITAND + 1) for p in parts), self.BITOR)
+        return Printed(balanced("|", [self.wrap(p, self.BITAND + 1) for p in parts]),
+                       self.BITOR)
 
     # ------------------------------------------------------ robustness trees
     def _print_Leaf(self, node, term):
@@ -381,10 +383,10 @@ class ArrayPrinter(PythonPrinter):
         return Printed(f"~{self.wrap(operand, ATOM)}", ATOM)
 
     def _print_And(self, node, parts):
-        return Printed("(" + " & ".join(p.text for p in parts) + ")", ATOM)
+        return Printed("(" + balanced("&", [p.text for p in parts]) + ")", ATOM)
 
     def _print_Or(self, node, parts):
-        return Printed("(" + " | ".join(p.text for p in parts) + ")", ATOM)
+        return Printed("(" + balanced("|", [p.text for p in parts]) + ")", ATOM)
 
     def _print_Leaf(self, node, term):
         return Printed(self.array(term, node.term), ATOM) if self.constant(node.term) else term
@@ -414,6 +416,18 @@ class TorchPrinter(ArrayPrinter):
     """PyTorch tensors of any device and dtype, broadcast over the batch."""
 
     LIB = "_torch"
+
+
+def balanced(operator: str, texts: list, width: int = 64) -> str:
+    """`a & b & ...` for at most `width` operands; beyond, parenthesised groups of `width`,
+    nested until one group is left. For `&` and `|` of bools, whose grouping changes no
+    value: CPython compiles `a & b & ...` as a left-nested tree, and 3,000 operands in a row
+    exceed its compiler's recursion limit."""
+    while len(texts) > width:
+        texts = ["(" + f" {operator} ".join(texts[i:i + width]) + ")"
+                 if len(texts[i:i + width]) > 1 else texts[i]
+                 for i in range(0, len(texts), width)]
+    return f" {operator} ".join(texts)
 
 
 def _grouped(function: str, texts: list, width: int = 8) -> str:
