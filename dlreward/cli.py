@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import logging
+import os
 import sys
 import threading
 import time
@@ -24,6 +25,7 @@ from . import __version__
 from .compiler import ast, compile_file, read_source
 from .compiler.errors import MxError
 from .compiler.printing import show, show_wrapped
+from .compiler.rewards import scalings_used
 from .compiler.traversal import state_arguments, walk
 from .compiler.verify import CompilerBug
 
@@ -35,9 +37,12 @@ STAGES = ("parsed", "normalised", "q", "scaled", "reward")
 
 
 def assignment(text: str) -> tuple:
-    """`NAME=NUMBER` for --at and --param (argparse reports anything else as a usage error)."""
+    """`NAME=NUMBER` for --at and --param (argparse reports anything else as a usage error);
+    a post-state `x+=1` is `xpost`, its argument name."""
     name, sep, value = text.partition("=")
     name = name.strip()
+    if name.endswith("+") and name[:-1].strip():
+        name = name[:-1].strip() + "post"
     if not sep or not name:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r} (the .mx file "
                                          "comes before the options)")
@@ -77,14 +82,30 @@ def cmd_compile(args) -> int:
                                     _assignments(args.param), summary, args.target,
                                     _kyx_options(args))
     _warn_about(compiled, args.file)
+    if args.quiet:
+        return 0
     for line in summary:
         print(line)
-    for obligation in compiled.obligations.values():
+    for name in _reported_scalings(compiled):
+        obligation = compiled.obligations[name]
         print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
     support = Path(args.test).parent / SUPPORT_NAME if args.test else None
     print(f"wrote {args.output}" + (f" and {args.test}, which imports its checks from {support}"
                                     if args.test else ""))
     return 0
+
+
+def _reported_scalings(compiled) -> list:
+    """The scaling functions whose Def. 4 proof a compile reports: those a safety reward or
+    reward applies, and those the compiled file declares itself. An imported library's others
+    (`import "scalings.mx";` brings three) are proved too, and every one that fails is an error
+    either way, but a line for each would bury the ones that matter."""
+    used = {s for tree in [*(f.tree for f in compiled.safeties.values()),
+                           *(r.safety for r in compiled.rewards.values())]
+            for s in scalings_used(tree)}
+    model = compiled.model
+    return [name for name, function in model.scalings.items() if name in compiled.obligations
+            and (name in used or function.span is None or function.span.file == model.file)]
 
 
 class _ProgressOnStderr(logging.Handler):
@@ -189,8 +210,11 @@ def _warn_about(compiled, filename) -> None:
         hints = [f"did you mean {close[0]}()?" for c in constants
                  for close in [difflib.get_close_matches(c, compiled.model.parameters, n=1)]
                  if close]
-        print(f"note: {', '.join(c + '()' for c in constants)} have no 'param' declaration: "
-              "they are arguments of the generated functions"
+        one = len(constants) == 1
+        print(f"note: {', '.join(c + '()' for c in constants)} "
+              f"{'has' if one else 'have'} no 'param' declaration: "
+              f"{'it is an argument' if one else 'they are arguments'} of the generated "
+              "functions"
               + (" (" + "; ".join(hints) + ")" if hints else ""), file=sys.stderr)
 
 
@@ -253,12 +277,15 @@ def cmd_eval(args) -> int:
 
     module = load(args.file, _assignments(args.param))
     state = _assignments(args.at, "--at")
-    known = {a for info in module.MONITORS.values() for a in info["arguments"]}
+    # a whole state may be given: every state variable and post-state, read or not
+    arguments = sorted({a for info in module.MONITORS.values() for a in info["arguments"]})
+    known = set(arguments) | set(module.STATE) | {x + "post" for x in module.STATE}
     unknown = sorted(set(state) - known)
     if unknown:
-        raise MxError(f"--at names no argument of the monitors: "
+        raise MxError(f"--at names no state variable or argument of the monitors: "
                       f"{', '.join(n + _did_you_mean(n, known) for n in unknown)} "
-                      f"(arguments: {', '.join(sorted(known)) or 'none'})")
+                      f"(state: {', '.join(module.STATE) or 'none'}; arguments: "
+                      f"{', '.join(arguments) or 'none'})")
     if not module.MONITORS:
         print(f"{args.file} declares no monitor")
     for name, info in module.MONITORS.items():
@@ -398,6 +425,9 @@ def _add_compile(commands) -> None:
                         "functions (jit, vmap, grad); torch: functions of tensors")
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter's declared value (repeatable)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print warnings and errors only (no sign-test summary, Def. 4 lines "
+                        "or 'wrote')")
     _add_kyx_options(p)
 
 
@@ -494,7 +524,9 @@ def _add_experiment_commands(commands) -> None:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.handler(args)
+        status = args.handler(args)
+        sys.stdout.flush()  # here, where a closed pipe is caught, not at the interpreter's exit
+        return status
     except MxError as error:
         print(error, file=sys.stderr)
         return 1
@@ -506,6 +538,18 @@ def main(argv=None) -> int:
         return 1
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        return _stdout_closed()
+
+
+def _stdout_closed() -> int:
+    """The reader of our output went away (`dlreward show ... | head -1`): stop quietly, as a
+    command killed by SIGPIPE does (status 141), and point stdout at /dev/null so that the
+    interpreter's flush at exit does not raise the same error again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return 141
 
 
 if __name__ == "__main__":

@@ -24,6 +24,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'acc.kyx'
 SOURCE_SHA256 = '4c16462397b986eab9c55ea8db0a8874d6a5823948f2f381d9f8b04b53d31b53'
+STATE = ('xf', 'vf', 'xl', 'vl', 'a', 'c', 't')
 PARAMETERS = {'A': 2.0, 'B': 4.0, 'ep': 0.5}
 TOLERANCE = None
 MONITORS = {

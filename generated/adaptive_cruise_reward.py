@@ -45,6 +45,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'adaptive_cruise.mx'
 SOURCE_SHA256 = '3b8574fb2083825aa01e0cdeb85116d2c07585ce68f0cdf5b31ec6d39ad04558'
+STATE = ('xf', 'vf', 'xl', 'vl', 'a', 't')
 PARAMETERS = {'preferred_distance': 1.5, 'A': 2.0, 'B': 4.0, 'ep': 0.5, 'vmax': 30.0, 'dv': 5.0}
 TOLERANCE = None
 MONITORS = {

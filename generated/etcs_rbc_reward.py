@@ -31,6 +31,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'etcs_rbc.mx'
 SOURCE_SHA256 = 'f82b9822fe551cbf1dc82833bb25b3027019819f1289f2589ec61403cbc8300d'
+STATE = ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'a', 't')
 PARAMETERS = {'A': 1.0, 'b': 1.0, 'ep': 0.25, 'vmax': 40.0}
 TOLERANCE = None
 MONITORS = {

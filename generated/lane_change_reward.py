@@ -30,6 +30,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'lane_change.mx'
 SOURCE_SHA256 = 'a26423b4a0717fc1709ae446cd5971210e0b2f384359cbfa3b5cb96143fcf488'
+STATE = ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'af', 'ad', 't')
 PARAMETERS = {'A': 2.0, 'B': 6.0, 'ep': 0.1}
 TOLERANCE = None
 MONITORS = {

@@ -31,6 +31,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'robot_obstacle.mx'
 SOURCE_SHA256 = '84f056a92a3c064c6f668fc0b012f673b8764339c7193b7954bfce19c706ab9c'
+STATE = ('x', 'y', 'dx', 'dy', 'v', 'w', 'xo', 'yo', 'a', 't', 'k')
 PARAMETERS = {'A': 1.0, 'b': 2.0, 'ep': 0.05, 'kmax': 2.0}
 TOLERANCE = None
 MONITORS = {

@@ -24,6 +24,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'slc.kyx'
 SOURCE_SHA256 = '057bac1d5b2fd6d30b4e428d0ae44a664f3e5e6c5081a4435d95808ee5f7aea0'
+STATE = ('p', 'v', 'vdes', 'd', 'e', 'a', 't')
 PARAMETERS = {'A': 3.0, 'B': 3.0, 'eps': 0.1}
 TOLERANCE = None
 MONITORS = {

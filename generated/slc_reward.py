@@ -39,6 +39,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'slc.mx'
 SOURCE_SHA256 = 'e667a1a2251604083307c0ed0b47cc54647a15d281e769a072e22e47137b9d03'
+STATE = ('p', 'v', 'vdes', 'd', 'e', 'a')
 PARAMETERS = {'A': 3.0, 'B': 3.0, 'eps': 0.1}
 TOLERANCE = None
 MONITORS = {

@@ -24,6 +24,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'water_tank.kyx'
 SOURCE_SHA256 = 'f8fa3fb0395bed338553684835de74fe84d1c0251d687ccd756f919073ff5388'
+STATE = ('x', 'f', 't')
 PARAMETERS = {'m': 10.0, 'ep': 1.0, 'fmax': 2.0}
 TOLERANCE = None
 MONITORS = {

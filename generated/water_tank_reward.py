@@ -44,6 +44,7 @@ from numba import njit as _njit
 COMPILER_VERSION = '0.2.0'
 SOURCE = 'water_tank.mx'
 SOURCE_SHA256 = '422ddd624c47192d6815fe8888c55403c9e201f55ffc478c6faf9b77246af991'
+STATE = ('x', 'f', 't')
 PARAMETERS = {'preferred_distance': 1.5, 'm': 10.0, 'ep': 1.0, 'fmax': 2.0, 'dwell': 0.5}
 TOLERANCE = None
 MONITORS = {

@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 bash scripts/install.sh
 export NUMBA_NUM_THREADS=${NUMBA_NUM_THREADS:-1}
 .venv/bin/dlreward check
-.venv/bin/python -m pytest --durations=5
+.venv/bin/python -m pytest --durations=5 -rs  # -rs: every skipped test says why

@@ -123,7 +123,7 @@ def test_undeclared_constant_is_a_free_constant_and_the_cli_says_so(tmp_path, ca
     output = tmp_path / "typo_reward.py"
     assert main(["compile", str(source), "-o", str(output)]) == 0
     err = capsys.readouterr().err
-    assert "Amx() have no 'param' declaration" in err and "did you mean Amax()" in err
+    assert "Amx() has no 'param' declaration" in err and "did you mean Amax()" in err
     module = dlreward.build.import_path(output)
     assert module.MONITORS["m"]["arguments"] == ("v", "Amx")
     assert module.m_verdict(1.0, 2.0) and not module.m_verdict(3.0, 2.0)
@@ -372,7 +372,7 @@ def test_cli_missing_file_exits_1(tmp_path, capsys):
 @pytest.mark.parametrize("at, message", [
     (["p=0", "v=10"], "--at is missing vdes, d, e, apost for monitor slc"),
     (["p=0", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1", "speed=3"],
-     "--at names no argument of the monitors: speed"),
+     "--at names no state variable or argument of the monitors: speed"),
     (["p=nan", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1"],
      "slc: argument p is NaN or infinite"),
 ])

@@ -88,14 +88,30 @@ def compile_text(source: str, filename: str = "<string>",
 
 
 def read_source(path) -> str:
-    """The text of an `.mx` file; an unreadable file is a user error, not a traceback."""
+    """The text of an `.mx` file; an unreadable file is a user error, not a traceback. A
+    UTF-8 byte order mark (which some Windows editors write) is not part of the text."""
     try:
-        return Path(path).read_bytes().decode("utf-8")
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise MxError(f"cannot read {path}: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise MxError(f"{path} is not UTF-8 text (byte {exc.start}: "
-                      f"{exc.object[exc.start:exc.start + 1]!r})") from None
+        raise _not_utf8(path, raw, exc) from None
+    return text[1:] if text.startswith("\ufeff") else text
+
+
+def _not_utf8(path, raw: bytes, error: UnicodeDecodeError) -> MxError:
+    """Where the first byte that is not UTF-8 sits, as an editor counts: line and column,
+    with the line shown (its undecodable bytes as U+FFFD) and a caret under the byte."""
+    line_start = raw.rfind(b"\n", 0, error.start) + 1
+    line = raw.count(b"\n", 0, error.start) + 1
+    before = raw[line_start:error.start].decode("utf-8")
+    shown = raw.decode("utf-8", "replace")
+    offset = len(raw[:error.start].decode("utf-8", "replace"))
+    span = ast.Span(str(path), line, len(before) + 1, offset, offset + 1)
+    return MxError(f"not UTF-8 text: byte {raw[error.start:error.start + 1]!r} "
+                   f"({error.reason}); save the file as UTF-8", span, shown)
 
 
 def compile_file(path, parameters: Optional[dict] = None, **options) -> Compiled:

@@ -183,6 +183,7 @@ def module_tables(compiled: Compiled, builder: ModuleBuilder, namespace: dict, s
                     + list(model.rewards) + list(model.scalings)}
     tables = [("COMPILER_VERSION", COMPILER_VERSION), ("SOURCE", compiled.source_name),
               ("SOURCE_SHA256", compiled.source_sha256),
+              ("STATE", tuple(model.state)),
               ("PARAMETERS", dict(model.parameters)), ("TOLERANCE", model.tolerance),
               ("MONITORS", monitors), ("SAFETY_REWARDS", safeties), ("REWARDS", rewards),
               ("SCALINGS", {s["name"]: {"definition": s["text"], "def4": s["status"]}

@@ -72,7 +72,9 @@ _PARSING = threading.Lock()  # an inline transformer holds the file being parsed
 
 
 def parse(source: str, filename: str = "<string>") -> ast.Program:
-    """Parse `.mx` text into a `Program`; raises `MxError` with position and caret."""
+    """Parse `.mx` text into a `Program`; raises `MxError` with position and caret. A leading
+    byte order mark is no character of the program."""
+    source = source[1:] if source.startswith("\ufeff") else source
     tree = run_parser(_parser(), source, filename)
     return ast.Program(filename, source, tuple(tree.children))
 
@@ -354,7 +356,10 @@ class _Builder(FormulaBuilder):
                 self._span(kind))
 
     def name_list(self, children):
-        return tuple(children)
+        """The variables of `C on {v, w+}`, by argument name (`w+` is `wpost`)."""
+        return tuple(Token("NAME", str(c)[:-1] + "post", c.start_pos, c.line, c.column,
+                           c.end_line, c.end_column, c.end_pos) if c.type == "POSTNAME" else c
+                     for c in children)
 
     # -- declarations
     def _decl(self, kind, name: Token, value):

@@ -478,9 +478,22 @@ def show_wrapped(node, width: int = 90, indent: str = "") -> str:
                     ("node", current.violated, inner, suffix)]
         else:
             todo = [("node", part, prefix + ("  " if i == 0 else "| "), "")
-                    for i, part in enumerate(current.parts)]
+                    for i, part in enumerate(_disjuncts(current))]
         stack.extend(reversed(todo))
     return "\n".join(lines)
+
+
+def _disjuncts(formula) -> list:
+    """The parts of `a | (b | c)` as one list, a, b, c (as parsed, `|` nests to the right):
+    each disjunct on a line of its own, after one `|`."""
+    found, stack = [], [formula]
+    while stack:
+        current = stack.pop()
+        if isinstance(current, ast.Or):
+            stack.extend(reversed(current.parts))
+        else:
+            found.append(current)
+    return found
 
 
 def show(node) -> str:

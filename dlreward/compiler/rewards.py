@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 from . import ast
+from .errors import MxError, error_at
 from .scaling import scale
 from .traversal import walk
 
@@ -51,11 +52,16 @@ class RewardFunction:
 
 def build_rewards(model, robustness_of: Callable[[str], ast.Robustness]):
     """(safety rewards by name, reward functions by name) of a resolved model."""
-    safeties = {name: SafetyReward(name, _monitor(expr), scale(expr, robustness_of))
+
+    def error(message: str, span) -> MxError:  # positioned in the file that wrote the rule
+        return error_at(message, span, model.sources.get(span.file, model.source)
+                        if span is not None else "")
+
+    safeties = {name: SafetyReward(name, _monitor(expr), scale(expr, robustness_of, error))
                 for name, expr in model.safeties.items()}
     rewards = {}
     for name, reward in model.rewards.items():
-        tree = scale(reward.safety, robustness_of)
+        tree = scale(reward.safety, robustness_of, error)
         if reward.kind == "logical_constraint":
             delta = reward.options.get("delta")
             rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree,

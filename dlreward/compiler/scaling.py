@@ -21,25 +21,50 @@ from __future__ import annotations
 from typing import Callable
 
 from . import ast
+from .printing import show
 from .traversal import Walker, state_arguments
 
 
-def scale(expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness]):
-    """The robustness tree of a resolved safety expression."""
+def scale(expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness],
+          error: Callable = None):
+    """The robustness tree of a resolved safety expression. `error(message, span)` makes the
+    user error of a component-wise rule that scales no leaf (`componentwise`)."""
     if isinstance(expr, ast.QOf):
         return robustness_of(expr.monitor)
     if isinstance(expr, ast.Uniform):
-        return ast.Scaled(expr.scaling, scale(expr.operand, robustness_of))
+        return ast.Scaled(expr.scaling, scale(expr.operand, robustness_of, error))
     if isinstance(expr, ast.Componentwise):
-        return componentwise(scale(expr.operand, robustness_of), expr.rules)
+        return componentwise(scale(expr.operand, robustness_of, error), expr.rules, error)
     raise TypeError(f"not a resolved safety expression: {expr!r}")
 
 
-def componentwise(tree: ast.Robustness, rules: tuple) -> ast.Robustness:
+def componentwise(tree: ast.Robustness, rules: tuple, error: Callable = None) -> ast.Robustness:
     """C↓V of Def. 5, for an ordered list of rules: one bottom-up walk over min, max and
-    guards; leaves (and subtrees already scaled uniformly) are matched against the rules."""
+    guards; leaves (and subtrees already scaled uniformly) are matched against the rules.
+    A rule that scales no leaf would be a silent no-op (`C on {v}` where every leaf reads
+    `v+`): it is an error, raised through `error(message, span)`."""
+    walk = _Componentwise(rules)
+    scaled = walk.walk(tree)
+    for rule in rules:
+        if rule not in walk.used and error is not None:
+            raise error(_unmatched(rule, walk.leaves), rule.span)
+    return scaled
 
-    return _Componentwise(rules).walk(tree)
+
+def _unmatched(rule: ast.ScaleRule, leaves: list) -> str:
+    what = (f"{{{', '.join(_spelled(v) for v in sorted(rule.variables))}}}"
+            if rule.target is None else "(" + show(rule.target) + ")")
+    reads = sorted({_spelled(v) for leaf in leaves for v in state_arguments(leaf)})
+    why = ("no leaf is that term" if rule.target is not None else
+           "no leaf reads only variables of that set")
+    return (f"'{rule.scaling} on {what}' scales no leaf of the safety reward ({why}, or an "
+            f"earlier rule took it; its leaves read {', '.join(reads) or 'no variable'}): "
+            "the rule would change nothing")
+
+
+def _spelled(argument: str) -> str:
+    """An argument as `.mx` writes it: `vpost` is `v+`."""
+    return argument[:-4] + "+" if argument.endswith("post") else argument
 
 
 class _Componentwise(Walker):
@@ -47,6 +72,8 @@ class _Componentwise(Walker):
 
     def __init__(self, rules: tuple):
         self.rules = rules
+        self.used: set = set()  # the rules that scaled a leaf
+        self.leaves: list = []
 
     def leaf(self, node):
         return node
@@ -64,8 +91,10 @@ class _Componentwise(Walker):
         return node  # ±∞ from true/false is no component of any variable set
 
     def walk_Leaf(self, node, results):
+        self.leaves.append(node)
         for rule in self.rules:
             if _matches(rule, node):
+                self.used.add(rule)
                 return ast.Scaled(rule.scaling, node)
         return node
 

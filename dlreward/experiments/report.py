@@ -233,6 +233,12 @@ def _mark_warmup_and_paper(axes, configs: list, offset, last_epoch: float) -> li
         return handles
     first = min(epoch for _, epoch in PAPER_LEVELS.values())
     last = max(epoch for _, epoch in PAPER_LEVELS.values())
+    if last_epoch < first + offset:  # a short run: its epochs, not the paper's 3,000
+        axes.set_xlim(0, last_epoch * 1.02)
+        handles.append(Patch(color="none", label=f"the paper's convergence (learning epochs "
+                                                 f"{first:,}-{last:,}) lies beyond these "
+                                                 f"runs' {last_epoch:,.0f} epochs"))
+        return handles
     axes.axvspan(first + offset, last + offset, color=PAPER_SPAN_COLOR, alpha=0.35, linewidth=0)
     shift = f", here epochs {first + offset:,.0f}-{last + offset:,.0f}" if offset else ""
     handles.append(Patch(color=PAPER_SPAN_COLOR, alpha=0.35,

@@ -133,6 +133,8 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
             goal = goal.post  # <α><β>P is <α; β>P
             program = dl.Compose(program, goal.program, program.span)
         _no_plant_in_specification(program, entry)
+        _no_modality_in(goal.post, entry, "the specification <α>P, whose P relates the state "
+                        "after α to the post-state (xpost = x & ...)")
         post = _post_variables(goal.post, resolved)
         return Found(program, _frame_of(post), post,
                      "the controller monitor specification <ctrl>(xpost = x & ...)",
@@ -223,18 +225,24 @@ def _premises(formula) -> tuple:
     return formula, _conjunction(premises) if premises else None, tuple(quantified)
 
 
-def _no_modality_in(post, entry) -> None:
+def _no_modality_in(post, entry, where: str = "") -> None:
     """Refuse a postcondition of a program without a loop that holds a modality anywhere but
-    at its conclusion (`[init](A -> [loop]S & B)`, `[init](B | [loop]S)`, `[init]<α>P`)."""
+    at its conclusion (`[init](A -> [loop]S & B)`, `[init](B | [loop]S)`, `[init]<α>P`), or
+    (`where`) a modality in the postcondition of a specification `<ctrl>P`."""
     for node in walk(post):
-        if isinstance(node, dl.Modality):
-            raise error_at(
-                f"this {node.kind} modality sits in the postcondition of a program without a "
-                "loop, but not as its conclusion: a monitor of the program before it would "
-                "monitor the wrong program (dlreward follows a postcondition [β]P, A -> [β]P "
-                "or \\forall x [β]P into β, as in [init](A -> [{ctrl; plant}*]S)); write the "
-                "problem in that shape, or name the controller with --controller NAME",
-                node.span, entry.source)
+        if not isinstance(node, dl.Modality):
+            continue
+        if where:
+            raise error_at(f"this {node.kind} modality sits in the postcondition of {where}: "
+                           "no controller monitor reads a program there", node.span,
+                           entry.source)
+        raise error_at(
+            f"this {node.kind} modality sits in the postcondition of a program without a "
+            "loop, but not as its conclusion: a monitor of the program before it would "
+            "monitor the wrong program (dlreward follows a postcondition [β]P, A -> [β]P "
+            "or \\forall x [β]P into β, as in [init](A -> [{ctrl; plant}*]S)); write the "
+            "problem in that shape, or name the controller with --controller NAME",
+            node.span, entry.source)
 
 
 def _no_plant_in_specification(program, entry) -> None:
