@@ -133,3 +133,13 @@ def test_the_command_line_says_how_it_read_the_quantifier(tmp_path, capsys):
     captured = capsys.readouterr()
     assert f"note: {model}: the universal quantifier over s before the program" in captured.err
     assert "after its initialisation" not in captured.out
+
+
+def test_a_specification_whose_postcondition_holds_a_program_is_refused_at_it():
+    """`<ctrl>(xpost = x & <α>P)` reached z3 with the modality still in it (a traceback)."""
+    problem = "<x := 1;>(xpost = x & <v := 2;> v > 0)"
+    with pytest.raises(MxError) as raised:
+        synthesis(problem, "ProgramVariables Real x, v, xpost; End.")
+    message = str(raised.value)
+    assert f"shape.kyx:4:{3 + problem.index('<v := 2;>')}:" in message
+    assert "postcondition of the specification" in message
