@@ -13,7 +13,15 @@ space such as LongiControl's, sampling otherwise.
 `info["costs"]` holds one margin max(0, -Q_i) per top-level conjunct of the disjunct that decides
 Q, for methods with several constraints.
 
-Both take a compiled module (or an `.mx` path) and a variable mapping, like the reward wrappers
+`ModelCompliance` asks the other question, with a *model* monitor (`dlreward monitor --kind
+model` or `--kind plant`): did the world move as the verified model says it can? It records the
+state before each action and the state after the step, evaluates the monitor on that pair and
+reports `info["model_violation"]`, the monitor's Q (`info["model_robustness"]`, with a
+`tolerance` a deviation measure) and the running rate `info["model_violation_rate"]`.
+`model_compliance(module, *arguments)` does the same for a batch, over a module compiled for
+numba (`_batch` functions), JAX or torch.
+
+All take a compiled module (or an `.mx` path) and a variable mapping, like the reward wrappers
 of `dlreward.experiments.wrappers`. The shield needs an environment that can say what s1 an
 action would lead to without taking it: `env.unwrapped.control_choice(action) -> (s0, s1)`
 (LongiControl has it; for another environment pass `control_choice=`).
@@ -186,3 +194,90 @@ class MonitorCost(gym.Wrapper, gym.utils.RecordConstructorArgs):
         info = dict(info)
         info["cost"], info["costs"], info["cost_disjunct"] = self.costs(info)
         return observation, reward, terminated, truncated, info
+
+
+class ModelCompliance(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Whether each step is a transition of the verified model: a model monitor on (before,
+    after), the state before the action and the state after the step.
+
+    The mapping's `s0.` expressions read the state before, its `s1.` expressions the state
+    after (`dlreward/mappings/longicontrol_plant.json`). `state(info)` gives an environment's
+    state from a `reset` or `step` info; by default the keys of `info["s0"]` read at the top of
+    `info` (LongiControl's post-step state). Every step records `model_violation` (the monitor
+    rejects the pair), `model_robustness` (its Q: with `tolerance ε;` on the frame equalities,
+    ε - |θ| of the first equality the step misses, a deviation measure), `model_atom` (the
+    atom that decides Q) and `model_violation_rate` (violations / steps since the wrapper was
+    made); `steps`, `violations` and `violations_at` (the `before` state of each violation)
+    keep the counts. `key` replaces the prefix `model` of the info keys, so that several
+    monitors can watch one environment (`key="plant"` gives `plant_violation`, ...).
+    """
+
+    def __init__(self, env: gym.Env, module, mapping: Union[VariableMapping, str],
+                 monitor: Optional[str] = None, state: Optional[Callable] = None,
+                 key: str = "model"):
+        gym.utils.RecordConstructorArgs.__init__(self, _disable_deepcopy=True, module=module,
+                                                 mapping=mapping, monitor=monitor, state=state,
+                                                 key=key)
+        gym.Wrapper.__init__(self, env)
+        self.key = key
+        self.monitor = BoundMonitor(load_reward_module(module), as_mapping(mapping), monitor)
+        self._state = state or _state_at_top
+        self._before: Optional[dict] = None
+        self.steps = 0
+        self.violations = 0
+        self.violations_at: list = []
+
+    def reset(self, **kwargs):
+        observation, info = self.env.reset(**kwargs)
+        self._before = dict(self._state(info))
+        return observation, info
+
+    def step(self, action):
+        if self._before is None:
+            raise RuntimeError("ModelCompliance.step() called before reset()")
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        after = dict(self._state(info))
+        reading = self.monitor.reading({"s0": self._before, "s1": after})
+        violated = not reading["monitor_verdict"]
+        self.steps += 1
+        if violated:
+            self.violations += 1
+            self.violations_at.append(self._before)
+        info = dict(info)
+        info.update({f"{self.key}_violation": violated,
+                     f"{self.key}_robustness": reading["monitor_robustness"],
+                     f"{self.key}_atom": reading["monitor_atom_text"],
+                     f"{self.key}_violation_rate": self.violations / self.steps})
+        self._before = after
+        return observation, reward, terminated, truncated, info
+
+
+def _state_at_top(info) -> dict:
+    """The environment's state in a `reset`/`step` info: the keys of `info["s0"]`, read at the
+    top level (LongiControl puts its post-step state there)."""
+    if "s0" not in info:
+        raise KeyError("the environment's info has no 's0' state: pass state=, a function "
+                       "from info to the environment's state")
+    return {key: info[key] for key in info["s0"]}
+
+
+def model_compliance(module, *arguments, monitor: Optional[str] = None) -> dict:
+    """A model monitor over a batch of transitions: `arguments` in the monitor's argument order
+    (`module.MONITORS[m]["arguments"]`), arrays of the module's kind (numpy for a numba
+    module, whose `_batch` functions are used; jax.numpy arrays or torch tensors for the
+    `--target jax` / `torch` modules, whose functions are elementwise). Returns
+    `model_violation` (a boolean mask), `model_robustness` (Q of each) and
+    `model_violation_rate` (their mean, a scalar of the same library): jit-able in JAX with the
+    module and monitor fixed."""
+    monitors = module.MONITORS
+    name = monitor if monitor is not None else next(iter(monitors))
+    if monitor is None and len(monitors) != 1:
+        raise ValueError(f"the module has monitors {', '.join(monitors)}: name the one to use")
+    functions = monitors[name]["functions"]
+    suffix = "_batch" if hasattr(module, functions["verdict"] + "_batch") else ""
+    verdict = getattr(module, functions["verdict"] + suffix)(*arguments)
+    robustness = getattr(module, functions["robustness"] + suffix)(*arguments)
+    violated = ~verdict
+    count = violated.shape[0] if violated.shape else 1
+    return {"model_violation": violated, "model_robustness": robustness,
+            "model_violation_rate": violated.sum() / count}
