@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
-# Differential check of dlreward's controller monitors against those KeYmaera X's own test
-# suite prints (ModelplexTacticTests.scala), outside the test suite:
+# Differential check of dlreward's controller and model monitors against those KeYmaera X's
+# own test suite prints (ModelplexTacticTests.scala), outside the test suite:
 #
 #     bash scripts/keymaerax-monitors.sh KEYMAERAX_CHECKOUT [KEYMAERAX_PROJECTS_CHECKOUT] [--states N]
+#                                        [--kind controller|model|all]
 #
+# --kind all (the default) compares the 17 controller monitors and the 4 model monitors (water
+# tank, three PLDI'16 stop signs; dlreward's by `monitor --kind model`, the plant evolving in
+# the sampled transitions); --kind controller or model one table.
 # KEYMAERAX_CHECKOUT is a checkout (or `git archive` extraction) of LS-Lab/KeYmaeraX-release;
 # the optional second one of LS-Lab/KeYmaeraX-projects (robix, waypoint navigation). The
 # expected monitors are read from the checkout at run time; nothing of KeYmaera X is stored in
@@ -14,7 +18,7 @@ here="$(cd "$(dirname "$0")/.." && pwd)"
 python="${PYTHON:-$here/.venv/bin/python}"
 [ -x "$python" ] || python=python3
 if [ $# -lt 1 ]; then
-    echo "usage: $0 KEYMAERAX_CHECKOUT [KEYMAERAX_PROJECTS_CHECKOUT] [--states N]" >&2
+    echo "usage: $0 KEYMAERAX_CHECKOUT [KEYMAERAX_PROJECTS_CHECKOUT] [--states N] [--kind controller|model|all]" >&2
     exit 2
 fi
 checkout="$1"; shift
