@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Install dlreward with its train, test, jax and torch extras into ./.venv, every package at the
-# exact version and hash that requirements.lock records (so every machine, CI included, tests
+# Install dlreward with its train, test, jax, torch and dev extras into ./.venv, every package at
+# the exact version and hash that requirements.lock records (so every machine, CI included, tests
 # the same toolchain, and generated/ matches byte for byte). torch is the lock's CPU build.
 # Idempotent: a .venv already installed from this lock is left alone (FORCE_INSTALL=1 redoes
 # it). `bash scripts/lock.sh` refreshes the lock; pyproject.toml keeps the ranges for users who

@@ -61,7 +61,7 @@ def test_every_package_has_a_hash():
 def test_the_lock_satisfies_every_range_of_pyproject():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     requirements = list(project["dependencies"])
-    for extra in ("train", "test", "jax", "torch"):  # the extras scripts/install.sh installs
+    for extra in ("train", "test", "jax", "torch", "dev"):  # what scripts/install.sh installs
         requirements += project["optional-dependencies"][extra]
     locked = pins(LOCK.read_text())
     for line in requirements:
