@@ -188,11 +188,14 @@ class LongiControlEnv(gym.Env):
     """Longitudinal control of an electric car along a track with speed limits.
 
     Constructor arguments:
-        track: "deterministic" (50/80/40/50 km/h), "stochastic" (a new track from the seeded
-            `np_random` at every reset) or a fixed `dlreward.envs.track.Track`.
-        render_mode: None or "rgb_array".
-        weight_forward, weight_energy, weight_jerk, weight_safe: weights of reward (2),
-            1.0, 0.5, 1.0, 1.0 by default.
+
+    track
+        "deterministic" (50/80/40/50 km/h), "stochastic" (a new track from the seeded
+        `np_random` at every reset) or a fixed `dlreward.envs.track.Track`.
+    render_mode
+        None or "rgb_array".
+    weight_forward, weight_energy, weight_jerk, weight_safe
+        weights of reward (2), 1.0, 0.5, 1.0, 1.0 by default.
 
     Spaces: action Box(-1, 1, (1,), float32); observation Box of 8 float32 values (see
     `scale_observation`). `step` returns (obs, reward, terminated, truncated, info); `terminated`

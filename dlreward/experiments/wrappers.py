@@ -5,7 +5,7 @@ Each wrapper does one thing:
 - `RecordMonitor` evaluates the monitor on every transition (s0, s1) and records in `info` the
   verdict, Q (Def. 2) and the deciding atom; the reward is untouched.
 - `LogicalConstraintReward` returns the logical constraint reward of Def. 3: the goal reward R_G
-  while the monitor holds, R_G + min(R_S, 0) - |δ| otherwise. For LongiControl, R_G is the
+  while the monitor holds, `R_G + min(R_S, 0) - |δ|` otherwise. For LongiControl, R_G is the
   baseline reward (2) without its speeding term, i.e. the generated safety reward *replaces*
   r_safe (Sect. 5, "LCR", "LCRS").
 - `PotentialShaping` adds γΦ(s') - Φ(s) to the environment's reward (Example 5, "PBRS"), with
@@ -127,12 +127,13 @@ class RecordVerdict(gym.Wrapper):
 
 
 class LogicalConstraintReward(gym.Wrapper):
-    """Def. 3: R = R_G(s0, s2) if (s0, s1) ⊨ P, else R_G(s0, s2) + min(R_S(s0, s1), 0) - |δ|.
+    """Def. 3: R = R_G(s0, s2) if (s0, s1) ⊨ P, else `R_G(s0, s2) + min(R_S(s0, s1), 0) - |δ|`.
 
     `reward` names a `logical_constraint` reward of the module (LCR, LCRS); its monitor, safety
     reward R_S (Q, or a scaled Q, Def. 4-5) and δ are compiled in. `goal_reward(reward, info)`
     gives R_G; by default the LongiControl one (`longicontrol_goal_reward`). Records
-    `goal_reward` and `safety_reward` (what Def. 3 adds to R_G: 0 or min(R_S, 0) - |δ|) in `info`.
+    `goal_reward` and `safety_reward` (what Def. 3 adds to R_G: 0 or `min(R_S, 0) - |δ|`) in
+    `info`.
     """
 
     def __init__(self, env: gym.Env, reward_module, reward: str, mapping,
