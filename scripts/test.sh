@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # The whole test suite: install (through requirements.lock), check generated/ against models/,
-# run every test (tests/ and the generated sign tests in generated/), and name the five slowest.
+# run every test (tests/ and the generated sign tests in generated/), and name the five slowest;
+# then build the API reference and check the wheel as a user installs it (about 2 minutes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install.sh
 export NUMBA_NUM_THREADS=${NUMBA_NUM_THREADS:-1}
 .venv/bin/dlreward check
 .venv/bin/python -m pytest --durations=5 -rs  # -rs: every skipped test says why
+bash scripts/docs.sh  # the API reference (docs/api/), every Sphinx warning an error
+bash scripts/wheel-check.sh  # the wheel, installed into a fresh environment, run from outside
