@@ -13,14 +13,13 @@ import sys
 from fractions import Fraction
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dlreward.compiler.errors import MxError
 from dlreward.compiler.language import ast
-from dlreward.compiler.language.show import show
 from dlreward.compiler.language.traversal import transform, walk
-from dlreward.kyx import monitor_of, parse_archive, resolve_entry, synthesise
-from dlreward.kyx import evolution
+from dlreward.kyx import evolution, monitor_of, parse_archive, resolve_entry, synthesise
 from dlreward.kyx.differential import compare_monitors, reference_formula
 from dlreward.kyx.model_monitor import along, solve
 from dlreward.kyx.semantics import holds
@@ -345,3 +344,129 @@ def test_the_tolerance_reads_the_frame_equalities_within_eps():
     assert call("ctrl_verdict") and call("ctrl_verdict", xpost=0.875 + 1e-12)
     assert not call("ctrl_verdict", xpost=0.875 + 1e-6)
     assert call("ctrl_robustness", xpost=0.875 + 1e-6) == pytest.approx(1e-9 - 1e-6, rel=1e-6)
+
+
+# ------------------------------------------------------------------------- use in RL
+
+PLANT_STATE = {"x": 0.0, "v": 2.0, "xpost": 0.875, "vpost": 1.5, "apost": -1.0, "tpost": 0.5}
+
+
+def plant_source(epsilon: float = 1e-9) -> str:
+    mx, _ = monitor_of(CART, "cart.kyx", kind="plant", tolerance=epsilon)
+    return mx.replace("state x, v, a, t;", "state x, v, a, t;\nparam ep = 0.5;")
+
+
+@pytest.mark.parametrize("target", ["numba", "jax", "torch"])
+def test_model_compliance_over_a_batch_in_every_target(target):
+    """Three transitions by hand: braking from v = 2 at -1 for 0.5 s (x 0.875, v 1.5) is the
+    plant's; x 1e-6 off is not (ε = 1e-9); braking at -4 drives v(s) = 1 - 4s below 0 after
+    s = 1/4, so v+ = -1 at 0.5 s breaks the domain although both equations hold."""
+    import dlreward
+    from dlreward.safety import model_compliance
+
+    if target != "numba":
+        pytest.importorskip(target)
+    module = dlreward.compile_source(plant_source(), "cart_plant.mx", target=target)
+    arguments = module.MONITORS["ctrl"]["arguments"]
+    rows = [PLANT_STATE, dict(PLANT_STATE, xpost=0.875 + 1e-6),
+            {"x": 0.0, "v": 1.0, "xpost": 0.0, "vpost": -1.0, "apost": -4.0, "tpost": 0.5}]
+    columns = [np.array([row[a] for row in rows]) for a in arguments]
+    if target == "jax":
+        import jax
+        import jax.numpy as jnp
+
+        jax.config.update("jax_enable_x64", True)
+        columns = [jnp.asarray(c) for c in columns]
+    elif target == "torch":
+        import torch
+
+        columns = [torch.tensor(c, dtype=torch.float64) for c in columns]
+    result = model_compliance(module, *columns)
+    assert [bool(v) for v in result["model_violation"]] == [False, True, True]
+    assert float(result["model_violation_rate"]) == pytest.approx(2 / 3)
+    robustness = [float(q) for q in result["model_robustness"]]
+    assert robustness[1] == pytest.approx(1e-9 - 1e-6, rel=1e-6)  # the deviation, less ε
+    assert robustness[2] == pytest.approx(-1.0)  # v + apost*tpost = -1, the domain's margin
+
+
+def test_the_model_compliance_wrapper_flags_the_step_the_world_leaves_the_plant():
+    """LongiControl integrates p' = v, v' = a exactly (docs/longicontrol.md): no step violates
+    the plant monitor of models/slc.kyx at ε = 1e-9. A wrapper below that reports the
+    position 1 mm off after step 5 makes two violations by hand: step 5 (after is 1 mm ahead of
+    the plant's) and step 6 (before is the reported state, the environment went on from the
+    true one), each with Q = ε - 1e-3; the running rate is 2 / steps."""
+    import gymnasium as gym
+
+    import dlreward
+    import dlreward.envs  # noqa: F401
+    from dlreward.kyx import monitor_of as synthesised
+    from dlreward.safety import ModelCompliance
+
+    text = Path(__file__).resolve().parents[1].joinpath("models", "slc.kyx").read_text()
+    mx, _ = synthesised(text, "slc.kyx", kind="plant", tolerance=1e-9)
+    module = dlreward.compile_source(mx, "slc_plant.mx")
+
+    class Shifted(gym.Wrapper):
+        steps = 0
+
+        def step(self, action):
+            observation, reward, terminated, truncated, info = self.env.step(action)
+            Shifted.steps += 1
+            if Shifted.steps == 5:
+                info = dict(info, position=info["position"] + 1e-3)
+            return observation, reward, terminated, truncated, info
+
+    env = ModelCompliance(Shifted(gym.make("dlreward/LongiControl-v0")), module,
+                          "longicontrol_plant")
+    env.reset(seed=0)
+    flagged, rates, robustness = [], [], []
+    for _ in range(20):
+        _, _, _, _, info = env.step(np.array([0.8], dtype=np.float32))
+        flagged.append(info["model_violation"])
+        rates.append(info["model_violation_rate"])
+        robustness.append(info["model_robustness"])
+    assert [k + 1 for k, f in enumerate(flagged) if f] == [5, 6]
+    assert rates[-1] == pytest.approx(2 / 20) and env.violations == 2 and env.steps == 20
+    assert robustness[4] == pytest.approx(1e-9 - 1e-3, rel=1e-6)
+    assert robustness[5] == pytest.approx(1e-9 - 1e-3, rel=1e-6)
+
+
+def test_the_compliance_report_measures_the_deviation_exactly():
+    """dlreward/experiments/compliance.py's deviation: from p = 1, v = 2 with a = 1 for
+    dt = 0.1, the plant gives p = 1.205, v = 2.1; the floats 1.205 and 2.1 are off by their
+    own rounding only (below 1e-15), a position 1e-3 further is off by 1e-3."""
+    from dlreward.experiments.compliance import deviation
+
+    before = {"position": 1.0, "speed": 2.0}
+    after = {"position": 1.205, "speed": 2.1, "acceleration": 1.0}
+    p_off, v_off = deviation(before, after)
+    assert p_off < 1e-15 and v_off < 1e-15
+    p_off, _ = deviation(before, dict(after, position=1.206))
+    assert abs(float(p_off) - 1e-3) < 1e-12
+
+
+def test_the_kinds_and_their_refusals():
+    with pytest.raises(MxError, match="no monitor kind 'plan' \\(kinds: controller, model, "
+                                      "plant\\)"):
+        synthesis_of(CART, kind="plan")
+    with pytest.raises(MxError, match="--reduced is a controller monitor's option"):
+        synthesis_of(CART, kind="model", reduced=True)
+    text = CART.replace("t := 0; {x' = v, v' = a, t' = 1 & v >= 0 & t <= ep}", "t := 0;")
+    with pytest.raises(MxError, match="--kind plant needs a program that ends with its plant"):
+        synthesis_of(text, kind="plant")
+
+
+def test_a_domain_without_a_closed_form_goes_to_z3():
+    """A disjunction in the domain: v(s) >= 0 | a >= 0 with v(s) = v + a*s, along [0, t], is by
+    hand a >= 0 or v + a*t >= 0 (for a < 0 the least v(s) is at s = t, and v >= 0 follows);
+    z3's quantifier elimination gives it. Behind an initialisation, as older models write it:
+    a := 1 comes before the loop, so a is no frame variable."""
+    text = ("ArchiveEntry \"or\"\n ProgramVariables Real x, v, a, t; End.\n"
+            " Problem [a := 1;](v >= 0 -> [{t := 0; {x' = v, v' = a, t' = 1 & "
+            "v >= 0 | a >= 0}}*]true) End.\nEnd.\n")
+    synthesis = synthesis_of(text, "or.kyx", kind="model")
+    assert synthesis.bound == ("x", "v", "t") and synthesis.eliminated_by_z3 == 1
+    assert same(synthesis, "tpost>=0 & (a>=0 | v+a*tpost>=0) & xpost=x+v*tpost+a*tpost^2/2 & "
+                           "vpost=v+a*tpost") is True
+    assert same(synthesis, "tpost>=0 & (a>=0 | v>=0) & xpost=x+v*tpost+a*tpost^2/2 & "
+                           "vpost=v+a*tpost") is False

@@ -54,14 +54,17 @@ from .synthesis import (
     REDUCED,
     Synthesis,
     bound_variables,
+    constant_assumptions,
     factor_common,
     find_controller,
     flat_parts,
     monitor_from,
     ordered,
+    readable,
     simplify,
     substitute,
 )
+from .z3_terms import from_z3, to_z3
 
 ZERO = number(Fraction(0))
 
@@ -80,10 +83,29 @@ def model_monitor(resolved: Resolved, controller: Optional[str] = None, reduced:
     _no_evolution_inside_tests(found.program, entry)
     if kind == PLANT:
         found = _plant_only(found, resolved)
-    synthesis = monitor_from(resolved, found, _Evolution(resolved, found.program), kind)
+    evolution = _Evolution(resolved, found.program, constant_assumptions(found.assumptions))
+    synthesis = monitor_from(resolved, found, evolution, kind)
     monitor = simplify(drop_identities(without_zero_products(synthesis.monitor)),
                        resolved.parameters)
-    return replace(synthesis, monitor=factor_common(monitor))
+    return replace(synthesis, monitor=_without_repeats(factor_common(monitor)),
+                   eliminated_by_z3=synthesis.eliminated_by_z3 + evolution.eliminated)
+
+
+def _without_repeats(monitor):
+    """`C & (A & C | B)` as `C & (A | B)`: a branch's conjunct that the conjunction around the
+    branches has already (the domain at the flow's end, `0 * tpost + v >= 0`, is `v >= 0`,
+    its start, once `a := 0` is folded)."""
+    if not isinstance(monitor, ast.And):
+        return monitor
+    outer = {p for p in monitor.parts if not isinstance(p, ast.Or)}
+    parts = []
+    for part in monitor.parts:
+        if isinstance(part, ast.Or):
+            part = ast.Or(tuple(_all([c for c in flat_parts(ast.And, d) if c not in outer])
+                                for d in part.parts))
+            part = simplify(part)
+        parts.append(part)
+    return _all(parts)
 
 
 MONITOR_KINDS[MODEL] = lambda resolved, controller, reduced: model_monitor(
@@ -260,10 +282,11 @@ def _unsolvable(ode, reads: dict, solved: dict) -> str:
 # ----------------------------------------------------------- the domain along the solution
 
 
-def along(domain, at_time, time: str, duration):
+def along(domain, at_time, time: str, duration, eliminate=None):
     """∀s∈[0, duration] domain(x(s)) without the quantifier where the closed form applies
     (module docstring, step 3): `at_time` is the domain over the solution at the variable
-    `time` (s)."""
+    `time` (s). Where it does not, `∀s (0 <= s & s <= duration -> ...)`, which
+    `eliminate(formula)` (z3's, `_Evolution.eliminate`) replaces if given."""
     parts = flat_parts(ast.And, at_time)
     closed = []
     for part in parts:
@@ -273,6 +296,8 @@ def along(domain, at_time, time: str, duration):
             closed.append(_atom_along(part, time, duration))
         else:
             closed.append(_for_all(part, time, duration))
+    if eliminate is not None:
+        closed = [eliminate(c) if isinstance(c, dl.Quantifier) else c for c in closed]
     return _all(closed)
 
 
@@ -354,7 +379,9 @@ class _Evolution:
     """The reading of `<x' = θ & Q>P` for `synthesis.diamond` (module docstring, steps 2 to
     4), with fresh names for each ODE's duration and the time along it."""
 
-    def __init__(self, resolved: Resolved, program):
+    def __init__(self, resolved: Resolved, program, assumptions: list):
+        self.resolved, self.assumptions = resolved, assumptions
+        self.eliminated = 0  # quantifiers ∀s z3 eliminated
         self.taken = set(resolved.variables) | set(resolved.definitions) | {
             n.name for n in walk(program) if isinstance(n, (ast.Var, ast.Param))}
 
@@ -373,12 +400,45 @@ class _Evolution:
         solution = solve(ode, duration_name, error)
         after = solution.at(post, duration)
         time = self.fresh("s_")
-        domain = along(ode.domain, solution.at(ode.domain, ast.Var(time)), time, duration)
+        domain = along(ode.domain, solution.at(ode.domain, ast.Var(time)), time, duration,
+                       lambda formula: self.eliminate(formula, ode, error))
         parts = [ast.Compare(">=", duration, ZERO), domain, after]
         pinned = duration_pin(after, duration_name)
         if pinned is not None:
             parts.insert(0, ast.Compare("=", duration, pinned))
         return dl.Quantifier("exists", duration_name, _all(parts), ode.span)
+
+
+    def eliminate(self, quantified, ode, error):
+        """∀s (0 <= s <= t_ -> Q) by z3's quantifier elimination for nonlinear real
+        arithmetic (the atoms are polynomials in s whose coefficients are terms), made
+        readable; an error at the ODE where z3 leaves a quantifier."""
+        import z3  # a native library: loaded only where a query is made
+
+        names: dict = {}
+        ctx = z3.Context()
+        goal = z3.Goal(ctx=ctx)
+        try:
+            goal.add(to_z3(quantified, self.resolved.parameters, names, None, ctx))
+        except ValueError as reason:
+            raise error(f"the domain along the solution of {ode_text(ode)} has no closed form "
+                        f"and z3 cannot take it ({reason})", ode.span) from None
+        tactic = z3.Then(z3.With(z3.Tactic("qe", ctx), qe_nonlinear=True),
+                         z3.Tactic("simplify", ctx), z3.Tactic("propagate-values", ctx),
+                         ctx=ctx)
+        result = tactic(goal)
+        disjuncts = []
+        for subgoal in result:
+            conjuncts = list(subgoal)
+            if any(z3.is_quantifier(c) for c in conjuncts):
+                raise error(f"the domain along the solution of {ode_text(ode)} has no closed "
+                            "form dlreward derives (a disjunction or negation of atoms, or "
+                            "an atom of degree 3 or more in time) and z3's quantifier "
+                            "elimination leaves a quantifier", ode.span)
+            disjuncts.append(_all([from_z3(c, names) for c in conjuncts]))
+        self.eliminated += 1
+        formula = disjuncts[0] if len(disjuncts) == 1 else ast.Or(tuple(disjuncts))
+        return readable(formula, self.resolved.parameters, self.assumptions)
 
 
 def duration_pin(formula, duration: str):
@@ -438,13 +498,10 @@ def without_zero_products(formula):
         return isinstance(term, ast.Num) and term.value == 0 or isinstance(
             term, ast.Neg) and zero(term.operand)
 
-    def rewrite(node, children):
-        if isinstance(node, ast.BinOp):
-            folded = simplify(node)
-            if isinstance(folded, ast.BinOp) and folded.op == "*" and (
-                    zero(folded.left) or zero(folded.right)):
-                return ZERO
-            return folded
+    def rewrite(node, children):  # bottom-up: `0.5 * 0 * t_^2` folds from the inside
+        if isinstance(node, ast.BinOp) and node.op == "*" and (zero(node.left) or
+                                                              zero(node.right)):
+            return ZERO
         return None
     return transform(formula, rewrite)
 
