@@ -61,11 +61,11 @@ sys.path.insert(0, str(ROOT))  # run from a checkout without installing
 sys.path.insert(0, str(ROOT / "benchmarks"))  # hand_kernels, when imported from elsewhere
 
 import numba  # noqa: E402
+from hand_kernels import ROBOT_ARGUMENTS, robot_reference_kernel  # noqa: E402
 
 import dlreward  # noqa: E402
 from dlreward.compiler import compile_file  # noqa: E402
-from dlreward.compiler.emit import module_source  # noqa: E402
-from hand_kernels import ROBOT_ARGUMENTS, robot_reference_kernel  # noqa: E402
+from dlreward.compiler.backends.numba import module_source
 
 SLC = ROOT / "models" / "slc.mx"
 WIDE = ROOT / "models" / "robot_obstacle.mx"
@@ -221,7 +221,7 @@ def fresh_process(script: str, extra_env: dict = None, timeout: float = 120,
 COMPILE_SCRIPT = """
 import json, time
 from dlreward.compiler import compile_text
-from dlreward.compiler.emit import module_source
+from dlreward.compiler.backends.numba import module_source
 text = open({path!r}, encoding="utf-8").read()
 start = time.perf_counter()
 source = module_source(compile_text(text, {path!r}))
@@ -319,7 +319,7 @@ import json, sys, time
 sys.path.insert(0, {benchmarks!r})
 from bench_compiler import synthetic_text
 from dlreward.compiler import compile_text
-from dlreward.compiler.emit import module_source
+from dlreward.compiler.backends.numba import module_source
 text = synthetic_text({n})
 start = time.perf_counter()
 module_source(compile_text(text, "synthetic.mx"))

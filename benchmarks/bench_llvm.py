@@ -1,4 +1,4 @@
-"""The llvmlite back end (`dlreward/compiler/emit_llvm.py`) against issue 19's targets.
+"""The llvmlite back end (`dlreward/compiler/backends/llvm/emit.py`) against issue 19's targets.
 
 Run as `python benchmarks/bench_llvm.py` from the repository root (about 5 minutes on 2 busy
 cores). Everything runs on one core (NUMBA_NUM_THREADS=1), numbers side by side in one run:
@@ -57,7 +57,7 @@ import llvmlite.binding, dlreward, dlreward.compiler   # imported before the clo
 sys.path.insert(0, {benchmarks!r})
 from bench_compiler import synthetic_text
 from dlreward.compiler import compile_text
-from dlreward.compiler.emit_llvm import MODES, compile_llvm
+from dlreward.compiler.backends.llvm.emit import MODES, compile_llvm
 text = synthetic_text({n})
 start = time.perf_counter()
 compiled = compile_text(text, "ready{n}.mx")
@@ -88,7 +88,7 @@ import numpy as np
 sys.path.insert(0, {benchmarks!r})
 from bench_compiler import synthetic_text
 from dlreward.compiler import compile_text
-from dlreward.compiler.emit_llvm import compile_llvm
+from dlreward.compiler.backends.llvm.emit import compile_llvm
 compiled = compile_text(synthetic_text({n}), "chunk{n}.mx")
 monitor = compile_llvm(compiled, chunk_ops={chunk})
 monitor.kernel("robustness")
@@ -139,7 +139,7 @@ def batch_costs() -> dict:
     """ns per atom per state: (llvm W=4, llvm W=8, numba or None) by atom count."""
     import dlreward
     from dlreward.compiler import compile_text
-    from dlreward.compiler.emit_llvm import compile_llvm
+    from dlreward.compiler.backends.llvm.emit import compile_llvm
 
     rng = np.random.default_rng(2)
     columns = [np.ascontiguousarray(rng.uniform(-10, 10, N)) for _ in range(20)]
@@ -195,7 +195,7 @@ def main() -> None:
     import llvmlite
     import numba
 
-    from dlreward.compiler.emit_llvm import default_width
+    from dlreward.compiler.backends.llvm.emit import default_width
 
     ready = ready_to_call()
     os.environ["DLREWARD_CACHE"] = CACHE.name  # numba's modules for (b), removed at exit

@@ -24,7 +24,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dlreward.compiler import compile_text  # noqa: E402
-from dlreward.compiler.emit import module_source  # noqa: E402
+from dlreward.compiler.backends.numba import module_source
 from dlreward.kyx import monitor_of  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results_synthesis.md"

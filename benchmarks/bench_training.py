@@ -76,10 +76,13 @@ def training(config: TrainConfig, steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
-def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0) -> float:
+def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0,
+                evaluation: bool = False) -> float:
     """Steps/s of `--library jax`: environment, reward and update in one `lax.scan`; with
     `seeds`, that many runs stepped together by `jax.vmap` (`--seeds-together`), counted as
-    environment steps of all of them per second."""
+    environment steps of all of them per second. With `evaluation`: instead, the seconds of
+    one evaluation (`eval_episodes` episodes of the deterministic policy, jitted), the median
+    of five after a first, compiling one."""
     import jax
 
     from dlreward.envs.jax_longicontrol import LongiControlJax
@@ -99,6 +102,15 @@ def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0) -> float:
         # chunks only (an untimed scan of another length left the compile in the timed phase)
         carry = loop.learn(loop.warm_up(carry, WARM_UP), CHUNK)
         jax.block_until_ready(carry)
+        if evaluation:
+            actor = carry.learner.networks.actor
+            jax.block_until_ready(loop.evaluate(actor))
+            times = []
+            for _ in range(5):
+                started = time.perf_counter()
+                jax.block_until_ready(loop.evaluate(actor))
+                times.append(time.perf_counter() - started)
+            return sorted(times)[2]
         steps = -(-steps // CHUNK) * CHUNK
         started = time.perf_counter()
         carry = jax.block_until_ready(loop.learn(carry, steps))
@@ -114,12 +126,16 @@ def main() -> None:
     rows = [("environment alone (random actions)", environment_alone(base, steps))]
     sb3 = training(dataclasses.replace(base, library="sb3"), steps)
     sbx = training(dataclasses.replace(base, library="sbx"), steps)
-    jax_config = dataclasses.replace(base, library="jax")
+    jax_config = dataclasses.replace(base, library="jax", algorithm="sac")
+    paper = dataclasses.replace(base, library="jax", algorithm="sac-v1")
     rows += [("stable-baselines3 SAC, CPU torch", sb3), ("SBX SAC, JAX", sbx),
-             ("one jitted loop (`--library jax`): env, reward, SAC", jitted_loop(jax_config,
-                                                                               steps))]
+             ("one jitted loop (`--library jax --algorithm sac`): env, reward, SB3's SAC",
+              jitted_loop(jax_config, steps)),
+             ("one jitted loop, the paper's SAC (`--algorithm sac-v1`, the study's)",
+              jitted_loop(paper, steps))]
     rows += [(f"jitted loop, {k} seeds together (`--seeds-together {k}`), all seeds' steps",
               jitted_loop(jax_config, steps, seeds=k)) for k in (2, 4)]
+    evaluation = jitted_loop(paper, steps, evaluation=True)
     import jax
     import sbx
     import stable_baselines3
@@ -139,6 +155,15 @@ def main() -> None:
     for name, rate in rows:
         lines.append(f"| {name} | {rate:,.0f} | {1000 / rate:.2f} s | "
                      f"{3e6 / rate / 3600:.1f} h | {rate / sb3:.2f}x |")
+    v1 = rows[4][1]
+    every = base.eval_every_epochs * base.epoch_steps
+    lines += ["", f"One evaluation of the jitted loop ({base.eval_episodes} episodes of the "
+              f"deterministic policy, one `vmap`ped scan, the median of 5): {evaluation:.2f} s, "
+              f"the time of {evaluation * v1:,.0f} learning steps of `sac-v1`; at one every "
+              f"{every:,} steps (the paper's protocol) it adds "
+              f"{100 * evaluation * v1 / every:.1f}% to a run. A 3.1M-step run of the paper's "
+              f"SAC and protocol: {3.1e6 / v1 / 3600:.2f} h on a quiet core, evaluations "
+              f"included {(3.1e6 / v1 + 3000 / base.eval_every_epochs * evaluation) / 3600:.2f} h."]
     table = "\n".join(lines) + "\n"
     print(table)
     RESULTS.write_text(table, "utf-8")

@@ -26,12 +26,13 @@ from types import ModuleType
 from typing import Optional
 
 from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files: load them too)
-from .compiler import (COMPILER_VERSION, compile_file, compile_text, emit, emit_arrays,
-                       read_source, toolchain)
+from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source, toolchain
+from .compiler.backends import back_end, targets
+from .compiler.backends.llvm.attach import LLVM_ATOMS
+from .compiler.checks.signtest import SUPPORT_NAME, recorded_revision, support_source, test_source
 from .compiler.errors import MxError
-from .compiler.parse import grammar_folder, parse
-from .compiler.resolve import ImportRefused, find_import
-from .compiler.signtest import SUPPORT_NAME, recorded_revision, support_source, test_source
+from .compiler.language.parse import grammar_folder, parse
+from .compiler.language.resolve import ImportRefused, find_import
 
 # The stages of a compile (INFO), for a front end that shows them (`dlreward compile`).
 progress = logging.getLogger(__name__)
@@ -40,17 +41,11 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
-TARGETS = ("numba",) + emit_arrays.TARGETS
-
-
-def module_source(compiled, target: str = "numba", llvm_atoms: Optional[int] = emit.LLVM_ATOMS
-                  ) -> str:
-    """The generated module for `target`: numba's (`emit`; the families of monitors with at
-    least `llvm_atoms` atoms through llvmlite, None for none), or JAX's or PyTorch's
-    (`emit_arrays`)."""
-    if target == "numba":
-        return emit.module_source(compiled, llvm_atoms)
-    return emit_arrays.array_module_source(compiled, target)
+def module_source(compiled, target: str = "numba", **options) -> str:
+    """The generated module for `target`, by its back end (`compiler.backends`): numba's
+    takes `llvm_atoms` (the families of monitors with at least that many atoms through
+    llvmlite, None for none)."""
+    return back_end(target).module_source(compiled, **options)
 
 
 def cache_directory() -> Path:
@@ -227,7 +222,7 @@ def fingerprinted_files() -> list:
     synthesises a `.kyx` file's monitor, the grammars, the templates, the scaling library and
     this file."""
     package = Path(__file__).resolve().parent
-    return sorted([*grammar_folder().glob("*.lark"), *package.glob("compiler/*.py"),
+    return sorted([*grammar_folder().glob("*.lark"), *package.glob("compiler/**/*.py"),
                    *package.glob("kyx/*.py"), *package.glob("templates/*.j2"),
                    *package.glob("library/*.mx"), package / "build.py"])
 
@@ -288,14 +283,14 @@ def _imported_texts(text: str, filename: str) -> list:
 
 def compile_source(text: str, filename: str = "<string>",
                    parameters: Optional[dict] = None, target: str = "numba",
-                   llvm_atoms: Optional[int] = emit.LLVM_ATOMS) -> ModuleType:
+                   llvm_atoms: Optional[int] = LLVM_ATOMS) -> ModuleType:
     """Compile `.mx` text (cached) and return the generated module for `target` (numba, jax
     or torch). `llvm_atoms` (numba target): a monitor of at least this many atoms gets its
     functions from llvmlite kernels (README, "The generated module"); 0 for every monitor,
     None for none."""
-    if target not in TARGETS:
-        raise ValueError(f"unknown target {target!r}; targets: {', '.join(TARGETS)}")
-    key = _cache_key(text, filename, parameters, target if llvm_atoms == emit.LLVM_ATOMS
+    if target not in targets():
+        raise ValueError(f"unknown target {target!r}; targets: {', '.join(targets())}")
+    key = _cache_key(text, filename, parameters, target if llvm_atoms == LLVM_ATOMS
                      or target != "numba" else f"{target}-llvm{llvm_atoms}")
     stem = Path(filename).stem if not filename.startswith("<") else "source"
     stem = "".join(c if c.isascii() and c.isalnum() else "_" for c in stem)[:40] or "source"
@@ -306,7 +301,8 @@ def compile_source(text: str, filename: str = "<string>",
         if module is not None:
             return module
         compiled = compile_text(text, filename, parameters)
-        source = module_source(compiled, target, llvm_atoms)
+        source = module_source(compiled, target, **(
+            {"llvm_atoms": llvm_atoms} if target == "numba" else {}))
         try:
             write_all({path: source, _manifest(path): _digest(source)})
         except OSError as error:

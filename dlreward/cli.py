@@ -22,12 +22,13 @@ import time
 from pathlib import Path
 
 from . import __version__
-from .compiler import ast, compile_file, read_source
+from .compiler import compile_file, read_source
+from .compiler.backends.verify import CompilerBug
 from .compiler.errors import MxError
-from .compiler.printing import show, show_wrapped
-from .compiler.rewards import scalings_used
-from .compiler.traversal import state_arguments, walk
-from .compiler.verify import CompilerBug
+from .compiler.language import ast
+from .compiler.language.show import show, show_wrapped
+from .compiler.language.traversal import state_arguments, walk
+from .compiler.passes.rewards import scalings_used
 
 # A command imports what it needs beyond the compiler's passes when it runs: the emitters
 # (jinja2), the build, the KeYmaera X front end, the experiment harness (torch or jax), so that
@@ -73,7 +74,7 @@ def _did_you_mean(name: str, known) -> str:
 
 def cmd_compile(args) -> int:
     from .build import compile_to_files
-    from .compiler.signtest import SUPPORT_NAME
+    from .compiler.checks.signtest import SUPPORT_NAME
 
     summary: list = []
     with _ProgressOnStderr("dlreward"):

@@ -32,9 +32,9 @@ from typing import Optional
 
 from .build import write_all
 from .compiler import compile_file, toolchain
-from .compiler.emit import module_source
+from .compiler.backends.numba import module_source
+from .compiler.checks.signtest import SOLVER_FIELDS, SUPPORT_NAME, support_source, test_source
 from .compiler.errors import MxError
-from .compiler.signtest import SOLVER_FIELDS, SUPPORT_NAME, support_source, test_source
 from .kyx import KYX_SUFFIXES
 
 

@@ -43,9 +43,9 @@ from typing import Mapping, Optional, Union
 import lark
 from lark import Lark, Transformer, v_args
 
-from dlreward.compiler.ast import Span
 from dlreward.compiler.errors import positioned_message
-from dlreward.compiler.parse import lalr_parser, line_and_column
+from dlreward.compiler.language.ast import Span
+from dlreward.compiler.language.parse import lalr_parser, line_and_column
 
 STATE_NAMES = ("s0", "s1")
 MAPPING_FILE_KEYS = ("name", "description", "arguments")

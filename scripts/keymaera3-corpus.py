@@ -26,8 +26,8 @@ import traceback
 from pathlib import Path
 
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.printing import show
-from dlreward.compiler.traversal import walk
+from dlreward.compiler.language.show import show
+from dlreward.compiler.language.traversal import walk
 from dlreward.kyx import dl, parse_archive, resolve_entry, synthesise
 from dlreward.kyx.archive import archive_text, reads_back
 from dlreward.kyx.key3 import is_keymaera3

@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dlreward.compiler import exact
-
+from dlreward.compiler.checks import exact
 
 _REFERENCES: dict = {}
 

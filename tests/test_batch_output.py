@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from shipped import shipped_module
 
 from dlreward import compile_source
-from shipped import shipped_module
 
 ROW = (0.0, 10.0, 13.89, 22.22, 250.0, 1.0)  # p, v, vdes, d, e, a+: Q(slc) = 2
 

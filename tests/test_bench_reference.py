@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from shipped import shipped_module
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))

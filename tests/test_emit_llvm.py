@@ -1,4 +1,4 @@
-"""The llvmlite back end (`dlreward.compiler.emit_llvm`) against two independent computations.
+"""The llvmlite back end (`dlreward.compiler.backends.llvm.emit`) against two independent computations.
 
 * The numba module of the same source (`dlreward.compile_source`): its batch kernels
   (`_<fn>_kernel`, which fill an array and return the first bad row, or for Q how many rows came
@@ -7,7 +7,7 @@
   -0.0 for 0.0 fails too) on every row the numba kernel writes, and the bad row must be the same
   row. 0 ulp and not a tolerance: both evaluate the same IEEE operations in the same order
   (docs/semantics.md "Lemma 1 and Corollary 1"), so any difference is a different computation.
-* The exact reference (`dlreward.compiler.exact`): the verdict wherever the reference decides
+* The exact reference (`dlreward.compiler.checks.exact`): the verdict wherever the reference decides
   it, Q inside the reference's interval (docs/semantics.md "The exact reference").
 
 States mix uniform values with small integers and copies of other columns, so that equalities
@@ -25,11 +25,18 @@ import numpy as np
 import pytest
 
 import dlreward
-from dlreward.compiler import ast, compile_file, compile_text, exact
-from dlreward.compiler.emit_llvm import (MODES, Unsupported, compile_llvm, emit_ir,
-                                         lower_outputs)
-from dlreward.compiler.names import python_name
-from dlreward.compiler.traversal import distinct_atoms, walk
+from dlreward.compiler import compile_file, compile_text
+from dlreward.compiler.backends.llvm.emit import (
+    MODES,
+    Unsupported,
+    compile_llvm,
+    emit_ir,
+    lower_outputs,
+)
+from dlreward.compiler.backends.names import python_name
+from dlreward.compiler.checks import exact
+from dlreward.compiler.language import ast
+from dlreward.compiler.language.traversal import distinct_atoms, walk
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -16,9 +16,11 @@ from fractions import Fraction
 import pytest
 
 from dlreward.build import write_all
-from dlreward.compiler import ast, compile_text, exact
-from dlreward.compiler.emit import module_source
-from dlreward.compiler.signtest import sign_test_files
+from dlreward.compiler import compile_text
+from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.checks import exact
+from dlreward.compiler.checks.signtest import sign_test_files
+from dlreward.compiler.language import ast
 from dlreward.kyx import parse_archive, resolve_entry, synthesise
 from dlreward.kyx.semantics import accepts
 

@@ -58,7 +58,7 @@ def test_a_rule_that_scales_no_leaf_is_an_error_at_the_rule():
 def test_a_rule_names_a_post_state_as_the_language_spells_it(spelling):
     """`on {v+}` was a syntax error, though v+ is the documented post-state spelling."""
     compiled = compile_text(SCALED + f"safety s = Q(m) with C on {{{spelling}}};\n", "s.mx")
-    from dlreward.compiler.printing import show
+    from dlreward.compiler.language.show import show
 
     assert show(compiled.safeties["s"].tree) == "min(C(v+), x - 1)"
 
@@ -139,11 +139,11 @@ def test_a_compile_reports_the_scalings_it_uses_and_q_silences_it(tmp_path, caps
 
 
 def test_a_long_sign_test_summary_has_one_note_per_line():
-    from dlreward.compiler.signtest import _summary
+    from dlreward.compiler.checks.signtest import _summary
 
     data = {"name": "m", "states": [(1.0,)] * 5, "boundary": 1, "outside": [],
             "notes": ["z3 gave up on atom 3", "atom 4 reads exp: tested on random states"]}
-    from dlreward.compiler import ast
+    from dlreward.compiler.language import ast
 
     assert _summary(data, ast.Compare(">", ast.Var("x"), ast.Num(0.0))).splitlines() == [
         "sign test of m: 4 solver states kept, 1 boundary (rounding flips or leaves open the "

@@ -1,4 +1,4 @@
-"""The built-in functions' registry (`dlreward/compiler/functions.py`) and `sqrt` end to end.
+"""The built-in functions' registry (`dlreward/compiler/language/functions.py`) and `sqrt` end to end.
 
 `sqrt` was added as one row of the registry plus one method in each target that spells a
 function by a method (the exact reference, z3); these tests hold it to values computed by hand
@@ -15,14 +15,15 @@ import numpy as np
 import pytest
 
 from dlreward import compile_source
-from dlreward.compiler import compile_text, exact
+from dlreward.compiler import compile_text
+from dlreward.compiler.checks import exact
+from dlreward.compiler.checks.exact import TermValue
+from dlreward.compiler.checks.solver import solver_states
+from dlreward.compiler.checks.z3_printer import Z3Printer
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.exact import TermValue
-from dlreward.compiler.functions import FUNCTIONS, Function, spells_every_function
-from dlreward.compiler.parse import parse
-from dlreward.compiler.printing import KeYmaeraXPrinter
-from dlreward.compiler.solver import solver_states
-from dlreward.compiler.z3_printer import Z3Printer
+from dlreward.compiler.language.functions import FUNCTIONS, Function, spells_every_function
+from dlreward.compiler.language.parse import parse
+from dlreward.compiler.language.show import KeYmaeraXPrinter
 
 # A stop line at S: the next speed may not exceed the speed from which braking at b stops.
 STOP = """
@@ -147,7 +148,7 @@ def test_the_solver_finds_a_state_strictly_inside_the_monitor():
 def test_the_llvm_back_end_spells_a_function_by_its_row(monkeypatch):
     # The large monitors' back end calls the intrinsic a function's row names, and refuses a
     # function whose row names none (numba then compiles that family): no list of its own.
-    from dlreward.compiler.emit_llvm import Unsupported, emit_ir
+    from dlreward.compiler.backends.llvm.emit import Unsupported, emit_ir
 
     compiled = compile_text(STOP, "stop.mx")
     text = emit_ir(compiled, "stop", mode="robustness", width=4)[0]

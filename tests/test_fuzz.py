@@ -23,16 +23,16 @@ import tokenize
 from pathlib import Path
 
 import numpy as np
+from differential import reference_at
 from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
+from mx_strategies import FILE_NAMES, mutated, sources
 
 import dlreward
 from dlreward.compiler import compile_text
-from dlreward.compiler.emit import module_source
+from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.backends.verify import plain_module
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.verify import plain_module
-from differential import reference_at
-from mx_strategies import FILE_NAMES, mutated, sources
 
 # the suite's share; `bash scripts/fuzz.sh MINUTES` is the long run (2,000 per round there)
 EXAMPLES = int(os.environ.get("DLREWARD_FUZZ_EXAMPLES", "100"))

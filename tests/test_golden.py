@@ -12,7 +12,7 @@ import pytest
 
 from dlreward import golden
 from dlreward.compiler import toolchain
-from dlreward.compiler.signtest import SUPPORT_NAME
+from dlreward.compiler.checks.signtest import SUPPORT_NAME
 
 TINY = "state x, u;\nmonitor m = x >= 0 & u+ <= 1 | u+ = 0;\n"
 

@@ -2,7 +2,7 @@
 spellings, built-in functions, numbers, comments (issue 2, "The `.mx` language").
 
 Structure is checked on the parsed and resolved AST (written as s-expressions below), printing
-on `printing.show`, and meaning on one compiled module evaluated at hand-checked points.
+on `show.show`, and meaning on one compiled module evaluated at hand-checked points.
 """
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ import math
 import pytest
 
 import dlreward
-from dlreward.compiler import ast
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.parse import parse
-from dlreward.compiler.printing import show
-from dlreward.compiler.resolve import resolve
+from dlreward.compiler.language import ast
+from dlreward.compiler.language.parse import parse
+from dlreward.compiler.language.resolve import resolve
+from dlreward.compiler.language.show import show
 
 HEADER = "param A = 2;\nstate x, y, z;\n"
 
@@ -399,7 +399,7 @@ def test_the_grammars_have_no_lalr_conflicts(grammar, caplog):
 
     from lark import logger
 
-    from dlreward.compiler.parse import lalr_parser
+    from dlreward.compiler.language.parse import lalr_parser
 
     level = logger.level
     logger.setLevel(logging.DEBUG)

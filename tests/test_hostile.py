@@ -20,9 +20,9 @@ import dlreward
 from dlreward import build
 from dlreward.cli import main
 from dlreward.compiler import compile_text
-from dlreward.compiler.emit import module_source
+from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.checks.signtest import test_source as sign_test_source
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.signtest import test_source as sign_test_source
 
 ROOT = Path(__file__).resolve().parents[1]
 SIMPLE = "state x;\nmonitor m = x > 0;\n"

@@ -11,7 +11,7 @@ import pytest
 
 from dlreward.cli import main
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.printing import show
+from dlreward.compiler.language.show import show
 from dlreward.kyx import dl, monitor_of, parse_archive, resolve_entry, synthesise
 from dlreward.kyx.archive import archive_text
 from dlreward.kyx.parse import parse_file

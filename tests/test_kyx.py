@@ -12,10 +12,11 @@ import pytest
 import dlreward
 from dlreward.build import import_path
 from dlreward.cli import main
-from dlreward.compiler import ast, compile_file
+from dlreward.compiler import compile_file
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.printing import KeYmaeraXPrinter, show
-from dlreward.compiler.traversal import transform
+from dlreward.compiler.language import ast
+from dlreward.compiler.language.show import KeYmaeraXPrinter, show
+from dlreward.compiler.language.traversal import transform
 from dlreward.kyx import monitor_of, parse_archive, resolve_entry, synthesise
 from dlreward.kyx.semantics import accepts
 from dlreward.kyx.z3_terms import equivalent
@@ -195,7 +196,7 @@ def test_shipped_models_compile_and_their_monitor_is_the_controller(model):
     module = dlreward.load(path)
     arguments = module.MONITORS["ctrl"]["arguments"]
     # the solver's states, judged by the executable semantics and by the module
-    from dlreward.compiler.solver import solver_states
+    from dlreward.compiler.checks.solver import solver_states
 
     cm = compiled.monitors["ctrl"]
     checked = 0

@@ -12,9 +12,10 @@ import sys
 
 import pytest
 
-from dlreward.compiler import ast, compile_text
+from dlreward.compiler import compile_text
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.printing import show
+from dlreward.compiler.language import ast
+from dlreward.compiler.language.show import show
 from dlreward.kyx import monitor_of, parse_archive, resolve_entry, synthesise
 from dlreward.kyx.differential import reference_formula
 from dlreward.kyx.polynomial import normal_compare
@@ -221,7 +222,7 @@ def test_a_sign_test_that_decides_no_state_is_a_compile_time_error(monkeypatch):
 
     monkeypatch.setattr(semantics, "MAX_BRANCHES", 1)  # every program has too many branches
     with pytest.raises(MxError, match="would decide no state against the model's semantics"):
-        from dlreward.compiler.signtest import monitor_data
+        from dlreward.compiler.checks.signtest import monitor_data
 
         compiled = compile_text(CART.replace("Real A;", "Real A = 1;"), "cart.kyx")
         monitor_data(compiled, "ctrl")
@@ -230,8 +231,8 @@ def test_a_sign_test_that_decides_no_state_is_a_compile_time_error(monkeypatch):
 def test_a_monitor_without_arguments_gets_a_sign_test_that_passes(tmp_path):
     """`<x := 1;> 1 = 1` (KeYmaera X's dia.key shape) is the monitor `true`."""
     from dlreward.build import write_all
-    from dlreward.compiler.emit import module_source
-    from dlreward.compiler.signtest import sign_test_files
+    from dlreward.compiler.backends.numba import module_source
+    from dlreward.compiler.checks.signtest import sign_test_files
 
     text = 'ArchiveEntry "dia"\n ProgramVariables Real x; End.\n Problem <x := 1;> 1 = 1 End.\nEnd.\n'
     compiled = compile_text(text, "dia.kyx")

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.printing import show
+from dlreward.compiler.language.show import show
 from dlreward.kyx import dl, parse_archive, resolve_entry, synthesise
 from dlreward.kyx.parse import parse_file
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from dlreward.compiler.printing import show
+from dlreward.compiler.language.show import show
 from dlreward.kyx import parse_archive, resolve_entry
 from dlreward.kyx.corpus import run_file, summary_text, totals
 from dlreward.kyx.differential import Case, expected_text, reference_formula

@@ -16,7 +16,7 @@ import itertools
 import pytest
 
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.printing import show
+from dlreward.compiler.language.show import show
 from dlreward.kyx import monitor_of
 
 VARIABLES = "ProgramVariables Real x, v, a, s; End."

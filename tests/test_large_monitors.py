@@ -20,7 +20,9 @@ import numpy as np
 import pytest
 
 import dlreward
-from dlreward.compiler import emit
+from dlreward.compiler.backends.llvm.attach import LLVM_ATOMS, LargeFamilies
+from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.backends.numba.emit import module_context
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -177,7 +179,7 @@ def test_components_and_their_parameters(pair):
 def test_a_large_monitor_takes_the_llvm_path_by_default():
     """Structure, not timing: a monitor of 10^3 atoms compiled by the default
     `dlreward.compile_source` gets llvmlite kernels; a small one keeps numba's code."""
-    assert emit.LLVM_ATOMS <= 1000
+    assert LLVM_ATOMS <= 1000
     module = dlreward.compile_source(synthetic_text(1000), "big1000.mx")
     assert "_LLVM_ENGINES" in vars(module) and "llvmlite" in module.__doc__
     for name in module.MONITORS["m"]["functions"].values():
@@ -193,33 +195,35 @@ def test_a_large_monitor_takes_the_llvm_path_by_default():
 
 def test_a_family_llvm_cannot_lower_stays_numba(monkeypatch):
     """`Unsupported` from the LLVM back end: that family's code is exactly numba's."""
-    from dlreward.compiler import compile_file, emit_llvm
+    from dlreward.compiler import compile_file
+    from dlreward.compiler.backends.llvm import emit as emit_llvm
 
     def refuse(*arguments, **keywords):
         raise emit_llvm.Unsupported("refused for the test")
 
     compiled = compile_file(ROOT / "models" / "slc.mx")
-    numba = emit.module_source(compiled, llvm_atoms=None)
+    numba = module_source(compiled, llvm_atoms=None)
     monkeypatch.setattr(emit_llvm, "emit_drivers", refuse)
-    assert emit.module_source(compiled, llvm_atoms=0) == numba
+    assert module_source(compiled, llvm_atoms=0) == numba
 
 
 def test_small_chunks_and_output_groups(tmp_path, monkeypatch):
     """Values crossing chunk functions through the scratch buffer, outputs stored by several
     functions: forced on a 40-atom monitor by tiny chunks and groups, against numba."""
     from dlreward.build import import_path
-    from dlreward.compiler import compile_text, emit_llvm
+    from dlreward.compiler import compile_text
+    from dlreward.compiler.backends.llvm import emit as emit_llvm
 
     text = synthetic_text(40)
     numba = dlreward.compile_source(text, "synthetic40.mx", llvm_atoms=None)
     monkeypatch.setattr(emit_llvm, "CHUNK_OPS", 37)
     monkeypatch.setattr(emit_llvm, "MANY_OUTPUTS_CHUNK_OPS", 23)
     monkeypatch.setattr(emit_llvm, "OUTPUT_GROUP", 3)
-    context = emit.module_context(compile_text(text, "synthetic40.mx"), 0)
+    context = module_context(compile_text(text, "synthetic40.mx"), LargeFamilies(0))
     assert all(len([line for line in f.llvm["text"].splitlines() if ".c" in line
                     and line.startswith("define")]) > 10 for f in context["families"])
     path = tmp_path / "chunked40.py"
-    path.write_text(emit.module_source(compile_text(text, "synthetic40.mx"), 0),
+    path.write_text(module_source(compile_text(text, "synthetic40.mx"), 0),
                     encoding="utf-8")
     llvm = import_path(path)
     columns = states(20, 83, seed=3)

@@ -136,8 +136,8 @@ def test_the_compiler_imports_nothing_of_the_package_outside_itself():
 
 def test_compiling_an_mx_file_and_its_sign_test_loads_no_front_end_or_harness():
     code = ("from dlreward.compiler import compile_text\n"
-            "from dlreward.compiler.emit import module_source\n"
-            "from dlreward.compiler.signtest import test_source\n"
+            "from dlreward.compiler.backends.numba import module_source\n"
+            "from dlreward.compiler.checks.signtest import test_source\n"
             "compiled = compile_text('state x;\\nmonitor m = x > 0;\\n', 'm.mx')\n"
             "module_source(compiled)\n"
             "test_source(compiled, 'm_reward.py', 'test_m_reward.py')\n"

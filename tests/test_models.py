@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shipped import shipped_module
 
 from dlreward.cli import main
-from dlreward.compiler import ast, compile_file
-from shipped import shipped_module
+from dlreward.compiler import compile_file
+from dlreward.compiler.language import ast
 
 ROOT = Path(__file__).resolve().parents[1]
 WATER_TANK = ROOT / "models" / "water_tank.mx"

@@ -14,12 +14,12 @@ import re
 
 import numpy as np
 import pytest
+from differential import disagreements, random_columns
 
 import dlreward
 from dlreward.compiler import compile_text
-from dlreward.compiler.names import RESERVED, python_name
-from dlreward.compiler.verify import TEMPLATE_NAMES
-from differential import disagreements, random_columns
+from dlreward.compiler.backends.names import RESERVED, python_name
+from dlreward.compiler.backends.verify import TEMPLATE_NAMES
 
 KEYMAERA_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 

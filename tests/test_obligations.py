@@ -5,11 +5,11 @@ import signal
 
 import pytest
 
-from dlreward.compiler import obligations
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.obligations import Obligation, apply_scaling, discharge
-from dlreward.compiler.parse import parse
-from dlreward.compiler.resolve import resolve
+from dlreward.compiler.language.parse import parse
+from dlreward.compiler.language.resolve import resolve
+from dlreward.compiler.passes import obligations
+from dlreward.compiler.passes.obligations import Obligation, apply_scaling, discharge
 
 SOURCE = """\
 param target = 1.5;

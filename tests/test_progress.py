@@ -21,6 +21,6 @@ def test_a_quick_compile_prints_nothing_and_leaves_the_logger_as_it_was(capsys):
     logger = logging.getLogger("dlreward")
     level = logger.level
     with _ProgressOnStderr("dlreward", after=60.0):
-        logging.getLogger("dlreward.compiler.solver").info("sign test of m: z3 query 1 of 2")
+        logging.getLogger("dlreward.compiler.checks.solver").info("sign test of m: z3 query 1 of 2")
     assert capsys.readouterr().err == ""
     assert logger.level == level and not logger.handlers

@@ -1,4 +1,4 @@
-"""The exact reference (`dlreward.compiler.exact`) and the generated modules against it.
+"""The exact reference (`dlreward.compiler.checks.exact`) and the generated modules against it.
 
 First the reference itself, on values derived by hand: exact rationals (0.1 is 1/10 as a
 literal but the double nearest to it as a state value), the error bound of the float code, and
@@ -18,13 +18,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from dlreward.build import import_path
-from dlreward.compiler import ast, compile_file, compile_text, exact
-from dlreward.compiler.emit import module_source
-from dlreward.compiler.solver import solver_states
 from differential import disagreements, random_columns
 from shipped import shipped_module
+
+from dlreward.build import import_path
+from dlreward.compiler import compile_file, compile_text
+from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.checks import exact
+from dlreward.compiler.checks.solver import solver_states
+from dlreward.compiler.language import ast
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = sorted(p.stem for p in (ROOT / "models").glob("*.mx"))

@@ -6,8 +6,8 @@ run folders are written by hand."""
 from __future__ import annotations
 
 import csv
-import math
 import dataclasses
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -19,7 +19,6 @@ from dlreward.experiments.groups import differing_settings, group_runs, plural
 from dlreward.experiments.intervals import bootstrap_curve, bootstrap_mean
 from dlreward.experiments.report import write_report
 from dlreward.experiments.train import warnings_for
-
 
 # ------------------------------------------------------------------------- convergence
 
@@ -209,9 +208,15 @@ def test_the_bootstrap_of_a_difference_resamples_within_each_agent():
 
 
 def test_the_verdict_rule_cannot_reproduce_with_three_seeds_and_can_with_five():
-    from dlreward.experiments.significance import (CONSISTENT, CONTRADICTED, NOT_SEEN,
-                                                   REPRODUCED, compare, comparison_verdict,
-                                                   zero_verdict)
+    from dlreward.experiments.significance import (
+        CONSISTENT,
+        CONTRADICTED,
+        NOT_SEEN,
+        REPRODUCED,
+        compare,
+        comparison_verdict,
+        zero_verdict,
+    )
 
     three = compare("a", [3, 4, 5], "b", [0, 1, 2], "greater")
     assert comparison_verdict([three]) == CONSISTENT  # p = 1/20 is not < 0.05
@@ -304,9 +309,9 @@ class _Transitions(gym.Env):
 
 
 def test_the_reference_wrapper_records_one_verdict_under_the_mapping_it_is_given():
-    import dlreward
     from gymnasium.vector import SyncVectorEnv
 
+    import dlreward
     from dlreward.experiments.wrappers import RecordVerdict, VectorRecordVerdict
 
     slc = dlreward.load("models/slc.mx")

@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import dlreward.envs  # noqa: F401  (registers the LongiControl ids)
-from dlreward.safety import Shield, MonitorCost
+from dlreward.safety import MonitorCost, Shield
 
 ROOT = Path(__file__).resolve().parents[1]
 SLC = ROOT / "models" / "slc.mx"

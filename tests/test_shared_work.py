@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 
 import dlreward
-from dlreward.compiler import ast, compile_file, compile_text
-from dlreward.compiler.emit import module_context, module_source
+from dlreward.compiler import compile_file, compile_text
+from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.backends.numba.emit import module_context
+from dlreward.compiler.language import ast
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAME = """state x, y, z;

@@ -15,9 +15,13 @@ import pytest
 
 from dlreward.cli import main
 from dlreward.compiler import compile_file, compile_text
-from dlreward.compiler.emit import module_source
-from dlreward.compiler.signtest import (SUPPORT_NAME, recorded_revision, sign_test_files,
-                                        support_source)
+from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.checks.signtest import (
+    SUPPORT_NAME,
+    recorded_revision,
+    sign_test_files,
+    support_source,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -61,7 +65,7 @@ def test_solver_states_do_not_depend_on_what_the_process_solved_before():
     # which compiles every model in one process, and a user compiles one model alone. Before
     # each query got its own z3 context, z3's global context carried the terms of earlier
     # queries and water_tank's states changed once etcs_rbc had been solved first.
-    from dlreward.compiler.solver import solver_states
+    from dlreward.compiler.checks.solver import solver_states
 
     def states(name):
         compiled = compile_file(ROOT / "models" / f"{name}.mx")
@@ -79,7 +83,7 @@ def test_a_wide_monitor_gets_one_note_for_the_queries_beyond_the_budget():
     # just violated make 4 + 2 * 100 = 204 queries, 160 of them asked. One note says so, not
     # one per query.
     from dlreward.compiler import compile_text
-    from dlreward.compiler.solver import MAX_QUERIES, solver_states
+    from dlreward.compiler.checks.solver import MAX_QUERIES, solver_states
 
     names = [f"x{k}" for k in range(100)]
     source = (f"state {', '.join(names)};\n"

@@ -19,7 +19,7 @@ import pytest
 
 import dlreward
 from dlreward.compiler import COMPILER_VERSION, compile_file, compile_text
-from dlreward.compiler.emit import module_source
+from dlreward.compiler.backends.numba import module_source
 
 ROOT = Path(__file__).resolve().parents[1]
 SLC = ROOT / "models" / "slc.mx"
@@ -298,7 +298,7 @@ def test_determinism_across_hash_seeds():
     """Set and dict ordering must not leak into the output: two processes, two hash seeds."""
     script = ("import hashlib, sys\n"
               "from dlreward.compiler import compile_file\n"
-              "from dlreward.compiler.emit import module_source\n"
+              "from dlreward.compiler.backends.numba import module_source\n"
               "for path in sys.argv[1:]:\n"
               "    print(hashlib.sha256(module_source(compile_file(path)).encode()).hexdigest())\n")
     models = [str(p) for p in sorted((ROOT / "models").glob("*.mx"))]

@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from differential import random_columns, reference_at
+from shipped import shipped_module
 
 import dlreward
 from dlreward.compiler import compile_file
-from dlreward.compiler.solver import solver_states
-from differential import random_columns, reference_at
-from shipped import shipped_module
+from dlreward.compiler.checks.solver import solver_states
 
 jax = pytest.importorskip("jax")
 torch = pytest.importorskip("torch")

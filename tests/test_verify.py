@@ -4,8 +4,10 @@ code has been smuggled, wherever it lands: the header, a function body, a new fu
 import pytest
 
 from dlreward.compiler import compile_text
-from dlreward.compiler.emit import module_context, template_environment
-from dlreward.compiler.verify import CompilerBug, check_module
+from dlreward.compiler.backends.numba.emit import module_context
+from dlreward.compiler.backends.verify import check_module
+from dlreward.compiler.errors import CompilerBug
+from dlreward.compiler.rendering import template_environment
 
 TEXT = "state x, y; param A = 2; monitor m = x - A*y >= 0 | y > 3;"
 

@@ -13,8 +13,8 @@ import pkgutil
 import pytest
 
 import dlreward
-from dlreward.compiler import ast
-from dlreward.compiler.traversal import UnknownNode, Walker
+from dlreward.compiler.language import ast
+from dlreward.compiler.language.traversal import UnknownNode, Walker
 
 
 @ast.node
@@ -45,17 +45,17 @@ def test_the_walkers_of_every_pass_are_found():
     # A floor, not the list itself: the walkers that exist today must still be walkers (a pass
     # moved back to a hand-written dispatch would fall out of the test below silently).
     names = {f"{c.__module__}.{c.__qualname__}" for c in WALKERS}
-    for expected in ("dlreward.compiler.normalise._Normaliser",
-                     "dlreward.compiler.quantitative._Robustness",
-                     "dlreward.compiler.terms.FloatValue",
-                     "dlreward.compiler.exact.TermValue",
-                     "dlreward.compiler.obligations._Holds",
-                     "dlreward.compiler.z3_printer.Z3Printer",
-                     "dlreward.compiler.printing.Printer",
-                     "dlreward.compiler.families.DecidingAtom",
-                     "dlreward.compiler.families.DecidingAtomArrays",
-                     "dlreward.compiler.printing.Condition",
-                     "dlreward.compiler.emit_arrays.ArrayCondition",
+    for expected in ("dlreward.compiler.passes.normalise._Normaliser",
+                     "dlreward.compiler.passes.quantitative._Robustness",
+                     "dlreward.compiler.language.terms.FloatValue",
+                     "dlreward.compiler.checks.exact.TermValue",
+                     "dlreward.compiler.passes.obligations._Holds",
+                     "dlreward.compiler.checks.z3_printer.Z3Printer",
+                     "dlreward.compiler.language.show.Printer",
+                     "dlreward.compiler.backends.model.DecidingAtom",
+                     "dlreward.compiler.backends.model.DecidingAtomArrays",
+                     "dlreward.compiler.backends.python_printer.Condition",
+                     "dlreward.compiler.backends.arrays.ArrayCondition",
                      # the controller-monitor synthesis: axioms, substitution, quantifiers
                      "dlreward.kyx.synthesis._Diamond", "dlreward.kyx.synthesis._Box",
                      "dlreward.kyx.synthesis._Expand", "dlreward.kyx.synthesis._Substitution",
@@ -76,14 +76,14 @@ def test_every_walker_refuses_a_node_it_does_not_know(walker):
 
 @pytest.mark.parametrize("position", ["term", "formula"])
 def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
-    from dlreward.compiler.terms import FloatValue
+    from dlreward.compiler.language.terms import FloatValue
 
     x = ast.Var("x")
     if position == "term":
         tree = ast.BinOp("+", x, Mystery())
         walker = FloatValue({}, {"x": 1.0})
     else:
-        from dlreward.compiler.obligations import _Holds
+        from dlreward.compiler.passes.obligations import _Holds
 
         tree = ast.Or((ast.Compare(">=", x, ast.Num(0.0)), Mystery()))
         walker = _Holds({}, {"x": 1.0})
@@ -94,7 +94,7 @@ def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
 
 def test_the_deciding_atom_refuses_a_node_of_q_it_does_not_know():
     # the hand-written dispatch it replaced read any unknown node of Q as a max
-    from dlreward.compiler.families import DecidingAtom
+    from dlreward.compiler.backends.model import DecidingAtom
 
     leaf = ast.Leaf(ast.Var("x"), 0)
     with pytest.raises(UnknownNode, match="Mystery"):
@@ -149,7 +149,7 @@ def test_every_walk_of_the_synthesis_refuses_a_node_it_does_not_know(call):
 
 
 def test_walk_all_yields_each_node_of_several_trees_once():
-    from dlreward.compiler.traversal import walk, walk_all
+    from dlreward.compiler.language.traversal import walk, walk_all
     x, y = ast.Var("x"), ast.Var("y")
     shared = ast.Atom(">=", ast.BinOp("+", x, y), 0)
     first = ast.And((shared, ast.Atom(">=", x, 1)))

@@ -10,7 +10,6 @@ import pytest
 from gymnasium.vector import SyncVectorEnv
 
 import dlreward.envs  # noqa: F401  (registers the LongiControl ids)
-from dlreward.mapping import MappingError, load_mapping, mapping_from_dict
 from dlreward.experiments.wrappers import (
     LogicalConstraintReward,
     PotentialShaping,
@@ -19,6 +18,7 @@ from dlreward.experiments.wrappers import (
     VectorPotentialShaping,
     VectorRecordMonitor,
 )
+from dlreward.mapping import MappingError, load_mapping, mapping_from_dict
 
 SLC = Path(__file__).resolve().parents[1] / "models" / "slc.mx"
 ENV_ID = "dlreward/LongiControl-v0"

@@ -2,8 +2,8 @@
 
 Entry points: `compile_text(source, filename, parameters)` and `compile_file(path, parameters)`.
 The passes run in pipeline order, parse -> resolve -> normalise -> quantitative (Q) ->
-scaling -> rewards, and every scaling function's Def. 4 obligation is discharged; `emit` and
-`signtest` turn the result into Python source. A file that is not `.mx` is read through the
+scaling -> rewards, and every scaling function's Def. 4 obligation is discharged; a back end
+(`backends`) and the sign test (`checks.signtest`) turn the result into Python source. A file that is not `.mx` is read through the
 front end registered for its suffix (`frontends`), which the driver is handed, never imports.
 """
 
@@ -14,14 +14,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional
 
-from . import ast
 from .errors import MxError
 from .frontends import front_end_for
-from .normalise import normalise
-from .parse import parse
-from .quantitative import robustness
-from .resolve import Model, Monitor, resolve
-from .rewards import build_rewards
+from .language import ast
+from .language.parse import parse
+from .language.resolve import Model, Monitor, resolve
+from .passes.normalise import normalise
+from .passes.quantitative import robustness
+from .passes.rewards import build_rewards
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ def compile_text(source: str, filename: str = "<string>",
     A file of a registered front end (`frontends`: `.kyx` and `.key` once `dlreward.kyx` is
     imported) is first turned into `.mx` text by it, and `options` are its own (KeYmaera X's
     choose the archive entry, the HP definition to monitor and the monitor's name)."""
-    from .obligations import discharge  # sympy is imported only when compiling
+    from .passes.obligations import discharge
 
     front_end = front_end_for(filename)
     text, controllers, oracle = source, {}, None

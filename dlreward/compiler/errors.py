@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Optional
 
-from .ast import Span
+from .language.ast import Span
 
 
 class MxError(Exception):
@@ -50,3 +50,8 @@ def _printable(text: str) -> str:
     and nothing in the line can move the terminal's cursor; unencodable characters escaped."""
     shown = "".join(" " if (ord(c) < 32 or 0x7f <= ord(c) < 0xa0) else c for c in text)
     return shown.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+class CompilerBug(Exception):
+    """A generated module failed the compiler's own check (`backends/verify.py`): a bug in
+    dlreward, reported instead of writing a broken module."""

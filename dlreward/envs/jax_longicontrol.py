@@ -34,20 +34,20 @@ from dlreward.envs.longicontrol import (
 from dlreward.envs.track import PREVIEW_DISTANCE_M, Track, deterministic_track
 from dlreward.envs.vehicle import (
     ACCELERATION_TABLES,
+    AIR_DENSITY_KG_M3,
     AUXILIARY_POWER_KW,
     COPPER_LOSS_KW_PER_KN2,
     DRAG_COEFFICIENT,
+    FRONTAL_AREA_M2,
+    GRAVITY_M_S2,
     MASS_KG,
     MAX_DRIVE_POWER_KW,
     MAX_TABULATED_SPEED,
     REGENERATION_EFFICIENCY,
     ROLLING_DRIVETRAIN_LOSS_KW,
+    ROLLING_RESISTANCE,
     SPEED_CAP_ACCELERATION,
     TIME_STEP_S,
-    FRONTAL_AREA_M2,
-    AIR_DENSITY_KG_M3,
-    GRAVITY_M_S2,
-    ROLLING_RESISTANCE,
 )
 
 KMH_PER_MS = 3.6

@@ -24,8 +24,6 @@ import gymnasium as gym
 from gymnasium.vector import SyncVectorEnv
 
 import dlreward.envs  # noqa: F401  (registers the LongiControl ids that configs name)
-from dlreward.mapping import load_mapping
-from dlreward.safety import Shield
 from dlreward.experiments.wrappers import (
     LogicalConstraintReward,
     PotentialShaping,
@@ -35,6 +33,8 @@ from dlreward.experiments.wrappers import (
     VectorRecordMonitor,
     load_reward_module,
 )
+from dlreward.mapping import load_mapping
+from dlreward.safety import Shield
 
 if TYPE_CHECKING:
     from dlreward.experiments.config import TrainConfig

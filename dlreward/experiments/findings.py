@@ -45,13 +45,25 @@ import numpy as np
 from dlreward.envs.track import DETERMINISTIC_LIMITS_KMH, DETERMINISTIC_SIGN_POSITIONS_M
 from dlreward.experiments.agents import AGENTS
 from dlreward.experiments.config import load_config
-from dlreward.experiments.evaluate import (DEFAULT_SMOOTHING, REFERENCE_MAPPING,
-                                           epochs_until_convergence,
-                                           exponential_moving_average, find_runs, read_metrics,
-                                           read_trajectory)
+from dlreward.experiments.evaluate import (
+    DEFAULT_SMOOTHING,
+    REFERENCE_MAPPING,
+    epochs_until_convergence,
+    exponential_moving_average,
+    find_runs,
+    read_metrics,
+    read_trajectory,
+)
 from dlreward.experiments.groups import group_runs
-from dlreward.experiments.significance import (ALPHA, closest, compare, comparison_verdict,
-                                               intersection_p_value, p_text, zero_verdict)
+from dlreward.experiments.significance import (
+    ALPHA,
+    closest,
+    compare,
+    comparison_verdict,
+    intersection_p_value,
+    p_text,
+    zero_verdict,
+)
 
 REACHED = 0.95  # "reaches the limit": drives at least this fraction of it
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 import dataclasses
 from decimal import Decimal
 
-from ..compiler import ast
 from ..compiler.errors import MxError
-from ..compiler.printing import ATOM, KeYmaeraXPrinter, Printed
+from ..compiler.language import ast
+from ..compiler.language.show import ATOM, KeYmaeraXPrinter, Printed
 from . import dl
 
 ENTRY_KINDS = ("ArchiveEntry", "Theorem", "Lemma", "Exercise")  # KeYmaera X's entry keywords

@@ -25,11 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..build import write_all
-from ..compiler import ast, compile_text
-from ..compiler.emit import module_source
+from ..compiler import compile_text
+from ..compiler.backends.numba.emit import module_source
+from ..compiler.checks.signtest import sign_test_files
 from ..compiler.errors import MxError
-from ..compiler.signtest import sign_test_files
-from ..compiler.traversal import walk
+from ..compiler.language import ast
+from ..compiler.language.traversal import walk
 from . import dl
 from .parse import parse_file
 from .resolve import resolve_entry

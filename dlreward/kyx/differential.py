@@ -32,16 +32,16 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Optional
 
-from ..compiler import ast, exact
+from ..compiler.checks import exact
 from ..compiler.errors import MxError
-from ..compiler.functions import FUNCTIONS
-from ..compiler.traversal import transform, walk
+from ..compiler.language import ast
+from ..compiler.language.functions import FUNCTIONS
+from ..compiler.language.traversal import transform, walk
 from . import dl
 from .parse import parse_file
 from .resolve import resolve_entry
 from .semantics import Undecided, branches, holds
-from .synthesis import (flat_parts, constant_assumptions, post_state_name, simplify,
-                        synthesise)
+from .synthesis import constant_assumptions, flat_parts, post_state_name, simplify, synthesise
 from .z3_terms import equivalent, to_z3
 
 TESTS = "keymaerax-webui/src/test/scala/org/keymaerax/btactics/ModelplexTacticTests.scala"

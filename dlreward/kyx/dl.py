@@ -1,7 +1,7 @@
 """The parts of differential dynamic logic (dL) that `.mx` does not have: hybrid programs,
 modalities, quantifiers and applications of defined functions.
 
-Terms and first-order formulas are the compiler's own nodes (`dlreward.compiler.ast`), so a
+Terms and first-order formulas are the compiler's own nodes (`dlreward.compiler.language.ast`), so a
 synthesised monitor is an ordinary `.mx` formula; the nodes here exist only between parsing a
 KeYmaera X archive and synthesising its controller monitor (`synthesis.py`). Like every node
 they are frozen, hash-consed and walked by `traversal.fold`.
@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Optional
 
-from ..compiler.ast import Node, Span, node
+from ..compiler.language.ast import Node, Span, node
 
 
 def _span():

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import re
 
-from ..compiler import ast, toolchain
-from ..compiler.printing import KeYmaeraXPrinter
-from ..compiler.traversal import transform, walk
+from ..compiler import toolchain
+from ..compiler.language import ast
+from ..compiler.language.show import KeYmaeraXPrinter
+from ..compiler.language.traversal import transform, walk
 from ..compiler.version import COMPILER_VERSION
 from .resolve import bind_in
 from .synthesis import REDUCED, SPECIFICATION, Synthesis, constant_renames

@@ -29,12 +29,12 @@ from typing import Optional
 
 from lark import Lark, Token
 
-from ..compiler import ast
-from ..compiler.ast import Node, Span, node
 from ..compiler.errors import MxError
-from ..compiler.functions import FUNCTIONS
-from ..compiler.parse import FormulaBuilder, lalr_parser, run_parser
-from ..compiler.traversal import transform, walk
+from ..compiler.language import ast
+from ..compiler.language.ast import Node, Span, node
+from ..compiler.language.functions import FUNCTIONS
+from ..compiler.language.parse import FormulaBuilder, lalr_parser, run_parser
+from ..compiler.language.traversal import transform, walk
 from . import dl
 from .archive import number_text
 from .resolve import MATH

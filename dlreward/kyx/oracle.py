@@ -24,11 +24,11 @@ from __future__ import annotations
 import random
 from fractions import Fraction
 
-from ..compiler import ast, exact
+from ..compiler.checks import exact
 from ..compiler.errors import MxError
+from ..compiler.language import ast
 from . import dl
-from .semantics import MAX_BRANCHES, TooManyBranches, Undecided, accepts, branches, explain, \
-    holds
+from .semantics import MAX_BRANCHES, TooManyBranches, Undecided, accepts, branches, explain, holds
 from .synthesis import SPECIFICATION, constant_assumptions, constant_renames
 
 MAX_CANDIDATES = 400

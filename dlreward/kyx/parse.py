@@ -22,9 +22,9 @@ from typing import Optional
 
 from lark import Lark, Token
 
-from ..compiler import ast
 from ..compiler.errors import MxError
-from ..compiler.parse import FormulaBuilder, lalr_parser, run_parser
+from ..compiler.language import ast
+from ..compiler.language.parse import FormulaBuilder, lalr_parser, run_parser
 from . import dl, key3
 
 

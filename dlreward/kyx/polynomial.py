@@ -13,10 +13,10 @@ from fractions import Fraction
 from math import gcd
 from typing import Optional
 
-from ..compiler import ast
-from ..compiler.parse import literal_fraction
-from ..compiler.printing import show
-from ..compiler.terms import number
+from ..compiler.language import ast
+from ..compiler.language.parse import literal_fraction
+from ..compiler.language.show import show
+from ..compiler.language.terms import number
 
 MAX_DEGREE = 8  # x^n is expanded up to this n; beyond, the power is an opaque factor
 MAX_MONOMIALS = 200

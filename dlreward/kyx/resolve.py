@@ -17,11 +17,11 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 
-from ..compiler import ast
 from ..compiler.errors import MxError, error_at
-from ..compiler.functions import FUNCTIONS
-from ..compiler.terms import evaluate
-from ..compiler.traversal import children, transform, walk, with_children
+from ..compiler.language import ast
+from ..compiler.language.functions import FUNCTIONS
+from ..compiler.language.terms import evaluate
+from ..compiler.language.traversal import children, transform, walk, with_children
 from . import dl
 
 # KeYmaera X's library kyx.math: its arity and what each function is in `.mx` terms. The

@@ -23,8 +23,9 @@ from __future__ import annotations
 from fractions import Fraction
 from typing import Optional
 
-from ..compiler import ast, exact
-from ..compiler.printing import show
+from ..compiler.checks import exact
+from ..compiler.language import ast
+from ..compiler.language.show import show
 from . import dl
 from .z3_terms import to_z3
 

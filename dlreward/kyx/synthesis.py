@@ -38,12 +38,19 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Optional
 
-from ..compiler import ast
 from ..compiler.errors import MxError, error_at
-from ..compiler.parse import literal_fraction
-from ..compiler.terms import evaluate, number
-from ..compiler.traversal import (Descend, Descent, Walker, children, transform, walk,
-                                  with_children)
+from ..compiler.language import ast
+from ..compiler.language.parse import literal_fraction
+from ..compiler.language.terms import evaluate, number
+from ..compiler.language.traversal import (
+    Descend,
+    Descent,
+    Walker,
+    children,
+    transform,
+    walk,
+    with_children,
+)
 from . import dl
 from .polynomial import affine, normal_compare
 from .resolve import Resolved

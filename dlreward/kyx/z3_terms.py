@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from ..compiler import ast
-from ..compiler.terms import number, rational_exponent
-from ..compiler.z3_printer import Z3Printer
+from ..compiler.checks.z3_printer import Z3Printer
+from ..compiler.language import ast
+from ..compiler.language.terms import number, rational_exponent
 
 
 class _DLPrinter(Z3Printer):

@@ -16,10 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Optional
 
-from . import ast
-from .errors import MxError, error_at
+from ..errors import MxError, error_at
+from ..language import ast
+from ..language.traversal import walk
 from .scaling import scale
-from .traversal import walk
 
 
 @dataclass(frozen=True)

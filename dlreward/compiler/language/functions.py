@@ -29,7 +29,7 @@ class Function:
     as `min(a, b, c)`). `value`: its float64 value, the reference the generated code is held
     to (never raises: NaN where the function has no real value, ±inf on overflow). `python`:
     its spelling in a generated scalar module (a `_`-prefixed global there, see
-    `printing.PythonPrinter`); `array`: the attribute of numpy, jax.numpy and torch, which
+    `python_printer.PythonPrinter`); `array`: the attribute of numpy, jax.numpy and torch, which
     spell these alike; `sympy`: the sympy function (the proof obligations and exact values).
     `keymaerax`: its arity in KeYmaera X's library `kyx.math`, where `min` and `max` are
     binary, so longer calls are printed nested (None: KeYmaera X has no such function).
@@ -107,7 +107,7 @@ def spells_every_function(prefix: str) -> Callable[[type], type]:
         missing = [name for name in FUNCTIONS if not hasattr(target, prefix + name)]
         if missing:
             raise TypeError(f"{target.__name__} has no method {prefix}<name> for the built-in "
-                            f"function(s) {', '.join(missing)} (dlreward/compiler/functions.py)")
+                            f"function(s) {', '.join(missing)} (dlreward/compiler/language/functions.py)")
         return target
 
     return checked

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 from fractions import Fraction
 
-from . import ast
-from .functions import spells_every_function
-from .parse import literal_fraction
-from .traversal import Walker
+from ..language import ast
+from ..language.functions import spells_every_function
+from ..language.parse import literal_fraction
+from ..language.traversal import Walker
 
 
 @spells_every_function("_call_")

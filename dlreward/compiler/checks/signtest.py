@@ -33,14 +33,14 @@ import os
 import re
 from pathlib import Path
 
-from . import ast
-from .driver import Compiled
-from .emit import docstring, template_environment
-from .names import monitor_functions, python_name, reward_functions
+from ..backends.names import monitor_functions, python_name, reward_functions
+from ..driver import Compiled
+from ..language import ast
+from ..language.terms import evaluate
+from ..language.traversal import state_arguments, walk
+from ..rendering import docstring, template_environment
+from ..version import COMPILER_VERSION
 from .solver import classify, solver_states
-from .terms import evaluate
-from .traversal import state_arguments, walk
-from .version import COMPILER_VERSION
 
 progress = logging.getLogger(__name__)  # INFO: what the sign test's data are waiting for
 

@@ -21,68 +21,54 @@ from __future__ import annotations
 
 import math
 
-from . import ast
-from .driver import Compiled
-from .emit import (module_doc, module_tables, namespace_of, parameters_of_scaling, scaling_text,
-                   template_environment)
-from .families import ModuleBuilder, chunked
+from ..driver import Compiled
+from ..language import ast
+from ..language.terms import evaluate
+from ..rendering import template_environment
+from ..version import COMPILER_VERSION
+from .header import module_doc, module_tables, namespace_of, parameters_of_scaling, scaling_text
+from .model import ModuleBuilder, chunked
 from .names import public_names, python_name
-from .printing import Condition, JaxPrinter, TorchPrinter, balanced
-from .terms import evaluate
+from .python_printer import Condition, balanced
 from .verify import check_array_module
-from .version import COMPILER_VERSION
 
-TARGETS = ("jax", "torch")
 SAFE_CANDIDATES = (1.0, -1.0, 0.5, -0.5, 2.0, -2.0, 10.0, -10.0, 0.1, -0.1, 100.0, -100.0,
                    1e-3, -1e-3)
 
 
-class _ArrayDialect:
+class ArrayDialect:
+    """How a function's result is written over arrays; each array back end (`jax/`, `torch/`)
+    names its printer, its library alias, its negative part and a note for the docstring."""
+
+    name = ""
     printer = None
     valid = "_valid"
     lib = ""
+    note = ""
 
     @classmethod
     def select(cls, condition: str, then: str, otherwise: str) -> str:
         return f"{cls.lib}.where({condition}, {then}, {otherwise})"
 
-
-class JaxDialect(_ArrayDialect):
-    printer = JaxPrinter
-    lib = "_jnp"
-
     @staticmethod
     def negative_part(value: str) -> str:
-        return f"_jnp.minimum({value}, 0.0)"
+        raise NotImplementedError
 
 
-class TorchDialect(_ArrayDialect):
-    printer = TorchPrinter
-    lib = "_torch"
-
-    @staticmethod
-    def negative_part(value: str) -> str:
-        return f"_torch.clamp({value}, max=0.0)"
-
-
-DIALECTS = {"jax": JaxDialect, "torch": TorchDialect}
-
-
-def array_module_source(compiled: Compiled, target: str) -> str:
-    """The generated JAX or PyTorch module, checked by `verify.check_array_module`."""
-    if target not in DIALECTS:
-        raise ValueError(f"unknown target {target!r}; targets: numba, {', '.join(TARGETS)}")
-    context = array_module_context(compiled, target)
+def array_module_source(compiled: Compiled, dialect: type) -> str:
+    """The generated module of an array back end (`dialect`: its `ArrayDialect`), checked by
+    `verify.check_array_module`."""
+    context = array_module_context(compiled, dialect)
     source = template_environment().get_template("module_array.py.j2").render(**context)
     check_array_module(source, context)
     return source
 
 
-def array_module_context(compiled: Compiled, target: str) -> dict:
+def array_module_context(compiled: Compiled, dialect: type) -> dict:
     model = compiled.model
     public_names(model)
     namespace = namespace_of(model)
-    dialect = DIALECTS[target]
+    target = dialect.name
     scaling_parameters = {name: parameters_of_scaling(f, model)
                           for name, f in model.scalings.items()}
     builder = ModuleBuilder(compiled, namespace, scaling_parameters, dialect)
@@ -105,23 +91,11 @@ def array_module_context(compiled: Compiled, target: str) -> dict:
         source_name=compiled.source_name, sha256=compiled.source_sha256,
         doc=module_doc(compiled, builder, scalings).replace(
             "Needs only numpy and numba.", f"Needs only numpy and {target}.")
-        + _TARGET_NOTES[target],
+        + dialect.note,
         tables=module_tables(compiled, builder, namespace, scalings, numba=False),
         parameters=parameters,
         scalings=scalings, families=list(builder.families.values()), validity=validity,
         functions=builder.functions)
-
-
-_TARGET_NOTES = {
-    "jax": ("\n\nJAX target: pure jax.numpy functions, safe under jit, vmap and grad; "
-            "parameters are keyword arguments (traceable). Nothing raises inside jit: each "
-            "function NAME has a NAME_checked twin returning (value, valid), valid being False "
-            "where the numba module would raise. Enable jax_enable_x64 for float64."),
-    "torch": ("\n\nPyTorch target: functions of tensors of any device and dtype, broadcast "
-              "over the batch. They raise ValueError where the numba module would, unless "
-              "called with check=False (which avoids the device synchronisation); "
-              "m_defined gives the mask of valid rows."),
-}
 
 
 def _validity(family, constant) -> list:
@@ -176,7 +150,7 @@ def _condition(formula, printer) -> str:
 
 
 class ArrayCondition(Condition):
-    """`printing.Condition` spelt for arrays: elementwise comparisons and `&`, `|`, `~`."""
+    """`python_printer.Condition` spelt for arrays: elementwise comparisons and `&`, `|`, `~`."""
 
     def walk_Compare(self, node, results):
         op = {"=": "=="}.get(node.op, node.op)
@@ -215,7 +189,7 @@ def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> 
             return False
         return all(math.isfinite(v) for v in values)
 
-    from .obligations import case_at  # imports sympy: only once a module is emitted
+    from ..passes.obligations import case_at
 
     for r in SAFE_CANDIDATES:
         if case_at(function, r, parameters) is piece and finite_around(r):
@@ -226,4 +200,4 @@ def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> 
     return 1.0
 
 
-__all__ = ["array_module_source", "TARGETS"]
+__all__ = ["array_module_source", "ArrayDialect"]

@@ -77,11 +77,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Optional
 
-from . import ast
-from .functions import FUNCTIONS, hidden_operands
-from .terms import rational_exponent
-from .printing import Condition
-from .traversal import UnknownNode, children, distinct_atoms, fold, walk, walk_all
+from ...language import ast
+from ...language.functions import FUNCTIONS, hidden_operands
+from ...language.terms import rational_exponent
+from ...language.traversal import UnknownNode, children, distinct_atoms, fold, walk, walk_all
+from ..python_printer import Condition
 
 WIDTH = 4  # rows per vector: <4 x double> (AVX2), the default for small monitors
 WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench_llvm.py (b):
@@ -231,7 +231,7 @@ class Lowering:
         return value
 
     def power(self, node, base: int, exponent: int) -> int:
-        """`x^e` as `printing.PythonPrinter.power` spells it and numba computes it."""
+        """`x^e` as `python_printer.PythonPrinter.power` spells it and numba computes it."""
         p = self.program
         rational = rational_exponent(node.right)
         if rational is not None and rational.denominator == 1:
@@ -338,7 +338,7 @@ class Lowering:
 
 
 class _Condition(Condition):
-    """`printing.Condition`'s walk with each rule an LLVM operation instead of text:
+    """`python_printer.Condition`'s walk with each rule an LLVM operation instead of text:
     comparisons, ∧, ∨, ¬, →, ↔, true, false."""
 
     def __init__(self, lowering: Lowering, environment: dict):

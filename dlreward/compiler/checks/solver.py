@@ -30,10 +30,11 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import NamedTuple, Optional
 
-from . import ast, exact
-from .printing import show
-from .terms import rational_exponent
-from .traversal import Walker, walk
+from ..language import ast
+from ..language.show import show
+from ..language.terms import rational_exponent
+from ..language.traversal import Walker, walk
+from . import exact
 from .z3_printer import Z3Printer
 
 RLIMIT = 4_000_000  # z3 resource units per query (deterministic, about 0.1-1 s of work)

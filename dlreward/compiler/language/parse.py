@@ -21,8 +21,8 @@ from pathlib import Path
 import lark
 from lark import Lark, Token, Transformer
 
+from ..errors import MxError, error_at
 from . import ast
-from .errors import MxError, error_at
 from .functions import FUNCTIONS
 
 # Friendly names for the grammar's terminals in "expected ..." messages.
@@ -51,7 +51,7 @@ def grammar_folder() -> Path:
     the checkout's `grammars/` beside `dlreward/` otherwise. Found from this file rather than by
     importing `dlreward.grammars`, which an editable install maps to its own checkout: a second
     checkout (a git worktree) reads its own grammars."""
-    package = Path(__file__).resolve().parents[1]
+    package = Path(__file__).resolve().parents[2]  # dlreward/ (this is compiler/language/)
     installed = package / "grammars"
     return installed if installed.is_dir() else package.parent / "grammars"
 

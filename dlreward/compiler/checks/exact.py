@@ -29,11 +29,11 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Optional
 
-from . import ast
-from .functions import spells_every_function
-from .parse import literal_fraction
-from .terms import rational_exponent
-from .traversal import Plan, Walker, fold
+from ..language import ast
+from ..language.functions import spells_every_function
+from ..language.parse import literal_fraction
+from ..language.terms import rational_exponent
+from ..language.traversal import Plan, Walker, fold
 
 U = 2.0 ** -53  # unit roundoff of float64
 # U bounds the relative error of a rounding only above the subnormal range; below it the error

@@ -23,9 +23,9 @@ from __future__ import annotations
 
 from typing import Optional
 
-from . import ast
+from ..language import ast
+from ..language.traversal import Walker, state_arguments, transform
 from .normalise import is_equality
-from .traversal import Walker, state_arguments, transform
 
 
 def robustness(formula: ast.Formula, tolerance: Optional[float] = None) -> ast.Robustness:

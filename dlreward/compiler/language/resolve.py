@@ -22,14 +22,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
 
+from ..errors import MxError, error_at
+from ..frontends import front_end_for, readable
 from . import ast
-from .errors import MxError, error_at
-from .frontends import front_end_for, readable
 from .parse import parse
 from .terms import evaluate
 from .traversal import children, free_symbols, transform, walk
 
-LIBRARY = Path(__file__).resolve().parent.parent / "library"
+LIBRARY = Path(__file__).resolve().parents[2] / "library"  # dlreward/library
 
 _REWARD_OPTIONS = {"logical_constraint": {"delta": None}, "potential_shaping": {"gamma": 1.0}}
 

@@ -1,6 +1,8 @@
 """The compiler checks its own output before anyone imports it.
 
-Entry point: `check_module(source, context, compiled)`, called by `emit.module_source`. A reward
+Entry points: `check_module(source, context, compiled)`, called by the numba emitter, and
+`check_array_module(source, context)`, by the array one (JAX, PyTorch); the LLVM back end
+adds the check of its kernels (`llvm/check.py`, through the context's `llvm`). A reward
 module is trusted blindly by whoever trains with it, so three things must hold for every input
 the compiler accepts, and are checked rather than assumed:
 
@@ -25,15 +27,14 @@ A failure is a bug in dlreward (`CompilerBug`), reported instead of writing a br
 from __future__ import annotations
 
 import ast as pyast
-import ctypes
 import importlib.util
 import re
 import sys
 import types
 import warnings
 
-from .emit_llvm import interpret
-from .functions import FUNCTIONS
+from ..errors import CompilerBug
+from ..language.functions import FUNCTIONS
 
 # Names the template itself uses (locals of its helpers, aliases of builtins, modules).
 TEMPLATE_NAMES = frozenset("""
@@ -51,28 +52,7 @@ _batch _finite _least _greatest kernel check culprit size result found read owne
 parameter_names parameter_values flatnonzero candidate candidate_atom atom
 """.split()) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
-# What the template's llvmlite path adds (`large_families.attach_llvm`): allowed only in a module
-# that has a family compiled that way.
-LLVM_TEMPLATE_NAMES = frozenset("""
-CFUNCTYPE IndexError OSError Target _IndexError _LLVM_ENGINES _OSError _bool _finite_float
-_llvm_buffers _llvm_directory _llvm_load _llvm_row _llvm_run _open _repr _rows _str _v add
-addressof append b64decode base base64 binding bool buffer buffers c_double c_int64 c_int8
-c_void_p call count count_nonzero cpu create_mcjit_compiler create_target_machine ctypes d data
-data_layout decode decompress dirname dtypes encode engine environ errstate expanduser family
-features finalize_object flatten from_default_triple get get_function_address
-get_host_cpu_features get_host_cpu_name getpid given handle hashlib hexdigest
-initialize_native_asmprinter initialize_native_target k kernels key kinds llvm
-llvm_version_info llvmlite.binding machine makedirs module o open os outputs parse_assembly
-partial path places pointers pool pop prototype replace repr s set_object_cache setdefault
-sha256 store stored str stream symbol target_data text triple types where write zlib power
-W_OK abspath access configured here
-""".split())  # `power`: `_np.power` in a check
-
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
-
-
-class CompilerBug(Exception):
-    """The generated module failed the compiler's own check: a bug in dlreward."""
 
 
 def check_module(source: str, context: dict, compiled) -> None:
@@ -80,8 +60,9 @@ def check_module(source: str, context: dict, compiled) -> None:
 
     header = _parse(_header_text(source))
     code = _compile(source, context["source_name"])
+    large = context.get("llvm")  # the large families' kernels (`llvm.attach.LargeFamilies`)
     allowed = TEMPLATE_NAMES | _allocated_names(context) | (
-        LLVM_TEMPLATE_NAMES if context.get("llvm") else frozenset())
+        large.template_names if large is not None else frozenset())
     _check_identifiers(header, allowed)
     _check_code_names(code, allowed)
     _check_header(header, context, only_tables=True)
@@ -270,77 +251,14 @@ def _run_without_numba(code, context: dict, compiled) -> None:
     except Exception as error:
         raise CompilerBug(f"the generated module does not import: "
                           f"{type(error).__name__}: {error}") from None
-    if context.get("llvm"):
-        _check_ir(context)
-        namespace["_llvm_load"] = _interpreting_loader(context)
+    large = context.get("llvm")
+    if large is not None:  # their IR checked, their kernels interpreted (no machine code here)
+        large.check(context)
+        namespace["_llvm_load"] = large.loader(context)
     for function in context["functions"]:
         _call_each_form(namespace, function)
     for scaling in context["scalings"]:
         _call(namespace[scaling["public"]], (1.0,), scaling["public"])
-
-
-def _check_ir(context: dict) -> None:
-    """Every large family's LLVM module parses and passes LLVM's verifier."""
-    import llvmlite.binding as llvm
-
-    for family in context["families"]:
-        if family.llvm:
-            try:
-                llvm.parse_assembly(family.llvm["text"]).verify()
-            except RuntimeError as error:
-                raise CompilerBug(f"the LLVM IR of {family.owner} is not valid: "
-                                  f"{error}") from None
-
-
-def _interpreting_loader(context: dict):
-    """A stand-in for the module's `_llvm_load`: kernels that interpret each driver's program
-    over numpy arrays (`emit_llvm.interpret`) instead of compiling it, as numba's functions
-    run as plain Python here; called with the addresses the module passes to the real ones."""
-    import numpy
-
-    programs = {}
-    for family in context["families"]:
-        if family.llvm:
-            programs.update(family.llvm["programs"])
-    dtypes = {"f": numpy.float64, "b": numpy.int8, "i": numpy.int64}
-    memo: dict = {}
-
-    def address(pointer) -> int:
-        return pointer if isinstance(pointer, int) else ctypes.addressof(pointer)
-
-    def array(at: int, dtype, rows: int):
-        if rows == 0:
-            return numpy.empty(0, dtype=dtype)
-        buffer = (ctypes.c_char * (rows * numpy.dtype(dtype).itemsize)).from_address(at)
-        return numpy.frombuffer(buffer, dtype=dtype)
-
-    def pointer_at(base: int, k: int) -> int:
-        return ctypes.c_void_p.from_address(base + 8 * k).value
-
-    def kernel_of(symbol: str):
-        family = programs[symbol]
-
-        def kernel(columns, parameters, rows, outputs):
-            columns, parameters, outputs = address(columns), address(parameters), \
-                address(outputs)
-            arrays = [array(pointer_at(columns, j), numpy.float64, rows).copy()
-                      for j in range(len(family.arguments))]
-            values = array(parameters, numpy.float64, len(family.parameters)).tolist()
-            key = (symbol, rows, tuple(a.tobytes() for a in arrays), tuple(values))
-            if key not in memo:
-                memo[key] = interpret(family, arrays, values)
-            for k, (role, result) in enumerate(memo[key].items()):
-                kind = family.program.types[family.outputs[role]]
-                array(pointer_at(outputs, k), dtypes[kind], rows)[:] = result
-            return 0
-
-        return kernel
-
-    def load(family: dict) -> dict:
-        family["kernels"] = {symbol: kernel_of(symbol) for symbol in family["symbols"]}
-        return family["kernels"]
-
-    return load
 
 
 def _call_each_form(namespace: dict, function) -> None:

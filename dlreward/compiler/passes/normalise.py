@@ -15,8 +15,8 @@ Negations stay where they are written: Q negates the whole subformula.
 
 from __future__ import annotations
 
-from . import ast
-from .traversal import Walker, children
+from ..language import ast
+from ..language.traversal import Walker, children
 
 # `θ op η` -> (normal operator, whether the difference is η − θ instead of θ − η)
 _ATOM_FORMS = {">=": (">=", False), "<=": (">=", True), ">": (">", False),

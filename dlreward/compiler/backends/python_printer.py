@@ -1,178 +1,23 @@
-"""Printers: the one place where trees become text.
+"""The code printers of the Python back ends: numba's scalar Python (`PythonPrinter`), the
+array printer that JAX and PyTorch specialise (`ArrayPrinter`; `jax/`, `torch/`), the conditions of scaling
+functions (`Condition`) and the cold check of a large family (`CheckPrinter`).
 
-Modelled on sympy's printers: one `_print_<Node>` method per node type, dispatched by type
-name, subclasses overriding what differs. Unlike sympy's they do not recurse: `doprint` is one
-`traversal.fold`, and each method receives its children already printed (pySMT's walkers), as
-`Printed` pairs of text and binding strength, so that a method parenthesises an operand only
-where the target's precedence needs it.
-
-* `MathPrinter` writes readable math in KeYmaera X syntax with the paper's `x+` for post-state
-  variables (`dlreward show`, docstrings);
-* `KeYmaeraXPrinter` writes what KeYmaera X itself reads back (`xpost`, `A()`);
-* `PythonPrinter` writes numba-compatible Python; names come from a map the emitter gives it
-  (docs/semantics.md "Names"), and everything it calls is a `_`-prefixed module global.
-
-Code printers are used through `families.Linearizer`, which decides which subexpressions become
-temporaries; a printer only knows how one node looks given its operands.
+Names come from a map the emitter gives a printer (docs/semantics.md "Names"), and everything
+the printed code calls is a `_`-prefixed module global. Code printers are used through
+`model.Linearizer`, which decides which subexpressions become temporaries; a printer only
+knows how one node looks given its operands. The base `Printer` and the dispatch are the
+language's (`language/show.py`).
 """
 
 from __future__ import annotations
 
-import math
-from typing import NamedTuple, Optional
+from typing import Optional
 
-from . import ast
-from .functions import FUNCTIONS
-from .terms import rational_exponent
-from .traversal import Walker, walk
-
-ATOM = 100  # binding strength of names, literals and calls: never parenthesised
-
-
-class Printed(NamedTuple):
-    text: str
-    strength: int  # larger binds tighter
-
-
-class Printer(Walker):
-    """Every node of a tree to `_print_<TypeName>(node, *children)`, bottom-up, as sympy's
-    printers do (a node with a tuple of children, `args` or `parts`, gets them as one list)."""
-
-    PREFIX = "_print_"
-
-    def doprint(self, node) -> str:
-        return self.fold(node).text
-
-    def fold(self, node) -> Printed:
-        return self.walk(node)
-
-    def visit(self, node, children) -> Printed:
-        return self.dispatch(node, children)
-
-    def dispatch(self, node, children) -> Printed:
-        rule = self.rule(node)
-        if rule is None:
-            return self.leaf(node)
-        if type(node).CHILDREN in (("args",), ("parts",)):
-            return rule(self, node, children)
-        return rule(self, node, *children)
-
-    @staticmethod
-    def wrap(operand: Printed, strength: int) -> str:
-        return f"({operand.text})" if operand.strength < strength else operand.text
-
-
-class MathPrinter(Printer):
-    """Terms, formulas and robustness trees as math, KeYmaera X precedence."""
-
-    # binding strength: larger binds tighter
-    PRECEDENCE = {"+": 10, "-": 10, "neg": 15, "*": 20, "/": 20, "^": 30}
-    FORMULA = {"<->": 1, "->": 2, "|": 3, "&": 4, "!": 5, "compare": 6}
-
-    # ---------------------------------------------------------------- terms
-    def _print_Num(self, node):
-        return Printed(node.text or _float_text(node.value), ATOM)
-
-    def _print_Var(self, node):
-        if node.witness is not None:
-            return Printed(node.argument, ATOM)
-        return Printed(node.name + "+" if node.post else node.name, ATOM)
-
-    def _print_Param(self, node):
-        return Printed(node.name + "()" if node.free else node.name, ATOM)
-
-    def _print_Ref(self, node):
-        return Printed(node.name + "()" if node.nullary_call else node.name, ATOM)
-
-    def _print_Neg(self, node, operand):
-        strength = self.PRECEDENCE["neg"]
-        return Printed("-" + self.wrap(operand, strength + 1), strength)
-
-    def _print_BinOp(self, node, left, right):
-        strength = self.PRECEDENCE[node.op]
-        if node.op == "^":  # right-associative
-            return Printed(f"{self.wrap(left, strength + 1)}^{self.wrap(right, strength)}",
-                           strength)
-        right_strength = strength + 1 if node.op in "-/" else strength
-        if node.op in "+-" and isinstance(node.right, ast.Neg):
-            right_strength = ATOM  # `x - (-y)`, not `x - -y`
-        return Printed(f"{self.wrap(left, strength)} {node.op} "
-                       f"{self.wrap(right, right_strength)}", strength)
-
-    def _print_Call(self, node, args):
-        return Printed(f"{node.function}({', '.join(a.text for a in args)})", ATOM)
-
-    # ------------------------------------------------------------- formulas
-    def _print_Compare(self, node, left, right):
-        return Printed(f"{left.text} {node.op} {right.text}", self.FORMULA["compare"])
-
-    def _print_Atom(self, node, theta):
-        return Printed(f"{theta.text} {node.op} 0", self.FORMULA["compare"])
-
-    def _print_Truth(self, node):
-        return Printed("true" if node.value else "false", ATOM)
-
-    def _print_Not(self, node, operand):
-        strength = self.FORMULA["!"]
-        # `!(x > 0)`: KeYmaera X's `!` binds tighter than comparisons
-        return Printed("!" + self.wrap(operand, ATOM), strength)
-
-    def _print_And(self, node, parts):
-        strength = self.FORMULA["&"]  # associative: a nested `&` needs no parentheses
-        return Printed(" & ".join(self.wrap(p, strength) for p in parts), strength)
-
-    def _print_Or(self, node, parts):
-        strength = self.FORMULA["|"]
-        return Printed(" | ".join(self.wrap(p, strength) for p in parts), strength)
-
-    def _print_Implies(self, node, left, right):
-        strength = self.FORMULA["->"]
-        return Printed(f"{self.wrap(left, strength + 1)} -> {self.wrap(right, strength)}",
-                       strength)
-
-    def _print_Iff(self, node, left, right):
-        strength = self.FORMULA["<->"]
-        return Printed(f"{self.wrap(left, strength + 1)} <-> {self.wrap(right, strength + 1)}",
-                       strength)
-
-    # ------------------------------------------------------ robustness trees
-    def _print_Leaf(self, node, term):
-        return term
-
-    def _print_Min(self, node, args):
-        return Printed("min(" + ", ".join(a.text for a in args) + ")", ATOM)
-
-    def _print_Max(self, node, args):
-        return Printed("max(" + ", ".join(a.text for a in args) + ")", ATOM)
-
-    def _print_Guard(self, node, theta, holds, violated):
-        return Printed(f"({holds.text} if {theta.text} {node.op} 0 else {violated.text})", ATOM)
-
-    def _print_Infinity(self, node):
-        return Printed("∞" if node.positive else "-∞", ATOM)
-
-    def _print_Scaled(self, node, operand):
-        return Printed(f"{node.scaling}({operand.text})", ATOM)
-
-
-class KeYmaeraXPrinter(MathPrinter):
-    """Formulas as KeYmaera X reads them: post-state `xpost`, constants `A()`, and calls as
-    its library `kyx.math` has them (`min(a, b, c)` as `min(a, min(b, c))`: binary there)."""
-
-    def _print_Call(self, node, args):
-        arity = FUNCTIONS[node.function].keymaerax
-        texts = [a.text for a in args]
-        if arity is None:
-            raise TypeError(f"KeYmaera X has no function {node.function}")
-        while len(texts) > arity:  # right-nested, as `min(a, min(b, c))`
-            texts[-2:] = [f"{node.function}({texts[-2]}, {texts[-1]})"]
-        return Printed(f"{node.function}({', '.join(texts)})", ATOM)
-
-    def _print_Var(self, node):
-        return Printed(node.argument, ATOM)
-
-    def _print_Param(self, node):
-        return Printed(node.name + "()", ATOM)
+from ..language import ast
+from ..language.functions import FUNCTIONS
+from ..language.show import ATOM, Printed, Printer, float_text
+from ..language.terms import rational_exponent
+from ..language.traversal import Walker, walk
 
 
 class PythonPrinter(Printer):
@@ -197,7 +42,7 @@ class PythonPrinter(Printer):
 
     # ---------------------------------------------------------------- terms
     def _print_Num(self, node):
-        return Printed(_float_text(node.value), ATOM)
+        return Printed(float_text(node.value), ATOM)
 
     def _print_Var(self, node):
         return Printed(self.names[node.argument], ATOM)
@@ -225,12 +70,12 @@ class PythonPrinter(Printer):
                 return Printed(f"{self.wrap(base, ATOM)} ** {n}", self.POWER)
             if -2**31 < n < 0:  # numba raises for 0 ** -n; 1.0 / 0.0 is inf, which we report
                 return Printed(f"1.0 / {self.wrap(base, ATOM)} ** {-n}", self.PRODUCT)
-            return Printed(f"{self.wrap(base, ATOM)} ** {_float_text(float(n))}", self.POWER)
+            return Printed(f"{self.wrap(base, ATOM)} ** {float_text(float(n))}", self.POWER)
         if rational is not None and rational == 1 / 3:
             return Printed(f"_np.cbrt({base.text})", ATOM)
         if rational is not None and rational.denominator % 2 == 1:
             odd = rational.numerator % 2 == 1
-            return Printed(f"_real_root({base.text}, {_float_text(float(rational))}, {odd})",
+            return Printed(f"_real_root({base.text}, {float_text(float(rational))}, {odd})",
                            ATOM)
         # math.pow: NaN for a negative base in numba, a ValueError (not a complex number) in
         # plain Python, where the compiler's self-check runs the module
@@ -249,13 +94,13 @@ class PythonPrinter(Printer):
         if op != "=":
             return f"{self.wrap(theta, self.COMPARE + 1)} {op} 0.0"
         if self.tolerance:
-            return f"_abs({theta.text}) <= {_float_text(self.tolerance)}"
+            return f"_abs({theta.text}) <= {float_text(self.tolerance)}"
         return f"{self.wrap(theta, self.COMPARE + 1)} == 0.0"
 
     def _print_Atom(self, node, theta):
         if node.op == "!=":
             if self.tolerance:
-                return Printed(f"_abs({theta.text}) > {_float_text(self.tolerance)}",
+                return Printed(f"_abs({theta.text}) > {float_text(self.tolerance)}",
                                self.COMPARE)
             return Printed(f"{self.wrap(theta, self.COMPARE + 1)} != 0.0", self.COMPARE)
         return Printed(self.holds(theta, node.op), self.COMPARE)
@@ -354,7 +199,7 @@ class ArrayPrinter(PythonPrinter):
         if rational is not None and rational.denominator % 2 == 1:
             odd = rational.numerator % 2 == 1
             return Printed(f"_real_root({self.array(base, node.left)}, "
-                           f"{_float_text(float(rational))}, {odd})", ATOM)
+                           f"{float_text(float(rational))}, {odd})", ATOM)
         return Printed(f"{self.wrap(base, ATOM)} ** {self.wrap(exponent, self.POWER + 1)}",
                        self.POWER)
 
@@ -364,14 +209,14 @@ class ArrayPrinter(PythonPrinter):
         if op != "=":
             return f"({text} {op} 0.0)"
         if self.tolerance:
-            return f"({self.LIB}.abs({text}) <= {_float_text(self.tolerance)})"
+            return f"({self.LIB}.abs({text}) <= {float_text(self.tolerance)})"
         return f"({text} == 0.0)"
 
     def _print_Atom(self, node, theta):
         if node.op == "!=":
             text = self.array(theta, node.theta)
             if self.tolerance:
-                return Printed(f"({self.LIB}.abs({text}) > {_float_text(self.tolerance)})",
+                return Printed(f"({self.LIB}.abs({text}) > {float_text(self.tolerance)})",
                                ATOM)
             return Printed(f"({text} != 0.0)", ATOM)
         return Printed(self.holds_node(theta, node.theta, node.op), ATOM)
@@ -406,18 +251,6 @@ class ArrayPrinter(PythonPrinter):
         return Printed("(_zero + _inf)" if node.positive else "(_zero - _inf)", ATOM)
 
 
-class JaxPrinter(ArrayPrinter):
-    """jax.numpy, pure functions: safe under `jit`, `vmap` and `grad`."""
-
-    LIB = "_jnp"
-
-
-class TorchPrinter(ArrayPrinter):
-    """PyTorch tensors of any device and dtype, broadcast over the batch."""
-
-    LIB = "_torch"
-
-
 def balanced(operator: str, texts: list, width: int = 64) -> str:
     """`a & b & ...` for at most `width` operands; beyond, parenthesised groups of `width`,
     nested until one group is left. For `&` and `|` of bools, whose grouping changes no
@@ -437,68 +270,6 @@ def _grouped(function: str, texts: list, width: int = 8) -> str:
         texts = [f"{function}({', '.join(texts[i:i + width])})" if len(texts[i:i + width]) > 1
                  else texts[i] for i in range(0, len(texts), width)]
     return f"{function}({', '.join(texts)})" if len(texts) > 1 else texts[0]
-
-
-def _float_text(value: float) -> str:
-    """Shortest text that reads back as the same float (repr), `inf` spelled for Python."""
-    if value != value:
-        return "_math.nan"
-    if math.isinf(value):
-        return "_math.inf" if value > 0 else "-_math.inf"
-    return repr(float(value))
-
-
-def show_wrapped(node, width: int = 90, indent: str = "") -> str:
-    """Like `show`, but breaks long min/max/guard nodes and disjunctions over indented lines
-    (with an explicit stack: a tree of any depth)."""
-    lines = []
-    stack = [("node", node, indent, "")]
-    while stack:
-        item = stack.pop()
-        if item[0] == "line":
-            lines.append(item[1])
-            continue
-        _, current, prefix, suffix = item
-        text = show(current)
-        breakable = isinstance(current, (ast.Min, ast.Max, ast.Guard, ast.Or))
-        if len(prefix) + len(text) + len(suffix) <= width or not breakable:
-            lines.append(prefix + text + suffix)
-            continue
-        inner = prefix + "    "
-        if isinstance(current, (ast.Min, ast.Max)):
-            name = "min" if isinstance(current, ast.Min) else "max"
-            last = len(current.args) - 1
-            todo = [("line", prefix + name + "(")]
-            todo += [("node", arg, inner, "," if i < last else "")
-                     for i, arg in enumerate(current.args)]
-            todo.append(("line", prefix + ")" + suffix))
-        elif isinstance(current, ast.Guard):
-            todo = [("line", prefix + f"if {show(current.theta)} {current.op} 0:"),
-                    ("node", current.holds, inner, ""), ("line", prefix + "else:"),
-                    ("node", current.violated, inner, suffix)]
-        else:
-            todo = [("node", part, prefix + ("  " if i == 0 else "| "), "")
-                    for i, part in enumerate(_disjuncts(current))]
-        stack.extend(reversed(todo))
-    return "\n".join(lines)
-
-
-def _disjuncts(formula) -> list:
-    """The parts of `a | (b | c)` as one list, a, b, c (as parsed, `|` nests to the right):
-    each disjunct on a line of its own, after one `|`."""
-    found, stack = [], [formula]
-    while stack:
-        current = stack.pop()
-        if isinstance(current, ast.Or):
-            stack.extend(reversed(current.parts))
-        else:
-            found.append(current)
-    return found
-
-
-def show(node) -> str:
-    """Readable math of any AST node."""
-    return MathPrinter().doprint(node)
 
 
 class Condition(Walker):

@@ -46,12 +46,11 @@ import mpmath
 import sympy
 from sympy import S
 
-from . import ast
-from .errors import error_at
-from .functions import FUNCTIONS
-from .printing import Printer
-from .terms import evaluate, rational_exponent
-from .traversal import Walker, children, size, state_arguments, walk
+from ..errors import error_at
+from ..language import ast
+from ..language.functions import FUNCTIONS
+from ..language.terms import evaluate, rational_exponent
+from ..language.traversal import Walker, children, size, state_arguments, walk
 
 # What sympy is given at all; beyond these the property is tested by sampling.
 WORK_BOUNDS = {"nodes": 200, "degree": 12, "exponent": 64, "denominator": 12,
@@ -268,7 +267,7 @@ class _Judge:
                 self.precise[id(piece)] = None  # sympy would expand 2^(10^20): floats rule
                 return None
             try:
-                context = SympyPrinter(self.function.variable, self.parameters)
+                context = SympyTranslation(self.function.variable, self.parameters)
                 expression, _ = context.term(piece.value)
                 self.precise[id(piece)] = sympy.lambdify(context.r, expression, "mpmath")
             except Exception:  # no exact evaluator: trust the float semantics
@@ -333,7 +332,7 @@ class _Analysis:
 
 def _prove(function: ast.ScalingFunction, parameters: dict, analysis: _Analysis) -> None:
     """Case by case: the region where case i decides, then Def. 4 on that region."""
-    context = SympyPrinter(function.variable, parameters)
+    context = SympyTranslation(function.variable, parameters)
     remaining = S.Reals  # where no earlier condition holds
     for piece in function.pieces:
         if piece.condition is None:
@@ -477,8 +476,9 @@ def _show_set(region) -> str:
 # ---------------------------------------------------------- terms into sympy
 
 
-class SympyPrinter(Printer):
-    """Terms and conditions of one scaling function as sympy objects (the obligations' target).
+class SympyTranslation(Walker):
+    """Terms and conditions of one scaling function as sympy objects (the obligations' target),
+    one `walk_<Node>` rule per node type as every walk of the compiler.
 
     The bound variable becomes the real symbol `r`, parameters become their (exact, decimal)
     values. Printing also collects *hazards*: relations in r under which the float semantics of
@@ -502,31 +502,33 @@ class SympyPrinter(Printer):
         return self.walk(formula), self.hazards
 
     # -- terms
-    def _print_Num(self, node):
+    def walk_Num(self, node, results):
         try:
             return sympy.Rational(node.text) if node.text else _exact(node.value)
         except (TypeError, ValueError):
             return _exact(node.value)
 
-    def _print_Var(self, node):
+    def walk_Var(self, node, results):
         if node.name != self.variable or node.post or node.witness is not None:
             raise _Undecidable(f"the variable {node.argument} is not the argument of the "
                                "function")
         return self.r
 
-    def _print_Param(self, node):
+    def walk_Param(self, node, results):
         return _exact(self.parameters[node.name])
 
-    def _print_Neg(self, node, operand):
+    def walk_Neg(self, node, results):
+        (operand,) = results
         return -operand
 
-    def _print_Call(self, node, args):
+    def walk_Call(self, node, args):
         function = FUNCTIONS[node.function]
         if function.defined is not None:  # no real value outside: NaN in the float semantics
             self.hazards.append(sympy.Not(function.defined(*args)))
         return getattr(sympy, function.sympy)(*args)
 
-    def _print_BinOp(self, node, left, right):
+    def walk_BinOp(self, node, results):
+        left, right = results
         if node.op == "^":
             return self._power(node, left, right)
         if node.op == "/":
@@ -552,28 +554,33 @@ class SympyPrinter(Printer):
         return base ** exponent
 
     # -- formulas, as sets of reals
-    def _print_Compare(self, node, left, right):
+    def walk_Compare(self, node, results):
+        left, right = results
         return _solve(_RELATIONS[node.op](left, right), self.r, S.Reals)
 
-    def _print_Atom(self, node, theta):
+    def walk_Atom(self, node, results):
+        (theta,) = results
         return _solve(_RELATIONS[node.op](theta, 0), self.r, S.Reals)
 
-    def _print_Truth(self, node):
+    def walk_Truth(self, node, results):
         return S.Reals if node.value else S.EmptySet
 
-    def _print_Not(self, node, region):
+    def walk_Not(self, node, results):
+        (region,) = results
         return sympy.Complement(S.Reals, region)
 
-    def _print_And(self, node, regions):
+    def walk_And(self, node, regions):
         return sympy.Intersection(*regions)
 
-    def _print_Or(self, node, regions):
+    def walk_Or(self, node, regions):
         return sympy.Union(*regions)
 
-    def _print_Implies(self, node, left, right):
+    def walk_Implies(self, node, results):
+        left, right = results
         return sympy.Union(sympy.Complement(S.Reals, left), right)
 
-    def _print_Iff(self, node, left, right):
+    def walk_Iff(self, node, results):
+        left, right = results
         return sympy.Union(sympy.Intersection(left, right),
                            sympy.Complement(S.Reals, sympy.Union(left, right)))
 
@@ -626,7 +633,7 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> set:
     found = {v for c in comparisons for side in (c.left, c.right)
              for v in _constants(side, parameters)}
     if beyond_work_bounds(function, parameters) is None:
-        printer = SympyPrinter(function.variable, parameters)
+        printer = SympyTranslation(function.variable, parameters)
         for c in comparisons:
             try:
                 left, _ = printer.term(c.left)

@@ -36,14 +36,15 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Optional
 
-from . import ast
-from .driver import Compiled
-from .functions import hidden_operands
+from ..driver import Compiled
+from ..language import ast
+from ..language.functions import hidden_operands
+from ..language.show import ATOM, Printed, show
+from ..language.traversal import Walker, children, distinct_atoms, fold, walk
+from ..passes.quantitative import robustness
+from ..passes.rewards import scalings_used
 from .names import fresh, monitor_functions, python_name, reward_functions
-from .printing import ATOM, CheckPrinter, Printed, PythonPrinter, show
-from .quantitative import robustness
-from .rewards import scalings_used
-from .traversal import Walker, children, distinct_atoms, fold, walk
+from .python_printer import CheckPrinter, PythonPrinter
 
 MAX_DEPTH = 20  # nesting of one printed expression before a temporary is taken
 MAX_LENGTH = 240  # characters of one printed expression before a temporary is taken

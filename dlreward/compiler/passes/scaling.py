@@ -20,9 +20,9 @@ from __future__ import annotations
 
 from typing import Callable
 
-from . import ast
-from .printing import show
-from .traversal import Walker, state_arguments
+from ..language import ast
+from ..language.show import show
+from ..language.traversal import Walker, state_arguments
 
 
 def scale(expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness],

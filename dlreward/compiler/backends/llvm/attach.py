@@ -1,7 +1,9 @@
-"""Pass 7 for large monitors: the llvmlite kernels of a family, embedded in the generated module.
+"""The LLVM back end for large monitors: the llvmlite kernels of a family, embedded in the
+generated numba module.
 
-Entry point: `attach_llvm(compiled, family, index, builder)`, called by `emit.module_context`
-for each family of a monitor with at least `LLVM_ATOMS` atoms.
+Entry point: `LARGE_FAMILIES` (`LargeFamilies`), which the numba back end hands its emitter:
+the atom count from which a monitor's families come here (`LLVM_ATOMS`), `attach_llvm(compiled,
+family, index, builder)` for each of them, and the checks of their kernels (`check.py`).
 
 **Large families.** numba's compile time grows with a family (about 0.1 s per atom), so the
 families of a monitor with at least `LLVM_ATOMS` atoms go through llvmlite instead
@@ -16,10 +18,13 @@ from __future__ import annotations
 
 import base64
 import zlib
+from dataclasses import dataclass
+from typing import Callable
 
-from . import emit_llvm
-from .driver import Compiled
-from .families import Family, Function, ModuleBuilder, build_family
+from ...driver import Compiled
+from ..model import Family, Function, ModuleBuilder, build_family
+from . import check as kernel_check
+from . import emit as emit_llvm
 
 LLVM_ATOMS = 64  # a monitor of this many atoms or more: its families go through llvmlite
 # (README "Large monitors": numba needs about 9 s to make a 64-atom monitor callable, llvmlite
@@ -103,3 +108,20 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
         components=f"{prefix}_components" if family.deciding else "",
         count=len(family.component_trees), width=width,
         text=text, programs=programs)  # for the self-check (`verify`), not the template
+
+
+@dataclass(frozen=True)
+class LargeFamilies:
+    """What the numba emitter is given for monitors of many atoms: from how many atoms
+    (`atoms`; 0 for every monitor), how a family gets its kernels (`attach`), the names the
+    template's llvmlite path adds (`template_names`), the check of their IR (`check`) and the
+    loader that interprets them in the compiler's own check (`loader`)."""
+
+    atoms: int
+    attach: Callable = attach_llvm
+    template_names: frozenset = kernel_check.LLVM_TEMPLATE_NAMES
+    check: Callable = kernel_check.check_ir
+    loader: Callable = kernel_check.interpreting_loader
+
+
+LARGE_FAMILIES = LargeFamilies(LLVM_ATOMS)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import Iterable, Optional
 
-from .errors import MxError, error_at
+from ..errors import MxError, error_at
 
 # Tables every generated module defines; no declaration may be called like one of them.
 TABLES = ("COMPILER_VERSION", "SOURCE", "SOURCE_SHA256", "PARAMETERS", "TOLERANCE",
