@@ -4,6 +4,8 @@
     resolve.resolve_entry names bound, definitions expanded
     synthesis.synthesise  ModelPlex's <body, plant for duration 0> ⋀ x = xpost over BV(body)
                           by the dL axioms -> a quantifier-free monitor
+    model_monitor         kind "model": <ctrl; plant> ⋀ x = xpost, the plant by its ODE's
+                          solution (kind "plant": the controller's choices free)
     emit.mx_source        that monitor as `.mx` text, printed in KeYmaera X syntax
     semantics.accepts     an independent executable semantics of ctrl, for the sign test
     oracle.oracle_states  the states the sign test compares the monitor and ctrl on
@@ -23,6 +25,7 @@ from typing import Optional
 from ..compiler.errors import MxError
 from ..compiler.frontends import FrontEnd, register
 from .emit import mx_source
+from .model_monitor import model_monitor  # registers the monitor kinds "model" and "plant"
 from .oracle import oracle_states
 from .parse import parse_archive
 from .resolve import resolve_entry
@@ -43,18 +46,22 @@ def select_entry(entries: list, name: Optional[str], filename: str):
 
 def monitor_of(text: str, filename: str = "<string>", entry: Optional[str] = None,
                controller: Optional[str] = None, monitor: Optional[str] = None,
-               reduced: bool = False) -> tuple:
+               reduced: bool = False, kind: str = "controller",
+               tolerance: Optional[float] = None) -> tuple:
     """(`.mx` text, Synthesis) of one entry of a KeYmaera X file. `reduced` gives the weaker
-    monitor over the controller alone (docs/semantics.md)."""
+    monitor over the controller alone, `kind` "model" or "plant" the model monitor
+    (docs/semantics.md); `tolerance` declares `tolerance ε;` in the `.mx` text."""
     chosen = select_entry(parse_archive(text, filename), entry, filename)
-    synthesis = synthesise(resolve_entry(chosen), controller, reduced)
-    return mx_source(synthesis, monitor or controller or "ctrl"), synthesis
+    synthesis = synthesise(resolve_entry(chosen), controller, reduced, kind)
+    return mx_source(synthesis, monitor or controller or "ctrl", tolerance), synthesis
 
 
 def translate(text: str, filename: str, entry: Optional[str] = None,
-              controller: Optional[str] = None, monitor: Optional[str] = None) -> tuple:
+              controller: Optional[str] = None, monitor: Optional[str] = None,
+              kind: str = "controller", tolerance: Optional[float] = None) -> tuple:
     """The front end's part of a compile: (`.mx` text, {monitor name: its Synthesis})."""
-    mx, synthesis = monitor_of(text, filename, entry, controller, monitor)
+    mx, synthesis = monitor_of(text, filename, entry, controller, monitor, kind=kind,
+                               tolerance=tolerance)
     return mx, {monitor or controller or "ctrl": synthesis}
 
 
@@ -62,4 +69,5 @@ FRONT_END = FrontEnd("KeYmaera X models", KYX_SUFFIXES, translate, oracle_states
 register(FRONT_END)
 
 __all__ = ["monitor_of", "parse_archive", "resolve_entry", "synthesise", "mx_source",
+           "model_monitor",
            "Synthesis", "KYX_SUFFIXES", "FRONT_END"]

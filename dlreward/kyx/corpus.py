@@ -4,7 +4,9 @@ compiled and sign-tested as a user would.
 `python -m dlreward.kyx.corpus PATH [--sign-tests] [--markdown FILE]` (what
 `scripts/keymaerax-corpus.sh` runs): one row per archive entry with the file, the problem's
 shape (`loop`: `A -> [{ctrl; plant}*]S`, also after an initialisation; `spec`: a controller
-monitor specification `A -> <ctrl>P`; `program`: `A -> [α]S` without a loop; `other`), and how
+monitor specification `A -> <ctrl>P`; `model-spec`: a model monitor specification `A ->
+<ctrl; plant>P`, synthesised as a model monitor; `program`: `A -> [α]S` without a loop;
+`other`), and how
 far it got: parsed, synthesised, compiled, sign test passed, or the positioned refusal that
 stopped it. A Python exception anywhere is reported as a traceback, which the targets forbid.
 Then the totals. With `--sign-tests` each compiled monitor's generated sign test runs in a
@@ -26,7 +28,7 @@ from pathlib import Path
 
 from ..build import write_all
 from ..compiler import compile_text
-from ..compiler.backends.numba.emit import module_source
+from ..compiler.backends.numba import module_source
 from ..compiler.checks.signtest import sign_test_files
 from ..compiler.errors import MxError
 from ..compiler.language import ast
@@ -106,10 +108,12 @@ def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path)
         begin = time.perf_counter()
         try:
             row.shape = shape_of(entry.problem) if entry.problem is not None else "none"
-            synthesise(resolve_entry(entry))
+            # a specification whose plant evolves is a model monitor's (model_monitor.py)
+            kind = "model" if row.shape == "model-spec" else "controller"
+            synthesise(resolve_entry(entry), kind=kind)
             row.synthesised = True
             entry_name = entry.name if len(archive.entries) > 1 else None
-            compiled = compile_text(text, str(path), entry=entry_name)
+            compiled = compile_text(text, str(path), entry=entry_name, kind=kind)
             row.compiled = True
             formula = next(iter(compiled.monitors.values())).monitor.formula
             if isinstance(formula, ast.Truth):

@@ -18,6 +18,12 @@ either formula has no value (a zero denominator) is counted apart. States that v
 model's assumptions on its constants (`A >= 0 & ep > 0`, which KeYmaera X's Opt. 1 may assume)
 are counted apart as well. KeYmaera X's witnesses `xpost_0` (its ignored tests print some) are
 read as `xpost` when every disjunct that mentions one pins it (`xpost = xpost_0`).
+
+`--kind model` compares model monitors instead (`MODEL_CASES`: the water tank and the three
+PLDI'16 stop signs, whose model monitors the same test file prints, after ModelPlex's Opt. 1):
+ours by `--kind model`, KeYmaera X's joined from the parts the test prints (`acc | coast |
+brake`); the transitions then let the plant evolve for a random duration (`evolution.run_for`),
+and KeYmaera X's `x^(-1)` is read as `1/x` for z3.
 """
 
 from __future__ import annotations
@@ -38,10 +44,19 @@ from ..compiler.language import ast
 from ..compiler.language.functions import FUNCTIONS
 from ..compiler.language.traversal import transform, walk
 from . import dl
+from .evolution import run_for
 from .parse import parse_file
 from .resolve import resolve_entry
 from .semantics import Undecided, branches, holds
-from .synthesis import constant_assumptions, flat_parts, post_state_name, simplify, synthesise
+from .synthesis import (
+    CONTROLLER,
+    MODEL,
+    constant_assumptions,
+    flat_parts,
+    post_state_name,
+    simplify,
+    synthesise,
+)
 from .z3_terms import equivalent, to_z3
 
 TESTS = "keymaerax-webui/src/test/scala/org/keymaerax/btactics/ModelplexTacticTests.scala"
@@ -71,6 +86,8 @@ class Case:
     test: str
     anchor: str
     entry: Optional[str] = None
+    kind: str = CONTROLLER  # or MODEL: a model monitor
+    more: tuple = ()  # anchors of further parts of the formula, joined with | (acc | brake)
 
 
 _MP = f"{RESOURCES}/examples/casestudies/modelplex"
@@ -130,6 +147,24 @@ CASES = [
 ]
 
 
+_PLDI = f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16"
+
+# the model monitors the same tests print (after Opt. 1), each test's formula or its parts
+MODEL_CASES = [
+    Case("water tank model monitor", f"{_MP}/watertank/watertank.key", "Simple modelplex",
+         "find correct model monitor condition", _EXPECTED, kind=MODEL),
+    Case("stop sign model monitor", f"{_PLDI}/stopsign.kyx", "PLDI",
+         "find correct model monitor for stopsign", r"acc shouldBe", kind=MODEL,
+         more=(r"coast shouldBe", r"brake shouldBe")),
+    Case("stop sign, direct v control, model monitor", f"{_PLDI}/stopsignv.kyx", "PLDI",
+         "find correct model monitor for stopsign with direct v control", r"acc shouldBe",
+         kind=MODEL, more=(r"stop shouldBe",)),
+    Case("stop sign, v change and disturbance, model monitor", f"{_PLDI}/stopsignvdistchange.kyx",
+         "PLDI", "find correct model monitor for stopsign with direct v change and disturbance",
+         r"acc shouldBe", kind=MODEL, more=(r"stop shouldBe",)),
+]
+
+
 # ------------------------------------------------------------ KeYmaera X's printed monitor
 
 
@@ -138,7 +173,13 @@ _TEST_START = re.compile(r'^\s*(?:"((?:[^"\\]|\\.)*)"\s+should|it\s+should)\s+'
 
 
 def expected_text(tests: str, case: Case) -> str:
-    """The formula the test `case` locates, as KeYmaera X prints it (`==> ` dropped)."""
+    """The formula the test `case` locates, as KeYmaera X prints it (`==> ` dropped); with
+    `case.more`, its parts joined with `|`."""
+    if case.more:
+        parts = [expected_text(tests, Case(case.label, case.model, case.subject, case.test,
+                                           anchor, case.entry)) for anchor in
+                 (case.anchor, *case.more)]
+        return " | ".join(f"({part})" for part in parts)
     starts = list(_TEST_START.finditer(tests))
     subject = None
     for k, start in enumerate(starts):
@@ -193,7 +234,17 @@ def reference_formula(text: str, resolved, filename: str = "<expected>"):
         return None
 
     formula = transform(formula, rewrite)
-    return _without_witnesses(formula)
+    return _inverse_powers(_without_witnesses(formula))
+
+
+def _inverse_powers(formula):
+    """`x^(-n)` as `1/x^n` (KeYmaera X's model monitors print `tpost^(-1)`), which z3 takes."""
+    def rewrite(node, children):
+        if isinstance(node, ast.BinOp) and node.op == "^" and isinstance(node.right, ast.Neg):
+            return ast.BinOp("/", ast.Num(1.0, "1"), ast.BinOp("^", node.left,
+                                                                node.right.operand))
+        return None
+    return transform(formula, rewrite)
 
 
 def _without_witnesses(formula):
@@ -469,13 +520,22 @@ def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
     first from z3 (states where the two differ or some atom is tight) and their neighbours,
     then from the controller's branches run on random pre-states, then from the grid."""
     started = time.perf_counter()
-    outcome = Outcome(case.label, examples=[])
     try:
         resolved, synthesis, expected = _load(case, checkout, projects, tests)
     except (MxError, LookupError, OSError) as reason:
-        outcome.error = str(reason).split("\n")[0]
-        return outcome
-    ours = synthesis.monitor
+        return Outcome(case.label, examples=[], error=str(reason).split("\n")[0])
+    return compare_monitors(case.label, synthesis.monitor, expected, synthesis, count, seed,
+                            started)
+
+
+def compare_monitors(label: str, ours, expected, synthesis, count: int = 10_000, seed: int = 0,
+                     started: Optional[float] = None) -> Outcome:
+    """`compare`'s work on two formulas: `ours` (usually `synthesis.monitor`) and `expected`
+    over the names of `synthesis`'s model; its program gives the transitions."""
+    started = time.perf_counter() if started is None else started
+    outcome = Outcome(label, examples=[])
+    resolved = synthesis.resolved
+    evolving = synthesis.monitor_kind != CONTROLLER
     parameters = dict(resolved.parameters)
     assumptions = constant_assumptions(synthesis.assumptions)
     outcome.equivalent = _equivalence(ours, expected, parameters, assumptions)
@@ -498,7 +558,7 @@ def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
         if candidates:
             state = _completed(candidates.pop(), pool, pre, post, rng)
         else:
-            state = _drawn(pre, post, pool, paths, parameters, constants, rng)
+            state = _drawn(pre, post, pool, paths, parameters, constants, rng, evolving)
         judge(state)
     outcome.seconds = time.perf_counter() - started
     return outcome
@@ -518,7 +578,7 @@ def _load(case: Case, checkout: Path, projects: Optional[Path], tests: str) -> t
     if not entries:
         raise LookupError(f"no entry {case.entry!r} in {path}")
     resolved = resolve_entry(entries[0])
-    synthesis = synthesise(resolved)
+    synthesis = synthesise(resolved, kind=case.kind)
     return resolved, synthesis, reference_formula(text, resolved)
 
 
@@ -550,15 +610,19 @@ def _completed(state: dict, pool: list, pre: list, post: list, rng) -> dict:
 
 
 def _drawn(pre: list, post: list, pool: list, paths: list, parameters: dict, constants: list,
-           rng) -> dict:
+           rng, evolving: bool = False) -> dict:
     """A random state: a pre-state from the grid and constants from the pool; its post-state
-    by a branch of the controller (three times in four, with or without its tests), else by
-    "nothing moved" or the grid; one in three runs then has a post-state value moved."""
+    by a branch of the controller (three times in four, with or without its tests; with
+    `evolving`, each ODE for a random duration), else by "nothing moved" or the grid; one in
+    three runs then has a post-state value moved."""
     state = {name: rng.choice(GRID) for name in pre}
     state.update(rng.choice(pool))
     mode = rng.random()
-    ran = _run_branch(paths, {**state}, {**parameters, **{c: state[c] for c in constants}},
-                      rng, tests=mode < 0.45) if paths and mode < 0.75 else None
+    values = {**parameters, **{c: state[c] for c in constants}}
+    ran = None
+    if paths and mode < 0.75:
+        ran = run_for(rng.choice(paths), {**state}, values, rng, GRID, tests=mode < 0.45) \
+            if evolving else _run_branch(paths, {**state}, values, rng, tests=mode < 0.45)
     for name in post:
         if ran is not None and name in ran:
             state[name + "post"] = ran[name]
@@ -612,6 +676,9 @@ def main(argv=None) -> int:
     parser.add_argument("--projects", type=Path, help="a checkout of LS-Lab/KeYmaeraX-projects")
     parser.add_argument("--states", type=int, default=10_000, help="states per model")
     parser.add_argument("--only", help="models whose label contains this text")
+    parser.add_argument("--kind", choices=("controller", "model", "all"), default="all",
+                        help="compare controller monitors (CASES), model monitors "
+                             "(MODEL_CASES), or both (default)")
     args = parser.parse_args(argv)
     tests_path = args.checkout / TESTS
     try:
@@ -624,7 +691,8 @@ def main(argv=None) -> int:
           "| outside the constant assumptions (mismatches) | undefined | z3 on ours <-> "
           "KeYmaera X's | seconds |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for case in CASES:
+    chosen = {"controller": CASES, "model": MODEL_CASES, "all": CASES + MODEL_CASES}[args.kind]
+    for case in chosen:
         if args.only and args.only not in case.label:
             continue
         outcome = compare(case, args.checkout, args.projects, tests, args.states)

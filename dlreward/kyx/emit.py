@@ -16,14 +16,17 @@ from ..compiler import toolchain
 from ..compiler.language import ast
 from ..compiler.language.show import KeYmaeraXPrinter
 from ..compiler.language.traversal import transform, walk
+from ..compiler.errors import MxError
 from ..compiler.version import COMPILER_VERSION
 from .resolve import bind_in
-from .synthesis import REDUCED, SPECIFICATION, Synthesis, constant_renames
+from .synthesis import CONTROLLER, PLANT, REDUCED, SPECIFICATION, Synthesis, constant_renames
 
 WIDTH = 96
 
 
-def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
+def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl", tolerance=None) -> str:
+    """The `.mx` text; `tolerance` (a number) adds `tolerance ε;`, which reads every equality
+    as |θ| <= ε (a model monitor's frame equalities compare measured states)."""
     resolved = synthesis.resolved
     entry = resolved.entry
     monitor = synthesis.monitor
@@ -31,7 +34,9 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
     monitor, renamed = _distinct_constants(monitor, resolved)
     used_parameters = {n.name for n in walk(monitor) if isinstance(n, ast.Param)}
     name = monitor_name if re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", monitor_name) else "ctrl"
-    lines = [f"// Controller monitor synthesised by dlreward {COMPILER_VERSION} from "
+    what = "Controller" if synthesis.monitor_kind == CONTROLLER else (
+        "Plant" if synthesis.monitor_kind == PLANT else "Model")
+    lines = [f"// {what} monitor synthesised by dlreward {COMPILER_VERSION} from "
              f"{ascii(entry.file.rsplit('/', 1)[-1])}, entry {ascii(entry.name)}:",
              "//" + toolchain.header_line()[1:],
              f"// {_definition(synthesis)}; from {synthesis.origin}"
@@ -47,6 +52,8 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl") -> str:
     state = [v for v in resolved.variables if v in used_variables]
     if state:
         lines.append(f"state {', '.join(state)};")
+    if tolerance is not None:
+        lines.append(f"tolerance {_number_text(tolerance)};")
     lines.append("")
     lines.append(f"monitor {name} =")
     lines.append(_wrapped(printer, monitor) + ";")
@@ -64,9 +71,21 @@ def _distinct_constants(monitor, resolved) -> tuple:
         node.name in renamed else None), renamed
 
 
+def _number_text(value) -> str:
+    number = float(value)
+    if not number >= 0 or number == float("inf"):
+        raise MxError(f"a tolerance is a finite number >= 0, not {value!r}")
+    return repr(number)
+
+
 def _definition(synthesis: Synthesis) -> str:
     """The monitor's definition, in one comment line (docs/semantics.md)."""
     frame = "{" + ", ".join(synthesis.bound) + "}"
+    if synthesis.monitor_kind != CONTROLLER:
+        what = "program" if synthesis.kind == SPECIFICATION else "body"
+        return (f"ModelPlex {synthesis.monitor_kind} monitor <{what}> /\\ x = xpost over "
+                f"{frame}, each ODE by its solution for a duration t_ >= 0 with its domain "
+                "along the way")
     if synthesis.kind == SPECIFICATION:
         return "the specification <ctrl>P as written"
     if synthesis.kind == REDUCED:

@@ -3,7 +3,7 @@ executable semantics of its model (`semantics.accepts`).
 
 Entry point: `oracle_states(synthesis, compiled_monitor, model, solver_values)`, the KeYmaera
 X front end's oracle (`dlreward.kyx.FRONT_END`): a compiled model carries it, and the sign test
-(`compiler/signtest.py`) calls it at compile time. The candidates are the solver's states,
+(`compiler/checks/signtest.py`) calls it at compile time. The candidates are the solver's states,
 transitions of the monitored program (a random branch run from a random pre-state, random
 choices for `x := *`), each such transition with one post-state value moved, and random
 states. A state is kept only where
@@ -27,9 +27,9 @@ from fractions import Fraction
 from ..compiler.checks import exact
 from ..compiler.errors import MxError
 from ..compiler.language import ast
-from . import dl
+from . import dl, evolution
 from .semantics import MAX_BRANCHES, TooManyBranches, Undecided, accepts, branches, explain, holds
-from .synthesis import SPECIFICATION, constant_assumptions, constant_renames
+from .synthesis import CONTROLLER, SPECIFICATION, constant_assumptions, constant_renames
 
 MAX_CANDIDATES = 400
 GRID = [Fraction(v) for v in (0, 0, 1, -1, 2, -2, 3, 5, 10)] + [Fraction(1, 2),
@@ -56,9 +56,14 @@ def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
     assumptions = constant_assumptions(synthesis.assumptions)
     reference = exact.MonitorReference(cm.normal, cm.robustness, model.parameters,
                                        model.tolerance)
+    # a model monitor's plant evolves (evolution.py); with a tolerance, a state where it
+    # decides the verdict is no question for the exact semantics
+    evolving = synthesis.monitor_kind != CONTROLLER
+    untolerant = exact.MonitorReference(cm.normal, cm.robustness, model.parameters) \
+        if model.tolerance else None
     rng = random.Random(0)
     candidates = [tuple(v) for v in solver_values]
-    candidates += _transitions(monitor, paths, parameters, original, rng)
+    candidates += _transitions(monitor, paths, parameters, original, rng, evolving)
     while len(candidates) < MAX_CANDIDATES:
         candidates.append(tuple(float(rng.choice(GRID)) if rng.random() < 0.7 else
                                 round(rng.uniform(-20, 20), 1) for _ in arguments))
@@ -79,13 +84,24 @@ def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
             continue
         pre = {x: state[x] for x in monitor.pre}
         post = {x: state[x + "post"] for x in monitor.post}
-        outcome = accepts(synthesis.controller, pre, post, synthesis.bound,
-                          {**parameters, **constants}, paths) if paths is not None else None
+        values_of = {**parameters, **constants}
+        note = "the semantics cannot decide this pair"
+        if untolerant is not None and _tolerance_decides(untolerant, state, verdict):
+            outcome, note = None, "the tolerance decides this pair's verdict"
+        elif paths is None:
+            outcome = None
+        elif evolving:
+            outcome, note = evolution.decide(synthesis.controller, pre, post, synthesis.bound,
+                                             values_of, paths)
+        else:
+            outcome = accepts(synthesis.controller, pre, post, synthesis.bound, values_of,
+                              paths)
+            if outcome is not None:
+                note = explain(synthesis.controller, pre, post, synthesis.bound, values_of,
+                               paths)
         chosen.append(values)
         verdicts.append(-1 if outcome is None else int(outcome))
-        notes.append(explain(synthesis.controller, pre, post, synthesis.bound,
-                             {**parameters, **constants}, paths)
-                     if outcome is not None else "the semantics cannot decide this pair")
+        notes.append(note)
         if len(chosen) >= MAX_CANDIDATES:
             break
     if chosen and all(v == -1 for v in verdicts):
@@ -95,6 +111,15 @@ def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
                       f"'{monitor.name}' would decide no state against the model's "
                       f"semantics ({why}, {len(chosen)} states tried)")
     return chosen, verdicts, notes
+
+
+def _tolerance_decides(untolerant, state: dict, verdict) -> bool:
+    """Whether the verdict with the tolerance differs from the one with exact equalities (or
+    the latter is not decided): there the model's exact semantics is not the monitor's."""
+    try:
+        return untolerant.evaluate(state)[0] != verdict
+    except exact.Undefined:
+        return True
 
 
 def _is_true(formula) -> bool:
@@ -115,10 +140,12 @@ def _inside(assumptions: list, values: dict) -> bool:
     return True
 
 
-def _transitions(monitor, paths, parameters: dict, original: dict, rng) -> list:
+def _transitions(monitor, paths, parameters: dict, original: dict, rng,
+                 evolving: bool = False) -> list:
     """Transitions of the program from random pre-states, and each with one post-state value
     moved (most of those are no transition). `original` maps a renamed constant of the
-    monitor to the program's name of it."""
+    monitor to the program's name of it; `evolving`: each ODE runs for a random duration
+    (a model monitor's program)."""
     if not paths:
         return []
     found = []
@@ -129,8 +156,10 @@ def _transitions(monitor, paths, parameters: dict, original: dict, rng) -> list:
         constants = {c: rng.choice(GRID) for c in monitor.constants}
         # every other run ignores the tests: the frame holds, the tests decide
         program_constants = {original.get(c, c): v for c, v in constants.items()}
-        state = _run(rng.choice(paths), {**pre}, {**parameters, **program_constants}, rng,
-                     tests=attempt % 2 == 0)
+        run = (lambda path, state, values, rng, tests: evolution.run_for(
+            path, state, values, rng, GRID, tests)) if evolving else _run
+        state = run(rng.choice(paths), {**pre}, {**parameters, **program_constants}, rng,
+                    tests=attempt % 2 == 0)
         if state is None:
             continue
         post = {x: state.get(x, pre.get(x, rng.choice(GRID))) for x in monitor.post}

@@ -25,6 +25,7 @@ from lark import Lark, Token
 from ..compiler.errors import MxError
 from ..compiler.language import ast
 from ..compiler.language.parse import FormulaBuilder, lalr_parser, run_parser
+from ..compiler.language.show import show
 from . import dl, key3
 
 
@@ -335,6 +336,20 @@ class _Builder(FormulaBuilder):
         variables = tuple(name for name, _, _ in equations)
         span = equations[0][2] if equations else None
         return dl.ODE(variables, tuple(rate for _, rate, _ in equations), domain, span)
+
+    def ode_inequality(self, children):
+        """`x' <= θ` in an ODE: a differential inequality, refused with the reason."""
+        primed, relation, rate = [c for c in children if not _punct(c)]
+        name = str(primed)[:-1]
+        bound = self._term(rate, f"the bound of {name}'")
+        text = f"{name}' {relation} {show(bound)}"
+        raise self._error(
+            f"the differential inequality {text} in an ODE: dlreward reads ODEs x' = θ, as "
+            "KeYmaera X's parser does (its test of such a model is ignored). A model monitor "
+            "of it would need the set of states that all of its solutions reach, which no "
+            "solution of an ODE gives; write the rate as a value chosen each cycle, `u := *; "
+            f"?u {relation} {show(bound)}; {{... {name}' = u ...}}` (one constant rate per "
+            "cycle: a special case of the inequality)", self._span(primed))
 
     def ode_item(self, children):
         primed, rate = [c for c in children if not _punct(c)]

@@ -65,6 +65,14 @@ def polynomial(term) -> dict:
     return {((show(term), term, 1),): Fraction(1)}  # an opaque factor
 
 
+def expanded(term) -> Optional[dict]:
+    """`polynomial(term)`, or None where it is too large to expand (over MAX_MONOMIALS)."""
+    try:
+        return polynomial(term)
+    except _Opaque:
+        return None
+
+
 def _times(left: dict, right: dict) -> dict:
     result: dict = {}
     for m1, c1 in left.items():

@@ -61,6 +61,15 @@ REDUCED = "reduced"  # the controller before the plant, frame over BV(ctrl) (wea
 SPECIFICATION = "specification"  # A -> <ctrl>(xpost = x & ...) as written
 PROGRAM = "program"  # an HP definition named on the command line
 
+# what a monitor checks (`synthesise(kind=...)`): the controller's choice (the plant for duration
+# 0), or the model's whole transition with the plant evolving (model_monitor.py)
+CONTROLLER = "controller"
+MODEL = "model"  # <ctrl; plant>(x = xpost): did the world move as the model says it can?
+PLANT = "plant"  # the same with the controller's choices free: did the plant move as modelled?
+# kind -> its synthesiser (resolved, controller, reduced) -> Synthesis, registered by the module
+# that implements it (model_monitor.py registers MODEL and PLANT when dlreward.kyx is imported)
+MONITOR_KINDS: dict = {}
+
 
 @dataclass(frozen=True)
 class Synthesis:
@@ -74,18 +83,32 @@ class Synthesis:
     assumptions: object = None  # A of A -> ..., or None
     post: object = None  # the postcondition of a specification <ctrl>P
     notes: tuple = ()  # how the problem was read, where a user should know (`Found.notes`)
+    monitor_kind: str = CONTROLLER  # CONTROLLER, MODEL or PLANT
 
 
 def synthesise(resolved: Resolved, controller: Optional[str] = None,
-               reduced: bool = False) -> Synthesis:
-    """The controller monitor of a resolved entry (module docstring, steps 1 to 4). Every
-    step walks on an explicit stack, so no nesting of programs or formulas is too deep."""
-    found = find_controller(resolved, controller, reduced)
+               reduced: bool = False, kind: str = CONTROLLER) -> Synthesis:
+    """The controller monitor of a resolved entry (module docstring, steps 1 to 4), or with
+    `kind` MODEL or PLANT its model monitor (model_monitor.py). Every step walks on an
+    explicit stack, so no nesting of programs or formulas is too deep."""
+    if kind != CONTROLLER:
+        if kind not in MONITOR_KINDS:
+            known = ", ".join([CONTROLLER, *MONITOR_KINDS])
+            raise MxError(f"no monitor kind {kind!r} (kinds: {known})")
+        return MONITOR_KINDS[kind](resolved, controller, reduced)
+    return monitor_from(resolved, find_controller(resolved, controller, reduced))
+
+
+def monitor_from(resolved: Resolved, found: "Found", ode=None,
+                 monitor_kind: str = CONTROLLER) -> Synthesis:
+    """Steps 2 to 4 for the program `found`: the axioms, the quantifiers, simplification.
+    `ode(program, post, error)`, if given, is the reading of `<x' = θ & Q>post` (else the
+    plant for duration 0)."""
     program, frame, post = found.program, found.frame, found.post
     if post is None:
         post = _conjunction([ast.Compare("=", ast.Var(x, True), ast.Var(x)) for x in frame])
     error = _Errors(resolved.entry)
-    formula = diamond(program, post, error)
+    formula = diamond(program, post, error, ode)
     formula, remaining = eliminate_quantifiers(formula)
     eliminated = 0
     if remaining:
@@ -97,7 +120,7 @@ def synthesise(resolved: Resolved, controller: Optional[str] = None,
                                   constant_assumptions(found.assumptions))
     monitor = factor_common(monitor)
     return Synthesis(resolved, program, tuple(frame), monitor, found.origin, eliminated,
-                     found.kind, found.assumptions, found.post, found.notes)
+                     found.kind, found.assumptions, found.post, found.notes, monitor_kind)
 
 
 class _Errors:
@@ -122,8 +145,10 @@ class Found:
     notes: tuple = ()  # what the user should know about how the program was read
 
 
-def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = False) -> Found:
-    """What is monitored (see the module docstring, step 1)."""
+def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = False,
+                    kind: str = CONTROLLER) -> Found:
+    """What is monitored (see the module docstring, step 1); `kind` MODEL or PLANT takes a
+    specification <ctrl; plant>P whose plant evolves."""
     entry = resolved.entry
     goal, assumptions, notes = _conclusion(resolved.problem)
     if name is not None:
@@ -139,7 +164,8 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
         while isinstance(goal.post, dl.Modality) and goal.post.kind == "diamond":
             goal = goal.post  # <α><β>P is <α; β>P
             program = dl.Compose(program, goal.program, program.span)
-        _no_plant_in_specification(program, entry)
+        if kind == CONTROLLER:
+            _no_plant_in_specification(program, entry)
         _no_modality_in(goal.post, entry, "the specification <α>P, whose P relates the state "
                         "after α to the post-state (xpost = x & ...)")
         post = _post_variables(goal.post, resolved)
@@ -258,10 +284,10 @@ def _no_plant_in_specification(program, entry) -> None:
     for node in walk(program):
         if isinstance(node, dl.ODE):
             raise error_at("this specification <α>P lets an ODE evolve: a model monitor "
-                           "specification, which needs the ODE's solution; dlreward "
-                           "synthesises controller monitors (write the model as A -> "
-                           "[{ctrl; plant}*]S, or the specification <ctrl>(xpost = x & ...) "
-                           "without the plant)", node.span, entry.source)
+                           "specification, which needs the ODE's solution: synthesise it with "
+                           "--kind model (or write the controller monitor's specification "
+                           "<ctrl>(xpost = x & ...) without the plant)", node.span,
+                           entry.source)
 
 
 def _conclusion(problem) -> tuple:
@@ -472,6 +498,10 @@ class _Diamond(_Axioms):
 
     PREFIX = "diamond_"
 
+    def __init__(self, error, ode=None):
+        super().__init__(error)
+        self.ode = ode  # the reading of an ODE that evolves (a model monitor's), else None
+
     def diamond_Compose(self, program, post):
         return _sequence(dl.statements(program), post)
 
@@ -490,6 +520,8 @@ class _Diamond(_Axioms):
                        lambda values: ast.Or(tuple(values)))
 
     def diamond_ODE(self, program, post):  # the plant for duration 0: its domain holds now
+        if self.ode is not None:
+            return self.ode(program, post, self.error)
         return _conjunction([expand_modalities(program.domain, self.error), post])
 
     def diamond_Game(self, program, post):
@@ -535,9 +567,10 @@ class _Box(_Axioms):
         raise self.error("cannot expand [Game]", program.span)
 
 
-def diamond(program, post, error):
-    """<program>post by the dL axioms (module docstring, step 2)."""
-    return _Diamond(error).walk(program, post)
+def diamond(program, post, error, ode=None):
+    """<program>post by the dL axioms (module docstring, step 2); `ode(program, post, error)`
+    reads an ODE that evolves (default: for duration 0)."""
+    return _Diamond(error, ode).walk(program, post)
 
 
 def box(program, post, error):
