@@ -3,6 +3,7 @@
     dlreward compile FILE.mx -o OUT.py [--test OUT_TEST.py] [--param NAME=VALUE ...]
     dlreward show FILE.mx [--stage parsed|normalised|q|scaled|reward]
     dlreward eval FILE.mx --at v=13 p=100 ... [--goal-reward R]
+    dlreward plot FILE.mx --x v --y e-p --at p=0 vdes=13.89 ... [--reward LCR] [-o slc.png]
     dlreward check [--models models] [--generated generated] [--update]
     dlreward train | evaluate | report | sweep ...   (the experiment harness)
 
@@ -23,8 +24,8 @@ from pathlib import Path
 
 from . import __version__
 from .compiler import compile_file, read_source
-from .compiler.backends.verify import CompilerBug
-from .compiler.errors import MxError
+from .compiler.backends import targets
+from .compiler.errors import CompilerBug, MxError
 from .compiler.language import ast
 from .compiler.language.show import show, show_wrapped
 from .compiler.language.traversal import state_arguments, walk
@@ -319,11 +320,37 @@ def cmd_eval(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------- plot
+
+
+def cmd_plot(args) -> int:
+    """Draw a 2-D slice of a compiled monitor's state space (`dlreward.plot`)."""
+    from .plot import FORMATS, POINTS, slice_of, write
+
+    outputs = args.output or [Path(args.file).stem + ".png"]
+    for output in outputs:  # before compiling: a refusal costs nothing
+        if Path(output).suffix.lower() not in FORMATS:
+            raise MxError(f"-o {output}: the suffix names the format: {', '.join(FORMATS)}")
+    # a reward's extra arguments, as `eval` gives them
+    extras = {"goal_reward": args.goal_reward, "reward": args.goal_reward,
+              "previous_potential": args.previous_potential}
+    grid = slice_of(args.file, args.x, args.y, _assignments(args.at, "--at"), args.x_range,
+                    args.y_range, args.monitor, args.reward, extras, args.points or POINTS,
+                    _assignments(args.param))
+    try:
+        write(grid, outputs)
+    except OSError as error:
+        raise MxError(f"cannot write {error.filename}: {error.strerror}") from None
+    print(f"wrote {', '.join(str(o) for o in outputs)}")
+    return 0
+
+
 # ---------------------------------------------------------------- monitor
 
 
 def _kyx_options(args) -> dict:
-    return {key: getattr(args, key, None) for key in ("entry", "controller", "monitor")
+    return {key: getattr(args, key, None) for key in ("entry", "controller", "monitor", "kind",
+                                                     "tolerance")
             if getattr(args, key, None) is not None}
 
 
@@ -335,7 +362,8 @@ def cmd_monitor(args) -> int:
     if args.output is not None:
         refuse_overwriting_inputs({"output": args.output}, [args.file])
     text, synthesis = monitor_of(read_source(args.file), args.file, args.entry,
-                                 args.controller, args.monitor, args.reduced)
+                                 args.controller, args.monitor, args.reduced,
+                                 args.kind or "controller", args.tolerance)
     _synthesis_notes({None: synthesis}, args.file)
     _constant_monitor_warning(args.monitor or args.controller or "ctrl", synthesis.monitor,
                               args.file)
@@ -347,7 +375,7 @@ def cmd_monitor(args) -> int:
         write_atomically(Path(args.output), text)
     except OSError as error:
         raise MxError(f"cannot write {args.output}: {error.strerror}") from None
-    print(f"wrote {args.output}: the controller monitor of {synthesis.origin}, "
+    print(f"wrote {args.output}: the {synthesis.monitor_kind} monitor of {synthesis.origin}, "
           f"frame {{{', '.join(synthesis.bound)}}}")
     return 0
 
@@ -399,6 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_convert(commands)
     _add_show(commands)
     _add_eval(commands)
+    _add_plot(commands)
     _add_check(commands)
     _add_experiment_commands(commands)
     return parser
@@ -421,9 +450,9 @@ def _add_compile(commands) -> None:
     p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("-o", "--output", required=True, help="the generated module (.py)")
     p.add_argument("--test", help="also write the generated sign test (.py) here")
-    p.add_argument("--target", choices=("numba", "jax", "torch"), default="numba",
-                   help="numba (default): scalar and batch functions; jax: pure jax.numpy "
-                        "functions (jit, vmap, grad); torch: functions of tensors")
+    p.add_argument("--target", choices=targets(), default="numba",
+                   help="the back end: numba (default): scalar and batch functions; jax: pure "
+                        "jax.numpy functions (jit, vmap, grad); torch: functions of tensors")
     p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
                    help="override a parameter's declared value (repeatable)")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -490,6 +519,41 @@ def _add_eval(commands) -> None:
                    help="override a parameter (repeatable)")
 
 
+def _add_plot(commands) -> None:
+    p = _command(
+        commands, "plot", "draw a 2-D slice of a monitor: Q, its zero line, the deciding atoms",
+        cmd_plot,
+        "Compile FILE (cached) and draw one monitor over a grid of two of its arguments, the "
+        "others fixed by --at: Q (Def. 2) as a colour field centred at 0 with the verdict "
+        "boundary Q = 0 as a black line, the regions where each atom decides Q with their "
+        "labels, and with --reward that reward beside it.")
+    p.add_argument("file", help="the .mx source or .kyx/.key model")
+    p.add_argument("--x", required=True, metavar="AXIS",
+                   help="the horizontal axis: an argument (v, a+) or the difference of two "
+                        "(e-p: e = p + value, p from --at or the other axis)")
+    p.add_argument("--y", required=True, metavar="AXIS", help="the vertical axis, as --x")
+    p.add_argument("--at", nargs="+", type=assignment, metavar="NAME=VALUE",
+                   help="the arguments no axis sets, as for eval (a+=1 or apost=1)")
+    p.add_argument("--x-range", nargs=2, type=float, metavar=("LOW", "HIGH"),
+                   help="default: around the value --at gives the axis (c +- max(|c|, 1)), "
+                        "else -10 10")
+    p.add_argument("--y-range", nargs=2, type=float, metavar=("LOW", "HIGH"),
+                   help="as --x-range")
+    p.add_argument("--points", nargs=2, type=int, metavar=("NX", "NY"),
+                   help="grid points along x and y (default: 201 161)")
+    p.add_argument("--monitor", help="which monitor (default: the only one, or the reward's)")
+    p.add_argument("--reward", help="also draw this reward of the file (LCR, PBRS, ...)")
+    p.add_argument("--goal-reward", type=float, default=0.0,
+                   help="R_G for a logical constraint reward, R for potential shaping")
+    p.add_argument("--previous-potential", type=float, default=0.0,
+                   help="Φ of the previous transition, for potential shaping")
+    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
+                   help="override a parameter (repeatable)")
+    p.add_argument("-o", "--output", action="append", metavar="FILE",
+                   help="the picture; its suffix names the format (.png, .svg, .pdf); repeat "
+                        "for several (default: FILE's name with .png)")
+
+
 def _add_check(commands) -> None:
     p = _command(
         commands, "check", "fail if generated/ differs from a recompile", cmd_check,
@@ -507,6 +571,15 @@ def _add_kyx_options(p) -> None:
     p.add_argument("--controller", help="the HP definition to monitor (default: the problem's "
                                          "loop body before the plant)")
     p.add_argument("--monitor", help="the monitor's name (default: the controller's, or ctrl)")
+    p.add_argument("--kind", choices=("controller", "model", "plant"),
+                   help="controller (default): did the agent choose an action the model allows "
+                        "(the plant for duration 0); model: did the world then move as the model "
+                        "says, <ctrl; plant> with each ODE by its solution, over the states "
+                        "before the choice and one control cycle later; plant: the same with "
+                        "the controller's choices free")
+    p.add_argument("--tolerance", type=float, metavar="EPS",
+                   help="declare `tolerance EPS;`: every equality holds within |θ| <= EPS (a "
+                        "model monitor compares measured states; docs/semantics.md)")
 
 
 def _add_experiment_commands(commands) -> None:

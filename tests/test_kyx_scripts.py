@@ -68,5 +68,5 @@ def test_the_corpus_run_reports_each_entry_and_the_totals(tmp_path: Path):
     summary = totals(rows)
     assert summary["files"] == 3 and summary["parsed"] == 2 and summary["tracebacks"] == 0
     assert summary["shapes"]["loop"] == dict(entries=1, synthesised=1, compiled=1, passed=0,
-                                             failed=0)
+                                             vacuous=0, failed=0)
     assert "loop" in summary_text(summary)
