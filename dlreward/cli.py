@@ -407,7 +407,7 @@ def cmd_convert(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .golden import check
+    from .tools.check_generated import check
 
     return check(Path(args.models), Path(args.generated), args.update)
 

@@ -18,4 +18,4 @@ fi
 pin=()
 if command -v taskset >/dev/null 2>&1; then pin=(taskset -c 0); fi
 cd "$here"
-exec "${pin[@]}" "$python" -m dlreward.kyx.corpus "$@"
+exec "${pin[@]}" "$python" -m dlreward.tools.corpus "$@"

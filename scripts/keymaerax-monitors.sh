@@ -29,4 +29,4 @@ fi
 pin=()
 if command -v taskset >/dev/null 2>&1; then pin=(taskset -c 0); fi
 cd "$here"
-exec "${pin[@]}" "$python" -m dlreward.kyx.differential "${args[@]}" "$@"
+exec "${pin[@]}" "$python" -m dlreward.tools.differential "${args[@]}" "$@"

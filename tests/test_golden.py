@@ -1,4 +1,4 @@
-"""`dlreward check` (dlreward.golden): stale files fail; another toolchain's files are explained.
+"""`dlreward check` (dlreward.tools.check_generated): stale files fail; another toolchain's files are explained.
 
 Each case compiles a two-atom model into a scratch `generated/`, then edits the committed copy
 the way a stale file or another z3 would have left it, and reads what the check says."""
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from dlreward import golden
 from dlreward.compiler import toolchain
 from dlreward.compiler.checks.signtest import SUPPORT_NAME
+from dlreward.tools import check_generated as golden
 
 TINY = "state x, u;\nmonitor m = x >= 0 & u+ <= 1 | u+ = 0;\n"
 

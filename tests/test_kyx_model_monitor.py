@@ -20,10 +20,10 @@ from dlreward.compiler.errors import MxError
 from dlreward.compiler.language import ast
 from dlreward.compiler.language.traversal import transform, walk
 from dlreward.kyx import evolution, monitor_of, parse_archive, resolve_entry, synthesise
-from dlreward.kyx.differential import compare_monitors, reference_formula
 from dlreward.kyx.model_monitor import along, solve
 from dlreward.kyx.semantics import holds
 from dlreward.kyx.z3_terms import equivalent
+from dlreward.tools.differential import compare_monitors, reference_formula
 
 # The stop-sign cart of ModelPlex's PLDI'16 case study, in our own words.
 CART = """ArchiveEntry "cart"

@@ -17,11 +17,11 @@ from dlreward.compiler.errors import MxError
 from dlreward.compiler.language import ast
 from dlreward.compiler.language.show import show
 from dlreward.kyx import monitor_of, parse_archive, resolve_entry, synthesise
-from dlreward.kyx.differential import reference_formula
 from dlreward.kyx.polynomial import normal_compare
 from dlreward.kyx.semantics import accepts
 from dlreward.kyx.synthesis import readable
 from dlreward.kyx.z3_terms import equivalent
+from dlreward.tools.differential import reference_formula
 
 # A cart that must stop before S: the shape of the ModelPlex stop-sign case study.
 CART = """ArchiveEntry "cart"

@@ -10,8 +10,8 @@ import pytest
 
 from dlreward.compiler.language.show import show
 from dlreward.kyx import parse_archive, resolve_entry
-from dlreward.kyx.corpus import run_file, summary_text, totals
-from dlreward.kyx.differential import Case, expected_text, reference_formula
+from dlreward.tools.corpus import run_file, summary_text, totals
+from dlreward.tools.differential import Case, expected_text, reference_formula
 
 SCALA = '''
   "Cart modelplex" should "find the monitor" in withTactics {

@@ -255,3 +255,86 @@ def test_the_import_graph_sees_a_cycle_and_a_library():
     top = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}
     assert "a" in reached_from("b", top) and "d" not in reached_from("a", top)
     assert third_party("sympy.core") and not third_party("json") and not third_party("dlreward")
+
+
+# --------------------------------------------------------------------- the "never" rules
+# The design's rules over the package's import graph: every import, at the top of a module or
+# inside a function, and every module a string names (what `importlib.import_module` loads:
+# the back ends' table, the root's lazy names) counts.
+FACE = ("dlreward.build", "dlreward.cli", "dlreward.tools")
+NEVER = [
+    ("a front end never imports the face", ("dlreward.kyx",), FACE),
+    ("the language never imports a pass, a check or a back end",
+     ("dlreward.compiler.language",),
+     ("dlreward.compiler.passes", "dlreward.compiler.checks", "dlreward.compiler.backends")),
+    ("a pass never imports emit or a check", ("dlreward.compiler.passes",),
+     ("dlreward.compiler.backends", "dlreward.compiler.checks")),
+    ("emit never imports a check", ("dlreward.compiler.backends",),
+     ("dlreward.compiler.checks",)),
+    ("the compiler never imports the package outside it", ("dlreward.compiler",),
+     ("dlreward.kyx", "dlreward.experiments", "dlreward.envs", "dlreward.build",
+      "dlreward.cli", "dlreward.tools", "dlreward.safety", "dlreward.binding")),
+    ("the environments never import the experiment", ("dlreward.envs",),
+     ("dlreward.experiments",)),
+    ("the library never imports the developer tools",
+     ("dlreward.compiler", "dlreward.kyx", "dlreward.envs", "dlreward.experiments",
+      "dlreward.build", "dlreward.safety", "dlreward.binding", "dlreward.mapping"),
+     ("dlreward.tools",)),
+]
+
+
+def every_import() -> dict:
+    """module -> {(line, module it imports)}: import statements anywhere in the module, and
+    string constants that name a module of the package (an `importlib` load's target)."""
+    import ast
+
+    trees = dict(sources())
+    known = {module_name(path) for path in trees}
+    found = {}
+    for path, tree in trees.items():
+        name = module_name(path)
+        edges = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                edges |= {(node.lineno, m) for m in imported_modules(path, node) if m in known}
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str) \
+                    and node.value in known:
+                edges.add((node.lineno, node.value))
+        found[name] = edges
+    return found
+
+
+def within(module: str, packages) -> bool:
+    return any(module == p or module.startswith(p + ".") for p in packages)
+
+
+def broken_rules(graph: dict) -> list:
+    """(rule, module, line, imported) for every import that a NEVER rule forbids."""
+    return [(rule, module, line, imported) for rule, sources_, forbidden in NEVER
+            for module, edges in sorted(graph.items()) if within(module, sources_)
+            for line, imported in sorted(edges) if within(imported, forbidden)]
+
+
+def test_no_import_breaks_a_never_rule():
+    assert broken_rules(every_import()) == []
+
+
+def test_each_never_rule_is_seen_when_broken():
+    # one import that breaks it, per rule; an importlib load is as good as a statement
+    breaking = {"dlreward.kyx.synthesis": {(1, "dlreward.build")},
+                "dlreward.compiler.language.ast": {(1, "dlreward.compiler.passes.normalise")},
+                "dlreward.compiler.passes.scaling": {(1, "dlreward.compiler.backends.model")},
+                "dlreward.compiler.backends.model": {(1, "dlreward.compiler.checks.exact")},
+                "dlreward.compiler.driver": {(1, "dlreward.kyx")},
+                "dlreward.envs.track": {(1, "dlreward.experiments.config")},
+                "dlreward.safety": {(1, "dlreward.tools.corpus")}}
+    assert {rule for rule, *_ in broken_rules(breaking)} == {rule for rule, _, _ in NEVER}
+    assert broken_rules({"dlreward.kyx.synthesis": {(1, "dlreward.compiler.language.ast")},
+                         "dlreward.tools.corpus": {(1, "dlreward.build")}}) == []
+
+
+def test_a_string_naming_a_module_counts_as_its_import():
+    graph = every_import()
+    loaded = {m for _, m in graph["dlreward.compiler.backends"]}  # its BUILT_IN table
+    assert {"dlreward.compiler.backends.numba", "dlreward.compiler.backends.jax",
+            "dlreward.compiler.backends.torch"} <= loaded

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+from types import SimpleNamespace
 
 import pytest
 
@@ -22,14 +23,20 @@ class Mystery(ast.Node):
     """A node type that no pass of the compiler has a rule for."""
 
 
+# the optional extras a module of the package may need (jax, torch, the train extra): only a
+# module that misses one of these is left out; any other ImportError fails the test
+OPTIONAL = {"jax", "jaxlib", "optax", "flax", "torch", "stable_baselines3", "sbx", "ray",
+            "tensorboard", "tqdm", "rich"}
+
+
 def _all_walkers() -> list:
-    # Importing every module of the package registers every Walker subclass; modules that need
-    # an optional extra (jax, torch, the train extra) are skipped when it is missing.
+    # Importing every module of the package registers every Walker subclass.
     for info in pkgutil.walk_packages(dlreward.__path__, "dlreward."):
         try:
             importlib.import_module(info.name)
-        except ImportError:
-            continue
+        except ImportError as error:
+            if (error.name or "").split(".")[0] not in OPTIONAL:
+                raise
     found, stack = [], list(Walker.__subclasses__())
     while stack:
         cls = stack.pop()
@@ -90,6 +97,51 @@ def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
     with pytest.raises(UnknownNode):
         walker.walk(tree)
 
+
+
+def _pass_entries() -> list:
+    """(name, call) for the real entry point of each pass, check and printer of the compiler,
+    on a tree with a `Mystery` where that pass must look."""
+    from dlreward.compiler.backends.python_printer import PythonPrinter
+    from dlreward.compiler.checks import exact
+    from dlreward.compiler.checks.solver import solver_states
+    from dlreward.compiler.language.show import show
+    from dlreward.compiler.language.terms import evaluate
+    from dlreward.compiler.passes.normalise import normalise
+    from dlreward.compiler.passes.obligations import discharge
+    from dlreward.compiler.passes.quantitative import robustness
+    from dlreward.compiler.passes.scaling import componentwise
+
+    x = ast.Var("x")
+    atom = ast.Atom(">=", x, 0)
+    scaling = ast.ScalingFunction("C", "r", (ast.Piece(ast.BinOp("*", ast.Var("r"), Mystery()),
+                                                       None),))
+    return [
+        ("normalise", lambda: normalise(ast.Or((ast.Compare(">=", x, ast.Num(0.0)),
+                                                 Mystery())), ("x >= 0", "?"))),
+        ("Q (Def. 2)", lambda: robustness(ast.Or((atom, Mystery())))),
+        ("component-wise scaling", lambda: componentwise(
+            ast.Min((ast.Leaf(x, 0), Mystery())), (ast.ScaleRule("C", variables=frozenset("x")),))),
+        ("Def. 4 obligations", lambda: discharge(scaling, {})),
+        ("float evaluation", lambda: evaluate(ast.BinOp("+", x, Mystery()), {}, {"x": 1.0})),
+        ("the exact reference", lambda: exact.evaluate(ast.BinOp("+", x, Mystery()),
+                                                        {"x": 1.0})),
+        ("the solver's states", lambda: solver_states(SimpleNamespace(
+            normal=ast.Or((atom, Mystery())), monitor=SimpleNamespace(arguments=("x",))), {})),
+        ("readable math", lambda: show(ast.And((atom, Mystery())))),
+        ("numba's printer", lambda: PythonPrinter({"x": "x"}).doprint(ast.Or((atom, Mystery())))),
+    ]
+
+
+PASSES = _pass_entries()
+
+
+@pytest.mark.parametrize("name, call", PASSES, ids=[name for name, _ in PASSES])
+def test_every_pass_refuses_an_unknown_node_through_its_entry_point(name, call):
+    """Through the entry point a caller uses, not the base class's `rule`: a pass that
+    overrode the dispatch to read an unknown node as `|` would fail here."""
+    with pytest.raises(UnknownNode, match="Mystery"):
+        call()
 
 
 def test_the_deciding_atom_refuses_a_node_of_q_it_does_not_know():

@@ -4,7 +4,7 @@ The compiler reads `.mx`. A front end turns another kind of file into `.mx` text
 the controllers its monitors came from, and registers itself here (`register`) when its
 package is imported: `import dlreward.kyx` registers KeYmaera X's `.kyx` and `.key`. The
 compiler imports no front end, so `import dlreward.compiler` loads none; the application
-(`dlreward.build`, `dlreward.golden`, the `dlreward` command) imports the ones it offers.
+(`dlreward.build`, `dlreward.tools.check_generated`, the `dlreward` command) imports the ones it offers.
 
 The driver asks `front_end_for(filename)` when it compiles a file, the resolver when an `.mx`
 file imports one, and the sign test calls a front end's `oracle` on the controllers a

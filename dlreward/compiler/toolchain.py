@@ -11,7 +11,7 @@ the compiler asks for answers that are correct but not unique:
 
 So every generated file records their versions in its header (`header_line`), and
 `dlreward check` reads them back (`recorded`) to tell a stale file from one made by another
-toolchain (`dlreward.golden`).
+toolchain (`dlreward.tools.check_generated`).
 """
 
 from __future__ import annotations

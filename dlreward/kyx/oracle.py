@@ -27,8 +27,17 @@ from fractions import Fraction
 from ..compiler.checks import exact
 from ..compiler.errors import MxError
 from ..compiler.language import ast
-from . import dl, evolution
-from .semantics import MAX_BRANCHES, TooManyBranches, Undecided, accepts, branches, explain, holds
+from . import evolution
+from .semantics import (
+    MAX_BRANCHES,
+    TooManyBranches,
+    Undecided,
+    accepts,
+    branches,
+    explain,
+    holds,
+    run_path,
+)
 from .synthesis import CONTROLLER, SPECIFICATION, constant_assumptions, constant_renames
 
 MAX_CANDIDATES = 400
@@ -156,10 +165,10 @@ def _transitions(monitor, paths, parameters: dict, original: dict, rng,
         constants = {c: rng.choice(GRID) for c in monitor.constants}
         # every other run ignores the tests: the frame holds, the tests decide
         program_constants = {original.get(c, c): v for c, v in constants.items()}
-        run = (lambda path, state, values, rng, tests: evolution.run_for(
-            path, state, values, rng, GRID, tests)) if evolving else _run
-        state = run(rng.choice(paths), {**pre}, {**parameters, **program_constants}, rng,
-                    tests=attempt % 2 == 0)
+        path, values, tests = rng.choice(paths), {**parameters, **program_constants}, \
+            attempt % 2 == 0
+        state = evolution.run_for(path, {**pre}, values, rng, GRID, tests) if evolving else \
+            run_path(path, {**pre}, values, lambda: rng.choice(GRID), tests, bound=10 ** 6)
         if state is None:
             continue
         post = {x: state.get(x, pre.get(x, rng.choice(GRID))) for x in monitor.post}
@@ -172,24 +181,3 @@ def _transitions(monitor, paths, parameters: dict, original: dict, rng,
     return found
 
 
-def _run(path: list, state: dict, parameters: dict, rng, tests: bool = True):
-    for statement in path:
-        if isinstance(statement, dl.AssignAny):
-            state[statement.variable] = rng.choice(GRID)
-        elif isinstance(statement, dl.Assign):
-            try:
-                value = exact.evaluate(statement.value, state, parameters).exact
-            except (exact.Undefined, KeyError):
-                return None
-            if not isinstance(value, Fraction) or abs(value) > 10 ** 6:
-                return None
-            state[statement.variable] = value
-        elif tests:
-            condition = statement.condition if isinstance(statement, dl.Test) else \
-                statement.domain
-            try:
-                if not holds(condition, state, parameters):
-                    return None
-            except Undecided:
-                return None
-    return state

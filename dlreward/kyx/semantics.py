@@ -154,6 +154,35 @@ def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
     return "no branch reaches it (" + "; ".join(reasons) + more + ")"
 
 
+def run_path(path: list, state: dict, parameters: dict, choose, tests: bool = True,
+             bound=None) -> Optional[dict]:
+    """One branch run forward from `state` (changed in place and returned), as the sign test's
+    and the differential check's transitions are drawn: `choose()` gives each `x := *` its
+    value; None where a test or a domain fails, cannot be decided, or an assigned value is not
+    a rational (within `bound` in magnitude, if given). Without `tests` only the assignments
+    run, so that the frame holds and the tests decide."""
+    for statement in path:
+        if isinstance(statement, dl.AssignAny):
+            state[statement.variable] = choose()
+        elif isinstance(statement, dl.Assign):
+            try:
+                value = exact.evaluate(statement.value, state, parameters).exact
+            except (exact.Undefined, KeyError):
+                return None
+            if not isinstance(value, Fraction) or (bound is not None and abs(value) > bound):
+                return None
+            state[statement.variable] = value
+        elif tests:
+            condition = statement.condition if isinstance(statement, dl.Test) else \
+                statement.domain
+            try:
+                if not holds(condition, state, parameters):
+                    return None
+            except Undecided:
+                return None
+    return state
+
+
 def _needs_symbolic(path: list, post: dict) -> bool:
     """A branch whose `x := *` cannot take its value from the post-state (x changes later,
     or the monitor does not mention x)."""

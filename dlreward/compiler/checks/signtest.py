@@ -46,7 +46,7 @@ progress = logging.getLogger(__name__)  # INFO: what the sign test's data are wa
 
 
 # The fields of a sign test's data that z3's states (and the exact reference judging them)
-# decide: another z3 may find other states, all of them as good (`dlreward.golden`).
+# decide: another z3 may find other states, all of them as good (`dlreward.tools.check_generated`).
 SOLVER_FIELDS = ("states", "expected", "claims", "low", "high", "may_fail", "purposes",
                  "boundary", "outside", "notes", "oracle_states", "oracle", "oracle_notes")
 

@@ -30,12 +30,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from .build import write_all
-from .compiler import compile_file, toolchain
-from .compiler.backends.numba import module_source
-from .compiler.checks.signtest import SOLVER_FIELDS, SUPPORT_NAME, support_source, test_source
-from .compiler.errors import MxError
-from .kyx import KYX_SUFFIXES
+from ..build import write_all
+from ..compiler import compile_file, toolchain
+from ..compiler.backends.numba import module_source
+from ..compiler.checks.signtest import SOLVER_FIELDS, SUPPORT_NAME, support_source, test_source
+from ..compiler.errors import MxError
+from ..kyx import KYX_SUFFIXES
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Differential check of dlreward's controller monitors against the ones KeYmaera X prints.
 
-`python -m dlreward.kyx.differential CHECKOUT [--projects PROJECTS]` (what
+`python -m dlreward.tools.differential CHECKOUT [--projects PROJECTS]` (what
 `scripts/keymaerax-monitors.sh` runs): for each model whose controller monitor KeYmaera X's own
 test suite prints (`ModelplexTacticTests.scala`), read that monitor out of the checkout at run
 time (the test's name locates it; nothing of KeYmaera X is stored here), synthesise ours from
@@ -43,12 +43,12 @@ from ..compiler.errors import MxError
 from ..compiler.language import ast
 from ..compiler.language.functions import FUNCTIONS
 from ..compiler.language.traversal import transform, walk
-from . import dl
-from .evolution import run_for
-from .parse import parse_file
-from .resolve import resolve_entry
-from .semantics import Undecided, branches, holds
-from .synthesis import (
+from ..kyx import dl
+from ..kyx.evolution import run_for
+from ..kyx.parse import parse_file
+from ..kyx.resolve import resolve_entry
+from ..kyx.semantics import Undecided, branches, holds, run_path
+from ..kyx.synthesis import (
     CONTROLLER,
     MODEL,
     constant_assumptions,
@@ -57,7 +57,7 @@ from .synthesis import (
     simplify,
     synthesise,
 )
-from .z3_terms import equivalent, to_z3
+from ..kyx.z3_terms import equivalent, to_z3
 
 TESTS = "keymaerax-webui/src/test/scala/org/keymaerax/btactics/ModelplexTacticTests.scala"
 RESOURCES = "keymaerax-webui/src/test/resources"
@@ -337,32 +337,6 @@ def _tight(atoms, state, parameters) -> bool:
     return False
 
 
-def _run_branch(program_paths, pre: dict, parameters: dict, rng,
-                tests: bool = True) -> Optional[dict]:
-    """A random transition: one branch, random grid values for `x := *`; None if a test
-    fails (without `tests`: the assignments only, so the frame holds and the tests decide)."""
-    path = rng.choice(program_paths)
-    state = dict(pre)
-    for statement in path:
-        if isinstance(statement, dl.AssignAny):
-            state[statement.variable] = rng.choice(GRID)
-        elif isinstance(statement, dl.Assign):
-            try:
-                value = exact.evaluate(statement.value, state, parameters).exact
-            except (exact.Undefined, KeyError):
-                return None
-            if not isinstance(value, Fraction):
-                return None
-            state[statement.variable] = value
-        elif tests:
-            condition = statement.condition if isinstance(statement, dl.Test) else \
-                statement.domain
-            try:
-                if not holds(condition, state, parameters):
-                    return None
-            except Undecided:
-                return None
-    return state
 
 
 def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
@@ -621,8 +595,9 @@ def _drawn(pre: list, post: list, pool: list, paths: list, parameters: dict, con
     values = {**parameters, **{c: state[c] for c in constants}}
     ran = None
     if paths and mode < 0.75:
-        ran = run_for(rng.choice(paths), {**state}, values, rng, GRID, tests=mode < 0.45) \
-            if evolving else _run_branch(paths, {**state}, values, rng, tests=mode < 0.45)
+        path = rng.choice(paths)
+        ran = run_for(path, {**state}, values, rng, GRID, tests=mode < 0.45) if evolving else \
+            run_path(path, {**state}, values, lambda: rng.choice(GRID), tests=mode < 0.45)
     for name in post:
         if ran is not None and name in ran:
             state[name + "post"] = ran[name]

@@ -1,7 +1,7 @@
 """The KeYmaera X corpus run: every `.kyx`/`.key` file of a KeYmaera X checkout, read, monitored,
 compiled and sign-tested as a user would.
 
-`python -m dlreward.kyx.corpus PATH [--sign-tests] [--markdown FILE]` (what
+`python -m dlreward.tools.corpus PATH [--sign-tests] [--markdown FILE]` (what
 `scripts/keymaerax-corpus.sh` runs): one row per archive entry with the file, the problem's
 shape (`loop`: `A -> [{ctrl; plant}*]S`, also after an initialisation; `spec`: a controller
 monitor specification `A -> <ctrl>P`; `model-spec`: a model monitor specification `A ->
@@ -33,10 +33,10 @@ from ..compiler.checks.signtest import sign_test_files
 from ..compiler.errors import MxError
 from ..compiler.language import ast
 from ..compiler.language.traversal import walk
-from . import dl
-from .parse import parse_file
-from .resolve import resolve_entry
-from .synthesis import synthesise
+from ..kyx import dl
+from ..kyx.parse import parse_file
+from ..kyx.resolve import resolve_entry
+from ..kyx.synthesis import synthesise
 
 # KeYmaera X's own negative parser tests (examples/dev/t/parsing/negative): KeYmaera X rejects
 # them, except UndeclaredVariables.key, which its test suite notes it does not catch yet.
