@@ -21,7 +21,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples  # noqa: E
 
 import dlreward.envs  # noqa: E402, F401  (registers the LongiControl ids)
 from dlreward.experiments.jax_networks import Hyper  # noqa: E402
-from dlreward.experiments.jax_sac_sb3 import init_learner, sac_update_with_noise  # noqa: E402
+from dlreward.experiments.jax_sac_sb3 import init_learner, update_with_noise  # noqa: E402
 
 BATCH, RATE = 16, 1e-3
 
@@ -78,19 +78,20 @@ def test_two_updates_equal_stable_baselines3_s(monkeypatch):
         return self.loc + self.scale * queue.pop(0)
 
     monkeypatch.setattr(torch.distributions.Normal, "rsample", rsample)
-    update = jax.jit(sac_update_with_noise, static_argnums=4)  # as the loop runs it
+    update = jax.jit(update_with_noise, static_argnums=3)  # as the loop runs it
     for _ in range(2):
         noise, next_noise = (rng.normal(0, 1, (BATCH, 1)).astype(np.float32) for _ in range(2))
         queue += [torch.tensor(noise), torch.tensor(next_noise)]
         model.train(gradient_steps=1, batch_size=BATCH)
         learner = update(learner, {k: jnp.asarray(v) for k, v in batch.items()},
-                         jnp.asarray(noise), jnp.asarray(next_noise), hyper)
+                         {"obs": jnp.asarray(noise), "next_obs": jnp.asarray(next_noise)}, hyper)
         nets = learner.networks
         assert_same(model.actor.latent_pi[0], nets.actor["trunk"][0])
         assert_same(model.actor.latent_pi[2], nets.actor["trunk"][1])
         assert_same(model.actor.mu, nets.actor["mean"])
         assert_same(model.actor.log_std, nets.actor["log_std"])
-        for critic, mine in ((model.critic, nets.critics), (model.critic_target, nets.targets)):
+        for critic, mine in ((model.critic, nets.critics),
+                             (model.critic_target, nets.target_critics)):
             for q, layers in zip(critic.q_networks, mine):
                 for linear, layer in zip((q[0], q[2], q[4]), layers):
                     assert_same(linear, layer)
@@ -148,3 +149,4 @@ def test_a_run_does_not_depend_on_the_steps_per_scan():
     assert len(ends[0]) == len(ends[1])
     for one, other in zip(*ends):
         np.testing.assert_array_equal(one, other)
+

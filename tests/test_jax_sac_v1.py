@@ -175,7 +175,7 @@ def test_two_updates_equal_the_paper_s_algorithm_in_torch(dtype):
             paper.update([torch.tensor(batch[name]).reshape(BATCH, -1) for name in (
                 "obs", "action", "reward", "next_obs", "terminated")], torch.tensor(noise))
             learner = step(learner, {k: jnp.asarray(v) for k, v in batch.items()},
-                           jnp.asarray(noise), hyper)
+                           {"obs": jnp.asarray(noise)}, hyper)
             found = pairs(paper, learner.networks)
             assert len(found) == 1 + 2 * 16  # log α, 16 layers
             for theirs, mine in found:

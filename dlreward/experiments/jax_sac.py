@@ -9,23 +9,35 @@ only runs between scans of `CHUNK` steps, whose transitions are written into the
 each scan (`_one_step` says why and why that changes nothing); `evaluate` plays the
 deterministic policy.
 
-Two algorithms (`Hyper.algorithm`, `--algorithm`), each a module of its own update:
+One step of the loop (`_one_step`), as in Algorithm 1 of Haarnoja et al. 2018
+(arXiv:1801.01290), one gradient step per environment step:
+
+1. collect a step: the actor's sampled action, the environment's transition, the agent's
+   reward;
+2. store it in the replay buffer;
+3. sample a batch uniformly with replacement from everything stored, the new transition
+   included (SB3 and the paper's code do);
+4. update every network on it: `ALGORITHMS[hyper.algorithm].update`.
+
+The first `learning_starts` steps are a warm-up (1 and 2 only, `Loop.warm_up`) with uniformly
+random actions: Uniform(0, 1) ("forward", the paper's: the car drives the whole track) or
+Uniform(-1, 1) ("symmetric", SB3's). The first update follows the storing of step
+`learning_starts + 1`'s transition.
+
+Two algorithms (`Hyper.algorithm`, `--algorithm`), each a module with the same interface
+(`init_learner`, `update`, `update_with_noise`) over its own network set (`jax_networks`):
 
 - "sac-v1", `--library jax`'s default: the paper's SAC, the original algorithm with a
   state-value network, as its public training code trains it (`jax_sac_v1`).
 - "sac": stable-baselines3's SAC, step for step, with its defaults where the paper names none
   (`jax_sac_sb3`).
 
-Both share the actor (`jax_networks`) and this loop. The first
-`learning_starts` steps take uniformly random actions, Uniform(0, 1) ("forward", the paper's:
-the car drives the whole track) or Uniform(-1, 1) ("symmetric", SB3's), and no updates;
-updates begin after step `learning_starts + 1`'s transition is stored, one per step, on a batch
-sampled uniformly with replacement from everything stored. With `epoch_reset` (the paper's) the
-environment is also reset at the start of every epoch of the learning phase, inside the step
-(`_one_step`), so that any scan length gives the same run; episodes always reset at their end.
-Time-limit truncation is not termination (the critics bootstrap there), as SB3's buffer does;
-in a run with epoch resets an episode never reaches the 1800-step limit anyway.
-Networks are float32; the environment and the reward are float64, as in the numba harness.
+With `epoch_reset` (the paper's) the environment is also reset at the start of every epoch of
+the learning phase, inside the step (`_one_step`), so that any scan length gives the same run;
+episodes always reset at their end. Time-limit truncation is not termination (the critics
+bootstrap there), as SB3's buffer does; in a run with epoch resets an episode never reaches the
+1800-step limit anyway. Networks are float32; the environment and the reward are float64, as in
+the numba harness. Every hyperparameter comes from `Hyper` (from `TrainConfig`).
 
 One difference from SB3's callbacks: an evaluation at step k sees the policy after step k's
 update (SB3's sees it just before), a shift of one gradient step in 10,000.
@@ -43,22 +55,20 @@ import numpy as np
 from dlreward.envs.jax_longicontrol import KMH_PER_MS, CarState, LongiControlJax
 from dlreward.experiments import jax_sac_sb3, jax_sac_v1
 from dlreward.experiments.jax_networks import (
+    ACTION_SIZE,
     ACTIVATIONS,
     F32,
+    OBSERVATION_SIZE,
     Hyper,
     deterministic_action,
     sample_action,
 )
 
+# `--algorithm` -> its module: `init_learner(key, hyper, hidden) -> learner` and
+# `update(learner, batch, key, hyper) -> learner` (one gradient step of every network).
+ALGORITHMS = {"sac-v1": jax_sac_v1, "sac": jax_sac_sb3}
+
 WARMUP_LOW = {"symmetric": -1.0, "forward": 0.0}  # the lower end of the warm-up's Uniform(·, 1)
-
-
-def algorithm_of(hyper: Hyper) -> tuple:
-    """(init_learner, update) of `hyper.algorithm`: `update(learner, batch, key, hyper)` is one
-    gradient step of every network on a replay batch."""
-    if hyper.algorithm == "sac-v1":
-        return jax_sac_v1.init_learner, jax_sac_v1.update
-    return jax_sac_sb3.init_learner, jax_sac_sb3.sac_update
 
 
 # --- the agent's environment: LongiControl, the monitor record, the agent's reward ----------------
@@ -101,8 +111,9 @@ class AgentReward(NamedTuple):
 
 
 # --- the loop -------------------------------------------------------------------------------------
+# The field order is the order of a checkpoint's leaves (`jax_train._flat`): never reorder.
 class Carry(NamedTuple):
-    learner: tuple      # the algorithm's Learner (`jax_sac_sb3.Learner`, `jax_sac_v1.Learner`)
+    learner: tuple      # the algorithm's (`jax_sac_v1.SacV1Learner`, `jax_sac_sb3.Sb3SacLearner`)
     buffer: dict        # obs, action, reward, next_obs, terminated: arrays of buffer_size rows
     stored: jnp.ndarray  # transitions stored so far (the buffer holds min(stored, size))
     car: CarState
@@ -116,11 +127,13 @@ def init_carry(seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax,
                agent: AgentReward) -> Carry:
     key, net_key = jax.random.split(jax.random.PRNGKey(seed))
     size = hyper.buffer_size
-    buffer = {"obs": jnp.zeros((size, 8), F32), "action": jnp.zeros((size, 1), F32),
-              "reward": jnp.zeros((size,), F32), "next_obs": jnp.zeros((size, 8), F32),
+    buffer = {"obs": jnp.zeros((size, OBSERVATION_SIZE), F32),
+              "action": jnp.zeros((size, ACTION_SIZE), F32),
+              "reward": jnp.zeros((size,), F32),
+              "next_obs": jnp.zeros((size, OBSERVATION_SIZE), F32),
               "terminated": jnp.zeros((size,), F32)}
     car, observation = env.reset()
-    learner = algorithm_of(hyper)[0](net_key, hyper, hidden)
+    learner = ALGORITHMS[hyper.algorithm].init_learner(net_key, hyper, hidden)
     carry = Carry(learner, buffer, jnp.zeros((), jnp.int64), car, observation,
                   agent.start_potential(env, car), key, jnp.zeros((), jnp.int64))
     # every leaf its own buffer: the loop donates the carry, and one array must not be two leaves
@@ -128,53 +141,66 @@ def init_carry(seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax,
 
 
 # Transitions a scan collects before they are written into the replay buffer (see `_one_step`).
+# Not a hyperparameter: any value gives the same run (a scan's length is part of its program).
 CHUNK = 1000
 
 
 def _one_step(state: tuple, _, buffer: dict, start, env: LongiControlJax, agent: AgentReward,
               hyper: Hyper, learning: bool):
-    """One environment step, its transition stored, one SAC update on a batch sampled from
-    everything stored so far (the new transition included, as in SB3 and the paper's code).
+    """One step of the loop (module docstring): collect a step, store it, and while `learning`
+    sample a batch from everything stored so far (the new transition included) and update.
     With `hyper.epoch_reset`, a learning step at the start of an epoch (`stored - epoch_origin`
     a multiple of `epoch_steps`) first resets the environment: decided by the step count in the
     carry, not by where a scan starts, so any chunk size gives the same run.
 
     The replay buffer is read-only here: this chunk's transitions go to `chunk`, row j for the
-    j-th step since `start` (the count stored before the chunk), and `_write_chunk` puts them
-    into the buffer after the scan. A write into a buffer of 10^6 rows inside the scan makes XLA
+    j-th step since `start` (the count stored before the chunk), and `_steps` writes them into
+    the buffer after the scan. A write into a buffer of 10^6 rows inside the scan makes XLA
     copy it every step; reading it does not. A sampled row i of the buffer is this chunk's row
     (i - start) mod size where that one is already written, else the buffer's: exactly the
-    buffer a write per step would hold."""
+    buffer a write per step would hold (`stored_rows`)."""
     carry, chunk = state
     if learning and hyper.epoch_reset:
         epoch_start = (carry.stored - hyper.epoch_origin) % hyper.epoch_steps == 0
         carry = carry._replace(**_reset_where(epoch_start, carry, env, agent))
-    activation = ACTIVATIONS[hyper.activation]
     key, action_key, batch_key, update_key = jax.random.split(carry.key, 4)
-    if learning:
-        action = sample_action(carry.learner.networks.actor, carry.observation[None],
-                               action_key, activation)[0][0]
-    else:
-        action = jax.random.uniform(action_key, (1,), F32, WARMUP_LOW[hyper.warmup_actions], 1.0)
+
+    # 1. collect a step
+    action = _action(carry, action_key, hyper, learning)
     car, observation, step = env.step(carry.car, action[0].astype(jnp.float64))
     reward, potential, _, valid = agent(step, carry.potential)
-    new = {"obs": carry.observation, "action": action, "reward": reward.astype(F32),
-           "next_obs": observation, "terminated": step.terminated.astype(F32)}
+
+    # 2. store it (in this chunk's row; the buffer gets it after the scan)
+    transition = {"obs": carry.observation, "action": action, "reward": reward.astype(F32),
+                  "next_obs": observation, "terminated": step.terminated.astype(F32)}
     written = carry.stored - start  # this chunk's rows written before this step
-    chunk = {name: jax.lax.dynamic_update_index_in_dim(array, new[name], written, 0)
+    chunk = {name: jax.lax.dynamic_update_index_in_dim(array, transition[name], written, 0)
              for name, array in chunk.items()}
     stored = carry.stored + 1
+
     learner = carry.learner
     if learning:
+        # 3. sample a batch uniformly, with replacement, from every transition stored
         rows = jax.random.randint(batch_key, (hyper.batch_size,), 0,
                                   jnp.minimum(stored, hyper.buffer_size))
-        update = algorithm_of(hyper)[1]
-        learner = update(learner, stored_rows(buffer, chunk, start, written, rows), update_key,
-                         hyper)
+        batch = stored_rows(buffer, chunk, start, written, rows)
+        # 4. update every network on it
+        learner = ALGORITHMS[hyper.algorithm].update(learner, batch, update_key, hyper)
+
     invalid = carry.invalid + (~valid).astype(jnp.int64)
     carry = Carry(learner, carry.buffer, stored, car, observation, potential, key, invalid)
+    # an episode that ended (terminated, or cut by the time limit) starts again
     carry = carry._replace(**_reset_where(step.terminated | step.truncated, carry, env, agent))
     return (carry, chunk), None
+
+
+def _action(carry: Carry, key, hyper: Hyper, learning: bool):
+    """The action of one step, shape (ACTION_SIZE,): the actor's sample while `learning`, else
+    the warm-up's uniform random one."""
+    if learning:
+        return sample_action(carry.learner.networks.actor, carry.observation[None], key,
+                             ACTIVATIONS[hyper.activation])[0][0]
+    return jax.random.uniform(key, (ACTION_SIZE,), F32, WARMUP_LOW[hyper.warmup_actions], 1.0)
 
 
 def _reset_where(reset, carry: Carry, env: LongiControlJax, agent: AgentReward) -> dict:

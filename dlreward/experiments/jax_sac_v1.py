@@ -1,15 +1,18 @@
-"""The paper's SAC (`--algorithm sac-v1`): the original algorithm with a state-value network.
+"""The paper's SAC (`--algorithm sac-v1`): soft actor-critic with a state-value network.
 
-What the paper's public training code (its fork of LongiControl, `rl/pytorch/sac.py`) trains,
-written here from its equations for the jitted loop of `jax_sac`:
+The first version of SAC (Haarnoja, Zhou, Abbeel, Levine 2018, "Soft Actor-Critic: Off-Policy
+Maximum Entropy Deep Reinforcement Learning with a Stochastic Actor", ICML, arXiv:1801.01290,
+Sect. 4.2 and Algorithm 1: a state value V trained by J_V, two soft Q-functions by J_Q against
+a target V, the policy by the reparameterised J_π), with the temperature α learned towards a
+target entropy as in its second version (Haarnoja et al. 2018, "Soft Actor-Critic Algorithms
+and Applications", arXiv:1812.05905, Sect. 5). It is what the paper's public training code (its
+fork of LongiControl, `rl/pytorch/sac.py`) trains; written here from that code's equations for
+the jitted loop of `jax_sac`:
 
-- networks, all float32 with the hidden layers of `TrainConfig` (64x64 ReLU), output linear:
-  the actor of `jax_networks` (a trunk, a mean head and a log-std head clamped to [-20, 2]; a
-  tanh-squashed Gaussian whose log π is the Normal log-density of the pre-tanh sample minus
-  Σ log(1 - tanh(u)² + 1e-6); deterministic action tanh(mean)), two critics Q1(s, a), Q2(s, a)
-  on the concatenation (s, a), a state value V(s), and a target V that starts as an exact copy
-  of V. Every linear layer, the log-std head included, is initialised Xavier-uniform (W in
-  ±sqrt(6 / (fan_in + fan_out))) with every bias 0.1 (`xavier_dense`); log α starts at 0.
+- networks (`jax_networks.SacV1Networks`), all float32 with the hidden layers of `TrainConfig`
+  (64x64 ReLU), output linear: the squashed Gaussian actor, two critics Q1(s, a), Q2(s, a), a
+  state value V(s), and a target V that starts as an exact copy of V. Every linear layer, the
+  log-std head included, is initialised Xavier-uniform with every bias 0.1; log α starts at 0.
 - one Adam per network (actor, Q1, Q2, V, α: PyTorch's defaults β = (0.9, 0.999), ε = 1e-8),
   all with the one learning rate.
 
@@ -32,11 +35,14 @@ Q's losses reach only their Q (the batch's actions and the targets are constants
 V, and the policy loss the actor, Q1 and Q2. `tests/test_jax_sac_v1.py` checks two updates
 weight for weight against an independent torch implementation that follows the paper's
 structure literally (separate losses, a backward pass each, simultaneous steps).
+
+The interface is that of every algorithm of `jax_sac.ALGORITHMS`: `init_learner(key, hyper,
+hidden)`, `update(learner, batch, key, hyper)`, `update_with_noise(learner, batch, noise,
+hyper)`.
 """
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import jax
@@ -44,100 +50,79 @@ import jax.numpy as jnp
 import optax
 
 from dlreward.experiments.jax_networks import (
+    ACTION_SIZE,
     ACTIVATIONS,
     F32,
     Hyper,
-    mlp,
-    mlp_init,
+    SacV1Networks,
+    init_sac_v1_networks,
     q_values,
     squashed_action,
+    state_value,
 )
 
-BIAS = 0.1  # the paper's constant bias initialisation
 
+class SacV1Learner(NamedTuple):
+    """The networks and their optimiser states (field order: a checkpoint's leaf order)."""
 
-def xavier_dense(key, fan_in: int, fan_out: int) -> dict:
-    """The paper's initialisation of a linear layer: W Xavier-uniform in
-    ±sqrt(6 / (fan_in + fan_out)), b = 0.1."""
-    bound = math.sqrt(6.0 / (fan_in + fan_out))
-    return {"w": jax.random.uniform(key, (fan_in, fan_out), F32, -bound, bound),
-            "b": jnp.full((fan_out,), BIAS, F32)}
-
-
-class Networks(NamedTuple):
-    actor: dict         # as `jax_networks.Networks.actor`: {"trunk", "mean", "log_std"}
-    critics: list       # Q1, Q2: each a list of layers on (s, a)
-    value: list         # V: layers on s
-    target_value: list  # its Polyak-averaged copy
-    log_alpha: jnp.ndarray
-
-
-class Learner(NamedTuple):
-    networks: Networks
+    networks: SacV1Networks
     actor_opt: tuple
     critic_opts: list  # one Adam state per critic
     value_opt: tuple
     alpha_opt: tuple
 
 
-def init_networks(key, observation_size: int, action_size: int, hidden: tuple) -> Networks:
-    trunk_key, mean_key, std_key, q1_key, q2_key, value_key = jax.random.split(key, 6)
-    actor = {"trunk": mlp_init(trunk_key, (observation_size, *hidden), xavier_dense),
-             "mean": xavier_dense(mean_key, hidden[-1], action_size),
-             "log_std": xavier_dense(std_key, hidden[-1], action_size)}
-    critics = [mlp_init(k, (observation_size + action_size, *hidden, 1), xavier_dense)
-               for k in (q1_key, q2_key)]
-    value = mlp_init(value_key, (observation_size, *hidden, 1), xavier_dense)
-    return Networks(actor, critics, value, jax.tree_util.tree_map(jnp.copy, value),
-                    jnp.zeros((), F32))
-
-
-def init_learner(key, hyper: Hyper, hidden: tuple) -> Learner:
-    networks = init_networks(key, 8, 1, hidden)
+def init_learner(key, hyper: Hyper, hidden: tuple) -> SacV1Learner:
+    networks = init_sac_v1_networks(key, hidden)
     adam = optax.adam(hyper.learning_rate)
-    return Learner(networks, adam.init(networks.actor), [adam.init(c) for c in networks.critics],
-                   adam.init(networks.value), adam.init(networks.log_alpha))
+    return SacV1Learner(networks, adam.init(networks.actor),
+                        [adam.init(c) for c in networks.critics], adam.init(networks.value),
+                        adam.init(networks.log_alpha))
 
 
-def state_value(value: list, observations, activation) -> jnp.ndarray:
-    return mlp(value, observations, activation, last_activation=False)[..., 0]
+def update(learner: SacV1Learner, batch: dict, key, hyper: Hyper) -> SacV1Learner:
+    """One update of every network on a replay batch (module docstring), the noise of the
+    actor's sample drawn from `key`."""
+    noise = {"obs": jax.random.normal(key, (hyper.batch_size, ACTION_SIZE), F32)}
+    return update_with_noise(learner, batch, noise, hyper)
 
 
-def update(learner: Learner, batch: dict, key, hyper: Hyper) -> Learner:
-    """One update of every network (module docstring), its sample's noise drawn from `key`."""
-    shape = (hyper.batch_size, learner.networks.actor["mean"]["b"].shape[0])
-    return update_with_noise(learner, batch, jax.random.normal(key, shape, F32), hyper)
-
-
-def update_with_noise(learner: Learner, batch: dict, noise, hyper: Hyper) -> Learner:
-    """`update` with the standard normal noise of the reparameterised sample ã given."""
+def update_with_noise(learner: SacV1Learner, batch: dict, noise: dict,
+                      hyper: Hyper) -> SacV1Learner:
+    """`update` with the standard normal noise of the actor's reparameterised sample given, by
+    the batch field it is drawn at: {"obs": ε} (this algorithm samples at s only)."""
     activation = ACTIVATIONS[hyper.activation]
     adam = optax.adam(hyper.learning_rate)
     nets = learner.networks
 
-    log_alpha, alpha_opt = _alpha_step(nets, learner.alpha_opt, batch["obs"], noise, hyper,
-                                       adam)
+    # 1. α first: the rest of the update uses the updated one
+    log_alpha, alpha_opt = _alpha_step(nets, learner.alpha_opt, batch["obs"], noise["obs"],
+                                       hyper, adam)
     alpha = jnp.exp(log_alpha)
+    # 2.-4. the Q, V and policy losses, differentiated at the parameters before the update
     q_target = jax.lax.stop_gradient(
         batch["reward"] + (1.0 - batch["terminated"]) * hyper.gamma
         * state_value(nets.target_value, batch["next_obs"], activation))
     actor_grad, critic_grads, value_grad = jax.grad(_losses, argnums=(0, 1, 2))(
-        nets.actor, nets.critics, nets.value, batch, noise, alpha, q_target, activation)
+        nets.actor, nets.critics, nets.value, batch, noise["obs"], alpha, q_target, activation)
 
+    # 5. every network steps together, then the target V follows V
     actor_step, actor_opt = adam.update(actor_grad, learner.actor_opt)
     steps_opts = [adam.update(g, state) for g, state in zip(critic_grads, learner.critic_opts)]
     value_step, value_opt = adam.update(value_grad, learner.value_opt)
     value = optax.apply_updates(nets.value, value_step)
-    networks = Networks(
+    networks = SacV1Networks(
         actor=optax.apply_updates(nets.actor, actor_step),
         critics=[optax.apply_updates(c, step) for c, (step, _) in zip(nets.critics, steps_opts)],
         value=value,
         target_value=optax.incremental_update(value, nets.target_value, hyper.tau),
         log_alpha=log_alpha)
-    return Learner(networks, actor_opt, [state for _, state in steps_opts], value_opt, alpha_opt)
+    return SacV1Learner(networks, actor_opt, [state for _, state in steps_opts], value_opt,
+                        alpha_opt)
 
 
-def _alpha_step(nets: Networks, alpha_opt, observations, noise, hyper: Hyper, adam) -> tuple:
+def _alpha_step(nets: SacV1Networks, alpha_opt, observations, noise, hyper: Hyper,
+                adam) -> tuple:
     """Step 1: (updated log α, its Adam state), from log π of the current actor's sample."""
     _, log_pi = squashed_action(nets.actor, observations, noise, ACTIVATIONS[hyper.activation])
     target = jax.lax.stop_gradient(log_pi + hyper.target_entropy)

@@ -37,9 +37,11 @@ from dlreward.experiments.config import ExperimentError, TrainConfig
 from dlreward.experiments.groups import settings_of
 from dlreward.experiments.jax_networks import (
     ACTIVATIONS,
+    OBSERVATION_SIZE,
     Hyper,
     deterministic_action,
-    init_networks,
+    init_actor,
+    xavier_dense,
 )
 from dlreward.experiments.jax_sac import (
     AgentReward,
@@ -305,7 +307,8 @@ class JaxPolicy:
             hidden = tuple(int(n) for n in saved["hidden"])
             leaves = [saved[name] for name in sorted(saved.files) if name.startswith("leaf")]
         self.best = read_best(path)
-        template = init_networks(jax.random.PRNGKey(0), 8, 1, hidden).actor
+        # the actor's structure (the same for both algorithms; the values are the file's)
+        template = init_actor(*jax.random.split(jax.random.PRNGKey(0), 3), hidden, xavier_dense)
         structure = jax.tree_util.tree_structure(template)
         self.actor = jax.tree_util.tree_unflatten(structure, [jnp.asarray(x) for x in leaves])
         self._act = jax.jit(lambda actor, obs: deterministic_action(actor, obs,
@@ -316,5 +319,5 @@ class JaxPolicy:
             raise ValueError("a saved jax policy plays its deterministic action only")
         observations = np.asarray(observations, dtype=np.float32)
         single = observations.ndim == 1
-        actions = np.asarray(self._act(self.actor, observations.reshape(-1, 8)))
+        actions = np.asarray(self._act(self.actor, observations.reshape(-1, OBSERVATION_SIZE)))
         return (actions[0] if single else actions), None
