@@ -150,3 +150,25 @@ def test_a_run_does_not_depend_on_the_steps_per_scan():
     for one, other in zip(*ends):
         np.testing.assert_array_equal(one, other)
 
+
+def test_every_algorithm_has_the_one_interface_and_no_two_classes_share_a_name():
+    """The loop calls an algorithm only through `jax_sac.ALGORITHMS`, by the same names with the
+    same arguments; `--algorithm` offers exactly its keys. Across the modules of the loop no two
+    classes have one name (each algorithm's network set and learner are named for it)."""
+    import inspect
+
+    from dlreward.experiments import config as config_module
+    from dlreward.experiments import jax_networks, jax_sac, jax_sac_sb3, jax_sac_v1, jax_train
+
+    assert set(jax_sac.ALGORITHMS) == set(config_module.ALGORITHMS)
+    interface = {"init_learner": ["key", "hyper", "hidden"],
+                 "update": ["learner", "batch", "key", "hyper"],
+                 "update_with_noise": ["learner", "batch", "noise", "hyper"]}
+    for module in jax_sac.ALGORITHMS.values():
+        for name, parameters in interface.items():
+            assert list(inspect.signature(getattr(module, name)).parameters) == parameters, (
+                module.__name__, name)
+    classes = [name for module in (jax_networks, jax_sac, jax_sac_sb3, jax_sac_v1, jax_train)
+               for name, value in vars(module).items()
+               if inspect.isclass(value) and value.__module__ == module.__name__]
+    assert len(classes) == len(set(classes)), sorted(classes)
