@@ -17,7 +17,7 @@ import pytest
 from dlreward.compiler.errors import MxError
 from dlreward.compiler.language import ast
 from dlreward.compiler.language.parse import grammar_folder, lalr_parser, parse
-from dlreward.kyx.parse import parse_archive
+from dlreward.kyx.reader import parse_archive
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -113,7 +113,7 @@ def test_an_installed_package_reads_its_grammars_and_their_import(tmp_path):
     shutil.copytree(ROOT / "grammars", site / "dlreward" / "grammars",
                     ignore=shutil.ignore_patterns("__pycache__"))
     script = ("from dlreward.compiler.language.parse import grammar_folder, parse\n"
-              "from dlreward.kyx.parse import parse_archive\n"
+              "from dlreward.kyx.reader import parse_archive\n"
               "print(grammar_folder())\n"
               "print(parse('monitor m = x > .5;', 'i.mx').declarations[0].value.right.value)\n"
               "print(parse_archive('Problem x > 1.5e3 End.', 'i.kyx')[0].problem.right.value)\n")

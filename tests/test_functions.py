@@ -21,7 +21,7 @@ from dlreward.compiler.checks.exact import TermValue
 from dlreward.compiler.checks.solver import solver_states
 from dlreward.compiler.checks.z3_printer import Z3Printer
 from dlreward.compiler.errors import MxError
-from dlreward.compiler.language.functions import FUNCTIONS, Function, spells_every_function
+from dlreward.compiler.language.functions import FUNCTIONS, BuiltinFunction, spells_every_function
 from dlreward.compiler.language.parse import parse
 from dlreward.compiler.language.show import KeYmaeraXPrinter
 
@@ -58,7 +58,7 @@ def test_a_target_without_a_function_is_refused_when_it_is_defined(monkeypatch):
                                         "function\\(s\\) max, abs, exp, sqrt"):
         spells_every_function("_exact_")(Partial)
     # a new row without its spellings: both method-spelled targets refuse it
-    monkeypatch.setitem(FUNCTIONS, "cbrt", Function("cbrt", 1, 1, math.cbrt, "_math.cbrt",
+    monkeypatch.setitem(FUNCTIONS, "cbrt", BuiltinFunction("cbrt", 1, 1, math.cbrt, "_math.cbrt",
                                                     "cbrt", "cbrt", None, False))
     for target, prefix in ((TermValue, "_exact_"), (Z3Printer, "_call_")):
         with pytest.raises(TypeError, match="cbrt"):

@@ -14,7 +14,7 @@ from dlreward.compiler.errors import MxError
 from dlreward.compiler.language.show import show
 from dlreward.kyx import dl, monitor_of, parse_archive, resolve_entry, synthesise
 from dlreward.kyx.archive import archive_text
-from dlreward.kyx.parse import parse_file
+from dlreward.kyx.reader import parse_file
 
 
 def entry_of(text: str, filename: str = "m.key") -> dl.Entry:

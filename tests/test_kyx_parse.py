@@ -9,7 +9,7 @@ import pytest
 from dlreward.compiler.errors import MxError
 from dlreward.compiler.language.show import show
 from dlreward.kyx import dl, parse_archive, resolve_entry, synthesise
-from dlreward.kyx.parse import parse_file
+from dlreward.kyx.reader import parse_file
 
 
 def monitor(text: str, name: str = "m.kyx", **options) -> str:

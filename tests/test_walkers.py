@@ -106,7 +106,7 @@ def _pass_entries() -> list:
     from dlreward.compiler.checks import exact
     from dlreward.compiler.checks.solver import solver_states
     from dlreward.compiler.language.show import show
-    from dlreward.compiler.language.terms import evaluate
+    from dlreward.compiler.language.terms import float_value
     from dlreward.compiler.passes.normalise import normalise
     from dlreward.compiler.passes.obligations import discharge
     from dlreward.compiler.passes.quantitative import robustness
@@ -123,7 +123,7 @@ def _pass_entries() -> list:
         ("component-wise scaling", lambda: componentwise(
             ast.Min((ast.Leaf(x, 0), Mystery())), (ast.ScaleRule("C", variables=frozenset("x")),))),
         ("Def. 4 obligations", lambda: discharge(scaling, {})),
-        ("float evaluation", lambda: evaluate(ast.BinOp("+", x, Mystery()), {}, {"x": 1.0})),
+        ("float evaluation", lambda: float_value(ast.BinOp("+", x, Mystery()), {}, {"x": 1.0})),
         ("the exact reference", lambda: exact.evaluate(ast.BinOp("+", x, Mystery()),
                                                         {"x": 1.0})),
         ("the solver's states", lambda: solver_states(SimpleNamespace(

@@ -169,15 +169,6 @@ def tractive_force_n(speed, acceleration):
 
 
 @njit
-def wheel_power_kw(speed, acceleration):
-    """Mechanical power at the wheels (kW), `P_w = F * v / 1000`.
-
-    Source: docs/longicontrol.md, "Published figures / Energy".
-    """
-    return tractive_force_n(speed, acceleration) * speed / 1000.0
-
-
-@njit
 def battery_power(speed, acceleration):
     """Electric battery power (kW) while driving at `speed` with `acceleration`; < 0 recuperates.
 

@@ -1,12 +1,14 @@
 """From hybrid systems models to reward: KeYmaera X archives to ModelPlex controller monitors.
 
-    parse.parse_archive   .kyx/.key text -> entries (definitions, program variables, problem)
-    resolve.resolve_entry names bound, definitions expanded
+    reader.parse_archive  .kyx/.key text -> entries (definitions, program variables, problem);
+                          a KeYmaera 3 problem file through key3.parse_entries
+    elaborate.resolve_entry  names bound, definitions expanded
     synthesis.synthesise  ModelPlex's <body, plant for duration 0> ⋀ x = xpost over BV(body)
                           by the dL axioms -> a quantifier-free monitor
     model_monitor         kind "model": <ctrl; plant> ⋀ x = xpost, the plant by its ODE's
                           solution (kind "plant": the controller's choices free)
-    emit.mx_source        that monitor as `.mx` text, printed in KeYmaera X syntax
+    monitor_text.mx_source  that monitor as `.mx` text, printed in KeYmaera X syntax
+    archive.archive_text  an entry as a KeYmaera X archive (`dlreward convert`)
     semantics.accepts     an independent executable semantics of ctrl, for the sign test
     oracle.oracle_states  the states the sign test compares the monitor and ctrl on
 
@@ -24,11 +26,11 @@ from typing import Optional
 
 from ..compiler.errors import MxError
 from ..compiler.frontends import FrontEnd, register
-from .emit import mx_source
+from .monitor_text import mx_source
 from .model_monitor import model_monitor  # registers the monitor kinds "model" and "plant"
 from .oracle import oracle_states
-from .parse import parse_archive
-from .resolve import resolve_entry
+from .reader import parse_archive
+from .elaborate import resolve_entry
 from .synthesis import Synthesis, synthesise
 
 KYX_SUFFIXES = (".kyx", ".key")

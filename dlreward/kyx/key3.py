@@ -1,7 +1,7 @@
 """Read KeYmaera 3 problem files (`\\functions {...} \\programVariables {...} \\problem {...}`)
 into the dL entry that the KeYmaera X form of the same model gives.
 
-Entry point: `parse_entries(text, filename) -> (Entry,)`; `parse.parse_file` calls it for a
+Entry point: `parse_entries(text, filename) -> (Entry,)`; `reader.parse_file` calls it for a
 file that starts, after comments and white space, with a `\\` keyword (`is_keymaera3`): `.key`
 names problem files of both generations, so the content decides, not the suffix. The grammar is
 `grammars/key3.lark`; as for archives, the transformer runs inside the LALR parser and every
@@ -37,7 +37,7 @@ from ..compiler.language.parse import FormulaBuilder, lalr_parser, run_parser
 from ..compiler.language.traversal import transform, walk
 from . import dl
 from .archive import number_text
-from .resolve import MATH
+from .elaborate import MATH
 
 LIBRARY = "kyx.math"
 

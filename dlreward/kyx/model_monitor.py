@@ -46,7 +46,7 @@ from ..compiler.language.terms import number
 from ..compiler.language.traversal import Descend, Descent, transform, walk
 from . import dl
 from .polynomial import expanded, normal_compare, term_of
-from .resolve import Resolved
+from .elaborate import Resolved
 from .synthesis import (
     MODEL,
     MONITOR_KINDS,

@@ -28,7 +28,7 @@ Entry point: `synthesise(resolved, controller=None, reduced=False) -> Synthesis`
    conjuncts or disjuncts, true and false absorbed.
 
 The result is an ordinary quantifier-free `.mx` formula over pre-state variables `x`, post-state
-variables `xpost` and constants; `emit.mx_source` prints it in KeYmaera X syntax.
+variables `xpost` and constants; `monitor_text.mx_source` prints it in KeYmaera X syntax.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from typing import Optional
 from ..compiler.errors import MxError, error_at
 from ..compiler.language import ast
 from ..compiler.language.parse import literal_fraction
-from ..compiler.language.terms import evaluate, number
+from ..compiler.language.terms import float_value, number
 from ..compiler.language.traversal import (
     Descend,
     Descent,
@@ -53,7 +53,7 @@ from ..compiler.language.traversal import (
 )
 from . import dl
 from .polynomial import affine, normal_compare
-from .resolve import Resolved
+from .elaborate import Resolved
 from .z3_terms import encoder, from_z3, to_z3
 
 MODELPLEX = "modelplex"  # the loop body, plant at duration 0, frame over BV(body)
@@ -907,11 +907,6 @@ def eliminate_quantifiers(formula) -> tuple:
 MAX_DISTRIBUTED = 256  # disjuncts ∃ may be distributed over before z3 takes the rest
 
 
-def _exists(variable: str, body, span=None) -> tuple:
-    """(∃variable body after ModelPlex's instantiation, whether a quantifier remains)."""
-    return _Instantiation().walk(_Exists(variable, body, span), None)
-
-
 def _gauss(inside: list, variable: str, span):
     """∃x (c·x + d = 0 ∧ ⋀ a_i·x + e_i ~ 0), everything affine in x with c, d, a_i, e_i free
     of x: x = -d/c where c != 0, without dividing: each a_i·x + e_i ~ 0 times c² > 0 is
@@ -1360,7 +1355,7 @@ def _decide_constant(node: ast.Compare, parameters: dict):
             if not isinstance(sub, (ast.Num, ast.Param, ast.Neg, ast.BinOp)):
                 return node
     try:
-        left, right = evaluate(node.left, parameters, {}), evaluate(node.right, parameters, {})
+        left, right = float_value(node.left, parameters, {}), float_value(node.right, parameters, {})
     except (ArithmeticError, ValueError, KeyError):
         return node
     if not all(abs(v) < 1e300 for v in (left, right)):

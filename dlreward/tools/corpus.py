@@ -34,8 +34,8 @@ from ..compiler.errors import MxError
 from ..compiler.language import ast
 from ..compiler.language.traversal import walk
 from ..kyx import dl
-from ..kyx.parse import parse_file
-from ..kyx.resolve import resolve_entry
+from ..kyx.reader import parse_file
+from ..kyx.elaborate import resolve_entry
 from ..kyx.synthesis import synthesise
 
 # KeYmaera X's own negative parser tests (examples/dev/t/parsing/negative): KeYmaera X rejects

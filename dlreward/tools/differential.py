@@ -45,8 +45,8 @@ from ..compiler.language.functions import FUNCTIONS
 from ..compiler.language.traversal import transform, walk
 from ..kyx import dl
 from ..kyx.evolution import run_for
-from ..kyx.parse import parse_file
-from ..kyx.resolve import resolve_entry
+from ..kyx.reader import parse_file
+from ..kyx.elaborate import resolve_entry
 from ..kyx.semantics import Undecided, branches, holds, run_path
 from ..kyx.synthesis import (
     CONTROLLER,

@@ -23,7 +23,7 @@ import math
 
 from ..driver import Compiled
 from ..language import ast
-from ..language.terms import evaluate
+from ..language.terms import float_value
 from ..rendering import template_environment
 from ..version import COMPILER_VERSION
 from .header import module_doc, module_tables, namespace_of, parameters_of_scaling, scaling_text
@@ -183,7 +183,7 @@ def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> 
 
     def finite_around(r: float) -> bool:
         try:
-            values = [evaluate(piece.value, parameters, {function.variable: x})
+            values = [float_value(piece.value, parameters, {function.variable: x})
                       for x in (r, r * (1 + 1e-6), r * (1 - 1e-6))]
         except (KeyError, ArithmeticError, ValueError):
             return False

@@ -36,7 +36,7 @@ from pathlib import Path
 from ..backends.names import monitor_functions, python_name, reward_functions
 from ..driver import Compiled
 from ..language import ast
-from ..language.terms import evaluate
+from ..language.terms import float_value
 from ..language.traversal import state_arguments, walk
 from ..rendering import docstring, template_environment
 from ..version import COMPILER_VERSION
@@ -107,7 +107,7 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
                 for side in (node.left, node.right):
                     if not state_arguments(side):
                         try:
-                            found.add(float(evaluate(side, parameters, {})))
+                            found.add(float(float_value(side, parameters, {})))
                         except (KeyError, OverflowError, ValueError, ZeroDivisionError):
                             pass
     return sorted(b for b in found if b == b and abs(b) < 1e300)

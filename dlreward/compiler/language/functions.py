@@ -7,7 +7,7 @@ name (the exact reference's error bound, z3's encoding) has one method per funct
 after the row (`_exact_sqrt`, `_call_sqrt`), and `spells_every_function` refuses, when the
 class is defined, a target that lacks one: adding a function cannot be forgotten somewhere.
 
-Adding a function: one `Function` row below (with its `llvm` intrinsic where LLVM has one),
+Adding a function: one `BuiltinFunction` row below (with its `llvm` intrinsic where LLVM has one),
 then the methods `spells_every_function` asks for when the package is imported (a test imports
 every target), and a line in docs/semantics.md ("Functions").
 """
@@ -22,7 +22,7 @@ from . import ast
 
 
 @dataclass(frozen=True)
-class Function:
+class BuiltinFunction:
     """One built-in function.
 
     `fewest`/`most`: how many arguments it takes (`most` None: any number from `fewest` on,
@@ -75,11 +75,11 @@ def _sqrt(x: float) -> float:
 
 
 FUNCTIONS = {f.name: f for f in (
-    Function("min", 2, None, min, "_min", "minimum", "Min", 2, True),
-    Function("max", 2, None, max, "_max", "maximum", "Max", 2, True),
-    Function("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False, llvm="fabs"),
-    Function("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True, llvm="exp"),
-    Function("sqrt", 1, 1, _sqrt, "_math.sqrt", "sqrt", "sqrt", 1, False,
+    BuiltinFunction("min", 2, None, min, "_min", "minimum", "Min", 2, True),
+    BuiltinFunction("max", 2, None, max, "_max", "maximum", "Max", 2, True),
+    BuiltinFunction("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False, llvm="fabs"),
+    BuiltinFunction("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True, llvm="exp"),
+    BuiltinFunction("sqrt", 1, 1, _sqrt, "_math.sqrt", "sqrt", "sqrt", 1, False,
              defined=lambda x: x >= 0, llvm="sqrt"),
 )}
 

@@ -26,7 +26,7 @@ from ..errors import MxError, error_at
 from ..frontends import front_end_for, readable
 from . import ast
 from .parse import parse
-from .terms import evaluate
+from .terms import float_value
 from .traversal import children, free_symbols, transform, walk
 
 LIBRARY = Path(__file__).resolve().parents[2] / "library"  # dlreward/library
@@ -340,7 +340,7 @@ class _Resolver:
             raise self._error(f"{role} must be a constant (numbers and parameters only)",
                               term.span)
 
-        value = evaluate(bound, self.parameters, {})
+        value = float_value(bound, self.parameters, {})
         if not math.isfinite(value):
             raise self._error(f"{role} evaluates to {value}", term.span)
         return value

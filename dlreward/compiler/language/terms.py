@@ -67,7 +67,7 @@ def real_power(base: float, exponent: float, rational: Optional[Fraction] = None
     return result if isinstance(result, float) else math.nan
 
 
-def evaluate(term, parameters: dict, state: dict) -> float:
+def float_value(term, parameters: dict, state: dict) -> float:
     """Value of `term` in float64; state variables by argument name (`apost` for a+), free
     constants by name in `state` as well.
 

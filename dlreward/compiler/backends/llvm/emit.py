@@ -103,7 +103,7 @@ class Unsupported(ValueError):
 
 
 @dataclass
-class Program:
+class KernelProgram:
     """Straight-line operations on vectors of rows, in SSA form.
 
     A value is an int id; `types[id]` is "f" (float64), "b" (bool) or "i" (int64). Constants
@@ -151,12 +151,12 @@ _COMPARE = {">=": "oge", ">": "ogt", "<=": "ole", "<": "olt", "==": "oeq", "!=":
 
 
 class Lowering:
-    """Trees of one family -> operations of a `Program` (the semantics listed in the module
+    """Trees of one family -> operations of a `KernelProgram` (the semantics listed in the module
     docstring live here)."""
 
     def __init__(self, arguments: tuple, parameters: tuple, tolerance, scalings: dict,
                  checked: set):
-        self.program = Program()
+        self.program = KernelProgram()
         self.column = {name: i for i, name in enumerate(arguments)}
         self.parameter = {name: i for i, name in enumerate(parameters)}
         self.tolerance = tolerance
@@ -653,14 +653,14 @@ def _checked_nodes(atoms, roots) -> set:
 
 
 @dataclass
-class Family:
+class LoweredFamily:
     """What one kernel reads and computes: its arguments, parameters and the program."""
 
     monitor: str
     arguments: tuple  # .mx argument names, the column order
     parameters: tuple  # declared parameter names, the order of the parameter array
     defaults: tuple
-    program: Program
+    program: KernelProgram
     outputs: dict  # "verdict" / "q" / "checksum" / "atom" -> value
 
 
@@ -686,7 +686,7 @@ def family_signature(compiled, monitor: Optional[str] = None, tree=None) -> tupl
 
 
 def lower_family(compiled, monitor: Optional[str] = None, tree=None,
-                 mode: str = "robustness") -> Family:
+                 mode: str = "robustness") -> LoweredFamily:
     """The operations of one kernel of the family (monitor, tree); `tree` defaults to Q of the
     monitor (a scaled safety reward's tree may be given instead)."""
     if mode not in MODES:
@@ -697,7 +697,7 @@ def lower_family(compiled, monitor: Optional[str] = None, tree=None,
     return lower_outputs(compiled, name, tree, wanted)
 
 
-def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Family:
+def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> LoweredFamily:
     """The operations computing several outputs of the family (monitor, tree) at once:
     `wanted` = [(role, walk, root)] with walk "verdict" (a normalised formula), "q" (a
     robustness tree) or "deciding" (a robustness tree; its atom id is the output), each the
@@ -732,23 +732,23 @@ def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Famil
         outputs[role] = results[role][1] if kind == "deciding" else results[role]
     outputs["checksum"] = lowering.checksum()
     _eliminate_dead(p, outputs.values())
-    return Family(name, cm.monitor.arguments, parameters,
+    return LoweredFamily(name, cm.monitor.arguments, parameters,
                   tuple(float(model.parameters[q]) for q in parameters), p, outputs)
 
 
-def _subset(family: Family, roles: list) -> Family:
+def _subset(family: LoweredFamily, roles: list) -> LoweredFamily:
     """The family computing only the outputs `roles` and its checksum (a copy; operations and
     constants shared with `family`)."""
     outputs = {role: family.outputs[role] for role in roles}
     outputs["checksum"] = family.outputs["checksum"]
-    program = Program(family.program.types, family.program.constants,
+    program = KernelProgram(family.program.types, family.program.constants,
                       list(family.program.ops), family.program.cse)
     _eliminate_dead(program, outputs.values())
-    return Family(family.monitor, family.arguments, family.parameters, family.defaults,
+    return LoweredFamily(family.monitor, family.arguments, family.parameters, family.defaults,
                   program, outputs)
 
 
-def _eliminate_dead(program: Program, roots) -> None:
+def _eliminate_dead(program: KernelProgram, roots) -> None:
     """Drop the operations no output depends on (a verdict kernel walks Q's scaled values for
     the checksum only; LLVM would drop the rest too, but compiling it first costs time)."""
     live = set(roots)
@@ -788,7 +788,7 @@ def _call(name: str, arity: int):
         + ", ".join(f"{ir.vf} {a}" for a in args) + ")")
 
 
-# One operation of a `Program` as the right-hand side of its LLVM instruction, by operation
+# One operation of a `KernelProgram` as the right-hand side of its LLVM instruction, by operation
 # code: (the IR printer, the operands' texts, the operation's attribute, its kind) -> text.
 _INSTRUCTIONS = {
     **{code: _float_binary(op) for code, op in _FLOAT_BINARY.items()},
@@ -852,7 +852,7 @@ class _ChunkValues:
 class _IR:
     """LLVM IR text of one family's kernel: chunk functions and the driver."""
 
-    def __init__(self, family: Family, mode: str, width: int, chunk_ops: int, name: str):
+    def __init__(self, family: LoweredFamily, mode: str, width: int, chunk_ops: int, name: str):
         self.family, self.mode, self.width = family, mode, width
         self.chunk_ops, self.name = chunk_ops, name
         self.vf = f"<{width} x double>"
@@ -1246,7 +1246,7 @@ class _IR:
 
 def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "robustness",
             width: int = WIDTH, chunk_ops: int = CHUNK_OPS, name: str = "kernel") -> tuple:
-    """(IR text, Family, statistics) of one kernel; the kernel's symbol is `name`."""
+    """(IR text, LoweredFamily, statistics) of one kernel; the kernel's symbol is `name`."""
     family = lower_family(compiled, monitor, tree, mode)
     text, statistics = _IR(family, mode, width, chunk_ops, name).module()
     return text, family, statistics
@@ -1254,7 +1254,7 @@ def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "rob
 
 def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
                  width: int = WIDTH, chunk_ops: Optional[int] = None) -> tuple:
-    """(IR text of one LLVM module, {symbol: Family}): for each `drivers` entry symbol ->
+    """(IR text of one LLVM module, {symbol: LoweredFamily}): for each `drivers` entry symbol ->
     `wanted` (as `lower_outputs` takes it), an outputs driver of that symbol (see
     `_IR.outputs_driver`) and its chunk functions; intrinsics declared once. The family is
     lowered once, for every driver's outputs together; each driver keeps the operations its
@@ -1276,7 +1276,7 @@ def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
     return "\n\n".join(sorted(declarations) + texts) + "\n", families
 
 
-def interpret(family: Family, columns: list, parameters) -> dict:
+def interpret(family: LoweredFamily, columns: list, parameters) -> dict:
     """The outputs of a family's program over numpy arrays (role -> array), operation by
     operation: what the compiler's self-check runs in place of the compiled kernel
     (`verify`), as it runs the numba module's code as plain Python. Not bit-exact where LLVM's

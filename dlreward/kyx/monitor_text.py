@@ -18,7 +18,7 @@ from ..compiler.language.show import KeYmaeraXPrinter
 from ..compiler.language.traversal import transform, walk
 from ..compiler.errors import MxError
 from ..compiler.version import COMPILER_VERSION
-from .resolve import bind_in
+from .elaborate import bind_in
 from .synthesis import CONTROLLER, PLANT, REDUCED, SPECIFICATION, Synthesis, constant_renames
 
 WIDTH = 96

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from ..compiler.errors import MxError, error_at
 from ..compiler.language import ast
 from ..compiler.language.functions import FUNCTIONS
-from ..compiler.language.terms import evaluate
+from ..compiler.language.terms import float_value
 from ..compiler.language.traversal import children, transform, walk, with_children
 from . import dl
 
@@ -118,7 +118,7 @@ class _Resolver:
         if any(isinstance(n, ast.Var) or isinstance(n, ast.Param) for n in walk(term)):
             return None
         try:
-            return float(evaluate(term, {}, {}))
+            return float(float_value(term, {}, {}))
         except (ValueError, ZeroDivisionError, OverflowError, TypeError):
             raise self.error(f"the value of {definition.name} is not a number", definition.span)
 
@@ -309,7 +309,3 @@ def _bound_names(entry: dl.Entry) -> set:
             elif isinstance(node, dl.ODE):
                 found.update(node.variables)
     return found
-
-
-def variables_of(node) -> set:
-    return {n.name for n in walk(node) if isinstance(n, ast.Var)}
