@@ -15,7 +15,7 @@ from typing import Optional, Union
 import numpy as np
 
 import dlreward
-from dlreward.mapping import VariableMapping, load_mapping
+from dlreward.mappings import VariableMapping, load_mapping
 
 MONITOR_INFO_KEYS = ("monitor_verdict", "monitor_robustness", "monitor_atom", "monitor_atom_text")
 CONSTANT_ATOM_TEXT = "(constant true/false)"  # text for atom id -1

@@ -35,7 +35,7 @@ import gymnasium as gym
 import numpy as np
 
 from dlreward.binding import BoundMonitor, as_mapping, load_reward_module
-from dlreward.mapping import VariableMapping
+from dlreward.mappings import VariableMapping
 
 SHIELD_INFO_KEYS = ("shield_intervened", "shield_proposed_action", "shield_action",
                     "shield_no_accepted_action", "shield_robustness")

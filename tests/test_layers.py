@@ -42,7 +42,7 @@ def test_the_environments_register_on_their_own_import():
 
 def test_the_shield_and_the_cost_need_no_experiment_harness():
     # Shield and MonitorCost bind a monitor to a user's environment: the library's bindings
-    # (dlreward.binding, dlreward.mapping), not the harness of the paper's experiment.
+    # (dlreward.binding, dlreward.mappings), not the harness of the paper's experiment.
     loaded = loaded_after("import dlreward.safety")
     assert not [m for m in loaded if m.startswith("dlreward.experiments")], loaded
     assert not [m for m in loaded if m.split(".")[0] in ("stable_baselines3", "torch", "jax")]
@@ -278,7 +278,7 @@ NEVER = [
      ("dlreward.experiments",)),
     ("the library never imports the developer tools",
      ("dlreward.compiler", "dlreward.kyx", "dlreward.envs", "dlreward.experiments",
-      "dlreward.build", "dlreward.safety", "dlreward.binding", "dlreward.mapping"),
+      "dlreward.build", "dlreward.safety", "dlreward.binding", "dlreward.mappings"),
      ("dlreward.tools",)),
 ]
 

@@ -1,4 +1,4 @@
-"""Variable mappings (dlreward.mapping): the expression language, the shipped
+"""Variable mappings (dlreward.mappings): the expression language, the shipped
 Configurations 1 and 2 of Sect. 5, and error messages that name the file and the culprit."""
 
 import dataclasses
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from dlreward.mapping import (
+from dlreward.mappings import (
     Arithmetic,
     MappingError,
     Number,

@@ -120,7 +120,7 @@ def test_sampling_fallback_on_a_two_dimensional_action_space():
 
     module = dlreward.compile_source("state x;\nmonitor stay = -1 <= x+ & x+ <= 1;\n", "plane.mx")
     mapping = {"name": "plane", "arguments": {"xpost": "s1.x"}}
-    from dlreward.mapping import mapping_from_dict
+    from dlreward.mappings import mapping_from_dict
 
     env = Shield(Plane(), module, mapping_from_dict(mapping), monitor="stay")
     env.reset(seed=0)

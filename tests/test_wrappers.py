@@ -18,7 +18,7 @@ from dlreward.experiments.wrappers import (
     VectorPotentialShaping,
     VectorRecordMonitor,
 )
-from dlreward.mapping import MappingError, load_mapping, mapping_from_dict
+from dlreward.mappings import MappingError, load_mapping, mapping_from_dict
 
 SLC = Path(__file__).resolve().parents[1] / "models" / "slc.mx"
 ENV_ID = "dlreward/LongiControl-v0"

@@ -2,7 +2,7 @@
 
 Reading order:
 
-1. `dlreward.mapping` and `dlreward.binding` (the library's, which a user's own environment
+1. `dlreward.mappings` and `dlreward.binding` (the library's, which a user's own environment
    uses too): variable mappings, environment states s0/s1 -> monitor arguments, as data
    (`dlreward/mappings/configuration1.json`, `configuration2.json`).
 2. `wrappers.py`: Gymnasium wrappers that record the monitor (verdict, Q, deciding atom) and apply

@@ -33,7 +33,7 @@ from dlreward.experiments.wrappers import (
     VectorRecordMonitor,
     load_reward_module,
 )
-from dlreward.mapping import load_mapping
+from dlreward.mappings import load_mapping
 from dlreward.safety import Shield
 
 if TYPE_CHECKING:

@@ -45,7 +45,7 @@ from dlreward.experiments.evaluate import (
 )
 from dlreward.experiments.sweep import sweep
 from dlreward.experiments.train import train
-from dlreward.mapping import MappingError
+from dlreward.mappings import MappingError
 
 
 def _reports_user_errors(command: str):

@@ -55,7 +55,7 @@ from dlreward.experiments.groups import group_runs
 from dlreward.experiments.intervals import bootstrap_mean
 from dlreward.experiments.sac import load_sac, numerics
 from dlreward.experiments.wrappers import VectorRecordVerdict
-from dlreward.mapping import load_mapping
+from dlreward.mappings import load_mapping
 
 KMH_PER_MS = 3.6
 EVALUATION_SEED_OFFSET = 1_000_000  # evaluation episodes never reuse a training seed

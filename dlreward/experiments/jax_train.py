@@ -52,7 +52,7 @@ from dlreward.experiments.jax_sac import (
     metrics_of,
     stack_carries,
 )
-from dlreward.mapping import load_mapping
+from dlreward.mappings import load_mapping
 
 STATE_FILE = "state.npz"
 MODEL_FILE = "model.npz"
