@@ -83,6 +83,8 @@ class PythonPrinter(Printer):
 
     def _print_Call(self, node, args):
         function = FUNCTIONS[node.function]
+        if function.constant:  # `pi()`: `_math.pi`, a value
+            return Printed(function.python, ATOM)
         texts = [a.text for a in args]
         if function.most is None:
             return Printed(_grouped(function.python, texts), ATOM)
@@ -184,6 +186,8 @@ class ArrayPrinter(PythonPrinter):
 
     def _print_Call(self, node, args):
         function = f"{self.LIB}.{FUNCTIONS[node.function].array}"
+        if FUNCTIONS[node.function].constant:  # `_jnp.pi`: a number, lifted where it must be
+            return Printed(function, ATOM)
         if FUNCTIONS[node.function].most is None:
             return Printed(self.pairwise(function, args, node.args), ATOM)
         texts = [self.array(a, n) for a, n in zip(args, node.args)]
@@ -307,17 +311,16 @@ class Condition(Walker):
 
 class CheckPrinter(PythonPrinter):
     """The cold check of a large family, run as plain Python on numpy float64 scalars under
-    `errstate` (it names the first NaN or infinite value, as numba's `_finite` does): exp,
-    sqrt and pow through numpy, which give NaN or infinity where `math` would raise."""
-
-    NUMPY = {"_math.exp": "_np.exp", "_math.sqrt": "_np.sqrt"}
+    `errstate` (it names the first NaN or infinite value, as numba's `_finite` does): every
+    function numba takes from `math` (exp, sqrt, sin, ...) and pow through numpy, which give
+    NaN or infinity where `math` would raise. Which ones is the registry's to say: a row
+    spelt `_math.<f>` is called as numpy's `<array>` here."""
 
     def _print_Call(self, node, args):
-        printed = super()._print_Call(node, args)
-        for spelling, numpy in self.NUMPY.items():
-            if printed.text.startswith(spelling + "("):
-                return Printed(numpy + printed.text[len(spelling):], printed.strength)
-        return printed
+        function = FUNCTIONS[node.function]
+        if function.python.startswith("_math.") and not function.constant:
+            return Printed(f"_np.{function.array}({', '.join(a.text for a in args)})", ATOM)
+        return super()._print_Call(node, args)
 
     def power(self, node, base: Printed, exponent: Printed) -> Printed:
         printed = super().power(node, base, exponent)

@@ -172,6 +172,21 @@ class TermValue(Walker):
         return _checked(exact, bound, fail)
 
     @staticmethod
+    def _exact_sin(values, fail: bool) -> Value:
+        return _periodic("sin", values, fail)
+
+    @staticmethod
+    def _exact_cos(values, fail: bool) -> Value:
+        return _periodic("cos", values, fail)
+
+    @staticmethod
+    def _exact_pi(values, fail: bool) -> Value:
+        import sympy  # heavy (a quarter second): loaded only for the functions that need it
+
+        # math.pi is the double nearest π: within half an ulp of it
+        return Value(sympy.pi, math.ulp(math.pi) / 2 * _SLACK, fail)
+
+    @staticmethod
     def _exact_sqrt(values, fail: bool) -> Value:
         # x^(1/2) (the same value, no real one below 0): math.sqrt is correctly rounded, within
         # the bound the power's library call is allowed
@@ -186,6 +201,33 @@ class TermValue(Walker):
         if a.bound == 0 and rational is not None and _representable(rational):
             return Value(rational, 0.0, fail)
         return root
+
+
+def _periodic(name: str, values, fail: bool) -> Value:
+    """sin or cos of a value known to within its bound: the exact value is sympy's; the float
+    code's result lies in mpmath's interval image of [x - bound, x + bound], plus the library's
+    one ulp (glibc's sin and cos are faithfully rounded, `LIBRARY`)."""
+    import mpmath
+    import sympy  # heavy (a quarter second): loaded only for the functions that need it
+
+    (a,) = values
+    if not math.isfinite(a.bound):
+        return Value(Fraction(0), math.inf, True)
+    argument = sympy.Rational(a.exact.numerator, a.exact.denominator) if isinstance(
+        a.exact, Fraction) else a.exact
+    exact = getattr(sympy, name)(argument)
+    precision = mpmath.iv.prec
+    mpmath.iv.prec = 160  # the interval context has no workprec of its own
+    try:
+        with mpmath.workprec(160):
+            centre = mpmath.mpf(str(sympy.N(argument, 50)))
+            spread = mpmath.mpf(a.bound) + abs(centre) * mpmath.mpf(2) ** -150
+            image = getattr(mpmath.iv, name)(mpmath.iv.mpf([centre - spread, centre + spread]))
+            value = getattr(mpmath, name)(centre)
+            reach = max(abs(mpmath.mpf(image.a) - value), abs(mpmath.mpf(image.b) - value))
+    finally:
+        mpmath.iv.prec = precision
+    return _checked(exact, float(reach) * _SLACK + LIBRARY * abs(float(value)), fail)
 
 
 def _float_exponent_is_exact(exponent, b: Value) -> bool:

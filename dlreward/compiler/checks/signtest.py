@@ -40,7 +40,8 @@ from ..language.terms import float_value
 from ..language.traversal import state_arguments, walk
 from ..rendering import docstring, template_environment
 from ..version import COMPILER_VERSION
-from .solver import classify, solver_states
+from . import exact
+from .solver import SolverState, classify, solver_states
 
 progress = logging.getLogger(__name__)  # INFO: what the sign test's data are waiting for
 
@@ -118,6 +119,8 @@ def monitor_data(compiled: Compiled, name: str) -> dict:
     for a monitor synthesised from a model, what the model's semantics says of them."""
     cm, model = compiled.monitors[name], compiled.model
     report = solver_states(cm, model.parameters, model.tolerance)
+    if report.unsupported:  # no z3 states: the exact reference judges sampled ones instead
+        report.states = reference_states(cm, model.parameters, model.tolerance)
     progress.info("sign test of %s: judging %d solver states exactly", name, len(report.states))
     judged = classify(report, cm, model.parameters, model.tolerance)
     states = judged["kept"] + judged["boundary"]
@@ -127,7 +130,9 @@ def monitor_data(compiled: Compiled, name: str) -> dict:
     oracle_states, oracle, oracle_notes = controller_oracle(compiled, name, states)
     notes = list(report.unknown)
     if report.unsupported:
-        notes.insert(0, f"z3 cannot encode this monitor ({report.unsupported})")
+        notes.insert(0, f"z3 cannot encode this monitor ({report.unsupported}); "
+                        f"{len(report.states)} sampled states judged by the exact reference "
+                        "stand in for its states")
     return dict(
         name=name, functions=functions, arguments=len(cm.monitor.arguments),
         argument_names=cm.monitor.arguments, corollary=_corollary(cm.normal),
@@ -139,6 +144,38 @@ def monitor_data(compiled: Compiled, name: str) -> dict:
         outside=[s["values"] for s in judged["outside"]],
         satisfiable=report.satisfiable, valid=report.valid, notes=notes,
         oracle_states=oracle_states, oracle=oracle, oracle_notes=oracle_notes)
+
+
+def reference_states(cm, parameters: dict, tolerance, count: int = 48) -> list:
+    """States for a monitor z3 cannot encode (`sin`, `cos`): drawn as the sign test draws its
+    random ones (wide floats, small integers, tenths; a fixed seed, so the data are the same
+    on every compile), and kept where the exact reference decides the verdict, up to
+    `count / 2` where the monitor holds and as many where it does not. Their claim is the
+    exact verdict, so the module is checked against an independent computation, not only
+    against itself (a module that spells `sin` as `cos` fails on them)."""
+    import numpy as np  # the sign test's own dependency; not needed by the rest of the compiler
+
+    rng = np.random.default_rng(0)
+    arguments = cm.monitor.arguments
+    found = {True: [], False: []}
+    for _ in range(8):  # rounds of 64 candidates, until both sides have their share
+        wide = rng.uniform(-50.0, 50.0, (64, len(arguments)))
+        small = rng.integers(-3, 4, (64, len(arguments))).astype(float)
+        pick = rng.integers(0, 3, (64, len(arguments)))
+        rows = np.where(pick == 0, wide, np.where(pick == 1, small, wide / 10.0))
+        for row in rows:
+            values = tuple(float(v) for v in row)
+            try:
+                holds = exact.verdict(cm.normal, dict(zip(arguments, values)), parameters,
+                                      tolerance)
+            except exact.Undefined:
+                continue
+            if holds is not None and len(found[holds]) < count // 2:
+                found[holds].append(SolverState(values, holds, "a sampled state where the "
+                                                f"monitor {'holds' if holds else 'fails'}"))
+        if all(len(side) == count // 2 for side in found.values()):
+            break
+    return found[True] + found[False]
 
 
 def controller_oracle(compiled: Compiled, name: str, states: list) -> tuple:

@@ -105,6 +105,15 @@ class Z3Printer(Walker):
     def _call_sqrt(self, node, values):
         return self.root(node, values[0], 1, 2)
 
+    def _call_sin(self, node, values):
+        raise self.unsupported("sin (transcendental)", node)
+
+    def _call_cos(self, node, values):
+        raise self.unsupported("cos (transcendental)", node)
+
+    def _call_pi(self, node, values):
+        raise self.unsupported("pi (transcendental)", node)
+
     def root(self, node, base, p: int, q: int):
         """base^(p/q) for q > 1 (a real root): only where the subclass can say when it has a
         value (a new variable and its defining equations, `solver._Encoder`)."""

@@ -40,7 +40,8 @@ class BuiltinFunction:
     real value, as a condition on its arguments that works on floats, sympy and z3 terms
     alike (None: everywhere). `llvm`: the LLVM intrinsic of the large monitors' back end
     (`emit_llvm`), the one numba calls (None: lowered otherwise, as `min` and `max` are, or
-    not at all, and numba takes the family).
+    not at all, and numba takes the family). `constant`: a function of no arguments that is
+    a number (`pi()`): its spellings are values, not calls (`_math.pi`, `_jnp.pi`).
     """
 
     name: str
@@ -54,6 +55,7 @@ class BuiltinFunction:
     hides_nonfinite: bool
     defined: Optional[Callable] = None
     llvm: Optional[str] = None
+    constant: bool = False
 
     def takes(self, count: int) -> bool:
         return count >= self.fewest and (self.most is None or count <= self.most)
@@ -74,13 +76,26 @@ def _sqrt(x: float) -> float:
     return math.sqrt(x) if x >= 0 else math.nan  # NaN stays NaN: `NaN >= 0` is false
 
 
+def _periodic(function: Callable[[float], float]) -> Callable[[float], float]:
+    """`math.sin`/`math.cos` as the generated code computes them: NaN at ±inf, not an error."""
+    return lambda x: function(x) if math.isfinite(x) else math.nan
+
+
 FUNCTIONS = {f.name: f for f in (
     BuiltinFunction("min", 2, None, min, "_min", "minimum", "Min", 2, True),
     BuiltinFunction("max", 2, None, max, "_max", "maximum", "Max", 2, True),
     BuiltinFunction("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False, llvm="fabs"),
     BuiltinFunction("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True, llvm="exp"),
     BuiltinFunction("sqrt", 1, 1, _sqrt, "_math.sqrt", "sqrt", "sqrt", 1, False,
-             defined=lambda x: x >= 0, llvm="sqrt"),
+                    defined=lambda x: x >= 0, llvm="sqrt"),
+    # KeYmaera X's kyx.math has them; sin(±inf) and cos(±inf) are NaN, which their parent
+    # checks as for abs and sqrt
+    BuiltinFunction("sin", 1, 1, _periodic(math.sin), "_math.sin", "sin", "sin", 1, False,
+                    llvm="sin"),
+    BuiltinFunction("cos", 1, 1, _periodic(math.cos), "_math.cos", "cos", "cos", 1, False,
+                    llvm="cos"),
+    BuiltinFunction("pi", 0, 0, lambda: math.pi, "_math.pi", "pi", "pi", 0, False,
+                    constant=True),
 )}
 
 

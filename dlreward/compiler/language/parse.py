@@ -185,8 +185,12 @@ class FormulaBuilder(Transformer):
         return ast.Var(str(tok)[:-1], True, None, self._span(tok))
 
     def nullary(self, children):
+        """`A()`: a constant (a parameter or a free constant), or a built-in function of no
+        arguments (`pi()`)."""
         tok, close = children
         if str(tok) in FUNCTIONS:
+            if FUNCTIONS[str(tok)].takes(0):
+                return ast.Call(str(tok), (), self._span(tok, close))
             raise self._error(f"{tok} takes {FUNCTIONS[str(tok)].arity_text()} argument(s), "
                               "got 0", self._span(tok, close))
         return ast.Ref(str(tok), True, self._span(tok, close))

@@ -525,6 +525,8 @@ class SympyTranslation(Walker):
         function = FUNCTIONS[node.function]
         if function.defined is not None:  # no real value outside: NaN in the float semantics
             self.hazards.append(sympy.Not(function.defined(*args)))
+        if function.constant:  # `pi()`: sympy's number, not a call
+            return getattr(sympy, function.sympy)
         return getattr(sympy, function.sympy)(*args)
 
     def walk_BinOp(self, node, results):
