@@ -65,7 +65,7 @@ from hand_kernels import ROBOT_ARGUMENTS, robot_reference_kernel  # noqa: E402
 
 import dlreward  # noqa: E402
 from dlreward.compiler import compile_file  # noqa: E402
-from dlreward.compiler.backends.numba import module_source
+from dlreward.compiler.backends.numba import module_source  # noqa: E402  (after sys.path)
 
 SLC = ROOT / "models" / "slc.mx"
 WIDE = ROOT / "models" / "robot_obstacle.mx"
@@ -120,7 +120,7 @@ def states(n: int, seed: int = 0) -> list:
 
 def q_slc_python(p, v, vdes, d, e, apost, A=A, B=B, eps=EPS):
     """Q(slc) of Def. 2, written by hand (equalities first: the guard on a+ = -B)."""
-    s = (v ** 2 - d ** 2) / (2 * B) + (A / B + 1) * (A / 2 * eps ** 2 + v * eps)
+    s = (v**2 - d**2) / (2 * B) + (A / B + 1) * (A / 2 * eps**2 + v * eps)
     margin = e - p - s
     brake = apost + B
     first = min(v, vdes - v, brake, A - apost, margin)
@@ -136,15 +136,17 @@ def lambdified():
     import sympy
 
     p, v, vdes, d, e, apost = sympy.symbols("p v vdes d e apost", real=True)
-    s = (v ** 2 - d ** 2) / (2 * B) + (sympy.Rational(1) * A / B + 1) * (
-        sympy.Float(A) / 2 * sympy.Float(EPS) ** 2 + v * sympy.Float(EPS))
+    s = (v**2 - d**2) / (2 * B) + (sympy.Rational(1) * A / B + 1) * (
+        sympy.Float(A) / 2 * sympy.Float(EPS) ** 2 + v * sympy.Float(EPS)
+    )
     margin = e - p - s
     brake = apost + B
     q = sympy.Max(
         sympy.Min(v, vdes - v, brake, A - apost, margin),
         sympy.Min(vdes, v - vdes, brake, -apost, margin),
-        sympy.Piecewise((sympy.Min(v, -margin), sympy.Eq(brake, 0)),
-                        (sympy.Min(brake, -brake), True)),
+        sympy.Piecewise(
+            (sympy.Min(v, -margin), sympy.Eq(brake, 0)), (sympy.Min(brake, -brake), True)
+        ),
     )
     return sympy.lambdify((p, v, vdes, d, e, apost), q, modules="numpy")
 
@@ -152,8 +154,12 @@ def lambdified():
 # ------------------------------------------------------- reference numba loop
 
 
-@numba.njit("void(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], "
-            "float64[::1], float64[::1])", cache=False, error_model="numpy")
+@numba.njit(
+    "void(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], "
+    "float64[::1], float64[::1])",
+    cache=False,
+    error_model="numpy",
+)
 def _reference_kernel(p, v, vdes, d, e, apost, out):
     for i in range(out.shape[0]):
         vi = v[i]
@@ -190,16 +196,20 @@ def alternated(functions: dict, rounds: int = 7, repeat: int = 3) -> dict:
 
 
 def per_call_ns(statement: str, namespace: dict, number: int, repeat: int = 5) -> float:
-    return min(timeit.repeat(statement, globals=namespace, number=number, repeat=repeat)) \
-        / number * 1e9
+    return (
+        min(timeit.repeat(statement, globals=namespace, number=number, repeat=repeat))
+        / number
+        * 1e9
+    )
 
 
 class OutOfMemory(RuntimeError):
     """A measured process went over its address-space limit."""
 
 
-def fresh_process(script: str, extra_env: dict = None, timeout: float = 120,
-                  memory: int = None) -> dict:
+def fresh_process(
+    script: str, extra_env: dict = None, timeout: float = 120, memory: int = None
+) -> dict:
     """The last JSON line a fresh Python process prints; `memory`, a cap on its address
     space in bytes, past which it fails (`OutOfMemory`) instead of taking the machine."""
     env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT), **(extra_env or {}))
@@ -207,12 +217,21 @@ def fresh_process(script: str, extra_env: dict = None, timeout: float = 120,
     def cap():
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
 
-    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
-                            capture_output=True, text=True, timeout=timeout,
-                            preexec_fn=cap if memory else None)
+    result = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=cap if memory else None,
+    )
     if result.returncode != 0:
-        if memory and ("MemoryError" in result.stderr or "out of memory" in result.stderr
-                       or result.returncode < 0):
+        if memory and (
+            "MemoryError" in result.stderr
+            or "out of memory" in result.stderr
+            or result.returncode < 0
+        ):
             raise OutOfMemory(result.stderr[-2000:])
         raise RuntimeError(result.stderr)
     return json.loads(result.stdout.strip().splitlines()[-1])
@@ -278,8 +297,9 @@ def import_against_floor(cached: pathlib.Path, repeat: int = 3) -> tuple:
         fresh_process(floor_script)  # fills the floor's cache
         module_times, floor_times = [], []
         for _ in range(repeat):
-            module_times.append(fresh_process(
-                IMPORT_SCRIPT.format(path=str(cached), name=cached.stem))["import"])
+            module_times.append(
+                fresh_process(IMPORT_SCRIPT.format(path=str(cached), name=cached.stem))["import"]
+            )
             floor_times.append(fresh_process(floor_script)["import"])
     return min(module_times), min(floor_times)
 
@@ -297,12 +317,18 @@ second = time.perf_counter()
 print(json.dumps({{"load": loaded - start, "first": first - loaded, "second": second - first}}))
 """
 
+
 def synthetic_text(n: int) -> str:
     """A monitor of n linear atoms over 20 state variables, disjunctions of 10-atom conjunctions."""
     atoms = [f"x{i % 20} - {i + 1}*x{(7 * i + 3) % 20} >= {i % 11}" for i in range(n)]
-    groups = [" & ".join(atoms[k:k + 10]) for k in range(0, len(atoms), 10)]
-    return ("state " + ", ".join(f"x{i}" for i in range(20)) + ";\nmonitor m = "
-            + " | ".join(groups) + ";\n")
+    groups = [" & ".join(atoms[k : k + 10]) for k in range(0, len(atoms), 10)]
+    return (
+        "state "
+        + ", ".join(f"x{i}" for i in range(20))
+        + ";\nmonitor m = "
+        + " | ".join(groups)
+        + ";\n"
+    )
 
 
 def synthetic_batch_ns(n: int) -> float:
@@ -356,7 +382,9 @@ def ready_to_call() -> dict:
                 found[n] = fresh_process(
                     READY_SCRIPT.format(n=n, benchmarks=str(ROOT / "benchmarks")),
                     {"DLREWARD_CACHE": f"{empty}/dlreward", "NUMBA_CACHE_DIR": f"{empty}/numba"},
-                    timeout=limit, memory=READY_MEMORY)["seconds"]
+                    timeout=limit,
+                    memory=READY_MEMORY,
+                )["seconds"]
             except subprocess.TimeoutExpired:
                 found[n] = None
             except OutOfMemory:
@@ -394,17 +422,18 @@ def rtamt_ns_per_state(columns) -> float | None:
     for name in names:
         spec.declare_var(name, "float")
     spec.declare_var("out", "float")
-    s = f"((v*v - d*d)/{2 * B} + {A / B + 1}*({A / 2 * EPS ** 2} + v*{EPS}))"
+    s = f"((v*v - d*d)/{2 * B} + {A / B + 1}*({A / 2 * EPS**2} + v*{EPS}))"
     spec.spec = (
         f"out = ((v >= 0) and (v <= vdes) and (apost >= -{B}) and (apost <= {A}) and (e - p > {s}))"
         f" or ((vdes >= 0) and (vdes <= v) and (apost >= -{B}) and (apost <= 0.0)"
         f" and (e - p > {s}))"
-        f" or ((v >= 0) and (apost == -{B}) and (e - p <= {s}))")
+        f" or ((v >= 0) and (apost == -{B}) and (e - p <= {s}))"
+    )
     spec.parse()
     rows = [tuple(float(c[i]) for c in columns) for i in range(RTAMT_SAMPLES)]
     start = time.perf_counter()
     for t, row in enumerate(rows):
-        spec.update(t, list(zip(names, row)))
+        spec.update(t, list(zip(names, row, strict=True)))
     return (time.perf_counter() - start) / RTAMT_SAMPLES * 1e9
 
 
@@ -420,15 +449,18 @@ def main(argv: list = None) -> int:
         return 2
     started = time.perf_counter()
     module = dlreward.load(SLC)  # compiles and JITs on first use, then cached
-    assert pathlib.Path(module.__file__).read_text(encoding="utf-8") == \
-        module_source(compile_file(SLC)), "the cached module is not today's compiler output"
+    assert pathlib.Path(module.__file__).read_text(encoding="utf-8") == module_source(
+        compile_file(SLC)
+    ), "the cached module is not today's compiler output"
     robustness, batch = module.slc_robustness, module.slc_robustness_batch
     columns = states(N)
 
     # correctness first: every implementation computes the same Q (on a subsample)
     generated = batch(*columns)
     sub = [c[:PYTHON_SUBSAMPLE] for c in columns]
-    python_values = np.array([q_slc_python(*row) for row in zip(*(c.tolist() for c in sub))])
+    python_values = np.array(
+        [q_slc_python(*row) for row in zip(*(c.tolist() for c in sub), strict=True)]
+    )
     assert np.allclose(python_values, generated[:PYTHON_SUBSAMPLE], rtol=1e-12, atol=1e-12)
     assert robustness(*ROW) == q_slc_python(*ROW) == 2.0
     lambdify_q = lambdified()
@@ -438,46 +470,69 @@ def main(argv: list = None) -> int:
     _reference_kernel(*columns, reference)
     assert np.allclose(reference, generated, rtol=1e-12, atol=1e-12)
 
-    namespace = {"f": robustness, "g": q_slc_python, "row": ROW,
-                 "p": ROW[0], "v": ROW[1], "vdes": ROW[2], "d": ROW[3], "e": ROW[4],
-                 "apost": ROW[5]}
+    namespace = {
+        "f": robustness,
+        "g": q_slc_python,
+        "row": ROW,
+        "p": ROW[0],
+        "v": ROW[1],
+        "vdes": ROW[2],
+        "d": ROW[3],
+        "e": ROW[4],
+        "apost": ROW[5],
+    }
     figures = {}
     figures["scalar_ns"] = per_call_ns("f(p, v, vdes, d, e, apost)", namespace, 200_000)
     figures["python_scalar_ns"] = per_call_ns("g(p, v, vdes, d, e, apost)", namespace, 100_000)
     figures["batch_ns"] = best(lambda: batch(*columns)) / N * 1e9
-    python_rows = list(zip(*(c.tolist() for c in sub)))
-    figures["python_batch_ns"] = best(
-        lambda: [q_slc_python(*row) for row in python_rows], repeat=3) / PYTHON_SUBSAMPLE * 1e9
+    python_rows = list(zip(*(c.tolist() for c in sub), strict=True))
+    figures["python_batch_ns"] = (
+        best(lambda: [q_slc_python(*row) for row in python_rows], repeat=3) / PYTHON_SUBSAMPLE * 1e9
+    )
     figures["lambdify_ns"] = best(lambda: lambdify_q(*columns)) / N * 1e9
     figures["reference_ns"] = best(lambda: _reference_kernel(*columns, reference)) / N * 1e9
     figures["rtamt_ns"] = rtamt_ns_per_state(columns)
     compile_times = fresh_process(COMPILE_SCRIPT.format(path=str(SLC)))
-    figures["compile_first_s"], figures["compile_warm_s"] = (compile_times["first"],
-                                                             compile_times["warm"])
+    figures["compile_first_s"], figures["compile_warm_s"] = (
+        compile_times["first"],
+        compile_times["warm"],
+    )
     cached = pathlib.Path(module.__file__)
     figures["import_s"], figures["numba_floor_s"] = import_against_floor(cached)
-    figures["load_s"] = min(fresh_process(LOAD_SCRIPT.format(slc=str(SLC)))["load"]
-                            for _ in range(3))
-    figures["compiler_import_s"] = min(fresh_process(COMPILER_IMPORT_SCRIPT)["import"]
-                                       for _ in range(3))
+    figures["load_s"] = min(
+        fresh_process(LOAD_SCRIPT.format(slc=str(SLC)))["load"] for _ in range(3)
+    )
+    figures["compiler_import_s"] = min(
+        fresh_process(COMPILER_IMPORT_SCRIPT)["import"] for _ in range(3)
+    )
 
     figures.update(wide_figures(module))
     figures["synthetic_batch_ns"] = {n: synthetic_batch_ns(n) for n in BATCH_ATOM_COUNTS}
-    figures["synthetic"] = {n: fresh_process(SYNTHETIC_SCRIPT.format(
-        n=n, benchmarks=str(ROOT / "benchmarks")))["seconds"] for n in ATOM_COUNTS}
+    figures["synthetic"] = {
+        n: fresh_process(SYNTHETIC_SCRIPT.format(n=n, benchmarks=str(ROOT / "benchmarks")))[
+            "seconds"
+        ]
+        for n in ATOM_COUNTS
+    }
     with tempfile.TemporaryDirectory() as empty:
-        runs = [fresh_process(FIRST_CALL_SCRIPT.format(path=str(WIDE)),
-                              {"DLREWARD_CACHE": f"{empty}/{k}", "NUMBA_CACHE_DIR":
-                               f"{empty}/numba{k}"}) for k in range(2)]
+        runs = [
+            fresh_process(
+                FIRST_CALL_SCRIPT.format(path=str(WIDE)),
+                {"DLREWARD_CACHE": f"{empty}/{k}", "NUMBA_CACHE_DIR": f"{empty}/numba{k}"},
+            )
+            for k in range(2)
+        ]
     figures["first_call"] = min(runs, key=lambda r: r["first"])
     figures["ready"] = ready_to_call()
 
     table = render(figures) + "\n\n" + render_wide(figures)
     print(table)
-    header = (f"# Compiler benchmark (`python benchmarks/bench_compiler.py`)\n\n"
-              f"{platform.processor() or platform.machine()}, {cpu_name()}; Python "
-              f"{platform.python_version()}, numba {numba.__version__}, numpy "
-              f"{np.__version__}, {rtamt_version()}; NUMBA_NUM_THREADS=1; {N:,} states.\n\n")
+    header = (
+        f"# Compiler benchmark (`python benchmarks/bench_compiler.py`)\n\n"
+        f"{platform.processor() or platform.machine()}, {cpu_name()}; Python "
+        f"{platform.python_version()}, numba {numba.__version__}, numpy "
+        f"{np.__version__}, {rtamt_version()}; NUMBA_NUM_THREADS=1; {N:,} states.\n\n"
+    )
     RESULTS.write_text(header + table + "\n", encoding="utf-8")
     print(f"\nwritten to {RESULTS.relative_to(ROOT)} ({time.perf_counter() - started:.0f} s)")
     return 0
@@ -508,55 +563,101 @@ def render(f: dict) -> str:
 
     python_scalar, python_batch = f["python_scalar_ns"], f["python_batch_ns"]
     rows = [
-        ("(a) generated scalar `slc_robustness` from Python", f"{f['scalar_ns']:.0f} ns/call",
-         f"{python_scalar / f['scalar_ns']:.1f}x",
-         f"<= {TARGETS['scalar_ns']:.0f} ns and >= {TARGETS['scalar_speedup']:.0f}x: "
-         + status(f["scalar_ns"] <= TARGETS["scalar_ns"]
-                  and python_scalar / f["scalar_ns"] >= TARGETS["scalar_speedup"])),
+        (
+            "(a) generated scalar `slc_robustness` from Python",
+            f"{f['scalar_ns']:.0f} ns/call",
+            f"{python_scalar / f['scalar_ns']:.1f}x",
+            f"<= {TARGETS['scalar_ns']:.0f} ns and >= {TARGETS['scalar_speedup']:.0f}x: "
+            + status(
+                f["scalar_ns"] <= TARGETS["scalar_ns"]
+                and python_scalar / f["scalar_ns"] >= TARGETS["scalar_speedup"]
+            ),
+        ),
         ("(c) plain Python, scalar call", f"{python_scalar:.0f} ns/call", "1.0x (baseline)", ""),
-        ("(b) generated `slc_robustness_batch`, 10^6 states", f"{f['batch_ns']:.2f} ns/state",
-         f"{python_batch / f['batch_ns']:.0f}x",
-         f"<= {TARGETS['batch_ns']:.0f} ns/state: " + status(f["batch_ns"] <= TARGETS["batch_ns"])),
-        ("(c) plain Python loop (10^5 subsample, extrapolated)",
-         f"{python_batch:.0f} ns/state ({python_batch * N / 1e9:.2f} s per 10^6)",
-         "1.0x (baseline)", ""),
-        ("(d) sympy lambdify on numpy arrays", f"{f['lambdify_ns']:.2f} ns/state",
-         f"{python_batch / f['lambdify_ns']:.0f}x",
-         f"generated is {f['lambdify_ns'] / f['batch_ns']:.1f}x faster"),
+        (
+            "(b) generated `slc_robustness_batch`, 10^6 states",
+            f"{f['batch_ns']:.2f} ns/state",
+            f"{python_batch / f['batch_ns']:.0f}x",
+            f"<= {TARGETS['batch_ns']:.0f} ns/state: "
+            + status(f["batch_ns"] <= TARGETS["batch_ns"]),
+        ),
+        (
+            "(c) plain Python loop (10^5 subsample, extrapolated)",
+            f"{python_batch:.0f} ns/state ({python_batch * N / 1e9:.2f} s per 10^6)",
+            "1.0x (baseline)",
+            "",
+        ),
+        (
+            "(d) sympy lambdify on numpy arrays",
+            f"{f['lambdify_ns']:.2f} ns/state",
+            f"{python_batch / f['lambdify_ns']:.0f}x",
+            f"generated is {f['lambdify_ns'] / f['batch_ns']:.1f}x faster",
+        ),
     ]
     if f["rtamt_ns"] is None:
         rows.append(("(e) rtamt online monitor", "rtamt not installed", "", ""))
     else:
-        rows.append(("(e) rtamt online monitor (STL robustness)",
-                     f"{f['rtamt_ns']:.0f} ns/state", f"{python_batch / f['rtamt_ns']:.2f}x",
-                     f"generated is {f['rtamt_ns'] / f['batch_ns']:.0f}x faster"))
+        rows.append(
+            (
+                "(e) rtamt online monitor (STL robustness)",
+                f"{f['rtamt_ns']:.0f} ns/state",
+                f"{python_batch / f['rtamt_ns']:.2f}x",
+                f"generated is {f['rtamt_ns'] / f['batch_ns']:.0f}x faster",
+            )
+        )
     rows += [
-        ("reference: hand-written numba loop, nested binary min/max",
-         f"{f['reference_ns']:.2f} ns/state", f"{python_batch / f['reference_ns']:.0f}x",
-         f"generated / reference = {f['batch_ns'] / f['reference_ns']:.2f} (<= "
-         f"{TARGETS['batch_vs_hand']}: "
-         + status(f["batch_ns"] / f["reference_ns"] <= TARGETS["batch_vs_hand"]) + ")"),
-        ("(f) compile without JIT, fresh process (warm: best of 5)",
-         f"{f['compile_first_s']:.3f} s (warm {f['compile_warm_s']:.3f} s)", "",
-         f"< {TARGETS['compile_s']:.0f} s: " + status(f["compile_first_s"] < TARGETS["compile_s"])),
-        ("(g) import of the cached module and its first call, fresh process, numba imported",
-         f"{f['import_s']:.3f} s", f"{f['import_s'] / f['numba_floor_s']:.2f}x of the floor",
-         f"less the floor: {f['import_s'] - f['numba_floor_s']:+.3f} s, < "
-         f"{TARGETS['import_s']} s: "
-         + status(f["import_s"] - f["numba_floor_s"] < TARGETS["import_s"])),
-        ("(g) numba's floor: first call of a one-line cached njit function, fresh process",
-         f"{f['numba_floor_s']:.3f} s", "1.00x", ""),
-        ("(g) `dlreward.load` of the cached module, fresh process, dlreward imported",
-         f"{f['load_s']:.3f} s", "", ""),
-        ("(g) `import dlreward.compiler`, fresh process (best of 3)",
-         f"{f['compiler_import_s']:.3f} s", "",
-         f"< {TARGETS['compiler_import_s']} s: "
-         + status(f["compiler_import_s"] < TARGETS["compiler_import_s"])),
+        (
+            "reference: hand-written numba loop, nested binary min/max",
+            f"{f['reference_ns']:.2f} ns/state",
+            f"{python_batch / f['reference_ns']:.0f}x",
+            f"generated / reference = {f['batch_ns'] / f['reference_ns']:.2f} (<= "
+            f"{TARGETS['batch_vs_hand']}: "
+            + status(f["batch_ns"] / f["reference_ns"] <= TARGETS["batch_vs_hand"])
+            + ")",
+        ),
+        (
+            "(f) compile without JIT, fresh process (warm: best of 5)",
+            f"{f['compile_first_s']:.3f} s (warm {f['compile_warm_s']:.3f} s)",
+            "",
+            f"< {TARGETS['compile_s']:.0f} s: "
+            + status(f["compile_first_s"] < TARGETS["compile_s"]),
+        ),
+        (
+            "(g) import of the cached module and its first call, fresh process, numba imported",
+            f"{f['import_s']:.3f} s",
+            f"{f['import_s'] / f['numba_floor_s']:.2f}x of the floor",
+            f"less the floor: {f['import_s'] - f['numba_floor_s']:+.3f} s, < "
+            f"{TARGETS['import_s']} s: "
+            + status(f["import_s"] - f["numba_floor_s"] < TARGETS["import_s"]),
+        ),
+        (
+            "(g) numba's floor: first call of a one-line cached njit function, fresh process",
+            f"{f['numba_floor_s']:.3f} s",
+            "1.00x",
+            "",
+        ),
+        (
+            "(g) `dlreward.load` of the cached module, fresh process, dlreward imported",
+            f"{f['load_s']:.3f} s",
+            "",
+            "",
+        ),
+        (
+            "(g) `import dlreward.compiler`, fresh process (best of 3)",
+            f"{f['compiler_import_s']:.3f} s",
+            "",
+            f"< {TARGETS['compiler_import_s']} s: "
+            + status(f["compiler_import_s"] < TARGETS["compiler_import_s"]),
+        ),
     ]
     widths = [max(len(r[i]) for r in rows + [HEADINGS]) for i in range(4)]
-    lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(HEADINGS, widths)) + " |",
-             "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
-    lines += ["| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |" for r in rows]
+    lines = [
+        "| " + " | ".join(h.ljust(w) for h, w in zip(HEADINGS, widths, strict=True)) + " |",
+        "|" + "|".join("-" * (w + 2) for w in widths) + "|",
+    ]
+    lines += [
+        "| " + " | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) + " |" for r in rows
+    ]
     return "\n".join(lines)
 
 
@@ -567,18 +668,24 @@ def wide_figures(slc_module) -> dict:
     """(h): the widest shipped model beside slc, measured in the same run."""
     wide = dlreward.load(WIDE)
     compiled = {name: compile_file(path) for name, path in (("slc", SLC), ("wide", WIDE))}
-    atoms = {name: len(c.monitors[next(iter(c.monitors))].monitor.atoms)
-             for name, c in compiled.items()}
+    atoms = {
+        name: len(c.monitors[next(iter(c.monitors))].monitor.atoms) for name, c in compiled.items()
+    }
     rng = np.random.default_rng(1)
     count = len(wide.MONITORS["robot"]["arguments"])
     wide_columns = [np.ascontiguousarray(rng.uniform(-10, 10, N)) for _ in range(count)]
     row = [1.0] * count
-    namespace = {"f": wide.robot_robustness, "r": wide.robot_robustness_row,
-                 "row": np.array(row), "args": row}
+    namespace = {
+        "f": wide.robot_robustness,
+        "r": wide.robot_robustness_row,
+        "row": np.array(row),
+        "args": row,
+    }
     wide.robot_robustness(*row)
     wide.robot_robustness_row(np.array(row))
     figures = {
-        "wide_arguments": count, "atoms": atoms,
+        "wide_arguments": count,
+        "atoms": atoms,
         "wide_scalar_ns": per_call_ns("f(*args)", namespace, 200_000),
         "wide_row_ns": per_call_ns("r(row)", namespace, 200_000),
     }
@@ -587,8 +694,12 @@ def wide_figures(slc_module) -> dict:
     hand = np.empty(N)
     assert robot_reference_kernel(*wide_columns, hand) == 0
     assert np.allclose(hand, generated, rtol=1e-12, atol=0.0)
-    seconds = alternated({"batch": lambda: wide.robot_robustness_batch(*wide_columns),
-                          "hand": lambda: robot_reference_kernel(*wide_columns, hand)})
+    seconds = alternated(
+        {
+            "batch": lambda: wide.robot_robustness_batch(*wide_columns),
+            "hand": lambda: robot_reference_kernel(*wide_columns, hand),
+        }
+    )
     figures["wide_batch_ns"] = seconds["batch"] / N * 1e9
     figures["wide_hand_ns"] = seconds["hand"] / N * 1e9
     return figures
@@ -599,9 +710,13 @@ def only_wide() -> int:
     module = dlreward.load(SLC)
     columns = states(N)
     module.slc_robustness_batch(*columns)
-    namespace = dict(zip(("p", "v", "vdes", "d", "e", "apost"), ROW), f=module.slc_robustness)
-    figures = {"scalar_ns": per_call_ns("f(p, v, vdes, d, e, apost)", namespace, 200_000),
-               "batch_ns": best(lambda: module.slc_robustness_batch(*columns)) / N * 1e9}
+    namespace = dict(
+        zip(("p", "v", "vdes", "d", "e", "apost"), ROW, strict=True), f=module.slc_robustness
+    )
+    figures = {
+        "scalar_ns": per_call_ns("f(p, v, vdes, d, e, apost)", namespace, 200_000),
+        "batch_ns": best(lambda: module.slc_robustness_batch(*columns)) / N * 1e9,
+    }
     figures.update(wide_figures(module))
     print(render_wide(figures))
     return 0
@@ -616,22 +731,35 @@ def render_wide(f: dict) -> str:
     per_atom_wide = f["wide_batch_ns"] / wide_atoms
     best_wide = min(f["wide_scalar_ns"], f["wide_row_ns"])
     rows = [
-        (f"(h) widest model `robot_robustness` scalar ({f['wide_arguments']} arguments)",
-         f"{f['wide_scalar_ns']:.0f} ns/call", f"{f['wide_scalar_ns'] / f['scalar_ns']:.2f}x",
-         ""),
-        ("(h) widest model `robot_robustness_row` (one float64 array)",
-         f"{f['wide_row_ns']:.0f} ns/call", f"{f['wide_row_ns'] / f['scalar_ns']:.2f}x",
-         f"best of the two <= {TARGETS['wide_ratio']}x slc scalar: "
-         + status(best_wide <= TARGETS["wide_ratio"] * f["scalar_ns"])),
-        ("(h) batch per atom per state: slc / widest (arguments read: 6 / "
-         f"{f['wide_arguments']})",
-         f"{per_atom_slc:.3f} / {per_atom_wide:.3f} ns", f"{per_atom_wide / per_atom_slc:.2f}x",
-         ""),
-        ("(h) widest model `robot_robustness_batch`, 10^6 states / hand-written numba loop",
-         f"{f['wide_batch_ns']:.2f} / {f['wide_hand_ns']:.2f} ns/state", "",
-         f"generated / hand = {f['wide_batch_ns'] / f['wide_hand_ns']:.2f} (<= "
-         f"{TARGETS['batch_vs_hand']}: "
-         + status(f["wide_batch_ns"] / f["wide_hand_ns"] <= TARGETS["batch_vs_hand"]) + ")"),
+        (
+            f"(h) widest model `robot_robustness` scalar ({f['wide_arguments']} arguments)",
+            f"{f['wide_scalar_ns']:.0f} ns/call",
+            f"{f['wide_scalar_ns'] / f['scalar_ns']:.2f}x",
+            "",
+        ),
+        (
+            "(h) widest model `robot_robustness_row` (one float64 array)",
+            f"{f['wide_row_ns']:.0f} ns/call",
+            f"{f['wide_row_ns'] / f['scalar_ns']:.2f}x",
+            f"best of the two <= {TARGETS['wide_ratio']}x slc scalar: "
+            + status(best_wide <= TARGETS["wide_ratio"] * f["scalar_ns"]),
+        ),
+        (
+            "(h) batch per atom per state: slc / widest (arguments read: 6 / "
+            f"{f['wide_arguments']})",
+            f"{per_atom_slc:.3f} / {per_atom_wide:.3f} ns",
+            f"{per_atom_wide / per_atom_slc:.2f}x",
+            "",
+        ),
+        (
+            "(h) widest model `robot_robustness_batch`, 10^6 states / hand-written numba loop",
+            f"{f['wide_batch_ns']:.2f} / {f['wide_hand_ns']:.2f} ns/state",
+            "",
+            f"generated / hand = {f['wide_batch_ns'] / f['wide_hand_ns']:.2f} (<= "
+            f"{TARGETS['batch_vs_hand']}: "
+            + status(f["wide_batch_ns"] / f["wide_hand_ns"] <= TARGETS["batch_vs_hand"])
+            + ")",
+        ),
     ]
     if "synthetic_batch_ns" not in f:  # --only wide
         return _table(("what (widest model)", "time", "vs slc / per atom", "target"), rows)
@@ -639,42 +767,78 @@ def render_wide(f: dict) -> str:
     smallest = min(batch)
     for n, ns in batch.items():
         grows = ns / n / (batch[smallest] / smallest)
-        rows.append((f"(h) batch, {n} atoms over 20 arguments, per atom per state",
-                     f"{ns / n:.3f} ns ({ns:.1f} ns/state)", f"{grows:.2f}x of {smallest} atoms",
-                     ("must not grow with size (<= 1.2x): " + status(grows <= 1.2))
-                     if n == max(batch) else ""))
+        rows.append(
+            (
+                f"(h) batch, {n} atoms over 20 arguments, per atom per state",
+                f"{ns / n:.3f} ns ({ns:.1f} ns/state)",
+                f"{grows:.2f}x of {smallest} atoms",
+                ("must not grow with size (<= 1.2x): " + status(grows <= 1.2))
+                if n == max(batch)
+                else "",
+            )
+        )
     for n, seconds in f["synthetic"].items():
-        rows.append((f"(i) compile without JIT, {n:,} atoms", f"{seconds:.2f} s",
-                     f"{seconds / n * 1e6:.0f} µs/atom",
-                     (f"< {TARGETS['atoms_10k_s']:.0f} s: "
-                      + status(seconds < TARGETS["atoms_10k_s"])) if n == 10_000 else ""))
+        rows.append(
+            (
+                f"(i) compile without JIT, {n:,} atoms",
+                f"{seconds:.2f} s",
+                f"{seconds / n * 1e6:.0f} µs/atom",
+                (f"< {TARGETS['atoms_10k_s']:.0f} s: " + status(seconds < TARGETS["atoms_10k_s"]))
+                if n == 10_000
+                else "",
+            )
+        )
     first = f["first_call"]
     rows += [
         ("(j) new model: `dlreward.load` (compile, no JIT)", f"{first['load']:.2f} s", "", ""),
-        ("(j) new model: first call of `robot_robustness` (JIT)", f"{first['first']:.2f} s",
-         "", f"< {TARGETS['first_call_s']:.0f} s: "
-             + status(first["first"] < TARGETS["first_call_s"])),
+        (
+            "(j) new model: first call of `robot_robustness` (JIT)",
+            f"{first['first']:.2f} s",
+            "",
+            f"< {TARGETS['first_call_s']:.0f} s: "
+            + status(first["first"] < TARGETS["first_call_s"]),
+        ),
         ("(j) then `robot_verdict` (same tree)", f"{first['second']:.2f} s", "", ""),
     ]
     for n, (target, limit) in READY.items():
         seconds = f["ready"].get(n)
-        shown = ("not tried" if n not in f["ready"] else
-                 f"over {limit} s (stopped)" if seconds is None else
-                 f"over {READY_MEMORY / 2**30:.0f} GiB of memory (stopped)"
-                 if seconds == "memory" else f"{seconds:.1f} s")
-        goal = "" if target is None else f"< {target:.0f} s: " + status(
-            isinstance(seconds, float) and seconds < target)
-        rows.append((f"(k) ready to call, {n:,} atoms (compile + first call of each "
-                     "function, scalar and batch)", shown, "", goal))
+        shown = (
+            "not tried"
+            if n not in f["ready"]
+            else f"over {limit} s (stopped)"
+            if seconds is None
+            else f"over {READY_MEMORY / 2**30:.0f} GiB of memory (stopped)"
+            if seconds == "memory"
+            else f"{seconds:.1f} s"
+        )
+        goal = (
+            ""
+            if target is None
+            else f"< {target:.0f} s: " + status(isinstance(seconds, float) and seconds < target)
+        )
+        rows.append(
+            (
+                f"(k) ready to call, {n:,} atoms (compile + first call of each "
+                "function, scalar and batch)",
+                shown,
+                "",
+                goal,
+            )
+        )
     return _table(("what (wide and large monitors)", "time", "vs slc / per atom", "target"), rows)
 
 
 def _table(headings: tuple, rows: list) -> str:
     widths = [max(len(r[i]) for r in rows + [headings]) for i in range(4)]
-    lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths)) + " |",
-             "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
-    lines += ["| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |" for r in rows]
+    lines = [
+        "| " + " | ".join(h.ljust(w) for h, w in zip(headings, widths, strict=True)) + " |",
+        "|" + "|".join("-" * (w + 2) for w in widths) + "|",
+    ]
+    lines += [
+        "| " + " | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) + " |" for r in rows
+    ]
     return "\n".join(lines)
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -108,8 +108,14 @@ print(json.dumps({{"compile": t["emit"] + t["parse"] + t["optimise"] + t["codege
 
 def fresh_process(script: str, extra_env: dict = None, timeout: float = 300) -> dict:
     env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONPATH=str(ROOT), **(extra_env or {}))
-    result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
-                            capture_output=True, text=True, timeout=timeout)
+    result = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     if result.returncode != 0:
         raise RuntimeError(result.stderr)
     return json.loads(result.stdout.strip().splitlines()[-1])
@@ -123,7 +129,8 @@ def ready_to_call() -> dict:
                 found[n] = fresh_process(
                     READY_SCRIPT.format(n=n, benchmarks=str(ROOT / "benchmarks")),
                     {"DLREWARD_CACHE": f"{empty}/dlreward", "NUMBA_CACHE_DIR": f"{empty}/numba"},
-                    timeout=limit)
+                    timeout=limit,
+                )
             except subprocess.TimeoutExpired:
                 found[n] = None
     return found
@@ -149,8 +156,7 @@ def batch_costs() -> dict:
         compiled = compile_text(text, f"batch{n}.mx")
         arguments = compiled.monitors["m"].monitor.arguments
         mine = [columns[int(a[1:])] for a in arguments]
-        contenders = {f"llvm{w}": compile_llvm(compiled, width=w).robustness_batch
-                      for w in (4, 8)}
+        contenders = {f"llvm{w}": compile_llvm(compiled, width=w).robustness_batch for w in (4, 8)}
         if n in NUMBA_BATCH:  # compiled into this run's own cache (CACHE below)
             module = dlreward.compile_source(text, f"batch{n}.mx")
             contenders["numba"] = module.m_robustness_batch
@@ -174,8 +180,12 @@ def chunk_sizes() -> dict:
         for chunk in CHUNKS:
             size = chunk if chunk is not None else 10**9
             try:
-                found[(n, chunk)] = fresh_process(CHUNK_SCRIPT.format(
-                    n=n, chunk=size, rows=N, benchmarks=str(ROOT / "benchmarks")), timeout=120)
+                found[(n, chunk)] = fresh_process(
+                    CHUNK_SCRIPT.format(
+                        n=n, chunk=size, rows=N, benchmarks=str(ROOT / "benchmarks")
+                    ),
+                    timeout=120,
+                )
             except subprocess.TimeoutExpired:
                 found[(n, chunk)] = None
     return found
@@ -185,10 +195,12 @@ def table(header: tuple, rows: list) -> str:
     widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header))]
 
     def line(r):
-        return "| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths)) + " |"
+        return "| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)) + " |"
 
-    return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
-                     + [line(r) for r in rows])
+    return "\n".join(
+        [line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+        + [line(r) for r in rows]
+    )
 
 
 def main() -> None:
@@ -205,29 +217,74 @@ def main() -> None:
         if figures is None:
             rows.append((f"{n:,}", "", "", "", "", "", f"over {READY[n][1]} s", ""))
             continue
-        verdict = "" if target is None else (
-            f"< {target:g} s: " + ("PASS" if figures["total"] < target else "MISS"))
-        rows.append((f"{n:,}", f"{figures['front']:.2f} s", f"{figures['emit']:.2f} s",
-                     f"{figures['optimise']:.2f} s", f"{figures['codegen']:.2f} s",
-                     f"{figures['first'] * 1e3:.1f} ms", f"{figures['total']:.2f} s", verdict))
-    ready_table = table(("atoms", "front end", "IR emission (3 kernels)",
-                         "llvmlite parse + optimise", "code generation", "first calls",
-                         "ready to call", "target"), rows)
+        verdict = (
+            ""
+            if target is None
+            else (f"< {target:g} s: " + ("PASS" if figures["total"] < target else "MISS"))
+        )
+        rows.append(
+            (
+                f"{n:,}",
+                f"{figures['front']:.2f} s",
+                f"{figures['emit']:.2f} s",
+                f"{figures['optimise']:.2f} s",
+                f"{figures['codegen']:.2f} s",
+                f"{figures['first'] * 1e3:.1f} ms",
+                f"{figures['total']:.2f} s",
+                verdict,
+            )
+        )
+    ready_table = table(
+        (
+            "atoms",
+            "front end",
+            "IR emission (3 kernels)",
+            "llvmlite parse + optimise",
+            "code generation",
+            "first calls",
+            "ready to call",
+            "target",
+        ),
+        rows,
+    )
 
     costs = batch_costs()
     rows = []
     for n, figures in costs.items():
         numba_ns = figures.get("numba")
         best_llvm = min(figures["llvm4"], figures["llvm8"])
-        ratio = f"{figures['llvm4'] / numba_ns:.2f} / {figures['llvm8'] / numba_ns:.2f}" \
-            if numba_ns else "numba not compiled (minutes)"
-        target = ("no worse than numba: " + ("PASS" if best_llvm <= numba_ns else "MISS")
-                  if numba_ns else f"<= {NUMBA_BASELINE_320} (numba at 320 atoms): "
-                  + ("PASS" if best_llvm <= NUMBA_BASELINE_320 else "MISS"))
-        rows.append((f"{n:,}", f"{figures['llvm4']:.3f}", f"{figures['llvm8']:.3f}",
-                     f"{numba_ns:.3f}" if numba_ns else "", ratio, target))
-    batch_table = table(("atoms", "llvm, 4 rows/vector", "llvm, 8 rows/vector", "numba",
-                         "llvm / numba (4 / 8)", "target"), rows)
+        ratio = (
+            f"{figures['llvm4'] / numba_ns:.2f} / {figures['llvm8'] / numba_ns:.2f}"
+            if numba_ns
+            else "numba not compiled (minutes)"
+        )
+        target = (
+            "no worse than numba: " + ("PASS" if best_llvm <= numba_ns else "MISS")
+            if numba_ns
+            else f"<= {NUMBA_BASELINE_320} (numba at 320 atoms): "
+            + ("PASS" if best_llvm <= NUMBA_BASELINE_320 else "MISS")
+        )
+        rows.append(
+            (
+                f"{n:,}",
+                f"{figures['llvm4']:.3f}",
+                f"{figures['llvm8']:.3f}",
+                f"{numba_ns:.3f}" if numba_ns else "",
+                ratio,
+                target,
+            )
+        )
+    batch_table = table(
+        (
+            "atoms",
+            "llvm, 4 rows/vector",
+            "llvm, 8 rows/vector",
+            "numba",
+            "llvm / numba (4 / 8)",
+            "target",
+        ),
+        rows,
+    )
 
     chunks = chunk_sizes()
     rows = []
@@ -236,24 +293,49 @@ def main() -> None:
         if figures is None:
             rows.append((f"{n:,}", shown, "", "over 120 s", "", ""))
             continue
-        rows.append((f"{n:,}", shown, str(figures["chunks"]), f"{figures['compile']:.2f} s",
-                     f"{figures['codegen']:.2f} s", f"{figures['ns']:.3f}"))
-    chunk_table = table(("atoms", "operations per chunk", "chunks",
-                         "robustness kernel: emit + compile", "of which code generation",
-                         "ns/atom/state"), rows)
+        rows.append(
+            (
+                f"{n:,}",
+                shown,
+                str(figures["chunks"]),
+                f"{figures['compile']:.2f} s",
+                f"{figures['codegen']:.2f} s",
+                f"{figures['ns']:.3f}",
+            )
+        )
+    chunk_table = table(
+        (
+            "atoms",
+            "operations per chunk",
+            "chunks",
+            "robustness kernel: emit + compile",
+            "of which code generation",
+            "ns/atom/state",
+        ),
+        rows,
+    )
 
-    header = (f"{platform.machine()}, {platform.processor() or platform.platform()}; Python "
-              f"{platform.python_version()}, numba {numba.__version__}, llvmlite "
-              f"{llvmlite.__version__}; NUMBA_NUM_THREADS=1; batch on {N:,} states; "
-              f"{os.cpu_count()} cores shared with other work.")
-    text = "\n\n".join([
-        "# LLVM back end benchmark (`python benchmarks/bench_llvm.py`)", header,
-        "(r) Ready to call: front end + three batch kernels compiled + one call of each "
-        "(fresh process, empty caches).", ready_table,
-        "(b) Batch robustness, ns per atom per state (synthetic monitor, 20 columns; llvm and "
-        "numba alternated, best of 7).", batch_table,
-        "(c) Chunk size of the robustness kernel (default rows per vector: "
-        f"{default_width(1_000)} here from 256 atoms on).", chunk_table])
+    header = (
+        f"{platform.machine()}, {platform.processor() or platform.platform()}; Python "
+        f"{platform.python_version()}, numba {numba.__version__}, llvmlite "
+        f"{llvmlite.__version__}; NUMBA_NUM_THREADS=1; batch on {N:,} states; "
+        f"{os.cpu_count()} cores shared with other work."
+    )
+    text = "\n\n".join(
+        [
+            "# LLVM back end benchmark (`python benchmarks/bench_llvm.py`)",
+            header,
+            "(r) Ready to call: front end + three batch kernels compiled + one call of each "
+            "(fresh process, empty caches).",
+            ready_table,
+            "(b) Batch robustness, ns per atom per state (synthetic monitor, 20 columns; llvm and "
+            "numba alternated, best of 7).",
+            batch_table,
+            "(c) Chunk size of the robustness kernel (default rows per vector: "
+            f"{default_width(1_000)} here from 256 atoms on).",
+            chunk_table,
+        ]
+    )
     print(text)
     RESULTS.write_text(text + "\n", encoding="utf-8")
 

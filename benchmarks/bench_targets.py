@@ -17,8 +17,9 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
-                                   "intra_op_parallelism_threads=1")
+os.environ.setdefault(
+    "XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+)
 
 import pathlib  # noqa: E402
 import platform  # noqa: E402
@@ -45,17 +46,28 @@ SIZES = (4096, 1_000_000)
 def states(n: int, seed: int = 0) -> list:
     rng = np.random.default_rng(seed)
     p = rng.uniform(0.0, 1000.0, n)
-    columns = [p, rng.uniform(0.0, 30.0, n), rng.uniform(5.0, 30.0, n),
-               rng.uniform(5.0, 30.0, n), p + rng.uniform(0.0, 300.0, n),
-               rng.uniform(-3.5, 3.5, n)]
+    columns = [
+        p,
+        rng.uniform(0.0, 30.0, n),
+        rng.uniform(5.0, 30.0, n),
+        rng.uniform(5.0, 30.0, n),
+        p + rng.uniform(0.0, 300.0, n),
+        rng.uniform(-3.5, 3.5, n),
+    ]
     return [np.ascontiguousarray(c) for c in columns]
 
 
-def best(function, repeat: int = 7) -> float:
+def blocked(function, *arguments):
+    """`function(*arguments)`, waited for (jax dispatches asynchronously)."""
+    return function(*arguments).block_until_ready()
+
+
+def best(function, *arguments, repeat: int = 7, **keywords) -> float:
+    """The shortest of `repeat` timings of `function(*arguments, **keywords)`."""
     times = []
     for _ in range(repeat):
         start = time.perf_counter()
-        function()
+        function(*arguments, **keywords)
         times.append(time.perf_counter() - start)
     return min(times)
 
@@ -72,40 +84,55 @@ def main() -> int:
         goal = np.full(n, -0.2)
         as_jax = [jax.numpy.asarray(c) for c in columns]
         goal_jax = jax.numpy.asarray(goal)
-        as_torch = {dtype: [torch.as_tensor(c, dtype=dtype) for c in columns]
-                    for dtype in (torch.float64, torch.float32)}
+        as_torch = {
+            dtype: [torch.as_tensor(c, dtype=dtype) for c in columns]
+            for dtype in (torch.float64, torch.float32)
+        }
         expected = numba_module.slc_robustness_batch(*columns)
         assert np.allclose(np.asarray(q_jax(*as_jax)), expected, rtol=0, atol=1e-9)
-        assert np.array_equal(torch_module.slc_robustness(*as_torch[torch.float64]).numpy(),
-                              expected)
+        assert np.array_equal(
+            torch_module.slc_robustness(*as_torch[torch.float64]).numpy(), expected
+        )
         timings = {
-            "numba Q": best(lambda: numba_module.slc_robustness_batch(*columns)),
-            "numba LCR": best(lambda: numba_module.LCR_batch(*columns, goal)),
-            "jax Q (jit)": best(lambda: q_jax(*as_jax).block_until_ready()),
-            "jax LCR (jit)": best(lambda: lcr_jax(*as_jax, goal_jax).block_until_ready()),
-            "torch Q float64": best(lambda: torch_module.slc_robustness(
-                *as_torch[torch.float64])),
-            "torch Q float64, check=False": best(lambda: torch_module.slc_robustness(
-                *as_torch[torch.float64], check=False)),
-            "torch Q float32": best(lambda: torch_module.slc_robustness(
-                *as_torch[torch.float32])),
-            "torch LCR float64": best(lambda: torch_module.LCR(
-                *as_torch[torch.float64], torch.as_tensor(goal))),
+            "numba Q": best(numba_module.slc_robustness_batch, *columns),
+            "numba LCR": best(numba_module.LCR_batch, *columns, goal),
+            "jax Q (jit)": best(blocked, q_jax, *as_jax),
+            "jax LCR (jit)": best(blocked, lcr_jax, *as_jax, goal_jax),
+            "torch Q float64": best(torch_module.slc_robustness, *as_torch[torch.float64]),
+            "torch Q float64, check=False": best(
+                torch_module.slc_robustness, *as_torch[torch.float64], check=False
+            ),
+            "torch Q float32": best(torch_module.slc_robustness, *as_torch[torch.float32]),
+            "torch LCR float64": best(
+                torch_module.LCR, *as_torch[torch.float64], torch.as_tensor(goal)
+            ),
         }
         base = {"Q": timings["numba Q"], "LCR": timings["numba LCR"]}
         for what, seconds in timings.items():
             kind = "LCR" if "LCR" in what else "Q"
-            rows.append((f"{n:,}", what, f"{seconds / n * 1e9:.2f} ns/state",
-                         f"{seconds / base[kind]:.2f}x"))
+            rows.append(
+                (
+                    f"{n:,}",
+                    what,
+                    f"{seconds / n * 1e9:.2f} ns/state",
+                    f"{seconds / base[kind]:.2f}x",
+                )
+            )
     widths = [max(len(r[i]) for r in rows + [HEAD]) for i in range(4)]
-    lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(HEAD, widths)) + " |",
-             "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
-    lines += ["| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |" for r in rows]
+    lines = [
+        "| " + " | ".join(h.ljust(w) for h, w in zip(HEAD, widths, strict=True)) + " |",
+        "|" + "|".join("-" * (w + 2) for w in widths) + "|",
+    ]
+    lines += [
+        "| " + " | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) + " |" for r in rows
+    ]
     table = "\n".join(lines)
     print(table)
-    header = (f"# Targets benchmark (`python benchmarks/bench_targets.py`)\n\n"
-              f"{platform.machine()}; Python {platform.python_version()}, jax {jax.__version__}, "
-              f"torch {torch.__version__}, one core; models/slc.mx.\n\n")
+    header = (
+        f"# Targets benchmark (`python benchmarks/bench_targets.py`)\n\n"
+        f"{platform.machine()}; Python {platform.python_version()}, jax {jax.__version__}, "
+        f"torch {torch.__version__}, one core; models/slc.mx.\n\n"
+    )
     RESULTS.write_text(header + table + "\n", encoding="utf-8")
     return 0
 

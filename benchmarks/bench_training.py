@@ -3,8 +3,9 @@ jitted loop of `--library jax` (environment, reward and SAC in one `jax.lax.scan
 
 Run as `python benchmarks/bench_training.py [STEPS]` from the repository root (a few minutes).
 All train the LCR(1) agent (LongiControl, the monitor record, the compiled LCR reward of
-`models/slc.mx`) with the hyperparameters of `TrainConfig` (the paper's): 64x64 ReLU actor and critics, batch
-256, one gradient step per environment step, γ 0.99, τ 0.01, target entropy -1. Each library
+`models/slc.mx`) with the hyperparameters of `TrainConfig` (the paper's): 64x64 ReLU actor and
+critics, batch 256, one gradient step per environment step, γ 0.99, τ 0.01, target entropy -1.
+Each library
 first fills `WARM_UP` random steps and runs a short learning phase (SBX and the jitted loop
 compile there; the jitted loop's is one scan of `jax_sac.CHUNK` steps, the length it is timed
 in), then the timed phase trains STEPS (default 5,000) more steps: the steady state of a
@@ -22,8 +23,9 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
-                                   "intra_op_parallelism_threads=1")
+os.environ.setdefault(
+    "XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+)
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import dataclasses  # noqa: E402
@@ -76,8 +78,7 @@ def training(config: TrainConfig, steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
-def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0,
-                evaluation: bool = False) -> float:
+def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0, evaluation: bool = False) -> float:
     """Steps/s of `--library jax`: environment, reward and update in one `lax.scan`; with
     `seeds`, that many runs stepped together by `jax.vmap` (`--seeds-together`), counted as
     environment steps of all of them per second. With `evaluation`: instead, the seconds of
@@ -94,8 +95,10 @@ def jitted_loop(config: TrainConfig, steps: int, seeds: int = 0,
         env = LongiControlJax.make()
         agent, hyper = agent_reward(config), hyper_of(config)
         loop = compile_loop(env, agent, hyper, seeds=seeds)
-        carries = [init_carry(config.seed + k, hyper, tuple(config.hidden_layers), env, agent)
-                   for k in range(max(seeds, 1))]
+        carries = [
+            init_carry(config.seed + k, hyper, tuple(config.hidden_layers), env, agent)
+            for k in range(max(seeds, 1))
+        ]
         carry = stack_carries(carries) if seeds else carries[0]
         del carries
         # the scan's length is static: compile the one of CHUNK steps here, and time whole
@@ -128,13 +131,25 @@ def main() -> None:
     sbx = training(dataclasses.replace(base, library="sbx"), steps)
     jax_config = dataclasses.replace(base, library="jax", algorithm="sac")
     paper = dataclasses.replace(base, library="jax", algorithm="sac-v1")
-    rows += [("stable-baselines3 SAC, CPU torch", sb3), ("SBX SAC, JAX", sbx),
-             ("one jitted loop (`--library jax --algorithm sac`): env, reward, SB3's SAC",
-              jitted_loop(jax_config, steps)),
-             ("one jitted loop, the paper's SAC (`--algorithm sac-v1`, the study's)",
-              jitted_loop(paper, steps))]
-    rows += [(f"jitted loop, {k} seeds together (`--seeds-together {k}`), all seeds' steps",
-              jitted_loop(jax_config, steps, seeds=k)) for k in (2, 4)]
+    rows += [
+        ("stable-baselines3 SAC, CPU torch", sb3),
+        ("SBX SAC, JAX", sbx),
+        (
+            "one jitted loop (`--library jax --algorithm sac`): env, reward, SB3's SAC",
+            jitted_loop(jax_config, steps),
+        ),
+        (
+            "one jitted loop, the paper's SAC (`--algorithm sac-v1`, the study's)",
+            jitted_loop(paper, steps),
+        ),
+    ]
+    rows += [
+        (
+            f"jitted loop, {k} seeds together (`--seeds-together {k}`), all seeds' steps",
+            jitted_loop(jax_config, steps, seeds=k),
+        )
+        for k in (2, 4)
+    ]
     evaluation = jitted_loop(paper, steps, evaluation=True)
     import jax
     import sbx
@@ -142,28 +157,37 @@ def main() -> None:
 
     from dlreward.experiments.jax_sac import CHUNK
 
-    lines = ["# Training benchmark (`python benchmarks/bench_training.py`)", "",
-             f"{platform.machine()}; Python {platform.python_version()}, stable-baselines3 "
-             f"{stable_baselines3.__version__}, torch {torch.__version__}, sbx "
-             f"{sbx.__version__}, jax {jax.__version__}; one core (pinned); {steps} timed "
-             f"steps after {WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps (the jitted loop: one "
-             f"untimed scan of {CHUNK}); agent LCR(1); "
-             "replay buffer 10^6 (the paper's). The 3M-step column extrapolates each row's "
-             "rate (for several seeds together: the time per run's 3M steps).", "",
-             "| what | steps/s | 1,000 steps | 3M-step run | vs stable-baselines3 |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "# Training benchmark (`python benchmarks/bench_training.py`)",
+        "",
+        f"{platform.machine()}; Python {platform.python_version()}, stable-baselines3 "
+        f"{stable_baselines3.__version__}, torch {torch.__version__}, sbx "
+        f"{sbx.__version__}, jax {jax.__version__}; one core (pinned); {steps} timed "
+        f"steps after {WARM_UP} warm-up and {COMPILE_STEPS} untimed learning steps "
+        f"(the jitted loop: one untimed scan of {CHUNK}); agent LCR(1); "
+        "replay buffer 10^6 (the paper's). The 3M-step column extrapolates each row's "
+        "rate (for several seeds together: the time per run's 3M steps).",
+        "",
+        "| what | steps/s | 1,000 steps | 3M-step run | vs stable-baselines3 |",
+        "|---|---|---|---|---|",
+    ]
     for name, rate in rows:
-        lines.append(f"| {name} | {rate:,.0f} | {1000 / rate:.2f} s | "
-                     f"{3e6 / rate / 3600:.1f} h | {rate / sb3:.2f}x |")
+        lines.append(
+            f"| {name} | {rate:,.0f} | {1000 / rate:.2f} s | "
+            f"{3e6 / rate / 3600:.1f} h | {rate / sb3:.2f}x |"
+        )
     v1 = rows[4][1]
     every = base.eval_every_epochs * base.epoch_steps
-    lines += ["", f"One evaluation of the jitted loop ({base.eval_episodes} episodes of the "
-              f"deterministic policy, one `vmap`ped scan, the median of 5): {evaluation:.2f} s, "
-              f"the time of {evaluation * v1:,.0f} learning steps of `sac-v1`; at one every "
-              f"{every:,} steps (the paper's protocol) it adds "
-              f"{100 * evaluation * v1 / every:.1f}% to a run. A 3.1M-step run of the paper's "
-              f"SAC and protocol: {3.1e6 / v1 / 3600:.2f} h on a quiet core, evaluations "
-              f"included {(3.1e6 / v1 + 3000 / base.eval_every_epochs * evaluation) / 3600:.2f} h."]
+    lines += [
+        "",
+        f"One evaluation of the jitted loop ({base.eval_episodes} episodes of the "
+        f"deterministic policy, one `vmap`ped scan, the median of 5): {evaluation:.2f} s, "
+        f"the time of {evaluation * v1:,.0f} learning steps of `sac-v1`; at one every "
+        f"{every:,} steps (the paper's protocol) it adds "
+        f"{100 * evaluation * v1 / every:.1f}% to a run. A 3.1M-step run of the paper's "
+        f"SAC and protocol: {3.1e6 / v1 / 3600:.2f} h on a quiet core, evaluations "
+        f"included {(3.1e6 / v1 + 3000 / base.eval_every_epochs * evaluation) / 3600:.2f} h.",
+    ]
     table = "\n".join(lines) + "\n"
     print(table)
     RESULTS.write_text(table, "utf-8")

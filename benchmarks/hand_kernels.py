@@ -26,16 +26,53 @@ import numba
 
 # models/robot_obstacle.mx's parameters (the test holds them to the generated module's)
 A_ROBOT, B_ROBOT, EP_ROBOT, KMAX_ROBOT = 1.0, 2.0, 0.05, 2.0
-ROBOT_ARGUMENTS = ("x", "y", "dx", "dy", "v", "xo", "yo", "xpost", "ypost", "dxpost", "dypost",
-                   "vpost", "wpost", "xopost", "yopost", "apost", "tpost", "kpost_0")
+ROBOT_ARGUMENTS = (
+    "x",
+    "y",
+    "dx",
+    "dy",
+    "v",
+    "xo",
+    "yo",
+    "xpost",
+    "ypost",
+    "dxpost",
+    "dypost",
+    "vpost",
+    "wpost",
+    "xopost",
+    "yopost",
+    "apost",
+    "tpost",
+    "kpost_0",
+)
 
 _INF = math.inf
 
 
 # compiled on its first call (19 C-contiguous float64 arrays), not when bench_compiler is imported
 @numba.njit(cache=False, error_model="numpy")
-def robot_reference_kernel(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost,
-                           xopost, yopost, apost, tpost, kpost_0, out):
+def robot_reference_kernel(
+    x,
+    y,
+    dx,
+    dy,
+    v,
+    xo,
+    yo,
+    xpost,
+    ypost,
+    dxpost,
+    dypost,
+    vpost,
+    wpost,
+    xopost,
+    yopost,
+    apost,
+    tpost,
+    kpost_0,
+    out,
+):
     bad = 0
     for i in range(out.shape[0]):
         vi, ai, wi, ki = v[i], apost[i], wpost[i], kpost_0[i]
@@ -51,7 +88,8 @@ def robot_reference_kernel(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost
         brake = ai + B_ROBOT  # apost - (-b)
         turn = wi - ki * vi
         s = vi * vi / (2.0 * B_ROBOT) + (A_ROBOT / B_ROBOT + 1.0) * (
-            A_ROBOT / 2.0 * EP_ROBOT * EP_ROBOT + EP_ROBOT * vi)
+            A_ROBOT / 2.0 * EP_ROBOT * EP_ROBOT + EP_ROBOT * vi
+        )
         gap_x = abs(x[i] - xo[i]) - s
         gap_y = abs(y[i] - yo[i]) - s
         if f0 != 0.0:
@@ -81,15 +119,31 @@ def robot_reference_kernel(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost
             if turn != 0.0:
                 third = -abs(turn)
             else:
-                third = min(min(min(brake, A_ROBOT - ai), min(ki + KMAX_ROBOT, KMAX_ROBOT - ki)),
-                            max(gap_x, gap_y))
+                third = min(
+                    min(min(brake, A_ROBOT - ai), min(ki + KMAX_ROBOT, KMAX_ROBOT - ki)),
+                    max(gap_x, gap_y),
+                )
             q = max(max(first, second), third)
         out[i] = q
-        finite = ((abs(f0) < _INF) & (abs(f1) < _INF) & (abs(f2) < _INF) & (abs(f3) < _INF)
-                  & (abs(f4) < _INF) & (abs(f5) < _INF) & (abs(f6) < _INF) & (abs(f7) < _INF)
-                  & (abs(vi) < _INF) & (abs(ai) < _INF) & (abs(wi) < _INF)
-                  & (abs(brake) < _INF) & (abs(A_ROBOT - ai) < _INF) & (abs(turn) < _INF)
-                  & (abs(ki + KMAX_ROBOT) < _INF) & (abs(KMAX_ROBOT - ki) < _INF)
-                  & (abs(gap_x) < _INF) & (abs(gap_y) < _INF))
+        finite = (
+            (abs(f0) < _INF)
+            & (abs(f1) < _INF)
+            & (abs(f2) < _INF)
+            & (abs(f3) < _INF)
+            & (abs(f4) < _INF)
+            & (abs(f5) < _INF)
+            & (abs(f6) < _INF)
+            & (abs(f7) < _INF)
+            & (abs(vi) < _INF)
+            & (abs(ai) < _INF)
+            & (abs(wi) < _INF)
+            & (abs(brake) < _INF)
+            & (abs(A_ROBOT - ai) < _INF)
+            & (abs(turn) < _INF)
+            & (abs(ki + KMAX_ROBOT) < _INF)
+            & (abs(KMAX_ROBOT - ki) < _INF)
+            & (abs(gap_x) < _INF)
+            & (abs(gap_y) < _INF)
+        )
         bad += not finite
     return bad

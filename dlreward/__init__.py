@@ -13,9 +13,13 @@ import importlib
 
 # name -> the module that defines it: imported on first use (PEP 562), so that importing a
 # subpackage (`dlreward.compiler`, `dlreward.envs`) does not load the others
-_LAZY = {"load": "dlreward.build", "compile_source": "dlreward.build",
-         "MxError": "dlreward.compiler.errors", "COMPILER_VERSION": "dlreward.compiler.version",
-         "__version__": "dlreward.compiler.version"}
+_LAZY = {
+    "load": "dlreward.build",
+    "compile_source": "dlreward.build",
+    "MxError": "dlreward.compiler.errors",
+    "COMPILER_VERSION": "dlreward.compiler.version",
+    "__version__": "dlreward.compiler.version",
+}
 
 
 def __getattr__(name: str):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from pathlib import Path
 from types import ModuleType
-from typing import Optional, Union
 
 import numpy as np
 
@@ -21,14 +20,14 @@ MONITOR_INFO_KEYS = ("monitor_verdict", "monitor_robustness", "monitor_atom", "m
 CONSTANT_ATOM_TEXT = "(constant true/false)"  # text for atom id -1
 
 
-def load_reward_module(module_or_path: Union[ModuleType, str, Path]) -> ModuleType:
+def load_reward_module(module_or_path: ModuleType | str | Path) -> ModuleType:
     """A generated module as is, or a `.mx` path compiled on the fly (cached by `dlreward.load`)."""
     if isinstance(module_or_path, ModuleType):
         return module_or_path
     return dlreward.load(module_or_path)
 
 
-def as_mapping(mapping: Union[VariableMapping, str, Path]) -> VariableMapping:
+def as_mapping(mapping: VariableMapping | str | Path) -> VariableMapping:
     """A mapping as is, or a shipped mapping's name or a JSON file's path loaded."""
     return mapping if isinstance(mapping, VariableMapping) else load_mapping(mapping)
 
@@ -40,19 +39,22 @@ class BoundMonitor:
     environment, `reading_batch(infos)` on the stacked infos of a vector environment.
     """
 
-    def __init__(self, module: ModuleType, mapping: VariableMapping, monitor: Optional[str] = None):
+    def __init__(self, module: ModuleType, mapping: VariableMapping, monitor: str | None = None):
         monitors = module.MONITORS
         if monitor is None:
             if len(monitors) != 1:
-                raise ValueError(f"{module.SOURCE} has monitors {', '.join(monitors)}: "
-                                 f"name the one to use")
+                raise ValueError(
+                    f"{module.SOURCE} has monitors {', '.join(monitors)}: name the one to use"
+                )
             monitor = next(iter(monitors))
         if monitor not in monitors:
-            raise ValueError(f"{module.SOURCE} has no monitor {monitor!r} "
-                             f"(it has {', '.join(monitors)})")
+            raise ValueError(
+                f"{module.SOURCE} has no monitor {monitor!r} (it has {', '.join(monitors)})"
+            )
         description = monitors[monitor]
-        mapping.check(monitor, description["arguments"], description["pre_state"],
-                      description["post_state"])
+        mapping.check(
+            monitor, description["arguments"], description["pre_state"], description["post_state"]
+        )
         self.module = module
         self.mapping = mapping
         self.name = monitor
@@ -69,8 +71,10 @@ class BoundMonitor:
     def argument_values(self, info) -> tuple:
         """The monitor's arguments for the transition recorded in `info` (floats or arrays)."""
         if "s0" not in info or "s1" not in info:
-            raise KeyError("the environment's info has no 's0'/'s1' states (Fig. 1 of the paper); "
-                           "monitor wrappers need both")
+            raise KeyError(
+                "the environment's info has no 's0'/'s1' states (Fig. 1 of the paper); "
+                "monitor wrappers need both"
+            )
         if not self._keys_checked:
             self.mapping.check_state_keys(info["s0"], info["s1"])
             self._keys_checked = True

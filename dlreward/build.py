@@ -23,7 +23,6 @@ import tempfile
 import warnings
 from pathlib import Path
 from types import ModuleType
-from typing import Optional
 
 from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files: load them too)
 from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source, toolchain
@@ -73,8 +72,9 @@ def write_all(outputs: dict) -> None:
         for path, text in outputs.items():
             path = Path(path)
             path.parent.mkdir(parents=True, exist_ok=True)
-            handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                                 suffix=".tmp")
+            handle, temporary = tempfile.mkstemp(
+                dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
+            )
             staged.append((temporary, path))
             with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as file:
                 file.write(text)
@@ -108,8 +108,10 @@ def refuse_overwriting_inputs(outputs: dict, inputs) -> None:
     for role, output in outputs.items():
         for source in inputs:
             if _same_file(Path(output), Path(source)):
-                raise MxError(f"{role} {output} is the input file {source}: refusing to "
-                              "overwrite it; give another output path")
+                raise MxError(
+                    f"{role} {output} is the input file {source}: refusing to "
+                    "overwrite it; give another output path"
+                )
 
 
 def _same_file(output: Path, source: Path) -> bool:
@@ -119,9 +121,15 @@ def _same_file(output: Path, source: Path) -> bool:
         return output.resolve() == source.resolve()
 
 
-def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
-                     parameters: Optional[dict] = None, summary: Optional[list] = None,
-                     target: str = "numba", options: Optional[dict] = None):
+def compile_to_files(
+    source: Path,
+    output: Path,
+    test: Path | None = None,
+    parameters: dict | None = None,
+    summary: list | None = None,
+    target: str = "numba",
+    options: dict | None = None,
+):
     """`dlreward compile`: every text is generated, and every path checked, before any file is
     written; then all are written or none. Returns the `Compiled` model; `summary` receives
     the sign test's account of its solver states, and what became of the support file beside
@@ -129,8 +137,10 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
     `monitor`)."""
     check_output_path(output, "output")
     if test is not None and target != "numba":
-        raise MxError(f"--test writes the sign test of the numba module; compile with "
-                      f"--target numba for it (this is --target {target})")
+        raise MxError(
+            f"--test writes the sign test of the numba module; compile with "
+            f"--target numba for it (this is --target {target})"
+        )
     roles = {"output": output}
     if test is not None:
         check_output_path(test, "--test")
@@ -138,11 +148,14 @@ def compile_to_files(source: Path, output: Path, test: Optional[Path] = None,
             raise MxError(f"--test {test} is the output file itself")
         for role, path in (("output", output), ("--test", test)):
             if Path(path).name == SUPPORT_NAME:
-                raise MxError(f"{role} {path}: {SUPPORT_NAME} is the name of the checks every "
-                              "sign test imports from beside itself; give another file name")
+                raise MxError(
+                    f"{role} {path}: {SUPPORT_NAME} is the name of the checks every "
+                    "sign test imports from beside itself; give another file name"
+                )
         support, note = _support_file(Path(test))  # before compiling: a refusal costs nothing
-        roles.update({"--test": test, "the sign tests' support file": Path(test).parent
-                      / SUPPORT_NAME})
+        roles.update(
+            {"--test": test, "the sign tests' support file": Path(test).parent / SUPPORT_NAME}
+        )
     refuse_overwriting_inputs(roles, [source])
     progress.info("compiling %s", source)
     compiled = compile_file(source, parameters, **(options or {}))
@@ -175,20 +188,30 @@ def _support_file(test: Path) -> tuple:
         return {support: text}, ""
     old, new = _revision_of(support), recorded_revision(text)
     if old is None:
-        raise MxError(f"{support} is not a sign test support file that dlreward wrote (or "
-                      "cannot be read); move it away, or write the sign test into another "
-                      "folder")
+        raise MxError(
+            f"{support} is not a sign test support file that dlreward wrote (or "
+            "cannot be read); move it away, or write the sign test into another "
+            "folder"
+        )
     if support.read_bytes() == text.encode("utf-8"):
         return {}, ""
-    stale = sorted(other.name for other in support.parent.glob("test_*.py")
-                   if other.resolve() != test.resolve() and _revision_of(other) == old != new)
+    stale = sorted(
+        other.name
+        for other in support.parent.glob("test_*.py")
+        if other.resolve() != test.resolve() and _revision_of(other) == old != new
+    )
     return {support: text}, (
         f"replaced {support}, revision {old}, with revision {new}"
-        + (f"; {', '.join(stale)} beside it, written for revision {old}, refuse to run until "
-           "compiled again" if stale else ""))
+        + (
+            f"; {', '.join(stale)} beside it, written for revision {old}, refuse to run until "
+            "compiled again"
+            if stale
+            else ""
+        )
+    )
 
 
-def _revision_of(path: Path) -> Optional[str]:
+def _revision_of(path: Path) -> str | None:
     try:
         return recorded_revision(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError):
@@ -198,7 +221,7 @@ def _revision_of(path: Path) -> Optional[str]:
 # ------------------------------------------------------------------ loading
 
 
-def import_path(path: Path, name: Optional[str] = None) -> ModuleType:
+def import_path(path: Path, name: str | None = None) -> ModuleType:
     """Import a generated module from its file."""
     path = Path(path).resolve()
     # The file name, as `import <stem>` would use: numba's on-disk cache records the module
@@ -222,9 +245,16 @@ def fingerprinted_files() -> list:
     synthesises a `.kyx` file's monitor, the grammars, the templates, the scaling library and
     this file."""
     package = Path(__file__).resolve().parent
-    return sorted([*grammar_folder().glob("*.lark"), *package.glob("compiler/**/*.py"),
-                   *package.glob("kyx/*.py"), *package.glob("templates/*.j2"),
-                   *package.glob("library/*.mx"), package / "build.py"])
+    return sorted(
+        [
+            *grammar_folder().glob("*.lark"),
+            *package.glob("compiler/**/*.py"),
+            *package.glob("kyx/*.py"),
+            *package.glob("templates/*.j2"),
+            *package.glob("library/*.mx"),
+            package / "build.py",
+        ]
+    )
 
 
 @functools.lru_cache(maxsize=1)
@@ -243,8 +273,7 @@ def _encoded(text: str) -> bytes:
     return text.encode("utf-8", "surrogatepass")
 
 
-def _cache_key(text: str, filename: str, parameters: Optional[dict],
-               target: str = "numba") -> str:
+def _cache_key(text: str, filename: str, parameters: dict | None, target: str = "numba") -> str:
     digest = hashlib.sha256()
     digest.update(compiler_fingerprint().encode())
     digest.update(target.encode())
@@ -281,17 +310,25 @@ def _imported_texts(text: str, filename: str) -> list:
     return texts
 
 
-def compile_source(text: str, filename: str = "<string>",
-                   parameters: Optional[dict] = None, target: str = "numba",
-                   llvm_atoms: Optional[int] = LLVM_ATOMS) -> ModuleType:
+def compile_source(
+    text: str,
+    filename: str = "<string>",
+    parameters: dict | None = None,
+    target: str = "numba",
+    llvm_atoms: int | None = LLVM_ATOMS,
+) -> ModuleType:
     """Compile `.mx` text (cached) and return the generated module for `target` (numba, jax
     or torch). `llvm_atoms` (numba target): a monitor of at least this many atoms gets its
     functions from llvmlite kernels (README, "The generated module"); 0 for every monitor,
     None for none."""
     if target not in targets():
         raise ValueError(f"unknown target {target!r}; targets: {', '.join(targets())}")
-    key = _cache_key(text, filename, parameters, target if llvm_atoms == LLVM_ATOMS
-                     or target != "numba" else f"{target}-llvm{llvm_atoms}")
+    key = _cache_key(
+        text,
+        filename,
+        parameters,
+        target if llvm_atoms == LLVM_ATOMS or target != "numba" else f"{target}-llvm{llvm_atoms}",
+    )
     stem = Path(filename).stem if not filename.startswith("<") else "source"
     stem = "".join(c if c.isascii() and c.isalnum() else "_" for c in stem)[:40] or "source"
     name = f"{stem}_{key}" if target == "numba" else f"{stem}_{target}_{key}"
@@ -301,8 +338,9 @@ def compile_source(text: str, filename: str = "<string>",
         if module is not None:
             return module
         compiled = compile_text(text, filename, parameters)
-        source = module_source(compiled, target, **(
-            {"llvm_atoms": llvm_atoms} if target == "numba" else {}))
+        source = module_source(
+            compiled, target, **({"llvm_atoms": llvm_atoms} if target == "numba" else {})
+        )
         try:
             write_all({path: source, _manifest(path): _digest(source)})
         except OSError as error:
@@ -324,9 +362,13 @@ def _private_cache() -> Path:
 
 
 def _warn_unwritable(directory: Path, error: OSError) -> None:
-    warnings.warn(f"dlreward: cannot write the cache directory {directory} "
-                  f"({error.strerror}); compiling into {_private_cache()} for this process "
-                  "(set DLREWARD_CACHE to a writable directory)", RuntimeWarning, stacklevel=3)
+    warnings.warn(
+        f"dlreward: cannot write the cache directory {directory} "
+        f"({error.strerror}); compiling into {_private_cache()} for this process "
+        "(set DLREWARD_CACHE to a writable directory)",
+        RuntimeWarning,
+        stacklevel=3,
+    )
 
 
 def _manifest(path: Path) -> Path:
@@ -337,7 +379,7 @@ def _digest(text: str) -> str:
     return hashlib.sha256(_encoded(text)).hexdigest() + "\n"
 
 
-def _cached(path: Path) -> Optional[ModuleType]:
+def _cached(path: Path) -> ModuleType | None:
     """The cached module at `path` if its bytes match their recorded sha256, else None (and a
     damaged entry is removed, so that it is compiled anew)."""
     try:
@@ -365,7 +407,7 @@ def _discard(path: Path) -> None:
             pass
 
 
-def load(path, parameters: Optional[dict] = None, target: str = "numba") -> ModuleType:
+def load(path, parameters: dict | None = None, target: str = "numba") -> ModuleType:
     """Compile an `.mx` file on the fly (cached) and return the generated reward module.
 
     `parameters` overrides the declared parameter defaults, e.g. `load("slc.mx", {"A": 2})`;

@@ -46,8 +46,9 @@ def assignment(text: str) -> tuple:
     if name.endswith("+") and name[:-1].strip():
         name = name[:-1].strip() + "post"
     if not sep or not name:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r} (the .mx file "
-                                         "comes before the options)")
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=VALUE, got {text!r} (the .mx file comes before the options)"
+        )
     try:
         return name, float(value)
     except ValueError:
@@ -59,8 +60,9 @@ def _assignments(pairs, option: str = "--param") -> dict:
     values = {}
     for name, value in pairs or ():
         if name in values and values[name] != value:
-            raise MxError(f"{option} gives {name} twice ({values[name]:g} and {value:g}); "
-                          "give each name once")
+            raise MxError(
+                f"{option} gives {name} twice ({values[name]:g} and {value:g}); give each name once"
+            )
         values[name] = value
     return values
 
@@ -79,10 +81,15 @@ def cmd_compile(args) -> int:
 
     summary: list = []
     with _ProgressOnStderr("dlreward"):
-        compiled = compile_to_files(Path(args.file), Path(args.output),
-                                    Path(args.test) if args.test else None,
-                                    _assignments(args.param), summary, args.target,
-                                    _kyx_options(args))
+        compiled = compile_to_files(
+            Path(args.file),
+            Path(args.output),
+            Path(args.test) if args.test else None,
+            _assignments(args.param),
+            summary,
+            args.target,
+            _kyx_options(args),
+        )
     _warn_about(compiled, args.file)
     if args.quiet:
         return 0
@@ -92,8 +99,10 @@ def cmd_compile(args) -> int:
         obligation = compiled.obligations[name]
         print(f"scaling {obligation.scaling}: Def. 4 {obligation.status} ({obligation.detail})")
     support = Path(args.test).parent / SUPPORT_NAME if args.test else None
-    print(f"wrote {args.output}" + (f" and {args.test}, which imports its checks from {support}"
-                                    if args.test else ""))
+    print(
+        f"wrote {args.output}"
+        + (f" and {args.test}, which imports its checks from {support}" if args.test else "")
+    )
     return 0
 
 
@@ -102,12 +111,21 @@ def _reported_scalings(compiled) -> list:
     reward applies, and those the compiled file declares itself. An imported library's others
     (`import "scalings.mx";` brings three) are proved too, and every one that fails is an error
     either way, but a line for each would bury the ones that matter."""
-    used = {s for tree in [*(f.tree for f in compiled.safeties.values()),
-                           *(r.safety for r in compiled.rewards.values())]
-            for s in scalings_used(tree)}
+    used = {
+        s
+        for tree in [
+            *(f.tree for f in compiled.safeties.values()),
+            *(r.safety for r in compiled.rewards.values()),
+        ]
+        for s in scalings_used(tree)
+    }
     model = compiled.model
-    return [name for name, function in model.scalings.items() if name in compiled.obligations
-            and (name in used or function.span is None or function.span.file == model.file)]
+    return [
+        name
+        for name, function in model.scalings.items()
+        if name in compiled.obligations
+        and (name in used or function.span is None or function.span.file == model.file)
+    ]
 
 
 class _ProgressOnStderr(logging.Handler):
@@ -178,13 +196,23 @@ def _constant_monitor_warning(name: str, formula, filename) -> None:
     assumptions), `true` one that constrains no variable; its sign test tests nothing."""
     if not isinstance(formula, ast.Truth):
         return
-    meaning = ("no transition satisfies it: the model's controller can never act (its tests "
-               "contradict each other or the model's assumptions on its constants), and every "
-               "reward built on it is the same penalty in every state") if not formula.value \
-        else ("every transition satisfies it: it constrains nothing, and every reward built "
-              "on it is the same in every state")
-    print(f"warning: {filename}: monitor {name} is {'true' if formula.value else 'false'}: "
-          f"{meaning}; its sign test has nothing to test", file=sys.stderr)
+    meaning = (
+        (
+            "no transition satisfies it: the model's controller can never act (its tests "
+            "contradict each other or the model's assumptions on its constants), and every "
+            "reward built on it is the same penalty in every state"
+        )
+        if not formula.value
+        else (
+            "every transition satisfies it: it constrains nothing, and every reward built "
+            "on it is the same in every state"
+        )
+    )
+    print(
+        f"warning: {filename}: monitor {name} is {'true' if formula.value else 'false'}: "
+        f"{meaning}; its sign test has nothing to test",
+        file=sys.stderr,
+    )
 
 
 def _synthesis_notes(syntheses: dict, filename) -> None:
@@ -200,24 +228,35 @@ def _warn_about(compiled, filename) -> None:
     for name, cm in compiled.monitors.items():
         _constant_monitor_warning(name, cm.monitor.formula, filename)
     for monitor, atom in _constant_atoms(compiled):
-        print(f"warning: {filename}: atom '{atom}' of monitor {monitor} reads no state "
-              "variable: it holds in every state or in none (an assumption on constants "
-              "belongs to the model, not the monitor); as a conjunct it guards Q instead of "
-              "capping it (docs/semantics.md, \"Conjuncts over constants\")", file=sys.stderr)
+        print(
+            f"warning: {filename}: atom '{atom}' of monitor {monitor} reads no state "
+            "variable: it holds in every state or in none (an assumption on constants "
+            "belongs to the model, not the monitor); as a conjunct it guards Q instead of "
+            'capping it (docs/semantics.md, "Conjuncts over constants")',
+            file=sys.stderr,
+        )
     if not compiled.monitors:
-        print(f"warning: {filename} declares no monitor: the module has no monitor or reward "
-              "functions", file=sys.stderr)
+        print(
+            f"warning: {filename} declares no monitor: the module has no monitor or reward "
+            "functions",
+            file=sys.stderr,
+        )
     constants = sorted({c for cm in compiled.monitors.values() for c in cm.monitor.constants})
     if constants:
-        hints = [f"did you mean {close[0]}()?" for c in constants
-                 for close in [difflib.get_close_matches(c, compiled.model.parameters, n=1)]
-                 if close]
+        hints = [
+            f"did you mean {close[0]}()?"
+            for c in constants
+            for close in [difflib.get_close_matches(c, compiled.model.parameters, n=1)]
+            if close
+        ]
         one = len(constants) == 1
-        print(f"note: {', '.join(c + '()' for c in constants)} "
-              f"{'has' if one else 'have'} no 'param' declaration: "
-              f"{'it is an argument' if one else 'they are arguments'} of the generated "
-              "functions"
-              + (" (" + "; ".join(hints) + ")" if hints else ""), file=sys.stderr)
+        print(
+            f"note: {', '.join(c + '()' for c in constants)} "
+            f"{'has' if one else 'have'} no 'param' declaration: "
+            f"{'it is an argument' if one else 'they are arguments'} of the generated "
+            "functions" + (" (" + "; ".join(hints) + ")" if hints else ""),
+            file=sys.stderr,
+        )
 
 
 # ------------------------------------------------------------------- show
@@ -241,13 +280,17 @@ def cmd_show(args) -> int:
         elif stage == "q":
             print(f"Q({name}) =")
             print(show_wrapped(cm.robustness, indent="    "))
-    empty = {"parsed": not compiled.monitors, "normalised": not compiled.monitors,
-             "q": not compiled.monitors,
-             "scaled": not (compiled.safeties or compiled.rewards or compiled.obligations),
-             "reward": not compiled.rewards}[stage]
+    empty = {
+        "parsed": not compiled.monitors,
+        "normalised": not compiled.monitors,
+        "q": not compiled.monitors,
+        "scaled": not (compiled.safeties or compiled.rewards or compiled.obligations),
+        "reward": not compiled.rewards,
+    }[stage]
     if empty:
         what = {"scaled": "no safety reward, reward or scaling", "reward": "no reward"}.get(
-            stage, "no monitor")
+            stage, "no monitor"
+        )
         print(f"{args.file} declares {what}: stage {stage} has nothing to show")
         return 0
     if stage == "scaled":
@@ -284,23 +327,29 @@ def cmd_eval(args) -> int:
     known = set(arguments) | set(module.STATE) | {x + "post" for x in module.STATE}
     unknown = sorted(set(state) - known)
     if unknown:
-        raise MxError(f"--at names no state variable or argument of the monitors: "
-                      f"{', '.join(n + _did_you_mean(n, known) for n in unknown)} "
-                      f"(state: {', '.join(module.STATE) or 'none'}; arguments: "
-                      f"{', '.join(arguments) or 'none'})")
+        raise MxError(
+            f"--at names no state variable or argument of the monitors: "
+            f"{', '.join(n + _did_you_mean(n, known) for n in unknown)} "
+            f"(state: {', '.join(module.STATE) or 'none'}; arguments: "
+            f"{', '.join(arguments) or 'none'})"
+        )
     if not module.MONITORS:
         print(f"{args.file} declares no monitor")
     for name, info in module.MONITORS.items():
         missing = [a for a in info["arguments"] if a not in state]
         if missing:
-            raise MxError(f"--at is missing {', '.join(missing)} for monitor {name} "
-                          f"(arguments: {', '.join(info['arguments'])})")
+            raise MxError(
+                f"--at is missing {', '.join(missing)} for monitor {name} "
+                f"(arguments: {', '.join(info['arguments'])})"
+            )
         values = [state[a] for a in info["arguments"]]
         functions = {role: getattr(module, f) for role, f in info["functions"].items()}
         atom = functions["deciding_atom"](*values)
-        print(f"{name}: verdict {functions['verdict'](*values)}, "
-              f"Q = {functions['robustness'](*values):.6g}, deciding atom "
-              f"{atom}: {info['atoms'][atom] if atom >= 0 else 'true/false'}")
+        print(
+            f"{name}: verdict {functions['verdict'](*values)}, "
+            f"Q = {functions['robustness'](*values):.6g}, deciding atom "
+            f"{atom}: {info['atoms'][atom] if atom >= 0 else 'true/false'}"
+        )
     for name, monitor_name in module.SAFETY_REWARDS.items():
         monitor = module.MONITORS[monitor_name]
         values = [state[a] for a in monitor["arguments"]]
@@ -315,8 +364,10 @@ def cmd_eval(args) -> int:
         else:
             potential = functions["potential"](*values)
             value = functions["reward"](*values, args.goal_reward, args.previous_potential)
-            print(f"reward {name} (R = {args.goal_reward:g}, previous Φ = "
-                  f"{args.previous_potential:g}): Φ = {potential:.6g}, R' = {value:.6g}")
+            print(
+                f"reward {name} (R = {args.goal_reward:g}, previous Φ = "
+                f"{args.previous_potential:g}): Φ = {potential:.6g}, R' = {value:.6g}"
+            )
     return 0
 
 
@@ -332,11 +383,24 @@ def cmd_plot(args) -> int:
         if Path(output).suffix.lower() not in FORMATS:
             raise MxError(f"-o {output}: the suffix names the format: {', '.join(FORMATS)}")
     # a reward's extra arguments, as `eval` gives them
-    extras = {"goal_reward": args.goal_reward, "reward": args.goal_reward,
-              "previous_potential": args.previous_potential}
-    grid = slice_of(args.file, args.x, args.y, _assignments(args.at, "--at"), args.x_range,
-                    args.y_range, args.monitor, args.reward, extras, args.points or POINTS,
-                    _assignments(args.param))
+    extras = {
+        "goal_reward": args.goal_reward,
+        "reward": args.goal_reward,
+        "previous_potential": args.previous_potential,
+    }
+    grid = slice_of(
+        args.file,
+        args.x,
+        args.y,
+        _assignments(args.at, "--at"),
+        args.x_range,
+        args.y_range,
+        args.monitor,
+        args.reward,
+        extras,
+        args.points or POINTS,
+        _assignments(args.param),
+    )
     try:
         write(grid, outputs)
     except OSError as error:
@@ -349,9 +413,11 @@ def cmd_plot(args) -> int:
 
 
 def _kyx_options(args) -> dict:
-    return {key: getattr(args, key, None) for key in ("entry", "controller", "monitor", "kind",
-                                                     "tolerance")
-            if getattr(args, key, None) is not None}
+    return {
+        key: getattr(args, key, None)
+        for key in ("entry", "controller", "monitor", "kind", "tolerance")
+        if getattr(args, key, None) is not None
+    }
 
 
 def cmd_monitor(args) -> int:
@@ -361,12 +427,20 @@ def cmd_monitor(args) -> int:
 
     if args.output is not None:
         refuse_overwriting_inputs({"output": args.output}, [args.file])
-    text, synthesis = monitor_of(read_source(args.file), args.file, args.entry,
-                                 args.controller, args.monitor, args.reduced,
-                                 args.kind or "controller", args.tolerance)
+    text, synthesis = monitor_of(
+        read_source(args.file),
+        args.file,
+        args.entry,
+        args.controller,
+        args.monitor,
+        args.reduced,
+        args.kind or "controller",
+        args.tolerance,
+    )
     _synthesis_notes({None: synthesis}, args.file)
-    _constant_monitor_warning(args.monitor or args.controller or "ctrl", synthesis.monitor,
-                              args.file)
+    _constant_monitor_warning(
+        args.monitor or args.controller or "ctrl", synthesis.monitor, args.file
+    )
     if args.output is None:
         print(text, end="")
         return 0
@@ -375,8 +449,10 @@ def cmd_monitor(args) -> int:
         write_atomically(Path(args.output), text)
     except OSError as error:
         raise MxError(f"cannot write {args.output}: {error.strerror}") from None
-    print(f"wrote {args.output}: the {synthesis.monitor_kind} monitor of {synthesis.origin}, "
-          f"frame {{{', '.join(synthesis.bound)}}}")
+    print(
+        f"wrote {args.output}: the {synthesis.monitor_kind} monitor of {synthesis.origin}, "
+        f"frame {{{', '.join(synthesis.bound)}}}"
+    )
     return 0
 
 
@@ -398,8 +474,10 @@ def cmd_convert(args) -> int:
         write_atomically(Path(args.output), text)
     except OSError as error:
         raise MxError(f"cannot write {args.output}: {error.strerror}") from None
-    print(f"wrote {args.output}: {len(entries)} KeYmaera X archive entr"
-          f"{'y' if len(entries) == 1 else 'ies'} ({', '.join(e.name for e in entries)})")
+    print(
+        f"wrote {args.output}: {len(entries)} KeYmaera X archive entr"
+        f"{'y' if len(entries) == 1 else 'ies'} ({', '.join(e.name for e in entries)})"
+    )
     return 0
 
 
@@ -417,9 +495,11 @@ def cmd_check(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="dlreward", description="Reward code for reinforcement learning from verified "
+        prog="dlreward",
+        description="Reward code for reinforcement learning from verified "
         "ModelPlex monitors (KeYmaera X): compile .mx monitors to numba reward modules, and "
-        "run the paper's LongiControl experiment.")
+        "run the paper's LongiControl experiment.",
+    )
     parser.add_argument("--version", action="version", version=f"dlreward {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_compile(commands)
@@ -442,125 +522,223 @@ def _command(commands, name, summary, handler, description=""):
 
 def _add_compile(commands) -> None:
     p = _command(
-        commands, "compile", "compile an .mx file or a KeYmaera X model to a reward module",
+        commands,
+        "compile",
+        "compile an .mx file or a KeYmaera X model to a reward module",
         cmd_compile,
         "Compile FILE.mx (or a KeYmaera X model FILE.kyx/.key, through its synthesised "
         "controller monitor) into a standalone reward module (and, with --test, its "
-        "generated sign test). Nothing is written unless everything compiled.")
+        "generated sign test). Nothing is written unless everything compiled.",
+    )
     p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("-o", "--output", required=True, help="the generated module (.py)")
     p.add_argument("--test", help="also write the generated sign test (.py) here")
-    p.add_argument("--target", choices=targets(), default="numba",
-                   help="the back end: numba (default): scalar and batch functions; jax: pure "
-                        "jax.numpy functions (jit, vmap, grad); torch: functions of tensors")
-    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
-                   help="override a parameter's declared value (repeatable)")
-    p.add_argument("-q", "--quiet", action="store_true",
-                   help="print warnings and errors only (no sign-test summary, Def. 4 lines "
-                        "or 'wrote')")
+    p.add_argument(
+        "--target",
+        choices=targets(),
+        default="numba",
+        help="the back end: numba (default): scalar and batch functions; jax: pure "
+        "jax.numpy functions (jit, vmap, grad); torch: functions of tensors",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        type=assignment,
+        metavar="NAME=VALUE",
+        help="override a parameter's declared value (repeatable)",
+    )
+    p.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="print warnings and errors only (no sign-test summary, Def. 4 lines or 'wrote')",
+    )
     _add_kyx_options(p)
 
 
 def _add_monitor(commands) -> None:
     p = _command(
-        commands, "monitor", "synthesise a KeYmaera X model's controller monitor as .mx",
+        commands,
+        "monitor",
+        "synthesise a KeYmaera X model's controller monitor as .mx",
         cmd_monitor,
         "Read a KeYmaera X archive (.kyx) or problem file (.key), take the loop body of "
         "its problem A -> [{ctrl; plant}*]S (or a problem <ctrl>(xpost = x & ...) as "
         "it is), synthesise ModelPlex's controller monitor <ctrl; plant for duration "
         "0> /\\ x = xpost over every variable the body binds by the dL axioms and "
-        "print it as an .mx file in KeYmaera X syntax.")
+        "print it as an .mx file in KeYmaera X syntax.",
+    )
     p.add_argument("file", help="the KeYmaera X model (.kyx, .key)")
     p.add_argument("-o", "--output", help="write the .mx file here (default: print it)")
     _add_kyx_options(p)
-    p.add_argument("--reduced", action="store_true",
-                   help="the weaker monitor <ctrl> /\\ x = xpost over BV(ctrl) only: no frame "
-                        "for the plant's variables, no evolution domain (it accepts transitions "
-                        "the model does not allow)")
+    p.add_argument(
+        "--reduced",
+        action="store_true",
+        help="the weaker monitor <ctrl> /\\ x = xpost over BV(ctrl) only: no frame "
+        "for the plant's variables, no evolution domain (it accepts transitions "
+        "the model does not allow)",
+    )
 
 
 def _add_convert(commands) -> None:
     p = _command(
-        commands, "convert", "write a KeYmaera 3 problem file as a KeYmaera X archive",
+        commands,
+        "convert",
+        "write a KeYmaera 3 problem file as a KeYmaera X archive",
         cmd_convert,
         "Read a KeYmaera 3 problem file (.key: \\functions, \\programVariables, \\problem; "
         "or any model dlreward reads) and write it as a KeYmaera X archive (ArchiveEntry ... "
         "End.) that dlreward and KeYmaera X read: the same definitions, program variables "
-        "and problem, so the same monitor (docs/keymaera3.md).")
+        "and problem, so the same monitor (docs/keymaera3.md).",
+    )
     p.add_argument("file", help="the model (.key, .kyx)")
     p.add_argument("-o", "--output", required=True, help="the KeYmaera X archive (.kyx)")
 
 
 def _add_show(commands) -> None:
     p = _command(
-        commands, "show", "print a compiler stage as readable math", cmd_show,
+        commands,
+        "show",
+        "print a compiler stage as readable math",
+        cmd_show,
         "Print one stage of the compiler: the parsed monitor with its atoms, the "
-        "normal form, Q (Def. 2), the scaled safety rewards, or the rewards.")
+        "normal form, Q (Def. 2), the scaled safety rewards, or the rewards.",
+    )
     p.add_argument("file", help="the .mx source or .kyx/.key model")
     p.add_argument("--stage", choices=STAGES, default="q", help="which stage (default: q)")
-    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
-                   help="override a parameter (repeatable)")
+    p.add_argument(
+        "--param",
+        action="append",
+        type=assignment,
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable)",
+    )
 
 
 def _add_eval(commands) -> None:
     p = _command(
-        commands, "eval", "evaluate monitors and rewards at one state", cmd_eval,
+        commands,
+        "eval",
+        "evaluate monitors and rewards at one state",
+        cmd_eval,
         "Compile (cached) and evaluate every monitor, safety reward and reward of "
         "FILE.mx (or .kyx/.key) at the state given by --at, one NAME=VALUE per "
-        "argument.")
+        "argument.",
+    )
     p.add_argument("file", help="the .mx source or .kyx/.key model")
-    p.add_argument("--at", nargs="+", required=True, type=assignment, metavar="NAME=VALUE",
-                   help="the monitor arguments, by their .mx names (apost for a+)")
-    p.add_argument("--goal-reward", type=float, default=0.0,
-                   help="R_G for logical constraint rewards, R for potential shaping")
-    p.add_argument("--previous-potential", type=float, default=0.0,
-                   help="Φ of the previous transition, for potential shaping")
-    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
-                   help="override a parameter (repeatable)")
+    p.add_argument(
+        "--at",
+        nargs="+",
+        required=True,
+        type=assignment,
+        metavar="NAME=VALUE",
+        help="the monitor arguments, by their .mx names (apost for a+)",
+    )
+    p.add_argument(
+        "--goal-reward",
+        type=float,
+        default=0.0,
+        help="R_G for logical constraint rewards, R for potential shaping",
+    )
+    p.add_argument(
+        "--previous-potential",
+        type=float,
+        default=0.0,
+        help="Φ of the previous transition, for potential shaping",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        type=assignment,
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable)",
+    )
 
 
 def _add_plot(commands) -> None:
     p = _command(
-        commands, "plot", "draw a 2-D slice of a monitor: Q, its zero line, the deciding atoms",
+        commands,
+        "plot",
+        "draw a 2-D slice of a monitor: Q, its zero line, the deciding atoms",
         cmd_plot,
         "Compile FILE (cached) and draw one monitor over a grid of two of its arguments, the "
         "others fixed by --at: Q (Def. 2) as a colour field centred at 0 with the verdict "
         "boundary Q = 0 as a black line, the regions where each atom decides Q with their "
-        "labels, and with --reward that reward beside it.")
+        "labels, and with --reward that reward beside it.",
+    )
     p.add_argument("file", help="the .mx source or .kyx/.key model")
-    p.add_argument("--x", required=True, metavar="AXIS",
-                   help="the horizontal axis: an argument (v, a+) or the difference of two "
-                        "(e-p: e = p + value, p from --at or the other axis)")
+    p.add_argument(
+        "--x",
+        required=True,
+        metavar="AXIS",
+        help="the horizontal axis: an argument (v, a+) or the difference of two "
+        "(e-p: e = p + value, p from --at or the other axis)",
+    )
     p.add_argument("--y", required=True, metavar="AXIS", help="the vertical axis, as --x")
-    p.add_argument("--at", nargs="+", type=assignment, metavar="NAME=VALUE",
-                   help="the arguments no axis sets, as for eval (a+=1 or apost=1)")
-    p.add_argument("--x-range", nargs=2, type=float, metavar=("LOW", "HIGH"),
-                   help="default: around the value --at gives the axis (c +- max(|c|, 1)), "
-                        "else -10 10")
-    p.add_argument("--y-range", nargs=2, type=float, metavar=("LOW", "HIGH"),
-                   help="as --x-range")
-    p.add_argument("--points", nargs=2, type=int, metavar=("NX", "NY"),
-                   help="grid points along x and y (default: 201 161)")
+    p.add_argument(
+        "--at",
+        nargs="+",
+        type=assignment,
+        metavar="NAME=VALUE",
+        help="the arguments no axis sets, as for eval (a+=1 or apost=1)",
+    )
+    p.add_argument(
+        "--x-range",
+        nargs=2,
+        type=float,
+        metavar=("LOW", "HIGH"),
+        help="default: around the value --at gives the axis (c +- max(|c|, 1)), else -10 10",
+    )
+    p.add_argument("--y-range", nargs=2, type=float, metavar=("LOW", "HIGH"), help="as --x-range")
+    p.add_argument(
+        "--points",
+        nargs=2,
+        type=int,
+        metavar=("NX", "NY"),
+        help="grid points along x and y (default: 201 161)",
+    )
     p.add_argument("--monitor", help="which monitor (default: the only one, or the reward's)")
     p.add_argument("--reward", help="also draw this reward of the file (LCR, PBRS, ...)")
-    p.add_argument("--goal-reward", type=float, default=0.0,
-                   help="R_G for a logical constraint reward, R for potential shaping")
-    p.add_argument("--previous-potential", type=float, default=0.0,
-                   help="Φ of the previous transition, for potential shaping")
-    p.add_argument("--param", action="append", type=assignment, metavar="NAME=VALUE",
-                   help="override a parameter (repeatable)")
-    p.add_argument("-o", "--output", action="append", metavar="FILE",
-                   help="the picture; its suffix names the format (.png, .svg, .pdf); repeat "
-                        "for several (default: FILE's name with .png)")
+    p.add_argument(
+        "--goal-reward",
+        type=float,
+        default=0.0,
+        help="R_G for a logical constraint reward, R for potential shaping",
+    )
+    p.add_argument(
+        "--previous-potential",
+        type=float,
+        default=0.0,
+        help="Φ of the previous transition, for potential shaping",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        type=assignment,
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable)",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        metavar="FILE",
+        help="the picture; its suffix names the format (.png, .svg, .pdf); repeat "
+        "for several (default: FILE's name with .png)",
+    )
 
 
 def _add_check(commands) -> None:
     p = _command(
-        commands, "check", "fail if generated/ differs from a recompile", cmd_check,
+        commands,
+        "check",
+        "fail if generated/ differs from a recompile",
+        cmd_check,
         "Recompile every models/*.mx and models/*.kyx and compare with the committed "
         "modules and sign tests in generated/ byte for byte. Files made with another "
         "toolchain (z3, sympy, mpmath: their headers say which) may differ where those "
-        "versions explain it; then both sign tests must pass.")
+        "versions explain it; then both sign tests must pass.",
+    )
     p.add_argument("--models", default="models", help="folder of .mx and .kyx sources")
     p.add_argument("--generated", default="generated", help="folder of generated files")
     p.add_argument("--update", action="store_true", help="rewrite the stale files")
@@ -568,18 +746,27 @@ def _add_check(commands) -> None:
 
 def _add_kyx_options(p) -> None:
     p.add_argument("--entry", help="the archive entry (KeYmaera X models; default: the first)")
-    p.add_argument("--controller", help="the HP definition to monitor (default: the problem's "
-                                         "loop body before the plant)")
+    p.add_argument(
+        "--controller",
+        help="the HP definition to monitor (default: the problem's loop body before the plant)",
+    )
     p.add_argument("--monitor", help="the monitor's name (default: the controller's, or ctrl)")
-    p.add_argument("--kind", choices=("controller", "model", "plant"),
-                   help="controller (default): did the agent choose an action the model allows "
-                        "(the plant for duration 0); model: did the world then move as the model "
-                        "says, <ctrl; plant> with each ODE by its solution, over the states "
-                        "before the choice and one control cycle later; plant: the same with "
-                        "the controller's choices free")
-    p.add_argument("--tolerance", type=float, metavar="EPS",
-                   help="declare `tolerance EPS;`: every equality holds within |θ| <= EPS (a "
-                        "model monitor compares measured states; docs/semantics.md)")
+    p.add_argument(
+        "--kind",
+        choices=("controller", "model", "plant"),
+        help="controller (default): did the agent choose an action the model allows "
+        "(the plant for duration 0); model: did the world then move as the model "
+        "says, <ctrl; plant> with each ODE by its solution, over the states "
+        "before the choice and one control cycle later; plant: the same with "
+        "the controller's choices free",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        metavar="EPS",
+        help="declare `tolerance EPS;`: every equality holds within |θ| <= EPS (a "
+        "model monitor compares measured states; docs/semantics.md)",
+    )
 
 
 def _add_experiment_commands(commands) -> None:
@@ -587,7 +774,9 @@ def _add_experiment_commands(commands) -> None:
         from .experiments.commands import add_parsers
     except ModuleNotFoundError as missing:
         inside_harness = (missing.name or "").startswith("dlreward.") and missing.name not in (
-            "dlreward.experiments", "dlreward.experiments.commands")
+            "dlreward.experiments",
+            "dlreward.experiments.commands",
+        )
         if inside_harness:
             raise
         return  # a compiler-only checkout, or the `train` extra is not installed

@@ -34,7 +34,6 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
-from typing import Optional, Union
 
 import matplotlib
 import numpy as np
@@ -58,7 +57,7 @@ class Axis:
 
     text: str
     variable: str
-    base: Optional[str] = None
+    base: str | None = None
 
 
 @dataclass(frozen=True)
@@ -90,8 +89,8 @@ class Slice:
     verdict: np.ndarray
     q: np.ndarray
     atom: np.ndarray
-    reward_name: Optional[str] = None
-    reward: Optional[np.ndarray] = None
+    reward_name: str | None = None
+    reward: np.ndarray | None = None
     reward_arguments: dict = field(default_factory=dict)
 
 
@@ -122,10 +121,12 @@ def parse_axis(text: str, arguments, option: str = "axis") -> Axis:
     for name in names:
         if name not in arguments:
             close = difflib.get_close_matches(name, list(arguments), n=1)
-            raise MxError(f"{option} {text}: {name or '(nothing)'} is no argument of the monitor"
-                          + (f" (did you mean {close[0]}?)" if close else "")
-                          + f"; arguments: {', '.join(arguments)}; an axis is an argument or "
-                          "the difference of two, e.g. e-p")
+            raise MxError(
+                f"{option} {text}: {name or '(nothing)'} is no argument of the monitor"
+                + (f" (did you mean {close[0]}?)" if close else "")
+                + f"; arguments: {', '.join(arguments)}; an axis is an argument or "
+                "the difference of two, e.g. e-p"
+            )
     if minus and names[0] == names[1]:
         raise MxError(f"{option} {text}: the difference of an argument with itself")
     return Axis(text, names[0], names[1] if minus else None)
@@ -142,30 +143,39 @@ def default_range(axis: Axis, at: dict) -> tuple:
     return (centre - width, centre + width)
 
 
-def monitor_of(module: ModuleType, monitor: Optional[str], reward: Optional[str]) -> str:
+def monitor_of(module: ModuleType, monitor: str | None, reward: str | None) -> str:
     monitors = module.MONITORS
     if reward is not None:
         if reward not in module.REWARDS:
-            raise MxError(f"--reward {reward}: {module.SOURCE} has no reward {reward}"
-                          + (f"; rewards: {', '.join(module.REWARDS)}" if module.REWARDS
-                             else " (it declares none)"))
+            raise MxError(
+                f"--reward {reward}: {module.SOURCE} has no reward {reward}"
+                + (
+                    f"; rewards: {', '.join(module.REWARDS)}"
+                    if module.REWARDS
+                    else " (it declares none)"
+                )
+            )
         owner = module.REWARDS[reward]["monitor"]
         if monitor is not None and monitor != owner:
             raise MxError(f"reward {reward} is built on monitor {owner}, not {monitor}")
         return owner
     if monitor is not None:
         if monitor not in monitors:
-            raise MxError(f"--monitor {monitor}: {module.SOURCE} has no monitor {monitor}"
-                          + (f"; monitors: {', '.join(monitors)}" if monitors else ""))
+            raise MxError(
+                f"--monitor {monitor}: {module.SOURCE} has no monitor {monitor}"
+                + (f"; monitors: {', '.join(monitors)}" if monitors else "")
+            )
         return monitor
     if len(monitors) != 1:
-        raise MxError(f"{module.SOURCE} has monitors {', '.join(monitors)}: pick one with "
-                      "--monitor" if monitors else f"{module.SOURCE} declares no monitor")
+        raise MxError(
+            f"{module.SOURCE} has monitors {', '.join(monitors)}: pick one with --monitor"
+            if monitors
+            else f"{module.SOURCE} declares no monitor"
+        )
     return next(iter(monitors))
 
 
-def grid_columns(x: Axis, y: Axis, xs: np.ndarray, ys: np.ndarray, at: dict,
-                 arguments) -> tuple:
+def grid_columns(x: Axis, y: Axis, xs: np.ndarray, ys: np.ndarray, at: dict, arguments) -> tuple:
     """({argument: array of ny·nx}, {argument: value} of those `at` fixes) at the grid points.
     An axis `e-p` sets e = p + value, with p from the other axis or from `at`."""
     if x.variable == y.variable:
@@ -180,8 +190,10 @@ def grid_columns(x: Axis, y: Axis, xs: np.ndarray, ys: np.ndarray, at: dict,
     wanted += [axis.base for axis in (x, y) if axis.base and axis.base not in set_by_axes]
     missing = [a for a in dict.fromkeys(wanted) if a not in at]
     if missing:
-        raise MxError(f"--at is missing {', '.join(missing)} (the arguments that no axis sets: "
-                      f"{', '.join(dict.fromkeys(wanted))})")
+        raise MxError(
+            f"--at is missing {', '.join(missing)} (the arguments that no axis sets: "
+            f"{', '.join(dict.fromkeys(wanted))})"
+        )
     fixed = {a: float(at[a]) for a in dict.fromkeys(wanted)}
     size = gx.size
     columns = {a: np.full(size, fixed[a]) for a in arguments if a not in set_by_axes}
@@ -193,9 +205,18 @@ def grid_columns(x: Axis, y: Axis, xs: np.ndarray, ys: np.ndarray, at: dict,
     return columns, fixed
 
 
-def compute_slice(module: ModuleType, x: str, y: str, at: dict, x_range=None, y_range=None,
-                  monitor: Optional[str] = None, reward: Optional[str] = None,
-                  reward_arguments: Optional[dict] = None, points=POINTS) -> Slice:
+def compute_slice(
+    module: ModuleType,
+    x: str,
+    y: str,
+    at: dict,
+    x_range=None,
+    y_range=None,
+    monitor: str | None = None,
+    reward: str | None = None,
+    reward_arguments: dict | None = None,
+    points=POINTS,
+) -> Slice:
     """Evaluate monitor `monitor` (and `reward`) of `module` on the grid of the axes `x`, `y`
     (names or differences, as `parse_axis` reads them) with the other arguments from `at`.
     Each function is one batch call over the whole grid."""
@@ -206,8 +227,10 @@ def compute_slice(module: ModuleType, x: str, y: str, at: dict, x_range=None, y_
     known = set(arguments) | set(module.STATE) | {s + "post" for s in module.STATE}
     unknown = sorted(set(at) - known)
     if unknown:
-        raise MxError(f"--at names no state variable or argument of monitor {name}: "
-                      f"{', '.join(unknown)} (arguments: {', '.join(arguments)})")
+        raise MxError(
+            f"--at names no state variable or argument of monitor {name}: "
+            f"{', '.join(unknown)} (arguments: {', '.join(arguments)})"
+        )
     xa, ya = parse_axis(x, arguments, "--x"), parse_axis(y, arguments, "--y")
     ranges = []
     for axis, given, option in ((xa, x_range, "--x-range"), (ya, y_range, "--y-range")):
@@ -248,9 +271,23 @@ def compute_slice(module: ModuleType, x: str, y: str, at: dict, x_range=None, y_
             function = getattr(module, description["functions"]["reward"] + "_batch")
             values[defined] = function(*inside, *extras.values())
     shape = (ny, nx)
-    return Slice(module, name, xa, ya, xs, ys, fixed, columns, defined.reshape(shape),
-                 verdict.reshape(shape), q.reshape(shape), atom.reshape(shape), reward,
-                 None if values is None else values.reshape(shape), extras)
+    return Slice(
+        module,
+        name,
+        xa,
+        ya,
+        xs,
+        ys,
+        fixed,
+        columns,
+        defined.reshape(shape),
+        verdict.reshape(shape),
+        q.reshape(shape),
+        atom.reshape(shape),
+        reward,
+        None if values is None else values.reshape(shape),
+        extras,
+    )
 
 
 # ---------------------------------------------------------- deciding atoms
@@ -262,7 +299,7 @@ def regions(atom: np.ndarray) -> list:
     ny, nx = atom.shape
     seen = atom == -2
     found = []
-    for start in zip(*np.nonzero(~seen)):
+    for start in zip(*np.nonzero(~seen), strict=True):
         if seen[start]:
             continue
         identity = atom[start]
@@ -275,7 +312,7 @@ def regions(atom: np.ndarray) -> list:
                 if 0 <= k < ny and 0 <= m < nx and not seen[k, m] and atom[k, m] == identity:
                     seen[k, m] = True
                     queue.append((k, m))
-        rows, cols = (np.array(c) for c in zip(*cells))
+        rows, cols = (np.array(c) for c in zip(*cells, strict=True))
         found.append((int(identity), rows, cols))
     return sorted(found, key=lambda region: -len(region[1]))
 
@@ -309,8 +346,7 @@ def region_edges(s: Slice) -> np.ndarray:
     vertical = np.stack([np.stack([xe[j + 1], ye[i]], 1), np.stack([xe[j + 1], ye[i + 1]], 1)], 1)
     up = (s.atom[1:, :] != s.atom[:-1, :]) & defined[1:, :] & defined[:-1, :]
     i, j = np.nonzero(up)  # between rows i and i + 1 of column j: a horizontal segment
-    horizontal = np.stack([np.stack([xe[j], ye[i + 1]], 1), np.stack([xe[j + 1], ye[i + 1]], 1)],
-                          1)
+    horizontal = np.stack([np.stack([xe[j], ye[i + 1]], 1), np.stack([xe[j + 1], ye[i + 1]], 1)], 1)
     return np.concatenate([vertical, horizontal]).reshape(-1, 2, 2)
 
 
@@ -336,7 +372,7 @@ def centred_norm(values: np.ndarray) -> colors.Normalize:
     return colors.TwoSlopeNorm(0.0, min(low, -1e-6 * scale), max(high, 1e-6 * scale))
 
 
-def draw(s: Slice, labels: Optional[list] = None) -> Picture:
+def draw(s: Slice, labels: list | None = None) -> Picture:
     """The figure of a slice: Q with its zero contour and the deciding atoms; the reward beside
     it when the slice has one."""
     panels = 2 if s.reward is not None else 1
@@ -345,30 +381,45 @@ def draw(s: Slice, labels: Optional[list] = None) -> Picture:
     q = np.ma.masked_invalid(s.q)
     ax = axes[0]
     # rasterized: in an SVG or PDF the field is one image, the lines and labels stay vectors
-    mesh = ax.pcolormesh(s.xs, s.ys, q, cmap="RdBu", norm=centred_norm(s.q), shading="nearest",
-                         rasterized=True)
+    mesh = ax.pcolormesh(
+        s.xs, s.ys, q, cmap="RdBu", norm=centred_norm(s.q), shading="nearest", rasterized=True
+    )
     figure.colorbar(mesh, ax=ax, label=f"Q({s.monitor})")
     finite = s.q[np.isfinite(s.q)]
     contour = None
     if finite.size and finite.min() < 0.0 < finite.max():
         contour = ax.contour(s.xs, s.ys, q, levels=[0.0], colors="black", linewidths=1.6)
-    ax.add_collection(LineCollection(region_edges(s), colors="0.25", linewidths=0.6,
-                                     linestyles=":"))
+    ax.add_collection(
+        LineCollection(region_edges(s), colors="0.25", linewidths=0.6, linestyles=":")
+    )
     labels = atom_labels(s) if labels is None else labels
     for label in labels:
-        ax.annotate(label.text, (label.x, label.y), ha="center", va="center", fontsize=8,
-                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.4", alpha=0.85))
+        ax.annotate(
+            label.text,
+            (label.x, label.y),
+            ha="center",
+            va="center",
+            fontsize=8,
+            bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="0.4", alpha=0.85),
+        )
     ax.set_title(f"Q({s.monitor}): colour; Q = 0: black line;\ndeciding atom: dotted regions")
     if s.reward is not None:
         ax2 = axes[1]
         kind = s.module.REWARDS[s.reward_name]["kind"].replace("_", " ")
-        mesh2 = ax2.pcolormesh(s.xs, s.ys, np.ma.masked_invalid(s.reward), cmap="viridis",
-                               shading="nearest", rasterized=True)
+        mesh2 = ax2.pcolormesh(
+            s.xs,
+            s.ys,
+            np.ma.masked_invalid(s.reward),
+            cmap="viridis",
+            shading="nearest",
+            rasterized=True,
+        )
         given = ", ".join(f"{k} = {v:g}" for k, v in s.reward_arguments.items())
         figure.colorbar(mesh2, ax=ax2, label=s.reward_name + (f" ({given})" if given else ""))
         if contour is not None:
-            ax2.contour(s.xs, s.ys, q, levels=[0.0], colors="white", linewidths=1.2,
-                        linestyles="--")
+            ax2.contour(
+                s.xs, s.ys, q, levels=[0.0], colors="white", linewidths=1.2, linestyles="--"
+            )
         ax2.set_title(f"reward {s.reward_name} ({kind});\nQ({s.monitor}) = 0: dashed")
     for a in axes:
         a.set_xlabel(axis_label(s.module, s.x))
@@ -381,24 +432,46 @@ def draw(s: Slice, labels: Optional[list] = None) -> Picture:
     return Picture(figure, s, contour, labels)
 
 
-def picture(model: Union[ModuleType, str, Path], x: str, y: str, at: dict, x_range=None,
-            y_range=None, monitor: Optional[str] = None, reward: Optional[str] = None,
-            reward_arguments: Optional[dict] = None, points=POINTS,
-            parameters: Optional[dict] = None) -> Picture:
+def picture(
+    model: ModuleType | str | Path,
+    x: str,
+    y: str,
+    at: dict,
+    x_range=None,
+    y_range=None,
+    monitor: str | None = None,
+    reward: str | None = None,
+    reward_arguments: dict | None = None,
+    points=POINTS,
+    parameters: dict | None = None,
+) -> Picture:
     """Compile `model` (an `.mx` or `.kyx` path, through `dlreward.load`; or a generated module)
     and draw the slice over the axes `x` and `y` (see `compute_slice`)."""
-    return draw(slice_of(model, x, y, at, x_range, y_range, monitor, reward, reward_arguments,
-                         points, parameters))
+    return draw(
+        slice_of(
+            model, x, y, at, x_range, y_range, monitor, reward, reward_arguments, points, parameters
+        )
+    )
 
 
-def slice_of(model: Union[ModuleType, str, Path], x: str, y: str, at: dict, x_range=None,
-             y_range=None, monitor: Optional[str] = None, reward: Optional[str] = None,
-             reward_arguments: Optional[dict] = None, points=POINTS,
-             parameters: Optional[dict] = None) -> Slice:
+def slice_of(
+    model: ModuleType | str | Path,
+    x: str,
+    y: str,
+    at: dict,
+    x_range=None,
+    y_range=None,
+    monitor: str | None = None,
+    reward: str | None = None,
+    reward_arguments: dict | None = None,
+    points=POINTS,
+    parameters: dict | None = None,
+) -> Slice:
     """`compute_slice` of `model`, a path compiled by `dlreward.load` or a generated module."""
     module = model if isinstance(model, ModuleType) else load(model, parameters)
-    return compute_slice(module, x, y, at, x_range, y_range, monitor, reward,
-                         reward_arguments, points)
+    return compute_slice(
+        module, x, y, at, x_range, y_range, monitor, reward, reward_arguments, points
+    )
 
 
 def write(s: Slice, paths) -> None:
@@ -415,7 +488,7 @@ def offset(s: Slice, amount: float) -> Slice:
     return dataclasses.replace(s, q=s.q + amount)
 
 
-def save(figure: Figure, path: Union[str, Path], dpi: int = 120) -> None:
+def save(figure: Figure, path: str | Path, dpi: int = 120) -> None:
     """Write the figure in the format its suffix names (.png, .svg or .pdf), atomically; an SVG
     or PDF carries no date, and an SVG's element ids are the same in every run."""
     path = Path(path)

@@ -29,7 +29,7 @@ action would lead to without taking it: `env.unwrapped.control_choice(action) ->
 
 from __future__ import annotations
 
-from typing import Callable, Optional, Union
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -37,8 +37,13 @@ import numpy as np
 from dlreward.binding import BoundMonitor, as_mapping, load_reward_module
 from dlreward.mappings import VariableMapping
 
-SHIELD_INFO_KEYS = ("shield_intervened", "shield_proposed_action", "shield_action",
-                    "shield_no_accepted_action", "shield_robustness")
+SHIELD_INFO_KEYS = (
+    "shield_intervened",
+    "shield_proposed_action",
+    "shield_action",
+    "shield_no_accepted_action",
+    "shield_robustness",
+)
 GRID = 201  # candidate actions on a 1-D action space
 REFINEMENTS = 30  # halvings of the search interval around the best grid point
 SAMPLES = 512  # candidate actions on any other action space
@@ -54,13 +59,27 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
     `no_accepted_states` keeps those states).
     """
 
-    def __init__(self, env: gym.Env, module, mapping: Union[VariableMapping, str],
-                 monitor: Optional[str] = None, fallback: Union[str, float, np.ndarray] =
-                 "most_robust", control_choice: Optional[Callable] = None, seed: int = 0):
+    def __init__(
+        self,
+        env: gym.Env,
+        module,
+        mapping: VariableMapping | str,
+        monitor: str | None = None,
+        fallback: str | float | np.ndarray = "most_robust",
+        control_choice: Callable | None = None,
+        seed: int = 0,
+    ):
         # recorded as given: a compiled module cannot be deep-copied
         gym.utils.RecordConstructorArgs.__init__(
-            self, _disable_deepcopy=True, module=module, mapping=mapping, monitor=monitor,
-            fallback=fallback, control_choice=control_choice, seed=seed)
+            self,
+            _disable_deepcopy=True,
+            module=module,
+            mapping=mapping,
+            monitor=monitor,
+            fallback=fallback,
+            control_choice=control_choice,
+            seed=seed,
+        )
         gym.Wrapper.__init__(self, env)
         self.monitor = BoundMonitor(load_reward_module(module), as_mapping(mapping), monitor)
         functions = self.monitor.module.MONITORS[self.monitor.name]["functions"]
@@ -83,8 +102,9 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """(accepted, Q) of each candidate action (rows of `actions`), from one batch call."""
         s0, s1 = self.control_choice(actions)
         values = self.monitor.mapping.values(self.monitor.arguments, s0, s1)
-        columns = np.broadcast_arrays(*[np.asarray(v, dtype=np.float64) for v in values],
-                                      np.zeros(len(actions)))[:-1]
+        columns = np.broadcast_arrays(
+            *[np.asarray(v, dtype=np.float64) for v in values], np.zeros(len(actions))
+        )[:-1]
         columns = [np.array(c, dtype=np.float64) for c in columns]  # writeable copies
         inside = self._defined(*columns)
         accepted = np.zeros(len(actions), dtype=bool)
@@ -97,8 +117,10 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def candidates(self) -> np.ndarray:
         space = self.action_space
         if isinstance(space, gym.spaces.Box) and space.shape in ((), (1,)):
-            low, high = float(np.asarray(space.low).reshape(-1)[0]), float(
-                np.asarray(space.high).reshape(-1)[0])
+            low, high = (
+                float(np.asarray(space.low).reshape(-1)[0]),
+                float(np.asarray(space.high).reshape(-1)[0]),
+            )
             return np.linspace(low, high, GRID).reshape(-1, *space.shape)
         if isinstance(space, gym.spaces.Discrete):
             return np.arange(space.start, space.start + space.n)
@@ -134,7 +156,8 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
     # -- Gymnasium API
     def step(self, action):
         proposed = np.asarray(action, dtype=np.float64).reshape(
-            getattr(self.action_space, "shape", ()) or ())
+            getattr(self.action_space, "shape", ()) or ()
+        )
         accepted, robustness = self.judge(proposed.reshape(1, *proposed.shape))
         chosen, value, any_accepted = proposed, float(robustness[0]), True
         if not accepted[0]:
@@ -149,12 +172,16 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 s0, _ = self.control_choice(chosen.reshape(1, *chosen.shape))
                 self.no_accepted_states.append(dict(s0))
         observation, reward, terminated, truncated, info = self.env.step(
-            np.asarray(chosen, dtype=self.action_space.dtype))
+            np.asarray(chosen, dtype=self.action_space.dtype)
+        )
         info = dict(info)
-        info.update(shield_intervened=not bool(accepted[0]),
-                    shield_proposed_action=np.asarray(action).copy(),
-                    shield_action=np.asarray(chosen).copy(), shield_robustness=value,
-                    shield_no_accepted_action=not any_accepted)
+        info.update(
+            shield_intervened=not bool(accepted[0]),
+            shield_proposed_action=np.asarray(action).copy(),
+            shield_action=np.asarray(chosen).copy(),
+            shield_robustness=value,
+            shield_no_accepted_action=not any_accepted,
+        )
         return observation, reward, terminated, truncated, info
 
 
@@ -166,10 +193,16 @@ class MonitorCost(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Q (the one of largest Q, Def. 2), an array; `info["cost_disjunct"]` is that disjunct's index.
     """
 
-    def __init__(self, env: gym.Env, module, mapping: Union[VariableMapping, str],
-                 monitor: Optional[str] = None):
-        gym.utils.RecordConstructorArgs.__init__(self, _disable_deepcopy=True, module=module,
-                                                 mapping=mapping, monitor=monitor)
+    def __init__(
+        self,
+        env: gym.Env,
+        module,
+        mapping: VariableMapping | str,
+        monitor: str | None = None,
+    ):
+        gym.utils.RecordConstructorArgs.__init__(
+            self, _disable_deepcopy=True, module=module, mapping=mapping, monitor=monitor
+        )
         gym.Wrapper.__init__(self, env)
         self.monitor = BoundMonitor(load_reward_module(module), as_mapping(mapping), monitor)
         description = self.monitor.module.MONITORS[self.monitor.name]
@@ -177,8 +210,10 @@ class MonitorCost(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._verdict = getattr(self.monitor.module, description["functions"]["verdict"])
         layout = description["components"]
         self._disjuncts = [i for i, (d, c, _) in enumerate(layout) if c == -1]
-        self._conjuncts = [[i for i, (d2, c, _) in enumerate(layout) if d2 == d and c >= 0]
-                           for d, _, _ in (layout[i] for i in self._disjuncts)]
+        self._conjuncts = [
+            [i for i, (d2, c, _) in enumerate(layout) if d2 == d and c >= 0]
+            for d, _, _ in (layout[i] for i in self._disjuncts)
+        ]
 
     def costs(self, info) -> tuple:
         values = [float(v) for v in self.monitor.argument_values(info)]
@@ -212,17 +247,29 @@ class ModelCompliance(gym.Wrapper, gym.utils.RecordConstructorArgs):
     monitors can watch one environment (`key="plant"` gives `plant_violation`, ...).
     """
 
-    def __init__(self, env: gym.Env, module, mapping: Union[VariableMapping, str],
-                 monitor: Optional[str] = None, state: Optional[Callable] = None,
-                 key: str = "model"):
-        gym.utils.RecordConstructorArgs.__init__(self, _disable_deepcopy=True, module=module,
-                                                 mapping=mapping, monitor=monitor, state=state,
-                                                 key=key)
+    def __init__(
+        self,
+        env: gym.Env,
+        module,
+        mapping: VariableMapping | str,
+        monitor: str | None = None,
+        state: Callable | None = None,
+        key: str = "model",
+    ):
+        gym.utils.RecordConstructorArgs.__init__(
+            self,
+            _disable_deepcopy=True,
+            module=module,
+            mapping=mapping,
+            monitor=monitor,
+            state=state,
+            key=key,
+        )
         gym.Wrapper.__init__(self, env)
         self.key = key
         self.monitor = BoundMonitor(load_reward_module(module), as_mapping(mapping), monitor)
         self._state = state or _state_at_top
-        self._before: Optional[dict] = None
+        self._before: dict | None = None
         self.steps = 0
         self.violations = 0
         self.violations_at: list = []
@@ -244,10 +291,14 @@ class ModelCompliance(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.violations += 1
             self.violations_at.append(self._before)
         info = dict(info)
-        info.update({f"{self.key}_violation": violated,
-                     f"{self.key}_robustness": reading["monitor_robustness"],
-                     f"{self.key}_atom": reading["monitor_atom_text"],
-                     f"{self.key}_violation_rate": self.violations / self.steps})
+        info.update(
+            {
+                f"{self.key}_violation": violated,
+                f"{self.key}_robustness": reading["monitor_robustness"],
+                f"{self.key}_atom": reading["monitor_atom_text"],
+                f"{self.key}_violation_rate": self.violations / self.steps,
+            }
+        )
         self._before = after
         return observation, reward, terminated, truncated, info
 
@@ -256,12 +307,14 @@ def _state_at_top(info) -> dict:
     """The environment's state in a `reset`/`step` info: the keys of `info["s0"]`, read at the
     top level (LongiControl puts its post-step state there)."""
     if "s0" not in info:
-        raise KeyError("the environment's info has no 's0' state: pass state=, a function "
-                       "from info to the environment's state")
+        raise KeyError(
+            "the environment's info has no 's0' state: pass state=, a function "
+            "from info to the environment's state"
+        )
     return {key: info[key] for key in info["s0"]}
 
 
-def model_compliance(module, *arguments, monitor: Optional[str] = None) -> dict:
+def model_compliance(module, *arguments, monitor: str | None = None) -> dict:
     """A model monitor over a batch of transitions: `arguments` in the monitor's argument order
     (`module.MONITORS[m]["arguments"]`), arrays of the module's kind (numpy for a numba
     module, whose `_batch` functions are used; jax.numpy arrays or torch tensors for the
@@ -279,5 +332,8 @@ def model_compliance(module, *arguments, monitor: Optional[str] = None) -> dict:
     robustness = getattr(module, functions["robustness"] + suffix)(*arguments)
     violated = ~verdict
     count = violated.shape[0] if violated.shape else 1
-    return {"model_violation": violated, "model_robustness": robustness,
-            "model_violation_rate": violated.sum() / count}
+    return {
+        "model_violation": violated,
+        "model_robustness": robustness,
+        "model_violation_rate": violated.sum() / count,
+    }

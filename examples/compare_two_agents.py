@@ -36,10 +36,17 @@ def main() -> None:
     parser.add_argument("--agents", nargs=2, default=["baseline", "lcr1"], choices=list(AGENTS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=20_000)
-    parser.add_argument("--learning-rate", type=float, default=1e-4,
-                        help="one learning rate for both agents (default 1e-4)")
-    parser.add_argument("--paper-learning-rates", action="store_true",
-                        help="use each agent's own rate (1e-4 baseline, 1e-5 monitor rewards)")
+    parser.add_argument(
+        "--learning-rate",
+        type=float,
+        default=1e-4,
+        help="one learning rate for both agents (default 1e-4)",
+    )
+    parser.add_argument(
+        "--paper-learning-rates",
+        action="store_true",
+        help="use each agent's own rate (1e-4 baseline, 1e-5 monitor rewards)",
+    )
     parser.add_argument("--out", default="runs/example")
     args = parser.parse_args()
 
@@ -62,9 +69,15 @@ def main() -> None:
     report = write_report(runs, out=Path(args.out) / "report")
     print(f"\n{report} written after {time.perf_counter() - started:.0f} s; the table:\n")
     print("\n".join(line for line in report.read_text().splitlines() if line.startswith("|")))
-    print("\nsettings:", {k: v for k, v in dataclasses.asdict(base).items()
-                          if k in ("steps", "learning_starts", "eval_every_epochs",
-                                   "eval_episodes", "learning_rate")})
+    print(
+        "\nsettings:",
+        {
+            k: v
+            for k, v in dataclasses.asdict(base).items()
+            if k
+            in ("steps", "learning_starts", "eval_every_epochs", "eval_episodes", "learning_rate")
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -43,10 +43,12 @@ def step(state, key):
     limit, next_limit, distance = limits_at(position)
     goal = -jnp.abs(speed - limit) / limit  # a goal reward: stay near the limit
     # s0 = (position, speed, limits), s1 = s0 with the chosen acceleration (Fig. 1)
-    lcr = jax.vmap(reward.LCR)(position, speed, limit, next_limit, position + distance,
-                               acceleration, goal)
-    verdict = jax.vmap(reward.slc_verdict)(position, speed, limit, next_limit,
-                                           position + distance, acceleration)
+    lcr = jax.vmap(reward.LCR)(
+        position, speed, limit, next_limit, position + distance, acceleration, goal
+    )
+    verdict = jax.vmap(reward.slc_verdict)(
+        position, speed, limit, next_limit, position + distance, acceleration
+    )
     speed = jnp.clip(speed + acceleration * DT, 0.0, 40.0)
     position = jnp.minimum(position + speed * DT, 999.0)
     return (position, speed), (lcr, verdict)
@@ -66,7 +68,11 @@ if __name__ == "__main__":
     rewards, verdicts = rollout(jax.random.PRNGKey(1))
     rewards.block_until_ready()
     elapsed = time.perf_counter() - started
-    print(f"{ENVS} cars x {STEPS} steps in {elapsed:.3f} s "
-          f"({elapsed / (ENVS * STEPS) * 1e9:.1f} ns per car-step, reward included)")
-    print(f"mean LCR {float(rewards.mean()):.3f}; the monitor held on "
-          f"{100 * float(verdicts.mean()):.1f} % of the transitions")
+    print(
+        f"{ENVS} cars x {STEPS} steps in {elapsed:.3f} s "
+        f"({elapsed / (ENVS * STEPS) * 1e9:.1f} ns per car-step, reward included)"
+    )
+    print(
+        f"mean LCR {float(rewards.mean()):.3f}; the monitor held on "
+        f"{100 * float(verdicts.mean()):.1f} % of the transitions"
+    )

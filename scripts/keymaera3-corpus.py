@@ -80,8 +80,12 @@ def run_one(path: Path, stage: list) -> tuple:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", help="a folder of KeYmaera 3 .key files")
-    parser.add_argument("--timeout", type=int, default=120,
-                        help="seconds per file before it counts as a timeout (default 120)")
+    parser.add_argument(
+        "--timeout",
+        type=int,
+        default=120,
+        help="seconds per file before it counts as a timeout (default 120)",
+    )
     parser.add_argument("--list", action="store_true", help="one line per file")
     args = parser.parse_args(argv)
     files = sorted(Path(args.folder).rglob("*.key"))
@@ -105,12 +109,17 @@ def main(argv=None) -> int:
         if outcome.startswith("refused") or outcome == "not a KeYmaera 3 file":
             reasons[(outcome, detail)] += 1
         if args.list:
-            print(f"{path.relative_to(args.folder)}: {outcome}"
-                  + (f": {detail.splitlines()[0]}" if detail else ""), flush=True)
-    print(f"\n{len(files)} files; {len(files) - outcomes['not a KeYmaera 3 file']} KeYmaera 3 "
-          f"problem files; {parsed} parsed; {outcomes['synthesised']} synthesised a monitor; "
-          f"{outcomes['not a hybrid model']} not hybrid models (no modality); "
-          f"{outcomes['timeout']} timeouts; {len(tracebacks)} tracebacks")
+            print(
+                f"{path.relative_to(args.folder)}: {outcome}"
+                + (f": {detail.splitlines()[0]}" if detail else ""),
+                flush=True,
+            )
+    print(
+        f"\n{len(files)} files; {len(files) - outcomes['not a KeYmaera 3 file']} KeYmaera 3 "
+        f"problem files; {parsed} parsed; {outcomes['synthesised']} synthesised a monitor; "
+        f"{outcomes['not a hybrid model']} not hybrid models (no modality); "
+        f"{outcomes['timeout']} timeouts; {len(tracebacks)} tracebacks"
+    )
     for outcome in ("not a KeYmaera 3 file", "refused at parsing", "refused at synthesis"):
         print(f"\n{outcome} ({outcomes[outcome]}):")
         for (kind, text), count in sorted(reasons.items(), key=lambda r: (-r[1], r[0])):

@@ -36,8 +36,9 @@ def closure(requirements: list, extras: set) -> set:
     needed = set()
     while wanted:
         requirement, active = wanted.pop()
-        if requirement.marker and not any(requirement.marker.evaluate({"extra": e})
-                                          for e in active):
+        if requirement.marker and not any(
+            requirement.marker.evaluate({"extra": e}) for e in active
+        ):
             continue
         name = canonicalize_name(requirement.name)
         if name in needed:
@@ -51,8 +52,9 @@ def closure(requirements: list, extras: set) -> set:
 def lock_blocks(text: str) -> dict:
     """{canonical name: its block of the lock (the pin, its hashes, its `# via` lines)}."""
     blocks = re.split(r"\n(?=[A-Za-z0-9])", text)
-    return {canonicalize_name(m[1]): block.rstrip("\n") for block in blocks
-            if (m := PIN.match(block))}
+    return {
+        canonicalize_name(m[1]): block.rstrip("\n") for block in blocks if (m := PIN.match(block))
+    }
 
 
 def main(wheel: str, lock: str, out: str, *extras: str) -> int:
@@ -65,8 +67,10 @@ def main(wheel: str, lock: str, out: str, *extras: str) -> int:
         return 1
     with open(out, "w", encoding="utf-8") as file:
         file.write("".join(blocks[name] + "\n" for name in sorted(needed)))
-    print(f"wheel-requirements: {len(needed)} of the lock's {len(blocks)} packages: "
-          f"{', '.join(sorted(needed))}")
+    print(
+        f"wheel-requirements: {len(needed)} of the lock's {len(blocks)} packages: "
+        f"{', '.join(sorted(needed))}"
+    )
     return 0
 
 

@@ -19,7 +19,8 @@ def pytest_configure(config):
     if hasattr(config, "workerinput") or os.environ.get("DLREWARD_CACHE"):
         return  # an xdist worker inherits the folder; a caller's own choice stands
     made = os.environ["DLREWARD_CACHE"] = os.environ[_MADE] = tempfile.mkdtemp(
-        prefix="dlreward-tests-")
+        prefix="dlreward-tests-"
+    )
     # the jitted trainer's tests compile the same programs again and again (tiny runs of the
     # same settings): JAX's persistent cache compiles each once per test run
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(made, "jax"))

@@ -25,25 +25,28 @@ def reference_at(compiled, monitor: str, values: dict):
     key = (id(compiled), monitor)
     if key not in _REFERENCES:
         cm, model = compiled.monitors[monitor], compiled.model
-        _REFERENCES[key] = (compiled, exact.MonitorReference(
-            cm.normal, cm.robustness, model.parameters, model.tolerance))
+        _REFERENCES[key] = (
+            compiled,
+            exact.MonitorReference(cm.normal, cm.robustness, model.parameters, model.tolerance),
+        )
     try:
         return _REFERENCES[key][1].evaluate(values)
     except exact.Undefined:
         return "undefined"
 
 
-def disagreements(module, compiled, monitor: str, columns, limit: int = 10,
-                  counts: dict = None) -> list:
+def disagreements(
+    module, compiled, monitor: str, columns, limit: int = 10, counts: dict = None
+) -> list:
     """The rows where module and reference disagree; `counts` (if given) receives how often
     the reference's verdict was True, False, None (undecided) or the state undefined."""
     cm = compiled.monitors[monitor]
-    functions = {role: getattr(module, name) for role, name in
-                 module.MONITORS[monitor]["functions"].items()}
+    functions = {
+        role: getattr(module, name) for role, name in module.MONITORS[monitor]["functions"].items()
+    }
     arguments = cm.monitor.arguments
     columns = [np.asarray(c, dtype=np.float64) for c in columns]
-    defined = getattr(module, module.MONITORS[monitor]["functions"]["defined"] + "_batch")(
-        *columns)
+    defined = getattr(module, module.MONITORS[monitor]["functions"]["defined"] + "_batch")(*columns)
     inside = [c[defined] for c in columns]
     verdicts = getattr(module, functions["verdict"].__name__ + "_batch")(*inside)
     qs = getattr(module, functions["robustness"].__name__ + "_batch")(*inside)
@@ -51,7 +54,7 @@ def disagreements(module, compiled, monitor: str, columns, limit: int = 10,
     index_inside = np.flatnonzero(defined)
     position = {int(row): k for k, row in enumerate(index_inside)}
     for row in range(len(columns[0]) if columns else 0):
-        values = {name: float(c[row]) for name, c in zip(arguments, columns)}
+        values = {name: float(c[row]) for name, c in zip(arguments, columns, strict=True)}
         reference = reference_at(compiled, monitor, values)
         if counts is not None:
             key = reference if reference == "undefined" else reference[0]
@@ -68,8 +71,9 @@ def disagreements(module, compiled, monitor: str, columns, limit: int = 10,
         if verdict is not None and bool(verdicts[k]) != verdict:
             problems.append((values, f"verdict {bool(verdicts[k])}, exactly {verdict}"))
         if not interval.contains(float(qs[k])):
-            problems.append((values, f"Q = {qs[k]!r}, exactly in [{interval.low!r}, "
-                                     f"{interval.high!r}]"))
+            problems.append(
+                (values, f"Q = {qs[k]!r}, exactly in [{interval.low!r}, {interval.high!r}]")
+            )
         if len(problems) >= limit:
             break
     return problems
@@ -82,6 +86,5 @@ def random_columns(rng, count: int, rows: int) -> list:
         wide = rng.uniform(-50.0, 50.0, rows)
         small = rng.integers(-3, 4, rows).astype(np.float64)
         pick = rng.integers(0, 3, rows)
-        columns.append(np.where(pick == 0, wide, np.where(pick == 1, small,
-                                                         np.round(wide, 1))))
+        columns.append(np.where(pick == 0, wide, np.where(pick == 1, small, np.round(wide, 1))))
     return columns

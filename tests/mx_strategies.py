@@ -15,12 +15,62 @@ import keyword
 
 from hypothesis import strategies as st
 
-NAMES = ["x", "y", "v", "a", "t0", "s0", "out", "np", "min", "range", "float", "lambda", "in",
-         "None", "True", "def", "if", "with", "columns", "size", "goal_reward", "reward", "x_",
-         "x_0", "r", "i", "c", "q", "math", "exp", "abs", "trueSpeed", "import", "do"]
+NAMES = [
+    "x",
+    "y",
+    "v",
+    "a",
+    "t0",
+    "s0",
+    "out",
+    "np",
+    "min",
+    "range",
+    "float",
+    "lambda",
+    "in",
+    "None",
+    "True",
+    "def",
+    "if",
+    "with",
+    "columns",
+    "size",
+    "goal_reward",
+    "reward",
+    "x_",
+    "x_0",
+    "r",
+    "i",
+    "c",
+    "q",
+    "math",
+    "exp",
+    "abs",
+    "trueSpeed",
+    "import",
+    "do",
+]
 PARAMS = ["A", "B", "eps", "class", "pass", "inf", "nan", "e1", "tau"]
-NUMBERS = ["0", "1", "2", "3", "0.1", "1.5", "10", "1e-3", "2.5e2", "1e300", "1e-300", "7",
-           "0.0", "123456789012345678901234567890", "5e-324", "1e308", "4"]
+NUMBERS = [
+    "0",
+    "1",
+    "2",
+    "3",
+    "0.1",
+    "1.5",
+    "10",
+    "1e-3",
+    "2.5e2",
+    "1e300",
+    "1e-300",
+    "7",
+    "0.0",
+    "123456789012345678901234567890",
+    "5e-324",
+    "1e308",
+    "4",
+]
 OPS = ["+", "-", "*", "/", "^"]
 COMPARISONS = ["<", "<=", ">", ">=", "=", "!=", "≤", "≥", "≠"]
 CONNECTIVES = ["&", "|", "->", "<->", "<-", "∧", "∨", "→"]
@@ -46,12 +96,14 @@ def terms(variables, parameters, depth=3):
         st.tuples(smaller, st.sampled_from(OPS), smaller).map(lambda t: f"{t[0]} {t[1]} {t[2]}"),
         smaller.map(lambda t: f"-{t}" if not t.startswith("-") else f"-({t})"),
         smaller.map(lambda t: f"({t})"),
-        st.tuples(st.sampled_from(["min", "max"]), st.lists(smaller, min_size=1, max_size=4))
-          .map(lambda t: f"{t[0]}({', '.join(t[1])})"),
+        st.tuples(st.sampled_from(["min", "max"]), st.lists(smaller, min_size=1, max_size=4)).map(
+            lambda t: f"{t[0]}({', '.join(t[1])})"
+        ),
         st.tuples(st.sampled_from(["abs", "exp"]), smaller).map(lambda t: f"{t[0]}({t[1]})"),
-        st.tuples(smaller, st.sampled_from(["2", "3", "(1/3)", "(2/3)", "-1", "0", "1e20",
-                                            "0.5", "(-1/3)"]))
-          .map(lambda t: f"({t[0]})^{t[1]}"),
+        st.tuples(
+            smaller,
+            st.sampled_from(["2", "3", "(1/3)", "(2/3)", "-1", "0", "1e20", "0.5", "(-1/3)"]),
+        ).map(lambda t: f"({t[0]})^{t[1]}"),
     )
 
 
@@ -66,8 +118,9 @@ def formulas(variables, parameters, depth=3):
     smaller = formulas(variables, parameters, depth - 1)
     return st.one_of(
         atom,
-        st.tuples(smaller, st.sampled_from(CONNECTIVES), smaller)
-          .map(lambda t: f"({t[0]}) {t[1]} ({t[2]})"),
+        st.tuples(smaller, st.sampled_from(CONNECTIVES), smaller).map(
+            lambda t: f"({t[0]}) {t[1]} ({t[2]})"
+        ),
         st.lists(smaller, min_size=2, max_size=6).map(lambda parts: " & ".join(parts)),
         st.lists(smaller, min_size=2, max_size=6).map(lambda parts: " | ".join(parts)),
         smaller.map(lambda f: f"!({f})"),
@@ -82,10 +135,10 @@ def scaling(name: str, parameters):
         value = terms([v], parameters, 2)
         condition = formulas([v], parameters, 1)
         return st.tuples(st.lists(st.tuples(value, condition), max_size=2), value).map(
-            lambda t: ", ".join([f"{a} if {b}" for a, b in t[0]] + [f"{t[1]} otherwise"]))
+            lambda t: ", ".join([f"{a} if {b}" for a, b in t[0]] + [f"{t[1]} otherwise"])
+        )
 
-    return variable.flatmap(lambda v: pieces(v).map(
-        lambda body: f"scaling {name}({v}) = {body};"))
+    return variable.flatmap(lambda v: pieces(v).map(lambda body: f"scaling {name}({v}) = {body};"))
 
 
 @st.composite
@@ -105,13 +158,18 @@ def sources(draw):
     used_vars = variables or ["x"]
     if draw(st.booleans()):
         lines.append(f"def S = {draw(terms(used_vars, parameters, 2))};")
-    monitors = draw(st.lists(st.sampled_from(["m", "lambda", "slc", "MONITORS", "m_robustness"]),
-                             min_size=0, max_size=2, unique=True))
+    monitors = draw(
+        st.lists(
+            st.sampled_from(["m", "lambda", "slc", "MONITORS", "m_robustness"]),
+            min_size=0,
+            max_size=2,
+            unique=True,
+        )
+    )
     for monitor in monitors:
         lines.append(f"monitor {monitor} = {draw(formulas(used_vars, parameters))};")
     if draw(st.booleans()):
-        lines.append(draw(scaling(draw(st.sampled_from(["C", "None", "m_verdict"])),
-                                  parameters)))
+        lines.append(draw(scaling(draw(st.sampled_from(["C", "None", "m_verdict"])), parameters)))
     target = monitors[0] if monitors else "m"
     for kind in draw(st.lists(st.sampled_from(["lcr", "pbrs", "safety"]), max_size=3)):
         name = draw(st.sampled_from(["R", "P", "float", "goal", "SOURCE", "class"]))
@@ -119,8 +177,11 @@ def sources(draw):
             delta = draw(st.sampled_from(["", ", delta = 1", ", delta = 0", ", delta = -2"]))
             lines.append(f"reward {name} = logical_constraint(Q({target}){delta});")
         elif kind == "pbrs":
-            gamma = draw(st.sampled_from(["", ", gamma = 1", ", gamma = 0", ", gamma = 0.99",
-                                          ", gamma = 1.5"]))
+            gamma = draw(
+                st.sampled_from(
+                    ["", ", gamma = 1", ", gamma = 0", ", gamma = 0.99", ", gamma = 1.5"]
+                )
+            )
             lines.append(f"reward {name} = potential_shaping(Q({target}){gamma});")
         else:
             rule = draw(st.sampled_from(["", " with C on {x}", " with strong_penalty on (x)"]))
@@ -129,9 +190,41 @@ def sources(draw):
     return separator.join(lines) + "\n"
 
 
-_EDIT_CHARACTERS = ["(", ")", ";", "&", "|", "!", "-", "+", "^", "=", "<", ">", "x", "1", "e",
-                    "\n", "\f", "\v", "\x00", '"', "'", "\\", "\u2028", "\ud800", "é", "∞",
-                    "true", "post", "()", "_0", "/*", "*/", "//"]
+_EDIT_CHARACTERS = [
+    "(",
+    ")",
+    ";",
+    "&",
+    "|",
+    "!",
+    "-",
+    "+",
+    "^",
+    "=",
+    "<",
+    ">",
+    "x",
+    "1",
+    "e",
+    "\n",
+    "\f",
+    "\v",
+    "\x00",
+    '"',
+    "'",
+    "\\",
+    "\u2028",
+    "\ud800",
+    "é",
+    "∞",
+    "true",
+    "post",
+    "()",
+    "_0",
+    "/*",
+    "*/",
+    "//",
+]
 
 
 @st.composite
@@ -143,23 +236,30 @@ def mutated(draw):
         position = draw(st.integers(0, len(text) - 1))
         edit = draw(st.sampled_from(["delete", "insert", "duplicate", "replace"]))
         if edit == "delete":
-            text = text[:position] + text[position + 1:]
+            text = text[:position] + text[position + 1 :]
         elif edit == "insert":
             text = text[:position] + draw(st.sampled_from(_EDIT_CHARACTERS)) + text[position:]
         elif edit == "duplicate":
             end = min(len(text), position + draw(st.integers(1, 20)))
             text = text[:end] + text[position:end] + text[end:]
         else:
-            text = text[:position] + draw(st.sampled_from(_EDIT_CHARACTERS)) + text[position + 1:]
+            text = text[:position] + draw(st.sampled_from(_EDIT_CHARACTERS)) + text[position + 1 :]
     return text
 
 
 FILE_NAMES = st.one_of(
     st.just("fuzz.mx"),
-    st.text(alphabet=st.characters(codec="utf-8", exclude_categories=["Cs"]), min_size=1,
-            max_size=12).map(lambda t: t.replace("/", "_") + ".mx"),
-    st.sampled_from(['evil\nopen("PWNED", "w")\n#.mx', 'd"""+open("PWNED","w").name+"""x.mx',
-                     "a\\'b.mx", "\u2028.mx"]),
+    st.text(
+        alphabet=st.characters(codec="utf-8", exclude_categories=["Cs"]), min_size=1, max_size=12
+    ).map(lambda t: t.replace("/", "_") + ".mx"),
+    st.sampled_from(
+        [
+            'evil\nopen("PWNED", "w")\n#.mx',
+            'd"""+open("PWNED","w").name+"""x.mx',
+            "a\\'b.mx",
+            "\u2028.mx",
+        ]
+    ),
 )
 
 assert "lambda" in keyword.kwlist  # the names above are meant to include reserved words

@@ -41,13 +41,16 @@ def test_an_unknown_target_names_the_known_ones():
 
 
 def test_the_built_in_back_ends_register_themselves_on_first_use():
-    code = ("import sys\nfrom dlreward.compiler import backends\n"
-            "before = sorted(m for m in sys.modules if m.startswith('dlreward.compiler.backends.'))\n"
-            "print(before, backends.targets())\n"
-            "numba = backends.back_end('numba')\n"
-            "print(numba.name, numba.needs, 'jinja2' in sys.modules)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.splitlines()
+    code = (
+        "import sys\nfrom dlreward.compiler import backends\n"
+        "before = sorted(m for m in sys.modules if m.startswith('dlreward.compiler.backends.'))\n"
+        "print(before, backends.targets())\n"
+        "numba = backends.back_end('numba')\n"
+        "print(numba.name, numba.needs, 'jinja2' in sys.modules)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
     # listing the targets imports no back end (and so no jinja2)
     assert out[0] == "[] ('numba', 'jax', 'torch')"
     assert out[1] == "numba ('numba',) True"
@@ -55,8 +58,9 @@ def test_the_built_in_back_ends_register_themselves_on_first_use():
 
 def test_each_built_in_back_end_writes_its_own_module():
     compiled = compile_text(SOURCE, "m.mx")
-    sources = {name: backends.back_end(name).module_source(compiled)
-               for name in ("numba", "jax", "torch")}
+    sources = {
+        name: backends.back_end(name).module_source(compiled) for name in ("numba", "jax", "torch")
+    }
     assert "from numba import njit as _njit" in sources["numba"]
     assert "import jax.numpy as _jnp" in sources["jax"]
     assert "import torch as _torch" in sources["torch"]

@@ -33,8 +33,10 @@ def test_out_is_filled_and_returned(slc):
     assert slc.slc_verdict_batch(*columns(), out=verdicts) is verdicts
     assert verdicts.all()
     # the parameters still come as keywords beside it
-    assert (slc.slc_robustness_batch(*columns(), A=1.0, out=out) is out
-            and out.tolist() == slc.slc_robustness_batch(*columns(), A=1.0).tolist())
+    assert (
+        slc.slc_robustness_batch(*columns(), A=1.0, out=out) is out
+        and out.tolist() == slc.slc_robustness_batch(*columns(), A=1.0).tolist()
+    )
 
 
 BAD = [
@@ -48,8 +50,11 @@ BAD = [
 @pytest.mark.parametrize("bad, shown", BAD)
 def test_an_unfit_out_is_refused_before_anything_is_written(slc, bad, shown):
     before = np.array(bad, copy=True)
-    with pytest.raises(ValueError, match="slc_robustness_batch: out must be a writeable "
-                                         "C-contiguous float64 array of shape \\(5,\\), " + shown):
+    with pytest.raises(
+        ValueError,
+        match="slc_robustness_batch: out must be a writeable "
+        "C-contiguous float64 array of shape \\(5,\\), " + shown,
+    ):
         slc.slc_robustness_batch(*columns(), out=bad)
     assert np.array_equal(np.asarray(bad), before)
 

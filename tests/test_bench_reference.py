@@ -24,8 +24,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import hand_kernels  # noqa: E402
 from hand_kernels import ROBOT_ARGUMENTS, robot_reference_kernel  # noqa: E402
 
-FRAME = (("xpost", "x"), ("ypost", "y"), ("dxpost", "dx"), ("dypost", "dy"), ("vpost", "v"),
-         ("xopost", "xo"), ("yopost", "yo"), ("tpost", None))
+FRAME = (
+    ("xpost", "x"),
+    ("ypost", "y"),
+    ("dxpost", "dx"),
+    ("dypost", "dy"),
+    ("vpost", "v"),
+    ("xopost", "xo"),
+    ("yopost", "yo"),
+    ("tpost", None),
+)
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +43,7 @@ def robot():
 
 def _hand(columns: dict) -> tuple:
     out = np.empty(len(columns["x"]))
-    bad = robot_reference_kernel(*[np.ascontiguousarray(columns[n]) for n in ROBOT_ARGUMENTS],
-                                 out)
+    bad = robot_reference_kernel(*[np.ascontiguousarray(columns[n]) for n in ROBOT_ARGUMENTS], out)
     return out, bad
 
 
@@ -60,8 +67,11 @@ def _branches(n: int, seed: int) -> dict:
     c["apost"] = rng.choice([-2.0, 0.0, -0.0, 1.0, 1.5, -2.5, 0.3], n)
     c["apost"] = np.where(rng.random(n) < 0.3, rng.uniform(-3, 2, n), c["apost"])
     c["wpost"] = rng.choice(["zero", "negzero", "turn", "other"], n)
-    c["wpost"] = np.select([c["wpost"] == "zero", c["wpost"] == "negzero", c["wpost"] == "turn"],
-                           [0.0, -0.0, c["kpost_0"] * c["v"]], rng.uniform(-3, 3, n))
+    c["wpost"] = np.select(
+        [c["wpost"] == "zero", c["wpost"] == "negzero", c["wpost"] == "turn"],
+        [0.0, -0.0, c["kpost_0"] * c["v"]],
+        rng.uniform(-3, 3, n),
+    )
     # obstacle near the robot: the stopping distance decides either way
     near = rng.random(n) < 0.5
     c["xo"] = np.where(near, c["x"] + rng.uniform(-1, 1, n), c["xo"])
@@ -99,16 +109,32 @@ def test_branch_states_reach_every_disjunct(robot):
 
 
 def test_the_kernel_constants_are_the_models_parameters(robot):
-    assert robot.PARAMETERS == {"A": hand_kernels.A_ROBOT, "b": hand_kernels.B_ROBOT,
-                                "ep": hand_kernels.EP_ROBOT, "kmax": hand_kernels.KMAX_ROBOT}
+    assert robot.PARAMETERS == {
+        "A": hand_kernels.A_ROBOT,
+        "b": hand_kernels.B_ROBOT,
+        "ep": hand_kernels.EP_ROBOT,
+        "kmax": hand_kernels.KMAX_ROBOT,
+    }
     assert robot.MONITORS["robot"]["arguments"] == ROBOT_ARGUMENTS
 
 
 def _edge_rows() -> list:
-    base = {name: value for name, value in zip(ROBOT_ARGUMENTS, np.linspace(0.5, 3.0, 18))}
-    base.update(xpost=base["x"], ypost=base["y"], dxpost=base["dx"], dypost=base["dy"],
-                vpost=base["v"], xopost=base["xo"], yopost=base["yo"], tpost=0.0, apost=0.5,
-                kpost_0=1.0, wpost=base["v"])  # the whole frame holds: every atom is computed
+    base = {
+        name: value for name, value in zip(ROBOT_ARGUMENTS, np.linspace(0.5, 3.0, 18), strict=True)
+    }
+    base.update(
+        xpost=base["x"],
+        ypost=base["y"],
+        dxpost=base["dx"],
+        dypost=base["dy"],
+        vpost=base["v"],
+        xopost=base["xo"],
+        yopost=base["yo"],
+        tpost=0.0,
+        apost=0.5,
+        kpost_0=1.0,
+        wpost=base["v"],
+    )  # the whole frame holds: every atom is computed
     rows = [dict(base)]
     for name in ROBOT_ARGUMENTS:
         for value in (math.nan, math.inf, -math.inf):

@@ -27,8 +27,14 @@ from dlreward.experiments.report import write_report
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 AGENTS = ("baseline", "lcr1", "lcr2", "lcrs2", "pbrs2")
-FILES = ("config.json", "training.json", "metrics.csv", "evaluation.json",
-         "evaluation_trajectory.csv", "model.npz")
+FILES = (
+    "config.json",
+    "training.json",
+    "metrics.csv",
+    "evaluation.json",
+    "evaluation_trajectory.csv",
+    "model.npz",
+)
 RUNS = sorted((RESULTS / "runs").glob("*-seed*"))
 README = (RESULTS / "README.md").read_text() if (RESULTS / "README.md").is_file() else ""
 
@@ -39,8 +45,9 @@ def _table_rows(markdown: str) -> list:
 
 def _generated(name: str) -> str:
     """The README's block between `<!-- generated: NAME -->` and its closing marker."""
-    match = re.search(rf"<!-- generated: {name} -->\n(.*?)<!-- /generated: {name} -->", README,
-                      re.S)
+    match = re.search(
+        rf"<!-- generated: {name} -->\n(.*?)<!-- /generated: {name} -->", README, re.S
+    )
     assert match, f"README.md has no generated block {name}"
     return match.group(1)
 
@@ -61,7 +68,10 @@ def test_every_agent_has_its_seeds_with_every_file():
             assert all((run / name).is_file() for name in FILES), run
             config = json.loads((run / "config.json").read_text())
             assert (config["agent"], config["seed"], config["steps"]) == (
-                agent, seed, first["steps"])
+                agent,
+                seed,
+                first["steps"],
+            )
 
 
 @pytest.mark.parametrize("run", RUNS, ids=[run.name for run in RUNS])
@@ -80,20 +90,29 @@ def test_each_run_is_whole_and_its_summary_matches_its_trajectory(run):
     steps = _steps(run)
     assert len(steps) == mean["episode_steps"]
     # the trajectory holds each step's reward to 6 decimals
-    assert math.isclose(sum(float(s["baseline_reward"]) for s in steps),
-                        mean["baseline_return"], rel_tol=0, abs_tol=1e-6 * len(steps))
+    assert math.isclose(
+        sum(float(s["baseline_reward"]) for s in steps),
+        mean["baseline_return"],
+        rel_tol=0,
+        abs_tol=1e-6 * len(steps),
+    )
     assert sum(s["monitor_verdict"] == "0" for s in steps) == mean["monitor_violations"]
-    assert sum(float(s["speed_kmh"]) > float(s["speed_limit_kmh"])
-               for s in steps) == mean["speeding_steps"]
+    assert (
+        sum(float(s["speed_kmh"]) > float(s["speed_limit_kmh"]) for s in steps)
+        == mean["speeding_steps"]
+    )
     # the one-monitor column: every agent judged by Configuration 2's slc, whatever it trained on
     assert evaluation["reference_monitor"]["mapping"] == "configuration2"
     assert evaluation["reference_monitor"]["model_sha256"] == training["model_sha256"]
-    assert sum(s["reference_monitor_verdict"] == "0"
-               for s in steps) == mean["reference_monitor_violations"]
+    assert (
+        sum(s["reference_monitor_verdict"] == "0" for s in steps)
+        == mean["reference_monitor_violations"]
+    )
     # an agent of Configuration 2 is judged by its own monitor there: the two columns agree
     if config["mapping"] == "configuration2":
         assert [s["reference_monitor_verdict"] for s in steps] == [
-            s["monitor_verdict"] for s in steps]
+            s["monitor_verdict"] for s in steps
+        ]
 
 
 def test_the_committed_tables_are_what_the_run_folders_give(tmp_path, monkeypatch):
@@ -102,7 +121,8 @@ def test_the_committed_tables_are_what_the_run_folders_give(tmp_path, monkeypatc
     monkeypatch.chdir(tmp_path)
     write_report([RESULTS / "runs"], out=tmp_path)
     assert _table_rows((tmp_path / "report.md").read_text()) == _table_rows(
-        (RESULTS / "report.md").read_text())
+        (RESULTS / "report.md").read_text()
+    )
     assert findings.document([RESULTS / "runs"]) == (RESULTS / "findings.md").read_text()
 
 
@@ -113,7 +133,8 @@ def test_the_readmes_generated_blocks_are_what_the_run_folders_give():
     assert _generated("per-run") == findings.table(study)
     # the full study's block is a placeholder until `dlreward publish` fills it: no numbers
     placeholder = README.split("<!-- dlreward publish: paper-3100000 -->")[1].split(
-        "<!-- /dlreward publish: paper-3100000 -->")[0]
+        "<!-- /dlreward publish: paper-3100000 -->"
+    )[0]
     assert "Not published yet" in placeholder and not re.search(r"\d", placeholder)
 
 

@@ -36,20 +36,30 @@ def page_names(text: str) -> set:
 def expansions(pattern: str, module) -> set:
     """The names a pattern stands for in `module`: each placeholder replaced by every name of
     its table, e.g. `<monitor>_verdict_row` -> `slc_verdict_row`."""
-    tables = {"monitor": module.MONITORS, "safety": module.SAFETY_REWARDS,
-              "reward": module.REWARDS, "scaling": module.SCALINGS}
+    tables = {
+        "monitor": module.MONITORS,
+        "safety": module.SAFETY_REWARDS,
+        "reward": module.REWARDS,
+        "scaling": module.SCALINGS,
+    }
     names = {pattern}
     for placeholder in PLACEHOLDERS:
         tag = f"<{placeholder}>"
-        names = {n.replace(tag, value) for n in names if tag in n
-                 for value in tables[placeholder]} | {n for n in names if tag not in n}
+        names = {
+            n.replace(tag, value) for n in names if tag in n for value in tables[placeholder]
+        } | {n for n in names if tag not in n}
     return names
 
 
 def public_names(module) -> set:
     """The module's own public names: functions and tables, not what it imported."""
-    return {name for name, value in vars(module).items() if not name.startswith("_")
-            and not isinstance(value, type(sys)) and name not in ("annotations",)}
+    return {
+        name
+        for name, value in vars(module).items()
+        if not name.startswith("_")
+        and not isinstance(value, type(sys))
+        and name not in ("annotations",)
+    }
 
 
 def load_path(path: Path):
@@ -91,8 +101,11 @@ def test_every_name_the_page_gives_of_the_example_exists(page):
     # the example's own names (its functions, aliases and tables), as the page writes them
     module = load_path(ROOT / "generated" / "slc_reward.py")
     declared = ("slc", "speed_emphasis", "LCR", "LCRS", "PBRS", "C1", "C2")
-    given = {n for n in page if "<" not in n
-             and (n.startswith(tuple(d + "_" for d in declared)) or n.isupper())}
+    given = {
+        n
+        for n in page
+        if "<" not in n and (n.startswith(tuple(d + "_" for d in declared)) or n.isupper())
+    }
     assert {"slc_robustness", "LCR_robustness", "PBRS_potential", "MONITORS"} <= given
     assert sorted(n for n in given if not hasattr(module, n)) == []
     # the aliases the page names are one function under both names
@@ -101,8 +114,11 @@ def test_every_name_the_page_gives_of_the_example_exists(page):
     assert module.LCRS_robustness is module.speed_emphasis
 
 
-@pytest.mark.parametrize("path", [p for p in sorted((ROOT / "generated").glob("*_reward.py"))
-                                  if not p.name.startswith("test_")], ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "path",
+    [p for p in sorted((ROOT / "generated").glob("*_reward.py")) if not p.name.startswith("test_")],
+    ids=lambda p: p.stem,
+)
 def test_every_generated_module_is_named_by_the_pages_patterns(page, path):
     _, unnamed = check(page, load_path(path))
     assert unnamed == []

@@ -1,4 +1,5 @@
-"""The llvmlite back end (`dlreward.compiler.backends.llvm.emit`) against two independent computations.
+"""The llvmlite back end (`dlreward.compiler.backends.llvm.emit`) against two independent
+computations.
 
 * The numba module of the same source (`dlreward.compile_source`): its batch kernels
   (`_<fn>_kernel`, which fill an array and return the first bad row, or for Q how many rows came
@@ -59,8 +60,9 @@ def mixed_states(count: int, rows: int, seed: int) -> list:
         if j:
             copy = rng.random(rows) < 0.35
             source = rng.integers(0, j, rows)
-            column[copy] = np.array([columns[s][i] for s, i in
-                                     zip(source[copy], np.nonzero(copy)[0])])
+            column[copy] = np.array(
+                [columns[s][i] for s, i in zip(source[copy], np.nonzero(copy)[0], strict=True)]
+            )
     return [np.ascontiguousarray(c) for c in columns]
 
 
@@ -83,8 +85,10 @@ def assert_same(mode: str, ours, theirs, what: str):
     if mode == "robustness":
         a, b = a.view(np.int64), b.view(np.int64)  # bit patterns: 0 ulp, signed zeros
     differ = np.nonzero(a != b)[0]
-    assert differ.size == 0, (f"{what} {mode}: {differ.size} rows differ, first row "
-                              f"{differ[0]}: {out[differ[0]]!r} vs numba {expected[differ[0]]!r}")
+    assert differ.size == 0, (
+        f"{what} {mode}: {differ.size} rows differ, first row "
+        f"{differ[0]}: {out[differ[0]]!r} vs numba {expected[differ[0]]!r}"
+    )
 
 
 def compare_monitor(compiled, module, name: str, columns, what: str, **options):
@@ -170,8 +174,9 @@ def test_tolerance_free_constant_and_negation_equal_numba():
     assert "K" in monitor.arguments and monitor.parameters == ("A",)
     columns = mixed_states(len(monitor.arguments), 3_001, 4)
     for column in columns[1:]:  # nearly equal values, within and beyond the tolerance
-        column[::3] = columns[0][::3] + np.round(np.random.default_rng(0).uniform(
-            -1, 1, column[::3].size), 1)
+        column[::3] = columns[0][::3] + np.round(
+            np.random.default_rng(0).uniform(-1, 1, column[::3].size), 1
+        )
     functions = module.MONITORS["m"]["functions"]
     for mode in MODES:
         ours = monitor.run(mode, columns, {"A": 1.5})
@@ -228,8 +233,9 @@ def test_model_monitor_against_exact_reference(path, name):
     columns = mixed_states(len(arguments), 200, 3)
     q, bad_q = monitor.run("robustness", columns, {})
     verdict, bad_v = monitor.run("verdict", columns, {})
-    reference = exact.MonitorReference(cm.normal, cm.robustness, compiled.model.parameters,
-                                       compiled.model.tolerance)
+    reference = exact.MonitorReference(
+        cm.normal, cm.robustness, compiled.model.parameters, compiled.model.tolerance
+    )
     checked = 0
     for row in range(bad_v if bad_v >= 0 else 200):
         state = {a: float(columns[j][row]) for j, a in enumerate(arguments)}
@@ -248,7 +254,7 @@ def test_model_monitor_against_exact_reference(path, name):
 def safety_cases():
     for path in MODELS:
         compiled = compile_file(path)
-        for name, safety in compiled.safeties.items():
+        for name, _safety in compiled.safeties.items():
             yield pytest.param(path, name, id=f"{path.stem}-{name}")
 
 
@@ -305,9 +311,18 @@ def test_short_batches_and_parameters():
     for rows in range(10):
         columns = mixed_states(6, rows, rows)
         for mode in MODES:
-            assert_same(mode, monitor.run(mode, columns, {"B": 2.5}),
-                        numba_kernel(module, module.MONITORS["slc"]["functions"][ROLE[mode]],
-                                     mode, columns, [3.0, 2.5, 0.1]), f"{rows} rows")
+            assert_same(
+                mode,
+                monitor.run(mode, columns, {"B": 2.5}),
+                numba_kernel(
+                    module,
+                    module.MONITORS["slc"]["functions"][ROLE[mode]],
+                    mode,
+                    columns,
+                    [3.0, 2.5, 0.1],
+                ),
+                f"{rows} rows",
+            )
     with pytest.raises(ValueError, match="parameter A"):
         monitor.robustness_batch(*mixed_states(6, 4, 0), A=math.inf)
 
@@ -346,10 +361,11 @@ def test_walks_refuse_node_types_without_a_rule():
     back to numba, instead of being lowered as the type it derives from."""
     compiled = compile_file(ROOT / "models" / "slc.mx")
     cm = compiled.monitors["slc"]
-    a, b, c = [n for n in walk(cm.robustness, leaves=ast.TERM_TYPES)
-               if isinstance(n, ast.Leaf)][:3]
-    for tree, name in [(ast.Max((a, Softmin((b, c)))), "Softmin"),
-                       (ast.Min((a, ast.Guard(b.term, b.atom_id, c, Mystery()))), "Mystery")]:
+    a, b, c = [n for n in walk(cm.robustness, leaves=ast.TERM_TYPES) if isinstance(n, ast.Leaf)][:3]
+    for tree, name in [
+        (ast.Max((a, Softmin((b, c)))), "Softmin"),
+        (ast.Min((a, ast.Guard(b.term, b.atom_id, c, Mystery()))), "Mystery"),
+    ]:
         for mode in ("robustness", "deciding"):
             with pytest.raises(Unsupported, match=f"a {name} in a robustness tree"):
                 emit_ir(compiled, tree=tree, mode=mode)

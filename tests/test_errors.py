@@ -26,15 +26,16 @@ def error_of(source: str, filename: str = "f.mx") -> MxError:
     return caught.value
 
 
-def assert_points_at(error, source: str, line: int, column: int, text: str,
-                     *fragments: str, filename: str = "f.mx"):
+def assert_points_at(
+    error, source: str, line: int, column: int, text: str, *fragments: str, filename: str = "f.mx"
+):
     """The message starts with file:line:col, quotes the line, and carets exactly `text`."""
     rendered = str(error)
     head, quoted, caret = rendered.split("\n")[:3]
     assert head.startswith(f"{filename}:{line}:{column}: error: "), rendered
     source_line = source.splitlines()[line - 1]
     assert quoted == "    " + source_line, rendered
-    assert source_line[column - 1:column - 1 + len(text)] == text, rendered
+    assert source_line[column - 1 : column - 1 + len(text)] == text, rendered
     assert caret == "    " + " " * (column - 1) + "^" * len(text), rendered
     for fragment in fragments:
         assert fragment in head, rendered
@@ -43,18 +44,26 @@ def assert_points_at(error, source: str, line: int, column: int, text: str,
 # ------------------------------------------------------------- syntax errors
 
 
-@pytest.mark.parametrize("source, line, column, text, expected", [
-    ("state x\nmonitor m = x > 0;", 2, 1, "monitor", "expected ',', ';'"),
-    ("state x;\nmonitor m = (x > 0;", 2, 19, ";", "expected ')'"),
-    ("state x;\nmonitor m = x >> 1;", 2, 16, ">", "expected '(', '-'"),
-    ("state x;\nmonitor m = x > 0 ->;", 2, 21, ";", "expected '!', '('"),
-    ("state x;\nmonitr m = x > 0;", 2, 1, "monitr", "'monitor'"),
-    ("state x;\nmonitor m = x < 1 < 2;", 2, 19, "<", "expected '&'"),
-    ("state x;\nmonitor m = x > 0 <-> x > 1 <-> x > 2;", 2, 29, "<->", "expected ';'"),
-    ("state x;\nmonitor m = x ≥≥ 0;", 2, 16, "≥", "expected '('"),
-    ("state x;\nreward R = logical(Q(m));", 2, 12, "logical",
-     "expected logical_constraint or potential_shaping"),
-])
+@pytest.mark.parametrize(
+    "source, line, column, text, expected",
+    [
+        ("state x\nmonitor m = x > 0;", 2, 1, "monitor", "expected ',', ';'"),
+        ("state x;\nmonitor m = (x > 0;", 2, 19, ";", "expected ')'"),
+        ("state x;\nmonitor m = x >> 1;", 2, 16, ">", "expected '(', '-'"),
+        ("state x;\nmonitor m = x > 0 ->;", 2, 21, ";", "expected '!', '('"),
+        ("state x;\nmonitr m = x > 0;", 2, 1, "monitr", "'monitor'"),
+        ("state x;\nmonitor m = x < 1 < 2;", 2, 19, "<", "expected '&'"),
+        ("state x;\nmonitor m = x > 0 <-> x > 1 <-> x > 2;", 2, 29, "<->", "expected ';'"),
+        ("state x;\nmonitor m = x ≥≥ 0;", 2, 16, "≥", "expected '('"),
+        (
+            "state x;\nreward R = logical(Q(m));",
+            2,
+            12,
+            "logical",
+            "expected logical_constraint or potential_shaping",
+        ),
+    ],
+)
 def test_syntax_error(source, line, column, text, expected):
     error = error_of(source)
     assert_points_at(error, source, line, column, text, "syntax error", expected)
@@ -78,18 +87,41 @@ def test_unexpected_character_says_what_was_expected():
 # ------------------------------------------------------------ names
 
 
-@pytest.mark.parametrize("source, line, column, text, fragments", [
-    ("state velocity;\nmonitor m = velocty > 0;", 2, 13, "velocty",
-     ("undefined symbol 'velocty'", "did you mean 'velocity'?")),
-    (BASE + "reward R = logical_constraint(Q(mm), delta = 1);", 4, 33, "mm",
-     ("undefined monitor 'mm'", "did you mean 'm'?")),
-    ('import "scalings.mx";\n' + BASE + "safety s = strong_penalti(Q(m));", 5, 12,
-     "strong_penalti", ("undefined scaling function", "did you mean 'strong_penalty'?")),
-    (BASE + "safety s = Q(m) with C9 on {v};", 4, 22, "C9", ("undefined scaling function",)),
-    (BASE + "safety s = Q(m) with C on {w};\nscaling C(r) = r;", 4, 22, "C",
-     ("undefined scaling function 'C'",)),   # declared after its use
-    ("state x;\nmonitor m = qq > 0;", 2, 13, "qq", ("undefined symbol 'qq'",)),
-])
+@pytest.mark.parametrize(
+    "source, line, column, text, fragments",
+    [
+        (
+            "state velocity;\nmonitor m = velocty > 0;",
+            2,
+            13,
+            "velocty",
+            ("undefined symbol 'velocty'", "did you mean 'velocity'?"),
+        ),
+        (
+            BASE + "reward R = logical_constraint(Q(mm), delta = 1);",
+            4,
+            33,
+            "mm",
+            ("undefined monitor 'mm'", "did you mean 'm'?"),
+        ),
+        (
+            'import "scalings.mx";\n' + BASE + "safety s = strong_penalti(Q(m));",
+            5,
+            12,
+            "strong_penalti",
+            ("undefined scaling function", "did you mean 'strong_penalty'?"),
+        ),
+        (BASE + "safety s = Q(m) with C9 on {v};", 4, 22, "C9", ("undefined scaling function",)),
+        (
+            BASE + "safety s = Q(m) with C on {w};\nscaling C(r) = r;",
+            4,
+            22,
+            "C",
+            ("undefined scaling function 'C'",),
+        ),  # declared after its use
+        ("state x;\nmonitor m = qq > 0;", 2, 13, "qq", ("undefined symbol 'qq'",)),
+    ],
+)
 def test_undefined_symbol(source, line, column, text, fragments):
     assert_points_at(error_of(source), source, line, column, text, *fragments)
 
@@ -97,19 +129,33 @@ def test_undefined_symbol(source, line, column, text, fragments):
 def test_undefined_variable_in_scaling_rule_suggests_a_state_variable():
     source = BASE + "scaling C(r) = r;\nsafety s = Q(m) with C on {vv};"
     error = error_of(source)
-    assert_points_at(error, source, 5, 22, "C", "undefined state variable 'vv'",
-                     "did you mean 'v'?")
+    assert_points_at(
+        error, source, 5, 22, "C", "undefined state variable 'vv'", "did you mean 'v'?"
+    )
 
 
-@pytest.mark.parametrize("source, line, column, text, first", [
-    ("param A = 1;\nstate A;", 2, 7, "A", "first as parameter at f.mx:1:7"),
-    (BASE + "def m = 1;", 4, 5, "m", "first as monitor at f.mx:3:9"),
-    ("state x, y, x;", 1, 13, "x", "first as state variable at f.mx:1:7"),
-    (BASE + "scaling C(r) = r;\nscaling C(r) = r^3;", 5, 9, "C",
-     "first as scaling function at f.mx:4:9"),
-    ('import "scalings.mx";\nstate x;\nparam preferred_distance = 2;', 3, 7,
-     "preferred_distance", "first as parameter at"),
-])
+@pytest.mark.parametrize(
+    "source, line, column, text, first",
+    [
+        ("param A = 1;\nstate A;", 2, 7, "A", "first as parameter at f.mx:1:7"),
+        (BASE + "def m = 1;", 4, 5, "m", "first as monitor at f.mx:3:9"),
+        ("state x, y, x;", 1, 13, "x", "first as state variable at f.mx:1:7"),
+        (
+            BASE + "scaling C(r) = r;\nscaling C(r) = r^3;",
+            5,
+            9,
+            "C",
+            "first as scaling function at f.mx:4:9",
+        ),
+        (
+            'import "scalings.mx";\nstate x;\nparam preferred_distance = 2;',
+            3,
+            7,
+            "preferred_distance",
+            "first as parameter at",
+        ),
+    ],
+)
 def test_name_declared_twice(source, line, column, text, first):
     error = error_of(source)
     assert_points_at(error, source, line, column, text, f"'{text}' is declared twice", first)
@@ -134,12 +180,25 @@ def test_definition_cycle():
     assert_points_at(error_of(source), source, 2, 9, "a", "definition cycle: a -> b -> a")
 
 
-@pytest.mark.parametrize("source, line, column, text, fragments", [
-    ("state x;\nmonitor m = xpost > 0 & zpost > 0;", 2, 25, "zpost",
-     ("post-state variable 'zpost' has no pre-state counterpart 'z'", "declare 'state z;'")),
-    ("state x;\nmonitor m = x+ > 0 & z+ > 0;", 2, 22, "z+",
-     ("post-state variable 'z+' has no pre-state counterpart", "declare 'state z;'")),
-])
+@pytest.mark.parametrize(
+    "source, line, column, text, fragments",
+    [
+        (
+            "state x;\nmonitor m = xpost > 0 & zpost > 0;",
+            2,
+            25,
+            "zpost",
+            ("post-state variable 'zpost' has no pre-state counterpart 'z'", "declare 'state z;'"),
+        ),
+        (
+            "state x;\nmonitor m = x+ > 0 & z+ > 0;",
+            2,
+            22,
+            "z+",
+            ("post-state variable 'z+' has no pre-state counterpart", "declare 'state z;'"),
+        ),
+    ],
+)
 def test_post_state_without_pre_state(source, line, column, text, fragments):
     assert_points_at(error_of(source), source, line, column, text, *fragments)
 
@@ -161,12 +220,27 @@ def test_a_front_end_option_for_an_mx_file():
 
 
 ARITY = [
-    ("state x, y;\nmonitor m = min(x) > 0;", 2, 13, "min(x)",
-     "min takes at least 2 argument(s), got 1"),
-    ("state x, y;\nmonitor m = abs(x, y) > 0;", 2, 13, "abs(x, y)",
-     "abs takes 1 argument(s), got 2"),
-    ("state x, y;\nmonitor m = sqrt(x, y) > 0;", 2, 13, "sqrt(x, y)",
-     "sqrt takes 1 argument(s), got 2"),
+    (
+        "state x, y;\nmonitor m = min(x) > 0;",
+        2,
+        13,
+        "min(x)",
+        "min takes at least 2 argument(s), got 1",
+    ),
+    (
+        "state x, y;\nmonitor m = abs(x, y) > 0;",
+        2,
+        13,
+        "abs(x, y)",
+        "abs takes 1 argument(s), got 2",
+    ),
+    (
+        "state x, y;\nmonitor m = sqrt(x, y) > 0;",
+        2,
+        13,
+        "sqrt(x, y)",
+        "sqrt takes 1 argument(s), got 2",
+    ),
     ("state x, y;\nmonitor m = cbrt(x) > 0;", 2, 13, "cbrt", "unknown function 'cbrt'"),
 ]
 
@@ -185,19 +259,49 @@ def test_nullary_call_of_a_builtin_function_is_an_arity_error():
 
 
 TERM_FORMULA = [
-    ("state x;\nmonitor m = x + 1;", 2, 13, "x + 1",
-     "a monitor must be a formula, but this is a term"),
-    ("state x, y;\nmonitor m = x > 0 & y;", 2, 21, "y",
-     "a formula is needed here, but 'y' is a term"),  # a bare name: resolve decides
+    (
+        "state x;\nmonitor m = x + 1;",
+        2,
+        13,
+        "x + 1",
+        "a monitor must be a formula, but this is a term",
+    ),
+    (
+        "state x, y;\nmonitor m = x > 0 & y;",
+        2,
+        21,
+        "y",
+        "a formula is needed here, but 'y' is a term",
+    ),  # a bare name: resolve decides
     ("state x;\nmonitor m = !(x);", 2, 15, "x", "a formula is needed here, but 'x' is a term"),
-    ("state x, y;\nmonitor m = x + (y > 0) > 0;", 2, 18, "y > 0",
-     "the right operand of '+' must be a term, but this is a formula"),
-    ("state x;\nmonitor m = (x > 0) > 1;", 2, 14, "x > 0",
-     "the left side of '>' must be a term, but this is a formula"),
-    ("state x;\nmonitor m = x > 0;\nscaling c(r) = r if r, r^3 otherwise;", 3, 21, "r",
-     "a formula is needed here, but 'r' is a term"),
-    ("state x;\nmonitor m = x > 0;\nscaling c(r) = (r > 0) otherwise;", 3, 17, "r > 0",
-     "a case value must be a term, but this is a formula"),
+    (
+        "state x, y;\nmonitor m = x + (y > 0) > 0;",
+        2,
+        18,
+        "y > 0",
+        "the right operand of '+' must be a term, but this is a formula",
+    ),
+    (
+        "state x;\nmonitor m = (x > 0) > 1;",
+        2,
+        14,
+        "x > 0",
+        "the left side of '>' must be a term, but this is a formula",
+    ),
+    (
+        "state x;\nmonitor m = x > 0;\nscaling c(r) = r if r, r^3 otherwise;",
+        3,
+        21,
+        "r",
+        "a formula is needed here, but 'r' is a term",
+    ),
+    (
+        "state x;\nmonitor m = x > 0;\nscaling c(r) = (r > 0) otherwise;",
+        3,
+        17,
+        "r > 0",
+        "a case value must be a term, but this is a formula",
+    ),
 ]
 
 
@@ -226,16 +330,20 @@ def test_formula_definition_used_as_formula():
 # ---------------------------------------------------------- scaling, rewards
 
 
-@pytest.mark.parametrize("declaration, counterexample", [
-    ("scaling bad(r) = r^2 otherwise;", "bad(-1) = 1, but bad(r)*r must be > 0 for r != 0"),
-    ("scaling bad(r) = -r;", "bad(1) = -1"),
-    ("scaling bad(r) = r + 1 otherwise;", "bad(0) = 1, but bad(0) must be 0"),
-    ("scaling bad(r) = r if r > 0, 0 otherwise;", "bad(-1) = 0"),
-])
+@pytest.mark.parametrize(
+    "declaration, counterexample",
+    [
+        ("scaling bad(r) = r^2 otherwise;", "bad(-1) = 1, but bad(r)*r must be > 0 for r != 0"),
+        ("scaling bad(r) = -r;", "bad(1) = -1"),
+        ("scaling bad(r) = r + 1 otherwise;", "bad(0) = 1, but bad(0) must be 0"),
+        ("scaling bad(r) = r if r > 0, 0 otherwise;", "bad(-1) = 0"),
+    ],
+)
 def test_scaling_function_breaking_def4(declaration, counterexample):
     source = BASE + declaration
-    assert_points_at(error_of(source), source, 4, 9, "bad",
-                     "scaling function bad breaks Def. 4", counterexample)
+    assert_points_at(
+        error_of(source), source, 4, 9, "bad", "scaling function bad breaks Def. 4", counterexample
+    )
 
 
 def test_scaling_function_satisfying_def4_compiles():
@@ -243,35 +351,46 @@ def test_scaling_function_satisfying_def4_compiles():
     assert compiled.obligations["ok"].status == "proved"
 
 
-@pytest.mark.parametrize("reward, column, option, allowed", [
-    ("logical_constraint(Q(m), delt = 1)", 37, "delt", "options: delta"),
-    ("potential_shaping(Q(m), delta = 1)", 36, "delta", "options: gamma"),
-])
+@pytest.mark.parametrize(
+    "reward, column, option, allowed",
+    [
+        ("logical_constraint(Q(m), delt = 1)", 37, "delt", "options: delta"),
+        ("potential_shaping(Q(m), delta = 1)", 36, "delta", "options: gamma"),
+    ],
+)
 def test_unknown_reward_option(reward, column, option, allowed):
     source = BASE + f"reward R = {reward};"
-    assert_points_at(error_of(source), source, 4, column, option,
-                     f"has no option '{option}'", allowed)
+    assert_points_at(
+        error_of(source), source, 4, column, option, f"has no option '{option}'", allowed
+    )
 
 
 def test_missing_otherwise():
     source = BASE + "scaling c(r) = r if r > 0, r^3 if r <= 0;"
-    assert_points_at(error_of(source), source, 4, 28, "r^3 if r <= 0",
-                     "scaling function c needs a last case 'otherwise'")
+    assert_points_at(
+        error_of(source),
+        source,
+        4,
+        28,
+        "r^3 if r <= 0",
+        "scaling function c needs a last case 'otherwise'",
+    )
 
 
 def test_otherwise_not_last():
     source = BASE + "scaling c(r) = r otherwise, r^3 if r <= 0;"
-    assert_points_at(error_of(source), source, 4, 16, "r otherwise",
-                     "'otherwise' must be the last case")
+    assert_points_at(
+        error_of(source), source, 4, 16, "r otherwise", "'otherwise' must be the last case"
+    )
 
 
 def test_tolerance_errors():
     source = "tolerance 1e-6;\ntolerance 1e-6;"
-    assert_points_at(error_of(source), source, 2, 1, "tolerance 1e-6",
-                     "the equality tolerance is declared twice")
+    assert_points_at(
+        error_of(source), source, 2, 1, "tolerance 1e-6", "the equality tolerance is declared twice"
+    )
     source = "tolerance -1;"
-    assert_points_at(error_of(source), source, 1, 1, "tolerance -1",
-                     "the tolerance must be >= 0")
+    assert_points_at(error_of(source), source, 1, 1, "tolerance -1", "the tolerance must be >= 0")
 
 
 def test_missing_import():
@@ -322,8 +441,11 @@ def test_cli_failed_compile_leaves_output_untouched(broken, tmp_path, capsys):
     assert output.read_text(encoding="utf-8") == "# the previous, good module\n"
     assert output.stat().st_mtime_ns == before.st_mtime_ns
     assert test_output.read_text(encoding="utf-8") == "# the previous sign test\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.mx", "reward.py",
-                                                          "test_reward.py"]  # no temp files
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "broken.mx",
+        "reward.py",
+        "test_reward.py",
+    ]  # no temp files
     assert "Traceback" not in capsys.readouterr().err
 
 
@@ -369,13 +491,20 @@ def test_cli_missing_file_exits_1(tmp_path, capsys):
     assert "cannot read" in err and "missing.mx" in err
 
 
-@pytest.mark.parametrize("at, message", [
-    (["p=0", "v=10"], "--at is missing vdes, d, e, apost for monitor slc"),
-    (["p=0", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1", "speed=3"],
-     "--at names no state variable or argument of the monitors: speed"),
-    (["p=nan", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1"],
-     "slc: argument p is NaN or infinite"),
-])
+@pytest.mark.parametrize(
+    "at, message",
+    [
+        (["p=0", "v=10"], "--at is missing vdes, d, e, apost for monitor slc"),
+        (
+            ["p=0", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1", "speed=3"],
+            "--at names no state variable or argument of the monitors: speed",
+        ),
+        (
+            ["p=nan", "v=10", "vdes=13.89", "d=22.22", "e=250", "apost=1"],
+            "slc: argument p is NaN or infinite",
+        ),
+    ],
+)
 def test_cli_eval_bad_state_exits_1(at, message, capsys):
     assert main(["eval", str(SLC), "--at", *at]) == 1
     captured = capsys.readouterr()
@@ -402,19 +531,22 @@ def test_cli_arity_error_exits_1(tmp_path, capsys):
     assert f"{source}:2:13: error: min takes at least 2" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv", [
-    [],
-    ["frobnicate"],
-    ["compile"],
-    ["compile", "models/slc.mx"],                         # -o is required
-    ["show", "models/slc.mx", "--stage", "bogus"],
-    ["eval", "models/slc.mx"],                            # --at is required
-    ["eval", "models/slc.mx", "--at", "p=0", "--goal-reward", "much"],
-    ["eval", "models/slc.mx", "--at", "p=zero"],          # not a number
-    ["eval", "models/slc.mx", "--at", "p"],               # not NAME=VALUE
-    ["eval", "--at", "p=0", "models/slc.mx"],             # the file swallowed by --at
-    ["check", "--no-such-option"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        [],
+        ["frobnicate"],
+        ["compile"],
+        ["compile", "models/slc.mx"],  # -o is required
+        ["show", "models/slc.mx", "--stage", "bogus"],
+        ["eval", "models/slc.mx"],  # --at is required
+        ["eval", "models/slc.mx", "--at", "p=0", "--goal-reward", "much"],
+        ["eval", "models/slc.mx", "--at", "p=zero"],  # not a number
+        ["eval", "models/slc.mx", "--at", "p"],  # not NAME=VALUE
+        ["eval", "--at", "p=0", "models/slc.mx"],  # the file swallowed by --at
+        ["check", "--no-such-option"],
+    ],
+)
 def test_cli_usage_error_exits_2(argv, capsys):
     with pytest.raises(SystemExit) as caught:
         main(argv)
@@ -434,8 +566,9 @@ def test_cli_success_exits_0(tmp_path, capsys):
 
 def test_definition_of_the_wrong_kind_points_at_its_use():
     source = "state v;\ndef S = v > 1;\nmonitor m = S + 1 > 0;"
-    assert_points_at(error_of(source), source, 3, 13, "S",
-                     "a term is needed here, but 'S' is a formula")
+    assert_points_at(
+        error_of(source), source, 3, 13, "S", "a term is needed here, but 'S' is a formula"
+    )
 
 
 def test_expected_tokens_are_all_named():

@@ -26,8 +26,10 @@ from dlreward.kyx.semantics import accepts
 
 
 def archive(problem: str, name: str = "m") -> str:
-    return (f'ArchiveEntry "{name}"\n Definitions import kyx.math.sqrt; End.\n'
-            f" ProgramVariables Real x, y; End.\n Problem {problem} End.\nEnd.\n")
+    return (
+        f'ArchiveEntry "{name}"\n Definitions import kyx.math.sqrt; End.\n'
+        f" ProgramVariables Real x, y; End.\n Problem {problem} End.\nEnd.\n"
+    )
 
 
 def run_sign_tests(tmp_path, problems: dict) -> subprocess.CompletedProcess:
@@ -36,9 +38,23 @@ def run_sign_tests(tmp_path, problems: dict) -> subprocess.CompletedProcess:
         compiled = compile_text(archive(problem, stem), f"{stem}.kyx")
         module, test = tmp_path / f"{stem}_reward.py", tmp_path / f"test_{stem}_reward.py"
         write_all({module: module_source(compiled), **sign_test_files(compiled, module, test)})
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-n0", "-p",
-                           "no:cacheprovider", "-rs", str(tmp_path)], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-n0",
+            "-p",
+            "no:cacheprovider",
+            "-rs",
+            str(tmp_path),
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 DECIMALS = ("0.3", "0.1", "0.7", "1.1", "2.675")  # none of them is a double
@@ -50,8 +66,9 @@ def test_decimals_that_binary_cannot_hold_pass_their_sign_test(tmp_path):
     state holds"); the side is sampled, only not at a float that holds it exactly."""
     for decimal in DECIMALS:
         assert Fraction(float(decimal)) != Fraction(decimal)
-    done = run_sign_tests(tmp_path, {f"d{k}": f"[x := {d};] x >= 0"
-                                     for k, d in enumerate(DECIMALS)})
+    done = run_sign_tests(
+        tmp_path, {f"d{k}": f"[x := {d};] x >= 0" for k, d in enumerate(DECIMALS)}
+    )
     assert done.returncode == 0, done.stdout[-3000:]
     assert "no solver state holds" not in done.stdout
 
@@ -66,9 +83,11 @@ def test_a_decimal_is_its_rational_in_the_semantics_and_the_reference():
     assert literal.exact == Fraction(3, 10) and literal.bound > 0
 
 
-ROOTS = {"half_power": "y >= 2 -> [x := y^(1/2);] x >= 0",
-         "sqrt": "y >= 2 -> [x := sqrt(y);] x >= 0",
-         "three_halves": "y >= 0 -> [x := y^(3/2);] x >= 0"}
+ROOTS = {
+    "half_power": "y >= 2 -> [x := y^(1/2);] x >= 0",
+    "sqrt": "y >= 2 -> [x := sqrt(y);] x >= 0",
+    "three_halves": "y >= 0 -> [x := y^(3/2);] x >= 0",
+}
 
 
 def test_roots_in_assignments_get_sign_tests_that_decide_both_sides(tmp_path):
@@ -77,8 +96,9 @@ def test_roots_in_assignments_get_sign_tests_that_decide_both_sides(tmp_path):
     for stem, problem in ROOTS.items():
         compiled = compile_text(archive(problem, stem), f"{stem}.kyx")
         controller = compiled.controllers["ctrl"]
-        states, verdicts, _ = compiled.oracle(controller, compiled.monitors["ctrl"],
-                                              compiled.model, [])
+        states, verdicts, _ = compiled.oracle(
+            controller, compiled.monitors["ctrl"], compiled.model, []
+        )
         assert 1 in verdicts and 0 in verdicts, stem
     done = run_sign_tests(tmp_path, ROOTS)
     assert done.returncode == 0, done.stdout[-3000:]
@@ -90,7 +110,7 @@ def test_the_semantics_keeps_a_root_exact(problem):
     program, bound = synthesis.controller, synthesis.bound
     # by hand: sqrt(9/4) = 3/2; sqrt(2) is irrational, so no double is it
     assert accepts(program, {"x": 0.0, "y": 2.25}, {"x": 1.5}, bound, {}) is True
-    assert accepts(program, {"x": 0.0, "y": 2.0}, {"x": 2.0 ** 0.5}, bound, {}) is False
+    assert accepts(program, {"x": 0.0, "y": 2.0}, {"x": 2.0**0.5}, bound, {}) is False
     assert accepts(program, {"x": 0.0, "y": 2.0}, {"x": 1.4}, bound, {}) is False
 
 

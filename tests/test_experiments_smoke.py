@@ -18,9 +18,26 @@ from dlreward.experiments.agents import AGENTS  # noqa: E402
 from dlreward.experiments.commands import main  # noqa: E402
 
 EPISODE_STEPS = 100  # the time limit of an episode
-TINY = ["--steps", "300", "--learning-starts", "100", "--epoch-steps", "50",
-        "--eval-every-epochs", "2", "--eval-episodes", "2", "--checkpoint-every-epochs", "4",
-        "--buffer-size", "1000", "--batch-size", "32", "--max-episode-steps", str(EPISODE_STEPS)]
+TINY = [
+    "--steps",
+    "300",
+    "--learning-starts",
+    "100",
+    "--epoch-steps",
+    "50",
+    "--eval-every-epochs",
+    "2",
+    "--eval-episodes",
+    "2",
+    "--checkpoint-every-epochs",
+    "4",
+    "--buffer-size",
+    "1000",
+    "--batch-size",
+    "32",
+    "--max-episode-steps",
+    str(EPISODE_STEPS),
+]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -32,8 +49,23 @@ def read_csv(path):
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     folder = tmp_path_factory.mktemp("runs")
-    assert main(["sweep", "--agents", *AGENTS, "--seeds", "0", "--out", str(folder),
-                 "--workers", "2", *TINY]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--agents",
+                *AGENTS,
+                "--seeds",
+                "0",
+                "--out",
+                str(folder),
+                "--workers",
+                "2",
+                *TINY,
+            ]
+        )
+        == 0
+    )
     return folder
 
 
@@ -66,7 +98,8 @@ def test_sweep_trains_every_agent(runs):
             assert float(row["eval_monitor_violations"]) >= 0
             if name == "baseline":  # trained on (2): its training return is the baseline return
                 assert float(row["eval_return"]) == pytest.approx(
-                    float(row["eval_baseline_return"]))
+                    float(row["eval_baseline_return"])
+                )
 
 
 def test_resume_continues_from_the_checkpoint(runs, capsys):
@@ -75,8 +108,9 @@ def test_resume_continues_from_the_checkpoint(runs, capsys):
     assert "pass --resume" in capsys.readouterr().err
     assert main(["train", "--out", str(run), "--resume", "--batch-size", "64"]) == 1
     assert "cannot resume" in capsys.readouterr().err
-    assert main(["train", "--out", str(run), "--resume", "--steps", "400",
-                 "--no-progress-bar"]) == 0
+    assert (
+        main(["train", "--out", str(run), "--resume", "--steps", "400", "--no-progress-bar"]) == 0
+    )
     rows = read_csv(run / "metrics.csv")
     assert [int(r["step"]) for r in rows] == [100, 200, 300, 400]
     assert json.loads((run / "checkpoint" / "state.json").read_text())["step"] == 400
@@ -101,7 +135,8 @@ def test_evaluate_and_report(runs):
         assert len(trajectory) == mean["episode_steps"]
         for row in trajectory[:5]:
             assert float(row["vdes_minus_v_kmh"]) == pytest.approx(
-                float(row["speed_limit_kmh"]) - float(row["speed_kmh"]), abs=1e-3)
+                float(row["speed_limit_kmh"]) - float(row["speed_kmh"]), abs=1e-3
+            )
     per_run = read_csv(runs / "evaluation.csv")
     assert sorted(r["agent"] for r in per_run) == sorted(AGENTS)
     summary = json.loads((runs / "evaluation_summary.json").read_text())
@@ -111,8 +146,7 @@ def test_evaluate_and_report(runs):
 
     assert main(["report", str(runs)]) == 0
     report = runs / "report"
-    for figure in ("fig4_training_return.png", "fig5a_baseline_reward.png",
-                   "fig5b_speed_gap.png"):
+    for figure in ("fig4_training_return.png", "fig5a_baseline_reward.png", "fig5b_speed_gap.png"):
         data = (report / figure).read_bytes()
         assert data.startswith(PNG_SIGNATURE) and len(data) > 10_000
     table = (report / "report.md").read_text()
@@ -125,8 +159,9 @@ def test_evaluate_and_report(runs):
 def test_ray_backend_without_ray(runs, capsys):
     if importlib.util.find_spec("ray") is not None:
         pytest.skip("Ray is installed")
-    assert main(["sweep", "--agents", "baseline", "--out", str(runs), "--backend", "ray",
-                 *TINY]) == 1
+    assert (
+        main(["sweep", "--agents", "baseline", "--out", str(runs), "--backend", "ray", *TINY]) == 1
+    )
     assert "pip install 'dlreward[ray]'" in capsys.readouterr().err
 
 
@@ -134,15 +169,46 @@ def test_ray_backend_runs_the_same_jobs(tmp_path):
     """With the `ray` extra installed, a sweep runs its jobs as Ray tasks on a local cluster."""
     pytest.importorskip("ray")
     out = tmp_path / "ray-runs"
-    assert main(["sweep", "--agents", "baseline", "--seeds", "0", "--out", str(out),
-                 "--workers", "1", "--backend", "ray", *TINY]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--agents",
+                "baseline",
+                "--seeds",
+                "0",
+                "--out",
+                str(out),
+                "--workers",
+                "1",
+                "--backend",
+                "ray",
+                *TINY,
+            ]
+        )
+        == 0
+    )
     metrics = read_csv(out / "baseline-seed0" / "metrics.csv")
     assert metrics and float(metrics[-1]["step"]) == 300
 
 
 def test_a_run_that_cannot_learn_says_so(tmp_path, capsys):
-    assert main(["train", "--out", str(tmp_path / "short"), "--agent", "baseline", *TINY[2:],
-                 "--steps", "60", "--no-progress-bar"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--out",
+                str(tmp_path / "short"),
+                "--agent",
+                "baseline",
+                *TINY[2:],
+                "--steps",
+                "60",
+                "--no-progress-bar",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "warning: --steps 60 <= --learning-starts 100" in out and "never learns" in out
     assert "never evaluated" in out  # 60 < one evaluation interval of 100 steps
@@ -159,15 +225,32 @@ def test_sbx_trains_resumes_and_evaluates_like_sb3(tmp_path, capsys, request):
     jax.config.update("jax_enable_x64", True)
     request.addfinalizer(lambda: jax.config.update("jax_enable_x64", previous))
     run = tmp_path / "sbx"
-    assert main(["train", "--out", str(run), "--agent", "lcr1", "--library", "sbx", *TINY,
-                 "--no-progress-bar"]) == 0
-    assert "step 101: 100 warm-up steps of random actions done, learning begins" in \
-        capsys.readouterr().out
+    assert (
+        main(
+            [
+                "train",
+                "--out",
+                str(run),
+                "--agent",
+                "lcr1",
+                "--library",
+                "sbx",
+                *TINY,
+                "--no-progress-bar",
+            ]
+        )
+        == 0
+    )
+    assert (
+        "step 101: 100 warm-up steps of random actions done, learning begins"
+        in capsys.readouterr().out
+    )
     training = json.loads((run / "training.json").read_text())
     assert training["library"] == "sbx" and "sbx" in training["versions"]
     assert [int(r["step"]) for r in read_csv(run / "metrics.csv")] == [100, 200, 300]
-    assert main(["train", "--out", str(run), "--resume", "--steps", "400",
-                 "--no-progress-bar"]) == 0
+    assert (
+        main(["train", "--out", str(run), "--resume", "--steps", "400", "--no-progress-bar"]) == 0
+    )
     assert [int(r["step"]) for r in read_csv(run / "metrics.csv")] == [100, 200, 300, 400]
     assert main(["evaluate", str(run), "--episodes", "2"]) == 0
     evaluation = json.loads((run / "evaluation.json").read_text())

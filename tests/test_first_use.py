@@ -26,8 +26,9 @@ def test_a_closed_pipe_ends_the_command_quietly():
     """`dlreward show ... | head -1` printed a BrokenPipeError traceback in about 1 of 5 runs
     (when head closed the pipe before the output was flushed). Closing our end before the
     command writes anything makes it happen every time."""
-    process = subprocess.Popen(COMMAND + ["show", SLC, "--stage", "parsed"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    process = subprocess.Popen(
+        COMMAND + ["show", SLC, "--stage", "parsed"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     process.stdout.close()
     error = process.stderr.read().decode()
     assert process.wait(timeout=300) == 141  # as a command that SIGPIPE ended
@@ -69,11 +70,30 @@ def test_a_rule_names_a_post_state_as_the_language_spells_it(spelling):
 def test_eval_takes_a_post_state_as_a_plus_and_a_whole_state(capsys):
     """By hand at this state: Q(slc) = A - a+ = 3 - 1 = 2 (the deciding atom a+ <= A). The
     state variable a is not read by the monitor (it reads a+), and is accepted all the same."""
-    assert main(["eval", SLC, "--at", "p=0", "v=10", "vdes=13.89", "d=22.22", "e=250",
-                 "a+=1", "a=0.5"]) == 0
+    assert (
+        main(
+            ["eval", SLC, "--at", "p=0", "v=10", "vdes=13.89", "d=22.22", "e=250", "a+=1", "a=0.5"]
+        )
+        == 0
+    )
     assert "slc: verdict True, Q = 2, deciding atom 3: a+ <= A" in capsys.readouterr().out
-    assert main(["eval", SLC, "--at", "p=0", "v=10", "vdes=13.89", "d=22.22", "e=250",
-                 "apost=1", "speed=3"]) == 1
+    assert (
+        main(
+            [
+                "eval",
+                SLC,
+                "--at",
+                "p=0",
+                "v=10",
+                "vdes=13.89",
+                "d=22.22",
+                "e=250",
+                "apost=1",
+                "speed=3",
+            ]
+        )
+        == 1
+    )
     error = capsys.readouterr().err
     assert "--at names no state variable or argument of the monitors: speed" in error
     assert "state: p, v, vdes, d, e, a;" in error
@@ -106,13 +126,18 @@ def test_show_parsed_puts_one_bar_before_each_disjunct(capsys):
     assert not any("| |" in line for line in lines)
 
 
-@pytest.mark.parametrize("names, verb", [(["Amx"], "has no 'param' declaration: it is an"),
-                                         (["Amx", "Bmx"], "have no 'param' declaration: they"
-                                                          " are")])
+@pytest.mark.parametrize(
+    "names, verb",
+    [
+        (["Amx"], "has no 'param' declaration: it is an"),
+        (["Amx", "Bmx"], "have no 'param' declaration: they are"),
+    ],
+)
 def test_the_free_constant_note_agrees_in_number(tmp_path, capsys, names, verb):
     source = tmp_path / "free.mx"
-    source.write_text("state x;\nmonitor m = " + " & ".join(f"x > {n}()" for n in names)
-                      + ";\n", encoding="utf-8")
+    source.write_text(
+        "state x;\nmonitor m = " + " & ".join(f"x > {n}()" for n in names) + ";\n", encoding="utf-8"
+    )
     assert main(["compile", str(source), "-o", str(tmp_path / "r.py")]) == 0
     assert f"note: {', '.join(n + '()' for n in names)} {verb}" in capsys.readouterr().err
 
@@ -128,12 +153,15 @@ def test_a_compile_reports_the_scalings_it_uses_and_q_silences_it(tmp_path, caps
     file uses strong_penalty only, so that one and its own C (unused, but written here) are
     reported, in the order they are declared; `-q` prints nothing at all."""
     source = tmp_path / "imports.mx"
-    source.write_text(IMPORTS + "reward R = logical_constraint(strong_penalty(Q(m)));\n",
-                      encoding="utf-8")
+    source.write_text(
+        IMPORTS + "reward R = logical_constraint(strong_penalty(Q(m)));\n", encoding="utf-8"
+    )
     assert main(["compile", str(source), "-o", str(tmp_path / "r.py")]) == 0
     out = capsys.readouterr().out
     assert [line.split(":")[0] for line in out.splitlines() if "Def. 4" in line] == [
-        "scaling strong_penalty", "scaling C"]
+        "scaling strong_penalty",
+        "scaling C",
+    ]
     assert main(["compile", str(source), "-o", str(tmp_path / "r.py"), "-q"]) == 0
     assert capsys.readouterr().out == ""
 
@@ -141,21 +169,29 @@ def test_a_compile_reports_the_scalings_it_uses_and_q_silences_it(tmp_path, caps
 def test_a_long_sign_test_summary_has_one_note_per_line():
     from dlreward.compiler.checks.signtest import _summary
 
-    data = {"name": "m", "states": [(1.0,)] * 5, "boundary": 1, "outside": [],
-            "notes": ["z3 gave up on atom 3", "atom 4 reads exp: tested on random states"]}
+    data = {
+        "name": "m",
+        "states": [(1.0,)] * 5,
+        "boundary": 1,
+        "outside": [],
+        "notes": ["z3 gave up on atom 3", "atom 4 reads exp: tested on random states"],
+    }
     from dlreward.compiler.language import ast
 
     assert _summary(data, ast.Compare(">", ast.Var("x"), ast.Num(0.0))).splitlines() == [
         "sign test of m: 4 solver states kept, 1 boundary (rounding flips or leaves open the "
         "solver's verdict), 0 outside the domain",
         "  - z3 gave up on atom 3",
-        "  - atom 4 reads exp: tested on random states"]
+        "  - atom 4 reads exp: tested on random states",
+    ]
 
 
 def test_the_test_command_shows_why_tests_skip():
     command = (ROOT / "scripts" / "test.sh").read_text(encoding="utf-8")
-    assert any(line.startswith(".venv/bin/python -m pytest") and " -rs" in line
-               for line in command.splitlines())
+    assert any(
+        line.startswith(".venv/bin/python -m pytest") and " -rs" in line
+        for line in command.splitlines()
+    )
 
 
 # ------------------------------------------------------------------ the example

@@ -34,45 +34,88 @@ x, y, z, a, b = (ast.Ref(n) for n in "xyzab")
 zero, one, two, three = (ast.Num(v) for v in (0.0, 1.0, 2.0, 3.0))
 
 
-@pytest.mark.parametrize("formula, tree", [
-    # numbers: KeYmaera X's own digits[.digits], and the wider forms of the .mx language
-    ("x > 3.25", ast.Compare(">", x, ast.Num(3.25))),
-    ("x > 007", ast.Compare(">", x, ast.Num(7.0))),
-    ("x > .5", ast.Compare(">", x, ast.Num(0.5))),
-    ("x >= 3.", ast.Compare(">=", x, three)),
-    ("x <= 1.5e3", ast.Compare("<=", x, ast.Num(1500.0))),
-    ("x < 2E-2", ast.Compare("<", x, ast.Num(0.02))),
-    ("x = 1e+2", ast.Compare("=", x, ast.Num(100.0))),
-    ("x != .5e1", ast.Compare("!=", x, ast.Num(5.0))),
-    ("x > (-5)", ast.Compare(">", x, ast.Neg(ast.Num(5.0)))),  # a literal in KeYmaera X
-    # terms
-    ("x*-y^-2 > 0", ast.Compare(">", ast.BinOp("*", x, ast.Neg(ast.BinOp(
-        "^", y, ast.Neg(two)))), zero)),
-    ("-x^2 + 2^3^2 - y/z*x >= 0", ast.Compare(">=", ast.BinOp(
-        "-", ast.BinOp("+", ast.Neg(ast.BinOp("^", x, two)),
-                       ast.BinOp("^", two, ast.BinOp("^", three, two))),
-        ast.BinOp("*", ast.BinOp("/", y, z), x)), zero)),
-    ("min(x, 1) <= abs(y - a())", ast.Compare("<=", ast.Call("min", (x, one)), ast.Call(
-        "abs", (ast.BinOp("-", y, ast.Ref("a", True)),)))),
-    # formulas
-    ("x > 0 | y > 0 & !z = 1 -> true <-> false", ast.Iff(ast.Implies(ast.Or((
-        ast.Compare(">", x, zero), ast.And((ast.Compare(">", y, zero), ast.Not(
-            ast.Compare("=", z, one)))))), ast.Truth(True)), ast.Truth(False))),
-    ("a > 0 <- b > 0", ast.Implies(ast.Compare(">", b, zero), ast.Compare(">", a, zero))),
-    ("x ≤ y ∧ ¬(y ≥ 1) → x ≠ 0", ast.Implies(ast.And((ast.Compare("<=", x, y), ast.Not(
-        ast.Compare(">=", y, one)))), ast.Compare("!=", x, zero))),
-])
+@pytest.mark.parametrize(
+    "formula, tree",
+    [
+        # numbers: KeYmaera X's own digits[.digits], and the wider forms of the .mx language
+        ("x > 3.25", ast.Compare(">", x, ast.Num(3.25))),
+        ("x > 007", ast.Compare(">", x, ast.Num(7.0))),
+        ("x > .5", ast.Compare(">", x, ast.Num(0.5))),
+        ("x >= 3.", ast.Compare(">=", x, three)),
+        ("x <= 1.5e3", ast.Compare("<=", x, ast.Num(1500.0))),
+        ("x < 2E-2", ast.Compare("<", x, ast.Num(0.02))),
+        ("x = 1e+2", ast.Compare("=", x, ast.Num(100.0))),
+        ("x != .5e1", ast.Compare("!=", x, ast.Num(5.0))),
+        ("x > (-5)", ast.Compare(">", x, ast.Neg(ast.Num(5.0)))),  # a literal in KeYmaera X
+        # terms
+        (
+            "x*-y^-2 > 0",
+            ast.Compare(">", ast.BinOp("*", x, ast.Neg(ast.BinOp("^", y, ast.Neg(two)))), zero),
+        ),
+        (
+            "-x^2 + 2^3^2 - y/z*x >= 0",
+            ast.Compare(
+                ">=",
+                ast.BinOp(
+                    "-",
+                    ast.BinOp(
+                        "+",
+                        ast.Neg(ast.BinOp("^", x, two)),
+                        ast.BinOp("^", two, ast.BinOp("^", three, two)),
+                    ),
+                    ast.BinOp("*", ast.BinOp("/", y, z), x),
+                ),
+                zero,
+            ),
+        ),
+        (
+            "min(x, 1) <= abs(y - a())",
+            ast.Compare(
+                "<=",
+                ast.Call("min", (x, one)),
+                ast.Call("abs", (ast.BinOp("-", y, ast.Ref("a", True)),)),
+            ),
+        ),
+        # formulas
+        (
+            "x > 0 | y > 0 & !z = 1 -> true <-> false",
+            ast.Iff(
+                ast.Implies(
+                    ast.Or(
+                        (
+                            ast.Compare(">", x, zero),
+                            ast.And((ast.Compare(">", y, zero), ast.Not(ast.Compare("=", z, one)))),
+                        )
+                    ),
+                    ast.Truth(True),
+                ),
+                ast.Truth(False),
+            ),
+        ),
+        ("a > 0 <- b > 0", ast.Implies(ast.Compare(">", b, zero), ast.Compare(">", a, zero))),
+        (
+            "x ≤ y ∧ ¬(y ≥ 1) → x ≠ 0",
+            ast.Implies(
+                ast.And((ast.Compare("<=", x, y), ast.Not(ast.Compare(">=", y, one)))),
+                ast.Compare("!=", x, zero),
+            ),
+        ),
+    ],
+)
 def test_the_same_text_is_the_same_tree_through_both_front_ends(formula, tree):
     assert through_mx(formula) == tree
     assert through_kyx(formula) == tree
 
 
-@pytest.mark.parametrize("formula, column", [
-    ("x > 5e", 6),      # an exponent needs digits
-    ("x > 1.2.3", 8),   # one point per literal: `1.2` and then `.3`
-    ("x > 0x10", 6),    # no hexadecimal
-    ("x > 1_000", 6),   # no digit separators
-])
+@pytest.mark.parametrize(
+    "formula, column",
+    [
+        ("x > 5e", 6),  # an exponent needs digits
+        ("x > 1.2.3", 8),  # one point per literal: `1.2` and then `.3`
+        ("x > 0x10", 6),  # no hexadecimal
+        ("x > 1_000", 6),  # no digit separators
+    ],
+)
 def test_a_malformed_number_is_refused_by_both_at_the_same_place(formula, column):
     """The formula starts at column 13 of `monitor m = ...;` and column 9 of `Problem ...`."""
     with pytest.raises(MxError, match=rf"^f\.mx:1:{12 + column}: error: syntax error"):
@@ -108,16 +151,28 @@ def test_an_installed_package_reads_its_grammars_and_their_import(tmp_path):
     """A wheel puts grammars/ at dlreward/grammars (pyproject's package-dir and package data):
     laid out so, with no checkout beside it, both front ends still find formula.lark."""
     site = tmp_path / "site"
-    shutil.copytree(ROOT / "dlreward", site / "dlreward",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(ROOT / "grammars", site / "dlreward" / "grammars",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    script = ("from dlreward.compiler.language.parse import grammar_folder, parse\n"
-              "from dlreward.kyx.reader import parse_archive\n"
-              "print(grammar_folder())\n"
-              "print(parse('monitor m = x > .5;', 'i.mx').declarations[0].value.right.value)\n"
-              "print(parse_archive('Problem x > 1.5e3 End.', 'i.kyx')[0].problem.right.value)\n")
-    run = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
-                         text=True, timeout=120, env={"PYTHONPATH": str(site)})
+    shutil.copytree(
+        ROOT / "dlreward", site / "dlreward", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copytree(
+        ROOT / "grammars",
+        site / "dlreward" / "grammars",
+        ignore=shutil.ignore_patterns("__pycache__"),
+    )
+    script = (
+        "from dlreward.compiler.language.parse import grammar_folder, parse\n"
+        "from dlreward.kyx.reader import parse_archive\n"
+        "print(grammar_folder())\n"
+        "print(parse('monitor m = x > .5;', 'i.mx').declarations[0].value.right.value)\n"
+        "print(parse_archive('Problem x > 1.5e3 End.', 'i.kyx')[0].problem.right.value)\n"
+    )
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={"PYTHONPATH": str(site)},
+    )
     assert run.returncode == 0, run.stderr
     assert run.stdout.split("\n")[:3] == [str(site / "dlreward" / "grammars"), "0.5", "1500.0"]

@@ -1,4 +1,5 @@
-"""The built-in functions' registry (`dlreward/compiler/language/functions.py`) and `sqrt` end to end.
+"""The built-in functions' registry (`dlreward/compiler/language/functions.py`) and `sqrt` end
+to end.
 
 `sqrt` was added as one row of the registry plus one method in each target that spells a
 function by a method (the exact reference, z3); these tests hold it to values computed by hand
@@ -54,12 +55,18 @@ def test_a_target_without_a_function_is_refused_when_it_is_defined(monkeypatch):
         def _exact_min(self):
             pass
 
-    with pytest.raises(TypeError, match="Partial has no method _exact_<name> for the built-in "
-                                        "function\\(s\\) max, abs, exp, sqrt"):
+    with pytest.raises(
+        TypeError,
+        match="Partial has no method _exact_<name> for the built-in "
+        "function\\(s\\) max, abs, exp, sqrt",
+    ):
         spells_every_function("_exact_")(Partial)
     # a new row without its spellings: both method-spelled targets refuse it
-    monkeypatch.setitem(FUNCTIONS, "cbrt", BuiltinFunction("cbrt", 1, 1, math.cbrt, "_math.cbrt",
-                                                    "cbrt", "cbrt", None, False))
+    monkeypatch.setitem(
+        FUNCTIONS,
+        "cbrt",
+        BuiltinFunction("cbrt", 1, 1, math.cbrt, "_math.cbrt", "cbrt", "cbrt", None, False),
+    )
     for target, prefix in ((TermValue, "_exact_"), (Z3Printer, "_call_")):
         with pytest.raises(TypeError, match="cbrt"):
             spells_every_function(prefix)(target)
@@ -74,8 +81,9 @@ def test_sqrt_parses_with_its_arity():
 
 def test_sqrt_in_the_numba_module(module):
     for x, vpost in STATES:
-        assert module.stop_robustness(x, vpost) == pytest.approx(stop_q(x, vpost),
-                                                                      rel=1e-15, abs=1e-15)
+        assert module.stop_robustness(x, vpost) == pytest.approx(
+            stop_q(x, vpost), rel=1e-15, abs=1e-15
+        )
         assert module.stop_verdict(x, vpost) == (stop_q(x, vpost) >= 0)
     # x > S: sqrt of a negative number has no real value, so the monitor has none either
     assert not module.stop_defined(101.0, 1.0)
@@ -125,8 +133,10 @@ def test_sqrt_in_a_scaling_proved_by_sympy():
     assert compiled.obligations["soft"].status == "proved"
     # sqrt(r^2) = |r| is not sign-preserving (Def. 4: C(r) r > 0 fails for r < 0)
     with pytest.raises(MxError, match="scaling bad"):
-        compile_text("state x;\nscaling bad(r) = sqrt(r^2);\nmonitor m = x >= 0;\n"
-                     "safety s = bad(Q(m));", "bad.mx")
+        compile_text(
+            "state x;\nscaling bad(r) = sqrt(r^2);\nmonitor m = x >= 0;\nsafety s = bad(Q(m));",
+            "bad.mx",
+        )
 
 
 def test_keymaerax_printing_and_import():

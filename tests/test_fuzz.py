@@ -58,16 +58,20 @@ def _check_values(namespace: dict, compiled, rng) -> None:
         functions = {role: namespace[name] for role, name in info["functions"].items()}
         arguments = info["arguments"]
         for _ in range(STATES):
-            values = [float(rng.choice([rng.uniform(-5, 5), rng.integers(-3, 4), 0.5]))
-                      for _ in arguments]
-            reference = reference_at(compiled, monitor, dict(zip(arguments, values)))
+            values = [
+                float(rng.choice([rng.uniform(-5, 5), rng.integers(-3, 4), 0.5])) for _ in arguments
+            ]
+            reference = reference_at(compiled, monitor, dict(zip(arguments, values, strict=True)))
             try:
                 verdict = functions["verdict"](*values)
                 q = functions["robustness"](*values)
             except (ValueError, ArithmeticError):
                 # the module raised: there is no exact value, or float64 may fail there
-                assert reference == "undefined" or reference[1].may_fail or not all(
-                    math.isfinite(v) for v in values), (monitor, values)
+                assert (
+                    reference == "undefined"
+                    or reference[1].may_fail
+                    or not all(math.isfinite(v) for v in values)
+                ), (monitor, values)
                 continue
             assert reference != "undefined", (monitor, values, "computed an undefined value")
             expected, interval = reference
@@ -91,46 +95,70 @@ def check_one(text: str, filename: str, seed: int) -> None:
         module = dlreward.compile_source(text, "fuzz_numba.mx")
         for monitor, info in module.MONITORS.items():
             values = [0.5] * len(info["arguments"])
-            reference = reference_at(compiled, monitor, dict(zip(info["arguments"], values)))
+            reference = reference_at(
+                compiled, monitor, dict(zip(info["arguments"], values, strict=True))
+            )
             try:
                 q = getattr(module, info["functions"]["robustness"])(*values)
             except ValueError:  # the numba module raised: no exact value, or floats may fail
                 assert reference == "undefined" or reference[1].may_fail, (monitor, values)
                 continue
             assert reference != "undefined" and reference[1].contains(float(q)), (
-                monitor, values, q, reference)
+                monitor,
+                values,
+                q,
+                reference,
+            )
 
 
 # No shrinking: a failure is reported as drawn (shrinking compiles the input again thousands
 # of times, minutes that CI does not have).
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=False,
-                phases=[Phase.explicit, Phase.reuse, Phase.generate],
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                       HealthCheck.filter_too_much], database=None)
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=False,
+    phases=[Phase.explicit, Phase.reuse, Phase.generate],
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.filter_too_much,
+    ],
+    database=None,
+)
 
 
 # An input the long fuzz found (min/max ordered a sympy power beyond 1e308 by its float).
-FOUND_11411 = ('param A = 5e-324;\x0cparam e1 = 2.5e2;\x0cparam nan = A;\x0cstate def;\x0ctoleranc'
-               'e 0.5;\x0cdef S = abs(abs(defpost_0));\x0cmonitor slc = ((((def)) ≠ (-nan)) → (tru'
-               'e)) -> (min(A ^ def, max(zz(), A, 1e308, defpost()), (def), defpost_0) <= ((def)) '
-               '| max((3), (def), (defpost)^(1/3)) != (zz()) | ((defpost)^1e20) = ((def)) | -def ≤'
-               ' (max(zz(), A, 1e308, defpost())) | true | -def ≤ (max(zz(), A, 1e308, defpost()))'
-               ') | false;\x0cmonitor lambda = !(!((((((((((((((((((((((((((((((((((((((true))))))'
-               ')))))))))))))))))))))))))))))))));\n')
+FOUND_11411 = (
+    "param A = 5e-324;\x0cparam e1 = 2.5e2;\x0cparam nan = A;\x0cstate def;\x0ctoleranc"
+    "e 0.5;\x0cdef S = abs(abs(defpost_0));\x0cmonitor slc = ((((def)) ≠ (-nan)) → (tru"
+    "e)) -> (min(A ^ def, max(zz(), A, 1e308, defpost()), (def), defpost_0) <= ((def)) "
+    "| max((3), (def), (defpost)^(1/3)) != (zz()) | ((defpost)^1e20) = ((def)) | -def ≤"
+    " (max(zz(), A, 1e308, defpost())) | true | -def ≤ (max(zz(), A, 1e308, defpost()))"
+    ") | false;\x0cmonitor lambda = !(!((((((((((((((((((((((((((((((((((((((true))))))"
+    ")))))))))))))))))))))))))))))))));\n"
+)
 EVIL_NAME = 'evil\nopen("PWNED", "w")\n#.mx'
 
 
 @FUZZ
-@given(text=st.one_of(sources(), mutated()), filename=FILE_NAMES,
-       seed=st.integers(0, 2**31 - 1))
+@given(text=st.one_of(sources(), mutated()), filename=FILE_NAMES, seed=st.integers(0, 2**31 - 1))
 # inputs the long run found, replayed first every time (Phase.explicit)
-@example(text="state s0; monitor MONITORS = !((-s0) = exp(-123456789012345678901234567890));\n",
-         filename="fuzz.mx", seed=5)  # the exact bound of exp overflowed (math.expm1)
-@example(text="param A = 5e-324;\nstate def;\nmonitor m = !(!(-(defpost_0) < (A) / -def));\n",
-         filename="fuzz.mx", seed=965)  # 5e-324 / 2.56 underflows to 0: the bound had no TINY
+@example(
+    text="state s0; monitor MONITORS = !((-s0) = exp(-123456789012345678901234567890));\n",
+    filename="fuzz.mx",
+    seed=5,
+)  # the exact bound of exp overflowed (math.expm1)
+@example(
+    text="param A = 5e-324;\nstate def;\nmonitor m = !(!(-(defpost_0) < (A) / -def));\n",
+    filename="fuzz.mx",
+    seed=965,
+)  # 5e-324 / 2.56 underflows to 0: the bound had no TINY
 @example(text=FOUND_11411, filename=EVIL_NAME, seed=11411)
-@example(text="param class = 1e308;\nstate a;\nmonitor m = !(!(5e-324 < -5e-324 * class()));\n",
-         filename="fuzz.mx", seed=0)  # the literal 5e-324 is 4.94e-324: its bound underflowed
+@example(
+    text="param class = 1e308;\nstate a;\nmonitor m = !(!(5e-324 < -5e-324 * class()));\n",
+    filename="fuzz.mx",
+    seed=0,
+)  # the literal 5e-324 is 4.94e-324: its bound underflowed
 def test_every_input_compiles_or_is_a_user_error(text, filename, seed):
     check_one(text, filename, seed)
 

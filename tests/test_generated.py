@@ -8,8 +8,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_generated_matches_models(capsys):
-    status = main(["check", "--models", str(ROOT / "models"),
-                   "--generated", str(ROOT / "generated")])
+    status = main(
+        ["check", "--models", str(ROOT / "models"), "--generated", str(ROOT / "generated")]
+    )
     assert status == 0, capsys.readouterr().err
     assert "up to date" in capsys.readouterr().out
 

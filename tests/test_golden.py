@@ -1,4 +1,5 @@
-"""`dlreward check` (dlreward.tools.check_generated): stale files fail; another toolchain's files are explained.
+"""`dlreward check` (dlreward.tools.check_generated): stale files fail; another toolchain's files
+are explained.
 
 Each case compiles a two-atom model into a scratch `generated/`, then edits the committed copy
 the way a stale file or another z3 would have left it, and reads what the check says."""
@@ -41,6 +42,7 @@ def other_z3(text: str) -> str:
 def drop_first_solver_state(text: str) -> str:
     """Other solver states: the first of every per-state list removed (kept states come
     before the boundary ones, so the rest still reads as one consistent set)."""
+
     def drop(match):
         items = match["items"]
         depth, cut = 0, None
@@ -51,7 +53,8 @@ def drop_first_solver_state(text: str) -> str:
                 cut = i
                 break
         assert cut is not None, "the test needs at least two states"
-        return f'{match["head"]}[{items[cut + 1:].lstrip()}],'
+        return f"{match['head']}[{items[cut + 1 :].lstrip()}],"
+
     fields = "states|expected|claims|low|high|may_fail|purposes"
     changed, count = re.subn(rf'(?P<head>\s+"(?:{fields})": )\[(?P<items>.+)\],', drop, text)
     assert count == 7
@@ -106,8 +109,13 @@ def test_a_failing_sign_test_fails_an_explained_difference(tree, monkeypatch):
 
 def test_sign_tests_pass_reports_a_failing_test(tmp_path):
     passing = ("test_t.py", "mod.py", "VALUE = 1\n", "def test_ok():\n    assert True\n", None)
-    failing = ("test_t.py", "mod.py", "VALUE = 2\n",
-               "def test_bad():\n    assert 1 + 1 == 3, 'arithmetic'\n", None)
+    failing = (
+        "test_t.py",
+        "mod.py",
+        "VALUE = 2\n",
+        "def test_bad():\n    assert 1 + 1 == 3, 'arithmetic'\n",
+        None,
+    )
     committed, regenerated = golden.sign_tests_pass(passing, failing)
     assert committed == ""
     assert "1 failed" in regenerated and "arithmetic" in regenerated
@@ -146,8 +154,12 @@ def test_the_support_file_is_checked_and_no_toolchain_explains_a_difference_in_i
 
 
 def test_kinds_of_difference(tmp_path):
-    module = golden.Output(Path("m.mx"), Path("m_reward.py"),
-                           toolchain.header_line() + "\nA\n  Def. 4: proved\nB\n", "module")
+    module = golden.Output(
+        Path("m.mx"),
+        Path("m_reward.py"),
+        toolchain.header_line() + "\nA\n  Def. 4: proved\nB\n",
+        "module",
+    )
     assert golden.kind_of_difference(module, "A\n  Def. 4: proved\nB\n") == "header"
     assert golden.kind_of_difference(module, "A\n  Def. 4: tested only\nB\n") == "proof status"
     assert golden.kind_of_difference(module, "A\n  Def. 4: proved\nC\n") == "other"

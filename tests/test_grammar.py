@@ -83,20 +83,23 @@ def syntax_error(text: str) -> MxError:
 # ---------------------------------------------------------- term precedence
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("-x^2", "(neg (^ x 2.0))"),                       # ^ binds tighter than unary minus
-    ("-x*y", "(neg (* x y))"),                         # * / bind tighter than unary minus
-    ("-x + y", "(+ (neg x) y)"),                       # unary minus tighter than binary +
-    ("x - -y", "(- x (neg y))"),
-    ("x*-y", "(* x (neg y))"),
-    ("x^-2", "(^ x (neg 2.0))"),
-    ("2^3^2", "(^ 2.0 (^ 3.0 2.0))"),                  # ^ is right-associative
-    ("x - y - z", "(- (- x y) z)"),                    # binary - is left-associative
-    ("x/y/z", "(/ (/ x y) z)"),
-    ("x + y*z", "(+ x (* y z))"),
-    ("(x + y)*z", "(* (+ x y) z)"),
-    ("x*y^2", "(* x (^ y 2.0))"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("-x^2", "(neg (^ x 2.0))"),  # ^ binds tighter than unary minus
+        ("-x*y", "(neg (* x y))"),  # * / bind tighter than unary minus
+        ("-x + y", "(+ (neg x) y)"),  # unary minus tighter than binary +
+        ("x - -y", "(- x (neg y))"),
+        ("x*-y", "(* x (neg y))"),
+        ("x^-2", "(^ x (neg 2.0))"),
+        ("2^3^2", "(^ 2.0 (^ 3.0 2.0))"),  # ^ is right-associative
+        ("x - y - z", "(- (- x y) z)"),  # binary - is left-associative
+        ("x/y/z", "(/ (/ x y) z)"),
+        ("x + y*z", "(+ x (* y z))"),
+        ("(x + y)*z", "(* (+ x y) z)"),
+        ("x*y^2", "(* x (^ y 2.0))"),
+    ],
+)
 def test_term_precedence(text, expected):
     assert sexp(term(text)) == expected
 
@@ -104,27 +107,33 @@ def test_term_precedence(text, expected):
 # ------------------------------------------------------- formula precedence
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("!x<y & z>0", "(& (! (< x y)) (> z 0.0))"),       # the issue's `!a<b & c`
-    ("!!x>0", "(! (! (> x 0.0)))"),
-    ("x>0 | y>0 & z>0", "(| (> x 0.0) (& (> y 0.0) (> z 0.0)))"),
-    ("x>0 & y>0 | z>0", "(| (& (> x 0.0) (> y 0.0)) (> z 0.0))"),
-    ("x>0 -> y>0 | z>0", "(-> (> x 0.0) (| (> y 0.0) (> z 0.0)))"),
-    ("x>0 | y>0 -> z>0", "(-> (| (> x 0.0) (> y 0.0)) (> z 0.0))"),
-    ("x>0 <-> y>0 -> z>0", "(<-> (> x 0.0) (-> (> y 0.0) (> z 0.0)))"),
-    ("x>0 -> y>0 <-> z>0", "(<-> (-> (> x 0.0) (> y 0.0)) (> z 0.0))"),
-    ("x + 1 > y * 2", "(> (+ x 1.0) (* y 2.0))"),      # arithmetic inside comparisons
-    ("(x>0 | y>0) & z>0", "(& (| (> x 0.0) (> y 0.0)) (> z 0.0))"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("!x<y & z>0", "(& (! (< x y)) (> z 0.0))"),  # the issue's `!a<b & c`
+        ("!!x>0", "(! (! (> x 0.0)))"),
+        ("x>0 | y>0 & z>0", "(| (> x 0.0) (& (> y 0.0) (> z 0.0)))"),
+        ("x>0 & y>0 | z>0", "(| (& (> x 0.0) (> y 0.0)) (> z 0.0))"),
+        ("x>0 -> y>0 | z>0", "(-> (> x 0.0) (| (> y 0.0) (> z 0.0)))"),
+        ("x>0 | y>0 -> z>0", "(-> (| (> x 0.0) (> y 0.0)) (> z 0.0))"),
+        ("x>0 <-> y>0 -> z>0", "(<-> (> x 0.0) (-> (> y 0.0) (> z 0.0)))"),
+        ("x>0 -> y>0 <-> z>0", "(<-> (-> (> x 0.0) (> y 0.0)) (> z 0.0))"),
+        ("x + 1 > y * 2", "(> (+ x 1.0) (* y 2.0))"),  # arithmetic inside comparisons
+        ("(x>0 | y>0) & z>0", "(& (| (> x 0.0) (> y 0.0)) (> z 0.0))"),
+    ],
+)
 def test_formula_precedence(text, expected):
     assert sexp(formula(text)) == expected
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("x>0 & y>0 & z>0", "(& (> x 0.0) (& (> y 0.0) (> z 0.0)))"),
-    ("x>0 | y>0 | z>0", "(| (> x 0.0) (| (> y 0.0) (> z 0.0)))"),
-    ("x>0 -> y>0 -> z>0", "(-> (> x 0.0) (-> (> y 0.0) (> z 0.0)))"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("x>0 & y>0 & z>0", "(& (> x 0.0) (& (> y 0.0) (> z 0.0)))"),
+        ("x>0 | y>0 | z>0", "(| (> x 0.0) (| (> y 0.0) (> z 0.0)))"),
+        ("x>0 -> y>0 -> z>0", "(-> (> x 0.0) (-> (> y 0.0) (> z 0.0)))"),
+    ],
+)
 def test_right_associative_connectives(text, expected):
     # binary as parsed; `normalise` flattens & and | later
     assert sexp(parsed(text)) == expected
@@ -133,8 +142,7 @@ def test_right_associative_connectives(text, expected):
 def test_iff_is_not_associative():
     error = syntax_error("x>0 <-> y>0 <-> z>0")
     assert "<->" in str(error)
-    assert sexp(formula("(x>0 <-> y>0) <-> z>0")) == \
-        "(<-> (<-> (> x 0.0) (> y 0.0)) (> z 0.0))"
+    assert sexp(formula("(x>0 <-> y>0) <-> z>0")) == "(<-> (<-> (> x 0.0) (> y 0.0)) (> z 0.0))"
 
 
 def test_comparisons_are_not_associative():
@@ -152,25 +160,31 @@ def test_ascii_reverse_implication():
 # -------------------------------------------------------------------- Unicode
 
 
-@pytest.mark.parametrize("unicode, ascii_", [
-    ("x>0 ∧ y>0", "x>0 & y>0"),
-    ("x>0 ∨ y>0", "x>0 | y>0"),
-    ("¬x>0", "!x>0"),
-    ("x>0 → y>0", "x>0 -> y>0"),
-    ("x>0 ↔ y>0", "x>0 <-> y>0"),
-    ("x ≤ y", "x <= y"),
-    ("x ≥ y", "x >= y"),
-    ("x ≠ y", "x != y"),
-    ("x ≤ y ∧ ¬ y ≥ z ∨ x ≠ 1 → y = 0 ↔ z > 0",
-     "x <= y & ! y >= z | x != 1 -> y = 0 <-> z > 0"),
-])
+@pytest.mark.parametrize(
+    "unicode, ascii_",
+    [
+        ("x>0 ∧ y>0", "x>0 & y>0"),
+        ("x>0 ∨ y>0", "x>0 | y>0"),
+        ("¬x>0", "!x>0"),
+        ("x>0 → y>0", "x>0 -> y>0"),
+        ("x>0 ↔ y>0", "x>0 <-> y>0"),
+        ("x ≤ y", "x <= y"),
+        ("x ≥ y", "x >= y"),
+        ("x ≠ y", "x != y"),
+        (
+            "x ≤ y ∧ ¬ y ≥ z ∨ x ≠ 1 → y = 0 ↔ z > 0",
+            "x <= y & ! y >= z | x != 1 -> y = 0 <-> z > 0",
+        ),
+    ],
+)
 def test_unicode_operators(unicode, ascii_):
     assert sexp(formula(unicode)) == sexp(formula(ascii_))
 
 
 def test_unicode_precedence_matches_ascii():
     assert sexp(formula("x ≤ y ∧ ¬ y ≥ z ∨ x ≠ 1 → y = 0 ↔ z > 0")) == (
-        "(<-> (-> (| (& (<= x y) (! (>= y z))) (!= x 1.0)) (= y 0.0)) (> z 0.0))")
+        "(<-> (-> (| (& (<= x y) (! (>= y z))) (!= x 1.0)) (= y 0.0)) (> z 0.0))"
+    )
 
 
 # ------------------------------------------------------ names and spellings
@@ -189,17 +203,20 @@ def test_post_state_spellings(text):
     assert sexp(resolved) == "(> x+ y)"
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("x+y > 0", "(> (+ x y) 0.0)"),                   # a sum, not a post-state variable
-    ("x + y > 0", "(> (+ x y) 0.0)"),
-    ("x+(y) > 0", "(> (+ x y) 0.0)"),
-    ("x+1 > 0", "(> (+ x 1.0) 0.0)"),
-    ("x++y > 0", "(> (+ x+ y) 0.0)"),                  # post-state of x plus y
-    ("x+ + y > 0", "(> (+ x+ y) 0.0)"),
-    ("x+ * 2 > 0", "(> (* x+ 2.0) 0.0)"),
-    ("x+ > -y", "(> x+ (neg y))"),
-    ("xpost - y > 0", "(> (- x+ y) 0.0)"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("x+y > 0", "(> (+ x y) 0.0)"),  # a sum, not a post-state variable
+        ("x + y > 0", "(> (+ x y) 0.0)"),
+        ("x+(y) > 0", "(> (+ x y) 0.0)"),
+        ("x+1 > 0", "(> (+ x 1.0) 0.0)"),
+        ("x++y > 0", "(> (+ x+ y) 0.0)"),  # post-state of x plus y
+        ("x+ + y > 0", "(> (+ x+ y) 0.0)"),
+        ("x+ * 2 > 0", "(> (* x+ 2.0) 0.0)"),
+        ("x+ > -y", "(> x+ (neg y))"),
+        ("xpost - y > 0", "(> (- x+ y) 0.0)"),
+    ],
+)
 def test_post_state_plus_versus_sum(text, expected):
     assert sexp(formula(text)) == expected
 
@@ -225,10 +242,20 @@ def test_builtin_functions():
     assert sexp(term("min(max(x, 1), abs(y))")) == "(min (max x 1.0) (abs y))"
 
 
-@pytest.mark.parametrize("text, value", [
-    ("1.5e3", 1500.0), ("2E-2", 0.02), ("1e+2", 100.0), (".5", 0.5), ("3.", 3.0),
-    ("0.1", 0.1), ("42", 42.0), ("6.02e23", 6.02e23), ("1e-300", 1e-300),
-])
+@pytest.mark.parametrize(
+    "text, value",
+    [
+        ("1.5e3", 1500.0),
+        ("2E-2", 0.02),
+        ("1e+2", 100.0),
+        (".5", 0.5),
+        ("3.", 3.0),
+        ("0.1", 0.1),
+        ("42", 42.0),
+        ("6.02e23", 6.02e23),
+        ("1e-300", 1e-300),
+    ],
+)
 def test_numbers(text, value):
     node = term(text)
     assert isinstance(node, ast.Num) and node.value == value
@@ -244,9 +271,11 @@ def test_true_false():
 
 
 def test_comments():
-    text = ("// line comment at the start\n"
-            "x > 0 // to the end of the line & y > 0\n"
-            "  & /* block */ y > 0 /* multi\n line * / ** block */ & z > 0 /* a */ /* b */")
+    text = (
+        "// line comment at the start\n"
+        "x > 0 // to the end of the line & y > 0\n"
+        "  & /* block */ y > 0 /* multi\n line * / ** block */ & z > 0 /* a */ /* b */"
+    )
     assert sexp(formula(text)) == "(& (> x 0.0) (& (> y 0.0) (> z 0.0)))"
 
 
@@ -260,23 +289,26 @@ def test_comment_between_declarations_keeps_positions():
 # ------------------------------------------------------------ printing
 
 
-@pytest.mark.parametrize("text", [
-    "-x^2 + 4 >= 0",
-    "!x < y & z > 0",
-    "x > 0 | y > 0 & z > 0",
-    "(x > 0 | y > 0) & z > 0",
-    "x > 0 -> y > 0 -> z > 0",
-    "(x > 0 -> y > 0) -> z > 0",
-    "x > 0 <-> y > 0",
-    "x - (y - z) > 0",
-    "x / (y * z) > 0",
-    "(-x)^2 > 0",
-    "2^3^2 > x",
-    "(2^3)^2 > x",
-    "min(x, y, z) > max(x, y) & abs(x) < exp(y)",
-    "xpost = x + 1 & y+ >= y",
-    "A() >= x",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "-x^2 + 4 >= 0",
+        "!x < y & z > 0",
+        "x > 0 | y > 0 & z > 0",
+        "(x > 0 | y > 0) & z > 0",
+        "x > 0 -> y > 0 -> z > 0",
+        "(x > 0 -> y > 0) -> z > 0",
+        "x > 0 <-> y > 0",
+        "x - (y - z) > 0",
+        "x / (y * z) > 0",
+        "(-x)^2 > 0",
+        "2^3^2 > x",
+        "(2^3)^2 > x",
+        "min(x, y, z) > max(x, y) & abs(x) < exp(y)",
+        "xpost = x + 1 & y+ >= y",
+        "A() >= x",
+    ],
+)
 def test_show_reads_back_as_the_same_formula(text):
     resolved = formula(text)
     assert formula(show(resolved)) == resolved
@@ -284,7 +316,9 @@ def test_show_reads_back_as_the_same_formula(text):
 
 # ------------------------------------------------- meaning (one compiled module)
 
-SOURCE = HEADER + """
+SOURCE = (
+    HEADER
+    + """
 monitor negpow = -x^2 + 4 >= 0;                        // -(x^2) + 4
 monitor powassoc = 2^3^2 = x;                          // 2^(3^2) = 512
 monitor unaryprod = -x*y >= 0;                         // -(x*y)
@@ -298,6 +332,7 @@ monitor nested = !x<y & z>0;
 monitor post = xpost = x + 1 & y+ >= y;
 monitor unicode = x ≥ 0 ∧ ¬(y ≤ 0) ∨ x ≠ x;
 """
+)
 
 
 @pytest.fixture(scope="module")
@@ -307,13 +342,13 @@ def grammar_module():
 
 def test_meaning_of_precedence(grammar_module):
     m = grammar_module
-    assert m.negpow_robustness(1.0) == 3.0          # -(1) + 4, not (-1)^2 + 4 = 5
+    assert m.negpow_robustness(1.0) == 3.0  # -(1) + 4, not (-1)^2 + 4 = 5
     assert m.negpow_robustness(3.0) == -5.0
     assert m.negpow_verdict(2.0)
     assert m.powassoc_verdict(512.0) and not m.powassoc_verdict(64.0)
     assert m.powassoc_robustness(64.0) == -448.0
     assert m.unaryprod_robustness(2.0, 3.0) == -6.0
-    assert m.divassoc_robustness(8.0, 2.0) == -1.0   # 8/2/2 = 2 (8/(2/2) would be 8)
+    assert m.divassoc_robustness(8.0, 2.0) == -1.0  # 8/2/2 = 2 (8/(2/2) would be 8)
     # !(x < y) & z > 0: min(x - y, z)
     assert m.nested_robustness(3.0, 1.0, 5.0) == 2.0
     assert m.nested_robustness(1.0, 3.0, 5.0) == -2.0
@@ -325,16 +360,16 @@ def test_meaning_of_functions_and_numbers(grammar_module):
     assert m.funcs_robustness(1.0, 5.0) == pytest.approx(1.0)
     assert m.funcs_verdict(1.0, 5.0)
     assert m.sci_verdict(1500.0, 4.9) and not m.sci_verdict(1500.5, 4.9)
-    assert m.sci_robustness(0.0, 4.0) == pytest.approx(0.02)   # min(1500, 0.02, 1)
+    assert m.sci_robustness(0.0, 4.0) == pytest.approx(0.02)  # min(1500, 0.02, 1)
 
 
 def test_meaning_of_connectives(grammar_module):
     m = grammar_module
-    assert m.truth_robustness(2.0) == 2.0           # min(∞, max(-∞, 2))
+    assert m.truth_robustness(2.0) == 2.0  # min(∞, max(-∞, 2))
     assert m.truth_verdict(2.0) and not m.truth_verdict(-2.0)
-    assert m.impl_robustness(1.0, -2.0) == -1.0     # max(-x, y)
+    assert m.impl_robustness(1.0, -2.0) == -1.0  # max(-x, y)
     assert m.impl_robustness(-1.0, -2.0) == 1.0
-    assert m.iff_robustness(1.0, 2.0) == 1.0        # max(min(x, y), min(-x, -y))
+    assert m.iff_robustness(1.0, 2.0) == 1.0  # max(min(x, y), min(-x, -y))
     assert m.iff_robustness(-1.0, 2.0) == -1.0
     assert m.iff_robustness(-1.0, -3.0) == 1.0
     assert not m.iff_verdict(-1.0, 2.0)
@@ -347,46 +382,58 @@ def test_meaning_of_connectives(grammar_module):
 def test_meaning_of_post_state(grammar_module):
     m = grammar_module
     assert m.MONITORS["post"]["arguments"] == ("x", "y", "xpost", "ypost")
-    assert m.post_robustness(1.0, 2.0, 2.0, 3.0) == 1.0    # x+ = x + 1 holds: Q(y+ >= y)
-    assert m.post_robustness(1.0, 2.0, 2.5, 3.0) == -0.5   # else -|x+ - (x + 1)|
+    assert m.post_robustness(1.0, 2.0, 2.0, 3.0) == 1.0  # x+ = x + 1 holds: Q(y+ >= y)
+    assert m.post_robustness(1.0, 2.0, 2.5, 3.0) == -0.5  # else -|x+ - (x + 1)|
     assert m.post_verdict(1.0, 2.0, 2.0, 2.0)
     assert not m.post_verdict(1.0, 2.0, 2.5, 3.0)
 
 
 def test_monitor_without_arguments():
-    m = dlreward.compile_source("monitor always = true;\nmonitor never = !true;\n",
-                                "no_arguments.mx")
+    m = dlreward.compile_source(
+        "monitor always = true;\nmonitor never = !true;\n", "no_arguments.mx"
+    )
     assert m.always_verdict() and m.always_robustness() == math.inf
     assert not m.never_verdict() and m.never_robustness() == -math.inf
 
 
 def test_componentwise_inline_in_reward_with_options():
-    source = (HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
-              "monitor m = x > 0;\n"
-              "reward R = potential_shaping(Q(m) with C on {x}, gamma = 0.5);\n")
+    source = (
+        HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
+        "monitor m = x > 0;\n"
+        "reward R = potential_shaping(Q(m) with C on {x}, gamma = 0.5);\n"
+    )
     reward = resolve(parse(source, "inline.mx")).rewards["R"]
     assert reward.options["gamma"] == 0.5
     assert [rule.scaling for rule in reward.safety.rules] == ["C"]
     assert reward.safety.rules[0].variables == frozenset({"x"})
 
 
-@pytest.mark.parametrize("call, message", [
-    ("potential_shaping(Q(m), C on {x})", "'C on ...' needs 'with'"),
-    ("potential_shaping(Q(m) with C on {x}, gamma = 1, C on {x})",
-     "scale rules must come before the options"),
-])
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        ("potential_shaping(Q(m), C on {x})", "'C on ...' needs 'with'"),
+        (
+            "potential_shaping(Q(m) with C on {x}, gamma = 1, C on {x})",
+            "scale rules must come before the options",
+        ),
+    ],
+)
 def test_scale_rules_in_a_reward_call_are_checked(call, message):
-    source = (HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
-              "monitor m = x > 0;\n"
-              f"reward R = {call};\n")
+    source = (
+        HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
+        "monitor m = x > 0;\n"
+        f"reward R = {call};\n"
+    )
     with pytest.raises(MxError, match=message):
         parse(source, "rules.mx")
 
 
 def test_componentwise_in_parentheses_inside_reward():
-    source = (HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
-              "monitor m = x > 0;\n"
-              "reward R = potential_shaping((Q(m) with C on {x}), gamma = 0.5);\n")
+    source = (
+        HEADER + "scaling C(r) = r if r > 0, r^3 otherwise;\n"
+        "monitor m = x > 0;\n"
+        "reward R = potential_shaping((Q(m) with C on {x}), gamma = 0.5);\n"
+    )
     model = resolve(parse(source, "paren.mx"))
     assert model.rewards["R"].options["gamma"] == 0.5
 

@@ -48,10 +48,8 @@ def test_the_jnp_environment_is_the_gymnasium_one(seed):
             assert float(result.baseline_reward) == pytest.approx(reward, rel=1e-12, abs=1e-12)
             np.testing.assert_allclose(np.asarray(jax_observation), observation, rtol=1e-6)
             for key in info["s0"]:
-                assert float(result.s0[key]) == pytest.approx(info["s0"][key], rel=1e-12,
-                                                              abs=1e-9)
-                assert float(result.s1[key]) == pytest.approx(info["s1"][key], rel=1e-12,
-                                                              abs=1e-9)
+                assert float(result.s0[key]) == pytest.approx(info["s0"][key], rel=1e-12, abs=1e-9)
+                assert float(result.s1[key]) == pytest.approx(info["s1"][key], rel=1e-12, abs=1e-9)
             assert (bool(result.terminated), bool(result.truncated)) == (terminated, truncated)
             if terminated or truncated:
                 break
@@ -90,16 +88,36 @@ def test_the_loop_s_reward_is_the_wrappers_reward(agent):
 # the compiled scans: so both sessions of that run and every single-seed run here are the same
 # programs, compiled once per test run (JAX's persistent cache, `conftest.py`). The buffer
 # wraps after step 200.
-TINY = ["--steps", "300", "--learning-starts", "100", "--epoch-steps", "50",
-        "--eval-every-epochs", "2", "--eval-episodes", "2", "--checkpoint-every-epochs", "2",
-        "--buffer-size", "200", "--batch-size", "32", "--max-episode-steps", "300",
-        "--no-progress-bar", "--library", "jax"]
+TINY = [
+    "--steps",
+    "300",
+    "--learning-starts",
+    "100",
+    "--epoch-steps",
+    "50",
+    "--eval-every-epochs",
+    "2",
+    "--eval-episodes",
+    "2",
+    "--checkpoint-every-epochs",
+    "2",
+    "--buffer-size",
+    "200",
+    "--batch-size",
+    "32",
+    "--max-episode-steps",
+    "300",
+    "--no-progress-bar",
+    "--library",
+    "jax",
+]
 
 
 def rows(run) -> list:
     with open(run / "metrics.csv", newline="") as file:
-        return [{k: v for k, v in row.items() if k != "wall_seconds"}
-                for row in csv.DictReader(file)]
+        return [
+            {k: v for k, v in row.items() if k != "wall_seconds"} for row in csv.DictReader(file)
+        ]
 
 
 @pytest.fixture(scope="module")
@@ -112,13 +130,32 @@ def pbrs2_seed0(tmp_path_factory):
 
 
 def test_a_jax_run_resumes_exactly_and_evaluates_in_the_gymnasium_environment(
-        pbrs2_seed0, tmp_path, capsys):
+    pbrs2_seed0, tmp_path, capsys
+):
     whole, split = tmp_path / "whole", tmp_path / "split"
     shutil.copytree(pbrs2_seed0, whole)  # `evaluate` below writes into the run folder
-    assert main(["train", "--out", str(split), "--agent", "pbrs2", *TINY[:-3], "--steps", "200",
-                 "--no-progress-bar", "--library", "jax"]) == 0
-    assert "step 101: 100 warm-up steps of random actions done, learning begins" in \
-        capsys.readouterr().out
+    assert (
+        main(
+            [
+                "train",
+                "--out",
+                str(split),
+                "--agent",
+                "pbrs2",
+                *TINY[:-3],
+                "--steps",
+                "200",
+                "--no-progress-bar",
+                "--library",
+                "jax",
+            ]
+        )
+        == 0
+    )
+    assert (
+        "step 101: 100 warm-up steps of random actions done, learning begins"
+        in capsys.readouterr().out
+    )
     assert main(["train", "--out", str(split), "--resume", "--steps", "300"]) == 0
     # the checkpoint holds the whole loop (buffer, optimisers, random key): the same numbers;
     # epochs count after the 100 warm-up steps (the paper's protocol): evaluations at 200, 300
@@ -132,14 +169,27 @@ def test_a_jax_run_resumes_exactly_and_evaluates_in_the_gymnasium_environment(
     last = rows(whole)[-1]
     assert evaluation["trained_steps"] == 300
     assert evaluation["mean"]["baseline_return"] == pytest.approx(
-        float(last["eval_baseline_return"]), rel=1e-6)
-    assert evaluation["mean"]["training_return"] == pytest.approx(float(last["eval_return"]),
-                                                                  rel=1e-6)
+        float(last["eval_baseline_return"]), rel=1e-6
+    )
+    assert evaluation["mean"]["training_return"] == pytest.approx(
+        float(last["eval_return"]), rel=1e-6
+    )
 
 
 def test_unsupported_settings_are_refused(tmp_path, capsys):
-    assert main(["train", "--out", str(tmp_path / "s"), *TINY, "--env-id",
-                 "dlreward/LongiControlStochastic-v0"]) == 1
+    assert (
+        main(
+            [
+                "train",
+                "--out",
+                str(tmp_path / "s"),
+                *TINY,
+                "--env-id",
+                "dlreward/LongiControlStochastic-v0",
+            ]
+        )
+        == 1
+    )
     assert "trains on dlreward/LongiControl-v0 only" in capsys.readouterr().err
     assert dataclasses.replace(TrainConfig(), library="jax").resolved().library == "jax"
 
@@ -149,9 +199,28 @@ def test_seeds_trained_together_match_each_trained_alone(pbrs2_seed0, tmp_path):
     metrics that each run alone has (vmap batches the same float operations; allow float32
     rounding of reordered sums), and each run folder is complete."""
     settings = TINY[:-3]  # no --no-progress-bar (a sweep has none), no --library
-    assert main(["sweep", "--agents", "pbrs2", "--seeds", "0", "1", "--seeds-together", "2",
-                 "--workers", "1", "--library", "jax", "--out", str(tmp_path / "together"),
-                 *settings]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--agents",
+                "pbrs2",
+                "--seeds",
+                "0",
+                "1",
+                "--seeds-together",
+                "2",
+                "--workers",
+                "1",
+                "--library",
+                "jax",
+                "--out",
+                str(tmp_path / "together"),
+                *settings,
+            ]
+        )
+        == 0
+    )
     alone = {0: pbrs2_seed0, 1: tmp_path / "alone1"}
     assert main(["train", "--agent", "pbrs2", "--seed", "1", "--out", str(alone[1]), *TINY]) == 0
     for seed in (0, 1):
@@ -159,13 +228,32 @@ def test_seeds_trained_together_match_each_trained_alone(pbrs2_seed0, tmp_path):
         assert (together / "model.npz").is_file() and (together / "training.json").is_file()
         got, want = rows(together), rows(alone[seed])
         assert [r["step"] for r in got] == [r["step"] for r in want] == ["200", "300"]
-        for a, b in zip(got, want):
+        for a, b in zip(got, want, strict=True):
             assert float(a["eval_return"]) == pytest.approx(float(b["eval_return"]), rel=1e-4)
     # the two seeds are two runs, not one run twice
-    assert rows(tmp_path / "together" / "pbrs2-seed0") != rows(tmp_path / "together" / "pbrs2-seed1")
+    assert rows(tmp_path / "together" / "pbrs2-seed0") != rows(
+        tmp_path / "together" / "pbrs2-seed1"
+    )
 
 
 def test_seeds_together_needs_the_jax_library(tmp_path, capsys):
-    assert main(["sweep", "--agents", "lcr1", "--seeds", "0", "1", "--seeds-together", "2",
-                 "--out", str(tmp_path), "--steps", "10"]) != 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--agents",
+                "lcr1",
+                "--seeds",
+                "0",
+                "1",
+                "--seeds-together",
+                "2",
+                "--out",
+                str(tmp_path),
+                "--steps",
+                "10",
+            ]
+        )
+        != 0
+    )
     assert "--seeds-together needs --library jax" in capsys.readouterr().err

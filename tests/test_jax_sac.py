@@ -33,17 +33,27 @@ def copy_into(linear, layer) -> None:
 
 def sb3_twin(networks):
     """An SB3 SAC with the paper's structure and `networks`' weights (critic targets too)."""
-    model = SAC("MlpPolicy", gym.make("dlreward/LongiControl-v0"), learning_rate=RATE,
-                batch_size=BATCH, tau=0.01, gamma=0.99, ent_coef="auto", target_entropy=-1.0,
-                policy_kwargs={"net_arch": [64, 64]}, device="cpu", seed=0)
+    model = SAC(
+        "MlpPolicy",
+        gym.make("dlreward/LongiControl-v0"),
+        learning_rate=RATE,
+        batch_size=BATCH,
+        tau=0.01,
+        gamma=0.99,
+        ent_coef="auto",
+        target_entropy=-1.0,
+        policy_kwargs={"net_arch": [64, 64]},
+        device="cpu",
+        seed=0,
+    )
     actor = model.actor
     copy_into(actor.latent_pi[0], networks.actor["trunk"][0])
     copy_into(actor.latent_pi[2], networks.actor["trunk"][1])
     copy_into(actor.mu, networks.actor["mean"])
     copy_into(actor.log_std, networks.actor["log_std"])
     for critic in (model.critic, model.critic_target):
-        for q, layers in zip(critic.q_networks, networks.critics):
-            for linear, layer in zip((q[0], q[2], q[4]), layers):
+        for q, layers in zip(critic.q_networks, networks.critics, strict=True):
+            for linear, layer in zip((q[0], q[2], q[4]), layers, strict=True):
                 copy_into(linear, layer)
     # fresh optimisers: their state must start from the copied weights
     actor.optimizer = torch.optim.Adam(actor.parameters(), lr=RATE)
@@ -53,10 +63,12 @@ def sb3_twin(networks):
 
 
 def assert_same(linear, layer) -> None:
-    np.testing.assert_allclose(linear.weight.detach().numpy().T, np.asarray(layer["w"]),
-                               atol=2e-7, rtol=1e-5)
-    np.testing.assert_allclose(linear.bias.detach().numpy(), np.asarray(layer["b"]),
-                               atol=2e-7, rtol=1e-5)
+    np.testing.assert_allclose(
+        linear.weight.detach().numpy().T, np.asarray(layer["w"]), atol=2e-7, rtol=1e-5
+    )
+    np.testing.assert_allclose(
+        linear.bias.detach().numpy(), np.asarray(layer["b"]), atol=2e-7, rtol=1e-5
+    )
 
 
 def test_two_updates_equal_stable_baselines3_s(monkeypatch):
@@ -64,17 +76,23 @@ def test_two_updates_equal_stable_baselines3_s(monkeypatch):
     learner = init_learner(jax.random.PRNGKey(3), hyper, (64, 64))
     model = sb3_twin(learner.networks)
     rng = np.random.default_rng(0)
-    batch = {"obs": rng.uniform(0, 1, (BATCH, 8)), "action": rng.uniform(-1, 1, (BATCH, 1)),
-             "reward": rng.normal(0, 1, BATCH), "next_obs": rng.uniform(0, 1, (BATCH, 8)),
-             "terminated": (rng.uniform(0, 1, BATCH) < 0.3).astype(float)}
+    batch = {
+        "obs": rng.uniform(0, 1, (BATCH, 8)),
+        "action": rng.uniform(-1, 1, (BATCH, 1)),
+        "reward": rng.normal(0, 1, BATCH),
+        "next_obs": rng.uniform(0, 1, (BATCH, 8)),
+        "terminated": (rng.uniform(0, 1, BATCH) < 0.3).astype(float),
+    }
     batch = {name: value.astype(np.float32) for name, value in batch.items()}
-    samples = ReplayBufferSamples(*(torch.tensor(batch[name]) for name in (
-        "obs", "action", "next_obs")), torch.tensor(batch["terminated"][:, None]),
-        torch.tensor(batch["reward"][:, None]))
+    samples = ReplayBufferSamples(
+        *(torch.tensor(batch[name]) for name in ("obs", "action", "next_obs")),
+        torch.tensor(batch["terminated"][:, None]),
+        torch.tensor(batch["reward"][:, None]),
+    )
     monkeypatch.setattr(model.replay_buffer, "sample", lambda *args, **kwargs: samples)
     queue = []
 
-    def rsample(self, sample_shape=torch.Size()):
+    def rsample(self, sample_shape=None):  # the shape is unused: the queue holds the noise
         return self.loc + self.scale * queue.pop(0)
 
     monkeypatch.setattr(torch.distributions.Normal, "rsample", rsample)
@@ -83,17 +101,23 @@ def test_two_updates_equal_stable_baselines3_s(monkeypatch):
         noise, next_noise = (rng.normal(0, 1, (BATCH, 1)).astype(np.float32) for _ in range(2))
         queue += [torch.tensor(noise), torch.tensor(next_noise)]
         model.train(gradient_steps=1, batch_size=BATCH)
-        learner = update(learner, {k: jnp.asarray(v) for k, v in batch.items()},
-                         {"obs": jnp.asarray(noise), "next_obs": jnp.asarray(next_noise)}, hyper)
+        learner = update(
+            learner,
+            {k: jnp.asarray(v) for k, v in batch.items()},
+            {"obs": jnp.asarray(noise), "next_obs": jnp.asarray(next_noise)},
+            hyper,
+        )
         nets = learner.networks
         assert_same(model.actor.latent_pi[0], nets.actor["trunk"][0])
         assert_same(model.actor.latent_pi[2], nets.actor["trunk"][1])
         assert_same(model.actor.mu, nets.actor["mean"])
         assert_same(model.actor.log_std, nets.actor["log_std"])
-        for critic, mine in ((model.critic, nets.critics),
-                             (model.critic_target, nets.target_critics)):
-            for q, layers in zip(critic.q_networks, mine):
-                for linear, layer in zip((q[0], q[2], q[4]), layers):
+        for critic, mine in (
+            (model.critic, nets.critics),
+            (model.critic_target, nets.target_critics),
+        ):
+            for q, layers in zip(critic.q_networks, mine, strict=True):
+                for linear, layer in zip((q[0], q[2], q[4]), layers, strict=True):
                     assert_same(linear, layer)
         assert float(nets.log_alpha) == pytest.approx(model.log_ent_coef.item(), abs=1e-7)
     assert not queue  # both used exactly the noise they were given
@@ -134,10 +158,18 @@ def test_a_run_does_not_depend_on_the_steps_per_scan():
     from dlreward.experiments.sac import numerics
 
     scan, warm_up, learn = 37, 2 * 37, 6 * 37
-    config = TrainConfig(agent="lcr1", steps=warm_up + learn, learning_starts=warm_up,
-                         buffer_size=64, batch_size=16, library="jax", algorithm="sac",
-                         warmup_actions="symmetric", epoch_reset=False,
-                         epochs_after_warmup=False).resolved()
+    config = TrainConfig(
+        agent="lcr1",
+        steps=warm_up + learn,
+        learning_starts=warm_up,
+        buffer_size=64,
+        batch_size=16,
+        library="jax",
+        algorithm="sac",
+        warmup_actions="symmetric",
+        epoch_reset=False,
+        epochs_after_warmup=False,
+    ).resolved()
     with numerics("jax"):
         env, agent, hyper = LongiControlJax.make(), agent_reward(config), hyper_of(config)
         ends = []
@@ -147,7 +179,7 @@ def test_a_run_does_not_depend_on_the_steps_per_scan():
             carry = loop.learn(loop.warm_up(carry, warm_up), learn)
             ends.append(jax.tree_util.tree_leaves(jax.device_get(carry)))
     assert len(ends[0]) == len(ends[1])
-    for one, other in zip(*ends):
+    for one, other in zip(*ends, strict=True):
         np.testing.assert_array_equal(one, other)
 
 
@@ -161,14 +193,21 @@ def test_every_algorithm_has_the_one_interface_and_no_two_classes_share_a_name()
     from dlreward.experiments import jax_networks, jax_sac, jax_sac_sb3, jax_sac_v1, jax_train
 
     assert set(jax_sac.ALGORITHMS) == set(config_module.ALGORITHMS)
-    interface = {"init_learner": ["key", "hyper", "hidden"],
-                 "update": ["learner", "batch", "key", "hyper"],
-                 "update_with_noise": ["learner", "batch", "noise", "hyper"]}
+    interface = {
+        "init_learner": ["key", "hyper", "hidden"],
+        "update": ["learner", "batch", "key", "hyper"],
+        "update_with_noise": ["learner", "batch", "noise", "hyper"],
+    }
     for module in jax_sac.ALGORITHMS.values():
         for name, parameters in interface.items():
             assert list(inspect.signature(getattr(module, name)).parameters) == parameters, (
-                module.__name__, name)
-    classes = [name for module in (jax_networks, jax_sac, jax_sac_sb3, jax_sac_v1, jax_train)
-               for name, value in vars(module).items()
-               if inspect.isclass(value) and value.__module__ == module.__name__]
+                module.__name__,
+                name,
+            )
+    classes = [
+        name
+        for module in (jax_networks, jax_sac, jax_sac_sb3, jax_sac_v1, jax_train)
+        for name, value in vars(module).items()
+        if inspect.isclass(value) and value.__module__ == module.__name__
+    ]
     assert len(classes) == len(set(classes)), sorted(classes)

@@ -88,11 +88,16 @@ class PaperSac:
         self.q1, self.q2 = (Mlp(layers) for layers in networks.critics)
         self.value = Mlp(networks.value)
         self.target_value = Mlp(networks.target_value)
-        self.log_alpha = torch.tensor(np.asarray(networks.log_alpha).reshape(1),
-                                      requires_grad=True)
-        self.optimisers = {name: torch.optim.Adam(module.parameters(), lr=RATE) for name, module
-                           in (("policy", self.policy), ("q1", self.q1), ("q2", self.q2),
-                               ("value", self.value))}
+        self.log_alpha = torch.tensor(np.asarray(networks.log_alpha).reshape(1), requires_grad=True)
+        self.optimisers = {
+            name: torch.optim.Adam(module.parameters(), lr=RATE)
+            for name, module in (
+                ("policy", self.policy),
+                ("q1", self.q1),
+                ("q2", self.q2),
+                ("value", self.value),
+            )
+        }
         self.alpha_optimiser = torch.optim.Adam([self.log_alpha], lr=RATE)
 
     def update(self, batch, noise):
@@ -112,30 +117,44 @@ class PaperSac:
         mse = torch.nn.MSELoss()
         q1_loss = mse(q1_pred, q_target.detach())
         q2_loss = mse(q2_pred, q_target.detach())
-        q_new = torch.min(self.q1(torch.cat((state, new_action), dim=1)),
-                          self.q2(torch.cat((state, new_action), dim=1)))
+        q_new = torch.min(
+            self.q1(torch.cat((state, new_action), dim=1)),
+            self.q2(torch.cat((state, new_action), dim=1)),
+        )
         value_loss = mse(value_pred, (q_new - alpha * log_pi).detach())
         policy_loss = torch.mean(alpha * log_pi - q_new)  # reaches Q1 and Q2
 
-        for name, loss in (("q1", q1_loss), ("q2", q2_loss), ("value", value_loss),
-                           ("policy", policy_loss)):
+        for name, loss in (
+            ("q1", q1_loss),
+            ("q2", q2_loss),
+            ("value", value_loss),
+            ("policy", policy_loss),
+        ):
             self.optimisers[name].zero_grad()
             loss.backward()
         for name in ("q1", "q2", "value", "policy"):
             self.optimisers[name].step()
         with torch.no_grad():
-            for target, source in zip(self.target_value.parameters(), self.value.parameters()):
+            for target, source in zip(
+                self.target_value.parameters(), self.value.parameters(), strict=True
+            ):
                 target.copy_(target * (1 - TAU) + source * TAU)
 
 
 def pairs(paper: PaperSac, nets) -> list:
     """(torch tensor, jax array) for every weight, bias and log α of the two implementations."""
-    linears = [*zip(paper.policy.trunk, nets.actor["trunk"]),
-               (paper.policy.mean, nets.actor["mean"]),
-               (paper.policy.log_std, nets.actor["log_std"])]
-    for module, layers in ((paper.q1, nets.critics[0]), (paper.q2, nets.critics[1]),
-                           (paper.value, nets.value), (paper.target_value, nets.target_value)):
-        linears += zip(module.layers, layers)
+    linears = [
+        *zip(paper.policy.trunk, nets.actor["trunk"], strict=True),
+        (paper.policy.mean, nets.actor["mean"]),
+        (paper.policy.log_std, nets.actor["log_std"]),
+    ]
+    for module, layers in (
+        (paper.q1, nets.critics[0]),
+        (paper.q2, nets.critics[1]),
+        (paper.value, nets.value),
+        (paper.target_value, nets.target_value),
+    ):
+        linears += zip(module.layers, layers, strict=True)
     found = [(paper.log_alpha, nets.log_alpha.reshape(1))]
     for linear, layer in linears:
         found += [(linear.weight.T, layer["w"]), (linear.bias, layer["b"])]
@@ -155,42 +174,59 @@ TOLERANCES = {np.float32: 0.02 * RATE, np.float64: 1e-11}
 @pytest.mark.parametrize("dtype", list(TOLERANCES), ids=lambda d: d.__name__)
 def test_two_updates_equal_the_paper_s_algorithm_in_torch(dtype):
     torch.set_num_threads(1)
-    hyper = Hyper(RATE, GAMMA, TAU, TARGET_ENTROPY, BATCH, "relu", 1000, 10, 1,
-                  algorithm="sac-v1")
+    hyper = Hyper(RATE, GAMMA, TAU, TARGET_ENTROPY, BATCH, "relu", 1000, 10, 1, algorithm="sac-v1")
     with jax.enable_x64(True):  # as the loop runs (its networks float32), float64 possible
         learner = init_learner(jax.random.PRNGKey(3), hyper, (64, 64))
-        learner = jax.tree_util.tree_map(lambda x: x.astype(dtype) if x.dtype == np.float32
-                                         else x, learner)
+        learner = jax.tree_util.tree_map(
+            lambda x: x.astype(dtype) if x.dtype == np.float32 else x, learner
+        )
         paper = PaperSac(learner.networks)
         step = jax.jit(update_with_noise, static_argnums=3)
         rng = np.random.default_rng(0)
         for _ in range(2):
-            batch = {"obs": rng.uniform(0, 1, (BATCH, 8)),
-                     "action": rng.uniform(-1, 1, (BATCH, 1)),
-                     "reward": rng.normal(-1, 1, BATCH),
-                     "next_obs": rng.uniform(0, 1, (BATCH, 8)),
-                     "terminated": (rng.uniform(0, 1, BATCH) < 0.3).astype(float)}
+            batch = {
+                "obs": rng.uniform(0, 1, (BATCH, 8)),
+                "action": rng.uniform(-1, 1, (BATCH, 1)),
+                "reward": rng.normal(-1, 1, BATCH),
+                "next_obs": rng.uniform(0, 1, (BATCH, 8)),
+                "terminated": (rng.uniform(0, 1, BATCH) < 0.3).astype(float),
+            }
             batch = {name: value.astype(dtype) for name, value in batch.items()}
             noise = rng.normal(0, 1, (BATCH, 1)).astype(dtype)
-            paper.update([torch.tensor(batch[name]).reshape(BATCH, -1) for name in (
-                "obs", "action", "reward", "next_obs", "terminated")], torch.tensor(noise))
-            learner = step(learner, {k: jnp.asarray(v) for k, v in batch.items()},
-                           {"obs": jnp.asarray(noise)}, hyper)
+            paper.update(
+                [
+                    torch.tensor(batch[name]).reshape(BATCH, -1)
+                    for name in ("obs", "action", "reward", "next_obs", "terminated")
+                ],
+                torch.tensor(noise),
+            )
+            learner = step(
+                learner,
+                {k: jnp.asarray(v) for k, v in batch.items()},
+                {"obs": jnp.asarray(noise)},
+                hyper,
+            )
             found = pairs(paper, learner.networks)
             assert len(found) == 1 + 2 * 16  # log α, 16 layers
             for theirs, mine in found:
                 assert mine.dtype == dtype
-                np.testing.assert_allclose(theirs.detach().numpy(), np.asarray(mine), rtol=0,
-                                           atol=TOLERANCES[dtype])
+                np.testing.assert_allclose(
+                    theirs.detach().numpy(), np.asarray(mine), rtol=0, atol=TOLERANCES[dtype]
+                )
 
 
 def test_every_layer_starts_xavier_uniform_with_bias_one_tenth_and_target_v_equals_v():
-    hyper = Hyper(RATE, GAMMA, TAU, TARGET_ENTROPY, BATCH, "relu", 1000, 10, 1,
-                  algorithm="sac-v1")
+    hyper = Hyper(RATE, GAMMA, TAU, TARGET_ENTROPY, BATCH, "relu", 1000, 10, 1, algorithm="sac-v1")
     with jax.enable_x64(True):  # as the loop initialises them
         nets = init_learner(jax.random.PRNGKey(0), hyper, (64, 64)).networks
-    layers = [*nets.actor["trunk"], nets.actor["mean"], nets.actor["log_std"],
-              *nets.critics[0], *nets.critics[1], *nets.value]
+    layers = [
+        *nets.actor["trunk"],
+        nets.actor["mean"],
+        nets.actor["log_std"],
+        *nets.critics[0],
+        *nets.critics[1],
+        *nets.value,
+    ]
     assert len(layers) == 13
     for layer in layers:
         w = np.asarray(layer["w"])
@@ -199,8 +235,11 @@ def test_every_layer_starts_xavier_uniform_with_bias_one_tenth_and_target_v_equa
         if w.size >= 64:  # a uniform sample fills its interval
             assert np.abs(w).max() > 0.8 * bound
         np.testing.assert_array_equal(np.asarray(layer["b"]), np.float32(0.1))
-    for target, value in zip(jax.tree_util.tree_leaves(nets.target_value),
-                             jax.tree_util.tree_leaves(nets.value)):
+    for target, value in zip(
+        jax.tree_util.tree_leaves(nets.target_value),
+        jax.tree_util.tree_leaves(nets.value),
+        strict=True,
+    ):
         np.testing.assert_array_equal(target, value)
     assert float(nets.log_alpha) == 0.0
 
@@ -212,10 +251,20 @@ def test_every_layer_starts_xavier_uniform_with_bias_one_tenth_and_target_v_equa
 # and by `dlreward train`, whose scans run from one evaluation to the next, stopped at step 274
 # (a checkpoint) and resumed to the end.
 WARM_UP, EPOCH, STEPS, STOP = 74, 10, 444, 274
-CONFIG = TrainConfig(agent="baseline", library="jax", steps=STEPS, learning_starts=WARM_UP,
-                     epoch_steps=EPOCH, eval_every_epochs=1, eval_episodes=1,
-                     checkpoint_every_epochs=20, buffer_size=1000, batch_size=8,
-                     max_episode_steps=150, progress_bar=False)
+CONFIG = TrainConfig(
+    agent="baseline",
+    library="jax",
+    steps=STEPS,
+    learning_starts=WARM_UP,
+    epoch_steps=EPOCH,
+    eval_every_epochs=1,
+    eval_episodes=1,
+    checkpoint_every_epochs=20,
+    buffer_size=1000,
+    batch_size=8,
+    max_episode_steps=150,
+    progress_bar=False,
+)
 
 
 @pytest.fixture(scope="module")
@@ -229,8 +278,12 @@ def runs(tmp_path_factory):
     from dlreward.experiments.train import train
 
     config = CONFIG.resolved()
-    assert (config.algorithm, config.warmup_actions, config.epoch_reset,
-            config.epochs_after_warmup) == ("sac-v1", "forward", True, True)
+    assert (
+        config.algorithm,
+        config.warmup_actions,
+        config.epoch_reset,
+        config.epochs_after_warmup,
+    ) == ("sac-v1", "forward", True, True)
     with numerics("jax"):
         env = LongiControlJax.make(max_episode_steps=config.max_episode_steps)
         agent, hyper = agent_reward(config), hyper_of(config)
@@ -253,7 +306,7 @@ def test_a_sac_v1_run_does_not_depend_on_the_steps_per_scan_nor_on_a_resume(runs
         resumed = [saved[name] for name in sorted(saved.files)]
     leaves = jax.tree_util.tree_leaves(runs["carry"])
     assert len(leaves) == len(resumed)
-    for mine, theirs in zip(leaves, resumed):
+    for mine, theirs in zip(leaves, resumed, strict=True):
         np.testing.assert_array_equal(mine, theirs)
 
 
@@ -285,28 +338,37 @@ def test_epochs_count_after_the_warm_up_and_best_model_is_the_best_evaluation_s(
         rows = list(csv.DictReader(handle))
     # an evaluation after every learning epoch, 1 to 37 (the resumed session wrote 21 to 37)
     assert [(int(r["epoch"]), int(r["step"])) for r in rows] == [
-        (epoch, WARM_UP + EPOCH * epoch) for epoch in range(1, 38)]
+        (epoch, WARM_UP + EPOCH * epoch) for epoch in range(1, 38)
+    ]
     best_row = max(rows, key=lambda r: float(r["eval_return"]))
     assert best_row is not rows[-1]  # (else the best model would be the final one)
     assert summary["algorithm"] == "sac-v1" and summary["warmup_actions"] == "forward"
     assert summary["epoch_reset"] is True and summary["epochs_after_warmup"] is True
-    assert summary["best_model"] == {"file": "best_model.npz", "epoch": int(best_row["epoch"]),
-                                     "step": int(best_row["step"]),
-                                     "eval_return": float(best_row["eval_return"])}
+    assert summary["best_model"] == {
+        "file": "best_model.npz",
+        "epoch": int(best_row["epoch"]),
+        "step": int(best_row["step"]),
+        "eval_return": float(best_row["eval_return"]),
+    }
     assert json.loads((folder / "config.json").read_text())["algorithm"] == "sac-v1"
     # `dlreward evaluate` plays both in the Gymnasium environment with the numba reward: the
     # saved best actor earns the best training evaluation's return, the final one the last's
     (result,) = evaluate_runs([folder], episodes=1, log=lambda _: None)
     best = result["best"]
-    assert (best["best_epoch"], best["trained_steps"]) == (int(best_row["epoch"]),
-                                                           int(best_row["step"]))
-    assert best["mean"]["training_return"] == pytest.approx(float(best_row["eval_return"]),
-                                                            rel=1e-9)
-    assert result["mean"]["training_return"] == pytest.approx(float(rows[-1]["eval_return"]),
-                                                              rel=1e-9)
+    assert (best["best_epoch"], best["trained_steps"]) == (
+        int(best_row["epoch"]),
+        int(best_row["step"]),
+    )
+    assert best["mean"]["training_return"] == pytest.approx(
+        float(best_row["eval_return"]), rel=1e-9
+    )
+    assert result["mean"]["training_return"] == pytest.approx(
+        float(rows[-1]["eval_return"]), rel=1e-9
+    )
     assert result["trained_steps"] == STEPS
-    assert json.loads((folder / "evaluation_best.json").read_text())["best_epoch"] == \
-        int(best_row["epoch"])
+    assert json.loads((folder / "evaluation_best.json").read_text())["best_epoch"] == int(
+        best_row["epoch"]
+    )
     with (folder / "evaluation.csv").open() as handle:
         (row,) = csv.DictReader(handle)
     assert int(row["best_epoch"]) == int(best_row["epoch"])
@@ -316,8 +378,12 @@ def test_epochs_count_after_the_warm_up_and_best_model_is_the_best_evaluation_s(
 def test_old_config_files_read_as_what_they_were_trained_with():
     old = {"agent": "lcr1", "library": "jax", "steps": 1000, "learning_starts": 100}
     config = TrainConfig.from_json(old).resolved()
-    assert (config.algorithm, config.warmup_actions, config.epoch_reset,
-            config.epochs_after_warmup) == ("sac", "symmetric", False, False)
+    assert (
+        config.algorithm,
+        config.warmup_actions,
+        config.epoch_reset,
+        config.epochs_after_warmup,
+    ) == ("sac", "symmetric", False, False)
     assert config.epoch_origin == 0 and config.epoch_of(10_000) == 10
     new = TrainConfig(library="jax", learning_starts=100_000).resolved()
     assert new.algorithm == "sac-v1" and new.epoch_of(110_000) == 10

@@ -46,7 +46,8 @@ CART_MODEL_MONITOR = (
     "  S-x>=v^2/(2*b)+(A/b+1)*(A/2*ep^2+ep*v) & v+A*tpost>=0"
     "    & xpost=x+v*tpost+A*tpost^2/2 & vpost=v+A*tpost & apost=A"
     "| v=0 & xpost=x+v*tpost & vpost=v & apost=0"
-    "| v-b*tpost>=0 & xpost=x+v*tpost-b*tpost^2/2 & vpost=v-b*tpost & apost=-b)")
+    "| v-b*tpost>=0 & xpost=x+v*tpost-b*tpost^2/2 & vpost=v-b*tpost & apost=-b)"
+)
 
 CONSTANTS = {"A": 1, "b": 1, "ep": 1, "S": 100}
 
@@ -84,24 +85,41 @@ def test_the_plant_monitor_leaves_the_controllers_choice_free():
     """--kind plant: a := * instead of the controller, pinned by apost: the plant's relation
     alone, whatever acceleration was chosen."""
     synthesis = synthesis_of(CART, kind="plant")
-    assert same(synthesis, "tpost>=0 & v>=0 & v+apost*tpost>=0 & 0<=ep & tpost<=ep & "
-                           "xpost=x+v*tpost+apost*tpost^2/2 & vpost=v+apost*tpost") is True
+    assert (
+        same(
+            synthesis,
+            "tpost>=0 & v>=0 & v+apost*tpost>=0 & 0<=ep & tpost<=ep & "
+            "xpost=x+v*tpost+apost*tpost^2/2 & vpost=v+apost*tpost",
+        )
+        is True
+    )
 
 
 def test_a_model_monitor_specification_as_in_the_mx_key_files():
     """The water tank's `-mx.key` shape, in our own words: f := *; the level l(s) = l + f*s
     and the clock c(s) = s; the domain 0 <= l(s) & c(s) <= ep along [0, cpost] is its ends."""
-    text = ("Functions.\n  R m.\n  R ep.\nEnd.\nProgramVariables.\n  R f.\n  R l.\n  R c.\n"
-            "  R fpost.\n  R lpost.\n  R cpost.\nEnd.\nProblem.\n  0 <= l & l <= m & 0 < ep ->"
-            " <f := *; ?-1 <= f & f <= (m-l)/ep; c := 0; {l' = f, c' = 1 & 0 <= l & c <= ep}>"
-            "(fpost = f & lpost = l & cpost = c)\nEnd.\n")
+    text = (
+        "Functions.\n  R m.\n  R ep.\nEnd.\nProgramVariables.\n  R f.\n  R l.\n  R c.\n"
+        "  R fpost.\n  R lpost.\n  R cpost.\nEnd.\nProblem.\n  0 <= l & l <= m & 0 < ep ->"
+        " <f := *; ?-1 <= f & f <= (m-l)/ep; c := 0; {l' = f, c' = 1 & 0 <= l & c <= ep}>"
+        "(fpost = f & lpost = l & cpost = c)\nEnd.\n"
+    )
     synthesis = synthesis_of(text, "tank.key", kind="model")
     assert synthesis.bound == ("f", "l", "c")
-    assert same(synthesis, "-1<=fpost & fpost<=(m-l)/ep & cpost>=0 & l>=0 & l+fpost*cpost>=0 "
-                           "& 0<=ep & cpost<=ep & lpost=l+fpost*cpost") is True
-    with pytest.raises(MxError, match="lets an ODE evolve: a model monitor specification, "
-                                      "which needs the ODE's solution: synthesise it with "
-                                      "--kind model"):
+    assert (
+        same(
+            synthesis,
+            "-1<=fpost & fpost<=(m-l)/ep & cpost>=0 & l>=0 & l+fpost*cpost>=0 "
+            "& 0<=ep & cpost<=ep & lpost=l+fpost*cpost",
+        )
+        is True
+    )
+    with pytest.raises(
+        MxError,
+        match="lets an ODE evolve: a model monitor specification, "
+        "which needs the ODE's solution: synthesise it with "
+        "--kind model",
+    ):
         synthesis_of(text, "tank.key")
 
 
@@ -111,8 +129,10 @@ def test_a_model_monitor_specification_as_in_the_mx_key_files():
 def ode_of(text: str):
     """The ODE of the problem `[{text}]true` over the variables it names."""
     names = sorted(set(re.findall(r"[A-Za-z][A-Za-z0-9_]*", text)))
-    archive = (f"ArchiveEntry \"o\"\n ProgramVariables Real {', '.join(names)}; End.\n"
-               f" Problem [{text}]true End.\nEnd.\n")
+    archive = (
+        f'ArchiveEntry "o"\n ProgramVariables Real {", ".join(names)}; End.\n'
+        f" Problem [{text}]true End.\nEnd.\n"
+    )
     resolved = resolve_entry(parse_archive(archive, "o.kyx")[0])
     return next(n for n in walk(resolved.problem) if type(n).__name__ == "ODE"), resolved
 
@@ -121,22 +141,32 @@ def solution_is(ode_text: str, variable: str, hand: str) -> bool:
     ode, resolved = ode_of(ode_text)
     solution = solve(ode, "T", lambda message, span: MxError(message))
     names = " ".join(resolved.variables)
-    expected = reference_formula(f"{variable}post = {hand}", resolve_entry(parse_archive(
-        f"ArchiveEntry \"o\"\n ProgramVariables Real {names.replace(' ', ', ')}, T; End.\n"
-        " Problem true End.\nEnd.\n", "o.kyx")[0]))
+    expected = reference_formula(
+        f"{variable}post = {hand}",
+        resolve_entry(
+            parse_archive(
+                f'ArchiveEntry "o"\n ProgramVariables Real {names.replace(" ", ", ")}, T; End.\n'
+                " Problem true End.\nEnd.\n",
+                "o.kyx",
+            )[0]
+        ),
+    )
     ours = ast.Compare("=", ast.Var(variable, True), solution.terms[variable])
     return equivalent(ours, expected, {}) is True
 
 
-@pytest.mark.parametrize("ode_text, variable, hand", [
-    ("{x' = v, v' = a, t' = 1}", "x", "x + v*T + a*T^2/2"),
-    ("{x' = v, v' = a, t' = 1}", "t", "t + T"),
-    ("{t' = 1, v' = a, x' = v}", "x", "x + v*T + a*T^2/2"),  # any order of the equations
-    ("{x' = v, v' = a, a' = j}", "x", "x + v*T + a*T^2/2 + j*T^3/6"),  # a nilpotent chain
-    ("{x' = t, t' = 1}", "x", "x + t*T + T^2/2"),  # a polynomial of time: ∫(t + s) ds
-    ("{x' = v^2, v' = a}", "x", "x + v^2*T + v*a*T^2 + a^2*T^3/3"),  # ∫(v + a*s)^2 ds
-    ("{x' = 2*y - 3, y' = 4}", "x", "x + (2*y - 3)*T + 4*T^2"),  # ∫(2*(y + 4s) - 3) ds
-])
+@pytest.mark.parametrize(
+    "ode_text, variable, hand",
+    [
+        ("{x' = v, v' = a, t' = 1}", "x", "x + v*T + a*T^2/2"),
+        ("{x' = v, v' = a, t' = 1}", "t", "t + T"),
+        ("{t' = 1, v' = a, x' = v}", "x", "x + v*T + a*T^2/2"),  # any order of the equations
+        ("{x' = v, v' = a, a' = j}", "x", "x + v*T + a*T^2/2 + j*T^3/6"),  # a nilpotent chain
+        ("{x' = t, t' = 1}", "x", "x + t*T + T^2/2"),  # a polynomial of time: ∫(t + s) ds
+        ("{x' = v^2, v' = a}", "x", "x + v^2*T + v*a*T^2 + a^2*T^3/3"),  # ∫(v + a*s)^2 ds
+        ("{x' = 2*y - 3, y' = 4}", "x", "x + (2*y - 3)*T + 4*T^2"),  # ∫(2*(y + 4s) - 3) ds
+    ],
+)
 def test_odes_whose_variables_integrate_one_after_another_are_solved(ode_text, variable, hand):
     assert solution_is(ode_text, variable, hand)
 
@@ -145,14 +175,19 @@ def test_a_wrong_solution_is_told_apart():
     assert not solution_is("{x' = v, v' = a}", "x", "x + v*T + a*T^2")
 
 
-@pytest.mark.parametrize("ode_text, why", [
-    ("{x' = x}", "the rate of x reads x itself (its solution is an exponential)"),
-    ("{x' = y, y' = -x}", "the rates of x, y read each other"),
-    ("{x' = 1/v, v' = a}", "the rate of x, 1 / v, is no polynomial in time"),
-])
+@pytest.mark.parametrize(
+    "ode_text, why",
+    [
+        ("{x' = x}", "the rate of x reads x itself (its solution is an exponential)"),
+        ("{x' = y, y' = -x}", "the rates of x, y read each other"),
+        ("{x' = 1/v, v' = a}", "the rate of x, 1 / v, is no polynomial in time"),
+    ],
+)
 def test_an_ode_without_a_polynomial_solution_is_refused_at_its_position(ode_text, why):
-    text = (f"ArchiveEntry \"e\"\n ProgramVariables Real x, y, v, a; End.\n"
-            f" Problem [{{ {ode_text} }}*]true End.\nEnd.\n")
+    text = (
+        f'ArchiveEntry "e"\n ProgramVariables Real x, y, v, a; End.\n'
+        f" Problem [{{ {ode_text} }}*]true End.\nEnd.\n"
+    )
     with pytest.raises(MxError) as raised:
         synthesis_of(text, "e.kyx", kind="model")
     message = str(raised.value)
@@ -162,11 +197,16 @@ def test_an_ode_without_a_polynomial_solution_is_refused_at_its_position(ode_tex
 
 
 def test_a_differential_inequality_is_refused_by_name_with_the_reason():
-    text = ("ArchiveEntry \"di\"\n ProgramVariables Real x, v, t; End.\n"
-            " Problem [{x' = v, v' <= 2, t' = 1 & v >= 0}]x >= 0 End.\nEnd.\n")
-    with pytest.raises(MxError, match=r"di.kyx:3:20: error: the differential inequality "
-                                      r"v' <= 2 in an ODE: dlreward reads ODEs x' = θ, as "
-                                      r"KeYmaera X's parser does"):
+    text = (
+        'ArchiveEntry "di"\n ProgramVariables Real x, v, t; End.\n'
+        " Problem [{x' = v, v' <= 2, t' = 1 & v >= 0}]x >= 0 End.\nEnd.\n"
+    )
+    with pytest.raises(
+        MxError,
+        match=r"di.kyx:3:20: error: the differential inequality "
+        r"v' <= 2 in an ODE: dlreward reads ODEs x' = θ, as "
+        r"KeYmaera X's parser does",
+    ):
         parse_archive(text, "di.kyx")
 
 
@@ -179,10 +219,17 @@ def along_is(op: str, hand: str) -> bool:
     import z3
 
     s = ast.Var("s")
-    p = ast.BinOp("+", ast.BinOp("+", ast.Var("c0"), ast.BinOp("*", ast.Var("c1"), s)),
-                  ast.BinOp("*", ast.Var("c2"), ast.BinOp("^", s, ast.Num(2.0, "2"))))
-    closed = along(ast.Compare(op, p, ast.Num(0.0, "0")), ast.Compare(op, p, ast.Num(0.0, "0")),
-                   "s", ast.Var("T"))
+    p = ast.BinOp(
+        "+",
+        ast.BinOp("+", ast.Var("c0"), ast.BinOp("*", ast.Var("c1"), s)),
+        ast.BinOp("*", ast.Var("c2"), ast.BinOp("^", s, ast.Num(2.0, "2"))),
+    )
+    closed = along(
+        ast.Compare(op, p, ast.Num(0.0, "0")),
+        ast.Compare(op, p, ast.Num(0.0, "0")),
+        "s",
+        ast.Var("T"),
+    )
     assert not any(type(n).__name__ == "Quantifier" for n in walk(closed))
     from dlreward.kyx.z3_terms import to_z3
 
@@ -191,8 +238,14 @@ def along_is(op: str, hand: str) -> bool:
     ours = to_z3(closed, {}, names, ctx=ctx)
     c0, c1, c2, T, sv = (z3.Real(n, ctx) for n in ("c0", "c1", "c2", "T", "s"))
     poly = c0 + c1 * sv + c2 * sv * sv
-    atom = {">=": poly >= 0, ">": poly > 0, "<=": poly <= 0, "<": poly < 0, "=": poly == 0,
-            "!=": poly != 0}[op]
+    atom = {
+        ">=": poly >= 0,
+        ">": poly > 0,
+        "<=": poly <= 0,
+        "<": poly < 0,
+        "=": poly == 0,
+        "!=": poly != 0,
+    }[op]
     quantified = z3.ForAll([sv], z3.Implies(z3.And(0 <= sv, sv <= T), atom))
     goal = z3.Goal(ctx=ctx)
     goal.add(T >= 0, z3.Not(ours == quantified, ctx))
@@ -210,18 +263,24 @@ def test_the_closed_form_along_a_parabola_is_exact(op):
 def test_the_closed_form_of_a_dip_between_the_ends():
     """x(s) = -2s + s^2 (x = 0, v = -2, a = 2): x(0) = x(2) = 0, but x(1) = -1. So the domain
     x >= -1/2 fails on the way to t = 2, x >= -1 holds (touching at s = 1), x > -1 fails."""
-    text = ("ArchiveEntry \"dip\"\n Definitions Real L; End.\n ProgramVariables Real x, v, a, "
-            "t; End.\n Problem [{t := 0; {x' = v, v' = a, t' = 1 & x >= L}}*]true End.\nEnd.\n")
+    text = (
+        'ArchiveEntry "dip"\n Definitions Real L; End.\n ProgramVariables Real x, v, a, '
+        "t; End.\n Problem [{t := 0; {x' = v, v' = a, t' = 1 & x >= L}}*]true End.\nEnd.\n"
+    )
     post = {"x": 0, "v": -2, "a": 2, "t": 0, "xpost": 0, "vpost": 2, "apost": 2, "tpost": 2}
-    for domain, bound, expected in ((">=", Fraction(-1, 2), False), (">=", -1, True),
-                                    (">", -1, False)):
-        synthesis = synthesis_of(text.replace("x >= L", f"x {domain} L"), "dip.kyx",
-                                 kind="model")
+    for domain, bound, expected in (
+        (">=", Fraction(-1, 2), False),
+        (">=", -1, True),
+        (">", -1, False),
+    ):
+        synthesis = synthesis_of(text.replace("x >= L", f"x {domain} L"), "dip.kyx", kind="model")
         assert holds(synthesis.monitor, post, {"L": bound}) is expected, (domain, bound)
         pre = {k: post[k] for k in ("x", "v", "a", "t")}
         after = {k: post[k + "post"] for k in ("x", "v", "a", "t")}
-        assert evolution.accepts(synthesis.controller, pre, after, synthesis.bound,
-                                 {"L": bound}) is expected, (domain, bound)
+        assert (
+            evolution.accepts(synthesis.controller, pre, after, synthesis.bound, {"L": bound})
+            is expected
+        ), (domain, bound)
 
 
 # -------------------------------------------------------------- the independent semantics
@@ -241,8 +300,16 @@ def test_the_semantics_lets_the_plant_evolve():
     assert evolution.accepts(program, pre, late, frame, CONSTANTS) is False
     assert evolution.accepts(program, pre, late, frame, dict(CONSTANTS, ep=5)) is True
     # braking for 3 s would take v through 0 to -1: the domain v >= 0 fails on the way
-    assert evolution.accepts(program, pre, {"x": Fraction(3, 2), "v": -1, "a": -1, "t": 3},
-                             frame, dict(CONSTANTS, ep=5)) is False
+    assert (
+        evolution.accepts(
+            program,
+            pre,
+            {"x": Fraction(3, 2), "v": -1, "a": -1, "t": 3},
+            frame,
+            dict(CONSTANTS, ep=5),
+        )
+        is False
+    )
 
 
 def test_the_semantics_decides_an_irrational_duration_with_z3():
@@ -257,11 +324,17 @@ def swapped(monitor):
     done = []
 
     def rewrite(node, children):
-        if isinstance(node, ast.Compare) and node.op == ">=" and node.left == ast.Param(
-                "ep", True) and node.right == ast.Var("t", True) and not done:
+        if (
+            isinstance(node, ast.Compare)
+            and node.op == ">="
+            and node.left == ast.Param("ep", True)
+            and node.right == ast.Var("t", True)
+            and not done
+        ):
             done.append(node)
             return ast.Compare("<=", node.left, node.right)
         return None
+
     result = transform(monitor, rewrite)
     assert done, "no atom ep() >= tpost"
     return result
@@ -275,15 +348,21 @@ def test_the_sign_test_oracle_agrees_with_the_model_monitor_and_not_with_a_swapp
     synthesis = compiled.controllers["ctrl"]
     cm = compiled.monitors["ctrl"]
     states, verdicts, notes = oracle_states(synthesis, cm, compiled.model, [])
-    decided = [(dict(zip(cm.monitor.arguments, s)), v) for s, v in zip(states, verdicts)
-               if v != -1]
+    decided = [
+        (dict(zip(cm.monitor.arguments, s, strict=True)), v)
+        for s, v in zip(states, verdicts, strict=True)
+        if v != -1
+    ]
     assert sum(v for _, v in decided) >= 5 and sum(1 - v for _, v in decided) >= 5
     parameters = {c: s[c] for s, _ in decided[:1] for c in cm.monitor.constants}
     wrong = swapped(synthesis.monitor)
 
     def verdicts_of(monitor):
-        return [holds(monitor, state, {c: state[c] for c in cm.monitor.constants})
-                for state, _ in decided]
+        return [
+            holds(monitor, state, {c: state[c] for c in cm.monitor.constants})
+            for state, _ in decided
+        ]
+
     assert verdicts_of(synthesis.monitor) == [bool(v) for _, v in decided]
     assert verdicts_of(wrong) != [bool(v) for _, v in decided]
     assert parameters is not None
@@ -294,12 +373,38 @@ def test_a_model_monitor_compiles_and_its_sign_test_passes(tmp_path: Path):
     model.write_text(CART)
     from dlreward.cli import main
 
-    assert main(["compile", str(model), "--kind", "model", "--tolerance", "1e-9", "-o",
-                 str(tmp_path / "cart_reward.py"), "--test",
-                 str(tmp_path / "test_cart_reward.py"), "-q"]) == 0
-    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                          str(tmp_path / "test_cart_reward.py")], capture_output=True,
-                         text=True, cwd=tmp_path)
+    assert (
+        main(
+            [
+                "compile",
+                str(model),
+                "--kind",
+                "model",
+                "--tolerance",
+                "1e-9",
+                "-o",
+                str(tmp_path / "cart_reward.py"),
+                "--test",
+                str(tmp_path / "test_cart_reward.py"),
+                "-q",
+            ]
+        )
+        == 0
+    )
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            str(tmp_path / "test_cart_reward.py"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert run.returncode == 0, run.stdout[-3000:]
     assert " passed" in run.stdout
 
@@ -316,8 +421,7 @@ def test_the_differential_comparison_finds_a_swapped_sign():
     right = compare_monitors("cart", synthesis.monitor, expected, synthesis, count=1500)
     assert right.states == 1500 and right.mismatches == 0 and right.accepted > 50
     assert right.equivalent == "equivalent"
-    wrong = compare_monitors("cart", swapped(synthesis.monitor), expected,
-                             synthesis, count=1500)
+    wrong = compare_monitors("cart", swapped(synthesis.monitor), expected, synthesis, count=1500)
     assert wrong.mismatches > 0 and wrong.equivalent == "NOT equivalent"
 
 
@@ -330,9 +434,12 @@ def test_the_tolerance_reads_the_frame_equalities_within_eps():
     import dlreward
 
     mx, _ = monitor_of(CART, "cart.kyx", kind="plant", tolerance=1e-9)
-    module = dlreward.compile_source(mx.replace("state x, v, a, t;", "state x, v, a, t;\n"
-                                                "param A = 1; param b = 1; param ep = 0.5;\n"
-                                                "param S = 100;"))
+    module = dlreward.compile_source(
+        mx.replace(
+            "state x, v, a, t;",
+            "state x, v, a, t;\nparam A = 1; param b = 1; param ep = 0.5;\nparam S = 100;",
+        )
+    )
     arguments = module.MONITORS["ctrl"]["arguments"]
     # x = 0, v = 2, apost = -1 for 0.5 s: xpost = 1 - 0.125 = 0.875, vpost = 1.5
     state = {"x": 0.0, "v": 2.0, "xpost": 0.875, "vpost": 1.5, "apost": -1.0, "tpost": 0.5}
@@ -341,6 +448,7 @@ def test_the_tolerance_reads_the_frame_equalities_within_eps():
     def call(name, **moved):
         values = dict(state, **moved)
         return getattr(module, name)(*[values[a] for a in arguments])
+
     assert call("ctrl_verdict") and call("ctrl_verdict", xpost=0.875 + 1e-12)
     assert not call("ctrl_verdict", xpost=0.875 + 1e-6)
     assert call("ctrl_robustness", xpost=0.875 + 1e-6) == pytest.approx(1e-9 - 1e-6, rel=1e-6)
@@ -368,8 +476,11 @@ def test_model_compliance_over_a_batch_in_every_target(target):
         pytest.importorskip(target)
     module = dlreward.compile_source(plant_source(), "cart_plant.mx", target=target)
     arguments = module.MONITORS["ctrl"]["arguments"]
-    rows = [PLANT_STATE, dict(PLANT_STATE, xpost=0.875 + 1e-6),
-            {"x": 0.0, "v": 1.0, "xpost": 0.0, "vpost": -1.0, "apost": -4.0, "tpost": 0.5}]
+    rows = [
+        PLANT_STATE,
+        dict(PLANT_STATE, xpost=0.875 + 1e-6),
+        {"x": 0.0, "v": 1.0, "xpost": 0.0, "vpost": -1.0, "apost": -4.0, "tpost": 0.5},
+    ]
     columns = [np.array([row[a] for row in rows]) for a in arguments]
     if target == "jax":
         import jax
@@ -416,8 +527,9 @@ def test_the_model_compliance_wrapper_flags_the_step_the_world_leaves_the_plant(
                 info = dict(info, position=info["position"] + 1e-3)
             return observation, reward, terminated, truncated, info
 
-    env = ModelCompliance(Shifted(gym.make("dlreward/LongiControl-v0")), module,
-                          "longicontrol_plant")
+    env = ModelCompliance(
+        Shifted(gym.make("dlreward/LongiControl-v0")), module, "longicontrol_plant"
+    )
     env.reset(seed=0)
     flagged, rates, robustness = [], [], []
     for _ in range(20):
@@ -446,8 +558,9 @@ def test_the_compliance_report_measures_the_deviation_exactly():
 
 
 def test_the_kinds_and_their_refusals():
-    with pytest.raises(MxError, match="no monitor kind 'plan' \\(kinds: controller, model, "
-                                      "plant\\)"):
+    with pytest.raises(
+        MxError, match="no monitor kind 'plan' \\(kinds: controller, model, plant\\)"
+    ):
         synthesis_of(CART, kind="plan")
     with pytest.raises(MxError, match="--reduced is a controller monitor's option"):
         synthesis_of(CART, kind="model", reduced=True)
@@ -461,12 +574,21 @@ def test_a_domain_without_a_closed_form_goes_to_z3():
     hand a >= 0 or v + a*t >= 0 (for a < 0 the least v(s) is at s = t, and v >= 0 follows);
     z3's quantifier elimination gives it. Behind an initialisation, as older models write it:
     a := 1 comes before the loop, so a is no frame variable."""
-    text = ("ArchiveEntry \"or\"\n ProgramVariables Real x, v, a, t; End.\n"
-            " Problem [a := 1;](v >= 0 -> [{t := 0; {x' = v, v' = a, t' = 1 & "
-            "v >= 0 | a >= 0}}*]true) End.\nEnd.\n")
+    text = (
+        'ArchiveEntry "or"\n ProgramVariables Real x, v, a, t; End.\n'
+        " Problem [a := 1;](v >= 0 -> [{t := 0; {x' = v, v' = a, t' = 1 & "
+        "v >= 0 | a >= 0}}*]true) End.\nEnd.\n"
+    )
     synthesis = synthesis_of(text, "or.kyx", kind="model")
     assert synthesis.bound == ("x", "v", "t") and synthesis.eliminated_by_z3 == 1
-    assert same(synthesis, "tpost>=0 & (a>=0 | v+a*tpost>=0) & xpost=x+v*tpost+a*tpost^2/2 & "
-                           "vpost=v+a*tpost") is True
-    assert same(synthesis, "tpost>=0 & (a>=0 | v>=0) & xpost=x+v*tpost+a*tpost^2/2 & "
-                           "vpost=v+a*tpost") is False
+    assert (
+        same(
+            synthesis,
+            "tpost>=0 & (a>=0 | v+a*tpost>=0) & xpost=x+v*tpost+a*tpost^2/2 & vpost=v+a*tpost",
+        )
+        is True
+    )
+    assert (
+        same(synthesis, "tpost>=0 & (a>=0 | v>=0) & xpost=x+v*tpost+a*tpost^2/2 & vpost=v+a*tpost")
+        is False
+    )

@@ -13,7 +13,7 @@ from dlreward.kyx import parse_archive, resolve_entry
 from dlreward.tools.corpus import run_file, summary_text, totals
 from dlreward.tools.differential import Case, expected_text, reference_formula
 
-SCALA = '''
+SCALA = """
   "Cart modelplex" should "find the monitor" in withTactics {
     val x = 1
     result.subgoals.loneElement shouldBe "==> xpost=x&apost=-b".asSequent
@@ -27,17 +27,22 @@ SCALA = '''
   "Other" should "find the monitor" in withTactics {
     result.subgoals.loneElement shouldBe "==> vpost=0".asSequent
   }
-'''
+"""
 
-MODEL = ('ArchiveEntry "cart"\n Definitions Real A; Real b; End.\n ProgramVariables Real x, a; '
-         "End.\n Problem A >= 0 -> [{a := *; ?-b <= a & a <= A;}*] true End.\nEnd.\n")
+MODEL = (
+    'ArchiveEntry "cart"\n Definitions Real A; Real b; End.\n ProgramVariables Real x, a; '
+    "End.\n Problem A >= 0 -> [{a := *; ?-b <= a & a <= A;}*] true End.\nEnd.\n"
+)
 
 
 def test_the_expected_monitor_is_found_by_subject_test_and_anchor():
-    case = Case("cart", "", "Cart modelplex", "find the monitor",
-                r"result\.subgoals\.loneElement shouldBe")
+    case = Case(
+        "cart", "", "Cart modelplex", "find the monitor", r"result\.subgoals\.loneElement shouldBe"
+    )
     assert expected_text(SCALA, case) == "xpost=x&apost=-b"
-    other = Case("other", "", "Other", "find the monitor", r"result\.subgoals\.loneElement shouldBe")
+    other = Case(
+        "other", "", "Other", "find the monitor", r"result\.subgoals\.loneElement shouldBe"
+    )
     assert expected_text(SCALA, other) == "vpost=0"  # the same test name, another subject
     with pytest.raises(LookupError, match="no test 'Cart modelplex' should 'nothing'"):
         expected_text(SCALA, Case("x", "", "Cart modelplex", "nothing", "val expected ="))
@@ -56,10 +61,14 @@ def test_the_expected_monitor_is_read_over_the_models_names_and_witnesses_pinned
 def test_the_corpus_run_reports_each_entry_and_the_totals(tmp_path: Path):
     (tmp_path / "cart.kyx").write_text(MODEL)
     (tmp_path / "broken.kyx").write_text(MODEL.replace("a := *;", "a := ;"))
-    (tmp_path / "lemma.kyx").write_text(MODEL.replace("[{a := *; ?-b <= a & a <= A;}*] true",
-                                                      "A >= 0"))
-    rows = [row for name in ("broken.kyx", "cart.kyx", "lemma.kyx")
-            for row in run_file(tmp_path / name, tmp_path, False, 60, tmp_path)]
+    (tmp_path / "lemma.kyx").write_text(
+        MODEL.replace("[{a := *; ?-b <= a & a <= A;}*] true", "A >= 0")
+    )
+    rows = [
+        row
+        for name in ("broken.kyx", "cart.kyx", "lemma.kyx")
+        for row in run_file(tmp_path / name, tmp_path, False, 60, tmp_path)
+    ]
     broken, cart, lemma = rows
     assert not broken.parsed and broken.refusal.startswith("syntax: broken.kyx:4:")
     assert cart.shape == "loop" and cart.compiled and not cart.refusal
@@ -67,6 +76,7 @@ def test_the_corpus_run_reports_each_entry_and_the_totals(tmp_path: Path):
     assert "lemma.kyx:4:" in lemma.refusal and "concludes" in lemma.refusal
     summary = totals(rows)
     assert summary["files"] == 3 and summary["parsed"] == 2 and summary["tracebacks"] == 0
-    assert summary["shapes"]["loop"] == dict(entries=1, synthesised=1, compiled=1, passed=0,
-                                             vacuous=0, failed=0)
+    assert summary["shapes"]["loop"] == dict(
+        entries=1, synthesised=1, compiled=1, passed=0, vacuous=0, failed=0
+    )
     assert "loop" in summary_text(summary)

@@ -74,8 +74,9 @@ def test_a_universal_quantifier_on_top_is_stripped_with_a_note():
 def test_the_initialisation_s_premises_on_constants_are_constant_assumptions():
     """`[init](b > 0 -> [loop]S)`: b > 0 reads a constant only, so it holds in every state of
     a run and the sign test judges states inside it, as for a premise before the program."""
-    found = synthesis(f"[s := 0;](b > 0 & v >= 0 -> [{BODY}] x <= 10)",
-                      "Definitions Real b; End.\n" + VARIABLES)
+    found = synthesis(
+        f"[s := 0;](b > 0 & v >= 0 -> [{BODY}] x <= 10)", "Definitions Real b; End.\n" + VARIABLES
+    )
     assert show(found.assumptions) == "b() > 0 & v >= 0"
 
 
@@ -88,14 +89,17 @@ def test_boxes_without_a_loop_in_sequence_are_one_program():
     assert "in sequence" in chained.origin
 
 
-@pytest.mark.parametrize("problem, at", [
-    # a modality that is not the postcondition's conclusion: refused where it stands
-    (f"[s := 0;](v >= 0 -> [{BODY}] x <= 10 & s = 0)", f"[{BODY}]"),
-    (f"[s := 0;](s = 1 | [{BODY}] x <= 10)", f"[{BODY}]"),
-    (f"[s := 0;]([{BODY}] x <= 10 <-> v >= 0)", f"[{BODY}]"),
-    ("[s := 0;](v >= 0 -> \\exists a [x := a;] x > 0)", "[x := a;]"),
-    ("[s := 0;](!<x := 1;> x > 0)", "<x := 1;>"),
-])
+@pytest.mark.parametrize(
+    "problem, at",
+    [
+        # a modality that is not the postcondition's conclusion: refused where it stands
+        (f"[s := 0;](v >= 0 -> [{BODY}] x <= 10 & s = 0)", f"[{BODY}]"),
+        (f"[s := 0;](s = 1 | [{BODY}] x <= 10)", f"[{BODY}]"),
+        (f"[s := 0;]([{BODY}] x <= 10 <-> v >= 0)", f"[{BODY}]"),
+        ("[s := 0;](v >= 0 -> \\exists a [x := a;] x > 0)", "[x := a;]"),
+        ("[s := 0;](!<x := 1;> x > 0)", "<x := 1;>"),
+    ],
+)
 def test_a_modality_elsewhere_in_a_postcondition_is_refused_at_its_position(problem, at):
     with pytest.raises(MxError) as raised:
         synthesis(problem)
@@ -108,9 +112,19 @@ def test_a_modality_elsewhere_in_a_postcondition_is_refused_at_its_position(prob
 # Every way of wrapping the loop that the reader follows, and some it must refuse: whatever the
 # wrapping, the result is the loop body's monitor or a positioned refusal, never a monitor of
 # the initialisation alone (`s+ = 0` and nothing about a+).
-WRAPPERS = ["{}", "v >= 0 -> {}", "[s := 0;]({})", "[s := 0;]{}", "\\forall s ({})",
-            "[s := 0;](v >= 0 -> {})", "[s := 0;]({} & v >= 0)", "[s := 0;](v >= 0 | {})",
-            "[s := 0;](!!{})", "[s := 0;](v >= 0 <-> {})", "[s := 0;]\\forall x ({})"]
+WRAPPERS = [
+    "{}",
+    "v >= 0 -> {}",
+    "[s := 0;]({})",
+    "[s := 0;]{}",
+    "\\forall s ({})",
+    "[s := 0;](v >= 0 -> {})",
+    "[s := 0;]({} & v >= 0)",
+    "[s := 0;](v >= 0 | {})",
+    "[s := 0;](!!{})",
+    "[s := 0;](v >= 0 <-> {})",
+    "[s := 0;]\\forall x ({})",
+]
 
 
 @pytest.mark.parametrize("outer, inner", list(itertools.product(WRAPPERS, repeat=2)))

@@ -1,5 +1,5 @@
-"""The llvmlite path of the generated module (issue 19, `large_families.attach_llvm`) against the numba
-path of the same source.
+"""The llvmlite path of the generated module (issue 19, `large_families.attach_llvm`) against the
+numba path of the same source.
 
 `llvm_atoms=0` forces every family through llvmlite, so the shipped models (small) exercise
 it; the numba module (`llvm_atoms=None`) is the reference. Every public function, in scalar,
@@ -32,8 +32,10 @@ ROWS = 67  # not a multiple of the vector width: the padded tail block runs too
 
 
 def sources() -> dict:
-    found = {name: (ROOT / "models" / name).read_text(encoding="utf-8")
-             for name in ("slc.mx", "robot_obstacle.mx", "water_tank.mx")}
+    found = {
+        name: (ROOT / "models" / name).read_text(encoding="utf-8")
+        for name in ("slc.mx", "robot_obstacle.mx", "water_tank.mx")
+    }
     found["synthetic40.mx"] = synthetic_text(40)
     return found
 
@@ -59,8 +61,11 @@ def public_functions(module) -> list:
     found = []
     for name in dict.fromkeys(names):
         function = getattr(module, name)
-        positional = [p for p in inspect.signature(function).parameters.values()
-                      if p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD]
+        positional = [
+            p
+            for p in inspect.signature(function).parameters.values()
+            if p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD
+        ]
         found.append((name, len(positional), hasattr(module, name + "_batch")))
     return found
 
@@ -75,7 +80,7 @@ def states(count: int, rows: int, seed: int) -> list:
         if j:
             copy = np.nonzero(rng.random(rows) < 0.3)[0]
             source = rng.integers(0, j, copy.size)
-            column[copy] = [columns[s][i] for s, i in zip(source, copy)]
+            column[copy] = [columns[s][i] for s, i in zip(source, copy, strict=True)]
     return [np.ascontiguousarray(c) for c in columns]
 
 
@@ -88,9 +93,10 @@ def bits(value):
     return (type(value).__name__, value)
 
 
-def outcome(call):
+def outcome(function, *arguments, **keywords):
+    """The bits of `function(*arguments, **keywords)`, or the text of its ValueError."""
     try:
-        return ("value", bits(call()))
+        return ("value", bits(function(*arguments, **keywords)))
     except ValueError as error:
         return ("error", str(error))
 
@@ -115,10 +121,9 @@ def test_every_form_equals_numba_to_0_ulp(pair):
             columns[index % count][[40, 50]] = [math.nan, math.inf]
         for row in range(ROWS):
             values = [float(c[row]) for c in columns]
-            for suffix, arguments in (("", values),
-                                      ("_row", [np.array(values, dtype=np.float64)])):
-                expected = outcome(lambda: getattr(numba, name + suffix)(*arguments))
-                got = outcome(lambda: getattr(llvm, name + suffix)(*arguments))
+            for suffix, arguments in (("", values), ("_row", [np.array(values, dtype=np.float64)])):
+                expected = outcome(getattr(numba, name + suffix), *arguments)
+                got = outcome(getattr(llvm, name + suffix), *arguments)
                 assert got == expected, f"{name}{suffix} row {row}: {got} != {expected}"
         if not batch:
             continue
@@ -127,8 +132,8 @@ def test_every_form_equals_numba_to_0_ulp(pair):
             if not count and chosen is not good:
                 continue
             arguments, keywords = (chosen, {}) if count else ((), {"size": 40})
-            expected = outcome(lambda: getattr(numba, name + "_batch")(*arguments, **keywords))
-            got = outcome(lambda: getattr(llvm, name + "_batch")(*arguments, **keywords))
+            expected = outcome(getattr(numba, name + "_batch"), *arguments, **keywords)
+            got = outcome(getattr(llvm, name + "_batch"), *arguments, **keywords)
             assert got == expected, f"{name}_batch: {got} != {expected}"
 
 
@@ -144,16 +149,19 @@ def test_out_and_parameters(pair):
         returned = getattr(llvm, name + "_batch")(*columns, out=out)
         assert returned is out and bits(out) == bits(expected)
         wrong = np.empty(9, dtype=np.float32)
-        assert outcome(lambda: getattr(llvm, name + "_batch")(*columns, out=wrong)) == \
-            outcome(lambda: getattr(numba, name + "_batch")(*columns, out=wrong))
-        batch_parameters = [p for p in inspect.signature(getattr(numba, name + "_batch"))
-                            .parameters if p in [numba.PYTHON_NAMES.get(q, q)
-                                                 for q in parameters]]
+        assert outcome(getattr(llvm, name + "_batch"), *columns, out=wrong) == outcome(
+            getattr(numba, name + "_batch"), *columns, out=wrong
+        )
+        batch_parameters = [
+            p
+            for p in inspect.signature(getattr(numba, name + "_batch")).parameters
+            if p in [numba.PYTHON_NAMES.get(q, q) for q in parameters]
+        ]
         for parameter in batch_parameters:
             for value in (math.nan, 2.5):
                 keywords = {parameter: value}
-                expected = outcome(lambda: getattr(numba, name + "_batch")(*columns, **keywords))
-                got = outcome(lambda: getattr(llvm, name + "_batch")(*columns, **keywords))
+                expected = outcome(getattr(numba, name + "_batch"), *columns, **keywords)
+                got = outcome(getattr(llvm, name + "_batch"), *columns, **keywords)
                 assert got == expected, f"{name}_batch({parameter}={value}): {got}"
 
 
@@ -167,13 +175,14 @@ def test_components_and_their_parameters(pair):
             columns[0][[5]] = math.nan
         for row in range(30):
             values = [float(c[row]) for c in columns]
-            expected = outcome(lambda: getattr(numba, name)(*values))
-            assert outcome(lambda: getattr(llvm, name)(*values)) == expected, (name, row)
+            expected = outcome(getattr(numba, name), *values)
+            assert outcome(getattr(llvm, name), *values) == expected, (name, row)
         for parameter in monitor["parameters"]:
             keywords = {numba.PYTHON_NAMES[parameter]: 0.5}
             values = [float(c[1]) for c in columns]
-            assert outcome(lambda: getattr(llvm, name)(*values, **keywords)) == \
-                outcome(lambda: getattr(numba, name)(*values, **keywords))
+            assert outcome(getattr(llvm, name), *values, **keywords) == outcome(
+                getattr(numba, name), *values, **keywords
+            )
 
 
 def test_a_large_monitor_takes_the_llvm_path_by_default():
@@ -220,11 +229,19 @@ def test_small_chunks_and_output_groups(tmp_path, monkeypatch):
     monkeypatch.setattr(emit_llvm, "MANY_OUTPUTS_CHUNK_OPS", 23)
     monkeypatch.setattr(emit_llvm, "OUTPUT_GROUP", 3)
     context = module_context(compile_text(text, "synthetic40.mx"), LargeFamilies(0))
-    assert all(len([line for line in f.llvm["text"].splitlines() if ".c" in line
-                    and line.startswith("define")]) > 10 for f in context["families"])
+    assert all(
+        len(
+            [
+                line
+                for line in f.llvm["text"].splitlines()
+                if ".c" in line and line.startswith("define")
+            ]
+        )
+        > 10
+        for f in context["families"]
+    )
     path = tmp_path / "chunked40.py"
-    path.write_text(module_source(compile_text(text, "synthetic40.mx"), 0),
-                    encoding="utf-8")
+    path.write_text(module_source(compile_text(text, "synthetic40.mx"), 0), encoding="utf-8")
     llvm = import_path(path)
     columns = states(20, 83, seed=3)
     for name in numba.MONITORS["m"]["functions"].values():

@@ -9,34 +9,52 @@ import sys
 
 import pytest
 
-FORBIDDEN = ("gymnasium", "dlreward.kyx", "dlreward.experiments", "dlreward.envs", "numba",
-             "jax", "torch", "stable_baselines3", "z3", "sympy")
+FORBIDDEN = (
+    "gymnasium",
+    "dlreward.kyx",
+    "dlreward.experiments",
+    "dlreward.envs",
+    "numba",
+    "jax",
+    "torch",
+    "stable_baselines3",
+    "z3",
+    "sympy",
+)
 
 
 def loaded_after(statement: str) -> list:
     """The FORBIDDEN modules (and their submodules) a fresh interpreter has after `statement`."""
-    code = (f"{statement}\nimport json, sys\n"
-            f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
-            f"{sorted({f.split('.')[0] for f in FORBIDDEN})!r} and any(m == f or "
-            f"m.startswith(f + '.') for f in {list(FORBIDDEN)!r}))))")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            check=True)
+    code = (
+        f"{statement}\nimport json, sys\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
+        f"{sorted({f.split('.')[0] for f in FORBIDDEN})!r} and any(m == f or "
+        f"m.startswith(f + '.') for f in {list(FORBIDDEN)!r}))))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
     return json.loads(result.stdout)
 
 
-@pytest.mark.parametrize("statement", ["import dlreward", "import dlreward.compiler",
-                                       "from dlreward.compiler import compile_text"])
+@pytest.mark.parametrize(
+    "statement",
+    ["import dlreward", "import dlreward.compiler", "from dlreward.compiler import compile_text"],
+)
 def test_the_compiler_loads_no_front_end_harness_or_gymnasium(statement):
     assert loaded_after(statement) == []
 
 
 def test_the_environments_register_on_their_own_import():
     assert "gymnasium" in loaded_after("import dlreward.envs")
-    code = ("import gymnasium as gym\n"
-            "env = gym.make('dlreward.envs:dlreward/LongiControl-v0')\n"
-            "print(env.spec.id)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
+    code = (
+        "import gymnasium as gym\n"
+        "env = gym.make('dlreward.envs:dlreward/LongiControl-v0')\n"
+        "print(env.spec.id)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
     assert out.strip() == "dlreward/LongiControl-v0"
 
 
@@ -63,8 +81,11 @@ def private_imports() -> list:
         imported = set()  # the names bound to something of the package
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
-                imported |= {(a.asname or a.name).split(".")[0] for a in node.names
-                             if a.name.split(".")[0] == "dlreward"}
+                imported |= {
+                    (a.asname or a.name).split(".")[0]
+                    for a in node.names
+                    if a.name.split(".")[0] == "dlreward"
+                }
             if not isinstance(node, ast.ImportFrom):
                 continue
             ours = node.level > 0 or (node.module or "").split(".")[0] == "dlreward"
@@ -96,8 +117,10 @@ def sources() -> list:
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    return [(path.relative_to(root).as_posix(), ast.parse(path.read_text(encoding="utf-8")))
-            for path in sorted((root / "dlreward").rglob("*.py"))]
+    return [
+        (path.relative_to(root).as_posix(), ast.parse(path.read_text(encoding="utf-8")))
+        for path in sorted((root / "dlreward").rglob("*.py"))
+    ]
 
 
 def imported_modules(path: str, node) -> list:
@@ -111,7 +134,7 @@ def imported_modules(path: str, node) -> list:
     package = package.rsplit(".", 1)[0] if not package.endswith("__init__") else package[:-9]
     base = node.module or ""
     if node.level:
-        anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+        anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
         base = ".".join(anchor + ([node.module] if node.module else []))
     return [base] + [f"{base}.{alias.name}" for alias in node.names]
 
@@ -127,42 +150,56 @@ def test_the_compiler_imports_nothing_of_the_package_outside_itself():
             continue
         for node in ast.walk(tree):
             if isinstance(node, (ast.Import, ast.ImportFrom)):
-                outside = [m for m in imported_modules(path, node)
-                           if m.split(".")[0] == "dlreward" and m != "dlreward"
-                           and not m.startswith("dlreward.compiler")]
+                outside = [
+                    m
+                    for m in imported_modules(path, node)
+                    if m.split(".")[0] == "dlreward"
+                    and m != "dlreward"
+                    and not m.startswith("dlreward.compiler")
+                ]
                 found += [(path, node.lineno, m) for m in outside[:1]]
     assert found == []
 
 
 def test_compiling_an_mx_file_and_its_sign_test_loads_no_front_end_or_harness():
-    code = ("from dlreward.compiler import compile_text\n"
-            "from dlreward.compiler.backends.numba import module_source\n"
-            "from dlreward.compiler.checks.signtest import test_source\n"
-            "compiled = compile_text('state x;\\nmonitor m = x > 0;\\n', 'm.mx')\n"
-            "module_source(compiled)\n"
-            "test_source(compiled, 'm_reward.py', 'test_m_reward.py')\n"
-            "import sys\n"
-            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'gymnasium'\n"
-            "             or m.startswith(('dlreward.kyx', 'dlreward.experiments'))))\n")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            check=True)
+    code = (
+        "from dlreward.compiler import compile_text\n"
+        "from dlreward.compiler.backends.numba import module_source\n"
+        "from dlreward.compiler.checks.signtest import test_source\n"
+        "compiled = compile_text('state x;\\nmonitor m = x > 0;\\n', 'm.mx')\n"
+        "module_source(compiled)\n"
+        "test_source(compiled, 'm_reward.py', 'test_m_reward.py')\n"
+        "import sys\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'gymnasium'\n"
+        "             or m.startswith(('dlreward.kyx', 'dlreward.experiments'))))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    )
     assert result.stdout.strip() == "[]"
 
 
 def test_a_front_end_is_registered_by_importing_it_not_by_the_compiler():
-    code = ("from dlreward.compiler import compile_text, frontends\n"
-            "from dlreward.compiler.errors import MxError\n"
-            "text = open('models/acc.kyx').read()\n"
-            "try:\n"
-            "    compile_text(text, 'acc.kyx')\n"
-            "except MxError as error:\n"
-            "    print(error.__notes__)\n"
-            "import dlreward.kyx\n"
-            "print(sorted(frontends.REGISTERED), list(compile_text(text, 'acc.kyx').controllers))\n")
+    code = (
+        "from dlreward.compiler import compile_text, frontends\n"
+        "from dlreward.compiler.errors import MxError\n"
+        "text = open('models/acc.kyx').read()\n"
+        "try:\n"
+        "    compile_text(text, 'acc.kyx')\n"
+        "except MxError as error:\n"
+        "    print(error.__notes__)\n"
+        "import dlreward.kyx\n"
+        "print(sorted(frontends.REGISTERED), list(compile_text(text, 'acc.kyx').controllers))\n"
+    )
     from pathlib import Path
 
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                            check=True, cwd=Path(__file__).resolve().parents[1])
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).resolve().parents[1],
+    )
     alone, registered = result.stdout.splitlines()
     assert "acc.kyx was read as .mx: no front end for .kyx files is registered" in alone
     assert registered == "['.key', '.kyx'] ['ctrl']"
@@ -170,7 +207,7 @@ def test_a_front_end_is_registered_by_importing_it_not_by_the_compiler():
 
 def module_name(path: str) -> str:
     name = path[:-3].replace("/", ".")
-    return name[:-len(".__init__")] if name.endswith(".__init__") else name
+    return name[: -len(".__init__")] if name.endswith(".__init__") else name
 
 
 def third_party(module: str) -> bool:
@@ -192,17 +229,23 @@ def import_graph() -> tuple:
     for path, tree in trees.items():
         name = module_name(path)
         ancestors = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)}
-        in_functions = {id(node) for function in ast.walk(tree)
-                        if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef))
-                        for node in ast.walk(function)}
+        in_functions = {
+            id(node)
+            for function in ast.walk(tree)
+            if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef))
+            for node in ast.walk(function)
+        }
         top[name], libraries[name], inside[name] = set(), set(), []
         for node in ast.walk(tree):
             if not isinstance(node, (ast.Import, ast.ImportFrom)):
                 continue
             named = imported_modules(path, node)
             ours = {m for m in named if m in known}
-            theirs = {m.split(".")[0] for m in named[:1 if isinstance(node, ast.ImportFrom)
-                                                      else None] if third_party(m)}
+            theirs = {
+                m.split(".")[0]
+                for m in named[: 1 if isinstance(node, ast.ImportFrom) else None]
+                if third_party(m)
+            }
             if id(node) in in_functions:
                 inside[name].append((node.lineno, ours, theirs))
             else:
@@ -235,9 +278,12 @@ def test_no_import_inside_a_function_but_to_defer_a_library():
         reached = set(modules).union(*(reached_from(m, top) for m in modules))
         return set().union(*(libraries[m] for m in reached))
 
-    idle = [(module, line) for module, imports in sorted(inside.items())
-            for line, ours, theirs in imports
-            if not (theirs | loaded(ours)) - loaded({module}) and not ours & on_demand]
+    idle = [
+        (module, line)
+        for module, imports in sorted(inside.items())
+        for line, ours, theirs in imports
+        if not (theirs | loaded(ours)) - loaded({module}) and not ours & on_demand
+    ]
     assert idle == []
 
 
@@ -245,9 +291,13 @@ def test_no_import_inside_a_function_stands_in_for_a_cycle():
     # A module imported inside a function must not import, at its top, the module that imports
     # it: the deferral above would then also be what keeps the two modules from a cycle.
     top, _, inside = import_graph()
-    cycles = [(module, line, imported) for module, imports in sorted(inside.items())
-              for line, ours, _ in imports for imported in sorted(ours)
-              if not module.startswith(imported + ".") and module in reached_from(imported, top)]
+    cycles = [
+        (module, line, imported)
+        for module, imports in sorted(inside.items())
+        for line, ours, _ in imports
+        for imported in sorted(ours)
+        if not module.startswith(imported + ".") and module in reached_from(imported, top)
+    ]
     assert cycles == []
 
 
@@ -264,22 +314,46 @@ def test_the_import_graph_sees_a_cycle_and_a_library():
 FACE = ("dlreward.build", "dlreward.cli", "dlreward.tools")
 NEVER = [
     ("a front end never imports the face", ("dlreward.kyx",), FACE),
-    ("the language never imports a pass, a check or a back end",
-     ("dlreward.compiler.language",),
-     ("dlreward.compiler.passes", "dlreward.compiler.checks", "dlreward.compiler.backends")),
-    ("a pass never imports emit or a check", ("dlreward.compiler.passes",),
-     ("dlreward.compiler.backends", "dlreward.compiler.checks")),
-    ("emit never imports a check", ("dlreward.compiler.backends",),
-     ("dlreward.compiler.checks",)),
-    ("the compiler never imports the package outside it", ("dlreward.compiler",),
-     ("dlreward.kyx", "dlreward.experiments", "dlreward.envs", "dlreward.build",
-      "dlreward.cli", "dlreward.tools", "dlreward.safety", "dlreward.binding")),
-    ("the environments never import the experiment", ("dlreward.envs",),
-     ("dlreward.experiments",)),
-    ("the library never imports the developer tools",
-     ("dlreward.compiler", "dlreward.kyx", "dlreward.envs", "dlreward.experiments",
-      "dlreward.build", "dlreward.safety", "dlreward.binding", "dlreward.mappings"),
-     ("dlreward.tools",)),
+    (
+        "the language never imports a pass, a check or a back end",
+        ("dlreward.compiler.language",),
+        ("dlreward.compiler.passes", "dlreward.compiler.checks", "dlreward.compiler.backends"),
+    ),
+    (
+        "a pass never imports emit or a check",
+        ("dlreward.compiler.passes",),
+        ("dlreward.compiler.backends", "dlreward.compiler.checks"),
+    ),
+    ("emit never imports a check", ("dlreward.compiler.backends",), ("dlreward.compiler.checks",)),
+    (
+        "the compiler never imports the package outside it",
+        ("dlreward.compiler",),
+        (
+            "dlreward.kyx",
+            "dlreward.experiments",
+            "dlreward.envs",
+            "dlreward.build",
+            "dlreward.cli",
+            "dlreward.tools",
+            "dlreward.safety",
+            "dlreward.binding",
+        ),
+    ),
+    ("the environments never import the experiment", ("dlreward.envs",), ("dlreward.experiments",)),
+    (
+        "the library never imports the developer tools",
+        (
+            "dlreward.compiler",
+            "dlreward.kyx",
+            "dlreward.envs",
+            "dlreward.experiments",
+            "dlreward.build",
+            "dlreward.safety",
+            "dlreward.binding",
+            "dlreward.mappings",
+        ),
+        ("dlreward.tools",),
+    ),
 ]
 
 
@@ -297,8 +371,11 @@ def every_import() -> dict:
         for node in ast.walk(tree):
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 edges |= {(node.lineno, m) for m in imported_modules(path, node) if m in known}
-            elif isinstance(node, ast.Constant) and isinstance(node.value, str) \
-                    and node.value in known:
+            elif (
+                isinstance(node, ast.Constant)
+                and isinstance(node.value, str)
+                and node.value in known
+            ):
                 edges.add((node.lineno, node.value))
         found[name] = edges
     return found
@@ -310,9 +387,14 @@ def within(module: str, packages) -> bool:
 
 def broken_rules(graph: dict) -> list:
     """(rule, module, line, imported) for every import that a NEVER rule forbids."""
-    return [(rule, module, line, imported) for rule, sources_, forbidden in NEVER
-            for module, edges in sorted(graph.items()) if within(module, sources_)
-            for line, imported in sorted(edges) if within(imported, forbidden)]
+    return [
+        (rule, module, line, imported)
+        for rule, sources_, forbidden in NEVER
+        for module, edges in sorted(graph.items())
+        if within(module, sources_)
+        for line, imported in sorted(edges)
+        if within(imported, forbidden)
+    ]
 
 
 def test_no_import_breaks_a_never_rule():
@@ -321,20 +403,32 @@ def test_no_import_breaks_a_never_rule():
 
 def test_each_never_rule_is_seen_when_broken():
     # one import that breaks it, per rule; an importlib load is as good as a statement
-    breaking = {"dlreward.kyx.synthesis": {(1, "dlreward.build")},
-                "dlreward.compiler.language.ast": {(1, "dlreward.compiler.passes.normalise")},
-                "dlreward.compiler.passes.scaling": {(1, "dlreward.compiler.backends.model")},
-                "dlreward.compiler.backends.model": {(1, "dlreward.compiler.checks.exact")},
-                "dlreward.compiler.driver": {(1, "dlreward.kyx")},
-                "dlreward.envs.track": {(1, "dlreward.experiments.config")},
-                "dlreward.safety": {(1, "dlreward.tools.corpus")}}
+    breaking = {
+        "dlreward.kyx.synthesis": {(1, "dlreward.build")},
+        "dlreward.compiler.language.ast": {(1, "dlreward.compiler.passes.normalise")},
+        "dlreward.compiler.passes.scaling": {(1, "dlreward.compiler.backends.model")},
+        "dlreward.compiler.backends.model": {(1, "dlreward.compiler.checks.exact")},
+        "dlreward.compiler.driver": {(1, "dlreward.kyx")},
+        "dlreward.envs.track": {(1, "dlreward.experiments.config")},
+        "dlreward.safety": {(1, "dlreward.tools.corpus")},
+    }
     assert {rule for rule, *_ in broken_rules(breaking)} == {rule for rule, _, _ in NEVER}
-    assert broken_rules({"dlreward.kyx.synthesis": {(1, "dlreward.compiler.language.ast")},
-                         "dlreward.tools.corpus": {(1, "dlreward.build")}}) == []
+    assert (
+        broken_rules(
+            {
+                "dlreward.kyx.synthesis": {(1, "dlreward.compiler.language.ast")},
+                "dlreward.tools.corpus": {(1, "dlreward.build")},
+            }
+        )
+        == []
+    )
 
 
 def test_a_string_naming_a_module_counts_as_its_import():
     graph = every_import()
     loaded = {m for _, m in graph["dlreward.compiler.backends"]}  # its BUILT_IN table
-    assert {"dlreward.compiler.backends.numba", "dlreward.compiler.backends.jax",
-            "dlreward.compiler.backends.torch"} <= loaded
+    assert {
+        "dlreward.compiler.backends.numba",
+        "dlreward.compiler.backends.jax",
+        "dlreward.compiler.backends.torch",
+    } <= loaded

@@ -46,7 +46,9 @@ def test_no_cuda_package_and_torch_is_the_pinned_cpu_build():
 
 def test_the_cuda_check_can_fail():
     assert cuda_packages("torch==2.13.0\nnvidia-cublas==13.4.1.3 \\\n") == [
-        "nvidia-cublas", "torch==2.13.0"]
+        "nvidia-cublas",
+        "torch==2.13.0",
+    ]
     assert cuda_packages("triton==3.2.0\ntorch==2.13.0+cpu\n") == ["triton"]
 
 
@@ -70,7 +72,8 @@ def test_the_lock_satisfies_every_range_of_pyproject():
         assert name in locked, f"{name} is in pyproject.toml but not in requirements.lock"
         version = Version(locked[name])
         assert requirement.specifier.contains(version, prereleases=True), (
-            f"requirements.lock pins {name}=={version}, outside pyproject's {requirement}")
+            f"requirements.lock pins {name}=={version}, outside pyproject's {requirement}"
+        )
 
 
 def test_the_version_is_a_literal_setuptools_reads_without_importing():
@@ -79,12 +82,17 @@ def test_the_version_is_a_literal_setuptools_reads_without_importing():
     the package, which a fresh clone cannot (a re-exported name broke `pip install -e .`)."""
     import ast
 
-    attr = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))[
-        "tool"]["setuptools"]["dynamic"]["version"]["attr"]
+    attr = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
+        "setuptools"
+    ]["dynamic"]["version"]["attr"]
     module, _, name = attr.rpartition(".")
     path = ROOT.joinpath(*module.split("."))
     path = path / "__init__.py" if path.is_dir() else path.with_suffix(".py")
-    literals = [node.value.value for node in ast.parse(path.read_text(encoding="utf-8")).body
-                if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant)
-                and any(isinstance(t, ast.Name) and t.id == name for t in node.targets)]
+    literals = [
+        node.value.value
+        for node in ast.parse(path.read_text(encoding="utf-8")).body
+        if isinstance(node, ast.Assign)
+        and isinstance(node.value, ast.Constant)
+        and any(isinstance(t, ast.Name) and t.id == name for t in node.targets)
+    ]
     assert literals and Version(literals[0]), f"{attr}: no literal assignment in {path}"

@@ -284,10 +284,10 @@ def test_seeded_reset_reproduces_stochastic_track_and_trajectory():
     first = trajectory(env, seed=42)
     trajectory(env, seed=3)  # something else in between
     again = trajectory(env, seed=42)
-    for a, b in zip(first, again):
+    for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a, b)
     fresh_env = gym.make(LONGICONTROL_STOCHASTIC_ID)
-    for a, b in zip(first, trajectory(fresh_env, seed=42)):
+    for a, b in zip(first, trajectory(fresh_env, seed=42), strict=True):
         np.testing.assert_array_equal(a, b)
 
 

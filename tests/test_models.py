@@ -41,14 +41,18 @@ def arguments(module, monitor, state: dict) -> list:
 def evaluate(module, monitor, state: dict):
     args = arguments(module, monitor, state)
     atom = getattr(module, f"{monitor}_deciding_atom")(*args)
-    return (getattr(module, f"{monitor}_verdict")(*args),
-            getattr(module, f"{monitor}_robustness")(*args),
-            getattr(module, f"{monitor}_ATOMS")[atom])
+    return (
+        getattr(module, f"{monitor}_verdict")(*args),
+        getattr(module, f"{monitor}_robustness")(*args),
+        getattr(module, f"{monitor}_ATOMS")[atom],
+    )
 
 
 def columns(module, monitor, states) -> list:
-    return [np.array([s[name] for s in states], dtype=np.float64)
-            for name in module.MONITORS[monitor]["arguments"]]
+    return [
+        np.array([s[name] for s in states], dtype=np.float64)
+        for name in module.MONITORS[monitor]["arguments"]
+    ]
 
 
 # ------------------------------------------------------------------ shapes
@@ -63,13 +67,16 @@ def test_model_has_the_shapes_of_real_monitors(path, monitor):
     cm = compiled.monitors[monitor]
     normal = cm.normal
     assert isinstance(normal, ast.And)
-    assert any(isinstance(part, ast.Or) for part in normal.parts)   # | nested in &
+    assert any(isinstance(part, ast.Or) for part in normal.parts)  # | nested in &
     ops = [part.op for part in normal.parts if isinstance(part, ast.Atom)]
-    assert ops[:2] == ["=", "="]                                    # equalities first
+    assert ops[:2] == ["=", "="]  # equalities first
     assert any("post = " in atom for atom in cm.monitor.atoms)
     assert cm.monitor.post and cm.monitor.parameters
-    assert set(compiled.obligations) >= {"strong_penalty", "boundary_preference",
-                                         "distance_preference"}
+    assert set(compiled.obligations) >= {
+        "strong_penalty",
+        "boundary_preference",
+        "distance_preference",
+    }
 
 
 @pytest.mark.parametrize("path", [WATER_TANK, ADAPTIVE_CRUISE], ids=lambda p: p.stem)
@@ -103,15 +110,15 @@ TANK = [
     (dict(x=5, f=1, t=1, xpost=5, fpost=1, tpost=0.1), False, -0.1, "tpost = 0"),
     # 5: overfill: (m - x)/ep - fpost = 0.5 - 2 = -1.5; fmax - |2| = 0;
     #    min(9.5, 0.5, 0, max(-2, min(11.5, -1.5)), max(-0, 0.5)) = -1.5
-    (dict(x=9.5, f=2, t=1, xpost=9.5, fpost=2, tpost=0), False, -1.5,
-     "fpost <= (m() - x)/ep()"),
+    (dict(x=9.5, f=2, t=1, xpost=9.5, fpost=2, tpost=0), False, -1.5, "fpost <= (m() - x)/ep()"),
     # 6: empty and stopped: min(0, 10, 2, max(-0, min(0, 10)), max(-0, -0.2)) = 0, holds
     (dict(x=0, f=0, t=0.3, xpost=0, fpost=0, tpost=0), True, 0.0, "0 <= x"),
 ]
 
 
-@pytest.mark.parametrize("state, verdict, q, atom", TANK, ids=[f"tank{i + 1}"
-                                                              for i in range(len(TANK))])
+@pytest.mark.parametrize(
+    "state, verdict, q, atom", TANK, ids=[f"tank{i + 1}" for i in range(len(TANK))]
+)
 def test_water_tank_states(tank, state, verdict, q, atom):
     got_verdict, got_q, got_atom = evaluate(tank, "ctrl", state)
     assert got_verdict is verdict
@@ -121,8 +128,13 @@ def test_water_tank_states(tank, state, verdict, q, atom):
 
 def test_water_tank_arguments_and_parameters(tank):
     assert tank.MONITORS["ctrl"]["arguments"] == ("x", "f", "t", "xpost", "fpost", "tpost")
-    assert tank.PARAMETERS == {"preferred_distance": 1.5, "m": 10.0, "ep": 1.0,
-                               "fmax": 2.0, "dwell": 0.5}
+    assert tank.PARAMETERS == {
+        "preferred_distance": 1.5,
+        "m": 10.0,
+        "ep": 1.0,
+        "fmax": 2.0,
+        "dwell": 0.5,
+    }
     assert tank.REWARDS["PBRS"]["gamma"] == 0.99
     assert tank.SAFETY_REWARDS == {"cubed": "ctrl", "level": "ctrl"}
 
@@ -153,14 +165,18 @@ def test_water_tank_batch_agrees(tank):
     states = [row[0] for row in TANK]
     cols = columns(tank, "ctrl", states)
     assert tank.ctrl_verdict_batch(*cols).tolist() == [row[1] for row in TANK]
-    assert tank.ctrl_robustness_batch(*cols).tolist() == \
-        [tank.ctrl_robustness(*arguments(tank, "ctrl", s)) for s in states]
-    assert tank.ctrl_deciding_atom_batch(*cols).tolist() == \
-        [tank.ctrl_deciding_atom(*arguments(tank, "ctrl", s)) for s in states]
-    assert tank.level_batch(*cols).tolist() == \
-        [tank.level(*arguments(tank, "ctrl", s)) for s in states]
-    assert tank.LCR_batch(*cols, R_G).tolist() == \
-        [tank.LCR(*arguments(tank, "ctrl", s), R_G) for s in states]
+    assert tank.ctrl_robustness_batch(*cols).tolist() == [
+        tank.ctrl_robustness(*arguments(tank, "ctrl", s)) for s in states
+    ]
+    assert tank.ctrl_deciding_atom_batch(*cols).tolist() == [
+        tank.ctrl_deciding_atom(*arguments(tank, "ctrl", s)) for s in states
+    ]
+    assert tank.level_batch(*cols).tolist() == [
+        tank.level(*arguments(tank, "ctrl", s)) for s in states
+    ]
+    assert tank.LCR_batch(*cols, R_G).tolist() == [
+        tank.LCR(*arguments(tank, "ctrl", s), R_G) for s in states
+    ]
 
 
 def test_water_tank_parameter_keywords(tank):
@@ -188,34 +204,54 @@ ACC = [
     # 1: cruising behind a leader at the same speed, mild acceleration. bd = 1.5 * 5.25 = 7.875;
     #    min(5, 1, 50 - 7.875, 30 - 10.5) = 1; max(-5, -10, 1) = 1; max(5, 1) = 5;
     #    min(50, 10, 10, 1, 5) = 1
-    (dict(xf=0, vf=10, xl=50, vl=10, xfpost=0, xlpost=50, apost=1, tpost=0), True, 1.0,
-     "apost <= A()"),
+    (
+        dict(xf=0, vf=10, xl=50, vl=10, xfpost=0, xlpost=50, apost=1, tpost=0),
+        True,
+        1.0,
+        "apost <= A()",
+    ),
     # 2: leader 10 m/s faster but the follower coasts: |vf - vl| = 10 > 5 needs apost != 0;
     #    max(-(10 - 5), |0|) = 0 -> Q = min(50, 10, 20, 2, 0) = 0, the monitor is violated
     #    (Q = 0 is inconclusive: `!=` is strict)
-    (dict(xf=0, vf=10, xl=50, vl=20, xfpost=0, xlpost=50, apost=0, tpost=0), False, 0.0,
-     "apost != 0"),
+    (
+        dict(xf=0, vf=10, xl=50, vl=20, xfpost=0, xlpost=50, apost=0, tpost=0),
+        False,
+        0.0,
+        "apost != 0",
+    ),
     # 3: emergency braking towards a standing leader: -|-4 + 4| = 0 (the equality holds);
     #    min(10, 20, 0 (vl), 0, max(-15, 4)) = 0, and the monitor holds
-    (dict(xf=0, vf=20, xl=10, vl=0, xfpost=0, xlpost=10, apost=-4, tpost=0), True, 0.0,
-     "0 <= vl"),
+    (dict(xf=0, vf=20, xl=10, vl=0, xfpost=0, xlpost=10, apost=-4, tpost=0), True, 0.0, "0 <= vl"),
     # 4: accelerating too close: bd = 50 - 28.125 + 15.375 = 37.25, gap - bd = -7.25;
     #    max(-|1 + 4|, -|20|, min(5, 1, -7.25, 9.5)) = -5; max(-(5 - 5), 1) = 1;
     #    min(30, 20, 15, -5, 1) = -5: braking (apost = -B) is the closest choice
-    (dict(xf=0, vf=20, xl=30, vl=15, xfpost=0, xlpost=30, apost=1, tpost=0), False, -5.0,
-     "apost = -B()"),
+    (
+        dict(xf=0, vf=20, xl=30, vl=15, xfpost=0, xlpost=30, apost=1, tpost=0),
+        False,
+        -5.0,
+        "apost = -B()",
+    ),
     # 5: the follower's position changed during control: -|0.25 - 0|
-    (dict(xf=0, vf=20, xl=30, vl=15, xfpost=0.25, xlpost=30, apost=1, tpost=0), False, -0.25,
-     "xfpost = xf"),
+    (
+        dict(xf=0, vf=20, xl=30, vl=15, xfpost=0.25, xlpost=30, apost=1, tpost=0),
+        False,
+        -0.25,
+        "xfpost = xf",
+    ),
     # 6: like 1 but the gap is just 2 m over the braking distance: xl = 7.875 + 2;
     #    min(9.875, 10, 10, min(5, 1, 2, 19.5) = 1, 5) = 1
-    (dict(xf=0, vf=10, xl=9.875, vl=10, xfpost=0, xlpost=9.875, apost=1, tpost=0), True, 1.0,
-     "apost <= A()"),
+    (
+        dict(xf=0, vf=10, xl=9.875, vl=10, xfpost=0, xlpost=9.875, apost=1, tpost=0),
+        True,
+        1.0,
+        "apost <= A()",
+    ),
 ]
 
 
-@pytest.mark.parametrize("state, verdict, q, atom", ACC, ids=[f"acc{i + 1}"
-                                                             for i in range(len(ACC))])
+@pytest.mark.parametrize(
+    "state, verdict, q, atom", ACC, ids=[f"acc{i + 1}" for i in range(len(ACC))]
+)
 def test_adaptive_cruise_states(acc, state, verdict, q, atom):
     got_verdict, got_q, got_atom = evaluate(acc, "acc", state)
     assert got_verdict is verdict
@@ -224,8 +260,16 @@ def test_adaptive_cruise_states(acc, state, verdict, q, atom):
 
 
 def test_adaptive_cruise_arguments(acc):
-    assert acc.MONITORS["acc"]["arguments"] == ("xf", "vf", "xl", "vl", "xfpost", "xlpost",
-                                                "apost", "tpost")
+    assert acc.MONITORS["acc"]["arguments"] == (
+        "xf",
+        "vf",
+        "xl",
+        "vl",
+        "xfpost",
+        "xlpost",
+        "apost",
+        "tpost",
+    )
     assert acc.MONITORS["acc"]["parameters"] == ("A", "B", "ep", "vmax", "dv")
 
 
@@ -237,8 +281,8 @@ def test_adaptive_cruise_rewards(acc):
     # state 4: distance_preference(-7.25) = -7.25 (r otherwise); the margin stays -5
     assert acc.margin(*close) == pytest.approx(-5.0)
     assert acc.LCR(*near, R_G) == R_G
-    assert acc.LCR(*close, R_G) == pytest.approx(R_G - 5.0 - 1.0)           # δ = 1
-    assert acc.LCR_margin(*close, R_G) == pytest.approx(R_G - 5.0 - 0.5)    # δ = 0.5
+    assert acc.LCR(*close, R_G) == pytest.approx(R_G - 5.0 - 1.0)  # δ = 1
+    assert acc.LCR_margin(*close, R_G) == pytest.approx(R_G - 5.0 - 0.5)  # δ = 0.5
     assert acc.PBRS(*near, 1.0, 0.5) == pytest.approx(1.0 + math.exp(-0.25) - 0.5)
 
 
@@ -247,8 +291,9 @@ def test_adaptive_cruise_batch_agrees(acc):
     cols = columns(acc, "acc", states)
     assert acc.acc_verdict_batch(*cols).tolist() == [row[1] for row in ACC]
     for name in ("acc_robustness", "acc_deciding_atom", "margin", "LCR_margin_safety_reward"):
-        assert getattr(acc, f"{name}_batch")(*cols).tolist() == \
-            [getattr(acc, name)(*arguments(acc, "acc", s)) for s in states], name
+        assert getattr(acc, f"{name}_batch")(*cols).tolist() == [
+            getattr(acc, name)(*arguments(acc, "acc", s)) for s in states
+        ], name
 
 
 def test_adaptive_cruise_nan_names_argument(acc):
@@ -261,7 +306,7 @@ def test_adaptive_cruise_nan_names_argument(acc):
 
 def test_distance_preference_keeps_the_sign_far_from_the_boundary(acc):
     assert acc.distance_preference(100.0) * 100.0 > 0.0
-    cruising = arguments(acc, "acc", ACC[0][0])     # gap - bd = 42.125
+    cruising = arguments(acc, "acc", ACC[0][0])  # gap - bd = 42.125
     assert acc.acc_robustness(*cruising) == 1.0
     assert acc.margin(*cruising) > 0.0
 

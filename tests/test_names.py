@@ -24,12 +24,58 @@ from dlreward.compiler.backends.verify import TEMPLATE_NAMES
 KEYMAERA_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 # What the emitter generates, or generated before names were kept apart (issue 7's repro).
-EMITTER_NAMES = ["t0", "t1", "t4", "s0", "s1", "u0", "r0", "b0", "v0", "a0", "x0", "c", "i",
-                 "q", "out", "columns", "parameters", "row", "checksum", "values", "result",
-                 "verdict", "atom", "size", "entry", "core", "kernel", "jit", "r", "cols",
-                 "params"]
-LIBRARY_NAMES = ["np", "numpy", "math", "numba", "njit", "isfinite", "cbrt", "exp", "inf",
-                 "nan", "pow", "float64", "int64", "boolean", "prange", "jit", "vectorize"]
+EMITTER_NAMES = [
+    "t0",
+    "t1",
+    "t4",
+    "s0",
+    "s1",
+    "u0",
+    "r0",
+    "b0",
+    "v0",
+    "a0",
+    "x0",
+    "c",
+    "i",
+    "q",
+    "out",
+    "columns",
+    "parameters",
+    "row",
+    "checksum",
+    "values",
+    "result",
+    "verdict",
+    "atom",
+    "size",
+    "entry",
+    "core",
+    "kernel",
+    "jit",
+    "r",
+    "cols",
+    "params",
+]
+LIBRARY_NAMES = [
+    "np",
+    "numpy",
+    "math",
+    "numba",
+    "njit",
+    "isfinite",
+    "cbrt",
+    "exp",
+    "inf",
+    "nan",
+    "pow",
+    "float64",
+    "int64",
+    "boolean",
+    "prange",
+    "jit",
+    "vectorize",
+]
 
 
 def _all_names() -> list:
@@ -49,30 +95,56 @@ def _formula(names: list) -> str:
     atoms = []
     for k, name in enumerate(names):
         other = names[(k + 1) % len(names)]
-        atoms.append([f"{name} - 2*{other} >= 1", f"{name} + {other} > 0",
-                      f"{name}*{other} <= 3", f"{name} = {other}"][k % 4])
-    groups = [" & ".join(atoms[i:i + 3]) for i in range(0, len(atoms), 3)]
+        atoms.append(
+            [
+                f"{name} - 2*{other} >= 1",
+                f"{name} + {other} > 0",
+                f"{name}*{other} <= 3",
+                f"{name} = {other}",
+            ][k % 4]
+        )
+    groups = [" & ".join(atoms[i : i + 3]) for i in range(0, len(atoms), 3)]
     return " | ".join(f"({g})" for g in groups)
 
 
 def _chunks() -> list:
-    return [NAMES[i:i + CHUNK] for i in range(0, len(NAMES), CHUNK)]
+    return [NAMES[i : i + CHUNK] for i in range(0, len(NAMES), CHUNK)]
 
 
-ISSUE_NAMES = ("lambda", "def", "class", "import", "in", "if", "with", "None", "True", "np",
-               "min", "max", "out", "range", "columns", "float", "t0", "s0", "s1")
+ISSUE_NAMES = (
+    "lambda",
+    "def",
+    "class",
+    "import",
+    "in",
+    "if",
+    "with",
+    "None",
+    "True",
+    "np",
+    "min",
+    "max",
+    "out",
+    "range",
+    "columns",
+    "float",
+    "t0",
+    "s0",
+    "s1",
+)
 
 
 def test_the_names_the_issue_names_compute_what_a_hand_computation_gives():
     """Each of the issue's names as a state variable of `m = x_0 >= 0 & x_1 >= 1 & ...`, whose
     Q (Def. 2) is min_k (x_k - k) by hand."""
     atoms = " & ".join(f"{name} >= {k}" for k, name in enumerate(ISSUE_NAMES))
-    module = dlreward.compile_source(f"state {', '.join(ISSUE_NAMES)};\nmonitor m = {atoms};\n",
-                                     "issue_names.mx")
+    module = dlreward.compile_source(
+        f"state {', '.join(ISSUE_NAMES)};\nmonitor m = {atoms};\n", "issue_names.mx"
+    )
     values = [k + (k % 5) + 0.25 for k in range(len(ISSUE_NAMES))]  # x_k - k >= 0.25
     assert module.m_robustness(*values) == 0.25 and module.m_verdict(*values)
     values[7] = 7 - 2.0  # `None` two below its bound
-    by_name = {python_name(n): v for n, v in zip(ISSUE_NAMES, values)}
+    by_name = {python_name(n): v for n, v in zip(ISSUE_NAMES, values, strict=True)}
     assert module.m_robustness(**by_name) == -2.0 and not module.m_verdict(**by_name)
     assert module.m_ATOMS[module.m_deciding_atom(*values)] == "None >= 7"
 
@@ -122,8 +194,7 @@ def test_any_name_as_a_parameter_and_a_declaration():
 
 
 def test_issue_reproducer_names_that_collided_with_temporaries():
-    module = dlreward.compile_source("state t0, y;\nmonitor m = y - t0 >= 0 | t0 > 3;\n",
-                                     "t0.mx")
+    module = dlreward.compile_source("state t0, y;\nmonitor m = y - t0 >= 0 | t0 > 3;\n", "t0.mx")
     assert module.m_verdict(5.0, 0.0) is True
     assert module.m_robustness(5.0, 0.0) == 2.0
 
@@ -131,8 +202,7 @@ def test_issue_reproducer_names_that_collided_with_temporaries():
 def test_keymaera_x_spellings():
     """`xpost()` is the post-state, `fpost_0` a witness, `x_0` an indexed name, `A()` without
     `param` a free constant: all are arguments, in this order."""
-    source = ("state f, x, x_0;\n"
-              "monitor m = fpost_0 > 0 & xpost() = x & x_0 >= 0 & f < A();\n")
+    source = "state f, x, x_0;\nmonitor m = fpost_0 > 0 & xpost() = x & x_0 >= 0 & f < A();\n"
     module = dlreward.compile_source(source, "spellings.mx")
     info = module.MONITORS["m"]
     assert info["arguments"] == ("f", "x", "x_0", "xpost", "fpost_0", "A")
@@ -147,21 +217,28 @@ def test_scalar_functions_have_signatures_docstrings_and_keywords():
     assert list(signature.parameters) == ["p", "v", "vdes", "d", "e", "apost"]
     assert "Def. 2" in module.slc_robustness.__doc__
     assert list(inspect.signature(module.LCR).parameters)[-1] == "goal_reward"
-    by_keyword = module.LCR(apost=1.0, e=250.0, d=22.22, vdes=13.89, v=10.0, p=0.0,
-                            goal_reward=-0.2)
+    by_keyword = module.LCR(
+        apost=1.0, e=250.0, d=22.22, vdes=13.89, v=10.0, p=0.0, goal_reward=-0.2
+    )
     assert by_keyword == module.LCR(0.0, 10.0, 13.89, 22.22, 250.0, 1.0, -0.2) == -0.2
     with pytest.raises(TypeError):
         module.slc_robustness("1", 10.0, 13.89, 22.22, 250.0, 1.0)
 
 
 def test_extra_arguments_step_aside_for_a_state_variable_of_the_same_name():
-    source = ("state goal_reward, reward;\nmonitor m = goal_reward > reward;\n"
-              "reward R = logical_constraint(Q(m), delta = 1);\n"
-              "reward P = potential_shaping(Q(m));\n")
+    source = (
+        "state goal_reward, reward;\nmonitor m = goal_reward > reward;\n"
+        "reward R = logical_constraint(Q(m), delta = 1);\n"
+        "reward P = potential_shaping(Q(m));\n"
+    )
     module = dlreward.compile_source(source, "extras.mx")
     assert module.REWARDS["R"]["arguments"] == ("goal_reward", "reward", "goal_reward_")
     assert module.R(2.0, 1.0, -0.5) == -0.5
     assert module.R(1.0, 2.0, -0.5) == -0.5 + min(-1.0, 0.0) - 1.0
-    assert module.REWARDS["P"]["arguments"] == ("goal_reward", "reward", "reward_",
-                                                "previous_potential")
+    assert module.REWARDS["P"]["arguments"] == (
+        "goal_reward",
+        "reward",
+        "reward_",
+        "previous_potential",
+    )
     assert module.P(2.0, 1.0, 0.25, 0.5) == 0.25 + 1.0 - 0.5

@@ -61,12 +61,15 @@ def test_example_4_reports_the_three_case_regions():
 # ----------------------------------------------------------------- refuted
 
 
-@pytest.mark.parametrize("name, line, counterexample", [
-    ("bad", 8, "bad(-1) = 1, but bad(r)*r must be > 0 for r != 0"),
-    ("offset", 9, "offset(0) = 1, but offset(0) must be 0"),
-    ("flip", 10, "flip(6) = -6, but flip(r)*r must be > 0"),
-    ("root", 12, "= nan (no real value)"),  # the square root of a negative number
-])
+@pytest.mark.parametrize(
+    "name, line, counterexample",
+    [
+        ("bad", 8, "bad(-1) = 1, but bad(r)*r must be > 0 for r != 0"),
+        ("offset", 9, "offset(0) = 1, but offset(0) must be 0"),
+        ("flip", 10, "flip(6) = -6, but flip(r)*r must be > 0"),
+        ("root", 12, "= nan (no real value)"),  # the square root of a negative number
+    ],
+)
 def test_refuted_functions_name_a_real_counterexample(name, line, counterexample):
     message = refutation(name)
     assert message.startswith(f"t.mx:{line}:9: error: scaling function {name} breaks Def. 4: ")

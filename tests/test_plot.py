@@ -36,8 +36,17 @@ def slc():
 
 @pytest.fixture(scope="module")
 def drawn(slc):
-    return plot.picture(slc, "v", "e-p", AT, X_RANGE, Y_RANGE, reward="LCR",
-                        reward_arguments={"goal_reward": -0.2}, points=POINTS)
+    return plot.picture(
+        slc,
+        "v",
+        "e-p",
+        AT,
+        X_RANGE,
+        Y_RANGE,
+        reward="LCR",
+        reward_arguments={"goal_reward": -0.2},
+        points=POINTS,
+    )
 
 
 def grid():
@@ -50,16 +59,18 @@ def verdicts(slc, v, gap):
     v, gap = np.broadcast_arrays(np.asarray(v, float), np.asarray(gap, float))
     v, gap = v.ravel(), gap.ravel()
     full = np.full(v.shape, 1.0)
-    return slc.slc_verdict_batch(AT["p"] * full, v, AT["vdes"] * full, AT["d"] * full,
-                                 AT["p"] + gap, AT["apost"] * full)
+    return slc.slc_verdict_batch(
+        AT["p"] * full, v, AT["vdes"] * full, AT["d"] * full, AT["p"] + gap, AT["apost"] * full
+    )
 
 
 def misplaced_vertices(slc, picture) -> list:
     """The vertices of the drawn Q = 0 line with one verdict only within one grid cell."""
     xs, ys = grid()
     dx, dy = xs[1] - xs[0], ys[1] - ys[0]
-    vertices = np.concatenate([path.vertices for path in picture.contour.get_paths()
-                               if len(path.vertices)])
+    vertices = np.concatenate(
+        [path.vertices for path in picture.contour.get_paths() if len(path.vertices)]
+    )
     bad = []
     for x, y in vertices:
         near_x = xs[np.abs(xs - x) <= dx * 1.0001]
@@ -78,17 +89,20 @@ def unmarked_changes(slc, picture) -> list:
     dx, dy = xs[1] - xs[0], ys[1] - ys[0]
     gx, gy = np.meshgrid(xs, ys)
     verdict = verdicts(slc, gx, gy).reshape(gx.shape)
-    vertices = np.concatenate([path.vertices for path in picture.contour.get_paths()
-                               if len(path.vertices)])
+    vertices = np.concatenate(
+        [path.vertices for path in picture.contour.get_paths() if len(path.vertices)]
+    )
     midpoints = []
     i, j = np.nonzero(verdict[:, 1:] != verdict[:, :-1])
-    midpoints += list(zip((xs[j] + xs[j + 1]) / 2, ys[i]))
+    midpoints += list(zip((xs[j] + xs[j + 1]) / 2, ys[i], strict=True))
     i, j = np.nonzero(verdict[1:, :] != verdict[:-1, :])
-    midpoints += list(zip(xs[j], (ys[i] + ys[i + 1]) / 2))
+    midpoints += list(zip(xs[j], (ys[i] + ys[i + 1]) / 2, strict=True))
     assert midpoints, "the slice has no change of verdict: it tests nothing"
-    return [(float(x), float(y)) for x, y in midpoints
-            if not np.any((np.abs(vertices[:, 0] - x) <= dx)
-                          & (np.abs(vertices[:, 1] - y) <= dy))]
+    return [
+        (float(x), float(y))
+        for x, y in midpoints
+        if not np.any((np.abs(vertices[:, 0] - x) <= dx) & (np.abs(vertices[:, 1] - y) <= dy))
+    ]
 
 
 def wrong_labels(slc, picture) -> list:
@@ -96,8 +110,9 @@ def wrong_labels(slc, picture) -> list:
     whose text is not that atom's source text."""
     wrong = []
     for label in picture.labels:
-        atom = slc.slc_deciding_atom(AT["p"], label.x, AT["vdes"], AT["d"], AT["p"] + label.y,
-                                     AT["apost"])
+        atom = slc.slc_deciding_atom(
+            AT["p"], label.x, AT["vdes"], AT["d"], AT["p"] + label.y, AT["apost"]
+        )
         if atom != label.atom or label.text != f"{atom}: {slc.slc_ATOMS[atom]}":
             wrong.append(label)
     return wrong
@@ -113,7 +128,8 @@ def test_the_check_finds_a_moved_field(slc, drawn):
     # Q + 1 changes sign one unit of Q away from where the verdict changes
     moved = plot.draw(plot.offset(drawn.slice, 1.0))
     assert len(misplaced_vertices(slc, moved)) > 0.5 * sum(
-        len(p.vertices) for p in moved.contour.get_paths())
+        len(p.vertices) for p in moved.contour.get_paths()
+    )
 
 
 def test_the_labels_name_the_atoms_that_decide_there(slc, drawn):
@@ -131,8 +147,10 @@ def test_the_labels_name_the_atoms_that_decide_there(slc, drawn):
 def test_the_label_check_finds_a_wrong_label(slc, drawn):
     label = drawn.labels[0]
     other = next(a for a in range(len(slc.slc_ATOMS)) if a != label.atom)
-    broken = dataclasses.replace(drawn, labels=[dataclasses.replace(
-        label, atom=other, text=f"{other}: {slc.slc_ATOMS[other]}")])
+    broken = dataclasses.replace(
+        drawn,
+        labels=[dataclasses.replace(label, atom=other, text=f"{other}: {slc.slc_ATOMS[other]}")],
+    )
     assert wrong_labels(slc, broken) == broken.labels
 
 
@@ -152,21 +170,31 @@ def test_the_slice_sets_a_difference_axis_from_its_base(slc, drawn):
 
 
 def test_an_axis_may_be_the_difference_with_the_other_axis(slc):
-    s = plot.compute_slice(slc, "p", "e-p", {"v": 5.0, "vdes": 13.89, "d": 0.0, "a+": 1.0},
-                           (0.0, 10.0), (0.0, 30.0), points=(3, 4))
+    s = plot.compute_slice(
+        slc,
+        "p",
+        "e-p",
+        {"v": 5.0, "vdes": 13.89, "d": 0.0, "a+": 1.0},
+        (0.0, 10.0),
+        (0.0, 30.0),
+        points=(3, 4),
+    )
     gx, gy = np.meshgrid(np.linspace(0, 10, 3), np.linspace(0, 30, 4))
     assert np.array_equal(s.columns["e"], (gx + gy).ravel())
     assert s.fixed == {"v": 5.0, "vdes": 13.89, "d": 0.0, "apost": 1.0}
 
 
-@pytest.mark.parametrize("x, y, at, message", [
-    ("v", "e-q", AT, "q is no argument of the monitor"),
-    ("vv", "e-p", AT, "did you mean v?"),
-    ("v", "v", AT, "both set v"),
-    ("v", "e-e", AT, "the difference of an argument with itself"),
-    ("v", "e-p", {"p": 0.0}, "--at is missing vdes, d, apost"),
-    ("v", "e-p", {**AT, "w": 1.0}, "names no state variable"),
-])
+@pytest.mark.parametrize(
+    "x, y, at, message",
+    [
+        ("v", "e-q", AT, "q is no argument of the monitor"),
+        ("vv", "e-p", AT, "did you mean v?"),
+        ("v", "v", AT, "both set v"),
+        ("v", "e-e", AT, "the difference of an argument with itself"),
+        ("v", "e-p", {"p": 0.0}, "--at is missing vdes, d, apost"),
+        ("v", "e-p", {**AT, "w": 1.0}, "names no state variable"),
+    ],
+)
 def test_a_bad_axis_or_state_is_a_user_error(slc, x, y, at, message):
     with pytest.raises(dlreward.MxError, match=message.replace("?", r"\?")):
         plot.compute_slice(slc, x, y, at, points=(3, 3))
@@ -174,7 +202,6 @@ def test_a_bad_axis_or_state_is_a_user_error(slc, x, y, at, message):
 
 def test_the_default_range_is_around_the_value_at_gives():
     assert plot.default_range(plot.Axis("v", "v"), {"v": 10.0}) == (0.0, 20.0)
-    assert plot.default_range(plot.Axis("e-p", "e", "p"), {"e": 250.0, "p": 50.0}) == (
-        0.0, 400.0)
+    assert plot.default_range(plot.Axis("e-p", "e", "p"), {"e": 250.0, "p": 50.0}) == (0.0, 400.0)
     assert plot.default_range(plot.Axis("v", "v"), {}) == (-10.0, 10.0)
     assert plot.default_range(plot.Axis("v", "v"), {"v": 0.25}) == (-0.75, 1.25)

@@ -27,14 +27,19 @@ from dlreward.experiments.evaluate import find_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "docs" / "results" / "runs"
-README = "# Results\n\nkept\n\n<!-- dlreward publish: study -->\nplaceholder\n" \
-         "<!-- /dlreward publish: study -->\n\nkept too\n"
+README = (
+    "# Results\n\nkept\n\n<!-- dlreward publish: study -->\nplaceholder\n"
+    "<!-- /dlreward publish: study -->\n\nkept too\n"
+)
 
 
 def tree(path: Path) -> dict:
     """Every file under `path` with its bytes (the state a refusal must leave)."""
-    return {p.relative_to(path).as_posix(): p.read_bytes()
-            for p in sorted(Path(path).rglob("*")) if p.is_file()}
+    return {
+        p.relative_to(path).as_posix(): p.read_bytes()
+        for p in sorted(Path(path).rglob("*"))
+        if p.is_file()
+    }
 
 
 def fake_evaluate(paths, out, episodes, log, recorded_as):
@@ -44,7 +49,8 @@ def fake_evaluate(paths, out, episodes, log, recorded_as):
             shutil.copy(COMMITTED / run.name / name, run / name)
         json.loads((run / "evaluation.json").read_text())  # a whole file
     (Path(out) / "evaluation.csv").write_text(
-        "run\n" + "".join(recorded_as(run) + "\n" for run in find_runs(paths)))
+        "run\n" + "".join(recorded_as(run) + "\n" for run in find_runs(paths))
+    )
 
 
 def no_report(paths, out):
@@ -80,8 +86,9 @@ def leftovers(parent: Path) -> list:
     return sorted(p.name for p in parent.iterdir() if p.name.startswith("."))
 
 
-def test_publish_builds_the_whole_folder_and_then_replaces_only_its_own(study, tmp_path,
-                                                                        monkeypatch):
+def test_publish_builds_the_whole_folder_and_then_replaces_only_its_own(
+    study, tmp_path, monkeypatch
+):
     target = tmp_path / "docs" / "results" / "study"
     readme = tmp_path / "docs" / "results" / "README.md"
     readme.parent.mkdir(parents=True)
@@ -90,14 +97,21 @@ def test_publish_builds_the_whole_folder_and_then_replaces_only_its_own(study, t
     run_publish(study, target, readme=readme)
     assert tree(study) == before  # the reproduction's folder is only read
     files = set(tree(target))
-    assert {"PUBLISHED.json", "report.md", "findings.md", "fig4_training_return.png",
-            "evaluation.csv", "runs/lcr1-seed0/model.npz",
-            "runs/baseline-seed0/evaluation.json"} <= files
+    assert {
+        "PUBLISHED.json",
+        "report.md",
+        "findings.md",
+        "fig4_training_return.png",
+        "evaluation.csv",
+        "runs/lcr1-seed0/model.npz",
+        "runs/baseline-seed0/evaluation.json",
+    } <= files
     assert not any("checkpoint" in name for name in files)
     config = json.loads((target / "runs" / "lcr1-seed0" / "config.json").read_text())
     assert config["model"] == "models/slc.mx"  # not this machine's path
-    assert (target / "evaluation.csv").read_text().splitlines()[1] == \
-        "docs/results/study/runs/baseline-seed0"  # named as published, not as built
+    assert (target / "evaluation.csv").read_text().splitlines()[
+        1
+    ] == "docs/results/study/runs/baseline-seed0"  # named as published, not as built
     marker = json.loads((target / "PUBLISHED.json").read_text())
     assert marker["complete"] and marker["runs"] == ["baseline-seed0", "lcr1-seed0"]
     # the README's block filled, everything around it kept
@@ -159,8 +173,9 @@ def test_publish_refuses_an_incomplete_study_unless_asked(study, tmp_path, monke
     run_publish(study, target, allow_incomplete=True)
     marker = json.loads((target / "PUBLISHED.json").read_text())
     assert marker["runs"] == ["baseline-seed0"] and not marker["complete"]
-    assert marker["not_published"] == [f"{study / 'lcr1-seed0'}: still training or stopped "
-                                       "(no training.json)"]
+    assert marker["not_published"] == [
+        f"{study / 'lcr1-seed0'}: still training or stopped (no training.json)"
+    ]
     assert tree(study) == inputs
 
 
@@ -201,8 +216,7 @@ def test_a_swap_that_fails_puts_the_old_folder_back(study, tmp_path, monkeypatch
     assert tree(target) == before and leftovers(target.parent) == []
 
 
-def test_publish_refuses_to_write_over_its_own_runs_or_without_the_readmes_block(study,
-                                                                                 tmp_path):
+def test_publish_refuses_to_write_over_its_own_runs_or_without_the_readmes_block(study, tmp_path):
     inputs = tree(study)
     with pytest.raises(ExperimentError, match="overlap"):
         run_publish(study, study / "published")
@@ -220,8 +234,9 @@ def test_the_command_line_reports_a_refusal_as_one_line(study, tmp_path, capsys)
     results = tmp_path / "docs" / "results"
     results.mkdir(parents=True)
     (results / "README.md").write_text("hand-written\n")
-    assert main(["publish", str(study), "--into", str(results), "--agents", "baseline",
-                 "lcr1"]) == 1
+    assert (
+        main(["publish", str(study), "--into", str(results), "--agents", "baseline", "lcr1"]) == 1
+    )
     err = capsys.readouterr().err
     assert err.startswith("dlreward publish: error: --into ") and err.count("\n") == 1
     assert (results / "README.md").read_text() == "hand-written\n"
@@ -246,8 +261,13 @@ def checkout(tmp_path):
 
 def reproduce(checkout, *arguments, **environment):
     env = os.environ | {"DLREWARD": str(checkout / "dlreward"), "LOG": str(checkout / "log")}
-    return subprocess.run(["bash", str(checkout / "scripts" / "reproduce.sh"), *arguments],
-                          env=env | environment, capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        ["bash", str(checkout / "scripts" / "reproduce.sh"), *arguments],
+        env=env | environment,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 @pytest.mark.parametrize("protocol", ["sb3", "paper"])

@@ -77,7 +77,7 @@ def test_a_power_with_a_computed_exponent_is_evaluated_numerically_and_exactly_e
         context.prec = 60
         expected = decimal.Decimal(x) ** decimal.Decimal(x) - 1
     assert abs(value.exact - Fraction(expected)) < Fraction(1, 10**55)
-    assert abs(Fraction(x ** x - 1) - value.exact) <= Fraction(value.bound)
+    assert abs(Fraction(x**x - 1) - value.exact) <= Fraction(value.bound)
 
 
 def test_the_rounding_of_a_subnormal_literal_is_in_the_bound():
@@ -106,7 +106,7 @@ def test_the_bound_grows_with_cancellation():
     value = exact.evaluate(cm.normal.theta, {"x": 0.1, "y": 0.3, "z": 0.03})
     product = Fraction(0.1) * Fraction(0.3)
     assert value.exact == product - Fraction(0.03)
-    ulp = 2.0 ** -53 * float(product)
+    ulp = 2.0**-53 * float(product)
     assert ulp / 2 <= value.bound <= 8 * ulp
     float_code = 0.1 * 0.3 - 0.03
     assert abs(Fraction(float_code) - value.exact) <= Fraction(value.bound)
@@ -148,8 +148,9 @@ def _columns_for(compiled, monitor: str, rng) -> list:
         base = solved[rng.integers(0, len(solved), remaining)].copy()
         # move one coordinate of each row a little (or replace it): next to the solver's state
         where = rng.integers(0, count, remaining)
-        step = rng.choice([1e-12, 1e-9, 1e-3, 0.5, 7.0], remaining) * rng.choice([-1.0, 1.0],
-                                                                                 remaining)
+        step = rng.choice([1e-12, 1e-9, 1e-3, 0.5, 7.0], remaining) * rng.choice(
+            [-1.0, 1.0], remaining
+        )
         rows_index = np.arange(remaining)
         base[rows_index, where] += step
         untouched = rng.random(remaining) < 0.2  # some rows stay the solver's, rounding apart

@@ -87,16 +87,20 @@ def make_run(folder, returns=None, **config):
 
 
 def test_runs_are_seeds_only_when_every_setting_agrees(tmp_path):
-    runs = [make_run(tmp_path / "a0", agent="lcr1", seed=0, steps=20_000),
-            make_run(tmp_path / "a1", agent="lcr1", seed=1, steps=20_000, torch_threads=2),
-            make_run(tmp_path / "b0", agent="lcr1", seed=0, steps=3_000_000),
-            make_run(tmp_path / "c0", agent="baseline", seed=0, steps=20_000)]
+    runs = [
+        make_run(tmp_path / "a0", agent="lcr1", seed=0, steps=20_000),
+        make_run(tmp_path / "a1", agent="lcr1", seed=1, steps=20_000, torch_threads=2),
+        make_run(tmp_path / "b0", agent="lcr1", seed=0, steps=3_000_000),
+        make_run(tmp_path / "c0", agent="baseline", seed=0, steps=20_000),
+    ]
     groups = group_runs(runs)
-    assert [(g.agent, len(g.runs)) for g in groups] == [("baseline", 1), ("lcr1", 2),
-                                                          ("lcr1", 1)]
+    assert [(g.agent, len(g.runs)) for g in groups] == [("baseline", 1), ("lcr1", 2), ("lcr1", 1)]
     assert differing_settings(groups) == ["steps"]  # mapping, learning rate: the agents' own
-    assert [g.label for g in groups] == ["Baseline [steps=20000]", "LCR(1) [steps=20000]",
-                                         "LCR(1) [steps=3000000]"]
+    assert [g.label for g in groups] == [
+        "Baseline [steps=20000]",
+        "LCR(1) [steps=20000]",
+        "LCR(1) [steps=3000000]",
+    ]
     same = group_runs(runs[:2])
     assert [g.label for g in same] == ["LCR(1)"] and same[0].seeds == [0, 1]
     assert plural(1, "run") == "1 run" and plural(2, "run") == "2 runs"
@@ -115,8 +119,11 @@ def test_the_report_counts_runs_and_says_what_has_not_converged(tmp_path):
     text = write_report([tmp_path / "runs"], out=tmp_path / "report").read_text()
     assert "4 runs in 3 groups:" in text
     assert "- LCR(1): 2 runs (seeds 0 1)" in text and "- Baseline: 1 run (seeds 0)" in text
-    rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines()
-            if line.startswith("| ") and "---" not in line}
+    rows = {
+        line.split(" | ")[0].strip("| "): line
+        for line in text.splitlines()
+        if line.startswith("| ") and "---" not in line
+    }
     assert "not converged" in rows["Baseline"]
     assert "n/a (no evaluations)" in rows["PBRS(2)"]
     # both LCR(1) runs converge at epoch 10 * 11 ... after smoothing: whatever the epoch, both
@@ -161,7 +168,7 @@ def test_paper_findings_read_the_zones_of_the_track():
     limit = np.array([50.0, 80.0, 80.0, 80.0, 80.0, 40.0, 40.0, 50.0])
     trajectory = {"position": position, "speed_kmh": speed, "speed_limit_kmh": limit}
     assert first_position_reaching(trajectory, 80.0) == 350.0  # 77 >= 0.95 * 80 = 76
-    assert most_over_in(trajectory, 40.0) == 9.0               # 49 at 510 m; 90 at 760 m is later
+    assert most_over_in(trajectory, 40.0) == 9.0  # 49 at 510 m; 90 at 760 m is later
     slow = {**trajectory, "speed_kmh": np.full(8, 30.0)}
     assert math.isnan(first_position_reaching(slow, 80.0))
     assert most_over_in(slow, 40.0) == 0.0
@@ -244,8 +251,13 @@ def test_bands_warmups_and_the_papers_epochs_are_named_for_what_they_are():
 
     assert "lowest to the highest seed" in _band_name(3)
     assert "lowest to the highest seed" not in _band_name(5)  # 5 seeds: a narrower interval
-    from_zero = TrainConfig(library="jax", algorithm="sac", warmup_actions="symmetric",
-                            epoch_reset=False, epochs_after_warmup=False).resolved()
+    from_zero = TrainConfig(
+        library="jax",
+        algorithm="sac",
+        warmup_actions="symmetric",
+        epoch_reset=False,
+        epochs_after_warmup=False,
+    ).resolved()
     paper = TrainConfig(library="jax").resolved()  # the paper's protocol: epochs after warm-up
     # epochs counted from step 0: the warm-up is epochs 0-100, and learning epoch 1,250 is
     # epoch 1,350 on the axis
@@ -258,9 +270,20 @@ def _trajectory(run, positions):
     """An evaluation_trajectory.csv with the given positions (the rest made up)."""
     with (run / "evaluation_trajectory.csv").open("w", newline="") as file:
         writer = csv.writer(file)
-        writer.writerow(["step", "position", "speed_kmh", "speed_limit_kmh", "vdes_minus_v_kmh",
-                         "baseline_reward", "reward", "monitor_verdict", "monitor_robustness",
-                         "monitor_atom_text"])
+        writer.writerow(
+            [
+                "step",
+                "position",
+                "speed_kmh",
+                "speed_limit_kmh",
+                "vdes_minus_v_kmh",
+                "baseline_reward",
+                "reward",
+                "monitor_verdict",
+                "monitor_robustness",
+                "monitor_atom_text",
+            ]
+        )
         for k, position in enumerate(positions):
             writer.writerow([k + 1, position, 30.0, 50.0, 20.0, -1.0, -1.0, 1, 0.5, "x"])
 
@@ -275,8 +298,13 @@ def test_a_car_that_never_moves_says_so_in_the_legend(tmp_path, monkeypatch):
     lines, used, stopped = report.position_lines([moving, still], "speed_kmh")
     assert (len(lines), used, stopped) == (1, 2, 1)
     shown = []
-    monkeypatch.setattr(report, "_save", lambda plt, figure, axes, *rest, **kw: shown.extend(
-        axes.get_legend_handles_labels()[1]) or plt.close(figure) or True)
+    monkeypatch.setattr(
+        report,
+        "_save",
+        lambda plt, figure, axes, *rest, **kw: (
+            shown.extend(axes.get_legend_handles_labels()[1]) or plt.close(figure) or True
+        ),
+    )
     (group,) = group_runs([moving, still])
     report.draw_over_position([group], tmp_path / "a.png", "speed_kmh", False, "y", "t")
     assert shown == ["LCR(1) (2 runs; 1 never moves: no line)"]
@@ -304,8 +332,13 @@ class _Transitions(gym.Env):
 
     def step(self, action):
         self.k += 1
-        return (np.zeros(1, np.float32), -1.0, self.k >= self.length, False,
-                {"s0": dict(self.s0), "s1": dict(self.s1)})
+        return (
+            np.zeros(1, np.float32),
+            -1.0,
+            self.k >= self.length,
+            False,
+            {"s0": dict(self.s0), "s1": dict(self.s1)},
+        )
 
 
 def test_the_reference_wrapper_records_one_verdict_under_the_mapping_it_is_given():
@@ -319,9 +352,16 @@ def test_the_reference_wrapper_records_one_verdict_under_the_mapping_it_is_given
     # Configuration 1 (d = the next limit, 40 km/h) S = (13^2 - 11.11^2)/6 + 2(0.015 + 1.3) =
     # 10.2 >= e - p = 10, so only the braking branch (a+ = -B) could hold: violated. With
     # Configuration 2 (d = the current limit, 50 km/h) S = -1.35 < 10 and v <= vdes: holds.
-    s0 = {"position": 240.0, "speed": 13.0, "acceleration": 0.0, "speed_limit": 50 / 3.6,
-          "next_limit": 40 / 3.6, "next_limit_distance": 10.0, "second_limit": 40 / 3.6,
-          "second_limit_distance": 150.0}
+    s0 = {
+        "position": 240.0,
+        "speed": 13.0,
+        "acceleration": 0.0,
+        "speed_limit": 50 / 3.6,
+        "next_limit": 40 / 3.6,
+        "next_limit_distance": 10.0,
+        "second_limit": 40 / 3.6,
+        "second_limit_distance": 150.0,
+    }
     s1 = s0 | {"acceleration": 2.0}
     assert not slc.slc_verdict(240.0, 13.0, 50 / 3.6, 40 / 3.6, 250.0, 2.0)
     assert slc.slc_verdict(240.0, 13.0, 50 / 3.6, 50 / 3.6, 250.0, 2.0)
@@ -330,8 +370,9 @@ def test_the_reference_wrapper_records_one_verdict_under_the_mapping_it_is_given
         env.reset()
         _, reward, _, _, info = env.step(np.zeros(1))
         assert info["judged"] is expected and reward == -1.0 and "monitor_verdict" not in info
-        envs = VectorRecordVerdict(SyncVectorEnv([lambda: _Transitions(s0, s1)] * 2), slc,
-                                   mapping, key="judged")
+        envs = VectorRecordVerdict(
+            SyncVectorEnv([lambda: _Transitions(s0, s1)] * 2), slc, mapping, key="judged"
+        )
         envs.reset(seed=0)
         for step in range(4):  # the episode ends at step 3; step 4 is the autoreset row
             _, rewards, _, _, infos = envs.step(np.zeros((2, 1)))

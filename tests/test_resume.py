@@ -24,10 +24,20 @@ pytest.importorskip("optax")
 from dlreward.experiments.config import TrainConfig  # noqa: E402
 
 STEPS, STOP = 444, 274
-CONFIG = TrainConfig(agent="lcr1", library="jax", steps=STEPS, learning_starts=74,
-                     epoch_steps=10, eval_every_epochs=1, eval_episodes=1,
-                     checkpoint_every_epochs=20, buffer_size=1000, batch_size=8,
-                     max_episode_steps=150, progress_bar=False)
+CONFIG = TrainConfig(
+    agent="lcr1",
+    library="jax",
+    steps=STEPS,
+    learning_starts=74,
+    epoch_steps=10,
+    eval_every_epochs=1,
+    eval_episodes=1,
+    checkpoint_every_epochs=20,
+    buffer_size=1000,
+    batch_size=8,
+    max_episode_steps=150,
+    progress_bar=False,
+)
 
 
 def digest(path) -> str:
@@ -36,8 +46,9 @@ def digest(path) -> str:
 
 def rows_without_the_clock(path) -> list:
     with path.open(newline="") as handle:
-        return [{k: v for k, v in row.items() if k != "wall_seconds"}
-                for row in csv.DictReader(handle)]
+        return [
+            {k: v for k, v in row.items() if k != "wall_seconds"} for row in csv.DictReader(handle)
+        ]
 
 
 def resumed(stopped, folder, monkeypatch, damage=None):
@@ -49,8 +60,9 @@ def resumed(stopped, folder, monkeypatch, damage=None):
     shutil.copytree(stopped, folder)
     if damage is not None:
         load_state = jax_train.load_state
-        monkeypatch.setattr(jax_train, "load_state",
-                            lambda template, path: damage(load_state(template, path)))
+        monkeypatch.setattr(
+            jax_train, "load_state", lambda template, path: damage(load_state(template, path))
+        )
     train(CONFIG, folder, resume=True, log=lambda _: None)
     monkeypatch.undo()
     return folder
@@ -72,14 +84,16 @@ def test_a_run_resumed_from_its_checkpoint_ends_bit_identical(runs, monkeypatch)
     again = resumed(runs["stopped"], runs["root"] / "again" / "lcr1-seed0", monkeypatch)
     assert len(rows_without_the_clock(whole / "metrics.csv")) == 37  # epochs 1-37
     assert rows_without_the_clock(again / "metrics.csv") == rows_without_the_clock(
-        whole / "metrics.csv")
+        whole / "metrics.csv"
+    )
     assert digest(again / "model.npz") == digest(whole / "model.npz")
     assert digest(again / "best_model.npz") == digest(whole / "best_model.npz")
 
 
 @pytest.mark.parametrize("part", ["buffer", "key"])
 def test_a_checkpoint_without_its_replay_buffer_or_random_key_would_change_the_run(
-        runs, monkeypatch, part):
+    runs, monkeypatch, part
+):
     import jax.numpy as jnp
 
     def without(carry):
@@ -87,6 +101,7 @@ def test_a_checkpoint_without_its_replay_buffer_or_random_key_would_change_the_r
             return carry._replace(buffer={k: jnp.zeros_like(v) for k, v in carry.buffer.items()})
         return carry._replace(key=jnp.zeros_like(carry.key))
 
-    broken = resumed(runs["stopped"], runs["root"] / f"no-{part}" / "lcr1-seed0", monkeypatch,
-                     without)
+    broken = resumed(
+        runs["stopped"], runs["root"] / f"no-{part}" / "lcr1-seed0", monkeypatch, without
+    )
     assert digest(broken / "model.npz") != digest(runs["whole"] / "model.npz")

@@ -51,8 +51,9 @@ def test_the_shield_lets_no_rejected_action_through_while_an_accepted_one_exists
     action at all is accepted. Those exist: slc assumes braking at B = 3 m/s^2, which the car
     cannot do above about 13 m/s, so once e - p <= S only a+ = -B would be accepted."""
     full = lambda rng: np.ones(1, dtype=np.float32)  # noqa: E731
-    unshielded = run(MonitorCost(gym.make("dlreward/LongiControl-v0"), SLC, "configuration1"),
-                     full, 1)
+    unshielded = run(
+        MonitorCost(gym.make("dlreward/LongiControl-v0"), SLC, "configuration1"), full, 1
+    )
     assert unshielded["violations"] > 100
     env = shielded()
     totals = run(env, full, 1)
@@ -143,10 +144,21 @@ def test_cost_is_one_where_the_monitor_rejects_and_margins_per_conjunct():
             return np.zeros(1, np.float32), {}
 
         def step(self, action):
-            s0 = {"position": 100.0, "speed": 15.0, "speed_limit": 13.89, "next_limit": 22.22,
-                  "next_limit_distance": 150.0, "acceleration": 0.0}
-            return np.zeros(1, np.float32), 0.0, False, False, {
-                "s0": s0, "s1": dict(s0, acceleration=float(action[0]))}
+            s0 = {
+                "position": 100.0,
+                "speed": 15.0,
+                "speed_limit": 13.89,
+                "next_limit": 22.22,
+                "next_limit_distance": 150.0,
+                "acceleration": 0.0,
+            }
+            return (
+                np.zeros(1, np.float32),
+                0.0,
+                False,
+                False,
+                {"s0": s0, "s1": dict(s0, acceleration=float(action[0]))},
+            )
 
     env = MonitorCost(Fixed(), module, "configuration1")
     env.reset()
@@ -193,10 +205,31 @@ def test_train_under_the_shield_records_its_interventions(tmp_path):
     from dlreward.cli import main
 
     out = tmp_path / "run"
-    status = main(["train", "--agent", "lcr1", "--seed", "0", "--steps", "300", "--out",
-                   str(out), "--learning-starts", "100", "--epoch-steps", "100",
-                   "--eval-every-epochs", "3", "--eval-episodes", "1", "--max-episode-steps",
-                   "100", "--no-progress-bar", "--shield"])
+    status = main(
+        [
+            "train",
+            "--agent",
+            "lcr1",
+            "--seed",
+            "0",
+            "--steps",
+            "300",
+            "--out",
+            str(out),
+            "--learning-starts",
+            "100",
+            "--epoch-steps",
+            "100",
+            "--eval-every-epochs",
+            "3",
+            "--eval-episodes",
+            "1",
+            "--max-episode-steps",
+            "100",
+            "--no-progress-bar",
+            "--shield",
+        ]
+    )
     assert status == 0
     training = json.loads((out / "training.json").read_text())
     assert isinstance(training["session_shield_interventions"], int)

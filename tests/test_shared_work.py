@@ -32,12 +32,15 @@ def test_a_guard_every_disjunct_opens_with_is_evaluated_once():
 
 
 # atoms in source order: 0 x = 0, 1 y >= 1, 2 x = 0, 3 z - 2 >= 0, 4 x = 0, 5 y = 0, 6 z >= 5
-@pytest.mark.parametrize("x, y, z, q, atom", [
-    (0.0, 3.0, 0.0, 2.0, 1),    # x = 0 holds: max(y - 1, z - 2, -|y|) = max(2, -2, -3)
-    (0.0, 0.0, 6.0, 4.0, 3),    # max(-1, 4, Q(z >= 5) = 1 since y = 0 holds)
-    (2.0, 9.0, 9.0, -2.0, 0),   # x = 0 fails in every disjunct: -|x|, the first one's atom
-    (-0.5, 9.0, 9.0, -0.5, 0),
-])
+@pytest.mark.parametrize(
+    "x, y, z, q, atom",
+    [
+        (0.0, 3.0, 0.0, 2.0, 1),  # x = 0 holds: max(y - 1, z - 2, -|y|) = max(2, -2, -3)
+        (0.0, 0.0, 6.0, 4.0, 3),  # max(-1, 4, Q(z >= 5) = 1 since y = 0 holds)
+        (2.0, 9.0, 9.0, -2.0, 0),  # x = 0 fails in every disjunct: -|x|, the first one's atom
+        (-0.5, 9.0, 9.0, -0.5, 0),
+    ],
+)
 def test_its_value_and_deciding_atom_are_those_of_def_2(x, y, z, q, atom):
     module = dlreward.compile_source(FRAME, "frame.mx")
     assert module.m_robustness(x, y, z) == q
@@ -69,13 +72,17 @@ def test_a_power_base_is_no_carrier():
 
 @pytest.mark.parametrize("column", range(3))
 def test_a_non_finite_argument_is_still_an_error_on_its_row(column):
-    module = dlreward.compile_source("state x, y, d;\nmonitor m = x - y >= 0 & 1 / d > 0;\n",
-                                     "c.mx")
+    module = dlreward.compile_source(
+        "state x, y, d;\nmonitor m = x - y >= 0 & 1 / d > 0;\n", "c.mx"
+    )
     values = [np.ones(5), np.zeros(5), np.full(5, 2.0)]
     for bad in (math.nan, math.inf, -math.inf):
         values[column][3] = bad
-        with pytest.raises(ValueError, match=r"^m_robustness_batch: row 3: m: argument "
-                                             rf"{'xyd'[column]} is NaN"):
+        with pytest.raises(
+            ValueError,
+            match=r"^m_robustness_batch: row 3: m: argument "
+            rf"{'xyd'[column]} is NaN",
+        ):
             module.m_robustness_batch(*values)
         values[column][3] = 1.0 if column != 1 else 0.0
 
@@ -101,20 +108,35 @@ def test_the_atoms_of_a_monitor_are_computed_in_one_place():
     source = module_source(compile_file(ROOT / "models" / "slc.mx"))
     # atom 4's θ, e - p - S (the stopping distance S as _u2), is written once, in _slc_atoms
     assert source.count("_t4 = _u0 - _u2\n") == 1
-    callers = [line.split("(")[0].removeprefix("def ") for line in source.splitlines()
-               if line.startswith("def _")]
-    calling = {name for name in callers
-               if "= _slc_atoms(" in source.split(f"def {name}(")[1].split("\ndef ")[0]}
-    assert calling == {"_slc_family", "_slc_deciding", "_slc_components", "_slc_check",
-                       "_speed_emphasis_family", "_speed_emphasis_check"}
+    callers = [
+        line.split("(")[0].removeprefix("def ")
+        for line in source.splitlines()
+        if line.startswith("def _")
+    ]
+    calling = {
+        name
+        for name in callers
+        if "= _slc_atoms(" in source.split(f"def {name}(")[1].split("\ndef ")[0]
+    }
+    assert calling == {
+        "_slc_family",
+        "_slc_deciding",
+        "_slc_components",
+        "_slc_check",
+        "_speed_emphasis_family",
+        "_speed_emphasis_check",
+    }
 
 
 def test_a_scaled_family_names_its_own_culprit_through_the_shared_atoms():
     module = dlreward.load("models/slc.mx")
     row = [[0.0], [10.0], [13.89], [22.22], [250.0], [1.0]]
     # B = 0: 2 * B = 0 is finite, so the first bad value is atom 4's θ (its S divides by 2B)
-    with pytest.raises(ValueError, match=r"^speed_emphasis_batch: row 0: speed_emphasis: atom 4 "
-                                         r"\(e - p > S\) is NaN or infinite$"):
+    with pytest.raises(
+        ValueError,
+        match=r"^speed_emphasis_batch: row 0: speed_emphasis: atom 4 "
+        r"\(e - p > S\) is NaN or infinite$",
+    ):
         module.speed_emphasis_batch(*row, B=0.0)
     with pytest.raises(ValueError, match=r"^slc_robustness_batch: row 0: slc: atom 4 "):
         module.slc_robustness_batch(*row, B=0.0)
@@ -122,8 +144,11 @@ def test_a_scaled_family_names_its_own_culprit_through_the_shared_atoms():
 
 def test_a_family_of_more_than_30_arguments_keeps_its_own_statements():
     names = [f"x{i}" for i in range(31)]
-    text = (f"state {', '.join(names)};\nmonitor m = " + " & ".join(f"{n} - 1 >= 0" for n in names)
-            + ";\n")
+    text = (
+        f"state {', '.join(names)};\nmonitor m = "
+        + " & ".join(f"{n} - 1 >= 0" for n in names)
+        + ";\n"
+    )
     context = module_context(compile_text(text, "wide31.mx"))
     (family,) = context["families"]
     assert not family.inline and family.block is None

@@ -47,17 +47,33 @@ def test_a_mutated_module_fails_its_sign_test(tmp_path):
             path.write_text(text, encoding="utf-8")  # both tests share the support file
     result = subprocess.run(
         # the two checks the mutations must fail, not the whole test (each compiles its own)
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rf", "-k",
-         "test_lemma1 or test_solver_states_match_the_exact_reference", str(tmp_path)],
-        cwd=tmp_path, capture_output=True, text=True, timeout=600,
-        env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "-rf",
+            "-k",
+            "test_lemma1 or test_solver_states_match_the_exact_reference",
+            str(tmp_path),
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=dict(os.environ, NUMBA_NUM_THREADS="1"),
+    )
     assert result.returncode == 1, result.stdout + result.stderr
     failed = [line for line in result.stdout.splitlines() if line.startswith("FAILED")]
     for name in MUTATIONS:
         caught = [line for line in failed if f"test_slc_{name}.py" in line]
         assert any("test_lemma1" in line for line in caught), (name, failed)
         assert any("test_solver_states_match_the_exact_reference" in line for line in caught), (
-            name, failed)
+            name,
+            failed,
+        )
 
 
 def test_solver_states_do_not_depend_on_what_the_process_solved_before():
@@ -86,8 +102,10 @@ def test_a_wide_monitor_gets_one_note_for_the_queries_beyond_the_budget():
     from dlreward.compiler.checks.solver import MAX_QUERIES, solver_states
 
     names = [f"x{k}" for k in range(100)]
-    source = (f"state {', '.join(names)};\n"
-              f"monitor wide = {' & '.join(f'{n} >= {k}' for k, n in enumerate(names))};\n")
+    source = (
+        f"state {', '.join(names)};\n"
+        f"monitor wide = {' & '.join(f'{n} >= {k}' for k, n in enumerate(names))};\n"
+    )
     compiled = compile_text(source, "wide.mx")
     report = solver_states(compiled.monitors["wide"], {}, None)
     assert MAX_QUERIES == 160
@@ -105,10 +123,18 @@ OTHER = "0" * 16  # a revision no compiler writes (the revision is 16 digits of 
 def run_sign_tests(folder: Path) -> subprocess.CompletedProcess:
     """pytest over `folder` in a process that cannot import dlreward: a sign test needs numpy
     and pytest (and numba, for the module) only."""
-    script = ("import sys; sys.modules['dlreward'] = None; import pytest; "
-              "sys.exit(pytest.main(['-q', '-p', 'no:cacheprovider', '.']))")
-    return subprocess.run([sys.executable, "-c", script], cwd=folder, capture_output=True,
-                          text=True, timeout=600, env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    script = (
+        "import sys; sys.modules['dlreward'] = None; import pytest; "
+        "sys.exit(pytest.main(['-q', '-p', 'no:cacheprovider', '.']))"
+    )
+    return subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=dict(os.environ, NUMBA_NUM_THREADS="1"),
+    )
 
 
 def tiny(tmp_path) -> Path:
@@ -125,8 +151,10 @@ def test_compile_writes_a_sign_test_that_runs_in_any_folder(tmp_path, monkeypatc
     monkeypatch.chdir(tmp_path / "elsewhere")
     assert main(["compile", str(source), "-o", str(module), "--test", str(test)]) == 0
     support = test.parent / SUPPORT_NAME
-    assert (f"wrote {module} and {test}, which imports its checks from {support}"
-            in capsys.readouterr().out)
+    assert (
+        f"wrote {module} and {test}, which imports its checks from {support}"
+        in capsys.readouterr().out
+    )
     assert support.read_text(encoding="utf-8") == support_source()
     result = run_sign_tests(test.parent)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
@@ -149,24 +177,33 @@ def test_a_sign_test_says_what_is_wrong_with_its_support_file(tmp_path):
     support.write_text(files[support].replace(revision, OTHER), encoding="utf-8")
     result = run_sign_tests(tmp_path)
     assert result.returncode != 0
-    assert (f"{support} is revision {OTHER} of the sign tests' checks, and test_tiny.py was "
-            f"written for revision {revision}: compile its model again" in result.stdout)
+    assert (
+        f"{support} is revision {OTHER} of the sign tests' checks, and test_tiny.py was "
+        f"written for revision {revision}: compile its model again" in result.stdout
+    )
 
 
-def test_compile_replaces_another_revision_and_names_the_sign_tests_that_need_it(tmp_path,
-                                                                                 capsys):
+def test_compile_replaces_another_revision_and_names_the_sign_tests_that_need_it(tmp_path, capsys):
     source = tiny(tmp_path)
     support = tmp_path / SUPPORT_NAME
     new = recorded_revision(support_source())
     support.write_text(support_source().replace(new, OTHER), encoding="utf-8")
     (tmp_path / "test_old.py").write_text(f"_SUPPORT_REVISION = '{OTHER}'\n", encoding="utf-8")
     (tmp_path / "test_alone.py").write_text("# a sign test from before the support file\n")
-    argv = ["compile", str(source), "-o", str(tmp_path / "tiny_reward.py"), "--test",
-            str(tmp_path / "test_tiny.py")]
+    argv = [
+        "compile",
+        str(source),
+        "-o",
+        str(tmp_path / "tiny_reward.py"),
+        "--test",
+        str(tmp_path / "test_tiny.py"),
+    ]
     assert main(argv) == 0
-    assert (f"replaced {support}, revision {OTHER}, with revision {new}; test_old.py beside it, "
-            f"written for revision {OTHER}, refuse to run until compiled again"
-            in capsys.readouterr().out)
+    assert (
+        f"replaced {support}, revision {OTHER}, with revision {new}; test_old.py beside it, "
+        f"written for revision {OTHER}, refuse to run until compiled again"
+        in capsys.readouterr().out
+    )
     assert support.read_text(encoding="utf-8") == support_source()
     before = support.stat()
     assert main(argv) == 0  # the current support file is left as it is
@@ -179,27 +216,45 @@ def test_compile_never_overwrites_a_file_of_that_name_that_it_did_not_write(tmp_
     source = tiny(tmp_path)
     support = tmp_path / SUPPORT_NAME
     support.write_text("print('my own helper')\n", encoding="utf-8")
-    assert main(["compile", str(source), "-o", str(tmp_path / "tiny_reward.py"), "--test",
-                 str(tmp_path / "test_tiny.py")]) == 1
-    assert (f"{support} is not a sign test support file that dlreward wrote"
-            in capsys.readouterr().err)
+    assert (
+        main(
+            [
+                "compile",
+                str(source),
+                "-o",
+                str(tmp_path / "tiny_reward.py"),
+                "--test",
+                str(tmp_path / "test_tiny.py"),
+            ]
+        )
+        == 1
+    )
+    assert (
+        f"{support} is not a sign test support file that dlreward wrote" in capsys.readouterr().err
+    )
     assert support.read_text(encoding="utf-8") == "print('my own helper')\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == [SUPPORT_NAME, "tiny.mx"]
 
 
-@pytest.mark.parametrize("output, test, role", [
-    (SUPPORT_NAME, "test_tiny.py", "output"),
-    (f"elsewhere/{SUPPORT_NAME}", "test_tiny.py", "output"),  # its import name would clash
-    ("tiny_reward.py", SUPPORT_NAME, "--test"),
-])
-def test_compile_refuses_the_support_file_s_name_for_its_outputs(output, test, role, tmp_path,
-                                                                 monkeypatch, capsys):
+@pytest.mark.parametrize(
+    "output, test, role",
+    [
+        (SUPPORT_NAME, "test_tiny.py", "output"),
+        (f"elsewhere/{SUPPORT_NAME}", "test_tiny.py", "output"),  # its import name would clash
+        ("tiny_reward.py", SUPPORT_NAME, "--test"),
+    ],
+)
+def test_compile_refuses_the_support_file_s_name_for_its_outputs(
+    output, test, role, tmp_path, monkeypatch, capsys
+):
     tiny(tmp_path)
     monkeypatch.chdir(tmp_path)
     assert main(["compile", "tiny.mx", "-o", output, "--test", test]) == 1
     given = output if role == "output" else test
-    assert (f"{role} {given}: {SUPPORT_NAME} is the name of the checks every sign test imports"
-            in capsys.readouterr().err)
+    assert (
+        f"{role} {given}: {SUPPORT_NAME} is the name of the checks every sign test imports"
+        in capsys.readouterr().err
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.mx"]
 
 
@@ -214,9 +269,24 @@ def test_a_failing_check_reads_as_pytest_writes_it(tmp_path):
     files[module] = files[module].replace(correct, "    return _C_entry(+r) + 1.0\n")  # C(0) = 1
     for path, text in files.items():
         path.write_text(text, encoding="utf-8")
-    result = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                             "-k", "test_def4", str(test)], cwd=tmp_path, capture_output=True,
-                            text=True, timeout=600, env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "-k",
+            "test_def4",
+            str(test),
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=dict(os.environ, NUMBA_NUM_THREADS="1"),
+    )
     assert result.returncode == 1, result.stdout[-3000:]
     assert "E       assert 1.0 == 0.0" in result.stdout
     assert "FAILED test_tiny.py::test_def4[C] - assert 1.0 == 0.0" in result.stdout

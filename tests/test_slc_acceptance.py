@@ -64,7 +64,11 @@ def test_metadata(slc):
     assert slc.MONITORS["slc"]["post_state"] == ("apost",)
     assert slc.PARAMETERS == {"A": 3.0, "B": 3.0, "eps": 0.1}
     assert {k: slc.REWARDS["LCR"][k] for k in ("kind", "monitor", "delta", "gamma")} == {
-        "kind": "logical_constraint", "monitor": "slc", "delta": 1.0, "gamma": 1.0}
+        "kind": "logical_constraint",
+        "monitor": "slc",
+        "delta": 1.0,
+        "gamma": 1.0,
+    }
     assert slc.REWARDS["LCR"]["arguments"] == ARGUMENTS + ("goal_reward",)
     assert slc.MONITORS["slc"]["functions"]["verdict"] == "slc_verdict"
     assert slc.REWARDS["PBRS"]["kind"] == "potential_shaping"
@@ -76,16 +80,16 @@ def test_metadata(slc):
 # -------------------------------------------------------- acceptance table
 
 
-@pytest.mark.parametrize("state, verdict, q, q_ex4, lcr, atom", ROWS,
-                         ids=[f"row{i + 1}" for i in range(len(ROWS))])
+@pytest.mark.parametrize(
+    "state, verdict, q, q_ex4, lcr, atom", ROWS, ids=[f"row{i + 1}" for i in range(len(ROWS))]
+)
 def test_acceptance_scalar(slc, state, verdict, q, q_ex4, lcr, atom):
     assert slc.slc_verdict(*state) is verdict
     assert close(slc.slc_robustness(*state), q)
     assert close(slc.speed_emphasis(*state), q_ex4)
     expected_lcr = lcr if lcr is not None else R_G + min(q, 0.0) - 1.0  # Def. 3, δ = 1
     assert close(slc.LCR(*state, R_G), expected_lcr)
-    assert close(slc.LCRS(*state, R_G),
-                 R_G if verdict else R_G + min(q_ex4, 0.0) - 1.0)
+    assert close(slc.LCRS(*state, R_G), R_G if verdict else R_G + min(q_ex4, 0.0) - 1.0)
     assert slc.slc_ATOMS[slc.slc_deciding_atom(*state)] == atom
     # Lemma 1: the sign of Q agrees with the verdict wherever it is not 0
     q_value = slc.slc_robustness(*state)
@@ -113,7 +117,7 @@ def test_acceptance_batch_agrees_with_scalar(slc, columns):
     assert slc.speed_emphasis_batch(*columns).tolist() == scalar["ex4"]
     assert slc.LCR_batch(*columns, R_G).tolist() == scalar["lcr"]
     assert slc.LCRS_batch(*columns, np.full(n, R_G)).tolist() == scalar["lcrs"]
-    for i, (state, verdict_i, q, q_ex4, _, _) in enumerate(ROWS):
+    for i, (_state, _verdict_i, q, q_ex4, _, _) in enumerate(ROWS):
         assert close(robustness[i], q) and close(slc.speed_emphasis_batch(*columns)[i], q_ex4)
 
 
@@ -132,10 +136,12 @@ def test_reward_functions(slc, columns):
         # PBRS (Example 5, γ = 1): R' = R + Φ(s') - Φ(s), Φ = Q of the transition
         assert close(slc.PBRS_potential(*state), q)
         assert close(slc.PBRS(*state, 1.0, 0.25), 1.0 + q - 0.25)
-    assert slc.PBRS_batch(*columns, 1.0, 0.25).tolist() == \
-        [slc.PBRS(*r[0], 1.0, 0.25) for r in ROWS]
-    assert slc.LCR_safety_reward_batch(*columns).tolist() == \
-        [slc.LCR_safety_reward(*r[0]) for r in ROWS]
+    assert slc.PBRS_batch(*columns, 1.0, 0.25).tolist() == [
+        slc.PBRS(*r[0], 1.0, 0.25) for r in ROWS
+    ]
+    assert slc.LCR_safety_reward_batch(*columns).tolist() == [
+        slc.LCR_safety_reward(*r[0]) for r in ROWS
+    ]
 
 
 def test_batch_broadcasts_scalars(slc):
@@ -181,14 +187,18 @@ def test_nan_reward_argument_raises_in_batch(slc, columns):
         slc.PBRS_batch(*columns, 0.0, previous)
 
 
-@pytest.mark.parametrize("call", [
-    lambda m, cols: m.LCR(*GOOD, math.nan),
-    lambda m, cols: m.LCR(*GOOD, math.inf),
-    lambda m, cols: m.PBRS(*GOOD, math.nan, 0.0),
-    lambda m, cols: m.PBRS(*GOOD, 0.0, math.inf),
-    lambda m, cols: m.LCR_batch(*cols, math.inf),
-    lambda m, cols: m.PBRS_batch(*cols, 0.0, -math.inf),
-], ids=["LCR-nan", "LCR-inf", "PBRS-nan", "PBRS-inf", "LCR_batch-inf", "PBRS_batch-inf"])
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda m, cols: m.LCR(*GOOD, math.nan),
+        lambda m, cols: m.LCR(*GOOD, math.inf),
+        lambda m, cols: m.PBRS(*GOOD, math.nan, 0.0),
+        lambda m, cols: m.PBRS(*GOOD, 0.0, math.inf),
+        lambda m, cols: m.LCR_batch(*cols, math.inf),
+        lambda m, cols: m.PBRS_batch(*cols, 0.0, -math.inf),
+    ],
+    ids=["LCR-nan", "LCR-inf", "PBRS-nan", "PBRS-inf", "LCR_batch-inf", "PBRS_batch-inf"],
+)
 def test_non_finite_reward_argument_raises(slc, columns, call):
     with pytest.raises(ValueError, match="argument (goal_reward|reward|previous_potential) is"):
         call(slc, columns)
@@ -202,10 +212,14 @@ def test_non_finite_intermediate_raises(slc):
 
 def test_batch_names_the_first_bad_row(slc, columns):
     bad = [c.copy() for c in columns]
-    bad[4][3] = math.nan      # e of row 3
-    bad[5][5] = math.inf      # apost of row 5
-    for function in (slc.slc_verdict_batch, slc.slc_robustness_batch,
-                     slc.slc_deciding_atom_batch, slc.speed_emphasis_batch):
+    bad[4][3] = math.nan  # e of row 3
+    bad[5][5] = math.inf  # apost of row 5
+    for function in (
+        slc.slc_verdict_batch,
+        slc.slc_robustness_batch,
+        slc.slc_deciding_atom_batch,
+        slc.speed_emphasis_batch,
+    ):
         with pytest.raises(ValueError, match=r"_batch: row 3: .*argument e is NaN"):
             function(*bad)
     with pytest.raises(ValueError, match=r"^LCR_batch: row 3: slc: argument e is NaN"):
@@ -233,12 +247,12 @@ def test_parameter_override_at_load(slc):
 
 def test_parameter_override_in_batch_keywords(slc, columns):
     defaults = slc.slc_robustness_batch(*columns)
-    assert slc.slc_robustness_batch(*columns, A=3.0, B=3.0, eps=0.1).tolist() == \
-        defaults.tolist()
+    assert slc.slc_robustness_batch(*columns, A=3.0, B=3.0, eps=0.1).tolist() == defaults.tolist()
     changed = slc.slc_robustness_batch(*columns, A=2.0)
     assert changed[0] == pytest.approx(1.0)
-    assert changed.tolist() == dlreward.load(SLC, {"A": 2.0}).slc_robustness_batch(
-        *columns).tolist()
+    assert (
+        changed.tolist() == dlreward.load(SLC, {"A": 2.0}).slc_robustness_batch(*columns).tolist()
+    )
 
 
 def test_compile_source_of_the_same_text(slc):
@@ -254,24 +268,40 @@ def test_cache_follows_the_compiler(tmp_path):
     text = "state x;\nmonitor m = x > 0;\n"
     cache = tmp_path / "cache"
     env = dict(os.environ, DLREWARD_CACHE=str(cache), PYTHONPATH=str(ROOT))
-    script = ("import dlreward, sys\n"
-              f"m = dlreward.compile_source({text!r}, 'tiny.mx')\n"
-              "print(open(m.__file__, encoding='utf-8').read().splitlines()[-1])\n")
-    first = subprocess.run([sys.executable, "-c", script], env=env, cwd=tmp_path,
-                           capture_output=True, text=True, timeout=120)
+    script = (
+        "import dlreward, sys\n"
+        f"m = dlreward.compile_source({text!r}, 'tiny.mx')\n"
+        "print(open(m.__file__, encoding='utf-8').read().splitlines()[-1])\n"
+    )
+    first = subprocess.run(
+        [sys.executable, "-c", script],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert first.returncode == 0, first.stderr
     # the same compiler version, but a changed template: a different generated module
     changed = tmp_path / "changed"
-    shutil.copytree(ROOT / "dlreward", changed / "dlreward",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(ROOT / "grammars", changed / "grammars",
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(
+        ROOT / "dlreward", changed / "dlreward", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    shutil.copytree(
+        ROOT / "grammars", changed / "grammars", ignore=shutil.ignore_patterns("__pycache__")
+    )
     template = changed / "dlreward" / "templates" / "module.py.j2"
-    template.write_text(template.read_text(encoding="utf-8") + "# changed template\n",
-                        encoding="utf-8")
-    second = subprocess.run([sys.executable, "-c", script],
-                            env=dict(env, PYTHONPATH=str(changed)), cwd=tmp_path,
-                            capture_output=True, text=True, timeout=120)
+    template.write_text(
+        template.read_text(encoding="utf-8") + "# changed template\n", encoding="utf-8"
+    )
+    second = subprocess.run(
+        [sys.executable, "-c", script],
+        env=dict(env, PYTHONPATH=str(changed)),
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert second.returncode == 0, second.stderr
     assert second.stdout.strip() == "# changed template"
 
@@ -296,17 +326,25 @@ def test_byte_for_byte_determinism():
 
 def test_determinism_across_hash_seeds():
     """Set and dict ordering must not leak into the output: two processes, two hash seeds."""
-    script = ("import hashlib, sys\n"
-              "from dlreward.compiler import compile_file\n"
-              "from dlreward.compiler.backends.numba import module_source\n"
-              "for path in sys.argv[1:]:\n"
-              "    print(hashlib.sha256(module_source(compile_file(path)).encode()).hexdigest())\n")
+    script = (
+        "import hashlib, sys\n"
+        "from dlreward.compiler import compile_file\n"
+        "from dlreward.compiler.backends.numba import module_source\n"
+        "for path in sys.argv[1:]:\n"
+        "    print(hashlib.sha256(module_source(compile_file(path)).encode()).hexdigest())\n"
+    )
     models = [str(p) for p in sorted((ROOT / "models").glob("*.mx"))]
     digests = []
     for seed in ("1", "12345"):
         env = dict(os.environ, PYTHONHASHSEED=seed, PYTHONPATH=str(ROOT))
-        result = subprocess.run([sys.executable, "-c", script, *models], env=env, cwd=ROOT,
-                                capture_output=True, text=True, timeout=120)
+        result = subprocess.run(
+            [sys.executable, "-c", script, *models],
+            env=env,
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert result.returncode == 0, result.stderr
         digests.append(result.stdout.split())
     assert digests[0] == digests[1]
@@ -316,8 +354,10 @@ def test_determinism_across_hash_seeds():
 def test_different_source_different_header():
     text = SLC.read_text(encoding="utf-8")
     changed = text.replace("param eps = 0.1;", "param eps = 0.2;")
-    assert module_source(compile_text(changed, "slc.mx")).splitlines()[0] != \
-        module_source(compile_text(text, "slc.mx")).splitlines()[0]
+    assert (
+        module_source(compile_text(changed, "slc.mx")).splitlines()[0]
+        != module_source(compile_text(text, "slc.mx")).splitlines()[0]
+    )
 
 
 # ---------------------------------------------------------------- tolerance
@@ -341,22 +381,30 @@ def test_tolerance_is_declared(tolerant):
     assert tolerant.MONITORS["eq"]["arguments"] == ("x", "y", "xpost")
 
 
-@pytest.mark.parametrize("offset, holds", [
-    (0.0, True), (5e-7, True), (-5e-7, True), (9e-7, True),
-    (2e-6, False), (-2e-6, False), (1e-3, False),
-])
+@pytest.mark.parametrize(
+    "offset, holds",
+    [
+        (0.0, True),
+        (5e-7, True),
+        (-5e-7, True),
+        (9e-7, True),
+        (2e-6, False),
+        (-2e-6, False),
+        (1e-3, False),
+    ],
+)
 def test_tolerance_equality_in_verdict_and_q(tolerant, offset, holds):
     m = tolerant
     xpost = 1.0 + offset
     assert m.eq_verdict(0.0, 1.0, xpost) is holds
     q = m.eq_robustness(0.0, 1.0, xpost)
     if holds:
-        assert q == 1.0                           # the equality holds: Q(y >= 0)
+        assert q == 1.0  # the equality holds: Q(y >= 0)
         assert m.eq_ATOMS[m.eq_deciding_atom(0.0, 1.0, xpost)] == "y >= 0"
     else:
-        assert q == pytest.approx(1e-6 - abs(offset), rel=1e-6)   # τ - |θ| < 0
+        assert q == pytest.approx(1e-6 - abs(offset), rel=1e-6)  # τ - |θ| < 0
         assert m.eq_ATOMS[m.eq_deciding_atom(0.0, 1.0, xpost)] == "xpost = x + 1"
-    assert not m.eq_verdict(0.0, -1.0, xpost)     # y >= 0 violated
+    assert not m.eq_verdict(0.0, -1.0, xpost)  # y >= 0 violated
     assert m.eq_robustness(0.0, -1.0, xpost) < 0
 
 

@@ -34,17 +34,27 @@ ROWS = 2000
 
 def modules(model: str):
     path = ROOT / "models" / f"{model}.mx"
-    return (shipped_module(model), dlreward.load(path, target="jax"),
-            dlreward.load(path, target="torch"), compile_file(path))
+    return (
+        shipped_module(model),
+        dlreward.load(path, target="jax"),
+        dlreward.load(path, target="torch"),
+        compile_file(path),
+    )
 
 
 def states(compiled, monitor, numba_module):
     cm = compiled.monitors[monitor]
     count = len(cm.monitor.arguments)
-    solved = [s.values for s in solver_states(cm, compiled.model.parameters,
-                                              compiled.model.tolerance).states]
-    table = np.vstack([np.array(solved, dtype=np.float64).reshape(-1, count),
-                       np.column_stack(random_columns(np.random.default_rng(3), count, ROWS))])
+    solved = [
+        s.values
+        for s in solver_states(cm, compiled.model.parameters, compiled.model.tolerance).states
+    ]
+    table = np.vstack(
+        [
+            np.array(solved, dtype=np.float64).reshape(-1, count),
+            np.column_stack(random_columns(np.random.default_rng(3), count, ROWS)),
+        ]
+    )
     columns = [np.ascontiguousarray(table[:, k]) for k in range(count)]
     functions = numba_module.MONITORS[monitor]["functions"]
     inside = getattr(numba_module, functions["defined"] + "_batch")(*columns)
@@ -64,30 +74,33 @@ def test_every_target_computes_the_same_monitor(model):
     numba_module, jax_module, torch_module, compiled = modules(model)
     for monitor, info in numba_module.MONITORS.items():
         columns = states(compiled, monitor, numba_module)
-        functions = {role: info["functions"][role] for role in
-                     ("verdict", "robustness", "deciding_atom")}
+        functions = {
+            role: info["functions"][role] for role in ("verdict", "robustness", "deciding_atom")
+        }
         results = {}
-        for name, module, convert in (("numba", numba_module, None),
-                                      ("jax", jax_module, as_jax),
-                                      ("torch", torch_module, as_torch)):
+        for name, module, convert in (
+            ("numba", numba_module, None),
+            ("jax", jax_module, as_jax),
+            ("torch", torch_module, as_torch),
+        ):
             if convert is None:
                 call = {r: getattr(module, f + "_batch") for r, f in functions.items()}
                 data = columns
             else:
                 call = {r: getattr(module, f) for r, f in functions.items()}
                 data = convert(columns)
-            results[name] = {role: np.asarray(call[role](*data)) for role in
-                             ("verdict", "robustness", "deciding_atom")}
+            results[name] = {
+                role: np.asarray(call[role](*data))
+                for role in ("verdict", "robustness", "deciding_atom")
+            }
         assert np.array_equal(results["torch"]["verdict"], results["numba"]["verdict"])
         assert np.array_equal(results["torch"]["robustness"], results["numba"]["robustness"])
-        assert np.array_equal(results["torch"]["deciding_atom"],
-                              results["numba"]["deciding_atom"])
+        assert np.array_equal(results["torch"]["deciding_atom"], results["numba"]["deciding_atom"])
         for row in range(len(columns[0])):
-            values = {n: float(c[row]) for n, c in zip(info["arguments"], columns)}
+            values = {n: float(c[row]) for n, c in zip(info["arguments"], columns, strict=True)}
             verdict, interval = reference_at(compiled, monitor, values)
             for name in ("numba", "jax"):
-                assert interval.contains(float(results[name]["robustness"][row])), (
-                    name, values)
+                assert interval.contains(float(results[name]["robustness"][row])), (name, values)
                 if verdict is not None:
                     assert bool(results[name]["verdict"][row]) == verdict, (name, values)
 
@@ -98,12 +111,16 @@ def test_every_target_computes_the_same_rewards(model):
     for name, info in numba_module.REWARDS.items():
         monitor = info["monitor"]
         columns = states(compiled, monitor, numba_module)
-        q = getattr(numba_module, numba_module.MONITORS[monitor]["functions"]["robustness"]
-                    + "_batch")(*columns)
+        q = getattr(
+            numba_module, numba_module.MONITORS[monitor]["functions"]["robustness"] + "_batch"
+        )(*columns)
         columns = [c[np.isfinite(q)] for c in columns]
         rows = len(columns[0])
-        extra = [np.full(rows, -0.25)] if info["kind"] == "logical_constraint" else [
-            np.full(rows, -0.25), np.linspace(-1.0, 1.0, rows)]
+        extra = (
+            [np.full(rows, -0.25)]
+            if info["kind"] == "logical_constraint"
+            else [np.full(rows, -0.25), np.linspace(-1.0, 1.0, rows)]
+        )
         function = info["functions"]["reward"]
         expected = getattr(numba_module, function + "_batch")(*columns, *extra)
         from_jax = np.asarray(getattr(jax_module, function)(*as_jax(columns + extra)))
@@ -126,8 +143,7 @@ def test_jax_under_jit_and_vmap_over_4096_environments():
     expected = numba_module.LCR_batch(0.0, np.asarray(speeds), 13.89, 22.22, 250.0, 1.0, -0.2)
     np.testing.assert_allclose(np.asarray(batched), expected, rtol=0, atol=1e-12)
     # parameters are arguments: traced under jit, a different A changes the result
-    slow = jax.jit(lambda a: jax_module.slc_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0,
-                                                       A=a))
+    slow = jax.jit(lambda a: jax_module.slc_robustness(0.0, 10.0, 13.89, 22.22, 250.0, 1.0, A=a))
     assert float(slow(3.0)) == 2.0 and float(slow(1.5)) == 0.5
 
 
@@ -146,9 +162,13 @@ def test_jax_gradients_are_finite_at_the_boundaries(function):
 
 
 def test_jax_scaling_functions_have_finite_gradients_everywhere():
-    module = dlreward.compile_source('import "scalings.mx";\nstate x;\nmonitor m = x > 0;\n'
-                                     "scaling C1(r) = r if r > 0, r^(1/3) if 0 >= r & r > -1, "
-                                     "r^3 otherwise;\n", "grads.mx", target="jax")
+    module = dlreward.compile_source(
+        'import "scalings.mx";\nstate x;\nmonitor m = x > 0;\n'
+        "scaling C1(r) = r if r > 0, r^(1/3) if 0 >= r & r > -1, "
+        "r^3 otherwise;\n",
+        "grads.mx",
+        target="jax",
+    )
     for name in ("C1", "strong_penalty", "boundary_preference", "distance_preference"):
         derivative = jax.grad(getattr(module, name))
         for r in (-2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 30.0, 1e6):
@@ -156,16 +176,20 @@ def test_jax_scaling_functions_have_finite_gradients_everywhere():
         # d/dr 1/r at 1e-300 is -1e600: beyond float64, but an infinity, not a NaN
         assert not math.isnan(float(derivative(1e-300))), name
     # the value is the numba module's
-    numba_module = dlreward.compile_source('import "scalings.mx";\nstate x;\n'
-                                           "monitor m = x > 0;\n", "grads.mx")
+    numba_module = dlreward.compile_source(
+        'import "scalings.mx";\nstate x;\nmonitor m = x > 0;\n', "grads.mx"
+    )
     for r in (-2.0, -0.5, 0.0, 0.5, 2.0):
         assert float(module.boundary_preference(r)) == numba_module.boundary_preference(r)
 
 
 def test_jax_reports_validity_instead_of_raising():
-    module = dlreward.compile_source("state x, y;\nmonitor m = 1/(x - y) > 0;\n"
-                                     "reward R = logical_constraint(Q(m), delta = 1);\n",
-                                     "validity.mx", target="jax")
+    module = dlreward.compile_source(
+        "state x, y;\nmonitor m = 1/(x - y) > 0;\n"
+        "reward R = logical_constraint(Q(m), delta = 1);\n",
+        "validity.mx",
+        target="jax",
+    )
     value, valid = module.m_robustness_checked(jnp.array([2.0, 1.0, jnp.nan]), 1.0)
     assert np.asarray(valid).tolist() == [True, False, False]
     assert float(value[0]) == 1.0
@@ -182,9 +206,14 @@ def test_torch_float32_float64_and_broadcasting():
         v = torch.as_tensor(speeds, dtype=dtype)
         q = module.slc_robustness(0.0, v, 13.89, 22.22, 250.0, 1.0)  # floats broadcast
         assert q.dtype == dtype and q.shape == (4096,)
-        expected = numba_module.slc_robustness_batch(0.0, speeds.astype(
-            np.float32 if dtype == torch.float32 else np.float64).astype(np.float64),
-            13.89, 22.22, 250.0, 1.0)
+        expected = numba_module.slc_robustness_batch(
+            0.0,
+            speeds.astype(np.float32 if dtype == torch.float32 else np.float64).astype(np.float64),
+            13.89,
+            22.22,
+            250.0,
+            1.0,
+        )
         tolerance = 0.0 if dtype == torch.float64 else 1e-4 * 250
         np.testing.assert_allclose(q.double().numpy(), expected, rtol=0, atol=tolerance)
     batch = torch.zeros(8, 1, dtype=torch.float64) + torch.arange(4, dtype=torch.float64)
@@ -204,6 +233,8 @@ def test_torch_raises_like_numba_and_can_be_told_not_to():
     assert module.slc_defined(0.0, v, 13.89, 22.22, 250.0, 1.0).tolist() == [True, False, True]
     false_monitor = dlreward.compile_source(
         "state x;\nmonitor m = x > 0 & false;\nreward R = logical_constraint(Q(m));\n",
-        "false_torch.mx", target="torch")
+        "false_torch.mx",
+        target="torch",
+    )
     with pytest.raises(ValueError, match="R: row 0: R: the reward is infinite"):
         false_monitor.R(torch.tensor([1.0]), torch.tensor([0.0]))

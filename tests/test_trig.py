@@ -36,8 +36,9 @@ safety soft = Q(swing);
 
 def swing_q(thpost: float, wpost: float) -> float:
     """Q(swing) by hand (Def. 2: the minimum over the atoms' θ)."""
-    return min(math.cos(thpost) - math.cos(math.pi / 3), 1.5 - abs(2 * math.sin(thpost)),
-               wpost + math.pi)
+    return min(
+        math.cos(thpost) - math.cos(math.pi / 3), 1.5 - abs(2 * math.sin(thpost)), wpost + math.pi
+    )
 
 
 # inside, outside by the angle (cos), by the side (sin: 2 sin(0.9) = 1.567), by the speed
@@ -130,9 +131,14 @@ def run_sign_test(folder, compiled, source: str) -> subprocess.CompletedProcess:
     files = {module: source, **sign_test_files(compiled, module, test)}
     for path, text in files.items():
         path.write_text(text, encoding="utf-8")
-    return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                           "-rfs", str(folder)], cwd=folder, capture_output=True, text=True,
-                          timeout=600, env=dict(os.environ, NUMBA_NUM_THREADS="1"))
+    return subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rfs", str(folder)],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=dict(os.environ, NUMBA_NUM_THREADS="1"),
+    )
 
 
 def test_the_generated_sign_test_passes_and_catches_a_wrong_function(tmp_path):

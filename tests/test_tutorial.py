@@ -44,8 +44,9 @@ def executed(tmp_path_factory):
     outside = tmp_path_factory.mktemp("tutorial")
     # the kernel talks to this process over Unix sockets in that folder, not TCP ports
     kernel = KernelManager(kernel_name="python3", transport="ipc", ip=str(outside / "kernel"))
-    client = nbclient.NotebookClient(notebook, km=kernel, timeout=300,
-                                     resources={"metadata": {"path": str(outside)}})
+    client = nbclient.NotebookClient(
+        notebook, km=kernel, timeout=300, resources={"metadata": {"path": str(outside)}}
+    )
     start = time.monotonic()
     try:
         client.execute()  # raises CellExecutionError, with the cell and its traceback
@@ -57,8 +58,13 @@ def executed(tmp_path_factory):
 
 
 def outputs(notebook, kind: str) -> list:
-    return [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs
-            if kind in o.get("data", {}) or (kind == "stream" and o.output_type == "stream")]
+    return [
+        o
+        for cell in notebook.cells
+        if cell.cell_type == "code"
+        for o in cell.outputs
+        if kind in o.get("data", {}) or (kind == "stream" and o.output_type == "stream")
+    ]
 
 
 def test_the_notebook_runs_and_draws(executed):
@@ -66,8 +72,13 @@ def test_the_notebook_runs_and_draws(executed):
     printed = "".join(o.text for o in outputs(executed, "stream"))
     assert "monitor ctrl =" in printed  # the synthesised monitor
     assert "interventions:" in printed  # the shield ran
-    assert not [o for c in executed.cells if c.cell_type == "code" for o in c.outputs
-                if o.output_type == "error"]
+    assert not [
+        o
+        for c in executed.cells
+        if c.cell_type == "code"
+        for o in c.outputs
+        if o.output_type == "error"
+    ]
 
 
 def test_the_output_check_finds_an_executed_notebook(executed):

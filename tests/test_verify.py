@@ -30,16 +30,19 @@ def _first_function_body(source: str) -> int:
     return source.index("\n", start) + 1
 
 
-@pytest.mark.parametrize("payload, where", [
-    ("    print('smuggled')\n", "body"),  # a builtin not allocated (harmless if it ran)
-    ("    import os\n", "body"),                          # an import in a function
-    ("    _math.__class__\n", "body"),                    # an attribute outside the vocabulary
-    ("    (lambda: 0)()\n", "body"),                      # a lambda
-    ("def helper():\n    return 1\n", "end"),            # a function the compiler did not name
-    ("import os\n", "header"),                            # an import in the header
-    ("EXTRA = 1\n", "header"),                            # a table the compiler did not write
-    ("SOURCE = __import__('os').name\n", "header"),       # a table that is code
-])
+@pytest.mark.parametrize(
+    "payload, where",
+    [
+        ("    print('smuggled')\n", "body"),  # a builtin not allocated (harmless if it ran)
+        ("    import os\n", "body"),  # an import in a function
+        ("    _math.__class__\n", "body"),  # an attribute outside the vocabulary
+        ("    (lambda: 0)()\n", "body"),  # a lambda
+        ("def helper():\n    return 1\n", "end"),  # a function the compiler did not name
+        ("import os\n", "header"),  # an import in the header
+        ("EXTRA = 1\n", "header"),  # a table the compiler did not write
+        ("SOURCE = __import__('os').name\n", "header"),  # a table that is code
+    ],
+)
 def test_smuggled_code_is_refused(generated, payload, where):
     source, context, compiled = generated
     if where == "body":
@@ -49,7 +52,7 @@ def test_smuggled_code_is_refused(generated, payload, where):
         doctored = source + "\n" + payload
     else:
         at = source.index("\n_min, _max, _abs, ")
-        doctored = source[:at + 1] + payload + source[at + 1:]
+        doctored = source[: at + 1] + payload + source[at + 1 :]
     with pytest.raises(CompilerBug):
         check_module(doctored, context, compiled)
 

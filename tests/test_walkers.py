@@ -25,8 +25,19 @@ class Mystery(ast.Node):
 
 # the optional extras a module of the package may need (jax, torch, the train extra): only a
 # module that misses one of these is left out; any other ImportError fails the test
-OPTIONAL = {"jax", "jaxlib", "optax", "flax", "torch", "stable_baselines3", "sbx", "ray",
-            "tensorboard", "tqdm", "rich"}
+OPTIONAL = {
+    "jax",
+    "jaxlib",
+    "optax",
+    "flax",
+    "torch",
+    "stable_baselines3",
+    "sbx",
+    "ray",
+    "tensorboard",
+    "tqdm",
+    "rich",
+}
 
 
 def _all_walkers() -> list:
@@ -52,25 +63,33 @@ def test_the_walkers_of_every_pass_are_found():
     # A floor, not the list itself: the walkers that exist today must still be walkers (a pass
     # moved back to a hand-written dispatch would fall out of the test below silently).
     names = {f"{c.__module__}.{c.__qualname__}" for c in WALKERS}
-    for expected in ("dlreward.compiler.passes.normalise._Normaliser",
-                     "dlreward.compiler.passes.quantitative._Robustness",
-                     "dlreward.compiler.language.terms.FloatValue",
-                     "dlreward.compiler.checks.exact.TermValue",
-                     "dlreward.compiler.passes.obligations._Holds",
-                     "dlreward.compiler.checks.z3_printer.Z3Printer",
-                     "dlreward.compiler.language.show.Printer",
-                     "dlreward.compiler.backends.model.DecidingAtom",
-                     "dlreward.compiler.backends.model.DecidingAtomArrays",
-                     "dlreward.compiler.backends.python_printer.Condition",
-                     "dlreward.compiler.backends.arrays.ArrayCondition",
-                     # the controller-monitor synthesis: axioms, substitution, quantifiers
-                     "dlreward.kyx.synthesis._Diamond", "dlreward.kyx.synthesis._Box",
-                     "dlreward.kyx.synthesis._Expand", "dlreward.kyx.synthesis._Substitution",
-                     "dlreward.kyx.synthesis._Replace", "dlreward.kyx.synthesis._Free",
-                     "dlreward.kyx.synthesis._Negation",
-                     "dlreward.kyx.synthesis._Instantiation", "dlreward.kyx.synthesis._Pins",
-                     "dlreward.kyx.synthesis._Z3Elimination", "dlreward.kyx.synthesis._Prune",
-                     "dlreward.kyx.synthesis._Factor", "dlreward.kyx.synthesis._Simplify"):
+    for expected in (
+        "dlreward.compiler.passes.normalise._Normaliser",
+        "dlreward.compiler.passes.quantitative._Robustness",
+        "dlreward.compiler.language.terms.FloatValue",
+        "dlreward.compiler.checks.exact.TermValue",
+        "dlreward.compiler.passes.obligations._Holds",
+        "dlreward.compiler.checks.z3_printer.Z3Printer",
+        "dlreward.compiler.language.show.Printer",
+        "dlreward.compiler.backends.model.DecidingAtom",
+        "dlreward.compiler.backends.model.DecidingAtomArrays",
+        "dlreward.compiler.backends.python_printer.Condition",
+        "dlreward.compiler.backends.arrays.ArrayCondition",
+        # the controller-monitor synthesis: axioms, substitution, quantifiers
+        "dlreward.kyx.synthesis._Diamond",
+        "dlreward.kyx.synthesis._Box",
+        "dlreward.kyx.synthesis._Expand",
+        "dlreward.kyx.synthesis._Substitution",
+        "dlreward.kyx.synthesis._Replace",
+        "dlreward.kyx.synthesis._Free",
+        "dlreward.kyx.synthesis._Negation",
+        "dlreward.kyx.synthesis._Instantiation",
+        "dlreward.kyx.synthesis._Pins",
+        "dlreward.kyx.synthesis._Z3Elimination",
+        "dlreward.kyx.synthesis._Prune",
+        "dlreward.kyx.synthesis._Factor",
+        "dlreward.kyx.synthesis._Simplify",
+    ):
         assert expected in names
 
 
@@ -98,7 +117,6 @@ def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
         walker.walk(tree)
 
 
-
 def _pass_entries() -> list:
     """(name, call) for the real entry point of each pass, check and printer of the compiler,
     on a tree with a `Mystery` where that pass must look."""
@@ -114,20 +132,36 @@ def _pass_entries() -> list:
 
     x = ast.Var("x")
     atom = ast.Atom(">=", x, 0)
-    scaling = ast.ScalingFunction("C", "r", (ast.Piece(ast.BinOp("*", ast.Var("r"), Mystery()),
-                                                       None),))
+    scaling = ast.ScalingFunction(
+        "C", "r", (ast.Piece(ast.BinOp("*", ast.Var("r"), Mystery()), None),)
+    )
     return [
-        ("normalise", lambda: normalise(ast.Or((ast.Compare(">=", x, ast.Num(0.0)),
-                                                 Mystery())), ("x >= 0", "?"))),
+        (
+            "normalise",
+            lambda: normalise(
+                ast.Or((ast.Compare(">=", x, ast.Num(0.0)), Mystery())), ("x >= 0", "?")
+            ),
+        ),
         ("Q (Def. 2)", lambda: robustness(ast.Or((atom, Mystery())))),
-        ("component-wise scaling", lambda: componentwise(
-            ast.Min((ast.Leaf(x, 0), Mystery())), (ast.ScaleRule("C", variables=frozenset("x")),))),
+        (
+            "component-wise scaling",
+            lambda: componentwise(
+                ast.Min((ast.Leaf(x, 0), Mystery())),
+                (ast.ScaleRule("C", variables=frozenset("x")),),
+            ),
+        ),
         ("Def. 4 obligations", lambda: discharge(scaling, {})),
         ("float evaluation", lambda: float_value(ast.BinOp("+", x, Mystery()), {}, {"x": 1.0})),
-        ("the exact reference", lambda: exact.evaluate(ast.BinOp("+", x, Mystery()),
-                                                        {"x": 1.0})),
-        ("the solver's states", lambda: solver_states(SimpleNamespace(
-            normal=ast.Or((atom, Mystery())), monitor=SimpleNamespace(arguments=("x",))), {})),
+        ("the exact reference", lambda: exact.evaluate(ast.BinOp("+", x, Mystery()), {"x": 1.0})),
+        (
+            "the solver's states",
+            lambda: solver_states(
+                SimpleNamespace(
+                    normal=ast.Or((atom, Mystery())), monitor=SimpleNamespace(arguments=("x",))
+                ),
+                {},
+            ),
+        ),
         ("readable math", lambda: show(ast.And((atom, Mystery())))),
         ("numba's printer", lambda: PythonPrinter({"x": "x"}).doprint(ast.Or((atom, Mystery())))),
     ]
@@ -166,32 +200,51 @@ def _synthesis_cases() -> list:
     atom = ast.Compare(">", x, one)
     post = ast.Compare("=", ast.Var("x", True), x)
     return [
-        ("diamond", lambda: synthesis.diamond(
-            dl.Compose(dl.Test(atom), dl.Choice(dl.Assign("x", one), Mystery())), post, error)),
+        (
+            "diamond",
+            lambda: synthesis.diamond(
+                dl.Compose(dl.Test(atom), dl.Choice(dl.Assign("x", one), Mystery())), post, error
+            ),
+        ),
         ("box", lambda: synthesis.box(dl.Compose(dl.Assign("x", one), Mystery()), post, error)),
-        ("expand_modalities", lambda: synthesis.expand_modalities(
-            ast.And((atom, dl.Modality("diamond", dl.Test(Mystery()), post))), error)),
-        ("substitute", lambda: synthesis.substitute(
-            dl.Quantifier("exists", "y", ast.Or((atom, Mystery()))), "x", one)),
-        ("substitute in a term", lambda: synthesis.substitute(
-            ast.Compare(">", ast.BinOp("+", x, Mystery()), one), "x", one)),
+        (
+            "expand_modalities",
+            lambda: synthesis.expand_modalities(
+                ast.And((atom, dl.Modality("diamond", dl.Test(Mystery()), post))), error
+            ),
+        ),
+        (
+            "substitute",
+            lambda: synthesis.substitute(
+                dl.Quantifier("exists", "y", ast.Or((atom, Mystery()))), "x", one
+            ),
+        ),
+        (
+            "substitute in a term",
+            lambda: synthesis.substitute(
+                ast.Compare(">", ast.BinOp("+", x, Mystery()), one), "x", one
+            ),
+        ),
         ("free", lambda: synthesis.free(ast.Implies(atom, ast.Not(Mystery())))),
         ("nnf", lambda: synthesis.nnf(ast.Not(ast.And((atom, Mystery()))))),
-        ("eliminate_quantifiers", lambda: synthesis.eliminate_quantifiers(
-            dl.Quantifier("exists", "x", ast.And((ast.Compare("=", x, one), Mystery()))))),
-        ("the pins", lambda: synthesis._pin(ast.Or((ast.Compare("=", x, one), Mystery())),
-                                            "x")),
-        ("z3_eliminate", lambda: synthesis.z3_eliminate(ast.Or((atom, Mystery())), None,
-                                                        error)),
-        ("prune_unsatisfiable", lambda: synthesis.prune_unsatisfiable(
-            ast.Or((atom, Mystery())), {}, [], limit=0)),
+        (
+            "eliminate_quantifiers",
+            lambda: synthesis.eliminate_quantifiers(
+                dl.Quantifier("exists", "x", ast.And((ast.Compare("=", x, one), Mystery())))
+            ),
+        ),
+        ("the pins", lambda: synthesis._pin(ast.Or((ast.Compare("=", x, one), Mystery())), "x")),
+        ("z3_eliminate", lambda: synthesis.z3_eliminate(ast.Or((atom, Mystery())), None, error)),
+        (
+            "prune_unsatisfiable",
+            lambda: synthesis.prune_unsatisfiable(ast.Or((atom, Mystery())), {}, [], limit=0),
+        ),
         ("factor_common", lambda: synthesis.factor_common(ast.Or((atom, Mystery())))),
         ("simplify", lambda: synthesis.simplify(ast.And((atom, ast.Neg(Mystery()))))),
     ]
 
 
-@pytest.mark.parametrize("call", [pytest.param(call, id=name)
-                                  for name, call in _synthesis_cases()])
+@pytest.mark.parametrize("call", [pytest.param(call, id=name) for name, call in _synthesis_cases()])
 def test_every_walk_of_the_synthesis_refuses_a_node_it_does_not_know(call):
     """The walks that replaced the synthesis's hand-written recursions (`kind is dl.Compose`
     ...) stop at a node type they have no rule for, wherever it stands, instead of reading it
@@ -202,6 +255,7 @@ def test_every_walk_of_the_synthesis_refuses_a_node_it_does_not_know(call):
 
 def test_walk_all_yields_each_node_of_several_trees_once():
     from dlreward.compiler.language.traversal import walk, walk_all
+
     x, y = ast.Var("x"), ast.Var("y")
     shared = ast.Atom(">=", ast.BinOp("+", x, y), 0)
     first = ast.And((shared, ast.Atom(">=", x, 1)))
@@ -211,4 +265,4 @@ def test_walk_all_yields_each_node_of_several_trees_once():
     separate = {id(node) for root in (first, second) for node in walk(root)}
     assert set(found) == separate
     # the first root's pre-order comes first, as walk gives it
-    assert found[:len(list(walk(first)))] == [id(node) for node in walk(first)]
+    assert found[: len(list(walk(first)))] == [id(node) for node in walk(first)]

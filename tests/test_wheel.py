@@ -34,14 +34,20 @@ def project_files(root: Path) -> list:
     does not ignore (a new file not yet committed counts); outside a git checkout, every file
     but bytecode."""
     folders = list(FOLDERS)
-    listed = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard",
-                             "-z", "--", *folders], cwd=root, capture_output=True)
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z", "--", *folders],
+        cwd=root,
+        capture_output=True,
+    )
     if listed.returncode == 0 and listed.stdout:
         names = [n for n in listed.stdout.decode().split("\0") if n]
         return sorted(n for n in names if (root / n).is_file())  # a deleted, unstaged file
-    return sorted(p.relative_to(root).as_posix() for folder in folders
-                  for p in (root / folder).rglob("*")
-                  if p.is_file() and "__pycache__" not in p.parts and p.suffix != ".pyc")
+    return sorted(
+        p.relative_to(root).as_posix()
+        for folder in folders
+        for p in (root / folder).rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts and p.suffix != ".pyc"
+    )
 
 
 def installed_path(name: str) -> str:
@@ -63,10 +69,23 @@ def copy_project(root: Path, into: Path) -> Path:
 
 
 def build_wheel(source: Path, out: Path) -> Path:
-    result = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
-                             "--no-build-isolation", "--disable-pip-version-check", "--quiet",
-                             "--wheel-dir", str(out), str(source)],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--disable-pip-version-check",
+            "--quiet",
+            "--wheel-dir",
+            str(out),
+            str(source),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     wheels = list(out.glob("dlreward-*.whl"))
     assert len(wheels) == 1, wheels
@@ -76,8 +95,11 @@ def build_wheel(source: Path, out: Path) -> Path:
 def package_contents(wheel: Path) -> set:
     """The wheel's files apart from its .dist-info metadata."""
     with zipfile.ZipFile(wheel) as archive:
-        return {n for n in archive.namelist() if not n.split("/")[0].endswith(".dist-info")
-                and not n.endswith("/")}
+        return {
+            n
+            for n in archive.namelist()
+            if not n.split("/")[0].endswith(".dist-info") and not n.endswith("/")
+        }
 
 
 def differences(root: Path, wheel: Path) -> tuple:
@@ -104,11 +126,18 @@ def test_the_expectation_covers_what_the_package_reads_at_run_time():
     # the expectation comes from the source tree; here it is checked to name, by hand, one of
     # each kind of file the package opens when it runs, so that an empty listing cannot pass
     expected = {installed_path(n) for n in project_files(ROOT)}
-    for name in ("dlreward/__init__.py", "dlreward/py.typed", "dlreward/cli.py",
-                 "dlreward/grammars/mx.lark", "dlreward/grammars/__init__.py",
-                 "dlreward/templates/module.py.j2", "dlreward/library/scalings.mx",
-                 "dlreward/mappings/configuration1.json", "dlreward/models/slc.mx",
-                 "dlreward/models/slc.kyx"):
+    for name in (
+        "dlreward/__init__.py",
+        "dlreward/py.typed",
+        "dlreward/cli.py",
+        "dlreward/grammars/mx.lark",
+        "dlreward/grammars/__init__.py",
+        "dlreward/templates/module.py.j2",
+        "dlreward/library/scalings.mx",
+        "dlreward/mappings/configuration1.json",
+        "dlreward/models/slc.mx",
+        "dlreward/models/slc.kyx",
+    ):
         assert name in expected, name
 
 
@@ -118,8 +147,9 @@ def test_the_wheel_declares_the_command_and_the_extras(wheel):
         entry_points = archive.read(f"{info}/entry_points.txt").decode()
         metadata = archive.read(f"{info}/METADATA").decode()
     assert "dlreward = dlreward.cli:main" in entry_points
-    extras = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))[
-        "project"]["optional-dependencies"]
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"][
+        "optional-dependencies"
+    ]
     for extra in extras:
         assert f"Provides-Extra: {extra}" in metadata
 
@@ -134,6 +164,9 @@ def test_the_check_fails_for_a_wheel_without_a_data_pattern(tmp_path):
     assert text.count(line) == 1
     pyproject.write_text(text.replace(line, '"dlreward.models" = ["*.mx"]'), encoding="utf-8")
     missing, extra = differences(ROOT, build_wheel(project, tmp_path / "out"))
-    kyx = sorted(installed_path(n) for n in project_files(ROOT)
-                 if n.startswith("models/") and n.endswith(".kyx"))
+    kyx = sorted(
+        installed_path(n)
+        for n in project_files(ROOT)
+        if n.startswith("models/") and n.endswith(".kyx")
+    )
     assert kyx and missing == kyx and extra == []

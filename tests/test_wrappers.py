@@ -34,8 +34,14 @@ def slc_arguments(info, configuration=1):
     """Configuration 1 / 2 of Sect. 5, written out by hand."""
     s0, s1 = info["s0"], info["s1"]
     d = s0["next_limit"] if configuration == 1 else s0["speed_limit"]
-    return (s0["position"], s0["speed"], s0["speed_limit"], d,
-            s0["position"] + s0["next_limit_distance"], s1["acceleration"])
+    return (
+        s0["position"],
+        s0["speed"],
+        s0["speed_limit"],
+        d,
+        s0["position"] + s0["next_limit_distance"],
+        s1["acceleration"],
+    )
 
 
 def full_throttle_then_coast(step):
@@ -53,9 +59,11 @@ def test_record_monitor_matches_the_module(slc):
         assert info["monitor_verdict"] == slc.slc_verdict(*values)
         assert info["monitor_robustness"] == slc.slc_robustness(*values)
         assert info["monitor_atom"] == slc.slc_deciding_atom(*values)
-        assert info["monitor_atom_text"] == (slc.slc_ATOMS[info["monitor_atom"]]
-                                             if info["monitor_atom"] >= 0 else
-                                             "(constant true/false)")
+        assert info["monitor_atom_text"] == (
+            slc.slc_ATOMS[info["monitor_atom"]]
+            if info["monitor_atom"] >= 0
+            else "(constant true/false)"
+        )
         assert reward == info["baseline_reward"]  # the record leaves the reward alone
         verdicts.add(info["monitor_verdict"])
     assert verdicts == {True, False}
@@ -64,8 +72,9 @@ def test_record_monitor_matches_the_module(slc):
 @pytest.mark.parametrize("reward_name, configuration", [("LCR", 1), ("LCR", 2), ("LCRS", 2)])
 def test_logical_constraint_reward_is_def3(slc, reward_name, configuration):
     mapping = f"configuration{configuration}"
-    env = LogicalConstraintReward(RecordMonitor(gym.make(ENV_ID), slc, mapping), slc,
-                                  reward_name, mapping)
+    env = LogicalConstraintReward(
+        RecordMonitor(gym.make(ENV_ID), slc, mapping), slc, reward_name, mapping
+    )
     env.reset(seed=0)
     branches = set()
     for step in range(250):
@@ -81,7 +90,8 @@ def test_logical_constraint_reward_is_def3(slc, reward_name, configuration):
             assert info["safety_reward"] <= -1.0  # min(R_S, 0) - |δ| with δ = 1
             if reward_name == "LCR":
                 assert info["safety_reward"] == pytest.approx(
-                    min(info["monitor_robustness"], 0.0) - 1.0)
+                    min(info["monitor_robustness"], 0.0) - 1.0
+                )
         branches.add(info["monitor_verdict"])
     assert branches == {True, False}
 
@@ -91,8 +101,9 @@ def test_goal_reward_follows_the_env_weight(slc):
     env.reset(seed=0)
     for step in range(200):
         _, _, _, _, info = env.step(full_throttle_then_coast(step))
-        assert info["goal_reward"] == pytest.approx(info["baseline_reward"]
-                                                    + 4.0 * info["reward_safe"])
+        assert info["goal_reward"] == pytest.approx(
+            info["baseline_reward"] + 4.0 * info["reward_safe"]
+        )
 
 
 def test_potential_shaping_is_example5_and_telescopes(slc):
@@ -122,8 +133,9 @@ def test_potential_shaping_is_example5_and_telescopes(slc):
 
 def test_potential_shaping_gamma_and_truncation(slc):
     """γ < 1 is settable; at truncation (time limit, not terminal) Φ(s') is the real potential."""
-    env = PotentialShaping(gym.make(ENV_ID, max_episode_steps=40), slc, "PBRS",
-                           "configuration1", gamma=0.9)
+    env = PotentialShaping(
+        gym.make(ENV_ID, max_episode_steps=40), slc, "PBRS", "configuration1", gamma=0.9
+    )
     assert env.gamma == 0.9
     env.reset(seed=0)
     previous, truncated = env.previous_potential, False
@@ -159,10 +171,13 @@ def test_mapping_that_does_not_fit_fails_at_construction_or_first_reset(slc, tmp
         RecordMonitor(gym.make(ENV_ID), slc, short)
     typo = dict(load_mapping("configuration1").texts(), v="s0.sped")
     path = tmp_path / "typo.json"
-    path.write_text('{"arguments": %s}' % str(typo).replace("'", '"'))
+    path.write_text('{{"arguments": {}}}'.format(str(typo).replace("'", '"')))
     env = PotentialShaping(gym.make(ENV_ID), slc, "PBRS", path)
-    with pytest.raises(MappingError, match=r"typo.json: argument 'v': the environment has no "
-                                           r"s0.sped"):
+    with pytest.raises(
+        MappingError,
+        match=r"typo.json: argument 'v': the environment has no "
+        r"s0.sped",
+    ):
         env.reset(seed=0)
 
 
@@ -186,8 +201,10 @@ def _single_env(kind, slc, steps):
 
 def _vector_env(kind, slc, steps, count):
     envs = VectorRecordMonitor(
-        SyncVectorEnv([lambda: gym.make(ENV_ID, max_episode_steps=steps)] * count), slc,
-        "configuration2")
+        SyncVectorEnv([lambda: gym.make(ENV_ID, max_episode_steps=steps)] * count),
+        slc,
+        "configuration2",
+    )
     if kind == "lcr":
         return VectorLogicalConstraintReward(envs, slc, "LCRS", "configuration2")
     if kind == "pbrs":
@@ -206,10 +223,11 @@ def test_vector_wrappers_agree_with_single_env_wrappers(slc, kind):
         env.reset(seed=i)
     rng = np.random.default_rng(0)
     single_done = [False] * count
-    keys = {"record": ("monitor_verdict", "monitor_robustness", "monitor_atom",
-                       "monitor_atom_text"),
-            "lcr": ("goal_reward", "safety_reward"),
-            "pbrs": ("potential", "safety_reward")}[kind]
+    keys = {
+        "record": ("monitor_verdict", "monitor_robustness", "monitor_atom", "monitor_atom_text"),
+        "lcr": ("goal_reward", "safety_reward"),
+        "pbrs": ("potential", "safety_reward"),
+    }[kind]
     autoreset_rows = 0
     for _ in range(3 * limit):
         actions = rng.uniform(-0.2, 1.0, size=(count, 1)).astype(np.float32)
@@ -226,8 +244,11 @@ def test_vector_wrappers_agree_with_single_env_wrappers(slc, kind):
             assert (terminations[i], truncations[i]) == (terminated, truncated)
             for key in keys:
                 assert infos[f"_{key}"][i]
-                assert infos[key][i] == pytest.approx(info[key], abs=1e-12) \
-                    if not isinstance(info[key], str) else infos[key][i] == info[key]
+                assert (
+                    infos[key][i] == pytest.approx(info[key], abs=1e-12)
+                    if not isinstance(info[key], str)
+                    else infos[key][i] == info[key]
+                )
             single_done[i] = terminated or truncated
     assert autoreset_rows >= 2 * count
 
@@ -245,8 +266,14 @@ monitor keep = speed <= limit & acc+ <= 1;
 reward Keep = logical_constraint(Q(keep), delta = 2);
 reward Shape = potential_shaping(Q(keep), gamma = 0.5);
 """
-TOY_MAPPING = {"name": "toy", "arguments": {
-    "speed": "s0.speed * 3.6", "limit": "s0.speed_limit * 3.6", "accpost": "s1.acceleration"}}
+TOY_MAPPING = {
+    "name": "toy",
+    "arguments": {
+        "speed": "s0.speed * 3.6",
+        "limit": "s0.speed_limit * 3.6",
+        "accpost": "s1.acceleration",
+    },
+}
 
 
 def test_wrappers_work_for_another_monitor():
@@ -255,8 +282,12 @@ def test_wrappers_work_for_another_monitor():
     mapping = mapping_from_dict(TOY_MAPPING)
     seen = []
     env = LogicalConstraintReward(
-        RecordMonitor(gym.make(ENV_ID), toy, mapping), toy, "Keep", mapping,
-        goal_reward=lambda reward, info: -1.0)
+        RecordMonitor(gym.make(ENV_ID), toy, mapping),
+        toy,
+        "Keep",
+        mapping,
+        goal_reward=lambda reward, info: -1.0,
+    )
     env.reset(seed=0)
     for step in range(200):
         _, reward, _, _, info = env.step(full_throttle_then_coast(step))

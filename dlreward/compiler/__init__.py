@@ -21,5 +21,13 @@ from .driver import Compiled, CompiledMonitor, compile_file, compile_text, read_
 from .passes.rewards import RewardFunction, SafetyReward
 from .version import COMPILER_VERSION
 
-__all__ = ["COMPILER_VERSION", "Compiled", "CompiledMonitor", "SafetyReward",
-           "RewardFunction", "compile_text", "compile_file", "read_source"]
+__all__ = [
+    "COMPILER_VERSION",
+    "Compiled",
+    "CompiledMonitor",
+    "SafetyReward",
+    "RewardFunction",
+    "compile_text",
+    "compile_file",
+    "read_source",
+]

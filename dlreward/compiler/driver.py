@@ -3,16 +3,17 @@
 Entry points: `compile_text(source, filename, parameters)` and `compile_file(path, parameters)`.
 The passes run in pipeline order, parse -> resolve -> normalise -> quantitative (Q) ->
 scaling -> rewards, and every scaling function's Def. 4 obligation is discharged; a back end
-(`backends`) and the sign test (`checks.signtest`) turn the result into Python source. A file that is not `.mx` is read through the
-front end registered for its suffix (`frontends`), which the driver is handed, never imports.
+(`backends`) and the sign test (`checks.signtest`) turn the result into Python source. A file
+that is not `.mx` is read through the front end registered for its suffix (`frontends`), which
+the driver is handed, never imports.
 """
 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 from .errors import MxError
 from .frontends import front_end_for
@@ -46,11 +47,12 @@ class Compiled:
     controllers: dict = field(default_factory=dict)
     # that front end's executable semantics of its controllers, for the sign test
     # (`FrontEnd.oracle`); None for an .mx file
-    oracle: Optional[Callable[..., tuple]] = None
+    oracle: Callable[..., tuple] | None = None
 
 
-def compile_text(source: str, filename: str = "<string>",
-                 parameters: Optional[dict] = None, **options) -> Compiled:
+def compile_text(
+    source: str, filename: str = "<string>", parameters: dict | None = None, **options
+) -> Compiled:
     """Run every pass but emit on `.mx` text; raises `MxError` on any user error.
 
     A file of a registered front end (`frontends`: `.kyx` and `.key` once `dlreward.kyx` is
@@ -64,15 +66,19 @@ def compile_text(source: str, filename: str = "<string>",
         text, controllers = front_end.translate(source, filename, **options)
         oracle = front_end.oracle
     elif any(value is not None for value in options.values()):
-        raise MxError(f"{filename}: an .mx file takes no option "
-                      + ", ".join(name for name, value in options.items() if value is not None))
+        raise MxError(
+            f"{filename}: an .mx file takes no option "
+            + ", ".join(name for name, value in options.items() if value is not None)
+        )
     try:
         program = parse(text, filename)
     except MxError as error:
         suffix = Path(filename).suffix
         if front_end is None and suffix not in ("", ".mx"):  # say why it was read as .mx
-            error.add_note(f"{filename} was read as .mx: no front end for {suffix} files is "
-                           "registered (dlreward.compiler.frontends)")
+            error.add_note(
+                f"{filename} was read as .mx: no front end for {suffix} files is "
+                "registered (dlreward.compiler.frontends)"
+            )
         raise
     model = resolve(program, parameters)
     monitors = {}
@@ -80,11 +86,22 @@ def compile_text(source: str, filename: str = "<string>",
         normal = normalise(monitor.formula, monitor.atoms)
         monitors[name] = CompiledMonitor(monitor, normal, robustness(normal, model.tolerance))
     safeties, rewards = build_rewards(model, lambda name: monitors[name].robustness)
-    obligations = {name: discharge(function, model.parameters, source_for(model, function))
-                   for name, function in model.scalings.items()}
+    obligations = {
+        name: discharge(function, model.parameters, source_for(model, function))
+        for name, function in model.scalings.items()
+    }
     digest = hashlib.sha256(source.encode("utf-8", "surrogatepass")).hexdigest()
-    return Compiled(model, Path(filename).name, digest, monitors, safeties, rewards,
-                    obligations, controllers, oracle)
+    return Compiled(
+        model,
+        Path(filename).name,
+        digest,
+        monitors,
+        safeties,
+        rewards,
+        obligations,
+        controllers,
+        oracle,
+    )
 
 
 def read_source(path) -> str:
@@ -106,15 +123,19 @@ def _not_utf8(path, raw: bytes, error: UnicodeDecodeError) -> MxError:
     with the line shown (its undecodable bytes as U+FFFD) and a caret under the byte."""
     line_start = raw.rfind(b"\n", 0, error.start) + 1
     line = raw.count(b"\n", 0, error.start) + 1
-    before = raw[line_start:error.start].decode("utf-8")
+    before = raw[line_start : error.start].decode("utf-8")
     shown = raw.decode("utf-8", "replace")
-    offset = len(raw[:error.start].decode("utf-8", "replace"))
+    offset = len(raw[: error.start].decode("utf-8", "replace"))
     span = ast.Span(str(path), line, len(before) + 1, offset, offset + 1)
-    return MxError(f"not UTF-8 text: byte {raw[error.start:error.start + 1]!r} "
-                   f"({error.reason}); save the file as UTF-8", span, shown)
+    return MxError(
+        f"not UTF-8 text: byte {raw[error.start : error.start + 1]!r} "
+        f"({error.reason}); save the file as UTF-8",
+        span,
+        shown,
+    )
 
 
-def compile_file(path, parameters: Optional[dict] = None, **options) -> Compiled:
+def compile_file(path, parameters: dict | None = None, **options) -> Compiled:
     return compile_text(read_source(path), str(path), parameters, **options)
 
 

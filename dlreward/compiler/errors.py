@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 from .language.ast import Span
 
 
@@ -13,8 +11,7 @@ class MxError(Exception):
     The CLI prints `str(error)` and exits 1; no Python traceback reaches the user.
     """
 
-    def __init__(self, message: str, span: Optional[Span] = None, source: str = "",
-                 length: int = 1):
+    def __init__(self, message: str, span: Span | None = None, source: str = "", length: int = 1):
         self.message = message
         self.span = span
         self.source = source
@@ -39,7 +36,7 @@ def positioned_message(message: str, span: Span, source: str, length: int = 1) -
     return f"{where}: error: {message}\n    {_printable(text)}\n    {caret}"
 
 
-def error_at(message: str, span: Optional[Span], source: str) -> MxError:
+def error_at(message: str, span: Span | None, source: str) -> MxError:
     """An error underlining the whole node at `span` (up to the end of its first line)."""
     length = (span.end - span.start) if span is not None else 1
     return MxError(message, span, source, length)
@@ -48,7 +45,7 @@ def error_at(message: str, span: Optional[Span], source: str) -> MxError:
 def _printable(text: str) -> str:
     """The source line with control characters shown as spaces, so the caret stays aligned
     and nothing in the line can move the terminal's cursor; unencodable characters escaped."""
-    shown = "".join(" " if (ord(c) < 32 or 0x7f <= ord(c) < 0xa0) else c for c in text)
+    shown = "".join(" " if (ord(c) < 32 or 0x7F <= ord(c) < 0xA0) else c for c in text)
     return shown.encode("utf-8", "backslashreplace").decode("utf-8")
 
 

@@ -4,7 +4,8 @@ The compiler reads `.mx`. A front end turns another kind of file into `.mx` text
 the controllers its monitors came from, and registers itself here (`register`) when its
 package is imported: `import dlreward.kyx` registers KeYmaera X's `.kyx` and `.key`. The
 compiler imports no front end, so `import dlreward.compiler` loads none; the application
-(`dlreward.build`, `dlreward.tools.check_generated`, the `dlreward` command) imports the ones it offers.
+(`dlreward.build`, `dlreward.tools.check_generated`, the `dlreward` command) imports the ones
+it offers.
 
 The driver asks `front_end_for(filename)` when it compiles a file, the resolver when an `.mx`
 file imports one, and the sign test calls a front end's `oracle` on the controllers a
@@ -13,9 +14,9 @@ file imports one, and the sign test calls a front end's `oracle` on the controll
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,7 @@ class FrontEnd:
     translate: Callable[..., tuple]
     # (controller, CompiledMonitor, Model, solver states) -> (states, verdicts, notes): the
     # executable semantics the sign test compares a monitor with; None where there is none
-    oracle: Optional[Callable[..., tuple]] = None
+    oracle: Callable[..., tuple] | None = None
 
 
 REGISTERED: dict = {}  # suffix -> FrontEnd
@@ -42,7 +43,7 @@ def register(front_end: FrontEnd) -> None:
         REGISTERED[suffix] = front_end
 
 
-def front_end_for(filename) -> Optional[FrontEnd]:
+def front_end_for(filename) -> FrontEnd | None:
     """The front end registered for `filename`'s suffix; None for an `.mx` file and for any
     other suffix, which the compiler reads as `.mx`."""
     return REGISTERED.get(Path(str(filename)).suffix)

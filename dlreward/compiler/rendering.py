@@ -12,12 +12,17 @@ from . import toolchain
 
 def template_environment() -> jinja2.Environment:
     environment = jinja2.Environment(
-        loader=jinja2.PackageLoader("dlreward", "templates"), undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True, trim_blocks=True, lstrip_blocks=True, autoescape=False)
+        loader=jinja2.PackageLoader("dlreward", "templates"),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        autoescape=False,
+    )
     environment.filters["repr"] = repr
     environment.filters["docstring"] = docstring
     environment.filters["comment"] = comment
-    environment.filters["zip"] = lambda first, second: list(zip(first, second))
+    environment.filters["zip"] = lambda first, second: list(zip(first, second, strict=True))
     environment.filters["floats"] = float_literal
     environment.globals["toolchain"] = toolchain.header_line()
     return environment
@@ -46,8 +51,11 @@ def float_literal(value) -> str:
     """A (nested) list of floats as a Python literal, with `math.inf` for infinities."""
     if isinstance(value, (list, tuple)):
         inner = ", ".join(float_literal(v) for v in value)
-        return f"({inner},)" if isinstance(value, tuple) and len(value) == 1 else (
-            f"({inner})" if isinstance(value, tuple) else f"[{inner}]")
+        return (
+            f"({inner},)"
+            if isinstance(value, tuple) and len(value) == 1
+            else (f"({inner})" if isinstance(value, tuple) else f"[{inner}]")
+        )
     value = float(value)
     if value != value:
         return "math.nan"

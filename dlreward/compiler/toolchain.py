@@ -19,7 +19,6 @@ from __future__ import annotations
 import functools
 import re
 from importlib import metadata
-from typing import Optional
 
 PACKAGES = ("z3-solver", "sympy", "mpmath")
 _PREFIX = "# Toolchain: "
@@ -43,7 +42,7 @@ def describe(versions: dict) -> str:
     return ", ".join(f"{package} {version}" for package, version in versions.items())
 
 
-def header_line(versions: Optional[dict] = None) -> str:
+def header_line(versions: dict | None = None) -> str:
     """The header comment a generated Python file carries (without a newline)."""
     return _PREFIX + describe(current() if versions is None else versions) + _SUFFIX
 
@@ -51,7 +50,7 @@ def header_line(versions: Optional[dict] = None) -> str:
 _LINE = re.compile(re.escape(_PREFIX) + r"(?P<versions>.*?)" + re.escape(_SUFFIX))
 
 
-def recorded(text: str) -> Optional[dict]:
+def recorded(text: str) -> dict | None:
     """The versions a generated file's header records, or None if it records none (a file
     made before the header existed)."""
     for line in text.splitlines()[:5]:
@@ -67,10 +66,13 @@ def without_header_line(text: str) -> str:
     return "\n".join(line for line in text.split("\n") if not _LINE.fullmatch(line))
 
 
-def differences(made_with: Optional[dict], this: Optional[dict] = None) -> dict:
+def differences(made_with: dict | None, this: dict | None = None) -> dict:
     """{package: (made with, this)} for every package whose version differs; a file that
     records no toolchain differs in every package."""
     this = current() if this is None else this
     made_with = made_with or {}
-    return {package: (made_with.get(package, "unrecorded"), version)
-            for package, version in this.items() if made_with.get(package) != version}
+    return {
+        package: (made_with.get(package, "unrecorded"), version)
+        for package, version in this.items()
+        if made_with.get(package) != version
+    }

@@ -70,12 +70,12 @@ class Step(NamedTuple):
 
     s0: dict
     s1: dict
-    speed: jnp.ndarray          # after the step
-    speed_limit: jnp.ndarray    # in force after the step
+    speed: jnp.ndarray  # after the step
+    speed_limit: jnp.ndarray  # in force after the step
     baseline_reward: jnp.ndarray
     reward_safe: jnp.ndarray
-    terminated: jnp.ndarray     # the car reached the end of the track
-    truncated: jnp.ndarray      # the time limit ended the episode first
+    terminated: jnp.ndarray  # the car reached the end of the track
+    truncated: jnp.ndarray  # the time limit ended the episode first
 
 
 class LongiControlJax(NamedTuple):
@@ -91,10 +91,14 @@ class LongiControlJax(NamedTuple):
     max_episode_steps: int = MAX_EPISODE_STEPS
 
     @classmethod
-    def make(cls, track: Track | None = None, **options) -> "LongiControlJax":
+    def make(cls, track: Track | None = None, **options) -> LongiControlJax:
         track = track or deterministic_track()
-        return cls(np.asarray(track.sign_positions), np.asarray(track.speed_limits),
-                   float(track.length), **options)
+        return cls(
+            np.asarray(track.sign_positions),
+            np.asarray(track.speed_limits),
+            float(track.length),
+            **options,
+        )
 
     # --- the Gymnasium-like interface, as pure functions -----------------------------------------
     def reset(self) -> tuple:
@@ -110,21 +114,30 @@ class LongiControlJax(NamedTuple):
         acceleration = action_to_acceleration(action, state.speed)
         jerk = jnp.abs(acceleration - state.acceleration) / TIME_STEP_S
         power = battery_power(state.speed, acceleration)
-        position = (state.position + state.speed * TIME_STEP_S
-                    + 0.5 * acceleration * TIME_STEP_S * TIME_STEP_S)
+        position = (
+            state.position
+            + state.speed * TIME_STEP_S
+            + 0.5 * acceleration * TIME_STEP_S * TIME_STEP_S
+        )
         speed = state.speed + acceleration * TIME_STEP_S
         after = CarState(position, speed, acceleration, state.steps + 1)
         limit = self.preview(position)[0]
         forward = jnp.abs(speed - limit) / limit
         safe = jnp.where(speed > limit, 1.0, 0.0)
-        reward = -(self.weight_forward * forward
-                   + self.weight_energy * power / MAX_DRIVE_POWER_KW
-                   + self.weight_jerk * jerk / MAX_JERK + self.weight_safe * safe)
+        reward = -(
+            self.weight_forward * forward
+            + self.weight_energy * power / MAX_DRIVE_POWER_KW
+            + self.weight_jerk * jerk / MAX_JERK
+            + self.weight_safe * safe
+        )
         terminated = position >= self.length
         truncated = (after.steps >= self.max_episode_steps) & ~terminated
         s1 = dict(s0, acceleration=acceleration)
-        return after, self.observation(after), Step(s0, s1, speed, limit, reward, safe,
-                                                    terminated, truncated)
+        return (
+            after,
+            self.observation(after),
+            Step(s0, s1, speed, limit, reward, safe, terminated, truncated),
+        )
 
     # --- pieces -----------------------------------------------------------------------------------
     def preview(self, position) -> tuple:
@@ -149,29 +162,48 @@ class LongiControlJax(NamedTuple):
     def state_keys(self, state: CarState) -> dict:
         """The state as the monitor sees it, under the Gymnasium environment's `STATE_KEYS`."""
         current, following, distance, second, second_distance = self.preview(state.position)
-        return {"position": state.position, "speed": state.speed,
-                "acceleration": state.acceleration, "speed_limit": current,
-                "next_limit": following, "next_limit_distance": distance,
-                "second_limit": second, "second_limit_distance": second_distance}
+        return {
+            "position": state.position,
+            "speed": state.speed,
+            "acceleration": state.acceleration,
+            "speed_limit": current,
+            "next_limit": following,
+            "next_limit_distance": distance,
+            "second_limit": second,
+            "second_limit_distance": second_distance,
+        }
 
     def observation(self, state: CarState) -> jnp.ndarray:
         """`longicontrol.scale_observation`: the 8 min-max scaled values, float32."""
         keys = self.state_keys(state)
-        raw = jnp.stack([state.speed, state.acceleration, keys["speed_limit"],
-                         keys["next_limit"], keys["second_limit"], keys["next_limit_distance"],
-                         keys["second_limit_distance"], jnp.full_like(state.speed,
-                                                                      ENERGY_FACTOR)])
+        raw = jnp.stack(
+            [
+                state.speed,
+                state.acceleration,
+                keys["speed_limit"],
+                keys["next_limit"],
+                keys["second_limit"],
+                keys["next_limit_distance"],
+                keys["second_limit_distance"],
+                jnp.full_like(state.speed, ENERGY_FACTOR),
+            ]
+        )
         return ((raw - OBSERVATION_MIN) / OBSERVATION_RANGE).astype(jnp.float32)
 
 
 def acceleration_bounds(speed) -> tuple:
     """`vehicle.acceleration_bounds`: (a_max, a_min, a_0) interpolated in the tables."""
     capped = speed > MAX_TABULATED_SPEED
-    return tuple(jnp.where(capped, SPEED_CAP_ACCELERATION,
-                           jnp.interp(speed, ACCELERATION_TABLES.speeds, table))
-                 for table in (ACCELERATION_TABLES.max_acceleration,
-                               ACCELERATION_TABLES.min_acceleration,
-                               ACCELERATION_TABLES.coasting_acceleration))
+    return tuple(
+        jnp.where(
+            capped, SPEED_CAP_ACCELERATION, jnp.interp(speed, ACCELERATION_TABLES.speeds, table)
+        )
+        for table in (
+            ACCELERATION_TABLES.max_acceleration,
+            ACCELERATION_TABLES.min_acceleration,
+            ACCELERATION_TABLES.coasting_acceleration,
+        )
+    )
 
 
 def action_to_acceleration(action, speed):
@@ -185,9 +217,11 @@ def action_to_acceleration(action, speed):
 def battery_power(speed, acceleration):
     """`vehicle.battery_power`: auxiliaries at standstill, else drivetrain and copper losses
     when driving, half the wheel power back when regenerating."""
-    force_n = (MASS_KG * acceleration
-               + 0.5 * DRAG_COEFFICIENT * FRONTAL_AREA_M2 * AIR_DENSITY_KG_M3 * speed * speed
-               + ROLLING_RESISTANCE * MASS_KG * GRAVITY_M_S2)
+    force_n = (
+        MASS_KG * acceleration
+        + 0.5 * DRAG_COEFFICIENT * FRONTAL_AREA_M2 * AIR_DENSITY_KG_M3 * speed * speed
+        + ROLLING_RESISTANCE * MASS_KG * GRAVITY_M_S2
+    )
     wheel_power = force_n * speed / 1000.0
     rolling_power = AUXILIARY_POWER_KW + ROLLING_DRIVETRAIN_LOSS_KW
     force_kn = force_n / 1000.0

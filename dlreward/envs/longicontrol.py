@@ -94,8 +94,8 @@ def transition(
     new_position, new_speed, acceleration, jerk, power = vehicle_step(
         position, speed, previous_acceleration, action
     )
-    current_limit, next_limit, next_distance, second_limit, second_distance = (
-        speed_limit_preview(sign_positions, speed_limits, new_position)
+    current_limit, next_limit, next_distance, second_limit, second_distance = speed_limit_preview(
+        sign_positions, speed_limits, new_position
     )
     forward, energy, jerk_term, safe = reward_components(new_speed, current_limit, power, jerk)
     reward = -(
@@ -335,8 +335,9 @@ class LongiControlEnv(gym.Env):
             raise ValueError(f"actions must be finite, got {action!r}")
         speed = self._state["speed"]
         accelerations = np.array([action_to_acceleration(a, speed) for a in actions])
-        acceleration = accelerations if np.ndim(action) > 1 or len(actions) > 1 else float(
-            accelerations[0])
+        acceleration = (
+            accelerations if np.ndim(action) > 1 or len(actions) > 1 else float(accelerations[0])
+        )
         return dict(self._state), dict(self._state, acceleration=acceleration)
 
     def render(self):

@@ -60,7 +60,7 @@ class TrackRenderer:
         edges = np.append(track.sign_positions, track.length)
         limits_kmh = track.speed_limits_kmh
         axes.stairs(limits_kmh, edges, color="tab:red", lw=2, baseline=None)
-        for sign_position, limit_kmh in zip(track.sign_positions, limits_kmh):
+        for sign_position, limit_kmh in zip(track.sign_positions, limits_kmh, strict=True):
             axes.annotate(
                 f"{limit_kmh:.0f}",
                 (sign_position, limit_kmh),

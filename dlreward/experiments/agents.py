@@ -18,7 +18,7 @@ are scored alike.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Optional
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 from gymnasium.vector import SyncVectorEnv
@@ -42,10 +42,10 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class Agent:
-    name: str                 # command-line name
-    label: str                # as in the paper's figures
-    reward: Optional[str]     # reward of the compiled model; None: the baseline reward (2)
-    mapping: str              # named variable mapping (dlreward/mappings/)
+    name: str  # command-line name
+    label: str  # as in the paper's figures
+    reward: str | None  # reward of the compiled model; None: the baseline reward (2)
+    mapping: str  # named variable mapping (dlreward/mappings/)
     learning_rate: float
 
 
@@ -70,21 +70,22 @@ VECTOR_REWARD_WRAPPERS = {
 }
 
 
-def _reward_options(kind: str, config: "TrainConfig") -> dict:
+def _reward_options(kind: str, config: TrainConfig) -> dict:
     return {"gamma": config.pbrs_gamma} if kind == "potential_shaping" else {}
 
 
-def _make_base_env(config: "TrainConfig", module=None, mapping=None) -> gym.Env:
+def _make_base_env(config: TrainConfig, module=None, mapping=None) -> gym.Env:
     """LongiControl (the config's id), behind the monitor's shield if `config.shield`."""
-    options = {} if config.max_episode_steps is None else {
-        "max_episode_steps": config.max_episode_steps}
+    options = (
+        {} if config.max_episode_steps is None else {"max_episode_steps": config.max_episode_steps}
+    )
     env = gym.make(config.env_id, **options)
     if getattr(config, "shield", False):
         env = Shield(env, module, mapping)
     return env
 
 
-def make_env(config: "TrainConfig") -> gym.Env:
+def make_env(config: TrainConfig) -> gym.Env:
     """The agent's training environment: LongiControl, the monitor record, the agent's reward."""
     agent = AGENTS[config.agent]
     module = load_reward_module(config.model)
@@ -92,21 +93,24 @@ def make_env(config: "TrainConfig") -> gym.Env:
     env = RecordMonitor(_make_base_env(config, module, mapping), module, mapping)
     if agent.reward is not None:
         kind = module.REWARDS[agent.reward]["kind"]
-        env = REWARD_WRAPPERS[kind](env, module, agent.reward, mapping,
-                                    **_reward_options(kind, config))
+        env = REWARD_WRAPPERS[kind](
+            env, module, agent.reward, mapping, **_reward_options(kind, config)
+        )
     return env
 
 
-def make_vector_env(config: "TrainConfig", num_envs: int):
+def make_vector_env(config: TrainConfig, num_envs: int):
     """`num_envs` copies of the training environment as one `gymnasium.vector` environment,
     wrapped by the vector wrappers (the generated `*_batch` functions)."""
     agent = AGENTS[config.agent]
     module = load_reward_module(config.model)
     mapping = load_mapping(config.mapping)
-    envs = VectorRecordMonitor(SyncVectorEnv([lambda: _make_base_env(config, module, mapping)]
-                                             * num_envs), module, mapping)
+    envs = VectorRecordMonitor(
+        SyncVectorEnv([lambda: _make_base_env(config, module, mapping)] * num_envs), module, mapping
+    )
     if agent.reward is not None:
         kind = module.REWARDS[agent.reward]["kind"]
-        envs = VECTOR_REWARD_WRAPPERS[kind](envs, module, agent.reward, mapping,
-                                            **_reward_options(kind, config))
+        envs = VECTOR_REWARD_WRAPPERS[kind](
+            envs, module, agent.reward, mapping, **_reward_options(kind, config)
+        )
     return envs

@@ -50,6 +50,7 @@ from dlreward.mappings import MappingError
 
 def _reports_user_errors(command: str):
     """Turn the errors a user can cause into one message on stderr and exit code 1."""
+
     def decorate(handler):
         @functools.wraps(handler)
         def run(args) -> int:
@@ -58,7 +59,9 @@ def _reports_user_errors(command: str):
             except (ExperimentError, MappingError, MxError) as error:
                 print(f"dlreward {command}: error: {error}", file=sys.stderr)
                 return 1
+
         return run
+
     return decorate
 
 
@@ -68,8 +71,10 @@ def train_command(args) -> int:
     saved = Path(args.out) / "config.json"
     if args.resume and not saved.is_file():
         # a typo in --out must not start hours of training under a name the user trusts
-        raise ExperimentError(f"--resume: {args.out} holds no run to resume (no config.json); "
-                              "leave out --resume to start a new run there")
+        raise ExperimentError(
+            f"--resume: {args.out} holds no run to resume (no config.json); "
+            "leave out --resume to start a new run there"
+        )
     base = load_config(saved) if args.resume else TrainConfig()
     train(dataclasses.replace(base, **overrides), args.out, resume=args.resume)
     return 0
@@ -78,22 +83,37 @@ def train_command(args) -> int:
 @_reports_user_errors("sweep")
 def sweep_command(args) -> int:
     base = TrainConfig(**config_overrides(args))
-    results = sweep(base, args.agents, args.seeds, args.out, workers=args.workers,
-                    backend=args.backend, ray_address=args.ray_address,
-                    seeds_together=args.seeds_together)
+    results = sweep(
+        base,
+        args.agents,
+        args.seeds,
+        args.out,
+        workers=args.workers,
+        backend=args.backend,
+        ray_address=args.ray_address,
+        seeds_together=args.seeds_together,
+    )
     failed = [r["run"] for r in results if not r["ok"]]
     if failed:
-        print(f"dlreward sweep: {len(failed)} of {len(results)} runs failed: {', '.join(failed)}",
-              file=sys.stderr)
+        print(
+            f"dlreward sweep: {len(failed)} of {len(results)} runs failed: {', '.join(failed)}",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
 
 @_reports_user_errors("evaluate")
 def evaluate_command(args) -> int:
-    evaluate_runs(args.runs, out=args.out, episodes=args.episodes, seed=args.seed,
-                  smoothing=args.smoothing, band=args.convergence_band,
-                  reference=Reference(args.reference_model, args.reference_mapping))
+    evaluate_runs(
+        args.runs,
+        out=args.out,
+        episodes=args.episodes,
+        seed=args.seed,
+        smoothing=args.smoothing,
+        band=args.convergence_band,
+        reference=Reference(args.reference_model, args.reference_mapping),
+    )
     return 0
 
 
@@ -101,8 +121,9 @@ def evaluate_command(args) -> int:
 def report_command(args) -> int:
     from dlreward.experiments.report import write_report
 
-    path = write_report(args.runs, out=args.out, smoothing=args.smoothing,
-                        band=args.convergence_band)
+    path = write_report(
+        args.runs, out=args.out, smoothing=args.smoothing, band=args.convergence_band
+    )
     print(f"wrote {path} and its figures")
     return 0
 
@@ -125,20 +146,34 @@ def findings_command(args) -> int:
 def publish_command(args) -> int:
     from dlreward.experiments.publish import publish
 
-    publish(args.runs, args.into, seeds=args.seeds, agents=args.agents,
-            allow_incomplete=args.allow_incomplete, allow_mixed=args.allow_mixed,
-            episodes=args.episodes, readme=args.readme)
+    publish(
+        args.runs,
+        args.into,
+        seeds=args.seeds,
+        agents=args.agents,
+        allow_incomplete=args.allow_incomplete,
+        allow_mixed=args.allow_mixed,
+        episodes=args.episodes,
+        readme=args.readme,
+    )
     return 0
 
 
 def _add_curve_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--smoothing", type=float, default=DEFAULT_SMOOTHING,
-                        help="weight w of the exponential moving average of Fig. 4 "
-                             f"(default {DEFAULT_SMOOTHING})")
-    parser.add_argument("--convergence-band", type=float, default=DEFAULT_CONVERGENCE_BAND,
-                        help="converged once the smoothed return stays within this fraction of "
-                             "its range around the final value "
-                             f"(default {DEFAULT_CONVERGENCE_BAND})")
+    parser.add_argument(
+        "--smoothing",
+        type=float,
+        default=DEFAULT_SMOOTHING,
+        help=f"weight w of the exponential moving average of Fig. 4 (default {DEFAULT_SMOOTHING})",
+    )
+    parser.add_argument(
+        "--convergence-band",
+        type=float,
+        default=DEFAULT_CONVERGENCE_BAND,
+        help="converged once the smoothed return stays within this fraction of "
+        "its range around the final value "
+        f"(default {DEFAULT_CONVERGENCE_BAND})",
+    )
 
 
 def add_parsers(subparsers) -> None:
@@ -155,11 +190,14 @@ def add_parsers(subparsers) -> None:
 def _add_train(subparsers) -> None:
     """`dlreward train`: train one agent into a run folder."""
     parser = subparsers.add_parser(
-        "train", help="train one agent with SAC (Sect. 5)",
-        description="Train one agent of the paper with SAC into a run folder.")
+        "train",
+        help="train one agent with SAC (Sect. 5)",
+        description="Train one agent of the paper with SAC into a run folder.",
+    )
     parser.add_argument("--out", required=True, help="run folder, e.g. runs/lcr1-seed0")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the run in --out from its last checkpoint")
+    parser.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its last checkpoint"
+    )
     add_config_arguments(parser)
     parser.set_defaults(handler=train_command)
 
@@ -167,23 +205,38 @@ def _add_train(subparsers) -> None:
 def _add_evaluate(subparsers) -> None:
     """`dlreward evaluate`: score the runs' final policies."""
     parser = subparsers.add_parser(
-        "evaluate", help="score trained agents (baseline reward, violations, convergence)",
-        description="Evaluate the final policy of each run folder and tabulate the metrics.")
+        "evaluate",
+        help="score trained agents (baseline reward, violations, convergence)",
+        description="Evaluate the final policy of each run folder and tabulate the metrics.",
+    )
     parser.add_argument("runs", nargs="+", help="run folders or folders of runs")
-    parser.add_argument("--episodes", type=int, default=5,
-                        help="evaluation episodes per run (default 5, as Fig. 5)")
-    parser.add_argument("--seed", type=int, default=None,
-                        help="seed of the evaluation episodes (default: each run's seed)")
-    parser.add_argument("--out", default=None,
-                        help="folder for evaluation.csv and evaluation_summary.* "
-                             "(default: the first path)")
-    parser.add_argument("--reference-model", default=REFERENCE_MODEL,
-                        help="model of the reference monitor that judges every agent alike "
-                             f"(default {REFERENCE_MODEL})")
-    parser.add_argument("--reference-mapping", default=REFERENCE_MAPPING,
-                        help="its mapping, the same for every agent (default "
-                             f"{REFERENCE_MAPPING}: the monitor of the paper's finding "
-                             "'LCR(2) and PBRS(2) do not violate the monitor')")
+    parser.add_argument(
+        "--episodes", type=int, default=5, help="evaluation episodes per run (default 5, as Fig. 5)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the evaluation episodes (default: each run's seed)",
+    )
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="folder for evaluation.csv and evaluation_summary.* (default: the first path)",
+    )
+    parser.add_argument(
+        "--reference-model",
+        default=REFERENCE_MODEL,
+        help="model of the reference monitor that judges every agent alike "
+        f"(default {REFERENCE_MODEL})",
+    )
+    parser.add_argument(
+        "--reference-mapping",
+        default=REFERENCE_MAPPING,
+        help="its mapping, the same for every agent (default "
+        f"{REFERENCE_MAPPING}: the monitor of the paper's finding "
+        "'LCR(2) and PBRS(2) do not violate the monitor')",
+    )
     _add_curve_options(parser)
     parser.set_defaults(handler=evaluate_command)
 
@@ -191,8 +244,10 @@ def _add_evaluate(subparsers) -> None:
 def _add_report(subparsers) -> None:
     """`dlreward report`: draw the figures and the table."""
     parser = subparsers.add_parser(
-        "report", help="draw Fig. 4, 5a, 5b and the metrics table",
-        description="Draw the paper's figures and a Markdown table from run folders.")
+        "report",
+        help="draw Fig. 4, 5a, 5b and the metrics table",
+        description="Draw the paper's figures and a Markdown table from run folders.",
+    )
     parser.add_argument("runs", nargs="+", help="run folders or folders of runs")
     parser.add_argument("--out", default=None, help="output folder (default: <first path>/report)")
     _add_curve_options(parser)
@@ -202,10 +257,12 @@ def _add_report(subparsers) -> None:
 def _add_findings(subparsers) -> None:
     """`dlreward findings`: judge the paper's findings."""
     parser = subparsers.add_parser(
-        "findings", help="the paper's findings, each with its test and verdict",
+        "findings",
+        help="the paper's findings, each with its test and verdict",
         description="Judge the paper's Sect. 5 findings on evaluated run folders by the rule "
-                    "fixed in dlreward/experiments/findings.py (exact permutation tests over "
-                    "seeds at p < 0.05, bootstrap intervals).")
+        "fixed in dlreward/experiments/findings.py (exact permutation tests over "
+        "seeds at p < 0.05, bootstrap intervals).",
+    )
     parser.add_argument("runs", nargs="+", help="evaluated run folders or folders of runs")
     parser.add_argument("--out", default=None, help="write the Markdown here (default: print)")
     parser.set_defaults(handler=findings_command)
@@ -214,50 +271,95 @@ def _add_findings(subparsers) -> None:
 def _add_publish(subparsers) -> None:
     """`dlreward publish`: publish a finished study."""
     parser = subparsers.add_parser(
-        "publish", help="copy a finished study into a result folder, whole or not at all",
+        "publish",
+        help="copy a finished study into a result folder, whole or not at all",
         description="Publish the finished runs of a reproduction (runs/...) into a result "
-                    "folder to commit (e.g. docs/results/NAME): copied, evaluated, reported "
-                    "and written beside the target, then swapped in whole. Refuses a target "
-                    "it did not make, an incomplete or mixed study unless asked.")
+        "folder to commit (e.g. docs/results/NAME): copied, evaluated, reported "
+        "and written beside the target, then swapped in whole. Refuses a target "
+        "it did not make, an incomplete or mixed study unless asked.",
+    )
     parser.add_argument("runs", nargs="+", help="run folders or folders of runs (read only)")
-    parser.add_argument("--into", required=True,
-                        help="the study folder to create or replace, e.g. "
-                             "docs/results/paper-3100000")
-    parser.add_argument("--seeds", nargs="+", type=int, default=None,
-                        help="the study's seeds (default: every seed among the runs); a "
-                             "missing one makes the study incomplete")
-    parser.add_argument("--agents", nargs="+", choices=list(AGENTS), default=None,
-                        help="the study's agents (default: all five)")
-    parser.add_argument("--allow-incomplete", action="store_true",
-                        help="publish the finished runs of an unfinished study, listing the rest")
-    parser.add_argument("--allow-mixed", action="store_true",
-                        help="publish runs whose settings differ (not seeds of one experiment)")
-    parser.add_argument("--episodes", type=int, default=5,
-                        help="evaluation episodes per run (default 5)")
-    parser.add_argument("--readme", type=Path, default=None,
-                        help="also fill this README's placeholder block for the study")
+    parser.add_argument(
+        "--into",
+        required=True,
+        help="the study folder to create or replace, e.g. docs/results/paper-3100000",
+    )
+    parser.add_argument(
+        "--seeds",
+        nargs="+",
+        type=int,
+        default=None,
+        help="the study's seeds (default: every seed among the runs); a "
+        "missing one makes the study incomplete",
+    )
+    parser.add_argument(
+        "--agents",
+        nargs="+",
+        choices=list(AGENTS),
+        default=None,
+        help="the study's agents (default: all five)",
+    )
+    parser.add_argument(
+        "--allow-incomplete",
+        action="store_true",
+        help="publish the finished runs of an unfinished study, listing the rest",
+    )
+    parser.add_argument(
+        "--allow-mixed",
+        action="store_true",
+        help="publish runs whose settings differ (not seeds of one experiment)",
+    )
+    parser.add_argument(
+        "--episodes", type=int, default=5, help="evaluation episodes per run (default 5)"
+    )
+    parser.add_argument(
+        "--readme",
+        type=Path,
+        default=None,
+        help="also fill this README's placeholder block for the study",
+    )
     parser.set_defaults(handler=publish_command)
 
 
 def _add_sweep(subparsers) -> None:
     """`dlreward sweep`: train agents x seeds in parallel."""
     parser = subparsers.add_parser(
-        "sweep", help="train agents x seeds in parallel (local processes or Ray)",
+        "sweep",
+        help="train agents x seeds in parallel (local processes or Ray)",
         description="Train every agent for every seed into <out>/<agent>-seed<seed>, resuming "
-                    "unfinished runs.")
-    parser.add_argument("--agents", nargs="+", choices=list(AGENTS), default=list(AGENTS),
-                        help="agents to train (default: all five)")
+        "unfinished runs.",
+    )
+    parser.add_argument(
+        "--agents",
+        nargs="+",
+        choices=list(AGENTS),
+        default=list(AGENTS),
+        help="agents to train (default: all five)",
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (default: 0)")
     parser.add_argument("--out", required=True, help="folder of the run folders")
-    parser.add_argument("--workers", type=int, default=2,
-                        help="parallel runs with the local backend (default 2)")
-    parser.add_argument("--seeds-together", type=int, default=1, metavar="K",
-                        help="--library jax: train up to K seeds of an agent in one process, "
-                             "stepped together by jax.vmap (default 1)")
-    parser.add_argument("--backend", choices=("local", "ray"), default="local",
-                        help="local processes (default) or Ray (optional extra)")
-    parser.add_argument("--ray-address", default=None,
-                        help="Ray cluster address (default: start or join a local Ray)")
+    parser.add_argument(
+        "--workers", type=int, default=2, help="parallel runs with the local backend (default 2)"
+    )
+    parser.add_argument(
+        "--seeds-together",
+        type=int,
+        default=1,
+        metavar="K",
+        help="--library jax: train up to K seeds of an agent in one process, "
+        "stepped together by jax.vmap (default 1)",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local processes (default) or Ray (optional extra)",
+    )
+    parser.add_argument(
+        "--ray-address",
+        default=None,
+        help="Ray cluster address (default: start or join a local Ray)",
+    )
     add_config_arguments(parser, exclude=("agent", "seed", "progress_bar"))
     parser.set_defaults(handler=sweep_command)
 

@@ -30,6 +30,7 @@ power, and uniformly random actions on the deterministic track and on seeded sto
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 from dataclasses import dataclass, field
@@ -54,9 +55,11 @@ def proportional(info: dict, rng) -> float:
     """The proportional speed controller with preview of docs/longicontrol.md ("Measured"):
     the highest speed from which braking at 0.3 m/s^2 reaches each previewed limit at its
     sign, gain 0.5."""
-    target = min(info["speed_limit"],
-                 math.sqrt(info["next_limit"] ** 2 + 0.6 * info["next_limit_distance"]),
-                 math.sqrt(info["second_limit"] ** 2 + 0.6 * info["second_limit_distance"]))
+    target = min(
+        info["speed_limit"],
+        math.sqrt(info["next_limit"] ** 2 + 0.6 * info["next_limit_distance"]),
+        math.sqrt(info["second_limit"] ** 2 + 0.6 * info["second_limit_distance"]),
+    )
     return 0.5 * (target - info["speed"])
 
 
@@ -72,8 +75,12 @@ RUNS = (  # (policy name, policy, environment id, seeds)
     ("proportional controller with preview", proportional, "dlreward/LongiControl-v0", (0,)),
     ("full power", full_power, "dlreward/LongiControl-v0", (0,)),
     ("uniform random actions", uniform, "dlreward/LongiControl-v0", (0, 1, 2)),
-    ("proportional controller, stochastic tracks", proportional,
-     "dlreward/LongiControlStochastic-v0", (0, 1, 2)),
+    (
+        "proportional controller, stochastic tracks",
+        proportional,
+        "dlreward/LongiControlStochastic-v0",
+        (0, 1, 2),
+    ),
 )
 
 
@@ -104,15 +111,18 @@ def monitors(epsilon: float = EPSILON) -> dict:
     (tolerance `epsilon`), and the plant monitor with exact equalities."""
     text = resources.files("dlreward.models").joinpath("slc.kyx").read_text(encoding="utf-8")
     compiled = {}
-    for key, kind, tolerance in (("plant", "plant", epsilon), ("model", "model", epsilon),
-                                 ("exact", "plant", None)):
+    for key, kind, tolerance in (
+        ("plant", "plant", epsilon),
+        ("model", "model", epsilon),
+        ("exact", "plant", None),
+    ):
         mx, _ = monitor_of(text, "slc.kyx", kind=kind, tolerance=tolerance)
         compiled[key] = dlreward.compile_source(mx, f"slc_{key}.mx")
     return compiled
 
 
 def _segment(position: float) -> str:
-    for low, high in zip(SEGMENTS, SEGMENTS[1:]):
+    for low, high in itertools.pairwise(SEGMENTS):
         if position < high:
             return f"{low}-{high} m"
     return f">= {SEGMENTS[-1]} m"
@@ -124,12 +134,15 @@ def deviation(before: dict, after: dict) -> tuple:
     floats the environment reports."""
     p, v = Fraction(before["position"]), Fraction(before["speed"])
     a = Fraction(after["acceleration"])
-    return (abs(Fraction(after["position"]) - (p + v * DT + a * DT * DT / 2)),
-            abs(Fraction(after["speed"]) - (v + a * DT)))
+    return (
+        abs(Fraction(after["position"]) - (p + v * DT + a * DT * DT / 2)),
+        abs(Fraction(after["speed"]) - (v + a * DT)),
+    )
 
 
-def run_policy(name: str, policy, environment: str, seeds, compiled: dict,
-               max_steps: int = 1800) -> Tally:
+def run_policy(
+    name: str, policy, environment: str, seeds, compiled: dict, max_steps: int = 1800
+) -> Tally:
     """Episodes of `policy` behind three `ModelCompliance` wrappers (plant, plant with exact
     equalities, model), tallied."""
     tally = Tally(name)
@@ -173,13 +186,11 @@ def _add(tally: Tally, before: dict, after: dict, info: dict) -> None:
         tally.model_by_control += not info["plant_violation"]
         tally.model_by_segment[segment] = tally.model_by_segment.get(segment, 0) + 1
     sign = before["position"] + before["next_limit_distance"]
-    if before["speed_limit"] != after["speed_limit"] or before["next_limit"] != \
-            after["next_limit"]:
+    if before["speed_limit"] != after["speed_limit"] or before["next_limit"] != after["next_limit"]:
         tally.limits_changed += 1
         tally.where_changed[segment] = tally.where_changed.get(segment, 0) + 1
     elif sign != after["position"] + after["next_limit_distance"]:
         tally.sign_moved += 1
-
 
 
 # ------------------------------------------------------------------------------ the report
@@ -194,42 +205,56 @@ def _float(value) -> str:
 
 
 def _by_segment(counts: dict) -> str:
-    return ", ".join(f"{segment}: {count}" for segment, count in sorted(
-        counts.items(), key=lambda item: float(item[0].split("-")[0].lstrip(">= ").split()[0])
-    )) or "none"
+    return (
+        ", ".join(
+            f"{segment}: {count}"
+            for segment, count in sorted(
+                counts.items(),
+                key=lambda item: float(item[0].split("-")[0].lstrip(">= ").split()[0]),
+            )
+        )
+        or "none"
+    )
 
 
 def report(tallies: list, epsilon: float, command: str) -> str:
-    lines = ["# LongiControl against its verified model (model monitors)", "",
-             f"Made by `{command}` (`dlreward/experiments/compliance.py`); do not edit by "
-             "hand. It answers whether the paper's safety argument, a proof about "
-             "`models/slc.kyx`, applies to the simulator: whether each step of "
-             "`dlreward/LongiControl-v0` is a transition of that model. Every step is judged "
-             "by three model monitors over the state before the action and the state after "
-             "the step (`dlreward.safety.ModelCompliance`, README \"Model monitors\"):", "",
-             "* the **plant monitor** (`dlreward monitor models/slc.kyx --kind plant "
-             f"--tolerance {epsilon:g}`): the car moved as `{{p' = v, v' = a, t' = 1 & v >= 0 "
-             "& t <= eps}` says for the acceleration the step applied, for dt = 0.1 s, its "
-             "frame equalities within ε = " + f"{epsilon:g} (mapping `longicontrol_plant`);",
-             "* the same monitor with **exact** equalities (no tolerance): what floating point "
-             "alone makes of it;",
-             "* the **model monitor** (`--kind model`): the plant as above and an acceleration "
-             "the model's controller may choose (formula (1), Configuration 1's inputs; mapping "
-             "`longicontrol_model`).", "",
-             "The deviation columns are exact (rational arithmetic on the floats the environment "
-             "reports): |ppost - (p + v·dt + a·dt²/2)| and |vpost - (v + a·dt)|, the distance of "
-             "the reported post-state from the one the model allows from the same state with the "
-             "same acceleration.", "",
-             "| policy | episodes | steps | plant violations (ε) | plant violations (exact) "
-             "| max deviation in p (m) | max deviation in v (m/s) | least Q of the plant "
-             "monitor | model violations | of those with the plant monitor holding |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# LongiControl against its verified model (model monitors)",
+        "",
+        f"Made by `{command}` (`dlreward/experiments/compliance.py`); do not edit by "
+        "hand. It answers whether the paper's safety argument, a proof about "
+        "`models/slc.kyx`, applies to the simulator: whether each step of "
+        "`dlreward/LongiControl-v0` is a transition of that model. Every step is judged "
+        "by three model monitors over the state before the action and the state after "
+        'the step (`dlreward.safety.ModelCompliance`, README "Model monitors"):',
+        "",
+        "* the **plant monitor** (`dlreward monitor models/slc.kyx --kind plant "
+        f"--tolerance {epsilon:g}`): the car moved as `{{p' = v, v' = a, t' = 1 & v >= 0 "
+        "& t <= eps}` says for the acceleration the step applied, for dt = 0.1 s, its "
+        "frame equalities within ε = " + f"{epsilon:g} (mapping `longicontrol_plant`);",
+        "* the same monitor with **exact** equalities (no tolerance): what floating point "
+        "alone makes of it;",
+        "* the **model monitor** (`--kind model`): the plant as above and an acceleration "
+        "the model's controller may choose (formula (1), Configuration 1's inputs; mapping "
+        "`longicontrol_model`).",
+        "",
+        "The deviation columns are exact (rational arithmetic on the floats the environment "
+        "reports): |ppost - (p + v·dt + a·dt²/2)| and |vpost - (v + a·dt)|, the distance of "
+        "the reported post-state from the one the model allows from the same state with the "
+        "same acceleration.",
+        "",
+        "| policy | episodes | steps | plant violations (ε) | plant violations (exact) "
+        "| max deviation in p (m) | max deviation in v (m/s) | least Q of the plant "
+        "monitor | model violations | of those with the plant monitor holding |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for t in tallies:
         lines.append(
             f"| {t.name} | {t.episodes} | {t.steps} | {_rate(t.plant_violations, t.steps)} | "
             f"{_rate(t.exact_violations, t.steps)} | {_float(max(t.deviations_p))} | "
             f"{_float(max(t.deviations_v))} | {t.worst_q:.3g} | "
-            f"{_rate(t.model_violations, t.steps)} | {t.model_by_control} |")
+            f"{_rate(t.model_violations, t.steps)} | {t.model_by_control} |"
+        )
     steps = sum(t.steps for t in tallies)
     plant = sum(t.plant_violations for t in tallies)
     exact = sum(t.exact_violations for t in tallies)
@@ -240,55 +265,69 @@ def report(tallies: list, epsilon: float, command: str) -> str:
     lines += ["", "## Where and how much", ""]
     for t in tallies:
         atoms = sorted(t.model_atoms.items(), key=lambda item: -item[1])[:3]
-        lines.append(f"* {t.name}: plant violations by track segment: "
-                     f"{_by_segment(t.violations_by_segment)}; model violations by segment: "
-                     f"{_by_segment(t.model_by_segment)}; their most frequent deciding atoms: "
-                     + ("; ".join(f"`{atom}` ({count})" for atom, count in atoms) or "none")
-                     + f"; steps in which vdes or d changed: {t.limits_changed} "
-                     f"({_by_segment(t.where_changed)}), in which only e moved: "
-                     f"{t.sign_moved}.")
-    lines += ["", "## Reading", "",
-              f"Over {steps} steps the plant monitor found {plant} violations at ε = "
-              f"{epsilon:g}: the simulator's dynamics are the model's plant (it integrates a "
-              "constant acceleration exactly, `p += v*dt + a*dt^2/2`, `v += a*dt`, and never "
-              "drives v below 0). With exact equalities the same monitor rejects "
-              f"{_rate(exact, steps)} of the steps: floating-point rounding, whose largest "
-              f"exact effect here is {_float(worst_p)} m in p and {_float(worst_v)} m/s in v. "
-              "So ε must lie above the rounding of the largest positions (a few units in the "
-              "last place of 1000 m, about 1e-13 m) and far below any deviation that matters; "
-              f"{epsilon:g} does both.", "",
-              "A model violation where the plant monitor holds left the model through the "
-              "control choice, not through the physics: the policy chose an acceleration "
-              "formula (1) does not allow there (full power keeps accelerating where formula "
-              "(1) demands braking at -B; the deciding atom is then the braking branch's "
-              "solution, `ppost = ... (-B()) ...`, which the accelerating car misses). The "
-              "shield and the rewards are there to prevent such choices; where formula (1) "
-              "demands B = 3 m/s² above about 13 m/s the car cannot comply at all (README, "
-              "\"Monitors as a shield and as a cost\").", "",
-              f"What no monitor of this model sees: in {changed} of the {steps} steps the "
-              "environment changed vdes or d (a sign passed, a new sign entering the preview), "
-              f"and in {moved} more only e moved (with no sign within the 150 m preview, "
-              "Configuration 1 puts the next sign at the preview's horizon, p + 150 m, which "
-              "moves with the car). `models/slc.kyx` treats vdes, d and e as constants of the "
-              "whole run: no statement of its loop binds them, so they are not in a monitor's "
-              "frame, and a step that changes them is no transition of the model. The mappings "
-              "read them anew at every step, so each step is judged against the values of its "
-              "own stretch: the safety argument applies stretch by stretch, to the steps "
-              "between two such changes, not across them.", ""]
+        lines.append(
+            f"* {t.name}: plant violations by track segment: "
+            f"{_by_segment(t.violations_by_segment)}; model violations by segment: "
+            f"{_by_segment(t.model_by_segment)}; their most frequent deciding atoms: "
+            + ("; ".join(f"`{atom}` ({count})" for atom, count in atoms) or "none")
+            + f"; steps in which vdes or d changed: {t.limits_changed} "
+            f"({_by_segment(t.where_changed)}), in which only e moved: "
+            f"{t.sign_moved}."
+        )
+    lines += [
+        "",
+        "## Reading",
+        "",
+        f"Over {steps} steps the plant monitor found {plant} violations at ε = "
+        f"{epsilon:g}: the simulator's dynamics are the model's plant (it integrates a "
+        "constant acceleration exactly, `p += v*dt + a*dt^2/2`, `v += a*dt`, and never "
+        "drives v below 0). With exact equalities the same monitor rejects "
+        f"{_rate(exact, steps)} of the steps: floating-point rounding, whose largest "
+        f"exact effect here is {_float(worst_p)} m in p and {_float(worst_v)} m/s in v. "
+        "So ε must lie above the rounding of the largest positions (a few units in the "
+        "last place of 1000 m, about 1e-13 m) and far below any deviation that matters; "
+        f"{epsilon:g} does both.",
+        "",
+        "A model violation where the plant monitor holds left the model through the "
+        "control choice, not through the physics: the policy chose an acceleration "
+        "formula (1) does not allow there (full power keeps accelerating where formula "
+        "(1) demands braking at -B; the deciding atom is then the braking branch's "
+        "solution, `ppost = ... (-B()) ...`, which the accelerating car misses). The "
+        "shield and the rewards are there to prevent such choices; where formula (1) "
+        "demands B = 3 m/s² above about 13 m/s the car cannot comply at all (README, "
+        '"Monitors as a shield and as a cost").',
+        "",
+        f"What no monitor of this model sees: in {changed} of the {steps} steps the "
+        "environment changed vdes or d (a sign passed, a new sign entering the preview), "
+        f"and in {moved} more only e moved (with no sign within the 150 m preview, "
+        "Configuration 1 puts the next sign at the preview's horizon, p + 150 m, which "
+        "moves with the car). `models/slc.kyx` treats vdes, d and e as constants of the "
+        "whole run: no statement of its loop binds them, so they are not in a monitor's "
+        "frame, and a step that changes them is no transition of the model. The mappings "
+        "read them anew at every step, so each step is judged against the values of its "
+        "own stretch: the safety argument applies stretch by stretch, to the steps "
+        "between two such changes, not across them.",
+        "",
+    ]
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m dlreward.experiments.compliance",
-                                     description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, help="write the Markdown report here "
-                                                 "(default: print it)")
-    parser.add_argument("--epsilon", type=float, default=EPSILON,
-                        help="the tolerance of the frame equalities")
+    parser = argparse.ArgumentParser(
+        prog="python -m dlreward.experiments.compliance", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument(
+        "--out", type=Path, help="write the Markdown report here (default: print it)"
+    )
+    parser.add_argument(
+        "--epsilon", type=float, default=EPSILON, help="the tolerance of the frame equalities"
+    )
     args = parser.parse_args(argv)
     compiled = monitors(args.epsilon)
-    tallies = [run_policy(name, policy, environment, seeds, compiled)
-               for name, policy, environment, seeds in RUNS]
+    tallies = [
+        run_policy(name, policy, environment, seeds, compiled)
+        for name, policy, environment, seeds in RUNS
+    ]
     command = "bash scripts/longicontrol-compliance.sh"
     text = report(tallies, args.epsilon, command)
     if args.out is None:

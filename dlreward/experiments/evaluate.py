@@ -42,9 +42,9 @@ import csv
 import json
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -62,9 +62,16 @@ EVALUATION_SEED_OFFSET = 1_000_000  # evaluation episodes never reuse a training
 DEFAULT_SMOOTHING = 0.9
 DEFAULT_CONVERGENCE_BAND = 0.05
 MIN_SETTLED_EVALUATIONS = 3  # a converged curve stays in its band this long at least ...
-MIN_SETTLED_FRACTION = 0.1   # ... and for this fraction of its evaluations
-STEP_KEYS = ("position", "speed", "speed_limit", "baseline_reward", "monitor_verdict",
-             "monitor_robustness", "monitor_atom_text")
+MIN_SETTLED_FRACTION = 0.1  # ... and for this fraction of its evaluations
+STEP_KEYS = (
+    "position",
+    "speed",
+    "speed_limit",
+    "baseline_reward",
+    "monitor_verdict",
+    "monitor_robustness",
+    "monitor_atom_text",
+)
 # The reference monitor: one monitor under one mapping for every agent (`VectorRecordVerdict`)
 REFERENCE_MODEL = "models/slc.mx"
 REFERENCE_MAPPING = "configuration2"
@@ -80,8 +87,8 @@ class Episode:
     """One evaluation episode, step by step (arrays of equal length)."""
 
     training_return: float  # return under the reward the agent trained on
-    terminated: bool        # reached the end of the track (not cut by the time limit)
-    steps: dict             # STEP_KEYS + "reward" -> array over the episode's steps
+    terminated: bool  # reached the end of the track (not cut by the time limit)
+    steps: dict  # STEP_KEYS + "reward" -> array over the episode's steps
 
     @property
     def length(self) -> int:
@@ -174,8 +181,9 @@ def exponential_moving_average(values, smoothing: float = DEFAULT_SMOOTHING) -> 
     return smoothed
 
 
-def epochs_until_convergence(epochs, returns, smoothing: float = DEFAULT_SMOOTHING,
-                             band: float = DEFAULT_CONVERGENCE_BAND) -> Optional[int]:
+def epochs_until_convergence(
+    epochs, returns, smoothing: float = DEFAULT_SMOOTHING, band: float = DEFAULT_CONVERGENCE_BAND
+) -> int | None:
     """The first evaluation epoch from which the smoothed return stays within ±band*(range of the
     smoothed curve) of its final value, if it stays there for at least `MIN_SETTLED_EVALUATIONS`
     evaluations and `MIN_SETTLED_FRACTION` of the curve; None when it has not converged (also
@@ -232,8 +240,9 @@ def trained_model_path(run: Path) -> Path:
     for candidate in (run / "model.zip", run / "checkpoint" / "model.zip", run / "model.npz"):
         if candidate.is_file():
             return candidate
-    raise ExperimentError(f"{run} has no trained model (model.zip, checkpoint/model.zip or "
-                          "model.npz): train it first")
+    raise ExperimentError(
+        f"{run} has no trained model (model.zip, checkpoint/model.zip or model.npz): train it first"
+    )
 
 
 BEST_MODEL_FILE = "best_model.npz"  # jax_train.BEST_MODEL_FILE
@@ -250,33 +259,50 @@ class Reference:
         """What `evaluation.json` records of it (the model's source hash names the monitor)."""
         module = load_reward_module(resolve_model_path(self.model))
         monitor = BoundMonitor(module, load_mapping(self.mapping))
-        return {"model": self.model, "mapping": self.mapping, "monitor": monitor.name,
-                "model_sha256": module.SOURCE_SHA256}
+        return {
+            "model": self.model,
+            "mapping": self.mapping,
+            "monitor": monitor.name,
+            "model_sha256": module.SOURCE_SHA256,
+        }
 
 
-def play(config, model_path: Path, episodes: int, seed: Optional[int],
-         reference: Optional[Reference] = Reference()) -> tuple:
+def play(
+    config,
+    model_path: Path,
+    episodes: int,
+    seed: int | None,
+    reference: Reference | None = Reference(),
+) -> tuple:
     """(the model, its `episodes` deterministic evaluation episodes), each step also judged by
     the `reference` monitor (`REFERENCE_KEY`; None: not judged)."""
     envs = make_vector_env(config, episodes)
     if reference is not None:
-        envs = VectorRecordVerdict(envs, resolve_model_path(reference.model), reference.mapping,
-                                   REFERENCE_KEY)
+        envs = VectorRecordVerdict(
+            envs, resolve_model_path(reference.model), reference.mapping, REFERENCE_KEY
+        )
     try:
         with numerics(config.library):
             model = load_sac(config.library, model_path)
-            played = run_episodes(deterministic_policy(model), envs,
-                                  (config.seed if seed is None else seed) + EVALUATION_SEED_OFFSET)
+            played = run_episodes(
+                deterministic_policy(model),
+                envs,
+                (config.seed if seed is None else seed) + EVALUATION_SEED_OFFSET,
+            )
     finally:
         envs.close()
     return model, played
 
 
-def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
-                 smoothing: float = DEFAULT_SMOOTHING,
-                 band: float = DEFAULT_CONVERGENCE_BAND,
-                 reference: Optional[Reference] = Reference(),
-                 recorded_as: Optional[str] = None) -> dict:
+def evaluate_run(
+    run: Path,
+    episodes: int = 5,
+    seed: int | None = None,
+    smoothing: float = DEFAULT_SMOOTHING,
+    band: float = DEFAULT_CONVERGENCE_BAND,
+    reference: Reference | None = Reference(),
+    recorded_as: str | None = None,
+) -> dict:
     """Evaluate one run's trained policy on `episodes` episodes; write its evaluation files.
     Where the run kept a best model, that is evaluated too (`result["best"]`, the contents of
     `evaluation_best.json`). `recorded_as`: the run folder's name in the files (default its path;
@@ -300,7 +326,8 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
         "per_episode": per_episode,
         "violation_atoms": violation_atoms(played),
         "epochs_until_convergence": epochs_until_convergence(
-            metrics.get("epoch", []), metrics.get("eval_return", []), smoothing, band),
+            metrics.get("epoch", []), metrics.get("eval_return", []), smoothing, band
+        ),
         "evaluations": len(metrics.get("epoch", [])),  # 0: convergence cannot be judged
         "convergence": {"smoothing": smoothing, "band": band},
         "reference_monitor": None if reference is None else reference.describe(),
@@ -308,13 +335,21 @@ def evaluate_run(run: Path, episodes: int = 5, seed: Optional[int] = None,
     (run / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     write_trajectory(played[0], run / "evaluation_trajectory.csv")
     if (run / BEST_MODEL_FILE).is_file():
-        result = result | {"best": _evaluate_best(run, config, result, episodes, seed, reference,
-                                                  name)}
+        result = result | {
+            "best": _evaluate_best(run, config, result, episodes, seed, reference, name)
+        }
     return result
 
 
-def _evaluate_best(run: Path, config, final: dict, episodes: int, seed: Optional[int],
-                   reference: Optional[Reference], name: Path) -> dict:
+def _evaluate_best(
+    run: Path,
+    config,
+    final: dict,
+    episodes: int,
+    seed: int | None,
+    reference: Reference | None,
+    name: Path,
+) -> dict:
     """The final result's fields for the run's best model: `evaluation_best.json` and
     `evaluation_best_trajectory.csv`."""
     model, played = play(config, run / BEST_MODEL_FILE, episodes, seed, reference)
@@ -329,8 +364,7 @@ def _evaluate_best(run: Path, config, final: dict, episodes: int, seed: Optional
         "per_episode": per_episode,
         "violation_atoms": violation_atoms(played),
     }
-    (run / "evaluation_best.json").write_text(json.dumps(result, indent=2) + "\n",
-                                              encoding="utf-8")
+    (run / "evaluation_best.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     write_trajectory(played[0], run / "evaluation_best_trajectory.csv")
     return result
 
@@ -342,27 +376,52 @@ def write_trajectory(episode: Episode, path: Path) -> None:
     reference = REFERENCE_KEY in steps
     with path.open("w", newline="", encoding="utf-8") as file:
         writer = csv.writer(file)
-        writer.writerow(["step", "position", "speed_kmh", "speed_limit_kmh",
-                         "vdes_minus_v_kmh", "baseline_reward", "reward", "monitor_verdict",
-                         "monitor_robustness", "monitor_atom_text"]
-                        + ([REFERENCE_KEY] if reference else []))
+        writer.writerow(
+            [
+                "step",
+                "position",
+                "speed_kmh",
+                "speed_limit_kmh",
+                "vdes_minus_v_kmh",
+                "baseline_reward",
+                "reward",
+                "monitor_verdict",
+                "monitor_robustness",
+                "monitor_atom_text",
+            ]
+            + ([REFERENCE_KEY] if reference else [])
+        )
         for k in range(episode.length):
-            writer.writerow([
-                k + 1, f"{steps['position'][k]:.4f}", f"{steps['speed'][k] * KMH_PER_MS:.4f}",
-                f"{steps['speed_limit'][k] * KMH_PER_MS:.4f}",
-                f"{(steps['speed_limit'][k] - steps['speed'][k]) * KMH_PER_MS:.4f}",
-                f"{steps['baseline_reward'][k]:.6f}", f"{steps['reward'][k]:.6f}",
-                int(bool(steps["monitor_verdict"][k])), f"{steps['monitor_robustness'][k]:.6f}",
-                steps["monitor_atom_text"][k]]
-                + ([int(bool(steps[REFERENCE_KEY][k]))] if reference else []))
+            writer.writerow(
+                [
+                    k + 1,
+                    f"{steps['position'][k]:.4f}",
+                    f"{steps['speed'][k] * KMH_PER_MS:.4f}",
+                    f"{steps['speed_limit'][k] * KMH_PER_MS:.4f}",
+                    f"{(steps['speed_limit'][k] - steps['speed'][k]) * KMH_PER_MS:.4f}",
+                    f"{steps['baseline_reward'][k]:.6f}",
+                    f"{steps['reward'][k]:.6f}",
+                    int(bool(steps["monitor_verdict"][k])),
+                    f"{steps['monitor_robustness'][k]:.6f}",
+                    steps["monitor_atom_text"][k],
+                ]
+                + ([int(bool(steps[REFERENCE_KEY][k]))] if reference else [])
+            )
 
 
 def read_trajectory(run: Path) -> dict:
     """`evaluation_trajectory.csv` as numeric columns (atom texts left out)."""
     with (Path(run) / "evaluation_trajectory.csv").open(newline="", encoding="utf-8") as file:
         rows = list(csv.DictReader(file))
-    return {key: np.array([float(row[key]) for row in rows])
-            for key in rows[0] if key != "monitor_atom_text"} if rows else {}
+    return (
+        {
+            key: np.array([float(row[key]) for row in rows])
+            for key in rows[0]
+            if key != "monitor_atom_text"
+        }
+        if rows
+        else {}
+    )
 
 
 def summarize_runs(results: list) -> list:
@@ -374,8 +433,12 @@ def summarize_runs(results: list) -> list:
     rows = []
     for group in group_runs([Path(r["run"]) for r in results]):
         mine = [by_run[str(run)] for run in group.runs]
-        row = {"agent": group.agent, "label": group.label, "runs": len(mine),
-               "seeds": " ".join(str(r["seed"]) for r in mine)}
+        row = {
+            "agent": group.agent,
+            "label": group.label,
+            "runs": len(mine),
+            "seeds": " ".join(str(r["seed"]) for r in mine),
+        }
         for key in dict.fromkeys(key for r in mine for key in r["mean"]):
             # a key some runs lack (an evaluation older than the reference monitor): over those
             # that have it
@@ -387,8 +450,9 @@ def summarize_runs(results: list) -> list:
             row[key] = None if estimate is None else estimate.mean
             row[f"{key}_low"] = None if estimate is None else estimate.low
             row[f"{key}_high"] = None if estimate is None else estimate.high
-        converged = [r["epochs_until_convergence"] for r in mine
-                     if r["epochs_until_convergence"] is not None]
+        converged = [
+            r["epochs_until_convergence"] for r in mine if r["epochs_until_convergence"] is not None
+        ]
         row["converged_runs"] = len(converged)
         row["epochs_until_convergence"] = float(np.mean(converged)) if converged else None
         rows.append(row)
@@ -404,11 +468,17 @@ def write_rows(rows: list, path: Path) -> None:
             writer.writerow({key: "" if row.get(key) is None else row.get(key) for key in keys})
 
 
-def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
-                  seed: Optional[int] = None, smoothing: float = DEFAULT_SMOOTHING,
-                  band: float = DEFAULT_CONVERGENCE_BAND, log=print,
-                  reference: Reference = Reference(), recorded_as: Optional[Callable] = None
-                  ) -> list:
+def evaluate_runs(
+    paths,
+    out: Path | None = None,
+    episodes: int = 5,
+    seed: int | None = None,
+    smoothing: float = DEFAULT_SMOOTHING,
+    band: float = DEFAULT_CONVERGENCE_BAND,
+    log=print,
+    reference: Reference = Reference(),
+    recorded_as: Callable | None = None,
+) -> list:
     """`dlreward evaluate`: every run under `paths`, then the per-run and per-agent tables.
     `recorded_as(run)`: the name a run folder has in the files (default its path)."""
     if episodes < 1:
@@ -418,20 +488,38 @@ def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for run in runs:
-        result = evaluate_run(run, episodes, seed, smoothing, band, reference,
-                              None if recorded_as is None else recorded_as(run))
+        result = evaluate_run(
+            run,
+            episodes,
+            seed,
+            smoothing,
+            band,
+            reference,
+            None if recorded_as is None else recorded_as(run),
+        )
         log(f"{run}: {_summary_text(result['mean'])}, {convergence_text(result)}")
         if "best" in result:
-            log(f"{run}: best model (epoch {result['best']['best_epoch']}): "
-                f"{_summary_text(result['best']['mean'])}")
+            log(
+                f"{run}: best model (epoch {result['best']['best_epoch']}): "
+                f"{_summary_text(result['best']['mean'])}"
+            )
         results.append(result)
-    per_run = [{"run": r["run"], "agent": r["agent"], "label": r["label"], "seed": r["seed"],
-                "trained_steps": r["trained_steps"], **r["mean"],
-                "epochs_until_convergence": r["epochs_until_convergence"], **_best_columns(r)}
-               for r in results]
+    per_run = [
+        {
+            "run": r["run"],
+            "agent": r["agent"],
+            "label": r["label"],
+            "seed": r["seed"],
+            "trained_steps": r["trained_steps"],
+            **r["mean"],
+            "epochs_until_convergence": r["epochs_until_convergence"],
+            **_best_columns(r),
+        }
+        for r in results
+    ]
     write_rows(per_run, out / "evaluation.csv")
     # grouped by the folders as they are now (a recorded name may not exist yet: publish)
-    here = [result | {"run": str(run)} for run, result in zip(runs, results)]
+    here = [result | {"run": str(run)} for run, result in zip(runs, results, strict=True)]
     _write_summary(summarize_runs(here), out, "evaluation_summary")
     best = [r["best"] | {"run": r["run"]} for r in here if "best" in r]
     if best:
@@ -441,11 +529,13 @@ def evaluate_runs(paths, out: Optional[Path] = None, episodes: int = 5,
 
 def _summary_text(mean: dict) -> str:
     reference = mean.get("reference_monitor_violations")
-    return (f"baseline return {mean['baseline_return']:.1f}, speeding steps "
-            f"{mean['speeding_steps']:.1f} (max {mean['max_kmh_over']:.1f} km/h over), monitor "
-            f"violations {mean['monitor_violations']:.1f} (own mapping)"
-            + ("" if reference is None else f", {reference:.1f} (reference monitor)")
-            + f", v_des - v {mean['mean_kmh_below_limit']:.1f} km/h")
+    return (
+        f"baseline return {mean['baseline_return']:.1f}, speeding steps "
+        f"{mean['speeding_steps']:.1f} (max {mean['max_kmh_over']:.1f} km/h over), monitor "
+        f"violations {mean['monitor_violations']:.1f} (own mapping)"
+        + ("" if reference is None else f", {reference:.1f} (reference monitor)")
+        + f", v_des - v {mean['mean_kmh_below_limit']:.1f} km/h"
+    )
 
 
 def _best_columns(result: dict) -> dict:
@@ -453,11 +543,13 @@ def _best_columns(result: dict) -> dict:
     if "best" not in result:
         return {}
     best = result["best"]
-    return {"best_epoch": best["best_epoch"], "best_trained_steps": best["trained_steps"],
-            **{f"best_{key}": value for key, value in best["mean"].items()}}
+    return {
+        "best_epoch": best["best_epoch"],
+        "best_trained_steps": best["trained_steps"],
+        **{f"best_{key}": value for key, value in best["mean"].items()},
+    }
 
 
 def _write_summary(summary: list, out: Path, name: str) -> None:
     write_rows(summary, out / f"{name}.csv")
     (out / f"{name}.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-

@@ -38,7 +38,6 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -80,9 +79,9 @@ COLUMNS = (REWARD, REFERENCE, OWN, CONVERGENCE, TOP_80, FIRST_95, OVER_40)
 ZONE_80_END = DETERMINISTIC_SIGN_POSITIONS_M[DETERMINISTIC_LIMITS_KMH.index(80.0) + 1]
 CENSORING = {
     CONVERGENCE: "a run that has not converged counts as converging one evaluation interval "
-                 "after its last evaluation",
+    "after its last evaluation",
     FIRST_95: f"a run that never drives 95% of 80 km/h in the zone counts as reaching it at "
-              f"the zone's end, {ZONE_80_END:.0f} m",
+    f"the zone's end, {ZONE_80_END:.0f} m",
     OVER_40: "a run that never enters the 40 km/h zone counts as 0 km/h over",
 }
 
@@ -93,11 +92,18 @@ CENSORING = {
 # constraint reward, -310 at 3000 epochs for logical constraint reward scaling, and -300 at
 # 2250 epochs for potential-based reward shaping"). Levels are of each agent's own training
 # reward (Fig. 4's evaluation return), epochs are learning epochs (after the warm-up).
-PAPER_LEVELS = {"baseline": (-200.0, 3000), "lcr1": (-300.0, 1250), "lcr2": (-325.0, 1750),
-                "lcrs2": (-310.0, 3000), "pbrs2": (-300.0, 2250)}
-PAPER_LEVELS_SOURCE = ("the paper, Sect. 5 (\"Results\"), its reading of Fig. 4: each agent's "
-                       "smoothed evaluation return under its own training reward, and the "
-                       "learning epoch where it converges")
+PAPER_LEVELS = {
+    "baseline": (-200.0, 3000),
+    "lcr1": (-300.0, 1250),
+    "lcr2": (-325.0, 1750),
+    "lcrs2": (-310.0, 3000),
+    "pbrs2": (-300.0, 2250),
+}
+PAPER_LEVELS_SOURCE = (
+    'the paper, Sect. 5 ("Results"), its reading of Fig. 4: each agent\'s '
+    "smoothed evaluation return under its own training reward, and the "
+    "learning epoch where it converges"
+)
 
 
 @dataclass(frozen=True)
@@ -105,13 +111,13 @@ class Claim:
     """One finding of the paper as a test on one per-seed statistic, fixed before reading."""
 
     key: str
-    paper: str               # the paper's sentence (or what it implies, then said so)
-    statistic: str           # a column of `run_findings`
-    subjects: tuple          # the agents the claim is about
-    others: tuple = ()       # compared against (each, or pooled); () for an absolute claim
+    paper: str  # the paper's sentence (or what it implies, then said so)
+    statistic: str  # a column of `run_findings`
+    subjects: tuple  # the agents the claim is about
+    others: tuple = ()  # compared against (each, or pooled); () for an absolute claim
     direction: str = "greater"  # the subjects' values "greater" / "less" than the others', or
     # "zero": every run of every subject has the value 0
-    pooled: bool = False     # subjects' runs pooled against the others' runs pooled
+    pooled: bool = False  # subjects' runs pooled against the others' runs pooled
 
     def rule(self) -> str:
         subjects = _labels(self.subjects)
@@ -119,30 +125,71 @@ class Claim:
             return f"every run of {subjects}: 0 (a count over the runs; no test)"
         word = "higher" if self.direction == "greater" else "lower"
         if self.pooled:
-            return (f"{subjects} (pooled) {word} than {_labels(self.others)} (pooled): exact "
-                    "one-sided permutation test over the runs, p < 0.05")
-        return (f"{subjects} {word} than each of {_labels(self.others)}: exact one-sided "
-                f"permutation test over seeds, p < 0.05 in each of the {len(self.others)}")
+            return (
+                f"{subjects} (pooled) {word} than {_labels(self.others)} (pooled): exact "
+                "one-sided permutation test over the runs, p < 0.05"
+            )
+        return (
+            f"{subjects} {word} than each of {_labels(self.others)}: exact one-sided "
+            f"permutation test over seeds, p < 0.05 in each of the {len(self.others)}"
+        )
 
 
 OTHERS = tuple(AGENTS)
 CLAIMS = (
-    Claim("1", "The baseline agent has the highest accumulated reward (2) (Fig. 5a).", REWARD,
-          ("baseline",), ("lcr1", "lcr2", "lcrs2", "pbrs2")),
-    Claim("2", "LCR(2) and PBRS(2) did not violate safety defined by the monitor "
-               "(Configuration 2's slc).", REFERENCE, ("lcr2", "pbrs2"), direction="zero"),
-    Claim("2'", "Implied by 2, which sets them apart: the other agents violate that monitor "
-                "more (the paper names LCRS(2) as violating it; the baseline and LCR(1) do "
-                "not train on it).", REFERENCE, ("baseline", "lcr1", "lcrs2"),
-          ("lcr2", "pbrs2"), pooled=True),
-    Claim("3", "LCR(1) converges faster.", CONVERGENCE, ("lcr1",),
-          ("baseline", "lcr2", "lcrs2", "pbrs2"), direction="less"),
-    Claim("4a", "LCRS(2) reaches 80 km/h late, at the end of the 80 km/h zone (500 m) "
-                "(Fig. 5b).", FIRST_95, ("lcrs2",), ("baseline", "lcr1", "lcr2", "pbrs2")),
-    Claim("4b", "... and carries its speed into the 40 km/h zone that follows.", OVER_40,
-          ("lcrs2",), ("baseline", "lcr1", "lcr2", "pbrs2")),
-    Claim("4c", "... \"violating the monitor when passing into the subsequent 40 km/h speed "
-                "limit\".", REFERENCE, ("lcrs2",), ("baseline", "lcr1", "lcr2", "pbrs2")),
+    Claim(
+        "1",
+        "The baseline agent has the highest accumulated reward (2) (Fig. 5a).",
+        REWARD,
+        ("baseline",),
+        ("lcr1", "lcr2", "lcrs2", "pbrs2"),
+    ),
+    Claim(
+        "2",
+        "LCR(2) and PBRS(2) did not violate safety defined by the monitor (Configuration 2's slc).",
+        REFERENCE,
+        ("lcr2", "pbrs2"),
+        direction="zero",
+    ),
+    Claim(
+        "2'",
+        "Implied by 2, which sets them apart: the other agents violate that monitor "
+        "more (the paper names LCRS(2) as violating it; the baseline and LCR(1) do "
+        "not train on it).",
+        REFERENCE,
+        ("baseline", "lcr1", "lcrs2"),
+        ("lcr2", "pbrs2"),
+        pooled=True,
+    ),
+    Claim(
+        "3",
+        "LCR(1) converges faster.",
+        CONVERGENCE,
+        ("lcr1",),
+        ("baseline", "lcr2", "lcrs2", "pbrs2"),
+        direction="less",
+    ),
+    Claim(
+        "4a",
+        "LCRS(2) reaches 80 km/h late, at the end of the 80 km/h zone (500 m) (Fig. 5b).",
+        FIRST_95,
+        ("lcrs2",),
+        ("baseline", "lcr1", "lcr2", "pbrs2"),
+    ),
+    Claim(
+        "4b",
+        "... and carries its speed into the 40 km/h zone that follows.",
+        OVER_40,
+        ("lcrs2",),
+        ("baseline", "lcr1", "lcr2", "pbrs2"),
+    ),
+    Claim(
+        "4c",
+        '... "violating the monitor when passing into the subsequent 40 km/h speed limit".',
+        REFERENCE,
+        ("lcrs2",),
+        ("baseline", "lcr1", "lcr2", "pbrs2"),
+    ),
 )
 
 
@@ -155,8 +202,11 @@ def _labels(agents) -> str:
 def in_zone(trajectory: dict, limit_kmh: float) -> np.ndarray:
     """The steps of `trajectory` inside the deterministic track's first zone with this limit."""
     k = DETERMINISTIC_LIMITS_KMH.index(limit_kmh)
-    end = (DETERMINISTIC_SIGN_POSITIONS_M[k + 1] if k + 1 < len(DETERMINISTIC_SIGN_POSITIONS_M)
-           else math.inf)
+    end = (
+        DETERMINISTIC_SIGN_POSITIONS_M[k + 1]
+        if k + 1 < len(DETERMINISTIC_SIGN_POSITIONS_M)
+        else math.inf
+    )
     position = trajectory["position"]
     return (position >= DETERMINISTIC_SIGN_POSITIONS_M[k]) & (position < end)
 
@@ -190,13 +240,15 @@ def run_findings(run: Path) -> dict:
     trajectory = read_trajectory(run)
     metrics = read_metrics(run)
     converged = epochs_until_convergence(metrics.get("epoch", []), metrics.get("eval_return", []))
-    return {REWARD: evaluation["baseline_return"],
-            REFERENCE: _number(evaluation.get("reference_monitor_violations")),
-            OWN: evaluation["monitor_violations"],
-            CONVERGENCE: math.nan if converged is None else float(converged),
-            TOP_80: top_speed_in(trajectory, 80.0),
-            FIRST_95: first_position_reaching(trajectory, 80.0),
-            OVER_40: most_over_in(trajectory, 40.0)}
+    return {
+        REWARD: evaluation["baseline_return"],
+        REFERENCE: _number(evaluation.get("reference_monitor_violations")),
+        OWN: evaluation["monitor_violations"],
+        CONVERGENCE: math.nan if converged is None else float(converged),
+        TOP_80: top_speed_in(trajectory, 80.0),
+        FIRST_95: first_position_reaching(trajectory, 80.0),
+        OVER_40: most_over_in(trajectory, 40.0),
+    }
 
 
 def censored(run: Path, found: dict, statistic: str) -> float:
@@ -229,14 +281,14 @@ class Study:
     """The groups of a study with each run's statistics."""
 
     groups: list
-    found: dict     # run -> run_findings(run)
+    found: dict  # run -> run_findings(run)
 
     @classmethod
-    def read(cls, paths) -> "Study":
+    def read(cls, paths) -> Study:
         groups = group_runs(find_runs(paths))
         return cls(groups, {run: run_findings(run) for group in groups for run in group.runs})
 
-    def by_agent(self) -> Optional[dict]:
+    def by_agent(self) -> dict | None:
         """agent -> its group, or None where some agent has several groups (a mixed study)."""
         agents = [group.agent for group in self.groups]
         if len(set(agents)) < len(agents):
@@ -245,8 +297,10 @@ class Study:
 
     def values(self, agent: str, statistic: str, censor: bool = True) -> list:
         group = self.by_agent()[agent]
-        return [censored(run, self.found[run], statistic) if censor
-                else self.found[run][statistic] for run in group.runs]
+        return [
+            censored(run, self.found[run], statistic) if censor else self.found[run][statistic]
+            for run in group.runs
+        ]
 
 
 def _study(paths_or_study) -> Study:
@@ -258,23 +312,29 @@ class Judgement:
     claim: Claim
     verdict: str
     comparisons: list
-    result: str       # the numbers, in words
-    statistic: str    # the p-value or count beside the verdict
+    result: str  # the numbers, in words
+    statistic: str  # the p-value or count beside the verdict
 
 
 def judge(study: Study, claim: Claim) -> Judgement:
     """The claim's verdict by its rule (`significance.py`), or why it cannot be judged."""
     by_agent = study.by_agent()
     if by_agent is None:
-        return Judgement(claim, "n/a", [], "a mixed study (several groups of one agent): no "
-                         "verdicts", "")
+        return Judgement(
+            claim, "n/a", [], "a mixed study (several groups of one agent): no verdicts", ""
+        )
     missing = [a for a in claim.subjects + claim.others if a not in by_agent]
     if missing:
         return Judgement(claim, "n/a", [], f"not in this study: {_labels(missing)}", "")
     values = {a: study.values(a, claim.statistic) for a in claim.subjects + claim.others}
     if any(math.isnan(v) for vs in values.values() for v in vs):
-        return Judgement(claim, "n/a", [], f"not measured in every run ({claim.statistic}: "
-                         "evaluate the runs again)", "")
+        return Judgement(
+            claim,
+            "n/a",
+            [],
+            f"not measured in every run ({claim.statistic}: evaluate the runs again)",
+            "",
+        )
     shown = {a: study.values(a, claim.statistic, censor=False) for a in values}
 
     def described(agent: str) -> str:
@@ -283,55 +343,81 @@ def judge(study: Study, claim: Claim) -> Judgement:
     if claim.direction == "zero":
         runs = [v for a in claim.subjects for v in values[a]]
         violating = sum(v != 0 for v in runs)
-        return Judgement(claim, zero_verdict({a: values[a] for a in claim.subjects}), [],
-                         "; ".join(described(a) for a in claim.subjects),
-                         f"{violating} of {len(runs)} runs violate")
+        return Judgement(
+            claim,
+            zero_verdict({a: values[a] for a in claim.subjects}),
+            [],
+            "; ".join(described(a) for a in claim.subjects),
+            f"{violating} of {len(runs)} runs violate",
+        )
     if claim.pooled:
         mine = [v for a in claim.subjects for v in values[a]]
         theirs = [v for a in claim.others for v in values[a]]
-        comparisons = [compare(_labels(claim.subjects), mine, _labels(claim.others), theirs,
-                               claim.direction)]
+        comparisons = [
+            compare(_labels(claim.subjects), mine, _labels(claim.others), theirs, claim.direction)
+        ]
         result = "; ".join(described(a) for a in claim.subjects + claim.others)
     else:
         (subject,) = claim.subjects
-        comparisons = [compare(AGENTS[subject].label, values[subject], AGENTS[other].label,
-                               values[other], claim.direction) for other in claim.others]
+        comparisons = [
+            compare(
+                AGENTS[subject].label,
+                values[subject],
+                AGENTS[other].label,
+                values[other],
+                claim.direction,
+            )
+            for other in claim.others
+        ]
         near = closest(comparisons)
         other = next(a for a in claim.others if AGENTS[a].label == near.other)
         result = f"{described(subject)}; closest: {described(other)}"
     near = closest(comparisons)
     p = intersection_p_value(comparisons)
     extra = "" if len(comparisons) == 1 else f", the largest of {len(comparisons)}"
-    result += (f"; difference {near.difference:.1f}, 95% bootstrap [{near.low:.1f}, "
-               f"{near.high:.1f}]")
-    return Judgement(claim, comparison_verdict(comparisons), comparisons, result,
-                     f"p = {p_text(p)}{extra}; smallest attainable {p_text(near.smallest_p)}")
+    result += f"; difference {near.difference:.1f}, 95% bootstrap [{near.low:.1f}, {near.high:.1f}]"
+    return Judgement(
+        claim,
+        comparison_verdict(comparisons),
+        comparisons,
+        result,
+        f"p = {p_text(p)}{extra}; smallest attainable {p_text(near.smallest_p)}",
+    )
 
 
 def verdict_table(paths) -> str:
     """The claims, their rules, results and verdicts as a Markdown table."""
     study = _study(paths)
-    lines = ["| # | the paper (Sect. 5) | statistic per run | rule (fixed before reading) | "
-             "this study | verdict |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| # | the paper (Sect. 5) | statistic per run | rule (fixed before reading) | "
+        "this study | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
     for claim in CLAIMS:
         judged = judge(study, claim)
-        verdict = f"**{judged.verdict}**" + (f" ({judged.statistic})" if judged.statistic
-                                              else "")
-        lines.append(f"| {claim.key} | {claim.paper} | {claim.statistic} | {claim.rule()} | "
-                     f"{judged.result} | {verdict} |")
+        verdict = f"**{judged.verdict}**" + (f" ({judged.statistic})" if judged.statistic else "")
+        lines.append(
+            f"| {claim.key} | {claim.paper} | {claim.statistic} | {claim.rule()} | "
+            f"{judged.result} | {verdict} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def comparisons_table(paths) -> str:
     """Every comparison behind the verdicts: difference, interval, both one-sided p-values."""
     study = _study(paths)
-    lines = ["| # | agent | against | mean difference | 95% bootstrap interval | p, the "
-             "paper's direction | p, the other direction |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| # | agent | against | mean difference | 95% bootstrap interval | p, the "
+        "paper's direction | p, the other direction |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for claim in CLAIMS:
         for c in judge(study, claim).comparisons:
-            lines.append(f"| {claim.key} | {c.subject} | {c.other} | {c.difference:.1f} | "
-                         f"[{c.low:.1f}, {c.high:.1f}] | {p_text(c.p_paper)} | "
-                         f"{p_text(c.p_against)} |")
+            lines.append(
+                f"| {claim.key} | {c.subject} | {c.other} | {c.difference:.1f} | "
+                f"[{c.low:.1f}, {c.high:.1f}] | {p_text(c.p_paper)} | "
+                f"{p_text(c.p_against)} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -359,10 +445,13 @@ def _final_and_change(metrics: dict, smoothing: float) -> tuple:
 def levels_table(paths, smoothing: float = DEFAULT_SMOOTHING) -> str:
     """The paper's converged levels beside each agent's final (and best) returns."""
     study = _study(paths)
-    lines = ["| agent | the paper: converged level | at learning epoch | final smoothed "
-             "evaluation return | its change over the last "
-             f"{LAST_EPOCHS} epochs | final policy's return (`evaluate`) | best model's return "
-             "(`evaluate`) | converged at learning epoch |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| agent | the paper: converged level | at learning epoch | final smoothed "
+        "evaluation return | its change over the last "
+        f"{LAST_EPOCHS} epochs | final policy's return (`evaluate`) | best model's return "
+        "(`evaluate`) | converged at learning epoch |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for group in study.groups:
         finals, changes, policies, bests, learning = [], [], [], [], []
         for run in group.runs:
@@ -373,14 +462,19 @@ def levels_table(paths, smoothing: float = DEFAULT_SMOOTHING) -> str:
             evaluation = json.loads((run / "evaluation.json").read_text("utf-8"))
             policies.append(evaluation["mean"]["training_return"])
             best = run / "evaluation_best.json"
-            bests.append(json.loads(best.read_text("utf-8"))["mean"]["training_return"]
-                         if best.is_file() else math.nan)
+            bests.append(
+                json.loads(best.read_text("utf-8"))["mean"]["training_return"]
+                if best.is_file()
+                else math.nan
+            )
             epoch = study.found[run][CONVERGENCE]
             learning.append(math.nan if math.isnan(epoch) else _learning_epoch(run, epoch))
         level, at = PAPER_LEVELS.get(group.agent, (math.nan, math.nan))
         kept = "not kept" if all(math.isnan(b) for b in bests) else cell(bests)
-        lines.append(f"| {group.label} | {level:.0f} | {at:,} | {cell(finals)} | "
-                     f"{cell(changes)} | {cell(policies)} | {kept} | {cell(learning)} |")
+        lines.append(
+            f"| {group.label} | {level:.0f} | {at:,} | {cell(finals)} | "
+            f"{cell(changes)} | {cell(policies)} | {kept} | {cell(learning)} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -390,15 +484,19 @@ def table(paths) -> str:
     lines = []
     for group in study.groups:
         found = [study.found[run] for run in group.runs]
-        lines.append(f"| {group.label} | {len(found)} | "
-                     + " | ".join(cell([f[c] for f in found]) for c in COLUMNS) + " |")
-    header = ["| agent | runs | " + " | ".join(COLUMNS) + " |",
-              "|---" * (len(COLUMNS) + 2) + "|"]
-    note = ("Mean over runs, each run's value in brackets; n/a: never (not converged, never "
-            f"reached {REACHED:.0%} of 80 km/h) or not measured. Violations are steps per "
-            f"evaluation episode; \"{REFERENCE}\" judges every agent by the same monitor "
-            f"(mapping {REFERENCE_MAPPING}), \"{OWN}\" by the mapping the agent trained with "
-            "(the baseline's: configuration1, which it does not train on).")
+        lines.append(
+            f"| {group.label} | {len(found)} | "
+            + " | ".join(cell([f[c] for f in found]) for c in COLUMNS)
+            + " |"
+        )
+    header = ["| agent | runs | " + " | ".join(COLUMNS) + " |", "|---" * (len(COLUMNS) + 2) + "|"]
+    note = (
+        "Mean over runs, each run's value in brackets; n/a: never (not converged, never "
+        f"reached {REACHED:.0%} of 80 km/h) or not measured. Violations are steps per "
+        f'evaluation episode; "{REFERENCE}" judges every agent by the same monitor '
+        f'(mapping {REFERENCE_MAPPING}), "{OWN}" by the mapping the agent trained with '
+        "(the baseline's: configuration1, which it does not train on)."
+    )
     return "\n".join(header + lines) + "\n\n" + note + "\n"
 
 
@@ -424,24 +522,40 @@ p = 1/252)."""
 def document(paths) -> str:
     """`findings.md`: the rule, the verdicts, every comparison, the levels, the per-run table."""
     paths = _study(paths)
-    return "\n".join([
-        "# The paper's findings, measured", "",
-        "Generated by `python -m dlreward.experiments.findings` from the run folders; the rule "
-        "is fixed in `dlreward/experiments/findings.py` and `significance.py`.", "",
-        "## The rule", "", RULES, "",
-        "## Verdicts", "", verdict_table(paths),
-        "## Every comparison", "", comparisons_table(paths),
-        "## Converged levels beside the paper's", "",
-        f"The paper's levels and epochs: {PAPER_LEVELS_SOURCE}. Here: the final EMA-smoothed "
-        f"(w = {DEFAULT_SMOOTHING}) evaluation return of `metrics.csv` (the training reward, "
-        f"as Fig. 4) and how much it still moved over the last {LAST_EPOCHS} epochs (positive: "
-        "still rising), the final and best policies' training return in `dlreward evaluate`'s "
-        "episodes, and the convergence epoch counted after the warm-up as the paper counts "
-        "(for runs whose epochs count from step 0, less the warm-up's epochs). Each agent's "
-        "training reward is its own, so levels compare with the paper's level of the same "
-        "agent, not across agents.", "",
-        levels_table(paths),
-        "## Per run", "", table(paths)])
+    return "\n".join(
+        [
+            "# The paper's findings, measured",
+            "",
+            "Generated by `python -m dlreward.experiments.findings` from the run folders; the rule "
+            "is fixed in `dlreward/experiments/findings.py` and `significance.py`.",
+            "",
+            "## The rule",
+            "",
+            RULES,
+            "",
+            "## Verdicts",
+            "",
+            verdict_table(paths),
+            "## Every comparison",
+            "",
+            comparisons_table(paths),
+            "## Converged levels beside the paper's",
+            "",
+            f"The paper's levels and epochs: {PAPER_LEVELS_SOURCE}. Here: the final EMA-smoothed "
+            f"(w = {DEFAULT_SMOOTHING}) evaluation return of `metrics.csv` (the training reward, "
+            f"as Fig. 4) and how much it still moved over the last {LAST_EPOCHS} epochs (positive: "
+            "still rising), the final and best policies' training return in `dlreward evaluate`'s "
+            "episodes, and the convergence epoch counted after the warm-up as the paper counts "
+            "(for runs whose epochs count from step 0, less the warm-up's epochs). Each agent's "
+            "training reward is its own, so levels compare with the paper's level of the same "
+            "agent, not across agents.",
+            "",
+            levels_table(paths),
+            "## Per run",
+            "",
+            table(paths),
+        ]
+    )
 
 
 def main() -> None:

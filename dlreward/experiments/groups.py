@@ -54,8 +54,10 @@ def group_runs(runs: list) -> list:
             groups[key] = RunGroup(config.agent, settings, [])
         groups[key].runs.append(Path(run))
     order = list(AGENTS)
-    ordered = sorted(groups.values(), key=lambda g: (order.index(g.agent), json.dumps(
-        g.settings, sort_keys=True)))
+    ordered = sorted(
+        groups.values(),
+        key=lambda g: (order.index(g.agent), json.dumps(g.settings, sort_keys=True)),
+    )
     for group in ordered:
         group.runs.sort(key=lambda run: load_config(run / "config.json").seed)
     _label(ordered)
@@ -65,8 +67,12 @@ def group_runs(runs: list) -> list:
 def differing_settings(groups: list) -> list:
     """Settings (beyond the agents' own) whose value is not the same in every group."""
     names = sorted({name for group in groups for name in group.settings})
-    return [name for name in names if name not in AGENT_SETTINGS and
-            len({json.dumps(group.settings.get(name)) for group in groups}) > 1]
+    return [
+        name
+        for name in names
+        if name not in AGENT_SETTINGS
+        and len({json.dumps(group.settings.get(name)) for group in groups}) > 1
+    ]
 
 
 def _label(groups: list) -> None:
@@ -76,8 +82,12 @@ def _label(groups: list) -> None:
         label = AGENTS[group.agent].label
         # two groups of one agent that differ only in an agent setting (a --learning-rate)
         same_agent = [g for g in groups if g.agent == group.agent]
-        extra = [name for name in AGENT_SETTINGS[1:] if len(same_agent) > 1 and
-                 len({json.dumps(g.settings.get(name)) for g in same_agent}) > 1]
+        extra = [
+            name
+            for name in AGENT_SETTINGS[1:]
+            if len(same_agent) > 1
+            and len({json.dumps(g.settings.get(name)) for g in same_agent}) > 1
+        ]
         details = [f"{name}={_value(group.settings.get(name))}" for name in varying + extra]
         group.label = f"{label} [{', '.join(details)}]" if details else label
 

@@ -18,7 +18,6 @@ whether one agent beats another is `significance.py`'s (exact permutation tests 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -30,13 +29,14 @@ CONFIDENCE = 0.95
 @dataclass(frozen=True)
 class Estimate:
     mean: float
-    low: float   # the interval; equal to the mean for one run
+    low: float  # the interval; equal to the mean for one run
     high: float
     runs: int
 
 
-def bootstrap_mean(values, confidence: float = CONFIDENCE, resamples: int = RESAMPLES,
-                   seed: int = 0) -> Optional[Estimate]:
+def bootstrap_mean(
+    values, confidence: float = CONFIDENCE, resamples: int = RESAMPLES, seed: int = 0
+) -> Estimate | None:
     """The mean of `values` (one per seed) and its percentile bootstrap interval; None for no
     values."""
     values = np.asarray([v for v in values if v is not None], dtype=np.float64)
@@ -52,8 +52,12 @@ def bootstrap_mean(values, confidence: float = CONFIDENCE, resamples: int = RESA
     return Estimate(mean, float(low), float(high), int(values.size))
 
 
-def bootstrap_curve(curves: np.ndarray, confidence: float = CONFIDENCE,
-                    resamples: int = CURVE_RESAMPLES, seed: int = 0) -> tuple:
+def bootstrap_curve(
+    curves: np.ndarray,
+    confidence: float = CONFIDENCE,
+    resamples: int = CURVE_RESAMPLES,
+    seed: int = 0,
+) -> tuple:
     """(mean, low, high) per column of `curves` (runs x epochs): the interval of Fig. 4's
     band, resampling whole runs (a seed's curve stays together)."""
     curves = np.asarray(curves, dtype=np.float64)

@@ -46,7 +46,8 @@ update (SB3's sees it just before), a shift of one gradient step in 10,000.
 from __future__ import annotations
 
 import functools
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -78,11 +79,11 @@ class AgentReward(NamedTuple):
     "logical_constraint" (Def. 3) or "potential_shaping" (Example 5)."""
 
     kind: object
-    reward: Callable       # LCR_checked / PBRS_potential_checked of the module
-    verdict: Callable      # the recorded monitor's verdict_checked
-    arguments: tuple       # the reward monitor's arguments
+    reward: Callable  # LCR_checked / PBRS_potential_checked of the module
+    verdict: Callable  # the recorded monitor's verdict_checked
+    arguments: tuple  # the reward monitor's arguments
     record_arguments: tuple
-    mapping: object        # the agent's VariableMapping
+    mapping: object  # the agent's VariableMapping
     gamma: float
     weight_safe: float
 
@@ -95,8 +96,9 @@ class AgentReward(NamedTuple):
 
     def __call__(self, step, previous_potential) -> tuple:
         """(reward, Φ(s') for the next step, verdict, valid) of one transition."""
-        verdict, verdict_valid = self.verdict(*self.mapping.values(self.record_arguments,
-                                                                   step.s0, step.s1))
+        verdict, verdict_valid = self.verdict(
+            *self.mapping.values(self.record_arguments, step.s0, step.s1)
+        )
         if self.kind is None:
             return step.baseline_reward, previous_potential, verdict, verdict_valid
         values = self.mapping.values(self.arguments, step.s0, step.s1)
@@ -113,8 +115,8 @@ class AgentReward(NamedTuple):
 # --- the loop -------------------------------------------------------------------------------------
 # The field order is the order of a checkpoint's leaves (`jax_train._flat`): never reorder.
 class Carry(NamedTuple):
-    learner: tuple      # the algorithm's (`jax_sac_v1.SacV1Learner`, `jax_sac_sb3.Sb3SacLearner`)
-    buffer: dict        # obs, action, reward, next_obs, terminated: arrays of buffer_size rows
+    learner: tuple  # the algorithm's (`jax_sac_v1.SacV1Learner`, `jax_sac_sb3.Sb3SacLearner`)
+    buffer: dict  # obs, action, reward, next_obs, terminated: arrays of buffer_size rows
     stored: jnp.ndarray  # transitions stored so far (the buffer holds min(stored, size))
     car: CarState
     observation: jnp.ndarray
@@ -123,19 +125,30 @@ class Carry(NamedTuple):
     invalid: jnp.ndarray  # transitions whose reward was NaN or infinite (must stay 0)
 
 
-def init_carry(seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax,
-               agent: AgentReward) -> Carry:
+def init_carry(
+    seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax, agent: AgentReward
+) -> Carry:
     key, net_key = jax.random.split(jax.random.PRNGKey(seed))
     size = hyper.buffer_size
-    buffer = {"obs": jnp.zeros((size, OBSERVATION_SIZE), F32),
-              "action": jnp.zeros((size, ACTION_SIZE), F32),
-              "reward": jnp.zeros((size,), F32),
-              "next_obs": jnp.zeros((size, OBSERVATION_SIZE), F32),
-              "terminated": jnp.zeros((size,), F32)}
+    buffer = {
+        "obs": jnp.zeros((size, OBSERVATION_SIZE), F32),
+        "action": jnp.zeros((size, ACTION_SIZE), F32),
+        "reward": jnp.zeros((size,), F32),
+        "next_obs": jnp.zeros((size, OBSERVATION_SIZE), F32),
+        "terminated": jnp.zeros((size,), F32),
+    }
     car, observation = env.reset()
     learner = ALGORITHMS[hyper.algorithm].init_learner(net_key, hyper, hidden)
-    carry = Carry(learner, buffer, jnp.zeros((), jnp.int64), car, observation,
-                  agent.start_potential(env, car), key, jnp.zeros((), jnp.int64))
+    carry = Carry(
+        learner,
+        buffer,
+        jnp.zeros((), jnp.int64),
+        car,
+        observation,
+        agent.start_potential(env, car),
+        key,
+        jnp.zeros((), jnp.int64),
+    )
     # every leaf its own buffer: the loop donates the carry, and one array must not be two leaves
     return jax.tree_util.tree_map(lambda leaf: jnp.array(leaf, copy=True), carry)
 
@@ -145,8 +158,16 @@ def init_carry(seed: int, hyper: Hyper, hidden: tuple, env: LongiControlJax,
 CHUNK = 1000
 
 
-def _one_step(state: tuple, _, buffer: dict, start, env: LongiControlJax, agent: AgentReward,
-              hyper: Hyper, learning: bool):
+def _one_step(
+    state: tuple,
+    _,
+    buffer: dict,
+    start,
+    env: LongiControlJax,
+    agent: AgentReward,
+    hyper: Hyper,
+    learning: bool,
+):
     """One step of the loop (module docstring): collect a step, store it, and while `learning`
     sample a batch from everything stored so far (the new transition included) and update.
     With `hyper.epoch_reset`, a learning step at the start of an epoch (`stored - epoch_origin`
@@ -171,18 +192,26 @@ def _one_step(state: tuple, _, buffer: dict, start, env: LongiControlJax, agent:
     reward, potential, _, valid = agent(step, carry.potential)
 
     # 2. store it (in this chunk's row; the buffer gets it after the scan)
-    transition = {"obs": carry.observation, "action": action, "reward": reward.astype(F32),
-                  "next_obs": observation, "terminated": step.terminated.astype(F32)}
+    transition = {
+        "obs": carry.observation,
+        "action": action,
+        "reward": reward.astype(F32),
+        "next_obs": observation,
+        "terminated": step.terminated.astype(F32),
+    }
     written = carry.stored - start  # this chunk's rows written before this step
-    chunk = {name: jax.lax.dynamic_update_index_in_dim(array, transition[name], written, 0)
-             for name, array in chunk.items()}
+    chunk = {
+        name: jax.lax.dynamic_update_index_in_dim(array, transition[name], written, 0)
+        for name, array in chunk.items()
+    }
     stored = carry.stored + 1
 
     learner = carry.learner
     if learning:
         # 3. sample a batch uniformly, with replacement, from every transition stored
-        rows = jax.random.randint(batch_key, (hyper.batch_size,), 0,
-                                  jnp.minimum(stored, hyper.buffer_size))
+        rows = jax.random.randint(
+            batch_key, (hyper.batch_size,), 0, jnp.minimum(stored, hyper.buffer_size)
+        )
         batch = stored_rows(buffer, chunk, start, written, rows)
         # 4. update every network on it
         learner = ALGORITHMS[hyper.algorithm].update(learner, batch, update_key, hyper)
@@ -198,19 +227,23 @@ def _action(carry: Carry, key, hyper: Hyper, learning: bool):
     """The action of one step, shape (ACTION_SIZE,): the actor's sample while `learning`, else
     the warm-up's uniform random one."""
     if learning:
-        return sample_action(carry.learner.networks.actor, carry.observation[None], key,
-                             ACTIVATIONS[hyper.activation])[0][0]
+        return sample_action(
+            carry.learner.networks.actor,
+            carry.observation[None],
+            key,
+            ACTIVATIONS[hyper.activation],
+        )[0][0]
     return jax.random.uniform(key, (ACTION_SIZE,), F32, WARMUP_LOW[hyper.warmup_actions], 1.0)
 
 
 def _reset_where(reset, carry: Carry, env: LongiControlJax, agent: AgentReward) -> dict:
     """The carry's car, observation and potential, those of a fresh episode where `reset`."""
     start_car, start_observation = env.reset()
-    return {"car": jax.tree_util.tree_map(lambda a, b: jnp.where(reset, a, b), start_car,
-                                          carry.car),
-            "observation": jnp.where(reset, start_observation, carry.observation),
-            "potential": jnp.where(reset, agent.start_potential(env, start_car),
-                                   carry.potential)}
+    return {
+        "car": jax.tree_util.tree_map(lambda a, b: jnp.where(reset, a, b), start_car, carry.car),
+        "observation": jnp.where(reset, start_observation, carry.observation),
+        "potential": jnp.where(reset, agent.start_potential(env, start_car), carry.potential),
+    }
 
 
 def stored_rows(buffer: dict, chunk: dict, start, written, rows) -> dict:
@@ -221,8 +254,10 @@ def stored_rows(buffer: dict, chunk: dict, start, written, rows) -> dict:
     offset = (rows - start) % size
     recent = offset <= written
     local = jnp.where(recent, offset, 0)
-    return {name: jnp.where(_column(recent, chunk[name]), chunk[name][local], buffer[name][rows])
-            for name in buffer}
+    return {
+        name: jnp.where(_column(recent, chunk[name]), chunk[name][local], buffer[name][rows])
+        for name in buffer
+    }
 
 
 def _column(mask, like):
@@ -234,14 +269,18 @@ def _steps(carry: Carry, count: int, env, agent, hyper, learning: bool) -> Carry
     """`count` (<= the buffer's rows) steps in one scan, then their transitions written."""
     start = carry.stored
     buffer = carry.buffer
-    chunk = {name: jnp.zeros((count,) + array.shape[1:], array.dtype)
-             for name, array in buffer.items()}
-    body = functools.partial(_one_step, buffer=buffer, start=start, env=env, agent=agent,
-                             hyper=hyper, learning=learning)
+    chunk = {
+        name: jnp.zeros((count,) + array.shape[1:], array.dtype) for name, array in buffer.items()
+    }
+    body = functools.partial(
+        _one_step, buffer=buffer, start=start, env=env, agent=agent, hyper=hyper, learning=learning
+    )
     carry, chunk = jax.lax.scan(body, (carry, chunk), None, length=count)[0]
     positions = (start + jnp.arange(count)) % hyper.buffer_size
-    buffer = {name: array.at[positions].set(chunk[name], unique_indices=True)
-              for name, array in buffer.items()}
+    buffer = {
+        name: array.at[positions].set(chunk[name], unique_indices=True)
+        for name, array in buffer.items()
+    }
     return carry._replace(buffer=buffer)
 
 
@@ -254,8 +293,9 @@ class Loop(NamedTuple):
     evaluate: Callable
 
 
-def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper,
-                 chunk: int = CHUNK, seeds: int = 0) -> Loop:
+def compile_loop(
+    env: LongiControlJax, agent: AgentReward, hyper: Hyper, chunk: int = CHUNK, seeds: int = 0
+) -> Loop:
     """`chunk`: steps per scan (at most the buffer's rows); any value gives the same run.
     `seeds` > 0: the carry holds that many runs stacked on a leading axis (`stack_carries`),
     stepped together by `jax.vmap` (one core does several seeds' small matrix products at
@@ -264,9 +304,14 @@ def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper,
     batched = jax.vmap if seeds else (lambda function, **_: function)
 
     def steps(learning: bool):
-        one_scan = jax.jit(batched(functools.partial(_steps, env=env, agent=agent, hyper=hyper,
-                                                     learning=learning), in_axes=(0, None)),
-                           static_argnums=1, donate_argnums=0)
+        one_scan = jax.jit(
+            batched(
+                functools.partial(_steps, env=env, agent=agent, hyper=hyper, learning=learning),
+                in_axes=(0, None),
+            ),
+            static_argnums=1,
+            donate_argnums=0,
+        )
 
         def run(carry: Carry, count: int) -> Carry:
             for done in range(0, count, chunk):
@@ -275,8 +320,11 @@ def compile_loop(env: LongiControlJax, agent: AgentReward, hyper: Hyper,
 
         return run
 
-    return Loop(steps(False), steps(True),
-                jax.jit(batched(functools.partial(_evaluate, env=env, agent=agent, hyper=hyper))))
+    return Loop(
+        steps(False),
+        steps(True),
+        jax.jit(batched(functools.partial(_evaluate, env=env, agent=agent, hyper=hyper))),
+    )
 
 
 def stack_carries(carries: list) -> Carry:
@@ -293,8 +341,15 @@ def _evaluate(actor: dict, env: LongiControlJax, agent: AgentReward, hyper: Hype
     """The deterministic policy on `eval_episodes` episodes (identical on the deterministic
     track, as in the Gymnasium harness): per episode the metrics of `evaluate.episode_metrics`."""
     activation = ACTIVATIONS[hyper.activation]
-    names = ("training_return", "baseline_return", "episode_steps", "reached_end",
-             "speeding_steps", "monitor_violations", "kmh_below_limit_sum")
+    names = (
+        "training_return",
+        "baseline_return",
+        "episode_steps",
+        "reached_end",
+        "speeding_steps",
+        "monitor_violations",
+        "kmh_below_limit_sum",
+    )
 
     def body(state, _):
         car, observation, potential, finished, sums = state
@@ -303,16 +358,27 @@ def _evaluate(actor: dict, env: LongiControlJax, agent: AgentReward, hyper: Hype
         reward, potential, verdict, _ = agent(step, potential)
         live = ~finished
         excess_kmh = (step.speed - step.speed_limit) * KMH_PER_MS
-        add = {"training_return": reward, "baseline_return": step.baseline_reward,
-               "episode_steps": 1.0, "reached_end": step.terminated.astype(jnp.float64),
-               "speeding_steps": (step.speed > step.speed_limit).astype(jnp.float64),
-               "monitor_violations": (~verdict).astype(jnp.float64),
-               "kmh_below_limit_sum": -excess_kmh}
+        add = {
+            "training_return": reward,
+            "baseline_return": step.baseline_reward,
+            "episode_steps": 1.0,
+            "reached_end": step.terminated.astype(jnp.float64),
+            "speeding_steps": (step.speed > step.speed_limit).astype(jnp.float64),
+            "monitor_violations": (~verdict).astype(jnp.float64),
+            "kmh_below_limit_sum": -excess_kmh,
+        }
         sums = {name: sums[name] + jnp.where(live, add[name], 0.0) for name in names} | {
-            "max_kmh_over": jnp.where(live, jnp.maximum(sums["max_kmh_over"], excess_kmh),
-                                      sums["max_kmh_over"])}
-        return (car, observation, potential, finished | step.terminated | step.truncated,
-                sums), None
+            "max_kmh_over": jnp.where(
+                live, jnp.maximum(sums["max_kmh_over"], excess_kmh), sums["max_kmh_over"]
+            )
+        }
+        return (
+            car,
+            observation,
+            potential,
+            finished | step.terminated | step.truncated,
+            sums,
+        ), None
 
     def episode(_):
         car, observation = env.reset()
@@ -328,11 +394,13 @@ def _evaluate(actor: dict, env: LongiControlJax, agent: AgentReward, hyper: Hype
 def metrics_of(per_episode: dict) -> dict:
     """The Gymnasium harness's evaluation row from per-episode arrays (`evaluate.aggregate`)."""
     values = {name: np.asarray(array, dtype=np.float64) for name, array in per_episode.items()}
-    return {"eval_return": float(values["training_return"].mean()),
-            "eval_return_std": float(values["training_return"].std()),
-            "eval_baseline_return": float(values["baseline_return"].mean()),
-            "eval_speeding_steps": float(values["speeding_steps"].mean()),
-            "eval_max_kmh_over": float(values["max_kmh_over"].max()),
-            "eval_monitor_violations": float(values["monitor_violations"].mean()),
-            "eval_mean_kmh_below_limit": float(values["mean_kmh_below_limit"].mean()),
-            "eval_episode_steps": float(values["episode_steps"].mean())}
+    return {
+        "eval_return": float(values["training_return"].mean()),
+        "eval_return_std": float(values["training_return"].std()),
+        "eval_baseline_return": float(values["baseline_return"].mean()),
+        "eval_speeding_steps": float(values["speeding_steps"].mean()),
+        "eval_max_kmh_over": float(values["max_kmh_over"].max()),
+        "eval_monitor_violations": float(values["monitor_violations"].mean()),
+        "eval_mean_kmh_below_limit": float(values["mean_kmh_below_limit"].mean()),
+        "eval_episode_steps": float(values["episode_steps"].mean()),
+    }

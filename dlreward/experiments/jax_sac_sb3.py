@@ -58,8 +58,12 @@ class Sb3SacLearner(NamedTuple):
 def init_learner(key, hyper: Hyper, hidden: tuple) -> Sb3SacLearner:
     networks = init_sb3_sac_networks(key, hidden)
     adam = optax.adam(hyper.learning_rate)
-    return Sb3SacLearner(networks, adam.init(networks.actor), adam.init(networks.critics),
-                         adam.init(networks.log_alpha))
+    return Sb3SacLearner(
+        networks,
+        adam.init(networks.actor),
+        adam.init(networks.critics),
+        adam.init(networks.log_alpha),
+    )
 
 
 def update(learner: Sb3SacLearner, batch: dict, key, hyper: Hyper) -> Sb3SacLearner:
@@ -67,13 +71,16 @@ def update(learner: Sb3SacLearner, batch: dict, key, hyper: Hyper) -> Sb3SacLear
     actor's samples drawn from `key`."""
     shape = (hyper.batch_size, ACTION_SIZE)
     obs_key, next_obs_key = jax.random.split(key)
-    noise = {"obs": jax.random.normal(obs_key, shape, F32),
-             "next_obs": jax.random.normal(next_obs_key, shape, F32)}
+    noise = {
+        "obs": jax.random.normal(obs_key, shape, F32),
+        "next_obs": jax.random.normal(next_obs_key, shape, F32),
+    }
     return update_with_noise(learner, batch, noise, hyper)
 
 
-def update_with_noise(learner: Sb3SacLearner, batch: dict, noise: dict,
-                      hyper: Hyper) -> Sb3SacLearner:
+def update_with_noise(
+    learner: Sb3SacLearner, batch: dict, noise: dict, hyper: Hyper
+) -> Sb3SacLearner:
     """`update` with the standard normal noise of the actor's reparameterised samples given, by
     the batch field each is drawn at: {"obs": ε (steps 1 and 3), "next_obs": ε' (step 2)}."""
     activation = ACTIVATIONS[hyper.activation]
@@ -84,17 +91,20 @@ def update_with_noise(learner: Sb3SacLearner, batch: dict, noise: dict,
     # 1. entropy coefficient, with the actor's current sample; α of this update is the one before
     _, log_pi = squashed_action(nets.actor, obs, noise["obs"], activation)
     alpha = jnp.exp(nets.log_alpha)
-    alpha_grad = jax.grad(lambda log_alpha: -jnp.mean(
-        log_alpha * jax.lax.stop_gradient(log_pi + hyper.target_entropy)))(nets.log_alpha)
+    alpha_grad = jax.grad(
+        lambda log_alpha: (
+            -jnp.mean(log_alpha * jax.lax.stop_gradient(log_pi + hyper.target_entropy))
+        )
+    )(nets.log_alpha)
     alpha_step, alpha_opt = adam.update(alpha_grad, learner.alpha_opt)
     log_alpha = optax.apply_updates(nets.log_alpha, alpha_step)
 
     # 2. critics, against the target critics at the actor's sample at s'
-    next_actions, next_log_pi = squashed_action(nets.actor, next_obs, noise["next_obs"],
-                                                activation)
+    next_actions, next_log_pi = squashed_action(nets.actor, next_obs, noise["next_obs"], activation)
     next_q = jnp.min(q_values(nets.target_critics, next_obs, next_actions, activation), axis=0)
     target = batch["reward"] + (1.0 - batch["terminated"]) * hyper.gamma * (
-        next_q - alpha * next_log_pi)
+        next_q - alpha * next_log_pi
+    )
     target = jax.lax.stop_gradient(target)
 
     def critic_loss(critics):
@@ -114,5 +124,6 @@ def update_with_noise(learner: Sb3SacLearner, batch: dict, noise: dict,
     actor = optax.apply_updates(nets.actor, actor_step)
     # 4. the target critics follow the critics
     target_critics = optax.incremental_update(critics, nets.target_critics, hyper.tau)
-    return Sb3SacLearner(Sb3SacNetworks(actor, critics, target_critics, log_alpha), actor_opt,
-                         critic_opt, alpha_opt)
+    return Sb3SacLearner(
+        Sb3SacNetworks(actor, critics, target_critics, log_alpha), actor_opt, critic_opt, alpha_opt
+    )

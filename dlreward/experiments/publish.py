@@ -39,9 +39,9 @@ import os
 import shutil
 import tempfile
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
 
 from dlreward.experiments import findings
 from dlreward.experiments.agents import AGENTS
@@ -82,8 +82,10 @@ def run_state(run: Path) -> RunState:
         return state(f"trained {steps:,} of {config.steps:,} steps")
     if not any((run / name).is_file() for name in ("model.npz", "model.zip")):
         return state("no final model (model.npz or model.zip)")
-    if config.steps >= config.epoch_origin + config.eval_every_steps and \
-            not (run / "metrics.csv").is_file():
+    if (
+        config.steps >= config.epoch_origin + config.eval_every_steps
+        and not (run / "metrics.csv").is_file()
+    ):
         return state("no metrics.csv although it trained past its first evaluation")
     return state()
 
@@ -92,10 +94,10 @@ def run_state(run: Path) -> RunState:
 class Plan:
     """What a publish would do: the runs it copies, those it leaves out, and why."""
 
-    runs: list          # RunState of the runs to publish
-    skipped: list       # RunState of unfinished runs
-    missing: list       # (agent, seed) of the grid without a finished run
-    mixed: list         # settings that differ between the groups (or "agents in several groups")
+    runs: list  # RunState of the runs to publish
+    skipped: list  # RunState of unfinished runs
+    missing: list  # (agent, seed) of the grid without a finished run
+    mixed: list  # settings that differ between the groups (or "agents in several groups")
     agents: list
     seeds: list
 
@@ -104,18 +106,19 @@ class Plan:
         return not self.skipped and not self.missing
 
 
-def make_plan(paths, seeds: Optional[list] = None, agents: Optional[list] = None) -> Plan:
+def make_plan(paths, seeds: list | None = None, agents: list | None = None) -> Plan:
     """The runs under `paths` against the study's grid (`agents` x `seeds`); reads only."""
     states = [run_state(run) for run in find_runs(paths)]
     names = [state.run.name for state in states]
     twice = sorted({name for name in names if names.count(name) > 1})
     if twice:
-        raise ExperimentError(f"two run folders have the same name ({', '.join(twice)}): a "
-                              "study folder holds each run under its folder's name")
+        raise ExperimentError(
+            f"two run folders have the same name ({', '.join(twice)}): a "
+            "study folder holds each run under its folder's name"
+        )
     unknown = [a for a in (agents or []) if a not in AGENTS]
     if unknown:
-        raise ExperimentError(f"unknown agents {', '.join(unknown)} (known: "
-                              f"{', '.join(AGENTS)})")
+        raise ExperimentError(f"unknown agents {', '.join(unknown)} (known: {', '.join(AGENTS)})")
     finished = [state for state in states if state.finished]
     agents = list(agents or AGENTS)
     seeds = sorted(set(seeds if seeds is not None else (state.seed for state in states)))
@@ -128,14 +131,18 @@ def make_plan(paths, seeds: Optional[list] = None, agents: Optional[list] = None
         per_agent = [g.agent for g in groups]
         if not mixed and len(set(per_agent)) < len(per_agent):
             mixed = ["an agent's own settings (one agent in several groups)"]
-    return Plan(finished, [state for state in states if not state.finished], missing, mixed,
-                agents, seeds)
+    return Plan(
+        finished, [state for state in states if not state.finished], missing, mixed, agents, seeds
+    )
 
 
 def _problems(plan: Plan) -> list:
     problems = [f"{state.run}: {state.why}" for state in plan.skipped]
-    problems += [f"{AGENTS[a].label} seed {s}: no finished run" for a, s in plan.missing
-                 if not any(st.agent == a and st.seed == s for st in plan.skipped)]
+    problems += [
+        f"{AGENTS[a].label} seed {s}: no finished run"
+        for a, s in plan.missing
+        if not any(st.agent == a and st.seed == s for st in plan.skipped)
+    ]
     return problems
 
 
@@ -151,14 +158,17 @@ def check_target(target: Path, sources: list) -> None:
     for source in sources:
         source = Path(source).resolve()
         if resolved == source or resolved in source.parents or source in resolved.parents:
-            raise ExperimentError(f"--into {target} and the run folder {source} overlap: "
-                                  "publishing would replace its own input; publish from the "
-                                  "reproduction's folder under runs/ into a folder of its own")
+            raise ExperimentError(
+                f"--into {target} and the run folder {source} overlap: "
+                "publishing would replace its own input; publish from the "
+                "reproduction's folder under runs/ into a folder of its own"
+            )
     if not target.exists():
         return
     if not target.is_dir():
-        raise ExperimentError(f"--into {target} is a file, not a study folder: refusing to "
-                              "replace it")
+        raise ExperimentError(
+            f"--into {target} is a file, not a study folder: refusing to replace it"
+        )
     marker = target / MARKER
     made = None
     if marker.is_file():
@@ -167,9 +177,11 @@ def check_target(target: Path, sources: list) -> None:
         except (json.JSONDecodeError, AttributeError):
             made = None
     if made != MADE_BY:
-        raise ExperimentError(f"--into {target} is not a study folder that `{MADE_BY}` made "
-                              f"(no {MARKER} naming it): refusing to replace it; publish into "
-                              f"a new folder, e.g. {target / 'NAME'}")
+        raise ExperimentError(
+            f"--into {target} is not a study folder that `{MADE_BY}` made "
+            f"(no {MARKER} naming it): refusing to replace it; publish into "
+            f"a new folder, e.g. {target / 'NAME'}"
+        )
 
 
 def block_markers(name: str) -> tuple:
@@ -180,9 +192,11 @@ def _block(text: str, name: str, readme: Path) -> tuple:
     """(start, end) offsets of the text between the README's markers for `name`."""
     begin, end = block_markers(name)
     if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
-        raise ExperimentError(f"--readme {readme} has no placeholder for {name} (one line "
-                              f"'{begin}' and, after it, one line '{end}'): add it where the "
-                              "study's section belongs, or leave out --readme")
+        raise ExperimentError(
+            f"--readme {readme} has no placeholder for {name} (one line "
+            f"'{begin}' and, after it, one line '{end}'): add it where the "
+            "study's section belongs, or leave out --readme"
+        )
     return text.index(begin) + len(begin), text.index(end)
 
 
@@ -224,8 +238,11 @@ def copy_run(run: Path, into: Path) -> None:
 def _shown(path: Path) -> str:
     """A path as the files record it: relative to the working directory where it lies in it."""
     try:
-        return Path(os.path.relpath(path.resolve(), Path.cwd().resolve())).as_posix() \
-            if path.resolve().is_relative_to(Path.cwd().resolve()) else str(path.resolve())
+        return (
+            Path(os.path.relpath(path.resolve(), Path.cwd().resolve())).as_posix()
+            if path.resolve().is_relative_to(Path.cwd().resolve())
+            else str(path.resolve())
+        )
     except ValueError:
         return str(path)
 
@@ -249,36 +266,58 @@ def readme_section(study: Path, name: str, readme: Path) -> str:
     """The README's section of a published study: what it holds, its verdicts and levels."""
     marker = json.loads((study / MARKER).read_text("utf-8"))
     link = Path(os.path.relpath(study.resolve(), readme.resolve().parent)).as_posix()
-    trainings = [json.loads((study / "runs" / run / "training.json").read_text("utf-8"))
-                 for run in marker["runs"]]
+    trainings = [
+        json.loads((study / "runs" / run / "training.json").read_text("utf-8"))
+        for run in marker["runs"]
+    ]
     rates = [t["steps_per_second"] for t in trainings if t.get("steps_per_second")]
     steps = sorted({t["steps"] for t in trainings})
     lines = [
         f"*Filled in by `{MADE_BY}` from `{', '.join(marker['source'])}`; do not edit between "
-        "the markers.*", "",
+        "the markers.*",
+        "",
         f"**Published**: {marker['published_runs']} of {marker['grid_runs']} runs of the grid "
         f"({len(marker['agents'])} agents x seeds {' '.join(map(str, marker['seeds']))}), "
         f"{', '.join(f'{s:,}' for s in steps)} steps each"
-        + ("." if marker["complete"] else
-           f"; **incomplete**: {len(marker['not_published'])} runs not finished or not there "
-           "yet, listed in `PUBLISHED.json`, and every verdict below is over the runs "
-           "published so far."),
+        + (
+            "."
+            if marker["complete"]
+            else f"; **incomplete**: {len(marker['not_published'])} runs not finished or not there "
+            "yet, listed in `PUBLISHED.json`, and every verdict below is over the runs "
+            "published so far."
+        ),
     ]
     if rates:
-        lines += ["", f"Training speed of the published runs (`training.json`, last session, "
-                      f"evaluations included): {min(rates):,.0f}-{max(rates):,.0f} steps/s per "
-                      "run."]
-    lines += ["", f"Files: [`{link}/report.md`]({link}/report.md) (table and figures), "
-                  f"[`{link}/findings.md`]({link}/findings.md) (the rule, every comparison, "
-                  "per-run values).", "",
-              findings.verdict_table([study / "runs"]), findings.levels_table([study / "runs"])]
+        lines += [
+            "",
+            f"Training speed of the published runs (`training.json`, last session, "
+            f"evaluations included): {min(rates):,.0f}-{max(rates):,.0f} steps/s per "
+            "run.",
+        ]
+    lines += [
+        "",
+        f"Files: [`{link}/report.md`]({link}/report.md) (table and figures), "
+        f"[`{link}/findings.md`]({link}/findings.md) (the rule, every comparison, "
+        "per-run values).",
+        "",
+        findings.verdict_table([study / "runs"]),
+        findings.levels_table([study / "runs"]),
+    ]
     return "\n".join(lines)
 
 
-def publish(paths, into, seeds: Optional[list] = None, agents: Optional[list] = None,
-            allow_incomplete: bool = False, allow_mixed: bool = False, episodes: int = 5,
-            readme: Optional[Path] = None, evaluate: Optional[Callable] = None,
-            log=print) -> Path:
+def publish(
+    paths,
+    into,
+    seeds: list | None = None,
+    agents: list | None = None,
+    allow_incomplete: bool = False,
+    allow_mixed: bool = False,
+    episodes: int = 5,
+    readme: Path | None = None,
+    evaluate: Callable | None = None,
+    log=print,
+) -> Path:
     """`dlreward publish` (module docstring). Returns the published folder."""
     if evaluate is None:
         evaluate = evaluate_runs
@@ -301,11 +340,15 @@ def publish(paths, into, seeds: Optional[list] = None, agents: Optional[list] = 
     except BaseException as error:
         shutil.rmtree(built, ignore_errors=True)
         if isinstance(error, Exception):
-            raise ExperimentError(f"publishing into {target} failed, nothing was replaced "
-                                  f"({type(error).__name__}: {error})") from error
+            raise ExperimentError(
+                f"publishing into {target} failed, nothing was replaced "
+                f"({type(error).__name__}: {error})"
+            ) from error
         raise
-    log(f"published {plural(len(plan.runs), 'run')} into {target}"
-        + ("" if plan.complete else f" ({len(_problems(plan))} of the grid not yet)"))
+    log(
+        f"published {plural(len(plan.runs), 'run')} into {target}"
+        + ("" if plan.complete else f" ({len(_problems(plan))} of the grid not yet)")
+    )
     if readme is not None:
         fill_readme(Path(readme), target.name, readme_section(target, target.name, Path(readme)))
         log(f"filled its section of {readme}")
@@ -316,27 +359,39 @@ def _refuse(plan: Plan, sources: list, allow_incomplete: bool, allow_mixed: bool
     """A user error for a study that must not be published as asked: nothing finished, an
     unfinished study or a mixed one (unless allowed)."""
     if not plan.runs:
-        raise ExperimentError(f"nothing to publish: no finished run in "
-                              f"{', '.join(map(str, sources))} ({_listed(_problems(plan))})")
+        raise ExperimentError(
+            f"nothing to publish: no finished run in "
+            f"{', '.join(map(str, sources))} ({_listed(_problems(plan))})"
+        )
     if not plan.complete and not allow_incomplete:
-        raise ExperimentError(f"the study is incomplete: {_listed(_problems(plan))}. Publish "
-                              "when it is whole, or pass --allow-incomplete to publish the "
-                              f"{plural(len(plan.runs), 'finished run')} and list the rest")
+        raise ExperimentError(
+            f"the study is incomplete: {_listed(_problems(plan))}. Publish "
+            "when it is whole, or pass --allow-incomplete to publish the "
+            f"{plural(len(plan.runs), 'finished run')} and list the rest"
+        )
     if plan.mixed and not allow_mixed:
-        raise ExperimentError(f"a mixed study: the runs differ in {', '.join(plan.mixed)}, so "
-                              "they are not seeds of one experiment; publish them apart, or "
-                              "pass --allow-mixed")
+        raise ExperimentError(
+            f"a mixed study: the runs differ in {', '.join(plan.mixed)}, so "
+            "they are not seeds of one experiment; publish them apart, or "
+            "pass --allow-mixed"
+        )
 
 
-def _build(built: Path, target: Path, plan: Plan, sources: list, episodes: int, evaluate: Callable,
-           log) -> None:
+def _build(
+    built: Path, target: Path, plan: Plan, sources: list, episodes: int, evaluate: Callable, log
+) -> None:
     """The study's folder, in `built` beside `target`: the runs copied, their evaluation
     (recorded under the target's name), the report, the findings and the marker."""
     for state in plan.runs:
         copy_run(state.run, built / "runs" / state.run.name)
     shown = _shown(target)
-    evaluate([built / "runs"], out=built, episodes=episodes, log=log,
-             recorded_as=lambda run: f"{shown}/runs/{Path(run).name}")
+    evaluate(
+        [built / "runs"],
+        out=built,
+        episodes=episodes,
+        log=log,
+        recorded_as=lambda run: f"{shown}/runs/{Path(run).name}",
+    )
     write_report([built / "runs"], out=built)
     (built / "findings.md").write_text(findings.document([built / "runs"]), "utf-8")
     marker = {

@@ -40,7 +40,6 @@ import math
 import textwrap
 import warnings
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -70,8 +69,7 @@ TABLE_COLUMNS = (
     ("speeding_steps", "speeding steps", "{:.1f}"),
     ("speeding_events", "speeding events", "{:.1f}"),
     ("max_kmh_over", "max km/h over (max over runs)", "{:.1f}"),
-    ("reference_monitor_violations", "violations of Configuration 2's slc (every agent)",
-     "{:.1f}"),
+    ("reference_monitor_violations", "violations of Configuration 2's slc (every agent)", "{:.1f}"),
     ("monitor_violations", "violations of its own training monitor", "{:.1f}"),
     ("mean_kmh_below_limit", "mean v_des - v (km/h)", "{:.1f}"),
     ("reached_end", "reached end", "{:.0%}"),
@@ -95,7 +93,7 @@ def _pyplot():
     return plt
 
 
-def training_curves(runs: list, smoothing: float) -> Optional[tuple]:
+def training_curves(runs: list, smoothing: float) -> tuple | None:
     """(epochs, smoothed curves: runs x epochs) over the runs' common evaluation epochs; None if
     no run has any."""
     curves = [read_metrics(run) for run in runs]
@@ -107,7 +105,7 @@ def training_curves(runs: list, smoothing: float) -> Optional[tuple]:
         return None
     smoothed = []
     for curve in curves:
-        by_epoch = dict(zip(curve["epoch"], curve["eval_return"]))
+        by_epoch = dict(zip(curve["epoch"], curve["eval_return"], strict=True))
         smoothed.append(exponential_moving_average([by_epoch[e] for e in common], smoothing))
     return np.array(common), np.array(smoothed)
 
@@ -130,8 +128,9 @@ def position_lines(runs: list, column: str, cumulative: bool = False) -> tuple:
         values = np.cumsum(trajectory[column]) if cumulative else trajectory[column]
         # positions never decrease (the car cannot reverse); keep the last value at each position
         keep = np.append(np.diff(position) > 0, True)
-        lines.append(np.interp(POSITION_GRID, position[keep], values[keep],
-                               left=np.nan, right=np.nan))
+        lines.append(
+            np.interp(POSITION_GRID, position[keep], values[keep], left=np.nan, right=np.nan)
+        )
     return lines, used, still
 
 
@@ -147,23 +146,23 @@ def _legend_label(group, used: int, still: int = 0) -> str:
     total = len(group.runs)
     count = plural(used, "run") if used == total else f"{used} of {plural(total, 'run')}"
     if still:
-        count += (f"; {still} never moves: no line" if still == 1
-                  else f"; {still} never move: no line")
+        count += (
+            f"; {still} never moves: no line" if still == 1 else f"; {still} never move: no line"
+        )
     return f"{group.label} ({count})"
 
 
-def _warmup_epochs(configs: list) -> Optional[float]:
+def _warmup_epochs(configs: list) -> float | None:
     """Where epochs count from step 0, the warm-up's length in epochs (the same for every run),
     else None (epochs counted after the warm-up, or runs that differ)."""
-    spans = {(c.learning_starts / c.epoch_steps) if c.epoch_origin == 0 else None
-             for c in configs}
+    spans = {(c.learning_starts / c.epoch_steps) if c.epoch_origin == 0 else None for c in configs}
     if len(spans) != 1:
         return None
     span = spans.pop()
     return span if span else None
 
 
-def _learning_epoch_offset(configs: list) -> Optional[float]:
+def _learning_epoch_offset(configs: list) -> float | None:
     """What to add to a learning epoch (the paper's count) to place it on these runs' epoch
     axis; None where the runs count differently."""
     offsets = {(c.learning_starts - c.epoch_origin) / c.epoch_steps for c in configs}
@@ -184,12 +183,21 @@ def draw_training_return(groups: list, path: Path, smoothing: float) -> bool:
     axes.set_xlabel(_epoch_label(configs))
     axes.set_ylabel("evaluation return (training reward)")
     axes.set_title(f"Fig. 4: accumulated reward across evaluations (EMA, w = {smoothing})")
-    caption = ("Thick: the mean over seeds of each agent's EMA-smoothed evaluation return, in its "
-               "own training reward (not comparable across agents); thin: each seed; "
-               + (f"band: {_band_name(most_seeds)}." if most_seeds > 1 else "one seed: no band."))
-    return _save(plt, figure, axes, path, drawn,
-                 "no training evaluations yet (metrics.csv is empty: steps < one evaluation "
-                 "interval?)", handles, caption)
+    caption = (
+        "Thick: the mean over seeds of each agent's EMA-smoothed evaluation return, in its "
+        "own training reward (not comparable across agents); thin: each seed; "
+        + (f"band: {_band_name(most_seeds)}." if most_seeds > 1 else "one seed: no band.")
+    )
+    return _save(
+        plt,
+        figure,
+        axes,
+        path,
+        drawn,
+        "no training evaluations yet (metrics.csv is empty: steps < one evaluation interval?)",
+        handles,
+        caption,
+    )
 
 
 def _draw_return_curves(axes, groups: list, smoothing: float, offset) -> tuple:
@@ -210,8 +218,15 @@ def _draw_return_curves(axes, groups: list, smoothing: float, offset) -> tuple:
             axes.fill_between(epochs, low, high, color=color, alpha=BAND_ALPHA, linewidth=0)
         if offset is not None and group.agent in PAPER_LEVELS:
             level, epoch = PAPER_LEVELS[group.agent]
-            axes.plot([epoch + offset], [level], marker="*", markersize=13, color=color,
-                      markeredgecolor="black", linestyle="none")
+            axes.plot(
+                [epoch + offset],
+                [level],
+                marker="*",
+                markersize=13,
+                color=color,
+                markeredgecolor="black",
+                linestyle="none",
+            )
         drawn, most_seeds = True, max(most_seeds, len(curves))
         last_epoch = max(last_epoch, float(epochs[-1]))
     return drawn, most_seeds, last_epoch
@@ -227,26 +242,49 @@ def _mark_warmup_and_paper(axes, configs: list, offset, last_epoch: float) -> li
     warmup = _warmup_epochs(configs)
     if warmup:
         axes.axvspan(0, warmup, color="0.6", alpha=0.25, linewidth=0)
-        handles.append(Patch(color="0.6", alpha=0.25, label=f"warm-up: epochs 0-{warmup:.0f} "
-                                                             "(random actions, no learning)"))
+        handles.append(
+            Patch(
+                color="0.6",
+                alpha=0.25,
+                label=f"warm-up: epochs 0-{warmup:.0f} (random actions, no learning)",
+            )
+        )
     if offset is None:
         return handles
     first = min(epoch for _, epoch in PAPER_LEVELS.values())
     last = max(epoch for _, epoch in PAPER_LEVELS.values())
     if last_epoch < first + offset:  # a short run: its epochs, not the paper's 3,000
         axes.set_xlim(0, last_epoch * 1.02)
-        handles.append(Patch(color="none", label=f"the paper's convergence (learning epochs "
-                                                 f"{first:,}-{last:,}) lies beyond these "
-                                                 f"runs' {last_epoch:,.0f} epochs"))
+        handles.append(
+            Patch(
+                color="none",
+                label=f"the paper's convergence (learning epochs "
+                f"{first:,}-{last:,}) lies beyond these "
+                f"runs' {last_epoch:,.0f} epochs",
+            )
+        )
         return handles
     axes.axvspan(first + offset, last + offset, color=PAPER_SPAN_COLOR, alpha=0.35, linewidth=0)
     shift = f", here epochs {first + offset:,.0f}-{last + offset:,.0f}" if offset else ""
-    handles.append(Patch(color=PAPER_SPAN_COLOR, alpha=0.35,
-                         label=f"the paper's convergence: learning epochs {first:,}-"
-                               f"{last:,}{shift}"))
-    handles.append(Line2D([], [], marker="*", markersize=11, color="0.5",
-                          markeredgecolor="black", linestyle="none",
-                          label="the paper's converged level and epoch, per agent"))
+    handles.append(
+        Patch(
+            color=PAPER_SPAN_COLOR,
+            alpha=0.35,
+            label=f"the paper's convergence: learning epochs {first:,}-{last:,}{shift}",
+        )
+    )
+    handles.append(
+        Line2D(
+            [],
+            [],
+            marker="*",
+            markersize=11,
+            color="0.5",
+            markeredgecolor="black",
+            linestyle="none",
+            label="the paper's converged level and epoch, per agent",
+        )
+    )
     axes.set_xlim(0, max(last_epoch, last + offset) * 1.02)
     return handles
 
@@ -258,8 +296,9 @@ def _seed_legend(most_seeds: int) -> list:
 
     handles = [Line2D([], [], color="0.3", label="thin: each seed", **SEED_LINE)]
     if most_seeds > 1:
-        handles.append(Patch(color="0.3", alpha=BAND_ALPHA,
-                             label="band: " + _band_name(most_seeds)))
+        handles.append(
+            Patch(color="0.3", alpha=BAND_ALPHA, label="band: " + _band_name(most_seeds))
+        )
     return handles
 
 
@@ -295,8 +334,16 @@ def _draw_zones(axes, speed_gap: bool) -> list:
         axes.axvline(edge, color="0.35", linestyle=":", linewidth=1.0)
     for k, limit in enumerate(DETERMINISTIC_LIMITS_KMH):
         middle = (ZONE_EDGES_M[k] + ZONE_EDGES_M[k + 1]) / 2
-        axes.text(middle, 1.01, f"{limit:.0f} km/h", transform=axes.get_xaxis_transform(),
-                  ha="center", va="bottom", fontsize=8, color="0.25")
+        axes.text(
+            middle,
+            1.01,
+            f"{limit:.0f} km/h",
+            transform=axes.get_xaxis_transform(),
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            color="0.25",
+        )
     handles = [Line2D([], [], color="0.35", linestyle=":", label="speed-limit sign (zone edge)")]
     if speed_gap:
         k = DETERMINISTIC_LIMITS_KMH.index(80.0)
@@ -304,16 +351,37 @@ def _draw_zones(axes, speed_gap: bool) -> list:
         reached = (1.0 - REACHED) * 80.0  # v_des - v at 95% of 80 km/h
         axes.hlines(0.0, start, end, color="black", linewidth=1.6)
         axes.hlines(reached, start, end, color="black", linewidth=1.2, linestyle="--")
-        handles += [Line2D([], [], color="black", linewidth=1.6,
-                           label="v = v_des (in the 80 km/h zone: 80 km/h)"),
-                    Line2D([], [], color="black", linewidth=1.2, linestyle="--",
-                           label=f"{REACHED:.0%} of 80 km/h (v = {REACHED * 80:.0f} km/h)")]
+        handles += [
+            Line2D(
+                [],
+                [],
+                color="black",
+                linewidth=1.6,
+                label="v = v_des (in the 80 km/h zone: 80 km/h)",
+            ),
+            Line2D(
+                [],
+                [],
+                color="black",
+                linewidth=1.2,
+                linestyle="--",
+                label=f"{REACHED:.0%} of 80 km/h (v = {REACHED * 80:.0f} km/h)",
+            ),
+        ]
     return handles
 
 
-def draw_over_position(groups: list, path: Path, column: str, cumulative: bool,
-                       ylabel: str, title: str, zero_line: bool = False,
-                       speed_gap: bool = False, caption: str = "") -> bool:
+def draw_over_position(
+    groups: list,
+    path: Path,
+    column: str,
+    cumulative: bool,
+    ylabel: str,
+    title: str,
+    zero_line: bool = False,
+    speed_gap: bool = False,
+    caption: str = "",
+) -> bool:
     from matplotlib.lines import Line2D
 
     plt = _pyplot()
@@ -341,27 +409,57 @@ def draw_over_position(groups: list, path: Path, column: str, cumulative: bool,
     axes.set_xlabel("position (m)")
     axes.set_ylabel(ylabel)
     axes.set_title(title, pad=16)
-    return _save(plt, figure, axes, path, drawn,
-                 "no evaluation trajectories yet (run `dlreward evaluate` first)", handles,
-                 caption)
+    return _save(
+        plt,
+        figure,
+        axes,
+        path,
+        drawn,
+        "no evaluation trajectories yet (run `dlreward evaluate` first)",
+        handles,
+        caption,
+    )
 
 
-def _save(plt, figure, axes, path: Path, drawn: bool, no_data: str, extra_handles=(),
-          caption: str = "") -> bool:
+def _save(
+    plt, figure, axes, path: Path, drawn: bool, no_data: str, extra_handles=(), caption: str = ""
+) -> bool:
     """Grid, a legend if any line was drawn (else `no_data` across the axes) beside the axes,
     the caption under them, then write the PNG and free the figure."""
     axes.grid(alpha=0.3)
     if drawn:
         handles, _ = axes.get_legend_handles_labels()
-        axes.legend(handles=handles + list(extra_handles), loc="upper center",
-                    bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8, frameon=False)
+        axes.legend(
+            handles=handles + list(extra_handles),
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.12),
+            ncol=2,
+            fontsize=8,
+            frameon=False,
+        )
     else:
-        axes.text(0.5, 0.5, no_data, transform=axes.transAxes, ha="center", va="center",
-                  wrap=True, fontsize=10, color="0.3")
+        axes.text(
+            0.5,
+            0.5,
+            no_data,
+            transform=axes.transAxes,
+            ha="center",
+            va="center",
+            wrap=True,
+            fontsize=10,
+            color="0.3",
+        )
     figure.tight_layout(rect=(0, 0.05 if caption else 0, 1, 1))
     if caption:
-        figure.text(0.01, 0.01, textwrap.fill(caption, 190), fontsize=CAPTION_FONT,
-                    color="0.2", va="bottom", ha="left")
+        figure.text(
+            0.01,
+            0.01,
+            textwrap.fill(caption, 190),
+            fontsize=CAPTION_FONT,
+            color="0.2",
+            va="bottom",
+            ha="left",
+        )
     figure.savefig(path, dpi=120)
     plt.close(figure)
     return drawn
@@ -392,8 +490,9 @@ def _training_columns(group, smoothing: float, band: float) -> dict:
         metrics = read_metrics(run)
         if not metrics.get("epoch"):
             continue
-        convergence.append(epochs_until_convergence(metrics["epoch"], metrics["eval_return"],
-                                                    smoothing, band))
+        convergence.append(
+            epochs_until_convergence(metrics["epoch"], metrics["eval_return"], smoothing, band)
+        )
         finals.append(exponential_moving_average(metrics["eval_return"], smoothing)[-1])
     columns = {}
     converged = [epoch for epoch in convergence if epoch is not None]
@@ -403,17 +502,23 @@ def _training_columns(group, smoothing: float, band: float) -> dict:
     elif not converged:
         columns["epochs_until_convergence_text"] = "not converged"
     else:
-        columns.update(epochs_until_convergence=estimate.mean,
-                       epochs_until_convergence_low=estimate.low,
-                       epochs_until_convergence_high=estimate.high)
+        columns.update(
+            epochs_until_convergence=estimate.mean,
+            epochs_until_convergence_low=estimate.low,
+            epochs_until_convergence_high=estimate.high,
+        )
         if len(converged) < len(convergence):
             columns["epochs_until_convergence_text"] = (
                 f"{estimate.mean:.0f} ({len(converged)} of {plural(len(convergence), 'run')} "
-                "converged)")
+                "converged)"
+            )
     final = bootstrap_mean(finals)
     if final is not None:
-        columns.update(final_smoothed_return=final.mean, final_smoothed_return_low=final.low,
-                       final_smoothed_return_high=final.high)
+        columns.update(
+            final_smoothed_return=final.mean,
+            final_smoothed_return_low=final.low,
+            final_smoothed_return_high=final.high,
+        )
     return columns
 
 
@@ -424,8 +529,11 @@ def metrics_table(groups: list, smoothing: float, band: float) -> list:
     for group in groups:
         # each evaluation belongs to the folder it is read from: `run` inside it names where
         # the run was when evaluated, which a copied folder (docs/results) no longer is
-        evaluations = [json.loads((run / "evaluation.json").read_text()) | {"run": str(run)}
-                       for run in group.runs if (run / "evaluation.json").is_file()]
+        evaluations = [
+            json.loads((run / "evaluation.json").read_text()) | {"run": str(run)}
+            for run in group.runs
+            if (run / "evaluation.json").is_file()
+        ]
         row = summarize_runs(evaluations)[0] if evaluations else {}
         row.update(label=group.label, runs=len(group.runs), evaluated_runs=len(evaluations))
         # the evaluation's intervals are over the evaluated runs: say so where that is fewer
@@ -439,35 +547,40 @@ def metrics_table(groups: list, smoothing: float, band: float) -> list:
 def training_caption(groups: list) -> str:
     """The algorithm and training protocol of the groups, in one line (`config.protocol_text`):
     one text for all, or one per group where they differ."""
-    texts = {group.label: protocol_text(load_config(group.runs[0] / "config.json"))
-             for group in groups}
+    texts = {
+        group.label: protocol_text(load_config(group.runs[0] / "config.json")) for group in groups
+    }
     if len(set(texts.values())) == 1:
         return f"Training: {next(iter(texts.values()))}."
     return "Training: " + "; ".join(f"{label}: {text}" for label, text in texts.items()) + "."
 
 
 FIGURE_CAPTIONS = {
-    "fig4_training_return.png":
-        "Fig. 4. Thick lines: each agent's mean over seeds of the EMA-smoothed evaluation "
-        "return, in its own training reward (so not comparable across agents); thin lines: each "
-        "seed; band: the 95% percentile-bootstrap interval of the mean over seeds (with 2 or 3 "
-        "seeds that is the lowest to the highest seed). Grey: the warm-up, where epochs count "
-        "from step 0. Shaded (yellow): the learning epochs at which the paper reports convergence "
-        "(1,250-3,000); stars: the paper's converged level and epoch per agent.",
-    "fig5a_baseline_reward.png":
-        "Fig. 5a. Accumulated baseline reward (2) over position in the final policy's "
-        "evaluation episode, comparable across agents. Thick: the mean over seeds; thin: each "
-        "seed (no band). Dotted: the speed-limit signs, with each zone's limit above the plot "
-        "(the 80 km/h line and its 95% are in Fig. 5b and the speed plot: this axis is reward).",
-    "fig5b_speed_gap.png":
+    "fig4_training_return.png": (
+        "Fig. 4. Thick lines: each agent's mean over seeds of the EMA-smoothed evaluation return, "
+        "in its own training reward (so not comparable across agents); thin lines: each seed; "
+        "band: the 95% percentile-bootstrap interval of the mean over seeds (with 2 or 3 seeds "
+        "that is the lowest to the highest seed). Grey: the warm-up, where epochs count from step "
+        "0. Shaded (yellow): the learning epochs at which the paper reports convergence "
+        "(1,250-3,000); stars: the paper's converged level and epoch per agent."
+    ),
+    "fig5a_baseline_reward.png": (
+        "Fig. 5a. Accumulated baseline reward (2) over position in the final policy's evaluation "
+        "episode, comparable across agents. Thick: the mean over seeds; thin: each seed (no band). "
+        "Dotted: the speed-limit signs, with each zone's limit above the plot (the 80 km/h line "
+        "and its 95% are in Fig. 5b and the speed plot: this axis is reward)."
+    ),
+    "fig5b_speed_gap.png": (
         "Fig. 5b. v_des - v over position (above 0: slower than the limit; below 0: speeding). "
         "Thick: the mean over seeds; thin: each seed (no band; a mean hides single runs' "
-        "overshoots). In the 80 km/h zone the solid line is v = 80 km/h and the dashed one 95% "
-        "of it (76 km/h), the threshold of \"reaches 80 km/h\" in `findings.md`.",
-    "fig5c_speed.png":
+        "overshoots). In the 80 km/h zone the solid line is v = 80 km/h and the dashed one 95% of "
+        'it (76 km/h), the threshold of "reaches 80 km/h" in `findings.md`.'
+    ),
+    "fig5c_speed.png": (
         "Not a figure of the paper: the speed itself over position, the view the finding on "
-        "LCRS(2) (\"reaches 80 km/h late\") is judged in. Thick: the mean over seeds; thin: "
-        "each seed; black: the limit; dashed: 95% of 80 km/h.",
+        'LCRS(2) ("reaches 80 km/h late") is judged in. Thick: the mean over seeds; thin: each '
+        "seed; black: the limit; dashed: 95% of 80 km/h."
+    ),
 }
 
 
@@ -495,12 +608,21 @@ def draw_speed(groups: list, path: Path) -> bool:
     limits = list(DETERMINISTIC_LIMITS_KMH)
     axes.step(edges, limits + limits[-1:], where="post", color="black", linewidth=1.4)
     k = DETERMINISTIC_LIMITS_KMH.index(80.0)
-    axes.hlines(REACHED * 80.0, edges[k], edges[k + 1], color="black", linestyle="--",
-                linewidth=1.2)
+    axes.hlines(
+        REACHED * 80.0, edges[k], edges[k + 1], color="black", linestyle="--", linewidth=1.2
+    )
     handles = _draw_zones(axes, speed_gap=False)
-    handles += [Line2D([], [], color="black", linewidth=1.4, label="speed limit"),
-                Line2D([], [], color="black", linestyle="--", linewidth=1.2,
-                       label=f"{REACHED:.0%} of 80 km/h ({REACHED * 80:.0f} km/h)")]
+    handles += [
+        Line2D([], [], color="black", linewidth=1.4, label="speed limit"),
+        Line2D(
+            [],
+            [],
+            color="black",
+            linestyle="--",
+            linewidth=1.2,
+            label=f"{REACHED:.0%} of 80 km/h ({REACHED * 80:.0f} km/h)",
+        ),
+    ]
     if drawn:
         handles.append(Line2D([], [], color="0.3", label="thin: each seed", **SEED_LINE))
     axes.set_xlim(POSITION_GRID[0], POSITION_GRID[-1])
@@ -508,17 +630,27 @@ def draw_speed(groups: list, path: Path) -> bool:
     axes.set_xlabel("position (m)")
     axes.set_ylabel("speed (km/h)")
     axes.set_title("Speed over position in the final evaluation (not in the paper)", pad=16)
-    return _save(plt, figure, axes, path, drawn,
-                 "no evaluation trajectories yet (run `dlreward evaluate` first)", handles,
-                 FIGURE_CAPTIONS["fig5c_speed.png"])
+    return _save(
+        plt,
+        figure,
+        axes,
+        path,
+        drawn,
+        "no evaluation trajectories yet (run `dlreward evaluate` first)",
+        handles,
+        FIGURE_CAPTIONS["fig5c_speed.png"],
+    )
 
 
 def _table(rows: list) -> list:
-    lines = ["| " + " | ".join(title for _, title, _ in TABLE_COLUMNS) + " |",
-             "|" + "---|" * len(TABLE_COLUMNS)]
+    lines = [
+        "| " + " | ".join(title for _, title, _ in TABLE_COLUMNS) + " |",
+        "|" + "---|" * len(TABLE_COLUMNS),
+    ]
     for row in rows:
-        lines.append("| " + " | ".join(_cell(row, key, pattern)
-                                       for key, _, pattern in TABLE_COLUMNS) + " |")
+        lines.append(
+            "| " + " | ".join(_cell(row, key, pattern) for key, _, pattern in TABLE_COLUMNS) + " |"
+        )
     return lines
 
 
@@ -527,22 +659,32 @@ def best_table(groups: list) -> list:
     group that kept them; [] where none did."""
     rows = []
     for group in groups:
-        evaluations = [json.loads((run / "evaluation_best.json").read_text()) | {"run": str(run)}
-                       for run in group.runs if (run / "evaluation_best.json").is_file()]
+        evaluations = [
+            json.loads((run / "evaluation_best.json").read_text()) | {"run": str(run)}
+            for run in group.runs
+            if (run / "evaluation_best.json").is_file()
+        ]
         if not evaluations:
             continue
         row = summarize_runs(evaluations)[0]
         epochs = [e.get("best_epoch") for e in evaluations]
-        row.update(label=group.label, runs=len(evaluations),
-                   epochs_until_convergence_text="n/a (best model)",
-                   final_smoothed_return_text="best at epochs " + ", ".join(
-                       "?" if e is None else str(e) for e in epochs))
+        row.update(
+            label=group.label,
+            runs=len(evaluations),
+            epochs_until_convergence_text="n/a (best model)",
+            final_smoothed_return_text="best at epochs "
+            + ", ".join("?" if e is None else str(e) for e in epochs),
+        )
         rows.append(row)
     return rows
 
 
-def write_report(paths, out: Optional[Path] = None, smoothing: float = DEFAULT_SMOOTHING,
-                 band: float = DEFAULT_CONVERGENCE_BAND) -> Path:
+def write_report(
+    paths,
+    out: Path | None = None,
+    smoothing: float = DEFAULT_SMOOTHING,
+    band: float = DEFAULT_CONVERGENCE_BAND,
+) -> Path:
     """`dlreward report`: the figures and `report.md` into `out` (default `<first path>/report`)."""
     runs = find_runs(paths)
     out = Path(out) if out is not None else Path(paths[0]) / "report"
@@ -551,16 +693,28 @@ def write_report(paths, out: Optional[Path] = None, smoothing: float = DEFAULT_S
 
     figures = {
         "fig4_training_return.png": draw_training_return(
-            groups, out / "fig4_training_return.png", smoothing),
+            groups, out / "fig4_training_return.png", smoothing
+        ),
         "fig5a_baseline_reward.png": draw_over_position(
-            groups, out / "fig5a_baseline_reward.png", "baseline_reward", True,
+            groups,
+            out / "fig5a_baseline_reward.png",
+            "baseline_reward",
+            True,
             "accumulated baseline reward (2)",
             "Fig. 5a: accumulated baseline reward in the final evaluation",
-            caption=FIGURE_CAPTIONS["fig5a_baseline_reward.png"]),
+            caption=FIGURE_CAPTIONS["fig5a_baseline_reward.png"],
+        ),
         "fig5b_speed_gap.png": draw_over_position(
-            groups, out / "fig5b_speed_gap.png", "vdes_minus_v_kmh", False,
-            "v_des - v (km/h)", "Fig. 5b: distance to the speed limit", zero_line=True,
-            speed_gap=True, caption=FIGURE_CAPTIONS["fig5b_speed_gap.png"]),
+            groups,
+            out / "fig5b_speed_gap.png",
+            "vdes_minus_v_kmh",
+            False,
+            "v_des - v (km/h)",
+            "Fig. 5b: distance to the speed limit",
+            zero_line=True,
+            speed_gap=True,
+            caption=FIGURE_CAPTIONS["fig5b_speed_gap.png"],
+        ),
         "fig5c_speed.png": draw_speed(groups, out / "fig5c_speed.png"),
     }
     rows = metrics_table(groups, smoothing, band)
@@ -570,29 +724,42 @@ def write_report(paths, out: Optional[Path] = None, smoothing: float = DEFAULT_S
         lines.append(f"- {group.label}: {plural(len(group.runs), 'run')} (seeds {seeds})")
     varying = differing_settings(groups)
     if varying:
-        lines += ["", f"**Mixed settings**: the groups were trained with different "
-                      f"{', '.join(varying)} (in the labels); compare them with care."]
+        lines += [
+            "",
+            f"**Mixed settings**: the groups were trained with different "
+            f"{', '.join(varying)} (in the labels); compare them with care.",
+        ]
     lines += ["", training_caption(groups)]
-    lines += ["", "Metrics of the final policy per `dlreward evaluate` (mean per episode, then "
-              "the mean over runs with its 95% percentile-bootstrap interval over seeds in "
-              "brackets; with 2 or 3 seeds that interval is just the lowest and highest seed). "
-              "Monitor violations are steps per episode, under one monitor for every agent "
-              "(Configuration 2's slc, the monitor of the paper's finding on LCR(2) and "
-              "PBRS(2)) and under the agent's own training mapping (the baseline's: "
-              "Configuration 1, which it does not train on). Convergence: first "
-              f"evaluation epoch from which the EMA-smoothed (w = {smoothing}) evaluation return "
-              f"stays within ±{band:.0%} of the smoothed curve's range of its final value, for "
-              "at least 3 evaluations and a tenth of the curve; \"not converged\" otherwise.",
-              ""]
+    lines += [
+        "",
+        "Metrics of the final policy per `dlreward evaluate` (mean per episode, then "
+        "the mean over runs with its 95% percentile-bootstrap interval over seeds in "
+        "brackets; with 2 or 3 seeds that interval is just the lowest and highest seed). "
+        "Monitor violations are steps per episode, under one monitor for every agent "
+        "(Configuration 2's slc, the monitor of the paper's finding on LCR(2) and "
+        "PBRS(2)) and under the agent's own training mapping (the baseline's: "
+        "Configuration 1, which it does not train on). Convergence: first "
+        f"evaluation epoch from which the EMA-smoothed (w = {smoothing}) evaluation return "
+        f"stays within ±{band:.0%} of the smoothed curve's range of its final value, for "
+        'at least 3 evaluations and a tenth of the curve; "not converged" otherwise.',
+        "",
+    ]
     lines += _table(rows)
-    missing = [row["label"] for row in rows if row["evaluated_runs"] < len(
-        next(g for g in groups if g.label == row["label"]).runs)]
+    missing = [
+        row["label"]
+        for row in rows
+        if row["evaluated_runs"] < len(next(g for g in groups if g.label == row["label"]).runs)
+    ]
     if missing:
         lines += ["", f"Not evaluated (run `dlreward evaluate` first): {', '.join(missing)}."]
     best = best_table(groups)
     if best:
-        lines += ["", "The policies of each run's best training evaluation (`best_model.npz`, "
-                  "as the paper's training code keeps them), evaluated the same way:", ""]
+        lines += [
+            "",
+            "The policies of each run's best training evaluation (`best_model.npz`, "
+            "as the paper's training code keeps them), evaluated the same way:",
+            "",
+        ]
         lines += _table(best)
     lines.append("")
     for name, drawn in figures.items():

@@ -11,11 +11,20 @@ import json
 import shutil
 import time
 from pathlib import Path
-from typing import Optional
 
-METRIC_COLUMNS = ("epoch", "step", "eval_return", "eval_return_std", "eval_baseline_return",
-                  "eval_speeding_steps", "eval_max_kmh_over", "eval_monitor_violations",
-                  "eval_mean_kmh_below_limit", "eval_episode_steps", "wall_seconds")
+METRIC_COLUMNS = (
+    "epoch",
+    "step",
+    "eval_return",
+    "eval_return_std",
+    "eval_baseline_return",
+    "eval_speeding_steps",
+    "eval_max_kmh_over",
+    "eval_monitor_violations",
+    "eval_mean_kmh_below_limit",
+    "eval_episode_steps",
+    "wall_seconds",
+)
 CHECKPOINT = "checkpoint"
 
 
@@ -55,6 +64,7 @@ def drop_metrics_after(path: Path, step: int) -> None:
 
 def save_checkpoint(model, run: Path, clock: RunClock) -> None:
     """The SB3/SBX checkpoint: the model (networks, optimisers, step) and the replay buffer."""
+
     def write(folder: Path) -> None:
         model.save(folder / "model.zip")
         model.save_replay_buffer(folder / "replay_buffer.pkl")
@@ -79,7 +89,7 @@ def write_checkpoint(run: Path, write, step: int, clock: RunClock) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def checkpoint_folder(run: Path) -> Optional[Path]:
+def checkpoint_folder(run: Path) -> Path | None:
     """The complete checkpoint of a run, if any (`checkpoint.old` after an interrupted swap)."""
     for name in (CHECKPOINT, f"{CHECKPOINT}.old"):
         if (run / name / "state.json").is_file():
@@ -87,6 +97,6 @@ def checkpoint_folder(run: Path) -> Optional[Path]:
     return None
 
 
-def checkpoint_step(run: Path) -> Optional[int]:
+def checkpoint_step(run: Path) -> int | None:
     folder = checkpoint_folder(run)
     return json.loads((folder / "state.json").read_text())["step"] if folder else None

@@ -33,8 +33,9 @@ def sac_class(library: str):
         try:
             from sbx import SAC
         except ImportError:
-            raise ExperimentError("library sbx needs the sbx-rl package: "
-                                  "pip install -e '.[train,jax]'") from None
+            raise ExperimentError(
+                "library sbx needs the sbx-rl package: pip install -e '.[train,jax]'"
+            ) from None
         return SAC
     raise ExperimentError(f"unknown library {library!r}; choose one of {', '.join(LIBRARIES)}")
 
@@ -64,8 +65,10 @@ def build_sac(config: TrainConfig, env):
         gradient_steps=config.gradient_steps,
         ent_coef="auto",
         target_entropy=config.target_entropy,
-        policy_kwargs={"net_arch": list(config.hidden_layers),
-                       "activation_fn": _activation(config.library, config.activation)},
+        policy_kwargs={
+            "net_arch": list(config.hidden_layers),
+            "activation_fn": _activation(config.library, config.activation),
+        },
         seed=config.seed,
         device="cpu",
         verbose=0,
@@ -95,17 +98,21 @@ def numerics(library: str):
 
 
 # What each library needs beyond the core package, and the extra that installs it
-NEEDS = {"sb3": (("stable_baselines3", "train"), ("torch", "train")),
-         "sbx": (("stable_baselines3", "train"), ("sbx", "train"), ("jax", "jax")),
-         "jax": (("jax", "jax"), ("optax", "jax"))}
+NEEDS = {
+    "sb3": (("stable_baselines3", "train"), ("torch", "train")),
+    "sbx": (("stable_baselines3", "train"), ("sbx", "train"), ("jax", "jax")),
+    "jax": (("jax", "jax"), ("optax", "jax")),
+}
 
 
 def require(library: str) -> None:
     """A user error naming the extra to install where `library` cannot be imported."""
     for module, extra in NEEDS.get(library, ()):
         if importlib.util.find_spec(module) is None:
-            raise ExperimentError(f"--library {library} needs {module}, which is not installed: "
-                                  f"pip install 'dlreward[{extra}]'")
+            raise ExperimentError(
+                f"--library {library} needs {module}, which is not installed: "
+                f"pip install 'dlreward[{extra}]'"
+            )
 
 
 def limit_threads(library: str, threads: int) -> None:
@@ -117,8 +124,10 @@ def limit_threads(library: str, threads: int) -> None:
 
         torch.set_num_threads(threads)
     if library in ("sbx", "jax") and "jax" not in sys.modules:
-        os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false "
-                              f"intra_op_parallelism_threads={threads}")
+        os.environ.setdefault(
+            "XLA_FLAGS",
+            f"--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads={threads}",
+        )
 
 
 def library_versions(library: str) -> dict:

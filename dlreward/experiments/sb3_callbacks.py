@@ -47,8 +47,11 @@ class PeriodicEvaluation(BaseCallback):
 
     def evaluate(self) -> dict:
         # the same episodes (tracks, for the stochastic id) at every evaluation
-        episodes = run_episodes(deterministic_policy(self.model), self.envs,
-                                seed=self.config.seed + EVALUATION_SEED_OFFSET)
+        episodes = run_episodes(
+            deterministic_policy(self.model),
+            self.envs,
+            seed=self.config.seed + EVALUATION_SEED_OFFSET,
+        )
         mean = aggregate([episode_metrics(episode) for episode in episodes])
         row = {
             "epoch": self.num_timesteps // self.config.epoch_steps,
@@ -65,7 +68,7 @@ class PeriodicEvaluation(BaseCallback):
         }
         append_metrics_row(self.metrics_path, row)
         for key in METRIC_COLUMNS[2:-1]:
-            self.logger.record(f"eval/{key[len('eval_'):]}", row[key])
+            self.logger.record(f"eval/{key[len('eval_') :]}", row[key])
         self.logger.dump(self.num_timesteps)
         return row
 
@@ -89,8 +92,10 @@ class AnnounceLearning(BaseCallback):
 
     def _on_step(self) -> bool:
         if not self.announced and self.num_timesteps > self.learning_starts:
-            self.log(f"step {self.num_timesteps}: {self.learning_starts} warm-up steps of random "
-                     "actions done, learning begins")
+            self.log(
+                f"step {self.num_timesteps}: {self.learning_starts} warm-up steps of random "
+                "actions done, learning begins"
+            )
             self.announced = True
         return True
 

@@ -42,7 +42,6 @@ from dataclasses import dataclass
 from fractions import Fraction
 from itertools import combinations
 from math import comb
-from typing import Optional
 
 import numpy as np
 
@@ -93,8 +92,9 @@ def permutation_p_value(first, second, alternative: str = "greater") -> Fraction
     return Fraction(count, comb(n + m, n))
 
 
-def bootstrap_difference(first, second, confidence: float = CONFIDENCE,
-                         resamples: int = RESAMPLES, seed: int = 0) -> tuple:
+def bootstrap_difference(
+    first, second, confidence: float = CONFIDENCE, resamples: int = RESAMPLES, seed: int = 0
+) -> tuple:
     """(mean(first) - mean(second), low, high): the percentile-bootstrap interval of the
     difference, each group's seeds resampled with replacement within the group (seeded)."""
     x, y = _values(first), _values(second)
@@ -112,30 +112,36 @@ class Comparison:
 
     subject: str
     other: str
-    direction: str          # the paper's: the subject's values "greater" or "less"
-    difference: float       # mean(subject) - mean(other)
-    low: float              # its percentile-bootstrap interval
+    direction: str  # the paper's: the subject's values "greater" or "less"
+    difference: float  # mean(subject) - mean(other)
+    low: float  # its percentile-bootstrap interval
     high: float
-    p_paper: Fraction       # one-sided p in the paper's direction
-    p_against: Fraction     # one-sided p in the other direction
-    smallest_p: Fraction    # the smallest p these seed counts allow
+    p_paper: Fraction  # one-sided p in the paper's direction
+    p_against: Fraction  # one-sided p in the other direction
+    smallest_p: Fraction  # the smallest p these seed counts allow
 
     @property
     def in_paper_direction(self) -> bool:
         return self.difference > 0 if self.direction == "greater" else self.difference < 0
 
 
-def compare(subject: str, subject_values, other: str, other_values,
-            direction: str) -> Comparison:
+def compare(subject: str, subject_values, other: str, other_values, direction: str) -> Comparison:
     if direction not in DIRECTIONS:
         raise ValueError(f"direction must be one of {DIRECTIONS}, got {direction!r}")
     against = "less" if direction == "greater" else "greater"
     subject_values, other_values = list(subject_values), list(other_values)
     difference, low, high = bootstrap_difference(subject_values, other_values)
-    return Comparison(subject, other, direction, difference, low, high,
-                      permutation_p_value(subject_values, other_values, direction),
-                      permutation_p_value(subject_values, other_values, against),
-                      smallest_p_value(len(list(subject_values)), len(list(other_values))))
+    return Comparison(
+        subject,
+        other,
+        direction,
+        difference,
+        low,
+        high,
+        permutation_p_value(subject_values, other_values, direction),
+        permutation_p_value(subject_values, other_values, against),
+        smallest_p_value(len(list(subject_values)), len(list(other_values))),
+    )
 
 
 def comparison_verdict(comparisons: list) -> str:
@@ -171,7 +177,7 @@ def p_text(p: Fraction) -> str:
     return f"{float(p):.3g}" + ("" if p == 1 else f" ({p.numerator}/{p.denominator})")
 
 
-def closest(comparisons: list) -> Optional[Comparison]:
+def closest(comparisons: list) -> Comparison | None:
     """The comparison nearest to failing: the largest p in the paper's direction, then the
     smallest difference in it."""
     if not comparisons:

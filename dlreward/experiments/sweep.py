@@ -22,7 +22,6 @@ import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Optional
 
 from dlreward.experiments.config import ExperimentError, TrainConfig
 from dlreward.experiments.train import train, train_together, warnings_for
@@ -63,12 +62,25 @@ def run_job(job: list) -> list:
     exist; several runs of a job are stepped together (`train.train_together`)."""
     if len(job) == 1:
         return [train(job[0][0], job[0][1], resume=True, log=lambda message: None)]
-    return train_together([config for config, _ in job], [run for _, run in job], resume=True,
-                          log=lambda message: None)
+    return train_together(
+        [config for config, _ in job],
+        [run for _, run in job],
+        resume=True,
+        log=lambda message: None,
+    )
 
 
-def sweep(base: TrainConfig, agents, seeds, out, workers: int = 2, backend: str = "local",
-          ray_address: Optional[str] = None, log=print, seeds_together: int = 1) -> list:
+def sweep(
+    base: TrainConfig,
+    agents,
+    seeds,
+    out,
+    workers: int = 2,
+    backend: str = "local",
+    ray_address: str | None = None,
+    log=print,
+    seeds_together: int = 1,
+) -> list:
     """Train every (agent, seed); returns one `{"run", "ok", "summary" | "error"}` per run.
     `seeds_together` > 1 (`--library jax` only): up to that many seeds of an agent per job."""
     if workers < 1:
@@ -76,13 +88,17 @@ def sweep(base: TrainConfig, agents, seeds, out, workers: int = 2, backend: str 
     if seeds_together < 1:
         raise ExperimentError(f"seeds together must be at least 1, got {seeds_together}")
     if seeds_together > 1 and base.library != "jax":
-        raise ExperimentError("--seeds-together needs --library jax (one jitted loop for "
-                              f"several seeds), not {base.library}")
+        raise ExperimentError(
+            "--seeds-together needs --library jax (one jitted loop for "
+            f"several seeds), not {base.library}"
+        )
     jobs = together(sweep_jobs(base, agents, seeds, Path(out)), seeds_together)
     Path(out).mkdir(parents=True, exist_ok=True)
-    log(f"sweep: {sum(map(len, jobs))} runs ({', '.join(agents)} x seeds "
+    log(
+        f"sweep: {sum(map(len, jobs))} runs ({', '.join(agents)} x seeds "
         f"{', '.join(map(str, seeds))}) into {out}, backend {backend}"
-        + (f", up to {seeds_together} seeds per process" if seeds_together > 1 else ""))
+        + (f", up to {seeds_together} seeds per process" if seeds_together > 1 else "")
+    )
     for warning in warnings_for(jobs[0][0][0].resolved()):  # the workers' logs are silent
         log(f"sweep: warning: {warning}")
     if backend == "local":
@@ -100,8 +116,12 @@ def _sweep_local(jobs: list, workers: int, log) -> list:
     free_cpus = context.Queue()  # one item per worker: its CPU, or None (not pinned)
     for k in range(workers):
         free_cpus.put(cpus[k] if len(cpus) >= workers else None)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=_pin_to_a_free_cpu, initargs=(free_cpus,)) as pool:
+    with ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=context,
+        initializer=_pin_to_a_free_cpu,
+        initargs=(free_cpus,),
+    ) as pool:
         futures = {pool.submit(run_job, job): job for job in jobs}
         for future in as_completed(futures):
             try:
@@ -120,12 +140,14 @@ def _pin_to_a_free_cpu(free_cpus) -> None:
         os.sched_setaffinity(0, {cpu})
 
 
-def _sweep_ray(jobs: list, ray_address: Optional[str], log) -> list:
+def _sweep_ray(jobs: list, ray_address: str | None, log) -> list:
     try:
         import ray
     except ImportError:
-        raise ExperimentError("--backend ray needs Ray, which is not installed: "
-                              "pip install 'dlreward[ray]' (or use --backend local)") from None
+        raise ExperimentError(
+            "--backend ray needs Ray, which is not installed: "
+            "pip install 'dlreward[ray]' (or use --backend local)"
+        ) from None
     ray.init(address=ray_address, ignore_reinit_error=True)
     remote_job = ray.remote(num_cpus=1)(run_job)
     pending = {remote_job.remote(job): job for job in jobs}
@@ -142,7 +164,7 @@ def _sweep_ray(jobs: list, ray_address: Optional[str], log) -> list:
 
 def _finished(job: list, summaries: list, log) -> list:
     results = []
-    for (_, run), summary in zip(job, summaries):
+    for (_, run), summary in zip(job, summaries, strict=True):
         log(f"{run}: {summary['steps']} steps, {summary['steps_per_second']} steps/s")
         results.append({"run": str(run), "ok": True, "summary": summary})
     return results
@@ -151,5 +173,7 @@ def _finished(job: list, summaries: list, log) -> list:
 def _failed(job: list, error: Exception, log) -> list:
     for _, run in job:
         log(f"{run}: FAILED: {type(error).__name__}: {error}")
-    return [{"run": str(run), "ok": False, "error": f"{type(error).__name__}: {error}"}
-            for _, run in job]
+    return [
+        {"run": str(run), "ok": False, "error": f"{type(error).__name__}: {error}"}
+        for _, run in job
+    ]

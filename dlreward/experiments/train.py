@@ -38,7 +38,6 @@ import dataclasses
 import json
 import os
 from pathlib import Path
-from typing import Optional
 
 import dlreward
 from dlreward.experiments.agents import make_env
@@ -72,14 +71,18 @@ def warnings_for(config: TrainConfig) -> list:
     """What a run of `config` will not do that its user may expect it to."""
     found = []
     if config.steps <= config.learning_starts:
-        found.append(f"--steps {config.steps} <= --learning-starts {config.learning_starts}: "
-                     "the run only takes random warm-up actions and never learns")
+        found.append(
+            f"--steps {config.steps} <= --learning-starts {config.learning_starts}: "
+            "the run only takes random warm-up actions and never learns"
+        )
     first_evaluation = config.epoch_origin + config.eval_every_steps
     if config.steps < first_evaluation:
-        after = (f" after the {config.epoch_origin}-step warm-up" if config.epoch_origin else "")
-        found.append(f"--steps {config.steps} < one evaluation interval ({config.eval_every_steps}"
-                     f" steps = {config.eval_every_epochs} epochs of {config.epoch_steps}"
-                     f"{after}): the policy is never evaluated and metrics.csv stays empty")
+        after = f" after the {config.epoch_origin}-step warm-up" if config.epoch_origin else ""
+        found.append(
+            f"--steps {config.steps} < one evaluation interval ({config.eval_every_steps}"
+            f" steps = {config.eval_every_epochs} epochs of {config.epoch_steps}"
+            f"{after}): the policy is never evaluated and metrics.csv stays empty"
+        )
     return found
 
 
@@ -90,32 +93,41 @@ def _run_config(config: TrainConfig, run: Path, resume: bool) -> TrainConfig:
     if not saved_path.is_file():
         return config.resolved()
     if not resume:
-        raise ExperimentError(f"{run} already holds a run; pass --resume to continue it, or "
-                              f"choose another --out")
+        raise ExperimentError(
+            f"{run} already holds a run; pass --resume to continue it, or choose another --out"
+        )
     saved = load_config(saved_path)
     given = config.resolved()
-    changed = [f.name for f in dataclasses.fields(TrainConfig)
-               if f.name not in RUNTIME_FIELDS and getattr(given, f.name) != getattr(saved, f.name)]
+    changed = [
+        f.name
+        for f in dataclasses.fields(TrainConfig)
+        if f.name not in RUNTIME_FIELDS and getattr(given, f.name) != getattr(saved, f.name)
+    ]
     if changed:
         raise ExperimentError(
             f"cannot resume {run} with a different {', '.join(changed)} (saved: "
             f"{', '.join(f'{n}={getattr(saved, n)!r}' for n in changed)}); only "
-            f"{', '.join(RUNTIME_FIELDS)} may change")
+            f"{', '.join(RUNTIME_FIELDS)} may change"
+        )
     return dataclasses.replace(saved, **{n: getattr(given, n) for n in RUNTIME_FIELDS})
 
 
 # --- training -----------------------------------------------------------------------------------
-def _train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], clock: RunClock,
-                   log):
+def _train_session(config: TrainConfig, run: Path, checkpoint: Path | None, clock: RunClock, log):
     """Build the model (or restore it from `checkpoint`), learn up to `config.steps`, write the
     checkpoint and the final model; returns the model (anything with `num_timesteps`)."""
     if config.library == "jax":
         from dlreward.experiments import jax_train
 
         return jax_train.train_session(
-            config, run, checkpoint, clock, log,
+            config,
+            run,
+            checkpoint,
+            clock,
+            log,
             append_row=lambda row: append_metrics_row(run / "metrics.csv", row),
-            write_checkpoint=lambda write, step: write_checkpoint(run, write, step, clock))
+            write_checkpoint=lambda write, step: write_checkpoint(run, write, step, clock),
+        )
     # stable-baselines3 (the train extra) only here: the jax library's runs do without it
     from stable_baselines3.common.logger import configure
 
@@ -140,9 +152,11 @@ def _train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], c
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
-            callback=[AnnounceLearning(config.learning_starts, log),
-                      PeriodicEvaluation(config, run, clock),
-                      PeriodicCheckpoint(config, run, clock)],
+            callback=[
+                AnnounceLearning(config.learning_starts, log),
+                PeriodicEvaluation(config, run, clock),
+                PeriodicCheckpoint(config, run, clock),
+            ],
             reset_num_timesteps=checkpoint is None,
             progress_bar=config.progress_bar,
         )
@@ -177,7 +191,7 @@ def train_together(configs: list, outs: list, resume: bool = False, log=print) -
     from dlreward.experiments import jax_train
 
     summaries, pending = {}, []
-    for index, (config, out) in enumerate(zip(configs, outs)):
+    for index, (config, out) in enumerate(zip(configs, outs, strict=True)):
         if config.library != "jax":
             raise ExperimentError("only --library jax trains several seeds together")
         prepared = _prepare(config, Path(out), resume, log)
@@ -186,15 +200,22 @@ def train_together(configs: list, outs: list, resume: bool = False, log=print) -
         else:
             pending.append((index, prepared))
     if pending:
-        sessions = [jax_train.Session(
-            config, run, checkpoint, clock,
-            append_row=lambda row, run=run: append_metrics_row(run / "metrics.csv", row),
-            write_checkpoint=lambda write, step, run=run, clock=clock: write_checkpoint(
-                run, write, step, clock))
-            for _, (config, run, checkpoint, _state, clock) in pending]
+        sessions = [
+            jax_train.Session(
+                config,
+                run,
+                checkpoint,
+                clock,
+                append_row=lambda row, run=run: append_metrics_row(run / "metrics.csv", row),
+                write_checkpoint=lambda write, step, run=run, clock=clock: write_checkpoint(
+                    run, write, step, clock
+                ),
+            )
+            for _, (config, run, checkpoint, _state, clock) in pending
+        ]
         with numerics("jax"):
             models = jax_train.train_sessions(sessions, log)
-        for (index, (config, run, _, state, clock)), model in zip(pending, models):
+        for (index, (config, run, _, state, clock)), model in zip(pending, models, strict=True):
             summaries[index] = _finish(config, run, state, clock, model, log)
     return [summaries[index] for index in range(len(configs))]
 
@@ -220,8 +241,9 @@ def _prepare(config: TrainConfig, run: Path, resume: bool, log):
 
 
 def _has_final_model(run: Path, config: TrainConfig) -> bool:
-    return (run / ("model.npz" if config.library == "jax" else "model.zip")).is_file() and \
-        (run / "training.json").is_file()
+    return (run / ("model.npz" if config.library == "jax" else "model.zip")).is_file() and (
+        run / "training.json"
+    ).is_file()
 
 
 def _finish(config: TrainConfig, run: Path, state: dict, clock: RunClock, model, log) -> dict:

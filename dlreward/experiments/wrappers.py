@@ -44,8 +44,8 @@ reward and its kind come from the generated module's `MONITORS` and `REWARDS`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from types import ModuleType
-from typing import Callable, Optional
 
 import gymnasium as gym
 import numpy as np
@@ -57,8 +57,10 @@ from dlreward.binding import BoundMonitor, as_mapping, load_reward_module
 def reward_description(module: ModuleType, reward: str, kind: str) -> dict:
     """`REWARDS[reward]` of the module, checked to be of `kind`."""
     if reward not in module.REWARDS:
-        raise ValueError(f"{module.SOURCE} has no reward {reward!r} "
-                         f"(it has {', '.join(module.REWARDS) or 'none'})")
+        raise ValueError(
+            f"{module.SOURCE} has no reward {reward!r} "
+            f"(it has {', '.join(module.REWARDS) or 'none'})"
+        )
     description = module.REWARDS[reward]
     if description["kind"] != kind:
         raise ValueError(f"reward {reward} of {module.SOURCE} is {description['kind']}, not {kind}")
@@ -74,8 +76,10 @@ def longicontrol_goal_reward(env) -> Callable:
         else:
             weights = env.get_wrapper_attr("weights")
     except AttributeError:
-        raise ValueError("the environment has no reward weights: pass goal_reward=f(reward, "
-                         "info) that returns the goal-oriented reward R_G") from None
+        raise ValueError(
+            "the environment has no reward weights: pass goal_reward=f(reward, "
+            "info) that returns the goal-oriented reward R_G"
+        ) from None
     weight_safe = float(weights["safe"])
 
     def goal_reward(reward, info):
@@ -93,10 +97,9 @@ class RecordMonitor(gym.Wrapper):
     environment does not report `baseline_reward`, its reward is recorded under that key.
     """
 
-    def __init__(self, env: gym.Env, reward_module, mapping, monitor: Optional[str] = None):
+    def __init__(self, env: gym.Env, reward_module, mapping, monitor: str | None = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
-                                    monitor)
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping), monitor)
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
@@ -112,11 +115,9 @@ class RecordVerdict(gym.Wrapper):
     same monitor under the same mapping can judge agents that trained under different ones.
     """
 
-    def __init__(self, env: gym.Env, reward_module, mapping, key: str,
-                 monitor: Optional[str] = None):
+    def __init__(self, env: gym.Env, reward_module, mapping, key: str, monitor: str | None = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
-                                    monitor)
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping), monitor)
         self.key = key
         self._verdict = self.monitor.role("verdict")
 
@@ -136,8 +137,14 @@ class LogicalConstraintReward(gym.Wrapper):
     `info`.
     """
 
-    def __init__(self, env: gym.Env, reward_module, reward: str, mapping,
-                 goal_reward: Optional[Callable] = None):
+    def __init__(
+        self,
+        env: gym.Env,
+        reward_module,
+        reward: str,
+        mapping,
+        goal_reward: Callable | None = None,
+    ):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "logical_constraint")
@@ -167,8 +174,9 @@ class PotentialShaping(gym.Wrapper):
     `safety_reward` (γΦ(s') - Φ(s)) in `info`.
     """
 
-    def __init__(self, env: gym.Env, reward_module, reward: str, mapping,
-                 gamma: Optional[float] = None):
+    def __init__(
+        self, env: gym.Env, reward_module, reward: str, mapping, gamma: float | None = None
+    ):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "potential_shaping")
@@ -176,7 +184,7 @@ class PotentialShaping(gym.Wrapper):
         self.reward_name = reward
         self.gamma = float(description["gamma"] if gamma is None else gamma)
         self._potential = getattr(module, description["functions"]["potential"])
-        self.previous_potential: Optional[float] = None
+        self.previous_potential: float | None = None
 
     def reset(self, *, seed=None, options=None):
         observation, info = self.env.reset(seed=seed, options=options)
@@ -187,8 +195,9 @@ class PotentialShaping(gym.Wrapper):
         if self.previous_potential is None:
             raise RuntimeError("PotentialShaping.step() called before reset()")
         observation, reward, terminated, truncated, info = self.env.step(action)
-        potential = 0.0 if terminated else float(
-            self._potential(*self.monitor.argument_values(info)))
+        potential = (
+            0.0 if terminated else float(self._potential(*self.monitor.argument_values(info)))
+        )
         shaping = self.gamma * potential - self.previous_potential
         self.previous_potential = potential
         info["potential"] = potential
@@ -209,8 +218,9 @@ class _NextStepAutoreset(VectorWrapper):
         super().__init__(env)
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         if mode != AutoresetMode.NEXT_STEP:
-            raise ValueError(f"{type(self).__name__} supports autoreset_mode NEXT_STEP only, "
-                             f"got {mode}")
+            raise ValueError(
+                f"{type(self).__name__} supports autoreset_mode NEXT_STEP only, got {mode}"
+            )
         self._just_reset = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, *, seed=None, options=None):
@@ -222,8 +232,13 @@ class _NextStepAutoreset(VectorWrapper):
         observations, rewards, terminations, truncations, infos = self.env.step(actions)
         transitions = ~self._just_reset
         self._just_reset = np.logical_or(terminations, truncations)
-        return (observations, np.asarray(rewards, dtype=np.float64), terminations, truncations,
-                infos), transitions
+        return (
+            observations,
+            np.asarray(rewards, dtype=np.float64),
+            terminations,
+            truncations,
+            infos,
+        ), transitions
 
     @staticmethod
     def _record(infos: dict, values: dict, mask: np.ndarray) -> None:
@@ -235,14 +250,14 @@ class _NextStepAutoreset(VectorWrapper):
 class VectorRecordMonitor(_NextStepAutoreset):
     """`RecordMonitor` for a vector environment (one `*_batch` call per step and function)."""
 
-    def __init__(self, env, reward_module, mapping, monitor: Optional[str] = None):
+    def __init__(self, env, reward_module, mapping, monitor: str | None = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
-                                    monitor)
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping), monitor)
 
     def step(self, actions):
-        (observations, rewards, terminations, truncations, infos), transitions = \
-            self._step_rows(actions)
+        (observations, rewards, terminations, truncations, infos), transitions = self._step_rows(
+            actions
+        )
         self._record(infos, self.monitor.reading_batch(infos), transitions)
         return observations, rewards, terminations, truncations, infos
 
@@ -251,16 +266,16 @@ class VectorRecordVerdict(_NextStepAutoreset):
     """`RecordVerdict` for a vector environment: `infos[key]` (bools, one `*_batch` call per
     step), masked like every other entry on rows that a step has just reset."""
 
-    def __init__(self, env, reward_module, mapping, key: str, monitor: Optional[str] = None):
+    def __init__(self, env, reward_module, mapping, key: str, monitor: str | None = None):
         super().__init__(env)
-        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping),
-                                    monitor)
+        self.monitor = BoundMonitor(load_reward_module(reward_module), as_mapping(mapping), monitor)
         self.key = key
         self._verdict = self.monitor.role("verdict", "_batch")
 
     def step(self, actions):
-        (observations, rewards, terminations, truncations, infos), transitions = \
-            self._step_rows(actions)
+        (observations, rewards, terminations, truncations, infos), transitions = self._step_rows(
+            actions
+        )
         verdicts = self._verdict(*self.monitor.argument_values(infos)).astype(bool)
         self._record(infos, {self.key: verdicts}, transitions)
         return observations, rewards, terminations, truncations, infos
@@ -269,8 +284,9 @@ class VectorRecordVerdict(_NextStepAutoreset):
 class VectorLogicalConstraintReward(_NextStepAutoreset):
     """`LogicalConstraintReward` (Def. 3) for a vector environment."""
 
-    def __init__(self, env, reward_module, reward: str, mapping,
-                 goal_reward: Optional[Callable] = None):
+    def __init__(
+        self, env, reward_module, reward: str, mapping, goal_reward: Callable | None = None
+    ):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "logical_constraint")
@@ -282,21 +298,28 @@ class VectorLogicalConstraintReward(_NextStepAutoreset):
         self._safety_reward = getattr(module, functions["safety_reward"] + "_batch")
 
     def step(self, actions):
-        (observations, rewards, terminations, truncations, infos), transitions = \
-            self._step_rows(actions)
+        (observations, rewards, terminations, truncations, infos), transitions = self._step_rows(
+            actions
+        )
         values = self.monitor.argument_values(infos)
         goal = np.asarray(self.goal_reward(rewards, infos), dtype=np.float64)
         shaped = self._reward(*values, goal)
-        self._record(infos, {"goal_reward": goal, "safety_reward": self._safety_reward(*values)},
-                     transitions)
-        return (observations, np.where(transitions, shaped, rewards), terminations, truncations,
-                infos)
+        self._record(
+            infos, {"goal_reward": goal, "safety_reward": self._safety_reward(*values)}, transitions
+        )
+        return (
+            observations,
+            np.where(transitions, shaped, rewards),
+            terminations,
+            truncations,
+            infos,
+        )
 
 
 class VectorPotentialShaping(_NextStepAutoreset):
     """`PotentialShaping` (Example 5) for a vector environment, with the same conventions."""
 
-    def __init__(self, env, reward_module, reward: str, mapping, gamma: Optional[float] = None):
+    def __init__(self, env, reward_module, reward: str, mapping, gamma: float | None = None):
         super().__init__(env)
         module = load_reward_module(reward_module)
         description = reward_description(module, reward, "potential_shaping")
@@ -304,7 +327,7 @@ class VectorPotentialShaping(_NextStepAutoreset):
         self.reward_name = reward
         self.gamma = float(description["gamma"] if gamma is None else gamma)
         self._potential = getattr(module, description["functions"]["potential"] + "_batch")
-        self.previous_potential: Optional[np.ndarray] = None
+        self.previous_potential: np.ndarray | None = None
 
     def reset(self, *, seed=None, options=None):
         observations, infos = super().reset(seed=seed, options=options)
@@ -314,13 +337,19 @@ class VectorPotentialShaping(_NextStepAutoreset):
     def step(self, actions):
         if self.previous_potential is None:
             raise RuntimeError("VectorPotentialShaping.step() called before reset()")
-        (observations, rewards, terminations, truncations, infos), transitions = \
-            self._step_rows(actions)
+        (observations, rewards, terminations, truncations, infos), transitions = self._step_rows(
+            actions
+        )
         # rows just reset report the reset state: their potential is Φ of the new start state
         potential = self._potential(*self.monitor.argument_values(infos))
         potential = np.where(terminations, 0.0, potential)
         shaping = self.gamma * potential - self.previous_potential
         self.previous_potential = potential
         self._record(infos, {"potential": potential, "safety_reward": shaping}, transitions)
-        return (observations, np.where(transitions, rewards + shaping, rewards), terminations,
-                truncations, infos)
+        return (
+            observations,
+            np.where(transitions, rewards + shaping, rewards),
+            terminations,
+            truncations,
+            infos,
+        )

@@ -22,34 +22,41 @@ files (`FRONT_END`, `dlreward.compiler.frontends`): the compiler itself never im
 
 from __future__ import annotations
 
-from typing import Optional
-
 from ..compiler.errors import MxError
 from ..compiler.frontends import FrontEnd, register
-from .monitor_text import mx_source
+from .elaborate import resolve_entry
 from .model_monitor import model_monitor  # registers the monitor kinds "model" and "plant"
+from .monitor_text import mx_source
 from .oracle import oracle_states
 from .reader import parse_archive
-from .elaborate import resolve_entry
 from .synthesis import Synthesis, synthesise
 
 KYX_SUFFIXES = (".kyx", ".key")
 
 
-def select_entry(entries: list, name: Optional[str], filename: str):
+def select_entry(entries: list, name: str | None, filename: str):
     if name is None:
         return entries[0]
     for entry in entries:
         if entry.name == name:
             return entry
-    raise MxError(f"{filename}: no entry named {name!r} (entries: "
-                  + ", ".join(repr(e.name) for e in entries) + ")")
+    raise MxError(
+        f"{filename}: no entry named {name!r} (entries: "
+        + ", ".join(repr(e.name) for e in entries)
+        + ")"
+    )
 
 
-def monitor_of(text: str, filename: str = "<string>", entry: Optional[str] = None,
-               controller: Optional[str] = None, monitor: Optional[str] = None,
-               reduced: bool = False, kind: str = "controller",
-               tolerance: Optional[float] = None) -> tuple:
+def monitor_of(
+    text: str,
+    filename: str = "<string>",
+    entry: str | None = None,
+    controller: str | None = None,
+    monitor: str | None = None,
+    reduced: bool = False,
+    kind: str = "controller",
+    tolerance: float | None = None,
+) -> tuple:
     """(`.mx` text, Synthesis) of one entry of a KeYmaera X file. `reduced` gives the weaker
     monitor over the controller alone, `kind` "model" or "plant" the model monitor
     (docs/semantics.md); `tolerance` declares `tolerance ε;` in the `.mx` text."""
@@ -58,18 +65,33 @@ def monitor_of(text: str, filename: str = "<string>", entry: Optional[str] = Non
     return mx_source(synthesis, monitor or controller or "ctrl", tolerance), synthesis
 
 
-def translate(text: str, filename: str, entry: Optional[str] = None,
-              controller: Optional[str] = None, monitor: Optional[str] = None,
-              kind: str = "controller", tolerance: Optional[float] = None) -> tuple:
+def translate(
+    text: str,
+    filename: str,
+    entry: str | None = None,
+    controller: str | None = None,
+    monitor: str | None = None,
+    kind: str = "controller",
+    tolerance: float | None = None,
+) -> tuple:
     """The front end's part of a compile: (`.mx` text, {monitor name: its Synthesis})."""
-    mx, synthesis = monitor_of(text, filename, entry, controller, monitor, kind=kind,
-                               tolerance=tolerance)
+    mx, synthesis = monitor_of(
+        text, filename, entry, controller, monitor, kind=kind, tolerance=tolerance
+    )
     return mx, {monitor or controller or "ctrl": synthesis}
 
 
 FRONT_END = FrontEnd("KeYmaera X models", KYX_SUFFIXES, translate, oracle_states)
 register(FRONT_END)
 
-__all__ = ["monitor_of", "parse_archive", "resolve_entry", "synthesise", "mx_source",
-           "model_monitor",
-           "Synthesis", "KYX_SUFFIXES", "FRONT_END"]
+__all__ = [
+    "monitor_of",
+    "parse_archive",
+    "resolve_entry",
+    "synthesise",
+    "mx_source",
+    "model_monitor",
+    "Synthesis",
+    "KYX_SUFFIXES",
+    "FRONT_END",
+]

@@ -39,11 +39,13 @@ class ArchivePrinter(KeYmaeraXPrinter):
         to the left, `^` to the right."""
         strength = self.PRECEDENCE[node.op]
         if node.op == "^":
-            return Printed(f"{self.wrap(left, strength + 1)}^{self.wrap(right, strength)}",
-                           strength)
+            return Printed(
+                f"{self.wrap(left, strength + 1)}^{self.wrap(right, strength)}", strength
+            )
         needed = ATOM if isinstance(node.right, ast.Neg) else strength + 1
-        return Printed(f"{self.wrap(left, strength)} {node.op} {self.wrap(right, needed)}",
-                       strength)
+        return Printed(
+            f"{self.wrap(left, strength)} {node.op} {self.wrap(right, needed)}", strength
+        )
 
     def _print_Ref(self, node):
         return Printed(node.name + "()" if node.nullary_call else node.name, ATOM)
@@ -64,8 +66,7 @@ class ArchivePrinter(KeYmaeraXPrinter):
         """`a & b & c` is `a & (b & c)` in KeYmaera X: a conjunction on the left keeps its
         parentheses, `(a & b) & c`."""
         strength = self.FORMULA[symbol]
-        texts = [self.wrap(p, strength + 1) for p in parts[:-1]] + [self.wrap(parts[-1],
-                                                                              strength)]
+        texts = [self.wrap(p, strength + 1) for p in parts[:-1]] + [self.wrap(parts[-1], strength)]
         return Printed(f" {symbol} ".join(texts), strength)
 
     def _print_Quantifier(self, node, body):
@@ -100,7 +101,9 @@ class ArchivePrinter(KeYmaeraXPrinter):
 
     def _print_ODE(self, node, *parts):
         rates, domain = parts[:-1], parts[-1]
-        equations = ", ".join(f"{x}' = {rate.text}" for x, rate in zip(node.variables, rates))
+        equations = ", ".join(
+            f"{x}' = {rate.text}" for x, rate in zip(node.variables, rates, strict=True)
+        )
         if node.domain == ast.Truth(True):
             return Printed(f"{{{equations}}}", STATEMENT)
         return Printed(f"{{{equations} & {domain.text}}}", STATEMENT)
@@ -115,8 +118,7 @@ class ArchivePrinter(KeYmaeraXPrinter):
 def number_text(text: str) -> str:
     """A literal as KeYmaera X reads it: digits, optionally a point and more digits (`.5` is
     0.5, `2.` is 2, `1e-3` is 0.001), the same number."""
-    if text.replace(".", "", 1).isdigit() and not text.startswith(".") and \
-            not text.endswith("."):
+    if text.replace(".", "", 1).isdigit() and not text.startswith(".") and not text.endswith("."):
         return text
     return format(Decimal(text), "f")
 
@@ -134,20 +136,24 @@ def entry_text(entry: dl.Entry) -> str:
     """One `ArchiveEntry` (or `Theorem`, `Lemma`, `Exercise`, as the entry was read): its
     definitions, program variables and problem."""
     if entry.kind not in ENTRY_KINDS:
-        raise MxError(f"{entry.file}: entry '{entry.name}' is an older KeYmaera X problem file "
-                      "(Functions. ProgramVariables. Problem.), whose undeclared names are "
-                      "bound loosely: an archive of it would not mean the same, so it is not "
-                      "converted (dlreward reads it as it is)")
+        raise MxError(
+            f"{entry.file}: entry '{entry.name}' is an older KeYmaera X problem file "
+            "(Functions. ProgramVariables. Problem.), whose undeclared names are "
+            "bound loosely: an archive of it would not mean the same, so it is not "
+            "converted (dlreward reads it as it is)"
+        )
     printer = ArchivePrinter()
     name = entry.name.replace('"', "'")
     lines = [f'{entry.kind} "{name}"', "", "Definitions"]
-    lines += [f"  {_definition_text(d, printer)}" for d in entry.definitions.values()
-              if d.name not in entry.constants]
+    lines += [
+        f"  {_definition_text(d, printer)}"
+        for d in entry.definitions.values()
+        if d.name not in entry.constants
+    ]
     lines += ["End.", "", "ProgramVariables"]
     lines += [f"  Real {v};" for v in entry.variables]
     lines += [f"  Real {c}();" for c in entry.constants]
-    lines += ["End.", "", "Problem", f"  {printer.doprint(entry.problem)}", "End.", "", "End.",
-              ""]
+    lines += ["End.", "", "Problem", f"  {printer.doprint(entry.problem)}", "End.", "", "End.", ""]
     return "\n".join(lines)
 
 
@@ -163,10 +169,14 @@ def _definition_text(definition: dl.Definition, printer: ArchivePrinter) -> str:
         raise MxError(f"the {kind} definition {name} has no archive form that dlreward writes")
     sort = "Bool" if kind == "predicate" else "Real"
     unnamed = all(p == f"_{k}" for k, p in enumerate(definition.parameters))
-    signature = ", ".join("Real" if unnamed and body is None else f"Real {p}"
-                          for p in definition.parameters)
-    head = f"{sort} {name}({signature})" if definition.parameters or kind == "predicate" \
+    signature = ", ".join(
+        "Real" if unnamed and body is None else f"Real {p}" for p in definition.parameters
+    )
+    head = (
+        f"{sort} {name}({signature})"
+        if definition.parameters or kind == "predicate"
         else f"{sort} {name}"
+    )
     if body is None:
         return f"{head};"
     return f"{head} {'<->' if kind == 'predicate' else '='} ({printer.doprint(body)});"
@@ -178,14 +188,19 @@ def reads_back(entries, text: str, read) -> None:
     try:
         again = read(text)
     except MxError as error:
-        raise MxError("the KeYmaera X archive written for these entries does not read back (a "
-                      "bug in dlreward's archive printer: please report it): "
-                      + error.message) from None
-    for before, after in zip(entries, again):
+        raise MxError(
+            "the KeYmaera X archive written for these entries does not read back (a "
+            "bug in dlreward's archive printer: please report it): " + error.message
+        ) from None
+    for before, after in zip(entries, again, strict=True):
         if dataclasses.replace(before, file="") != dataclasses.replace(after, file=""):
-            raise MxError(f"the KeYmaera X archive of entry '{before.name}' does not read back "
-                          "as the same entry (a bug in dlreward's archive printer: please "
-                          "report it)")
+            raise MxError(
+                f"the KeYmaera X archive of entry '{before.name}' does not read back "
+                "as the same entry (a bug in dlreward's archive printer: please "
+                "report it)"
+            )
     if len(again) != len(entries):
-        raise MxError("the KeYmaera X archive does not read back as the same number of "
-                      "entries (a bug in dlreward's archive printer: please report it)")
+        raise MxError(
+            "the KeYmaera X archive does not read back as the same number of "
+            "entries (a bug in dlreward's archive printer: please report it)"
+        )

@@ -10,7 +10,6 @@ they are frozen, hash-consed and walked by `traversal.fold`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
 
 from ..compiler.language.ast import Node, Span, node
 
@@ -26,7 +25,7 @@ class Apply(Node):
     CHILDREN = ("args",)
     name: str
     args: tuple
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -37,7 +36,7 @@ class Quantifier(Node):
     kind: str  # "forall" | "exists"
     variable: str
     body: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -48,7 +47,7 @@ class Modality(Node):
     kind: str  # "box" | "diamond"
     program: object
     post: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 # -------------------------------------------------------------------- hybrid programs
@@ -61,7 +60,7 @@ class Assign(Node):
     CHILDREN = ("value",)
     variable: str
     value: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -69,7 +68,7 @@ class AssignAny(Node):
     """`x := *;` (nondeterministic assignment)."""
 
     variable: str
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -78,7 +77,7 @@ class Test(Node):
 
     CHILDREN = ("condition",)
     condition: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -88,7 +87,7 @@ class Choice(Node):
     CHILDREN = ("left", "right")
     left: object
     right: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -98,7 +97,7 @@ class Compose(Node):
     CHILDREN = ("first", "second")
     first: object
     second: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -107,7 +106,7 @@ class Loop(Node):
 
     CHILDREN = ("body",)
     body: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -118,7 +117,7 @@ class ODE(Node):
     variables: tuple
     rates: tuple
     domain: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -126,7 +125,7 @@ class ProgramConst(Node):
     """`ctrl;`: a program of the Definitions (`HP ctrl ::= {...};`), expanded away."""
 
     name: str
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -137,7 +136,7 @@ class Game(Node):
     CHILDREN = ("parts",)
     what: str
     parts: tuple
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 PROGRAM_TYPES = (Assign, AssignAny, Test, Choice, Compose, Loop, ODE, ProgramConst, Game)
@@ -155,7 +154,7 @@ class Definition:
     name: str
     parameters: tuple
     body: object  # None for a declared-only constant or function
-    span: Optional[Span] = field(default=None, compare=False)
+    span: Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -167,7 +166,7 @@ class Entry:
     definitions: dict  # name -> Definition, in declaration order
     variables: tuple  # program variables, in declaration order
     problem: object
-    span: Optional[Span] = field(default=None, compare=False)
+    span: Span | None = field(default=None, compare=False)
     file: str = ""
     source: str = field(default="", compare=False)
     constants: tuple = ()  # constants declared among the program variables (`R kd().`)
@@ -193,4 +192,3 @@ def _flatten(program, kind, first: str, second: str) -> list:
         else:
             found.append(current)
     return found
-

@@ -26,9 +26,11 @@ from . import dl
 
 # KeYmaera X's library kyx.math: its arity and what each function is in `.mx` terms. The
 # built-ins KeYmaera X has (functions.py) are themselves; div and e are spelled otherwise.
-MATH = {name: (function.keymaerax,
-               lambda args, span, name=name: ast.Call(name, args, span))
-        for name, function in FUNCTIONS.items() if function.keymaerax is not None}
+MATH = {
+    name: (function.keymaerax, lambda args, span, name=name: ast.Call(name, args, span))
+    for name, function in FUNCTIONS.items()
+    if function.keymaerax is not None
+}
 MATH["div"] = (2, lambda args, span: ast.BinOp("/", args[0], args[1], span))
 MATH["e"] = (0, lambda args, span: ast.Call("exp", (ast.Num(1.0, "1"),), span))
 
@@ -77,9 +79,11 @@ class _Resolver:
     def resolved(self) -> Resolved:
         for name, definition in self.definitions.items():
             if name in entry_variables(self.entry) and not (
-                    self.lax and definition.kind == "constant"):
-                raise self.error(f"'{name}' is both a program variable and a definition",
-                                 definition.span)
+                self.lax and definition.kind == "constant"
+            ):
+                raise self.error(
+                    f"'{name}' is both a program variable and a definition", definition.span
+                )
         for name, definition in self.definitions.items():
             if self._nullary_value(definition):
                 value = self.value_of(definition)
@@ -91,24 +95,42 @@ class _Resolver:
                 raise MxError(f"{self.entry.file}: {message}")
             raise self.error(message, self.entry.span)
         problem = self.bind(self.entry.problem, {})
-        programs = {name: self.bind(d.body, {}) for name, d in self.definitions.items()
-                    if d.kind == "program"}
-        free = tuple(name for name, d in self.definitions.items()
-                     if d.kind in ("constant", "function") and not d.parameters
-                     and d.body is None)
+        programs = {
+            name: self.bind(d.body, {})
+            for name, d in self.definitions.items()
+            if d.kind == "program"
+        }
+        free = tuple(
+            name
+            for name, d in self.definitions.items()
+            if d.kind in ("constant", "function") and not d.parameters and d.body is None
+        )
         variables = tuple(self.entry.variables)
         for root in [problem, *programs.values()]:  # the undeclared ones, in order of use
             for node in walk(root):
-                if isinstance(node, ast.Var) and node.name not in variables and (
-                        node.name in self.variables or self.lax):
+                if (
+                    isinstance(node, ast.Var)
+                    and node.name not in variables
+                    and (node.name in self.variables or self.lax)
+                ):
                     variables += (node.name,)
-        return Resolved(self.entry, problem, programs, dict(self.parameters), free,
-                        variables, dict(self.definitions))
+        return Resolved(
+            self.entry,
+            problem,
+            programs,
+            dict(self.parameters),
+            free,
+            variables,
+            dict(self.definitions),
+        )
 
     @staticmethod
     def _nullary_value(definition) -> bool:
-        return definition.kind in ("constant", "function") and not definition.parameters \
+        return (
+            definition.kind in ("constant", "function")
+            and not definition.parameters
             and definition.body is not None
+        )
 
     def value_of(self, definition):
         """The value of a nullary definition whose body is closed (numbers and constants with
@@ -119,8 +141,10 @@ class _Resolver:
             return None
         try:
             return float(float_value(term, {}, {}))
-        except (ValueError, ZeroDivisionError, OverflowError, TypeError):
-            raise self.error(f"the value of {definition.name} is not a number", definition.span)
+        except (ValueError, ZeroDivisionError, OverflowError, TypeError) as error:
+            raise self.error(
+                f"the value of {definition.name} is not a number", definition.span
+            ) from error
 
     def bind(self, node, arguments: dict, inline: bool = False):
         """`node` with names bound; `arguments` maps a function's parameters (and the
@@ -128,8 +152,9 @@ class _Resolver:
         definition is expanded (to compute values)."""
         if any(isinstance(n, dl.Quantifier) for n in walk(node)):
             return self._bind_scoped(node, arguments, inline)
-        return transform(node, lambda current, children: self._rewrite(current, children,
-                                                                       arguments, inline))
+        return transform(
+            node, lambda current, children: self._rewrite(current, children, arguments, inline)
+        )
 
     def _bind_scoped(self, root, arguments: dict, inline: bool):
         """Top-down through the quantifiers, whose variables are bound in their bodies, then
@@ -152,8 +177,8 @@ class _Resolver:
                 stack.append((node, scope, True))
                 stack.extend((kid, scope, False) for kid in reversed(kids))
                 continue
-            new = tuple(values[len(values) - len(kids):]) if kids else ()
-            del values[len(values) - len(kids):]
+            new = tuple(values[len(values) - len(kids) :]) if kids else ()
+            del values[len(values) - len(kids) :]
             rebuilt = with_children(node, new)
             replacement = self._rewrite(rebuilt, new, scope, inline)
             values.append(rebuilt if replacement is None else replacement)
@@ -179,10 +204,16 @@ class _Resolver:
         if name in self.variables:
             return
         if name in self.definitions:
-            raise self.error(f"'{name}' is a constant of the Definitions, so the program cannot "
-                             f"change it: declare it in ProgramVariables instead", span)
-        raise self.error(f"the program changes '{name}', which is no program variable: "
-                         "declare it in ProgramVariables", span)
+            raise self.error(
+                f"'{name}' is a constant of the Definitions, so the program cannot "
+                f"change it: declare it in ProgramVariables instead",
+                span,
+            )
+        raise self.error(
+            f"the program changes '{name}', which is no program variable: "
+            "declare it in ProgramVariables",
+            span,
+        )
 
     def reference(self, ref: ast.Ref, arguments: dict, inline: bool = False):
         name = ref.name
@@ -191,65 +222,94 @@ class _Resolver:
         if name in self.variables and not ref.nullary_call:
             return ast.Var(name, False, None, ref.span)
         definition = self.definitions.get(name)
-        if definition is not None and definition.kind in ("constant", "function") and \
-                not definition.parameters:
+        if (
+            definition is not None
+            and definition.kind in ("constant", "function")
+            and not definition.parameters
+        ):
             if definition.body is not None and (inline or name not in self.parameters):
                 return self.expand(definition, (), ref.span, inline)
             return ast.Param(name, definition.body is None, ref.span)
-        if definition is not None and definition.kind == "predicate" and \
-                not definition.parameters:
+        if definition is not None and definition.kind == "predicate" and not definition.parameters:
             if definition.body is None:
-                raise self.error(f"predicate {name} has no definition: a monitor needs its "
-                                 f"body (`Bool {name}() <-> ...;`)", ref.span)
+                raise self.error(
+                    f"predicate {name} has no definition: a monitor needs its "
+                    f"body (`Bool {name}() <-> ...;`)",
+                    ref.span,
+                )
             return self.expand(definition, (), ref.span, inline)
-        if definition is not None and definition.kind in ("import", "implicit",
-                                                          "interpreted"):
+        if definition is not None and definition.kind in ("import", "implicit", "interpreted"):
             return self.library(definition, (), ref.span)
         if name in self.variables:  # `x()` for a program variable
-            raise self.error(f"'{name}' is a program variable, written {name} (not {name}())",
-                             ref.span)
+            raise self.error(
+                f"'{name}' is a program variable, written {name} (not {name}())", ref.span
+            )
         if self.lax and not name.startswith(".") and name != "__________":
-            return ast.Param(name, True, ref.span) if ref.nullary_call else \
-                ast.Var(name, False, None, ref.span)
+            return (
+                ast.Param(name, True, ref.span)
+                if ref.nullary_call
+                else ast.Var(name, False, None, ref.span)
+            )
         if name == "__________":
-            raise self.error("an exercise's blank __________: fill it in to monitor the model",
-                             ref.span)
+            raise self.error(
+                "an exercise's blank __________: fill it in to monitor the model", ref.span
+            )
         if name.startswith("."):
-            raise self.error(f"a dot term ({name}) belongs to KeYmaera X's definitions of "
-                             "library functions: a model cannot be monitored through it",
-                             ref.span)
+            raise self.error(
+                f"a dot term ({name}) belongs to KeYmaera X's definitions of "
+                "library functions: a model cannot be monitored through it",
+                ref.span,
+            )
         known = list(self.variables) + list(self.definitions)
         close = difflib.get_close_matches(name, known, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else (
-            "; declare it in ProgramVariables or Definitions")
+        hint = (
+            f"; did you mean '{close[0]}'?"
+            if close
+            else ("; declare it in ProgramVariables or Definitions")
+        )
         raise self.error(f"undefined symbol '{name}'{hint}", ref.span)
 
     def apply(self, node: dl.Apply, arguments: tuple, inline: bool = False):
         if node.name == "'":
-            raise self.error("a differential symbol x' has no value in a monitor (it belongs "
-                             "to ODEs and differential invariants)", node.span)
+            raise self.error(
+                "a differential symbol x' has no value in a monitor (it belongs "
+                "to ODEs and differential invariants)",
+                node.span,
+            )
         definition = self.definitions.get(node.name)
-        if definition is not None and definition.kind in ("import", "implicit",
-                                                          "interpreted"):
+        if definition is not None and definition.kind in ("import", "implicit", "interpreted"):
             return self.library(definition, arguments, node.span)
-        if node.name == "Abs" and len(arguments) == 1 and (
-                definition is None or definition.body is None):
+        if (
+            node.name == "Abs"
+            and len(arguments) == 1
+            and (definition is None or definition.body is None)
+        ):
             return ast.Call("abs", tuple(arguments), node.span)  # KeYmaera 3's spelling
         if definition is None or definition.kind not in ("function", "predicate"):
             if node.name in self.variables:
-                raise self.error(f"'{node.name}' is a program variable, not a function",
-                                 node.span)
-            raise self.error(f"undefined function '{node.name}' (declare it in Definitions: "
-                             f"`Real {node.name}(Real x) = (...);`)", node.span)
+                raise self.error(f"'{node.name}' is a program variable, not a function", node.span)
+            raise self.error(
+                f"undefined function '{node.name}' (declare it in Definitions: "
+                f"`Real {node.name}(Real x) = (...);`)",
+                node.span,
+            )
         if len(definition.parameters) != len(arguments):
-            raise self.error(f"{node.name} takes {len(definition.parameters)} argument(s), "
-                             f"got {len(arguments)}", node.span)
+            raise self.error(
+                f"{node.name} takes {len(definition.parameters)} argument(s), got {len(arguments)}",
+                node.span,
+            )
         if definition.body is None:
-            example = (f"Real {node.name}(Real x) = (...);" if definition.kind == "function"
-                       else f"Bool {node.name}(Real x) <-> (...);")
-            raise self.error(f"{definition.kind} {node.name} has no definition: a monitor "
-                             f"needs its body (`{example}`); KeYmaera X leaves it "
-                             "uninterpreted", node.span)
+            example = (
+                f"Real {node.name}(Real x) = (...);"
+                if definition.kind == "function"
+                else f"Bool {node.name}(Real x) <-> (...);"
+            )
+            raise self.error(
+                f"{definition.kind} {node.name} has no definition: a monitor "
+                f"needs its body (`{example}`); KeYmaera X leaves it "
+                "uninterpreted",
+                node.span,
+            )
         return self.expand(definition, arguments, node.span, inline)
 
     def library(self, definition: dl.Definition, arguments: tuple, span):
@@ -257,16 +317,21 @@ class _Resolver:
         if definition.kind == "import" and name in MATH:
             arity, meaning = MATH[name]
             if arity != len(arguments):
-                raise self.error(f"{name} takes {arity} argument(s), got {len(arguments)}",
-                                 span)
+                raise self.error(f"{name} takes {arity} argument(s), got {len(arguments)}", span)
             return meaning(tuple(arguments), span)
         if definition.kind == "implicit":
-            raise self.error(f"'{name}' is defined implicitly, as the solution of an ODE: a "
-                             "monitor needs a closed form (refuse it or replace it by a "
-                             "definition `Real f(Real x) = (...);`)", span)
+            raise self.error(
+                f"'{name}' is defined implicitly, as the solution of an ODE: a "
+                "monitor needs a closed form (refuse it or replace it by a "
+                "definition `Real f(Real x) = (...);`)",
+                span,
+            )
         library = definition.parameters[0] if definition.kind == "import" else "a library"
-        raise self.error(f"'{name}' of {library} has no closed form a monitor can evaluate "
-                         "(available: " + ", ".join(sorted(MATH)) + ")", span)
+        raise self.error(
+            f"'{name}' of {library} has no closed form a monitor can evaluate "
+            "(available: " + ", ".join(sorted(MATH)) + ")",
+            span,
+        )
 
     def expand(self, definition: dl.Definition, arguments: tuple, span, inline: bool = False):
         if definition.name in self.expanding:
@@ -274,8 +339,9 @@ class _Resolver:
             raise self.error(f"definition cycle: {cycle}", span)
         self.expanding.append(definition.name)
         try:
-            return self.bind(definition.body, dict(zip(definition.parameters, arguments)),
-                             inline)
+            return self.bind(
+                definition.body, dict(zip(definition.parameters, arguments, strict=True)), inline
+            )
         finally:
             self.expanding.pop()
 
@@ -284,10 +350,15 @@ class _Resolver:
         if definition is None or definition.kind != "program":
             if node.name in self.variables or definition is not None:
                 declared = "program variable" if definition is None else definition.kind
-                raise self.error(f"'{node.name}' is used as a program ({node.name};) but it is "
-                                 f"declared as a {declared}", node.span)
-            raise self.error(f"undefined program '{node.name}' (define it: `HP {node.name} ::= "
-                             "{ ... };`)", node.span)
+                raise self.error(
+                    f"'{node.name}' is used as a program ({node.name};) but it is "
+                    f"declared as a {declared}",
+                    node.span,
+                )
+            raise self.error(
+                f"undefined program '{node.name}' (define it: `HP {node.name} ::= {{ ... }};`)",
+                node.span,
+            )
         return self.expand(definition, (), node.span)
 
 
@@ -298,8 +369,7 @@ def entry_variables(entry: dl.Entry) -> set:
 def _bound_names(entry: dl.Entry) -> set:
     """The names a KeYmaera 3 problem's programs assign or evolve."""
     found = set()
-    roots = [entry.problem] + [d.body for d in entry.definitions.values()
-                               if d.kind == "program"]
+    roots = [entry.problem] + [d.body for d in entry.definitions.values() if d.kind == "program"]
     for root in roots:
         if root is None:
             continue

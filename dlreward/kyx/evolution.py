@@ -33,7 +33,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Optional
 
 from ..compiler.language import ast
 from ..compiler.language.parse import literal_fraction
@@ -47,8 +46,7 @@ MAX_ORDER = 16  # Lie derivatives tried before a solution is taken for no polyno
 RLIMIT = 2_000_000  # z3's work limit per question, as the controller semantics' queries
 # durations of the sign test's random runs: binary fractions, so that the float post-states
 # they give are the exact ones
-DURATIONS = [Fraction(v) for v in (0, 1, 2, 3)] + [Fraction(1, 2), Fraction(1, 4),
-                                                  Fraction(3, 2)]
+DURATIONS = [Fraction(v) for v in (0, 1, 2, 3)] + [Fraction(1, 2), Fraction(1, 4), Fraction(3, 2)]
 
 
 class NoPolynomialFlow(Exception):
@@ -90,8 +88,7 @@ def _sympy(term, values: dict, parameters: dict):
     if kind is ast.Neg:
         return -_sympy(term.operand, values, parameters)
     if kind is ast.BinOp:
-        left, right = _sympy(term.left, values, parameters), _sympy(term.right, values,
-                                                                    parameters)
+        left, right = _sympy(term.left, values, parameters), _sympy(term.right, values, parameters)
         if term.op == "+":
             return left + right
         if term.op == "-":
@@ -103,12 +100,17 @@ def _sympy(term, values: dict, parameters: dict):
                 raise Undecided
             return left / right
         if term.op == "^" and right.is_Rational:
-            return left ** right
+            return left**right
         raise Undecided
     if kind is ast.Call and term.function in ("abs", "min", "max", "sqrt", "exp"):
         args = [_sympy(a, values, parameters) for a in term.args]
-        function = {"abs": sympy.Abs, "min": sympy.Min, "max": sympy.Max,
-                    "sqrt": sympy.sqrt, "exp": sympy.exp}[term.function]
+        function = {
+            "abs": sympy.Abs,
+            "min": sympy.Min,
+            "max": sympy.Max,
+            "sqrt": sympy.sqrt,
+            "exp": sympy.exp,
+        }[term.function]
         return function(*args)
     raise Undecided
 
@@ -126,10 +128,18 @@ def flow(ode) -> dict:
     names = {n.name for r in ode.rates for n in walk(r) if isinstance(n, ast.Var)}
     names |= set(ode.variables)
     values = {name: _symbol(name) for name in names}
-    values.update({n.name + "()": _symbol(n.name + "()") for r in ode.rates for n in walk(r)
-                   if isinstance(n, ast.Param)})
+    values.update(
+        {
+            n.name + "()": _symbol(n.name + "()")
+            for r in ode.rates
+            for n in walk(r)
+            if isinstance(n, ast.Param)
+        }
+    )
     try:
-        rates = {x: _sympy(rate, values, {}) for x, rate in zip(ode.variables, ode.rates)}
+        rates = {
+            x: _sympy(rate, values, {}) for x, rate in zip(ode.variables, ode.rates, strict=True)
+        }
     except Undecided:
         _FLOWS[ode] = None
         raise NoPolynomialFlow from None
@@ -141,8 +151,9 @@ def flow(ode) -> dict:
                 _FLOWS[ode] = None
                 raise NoPolynomialFlow
             current = terms[-1]
-            terms.append(sympy.expand(sum(sympy.diff(current, values[y]) * rates[y]
-                                          for y in ode.variables)))
+            terms.append(
+                sympy.expand(sum(sympy.diff(current, values[y]) * rates[y] for y in ode.variables))
+            )
         series[x] = terms[:-1]
     _FLOWS[ode] = series
     return series
@@ -161,8 +172,12 @@ def evolve(ode, state: dict, parameters: dict, duration) -> dict:
                 substitution[symbol] = _value_of(symbol.name, state, parameters)
     after = dict(state)
     for x, terms in series.items():
-        after[x] = sympy.expand(sum(term.xreplace(substitution) * duration ** k
-                                    / sympy.factorial(k) for k, term in enumerate(terms)))
+        after[x] = sympy.expand(
+            sum(
+                term.xreplace(substitution) * duration**k / sympy.factorial(k)
+                for k, term in enumerate(terms)
+            )
+        )
     return after
 
 
@@ -199,15 +214,21 @@ class _Run:
 def _run(path: list, pre: dict, post: dict, parameters: dict) -> _Run:
     import sympy
 
-    state = {name: sympy.Rational(Fraction(v).numerator, Fraction(v).denominator)
-             for name, v in pre.items()}
+    state = {
+        name: sympy.Rational(Fraction(v).numerator, Fraction(v).denominator)
+        for name, v in pre.items()
+    }
     run = _Run(state, [], [], [], [])
     for index, statement in enumerate(path):
         kind = type(statement)
         if kind is dl.AssignAny:
-            later = any(isinstance(s, (dl.Assign, dl.AssignAny)) and s.variable ==
-                        statement.variable or isinstance(s, dl.ODE) and statement.variable in
-                        s.variables for s in path[index + 1:])
+            later = any(
+                isinstance(s, (dl.Assign, dl.AssignAny))
+                and s.variable == statement.variable
+                or isinstance(s, dl.ODE)
+                and statement.variable in s.variables
+                for s in path[index + 1 :]
+            )
             if later or statement.variable not in post:
                 symbol = _symbol(f"_choice{len(run.choices)}")
                 run.choices.append(symbol)
@@ -216,8 +237,7 @@ def _run(path: list, pre: dict, post: dict, parameters: dict) -> _Run:
                 value = Fraction(post[statement.variable])
                 state[statement.variable] = sympy.Rational(value.numerator, value.denominator)
         elif kind is dl.Assign:
-            state[statement.variable] = sympy.expand(_sympy(statement.value, state,
-                                                            parameters))
+            state[statement.variable] = sympy.expand(_sympy(statement.value, state, parameters))
         elif kind is dl.Test:
             run.tests.append((statement.condition, dict(state)))
         elif kind is dl.ODE:
@@ -232,8 +252,7 @@ def _run(path: list, pre: dict, post: dict, parameters: dict) -> _Run:
     return run
 
 
-def _outcome(path: list, pre: dict, post: dict, frame: tuple,
-             parameters: dict) -> tuple:
+def _outcome(path: list, pre: dict, post: dict, frame: tuple, parameters: dict) -> tuple:
     """(True | False | None, why) for one branch."""
     try:
         run = _run(path, pre, post, parameters)
@@ -254,7 +273,7 @@ def _outcome(path: list, pre: dict, post: dict, frame: tuple,
     return _z3_outcome(run, equations, parameters)
 
 
-def _pinned_duration(run: _Run, equations: list, parameters: dict) -> Optional[tuple]:
+def _pinned_duration(run: _Run, equations: list, parameters: dict) -> tuple | None:
     """The usual case: one ODE, no unknown choice; a frame equation that is not identically 0
     gives the durations to try, each checked exactly. None where this does not apply."""
     import sympy
@@ -268,16 +287,19 @@ def _pinned_duration(run: _Run, equations: list, parameters: dict) -> Optional[t
         if polynomial.is_zero:
             continue
         if polynomial.degree() == 0:
-            return False, f"it ends with {x} {_number(difference)} away from {x}post, " \
-                          "whatever the duration"
+            return (
+                False,
+                f"it ends with {x} {_number(difference)} away from {x}post, whatever the duration",
+            )
         roots = [r for r in polynomial.real_roots() if r >= 0]
         if not all(r.is_Rational for r in roots):
             return None
         candidates = sorted(set(roots))
         break
     if candidates is None:  # no equation pins the duration: 0 is the least demanding one
-        if any(duration in expr.free_symbols for _, snapshot in run.tests
-               for expr in snapshot.values()):
+        if any(
+            duration in expr.free_symbols for _, snapshot in run.tests for expr in snapshot.values()
+        ):
             return None
         candidates = [sympy.Integer(0)]
     reasons = []
@@ -286,8 +308,11 @@ def _pinned_duration(run: _Run, equations: list, parameters: dict) -> Optional[t
         try:
             failed = _failed_test(run, fixed, parameters)
             if failed:
-                reasons.append(failed if candidate == 0 and len(candidates) == 1 else
-                               f"after t = {candidate} {failed}")
+                reasons.append(
+                    failed
+                    if candidate == 0 and len(candidates) == 1
+                    else f"after t = {candidate} {failed}"
+                )
                 continue
             wrong = [x for x, difference in equations if difference.xreplace(fixed) != 0]
             if wrong:
@@ -319,7 +344,7 @@ def _fraction(value):
     return Fraction(int(value.p), int(value.q))
 
 
-def _domain_along(domain, duration, parameters: dict) -> Optional[bool]:
+def _domain_along(domain, duration, parameters: dict) -> bool | None:
     """Whether the ODE's domain holds at every s in [0, duration] from its start state: z3 is
     asked for an s where it fails (one concrete univariate question)."""
     import z3  # a native library: loaded only where a query is made
@@ -355,8 +380,9 @@ def _encode(formula, state: dict, parameters: dict, ctx, symbols: dict):
             substitutions.append((z3.Real(key, ctx), _to_z3(state[node.name], ctx, symbols)))
         elif isinstance(node, ast.Param) and node.name in parameters:
             value = Fraction(parameters[node.name])  # a free constant: the pair gives it
-            substitutions.append((z3.Real(key, ctx), z3.RealVal(
-                f"{value.numerator}/{value.denominator}", ctx)))
+            substitutions.append(
+                (z3.Real(key, ctx), z3.RealVal(f"{value.numerator}/{value.denominator}", ctx))
+            )
         else:
             raise Undecided
     return z3.substitute(expression, *substitutions) if substitutions else expression
@@ -413,8 +439,9 @@ def _z3_outcome(run: _Run, equations: list, parameters: dict) -> tuple:
             condition = _encode(ode.domain, at, parameters, ctx, inner)
             symbols.update({k: v for k, v in inner.items() if not k.startswith("_along")})
             limit = _to_z3(duration, ctx, symbols)
-            constraints.append(z3.ForAll([along], z3.Implies(z3.And(0 <= along, along <= limit),
-                                                             condition)))
+            constraints.append(
+                z3.ForAll([along], z3.Implies(z3.And(0 <= along, along <= limit), condition))
+            )
         for _, difference in equations:
             constraints.append(_to_z3(difference, ctx, symbols) == 0)
     except (Undecided, ValueError, KeyError, NoPolynomialFlow):
@@ -443,21 +470,24 @@ def _number(value) -> str:
 # -------------------------------------------------------------------------- the pair
 
 
-def accepts(program, pre: dict, post: dict, frame: tuple, parameters: dict,
-            paths: Optional[list] = None) -> Optional[bool]:
+def accepts(
+    program, pre: dict, post: dict, frame: tuple, parameters: dict, paths: list | None = None
+) -> bool | None:
     """True if (pre, post) is a transition of `program` with its plant evolving, False if not,
     None where this cannot be decided (too many branches, z3 unsure, no polynomial flow)."""
     return decide(program, pre, post, frame, parameters, paths)[0]
 
 
-def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
-            paths: Optional[list] = None) -> str:
+def explain(
+    program, pre: dict, post: dict, frame: tuple, parameters: dict, paths: list | None = None
+) -> str:
     """Why (pre, post) is a transition or not, in a line for a failure message."""
     return decide(program, pre, post, frame, parameters, paths)[1]
 
 
-def decide(program, pre: dict, post: dict, frame: tuple, parameters: dict,
-           paths: Optional[list] = None) -> tuple:
+def decide(
+    program, pre: dict, post: dict, frame: tuple, parameters: dict, paths: list | None = None
+) -> tuple:
     """(accepts, why)."""
     if paths is None:
         try:
@@ -492,15 +522,20 @@ def run_for(path: list, state: dict, parameters: dict, rng, grid: list, tests: b
                 value = rng.choice(grid)
                 current[statement.variable] = sympy.Rational(value.numerator, value.denominator)
             elif isinstance(statement, dl.Assign):
-                current[statement.variable] = sympy.expand(_sympy(statement.value, current,
-                                                                  parameters))
+                current[statement.variable] = sympy.expand(
+                    _sympy(statement.value, current, parameters)
+                )
             elif isinstance(statement, dl.Test):
                 if tests and not holds(statement.condition, _fractions(current), parameters):
                     return None
             elif isinstance(statement, dl.ODE):
                 duration = rng.choice(DURATIONS)
-                current = evolve(statement, current, parameters,
-                                 sympy.Rational(duration.numerator, duration.denominator))
+                current = evolve(
+                    statement,
+                    current,
+                    parameters,
+                    sympy.Rational(duration.numerator, duration.denominator),
+                )
     except (Undecided, NoPolynomialFlow, ZeroDivisionError):
         return None
     try:

@@ -25,7 +25,6 @@ import functools
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 from lark import Lark, Token
 
@@ -42,33 +41,42 @@ from .elaborate import MATH
 LIBRARY = "kyx.math"
 
 # KeYmaera 3's external functions with a meaning in `.mx`: their names in KeYmaera X's kyx.math
-EXTERNALS = {name: kyx for name, kyx in (("Sqrt", "sqrt"), ("Exp", "exp"), ("Abs", "abs"),
-                                         ("Min", "min"), ("Max", "max"), ("E", "e"))
-             if kyx in MATH}
+EXTERNALS = {
+    name: kyx
+    for name, kyx in (
+        ("Sqrt", "sqrt"),
+        ("Exp", "exp"),
+        ("Abs", "abs"),
+        ("Min", "min"),
+        ("Max", "max"),
+        ("E", "e"),
+    )
+    if kyx in MATH
+}
 # the externals every KeYmaera 3 problem has, declared by its own rules (dLRules.key)
 BUILT_IN = {"Abs": 1, "Min": 2, "Max": 2}
 
 # Tokens refused as they are read: what follows them is not KeYmaera 3 that dlreward reads
 REFUSED = {
     "TRACE_OPEN": "{token} is a trace modality of differential temporal dynamic logic (dTL): "
-                  "it speaks about every state of a run, which a controller monitor of one "
-                  "control step cannot check; write \\[ ... \\] for the box modality",
+    "it speaks about every state of a run, which a controller monitor of one "
+    "control step cannot check; write \\[ ... \\] for the box modality",
     "GAME_OPEN": "{token} opens a hybrid game of differential game logic (dDGL): a game has no "
-                 "controller monitor",
+    "controller monitor",
     "PARALLEL": "{token} is KeYmaera 3's parallel composition of programs: it has no "
-                "meaning for a controller monitor (dL has no parallel composition)",
+    "meaning for a controller monitor (dL has no parallel composition)",
     "UPDATE_OPEN": "{token} starts a KeY update {{x := θ}}φ, which belongs to KeY's proofs: "
-                   "write the assignment as a program, \\[x := θ\\]φ",
+    "write the assignment as a program, \\[x := θ\\]φ",
     "OTHER_SECTION": "{token} is not read: dlreward reads KeYmaera 3's hybrid problem files, "
-                     "whose sections are \\sorts, \\functions, \\programVariables, "
-                     "\\predicates, \\problem and \\settings, and whose formulas use "
-                     "\\forall, \\exists, \\[...\\] and \\<...\\>",
+    "whose sections are \\sorts, \\functions, \\programVariables, "
+    "\\predicates, \\problem and \\settings, and whose formulas use "
+    "\\forall, \\exists, \\[...\\] and \\<...\\>",
 }
 
 # KeY keywords that an `OTHER_SECTION` token may be, with what they are
 KEY_KEYWORDS = {
     "\\throughout": "a trace modality of differential temporal dynamic logic (dTL), which a "
-                    "controller monitor of one control step cannot check",
+    "controller monitor of one control step cannot check",
     "\\box": "KeY's long form of a modality: write \\[ α \\]",
     "\\diamond": "KeY's long form of a modality: write \\< α \\>",
     "\\modality": "a schematic modality of KeY's proof rules",
@@ -79,17 +87,39 @@ KEY_KEYWORDS = {
 }
 
 # names for the KeYmaera 3 grammar's terminals that the `.mx` reporter does not know
-_NAMES = {"'box_open'": "'\\['", "'box_close'": "'\\]'", "'diamond_open'": "'\\<'",
-          "'diamond_close'": "'\\>'", "'assign'": "':='", "'if'": "'if'", "'then'": "'then'",
-          "'else'": "'else'", "'fi'": "'fi'", "'end'": "'end'", "'while'": "'while'",
-          "'elihw'": "'elihw'", "'sorts'": "\\sorts", "'functions'": "\\functions",
-          "'programvariables'": "\\programVariables", "'predicates'": "\\predicates",
-          "'problem'": "\\problem", "'settings'": "\\settings", "'external'": "\\external",
-          "'nonrigid'": "\\nonRigid", "'other_section'": "another \\section",
-          "'trace_open'": "'\\[['", "'game_open'": "'\\('", "'parallel'": "'||'",
-          "'primes'": "x''", "a quoted file name": "a quoted string", "'at'": "'@'",
-          "'dot'": "'.'", "'seqarrow'": "'==>'", "'update_open'": "'{'",
-          "'dollar_name'": "$n"}
+_NAMES = {
+    "'box_open'": "'\\['",
+    "'box_close'": "'\\]'",
+    "'diamond_open'": "'\\<'",
+    "'diamond_close'": "'\\>'",
+    "'assign'": "':='",
+    "'if'": "'if'",
+    "'then'": "'then'",
+    "'else'": "'else'",
+    "'fi'": "'fi'",
+    "'end'": "'end'",
+    "'while'": "'while'",
+    "'elihw'": "'elihw'",
+    "'sorts'": "\\sorts",
+    "'functions'": "\\functions",
+    "'programvariables'": "\\programVariables",
+    "'predicates'": "\\predicates",
+    "'problem'": "\\problem",
+    "'settings'": "\\settings",
+    "'external'": "\\external",
+    "'nonrigid'": "\\nonRigid",
+    "'other_section'": "another \\section",
+    "'trace_open'": "'\\[['",
+    "'game_open'": "'\\('",
+    "'parallel'": "'||'",
+    "'primes'": "x''",
+    "a quoted file name": "a quoted string",
+    "'at'": "'@'",
+    "'dot'": "'.'",
+    "'seqarrow'": "'==>'",
+    "'update_open'": "'{'",
+    "'dollar_name'": "$n",
+}
 
 _LEADING = re.compile(r"(\s+|//[^\n]*|/\*(.|\n)*?\*/)*")
 
@@ -97,8 +127,11 @@ _LEADING = re.compile(r"(\s+|//[^\n]*|/\*(.|\n)*?\*/)*")
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
     builder = _Builder()
-    return lalr_parser("key3.lark", transformer=builder,
-                       lexer_callbacks={name: builder.refuse_token for name in REFUSED})
+    return lalr_parser(
+        "key3.lark",
+        transformer=builder,
+        lexer_callbacks={name: builder.refuse_token for name in REFUSED},
+    )
 
 
 def start_of_text(text: str) -> int:
@@ -127,8 +160,9 @@ def _as_keymaera3(error: MxError) -> MxError:
     """A syntax error says that the file was read as a KeYmaera 3 problem file."""
     message = error.message
     if message.startswith("syntax error"):
-        message = message.replace("syntax error", "syntax error (read as a KeYmaera 3 problem "
-                                                  "file)", 1)
+        message = message.replace(
+            "syntax error", "syntax error (read as a KeYmaera 3 problem file)", 1
+        )
         for name, friendly in _NAMES.items():
             message = message.replace(name, friendly)
     return MxError(message, error.span, error.source, error.length)
@@ -142,7 +176,7 @@ class External:
     """`\\external R Sqrt(R);`: its KeYmaera X name (None: `.mx` has no such function)."""
 
     name: str
-    kyx: Optional[str]
+    kyx: str | None
     arity: int
     span: Span
 
@@ -153,8 +187,9 @@ def _entry(sections: list, filename: str, text: str) -> dl.Entry:
     declarations), the problem with its external functions in KeYmaera X's terms (and an
     `import` definition for each one it uses)."""
     definitions, variables, problems = {}, [], []
-    externals = {name: External(name, EXTERNALS.get(name), arity, None)
-                 for name, arity in BUILT_IN.items()}
+    externals = {
+        name: External(name, EXTERNALS.get(name), arity, None) for name, arity in BUILT_IN.items()
+    }
     seen: dict = {}
     for section in (s for s in sections if s is not None):
         kind, items = section
@@ -171,25 +206,40 @@ def _entry(sections: list, filename: str, text: str) -> dl.Entry:
             else:
                 variables.append(item.name)
     if not problems:
-        raise MxError(f"{filename}: a KeYmaera 3 problem file without a \\problem section: "
-                      "nothing to monitor")
+        raise MxError(
+            f"{filename}: a KeYmaera 3 problem file without a \\problem section: nothing to monitor"
+        )
     if len(problems) > 1:
-        raise _error_in(text, "a second \\problem: a KeYmaera 3 problem file has one",
-                        problems[1][2])
+        raise _error_in(
+            text, "a second \\problem: a KeYmaera 3 problem file has one", problems[1][2]
+        )
     problem, declared, span = problems[0]
     for name, where in declared:
         if name in seen and name not in variables:  # a constant, a function, an external
-            raise _error_in(text, f"'{name}' is declared in \\functions and again as a "
-                                  "program variable of a modality, which KeYmaera 3 reads as "
-                                  "a new variable hiding the function: rename one of them",
-                            where)
+            raise _error_in(
+                text,
+                f"'{name}' is declared in \\functions and again as a "
+                "program variable of a modality, which KeYmaera 3 reads as "
+                "a new variable hiding the function: rename one of them",
+                where,
+            )
         if name not in variables:
             variables.append(name)
     problem, used = _with_externals(problem, externals, text)
-    imports = {kyx: dl.Definition("import", kyx, (LIBRARY,), None, externals[name].span)
-               for name, kyx in used}
-    return dl.Entry(Path(filename).stem, "ArchiveEntry", {**imports, **definitions},
-                    tuple(variables), problem, span, filename, text)
+    imports = {
+        kyx: dl.Definition("import", kyx, (LIBRARY,), None, externals[name].span)
+        for name, kyx in used
+    }
+    return dl.Entry(
+        Path(filename).stem,
+        "ArchiveEntry",
+        {**imports, **definitions},
+        tuple(variables),
+        problem,
+        span,
+        filename,
+        text,
+    )
 
 
 @dataclass(frozen=True)
@@ -200,8 +250,7 @@ class _Variable:
 
 def _declare_once(name: str, span: Span, seen: dict, text: str) -> None:
     if name in seen:
-        raise _error_in(text, f"'{name}' is declared twice (first at line {seen[name].line})",
-                        span)
+        raise _error_in(text, f"'{name}' is declared twice (first at line {seen[name].line})", span)
     seen[name] = span
 
 
@@ -229,12 +278,17 @@ def _with_externals(problem, externals: dict, text: str) -> tuple:
 
 def _external_call(external: External, args: tuple, span: Span, text: str):
     if external.kyx is None:
-        raise _error_in(text, f"'{external.name}' is an external function of KeYmaera 3 that "
-                              ".mx does not have, so a monitor cannot evaluate it (those it "
-                              f"has: {', '.join(EXTERNALS)})", span)
+        raise _error_in(
+            text,
+            f"'{external.name}' is an external function of KeYmaera 3 that "
+            ".mx does not have, so a monitor cannot evaluate it (those it "
+            f"has: {', '.join(EXTERNALS)})",
+            span,
+        )
     if len(args) != external.arity:
-        raise _error_in(text, f"{external.name} takes {external.arity} argument(s), got "
-                              f"{len(args)}", span)
+        raise _error_in(
+            text, f"{external.name} takes {external.arity} argument(s), got {len(args)}", span
+        )
     if external.kyx not in FUNCTIONS:  # a constant of kyx.math (`E` is `e()`)
         return ast.Ref(external.kyx, True, span)
     while len(args) > 2 and FUNCTIONS[external.kyx].keymaerax == 2:  # Min(a, b, c)
@@ -251,7 +305,7 @@ class Declared(Node):
     CHILDREN = ("program",)
     names: tuple  # ((name, span), ...)
     program: object
-    span: Optional[Span] = None
+    span: Span | None = None
 
 
 def _without_declarations(problem) -> tuple:
@@ -264,8 +318,7 @@ def _without_declarations(problem) -> tuple:
             declared.extend(current.program.names)
             if current.program.program is None:
                 return current.post
-            return dl.Modality(current.kind, current.program.program, current.post,
-                               current.span)
+            return dl.Modality(current.kind, current.program.program, current.post, current.span)
         return None
 
     problem = transform(problem, rewrite)
@@ -298,9 +351,12 @@ class _Builder(FormulaBuilder):
     def _real(self, sort: Token) -> None:
         """KeYmaera 3's sort of the reals, R; any other sort is refused."""
         if str(sort) != "R":
-            raise self._error(f"the sort {sort}: only the reals R have a meaning for a "
-                              "controller monitor (KeYmaera 3's other sorts, QdL's object "
-                              "sorts and KeY's Java types, do not)", self._span(sort))
+            raise self._error(
+                f"the sort {sort}: only the reals R have a meaning for a "
+                "controller monitor (KeYmaera 3's other sorts, QdL's object "
+                "sorts and KeY's Java types, do not)",
+                self._span(sort),
+            )
 
     def functions(self, children):
         return ("declarations", [c for c in children[1:] if c is not None])
@@ -317,8 +373,12 @@ class _Builder(FormulaBuilder):
         """`\\external R Sqrt(R);`: a function KeYmaera 3's arithmetic interprets."""
         _, sort, name, *arguments = children
         self._real(sort)
-        return External(str(name), EXTERNALS.get(str(name)),
-                        len(arguments[0]) if arguments else 0, self._span(name))
+        return External(
+            str(name),
+            EXTERNALS.get(str(name)),
+            len(arguments[0]) if arguments else 0,
+            self._span(name),
+        )
 
     def nonrigid(self, children):
         """`\\nonRigid R u;` is a program variable; a non-rigid function `\\nonRigid R f(C);`
@@ -326,9 +386,11 @@ class _Builder(FormulaBuilder):
         *_, sort, name = [c for c in children if not isinstance(c, tuple)]
         self._real(sort)
         if isinstance(children[-1], tuple) and children[-1]:
-            raise self._error(f"the non-rigid function {name}: KeYmaera 3's functions that a "
-                              "program changes (QdL) have no meaning for a controller monitor",
-                              self._span(name))
+            raise self._error(
+                f"the non-rigid function {name}: KeYmaera 3's functions that a "
+                "program changes (QdL) have no meaning for a controller monitor",
+                self._span(name),
+            )
         return _Variable(str(name), self._span(name))
 
     def arguments(self, children):
@@ -350,8 +412,9 @@ class _Builder(FormulaBuilder):
 
     def predicate(self, children):
         name, *arguments = children
-        return dl.Definition("predicate", str(name), arguments[0] if arguments else (), None,
-                             self._span(name))
+        return dl.Definition(
+            "predicate", str(name), arguments[0] if arguments else (), None, self._span(name)
+        )
 
     def problem(self, children):
         keyword, formula = children
@@ -366,8 +429,9 @@ class _Builder(FormulaBuilder):
         right = _joined(ast.Or, list(succedent), ast.Truth(False, self._span(arrow)))
         if not antecedent:
             return right
-        return ast.Implies(_joined(ast.And, list(antecedent), None), right,
-                           self._span(antecedent[0], arrow))
+        return ast.Implies(
+            _joined(ast.And, list(antecedent), None), right, self._span(antecedent[0], arrow)
+        )
 
     def formulas(self, children):
         if len(children) == 1:
@@ -400,8 +464,9 @@ class _Builder(FormulaBuilder):
 
     def assign(self, children):
         name, _, value = children
-        return dl.Assign(str(name), self._term(value, f"the value assigned to {name}"),
-                         self._span(name, value))
+        return dl.Assign(
+            str(name), self._term(value, f"the value assigned to {name}"), self._span(name, value)
+        )
 
     def assign_any(self, children):
         name = children[0]
@@ -409,20 +474,28 @@ class _Builder(FormulaBuilder):
 
     def array_assign(self, children):
         name = children[0]
-        raise self._error(f"an assignment to {name}(...): KeYmaera 3's functions that a program "
-                          "changes (QdL) have no meaning for a controller monitor",
-                          self._span(name))
+        raise self._error(
+            f"an assignment to {name}(...): KeYmaera 3's functions that a program "
+            "changes (QdL) have no meaning for a controller monitor",
+            self._span(name),
+        )
 
     def quantified_statement(self, children):
         """`\\exists R u; {x' = u}` (a differential-algebraic constraint) and `\\forall R i;
         x := ...` (QdL's quantified assignments and ODEs): no controller monitor."""
         quantifier, _, statement = children
-        what = ("a differential-algebraic constraint" if str(quantifier) == "\\exists"
-                else "a quantified differential equation (QdL)")
+        what = (
+            "a differential-algebraic constraint"
+            if str(quantifier) == "\\exists"
+            else "a quantified differential equation (QdL)"
+        )
         if not isinstance(statement, dl.ODE):
             what = "a quantified assignment (QdL)"
-        raise self._error(f"{what} {quantifier} ... in a program: dlreward monitors ODEs "
-                          "x' = θ and assignments of dL only", self._span(quantifier))
+        raise self._error(
+            f"{what} {quantifier} ... in a program: dlreward monitors ODEs "
+            "x' = θ and assignments of dL only",
+            self._span(quantifier),
+        )
 
     def choice(self, children):
         left, _, right = children
@@ -452,26 +525,35 @@ class _Builder(FormulaBuilder):
         keyword, condition, _, then, _ = children
         condition = self._formula(condition, "the condition of if")
         span = self._span(keyword)
-        return dl.Choice(dl.Compose(dl.Test(condition, condition.span), then, span),
-                         dl.Test(ast.Not(condition, condition.span), condition.span), span)
+        return dl.Choice(
+            dl.Compose(dl.Test(condition, condition.span), then, span),
+            dl.Test(ast.Not(condition, condition.span), condition.span),
+            span,
+        )
 
     def if_then_else(self, children):
         """`if F then α else β fi` is `{?F; α} ++ {?!F; β}`."""
         keyword, condition, _, then, _, otherwise, _ = children
         condition = self._formula(condition, "the condition of if")
         span = self._span(keyword)
-        return dl.Choice(dl.Compose(dl.Test(condition, condition.span), then, span),
-                         dl.Compose(dl.Test(ast.Not(condition, condition.span),
-                                            condition.span), otherwise, span), span)
+        return dl.Choice(
+            dl.Compose(dl.Test(condition, condition.span), then, span),
+            dl.Compose(
+                dl.Test(ast.Not(condition, condition.span), condition.span), otherwise, span
+            ),
+            span,
+        )
 
     def while_loop(self, children):
         """`while (F) α end` is `{?F; α}*; ?!F`."""
         keyword, _, condition, _, body, _ = children
         condition = self._formula(condition, "the condition of while")
         span = self._span(keyword)
-        return dl.Compose(dl.Loop(dl.Compose(dl.Test(condition, condition.span), body, span),
-                                  span),
-                          dl.Test(ast.Not(condition, condition.span), condition.span), span)
+        return dl.Compose(
+            dl.Loop(dl.Compose(dl.Test(condition, condition.span), body, span), span),
+            dl.Test(ast.Not(condition, condition.span), condition.span),
+            span,
+        )
 
     # -- ODEs
     def bare_ode(self, children):
@@ -496,39 +578,55 @@ class _Builder(FormulaBuilder):
                 variables.append(variable)
                 rates.append(rate)
         if not variables:
-            raise self._error("an ODE without equations, only an evolution domain {Q}: "
-                              "dlreward monitors ODEs x' = θ (write ?Q for a test)",
-                              self._span(children[0]))
-        return dl.ODE(tuple(variables), tuple(rates),
-                      _joined(ast.And, domain, ast.Truth(True)), self._span(children[0]))
+            raise self._error(
+                "an ODE without equations, only an evolution domain {Q}: "
+                "dlreward monitors ODEs x' = θ (write ?Q for a test)",
+                self._span(children[0]),
+            )
+        return dl.ODE(
+            tuple(variables),
+            tuple(rates),
+            _joined(ast.And, domain, ast.Truth(True)),
+            self._span(children[0]),
+        )
 
     def _equation(self, formula) -> tuple:
         """(x, θ) of the equation `x' = θ`; what else an ODE may hold in KeYmaera 3 is refused
         by name: a differential inequality, a differential-algebraic constraint."""
         if isinstance(formula, ast.Compare) and formula.op in ("<", "<=", ">", ">="):
-            raise self._error(f"a differential inequality ({formula.op} with a primed "
-                              "variable): dlreward monitors ODEs x' = θ only", formula.span)
+            raise self._error(
+                f"a differential inequality ({formula.op} with a primed "
+                "variable): dlreward monitors ODEs x' = θ only",
+                formula.span,
+            )
         if not isinstance(formula, ast.Compare) or formula.op != "=":
-            raise self._error("a differential-algebraic constraint (a formula over primed "
-                              "variables that is no equation x' = θ): dlreward monitors ODEs "
-                              "x' = θ only", formula.span)
+            raise self._error(
+                "a differential-algebraic constraint (a formula over primed "
+                "variables that is no equation x' = θ): dlreward monitors ODEs "
+                "x' = θ only",
+                formula.span,
+            )
         left, right = formula.left, formula.right
         if not (_is_primed(left) and not _primed(right)):
-            raise self._error("a differential-algebraic constraint: an equation of an ODE is "
-                              "x' = θ, with the primed variable on the left and no primes in θ",
-                              formula.span)
+            raise self._error(
+                "a differential-algebraic constraint: an equation of an ODE is "
+                "x' = θ, with the primed variable on the left and no primes in θ",
+                formula.span,
+            )
         return left.args[0].name, right
 
     def primed(self, children):
         """`x'` (or `` x` ``): in an ODE or an annotation."""
         (tok,) = children
-        return dl.Apply("'", (ast.Ref(str(tok)[:-1], False, self._span(tok)),),
-                        self._span(tok))
+        return dl.Apply("'", (ast.Ref(str(tok)[:-1], False, self._span(tok)),), self._span(tok))
 
     def primes(self, children):
         (tok,) = children
-        raise self._error(f"a higher derivative {tok}: dlreward monitors first-order ODEs "
-                          "x' = θ (introduce a variable for the derivative)", self._span(tok))
+        raise self._error(
+            f"a higher derivative {tok}: dlreward monitors first-order ODEs "
+            "x' = θ (introduce a variable for the derivative)",
+            self._span(tok),
+        )
 
     # -- formulas and terms
     def number(self, children):
@@ -539,13 +637,18 @@ class _Builder(FormulaBuilder):
 
     def box(self, children):
         left, program, _, post = children
-        return dl.Modality("box", program, self._formula(post, "the formula after \\[α\\]"),
-                           self._span(left, post))
+        return dl.Modality(
+            "box", program, self._formula(post, "the formula after \\[α\\]"), self._span(left, post)
+        )
 
     def diamond(self, children):
         left, program, _, post = children
-        return dl.Modality("diamond", program, self._formula(post, "the formula after \\<α\\>"),
-                           self._span(left, post))
+        return dl.Modality(
+            "diamond",
+            program,
+            self._formula(post, "the formula after \\<α\\>"),
+            self._span(left, post),
+        )
 
     def quantified(self, children):
         """`\\forall R x; φ` (also `.` after the variable); `R x, y` quantifies both."""

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from fractions import Fraction
-from typing import Optional
 
 from ..compiler.errors import MxError, error_at
 from ..compiler.language import ast
@@ -45,8 +44,8 @@ from ..compiler.language.show import show
 from ..compiler.language.terms import number
 from ..compiler.language.traversal import Descend, Descent, transform, walk
 from . import dl
-from .polynomial import expanded, normal_compare, term_of
 from .elaborate import Resolved
+from .polynomial import expanded, normal_compare, term_of
 from .synthesis import (
     MODEL,
     MONITOR_KINDS,
@@ -69,14 +68,17 @@ from .z3_terms import from_z3, to_z3
 ZERO = number(Fraction(0))
 
 
-def model_monitor(resolved: Resolved, controller: Optional[str] = None, reduced: bool = False,
-                  kind: str = MODEL) -> Synthesis:
+def model_monitor(
+    resolved: Resolved, controller: str | None = None, reduced: bool = False, kind: str = MODEL
+) -> Synthesis:
     """The model monitor (kind MODEL) or plant monitor (kind PLANT) of a resolved entry (module
     docstring, steps 1 to 5)."""
     entry = resolved.entry
     if reduced:
-        raise MxError(f"{entry.file}: --reduced is a controller monitor's option (the controller "
-                      "without its plant); a model monitor checks the plant too")
+        raise MxError(
+            f"{entry.file}: --reduced is a controller monitor's option (the controller "
+            "without its plant); a model monitor checks the plant too"
+        )
     found = find_controller(resolved, controller, False, kind)
     if found.kind == REDUCED:  # not reached: reduced is refused above
         raise MxError(f"{entry.file}: no model monitor of a reduced controller")
@@ -85,10 +87,14 @@ def model_monitor(resolved: Resolved, controller: Optional[str] = None, reduced:
         found = _plant_only(found, resolved)
     evolution = _Evolution(resolved, found.program, constant_assumptions(found.assumptions))
     synthesis = monitor_from(resolved, found, evolution, kind)
-    monitor = simplify(drop_identities(without_zero_products(synthesis.monitor)),
-                       resolved.parameters)
-    return replace(synthesis, monitor=_without_repeats(factor_common(monitor)),
-                   eliminated_by_z3=synthesis.eliminated_by_z3 + evolution.eliminated)
+    monitor = simplify(
+        drop_identities(without_zero_products(synthesis.monitor)), resolved.parameters
+    )
+    return replace(
+        synthesis,
+        monitor=_without_repeats(factor_common(monitor)),
+        eliminated_by_z3=synthesis.eliminated_by_z3 + evolution.eliminated,
+    )
 
 
 def _without_repeats(monitor):
@@ -101,17 +107,22 @@ def _without_repeats(monitor):
     parts = []
     for part in monitor.parts:
         if isinstance(part, ast.Or):
-            part = ast.Or(tuple(_all([c for c in flat_parts(ast.And, d) if c not in outer])
-                                for d in part.parts))
+            part = ast.Or(
+                tuple(
+                    _all([c for c in flat_parts(ast.And, d) if c not in outer]) for d in part.parts
+                )
+            )
             part = simplify(part)
         parts.append(part)
     return _all(parts)
 
 
 MONITOR_KINDS[MODEL] = lambda resolved, controller, reduced: model_monitor(
-    resolved, controller, reduced, MODEL)
+    resolved, controller, reduced, MODEL
+)
 MONITOR_KINDS[PLANT] = lambda resolved, controller, reduced: model_monitor(
-    resolved, controller, reduced, PLANT)
+    resolved, controller, reduced, PLANT
+)
 
 
 # ------------------------------------------------------------------ what is monitored
@@ -124,11 +135,16 @@ def _no_evolution_inside_tests(program, entry) -> None:
         if not isinstance(node, dl.Test):
             continue
         for inner in walk(node.condition):
-            if isinstance(inner, dl.Modality) and any(isinstance(n, dl.ODE)
-                                                      for n in walk(inner.program)):
-                raise error_at("a modality over an ODE inside a test: a model monitor lets the "
-                               "plant of the monitored program evolve, not one inside a test "
-                               "(write the test without the ODE)", inner.span, entry.source)
+            if isinstance(inner, dl.Modality) and any(
+                isinstance(n, dl.ODE) for n in walk(inner.program)
+            ):
+                raise error_at(
+                    "a modality over an ODE inside a test: a model monitor lets the "
+                    "plant of the monitored program evolve, not one inside a test "
+                    "(write the test without the ODE)",
+                    inner.span,
+                    entry.source,
+                )
 
 
 def _plant_only(found, resolved: Resolved):
@@ -138,18 +154,27 @@ def _plant_only(found, resolved: Resolved):
     statements = dl.statements(found.program)
     last = statements[-1]
     if not isinstance(last, dl.ODE):
-        raise error_at("--kind plant needs a program that ends with its plant (an ODE "
-                       "{x' = ...}); --kind model checks the whole program", last.span,
-                       resolved.entry.source)
+        raise error_at(
+            "--kind plant needs a program that ends with its plant (an ODE "
+            "{x' = ...}); --kind model checks the whole program",
+            last.span,
+            resolved.entry.source,
+        )
     start = len(statements) - 1
-    while start > 0 and isinstance(statements[start - 1], dl.Assign) and \
-            statements[start - 1].variable in last.variables:
+    while (
+        start > 0
+        and isinstance(statements[start - 1], dl.Assign)
+        and statements[start - 1].variable in last.variables
+    ):
         start -= 1
     chosen = ordered(bound_variables(_sequence(statements[:start])), resolved) if start else ()
     program = _sequence([dl.AssignAny(x, last.span) for x in chosen] + statements[start:])
     freed = ", ".join(chosen) or "nothing"
-    return replace(found, program=program,
-                   origin=found.origin + f", its plant only (the controller's {freed} free)")
+    return replace(
+        found,
+        program=program,
+        origin=found.origin + f", its plant only (the controller's {freed} free)",
+    )
 
 
 def _sequence(statements: list):
@@ -162,7 +187,7 @@ def _sequence(statements: list):
 # ------------------------------------------------------------------------ polynomials
 
 
-def by_power(term, time: str) -> Optional[dict]:
+def by_power(term, time: str) -> dict | None:
     """{k: c_k} with term = Σ c_k · time^k, each c_k a polynomial free of `time` (a dict of
     `polynomial.polynomial`), only the nonzero ones; None if `term` is no polynomial in time
     (time inside a root, a denominator, a function)."""
@@ -218,17 +243,21 @@ class Solution:
         for variable in self.order:
             term = self.terms[variable]
             if duration != ast.Var(self.time):
-                term = transform(term, lambda node, children: duration if _is_time(
-                    node, self.time) else None)
+                term = transform(
+                    term, lambda node, children: duration if _is_time(node, self.time) else None
+                )
             formula = substitute(formula, variable, term)
         return formula
 
 
 def ode_text(ode) -> str:
     """`{x' = v, v' = a & v >= 0}` for messages."""
-    rates = ", ".join(f"{x}' = {show(rate)}" for x, rate in zip(ode.variables, ode.rates))
-    domain = "" if isinstance(ode.domain, ast.Truth) and ode.domain.value else \
-        f" & {show(ode.domain)}"
+    rates = ", ".join(
+        f"{x}' = {show(rate)}" for x, rate in zip(ode.variables, ode.rates, strict=True)
+    )
+    domain = (
+        "" if isinstance(ode.domain, ast.Truth) and ode.domain.value else f" & {show(ode.domain)}"
+    )
     return "{" + rates + domain + "}"
 
 
@@ -238,9 +267,15 @@ def solve(ode, time: str, error) -> Solution:
     evolving = ode.variables
     if len(set(evolving)) != len(evolving):
         raise error(f"the ODE {ode_text(ode)} gives a variable two rates", ode.span)
-    rates = dict(zip(evolving, ode.rates))
-    reads = {x: {n.name for n in walk(rates[x]) if isinstance(n, ast.Var) and not n.post
-                 and n.name in evolving} for x in evolving}
+    rates = dict(zip(evolving, ode.rates, strict=True))
+    reads = {
+        x: {
+            n.name
+            for n in walk(rates[x])
+            if isinstance(n, ast.Var) and not n.post and n.name in evolving
+        }
+        for x in evolving
+    }
     solved: dict = {}
     order = []
     while len(order) < len(evolving):
@@ -248,17 +283,26 @@ def solve(ode, time: str, error) -> Solution:
         if not ready:
             raise error(_unsolvable(ode, reads, solved), ode.span)
         for x in ready:
-            rate = transform(rates[x], lambda node, children: solved.get(node.name) if isinstance(
-                node, ast.Var) and not node.post else None)
+            rate = transform(
+                rates[x],
+                lambda node, children: (
+                    solved.get(node.name) if isinstance(node, ast.Var) and not node.post else None
+                ),
+            )
             powers = by_power(rate, time)
             if powers is None:
-                raise error(f"the ODE {ode_text(ode)} has no polynomial solution dlreward "
-                            f"derives: the rate of {x}, {show(rates[x])}, is no polynomial in "
-                            "time once the variables it reads are replaced by their solutions "
-                            "(a model monitor solves ODEs whose variables integrate one after "
-                            "another, such as x' = v, v' = a, t' = 1)", ode.span)
-            integral = {k + 1: {m: c / (k + 1) for m, c in coefficient.items()}
-                        for k, coefficient in powers.items()}
+                raise error(
+                    f"the ODE {ode_text(ode)} has no polynomial solution dlreward "
+                    f"derives: the rate of {x}, {show(rates[x])}, is no polynomial in "
+                    "time once the variables it reads are replaced by their solutions "
+                    "(a model monitor solves ODEs whose variables integrate one after "
+                    "another, such as x' = v, v' = a, t' = 1)",
+                    ode.span,
+                )
+            integral = {
+                k + 1: {m: c / (k + 1) for m, c in coefficient.items()}
+                for k, coefficient in powers.items()
+            }
             integral[0] = {((x, ast.Var(x), 1),): Fraction(1)}
             solved[x] = _power_sum(integral, ast.Var(time))
             order.append(x)
@@ -269,14 +313,17 @@ def _unsolvable(ode, reads: dict, solved: dict) -> str:
     left = [x for x in ode.variables if x not in solved]
     selfish = [x for x in left if x in reads[x]]
     if selfish:
-        why = (f"the rate of {selfish[0]} reads {selfish[0]} itself (its solution is an "
-               "exponential)")
+        why = f"the rate of {selfish[0]} reads {selfish[0]} itself (its solution is an exponential)"
     else:
-        why = (f"the rates of {', '.join(left)} read each other (their solution is an "
-               "exponential or a rotation, sin/cos)")
-    return (f"the ODE {ode_text(ode)} has no polynomial solution: {why}; a model monitor solves "
-            "ODEs whose variables integrate one after another, such as x' = v, v' = a, t' = 1 "
-            "(KeYmaera X's ModelPlex needs the solution too)")
+        why = (
+            f"the rates of {', '.join(left)} read each other (their solution is an "
+            "exponential or a rotation, sin/cos)"
+        )
+    return (
+        f"the ODE {ode_text(ode)} has no polynomial solution: {why}; a model monitor solves "
+        "ODEs whose variables integrate one after another, such as x' = v, v' = a, t' = 1 "
+        "(KeYmaera X's ModelPlex needs the solution too)"
+    )
 
 
 # ----------------------------------------------------------- the domain along the solution
@@ -318,10 +365,13 @@ def _atom_along(atom: ast.Compare, time: str, duration):
     if degree == 0:
         return _compared(atom.op, powers, duration, 0)
     if atom.op == "=":  # zero on an interval: every coefficient 0, or the interval a point
-        moving = _all([_normal(ast.Compare("=", term_of(c), ZERO)) for k, c in powers.items()
-                       if k])
-        return _all([_compared("=", powers, duration, 0),
-                     ast.Or((ast.Compare("=", duration, ZERO), moving))])
+        moving = _all([_normal(ast.Compare("=", term_of(c), ZERO)) for k, c in powers.items() if k])
+        return _all(
+            [
+                _compared("=", powers, duration, 0),
+                ast.Or((ast.Compare("=", duration, ZERO), moving)),
+            ]
+        )
     if degree > 2:
         return _for_all(atom, time, duration)
     if atom.op == "!=":  # continuous and never 0: positive throughout or negative throughout
@@ -342,10 +392,15 @@ def _sign_along(powers: dict, op: str, duration):
     vertex = [  # the minimum is at an end unless the parabola opens upwards with its vertex
         ast.Compare("<=", c2, ZERO),  # strictly inside [0, duration] and below 0 there
         ast.Compare(">=", c1, ZERO),
-        ast.Compare("<=", ast.BinOp("+", c1, ast.BinOp("*", ast.BinOp("*", two, c2), duration)),
-                    ZERO),
-        ast.Compare(op, ast.BinOp("-", ast.BinOp("*", ast.BinOp("*", four, c0), c2),
-                                  ast.BinOp("^", c1, two)), ZERO)]
+        ast.Compare(
+            "<=", ast.BinOp("+", c1, ast.BinOp("*", ast.BinOp("*", two, c2), duration)), ZERO
+        ),
+        ast.Compare(
+            op,
+            ast.BinOp("-", ast.BinOp("*", ast.BinOp("*", four, c0), c2), ast.BinOp("^", c1, two)),
+            ZERO,
+        ),
+    ]
     return _all(ends + [ast.Or(tuple(_normal(v) for v in vertex))])
 
 
@@ -363,8 +418,12 @@ def _normal(atom: ast.Compare):
 
 
 def _all(parts: list):
-    parts = [q for p in parts for q in flat_parts(ast.And, p)
-             if not (isinstance(q, ast.Truth) and q.value)]
+    parts = [
+        q
+        for p in parts
+        for q in flat_parts(ast.And, p)
+        if not (isinstance(q, ast.Truth) and q.value)
+    ]
     if any(isinstance(p, ast.Truth) for p in parts):
         return ast.Truth(False)
     if not parts:
@@ -382,8 +441,11 @@ class _Evolution:
     def __init__(self, resolved: Resolved, program, assumptions: list):
         self.resolved, self.assumptions = resolved, assumptions
         self.eliminated = 0  # quantifiers ∀s z3 eliminated
-        self.taken = set(resolved.variables) | set(resolved.definitions) | {
-            n.name for n in walk(program) if isinstance(n, (ast.Var, ast.Param))}
+        self.taken = (
+            set(resolved.variables)
+            | set(resolved.definitions)
+            | {n.name for n in walk(program) if isinstance(n, (ast.Var, ast.Param))}
+        )
 
     def fresh(self, stem: str) -> str:
         name, k = stem, 2
@@ -400,14 +462,18 @@ class _Evolution:
         solution = solve(ode, duration_name, error)
         after = solution.at(post, duration)
         time = self.fresh("s_")
-        domain = along(ode.domain, solution.at(ode.domain, ast.Var(time)), time, duration,
-                       lambda formula: self.eliminate(formula, ode, error))
+        domain = along(
+            ode.domain,
+            solution.at(ode.domain, ast.Var(time)),
+            time,
+            duration,
+            lambda formula: self.eliminate(formula, ode, error),
+        )
         parts = [ast.Compare(">=", duration, ZERO), domain, after]
         pinned = duration_pin(after, duration_name)
         if pinned is not None:
             parts.insert(0, ast.Compare("=", duration, pinned))
         return dl.Quantifier("exists", duration_name, _all(parts), ode.span)
-
 
     def eliminate(self, quantified, ode, error):
         """∀s (0 <= s <= t_ -> Q) by z3's quantifier elimination for nonlinear real
@@ -421,20 +487,29 @@ class _Evolution:
         try:
             goal.add(to_z3(quantified, self.resolved.parameters, names, None, ctx))
         except ValueError as reason:
-            raise error(f"the domain along the solution of {ode_text(ode)} has no closed form "
-                        f"and z3 cannot take it ({reason})", ode.span) from None
-        tactic = z3.Then(z3.With(z3.Tactic("qe", ctx), qe_nonlinear=True),
-                         z3.Tactic("simplify", ctx), z3.Tactic("propagate-values", ctx),
-                         ctx=ctx)
+            raise error(
+                f"the domain along the solution of {ode_text(ode)} has no closed form "
+                f"and z3 cannot take it ({reason})",
+                ode.span,
+            ) from None
+        tactic = z3.Then(
+            z3.With(z3.Tactic("qe", ctx), qe_nonlinear=True),
+            z3.Tactic("simplify", ctx),
+            z3.Tactic("propagate-values", ctx),
+            ctx=ctx,
+        )
         result = tactic(goal)
         disjuncts = []
         for subgoal in result:
             conjuncts = list(subgoal)
             if any(z3.is_quantifier(c) for c in conjuncts):
-                raise error(f"the domain along the solution of {ode_text(ode)} has no closed "
-                            "form dlreward derives (a disjunction or negation of atoms, or "
-                            "an atom of degree 3 or more in time) and z3's quantifier "
-                            "elimination leaves a quantifier", ode.span)
+                raise error(
+                    f"the domain along the solution of {ode_text(ode)} has no closed "
+                    "form dlreward derives (a disjunction or negation of atoms, or "
+                    "an atom of degree 3 or more in time) and z3's quantifier "
+                    "elimination leaves a quantifier",
+                    ode.span,
+                )
             disjuncts.append(_all([from_z3(c, names) for c in conjuncts]))
         self.eliminated += 1
         formula = disjuncts[0] if len(disjuncts) == 1 else ast.Or(tuple(disjuncts))
@@ -459,8 +534,10 @@ class _DurationPins(Descent):
         return [] if value is None else [value]
 
     def walk_And(self, node, duration):
-        return Descend([(p, duration) for p in node.parts],
-                       lambda values: [v for found in values for v in found])
+        return Descend(
+            [(p, duration) for p in node.parts],
+            lambda values: [v for found in values for v in found],
+        )
 
     def walk_Or(self, node, duration):
         def common(values):
@@ -468,6 +545,7 @@ class _DurationPins(Descent):
             for found in values[1:]:
                 kept = [v for v in kept if v in found]
             return kept
+
         return Descend([(p, duration) for p in node.parts], common)
 
     def _nothing(self, node, duration):
@@ -494,29 +572,46 @@ def _solved_for(atom, duration: str):
 def without_zero_products(formula):
     """`0 * θ` and `θ * 0` as 0 (and the sums around them folded by `simplify`): the solution
     of `x' = v, v' = a` after `a := 0` is `x + v*t_`, not `x + 0.5*0*t_^2 + v*t_`."""
+
     def zero(term) -> bool:
-        return isinstance(term, ast.Num) and term.value == 0 or isinstance(
-            term, ast.Neg) and zero(term.operand)
+        return (
+            isinstance(term, ast.Num)
+            and term.value == 0
+            or isinstance(term, ast.Neg)
+            and zero(term.operand)
+        )
 
     def rewrite(node, children):  # bottom-up: `0.5 * 0 * t_^2` folds from the inside
-        if isinstance(node, ast.BinOp) and node.op == "*" and (zero(node.left) or
-                                                              zero(node.right)):
+        if isinstance(node, ast.BinOp) and node.op == "*" and (zero(node.left) or zero(node.right)):
             return ZERO
         return None
+
     return transform(formula, rewrite)
 
 
 def drop_identities(formula):
     """Each atom whose two sides are the same polynomial (`tpost = t + (tpost - t)`, the
     clock's own equation once the duration is replaced) as true (false for <, >, !=)."""
+
     def rewrite(node, children):
         if isinstance(node, ast.Compare):
             difference = expanded(ast.BinOp("-", node.left, node.right))
             if difference == {}:
                 return ast.Truth(node.op in ("=", "<=", ">="))
         return None
+
     return transform(formula, rewrite)
 
 
-__all__ = ["model_monitor", "solve", "along", "Solution", "by_power", "duration_pin",
-           "drop_identities", "ode_text", "MODEL", "PLANT"]
+__all__ = [
+    "model_monitor",
+    "solve",
+    "along",
+    "Solution",
+    "by_power",
+    "duration_pin",
+    "drop_identities",
+    "ode_text",
+    "MODEL",
+    "PLANT",
+]

@@ -13,10 +13,10 @@ from __future__ import annotations
 import re
 
 from ..compiler import toolchain
+from ..compiler.errors import MxError
 from ..compiler.language import ast
 from ..compiler.language.show import KeYmaeraXPrinter
 from ..compiler.language.traversal import transform, walk
-from ..compiler.errors import MxError
 from ..compiler.version import COMPILER_VERSION
 from .elaborate import bind_in
 from .synthesis import CONTROLLER, PLANT, REDUCED, SPECIFICATION, Synthesis, constant_renames
@@ -34,16 +34,27 @@ def mx_source(synthesis: Synthesis, monitor_name: str = "ctrl", tolerance=None) 
     monitor, renamed = _distinct_constants(monitor, resolved)
     used_parameters = {n.name for n in walk(monitor) if isinstance(n, ast.Param)}
     name = monitor_name if re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", monitor_name) else "ctrl"
-    what = "Controller" if synthesis.monitor_kind == CONTROLLER else (
-        "Plant" if synthesis.monitor_kind == PLANT else "Model")
-    lines = [f"// {what} monitor synthesised by dlreward {COMPILER_VERSION} from "
-             f"{ascii(entry.file.rsplit('/', 1)[-1])}, entry {ascii(entry.name)}:",
-             "//" + toolchain.header_line()[1:],
-             f"// {_definition(synthesis)}; from {synthesis.origin}"
-             + (f"; {synthesis.eliminated_by_z3} quantifier(s) eliminated by z3"
-                if synthesis.eliminated_by_z3 else "") + "."]
-    lines += [f"// the constant {old}() is {new}() here: {old} is also a variable"
-              for old, new in renamed.items()]
+    what = (
+        "Controller"
+        if synthesis.monitor_kind == CONTROLLER
+        else ("Plant" if synthesis.monitor_kind == PLANT else "Model")
+    )
+    lines = [
+        f"// {what} monitor synthesised by dlreward {COMPILER_VERSION} from "
+        f"{ascii(entry.file.rsplit('/', 1)[-1])}, entry {ascii(entry.name)}:",
+        "//" + toolchain.header_line()[1:],
+        f"// {_definition(synthesis)}; from {synthesis.origin}"
+        + (
+            f"; {synthesis.eliminated_by_z3} quantifier(s) eliminated by z3"
+            if synthesis.eliminated_by_z3
+            else ""
+        )
+        + ".",
+    ]
+    lines += [
+        f"// the constant {old}() is {new}() here: {old} is also a variable"
+        for old, new in renamed.items()
+    ]
     lines.append("")
     printer = KeYmaeraXPrinter()
     for constant, definition in resolved.definitions.items():
@@ -66,9 +77,14 @@ def _distinct_constants(monitor, resolved) -> tuple:
     renamed = constant_renames(monitor, resolved)
     if not renamed:
         return monitor, renamed
-    return transform(monitor, lambda node, children: ast.Param(
-        renamed[node.name], node.free, node.span) if isinstance(node, ast.Param) and
-        node.name in renamed else None), renamed
+    return transform(
+        monitor,
+        lambda node, children: (
+            ast.Param(renamed[node.name], node.free, node.span)
+            if isinstance(node, ast.Param) and node.name in renamed
+            else None
+        ),
+    ), renamed
 
 
 def _number_text(value) -> str:
@@ -83,16 +99,22 @@ def _definition(synthesis: Synthesis) -> str:
     frame = "{" + ", ".join(synthesis.bound) + "}"
     if synthesis.monitor_kind != CONTROLLER:
         what = "program" if synthesis.kind == SPECIFICATION else "body"
-        return (f"ModelPlex {synthesis.monitor_kind} monitor <{what}> /\\ x = xpost over "
-                f"{frame}, each ODE by its solution for a duration t_ >= 0 with its domain "
-                "along the way")
+        return (
+            f"ModelPlex {synthesis.monitor_kind} monitor <{what}> /\\ x = xpost over "
+            f"{frame}, each ODE by its solution for a duration t_ >= 0 with its domain "
+            "along the way"
+        )
     if synthesis.kind == SPECIFICATION:
         return "the specification <ctrl>P as written"
     if synthesis.kind == REDUCED:
-        return (f"REDUCED monitor (weaker than ModelPlex's): <ctrl> /\\ x = xpost over "
-                f"BV(ctrl) = {frame}, no plant")
-    return (f"ModelPlex controller monitor <body, plant for duration 0> /\\ x = xpost over "
-            f"BV(body) = {frame}")
+        return (
+            f"REDUCED monitor (weaker than ModelPlex's): <ctrl> /\\ x = xpost over "
+            f"BV(ctrl) = {frame}, no plant"
+        )
+    return (
+        f"ModelPlex controller monitor <body, plant for duration 0> /\\ x = xpost over "
+        f"BV(body) = {frame}"
+    )
 
 
 def _bound(definition, resolved):
@@ -105,8 +127,11 @@ def _needed(constant: str, used: set, resolved) -> bool:
         return True
     for other in used:
         definition = resolved.definitions.get(other)
-        if definition is not None and definition.body is not None and any(
-                isinstance(n, ast.Ref) and n.name == constant for n in walk(definition.body)):
+        if (
+            definition is not None
+            and definition.body is not None
+            and any(isinstance(n, ast.Ref) and n.name == constant for n in walk(definition.body))
+        ):
             return True
     return False
 
@@ -119,8 +144,7 @@ def _wrapped(printer, monitor) -> str:
         return "     " + _disjuncts(printer, monitor, "\n   | ")
     if isinstance(monitor, ast.And) and isinstance(monitor.parts[-1], ast.Or):
         common = " & ".join(_operand(printer, p) for p in monitor.parts[:-1])
-        return (f"    {common}\n  & (  " + _disjuncts(printer, monitor.parts[-1], "\n     | ")
-                + ")")
+        return f"    {common}\n  & (  " + _disjuncts(printer, monitor.parts[-1], "\n     | ") + ")"
     return "    " + printer.doprint(monitor)
 
 

@@ -41,8 +41,7 @@ from .semantics import (
 from .synthesis import CONTROLLER, SPECIFICATION, constant_assumptions, constant_renames
 
 MAX_CANDIDATES = 400
-GRID = [Fraction(v) for v in (0, 0, 1, -1, 2, -2, 3, 5, 10)] + [Fraction(1, 2),
-                                                                Fraction(-1, 2)]
+GRID = [Fraction(v) for v in (0, 0, 1, -1, 2, -2, 3, 5, 10)] + [Fraction(1, 2), Fraction(-1, 2)]
 
 
 def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
@@ -60,28 +59,35 @@ def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
     parameters = dict(model.parameters)
     # the program reads a renamed constant (`a()`, printed `a_c()` beside a variable a) by
     # its own name
-    original = {new: old for old, new in
-                constant_renames(synthesis.monitor, synthesis.resolved).items()}
+    original = {
+        new: old for old, new in constant_renames(synthesis.monitor, synthesis.resolved).items()
+    }
     assumptions = constant_assumptions(synthesis.assumptions)
-    reference = exact.MonitorReference(cm.normal, cm.robustness, model.parameters,
-                                       model.tolerance)
+    reference = exact.MonitorReference(cm.normal, cm.robustness, model.parameters, model.tolerance)
     # a model monitor's plant evolves (evolution.py); with a tolerance, a state where it
     # decides the verdict is no question for the exact semantics
     evolving = synthesis.monitor_kind != CONTROLLER
-    untolerant = exact.MonitorReference(cm.normal, cm.robustness, model.parameters) \
-        if model.tolerance else None
+    untolerant = (
+        exact.MonitorReference(cm.normal, cm.robustness, model.parameters)
+        if model.tolerance
+        else None
+    )
     rng = random.Random(0)
     candidates = [tuple(v) for v in solver_values]
     candidates += _transitions(monitor, paths, parameters, original, rng, evolving)
     while len(candidates) < MAX_CANDIDATES:
-        candidates.append(tuple(float(rng.choice(GRID)) if rng.random() < 0.7 else
-                                round(rng.uniform(-20, 20), 1) for _ in arguments))
+        candidates.append(
+            tuple(
+                float(rng.choice(GRID)) if rng.random() < 0.7 else round(rng.uniform(-20, 20), 1)
+                for _ in arguments
+            )
+        )
     chosen, verdicts, notes, seen = [], [], [], set()
-    for values in candidates[:2 * MAX_CANDIDATES]:
+    for values in candidates[: 2 * MAX_CANDIDATES]:
         if values in seen or len(values) != len(arguments):
             continue
         seen.add(values)
-        state = dict(zip(arguments, values))
+        state = dict(zip(arguments, values, strict=True))
         constants = {original.get(c, c): state[c] for c in monitor.constants}
         if not _inside(assumptions, {**parameters, **constants}):
             continue
@@ -100,25 +106,29 @@ def oracle_states(synthesis, cm, model, solver_values: list) -> tuple:
         elif paths is None:
             outcome = None
         elif evolving:
-            outcome, note = evolution.decide(synthesis.controller, pre, post, synthesis.bound,
-                                             values_of, paths)
+            outcome, note = evolution.decide(
+                synthesis.controller, pre, post, synthesis.bound, values_of, paths
+            )
         else:
-            outcome = accepts(synthesis.controller, pre, post, synthesis.bound, values_of,
-                              paths)
+            outcome = accepts(synthesis.controller, pre, post, synthesis.bound, values_of, paths)
             if outcome is not None:
-                note = explain(synthesis.controller, pre, post, synthesis.bound, values_of,
-                               paths)
+                note = explain(synthesis.controller, pre, post, synthesis.bound, values_of, paths)
         chosen.append(values)
         verdicts.append(-1 if outcome is None else int(outcome))
         notes.append(note)
         if len(chosen) >= MAX_CANDIDATES:
             break
     if chosen and all(v == -1 for v in verdicts):
-        why = (f"its program has more than {MAX_BRANCHES} branches" if paths is None else
-               "no state's transition could be decided exactly")
-        raise MxError(f"{synthesis.resolved.entry.file}: the sign test of monitor "
-                      f"'{monitor.name}' would decide no state against the model's "
-                      f"semantics ({why}, {len(chosen)} states tried)")
+        why = (
+            f"its program has more than {MAX_BRANCHES} branches"
+            if paths is None
+            else "no state's transition could be decided exactly"
+        )
+        raise MxError(
+            f"{synthesis.resolved.entry.file}: the sign test of monitor "
+            f"'{monitor.name}' would decide no state against the model's "
+            f"semantics ({why}, {len(chosen)} states tried)"
+        )
     return chosen, verdicts, notes
 
 
@@ -149,8 +159,9 @@ def _inside(assumptions: list, values: dict) -> bool:
     return True
 
 
-def _transitions(monitor, paths, parameters: dict, original: dict, rng,
-                 evolving: bool = False) -> list:
+def _transitions(
+    monitor, paths, parameters: dict, original: dict, rng, evolving: bool = False
+) -> list:
     """Transitions of the program from random pre-states, and each with one post-state value
     moved (most of those are no transition). `original` maps a renamed constant of the
     monitor to the program's name of it; `evolving`: each ODE runs for a random duration
@@ -165,10 +176,16 @@ def _transitions(monitor, paths, parameters: dict, original: dict, rng,
         constants = {c: rng.choice(GRID) for c in monitor.constants}
         # every other run ignores the tests: the frame holds, the tests decide
         program_constants = {original.get(c, c): v for c, v in constants.items()}
-        path, values, tests = rng.choice(paths), {**parameters, **program_constants}, \
-            attempt % 2 == 0
-        state = evolution.run_for(path, {**pre}, values, rng, GRID, tests) if evolving else \
-            run_path(path, {**pre}, values, lambda: rng.choice(GRID), tests, bound=10 ** 6)
+        path, values, tests = (
+            rng.choice(paths),
+            {**parameters, **program_constants},
+            attempt % 2 == 0,
+        )
+        state = (
+            evolution.run_for(path, {**pre}, values, rng, GRID, tests)
+            if evolving
+            else run_path(path, {**pre}, values, lambda: rng.choice(GRID), tests, bound=10**6)
+        )
         if state is None:
             continue
         post = {x: state.get(x, pre.get(x, rng.choice(GRID))) for x in monitor.post}
@@ -179,5 +196,3 @@ def _transitions(monitor, paths, parameters: dict, original: dict, rng,
             moved[rng.choice(monitor.post) + "post"] = rng.choice(GRID)
             found.append(tuple(float(moved[a]) for a in monitor.arguments))
     return found
-
-

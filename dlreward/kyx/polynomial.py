@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from fractions import Fraction
 from math import gcd
-from typing import Optional
 
 from ..compiler.language import ast
 from ..compiler.language.parse import literal_fraction
@@ -53,8 +52,11 @@ def polynomial(term) -> dict:
             return {m: c / scale for m, c in polynomial(term.left).items()}
     if kind is ast.BinOp and term.op == "^":
         exponent = polynomial(term.right)
-        if list(exponent) == [()] and exponent[()].denominator == 1 and \
-                0 <= exponent[()] <= MAX_DEGREE:
+        if (
+            list(exponent) == [()]
+            and exponent[()].denominator == 1
+            and 0 <= exponent[()] <= MAX_DEGREE
+        ):
             result = {(): Fraction(1)}
             base = polynomial(term.left)
             for _ in range(int(exponent[()])):
@@ -65,7 +67,7 @@ def polynomial(term) -> dict:
     return {((show(term), term, 1),): Fraction(1)}  # an opaque factor
 
 
-def expanded(term) -> Optional[dict]:
+def expanded(term) -> dict | None:
     """`polynomial(term)`, or None where it is too large to expand (over MAX_MONOMIALS)."""
     try:
         return polynomial(term)
@@ -99,8 +101,9 @@ def _primitive(poly: dict) -> dict:
         return poly
     denominators = 1
     for coefficient in poly.values():
-        denominators = denominators * coefficient.denominator // gcd(denominators,
-                                                                     coefficient.denominator)
+        denominators = (
+            denominators * coefficient.denominator // gcd(denominators, coefficient.denominator)
+        )
     scaled = {m: c * denominators for m, c in poly.items()}
     common = 0
     for coefficient in scaled.values():
@@ -116,12 +119,15 @@ def term_of(poly: dict):
     """The sum of the monomials, highest degree first, then by their factors' names."""
     if not poly:
         return number(Fraction(0))
-    ordered = sorted(poly.items(), key=lambda item: (-_degree(item[0]),
-                                                      [(t, -p) for t, _, p in item[0]]))
+    ordered = sorted(
+        poly.items(), key=lambda item: (-_degree(item[0]), [(t, -p) for t, _, p in item[0]])
+    )
     result = None
     for monomial, coefficient in ordered:
-        factors = [factor if power == 1 else ast.BinOp("^", factor, number(Fraction(power)))
-                   for _, factor, power in monomial]
+        factors = [
+            factor if power == 1 else ast.BinOp("^", factor, number(Fraction(power)))
+            for _, factor, power in monomial
+        ]
         product = None
         for factor in factors:
             product = factor if product is None else ast.BinOp("*", product, factor)
@@ -142,7 +148,7 @@ def term_of(poly: dict):
 _MIRROR = {"<=": ">=", ">=": "<=", "<": ">", ">": "<", "=": "=", "!=": "!="}
 
 
-def normal_compare(compare: ast.Compare) -> Optional[ast.Compare]:
+def normal_compare(compare: ast.Compare) -> ast.Compare | None:
     """`compare` with both sides in normal form (see the module docstring); None if a side
     is too large to expand."""
     try:
@@ -158,7 +164,7 @@ def normal_compare(compare: ast.Compare) -> Optional[ast.Compare]:
     return ast.Compare(op, term_of(positive), term_of(negative), compare.span)
 
 
-def affine(term, variable) -> Optional[tuple]:
+def affine(term, variable) -> tuple | None:
     """(c, d) with `term` = c·x + d, c and d free of the variable x (a `Var`), c not 0; None
     if `term` is not of that form (or not a polynomial)."""
     try:

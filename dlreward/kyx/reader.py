@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 from lark import Lark, Token
 
@@ -40,7 +39,7 @@ class Archive:
     after the file) and, for a definitions package, the package's name."""
 
     entries: tuple
-    package: Optional[str] = None
+    package: str | None = None
 
 
 def parse_file(text: str, filename: str = "<string>") -> Archive:
@@ -71,19 +70,36 @@ def parse_file(text: str, filename: str = "<string>") -> Archive:
 
 
 # names for the archive grammar's terminals that the `.mx` reporter does not know
-_NAMES = {"'dot'": "'.'", "'end_dot'": "'End.'", "'dot_term'": "a dot term ._0",
-          "'interpretation_end'": "'>>'", "'equals'": "'='", "'sort'": "Real or Bool",
-          "'hp_kw'": "HP", "'defs_kw'": "Definitions", "'vars_kw'": "ProgramVariables",
-          "'entry_kind'": "ArchiveEntry", "'meta_kind'": "Description", "'if'": "'if'",
-          "'else'": "'else'", "'tactic'": "Tactic", "'blank'": "__________", "'dual'": "'^@'",
-          "'dual_choice'": "'--'", "'dual_loop'": "'×'", "'prime'": "\"'\""}
+_NAMES = {
+    "'dot'": "'.'",
+    "'end_dot'": "'End.'",
+    "'dot_term'": "a dot term ._0",
+    "'interpretation_end'": "'>>'",
+    "'equals'": "'='",
+    "'sort'": "Real or Bool",
+    "'hp_kw'": "HP",
+    "'defs_kw'": "Definitions",
+    "'vars_kw'": "ProgramVariables",
+    "'entry_kind'": "ArchiveEntry",
+    "'meta_kind'": "Description",
+    "'if'": "'if'",
+    "'else'": "'else'",
+    "'tactic'": "Tactic",
+    "'blank'": "__________",
+    "'dual'": "'^@'",
+    "'dual_choice'": "'--'",
+    "'dual_loop'": "'×'",
+    "'prime'": '"\'"',
+}
 
 
 # what a file whose first word neither format starts with is told
-NEITHER = ("this is neither a KeYmaera X archive nor a KeYmaera 3 problem file: dlreward reads "
-           "KeYmaera X archives (ArchiveEntry \"name\" ... End., the older Functions. "
-           "ProgramVariables. Problem. sections, package definitions) and KeYmaera 3 problem "
-           "files (\\functions {...} \\programVariables {...} \\problem {...})")
+NEITHER = (
+    "this is neither a KeYmaera X archive nor a KeYmaera 3 problem file: dlreward reads "
+    'KeYmaera X archives (ArchiveEntry "name" ... End., the older Functions. '
+    "ProgramVariables. Problem. sections, package definitions) and KeYmaera 3 problem "
+    "files (\\functions {...} \\programVariables {...} \\problem {...})"
+)
 
 
 def _friendlier(error: MxError, start: int = -1) -> MxError:
@@ -105,9 +121,11 @@ def parse_archive(text: str, filename: str = "<string>") -> list:
     archive = parse_file(text, filename)
     if not archive.entries:
         if archive.package is not None:
-            raise MxError(f"{filename}: 'package {archive.package}' is a library of "
-                          "definitions, with no Problem to monitor (import it from a model: "
-                          f"`import {archive.package}.NAME;` in its Definitions)")
+            raise MxError(
+                f"{filename}: 'package {archive.package}' is a library of "
+                "definitions, with no Problem to monitor (import it from a model: "
+                f"`import {archive.package}.NAME;` in its Definitions)"
+            )
         raise MxError(f"{filename}: no ArchiveEntry and no Problem")
     return list(archive.entries)
 
@@ -115,8 +133,17 @@ def parse_archive(text: str, filename: str = "<string>") -> list:
 def _with_shared(entry: dl.Entry, shared: dict, filename: str, text: str) -> dl.Entry:
     definitions = dict(shared)
     definitions.update(entry.definitions)
-    return dl.Entry(entry.name, entry.kind, definitions, entry.variables, entry.problem,
-                    entry.span, filename, text, entry.constants)
+    return dl.Entry(
+        entry.name,
+        entry.kind,
+        definitions,
+        entry.variables,
+        entry.problem,
+        entry.span,
+        filename,
+        text,
+        entry.constants,
+    )
 
 
 def _entry_of(name: str, kind: str, sections: list, span) -> dl.Entry:
@@ -132,8 +159,15 @@ def _entry_of(name: str, kind: str, sections: list, span) -> dl.Entry:
             problem = value
     for name_, span_ in constants:  # `R kd().` among the program variables: a constant
         definitions.setdefault(name_, dl.Definition("constant", name_, (), None, span_))
-    return dl.Entry(name, kind, definitions, tuple(variables), problem, span,
-                    constants=tuple(n for n, _ in constants))
+    return dl.Entry(
+        name,
+        kind,
+        definitions,
+        tuple(variables),
+        problem,
+        span,
+        constants=tuple(n for n, _ in constants),
+    )
 
 
 class _Builder(FormulaBuilder):
@@ -195,11 +229,18 @@ class _Builder(FormulaBuilder):
         interpretation `<<...>>` is KeYmaera X's definition of a library function)."""
         sort = str(children[0])
         found = []
-        for _, name, parameters, interpreted, span in (c for c in children
-                                                        if isinstance(c, tuple)):
-            kind = "interpreted" if interpreted else (
-                "constant" if not parameters and sort in ("Real", "R") else
-                "function" if sort in ("Real", "R") else "predicate")
+        for _, name, parameters, interpreted, span in (c for c in children if isinstance(c, tuple)):
+            kind = (
+                "interpreted"
+                if interpreted
+                else (
+                    "constant"
+                    if not parameters and sort in ("Real", "R")
+                    else "function"
+                    if sort in ("Real", "R")
+                    else "predicate"
+                )
+            )
             found.append((name, dl.Definition(kind, name, parameters, None, span)))
         return ("many", found)
 
@@ -216,17 +257,21 @@ class _Builder(FormulaBuilder):
         return self._definition("predicate", children, body)
 
     def program_definition(self, children):
-        items = [c for c in children if not _punct(c) and not (
-            isinstance(c, Token) and c.type == "HP_KW")]
+        items = [
+            c
+            for c in children
+            if not _punct(c) and not (isinstance(c, Token) and c.type == "HP_KW")
+        ]
         name, program = items[0], items[1]
         return (str(name), dl.Definition("program", str(name), (), program, self._span(name)))
 
     def implicit_definition(self, children):
         """`implicit Real sin(Real t), cos(Real t) = {...};`: functions defined as the solution
         of an ODE. They have no closed form a monitor could evaluate."""
-        found = [(name, dl.Definition("implicit", name, parameters, None, span))
-                 for _, name, parameters, _, span in (c for c in children
-                                                      if isinstance(c, tuple))]
+        found = [
+            (name, dl.Definition("implicit", name, parameters, None, span))
+            for _, name, parameters, _, span in (c for c in children if isinstance(c, tuple))
+        ]
         return ("many", found)
 
     def import_definition(self, children):
@@ -238,10 +283,22 @@ class _Builder(FormulaBuilder):
         else:
             package, imported = names[:-1], names[-1:]
         library = ".".join(str(p) for p in package)
-        return ("many", [(str(n), dl.Definition("import", str(n), (library,), None,
-                                                 self._span(n) if isinstance(n, Token) else
-                                                 self._span(names[0])))
-                         for n in imported])
+        return (
+            "many",
+            [
+                (
+                    str(n),
+                    dl.Definition(
+                        "import",
+                        str(n),
+                        (library,),
+                        None,
+                        self._span(n) if isinstance(n, Token) else self._span(names[0]),
+                    ),
+                )
+                for n in imported
+            ],
+        )
 
     def import_list(self, children):
         names = [c for c in children if _is_name(c)]
@@ -259,8 +316,7 @@ class _Builder(FormulaBuilder):
         for child in children:
             if isinstance(child, tuple) and child and child[0] == "line":
                 for name, is_nullary, span in child[1]:
-                    (nullary if is_nullary else names).append((name, span) if is_nullary
-                                                              else name)
+                    (nullary if is_nullary else names).append((name, span) if is_nullary else name)
         return ("variables", (tuple(names), tuple(nullary)))
 
     def variable_line(self, children):
@@ -268,8 +324,11 @@ class _Builder(FormulaBuilder):
 
     def variable_name(self, children):
         name = children[0]
-        return (str(name), any(isinstance(c, Token) and c.type == "LPAR" for c in children),
-                self._span(name))
+        return (
+            str(name),
+            any(isinstance(c, Token) and c.type == "LPAR" for c in children),
+            self._span(name),
+        )
 
     def problem(self, children):
         formula = [c for c in children if not isinstance(c, Token)][0]
@@ -281,8 +340,9 @@ class _Builder(FormulaBuilder):
     # -- programs
     def assign(self, children):
         name, value = [c for c in children if not _punct(c)]
-        return dl.Assign(str(name), self._term(value, f"the value assigned to {name}"),
-                         self._span(name, value))
+        return dl.Assign(
+            str(name), self._term(value, f"the value assigned to {name}"), self._span(name, value)
+        )
 
     def assign_any(self, children):
         (name,) = [c for c in children if _is_name(c)]
@@ -293,8 +353,11 @@ class _Builder(FormulaBuilder):
         return dl.Test(self._formula(condition, "a test ?Q"), condition.span)
 
     def choice(self, children):
-        left, right = [c for c in children if not _punct(c) and not (
-            isinstance(c, Token) and c.type == "CHOICE")]
+        left, right = [
+            c
+            for c in children
+            if not _punct(c) and not (isinstance(c, Token) and c.type == "CHOICE")
+        ]
         return dl.Choice(left, right, left.span)
 
     def compose(self, children):
@@ -310,17 +373,24 @@ class _Builder(FormulaBuilder):
         keyword, condition, then = [c for c in children if not _punct(c)]
         condition = self._formula(condition, "the condition of if")
         span = self._span(keyword)
-        return dl.Choice(dl.Compose(dl.Test(condition, condition.span), then, span),
-                         dl.Test(ast.Not(condition, condition.span), condition.span), span)
+        return dl.Choice(
+            dl.Compose(dl.Test(condition, condition.span), then, span),
+            dl.Test(ast.Not(condition, condition.span), condition.span),
+            span,
+        )
 
     def if_then_else(self, children):
         """`if (P) {α} else {β}` is `{?P; α} ++ {?!P; β}`."""
         keyword, condition, then, otherwise = [c for c in children if not _punct(c)]
         condition = self._formula(condition, "the condition of if")
         span = self._span(keyword)
-        return dl.Choice(dl.Compose(dl.Test(condition, condition.span), then, span),
-                         dl.Compose(dl.Test(ast.Not(condition, condition.span),
-                                            condition.span), otherwise, span), span)
+        return dl.Choice(
+            dl.Compose(dl.Test(condition, condition.span), then, span),
+            dl.Compose(
+                dl.Test(ast.Not(condition, condition.span), condition.span), otherwise, span
+            ),
+            span,
+        )
 
     def ode(self, children):
         (system,) = [c for c in children if not _punct(c)]
@@ -329,10 +399,16 @@ class _Builder(FormulaBuilder):
     def ode_system(self, children):
         items = [c for c in children if not _punct(c)]
         equations = [c for c in items if isinstance(c, tuple)]
-        formulas = [self._formula(c, "an evolution domain") for c in items
-                    if not isinstance(c, tuple)]
-        domain = ast.Truth(True) if not formulas else formulas[0] if len(formulas) == 1 \
+        formulas = [
+            self._formula(c, "an evolution domain") for c in items if not isinstance(c, tuple)
+        ]
+        domain = (
+            ast.Truth(True)
+            if not formulas
+            else formulas[0]
+            if len(formulas) == 1
             else ast.And(tuple(formulas), formulas[0].span)
+        )
         variables = tuple(name for name, _, _ in equations)
         span = equations[0][2] if equations else None
         return dl.ODE(variables, tuple(rate for _, rate, _ in equations), domain, span)
@@ -349,18 +425,22 @@ class _Builder(FormulaBuilder):
             "of it would need the set of states that all of its solutions reach, which no "
             "solution of an ODE gives; write the rate as a value chosen each cycle, `u := *; "
             f"?u {relation} {show(bound)}; {{... {name}' = u ...}}` (one constant rate per "
-            "cycle: a special case of the inequality)", self._span(primed))
+            "cycle: a special case of the inequality)",
+            self._span(primed),
+        )
 
     def ode_item(self, children):
         primed, rate = [c for c in children if not _punct(c)]
-        return (str(primed)[:-1], self._term(rate, f"the rate of {str(primed)[:-1]}"),
-                self._span(primed))
+        return (
+            str(primed)[:-1],
+            self._term(rate, f"the rate of {str(primed)[:-1]}"),
+            self._span(primed),
+        )
 
     def primed(self, children):
         """`x'` in a formula (an annotation's differential invariant): no monitor reads it."""
         (tok,) = children
-        return dl.Apply("'", (ast.Ref(str(tok)[:-1], False, self._span(tok)),),
-                        self._span(tok))
+        return dl.Apply("'", (ast.Ref(str(tok)[:-1], False, self._span(tok)),), self._span(tok))
 
     def dual(self, children):
         program, dual = [c for c in children if not _punct(c)][:2]
@@ -394,13 +474,15 @@ class _Builder(FormulaBuilder):
     # -- formulas
     def box(self, children):
         left, program, _, post = children
-        return dl.Modality("box", program, self._formula(post, "the formula after [α]"),
-                           self._span(left, post))
+        return dl.Modality(
+            "box", program, self._formula(post, "the formula after [α]"), self._span(left, post)
+        )
 
     def diamond(self, children):
         left, program, _, post = children
-        return dl.Modality("diamond", program, self._formula(post, "the formula after <α>"),
-                           self._span(left, post))
+        return dl.Modality(
+            "diamond", program, self._formula(post, "the formula after <α>"), self._span(left, post)
+        )
 
     def quantified(self, children):
         quantifier, *names, body = [c for c in children if not _punct(c)]
@@ -434,7 +516,33 @@ def _is_name(item) -> bool:
 
 def _punct(item) -> bool:
     """Tokens that carry no meaning once the rule is known (sorts, keywords, brackets)."""
-    return item is None or (isinstance(item, Token) and (item.type in (
-        "SORT", "LPAR", "RPAR", "LBRACKET", "RBRACKET", "LANGLE", "RANGLE", "END_DOT",
-        "ANNOTATION", "AND", "TIMES", "ELSE", "SEMICOLON", "COMMA", "LBRACE", "RBRACE",
-        "QMARK", "COLON", "EQUAL", "EQUALS", "INTERPRETATION_END") or item.type.startswith("__")))
+    return item is None or (
+        isinstance(item, Token)
+        and (
+            item.type
+            in (
+                "SORT",
+                "LPAR",
+                "RPAR",
+                "LBRACKET",
+                "RBRACKET",
+                "LANGLE",
+                "RANGLE",
+                "END_DOT",
+                "ANNOTATION",
+                "AND",
+                "TIMES",
+                "ELSE",
+                "SEMICOLON",
+                "COMMA",
+                "LBRACE",
+                "RBRACE",
+                "QMARK",
+                "COLON",
+                "EQUAL",
+                "EQUALS",
+                "INTERPRETATION_END",
+            )
+            or item.type.startswith("__")
+        )
+    )

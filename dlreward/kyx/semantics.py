@@ -21,7 +21,6 @@ current state.
 from __future__ import annotations
 
 from fractions import Fraction
-from typing import Optional
 
 from ..compiler.checks import exact
 from ..compiler.language import ast
@@ -66,8 +65,9 @@ def _within_limit(paths: list) -> None:
         raise TooManyBranches
 
 
-def accepts(program, pre: dict, post: dict, frame: tuple, parameters: dict,
-            paths: Optional[list] = None) -> Optional[bool]:
+def accepts(
+    program, pre: dict, post: dict, frame: tuple, parameters: dict, paths: list | None = None
+) -> bool | None:
     """True if (pre, post) is a transition of `program`, False if not, None where this cannot
     be decided (more than MAX_BRANCHES paths, a test exact arithmetic leaves open, z3 unsure).
     `paths` may pass `branches(program)` computed once for many pairs of states."""
@@ -101,8 +101,15 @@ def accepts(program, pre: dict, post: dict, frame: tuple, parameters: dict,
     return None if undecided else False
 
 
-def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
-            paths: Optional[list] = None, limit: int = 3) -> str:
+def explain(
+    program,
+    pre: dict,
+    post: dict,
+    frame: tuple,
+    parameters: dict,
+    paths: list | None = None,
+    limit: int = 3,
+) -> str:
     """Why (pre, post) is a transition or not, in a line for a failure message: the branch
     that reaches it, or for the first branches the test that fails or the frame variable
     that ends elsewhere."""
@@ -118,8 +125,10 @@ def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
         if _needs_symbolic(path, post):
             symbolic = _run_symbolic(path, pre, post, frame, parameters)
             if symbolic is True:
-                return (f"branch {number} of {len(paths)} reaches it (z3 found the values of "
-                        "its x := *)")
+                return (
+                    f"branch {number} of {len(paths)} reaches it (z3 found the values of "
+                    "its x := *)"
+                )
             reason = "no values of its x := * reach it" if symbolic is False else "undecided"
         else:
             state = {name: Fraction(value) for name, value in pre.items()}
@@ -131,8 +140,7 @@ def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
                     elif kind is dl.Assign:
                         state[statement.variable] = _value(statement.value, state, parameters)
                     else:
-                        condition = statement.condition if kind is dl.Test else \
-                            statement.domain
+                        condition = statement.condition if kind is dl.Test else statement.domain
                         if not holds(condition, state, parameters):
                             what = "test" if kind is dl.Test else "evolution domain"
                             reason = f"its {what} {_short(show(condition))} fails"
@@ -154,8 +162,9 @@ def explain(program, pre: dict, post: dict, frame: tuple, parameters: dict,
     return "no branch reaches it (" + "; ".join(reasons) + more + ")"
 
 
-def run_path(path: list, state: dict, parameters: dict, choose, tests: bool = True,
-             bound=None) -> Optional[dict]:
+def run_path(
+    path: list, state: dict, parameters: dict, choose, tests: bool = True, bound=None
+) -> dict | None:
     """One branch run forward from `state` (changed in place and returned), as the sign test's
     and the differential check's transitions are drawn: `choose()` gives each `x := *` its
     value; None where a test or a domain fails, cannot be decided, or an assigned value is not
@@ -173,8 +182,7 @@ def run_path(path: list, state: dict, parameters: dict, choose, tests: bool = Tr
                 return None
             state[statement.variable] = value
         elif tests:
-            condition = statement.condition if isinstance(statement, dl.Test) else \
-                statement.domain
+            condition = statement.condition if isinstance(statement, dl.Test) else statement.domain
             try:
                 if not holds(condition, state, parameters):
                     return None
@@ -187,15 +195,19 @@ def _needs_symbolic(path: list, post: dict) -> bool:
     """A branch whose `x := *` cannot take its value from the post-state (x changes later,
     or the monitor does not mention x)."""
     for index, statement in enumerate(path):
-        if isinstance(statement, dl.AssignAny) and (statement.variable not in post or any(
+        if isinstance(statement, dl.AssignAny) and (
+            statement.variable not in post
+            or any(
                 isinstance(s, (dl.Assign, dl.AssignAny)) and s.variable == statement.variable
-                for s in path[index + 1:])):
+                for s in path[index + 1 :]
+            )
+        ):
             return True
     return False
 
 
 def _short(text: str, limit: int = 60) -> str:
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _number(value) -> str:
@@ -211,8 +223,10 @@ def _run(path: list, pre: dict, post: dict, parameters: dict, target: dict):
     for index, statement in enumerate(path):
         kind = type(statement)
         if kind is dl.AssignAny:
-            later = any(isinstance(s, (dl.Assign, dl.AssignAny)) and s.variable ==
-                        statement.variable for s in path[index + 1:])
+            later = any(
+                isinstance(s, (dl.Assign, dl.AssignAny)) and s.variable == statement.variable
+                for s in path[index + 1 :]
+            )
             if later or statement.variable not in post:
                 return None
             state[statement.variable] = Fraction(post[statement.variable])
@@ -265,11 +279,11 @@ def holds(condition, state: dict, parameters: dict) -> bool:
     if kind is ast.Or:
         return any(holds(p, state, parameters) for p in condition.parts)
     if kind is ast.Implies:
-        return not holds(condition.left, state, parameters) or holds(condition.right, state,
-                                                                     parameters)
+        return not holds(condition.left, state, parameters) or holds(
+            condition.right, state, parameters
+        )
     if kind is ast.Iff:
-        return holds(condition.left, state, parameters) == holds(condition.right, state,
-                                                                 parameters)
+        return holds(condition.left, state, parameters) == holds(condition.right, state, parameters)
     if kind is dl.Modality:
         return _modality(condition, state, parameters)
     raise Undecided
@@ -300,8 +314,7 @@ def _modality(modality, state: dict, parameters: dict) -> bool:
     return all(outcomes) if modality.kind == "box" else any(outcomes)
 
 
-def _run_symbolic(path: list, pre: dict, post: dict, frame: tuple,
-                  parameters: dict) -> Optional[bool]:
+def _run_symbolic(path: list, pre: dict, post: dict, frame: tuple, parameters: dict) -> bool | None:
     """The branch with its nondeterministic values as z3 unknowns: is there a choice that
     passes every test and ends in `post` on the frame variables?"""
     import z3  # a native library: loaded only where a query is made
@@ -314,13 +327,17 @@ def _run_symbolic(path: list, pre: dict, post: dict, frame: tuple,
     def encode(term):
         names: dict = {}
         expression = to_z3(term, parameters, names, ctx=ctx)
-        substitutions = [(z3.Real(key, ctx), state[node.name]) for key, node in names.items()
-                         if isinstance(node, ast.Var) and not node.post and node.name in state]
+        substitutions = [
+            (z3.Real(key, ctx), state[node.name])
+            for key, node in names.items()
+            if isinstance(node, ast.Var) and not node.post and node.name in state
+        ]
         # a free constant has its value in `parameters` (the pair of states gives it)
-        substitutions += [(z3.Real(key, ctx), z3.RealVal(_text(Fraction(parameters[node.name])),
-                                                         ctx))
-                          for key, node in names.items()
-                          if isinstance(node, ast.Param) and node.name in parameters]
+        substitutions += [
+            (z3.Real(key, ctx), z3.RealVal(_text(Fraction(parameters[node.name])), ctx))
+            for key, node in names.items()
+            if isinstance(node, ast.Param) and node.name in parameters
+        ]
         return z3.substitute(expression, *substitutions) if substitutions else expression
 
     try:

@@ -7,12 +7,12 @@ Entry point: `synthesise(resolved, controller=None, reduced=False) -> Synthesis`
    `{x' = θ & Q}` becomes the test `?Q` of its evolution domain, the variables keep their
    values), with the frame `x = xpost` for every variable the body binds; a loop inside an
    initialisation's postcondition, `[init](A -> [{body}*]S)`, is found there (`_modality_chain`).
-   For `A -> [α]S` without a loop, α itself. A problem `A -> <ctrl>(xpost = x & ...)` already is a monitor
-   specification (KeYmaera X's ModelPlex case studies write them so); `controller=NAME` takes
-   `HP NAME ::= {...}`. `reduced=True` is the weaker monitor of earlier releases: the
-   controller before the plant only, with the frame over BV(ctrl) (it accepts transitions the
-   model does not allow: a variable the controller leaves alone may change, the evolution
-   domain is not checked).
+   For `A -> [α]S` without a loop, α itself. A problem `A -> <ctrl>(xpost = x & ...)` already
+   is a monitor specification (KeYmaera X's ModelPlex case studies write them so);
+   `controller=NAME` takes `HP NAME ::= {...}`. `reduced=True` is the weaker monitor of earlier
+   releases: the controller before the plant only, with the frame over BV(ctrl) (it accepts
+   transitions the model does not allow: a variable the controller leaves alone may change, the
+   evolution domain is not checked).
 2. **The dL axioms**, innermost program first: `<x := θ>P ≡ P[θ/x]`, `<?Q>P ≡ Q ∧ P`,
    `<α ∪ β>P ≡ <α>P ∨ <β>P`, `<α; β>P ≡ <α><β>P`, `<x := *>P ≡ ∃x P`, `<x' = θ & Q>P` at
    duration 0 `≡ Q ∧ P`, and for modalities inside tests the box axioms (`[x := θ]P ≡ P[θ/x]`,
@@ -36,7 +36,6 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Optional
 
 from ..compiler.errors import MxError, error_at
 from ..compiler.language import ast
@@ -52,8 +51,8 @@ from ..compiler.language.traversal import (
     with_children,
 )
 from . import dl
-from .polynomial import affine, normal_compare
 from .elaborate import Resolved
+from .polynomial import affine, normal_compare
 from .z3_terms import encoder, from_z3, to_z3
 
 MODELPLEX = "modelplex"  # the loop body, plant at duration 0, frame over BV(body)
@@ -86,8 +85,12 @@ class Synthesis:
     monitor_kind: str = CONTROLLER  # CONTROLLER, MODEL or PLANT
 
 
-def synthesise(resolved: Resolved, controller: Optional[str] = None,
-               reduced: bool = False, kind: str = CONTROLLER) -> Synthesis:
+def synthesise(
+    resolved: Resolved,
+    controller: str | None = None,
+    reduced: bool = False,
+    kind: str = CONTROLLER,
+) -> Synthesis:
     """The controller monitor of a resolved entry (module docstring, steps 1 to 4), or with
     `kind` MODEL or PLANT its model monitor (model_monitor.py). Every step walks on an
     explicit stack, so no nesting of programs or formulas is too deep."""
@@ -99,8 +102,9 @@ def synthesise(resolved: Resolved, controller: Optional[str] = None,
     return monitor_from(resolved, find_controller(resolved, controller, reduced))
 
 
-def monitor_from(resolved: Resolved, found: "Found", ode=None,
-                 monitor_kind: str = CONTROLLER) -> Synthesis:
+def monitor_from(
+    resolved: Resolved, found: Found, ode=None, monitor_kind: str = CONTROLLER
+) -> Synthesis:
     """Steps 2 to 4 for the program `found`: the axioms, the quantifiers, simplification.
     `ode(program, post, error)`, if given, is the reading of `<x' = θ & Q>post` (else the
     plant for duration 0)."""
@@ -112,15 +116,28 @@ def monitor_from(resolved: Resolved, found: "Found", ode=None,
     formula, remaining = eliminate_quantifiers(formula)
     eliminated = 0
     if remaining:
-        formula, eliminated = z3_eliminate(formula, resolved, error,
-                                           constant_assumptions(found.assumptions))
+        formula, eliminated = z3_eliminate(
+            formula, resolved, error, constant_assumptions(found.assumptions)
+        )
         formula = eliminate_quantifiers(formula)[0]
     monitor = simplify(formula, resolved.parameters)
-    monitor = prune_unsatisfiable(monitor, resolved.parameters,
-                                  constant_assumptions(found.assumptions))
+    monitor = prune_unsatisfiable(
+        monitor, resolved.parameters, constant_assumptions(found.assumptions)
+    )
     monitor = factor_common(monitor)
-    return Synthesis(resolved, program, tuple(frame), monitor, found.origin, eliminated,
-                     found.kind, found.assumptions, found.post, found.notes, monitor_kind)
+    return Synthesis(
+        resolved,
+        program,
+        tuple(frame),
+        monitor,
+        found.origin,
+        eliminated,
+        found.kind,
+        found.assumptions,
+        found.post,
+        found.notes,
+        monitor_kind,
+    )
 
 
 class _Errors:
@@ -145,8 +162,9 @@ class Found:
     notes: tuple = ()  # what the user should know about how the program was read
 
 
-def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = False,
-                    kind: str = CONTROLLER) -> Found:
+def find_controller(
+    resolved: Resolved, name: str | None, reduced: bool = False, kind: str = CONTROLLER
+) -> Found:
     """What is monitored (see the module docstring, step 1); `kind` MODEL or PLANT takes a
     specification <ctrl; plant>P whose plant evolves."""
     entry = resolved.entry
@@ -154,11 +172,20 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
     if name is not None:
         if name not in resolved.programs:
             known = ", ".join(resolved.programs) or "none"
-            raise MxError(f"{entry.file}: entry '{entry.name}' defines no program {name!r} "
-                          f"(programs: {known})")
+            raise MxError(
+                f"{entry.file}: entry '{entry.name}' defines no program {name!r} "
+                f"(programs: {known})"
+            )
         program = resolved.programs[name]
-        return Found(program, ordered(bound_variables(program), resolved), None,
-                     f"the program {name}", PROGRAM, assumptions, notes)
+        return Found(
+            program,
+            ordered(bound_variables(program), resolved),
+            None,
+            f"the program {name}",
+            PROGRAM,
+            assumptions,
+            notes,
+        )
     if isinstance(goal, dl.Modality) and goal.kind == "diamond":
         program = goal.program
         while isinstance(goal.post, dl.Modality) and goal.post.kind == "diamond":
@@ -166,40 +193,80 @@ def find_controller(resolved: Resolved, name: Optional[str], reduced: bool = Fal
             program = dl.Compose(program, goal.program, program.span)
         if kind == CONTROLLER:
             _no_plant_in_specification(program, entry)
-        _no_modality_in(goal.post, entry, "the specification <α>P, whose P relates the state "
-                        "after α to the post-state (xpost = x & ...)")
+        _no_modality_in(
+            goal.post,
+            entry,
+            "the specification <α>P, whose P relates the state "
+            "after α to the post-state (xpost = x & ...)",
+        )
         post = _post_variables(goal.post, resolved)
-        return Found(program, _frame_of(post), post,
-                     "the controller monitor specification <ctrl>(xpost = x & ...)",
-                     SPECIFICATION, assumptions, notes)
+        return Found(
+            program,
+            _frame_of(post),
+            post,
+            "the controller monitor specification <ctrl>(xpost = x & ...)",
+            SPECIFICATION,
+            assumptions,
+            notes,
+        )
     if isinstance(goal, dl.Modality) and goal.kind == "box":
         chain = _modality_chain(goal, entry)
         goal = chain.last
         loop, before = _the_loop(goal.program, entry)
         if loop is not None and chain.before:  # an initialisation: its premises are A's
             before = True
-            assumptions = _conjunction([a for a in (assumptions, *chain.initial)
-                                        if a is not None]) if chain.initial else assumptions
+            assumptions = (
+                _conjunction([a for a in (assumptions, *chain.initial) if a is not None])
+                if chain.initial
+                else assumptions
+            )
         if reduced:
             if loop is None:
-                raise error_at("--reduced needs the problem A -> [{ctrl; plant}*]S: this "
-                               "program has no loop", goal.program.span, entry.source)
+                raise error_at(
+                    "--reduced needs the problem A -> [{ctrl; plant}*]S: this program has no loop",
+                    goal.program.span,
+                    entry.source,
+                )
             ctrl = _reduced_controller(loop, resolved)
-            return Found(ctrl, bound_variables(ctrl), None,
-                         "the loop {ctrl; plant}*, controller only (--reduced: the frame over "
-                         "BV(ctrl), no plant)", REDUCED, assumptions, notes)
+            return Found(
+                ctrl,
+                bound_variables(ctrl),
+                None,
+                "the loop {ctrl; plant}*, controller only (--reduced: the frame over "
+                "BV(ctrl), no plant)",
+                REDUCED,
+                assumptions,
+                notes,
+            )
         if loop is None:
             program = _compose(chain.before + [goal.program])
-            return Found(program, ordered(bound_variables(program), resolved), None,
-                         "the program [α] (no loop)" if not chain.before else
-                         "the programs of the modalities [α](A -> [β]...) in sequence, "
-                         "[α; ?A; β; ...] (no loop)", MODELPLEX, assumptions, notes)
+            return Found(
+                program,
+                ordered(bound_variables(program), resolved),
+                None,
+                "the program [α] (no loop)"
+                if not chain.before
+                else "the programs of the modalities [α](A -> [β]...) in sequence, "
+                "[α; ?A; β; ...] (no loop)",
+                MODELPLEX,
+                assumptions,
+                notes,
+            )
         origin = "the loop {ctrl; plant}*" + (" after its initialisation" if before else "")
-        return Found(loop.body, ordered(bound_variables(loop.body), resolved), None, origin,
-                     MODELPLEX, assumptions, notes)
-    message = (f"the problem of '{entry.name}' concludes {_shape(goal)}, which is neither "
-               "A -> [{ctrl; plant}*]S nor A -> <ctrl>(xpost = x & ...): name the controller "
-               "with --controller NAME (an HP definition)")
+        return Found(
+            loop.body,
+            ordered(bound_variables(loop.body), resolved),
+            None,
+            origin,
+            MODELPLEX,
+            assumptions,
+            notes,
+        )
+    message = (
+        f"the problem of '{entry.name}' concludes {_shape(goal)}, which is neither "
+        "A -> [{ctrl; plant}*]S nor A -> <ctrl>(xpost = x & ...): name the controller "
+        "with --controller NAME (an HP definition)"
+    )
     span = getattr(goal, "span", None)
     if span is None:
         raise MxError(f"{entry.file}: {message}")
@@ -247,8 +314,9 @@ def _premises(formula) -> tuple:
     """(conclusion, premises or None, ((x, span) of each ∀x on the way)) of a postcondition
     `A -> ∀x (B -> C)`."""
     premises, quantified = [], []
-    while isinstance(formula, ast.Implies) or (isinstance(formula, dl.Quantifier)
-                                               and formula.kind == "forall"):
+    while isinstance(formula, ast.Implies) or (
+        isinstance(formula, dl.Quantifier) and formula.kind == "forall"
+    ):
         if isinstance(formula, ast.Implies):
             premises.append(formula.left)
             formula = formula.right
@@ -266,16 +334,21 @@ def _no_modality_in(post, entry, where: str = "") -> None:
         if not isinstance(node, dl.Modality):
             continue
         if where:
-            raise error_at(f"this {node.kind} modality sits in the postcondition of {where}: "
-                           "no controller monitor reads a program there", node.span,
-                           entry.source)
+            raise error_at(
+                f"this {node.kind} modality sits in the postcondition of {where}: "
+                "no controller monitor reads a program there",
+                node.span,
+                entry.source,
+            )
         raise error_at(
             f"this {node.kind} modality sits in the postcondition of a program without a "
             "loop, but not as its conclusion: a monitor of the program before it would "
             "monitor the wrong program (dlreward follows a postcondition [β]P, A -> [β]P "
             "or \\forall x [β]P into β, as in [init](A -> [{ctrl; plant}*]S)); write the "
             "problem in that shape, or name the controller with --controller NAME",
-            node.span, entry.source)
+            node.span,
+            entry.source,
+        )
 
 
 def _no_plant_in_specification(program, entry) -> None:
@@ -283,11 +356,14 @@ def _no_plant_in_specification(program, entry) -> None:
     `-mx.key` files), which needs the ODE's solution, not the controller monitor."""
     for node in walk(program):
         if isinstance(node, dl.ODE):
-            raise error_at("this specification <α>P lets an ODE evolve: a model monitor "
-                           "specification, which needs the ODE's solution: synthesise it with "
-                           "--kind model (or write the controller monitor's specification "
-                           "<ctrl>(xpost = x & ...) without the plant)", node.span,
-                           entry.source)
+            raise error_at(
+                "this specification <α>P lets an ODE evolve: a model monitor "
+                "specification, which needs the ODE's solution: synthesise it with "
+                "--kind model (or write the controller monitor's specification "
+                "<ctrl>(xpost = x & ...) without the plant)",
+                node.span,
+                entry.source,
+            )
 
 
 def _conclusion(problem) -> tuple:
@@ -296,8 +372,9 @@ def _conclusion(problem) -> tuple:
     a note: the formula is valid iff it is with x free, and the monitor of [α] reads x as the
     state's value either way."""
     goal, assumptions, stripped = problem, [], []
-    while isinstance(goal, ast.Implies) or (isinstance(goal, dl.Quantifier)
-                                            and goal.kind == "forall"):
+    while isinstance(goal, ast.Implies) or (
+        isinstance(goal, dl.Quantifier) and goal.kind == "forall"
+    ):
         if isinstance(goal, ast.Implies):
             assumptions.append(goal.left)
             goal = goal.right
@@ -305,9 +382,15 @@ def _conclusion(problem) -> tuple:
             stripped.append(goal.variable)
             goal = goal.body
     names = ", ".join(stripped)
-    notes = (f"the universal quantifier over {names} before the program is read as {names} "
-             f"free (the formula is valid iff it is valid for every value of {names}; the "
-             "monitor reads the state's value)",) if stripped else ()
+    notes = (
+        (
+            f"the universal quantifier over {names} before the program is read as {names} "
+            f"free (the formula is valid iff it is valid for every value of {names}; the "
+            "monitor reads the state's value)",
+        )
+        if stripped
+        else ()
+    )
     return goal, _conjunction(assumptions) if assumptions else None, notes
 
 
@@ -337,11 +420,14 @@ def _the_loop(program, entry):
     if not loops:
         return None, False
     if len(loops) > 1 or loops[0] != len(statements) - 1:
-        raise error_at("a controller monitor needs one loop at the end of the program, "
-                       "[init; {ctrl; plant}*]S; this program has "
-                       + ("several loops" if len(loops) > 1 else "statements after its loop")
-                       + " (name the controller with --controller NAME)",
-                       statements[loops[-1]].span, entry.source)
+        raise error_at(
+            "a controller monitor needs one loop at the end of the program, "
+            "[init; {ctrl; plant}*]S; this program has "
+            + ("several loops" if len(loops) > 1 else "statements after its loop")
+            + " (name the controller with --controller NAME)",
+            statements[loops[-1]].span,
+            entry.source,
+        )
     return statements[-1], loops[0] > 0
 
 
@@ -349,8 +435,9 @@ def _reduced_controller(loop, resolved: Resolved):
     statements = dl.statements(loop.body)
     plant_start = _plant_start(statements, resolved)
     if plant_start == 0:
-        raise error_at("the loop body has no controller before its plant", loop.span,
-                       resolved.entry.source)
+        raise error_at(
+            "the loop body has no controller before its plant", loop.span, resolved.entry.source
+        )
     return _compose(statements[:plant_start])
 
 
@@ -359,23 +446,29 @@ def _plant_start(statements: list, resolved: Resolved) -> int:
     just before it of variables that the ODE evolves (clocks)."""
     if not statements or not isinstance(statements[-1], dl.ODE):
         span = statements[-1].span if statements else None
-        raise error_at("--reduced needs a loop body that ends with its plant (an ODE "
-                       "{x' = ...}); without --reduced the whole body is monitored", span,
-                       resolved.entry.source)
+        raise error_at(
+            "--reduced needs a loop body that ends with its plant (an ODE "
+            "{x' = ...}); without --reduced the whole body is monitored",
+            span,
+            resolved.entry.source,
+        )
     evolved = set(statements[-1].variables)
     start = len(statements) - 1
-    while start > 0 and isinstance(statements[start - 1], dl.Assign) and \
-            statements[start - 1].variable in evolved:
+    while (
+        start > 0
+        and isinstance(statements[start - 1], dl.Assign)
+        and statements[start - 1].variable in evolved
+    ):
         start -= 1
     return start
 
 
-def post_state_name(name: str, variables) -> Optional[str]:
+def post_state_name(name: str, variables) -> str | None:
     """The variable whose post-state `name` spells, as KeYmaera X writes it: `xpost`,
     `xpost()`, `x_post`, `x_post()` (None if it is none)."""
     for suffix in ("_post", "post"):
-        if name.endswith(suffix) and name[:-len(suffix)] in variables:
-            return name[:-len(suffix)]
+        if name.endswith(suffix) and name[: -len(suffix)] in variables:
+            return name[: -len(suffix)]
     return None
 
 
@@ -479,6 +572,7 @@ def _sequence(statements: list, post) -> Descend:
             if k < 0:
                 return values[0]
             return Descend([(statements[k], values[0])], then(k - 1))
+
         return combine
 
     return Descend([(statements[-1], post)], then(len(statements) - 2))
@@ -516,8 +610,9 @@ class _Diamond(_Axioms):
 
     def diamond_Choice(self, program, post):
         # a ++ b ++ c at once: a chain of n choices is one step, not n
-        return Descend([(p, post) for p in dl.alternatives(program)],
-                       lambda values: ast.Or(tuple(values)))
+        return Descend(
+            [(p, post) for p in dl.alternatives(program)], lambda values: ast.Or(tuple(values))
+        )
 
     def diamond_ODE(self, program, post):  # the plant for duration 0: its domain holds now
         if self.ode is not None:
@@ -525,13 +620,19 @@ class _Diamond(_Axioms):
         return _conjunction([expand_modalities(program.domain, self.error), post])
 
     def diamond_Game(self, program, post):
-        raise self.error(f"{program.what} has no controller monitor: dlreward monitors hybrid "
-                         "programs (write the model without it)", program.span)
+        raise self.error(
+            f"{program.what} has no controller monitor: dlreward monitors hybrid "
+            "programs (write the model without it)",
+            program.span,
+        )
 
     def diamond_Loop(self, program, post):
-        raise self.error("a loop {...}* inside the monitored loop body has no controller "
-                         "monitor by the axioms (ModelPlex would unroll it): monitor the inner "
-                         "loop's body with --controller NAME (an HP definition)", program.span)
+        raise self.error(
+            "a loop {...}* inside the monitored loop body has no controller "
+            "monitor by the axioms (ModelPlex would unroll it): monitor the inner "
+            "loop's body with --controller NAME (an HP definition)",
+            program.span,
+        )
 
 
 class _Box(_Axioms):
@@ -552,16 +653,23 @@ class _Box(_Axioms):
         return ast.Or((nnf(expand_modalities(program.condition, self.error), True), post))
 
     def box_Choice(self, program, post):
-        return Descend([(p, post) for p in dl.alternatives(program)],
-                       lambda values: ast.And(tuple(values)))
+        return Descend(
+            [(p, post) for p in dl.alternatives(program)], lambda values: ast.And(tuple(values))
+        )
 
     def box_ODE(self, program, post):
-        raise self.error("a box [x' = ...]P inside the controller needs the ODE's solution: "
-                         "no controller monitor follows from the axioms", program.span)
+        raise self.error(
+            "a box [x' = ...]P inside the controller needs the ODE's solution: "
+            "no controller monitor follows from the axioms",
+            program.span,
+        )
 
     def box_Loop(self, program, post):
-        raise self.error("a box [{...}*]P inside the controller needs a loop invariant: no "
-                         "controller monitor follows from the axioms", program.span)
+        raise self.error(
+            "a box [{...}*]P inside the controller needs a loop invariant: no "
+            "controller monitor follows from the axioms",
+            program.span,
+        )
 
     def box_Game(self, program, post):
         raise self.error("cannot expand [Game]", program.span)
@@ -652,12 +760,13 @@ class _Substitution(Descent):
             inner.append((variable, value, names))
         if not inner:
             return node
-        return Descend([(node.body, tuple(inner))],
-                       lambda values: dl.Quantifier(node.kind, bound, values[0], node.span))
+        return Descend(
+            [(node.body, tuple(inner))],
+            lambda values: dl.Quantifier(node.kind, bound, values[0], node.span),
+        )
 
     def walk_And(self, node, passes):
-        return Descend([(p, passes) for p in node.parts],
-                       lambda values: type(node)(tuple(values)))
+        return Descend([(p, passes) for p in node.parts], lambda values: type(node)(tuple(values)))
 
     walk_Or = walk_And
 
@@ -665,8 +774,10 @@ class _Substitution(Descent):
         return Descend([(node.operand, passes)], lambda values: ast.Not(values[0]))
 
     def walk_Implies(self, node, passes):
-        return Descend([(node.left, passes), (node.right, passes)],
-                       lambda values: type(node)(values[0], values[1]))
+        return Descend(
+            [(node.left, passes), (node.right, passes)],
+            lambda values: type(node)(values[0], values[1]),
+        )
 
     walk_Iff = walk_Implies
 
@@ -682,28 +793,34 @@ class _Substitution(Descent):
         bound = set(bound_variables(node.program))
         read = {n.name for n in walk(node) if isinstance(n, ast.Var) and not n.post}
         passes = tuple(p for p in passes if p[0] in read)  # the others replace nothing
-        for variable, value, names in passes:
+        for variable, _value, names in passes:
             captured = bound & ({variable} | names)
             if captured:
-                raise MxError(f"cannot substitute for {variable} in a modality whose program "
-                              f"binds {', '.join(sorted(captured))} (the axioms expand "
-                              "modalities before they substitute)")
+                raise MxError(
+                    f"cannot substitute for {variable} in a modality whose program "
+                    f"binds {', '.join(sorted(captured))} (the axioms expand "
+                    "modalities before they substitute)"
+                )
         if not passes:
             return node
-        return Descend([(node.program, passes), (node.post, passes)],
-                       lambda values: dl.Modality(node.kind, values[0], values[1], node.span))
+        return Descend(
+            [(node.program, passes), (node.post, passes)],
+            lambda values: dl.Modality(node.kind, values[0], values[1], node.span),
+        )
 
     def walk_Assign(self, node, passes):
-        return Descend([(node.value, passes)],
-                       lambda values: dl.Assign(node.variable, values[0], node.span))
+        return Descend(
+            [(node.value, passes)], lambda values: dl.Assign(node.variable, values[0], node.span)
+        )
 
     def walk_AssignAny(self, node, passes):
         return node
 
     def _program(self, node, passes):
         kids = children(node)
-        return Descend([(k, passes) for k in kids],
-                       lambda values: with_children(node, tuple(values)))
+        return Descend(
+            [(k, passes) for k in kids], lambda values: with_children(node, tuple(values))
+        )
 
     walk_Test = walk_Choice = walk_Compose = walk_Loop = walk_ODE = walk_Game = _program
 
@@ -762,17 +879,18 @@ class _Negation(Descent):
     def walk_And(self, node, negated):
         kind = type(node)
         flipped = (ast.Or if kind is ast.And else ast.And) if negated else kind
-        return Descend([(p, negated) for p in node.parts],
-                       lambda values: flipped(tuple(values)))
+        return Descend([(p, negated) for p in node.parts], lambda values: flipped(tuple(values)))
 
     walk_Or = walk_And
 
     def walk_Implies(self, node, negated):
         if negated:
-            return Descend([(node.left, False), (node.right, True)],
-                           lambda values: ast.And(tuple(values)))
-        return Descend([(node.left, True), (node.right, False)],
-                       lambda values: ast.Or(tuple(values)))
+            return Descend(
+                [(node.left, False), (node.right, True)], lambda values: ast.And(tuple(values))
+            )
+        return Descend(
+            [(node.left, True), (node.right, False)], lambda values: ast.Or(tuple(values))
+        )
 
     def walk_Iff(self, node, negated):
         left, right = node.left, node.right
@@ -783,16 +901,19 @@ class _Negation(Descent):
         return Descend(wanted, lambda v: ast.Or((ast.And((v[0], v[1])), ast.And((v[2], v[3])))))
 
     def walk_Compare(self, node, negated):
-        return ast.Compare(_NEGATED[node.op], node.left, node.right,
-                           node.span) if negated else node
+        return ast.Compare(_NEGATED[node.op], node.left, node.right, node.span) if negated else node
 
     def walk_Truth(self, node, negated):
         return ast.Truth(node.value != negated)
 
     def walk_Quantifier(self, node, negated):
         other = {"exists": "forall", "forall": "exists"}[node.kind]
-        return Descend([(node.body, negated)], lambda values: dl.Quantifier(
-            other if negated else node.kind, node.variable, values[0], node.span))
+        return Descend(
+            [(node.body, negated)],
+            lambda values: dl.Quantifier(
+                other if negated else node.kind, node.variable, values[0], node.span
+            ),
+        )
 
     def walk_Modality(self, node, negated):
         return ast.Not(node) if negated else node
@@ -832,9 +953,14 @@ class _Instantiation(Descent):
             if node.kind == "exists":
                 return Descend([(_Exists(node.variable, body, node.span), None)], _first)
             job = _Exists(node.variable, nnf(body, True), node.span)  # ∀x P ≡ ¬∃x ¬P
-            return Descend([(job, None)], lambda values: (
-                nnf(values[0][0], True) if not values[0][1] else ast.Not(values[0][0]),
-                values[0][1]))
+            return Descend(
+                [(job, None)],
+                lambda values: (
+                    nnf(values[0][0], True) if not values[0][1] else ast.Not(values[0][0]),
+                    values[0][1],
+                ),
+            )
+
         return Descend([(node.body, None)], then)
 
     def walk_And(self, node, context):
@@ -844,12 +970,13 @@ class _Instantiation(Descent):
     walk_Or = walk_And
 
     def walk_Not(self, node, context):
-        return Descend([(node.operand, None)],
-                       lambda values: (ast.Not(values[0][0]), values[0][1]))
+        return Descend([(node.operand, None)], lambda values: (ast.Not(values[0][0]), values[0][1]))
 
     def walk_Implies(self, node, context):
-        return Descend([(node.left, None), (node.right, None)], lambda values: (
-            type(node)(values[0][0], values[1][0]), values[0][1] or values[1][1]))
+        return Descend(
+            [(node.left, None), (node.right, None)],
+            lambda values: (type(node)(values[0][0], values[1][0]), values[0][1] or values[1][1]),
+        )
 
     walk_Iff = walk_Implies
 
@@ -866,8 +993,10 @@ class _Instantiation(Descent):
         if value is not None:
             return Descend([(substitute(body, variable, value), None)], _first)
         if isinstance(body, ast.Or):
-            return Descend([(_Exists(variable, p, span), None) for p in body.parts],
-                           lambda values: _joined(ast.Or, values))
+            return Descend(
+                [(_Exists(variable, p, span), None) for p in body.parts],
+                lambda values: _joined(ast.Or, values),
+            )
         parts = flat_parts(ast.And, body)
         outside = [p for p in parts if (variable, False) not in free(p)]
         inside = [p for p in parts if (variable, False) in free(p)]
@@ -876,8 +1005,7 @@ class _Instantiation(Descent):
             # ∃x (P ∧ (Q ∨ R)) ≡ ∃x (P ∧ Q) ∨ ∃x (P ∧ R): each branch may pin x on its own
             first = choices[0]
             rest = [p for p in inside if p is not first]
-            jobs = [(_Exists(variable, _conjunction(rest + [q]), span), None)
-                    for q in first.parts]
+            jobs = [(_Exists(variable, _conjunction(rest + [q]), span), None) for q in first.parts]
             return Descend(jobs, lambda values: _with_outside(outside, _joined(ast.Or, values)))
         if len(inside) == 1:
             solved = _solvable(inside[0], variable)
@@ -886,8 +1014,7 @@ class _Instantiation(Descent):
         solved = _gauss(inside, variable, span)
         if isinstance(solved, Descend):
             finish = solved.combine
-            return Descend(solved.children,
-                           lambda values: _with_outside(outside, finish(values)))
+            return Descend(solved.children, lambda values: _with_outside(outside, finish(values)))
         if solved is not None:
             return _with_outside(outside, solved)
         remaining = dl.Quantifier("exists", variable, _conjunction(inside), span)
@@ -937,8 +1064,11 @@ def _gauss(inside: list, variable: str, span):
             value = ast.BinOp("/", ast.Neg(d), c)
             term = ast.BinOp("+", ast.BinOp("*", a, value), e)
         else:
-            term = ast.BinOp("+", ast.BinOp("*", ast.Neg(ast.BinOp("*", a, d)), c),
-                             ast.BinOp("*", e, ast.BinOp("*", c, c)))
+            term = ast.BinOp(
+                "+",
+                ast.BinOp("*", ast.Neg(ast.BinOp("*", a, d)), c),
+                ast.BinOp("*", e, ast.BinOp("*", c, c)),
+            )
         atom = ast.Compare(part.op, term, zero)
         substituted.append(normal_compare(atom) or atom)
     if constant is not None:
@@ -990,8 +1120,10 @@ class _Pins(Descent):
         return [] if value is None else [value]
 
     def walk_And(self, node, variable):
-        return Descend([(p, variable) for p in node.parts],
-                       lambda values: [v for found in values for v in found])
+        return Descend(
+            [(p, variable) for p in node.parts],
+            lambda values: [v for found in values for v in found],
+        )
 
     def walk_Or(self, node, variable):
         parts = node.parts
@@ -1003,6 +1135,7 @@ class _Pins(Descent):
                 if not kept or k + 1 == len(parts):
                     return kept
                 return Descend([(parts[k + 1], variable)], after(k + 1, kept))
+
             return combine
 
         return Descend([(parts[0], variable)], after(0, None)) if parts else []
@@ -1019,8 +1152,13 @@ def _pinned(formula, variable: str):
     if not isinstance(formula, ast.Compare) or formula.op != "=":
         return None
     for side, other in ((formula.left, formula.right), (formula.right, formula.left)):
-        if isinstance(side, ast.Var) and side.name == variable and not side.post and \
-                side.witness is None and (variable, False) not in free(other):
+        if (
+            isinstance(side, ast.Var)
+            and side.name == variable
+            and not side.post
+            and side.witness is None
+            and (variable, False) not in free(other)
+        ):
             return other
     return None
 
@@ -1062,8 +1200,12 @@ class _Z3Elimination(Walker):
 
     def walk_Quantifier(self, node, results):
         self.count += 1
-        return _qe(dl.Quantifier(node.kind, node.variable, results[0], node.span),
-                   self.resolved, self.error, self.assumptions)
+        return _qe(
+            dl.Quantifier(node.kind, node.variable, results[0], node.span),
+            self.resolved,
+            self.error,
+            self.assumptions,
+        )
 
     def walk_And(self, node, results):
         return type(node)(tuple(results))
@@ -1095,24 +1237,31 @@ def _qe(quantified, resolved: Resolved, error, assumptions: list):
     ctx = z3.Context()  # its own, so that the result does not depend on earlier queries
     goal = z3.Goal(ctx=ctx)
     goal.add(to_z3(quantified, resolved.parameters, names, error, ctx))
-    tactic = z3.Then(*(z3.Tactic(name, ctx) for name in ("qe", "simplify",
-                                                          "propagate-values")), ctx=ctx)
+    tactic = z3.Then(
+        *(z3.Tactic(name, ctx) for name in ("qe", "simplify", "propagate-values")), ctx=ctx
+    )
     try:
         result = tactic(goal)
     except z3.Z3Exception as reason:
-        raise error(f"z3 could not eliminate the quantifier over {quantified.variable} "
-                    f"({reason})", quantified.span) from None
+        raise error(
+            f"z3 could not eliminate the quantifier over {quantified.variable} ({reason})",
+            quantified.span,
+        ) from None
     disjuncts = []
     for subgoal in result:
         conjuncts = list(subgoal)
         if any(z3.is_quantifier(c) for c in conjuncts):
-            raise error(f"z3 could not eliminate the quantifier over {quantified.variable}",
-                        quantified.span)
+            raise error(
+                f"z3 could not eliminate the quantifier over {quantified.variable}", quantified.span
+            )
         try:
             disjuncts.append(_conjunction([from_z3(c, names) for c in conjuncts]))
         except ValueError as reason:
-            raise error(f"z3's quantifier elimination over {quantified.variable} gave "
-                        f"what a monitor cannot hold ({reason})", quantified.span) from None
+            raise error(
+                f"z3's quantifier elimination over {quantified.variable} gave "
+                f"what a monitor cannot hold ({reason})",
+                quantified.span,
+            ) from None
     formula = disjuncts[0] if len(disjuncts) == 1 else ast.Or(tuple(disjuncts))
     return readable(formula, resolved.parameters, assumptions)
 
@@ -1127,8 +1276,10 @@ def readable(formula, parameters: dict, assumptions: list = ()):
     is unsatisfiable under the constant assumptions, no conjunct that the others imply, no
     duplicate."""
     formula = nnf(formula)
-    formula = transform(formula, lambda node, children: normal_compare(node)
-                        if isinstance(node, ast.Compare) else None)
+    formula = transform(
+        formula,
+        lambda node, children: normal_compare(node) if isinstance(node, ast.Compare) else None,
+    )
     formula = simplify(formula)
     return _prune(formula, parameters, assumptions)
 
@@ -1174,8 +1325,7 @@ def _prune(formula, parameters: dict, assumptions: list):
     return simplify(kept[0] if len(kept) == 1 else ast.Or(tuple(kept)))
 
 
-def prune_unsatisfiable(formula, parameters: dict, assumptions: list,
-                        limit: int = PRUNE_LIMIT):
+def prune_unsatisfiable(formula, parameters: dict, assumptions: list, limit: int = PRUNE_LIMIT):
     """`formula` without the disjuncts (at any depth) that cannot hold together with the
     conjuncts around them and the constant assumptions (z3 says unsat, within a deterministic
     work limit; at most `limit` questions, then the rest is kept as it is)."""
@@ -1220,8 +1370,16 @@ class _Prune(Descent):
 
     def walk_Or(self, node, context):
         kept = [p for p in node.parts if not self.unsat(context, p)]
-        return Descend([(p, context) for p in kept], lambda values: ast.Truth(False) if not
-                       values else values[0] if len(values) == 1 else ast.Or(tuple(values)))
+        return Descend(
+            [(p, context) for p in kept],
+            lambda values: (
+                ast.Truth(False)
+                if not values
+                else values[0]
+                if len(values) == 1
+                else ast.Or(tuple(values))
+            ),
+        )
 
     def walk_And(self, node, context):
         parts = node.parts
@@ -1273,7 +1431,7 @@ def factor_common(formula):
 class _Simplify(_Rebuild):
     """`simplify`'s rules, bottom-up, on each node with its simplified children in place."""
 
-    def __init__(self, parameters: Optional[dict]):
+    def __init__(self, parameters: dict | None):
         self.parameters = parameters
 
     def walk_BinOp(self, node, results):
@@ -1301,14 +1459,14 @@ class _Simplify(_Rebuild):
     walk_Or = walk_And
 
 
-def simplify(formula, parameters: Optional[dict] = None):
+def simplify(formula, parameters: dict | None = None):
     """`x = x` dropped, constants folded, true/false absorbed, duplicate conjuncts removed;
     with `parameters`, a comparison of constants with values decided (`0 <= ep()` with
     ep = 0.1) where float arithmetic leaves no doubt."""
     return _Simplify(parameters).walk(formula)
 
 
-def _value(term) -> Optional[Fraction]:
+def _value(term) -> Fraction | None:
     """The exact value of a literal (or a negated one), else None."""
     if isinstance(term, ast.Num):
         return literal_fraction(term.text) if term.text else Fraction(term.value)
@@ -1323,8 +1481,12 @@ def _fold_binary(node: ast.BinOp):
     if left is not None and right is not None and node.op != "^":
         if node.op == "/" and right == 0:
             return node
-        result = {"+": left + right, "-": left - right, "*": left * right,
-                  "/": left / right if right else None}[node.op]
+        result = {
+            "+": left + right,
+            "-": left - right,
+            "*": left * right,
+            "/": left / right if right else None,
+        }[node.op]
         return number(result)
     if node.op == "+" and right == 0 or node.op == "-" and right == 0:
         return node.left
@@ -1349,13 +1511,19 @@ def _decide_constant(node: ast.Compare, parameters: dict):
     more than rounding could explain (else left as written)."""
     for side in (node.left, node.right):
         for sub in walk(side):
-            if isinstance(sub, (ast.Var, ast.Ref)) or isinstance(sub, ast.Param) and (
-                    sub.free or sub.name not in parameters):
+            if (
+                isinstance(sub, (ast.Var, ast.Ref))
+                or isinstance(sub, ast.Param)
+                and (sub.free or sub.name not in parameters)
+            ):
                 return node
             if not isinstance(sub, (ast.Num, ast.Param, ast.Neg, ast.BinOp)):
                 return node
     try:
-        left, right = float_value(node.left, parameters, {}), float_value(node.right, parameters, {})
+        left, right = (
+            float_value(node.left, parameters, {}),
+            float_value(node.right, parameters, {}),
+        )
     except (ArithmeticError, ValueError, KeyError):
         return node
     if not all(abs(v) < 1e300 for v in (left, right)):
@@ -1379,8 +1547,11 @@ def _fold_connective(node):
             parts.append(part)
     # absorption: P & (P | Q) is P, P | (P & Q) is P
     dual = ast.Or if kind is ast.And else ast.And
-    parts = [p for p in parts if not (isinstance(p, dual) and any(
-        q in seen for q in flat_parts(dual, p)))]
+    parts = [
+        p
+        for p in parts
+        if not (isinstance(p, dual) and any(q in seen for q in flat_parts(dual, p)))
+    ]
     if not parts:
         return ast.Truth(unit)
     return parts[0] if len(parts) == 1 else kind(tuple(parts))

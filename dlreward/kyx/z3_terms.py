@@ -37,8 +37,7 @@ class _DLPrinter(Z3Printer):
         return self.real_variable(key)
 
     def _print_Var(self, node, values):
-        return self.variable(node.name + ("+" if node.post else ""),
-                             ast.Var(node.name, node.post))
+        return self.variable(node.name + ("+" if node.post else ""), ast.Var(node.name, node.post))
 
     def _print_Param(self, node, values):
         if node.free or node.name not in self.parameters:
@@ -83,7 +82,6 @@ def from_z3(expression, names: dict):
     """An `.mx` formula or term for a quantifier-free z3 expression."""
     import z3  # a native library: loaded only where a query is made
 
-
     def convert(e):
         if z3.is_true(e):
             return ast.Truth(True)
@@ -108,8 +106,14 @@ def from_z3(expression, names: dict):
             return ast.Not(kids[0])
         if kind == z3.Z3_OP_IMPLIES:
             return ast.Implies(kids[0], kids[1])
-        comparisons = {z3.Z3_OP_LE: "<=", z3.Z3_OP_GE: ">=", z3.Z3_OP_LT: "<",
-                       z3.Z3_OP_GT: ">", z3.Z3_OP_EQ: "=", z3.Z3_OP_DISTINCT: "!="}
+        comparisons = {
+            z3.Z3_OP_LE: "<=",
+            z3.Z3_OP_GE: ">=",
+            z3.Z3_OP_LT: "<",
+            z3.Z3_OP_GT: ">",
+            z3.Z3_OP_EQ: "=",
+            z3.Z3_OP_DISTINCT: "!=",
+        }
         if kind in comparisons:
             op, left, right = comparisons[kind], kids[0], kids[1]
             if _is_number(left) and not _is_number(right):  # `cpost = 0`, not `0 = cpost`
@@ -136,9 +140,14 @@ def from_z3(expression, names: dict):
 
 
 def _is_number(term) -> bool:
-    return isinstance(term, ast.Num) or isinstance(term, ast.Neg) and isinstance(
-        term.operand, ast.Num) or isinstance(term, ast.BinOp) and term.op == "/" and all(
-        isinstance(t, ast.Num) for t in (term.left, term.right))
+    return (
+        isinstance(term, ast.Num)
+        or isinstance(term, ast.Neg)
+        and isinstance(term.operand, ast.Num)
+        or isinstance(term, ast.BinOp)
+        and term.op == "/"
+        and all(isinstance(t, ast.Num) for t in (term.left, term.right))
+    )
 
 
 def _chain(op: str, kids: list):
@@ -157,7 +166,11 @@ def equivalent(first, second, parameters: dict, rlimit: int = 20_000_000):
     ctx = z3.Context()
     solver = z3.Solver(ctx=ctx)
     solver.set("rlimit", rlimit)
-    solver.add(z3.Not(to_z3(first, parameters, names, ctx=ctx)
-                      == to_z3(second, parameters, names, ctx=ctx), ctx))
+    solver.add(
+        z3.Not(
+            to_z3(first, parameters, names, ctx=ctx) == to_z3(second, parameters, names, ctx=ctx),
+            ctx,
+        )
+    )
     outcome = solver.check()
     return True if outcome == z3.unsat else False if outcome == z3.sat else None

@@ -38,10 +38,10 @@ from __future__ import annotations
 import functools
 import json
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Mapping, Optional, Union
 
 import lark
 from lark import Lark, Transformer, v_args
@@ -62,11 +62,12 @@ class MappingError(ValueError):
 def shipped_mapping_names() -> list[str]:
     """Names of the mappings in `dlreward/mappings/` (`configuration1`, `configuration2`)."""
     folder = resources.files("dlreward.mappings")
-    return sorted(entry.name[: -len(".json")] for entry in folder.iterdir()
-                  if entry.name.endswith(".json"))
+    return sorted(
+        entry.name[: -len(".json")] for entry in folder.iterdir() if entry.name.endswith(".json")
+    )
 
 
-def load_mapping(name_or_path: Union[str, Path]) -> "VariableMapping":
+def load_mapping(name_or_path: str | Path) -> VariableMapping:
     """A shipped mapping by name (`"configuration1"`) or a mapping file by path."""
     text_name = str(name_or_path)
     path = Path(text_name)
@@ -80,9 +81,13 @@ def load_mapping(name_or_path: Union[str, Path]) -> "VariableMapping":
         if text_name not in shipped_mapping_names():
             raise MappingError(
                 f"unknown mapping {text_name!r}: not a file, and the shipped mappings are "
-                f"{', '.join(shipped_mapping_names())}")
-        text = resources.files("dlreward.mappings").joinpath(f"{text_name}.json").read_text(
-            encoding="utf-8")
+                f"{', '.join(shipped_mapping_names())}"
+            )
+        text = (
+            resources.files("dlreward.mappings")
+            .joinpath(f"{text_name}.json")
+            .read_text(encoding="utf-8")
+        )
         source = f"dlreward/mappings/{text_name}.json"
     try:
         data = json.loads(text)
@@ -91,8 +96,12 @@ def load_mapping(name_or_path: Union[str, Path]) -> "VariableMapping":
     return mapping_from_dict(data, source, default_name=path.stem, file_text=text)
 
 
-def mapping_from_dict(data: Mapping, source: str = "<dict>", default_name: str = "mapping",
-                      file_text: Optional[str] = None) -> "VariableMapping":
+def mapping_from_dict(
+    data: Mapping,
+    source: str = "<dict>",
+    default_name: str = "mapping",
+    file_text: str | None = None,
+) -> VariableMapping:
     """Build a mapping from the parsed JSON object (or a dict written in Python). `file_text`,
     the JSON that `data` was read from, lets an expression's error point into the file; without
     it the error points into the expression."""
@@ -100,17 +109,22 @@ def mapping_from_dict(data: Mapping, source: str = "<dict>", default_name: str =
         raise MappingError(f"{source}: a mapping must be a JSON object, got {type(data).__name__}")
     unknown = sorted(set(data) - set(MAPPING_FILE_KEYS))
     if unknown:
-        raise MappingError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; "
-                           f"a mapping has {', '.join(MAPPING_FILE_KEYS)}")
+        raise MappingError(
+            f"{source}: unknown key(s) {', '.join(map(repr, unknown))}; "
+            f"a mapping has {', '.join(MAPPING_FILE_KEYS)}"
+        )
     arguments = data.get("arguments")
     if not isinstance(arguments, Mapping) or not arguments:
-        raise MappingError(f"{source}: \"arguments\" must be a non-empty object "
-                           f"{{monitor argument: expression}}")
+        raise MappingError(
+            f'{source}: "arguments" must be a non-empty object {{monitor argument: expression}}'
+        )
     expressions = {}
     for argument, text in arguments.items():
         if isinstance(text, bool) or not isinstance(text, (str, int, float)):
-            raise MappingError(f"{source}: argument {argument!r}: the expression must be a "
-                               f"string or a number, got {text!r}")
+            raise MappingError(
+                f"{source}: argument {argument!r}: the expression must be a "
+                f"string or a number, got {text!r}"
+            )
         try:
             expressions[str(argument)] = parse_expression(str(text))
         except ExpressionError as error:
@@ -144,8 +158,10 @@ class VariableMapping:
                 problems.append(f"no expression for {', '.join(missing)}")
             if extra:
                 problems.append(f"{', '.join(extra)} not an argument of the monitor")
-            raise MappingError(f"{self.source}: does not fit monitor {monitor}"
-                               f"({', '.join(arguments)}): {'; '.join(problems)}")
+            raise MappingError(
+                f"{self.source}: does not fit monitor {monitor}"
+                f"({', '.join(arguments)}): {'; '.join(problems)}"
+            )
         for argument in arguments:
             allowed = "s0" if argument in pre_state else "s1" if argument in post_state else None
             for state, key in self.expressions[argument].state_values():
@@ -153,7 +169,8 @@ class VariableMapping:
                     kind = "pre-state" if allowed == "s0" else "post-state"
                     raise MappingError(
                         f"{self.source}: argument {argument!r} is a {kind} variable of monitor "
-                        f"{monitor} and must read {allowed}, but reads {state}.{key}")
+                        f"{monitor} and must read {allowed}, but reads {state}.{key}"
+                    )
 
     def check_state_keys(self, s0: Mapping, s1: Mapping) -> None:
         """Raise `MappingError` if an expression reads a key the environment does not report."""
@@ -162,16 +179,19 @@ class VariableMapping:
             for state, key in expression.state_values():
                 if key not in states[state]:
                     known = ", ".join(k for k in states[state] if not k.startswith("_"))
-                    raise MappingError(f"{self.source}: argument {argument!r}: the environment "
-                                       f"has no {state}.{key} (it reports {known})")
+                    raise MappingError(
+                        f"{self.source}: argument {argument!r}: the environment "
+                        f"has no {state}.{key} (it reports {known})"
+                    )
 
     def values(self, arguments, s0: Mapping, s1: Mapping) -> tuple:
         """The monitor's argument values, in the order of `arguments` (floats or arrays)."""
         try:
             return tuple(self.expressions[a].evaluate(s0, s1) for a in arguments)
         except ZeroDivisionError:
-            raise MappingError(f"{self.source}: an expression divides by zero "
-                               f"(s0={dict(s0)}, s1={dict(s1)})") from None
+            raise MappingError(
+                f"{self.source}: an expression divides by zero (s0={dict(s0)}, s1={dict(s1)})"
+            ) from None
 
     def texts(self) -> dict:
         """argument -> expression text, as written back to a run's config."""
@@ -291,8 +311,12 @@ class _ExpressionBuilder(Transformer):
     def state_value(self, token):
         state, key = token.split(".")
         if state not in STATE_NAMES:
-            raise _BadToken(f"unknown state {state!r}: use s0 (before the step) or s1 (with the "
-                            f"control choice)", token.start_pos, token.start_pos + len(state))
+            raise _BadToken(
+                f"unknown state {state!r}: use s0 (before the step) or s1 (with the "
+                f"control choice)",
+                token.start_pos,
+                token.start_pos + len(state),
+            )
         return StateValue(state, key)
 
 
@@ -306,10 +330,16 @@ def _syntax_problem(error: lark.exceptions.UnexpectedInput, text: str) -> tuple:
         start = error.pos_in_stream
         name = _BARE_NAME.match(text, start)
         if name:  # `position` for `s0.position`, or `__import__`
-            return (f"unexpected {name.group()!r} (a state value is s0.key or s1.key)", start,
-                    name.end())
-        return (f"unexpected {text[start]!r} (allowed: numbers, s0.key, s1.key, + - * / ( ))",
-                start, start + 1)
+            return (
+                f"unexpected {name.group()!r} (a state value is s0.key or s1.key)",
+                start,
+                name.end(),
+            )
+        return (
+            f"unexpected {text[start]!r} (allowed: numbers, s0.key, s1.key, + - * / ( ))",
+            start,
+            start + 1,
+        )
     token = error.token  # UnexpectedToken: LALR raises no UnexpectedEOF
     accepted = error.accepts or error.expected
     if "NUMBER" in accepted:
@@ -331,8 +361,9 @@ def _positioned(reason: str, file: str, source: str, start: int, end: int) -> st
 
 
 # --- positions in a mapping file ----------------------------------------------------------------
-def _argument_error(error: ExpressionError, argument: str, source: str,
-                    file_text: Optional[str]) -> str:
+def _argument_error(
+    error: ExpressionError, argument: str, source: str, file_text: str | None
+) -> str:
     """The message for `error` in the expression of `argument` of mapping `source`: placed in
     the mapping file where its text is known, else in the expression."""
     reason = f"argument {argument!r}: {error.reason}"
@@ -347,16 +378,17 @@ _JSON_SPACE = re.compile(r"[ \t\n\r]*")
 # one character of a JSON string as written: an escape (a surrogate pair is one character, as
 # json decodes it) or the character itself
 _JSON_CHARACTER = re.compile(
-    r"\\u[dD][89abAB][0-9a-fA-F]{2}\\u[dD][c-fC-F][0-9a-fA-F]{2}|\\u[0-9a-fA-F]{4}|\\.|.",
-    re.DOTALL)
+    r"\\u[dD][89abAB][0-9a-fA-F]{2}\\u[dD][c-fC-F][0-9a-fA-F]{2}|\\u[0-9a-fA-F]{4}|\\.|.", re.DOTALL
+)
 
 
 def _expression_offsets(file_text: str, argument: str, expression: str):
     """Where each character of `argument`'s `expression`, and its end, is written in the
     mapping file `file_text` (valid JSON: json.loads read it); None if that cannot be told."""
     members = {key: start for key, start, _ in _json_members(file_text, 0)}
-    arguments = {key: (start, end) for key, start, end in
-                 _json_members(file_text, members["arguments"])}  # the last of a key, as json's
+    arguments = {
+        key: (start, end) for key, start, end in _json_members(file_text, members["arguments"])
+    }  # the last of a key, as json's
     start, end = arguments[argument]
     if file_text[start] != '"':  # a number, whose expression is its str() (1e400: `inf`)
         return [start] * (len(expression) + 1)

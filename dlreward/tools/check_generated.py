@@ -8,9 +8,9 @@ of calling the file stale:
 | what differs | which package can cause it |
 |---|---|
 | only the toolchain line of the header | any |
-| a sign test's solver states (and the exact verdicts and intervals judged at them) | z3, sympy, mpmath |
+| a sign test's solver states (and the exact verdicts and intervals at them) | z3, sympy, mpmath |
 | a scaling's Def. 4 status ("proved" or "tested only") | sympy |
-| anything in the files of a KeYmaera X model (its monitor comes from z3's QE) | z3 |
+| anything in a KeYmaera X model's files (its monitor comes from z3's QE) | z3 |
 
 A difference the versions explain is then put to the proof: the committed sign test runs against
 the committed module, and the regenerated sign test against the regenerated module, in a scratch
@@ -28,7 +28,6 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 from ..build import write_all
 from ..compiler import compile_file, toolchain
@@ -42,13 +41,13 @@ from ..kyx import KYX_SUFFIXES
 class Output:
     """One file `generated/` must hold: what this compiler and toolchain make of `model`."""
 
-    model: Optional[Path]  # None for the support file, which every model's sign test shares
+    model: Path | None  # None for the support file, which every model's sign test shares
     path: Path
     text: str
     role: str  # "module", "sign test" or "support"
 
     @property
-    def committed(self) -> Optional[str]:
+    def committed(self) -> str | None:
         return self.path.read_text(encoding="utf-8") if self.path.is_file() else None
 
 
@@ -60,8 +59,9 @@ def generated_stem(model: Path) -> str:
 def expected_outputs(models: Path, generated: Path) -> list:
     """Every module and sign test that `generated/` must hold, compiled now, and the sign
     tests' support file."""
-    sources = sorted([*models.glob("*.mx"),
-                      *(p for s in KYX_SUFFIXES for p in models.glob(f"*{s}"))])
+    sources = sorted(
+        [*models.glob("*.mx"), *(p for s in KYX_SUFFIXES for p in models.glob(f"*{s}"))]
+    )
     if not sources:
         raise MxError(f"no .mx or .kyx files in {models}")
     outputs = []
@@ -71,8 +71,9 @@ def expected_outputs(models: Path, generated: Path) -> list:
         module_path = generated / f"{stem}_reward.py"
         test_path = generated / f"test_{stem}_reward.py"
         outputs.append(Output(model, module_path, module_source(compiled), "module"))
-        outputs.append(Output(model, test_path, test_source(compiled, module_path, test_path),
-                              "sign test"))
+        outputs.append(
+            Output(model, test_path, test_source(compiled, module_path, test_path), "sign test")
+        )
     outputs.append(Output(None, generated / SUPPORT_NAME, support_source(), "support"))
     return outputs
 
@@ -92,7 +93,7 @@ def _is_solver_line(line: str) -> bool:
 
 
 def kind_of_difference(output: Output, committed: str) -> str:
-    """"header", "solver states", "proof status", "synthesised monitor" or "other"."""
+    """ "header", "solver states", "proof status", "synthesised monitor" or "other"."""
     if output.role == "support":
         return "other"
     fresh = toolchain.without_header_line(output.text)
@@ -101,21 +102,29 @@ def kind_of_difference(output: Output, committed: str) -> str:
         return "header"
     if output.model.suffix in KYX_SUFFIXES:
         return "synthesised monitor"
-    if output.role == "sign test" and (_blank(fresh, _is_solver_line)
-                                       == _blank(old, _is_solver_line)):
+    if output.role == "sign test" and (
+        _blank(fresh, _is_solver_line) == _blank(old, _is_solver_line)
+    ):
         return "solver states"
     if _blank(fresh, _DEF4_LINE.fullmatch) == _blank(old, _DEF4_LINE.fullmatch):
         return "proof status"
     return "other"
 
 
-CAUSES = {"header": set(toolchain.PACKAGES), "solver states": set(toolchain.PACKAGES),
-          "proof status": {"sympy"}, "synthesised monitor": {"z3-solver"}, "other": set()}
-DESCRIPTIONS = {"header": "only the toolchain line differs",
-                "solver states": "other solver states",
-                "proof status": "another Def. 4 status of a scaling (sympy's proof)",
-                "synthesised monitor": "another synthesised monitor (z3's quantifier elimination)",
-                "other": "differs beyond what the toolchain explains"}
+CAUSES = {
+    "header": set(toolchain.PACKAGES),
+    "solver states": set(toolchain.PACKAGES),
+    "proof status": {"sympy"},
+    "synthesised monitor": {"z3-solver"},
+    "other": set(),
+}
+DESCRIPTIONS = {
+    "header": "only the toolchain line differs",
+    "solver states": "other solver states",
+    "proof status": "another Def. 4 status of a scaling (sympy's proof)",
+    "synthesised monitor": "another synthesised monitor (z3's quantifier elimination)",
+    "other": "differs beyond what the toolchain explains",
+}
 
 
 @dataclass(frozen=True)
@@ -140,8 +149,11 @@ def differences(outputs: list) -> list:
         if committed is None:
             found.append(Difference(output, "missing", {}))
             continue
-        versions = ({} if output.role == "support"  # made by no package of the toolchain
-                    else toolchain.differences(toolchain.recorded(committed)))
+        versions = (
+            {}
+            if output.role == "support"  # made by no package of the toolchain
+            else toolchain.differences(toolchain.recorded(committed))
+        )
         found.append(Difference(output, kind_of_difference(output, committed), versions))
     return found
 
@@ -149,14 +161,32 @@ def differences(outputs: list) -> list:
 # --- the proof: both sign tests pass --------------------------------------------------------------
 def _pytest(folder: Path, tests: list) -> dict:
     """{test file name: "" if it passed, else pytest's report}, all run by one pytest."""
-    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rf", "-p", "no:cacheprovider",
-                          "--import-mode=importlib", "-W", "ignore", *tests],
-                         capture_output=True, text=True, cwd=folder)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-rf",
+            "-p",
+            "no:cacheprovider",
+            "--import-mode=importlib",
+            "-W",
+            "ignore",
+            *tests,
+        ],
+        capture_output=True,
+        text=True,
+        cwd=folder,
+    )
     report = (run.stdout + run.stderr)[-4000:]
     if run.returncode == 0:
         return {name: "" for name in tests}
-    failed = {name for name in tests if re.search(rf"^(FAILED|ERROR) {re.escape(name)}\b",
-                                                  run.stdout, re.M)}
+    failed = {
+        name
+        for name in tests
+        if re.search(rf"^(FAILED|ERROR) {re.escape(name)}\b", run.stdout, re.M)
+    }
     return {name: report if name in failed or not failed else "" for name in tests}
 
 
@@ -174,7 +204,8 @@ def sign_tests_pass(committed: tuple, regenerated: tuple) -> tuple:
             folders[1] = folders[0]
         names = [test_name, test_name if not shared else f"regenerated_{test_name}"]
         for folder, name, (_, _, module_text, test_text, support_text) in zip(
-                folders, names, (committed, regenerated)):
+            folders, names, (committed, regenerated), strict=True
+        ):
             folder.mkdir(exist_ok=True)
             (folder / module_name).write_text(module_text, encoding="utf-8")
             (folder / name).write_text(test_text, encoding="utf-8")
@@ -183,8 +214,10 @@ def sign_tests_pass(committed: tuple, regenerated: tuple) -> tuple:
         if shared:
             results = _pytest(folders[0], names)
             return results[names[0]], results[names[1]]
-        return (_pytest(folders[0], [names[0]])[names[0]],
-                _pytest(folders[1], [names[1]])[names[1]])
+        return (
+            _pytest(folders[0], [names[0]])[names[0]],
+            _pytest(folders[1], [names[1]])[names[1]],
+        )
 
 
 def _pairs_to_run(found: list, outputs: list) -> list:
@@ -192,13 +225,21 @@ def _pairs_to_run(found: list, outputs: list) -> list:
     test text, support text) for every model with a difference beyond the header line."""
     support = next(o for o in outputs if o.role == "support")
     runs = []
-    for model in dict.fromkeys(d.output.model for d in found
-                               if d.kind != "header" and d.output.model is not None):
-        module, test = (next(o for o in outputs if o.model == model and o.role == role)
-                        for role in ("module", "sign test"))
+    for model in dict.fromkeys(
+        d.output.model for d in found if d.kind != "header" and d.output.model is not None
+    ):
+        module, test = (
+            next(o for o in outputs if o.model == model and o.role == role)
+            for role in ("module", "sign test")
+        )
         names = (test.path.name, module.path.name)
-        runs.append((model, (*names, module.committed, test.committed, support.committed),
-                     (*names, module.text, test.text, support.text)))
+        runs.append(
+            (
+                model,
+                (*names, module.committed, test.committed, support.committed),
+                (*names, module.text, test.text, support.text),
+            )
+        )
     return runs
 
 
@@ -213,8 +254,14 @@ def check(models: Path, generated: Path, update: bool = False, out=print, err=No
         if found:
             write_all({d.output.path: d.output.text for d in found})
         count = len({o.model for o in outputs if o.model is not None})
-        out(f"{count} model(s), generated/ " + ("updated: " + ", ".join(
-            str(d.output.path) for d in found) if found else "up to date"))
+        out(
+            f"{count} model(s), generated/ "
+            + (
+                "updated: " + ", ".join(str(d.output.path) for d in found)
+                if found
+                else "up to date"
+            )
+        )
         return 0
     models_count = len({o.model for o in outputs if o.model is not None})
     if not found:
@@ -226,9 +273,13 @@ def check(models: Path, generated: Path, update: bool = False, out=print, err=No
     if explained:
         status = _report_toolchain(explained, outputs, out, err)
     for difference in stale:
-        reason = ("missing" if difference.kind == "missing" else
-                  "out of date" if not difference.versions else
-                  f"out of date ({DESCRIPTIONS[difference.kind]})")
+        reason = (
+            "missing"
+            if difference.kind == "missing"
+            else "out of date"
+            if not difference.versions
+            else f"out of date ({DESCRIPTIONS[difference.kind]})"
+        )
         err(f"{reason}: {difference.output.path}")
     if stale:
         err("run `dlreward check --update` and commit generated/")
@@ -249,19 +300,31 @@ def _report_toolchain(explained: list, outputs: list, out, err) -> int:
     verdicts = {}
     for model, committed, regenerated in _pairs_to_run(explained, outputs):
         results = sign_tests_pass(committed, regenerated)
-        failures = [(which, failure) for which, failure in
-                    zip(("committed files", "regenerated files"), results) if failure]
-        verdicts[model] = ("its checks pass with either" if not failures else
-                           "its checks FAIL with the " + " and the ".join(w for w, _ in failures))
+        failures = [
+            (which, failure)
+            for which, failure in zip(
+                ("committed files", "regenerated files"), results, strict=True
+            )
+            if failure
+        ]
+        verdicts[model] = (
+            "its checks pass with either"
+            if not failures
+            else "its checks FAIL with the " + " and the ".join(w for w, _ in failures)
+        )
         for _, failure in failures:
             err(failure)
     headers = [d for d in explained if d.kind == "header"]
     for difference in explained:
         if difference.kind != "header":
-            out(f"  {difference.output.path}: {DESCRIPTIONS[difference.kind]}; "
-                f"{verdicts[difference.output.model]}")
+            out(
+                f"  {difference.output.path}: {DESCRIPTIONS[difference.kind]}; "
+                f"{verdicts[difference.output.model]}"
+            )
     if headers:
         out(f"  {len(headers)} other file(s): {DESCRIPTIONS['header']}")
-    out("the files are current for the toolchain they record; `bash scripts/lock.sh` adopts "
-        "a new one (lock and generated/ in one commit)")
+    out(
+        "the files are current for the toolchain they record; `bash scripts/lock.sh` adopts "
+        "a new one (lock and generated/ in one commit)"
+    )
     return 1 if any("FAIL" in verdict for verdict in verdicts.values()) else 0

@@ -34,8 +34,8 @@ from ..compiler.errors import MxError
 from ..compiler.language import ast
 from ..compiler.language.traversal import walk
 from ..kyx import dl
-from ..kyx.reader import parse_file
 from ..kyx.elaborate import resolve_entry
+from ..kyx.reader import parse_file
 from ..kyx.synthesis import synthesise
 
 # KeYmaera X's own negative parser tests (examples/dev/t/parsing/negative): KeYmaera X rejects
@@ -93,14 +93,31 @@ def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path)
         text = path.read_text(encoding="utf-8")
         archive = parse_file(text, str(path))
     except MxError as error:
-        return [Row(relative, refusal="syntax: " + _first_line(error, str(path)),
-                    seconds=time.perf_counter() - started)]
+        return [
+            Row(
+                relative,
+                refusal="syntax: " + _first_line(error, str(path)),
+                seconds=time.perf_counter() - started,
+            )
+        ]
     except Exception as error:  # a bug: reported, never hidden
-        return [Row(relative, refusal="TRACEBACK " + repr(error), traceback=True,
-                    notes=[traceback.format_exc()])]
+        return [
+            Row(
+                relative,
+                refusal="TRACEBACK " + repr(error),
+                traceback=True,
+                notes=[traceback.format_exc()],
+            )
+        ]
     if not archive.entries:
-        return [Row(relative, parsed=True, shape="package",
-                    refusal=f"a definitions package ({archive.package}), no problem")]
+        return [
+            Row(
+                relative,
+                parsed=True,
+                shape="package",
+                refusal=f"a definitions package ({archive.package}), no problem",
+            )
+        ]
     rows = []
     for entry in archive.entries:
         row = Row(relative, entry.name, parsed=True)
@@ -126,8 +143,9 @@ def run_file(path: Path, root: Path, sign_tests: bool, timeout: int, work: Path)
                     row.signtest, row.sign_seconds = first.signtest, 0.0
                     row.notes.append(f"the same model as {first.file}")
                 else:
-                    row.signtest, row.sign_seconds, note = _sign_test(compiled, work, timeout,
-                                                                      len(rows))
+                    row.signtest, row.sign_seconds, note = _sign_test(
+                        compiled, work, timeout, len(rows)
+                    )
                     _SEEN[key] = row
                     if note:
                         row.notes.append(note)
@@ -145,14 +163,31 @@ def _sign_test(compiled, work: Path, timeout: int, index: int) -> tuple:
     stem = f"m{abs(hash((compiled.source_name, index))) % 10**8}"
     module_path = work / f"{stem}_reward.py"
     test_path = work / f"test_{stem}_reward.py"
-    write_all({module_path: module_source(compiled),
-               **sign_test_files(compiled, module_path, test_path)})
+    write_all(
+        {module_path: module_source(compiled), **sign_test_files(compiled, module_path, test_path)}
+    )
     started = time.perf_counter()
     environment = dict(os.environ, NUMBA_NUM_THREADS="1", NUMBA_CACHE_DIR=str(work / "cache"))
     try:
-        done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:xdist", "-p",
-                               "no:cacheprovider", "-x", str(test_path)], cwd=work,
-                              capture_output=True, text=True, timeout=timeout, env=environment)
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pytest",
+                "-q",
+                "-p",
+                "no:xdist",
+                "-p",
+                "no:cacheprovider",
+                "-x",
+                str(test_path),
+            ],
+            cwd=work,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            env=environment,
+        )
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - started, f"over {timeout} s"
     seconds = time.perf_counter() - started
@@ -178,57 +213,78 @@ def totals(rows: list) -> dict:
     for shape in ("loop", "spec", "model-spec", "program", "game", "other"):
         chosen = [r for r in entries if r.shape == shape]
         by_shape[shape] = dict(
-            entries=len(chosen), synthesised=sum(r.synthesised for r in chosen),
+            entries=len(chosen),
+            synthesised=sum(r.synthesised for r in chosen),
             compiled=sum(r.compiled for r in chosen),
             passed=sum(r.signtest == "passed" for r in chosen),
             vacuous=sum(r.signtest == "passed" and bool(r.constant) for r in chosen),
-            failed=sum(r.signtest in ("failed", "timeout") for r in chosen))
-    return dict(files=len(files), parsed=len(parsed_files), negative=negative,
-                negative_refused=negative_refused,
-                rejected=[f for f in files if not files[f][0].parsed],
-                entries=len(entries), shapes=by_shape,
-                tracebacks=sum(r.traceback for r in rows),
-                sign_seconds=max([r.sign_seconds for r in rows] or [0.0]))
+            failed=sum(r.signtest in ("failed", "timeout") for r in chosen),
+        )
+    return dict(
+        files=len(files),
+        parsed=len(parsed_files),
+        negative=negative,
+        negative_refused=negative_refused,
+        rejected=[f for f in files if not files[f][0].parsed],
+        entries=len(entries),
+        shapes=by_shape,
+        tracebacks=sum(r.traceback for r in rows),
+        sign_seconds=max([r.sign_seconds for r in rows] or [0.0]),
+    )
 
 
 def markdown(rows: list, summary: dict) -> str:
-    lines = ["| file | entry | shape | parsed | synthesised | compiled | sign test | refusal |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| file | entry | shape | parsed | synthesised | compiled | sign test | refusal |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for row in rows:
         mark = {True: "yes", False: ""}
         refusal = row.refusal.replace("|", "\\|")
-        lines.append(f"| {row.file} | {row.entry.replace('|', '/')} | {row.shape} | "
-                     f"{mark[row.parsed]} | {mark[row.synthesised]} | {mark[row.compiled]} | "
-                     f"{row.signtest}{f' ({row.sign_seconds:.0f} s)' if row.signtest else ''} "
-                     f"| {refusal} |")
+        lines.append(
+            f"| {row.file} | {row.entry.replace('|', '/')} | {row.shape} | "
+            f"{mark[row.parsed]} | {mark[row.synthesised]} | {mark[row.compiled]} | "
+            f"{row.signtest}{f' ({row.sign_seconds:.0f} s)' if row.signtest else ''} "
+            f"| {refusal} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def summary_text(summary: dict) -> str:
-    lines = [f"files: {summary['files']}, parsed: {summary['parsed']}; not parsed: "
-             f"{len(summary['rejected'])}; KeYmaera X's negative parser tests: "
-             f"{len(summary['negative'])}, refused with a position: "
-             f"{len(summary['negative_refused'])}",
-             f"entries: {summary['entries']}; tracebacks: {summary['tracebacks']}"]
+    lines = [
+        f"files: {summary['files']}, parsed: {summary['parsed']}; not parsed: "
+        f"{len(summary['rejected'])}; KeYmaera X's negative parser tests: "
+        f"{len(summary['negative'])}, refused with a position: "
+        f"{len(summary['negative_refused'])}",
+        f"entries: {summary['entries']}; tracebacks: {summary['tracebacks']}",
+    ]
     for shape, counts in summary["shapes"].items():
         if counts["entries"]:
             share = 100 * counts["synthesised"] / counts["entries"]
-            lines.append(f"  {shape:8s} {counts['entries']:4d} entries, {counts['synthesised']:4d} "
-                         f"synthesised ({share:.0f}%), {counts['compiled']:4d} compiled, "
-                         f"{counts['passed']:4d} sign tests passed"
-                         + (f" ({counts['vacuous']} on a true/false monitor, testing nothing)"
-                            if counts["vacuous"] else "") + f", {counts['failed']:4d} failed")
+            lines.append(
+                f"  {shape:8s} {counts['entries']:4d} entries, {counts['synthesised']:4d} "
+                f"synthesised ({share:.0f}%), {counts['compiled']:4d} compiled, "
+                f"{counts['passed']:4d} sign tests passed"
+                + (
+                    f" ({counts['vacuous']} on a true/false monitor, testing nothing)"
+                    if counts["vacuous"]
+                    else ""
+                )
+                + f", {counts['failed']:4d} failed"
+            )
     if summary["sign_seconds"]:
         lines.append(f"longest sign test: {summary['sign_seconds']:.0f} s")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="keymaerax-corpus", description=__doc__.split(
-        "\n\n")[0])
+    parser = argparse.ArgumentParser(prog="keymaerax-corpus", description=__doc__.split("\n\n")[0])
     parser.add_argument("path", type=Path, help="a checkout or extraction of KeYmaera X")
-    parser.add_argument("--sign-tests", action="store_true",
-                        help="also run each compiled monitor's generated sign test")
+    parser.add_argument(
+        "--sign-tests",
+        action="store_true",
+        help="also run each compiled monitor's generated sign test",
+    )
     parser.add_argument("--timeout", type=int, default=300, help="seconds per sign test")
     parser.add_argument("--markdown", type=Path, help="write the per-entry table here")
     parser.add_argument("--only", help="files whose path contains this text")
@@ -243,22 +299,33 @@ def main(argv=None) -> int:
                 continue
             for row in run_file(path, args.path, args.sign_tests, args.timeout, Path(folder)):
                 rows.append(row)
-                status = ("sign test " + row.signtest if row.signtest else
-                          "compiled" if row.compiled else "synthesised" if row.synthesised
-                          else "parsed" if row.parsed else "not parsed")
-                print(f"{row.file} [{row.entry}] {row.shape}: {status}"
-                      + (f" ({row.sign_seconds:.0f} s)" if row.sign_seconds else "")
-                      + (f" -- {row.refusal}" if row.refusal else "")
-                      + (f" -- {row.notes[0][:300]}" if row.notes and not row.traceback
-                         else ""), flush=True)
+                status = (
+                    "sign test " + row.signtest
+                    if row.signtest
+                    else "compiled"
+                    if row.compiled
+                    else "synthesised"
+                    if row.synthesised
+                    else "parsed"
+                    if row.parsed
+                    else "not parsed"
+                )
+                print(
+                    f"{row.file} [{row.entry}] {row.shape}: {status}"
+                    + (f" ({row.sign_seconds:.0f} s)" if row.sign_seconds else "")
+                    + (f" -- {row.refusal}" if row.refusal else "")
+                    + (f" -- {row.notes[0][:300]}" if row.notes and not row.traceback else ""),
+                    flush=True,
+                )
                 if row.traceback:
                     print(row.notes[0], file=sys.stderr)
     summary = totals(rows)
     print()
     print(summary_text(summary))
     if args.markdown:
-        args.markdown.write_text(markdown(rows, summary) + "\n" + summary_text(summary) + "\n",
-                                 encoding="utf-8")
+        args.markdown.write_text(
+            markdown(rows, summary) + "\n" + summary_text(summary) + "\n", encoding="utf-8"
+        )
     return 1 if summary["tracebacks"] else 0
 
 

@@ -36,7 +36,6 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
-from typing import Optional
 
 from ..compiler.checks import exact
 from ..compiler.errors import MxError
@@ -44,9 +43,9 @@ from ..compiler.language import ast
 from ..compiler.language.functions import FUNCTIONS
 from ..compiler.language.traversal import transform, walk
 from ..kyx import dl
+from ..kyx.elaborate import resolve_entry
 from ..kyx.evolution import run_for
 from ..kyx.reader import parse_file
-from ..kyx.elaborate import resolve_entry
 from ..kyx.semantics import Undecided, branches, holds, run_path
 from ..kyx.synthesis import (
     CONTROLLER,
@@ -85,7 +84,7 @@ class Case:
     subject: str
     test: str
     anchor: str
-    entry: Optional[str] = None
+    entry: str | None = None
     kind: str = CONTROLLER  # or MODEL: a model monitor
     more: tuple = ()  # anchors of further parts of the formula, joined with | (acc | brake)
 
@@ -96,54 +95,128 @@ _EXPECTED = r"val expected ="
 _RESULT = r"result\.subgoals\.loneElement shouldBe"
 
 CASES = [
-    Case("simple (x := 1; {x' = 2})", f"{_MP}/simple.key", "Simple modelplex",
-         "chase: find correct controller monitor by updateCalculus implicationally", _RESULT),
-    Case("water tank", f"{_MP}/watertank/watertank.key", "Simple modelplex",
-         "find correct controller monitor by updateCalculus implicationally", _OPT1),
-    Case("water tank (command line)", f"{_MP}/watertank/watertank.key",
-         "Watertank modelplex in place", "work using the command line interface",
-         r"val expectedFileContent ="),
-    Case("water tank <ctrl> specification", f"{_MP}/watertank/watertank-ctrl.key",
-         "Watertank modelplex in place",
-         "find correct controller monitor condition with Optimization 1", _EXPECTED),
-    Case("local lane control", f"{_MP}/fm11/llc.key", "Local lane control modelplex in place",
-         "find correct controller monitor by updateCalculus implicationally", _OPT1),
-    Case("local lane control <ctrl> specification", f"{_MP}/fm11/llc-ctrl.key",
-         "Local lane control modelplex in place", "find correct controller monitor condition",
-         _EXPECTED),
-    Case("fixed-wing aircraft", f"{_MP}/fixedwing_simple_nobound.key", "Fixedwing",
-         "find correct controller monitor", _OPT1),
-    Case("ETCS safety lemma", f"{_MP}/icfem08/safetylemma.key",
-         "ETCS safety lemma modelplex in place",
-         "find correct controller monitor by updateCalculus implicationally", _OPT1),
-    Case("hybrid quadcopter", f"{RESOURCES}/examples/casestudies/quadcopter/hybridquadrotor.key",
-         "Hybrid quadcopter",
-         "extract the correct controller monitor by updateCalculus implicationally", _OPT1),
-    Case("VSL", f"{_MP}/iccps12/vsl.key", "VSL modelplex in place",
-         "find correct controller monitor by updateCalculus implicationally", _EXPECTED),
-    Case("VSL <ctrl> specification", f"{_MP}/iccps12/vsl-ctrl.key", "VSL modelplex in place",
-         "find correct controller monitor condition", _EXPECTED),
-    Case("stop sign", f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsign.kyx",
-         "PLDI", "find correct controller monitor for stopsign", _RESULT),
-    Case("stop sign, direct v control",
-         f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsignv.kyx", "PLDI",
-         "find correct controller monitor for stopsign with direct v control", _RESULT),
-    Case("stop sign, v change and disturbance",
-         f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsignvdistchange.kyx",
-         "PLDI",
-         "find correct controller monitor for stopsign with direct v change and disturbance",
-         _RESULT),
-    Case("robix passive safety (IJRR17 Thm. 2)", "projects:ijrr/robix.kyx",
-         "RSS passive safety modelplex in place",
-         "find the correct controller monitor condition from the input model", _EXPECTED,
-         "IJRR17/Theorem 2: Passive safety"),
-    Case("robix passive orientation safety (IJRR17 Thm. 4)", "projects:ijrr/robix.kyx",
-         "RSS passive orientation safety modelplex in place",
-         "extract the correct controller monitor by updateCalculus implicationally", _OPT1,
-         "IJRR17/Theorem 4: Passive orientation safety"),
-    Case("waypoint navigation (RAL19)", "projects:ral/relative-full.kyx", "Waypoint navigation",
-         "generate a controller monitor", r"ctrlMonitorFml shouldBe",
-         "RAL19/Robot preserves loop invariant"),
+    Case(
+        "simple (x := 1; {x' = 2})",
+        f"{_MP}/simple.key",
+        "Simple modelplex",
+        "chase: find correct controller monitor by updateCalculus implicationally",
+        _RESULT,
+    ),
+    Case(
+        "water tank",
+        f"{_MP}/watertank/watertank.key",
+        "Simple modelplex",
+        "find correct controller monitor by updateCalculus implicationally",
+        _OPT1,
+    ),
+    Case(
+        "water tank (command line)",
+        f"{_MP}/watertank/watertank.key",
+        "Watertank modelplex in place",
+        "work using the command line interface",
+        r"val expectedFileContent =",
+    ),
+    Case(
+        "water tank <ctrl> specification",
+        f"{_MP}/watertank/watertank-ctrl.key",
+        "Watertank modelplex in place",
+        "find correct controller monitor condition with Optimization 1",
+        _EXPECTED,
+    ),
+    Case(
+        "local lane control",
+        f"{_MP}/fm11/llc.key",
+        "Local lane control modelplex in place",
+        "find correct controller monitor by updateCalculus implicationally",
+        _OPT1,
+    ),
+    Case(
+        "local lane control <ctrl> specification",
+        f"{_MP}/fm11/llc-ctrl.key",
+        "Local lane control modelplex in place",
+        "find correct controller monitor condition",
+        _EXPECTED,
+    ),
+    Case(
+        "fixed-wing aircraft",
+        f"{_MP}/fixedwing_simple_nobound.key",
+        "Fixedwing",
+        "find correct controller monitor",
+        _OPT1,
+    ),
+    Case(
+        "ETCS safety lemma",
+        f"{_MP}/icfem08/safetylemma.key",
+        "ETCS safety lemma modelplex in place",
+        "find correct controller monitor by updateCalculus implicationally",
+        _OPT1,
+    ),
+    Case(
+        "hybrid quadcopter",
+        f"{RESOURCES}/examples/casestudies/quadcopter/hybridquadrotor.key",
+        "Hybrid quadcopter",
+        "extract the correct controller monitor by updateCalculus implicationally",
+        _OPT1,
+    ),
+    Case(
+        "VSL",
+        f"{_MP}/iccps12/vsl.key",
+        "VSL modelplex in place",
+        "find correct controller monitor by updateCalculus implicationally",
+        _EXPECTED,
+    ),
+    Case(
+        "VSL <ctrl> specification",
+        f"{_MP}/iccps12/vsl-ctrl.key",
+        "VSL modelplex in place",
+        "find correct controller monitor condition",
+        _EXPECTED,
+    ),
+    Case(
+        "stop sign",
+        f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsign.kyx",
+        "PLDI",
+        "find correct controller monitor for stopsign",
+        _RESULT,
+    ),
+    Case(
+        "stop sign, direct v control",
+        f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsignv.kyx",
+        "PLDI",
+        "find correct controller monitor for stopsign with direct v control",
+        _RESULT,
+    ),
+    Case(
+        "stop sign, v change and disturbance",
+        f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16/stopsignvdistchange.kyx",
+        "PLDI",
+        "find correct controller monitor for stopsign with direct v change and disturbance",
+        _RESULT,
+    ),
+    Case(
+        "robix passive safety (IJRR17 Thm. 2)",
+        "projects:ijrr/robix.kyx",
+        "RSS passive safety modelplex in place",
+        "find the correct controller monitor condition from the input model",
+        _EXPECTED,
+        "IJRR17/Theorem 2: Passive safety",
+    ),
+    Case(
+        "robix passive orientation safety (IJRR17 Thm. 4)",
+        "projects:ijrr/robix.kyx",
+        "RSS passive orientation safety modelplex in place",
+        "extract the correct controller monitor by updateCalculus implicationally",
+        _OPT1,
+        "IJRR17/Theorem 4: Passive orientation safety",
+    ),
+    Case(
+        "waypoint navigation (RAL19)",
+        "projects:ral/relative-full.kyx",
+        "Waypoint navigation",
+        "generate a controller monitor",
+        r"ctrlMonitorFml shouldBe",
+        "RAL19/Robot preserves loop invariant",
+    ),
 ]
 
 
@@ -151,34 +224,64 @@ _PLDI = f"{MAIN_RESOURCES}/examples/casestudies/modelplex/pldi16"
 
 # the model monitors the same tests print (after Opt. 1), each test's formula or its parts
 MODEL_CASES = [
-    Case("water tank model monitor", f"{_MP}/watertank/watertank.key", "Simple modelplex",
-         "find correct model monitor condition", _EXPECTED, kind=MODEL),
-    Case("stop sign model monitor", f"{_PLDI}/stopsign.kyx", "PLDI",
-         "find correct model monitor for stopsign", r"acc shouldBe", kind=MODEL,
-         more=(r"coast shouldBe", r"brake shouldBe")),
-    Case("stop sign, direct v control, model monitor", f"{_PLDI}/stopsignv.kyx", "PLDI",
-         "find correct model monitor for stopsign with direct v control", r"acc shouldBe",
-         kind=MODEL, more=(r"stop shouldBe",)),
-    Case("stop sign, v change and disturbance, model monitor", f"{_PLDI}/stopsignvdistchange.kyx",
-         "PLDI", "find correct model monitor for stopsign with direct v change and disturbance",
-         r"acc shouldBe", kind=MODEL, more=(r"stop shouldBe",)),
+    Case(
+        "water tank model monitor",
+        f"{_MP}/watertank/watertank.key",
+        "Simple modelplex",
+        "find correct model monitor condition",
+        _EXPECTED,
+        kind=MODEL,
+    ),
+    Case(
+        "stop sign model monitor",
+        f"{_PLDI}/stopsign.kyx",
+        "PLDI",
+        "find correct model monitor for stopsign",
+        r"acc shouldBe",
+        kind=MODEL,
+        more=(r"coast shouldBe", r"brake shouldBe"),
+    ),
+    Case(
+        "stop sign, direct v control, model monitor",
+        f"{_PLDI}/stopsignv.kyx",
+        "PLDI",
+        "find correct model monitor for stopsign with direct v control",
+        r"acc shouldBe",
+        kind=MODEL,
+        more=(r"stop shouldBe",),
+    ),
+    Case(
+        "stop sign, v change and disturbance, model monitor",
+        f"{_PLDI}/stopsignvdistchange.kyx",
+        "PLDI",
+        "find correct model monitor for stopsign with direct v change and disturbance",
+        r"acc shouldBe",
+        kind=MODEL,
+        more=(r"stop shouldBe",),
+    ),
 ]
 
 
 # ------------------------------------------------------------ KeYmaera X's printed monitor
 
 
-_TEST_START = re.compile(r'^\s*(?:"((?:[^"\\]|\\.)*)"\s+should|it\s+should)\s+'
-                         r'"((?:[^"\\]|\\.)*)"', re.M)
+_TEST_START = re.compile(
+    r'^\s*(?:"((?:[^"\\]|\\.)*)"\s+should|it\s+should)\s+'
+    r'"((?:[^"\\]|\\.)*)"',
+    re.M,
+)
 
 
 def expected_text(tests: str, case: Case) -> str:
     """The formula the test `case` locates, as KeYmaera X prints it (`==> ` dropped); with
     `case.more`, its parts joined with `|`."""
     if case.more:
-        parts = [expected_text(tests, Case(case.label, case.model, case.subject, case.test,
-                                           anchor, case.entry)) for anchor in
-                 (case.anchor, *case.more)]
+        parts = [
+            expected_text(
+                tests, Case(case.label, case.model, case.subject, case.test, anchor, case.entry)
+            )
+            for anchor in (case.anchor, *case.more)
+        ]
         return " | ".join(f"({part})" for part in parts)
     starts = list(_TEST_START.finditer(tests))
     subject = None
@@ -187,11 +290,12 @@ def expected_text(tests: str, case: Case) -> str:
             subject = start.group(1)
         if subject == case.subject and start.group(2) == case.test:
             end = starts[k + 1].start() if k + 1 < len(starts) else len(tests)
-            block = tests[start.end():end]
+            block = tests[start.end() : end]
             found = re.search(case.anchor + r'\s*((?:"(?:[^"\\]|\\.)*"\s*)+)', block)
             if found is None:
-                raise LookupError(f"no formula after /{case.anchor}/ in the test "
-                                  f"{case.subject!r} / {case.test!r}")
+                raise LookupError(
+                    f"no formula after /{case.anchor}/ in the test {case.subject!r} / {case.test!r}"
+                )
             pieces = re.findall(r'"((?:[^"\\]|\\.)*)"', found.group(1))
             text = "".join(pieces).encode().decode("unicode_escape")
             return text[3:].strip() if text.startswith("==>") else text.strip()
@@ -203,10 +307,12 @@ def reference_formula(text: str, resolved, filename: str = "<expected>"):
     `xpost()` its post-state, `A`, `A()` a constant, `xpost_0` a witness (read as xpost where
     it is pinned)."""
     variables = list(resolved.variables)
-    constants = [n for n, d in resolved.definitions.items()
-                 if d.kind in ("constant", "function") and not d.parameters]
-    lines = ["Functions."] + [f"  R {c}()." for c in constants] + ["End.", "",
-                                                                   "ProgramVariables."]
+    constants = [
+        n
+        for n, d in resolved.definitions.items()
+        if d.kind in ("constant", "function") and not d.parameters
+    ]
+    lines = ["Functions."] + [f"  R {c}()." for c in constants] + ["End.", "", "ProgramVariables."]
     names = set(re.findall(r"[A-Za-z][A-Za-z0-9_]*", text))
     declared = set(variables) | set(constants)
     keywords = {"true", "false", *FUNCTIONS}
@@ -214,8 +320,17 @@ def reference_formula(text: str, resolved, filename: str = "<expected>"):
     lines += [f"  R {v}." for v in variables + extra] + ["End.", "", "Problem.", text, "End."]
     archive = parse_file("\n".join(lines) + "\n", filename)
     entry = archive.entries[0]
-    entry = dl.Entry(entry.name, entry.kind, entry.definitions, entry.variables,
-                     entry.problem, entry.span, filename, entry.source, entry.constants)
+    entry = dl.Entry(
+        entry.name,
+        entry.kind,
+        entry.definitions,
+        entry.variables,
+        entry.problem,
+        entry.span,
+        filename,
+        entry.source,
+        entry.constants,
+    )
     formula = resolve_entry(entry).problem
     model_variables = set(variables)
 
@@ -239,33 +354,47 @@ def reference_formula(text: str, resolved, filename: str = "<expected>"):
 
 def _inverse_powers(formula):
     """`x^(-n)` as `1/x^n` (KeYmaera X's model monitors print `tpost^(-1)`), which z3 takes."""
+
     def rewrite(node, children):
         if isinstance(node, ast.BinOp) and node.op == "^" and isinstance(node.right, ast.Neg):
-            return ast.BinOp("/", ast.Num(1.0, "1"), ast.BinOp("^", node.left,
-                                                                node.right.operand))
+            return ast.BinOp("/", ast.Num(1.0, "1"), ast.BinOp("^", node.left, node.right.operand))
         return None
+
     return transform(formula, rewrite)
 
 
 def _without_witnesses(formula):
     """`xpost_0` read as `xpost`, where every disjunct that mentions it also says
     `xpost = xpost_0` (then ∃xpost_0 is the substitution); LookupError otherwise."""
-    witnesses = {(n.name, n.witness) for n in walk(formula)
-                 if isinstance(n, ast.Var) and n.witness is not None}
+    witnesses = {
+        (n.name, n.witness)
+        for n in walk(formula)
+        if isinstance(n, ast.Var) and n.witness is not None
+    }
     if not witnesses:
         return formula
     for disjunct in _disjuncts(formula):
-        mentioned = {(n.name, n.witness) for n in walk(disjunct)
-                     if isinstance(n, ast.Var) and n.witness is not None}
+        mentioned = {
+            (n.name, n.witness)
+            for n in walk(disjunct)
+            if isinstance(n, ast.Var) and n.witness is not None
+        }
         conjuncts = set(flat_parts(ast.And, disjunct))
         for name, index in mentioned:
             pin = ast.Compare("=", ast.Var(name, True), ast.Var(name, True, index))
             pin_mirrored = ast.Compare("=", ast.Var(name, True, index), ast.Var(name, True))
             if pin not in conjuncts and pin_mirrored not in conjuncts:
                 raise LookupError(f"the witness {name}post_{index} is not pinned")
-    return simplify(transform(formula, lambda node, children: ast.Var(node.name, True)
-                              if isinstance(node, ast.Var) and node.witness is not None
-                              else None))
+    return simplify(
+        transform(
+            formula,
+            lambda node, children: (
+                ast.Var(node.name, True)
+                if isinstance(node, ast.Var) and node.witness is not None
+                else None
+            ),
+        )
+    )
 
 
 def _disjuncts(formula) -> list:
@@ -284,8 +413,11 @@ def _disjuncts(formula) -> list:
 
 # ------------------------------------------------------------------------------- states
 
-GRID = [Fraction(v) for v in (0, 0, 1, -1, 2, -2, 3, 5, 10)] + [Fraction(1, 2), Fraction(-1, 2),
-                                                                Fraction(3, 2)]
+GRID = [Fraction(v) for v in (0, 0, 1, -1, 2, -2, 3, 5, 10)] + [
+    Fraction(1, 2),
+    Fraction(-1, 2),
+    Fraction(3, 2),
+]
 # for the constants: also the legs of the rational points (3/5, 4/5), (5/13, 12/13) of the unit
 # circle, which an assumption like dZ^2 + dXY^2 = 1 needs
 CONSTANT_GRID = GRID + [Fraction(3, 5), Fraction(4, 5), Fraction(5, 13), Fraction(12, 13)]
@@ -328,8 +460,7 @@ def _atoms(formula) -> list:
 def _tight(atoms, state, parameters) -> bool:
     for atom in atoms:
         try:
-            value = exact.evaluate(ast.BinOp("-", atom.left, atom.right), state,
-                                   parameters).exact
+            value = exact.evaluate(ast.BinOp("-", atom.left, atom.right), state, parameters).exact
         except (exact.Undefined, KeyError):
             continue
         if value == 0:
@@ -337,15 +468,17 @@ def _tight(atoms, state, parameters) -> bool:
     return False
 
 
-
-
-def _z3_states(formulas, parameters: dict, assumptions: list, limit: int = 300,
-               queries_left: int = 600) -> list:
+def _z3_states(
+    formulas, parameters: dict, assumptions: list, limit: int = 300, queries_left: int = 600
+) -> list:
     """Rational states where each formula holds (up to ten each), then where each disjunct (of
     the disjunctive normal form, as far as it stays small) of each formula holds, and where
     each of its atoms is tight with the rest of its disjunct holding."""
-    found = [state for formula in formulas
-             for state in _satisfying_states(formula, parameters, assumptions)]
+    found = [
+        state
+        for formula in formulas
+        for state in _satisfying_states(formula, parameters, assumptions)
+    ]
     for formula in formulas:
         for disjunct in _disjuncts(formula)[:64]:
             for query in _tight_queries(disjunct)[:8]:
@@ -378,8 +511,10 @@ def _satisfying_states(formula, parameters: dict, assumptions: list, count: int 
         state = _rational_state(model, names, ctx)
         if state is not None:
             found.append(state)
-        block = [z3.Real(key, ctx) != model.eval(z3.Real(key, ctx), model_completion=True)
-                 for key in names]  # the next model differs in some name
+        block = [
+            z3.Real(key, ctx) != model.eval(z3.Real(key, ctx), model_completion=True)
+            for key in names
+        ]  # the next model differs in some name
         solver.add(z3.Or(*block, ctx) if block else z3.BoolVal(False, ctx))
     return found
 
@@ -391,7 +526,7 @@ def _tight_queries(disjunct) -> list:
     for k, atom in enumerate(conjuncts):
         if isinstance(atom, ast.Compare) and atom.op != "=":
             tight = ast.Compare("=", atom.left, atom.right)
-            queries.append(conjuncts[:k] + [tight] + conjuncts[k + 1:])
+            queries.append(conjuncts[:k] + [tight] + conjuncts[k + 1 :])
     return queries
 
 
@@ -422,22 +557,31 @@ def _rational_state(model, names: dict, ctx):
         if not z3.is_rational_value(value):
             return None
         state[node.argument if isinstance(node, ast.Var) else node.name] = Fraction(
-            value.as_fraction())
+            value.as_fraction()
+        )
     return state
 
 
-def _constant_pool(constants: list, assumptions: list, parameters: dict, rng,
-                   size: int = 200) -> list:
+def _constant_pool(
+    constants: list, assumptions: list, parameters: dict, rng, size: int = 200
+) -> list:
     """Values of the free constants, drawn from the grid, most of them inside the constant
     assumptions (where KeYmaera X's Opt. 1 may have simplified), a tenth anywhere."""
     inside, outside = [], []
     derived = []  # (constant, term): an assumption `c = θ`, θ over the other constants
     for assumption in assumptions:
         if isinstance(assumption, ast.Compare) and assumption.op == "=":
-            for side, other in ((assumption.left, assumption.right),
-                                (assumption.right, assumption.left)):
-                if isinstance(side, ast.Param) and side.free and not any(
-                        isinstance(n, ast.Param) and n.name == side.name for n in walk(other)):
+            for side, other in (
+                (assumption.left, assumption.right),
+                (assumption.right, assumption.left),
+            ):
+                if (
+                    isinstance(side, ast.Param)
+                    and side.free
+                    and not any(
+                        isinstance(n, ast.Param) and n.name == side.name for n in walk(other)
+                    )
+                ):
                     derived.append((side.name, other))
                     break
     for _ in range(100 * size):
@@ -456,10 +600,13 @@ def _constant_pool(constants: list, assumptions: list, parameters: dict, rng,
         (inside if ok else outside).append(values)
         if len(inside) >= size and len(outside) >= size // 10:
             break
-    inside, outside = inside[:size], outside[:max(1, size // 10)]
+    inside, outside = inside[:size], outside[: max(1, size // 10)]
     # nine in ten states inside the constant assumptions, where there are such values
-    return inside * max(1, 9 * len(outside) // max(1, len(inside))) + outside \
-        if inside else (outside or [{}])
+    return (
+        inside * max(1, 9 * len(outside) // max(1, len(inside))) + outside
+        if inside
+        else (outside or [{}])
+    )
 
 
 def _equivalence(ours, expected, parameters: dict, assumptions: list) -> str:
@@ -479,16 +626,26 @@ def _equivalence(ours, expected, parameters: dict, assumptions: list) -> str:
     ctx = z3.Context()
     solver = _bounded(z3.Solver(ctx=ctx), 50_000_000)
     solver.add(*[to_z3(a, parameters, names, ctx=ctx) for a in assumptions])
-    solver.add(z3.Not(to_z3(ours, parameters, names, ctx=ctx)
-                      == to_z3(expected, parameters, names, ctx=ctx), ctx))
+    solver.add(
+        z3.Not(
+            to_z3(ours, parameters, names, ctx=ctx) == to_z3(expected, parameters, names, ctx=ctx),
+            ctx,
+        )
+    )
     outcome = solver.check()
     if outcome == z3.unsat:
         return "equivalent under the constant assumptions"
     return "NOT equivalent" if outcome == z3.sat else "unknown"
 
 
-def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
-            count: int = 10_000, seed: int = 0) -> Outcome:
+def compare(
+    case: Case,
+    checkout: Path,
+    projects: Path | None,
+    tests: str,
+    count: int = 10_000,
+    seed: int = 0,
+) -> Outcome:
     """Our monitor of `case` beside KeYmaera X's: what z3 says of their equivalence, then
     `count` states inside the constant assumptions judged by both, exactly. The states come
     first from z3 (states where the two differ or some atom is tight) and their neighbours,
@@ -498,12 +655,20 @@ def compare(case: Case, checkout: Path, projects: Optional[Path], tests: str,
         resolved, synthesis, expected = _load(case, checkout, projects, tests)
     except (MxError, LookupError, OSError) as reason:
         return Outcome(case.label, examples=[], error=str(reason).split("\n")[0])
-    return compare_monitors(case.label, synthesis.monitor, expected, synthesis, count, seed,
-                            started)
+    return compare_monitors(
+        case.label, synthesis.monitor, expected, synthesis, count, seed, started
+    )
 
 
-def compare_monitors(label: str, ours, expected, synthesis, count: int = 10_000, seed: int = 0,
-                     started: Optional[float] = None) -> Outcome:
+def compare_monitors(
+    label: str,
+    ours,
+    expected,
+    synthesis,
+    count: int = 10_000,
+    seed: int = 0,
+    started: float | None = None,
+) -> Outcome:
     """`compare`'s work on two formulas: `ours` (usually `synthesis.monitor`) and `expected`
     over the names of `synthesis`'s model; its program gives the transitions."""
     started = time.perf_counter() if started is None else started
@@ -524,8 +689,9 @@ def compare_monitors(label: str, ours, expected, synthesis, count: int = 10_000,
     found = _z3_states([expected, ours], parameters, assumptions)
     outcome.solver_states = len(found)
     candidates = _with_neighbours(found, rng)
-    judge = _Judge(outcome, ours, expected, assumptions, parameters, constants,
-                   _atoms(ours) + _atoms(expected))
+    judge = _Judge(
+        outcome, ours, expected, assumptions, parameters, constants, _atoms(ours) + _atoms(expected)
+    )
     attempts = 0
     while outcome.states < count and attempts < 40 * count:
         attempts += 1
@@ -538,12 +704,12 @@ def compare_monitors(label: str, ours, expected, synthesis, count: int = 10_000,
     return outcome
 
 
-def _load(case: Case, checkout: Path, projects: Optional[Path], tests: str) -> tuple:
+def _load(case: Case, checkout: Path, projects: Path | None, tests: str) -> tuple:
     """(the resolved entry, our synthesis of it, KeYmaera X's expected monitor) of `case`."""
     if case.model.startswith("projects:"):
         if projects is None:
             raise LookupError("needs the KeYmaeraX-projects checkout (--projects)")
-        path = projects / case.model[len("projects:"):]
+        path = projects / case.model[len("projects:") :]
     else:
         path = checkout / case.model
     text = expected_text(tests, case)
@@ -564,8 +730,9 @@ def _with_neighbours(found: list, rng) -> list:
         for _ in range(20):
             neighbour = dict(state)
             key = rng.choice(sorted(neighbour))
-            neighbour[key] = rng.choice([neighbour[key] + Fraction(1, 2),
-                                         neighbour[key] - Fraction(1, 2), rng.choice(GRID)])
+            neighbour[key] = rng.choice(
+                [neighbour[key] + Fraction(1, 2), neighbour[key] - Fraction(1, 2), rng.choice(GRID)]
+            )
             candidates.append(neighbour)
     rng.shuffle(candidates)
     return candidates
@@ -583,8 +750,16 @@ def _completed(state: dict, pool: list, pre: list, post: list, rng) -> dict:
     return state
 
 
-def _drawn(pre: list, post: list, pool: list, paths: list, parameters: dict, constants: list,
-           rng, evolving: bool = False) -> dict:
+def _drawn(
+    pre: list,
+    post: list,
+    pool: list,
+    paths: list,
+    parameters: dict,
+    constants: list,
+    rng,
+    evolving: bool = False,
+) -> dict:
     """A random state: a pre-state from the grid and constants from the pool; its post-state
     by a branch of the controller (three times in four, with or without its tests; with
     `evolving`, each ODE for a random duration), else by "nothing moved" or the grid; one in
@@ -596,8 +771,11 @@ def _drawn(pre: list, post: list, pool: list, paths: list, parameters: dict, con
     ran = None
     if paths and mode < 0.75:
         path = rng.choice(paths)
-        ran = run_for(path, {**state}, values, rng, GRID, tests=mode < 0.45) if evolving else \
-            run_path(path, {**state}, values, lambda: rng.choice(GRID), tests=mode < 0.45)
+        ran = (
+            run_for(path, {**state}, values, rng, GRID, tests=mode < 0.45)
+            if evolving
+            else run_path(path, {**state}, values, lambda: rng.choice(GRID), tests=mode < 0.45)
+        )
     for name in post:
         if ran is not None and name in ran:
             state[name + "post"] = ran[name]
@@ -615,8 +793,16 @@ class _Judge:
     """Both monitors' verdicts on a state, counted into the `Outcome`: undefined, outside the
     constant assumptions (compared apart), or compared (with up to 3 mismatches kept)."""
 
-    def __init__(self, outcome: Outcome, ours, expected, assumptions: list, parameters: dict,
-                 constants: list, atoms: list):
+    def __init__(
+        self,
+        outcome: Outcome,
+        ours,
+        expected,
+        assumptions: list,
+        parameters: dict,
+        constants: list,
+        atoms: list,
+    ):
         self.outcome, self.ours, self.expected = outcome, ours, expected
         self.assumptions, self.parameters = assumptions, parameters
         self.constants, self.atoms = constants, atoms
@@ -645,15 +831,19 @@ class _Judge:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="keymaerax-monitors", description=__doc__.split(
-        "\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="keymaerax-monitors", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("checkout", type=Path, help="a checkout of LS-Lab/KeYmaeraX-release")
     parser.add_argument("--projects", type=Path, help="a checkout of LS-Lab/KeYmaeraX-projects")
     parser.add_argument("--states", type=int, default=10_000, help="states per model")
     parser.add_argument("--only", help="models whose label contains this text")
-    parser.add_argument("--kind", choices=("controller", "model", "all"), default="all",
-                        help="compare controller monitors (CASES), model monitors "
-                             "(MODEL_CASES), or both (default)")
+    parser.add_argument(
+        "--kind",
+        choices=("controller", "model", "all"),
+        default="all",
+        help="compare controller monitors (CASES), model monitors (MODEL_CASES), or both (default)",
+    )
     args = parser.parse_args(argv)
     tests_path = args.checkout / TESTS
     try:
@@ -662,9 +852,11 @@ def main(argv=None) -> int:
         print(f"error: cannot read {tests_path}: {reason.strerror}", file=sys.stderr)
         return 2
     rows, failed = [], False
-    print("| model | states compared | with a tight atom | both accept | z3 states | mismatches "
-          "| outside the constant assumptions (mismatches) | undefined | z3 on ours <-> "
-          "KeYmaera X's | seconds |")
+    print(
+        "| model | states compared | with a tight atom | both accept | z3 states | mismatches "
+        "| outside the constant assumptions (mismatches) | undefined | z3 on ours <-> "
+        "KeYmaera X's | seconds |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     chosen = {"controller": CASES, "model": MODEL_CASES, "all": CASES + MODEL_CASES}[args.kind]
     for case in chosen:
@@ -676,18 +868,23 @@ def main(argv=None) -> int:
             print(f"| {outcome.label} | not compared: {outcome.error} | | | | | | | | |")
             continue
         failed = failed or outcome.mismatches > 0 or outcome.equivalent.startswith("NOT")
-        print(f"| {outcome.label} | {outcome.states} | {outcome.boundary} | {outcome.accepted} | "
-              f"{outcome.solver_states} | {outcome.mismatches} | {outcome.outside} "
-              f"({outcome.outside_mismatches}) | "
-              f"{outcome.undefined} | {outcome.equivalent} | {outcome.seconds:.1f} |", flush=True)
+        print(
+            f"| {outcome.label} | {outcome.states} | {outcome.boundary} | {outcome.accepted} | "
+            f"{outcome.solver_states} | {outcome.mismatches} | {outcome.outside} "
+            f"({outcome.outside_mismatches}) | "
+            f"{outcome.undefined} | {outcome.equivalent} | {outcome.seconds:.1f} |",
+            flush=True,
+        )
     for outcome in rows:
         for example in outcome.examples or []:
             print(f"mismatch in {outcome.label}: {example}")
     compared = [o for o in rows if not o.error]
-    print(f"\n{len(compared)} of {len(rows)} models compared, "
-          f"{sum(o.states for o in compared)} states, "
-          f"{sum(o.mismatches for o in compared)} mismatches inside the constant assumptions, "
-          f"{sum(o.outside_mismatches for o in compared)} outside")
+    print(
+        f"\n{len(compared)} of {len(rows)} models compared, "
+        f"{sum(o.states for o in compared)} states, "
+        f"{sum(o.mismatches for o in compared)} mismatches inside the constant assumptions, "
+        f"{sum(o.outside_mismatches for o in compared)} outside"
+    )
     return 1 if failed else 0
 
 

@@ -16,12 +16,14 @@ docs/backends.md has the recipe.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
-BUILT_IN = {"numba": "dlreward.compiler.backends.numba",
-            "jax": "dlreward.compiler.backends.jax",
-            "torch": "dlreward.compiler.backends.torch"}
+BUILT_IN = {
+    "numba": "dlreward.compiler.backends.numba",
+    "jax": "dlreward.compiler.backends.jax",
+    "torch": "dlreward.compiler.backends.torch",
+}
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,22 @@ from .names import public_names, python_name
 from .python_printer import Condition, balanced
 from .verify import check_array_module
 
-SAFE_CANDIDATES = (1.0, -1.0, 0.5, -0.5, 2.0, -2.0, 10.0, -10.0, 0.1, -0.1, 100.0, -100.0,
-                   1e-3, -1e-3)
+SAFE_CANDIDATES = (
+    1.0,
+    -1.0,
+    0.5,
+    -0.5,
+    2.0,
+    -2.0,
+    10.0,
+    -10.0,
+    0.1,
+    -0.1,
+    100.0,
+    -100.0,
+    1e-3,
+    -1e-3,
+)
 
 
 class ArrayDialect:
@@ -69,8 +83,9 @@ def array_module_context(compiled: Compiled, dialect: type) -> dict:
     public_names(model)
     namespace = namespace_of(model)
     target = dialect.name
-    scaling_parameters = {name: parameters_of_scaling(f, model)
-                          for name, f in model.scalings.items()}
+    scaling_parameters = {
+        name: parameters_of_scaling(f, model) for name, f in model.scalings.items()
+    }
     builder = ModuleBuilder(compiled, namespace, scaling_parameters, dialect)
     for name, cm in compiled.monitors.items():
         builder.monitor(name, cm)
@@ -80,31 +95,44 @@ def array_module_context(compiled: Compiled, dialect: type) -> dict:
         builder.reward(name, reward)
     constant = dialect.printer(namespace).constant
     validity = {family.name: _validity(family, constant) for family in builder.families.values()}
-    scalings = [_scaling(name, function, model, namespace, scaling_parameters, dialect)
-                for name, function in model.scalings.items()]
+    scalings = [
+        _scaling(name, function, model, namespace, scaling_parameters, dialect)
+        for name, function in model.scalings.items()
+    ]
     for scaling in scalings:
         obligation = compiled.obligations.get(scaling["name"])
         scaling["status"] = obligation.status if obligation else "not checked"
     parameters = {namespace[name]: value for name, value in model.parameters.items()}
     return dict(
-        target=target, lib=dialect.lib, version=COMPILER_VERSION,
-        source_name=compiled.source_name, sha256=compiled.source_sha256,
+        target=target,
+        lib=dialect.lib,
+        version=COMPILER_VERSION,
+        source_name=compiled.source_name,
+        sha256=compiled.source_sha256,
         doc=module_doc(compiled, builder, scalings).replace(
-            "Needs only numpy and numba.", f"Needs only numpy and {target}.")
+            "Needs only numpy and numba.", f"Needs only numpy and {target}."
+        )
         + dialect.note,
         tables=module_tables(compiled, builder, namespace, scalings, numba=False),
         parameters=parameters,
-        scalings=scalings, families=list(builder.families.values()), validity=validity,
-        functions=builder.functions)
+        scalings=scalings,
+        families=list(builder.families.values()),
+        validity=validity,
+        functions=builder.functions,
+    )
 
 
 def _validity(family, constant) -> list:
     """`_valid = _finite(a) & ...`: every argument and checked subterm of `family` finite (a
     constant subterm broadcast to the batch, `_zero + c`)."""
-    checked = [f"(_zero + {s.target})" if constant(s.node) else s.target
-               for s in family.statements if s.check is not None]
-    return chunked("_valid", [f"_finite({n})" for n in list(family.arguments) + checked], "&",
-                   "_true")
+    checked = [
+        f"(_zero + {s.target})" if constant(s.node) else s.target
+        for s in family.statements
+        if s.check is not None
+    ]
+    return chunked(
+        "_valid", [f"_finite({n})" for n in list(family.arguments) + checked], "&", "_true"
+    )
 
 
 # ----------------------------------------------------------------- scaling functions
@@ -126,8 +154,9 @@ def _scaling(name, function, model, namespace, scaling_parameters, dialect) -> d
             own = _condition(piece.condition, printer)
             condition = own if selected_before is None else f"(~{selected_before} & {own})"
         lines.append(f"_c{index} = _zero_bool | {condition}")
-        selected_before = (f"_c{index}" if selected_before is None
-                           else f"({selected_before} | _c{index})")
+        selected_before = (
+            f"_c{index}" if selected_before is None else f"({selected_before} | _c{index})"
+        )
         safe = _safe_point(function, index, model.parameters)
         lines.append(f"_r{index} = {dialect.lib}.where(_c{index}, _r, {safe!r})")
         names[function.variable] = f"_r{index}"
@@ -138,10 +167,15 @@ def _scaling(name, function, model, namespace, scaling_parameters, dialect) -> d
     for index in reversed(results[:-1]):
         expression = f"{dialect.lib}.where(_c{index}, _p{index}, {expression})"
     lines.append(f"return {expression}")
-    return dict(name=name, public=python_name(name),
-                parameters=tuple(namespace[p] for p in parameters),
-                defaults=tuple(model.parameters[p] for p in parameters), lines=lines,
-                text=scaling_text(function), status="")
+    return dict(
+        name=name,
+        public=python_name(name),
+        parameters=tuple(namespace[p] for p in parameters),
+        defaults=tuple(model.parameters[p] for p in parameters),
+        lines=lines,
+        text=scaling_text(function),
+        status="",
+    )
 
 
 def _condition(formula, printer) -> str:
@@ -183,8 +217,10 @@ def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> 
 
     def finite_around(r: float) -> bool:
         try:
-            values = [float_value(piece.value, parameters, {function.variable: x})
-                      for x in (r, r * (1 + 1e-6), r * (1 - 1e-6))]
+            values = [
+                float_value(piece.value, parameters, {function.variable: x})
+                for x in (r, r * (1 + 1e-6), r * (1 - 1e-6))
+            ]
         except (KeyError, ArithmeticError, ValueError):
             return False
         return all(math.isfinite(v) for v in values)

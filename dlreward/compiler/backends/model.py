@@ -34,7 +34,6 @@ from __future__ import annotations
 import itertools
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Optional
 
 from ..driver import Compiled
 from ..language import ast
@@ -61,7 +60,7 @@ TUPLE_ITEMS = 30  # and a longer tuple display is built as a list, which numba r
 class Statement:
     target: str
     expression: str
-    check: Optional[str] = None  # the ValueError message when the target is not finite
+    check: str | None = None  # the ValueError message when the target is not finite
     node: object = field(default=None, repr=False, compare=False)  # what it computes
 
 
@@ -89,8 +88,11 @@ class Linearizer:
         roots = [a.theta for a in atoms] + list(trees)
         sizes: dict = {}
         for root in roots:  # subtree sizes, bottom-up once: messages quote small subterms only
-            fold(root, lambda node, kids: sizes.setdefault(id(node), 1 + sum(kids)),
-                 memo=self.size_memo)
+            fold(
+                root,
+                lambda node, kids: sizes.setdefault(id(node), 1 + sum(kids)),
+                memo=self.size_memo,
+            )
         seen = set()
         stack = list(roots)
         for root in roots:
@@ -106,8 +108,7 @@ class Linearizer:
                 self.uses[kid] += 1
                 stack.append(kid)
                 if index in hidden and ast.compound(kid) and kid not in self.checked:
-                    shown = _quote(show(kid)) if sizes.get(id(kid), 0) <= 40 else (
-                        "a subterm")
+                    shown = _quote(show(kid)) if sizes.get(id(kid), 0) <= 40 else ("a subterm")
                     self.checked[kid] = f"{self.owner}: {shown} is NaN or infinite"
         named = set()
         for atom in atoms:  # an atom's message is the more useful one; its first atom's
@@ -115,8 +116,9 @@ class Linearizer:
                 continue
             named.add(atom.theta)
             text = self.atoms[atom.atom_id] if 0 <= atom.atom_id < len(self.atoms) else ""
-            self.checked[atom.theta] = (f"{self.owner}: atom {atom.atom_id} ({_quote(text)}) "
-                                        "is NaN or infinite")
+            self.checked[atom.theta] = (
+                f"{self.owner}: atom {atom.atom_id} ({_quote(text)}) is NaN or infinite"
+            )
 
     # -- printing
     def value(self, node) -> Printed:
@@ -140,7 +142,7 @@ class Linearizer:
             return False
         return self.uses[node] > 1 or depth > MAX_DEPTH or len(printed.text) > MAX_LENGTH
 
-    def bind(self, node, printed: Printed, name: Optional[str] = None) -> Printed:
+    def bind(self, node, printed: Printed, name: str | None = None) -> Printed:
         if name is None:
             name = self._name_for(node)
         self.statements.append(Statement(name, printed.text, self._check_for(node), node))
@@ -153,11 +155,14 @@ class Linearizer:
             return self.theta_names[node]
         if isinstance(node, ast.Scaled):
             return f"_s{next(self.scaled_count)}"
-        prefix = "_r" if isinstance(node, ast.ROBUSTNESS_TYPES) else (
-            "_b" if isinstance(node, ast.FORMULA_TYPES) else "_u")
+        prefix = (
+            "_r"
+            if isinstance(node, ast.ROBUSTNESS_TYPES)
+            else ("_b" if isinstance(node, ast.FORMULA_TYPES) else "_u")
+        )
         return f"{prefix}{next(self.counter)}"
 
-    def _check_for(self, node) -> Optional[str]:
+    def _check_for(self, node) -> str | None:
         if isinstance(node, ast.Scaled):
             return f"{self.owner}: scaling function {node.scaling} gave NaN or infinity"
         return self.checked.get(node)
@@ -172,7 +177,7 @@ class Linearizer:
 
 def _quote(text: str, limit: int = 120) -> str:
     text = " ".join(text.split())
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # ------------------------------------------------------------------- families
@@ -203,10 +208,10 @@ class Family:
     tree: object = field(default=None, repr=False, compare=False)  # Q or R_S
     component_trees: list = field(default_factory=list, repr=False, compare=False)
     large: bool = False  # its monitor has LLVM_ATOMS atoms or more: try the llvmlite path
-    llvm: Optional[dict] = None  # the llvmlite path's kernels (`attach_llvm`), else numba
+    llvm: dict | None = None  # the llvmlite path's kernels (`attach_llvm`), else numba
     atom_statements: int = 0  # how many of `statements` compute the atoms' θ (they come first)
     atom_checksum: list = field(default_factory=list)  # the checksum lines of those alone
-    block: Optional["AtomBlock"] = None  # the monitor's atom block, where this family calls it
+    block: AtomBlock | None = None  # the monitor's atom block, where this family calls it
 
     @property
     def signature(self) -> str:
@@ -222,7 +227,7 @@ class Family:
     @property
     def own_statements(self) -> list:
         """The statements the family computes itself: after its atom block, if it calls one."""
-        return self.statements[self.block.count:] if self.block else self.statements
+        return self.statements[self.block.count :] if self.block else self.statements
 
     @property
     def prologue(self) -> list:
@@ -231,20 +236,29 @@ class Family:
         if self.block is None:
             return _assignments(self.statements) + self.checksum_lines
         own = self.own_statements
-        return ([self.block.call] + _assignments(own)
-                + _checksum(_checked_names(own), extend=True))
+        return [self.block.call] + _assignments(own) + _checksum(_checked_names(own), extend=True)
 
     def check_lines(self, finite: str) -> list:
         """The cold check's lines after its arguments' checks: the first NaN or infinite
         temporary in statement order raises, with this family's message, through `finite`
         (`_finite` in numba, `_finite_float` in a large family's plain Python)."""
-        own = [f"{s.target} = {finite}({s.expression}, {s.check!r})" if s.check else
-               f"{s.target} = {s.expression}" for s in self.own_statements]
+        own = [
+            f"{s.target} = {finite}({s.expression}, {s.check!r})"
+            if s.check
+            else f"{s.target} = {s.expression}"
+            for s in self.own_statements
+        ]
         if self.block is None:
             return own
-        return ([self.block.call] + [f"{finite}({s.target}, {s.check!r})"
-                                     for s in self.statements[:self.block.count] if s.check]
-                + own)
+        return (
+            [self.block.call]
+            + [
+                f"{finite}({s.target}, {s.check!r})"
+                for s in self.statements[: self.block.count]
+                if s.check
+            ]
+            + own
+        )
 
 
 @dataclass
@@ -274,9 +288,10 @@ class AtomBlock:
     def returned(self) -> str:
         """The temporaries in chunks of at most 30 (Python builds a longer tuple display as a
         list, which numba refuses), then `_c`."""
-        chunks = [self.statements[k:k + TUPLE_ITEMS] for k in range(0, self.count, TUPLE_ITEMS)]
-        return ", ".join("(" + ", ".join(s.target for s in chunk) + ",)" for chunk in chunks) \
-            + ", _c"
+        chunks = [self.statements[k : k + TUPLE_ITEMS] for k in range(0, self.count, TUPLE_ITEMS)]
+        return (
+            ", ".join("(" + ", ".join(s.target for s in chunk) + ",)" for chunk in chunks) + ", _c"
+        )
 
     @property
     def call(self) -> str:
@@ -295,18 +310,29 @@ def share_atom_blocks(families) -> None:
             continue
         block = blocks.get(family.monitor)
         if block is None:
-            statements = family.statements[:family.atom_statements]
+            statements = family.statements[: family.atom_statements]
             if not statements or -(-len(statements) // TUPLE_ITEMS) >= TUPLE_ITEMS:
                 continue
             block = blocks[family.monitor] = AtomBlock(
-                f"{family.name}_atoms", family.signature, statements, family.atom_checksum)
-        if [(s.target, s.expression) for s in family.statements[:block.count]] == [
-                (s.target, s.expression) for s in block.statements]:
+                f"{family.name}_atoms", family.signature, statements, family.atom_checksum
+            )
+        if [(s.target, s.expression) for s in family.statements[: block.count]] == [
+            (s.target, s.expression) for s in block.statements
+        ]:
             family.block = block
 
 
-def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_parameters,
-                 dialect=None, printer=None) -> Family:
+def build_family(
+    name: str,
+    owner: str,
+    cm,
+    tree,
+    model,
+    namespace,
+    scaling_parameters,
+    dialect=None,
+    printer=None,
+) -> Family:
     monitor = cm.monitor
     arguments = tuple(namespace[a] for a in monitor.arguments)
     used = set(monitor.parameters)
@@ -316,7 +342,8 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     parameters = tuple(namespace[p] for p in declared)
     defaults = tuple(repr(model.parameters[p]) for p in declared)
     printer = (printer or (dialect.printer if dialect else PythonPrinter))(
-        namespace, model.tolerance, scaling_parameters)
+        namespace, model.tolerance, scaling_parameters
+    )
     linear = Linearizer(printer, owner, monitor.atoms)
     atoms = distinct_atoms(cm.normal)
     linear.plan(atoms, [cm.normal, tree])
@@ -327,8 +354,20 @@ def build_family(name: str, owner: str, cm, tree, model, namespace, scaling_para
     atom_lines, atom = _deciding_atom(tree, linear, vectorized=printer.LIB != "")
     parts = _components(cm.normal, model.tolerance)
     components = [linear.value(q).text for _, _, _, q in parts]
-    family = Family(name, owner, monitor.name, arguments, monitor.arguments, parameters,
-                    defaults, linear.statements, verdict, value, atom_lines, atom)
+    family = Family(
+        name,
+        owner,
+        monitor.name,
+        arguments,
+        monitor.arguments,
+        parameters,
+        defaults,
+        linear.statements,
+        verdict,
+        value,
+        atom_lines,
+        atom,
+    )
     family.components = components
     family.component_texts = [(d, c, text) for d, c, text, _ in parts]
     family.component_trees = [q for _, _, _, q in parts]
@@ -363,8 +402,9 @@ def _carried_into_checks(statements, namespace: dict) -> set:
     its own in the checksum, whose rows come out bad exactly as before; the fewer terms keep
     fewer loaded arguments alive in a vectorised loop."""
     covered = set()
-    stack = [s.node for s in statements if s.check is not None
-             and isinstance(s.node, ast.TERM_TYPES)]
+    stack = [
+        s.node for s in statements if s.check is not None and isinstance(s.node, ast.TERM_TYPES)
+    ]
     seen = set()
     while stack:
         node = stack.pop()
@@ -385,9 +425,12 @@ def chunked(target: str, terms: list, joiner: str, empty: str, extend: bool = Fa
     joins `target`'s value so far, and no terms make no statement."""
     lines = []
     for first in range(0, len(terms), CHECKSUM_CHUNK):
-        joined = f" {joiner} ".join(terms[first:first + CHECKSUM_CHUNK])
-        lines.append(f"{target} = {joined}" if first == 0 and not extend
-                     else f"{target} = {target} {joiner} {joined}")
+        joined = f" {joiner} ".join(terms[first : first + CHECKSUM_CHUNK])
+        lines.append(
+            f"{target} = {joined}"
+            if first == 0 and not extend
+            else f"{target} = {target} {joiner} {joined}"
+        )
     return lines or ([] if extend else [f"{target} = {empty}"])
 
 
@@ -483,8 +526,9 @@ class DecidingAtomArrays(DecidingAtom):
         (hv, ha), (vv, va) = results[1], results[2]
         v, a = self.fresh()
         where = f"{self.linear.printer.LIB}.where"
-        condition = self.linear.printer.holds_node(self.linear.memo[id(node.theta)], node.theta,
-                                                    node.op)
+        condition = self.linear.printer.holds_node(
+            self.linear.memo[id(node.theta)], node.theta, node.op
+        )
         self.lines.append(f"{v} = {where}({condition}, {hv}, {vv})")
         self.lines.append(f"{a} = {where}({condition}, {ha}, {va})")
         return v, a
@@ -526,7 +570,7 @@ class Function:
     array_value: str = ""  # `value` over arrays of rows (numpy), where it differs (llvmlite path)
     driver: str = ""  # the llvmlite driver it reads (`attach_llvm`), in a large family
 
-    shared: Optional["Function"] = None  # an earlier function computing the same: this is it
+    shared: Function | None = None  # an earlier function computing the same: this is it
     sharers: list = field(default_factory=list)  # the later functions that are this one
 
     @property
@@ -549,8 +593,15 @@ class Function:
     def computation(self) -> tuple:
         """What decides the generated code: functions equal in it are one function under
         several names (R_S of an unscaled LCR is Q of its monitor)."""
-        return (self.family.name, self.result, self.value, self.extra, self.finite,
-                self.raises, self.message)
+        return (
+            self.family.name,
+            self.result,
+            self.value,
+            self.extra,
+            self.finite,
+            self.raises,
+            self.message,
+        )
 
     @property
     def column_reads(self) -> tuple:
@@ -563,7 +614,7 @@ class Function:
         return " / ".join(f"{f.name}_row" for f in [self] + self.sharers)
 
     @property
-    def size_argument(self) -> Optional[str]:
+    def size_argument(self) -> str | None:
         """The batch form's row count argument when no argument is an array."""
         if self.arguments:
             return None
@@ -577,8 +628,12 @@ class Function:
     @property
     def out_argument(self) -> str:
         """The batch form's keyword for an array to write into (`out=`, as numpy's)."""
-        return fresh("out", self.arguments + self.family.parameters
-                     + ((self.size_argument,) if self.size_argument else ()))
+        return fresh(
+            "out",
+            self.arguments
+            + self.family.parameters
+            + ((self.size_argument,) if self.size_argument else ()),
+        )
 
 
 def share_identical(functions: list) -> None:
@@ -622,8 +677,14 @@ class NumpyDialect(Dialect):
 class ModuleBuilder:
     """The families and functions of one model."""
 
-    def __init__(self, compiled: Compiled, namespace: dict, scaling_parameters: dict,
-                 dialect=Dialect, llvm_atoms: Optional[int] = None):
+    def __init__(
+        self,
+        compiled: Compiled,
+        namespace: dict,
+        scaling_parameters: dict,
+        dialect=Dialect,
+        llvm_atoms: int | None = None,
+    ):
         self.compiled = compiled
         self.model = compiled.model
         self.namespace = namespace
@@ -647,9 +708,17 @@ class ModuleBuilder:
             cm = self.compiled.monitors[monitor]
             name = f"_{python_name(owner)}"
             large = self.llvm_atoms is not None and len(cm.monitor.atoms) >= self.llvm_atoms
-            self.families[key] = build_family(name, owner, cm, tree, self.model,
-                                              self.namespace, self.scaling_parameters,
-                                              self.dialect, CheckPrinter if large else None)
+            self.families[key] = build_family(
+                name,
+                owner,
+                cm,
+                tree,
+                self.model,
+                self.namespace,
+                self.scaling_parameters,
+                self.dialect,
+                CheckPrinter if large else None,
+            )
             self.families[key].large = large
         return self.families[key]
 
@@ -668,73 +737,129 @@ class ModuleBuilder:
         public = monitor_functions(name)
         shown = doc_formula(self.show(tree))
         self.functions += [
-            Function(python_name(public["verdict"]), family,
-                     f"The monitor {name} holds on (s0, s1).", "boolean", "_verdict"),
-            Function(python_name(public["robustness"]), family,
-                     f"Q({name}) (Def. 2) = {shown}", "float64", "_q"),
-            Function(python_name(public["deciding_atom"]), family,
-                     f"Id of the atom that decides Q({name}); its text is "
-                     f"{python_name(name + '_ATOMS')}[id] (-1: true/false).", "int64", "_atom"),
-            Function(python_name(public["defined"]), family,
-                     f"Whether every atom of {name} (and every subterm that could hide one) "
-                     "has a finite value: False outside the monitor's domain (a zero "
-                     "denominator, an undefined root) and where float64 overflows.",
-                     "boolean", self.dialect.valid, raises=False),
+            Function(
+                python_name(public["verdict"]),
+                family,
+                f"The monitor {name} holds on (s0, s1).",
+                "boolean",
+                "_verdict",
+            ),
+            Function(
+                python_name(public["robustness"]),
+                family,
+                f"Q({name}) (Def. 2) = {shown}",
+                "float64",
+                "_q",
+            ),
+            Function(
+                python_name(public["deciding_atom"]),
+                family,
+                f"Id of the atom that decides Q({name}); its text is "
+                f"{python_name(name + '_ATOMS')}[id] (-1: true/false).",
+                "int64",
+                "_atom",
+            ),
+            Function(
+                python_name(public["defined"]),
+                family,
+                f"Whether every atom of {name} (and every subterm that could hide one) "
+                "has a finite value: False outside the monitor's domain (a zero "
+                "denominator, an undefined root) and where float64 overflows.",
+                "boolean",
+                self.dialect.valid,
+                raises=False,
+            ),
         ]
 
     def safety(self, name: str, safety) -> None:
         family = self.family(name, safety.monitor, safety.tree)
-        self.functions.append(Function(
-            python_name(name), family, f"The safety reward {name} = "
-            f"{doc_formula(self.show(safety.tree))}", "float64", "_q", finite=family.unbounded,
-            infinite_message=f"{name}: the safety reward is infinite (true or false decides "
-                             "Q there)"))
+        self.functions.append(
+            Function(
+                python_name(name),
+                family,
+                f"The safety reward {name} = {doc_formula(self.show(safety.tree))}",
+                "float64",
+                "_q",
+                finite=family.unbounded,
+                infinite_message=f"{name}: the safety reward is infinite (true or false decides "
+                "Q there)",
+            )
+        )
 
     def reward(self, name: str, reward) -> None:
         family = self.family(name, reward.monitor, reward.safety)
         public = reward_functions(name, reward.kind)
         shown = doc_formula(self.show(reward.safety))
-        infinite = (f"{name}: the reward is infinite (R_S is ±inf where true or false "
-                    "decides Q)")
+        infinite = f"{name}: the reward is infinite (R_S is ±inf where true or false decides Q)"
         if reward.kind == "logical_constraint":
             (goal,) = self.extras(family, ("goal_reward",))
 
             def penalty_in(dialect) -> str:
-                return ("_q" if reward.delta is None
-                        else f"({dialect.negative_part('_q')} - {abs(reward.delta)!r})")
+                return (
+                    "_q"
+                    if reward.delta is None
+                    else f"({dialect.negative_part('_q')} - {abs(reward.delta)!r})"
+                )
 
             penalty, array_penalty = penalty_in(self.dialect), penalty_in(NumpyDialect)
-            penalty_text = ("R_S" if reward.delta is None
-                            else f"min(R_S, 0) - {abs(reward.delta):g}")
+            penalty_text = "R_S" if reward.delta is None else f"min(R_S, 0) - {abs(reward.delta):g}"
             self.functions += [
-                Function(python_name(public["robustness"]), family, f"R_S = {shown}",
-                         "float64", "_q", finite=family.unbounded, infinite_message=infinite),
-                Function(python_name(public["safety_reward"]), family,
-                         f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
-                         f"{penalty_text} with R_S = {shown}.", "float64",
-                         self.dialect.select("_verdict", "0.0", penalty), finite=True,
-                         infinite_message=infinite,
-                         array_value=NumpyDialect.select("_verdict", "0.0", array_penalty)),
-                Function(python_name(public["reward"]), family,
-                         f"Logical constraint reward (Def. 3): {reward.formula}.", "float64",
-                         self.dialect.select("_verdict", goal, f"{goal} + {penalty}"), (goal,),
-                         finite=True, infinite_message=infinite,
-                         array_value=NumpyDialect.select("_verdict", goal,
-                                                         f"{goal} + {array_penalty}")),
+                Function(
+                    python_name(public["robustness"]),
+                    family,
+                    f"R_S = {shown}",
+                    "float64",
+                    "_q",
+                    finite=family.unbounded,
+                    infinite_message=infinite,
+                ),
+                Function(
+                    python_name(public["safety_reward"]),
+                    family,
+                    f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
+                    f"{penalty_text} with R_S = {shown}.",
+                    "float64",
+                    self.dialect.select("_verdict", "0.0", penalty),
+                    finite=True,
+                    infinite_message=infinite,
+                    array_value=NumpyDialect.select("_verdict", "0.0", array_penalty),
+                ),
+                Function(
+                    python_name(public["reward"]),
+                    family,
+                    f"Logical constraint reward (Def. 3): {reward.formula}.",
+                    "float64",
+                    self.dialect.select("_verdict", goal, f"{goal} + {penalty}"),
+                    (goal,),
+                    finite=True,
+                    infinite_message=infinite,
+                    array_value=NumpyDialect.select("_verdict", goal, f"{goal} + {array_penalty}"),
+                ),
             ]
             return
         base, previous = self.extras(family, ("reward", "previous_potential"))
         self.functions += [
-            Function(python_name(public["potential"]), family,
-                     f"The potential Φ = R_S(s0, s1) = {shown} (Example 5).", "float64", "_q",
-                     finite=family.unbounded,
-                     infinite_message=f"{name}: the potential is infinite "
-                                      "(true or false decides Q there)"),
-            Function(python_name(public["reward"]), family,
-                     f"Potential-based shaping (Example 5): {reward.formula}; pass Φ of the "
-                     "previous transition as previous_potential.", "float64",
-                     f"{base} + {reward.gamma!r} * _q - {previous}", (base, previous),
-                     finite=True, infinite_message=infinite),
+            Function(
+                python_name(public["potential"]),
+                family,
+                f"The potential Φ = R_S(s0, s1) = {shown} (Example 5).",
+                "float64",
+                "_q",
+                finite=family.unbounded,
+                infinite_message=f"{name}: the potential is infinite "
+                "(true or false decides Q there)",
+            ),
+            Function(
+                python_name(public["reward"]),
+                family,
+                f"Potential-based shaping (Example 5): {reward.formula}; pass Φ of the "
+                "previous transition as previous_potential.",
+                "float64",
+                f"{base} + {reward.gamma!r} * _q - {previous}",
+                (base, previous),
+                finite=True,
+                infinite_message=infinite,
+            ),
         ]
 
 

@@ -17,22 +17,34 @@ beside `monitor m`): `public_names` finds those and reports both declarations.
 
 from __future__ import annotations
 
-from typing import Iterable, Optional
+from collections.abc import Iterable
 
 from ..errors import MxError, error_at
 
 # Tables every generated module defines; no declaration may be called like one of them.
-TABLES = ("COMPILER_VERSION", "SOURCE", "SOURCE_SHA256", "PARAMETERS", "TOLERANCE",
-          "MONITORS", "SAFETY_REWARDS", "REWARDS", "SCALINGS", "PYTHON_NAMES")
+TABLES = (
+    "COMPILER_VERSION",
+    "SOURCE",
+    "SOURCE_SHA256",
+    "PARAMETERS",
+    "TOLERANCE",
+    "MONITORS",
+    "SAFETY_REWARDS",
+    "REWARDS",
+    "SCALINGS",
+    "PYTHON_NAMES",
+)
 
 # Variants of every public scalar function.
 VARIANTS = ("", "_batch", "_row")
 
 # Python's reserved words, spelled out rather than read from `keyword`, so that the generated
 # bytes do not depend on the Python version that compiles.
-RESERVED = frozenset("""False None True and as assert async await break class continue def del
+RESERVED = frozenset(
+    """False None True and as assert async await break class continue def del
 elif else except finally for from global if import in is lambda nonlocal not or pass raise
-return try while with yield""".split())
+return try while with yield""".split()
+)
 
 
 def python_name(name: str) -> str:
@@ -54,16 +66,23 @@ def fresh(wanted: str, taken: Iterable[str]) -> str:
 
 def monitor_functions(monitor: str) -> dict:
     """Role -> public name of the functions generated for one monitor."""
-    return {"verdict": f"{monitor}_verdict", "robustness": f"{monitor}_robustness",
-            "deciding_atom": f"{monitor}_deciding_atom", "defined": f"{monitor}_defined",
-            "components": f"{monitor}_components"}
+    return {
+        "verdict": f"{monitor}_verdict",
+        "robustness": f"{monitor}_robustness",
+        "deciding_atom": f"{monitor}_deciding_atom",
+        "defined": f"{monitor}_defined",
+        "components": f"{monitor}_components",
+    }
 
 
 def reward_functions(reward: str, kind: str) -> dict:
     """Role -> public name of the functions generated for one reward declaration."""
     if kind == "logical_constraint":
-        return {"reward": reward, "robustness": f"{reward}_robustness",
-                "safety_reward": f"{reward}_safety_reward"}
+        return {
+            "reward": reward,
+            "robustness": f"{reward}_robustness",
+            "safety_reward": f"{reward}_safety_reward",
+        }
     return {"reward": reward, "potential": f"{reward}_potential"}
 
 
@@ -82,8 +101,9 @@ def public_names(model) -> dict:
     for name in model.safeties:
         claims.append((name, name, VARIANTS))
     for name, reward in model.rewards.items():
-        claims += [(name, public, VARIANTS)
-                   for public in reward_functions(name, reward.kind).values()]
+        claims += [
+            (name, public, VARIANTS) for public in reward_functions(name, reward.kind).values()
+        ]
     claims.sort(key=lambda claim: _source_order(model, claim[0]))
     owners: dict = {}
     for declared, name, variants in claims:
@@ -91,14 +111,21 @@ def public_names(model) -> dict:
         for variant in variants:
             full = python_name(name + variant)
             if full in TABLES:
-                raise _collision(model, span, f"{kind} '{declared}' would replace the "
-                                              f"generated table {full}: rename it")
+                raise _collision(
+                    model,
+                    span,
+                    f"{kind} '{declared}' would replace the generated table {full}: rename it",
+                )
             if full in owners and owners[full] != declared:
                 other = owners[full]
                 other_kind = model.declarations.get(other, ("declaration", None))[0]
-                raise _collision(model, span, f"{kind} '{declared}' generates the name {full}, "
-                                              f"which {other_kind} '{other}' generates too: "
-                                              "rename one of them")
+                raise _collision(
+                    model,
+                    span,
+                    f"{kind} '{declared}' generates the name {full}, "
+                    f"which {other_kind} '{other}' generates too: "
+                    "rename one of them",
+                )
             owners[full] = declared
     return owners
 
@@ -111,6 +138,6 @@ def _source_order(model, declared: str) -> tuple:
     return (0 if span.file != model.file else 1, span.file, span.start)
 
 
-def _collision(model, span: Optional[object], message: str) -> MxError:
+def _collision(model, span: object | None, message: str) -> MxError:
     source = model.sources.get(span.file, model.source) if span is not None else ""
     return error_at(message, span, source)

@@ -1,6 +1,7 @@
 """The code printers of the Python back ends: numba's scalar Python (`PythonPrinter`), the
-array printer that JAX and PyTorch specialise (`ArrayPrinter`; `jax/`, `torch/`), the conditions of scaling
-functions (`Condition`) and the cold check of a large family (`CheckPrinter`).
+array printer that JAX and PyTorch specialise (`ArrayPrinter`; `jax/`, `torch/`), the
+conditions of scaling functions (`Condition`) and the cold check of a large family
+(`CheckPrinter`).
 
 Names come from a map the emitter gives a printer (docs/semantics.md "Names"), and everything
 the printed code calls is a `_`-prefixed module global. Code printers are used through
@@ -10,8 +11,6 @@ language's (`language/show.py`).
 """
 
 from __future__ import annotations
-
-from typing import Optional
 
 from ..language import ast
 from ..language.functions import FUNCTIONS
@@ -34,8 +33,12 @@ class PythonPrinter(Printer):
     CONDITIONAL, OR, AND, NOT, COMPARE, BITOR, BITAND = 1, 2, 3, 4, 5, 6, 7
     SUM, PRODUCT, UNARY, POWER = 10, 20, 30, 40
 
-    def __init__(self, names: dict, tolerance: Optional[float] = None,
-                 scaling_parameters: Optional[dict] = None):
+    def __init__(
+        self,
+        names: dict,
+        tolerance: float | None = None,
+        scaling_parameters: dict | None = None,
+    ):
         self.names = names
         self.tolerance = tolerance
         self.scaling_parameters = scaling_parameters or {}
@@ -58,8 +61,9 @@ class PythonPrinter(Printer):
             return self.power(node, left, right)
         strength = self.SUM if node.op in "+-" else self.PRODUCT
         right_strength = ATOM if isinstance(node.right, ast.Neg) else strength + 1
-        return Printed(f"{self.wrap(left, strength)} {node.op} "
-                       f"{self.wrap(right, right_strength)}", strength)
+        return Printed(
+            f"{self.wrap(left, strength)} {node.op} {self.wrap(right, right_strength)}", strength
+        )
 
     def power(self, node, base: Printed, exponent: Printed) -> Printed:
         """`x^e` over the reals: integer powers exact, odd roots real (docs/semantics.md)."""
@@ -68,15 +72,14 @@ class PythonPrinter(Printer):
             n = int(rational)
             if 0 <= n < 2**31:
                 return Printed(f"{self.wrap(base, ATOM)} ** {n}", self.POWER)
-            if -2**31 < n < 0:  # numba raises for 0 ** -n; 1.0 / 0.0 is inf, which we report
+            if -(2**31) < n < 0:  # numba raises for 0 ** -n; 1.0 / 0.0 is inf, which we report
                 return Printed(f"1.0 / {self.wrap(base, ATOM)} ** {-n}", self.PRODUCT)
             return Printed(f"{self.wrap(base, ATOM)} ** {float_text(float(n))}", self.POWER)
         if rational is not None and rational == 1 / 3:
             return Printed(f"_np.cbrt({base.text})", ATOM)
         if rational is not None and rational.denominator % 2 == 1:
             odd = rational.numerator % 2 == 1
-            return Printed(f"_real_root({base.text}, {float_text(float(rational))}, {odd})",
-                           ATOM)
+            return Printed(f"_real_root({base.text}, {float_text(float(rational))}, {odd})", ATOM)
         # math.pow: NaN for a negative base in numba, a ValueError (not a complex number) in
         # plain Python, where the compiler's self-check runs the module
         return Printed(f"_math.pow({base.text}, {exponent.text})", ATOM)
@@ -102,8 +105,7 @@ class PythonPrinter(Printer):
     def _print_Atom(self, node, theta):
         if node.op == "!=":
             if self.tolerance:
-                return Printed(f"_abs({theta.text}) > {float_text(self.tolerance)}",
-                               self.COMPARE)
+                return Printed(f"_abs({theta.text}) > {float_text(self.tolerance)}", self.COMPARE)
             return Printed(f"{self.wrap(theta, self.COMPARE + 1)} != 0.0", self.COMPARE)
         return Printed(self.holds(theta, node.op), self.COMPARE)
 
@@ -117,13 +119,11 @@ class PythonPrinter(Printer):
     # without short-circuit jumps the verdict is one basic block, which numba types and
     # lowers in a fraction of the time and LLVM can vectorise in a batch loop
     def _print_And(self, node, parts):
-        return Printed(balanced("&", [self.wrap(p, self.BITAND + 1) for p in parts]),
-                       self.BITAND)
+        return Printed(balanced("&", [self.wrap(p, self.BITAND + 1) for p in parts]), self.BITAND)
 
     def _print_Or(self, node, parts):
         # `(a & b) | c`: the parentheses are for the reader
-        return Printed(balanced("|", [self.wrap(p, self.BITAND + 1) for p in parts]),
-                       self.BITOR)
+        return Printed(balanced("|", [self.wrap(p, self.BITAND + 1) for p in parts]), self.BITOR)
 
     # ------------------------------------------------------ robustness trees
     def _print_Leaf(self, node, term):
@@ -136,12 +136,16 @@ class PythonPrinter(Printer):
         return Printed(_grouped("_max", [a.text for a in args]), ATOM)
 
     def _print_Guard(self, node, theta, holds, violated):
-        return Printed(f"{self.wrap(holds, self.OR)} if {self.holds(theta, node.op)} else "
-                       f"{self.wrap(violated, self.CONDITIONAL)}", self.CONDITIONAL)
+        return Printed(
+            f"{self.wrap(holds, self.OR)} if {self.holds(theta, node.op)} else "
+            f"{self.wrap(violated, self.CONDITIONAL)}",
+            self.CONDITIONAL,
+        )
 
     def _print_Infinity(self, node):
-        return Printed("_math.inf" if node.positive else "-_math.inf",
-                       ATOM if node.positive else self.UNARY)
+        return Printed(
+            "_math.inf" if node.positive else "-_math.inf", ATOM if node.positive else self.UNARY
+        )
 
     def _print_Scaled(self, node, operand):
         extra = "".join(", " + self.names[p] for p in self.scaling_parameters[node.scaling])
@@ -160,8 +164,12 @@ class ArrayPrinter(PythonPrinter):
 
     LIB = "_xp"
 
-    def __init__(self, names: dict, tolerance: Optional[float] = None,
-                 scaling_parameters: Optional[dict] = None):
+    def __init__(
+        self,
+        names: dict,
+        tolerance: float | None = None,
+        scaling_parameters: dict | None = None,
+    ):
         super().__init__(names, tolerance, scaling_parameters)
         self.constants: dict = {}  # id(node) -> mentions no argument
 
@@ -169,8 +177,8 @@ class ArrayPrinter(PythonPrinter):
         key = id(node)
         if key not in self.constants:
             self.constants[key] = not any(
-                isinstance(n, ast.Var) or isinstance(n, ast.Param) and n.free
-                for n in walk(node))
+                isinstance(n, ast.Var) or isinstance(n, ast.Param) and n.free for n in walk(node)
+            )
         return self.constants[key]
 
     def array(self, printed: Printed, node) -> str:
@@ -178,10 +186,12 @@ class ArrayPrinter(PythonPrinter):
 
     def pairwise(self, function: str, args, nodes) -> str:
         """`minimum(minimum(a, b), minimum(c, d))`: nesting grows with log n, not n."""
-        texts = [self.array(a, n) for a, n in zip(args, nodes)]
+        texts = [self.array(a, n) for a, n in zip(args, nodes, strict=True)]
         while len(texts) > 1:
-            texts = [f"{function}({texts[i]}, {texts[i + 1]})" if i + 1 < len(texts)
-                     else texts[i] for i in range(0, len(texts), 2)]
+            texts = [
+                f"{function}({texts[i]}, {texts[i + 1]})" if i + 1 < len(texts) else texts[i]
+                for i in range(0, len(texts), 2)
+            ]
         return texts[0]
 
     def _print_Call(self, node, args):
@@ -190,7 +200,7 @@ class ArrayPrinter(PythonPrinter):
             return Printed(function, ATOM)
         if FUNCTIONS[node.function].most is None:
             return Printed(self.pairwise(function, args, node.args), ATOM)
-        texts = [self.array(a, n) for a, n in zip(args, node.args)]
+        texts = [self.array(a, n) for a, n in zip(args, node.args, strict=True)]
         return Printed(f"{function}({', '.join(texts)})", ATOM)
 
     def power(self, node, base: Printed, exponent: Printed) -> Printed:
@@ -202,10 +212,13 @@ class ArrayPrinter(PythonPrinter):
             return Printed(f"1.0 / {self.wrap(base, ATOM)} ** {-n}", self.PRODUCT)
         if rational is not None and rational.denominator % 2 == 1:
             odd = rational.numerator % 2 == 1
-            return Printed(f"_real_root({self.array(base, node.left)}, "
-                           f"{float_text(float(rational))}, {odd})", ATOM)
-        return Printed(f"{self.wrap(base, ATOM)} ** {self.wrap(exponent, self.POWER + 1)}",
-                       self.POWER)
+            return Printed(
+                f"_real_root({self.array(base, node.left)}, {float_text(float(rational))}, {odd})",
+                ATOM,
+            )
+        return Printed(
+            f"{self.wrap(base, ATOM)} ** {self.wrap(exponent, self.POWER + 1)}", self.POWER
+        )
 
     def holds_node(self, theta: Printed, node, op: str = "=") -> str:
         """`θ op 0` holds, elementwise (a tolerance applies to `=`)."""
@@ -220,8 +233,7 @@ class ArrayPrinter(PythonPrinter):
         if node.op == "!=":
             text = self.array(theta, node.theta)
             if self.tolerance:
-                return Printed(f"({self.LIB}.abs({text}) > {float_text(self.tolerance)})",
-                               ATOM)
+                return Printed(f"({self.LIB}.abs({text}) > {float_text(self.tolerance)})", ATOM)
             return Printed(f"({text} != 0.0)", ATOM)
         return Printed(self.holds_node(theta, node.theta, node.op), ATOM)
 
@@ -247,9 +259,12 @@ class ArrayPrinter(PythonPrinter):
         return Printed(self.pairwise(f"{self.LIB}.maximum", args, node.args), ATOM)
 
     def _print_Guard(self, node, theta, holds, violated):
-        return Printed(f"{self.LIB}.where({self.holds_node(theta, node.theta, node.op)}, "
-                       f"{self.array(holds, node.holds)}, "
-                       f"{self.array(violated, node.violated)})", ATOM)
+        return Printed(
+            f"{self.LIB}.where({self.holds_node(theta, node.theta, node.op)}, "
+            f"{self.array(holds, node.holds)}, "
+            f"{self.array(violated, node.violated)})",
+            ATOM,
+        )
 
     def _print_Infinity(self, node):
         return Printed("(_zero + _inf)" if node.positive else "(_zero - _inf)", ATOM)
@@ -261,9 +276,12 @@ def balanced(operator: str, texts: list, width: int = 64) -> str:
     value: CPython compiles `a & b & ...` as a left-nested tree, and 3,000 operands in a row
     exceed its compiler's recursion limit."""
     while len(texts) > width:
-        texts = ["(" + f" {operator} ".join(texts[i:i + width]) + ")"
-                 if len(texts[i:i + width]) > 1 else texts[i]
-                 for i in range(0, len(texts), width)]
+        texts = [
+            "(" + f" {operator} ".join(texts[i : i + width]) + ")"
+            if len(texts[i : i + width]) > 1
+            else texts[i]
+            for i in range(0, len(texts), width)
+        ]
     return f" {operator} ".join(texts)
 
 
@@ -271,8 +289,12 @@ def _grouped(function: str, texts: list, width: int = 8) -> str:
     """`_min(a, ..., h)` for at most `width` operands, nested groups beyond (numba types a
     call of 10^3 arguments slowly)."""
     while len(texts) > width:
-        texts = [f"{function}({', '.join(texts[i:i + width])})" if len(texts[i:i + width]) > 1
-                 else texts[i] for i in range(0, len(texts), width)]
+        texts = [
+            f"{function}({', '.join(texts[i : i + width])})"
+            if len(texts[i : i + width]) > 1
+            else texts[i]
+            for i in range(0, len(texts), width)
+        ]
     return f"{function}({', '.join(texts)})" if len(texts) > 1 else texts[0]
 
 
@@ -325,5 +347,5 @@ class CheckPrinter(PythonPrinter):
     def power(self, node, base: Printed, exponent: Printed) -> Printed:
         printed = super().power(node, base, exponent)
         if printed.text.startswith("_math.pow("):
-            return Printed("_np.power(" + printed.text[len("_math.pow("):], printed.strength)
+            return Printed("_np.power(" + printed.text[len("_math.pow(") :], printed.strength)
         return printed

@@ -37,7 +37,8 @@ from ..errors import CompilerBug
 from ..language.functions import FUNCTIONS
 
 # Names the template itself uses (locals of its helpers, aliases of builtins, modules).
-TEMPLATE_NAMES = frozenset("""
+TEMPLATE_NAMES = frozenset(
+    """
 _math _np _njit _min _max _abs _float _range _len _zip _tuple _int _ValueError _TypeError
 _globals _OPTIONS _INLINE _lazy _real_root _columns _parameters _raise_for_row
 math numpy numba njit min max abs float range len zip tuple int ValueError TypeError globals
@@ -50,7 +51,8 @@ _output _isinstance _type _any isinstance type any out rows columns shown ndarra
 c_contiguous writeable may_share_memory __name__
 _batch _finite _least _greatest kernel check culprit size result found read owner message
 parameter_names parameter_values flatnonzero candidate candidate_atom atom
-""".split()) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
+""".split()
+) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
 
@@ -61,8 +63,11 @@ def check_module(source: str, context: dict, compiled) -> None:
     header = _parse(_header_text(source))
     code = _compile(source, context["source_name"])
     large = context.get("llvm")  # the large families' kernels (`llvm.attach.LargeFamilies`)
-    allowed = TEMPLATE_NAMES | _allocated_names(context) | (
-        large.template_names if large is not None else frozenset())
+    allowed = (
+        TEMPLATE_NAMES
+        | _allocated_names(context)
+        | (large.template_names if large is not None else frozenset())
+    )
     _check_identifiers(header, allowed)
     _check_code_names(code, allowed)
     _check_header(header, context, only_tables=True)
@@ -79,7 +84,7 @@ def _header_text(source: str) -> str:
     end = source.find(_HEADER_END)
     if end < 0:
         raise CompilerBug("the generated module lacks the template's header")
-    return source[:end + 1]
+    return source[: end + 1]
 
 
 def _compile(source: str, name: str):
@@ -99,15 +104,20 @@ def _check_code_names(code, allowed: frozenset) -> None:
     while pending:
         current = pending.pop()
         if current.co_name not in _ANONYMOUS and current.co_name not in allowed:
-            raise CompilerBug(f"the generated module defines {current.co_name!r} "
-                              f"(line {current.co_firstlineno}), which the compiler did not "
-                              "allocate")
-        for name in (current.co_names + current.co_varnames + current.co_cellvars
-                     + current.co_freevars):
+            raise CompilerBug(
+                f"the generated module defines {current.co_name!r} "
+                f"(line {current.co_firstlineno}), which the compiler did not "
+                "allocate"
+            )
+        for name in (
+            current.co_names + current.co_varnames + current.co_cellvars + current.co_freevars
+        ):
             if name not in allowed and name not in _CODE_NAMES and not _NUMBERED.match(name):
-                raise CompilerBug(f"the generated module uses an identifier the compiler did "
-                                  f"not allocate: {name!r} (in {current.co_name}, from line "
-                                  f"{current.co_firstlineno})")
+                raise CompilerBug(
+                    f"the generated module uses an identifier the compiler did "
+                    f"not allocate: {name!r} (in {current.co_name}, from line "
+                    f"{current.co_firstlineno})"
+                )
         pending += [c for c in current.co_consts if isinstance(c, types.CodeType)]
 
 
@@ -128,16 +138,25 @@ def _allocated_names(context: dict) -> frozenset:
         names.add(name)
     names |= set(context["parameters"])
     for s in context["scalings"]:
-        names |= {s["public"], f"_{s['public']}_jit", f"_{s['public']}_entry",
-                  f"_scaling_{s['name']}"}
+        names |= {
+            s["public"],
+            f"_{s['public']}_jit",
+            f"_{s['public']}_entry",
+            f"_scaling_{s['name']}",
+        }
         names |= set(s["parameters"])
     for family in context["families"]:
-        names |= {f"{family.name}_{suffix}" for suffix in (
-            "family", "family_scalar", "check", "deciding", "components", "atoms")}
+        names |= {
+            f"{family.name}_{suffix}"
+            for suffix in ("family", "family_scalar", "check", "deciding", "components", "atoms")
+        }
         if family.llvm:
             names.add(family.llvm["variable"])
-            names |= {f"{family.name}_{d['name']}_{form}" for d in family.llvm["drivers"]
-                      for form in ("row", "batch")}
+            names |= {
+                f"{family.name}_{d['name']}_{form}"
+                for d in family.llvm["drivers"]
+                for form in ("row", "batch")
+            }
         if family.components_name:
             names.add(family.components_name)
         names |= set(family.arguments) | set(family.parameters)
@@ -145,8 +164,9 @@ def _allocated_names(context: dict) -> frozenset:
     for function in context["functions"]:
         base = function.name
         names |= {base, f"{base}_row", f"{base}_batch"}
-        names |= {f"_{base}_{suffix}" for suffix in ("jit", "entry", "row_jit", "row_entry",
-                                                     "kernel")}
+        names |= {
+            f"_{base}_{suffix}" for suffix in ("jit", "entry", "row_jit", "row_entry", "kernel")
+        }
         names |= set(function.extra)
         if function.size_argument:
             names.add(function.size_argument)
@@ -169,18 +189,20 @@ def _check_identifiers(tree, allowed: frozenset) -> None:
             found.append(node.arg)
         elif isinstance(node, pyast.alias):
             found += [node.name, node.asname or node.name]
-        elif isinstance(node, (pyast.Lambda, pyast.ClassDef, pyast.Global, pyast.Nonlocal,
-                               pyast.Import)) and not _is_our_import(node):
+        elif isinstance(
+            node, (pyast.Lambda, pyast.ClassDef, pyast.Global, pyast.Nonlocal, pyast.Import)
+        ) and not _is_our_import(node):
             raise CompilerBug(f"unexpected {type(node).__name__} in the generated module")
         for name in found:
             if name not in allowed and not _NUMBERED.match(name):
-                raise CompilerBug(f"the generated module uses an identifier the compiler did "
-                                  f"not allocate: {name!r} (line {getattr(node, 'lineno', '?')})")
+                raise CompilerBug(
+                    f"the generated module uses an identifier the compiler did "
+                    f"not allocate: {name!r} (line {getattr(node, 'lineno', '?')})"
+                )
 
 
 def _is_our_import(node) -> bool:
-    return isinstance(node, pyast.Import) and [a.name for a in node.names] in (
-        ["math"], ["numpy"])
+    return isinstance(node, pyast.Import) and [a.name for a in node.names] in (["math"], ["numpy"])
 
 
 def _check_header(tree, context: dict, only_tables: bool = False) -> None:
@@ -189,14 +211,20 @@ def _check_header(tree, context: dict, only_tables: bool = False) -> None:
     body = tree.body
     if not body or pyast.get_docstring(tree, clean=False) != context["doc"]:
         raise CompilerBug("the generated module's docstring does not read back as written")
-    assigned = [s.targets[0].id if len(s.targets) == 1 and isinstance(s.targets[0], pyast.Name)
-                else None for s in body if isinstance(s, pyast.Assign)]
+    assigned = [
+        s.targets[0].id if len(s.targets) == 1 and isinstance(s.targets[0], pyast.Name) else None
+        for s in body
+        if isinstance(s, pyast.Assign)
+    ]
     if only_tables and assigned != [name for name, _ in context["tables"]]:
         raise CompilerBug("the generated module's header does not hold exactly its tables")
     for statement in body:
-        if isinstance(statement, pyast.Assign) and len(statement.targets) == 1 and isinstance(
-                statement.targets[0], pyast.Name) and statement.targets[0].id in dict(
-                context["tables"]):
+        if (
+            isinstance(statement, pyast.Assign)
+            and len(statement.targets) == 1
+            and isinstance(statement.targets[0], pyast.Name)
+            and statement.targets[0].id in dict(context["tables"])
+        ):
             try:
                 pyast.literal_eval(statement.value)
             except ValueError:
@@ -236,8 +264,9 @@ def plain_module(source, name: str = "<generated>") -> dict:
             return fake_numba
         return __import__(module, *args, **kwargs)
 
-    builtins = dict(vars(__builtins__) if isinstance(__builtins__, types.ModuleType)
-                    else __builtins__)
+    builtins = dict(
+        vars(__builtins__) if isinstance(__builtins__, types.ModuleType) else __builtins__
+    )
     builtins["__import__"] = importer
     namespace = {"__name__": "_dlreward_selfcheck", "__builtins__": builtins}
     code = source if isinstance(source, types.CodeType) else _compile(source, name)
@@ -249,8 +278,9 @@ def _run_without_numba(code, context: dict, compiled) -> None:
     try:
         namespace = plain_module(code, context["source_name"])
     except Exception as error:
-        raise CompilerBug(f"the generated module does not import: "
-                          f"{type(error).__name__}: {error}") from None
+        raise CompilerBug(
+            f"the generated module does not import: {type(error).__name__}: {error}"
+        ) from None
     large = context.get("llvm")
     if large is not None:  # their IR checked, their kernels interpreted (no machine code here)
         large.check(context)
@@ -266,14 +296,24 @@ def _call_each_form(namespace: dict, function) -> None:
 
     values = [1.0] * len(function.arguments)
     _call(namespace[function.name], values, function.name)
-    _call(namespace[f"{function.name}_row"], (numpy.array(values, dtype=numpy.float64),),
-          function.name + "_row")
+    _call(
+        namespace[f"{function.name}_row"],
+        (numpy.array(values, dtype=numpy.float64),),
+        function.name + "_row",
+    )
     if function.size_argument:
-        _call(namespace[f"{function.name}_batch"], (), function.name + "_batch",
-              {function.size_argument: 2})
+        _call(
+            namespace[f"{function.name}_batch"],
+            (),
+            function.name + "_batch",
+            {function.size_argument: 2},
+        )
     else:
-        _call(namespace[f"{function.name}_batch"], [numpy.ones(2)] * len(values),
-              function.name + "_batch")
+        _call(
+            namespace[f"{function.name}_batch"],
+            [numpy.ones(2)] * len(values),
+            function.name + "_batch",
+        )
 
 
 def _call(function, arguments, name: str, keywords=None) -> None:
@@ -282,15 +322,15 @@ def _call(function, arguments, name: str, keywords=None) -> None:
     except _EXPECTED:
         pass
     except Exception as error:
-        raise CompilerBug(f"{name} fails when called: {type(error).__name__}: {error}") \
-            from None
+        raise CompilerBug(f"{name} fails when called: {type(error).__name__}: {error}") from None
     finally:
         sys.modules.pop("_dlreward_selfcheck", None)
 
 
 # ------------------------------------------------------------------ array targets
 
-ARRAY_TEMPLATE_NAMES = frozenset("""
+ARRAY_TEMPLATE_NAMES = frozenset(
+    """
 _math _jnp _torch jax numpy torch math _ValueError _float _int _len _range _bool _inf _finite
 _arrays _real_root _first_bad _raise_at ValueError float int len range bool isfinite
 values v arrays dtype zero tensors device x exponent odd safe magnitude value mask bad
@@ -299,7 +339,8 @@ broadcast_arrays astype shape is_floating_point float64 int64 as_tensor broadcas
 where abs ones_like zeros_like full_like nonzero reshape all minimum maximum clamp exp max
 cbrt _r _zero _true _false _zero_bool _izero _verdict _q _valid _atom _result r inf Tensor
 a _isinstance _list isinstance list promote_types tensor _want_valid
-""".split()) | {f.array for f in FUNCTIONS.values()}
+""".split()
+) | {f.array for f in FUNCTIONS.values()}
 _ARRAY_NUMBERED = re.compile(r"^_[tusrbvacp]\d+$")
 
 
@@ -307,9 +348,12 @@ def check_array_module(source: str, context: dict) -> None:
     """The checks of `check_module` for a JAX or PyTorch module; it is run only where the
     target library is installed (compiling for it does not need it)."""
     tree = _parse(source)
-    allowed = ARRAY_TEMPLATE_NAMES | _allocated_names(context) | {
-        f.check_argument for f in context["functions"]} | {
-        f"{f.name}_checked" for f in context["functions"]}
+    allowed = (
+        ARRAY_TEMPLATE_NAMES
+        | _allocated_names(context)
+        | {f.check_argument for f in context["functions"]}
+        | {f"{f.name}_checked" for f in context["functions"]}
+    )
     for node in pyast.walk(tree):
         names = []
         if isinstance(node, pyast.Name):
@@ -324,19 +368,21 @@ def check_array_module(source: str, context: dict) -> None:
             names.append(node.arg)
         for name in names:
             if name not in allowed and not _ARRAY_NUMBERED.match(name):
-                raise CompilerBug(f"the generated {context['target']} module uses an "
-                                  f"identifier the compiler did not allocate: {name!r}")
+                raise CompilerBug(
+                    f"the generated {context['target']} module uses an "
+                    f"identifier the compiler did not allocate: {name!r}"
+                )
     _check_header(tree, context)
     library = "jax" if context["target"] == "jax" else "torch"
     if importlib.util.find_spec(library) is None:
         return
     namespace = {"__name__": "_dlreward_selfcheck"}
     try:
-        exec(compile(source, f"<generated from {context['source_name']!r}>", "exec"),
-             namespace)  # noqa: S102 - our own output, identifiers checked above
+        exec(compile(source, f"<generated from {context['source_name']!r}>", "exec"), namespace)  # noqa: S102 - our own output, identifiers checked above
     except Exception as error:
-        raise CompilerBug(f"the generated {library} module does not import: "
-                          f"{type(error).__name__}: {error}") from None
+        raise CompilerBug(
+            f"the generated {library} module does not import: {type(error).__name__}: {error}"
+        ) from None
     for function in context["functions"]:
         arguments = [1.0] * len(function.arguments)
         _call(namespace[function.name], arguments, function.name)

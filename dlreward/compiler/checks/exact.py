@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Optional
 
 from ..language import ast
 from ..language.functions import spells_every_function
@@ -35,13 +34,13 @@ from ..language.parse import literal_fraction
 from ..language.terms import rational_exponent
 from ..language.traversal import Plan, Walker, fold
 
-U = 2.0 ** -53  # unit roundoff of float64
+U = 2.0**-53  # unit roundoff of float64
 # U bounds the relative error of a rounding only above the subnormal range; below it the error
 # is absolute, up to half the subnormal spacing: every rounded result adds TINY (the spacing)
 TINY = math.ulp(0.0)
 LIBRARY = 2 * U  # pow, cbrt, exp: faithfully rounded (within one ulp)
 FLOAT_MAX = Fraction(1.7976931348623157e308)
-_SLACK = 1.0 + 2.0 ** -40  # rounds every bound computed in float64 upwards
+_SLACK = 1.0 + 2.0**-40  # rounds every bound computed in float64 upwards
 _MAX_BITS = 1 << 16  # larger exact intermediates are beyond float64 anyway
 
 
@@ -72,7 +71,7 @@ def to_float(value) -> float:
         return math.inf if value > 0 else -math.inf
 
 
-def sign(value) -> Optional[int]:
+def sign(value) -> int | None:
     """-1, 0 or 1; None when a sympy number is too close to 0 to tell and not provably 0."""
     if isinstance(value, (Fraction, int, float)):
         return (value > 0) - (value < 0)
@@ -101,7 +100,7 @@ def magnitude(value) -> float:
 # ---------------------------------------------------------------------- terms
 
 
-def evaluate(term, state: dict, parameters: Optional[dict] = None) -> Value:
+def evaluate(term, state: dict, parameters: dict | None = None) -> Value:
     """Exact value and float error bound of `term`; variables by argument name, parameters and
     free constants by name (in `parameters`, else in `state`)."""
     return TermValue(state, parameters).walk(term)
@@ -111,7 +110,7 @@ def evaluate(term, state: dict, parameters: Optional[dict] = None) -> Value:
 class TermValue(Walker):
     """The exact value and float error bound of every term node at one state."""
 
-    def __init__(self, state: dict, parameters: Optional[dict] = None):
+    def __init__(self, state: dict, parameters: dict | None = None):
         self.state, self.parameters = state, parameters or {}
 
     def walk_Num(self, node, values):
@@ -122,8 +121,9 @@ class TermValue(Walker):
 
     def walk_Param(self, node, values):
         name = node.name
-        return Value(Fraction(self.parameters[name] if name in self.parameters
-                              else self.state[name]), 0.0)
+        return Value(
+            Fraction(self.parameters[name] if name in self.parameters else self.state[name]), 0.0
+        )
 
     def walk_Neg(self, node, values):
         (a,) = values
@@ -148,8 +148,9 @@ class TermValue(Walker):
     @staticmethod
     def _exact_abs(values, fail: bool) -> Value:
         (a,) = values
-        return Value(abs(a.exact) if isinstance(a.exact, Fraction) else _sympy_abs(a.exact),
-                     a.bound, fail)
+        return Value(
+            abs(a.exact) if isinstance(a.exact, Fraction) else _sympy_abs(a.exact), a.bound, fail
+        )
 
     @staticmethod
     def _exact_exp(values, fail: bool) -> Value:
@@ -159,8 +160,11 @@ class TermValue(Walker):
         argument = to_float(a.exact)
         if argument + a.bound > 709.0:
             return Value(Fraction(0), math.inf, True)
-        exact = sympy.exp(sympy.Rational(a.exact.numerator, a.exact.denominator)
-                          if isinstance(a.exact, Fraction) else a.exact)
+        exact = sympy.exp(
+            sympy.Rational(a.exact.numerator, a.exact.denominator)
+            if isinstance(a.exact, Fraction)
+            else a.exact
+        )
         value = magnitude(exact)
         if a.bound < 700.0:
             # the float argument is within a.bound of the exact one: |e^(x+d) - e^x| <=
@@ -213,8 +217,11 @@ def _periodic(name: str, values, fail: bool) -> Value:
     (a,) = values
     if not math.isfinite(a.bound):
         return Value(Fraction(0), math.inf, True)
-    argument = sympy.Rational(a.exact.numerator, a.exact.denominator) if isinstance(
-        a.exact, Fraction) else a.exact
+    argument = (
+        sympy.Rational(a.exact.numerator, a.exact.denominator)
+        if isinstance(a.exact, Fraction)
+        else a.exact
+    )
     exact = getattr(sympy, name)(argument)
     precision = mpmath.iv.prec
     mpmath.iv.prec = 160  # the interval context has no workprec of its own
@@ -236,7 +243,7 @@ def _float_exponent_is_exact(exponent, b: Value) -> bool:
     return isinstance(exponent, Fraction) and b.bound == 0 and _representable(exponent)
 
 
-def _as_fraction(value) -> Optional[Fraction]:
+def _as_fraction(value) -> Fraction | None:
     """A rational value as a Fraction (sympy's Rational included); None for an irrational."""
     if isinstance(value, Fraction):
         return value
@@ -276,7 +283,7 @@ def _representable(value) -> bool:
     return math.isfinite(as_float) and Fraction(as_float) == value
 
 
-def _correctly_rounded(exact, a: Value, b: Value, fail: bool) -> Optional[Value]:
+def _correctly_rounded(exact, a: Value, b: Value, fail: bool) -> Value | None:
     """IEEE 754 rounds + - * / correctly: from exact operands, a representable result is
     computed exactly (bound 0), which decides `x*x - y = 0` at x = 3, y = 9."""
     if a.bound == 0 and b.bound == 0 and _representable(exact):
@@ -290,12 +297,14 @@ def _binary(node: ast.BinOp, a: Value, b: Value) -> Value:
         exact = a.exact + b.exact if node.op == "+" else a.exact - b.exact
         spread = a.bound + b.bound
         return _correctly_rounded(exact, a, b, fail) or _checked(
-            exact, spread + U * (magnitude(exact) + spread), fail)
+            exact, spread + U * (magnitude(exact) + spread), fail
+        )
     if node.op == "*":
         exact = a.exact * b.exact
         spread = magnitude(a.exact) * b.bound + magnitude(b.exact) * a.bound + a.bound * b.bound
         return _correctly_rounded(exact, a, b, fail) or _checked(
-            exact, spread + U * (magnitude(exact) + spread), fail)
+            exact, spread + U * (magnitude(exact) + spread), fail
+        )
     if node.op == "/":
         return _divide(a, b, fail)
     return _power(node, a, b, fail)
@@ -326,7 +335,7 @@ def _power(node: ast.BinOp, a: Value, b: Value, fail: bool) -> Value:
         n = int(rational)
         if 0 <= n < 2**31:
             return _integer_power(a, n, fail)
-        if -2**31 < n < 0:  # printed as 1.0 / x ** k
+        if -(2**31) < n < 0:  # printed as 1.0 / x ** k
             return _divide(Value(Fraction(1), 0.0), _integer_power(a, -n, fail), fail)
     return _real_power(a, b, rational, fail)
 
@@ -342,13 +351,13 @@ def _integer_power(a: Value, n: int, fail: bool) -> Value:
     steps = 2 * n.bit_length()
     if not _small_power(a.exact, n):
         return Value(_capped_power(a.exact, n), math.inf, True)
-    exact = a.exact ** n
+    exact = a.exact**n
     if a.bound == 0 and n <= 64 and _representable(exact):
         # every partial product of the repeated squaring has a shorter significand and lies
         # between 1 and |x^n| (or |x^n| and 1): representable too, so computed exactly
         return Value(exact, 0.0, fail)
     try:
-        bound = n * top ** (n - 1) * a.bound + (steps + 1) * (U * top ** n + TINY)
+        bound = n * top ** (n - 1) * a.bound + (steps + 1) * (U * top**n + TINY)
     except OverflowError:
         bound = math.inf
     return _checked(exact, bound, fail)
@@ -370,7 +379,7 @@ def _capped_power(value, n: int):
         return Fraction(FLOAT_MAX) * 2
 
 
-def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) -> Value:
+def _real_power(a: Value, b: Value, rational: Fraction | None, fail: bool) -> Value:
     """x^e for a literal rational e (the real root for an odd denominator, `_real_root`) or a
     computed e (`math.pow`: real for a negative base only at an integer exponent)."""
     import sympy  # heavy (a quarter second): loaded only for exp and powers
@@ -395,8 +404,12 @@ def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) ->
     e = to_float(exponent)
     if magnitude(a.exact) > 1e300 or abs(e) > 1e6:
         return Value(_approximate_power(a.exact, exponent), math.inf, True)
-    numeric = not integral and isinstance(exponent, Fraction) and base_sign != 0 and max(
-        exponent.numerator.bit_length(), exponent.denominator.bit_length()) > 32
+    numeric = (
+        not integral
+        and isinstance(exponent, Fraction)
+        and base_sign != 0
+        and max(exponent.numerator.bit_length(), exponent.denominator.bit_length()) > 32
+    )
     if integral and _small_power(a.exact, abs(int(exponent))):
         exact = a.exact ** int(exponent) if base_sign != 0 or exponent > 0 else Fraction(1)
     elif numeric:
@@ -405,10 +418,16 @@ def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) ->
         exact = _numeric_power(a.exact, exponent)
         exact = -exact if (base_sign < 0 and exponent.numerator % 2 == 1) else exact
     else:
-        base = sympy.Rational(a.exact.numerator, a.exact.denominator) if isinstance(
-            a.exact, Fraction) else a.exact
-        power = exponent if not isinstance(exponent, Fraction) else sympy.Rational(
-            exponent.numerator, exponent.denominator)
+        base = (
+            sympy.Rational(a.exact.numerator, a.exact.denominator)
+            if isinstance(a.exact, Fraction)
+            else a.exact
+        )
+        power = (
+            exponent
+            if not isinstance(exponent, Fraction)
+            else sympy.Rational(exponent.numerator, exponent.denominator)
+        )
         root = sympy.Abs(base) ** power
         odd_numerator = isinstance(exponent, Fraction) and exponent.numerator % 2 == 1
         exact = -root if (base_sign < 0 and odd_numerator) else root
@@ -438,7 +457,7 @@ def _real_power(a: Value, b: Value, rational: Optional[Fraction], fail: bool) ->
     return _checked(exact, bound, fail)
 
 
-NUMERIC_POWER_ERROR = 2.0 ** -300  # relative error of `_numeric_power` (320 working bits)
+NUMERIC_POWER_ERROR = 2.0**-300  # relative error of `_numeric_power` (320 working bits)
 
 
 def _numeric_power(base, exponent: Fraction) -> Fraction:
@@ -486,15 +505,16 @@ def _order_key(value):
 # ------------------------------------------------------------------- formulas
 
 
-def verdict(formula, state: dict, parameters: Optional[dict] = None,
-            tolerance: Optional[float] = None) -> Optional[bool]:
+def verdict(
+    formula, state: dict, parameters: dict | None = None, tolerance: float | None = None
+) -> bool | None:
     """The monitor's truth value at the float state; None where the float code may decide an
     atom either way (its exact θ lies within its error bound of the boundary)."""
     reference = MonitorReference(formula, ast.Infinity(True), parameters, tolerance)
     return reference.evaluate(state)[0]
 
 
-def atom_holds(atom: ast.Atom, theta: Value, tolerance: Optional[float] = None):
+def atom_holds(atom: ast.Atom, theta: Value, tolerance: float | None = None):
     """`θ op 0` at the state: True, False, or None when the float code may go either way."""
     if theta.may_fail and not math.isfinite(theta.bound):
         return None
@@ -526,8 +546,9 @@ class Interval:
         return self.low <= value <= self.high
 
 
-def robustness(tree, state: dict, parameters: Optional[dict] = None,
-               tolerance: Optional[float] = None) -> Interval:
+def robustness(
+    tree, state: dict, parameters: dict | None = None, tolerance: float | None = None
+) -> Interval:
     """Q (Def. 2) at the state, as the interval the float code's result must lie in."""
     reference = MonitorReference(ast.Truth(True), tree, parameters, tolerance)
     return reference.evaluate(state)[1]
@@ -538,8 +559,11 @@ def _interval(value: Value) -> Interval:
     if not math.isfinite(value.bound):
         return Interval(-math.inf, math.inf, True)
     spread = value.bound + abs(centre) * U * 2  # converting the exact value to a float
-    return Interval(math.nextafter(centre - spread, -math.inf),
-                    math.nextafter(centre + spread, math.inf), value.may_fail)
+    return Interval(
+        math.nextafter(centre - spread, -math.inf),
+        math.nextafter(centre + spread, math.inf),
+        value.may_fail,
+    )
 
 
 # --------------------------------------------------------------- a monitor, fast
@@ -550,8 +574,9 @@ class MonitorReference:
     robustness tree are put in post-order once (`Plan`), so that each state costs one pass of
     rules over them (and θ is evaluated once for the verdict and for Q)."""
 
-    def __init__(self, normal, tree, parameters: Optional[dict] = None,
-                 tolerance: Optional[float] = None):
+    def __init__(
+        self, normal, tree, parameters: dict | None = None, tolerance: float | None = None
+    ):
         self.normal, self.tree = normal, tree
         self.parameters = parameters or {}
         self.tolerance = tolerance
@@ -623,12 +648,18 @@ class _Intervals(Walker):
         return Interval(edge, edge)
 
     def walk_Min(self, node, results):
-        return Interval(min(r.low for r in results), min(r.high for r in results),
-                        any(r.may_fail for r in results))
+        return Interval(
+            min(r.low for r in results),
+            min(r.high for r in results),
+            any(r.may_fail for r in results),
+        )
 
     def walk_Max(self, node, results):
-        return Interval(max(r.low for r in results), max(r.high for r in results),
-                        any(r.may_fail for r in results))
+        return Interval(
+            max(r.low for r in results),
+            max(r.high for r in results),
+            any(r.may_fail for r in results),
+        )
 
     def walk_Guard(self, node, results):
         _, holds, violated = results  # the children: θ (a term, not evaluated here), then both
@@ -638,8 +669,11 @@ class _Intervals(Walker):
             return holds
         if decision is False:
             return violated
-        return Interval(min(holds.low, violated.low), max(holds.high, violated.high),
-                        holds.may_fail or violated.may_fail or theta.may_fail)
+        return Interval(
+            min(holds.low, violated.low),
+            max(holds.high, violated.high),
+            holds.may_fail or violated.may_fail or theta.may_fail,
+        )
 
     def walk_Scaled(self, node, results):
         raise TypeError("the exact reference does not scale")

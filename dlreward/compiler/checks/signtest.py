@@ -48,8 +48,21 @@ progress = logging.getLogger(__name__)  # INFO: what the sign test's data are wa
 
 # The fields of a sign test's data that z3's states (and the exact reference judging them)
 # decide: another z3 may find other states, all of them as good (`dlreward.tools.check_generated`).
-SOLVER_FIELDS = ("states", "expected", "claims", "low", "high", "may_fail", "purposes",
-                 "boundary", "outside", "notes", "oracle_states", "oracle", "oracle_notes")
+SOLVER_FIELDS = (
+    "states",
+    "expected",
+    "claims",
+    "low",
+    "high",
+    "may_fail",
+    "purposes",
+    "boundary",
+    "outside",
+    "notes",
+    "oracle_states",
+    "oracle",
+    "oracle_notes",
+)
 
 
 # The file of the checks every sign test in a folder shares, beside them: a name pytest does not
@@ -82,12 +95,14 @@ def recorded_revision(text: str):
 def sign_test_files(compiled: Compiled, module_path, test_path, summary: list = None) -> dict:
     """{path: text} of a sign test: the test itself and, beside it, the support file it
     imports (`SUPPORT_NAME`)."""
-    return {Path(test_path): test_source(compiled, module_path, test_path, summary),
-            Path(test_path).parent / SUPPORT_NAME: support_source()}
+    return {
+        Path(test_path): test_source(compiled, module_path, test_path, summary),
+        Path(test_path).parent / SUPPORT_NAME: support_source(),
+    }
 
 
 def _corollary(normal) -> str:
-    """"weak", "strict" or "" (Corollary 1 needs ∧/∨ only and one kind of comparison)."""
+    """ "weak", "strict" or "" (Corollary 1 needs ∧/∨ only and one kind of comparison)."""
     kinds, plain = set(), True
     for node in walk(normal, leaves=ast.TERM_TYPES):
         if isinstance(node, ast.Atom):
@@ -124,26 +139,42 @@ def monitor_data(compiled: Compiled, name: str) -> dict:
     progress.info("sign test of %s: judging %d solver states exactly", name, len(report.states))
     judged = classify(report, cm, model.parameters, model.tolerance)
     states = judged["kept"] + judged["boundary"]
-    expected = [(-1 if s["verdict"] is None else int(s["verdict"])) if s in judged["kept"]
-                else -1 for s in states]
+    expected = [
+        (-1 if s["verdict"] is None else int(s["verdict"])) if s in judged["kept"] else -1
+        for s in states
+    ]
     functions = {role: python_name(f) for role, f in monitor_functions(name).items()}
     oracle_states, oracle, oracle_notes = controller_oracle(compiled, name, states)
     notes = list(report.unknown)
     if report.unsupported:
-        notes.insert(0, f"z3 cannot encode this monitor ({report.unsupported}); "
-                        f"{len(report.states)} sampled states judged by the exact reference "
-                        "stand in for its states")
+        notes.insert(
+            0,
+            f"z3 cannot encode this monitor ({report.unsupported}); "
+            f"{len(report.states)} sampled states judged by the exact reference "
+            "stand in for its states",
+        )
     return dict(
-        name=name, functions=functions, arguments=len(cm.monitor.arguments),
-        argument_names=cm.monitor.arguments, corollary=_corollary(cm.normal),
-        states=[s["values"] for s in states], expected=expected,
+        name=name,
+        functions=functions,
+        arguments=len(cm.monitor.arguments),
+        argument_names=cm.monitor.arguments,
+        corollary=_corollary(cm.normal),
+        states=[s["values"] for s in states],
+        expected=expected,
         claims=[int(s["claim"]) for s in states],
-        low=[s["low"] for s in states], high=[s["high"] for s in states],
+        low=[s["low"] for s in states],
+        high=[s["high"] for s in states],
         may_fail=[bool(s["may_fail"]) for s in states],
-        purposes=[s["purpose"] for s in states], boundary=len(judged["boundary"]),
+        purposes=[s["purpose"] for s in states],
+        boundary=len(judged["boundary"]),
         outside=[s["values"] for s in judged["outside"]],
-        satisfiable=report.satisfiable, valid=report.valid, notes=notes,
-        oracle_states=oracle_states, oracle=oracle, oracle_notes=oracle_notes)
+        satisfiable=report.satisfiable,
+        valid=report.valid,
+        notes=notes,
+        oracle_states=oracle_states,
+        oracle=oracle,
+        oracle_notes=oracle_notes,
+    )
 
 
 def reference_states(cm, parameters: dict, tolerance, count: int = 48) -> list:
@@ -166,13 +197,19 @@ def reference_states(cm, parameters: dict, tolerance, count: int = 48) -> list:
         for row in rows:
             values = tuple(float(v) for v in row)
             try:
-                holds = exact.verdict(cm.normal, dict(zip(arguments, values)), parameters,
-                                      tolerance)
+                holds = exact.verdict(
+                    cm.normal, dict(zip(arguments, values, strict=True)), parameters, tolerance
+                )
             except exact.Undefined:
                 continue
             if holds is not None and len(found[holds]) < count // 2:
-                found[holds].append(SolverState(values, holds, "a sampled state where the "
-                                                f"monitor {'holds' if holds else 'fails'}"))
+                found[holds].append(
+                    SolverState(
+                        values,
+                        holds,
+                        f"a sampled state where the monitor {'holds' if holds else 'fails'}",
+                    )
+                )
         if all(len(side) == count // 2 for side in found.values()):
             break
     return found[True] + found[False]
@@ -187,22 +224,27 @@ def controller_oracle(compiled: Compiled, name: str, states: list) -> tuple:
     if controller is None or compiled.oracle is None:
         return [], [], []
     progress.info("sign test of %s: running the model's semantics", name)
-    return compiled.oracle(controller, compiled.monitors[name], compiled.model,
-                           [s["values"] for s in states])
+    return compiled.oracle(
+        controller, compiled.monitors[name], compiled.model, [s["values"] for s in states]
+    )
 
 
 def _summary(data: dict, formula) -> str:
     """What the sign test of one monitor has to go on: its solver states, then each note on a
     line of its own; a monitor that is `true` or `false` says that it tests nothing."""
     if isinstance(formula, ast.Truth):
-        return (f"sign test of {data['name']}: the monitor is the constant "
-                f"{str(formula.value).lower()} and reads no state: only Lemma 1 (and "
-                "Corollary 1 where it applies) is checked, at its one value; every check over "
-                "states has nothing to test, and says so when skipped")
+        return (
+            f"sign test of {data['name']}: the monitor is the constant "
+            f"{str(formula.value).lower()} and reads no state: only Lemma 1 (and "
+            "Corollary 1 where it applies) is checked, at its one value; every check over "
+            "states has nothing to test, and says so when skipped"
+        )
     kept = len(data["states"]) - data["boundary"]
-    text = (f"sign test of {data['name']}: {kept} solver states kept, {data['boundary']} "
-            "boundary (rounding flips or leaves open the solver's verdict), "
-            f"{len(data['outside'])} outside the domain")
+    text = (
+        f"sign test of {data['name']}: {kept} solver states kept, {data['boundary']} "
+        "boundary (rounding flips or leaves open the solver's verdict), "
+        f"{len(data['outside'])} outside the domain"
+    )
     return "\n".join([text] + [f"  - {note}" for note in data["notes"]])
 
 
@@ -215,32 +257,60 @@ def test_source(compiled: Compiled, module_path, test_path, summary: list = None
     relative = os.path.relpath(Path(module_path).resolve(), Path(test_path).resolve().parent)
     monitors = [monitor_data(compiled, name) for name in compiled.monitors]
     if summary is not None:
-        summary += [_summary(m, compiled.monitors[m['name']].monitor.formula)
-                    for m in monitors]
-    scalings = [dict(name=name, function=python_name(name),
-                     boundaries=_boundaries(f, model.parameters))
-                for name, f in model.scalings.items()]
-    safeties = [dict(name=name, monitor=s.monitor, function=python_name(name))
-                for name, s in compiled.safeties.items()]
+        summary += [_summary(m, compiled.monitors[m["name"]].monitor.formula) for m in monitors]
+    scalings = [
+        dict(name=name, function=python_name(name), boundaries=_boundaries(f, model.parameters))
+        for name, f in model.scalings.items()
+    ]
+    safeties = [
+        dict(name=name, monitor=s.monitor, function=python_name(name))
+        for name, s in compiled.safeties.items()
+    ]
     rewards = []
     for name, r in compiled.rewards.items():
         functions = {role: python_name(f) for role, f in reward_functions(name, r.kind).items()}
-        rewards.append(dict(name=name, kind=r.kind, monitor=r.monitor, delta=r.delta,
-                            gamma=r.gamma, functions=functions))
-        safeties.append(dict(name=f"R_S of {name}", monitor=r.monitor,
-                             function=functions["robustness" if r.kind == "logical_constraint"
-                                                else "potential"]))
-    doc = (f"Sign test of {compiled.source_name}: the paper's proof obligations, checked on the "
-           "generated code.\n\nLemma 1 (Q > 0 => monitor holds, Q < 0 => it does not), "
-           "Corollary 1 where the comparisons allow it, Def. 4 for every scaling function, sign "
-           "preservation of every scaled safety reward (Def. 5), the reward identities of "
-           "Def. 3 and Example 5, and the ValueError outside the monitor's domain; on random "
-           "states and on states z3 found, judged by dlreward's exact reference. The checks are "
-           f"in {SUPPORT_NAME} beside this file; this file holds the model's data. Needs numpy "
-           "and pytest only.")
-    return template_environment().get_template("signtest.py.j2").render(
-        version=COMPILER_VERSION, source_name=compiled.source_name, doc=doc,
-        sha256=compiled.source_sha256, module_path=Path(relative).as_posix(),
-        monitors=monitors, scalings=scalings, safeties=safeties, rewards=rewards,
-        docstring=docstring, support_module=Path(SUPPORT_NAME).stem,
-        support_revision=recorded_revision(support_source()))
+        rewards.append(
+            dict(
+                name=name,
+                kind=r.kind,
+                monitor=r.monitor,
+                delta=r.delta,
+                gamma=r.gamma,
+                functions=functions,
+            )
+        )
+        safeties.append(
+            dict(
+                name=f"R_S of {name}",
+                monitor=r.monitor,
+                function=functions["robustness" if r.kind == "logical_constraint" else "potential"],
+            )
+        )
+    doc = (
+        f"Sign test of {compiled.source_name}: the paper's proof obligations, checked on the "
+        "generated code.\n\nLemma 1 (Q > 0 => monitor holds, Q < 0 => it does not), "
+        "Corollary 1 where the comparisons allow it, Def. 4 for every scaling function, sign "
+        "preservation of every scaled safety reward (Def. 5), the reward identities of "
+        "Def. 3 and Example 5, and the ValueError outside the monitor's domain; on random "
+        "states and on states z3 found, judged by dlreward's exact reference. The checks are "
+        f"in {SUPPORT_NAME} beside this file; this file holds the model's data. Needs numpy "
+        "and pytest only."
+    )
+    return (
+        template_environment()
+        .get_template("signtest.py.j2")
+        .render(
+            version=COMPILER_VERSION,
+            source_name=compiled.source_name,
+            doc=doc,
+            sha256=compiled.source_sha256,
+            module_path=Path(relative).as_posix(),
+            monitors=monitors,
+            scalings=scalings,
+            safeties=safeties,
+            rewards=rewards,
+            docstring=docstring,
+            support_module=Path(SUPPORT_NAME).stem,
+            support_revision=recorded_revision(support_source()),
+        )
+    )

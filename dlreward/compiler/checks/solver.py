@@ -28,7 +28,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 from ..language import ast
 from ..language.show import show
@@ -62,16 +62,16 @@ class SolverReport:
     states: list = field(default_factory=list)
     outside: list = field(default_factory=list)  # (values, purpose): the module must raise
     unknown: list = field(default_factory=list)  # purposes of queries z3 left open
-    unsupported: Optional[str] = None
-    satisfiable: Optional[bool] = None  # whether the monitor can hold at all (None: unknown)
-    valid: Optional[bool] = None  # whether it always holds (within the domain)
+    unsupported: str | None = None
+    satisfiable: bool | None = None  # whether the monitor can hold at all (None: unknown)
+    valid: bool | None = None  # whether it always holds (within the domain)
 
 
 class _Encoder(Z3Printer):
     """A normalised monitor's terms and atoms as z3 expressions, with the conditions under
     which every term has a value (`domain`)."""
 
-    def __init__(self, parameters: dict, tolerance: Optional[float]):
+    def __init__(self, parameters: dict, tolerance: float | None):
         super().__init__()
         self.parameters = parameters
         self.tolerance = tolerance
@@ -110,7 +110,7 @@ class _Encoder(Z3Printer):
             raise Unsupported(f"the power ^{rational} (degree above {MAX_DEGREE})")
         if q == 1:
             if p >= 0:
-                return base ** p if p > 1 else (base if p == 1 else self.real(Fraction(1)))
+                return base**p if p > 1 else (base if p == 1 else self.real(Fraction(1)))
             self.domain.append(base != 0)
             self.denominators.append((base, node.left))
             return 1 / base ** (-p) if p < -1 else 1 / base
@@ -125,9 +125,9 @@ class _Encoder(Z3Printer):
         if q % 2 == 0:
             self.domain += [base >= 0, root >= 0]
         if p > 0:
-            self.domain.append(root ** q == powered)
+            self.domain.append(root**q == powered)
         else:
-            self.domain += [base != 0, root ** q * powered == 1]
+            self.domain += [base != 0, root**q * powered == 1]
         return root
 
     def _print_Atom(self, atom, values):
@@ -140,7 +140,7 @@ class _Encoder(Z3Printer):
         return ast.COMPARE[atom.op](theta, 0)
 
 
-def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> SolverReport:
+def solver_states(cm, parameters: dict, tolerance: float | None = None) -> SolverReport:
     """Solver-found states for one compiled monitor (see the module docstring)."""
     import z3  # a native library: loaded only where a query is made
 
@@ -159,10 +159,12 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
     domain = z3.And(*encoder.domain, ctx)
     box = z3.And(*[z3.And(v >= -BOUND, v <= BOUND) for v in encoder.variables.values()], ctx)
     inside = _Margin(encoder, NEAR).walk(cm.normal)
-    planned = [("the monitor holds", formula),
-               ("the monitor does not hold", z3.Not(formula, ctx)),
-               ("the monitor holds with a margin", inside.holds),
-               ("the monitor fails with a margin", inside.fails)] + queries
+    planned = [
+        ("the monitor holds", formula),
+        ("the monitor does not hold", z3.Not(formula, ctx)),
+        ("the monitor holds with a margin", inside.holds),
+        ("the monitor fails with a margin", inside.fails),
+    ] + queries
     if len(planned) > MAX_QUERIES:
         # One note for all of them: on a monitor of 10^3 atoms one per query made a note of
         # thousands of clauses that no one reads.
@@ -170,11 +172,13 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
             f"{len(planned) - MAX_QUERIES:,} of {len(planned):,} solver queries not asked "
             f"(budget of {MAX_QUERIES} per monitor spent; the first skipped: "
             f"{planned[MAX_QUERIES][0]}): the sign test covers those atoms' boundaries with "
-            "random states only")
+            "random states only"
+        )
     asked = planned[:MAX_QUERIES]
     for number, (purpose, condition) in enumerate(asked, 1):
-        progress.info("sign test of %s: z3 query %d of %d (%s)", cm.monitor.name, number,
-                      len(asked), purpose)
+        progress.info(
+            "sign test of %s: z3 query %d of %d (%s)", cm.monitor.name, number, len(asked), purpose
+        )
         outcome, model = _solve(z3, ctx, [condition, domain, box])
         if purpose == "the monitor holds":
             report.satisfiable = {"sat": True, "unsat": False}.get(outcome)
@@ -185,14 +189,14 @@ def solver_states(cm, parameters: dict, tolerance: Optional[float] = None) -> So
         if model is None:
             continue
         claim = z3.is_true(model.eval(formula, model_completion=True))
-        report.states.append(SolverState(_values(z3, model, encoder, arguments), claim,
-                                         purpose))
-    for expression, shown in encoder.denominators[:MAX_QUERIES - len(asked)]:
+        report.states.append(SolverState(_values(z3, model, encoder, arguments), claim, purpose))
+    for expression, shown in encoder.denominators[: MAX_QUERIES - len(asked)]:
         others = [d for d in encoder.domain if not d.eq(expression != 0)]
         outcome, model = _solve(z3, ctx, [expression == 0, box] + others)
         if model is not None:
-            report.outside.append((_values(z3, model, encoder, arguments),
-                                   f"the denominator {_show(shown)} is 0"))
+            report.outside.append(
+                (_values(z3, model, encoder, arguments), f"the denominator {_show(shown)} is 0")
+            )
     return report
 
 
@@ -232,13 +236,15 @@ class _Margin(Walker):
 
     def walk_And(self, node, results):
         z3, ctx = self.z3, self.encoder.ctx
-        return Robust(z3.And(*[r.holds for r in results], ctx),
-                      z3.Or(*[r.fails for r in results], ctx))
+        return Robust(
+            z3.And(*[r.holds for r in results], ctx), z3.Or(*[r.fails for r in results], ctx)
+        )
 
     def walk_Or(self, node, results):
         z3, ctx = self.z3, self.encoder.ctx
-        return Robust(z3.Or(*[r.holds for r in results], ctx),
-                      z3.And(*[r.fails for r in results], ctx))
+        return Robust(
+            z3.Or(*[r.holds for r in results], ctx), z3.And(*[r.fails for r in results], ctx)
+        )
 
 
 def _queries(normal, encoder: _Encoder, z3) -> list:
@@ -321,21 +327,27 @@ def classify(report: SolverReport, cm, parameters: dict, tolerance) -> dict:
         if state.values in seen:
             continue
         seen.add(state.values)
-        values = dict(zip(arguments, state.values))
+        values = dict(zip(arguments, state.values, strict=True))
         try:
             verdict = exact.verdict(cm.normal, values, parameters, tolerance)
             interval = exact.robustness(cm.robustness, values, parameters, tolerance)
         except exact.Undefined:
             continue  # rounding moved the state outside the domain
-        entry = dict(values=state.values, purpose=state.purpose, claim=state.claim,
-                     verdict=verdict, low=interval.low, high=interval.high,
-                     may_fail=interval.may_fail)
+        entry = dict(
+            values=state.values,
+            purpose=state.purpose,
+            claim=state.claim,
+            verdict=verdict,
+            low=interval.low,
+            high=interval.high,
+            may_fail=interval.may_fail,
+        )
         (kept if verdict is not None and verdict == state.claim else boundary).append(entry)
     for values, purpose in report.outside:
         if values in seen:
             continue
         seen.add(values)
-        if _certainly_undefined(cm, dict(zip(arguments, values)), parameters):
+        if _certainly_undefined(cm, dict(zip(arguments, values, strict=True)), parameters):
             outside.append(dict(values=values, purpose=purpose))
     return dict(kept=kept, boundary=boundary, outside=outside)
 

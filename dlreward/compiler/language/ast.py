@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import operator
 from dataclasses import dataclass, field
-from typing import Optional, Union
 
 # frozen, structural equality of our own (iterative), a shallow repr (a deep one would recurse)
 node = dataclass(frozen=True, eq=False, repr=False)
@@ -101,7 +100,7 @@ def _structurally_equal(first, second) -> bool:
         elif isinstance(a, tuple):
             if not isinstance(b, tuple) or len(a) != len(b):
                 return False
-            stack.extend(zip(a, b))
+            stack.extend(zip(a, b, strict=True))
         elif isinstance(b, (Node, tuple)) or a != b:
             return False
     return True
@@ -111,8 +110,9 @@ def _shallow_repr(value, depth: int) -> str:
     if isinstance(value, Node):
         if depth == 0:
             return f"{type(value).__name__}(...)"
-        inner = ", ".join(_shallow_repr(getattr(value, n), depth - 1)
-                          for n in compared_fields(type(value)))
+        inner = ", ".join(
+            _shallow_repr(getattr(value, n), depth - 1) for n in compared_fields(type(value))
+        )
         return f"{type(value).__name__}({inner})"
     if isinstance(value, tuple):
         if depth == 0:
@@ -131,7 +131,7 @@ class Num(Node):
 
     value: float
     text: str = field(default="", compare=False)
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -144,8 +144,8 @@ class Var(Node):
 
     name: str
     post: bool = False
-    witness: Optional[int] = None
-    span: Optional[Span] = _span()
+    witness: int | None = None
+    span: Span | None = _span()
 
     @property
     def argument(self) -> str:
@@ -166,7 +166,7 @@ class Param(Node):
 
     name: str
     free: bool = False
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -175,14 +175,14 @@ class Ref(Node):
 
     name: str
     nullary_call: bool = False  # written `A()`, which KeYmaera X uses for constants
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
 class Neg(Node):
     CHILDREN = ("operand",)
-    operand: "Term"
-    span: Optional[Span] = _span()
+    operand: Term
+    span: Span | None = _span()
 
 
 @node
@@ -191,9 +191,9 @@ class BinOp(Node):
 
     CHILDREN = ("left", "right")
     op: str
-    left: "Term"
-    right: "Term"
-    span: Optional[Span] = _span()
+    left: Term
+    right: Term
+    span: Span | None = _span()
 
 
 @node
@@ -204,10 +204,10 @@ class Call(Node):
     CHILDREN = ("args",)
     function: str
     args: tuple
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
-Term = Union[Num, Var, Param, Ref, Neg, BinOp, Call]
+Term = Num | Var | Param | Ref | Neg | BinOp | Call
 
 # ------------------------------------------------------------------------ formulas
 
@@ -220,7 +220,7 @@ class Compare(Node):
     op: str
     left: Term
     right: Term
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
     atom_id: int = -1  # numbered by `resolve`, kept by every later pass
 
 
@@ -238,14 +238,14 @@ class Atom(Node):
 @node
 class Truth(Node):
     value: bool
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
 class Not(Node):
     CHILDREN = ("operand",)
-    operand: "Formula"
-    span: Optional[Span] = _span()
+    operand: Formula
+    span: Span | None = _span()
 
 
 @node
@@ -254,36 +254,37 @@ class And(Node):
 
     CHILDREN = ("parts",)
     parts: tuple
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
 class Or(Node):
     CHILDREN = ("parts",)
     parts: tuple
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
 class Implies(Node):
     CHILDREN = ("left", "right")
-    left: "Formula"
-    right: "Formula"
-    span: Optional[Span] = _span()
+    left: Formula
+    right: Formula
+    span: Span | None = _span()
 
 
 @node
 class Iff(Node):
     CHILDREN = ("left", "right")
-    left: "Formula"
-    right: "Formula"
-    span: Optional[Span] = _span()
+    left: Formula
+    right: Formula
+    span: Span | None = _span()
 
 
-Formula = Union[Compare, Atom, Truth, Not, And, Or, Implies, Iff]
+Formula = Compare | Atom | Truth | Not | And | Or | Implies | Iff
 
 FORMULA_TYPES = (Compare, Atom, Truth, Not, And, Or, Implies, Iff)
 TERM_TYPES = (Num, Var, Param, Ref, Neg, BinOp, Call)
+
 
 def compound(node) -> bool:
     """A node that computes something: not a number, a name, a truth value or ±∞."""
@@ -293,8 +294,14 @@ def compound(node) -> bool:
 # a Compare's or an Atom's `op` as the function that decides it: `COMPARE[op](left, right)`, an
 # atom `COMPARE[op](theta, 0)`; on floats, Fractions, sympy or z3 values alike, and only the one
 # comparison asked for is built (a z3 context keeps every term made in it)
-COMPARE = {"=": operator.eq, "!=": operator.ne, "<": operator.lt, "<=": operator.le,
-           ">": operator.gt, ">=": operator.ge}
+COMPARE = {
+    "=": operator.eq,
+    "!=": operator.ne,
+    "<": operator.lt,
+    "<=": operator.le,
+    ">": operator.gt,
+    ">=": operator.ge,
+}
 # the BinOp operators every domain takes as they are (`/` and `^` need each pass's own care)
 RING = {"+": operator.add, "-": operator.sub, "*": operator.mul}
 
@@ -338,8 +345,8 @@ class Guard(Node):
     CHILDREN = ("theta", "holds", "violated")
     theta: Term
     atom_id: int
-    holds: "Robustness"
-    violated: "Robustness"
+    holds: Robustness
+    violated: Robustness
     op: str = "="
 
 
@@ -356,10 +363,10 @@ class Scaled(Node):
 
     CHILDREN = ("operand",)
     scaling: str
-    operand: "Robustness"
+    operand: Robustness
 
 
-Robustness = Union[Leaf, Min, Max, Guard, Infinity, Scaled]
+Robustness = Leaf | Min | Max | Guard | Infinity | Scaled
 ROBUSTNESS_TYPES = (Leaf, Min, Max, Guard, Infinity, Scaled)
 
 # ---------------------------------------------------------------- declarations
@@ -370,8 +377,8 @@ class Piece(Node):
     """One case of a piecewise scaling function; `condition` None means `otherwise`."""
 
     value: Term
-    condition: Optional[Formula]
-    span: Optional[Span] = _span()
+    condition: Formula | None
+    span: Span | None = _span()
 
 
 @node
@@ -381,7 +388,7 @@ class ScalingFunction(Node):
     name: str
     variable: str
     pieces: tuple
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -389,7 +396,7 @@ class QOf(Node):
     """`Q(monitor)`: the robustness of a monitor (Def. 2)."""
 
     monitor: str
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -397,8 +404,8 @@ class Uniform(Node):
     """`C(R_S)`: uniform scaling of a whole safety reward (Def. 4)."""
 
     scaling: str
-    operand: "SafetyExpr"
-    span: Optional[Span] = _span()
+    operand: SafetyExpr
+    span: Span | None = _span()
 
 
 @node
@@ -406,18 +413,18 @@ class ScaleRule(Node):
     """`C on {x, y}` (leaves with FV ⊆ V, Def. 5) or `C on (term)` (that leaf term)."""
 
     scaling: str
-    variables: Optional[frozenset] = None
-    target: Optional[Term] = None
-    span: Optional[Span] = _span()
+    variables: frozenset | None = None
+    target: Term | None = None
+    span: Span | None = _span()
 
 
 @node
 class Componentwise(Node):
     """`R_S with C1 on ..., C2 on ...`: component-wise scaling (Def. 5), first rule wins."""
 
-    operand: "SafetyExpr"
+    operand: SafetyExpr
     rules: tuple
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -425,10 +432,10 @@ class SafetyRef(Node):
     """A named `safety` declaration used inside another safety expression or a reward."""
 
     name: str
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
-SafetyExpr = Union[QOf, Uniform, Componentwise, SafetyRef]
+SafetyExpr = QOf | Uniform | Componentwise | SafetyRef
 
 
 @node
@@ -439,7 +446,7 @@ class RewardDecl(Node):
     kind: str  # "logical_constraint" | "potential_shaping"
     safety: SafetyExpr
     options: tuple  # ((name, Term, Span), ...)
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @node
@@ -453,7 +460,7 @@ class Declaration(Node):
     kind: str
     name: str
     value: object
-    span: Optional[Span] = _span()
+    span: Span | None = _span()
 
 
 @dataclass(frozen=True)

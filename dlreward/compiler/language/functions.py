@@ -15,8 +15,8 @@ every target), and a line in docs/semantics.md ("Functions").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 from . import ast
 
@@ -46,15 +46,15 @@ class BuiltinFunction:
 
     name: str
     fewest: int
-    most: Optional[int]
+    most: int | None
     value: Callable[..., float]
     python: str
     array: str
     sympy: str
-    keymaerax: Optional[int]
+    keymaerax: int | None
     hides_nonfinite: bool
-    defined: Optional[Callable] = None
-    llvm: Optional[str] = None
+    defined: Callable | None = None
+    llvm: str | None = None
     constant: bool = False
 
     def takes(self, count: int) -> bool:
@@ -81,22 +81,39 @@ def _periodic(function: Callable[[float], float]) -> Callable[[float], float]:
     return lambda x: function(x) if math.isfinite(x) else math.nan
 
 
-FUNCTIONS = {f.name: f for f in (
-    BuiltinFunction("min", 2, None, min, "_min", "minimum", "Min", 2, True),
-    BuiltinFunction("max", 2, None, max, "_max", "maximum", "Max", 2, True),
-    BuiltinFunction("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False, llvm="fabs"),
-    BuiltinFunction("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True, llvm="exp"),
-    BuiltinFunction("sqrt", 1, 1, _sqrt, "_math.sqrt", "sqrt", "sqrt", 1, False,
-                    defined=lambda x: x >= 0, llvm="sqrt"),
-    # KeYmaera X's kyx.math has them; sin(±inf) and cos(±inf) are NaN, which their parent
-    # checks as for abs and sqrt
-    BuiltinFunction("sin", 1, 1, _periodic(math.sin), "_math.sin", "sin", "sin", 1, False,
-                    llvm="sin"),
-    BuiltinFunction("cos", 1, 1, _periodic(math.cos), "_math.cos", "cos", "cos", 1, False,
-                    llvm="cos"),
-    BuiltinFunction("pi", 0, 0, lambda: math.pi, "_math.pi", "pi", "pi", 0, False,
-                    constant=True),
-)}
+FUNCTIONS = {
+    f.name: f
+    for f in (
+        BuiltinFunction("min", 2, None, min, "_min", "minimum", "Min", 2, True),
+        BuiltinFunction("max", 2, None, max, "_max", "maximum", "Max", 2, True),
+        BuiltinFunction("abs", 1, 1, abs, "_abs", "abs", "Abs", 1, False, llvm="fabs"),
+        BuiltinFunction("exp", 1, 1, _exp, "_math.exp", "exp", "exp", 1, True, llvm="exp"),
+        BuiltinFunction(
+            "sqrt",
+            1,
+            1,
+            _sqrt,
+            "_math.sqrt",
+            "sqrt",
+            "sqrt",
+            1,
+            False,
+            defined=lambda x: x >= 0,
+            llvm="sqrt",
+        ),
+        # KeYmaera X's kyx.math has them; sin(±inf) and cos(±inf) are NaN, which their parent
+        # checks as for abs and sqrt
+        BuiltinFunction(
+            "sin", 1, 1, _periodic(math.sin), "_math.sin", "sin", "sin", 1, False, llvm="sin"
+        ),
+        BuiltinFunction(
+            "cos", 1, 1, _periodic(math.cos), "_math.cos", "cos", "cos", 1, False, llvm="cos"
+        ),
+        BuiltinFunction(
+            "pi", 0, 0, lambda: math.pi, "_math.pi", "pi", "pi", 0, False, constant=True
+        ),
+    )
+}
 
 
 def hidden_operands(node) -> tuple:
@@ -121,8 +138,10 @@ def spells_every_function(prefix: str) -> Callable[[type], type]:
     def checked(target: type) -> type:
         missing = [name for name in FUNCTIONS if not hasattr(target, prefix + name)]
         if missing:
-            raise TypeError(f"{target.__name__} has no method {prefix}<name> for the built-in "
-                            f"function(s) {', '.join(missing)} (dlreward/compiler/language/functions.py)")
+            raise TypeError(
+                f"{target.__name__} has no method {prefix}<name> for the built-in "
+                f"function(s) {', '.join(missing)} (dlreward/compiler/language/functions.py)"
+            )
         return target
 
     return checked

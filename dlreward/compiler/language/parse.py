@@ -27,17 +27,43 @@ from .functions import FUNCTIONS
 
 # Friendly names for the grammar's terminals in "expected ..." messages.
 _TERMINAL_NAMES = {
-    "SEMICOLON": "';'", "LPAR": "'('", "RPAR": "')'", "COMMA": "','", "EQUAL": "'='",
-    "LBRACE": "'{'", "RBRACE": "'}'", "NAME": "a name", "NUMBER": "a number",
-    "POSTNAME": "a post-state variable", "STRING": "a quoted file name",
-    "COMPARE": "a comparison", "PLUS": "'+'", "MINUS": "'-'", "TIMES": "'*'",
-    "DIVIDE": "'/'", "POWER": "'^'", "AND": "'&'", "OR": "'|'", "NOT": "'!'",
-    "IMPLIES": "'->'", "REVIMPLIES": "'<-'", "IFF": "'<->'", "TRUE": "'true'",
-    "FALSE": "'false'", "REWARD_KIND": "logical_constraint or potential_shaping",
+    "SEMICOLON": "';'",
+    "LPAR": "'('",
+    "RPAR": "')'",
+    "COMMA": "','",
+    "EQUAL": "'='",
+    "LBRACE": "'{'",
+    "RBRACE": "'}'",
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "POSTNAME": "a post-state variable",
+    "STRING": "a quoted file name",
+    "COMPARE": "a comparison",
+    "PLUS": "'+'",
+    "MINUS": "'-'",
+    "TIMES": "'*'",
+    "DIVIDE": "'/'",
+    "POWER": "'^'",
+    "AND": "'&'",
+    "OR": "'|'",
+    "NOT": "'!'",
+    "IMPLIES": "'->'",
+    "REVIMPLIES": "'<-'",
+    "IFF": "'<->'",
+    "TRUE": "'true'",
+    "FALSE": "'false'",
+    "REWARD_KIND": "logical_constraint or potential_shaping",
     # terminals of the KeYmaera X archive grammar (kyx.lark) that share this reporter
-    "LBRACKET": "'['", "RBRACKET": "']'", "LANGLE": "'<'", "RANGLE": "'>'",
-    "QUANTIFIER": "'\\forall' or '\\exists'", "PRIMED": "a primed variable x'",
-    "CHOICE": "'++'", "QMARK": "'?'", "ANNOTATION": "'@invariant'", "STAR": "'*'",
+    "LBRACKET": "'['",
+    "RBRACKET": "']'",
+    "LANGLE": "'<'",
+    "RANGLE": "'>'",
+    "QUANTIFIER": "'\\forall' or '\\exists'",
+    "PRIMED": "a primed variable x'",
+    "CHOICE": "'++'",
+    "QMARK": "'?'",
+    "ANNOTATION": "'@invariant'",
+    "STAR": "'*'",
     "$END": "end of file",
 }
 
@@ -59,8 +85,13 @@ def grammar_folder() -> Path:
 def lalr_parser(name: str, **options) -> Lark:
     """The LALR parser of `grammars/<name>`, opened as a file so that a relative `%import`
     in it (`%import .formula (...)`) is read from the same folder."""
-    return Lark.open(str(grammar_folder() / name), parser="lalr", lexer="contextual",
-                     maybe_placeholders=False, **options)
+    return Lark.open(
+        str(grammar_folder() / name),
+        parser="lalr",
+        lexer="contextual",
+        maybe_placeholders=False,
+        **options,
+    )
 
 
 @functools.lru_cache(maxsize=1)
@@ -100,13 +131,19 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: s
     span = ast.Span(filename, line, column, position, position + 1)
     if isinstance(exc, lark.exceptions.UnexpectedToken):
         found = "end of file" if exc.token.type == "$END" else repr(str(exc.token))
-        expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.accepts
-                           if not t.startswith("__")})
+        expected = sorted(
+            {_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.accepts if not t.startswith("__")}
+        )
         what = f"unexpected {found}; expected " + ", ".join(expected)
         length = max(1, len(str(exc.token)))
     elif isinstance(exc, lark.exceptions.UnexpectedCharacters):
-        expected = sorted({_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.allowed or ()
-                           if not t.startswith("__")})
+        expected = sorted(
+            {
+                _TERMINAL_NAMES.get(t, repr(t.lower()))
+                for t in exc.allowed or ()
+                if not t.startswith("__")
+            }
+        )
         what = f"unexpected character {source[position]!r}"
         if expected:
             what += "; expected " + ", ".join(expected)
@@ -191,8 +228,10 @@ class FormulaBuilder(Transformer):
         if str(tok) in FUNCTIONS:
             if FUNCTIONS[str(tok)].takes(0):
                 return ast.Call(str(tok), (), self._span(tok, close))
-            raise self._error(f"{tok} takes {FUNCTIONS[str(tok)].arity_text()} argument(s), "
-                              "got 0", self._span(tok, close))
+            raise self._error(
+                f"{tok} takes {FUNCTIONS[str(tok)].arity_text()} argument(s), got 0",
+                self._span(tok, close),
+            )
         return ast.Ref(str(tok), True, self._span(tok, close))
 
     def paren(self, children):
@@ -207,20 +246,25 @@ class FormulaBuilder(Transformer):
         if fname not in FUNCTIONS:
             return self._user_function(tok, tuple(args), span)
         if not FUNCTIONS[fname].takes(len(args)):
-            raise self._error(f"{fname} takes {FUNCTIONS[fname].arity_text()} argument(s), "
-                              f"got {len(args)}", span)
+            raise self._error(
+                f"{fname} takes {FUNCTIONS[fname].arity_text()} argument(s), got {len(args)}", span
+            )
         args = tuple(self._term(a, f"an argument of {fname}") for a in args)
         return ast.Call(fname, args, span)
 
     def _user_function(self, tok: Token, args: tuple, span: ast.Span):
-        raise self._error(f"unknown function '{tok}'; known: " + ", ".join(FUNCTIONS),
-                          self._span(tok))
+        raise self._error(
+            f"unknown function '{tok}'; known: " + ", ".join(FUNCTIONS), self._span(tok)
+        )
 
     def _binary(self, children, op):
         left, _, right = children
-        return ast.BinOp(op, self._term(left, f"the left operand of '{op}'"),
-                         self._term(right, f"the right operand of '{op}'"),
-                         self._span(left, right))
+        return ast.BinOp(
+            op,
+            self._term(left, f"the left operand of '{op}'"),
+            self._term(right, f"the right operand of '{op}'"),
+            self._span(left, right),
+        )
 
     def add(self, children):
         return self._binary(children, "+")
@@ -239,8 +283,7 @@ class FormulaBuilder(Transformer):
 
     def neg(self, children):
         sign, operand = children
-        return ast.Neg(self._term(operand, "the operand of unary '-'"),
-                       self._span(sign, operand))
+        return ast.Neg(self._term(operand, "the operand of unary '-'"), self._span(sign, operand))
 
     # -- formulas
     def true(self, children):
@@ -252,9 +295,12 @@ class FormulaBuilder(Transformer):
     def compare(self, children):
         left, op, right = children
         op = {"≤": "<=", "≥": ">=", "≠": "!="}.get(str(op), str(op))
-        return ast.Compare(op, self._term(left, f"the left side of '{op}'"),
-                           self._term(right, f"the right side of '{op}'"),
-                           self._span(left, right))
+        return ast.Compare(
+            op,
+            self._term(left, f"the left side of '{op}'"),
+            self._term(right, f"the right side of '{op}'"),
+            self._span(left, right),
+        )
 
     def not_(self, children):
         sign, operand = children
@@ -262,9 +308,11 @@ class FormulaBuilder(Transformer):
 
     def _connective(self, children, symbol):
         left, _, right = children
-        return (self._formula(left, f"the left operand of '{symbol}'"),
-                self._formula(right, f"the right operand of '{symbol}'"),
-                self._span(left, right))
+        return (
+            self._formula(left, f"the left operand of '{symbol}'"),
+            self._formula(right, f"the right operand of '{symbol}'"),
+            self._span(left, right),
+        )
 
     def and_(self, children):
         left, right, span = self._connective(children, "&")
@@ -285,16 +333,17 @@ class FormulaBuilder(Transformer):
         return ast.Iff(*self._connective(children, "<->"))
 
 
-
 class _Builder(FormulaBuilder):
     """The `.mx` declarations, scaling functions and rewards on top of the formulas."""
 
     # -- scaling functions
     def case(self, children):
         value, condition = children
-        return ast.Piece(self._term(value, "a case value"),
-                         self._formula(condition, "a case condition"),
-                         self._span(value, condition))
+        return ast.Piece(
+            self._term(value, "a case value"),
+            self._formula(condition, "a case condition"),
+            self._span(value, condition),
+        )
 
     def otherwise(self, children):
         value, keyword = children
@@ -322,13 +371,15 @@ class _Builder(FormulaBuilder):
 
     def rule_variables(self, children):
         tok, names = children
-        return ast.ScaleRule(str(tok), variables=frozenset(str(n) for n in names),
-                             span=self._span(tok))
+        return ast.ScaleRule(
+            str(tok), variables=frozenset(str(n) for n in names), span=self._span(tok)
+        )
 
     def rule_term(self, children):
         tok, target = children
-        return ast.ScaleRule(str(tok), target=self._term(target, "a scaling target"),
-                             span=self._span(tok))
+        return ast.ScaleRule(
+            str(tok), target=self._term(target, "a scaling target"), span=self._span(tok)
+        )
 
     def componentwise(self, children):
         operand, *rules = children
@@ -342,28 +393,46 @@ class _Builder(FormulaBuilder):
         kind, safety, *items = children
         stray = [i for i in items if isinstance(i, ast.ScaleRule)]
         if stray:
-            raise self._error(f"'{stray[0].scaling} on ...' needs 'with' after the safety "
-                              "reward", stray[0].span)
+            raise self._error(
+                f"'{stray[0].scaling} on ...' needs 'with' after the safety reward", stray[0].span
+            )
         return (str(kind), safety, tuple(items), self._span(kind))
 
     def reward_call_with(self, children):
         """`kind(R_S with C1 on ..., C2 on ..., option = value, ...)`: rules, then options."""
         kind, safety, *items = children
         options = [i for i in items if not isinstance(i, ast.ScaleRule)]
-        count = next((n for n, i in enumerate(items) if not isinstance(i, ast.ScaleRule)),
-                     len(items))
+        count = next(
+            (n for n, i in enumerate(items) if not isinstance(i, ast.ScaleRule)), len(items)
+        )
         late = [i for i in items[count:] if isinstance(i, ast.ScaleRule)]
         if late:
             raise self._error("scale rules must come before the options", late[0].span)
         rules = tuple(items[:count])
-        return (str(kind), ast.Componentwise(safety, rules, safety.span), tuple(options),
-                self._span(kind))
+        return (
+            str(kind),
+            ast.Componentwise(safety, rules, safety.span),
+            tuple(options),
+            self._span(kind),
+        )
 
     def name_list(self, children):
         """The variables of `C on {v, w+}`, by argument name (`w+` is `wpost`)."""
-        return tuple(Token("NAME", str(c)[:-1] + "post", c.start_pos, c.line, c.column,
-                           c.end_line, c.end_column, c.end_pos) if c.type == "POSTNAME" else c
-                     for c in children)
+        return tuple(
+            Token(
+                "NAME",
+                str(c)[:-1] + "post",
+                c.start_pos,
+                c.line,
+                c.column,
+                c.end_line,
+                c.end_column,
+                c.end_pos,
+            )
+            if c.type == "POSTNAME"
+            else c
+            for c in children
+        )
 
     # -- declarations
     def _decl(self, kind, name: Token, value):
@@ -375,8 +444,12 @@ class _Builder(FormulaBuilder):
 
     def state(self, children):
         (names,) = children
-        return ast.Declaration("state", "", tuple((str(n), self._span(n)) for n in names),
-                               self._span(names[0], names[-1]))
+        return ast.Declaration(
+            "state",
+            "",
+            tuple((str(n), self._span(n)) for n in names),
+            self._span(names[0], names[-1]),
+        )
 
     def definition(self, children):
         tok, value = children
@@ -401,8 +474,9 @@ class _Builder(FormulaBuilder):
 
     def tolerance(self, children):
         keyword, value = children
-        return ast.Declaration("tolerance", "tolerance", self._term(value, "the tolerance"),
-                               self._span(keyword, value))
+        return ast.Declaration(
+            "tolerance", "tolerance", self._term(value, "the tolerance"), self._span(keyword, value)
+        )
 
     def import_file(self, children):
         (tok,) = children
@@ -413,8 +487,7 @@ def _literal_value(text: str, error) -> float:
     """The double nearest to a number literal; `error(message)` for one out of range (too
     large, too small to be anything but 0, or absurdly long)."""
     if len(text) > _LITERAL_LENGTH:
-        raise error(f"the number {_abbreviate(text)} has more than {_LITERAL_LENGTH} "
-                    "characters")
+        raise error(f"the number {_abbreviate(text)} has more than {_LITERAL_LENGTH} characters")
     mantissa, _, exponent = text.lower().partition("e")
     zero = not re.search("[1-9]", mantissa)
     digits = exponent.lstrip("+-").lstrip("0")
@@ -425,13 +498,14 @@ def _literal_value(text: str, error) -> float:
     if math.isinf(value):
         raise error(f"the number {_abbreviate(text)} is too large for a 64-bit float")
     if value == 0.0 and not zero:
-        raise error(f"the number {_abbreviate(text)} is too small for a 64-bit float "
-                    "(it would be 0)")
+        raise error(
+            f"the number {_abbreviate(text)} is too small for a 64-bit float (it would be 0)"
+        )
     return value
 
 
 def _abbreviate(text: str, limit: int = 40) -> str:
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def literal_fraction(text: str):

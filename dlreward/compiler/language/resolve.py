@@ -20,7 +20,6 @@ import math
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Optional
 
 from ..errors import MxError, error_at
 from ..frontends import front_end_for, readable
@@ -48,15 +47,18 @@ class Monitor:
     parameters: tuple  # declared parameters used, in declaration order
     witnesses: tuple = ()  # (variable, index) of the witnesses `xpost_i` used, sorted
     constants: tuple = ()  # free constants `A()` used (no `param`), in order of first use
-    span: Optional[ast.Span] = field(default=None, compare=False)
+    span: ast.Span | None = field(default=None, compare=False)
 
     @property
     def arguments(self) -> tuple:
         """Arguments of the generated functions, KeYmaera X spelling: pre-state, post-state
         (`xpost`), witnesses (`xpost_0`), free constants (`A`)."""
-        return (self.pre + tuple(name + "post" for name in self.post)
-                + tuple(f"{name}post_{index}" for name, index in self.witnesses)
-                + self.constants)
+        return (
+            self.pre
+            + tuple(name + "post" for name in self.post)
+            + tuple(f"{name}post_{index}" for name, index in self.witnesses)
+            + self.constants
+        )
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,7 @@ class Reward:
     safety: ast.SafetyExpr  # resolved: SafetyRefs replaced by their definitions
     monitor: str  # the monitor whose verdict decides Def. 3's branch
     options: dict = field(compare=False)
-    span: Optional[ast.Span] = field(default=None, compare=False)
+    span: ast.Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -81,12 +83,12 @@ class Model:
     scalings: dict  # name -> ScalingFunction (terms resolved; its variable is a Var)
     safeties: dict  # name -> resolved SafetyExpr
     rewards: dict  # name -> Reward
-    tolerance: Optional[float]
+    tolerance: float | None
     declarations: dict = field(default_factory=dict, compare=False)  # name -> (kind, span)
     sources: dict = field(default_factory=dict, compare=False)  # file -> text
 
 
-def resolve(program: ast.Program, parameters: Optional[dict] = None) -> Model:
+def resolve(program: ast.Program, parameters: dict | None = None) -> Model:
     """Check and bind the names of `program`; `parameters` overrides declared defaults."""
     return _Resolver(program, parameters or {}).model()
 
@@ -105,42 +107,57 @@ class _Resolver:
         self.scalings: dict = {}
         self.safeties: dict = {}
         self.rewards: dict = {}
-        self.tolerance: Optional[float] = None
-        self.bound_variable: Optional[str] = None  # inside a scaling function
+        self.tolerance: float | None = None
+        self.bound_variable: str | None = None  # inside a scaling function
         self.free_constants: list = []  # undeclared `A()`, in order of first use
 
     # ------------------------------------------------------------------ driver
     def model(self) -> Model:
         for name, value in self.overrides.items():
             if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise MxError(f"{self.program.file}: parameter {name} = {value!r} is not a "
-                              "finite number")
+                raise MxError(
+                    f"{self.program.file}: parameter {name} = {value!r} is not a finite number"
+                )
         self._declarations(self.program, ())
         unknown = sorted(set(self.overrides) - set(self.parameters))
         if unknown:
-            raise MxError(f"{self.program.file}: unknown parameter(s) {', '.join(unknown)}; "
-                          f"declared: {', '.join(self.parameters) or 'none'}")
-        return Model(self.program.file, self.program.source, dict(self.parameters),
-                     tuple(self.state), self.monitors, self.scalings, self.safeties,
-                     self.rewards, self.tolerance, dict(self.declared), dict(self.sources))
+            raise MxError(
+                f"{self.program.file}: unknown parameter(s) {', '.join(unknown)}; "
+                f"declared: {', '.join(self.parameters) or 'none'}"
+            )
+        return Model(
+            self.program.file,
+            self.program.source,
+            dict(self.parameters),
+            tuple(self.state),
+            self.monitors,
+            self.scalings,
+            self.safeties,
+            self.rewards,
+            self.tolerance,
+            dict(self.declared),
+            dict(self.sources),
+        )
 
     def _declarations(self, program: ast.Program, importing: tuple):
         for decl in program.declarations:
             getattr(self, "_decl_" + decl.kind)(decl, program, importing)
 
-    def _error(self, message: str, span: Optional[ast.Span]) -> MxError:
+    def _error(self, message: str, span: ast.Span | None) -> MxError:
         source = self.sources.get(span.file, "") if span else ""
         return error_at(message, span, source)
 
     def _declare(self, name: str, kind: str, span: ast.Span):
         if name in self.free_constants and kind != "parameter":
-            raise self._error(f"'{name}' is declared after '{name}()' was used as a free "
-                              "constant", span)
+            raise self._error(
+                f"'{name}' is declared after '{name}()' was used as a free constant", span
+            )
         if name in self.declared:
             first_kind, first = self.declared[name]
             where = f"{first.file}:{first.line}:{first.column}" if first else "elsewhere"
-            raise self._error(f"'{name}' is declared twice (first as {first_kind} at {where})",
-                              span)
+            raise self._error(
+                f"'{name}' is declared twice (first as {first_kind} at {where})", span
+            )
         self.declared[name] = (kind, span)
 
     # ------------------------------------------------------------ declarations
@@ -156,8 +173,9 @@ class _Resolver:
         except OSError as exc:
             raise self._error(f"cannot read '{decl.name}': {exc.strerror}", decl.span) from None
         except UnicodeDecodeError as exc:
-            raise self._error(f"'{decl.name}' is not UTF-8 text (byte {exc.start})",
-                              decl.span) from None
+            raise self._error(
+                f"'{decl.name}' is not UTF-8 text (byte {exc.start})", decl.span
+            ) from None
         front_end = front_end_for(path)
         if front_end is not None:  # e.g. a hybrid systems model: its controller monitor
             text, _ = front_end.translate(text, key)
@@ -172,8 +190,11 @@ class _Resolver:
 
     def _decl_param(self, decl, program, importing):
         if decl.name in self.free_constants:
-            raise self._error(f"parameter '{decl.name}' is declared after '{decl.name}()' was "
-                              "used as a free constant: declare it first", decl.span)
+            raise self._error(
+                f"parameter '{decl.name}' is declared after '{decl.name}()' was "
+                "used as a free constant: declare it first",
+                decl.span,
+            )
         self._declare(decl.name, "parameter", decl.span)
         value = self.constant(decl.value, f"parameter {decl.name}")
         self.parameters[decl.name] = float(self.overrides.get(decl.name, value))
@@ -186,9 +207,11 @@ class _Resolver:
         for name, span in decl.value:
             clash = _post_base(name, states)
             if clash is not None:
-                raise self._error(f"state variable '{name}' is also how KeYmaera X writes the "
-                                  f"post-state of '{clash}' ({clash}+): rename one of them",
-                                  span)
+                raise self._error(
+                    f"state variable '{name}' is also how KeYmaera X writes the "
+                    f"post-state of '{clash}' ({clash}+): rename one of them",
+                    span,
+                )
 
     def _decl_def(self, decl, program, importing):
         self._declare(decl.name, "definition", decl.span)
@@ -209,12 +232,12 @@ class _Resolver:
         used = free_symbols(formula)
         pre = tuple(n for n in self.state if (n, False) in used)
         post = tuple(n for n in self.state if (n, True) in used)
-        witnesses = tuple(sorted((name, kind[1]) for name, kind in used
-                                 if isinstance(kind, tuple)))
+        witnesses = tuple(sorted((name, kind[1]) for name, kind in used if isinstance(kind, tuple)))
         params = tuple(n for n in self.parameters if (n, None) in used)
         constants = tuple(n for n in self.free_constants if (n, "free") in used)
-        monitor = Monitor(decl.name, formula, atoms, pre, post, params, witnesses, constants,
-                          decl.span)
+        monitor = Monitor(
+            decl.name, formula, atoms, pre, post, params, witnesses, constants, decl.span
+        )
         self._check_arguments(monitor, formula)
         self.monitors[decl.name] = monitor
 
@@ -230,8 +253,9 @@ class _Resolver:
             else:
                 continue
             if seen.setdefault(name, key) != key:
-                raise self._error(f"two symbols of monitor {monitor.name} are both written "
-                                  f"'{name}'", node.span)
+                raise self._error(
+                    f"two symbols of monitor {monitor.name} are both written '{name}'", node.span
+                )
 
     def _decl_scaling(self, decl, program, importing):
         self._declare(decl.name, "scaling function", decl.span)
@@ -247,8 +271,11 @@ class _Resolver:
         finally:
             self.bound_variable = None
         if pieces[-1].condition is not None:
-            raise self._error(f"scaling function {decl.name} needs a last case 'otherwise' "
-                              "so that it is defined for every r", pieces[-1].span)
+            raise self._error(
+                f"scaling function {decl.name} needs a last case 'otherwise' "
+                "so that it is defined for every r",
+                pieces[-1].span,
+            )
         for piece in pieces:
             for part in (piece.value, piece.condition):
                 self._only_the_argument(decl.name, function.variable, part)
@@ -259,15 +286,21 @@ class _Resolver:
         if node is None:
             return
         for sub in walk(node):
-            stray = (isinstance(sub, ast.Var) and (sub.name != variable or sub.post
-                                                   or sub.witness is not None)
-                     or isinstance(sub, ast.Param) and sub.free)
+            stray = (
+                isinstance(sub, ast.Var)
+                and (sub.name != variable or sub.post or sub.witness is not None)
+                or isinstance(sub, ast.Param)
+                and sub.free
+            )
             if stray:
                 what = "a free constant" if isinstance(sub, ast.Param) else "a state variable"
                 shown = sub.name if isinstance(sub, ast.Param) else sub.argument
-                raise self._error(f"scaling function {scaling} may use only its argument "
-                                  f"'{variable}' and declared parameters, but '{shown}' is "
-                                  f"{what}", sub.span)
+                raise self._error(
+                    f"scaling function {scaling} may use only its argument "
+                    f"'{variable}' and declared parameters, but '{shown}' is "
+                    f"{what}",
+                    sub.span,
+                )
 
     def _decl_safety(self, decl, program, importing):
         self._declare(decl.name, "safety reward", decl.span)
@@ -280,15 +313,18 @@ class _Resolver:
         options = dict(allowed)
         for name, value, span in reward.options:
             if name not in allowed:
-                raise self._error(f"{reward.kind} has no option '{name}'; options: "
-                                  + ", ".join(allowed), span)
+                raise self._error(
+                    f"{reward.kind} has no option '{name}'; options: " + ", ".join(allowed), span
+                )
             options[name] = self.constant(value, f"option {name}")
             if name == "gamma" and not 0.0 <= options[name] <= 1.0:
-                raise self._error(f"gamma is a discount factor in [0, 1], got "
-                                  f"{options[name]:g}", value.span)
+                raise self._error(
+                    f"gamma is a discount factor in [0, 1], got {options[name]:g}", value.span
+                )
         safety = self.safety(reward.safety)
-        self.rewards[decl.name] = Reward(reward.kind, decl.name, safety,
-                                         _monitor_of(safety), options, decl.span)
+        self.rewards[decl.name] = Reward(
+            reward.kind, decl.name, safety, _monitor_of(safety), options, decl.span
+        )
 
     # ----------------------------------------------------------------- safety
     def safety(self, expr: ast.SafetyExpr) -> ast.SafetyExpr:
@@ -313,8 +349,11 @@ class _Resolver:
         self._scaling_name(rule.scaling, rule.span)
         if rule.target is not None:
             return replace(rule, target=self.term(rule.target))
-        arguments = set(self.monitors[monitor].arguments) | set(self.state) | {
-            name + "post" for name in self.state}
+        arguments = (
+            set(self.monitors[monitor].arguments)
+            | set(self.state)
+            | {name + "post" for name in self.state}
+        )
         for name in sorted(rule.variables):
             if name not in arguments:
                 raise self._undefined(name, rule.span, self.state, "state variable")
@@ -335,10 +374,10 @@ class _Resolver:
         known_constants = len(self.free_constants)
         bound = self.term(term)
         del self.free_constants[known_constants:]  # `A()` here is no monitor argument
-        if any(isinstance(n, (ast.Var,)) or isinstance(n, ast.Param) and n.free
-               for n in walk(bound)):
-            raise self._error(f"{role} must be a constant (numbers and parameters only)",
-                              term.span)
+        if any(
+            isinstance(n, (ast.Var,)) or isinstance(n, ast.Param) and n.free for n in walk(bound)
+        ):
+            raise self._error(f"{role} must be a constant (numbers and parameters only)", term.span)
 
         value = float_value(bound, self.parameters, {})
         if not math.isfinite(value):
@@ -349,15 +388,17 @@ class _Resolver:
     def term(self, node):
         bound = self._bind(node)
         if isinstance(bound, ast.FORMULA_TYPES):
-            raise self._error(f"a term is needed here, but {self._what(node)} is a formula",
-                              node.span)
+            raise self._error(
+                f"a term is needed here, but {self._what(node)} is a formula", node.span
+            )
         return bound
 
     def formula(self, node):
         bound = self._bind(node)
         if isinstance(bound, ast.TERM_TYPES):
-            raise self._error(f"a formula is needed here, but {self._what(node)} is a term",
-                              node.span)
+            raise self._error(
+                f"a formula is needed here, but {self._what(node)} is a term", node.span
+            )
         return bound
 
     def _what(self, node) -> str:
@@ -374,8 +415,11 @@ class _Resolver:
             return self._reference(node)
         if isinstance(node, ast.Var):  # written `x+`
             if node.name not in self.state:
-                raise self._error(f"post-state variable '{node.name}+' has no pre-state "
-                                  f"counterpart: declare 'state {node.name};'", node.span)
+                raise self._error(
+                    f"post-state variable '{node.name}+' has no pre-state "
+                    f"counterpart: declare 'state {node.name};'",
+                    node.span,
+                )
         return None
 
     def _check_sorts(self, node):
@@ -392,14 +436,19 @@ class _Resolver:
             for child in children(sub):
                 kind = self._kind(child) if isinstance(child, ast.Ref) else None
                 if kind is not None and kind != wanted:
-                    raise self._error(f"a {wanted} is needed here, but '{child.name}' is a "
-                                      f"{kind}", child.span)
+                    raise self._error(
+                        f"a {wanted} is needed here, but '{child.name}' is a {kind}", child.span
+                    )
 
-    def _kind(self, ref: ast.Ref) -> Optional[str]:
-        """"term" or "formula" for what a name stands for; None if it is undefined."""
+    def _kind(self, ref: ast.Ref) -> str | None:
+        """ "term" or "formula" for what a name stands for; None if it is undefined."""
         seen = set()
-        while ref.name in self.definitions and ref.name != self.bound_variable \
-                and ref.name not in self.parameters and ref.name not in seen:
+        while (
+            ref.name in self.definitions
+            and ref.name != self.bound_variable
+            and ref.name not in self.parameters
+            and ref.name not in seen
+        ):
             seen.add(ref.name)
             body = self.definitions[ref.name]
             if not isinstance(body, ast.Ref):
@@ -407,9 +456,13 @@ class _Resolver:
             ref = body
         if ref.name in seen:
             return None  # a cycle: reported when the definitions are bound
-        known = (ref.name == self.bound_variable or ref.name in self.parameters
-                 or ref.name in self.state or ref.nullary_call
-                 or _post_base(ref.name, set(self.state)) is not None)
+        known = (
+            ref.name == self.bound_variable
+            or ref.name in self.parameters
+            or ref.name in self.state
+            or ref.nullary_call
+            or _post_base(ref.name, set(self.state)) is not None
+        )
         return "term" if known else None
 
     def _reference(self, node: ast.Ref):
@@ -432,30 +485,41 @@ class _Resolver:
         if node.nullary_call:
             return self._free_constant(node)
         if name.endswith("post") and len(name) > 4:
-            raise self._error(f"post-state variable '{name}' has no pre-state counterpart "
-                              f"'{name[:-4]}': declare 'state {name[:-4]};'", node.span)
+            raise self._error(
+                f"post-state variable '{name}' has no pre-state counterpart "
+                f"'{name[:-4]}': declare 'state {name[:-4]};'",
+                node.span,
+            )
         known = list(self.parameters) + self.state + list(self.definitions)
         error = self._undefined(name, node.span, known, "symbol")
         if difflib.get_close_matches(name, known, n=1):
             raise error
         # a monitor pasted from KeYmaera X writes its constants `S()`; bare, they need a home
-        raise self._error(f"undefined symbol '{name}': declare it (`state {name};` for a "
-                          f"variable, `param {name} = VALUE;` for a constant) or write it "
-                          f"`{name}()`, a free constant that becomes an argument as in "
-                          "KeYmaera X's monitors", node.span)
+        raise self._error(
+            f"undefined symbol '{name}': declare it (`state {name};` for a "
+            f"variable, `param {name} = VALUE;` for a constant) or write it "
+            f"`{name}()`, a free constant that becomes an argument as in "
+            "KeYmaera X's monitors",
+            node.span,
+        )
 
     def _free_constant(self, node: ast.Ref):
         """`A()` with no `param A`: a constant whose value is an argument (KeYmaera X's own
         generated monitors take the constants as a parameter record)."""
         name = node.name
         if self.bound_variable is not None:
-            raise self._error(f"undefined parameter '{name}': a scaling function may use "
-                              f"declared parameters only (declare 'param {name} = ...;')",
-                              node.span)
+            raise self._error(
+                f"undefined parameter '{name}': a scaling function may use "
+                f"declared parameters only (declare 'param {name} = ...;')",
+                node.span,
+            )
         if name in self.declared:
             kind, _ = self.declared[name]
-            raise self._error(f"'{name}()' is a constant in KeYmaera X syntax, but '{name}' is "
-                              f"declared as a {kind}", node.span)
+            raise self._error(
+                f"'{name}()' is a constant in KeYmaera X syntax, but '{name}' is "
+                f"declared as a {kind}",
+                node.span,
+            )
         if name not in self.free_constants:
             self.free_constants.append(name)
         return ast.Param(name, True, node.span)
@@ -483,19 +547,19 @@ class _Resolver:
                 if (used, self.bound_variable) in self.bound or state.get(used) == "done":
                     continue
                 if state.get(used) == "open":
-                    cycle = " -> ".join(path[path.index(used):] + [used])
+                    cycle = " -> ".join(path[path.index(used) :] + [used])
                     raise self._error(f"definition cycle: {cycle}", span)
                 state[used] = "open"
                 path.append(used)
-                stack.append((used, _definitions_in(self.definitions[used], self.definitions),
-                              0))
+                stack.append((used, _definitions_in(self.definitions[used], self.definitions), 0))
             elif name is not None:
                 state[name] = "done"
                 path.pop()
                 order.append(name)
         for name in order:
-            self.bound[(name, self.bound_variable)] = transform(self.definitions[name],
-                                                                self._bind_node)
+            self.bound[(name, self.bound_variable)] = transform(
+                self.definitions[name], self._bind_node
+            )
 
 
 # ------------------------------------------------------------------- helpers
@@ -514,8 +578,10 @@ def find_import(name: str, importing_file: str) -> Path:
     if relative.suffix != ".mx" and front_end_for(relative) is None:
         raise ImportRefused(f"cannot import '{name}': only {readable()} can be imported")
     if relative.is_absolute() or ".." in relative.parts or not relative.parts:
-        raise ImportRefused(f"cannot import '{name}': an import is a path relative to the "
-                            "importing file, inside its folder")
+        raise ImportRefused(
+            f"cannot import '{name}': an import is a path relative to the "
+            "importing file, inside its folder"
+        )
     folders = [LIBRARY]
     if not importing_file.startswith("<"):
         folders.insert(0, _resolved(importing_file).parent)
@@ -527,8 +593,9 @@ def find_import(name: str, importing_file: str) -> Path:
         except (OSError, ValueError) as error:  # a NUL byte, a path too long, a loop
             raise ImportRefused(f"cannot import '{name}': {error}") from None
         if not inside:
-            raise ImportRefused(f"cannot import '{name}': it leads outside {folder} "
-                                "(a symbolic link)")
+            raise ImportRefused(
+                f"cannot import '{name}': it leads outside {folder} (a symbolic link)"
+            )
         if found:
             return candidate
     looked = " and ".join(str(f) for f in folders[:-1]) or "nowhere else"
@@ -542,7 +609,7 @@ def _resolved(path: str) -> Path:
         return Path(path).absolute()
 
 
-def _post_base(name: str, states: set) -> Optional[str]:
+def _post_base(name: str, states: set) -> str | None:
     """The state variable x when `name` is KeYmaera X's `xpost`, else None."""
     if name.endswith("post") and name[:-4] in states:
         return name[:-4]
@@ -572,11 +639,10 @@ def _number_atoms(formula, sources: dict):
     def number(node, children):
         if isinstance(node, ast.Compare):
             span = node.span
-            text = sources.get(span.file, "")[span.start:span.end] if span else ""
+            text = sources.get(span.file, "")[span.start : span.end] if span else ""
             atoms.append(" ".join(text.split()))
             return replace(node, atom_id=len(atoms) - 1)
         return None
 
     numbered = transform(formula, number, leaves=ast.TERM_TYPES, shared=False)
     return numbered, tuple(atoms)
-

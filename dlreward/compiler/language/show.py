@@ -87,13 +87,15 @@ class MathPrinter(Printer):
     def _print_BinOp(self, node, left, right):
         strength = self.PRECEDENCE[node.op]
         if node.op == "^":  # right-associative
-            return Printed(f"{self.wrap(left, strength + 1)}^{self.wrap(right, strength)}",
-                           strength)
+            return Printed(
+                f"{self.wrap(left, strength + 1)}^{self.wrap(right, strength)}", strength
+            )
         right_strength = strength + 1 if node.op in "-/" else strength
         if node.op in "+-" and isinstance(node.right, ast.Neg):
             right_strength = ATOM  # `x - (-y)`, not `x - -y`
-        return Printed(f"{self.wrap(left, strength)} {node.op} "
-                       f"{self.wrap(right, right_strength)}", strength)
+        return Printed(
+            f"{self.wrap(left, strength)} {node.op} {self.wrap(right, right_strength)}", strength
+        )
 
     def _print_Call(self, node, args):
         return Printed(f"{node.function}({', '.join(a.text for a in args)})", ATOM)
@@ -123,13 +125,13 @@ class MathPrinter(Printer):
 
     def _print_Implies(self, node, left, right):
         strength = self.FORMULA["->"]
-        return Printed(f"{self.wrap(left, strength + 1)} -> {self.wrap(right, strength)}",
-                       strength)
+        return Printed(f"{self.wrap(left, strength + 1)} -> {self.wrap(right, strength)}", strength)
 
     def _print_Iff(self, node, left, right):
         strength = self.FORMULA["<->"]
-        return Printed(f"{self.wrap(left, strength + 1)} <-> {self.wrap(right, strength + 1)}",
-                       strength)
+        return Printed(
+            f"{self.wrap(left, strength + 1)} <-> {self.wrap(right, strength + 1)}", strength
+        )
 
     # ------------------------------------------------------ robustness trees
     def _print_Leaf(self, node, term):
@@ -192,16 +194,22 @@ def show_wrapped(node, width: int = 90, indent: str = "") -> str:
             name = "min" if isinstance(current, ast.Min) else "max"
             last = len(current.args) - 1
             todo = [("line", prefix + name + "(")]
-            todo += [("node", arg, inner, "," if i < last else "")
-                     for i, arg in enumerate(current.args)]
+            todo += [
+                ("node", arg, inner, "," if i < last else "") for i, arg in enumerate(current.args)
+            ]
             todo.append(("line", prefix + ")" + suffix))
         elif isinstance(current, ast.Guard):
-            todo = [("line", prefix + f"if {show(current.theta)} {current.op} 0:"),
-                    ("node", current.holds, inner, ""), ("line", prefix + "else:"),
-                    ("node", current.violated, inner, suffix)]
+            todo = [
+                ("line", prefix + f"if {show(current.theta)} {current.op} 0:"),
+                ("node", current.holds, inner, ""),
+                ("line", prefix + "else:"),
+                ("node", current.violated, inner, suffix),
+            ]
         else:
-            todo = [("node", part, prefix + ("  " if i == 0 else "| "), "")
-                    for i, part in enumerate(_disjuncts(current))]
+            todo = [
+                ("node", part, prefix + ("  " if i == 0 else "| "), "")
+                for i, part in enumerate(_disjuncts(current))
+            ]
         stack.extend(reversed(todo))
     return "\n".join(lines)
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
-from typing import Optional
 
 from . import ast
 from .functions import FUNCTIONS
@@ -22,7 +21,7 @@ from .traversal import Walker
 MAX_DENOMINATOR = 10**6
 
 
-def rational_exponent(term) -> Optional[Fraction]:
+def rational_exponent(term) -> Fraction | None:
     """The exponent as a fraction when it is written as a literal `k`, `-k`, `p/q` or `-(p/q)`.
 
     Only those shapes (constant work: a tower `x^x^...^x` is not folded at every level)."""
@@ -39,7 +38,7 @@ def rational_exponent(term) -> Optional[Fraction]:
     return sign * value
 
 
-def _signed_literal(term) -> Optional[Fraction]:
+def _signed_literal(term) -> Fraction | None:
     sign = 1
     if isinstance(term, ast.Neg):
         sign, term = -1, term.operand
@@ -50,7 +49,7 @@ def _signed_literal(term) -> Optional[Fraction]:
     return None if value is None else sign * value
 
 
-def real_power(base: float, exponent: float, rational: Optional[Fraction] = None) -> float:
+def real_power(base: float, exponent: float, rational: Fraction | None = None) -> float:
     """`base ^ exponent` over the reals (see the module docstring)."""
     if rational is not None and rational.denominator % 2 == 1 and base < 0:
         try:
@@ -59,7 +58,7 @@ def real_power(base: float, exponent: float, rational: Optional[Fraction] = None
             magnitude = math.inf
         return -magnitude if rational.numerator % 2 else magnitude
     try:
-        result = base ** exponent
+        result = base**exponent
     except ZeroDivisionError:
         return math.inf
     except OverflowError:
@@ -127,7 +126,7 @@ def number(value: Fraction):
     return ast.BinOp("/", number(Fraction(value.numerator)), number(Fraction(value.denominator)))
 
 
-def _decimal_text(value: Fraction) -> Optional[str]:
+def _decimal_text(value: Fraction) -> str | None:
     denominator, twos, fives = value.denominator, 0, 0
     while denominator % 2 == 0:
         denominator //= 2
@@ -138,6 +137,6 @@ def _decimal_text(value: Fraction) -> Optional[str]:
     if denominator != 1:
         return None
     digits = max(twos, fives)
-    scaled = value.numerator * 10 ** digits // value.denominator
+    scaled = value.numerator * 10**digits // value.denominator
     text = str(scaled).rjust(digits + 1, "0")
     return f"{text[:-digits]}.{text[-digits:]}".rstrip("0").rstrip(".") if digits else text

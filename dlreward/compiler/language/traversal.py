@@ -19,7 +19,7 @@ on an explicit stack too.
 
 from __future__ import annotations
 
-from typing import Callable, Iterator
+from collections.abc import Callable, Iterator
 
 from .ast import TERM_TYPES, Atom, Node, Param, Var
 
@@ -50,7 +50,7 @@ def with_children(node, new: tuple):
     for name in type(node).CHILDREN:
         value = getattr(node, name)
         if isinstance(value, tuple):
-            replacement = tuple(new[position:position + len(value)])
+            replacement = tuple(new[position : position + len(value)])
             position += len(value)
         elif value is None:
             continue
@@ -66,8 +66,14 @@ def with_children(node, new: tuple):
     return type(node)(**kwargs)
 
 
-def fold(root, visit: Callable, memo: dict = None, leaves: tuple = (), shared: bool = True,
-         expand: Callable = None):
+def fold(
+    root,
+    visit: Callable,
+    memo: dict = None,
+    leaves: tuple = (),
+    shared: bool = True,
+    expand: Callable = None,
+):
     """`visit(node, child_results)` bottom-up over the tree at `root`; its value at the root.
 
     Nodes of the types in `leaves` are visited without descending into them (a pass over a
@@ -89,16 +95,19 @@ def fold(root, visit: Callable, memo: dict = None, leaves: tuple = (), shared: b
             if shared and id(current) in memo:
                 results.append(memo[id(current)])
                 continue
-            kids = expand(current) if isinstance(current, Node) and not isinstance(
-                current, leaves) else ()
+            kids = (
+                expand(current)
+                if isinstance(current, Node) and not isinstance(current, leaves)
+                else ()
+            )
             if kids:
                 stack.append((current, kids))
                 stack.extend((k, None) for k in reversed(kids))
                 continue
             arguments = ()
         else:
-            arguments = tuple(results[len(results) - len(kids):])
-            del results[len(results) - len(kids):]
+            arguments = tuple(results[len(results) - len(kids) :])
+            del results[len(results) - len(kids) :]
         value = visit(current, arguments)
         results.append(value)
         if shared:
@@ -199,11 +208,17 @@ class Walker:
         for klass in reversed(cls.__mro__):
             for name, method in vars(klass).items():
                 if name.startswith(cls.PREFIX) and callable(method):
-                    cls._rules[name[len(cls.PREFIX):]] = method
+                    cls._rules[name[len(cls.PREFIX) :]] = method
 
     def walk(self, root, memo: dict = None):
-        return fold(root, self.dispatch, memo=memo, leaves=self.LEAVES, shared=self.SHARED,
-                    expand=self.expand)
+        return fold(
+            root,
+            self.dispatch,
+            memo=memo,
+            leaves=self.LEAVES,
+            shared=self.SHARED,
+            expand=self.expand,
+        )
 
     def expand(self, node) -> tuple:
         """The children this walker descends into (`children`, unless a walker sees the tree
@@ -214,8 +229,7 @@ class Walker:
         """The method for `node`'s type; `UnknownNode` if there is none."""
         rule = self._rules.get(type(node).__name__)
         if rule is None and not isinstance(node, self.LEAVES):
-            raise UnknownNode(f"{type(self).__name__} has no rule for a "
-                              f"{type(node).__name__} node")
+            raise UnknownNode(f"{type(self).__name__} has no rule for a {type(node).__name__} node")
         return rule
 
     def dispatch(self, node, results):

@@ -19,8 +19,14 @@ from ..language import ast
 from ..language.traversal import Walker, children
 
 # `θ op η` -> (normal operator, whether the difference is η − θ instead of θ − η)
-_ATOM_FORMS = {">=": (">=", False), "<=": (">=", True), ">": (">", False),
-               "<": (">", True), "=": ("=", False), "!=": ("!=", False)}
+_ATOM_FORMS = {
+    ">=": (">=", False),
+    "<=": (">=", True),
+    ">": (">", False),
+    "<": (">", True),
+    "=": ("=", False),
+    "!=": ("!=", False),
+}
 
 
 def normalise(formula: ast.Formula, atom_texts: tuple = ()) -> ast.Formula:
@@ -42,8 +48,7 @@ class _Normaliser(Walker):
 
     def walk_Compare(self, node, parts):
         op, swapped = _ATOM_FORMS[node.op]
-        theta = (difference(node.right, node.left) if swapped
-                 else difference(node.left, node.right))
+        theta = difference(node.right, node.left) if swapped else difference(node.left, node.right)
         texts = self.atom_texts
         source = texts[node.atom_id] if 0 <= node.atom_id < len(texts) else ""
         return ast.Atom(op, theta, node.atom_id, source)
@@ -69,8 +74,9 @@ class _Normaliser(Walker):
 
     def walk_Iff(self, node, parts):
         left, right = parts
-        return disjunction((conjunction((left, right)),
-                            conjunction((ast.Not(left), ast.Not(right)))))
+        return disjunction(
+            (conjunction((left, right)), conjunction((ast.Not(left), ast.Not(right))))
+        )
 
 
 def difference(left: ast.Term, right: ast.Term) -> ast.Term:

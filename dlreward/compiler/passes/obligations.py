@@ -40,7 +40,6 @@ import signal
 import threading
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Optional
 
 import mpmath
 import sympy
@@ -53,8 +52,7 @@ from ..language.terms import float_value, rational_exponent
 from ..language.traversal import Walker, children, size, state_arguments, walk
 
 # What sympy is given at all; beyond these the property is tested by sampling.
-WORK_BOUNDS = {"nodes": 200, "degree": 12, "exponent": 64, "denominator": 12,
-               "constant": 1e15}
+WORK_BOUNDS = {"nodes": 200, "degree": 12, "exponent": 64, "denominator": 12, "constant": 1e15}
 RUNAWAY_SECONDS = 120.0  # not a limit on the proof: a guard against a sympy defect
 
 
@@ -78,8 +76,16 @@ def discharge(function: ast.ScalingFunction, parameters: dict, source: str = "")
                 _prove(function, parameters, analysis)
         except _Undecidable as undecided:
             reason = _shorten(str(undecided))
-        except (ArithmeticError, RecursionError, ValueError, TypeError, AttributeError,
-                NotImplementedError, KeyError, IndexError) as failure:
+        except (
+            ArithmeticError,
+            RecursionError,
+            ValueError,
+            TypeError,
+            AttributeError,
+            NotImplementedError,
+            KeyError,
+            IndexError,
+        ) as failure:
             # sympy fails in many ways on inputs it does not support
             reason = _shorten(f"{type(failure).__name__}: {failure}")
     for r in sorted(analysis.suspects, key=_simplicity) + analysis.singular:
@@ -91,14 +97,18 @@ def discharge(function: ast.ScalingFunction, parameters: dict, source: str = "")
     points = _sample_points(function, parameters)
     for r in points:
         judge.refute_at(r, source)
-    return Obligation(function.name, "tested", f"sampled {len(points)} points incl. case "
-                      f"boundaries; not proved: {reason}")
+    return Obligation(
+        function.name,
+        "tested",
+        f"sampled {len(points)} points incl. case boundaries; not proved: {reason}",
+    )
 
 
-def beyond_work_bounds(function: ast.ScalingFunction, parameters: dict) -> Optional[str]:
+def beyond_work_bounds(function: ast.ScalingFunction, parameters: dict) -> str | None:
     """Why sympy is not asked to prove `function` (None: it is). Cheap and deterministic."""
-    parts = [p.value for p in function.pieces] + [p.condition for p in function.pieces
-                                                  if p.condition is not None]
+    parts = [p.value for p in function.pieces] + [
+        p.condition for p in function.pieces if p.condition is not None
+    ]
     nodes = sum(size(part) for part in parts)
     if nodes > WORK_BOUNDS["nodes"]:
         return f"beyond the proof's work bounds ({nodes} nodes > {WORK_BOUNDS['nodes']})"
@@ -108,13 +118,18 @@ def beyond_work_bounds(function: ast.ScalingFunction, parameters: dict) -> Optio
                 rational = rational_exponent(node.right)
                 if rational is None:
                     return "beyond the proof's work bounds (an exponent that is not a number)"
-                if abs(rational.numerator) > WORK_BOUNDS["exponent"] or \
-                        rational.denominator > WORK_BOUNDS["denominator"]:
+                if (
+                    abs(rational.numerator) > WORK_BOUNDS["exponent"]
+                    or rational.denominator > WORK_BOUNDS["denominator"]
+                ):
                     return f"beyond the proof's work bounds (the exponent {rational})"
             elif isinstance(node, ast.Num) and abs(node.value) > WORK_BOUNDS["constant"]:
                 return f"beyond the proof's work bounds (the constant {node.text or node.value})"
-            elif isinstance(node, ast.Param) and not node.free and \
-                    abs(parameters.get(node.name, 0.0)) > WORK_BOUNDS["constant"]:
+            elif (
+                isinstance(node, ast.Param)
+                and not node.free
+                and abs(parameters.get(node.name, 0.0)) > WORK_BOUNDS["constant"]
+            ):
                 return f"beyond the proof's work bounds (parameter {node.name})"
         degree = _degree(part)
         if degree > WORK_BOUNDS["degree"]:
@@ -127,8 +142,7 @@ def _has_huge_power(term) -> bool:
     for node in walk(term):
         if isinstance(node, ast.BinOp) and node.op == "^":
             rational = rational_exponent(node.right)
-            if rational is None or abs(rational.numerator) > 10**4 or \
-                    rational.denominator > 10**4:
+            if rational is None or abs(rational.numerator) > 10**4 or rational.denominator > 10**4:
                 return True
     return False
 
@@ -180,7 +194,7 @@ def apply_scaling(function: ast.ScalingFunction, r: float, parameters: dict) -> 
 # ------------------------------------------------------------ numeric semantics
 
 
-def case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> Optional[ast.Piece]:
+def case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> ast.Piece | None:
     state = {function.variable: r}
     for piece in function.pieces:
         if piece.condition is None or _holds(piece.condition, parameters, state):
@@ -281,8 +295,10 @@ class _Judge:
             shown += " (no real value)"
         if r == 0:
             return f"scaling function {name} breaks Def. 4: {shown}, but {name}(0) must be 0"
-        return (f"scaling function {name} breaks Def. 4: {shown}, "
-                f"but {name}(r)*r must be > 0 for r != 0")
+        return (
+            f"scaling function {name} breaks Def. 4: {shown}, "
+            f"but {name}(r)*r must be > 0 for r != 0"
+        )
 
 
 def _simplicity(r: float) -> tuple:
@@ -291,7 +307,7 @@ def _simplicity(r: float) -> tuple:
 
 
 def _shorten(reason: str, limit: int = 200) -> str:
-    return reason if len(reason) <= limit else reason[:limit - 3] + "..."
+    return reason if len(reason) <= limit else reason[: limit - 3] + "..."
 
 
 def _show(x: float) -> str:
@@ -352,8 +368,9 @@ def _check_case(value, region, singular, context, analysis: _Analysis) -> None:
     """Def. 4 for one case's value on its region, the singular points excepted."""
     s = sympy.Symbol("s", positive=True)
     positive = _plain(sympy.Intersection(region, sympy.Interval.open(0, S.Infinity)), "a region")
-    negative = _plain(sympy.Intersection(region, sympy.Interval.open(S.NegativeInfinity, 0)),
-                      "a region")
+    negative = _plain(
+        sympy.Intersection(region, sympy.Interval.open(S.NegativeInfinity, 0)), "a region"
+    )
     if positive != S.EmptySet:
         wrong = _solve(value.subs(context.r, s) <= 0, s, positive)
         analysis.suspects += _suspects(sympy.Complement(wrong, singular))
@@ -413,8 +430,9 @@ def _plain(found, what: str):
     if isinstance(found, sympy.FiniteSet) and all(p.is_real for p in found):
         return found
     if isinstance(found, sympy.ConditionSet):
-        raise _Undecidable(f"sympy could not solve {found.condition} over "
-                           f"{_show_set(found.base_set)}")
+        raise _Undecidable(
+            f"sympy could not solve {found.condition} over {_show_set(found.base_set)}"
+        )
     raise _Undecidable(f"sympy could not reduce {what} to intervals")
 
 
@@ -510,8 +528,7 @@ class SympyTranslation(Walker):
 
     def walk_Var(self, node, results):
         if node.name != self.variable or node.post or node.witness is not None:
-            raise _Undecidable(f"the variable {node.argument} is not the argument of the "
-                               "function")
+            raise _Undecidable(f"the variable {node.argument} is not the argument of the function")
         return self.r
 
     def walk_Param(self, node, results):
@@ -548,12 +565,12 @@ class SympyTranslation(Walker):
         if exponent.is_negative:
             self.hazards.append(sympy.Eq(base, 0))  # 0 ^ negative: inf in the float semantics
         if exponent.is_integer:
-            return base ** exponent
+            return base**exponent
         if rational is not None and rational.denominator % 2 == 1:
             # the real root: sign(x)^p |x|^(p/q), negative for negative x when p is odd
             return sympy.sign(base) ** (rational.numerator % 2) * sympy.Abs(base) ** exponent
         self.hazards.append(base < 0)  # an even root of a negative number: NaN
-        return base ** exponent
+        return base**exponent
 
     # -- formulas, as sets of reals
     def walk_Compare(self, node, results):
@@ -583,8 +600,9 @@ class SympyTranslation(Walker):
 
     def walk_Iff(self, node, results):
         left, right = results
-        return sympy.Union(sympy.Intersection(left, right),
-                           sympy.Complement(S.Reals, sympy.Union(left, right)))
+        return sympy.Union(
+            sympy.Intersection(left, right), sympy.Complement(S.Reals, sympy.Union(left, right))
+        )
 
 
 def _exact(value: float):
@@ -594,8 +612,14 @@ def _exact(value: float):
     return sympy.Rational(repr(float(value)))
 
 
-_RELATIONS = {"=": sympy.Eq, "!=": sympy.Ne, "<": sympy.Lt, "<=": sympy.Le, ">": sympy.Gt,
-              ">=": sympy.Ge}
+_RELATIONS = {
+    "=": sympy.Eq,
+    "!=": sympy.Ne,
+    "<": sympy.Lt,
+    "<=": sympy.Le,
+    ">": sympy.Gt,
+    ">=": sympy.Ge,
+}
 
 
 # --------------------------------------------------------------------- sampling
@@ -629,11 +653,16 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> set:
     The constants in the comparisons (`r > -1` gives -1), and, where sympy answers within a
     second, the roots of `left - right` of every comparison.
     """
-    comparisons = [c for piece in function.pieces if piece.condition is not None
-                   for c in walk(piece.condition, leaves=ast.TERM_TYPES)
-                   if isinstance(c, ast.Compare)]
-    found = {v for c in comparisons for side in (c.left, c.right)
-             for v in _constants(side, parameters)}
+    comparisons = [
+        c
+        for piece in function.pieces
+        if piece.condition is not None
+        for c in walk(piece.condition, leaves=ast.TERM_TYPES)
+        if isinstance(c, ast.Compare)
+    ]
+    found = {
+        v for c in comparisons for side in (c.left, c.right) for v in _constants(side, parameters)
+    }
     if beyond_work_bounds(function, parameters) is None:
         printer = SympyTranslation(function.variable, parameters)
         for c in comparisons:
@@ -643,8 +672,7 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> set:
                 roots = sympy.solveset(sympy.Eq(left, right), printer.r, S.Reals)
                 if isinstance(roots, sympy.FiniteSet):
                     found.update(float(root) for root in roots if root.is_real)
-            except (_Undecidable, ArithmeticError, ValueError, TypeError,
-                    NotImplementedError):
+            except (_Undecidable, ArithmeticError, ValueError, TypeError, NotImplementedError):
                 continue  # the constants alone still give a useful grid
     return {b for b in found if math.isfinite(b)}
 
@@ -678,8 +706,11 @@ def _time_limit(seconds: float, function: ast.ScalingFunction, source: str):
     Where a SIGALRM timer is not ours to use (off the main thread, or while another timer
     runs), the block runs unguarded rather than disturbing someone else's alarm.
     """
-    usable = (hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
-              and signal.getitimer(signal.ITIMER_REAL)[0] == 0)
+    usable = (
+        hasattr(signal, "setitimer")
+        and threading.current_thread() is threading.main_thread()
+        and signal.getitimer(signal.ITIMER_REAL)[0] == 0
+    )
     if not usable:
         yield
         return
@@ -695,9 +726,12 @@ def _time_limit(seconds: float, function: ast.ScalingFunction, source: str):
         signal.setitimer(signal.ITIMER_REAL, seconds)
         yield
     except _Runaway:
-        raise error_at(f"the proof of Def. 4 for {function.name} ran for {seconds:g} s inside "
-                       "the proof's work bounds (a sympy defect); please report it",
-                       function.span, source) from None
+        raise error_at(
+            f"the proof of Def. 4 for {function.name} ran for {seconds:g} s inside "
+            "the proof's work bounds (a sympy defect); please report it",
+            function.span,
+            source,
+        ) from None
     finally:
         armed[0] = False
         signal.setitimer(signal.ITIMER_REAL, 0)

@@ -21,14 +21,12 @@ Def. 2 and Lemma 1 keeps holding for any τ, since verdict and Q read equality t
 
 from __future__ import annotations
 
-from typing import Optional
-
 from ..language import ast
 from ..language.traversal import Walker, state_arguments, transform
 from .normalise import is_equality
 
 
-def robustness(formula: ast.Formula, tolerance: Optional[float] = None) -> ast.Robustness:
+def robustness(formula: ast.Formula, tolerance: float | None = None) -> ast.Robustness:
     """Q(formula) as a robustness tree (Def. 2)."""
     return _Robustness(tolerance).walk(formula)[0]
 
@@ -38,7 +36,7 @@ class _Robustness(Walker):
 
     LEAVES = ast.TERM_TYPES
 
-    def __init__(self, tolerance: Optional[float]):
+    def __init__(self, tolerance: float | None):
         self.tolerance = tolerance
 
     def walk_Atom(self, node, pairs):
@@ -60,8 +58,7 @@ class _Robustness(Walker):
 
 def is_constant_conjunct(node) -> bool:
     """An inequality atom over constants only: the same truth in every state."""
-    return (isinstance(node, ast.Atom) and node.op in (">=", ">")
-            and not state_arguments(node.theta))
+    return isinstance(node, ast.Atom) and node.op in (">=", ">") and not state_arguments(node.theta)
 
 
 def negate_term(term: ast.Term) -> ast.Term:
@@ -93,9 +90,13 @@ def _shared_guards_first(kind, args: tuple) -> ast.Robustness:
     evaluates both sides of every guard, then evaluates that chain once, not once per
     disjunct."""
     first = args[0]
-    if not (isinstance(first, ast.Guard) and all(
+    if not (
+        isinstance(first, ast.Guard)
+        and all(
             isinstance(a, ast.Guard) and a.op == first.op and a.theta == first.theta
-            for a in args[1:])):
+            for a in args[1:]
+        )
+    ):
         return kind(args)
     violated = _without_atom_ids(first.violated)
     if any(_without_atom_ids(a.violated) != violated for a in args[1:]):
@@ -106,6 +107,7 @@ def _shared_guards_first(kind, args: tuple) -> ast.Robustness:
 
 def _without_atom_ids(tree) -> ast.Robustness:
     """`tree` with every atom id -1: the same values, whichever atom they are read from."""
+
     def rewrite(node, results):
         if isinstance(node, ast.Leaf):
             return ast.Leaf(node.term, -1)
@@ -116,7 +118,7 @@ def _without_atom_ids(tree) -> ast.Robustness:
     return transform(tree, rewrite, leaves=ast.TERM_TYPES)
 
 
-def _shifted(theta: ast.Term, shift: Optional[float]) -> ast.Term:
+def _shifted(theta: ast.Term, shift: float | None) -> ast.Term:
     """θ + shift (θ itself without a tolerance)."""
     if not shift:
         return theta
@@ -137,15 +139,23 @@ def _atom(atom: ast.Atom, tolerance) -> tuple:
 
 def _equality(atom: ast.Atom, tolerance) -> ast.Robustness:
     """Q(θ = 0) = min(θ, −θ) = −|θ| (with τ: min(θ + τ, −θ + τ) = τ − |θ|)."""
-    return minimum((ast.Leaf(_shifted(atom.theta, tolerance), atom.atom_id),
-                    ast.Leaf(_shifted(negate_term(atom.theta), tolerance), atom.atom_id)))
+    return minimum(
+        (
+            ast.Leaf(_shifted(atom.theta, tolerance), atom.atom_id),
+            ast.Leaf(_shifted(negate_term(atom.theta), tolerance), atom.atom_id),
+        )
+    )
 
 
 def _negated_equality(atom: ast.Atom, tolerance) -> ast.Robustness:
     """−Q(θ = 0) = Q(θ ≠ 0) = max(θ, −θ) = |θ| (with τ: max(θ − τ, −θ − τ) = |θ| − τ)."""
     shift = -tolerance if tolerance else None
-    return maximum((ast.Leaf(_shifted(atom.theta, shift), atom.atom_id),
-                    ast.Leaf(_shifted(negate_term(atom.theta), shift), atom.atom_id)))
+    return maximum(
+        (
+            ast.Leaf(_shifted(atom.theta, shift), atom.atom_id),
+            ast.Leaf(_shifted(negate_term(atom.theta), shift), atom.atom_id),
+        )
+    )
 
 
 def _conjunction(parts: tuple, pairs: tuple, tolerance) -> tuple:

@@ -13,8 +13,8 @@ Entry point: `build_rewards(model, robustness_of)`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 from ..errors import MxError, error_at
 from ..language import ast
@@ -37,16 +37,15 @@ class RewardFunction:
     kind: str  # "logical_constraint" | "potential_shaping"
     monitor: str
     safety: ast.Robustness
-    delta: Optional[float] = None  # logical_constraint: offset form when set
+    delta: float | None = None  # logical_constraint: offset form when set
     gamma: float = 1.0  # potential_shaping: discount of the potential difference
 
     @property
     def formula(self) -> str:
         """The reward as math, for `dlreward show --stage reward` and docstrings."""
         if self.kind == "logical_constraint":
-            penalty = (f"min(R_S, 0) - {abs(self.delta):g}" if self.delta is not None
-                       else "R_S")
-            return (f"R_G if {self.monitor}(s0, s1) else R_G + {penalty}")
+            penalty = f"min(R_S, 0) - {abs(self.delta):g}" if self.delta is not None else "R_S"
+            return f"R_G if {self.monitor}(s0, s1) else R_G + {penalty}"
         return f"R + {self.gamma:g}*Φ(s') - Φ(s),  Φ = R_S of the transition into the state"
 
 
@@ -54,21 +53,24 @@ def build_rewards(model, robustness_of: Callable[[str], ast.Robustness]):
     """(safety rewards by name, reward functions by name) of a resolved model."""
 
     def error(message: str, span) -> MxError:  # positioned in the file that wrote the rule
-        return error_at(message, span, model.sources.get(span.file, model.source)
-                        if span is not None else "")
+        return error_at(
+            message, span, model.sources.get(span.file, model.source) if span is not None else ""
+        )
 
-    safeties = {name: SafetyReward(name, _monitor(expr), scale(expr, robustness_of, error))
-                for name, expr in model.safeties.items()}
+    safeties = {
+        name: SafetyReward(name, _monitor(expr), scale(expr, robustness_of, error))
+        for name, expr in model.safeties.items()
+    }
     rewards = {}
     for name, reward in model.rewards.items():
         tree = scale(reward.safety, robustness_of, error)
         if reward.kind == "logical_constraint":
             delta = reward.options.get("delta")
-            rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree,
-                                           delta=delta)
+            rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree, delta=delta)
         else:
-            rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree,
-                                           gamma=reward.options["gamma"])
+            rewards[name] = RewardFunction(
+                name, reward.kind, reward.monitor, tree, gamma=reward.options["gamma"]
+            )
     return safeties, rewards
 
 

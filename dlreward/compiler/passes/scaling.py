@@ -18,15 +18,16 @@ statement after Def. 5.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from ..language import ast
 from ..language.show import show
 from ..language.traversal import Walker, state_arguments
 
 
-def scale(expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness],
-          error: Callable = None):
+def scale(
+    expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness], error: Callable = None
+):
     """The robustness tree of a resolved safety expression. `error(message, span)` makes the
     user error of a component-wise rule that scales no leaf (`componentwise`)."""
     if isinstance(expr, ast.QOf):
@@ -52,14 +53,22 @@ def componentwise(tree: ast.Robustness, rules: tuple, error: Callable = None) ->
 
 
 def _unmatched(rule: ast.ScaleRule, leaves: list) -> str:
-    what = (f"{{{', '.join(_spelled(v) for v in sorted(rule.variables))}}}"
-            if rule.target is None else "(" + show(rule.target) + ")")
+    what = (
+        f"{{{', '.join(_spelled(v) for v in sorted(rule.variables))}}}"
+        if rule.target is None
+        else "(" + show(rule.target) + ")"
+    )
     reads = sorted({_spelled(v) for leaf in leaves for v in state_arguments(leaf)})
-    why = ("no leaf is that term" if rule.target is not None else
-           "no leaf reads only variables of that set")
-    return (f"'{rule.scaling} on {what}' scales no leaf of the safety reward ({why}, or an "
-            f"earlier rule took it; its leaves read {', '.join(reads) or 'no variable'}): "
-            "the rule would change nothing")
+    why = (
+        "no leaf is that term"
+        if rule.target is not None
+        else "no leaf reads only variables of that set"
+    )
+    return (
+        f"'{rule.scaling} on {what}' scales no leaf of the safety reward ({why}, or an "
+        f"earlier rule took it; its leaves read {', '.join(reads) or 'no variable'}): "
+        "the rule would change nothing"
+    )
 
 
 def _spelled(argument: str) -> str:

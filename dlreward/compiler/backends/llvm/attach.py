@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import base64
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from ...driver import Compiled
 from ..model import Family, Function, ModuleBuilder, build_family
@@ -73,21 +73,44 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
             function.driver = llvm_driver(function)
             used[function.driver] = True
     names = [name for name in LLVM_DRIVERS if name in used]
-    drivers = {f"{prefix}_{name}": [(role, walk, trees[tree]) for role, walk, tree in
-                                    LLVM_DRIVERS[name][0]] for name in names}
+    drivers = {
+        f"{prefix}_{name}": [
+            (role, walk, trees[tree]) for role, walk, tree in LLVM_DRIVERS[name][0]
+        ]
+        for name in names
+    }
     if family.deciding:
         drivers[f"{prefix}_components"] = [
-            (f"k{k}", "q", q) for k, q in enumerate(family.component_trees)]
+            (f"k{k}", "q", q) for k, q in enumerate(family.component_trees)
+        ]
     width = emit_llvm.WIDE  # not the host's choice (`default_width`): the module's bytes
     # must not depend on where it was compiled; without AVX-512 LLVM splits each vector in two
     try:
-        text, programs = emit_llvm.emit_drivers(compiled, family.monitor, family.tree,
-                                                drivers, width)
+        text, programs = emit_llvm.emit_drivers(
+            compiled, family.monitor, family.tree, drivers, width
+        )
     except emit_llvm.Unsupported:
-        numba = build_family(family.name, family.owner, cm, family.tree, compiled.model,
-                             builder.namespace, builder.scaling_parameters, builder.dialect)
-        for name in ("statements", "verdict", "value", "atom_lines", "atom", "components",
-                     "checksum_lines", "atom_statements", "atom_checksum"):
+        numba = build_family(
+            family.name,
+            family.owner,
+            cm,
+            family.tree,
+            compiled.model,
+            builder.namespace,
+            builder.scaling_parameters,
+            builder.dialect,
+        )
+        for name in (
+            "statements",
+            "verdict",
+            "value",
+            "atom_lines",
+            "atom",
+            "components",
+            "checksum_lines",
+            "atom_statements",
+            "atom_checksum",
+        ):
             setattr(family, name, getattr(numba, name))
         family.large = False
         return
@@ -95,19 +118,34 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
     listed = []
     for name in names:
         kinds = "".join(_LLVM_KINDS[role] for role, _, _ in LLVM_DRIVERS[name][0]) + "f"
-        listed.append(dict(
-            name=name, symbol=f"{prefix}_{name}", kinds=kinds, unpack=LLVM_DRIVERS[name][1],
-            dtypes="(" + "".join({"b": "_np.bool_, ", "f": "_np.float64, ",
-                                  "i": "_np.int64, "}[k] for k in kinds) + ")",
-            convert=", ".join(f"_bool(_v[{k}])" if kind == "b" else f"_v[{k}]"
-                              for k, kind in enumerate(kinds))))
+        listed.append(
+            dict(
+                name=name,
+                symbol=f"{prefix}_{name}",
+                kinds=kinds,
+                unpack=LLVM_DRIVERS[name][1],
+                dtypes="("
+                + "".join(
+                    {"b": "_np.bool_, ", "f": "_np.float64, ", "i": "_np.int64, "}[k] for k in kinds
+                )
+                + ")",
+                convert=", ".join(
+                    f"_bool(_v[{k}])" if kind == "b" else f"_v[{k}]" for k, kind in enumerate(kinds)
+                ),
+            )
+        )
     family.llvm = dict(
-        variable=f"{family.name}_llvm", symbols=tuple(drivers), drivers=listed,
+        variable=f"{family.name}_llvm",
+        symbols=tuple(drivers),
+        drivers=listed,
         unpack={name: LLVM_DRIVERS[name][1] for name in names},
-        lines=[packed[i:i + IR_LINE] for i in range(0, len(packed), IR_LINE)],
+        lines=[packed[i : i + IR_LINE] for i in range(0, len(packed), IR_LINE)],
         components=f"{prefix}_components" if family.deciding else "",
-        count=len(family.component_trees), width=width,
-        text=text, programs=programs)  # for the self-check (`verify`), not the template
+        count=len(family.component_trees),
+        width=width,
+        text=text,
+        programs=programs,
+    )  # for the self-check (`verify`), not the template
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@ from .emit import interpret
 
 # What the template's llvmlite path adds (`large_families.attach_llvm`): allowed only in a module
 # that has a family compiled that way.
-LLVM_TEMPLATE_NAMES = frozenset("""
+LLVM_TEMPLATE_NAMES = frozenset(
+    """
 CFUNCTYPE IndexError OSError Target _IndexError _LLVM_ENGINES _OSError _bool _finite_float
 _llvm_buffers _llvm_directory _llvm_load _llvm_row _llvm_run _open _repr _rows _str _v add
 addressof append b64decode base base64 binding bool buffer buffers c_double c_int64 c_int8
@@ -25,7 +26,9 @@ llvm_version_info llvmlite.binding machine makedirs module o open os outputs par
 partial path places pointers pool pop prototype replace repr s set_object_cache setdefault
 sha256 store stored str stream symbol target_data text triple types where write zlib power
 W_OK abspath access configured here
-""".split())  # `power`: `_np.power` in a check
+""".split()
+)  # `power`: `_np.power` in a check
+
 
 def check_ir(context: dict) -> None:
     """Every large family's LLVM module parses and passes LLVM's verifier."""
@@ -36,8 +39,7 @@ def check_ir(context: dict) -> None:
             try:
                 llvm.parse_assembly(family.llvm["text"]).verify()
             except RuntimeError as error:
-                raise CompilerBug(f"the LLVM IR of {family.owner} is not valid: "
-                                  f"{error}") from None
+                raise CompilerBug(f"the LLVM IR of {family.owner} is not valid: {error}") from None
 
 
 def interpreting_loader(context: dict):
@@ -69,10 +71,11 @@ def interpreting_loader(context: dict):
         family = programs[symbol]
 
         def kernel(columns, parameters, rows, outputs):
-            columns, parameters, outputs = address(columns), address(parameters), \
-                address(outputs)
-            arrays = [array(pointer_at(columns, j), numpy.float64, rows).copy()
-                      for j in range(len(family.arguments))]
+            columns, parameters, outputs = address(columns), address(parameters), address(outputs)
+            arrays = [
+                array(pointer_at(columns, j), numpy.float64, rows).copy()
+                for j in range(len(family.arguments))
+            ]
             values = array(parameters, numpy.float64, len(family.parameters)).tolist()
             key = (symbol, rows, tuple(a.tobytes() for a in arrays), tuple(values))
             if key not in memo:

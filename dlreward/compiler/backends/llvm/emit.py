@@ -75,7 +75,6 @@ import math
 import struct
 import time
 from dataclasses import dataclass, field
-from typing import Optional
 
 from ...language import ast
 from ...language.functions import FUNCTIONS, hidden_operands
@@ -154,8 +153,9 @@ class Lowering:
     """Trees of one family -> operations of a `KernelProgram` (the semantics listed in the module
     docstring live here)."""
 
-    def __init__(self, arguments: tuple, parameters: tuple, tolerance, scalings: dict,
-                 checked: set):
+    def __init__(
+        self, arguments: tuple, parameters: tuple, tolerance, scalings: dict, checked: set
+    ):
         self.program = KernelProgram()
         self.column = {name: i for i, name in enumerate(arguments)}
         self.parameter = {name: i for i, name in enumerate(parameters)}
@@ -175,20 +175,25 @@ class Lowering:
         p = self.program
         zero_or_nan = p.op("f", "-", (value, value))
         k = next(self.next_chain)
-        self.chains[k] = zero_or_nan if self.chains[k] is None else p.op(
-            "f", "+", (self.chains[k], zero_or_nan))
+        self.chains[k] = (
+            zero_or_nan if self.chains[k] is None else p.op("f", "+", (self.chains[k], zero_or_nan))
+        )
 
     def checksum(self) -> int:
         chains = [c for c in self.chains if c is not None]
         if not chains:
             return self.program.constant("f", 0.0)
         while len(chains) > 1:
-            chains = [self.program.op("f", "+", (chains[i], chains[i + 1]))
-                      if i + 1 < len(chains) else chains[i] for i in range(0, len(chains), 2)]
+            chains = [
+                self.program.op("f", "+", (chains[i], chains[i + 1]))
+                if i + 1 < len(chains)
+                else chains[i]
+                for i in range(0, len(chains), 2)
+            ]
         return chains[0]
 
     # -- terms
-    def term(self, node, environment: Optional[dict] = None) -> int:
+    def term(self, node, environment: dict | None = None) -> int:
         """The value of a term. `environment`: a scaling function's variable -> value (its
         terms get a memo of their own, so that its variable is never a state variable)."""
         memo = self.term_memo if environment is None else {}
@@ -238,14 +243,15 @@ class Lowering:
             n = int(rational)
             if 0 <= n < 2**31:
                 return self.integer_power(base, n)
-            if -2**31 < n < 0:
+            if -(2**31) < n < 0:
                 return p.op("f", "/", (p.constant("f", 1.0), self.integer_power(base, -n)))
             return p.op("f", "pow", (base, p.constant("f", float(n))))
         if rational is not None and rational == 1 / 3:  # the printer's `_np.cbrt` case
             raise Unsupported("x^(1/3) spelt as a float literal (numpy's cbrt)")
         if rational is not None and rational.denominator % 2 == 1:
-            magnitude = p.op("f", "pow", (p.op("f", "abs", (base,)),
-                                          p.constant("f", float(rational))))
+            magnitude = p.op(
+                "f", "pow", (p.op("f", "abs", (base,)), p.constant("f", float(rational)))
+            )
             if rational.numerator % 2 == 0:
                 return magnitude
             negative = p.op("b", "fcmp", (base, p.constant("f", 0.0)), "olt")
@@ -296,8 +302,9 @@ class Lowering:
         if op in (">=", ">"):
             return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), _COMPARE[op])
         if self.tolerance:
-            return p.op("b", "fcmp", (p.op("f", "abs", (theta,)),
-                                      p.constant("f", self.tolerance)), "ole")
+            return p.op(
+                "b", "fcmp", (p.op("f", "abs", (theta,)), p.constant("f", self.tolerance)), "ole"
+            )
         return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), "oeq")
 
     def atom(self, node: ast.Atom) -> int:
@@ -308,8 +315,12 @@ class Lowering:
             return self.holds(theta, node.op)
         if node.op == "!=":
             if self.tolerance:
-                return p.op("b", "fcmp", (p.op("f", "abs", (theta,)),
-                                          p.constant("f", self.tolerance)), "ogt")
+                return p.op(
+                    "b",
+                    "fcmp",
+                    (p.op("f", "abs", (theta,)), p.constant("f", self.tolerance)),
+                    "ogt",
+                )
             return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), "une")
         raise Unsupported(f"atom operator {node.op!r}")
 
@@ -348,8 +359,9 @@ class _Condition(Condition):
     def walk_Compare(self, node, results):
         left = self.lowering.term(node.left, self.environment)
         right = self.lowering.term(node.right, self.environment)
-        return self.program.op("b", "fcmp", (left, right),
-                               _COMPARE["==" if node.op == "=" else node.op])
+        return self.program.op(
+            "b", "fcmp", (left, right), _COMPARE["==" if node.op == "=" else node.op]
+        )
 
     def walk_Truth(self, node, results):
         return self.program.constant("b", node.value)
@@ -622,14 +634,18 @@ class _Deciding(_Tree):
         p = self.program
         (best, atom), (candidate, candidate_atom) = accumulator, value
         better = p.op("b", "fcmp", (candidate, best), order)
-        return (p.op("f", "select", (better, candidate, best)),
-                p.op("i", "select", (better, candidate_atom, atom)))
+        return (
+            p.op("f", "select", (better, candidate, best)),
+            p.op("i", "select", (better, candidate_atom, atom)),
+        )
 
     def finish_Guard(self, node, accumulator):
         p = self.program
         condition, holds, violated = accumulator
-        return (p.op("f", "select", (condition, holds[0], violated[0])),
-                p.op("i", "select", (condition, holds[1], violated[1])))
+        return (
+            p.op("f", "select", (condition, holds[0], violated[0])),
+            p.op("i", "select", (condition, holds[1], violated[1])),
+        )
 
     def finish_Scaled(self, node, accumulator):
         return self.scaled(node, accumulator[0]), accumulator[1]
@@ -647,8 +663,9 @@ def _checked_nodes(atoms, roots) -> set:
         if isinstance(node, ast.Scaled):
             checked.add(node)
         hidden = hidden_operands(node)
-        checked.update(kid for index, kid in enumerate(children(node))
-                       if index in hidden and ast.compound(kid))
+        checked.update(
+            kid for index, kid in enumerate(children(node)) if index in hidden and ast.compound(kid)
+        )
     return checked
 
 
@@ -664,7 +681,7 @@ class LoweredFamily:
     outputs: dict  # "verdict" / "q" / "checksum" / "atom" -> value
 
 
-def family_signature(compiled, monitor: Optional[str] = None, tree=None) -> tuple:
+def family_signature(compiled, monitor: str | None = None, tree=None) -> tuple:
     """(monitor name, CompiledMonitor, tree, scalings used, parameters read): the parameters in
     declaration order, as the numba family takes them (the monitor's and its scalings')."""
     model = compiled.model
@@ -685,19 +702,23 @@ def family_signature(compiled, monitor: Optional[str] = None, tree=None) -> tupl
     return name, cm, tree, scalings, parameters
 
 
-def lower_family(compiled, monitor: Optional[str] = None, tree=None,
-                 mode: str = "robustness") -> LoweredFamily:
+def lower_family(
+    compiled, monitor: str | None = None, tree=None, mode: str = "robustness"
+) -> LoweredFamily:
     """The operations of one kernel of the family (monitor, tree); `tree` defaults to Q of the
     monitor (a scaled safety reward's tree may be given instead)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}")
     name, cm, tree, _, _ = family_signature(compiled, monitor, tree)
-    wanted = {"robustness": [("q", "q", tree)], "verdict": [("verdict", "verdict", cm.normal)],
-              "deciding": [("atom", "deciding", tree)]}[mode]
+    wanted = {
+        "robustness": [("q", "q", tree)],
+        "verdict": [("verdict", "verdict", cm.normal)],
+        "deciding": [("atom", "deciding", tree)],
+    }[mode]
     return lower_outputs(compiled, name, tree, wanted)
 
 
-def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> LoweredFamily:
+def lower_outputs(compiled, monitor: str | None, tree, wanted: list) -> LoweredFamily:
     """The operations computing several outputs of the family (monitor, tree) at once:
     `wanted` = [(role, walk, root)] with walk "verdict" (a normalised formula), "q" (a
     robustness tree) or "deciding" (a robustness tree; its atom id is the output), each the
@@ -707,9 +728,13 @@ def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Lower
     name, cm, tree, scalings, parameters = family_signature(compiled, monitor, tree)
     atoms = distinct_atoms(cm.normal)
     roots = [root for _, _, root in wanted]
-    lowering = Lowering(cm.monitor.arguments, parameters, model.tolerance, scalings,
-                        _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree]
-                                       + roots))
+    lowering = Lowering(
+        cm.monitor.arguments,
+        parameters,
+        model.tolerance,
+        scalings,
+        _checked_nodes(atoms, [a.theta for a in atoms] + [cm.normal, tree] + roots),
+    )
     p = lowering.program
     for argument in cm.monitor.arguments:  # every argument is checked, read or not
         lowering.add_to_checksum(p.op("f", "arg", (), lowering.column[argument]))
@@ -732,8 +757,14 @@ def lower_outputs(compiled, monitor: Optional[str], tree, wanted: list) -> Lower
         outputs[role] = results[role][1] if kind == "deciding" else results[role]
     outputs["checksum"] = lowering.checksum()
     _eliminate_dead(p, outputs.values())
-    return LoweredFamily(name, cm.monitor.arguments, parameters,
-                  tuple(float(model.parameters[q]) for q in parameters), p, outputs)
+    return LoweredFamily(
+        name,
+        cm.monitor.arguments,
+        parameters,
+        tuple(float(model.parameters[q]) for q in parameters),
+        p,
+        outputs,
+    )
 
 
 def _subset(family: LoweredFamily, roles: list) -> LoweredFamily:
@@ -741,11 +772,13 @@ def _subset(family: LoweredFamily, roles: list) -> LoweredFamily:
     constants shared with `family`)."""
     outputs = {role: family.outputs[role] for role in roles}
     outputs["checksum"] = family.outputs["checksum"]
-    program = KernelProgram(family.program.types, family.program.constants,
-                      list(family.program.ops), family.program.cse)
+    program = KernelProgram(
+        family.program.types, family.program.constants, list(family.program.ops), family.program.cse
+    )
     _eliminate_dead(program, outputs.values())
-    return LoweredFamily(family.monitor, family.arguments, family.parameters, family.defaults,
-                  program, outputs)
+    return LoweredFamily(
+        family.monitor, family.arguments, family.parameters, family.defaults, program, outputs
+    )
 
 
 def _eliminate_dead(program: KernelProgram, roots) -> None:
@@ -775,7 +808,7 @@ def _remaining(lowering: Lowering, q: _Q, atoms, tree):
 
 
 def _float_text(value: float) -> str:
-    return "0x%016X" % struct.unpack("<Q", struct.pack("<d", float(value)))[0]
+    return "0x{:016X}".format(struct.unpack("<Q", struct.pack("<d", float(value)))[0])
 
 
 def _float_binary(op: str):
@@ -785,7 +818,9 @@ def _float_binary(op: str):
 def _call(name: str, arity: int):
     return lambda ir, args, attribute, kind: (
         f"call {ir.vf} @{ir.intrinsic(name, arity)}("
-        + ", ".join(f"{ir.vf} {a}" for a in args) + ")")
+        + ", ".join(f"{ir.vf} {a}" for a in args)
+        + ")"
+    )
 
 
 # One operation of a `KernelProgram` as the right-hand side of its LLVM instruction, by operation
@@ -797,7 +832,8 @@ _INSTRUCTIONS = {
     "pow": _call("pow", 2),
     "fcmp": lambda ir, args, attribute, kind: f"fcmp {attribute} {ir.vf} {args[0]}, {args[1]}",
     "select": lambda ir, args, attribute, kind: (
-        f"select {ir.vb} {args[0]}, {ir.vtype(kind)} {args[1]}, {ir.vtype(kind)} {args[2]}"),
+        f"select {ir.vb} {args[0]}, {ir.vtype(kind)} {args[1]}, {ir.vtype(kind)} {args[2]}"
+    ),
     "and": lambda ir, args, attribute, kind: f"and {ir.vb} {args[0]}, {args[1]}",
     "or": lambda ir, args, attribute, kind: f"or {ir.vb} {args[0]}, {args[1]}",
     "not": lambda ir, args, attribute, kind: f"xor {ir.vb} {args[0]}, {ir.splat('b', True)}",
@@ -810,7 +846,7 @@ class _ChunkValues:
     this chunk by its name, an argument or parameter loaded at its first use, a value of an
     earlier chunk read from its slot at its first use."""
 
-    def __init__(self, ir: "_IR", slots: dict, lines: list):
+    def __init__(self, ir: _IR, slots: dict, lines: list):
         self.ir, self.slots, self.lines = ir, slots, lines
         self.known: set = set()
 
@@ -820,8 +856,9 @@ class _ChunkValues:
             return self.ir.splat(program.types[value], program.constants[value])
         if value not in self.known:
             self.known.add(value)
-            self.lines += (self.load_input(value) if value in self.ir.arg_ops
-                           else self.load_slot(value))
+            self.lines += (
+                self.load_input(value) if value in self.ir.arg_ops else self.load_slot(value)
+            )
         return f"%v{value}"
 
     def load_input(self, value: int) -> list:
@@ -829,23 +866,29 @@ class _ChunkValues:
         ir = self.ir
         _, code, _, index = ir.arg_ops[value]
         if code == "arg":
-            return [f"  %p{value} = getelementptr ptr, ptr %cols, i64 {index}",
-                    f"  %c{value} = load ptr, ptr %p{value}, align 8",
-                    f"  %a{value} = getelementptr double, ptr %c{value}, i64 %row",
-                    f"  %v{value} = load {ir.vf}, ptr %a{value}, align 8"]
-        return [f"  %p{value} = getelementptr double, ptr %params, i64 {index}",
-                f"  %e{value} = load double, ptr %p{value}, align 8",
-                f"  %i{value} = insertelement {ir.vf} poison, double %e{value}, i64 0",
-                f"  %v{value} = shufflevector {ir.vf} %i{value}, {ir.vf} poison, "
-                f"<{ir.width} x i32> zeroinitializer"]
+            return [
+                f"  %p{value} = getelementptr ptr, ptr %cols, i64 {index}",
+                f"  %c{value} = load ptr, ptr %p{value}, align 8",
+                f"  %a{value} = getelementptr double, ptr %c{value}, i64 %row",
+                f"  %v{value} = load {ir.vf}, ptr %a{value}, align 8",
+            ]
+        return [
+            f"  %p{value} = getelementptr double, ptr %params, i64 {index}",
+            f"  %e{value} = load double, ptr %p{value}, align 8",
+            f"  %i{value} = insertelement {ir.vf} poison, double %e{value}, i64 0",
+            f"  %v{value} = shufflevector {ir.vf} %i{value}, {ir.vf} poison, "
+            f"<{ir.width} x i32> zeroinitializer",
+        ]
 
     def load_slot(self, value: int) -> list:
         """A value an earlier chunk stored (a Boolean vector as i8 lanes)."""
         ir, kind = self.ir, self.ir.family.program.types[value]
         lines = [f"  %s{value} = getelementptr {ir.vi}, ptr %s, i64 {self.slots[value]}"]
         if kind == "b":
-            return lines + [f"  %w{value} = load {ir.v8}, ptr %s{value}, align 8",
-                            f"  %v{value} = trunc {ir.v8} %w{value} to {ir.vb}"]
+            return lines + [
+                f"  %w{value} = load {ir.v8}, ptr %s{value}, align 8",
+                f"  %v{value} = trunc {ir.v8} %w{value} to {ir.vb}",
+            ]
         return lines + [f"  %v{value} = load {ir.vtype(kind)}, ptr %s{value}, align 8"]
 
 
@@ -889,7 +932,7 @@ class _IR:
         ops = [op for op in program.ops if op[1] not in ("arg", "param")]
         chunks = []
         for start in range(0, len(ops), self.chunk_ops):
-            chunks.append(ops[start:start + self.chunk_ops])
+            chunks.append(ops[start : start + self.chunk_ops])
         if not chunks:
             chunks.append([])
         last_use = {}
@@ -923,9 +966,11 @@ class _IR:
         """`void name.c<index>(cols, params, row, s)`: the operations of `piece` on the rows
         %row .. %row + width - 1, reading values of earlier chunks from their slots in `s`
         and storing there those a later chunk or the driver reads (`slots`)."""
-        lines = [f"define internal void @{self.name}.c{index}(ptr noalias %cols, "
-                 f"ptr noalias %params, i64 %row, ptr noalias %s) noinline nounwind {{",
-                 "entry:"]
+        lines = [
+            f"define internal void @{self.name}.c{index}(ptr noalias %cols, "
+            f"ptr noalias %params, i64 %row, ptr noalias %s) noinline nounwind {{",
+            "entry:",
+        ]
         values = _ChunkValues(self, slots, lines)
         for value_id, code, operands, attribute in piece:
             kind = self.family.program.types[value_id]
@@ -936,14 +981,20 @@ class _IR:
             lines.append(f"  %v{value_id} = {instruction(self, arguments, attribute, kind)}")
             values.known.add(value_id)
             if value_id in slots:
-                lines += self.store_slot(f"%s{value_id}", f"%w{value_id}", f"%v{value_id}",
-                                         kind, slots[value_id])
+                lines += self.store_slot(
+                    f"%s{value_id}", f"%w{value_id}", f"%v{value_id}", kind, slots[value_id]
+                )
         if index == self.last_chunk:  # outputs that are constants or arguments: stored here
             program = self.family.program
             for value in dict.fromkeys(self.family.outputs.values()):  # each once
                 if value in program.constants or value in self.arg_ops:
-                    lines += self.store_slot(f"%o{value}", f"%z{value}", values.ref(value),
-                                             program.types[value], slots[value])
+                    lines += self.store_slot(
+                        f"%o{value}",
+                        f"%z{value}",
+                        values.ref(value),
+                        program.types[value],
+                        slots[value],
+                    )
         lines += ["  ret void", "}"]
         return "\n".join(lines)
 
@@ -951,8 +1002,10 @@ class _IR:
         """Store `value` into its slot (a Boolean vector widened to i8 lanes, `widened`)."""
         lines = [f"  {address} = getelementptr {self.vi}, ptr %s, i64 {slot}"]
         if kind == "b":
-            return lines + [f"  {widened} = zext {self.vb} {value} to {self.v8}",
-                            f"  store {self.v8} {widened}, ptr {address}, align 8"]
+            return lines + [
+                f"  {widened} = zext {self.vb} {value} to {self.v8}",
+                f"  store {self.v8} {widened}, ptr {address}, align 8",
+            ]
         return lines + [f"  store {self.vtype(kind)} {value}, ptr {address}, align 8"]
 
     # -- driver
@@ -964,14 +1017,14 @@ class _IR:
         """(the chunk functions and the driver, without declarations; statistics)."""
         chunks, slots, count = self.chunks()
         self.last_chunk = len(chunks) - 1
-        bodies = [self.chunk_function(i, piece, slots)
-                  for i, piece in enumerate(chunks)]
+        bodies = [self.chunk_function(i, piece, slots) for i, piece in enumerate(chunks)]
         if self.mode == "outputs":
             driver = self.outputs_driver(len(chunks), slots, count)
         else:
             driver = self.driver(len(chunks), slots, count)
         return "\n\n".join(bodies + [driver]), dict(
-            chunks=len(chunks), slots=count, operations=len(self.family.program.ops))
+            chunks=len(chunks), slots=count, operations=len(self.family.program.ops)
+        )
 
     def driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
         """`i64 name(cols, params, n, out)`: the family's result (`mode`) for rows 0 .. n-1 into
@@ -983,8 +1036,12 @@ class _IR:
         calls = self.chunk_calls(chunk_count)
         lines += calls
         lines += self.store_vector(*self.row_result("m", slots, lines))
-        lines += ["latch:", f"  %inext = add i64 %i, {self.width}",
-                  "  store i64 %inext, ptr %islot, align 8", "  br label %head"]
+        lines += [
+            "latch:",
+            f"  %inext = add i64 %i, {self.width}",
+            "  store i64 %inext, ptr %islot, align 8",
+            "  br label %head",
+        ]
         lines += self.padded_tail(columns, calls, "%final")
         lines += self.store_tail(*self.row_result("t", slots, lines))
         lines.append("}")
@@ -1000,39 +1057,47 @@ class _IR:
         `bad_lanes`, the vector of lanes seen bad) and the loop head over the whole vectors,
         rows %i .. %i + width - 1 of %nv; `out` names its output parameter."""
         W, vi, v8 = self.width, self.vi, self.v8
-        lines = [f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
-                 f"ptr noalias {out}) nounwind {{",
-                 "entry:",
-                 f"  %s = alloca {vi}, i64 {slot_count}, align 32",
-                 f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
-                 f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
-                 "  %islot = alloca i64, align 8"]
+        lines = [
+            f"define i64 @{self.name}(ptr noalias %cols, ptr noalias %params, i64 %n, "
+            f"ptr noalias {out}) nounwind {{",
+            "entry:",
+            f"  %s = alloca {vi}, i64 {slot_count}, align 32",
+            f"  %pad = alloca double, i64 {max(columns, 1) * W}, align 32",
+            f"  %padp = alloca ptr, i64 {max(columns, 1)}, align 8",
+            "  %islot = alloca i64, align 8",
+        ]
         if bad_lanes:
             lines.append(f"  %badslot = alloca {v8}, align 8")
         lines.append("  store i64 0, ptr %islot, align 8")
         if bad_lanes:
             lines.append(f"  store {v8} zeroinitializer, ptr %badslot, align 8")
-        return lines + [f"  %nv = and i64 %n, {-W}",
-                        "  br label %head",
-                        "head:",
-                        "  %i = load i64, ptr %islot, align 8",
-                        "  %more = icmp slt i64 %i, %nv",
-                        "  br i1 %more, label %body, label %tail",
-                        "body:"]
+        return lines + [
+            f"  %nv = and i64 %n, {-W}",
+            "  br label %head",
+            "head:",
+            "  %i = load i64, ptr %islot, align 8",
+            "  %more = icmp slt i64 %i, %nv",
+            "  br i1 %more, label %body, label %tail",
+            "body:",
+        ]
 
     def chunk_calls(self, chunk_count: int) -> list:
         """The calls of the chunk functions on the vector of rows at %i."""
-        return [f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
-                for k in range(chunk_count)]
+        return [
+            f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
+            for k in range(chunk_count)
+        ]
 
     def lanes_before_rem(self, prefix: str, name: str) -> list:
         """`%<name>`: the lanes of the padded block that hold one of the %rem rows left."""
         W, vi = self.width, self.vi
         lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
-        return [f"  %{prefix}remi = insertelement {vi} poison, i64 %rem, i64 0",
-                f"  %{prefix}rems = shufflevector {vi} %{prefix}remi, {vi} poison, "
-                f"<{W} x i32> zeroinitializer",
-                f"  %{name} = icmp ult {vi} {lanes}, %{prefix}rems"]
+        return [
+            f"  %{prefix}remi = insertelement {vi} poison, i64 %rem, i64 0",
+            f"  %{prefix}rems = shufflevector {vi} %{prefix}remi, {vi} poison, "
+            f"<{W} x i32> zeroinitializer",
+            f"  %{name} = icmp ult {vi} {lanes}, %{prefix}rems",
+        ]
 
     def row_result(self, prefix: str, slots: dict, lines: list) -> tuple:
         """Append to `lines` the loads of the family's outputs from their slots and the result
@@ -1041,16 +1106,13 @@ class _IR:
         found = {}
         for role, value in self.family.outputs.items():
             kind = self.family.program.types[value]
-            lines.append(f"  %{prefix}{role}.p = getelementptr {vi}, ptr %s, "
-                         f"i64 {slots[value]}")
+            lines.append(f"  %{prefix}{role}.p = getelementptr {vi}, ptr %s, i64 {slots[value]}")
             if kind == "b":
-                lines.append(f"  %{prefix}{role}.w = load {v8}, ptr %{prefix}{role}.p, "
-                             "align 8")
+                lines.append(f"  %{prefix}{role}.w = load {v8}, ptr %{prefix}{role}.p, align 8")
                 found[role] = (f"%{prefix}{role}.w", v8)
             else:
                 t = self.vtype(kind)
-                lines.append(f"  %{prefix}{role} = load {t}, ptr %{prefix}{role}.p, "
-                             "align 8")
+                lines.append(f"  %{prefix}{role} = load {t}, ptr %{prefix}{role}.p, align 8")
                 found[role] = (f"%{prefix}{role}", t)
         c = found["checksum"][0]
         if self.mode == "robustness":
@@ -1061,22 +1123,25 @@ class _IR:
         lines.append(f"  %{prefix}bad = fcmp une {vf} {c}, {self.splat('f', 0.0)}")
         return found["verdict" if self.mode == "verdict" else "atom"] + (f"%{prefix}bad",)
 
-    def lane_stores(self, prefix: str, vector: str, vtype: str, base: str, count: str,
-                    after: str) -> list:
+    def lane_stores(
+        self, prefix: str, vector: str, vtype: str, base: str, count: str, after: str
+    ) -> list:
         """Store lanes 0 .. count-1 of `vector` at out[base + lane], then go to `after`."""
         lines = [f"  br label %{prefix}l0"]
         for lane in range(self.width):
             nxt = f"{prefix}l{lane + 1}" if lane + 1 < self.width else after
-            lines += [f"{prefix}l{lane}:",
-                      f"  %{prefix}k{lane} = icmp slt i64 {lane}, {count}",
-                      f"  br i1 %{prefix}k{lane}, label %{prefix}d{lane}, label %{after}",
-                      f"{prefix}d{lane}:",
-                      f"  %{prefix}e{lane} = extractelement {vtype} {vector}, i64 {lane}",
-                      f"  %{prefix}r{lane} = add i64 {base}, {lane}",
-                      f"  %{prefix}a{lane} = getelementptr {self.element}, ptr %out, "
-                      f"i64 %{prefix}r{lane}",
-                      f"  store {self.element} %{prefix}e{lane}, ptr %{prefix}a{lane}, align 1",
-                      f"  br label %{nxt}"]
+            lines += [
+                f"{prefix}l{lane}:",
+                f"  %{prefix}k{lane} = icmp slt i64 {lane}, {count}",
+                f"  br i1 %{prefix}k{lane}, label %{prefix}d{lane}, label %{after}",
+                f"{prefix}d{lane}:",
+                f"  %{prefix}e{lane} = extractelement {vtype} {vector}, i64 {lane}",
+                f"  %{prefix}r{lane} = add i64 {base}, {lane}",
+                f"  %{prefix}a{lane} = getelementptr {self.element}, ptr %out, "
+                f"i64 %{prefix}r{lane}",
+                f"  store {self.element} %{prefix}e{lane}, ptr %{prefix}a{lane}, align 1",
+                f"  br label %{nxt}",
+            ]
         return lines
 
     def store_vector(self, vector: str, vtype: str, bad: str) -> list:
@@ -1086,26 +1151,30 @@ class _IR:
         W, vf, vb, v8 = self.width, self.vf, self.vb, self.v8
         lines = [f"  %mout = getelementptr {self.element}, ptr %out, i64 %i"]
         if self.mode == "robustness":
-            return lines + [f"  store {vf} {vector}, ptr %mout, align 1",
-                            f"  %mbad8 = zext {vb} {bad} to {v8}",
-                            f"  %mold = load {v8}, ptr %badslot, align 8",
-                            f"  %mnew = or {v8} %mold, %mbad8",
-                            f"  store {v8} %mnew, ptr %badslot, align 8",
-                            "  br label %latch"]
+            return lines + [
+                f"  store {vf} {vector}, ptr %mout, align 1",
+                f"  %mbad8 = zext {vb} {bad} to {v8}",
+                f"  %mold = load {v8}, ptr %badslot, align 8",
+                f"  %mnew = or {v8} %mold, %mbad8",
+                f"  store {v8} %mnew, ptr %badslot, align 8",
+                "  br label %latch",
+            ]
         self.declarations.add(f"declare i{W} @llvm.cttz.i{W}(i{W}, i1)")
-        return lines + [f"  %mmask = bitcast {vb} {bad} to i{W}",
-                        f"  %many = icmp ne i{W} %mmask, 0",
-                        "  br i1 %many, label %mfail, label %mfull",
-                        "mfull:",
-                        f"  store {vtype} {vector}, ptr %mout, align 1",
-                        "  br label %latch",
-                        "mfail:",
-                        f"  %mfirst = call i{W} @llvm.cttz.i{W}(i{W} %mmask, i1 true)",
-                        f"  %mk = zext i{W} %mfirst to i64",
-                        "  %mret = add i64 %i, %mk",
-                        *self.lane_stores("mf", vector, vtype, "%i", "%mk", "mdone"),
-                        "mdone:",
-                        "  ret i64 %mret"]
+        return lines + [
+            f"  %mmask = bitcast {vb} {bad} to i{W}",
+            f"  %many = icmp ne i{W} %mmask, 0",
+            "  br i1 %many, label %mfail, label %mfull",
+            "mfull:",
+            f"  store {vtype} {vector}, ptr %mout, align 1",
+            "  br label %latch",
+            "mfail:",
+            f"  %mfirst = call i{W} @llvm.cttz.i{W}(i{W} %mmask, i1 true)",
+            f"  %mk = zext i{W} %mfirst to i64",
+            "  %mret = add i64 %i, %mk",
+            *self.lane_stores("mf", vector, vtype, "%i", "%mk", "mdone"),
+            "mdone:",
+            "  ret i64 %mret",
+        ]
 
     def store_tail(self, vector: str, vtype: str, bad: str) -> list:
         """The padded block's result: its first %rem lanes into out[%nv ..], the lanes past
@@ -1113,43 +1182,61 @@ class _IR:
         W, vb, v8 = self.width, self.vb, self.v8
         lines = self.lanes_before_rem("t", "tvalid") + [f"  %tbadv = and {vb} {bad}, %tvalid"]
         if self.mode == "robustness":
-            return lines + [f"  %tbad8 = zext {vb} %tbadv to {v8}",
-                            f"  %told = load {v8}, ptr %badslot, align 8",
-                            f"  %tnew = or {v8} %told, %tbad8",
-                            f"  store {v8} %tnew, ptr %badslot, align 8",
-                            *self.lane_stores("tf", vector, vtype, "%nv", "%rem", "final"),
-                            *self.first_nan_row()]
-        return lines + [f"  %tmask = bitcast {vb} %tbadv to i{W}",
-                        f"  %tany = icmp ne i{W} %tmask, 0",
-                        f"  %tfirst = call i{W} @llvm.cttz.i{W}(i{W} %tmask, i1 false)",
-                        f"  %tk0 = zext i{W} %tfirst to i64",
-                        "  %tk = select i1 %tany, i64 %tk0, i64 %rem",
-                        "  %tbadrow = add i64 %nv, %tk",
-                        "  %tret = select i1 %tany, i64 %tbadrow, i64 -1",
-                        *self.lane_stores("tf", vector, vtype, "%nv", "%tk", "tdone"),
-                        "tdone:", "  ret i64 %tret", "final:", "  ret i64 -1"]
+            return lines + [
+                f"  %tbad8 = zext {vb} %tbadv to {v8}",
+                f"  %told = load {v8}, ptr %badslot, align 8",
+                f"  %tnew = or {v8} %told, %tbad8",
+                f"  store {v8} %tnew, ptr %badslot, align 8",
+                *self.lane_stores("tf", vector, vtype, "%nv", "%rem", "final"),
+                *self.first_nan_row(),
+            ]
+        return lines + [
+            f"  %tmask = bitcast {vb} %tbadv to i{W}",
+            f"  %tany = icmp ne i{W} %tmask, 0",
+            f"  %tfirst = call i{W} @llvm.cttz.i{W}(i{W} %tmask, i1 false)",
+            f"  %tk0 = zext i{W} %tfirst to i64",
+            "  %tk = select i1 %tany, i64 %tk0, i64 %rem",
+            "  %tbadrow = add i64 %nv, %tk",
+            "  %tret = select i1 %tany, i64 %tbadrow, i64 -1",
+            *self.lane_stores("tf", vector, vtype, "%nv", "%tk", "tdone"),
+            "tdone:",
+            "  ret i64 %tret",
+            "final:",
+            "  ret i64 -1",
+        ]
 
     def first_nan_row(self) -> list:
         """A robustness driver's end (`final:`): -1 if no lane was ever NaN, else a scan of
         `out` for the first NaN row (the vectors kept only whether one was)."""
         W, vb, v8 = self.width, self.vb, self.v8
-        return ["final:", f"  %fbad = load {v8}, ptr %badslot, align 8",
-                f"  %fbadb = icmp ne {v8} %fbad, zeroinitializer",
-                f"  %fmask = bitcast {vb} %fbadb to i{W}",
-                f"  %fany = icmp ne i{W} %fmask, 0",
-                "  br i1 %fany, label %scan, label %none",
-                "none:", "  ret i64 -1",
-                "scan:", "  store i64 0, ptr %islot, align 8", "  br label %shead",
-                "shead:", "  %j = load i64, ptr %islot, align 8",
-                "  %jmore = icmp slt i64 %j, %n",
-                "  br i1 %jmore, label %sbody, label %none",
-                "sbody:", "  %ja = getelementptr double, ptr %out, i64 %j",
-                "  %jv = load double, ptr %ja, align 8",
-                "  %jn = fcmp uno double %jv, %jv",
-                "  br i1 %jn, label %sfound, label %snext",
-                "sfound:", "  ret i64 %j",
-                "snext:", "  %j1 = add i64 %j, 1", "  store i64 %j1, ptr %islot, align 8",
-                "  br label %shead"]
+        return [
+            "final:",
+            f"  %fbad = load {v8}, ptr %badslot, align 8",
+            f"  %fbadb = icmp ne {v8} %fbad, zeroinitializer",
+            f"  %fmask = bitcast {vb} %fbadb to i{W}",
+            f"  %fany = icmp ne i{W} %fmask, 0",
+            "  br i1 %fany, label %scan, label %none",
+            "none:",
+            "  ret i64 -1",
+            "scan:",
+            "  store i64 0, ptr %islot, align 8",
+            "  br label %shead",
+            "shead:",
+            "  %j = load i64, ptr %islot, align 8",
+            "  %jmore = icmp slt i64 %j, %n",
+            "  br i1 %jmore, label %sbody, label %none",
+            "sbody:",
+            "  %ja = getelementptr double, ptr %out, i64 %j",
+            "  %jv = load double, ptr %ja, align 8",
+            "  %jn = fcmp uno double %jv, %jv",
+            "  br i1 %jn, label %sfound, label %snext",
+            "sfound:",
+            "  ret i64 %j",
+            "snext:",
+            "  %j1 = add i64 %j, 1",
+            "  store i64 %j1, ptr %islot, align 8",
+            "  br label %shead",
+        ]
 
     def outputs_driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
         """`i64 name(cols, params, n, outs)`: every output of the family (`outputs`, in order)
@@ -1160,26 +1247,34 @@ class _IR:
         W = self.width
         columns = len(self.family.arguments)
         roles = list(self.family.outputs)
-        groups = [roles[k:k + OUTPUT_GROUP] for k in range(0, len(roles), OUTPUT_GROUP)]
+        groups = [roles[k : k + OUTPUT_GROUP] for k in range(0, len(roles), OUTPUT_GROUP)]
         functions = []
         for g, group in enumerate(groups):
             first = g * OUTPUT_GROUP
-            functions.append(self.store_function(f"{self.name}.o{g}", group, first, slots,
-                                                 masked=False))
-            functions.append(self.store_function(f"{self.name}.m{g}", group, first, slots,
-                                                 masked=True))
+            functions.append(
+                self.store_function(f"{self.name}.o{g}", group, first, slots, masked=False)
+            )
+            functions.append(
+                self.store_function(f"{self.name}.m{g}", group, first, slots, masked=True)
+            )
         lines = self.driver_entry(slot_count, columns, "%outs", bad_lanes=False)
         calls = self.chunk_calls(chunk_count)
         lines += calls
-        lines += [f"  call void @{self.name}.o{g}(ptr %s, ptr %outs, i64 %i)"
-                  for g in range(len(groups))]
-        lines += [f"  %inext = add i64 %i, {W}", "  store i64 %inext, ptr %islot, align 8",
-                  "  br label %head"]
+        lines += [
+            f"  call void @{self.name}.o{g}(ptr %s, ptr %outs, i64 %i)" for g in range(len(groups))
+        ]
+        lines += [
+            f"  %inext = add i64 %i, {W}",
+            "  store i64 %inext, ptr %islot, align 8",
+            "  br label %head",
+        ]
         # the rows left over: a padded block through the same chunks, stored under a mask
         lines += self.padded_tail(columns, calls, "%done")
         lines += self.lanes_before_rem("", "mask")
-        lines += [f"  call void @{self.name}.m{g}(ptr %s, ptr %outs, i64 %nv, "
-                  f"{self.vb} %mask)" for g in range(len(groups))]
+        lines += [
+            f"  call void @{self.name}.m{g}(ptr %s, ptr %outs, i64 %nv, {self.vb} %mask)"
+            for g in range(len(groups))
+        ]
         lines += ["  br label %done", "done:", "  ret i64 0", "}"]
         return "\n\n".join(functions + ["\n".join(lines)])
 
@@ -1188,9 +1283,14 @@ class _IR:
         into a padded block, lanes beyond the last row repeating it, and run through the same
         chunk `calls`; with none left, on to `done`."""
         W = self.width
-        lines = ["tail:", "  %rem = sub i64 %n, %nv", "  %has = icmp sgt i64 %rem, 0",
-                 f"  br i1 %has, label %fill, label {done}", "fill:",
-                 "  %lastlane = sub i64 %rem, 1"]
+        lines = [
+            "tail:",
+            "  %rem = sub i64 %n, %nv",
+            "  %has = icmp sgt i64 %rem, 0",
+            f"  br i1 %has, label %fill, label {done}",
+            "fill:",
+            "  %lastlane = sub i64 %rem, 1",
+        ]
         for lane in range(W):
             lines.append(f"  %ml{lane} = call i64 @llvm.umin.i64(i64 {lane}, i64 %lastlane)")
             lines.append(f"  %row{lane} = add i64 %nv, %ml{lane}")
@@ -1202,18 +1302,14 @@ class _IR:
             lines.append(f"  %pp{j} = getelementptr ptr, ptr %padp, i64 {j}")
             lines.append(f"  store ptr %pb{j}, ptr %pp{j}, align 8")
             for lane in range(W):
-                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, "
-                             f"i64 %row{lane}")
+                lines.append(f"  %x{j}.{lane}a = getelementptr double, ptr %cc{j}, i64 %row{lane}")
                 lines.append(f"  %x{j}.{lane} = load double, ptr %x{j}.{lane}a, align 8")
-                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, "
-                             f"i64 {j * W + lane}")
+                lines.append(f"  %y{j}.{lane} = getelementptr double, ptr %pad, i64 {j * W + lane}")
                 lines.append(f"  store double %x{j}.{lane}, ptr %y{j}.{lane}, align 8")
-        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,")
-                  for c in calls]
+        lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,") for c in calls]
         return lines
 
-    def store_function(self, name: str, roles: list, first: int, slots: dict,
-                       masked: bool) -> str:
+    def store_function(self, name: str, roles: list, first: int, slots: dict, masked: bool) -> str:
         """Store the vectors of outputs `roles` (outs[first], ...) at row %i: whole, or
         (`masked`) only the lanes of %mask."""
         program, outputs = self.family.program, self.family.outputs
@@ -1221,39 +1317,57 @@ class _IR:
         short = {"f": "f64", "b": "i8", "i": "i64"}
         vector = {"f": self.vf, "b": self.v8, "i": self.vi}
         mask = f", {self.vb} %mask" if masked else ""
-        lines = [f"define internal void @{name}(ptr noalias %s, ptr noalias %outs, i64 %i"
-                 f"{mask}) noinline nounwind {{", "entry:"]
+        lines = [
+            f"define internal void @{name}(ptr noalias %s, ptr noalias %outs, i64 %i"
+            f"{mask}) noinline nounwind {{",
+            "entry:",
+        ]
         for offset, role in enumerate(roles):
             k = first + offset
             kind = program.types[outputs[role]]
             t = vector[kind]
-            lines += [f"  %p{k} = getelementptr ptr, ptr %outs, i64 {k}",
-                      f"  %o{k} = load ptr, ptr %p{k}, align 8",
-                      f"  %s{k} = getelementptr {self.vi}, ptr %s, i64 {slots[outputs[role]]}",
-                      f"  %v{k} = load {t}, ptr %s{k}, align 8",
-                      f"  %a{k} = getelementptr {element[kind]}, ptr %o{k}, i64 %i"]
+            lines += [
+                f"  %p{k} = getelementptr ptr, ptr %outs, i64 {k}",
+                f"  %o{k} = load ptr, ptr %p{k}, align 8",
+                f"  %s{k} = getelementptr {self.vi}, ptr %s, i64 {slots[outputs[role]]}",
+                f"  %v{k} = load {t}, ptr %s{k}, align 8",
+                f"  %a{k} = getelementptr {element[kind]}, ptr %o{k}, i64 %i",
+            ]
             if masked:
                 intrinsic = f"llvm.masked.store.v{self.width}{short[kind]}.p0"
-                self.declarations.add(f"declare void @{intrinsic}({t}, ptr, i32 immarg, "
-                                      f"{self.vb})")
-                lines.append(f"  call void @{intrinsic}({t} %v{k}, ptr %a{k}, i32 1, "
-                             f"{self.vb} %mask)")
+                self.declarations.add(f"declare void @{intrinsic}({t}, ptr, i32 immarg, {self.vb})")
+                lines.append(
+                    f"  call void @{intrinsic}({t} %v{k}, ptr %a{k}, i32 1, {self.vb} %mask)"
+                )
             else:
                 lines.append(f"  store {t} %v{k}, ptr %a{k}, align 1")
         lines += ["  ret void", "}"]
         return "\n".join(lines)
 
 
-def emit_ir(compiled, monitor: Optional[str] = None, tree=None, mode: str = "robustness",
-            width: int = WIDTH, chunk_ops: int = CHUNK_OPS, name: str = "kernel") -> tuple:
+def emit_ir(
+    compiled,
+    monitor: str | None = None,
+    tree=None,
+    mode: str = "robustness",
+    width: int = WIDTH,
+    chunk_ops: int = CHUNK_OPS,
+    name: str = "kernel",
+) -> tuple:
     """(IR text, LoweredFamily, statistics) of one kernel; the kernel's symbol is `name`."""
     family = lower_family(compiled, monitor, tree, mode)
     text, statistics = _IR(family, mode, width, chunk_ops, name).module()
     return text, family, statistics
 
 
-def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
-                 width: int = WIDTH, chunk_ops: Optional[int] = None) -> tuple:
+def emit_drivers(
+    compiled,
+    monitor: str | None,
+    tree,
+    drivers: dict,
+    width: int = WIDTH,
+    chunk_ops: int | None = None,
+) -> tuple:
     """(IR text of one LLVM module, {symbol: LoweredFamily}): for each `drivers` entry symbol ->
     `wanted` (as `lower_outputs` takes it), an outputs driver of that symbol (see
     `_IR.outputs_driver`) and its chunk functions; intrinsics declared once. The family is
@@ -1262,12 +1376,12 @@ def emit_drivers(compiled, monitor: Optional[str], tree, drivers: dict,
     declarations: set = set()
     texts, families = [], {}
     chunk_ops = CHUNK_OPS if chunk_ops is None else chunk_ops
-    whole = lower_outputs(compiled, monitor, tree,
-                          [w for wanted in drivers.values() for w in wanted])
+    whole = lower_outputs(
+        compiled, monitor, tree, [w for wanted in drivers.values() for w in wanted]
+    )
     for symbol, wanted in drivers.items():
         family = _subset(whole, [role for role, _, _ in wanted])
-        ops = chunk_ops if len(wanted) <= MANY_OUTPUTS else min(chunk_ops,
-                                                                 MANY_OUTPUTS_CHUNK_OPS)
+        ops = chunk_ops if len(wanted) <= MANY_OUTPUTS else min(chunk_ops, MANY_OUTPUTS_CHUNK_OPS)
         writer = _IR(family, "outputs", width, ops, symbol)
         text, _ = writer.functions()
         declarations |= writer.declarations
@@ -1286,12 +1400,29 @@ def interpret(family: LoweredFamily, columns: list, parameters) -> dict:
     program = family.program
     rows = columns[0].shape[0] if columns else 1
     values = dict(program.constants)
-    compare = {"oge": np.greater_equal, "ogt": np.greater, "ole": np.less_equal,
-               "olt": np.less, "oeq": np.equal, "une": np.not_equal}
-    unary = {"neg": np.negative, "not": np.logical_not,
-             **{f.name: getattr(np, f.array) for f in FUNCTIONS.values() if f.llvm is not None}}
-    binary = {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
-              "pow": np.power, "and": np.logical_and, "or": np.logical_or, "eq": np.equal}
+    compare = {
+        "oge": np.greater_equal,
+        "ogt": np.greater,
+        "ole": np.less_equal,
+        "olt": np.less,
+        "oeq": np.equal,
+        "une": np.not_equal,
+    }
+    unary = {
+        "neg": np.negative,
+        "not": np.logical_not,
+        **{f.name: getattr(np, f.array) for f in FUNCTIONS.values() if f.llvm is not None},
+    }
+    binary = {
+        "+": np.add,
+        "-": np.subtract,
+        "*": np.multiply,
+        "/": np.divide,
+        "pow": np.power,
+        "and": np.logical_and,
+        "or": np.logical_or,
+        "eq": np.equal,
+    }
     with np.errstate(all="ignore"):
         for value_id, code, operands, attribute in program.ops:
             args = [values[o] for o in operands]
@@ -1308,8 +1439,7 @@ def interpret(family: LoweredFamily, columns: list, parameters) -> dict:
             else:
                 result = binary[code](*args)
             values[value_id] = result
-    return {role: np.broadcast_to(values[value], (rows,)) for role, value in
-            family.outputs.items()}
+    return {role: np.broadcast_to(values[value], (rows,)) for role, value in family.outputs.items()}
 
 
 # ----------------------------------------------------------------- loading
@@ -1333,8 +1463,11 @@ def _engine(codegen_opt: int) -> tuple:
 
         def machine():
             return target.create_target_machine(
-                cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(),
-                opt=codegen_opt, jit=True)
+                cpu=llvm.get_host_cpu_name(),
+                features=llvm.get_host_cpu_features().flatten(),
+                opt=codegen_opt,
+                jit=True,
+            )
 
         engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), machine())
         _ENGINES[codegen_opt] = (machine(), engine)
@@ -1361,8 +1494,9 @@ def default_width(atoms: int) -> int:
     return WIDTH
 
 
-def compile_ir(text: str, opt: int = 0, codegen_opt: int = 2, name: str = "kernel"
-               ) -> CompiledKernel:
+def compile_ir(
+    text: str, opt: int = 0, codegen_opt: int = 2, name: str = "kernel"
+) -> CompiledKernel:
     """Parse, optimise (new pass manager at speed level `opt`, 0 for none) and JIT-compile the
     IR (`codegen_opt`: the code generator's level); the entry point `name` as ctypes.
 
@@ -1393,8 +1527,9 @@ def compile_ir(text: str, opt: int = 0, codegen_opt: int = 2, name: str = "kerne
     engine.finalize_object()
     address = engine.get_function_address(name)
     timings["codegen"] = time.perf_counter() - start
-    prototype = ctypes.CFUNCTYPE(ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p,
-                                 ctypes.c_int64, ctypes.c_void_p)
+    prototype = ctypes.CFUNCTYPE(
+        ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p
+    )
     return CompiledKernel(name, prototype(address), timings, {})
 
 
@@ -1406,13 +1541,21 @@ class LlvmMonitor:
 
     DTYPES = {"robustness": "float64", "verdict": "bool", "deciding": "int64"}
 
-    def __init__(self, compiled, monitor: Optional[str] = None, tree=None,
-                 width: Optional[int] = None, chunk_ops: int = CHUNK_OPS, opt: int = 0,
-                 codegen_opt: int = 2):
+    def __init__(
+        self,
+        compiled,
+        monitor: str | None = None,
+        tree=None,
+        width: int | None = None,
+        chunk_ops: int = CHUNK_OPS,
+        opt: int = 0,
+        codegen_opt: int = 2,
+    ):
         self.compiled, self.monitor_name, self.tree = compiled, monitor, tree
         if width is None:
-            width = default_width(len(compiled.monitors[monitor or next(iter(
-                compiled.monitors))].monitor.atoms))
+            width = default_width(
+                len(compiled.monitors[monitor or next(iter(compiled.monitors))].monitor.atoms)
+            )
         self.width, self.chunk_ops, self.opt, self.codegen_opt = width, chunk_ops, opt, codegen_opt
         self.kernels: dict = {}
         self.timings: dict = {}
@@ -1425,8 +1568,9 @@ class LlvmMonitor:
         if mode not in self.kernels:
             start = time.perf_counter()
             name = f"dlreward_{mode}_{next(_NAMES)}"
-            text, _, statistics = emit_ir(self.compiled, self.monitor_name, self.tree, mode,
-                                          self.width, self.chunk_ops, name)
+            text, _, statistics = emit_ir(
+                self.compiled, self.monitor_name, self.tree, mode, self.width, self.chunk_ops, name
+            )
             emitted = time.perf_counter() - start
             kernel = compile_ir(text, self.opt, self.codegen_opt, name)
             kernel.timings["emit"] = emitted
@@ -1444,18 +1588,25 @@ class LlvmMonitor:
         import numpy as np  # the compiler itself runs without numpy
 
         if len(columns) != len(self.arguments):
-            raise TypeError(f"{self.monitor}: expected {len(self.arguments)} arguments "
-                            f"({', '.join(self.arguments)}), got {len(columns)}")
+            raise TypeError(
+                f"{self.monitor}: expected {len(self.arguments)} arguments "
+                f"({', '.join(self.arguments)}), got {len(columns)}"
+            )
         unknown = set(parameters) - set(self.parameters)
         if unknown:
             raise TypeError(f"{self.monitor}: unknown parameter(s) {', '.join(sorted(unknown))}")
-        values = [float(parameters.get(name, default))
-                  for name, default in zip(self.parameters, self.defaults)]
-        for name, value in zip(self.parameters, values):
+        values = [
+            float(parameters.get(name, default))
+            for name, default in zip(self.parameters, self.defaults, strict=True)
+        ]
+        for name, value in zip(self.parameters, values, strict=True):
             if not math.isfinite(value):
                 raise ValueError(f"{self.monitor}: parameter {name} = {value} is not finite")
-        arrays = np.broadcast_arrays(*[np.asarray(c, dtype=np.float64) for c in columns]) \
-            if columns else []
+        arrays = (
+            np.broadcast_arrays(*[np.asarray(c, dtype=np.float64) for c in columns])
+            if columns
+            else []
+        )
         arrays = [np.ascontiguousarray(a) for a in arrays]
         if arrays and arrays[0].ndim != 1:
             raise ValueError(f"{self.monitor}: batch arguments must be 1-D arrays")
@@ -1464,15 +1615,17 @@ class LlvmMonitor:
         pointers = (ctypes.c_void_p * max(len(arrays), 1))(*[a.ctypes.data for a in arrays])
         params = (ctypes.c_double * max(len(values), 1))(*values)
         kernel = self.kernel(mode)
-        bad = kernel.function(ctypes.addressof(pointers), ctypes.addressof(params), rows,
-                              out.ctypes.data)
+        bad = kernel.function(
+            ctypes.addressof(pointers), ctypes.addressof(params), rows, out.ctypes.data
+        )
         return out, int(bad)
 
     def _checked(self, mode: str, columns, parameters: dict, function: str):
         out, bad = self.run(mode, columns, parameters)
         if bad >= 0:
-            raise ValueError(f"{function}: row {bad}: an argument, atom or checked subterm is "
-                             "NaN or infinite")
+            raise ValueError(
+                f"{function}: row {bad}: an argument, atom or checked subterm is NaN or infinite"
+            )
         return out
 
     def robustness_batch(self, *columns, **parameters):
@@ -1482,10 +1635,9 @@ class LlvmMonitor:
         return self._checked("verdict", columns, parameters, f"{self.monitor}_verdict_batch")
 
     def deciding_atom_batch(self, *columns, **parameters):
-        return self._checked("deciding", columns, parameters,
-                             f"{self.monitor}_deciding_atom_batch")
+        return self._checked("deciding", columns, parameters, f"{self.monitor}_deciding_atom_batch")
 
 
-def compile_llvm(compiled, monitor: Optional[str] = None, tree=None, **options) -> LlvmMonitor:
+def compile_llvm(compiled, monitor: str | None = None, tree=None, **options) -> LlvmMonitor:
     """The llvmlite-compiled batch functions of a monitor's family (see `LlvmMonitor`)."""
     return LlvmMonitor(compiled, monitor, tree, **options)

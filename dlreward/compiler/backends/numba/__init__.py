@@ -5,21 +5,26 @@ here: the emitter itself knows nothing of it."""
 
 from __future__ import annotations
 
-from typing import Optional
-
 from .. import BackEnd, register
 from ..llvm.attach import LARGE_FAMILIES, LLVM_ATOMS, LargeFamilies
 from .emit import render_module
 
 
-def module_source(compiled, llvm_atoms: Optional[int] = LLVM_ATOMS) -> str:
+def module_source(compiled, llvm_atoms: int | None = LLVM_ATOMS) -> str:
     """The numba module of `compiled`. `llvm_atoms`: the families of a monitor with at least
     this many atoms are compiled with llvmlite (0 for every family, None for none)."""
-    large = None if llvm_atoms is None else (
-        LARGE_FAMILIES if llvm_atoms == LLVM_ATOMS else LargeFamilies(llvm_atoms))
+    large = (
+        None
+        if llvm_atoms is None
+        else (LARGE_FAMILIES if llvm_atoms == LLVM_ATOMS else LargeFamilies(llvm_atoms))
+    )
     return render_module(compiled, large)
 
 
-BACK_END = BackEnd("numba", "scalar, _row and _batch functions, jitted by numba (the default)",
-                   module_source, needs=("numba",))
+BACK_END = BackEnd(
+    "numba",
+    "scalar, _row and _batch functions, jitted by numba (the default)",
+    module_source,
+    needs=("numba",),
+)
 register(BACK_END)

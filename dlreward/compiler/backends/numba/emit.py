@@ -69,10 +69,15 @@ def module_context(compiled: Compiled, large=None) -> dict:
     model = compiled.model
     public_names(model)  # refuse colliding declarations before anything is written
     namespace = namespace_of(model)
-    scaling_parameters = {name: parameters_of_scaling(f, model)
-                          for name, f in model.scalings.items()}
-    builder = ModuleBuilder(compiled, namespace, scaling_parameters,
-                            llvm_atoms=large.atoms if large is not None else None)
+    scaling_parameters = {
+        name: parameters_of_scaling(f, model) for name, f in model.scalings.items()
+    }
+    builder = ModuleBuilder(
+        compiled,
+        namespace,
+        scaling_parameters,
+        llvm_atoms=large.atoms if large is not None else None,
+    )
     for name, cm in compiled.monitors.items():
         builder.monitor(name, cm)
     for name, safety in compiled.safeties.items():
@@ -90,19 +95,27 @@ def module_context(compiled: Compiled, large=None) -> dict:
         names[function.variable] = "_r"
         printer = PythonPrinter(names, model.tolerance, scaling_parameters)
         obligation = compiled.obligations.get(name)
-        scalings.append(dict(
-            name=name, public=python_name(name),
-            parameters=tuple(namespace[p] for p in scaling_parameters[name]),
-            defaults=tuple(model.parameters[p] for p in scaling_parameters[name]),
-            lines=_scaling_lines(function, printer), text=scaling_text(function),
-            status=obligation.status if obligation else "not checked"))
+        scalings.append(
+            dict(
+                name=name,
+                public=python_name(name),
+                parameters=tuple(namespace[p] for p in scaling_parameters[name]),
+                defaults=tuple(model.parameters[p] for p in scaling_parameters[name]),
+                lines=_scaling_lines(function, printer),
+                text=scaling_text(function),
+                status=obligation.status if obligation else "not checked",
+            )
+        )
     parameters = {namespace[name]: value for name, value in model.parameters.items()}
     return dict(
-        version=COMPILER_VERSION, source_name=compiled.source_name,
-        sha256=compiled.source_sha256, doc=module_doc(compiled, builder, scalings),
+        version=COMPILER_VERSION,
+        source_name=compiled.source_name,
+        sha256=compiled.source_sha256,
+        doc=module_doc(compiled, builder, scalings),
         tables=module_tables(compiled, builder, namespace, scalings),
-        parameters=parameters, scalings=scalings,
-        families=list(builder.families.values()), functions=builder.functions,
-        llvm=large if any(f.llvm for f in builder.families.values()) else None)
-
-
+        parameters=parameters,
+        scalings=scalings,
+        families=list(builder.families.values()),
+        functions=builder.functions,
+        llvm=large if any(f.llvm for f in builder.families.values()) else None,
+    )
