@@ -8,7 +8,9 @@ the four optimisers stepped together and the target V moved by Polyak averaging.
 the same weights and get the same batch and the same Gaussian noise; after each of two updates
 every weight, the target V and log α must agree: in float32 (what the loop runs) to its rounding
 as Adam amplifies it, in float64 to 1e-11 (`TOLERANCES`). Breaking the update on purpose (the
-policy loss detached from Q1 and Q2, or α taken before its update) fails both.
+policy loss detached from Q1 and Q2, or α taken before its update) fails both. The same holds
+for `--no-policy-loss-trains-critics` against the torch policy loss computed with the critics
+frozen (Haarnoja et al.'s J_π).
 
 The protocol: forward-only warm-up actions, a reset at the start of every learning epoch,
 scan lengths that change nothing, resume, and the best evaluation's model.
@@ -100,7 +102,7 @@ class PaperSac:
         }
         self.alpha_optimiser = torch.optim.Adam([self.log_alpha], lr=RATE)
 
-    def update(self, batch, noise):
+    def update(self, batch, noise, policy_loss_trains_critics=True):
         state, action, reward, next_state, done = batch
         q1_pred = self.q1(torch.cat((state, action), dim=1))
         q2_pred = self.q2(torch.cat((state, action), dim=1))
@@ -122,7 +124,19 @@ class PaperSac:
             self.q2(torch.cat((state, new_action), dim=1)),
         )
         value_loss = mse(value_pred, (q_new - alpha * log_pi).detach())
-        policy_loss = torch.mean(alpha * log_pi - q_new)  # reaches Q1 and Q2
+        if policy_loss_trains_critics:
+            policy_loss = torch.mean(alpha * log_pi - q_new)  # reaches Q1 and Q2
+        else:  # Haarnoja et al.'s J_π: the critics judge the action but do not learn from it
+            critics = (*self.q1.parameters(), *self.q2.parameters())
+            for parameter in critics:
+                parameter.requires_grad_(False)
+            judged = torch.min(
+                self.q1(torch.cat((state, new_action), dim=1)),
+                self.q2(torch.cat((state, new_action), dim=1)),
+            )
+            for parameter in critics:
+                parameter.requires_grad_(True)
+            policy_loss = torch.mean(alpha * log_pi - judged)
 
         for name, loss in (
             ("q1", q1_loss),
@@ -171,10 +185,23 @@ def pairs(paper: PaperSac, nets) -> list:
 TOLERANCES = {np.float32: 0.02 * RATE, np.float64: 1e-11}
 
 
+@pytest.mark.parametrize("trains_critics", [True, False], ids=["paper-code", "detached"])
 @pytest.mark.parametrize("dtype", list(TOLERANCES), ids=lambda d: d.__name__)
-def test_two_updates_equal_the_paper_s_algorithm_in_torch(dtype):
+def test_two_updates_equal_the_paper_s_algorithm_in_torch(dtype, trains_critics):
     torch.set_num_threads(1)
-    hyper = Hyper(RATE, GAMMA, TAU, TARGET_ENTROPY, BATCH, "relu", 1000, 10, 1, algorithm="sac-v1")
+    hyper = Hyper(
+        RATE,
+        GAMMA,
+        TAU,
+        TARGET_ENTROPY,
+        BATCH,
+        "relu",
+        1000,
+        10,
+        1,
+        algorithm="sac-v1",
+        policy_loss_trains_critics=trains_critics,
+    )
     with jax.enable_x64(True):  # as the loop runs (its networks float32), float64 possible
         learner = init_learner(jax.random.PRNGKey(3), hyper, (64, 64))
         learner = jax.tree_util.tree_map(
@@ -199,6 +226,7 @@ def test_two_updates_equal_the_paper_s_algorithm_in_torch(dtype):
                     for name in ("obs", "action", "reward", "next_obs", "terminated")
                 ],
                 torch.tensor(noise),
+                trains_critics,
             )
             learner = step(
                 learner,
@@ -393,3 +421,22 @@ def test_old_config_files_read_as_what_they_were_trained_with():
 
     with pytest.raises(ExperimentError, match="needs --library jax"):
         TrainConfig(algorithm="sac-v1").resolved()
+
+
+def test_whether_the_policy_loss_trains_the_critics_is_recorded_and_checked():
+    from dlreward.experiments.config import ExperimentError, protocol_text
+
+    paper = TrainConfig(library="jax").resolved()
+    assert paper.algorithm == "sac-v1" and paper.policy_loss_trains_critics is True
+    detached = TrainConfig(library="jax", policy_loss_trains_critics=False).resolved()
+    assert "policy loss against detached critics" in protocol_text(detached)
+    assert "detached" not in protocol_text(paper)
+    assert TrainConfig().resolved().policy_loss_trains_critics is False  # sb3's SAC: never
+    with pytest.raises(ExperimentError, match="is the paper's sac-v1 only"):
+        TrainConfig(library="jax", algorithm="sac", policy_loss_trains_critics=True).resolved()
+    # a run folder from before the option: its sac-v1 let the policy loss train the critics
+    saved = json.loads(json.dumps(dataclasses.asdict(paper)))
+    del saved["policy_loss_trains_critics"]
+    assert TrainConfig.from_json(saved).policy_loss_trains_critics is True
+    saved["algorithm"] = "sac"
+    assert TrainConfig.from_json(saved).policy_loss_trains_critics is False

@@ -32,7 +32,6 @@ import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Optional
 
 from dlreward.experiments.agents import AGENTS
 
@@ -50,22 +49,31 @@ class TrainConfig:
     # --- what is trained -------------------------------------------------------------------------
     agent: str = option("baseline", f"agent of the paper: {', '.join(AGENTS)}")
     seed: int = option(0, "seed of SAC, the replay sampling and the environments")
-    steps: int = option(3_100_000, "environment steps to train for (the paper's: 100,000 warm-up "
-                                   "steps, then 3000 learning epochs of 1000)")
+    steps: int = option(
+        3_100_000,
+        "environment steps to train for (the paper's: 100,000 warm-up "
+        "steps, then 3000 learning epochs of 1000)",
+    )
     env_id: str = option("dlreward/LongiControl-v0", "Gymnasium id of the training environment")
-    max_episode_steps: Optional[int] = option(None, "time limit per episode (None: the id's, 1800)")
+    max_episode_steps: int | None = option(None, "time limit per episode (None: the id's, 1800)")
     model: str = option("models/slc.mx", "the .mx model whose rewards the agents use")
-    mapping: Optional[str] = option(None, "variable mapping, name or JSON path (None: the agent's)")
-    pbrs_gamma: Optional[float] = option(None, "γ of the potential shaping (None: compiled, 1)")
-    shield: bool = option(False, "run every action through the monitor's shield "
-                                 "(dlreward.safety.Shield: rejected actions become the most "
-                                 "robust accepted one)")
+    mapping: str | None = option(None, "variable mapping, name or JSON path (None: the agent's)")
+    pbrs_gamma: float | None = option(None, "γ of the potential shaping (None: compiled, 1)")
+    shield: bool = option(
+        False,
+        "run every action through the monitor's shield "
+        "(dlreward.safety.Shield: rejected actions become the most "
+        "robust accepted one)",
+    )
     # --- SAC (LongiControl, Table 4) -------------------------------------------------------------
-    library: str = option("sb3", "SAC implementation: sb3 (stable-baselines3, CPU torch), sbx "
-                                 "(SBX, JAX) or jax (environment, reward and SAC in one jitted "
-                                 "loop; the paper's SAC and protocol by default); the same "
-                                 "hyperparameters for all")
-    learning_rate: Optional[float] = option(None, "Adam learning rate (None: the agent's)")
+    library: str = option(
+        "sb3",
+        "SAC implementation: sb3 (stable-baselines3, CPU torch), sbx "
+        "(SBX, JAX) or jax (environment, reward and SAC in one jitted "
+        "loop; the paper's SAC and protocol by default); the same "
+        "hyperparameters for all",
+    )
+    learning_rate: float | None = option(None, "Adam learning rate (None: the agent's)")
     hidden_layers: tuple = option((64, 64), "hidden layer sizes of actor and critics")
     activation: str = option("relu", "activation of the hidden layers: relu or tanh")
     batch_size: int = option(256, "minibatch size of each gradient step")
@@ -76,23 +84,42 @@ class TrainConfig:
     train_freq: int = option(1, "environment steps between gradient phases")
     gradient_steps: int = option(1, "gradient steps per gradient phase")
     learning_starts: int = option(100_000, "warm-up steps with uniformly random actions")
-    algorithm: Optional[str] = option(None, "SAC variant: sac-v1 (the paper's: a state-value "
-                                            "network, --library jax only) or sac (stable-"
-                                            "baselines3's: twin Q with target Q); None: the "
-                                            "library's (jax: sac-v1, sb3/sbx: sac)")
-    warmup_actions: Optional[str] = option(None, "warm-up actions: forward = Uniform(0, 1) (the "
-                                                 "paper's), symmetric = Uniform(-1, 1); None: "
-                                                 "the library's (jax: forward, sb3/sbx: "
-                                                 "symmetric)")
+    algorithm: str | None = option(
+        None,
+        "SAC variant: sac-v1 (the paper's: a state-value "
+        "network, --library jax only) or sac (stable-"
+        "baselines3's: twin Q with target Q); None: the "
+        "library's (jax: sac-v1, sb3/sbx: sac)",
+    )
+    warmup_actions: str | None = option(
+        None,
+        "warm-up actions: forward = Uniform(0, 1) (the "
+        "paper's), symmetric = Uniform(-1, 1); None: "
+        "the library's (jax: forward, sb3/sbx: "
+        "symmetric)",
+    )
+    policy_loss_trains_critics: bool | None = option(
+        None,
+        "whether the policy loss's gradient also reaches Q1 and Q2 (sac-v1 only): yes in "
+        "the paper's public code, which back-propagates all its losses before any "
+        "optimiser steps; no in Haarnoja et al.'s SAC; None: yes for sac-v1, and sac "
+        "never does",
+    )
     # --- schedule --------------------------------------------------------------------------------
     epoch_steps: int = option(1000, "environment steps per epoch")
-    epoch_reset: Optional[bool] = option(None, "reset the environment at the start of every "
-                                               "learning epoch (the paper's); None: the "
-                                               "library's (jax: yes, sb3/sbx: no)")
-    epochs_after_warmup: Optional[bool] = option(None, "count epochs (metrics.csv, evaluations, "
-                                                       "checkpoints) from the end of the warm-up, "
-                                                       "as the paper; else from step 0; None: "
-                                                       "the library's (jax: yes, sb3/sbx: no)")
+    epoch_reset: bool | None = option(
+        None,
+        "reset the environment at the start of every "
+        "learning epoch (the paper's); None: the "
+        "library's (jax: yes, sb3/sbx: no)",
+    )
+    epochs_after_warmup: bool | None = option(
+        None,
+        "count epochs (metrics.csv, evaluations, "
+        "checkpoints) from the end of the warm-up, "
+        "as the paper; else from step 0; None: "
+        "the library's (jax: yes, sb3/sbx: no)",
+    )
     eval_every_epochs: int = option(10, "epochs between evaluations of the deterministic policy")
     eval_episodes: int = option(10, "episodes per evaluation")
     checkpoint_every_epochs: int = option(100, "epochs between resumable checkpoints")
@@ -100,11 +127,12 @@ class TrainConfig:
     torch_threads: int = option(1, "torch CPU threads of this run")
     progress_bar: bool = option(True, "show a progress bar")
 
-    def resolved(self) -> "TrainConfig":
+    def resolved(self) -> TrainConfig:
         """A copy with the agent's defaults filled in and every value checked."""
         if self.agent not in AGENTS:
-            raise ExperimentError(f"unknown agent {self.agent!r}; the agents are "
-                                  f"{', '.join(AGENTS)}")
+            raise ExperimentError(
+                f"unknown agent {self.agent!r}; the agents are {', '.join(AGENTS)}"
+            )
         agent = AGENTS[self.agent]
         resolved = dataclasses.replace(
             self,
@@ -113,9 +141,18 @@ class TrainConfig:
             hidden_layers=tuple(int(n) for n in self.hidden_layers),
             model=str(resolve_model_path(self.model)),
         )
-        for name in ("steps", "batch_size", "buffer_size", "train_freq", "gradient_steps",
-                     "epoch_steps", "eval_every_epochs", "eval_episodes",
-                     "checkpoint_every_epochs", "torch_threads"):
+        for name in (
+            "steps",
+            "batch_size",
+            "buffer_size",
+            "train_freq",
+            "gradient_steps",
+            "epoch_steps",
+            "eval_every_epochs",
+            "eval_episodes",
+            "checkpoint_every_epochs",
+            "torch_threads",
+        ):
             if getattr(resolved, name) < 1:
                 raise ExperimentError(f"{name} must be at least 1, got {getattr(resolved, name)}")
         if resolved.learning_starts < 0:
@@ -164,12 +201,14 @@ class TrainConfig:
         return data
 
     @classmethod
-    def from_json(cls, data: dict) -> "TrainConfig":
+    def from_json(cls, data: dict) -> TrainConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ExperimentError(f"config has unknown field(s) {', '.join(unknown)}")
         data = LEGACY_PROTOCOL | dict(data)
+        # a run folder from before the option trained as its algorithm then did
+        data.setdefault("policy_loss_trains_critics", data["algorithm"] == "sac-v1")
         if "hidden_layers" in data:
             data["hidden_layers"] = tuple(data["hidden_layers"])
         return cls(**data)
@@ -180,11 +219,19 @@ ALGORITHMS = ("sac-v1", "sac")
 WARMUP_ACTIONS = ("forward", "symmetric")
 PROTOCOL_FIELDS = ("algorithm", "warmup_actions", "epoch_reset", "epochs_after_warmup")
 # The paper's algorithm and protocol (its public training code), the default of `--library jax`
-PAPER_PROTOCOL = {"algorithm": "sac-v1", "warmup_actions": "forward", "epoch_reset": True,
-                  "epochs_after_warmup": True}
+PAPER_PROTOCOL = {
+    "algorithm": "sac-v1",
+    "warmup_actions": "forward",
+    "epoch_reset": True,
+    "epochs_after_warmup": True,
+}
 # What sb3 and sbx do, and what every run folder written before these fields were trained with
-LEGACY_PROTOCOL = {"algorithm": "sac", "warmup_actions": "symmetric", "epoch_reset": False,
-                   "epochs_after_warmup": False}
+LEGACY_PROTOCOL = {
+    "algorithm": "sac",
+    "warmup_actions": "symmetric",
+    "epoch_reset": False,
+    "epochs_after_warmup": False,
+}
 # Fields that a resumed run may change; everything else must match the saved config.
 RUNTIME_FIELDS = ("steps", "torch_threads", "progress_bar")
 
@@ -193,35 +240,60 @@ def _resolved_protocol(config: TrainConfig) -> TrainConfig:
     """`config` with the library's algorithm and protocol where it leaves them None, checked:
     sb3 and sbx have only the legacy ones."""
     defaults = PAPER_PROTOCOL if config.library == "jax" else LEGACY_PROTOCOL
-    resolved = dataclasses.replace(config, **{name: defaults[name] for name in PROTOCOL_FIELDS
-                                              if getattr(config, name) is None})
+    resolved = dataclasses.replace(
+        config,
+        **{name: defaults[name] for name in PROTOCOL_FIELDS if getattr(config, name) is None},
+    )
     if resolved.algorithm not in ALGORITHMS:
-        raise ExperimentError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got "
-                              f"{resolved.algorithm!r}")
+        raise ExperimentError(
+            f"algorithm must be one of {', '.join(ALGORITHMS)}, got {resolved.algorithm!r}"
+        )
     if resolved.warmup_actions not in WARMUP_ACTIONS:
-        raise ExperimentError(f"warmup_actions must be one of {', '.join(WARMUP_ACTIONS)}, got "
-                              f"{resolved.warmup_actions!r}")
+        raise ExperimentError(
+            f"warmup_actions must be one of {', '.join(WARMUP_ACTIONS)}, got "
+            f"{resolved.warmup_actions!r}"
+        )
+    if resolved.policy_loss_trains_critics is None:
+        resolved = dataclasses.replace(
+            resolved, policy_loss_trains_critics=resolved.algorithm == "sac-v1"
+        )
+    elif resolved.policy_loss_trains_critics and resolved.algorithm != "sac-v1":
+        raise ExperimentError(
+            "--policy-loss-trains-critics is the paper's sac-v1 only; "
+            f"{resolved.algorithm} trains its actor against detached critics"
+        )
     if resolved.library != "jax":
-        unsupported = [f"--{name.replace('_', '-')} {getattr(resolved, name)}"
-                       for name in PROTOCOL_FIELDS if getattr(resolved, name) != defaults[name]]
+        unsupported = [
+            f"--{name.replace('_', '-')} {getattr(resolved, name)}"
+            for name in PROTOCOL_FIELDS
+            if getattr(resolved, name) != defaults[name]
+        ]
         if unsupported:
-            raise ExperimentError(f"--library {resolved.library} trains stable-baselines3's SAC "
-                                  f"with its own protocol only: {', '.join(unsupported)} needs "
-                                  "--library jax")
+            raise ExperimentError(
+                f"--library {resolved.library} trains stable-baselines3's SAC "
+                f"with its own protocol only: {', '.join(unsupported)} needs "
+                "--library jax"
+            )
     return resolved
 
 
 def protocol_text(config: TrainConfig) -> str:
     """The algorithm and protocol of a resolved config in words (report captions)."""
-    algorithm = {"sac-v1": "sac-v1 (the paper's SAC: state-value network and target V)",
-                 "sac": "sac (stable-baselines3's SAC: twin Q with target Q)"}[config.algorithm]
+    algorithm = {
+        "sac-v1": "sac-v1 (the paper's SAC: state-value network and target V)",
+        "sac": "sac (stable-baselines3's SAC: twin Q with target Q)",
+    }[config.algorithm]
+    if config.algorithm == "sac-v1" and not config.policy_loss_trains_critics:
+        algorithm = algorithm[:-1] + "; policy loss against detached critics)"
     low = "0" if config.warmup_actions == "forward" else "-1"
-    return (f"{config.library} library, {algorithm}; warm-up {config.learning_starts:,} steps of "
-            f"Uniform({low}, 1) actions; "
-            + ("a reset at every epoch start" if config.epoch_reset else
-               "episodes run across epochs") + "; epochs of "
-            f"{config.epoch_steps:,} steps counted "
-            + ("after the warm-up" if config.epochs_after_warmup else "from step 0"))
+    return (
+        f"{config.library} library, {algorithm}; warm-up {config.learning_starts:,} steps of "
+        f"Uniform({low}, 1) actions; "
+        + ("a reset at every epoch start" if config.epoch_reset else "episodes run across epochs")
+        + "; epochs of "
+        f"{config.epoch_steps:,} steps counted "
+        + ("after the warm-up" if config.epochs_after_warmup else "from step 0")
+    )
 
 
 def resolve_model_path(model: str) -> Path:
@@ -268,6 +340,7 @@ def _parse_layers(text: str) -> tuple:
 def _optional(convert):
     def parse(text: str):
         return None if text.lower() == "none" else convert(text)
+
     parse.__name__ = convert.__name__
     return parse
 
@@ -283,9 +356,10 @@ def add_config_arguments(parser: argparse.ArgumentParser, exclude=()) -> None:
         flag = "--" + config_field.name.replace("_", "-")
         hint = hints[config_field.name]
         text = f"{config_field.metadata['help']} (default: {config_field.default})"
-        if hint is bool or hint == Optional[bool]:
-            group.add_argument(flag, action=argparse.BooleanOptionalAction,
-                               default=argparse.SUPPRESS, help=text)
+        if hint is bool or hint == (bool | None):
+            group.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS, help=text
+            )
             continue
         if hint is tuple:
             convert = _parse_layers
@@ -294,11 +368,16 @@ def add_config_arguments(parser: argparse.ArgumentParser, exclude=()) -> None:
             convert = base[0]
             if type(None) in typing.get_args(hint):
                 convert = _optional(convert)
-        choices = {"agent": list(AGENTS), "library": ["sb3", "sbx", "jax"],
-                   "activation": list(ACTIVATIONS), "algorithm": list(ALGORITHMS),
-                   "warmup_actions": list(WARMUP_ACTIONS)}.get(config_field.name)
-        group.add_argument(flag, type=convert, default=argparse.SUPPRESS, choices=choices,
-                           help=text)
+        choices = {
+            "agent": list(AGENTS),
+            "library": ["sb3", "sbx", "jax"],
+            "activation": list(ACTIVATIONS),
+            "algorithm": list(ALGORITHMS),
+            "warmup_actions": list(WARMUP_ACTIONS),
+        }.get(config_field.name)
+        group.add_argument(
+            flag, type=convert, default=argparse.SUPPRESS, choices=choices, help=text
+        )
 
 
 def config_overrides(args: argparse.Namespace) -> dict:

@@ -20,7 +20,8 @@ default initialisation, `torch_default_dense`). Both start log α at 0. Their up
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -38,22 +39,26 @@ def torch_default_dense(key, fan_in: int, fan_out: int) -> dict:
     ±1/sqrt(fan_in)."""
     bound = 1.0 / math.sqrt(fan_in)
     w_key, b_key = jax.random.split(key)
-    return {"w": jax.random.uniform(w_key, (fan_in, fan_out), F32, -bound, bound),
-            "b": jax.random.uniform(b_key, (fan_out,), F32, -bound, bound)}
+    return {
+        "w": jax.random.uniform(w_key, (fan_in, fan_out), F32, -bound, bound),
+        "b": jax.random.uniform(b_key, (fan_out,), F32, -bound, bound),
+    }
 
 
 def xavier_dense(key, fan_in: int, fan_out: int) -> dict:
     """The paper's initialisation of a linear layer: W Xavier-uniform in
     ±sqrt(6 / (fan_in + fan_out)), b = 0.1."""
     bound = math.sqrt(6.0 / (fan_in + fan_out))
-    return {"w": jax.random.uniform(key, (fan_in, fan_out), F32, -bound, bound),
-            "b": jnp.full((fan_out,), XAVIER_BIAS, F32)}
+    return {
+        "w": jax.random.uniform(key, (fan_in, fan_out), F32, -bound, bound),
+        "b": jnp.full((fan_out,), XAVIER_BIAS, F32),
+    }
 
 
 def mlp_init(key, sizes, layer: Callable) -> list:
     """Layers of the sizes given, each initialised by `layer(key, fan_in, fan_out)`."""
     keys = jax.random.split(key, len(sizes) - 1)
-    return [layer(k, a, b) for k, a, b in zip(keys, sizes[:-1], sizes[1:])]
+    return [layer(k, a, b) for k, a, b in zip(keys, sizes[:-1], sizes[1:], strict=True)]
 
 
 def mlp(layers: list, x, activation: Callable, last_activation: bool):
@@ -69,9 +74,11 @@ ACTIVATIONS = {"relu": jax.nn.relu, "tanh": jnp.tanh}
 
 # --- the actor: a tanh-squashed Gaussian ----------------------------------------------------------
 def init_actor(trunk_key, mean_key, log_std_key, hidden: tuple, layer: Callable) -> dict:
-    return {"trunk": mlp_init(trunk_key, (OBSERVATION_SIZE, *hidden), layer),
-            "mean": layer(mean_key, hidden[-1], ACTION_SIZE),
-            "log_std": layer(log_std_key, hidden[-1], ACTION_SIZE)}
+    return {
+        "trunk": mlp_init(trunk_key, (OBSERVATION_SIZE, *hidden), layer),
+        "mean": layer(mean_key, hidden[-1], ACTION_SIZE),
+        "log_std": layer(log_std_key, hidden[-1], ACTION_SIZE),
+    }
 
 
 def gaussian_head(actor: dict, observations, activation):
@@ -94,8 +101,8 @@ def squashed_action(actor: dict, observations, noise, activation) -> tuple:
     mean, log_std = gaussian_head(actor, observations, activation)
     pre_tanh = mean + jnp.exp(log_std) * noise
     action = jnp.tanh(pre_tanh)
-    log_prob = jnp.sum(-0.5 * noise ** 2 - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
-    log_prob -= jnp.sum(jnp.log(1.0 - action ** 2 + TANH_EPSILON), axis=-1)
+    log_prob = jnp.sum(-0.5 * noise**2 - log_std - 0.5 * math.log(2 * math.pi), axis=-1)
+    log_prob -= jnp.sum(jnp.log(1.0 - action**2 + TANH_EPSILON), axis=-1)
     return action, log_prob
 
 
@@ -112,8 +119,7 @@ def init_critic(key, hidden: tuple, layer: Callable) -> list:
 def q_values(critics: list, observations, actions, activation) -> jnp.ndarray:
     """Every critic's Q(s, a), stacked on a leading axis (one row per critic)."""
     inputs = jnp.concatenate([observations, actions], axis=-1)
-    return jnp.stack([mlp(c, inputs, activation, last_activation=False)[..., 0]
-                      for c in critics])
+    return jnp.stack([mlp(c, inputs, activation, last_activation=False)[..., 0] for c in critics])
 
 
 def init_state_value(key, hidden: tuple, layer: Callable) -> list:
@@ -129,9 +135,9 @@ def state_value(value: list, observations, activation) -> jnp.ndarray:
 class SacV1Networks(NamedTuple):
     """The paper's SAC (`--algorithm sac-v1`, `jax_sac_v1`)."""
 
-    actor: dict         # {"trunk": layers, "mean": layer, "log_std": layer}
-    critics: list       # Q1, Q2: each a list of layers on (s, a)
-    value: list         # V: layers on s
+    actor: dict  # {"trunk": layers, "mean": layer, "log_std": layer}
+    critics: list  # Q1, Q2: each a list of layers on (s, a)
+    value: list  # V: layers on s
     target_value: list  # its Polyak-averaged copy
     log_alpha: jnp.ndarray
 
@@ -145,14 +151,15 @@ def init_sac_v1_networks(key, hidden: tuple) -> SacV1Networks:
         critics=[init_critic(k, hidden, xavier_dense) for k in (q1_key, q2_key)],
         value=value,
         target_value=jax.tree_util.tree_map(jnp.copy, value),
-        log_alpha=jnp.zeros((), F32))
+        log_alpha=jnp.zeros((), F32),
+    )
 
 
 class Sb3SacNetworks(NamedTuple):
     """stable-baselines3's SAC (`--algorithm sac`, `jax_sac_sb3`)."""
 
-    actor: dict           # {"trunk": layers, "mean": layer, "log_std": layer}
-    critics: list         # two critics, each a list of layers on (s, a)
+    actor: dict  # {"trunk": layers, "mean": layer, "log_std": layer}
+    critics: list  # two critics, each a list of layers on (s, a)
     target_critics: list  # their Polyak-averaged copies
     log_alpha: jnp.ndarray
 
@@ -160,13 +167,15 @@ class Sb3SacNetworks(NamedTuple):
 def init_sb3_sac_networks(key, hidden: tuple) -> Sb3SacNetworks:
     """Every layer `torch_default_dense`; the target critics exact copies of the critics."""
     trunk_key, mean_key, std_key, critics_key = jax.random.split(key, 4)
-    critics = [init_critic(k, hidden, torch_default_dense)
-               for k in jax.random.split(critics_key, 2)]
+    critics = [
+        init_critic(k, hidden, torch_default_dense) for k in jax.random.split(critics_key, 2)
+    ]
     return Sb3SacNetworks(
         actor=init_actor(trunk_key, mean_key, std_key, hidden, torch_default_dense),
         critics=critics,
         target_critics=jax.tree_util.tree_map(jnp.copy, critics),
-        log_alpha=jnp.zeros((), F32))
+        log_alpha=jnp.zeros((), F32),
+    )
 
 
 # --- hyperparameters ------------------------------------------------------------------------------
@@ -184,8 +193,9 @@ class Hyper(NamedTuple):
     buffer_size: int
     learning_starts: int
     eval_episodes: int
-    algorithm: str = "sac"             # a key of `jax_sac.ALGORITHMS`: "sac-v1" or "sac"
+    algorithm: str = "sac"  # a key of `jax_sac.ALGORITHMS`: "sac-v1" or "sac"
     warmup_actions: str = "symmetric"  # "symmetric": Uniform(-1, 1), "forward": Uniform(0, 1)
     epoch_steps: int = 1000
-    epoch_origin: int = 0              # the step where epoch 1 starts (`TrainConfig.epoch_origin`)
-    epoch_reset: bool = False          # reset the environment at each learning epoch's start
+    epoch_origin: int = 0  # the step where epoch 1 starts (`TrainConfig.epoch_origin`)
+    epoch_reset: bool = False  # reset the environment at each learning epoch's start
+    policy_loss_trains_critics: bool = True  # sac-v1: the paper's code lets it (`jax_sac_v1`)

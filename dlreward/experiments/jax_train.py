@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import functools
 import shutil
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, NamedTuple, Optional
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -61,13 +62,17 @@ BEST_MODEL_FILE = "best_model.npz"
 
 def check_supported(config: TrainConfig) -> None:
     if config.env_id != LONGICONTROL_ID:
-        raise ExperimentError(f"--library jax trains on {LONGICONTROL_ID} only (its track is "
-                              f"fixed in the jitted loop), not {config.env_id}")
+        raise ExperimentError(
+            f"--library jax trains on {LONGICONTROL_ID} only (its track is "
+            f"fixed in the jitted loop), not {config.env_id}"
+        )
     if config.shield:
         raise ExperimentError("--library jax has no shield (a Gymnasium wrapper): use sb3 or sbx")
     if config.train_freq != 1 or config.gradient_steps != 1:
-        raise ExperimentError("--library jax does one gradient step per environment step "
-                              "(--train-freq 1 --gradient-steps 1)")
+        raise ExperimentError(
+            "--library jax does one gradient step per environment step "
+            "(--train-freq 1 --gradient-steps 1)"
+        )
 
 
 def agent_reward(config: TrainConfig) -> AgentReward:
@@ -88,8 +93,16 @@ def agent_reward(config: TrainConfig) -> AgentReward:
     monitors = module.MONITORS[monitor]
     mapping.check(monitor, monitors["arguments"], monitors["pre_state"], monitors["post_state"])
     verdict = getattr(module, monitors["functions"]["verdict"] + "_checked")
-    return AgentReward(kind, reward, verdict, arguments, tuple(monitors["arguments"]), mapping,
-                       gamma, DEFAULT_WEIGHT_SAFE)
+    return AgentReward(
+        kind,
+        reward,
+        verdict,
+        arguments,
+        tuple(monitors["arguments"]),
+        mapping,
+        gamma,
+        DEFAULT_WEIGHT_SAFE,
+    )
 
 
 def hyper_of(config: TrainConfig) -> Hyper:
@@ -97,19 +110,30 @@ def hyper_of(config: TrainConfig) -> Hyper:
     buffer gets min(buffer_size, N) rows: the same samples as a buffer of buffer_size (nothing is
     overwritten either way) in less memory (10^6 rows are 76 MB, in the checkpoint too)."""
     rows = min(int(config.buffer_size), int(config.steps))
-    return Hyper(float(config.learning_rate), float(config.gamma), float(config.tau),
-                 float(config.target_entropy), int(config.batch_size), config.activation,
-                 rows, int(config.learning_starts), int(config.eval_episodes),
-                 algorithm=config.algorithm, warmup_actions=config.warmup_actions,
-                 epoch_steps=int(config.epoch_steps), epoch_origin=int(config.epoch_origin),
-                 epoch_reset=bool(config.epoch_reset))
+    return Hyper(
+        float(config.learning_rate),
+        float(config.gamma),
+        float(config.tau),
+        float(config.target_entropy),
+        int(config.batch_size),
+        config.activation,
+        rows,
+        int(config.learning_starts),
+        int(config.eval_episodes),
+        algorithm=config.algorithm,
+        warmup_actions=config.warmup_actions,
+        epoch_steps=int(config.epoch_steps),
+        epoch_origin=int(config.epoch_origin),
+        epoch_reset=bool(config.epoch_reset),
+        policy_loss_trains_critics=bool(config.policy_loss_trains_critics),
+    )
 
 
 class JaxRun:
     """What `train._train_session` returns: the steps taken (`num_timesteps`) and the best
     evaluation (`best`: its epoch, step and eval_return; None before any)."""
 
-    def __init__(self, num_timesteps: int, best: Optional[dict] = None):
+    def __init__(self, num_timesteps: int, best: dict | None = None):
         self.num_timesteps = num_timesteps
         self.best = best
 
@@ -122,18 +146,26 @@ class Session(NamedTuple):
 
     config: TrainConfig
     run: Path
-    checkpoint: Optional[Path]
+    checkpoint: Path | None
     clock: object
     append_row: Callable
     write_checkpoint: Callable
 
 
-def train_session(config: TrainConfig, run: Path, checkpoint: Optional[Path], clock, log,
-                  append_row, write_checkpoint) -> JaxRun:
+def train_session(
+    config: TrainConfig,
+    run: Path,
+    checkpoint: Path | None,
+    clock,
+    log,
+    append_row,
+    write_checkpoint,
+) -> JaxRun:
     """Train (or resume) one run up to `config.steps`, in chunks that end at evaluations and
     checkpoints."""
-    return train_sessions([Session(config, run, checkpoint, clock, append_row,
-                                   write_checkpoint)], log)[0]
+    return train_sessions(
+        [Session(config, run, checkpoint, clock, append_row, write_checkpoint)], log
+    )[0]
 
 
 def train_sessions(sessions: list, log) -> list:
@@ -152,18 +184,25 @@ def train_sessions(sessions: list, log) -> list:
         carry = init_carry(session.config.seed, hyper, tuple(config.hidden_layers), env, agent)
         if session.checkpoint is not None:
             carry = load_state(carry, session.checkpoint / STATE_FILE)
-            log(f"{session.run}: resuming {config.agent} at step {int(carry.stored)} of "
-                f"{config.steps}")
+            log(
+                f"{session.run}: resuming {config.agent} at step {int(carry.stored)} of "
+                f"{config.steps}"
+            )
         else:
-            log(f"{session.run}: training {config.agent} (seed {session.config.seed}) for "
+            log(
+                f"{session.run}: training {config.agent} (seed {session.config.seed}) for "
                 f"{config.steps} steps in one jitted loop (library jax, {config.algorithm}"
-                + (f", {len(sessions)} seeds together)" if together else ")"))
+                + (f", {len(sessions)} seeds together)" if together else ")")
+            )
         carries.append(carry)
     bests = [_restore_best(session) for session in sessions]
     if len({int(c.stored) for c in carries}) > 1:
-        raise ExperimentError("runs trained together must resume from the same step: "
-                              + ", ".join(f"{s.run} at {int(c.stored)}"
-                                          for s, c in zip(sessions, carries)))
+        raise ExperimentError(
+            "runs trained together must resume from the same step: "
+            + ", ".join(
+                f"{s.run} at {int(c.stored)}" for s, c in zip(sessions, carries, strict=True)
+            )
+        )
     carry = stack_carries(carries) if together else carries[0]
 
     def own(stacked, index: int):
@@ -179,31 +218,44 @@ def train_sessions(sessions: list, log) -> list:
             carry = loop.warm_up(carry, warm)
         if target - step - warm:
             if step + warm == config.learning_starts:
-                log(f"step {config.learning_starts + 1}: {config.learning_starts} warm-up steps "
-                    "of random actions done, learning begins")
+                log(
+                    f"step {config.learning_starts + 1}: {config.learning_starts} warm-up steps "
+                    "of random actions done, learning begins"
+                )
             carry = loop.learn(carry, target - step - warm)
         step = target
         invalid = np.atleast_1d(np.asarray(carry.invalid))
-        for session, count in zip(sessions, invalid):
+        for session, count in zip(sessions, invalid, strict=True):
             if count:
-                raise ExperimentError(f"{session.run}: {int(count)} transitions up to step "
-                                      f"{step} had a NaN or infinite reward (the numba reward "
-                                      "would raise)")
+                raise ExperimentError(
+                    f"{session.run}: {int(count)} transitions up to step "
+                    f"{step} had a NaN or infinite reward (the numba reward "
+                    "would raise)"
+                )
         if config.evaluates_at(step):
             per_episode = loop.evaluate(carry.learner.networks.actor)
             for i, session in enumerate(sessions):
-                row = {"epoch": config.epoch_of(step), "step": step,
-                       **metrics_of(own(per_episode, i)),
-                       "wall_seconds": round(session.clock.elapsed(), 3)}
+                row = {
+                    "epoch": config.epoch_of(step),
+                    "step": step,
+                    **metrics_of(own(per_episode, i)),
+                    "wall_seconds": round(session.clock.elapsed(), 3),
+                }
                 session.append_row(row)
                 if bests[i] is None or row["eval_return"] > bests[i]["eval_return"]:
                     bests[i] = {name: row[name] for name in ("epoch", "step", "eval_return")}
-                    save_actor(own(carry, i).learner.networks.actor,
-                               session.run / BEST_MODEL_FILE, config, step, **bests[i])
+                    save_actor(
+                        own(carry, i).learner.networks.actor,
+                        session.run / BEST_MODEL_FILE,
+                        config,
+                        step,
+                        **bests[i],
+                    )
         if config.checkpoints_at(step) or step == config.steps:
             for i, session in enumerate(sessions):
-                session.write_checkpoint(functools.partial(_write_state, own(carry, i),
-                                                           session.run), step)
+                session.write_checkpoint(
+                    functools.partial(_write_state, own(carry, i), session.run), step
+                )
     for i, session in enumerate(sessions):
         save_actor(own(carry, i).learner.networks.actor, session.run / MODEL_FILE, config, step)
     return [JaxRun(step, best) for best in bests]
@@ -216,7 +268,7 @@ def _write_state(carry: Carry, run: Path, folder: Path) -> None:
         shutil.copy2(run / BEST_MODEL_FILE, folder / BEST_MODEL_FILE)
 
 
-def _restore_best(session: Session) -> Optional[dict]:
+def _restore_best(session: Session) -> dict | None:
     """The best evaluation before the session's checkpoint (None for a new run), its model put
     back as the run's `best_model.npz`: one written after the checkpoint belongs to steps that
     this session takes again."""
@@ -232,8 +284,10 @@ def _check_together(sessions: list) -> None:
     first = settings_of(sessions[0].config)
     for session in sessions[1:]:
         if settings_of(session.config) != first:
-            raise ExperimentError(f"runs trained together must differ in their seed only: "
-                                  f"{session.run} differs from {sessions[0].run}")
+            raise ExperimentError(
+                f"runs trained together must differ in their seed only: "
+                f"{session.run} differs from {sessions[0].run}"
+            )
 
 
 def _next_boundary(step: int, config: TrainConfig) -> int:
@@ -264,7 +318,9 @@ def load_state(template: Carry, path: Path) -> Carry:
     if structure.num_leaves != len(leaves):
         raise ExperimentError(f"{path} does not match this run's configuration")
     return jax.tree_util.tree_unflatten(
-        structure, [jnp.asarray(_grown(leaf, like)) for leaf, like in zip(leaves, templates)])
+        structure,
+        [jnp.asarray(_grown(leaf, like)) for leaf, like in zip(leaves, templates, strict=True)],
+    )
 
 
 def _grown(saved: np.ndarray, like) -> np.ndarray:
@@ -272,8 +328,9 @@ def _grown(saved: np.ndarray, like) -> np.ndarray:
     `hyper_of`): the shorter run stored at most its own step count, so nothing had wrapped round
     and the padded buffer samples exactly as one of full size would have."""
     if saved.ndim and saved.shape[1:] == like.shape[1:] and saved.shape[0] < like.shape[0]:
-        return np.concatenate([saved, np.zeros((like.shape[0] - saved.shape[0],)
-                                               + saved.shape[1:], saved.dtype)])
+        return np.concatenate(
+            [saved, np.zeros((like.shape[0] - saved.shape[0],) + saved.shape[1:], saved.dtype)]
+        )
     return saved
 
 
@@ -281,17 +338,24 @@ def save_actor(actor: dict, path: Path, config: TrainConfig, steps: int, **best)
     """The actor after `steps` steps as a policy file; `best`: the epoch, step and eval_return
     of the evaluation that made it the best model."""
     leaves, _ = jax.tree_util.tree_flatten(jax.tree_util.tree_map(np.asarray, actor))
-    np.savez(path, num_timesteps=np.int64(steps), activation=config.activation,
-             hidden=np.array(config.hidden_layers),
-             **{f"best_{name}": np.asarray(value) for name, value in best.items()},
-             **{f"leaf{i:04d}": leaf for i, leaf in enumerate(leaves)})
+    np.savez(
+        path,
+        num_timesteps=np.int64(steps),
+        activation=config.activation,
+        hidden=np.array(config.hidden_layers),
+        **{f"best_{name}": np.asarray(value) for name, value in best.items()},
+        **{f"leaf{i:04d}": leaf for i, leaf in enumerate(leaves)},
+    )
 
 
-def read_best(path: Path) -> Optional[dict]:
+def read_best(path: Path) -> dict | None:
     """The epoch, step and eval_return that a policy file was saved as the best model with."""
     with np.load(path) as saved:
-        best = {name[len("best_"):]: saved[name].item() for name in saved.files
-                if name.startswith("best_")}
+        best = {
+            name[len("best_") :]: saved[name].item()
+            for name in saved.files
+            if name.startswith("best_")
+        }
     return best or None
 
 
@@ -311,8 +375,9 @@ class JaxPolicy:
         template = init_actor(*jax.random.split(jax.random.PRNGKey(0), 3), hidden, xavier_dense)
         structure = jax.tree_util.tree_structure(template)
         self.actor = jax.tree_util.tree_unflatten(structure, [jnp.asarray(x) for x in leaves])
-        self._act = jax.jit(lambda actor, obs: deterministic_action(actor, obs,
-                                                                    ACTIVATIONS[activation]))
+        self._act = jax.jit(
+            lambda actor, obs: deterministic_action(actor, obs, ACTIVATIONS[activation])
+        )
 
     def predict(self, observations, deterministic: bool = True):
         if not deterministic:
