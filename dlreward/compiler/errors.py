@@ -11,7 +11,9 @@ class MxError(Exception):
     The CLI prints `str(error)` and exits 1; no Python traceback reaches the user.
     """
 
-    def __init__(self, message: str, span: Span | None = None, source: str = "", length: int = 1):
+    def __init__(
+        self, message: str, span: Span | None = None, source: str = "", length: int = 1
+    ) -> None:
         self.message = message
         self.span = span
         self.source = source

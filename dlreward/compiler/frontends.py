@@ -16,7 +16,9 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from os import PathLike
 from pathlib import Path
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -24,16 +26,16 @@ class FrontEnd:
     """How the compiler reads one kind of file that is not `.mx`."""
 
     kind: str  # what the files are, for messages: "KeYmaera X models"
-    suffixes: tuple  # the file name endings it reads: (".kyx", ".key")
+    suffixes: tuple[str, ...]  # the file name endings it reads: (".kyx", ".key")
     # (text, filename, **options) -> (.mx text, {monitor name: the controller it came from});
     # raises MxError on a user error, TypeError on an option it does not know
-    translate: Callable[..., tuple]
+    translate: Callable[..., tuple[str, dict[str, Any]]]
     # (controller, CompiledMonitor, Model, solver states) -> (states, verdicts, notes): the
     # executable semantics the sign test compares a monitor with; None where there is none
-    oracle: Callable[..., tuple] | None = None
+    oracle: Callable[..., tuple[Any, Any, Any]] | None = None
 
 
-REGISTERED: dict = {}  # suffix -> FrontEnd
+REGISTERED: dict[str, FrontEnd] = {}  # suffix -> FrontEnd
 
 
 def register(front_end: FrontEnd) -> None:
@@ -43,7 +45,7 @@ def register(front_end: FrontEnd) -> None:
         REGISTERED[suffix] = front_end
 
 
-def front_end_for(filename) -> FrontEnd | None:
+def front_end_for(filename: str | PathLike[str]) -> FrontEnd | None:
     """The front end registered for `filename`'s suffix; None for an `.mx` file and for any
     other suffix, which the compiler reads as `.mx`."""
     return REGISTERED.get(Path(str(filename)).suffix)
@@ -52,7 +54,7 @@ def front_end_for(filename) -> FrontEnd | None:
 def readable() -> str:
     """What an `.mx` file may import, for messages: `.mx files (and KeYmaera X models: .kyx,
     .key)`."""
-    kinds = {}
+    kinds: dict[str, list[str]] = {}
     for suffix, front_end in REGISTERED.items():
         kinds.setdefault(front_end.kind, []).append(suffix)
     also = "; ".join(f"{kind}: {', '.join(suffixes)}" for kind, suffixes in kinds.items())

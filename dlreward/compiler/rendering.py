@@ -5,6 +5,8 @@ toolchain line every header carries (`toolchain.header_line`)."""
 
 from __future__ import annotations
 
+from typing import Any, SupportsFloat
+
 import jinja2
 
 from . import toolchain
@@ -47,7 +49,7 @@ def docstring(text: str) -> str:
     return '"""' + "".join(out) + '"""'
 
 
-def float_literal(value) -> str:
+def float_literal(value: SupportsFloat | list[Any] | tuple[Any, ...]) -> str:
     """A (nested) list of floats as a Python literal, with `math.inf` for infinities."""
     if isinstance(value, (list, tuple)):
         inner = ", ".join(float_literal(v) for v in value)

@@ -26,9 +26,9 @@ _SUFFIX = " (the versions that shape these bytes besides dlreward's own)."
 
 
 @functools.lru_cache(maxsize=1)
-def current() -> dict:
+def current() -> dict[str, str]:
     """{package: version} of the installed toolchain ("absent" for a missing package)."""
-    versions = {}
+    versions: dict[str, str] = {}
     for package in PACKAGES:
         try:
             versions[package] = metadata.version(package)
@@ -37,12 +37,12 @@ def current() -> dict:
     return versions
 
 
-def describe(versions: dict) -> str:
+def describe(versions: dict[str, str]) -> str:
     """`z3-solver 5.5.0.0, sympy 1.14.0, mpmath 1.3.0`."""
     return ", ".join(f"{package} {version}" for package, version in versions.items())
 
 
-def header_line(versions: dict | None = None) -> str:
+def header_line(versions: dict[str, str] | None = None) -> str:
     """The header comment a generated Python file carries (without a newline)."""
     return _PREFIX + describe(current() if versions is None else versions) + _SUFFIX
 
@@ -50,7 +50,7 @@ def header_line(versions: dict | None = None) -> str:
 _LINE = re.compile(re.escape(_PREFIX) + r"(?P<versions>.*?)" + re.escape(_SUFFIX))
 
 
-def recorded(text: str) -> dict | None:
+def recorded(text: str) -> dict[str, str] | None:
     """The versions a generated file's header records, or None if it records none (a file
     made before the header existed)."""
     for line in text.splitlines()[:5]:
@@ -66,7 +66,9 @@ def without_header_line(text: str) -> str:
     return "\n".join(line for line in text.split("\n") if not _LINE.fullmatch(line))
 
 
-def differences(made_with: dict | None, this: dict | None = None) -> dict:
+def differences(
+    made_with: dict[str, str] | None, this: dict[str, str] | None = None
+) -> dict[str, tuple[str, str]]:
     """{package: (made with, this)} for every package whose version differs; a file that
     records no toolchain differs in every package."""
     this = current() if this is None else this

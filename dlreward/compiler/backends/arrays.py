@@ -186,7 +186,7 @@ def _condition(formula, printer) -> str:
 class ArrayCondition(Condition):
     """`python_printer.Condition` spelt for arrays: elementwise comparisons and `&`, `|`, `~`."""
 
-    def walk_Compare(self, node, results):
+    def walk_Compare(self, node, results) -> str:
         op = {"=": "=="}.get(node.op, node.op)
         left = self.printer.array(self.printer.fold(node.left), node.left)
         return f"({left} {op} {self.printer.doprint(node.right)})"
@@ -194,13 +194,13 @@ class ArrayCondition(Condition):
     def walk_Truth(self, node, results):
         return "_true" if node.value else "_false"
 
-    def walk_Not(self, node, results):
+    def walk_Not(self, node, results) -> str:
         return f"~{results[0]}"
 
-    def walk_Implies(self, node, results):
+    def walk_Implies(self, node, results) -> str:
         return f"(~{results[0]} | {results[1]})"
 
-    def walk_Iff(self, node, results):
+    def walk_Iff(self, node, results) -> str:
         return f"({results[0]} == {results[1]})"
 
     def walk_And(self, node, results):

@@ -67,7 +67,7 @@ class Statement:
 class Linearizer:
     """Straight-line statements for the trees of one family (see the module docstring)."""
 
-    def __init__(self, printer: PythonPrinter, owner: str, atoms: tuple):
+    def __init__(self, printer: PythonPrinter, owner: str, atoms: tuple) -> None:
         self.printer = printer
         self.owner = owner
         self.atoms = atoms
@@ -473,7 +473,7 @@ class DecidingAtom(Walker):
 
     LEAVES = (ast.Leaf,) + ast.TERM_TYPES  # a Leaf's term is the linearizer's
 
-    def __init__(self, linear: Linearizer):
+    def __init__(self, linear: Linearizer) -> None:
         self.linear = linear
         self.lines: list = []
         self.count = itertools.count()
@@ -684,7 +684,7 @@ class ModuleBuilder:
         scaling_parameters: dict,
         dialect=Dialect,
         llvm_atoms: int | None = None,
-    ):
+    ) -> None:
         self.compiled = compiled
         self.model = compiled.model
         self.namespace = namespace

@@ -38,7 +38,7 @@ class PythonPrinter(Printer):
         names: dict,
         tolerance: float | None = None,
         scaling_parameters: dict | None = None,
-    ):
+    ) -> None:
         self.names = names
         self.tolerance = tolerance
         self.scaling_parameters = scaling_parameters or {}
@@ -169,7 +169,7 @@ class ArrayPrinter(PythonPrinter):
         names: dict,
         tolerance: float | None = None,
         scaling_parameters: dict | None = None,
-    ):
+    ) -> None:
         super().__init__(names, tolerance, scaling_parameters)
         self.constants: dict = {}  # id(node) -> mentions no argument
 
@@ -305,23 +305,23 @@ class Condition(Walker):
 
     LEAVES = ast.TERM_TYPES  # a comparison prints its own terms
 
-    def __init__(self, printer):
+    def __init__(self, printer) -> None:
         self.printer = printer
 
-    def walk_Compare(self, node, results):
+    def walk_Compare(self, node, results) -> str:
         op = {"=": "=="}.get(node.op, node.op)
         return f"{self.printer.doprint(node.left)} {op} {self.printer.doprint(node.right)}"
 
     def walk_Truth(self, node, results):
         return "True" if node.value else "False"
 
-    def walk_Not(self, node, results):
+    def walk_Not(self, node, results) -> str:
         return f"not ({results[0]})"
 
-    def walk_Implies(self, node, results):
+    def walk_Implies(self, node, results) -> str:
         return f"(not ({results[0]}) or ({results[1]}))"
 
-    def walk_Iff(self, node, results):
+    def walk_Iff(self, node, results) -> str:
         return f"(({results[0]}) == ({results[1]}))"
 
     def walk_And(self, node, results):

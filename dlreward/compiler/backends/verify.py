@@ -234,7 +234,7 @@ def _check_header(tree, context: dict, only_tables: bool = False) -> None:
 class _PlainDispatcher:
     """What `numba.njit` returns in the self-check: the Python function, callable as is."""
 
-    def __init__(self, function):
+    def __init__(self, function) -> None:
         self.function = function
 
     def __call__(self, *arguments):

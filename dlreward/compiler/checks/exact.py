@@ -110,7 +110,7 @@ def evaluate(term, state: dict, parameters: dict | None = None) -> Value:
 class TermValue(Walker):
     """The exact value and float error bound of every term node at one state."""
 
-    def __init__(self, state: dict, parameters: dict | None = None):
+    def __init__(self, state: dict, parameters: dict | None = None) -> None:
         self.state, self.parameters = state, parameters or {}
 
     def walk_Num(self, node, values):
@@ -576,7 +576,7 @@ class MonitorReference:
 
     def __init__(
         self, normal, tree, parameters: dict | None = None, tolerance: float | None = None
-    ):
+    ) -> None:
         self.normal, self.tree = normal, tree
         self.parameters = parameters or {}
         self.tolerance = tolerance
@@ -605,7 +605,7 @@ class _Truth(Walker):
 
     LEAVES = ast.TERM_TYPES
 
-    def __init__(self, value_of: dict, tolerance):
+    def __init__(self, value_of: dict, tolerance) -> None:
         self.value_of, self.tolerance = value_of, tolerance
 
     def walk_Atom(self, node, results):
@@ -637,7 +637,7 @@ class _Intervals(Walker):
 
     LEAVES = (ast.Leaf,) + ast.TERM_TYPES
 
-    def __init__(self, value_of: dict, tolerance):
+    def __init__(self, value_of: dict, tolerance) -> None:
         self.value_of, self.tolerance = value_of, tolerance
 
     def walk_Leaf(self, node, results):

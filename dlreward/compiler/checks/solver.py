@@ -71,7 +71,7 @@ class _Encoder(Z3Printer):
     """A normalised monitor's terms and atoms as z3 expressions, with the conditions under
     which every term has a value (`domain`)."""
 
-    def __init__(self, parameters: dict, tolerance: float | None):
+    def __init__(self, parameters: dict, tolerance: float | None) -> None:
         super().__init__()
         self.parameters = parameters
         self.tolerance = tolerance
@@ -213,7 +213,7 @@ class _Margin(Walker):
 
     LEAVES = ast.TERM_TYPES
 
-    def __init__(self, encoder: _Encoder, margin: Fraction):
+    def __init__(self, encoder: _Encoder, margin: Fraction) -> None:
         self.encoder, self.z3 = encoder, encoder.z3
         self.margin = encoder.real(margin)
 

@@ -35,7 +35,7 @@ class Z3Printer(Walker):
 
     PREFIX = "_print_"
 
-    def __init__(self, ctx=None):
+    def __init__(self, ctx=None) -> None:
         import z3  # a native library: loaded only where a query is made
 
         self.z3 = z3

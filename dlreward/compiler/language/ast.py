@@ -24,10 +24,18 @@ from __future__ import annotations
 
 import dataclasses
 import operator
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, ClassVar, TypeVar, dataclass_transform
 
-# frozen, structural equality of our own (iterative), a shallow repr (a deep one would recurse)
-node = dataclass(frozen=True, eq=False, repr=False)
+_T = TypeVar("_T")
+
+
+@dataclass_transform(frozen_default=True, eq_default=False, field_specifiers=(field,))
+def node(cls: type[_T]) -> type[_T]:
+    """A node class: frozen, structural equality of our own (iterative), a shallow repr (a
+    deep one would recurse)."""
+    return dataclass(frozen=True, eq=False, repr=False)(cls)
 
 
 @dataclass(frozen=True)
@@ -41,14 +49,15 @@ class Span:
     end: int
 
 
-def _span():
+def _span() -> Span | None:
+    """A node's `span` field: a default of None, never compared."""
     return field(default=None, compare=False)
 
 
-_COMPARED: dict = {}  # node class -> names of the fields that take part in equality
+_COMPARED: dict[type, tuple[str, ...]] = {}  # node class -> the fields that take part in equality
 
 
-def compared_fields(cls) -> tuple:
+def compared_fields(cls: type) -> tuple[str, ...]:
     names = _COMPARED.get(cls)
     if names is None:
         names = tuple(f.name for f in dataclasses.fields(cls) if f.compare)
@@ -63,32 +72,34 @@ class Node:
     evaluation order; `traversal` reads it to walk any tree without per-type code.
     """
 
-    CHILDREN: tuple = ()
+    CHILDREN: ClassVar[tuple[str, ...]] = ()
+    _hash: int  # set once by __post_init__ (the node is frozen)
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]  # every node is one
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         key = (type(self).__name__,) + tuple(getattr(self, n) for n in compared_fields(type(self)))
         object.__setattr__(self, "_hash", hash(key))  # children's hashes are already cached
 
-    def __hash__(self):
+    def __hash__(self) -> int:
         return self._hash
 
-    def __eq__(self, other):
+    def __eq__(self, other: object) -> bool:
         if self is other:
             return True
         if type(other) is not type(self):
             return NotImplemented
         return _structurally_equal(self, other)
 
-    def __ne__(self, other):
+    def __ne__(self, other: object) -> bool:
         result = self.__eq__(other)
         return result if result is NotImplemented else not result
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return _shallow_repr(self, 3)
 
 
-def _structurally_equal(first, second) -> bool:
-    stack = [(first, second)]
+def _structurally_equal(first: object, second: object) -> bool:
+    stack: list[tuple[object, object]] = [(first, second)]
     while stack:
         a, b = stack.pop()
         if a is b:
@@ -106,7 +117,7 @@ def _structurally_equal(first, second) -> bool:
     return True
 
 
-def _shallow_repr(value, depth: int) -> str:
+def _shallow_repr(value: object, depth: int) -> str:
     if isinstance(value, Node):
         if depth == 0:
             return f"{type(value).__name__}(...)"
@@ -203,7 +214,7 @@ class Call(Node):
 
     CHILDREN = ("args",)
     function: str
-    args: tuple
+    args: tuple[Term, ...]
     span: Span | None = _span()
 
 
@@ -253,14 +264,14 @@ class And(Node):
     """Conjunction; binary as parsed, n-ary (flattened) after normalisation."""
 
     CHILDREN = ("parts",)
-    parts: tuple
+    parts: tuple[Formula, ...]
     span: Span | None = _span()
 
 
 @node
 class Or(Node):
     CHILDREN = ("parts",)
-    parts: tuple
+    parts: tuple[Formula, ...]
     span: Span | None = _span()
 
 
@@ -286,7 +297,7 @@ FORMULA_TYPES = (Compare, Atom, Truth, Not, And, Or, Implies, Iff)
 TERM_TYPES = (Num, Var, Param, Ref, Neg, BinOp, Call)
 
 
-def compound(node) -> bool:
+def compound(node: object) -> bool:
     """A node that computes something: not a number, a name, a truth value or ±∞."""
     return isinstance(node, Node) and not isinstance(node, (Num, Var, Param, Truth, Infinity))
 
@@ -294,7 +305,7 @@ def compound(node) -> bool:
 # a Compare's or an Atom's `op` as the function that decides it: `COMPARE[op](left, right)`, an
 # atom `COMPARE[op](theta, 0)`; on floats, Fractions, sympy or z3 values alike, and only the one
 # comparison asked for is built (a z3 context keeps every term made in it)
-COMPARE = {
+COMPARE: dict[str, Callable[[Any, Any], Any]] = {
     "=": operator.eq,
     "!=": operator.ne,
     "<": operator.lt,
@@ -303,7 +314,11 @@ COMPARE = {
     ">=": operator.ge,
 }
 # the BinOp operators every domain takes as they are (`/` and `^` need each pass's own care)
-RING = {"+": operator.add, "-": operator.sub, "*": operator.mul}
+RING: dict[str, Callable[[Any, Any], Any]] = {
+    "+": operator.add,
+    "-": operator.sub,
+    "*": operator.mul,
+}
 
 # ------------------------------------------------------------- robustness trees
 
@@ -322,7 +337,7 @@ class Min(Node):
     """The ⊓ of Def. 2 (n-ary)."""
 
     CHILDREN = ("args",)
-    args: tuple
+    args: tuple[Robustness, ...]
 
 
 @node
@@ -330,7 +345,7 @@ class Max(Node):
     """The ⊔ of Def. 2 (n-ary)."""
 
     CHILDREN = ("args",)
-    args: tuple
+    args: tuple[Robustness, ...]
 
 
 @node
@@ -387,7 +402,7 @@ class ScalingFunction(Node):
 
     name: str
     variable: str
-    pieces: tuple
+    pieces: tuple[Piece, ...]
     span: Span | None = _span()
 
 
@@ -413,7 +428,7 @@ class ScaleRule(Node):
     """`C on {x, y}` (leaves with FV ⊆ V, Def. 5) or `C on (term)` (that leaf term)."""
 
     scaling: str
-    variables: frozenset | None = None
+    variables: frozenset[str] | None = None
     target: Term | None = None
     span: Span | None = _span()
 
@@ -423,7 +438,7 @@ class Componentwise(Node):
     """`R_S with C1 on ..., C2 on ...`: component-wise scaling (Def. 5), first rule wins."""
 
     operand: SafetyExpr
-    rules: tuple
+    rules: tuple[ScaleRule, ...]
     span: Span | None = _span()
 
 
@@ -445,7 +460,7 @@ class RewardDecl(Node):
     name: str
     kind: str  # "logical_constraint" | "potential_shaping"
     safety: SafetyExpr
-    options: tuple  # ((name, Term, Span), ...)
+    options: tuple[tuple[str, Term, Span | None], ...]
     span: Span | None = _span()
 
 
@@ -459,7 +474,10 @@ class Declaration(Node):
 
     kind: str
     name: str
-    value: object
+    # what its kind carries: a Term (param, tolerance), ((name, Span), ...) (state), a parsed
+    # formula or term (def, monitor), a ScalingFunction, a SafetyExpr, a RewardDecl, None
+    # (import)
+    value: Any
     span: Span | None = _span()
 
 
@@ -469,4 +487,4 @@ class Program:
 
     file: str
     source: str
-    declarations: tuple
+    declarations: tuple[Declaration, ...]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from . import ast
 
@@ -53,7 +54,7 @@ class BuiltinFunction:
     sympy: str
     keymaerax: int | None
     hides_nonfinite: bool
-    defined: Callable | None = None
+    defined: Callable[..., Any] | None = None
     llvm: str | None = None
     constant: bool = False
 
@@ -116,7 +117,7 @@ FUNCTIONS = {
 }
 
 
-def hidden_operands(node) -> tuple:
+def hidden_operands(node: ast.Node) -> tuple[int, ...]:
     """Positions, among `traversal.children(node)`, of the operands whose NaN or infinity
     `node` may turn into a finite value (docs/semantics.md "No silent NaN"): `1 / inf` is 0
     and `x ^ 0` is 1, so a quotient's denominator and both sides of a power, and every

@@ -18,6 +18,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -30,7 +31,10 @@ from .traversal import children, free_symbols, transform, walk
 
 LIBRARY = Path(__file__).resolve().parents[2] / "library"  # dlreward/library
 
-_REWARD_OPTIONS = {"logical_constraint": {"delta": None}, "potential_shaping": {"gamma": 1.0}}
+_REWARD_OPTIONS: dict[str, dict[str, float | None]] = {
+    "logical_constraint": {"delta": None},
+    "potential_shaping": {"gamma": 1.0},
+}
 
 _WITNESS = re.compile(r"^(?P<base>[A-Za-z][A-Za-z0-9_]*?)post_(?P<index>0|[1-9][0-9]*)$")
 
@@ -41,16 +45,16 @@ class Monitor:
 
     name: str
     formula: ast.Formula
-    atoms: tuple  # atom_id -> source text
-    pre: tuple  # pre-state variables (s0) used, in `state` order
-    post: tuple  # post-state variables (s1) used, in `state` order
-    parameters: tuple  # declared parameters used, in declaration order
-    witnesses: tuple = ()  # (variable, index) of the witnesses `xpost_i` used, sorted
-    constants: tuple = ()  # free constants `A()` used (no `param`), in order of first use
+    atoms: tuple[str, ...]  # atom_id -> source text
+    pre: tuple[str, ...]  # pre-state variables (s0) used, in `state` order
+    post: tuple[str, ...]  # post-state variables (s1) used, in `state` order
+    parameters: tuple[str, ...]  # declared parameters used, in declaration order
+    witnesses: tuple[tuple[str, int], ...] = ()  # (variable, index) of the witnesses `xpost_i`
+    constants: tuple[str, ...] = ()  # free constants `A()` used (no `param`), in first use order
     span: ast.Span | None = field(default=None, compare=False)
 
     @property
-    def arguments(self) -> tuple:
+    def arguments(self) -> tuple[str, ...]:
         """Arguments of the generated functions, KeYmaera X spelling: pre-state, post-state
         (`xpost`), witnesses (`xpost_0`), free constants (`A`)."""
         return (
@@ -67,7 +71,7 @@ class Reward:
     name: str
     safety: ast.SafetyExpr  # resolved: SafetyRefs replaced by their definitions
     monitor: str  # the monitor whose verdict decides Def. 3's branch
-    options: dict = field(compare=False)
+    options: dict[str, float | None] = field(compare=False)
     span: ast.Span | None = field(default=None, compare=False)
 
 
@@ -77,39 +81,43 @@ class Model:
 
     file: str
     source: str
-    parameters: dict  # name -> float, declaration order
-    state: tuple
-    monitors: dict  # name -> Monitor
-    scalings: dict  # name -> ScalingFunction (terms resolved; its variable is a Var)
-    safeties: dict  # name -> resolved SafetyExpr
-    rewards: dict  # name -> Reward
+    parameters: dict[str, float]  # declaration order
+    state: tuple[str, ...]
+    monitors: dict[str, Monitor]
+    scalings: dict[str, ast.ScalingFunction]  # terms resolved; its variable is a Var
+    safeties: dict[str, ast.SafetyExpr]  # resolved
+    rewards: dict[str, Reward]
     tolerance: float | None
-    declarations: dict = field(default_factory=dict, compare=False)  # name -> (kind, span)
-    sources: dict = field(default_factory=dict, compare=False)  # file -> text
+    # name -> (kind, span)
+    declarations: dict[str, tuple[str, ast.Span | None]] = field(
+        default_factory=dict, compare=False
+    )
+    sources: dict[str, str] = field(default_factory=dict, compare=False)  # file -> text
 
 
-def resolve(program: ast.Program, parameters: dict | None = None) -> Model:
+def resolve(program: ast.Program, parameters: dict[str, float] | None = None) -> Model:
     """Check and bind the names of `program`; `parameters` overrides declared defaults."""
     return _Resolver(program, parameters or {}).model()
 
 
 class _Resolver:
-    def __init__(self, program: ast.Program, overrides: dict):
+    def __init__(self, program: ast.Program, overrides: dict[str, float]) -> None:
         self.program = program
         self.sources = {program.file: program.source}
         self.overrides = dict(overrides)
-        self.declared: dict = {}  # name -> (kind, span)
-        self.parameters: dict = {}
-        self.state: list = []
-        self.definitions: dict = {}  # name -> body as parsed
-        self.bound: dict = {}  # (definition, bound variable) -> bound body, shared by its uses
-        self.monitors: dict = {}
-        self.scalings: dict = {}
-        self.safeties: dict = {}
-        self.rewards: dict = {}
+        self.declared: dict[str, tuple[str, ast.Span | None]] = {}  # name -> (kind, span)
+        self.parameters: dict[str, float] = {}
+        self.state: list[str] = []
+        self.definitions: dict[str, ast.Node] = {}  # name -> body as parsed
+        # (definition, bound variable) -> bound body, shared by its uses
+        self.bound: dict[tuple[str, str | None], ast.Node] = {}
+        self.monitors: dict[str, Monitor] = {}
+        self.scalings: dict[str, ast.ScalingFunction] = {}
+        self.safeties: dict[str, ast.SafetyExpr] = {}
+        self.rewards: dict[str, Reward] = {}
         self.tolerance: float | None = None
         self.bound_variable: str | None = None  # inside a scaling function
-        self.free_constants: list = []  # undeclared `A()`, in order of first use
+        self.free_constants: list[str] = []  # undeclared `A()`, in order of first use
 
     # ------------------------------------------------------------------ driver
     def model(self) -> Model:
@@ -139,7 +147,7 @@ class _Resolver:
             dict(self.sources),
         )
 
-    def _declarations(self, program: ast.Program, importing: tuple):
+    def _declarations(self, program: ast.Program, importing: tuple[str, ...]) -> None:
         for decl in program.declarations:
             getattr(self, "_decl_" + decl.kind)(decl, program, importing)
 
@@ -147,7 +155,7 @@ class _Resolver:
         source = self.sources.get(span.file, "") if span else ""
         return error_at(message, span, source)
 
-    def _declare(self, name: str, kind: str, span: ast.Span):
+    def _declare(self, name: str, kind: str, span: ast.Span | None) -> None:
         if name in self.free_constants and kind != "parameter":
             raise self._error(
                 f"'{name}' is declared after '{name}()' was used as a free constant", span
@@ -161,7 +169,9 @@ class _Resolver:
         self.declared[name] = (kind, span)
 
     # ------------------------------------------------------------ declarations
-    def _decl_import(self, decl, program, importing):
+    def _decl_import(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         path = self._import_path(decl, program.file)
         key = str(path)
         if key in importing or key == str(_resolved(program.file)):
@@ -182,13 +192,15 @@ class _Resolver:
         self.sources[key] = text
         self._declarations(parse(text, key), importing + (key,))
 
-    def _import_path(self, decl, importing_file: str) -> Path:
+    def _import_path(self, decl: ast.Declaration, importing_file: str) -> Path:
         try:
             return find_import(decl.name, importing_file)
         except ImportRefused as refused:
             raise self._error(str(refused), decl.span) from None
 
-    def _decl_param(self, decl, program, importing):
+    def _decl_param(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         if decl.name in self.free_constants:
             raise self._error(
                 f"parameter '{decl.name}' is declared after '{decl.name}()' was "
@@ -199,7 +211,9 @@ class _Resolver:
         value = self.constant(decl.value, f"parameter {decl.name}")
         self.parameters[decl.name] = float(self.overrides.get(decl.name, value))
 
-    def _decl_state(self, decl, program, importing):
+    def _decl_state(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         for name, span in decl.value:
             self._declare(name, "state variable", span)
             self.state.append(name)
@@ -213,11 +227,15 @@ class _Resolver:
                     span,
                 )
 
-    def _decl_def(self, decl, program, importing):
+    def _decl_def(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         self._declare(decl.name, "definition", decl.span)
         self.definitions[decl.name] = decl.value
 
-    def _decl_tolerance(self, decl, program, importing):
+    def _decl_tolerance(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         if self.tolerance is not None:
             raise self._error("the equality tolerance is declared twice", decl.span)
         value = self.constant(decl.value, "the tolerance")
@@ -225,7 +243,9 @@ class _Resolver:
             raise self._error(f"the tolerance must be >= 0, got {value}", decl.span)
         self.tolerance = value
 
-    def _decl_monitor(self, decl, program, importing):
+    def _decl_monitor(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         self._declare(decl.name, "monitor", decl.span)
         formula = self.formula(decl.value)
         formula, atoms = _number_atoms(formula, self.sources)
@@ -241,11 +261,12 @@ class _Resolver:
         self._check_arguments(monitor, formula)
         self.monitors[decl.name] = monitor
 
-    def _check_arguments(self, monitor: Monitor, formula):
+    def _check_arguments(self, monitor: Monitor, formula: ast.Formula) -> None:
         """Two different symbols may not end up as one argument name (`v+` beside a
         state variable `vpost` is refused at its declaration; this is the last guard)."""
-        seen = {}
+        seen: dict[str, tuple[object, ...]] = {}
         for node in walk(formula):
+            key: tuple[object, ...]
             if isinstance(node, ast.Var):
                 key, name = (node.name, node.post, node.witness), node.argument
             elif isinstance(node, ast.Param) and node.free:
@@ -257,7 +278,9 @@ class _Resolver:
                     f"two symbols of monitor {monitor.name} are both written '{name}'", node.span
                 )
 
-    def _decl_scaling(self, decl, program, importing):
+    def _decl_scaling(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         self._declare(decl.name, "scaling function", decl.span)
         function = decl.value
         self.bound_variable = function.variable
@@ -281,7 +304,7 @@ class _Resolver:
                 self._only_the_argument(decl.name, function.variable, part)
         self.scalings[decl.name] = replace(function, pieces=tuple(pieces))
 
-    def _only_the_argument(self, scaling: str, variable: str, node) -> None:
+    def _only_the_argument(self, scaling: str, variable: str, node: ast.Node | None) -> None:
         """A scaling function C : R -> R reads its argument and declared parameters only."""
         if node is None:
             return
@@ -302,11 +325,15 @@ class _Resolver:
                     sub.span,
                 )
 
-    def _decl_safety(self, decl, program, importing):
+    def _decl_safety(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         self._declare(decl.name, "safety reward", decl.span)
         self.safeties[decl.name] = self.safety(decl.value)
 
-    def _decl_reward(self, decl, program, importing):
+    def _decl_reward(
+        self, decl: ast.Declaration, program: ast.Program, importing: tuple[str, ...]
+    ) -> None:
         self._declare(decl.name, "reward", decl.span)
         reward: ast.RewardDecl = decl.value
         allowed = _REWARD_OPTIONS[reward.kind]
@@ -316,10 +343,10 @@ class _Resolver:
                 raise self._error(
                     f"{reward.kind} has no option '{name}'; options: " + ", ".join(allowed), span
                 )
-            options[name] = self.constant(value, f"option {name}")
-            if name == "gamma" and not 0.0 <= options[name] <= 1.0:
+            given = options[name] = self.constant(value, f"option {name}")
+            if name == "gamma" and not 0.0 <= given <= 1.0:
                 raise self._error(
-                    f"gamma is a discount factor in [0, 1], got {options[name]:g}", value.span
+                    f"gamma is a discount factor in [0, 1], got {given:g}", value.span
                 )
         safety = self.safety(reward.safety)
         self.rewards[decl.name] = Reward(
@@ -354,17 +381,19 @@ class _Resolver:
             | set(self.state)
             | {name + "post" for name in self.state}
         )
-        for name in sorted(rule.variables):
+        for name in sorted(rule.variables or ()):
             if name not in arguments:
                 raise self._undefined(name, rule.span, self.state, "state variable")
         return rule
 
-    def _scaling_name(self, name: str, span):
+    def _scaling_name(self, name: str, span: ast.Span | None) -> None:
         if name not in self.scalings:
             raise self._undefined(name, span, self.scalings, "scaling function")
 
     # ------------------------------------------------------------ terms/formulas
-    def _undefined(self, name, span, candidates, what) -> MxError:
+    def _undefined(
+        self, name: str, span: ast.Span | None, candidates: Iterable[str], what: str
+    ) -> MxError:
         close = difflib.get_close_matches(name, list(candidates), n=1)
         hint = f"; did you mean '{close[0]}'?" if close else ""
         return self._error(f"undefined {what} '{name}'{hint}", span)
@@ -385,32 +414,34 @@ class _Resolver:
         return value
 
     # The errors point at the text as written here: for a definition, its use, not its body.
-    def term(self, node):
+    def term(self, node: ast.Node) -> ast.Term:
         bound = self._bind(node)
         if isinstance(bound, ast.FORMULA_TYPES):
             raise self._error(
-                f"a term is needed here, but {self._what(node)} is a formula", node.span
+                f"a term is needed here, but {self._what(node)} is a formula", _span_of(node)
             )
+        assert isinstance(bound, ast.TERM_TYPES)  # parsed as a term or a formula
         return bound
 
-    def formula(self, node):
+    def formula(self, node: ast.Node) -> ast.Formula:
         bound = self._bind(node)
         if isinstance(bound, ast.TERM_TYPES):
             raise self._error(
-                f"a formula is needed here, but {self._what(node)} is a term", node.span
+                f"a formula is needed here, but {self._what(node)} is a term", _span_of(node)
             )
+        assert isinstance(bound, ast.FORMULA_TYPES)  # parsed as a term or a formula
         return bound
 
-    def _what(self, node) -> str:
+    def _what(self, node: ast.Node) -> str:
         return f"'{node.name}'" if isinstance(node, ast.Ref) else "this"
 
-    def _bind(self, node):
+    def _bind(self, node: ast.Node) -> ast.Node:
         """`node` with every name bound: one post-order walk over the parsed tree."""
         self._bind_definitions_used_by(node)
         self._check_sorts(node)
         return transform(node, self._bind_node)
 
-    def _bind_node(self, node, children):
+    def _bind_node(self, node: ast.Node, children: tuple[ast.Node, ...]) -> ast.Node | None:
         if isinstance(node, ast.Ref):
             return self._reference(node)
         if isinstance(node, ast.Var):  # written `x+`
@@ -422,7 +453,7 @@ class _Resolver:
                 )
         return None
 
-    def _check_sorts(self, node):
+    def _check_sorts(self, node: ast.Node) -> None:
         """Operands of arithmetic are terms, operands of connectives formulas. The parser
         checked what it could see; a name bound to a definition of the other kind is caught
         here, at its use (the body is fine where it was written)."""
@@ -434,7 +465,9 @@ class _Resolver:
             else:
                 continue
             for child in children(sub):
-                kind = self._kind(child) if isinstance(child, ast.Ref) else None
+                if not isinstance(child, ast.Ref):
+                    continue
+                kind = self._kind(child)
                 if kind is not None and kind != wanted:
                     raise self._error(
                         f"a {wanted} is needed here, but '{child.name}' is a {kind}", child.span
@@ -442,7 +475,7 @@ class _Resolver:
 
     def _kind(self, ref: ast.Ref) -> str | None:
         """ "term" or "formula" for what a name stands for; None if it is undefined."""
-        seen = set()
+        seen: set[str] = set()
         while (
             ref.name in self.definitions
             and ref.name != self.bound_variable
@@ -465,7 +498,7 @@ class _Resolver:
         )
         return "term" if known else None
 
-    def _reference(self, node: ast.Ref):
+    def _reference(self, node: ast.Ref) -> ast.Node:
         name = node.name
         if name == self.bound_variable and not node.nullary_call:
             return ast.Var(name, False, None, node.span)
@@ -503,7 +536,7 @@ class _Resolver:
             node.span,
         )
 
-    def _free_constant(self, node: ast.Ref):
+    def _free_constant(self, node: ast.Ref) -> ast.Param:
         """`A()` with no `param A`: a constant whose value is an argument (KeYmaera X's own
         generated monitors take the constants as a parameter record)."""
         name = node.name
@@ -524,21 +557,25 @@ class _Resolver:
             self.free_constants.append(name)
         return ast.Param(name, True, node.span)
 
-    def _definition(self, name: str, use: ast.Ref):
+    def _definition(self, name: str, use: ast.Ref) -> ast.Node:
         key = (name, self.bound_variable)
         body = self.bound.get(key)
         if body is None:  # bound by `_bind_definitions_used_by` before any use
             raise AssertionError(f"definition {name} used before it was bound")
         return body
 
-    def _bind_definitions_used_by(self, node) -> None:
+    def _bind_definitions_used_by(self, node: ast.Node) -> None:
         """Bind, bottom-up, every definition `node` reaches, so that each use is a lookup.
 
         Iterative depth-first search over the definitions' bodies: definition chains of any
         length need no recursion, and a cycle is reported with its path.
         """
-        order, state, path = [], {}, []
-        stack = [(None, _definitions_in(node, self.definitions), 0)]
+        order: list[str] = []
+        state: dict[str, str] = {}  # name -> "open" or "done"
+        path: list[str] = []
+        stack: list[tuple[str | None, list[tuple[str, ast.Span | None]], int]] = [
+            (None, _definitions_in(node, self.definitions), 0)
+        ]
         while stack:
             name, uses, index = stack.pop()
             if index < len(uses):
@@ -609,16 +646,18 @@ def _resolved(path: str) -> Path:
         return Path(path).absolute()
 
 
-def _post_base(name: str, states: set) -> str | None:
+def _post_base(name: str, states: set[str]) -> str | None:
     """The state variable x when `name` is KeYmaera X's `xpost`, else None."""
     if name.endswith("post") and name[:-4] in states:
         return name[:-4]
     return None
 
 
-def _definitions_in(node, definitions: dict) -> list:
+def _definitions_in(
+    node: ast.Node, definitions: dict[str, ast.Node]
+) -> list[tuple[str, ast.Span | None]]:
     """(name, span) of the definitions referenced in `node`, in order of first use."""
-    found = {}
+    found: dict[str, ast.Span | None] = {}
     for sub in walk(node):
         if isinstance(sub, ast.Ref) and sub.name in definitions and sub.name not in found:
             found[sub.name] = sub.span
@@ -627,16 +666,19 @@ def _definitions_in(node, definitions: dict) -> list:
 
 def _monitor_of(safety: ast.SafetyExpr) -> str:
     while not isinstance(safety, ast.QOf):
+        assert not isinstance(safety, ast.SafetyRef)  # resolved: no references left
         safety = safety.operand
     return safety.monitor
 
 
-def _number_atoms(formula, sources: dict):
+def _number_atoms(
+    formula: ast.Formula, sources: dict[str, str]
+) -> tuple[ast.Formula, tuple[str, ...]]:
     """Give every comparison occurrence an id in source order; return the formula and the
     atom texts. Each occurrence of a shared formula definition is an atom of its own."""
-    atoms = []
+    atoms: list[str] = []
 
-    def number(node, children):
+    def number(node: ast.Node, children: tuple[ast.Node, ...]) -> ast.Node | None:
         if isinstance(node, ast.Compare):
             span = node.span
             text = sources.get(span.file, "")[span.start : span.end] if span else ""
@@ -645,4 +687,11 @@ def _number_atoms(formula, sources: dict):
         return None
 
     numbered = transform(formula, number, leaves=ast.TERM_TYPES, shared=False)
+    assert isinstance(numbered, ast.FORMULA_TYPES)  # numbering keeps every node's kind
     return numbered, tuple(atoms)
+
+
+def _span_of(node: ast.Node) -> ast.Span | None:
+    """Where `node` was written (None for a node without a span, as `Atom`)."""
+    span: ast.Span | None = getattr(node, "span", None)
+    return span

@@ -10,6 +10,7 @@ which the generated code reports.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from fractions import Fraction
 
 from . import ast
@@ -21,13 +22,14 @@ from .traversal import Walker
 MAX_DENOMINATOR = 10**6
 
 
-def rational_exponent(term) -> Fraction | None:
+def rational_exponent(term: ast.Node) -> Fraction | None:
     """The exponent as a fraction when it is written as a literal `k`, `-k`, `p/q` or `-(p/q)`.
 
     Only those shapes (constant work: a tower `x^x^...^x` is not folded at every level)."""
     sign = 1
     if isinstance(term, ast.Neg):
         sign, term = -1, term.operand
+    value: Fraction | None
     if isinstance(term, ast.BinOp) and term.op == "/":
         p, q = _signed_literal(term.left), _signed_literal(term.right)
         value = p / q if p is not None and q is not None and q != 0 else None
@@ -38,7 +40,7 @@ def rational_exponent(term) -> Fraction | None:
     return sign * value
 
 
-def _signed_literal(term) -> Fraction | None:
+def _signed_literal(term: ast.Node) -> Fraction | None:
     sign = 1
     if isinstance(term, ast.Neg):
         sign, term = -1, term.operand
@@ -53,7 +55,7 @@ def real_power(base: float, exponent: float, rational: Fraction | None = None) -
     """`base ^ exponent` over the reals (see the module docstring)."""
     if rational is not None and rational.denominator % 2 == 1 and base < 0:
         try:
-            magnitude = abs(base) ** float(rational)
+            magnitude: float = abs(base) ** float(rational)
         except (OverflowError, ZeroDivisionError):
             magnitude = math.inf
         return -magnitude if rational.numerator % 2 else magnitude
@@ -66,7 +68,9 @@ def real_power(base: float, exponent: float, rational: Fraction | None = None) -
     return result if isinstance(result, float) else math.nan
 
 
-def float_value(term, parameters: dict, state: dict) -> float:
+def float_value(
+    term: ast.Node, parameters: Mapping[str, float], state: Mapping[str, float]
+) -> float:
     """Value of `term` in float64; state variables by argument name (`apost` for a+), free
     constants by name in `state` as well.
 
@@ -76,35 +80,36 @@ def float_value(term, parameters: dict, state: dict) -> float:
     return FloatValue(parameters, state).walk(term)
 
 
-class FloatValue(Walker):
+class FloatValue(Walker[float]):
     """The float64 value of every term node (the module docstring's semantics)."""
 
-    def __init__(self, parameters: dict, state: dict):
+    def __init__(self, parameters: Mapping[str, float], state: Mapping[str, float]) -> None:
         self.parameters, self.state = parameters, state
 
-    def walk_Num(self, node, values):
+    def walk_Num(self, node: ast.Num, values: Sequence[float]) -> float:
         return node.value
 
-    def walk_Param(self, node, values):
+    def walk_Param(self, node: ast.Param, values: Sequence[float]) -> float:
         return self.state[node.name] if node.free else self.parameters[node.name]
 
-    def walk_Var(self, node, values):
+    def walk_Var(self, node: ast.Var, values: Sequence[float]) -> float:
         return self.state[node.argument]
 
-    def walk_Neg(self, node, values):
+    def walk_Neg(self, node: ast.Neg, values: Sequence[float]) -> float:
         return -values[0]
 
-    def walk_BinOp(self, node, values):
+    def walk_BinOp(self, node: ast.BinOp, values: Sequence[float]) -> float:
         return _binary(node, *values)
 
-    def walk_Call(self, node, values):
+    def walk_Call(self, node: ast.Call, values: Sequence[float]) -> float:
         return FUNCTIONS[node.function].value(*values)
 
 
 def _binary(node: ast.BinOp, left: float, right: float) -> float:
     try:
         if node.op in ast.RING:
-            return ast.RING[node.op](left, right)
+            value: float = ast.RING[node.op](left, right)
+            return value
     except OverflowError:  # pragma: no cover - float arithmetic gives inf, not errors
         return math.inf
     if node.op == "/":
@@ -114,7 +119,7 @@ def _binary(node: ast.BinOp, left: float, right: float) -> float:
     return real_power(left, right, rational_exponent(node.right))
 
 
-def number(value: Fraction):
+def number(value: Fraction) -> ast.Num | ast.Neg | ast.BinOp:
     """A literal for an exact rational: `3`, `0.25`, or `1/3` (KeYmaera X has no `e`)."""
     if value < 0:
         return ast.Neg(number(-value))

@@ -19,9 +19,14 @@ on an explicit stack too.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+import dataclasses
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Any, ClassVar, Generic, TypeVar
 
 from .ast import TERM_TYPES, Atom, Node, Param, Var
+
+R = TypeVar("R")  # what a fold or a walker computes per node
+N = TypeVar("N", bound=Node)
 
 
 class UnknownNode(TypeError):
@@ -29,9 +34,9 @@ class UnknownNode(TypeError):
     each node means to it)."""
 
 
-def children(node) -> tuple:
+def children(node: Node) -> tuple[Node, ...]:
     """The sub-nodes of `node` in field order (tuple fields flattened)."""
-    found = []
+    found: list[Node] = []
     for name in type(node).CHILDREN:
         value = getattr(node, name)
         if isinstance(value, tuple):
@@ -41,14 +46,15 @@ def children(node) -> tuple:
     return tuple(found)
 
 
-def with_children(node, new: tuple):
+def with_children(node: N, new: Sequence[Node]) -> N:
     """`node` with its children replaced by `new` (same shape as `children(node)`)."""
     if not type(node).CHILDREN:
         return node
-    changes = {}
+    changes: dict[str, object] = {}
     position = 0
     for name in type(node).CHILDREN:
         value = getattr(node, name)
+        replacement: object
         if isinstance(value, tuple):
             replacement = tuple(new[position : position + len(value)])
             position += len(value)
@@ -61,19 +67,17 @@ def with_children(node, new: tuple):
             changes[name] = replacement
     if not changes:
         return node
-    kwargs = {f: getattr(node, f) for f in node.__dataclass_fields__}
-    kwargs.update(changes)
-    return type(node)(**kwargs)
+    return dataclasses.replace(node, **changes)
 
 
 def fold(
-    root,
-    visit: Callable,
-    memo: dict = None,
-    leaves: tuple = (),
+    root: object,
+    visit: Callable[[Any, tuple[R, ...]], R],
+    memo: dict[int, R] | None = None,
+    leaves: tuple[type, ...] = (),
     shared: bool = True,
-    expand: Callable = None,
-):
+    expand: Callable[[Any], tuple[object, ...]] | None = None,
+) -> R:
     """`visit(node, child_results)` bottom-up over the tree at `root`; its value at the root.
 
     Nodes of the types in `leaves` are visited without descending into them (a pass over a
@@ -87,8 +91,8 @@ def fold(
     expand = expand or children
     memo = {} if memo is None else memo
     keep = []  # keeps visited nodes alive, so that an id in `memo` is never reused
-    results = []
-    stack = [(root, None)]
+    results: list[R] = []
+    stack: list[tuple[object, tuple[object, ...] | None]] = [(root, None)]
     while stack:
         current, kids = stack.pop()
         if kids is None:
@@ -104,7 +108,7 @@ def fold(
                 stack.append((current, kids))
                 stack.extend((k, None) for k in reversed(kids))
                 continue
-            arguments = ()
+            arguments: tuple[R, ...] = ()
         else:
             arguments = tuple(results[len(results) - len(kids) :])
             del results[len(results) - len(kids) :]
@@ -116,14 +120,19 @@ def fold(
     return results[0]
 
 
-def transform(root, rewrite: Callable, leaves: tuple = (), shared: bool = True):
+def transform(
+    root: Node,
+    rewrite: Callable[[Any, tuple[Any, ...]], Node | None],
+    leaves: tuple[type, ...] = (),
+    shared: bool = True,
+) -> Node:
     """Rebuild the tree bottom-up: `rewrite(node, new_children)` returns the replacement.
 
     `rewrite` gets the node with its already rewritten children in place; returning None keeps
     it as it is.
     """
 
-    def visit(node, results):
+    def visit(node: Node, results: tuple[Node, ...]) -> Node:
         rebuilt = node if isinstance(node, leaves) else with_children(node, results)
         replacement = rewrite(rebuilt, results)
         return rebuilt if replacement is None else replacement
@@ -131,16 +140,16 @@ def transform(root, rewrite: Callable, leaves: tuple = (), shared: bool = True):
     return fold(root, visit, leaves=leaves, shared=shared)
 
 
-def walk(root, leaves: tuple = ()) -> Iterator:
+def walk(root: object, leaves: tuple[type, ...] = ()) -> Iterator[Any]:
     """Every distinct node of the tree, pre-order (parents before children, left to right)."""
     return walk_all((root,), leaves)
 
 
-def walk_all(roots, leaves: tuple = ()) -> Iterator:
+def walk_all(roots: Iterable[object], leaves: tuple[type, ...] = ()) -> Iterator[Any]:
     """Every distinct node of several trees, each once (a subtree they share included), in
     the pre-order of the first root that reaches it."""
-    seen = set()
-    stack = list(reversed(roots))
+    seen: set[int] = set()
+    stack = list(reversed(list(roots)))
     while stack:
         current = stack.pop()
         if id(current) in seen:
@@ -151,11 +160,11 @@ def walk_all(roots, leaves: tuple = ()) -> Iterator:
             stack.extend(reversed(children(current)))
 
 
-def free_symbols(node) -> set:
+def free_symbols(node: object) -> set[tuple[str, object]]:
     """{(var, post)} for state variables, {(var, ("witness", index))} for witnesses,
     {(param, None)} for parameters and {(constant, "free")} for free constants under `node`:
     the one query of which names a tree reads."""
-    found = set()
+    found: set[tuple[str, object]] = set()
     for sub in walk(node):
         if isinstance(sub, Var):
             kind = ("witness", sub.witness) if sub.witness is not None else sub.post
@@ -165,15 +174,16 @@ def free_symbols(node) -> set:
     return found
 
 
-def state_arguments(node) -> frozenset:
+def state_arguments(node: object) -> frozenset[str]:
     """FV of Def. 5: the state variables a tree reads (pre, post, witnesses), by argument name
     (`apost` for a+); empty for a tree over constants only."""
     return frozenset(sub.argument for sub in walk(node) if isinstance(sub, Var))
 
 
-def distinct_atoms(formula) -> list:
+def distinct_atoms(formula: object) -> list[Atom]:
     """The atoms of a normalised formula, one per atom id, in id order."""
-    atoms, seen = [], set()
+    atoms: list[Atom] = []
+    seen: set[int] = set()
     for node in walk(formula, leaves=TERM_TYPES):
         if isinstance(node, Atom) and node.atom_id not in seen:
             seen.add(node.atom_id)
@@ -181,12 +191,12 @@ def distinct_atoms(formula) -> list:
     return sorted(atoms, key=lambda a: a.atom_id)
 
 
-def size(root) -> int:
+def size(root: object) -> int:
     """The number of distinct nodes (a bound on the work a pass does on the tree)."""
     return sum(1 for _ in walk(root))
 
 
-class Walker:
+class Walker(Generic[R]):
     """A post-order fold with one method per node type (pySMT's `DagWalker` in small).
 
     A subclass defines `<PREFIX><Type>(self, node, results)` for the node types it knows, e.g.
@@ -198,11 +208,12 @@ class Walker:
     not descended into; they go to their own rule if there is one, else to `leaf` (None).
     """
 
-    PREFIX = "walk_"
-    LEAVES: tuple = ()
-    SHARED = True
+    PREFIX: ClassVar[str] = "walk_"
+    LEAVES: ClassVar[tuple[type, ...]] = ()
+    SHARED: ClassVar[bool] = True
+    _rules: ClassVar[dict[str, Callable[..., Any]]] = {}
 
-    def __init_subclass__(cls, **kwargs):
+    def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         cls._rules = {}
         for klass in reversed(cls.__mro__):
@@ -210,7 +221,7 @@ class Walker:
                 if name.startswith(cls.PREFIX) and callable(method):
                     cls._rules[name[len(cls.PREFIX) :]] = method
 
-    def walk(self, root, memo: dict = None):
+    def walk(self, root: object, memo: dict[int, R] | None = None) -> R:
         return fold(
             root,
             self.dispatch,
@@ -220,23 +231,24 @@ class Walker:
             expand=self.expand,
         )
 
-    def expand(self, node) -> tuple:
+    def expand(self, node: Node) -> tuple[Node, ...]:
         """The children this walker descends into (`children`, unless a walker sees the tree
         differently)."""
         return children(node)
 
-    def rule(self, node):
+    def rule(self, node: object) -> Callable[..., R] | None:
         """The method for `node`'s type; `UnknownNode` if there is none."""
         rule = self._rules.get(type(node).__name__)
         if rule is None and not isinstance(node, self.LEAVES):
             raise UnknownNode(f"{type(self).__name__} has no rule for a {type(node).__name__} node")
         return rule
 
-    def dispatch(self, node, results):
+    def dispatch(self, node: object, results: Sequence[R]) -> R:
         rule = self.rule(node)
-        return self.leaf(node) if rule is None else rule(self, node, results)
+        value: R = self.leaf(node) if rule is None else rule(self, node, results)
+        return value
 
-    def leaf(self, node):
+    def leaf(self, node: object) -> Any:
         """The value of a node of a `LEAVES` type without a rule of its own."""
         return None
 
@@ -249,12 +261,14 @@ class Descend:
 
     __slots__ = ("children", "combine")
 
-    def __init__(self, children: list, combine: Callable):
+    def __init__(
+        self, children: list[tuple[object, object]], combine: Callable[[list[Any]], Any]
+    ) -> None:
         self.children = children
         self.combine = combine
 
 
-class Descent(Walker):
+class Descent(Walker[R]):
     """A walk that carries a context from a node down to its children (a binder environment,
     a polarity, the conjuncts around a disjunction) on an explicit stack, with `Walker`'s
     dispatch table: one method `<PREFIX><Type>(self, node, context)` per node type, a node
@@ -269,9 +283,9 @@ class Descent(Walker):
     memoised: the same node in two contexts has two values.
     """
 
-    def walk(self, root, context=None):
-        values = []
-        stack = [(root, context, None)]
+    def walk(self, root: object, context: object = None) -> R:
+        values: list[Any] = []
+        stack: list[tuple[Any, object, Callable[[list[Any]], Any] | None]] = [(root, context, None)]
         while stack:
             node, here, combine = stack.pop()
             if combine is None:
@@ -286,7 +300,8 @@ class Descent(Walker):
                 stack.extend((child, inner, None) for child, inner in reversed(result.children))
             else:
                 values.append(result)
-        return values[0]
+        value: R = values[0]
+        return value
 
 
 class Plan:
@@ -295,9 +310,9 @@ class Plan:
     value (a list in plan order; `position[node]` finds one). Building it walks the trees once,
     so that a walker that evaluates them at 10^4 states pays only for the rules."""
 
-    def __init__(self, roots, leaves: tuple = ()):
-        self.position: dict = {}  # node (structural) -> index into `steps`
-        self.steps: list = []  # (node, positions of its children)
+    def __init__(self, roots: Iterable[Node], leaves: tuple[type, ...] = ()) -> None:
+        self.position: dict[Node, int] = {}  # node (structural) -> index into `steps`
+        self.steps: list[tuple[Node, tuple[int, ...]]] = []  # (node, its children's positions)
         for root in roots:
             stack = [(root, False)]
             while stack:
@@ -312,8 +327,8 @@ class Plan:
                 stack.append((node, True))
                 stack.extend((k, False) for k in reversed(kids) if k not in self.position)
 
-    def run(self, walker: Walker) -> list:
-        values = []
+    def run(self, walker: Walker[R]) -> list[R]:
+        values: list[R] = []
         dispatch = walker.dispatch
         for node, kids in self.steps:
             values.append(dispatch(node, [values[k] for k in kids]))

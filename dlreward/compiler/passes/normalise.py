@@ -37,7 +37,7 @@ def normalise(formula: ast.Formula, atom_texts: tuple = ()) -> ast.Formula:
 class _Normaliser(Walker):
     LEAVES = ast.TERM_TYPES  # terms pass through as they are
 
-    def __init__(self, atom_texts: tuple):
+    def __init__(self, atom_texts: tuple) -> None:
         self.atom_texts = atom_texts
 
     def expand(self, node) -> tuple:

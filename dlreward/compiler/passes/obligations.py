@@ -153,12 +153,12 @@ def _degree(term) -> float:
 
 
 class _Degree(Walker):
-    def walk_Num(self, node, degrees):
+    def walk_Num(self, node, degrees) -> int:
         return 0
 
     walk_Param = walk_Num
 
-    def walk_Var(self, node, degrees):
+    def walk_Var(self, node, degrees) -> int:
         return 1
 
     def walk_Neg(self, node, degrees):
@@ -210,7 +210,7 @@ def _holds(formula, parameters: dict, state: dict) -> bool:
 class _Holds(Walker):
     LEAVES = ast.TERM_TYPES  # a comparison evaluates its own sides
 
-    def __init__(self, parameters: dict, state: dict):
+    def __init__(self, parameters: dict, state: dict) -> None:
         self.parameters, self.state = parameters, state
 
     def value(self, term) -> float:
@@ -225,7 +225,7 @@ class _Holds(Walker):
     def walk_Truth(self, node, parts):
         return node.value
 
-    def walk_Not(self, node, parts):
+    def walk_Not(self, node, parts) -> bool:
         return not parts[0]
 
     def walk_And(self, node, parts):
@@ -251,7 +251,7 @@ def _keeps_sign(r, value) -> bool:
 class _Judge:
     """Decides whether a point is a real counterexample to Def. 4, and reports it."""
 
-    def __init__(self, function: ast.ScalingFunction, parameters: dict):
+    def __init__(self, function: ast.ScalingFunction, parameters: dict) -> None:
         self.function = function
         self.parameters = parameters
         self.precise = {}  # id(piece) -> 50-digit evaluator of its value, or None
@@ -504,7 +504,7 @@ class SympyTranslation(Walker):
     negative number: NaN). Formulas print as the set of reals where they hold.
     """
 
-    def __init__(self, variable: str, parameters: dict):
+    def __init__(self, variable: str, parameters: dict) -> None:
         self.variable = variable
         self.parameters = parameters
         self.r = sympy.Symbol(variable, real=True)

@@ -36,7 +36,7 @@ class _Robustness(Walker):
 
     LEAVES = ast.TERM_TYPES
 
-    def __init__(self, tolerance: float | None):
+    def __init__(self, tolerance: float | None) -> None:
         self.tolerance = tolerance
 
     def walk_Atom(self, node, pairs):

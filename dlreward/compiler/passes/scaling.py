@@ -79,7 +79,7 @@ def _spelled(argument: str) -> str:
 class _Componentwise(Walker):
     LEAVES = (ast.Leaf, ast.Scaled) + ast.TERM_TYPES  # a guard's θ is a term: kept as it is
 
-    def __init__(self, rules: tuple):
+    def __init__(self, rules: tuple) -> None:
         self.rules = rules
         self.used: set = set()  # the rules that scaled a leaf
         self.leaves: list = []

@@ -70,7 +70,7 @@ def interpreting_loader(context: dict):
     def kernel_of(symbol: str):
         family = programs[symbol]
 
-        def kernel(columns, parameters, rows, outputs):
+        def kernel(columns, parameters, rows, outputs) -> int:
             columns, parameters, outputs = address(columns), address(parameters), address(outputs)
             arrays = [
                 array(pointer_at(columns, j), numpy.float64, rows).copy()

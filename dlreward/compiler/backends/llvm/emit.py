@@ -155,7 +155,7 @@ class Lowering:
 
     def __init__(
         self, arguments: tuple, parameters: tuple, tolerance, scalings: dict, checked: set
-    ):
+    ) -> None:
         self.program = KernelProgram()
         self.column = {name: i for i, name in enumerate(arguments)}
         self.parameter = {name: i for i, name in enumerate(parameters)}
@@ -352,7 +352,7 @@ class _Condition(Condition):
     """`python_printer.Condition`'s walk with each rule an LLVM operation instead of text:
     comparisons, ∧, ∨, ¬, →, ↔, true, false."""
 
-    def __init__(self, lowering: Lowering, environment: dict):
+    def __init__(self, lowering: Lowering, environment: dict) -> None:
         self.lowering, self.environment = lowering, environment
         self.program = lowering.program
 
@@ -409,7 +409,7 @@ class _Walk:
     STEPS = ("kids", "key", "leaf", "combine", "finish")
     WHAT = "a tree"  # what the walk reads, for the refusal
 
-    def __init_subclass__(cls, **kwargs):
+    def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
         cls._rules = {step: {} for step in cls.STEPS}
         for klass in reversed(cls.__mro__):
@@ -420,7 +420,7 @@ class _Walk:
         for type_name in cls._rules["leaf"]:  # a leaf rule makes the type a leaf: no kids
             cls._rules["kids"].setdefault(type_name, _Walk._no_kids)
 
-    def __init__(self, lowering: Lowering):
+    def __init__(self, lowering: Lowering) -> None:
         self.lowering = lowering
         self.program = lowering.program
         self.memo: dict = {}  # node (structural) -> value, shared by every stream of the walk
@@ -846,7 +846,7 @@ class _ChunkValues:
     this chunk by its name, an argument or parameter loaded at its first use, a value of an
     earlier chunk read from its slot at its first use."""
 
-    def __init__(self, ir: _IR, slots: dict, lines: list):
+    def __init__(self, ir: _IR, slots: dict, lines: list) -> None:
         self.ir, self.slots, self.lines = ir, slots, lines
         self.known: set = set()
 
@@ -895,7 +895,9 @@ class _ChunkValues:
 class _IR:
     """LLVM IR text of one family's kernel: chunk functions and the driver."""
 
-    def __init__(self, family: LoweredFamily, mode: str, width: int, chunk_ops: int, name: str):
+    def __init__(
+        self, family: LoweredFamily, mode: str, width: int, chunk_ops: int, name: str
+    ) -> None:
         self.family, self.mode, self.width = family, mode, width
         self.chunk_ops, self.name = chunk_ops, name
         self.vf = f"<{width} x double>"
@@ -1550,7 +1552,7 @@ class LlvmMonitor:
         chunk_ops: int = CHUNK_OPS,
         opt: int = 0,
         codegen_opt: int = 2,
-    ):
+    ) -> None:
         self.compiled, self.monitor_name, self.tree = compiled, monitor, tree
         if width is None:
             width = default_width(
