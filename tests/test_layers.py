@@ -220,7 +220,8 @@ def import_graph() -> tuple:
     (when it is imported), module -> the third-party libraries it imports there, and module ->
     [(line, package modules, third-party libraries)] of each import inside a function. A
     module's own enclosing packages are left out of the first: Python runs their `__init__`
-    before the module, whatever the module imports."""
+    before the module, whatever the module imports. An import under `if TYPE_CHECKING:` is
+    left out of all three: it never runs (the type checker alone reads it)."""
     import ast
 
     trees = dict(sources())
@@ -235,9 +236,10 @@ def import_graph() -> tuple:
             if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef))
             for node in ast.walk(function)
         }
+        never_run = type_checking_only(tree)
         top[name], libraries[name], inside[name] = set(), set(), []
         for node in ast.walk(tree):
-            if not isinstance(node, (ast.Import, ast.ImportFrom)):
+            if not isinstance(node, (ast.Import, ast.ImportFrom)) or id(node) in never_run:
                 continue
             named = imported_modules(path, node)
             ours = {m for m in named if m in known}
@@ -252,6 +254,36 @@ def import_graph() -> tuple:
                 top[name] |= ours - ancestors
                 libraries[name] |= theirs
     return top, libraries, inside
+
+
+def type_checking_only(tree) -> set:
+    """The ids of the nodes under an `if TYPE_CHECKING:` (or `typing.TYPE_CHECKING`)."""
+    import ast
+
+    def flag(test) -> bool:
+        return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+            isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+        )
+
+    return {
+        id(node)
+        for block in ast.walk(tree)
+        if isinstance(block, ast.If) and flag(block.test)
+        for statement in block.body
+        for node in ast.walk(statement)
+    }
+
+
+def test_an_import_for_the_type_checker_only_is_no_run_time_import():
+    import ast
+
+    tree = ast.parse(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import sympy\nelse:\n"
+        "    import z3\nimport numpy\n"
+    )
+    skipped = type_checking_only(tree)
+    imports = [n for n in ast.walk(tree) if isinstance(n, ast.Import)]
+    assert [n.names[0].name for n in imports if id(n) in skipped] == ["sympy"]
 
 
 def reached_from(module: str, top: dict) -> set:

@@ -13,7 +13,9 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from os import PathLike
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from .errors import MxError
 from .frontends import front_end_for
@@ -22,7 +24,10 @@ from .language.parse import parse
 from .language.resolve import Model, Monitor, resolve
 from .passes.normalise import normalise
 from .passes.quantitative import robustness
-from .passes.rewards import build_rewards
+from .passes.rewards import RewardFunction, SafetyReward, build_rewards
+
+if TYPE_CHECKING:
+    from .passes.obligations import Obligation
 
 
 @dataclass(frozen=True)
@@ -39,19 +44,23 @@ class Compiled:
     model: Model
     source_name: str  # the file name written into the generated header
     source_sha256: str
-    monitors: dict  # name -> CompiledMonitor
-    safeties: dict  # name -> SafetyReward
-    rewards: dict  # name -> RewardFunction
-    obligations: dict  # scaling name -> obligations.Obligation
-    # monitor -> the controller a front end synthesised it from (a kyx Synthesis)
-    controllers: dict = field(default_factory=dict)
+    monitors: dict[str, CompiledMonitor]
+    safeties: dict[str, SafetyReward]
+    rewards: dict[str, RewardFunction]
+    obligations: dict[str, Obligation]  # by scaling function
+    # monitor -> the controller a front end synthesised it from (a kyx Synthesis): the front
+    # end's own object, which only its `oracle` reads
+    controllers: dict[str, Any] = field(default_factory=dict)
     # that front end's executable semantics of its controllers, for the sign test
     # (`FrontEnd.oracle`); None for an .mx file
-    oracle: Callable[..., tuple] | None = None
+    oracle: Callable[..., tuple[Any, Any, Any]] | None = None
 
 
 def compile_text(
-    source: str, filename: str = "<string>", parameters: dict | None = None, **options
+    source: str,
+    filename: str = "<string>",
+    parameters: dict[str, float] | None = None,
+    **options: Any,
 ) -> Compiled:
     """Run every pass but emit on `.mx` text; raises `MxError` on any user error.
 
@@ -61,7 +70,8 @@ def compile_text(
     from .passes.obligations import discharge
 
     front_end = front_end_for(filename)
-    text, controllers, oracle = source, {}, None
+    text, oracle = source, None
+    controllers: dict[str, Any] = {}
     if front_end is not None:
         text, controllers = front_end.translate(source, filename, **options)
         oracle = front_end.oracle
@@ -81,7 +91,7 @@ def compile_text(
             )
         raise
     model = resolve(program, parameters)
-    monitors = {}
+    monitors: dict[str, CompiledMonitor] = {}
     for name, monitor in model.monitors.items():
         normal = normalise(monitor.formula, monitor.atoms)
         monitors[name] = CompiledMonitor(monitor, normal, robustness(normal, model.tolerance))
@@ -104,7 +114,7 @@ def compile_text(
     )
 
 
-def read_source(path) -> str:
+def read_source(path: str | PathLike[str]) -> str:
     """The text of an `.mx` file; an unreadable file is a user error, not a traceback. A
     UTF-8 byte order mark (which some Windows editors write) is not part of the text."""
     try:
@@ -118,7 +128,7 @@ def read_source(path) -> str:
     return text[1:] if text.startswith("\ufeff") else text
 
 
-def _not_utf8(path, raw: bytes, error: UnicodeDecodeError) -> MxError:
+def _not_utf8(path: str | PathLike[str], raw: bytes, error: UnicodeDecodeError) -> MxError:
     """Where the first byte that is not UTF-8 sits, as an editor counts: line and column,
     with the line shown (its undecodable bytes as U+FFFD) and a caret under the byte."""
     line_start = raw.rfind(b"\n", 0, error.start) + 1
@@ -135,7 +145,9 @@ def _not_utf8(path, raw: bytes, error: UnicodeDecodeError) -> MxError:
     )
 
 
-def compile_file(path, parameters: dict | None = None, **options) -> Compiled:
+def compile_file(
+    path: str | PathLike[str], parameters: dict[str, float] | None = None, **options: Any
+) -> Compiled:
     return compile_text(read_source(path), str(path), parameters, **options)
 
 

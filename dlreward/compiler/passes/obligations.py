@@ -38,8 +38,11 @@ from __future__ import annotations
 import math
 import signal
 import threading
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from types import FrameType
+from typing import Any
 
 import mpmath
 import sympy
@@ -55,6 +58,10 @@ from ..language.traversal import Walker, children, size, state_arguments, walk
 WORK_BOUNDS = {"nodes": 200, "degree": 12, "exponent": 64, "denominator": 12, "constant": 1e15}
 RUNAWAY_SECONDS = 120.0  # not a limit on the proof: a guard against a sympy defect
 
+# A sympy expression, relation or set of reals (sympy ships no type information)
+Sympy = Any
+Parameters = Mapping[str, float]
+
 
 @dataclass(frozen=True)
 class Obligation:
@@ -65,7 +72,9 @@ class Obligation:
     detail: str  # how, e.g. "sympy: C(0)=0; r*C(r)>0 on (0, oo), (-oo, 0)"
 
 
-def discharge(function: ast.ScalingFunction, parameters: dict, source: str = "") -> Obligation:
+def discharge(
+    function: ast.ScalingFunction, parameters: Parameters, source: str = ""
+) -> Obligation:
     """Prove Def. 4 for `function` (or test it by sampling); raise `MxError` if it is refuted."""
     judge = _Judge(function, parameters)
     analysis = _Analysis()  # filled in as far as sympy gets, so that no suspect is lost
@@ -104,11 +113,10 @@ def discharge(function: ast.ScalingFunction, parameters: dict, source: str = "")
     )
 
 
-def beyond_work_bounds(function: ast.ScalingFunction, parameters: dict) -> str | None:
+def beyond_work_bounds(function: ast.ScalingFunction, parameters: Parameters) -> str | None:
     """Why sympy is not asked to prove `function` (None: it is). Cheap and deterministic."""
-    parts = [p.value for p in function.pieces] + [
-        p.condition for p in function.pieces if p.condition is not None
-    ]
+    parts: list[ast.Node] = [p.value for p in function.pieces]
+    parts += [p.condition for p in function.pieces if p.condition is not None]
     nodes = sum(size(part) for part in parts)
     if nodes > WORK_BOUNDS["nodes"]:
         return f"beyond the proof's work bounds ({nodes} nodes > {WORK_BOUNDS['nodes']})"
@@ -137,7 +145,7 @@ def beyond_work_bounds(function: ast.ScalingFunction, parameters: dict) -> str |
     return None
 
 
-def _has_huge_power(term) -> bool:
+def _has_huge_power(term: ast.Node) -> bool:
     """A power whose exponent is not a small literal: what sympy could not evaluate at all."""
     for node in walk(term):
         if isinstance(node, ast.BinOp) and node.op == "^":
@@ -147,24 +155,24 @@ def _has_huge_power(term) -> bool:
     return False
 
 
-def _degree(term) -> float:
+def _degree(term: ast.Node) -> float:
     """An upper bound on the polynomial degree in r of a term (a product multiplies...)."""
     return _Degree().walk(term)
 
 
-class _Degree(Walker):
-    def walk_Num(self, node, degrees) -> int:
+class _Degree(Walker[float]):
+    def walk_Num(self, node: ast.Num, degrees: Sequence[float]) -> float:
         return 0
 
     walk_Param = walk_Num
 
-    def walk_Var(self, node, degrees) -> int:
+    def walk_Var(self, node: ast.Var, degrees: Sequence[float]) -> float:
         return 1
 
-    def walk_Neg(self, node, degrees):
+    def walk_Neg(self, node: ast.Neg, degrees: Sequence[float]) -> float:
         return degrees[0]
 
-    def walk_Call(self, node, degrees):
+    def walk_Call(self, node: ast.Call, degrees: Sequence[float]) -> float:
         # the largest of its arguments': a bound for every built-in (min, max and abs keep a
         # degree, sqrt halves it, exp has none but is bounded elsewhere)
         return max(degrees, default=0)
@@ -173,7 +181,7 @@ class _Degree(Walker):
     walk_Compare = walk_Atom = walk_Truth = walk_Not = walk_And = walk_Or = walk_Call
     walk_Implies = walk_Iff = walk_Call
 
-    def walk_BinOp(self, node, degrees):
+    def walk_BinOp(self, node: ast.BinOp, degrees: Sequence[float]) -> float:
         left, right = degrees
         if node.op in "+-":
             return max(left, right)
@@ -183,7 +191,7 @@ class _Degree(Walker):
         return left * abs(float(rational)) if rational is not None else math.inf
 
 
-def apply_scaling(function: ast.ScalingFunction, r: float, parameters: dict) -> float:
+def apply_scaling(function: ast.ScalingFunction, r: float, parameters: Parameters) -> float:
     """C(r): the value of the first case whose condition holds (NaN if none does)."""
     piece = case_at(function, r, parameters)
     if piece is None:
@@ -194,7 +202,7 @@ def apply_scaling(function: ast.ScalingFunction, r: float, parameters: dict) -> 
 # ------------------------------------------------------------ numeric semantics
 
 
-def case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> ast.Piece | None:
+def case_at(function: ast.ScalingFunction, r: float, parameters: Parameters) -> ast.Piece | None:
     state = {function.variable: r}
     for piece in function.pieces:
         if piece.condition is None or _holds(piece.condition, parameters, state):
@@ -202,46 +210,46 @@ def case_at(function: ast.ScalingFunction, r: float, parameters: dict) -> ast.Pi
     return None
 
 
-def _holds(formula, parameters: dict, state: dict) -> bool:
+def _holds(formula: ast.Formula, parameters: Parameters, state: Mapping[str, float]) -> bool:
     """Whether a case condition holds, in the float semantics of the generated code."""
     return _Holds(parameters, state).walk(formula)
 
 
-class _Holds(Walker):
+class _Holds(Walker[bool]):
     LEAVES = ast.TERM_TYPES  # a comparison evaluates its own sides
 
-    def __init__(self, parameters: dict, state: dict) -> None:
+    def __init__(self, parameters: Parameters, state: Mapping[str, float]) -> None:
         self.parameters, self.state = parameters, state
 
-    def value(self, term) -> float:
+    def value(self, term: ast.Term) -> float:
         return float_value(term, self.parameters, self.state)
 
-    def walk_Compare(self, node, parts):
-        return ast.COMPARE[node.op](self.value(node.left), self.value(node.right))
+    def walk_Compare(self, node: ast.Compare, parts: Sequence[bool]) -> bool:
+        return bool(ast.COMPARE[node.op](self.value(node.left), self.value(node.right)))
 
-    def walk_Atom(self, node, parts):
-        return ast.COMPARE[node.op](self.value(node.theta), 0.0)
+    def walk_Atom(self, node: ast.Atom, parts: Sequence[bool]) -> bool:
+        return bool(ast.COMPARE[node.op](self.value(node.theta), 0.0))
 
-    def walk_Truth(self, node, parts):
+    def walk_Truth(self, node: ast.Truth, parts: Sequence[bool]) -> bool:
         return node.value
 
-    def walk_Not(self, node, parts) -> bool:
+    def walk_Not(self, node: ast.Not, parts: Sequence[bool]) -> bool:
         return not parts[0]
 
-    def walk_And(self, node, parts):
+    def walk_And(self, node: ast.And, parts: Sequence[bool]) -> bool:
         return all(parts)
 
-    def walk_Or(self, node, parts):
+    def walk_Or(self, node: ast.Or, parts: Sequence[bool]) -> bool:
         return any(parts)
 
-    def walk_Implies(self, node, parts):
+    def walk_Implies(self, node: ast.Implies, parts: Sequence[bool]) -> bool:
         return not parts[0] or parts[1]
 
-    def walk_Iff(self, node, parts):
+    def walk_Iff(self, node: ast.Iff, parts: Sequence[bool]) -> bool:
         return parts[0] == parts[1]
 
 
-def _keeps_sign(r, value) -> bool:
+def _keeps_sign(r: float, value: float | Sympy) -> bool:
     """Def. 4 at one point; compares signs, so that a tiny product cannot underflow to 0."""
     if r == 0:
         return value == 0
@@ -251,10 +259,11 @@ def _keeps_sign(r, value) -> bool:
 class _Judge:
     """Decides whether a point is a real counterexample to Def. 4, and reports it."""
 
-    def __init__(self, function: ast.ScalingFunction, parameters: dict) -> None:
+    def __init__(self, function: ast.ScalingFunction, parameters: Parameters) -> None:
         self.function = function
         self.parameters = parameters
-        self.precise = {}  # id(piece) -> 50-digit evaluator of its value, or None
+        # id(piece) -> 50-digit evaluator of its value, or None
+        self.precise: dict[int, Callable[[Any], Any] | None] = {}
 
     def refute_at(self, r: float, source: str) -> None:
         """Raise the Def. 4 error if `r` is a counterexample; return quietly otherwise."""
@@ -275,7 +284,7 @@ class _Judge:
         except (ArithmeticError, TypeError, ValueError):
             return False
 
-    def _precise(self, piece: ast.Piece):
+    def _precise(self, piece: ast.Piece) -> Callable[[Any], Any] | None:
         if id(piece) not in self.precise:
             if _has_huge_power(piece.value):
                 self.precise[id(piece)] = None  # sympy would expand 2^(10^20): floats rule
@@ -301,7 +310,7 @@ class _Judge:
         )
 
 
-def _simplicity(r: float) -> tuple:
+def _simplicity(r: float) -> tuple[bool, float]:
     """Sort key for candidate counterexamples: 0 first, then small integers, then the rest."""
     return (r != round(r), abs(r))
 
@@ -334,9 +343,9 @@ class _Analysis:
     `parts`: the sets on which sympy showed r*C(r) > 0, for the report.
     """
 
-    suspects: list = field(default_factory=list)
-    singular: list = field(default_factory=list)
-    parts: list = field(default_factory=list)
+    suspects: list[float] = field(default_factory=list)
+    singular: list[float] = field(default_factory=list)
+    parts: list[Sympy] = field(default_factory=list)
 
     def detail(self) -> str:
         text = "sympy: C(0)=0; r*C(r)>0 on " + ", ".join(_show_set(p) for p in self.parts)
@@ -346,7 +355,7 @@ class _Analysis:
         return text
 
 
-def _prove(function: ast.ScalingFunction, parameters: dict, analysis: _Analysis) -> None:
+def _prove(function: ast.ScalingFunction, parameters: Parameters, analysis: _Analysis) -> None:
     """Case by case: the region where case i decides, then Def. 4 on that region."""
     context = SympyTranslation(function.variable, parameters)
     remaining = S.Reals  # where no earlier condition holds
@@ -364,7 +373,13 @@ def _prove(function: ast.ScalingFunction, parameters: dict, analysis: _Analysis)
     analysis.suspects += _suspects(remaining)  # no case applies there: C(r) is undefined
 
 
-def _check_case(value, region, singular, context, analysis: _Analysis) -> None:
+def _check_case(
+    value: Sympy,
+    region: Sympy,
+    singular: Sympy,
+    context: SympyTranslation,
+    analysis: _Analysis,
+) -> None:
     """Def. 4 for one case's value on its region, the singular points excepted."""
     s = sympy.Symbol("s", positive=True)
     positive = _plain(sympy.Intersection(region, sympy.Interval.open(0, S.Infinity)), "a region")
@@ -383,7 +398,13 @@ def _check_case(value, region, singular, context, analysis: _Analysis) -> None:
     _check_zero(value, region, singular, context, analysis)
 
 
-def _check_zero(value, region, singular, context, analysis: _Analysis) -> None:
+def _check_zero(
+    value: Sympy,
+    region: Sympy,
+    singular: Sympy,
+    context: SympyTranslation,
+    analysis: _Analysis,
+) -> None:
     contains = region.contains(0)
     if contains not in (S.true, S.false):
         raise _Undecidable(f"whether 0 lies in {_show_set(region)}")
@@ -397,7 +418,9 @@ def _check_zero(value, region, singular, context, analysis: _Analysis) -> None:
         analysis.suspects.append(0.0)
 
 
-def _note_hazards(hazards, region, context, analysis: _Analysis):
+def _note_hazards(
+    hazards: list[Sympy], region: Sympy, context: SympyTranslation, analysis: _Analysis
+) -> Sympy:
     """The points of `region` where a hazard occurs; finitely many are checked numerically."""
     points = S.EmptySet
     for hazard in hazards:
@@ -410,7 +433,7 @@ def _note_hazards(hazards, region, context, analysis: _Analysis):
     return points
 
 
-def _solve(relation, symbol, domain):
+def _solve(relation: Sympy, symbol: Sympy, domain: Sympy) -> Sympy:
     """{symbol in domain : relation}, as a set of intervals and points, or `_Undecidable`."""
     if relation is S.true:
         return domain
@@ -419,7 +442,7 @@ def _solve(relation, symbol, domain):
     return _plain(sympy.solveset(relation, symbol, domain), f"{relation}")
 
 
-def _plain(found, what: str):
+def _plain(found: Sympy, what: str) -> Sympy:
     """`found` if it is made of intervals and real points only: what we can reason about."""
     if isinstance(found, sympy.Union):
         for part in found.args:
@@ -436,7 +459,7 @@ def _plain(found, what: str):
     raise _Undecidable(f"sympy could not reduce {what} to intervals")
 
 
-def _mirror(region):
+def _mirror(region: Sympy) -> Sympy:
     """{-x : x in region} for a set of intervals and points."""
     if isinstance(region, sympy.Interval):
         return sympy.Interval(-region.end, -region.start, region.right_open, region.left_open)
@@ -447,7 +470,7 @@ def _mirror(region):
     return region  # the empty set and the reals are symmetric
 
 
-def _suspects(region) -> list:
+def _suspects(region: Sympy) -> list[float]:
     """Witnesses of a set where Def. 4 fails; an empty list only if the set is empty."""
     region = _plain(region, "a set of violations")
     found = _witnesses(region)
@@ -456,7 +479,7 @@ def _suspects(region) -> list:
     return found
 
 
-def _witnesses(region) -> list:
+def _witnesses(region: Sympy) -> list[float]:
     """A few simple points of `region` (small integers first) as counterexample candidates."""
     if isinstance(region, sympy.FiniteSet):
         return [float(p) for p in region if p.is_real]
@@ -478,7 +501,7 @@ def _witnesses(region) -> list:
     return [float(p) for p in candidates if p.is_finite and region.contains(p) is S.true]
 
 
-def _show_set(region) -> str:
+def _show_set(region: Sympy) -> str:
     """`(0, oo)`, `(-oo, -1]`, `{5}`: intervals as a mathematician writes them."""
     if isinstance(region, sympy.Union):
         return ", ".join(_show_set(part) for part in region.args)
@@ -494,7 +517,7 @@ def _show_set(region) -> str:
 # ---------------------------------------------------------- terms into sympy
 
 
-class SympyTranslation(Walker):
+class SympyTranslation(Walker[Sympy]):
     """Terms and conditions of one scaling function as sympy objects (the obligations' target),
     one `walk_<Node>` rule per node type as every walk of the compiler.
 
@@ -504,41 +527,41 @@ class SympyTranslation(Walker):
     negative number: NaN). Formulas print as the set of reals where they hold.
     """
 
-    def __init__(self, variable: str, parameters: dict) -> None:
+    def __init__(self, variable: str, parameters: Parameters) -> None:
         self.variable = variable
         self.parameters = parameters
         self.r = sympy.Symbol(variable, real=True)
-        self.hazards = []
+        self.hazards: list[Sympy] = []
 
-    def term(self, term: ast.Term):
+    def term(self, term: ast.Term) -> tuple[Sympy, list[Sympy]]:
         self.hazards = []
         return self.walk(term), self.hazards
 
-    def region(self, formula: ast.Formula):
+    def region(self, formula: ast.Formula) -> tuple[Sympy, list[Sympy]]:
         """The set of reals where `formula` holds, and its hazards."""
         self.hazards = []
         return self.walk(formula), self.hazards
 
     # -- terms
-    def walk_Num(self, node, results):
+    def walk_Num(self, node: ast.Num, results: Sequence[Sympy]) -> Sympy:
         try:
             return sympy.Rational(node.text) if node.text else _exact(node.value)
         except (TypeError, ValueError):
             return _exact(node.value)
 
-    def walk_Var(self, node, results):
+    def walk_Var(self, node: ast.Var, results: Sequence[Sympy]) -> Sympy:
         if node.name != self.variable or node.post or node.witness is not None:
             raise _Undecidable(f"the variable {node.argument} is not the argument of the function")
         return self.r
 
-    def walk_Param(self, node, results):
+    def walk_Param(self, node: ast.Param, results: Sequence[Sympy]) -> Sympy:
         return _exact(self.parameters[node.name])
 
-    def walk_Neg(self, node, results):
+    def walk_Neg(self, node: ast.Neg, results: Sequence[Sympy]) -> Sympy:
         (operand,) = results
         return -operand
 
-    def walk_Call(self, node, args):
+    def walk_Call(self, node: ast.Call, args: Sequence[Sympy]) -> Sympy:
         function = FUNCTIONS[node.function]
         if function.defined is not None:  # no real value outside: NaN in the float semantics
             self.hazards.append(sympy.Not(function.defined(*args)))
@@ -546,7 +569,7 @@ class SympyTranslation(Walker):
             return getattr(sympy, function.sympy)
         return getattr(sympy, function.sympy)(*args)
 
-    def walk_BinOp(self, node, results):
+    def walk_BinOp(self, node: ast.BinOp, results: Sequence[Sympy]) -> Sympy:
         left, right = results
         if node.op == "^":
             return self._power(node, left, right)
@@ -555,7 +578,7 @@ class SympyTranslation(Walker):
             return left / right
         return ast.RING[node.op](left, right)
 
-    def _power(self, node, base, exponent):
+    def _power(self, node: ast.BinOp, base: Sympy, exponent: Sympy) -> Sympy:
         """`base ^ exponent` with the real roots of `terms.real_power` (docs/semantics.md)."""
         rational = rational_exponent(node.right)
         if rational is not None:
@@ -573,39 +596,39 @@ class SympyTranslation(Walker):
         return base**exponent
 
     # -- formulas, as sets of reals
-    def walk_Compare(self, node, results):
+    def walk_Compare(self, node: ast.Compare, results: Sequence[Sympy]) -> Sympy:
         left, right = results
         return _solve(_RELATIONS[node.op](left, right), self.r, S.Reals)
 
-    def walk_Atom(self, node, results):
+    def walk_Atom(self, node: ast.Atom, results: Sequence[Sympy]) -> Sympy:
         (theta,) = results
         return _solve(_RELATIONS[node.op](theta, 0), self.r, S.Reals)
 
-    def walk_Truth(self, node, results):
+    def walk_Truth(self, node: ast.Truth, results: Sequence[Sympy]) -> Sympy:
         return S.Reals if node.value else S.EmptySet
 
-    def walk_Not(self, node, results):
+    def walk_Not(self, node: ast.Not, results: Sequence[Sympy]) -> Sympy:
         (region,) = results
         return sympy.Complement(S.Reals, region)
 
-    def walk_And(self, node, regions):
+    def walk_And(self, node: ast.And, regions: Sequence[Sympy]) -> Sympy:
         return sympy.Intersection(*regions)
 
-    def walk_Or(self, node, regions):
+    def walk_Or(self, node: ast.Or, regions: Sequence[Sympy]) -> Sympy:
         return sympy.Union(*regions)
 
-    def walk_Implies(self, node, results):
+    def walk_Implies(self, node: ast.Implies, results: Sequence[Sympy]) -> Sympy:
         left, right = results
         return sympy.Union(sympy.Complement(S.Reals, left), right)
 
-    def walk_Iff(self, node, results):
+    def walk_Iff(self, node: ast.Iff, results: Sequence[Sympy]) -> Sympy:
         left, right = results
         return sympy.Union(
             sympy.Intersection(left, right), sympy.Complement(S.Reals, sympy.Union(left, right))
         )
 
 
-def _exact(value: float):
+def _exact(value: float) -> Sympy:
     """A float as the rational its shortest spelling denotes (0.1 -> 1/10)."""
     if math.isnan(value) or math.isinf(value):
         raise _Undecidable(f"the constant {value}")
@@ -625,7 +648,7 @@ _RELATIONS = {
 # --------------------------------------------------------------------- sampling
 
 
-def _sample_points(function: ast.ScalingFunction, parameters: dict) -> list:
+def _sample_points(function: ast.ScalingFunction, parameters: Parameters) -> list[float]:
     """About 28000 points: a dense grid, case boundaries +- offsets, large and tiny magnitudes.
 
     Magnitudes stay above 1e-30, so that r^3 does not underflow. Integers come first, then
@@ -647,7 +670,7 @@ def _sample_points(function: ast.ScalingFunction, parameters: dict) -> list:
     return sorted(points, key=_simplicity)
 
 
-def _boundaries(function: ast.ScalingFunction, parameters: dict) -> set:
+def _boundaries(function: ast.ScalingFunction, parameters: Parameters) -> set[float]:
     """Where a case condition may change its truth value, as far as we can tell cheaply.
 
     The constants in the comparisons (`r > -1` gives -1), and, where sympy answers within a
@@ -677,9 +700,10 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> set:
     return {b for b in found if math.isfinite(b)}
 
 
-def _constants(term, parameters: dict) -> list:
+def _constants(term: ast.Term, parameters: Parameters) -> list[float]:
     """The values of the largest subterms of `term` that do not mention the argument."""
-    values, stack = [], [term]
+    values: list[float] = []
+    stack: list[ast.Node] = [term]
     while stack:
         current = stack.pop()
         if not state_arguments(current):
@@ -700,7 +724,7 @@ class _Runaway(BaseException):
 
 
 @contextmanager
-def _time_limit(seconds: float, function: ast.ScalingFunction, source: str):
+def _time_limit(seconds: float, function: ast.ScalingFunction, source: str) -> Iterator[None]:
     """Stop a proof attempt that runs away, with an error (never a silent "tested").
 
     Where a SIGALRM timer is not ours to use (off the main thread, or while another timer
@@ -717,7 +741,7 @@ def _time_limit(seconds: float, function: ast.ScalingFunction, source: str):
 
     armed = [True]
 
-    def on_alarm(signum, frame):
+    def on_alarm(signum: int, frame: FrameType | None) -> None:
         if armed[0]:  # an alarm that arrives while we clean up is ignored
             raise _Runaway()
 

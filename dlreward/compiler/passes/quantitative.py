@@ -21,9 +21,13 @@ Def. 2 and Lemma 1 keeps holding for any τ, since verdict and Q read equality t
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
+
 from ..language import ast
 from ..language.traversal import Walker, state_arguments, transform
 from .normalise import is_equality
+
+Pair = tuple[ast.Robustness, ast.Robustness]  # (Q(φ), −Q(φ))
 
 
 def robustness(formula: ast.Formula, tolerance: float | None = None) -> ast.Robustness:
@@ -31,7 +35,7 @@ def robustness(formula: ast.Formula, tolerance: float | None = None) -> ast.Robu
     return _Robustness(tolerance).walk(formula)[0]
 
 
-class _Robustness(Walker):
+class _Robustness(Walker[Pair]):
     """(Q(φ), −Q(φ)) of every subformula φ; the θ of an atom is read from the atom itself."""
 
     LEAVES = ast.TERM_TYPES
@@ -39,24 +43,24 @@ class _Robustness(Walker):
     def __init__(self, tolerance: float | None) -> None:
         self.tolerance = tolerance
 
-    def walk_Atom(self, node, pairs):
+    def walk_Atom(self, node: ast.Atom, pairs: Sequence[Pair]) -> Pair:
         return _atom(node, self.tolerance)
 
-    def walk_Truth(self, node, pairs):
+    def walk_Truth(self, node: ast.Truth, pairs: Sequence[Pair]) -> Pair:
         return ast.Infinity(node.value), ast.Infinity(not node.value)
 
-    def walk_Not(self, node, pairs):
+    def walk_Not(self, node: ast.Not, pairs: Sequence[Pair]) -> Pair:
         positive, negative = pairs[0]
         return negative, positive
 
-    def walk_Or(self, node, pairs):
+    def walk_Or(self, node: ast.Or, pairs: Sequence[Pair]) -> Pair:
         return maximum(p for p, _ in pairs), minimum(n for _, n in pairs)
 
-    def walk_And(self, node, pairs):
+    def walk_And(self, node: ast.And, pairs: Sequence[Pair]) -> Pair:
         return _conjunction(node.parts, pairs, self.tolerance)
 
 
-def is_constant_conjunct(node) -> bool:
+def is_constant_conjunct(node: object) -> bool:
     """An inequality atom over constants only: the same truth in every state."""
     return isinstance(node, ast.Atom) and node.op in (">=", ">") and not state_arguments(node.theta)
 
@@ -65,16 +69,16 @@ def negate_term(term: ast.Term) -> ast.Term:
     return term.operand if isinstance(term, ast.Neg) else ast.Neg(term)
 
 
-def minimum(args) -> ast.Robustness:
+def minimum(args: Iterable[ast.Robustness]) -> ast.Robustness:
     return _nary(ast.Min, args)
 
 
-def maximum(args) -> ast.Robustness:
+def maximum(args: Iterable[ast.Robustness]) -> ast.Robustness:
     return _nary(ast.Max, args)
 
 
-def _nary(kind, args) -> ast.Robustness:
-    flat = []
+def _nary(kind: type[ast.Min] | type[ast.Max], args: Iterable[ast.Robustness]) -> ast.Robustness:
+    flat: list[ast.Robustness] = []
     for arg in args:
         flat.extend(arg.args if isinstance(arg, kind) else (arg,))
     if len(flat) == 1:
@@ -82,7 +86,9 @@ def _nary(kind, args) -> ast.Robustness:
     return _shared_guards_first(kind, tuple(flat))
 
 
-def _shared_guards_first(kind, args: tuple) -> ast.Robustness:
+def _shared_guards_first(
+    kind: type[ast.Min] | type[ast.Max], args: tuple[ast.Robustness, ...]
+) -> ast.Robustness:
     """kind(args) with the guards that every argument opens with taken out in front:
     max(g ? A : V, g ? B : V) = g ? max(A, B) : V, the same value and the same deciding atom
     (where g fails every argument is V, and min/max keep the first of equal arguments).
@@ -90,32 +96,33 @@ def _shared_guards_first(kind, args: tuple) -> ast.Robustness:
     evaluates both sides of every guard, then evaluates that chain once, not once per
     disjunct."""
     first = args[0]
+    guards = [a for a in args if isinstance(a, ast.Guard)]
     if not (
         isinstance(first, ast.Guard)
-        and all(
-            isinstance(a, ast.Guard) and a.op == first.op and a.theta == first.theta
-            for a in args[1:]
-        )
+        and len(guards) == len(args)
+        and all(a.op == first.op and a.theta == first.theta for a in guards[1:])
     ):
         return kind(args)
     violated = _without_atom_ids(first.violated)
-    if any(_without_atom_ids(a.violated) != violated for a in args[1:]):
+    if any(_without_atom_ids(a.violated) != violated for a in guards[1:]):
         return kind(args)
-    inner = _nary(kind, tuple(a.holds for a in args))
+    inner = _nary(kind, tuple(a.holds for a in guards))
     return ast.Guard(first.theta, first.atom_id, inner, first.violated, first.op)
 
 
-def _without_atom_ids(tree) -> ast.Robustness:
+def _without_atom_ids(tree: ast.Robustness) -> ast.Robustness:
     """`tree` with every atom id -1: the same values, whichever atom they are read from."""
 
-    def rewrite(node, results):
+    def rewrite(node: ast.Node, results: tuple[ast.Node, ...]) -> ast.Node | None:
         if isinstance(node, ast.Leaf):
             return ast.Leaf(node.term, -1)
         if isinstance(node, ast.Guard):
             return ast.Guard(node.theta, -1, node.holds, node.violated, node.op)
         return None
 
-    return transform(tree, rewrite, leaves=ast.TERM_TYPES)
+    rewritten = transform(tree, rewrite, leaves=ast.TERM_TYPES)
+    assert isinstance(rewritten, ast.ROBUSTNESS_TYPES)  # the same tree, its atom ids -1
+    return rewritten
 
 
 def _shifted(theta: ast.Term, shift: float | None) -> ast.Term:
@@ -125,7 +132,7 @@ def _shifted(theta: ast.Term, shift: float | None) -> ast.Term:
     return ast.BinOp("+", theta, ast.Num(shift, repr(shift)))
 
 
-def _atom(atom: ast.Atom, tolerance) -> tuple:
+def _atom(atom: ast.Atom, tolerance: float | None) -> Pair:
     """(Q(atom), −Q(atom))."""
     theta, minus = atom.theta, negate_term(atom.theta)
     if atom.op in (">=", ">"):
@@ -137,7 +144,7 @@ def _atom(atom: ast.Atom, tolerance) -> tuple:
     return _negated_equality(atom, tolerance), equality
 
 
-def _equality(atom: ast.Atom, tolerance) -> ast.Robustness:
+def _equality(atom: ast.Atom, tolerance: float | None) -> ast.Robustness:
     """Q(θ = 0) = min(θ, −θ) = −|θ| (with τ: min(θ + τ, −θ + τ) = τ − |θ|)."""
     return minimum(
         (
@@ -147,7 +154,7 @@ def _equality(atom: ast.Atom, tolerance) -> ast.Robustness:
     )
 
 
-def _negated_equality(atom: ast.Atom, tolerance) -> ast.Robustness:
+def _negated_equality(atom: ast.Atom, tolerance: float | None) -> ast.Robustness:
     """−Q(θ = 0) = Q(θ ≠ 0) = max(θ, −θ) = |θ| (with τ: max(θ − τ, −θ − τ) = |θ| − τ)."""
     shift = -tolerance if tolerance else None
     return maximum(
@@ -158,7 +165,9 @@ def _negated_equality(atom: ast.Atom, tolerance) -> ast.Robustness:
     )
 
 
-def _conjunction(parts: tuple, pairs: tuple, tolerance) -> tuple:
+def _conjunction(
+    parts: tuple[ast.Formula, ...], pairs: Sequence[Pair], tolerance: float | None
+) -> Pair:
     """(Q, −Q) of a conjunction whose equalities come first.
 
     Q(e1 ∧ ... ∧ ek ∧ ψ) = Q(e2 ∧ ... ∧ ψ) if e1 holds, else Q(e1), and so on; the last
@@ -179,6 +188,7 @@ def _conjunction(parts: tuple, pairs: tuple, tolerance) -> tuple:
         guards = first[:-1]
     for index in reversed(guards):
         atom, (guard_positive, guard_negative) = parts[index], pairs[index]
+        assert isinstance(atom, ast.Atom)  # an equality or a constant conjunct
         positive = ast.Guard(atom.theta, atom.atom_id, positive, guard_positive, atom.op)
         negative = ast.Guard(atom.theta, atom.atom_id, negative, guard_negative, atom.op)
     return positive, negative

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from ..errors import MxError, error_at
 from ..language import ast
+from ..language.resolve import Model
 from ..language.traversal import walk
 from .scaling import scale
 
@@ -49,10 +50,14 @@ class RewardFunction:
         return f"R + {self.gamma:g}*Φ(s') - Φ(s),  Φ = R_S of the transition into the state"
 
 
-def build_rewards(model, robustness_of: Callable[[str], ast.Robustness]):
+def build_rewards(
+    model: Model, robustness_of: Callable[[str], ast.Robustness]
+) -> tuple[dict[str, SafetyReward], dict[str, RewardFunction]]:
     """(safety rewards by name, reward functions by name) of a resolved model."""
 
-    def error(message: str, span) -> MxError:  # positioned in the file that wrote the rule
+    def error(
+        message: str, span: ast.Span | None
+    ) -> MxError:  # positioned in the file that wrote the rule
         return error_at(
             message, span, model.sources.get(span.file, model.source) if span is not None else ""
         )
@@ -61,28 +66,29 @@ def build_rewards(model, robustness_of: Callable[[str], ast.Robustness]):
         name: SafetyReward(name, _monitor(expr), scale(expr, robustness_of, error))
         for name, expr in model.safeties.items()
     }
-    rewards = {}
+    rewards: dict[str, RewardFunction] = {}
     for name, reward in model.rewards.items():
         tree = scale(reward.safety, robustness_of, error)
         if reward.kind == "logical_constraint":
             delta = reward.options.get("delta")
             rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree, delta=delta)
         else:
-            rewards[name] = RewardFunction(
-                name, reward.kind, reward.monitor, tree, gamma=reward.options["gamma"]
-            )
+            gamma = reward.options["gamma"]
+            assert gamma is not None  # resolve fills in the default
+            rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree, gamma=gamma)
     return safeties, rewards
 
 
-def _monitor(expr) -> str:
+def _monitor(expr: ast.SafetyExpr) -> str:
     while not isinstance(expr, ast.QOf):
+        assert not isinstance(expr, ast.SafetyRef)  # resolved: no references left
         expr = expr.operand
     return expr.monitor
 
 
-def scalings_used(tree) -> list:
+def scalings_used(tree: ast.Node) -> list[str]:
     """Names of the scaling functions in a tree, in first-use order."""
-    found = []
+    found: list[str] = []
     for node in walk(tree, leaves=ast.TERM_TYPES):
         if isinstance(node, ast.Scaled) and node.scaling not in found:
             found.append(node.scaling)

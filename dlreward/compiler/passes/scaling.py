@@ -18,16 +18,21 @@ statement after Def. 5.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from ..language import ast
 from ..language.show import show
 from ..language.traversal import Walker, state_arguments
 
+# (message, span) -> the user error to raise, positioned in the file that wrote the rule
+ErrorAt = Callable[[str, ast.Span | None], Exception]
+
 
 def scale(
-    expr: ast.SafetyExpr, robustness_of: Callable[[str], ast.Robustness], error: Callable = None
-):
+    expr: ast.SafetyExpr,
+    robustness_of: Callable[[str], ast.Robustness],
+    error: ErrorAt | None = None,
+) -> ast.Robustness:
     """The robustness tree of a resolved safety expression. `error(message, span)` makes the
     user error of a component-wise rule that scales no leaf (`componentwise`)."""
     if isinstance(expr, ast.QOf):
@@ -39,7 +44,9 @@ def scale(
     raise TypeError(f"not a resolved safety expression: {expr!r}")
 
 
-def componentwise(tree: ast.Robustness, rules: tuple, error: Callable = None) -> ast.Robustness:
+def componentwise(
+    tree: ast.Robustness, rules: tuple[ast.ScaleRule, ...], error: ErrorAt | None = None
+) -> ast.Robustness:
     """C↓V of Def. 5, for an ordered list of rules: one bottom-up walk over min, max and
     guards; leaves (and subtrees already scaled uniformly) are matched against the rules.
     A rule that scales no leaf would be a silent no-op (`C on {v}` where every leaf reads
@@ -52,9 +59,9 @@ def componentwise(tree: ast.Robustness, rules: tuple, error: Callable = None) ->
     return scaled
 
 
-def _unmatched(rule: ast.ScaleRule, leaves: list) -> str:
+def _unmatched(rule: ast.ScaleRule, leaves: list[ast.Leaf | ast.Scaled]) -> str:
     what = (
-        f"{{{', '.join(_spelled(v) for v in sorted(rule.variables))}}}"
+        f"{{{', '.join(_spelled(v) for v in sorted(rule.variables or ()))}}}"
         if rule.target is None
         else "(" + show(rule.target) + ")"
     )
@@ -76,30 +83,34 @@ def _spelled(argument: str) -> str:
     return argument[:-4] + "+" if argument.endswith("post") else argument
 
 
-class _Componentwise(Walker):
+class _Componentwise(Walker[ast.Robustness]):
     LEAVES = (ast.Leaf, ast.Scaled) + ast.TERM_TYPES  # a guard's θ is a term: kept as it is
 
-    def __init__(self, rules: tuple) -> None:
+    def __init__(self, rules: tuple[ast.ScaleRule, ...]) -> None:
         self.rules = rules
-        self.used: set = set()  # the rules that scaled a leaf
-        self.leaves: list = []
+        self.used: set[ast.ScaleRule] = set()  # the rules that scaled a leaf
+        self.leaves: list[ast.Leaf | ast.Scaled] = []
 
-    def leaf(self, node):
+    def leaf(self, node: object) -> object:
         return node
 
-    def walk_Min(self, node, results):
+    def walk_Min(self, node: ast.Min, results: Sequence[ast.Robustness]) -> ast.Robustness:
         return ast.Min(tuple(results))
 
-    def walk_Max(self, node, results):
+    def walk_Max(self, node: ast.Max, results: Sequence[ast.Robustness]) -> ast.Robustness:
         return ast.Max(tuple(results))
 
-    def walk_Guard(self, node, results):
+    def walk_Guard(self, node: ast.Guard, results: Sequence[ast.Robustness]) -> ast.Robustness:
         return ast.Guard(node.theta, node.atom_id, results[1], results[2], node.op)
 
-    def walk_Infinity(self, node, results):
+    def walk_Infinity(
+        self, node: ast.Infinity, results: Sequence[ast.Robustness]
+    ) -> ast.Robustness:
         return node  # ±∞ from true/false is no component of any variable set
 
-    def walk_Leaf(self, node, results):
+    def walk_Leaf(
+        self, node: ast.Leaf | ast.Scaled, results: Sequence[ast.Robustness]
+    ) -> ast.Robustness:
         self.leaves.append(node)
         for rule in self.rules:
             if _matches(rule, node):
@@ -110,7 +121,8 @@ class _Componentwise(Walker):
     walk_Scaled = walk_Leaf
 
 
-def _matches(rule: ast.ScaleRule, leaf) -> bool:
+def _matches(rule: ast.ScaleRule, leaf: ast.Leaf | ast.Scaled) -> bool:
     if rule.target is not None:
         return isinstance(leaf, ast.Leaf) and leaf.term == rule.target
+    assert rule.variables is not None  # a rule names a term or a set of variables
     return state_arguments(leaf) <= rule.variables
