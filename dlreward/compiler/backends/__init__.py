@@ -34,10 +34,10 @@ class BackEnd:
     summary: str  # what the module holds, for `dlreward compile --help`
     # (compiled, **options) -> the module's source, checked; options are the back end's own
     module_source: Callable[..., str]
-    needs: tuple = ()  # what the generated module imports besides numpy: ("numba",)
+    needs: tuple[str, ...] = ()  # what the generated module imports besides numpy: ("numba",)
 
 
-REGISTERED: dict = {}  # name -> BackEnd
+REGISTERED: dict[str, BackEnd] = {}  # name -> BackEnd
 
 
 def register(back_end: BackEnd) -> None:
@@ -45,7 +45,7 @@ def register(back_end: BackEnd) -> None:
     REGISTERED[back_end.name] = back_end
 
 
-def targets() -> tuple:
+def targets() -> tuple[str, ...]:
     """Every target's name, the built-in ones first, without importing any back end."""
     return tuple(BUILT_IN) + tuple(n for n in REGISTERED if n not in BUILT_IN)
 

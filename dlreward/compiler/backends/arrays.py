@@ -20,17 +20,20 @@ region where it is not selected, so that no unselected case can put a NaN into a
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from ..driver import Compiled
 from ..language import ast
+from ..language.resolve import Model
 from ..language.terms import float_value
 from ..rendering import template_environment
 from ..version import COMPILER_VERSION
 from .header import module_doc, module_tables, namespace_of, parameters_of_scaling, scaling_text
-from .model import ModuleBuilder, chunked
+from .model import Dialect, Family, ModuleBuilder, Namespace, ScalingParameters, chunked
 from .names import public_names, python_name
-from .python_printer import Condition, balanced
-from .verify import check_array_module
+from .python_printer import ArrayPrinter, Condition, balanced
+from .verify import Context, check_array_module
 
 SAFE_CANDIDATES = (
     1.0,
@@ -50,12 +53,12 @@ SAFE_CANDIDATES = (
 )
 
 
-class ArrayDialect:
+class ArrayDialect(Dialect):
     """How a function's result is written over arrays; each array back end (`jax/`, `torch/`)
     names its printer, its library alias, its negative part and a note for the docstring."""
 
     name = ""
-    printer = None
+    printer: type[ArrayPrinter] = ArrayPrinter  # each back end names its own
     valid = "_valid"
     lib = ""
     note = ""
@@ -69,7 +72,7 @@ class ArrayDialect:
         raise NotImplementedError
 
 
-def array_module_source(compiled: Compiled, dialect: type) -> str:
+def array_module_source(compiled: Compiled, dialect: type[ArrayDialect]) -> str:
     """The generated module of an array back end (`dialect`: its `ArrayDialect`), checked by
     `verify.check_array_module`."""
     context = array_module_context(compiled, dialect)
@@ -78,7 +81,7 @@ def array_module_source(compiled: Compiled, dialect: type) -> str:
     return source
 
 
-def array_module_context(compiled: Compiled, dialect: type) -> dict:
+def array_module_context(compiled: Compiled, dialect: type[ArrayDialect]) -> Context:
     model = compiled.model
     public_names(model)
     namespace = namespace_of(model)
@@ -122,13 +125,13 @@ def array_module_context(compiled: Compiled, dialect: type) -> dict:
     )
 
 
-def _validity(family, constant) -> list:
+def _validity(family: Family, constant: Callable[[ast.Node], bool]) -> list[str]:
     """`_valid = _finite(a) & ...`: every argument and checked subterm of `family` finite (a
     constant subterm broadcast to the batch, `_zero + c`)."""
     checked = [
         f"(_zero + {s.target})" if constant(s.node) else s.target
         for s in family.statements
-        if s.check is not None
+        if s.check is not None and s.node is not None
     ]
     return chunked(
         "_valid", [f"_finite({n})" for n in list(family.arguments) + checked], "&", "_true"
@@ -138,12 +141,19 @@ def _validity(family, constant) -> list:
 # ----------------------------------------------------------------- scaling functions
 
 
-def _scaling(name, function, model, namespace, scaling_parameters, dialect) -> dict:
+def _scaling(
+    name: str,
+    function: ast.ScalingFunction,
+    model: Model,
+    namespace: Namespace,
+    scaling_parameters: ScalingParameters,
+    dialect: type[ArrayDialect],
+) -> dict[str, Any]:
     """A piecewise scaling function, elementwise, each case on a safe input."""
     parameters = scaling_parameters[name]
-    lines = []
-    selected_before = None
-    results = []
+    lines: list[str] = []
+    selected_before: str | None = None
+    results: list[int] = []
     for index, piece in enumerate(function.pieces):
         names = dict(namespace)
         names[function.variable] = "_r"
@@ -178,7 +188,7 @@ def _scaling(name, function, model, namespace, scaling_parameters, dialect) -> d
     )
 
 
-def _condition(formula, printer) -> str:
+def _condition(formula: ast.Formula, printer: ArrayPrinter) -> str:
     """A case condition (as written) elementwise: comparisons of arrays, `&`, `|`, `~`."""
     return ArrayCondition(printer).walk(formula)
 
@@ -186,31 +196,38 @@ def _condition(formula, printer) -> str:
 class ArrayCondition(Condition):
     """`python_printer.Condition` spelt for arrays: elementwise comparisons and `&`, `|`, `~`."""
 
-    def walk_Compare(self, node, results) -> str:
+    printer: ArrayPrinter
+
+    def __init__(self, printer: ArrayPrinter) -> None:
+        super().__init__(printer)
+
+    def walk_Compare(self, node: ast.Compare, results: Sequence[str]) -> str:
         op = {"=": "=="}.get(node.op, node.op)
         left = self.printer.array(self.printer.fold(node.left), node.left)
         return f"({left} {op} {self.printer.doprint(node.right)})"
 
-    def walk_Truth(self, node, results):
+    def walk_Truth(self, node: ast.Truth, results: Sequence[str]) -> str:
         return "_true" if node.value else "_false"
 
-    def walk_Not(self, node, results) -> str:
+    def walk_Not(self, node: ast.Not, results: Sequence[str]) -> str:
         return f"~{results[0]}"
 
-    def walk_Implies(self, node, results) -> str:
+    def walk_Implies(self, node: ast.Implies, results: Sequence[str]) -> str:
         return f"(~{results[0]} | {results[1]})"
 
-    def walk_Iff(self, node, results) -> str:
+    def walk_Iff(self, node: ast.Iff, results: Sequence[str]) -> str:
         return f"({results[0]} == {results[1]})"
 
-    def walk_And(self, node, results):
+    def walk_And(self, node: ast.And, results: Sequence[str]) -> str:
         return "(" + balanced("&", list(results)) + ")"
 
-    def walk_Or(self, node, results):
+    def walk_Or(self, node: ast.Or, results: Sequence[str]) -> str:
         return "(" + balanced("|", list(results)) + ")"
 
 
-def _safe_point(function: ast.ScalingFunction, index: int, parameters: dict) -> float:
+def _safe_point(
+    function: ast.ScalingFunction, index: int, parameters: Mapping[str, float]
+) -> float:
     """A point where case `index` applies and its value is finite nearby: what the case is
     evaluated at where it is not selected."""
     piece = function.pieces[index]

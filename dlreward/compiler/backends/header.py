@@ -4,17 +4,21 @@ arguments and parameters (`namespace_of`) and the scaling functions' parameters 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 from ..driver import Compiled
 from ..language import ast
-from ..language.resolve import free_symbols
+from ..language.resolve import Model
 from ..language.show import show
+from ..language.traversal import free_symbols
 from ..version import COMPILER_VERSION
-from .model import ModuleBuilder, doc_formula
+from .model import ModuleBuilder, Namespace, doc_formula
 from .names import monitor_functions, python_name, reward_functions
 
 
-def parameters_of_scaling(function: ast.ScalingFunction, model) -> tuple:
-    used = set()
+def parameters_of_scaling(function: ast.ScalingFunction, model: Model) -> tuple[str, ...]:
+    used: set[str] = set()
     for piece in function.pieces:
         for part in (piece.value, piece.condition):
             if part is not None:
@@ -32,9 +36,9 @@ def scaling_text(function: ast.ScalingFunction) -> str:
     return f"{function.name}({function.variable}) = " + ", ".join(cases)
 
 
-def namespace_of(model) -> dict:
+def namespace_of(model: Model) -> dict[str, str]:
     """.mx name -> Python name for every argument and parameter of the model."""
-    namespace = {}
+    namespace: dict[str, str] = {}
     for monitor in model.monitors.values():
         for argument in monitor.arguments:
             namespace[argument] = python_name(argument)
@@ -46,11 +50,15 @@ def namespace_of(model) -> dict:
 
 
 def module_tables(
-    compiled: Compiled, builder: ModuleBuilder, namespace: dict, scalings, numba: bool = True
-) -> list:
+    compiled: Compiled,
+    builder: ModuleBuilder,
+    namespace: Namespace,
+    scalings: Sequence[dict[str, Any]],
+    numba: bool = True,
+) -> list[tuple[str, str]]:
     """(name, Python literal) of the module's descriptive tables, in order."""
     model = compiled.model
-    monitors = {}
+    monitors: dict[str, dict[str, object]] = {}
     for name, cm in compiled.monitors.items():
         m = cm.monitor
         monitors[name] = {
@@ -72,7 +80,7 @@ def module_tables(
         family = builder.families[(name, cm.robustness)]
         if numba:
             monitors[name]["components"] = tuple(family.component_texts)
-    rewards = {}
+    rewards: dict[str, dict[str, object]] = {}
     by_name = {f.name: f for f in builder.functions}
     for name, reward in compiled.rewards.items():
         functions = {
@@ -95,7 +103,7 @@ def module_tables(
         + list(model.rewards)
         + list(model.scalings)
     }
-    tables = [
+    tables: list[tuple[str, object]] = [
         ("COMPILER_VERSION", COMPILER_VERSION),
         ("SOURCE", compiled.source_name),
         ("SOURCE_SHA256", compiled.source_sha256),
@@ -114,7 +122,7 @@ def module_tables(
     return [(name, _literal(value)) for name, value in tables]
 
 
-def _literal(value) -> str:
+def _literal(value: object) -> str:
     """A Python literal for tables: dicts one entry per line, everything else `repr`."""
     if isinstance(value, dict) and value and any(isinstance(v, dict) for v in value.values()):
         inner = ",\n".join(f"    {k!r}: {_literal(v)}" for k, v in value.items())
@@ -122,7 +130,9 @@ def _literal(value) -> str:
     return repr(value)
 
 
-def module_doc(compiled: Compiled, builder: ModuleBuilder, scalings) -> str:
+def module_doc(
+    compiled: Compiled, builder: ModuleBuilder, scalings: Sequence[dict[str, Any]]
+) -> str:
     model = compiled.model
     large = [f.monitor for f in builder.families.values() if f.llvm]
     needs = (

@@ -33,17 +33,23 @@ from __future__ import annotations
 
 import itertools
 from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
-from ..driver import Compiled
+from ..driver import Compiled, CompiledMonitor
 from ..language import ast
 from ..language.functions import hidden_operands
+from ..language.resolve import Model
 from ..language.show import ATOM, Printed, show
 from ..language.traversal import Walker, children, distinct_atoms, fold, walk
 from ..passes.quantitative import robustness
-from ..passes.rewards import scalings_used
+from ..passes.rewards import RewardFunction, SafetyReward, scalings_used
 from .names import fresh, monitor_functions, python_name, reward_functions
-from .python_printer import CheckPrinter, PythonPrinter
+from .python_printer import ArrayPrinter, CheckPrinter, PythonPrinter
+
+Namespace = Mapping[str, str]  # .mx name -> Python name of every argument and parameter
+ScalingParameters = Mapping[str, tuple[str, ...]]  # scaling function -> the parameters it reads
 
 MAX_DEPTH = 20  # nesting of one printed expression before a temporary is taken
 MAX_LENGTH = 240  # characters of one printed expression before a temporary is taken
@@ -61,39 +67,39 @@ class Statement:
     target: str
     expression: str
     check: str | None = None  # the ValueError message when the target is not finite
-    node: object = field(default=None, repr=False, compare=False)  # what it computes
+    node: ast.Node | None = field(default=None, repr=False, compare=False)  # what it computes
 
 
 class Linearizer:
     """Straight-line statements for the trees of one family (see the module docstring)."""
 
-    def __init__(self, printer: PythonPrinter, owner: str, atoms: tuple) -> None:
+    def __init__(self, printer: PythonPrinter, owner: str, atoms: tuple[str, ...]) -> None:
         self.printer = printer
         self.owner = owner
         self.atoms = atoms
-        self.statements: list = []
-        self.bound: dict = {}  # node (structural) -> Printed name
-        self.depth: dict = {}  # id(node) -> nesting depth of its printed text
-        self.memo: dict = {}  # id(node) -> Printed, shared by every walk of this family
-        self.uses: Counter = Counter()
-        self.checked: dict = {}  # node (structural) -> message
+        self.statements: list[Statement] = []
+        self.bound: dict[ast.Node, Printed] = {}  # node (structural) -> Printed name
+        self.depth: dict[int, int] = {}  # id(node) -> nesting depth of its printed text
+        self.memo: dict[int, Printed] = {}  # id(node) -> Printed, shared by every walk here
+        self.uses: Counter[ast.Node] = Counter()
+        self.checked: dict[ast.Node, str] = {}  # node (structural) -> message
         self.counter = itertools.count()
         self.scaled_count = itertools.count()
-        self.theta_names: dict = {}  # θ (structural) -> `_t<atom id>`
-        self.size_memo: dict = {}
+        self.theta_names: dict[ast.Node, str] = {}  # θ (structural) -> `_t<atom id>`
+        self.size_memo: dict[int, int] = {}
 
     # -- planning: what gets a temporary
-    def plan(self, atoms, trees) -> None:
+    def plan(self, atoms: Sequence[ast.Atom], trees: Iterable[ast.Node]) -> None:
         """Count uses of every subterm over all trees and mark the checked nodes."""
-        roots = [a.theta for a in atoms] + list(trees)
-        sizes: dict = {}
+        roots: list[ast.Node] = [a.theta for a in atoms] + list(trees)
+        sizes: dict[int, int] = {}
         for root in roots:  # subtree sizes, bottom-up once: messages quote small subterms only
             fold(
                 root,
                 lambda node, kids: sizes.setdefault(id(node), 1 + sum(kids)),
                 memo=self.size_memo,
             )
-        seen = set()
+        seen: set[ast.Node] = set()
         stack = list(roots)
         for root in roots:
             self.uses[root] += 1
@@ -110,7 +116,7 @@ class Linearizer:
                 if index in hidden and ast.compound(kid) and kid not in self.checked:
                     shown = _quote(show(kid)) if sizes.get(id(kid), 0) <= 40 else ("a subterm")
                     self.checked[kid] = f"{self.owner}: {shown} is NaN or infinite"
-        named = set()
+        named: set[ast.Node] = set()
         for atom in atoms:  # an atom's message is the more useful one; its first atom's
             if atom.theta in named:
                 continue
@@ -121,11 +127,11 @@ class Linearizer:
             )
 
     # -- printing
-    def value(self, node) -> Printed:
+    def value(self, node: ast.Node) -> Printed:
         """The printed value of `node`: a temporary's name or an inline expression."""
         return fold(node, self._visit, memo=self.memo)
 
-    def _visit(self, node, kids) -> Printed:
+    def _visit(self, node: ast.Node, kids: tuple[Printed, ...]) -> Printed:
         if node in self.bound:
             return self.bound[node]
         printed = self.printer.visit(node, kids)
@@ -135,14 +141,14 @@ class Linearizer:
             return self.bind(node, printed)
         return printed
 
-    def _needs_temporary(self, node, printed: Printed, depth: int) -> bool:
+    def _needs_temporary(self, node: ast.Node, printed: Printed, depth: int) -> bool:
         if isinstance(node, ast.Scaled) or node in self.checked:
             return True
         if not ast.compound(node):
             return False
         return self.uses[node] > 1 or depth > MAX_DEPTH or len(printed.text) > MAX_LENGTH
 
-    def bind(self, node, printed: Printed, name: str | None = None) -> Printed:
+    def bind(self, node: ast.Node, printed: Printed, name: str | None = None) -> Printed:
         if name is None:
             name = self._name_for(node)
         self.statements.append(Statement(name, printed.text, self._check_for(node), node))
@@ -150,7 +156,7 @@ class Linearizer:
         self.depth[id(node)] = 0
         return self.bound[node]
 
-    def _name_for(self, node) -> str:
+    def _name_for(self, node: ast.Node) -> str:
         if node in self.theta_names:
             return self.theta_names[node]
         if isinstance(node, ast.Scaled):
@@ -162,12 +168,12 @@ class Linearizer:
         )
         return f"{prefix}{next(self.counter)}"
 
-    def _check_for(self, node) -> str | None:
+    def _check_for(self, node: ast.Node) -> str | None:
         if isinstance(node, ast.Scaled):
             return f"{self.owner}: scaling function {node.scaling} gave NaN or infinity"
         return self.checked.get(node)
 
-    def atom_temporaries(self, atoms) -> None:
+    def atom_temporaries(self, atoms: Sequence[ast.Atom]) -> None:
         """Every distinct θ first, named after its first atom (`_t4` is atom 4's θ)."""
         for atom in atoms:
             self.theta_names.setdefault(atom.theta, f"_t{atom.atom_id}")
@@ -190,27 +196,30 @@ class Family:
     name: str  # private prefix: `_<name>_family`, `_<name>_check`
     owner: str  # the .mx declaration, for messages
     monitor: str
-    arguments: tuple  # Python names of the state arguments
-    source_arguments: tuple  # the same in .mx spelling (messages, tables)
-    parameters: tuple  # Python names of the parameters the tree reads
-    defaults: tuple  # their values, as Python literals (compiled into scalar functions)
-    statements: list
+    arguments: tuple[str, ...]  # Python names of the state arguments
+    source_arguments: tuple[str, ...]  # the same in .mx spelling (messages, tables)
+    parameters: tuple[str, ...]  # Python names of the parameters the tree reads
+    defaults: tuple[str, ...]  # their values, as Python literals (compiled into scalar functions)
+    statements: list[Statement]
     verdict: str
     value: str
-    atom_lines: list
+    atom_lines: list[str]
     atom: str
-    checksum_lines: list = field(default_factory=list)
+    checksum_lines: list[str] = field(default_factory=list)
     deciding: bool = False  # some function needs the deciding atom
     unbounded: bool = False  # Q can be ±inf (true/false decide it): a reward checks it is not
-    components: list = field(default_factory=list)  # Q of top-level disjuncts and conjuncts
+    # Q of top-level disjuncts and conjuncts, printed
+    components: list[str] = field(default_factory=list)
     components_name: str = ""
-    component_texts: list = field(default_factory=list)  # (disjunct, conjunct or -1, text)
-    tree: object = field(default=None, repr=False, compare=False)  # Q or R_S
-    component_trees: list = field(default_factory=list, repr=False, compare=False)
+    # (disjunct, conjunct or -1, text)
+    component_texts: list[tuple[int, int, str]] = field(default_factory=list)
+    tree: ast.Robustness | None = field(default=None, repr=False, compare=False)  # Q or R_S
+    component_trees: list[ast.Robustness] = field(default_factory=list, repr=False, compare=False)
     large: bool = False  # its monitor has LLVM_ATOMS atoms or more: try the llvmlite path
-    llvm: dict | None = None  # the llvmlite path's kernels (`attach_llvm`), else numba
+    # the llvmlite path's kernels (`attach_llvm`: what the template reads), else numba
+    llvm: dict[str, Any] | None = None
     atom_statements: int = 0  # how many of `statements` compute the atoms' θ (they come first)
-    atom_checksum: list = field(default_factory=list)  # the checksum lines of those alone
+    atom_checksum: list[str] = field(default_factory=list)  # the checksum lines of those alone
     block: AtomBlock | None = None  # the monitor's atom block, where this family calls it
 
     @property
@@ -225,12 +234,12 @@ class Family:
         return len(self.arguments) + len(self.parameters) <= INLINE_ARGUMENTS
 
     @property
-    def own_statements(self) -> list:
+    def own_statements(self) -> list[Statement]:
         """The statements the family computes itself: after its atom block, if it calls one."""
         return self.statements[self.block.count :] if self.block else self.statements
 
     @property
-    def prologue(self) -> list:
+    def prologue(self) -> list[str]:
         """The lines that open each hot function of the family (family, deciding atom,
         components): every temporary and the checksum `_c`."""
         if self.block is None:
@@ -238,7 +247,7 @@ class Family:
         own = self.own_statements
         return [self.block.call] + _assignments(own) + _checksum(_checked_names(own), extend=True)
 
-    def check_lines(self, finite: str) -> list:
+    def check_lines(self, finite: str) -> list[str]:
         """The cold check's lines after its arguments' checks: the first NaN or infinite
         temporary in statement order raises, with this family's message, through `finite`
         (`_finite` in numba, `_finite_float` in a large family's plain Python)."""
@@ -273,15 +282,15 @@ class AtomBlock:
 
     name: str
     signature: str  # its parameters: the monitor family's arguments and parameters
-    statements: list
-    checksum_lines: list
+    statements: list[Statement]
+    checksum_lines: list[str]
 
     @property
     def count(self) -> int:
         return len(self.statements)
 
     @property
-    def body(self) -> list:
+    def body(self) -> list[str]:
         return _assignments(self.statements) + self.checksum_lines
 
     @property
@@ -298,13 +307,13 @@ class AtomBlock:
         return f"{self.returned} = {self.name}({self.signature})"
 
 
-def share_atom_blocks(families) -> None:
+def share_atom_blocks(families: Iterable[Family]) -> None:
     """Give each family the atom block of its monitor (`AtomBlock`) where its first statements
     are the block's, as the monitor's own family and its scaled safety rewards have. A family
     keeps its own statements where they differ, on the llvmlite path, and where it is called
     rather than inlined (more than 30 arguments), and so does one whose atoms need more than
     30 x 29 temporaries."""
-    blocks: dict = {}
+    blocks: dict[str, AtomBlock] = {}
     for family in families:  # a monitor's own family comes before its scaled ones
         if family.llvm or not family.inline:
             continue
@@ -325,13 +334,13 @@ def share_atom_blocks(families) -> None:
 def build_family(
     name: str,
     owner: str,
-    cm,
-    tree,
-    model,
-    namespace,
-    scaling_parameters,
-    dialect=None,
-    printer=None,
+    cm: CompiledMonitor,
+    tree: ast.Robustness,
+    model: Model,
+    namespace: Namespace,
+    scaling_parameters: ScalingParameters,
+    dialect: type[Dialect] | None = None,
+    printer: type[PythonPrinter] | None = None,
 ) -> Family:
     monitor = cm.monitor
     arguments = tuple(namespace[a] for a in monitor.arguments)
@@ -341,17 +350,17 @@ def build_family(
     declared = tuple(p for p in model.parameters if p in used)
     parameters = tuple(namespace[p] for p in declared)
     defaults = tuple(repr(model.parameters[p]) for p in declared)
-    printer = (printer or (dialect.printer if dialect else PythonPrinter))(
+    code = (printer or (dialect.printer if dialect else PythonPrinter))(
         namespace, model.tolerance, scaling_parameters
     )
-    linear = Linearizer(printer, owner, monitor.atoms)
+    linear = Linearizer(code, owner, monitor.atoms)
     atoms = distinct_atoms(cm.normal)
     linear.plan(atoms, [cm.normal, tree])
     linear.atom_temporaries(atoms)
     atom_statements = list(linear.statements)
     verdict = linear.value(cm.normal).text
     value = linear.value(tree).text
-    atom_lines, atom = _deciding_atom(tree, linear, vectorized=printer.LIB != "")
+    atom_lines, atom = _deciding_atom(tree, linear, vectorized=code.LIB != "")
     parts = _components(cm.normal, model.tolerance)
     components = [linear.value(q).text for _, _, _, q in parts]
     family = Family(
@@ -380,12 +389,14 @@ def build_family(
     return family
 
 
-def _components(normal, tolerance) -> list:
+def _components(
+    normal: ast.Formula, tolerance: float | None
+) -> list[tuple[int, int, str, ast.Robustness]]:
     """(disjunct, conjunct, text, Q tree) for every top-level disjunct (conjunct -1) and every
     top-level conjunct of each: the margins a constrained-RL cost reports (one per constraint of
     the disjunct that decides Q)."""
     disjuncts = normal.parts if isinstance(normal, ast.Or) else (normal,)
-    found = []
+    found: list[tuple[int, int, str, ast.Robustness]] = []
     for d, disjunct in enumerate(disjuncts):
         found.append((d, -1, _quote(show(disjunct), 200), robustness(disjunct, tolerance)))
         conjuncts = disjunct.parts if isinstance(disjunct, ast.And) else (disjunct,)
@@ -394,18 +405,18 @@ def _components(normal, tolerance) -> list:
     return found
 
 
-def _carried_into_checks(statements, namespace: dict) -> set:
+def _carried_into_checks(statements: Sequence[Statement], namespace: Namespace) -> set[str]:
     """The arguments whose NaN or infinity a checked temporary carries: reached from it
     through operations that pass a non-finite operand on (+, −, ×, a numerator, abs, ...),
     never through one that may hide it (a denominator, a power, `min`: `hidden_operands`,
     whose compound operands are checked themselves). Such an argument needs no `(x − x)` of
     its own in the checksum, whose rows come out bad exactly as before; the fewer terms keep
     fewer loaded arguments alive in a vectorised loop."""
-    covered = set()
-    stack = [
+    covered: set[str] = set()
+    stack: list[ast.Node] = [
         s.node for s in statements if s.check is not None and isinstance(s.node, ast.TERM_TYPES)
     ]
-    seen = set()
+    seen: set[int] = set()
     while stack:
         node = stack.pop()
         if id(node) in seen:
@@ -419,7 +430,9 @@ def _carried_into_checks(statements, namespace: dict) -> set:
     return covered
 
 
-def chunked(target: str, terms: list, joiner: str, empty: str, extend: bool = False) -> list:
+def chunked(
+    target: str, terms: list[str], joiner: str, empty: str, extend: bool = False
+) -> list[str]:
     """`target = t0 <joiner> t1 ...` in statements of `CHECKSUM_CHUNK` terms (a sum of 10^4
     terms is no expression); `empty` where there are none. `extend`: the first statement
     joins `target`'s value so far, and no terms make no statement."""
@@ -434,27 +447,31 @@ def chunked(target: str, terms: list, joiner: str, empty: str, extend: bool = Fa
     return lines or ([] if extend else [f"{target} = {empty}"])
 
 
-def _checksum(names: list, extend: bool = False) -> list:
+def _checksum(names: list[str], extend: bool = False) -> list[str]:
     """`_c = (a - a) + ...`: 0.0 when every name is finite, NaN otherwise."""
     return chunked("_c", [f"({n} - {n})" for n in names], "+", "0.0", extend)
 
 
-def _checksum_of(statements: list, arguments: tuple, namespace: dict) -> list:
+def _checksum_of(
+    statements: list[Statement], arguments: tuple[str, ...], namespace: Namespace
+) -> list[str]:
     """The checksum of `statements`' checked temporaries and of the arguments none of them
     carries (`_carried_into_checks`)."""
     covered = _carried_into_checks(statements, namespace)
     return _checksum([a for a in arguments if a not in covered] + _checked_names(statements))
 
 
-def _checked_names(statements: list) -> list:
+def _checked_names(statements: list[Statement]) -> list[str]:
     return [s.target for s in statements if s.check is not None]
 
 
-def _assignments(statements: list) -> list:
+def _assignments(statements: list[Statement]) -> list[str]:
     return [f"{s.target} = {s.expression}" for s in statements]
 
 
-def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
+def _deciding_atom(
+    tree: ast.Robustness, linear: Linearizer, vectorized: bool = False
+) -> tuple[list[str], str]:
     """Statements that follow Q's choices and leave the deciding atom id in a variable:
     (lines, the variable). min and max keep the first of equal arguments; ±∞ (true/false) has
     id −1. `vectorized`: the same choices made elementwise with `where`, for the array
@@ -464,7 +481,7 @@ def _deciding_atom(tree, linear: Linearizer, vectorized: bool = False) -> tuple:
     return walker.lines, atom
 
 
-class DecidingAtom(Walker):
+class DecidingAtom(Walker[tuple[str, str]]):
     """Q's tree -> (value, atom id) of each node, writing the statements that choose them.
 
     Flat code without branches but at equality guards, so that any depth of tree is valid
@@ -475,36 +492,38 @@ class DecidingAtom(Walker):
 
     def __init__(self, linear: Linearizer) -> None:
         self.linear = linear
-        self.lines: list = []
+        self.lines: list[str] = []
         self.count = itertools.count()
 
-    def fresh(self) -> tuple:
+    def fresh(self) -> tuple[str, str]:
         n = next(self.count)
         return f"_v{n}", f"_a{n}"
 
-    def walk_Leaf(self, node, results):
+    def walk_Leaf(self, node: ast.Leaf, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         return self.linear.memo[id(node)].text, str(node.atom_id)
 
-    def walk_Infinity(self, node, results):
+    def walk_Infinity(
+        self, node: ast.Infinity, results: Sequence[tuple[str, str]]
+    ) -> tuple[str, str]:
         return ("_math.inf" if node.positive else "-_math.inf"), "-1"
 
-    def walk_Scaled(self, node, results):
+    def walk_Scaled(self, node: ast.Scaled, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         return self.linear.memo[id(node)].text, results[0][1]
 
-    def walk_Guard(self, node, results):
+    def walk_Guard(self, node: ast.Guard, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         (hv, ha), (vv, va) = results[1], results[2]
         v, a = self.fresh()
         condition = self.linear.printer.holds(self.linear.memo[id(node.theta)], node.op)
         self.lines.append(f"{v}, {a} = ({hv}, {ha}) if {condition} else ({vv}, {va})")
         return v, a
 
-    def walk_Min(self, node, results):
+    def walk_Min(self, node: ast.Min, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         return self.choose("_least", results)
 
-    def walk_Max(self, node, results):
+    def walk_Max(self, node: ast.Max, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         return self.choose("_greatest", results)
 
-    def choose(self, pick: str, results) -> tuple:
+    def choose(self, pick: str, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         v, a = self.fresh()
         (fv, fa), *rest = results
         self.lines.append(f"{v}, {a} = {fv}, {fa}")
@@ -516,32 +535,38 @@ class DecidingAtom(Walker):
 class DecidingAtomArrays(DecidingAtom):
     """The same choices elementwise, with the array library's `where` (JAX, PyTorch)."""
 
-    def walk_Leaf(self, node, results):
-        return self.linear.printer.array(self.linear.memo[id(node)], node), str(node.atom_id)
+    @property
+    def printer(self) -> ArrayPrinter:
+        printer = self.linear.printer
+        assert isinstance(printer, ArrayPrinter)  # an array target's linearizer
+        return printer
 
-    def walk_Infinity(self, node, results):
+    def walk_Leaf(self, node: ast.Leaf, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
+        return self.printer.array(self.linear.memo[id(node)], node), str(node.atom_id)
+
+    def walk_Infinity(
+        self, node: ast.Infinity, results: Sequence[tuple[str, str]]
+    ) -> tuple[str, str]:
         return ("(_zero + _inf)" if node.positive else "(_zero - _inf)"), "-1"
 
-    def walk_Guard(self, node, results):
+    def walk_Guard(self, node: ast.Guard, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         (hv, ha), (vv, va) = results[1], results[2]
         v, a = self.fresh()
-        where = f"{self.linear.printer.LIB}.where"
-        condition = self.linear.printer.holds_node(
-            self.linear.memo[id(node.theta)], node.theta, node.op
-        )
+        where = f"{self.printer.LIB}.where"
+        condition = self.printer.holds_node(self.linear.memo[id(node.theta)], node.theta, node.op)
         self.lines.append(f"{v} = {where}({condition}, {hv}, {vv})")
         self.lines.append(f"{a} = {where}({condition}, {ha}, {va})")
         return v, a
 
-    def walk_Min(self, node, results):
+    def walk_Min(self, node: ast.Min, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         return self.choose("<", results)
 
-    def walk_Max(self, node, results):
+    def walk_Max(self, node: ast.Max, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         return self.choose(">", results)
 
-    def choose(self, better: str, results) -> tuple:
+    def choose(self, better: str, results: Sequence[tuple[str, str]]) -> tuple[str, str]:
         v, a = self.fresh()
-        where = f"{self.linear.printer.LIB}.where"
+        where = f"{self.printer.LIB}.where"
         (fv, fa), *rest = results
         self.lines.append(f"{v} = {fv}")
         self.lines.append(f"{a} = _izero + {fa}")
@@ -563,7 +588,7 @@ class Function:
     doc: str
     result: str  # "float64" | "boolean" | "int64"
     value: str  # the result, over the family's outputs and the extra arguments
-    extra: tuple = ()  # Python names of further float arguments (goal_reward, ...)
+    extra: tuple[str, ...] = ()  # Python names of further float arguments (goal_reward, ...)
     finite: bool = False  # the result itself must be finite (a reward)
     raises: bool = True  # False for `m_defined`, a predicate that never raises
     infinite_message: str = ""
@@ -571,7 +596,7 @@ class Function:
     driver: str = ""  # the llvmlite driver it reads (`attach_llvm`), in a large family
 
     shared: Function | None = None  # an earlier function computing the same: this is it
-    sharers: list = field(default_factory=list)  # the later functions that are this one
+    sharers: list[Function] = field(default_factory=list)  # the later ones that are this one
 
     @property
     def deciding(self) -> bool:
@@ -579,7 +604,7 @@ class Function:
         return self.value == "_atom"
 
     @property
-    def arguments(self) -> tuple:
+    def arguments(self) -> tuple[str, ...]:
         return self.family.arguments + self.extra
 
     @property
@@ -590,7 +615,7 @@ class Function:
         return f"{self.family.owner}: the result is NaN"
 
     @property
-    def computation(self) -> tuple:
+    def computation(self) -> tuple[object, ...]:
         """What decides the generated code: functions equal in it are one function under
         several names (R_S of an unscaled LCR is Q of its monitor)."""
         return (
@@ -604,7 +629,7 @@ class Function:
         )
 
     @property
-    def column_reads(self) -> tuple:
+    def column_reads(self) -> tuple[str, ...]:
         """A batch kernel's family arguments: row `_i` of each column."""
         return tuple(f"_x{i}[_i]" for i in range(len(self.family.arguments)))
 
@@ -636,9 +661,9 @@ class Function:
         )
 
 
-def share_identical(functions: list) -> None:
+def share_identical(functions: list[Function]) -> None:
     """Point each function at the first earlier one with the same computation (`shared`)."""
-    first: dict = {}
+    first: dict[tuple[object, ...], Function] = {}
     for function in functions:
         owner = first.setdefault(function.computation, function)
         if owner is not function:
@@ -649,7 +674,7 @@ def share_identical(functions: list) -> None:
 class Dialect:
     """How a function's result is written over its family's outputs: scalars for numba."""
 
-    printer = PythonPrinter
+    printer: type[PythonPrinter] = PythonPrinter
     valid = "_c == 0.0"
 
     @staticmethod
@@ -680,9 +705,9 @@ class ModuleBuilder:
     def __init__(
         self,
         compiled: Compiled,
-        namespace: dict,
-        scaling_parameters: dict,
-        dialect=Dialect,
+        namespace: Namespace,
+        scaling_parameters: ScalingParameters,
+        dialect: type[Dialect] = Dialect,
         llvm_atoms: int | None = None,
     ) -> None:
         self.compiled = compiled
@@ -691,18 +716,19 @@ class ModuleBuilder:
         self.scaling_parameters = scaling_parameters
         self.dialect = dialect
         self.llvm_atoms = llvm_atoms  # None: numba for every family
-        self.families: dict = {}  # (monitor, tree) -> Family
-        self.functions: list = []
-        self._shown: dict = {}  # id(tree) -> (tree, its text): docstrings and tables print
-        # the same large trees several times (0.25 s each at 10^4 atoms)
+        self.families: dict[tuple[str, ast.Robustness], Family] = {}  # (monitor, tree) ->
+        self.functions: list[Function] = []
+        # id(tree) -> (tree, its text): docstrings and tables print the same large trees
+        # several times (0.25 s each at 10^4 atoms)
+        self._shown: dict[int, tuple[ast.Node, str]] = {}
 
-    def show(self, tree) -> str:
+    def show(self, tree: ast.Node) -> str:
         """`show(tree)`, printed once per tree of this module."""
         if id(tree) not in self._shown:
             self._shown[id(tree)] = (tree, show(tree))  # the tree kept, so its id stays its own
         return self._shown[id(tree)][1]
 
-    def family(self, owner: str, monitor: str, tree) -> Family:
+    def family(self, owner: str, monitor: str, tree: ast.Robustness) -> Family:
         key = (monitor, tree)
         if key not in self.families:
             cm = self.compiled.monitors[monitor]
@@ -722,14 +748,14 @@ class ModuleBuilder:
             self.families[key].large = large
         return self.families[key]
 
-    def extras(self, family: Family, wanted: tuple) -> tuple:
+    def extras(self, family: Family, wanted: tuple[str, ...]) -> tuple[str, ...]:
         taken = set(family.arguments) | set(family.parameters)
-        chosen = []
+        chosen: list[str] = []
         for name in wanted:
             chosen.append(fresh(name, taken | set(chosen)))
         return tuple(chosen)
 
-    def monitor(self, name: str, cm) -> None:
+    def monitor(self, name: str, cm: CompiledMonitor) -> None:
         tree = cm.robustness
         family = self.family(name, name, tree)
         family.deciding = True
@@ -771,7 +797,7 @@ class ModuleBuilder:
             ),
         ]
 
-    def safety(self, name: str, safety) -> None:
+    def safety(self, name: str, safety: SafetyReward) -> None:
         family = self.family(name, safety.monitor, safety.tree)
         self.functions.append(
             Function(
@@ -786,7 +812,7 @@ class ModuleBuilder:
             )
         )
 
-    def reward(self, name: str, reward) -> None:
+    def reward(self, name: str, reward: RewardFunction) -> None:
         family = self.family(name, reward.monitor, reward.safety)
         public = reward_functions(name, reward.kind)
         shown = doc_formula(self.show(reward.safety))
@@ -794,7 +820,7 @@ class ModuleBuilder:
         if reward.kind == "logical_constraint":
             (goal,) = self.extras(family, ("goal_reward",))
 
-            def penalty_in(dialect) -> str:
+            def penalty_in(dialect: type[Dialect]) -> str:
                 return (
                     "_q"
                     if reward.delta is None

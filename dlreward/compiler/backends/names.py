@@ -20,6 +20,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from ..errors import MxError, error_at
+from ..language.ast import Span
+from ..language.resolve import Model
 
 # Tables every generated module defines; no declaration may be called like one of them.
 TABLES = (
@@ -64,7 +66,7 @@ def fresh(wanted: str, taken: Iterable[str]) -> str:
     return name
 
 
-def monitor_functions(monitor: str) -> dict:
+def monitor_functions(monitor: str) -> dict[str, str]:
     """Role -> public name of the functions generated for one monitor."""
     return {
         "verdict": f"{monitor}_verdict",
@@ -75,7 +77,7 @@ def monitor_functions(monitor: str) -> dict:
     }
 
 
-def reward_functions(reward: str, kind: str) -> dict:
+def reward_functions(reward: str, kind: str) -> dict[str, str]:
     """Role -> public name of the functions generated for one reward declaration."""
     if kind == "logical_constraint":
         return {
@@ -86,13 +88,13 @@ def reward_functions(reward: str, kind: str) -> dict:
     return {"reward": reward, "potential": f"{reward}_potential"}
 
 
-def public_names(model) -> dict:
+def public_names(model: Model) -> dict[str, str]:
     """Every module-level name a compiled model defines -> the declaration it comes from.
 
     Raises `MxError` at the later (in source order) of two declarations whose generated names
     collide, or at a declaration whose name would replace a generated table.
     """
-    claims = []  # (declared, generated name, variants)
+    claims: list[tuple[str, str, tuple[str, ...]]] = []  # (declared, generated name, variants)
     for name in model.scalings:
         claims.append((name, name, ("",)))
     for name in model.monitors:
@@ -105,7 +107,7 @@ def public_names(model) -> dict:
             (name, public, VARIANTS) for public in reward_functions(name, reward.kind).values()
         ]
     claims.sort(key=lambda claim: _source_order(model, claim[0]))
-    owners: dict = {}
+    owners: dict[str, str] = {}
     for declared, name, variants in claims:
         kind, span = model.declarations.get(declared, ("declaration", None))
         for variant in variants:
@@ -130,7 +132,7 @@ def public_names(model) -> dict:
     return owners
 
 
-def _source_order(model, declared: str) -> tuple:
+def _source_order(model: Model, declared: str) -> tuple[int, str, int]:
     """Declarations of imported files first (they are read first), then by position."""
     _, span = model.declarations.get(declared, ("", None))
     if span is None:
@@ -138,6 +140,6 @@ def _source_order(model, declared: str) -> tuple:
     return (0 if span.file != model.file else 1, span.file, span.start)
 
 
-def _collision(model, span: object | None, message: str) -> MxError:
+def _collision(model: Model, span: Span | None, message: str) -> MxError:
     source = model.sources.get(span.file, model.source) if span is not None else ""
     return error_at(message, span, source)

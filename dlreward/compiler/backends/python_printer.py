@@ -12,6 +12,8 @@ language's (`language/show.py`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+
 from ..language import ast
 from ..language.functions import FUNCTIONS
 from ..language.show import ATOM, Printed, Printer, float_text
@@ -35,28 +37,28 @@ class PythonPrinter(Printer):
 
     def __init__(
         self,
-        names: dict,
+        names: Mapping[str, str],
         tolerance: float | None = None,
-        scaling_parameters: dict | None = None,
+        scaling_parameters: Mapping[str, Sequence[str]] | None = None,
     ) -> None:
         self.names = names
         self.tolerance = tolerance
         self.scaling_parameters = scaling_parameters or {}
 
     # ---------------------------------------------------------------- terms
-    def _print_Num(self, node):
+    def _print_Num(self, node: ast.Num) -> Printed:
         return Printed(float_text(node.value), ATOM)
 
-    def _print_Var(self, node):
+    def _print_Var(self, node: ast.Var) -> Printed:
         return Printed(self.names[node.argument], ATOM)
 
-    def _print_Param(self, node):
+    def _print_Param(self, node: ast.Param) -> Printed:
         return Printed(self.names[node.name], ATOM)
 
-    def _print_Neg(self, node, operand):
+    def _print_Neg(self, node: ast.Neg, operand: Printed) -> Printed:
         return Printed("-" + self.wrap(operand, self.UNARY), self.UNARY)
 
-    def _print_BinOp(self, node, left, right):
+    def _print_BinOp(self, node: ast.BinOp, left: Printed, right: Printed) -> Printed:
         if node.op == "^":
             return self.power(node, left, right)
         strength = self.SUM if node.op in "+-" else self.PRODUCT
@@ -65,7 +67,7 @@ class PythonPrinter(Printer):
             f"{self.wrap(left, strength)} {node.op} {self.wrap(right, right_strength)}", strength
         )
 
-    def power(self, node, base: Printed, exponent: Printed) -> Printed:
+    def power(self, node: ast.BinOp, base: Printed, exponent: Printed) -> Printed:
         """`x^e` over the reals: integer powers exact, odd roots real (docs/semantics.md)."""
         rational = rational_exponent(node.right)
         if rational is not None and rational.denominator == 1:
@@ -84,7 +86,7 @@ class PythonPrinter(Printer):
         # plain Python, where the compiler's self-check runs the module
         return Printed(f"_math.pow({base.text}, {exponent.text})", ATOM)
 
-    def _print_Call(self, node, args):
+    def _print_Call(self, node: ast.Call, args: Sequence[Printed]) -> Printed:
         function = FUNCTIONS[node.function]
         if function.constant:  # `pi()`: `_math.pi`, a value
             return Printed(function.python, ATOM)
@@ -102,52 +104,54 @@ class PythonPrinter(Printer):
             return f"_abs({theta.text}) <= {float_text(self.tolerance)}"
         return f"{self.wrap(theta, self.COMPARE + 1)} == 0.0"
 
-    def _print_Atom(self, node, theta):
+    def _print_Atom(self, node: ast.Atom, theta: Printed) -> Printed:
         if node.op == "!=":
             if self.tolerance:
                 return Printed(f"_abs({theta.text}) > {float_text(self.tolerance)}", self.COMPARE)
             return Printed(f"{self.wrap(theta, self.COMPARE + 1)} != 0.0", self.COMPARE)
         return Printed(self.holds(theta, node.op), self.COMPARE)
 
-    def _print_Truth(self, node):
+    def _print_Truth(self, node: ast.Truth) -> Printed:
         return Printed("True" if node.value else "False", ATOM)
 
-    def _print_Not(self, node, operand):
+    def _print_Not(self, node: ast.Not, operand: Printed) -> Printed:
         return Printed(f"not {self.wrap(operand, self.NOT)}", self.NOT)
 
     # `&` and `|` on bools, not `and`/`or`: every θ is computed before the verdict anyway, and
     # without short-circuit jumps the verdict is one basic block, which numba types and
     # lowers in a fraction of the time and LLVM can vectorise in a batch loop
-    def _print_And(self, node, parts):
+    def _print_And(self, node: ast.And, parts: Sequence[Printed]) -> Printed:
         return Printed(balanced("&", [self.wrap(p, self.BITAND + 1) for p in parts]), self.BITAND)
 
-    def _print_Or(self, node, parts):
+    def _print_Or(self, node: ast.Or, parts: Sequence[Printed]) -> Printed:
         # `(a & b) | c`: the parentheses are for the reader
         return Printed(balanced("|", [self.wrap(p, self.BITAND + 1) for p in parts]), self.BITOR)
 
     # ------------------------------------------------------ robustness trees
-    def _print_Leaf(self, node, term):
+    def _print_Leaf(self, node: ast.Leaf, term: Printed) -> Printed:
         return term
 
-    def _print_Min(self, node, args):
+    def _print_Min(self, node: ast.Min, args: Sequence[Printed]) -> Printed:
         return Printed(_grouped("_min", [a.text for a in args]), ATOM)
 
-    def _print_Max(self, node, args):
+    def _print_Max(self, node: ast.Max, args: Sequence[Printed]) -> Printed:
         return Printed(_grouped("_max", [a.text for a in args]), ATOM)
 
-    def _print_Guard(self, node, theta, holds, violated):
+    def _print_Guard(
+        self, node: ast.Guard, theta: Printed, holds: Printed, violated: Printed
+    ) -> Printed:
         return Printed(
             f"{self.wrap(holds, self.OR)} if {self.holds(theta, node.op)} else "
             f"{self.wrap(violated, self.CONDITIONAL)}",
             self.CONDITIONAL,
         )
 
-    def _print_Infinity(self, node):
+    def _print_Infinity(self, node: ast.Infinity) -> Printed:
         return Printed(
             "_math.inf" if node.positive else "-_math.inf", ATOM if node.positive else self.UNARY
         )
 
-    def _print_Scaled(self, node, operand):
+    def _print_Scaled(self, node: ast.Scaled, operand: Printed) -> Printed:
         extra = "".join(", " + self.names[p] for p in self.scaling_parameters[node.scaling])
         return Printed(f"_scaling_{node.scaling}({operand.text}{extra})", ATOM)
 
@@ -166,14 +170,14 @@ class ArrayPrinter(PythonPrinter):
 
     def __init__(
         self,
-        names: dict,
+        names: Mapping[str, str],
         tolerance: float | None = None,
-        scaling_parameters: dict | None = None,
+        scaling_parameters: Mapping[str, Sequence[str]] | None = None,
     ) -> None:
         super().__init__(names, tolerance, scaling_parameters)
-        self.constants: dict = {}  # id(node) -> mentions no argument
+        self.constants: dict[int, bool] = {}  # id(node) -> mentions no argument
 
-    def constant(self, node) -> bool:
+    def constant(self, node: ast.Node) -> bool:
         key = id(node)
         if key not in self.constants:
             self.constants[key] = not any(
@@ -181,10 +185,10 @@ class ArrayPrinter(PythonPrinter):
             )
         return self.constants[key]
 
-    def array(self, printed: Printed, node) -> str:
+    def array(self, printed: Printed, node: ast.Node) -> str:
         return f"(_zero + {printed.text})" if self.constant(node) else printed.text
 
-    def pairwise(self, function: str, args, nodes) -> str:
+    def pairwise(self, function: str, args: Sequence[Printed], nodes: Sequence[ast.Node]) -> str:
         """`minimum(minimum(a, b), minimum(c, d))`: nesting grows with log n, not n."""
         texts = [self.array(a, n) for a, n in zip(args, nodes, strict=True)]
         while len(texts) > 1:
@@ -194,7 +198,7 @@ class ArrayPrinter(PythonPrinter):
             ]
         return texts[0]
 
-    def _print_Call(self, node, args):
+    def _print_Call(self, node: ast.Call, args: Sequence[Printed]) -> Printed:
         function = f"{self.LIB}.{FUNCTIONS[node.function].array}"
         if FUNCTIONS[node.function].constant:  # `_jnp.pi`: a number, lifted where it must be
             return Printed(function, ATOM)
@@ -203,7 +207,7 @@ class ArrayPrinter(PythonPrinter):
         texts = [self.array(a, n) for a, n in zip(args, node.args, strict=True)]
         return Printed(f"{function}({', '.join(texts)})", ATOM)
 
-    def power(self, node, base: Printed, exponent: Printed) -> Printed:
+    def power(self, node: ast.BinOp, base: Printed, exponent: Printed) -> Printed:
         rational = rational_exponent(node.right)
         if rational is not None and rational.denominator == 1 and abs(int(rational)) < 2**31:
             n = int(rational)
@@ -220,7 +224,7 @@ class ArrayPrinter(PythonPrinter):
             f"{self.wrap(base, ATOM)} ** {self.wrap(exponent, self.POWER + 1)}", self.POWER
         )
 
-    def holds_node(self, theta: Printed, node, op: str = "=") -> str:
+    def holds_node(self, theta: Printed, node: ast.Node, op: str = "=") -> str:
         """`θ op 0` holds, elementwise (a tolerance applies to `=`)."""
         text = self.array(theta, node)
         if op != "=":
@@ -229,7 +233,7 @@ class ArrayPrinter(PythonPrinter):
             return f"({self.LIB}.abs({text}) <= {float_text(self.tolerance)})"
         return f"({text} == 0.0)"
 
-    def _print_Atom(self, node, theta):
+    def _print_Atom(self, node: ast.Atom, theta: Printed) -> Printed:
         if node.op == "!=":
             text = self.array(theta, node.theta)
             if self.tolerance:
@@ -237,28 +241,30 @@ class ArrayPrinter(PythonPrinter):
             return Printed(f"({text} != 0.0)", ATOM)
         return Printed(self.holds_node(theta, node.theta, node.op), ATOM)
 
-    def _print_Truth(self, node):
+    def _print_Truth(self, node: ast.Truth) -> Printed:
         return Printed("_true" if node.value else "_false", ATOM)
 
-    def _print_Not(self, node, operand):
+    def _print_Not(self, node: ast.Not, operand: Printed) -> Printed:
         return Printed(f"~{self.wrap(operand, ATOM)}", ATOM)
 
-    def _print_And(self, node, parts):
+    def _print_And(self, node: ast.And, parts: Sequence[Printed]) -> Printed:
         return Printed("(" + balanced("&", [p.text for p in parts]) + ")", ATOM)
 
-    def _print_Or(self, node, parts):
+    def _print_Or(self, node: ast.Or, parts: Sequence[Printed]) -> Printed:
         return Printed("(" + balanced("|", [p.text for p in parts]) + ")", ATOM)
 
-    def _print_Leaf(self, node, term):
+    def _print_Leaf(self, node: ast.Leaf, term: Printed) -> Printed:
         return Printed(self.array(term, node.term), ATOM) if self.constant(node.term) else term
 
-    def _print_Min(self, node, args):
+    def _print_Min(self, node: ast.Min, args: Sequence[Printed]) -> Printed:
         return Printed(self.pairwise(f"{self.LIB}.minimum", args, node.args), ATOM)
 
-    def _print_Max(self, node, args):
+    def _print_Max(self, node: ast.Max, args: Sequence[Printed]) -> Printed:
         return Printed(self.pairwise(f"{self.LIB}.maximum", args, node.args), ATOM)
 
-    def _print_Guard(self, node, theta, holds, violated):
+    def _print_Guard(
+        self, node: ast.Guard, theta: Printed, holds: Printed, violated: Printed
+    ) -> Printed:
         return Printed(
             f"{self.LIB}.where({self.holds_node(theta, node.theta, node.op)}, "
             f"{self.array(holds, node.holds)}, "
@@ -266,11 +272,11 @@ class ArrayPrinter(PythonPrinter):
             ATOM,
         )
 
-    def _print_Infinity(self, node):
+    def _print_Infinity(self, node: ast.Infinity) -> Printed:
         return Printed("(_zero + _inf)" if node.positive else "(_zero - _inf)", ATOM)
 
 
-def balanced(operator: str, texts: list, width: int = 64) -> str:
+def balanced(operator: str, texts: list[str], width: int = 64) -> str:
     """`a & b & ...` for at most `width` operands; beyond, parenthesised groups of `width`,
     nested until one group is left. For `&` and `|` of bools, whose grouping changes no
     value: CPython compiles `a & b & ...` as a left-nested tree, and 3,000 operands in a row
@@ -285,7 +291,7 @@ def balanced(operator: str, texts: list, width: int = 64) -> str:
     return f" {operator} ".join(texts)
 
 
-def _grouped(function: str, texts: list, width: int = 8) -> str:
+def _grouped(function: str, texts: list[str], width: int = 8) -> str:
     """`_min(a, ..., h)` for at most `width` operands, nested groups beyond (numba types a
     call of 10^3 arguments slowly)."""
     while len(texts) > width:
@@ -298,36 +304,36 @@ def _grouped(function: str, texts: list, width: int = 8) -> str:
     return f"{function}({', '.join(texts)})" if len(texts) > 1 else texts[0]
 
 
-class Condition(Walker):
+class Condition(Walker[str]):
     """A case condition of a scaling function (as written, unnormalised), printed as a Boolean
     of the target: Python's here; elementwise arrays in `emit_arrays.ArrayCondition` and LLVM
     operations in `emit_llvm`, which override the rules."""
 
     LEAVES = ast.TERM_TYPES  # a comparison prints its own terms
 
-    def __init__(self, printer) -> None:
+    def __init__(self, printer: PythonPrinter) -> None:
         self.printer = printer
 
-    def walk_Compare(self, node, results) -> str:
+    def walk_Compare(self, node: ast.Compare, results: Sequence[str]) -> str:
         op = {"=": "=="}.get(node.op, node.op)
         return f"{self.printer.doprint(node.left)} {op} {self.printer.doprint(node.right)}"
 
-    def walk_Truth(self, node, results):
+    def walk_Truth(self, node: ast.Truth, results: Sequence[str]) -> str:
         return "True" if node.value else "False"
 
-    def walk_Not(self, node, results) -> str:
+    def walk_Not(self, node: ast.Not, results: Sequence[str]) -> str:
         return f"not ({results[0]})"
 
-    def walk_Implies(self, node, results) -> str:
+    def walk_Implies(self, node: ast.Implies, results: Sequence[str]) -> str:
         return f"(not ({results[0]}) or ({results[1]}))"
 
-    def walk_Iff(self, node, results) -> str:
+    def walk_Iff(self, node: ast.Iff, results: Sequence[str]) -> str:
         return f"(({results[0]}) == ({results[1]}))"
 
-    def walk_And(self, node, results):
+    def walk_And(self, node: ast.And, results: Sequence[str]) -> str:
         return "(" + " and ".join(f"({p})" for p in results) + ")"
 
-    def walk_Or(self, node, results):
+    def walk_Or(self, node: ast.Or, results: Sequence[str]) -> str:
         return "(" + " or ".join(f"({p})" for p in results) + ")"
 
 
@@ -338,13 +344,13 @@ class CheckPrinter(PythonPrinter):
     NaN or infinity where `math` would raise. Which ones is the registry's to say: a row
     spelt `_math.<f>` is called as numpy's `<array>` here."""
 
-    def _print_Call(self, node, args):
+    def _print_Call(self, node: ast.Call, args: Sequence[Printed]) -> Printed:
         function = FUNCTIONS[node.function]
         if function.python.startswith("_math.") and not function.constant:
             return Printed(f"_np.{function.array}({', '.join(a.text for a in args)})", ATOM)
         return super()._print_Call(node, args)
 
-    def power(self, node, base: Printed, exponent: Printed) -> Printed:
+    def power(self, node: ast.BinOp, base: Printed, exponent: Printed) -> Printed:
         printed = super().power(node, base, exponent)
         if printed.text.startswith("_math.pow("):
             return Printed("_np.power(" + printed.text[len("_math.pow(") :], printed.strength)

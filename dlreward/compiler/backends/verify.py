@@ -32,9 +32,17 @@ import re
 import sys
 import types
 import warnings
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from ..errors import CompilerBug
 from ..language.functions import FUNCTIONS
+
+if TYPE_CHECKING:
+    from ..driver import Compiled
+    from .model import Function
+
+Context = dict[str, Any]  # what a back end renders its template with (names to values)
 
 # Names the template itself uses (locals of its helpers, aliases of builtins, modules).
 TEMPLATE_NAMES = frozenset(
@@ -57,7 +65,7 @@ parameter_names parameter_values flatnonzero candidate candidate_atom atom
 _NUMBERED = re.compile(r"^_[tusrbvax]\d+$")
 
 
-def check_module(source: str, context: dict, compiled) -> None:
+def check_module(source: str, context: Context, compiled: Compiled) -> None:
     import numpy  # loaded only to run a module's check: compiling alone does not need it
 
     header = _parse(_header_text(source))
@@ -87,7 +95,7 @@ def _header_text(source: str) -> str:
     return source[: end + 1]
 
 
-def _compile(source: str, name: str):
+def _compile(source: str, name: str) -> types.CodeType:
     try:
         return compile(source, f"<generated from {name!r}>", "exec")
     except SyntaxError as error:
@@ -98,7 +106,7 @@ def _compile(source: str, name: str):
 _ANONYMOUS = frozenset({"<module>", "<genexpr>", "<listcomp>", "<dictcomp>", "<setcomp>"})
 
 
-def _check_code_names(code, allowed: frozenset) -> None:
+def _check_code_names(code: types.CodeType, allowed: frozenset[str]) -> None:
     """Every identifier of every code object in `code` (module, functions, comprehensions)."""
     pending = [code]
     while pending:
@@ -125,15 +133,15 @@ def _check_code_names(code, allowed: frozenset) -> None:
 _CODE_NAMES = frozenset({"__doc__", ".0"})
 
 
-def _parse(source: str):
+def _parse(source: str) -> pyast.Module:
     try:
         return pyast.parse(source)
     except SyntaxError as error:
         raise CompilerBug(f"the generated module is not valid Python: {error}") from None
 
 
-def _allocated_names(context: dict) -> frozenset:
-    names = set()
+def _allocated_names(context: Context) -> frozenset[str]:
+    names: set[str] = set()
     for name, _ in context["tables"]:
         names.add(name)
     names |= set(context["parameters"])
@@ -174,9 +182,9 @@ def _allocated_names(context: dict) -> frozenset:
     return frozenset(names)
 
 
-def _check_identifiers(tree, allowed: frozenset) -> None:
+def _check_identifiers(tree: pyast.Module, allowed: frozenset[str]) -> None:
     for node in pyast.walk(tree):
-        found = []
+        found: list[str] = []
         if isinstance(node, pyast.Name):
             found.append(node.id)
         elif isinstance(node, pyast.arg):
@@ -201,11 +209,11 @@ def _check_identifiers(tree, allowed: frozenset) -> None:
                 )
 
 
-def _is_our_import(node) -> bool:
+def _is_our_import(node: pyast.AST) -> bool:
     return isinstance(node, pyast.Import) and [a.name for a in node.names] in (["math"], ["numpy"])
 
 
-def _check_header(tree, context: dict, only_tables: bool = False) -> None:
+def _check_header(tree: pyast.Module, context: Context, only_tables: bool = False) -> None:
     """The docstring reads back as written and every table is a literal; `only_tables`: `tree`
     is the numba module's header, whose assignments must be exactly the tables, in order."""
     body = tree.body
@@ -234,17 +242,17 @@ def _check_header(tree, context: dict, only_tables: bool = False) -> None:
 class _PlainDispatcher:
     """What `numba.njit` returns in the self-check: the Python function, callable as is."""
 
-    def __init__(self, function) -> None:
+    def __init__(self, function: Callable[..., Any]) -> None:
         self.function = function
 
-    def __call__(self, *arguments):
+    def __call__(self, *arguments: Any) -> Any:
         return self.function(*arguments)
 
-    def compile(self, signature):
+    def compile(self, signature: object) -> Callable[..., Any]:
         return self.function
 
 
-def _plain_njit(*args, **options):
+def _plain_njit(*args: Any, **options: Any) -> _PlainDispatcher | type[_PlainDispatcher]:
     if args and callable(args[0]):
         return _PlainDispatcher(args[0])
     return _PlainDispatcher
@@ -253,13 +261,13 @@ def _plain_njit(*args, **options):
 _EXPECTED = (ValueError, ArithmeticError)  # the module's errors; plain-Python float errors
 
 
-def plain_module(source, name: str = "<generated>") -> dict:
+def plain_module(source: str | types.CodeType, name: str = "<generated>") -> dict[str, Any]:
     """The namespace of a generated module (its source or its code object) executed with numba
     replaced by plain Python."""
     fake_numba = types.ModuleType("numba")
-    fake_numba.njit = _plain_njit
+    fake_numba.njit = _plain_njit  # type: ignore[attr-defined]  # a module made here
 
-    def importer(module, *args, **kwargs):
+    def importer(module: str, *args: Any, **kwargs: Any) -> types.ModuleType:
         if module == "numba":
             return fake_numba
         return __import__(module, *args, **kwargs)
@@ -268,13 +276,13 @@ def plain_module(source, name: str = "<generated>") -> dict:
         vars(__builtins__) if isinstance(__builtins__, types.ModuleType) else __builtins__
     )
     builtins["__import__"] = importer
-    namespace = {"__name__": "_dlreward_selfcheck", "__builtins__": builtins}
+    namespace: dict[str, Any] = {"__name__": "_dlreward_selfcheck", "__builtins__": builtins}
     code = source if isinstance(source, types.CodeType) else _compile(source, name)
     exec(code, namespace)  # noqa: S102 - our own output, identifiers checked first
     return namespace
 
 
-def _run_without_numba(code, context: dict, compiled) -> None:
+def _run_without_numba(code: types.CodeType, context: Context, compiled: Compiled) -> None:
     try:
         namespace = plain_module(code, context["source_name"])
     except Exception as error:
@@ -291,7 +299,7 @@ def _run_without_numba(code, context: dict, compiled) -> None:
         _call(namespace[scaling["public"]], (1.0,), scaling["public"])
 
 
-def _call_each_form(namespace: dict, function) -> None:
+def _call_each_form(namespace: dict[str, Any], function: Function) -> None:
     import numpy  # loaded only to run a module's check: compiling alone does not need it
 
     values = [1.0] * len(function.arguments)
@@ -316,7 +324,12 @@ def _call_each_form(namespace: dict, function) -> None:
         )
 
 
-def _call(function, arguments, name: str, keywords=None) -> None:
+def _call(
+    function: Callable[..., Any],
+    arguments: Sequence[Any],
+    name: str,
+    keywords: dict[str, Any] | None = None,
+) -> None:
     try:
         function(*arguments, **(keywords or {}))
     except _EXPECTED:
@@ -344,7 +357,7 @@ a _isinstance _list isinstance list promote_types tensor _want_valid
 _ARRAY_NUMBERED = re.compile(r"^_[tusrbvacp]\d+$")
 
 
-def check_array_module(source: str, context: dict) -> None:
+def check_array_module(source: str, context: Context) -> None:
     """The checks of `check_module` for a JAX or PyTorch module; it is run only where the
     target library is installed (compiling for it does not need it)."""
     tree = _parse(source)
@@ -355,7 +368,7 @@ def check_array_module(source: str, context: dict) -> None:
         | {f"{f.name}_checked" for f in context["functions"]}
     )
     for node in pyast.walk(tree):
-        names = []
+        names: list[str] = []
         if isinstance(node, pyast.Name):
             names.append(node.id)
         elif isinstance(node, pyast.arg):
@@ -376,7 +389,7 @@ def check_array_module(source: str, context: dict) -> None:
     library = "jax" if context["target"] == "jax" else "torch"
     if importlib.util.find_spec(library) is None:
         return
-    namespace = {"__name__": "_dlreward_selfcheck"}
+    namespace: dict[str, Any] = {"__name__": "_dlreward_selfcheck"}
     try:
         exec(compile(source, f"<generated from {context['source_name']!r}>", "exec"), namespace)  # noqa: S102 - our own output, identifiers checked above
     except Exception as error:

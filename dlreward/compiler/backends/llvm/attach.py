@@ -20,6 +20,7 @@ import base64
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from ...driver import Compiled
 from ..model import Family, Function, ModuleBuilder, build_family
@@ -65,6 +66,7 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
     A family the LLVM back end cannot lower (`Unsupported`) stays numba's: its statements are
     printed again for numba (the large family's printer spells the cold check for numpy)."""
     cm = compiled.monitors[family.monitor]
+    assert family.tree is not None  # set by `build_family`
     prefix = f"dlreward_f{index}"
     trees = {"normal": cm.normal, "tree": family.tree}
     used = {}
@@ -156,10 +158,10 @@ class LargeFamilies:
     loader that interprets them in the compiler's own check (`loader`)."""
 
     atoms: int
-    attach: Callable = attach_llvm
-    template_names: frozenset = kernel_check.LLVM_TEMPLATE_NAMES
-    check: Callable = kernel_check.check_ir
-    loader: Callable = kernel_check.interpreting_loader
+    attach: Callable[[Compiled, Family, int, ModuleBuilder], None] = attach_llvm
+    template_names: frozenset[str] = kernel_check.LLVM_TEMPLATE_NAMES
+    check: Callable[[dict[str, Any]], None] = kernel_check.check_ir
+    loader: Callable[[dict[str, Any]], Any] = kernel_check.interpreting_loader
 
 
 LARGE_FAMILIES = LargeFamilies(LLVM_ATOMS)

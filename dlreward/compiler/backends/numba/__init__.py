@@ -5,12 +5,13 @@ here: the emitter itself knows nothing of it."""
 
 from __future__ import annotations
 
+from ...driver import Compiled
 from .. import BackEnd, register
 from ..llvm.attach import LARGE_FAMILIES, LLVM_ATOMS, LargeFamilies
 from .emit import render_module
 
 
-def module_source(compiled, llvm_atoms: int | None = LLVM_ATOMS) -> str:
+def module_source(compiled: Compiled, llvm_atoms: int | None = LLVM_ATOMS) -> str:
     """The numba module of `compiled`. `llvm_atoms`: the families of a monitor with at least
     this many atoms are compiled with llvmlite (0 for every family, None for none)."""
     large = (

@@ -19,22 +19,51 @@ and runs with numba replaced by plain Python.
 
 from __future__ import annotations
 
+from typing import Any, Protocol
+
 from ...driver import Compiled
 from ...language import ast
 from ...rendering import template_environment
 from ...version import COMPILER_VERSION
 from ..header import module_doc, module_tables, namespace_of, parameters_of_scaling, scaling_text
-from ..model import ModuleBuilder, share_atom_blocks, share_identical
+from ..model import Family, ModuleBuilder, share_atom_blocks, share_identical
 from ..names import public_names, python_name
 from ..python_printer import Condition, PythonPrinter
-from ..verify import check_module
+from ..verify import Context, check_module
+
+
+class LargePath(Protocol):
+    """How the families of monitors of many atoms are compiled instead of by numba
+    (`llvm.attach.LargeFamilies`; the emitter knows no more of it than this)."""
+
+    @property
+    def atoms(self) -> int:
+        """From how many atoms a monitor's families take this path."""
+        ...
+
+    @property
+    def template_names(self) -> frozenset[str]:
+        """The names the template's code for them adds."""
+        ...
+
+    def attach(
+        self, compiled: Compiled, family: Family, index: int, builder: ModuleBuilder
+    ) -> None:
+        """Give `family` its kernels (or leave it numba's)."""
+
+    def check(self, context: Context) -> None:
+        """Check the kernels of a rendered module."""
+
+    def loader(self, context: Context) -> Any:
+        """What loads the kernels in the compiler's own check of the module."""
+
 
 # ---------------------------------------------------------------- scalings
 
 
-def _scaling_lines(function: ast.ScalingFunction, printer: PythonPrinter) -> list:
+def _scaling_lines(function: ast.ScalingFunction, printer: PythonPrinter) -> list[str]:
     """The body of a piecewise scaling function: the first case whose condition holds."""
-    lines = []
+    lines: list[str] = []
     for piece in function.pieces:
         value = printer.doprint(piece.value)
         if piece.condition is None:
@@ -45,7 +74,7 @@ def _scaling_lines(function: ast.ScalingFunction, printer: PythonPrinter) -> lis
     return lines
 
 
-def _condition(formula, printer: PythonPrinter) -> str:
+def _condition(formula: ast.Formula, printer: PythonPrinter) -> str:
     """A scaling function's case condition (as written, unnormalised) as a Python Boolean."""
     return Condition(printer).walk(formula)
 
@@ -53,7 +82,7 @@ def _condition(formula, printer: PythonPrinter) -> str:
 # ------------------------------------------------------------------- module
 
 
-def render_module(compiled: Compiled, large=None) -> str:
+def render_module(compiled: Compiled, large: LargePath | None = None) -> str:
     """The generated numba module's source text (deterministic: same input, same bytes),
     checked by `verify.check_module` before it is returned. `large`: how the families of
     monitors of many atoms are compiled instead (`llvm.attach.LargeFamilies`: the atom count,
@@ -64,7 +93,7 @@ def render_module(compiled: Compiled, large=None) -> str:
     return source
 
 
-def module_context(compiled: Compiled, large=None) -> dict:
+def module_context(compiled: Compiled, large: LargePath | None = None) -> Context:
     """Everything the module template needs."""
     model = compiled.model
     public_names(model)  # refuse colliding declarations before anything is written
@@ -87,9 +116,10 @@ def module_context(compiled: Compiled, large=None) -> dict:
     share_identical(builder.functions)
     for index, family in enumerate(builder.families.values()):
         if family.large:
+            assert large is not None  # a family is large only where `large` says
             large.attach(compiled, family, index, builder)
     share_atom_blocks(builder.families.values())
-    scalings = []
+    scalings: list[dict[str, Any]] = []
     for name, function in model.scalings.items():
         names = dict(namespace)
         names[function.variable] = "_r"
