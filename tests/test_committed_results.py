@@ -132,8 +132,8 @@ def test_the_readmes_generated_blocks_are_what_the_run_folders_give():
     assert _generated("levels") == findings.levels_table(study)
     assert _generated("per-run") == findings.table(study)
     # the full study's block is a placeholder until `dlreward publish` fills it: no numbers
-    placeholder = README.split("<!-- dlreward publish: paper-3100000 -->")[1].split(
-        "<!-- /dlreward publish: paper-3100000 -->"
+    placeholder = README.split("<!-- dlreward publish: detached-3100000 -->")[1].split(
+        "<!-- /dlreward publish: detached-3100000 -->"
     )[0]
     assert "Not published yet" in placeholder and not re.search(r"\d", placeholder)
 
