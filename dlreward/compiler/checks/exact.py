@@ -25,8 +25,10 @@ module may raise its ValueError.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Any
 
 from ..language import ast
 from ..language.functions import spells_every_function
@@ -43,6 +45,11 @@ FLOAT_MAX = Fraction(1.7976931348623157e308)
 _SLACK = 1.0 + 2.0**-40  # rounds every bound computed in float64 upwards
 _MAX_BITS = 1 << 16  # larger exact intermediates are beyond float64 anyway
 
+# An exact number: a Fraction, a sympy number (roots, exp, π: sympy ships no types), or
+# ±math.inf (Q of true/false)
+Exact = Any
+State = Mapping[str, Any]  # argument name -> float, Fraction or exact sympy number
+
 
 class Undefined(ArithmeticError):
     """The exact value does not exist: the state is outside the term's domain."""
@@ -53,7 +60,7 @@ class Value:
     """An exact value, a bound on the float code's distance from it, and whether the float
     code may fail (overflow, a zero denominator after rounding) on the way."""
 
-    exact: object  # Fraction, a sympy number, or ±math.inf (Q of true/false)
+    exact: Exact
     bound: float
     may_fail: bool = False
 
@@ -61,17 +68,17 @@ class Value:
         return to_float(self.exact)
 
 
-def to_float(value) -> float:
+def to_float(value: Exact) -> float:
     """The nearest float (±inf beyond float64's range)."""
     try:
         if isinstance(value, (Fraction, int, float)):
             return float(value)
-        return float(value.evalf(30))
+        return float(value.evalf(30))  # a sympy number
     except OverflowError:
         return math.inf if value > 0 else -math.inf
 
 
-def sign(value) -> int | None:
+def sign(value: Exact) -> int | None:
     """-1, 0 or 1; None when a sympy number is too close to 0 to tell and not provably 0."""
     if isinstance(value, (Fraction, int, float)):
         return (value > 0) - (value < 0)
@@ -82,7 +89,7 @@ def sign(value) -> int | None:
     return 0 if zero else None
 
 
-def magnitude(value) -> float:
+def magnitude(value: Exact) -> float:
     """|value| rounded up to a float (inf beyond float range; at least one subnormal spacing
     for a nonzero value: float() of 6e-326 is 0, and of a subnormal off by up to half a TINY)."""
     if isinstance(value, Fraction):
@@ -100,60 +107,61 @@ def magnitude(value) -> float:
 # ---------------------------------------------------------------------- terms
 
 
-def evaluate(term, state: dict, parameters: dict | None = None) -> Value:
+def evaluate(term: ast.Term, state: State, parameters: Mapping[str, float] | None = None) -> Value:
     """Exact value and float error bound of `term`; variables by argument name, parameters and
     free constants by name (in `parameters`, else in `state`)."""
     return TermValue(state, parameters).walk(term)
 
 
 @spells_every_function("_exact_")
-class TermValue(Walker):
+class TermValue(Walker[Value]):
     """The exact value and float error bound of every term node at one state."""
 
-    def __init__(self, state: dict, parameters: dict | None = None) -> None:
+    def __init__(self, state: State, parameters: Mapping[str, float] | None = None) -> None:
         self.state, self.parameters = state, parameters or {}
 
-    def walk_Num(self, node, values):
+    def walk_Num(self, node: ast.Num, values: Sequence[Value]) -> Value:
         return _literal(node)
 
-    def walk_Var(self, node, values):
+    def walk_Var(self, node: ast.Var, values: Sequence[Value]) -> Value:
         return Value(_exact_value(self.state[node.argument]), 0.0)
 
-    def walk_Param(self, node, values):
+    def walk_Param(self, node: ast.Param, values: Sequence[Value]) -> Value:
         name = node.name
         return Value(
             Fraction(self.parameters[name] if name in self.parameters else self.state[name]), 0.0
         )
 
-    def walk_Neg(self, node, values):
+    def walk_Neg(self, node: ast.Neg, values: Sequence[Value]) -> Value:
         (a,) = values
         return Value(-a.exact, a.bound, a.may_fail)
 
-    def walk_BinOp(self, node, values):
+    def walk_BinOp(self, node: ast.BinOp, values: Sequence[Value]) -> Value:
         return _binary(node, *values)
 
-    def walk_Call(self, node, values):
+    def walk_Call(self, node: ast.Call, values: Sequence[Value]) -> Value:
         fail = any(v.may_fail for v in values)
-        return getattr(self, "_exact_" + node.function)(values, fail)
+        rule: Callable[[Sequence[Value], bool], Value] = getattr(self, "_exact_" + node.function)
+        return rule(values, fail)
 
     # one method per built-in function (functions.py), each with its float error bound
     @staticmethod
-    def _exact_min(values, fail: bool) -> Value:
+    def _exact_min(values: Sequence[Value], fail: bool) -> Value:
         return _pick(min, values, fail)
 
     @staticmethod
-    def _exact_max(values, fail: bool) -> Value:
+    def _exact_max(values: Sequence[Value], fail: bool) -> Value:
         return _pick(max, values, fail)
 
     @staticmethod
-    def _exact_abs(values, fail: bool) -> Value:
+    def _exact_abs(values: Sequence[Value], fail: bool) -> Value:
         (a,) = values
         return Value(
             abs(a.exact) if isinstance(a.exact, Fraction) else _sympy_abs(a.exact), a.bound, fail
         )
 
     @staticmethod
-    def _exact_exp(values, fail: bool) -> Value:
+    def _exact_exp(values: Sequence[Value], fail: bool) -> Value:
         import sympy  # heavy (a quarter second): loaded only for exp and powers
 
         (a,) = values
@@ -176,22 +184,22 @@ class TermValue(Walker):
         return _checked(exact, bound, fail)
 
     @staticmethod
-    def _exact_sin(values, fail: bool) -> Value:
+    def _exact_sin(values: Sequence[Value], fail: bool) -> Value:
         return _periodic("sin", values, fail)
 
     @staticmethod
-    def _exact_cos(values, fail: bool) -> Value:
+    def _exact_cos(values: Sequence[Value], fail: bool) -> Value:
         return _periodic("cos", values, fail)
 
     @staticmethod
-    def _exact_pi(values, fail: bool) -> Value:
+    def _exact_pi(values: Sequence[Value], fail: bool) -> Value:
         import sympy  # heavy (a quarter second): loaded only for the functions that need it
 
         # math.pi is the double nearest π: within half an ulp of it
         return Value(sympy.pi, math.ulp(math.pi) / 2 * _SLACK, fail)
 
     @staticmethod
-    def _exact_sqrt(values, fail: bool) -> Value:
+    def _exact_sqrt(values: Sequence[Value], fail: bool) -> Value:
         # x^(1/2) (the same value, no real one below 0): math.sqrt is correctly rounded, within
         # the bound the power's library call is allowed
         (a,) = values
@@ -207,7 +215,7 @@ class TermValue(Walker):
         return root
 
 
-def _periodic(name: str, values, fail: bool) -> Value:
+def _periodic(name: str, values: Sequence[Value], fail: bool) -> Value:
     """sin or cos of a value known to within its bound: the exact value is sympy's; the float
     code's result lies in mpmath's interval image of [x - bound, x + bound], plus the library's
     one ulp (glibc's sin and cos are faithfully rounded, `LIBRARY`)."""
@@ -237,13 +245,13 @@ def _periodic(name: str, values, fail: bool) -> Value:
     return _checked(exact, float(reach) * _SLACK + LIBRARY * abs(float(value)), fail)
 
 
-def _float_exponent_is_exact(exponent, b: Value) -> bool:
+def _float_exponent_is_exact(exponent: Exact, b: Value) -> bool:
     """Whether the code raises to exactly this exponent: a literal that is a float (1/2, not
     1/3), or a computed one without rounding error."""
     return isinstance(exponent, Fraction) and b.bound == 0 and _representable(exponent)
 
 
-def _as_fraction(value) -> Fraction | None:
+def _as_fraction(value: Exact) -> Fraction | None:
     """A rational value as a Fraction (sympy's Rational included); None for an irrational."""
     if isinstance(value, Fraction):
         return value
@@ -252,7 +260,7 @@ def _as_fraction(value) -> Fraction | None:
     return None
 
 
-def _exact_value(value):
+def _exact_value(value: Exact) -> Exact:
     """A state's value as an exact number: a float or rational as a Fraction; an exact
     irrational (sympy's sqrt(2), which a program's run may assign) as it is."""
     return Fraction(value) if isinstance(value, (int, float, Fraction)) else value
@@ -265,14 +273,14 @@ def _literal(node: ast.Num) -> Value:
     return Value(exact, magnitude(Fraction(node.value) - exact))
 
 
-def _checked(exact, bound: float, may_fail: bool) -> Value:
+def _checked(exact: Exact, bound: float, may_fail: bool) -> Value:
     """A result, flagged `may_fail` when its float computation may leave float64's range."""
     size = magnitude(exact)
     may_fail = may_fail or not math.isfinite(bound) or size + bound > float(FLOAT_MAX)
     return Value(exact, (bound + TINY) * _SLACK, may_fail)
 
 
-def _representable(value) -> bool:
+def _representable(value: Exact) -> bool:
     """Whether a rational is a finite float64 exactly."""
     if not isinstance(value, Fraction):
         return False
@@ -283,7 +291,7 @@ def _representable(value) -> bool:
     return math.isfinite(as_float) and Fraction(as_float) == value
 
 
-def _correctly_rounded(exact, a: Value, b: Value, fail: bool) -> Value | None:
+def _correctly_rounded(exact: Exact, a: Value, b: Value, fail: bool) -> Value | None:
     """IEEE 754 rounds + - * / correctly: from exact operands, a representable result is
     computed exactly (bound 0), which decides `x*x - y = 0` at x = 3, y = 9."""
     if a.bound == 0 and b.bound == 0 and _representable(exact):
@@ -363,14 +371,14 @@ def _integer_power(a: Value, n: int, fail: bool) -> Value:
     return _checked(exact, bound, fail)
 
 
-def _small_power(value, n: int) -> bool:
+def _small_power(value: Exact, n: int) -> bool:
     if not isinstance(value, Fraction):
         return n <= 64
     bits = max(value.numerator.bit_length(), value.denominator.bit_length())
     return bits * n <= _MAX_BITS
 
 
-def _capped_power(value, n: int):
+def _capped_power(value: Exact, n: int) -> Fraction:
     """A stand-in for a power too large to compute exactly: its float approximation (only
     used where the bound is already infinite or the value underflows)."""
     try:
@@ -460,7 +468,7 @@ def _real_power(a: Value, b: Value, rational: Fraction | None, fail: bool) -> Va
 NUMERIC_POWER_ERROR = 2.0**-300  # relative error of `_numeric_power` (320 working bits)
 
 
-def _numeric_power(base, exponent: Fraction) -> Fraction:
+def _numeric_power(base: Exact, exponent: Fraction) -> Fraction:
     """|base|^exponent to 320 bits, as a Fraction."""
     import mpmath  # loaded only for a power with a computed exponent
 
@@ -474,7 +482,7 @@ def _numeric_power(base, exponent: Fraction) -> Fraction:
     return Fraction(int(mantissa)) * Fraction(2) ** int(exponent2)
 
 
-def _approximate_power(value, exponent):
+def _approximate_power(value: Exact, exponent: Exact) -> Fraction:
     """A float stand-in for a power whose bound is infinite anyway."""
     try:
         return Fraction(abs(to_float(value)) ** to_float(exponent))
@@ -482,19 +490,19 @@ def _approximate_power(value, exponent):
         return Fraction(0)
 
 
-def _pick(choose, values, fail: bool) -> Value:
+def _pick(choose: Callable[..., Exact], values: Sequence[Value], fail: bool) -> Value:
     """min or max of exact values: one of the arguments, off by at most the largest bound."""
     exact = choose((v.exact for v in values), key=_order_key)
     return Value(exact, max(v.bound for v in values) * _SLACK, fail)
 
 
-def _sympy_abs(value):
+def _sympy_abs(value: Exact) -> Exact:
     import sympy  # heavy: deferred like the others (a sympy value has loaded it already)
 
     return sympy.Abs(value)
 
 
-def _order_key(value):
+def _order_key(value: Exact) -> Fraction:
     """A Fraction that orders as `value` does: itself, or a 60-digit approximation of a sympy
     number (a float would be ±inf beyond 1.8e308, where exact powers easily go)."""
     if isinstance(value, Fraction):
@@ -506,7 +514,10 @@ def _order_key(value):
 
 
 def verdict(
-    formula, state: dict, parameters: dict | None = None, tolerance: float | None = None
+    formula: ast.Formula,
+    state: State,
+    parameters: Mapping[str, float] | None = None,
+    tolerance: float | None = None,
 ) -> bool | None:
     """The monitor's truth value at the float state; None where the float code may decide an
     atom either way (its exact θ lies within its error bound of the boundary)."""
@@ -514,7 +525,7 @@ def verdict(
     return reference.evaluate(state)[0]
 
 
-def atom_holds(atom: ast.Atom, theta: Value, tolerance: float | None = None):
+def atom_holds(atom: ast.Atom, theta: Value, tolerance: float | None = None) -> bool | None:
     """`θ op 0` at the state: True, False, or None when the float code may go either way."""
     if theta.may_fail and not math.isfinite(theta.bound):
         return None
@@ -531,7 +542,7 @@ def atom_holds(atom: ast.Atom, theta: Value, tolerance: float | None = None):
         return None
     if theta.bound > 0 and (s == 0 or magnitude(theta.exact) <= theta.bound):
         return None
-    return ast.COMPARE[atom.op](s, 0)
+    return bool(ast.COMPARE[atom.op](s, 0))
 
 
 @dataclass(frozen=True)
@@ -547,7 +558,10 @@ class Interval:
 
 
 def robustness(
-    tree, state: dict, parameters: dict | None = None, tolerance: float | None = None
+    tree: ast.Robustness,
+    state: State,
+    parameters: Mapping[str, float] | None = None,
+    tolerance: float | None = None,
 ) -> Interval:
     """Q (Def. 2) at the state, as the interval the float code's result must lie in."""
     reference = MonitorReference(ast.Truth(True), tree, parameters, tolerance)
@@ -575,7 +589,11 @@ class MonitorReference:
     rules over them (and θ is evaluated once for the verdict and for Q)."""
 
     def __init__(
-        self, normal, tree, parameters: dict | None = None, tolerance: float | None = None
+        self,
+        normal: ast.Formula,
+        tree: ast.Robustness,
+        parameters: Mapping[str, float] | None = None,
+        tolerance: float | None = None,
     ) -> None:
         self.normal, self.tree = normal, tree
         self.parameters = parameters or {}
@@ -584,10 +602,10 @@ class MonitorReference:
         self.formula = Plan([normal], leaves=ast.TERM_TYPES)
         self.robustness = Plan([tree], leaves=(ast.Leaf,) + ast.TERM_TYPES)
 
-    def values(self, state: dict) -> list:
+    def values(self, state: State) -> list[Value]:
         return self.terms.run(TermValue(state, self.parameters))
 
-    def evaluate(self, state: dict):
+    def evaluate(self, state: State) -> tuple[bool | None, Interval]:
         """(verdict or None, Interval) at the state; raises `Undefined` outside the domain."""
         values = self.values(state)
         value_of = {node: values[i] for node, i in self.terms.position.items()}
@@ -600,68 +618,68 @@ class MonitorReference:
         return truth[self.formula.position[self.normal]], result
 
 
-class _Truth(Walker):
+class _Truth(Walker[bool | None]):
     """The three-valued truth of a normalised formula, from its atoms' θ values."""
 
     LEAVES = ast.TERM_TYPES
 
-    def __init__(self, value_of: dict, tolerance) -> None:
+    def __init__(self, value_of: dict[ast.Node, Value], tolerance: float | None) -> None:
         self.value_of, self.tolerance = value_of, tolerance
 
-    def walk_Atom(self, node, results):
+    def walk_Atom(self, node: ast.Atom, results: Sequence[bool | None]) -> bool | None:
         return atom_holds(node, self.value_of[node.theta], self.tolerance)
 
-    def walk_Truth(self, node, results):
+    def walk_Truth(self, node: ast.Truth, results: Sequence[bool | None]) -> bool | None:
         return node.value
 
-    def walk_Not(self, node, results):
+    def walk_Not(self, node: ast.Not, results: Sequence[bool | None]) -> bool | None:
         (inner,) = results
         return None if inner is None else not inner
 
-    def walk_And(self, node, results):
+    def walk_And(self, node: ast.And, results: Sequence[bool | None]) -> bool | None:
         return _three_valued(results, decisive=False)
 
-    def walk_Or(self, node, results):
+    def walk_Or(self, node: ast.Or, results: Sequence[bool | None]) -> bool | None:
         return _three_valued(results, decisive=True)
 
 
-def _three_valued(parts, decisive: bool):
+def _three_valued(parts: Sequence[bool | None], decisive: bool) -> bool | None:
     """∧ (decisive False) or ∨ (decisive True) of True, False and None (undecided)."""
     if any(p is decisive for p in parts):
         return decisive
     return (not decisive) if all(p is (not decisive) for p in parts) else None
 
 
-class _Intervals(Walker):
+class _Intervals(Walker[Interval]):
     """The interval of every robustness node (Def. 2) from the θ values of its leaves."""
 
     LEAVES = (ast.Leaf,) + ast.TERM_TYPES
 
-    def __init__(self, value_of: dict, tolerance) -> None:
+    def __init__(self, value_of: dict[ast.Node, Value], tolerance: float | None) -> None:
         self.value_of, self.tolerance = value_of, tolerance
 
-    def walk_Leaf(self, node, results):
+    def walk_Leaf(self, node: ast.Leaf, results: Sequence[Interval]) -> Interval:
         return _interval(self.value_of[node.term])
 
-    def walk_Infinity(self, node, results):
+    def walk_Infinity(self, node: ast.Infinity, results: Sequence[Interval]) -> Interval:
         edge = math.inf if node.positive else -math.inf
         return Interval(edge, edge)
 
-    def walk_Min(self, node, results):
+    def walk_Min(self, node: ast.Min, results: Sequence[Interval]) -> Interval:
         return Interval(
             min(r.low for r in results),
             min(r.high for r in results),
             any(r.may_fail for r in results),
         )
 
-    def walk_Max(self, node, results):
+    def walk_Max(self, node: ast.Max, results: Sequence[Interval]) -> Interval:
         return Interval(
             max(r.low for r in results),
             max(r.high for r in results),
             any(r.may_fail for r in results),
         )
 
-    def walk_Guard(self, node, results):
+    def walk_Guard(self, node: ast.Guard, results: Sequence[Interval]) -> Interval:
         _, holds, violated = results  # the children: θ (a term, not evaluated here), then both
         theta = self.value_of[node.theta]
         decision = atom_holds(ast.Atom(node.op, node.theta, node.atom_id), theta, self.tolerance)
@@ -675,12 +693,12 @@ class _Intervals(Walker):
             holds.may_fail or violated.may_fail or theta.may_fail,
         )
 
-    def walk_Scaled(self, node, results):
+    def walk_Scaled(self, node: ast.Scaled, results: Sequence[Interval]) -> Interval:
         raise TypeError("the exact reference does not scale")
 
 
-def _terms_of(normal, tree) -> list:
-    found = []
+def _terms_of(normal: ast.Formula, tree: ast.Robustness) -> list[ast.Term]:
+    found: list[ast.Term] = []
     for node in _post_order(normal, ast.TERM_TYPES):
         if isinstance(node, ast.Atom):
             found.append(node.theta)
@@ -692,8 +710,8 @@ def _terms_of(normal, tree) -> list:
     return found
 
 
-def _post_order(root, leaves: tuple) -> list:
+def _post_order(root: ast.Node, leaves: tuple[type, ...]) -> list[ast.Node]:
     """Distinct nodes (by identity) of a tree, children first; nodes of `leaves` not entered."""
-    order = []
+    order: list[ast.Node] = []
     fold(root, lambda node, kids: order.append(node), leaves=leaves)
     return order

@@ -31,10 +31,13 @@ import hashlib
 import logging
 import os
 import re
+from collections.abc import Mapping, Sequence
+from os import PathLike
 from pathlib import Path
+from typing import Any
 
 from ..backends.names import monitor_functions, python_name, reward_functions
-from ..driver import Compiled
+from ..driver import Compiled, CompiledMonitor
 from ..language import ast
 from ..language.terms import float_value
 from ..language.traversal import state_arguments, walk
@@ -85,14 +88,19 @@ def support_source() -> str:
 _REVISION_LINE = re.compile(r"^(?:_SUPPORT_)?REVISION = '(?P<revision>[0-9a-f]*)'", re.M)
 
 
-def recorded_revision(text: str):
+def recorded_revision(text: str) -> str | None:
     """The revision a support file is, or a sign test was written for; None in any other
     text (a file dlreward did not write, or a sign test from before the support file)."""
     match = _REVISION_LINE.search(text)
     return match["revision"] if match else None
 
 
-def sign_test_files(compiled: Compiled, module_path, test_path, summary: list = None) -> dict:
+def sign_test_files(
+    compiled: Compiled,
+    module_path: str | PathLike[str],
+    test_path: str | PathLike[str],
+    summary: list[str] | None = None,
+) -> dict[Path, str]:
     """{path: text} of a sign test: the test itself and, beside it, the support file it
     imports (`SUPPORT_NAME`)."""
     return {
@@ -101,9 +109,10 @@ def sign_test_files(compiled: Compiled, module_path, test_path, summary: list = 
     }
 
 
-def _corollary(normal) -> str:
+def _corollary(normal: ast.Formula) -> str:
     """ "weak", "strict" or "" (Corollary 1 needs ∧/∨ only and one kind of comparison)."""
-    kinds, plain = set(), True
+    kinds: set[str] = set()
+    plain = True
     for node in walk(normal, leaves=ast.TERM_TYPES):
         if isinstance(node, ast.Atom):
             kinds.add("weak" if node.op in (">=", "=") else "strict")
@@ -112,9 +121,9 @@ def _corollary(normal) -> str:
     return kinds.pop() if plain and len(kinds) == 1 else ""
 
 
-def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
+def _boundaries(function: ast.ScalingFunction, parameters: Mapping[str, float]) -> list[float]:
     """Constants the case conditions compare r against (where the cases switch)."""
-    found = set()
+    found: set[float] = set()
     for piece in function.pieces:
         if piece.condition is None:
             continue
@@ -129,7 +138,7 @@ def _boundaries(function: ast.ScalingFunction, parameters: dict) -> list:
     return sorted(b for b in found if b == b and abs(b) < 1e300)
 
 
-def monitor_data(compiled: Compiled, name: str) -> dict:
+def monitor_data(compiled: Compiled, name: str) -> dict[str, Any]:
     """What the sign test knows of one monitor: functions, solver states, exact verdicts, and
     for a monitor synthesised from a model, what the model's semantics says of them."""
     cm, model = compiled.monitors[name], compiled.model
@@ -177,7 +186,12 @@ def monitor_data(compiled: Compiled, name: str) -> dict:
     )
 
 
-def reference_states(cm, parameters: dict, tolerance, count: int = 48) -> list:
+def reference_states(
+    cm: CompiledMonitor,
+    parameters: Mapping[str, float],
+    tolerance: float | None,
+    count: int = 48,
+) -> list[SolverState]:
     """States for a monitor z3 cannot encode (`sin`, `cos`): drawn as the sign test draws its
     random ones (wide floats, small integers, tenths; a fixed seed, so the data are the same
     on every compile), and kept where the exact reference decides the verdict, up to
@@ -188,7 +202,7 @@ def reference_states(cm, parameters: dict, tolerance, count: int = 48) -> list:
 
     rng = np.random.default_rng(0)
     arguments = cm.monitor.arguments
-    found = {True: [], False: []}
+    found: dict[bool, list[SolverState]] = {True: [], False: []}
     for _ in range(8):  # rounds of 64 candidates, until both sides have their share
         wide = rng.uniform(-50.0, 50.0, (64, len(arguments)))
         small = rng.integers(-3, 4, (64, len(arguments))).astype(float)
@@ -215,7 +229,9 @@ def reference_states(cm, parameters: dict, tolerance, count: int = 48) -> list:
     return found[True] + found[False]
 
 
-def controller_oracle(compiled: Compiled, name: str, states: list) -> tuple:
+def controller_oracle(
+    compiled: Compiled, name: str, states: Sequence[dict[str, Any]]
+) -> tuple[Any, Any, Any]:
     """For a monitor a front end synthesised from a model: states (the solver's, transitions
     of the model and random ones) with what the executable semantics of the model says, 1 (a
     transition), 0 (none) or -1 (undecided), and a note on each (the front end's oracle, which
@@ -229,7 +245,7 @@ def controller_oracle(compiled: Compiled, name: str, states: list) -> tuple:
     )
 
 
-def _summary(data: dict, formula) -> str:
+def _summary(data: dict[str, Any], formula: ast.Formula) -> str:
     """What the sign test of one monitor has to go on: its solver states, then each note on a
     line of its own; a monitor that is `true` or `false` says that it tests nothing."""
     if isinstance(formula, ast.Truth):
@@ -248,7 +264,12 @@ def _summary(data: dict, formula) -> str:
     return "\n".join([text] + [f"  - {note}" for note in data["notes"]])
 
 
-def test_source(compiled: Compiled, module_path, test_path, summary: list = None) -> str:
+def test_source(
+    compiled: Compiled,
+    module_path: str | PathLike[str],
+    test_path: str | PathLike[str],
+    summary: list[str] | None = None,
+) -> str:
     """The sign test's source; it imports the module at `module_path` relative to itself, and
     the checks from `SUPPORT_NAME` beside itself (`sign_test_files` gives both).
 
@@ -266,7 +287,7 @@ def test_source(compiled: Compiled, module_path, test_path, summary: list = None
         dict(name=name, monitor=s.monitor, function=python_name(name))
         for name, s in compiled.safeties.items()
     ]
-    rewards = []
+    rewards: list[dict[str, Any]] = []
     for name, r in compiled.rewards.items():
         functions = {role: python_name(f) for role, f in reward_functions(name, r.kind).items()}
         rewards.append(

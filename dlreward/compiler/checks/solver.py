@@ -26,16 +26,20 @@ or left undecided are *boundary* states, on which only Lemma 1 is checked.
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from ..language import ast
 from ..language.show import show
 from ..language.terms import rational_exponent
 from ..language.traversal import Walker, walk
 from . import exact
-from .z3_printer import Z3Printer
+from .z3_printer import Z3, Z3Printer
+
+if TYPE_CHECKING:
+    from ..driver import CompiledMonitor
 
 RLIMIT = 4_000_000  # z3 resource units per query (deterministic, about 0.1-1 s of work)
 # Progress of the queries (INFO), for a front end that shows it (`dlreward compile --test`).
@@ -52,16 +56,17 @@ class Unsupported(Exception):
 
 @dataclass
 class SolverState:
-    values: tuple  # floats, in the monitor's argument order
+    values: tuple[float, ...]  # in the monitor's argument order
     claim: bool  # the verdict z3 claims (on its exact model)
     purpose: str
 
 
 @dataclass
 class SolverReport:
-    states: list = field(default_factory=list)
-    outside: list = field(default_factory=list)  # (values, purpose): the module must raise
-    unknown: list = field(default_factory=list)  # purposes of queries z3 left open
+    states: list[SolverState] = field(default_factory=list)
+    # (values, purpose): the module must raise
+    outside: list[tuple[tuple[float, ...], str]] = field(default_factory=list)
+    unknown: list[str] = field(default_factory=list)  # purposes of queries z3 left open
     unsupported: str | None = None
     satisfiable: bool | None = None  # whether the monitor can hold at all (None: unknown)
     valid: bool | None = None  # whether it always holds (within the domain)
@@ -71,37 +76,38 @@ class _Encoder(Z3Printer):
     """A normalised monitor's terms and atoms as z3 expressions, with the conditions under
     which every term has a value (`domain`)."""
 
-    def __init__(self, parameters: dict, tolerance: float | None) -> None:
+    def __init__(self, parameters: Mapping[str, float], tolerance: float | None) -> None:
         super().__init__()
         self.parameters = parameters
         self.tolerance = tolerance
-        self.variables: dict = {}  # argument -> z3 Real
-        self.domain: list = []  # z3 conditions under which every term has a value
-        self.denominators: list = []  # (z3 expression, shown) of every denominator
+        self.variables: dict[str, Z3] = {}  # argument -> z3 Real
+        self.domain: list[Z3] = []  # z3 conditions under which every term has a value
+        # (z3 expression, the term) of every denominator
+        self.denominators: list[tuple[Z3, ast.Term]] = []
         self.auxiliary = 0
 
-    def unsupported(self, what: str, node) -> Exception:
+    def unsupported(self, what: str, node: ast.Node) -> Exception:
         return Unsupported(what)
 
-    def variable(self, name: str):
+    def variable(self, name: str) -> Z3:
         if name not in self.variables:
             self.variables[name] = self.real_variable(name)
         return self.variables[name]
 
-    def _print_Var(self, node, values):
+    def _print_Var(self, node: ast.Var, values: Sequence[Z3]) -> Z3:
         return self.variable(node.argument)
 
-    def _print_Param(self, node, values):
+    def _print_Param(self, node: ast.Param, values: Sequence[Z3]) -> Z3:
         if node.free:
             return self.variable(node.name)
         return self.real(Fraction(self.parameters[node.name]))
 
-    def _divide(self, node, left, right):
+    def _divide(self, node: ast.BinOp, left: Z3, right: Z3) -> Z3:
         self.domain.append(right != 0)
         self.denominators.append((right, node.right))
         return left / right
 
-    def _power(self, node, base):
+    def _power(self, node: ast.BinOp, base: Z3) -> Z3:
         rational = rational_exponent(node.right)
         if rational is None:
             raise Unsupported("a power whose exponent is not a number")
@@ -116,7 +122,7 @@ class _Encoder(Z3Printer):
             return 1 / base ** (-p) if p < -1 else 1 / base
         return self.root(node, base, p, q)
 
-    def root(self, node, base, p: int, q: int):
+    def root(self, node: ast.Node, base: Z3, p: int, q: int) -> Z3:
         """y = x^(p/q) as a new variable: the real root, y^q = x^p (odd q), or y >= 0, x >= 0
         (even q); `sqrt(x)` is x^(1/2)."""
         self.auxiliary += 1
@@ -130,7 +136,7 @@ class _Encoder(Z3Printer):
             self.domain += [base != 0, root**q * powered == 1]
         return root
 
-    def _print_Atom(self, atom, values):
+    def _print_Atom(self, atom: ast.Atom, values: Sequence[Z3]) -> Z3:
         (theta,) = values
         z3 = self.z3
         if atom.op in ("=", "!=") and self.tolerance:
@@ -140,7 +146,9 @@ class _Encoder(Z3Printer):
         return ast.COMPARE[atom.op](theta, 0)
 
 
-def solver_states(cm, parameters: dict, tolerance: float | None = None) -> SolverReport:
+def solver_states(
+    cm: CompiledMonitor, parameters: Mapping[str, float], tolerance: float | None = None
+) -> SolverReport:
     """Solver-found states for one compiled monitor (see the module docstring)."""
     import z3  # a native library: loaded only where a query is made
 
@@ -201,11 +209,11 @@ def solver_states(cm, parameters: dict, tolerance: float | None = None) -> Solve
 
 
 class Robust(NamedTuple):
-    holds: object  # z3 condition: the formula holds, and would with every θ moved by < margin
-    fails: object  # ... it fails, likewise
+    holds: Z3  # z3 condition: the formula holds, and would with every θ moved by < margin
+    fails: Z3  # ... it fails, likewise
 
 
-class _Margin(Walker):
+class _Margin(Walker[Robust]):
     """A normalised monitor held, or failed, with every atom at least `margin` from its
     boundary: z3's first model of "the monitor holds" tends to lie on a boundary (x = S,
     v+ = 0), where float rounding leaves the verdict open, so that a sign test would have no
@@ -217,7 +225,7 @@ class _Margin(Walker):
         self.encoder, self.z3 = encoder, encoder.z3
         self.margin = encoder.real(margin)
 
-    def walk_Atom(self, node, results):
+    def walk_Atom(self, node: ast.Atom, results: Sequence[Robust]) -> Robust:
         theta, m, z3 = self.encoder.print(node.theta), self.margin, self.z3
         tau = self.encoder.real(Fraction(self.encoder.tolerance or 0))
         if node.op in (">=", ">"):
@@ -226,34 +234,34 @@ class _Margin(Walker):
         apart = z3.Or(theta >= tau + m, theta <= -tau - m)
         return Robust(equal, apart) if node.op == "=" else Robust(apart, equal)
 
-    def walk_Truth(self, node, results):
+    def walk_Truth(self, node: ast.Truth, results: Sequence[Robust]) -> Robust:
         value = self.z3.BoolVal(node.value, self.encoder.ctx)
         return Robust(value, self.z3.Not(value))
 
-    def walk_Not(self, node, results):
+    def walk_Not(self, node: ast.Not, results: Sequence[Robust]) -> Robust:
         (inner,) = results
         return Robust(inner.fails, inner.holds)
 
-    def walk_And(self, node, results):
+    def walk_And(self, node: ast.And, results: Sequence[Robust]) -> Robust:
         z3, ctx = self.z3, self.encoder.ctx
         return Robust(
             z3.And(*[r.holds for r in results], ctx), z3.Or(*[r.fails for r in results], ctx)
         )
 
-    def walk_Or(self, node, results):
+    def walk_Or(self, node: ast.Or, results: Sequence[Robust]) -> Robust:
         z3, ctx = self.z3, self.encoder.ctx
         return Robust(
             z3.Or(*[r.holds for r in results], ctx), z3.And(*[r.fails for r in results], ctx)
         )
 
 
-def _queries(normal, encoder: _Encoder, z3) -> list:
+def _queries(normal: ast.Formula, encoder: _Encoder, z3: Any) -> list[tuple[str, Z3]]:
     """(purpose, z3 condition): each disjunct, each atom tight and just violated."""
-    queries = []
+    queries: list[tuple[str, Z3]] = []
     if isinstance(normal, ast.Or):
         for index, part in enumerate(normal.parts):
             queries.append((f"disjunct {index} holds", encoder.print(part)))
-    seen = set()
+    seen: set[ast.Node] = set()
     for atom, siblings in _atoms_in_context(normal):
         if atom.theta in seen:
             continue
@@ -270,9 +278,10 @@ def _queries(normal, encoder: _Encoder, z3) -> list:
     return queries
 
 
-def _atoms_in_context(formula) -> list:
+def _atoms_in_context(formula: ast.Formula) -> list[tuple[ast.Atom, tuple[ast.Formula, ...]]]:
     """(atom, the other parts of its innermost conjunction) for every atom, first occurrence."""
-    found, seen = [], set()
+    found: list[tuple[ast.Atom, tuple[ast.Formula, ...]]] = []
+    seen: set[int] = set()
     for node in walk(formula, leaves=ast.TERM_TYPES):
         if isinstance(node, ast.And):
             for part in node.parts:
@@ -286,7 +295,7 @@ def _atoms_in_context(formula) -> list:
     return sorted(found, key=lambda pair: pair[0].atom_id)
 
 
-def _solve(z3, ctx, conditions: list):
+def _solve(z3: Any, ctx: Z3, conditions: list[Z3]) -> tuple[str, Z3]:
     solver = z3.Solver(ctx=ctx)
     solver.set("rlimit", RLIMIT)
     solver.add(*conditions)
@@ -296,15 +305,15 @@ def _solve(z3, ctx, conditions: list):
     return ("unsat" if outcome == z3.unsat else "unknown"), None
 
 
-def _values(z3, model, encoder: _Encoder, arguments) -> tuple:
-    values = []
+def _values(z3: Any, model: Z3, encoder: _Encoder, arguments: Sequence[str]) -> tuple[float, ...]:
+    values: list[float] = []
     for argument in arguments:
         value = model.eval(encoder.variables[argument], model_completion=True)
         values.append(_to_float(z3, value))
     return tuple(values)
 
 
-def _to_float(z3, value) -> float:
+def _to_float(z3: Any, value: Z3) -> float:
     if z3.is_rational_value(value):
         return float(value.as_fraction())
     if z3.is_algebraic_value(value):
@@ -312,25 +321,33 @@ def _to_float(z3, value) -> float:
     return float(Fraction(str(value)))  # pragma: no cover - z3 returns one of the above
 
 
-def _show(term) -> str:
+def _show(term: ast.Node) -> str:
     text = show(term)
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def classify(report: SolverReport, cm, parameters: dict, tolerance) -> dict:
+def classify(
+    report: SolverReport,
+    cm: CompiledMonitor,
+    parameters: Mapping[str, float],
+    tolerance: float | None,
+) -> dict[str, list[dict[str, Any]]]:
     """The solver's states at their float values, judged by the exact reference:
     kept (decided, verdict as claimed), boundary (rounding flipped or left it open), and the
     outside-domain states where the module must raise."""
     arguments = cm.monitor.arguments
-    kept, boundary, outside, seen = [], [], [], set()
+    kept: list[dict[str, Any]] = []
+    boundary: list[dict[str, Any]] = []
+    outside: list[dict[str, Any]] = []
+    seen: set[tuple[float, ...]] = set()
     for state in report.states:
         if state.values in seen:
             continue
         seen.add(state.values)
-        values = dict(zip(arguments, state.values, strict=True))
+        named = dict(zip(arguments, state.values, strict=True))
         try:
-            verdict = exact.verdict(cm.normal, values, parameters, tolerance)
-            interval = exact.robustness(cm.robustness, values, parameters, tolerance)
+            verdict = exact.verdict(cm.normal, named, parameters, tolerance)
+            interval = exact.robustness(cm.robustness, named, parameters, tolerance)
         except exact.Undefined:
             continue  # rounding moved the state outside the domain
         entry = dict(
@@ -352,7 +369,9 @@ def classify(report: SolverReport, cm, parameters: dict, tolerance) -> dict:
     return dict(kept=kept, boundary=boundary, outside=outside)
 
 
-def _certainly_undefined(cm, values: dict, parameters: dict) -> bool:
+def _certainly_undefined(
+    cm: CompiledMonitor, values: dict[str, float], parameters: Mapping[str, float]
+) -> bool:
     """A denominator is exactly 0 at the float state and computed without rounding, so the
     float code divides by exactly 0 too."""
     for node in walk(cm.normal, leaves=()):
