@@ -9,7 +9,9 @@ is started again continues unfinished runs from their checkpoints and skips fini
   processes (spawned, one torch thread each); a job that fails is reported and the others go on.
   Where the OS allows it (Linux) and there are at least as many CPUs as workers, each worker is
   pinned to a CPU of its own: two jitted-loop runs side by side on a 2-core machine ran at
-  920 steps/s each unpinned and 1,120 pinned (`docs/experiments.md`).
+  920 steps/s each unpinned and 1,120 pinned (`docs/experiments.md`). A worker ends when the
+  sweep process does (killed, or its terminal closed), so that no orphan trains on beside the
+  next sweep over the same folder.
 - `--backend ray`: one Ray task per job (`num_cpus=1`), on the cluster at `--ray-address` or a
   local Ray instance. Ray is an optional extra (`pip install 'dlreward[ray]'`); the run folders
   must be on storage that every Ray node can reach.
@@ -20,6 +22,8 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import os
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
@@ -119,8 +123,8 @@ def _sweep_local(jobs: list, workers: int, log) -> list:
     with ProcessPoolExecutor(
         max_workers=workers,
         mp_context=context,
-        initializer=_pin_to_a_free_cpu,
-        initargs=(free_cpus,),
+        initializer=_start_worker,
+        initargs=(free_cpus, os.getpid()),
     ) as pool:
         futures = {pool.submit(run_job, job): job for job in jobs}
         for future in as_completed(futures):
@@ -131,13 +135,29 @@ def _sweep_local(jobs: list, workers: int, log) -> list:
     return results
 
 
+def _start_worker(free_cpus, sweep: int) -> None:
+    """Worker initializer: pin to a free CPU, and end with the sweep that started it."""
+    _pin_to_a_free_cpu(free_cpus)
+    threading.Thread(target=_exit_with, args=(sweep,), daemon=True).start()
+
+
 def _pin_to_a_free_cpu(free_cpus) -> None:
-    """Worker initializer: take the next item of `free_cpus` and, if it is a CPU, run on it
-    alone. A process that the scheduler moves between cores loses its caches; the jitted loop
-    runs much slower so, and two workers on two cores were moved about."""
+    """Take the next item of `free_cpus` and, if it is a CPU, run on it alone. A process that
+    the scheduler moves between cores loses its caches; the jitted loop runs much slower so,
+    and two workers on two cores were moved about."""
     cpu = free_cpus.get(timeout=60)
     if cpu is not None:
         os.sched_setaffinity(0, {cpu})
+
+
+def _exit_with(sweep: int, every: float = 2.0) -> None:
+    """End this worker once the sweep process is gone (killed, or its terminal closed).
+    Otherwise an orphaned worker trains on, and the next `dlreward sweep` over the same folder
+    resumes the same run in a second process beside it. A run loses at most what it trained
+    since its last checkpoint, which is written whole or not at all."""
+    while os.getppid() == sweep:
+        time.sleep(every)
+    os._exit(143)  # as SIGTERM would: no cleanup that could write half a file
 
 
 def _sweep_ray(jobs: list, ray_address: str | None, log) -> list:
