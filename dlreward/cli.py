@@ -57,7 +57,7 @@ def assignment(text: str) -> tuple:
 
 def _assignments(pairs, option: str = "--param") -> dict:
     """NAME=VALUE pairs as a dict; a name given twice is an error, not the last one winning."""
-    values = {}
+    values: dict[str, float] = {}
     for name, value in pairs or ():
         if name in values and values[name] != value:
             raise MxError(

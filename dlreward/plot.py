@@ -390,7 +390,7 @@ def draw(s: Slice, labels: list | None = None) -> Picture:
     if finite.size and finite.min() < 0.0 < finite.max():
         contour = ax.contour(s.xs, s.ys, q, levels=[0.0], colors="black", linewidths=1.6)
     ax.add_collection(
-        LineCollection(region_edges(s), colors="0.25", linewidths=0.6, linestyles=":")
+        LineCollection(list(region_edges(s)), colors="0.25", linewidths=0.6, linestyles=":")
     )
     labels = atom_labels(s) if labels is None else labels
     for label in labels:
@@ -404,6 +404,7 @@ def draw(s: Slice, labels: list | None = None) -> Picture:
         )
     ax.set_title(f"Q({s.monitor}): colour; Q = 0: black line;\ndeciding atom: dotted regions")
     if s.reward is not None:
+        assert s.reward_name is not None  # a reward is drawn by its name
         ax2 = axes[1]
         kind = s.module.REWARDS[s.reward_name]["kind"].replace("_", " ")
         mesh2 = ax2.pcolormesh(

@@ -102,10 +102,10 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """(accepted, Q) of each candidate action (rows of `actions`), from one batch call."""
         s0, s1 = self.control_choice(actions)
         values = self.monitor.mapping.values(self.monitor.arguments, s0, s1)
-        columns = np.broadcast_arrays(
+        broadcast = np.broadcast_arrays(
             *[np.asarray(v, dtype=np.float64) for v in values], np.zeros(len(actions))
         )[:-1]
-        columns = [np.array(c, dtype=np.float64) for c in columns]  # writeable copies
+        columns = [np.array(c, dtype=np.float64) for c in broadcast]  # writeable copies
         inside = self._defined(*columns)
         accepted = np.zeros(len(actions), dtype=bool)
         robustness = np.full(len(actions), -np.inf)
@@ -143,7 +143,9 @@ class Shield(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """Halve the interval around the best grid point, keeping accepted actions only."""
         step = (actions[1] - actions[0]) if len(actions) > 1 else 0.0
         centre = actions[best]
-        low, high = self.action_space.low, self.action_space.high
+        space = self.action_space
+        assert isinstance(space, gym.spaces.Box)  # `candidates` refines a Box only
+        low, high = space.low, space.high
         for _ in range(REFINEMENTS):
             step = step / 2
             trial = np.clip(np.stack([centre - step, centre + step]), low, high)

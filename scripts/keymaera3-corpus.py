@@ -89,7 +89,9 @@ def main(argv=None) -> int:
     parser.add_argument("--list", action="store_true", help="one line per file")
     args = parser.parse_args(argv)
     files = sorted(Path(args.folder).rglob("*.key"))
-    outcomes, reasons, tracebacks = collections.Counter(), collections.Counter(), []
+    outcomes: collections.Counter[str] = collections.Counter()
+    reasons: collections.Counter[tuple[str, str]] = collections.Counter()  # (outcome, detail)
+    tracebacks: list[tuple[Path, str]] = []
     parsed = 0
     signal.signal(signal.SIGALRM, _alarm)
     for path in files:

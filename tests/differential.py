@@ -36,7 +36,7 @@ def reference_at(compiled, monitor: str, values: dict):
 
 
 def disagreements(
-    module, compiled, monitor: str, columns, limit: int = 10, counts: dict = None
+    module, compiled, monitor: str, columns, limit: int = 10, counts: dict | None = None
 ) -> list:
     """The rows where module and reference disagree; `counts` (if given) receives how often
     the reference's verdict was True, False, None (undecided) or the state undefined."""

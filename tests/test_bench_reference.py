@@ -43,7 +43,9 @@ def robot():
 
 def _hand(columns: dict) -> tuple:
     out = np.empty(len(columns["x"]))
-    bad = robot_reference_kernel(*[np.ascontiguousarray(columns[n]) for n in ROBOT_ARGUMENTS], out)
+    arrays = [np.ascontiguousarray(columns[n]) for n in ROBOT_ARGUMENTS]
+    # numba types a dispatcher's __call__ without arguments
+    bad = robot_reference_kernel(*arrays, out)  # type: ignore[call-arg]
     return out, bad
 
 

@@ -64,6 +64,7 @@ def public_names(module) -> set:
 
 def load_path(path: Path):
     spec = importlib.util.spec_from_file_location(f"docs_check_{path.stem}", path)
+    assert spec is not None and spec.loader is not None  # a .py file
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)  # imports only: numba compiles on a function's first call
     return module

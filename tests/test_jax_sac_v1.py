@@ -22,12 +22,16 @@ import csv
 import dataclasses
 import json
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
 jax = pytest.importorskip("jax")
-torch = pytest.importorskip("torch")
+if TYPE_CHECKING:  # the annotations below name torch's classes
+    import torch
+else:
+    torch = pytest.importorskip("torch")
 import jax.numpy as jnp  # noqa: E402
 
 from dlreward.experiments.config import TrainConfig  # noqa: E402

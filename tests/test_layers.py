@@ -226,7 +226,9 @@ def import_graph() -> tuple:
 
     trees = dict(sources())
     known = {module_name(path) for path in trees}
-    top, libraries, inside = {}, {}, {}
+    top: dict[str, set] = {}
+    libraries: dict[str, set] = {}
+    inside: dict[str, list] = {}
     for path, tree in trees.items():
         name = module_name(path)
         ancestors = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)}

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 from types import SimpleNamespace
+from typing import Any, cast
 
 import pytest
 
@@ -21,6 +22,12 @@ from dlreward.compiler.language.traversal import UnknownNode, Walker
 @ast.node
 class Mystery(ast.Node):
     """A node type that no pass of the compiler has a rule for."""
+
+
+def mystery() -> Any:
+    """A `Mystery` where a tree's field wants a term or a formula: the trees below are
+    ill-typed on purpose, so it is typed Any."""
+    return Mystery()
 
 
 # the optional extras a module of the package may need (jax, torch, the train extra): only a
@@ -97,7 +104,7 @@ def test_the_walkers_of_every_pass_are_found():
 def test_every_walker_refuses_a_node_it_does_not_know(walker):
     instance = object.__new__(walker)  # the rule table is the class's; no state is needed
     with pytest.raises(UnknownNode, match="Mystery"):
-        instance.rule(Mystery())
+        instance.rule(mystery())
 
 
 @pytest.mark.parametrize("position", ["term", "formula"])
@@ -106,12 +113,12 @@ def test_an_unknown_node_inside_a_formula_stops_the_fold(position):
 
     x = ast.Var("x")
     if position == "term":
-        tree = ast.BinOp("+", x, Mystery())
+        tree = ast.BinOp("+", x, mystery())
         walker = FloatValue({}, {"x": 1.0})
     else:
         from dlreward.compiler.passes.obligations import _Holds
 
-        tree = ast.Or((ast.Compare(">=", x, ast.Num(0.0)), Mystery()))
+        tree = ast.Or((ast.Compare(">=", x, ast.Num(0.0)), mystery()))
         walker = _Holds({}, {"x": 1.0})
     with pytest.raises(UnknownNode):
         walker.walk(tree)
@@ -133,37 +140,40 @@ def _pass_entries() -> list:
     x = ast.Var("x")
     atom = ast.Atom(">=", x, 0)
     scaling = ast.ScalingFunction(
-        "C", "r", (ast.Piece(ast.BinOp("*", ast.Var("r"), Mystery()), None),)
+        "C", "r", (ast.Piece(ast.BinOp("*", ast.Var("r"), mystery()), None),)
     )
     return [
         (
             "normalise",
             lambda: normalise(
-                ast.Or((ast.Compare(">=", x, ast.Num(0.0)), Mystery())), ("x >= 0", "?")
+                ast.Or((ast.Compare(">=", x, ast.Num(0.0)), mystery())), ("x >= 0", "?")
             ),
         ),
-        ("Q (Def. 2)", lambda: robustness(ast.Or((atom, Mystery())))),
+        ("Q (Def. 2)", lambda: robustness(ast.Or((atom, mystery())))),
         (
             "component-wise scaling",
             lambda: componentwise(
-                ast.Min((ast.Leaf(x, 0), Mystery())),
+                ast.Min((ast.Leaf(x, 0), mystery())),
                 (ast.ScaleRule("C", variables=frozenset("x")),),
             ),
         ),
         ("Def. 4 obligations", lambda: discharge(scaling, {})),
-        ("float evaluation", lambda: float_value(ast.BinOp("+", x, Mystery()), {}, {"x": 1.0})),
-        ("the exact reference", lambda: exact.evaluate(ast.BinOp("+", x, Mystery()), {"x": 1.0})),
+        ("float evaluation", lambda: float_value(ast.BinOp("+", x, mystery()), {}, {"x": 1.0})),
+        ("the exact reference", lambda: exact.evaluate(ast.BinOp("+", x, mystery()), {"x": 1.0})),
         (
             "the solver's states",
             lambda: solver_states(
-                SimpleNamespace(
-                    normal=ast.Or((atom, Mystery())), monitor=SimpleNamespace(arguments=("x",))
+                cast(  # a stand-in for a CompiledMonitor: the walk reads these two fields
+                    Any,
+                    SimpleNamespace(
+                        normal=ast.Or((atom, mystery())), monitor=SimpleNamespace(arguments=("x",))
+                    ),
                 ),
                 {},
             ),
         ),
-        ("readable math", lambda: show(ast.And((atom, Mystery())))),
-        ("numba's printer", lambda: PythonPrinter({"x": "x"}).doprint(ast.Or((atom, Mystery())))),
+        ("readable math", lambda: show(ast.And((atom, mystery())))),
+        ("numba's printer", lambda: PythonPrinter({"x": "x"}).doprint(ast.Or((atom, mystery())))),
     ]
 
 
@@ -184,7 +194,7 @@ def test_the_deciding_atom_refuses_a_node_of_q_it_does_not_know():
 
     leaf = ast.Leaf(ast.Var("x"), 0)
     with pytest.raises(UnknownNode, match="Mystery"):
-        DecidingAtom(linear=None).walk(ast.Min((Mystery(), leaf)))
+        DecidingAtom(linear=None).walk(ast.Min((mystery(), leaf)))
 
 
 def _synthesis_cases() -> list:
@@ -203,44 +213,49 @@ def _synthesis_cases() -> list:
         (
             "diamond",
             lambda: synthesis.diamond(
-                dl.Compose(dl.Test(atom), dl.Choice(dl.Assign("x", one), Mystery())), post, error
+                dl.Compose(dl.Test(atom), dl.Choice(dl.Assign("x", one), mystery())), post, error
             ),
         ),
-        ("box", lambda: synthesis.box(dl.Compose(dl.Assign("x", one), Mystery()), post, error)),
+        ("box", lambda: synthesis.box(dl.Compose(dl.Assign("x", one), mystery()), post, error)),
         (
             "expand_modalities",
             lambda: synthesis.expand_modalities(
-                ast.And((atom, dl.Modality("diamond", dl.Test(Mystery()), post))), error
+                # a dL modality in a conjunction, as the KeYmaera X front end builds: no ast.Formula
+                ast.And((atom, cast(Any, dl.Modality("diamond", dl.Test(mystery()), post)))),
+                error,
             ),
         ),
         (
             "substitute",
             lambda: synthesis.substitute(
-                dl.Quantifier("exists", "y", ast.Or((atom, Mystery()))), "x", one
+                dl.Quantifier("exists", "y", ast.Or((atom, mystery()))), "x", one
             ),
         ),
         (
             "substitute in a term",
             lambda: synthesis.substitute(
-                ast.Compare(">", ast.BinOp("+", x, Mystery()), one), "x", one
+                ast.Compare(">", ast.BinOp("+", x, mystery()), one), "x", one
             ),
         ),
-        ("free", lambda: synthesis.free(ast.Implies(atom, ast.Not(Mystery())))),
-        ("nnf", lambda: synthesis.nnf(ast.Not(ast.And((atom, Mystery()))))),
+        ("free", lambda: synthesis.free(ast.Implies(atom, ast.Not(mystery())))),
+        ("nnf", lambda: synthesis.nnf(ast.Not(ast.And((atom, mystery()))))),
         (
             "eliminate_quantifiers",
             lambda: synthesis.eliminate_quantifiers(
-                dl.Quantifier("exists", "x", ast.And((ast.Compare("=", x, one), Mystery())))
+                dl.Quantifier("exists", "x", ast.And((ast.Compare("=", x, one), mystery())))
             ),
         ),
-        ("the pins", lambda: synthesis._pin(ast.Or((ast.Compare("=", x, one), Mystery())), "x")),
-        ("z3_eliminate", lambda: synthesis.z3_eliminate(ast.Or((atom, Mystery())), None, error)),
+        ("the pins", lambda: synthesis._pin(ast.Or((ast.Compare("=", x, one), mystery())), "x")),
+        (
+            "z3_eliminate",
+            lambda: synthesis.z3_eliminate(ast.Or((atom, mystery())), cast(Any, None), error),
+        ),
         (
             "prune_unsatisfiable",
-            lambda: synthesis.prune_unsatisfiable(ast.Or((atom, Mystery())), {}, [], limit=0),
+            lambda: synthesis.prune_unsatisfiable(ast.Or((atom, mystery())), {}, [], limit=0),
         ),
-        ("factor_common", lambda: synthesis.factor_common(ast.Or((atom, Mystery())))),
-        ("simplify", lambda: synthesis.simplify(ast.And((atom, ast.Neg(Mystery()))))),
+        ("factor_common", lambda: synthesis.factor_common(ast.Or((atom, mystery())))),
+        ("simplify", lambda: synthesis.simplify(ast.And((atom, cast(Any, ast.Neg(mystery())))))),
     ]
 
 

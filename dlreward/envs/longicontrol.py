@@ -253,7 +253,7 @@ class LongiControlEnv(gym.Env):
         self._start_trajectory()
 
         observation = _observation_from_state(self._state)
-        info = dict(self._state)
+        info: dict[str, object] = dict(self._state)
         info.update(dict.fromkeys(STEP_KEYS, 0.0))
         info["s0"] = dict(self._state)
         info["s1"] = dict(self._state)

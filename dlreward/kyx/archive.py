@@ -153,7 +153,9 @@ def entry_text(entry: dl.Entry) -> str:
     lines += ["End.", "", "ProgramVariables"]
     lines += [f"  Real {v};" for v in entry.variables]
     lines += [f"  Real {c}();" for c in entry.constants]
-    lines += ["End.", "", "Problem", f"  {printer.doprint(entry.problem)}", "End.", "", "End.", ""]
+    if entry.problem is not None:
+        lines += ["End.", "", "Problem", f"  {printer.doprint(entry.problem)}"]
+    lines += ["End.", "", "End.", ""]
     return "\n".join(lines)
 
 
@@ -164,6 +166,7 @@ def _definition_text(definition: dl.Definition, printer: ArchivePrinter) -> str:
     if kind == "import":
         return f"import {definition.parameters[0]}.{name};"
     if kind == "program":
+        assert body is not None  # a program definition has its program
         return f"HP {name} ::= {{{printer.doprint(body)}}};"
     if kind not in ("constant", "function", "predicate"):
         raise MxError(f"the {kind} definition {name} has no archive form that dlreward writes")

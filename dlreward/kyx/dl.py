@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..compiler.language.ast import Node, Span, node
+from ..compiler.language.ast import Node, Span, Term, node
 
 
 def _span():
@@ -35,7 +35,7 @@ class Quantifier(Node):
     CHILDREN = ("body",)
     kind: str  # "forall" | "exists"
     variable: str
-    body: object
+    body: Node
     span: Span | None = _span()
 
 
@@ -45,8 +45,8 @@ class Modality(Node):
 
     CHILDREN = ("program", "post")
     kind: str  # "box" | "diamond"
-    program: object
-    post: object
+    program: Node
+    post: Node
     span: Span | None = _span()
 
 
@@ -59,7 +59,7 @@ class Assign(Node):
 
     CHILDREN = ("value",)
     variable: str
-    value: object
+    value: Term
     span: Span | None = _span()
 
 
@@ -76,7 +76,7 @@ class Test(Node):
     """`?Q;`"""
 
     CHILDREN = ("condition",)
-    condition: object
+    condition: Node
     span: Span | None = _span()
 
 
@@ -85,8 +85,8 @@ class Choice(Node):
     """`α ++ β`"""
 
     CHILDREN = ("left", "right")
-    left: object
-    right: object
+    left: Node
+    right: Node
     span: Span | None = _span()
 
 
@@ -95,8 +95,8 @@ class Compose(Node):
     """`α β` (sequential composition: `α; β` in the paper's notation)."""
 
     CHILDREN = ("first", "second")
-    first: object
-    second: object
+    first: Node
+    second: Node
     span: Span | None = _span()
 
 
@@ -105,7 +105,7 @@ class Loop(Node):
     """`{α}*`"""
 
     CHILDREN = ("body",)
-    body: object
+    body: Node
     span: Span | None = _span()
 
 
@@ -116,7 +116,7 @@ class ODE(Node):
     CHILDREN = ("rates", "domain")
     variables: tuple
     rates: tuple
-    domain: object
+    domain: Node
     span: Span | None = _span()
 
 
@@ -153,7 +153,7 @@ class Definition:
     kind: str
     name: str
     parameters: tuple
-    body: object  # None for a declared-only constant or function
+    body: Node | None  # None for a declared-only constant or function
     span: Span | None = field(default=None, compare=False)
 
 
@@ -165,7 +165,7 @@ class Entry:
     kind: str
     definitions: dict  # name -> Definition, in declaration order
     variables: tuple  # program variables, in declaration order
-    problem: object
+    problem: Node | None  # None for an entry without a Problem section (a definitions package)
     span: Span | None = field(default=None, compare=False)
     file: str = ""
     source: str = field(default="", compare=False)

@@ -15,6 +15,7 @@ KeYmaera X, a bound name must be a program variable).
 from __future__ import annotations
 
 import difflib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from ..compiler.errors import MxError, error_at
@@ -26,8 +27,15 @@ from . import dl
 
 # KeYmaera X's library kyx.math: its arity and what each function is in `.mx` terms. The
 # built-ins KeYmaera X has (functions.py) are themselves; div and e are spelled otherwise.
-MATH = {
-    name: (function.keymaerax, lambda args, span, name=name: ast.Call(name, args, span))
+MakeTerm = Callable[[tuple[ast.Term, ...], ast.Span | None], ast.Term]
+
+
+def _call_of(name: str) -> MakeTerm:
+    return lambda args, span: ast.Call(name, args, span)
+
+
+MATH: dict[str, tuple[int, MakeTerm]] = {
+    name: (function.keymaerax, _call_of(name))
     for name, function in FUNCTIONS.items()
     if function.keymaerax is not None
 }
@@ -41,7 +49,7 @@ class Resolved:
     constants with values (`param`s) and those without, in declaration order."""
 
     entry: dl.Entry
-    problem: object
+    problem: ast.Node
     programs: dict  # HP name -> resolved program
     parameters: dict  # constant -> value
     free_constants: tuple

@@ -72,7 +72,8 @@ def _sympy(term, values: dict, parameters: dict):
 
     kind = type(term)
     if kind is ast.Num:
-        value = literal_fraction(term.text) if term.text else Fraction(term.value)
+        value = literal_fraction(term.text) if term.text else None
+        value = Fraction(term.value) if value is None else value
         return sympy.Rational(value.numerator, value.denominator)
     if kind is ast.Var:
         if term.name not in values:
@@ -494,7 +495,8 @@ def decide(
             paths = branches(program)
         except TooManyBranches:
             return None, "too many branches"
-    undecided, reasons = False, []
+    undecided = False
+    reasons: list[str] = []
     for number, path in enumerate(paths, 1):
         outcome, why = _outcome(path, pre, post, frame, parameters)
         if outcome is True:

@@ -136,7 +136,9 @@ def _parser() -> Lark:
 
 def start_of_text(text: str) -> int:
     """The offset of the first character after the leading white space and comments."""
-    return _LEADING.match(text).end()
+    match = _LEADING.match(text)
+    assert match is not None  # the pattern matches the empty string too
+    return match.end()
 
 
 def is_keymaera3(text: str) -> bool:
@@ -178,7 +180,7 @@ class External:
     name: str
     kyx: str | None
     arity: int
-    span: Span
+    span: Span | None  # None for a built-in one
 
 
 def _entry(sections: list, filename: str, text: str) -> dl.Entry:
@@ -304,7 +306,7 @@ class Declared(Node):
 
     CHILDREN = ("program",)
     names: tuple  # ((name, span), ...)
-    program: object
+    program: Node
     span: Span | None = None
 
 
@@ -613,7 +615,10 @@ class _Builder(FormulaBuilder):
                 "x' = θ, with the primed variable on the left and no primes in θ",
                 formula.span,
             )
-        return left.args[0].name, right
+        assert isinstance(left, dl.Apply)  # `_is_primed`: x' is the function ' applied to x
+        variable = left.args[0]
+        assert isinstance(variable, ast.Ref)  # as `primed` builds it
+        return variable.name, right
 
     def primed(self, children):
         """`x'` (or `` x` ``): in an ODE or an annotation."""

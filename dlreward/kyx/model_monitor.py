@@ -212,9 +212,9 @@ def _is_time(node, time: str) -> bool:
     return isinstance(node, ast.Var) and node.name == time and not node.post
 
 
-def _power_sum(powers: dict, time) -> object:
+def _power_sum(powers: dict, time) -> ast.Term:
     """Σ c_k · time^k as a term (time a term), highest power first."""
-    total = {}
+    total: dict = {}
     for k, coefficient in powers.items():
         factor = ast.BinOp("^", time, number(Fraction(k))) if k > 1 else time
         term = term_of(coefficient) if k == 0 else ast.BinOp("*", term_of(coefficient), factor)
@@ -277,7 +277,7 @@ def solve(ode, time: str, error) -> Solution:
         for x in evolving
     }
     solved: dict = {}
-    order = []
+    order: list[str] = []
     while len(order) < len(evolving):
         ready = [x for x in evolving if x not in solved and reads[x] <= set(solved)]
         if not ready:

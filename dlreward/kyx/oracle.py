@@ -168,7 +168,7 @@ def _transitions(
     (a model monitor's program)."""
     if not paths:
         return []
-    found = []
+    found: list = []
     for attempt in range(4 * MAX_CANDIDATES):
         if len(found) >= MAX_CANDIDATES // 2:
             break

@@ -44,7 +44,7 @@ def branches(program) -> list:
     TooManyBranches beyond MAX_BRANCHES paths rather than dropping any."""
     kind = type(program)
     if kind is dl.Compose:
-        paths = [[]]
+        paths: list[list] = [[]]
         for statement in dl.statements(program):
             paths = [a + b for a in paths for b in branches(statement)]
             _within_limit(paths)
@@ -119,7 +119,7 @@ def explain(
         except TooManyBranches:
             return f"more than {MAX_BRANCHES} branches"
     target = {x: Fraction(post[x]) for x in frame if x in post}
-    reasons = []
+    reasons: list[str] = []
     for number, path in enumerate(paths, 1):
         reason = None
         if _needs_symbolic(path, post):

@@ -34,6 +34,7 @@ variables `xpost` and constants; `monitor_text.mx_source` prints it in KeYmaera 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -73,9 +74,9 @@ MONITOR_KINDS: dict = {}
 @dataclass(frozen=True)
 class Synthesis:
     resolved: Resolved
-    controller: object  # the monitored program (its ODEs run for duration 0)
+    controller: ast.Node  # the monitored program (its ODEs run for duration 0)
     bound: tuple  # the frame: x = xpost for each of these variables
-    monitor: object  # the quantifier-free controller monitor
+    monitor: ast.Formula  # the quantifier-free controller monitor
     origin: str  # how the monitored program was found
     eliminated_by_z3: int = 0
     kind: str = MODELPLEX
@@ -153,12 +154,12 @@ class _Errors:
 
 @dataclass(frozen=True)
 class Found:
-    program: object
+    program: ast.Node
     frame: tuple
-    post: object  # None: the frame equalities
+    post: ast.Node | None  # None: the frame equalities
     origin: str
     kind: str
-    assumptions: object
+    assumptions: ast.Node | None
     notes: tuple = ()  # what the user should know about how the program was read
 
 
@@ -190,7 +191,7 @@ def find_controller(
         program = goal.program
         while isinstance(goal.post, dl.Modality) and goal.post.kind == "diamond":
             goal = goal.post  # <α><β>P is <α; β>P
-            program = dl.Compose(program, goal.program, program.span)
+            program = dl.Compose(program, goal.program, getattr(program, "span", None))
         if kind == CONTROLLER:
             _no_plant_in_specification(program, entry)
         _no_modality_in(
@@ -224,7 +225,7 @@ def find_controller(
             if loop is None:
                 raise error_at(
                     "--reduced needs the problem A -> [{ctrl; plant}*]S: this program has no loop",
-                    goal.program.span,
+                    getattr(goal.program, "span", None),
                     entry.source,
                 )
             ctrl = _reduced_controller(loop, resolved)
@@ -279,7 +280,7 @@ class _Chain:
     dL reads it, `[α; ?A; β; ?B; γ]S`: `last` is the innermost modality, `before` the programs
     and tests before it, `initial` the implications' premises A, B on the way."""
 
-    last: object
+    last: dl.Modality
     before: list
     initial: list
 
@@ -295,7 +296,8 @@ def _modality_chain(goal, entry) -> _Chain:
     place is refused at that modality: monitoring α alone would monitor the wrong program."""
     before, initial = [], []
     while _the_loop(goal.program, entry)[0] is None:
-        inner, premises, quantified = goal.post, None, ()
+        inner, premises = goal.post, None
+        quantified: tuple[tuple[str, ast.Span | None], ...] = ()
         if goal.kind == "box":
             inner, premises, quantified = _premises(goal.post)
         if not isinstance(inner, dl.Modality):
@@ -499,9 +501,10 @@ def _frame_of(post) -> tuple:
     for part in flat_parts(ast.And, post):
         if not isinstance(part, ast.Compare) or part.op != "=":
             return ()
-        sides = (part.left, part.right)
-        if not all(isinstance(s, ast.Var) for s in sides):
+        left, right = part.left, part.right
+        if not (isinstance(left, ast.Var) and isinstance(right, ast.Var)):
             return ()
+        sides = (left, right)
         pre = [s for s in sides if not s.post]
         posts = [s for s in sides if s.post]
         if len(pre) != 1 or len(posts) != 1 or pre[0].name != posts[0].name:
@@ -835,7 +838,7 @@ def substitute(formula, variable: str, value):
 
 # ------------------------------------------------------------------------ quantifiers
 
-_NONE = frozenset()
+_NONE: frozenset[str] = frozenset()
 
 
 class _Free(Walker):
@@ -1083,7 +1086,9 @@ def _gauss(inside: list, variable: str, span):
         flat = [normal_compare(f) or f for f in flat]
         return simplify(ast.Or((solved, _conjunction(flat + [inner])))), remaining
 
-    jobs = [(_Exists(variable, _conjunction(rest), span), None)] if rest else []
+    jobs: list[tuple[object, object]] = (
+        [(_Exists(variable, _conjunction(rest), span), None)] if rest else []
+    )
     return Descend(jobs, degenerate)
 
 
@@ -1191,7 +1196,7 @@ class _Z3Elimination(Walker):
     LEAVES = (ast.Compare, ast.Truth, dl.Modality)
     SHARED = False
 
-    def __init__(self, resolved: Resolved, error, assumptions: list):
+    def __init__(self, resolved: Resolved, error, assumptions: Sequence):
         self.resolved, self.error, self.assumptions = resolved, error, assumptions
         self.count = 0
 
@@ -1221,7 +1226,7 @@ class _Z3Elimination(Walker):
     walk_Iff = walk_Implies
 
 
-def z3_eliminate(formula, resolved: Resolved, error, assumptions: list = ()) -> tuple:
+def z3_eliminate(formula, resolved: Resolved, error, assumptions: Sequence = ()) -> tuple:
     """Each remaining quantifier replaced by what z3's quantifier elimination (the `qe`
     tactic, deterministic) makes of it, made readable (`readable`); the rest of the formula
     is left as written. (formula, the number of quantifiers eliminated)."""
@@ -1230,7 +1235,7 @@ def z3_eliminate(formula, resolved: Resolved, error, assumptions: list = ()) -> 
     return formula, walker.count
 
 
-def _qe(quantified, resolved: Resolved, error, assumptions: list):
+def _qe(quantified, resolved: Resolved, error, assumptions: Sequence):
     import z3  # a native library: loaded only where a query is made
 
     names: dict = {}
@@ -1269,7 +1274,7 @@ def _qe(quantified, resolved: Resolved, error, assumptions: list):
 # ------------------------------------------------------------------ readable QE output
 
 
-def readable(formula, parameters: dict, assumptions: list = ()):
+def readable(formula, parameters: dict, assumptions: Sequence = ()):
     """What z3 returns, as a reader writes it: every comparison over polynomials in normal
     form with positive coefficients on both sides (`A() + B() >= 0`, not `(-1) * B() + (-1) *
     A() <= 0`), negated comparisons flipped, and, in disjunctive normal form, no disjunct that
@@ -1288,7 +1293,7 @@ PRUNE_LIMIT = 64  # disjuncts or conjuncts the pruning asks z3 about
 PRUNE_RLIMIT = 2_000_000
 
 
-def _prune(formula, parameters: dict, assumptions: list):
+def _prune(formula, parameters: dict, assumptions: Sequence):
     import z3  # a native library: loaded only where a query is made
 
     disjuncts = flat_parts(ast.Or, formula)
@@ -1325,7 +1330,7 @@ def _prune(formula, parameters: dict, assumptions: list):
     return simplify(kept[0] if len(kept) == 1 else ast.Or(tuple(kept)))
 
 
-def prune_unsatisfiable(formula, parameters: dict, assumptions: list, limit: int = PRUNE_LIMIT):
+def prune_unsatisfiable(formula, parameters: dict, assumptions: Sequence, limit: int = PRUNE_LIMIT):
     """`formula` without the disjuncts (at any depth) that cannot hold together with the
     conjuncts around them and the constant assumptions (z3 says unsat, within a deterministic
     work limit; at most `limit` questions, then the rest is kept as it is)."""
@@ -1485,7 +1490,7 @@ def _fold_binary(node: ast.BinOp):
             "+": left + right,
             "-": left - right,
             "*": left * right,
-            "/": left / right if right else None,
+            "/": left / right,  # right != 0: returned above
         }[node.op]
         return number(result)
     if node.op == "+" and right == 0 or node.op == "-" and right == 0:

@@ -328,6 +328,7 @@ def _syntax_problem(error: lark.exceptions.UnexpectedInput, text: str) -> tuple:
     """(reason, start, end) of a Lark syntax error in `text`."""
     if isinstance(error, lark.exceptions.UnexpectedCharacters):
         start = error.pos_in_stream
+        assert start is not None  # the lexer says where it stopped
         name = _BARE_NAME.match(text, start)
         if name:  # `position` for `s0.position`, or `__import__`
             return (
@@ -340,7 +341,8 @@ def _syntax_problem(error: lark.exceptions.UnexpectedInput, text: str) -> tuple:
             start,
             start + 1,
         )
-    token = error.token  # UnexpectedToken: LALR raises no UnexpectedEOF
+    assert isinstance(error, lark.exceptions.UnexpectedToken)  # LALR raises no UnexpectedEOF
+    token = error.token
     accepted = error.accepts or error.expected
     if "NUMBER" in accepted:
         expected = _OPERAND
@@ -368,7 +370,7 @@ def _argument_error(
     the mapping file where its text is known, else in the expression."""
     reason = f"argument {argument!r}: {error.reason}"
     offsets = file_text and _expression_offsets(file_text, argument, error.text)
-    if offsets:
+    if file_text and offsets:
         return _positioned(reason, source, file_text, offsets[error.start], offsets[error.end])
     return _positioned(reason, source, error.text, error.start, error.end)
 
@@ -411,4 +413,6 @@ def _json_members(text: str, position: int):
 
 
 def _after_space(text: str, position: int) -> int:
-    return _JSON_SPACE.match(text, position).end()
+    match = _JSON_SPACE.match(text, position)
+    assert match is not None  # the pattern matches the empty string too
+    return match.end()

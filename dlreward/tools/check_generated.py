@@ -100,7 +100,7 @@ def kind_of_difference(output: Output, committed: str) -> str:
     old = toolchain.without_header_line(committed)
     if fresh == old:
         return "header"
-    if output.model.suffix in KYX_SUFFIXES:
+    if output.model is not None and output.model.suffix in KYX_SUFFIXES:
         return "synthesised monitor"
     if output.role == "sign test" and (
         _blank(fresh, _is_solver_line) == _blank(old, _is_solver_line)

@@ -202,7 +202,7 @@ def corpus_files(root: Path) -> list:
 
 
 def totals(rows: list) -> dict:
-    files = {}
+    files: dict[str, list] = {}
     for row in rows:
         files.setdefault(row.file, []).append(row)
     negative = [f for f in files if NEGATIVE in f and not f.endswith(ACCEPTED_NEGATIVE)]

@@ -33,7 +33,7 @@ import random
 import re
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
@@ -402,7 +402,7 @@ def _disjuncts(formula) -> list:
     if isinstance(formula, ast.Or):
         return [d for p in formula.parts for d in _disjuncts(p)]
     if isinstance(formula, ast.And):
-        result = [[]]
+        result: list[list] = [[]]
         for part in formula.parts:
             result = [r + [d] for r in result for d in _disjuncts(part)]
             if len(result) > 4096:
@@ -433,7 +433,7 @@ class Outcome:
     outside_mismatches: int = 0
     undefined: int = 0  # a term of either formula has no value
     accepted: int = 0  # of the compared states, how many both monitors accept
-    examples: list = None
+    examples: list = field(default_factory=list)
     solver_states: int = 0  # states z3 found (each with 20 neighbours)
     equivalent: str = ""  # what z3 says of `ours <-> expected` over the reals
     seconds: float = 0.0
@@ -441,7 +441,9 @@ class Outcome:
 
 
 def _names(formulas) -> tuple:
-    pre, post, constants = [], [], []
+    pre: list[str] = []
+    post: list[str] = []
+    constants: list[str] = []
     for formula in formulas:
         for node in walk(formula):
             if isinstance(node, ast.Var):
@@ -567,7 +569,8 @@ def _constant_pool(
 ) -> list:
     """Values of the free constants, drawn from the grid, most of them inside the constant
     assumptions (where KeYmaera X's Opt. 1 may have simplified), a tenth anywhere."""
-    inside, outside = [], []
+    inside: list = []
+    outside: list = []
     derived = []  # (constant, term): an assumption `c = θ`, θ over the other constants
     for assumption in assumptions:
         if isinstance(assumption, ast.Compare) and assumption.op == "=":
