@@ -18,7 +18,7 @@ are scored alike.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 from gymnasium.vector import SyncVectorEnv
@@ -76,7 +76,7 @@ def _reward_options(kind: str, config: TrainConfig) -> dict:
 
 def _make_base_env(config: TrainConfig, module=None, mapping=None) -> gym.Env:
     """LongiControl (the config's id), behind the monitor's shield if `config.shield`."""
-    options = (
+    options: dict[str, Any] = (
         {} if config.max_episode_steps is None else {"max_episode_steps": config.max_episode_steps}
     )
     env = gym.make(config.env_id, **options)
@@ -89,6 +89,7 @@ def make_env(config: TrainConfig) -> gym.Env:
     """The agent's training environment: LongiControl, the monitor record, the agent's reward."""
     agent = AGENTS[config.agent]
     module = load_reward_module(config.model)
+    assert config.mapping is not None  # a resolved config names the agent's mapping
     mapping = load_mapping(config.mapping)
     env = RecordMonitor(_make_base_env(config, module, mapping), module, mapping)
     if agent.reward is not None:
@@ -104,6 +105,7 @@ def make_vector_env(config: TrainConfig, num_envs: int):
     wrapped by the vector wrappers (the generated `*_batch` functions)."""
     agent = AGENTS[config.agent]
     module = load_reward_module(config.model)
+    assert config.mapping is not None  # a resolved config names the agent's mapping
     mapping = load_mapping(config.mapping)
     envs = VectorRecordMonitor(
         SyncVectorEnv([lambda: _make_base_env(config, module, mapping)] * num_envs), module, mapping

@@ -32,6 +32,7 @@ import typing
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from dlreward.experiments.agents import AGENTS
 
@@ -201,7 +202,7 @@ class TrainConfig:
         return data
 
     @classmethod
-    def from_json(cls, data: dict) -> TrainConfig:
+    def from_json(cls, data: dict[str, Any]) -> TrainConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -219,14 +220,14 @@ ALGORITHMS = ("sac-v1", "sac")
 WARMUP_ACTIONS = ("forward", "symmetric")
 PROTOCOL_FIELDS = ("algorithm", "warmup_actions", "epoch_reset", "epochs_after_warmup")
 # The paper's algorithm and protocol (its public training code), the default of `--library jax`
-PAPER_PROTOCOL = {
+PAPER_PROTOCOL: dict[str, Any] = {
     "algorithm": "sac-v1",
     "warmup_actions": "forward",
     "epoch_reset": True,
     "epochs_after_warmup": True,
 }
 # What sb3 and sbx do, and what every run folder written before these fields were trained with
-LEGACY_PROTOCOL = {
+LEGACY_PROTOCOL: dict[str, Any] = {
     "algorithm": "sac",
     "warmup_actions": "symmetric",
     "epoch_reset": False,
@@ -279,6 +280,7 @@ def _resolved_protocol(config: TrainConfig) -> TrainConfig:
 
 def protocol_text(config: TrainConfig) -> str:
     """The algorithm and protocol of a resolved config in words (report captions)."""
+    assert config.algorithm is not None  # a resolved config
     algorithm = {
         "sac-v1": "sac-v1 (the paper's SAC: state-value network and target V)",
         "sac": "sac (stable-baselines3's SAC: twin Q with target Q)",

@@ -45,6 +45,7 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -101,7 +102,9 @@ def run_episodes(policy: Callable, envs, seed: int) -> list:
     observations, _ = envs.reset(seed=[seed + i for i in range(count)])
     finished = np.zeros(count, dtype=bool)
     terminated_at_end = np.zeros(count, dtype=bool)
-    records = [{key: [] for key in STEP_KEYS + ("reward",)} for _ in range(count)]
+    records: list[dict[str, list]] = [
+        {key: [] for key in STEP_KEYS + ("reward",)} for _ in range(count)
+    ]
     while not finished.all():
         observations, rewards, terminations, truncations, infos = envs.step(policy(observations))
         keys = STEP_KEYS + tuple(key for key in OPTIONAL_STEP_KEYS if key in infos)
@@ -112,9 +115,11 @@ def run_episodes(policy: Callable, envs, seed: int) -> list:
         terminated_at_end |= terminations & ~finished
         finished |= terminations | truncations
     episodes = []
-    for row in range(count):
-        steps = {key: np.asarray(values) for key, values in records[row].items()}
-        episodes.append(Episode(float(steps["reward"].sum()), bool(terminated_at_end[row]), steps))
+    for index in range(count):
+        steps = {key: np.asarray(values) for key, values in records[index].items()}
+        episodes.append(
+            Episode(float(steps["reward"].sum()), bool(terminated_at_end[index]), steps)
+        )
     return episodes
 
 
@@ -149,7 +154,7 @@ def episode_metrics(episode: Episode) -> dict:
 def aggregate(rows: list) -> dict:
     """Mean of every metric over `rows` (the maximum for `MAXIMUM_METRICS`), plus the standard
     deviation of the returns."""
-    result = {}
+    result: dict[str, float | None] = {}
     for key in rows[0]:
         values = [row[key] for row in rows if row[key] is not None]
         if not values:
@@ -166,7 +171,7 @@ def aggregate(rows: list) -> dict:
 
 def violation_atoms(episodes: list) -> dict:
     """How often each atom decided a violated monitor (the atom to blame), over all episodes."""
-    counts = Counter()
+    counts: Counter[object] = Counter()
     for episode in episodes:
         violated = ~episode.steps["monitor_verdict"].astype(bool)
         counts.update(episode.steps["monitor_atom_text"][violated].tolist())
@@ -486,7 +491,7 @@ def evaluate_runs(
     runs = find_runs(paths)
     out = Path(out if out is not None else paths[0])
     out.mkdir(parents=True, exist_ok=True)
-    results = []
+    results: list[dict] = []
     for run in runs:
         result = evaluate_run(
             run,
@@ -519,7 +524,9 @@ def evaluate_runs(
     ]
     write_rows(per_run, out / "evaluation.csv")
     # grouped by the folders as they are now (a recorded name may not exist yet: publish)
-    here = [result | {"run": str(run)} for run, result in zip(runs, results, strict=True)]
+    here: list[dict[str, Any]] = [
+        found | {"run": str(run)} for run, found in zip(runs, results, strict=True)
+    ]
     _write_summary(summarize_runs(here), out, "evaluation_summary")
     best = [r["best"] | {"run": r["run"]} for r in here if "best" in r]
     if best:

@@ -296,7 +296,9 @@ class Study:
         return {group.agent: group for group in self.groups}
 
     def values(self, agent: str, statistic: str, censor: bool = True) -> list:
-        group = self.by_agent()[agent]
+        groups = self.by_agent()
+        assert groups is not None  # asked of a study with one group per agent
+        group = groups[agent]
         return [
             censored(run, self.found[run], statistic) if censor else self.found[run][statistic]
             for run in group.runs
@@ -370,9 +372,11 @@ def judge(study: Study, claim: Claim) -> Judgement:
             for other in claim.others
         ]
         near = closest(comparisons)
+        assert near is not None  # a claim compares its subject with at least one other
         other = next(a for a in claim.others if AGENTS[a].label == near.other)
         result = f"{described(subject)}; closest: {described(other)}"
     near = closest(comparisons)
+    assert near is not None  # a claim compares its subject with at least one other
     p = intersection_p_value(comparisons)
     extra = "" if len(comparisons) == 1 else f", the largest of {len(comparisons)}"
     result += f"; difference {near.difference:.1f}, 95% bootstrap [{near.low:.1f}, {near.high:.1f}]"

@@ -64,6 +64,7 @@ from dlreward.experiments.jax_networks import (
     deterministic_action,
     sample_action,
 )
+from dlreward.mappings import VariableMapping
 
 # `--algorithm` -> its module: `init_learner(key, hyper, hidden) -> learner` and
 # `update(learner, batch, key, hyper) -> learner` (one gradient step of every network).
@@ -78,21 +79,26 @@ class AgentReward(NamedTuple):
     wrappers compute with the numba module): `kind` None (the baseline reward (2)),
     "logical_constraint" (Def. 3) or "potential_shaping" (Example 5)."""
 
-    kind: object
-    reward: Callable  # LCR_checked / PBRS_potential_checked of the module
+    kind: str | None
+    reward: Callable | None  # LCR_checked / PBRS_potential_checked of the module; None: baseline
     verdict: Callable  # the recorded monitor's verdict_checked
     arguments: tuple  # the reward monitor's arguments
     record_arguments: tuple
-    mapping: object  # the agent's VariableMapping
+    mapping: VariableMapping  # the agent's
     gamma: float
     weight_safe: float
+
+    def compiled_reward(self) -> Callable:
+        """The module's reward function (an agent with a `kind`: the baseline has none)."""
+        assert self.reward is not None
+        return self.reward
 
     def start_potential(self, env: LongiControlJax, car: CarState):
         """Φ of the reset state's (s0, s1 = s0) (the Gymnasium wrapper's convention)."""
         if self.kind != "potential_shaping":
             return jnp.zeros(())
         keys = env.state_keys(car)
-        return self.reward(*self.mapping.values(self.arguments, keys, keys))[0]
+        return self.compiled_reward()(*self.mapping.values(self.arguments, keys, keys))[0]
 
     def __call__(self, step, previous_potential) -> tuple:
         """(reward, Φ(s') for the next step, verdict, valid) of one transition."""
@@ -104,9 +110,9 @@ class AgentReward(NamedTuple):
         values = self.mapping.values(self.arguments, step.s0, step.s1)
         if self.kind == "logical_constraint":
             goal = step.baseline_reward + self.weight_safe * step.reward_safe
-            reward, valid = self.reward(*values, goal)
+            reward, valid = self.compiled_reward()(*values, goal)
             return reward, previous_potential, verdict, valid & verdict_valid
-        potential, valid = self.reward(*values)
+        potential, valid = self.compiled_reward()(*values)
         potential = jnp.where(step.terminated, 0.0, potential)
         reward = step.baseline_reward + self.gamma * potential - previous_potential
         return reward, potential, verdict, valid & verdict_valid
@@ -115,7 +121,7 @@ class AgentReward(NamedTuple):
 # --- the loop -------------------------------------------------------------------------------------
 # The field order is the order of a checkpoint's leaves (`jax_train._flat`): never reorder.
 class Carry(NamedTuple):
-    learner: tuple  # the algorithm's (`jax_sac_v1.SacV1Learner`, `jax_sac_sb3.Sb3SacLearner`)
+    learner: jax_sac_v1.SacV1Learner | jax_sac_sb3.Sb3SacLearner  # the algorithm's
     buffer: dict  # obs, action, reward, next_obs, terminated: arrays of buffer_size rows
     stored: jnp.ndarray  # transitions stored so far (the buffer holds min(stored, size))
     car: CarState

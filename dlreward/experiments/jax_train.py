@@ -23,7 +23,7 @@ import functools
 import shutil
 from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -79,6 +79,7 @@ def agent_reward(config: TrainConfig) -> AgentReward:
     """The agent's reward and recorded monitor from the model compiled for JAX."""
     module = dlreward.load(config.model, target="jax")
     agent = AGENTS[config.agent]
+    assert config.mapping is not None  # a resolved config names the agent's mapping
     mapping = load_mapping(config.mapping)
     if agent.reward is None:
         monitor = next(iter(module.MONITORS))
@@ -110,6 +111,9 @@ def hyper_of(config: TrainConfig) -> Hyper:
     buffer gets min(buffer_size, N) rows: the same samples as a buffer of buffer_size (nothing is
     overwritten either way) in less memory (10^6 rows are 76 MB, in the checkpoint too)."""
     rows = min(int(config.buffer_size), int(config.steps))
+    # a resolved config: the agent's learning rate, the library's algorithm and warm-up
+    assert config.learning_rate is not None
+    assert config.algorithm is not None and config.warmup_actions is not None
     return Hyper(
         float(config.learning_rate),
         float(config.gamma),
@@ -242,14 +246,15 @@ def train_sessions(sessions: list, log) -> list:
                     "wall_seconds": round(session.clock.elapsed(), 3),
                 }
                 session.append_row(row)
-                if bests[i] is None or row["eval_return"] > bests[i]["eval_return"]:
-                    bests[i] = {name: row[name] for name in ("epoch", "step", "eval_return")}
+                best = bests[i]
+                if best is None or row["eval_return"] > best["eval_return"]:
+                    best = bests[i] = {name: row[name] for name in ("epoch", "step", "eval_return")}
                     save_actor(
                         own(carry, i).learner.networks.actor,
                         session.run / BEST_MODEL_FILE,
                         config,
                         step,
-                        **bests[i],
+                        **best,
                     )
         if config.checkpoints_at(step) or step == config.steps:
             for i, session in enumerate(sessions):
@@ -315,7 +320,7 @@ def load_state(template: Carry, path: Path) -> Carry:
     with np.load(path) as saved:
         leaves = [saved[f"leaf{i:04d}"] for i in range(len(saved.files))]
     templates, structure = jax.tree_util.tree_flatten(template)
-    if structure.num_leaves != len(leaves):
+    if structure.num_leaves != len(leaves):  # type: ignore[attr-defined]  # jaxlib's, untyped
         raise ExperimentError(f"{path} does not match this run's configuration")
     return jax.tree_util.tree_unflatten(
         structure,
@@ -338,14 +343,14 @@ def save_actor(actor: dict, path: Path, config: TrainConfig, steps: int, **best)
     """The actor after `steps` steps as a policy file; `best`: the epoch, step and eval_return
     of the evaluation that made it the best model."""
     leaves, _ = jax.tree_util.tree_flatten(jax.tree_util.tree_map(np.asarray, actor))
-    np.savez(
-        path,
-        num_timesteps=np.int64(steps),
-        activation=config.activation,
-        hidden=np.array(config.hidden_layers),
+    arrays: dict[str, Any] = {
+        "num_timesteps": np.int64(steps),
+        "activation": config.activation,
+        "hidden": np.array(config.hidden_layers),
         **{f"best_{name}": np.asarray(value) for name, value in best.items()},
         **{f"leaf{i:04d}": leaf for i, leaf in enumerate(leaves)},
-    )
+    }
+    np.savez(path, **arrays)
 
 
 def read_best(path: Path) -> dict | None:
@@ -372,7 +377,8 @@ class JaxPolicy:
             leaves = [saved[name] for name in sorted(saved.files) if name.startswith("leaf")]
         self.best = read_best(path)
         # the actor's structure (the same for both algorithms; the values are the file's)
-        template = init_actor(*jax.random.split(jax.random.PRNGKey(0), 3), hidden, xavier_dense)
+        trunk_key, mean_key, log_std_key = jax.random.split(jax.random.PRNGKey(0), 3)
+        template = init_actor(trunk_key, mean_key, log_std_key, hidden, xavier_dense)
         structure = jax.tree_util.tree_structure(template)
         self.actor = jax.tree_util.tree_unflatten(structure, [jnp.asarray(x) for x in leaves])
         self._act = jax.jit(

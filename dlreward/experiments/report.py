@@ -40,6 +40,7 @@ import math
 import textwrap
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -59,6 +60,9 @@ from dlreward.experiments.findings import PAPER_LEVELS, REACHED
 from dlreward.experiments.groups import differing_settings, group_runs, plural
 from dlreward.experiments.intervals import bootstrap_curve, bootstrap_mean
 
+if TYPE_CHECKING:  # matplotlib is loaded where a figure is drawn
+    from matplotlib.artist import Artist
+
 POSITION_GRID = np.linspace(0.0, 1000.0, 1001)  # m, for averaging runs over position
 NEVER_MOVES_M = 1.0  # a car whose trajectory stays within this of the start never moves
 # (key, column title, format); every number but the counts is "mean [95% interval]"
@@ -76,8 +80,8 @@ TABLE_COLUMNS = (
     ("epochs_until_convergence", "epochs until convergence", "{:.0f}"),
     ("final_smoothed_return", "final smoothed eval return", "{:.1f}"),
 )
-SEED_LINE = {"linewidth": 0.7, "alpha": 0.45}
-MEAN_LINE = {"linewidth": 2.0}
+SEED_LINE: dict[str, Any] = {"linewidth": 0.7, "alpha": 0.45}  # matplotlib line options
+MEAN_LINE: dict[str, Any] = {"linewidth": 2.0}
 BAND_ALPHA = 0.15
 CAPTION_FONT = 7.5
 PAPER_SPAN_COLOR = "#f2e3b3"
@@ -238,7 +242,7 @@ def _mark_warmup_and_paper(axes, configs: list, offset, last_epoch: float) -> li
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = []
+    handles: list[Artist] = []
     warmup = _warmup_epochs(configs)
     if warmup:
         axes.axvspan(0, warmup, color="0.6", alpha=0.25, linewidth=0)
@@ -294,7 +298,7 @@ def _seed_legend(most_seeds: int) -> list:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [Line2D([], [], color="0.3", label="thin: each seed", **SEED_LINE)]
+    handles: list[Artist] = [Line2D([], [], color="0.3", label="thin: each seed", **SEED_LINE)]
     if most_seeds > 1:
         handles.append(
             Patch(color="0.3", alpha=BAND_ALPHA, label="band: " + _band_name(most_seeds))
@@ -494,7 +498,7 @@ def _training_columns(group, smoothing: float, band: float) -> dict:
             epochs_until_convergence(metrics["epoch"], metrics["eval_return"], smoothing, band)
         )
         finals.append(exponential_moving_average(metrics["eval_return"], smoothing)[-1])
-    columns = {}
+    columns: dict[str, object] = {}
     converged = [epoch for epoch in convergence if epoch is not None]
     estimate = bootstrap_mean(converged)
     if not convergence:
@@ -502,6 +506,7 @@ def _training_columns(group, smoothing: float, band: float) -> dict:
     elif not converged:
         columns["epochs_until_convergence_text"] = "not converged"
     else:
+        assert estimate is not None  # of a non-empty sample
         columns.update(
             epochs_until_convergence=estimate.mean,
             epochs_until_convergence_low=estimate.low,

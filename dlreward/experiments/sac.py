@@ -31,12 +31,12 @@ def sac_class(library: str):
         return SAC
     if library == "sbx":
         try:
-            from sbx import SAC
+            from sbx import SAC as SbxSAC
         except ImportError:
             raise ExperimentError(
                 "library sbx needs the sbx-rl package: pip install -e '.[train,jax]'"
             ) from None
-        return SAC
+        return SbxSAC
     raise ExperimentError(f"unknown library {library!r}; choose one of {', '.join(LIBRARIES)}")
 
 

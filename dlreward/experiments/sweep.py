@@ -51,7 +51,8 @@ def sweep_jobs(base: TrainConfig, agents, seeds, out: Path) -> list:
 def together(jobs: list, seeds_together: int) -> list:
     """The jobs as lists of up to `seeds_together` runs of one agent each (one process each),
     in the order of each list's first run."""
-    grouped, open_group = [], {}
+    grouped: list[list] = []
+    open_group: dict[str, list] = {}
     for config, run in jobs:
         group = open_group.get(config.agent)
         if group is None or len(group) == seeds_together:

@@ -72,7 +72,8 @@ def longicontrol_goal_reward(env) -> Callable:
     `baseline_reward + weight_safe * r_safe` (works on floats and on stacked arrays)."""
     try:
         if isinstance(env, (gym.vector.VectorEnv, VectorWrapper)):
-            weights = env.unwrapped.get_attr("weights")[0]
+            # the sync and async vector envs have get_attr; gymnasium's VectorEnv declares none
+            weights = env.unwrapped.get_attr("weights")[0]  # type: ignore[attr-defined]
         else:
             weights = env.get_wrapper_attr("weights")
     except AttributeError:
