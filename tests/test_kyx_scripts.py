@@ -10,7 +10,7 @@ import pytest
 
 from dlreward.compiler.language.show import show
 from dlreward.kyx import parse_archive, resolve_entry
-from dlreward.tools.corpus import run_file, summary_text, totals
+from dlreward.tools.corpus import Row, markdown, run_file, summary_text, totals
 from dlreward.tools.differential import Case, expected_text, reference_formula
 
 SCALA = """
@@ -80,3 +80,14 @@ def test_the_corpus_run_reports_each_entry_and_the_totals(tmp_path: Path):
         entries=1, synthesised=1, compiled=1, passed=0, vacuous=0, failed=0
     )
     assert "loop" in summary_text(summary)
+
+
+def test_the_corpus_table_says_what_a_passed_sign_test_did_not_test():
+    vacuous = Row("a.kyx", "A", "loop", True, True, True, "passed", "false", sign_seconds=3.0)
+    vacuous.notes.append("the monitor is false: its sign test tests nothing")
+    refused = Row("b.kyx", "B", "loop", True, refusal="b.kyx:2:3: error: x | y")
+    broken = Row("c.kyx", "C", "loop", True, traceback=True, notes=["Traceback\n  line 1"])
+    table = markdown([vacuous, refused, broken], {}).splitlines()
+    assert table[2].endswith("| passed (3 s) | the monitor is false: its sign test tests nothing |")
+    assert table[3].endswith("| b.kyx:2:3: error: x \\| y |")
+    assert table[4].endswith("| a Python traceback |")

@@ -235,12 +235,14 @@ def totals(rows: list) -> dict:
 
 def markdown(rows: list, summary: dict) -> str:
     lines = [
-        "| file | entry | shape | parsed | synthesised | compiled | sign test | refusal |",
+        "| file | entry | shape | parsed | synthesised | compiled | sign test | refusal or note |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         mark = {True: "yes", False: ""}
-        refusal = row.refusal.replace("|", "\\|")
+        # a refusal, or what a passed sign test did not test (a true/false monitor)
+        note = "a Python traceback" if row.traceback else "; ".join(row.notes)
+        refusal = (row.refusal or note).replace("\n", " ").replace("|", "\\|")
         lines.append(
             f"| {row.file} | {row.entry.replace('|', '/')} | {row.shape} | "
             f"{mark[row.parsed]} | {mark[row.synthesised]} | {mark[row.compiled]} | "
