@@ -58,13 +58,14 @@ def interpreting_loader(context: dict):
     def address(pointer) -> int:
         return pointer if isinstance(pointer, int) else ctypes.addressof(pointer)
 
-    def array(at: int, dtype, rows: int):
+    def array(at: int | None, dtype, rows: int):
         if rows == 0:
             return numpy.empty(0, dtype=dtype)
+        assert at is not None  # a NULL pointer only where there are no rows
         buffer = (ctypes.c_char * (rows * numpy.dtype(dtype).itemsize)).from_address(at)
         return numpy.frombuffer(buffer, dtype=dtype)
 
-    def pointer_at(base: int, k: int) -> int:
+    def pointer_at(base: int, k: int) -> int | None:
         return ctypes.c_void_p.from_address(base + 8 * k).value
 
     def kernel_of(symbol: str):

@@ -74,12 +74,22 @@ import itertools
 import math
 import struct
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, ClassVar
 
 from ...language import ast
 from ...language.functions import FUNCTIONS, hidden_operands
 from ...language.terms import rational_exponent
-from ...language.traversal import UnknownNode, children, distinct_atoms, fold, walk, walk_all
+from ...language.traversal import (
+    UnknownNode,
+    Walker,
+    children,
+    distinct_atoms,
+    fold,
+    walk,
+    walk_all,
+)
 from ..python_printer import Condition
 
 WIDTH = 4  # rows per vector: <4 x double> (AVX2), the default for small monitors
@@ -164,7 +174,7 @@ class Lowering:
         self.checked = checked  # term and Scaled nodes (structural) that enter the checksum
         self.term_memo: dict = {}  # id(node) -> value, for `fold`
         self.summed: set = set()  # values already in the checksum
-        self.chains = [None] * CHECK_CHAINS
+        self.chains: list[int | None] = [None] * CHECK_CHAINS
         self.next_chain = itertools.cycle(range(CHECK_CHAINS))
 
     # -- the checksum
@@ -348,9 +358,11 @@ class Lowering:
 # --------------------------------------------------------------------- walks
 
 
-class _Condition(Condition):
-    """`python_printer.Condition`'s walk with each rule an LLVM operation instead of text:
-    comparisons, ∧, ∨, ¬, →, ↔, true, false."""
+class _Condition(Walker[int]):
+    """`python_printer.Condition`'s walk with each rule an LLVM operation (a value id) instead
+    of text: comparisons, ∧, ∨, ¬, →, ↔, true, false."""
+
+    LEAVES = Condition.LEAVES  # a comparison lowers its own terms
 
     def __init__(self, lowering: Lowering, environment: dict) -> None:
         self.lowering, self.environment = lowering, environment
@@ -408,6 +420,7 @@ class _Walk:
 
     STEPS = ("kids", "key", "leaf", "combine", "finish")
     WHAT = "a tree"  # what the walk reads, for the refusal
+    _rules: ClassVar[dict[str, dict[str, Callable[..., Any]]]]  # step -> type name -> rule
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -476,7 +489,7 @@ class _Walk:
                 yield key
             results[role] = memo[root] = self.leaf(root)
             return
-        stack = [[root, self.kids(root), 0, None]]
+        stack: list[list[Any]] = [[root, self.kids(root), 0, None]]  # node, kids, next, acc
         while stack:
             frame = stack[-1]
             node, kids, index, accumulator = frame
@@ -741,8 +754,10 @@ def lower_outputs(compiled, monitor: str | None, tree, wanted: list) -> LoweredF
     walks = {kind: walk(lowering) for kind, walk in _WALKS.items()}
     results: dict = {}
     generators = [walks[kind].stream(root, results, role) for role, kind, root in wanted]
-    generators.append(_remaining(lowering, walks["q"], atoms, tree))
-    heap = []
+    q = walks["q"]
+    assert isinstance(q, _Q)
+    generators.append(_remaining(lowering, q, atoms, tree))
+    heap: list[tuple[int, int]] = []  # (atom id a stream waits for, the stream)
     for index, generator in enumerate(generators):
         key = next(generator, None)
         if key is not None:
@@ -947,7 +962,9 @@ class _IR:
             last_use[value] = final
         # linear scan: a value defined in chunk c and read in a later one takes a slot that
         # no value live in chunk c holds
-        slots, free, busy = {}, [], []  # busy: (last chunk, slot)
+        slots: dict[int, int] = {}  # value -> slot
+        free: list[int] = []
+        busy: list[tuple[int, int]] = []  # (last chunk, slot)
         count = 0
         for index, piece in enumerate(chunks):
             while busy and busy[0][0] < index:
@@ -1481,7 +1498,7 @@ class CompiledKernel:
     """One kernel in memory: its symbol in the shared engine and a ctypes entry point."""
 
     name: str
-    function: object
+    function: Callable[..., int]
     timings: dict
     statistics: dict
 
