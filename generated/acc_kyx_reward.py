@@ -16,6 +16,7 @@ Monitor ctrl(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -53,11 +54,16 @@ ctrl_ATOMS = ('vf >= 0', 'xfpost = xf', 'vfpost = vf', 'xlpost = xl', 'tpost = 0
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -73,7 +79,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -156,7 +162,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -164,19 +170,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t0 = vf
@@ -196,7 +202,7 @@ def _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 
     return (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Verdict, value and finiteness checksum of ctrl."""
     (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c = _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
@@ -209,13 +215,13 @@ def _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost,
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _ctrl_family(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c = _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
@@ -270,7 +276,7 @@ def _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpos
     return _a25, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
     (_t0, _t1, _t2, _t3, _t4, _u0, _t5, _t6, _t9, _t7, _t8, _t10, _t14,), _c = _ctrl_atoms(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
@@ -289,7 +295,7 @@ def _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tp
     return _values, _c
 
 
-def ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5):
+def ctrl_components(xf: _Float, vf: _Float, xl: _Float, vl: _Float, c: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, apost: _Float, cpost: _Float, tpost: _Float, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5) -> _Array:
     """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep)
     if _c != 0.0:
@@ -297,7 +303,7 @@ def ctrl_components(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpo
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, A, B, ep):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(xf, 'ctrl: argument xf is NaN or infinite')
@@ -331,7 +337,7 @@ def _ctrl_check(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 
     _r4 = _max(_min(_t5, _max(_min(_t7, _t8) if _t6 == 0.0 else _min(_t6, -_t6), _min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3))), (_min(_t10, _u2) if _t9 == 0.0 else _min(_t9, _u3)) if _t0 == 0.0 else _min(_t0, -_t0), _min(_t10, _u2) if _t14 == 0.0 else _min(_t14, -_t14))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
     _result = _verdict
@@ -341,14 +347,14 @@ def _ctrl_verdict_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, t
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 11:
         raise _ValueError('ctrl_verdict_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
     return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -364,22 +370,22 @@ _ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(f
 _ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_verdict(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+def ctrl_verdict(xf: _Float, vf: _Float, xl: _Float, vl: _Float, c: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, apost: _Float, cpost: _Float, tpost: _Float) -> _Bool:
     """The monitor ctrl holds on (s0, s1)."""
     return _ctrl_verdict_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-def ctrl_verdict_row(values):
+def ctrl_verdict_row(values: _Array) -> _Bool:
     """`ctrl_verdict` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
-def ctrl_verdict_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+def ctrl_verdict_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, c: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, apost: _Array, cpost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
     _result = _q
@@ -389,14 +395,14 @@ def _ctrl_robustness_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_row_jit(_values):
     if _values.shape[0] != 11:
         raise _ValueError('ctrl_robustness_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
     return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -413,22 +419,22 @@ _ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "
 _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
-def ctrl_robustness(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+def ctrl_robustness(xf: _Float, vf: _Float, xl: _Float, vl: _Float, c: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, apost: _Float, cpost: _Float, tpost: _Float) -> _Float:
     """Q(ctrl) (Def. 2) = ((((min(vf, max(min(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), max((min(A * a+, A^2 - A * a+) if c+ = 0 else min(c+, -c+)), (min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)))), ((min(c+ - c, -(c+ - c)) if a+ = 0 else min(a+, -a+)) if vf = 0 else min(vf, -vf)), (min(c+ - c, -(c+ - c)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))"""
     return _ctrl_robustness_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-def ctrl_robustness_row(values):
+def ctrl_robustness_row(values: _Array) -> _Float:
     """`ctrl_robustness` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-def ctrl_robustness_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+def ctrl_robustness_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, c: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, apost: _Array, cpost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
     _atom, _c = _ctrl_deciding(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
     _result = _atom
@@ -438,14 +444,14 @@ def _ctrl_deciding_atom_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cp
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 11:
         raise _ValueError('ctrl_deciding_atom_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
     return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -461,36 +467,36 @@ _ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_at
 _ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def ctrl_deciding_atom(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+def ctrl_deciding_atom(xf: _Float, vf: _Float, xl: _Float, vl: _Float, c: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, apost: _Float, cpost: _Float, tpost: _Float) -> _Int:
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
     return _ctrl_deciding_atom_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-def ctrl_deciding_atom_row(values):
+def ctrl_deciding_atom_row(values: _Array) -> _Int:
     """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
-def ctrl_deciding_atom_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+def ctrl_deciding_atom_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, c: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, apost: _Array, cpost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_jit(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, 2.0, 4.0, 0.5)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_row_jit(_values):
     if _values.shape[0] != 11:
         raise _ValueError('ctrl_defined_row: expected 11 values (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost)')
     return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -504,16 +510,16 @@ _ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(f
 _ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_defined(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost):
+def ctrl_defined(xf: _Float, vf: _Float, xl: _Float, vl: _Float, c: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, apost: _Float, cpost: _Float, tpost: _Float) -> _Bool:
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _ctrl_defined_entry(+xf, +vf, +xl, +vl, +c, +xfpost, +vfpost, +xlpost, +apost, +cpost, +tpost)
 
 
-def ctrl_defined_row(values):
+def ctrl_defined_row(values: _Array) -> _Bool:
     """`ctrl_defined` from one contiguous float64 array of its arguments (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-def ctrl_defined_batch(xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, *, A=2.0, B=4.0, ep=0.5, out=None):
+def ctrl_defined_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, c: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, apost: _Array, cpost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'c', 'xfpost', 'vfpost', 'xlpost', 'apost', 'cpost', 'tpost'), (xf, vf, xl, vl, c, xfpost, vfpost, xlpost, apost, cpost, tpost, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (11, 'ctrl_defined', 'ctrl: the result is NaN'))

@@ -37,6 +37,7 @@ Scaling distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -103,11 +104,16 @@ acc_ATOMS = ('tpost = 0', 'xfpost = xf', 'xlpost = xl', 'gap > 0', '0 <= vf', '0
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -123,7 +129,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -206,7 +212,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -214,19 +220,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_strong_penalty(_r):
     """strong_penalty(r) = r if r > 0, r^3 otherwise"""
     if _r > 0.0:
@@ -234,7 +240,7 @@ def _scaling_strong_penalty(_r):
     return _r ** 3
 
 
-def strong_penalty(r):
+def strong_penalty(r: _Float) -> _Float:
     """strong_penalty(r) = r if r > 0, r^3 otherwise, with the default parameter values (Def. 4: proved)."""
     return _strong_penalty_entry(+r)
 
@@ -242,7 +248,7 @@ def strong_penalty(r):
 _strong_penalty_entry = _lazy("_strong_penalty_entry", _scaling_strong_penalty, "float64(float64)")
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_boundary_preference(_r):
     """boundary_preference(r) = 1 / r if r > 0, r otherwise"""
     if _r > 0.0:
@@ -250,7 +256,7 @@ def _scaling_boundary_preference(_r):
     return _r
 
 
-def boundary_preference(r):
+def boundary_preference(r: _Float) -> _Float:
     """boundary_preference(r) = 1 / r if r > 0, r otherwise, with the default parameter values (Def. 4: proved)."""
     return _boundary_preference_entry(+r)
 
@@ -258,7 +264,7 @@ def boundary_preference(r):
 _boundary_preference_entry = _lazy("_boundary_preference_entry", _scaling_boundary_preference, "float64(float64)")
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_distance_preference(_r, preferred_distance):
     """distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r > 0, r otherwise"""
     if _r > 0.0:
@@ -266,12 +272,12 @@ def _scaling_distance_preference(_r, preferred_distance):
     return _r
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _distance_preference_jit(_r):
     return _scaling_distance_preference(_r, 1.5)
 
 
-def distance_preference(r):
+def distance_preference(r: _Float) -> _Float:
     """distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r > 0, r otherwise, with the default parameter values (Def. 4: proved)."""
     return _distance_preference_entry(+r)
 
@@ -279,7 +285,7 @@ def distance_preference(r):
 _distance_preference_entry = _lazy("_distance_preference_entry", _distance_preference_jit, "float64(float64)")
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """The θ of every atom of acc and the subterms its checks name, and their finiteness checksum: what every family of acc computes first."""
     _t0 = tpost
@@ -299,7 +305,7 @@ def _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     return (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Verdict, value and finiteness checksum of acc."""
     (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -310,13 +316,13 @@ def _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """The family of acc, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _acc_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """The atom that decides Q of acc, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -356,7 +362,7 @@ def _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, 
     return _a13, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Q of each top-level disjunct and of each of its top-level conjuncts of acc, and the finiteness checksum."""
     (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -375,7 +381,7 @@ def _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax
     return _values, _c
 
 
-def acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0):
+def acc_components(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0) -> _Array:
     """Q of each top-level disjunct of acc and of each of its top-level conjuncts, as an array in the order of MONITORS['acc']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     if _c != 0.0:
@@ -383,7 +389,7 @@ def acc_components(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(xf, 'acc: argument xf is NaN or infinite')
@@ -412,7 +418,7 @@ def _acc_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
     _r2 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Verdict, value and finiteness checksum of margin."""
     (_t0, _t1, _t2, _t3, _t4, _t5, _t8, _t6, _t10, _u0, _t11, _t12, _t13,), _c = _acc_atoms(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, A, B, ep, vmax, dv)
@@ -426,13 +432,13 @@ def _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_dista
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """The family of margin, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _margin_family(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distance, A, B, ep, vmax, dv):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(xf, 'margin: argument xf is NaN or infinite')
@@ -463,7 +469,7 @@ def _margin_check(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, preferred_distan
     _r3 = ((_min(_t3, _t4, _t5, _max(_min(_t6, -_t6), _min(_t8, _u1) if _t4 == 0.0 else _min(_t4, -_t4), _min(_t6, _t10, _t11, _t12)), _max(-_t13, _t8, _u1)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_verdict_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _verdict
@@ -473,14 +479,14 @@ def _acc_verdict_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_verdict_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('acc_verdict_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
     return _acc_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -496,22 +502,22 @@ _acc_verdict_entry = _lazy("_acc_verdict_entry", _acc_verdict_jit, "boolean(floa
 _acc_verdict_row_entry = _lazy("_acc_verdict_row_entry", _acc_verdict_row_jit, "boolean(float64[::1])")
 
 
-def acc_verdict(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+def acc_verdict(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float) -> _Bool:
     """The monitor acc holds on (s0, s1)."""
     return _acc_verdict_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-def acc_verdict_row(values):
+def acc_verdict_row(values: _Array) -> _Bool:
     """`acc_verdict` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_verdict_row_entry(values)
 
 
-def acc_verdict_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def acc_verdict_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`acc_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_verdict_batch', _acc_verdict_kernel, _acc_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_verdict', 'acc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _q
@@ -521,14 +527,14 @@ def _acc_robustness_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_robustness_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('acc_robustness_row / LCR_robustness_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
     return _acc_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -545,22 +551,22 @@ _acc_robustness_entry = _lazy("_acc_robustness_entry", _acc_robustness_jit, "flo
 _acc_robustness_row_entry = _lazy("_acc_robustness_row_entry", _acc_robustness_row_jit, "float64(float64[::1])")
 
 
-def acc_robustness(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+def acc_robustness(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float) -> _Float:
     """Q(acc) (Def. 2) = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))"""
     return _acc_robustness_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-def acc_robustness_row(values):
+def acc_robustness_row(values: _Array) -> _Float:
     """`acc_robustness` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_robustness_row_entry(values)
 
 
-def acc_robustness_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def acc_robustness_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`acc_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_robustness_batch', _acc_robustness_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_robustness', 'acc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_deciding_atom_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     _atom, _c = _acc_deciding(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _atom
@@ -570,14 +576,14 @@ def _acc_deciding_atom_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_deciding_atom_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('acc_deciding_atom_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
     return _acc_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -593,36 +599,36 @@ _acc_deciding_atom_entry = _lazy("_acc_deciding_atom_entry", _acc_deciding_atom_
 _acc_deciding_atom_row_entry = _lazy("_acc_deciding_atom_row_entry", _acc_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def acc_deciding_atom(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+def acc_deciding_atom(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float) -> _Int:
     """Id of the atom that decides Q(acc); its text is acc_ATOMS[id] (-1: true/false)."""
     return _acc_deciding_atom_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-def acc_deciding_atom_row(values):
+def acc_deciding_atom_row(values: _Array) -> _Int:
     """`acc_deciding_atom` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_deciding_atom_row_entry(values)
 
 
-def acc_deciding_atom_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def acc_deciding_atom_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`acc_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_deciding_atom_batch', _acc_deciding_atom_kernel, _acc_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_deciding_atom', 'acc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_defined_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_defined_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('acc_defined_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
     return _acc_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _acc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -636,22 +642,22 @@ _acc_defined_entry = _lazy("_acc_defined_entry", _acc_defined_jit, "boolean(floa
 _acc_defined_row_entry = _lazy("_acc_defined_row_entry", _acc_defined_row_jit, "boolean(float64[::1])")
 
 
-def acc_defined(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+def acc_defined(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float) -> _Bool:
     """Whether every atom of acc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _acc_defined_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-def acc_defined_row(values):
+def acc_defined_row(values: _Array) -> _Bool:
     """`acc_defined` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _acc_defined_row_entry(values)
 
 
-def acc_defined_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def acc_defined_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`acc_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('acc_defined_batch', _acc_defined_kernel, _acc_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'acc_defined', 'acc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = _q
@@ -661,14 +667,14 @@ def _margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _margin_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('margin_row / LCR_margin_robustness_row / PBRS_potential_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
     return _margin_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -685,17 +691,17 @@ _margin_entry = _lazy("_margin_entry", _margin_jit, "float64(float64, float64, f
 _margin_row_entry = _lazy("_margin_row_entry", _margin_row_jit, "float64(float64[::1])")
 
 
-def margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+def margin(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float) -> _Float:
     """The safety reward margin = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))"""
     return _margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-def margin_row(values):
+def margin_row(values: _Array) -> _Float:
     """`margin` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _margin_row_entry(values)
 
 
-def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def margin_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, *, preferred_distance: _Float = 1.5, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`margin` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('margin_batch', _margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'margin', 'margin: the result is NaN'))
 
@@ -704,7 +710,7 @@ def margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_dist
 LCR_robustness, LCR_robustness_row, LCR_robustness_batch = acc_robustness, acc_robustness_row, acc_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -714,14 +720,14 @@ def _LCR_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('LCR_safety_reward_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
     return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -738,22 +744,22 @@ _LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_
 _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+def LCR_safety_reward(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 1 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))."""
     return _LCR_safety_reward_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-def LCR_safety_reward_row(values):
+def LCR_safety_reward_row(values: _Array) -> _Float:
     """`LCR_safety_reward` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-def LCR_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def LCR_safety_reward_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
     _verdict, _q, _c = _acc_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -764,14 +770,14 @@ def _LCR_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('LCR_row: expected 9 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward)')
     return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -789,17 +795,17 @@ _LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, f
 _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
-def LCR(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
+def LCR(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCR_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost, +goal_reward)
 
 
-def LCR_row(values):
+def LCR_row(values: _Array) -> _Float:
     """`LCR` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def LCR_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, goal_reward: _Array, *, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _acc_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('A', 'B', 'ep', 'vmax', 'dv'), (A, B, ep, vmax, dv, ), out, (8, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -808,7 +814,7 @@ def LCR_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, A=2.
 LCR_margin_robustness, LCR_margin_robustness_row, LCR_margin_robustness_batch = margin, margin_row, margin_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_margin_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 0.5)
@@ -818,14 +824,14 @@ def _LCR_margin_safety_reward_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_margin_safety_reward_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('LCR_margin_safety_reward_row: expected 8 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost)')
     return _LCR_margin_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_margin_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -842,22 +848,22 @@ _LCR_margin_safety_reward_entry = _lazy("_LCR_margin_safety_reward_entry", _LCR_
 _LCR_margin_safety_reward_row_entry = _lazy("_LCR_margin_safety_reward_row_entry", _LCR_margin_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_margin_safety_reward(xf, vf, xl, vl, xfpost, xlpost, apost, tpost):
+def LCR_margin_safety_reward(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if acc holds, else min(R_S, 0) - 0.5 with R_S = (((min(xl - xf, vf, vl, max(min(a+ - (-B), -(a+ - (-B))), (min(a+, -a+) if vf = 0 else min(vf, -vf)), min(a+ - (-B), A - a+, distance_preference(xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))), vmax - (vf + a+ * ep))), max(-(abs(vf - vl) - dv), a+, -a+)) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf))) if t+ = 0 else min(t+, -t+))."""
     return _LCR_margin_safety_reward_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost)
 
 
-def LCR_margin_safety_reward_row(values):
+def LCR_margin_safety_reward_row(values: _Array) -> _Float:
     """`LCR_margin_safety_reward` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_margin_safety_reward_row_entry(values)
 
 
-def LCR_margin_safety_reward_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def LCR_margin_safety_reward_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, *, preferred_distance: _Float = 1.5, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`LCR_margin_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_margin_safety_reward_batch', _LCR_margin_safety_reward_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'LCR_margin_safety_reward', 'LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
     _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 0.5)
@@ -868,14 +874,14 @@ def _LCR_margin_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_margin_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('LCR_margin_row: expected 9 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward)')
     return _LCR_margin_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_margin_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -893,17 +899,17 @@ _LCR_margin_entry = _lazy("_LCR_margin_entry", _LCR_margin_jit, "float64(float64
 _LCR_margin_row_entry = _lazy("_LCR_margin_row_entry", _LCR_margin_row_jit, "float64(float64[::1])")
 
 
-def LCR_margin(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward):
+def LCR_margin(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if acc(s0, s1) else R_G + min(R_S, 0) - 0.5."""
     return _LCR_margin_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost, +goal_reward)
 
 
-def LCR_margin_row(values):
+def LCR_margin_row(values: _Array) -> _Float:
     """`LCR_margin` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_margin_row_entry(values)
 
 
-def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def LCR_margin_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, goal_reward: _Array, *, preferred_distance: _Float = 1.5, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`LCR_margin` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_margin_batch', _LCR_margin_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'goal_reward'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'LCR_margin', 'LCR_margin: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -912,7 +918,7 @@ def LCR_margin_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, goal_reward, 
 PBRS_potential, PBRS_potential_row, PBRS_potential_batch = margin, margin_row, margin_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential):
     _verdict, _q, _c = _margin_family_scalar(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, 1.5, 2.0, 4.0, 0.5, 30.0, 5.0)
     _result = reward + 1.0 * _q - previous_potential
@@ -924,14 +930,14 @@ def _PBRS_jit(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_pot
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_row_jit(_values):
     if _values.shape[0] != 10:
         raise _ValueError('PBRS_row: expected 10 values (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential)')
     return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, preferred_distance, A, B, ep, vmax, dv, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -950,16 +956,16 @@ _PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64
 _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
-def PBRS(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential):
+def PBRS(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xfpost: _Float, xlpost: _Float, apost: _Float, tpost: _Float, reward: _Float, previous_potential: _Float) -> _Float:
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential."""
     return _PBRS_entry(+xf, +vf, +xl, +vl, +xfpost, +xlpost, +apost, +tpost, +reward, +previous_potential)
 
 
-def PBRS_row(values):
+def PBRS_row(values: _Array) -> _Float:
     """`PBRS` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-def PBRS_batch(xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, *, preferred_distance=1.5, A=2.0, B=4.0, ep=0.5, vmax=30.0, dv=5.0, out=None):
+def PBRS_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xfpost: _Array, xlpost: _Array, apost: _Array, tpost: _Array, reward: _Array, previous_potential: _Array, *, preferred_distance: _Float = 1.5, A: _Float = 2.0, B: _Float = 4.0, ep: _Float = 0.5, vmax: _Float = 30.0, dv: _Float = 5.0, out: _Array | None = None) -> _Array:
     """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _margin_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xfpost', 'xlpost', 'apost', 'tpost', 'reward', 'previous_potential'), (xf, vf, xl, vl, xfpost, xlpost, apost, tpost, reward, previous_potential, ), ('preferred_distance', 'A', 'B', 'ep', 'vmax', 'dv'), (preferred_distance, A, B, ep, vmax, dv, ), out, (8, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

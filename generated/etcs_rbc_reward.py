@@ -23,6 +23,7 @@ Reward PBRS (potential_shaping, monitor etcs): R + 1*Φ(s') - Φ(s),  Φ = R_S o
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -77,11 +78,16 @@ etcs_ATOMS = ('zpost=z', 'vpost=v', 'tpost=0', 'mpost=m', 'dpost=d', 'vdespost=v
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -97,7 +103,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -180,7 +186,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -188,19 +194,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """The θ of every atom of etcs and the subterms its checks name, and their finiteness checksum: what every family of etcs computes first."""
     _t0 = zpost - z
@@ -235,7 +241,7 @@ def _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespo
     return (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """Verdict, value and finiteness checksum of etcs."""
     (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c = _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -254,13 +260,13 @@ def _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdesp
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """The family of etcs, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _etcs_family(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """The atom that decides Q of etcs, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c = _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -359,7 +365,7 @@ def _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vde
     return _a47, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """Q of each top-level disjunct and of each of its top-level conjuncts of etcs, and the finiteness checksum."""
     (_t0, _t1, _t2, _t3, _t12, _t4, _t5, _t27, _t6, _t7, _t8, _t10, _t11, _u0, _u1, _t13, _t15, _t16, _t17, _u2, _u3, _t23, _t25, _t26, _t29, _t30, _t31,), _c = _etcs_atoms(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
@@ -383,7 +389,7 @@ def _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, v
     return _values, _c
 
 
-def etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0):
+def etcs_components(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0) -> _Array:
     """Q of each top-level disjunct of etcs and of each of its top-level conjuncts, as an array in the order of MONITORS['etcs']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax)
     if _c != 0.0:
@@ -391,7 +397,7 @@ def etcs_components(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vd
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, A, b, ep, vmax):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(z, 'etcs: argument z is NaN or infinite')
@@ -450,7 +456,7 @@ def _etcs_check(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespo
     _r13 = ((_min(_r12, _max(_max(_t23, _min(_t17, _u11)) if _t25 == 0.0 else _min(_t25, -_t25), _min(_t26, _t25, _t29, _max(_t30, _t31)) if _t27 == 0.0 else _min(_t27, -_t27))) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_verdict_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
     _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = _verdict
@@ -460,14 +466,14 @@ def _etcs_verdict_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, 
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_verdict_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('etcs_verdict_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
     return _etcs_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -483,22 +489,22 @@ _etcs_verdict_entry = _lazy("_etcs_verdict_entry", _etcs_verdict_jit, "boolean(f
 _etcs_verdict_row_entry = _lazy("_etcs_verdict_row_entry", _etcs_verdict_row_jit, "boolean(float64[::1])")
 
 
-def etcs_verdict(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+def etcs_verdict(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float) -> _Bool:
     """The monitor etcs holds on (s0, s1)."""
     return _etcs_verdict_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-def etcs_verdict_row(values):
+def etcs_verdict_row(values: _Array) -> _Bool:
     """`etcs_verdict` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_verdict_row_entry(values)
 
 
-def etcs_verdict_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+def etcs_verdict_batch(z: _Array, v: _Array, m: _Array, d: _Array, vdes: _Array, em: _Array, mo: _Array, do: _Array, zpost: _Array, vpost: _Array, mpost: _Array, dpost: _Array, vdespost: _Array, empost: _Array, mopost: _Array, dopost: _Array, apost: _Array, tpost: _Array, vdespost_0: _Array, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0, out: _Array | None = None) -> _Array:
     """`etcs_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_verdict_batch', _etcs_verdict_kernel, _etcs_check, _np.bool_, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_verdict', 'etcs: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_robustness_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
     _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = _q
@@ -508,14 +514,14 @@ def _etcs_robustness_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpos
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_robustness_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('etcs_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
     return _etcs_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -532,22 +538,22 @@ _etcs_robustness_entry = _lazy("_etcs_robustness_entry", _etcs_robustness_jit, "
 _etcs_robustness_row_entry = _lazy("_etcs_robustness_row_entry", _etcs_robustness_row_jit, "float64(float64[::1])")
 
 
-def etcs_robustness(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+def etcs_robustness(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float) -> _Float:
     """Q(etcs) (Def. 2) = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z)))"""
     return _etcs_robustness_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-def etcs_robustness_row(values):
+def etcs_robustness_row(values: _Array) -> _Float:
     """`etcs_robustness` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_robustness_row_entry(values)
 
 
-def etcs_robustness_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+def etcs_robustness_batch(z: _Array, v: _Array, m: _Array, d: _Array, vdes: _Array, em: _Array, mo: _Array, do: _Array, zpost: _Array, vpost: _Array, mpost: _Array, dpost: _Array, vdespost: _Array, empost: _Array, mopost: _Array, dopost: _Array, apost: _Array, tpost: _Array, vdespost_0: _Array, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0, out: _Array | None = None) -> _Array:
     """`etcs_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_robustness_batch', _etcs_robustness_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_robustness', 'etcs: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_deciding_atom_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
     _atom, _c = _etcs_deciding(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = _atom
@@ -557,14 +563,14 @@ def _etcs_deciding_atom_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, d
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_deciding_atom_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('etcs_deciding_atom_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
     return _etcs_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -580,36 +586,36 @@ _etcs_deciding_atom_entry = _lazy("_etcs_deciding_atom_entry", _etcs_deciding_at
 _etcs_deciding_atom_row_entry = _lazy("_etcs_deciding_atom_row_entry", _etcs_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def etcs_deciding_atom(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+def etcs_deciding_atom(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float) -> _Int:
     """Id of the atom that decides Q(etcs); its text is etcs_ATOMS[id] (-1: true/false)."""
     return _etcs_deciding_atom_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-def etcs_deciding_atom_row(values):
+def etcs_deciding_atom_row(values: _Array) -> _Int:
     """`etcs_deciding_atom` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_deciding_atom_row_entry(values)
 
 
-def etcs_deciding_atom_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+def etcs_deciding_atom_batch(z: _Array, v: _Array, m: _Array, d: _Array, vdes: _Array, em: _Array, mo: _Array, do: _Array, zpost: _Array, vpost: _Array, mpost: _Array, dpost: _Array, vdespost: _Array, empost: _Array, mopost: _Array, dopost: _Array, apost: _Array, tpost: _Array, vdespost_0: _Array, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0, out: _Array | None = None) -> _Array:
     """`etcs_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_deciding_atom_batch', _etcs_deciding_atom_kernel, _etcs_check, _np.int64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_deciding_atom', 'etcs: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_defined_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
     _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_defined_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('etcs_defined_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
     return _etcs_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _etcs_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -623,17 +629,17 @@ _etcs_defined_entry = _lazy("_etcs_defined_entry", _etcs_defined_jit, "boolean(f
 _etcs_defined_row_entry = _lazy("_etcs_defined_row_entry", _etcs_defined_row_jit, "boolean(float64[::1])")
 
 
-def etcs_defined(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+def etcs_defined(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float) -> _Bool:
     """Whether every atom of etcs (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _etcs_defined_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-def etcs_defined_row(values):
+def etcs_defined_row(values: _Array) -> _Bool:
     """`etcs_defined` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _etcs_defined_row_entry(values)
 
 
-def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+def etcs_defined_batch(z: _Array, v: _Array, m: _Array, d: _Array, vdes: _Array, em: _Array, mo: _Array, do: _Array, zpost: _Array, vpost: _Array, mpost: _Array, dpost: _Array, vdespost: _Array, empost: _Array, mopost: _Array, dopost: _Array, apost: _Array, tpost: _Array, vdespost_0: _Array, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0, out: _Array | None = None) -> _Array:
     """`etcs_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('etcs_defined_batch', _etcs_defined_kernel, _etcs_check, _np.bool_, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'etcs_defined', 'etcs: the result is NaN'))
 
@@ -642,7 +648,7 @@ def etcs_defined_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost,
 LCR_robustness, LCR_robustness_row, LCR_robustness_batch = etcs_robustness, etcs_robustness_row, etcs_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
     _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -652,14 +658,14 @@ def _LCR_safety_reward_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dp
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('LCR_safety_reward_row: expected 19 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0)')
     return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, vmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -676,22 +682,22 @@ _LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_
 _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_safety_reward(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0):
+def LCR_safety_reward(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if etcs holds, else min(R_S, 0) - 1 with R_S = (((min(max((((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if em+ - em = 0 else min(em+ - em, -(em+ - em))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))), ((((min(d+, 2 * b * (m+ - m) - (d^2 - d+^2), m+ - m, vdespost_0) if vdes+ - min(vdespost_0, vmax) = 0 else min(vdes+ - min(vdespost_0, vmax), -(vdes+ - min(vdespost_0, vmax)))) if do+ - d = 0 else min(do+ - d, -(do+ - d))) if mo+ - m = 0 else min(mo+ - m, -(mo+ - m))) if em+ - em = 0 else min(em+ - em, -(em+ - em))), (((((min(do+ - do, -(do+ - do)) if mo+ - mo = 0 else min(mo+ - mo, -(mo+ - mo))) if vdes+ - vdes = 0 else min(vdes+ - vdes, -(vdes+ - vdes))) if d+ - d = 0 else min(d+ - d, -(d+ - d))) if m+ - m = 0 else min(m+ - m, -(m+ - m))) if em+ - 1 = 0 else min(em+ - 1, -(em+ - 1)))), max((max((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v) - (m+ - z), min(em+ - 1, -(em+ - 1))) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), (min(m+ - z - ((v^2 - d+^2) / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), a+ - (-b), A - a+, max(vdes+ - v, -a+)) if em+ = 0 else min(em+, -em+)))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if z+ - z = 0 else min(z+ - z, -(z+ - z)))."""
     return _LCR_safety_reward_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0)
 
 
-def LCR_safety_reward_row(values):
+def LCR_safety_reward_row(values: _Array) -> _Float:
     """`LCR_safety_reward` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-def LCR_safety_reward_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+def LCR_safety_reward_batch(z: _Array, v: _Array, m: _Array, d: _Array, vdes: _Array, em: _Array, mo: _Array, do: _Array, zpost: _Array, vpost: _Array, mpost: _Array, dpost: _Array, vdespost: _Array, empost: _Array, mopost: _Array, dopost: _Array, apost: _Array, tpost: _Array, vdespost_0: _Array, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0, out: _Array | None = None) -> _Array:
     """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward):
     _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -702,14 +708,14 @@ def _LCR_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost,
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_row_jit(_values):
     if _values.shape[0] != 20:
         raise _ValueError('LCR_row: expected 20 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward)')
     return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, A, b, ep, vmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -727,17 +733,17 @@ _LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, f
 _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
-def LCR(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward):
+def LCR(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if etcs(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCR_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0, +goal_reward)
 
 
-def LCR_row(values):
+def LCR_row(values: _Array) -> _Float:
     """`LCR` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+def LCR_batch(z: _Array, v: _Array, m: _Array, d: _Array, vdes: _Array, em: _Array, mo: _Array, do: _Array, zpost: _Array, vpost: _Array, mpost: _Array, dpost: _Array, vdespost: _Array, empost: _Array, mopost: _Array, dopost: _Array, apost: _Array, tpost: _Array, vdespost_0: _Array, goal_reward: _Array, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0, out: _Array | None = None) -> _Array:
     """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'goal_reward'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, goal_reward, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -746,7 +752,7 @@ def LCR_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost
 PBRS_potential, PBRS_potential_row, PBRS_potential_batch = etcs_robustness, etcs_robustness_row, etcs_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential):
     _verdict, _q, _c = _etcs_family_scalar(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, 1.0, 1.0, 0.25, 40.0)
     _result = reward + 1.0 * _q - previous_potential
@@ -758,14 +764,14 @@ def _PBRS_jit(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_row_jit(_values):
     if _values.shape[0] != 21:
         raise _ValueError('PBRS_row: expected 21 values (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential)')
     return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19], _values[20])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, _x20, A, b, ep, vmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -784,16 +790,16 @@ _PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64
 _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
-def PBRS(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential):
+def PBRS(z: _Float, v: _Float, m: _Float, d: _Float, vdes: _Float, em: _Float, mo: _Float, do: _Float, zpost: _Float, vpost: _Float, mpost: _Float, dpost: _Float, vdespost: _Float, empost: _Float, mopost: _Float, dopost: _Float, apost: _Float, tpost: _Float, vdespost_0: _Float, reward: _Float, previous_potential: _Float) -> _Float:
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential."""
     return _PBRS_entry(+z, +v, +m, +d, +vdes, +em, +mo, +do, +zpost, +vpost, +mpost, +dpost, +vdespost, +empost, +mopost, +dopost, +apost, +tpost, +vdespost_0, +reward, +previous_potential)
 
 
-def PBRS_row(values):
+def PBRS_row(values: _Array) -> _Float:
     """`PBRS` from one contiguous float64 array of its arguments (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-def PBRS_batch(z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, *, A=1.0, b=1.0, ep=0.25, vmax=40.0, out=None):
+def PBRS_batch(z: _Array, v: _Array, m: _Array, d: _Array, vdes: _Array, em: _Array, mo: _Array, do: _Array, zpost: _Array, vpost: _Array, mpost: _Array, dpost: _Array, vdespost: _Array, empost: _Array, mopost: _Array, dopost: _Array, apost: _Array, tpost: _Array, vdespost_0: _Array, reward: _Array, previous_potential: _Array, *, A: _Float = 1.0, b: _Float = 1.0, ep: _Float = 0.25, vmax: _Float = 40.0, out: _Array | None = None) -> _Array:
     """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _etcs_check, _np.float64, ('z', 'v', 'm', 'd', 'vdes', 'em', 'mo', 'do', 'zpost', 'vpost', 'mpost', 'dpost', 'vdespost', 'empost', 'mopost', 'dopost', 'apost', 'tpost', 'vdespost_0', 'reward', 'previous_potential'), (z, v, m, d, vdes, em, mo, do, zpost, vpost, mpost, dpost, vdespost, empost, mopost, dopost, apost, tpost, vdespost_0, reward, previous_potential, ), ('A', 'b', 'ep', 'vmax'), (A, b, ep, vmax, ), out, (19, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

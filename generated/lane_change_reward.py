@@ -22,6 +22,7 @@ Reward PBRS (potential_shaping, monitor change): R + 1*Φ(s') - Φ(s),  Φ = R_S
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -76,11 +77,16 @@ change_ATOMS = ('xfpost=xf', 'vfpost=vf', 'xlpost=xl', 'vlpost=vl', 'xtpost=xt',
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -96,7 +102,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -179,7 +185,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -187,19 +193,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """The θ of every atom of change and the subterms its checks name, and their finiteness checksum: what every family of change computes first."""
     _t0 = xfpost - xf
@@ -232,7 +238,7 @@ def _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, 
     return (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """Verdict, value and finiteness checksum of change."""
     (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c = _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -246,13 +252,13 @@ def _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost,
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """The family of change, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _change_family(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """The atom that decides Q of change, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c = _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -313,7 +319,7 @@ def _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpos
     return _a28, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """Q of each top-level disjunct and of each of its top-level conjuncts of change, and the finiteness checksum."""
     (_t0, _t7, _t1, _t2, _t8, _t3, _t4, _t9, _t5, _t6, _t10, _u0, _t11, _u1, _t13, _u2, _u3, _u4, _u5, _u6, _t14, _t15, _u7, _t17, _t18,), _c = _change_atoms(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
@@ -338,7 +344,7 @@ def _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlp
     return _values, _c
 
 
-def change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1):
+def change_components(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1) -> _Array:
     """Q of each top-level disjunct of change and of each of its top-level conjuncts, as an array in the order of MONITORS['change']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep)
     if _c != 0.0:
@@ -346,7 +352,7 @@ def change_components(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpo
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, A, B, ep):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(xf, 'change: argument xf is NaN or infinite')
@@ -394,7 +400,7 @@ def _change_check(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, 
     _r12 = (((((_min(_t7, _t8, _t9, _r11) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)) if _t2 == 0.0 else _min(_t2, -_t2)) if _t1 == 0.0 else _min(_t1, -_t1)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_verdict_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
     _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = _verdict
@@ -404,14 +410,14 @@ def _change_verdict_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vl
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_verdict_row_jit(_values):
     if _values.shape[0] != 17:
         raise _ValueError('change_verdict_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
     return _change_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -427,22 +433,22 @@ _change_verdict_entry = _lazy("_change_verdict_entry", _change_verdict_jit, "boo
 _change_verdict_row_entry = _lazy("_change_verdict_row_entry", _change_verdict_row_jit, "boolean(float64[::1])")
 
 
-def change_verdict(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+def change_verdict(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float) -> _Bool:
     """The monitor change holds on (s0, s1)."""
     return _change_verdict_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-def change_verdict_row(values):
+def change_verdict_row(values: _Array) -> _Bool:
     """`change_verdict` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_verdict_row_entry(values)
 
 
-def change_verdict_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+def change_verdict_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xt: _Array, vt: _Array, lane: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, vlpost: _Array, xtpost: _Array, vtpost: _Array, lanepost: _Array, afpost: _Array, tpost: _Array, adpost_0: _Array, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`change_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_verdict_batch', _change_verdict_kernel, _change_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_verdict', 'change: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_robustness_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
     _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = _q
@@ -452,14 +458,14 @@ def _change_robustness_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost,
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_robustness_row_jit(_values):
     if _values.shape[0] != 17:
         raise _ValueError('change_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
     return _change_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -476,22 +482,22 @@ _change_robustness_entry = _lazy("_change_robustness_entry", _change_robustness_
 _change_robustness_row_entry = _lazy("_change_robustness_row_entry", _change_robustness_row_jit, "float64(float64[::1])")
 
 
-def change_robustness(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+def change_robustness(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float) -> _Float:
     """Q(change) (Def. 2) = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))"""
     return _change_robustness_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-def change_robustness_row(values):
+def change_robustness_row(values: _Array) -> _Float:
     """`change_robustness` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_robustness_row_entry(values)
 
 
-def change_robustness_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+def change_robustness_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xt: _Array, vt: _Array, lane: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, vlpost: _Array, xtpost: _Array, vtpost: _Array, lanepost: _Array, afpost: _Array, tpost: _Array, adpost_0: _Array, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`change_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_robustness_batch', _change_robustness_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_robustness', 'change: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_deciding_atom_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
     _atom, _c = _change_deciding(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = _atom
@@ -501,14 +507,14 @@ def _change_deciding_atom_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpo
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_deciding_atom_row_jit(_values):
     if _values.shape[0] != 17:
         raise _ValueError('change_deciding_atom_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
     return _change_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -524,36 +530,36 @@ _change_deciding_atom_entry = _lazy("_change_deciding_atom_entry", _change_decid
 _change_deciding_atom_row_entry = _lazy("_change_deciding_atom_row_entry", _change_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def change_deciding_atom(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+def change_deciding_atom(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float) -> _Int:
     """Id of the atom that decides Q(change); its text is change_ATOMS[id] (-1: true/false)."""
     return _change_deciding_atom_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-def change_deciding_atom_row(values):
+def change_deciding_atom_row(values: _Array) -> _Int:
     """`change_deciding_atom` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_deciding_atom_row_entry(values)
 
 
-def change_deciding_atom_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+def change_deciding_atom_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xt: _Array, vt: _Array, lane: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, vlpost: _Array, xtpost: _Array, vtpost: _Array, lanepost: _Array, afpost: _Array, tpost: _Array, adpost_0: _Array, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`change_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_deciding_atom_batch', _change_deciding_atom_kernel, _change_check, _np.int64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_deciding_atom', 'change: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_defined_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
     _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_defined_row_jit(_values):
     if _values.shape[0] != 17:
         raise _ValueError('change_defined_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
     return _change_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _change_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -567,17 +573,17 @@ _change_defined_entry = _lazy("_change_defined_entry", _change_defined_jit, "boo
 _change_defined_row_entry = _lazy("_change_defined_row_entry", _change_defined_row_jit, "boolean(float64[::1])")
 
 
-def change_defined(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+def change_defined(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float) -> _Bool:
     """Whether every atom of change (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _change_defined_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-def change_defined_row(values):
+def change_defined_row(values: _Array) -> _Bool:
     """`change_defined` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _change_defined_row_entry(values)
 
 
-def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+def change_defined_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xt: _Array, vt: _Array, lane: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, vlpost: _Array, xtpost: _Array, vtpost: _Array, lanepost: _Array, afpost: _Array, tpost: _Array, adpost_0: _Array, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`change_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('change_defined_batch', _change_defined_kernel, _change_check, _np.bool_, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'change_defined', 'change: the result is NaN'))
 
@@ -586,7 +592,7 @@ def change_defined_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, v
 LCR_robustness, LCR_robustness_row, LCR_robustness_batch = change_robustness, change_robustness_row, change_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
     _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -596,14 +602,14 @@ def _LCR_safety_reward_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost,
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_row_jit(_values):
     if _values.shape[0] != 17:
         raise _ValueError('LCR_safety_reward_row: expected 17 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0)')
     return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, A, B, ep, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -620,22 +626,22 @@ _LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_
 _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_safety_reward(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0):
+def LCR_safety_reward(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if change holds, else min(R_S, 0) - 1 with R_S = (((((((min(vf, vl, vt, max((min(af+ - (-B), -(af+ - (-B))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - lane = 0 else min(lane+ - lane, -(lane+ - lane))), ((min(max(xt - xf - (vf^2 / (2 * B) - vt^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf)), xf - xt - (vt^2 / (2 * B) - vf^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vt))), xl - xf - (vf^2 / (2 * B) - vl^2 / (2 * B) + (A / B + 1) * (A / 2 * ep^2 + ep * vf))) if af+ - max(-B, min(adpost_0, A)) = 0 else min(af+ - max(-B, min(adpost_0, A)), -(af+ - max(-B, min(adpost_0, A))))) if lane+ - (1 - lane) = 0 else min(lane+ - (1 - lane), -(lane+ - (1 - lane)))))) if t+ = 0 else min(t+, -t+)) if vt+ - vt = 0 else min(vt+ - vt, -(vt+ - vt))) if xt+ - xt = 0 else min(xt+ - xt, -(xt+ - xt))) if vl+ - vl = 0 else min(vl+ - vl, -(vl+ - vl))) if xl+ - xl = 0 else min(xl+ - xl, -(xl+ - xl))) if vf+ - vf = 0 else min(vf+ - vf, -(vf+ - vf))) if xf+ - xf = 0 else min(xf+ - xf, -(xf+ - xf)))."""
     return _LCR_safety_reward_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0)
 
 
-def LCR_safety_reward_row(values):
+def LCR_safety_reward_row(values: _Array) -> _Float:
     """`LCR_safety_reward` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-def LCR_safety_reward_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, *, A=2.0, B=6.0, ep=0.1, out=None):
+def LCR_safety_reward_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xt: _Array, vt: _Array, lane: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, vlpost: _Array, xtpost: _Array, vtpost: _Array, lanepost: _Array, afpost: _Array, tpost: _Array, adpost_0: _Array, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward):
     _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -646,14 +652,14 @@ def _LCR_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpos
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('LCR_row: expected 18 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward)')
     return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, B, ep, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -671,17 +677,17 @@ _LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, f
 _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
-def LCR(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward):
+def LCR(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if change(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCR_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0, +goal_reward)
 
 
-def LCR_row(values):
+def LCR_row(values: _Array) -> _Float:
     """`LCR` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, *, A=2.0, B=6.0, ep=0.1, out=None):
+def LCR_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xt: _Array, vt: _Array, lane: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, vlpost: _Array, xtpost: _Array, vtpost: _Array, lanepost: _Array, afpost: _Array, tpost: _Array, adpost_0: _Array, goal_reward: _Array, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'goal_reward'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, goal_reward, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -690,7 +696,7 @@ def LCR_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpo
 PBRS_potential, PBRS_potential_row, PBRS_potential_batch = change_robustness, change_robustness_row, change_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential):
     _verdict, _q, _c = _change_family_scalar(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, 2.0, 6.0, 0.1)
     _result = reward + 1.0 * _q - previous_potential
@@ -702,14 +708,14 @@ def _PBRS_jit(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpo
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('PBRS_row: expected 19 values (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential)')
     return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, B, ep, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -728,16 +734,16 @@ _PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64
 _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
-def PBRS(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential):
+def PBRS(xf: _Float, vf: _Float, xl: _Float, vl: _Float, xt: _Float, vt: _Float, lane: _Float, xfpost: _Float, vfpost: _Float, xlpost: _Float, vlpost: _Float, xtpost: _Float, vtpost: _Float, lanepost: _Float, afpost: _Float, tpost: _Float, adpost_0: _Float, reward: _Float, previous_potential: _Float) -> _Float:
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential."""
     return _PBRS_entry(+xf, +vf, +xl, +vl, +xt, +vt, +lane, +xfpost, +vfpost, +xlpost, +vlpost, +xtpost, +vtpost, +lanepost, +afpost, +tpost, +adpost_0, +reward, +previous_potential)
 
 
-def PBRS_row(values):
+def PBRS_row(values: _Array) -> _Float:
     """`PBRS` from one contiguous float64 array of its arguments (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-def PBRS_batch(xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, *, A=2.0, B=6.0, ep=0.1, out=None):
+def PBRS_batch(xf: _Array, vf: _Array, xl: _Array, vl: _Array, xt: _Array, vt: _Array, lane: _Array, xfpost: _Array, vfpost: _Array, xlpost: _Array, vlpost: _Array, xtpost: _Array, vtpost: _Array, lanepost: _Array, afpost: _Array, tpost: _Array, adpost_0: _Array, reward: _Array, previous_potential: _Array, *, A: _Float = 2.0, B: _Float = 6.0, ep: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _change_check, _np.float64, ('xf', 'vf', 'xl', 'vl', 'xt', 'vt', 'lane', 'xfpost', 'vfpost', 'xlpost', 'vlpost', 'xtpost', 'vtpost', 'lanepost', 'afpost', 'tpost', 'adpost_0', 'reward', 'previous_potential'), (xf, vf, xl, vl, xt, vt, lane, xfpost, vfpost, xlpost, vlpost, xtpost, vtpost, lanepost, afpost, tpost, adpost_0, reward, previous_potential, ), ('A', 'B', 'ep'), (A, B, ep, ), out, (17, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

@@ -23,6 +23,7 @@ Reward PBRS (potential_shaping, monitor robot): R + 1*Φ(s') - Φ(s),  Φ = R_S 
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -77,11 +78,16 @@ robot_ATOMS = ('xpost=x', 'ypost=y', 'dxpost=dx', 'dypost=dy', 'vpost=v', 'xopos
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -97,7 +103,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -180,7 +186,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -188,19 +194,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """The θ of every atom of robot and the subterms its checks name, and their finiteness checksum: what every family of robot computes first."""
     _t0 = xpost - x
@@ -228,7 +234,7 @@ def _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
     return (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """Verdict, value and finiteness checksum of robot."""
     (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c = _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -244,13 +250,13 @@ def _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, 
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """The family of robot, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _robot_family(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """The atom that decides Q of robot, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c = _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -314,7 +320,7 @@ def _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost
     return _a28, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """Q of each top-level disjunct and of each of its top-level conjuncts of robot, and the finiteness checksum."""
     (_t0, _t1, _t2, _t3, _t18, _t4, _t5, _t6, _t7, _t19, _t8, _t9, _t30, _t31, _t32, _t33, _u0, _u1, _t34, _t35,), _c = _robot_atoms(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
@@ -367,7 +373,7 @@ def _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpo
     return _values, _c
 
 
-def robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0):
+def robot_components(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0) -> _Array:
     """Q of each top-level disjunct of robot and of each of its top-level conjuncts, as an array in the order of MONITORS['robot']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax)
     if _c != 0.0:
@@ -375,7 +381,7 @@ def robot_components(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpos
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, A, b, ep, kmax):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(x, 'robot: argument x is NaN or infinite')
@@ -425,7 +431,7 @@ def _robot_check(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, w
     _r8 = (((((_min(_t8, _t30, _t31, _t32, _max(_t34, _t35)) if _t33 == 0.0 else _min(_t33, -_t33)) if _t7 == 0.0 else _min(_t7, -_t7)) if _t6 == 0.0 else _min(_t6, -_t6)) if _t5 == 0.0 else _min(_t5, -_t5)) if _t4 == 0.0 else _min(_t4, -_t4)) if _t3 == 0.0 else _min(_t3, -_t3)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_verdict_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = _verdict
@@ -435,14 +441,14 @@ def _robot_verdict_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vp
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_verdict_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('robot_verdict_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
     return _robot_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -458,22 +464,22 @@ _robot_verdict_entry = _lazy("_robot_verdict_entry", _robot_verdict_jit, "boolea
 _robot_verdict_row_entry = _lazy("_robot_verdict_row_entry", _robot_verdict_row_jit, "boolean(float64[::1])")
 
 
-def robot_verdict(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+def robot_verdict(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float) -> _Bool:
     """The monitor robot holds on (s0, s1)."""
     return _robot_verdict_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-def robot_verdict_row(values):
+def robot_verdict_row(values: _Array) -> _Bool:
     """`robot_verdict` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_verdict_row_entry(values)
 
 
-def robot_verdict_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+def robot_verdict_batch(x: _Array, y: _Array, dx: _Array, dy: _Array, v: _Array, xo: _Array, yo: _Array, xpost: _Array, ypost: _Array, dxpost: _Array, dypost: _Array, vpost: _Array, wpost: _Array, xopost: _Array, yopost: _Array, apost: _Array, tpost: _Array, kpost_0: _Array, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`robot_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_verdict_batch', _robot_verdict_kernel, _robot_check, _np.bool_, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_verdict', 'robot: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_robustness_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = _q
@@ -483,14 +489,14 @@ def _robot_robustness_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost,
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_robustness_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('robot_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
     return _robot_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -507,22 +513,22 @@ _robot_robustness_entry = _lazy("_robot_robustness_entry", _robot_robustness_jit
 _robot_robustness_row_entry = _lazy("_robot_robustness_row_entry", _robot_robustness_row_jit, "float64(float64[::1])")
 
 
-def robot_robustness(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+def robot_robustness(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float) -> _Float:
     """Q(robot) (Def. 2) = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
     return _robot_robustness_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-def robot_robustness_row(values):
+def robot_robustness_row(values: _Array) -> _Float:
     """`robot_robustness` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_robustness_row_entry(values)
 
 
-def robot_robustness_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+def robot_robustness_batch(x: _Array, y: _Array, dx: _Array, dy: _Array, v: _Array, xo: _Array, yo: _Array, xpost: _Array, ypost: _Array, dxpost: _Array, dypost: _Array, vpost: _Array, wpost: _Array, xopost: _Array, yopost: _Array, apost: _Array, tpost: _Array, kpost_0: _Array, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`robot_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_robustness_batch', _robot_robustness_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_robustness', 'robot: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_deciding_atom_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     _atom, _c = _robot_deciding(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = _atom
@@ -532,14 +538,14 @@ def _robot_deciding_atom_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypo
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_deciding_atom_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('robot_deciding_atom_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
     return _robot_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -555,36 +561,36 @@ _robot_deciding_atom_entry = _lazy("_robot_deciding_atom_entry", _robot_deciding
 _robot_deciding_atom_row_entry = _lazy("_robot_deciding_atom_row_entry", _robot_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def robot_deciding_atom(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+def robot_deciding_atom(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float) -> _Int:
     """Id of the atom that decides Q(robot); its text is robot_ATOMS[id] (-1: true/false)."""
     return _robot_deciding_atom_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-def robot_deciding_atom_row(values):
+def robot_deciding_atom_row(values: _Array) -> _Int:
     """`robot_deciding_atom` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_deciding_atom_row_entry(values)
 
 
-def robot_deciding_atom_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+def robot_deciding_atom_batch(x: _Array, y: _Array, dx: _Array, dy: _Array, v: _Array, xo: _Array, yo: _Array, xpost: _Array, ypost: _Array, dxpost: _Array, dypost: _Array, vpost: _Array, wpost: _Array, xopost: _Array, yopost: _Array, apost: _Array, tpost: _Array, kpost_0: _Array, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`robot_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_deciding_atom_batch', _robot_deciding_atom_kernel, _robot_check, _np.int64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_deciding_atom', 'robot: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_defined_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_defined_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('robot_defined_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
     return _robot_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _robot_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -598,17 +604,17 @@ _robot_defined_entry = _lazy("_robot_defined_entry", _robot_defined_jit, "boolea
 _robot_defined_row_entry = _lazy("_robot_defined_row_entry", _robot_defined_row_jit, "boolean(float64[::1])")
 
 
-def robot_defined(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+def robot_defined(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float) -> _Bool:
     """Whether every atom of robot (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _robot_defined_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-def robot_defined_row(values):
+def robot_defined_row(values: _Array) -> _Bool:
     """`robot_defined` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _robot_defined_row_entry(values)
 
 
-def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+def robot_defined_batch(x: _Array, y: _Array, dx: _Array, dy: _Array, v: _Array, xo: _Array, yo: _Array, xpost: _Array, ypost: _Array, dxpost: _Array, dypost: _Array, vpost: _Array, wpost: _Array, xopost: _Array, yopost: _Array, apost: _Array, tpost: _Array, kpost_0: _Array, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`robot_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('robot_defined_batch', _robot_defined_kernel, _robot_check, _np.bool_, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'robot_defined', 'robot: the result is NaN'))
 
@@ -617,7 +623,7 @@ def robot_defined_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, v
 LCR_robustness, LCR_robustness_row, LCR_robustness_batch = robot_robustness, robot_robustness_row, robot_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
     _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -627,14 +633,14 @@ def _LCR_safety_reward_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_row_jit(_values):
     if _values.shape[0] != 18:
         raise _ValueError('LCR_safety_reward_row: expected 18 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0)')
     return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, A, b, ep, kmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -651,22 +657,22 @@ _LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_
 _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_safety_reward(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0):
+def LCR_safety_reward(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if robot holds, else min(R_S, 0) - 1 with R_S = ((((((((max((min(w+, -w+) if a+ - (-b) = 0 else min(a+ - (-b), -(a+ - (-b)))), ((min(w+, -w+) if a+ = 0 else min(a+, -a+)) if v = 0 else min(v, -v)), (min(a+ - (-b), A - a+, kpost_0 - (-kmax), kmax - kpost_0, max(abs(x - xo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)), abs(y - yo) - (v^2 / (2 * b) + (A / b + 1) * (A / 2 * ep^2 + ep * v)))) if w+ - kpost_0 * v = 0 else min(w+ - kpost_0 * v, -(w+ - kpost_0 * v)))) if t+ = 0 else min(t+, -t+)) if yo+ - yo = 0 else min(yo+ - yo, -(yo+ - yo))) if xo+ - xo = 0 else min(xo+ - xo, -(xo+ - xo))) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if dy+ - dy = 0 else min(dy+ - dy, -(dy+ - dy))) if dx+ - dx = 0 else min(dx+ - dx, -(dx+ - dx))) if y+ - y = 0 else min(y+ - y, -(y+ - y))) if x+ - x = 0 else min(x+ - x, -(x+ - x)))."""
     return _LCR_safety_reward_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0)
 
 
-def LCR_safety_reward_row(values):
+def LCR_safety_reward_row(values: _Array) -> _Float:
     """`LCR_safety_reward` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-def LCR_safety_reward_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+def LCR_safety_reward_batch(x: _Array, y: _Array, dx: _Array, dy: _Array, v: _Array, xo: _Array, yo: _Array, xpost: _Array, ypost: _Array, dxpost: _Array, dypost: _Array, vpost: _Array, wpost: _Array, xopost: _Array, yopost: _Array, apost: _Array, tpost: _Array, kpost_0: _Array, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward):
     _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -677,14 +683,14 @@ def _LCR_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_row_jit(_values):
     if _values.shape[0] != 19:
         raise _ValueError('LCR_row: expected 19 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward)')
     return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, A, b, ep, kmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -702,17 +708,17 @@ _LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, f
 _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
-def LCR(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward):
+def LCR(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if robot(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCR_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0, +goal_reward)
 
 
-def LCR_row(values):
+def LCR_row(values: _Array) -> _Float:
     """`LCR` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+def LCR_batch(x: _Array, y: _Array, dx: _Array, dy: _Array, v: _Array, xo: _Array, yo: _Array, xpost: _Array, ypost: _Array, dxpost: _Array, dypost: _Array, vpost: _Array, wpost: _Array, xopost: _Array, yopost: _Array, apost: _Array, tpost: _Array, kpost_0: _Array, goal_reward: _Array, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'goal_reward'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, goal_reward, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -721,7 +727,7 @@ def LCR_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpos
 PBRS_potential, PBRS_potential_row, PBRS_potential_batch = robot_robustness, robot_robustness_row, robot_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential):
     _verdict, _q, _c = _robot_family_scalar(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, 1.0, 2.0, 0.05, 2.0)
     _result = reward + 1.0 * _q - previous_potential
@@ -733,14 +739,14 @@ def _PBRS_jit(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpos
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_row_jit(_values):
     if _values.shape[0] != 20:
         raise _ValueError('PBRS_row: expected 20 values (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential)')
     return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8], _values[9], _values[10], _values[11], _values[12], _values[13], _values[14], _values[15], _values[16], _values[17], _values[18], _values[19])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, _x9, _x10, _x11, _x12, _x13, _x14, _x15, _x16, _x17, _x18, _x19, A, b, ep, kmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -759,16 +765,16 @@ _PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64
 _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
-def PBRS(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential):
+def PBRS(x: _Float, y: _Float, dx: _Float, dy: _Float, v: _Float, xo: _Float, yo: _Float, xpost: _Float, ypost: _Float, dxpost: _Float, dypost: _Float, vpost: _Float, wpost: _Float, xopost: _Float, yopost: _Float, apost: _Float, tpost: _Float, kpost_0: _Float, reward: _Float, previous_potential: _Float) -> _Float:
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential."""
     return _PBRS_entry(+x, +y, +dx, +dy, +v, +xo, +yo, +xpost, +ypost, +dxpost, +dypost, +vpost, +wpost, +xopost, +yopost, +apost, +tpost, +kpost_0, +reward, +previous_potential)
 
 
-def PBRS_row(values):
+def PBRS_row(values: _Array) -> _Float:
     """`PBRS` from one contiguous float64 array of its arguments (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-def PBRS_batch(x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, *, A=1.0, b=2.0, ep=0.05, kmax=2.0, out=None):
+def PBRS_batch(x: _Array, y: _Array, dx: _Array, dy: _Array, v: _Array, xo: _Array, yo: _Array, xpost: _Array, ypost: _Array, dxpost: _Array, dypost: _Array, vpost: _Array, wpost: _Array, xopost: _Array, yopost: _Array, apost: _Array, tpost: _Array, kpost_0: _Array, reward: _Array, previous_potential: _Array, *, A: _Float = 1.0, b: _Float = 2.0, ep: _Float = 0.05, kmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _robot_check, _np.float64, ('x', 'y', 'dx', 'dy', 'v', 'xo', 'yo', 'xpost', 'ypost', 'dxpost', 'dypost', 'vpost', 'wpost', 'xopost', 'yopost', 'apost', 'tpost', 'kpost_0', 'reward', 'previous_potential'), (x, y, dx, dy, v, xo, yo, xpost, ypost, dxpost, dypost, vpost, wpost, xopost, yopost, apost, tpost, kpost_0, reward, previous_potential, ), ('A', 'b', 'ep', 'kmax'), (A, b, ep, kmax, ), out, (18, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

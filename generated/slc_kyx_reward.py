@@ -16,6 +16,7 @@ Monitor ctrl(p, v, vdes, d, e, ppost, vpost, apost, tpost):
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -53,11 +54,16 @@ ctrl_ATOMS = ('v >= 0', 'ppost = p', 'vpost = v', 'tpost = 0', '0 <= v', 'v <= v
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -73,7 +79,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -156,7 +162,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -164,19 +170,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t0 = v
@@ -198,7 +204,7 @@ def _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     return (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Verdict, value and finiteness checksum of ctrl."""
     (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c = _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
@@ -208,13 +214,13 @@ def _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _ctrl_family(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c = _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
@@ -251,7 +257,7 @@ def _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     return _a12, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
     (_t0, _t1, _t2, _t3, _t9, _t5, _u0, _u1, _u2, _t6, _t7, _t8, _t10, _t13, _t15,), _c = _ctrl_atoms(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
@@ -266,7 +272,7 @@ def _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     return _values, _c
 
 
-def ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1):
+def ctrl_components(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, ppost: _Float, vpost: _Float, apost: _Float, tpost: _Float, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1) -> _Array:
     """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps)
     if _c != 0.0:
@@ -274,7 +280,7 @@ def ctrl_components(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(p, 'ctrl: argument p is NaN or infinite')
@@ -303,7 +309,7 @@ def _ctrl_check(p, v, vdes, d, e, ppost, vpost, apost, tpost, A, B, eps):
     _b3 = (_t1 == 0.0) & (_t2 == 0.0) & (_t3 == 0.0) & (_t0 >= 0.0) & (((_t0 >= 0.0) & (_t5 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t8 >= 0.0)) | ((_t9 >= 0.0) & (_t10 >= 0.0) & (_t6 > 0.0) & (_t7 >= 0.0) & (_t13 >= 0.0)) | ((_t7 == 0.0) & (_t0 >= 0.0) & (_t15 >= 0.0)))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
     _result = _verdict
@@ -313,14 +319,14 @@ def _ctrl_verdict_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('ctrl_verdict_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
     return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -336,22 +342,22 @@ _ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(f
 _ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_verdict(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+def ctrl_verdict(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, ppost: _Float, vpost: _Float, apost: _Float, tpost: _Float) -> _Bool:
     """The monitor ctrl holds on (s0, s1)."""
     return _ctrl_verdict_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-def ctrl_verdict_row(values):
+def ctrl_verdict_row(values: _Array) -> _Bool:
     """`ctrl_verdict` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
-def ctrl_verdict_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def ctrl_verdict_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, ppost: _Array, vpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
     _result = _q
@@ -361,14 +367,14 @@ def _ctrl_robustness_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('ctrl_robustness_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
     return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -385,22 +391,22 @@ _ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "
 _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
-def ctrl_robustness(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+def ctrl_robustness(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, ppost: _Float, vpost: _Float, apost: _Float, tpost: _Float) -> _Float:
     """Q(ctrl) (Def. 2) = (((min(v, max(min(v, vdes - v, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), A - a+), min(vdes, v - vdes, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps)), a+ - (-B), -a+), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))) if t+ = 0 else min(t+, -t+)) if v+ - v = 0 else min(v+ - v, -(v+ - v))) if p+ - p = 0 else min(p+ - p, -(p+ - p)))"""
     return _ctrl_robustness_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-def ctrl_robustness_row(values):
+def ctrl_robustness_row(values: _Array) -> _Float:
     """`ctrl_robustness` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-def ctrl_robustness_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def ctrl_robustness_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, ppost: _Array, vpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     _atom, _c = _ctrl_deciding(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
     _result = _atom
@@ -410,14 +416,14 @@ def _ctrl_deciding_atom_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('ctrl_deciding_atom_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
     return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -433,36 +439,36 @@ _ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_at
 _ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def ctrl_deciding_atom(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+def ctrl_deciding_atom(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, ppost: _Float, vpost: _Float, apost: _Float, tpost: _Float) -> _Int:
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
     return _ctrl_deciding_atom_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-def ctrl_deciding_atom_row(values):
+def ctrl_deciding_atom_row(values: _Array) -> _Int:
     """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
-def ctrl_deciding_atom_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def ctrl_deciding_atom_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, ppost: _Array, vpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_jit(p, v, vdes, d, e, ppost, vpost, apost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(p, v, vdes, d, e, ppost, vpost, apost, tpost, 3.0, 3.0, 0.1)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_row_jit(_values):
     if _values.shape[0] != 9:
         raise _ValueError('ctrl_defined_row: expected 9 values (p, v, vdes, d, e, ppost, vpost, apost, tpost)')
     return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7], _values[8])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, _x8, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -476,16 +482,16 @@ _ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(f
 _ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_defined(p, v, vdes, d, e, ppost, vpost, apost, tpost):
+def ctrl_defined(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, ppost: _Float, vpost: _Float, apost: _Float, tpost: _Float) -> _Bool:
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _ctrl_defined_entry(+p, +v, +vdes, +d, +e, +ppost, +vpost, +apost, +tpost)
 
 
-def ctrl_defined_row(values):
+def ctrl_defined_row(values: _Array) -> _Bool:
     """`ctrl_defined` from one contiguous float64 array of its arguments (p, v, vdes, d, e, ppost, vpost, apost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-def ctrl_defined_batch(p, v, vdes, d, e, ppost, vpost, apost, tpost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def ctrl_defined_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, ppost: _Array, vpost: _Array, apost: _Array, tpost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'ppost', 'vpost', 'apost', 'tpost'), (p, v, vdes, d, e, ppost, vpost, apost, tpost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (9, 'ctrl_defined', 'ctrl: the result is NaN'))

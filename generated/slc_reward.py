@@ -31,6 +31,7 @@ Scaling C2(r) = r if r > 0, r^3 if 0 >= r & r > -1, r^(1 / 3) otherwise
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -96,11 +97,16 @@ slc_ATOMS = ('0 <= v', 'v <= vdes', '-B <= a+', 'a+ <= A', 'e - p > S', '0 <= vd
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -116,7 +122,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -199,7 +205,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -207,19 +213,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_C1(_r):
     """C1(r) = r if r > 0, r^(1 / 3) if 0 >= r & r > -1, r^3 otherwise"""
     if _r > 0.0:
@@ -229,7 +235,7 @@ def _scaling_C1(_r):
     return _r ** 3
 
 
-def C1(r):
+def C1(r: _Float) -> _Float:
     """C1(r) = r if r > 0, r^(1 / 3) if 0 >= r & r > -1, r^3 otherwise, with the default parameter values (Def. 4: proved)."""
     return _C1_entry(+r)
 
@@ -237,7 +243,7 @@ def C1(r):
 _C1_entry = _lazy("_C1_entry", _scaling_C1, "float64(float64)")
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_C2(_r):
     """C2(r) = r if r > 0, r^3 if 0 >= r & r > -1, r^(1 / 3) otherwise"""
     if _r > 0.0:
@@ -247,7 +253,7 @@ def _scaling_C2(_r):
     return _real_root(_r, 0.3333333333333333, True)
 
 
-def C2(r):
+def C2(r: _Float) -> _Float:
     """C2(r) = r if r > 0, r^3 if 0 >= r & r > -1, r^(1 / 3) otherwise, with the default parameter values (Def. 4: proved)."""
     return _C2_entry(+r)
 
@@ -255,7 +261,7 @@ def C2(r):
 _C2_entry = _lazy("_C2_entry", _scaling_C2, "float64(float64)")
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _slc_atoms(p, v, vdes, d, e, apost, A, B, eps):
     """The θ of every atom of slc and the subterms its checks name, and their finiteness checksum: what every family of slc computes first."""
     _t0 = v
@@ -274,7 +280,7 @@ def _slc_atoms(p, v, vdes, d, e, apost, A, B, eps):
     return (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
     """Verdict, value and finiteness checksum of slc."""
     (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
@@ -283,13 +289,13 @@ def _slc_family(p, v, vdes, d, e, apost, A, B, eps):
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_family_scalar(p, v, vdes, d, e, apost, A, B, eps):
     """The family of slc, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _slc_family(p, v, vdes, d, e, apost, A, B, eps)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
     """The atom that decides Q of slc, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
@@ -314,7 +320,7 @@ def _slc_deciding(p, v, vdes, d, e, apost, A, B, eps):
     return _a5, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_components(p, v, vdes, d, e, apost, A, B, eps):
     """Q of each top-level disjunct and of each of its top-level conjuncts of slc, and the finiteness checksum."""
     (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
@@ -338,7 +344,7 @@ def _slc_components(p, v, vdes, d, e, apost, A, B, eps):
     return _values, _c
 
 
-def slc_components(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
+def slc_components(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1) -> _Array:
     """Q of each top-level disjunct of slc and of each of its top-level conjuncts, as an array in the order of MONITORS['slc']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _slc_components(p, v, vdes, d, e, apost, A, B, eps)
     if _c != 0.0:
@@ -346,7 +352,7 @@ def slc_components(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1):
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_check(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(p, 'slc: argument p is NaN or infinite')
@@ -368,7 +374,7 @@ def _slc_check(p, v, vdes, d, e, apost, A, B, eps):
     _finite(_t12, 'slc: atom 12 (e - p <= S) is NaN or infinite')
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
     """Verdict, value and finiteness checksum of speed_emphasis."""
     (_t0, _t5, _t1, _t2, _t3, _u0, _u1, _u2, _t4, _t6, _t8, _t12,), _c = _slc_atoms(p, v, vdes, d, e, apost, A, B, eps)
@@ -380,13 +386,13 @@ def _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps):
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, A, B, eps):
     """The family of speed_emphasis, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _speed_emphasis_family(p, v, vdes, d, e, apost, A, B, eps)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(p, 'speed_emphasis: argument p is NaN or infinite')
@@ -410,7 +416,7 @@ def _speed_emphasis_check(p, v, vdes, d, e, apost, A, B, eps):
     _s1 = _finite(_scaling_C2(_t6), 'speed_emphasis: scaling function C2 gave NaN or infinity')
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_verdict_jit(p, v, vdes, d, e, apost):
     _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = _verdict
@@ -420,14 +426,14 @@ def _slc_verdict_jit(p, v, vdes, d, e, apost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_verdict_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('slc_verdict_row: expected 6 values (p, v, vdes, d, e, apost)')
     return _slc_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -443,22 +449,22 @@ _slc_verdict_entry = _lazy("_slc_verdict_entry", _slc_verdict_jit, "boolean(floa
 _slc_verdict_row_entry = _lazy("_slc_verdict_row_entry", _slc_verdict_row_jit, "boolean(float64[::1])")
 
 
-def slc_verdict(p, v, vdes, d, e, apost):
+def slc_verdict(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float) -> _Bool:
     """The monitor slc holds on (s0, s1)."""
     return _slc_verdict_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-def slc_verdict_row(values):
+def slc_verdict_row(values: _Array) -> _Bool:
     """`slc_verdict` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_verdict_row_entry(values)
 
 
-def slc_verdict_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def slc_verdict_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`slc_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_verdict_batch', _slc_verdict_kernel, _slc_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_verdict', 'slc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_robustness_jit(p, v, vdes, d, e, apost):
     _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = _q
@@ -468,14 +474,14 @@ def _slc_robustness_jit(p, v, vdes, d, e, apost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_robustness_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('slc_robustness_row / LCR_robustness_row / PBRS_potential_row: expected 6 values (p, v, vdes, d, e, apost)')
     return _slc_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -492,22 +498,22 @@ _slc_robustness_entry = _lazy("_slc_robustness_entry", _slc_robustness_jit, "flo
 _slc_robustness_row_entry = _lazy("_slc_robustness_row_entry", _slc_robustness_row_jit, "float64(float64[::1])")
 
 
-def slc_robustness(p, v, vdes, d, e, apost):
+def slc_robustness(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float) -> _Float:
     """Q(slc) (Def. 2) = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))"""
     return _slc_robustness_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-def slc_robustness_row(values):
+def slc_robustness_row(values: _Array) -> _Float:
     """`slc_robustness` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_robustness_row_entry(values)
 
 
-def slc_robustness_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def slc_robustness_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`slc_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_robustness_batch', _slc_robustness_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_robustness', 'slc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_deciding_atom_jit(p, v, vdes, d, e, apost):
     _atom, _c = _slc_deciding(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = _atom
@@ -517,14 +523,14 @@ def _slc_deciding_atom_jit(p, v, vdes, d, e, apost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_deciding_atom_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('slc_deciding_atom_row: expected 6 values (p, v, vdes, d, e, apost)')
     return _slc_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -540,36 +546,36 @@ _slc_deciding_atom_entry = _lazy("_slc_deciding_atom_entry", _slc_deciding_atom_
 _slc_deciding_atom_row_entry = _lazy("_slc_deciding_atom_row_entry", _slc_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def slc_deciding_atom(p, v, vdes, d, e, apost):
+def slc_deciding_atom(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float) -> _Int:
     """Id of the atom that decides Q(slc); its text is slc_ATOMS[id] (-1: true/false)."""
     return _slc_deciding_atom_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-def slc_deciding_atom_row(values):
+def slc_deciding_atom_row(values: _Array) -> _Int:
     """`slc_deciding_atom` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_deciding_atom_row_entry(values)
 
 
-def slc_deciding_atom_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def slc_deciding_atom_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`slc_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_deciding_atom_batch', _slc_deciding_atom_kernel, _slc_check, _np.int64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_deciding_atom', 'slc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_defined_jit(p, v, vdes, d, e, apost):
     _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_defined_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('slc_defined_row: expected 6 values (p, v, vdes, d, e, apost)')
     return _slc_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _slc_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -583,22 +589,22 @@ _slc_defined_entry = _lazy("_slc_defined_entry", _slc_defined_jit, "boolean(floa
 _slc_defined_row_entry = _lazy("_slc_defined_row_entry", _slc_defined_row_jit, "boolean(float64[::1])")
 
 
-def slc_defined(p, v, vdes, d, e, apost):
+def slc_defined(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float) -> _Bool:
     """Whether every atom of slc (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _slc_defined_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-def slc_defined_row(values):
+def slc_defined_row(values: _Array) -> _Bool:
     """`slc_defined` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _slc_defined_row_entry(values)
 
 
-def slc_defined_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def slc_defined_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`slc_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('slc_defined_batch', _slc_defined_kernel, _slc_check, _np.bool_, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'slc_defined', 'slc: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _speed_emphasis_jit(p, v, vdes, d, e, apost):
     _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = _q
@@ -608,14 +614,14 @@ def _speed_emphasis_jit(p, v, vdes, d, e, apost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _speed_emphasis_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('speed_emphasis_row / LCRS_robustness_row: expected 6 values (p, v, vdes, d, e, apost)')
     return _speed_emphasis_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _speed_emphasis_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -632,17 +638,17 @@ _speed_emphasis_entry = _lazy("_speed_emphasis_entry", _speed_emphasis_jit, "flo
 _speed_emphasis_row_entry = _lazy("_speed_emphasis_row_entry", _speed_emphasis_row_jit, "float64(float64[::1])")
 
 
-def speed_emphasis(p, v, vdes, d, e, apost):
+def speed_emphasis(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float) -> _Float:
     """The safety reward speed_emphasis = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))"""
     return _speed_emphasis_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-def speed_emphasis_row(values):
+def speed_emphasis_row(values: _Array) -> _Float:
     """`speed_emphasis` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _speed_emphasis_row_entry(values)
 
 
-def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def speed_emphasis_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`speed_emphasis` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('speed_emphasis_batch', _speed_emphasis_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'speed_emphasis', 'speed_emphasis: the result is NaN'))
 
@@ -651,7 +657,7 @@ def speed_emphasis_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=
 LCR_robustness, LCR_robustness_row, LCR_robustness_batch = slc_robustness, slc_robustness_row, slc_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_jit(p, v, vdes, d, e, apost):
     _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -661,14 +667,14 @@ def _LCR_safety_reward_jit(p, v, vdes, d, e, apost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('LCR_safety_reward_row: expected 6 values (p, v, vdes, d, e, apost)')
     return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -685,22 +691,22 @@ _LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_
 _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_safety_reward(p, v, vdes, d, e, apost):
+def LCR_safety_reward(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, vdes - v, a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, v - vdes, a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))."""
     return _LCR_safety_reward_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-def LCR_safety_reward_row(values):
+def LCR_safety_reward_row(values: _Array) -> _Float:
     """`LCR_safety_reward` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-def LCR_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def LCR_safety_reward_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_jit(p, v, vdes, d, e, apost, goal_reward):
     _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -711,14 +717,14 @@ def _LCR_jit(p, v, vdes, d, e, apost, goal_reward):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_row_jit(_values):
     if _values.shape[0] != 7:
         raise _ValueError('LCR_row: expected 7 values (p, v, vdes, d, e, apost, goal_reward)')
     return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -736,17 +742,17 @@ _LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, f
 _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
-def LCR(p, v, vdes, d, e, apost, goal_reward):
+def LCR(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCR_entry(+p, +v, +vdes, +d, +e, +apost, +goal_reward)
 
 
-def LCR_row(values):
+def LCR_row(values: _Array) -> _Float:
     """`LCR` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
+def LCR_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, goal_reward: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -755,7 +761,7 @@ def LCR_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, ou
 LCRS_robustness, LCRS_robustness_row, LCRS_robustness_batch = speed_emphasis, speed_emphasis_row, speed_emphasis_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCRS_safety_reward_jit(p, v, vdes, d, e, apost):
     _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -765,14 +771,14 @@ def _LCRS_safety_reward_jit(p, v, vdes, d, e, apost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCRS_safety_reward_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('LCRS_safety_reward_row: expected 6 values (p, v, vdes, d, e, apost)')
     return _LCRS_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCRS_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -789,22 +795,22 @@ _LCRS_safety_reward_entry = _lazy("_LCRS_safety_reward_entry", _LCRS_safety_rewa
 _LCRS_safety_reward_row_entry = _lazy("_LCRS_safety_reward_row_entry", _LCRS_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCRS_safety_reward(p, v, vdes, d, e, apost):
+def LCRS_safety_reward(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if slc holds, else min(R_S, 0) - 1 with R_S = max(min(v, C1(vdes - v), a+ - (-B), A - a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), min(vdes, C2(v - vdes), a+ - (-B), -a+, e - p - ((v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps))), (min(v, (v^2 - d^2) / (2 * B) + (A / B + 1) * (A / 2 * eps^2 + v * eps) - (e - p)) if a+ - (-B) = 0 else min(a+ - (-B), -(a+ - (-B)))))."""
     return _LCRS_safety_reward_entry(+p, +v, +vdes, +d, +e, +apost)
 
 
-def LCRS_safety_reward_row(values):
+def LCRS_safety_reward_row(values: _Array) -> _Float:
     """`LCRS_safety_reward` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost), which saves the per-argument conversion of the scalar call."""
     return _LCRS_safety_reward_row_entry(values)
 
 
-def LCRS_safety_reward_batch(p, v, vdes, d, e, apost, *, A=3.0, B=3.0, eps=0.1, out=None):
+def LCRS_safety_reward_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`LCRS_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCRS_safety_reward_batch', _LCRS_safety_reward_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost'), (p, v, vdes, d, e, apost, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCRS_safety_reward', 'LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCRS_jit(p, v, vdes, d, e, apost, goal_reward):
     _verdict, _q, _c = _speed_emphasis_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -815,14 +821,14 @@ def _LCRS_jit(p, v, vdes, d, e, apost, goal_reward):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCRS_row_jit(_values):
     if _values.shape[0] != 7:
         raise _ValueError('LCRS_row: expected 7 values (p, v, vdes, d, e, apost, goal_reward)')
     return _LCRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -840,17 +846,17 @@ _LCRS_entry = _lazy("_LCRS_entry", _LCRS_jit, "float64(float64, float64, float64
 _LCRS_row_entry = _lazy("_LCRS_row_entry", _LCRS_row_jit, "float64(float64[::1])")
 
 
-def LCRS(p, v, vdes, d, e, apost, goal_reward):
+def LCRS(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if slc(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCRS_entry(+p, +v, +vdes, +d, +e, +apost, +goal_reward)
 
 
-def LCRS_row(values):
+def LCRS_row(values: _Array) -> _Float:
     """`LCRS` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCRS_row_entry(values)
 
 
-def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, out=None):
+def LCRS_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, goal_reward: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`LCRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCRS_batch', _LCRS_kernel, _speed_emphasis_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'goal_reward'), (p, v, vdes, d, e, apost, goal_reward, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'LCRS', 'LCRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -859,7 +865,7 @@ def LCRS_batch(p, v, vdes, d, e, apost, goal_reward, *, A=3.0, B=3.0, eps=0.1, o
 PBRS_potential, PBRS_potential_row, PBRS_potential_batch = slc_robustness, slc_robustness_row, slc_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_jit(p, v, vdes, d, e, apost, reward, previous_potential):
     _verdict, _q, _c = _slc_family_scalar(p, v, vdes, d, e, apost, 3.0, 3.0, 0.1)
     _result = reward + 1.0 * _q - previous_potential
@@ -871,14 +877,14 @@ def _PBRS_jit(p, v, vdes, d, e, apost, reward, previous_potential):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('PBRS_row: expected 8 values (p, v, vdes, d, e, apost, reward, previous_potential)')
     return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, A, B, eps, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -897,16 +903,16 @@ _PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64
 _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
-def PBRS(p, v, vdes, d, e, apost, reward, previous_potential):
+def PBRS(p: _Float, v: _Float, vdes: _Float, d: _Float, e: _Float, apost: _Float, reward: _Float, previous_potential: _Float) -> _Float:
     """Potential-based shaping (Example 5): R + 1*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential."""
     return _PBRS_entry(+p, +v, +vdes, +d, +e, +apost, +reward, +previous_potential)
 
 
-def PBRS_row(values):
+def PBRS_row(values: _Array) -> _Float:
     """`PBRS` from one contiguous float64 array of its arguments (p, v, vdes, d, e, apost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-def PBRS_batch(p, v, vdes, d, e, apost, reward, previous_potential, *, A=3.0, B=3.0, eps=0.1, out=None):
+def PBRS_batch(p: _Array, v: _Array, vdes: _Array, d: _Array, e: _Array, apost: _Array, reward: _Array, previous_potential: _Array, *, A: _Float = 3.0, B: _Float = 3.0, eps: _Float = 0.1, out: _Array | None = None) -> _Array:
     """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _slc_check, _np.float64, ('p', 'v', 'vdes', 'd', 'e', 'apost', 'reward', 'previous_potential'), (p, v, vdes, d, e, apost, reward, previous_potential, ), ('A', 'B', 'eps'), (A, B, eps, ), out, (6, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

@@ -16,6 +16,7 @@ Monitor ctrl(x, xpost, fpost, tpost):
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -53,11 +54,16 @@ ctrl_ATOMS = ('-fmax() <= fpost', 'fpost <= fmax()', '-x / ep() <= fpost', 'fpos
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -73,7 +79,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -156,7 +162,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -164,19 +170,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax):
     """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t0 = fpost - (-fmax)
@@ -190,7 +196,7 @@ def _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax):
     return (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
     """Verdict, value and finiteness checksum of ctrl."""
     (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c = _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax)
@@ -199,13 +205,13 @@ def _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax):
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_family_scalar(x, xpost, fpost, tpost, m, ep, fmax):
     """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _ctrl_family(x, xpost, fpost, tpost, m, ep, fmax)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c = _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax)
@@ -223,7 +229,7 @@ def _ctrl_deciding(x, xpost, fpost, tpost, m, ep, fmax):
     return _a4, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
     (_t0, _t1, _t4, _t2, _t3, _t5, _t6,), _c = _ctrl_atoms(x, xpost, fpost, tpost, m, ep, fmax)
@@ -239,7 +245,7 @@ def _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax):
     return _values, _c
 
 
-def ctrl_components(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
+def ctrl_components(x: _Float, xpost: _Float, fpost: _Float, tpost: _Float, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0) -> _Array:
     """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _ctrl_components(x, xpost, fpost, tpost, m, ep, fmax)
     if _c != 0.0:
@@ -247,7 +253,7 @@ def ctrl_components(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0):
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(x, 'ctrl: argument x is NaN or infinite')
@@ -264,7 +270,7 @@ def _ctrl_check(x, xpost, fpost, tpost, m, ep, fmax):
     _finite(_t6, 'ctrl: atom 6 (tpost = 0) is NaN or infinite')
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_jit(x, xpost, fpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
     _result = _verdict
@@ -274,14 +280,14 @@ def _ctrl_verdict_jit(x, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 4:
         raise _ValueError('ctrl_verdict_row: expected 4 values (x, xpost, fpost, tpost)')
     return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -297,22 +303,22 @@ _ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(f
 _ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_verdict(x, xpost, fpost, tpost):
+def ctrl_verdict(x: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Bool:
     """The monitor ctrl holds on (s0, s1)."""
     return _ctrl_verdict_entry(+x, +xpost, +fpost, +tpost)
 
 
-def ctrl_verdict_row(values):
+def ctrl_verdict_row(values: _Array) -> _Bool:
     """`ctrl_verdict` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
-def ctrl_verdict_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
+def ctrl_verdict_batch(x: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_jit(x, xpost, fpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
     _result = _q
@@ -322,14 +328,14 @@ def _ctrl_robustness_jit(x, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_row_jit(_values):
     if _values.shape[0] != 4:
         raise _ValueError('ctrl_robustness_row: expected 4 values (x, xpost, fpost, tpost)')
     return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -346,22 +352,22 @@ _ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "
 _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
-def ctrl_robustness(x, xpost, fpost, tpost):
+def ctrl_robustness(x: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Float:
     """Q(ctrl) (Def. 2) = ((min(f+ - (-fmax), fmax - f+, f+ - (-x / ep), (m - x) / ep - f+, x) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
     return _ctrl_robustness_entry(+x, +xpost, +fpost, +tpost)
 
 
-def ctrl_robustness_row(values):
+def ctrl_robustness_row(values: _Array) -> _Float:
     """`ctrl_robustness` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-def ctrl_robustness_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
+def ctrl_robustness_batch(x: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_jit(x, xpost, fpost, tpost):
     _atom, _c = _ctrl_deciding(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
     _result = _atom
@@ -371,14 +377,14 @@ def _ctrl_deciding_atom_jit(x, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 4:
         raise _ValueError('ctrl_deciding_atom_row: expected 4 values (x, xpost, fpost, tpost)')
     return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -394,36 +400,36 @@ _ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_at
 _ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def ctrl_deciding_atom(x, xpost, fpost, tpost):
+def ctrl_deciding_atom(x: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Int:
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
     return _ctrl_deciding_atom_entry(+x, +xpost, +fpost, +tpost)
 
 
-def ctrl_deciding_atom_row(values):
+def ctrl_deciding_atom_row(values: _Array) -> _Int:
     """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
-def ctrl_deciding_atom_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
+def ctrl_deciding_atom_batch(x: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_jit(x, xpost, fpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(x, xpost, fpost, tpost, 10.0, 1.0, 2.0)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_row_jit(_values):
     if _values.shape[0] != 4:
         raise _ValueError('ctrl_defined_row: expected 4 values (x, xpost, fpost, tpost)')
     return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, m, ep, fmax, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -437,16 +443,16 @@ _ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(f
 _ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_defined(x, xpost, fpost, tpost):
+def ctrl_defined(x: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Bool:
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _ctrl_defined_entry(+x, +xpost, +fpost, +tpost)
 
 
-def ctrl_defined_row(values):
+def ctrl_defined_row(values: _Array) -> _Bool:
     """`ctrl_defined` from one contiguous float64 array of its arguments (x, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-def ctrl_defined_batch(x, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, out=None):
+def ctrl_defined_batch(x: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, out: _Array | None = None) -> _Array:
     """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('x', 'xpost', 'fpost', 'tpost'), (x, xpost, fpost, tpost, ), ('m', 'ep', 'fmax'), (m, ep, fmax, ), out, (4, 'ctrl_defined', 'ctrl: the result is NaN'))

@@ -36,6 +36,7 @@ Scaling distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r
 
 A NaN or infinite argument, or an atom, subterm or scaling function that evaluates to NaN or infinity, raises ValueError naming the function and the culprit (and the row, for batch functions); so does a reward that would be infinite."""
 
+import builtins as _builtins
 import math as _math
 
 import numpy as _np
@@ -102,11 +103,16 @@ ctrl_ATOMS = ('xpost = x', 'tpost = 0', '0 <= x', 'x <= m()', 'abs(fpost) <= fma
 _min, _max, _abs, _float, _int, _range, _len = min, max, abs, float, int, range, len
 _zip, _tuple, _isinstance, _type, _any = zip, tuple, isinstance, type, any
 _ValueError, _TypeError, _globals = ValueError, TypeError, globals
+# The public functions' type hints, by names no name of the model can shadow either
+_Float = _builtins.float
+_Bool = _builtins.bool
+_Int = _builtins.int
+_Array = _np.ndarray
 
 # Families and batch kernels compile on first use (or load from numba's cache); a public
-# scalar function compiles its entry point on its first call.
-_OPTIONS = dict(cache=True, error_model="numpy")
-_INLINE = dict(cache=True, error_model="numpy", inline="always")
+# scalar function compiles its entry point on its first call. Every function is compiled with
+# cache=True, error_model="numpy" (and inline="always" where it is inlined), spelt out at each
+# so that a type checker reads the options' types.
 
 
 def _lazy(name, dispatcher, signature):
@@ -122,7 +128,7 @@ def _lazy(name, dispatcher, signature):
     return first_call
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _real_root(x, exponent, odd):
     """x^(p/q) over the reals for odd q: |x|^(p/q), negative for negative x when p is odd."""
     magnitude = _abs(x) ** exponent
@@ -205,7 +211,7 @@ def _raise_for_row(function, check, columns, parameters, row, names, culprit):
         raise _ValueError(f"{function}: row {row}: {error}") from None
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _finite(x, message):
     """x, or ValueError(message) where x is NaN or infinite (the cold check functions)."""
     if not _np.isfinite(x):
@@ -213,19 +219,19 @@ def _finite(x, message):
     return x
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _least(value, atom, candidate, candidate_atom):
     """min(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _min(value, candidate), atom + (candidate_atom - atom) * (candidate < value)
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _greatest(value, atom, candidate, candidate_atom):
     """max(value, candidate) and the atom that gave it, the first of equal ones, branch-free."""
     return _max(value, candidate), atom + (candidate_atom - atom) * (candidate > value)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_strong_penalty(_r):
     """strong_penalty(r) = r if r > 0, r^3 otherwise"""
     if _r > 0.0:
@@ -233,7 +239,7 @@ def _scaling_strong_penalty(_r):
     return _r ** 3
 
 
-def strong_penalty(r):
+def strong_penalty(r: _Float) -> _Float:
     """strong_penalty(r) = r if r > 0, r^3 otherwise, with the default parameter values (Def. 4: proved)."""
     return _strong_penalty_entry(+r)
 
@@ -241,7 +247,7 @@ def strong_penalty(r):
 _strong_penalty_entry = _lazy("_strong_penalty_entry", _scaling_strong_penalty, "float64(float64)")
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_boundary_preference(_r):
     """boundary_preference(r) = 1 / r if r > 0, r otherwise"""
     if _r > 0.0:
@@ -249,7 +255,7 @@ def _scaling_boundary_preference(_r):
     return _r
 
 
-def boundary_preference(r):
+def boundary_preference(r: _Float) -> _Float:
     """boundary_preference(r) = 1 / r if r > 0, r otherwise, with the default parameter values (Def. 4: proved)."""
     return _boundary_preference_entry(+r)
 
@@ -257,7 +263,7 @@ def boundary_preference(r):
 _boundary_preference_entry = _lazy("_boundary_preference_entry", _scaling_boundary_preference, "float64(float64)")
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _scaling_distance_preference(_r, preferred_distance):
     """distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r > 0, r otherwise"""
     if _r > 0.0:
@@ -265,12 +271,12 @@ def _scaling_distance_preference(_r, preferred_distance):
     return _r
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _distance_preference_jit(_r):
     return _scaling_distance_preference(_r, 1.5)
 
 
-def distance_preference(r):
+def distance_preference(r: _Float) -> _Float:
     """distance_preference(r) = exp(-min((r - preferred_distance)^2, 700)) if r > 0, r otherwise, with the default parameter values (Def. 4: proved)."""
     return _distance_preference_entry(+r)
 
@@ -278,7 +284,7 @@ def distance_preference(r):
 _distance_preference_entry = _lazy("_distance_preference_entry", _distance_preference_jit, "float64(float64)")
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """The θ of every atom of ctrl and the subterms its checks name, and their finiteness checksum: what every family of ctrl computes first."""
     _t2 = x
@@ -295,7 +301,7 @@ def _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     return (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Verdict, value and finiteness checksum of ctrl."""
     (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -304,13 +310,13 @@ def _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """The family of ctrl, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _ctrl_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """The atom that decides Q of ctrl, and the finiteness checksum: a function of its own, compiled once and called by the scalar, row and batch forms (following Q's choices costs numba more than the rest of the family, and the deciding atom is read for diagnosis, not in a training loop)."""
     (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -338,7 +344,7 @@ def _ctrl_deciding(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     return _a9, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Q of each top-level disjunct and of each of its top-level conjuncts of ctrl, and the finiteness checksum."""
     (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -354,7 +360,7 @@ def _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     return _values, _c
 
 
-def ctrl_components(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5):
+def ctrl_components(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5) -> _Array:
     """Q of each top-level disjunct of ctrl and of each of its top-level conjuncts, as an array in the order of MONITORS['ctrl']['components']: what a constrained-RL cost reads (dlreward.safety.MonitorCost)."""
     _values, _c = _ctrl_components(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
     if _c != 0.0:
@@ -362,7 +368,7 @@ def ctrl_components(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, d
     return _np.array(_values, dtype=_np.float64)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(x, 'ctrl: argument x is NaN or infinite')
@@ -384,7 +390,7 @@ def _ctrl_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _finite(_t9, 'ctrl: atom 9 (t >= dwell()) is NaN or infinite')
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Verdict, value and finiteness checksum of cubed."""
     (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -395,13 +401,13 @@ def _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _cubed_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """The family of cubed, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _cubed_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(x, 'cubed: argument x is NaN or infinite')
@@ -424,7 +430,7 @@ def _cubed_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _s0 = _finite(_scaling_strong_penalty((_min(_t2, _t3, _t4, _max(_min(_t5, -_t5), _min(_t6, _t7)), _max(_min(_t8, -_t8), _t9)) if _t1 == 0.0 else _min(_t1, -_t1)) if _t0 == 0.0 else _min(_t0, -_t0)), 'cubed: scaling function strong_penalty gave NaN or infinity')
 
 
-@_njit(**_INLINE)
+@_njit(cache=True, error_model="numpy", inline="always")
 def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Verdict, value and finiteness checksum of level."""
     (_t2, _t0, _t1, _t3, _t5, _t4, _t6, _t7, _t8, _t9,), _c = _ctrl_atoms(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
@@ -438,13 +444,13 @@ def _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     return _verdict, _q, _c
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _level_family_scalar(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """The family of level, compiled once for all its scalar and row functions (a batch kernel inlines it into its loop instead)."""
     return _level_family(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell)
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     """Raise ValueError naming the first NaN or infinite argument, atom or subterm."""
     _finite(x, 'level: argument x is NaN or infinite')
@@ -470,7 +476,7 @@ def _level_check(x, f, t, xpost, fpost, tpost, m, ep, fmax, dwell):
     _s3 = _finite(_scaling_boundary_preference(-_t0), 'level: scaling function boundary_preference gave NaN or infinity')
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_jit(x, f, t, xpost, fpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _verdict
@@ -480,14 +486,14 @@ def _ctrl_verdict_jit(x, f, t, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('ctrl_verdict_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _ctrl_verdict_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_verdict_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -503,22 +509,22 @@ _ctrl_verdict_entry = _lazy("_ctrl_verdict_entry", _ctrl_verdict_jit, "boolean(f
 _ctrl_verdict_row_entry = _lazy("_ctrl_verdict_row_entry", _ctrl_verdict_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_verdict(x, f, t, xpost, fpost, tpost):
+def ctrl_verdict(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Bool:
     """The monitor ctrl holds on (s0, s1)."""
     return _ctrl_verdict_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def ctrl_verdict_row(values):
+def ctrl_verdict_row(values: _Array) -> _Bool:
     """`ctrl_verdict` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_verdict_row_entry(values)
 
 
-def ctrl_verdict_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def ctrl_verdict_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_verdict` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_verdict_batch', _ctrl_verdict_kernel, _ctrl_check, _np.bool_, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_verdict', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_jit(x, f, t, xpost, fpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _q
@@ -528,14 +534,14 @@ def _ctrl_robustness_jit(x, f, t, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('ctrl_robustness_row / LCR_robustness_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _ctrl_robustness_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_robustness_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -552,22 +558,22 @@ _ctrl_robustness_entry = _lazy("_ctrl_robustness_entry", _ctrl_robustness_jit, "
 _ctrl_robustness_row_entry = _lazy("_ctrl_robustness_row_entry", _ctrl_robustness_row_jit, "float64(float64[::1])")
 
 
-def ctrl_robustness(x, f, t, xpost, fpost, tpost):
+def ctrl_robustness(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Float:
     """Q(ctrl) (Def. 2) = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))"""
     return _ctrl_robustness_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def ctrl_robustness_row(values):
+def ctrl_robustness_row(values: _Array) -> _Float:
     """`ctrl_robustness` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_robustness_row_entry(values)
 
 
-def ctrl_robustness_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def ctrl_robustness_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_robustness` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_robustness_batch', _ctrl_robustness_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_robustness', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_jit(x, f, t, xpost, fpost, tpost):
     _atom, _c = _ctrl_deciding(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _atom
@@ -577,14 +583,14 @@ def _ctrl_deciding_atom_jit(x, f, t, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('ctrl_deciding_atom_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _ctrl_deciding_atom_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_deciding_atom_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -600,36 +606,36 @@ _ctrl_deciding_atom_entry = _lazy("_ctrl_deciding_atom_entry", _ctrl_deciding_at
 _ctrl_deciding_atom_row_entry = _lazy("_ctrl_deciding_atom_row_entry", _ctrl_deciding_atom_row_jit, "int64(float64[::1])")
 
 
-def ctrl_deciding_atom(x, f, t, xpost, fpost, tpost):
+def ctrl_deciding_atom(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Int:
     """Id of the atom that decides Q(ctrl); its text is ctrl_ATOMS[id] (-1: true/false)."""
     return _ctrl_deciding_atom_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def ctrl_deciding_atom_row(values):
+def ctrl_deciding_atom_row(values: _Array) -> _Int:
     """`ctrl_deciding_atom` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_deciding_atom_row_entry(values)
 
 
-def ctrl_deciding_atom_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def ctrl_deciding_atom_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_deciding_atom` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_deciding_atom_batch', _ctrl_deciding_atom_kernel, _ctrl_check, _np.int64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_deciding_atom', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_jit(x, f, t, xpost, fpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _c == 0.0
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('ctrl_defined_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _ctrl_defined_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _ctrl_defined_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return the first row whose checksum is NaN, or -1."""
     for _i in _range(_out.shape[0]):
@@ -643,22 +649,22 @@ _ctrl_defined_entry = _lazy("_ctrl_defined_entry", _ctrl_defined_jit, "boolean(f
 _ctrl_defined_row_entry = _lazy("_ctrl_defined_row_entry", _ctrl_defined_row_jit, "boolean(float64[::1])")
 
 
-def ctrl_defined(x, f, t, xpost, fpost, tpost):
+def ctrl_defined(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Bool:
     """Whether every atom of ctrl (and every subterm that could hide one) has a finite value: False outside the monitor's domain (a zero denominator, an undefined root) and where float64 overflows."""
     return _ctrl_defined_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def ctrl_defined_row(values):
+def ctrl_defined_row(values: _Array) -> _Bool:
     """`ctrl_defined` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _ctrl_defined_row_entry(values)
 
 
-def ctrl_defined_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def ctrl_defined_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`ctrl_defined` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('ctrl_defined_batch', _ctrl_defined_kernel, _ctrl_check, _np.bool_, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'ctrl_defined', 'ctrl: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _cubed_jit(x, f, t, xpost, fpost, tpost):
     _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _q
@@ -668,14 +674,14 @@ def _cubed_jit(x, f, t, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _cubed_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('cubed_row / LCR_strong_robustness_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _cubed_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _cubed_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -692,22 +698,22 @@ _cubed_entry = _lazy("_cubed_entry", _cubed_jit, "float64(float64, float64, floa
 _cubed_row_entry = _lazy("_cubed_row_entry", _cubed_row_jit, "float64(float64[::1])")
 
 
-def cubed(x, f, t, xpost, fpost, tpost):
+def cubed(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Float:
     """The safety reward cubed = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))))"""
     return _cubed_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def cubed_row(values):
+def cubed_row(values: _Array) -> _Float:
     """`cubed` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _cubed_row_entry(values)
 
 
-def cubed_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def cubed_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`cubed` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('cubed_batch', _cubed_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'cubed', 'cubed: the result is NaN'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _level_jit(x, f, t, xpost, fpost, tpost):
     _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = _q
@@ -717,14 +723,14 @@ def _level_jit(x, f, t, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _level_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('level_row / PBRS_potential_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _level_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _level_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -741,17 +747,17 @@ _level_entry = _lazy("_level_entry", _level_jit, "float64(float64, float64, floa
 _level_row_entry = _lazy("_level_row_entry", _level_row_jit, "float64(float64[::1])")
 
 
-def level(x, f, t, xpost, fpost, tpost):
+def level(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Float:
     """The safety reward level = ((min(boundary_preference(x), boundary_preference(m - x), fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(boundary_preference(x+ - x), boundary_preference(-(x+ - x))))"""
     return _level_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def level_row(values):
+def level_row(values: _Array) -> _Float:
     """`level` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _level_row_entry(values)
 
 
-def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def level_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`level` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('level_batch', _level_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'level', 'level: the result is NaN'))
 
@@ -760,7 +766,7 @@ def level_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell
 LCR_robustness, LCR_robustness_row, LCR_robustness_batch = ctrl_robustness, ctrl_robustness_row, ctrl_robustness_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_jit(x, f, t, xpost, fpost, tpost):
     _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -770,14 +776,14 @@ def _LCR_safety_reward_jit(x, f, t, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('LCR_safety_reward_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _LCR_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -794,22 +800,22 @@ _LCR_safety_reward_entry = _lazy("_LCR_safety_reward_entry", _LCR_safety_reward_
 _LCR_safety_reward_row_entry = _lazy("_LCR_safety_reward_row_entry", _LCR_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_safety_reward(x, f, t, xpost, fpost, tpost):
+def LCR_safety_reward(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = ((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x)))."""
     return _LCR_safety_reward_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def LCR_safety_reward_row(values):
+def LCR_safety_reward_row(values: _Array) -> _Float:
     """`LCR_safety_reward` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_safety_reward_row_entry(values)
 
 
-def LCR_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def LCR_safety_reward_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`LCR_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_safety_reward_batch', _LCR_safety_reward_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_safety_reward', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_jit(x, f, t, xpost, fpost, tpost, goal_reward):
     _verdict, _q, _c = _ctrl_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -820,14 +826,14 @@ def _LCR_jit(x, f, t, xpost, fpost, tpost, goal_reward):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_row_jit(_values):
     if _values.shape[0] != 7:
         raise _ValueError('LCR_row: expected 7 values (x, f, t, xpost, fpost, tpost, goal_reward)')
     return _LCR_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -845,17 +851,17 @@ _LCR_entry = _lazy("_LCR_entry", _LCR_jit, "float64(float64, float64, float64, f
 _LCR_row_entry = _lazy("_LCR_row_entry", _LCR_row_jit, "float64(float64[::1])")
 
 
-def LCR(x, f, t, xpost, fpost, tpost, goal_reward):
+def LCR(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCR_entry(+x, +f, +t, +xpost, +fpost, +tpost, +goal_reward)
 
 
-def LCR_row(values):
+def LCR_row(values: _Array) -> _Float:
     """`LCR` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_row_entry(values)
 
 
-def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def LCR_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, goal_reward: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`LCR` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_batch', _LCR_kernel, _ctrl_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR', 'LCR: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -864,7 +870,7 @@ def LCR_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax
 LCR_strong_robustness, LCR_strong_robustness_row, LCR_strong_robustness_batch = cubed, cubed_row, cubed_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_strong_safety_reward_jit(x, f, t, xpost, fpost, tpost):
     _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = 0.0 if _verdict else (_min(_q, 0.0) - 1.0)
@@ -874,14 +880,14 @@ def _LCR_strong_safety_reward_jit(x, f, t, xpost, fpost, tpost):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_strong_safety_reward_row_jit(_values):
     if _values.shape[0] != 6:
         raise _ValueError('LCR_strong_safety_reward_row: expected 6 values (x, f, t, xpost, fpost, tpost)')
     return _LCR_strong_safety_reward_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_strong_safety_reward_kernel(_x0, _x1, _x2, _x3, _x4, _x5, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -898,22 +904,22 @@ _LCR_strong_safety_reward_entry = _lazy("_LCR_strong_safety_reward_entry", _LCR_
 _LCR_strong_safety_reward_row_entry = _lazy("_LCR_strong_safety_reward_row_entry", _LCR_strong_safety_reward_row_jit, "float64(float64[::1])")
 
 
-def LCR_strong_safety_reward(x, f, t, xpost, fpost, tpost):
+def LCR_strong_safety_reward(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float) -> _Float:
     """What Def. 3 adds to R_G: 0 if ctrl holds, else min(R_S, 0) - 1 with R_S = strong_penalty(((min(x, m - x, fmax - abs(f+), max(min(f+, -f+), min(f+ - (-x / ep), (m - x) / ep - f+)), max(min(f+ - f, -(f+ - f)), t - dwell)) if t+ = 0 else min(t+, -t+)) if x+ - x = 0 else min(x+ - x, -(x+ - x))))."""
     return _LCR_strong_safety_reward_entry(+x, +f, +t, +xpost, +fpost, +tpost)
 
 
-def LCR_strong_safety_reward_row(values):
+def LCR_strong_safety_reward_row(values: _Array) -> _Float:
     """`LCR_strong_safety_reward` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost), which saves the per-argument conversion of the scalar call."""
     return _LCR_strong_safety_reward_row_entry(values)
 
 
-def LCR_strong_safety_reward_batch(x, f, t, xpost, fpost, tpost, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def LCR_strong_safety_reward_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`LCR_strong_safety_reward` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_strong_safety_reward_batch', _LCR_strong_safety_reward_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost'), (x, f, t, xpost, fpost, tpost, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_strong_safety_reward', 'LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_strong_jit(x, f, t, xpost, fpost, tpost, goal_reward):
     _verdict, _q, _c = _cubed_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = goal_reward if _verdict else goal_reward + (_min(_q, 0.0) - 1.0)
@@ -924,14 +930,14 @@ def _LCR_strong_jit(x, f, t, xpost, fpost, tpost, goal_reward):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_strong_row_jit(_values):
     if _values.shape[0] != 7:
         raise _ValueError('LCR_strong_row: expected 7 values (x, f, t, xpost, fpost, tpost, goal_reward)')
     return _LCR_strong_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _LCR_strong_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -949,17 +955,17 @@ _LCR_strong_entry = _lazy("_LCR_strong_entry", _LCR_strong_jit, "float64(float64
 _LCR_strong_row_entry = _lazy("_LCR_strong_row_entry", _LCR_strong_row_jit, "float64(float64[::1])")
 
 
-def LCR_strong(x, f, t, xpost, fpost, tpost, goal_reward):
+def LCR_strong(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float, goal_reward: _Float) -> _Float:
     """Logical constraint reward (Def. 3): R_G if ctrl(s0, s1) else R_G + min(R_S, 0) - 1."""
     return _LCR_strong_entry(+x, +f, +t, +xpost, +fpost, +tpost, +goal_reward)
 
 
-def LCR_strong_row(values):
+def LCR_strong_row(values: _Array) -> _Float:
     """`LCR_strong` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost, goal_reward), which saves the per-argument conversion of the scalar call."""
     return _LCR_strong_row_entry(values)
 
 
-def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def LCR_strong_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, goal_reward: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`LCR_strong` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('LCR_strong_batch', _LCR_strong_kernel, _cubed_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'goal_reward'), (x, f, t, xpost, fpost, tpost, goal_reward, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'LCR_strong', 'LCR_strong: the reward is infinite (R_S is ±inf where true or false decides Q)'))
 
@@ -968,7 +974,7 @@ def LCR_strong_batch(x, f, t, xpost, fpost, tpost, goal_reward, *, m=10.0, ep=1.
 PBRS_potential, PBRS_potential_row, PBRS_potential_batch = level, level_row, level_batch
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_jit(x, f, t, xpost, fpost, tpost, reward, previous_potential):
     _verdict, _q, _c = _level_family_scalar(x, f, t, xpost, fpost, tpost, 10.0, 1.0, 2.0, 0.5)
     _result = reward + 0.99 * _q - previous_potential
@@ -980,14 +986,14 @@ def _PBRS_jit(x, f, t, xpost, fpost, tpost, reward, previous_potential):
     return _result
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_row_jit(_values):
     if _values.shape[0] != 8:
         raise _ValueError('PBRS_row: expected 8 values (x, f, t, xpost, fpost, tpost, reward, previous_potential)')
     return _PBRS_jit(_values[0], _values[1], _values[2], _values[3], _values[4], _values[5], _values[6], _values[7])
 
 
-@_njit(**_OPTIONS)
+@_njit(cache=True, error_model="numpy")
 def _PBRS_kernel(_x0, _x1, _x2, _x3, _x4, _x5, _x6, _x7, m, ep, fmax, dwell, _out):
     """Fill _out row by row; return how many rows came out NaN."""
     _bad = 0
@@ -1006,16 +1012,16 @@ _PBRS_entry = _lazy("_PBRS_entry", _PBRS_jit, "float64(float64, float64, float64
 _PBRS_row_entry = _lazy("_PBRS_row_entry", _PBRS_row_jit, "float64(float64[::1])")
 
 
-def PBRS(x, f, t, xpost, fpost, tpost, reward, previous_potential):
+def PBRS(x: _Float, f: _Float, t: _Float, xpost: _Float, fpost: _Float, tpost: _Float, reward: _Float, previous_potential: _Float) -> _Float:
     """Potential-based shaping (Example 5): R + 0.99*Φ(s') - Φ(s),  Φ = R_S of the transition into the state; pass Φ of the previous transition as previous_potential."""
     return _PBRS_entry(+x, +f, +t, +xpost, +fpost, +tpost, +reward, +previous_potential)
 
 
-def PBRS_row(values):
+def PBRS_row(values: _Array) -> _Float:
     """`PBRS` from one contiguous float64 array of its arguments (x, f, t, xpost, fpost, tpost, reward, previous_potential), which saves the per-argument conversion of the scalar call."""
     return _PBRS_row_entry(values)
 
 
-def PBRS_batch(x, f, t, xpost, fpost, tpost, reward, previous_potential, *, m=10.0, ep=1.0, fmax=2.0, dwell=0.5, out=None):
+def PBRS_batch(x: _Array, f: _Array, t: _Array, xpost: _Array, fpost: _Array, tpost: _Array, reward: _Array, previous_potential: _Array, *, m: _Float = 10.0, ep: _Float = 1.0, fmax: _Float = 2.0, dwell: _Float = 0.5, out: _Array | None = None) -> _Array:
     """`PBRS` over arrays of N states, the parameters as keywords; returns an array of N (`out`, if given, that array, filled)."""
     return _batch('PBRS_batch', _PBRS_kernel, _level_check, _np.float64, ('x', 'f', 't', 'xpost', 'fpost', 'tpost', 'reward', 'previous_potential'), (x, f, t, xpost, fpost, tpost, reward, previous_potential, ), ('m', 'ep', 'fmax', 'dwell'), (m, ep, fmax, dwell, ), out, (6, 'PBRS', 'PBRS: the reward is infinite (R_S is ±inf where true or false decides Q)'))

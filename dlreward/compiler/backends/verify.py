@@ -48,7 +48,7 @@ Context = dict[str, Any]  # what a back end renders its template with (names to 
 TEMPLATE_NAMES = frozenset(
     """
 _math _np _njit _min _max _abs _float _range _len _zip _tuple _int _ValueError _TypeError
-_globals _OPTIONS _INLINE _lazy _real_root _columns _parameters _raise_for_row
+_globals _lazy _real_root _columns _parameters _raise_for_row
 math numpy numba njit min max abs float range len zip tuple int ValueError TypeError globals
 dict name dispatcher signature first_call arguments entry x exponent odd magnitude function
 names values v arrays a n shapes error floats value core columns parameters row c
@@ -59,6 +59,7 @@ _output _isinstance _type _any isinstance type any out rows columns shown ndarra
 c_contiguous writeable may_share_memory __name__
 _batch _finite _least _greatest kernel check culprit size result found read owner message
 parameter_names parameter_values flatnonzero candidate candidate_atom atom
+builtins _builtins bool _Float _Bool _Int _Array
 """.split()
 ) | {f.python.rpartition(".")[2] for f in FUNCTIONS.values()}  # `_math.sqrt`
 
@@ -210,7 +211,11 @@ def _check_identifiers(tree: pyast.Module, allowed: frozenset[str]) -> None:
 
 
 def _is_our_import(node: pyast.AST) -> bool:
-    return isinstance(node, pyast.Import) and [a.name for a in node.names] in (["math"], ["numpy"])
+    return isinstance(node, pyast.Import) and [a.name for a in node.names] in (
+        ["builtins"],
+        ["math"],
+        ["numpy"],
+    )
 
 
 def _check_header(tree: pyast.Module, context: Context, only_tables: bool = False) -> None:
@@ -352,6 +357,7 @@ broadcast_arrays astype shape is_floating_point float64 int64 as_tensor broadcas
 where abs ones_like zeros_like full_like nonzero reshape all minimum maximum clamp exp max
 cbrt _r _zero _true _false _zero_bool _izero _verdict _q _valid _atom _result r inf Tensor
 a _isinstance _list isinstance list promote_types tensor _want_valid
+_builtins _Float _Bool _Array _ArrayLike ndarray tuple
 """.split()
 ) | {f.array for f in FUNCTIONS.values()}
 _ARRAY_NUMBERED = re.compile(r"^_[tusrbvacp]\d+$")
