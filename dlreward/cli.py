@@ -30,6 +30,8 @@ from .compiler.language import ast
 from .compiler.language.show import show, show_wrapped
 from .compiler.language.traversal import state_arguments, walk
 from .compiler.passes.rewards import scalings_used
+from .compiler.reward_kinds import REGISTERED as REWARD_KINDS
+from .compiler.reward_kinds import reward_kind
 
 # A command imports what it needs beyond the compiler's passes when it runs: the emitters
 # (jinja2), the build, the KeYmaera X front end, the experiment harness (torch or jax), so that
@@ -358,15 +360,18 @@ def cmd_eval(args) -> int:
     for name, info in module.REWARDS.items():
         values = [state[a] for a in module.MONITORS[info["monitor"]]["arguments"]]
         functions = {role: getattr(module, f) for role, f in info["functions"].items()}
-        if info["kind"] == "logical_constraint":
+        kind = reward_kind(info["kind"])
+        base = f"{kind.base_symbol} = {args.goal_reward:g}"
+        if kind.previous is None:
             value = functions["reward"](*values, args.goal_reward)
-            print(f"reward {name} (R_G = {args.goal_reward:g}) = {value:.6g}")
+            print(f"reward {name} ({base}) = {value:.6g}")
         else:
-            potential = functions["potential"](*values)
+            current = functions[kind.safety_role](*values)
             value = functions["reward"](*values, args.goal_reward, args.previous_potential)
+            symbol = kind.current_symbol
             print(
-                f"reward {name} (R = {args.goal_reward:g}, previous Φ = "
-                f"{args.previous_potential:g}): Φ = {potential:.6g}, R' = {value:.6g}"
+                f"reward {name} ({base}, previous {symbol} = {args.previous_potential:g}): "
+                f"{symbol} = {current:.6g}, R' = {value:.6g}"
             )
     return 0
 
@@ -383,11 +388,11 @@ def cmd_plot(args) -> int:
         if Path(output).suffix.lower() not in FORMATS:
             raise MxError(f"-o {output}: the suffix names the format: {', '.join(FORMATS)}")
     # a reward's extra arguments, as `eval` gives them
-    extras = {
-        "goal_reward": args.goal_reward,
-        "reward": args.goal_reward,
-        "previous_potential": args.previous_potential,
-    }
+    extras = {}
+    for kind in REWARD_KINDS.values():
+        extras[kind.base] = args.goal_reward
+        if kind.previous is not None:
+            extras[kind.previous] = args.previous_potential
     grid = slice_of(
         args.file,
         args.x,

@@ -12,6 +12,7 @@ from ..language import ast
 from ..language.resolve import Model
 from ..language.show import show
 from ..language.traversal import free_symbols
+from ..reward_kinds import tabled
 from ..version import COMPILER_VERSION
 from .model import ModuleBuilder, Namespace, doc_formula
 from .names import monitor_functions, python_name, reward_functions
@@ -89,8 +90,7 @@ def module_tables(
         rewards[name] = {
             "kind": reward.kind,
             "monitor": reward.monitor,
-            "delta": reward.delta,
-            "gamma": reward.gamma,
+            **tabled(reward.kind, reward.settings),
             "arguments": by_name[functions["reward"]].arguments,
             "functions": functions,
         }

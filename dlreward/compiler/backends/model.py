@@ -45,6 +45,7 @@ from ..language.show import ATOM, Printed, show
 from ..language.traversal import Walker, children, distinct_atoms, fold, walk
 from ..passes.quantitative import robustness
 from ..passes.rewards import RewardFunction, SafetyReward, scalings_used
+from ..reward_kinds import VALUE_ORDER, Described, Role, Source, SourceOps, reward_kind, text_of
 from .names import fresh, monitor_functions, python_name, reward_functions
 from .python_printer import ArrayPrinter, CheckPrinter, PythonPrinter
 
@@ -813,80 +814,50 @@ class ModuleBuilder:
         )
 
     def reward(self, name: str, reward: RewardFunction) -> None:
+        """The functions of one reward: one per role of its kind (`reward_kinds`), each value
+        the kind's own formula evaluated over this dialect's source text (and numpy's, for
+        the batch forms of a large family, where that differs), R_S first."""
         family = self.family(name, reward.monitor, reward.safety)
+        kind = reward_kind(reward.kind)
         public = reward_functions(name, reward.kind)
-        shown = doc_formula(self.show(reward.safety))
+        options = reward.settings
+        extras = self.extras(family, kind.arguments)
+        base, previous = extras[0], (extras[1] if kind.previous else None)
+        described = Described(
+            name, reward.monitor, doc_formula(self.show(reward.safety)), reward.formula, options
+        )
         infinite = f"{name}: the reward is infinite (R_S is ±inf where true or false decides Q)"
-        if reward.kind == "logical_constraint":
-            (goal,) = self.extras(family, ("goal_reward",))
 
-            def penalty_in(dialect: type[Dialect]) -> str:
-                return (
-                    "_q"
-                    if reward.delta is None
-                    else f"({dialect.negative_part('_q')} - {abs(reward.delta)!r})"
+        def value_in(dialect: type[Dialect], role: Role) -> str:
+            ops = SourceOps(dialect)
+            current, verdict = Source("_q"), Source("_verdict")
+            before = Source(previous) if previous else None
+            if role.value == "added":
+                return text_of(kind.added(ops, current, before, verdict, options))
+            return text_of(kind.combine(ops, Source(base), current, before, verdict, options))
+
+        extra: tuple[str, ...]
+        for role in sorted(kind.roles, key=lambda role: VALUE_ORDER.index(role.value)):
+            message = role.infinite.format(name=name) if role.infinite else infinite
+            if role.value == "current":
+                value, array_value, extra, finite = "_q", "_q", (), family.unbounded
+            else:
+                value, array_value = value_in(self.dialect, role), value_in(NumpyDialect, role)
+                extra = extras if role.value == "reward" else extras[1:]
+                finite = True
+            self.functions.append(
+                Function(
+                    python_name(public[role.name]),
+                    family,
+                    role.doc(described),
+                    "float64",
+                    value,
+                    extra,
+                    finite=finite,
+                    infinite_message=message,
+                    array_value="" if array_value == value else array_value,
                 )
-
-            penalty, array_penalty = penalty_in(self.dialect), penalty_in(NumpyDialect)
-            penalty_text = "R_S" if reward.delta is None else f"min(R_S, 0) - {abs(reward.delta):g}"
-            self.functions += [
-                Function(
-                    python_name(public["robustness"]),
-                    family,
-                    f"R_S = {shown}",
-                    "float64",
-                    "_q",
-                    finite=family.unbounded,
-                    infinite_message=infinite,
-                ),
-                Function(
-                    python_name(public["safety_reward"]),
-                    family,
-                    f"What Def. 3 adds to R_G: 0 if {reward.monitor} holds, else "
-                    f"{penalty_text} with R_S = {shown}.",
-                    "float64",
-                    self.dialect.select("_verdict", "0.0", penalty),
-                    finite=True,
-                    infinite_message=infinite,
-                    array_value=NumpyDialect.select("_verdict", "0.0", array_penalty),
-                ),
-                Function(
-                    python_name(public["reward"]),
-                    family,
-                    f"Logical constraint reward (Def. 3): {reward.formula}.",
-                    "float64",
-                    self.dialect.select("_verdict", goal, f"{goal} + {penalty}"),
-                    (goal,),
-                    finite=True,
-                    infinite_message=infinite,
-                    array_value=NumpyDialect.select("_verdict", goal, f"{goal} + {array_penalty}"),
-                ),
-            ]
-            return
-        base, previous = self.extras(family, ("reward", "previous_potential"))
-        self.functions += [
-            Function(
-                python_name(public["potential"]),
-                family,
-                f"The potential Φ = R_S(s0, s1) = {shown} (Example 5).",
-                "float64",
-                "_q",
-                finite=family.unbounded,
-                infinite_message=f"{name}: the potential is infinite "
-                "(true or false decides Q there)",
-            ),
-            Function(
-                python_name(public["reward"]),
-                family,
-                f"Potential-based shaping (Example 5): {reward.formula}; pass Φ of the "
-                "previous transition as previous_potential.",
-                "float64",
-                f"{base} + {reward.gamma!r} * _q - {previous}",
-                (base, previous),
-                finite=True,
-                infinite_message=infinite,
-            ),
-        ]
+            )
 
 
 def doc_formula(text: str) -> str:

@@ -22,6 +22,7 @@ from collections.abc import Iterable
 from ..errors import MxError, error_at
 from ..language.ast import Span
 from ..language.resolve import Model
+from ..reward_kinds import reward_kind
 
 # Tables every generated module defines; no declaration may be called like one of them.
 TABLES = (
@@ -78,14 +79,9 @@ def monitor_functions(monitor: str) -> dict[str, str]:
 
 
 def reward_functions(reward: str, kind: str) -> dict[str, str]:
-    """Role -> public name of the functions generated for one reward declaration."""
-    if kind == "logical_constraint":
-        return {
-            "reward": reward,
-            "robustness": f"{reward}_robustness",
-            "safety_reward": f"{reward}_safety_reward",
-        }
-    return {"reward": reward, "potential": f"{reward}_potential"}
+    """Role -> public name of the functions generated for one reward declaration: one per
+    role of its kind (`reward_kinds.RewardKind.roles`)."""
+    return {role.name: reward + role.suffix for role in reward_kind(kind).roles}
 
 
 def public_names(model: Model) -> dict[str, str]:

@@ -42,6 +42,7 @@ from ..language import ast
 from ..language.terms import float_value
 from ..language.traversal import state_arguments, walk
 from ..rendering import docstring, template_environment
+from ..reward_kinds import REGISTERED, RewardKind, reward_kind, tabled
 from ..version import COMPILER_VERSION
 from . import exact
 from .solver import SolverState, classify, solver_states
@@ -73,15 +74,42 @@ SOLVER_FIELDS = (
 SUPPORT_NAME = "_signtest_support.py"
 
 
-@functools.lru_cache(maxsize=1)
 def support_source() -> str:
     """The text of `SUPPORT_NAME`: the same for every model, so one file serves a folder. Its
     `REVISION` is the sha256 of the text rendered with an empty one, so that any change of the
-    checks (or of the compiler version in its header) is a new revision."""
+    checks (or of the compiler version in its header) is a new revision. The identity each
+    reward kind owes is its `SignTest` (`reward_kinds`), so registering a kind is a revision
+    too."""
+    return _support_source(tuple(REGISTERED.values()))
+
+
+@functools.lru_cache(maxsize=2)
+def _support_source(kinds: tuple[RewardKind, ...]) -> str:
     template = template_environment().get_template("signtest_support.py.j2")
-    unnamed = template.render(version=COMPILER_VERSION, revision="")
+    context = dict(
+        version=COMPILER_VERSION,
+        identity_doc=";\n    ".join(kind.signtest.doc for kind in kinds),
+        identity_checks=identity_checks(kinds),
+    )
+    unnamed = template.render(revision="", **context)
     revision = hashlib.sha256(unnamed.encode("utf-8")).hexdigest()[:16]
-    return template.render(version=COMPILER_VERSION, revision=revision)
+    return template.render(revision=revision, **context)
+
+
+def identity_checks(kinds: tuple[RewardKind, ...]) -> str:
+    """`test_reward_identity`'s branch on the reward's kind: each kind's `SignTest.check`
+    under `if`/`elif spec["kind"] == ...`, the last one's under `else`."""
+    lines = []
+    for index, kind in enumerate(kinds):
+        test = f'spec["kind"] == "{kind.keyword}"'
+        head = (
+            f"if {test}:"
+            if index == 0
+            else ("else:" if index == len(kinds) - 1 else f"elif {test}:")
+        )
+        lines.append("    " + head)
+        lines += [(" " * 8 + line).rstrip() for line in kind.signtest.check.splitlines()]
+    return "\n".join(lines)
 
 
 # A support file's `REVISION = '...'`, a sign test's `_SUPPORT_REVISION = '...'  # ...`.
@@ -295,16 +323,15 @@ def test_source(
                 name=name,
                 kind=r.kind,
                 monitor=r.monitor,
-                delta=r.delta,
-                gamma=r.gamma,
+                **tabled(r.kind, r.settings),
                 functions=functions,
             )
         )
-        safeties.append(
+        safeties.append(  # R_S keeps the sign of Q, as every safety reward
             dict(
                 name=f"R_S of {name}",
                 monitor=r.monitor,
-                function=functions["robustness" if r.kind == "logical_constraint" else "potential"],
+                function=functions[reward_kind(r.kind).safety_role],
             )
         )
     doc = (

@@ -455,10 +455,11 @@ SafetyExpr = QOf | Uniform | Componentwise | SafetyRef
 
 @node
 class RewardDecl(Node):
-    """`reward NAME = logical_constraint(...)` (Def. 3) or `potential_shaping(...)` (Ex. 5)."""
+    """`reward NAME = kind(...)`: `logical_constraint(...)` (Def. 3), `potential_shaping(...)`
+    (Ex. 5), or another kind of `reward_kinds.REGISTERED`."""
 
     name: str
-    kind: str  # "logical_constraint" | "potential_shaping"
+    kind: str  # its keyword
     safety: SafetyExpr
     options: tuple[tuple[str, Term, Span | None], ...]
     span: Span | None = _span()

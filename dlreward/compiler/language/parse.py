@@ -23,7 +23,8 @@ from typing import Any, cast
 import lark
 from lark import Lark, Token, Transformer
 
-from ..errors import MxError, error_at
+from ..errors import CompilerBug, MxError, error_at
+from ..reward_kinds import keywords
 from . import ast
 from .functions import FUNCTIONS
 
@@ -59,7 +60,6 @@ _TERMINAL_NAMES = {
     "IFF": "'<->'",
     "TRUE": "'true'",
     "FALSE": "'false'",
-    "REWARD_KIND": "logical_constraint or potential_shaping",
     # terminals of the KeYmaera X archive grammar (kyx.lark) that share this reporter
     "LBRACKET": "'['",
     "RBRACKET": "']'",
@@ -89,11 +89,20 @@ def grammar_folder() -> Path:
     return installed if installed.is_dir() else package.parent / "grammars"
 
 
-def lalr_parser(name: str, **options: Any) -> Lark:
-    """The LALR parser of `grammars/<name>`, opened as a file so that a relative `%import`
-    in it (`%import .formula (...)`) is read from the same folder."""
-    return Lark.open(
-        str(grammar_folder() / name),
+def lalr_parser(
+    name: str, terminals: dict[str, tuple[str, ...]] | None = None, **options: Any
+) -> Lark:
+    """The LALR parser of `grammars/<name>`, read with the file's own path, so that a relative
+    `%import` in it (`%import .formula (...)`) is read from the same folder. `terminals` maps a
+    terminal the file defines by alternatives (`REWARD_KIND: "a" | "b"`) to the words it
+    matches instead."""
+    path = grammar_folder() / name
+    text = path.read_text(encoding="utf-8")
+    for terminal, words in (terminals or {}).items():
+        text = with_alternatives(text, terminal, words)
+    return Lark(
+        text,
+        source_path=str(path),
         parser="lalr",
         lexer="contextual",
         maybe_placeholders=False,
@@ -101,9 +110,33 @@ def lalr_parser(name: str, **options: Any) -> Lark:
     )
 
 
-@functools.lru_cache(maxsize=1)
+def with_alternatives(grammar: str, terminal: str, words: tuple[str, ...]) -> str:
+    """`grammar` with the definition of `terminal` (one line, `NAME: "a" | "b"`) matching the
+    literal `words` instead."""
+    line = re.compile(rf'^{terminal}: *"[^"\n]*"(?: *\| *"[^"\n]*")*', re.MULTILINE)
+    if len(line.findall(grammar)) != 1 or not words:
+        raise CompilerBug(f"the grammar has no single line of alternatives for {terminal}")
+    alternatives = " | ".join(f'"{word}"' for word in words)
+    return line.sub(lambda _: f"{terminal}: {alternatives}", grammar)
+
+
 def _parser() -> Lark:
-    return lalr_parser("mx.lark", transformer=_Builder())
+    """The `.mx` parser, its reward keywords the registered kinds' (`reward_kinds`)."""
+    return _parser_of(keywords())
+
+
+@functools.lru_cache(maxsize=2)
+def _parser_of(reward_keywords: tuple[str, ...]) -> Lark:
+    return lalr_parser(
+        "mx.lark", terminals={"REWARD_KIND": reward_keywords}, transformer=_Builder()
+    )
+
+
+def terminal_name(terminal: str) -> str:
+    """How an "expected ..." message names `terminal`."""
+    if terminal == "REWARD_KIND":
+        return " or ".join(keywords())
+    return _TERMINAL_NAMES.get(terminal, repr(terminal.lower()))
 
 
 _PARSING = threading.Lock()  # an inline transformer holds the file being parsed
@@ -139,19 +172,11 @@ def _syntax_error(exc: lark.exceptions.UnexpectedInput, source: str, filename: s
     span = ast.Span(filename, line, column, position, position + 1)
     if isinstance(exc, lark.exceptions.UnexpectedToken):
         found = "end of file" if exc.token.type == "$END" else repr(str(exc.token))
-        expected = sorted(
-            {_TERMINAL_NAMES.get(t, repr(t.lower())) for t in exc.accepts if not t.startswith("__")}
-        )
+        expected = sorted({terminal_name(t) for t in exc.accepts if not t.startswith("__")})
         what = f"unexpected {found}; expected " + ", ".join(expected)
         length = max(1, len(str(exc.token)))
     elif isinstance(exc, lark.exceptions.UnexpectedCharacters):
-        expected = sorted(
-            {
-                _TERMINAL_NAMES.get(t, repr(t.lower()))
-                for t in exc.allowed or ()
-                if not t.startswith("__")
-            }
-        )
+        expected = sorted({terminal_name(t) for t in exc.allowed or () if not t.startswith("__")})
         what = f"unexpected character {source[position]!r}"
         if expected:
             what += "; expected " + ", ".join(expected)

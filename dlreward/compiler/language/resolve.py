@@ -24,17 +24,13 @@ from pathlib import Path
 
 from ..errors import MxError, error_at
 from ..frontends import front_end_for, readable
+from ..reward_kinds import reward_kind
 from . import ast
 from .parse import parse
 from .terms import float_value
 from .traversal import children, free_symbols, transform, walk
 
 LIBRARY = Path(__file__).resolve().parents[2] / "library"  # dlreward/library
-
-_REWARD_OPTIONS: dict[str, dict[str, float | None]] = {
-    "logical_constraint": {"delta": None},
-    "potential_shaping": {"gamma": 1.0},
-}
 
 _WITNESS = re.compile(r"^(?P<base>[A-Za-z][A-Za-z0-9_]*?)post_(?P<index>0|[1-9][0-9]*)$")
 
@@ -67,7 +63,7 @@ class Monitor:
 
 @dataclass(frozen=True)
 class Reward:
-    kind: str  # "logical_constraint" | "potential_shaping"
+    kind: str  # a keyword of `reward_kinds.REGISTERED`
     name: str
     safety: ast.SafetyExpr  # resolved: SafetyRefs replaced by their definitions
     monitor: str  # the monitor whose verdict decides Def. 3's branch
@@ -336,18 +332,19 @@ class _Resolver:
     ) -> None:
         self._declare(decl.name, "reward", decl.span)
         reward: ast.RewardDecl = decl.value
-        allowed = _REWARD_OPTIONS[reward.kind]
-        options = dict(allowed)
+        kind = reward_kind(reward.kind)  # the grammar admits registered keywords only
+        options = kind.defaults
         for name, value, span in reward.options:
-            if name not in allowed:
+            if name not in options:
                 raise self._error(
-                    f"{reward.kind} has no option '{name}'; options: " + ", ".join(allowed), span
+                    f"{reward.kind} has no option '{name}'; options: "
+                    + ", ".join(kind.option_names),
+                    span,
                 )
-            given = options[name] = self.constant(value, f"option {name}")
-            if name == "gamma" and not 0.0 <= given <= 1.0:
-                raise self._error(
-                    f"gamma is a discount factor in [0, 1], got {given:g}", value.span
-                )
+            options[name] = number = self.constant(value, f"option {name}")
+            refusal = kind.option(name).check(number)
+            if refusal is not None:
+                raise self._error(refusal, value.span)
         safety = self.safety(reward.safety)
         self.rewards[decl.name] = Reward(
             reward.kind, decl.name, safety, _monitor_of(safety), options, decl.span

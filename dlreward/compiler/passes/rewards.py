@@ -1,14 +1,8 @@
 """Pass 6, rewards: safety rewards and the reward functions built on them.
 
-Entry point: `build_rewards(model, robustness_of)`.
-
-* `logical_constraint` (Def. 3): `R = R_G` when the monitor holds on (s0, s1) and
-  `R = R_G + R_S` otherwise. With `delta`, R_S is the offset form `min(R_S, 0) − |δ|` of
-  Sect. 4.3 (the evaluation uses δ = 1). The branch is decided by the Boolean monitor, not by
-  the sign of Q, because Q = 0 is inconclusive (docs/semantics.md, "Logical constraint reward").
-* `potential_shaping` (Example 5): the potential of a learning state is the safety reward of
-  the transition that led into it, Φ(s) = R_S(s0, s1) of the previous step and Φ(s') = R_S(s0', s1')
-  of the current one, and `R' = R + γΦ(s') − Φ(s)` (docs/semantics.md, "Potential-based shaping").
+Entry point: `build_rewards(model, robustness_of)`. A reward function is a scaled R_S, the
+monitor whose verdict it reads, and its kind's options; what the kinds compute, and the paper
+definitions they implement (Def. 3, Example 5), is their registry's, `reward_kinds`.
 """
 
 from __future__ import annotations
@@ -20,6 +14,7 @@ from ..errors import MxError, error_at
 from ..language import ast
 from ..language.resolve import Model
 from ..language.traversal import walk
+from ..reward_kinds import reward_kind
 from .scaling import scale
 
 
@@ -35,19 +30,20 @@ class SafetyReward:
 @dataclass(frozen=True)
 class RewardFunction:
     name: str
-    kind: str  # "logical_constraint" | "potential_shaping"
+    kind: str  # the keyword of its `reward_kinds.RewardKind`
     monitor: str
     safety: ast.Robustness
-    delta: float | None = None  # logical_constraint: offset form when set
-    gamma: float = 1.0  # potential_shaping: discount of the potential difference
+    options: tuple[tuple[str, float | None], ...] = ()  # (name, value), in the kind's order
+
+    @property
+    def settings(self) -> dict[str, float | None]:
+        """The options by name: `settings["delta"]` of a logical constraint reward."""
+        return dict(self.options)
 
     @property
     def formula(self) -> str:
         """The reward as math, for `dlreward show --stage reward` and docstrings."""
-        if self.kind == "logical_constraint":
-            penalty = f"min(R_S, 0) - {abs(self.delta):g}" if self.delta is not None else "R_S"
-            return f"R_G if {self.monitor}(s0, s1) else R_G + {penalty}"
-        return f"R + {self.gamma:g}*Φ(s') - Φ(s),  Φ = R_S of the transition into the state"
+        return reward_kind(self.kind).formula(self.monitor, self.settings)
 
 
 def build_rewards(
@@ -69,13 +65,10 @@ def build_rewards(
     rewards: dict[str, RewardFunction] = {}
     for name, reward in model.rewards.items():
         tree = scale(reward.safety, robustness_of, error)
-        if reward.kind == "logical_constraint":
-            delta = reward.options.get("delta")
-            rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree, delta=delta)
-        else:
-            gamma = reward.options["gamma"]
-            assert gamma is not None  # resolve fills in the default
-            rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree, gamma=gamma)
+        options = tuple(
+            (option, reward.options[option]) for option in reward_kind(reward.kind).option_names
+        )
+        rewards[name] = RewardFunction(name, reward.kind, reward.monitor, tree, options)
     return safeties, rewards
 
 
