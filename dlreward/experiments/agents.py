@@ -24,6 +24,7 @@ import gymnasium as gym
 from gymnasium.vector import SyncVectorEnv
 
 import dlreward.envs  # noqa: F401  (registers the LongiControl ids that configs name)
+from dlreward.compiler.reward_kinds import LOGICAL_CONSTRAINT, POTENTIAL_SHAPING, reward_kind
 from dlreward.experiments.wrappers import (
     LogicalConstraintReward,
     PotentialShaping,
@@ -60,18 +61,33 @@ AGENTS = {
     )
 }
 
+# The Gymnasium wrapper of each reward kind (`dlreward.compiler.reward_kinds`), by keyword.
 REWARD_WRAPPERS = {
-    "logical_constraint": LogicalConstraintReward,
-    "potential_shaping": PotentialShaping,
+    LOGICAL_CONSTRAINT.keyword: LogicalConstraintReward,
+    POTENTIAL_SHAPING.keyword: PotentialShaping,
 }
 VECTOR_REWARD_WRAPPERS = {
-    "logical_constraint": VectorLogicalConstraintReward,
-    "potential_shaping": VectorPotentialShaping,
+    LOGICAL_CONSTRAINT.keyword: VectorLogicalConstraintReward,
+    POTENTIAL_SHAPING.keyword: VectorPotentialShaping,
 }
 
 
-def _reward_options(kind: str, config: TrainConfig) -> dict:
-    return {"gamma": config.pbrs_gamma} if kind == "potential_shaping" else {}
+def option_overrides(kind: str, config: TrainConfig) -> dict:
+    """The options of a training run that replace the compiled ones of a reward of `kind`:
+    `--pbrs-gamma` (`config.pbrs_gamma`, recorded in config.json) for γ, where the kind has a
+    γ; None keeps the compiled value."""
+    overrides = {"gamma": config.pbrs_gamma}
+    return {name: overrides[name] for name in reward_kind(kind).option_names if name in overrides}
+
+
+def _wrapper(table: dict, module, reward: str):
+    kind = module.REWARDS[reward]["kind"]
+    if kind not in table:
+        raise ValueError(
+            f"reward {reward} of {module.SOURCE} is {kind}, which the training harness has no "
+            f"wrapper for (it has: {', '.join(table)})"
+        )
+    return kind, table[kind]
 
 
 def _make_base_env(config: TrainConfig, module=None, mapping=None) -> gym.Env:
@@ -93,10 +109,8 @@ def make_env(config: TrainConfig) -> gym.Env:
     mapping = load_mapping(config.mapping)
     env = RecordMonitor(_make_base_env(config, module, mapping), module, mapping)
     if agent.reward is not None:
-        kind = module.REWARDS[agent.reward]["kind"]
-        env = REWARD_WRAPPERS[kind](
-            env, module, agent.reward, mapping, **_reward_options(kind, config)
-        )
+        kind, wrapper = _wrapper(REWARD_WRAPPERS, module, agent.reward)
+        env = wrapper(env, module, agent.reward, mapping, **option_overrides(kind, config))
     return env
 
 
@@ -111,8 +125,6 @@ def make_vector_env(config: TrainConfig, num_envs: int):
         SyncVectorEnv([lambda: _make_base_env(config, module, mapping)] * num_envs), module, mapping
     )
     if agent.reward is not None:
-        kind = module.REWARDS[agent.reward]["kind"]
-        envs = VECTOR_REWARD_WRAPPERS[kind](
-            envs, module, agent.reward, mapping, **_reward_options(kind, config)
-        )
+        kind, wrapper = _wrapper(VECTOR_REWARD_WRAPPERS, module, agent.reward)
+        envs = wrapper(envs, module, agent.reward, mapping, **option_overrides(kind, config))
     return envs

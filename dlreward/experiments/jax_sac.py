@@ -53,6 +53,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from dlreward.compiler.reward_kinds import ArrayOps, RewardKind
 from dlreward.envs.jax_longicontrol import KMH_PER_MS, CarState, LongiControlJax
 from dlreward.experiments import jax_sac_sb3, jax_sac_v1
 from dlreward.experiments.jax_networks import (
@@ -72,20 +73,29 @@ ALGORITHMS = {"sac-v1": jax_sac_v1, "sac": jax_sac_sb3}
 
 WARMUP_LOW = {"symmetric": -1.0, "forward": 0.0}  # the lower end of the warm-up's Uniform(·, 1)
 
+JNP = ArrayOps(jnp)  # the reward kinds' formulas over jnp arrays
+
 
 # --- the agent's environment: LongiControl, the monitor record, the agent's reward ----------------
 class AgentReward(NamedTuple):
     """The agent's reward in jnp, from the JAX module of the model (what `agents.make_env`'s
-    wrappers compute with the numba module): `kind` None (the baseline reward (2)),
-    "logical_constraint" (Def. 3) or "potential_shaping" (Example 5)."""
+    wrappers compute with the numba module): `kind` None (the baseline reward (2)) or the
+    `RewardKind` of the agent's reward (`dlreward.compiler.reward_kinds`): Def. 3's
+    `logical_constraint`, Example 5's `potential_shaping`.
 
-    kind: str | None
+    A kind that reads no previous transition is its generated function (`LCR_checked`), called
+    with its base. For one that does (PBRS), `reward` is the generated R_S
+    (`PBRS_potential_checked`), Φ(s') is 0 at termination and Φ(s) the previous step's, so the
+    reward is the kind's `combine` over them, in jnp, with the compiled options
+    (`--pbrs-gamma` replacing γ where given)."""
+
+    kind: RewardKind | None
     reward: Callable | None  # LCR_checked / PBRS_potential_checked of the module; None: baseline
     verdict: Callable  # the recorded monitor's verdict_checked
     arguments: tuple  # the reward monitor's arguments
     record_arguments: tuple
     mapping: VariableMapping  # the agent's
-    gamma: float
+    options: dict[str, float | None]  # the reward's options: {"gamma": 1.0}
     weight_safe: float
 
     def compiled_reward(self) -> Callable:
@@ -95,10 +105,17 @@ class AgentReward(NamedTuple):
 
     def start_potential(self, env: LongiControlJax, car: CarState):
         """Φ of the reset state's (s0, s1 = s0) (the Gymnasium wrapper's convention)."""
-        if self.kind != "potential_shaping":
+        if self.kind is None or self.kind.previous is None:
             return jnp.zeros(())
         keys = env.state_keys(car)
         return self.compiled_reward()(*self.mapping.values(self.arguments, keys, keys))[0]
+
+    def base(self, step):
+        """The reward the kind builds on: R_G (the baseline reward (2) without its speeding
+        term, as `wrappers.longicontrol_goal_reward`) or the baseline reward R itself."""
+        if self.kind.base == "goal_reward":
+            return step.baseline_reward + self.weight_safe * step.reward_safe
+        return step.baseline_reward
 
     def __call__(self, step, previous_potential) -> tuple:
         """(reward, Φ(s') for the next step, verdict, valid) of one transition."""
@@ -108,13 +125,14 @@ class AgentReward(NamedTuple):
         if self.kind is None:
             return step.baseline_reward, previous_potential, verdict, verdict_valid
         values = self.mapping.values(self.arguments, step.s0, step.s1)
-        if self.kind == "logical_constraint":
-            goal = step.baseline_reward + self.weight_safe * step.reward_safe
-            reward, valid = self.compiled_reward()(*values, goal)
+        if self.kind.previous is None:
+            reward, valid = self.compiled_reward()(*values, self.base(step))
             return reward, previous_potential, verdict, valid & verdict_valid
         potential, valid = self.compiled_reward()(*values)
         potential = jnp.where(step.terminated, 0.0, potential)
-        reward = step.baseline_reward + self.gamma * potential - previous_potential
+        reward = self.kind.combine(
+            JNP, self.base(step), potential, previous_potential, None, self.options
+        )
         return reward, potential, verdict, valid & verdict_valid
 
 

@@ -30,10 +30,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import dlreward
+from dlreward.compiler.reward_kinds import reward_kind
 from dlreward.envs import LONGICONTROL_ID, MAX_EPISODE_STEPS
 from dlreward.envs.jax_longicontrol import LongiControlJax
 from dlreward.envs.longicontrol import DEFAULT_WEIGHT_SAFE
-from dlreward.experiments.agents import AGENTS
+from dlreward.experiments.agents import AGENTS, option_overrides
 from dlreward.experiments.config import ExperimentError, TrainConfig
 from dlreward.experiments.groups import settings_of
 from dlreward.experiments.jax_networks import (
@@ -83,14 +84,15 @@ def agent_reward(config: TrainConfig) -> AgentReward:
     mapping = load_mapping(config.mapping)
     if agent.reward is None:
         monitor = next(iter(module.MONITORS))
-        kind, reward, arguments, gamma = None, None, (), 1.0
+        kind, reward, arguments, options = None, None, (), {}
     else:
         description = module.REWARDS[agent.reward]
-        monitor, kind = description["monitor"], description["kind"]
+        monitor, kind = description["monitor"], reward_kind(description["kind"])
         arguments = tuple(module.MONITORS[monitor]["arguments"])
-        role = "reward" if kind == "logical_constraint" else "potential"
+        # a kind that reads the previous transition is computed here from its R_S
+        role = "reward" if kind.previous is None else kind.safety_role
         reward = getattr(module, description["functions"][role] + "_checked")
-        gamma = float(description["gamma"] if config.pbrs_gamma is None else config.pbrs_gamma)
+        options = kind.options_of(description, **option_overrides(kind.keyword, config))
     monitors = module.MONITORS[monitor]
     mapping.check(monitor, monitors["arguments"], monitors["pre_state"], monitors["post_state"])
     verdict = getattr(module, monitors["functions"]["verdict"] + "_checked")
@@ -101,7 +103,7 @@ def agent_reward(config: TrainConfig) -> AgentReward:
         arguments,
         tuple(monitors["arguments"]),
         mapping,
-        gamma,
+        options,
         DEFAULT_WEIGHT_SAFE,
     )
 

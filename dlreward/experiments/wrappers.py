@@ -39,7 +39,9 @@ termination"):
   bootstraps from it.
 
 Every wrapper works for any compiled monitor and reward: the argument names, the monitor of a
-reward and its kind come from the generated module's `MONITORS` and `REWARDS`.
+reward and its kind come from the generated module's `MONITORS` and `REWARDS`, the options (γ)
+from `REWARDS` too, and what a kind computes from its definition in
+`dlreward.compiler.reward_kinds` (or the generated function that is that definition).
 """
 
 from __future__ import annotations
@@ -52,10 +54,18 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorWrapper
 
 from dlreward.binding import BoundMonitor, as_mapping, load_reward_module
+from dlreward.compiler.reward_kinds import (
+    LOGICAL_CONSTRAINT,
+    POTENTIAL_SHAPING,
+    PYTHON,
+    ArrayOps,
+)
+
+NUMPY = ArrayOps(np)
 
 
 def reward_description(module: ModuleType, reward: str, kind: str) -> dict:
-    """`REWARDS[reward]` of the module, checked to be of `kind`."""
+    """`REWARDS[reward]` of the module, checked to be of `kind` (a reward kind's keyword)."""
     if reward not in module.REWARDS:
         raise ValueError(
             f"{module.SOURCE} has no reward {reward!r} "
@@ -148,7 +158,7 @@ class LogicalConstraintReward(gym.Wrapper):
     ):
         super().__init__(env)
         module = load_reward_module(reward_module)
-        description = reward_description(module, reward, "logical_constraint")
+        description = reward_description(module, reward, LOGICAL_CONSTRAINT.keyword)
         self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.goal_reward = goal_reward or longicontrol_goal_reward(env)
@@ -171,7 +181,9 @@ class PotentialShaping(gym.Wrapper):
     `reward` names a `potential_shaping` reward of the module (PBRS). Φ(s') = R_S(s'_0, s'_1) of
     the current transition, Φ(s) that of the previous one; after `reset`, Φ(s) is the potential
     of the reset state's (s0, s1), and Φ(s') = 0 when the step terminates (module docstring).
-    `gamma` defaults to the compiled γ (1 in the paper). Records `potential` (the Φ(s') used) and
+    γ is the compiled one (1 in the paper); `gamma`, if given, replaces it (checked as the
+    compiler checks a written γ). The shaping term γΦ(s') - Φ(s) is the reward kind's
+    (`reward_kinds.POTENTIAL_SHAPING.added`). Records `potential` (the Φ(s') used) and
     `safety_reward` (γΦ(s') - Φ(s)) in `info`.
     """
 
@@ -180,11 +192,12 @@ class PotentialShaping(gym.Wrapper):
     ):
         super().__init__(env)
         module = load_reward_module(reward_module)
-        description = reward_description(module, reward, "potential_shaping")
+        description = reward_description(module, reward, POTENTIAL_SHAPING.keyword)
         self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
-        self.gamma = float(description["gamma"] if gamma is None else gamma)
-        self._potential = getattr(module, description["functions"]["potential"])
+        self.options = POTENTIAL_SHAPING.options_of(description, gamma=gamma)
+        self.gamma = self.options["gamma"]
+        self._potential = getattr(module, description["functions"][POTENTIAL_SHAPING.safety_role])
         self.previous_potential: float | None = None
 
     def reset(self, *, seed=None, options=None):
@@ -199,7 +212,9 @@ class PotentialShaping(gym.Wrapper):
         potential = (
             0.0 if terminated else float(self._potential(*self.monitor.argument_values(info)))
         )
-        shaping = self.gamma * potential - self.previous_potential
+        shaping = POTENTIAL_SHAPING.added(
+            PYTHON, potential, self.previous_potential, None, self.options
+        )
         self.previous_potential = potential
         info["potential"] = potential
         info["safety_reward"] = shaping
@@ -290,7 +305,7 @@ class VectorLogicalConstraintReward(_NextStepAutoreset):
     ):
         super().__init__(env)
         module = load_reward_module(reward_module)
-        description = reward_description(module, reward, "logical_constraint")
+        description = reward_description(module, reward, LOGICAL_CONSTRAINT.keyword)
         self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
         self.goal_reward = goal_reward or longicontrol_goal_reward(env)
@@ -323,11 +338,14 @@ class VectorPotentialShaping(_NextStepAutoreset):
     def __init__(self, env, reward_module, reward: str, mapping, gamma: float | None = None):
         super().__init__(env)
         module = load_reward_module(reward_module)
-        description = reward_description(module, reward, "potential_shaping")
+        description = reward_description(module, reward, POTENTIAL_SHAPING.keyword)
         self.monitor = BoundMonitor(module, as_mapping(mapping), description["monitor"])
         self.reward_name = reward
-        self.gamma = float(description["gamma"] if gamma is None else gamma)
-        self._potential = getattr(module, description["functions"]["potential"] + "_batch")
+        self.options = POTENTIAL_SHAPING.options_of(description, gamma=gamma)
+        self.gamma = self.options["gamma"]
+        self._potential = getattr(
+            module, description["functions"][POTENTIAL_SHAPING.safety_role] + "_batch"
+        )
         self.previous_potential: np.ndarray | None = None
 
     def reset(self, *, seed=None, options=None):
@@ -344,7 +362,9 @@ class VectorPotentialShaping(_NextStepAutoreset):
         # rows just reset report the reset state: their potential is Φ of the new start state
         potential = self._potential(*self.monitor.argument_values(infos))
         potential = np.where(terminations, 0.0, potential)
-        shaping = self.gamma * potential - self.previous_potential
+        shaping = POTENTIAL_SHAPING.added(
+            NUMPY, potential, self.previous_potential, None, self.options
+        )
         self.previous_potential = potential
         self._record(infos, {"potential": potential, "safety_reward": shaping}, transitions)
         return (
