@@ -25,7 +25,14 @@ from pathlib import Path
 from types import ModuleType
 
 from . import kyx  # noqa: F401  (registers the front end of .kyx and .key files: load them too)
-from .compiler import COMPILER_VERSION, compile_file, compile_text, read_source, toolchain
+from .compiler import (
+    COMPILER_VERSION,
+    compile_file,
+    compile_text,
+    read_source,
+    reward_kinds,
+    toolchain,
+)
 from .compiler.backends import back_end, targets
 from .compiler.backends.llvm.attach import LLVM_ATOMS
 from .compiler.checks.signtest import SUPPORT_NAME, recorded_revision, support_source, test_source
@@ -278,6 +285,7 @@ def _encoded(text: str) -> bytes:
 def _cache_key(text: str, filename: str, parameters: dict | None, target: str = "numba") -> str:
     digest = hashlib.sha256()
     digest.update(compiler_fingerprint().encode())
+    digest.update(reward_kinds.fingerprint().encode())
     digest.update(target.encode())
     digest.update(json.dumps(sorted((parameters or {}).items())).encode())
     digest.update(_encoded(filename))

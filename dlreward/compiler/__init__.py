@@ -11,8 +11,9 @@ each import only the ones above them:
 end's `module_source` (`backends.back_end(name)`) and `checks.signtest.test_source` turn that
 into Python source. Every pass takes and returns immutable trees. `version` holds
 `COMPILER_VERSION`, which every generated file records; `errors` the user errors and
-`CompilerBug`; `frontends` the registry of other kinds of source file; `rendering` the
-templates' environment.
+`CompilerBug`; `frontends` the registry of other kinds of source file; `reward_kinds` the
+registry of reward kinds (Def. 3, Example 5: each defined once, read by every layer);
+`rendering` the templates' environment.
 """
 
 from __future__ import annotations

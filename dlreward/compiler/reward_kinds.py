@@ -328,6 +328,35 @@ def keywords() -> tuple[str, ...]:
     return tuple(REGISTERED)
 
 
+def fingerprint() -> str:
+    """What the registered kinds make of a module, as text: part of `dlreward.load`'s cache
+    key, since a kind registered by a plugin lives in no file the cache fingerprints."""
+    return "\n".join(repr(_fingerprint_of(kind)) for kind in REGISTERED.values())
+
+
+def _fingerprint_of(kind: RewardKind) -> tuple:
+    functions = [kind.combine, kind.added, kind.formula, *(role.doc for role in kind.roles)]
+    return (
+        kind.keyword,
+        [(option.name, option.default) for option in kind.options],
+        [(role.name, role.suffix, role.value, role.infinite) for role in kind.roles],
+        kind.base,
+        kind.previous,
+        kind.signtest,
+        [_code_of(function) for function in functions],
+    )
+
+
+def _code_of(function: Callable[..., Any]) -> tuple:
+    """A function's name and bytecode, with the constants that print the same in every process."""
+    code = getattr(function, "__code__", None)
+    name = (getattr(function, "__module__", ""), getattr(function, "__qualname__", ""))
+    if code is None:
+        return name
+    constants = tuple(c for c in code.co_consts if not isinstance(c, type(code)))
+    return (*name, code.co_code, constants)
+
+
 def tabled(keyword: str, options: Options) -> dict[str, float | None]:
     """A reward's options as a module's `REWARDS` table and a sign test's data list them: every
     option a registered kind has, in registration order, with the reward's value where its
