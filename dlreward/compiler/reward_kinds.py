@@ -269,7 +269,9 @@ class RewardKind:
         """The role of the function that returns R_S of the transition."""
         return next(role.name for role in self.roles if role.value == "current")
 
-    def options_of(self, description: Mapping[str, Any], **overrides: float | None) -> dict:
+    def options_of(
+        self, description: Mapping[str, Any], **overrides: float | None
+    ) -> dict[str, float | None]:
         """The options of a compiled reward of this kind (its entry in a module's `REWARDS`):
         the compiled values, each override that is not None in place of one (checked as the
         compiler checks a written value; ValueError if refused or not an option of the kind)."""
@@ -334,8 +336,13 @@ def fingerprint() -> str:
     return "\n".join(repr(_fingerprint_of(kind)) for kind in REGISTERED.values())
 
 
-def _fingerprint_of(kind: RewardKind) -> tuple:
-    functions = [kind.combine, kind.added, kind.formula, *(role.doc for role in kind.roles)]
+def _fingerprint_of(kind: RewardKind) -> tuple[object, ...]:
+    functions: list[Callable[..., Any]] = [
+        kind.combine,
+        kind.added,
+        kind.formula,
+        *(role.doc for role in kind.roles),
+    ]
     return (
         kind.keyword,
         [(option.name, option.default) for option in kind.options],
@@ -347,7 +354,7 @@ def _fingerprint_of(kind: RewardKind) -> tuple:
     )
 
 
-def _code_of(function: Callable[..., Any]) -> tuple:
+def _code_of(function: Callable[..., Any]) -> tuple[object, ...]:
     """A function's name and bytecode, with the constants that print the same in every process."""
     code = getattr(function, "__code__", None)
     name = (getattr(function, "__module__", ""), getattr(function, "__qualname__", ""))
