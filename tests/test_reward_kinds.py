@@ -326,3 +326,34 @@ def test_the_recipe_in_the_docs_registers_a_kind_that_compiles(tmp_path):
         assert "Barrier: R' = R + w min(R_S - m, 0)." in support_source()
     finally:
         reward_kinds.REGISTERED.pop("barrier", None)
+
+
+@pytest.mark.parametrize(
+    ("build", "text"),
+    [
+        (lambda a, b, c: a + b - c, "a + b - c"),
+        (lambda a, b, c: a - (b - c), "a - (b - c)"),
+        (lambda a, b, c: a - (b + c), "a - (b + c)"),
+        (lambda a, b, c: 2.0 * (a + b) - c, "2.0 * (a + b) - c"),
+        (lambda a, b, c: a * (b * c), "a * (b * c)"),
+        (lambda a, b, c: a / (b - c) * 0.5, "a / (b - c) * 0.5"),
+        (lambda a, b, c: a + 0.75 * b - c, "a + 0.75 * b - c"),
+    ],
+)
+def test_source_text_computes_what_the_formula_wrote(build, text):
+    """A kind's formula over `Source` writes the parentheses its order of operations needs,
+    and the text computes the same float as the formula over floats."""
+    written = build(Source("a"), Source("b"), Source("c"))
+    assert str(written) == text
+    values = {"a": 0.1, "b": 0.7, "c": 1e-17}
+    assert eval(str(written), {}, values) == build(*values.values())
+
+
+def test_a_choice_is_parenthesised_where_it_is_an_operand():
+    from dlreward.compiler.backends.model import Dialect
+
+    ops = SourceOps(Dialect)
+    choice = ops.select(Source("v"), Source("a"), Source("b") - 1.0)
+    assert str(choice) == "a if v else b - 1.0"
+    assert str(Source("r") + choice) == "r + (a if v else b - 1.0)"
+    assert str(ops.negative_part(choice)) == "_min((a if v else b - 1.0), 0.0)"

@@ -55,7 +55,8 @@ class Ops(Protocol):
         """min(value, 0)."""
 
     def group(self, value: Any) -> Any:
-        """`value` as one operand: parentheses in source text, nothing for numbers."""
+        """`value`, in parentheses in source text even where precedence needs none (the
+        order of operations is kept without); nothing for numbers."""
 
 
 class PythonOps:
@@ -91,13 +92,20 @@ class ArrayOps:
 PYTHON = PythonOps()
 
 
-class Source:
-    """A value of generated code, as its source text: `+ - *` with numbers and other `Source`s
-    write the operation (numbers as `repr`), left to right, with no parentheses of its own
-    (`SourceOps.group` adds them), so the text computes in the order the formula wrote."""
+# How tightly a piece of generated code binds, loosest first: an operand that binds more
+# loosely than its place needs is parenthesised.
+CONDITIONAL, SUM, PRODUCT, ATOM = range(4)
 
-    def __init__(self, text: str):
+
+class Source:
+    """A value of generated code, as its source text: `+ - * /` with numbers and other
+    `Source`s write the operation (numbers as `repr`, which reads back as the same float), and
+    parenthesise an operand only where Python would otherwise group it differently (`a - (b -
+    c)`, `a * (b + c)`), so the text computes what the formula wrote, in its order."""
+
+    def __init__(self, text: str, binding: int = ATOM):
         self.text = text
+        self.binding = binding
 
     def __str__(self) -> str:
         return self.text
@@ -106,8 +114,11 @@ class Source:
         return f"Source({self.text!r})"
 
     def _op(self, symbol: str, other: object, reflected: bool = False) -> Source:
-        left, right = (text_of(other), self.text) if reflected else (self.text, text_of(other))
-        return Source(f"{left} {symbol} {right}")
+        left, right = (other, self) if reflected else (self, other)
+        binding = SUM if symbol in "+-" else PRODUCT
+        # left to right: a right operand as loose as the operation is grouped
+        text = f"{operand(left, binding)} {symbol} {operand(right, binding + 1)}"
+        return Source(text, binding)
 
     def __add__(self, other: object) -> Source:
         return self._op("+", other)
@@ -127,9 +138,15 @@ class Source:
     def __rmul__(self, other: object) -> Source:
         return self._op("*", other, reflected=True)
 
+    def __truediv__(self, other: object) -> Source:
+        return self._op("/", other)
+
+    def __rtruediv__(self, other: object) -> Source:
+        return self._op("/", other, reflected=True)
+
 
 def text_of(value: object) -> str:
-    """The source text of a `Source` or a number (`repr`: it reads back as the same float)."""
+    """The source text of a `Source` or a number."""
     if isinstance(value, Source):
         return value.text
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -137,19 +154,29 @@ def text_of(value: object) -> str:
     return repr(value)
 
 
+def operand(value: object, binding: int) -> str:
+    """`value`'s text where an operand must bind at least as tightly as `binding`."""
+    loose = isinstance(value, Source) and value.binding < binding
+    return f"({text_of(value)})" if loose else text_of(value)
+
+
 class SourceOps:
-    """Ops of generated code in one back end's `dialect`."""
+    """Ops of generated code in one back end's `dialect` (`backends/model.py`'s and the
+    array back ends' `select` and `negative_part`). A choice binds as loosely as Python's
+    `a if c else b`; a negative part is a call."""
 
     def __init__(self, dialect: Any):
         self.dialect = dialect
 
     def select(self, condition: Any, then: Any, otherwise: Any) -> Source:
-        return Source(self.dialect.select(text_of(condition), text_of(then), text_of(otherwise)))
+        parts = (operand(part, SUM) for part in (condition, then, otherwise))
+        return Source(self.dialect.select(*parts), CONDITIONAL)
 
     def negative_part(self, value: Any) -> Source:
-        return Source(self.dialect.negative_part(text_of(value)))
+        return Source(self.dialect.negative_part(operand(value, SUM)))
 
     def group(self, value: Any) -> Source:
+        """Parentheses the text shows even where it needs none."""
         return Source(f"({text_of(value)})")
 
 
@@ -382,6 +409,7 @@ def tabled(keyword: str, options: Options) -> dict[str, float | None]:
 def _penalty(ops: Ops, current: Any, options: Options) -> Any:
     """R_S, or its offset form min(R_S, 0) - |δ| (Sect. 4.3)."""
     delta = options["delta"]
+    # grouped, as the module has always written it: `0.0 if _verdict else (_min(_q, 0.0) - 1.0)`
     return current if delta is None else ops.group(ops.negative_part(current) - abs(delta))
 
 
