@@ -14,9 +14,13 @@
 # all; it refuses a folder it did not make (docs/results/ itself) and an incomplete or mixed
 # study unless asked (--allow-incomplete, --allow-mixed).
 #
-# PROTOCOL=paper (default): the paper's SAC and training protocol, as its public training code
-# runs them (`--algorithm sac-v1`: a state-value network; Uniform(0, 1) warm-up actions, a reset
-# at every epoch, epochs counted after the warm-up; docs/experiments.md), into runs/paper-STEPS.
+# PROTOCOL=detached (default): the paper's SAC and training protocol (`--algorithm sac-v1`: a
+# state-value network; Uniform(0, 1) warm-up actions, a reset at every epoch, epochs counted
+# after the warm-up; docs/experiments.md) with the critics detached in the policy loss
+# (`--no-policy-loss-trains-critics`, as Haarnoja et al.'s SAC), into runs/detached-STEPS: the
+# full-budget study of docs/results.
+# PROTOCOL=paper: the same, but as the paper's public code has it, the policy loss training the
+# critics too (docs/experiments.md, "The policy loss and the critics"), into runs/paper-STEPS.
 # PROTOCOL=sb3: stable-baselines3's SAC and protocol in the jitted loop, as the reduced
 # reproduction in docs/results was trained (`bash scripts/reproduce.sh 1000000 0 1 2`, about
 # two hours on 2 cores in 2025), into runs/reduced-STEPS.
@@ -30,15 +34,20 @@ cd "$(dirname "$0")/.."
 steps=${1:-3100000}
 shift || true
 seeds=("${@:-0 1 2 3 4}")
-case "${PROTOCOL:-paper}" in
+case "${PROTOCOL:-detached}" in
+    detached)
+        protocol=(--algorithm sac-v1 --warmup-actions forward --epoch-reset --epochs-after-warmup
+                  --no-policy-loss-trains-critics)
+        runs=${RUNS:-runs/detached-$steps} ;;
     paper)
-        protocol=(--algorithm sac-v1 --warmup-actions forward --epoch-reset --epochs-after-warmup)
+        protocol=(--algorithm sac-v1 --warmup-actions forward --epoch-reset --epochs-after-warmup
+                  --policy-loss-trains-critics)
         runs=${RUNS:-runs/paper-$steps} ;;
     sb3)
         protocol=(--algorithm sac --warmup-actions symmetric --no-epoch-reset
                   --no-epochs-after-warmup)
         runs=${RUNS:-runs/reduced-$steps} ;;
-    *) echo "PROTOCOL must be paper or sb3, not ${PROTOCOL}" >&2; exit 2 ;;
+    *) echo "PROTOCOL must be detached, paper or sb3, not ${PROTOCOL}" >&2; exit 2 ;;
 esac
 case "$runs" in
     docs/results|docs/results/*|./docs/results|./docs/results/*|"$(pwd)"/docs/results*)

@@ -270,15 +270,25 @@ def reproduce(checkout, *arguments, **environment):
     )
 
 
-@pytest.mark.parametrize("protocol", ["sb3", "paper"])
+@pytest.mark.parametrize("protocol", ["sb3", "paper", "detached"])
 def test_reproduce_writes_only_under_runs_and_names_the_publish_step(checkout, protocol):
     before = tree(checkout / "docs")
     done = reproduce(checkout, "3000", "0", PROTOCOL=protocol)
     assert done.returncode == 0, done.stderr
     calls = (checkout / "log").read_text().splitlines()
     assert [call.split()[0] for call in calls] == ["sweep", "evaluate", "report", "findings"]
-    folder = "runs/reduced-3000" if protocol == "sb3" else "runs/paper-3000"
+    folder = {"sb3": "runs/reduced-3000", "paper": "runs/paper-3000"}.get(
+        protocol, "runs/detached-3000"
+    )
     assert all(folder in call and "docs" not in call for call in calls), calls
+    sweep = calls[0].split()
+    if protocol != "sb3":  # which of the two the policy loss does is said, not left to a default
+        expected = (
+            "--policy-loss-trains-critics"
+            if protocol == "paper"
+            else "--no-policy-loss-trains-critics"
+        )
+        assert expected in sweep, sweep
     assert tree(checkout / "docs") == before
     assert f"dlreward publish {folder} --into docs/results/" in done.stdout
 
