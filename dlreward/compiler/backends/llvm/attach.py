@@ -75,7 +75,7 @@ def attach_llvm(compiled: Compiled, family: Family, index: int, builder: ModuleB
             function.driver = llvm_driver(function)
             used[function.driver] = True
     names = [name for name in LLVM_DRIVERS if name in used]
-    drivers = {
+    drivers: dict[str, emit_llvm.Wanted] = {
         f"{prefix}_{name}": [
             (role, walk, trees[tree]) for role, walk, tree in LLVM_DRIVERS[name][0]
         ]

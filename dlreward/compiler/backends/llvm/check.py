@@ -6,9 +6,18 @@ compiled machine code, as numba's functions run as plain Python there."""
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 from ...errors import CompilerBug
-from .emit import interpret
+from ..verify import Context
+from .emit import LoweredFamily, interpret
+
+if TYPE_CHECKING:
+    import numpy
+
+# a driver's stand-in: (column pointers, parameter pointer, rows, output pointers) -> 0
+Kernel = Callable[[Any, Any, int, Any], int]
 
 # What the template's llvmlite path adds (`large_families.attach_llvm`): allowed only in a module
 # that has a family compiled that way.
@@ -30,7 +39,7 @@ W_OK abspath access configured here
 )  # `power`: `_np.power` in a check
 
 
-def check_ir(context: dict) -> None:
+def check_ir(context: Context) -> None:
     """Every large family's LLVM module parses and passes LLVM's verifier."""
     import llvmlite.binding as llvm
 
@@ -42,23 +51,23 @@ def check_ir(context: dict) -> None:
                 raise CompilerBug(f"the LLVM IR of {family.owner} is not valid: {error}") from None
 
 
-def interpreting_loader(context: dict):
+def interpreting_loader(context: Context) -> Callable[[dict[str, Any]], dict[str, Kernel]]:
     """A stand-in for the module's `_llvm_load`: kernels that interpret each driver's program
     over numpy arrays (`emit.interpret`) instead of compiling it, as numba's functions
     run as plain Python here; called with the addresses the module passes to the real ones."""
     import numpy
 
-    programs = {}
+    programs: dict[str, LoweredFamily] = {}
     for family in context["families"]:
         if family.llvm:
             programs.update(family.llvm["programs"])
     dtypes = {"f": numpy.float64, "b": numpy.int8, "i": numpy.int64}
-    memo: dict = {}
+    memo: dict[tuple[Any, ...], dict[str, Any]] = {}  # (symbol, rows, columns, parameters) ->
 
-    def address(pointer) -> int:
+    def address(pointer: int | ctypes._CData) -> int:
         return pointer if isinstance(pointer, int) else ctypes.addressof(pointer)
 
-    def array(at: int | None, dtype, rows: int):
+    def array(at: int | None, dtype: Any, rows: int) -> numpy.ndarray:
         if rows == 0:
             return numpy.empty(0, dtype=dtype)
         assert at is not None  # a NULL pointer only where there are no rows
@@ -68,10 +77,10 @@ def interpreting_loader(context: dict):
     def pointer_at(base: int, k: int) -> int | None:
         return ctypes.c_void_p.from_address(base + 8 * k).value
 
-    def kernel_of(symbol: str):
+    def kernel_of(symbol: str) -> Kernel:
         family = programs[symbol]
 
-        def kernel(columns, parameters, rows, outputs) -> int:
+        def kernel(columns: Any, parameters: Any, rows: int, outputs: Any) -> int:
             columns, parameters, outputs = address(columns), address(parameters), address(outputs)
             arrays = [
                 array(pointer_at(columns, j), numpy.float64, rows).copy()
@@ -88,8 +97,9 @@ def interpreting_loader(context: dict):
 
         return kernel
 
-    def load(family: dict) -> dict:
-        family["kernels"] = {symbol: kernel_of(symbol) for symbol in family["symbols"]}
-        return family["kernels"]
+    def load(family: dict[str, Any]) -> dict[str, Kernel]:
+        kernels = {symbol: kernel_of(symbol) for symbol in family["symbols"]}
+        family["kernels"] = kernels
+        return kernels
 
     return load

@@ -74,9 +74,9 @@ import itertools
 import math
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from ...language import ast
 from ...language.functions import FUNCTIONS, hidden_operands
@@ -91,6 +91,18 @@ from ...language.traversal import (
     walk_all,
 )
 from ..python_printer import Condition
+
+if TYPE_CHECKING:
+    import numpy
+
+    from ...driver import Compiled, CompiledMonitor
+
+Constant = float | bool | int  # a constant's Python value, by its kind "f", "b", "i"
+# (value id, attribute) of an operation: (id, code, operand ids, attribute)
+Operation = tuple[int, str, tuple[int, ...], Any]
+Pair = tuple[int, int]  # the deciding walk's (value, atom id) ids
+# the outputs an outputs driver writes: [(role, walk name, root of the walk)]
+Wanted = list[tuple[str, str, ast.Node]]
 
 WIDTH = 4  # rows per vector: <4 x double> (AVX2), the default for small monitors
 WIDE = 8  # on an AVX-512 host, for monitors of at least WIDE_ATOMS atoms (bench_llvm.py (b):
@@ -120,16 +132,16 @@ class KernelProgram:
     operands are one value (common subterms are computed once, however the tree spells them).
     """
 
-    types: list = field(default_factory=list)
-    constants: dict = field(default_factory=dict)  # id -> python value
-    ops: list = field(default_factory=list)  # (id, code, operands, attribute)
-    cse: dict = field(default_factory=dict)
+    types: list[str] = field(default_factory=list)
+    constants: dict[int, Constant] = field(default_factory=dict)  # id -> python value
+    ops: list[Operation] = field(default_factory=list)
+    cse: dict[tuple[Any, ...], int] = field(default_factory=dict)
 
     def _new(self, kind: str) -> int:
         self.types.append(kind)
         return len(self.types) - 1
 
-    def constant(self, kind: str, value) -> int:
+    def constant(self, kind: str, value: Constant) -> int:
         key = ("const", kind, _constant_key(kind, value))
         if key not in self.cse:
             value_id = self._new(kind)
@@ -137,7 +149,9 @@ class KernelProgram:
             self.cse[key] = value_id
         return self.cse[key]
 
-    def op(self, kind: str, code: str, operands: tuple = (), attribute=None) -> int:
+    def op(
+        self, kind: str, code: str, operands: tuple[int, ...] = (), attribute: Any = None
+    ) -> int:
         key = (code, operands, attribute)
         found = self.cse.get(key)
         if found is not None:
@@ -148,7 +162,7 @@ class KernelProgram:
         return value_id
 
 
-def _constant_key(kind: str, value):
+def _constant_key(kind: str, value: Constant) -> bytes | int:
     if kind == "f":
         return struct.pack("<d", float(value))  # distinguishes 0.0 from -0.0, NaN payloads
     return int(value)
@@ -164,7 +178,12 @@ class Lowering:
     docstring live here)."""
 
     def __init__(
-        self, arguments: tuple, parameters: tuple, tolerance, scalings: dict, checked: set
+        self,
+        arguments: Sequence[str],
+        parameters: Sequence[str],
+        tolerance: float | None,
+        scalings: Mapping[str, ast.ScalingFunction],
+        checked: set[ast.Node],
     ) -> None:
         self.program = KernelProgram()
         self.column = {name: i for i, name in enumerate(arguments)}
@@ -172,8 +191,8 @@ class Lowering:
         self.tolerance = tolerance
         self.scalings = scalings
         self.checked = checked  # term and Scaled nodes (structural) that enter the checksum
-        self.term_memo: dict = {}  # id(node) -> value, for `fold`
-        self.summed: set = set()  # values already in the checksum
+        self.term_memo: dict[int, int] = {}  # id(node) -> value, for `fold`
+        self.summed: set[int] = set()  # values already in the checksum
         self.chains: list[int | None] = [None] * CHECK_CHAINS
         self.next_chain = itertools.cycle(range(CHECK_CHAINS))
 
@@ -186,7 +205,9 @@ class Lowering:
         zero_or_nan = p.op("f", "-", (value, value))
         k = next(self.next_chain)
         self.chains[k] = (
-            zero_or_nan if self.chains[k] is None else p.op("f", "+", (self.chains[k], zero_or_nan))
+            zero_or_nan
+            if (chain := self.chains[k]) is None
+            else p.op("f", "+", (chain, zero_or_nan))
         )
 
     def checksum(self) -> int:
@@ -203,41 +224,44 @@ class Lowering:
         return chains[0]
 
     # -- terms
-    def term(self, node, environment: dict | None = None) -> int:
+    def term(self, node: ast.Term, environment: Mapping[str, int] | None = None) -> int:
         """The value of a term. `environment`: a scaling function's variable -> value (its
         terms get a memo of their own, so that its variable is never a state variable)."""
         memo = self.term_memo if environment is None else {}
         return fold(node, lambda n, kids: self._term(n, kids, environment), memo=memo)
 
-    def _term(self, node, kids, environment):
+    def _term(
+        self, node: ast.Node, kids: tuple[int, ...], environment: Mapping[str, int] | None
+    ) -> int:
         p = self.program
         kind = type(node)
-        if kind is ast.Num:
+        # by the exact type, as every walk dispatches (a subclass of a node type is refused)
+        if type(node) is ast.Num:
             value = p.constant("f", node.value)
-        elif kind is ast.Var:
+        elif type(node) is ast.Var:
             if environment is not None and node.argument in environment:
                 value = environment[node.argument]
             elif node.argument in self.column:
                 value = p.op("f", "arg", (), self.column[node.argument])
             else:
                 raise Unsupported(f"variable {node.argument} is not an argument of the family")
-        elif kind is ast.Param:
+        elif type(node) is ast.Param:
             if not node.free and node.name in self.parameter:
                 value = p.op("f", "param", (), self.parameter[node.name])
             elif node.name in self.column:
                 value = p.op("f", "arg", (), self.column[node.name])
             else:
                 raise Unsupported(f"constant {node.name} is neither a parameter nor an argument")
-        elif kind is ast.Neg:
+        elif type(node) is ast.Neg:
             value = p.op("f", "neg", kids)
-        elif kind is ast.BinOp:
+        elif type(node) is ast.BinOp:
             if node.op == "^":
                 value = self.power(node, *kids)
             elif node.op in _FLOAT_BINARY:
                 value = p.op("f", node.op, kids)
             else:
                 raise Unsupported(f"operator {node.op!r}")
-        elif kind is ast.Call:
+        elif type(node) is ast.Call:
             value = self.call(node, kids)
         else:
             raise Unsupported(f"the LLVM back end has no rule for a {kind.__name__} term")
@@ -245,7 +269,7 @@ class Lowering:
             self.add_to_checksum(value)
         return value
 
-    def power(self, node, base: int, exponent: int) -> int:
+    def power(self, node: ast.BinOp, base: int, exponent: int) -> int:
         """`x^e` as `python_printer.PythonPrinter.power` spells it and numba computes it."""
         p = self.program
         rational = rational_exponent(node.right)
@@ -274,7 +298,8 @@ class Lowering:
         p = self.program
         if n > STATIC_POWER_LIMIT:  # numba's int_power falls back to math.pow
             return p.op("f", "pow", (base, p.constant("f", float(n))))
-        result, square = None, base
+        result: int | None = None
+        square = base
         while n:
             if n & 1:
                 result = square if result is None else p.op("f", "*", (result, square))
@@ -283,7 +308,7 @@ class Lowering:
                 square = p.op("f", "*", (square, square))
         return p.constant("f", 1.0) if result is None else result
 
-    def call(self, node, kids) -> int:
+    def call(self, node: ast.Call, kids: tuple[int, ...]) -> int:
         p = self.program
         name = node.function
         if name not in FUNCTIONS:
@@ -334,7 +359,7 @@ class Lowering:
             return p.op("b", "fcmp", (theta, p.constant("f", 0.0)), "une")
         raise Unsupported(f"atom operator {node.op!r}")
 
-    def condition(self, formula, environment: dict) -> int:
+    def condition(self, formula: ast.Formula, environment: Mapping[str, int]) -> int:
         """A scaling function's case condition, as written (unnormalised): `_Condition`."""
         try:
             return _Condition(self, environment).walk(formula)
@@ -350,6 +375,7 @@ class Lowering:
         pieces = function.pieces
         result = self.term(pieces[-1].value, environment)
         for piece in reversed(pieces[:-1]):
+            assert piece.condition is not None  # only the last case is `otherwise`
             holds = self.condition(piece.condition, environment)
             result = p.op("f", "select", (holds, self.term(piece.value, environment), result))
         return result
@@ -364,37 +390,37 @@ class _Condition(Walker[int]):
 
     LEAVES = Condition.LEAVES  # a comparison lowers its own terms
 
-    def __init__(self, lowering: Lowering, environment: dict) -> None:
+    def __init__(self, lowering: Lowering, environment: Mapping[str, int]) -> None:
         self.lowering, self.environment = lowering, environment
         self.program = lowering.program
 
-    def walk_Compare(self, node, results):
+    def walk_Compare(self, node: ast.Compare, results: Sequence[int]) -> int:
         left = self.lowering.term(node.left, self.environment)
         right = self.lowering.term(node.right, self.environment)
         return self.program.op(
             "b", "fcmp", (left, right), _COMPARE["==" if node.op == "=" else node.op]
         )
 
-    def walk_Truth(self, node, results):
+    def walk_Truth(self, node: ast.Truth, results: Sequence[int]) -> int:
         return self.program.constant("b", node.value)
 
-    def walk_Not(self, node, results):
+    def walk_Not(self, node: ast.Not, results: Sequence[int]) -> int:
         return self.program.op("b", "not", tuple(results))
 
-    def walk_Implies(self, node, results):
+    def walk_Implies(self, node: ast.Implies, results: Sequence[int]) -> int:
         p = self.program
         return p.op("b", "or", (p.op("b", "not", (results[0],)), results[1]))
 
-    def walk_Iff(self, node, results):
+    def walk_Iff(self, node: ast.Iff, results: Sequence[int]) -> int:
         return self.program.op("b", "eq", tuple(results))
 
-    def walk_And(self, node, results):
+    def walk_And(self, node: ast.And, results: Sequence[int]) -> int:
         return self.chain("and", results)
 
-    def walk_Or(self, node, results):
+    def walk_Or(self, node: ast.Or, results: Sequence[int]) -> int:
         return self.chain("or", results)
 
-    def chain(self, code: str, results) -> int:
+    def chain(self, code: str, results: Sequence[int]) -> int:
         accumulator = results[0]
         for part in results[1:]:
             accumulator = self.program.op("b", code, (accumulator, part))
@@ -422,7 +448,7 @@ class _Walk:
     WHAT = "a tree"  # what the walk reads, for the refusal
     _rules: ClassVar[dict[str, dict[str, Callable[..., Any]]]]  # step -> type name -> rule
 
-    def __init_subclass__(cls, **kwargs) -> None:
+    def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         cls._rules = {step: {} for step in cls.STEPS}
         for klass in reversed(cls.__mro__):
@@ -436,47 +462,51 @@ class _Walk:
     def __init__(self, lowering: Lowering) -> None:
         self.lowering = lowering
         self.program = lowering.program
-        self.memo: dict = {}  # node (structural) -> value, shared by every stream of the walk
+        self.memo: dict[Any, Any] = {}  # node (structural) -> value, shared by every stream
 
-    def _rule(self, step: str, node):
+    def _rule(self, step: str, node: object) -> Callable[..., Any]:
         rule = self._rules[step].get(type(node).__name__)
         if rule is None:
             raise Unsupported(f"a {type(node).__name__} in {self.WHAT} (no {step} rule)")
         return rule
 
-    def kids(self, node) -> tuple:
+    # A walk's values are each walk's own (a value id; the deciding walk's pair of ids; a
+    # guard's partial tuple while its operands arrive): the steps pass them on as Any.
+    def kids(self, node: object) -> tuple[Any, ...]:
         """What the walk descends into (nothing: `node` is a leaf)."""
-        return self._rule("kids", node)(self, node)
+        kids: tuple[Any, ...] = self._rule("kids", node)(self, node)
+        return kids
 
-    def key(self, node):
+    def key(self, node: object) -> int | None:
         """The atom id a leaf waits for (None: a constant, no need to wait)."""
-        return self._rule("key", node)(self, node)
+        key: int | None = self._rule("key", node)(self, node)
+        return key
 
-    def leaf(self, node):
+    def leaf(self, node: object) -> Any:
         return self._rule("leaf", node)(self, node)
 
-    def combine(self, node, index: int, accumulator, value):
+    def combine(self, node: object, index: int, accumulator: Any, value: Any) -> Any:
         """The accumulator of `node` once its operand `index` (of value `value`) is in."""
         return self._rule("combine", node)(self, node, index, accumulator, value)
 
-    def finish(self, node, accumulator):
+    def finish(self, node: object, accumulator: Any) -> Any:
         """The value of `node` from its accumulator, once every operand is in."""
         return self._rule("finish", node)(self, node, accumulator)
 
     # rules several types share
-    def _no_kids(self, node) -> tuple:
+    def _no_kids(self, node: object) -> tuple[Any, ...]:
         return ()
 
-    def _no_wait(self, node):
+    def _no_wait(self, node: object) -> None:
         return None
 
-    def _operand(self, node, index, accumulator, value):  # a node of one operand
-        return value
+    def _operand(self, node: object, index: int, accumulator: Any, value: Any) -> Any:
+        return value  # a node of one operand
 
-    def _accumulated(self, node, accumulator):  # the accumulator is the value
-        return accumulator
+    def _accumulated(self, node: object, accumulator: Any) -> Any:
+        return accumulator  # the accumulator is the value
 
-    def stream(self, root, results: dict, role: str):
+    def stream(self, root: Any, results: dict[str, Any], role: str) -> Iterator[float]:
         """A generator: yields the atom id of each leaf before it evaluates it; at the end,
         `results[role]` is the root's value."""
         memo = self.memo
@@ -524,34 +554,34 @@ class _Verdict(_Walk):
 
     WHAT = "a normalised formula"
 
-    def kids_And(self, node):
+    def kids_And(self, node: ast.And) -> tuple[Any, ...]:
         return node.parts
 
     kids_Or = kids_And
 
-    def kids_Not(self, node):
+    def kids_Not(self, node: ast.Not) -> tuple[Any, ...]:
         return (node.operand,)
 
-    def key_Atom(self, node):
+    def key_Atom(self, node: ast.Atom) -> int:
         return node.atom_id
 
     key_Truth = _Walk._no_wait
 
-    def leaf_Atom(self, node):
+    def leaf_Atom(self, node: ast.Atom) -> int:
         return self.lowering.atom(node)
 
-    def leaf_Truth(self, node):
+    def leaf_Truth(self, node: ast.Truth) -> int:
         return self.program.constant("b", node.value)
 
-    def combine_And(self, node, index, accumulator, value):
+    def combine_And(self, node: ast.And, index: int, accumulator: Any, value: Any) -> int:
         return value if index == 0 else self.program.op("b", "and", (accumulator, value))
 
-    def combine_Or(self, node, index, accumulator, value):
+    def combine_Or(self, node: ast.Or, index: int, accumulator: Any, value: Any) -> int:
         return value if index == 0 else self.program.op("b", "or", (accumulator, value))
 
     combine_Not = _Walk._operand
 
-    def finish_Not(self, node, accumulator):
+    def finish_Not(self, node: ast.Not, accumulator: Any) -> int:
         return self.program.op("b", "not", (accumulator,))
 
     finish_And = finish_Or = _Walk._accumulated
@@ -564,39 +594,41 @@ class _Tree(_Walk):
 
     WHAT = "a robustness tree"
 
-    def kids_Min(self, node):
+    def kids_Min(self, node: ast.Min) -> tuple[Any, ...]:
         return node.args
 
     kids_Max = kids_Min
 
-    def kids_Guard(self, node):
+    def kids_Guard(self, node: ast.Guard) -> tuple[Any, ...]:
         return (GuardTest(node), node.holds, node.violated)
 
-    def kids_Scaled(self, node):
+    def kids_Scaled(self, node: ast.Scaled) -> tuple[Any, ...]:
         return (node.operand,)
 
-    def key_Leaf(self, node):
+    def key_Leaf(self, node: ast.Leaf) -> int:
         return node.atom_id
 
-    def key_GuardTest(self, node):
+    def key_GuardTest(self, node: GuardTest) -> int:
         return node.guard.atom_id
 
     key_Infinity = _Walk._no_wait
 
-    def leaf_GuardTest(self, node):
+    def leaf_GuardTest(self, node: GuardTest) -> int:
         guard = node.guard
         return self.lowering.holds(self.lowering.term(guard.theta), guard.op)
 
-    def combine_Guard(self, node, index, accumulator, value):  # (condition, holds, violated)
+    def combine_Guard(
+        self, node: ast.Guard, index: int, accumulator: Any, value: Any
+    ) -> tuple[Any, ...]:  # (condition, holds, violated)
         return (accumulator or ()) + (value,)
 
     combine_Scaled = _Walk._operand
     finish_Min = finish_Max = _Walk._accumulated
 
-    def infinity(self, node) -> int:
+    def infinity(self, node: ast.Infinity) -> int:
         return self.program.constant("f", math.inf if node.positive else -math.inf)
 
-    def scaled(self, node, operand: int) -> int:
+    def scaled(self, node: ast.Scaled, operand: int) -> int:
         """C(operand), a checked value."""
         value = self.lowering.scale(node.scaling, operand)
         self.lowering.add_to_checksum(value)
@@ -606,23 +638,23 @@ class _Tree(_Walk):
 class _Q(_Tree):
     """Q of the robustness tree."""
 
-    def leaf_Leaf(self, node):
+    def leaf_Leaf(self, node: ast.Leaf) -> int:
         return self.lowering.term(node.term)
 
-    def leaf_Infinity(self, node):
+    def leaf_Infinity(self, node: ast.Infinity) -> int:
         return self.infinity(node)
 
-    def combine_Min(self, node, index, accumulator, value):
+    def combine_Min(self, node: ast.Min, index: int, accumulator: Any, value: Any) -> int:
         return value if index == 0 else self.lowering.pick("min", accumulator, value)
 
-    def combine_Max(self, node, index, accumulator, value):
+    def combine_Max(self, node: ast.Max, index: int, accumulator: Any, value: Any) -> int:
         return value if index == 0 else self.lowering.pick("max", accumulator, value)
 
-    def finish_Guard(self, node, accumulator):
+    def finish_Guard(self, node: ast.Guard, accumulator: Any) -> int:
         condition, holds, violated = accumulator
         return self.program.op("f", "select", (condition, holds, violated))
 
-    def finish_Scaled(self, node, accumulator):
+    def finish_Scaled(self, node: ast.Scaled, accumulator: Any) -> int:
         return self.scaled(node, accumulator)
 
 
@@ -630,19 +662,19 @@ class _Deciding(_Tree):
     """Q's choices on (value, atom id) pairs: the id moves only to a strictly better
     argument, −1 for ±∞."""
 
-    def leaf_Leaf(self, node):
+    def leaf_Leaf(self, node: ast.Leaf) -> Pair:
         return self.lowering.term(node.term), self.program.constant("i", node.atom_id)
 
-    def leaf_Infinity(self, node):
+    def leaf_Infinity(self, node: ast.Infinity) -> Pair:
         return self.infinity(node), self.program.constant("i", -1)
 
-    def combine_Min(self, node, index, accumulator, value):
+    def combine_Min(self, node: ast.Min, index: int, accumulator: Any, value: Any) -> Pair:
         return value if index == 0 else self.better("olt", accumulator, value)
 
-    def combine_Max(self, node, index, accumulator, value):
+    def combine_Max(self, node: ast.Max, index: int, accumulator: Any, value: Any) -> Pair:
         return value if index == 0 else self.better("ogt", accumulator, value)
 
-    def better(self, order: str, accumulator, value):
+    def better(self, order: str, accumulator: Pair, value: Pair) -> Pair:
         """`Lowering.pick` on the values, the atom id following the value."""
         p = self.program
         (best, atom), (candidate, candidate_atom) = accumulator, value
@@ -652,7 +684,7 @@ class _Deciding(_Tree):
             p.op("i", "select", (better, candidate_atom, atom)),
         )
 
-    def finish_Guard(self, node, accumulator):
+    def finish_Guard(self, node: ast.Guard, accumulator: Any) -> Pair:
         p = self.program
         condition, holds, violated = accumulator
         return (
@@ -660,18 +692,18 @@ class _Deciding(_Tree):
             p.op("i", "select", (condition, holds[1], violated[1])),
         )
 
-    def finish_Scaled(self, node, accumulator):
+    def finish_Scaled(self, node: ast.Scaled, accumulator: Any) -> Pair:
         return self.scaled(node, accumulator[0]), accumulator[1]
 
 
 _WALKS = {"verdict": _Verdict, "q": _Q, "deciding": _Deciding}  # `lower_outputs`'s walk names
 
 
-def _checked_nodes(atoms, roots) -> set:
+def _checked_nodes(atoms: Sequence[ast.Atom], roots: Iterable[ast.Node]) -> set[ast.Node]:
     """The nodes whose finiteness the numba family's checksum covers (`families.Linearizer.plan`):
     every atom's θ, every compound operand of a node that may hide a non-finite operand (all
     operands but a numerator), and every scaled value."""
-    checked = {atom.theta for atom in atoms}
+    checked: set[ast.Node] = {atom.theta for atom in atoms}
     for node in walk_all(roots):  # the roots share their atoms' terms: each node once
         if isinstance(node, ast.Scaled):
             checked.add(node)
@@ -687,21 +719,23 @@ class LoweredFamily:
     """What one kernel reads and computes: its arguments, parameters and the program."""
 
     monitor: str
-    arguments: tuple  # .mx argument names, the column order
-    parameters: tuple  # declared parameter names, the order of the parameter array
-    defaults: tuple
+    arguments: tuple[str, ...]  # .mx argument names, the column order
+    parameters: tuple[str, ...]  # declared parameter names, the order of the parameter array
+    defaults: tuple[float, ...]
     program: KernelProgram
-    outputs: dict  # "verdict" / "q" / "checksum" / "atom" -> value
+    outputs: dict[str, int]  # "verdict" / "q" / "checksum" / "atom" -> value
 
 
-def family_signature(compiled, monitor: str | None = None, tree=None) -> tuple:
+def family_signature(
+    compiled: Compiled, monitor: str | None = None, tree: ast.Robustness | None = None
+) -> tuple[str, CompiledMonitor, ast.Robustness, dict[str, ast.ScalingFunction], tuple[str, ...]]:
     """(monitor name, CompiledMonitor, tree, scalings used, parameters read): the parameters in
     declaration order, as the numba family takes them (the monitor's and its scalings')."""
     model = compiled.model
     name = monitor or next(iter(compiled.monitors))
     cm = compiled.monitors[name]
     tree = cm.robustness if tree is None else tree
-    scalings = {}
+    scalings: dict[str, ast.ScalingFunction] = {}
     for node in walk(tree, leaves=ast.TERM_TYPES):
         if isinstance(node, ast.Scaled):
             scalings[node.scaling] = model.scalings[node.scaling]
@@ -716,22 +750,28 @@ def family_signature(compiled, monitor: str | None = None, tree=None) -> tuple:
 
 
 def lower_family(
-    compiled, monitor: str | None = None, tree=None, mode: str = "robustness"
+    compiled: Compiled,
+    monitor: str | None = None,
+    tree: ast.Robustness | None = None,
+    mode: str = "robustness",
 ) -> LoweredFamily:
     """The operations of one kernel of the family (monitor, tree); `tree` defaults to Q of the
     monitor (a scaled safety reward's tree may be given instead)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}")
     name, cm, tree, _, _ = family_signature(compiled, monitor, tree)
-    wanted = {
+    by_mode: dict[str, Wanted] = {
         "robustness": [("q", "q", tree)],
         "verdict": [("verdict", "verdict", cm.normal)],
         "deciding": [("atom", "deciding", tree)],
-    }[mode]
+    }
+    wanted = by_mode[mode]
     return lower_outputs(compiled, name, tree, wanted)
 
 
-def lower_outputs(compiled, monitor: str | None, tree, wanted: list) -> LoweredFamily:
+def lower_outputs(
+    compiled: Compiled, monitor: str | None, tree: ast.Robustness | None, wanted: Wanted
+) -> LoweredFamily:
     """The operations computing several outputs of the family (monitor, tree) at once:
     `wanted` = [(role, walk, root)] with walk "verdict" (a normalised formula), "q" (a
     robustness tree) or "deciding" (a robustness tree; its atom id is the output), each the
@@ -751,13 +791,13 @@ def lower_outputs(compiled, monitor: str | None, tree, wanted: list) -> LoweredF
     p = lowering.program
     for argument in cm.monitor.arguments:  # every argument is checked, read or not
         lowering.add_to_checksum(p.op("f", "arg", (), lowering.column[argument]))
-    walks = {kind: walk(lowering) for kind, walk in _WALKS.items()}
-    results: dict = {}
+    walks: dict[str, _Walk] = {kind: walk(lowering) for kind, walk in _WALKS.items()}
+    results: dict[str, Any] = {}
     generators = [walks[kind].stream(root, results, role) for role, kind, root in wanted]
     q = walks["q"]
     assert isinstance(q, _Q)
     generators.append(_remaining(lowering, q, atoms, tree))
-    heap: list[tuple[int, int]] = []  # (atom id a stream waits for, the stream)
+    heap: list[tuple[float, int]] = []  # (atom id a stream waits for, or inf; the stream)
     for index, generator in enumerate(generators):
         key = next(generator, None)
         if key is not None:
@@ -767,7 +807,7 @@ def lower_outputs(compiled, monitor: str | None, tree, wanted: list) -> LoweredF
         key = next(generators[index], None)
         if key is not None:
             heapq.heappush(heap, (key, index))
-    outputs = {}
+    outputs: dict[str, int] = {}
     for role, kind, _ in wanted:
         outputs[role] = results[role][1] if kind == "deciding" else results[role]
     outputs["checksum"] = lowering.checksum()
@@ -782,7 +822,7 @@ def lower_outputs(compiled, monitor: str | None, tree, wanted: list) -> LoweredF
     )
 
 
-def _subset(family: LoweredFamily, roles: list) -> LoweredFamily:
+def _subset(family: LoweredFamily, roles: list[str]) -> LoweredFamily:
     """The family computing only the outputs `roles` and its checksum (a copy; operations and
     constants shared with `family`)."""
     outputs = {role: family.outputs[role] for role in roles}
@@ -796,7 +836,7 @@ def _subset(family: LoweredFamily, roles: list) -> LoweredFamily:
     )
 
 
-def _eliminate_dead(program: KernelProgram, roots) -> None:
+def _eliminate_dead(program: KernelProgram, roots: Iterable[int]) -> None:
     """Drop the operations no output depends on (a verdict kernel walks Q's scaled values for
     the checksum only; LLVM would drop the rest too, but compiling it first costs time)."""
     live = set(roots)
@@ -806,7 +846,9 @@ def _eliminate_dead(program: KernelProgram, roots) -> None:
     program.ops = [op for op in program.ops if op[0] in live]
 
 
-def _remaining(lowering: Lowering, q: _Q, atoms, tree):
+def _remaining(
+    lowering: Lowering, q: _Q, atoms: Sequence[ast.Atom], tree: ast.Robustness
+) -> Iterator[float]:
     """The checked values no walk of this kernel reached (a verdict kernel reads no scaled
     value, but the family's checksum covers them): each atom's θ in atom order, then the
     scaled values of the tree, last."""
@@ -826,11 +868,16 @@ def _float_text(value: float) -> str:
     return "0x{:016X}".format(struct.unpack("<Q", struct.pack("<d", float(value)))[0])
 
 
-def _float_binary(op: str):
+# One operation as the right-hand side of its LLVM instruction: (the IR printer, the operands'
+# texts, the operation's attribute, its kind) -> text
+Instruction = Callable[["_IR", list[str], Any, str], str]
+
+
+def _float_binary(op: str) -> Instruction:
     return lambda ir, args, attribute, kind: f"{op} {ir.vf} {args[0]}, {args[1]}"
 
 
-def _call(name: str, arity: int):
+def _call(name: str, arity: int) -> Instruction:
     return lambda ir, args, attribute, kind: (
         f"call {ir.vf} @{ir.intrinsic(name, arity)}("
         + ", ".join(f"{ir.vf} {a}" for a in args)
@@ -840,7 +887,7 @@ def _call(name: str, arity: int):
 
 # One operation of a `KernelProgram` as the right-hand side of its LLVM instruction, by operation
 # code: (the IR printer, the operands' texts, the operation's attribute, its kind) -> text.
-_INSTRUCTIONS = {
+_INSTRUCTIONS: dict[str, Instruction] = {
     **{code: _float_binary(op) for code, op in _FLOAT_BINARY.items()},
     "neg": lambda ir, args, attribute, kind: f"fneg {ir.vf} {args[0]}",
     **{f.name: _call(f.llvm, f.fewest) for f in FUNCTIONS.values() if f.llvm is not None},
@@ -861,9 +908,9 @@ class _ChunkValues:
     this chunk by its name, an argument or parameter loaded at its first use, a value of an
     earlier chunk read from its slot at its first use."""
 
-    def __init__(self, ir: _IR, slots: dict, lines: list) -> None:
+    def __init__(self, ir: _IR, slots: dict[int, int], lines: list[str]) -> None:
         self.ir, self.slots, self.lines = ir, slots, lines
-        self.known: set = set()
+        self.known: set[int] = set()
 
     def ref(self, value: int) -> str:
         program = self.ir.family.program
@@ -876,7 +923,7 @@ class _ChunkValues:
             )
         return f"%v{value}"
 
-    def load_input(self, value: int) -> list:
+    def load_input(self, value: int) -> list[str]:
         """An argument's column at %row, or a parameter splatted over the lanes."""
         ir = self.ir
         _, code, _, index = ir.arg_ops[value]
@@ -895,7 +942,7 @@ class _ChunkValues:
             f"<{ir.width} x i32> zeroinitializer",
         ]
 
-    def load_slot(self, value: int) -> list:
+    def load_slot(self, value: int) -> list[str]:
         """A value an earlier chunk stored (a Boolean vector as i8 lanes)."""
         ir, kind = self.ir, self.ir.family.program.types[value]
         lines = [f"  %s{value} = getelementptr {ir.vi}, ptr %s, i64 {self.slots[value]}"]
@@ -915,11 +962,11 @@ class _IR:
     ) -> None:
         self.family, self.mode, self.width = family, mode, width
         self.chunk_ops, self.name = chunk_ops, name
-        self.vf = f"<{width} x double>"
-        self.vb = f"<{width} x i1>"
-        self.vi = f"<{width} x i64>"
-        self.v8 = f"<{width} x i8>"
-        self.declarations: set = set()
+        self.vf: str = f"<{width} x double>"
+        self.vb: str = f"<{width} x i1>"
+        self.vi: str = f"<{width} x i64>"
+        self.v8: str = f"<{width} x i8>"
+        self.declarations: set[str] = set()
         # the argument and parameter reads, looked up by every chunk (once per program: a
         # scan per chunk made the IR of 10^4 atoms quadratic)
         self.arg_ops = {op[0]: op for op in family.program.ops if op[1] in ("arg", "param")}
@@ -927,7 +974,7 @@ class _IR:
     def vtype(self, kind: str) -> str:
         return {"f": self.vf, "b": self.vb, "i": self.vi}[kind]
 
-    def splat(self, kind: str, value) -> str:
+    def splat(self, kind: str, value: Constant) -> str:
         if kind == "f":
             element = f"double {_float_text(value)}"
         elif kind == "b":
@@ -943,16 +990,16 @@ class _IR:
         return full
 
     # -- chunks
-    def chunks(self) -> tuple:
+    def chunks(self) -> tuple[list[list[Operation]], dict[int, int], int]:
         """Split the operations into chunks; assign scratch slots to the values that cross."""
         program = self.family.program
         ops = [op for op in program.ops if op[1] not in ("arg", "param")]
-        chunks = []
+        chunks: list[list[Operation]] = []
         for start in range(0, len(ops), self.chunk_ops):
             chunks.append(ops[start : start + self.chunk_ops])
         if not chunks:
             chunks.append([])
-        last_use = {}
+        last_use: dict[int, int] = {}
         for index, piece in enumerate(chunks):
             for _, _, operands, _ in piece:
                 for operand in operands:
@@ -981,7 +1028,7 @@ class _IR:
                 count += 1
         return chunks, slots, max(count, 1)
 
-    def chunk_function(self, index: int, piece: list, slots: dict) -> str:
+    def chunk_function(self, index: int, piece: list[Operation], slots: dict[int, int]) -> str:
         """`void name.c<index>(cols, params, row, s)`: the operations of `piece` on the rows
         %row .. %row + width - 1, reading values of earlier chunks from their slots in `s`
         and storing there those a later chunk or the driver reads (`slots`)."""
@@ -1017,7 +1064,7 @@ class _IR:
         lines += ["  ret void", "}"]
         return "\n".join(lines)
 
-    def store_slot(self, address: str, widened: str, value: str, kind: str, slot: int) -> list:
+    def store_slot(self, address: str, widened: str, value: str, kind: str, slot: int) -> list[str]:
         """Store `value` into its slot (a Boolean vector widened to i8 lanes, `widened`)."""
         lines = [f"  {address} = getelementptr {self.vi}, ptr %s, i64 {slot}"]
         if kind == "b":
@@ -1028,11 +1075,11 @@ class _IR:
         return lines + [f"  store {self.vtype(kind)} {value}, ptr {address}, align 8"]
 
     # -- driver
-    def module(self) -> tuple:
+    def module(self) -> tuple[str, dict[str, int]]:
         text, statistics = self.functions()
         return "\n\n".join(sorted(self.declarations) + [text]) + "\n", statistics
 
-    def functions(self) -> tuple:
+    def functions(self) -> tuple[str, dict[str, int]]:
         """(the chunk functions and the driver, without declarations; statistics)."""
         chunks, slots, count = self.chunks()
         self.last_chunk = len(chunks) - 1
@@ -1045,7 +1092,7 @@ class _IR:
             chunks=len(chunks), slots=count, operations=len(self.family.program.ops)
         )
 
-    def driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
+    def driver(self, chunk_count: int, slots: dict[int, int], slot_count: int) -> str:
         """`i64 name(cols, params, n, out)`: the family's result (`mode`) for rows 0 .. n-1 into
         `out`. The whole vectors of `width` rows run through the chunks; a robustness driver
         writes every one and ORs its NaN lanes into %badslot, the others stop at the first bad
@@ -1071,7 +1118,7 @@ class _IR:
         """The LLVM type of one element of a driver's `out`."""
         return {"robustness": "double", "verdict": "i8", "deciding": "i64"}[self.mode]
 
-    def driver_entry(self, slot_count: int, columns: int, out: str, bad_lanes: bool) -> list:
+    def driver_entry(self, slot_count: int, columns: int, out: str, bad_lanes: bool) -> list[str]:
         """A driver's frame (the slots, the padded block, the row counter and, with
         `bad_lanes`, the vector of lanes seen bad) and the loop head over the whole vectors,
         rows %i .. %i + width - 1 of %nv; `out` names its output parameter."""
@@ -1100,14 +1147,14 @@ class _IR:
             "body:",
         ]
 
-    def chunk_calls(self, chunk_count: int) -> list:
+    def chunk_calls(self, chunk_count: int) -> list[str]:
         """The calls of the chunk functions on the vector of rows at %i."""
         return [
             f"  call void @{self.name}.c{k}(ptr %cols, ptr %params, i64 %i, ptr %s)"
             for k in range(chunk_count)
         ]
 
-    def lanes_before_rem(self, prefix: str, name: str) -> list:
+    def lanes_before_rem(self, prefix: str, name: str) -> list[str]:
         """`%<name>`: the lanes of the padded block that hold one of the %rem rows left."""
         W, vi = self.width, self.vi
         lanes = "<" + ", ".join(f"i64 {k}" for k in range(W)) + ">"
@@ -1118,11 +1165,13 @@ class _IR:
             f"  %{name} = icmp ult {vi} {lanes}, %{prefix}rems",
         ]
 
-    def row_result(self, prefix: str, slots: dict, lines: list) -> tuple:
+    def row_result(
+        self, prefix: str, slots: dict[int, int], lines: list[str]
+    ) -> tuple[str, str, str]:
         """Append to `lines` the loads of the family's outputs from their slots and the result
         of `mode`; returns (the vector written to `out`, its type, the vector's bad lanes)."""
         vf, v8, vi = self.vf, self.v8, self.vi
-        found = {}
+        found: dict[str, tuple[str, str]] = {}  # role -> (its vector, its type)
         for role, value in self.family.outputs.items():
             kind = self.family.program.types[value]
             lines.append(f"  %{prefix}{role}.p = getelementptr {vi}, ptr %s, i64 {slots[value]}")
@@ -1140,11 +1189,12 @@ class _IR:
             lines.append(f"  %{prefix}bad = fcmp uno {vf} %{prefix}r, %{prefix}r")
             return f"%{prefix}r", vf, f"%{prefix}bad"
         lines.append(f"  %{prefix}bad = fcmp une {vf} {c}, {self.splat('f', 0.0)}")
-        return found["verdict" if self.mode == "verdict" else "atom"] + (f"%{prefix}bad",)
+        vector, vtype = found["verdict" if self.mode == "verdict" else "atom"]
+        return vector, vtype, f"%{prefix}bad"
 
     def lane_stores(
         self, prefix: str, vector: str, vtype: str, base: str, count: str, after: str
-    ) -> list:
+    ) -> list[str]:
         """Store lanes 0 .. count-1 of `vector` at out[base + lane], then go to `after`."""
         lines = [f"  br label %{prefix}l0"]
         for lane in range(self.width):
@@ -1163,7 +1213,7 @@ class _IR:
             ]
         return lines
 
-    def store_vector(self, vector: str, vtype: str, bad: str) -> list:
+    def store_vector(self, vector: str, vtype: str, bad: str) -> list[str]:
         """A whole vector's result into out[%i ..]: a robustness driver writes it and keeps its
         NaN lanes for the end; the others write it only if no lane is bad, else the lanes
         before the first bad one, and return that row."""
@@ -1195,7 +1245,7 @@ class _IR:
             "  ret i64 %mret",
         ]
 
-    def store_tail(self, vector: str, vtype: str, bad: str) -> list:
+    def store_tail(self, vector: str, vtype: str, bad: str) -> list[str]:
         """The padded block's result: its first %rem lanes into out[%nv ..], the lanes past
         the last row masked out of `bad`; then the driver's return (`final:`)."""
         W, vb, v8 = self.width, self.vb, self.v8
@@ -1224,7 +1274,7 @@ class _IR:
             "  ret i64 -1",
         ]
 
-    def first_nan_row(self) -> list:
+    def first_nan_row(self) -> list[str]:
         """A robustness driver's end (`final:`): -1 if no lane was ever NaN, else a scan of
         `out` for the first NaN row (the vectors kept only whether one was)."""
         W, vb, v8 = self.width, self.vb, self.v8
@@ -1257,7 +1307,7 @@ class _IR:
             "  br label %shead",
         ]
 
-    def outputs_driver(self, chunk_count: int, slots: dict, slot_count: int) -> str:
+    def outputs_driver(self, chunk_count: int, slots: dict[int, int], slot_count: int) -> str:
         """`i64 name(cols, params, n, outs)`: every output of the family (`outputs`, in order)
         for every row, output k into the array `outs[k]` (double, i8 for a Boolean, i64); no
         row stops it (the caller reads the checksum output to find a bad row). Returns 0.
@@ -1297,7 +1347,7 @@ class _IR:
         lines += ["  br label %done", "done:", "  ret i64 0", "}"]
         return "\n\n".join(functions + ["\n".join(lines)])
 
-    def padded_tail(self, columns: int, calls: list, done: str) -> list:
+    def padded_tail(self, columns: int, calls: list[str], done: str) -> list[str]:
         """The rows left over after the whole vectors (%rem of them, from row %nv): copied
         into a padded block, lanes beyond the last row repeating it, and run through the same
         chunk `calls`; with none left, on to `done`."""
@@ -1328,7 +1378,9 @@ class _IR:
         lines += [c.replace("ptr %cols", "ptr %padp").replace("i64 %i,", "i64 0,") for c in calls]
         return lines
 
-    def store_function(self, name: str, roles: list, first: int, slots: dict, masked: bool) -> str:
+    def store_function(
+        self, name: str, roles: list[str], first: int, slots: dict[int, int], masked: bool
+    ) -> str:
         """Store the vectors of outputs `roles` (outs[first], ...) at row %i: whole, or
         (`masked`) only the lanes of %mask."""
         program, outputs = self.family.program, self.family.outputs
@@ -1365,14 +1417,14 @@ class _IR:
 
 
 def emit_ir(
-    compiled,
+    compiled: Compiled,
     monitor: str | None = None,
-    tree=None,
+    tree: ast.Robustness | None = None,
     mode: str = "robustness",
     width: int = WIDTH,
     chunk_ops: int = CHUNK_OPS,
     name: str = "kernel",
-) -> tuple:
+) -> tuple[str, LoweredFamily, dict[str, int]]:
     """(IR text, LoweredFamily, statistics) of one kernel; the kernel's symbol is `name`."""
     family = lower_family(compiled, monitor, tree, mode)
     text, statistics = _IR(family, mode, width, chunk_ops, name).module()
@@ -1380,20 +1432,21 @@ def emit_ir(
 
 
 def emit_drivers(
-    compiled,
+    compiled: Compiled,
     monitor: str | None,
-    tree,
-    drivers: dict,
+    tree: ast.Robustness | None,
+    drivers: dict[str, Wanted],
     width: int = WIDTH,
     chunk_ops: int | None = None,
-) -> tuple:
+) -> tuple[str, dict[str, LoweredFamily]]:
     """(IR text of one LLVM module, {symbol: LoweredFamily}): for each `drivers` entry symbol ->
     `wanted` (as `lower_outputs` takes it), an outputs driver of that symbol (see
     `_IR.outputs_driver`) and its chunk functions; intrinsics declared once. The family is
     lowered once, for every driver's outputs together; each driver keeps the operations its
     outputs and the (common) checksum depend on, in the interleaved order of that lowering."""
-    declarations: set = set()
-    texts, families = [], {}
+    declarations: set[str] = set()
+    texts: list[str] = []
+    families: dict[str, LoweredFamily] = {}
     chunk_ops = CHUNK_OPS if chunk_ops is None else chunk_ops
     whole = lower_outputs(
         compiled, monitor, tree, [w for wanted in drivers.values() for w in wanted]
@@ -1409,7 +1462,9 @@ def emit_drivers(
     return "\n\n".join(sorted(declarations) + texts) + "\n", families
 
 
-def interpret(family: LoweredFamily, columns: list, parameters) -> dict:
+def interpret(
+    family: LoweredFamily, columns: Sequence[numpy.ndarray], parameters: Sequence[float]
+) -> dict[str, numpy.ndarray]:
     """The outputs of a family's program over numpy arrays (role -> array), operation by
     operation: what the compiler's self-check runs in place of the compiled kernel
     (`verify`), as it runs the numba module's code as plain Python. Not bit-exact where LLVM's
@@ -1418,8 +1473,8 @@ def interpret(family: LoweredFamily, columns: list, parameters) -> dict:
 
     program = family.program
     rows = columns[0].shape[0] if columns else 1
-    values = dict(program.constants)
-    compare = {
+    values: dict[int, Any] = dict(program.constants)  # value id -> its array (or constant)
+    compare: dict[str, Callable[..., Any]] = {
         "oge": np.greater_equal,
         "ogt": np.greater,
         "ole": np.less_equal,
@@ -1427,12 +1482,12 @@ def interpret(family: LoweredFamily, columns: list, parameters) -> dict:
         "oeq": np.equal,
         "une": np.not_equal,
     }
-    unary = {
+    unary: dict[str, Callable[..., Any]] = {
         "neg": np.negative,
         "not": np.logical_not,
         **{f.name: getattr(np, f.array) for f in FUNCTIONS.values() if f.llvm is not None},
     }
-    binary = {
+    binary: dict[str, Callable[..., Any]] = {
         "+": np.add,
         "-": np.subtract,
         "*": np.multiply,
@@ -1464,11 +1519,12 @@ def interpret(family: LoweredFamily, columns: list, parameters) -> dict:
 # ----------------------------------------------------------------- loading
 
 
-_ENGINES: dict = {}  # codegen level -> (target machine for passes, MCJIT engine)
+# codegen level -> (target machine for passes, MCJIT engine): llvmlite's, which has no types
+_ENGINES: dict[int, tuple[Any, Any]] = {}
 _NAMES = itertools.count()
 
 
-def _engine(codegen_opt: int) -> tuple:
+def _engine(codegen_opt: int) -> tuple[Any, Any]:
     """One MCJIT engine per process and codegen level, to which every kernel's module is
     added. (An engine owns its target machine and frees it when it is collected, so neither
     is created per kernel and shared; the code of a collected `LlvmMonitor` stays loaded,
@@ -1480,7 +1536,7 @@ def _engine(codegen_opt: int) -> tuple:
         llvm.initialize_native_asmprinter()
         target = llvm.Target.from_default_triple()
 
-        def machine():
+        def machine() -> Any:
             return target.create_target_machine(
                 cpu=llvm.get_host_cpu_name(),
                 features=llvm.get_host_cpu_features().flatten(),
@@ -1499,8 +1555,8 @@ class CompiledKernel:
 
     name: str
     function: Callable[..., int]
-    timings: dict
-    statistics: dict
+    timings: dict[str, float]
+    statistics: dict[str, int]
 
 
 def default_width(atoms: int) -> int:
@@ -1525,7 +1581,7 @@ def compile_ir(
     was 1.6x slower per row)."""
     import llvmlite.binding as llvm
 
-    timings = {}
+    timings: dict[str, float] = {}
     start = time.perf_counter()
     machine, engine = _engine(codegen_opt)
     module = llvm.parse_assembly(text)
@@ -1562,9 +1618,9 @@ class LlvmMonitor:
 
     def __init__(
         self,
-        compiled,
+        compiled: Compiled,
         monitor: str | None = None,
-        tree=None,
+        tree: ast.Robustness | None = None,
         width: int | None = None,
         chunk_ops: int = CHUNK_OPS,
         opt: int = 0,
@@ -1576,8 +1632,8 @@ class LlvmMonitor:
                 len(compiled.monitors[monitor or next(iter(compiled.monitors))].monitor.atoms)
             )
         self.width, self.chunk_ops, self.opt, self.codegen_opt = width, chunk_ops, opt, codegen_opt
-        self.kernels: dict = {}
-        self.timings: dict = {}
+        self.kernels: dict[str, CompiledKernel] = {}
+        self.timings: dict[str, dict[str, float]] = {}
         name, cm, _, _, parameters = family_signature(compiled, monitor, tree)
         self.monitor, self.arguments = name, cm.monitor.arguments
         self.parameters = parameters
@@ -1602,7 +1658,9 @@ class LlvmMonitor:
         for mode in MODES:
             self.kernel(mode)
 
-    def run(self, mode: str, columns, parameters: dict):
+    def run(
+        self, mode: str, columns: Sequence[Any], parameters: dict[str, float]
+    ) -> tuple[numpy.ndarray, int]:
         """(out, first bad row or -1) without raising."""
         import numpy as np  # the compiler itself runs without numpy
 
@@ -1621,12 +1679,12 @@ class LlvmMonitor:
         for name, value in zip(self.parameters, values, strict=True):
             if not math.isfinite(value):
                 raise ValueError(f"{self.monitor}: parameter {name} = {value} is not finite")
-        arrays = (
+        broadcast = (
             np.broadcast_arrays(*[np.asarray(c, dtype=np.float64) for c in columns])
             if columns
             else []
         )
-        arrays = [np.ascontiguousarray(a) for a in arrays]
+        arrays = [np.ascontiguousarray(a) for a in broadcast]
         if arrays and arrays[0].ndim != 1:
             raise ValueError(f"{self.monitor}: batch arguments must be 1-D arrays")
         rows = arrays[0].shape[0] if arrays else 0
@@ -1639,7 +1697,9 @@ class LlvmMonitor:
         )
         return out, int(bad)
 
-    def _checked(self, mode: str, columns, parameters: dict, function: str):
+    def _checked(
+        self, mode: str, columns: Sequence[Any], parameters: dict[str, float], function: str
+    ) -> numpy.ndarray:
         out, bad = self.run(mode, columns, parameters)
         if bad >= 0:
             raise ValueError(
@@ -1647,16 +1707,21 @@ class LlvmMonitor:
             )
         return out
 
-    def robustness_batch(self, *columns, **parameters):
+    def robustness_batch(self, *columns: Any, **parameters: float) -> numpy.ndarray:
         return self._checked("robustness", columns, parameters, f"{self.monitor}_robustness_batch")
 
-    def verdict_batch(self, *columns, **parameters):
+    def verdict_batch(self, *columns: Any, **parameters: float) -> numpy.ndarray:
         return self._checked("verdict", columns, parameters, f"{self.monitor}_verdict_batch")
 
-    def deciding_atom_batch(self, *columns, **parameters):
+    def deciding_atom_batch(self, *columns: Any, **parameters: float) -> numpy.ndarray:
         return self._checked("deciding", columns, parameters, f"{self.monitor}_deciding_atom_batch")
 
 
-def compile_llvm(compiled, monitor: str | None = None, tree=None, **options) -> LlvmMonitor:
+def compile_llvm(
+    compiled: Compiled,
+    monitor: str | None = None,
+    tree: ast.Robustness | None = None,
+    **options: Any,
+) -> LlvmMonitor:
     """The llvmlite-compiled batch functions of a monitor's family (see `LlvmMonitor`)."""
     return LlvmMonitor(compiled, monitor, tree, **options)
