@@ -76,16 +76,17 @@ def test_a_definitions_package_parses_without_a_problem():
 
 def test_kyx_math_imports_closed_forms_and_refuses_the_others_where_used():
     text = archive(
-        "x >= 0 -> [{a := sqrt(x) + abs(x) + max(x, 1); t := 0; {x' = a, t' = 1}}*] x >= 0",
-        "import kyx.math.{sqrt, abs, max};",
+        "x >= 0 -> [{a := sqrt(x) + abs(x) + max(x, 1) + sin(x); t := 0; {x' = a, t' = 1}}*] "
+        "x >= 0",
+        "import kyx.math.{sqrt, abs, max, sin};",
     )
-    # KeYmaera X's sqrt, abs and max are the built-ins of the same names
-    assert monitor(text) == "x+ = x & a+ = sqrt(x) + abs(x) + max(x, 1) & t+ = 0"
-    with pytest.raises(MxError, match=r"m.kyx:4:36: error: 'sin' of kyx.math has no closed form"):
+    # KeYmaera X's sqrt, abs, max and sin are the built-ins of the same names
+    assert monitor(text) == "x+ = x & a+ = sqrt(x) + abs(x) + max(x, 1) + sin(x) & t+ = 0"
+    with pytest.raises(MxError, match=r"m.kyx:4:36: error: 'tanh' of kyx.math has no closed form"):
         monitor(
             archive(
-                "x >= 0 -> [{a := x; {a := sin(x);} t := 0; {x' = a, t' = 1}}*] x >= 0",
-                "import kyx.math.sin;",
+                "x >= 0 -> [{a := x; {a := tanh(x);} t := 0; {x' = a, t' = 1}}*] x >= 0",
+                "import kyx.math.tanh;",
             )
         )
 
